@@ -1,0 +1,1 @@
+"""Policy export to ONNX, parity against torch, onnxruntime inference."""

@@ -1,0 +1,1 @@
+"""Serial guidance protocol: message table, framing, link supervision, device simulator, C decoder."""

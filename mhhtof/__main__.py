@@ -1,0 +1,3 @@
+from mhhtof.cli import main
+
+main()

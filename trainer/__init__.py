@@ -1,0 +1,1 @@
+"""Offline side: CommonRoad scenario adapter, assistive scenario generator, gymnasium environment, training."""
