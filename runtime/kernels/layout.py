@@ -1,0 +1,65 @@
+"""Array layouts shared by every planner kernel (the contract between kernel modules).
+
+Module-level integer constants are compile-time constants inside Numba kernels, so the named
+indices below cost nothing at run time.
+
+Candidate buffer
+----------------
+``cand``: float64, shape (n_candidates, N_FIELDS, n_steps), C-contiguous. One time series per field,
+contiguous in time, so per-candidate loops over t stream through memory. n_steps = horizon / dt + 1
+(31 by default); step k is at time t0 + k*dt. Every candidate is extended to the horizon (SPEC §3).
+"""
+
+# --- candidate fields: Frenet ------------------------------------------------------------------
+F_S = 0        # s [m], arc length on the reference path
+F_S_D = 1      # ds/dt [m/s]
+F_S_DD = 2     # d2s/dt2 [m/s^2]
+F_S_DDD = 3    # d3s/dt3 [m/s^3]
+F_D = 4        # d [m], lateral offset, positive to the left of the path
+F_D_D = 5      # dd/dt [m/s]
+F_D_DD = 6     # d2d/dt2 [m/s^2]
+F_D_DDD = 7    # d3d/dt3 [m/s^3]
+F_D_P = 8      # d' = dd/ds [-]
+F_D_PP = 9     # d'' [1/m]
+F_D_PPP = 10   # d''' [1/m^2]
+# --- candidate fields: Cartesian ---------------------------------------------------------------
+F_X = 11       # x [m]
+F_Y = 12       # y [m]
+F_THETA = 13   # heading [rad]
+F_V = 14       # speed [m/s]
+F_A = 15       # tangential acceleration [m/s^2]
+F_KAPPA = 16   # path curvature [1/m]
+F_YAW_RATE = 17  # [rad/s]
+F_JERK = 18    # tangential jerk [m/s^3]
+F_T = 19       # time since t0 [s]
+# --- corridor at s(t), filled during generation (used by feasibility and the lane force) --------
+F_D_LEFT = 20  # left corridor edge at s(t) [m] (lane edge, before subtracting the ego half-width)
+F_D_RIGHT = 21  # right corridor edge at s(t) [m] (negative)
+N_FIELDS = 22
+
+# --- obstacle arrays (ObstacleSet.as_kernel_arrays) ------------------------------------------------
+# obs_state: float64 (K, n_steps, 4), step k at t0 + k*dt
+O_X = 0
+O_Y = 1
+O_THETA = 2
+O_V = 3
+N_OBS_FIELDS = 4
+# obs_cov: float64 (K, n_steps, 3): position covariance [sxx, sxy, syy] (SPEC §2)
+C_XX = 0
+C_XY = 1
+C_YY = 2
+# obs_geom: float64 (K, 3): [half_length, half_width, mass_kg]
+G_HALF_LENGTH = 0
+G_HALF_WIDTH = 1
+G_MASS = 2
+# obs_valid: uint8 (K, n_steps): 1 where the obstacle exists at that step (data may end early)
+# obs_type: int64 (K,): ObstacleType value
+
+# --- stage-2 (DCMM Cartesian) terms, the order of the six policy weights lambda -----------------
+PHI_AE = 0     # acceleration energy  int a^2 dt
+PHI_JM = 1     # jerk minimisation    int j^2 dt
+PHI_VO = 2     # velocity optimality  int |v - v_des| dt + (v_T - v_des)^2
+PHI_OPP = 3    # obstacle proximity   int 1 / max(clearance, 0.1)^2 dt
+PHI_RFP = 4    # risk-field penalty   int risk mass over footprint dt
+PHI_SC = 5     # social compliance    int (1 - t/T) / d_M dt
+N_PHI = 6
