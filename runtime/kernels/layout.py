@@ -63,3 +63,24 @@ PHI_OPP = 3    # obstacle proximity   int 1 / max(clearance, 0.1)^2 dt
 PHI_RFP = 4    # risk-field penalty   int risk mass over footprint dt
 PHI_SC = 5     # social compliance    int (1 - t/T) / d_M dt
 N_PHI = 6
+
+# --- reference path + corridor (planner-core; ``ref``: float64 (N_REF_FIELDS, n_ref), uniform ds) ------
+# Sample i sits at s = i * ds. Beyond both ends the path continues straight along its end tangent.
+R_X = 0        # x [m]
+R_Y = 1        # y [m]
+R_THETA = 2    # heading [rad], unwrapped (continuous) along the path
+R_KAPPA = 3    # curvature [1/m]
+R_DKAPPA = 4   # d kappa / ds [1/m^2]
+R_D_LEFT = 5   # left corridor edge [m] (lane edge, before the ego half-width)
+R_D_RIGHT = 6  # right corridor edge [m]
+N_REF_FIELDS = 7
+
+# --- Frenet start / sampled state (planner-core; float64 (N_FRENET,)) ----------------------------
+# [s, s_d, s_dd, d, d_prime, d_pprime]: lateral derivatives with respect to arc length (SPEC §3)
+FS_S = 0
+FS_S_D = 1
+FS_S_DD = 2
+FS_D = 3
+FS_D_P = 4
+FS_D_PP = 5
+N_FRENET = 6
