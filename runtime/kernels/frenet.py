@@ -1,0 +1,186 @@
+"""Frenet <-> Cartesian conversion and reference-path look-up kernels (SPEC §2, §4).
+
+Reference array ``ref``: float64 (N_REF_FIELDS, n_ref), rows ``R_*`` of ``layout``, sampled at a uniform
+spacing ds, sample i at s = i * ds, so the look-up of s is O(1): i = floor(s / ds). Between samples every
+row is interpolated linearly. Beyond the ends the path continues straight along its end tangent (kappa = 0)
+so that candidates running past the end of the path still have a defined geometry.
+
+Conversion formulas: Werling et al. 2010 ("Optimal trajectory generation for dynamic street scenarios in a
+Frenet frame"), in the form of Apollo's CartesianFrenetConverter, with lateral derivatives taken with respect
+to arc length: d' = dd/ds, d'' = d^2 d/ds^2.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from mhhtof.runtime.kernels._jit import JIT, njit
+from mhhtof.runtime.kernels.layout import (R_D_LEFT, R_D_RIGHT, R_DKAPPA, R_KAPPA, R_THETA, R_X, R_Y)
+
+
+@njit(**JIT)
+def ref_lookup(ref: np.ndarray, ds: float, s: float, out: np.ndarray) -> None:
+    """Reference state at arc length s into out (N_REF_FIELDS,): x, y, theta, kappa, dkappa, d_left, d_right.
+
+    O(1): uniform sampling. Outside [0, s_end] the path is extended straight (kappa = dkappa = 0), the
+    corridor keeps its end values.
+    """
+    n = ref.shape[1]
+    s_end = (n - 1) * ds
+    if s <= 0.0:
+        th = ref[R_THETA, 0]
+        out[R_X] = ref[R_X, 0] + s * math.cos(th)
+        out[R_Y] = ref[R_Y, 0] + s * math.sin(th)
+        out[R_THETA] = th
+        out[R_KAPPA] = 0.0 if s < 0.0 else ref[R_KAPPA, 0]
+        out[R_DKAPPA] = 0.0 if s < 0.0 else ref[R_DKAPPA, 0]
+        out[R_D_LEFT] = ref[R_D_LEFT, 0]
+        out[R_D_RIGHT] = ref[R_D_RIGHT, 0]
+        return
+    if s >= s_end:
+        th = ref[R_THETA, n - 1]
+        e = s - s_end
+        out[R_X] = ref[R_X, n - 1] + e * math.cos(th)
+        out[R_Y] = ref[R_Y, n - 1] + e * math.sin(th)
+        out[R_THETA] = th
+        out[R_KAPPA] = 0.0 if e > 0.0 else ref[R_KAPPA, n - 1]
+        out[R_DKAPPA] = 0.0 if e > 0.0 else ref[R_DKAPPA, n - 1]
+        out[R_D_LEFT] = ref[R_D_LEFT, n - 1]
+        out[R_D_RIGHT] = ref[R_D_RIGHT, n - 1]
+        return
+    u = s / ds
+    i = int(u)
+    if i > n - 2:
+        i = n - 2
+    w = u - i
+    for f in range(ref.shape[0]):
+        out[f] = ref[f, i] + w * (ref[f, i + 1] - ref[f, i])
+
+
+@njit(**JIT)
+def frenet_to_cartesian(rx: float, ry: float, rtheta: float, rkappa: float, rdkappa: float,
+                        s_d: float, s_dd: float, d: float, d_p: float, d_pp: float, out: np.ndarray) -> None:
+    """Cartesian state from the Frenet state at one reference point (SPEC §4, Werling / Apollo).
+
+    out (6,) = [x, y, theta, kappa, v, a]. 1 - kappa_r d must be > 0 (feasibility checks it); when it is
+    not, the formulas are evaluated anyway with its absolute value floored at 1e-9 and the caller rejects the
+    candidate.
+    """
+    sin_r = math.sin(rtheta)
+    cos_r = math.cos(rtheta)
+    out[0] = rx - sin_r * d
+    out[1] = ry + cos_r * d
+    one_minus = 1.0 - rkappa * d
+    if abs(one_minus) < 1e-9:
+        one_minus = 1e-9
+    tan_dt = d_p / one_minus
+    delta_theta = math.atan2(d_p, one_minus)
+    cos_dt = math.cos(delta_theta)
+    out[2] = delta_theta + rtheta
+    kappa_r_d_prime = rdkappa * d + rkappa * d_p
+    kappa = (((d_pp + kappa_r_d_prime * tan_dt) * cos_dt * cos_dt) / one_minus + rkappa) * cos_dt / one_minus
+    out[3] = kappa
+    d_dot = d_p * s_d
+    out[4] = math.sqrt(one_minus * one_minus * s_d * s_d + d_dot * d_dot)
+    delta_theta_prime = one_minus / cos_dt * kappa - rkappa
+    out[5] = s_dd * one_minus / cos_dt + s_d * s_d / cos_dt * (d_p * delta_theta_prime - kappa_r_d_prime)
+
+
+@njit(**JIT)
+def cartesian_to_frenet(rs: float, rx: float, ry: float, rtheta: float, rkappa: float, rdkappa: float,
+                        x: float, y: float, theta: float, kappa: float, v: float, a: float,
+                        out: np.ndarray) -> None:
+    """Frenet state [s, s_d, s_dd, d, d', d''] into out (6,) of a Cartesian state (inverse of the above).
+
+    (rs, rx, ry, ...) is the reference point the state projects onto. kappa is the ego's path curvature
+    (yaw rate / v; the caller passes 0 at very low speed where that quotient is meaningless).
+    """
+    dx = x - rx
+    dy = y - ry
+    cos_r = math.cos(rtheta)
+    sin_r = math.sin(rtheta)
+    d = cos_r * dy - sin_r * dx
+    one_minus = 1.0 - rkappa * d
+    if abs(one_minus) < 1e-9:
+        one_minus = 1e-9
+    delta_theta = theta - rtheta
+    delta_theta = math.atan2(math.sin(delta_theta), math.cos(delta_theta))
+    cos_dt = math.cos(delta_theta)
+    if abs(cos_dt) < 1e-6:
+        cos_dt = 1e-6 if cos_dt >= 0.0 else -1e-6
+    tan_dt = math.sin(delta_theta) / cos_dt
+    d_p = one_minus * tan_dt
+    kappa_r_d_prime = rdkappa * d + rkappa * d_p
+    d_pp = -kappa_r_d_prime * tan_dt + one_minus / (cos_dt * cos_dt) * (kappa * one_minus / cos_dt - rkappa)
+    s_d = v * cos_dt / one_minus
+    delta_theta_prime = one_minus / cos_dt * kappa - rkappa
+    s_dd = (a * cos_dt - s_d * s_d * (d_p * delta_theta_prime - kappa_r_d_prime)) / one_minus
+    out[0] = rs
+    out[1] = s_d
+    out[2] = s_dd
+    out[3] = d
+    out[4] = d_p
+    out[5] = d_pp
+
+
+@njit(**JIT)
+def project_point(ref: np.ndarray, ds: float, px: float, py: float, out: np.ndarray) -> None:
+    """Nearest-segment projection of (px, py) onto the reference polyline: out (2,) = [s, d].
+
+    Scans every segment (O(n_ref), no allocation). The first segment is not clamped before its start and the
+    last not after its end, so points before/after the path get s < 0 / s > s_end (straight extension).
+    d is the signed distance to the segment, positive to the left.
+    """
+    n = ref.shape[1]
+    best = np.inf
+    best_s = 0.0
+    best_d = 0.0
+    for i in range(n - 1):
+        ax = ref[R_X, i]
+        ay = ref[R_Y, i]
+        ex = ref[R_X, i + 1] - ax
+        ey = ref[R_Y, i + 1] - ay
+        len2 = ex * ex + ey * ey
+        if len2 <= 0.0:
+            continue
+        t = ((px - ax) * ex + (py - ay) * ey) / len2
+        if t < 0.0 and i > 0:
+            t = 0.0
+        if t > 1.0 and i < n - 2:
+            t = 1.0
+        qx = ax + t * ex - px
+        qy = ay + t * ey - py
+        dist2 = qx * qx + qy * qy
+        if dist2 < best:
+            best = dist2
+            seg_len = math.sqrt(len2)
+            best_s = (i + t) * ds
+            best_d = (ex * (py - ay) - ey * (px - ax)) / seg_len
+    out[0] = best_s
+    out[1] = best_d
+
+
+@njit(**JIT)
+def project_points(ref: np.ndarray, ds: float, pts: np.ndarray, out: np.ndarray) -> None:
+    """project_point for each row of pts (m, 2) into out (m, 2)."""
+    tmp = np.empty(2)
+    for k in range(pts.shape[0]):
+        project_point(ref, ds, pts[k, 0], pts[k, 1], tmp)
+        out[k, 0] = tmp[0]
+        out[k, 1] = tmp[1]
+
+
+@njit(**JIT)
+def to_cartesian_points(ref: np.ndarray, ds: float, sd: np.ndarray, out: np.ndarray) -> None:
+    """(s, d) rows of sd (m, 2) to (x, y) rows of out (m, 2): r(s) + d n(s)."""
+    r = np.empty(ref.shape[0])
+    for k in range(sd.shape[0]):
+        ref_lookup(ref, ds, sd[k, 0], r)
+        out[k, 0] = r[R_X] - math.sin(r[R_THETA]) * sd[k, 1]
+        out[k, 1] = r[R_Y] + math.cos(r[R_THETA]) * sd[k, 1]
+
+
+__all__ = ["ref_lookup", "frenet_to_cartesian", "cartesian_to_frenet", "project_point", "project_points",
+           "to_cartesian_points"]
