@@ -1,0 +1,108 @@
+"""Hierarchical reward (SPEC §9): each term on a tiny constructed case."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from mhhtof.trainer.reward import TERMS, RewardConfig, StepOutcome, compute_reward
+
+
+def _outcome(**overrides) -> StepOutcome:
+    """A quiet step: on the path centre, at the target speed, no progress, no cost gap, no risk."""
+    base = dict(goal_reached=False, collision=False, off_road=False, timeout=False, late_arrival=False,
+                no_feasible_limit=False, time_left_share=0.0, lateral_offset_m=0.0, half_corridor_width_m=2.0,
+                speed_mps=5.0, target_speed_mps=5.0, speed_limit_mps=10.0, progress_m=0.0, cost_ego=1.0,
+                cost_min=1.0, ego_risk=0.0, obstacle_risk=0.0)
+    base.update(overrides)
+    return StepOutcome(**base)
+
+
+CFG = RewardConfig()
+
+
+def test_quiet_step_is_zero():
+    total, terms = compute_reward(CFG, _outcome())
+    assert total == 0.0 and set(terms) == set(TERMS) and all(v == 0.0 for v in terms.values())
+
+
+def test_success_with_early_bonus():
+    total, terms = compute_reward(CFG, _outcome(goal_reached=True, time_left_share=0.5))
+    assert terms["task/success"] == 1000.0 and terms["task/early_bonus"] == 150.0 and total == 1150.0
+
+
+def test_early_bonus_share_is_clamped():
+    _, terms = compute_reward(CFG, _outcome(goal_reached=True, time_left_share=3.0))
+    assert terms["task/early_bonus"] == 300.0
+
+
+def test_collision_wins_over_goal():
+    total, terms = compute_reward(CFG, _outcome(collision=True, goal_reached=True))
+    assert terms["task/collision"] == -10000.0 and terms["task/success"] == 0.0 and total == -10000.0
+
+
+@pytest.mark.parametrize("flag", ["off_road", "timeout", "no_feasible_limit"])
+def test_failures(flag):
+    total, terms = compute_reward(CFG, _outcome(**{flag: True}))
+    assert terms["task/failure"] == -8000.0 and total == -8000.0
+
+
+def test_late_arrival_replaces_timeout_penalty():
+    total, terms = compute_reward(CFG, _outcome(timeout=True, late_arrival=True))
+    assert terms["task/late_arrival"] == -300.0 and terms["task/failure"] == 0.0 and total == -300.0
+
+
+def test_lateral_deviation():
+    _, terms = compute_reward(CFG, _outcome(lateral_offset_m=-1.0))
+    assert terms["behaviour/lateral"] == pytest.approx(-0.25)
+    _, terms = compute_reward(CFG, _outcome(lateral_offset_m=50.0))
+    assert terms["behaviour/lateral"] == pytest.approx(-1.0)  # capped at 2 d_max
+    _, terms = compute_reward(CFG, _outcome(half_corridor_width_m=0.0))
+    assert terms["behaviour/lateral"] == pytest.approx(-1.0)
+
+
+def test_speed_deviation():
+    _, terms = compute_reward(CFG, _outcome(speed_mps=3.0))
+    assert terms["behaviour/speed"] == pytest.approx(-0.24)
+
+
+def test_progress_both_ways():
+    _, terms = compute_reward(CFG, _outcome(progress_m=0.5))
+    assert terms["behaviour/progress"] == pytest.approx(0.5)
+    _, terms = compute_reward(CFG, _outcome(progress_m=-0.5))
+    assert terms["behaviour/progress"] == pytest.approx(-0.5)
+
+
+def test_cost_gap():
+    _, terms = compute_reward(CFG, _outcome(cost_ego=3.0, cost_min=1.0))
+    assert terms["behaviour/cost"] == pytest.approx(-0.2)
+    _, terms = compute_reward(CFG, _outcome(cost_ego=1.0, cost_min=3.0))
+    assert terms["behaviour/cost"] == 0.0  # the gap is never a bonus
+
+
+def test_risks_and_overspeed():
+    _, terms = compute_reward(CFG, _outcome(ego_risk=1e-3, obstacle_risk=2e-3, speed_mps=12.0,
+                                            target_speed_mps=12.0))
+    assert terms["risk/ego"] == pytest.approx(-3.0)
+    assert terms["risk/obstacle"] == pytest.approx(-6.0)
+    assert terms["risk/overspeed"] == pytest.approx(-2.0)
+
+
+def test_layer_weights_scale_each_layer():
+    cfg = RewardConfig(layer_task=0.5, layer_behaviour=2.0, layer_risk=0.0)
+    total, _ = compute_reward(cfg, _outcome(goal_reached=True, progress_m=1.0, ego_risk=1.0))
+    assert total == pytest.approx(0.5 * 1000.0 + 2.0 * 1.0)
+
+
+def test_non_finite_inputs_give_finite_reward():
+    total, terms = compute_reward(CFG, _outcome(progress_m=math.nan, ego_risk=math.inf, cost_ego=math.nan,
+                                                speed_mps=math.nan))
+    assert math.isfinite(total) and all(math.isfinite(v) for v in terms.values())
+
+
+@pytest.mark.parametrize("field, value", [("success", math.nan), ("cost_scale", 0.0), ("layer_risk", -1.0),
+                                          ("no_feasible_cycles", 0)])
+def test_config_validation(field, value):
+    with pytest.raises(ValueError, match=field):
+        RewardConfig(**{field: value})

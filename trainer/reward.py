@@ -1,0 +1,180 @@
+"""Hierarchical reward (SPEC §9, paper eq. for r_t and Table 4).
+
+    r_t = lambda_task * sum_k r_task,k + lambda_behaviour * sum_k r_behaviour,k + lambda_risk * sum_k r_risk,k
+
+Task layer (sparse, on the step that ends the episode):
+    success          +1000 when the planning problem's goal is reached
+    early bonus      up to +300, times the share of the goal's time window still left when it is reached
+    late arrival     -300 when the episode times out with every goal condition but the time met (the ego got
+                     there, but after the goal's last time step) — this replaces the timeout penalty
+    collision        -10000 (obstacle or road boundary)
+    failure          -8000 for off-road, timeout, or no feasible trajectory for ``no_feasible_cycles`` cycles
+Behaviour layer (dense, every step):
+    lateral          -0.5 |d| / d_max         d: offset from the reference path, d_max: half the corridor width
+    speed            -0.12 |v - v_target|     [per m/s]
+    progress         +1.0 per metre of arc length gained along the path toward the goal this step
+    cost             -0.1 (C_ego - C_min) / cost_scale   (paper's Delta C^cog = C_min - C_ego, so <= 0)
+Risk layer (dense):
+    ego risk         -3000 x ego risk of the chosen trajectory (SPEC §8)
+    obstacle risk    -3000 x obstacle risk of the chosen trajectory
+    over speed       -1 per m/s above the speed limit
+
+The paper's "late arrival" and "early completion" are not defined precisely; the definitions above are ours.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+from typing import NamedTuple
+
+
+@dataclass(frozen=True)
+class RewardConfig:
+    """Weights of the hierarchical reward; defaults are SPEC §9's."""
+
+    layer_task: float = 1.0
+    """lambda_task, weight of the task layer [-]."""
+    layer_behaviour: float = 1.0
+    """lambda_behav, weight of the behaviour layer [-]."""
+    layer_risk: float = 1.0
+    """lambda_risk, weight of the risk layer [-]."""
+    success: float = 1000.0
+    """Reward for reaching the goal [reward]."""
+    early_bonus_max: float = 300.0
+    """Bonus for reaching the goal, times the share of the goal's time window left [reward]."""
+    late_arrival: float = -300.0
+    """Timeout with every goal condition but the time met [reward]."""
+    collision: float = -10000.0
+    """Collision with an obstacle or the road boundary [reward]."""
+    failure: float = -8000.0
+    """Off-road, timeout, or no feasible trajectory for ``no_feasible_cycles`` cycles [reward]."""
+    no_feasible_cycles: int = 5
+    """Consecutive NO_FEASIBLE planning cycles that end the episode as a failure [cycles]."""
+    lateral_per_ratio: float = -0.5
+    """Per unit of |d| / d_max [reward per step]."""
+    lateral_ratio_cap: float = 2.0
+    """|d| / d_max is capped here so one step's penalty stays bounded [-]."""
+    speed_per_mps: float = -0.12
+    """Per m/s of |v - v_target| [reward per step]."""
+    progress_per_m: float = 1.0
+    """Per metre of progress along the path [reward]."""
+    cost_weight: float = -0.1
+    """Weight of (C_ego - C_min) / cost_scale [reward per step]."""
+    cost_scale: float = 1.0
+    """Normalising scale of the cost gap [cost units]."""
+    ego_risk_weight: float = -3000.0
+    """Per unit of ego risk [reward per step]."""
+    obstacle_risk_weight: float = -3000.0
+    """Per unit of obstacle risk [reward per step]."""
+    overspeed_per_mps: float = -1.0
+    """Per m/s above the speed limit [reward per step]."""
+
+    def __post_init__(self) -> None:
+        for name, value in asdict(self).items():
+            if name == "no_feasible_cycles":
+                if not (isinstance(value, int) and value >= 1):
+                    raise ValueError(f"RewardConfig.no_feasible_cycles must be an int >= 1, got {value!r}")
+            elif not (isinstance(value, (int, float)) and math.isfinite(value)):
+                raise ValueError(f"RewardConfig.{name} must be a finite number, got {value!r}")
+        for name in ("cost_scale", "lateral_ratio_cap"):
+            if getattr(self, name) <= 0:
+                raise ValueError(f"RewardConfig.{name} must be > 0, got {getattr(self, name)!r}")
+        for name in ("layer_task", "layer_behaviour", "layer_risk"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"RewardConfig.{name} must be >= 0, got {getattr(self, name)!r}")
+
+
+class StepOutcome(NamedTuple):
+    """What happened in one environment step, as the reward needs it."""
+
+    goal_reached: bool
+    """The planning problem's goal check passed at the new state."""
+    collision: bool
+    """Collision with an obstacle or the road boundary."""
+    off_road: bool
+    """The ego left the road."""
+    timeout: bool
+    """The goal's last time step has passed without reaching it."""
+    late_arrival: bool
+    """Timeout, but every goal condition except the time holds (arrived too late)."""
+    no_feasible_limit: bool
+    """No feasible trajectory for RewardConfig.no_feasible_cycles consecutive cycles."""
+    time_left_share: float
+    """Share of the goal's time window still left, in [0, 1] (for the early bonus)."""
+    lateral_offset_m: float
+    """Ego offset d from the reference path [m]."""
+    half_corridor_width_m: float
+    """d_max, half the corridor width at the ego [m]."""
+    speed_mps: float
+    """Ego speed [m/s]."""
+    target_speed_mps: float
+    """v_target [m/s]."""
+    speed_limit_mps: float
+    """Speed limit [m/s]."""
+    progress_m: float
+    """Arc length gained along the path toward the goal this step [m] (negative when going back)."""
+    cost_ego: float
+    """C_ego, the cost of the chosen trajectory."""
+    cost_min: float
+    """C_min, the reference cost the chosen one is compared with (<= C_ego)."""
+    ego_risk: float
+    """Ego risk of the chosen trajectory [-]."""
+    obstacle_risk: float
+    """Obstacle risk of the chosen trajectory [-]."""
+
+
+#: Keys of the per-term breakdown, in a fixed order (for logging).
+TERMS: tuple[str, ...] = (
+    "task/success", "task/early_bonus", "task/late_arrival", "task/collision", "task/failure",
+    "behaviour/lateral", "behaviour/speed", "behaviour/progress", "behaviour/cost",
+    "risk/ego", "risk/obstacle", "risk/overspeed",
+)
+
+
+def _finite(value: float) -> float:
+    return value if math.isfinite(value) else 0.0
+
+
+def compute_reward(config: RewardConfig, outcome: StepOutcome) -> tuple[float, dict[str, float]]:
+    """r_t and its per-term breakdown (unweighted by the layer weights; the total applies them)."""
+    terms = dict.fromkeys(TERMS, 0.0)
+    # --- task layer ----------------------------------------------------------------------------------
+    if outcome.collision:
+        terms["task/collision"] = config.collision
+    elif outcome.goal_reached:
+        terms["task/success"] = config.success
+        share = min(max(_finite(outcome.time_left_share), 0.0), 1.0)
+        terms["task/early_bonus"] = config.early_bonus_max * share
+    elif outcome.off_road or outcome.no_feasible_limit:
+        terms["task/failure"] = config.failure
+    elif outcome.timeout:
+        if outcome.late_arrival:
+            terms["task/late_arrival"] = config.late_arrival
+        else:
+            terms["task/failure"] = config.failure
+    # --- behaviour layer -----------------------------------------------------------------------------
+    d_max = outcome.half_corridor_width_m
+    if math.isfinite(d_max) and d_max > 0:
+        ratio = min(abs(_finite(outcome.lateral_offset_m)) / d_max, config.lateral_ratio_cap)
+    else:
+        ratio = config.lateral_ratio_cap  # no corridor at the ego: as far off as we count
+    terms["behaviour/lateral"] = config.lateral_per_ratio * ratio
+    terms["behaviour/speed"] = config.speed_per_mps * abs(_finite(outcome.speed_mps - outcome.target_speed_mps))
+    terms["behaviour/progress"] = config.progress_per_m * _finite(outcome.progress_m)
+    gap = max(_finite(outcome.cost_ego - outcome.cost_min), 0.0)
+    terms["behaviour/cost"] = config.cost_weight * gap / config.cost_scale
+    # --- risk layer ----------------------------------------------------------------------------------
+    terms["risk/ego"] = config.ego_risk_weight * max(_finite(outcome.ego_risk), 0.0)
+    terms["risk/obstacle"] = config.obstacle_risk_weight * max(_finite(outcome.obstacle_risk), 0.0)
+    over = max(_finite(outcome.speed_mps - outcome.speed_limit_mps), 0.0)
+    terms["risk/overspeed"] = config.overspeed_per_mps * over
+
+    task = sum(v for k, v in terms.items() if k.startswith("task/"))
+    behaviour = sum(v for k, v in terms.items() if k.startswith("behaviour/"))
+    risk = sum(v for k, v in terms.items() if k.startswith("risk/"))
+    total = config.layer_task * task + config.layer_behaviour * behaviour + config.layer_risk * risk
+    return float(total), terms
+
+
+__all__ = ["RewardConfig", "StepOutcome", "compute_reward", "TERMS"]

@@ -1,0 +1,181 @@
+"""When an episode ends, and why (SPEC §9), checked with commonroad-drivability-checker.
+
+Per step, at the ego's new state at scenario time step t, in this order:
+
+1. collision with an obstacle — ``cc.time_slice(t).collide(ego)``: one time step only. (``cc.collide(ego)``
+   with a plain shape tests every time step of every obstacle and reports a collision at t0 in most files —
+   see the scenarios' NOTES.md.)
+2. collision with the road boundary — ``create_road_boundary_obstacle(scenario, method='obb_rectangles')``,
+   which detects crossing the road edge;
+3. off-road — the ego's reference point lies in no lanelet (``find_lanelet_by_position``), which catches an
+   ego that is already entirely off the road (the boundary check does not);
+4. goal reached — the planning problem's own goal check (time included);
+5. no feasible trajectory for ``no_feasible_cycles`` consecutive planning cycles;
+6. timeout — t has reached the goal's last time step without reaching the goal: no later state can reach it,
+   so the episode ends now (an arrival with everything but the time right counts as a late arrival);
+7. truncated — the scenario's obstacle data ends at t (nothing left to simulate against).
+
+1–6 set ``terminated``; 7 sets ``truncated`` and only when nothing terminated the episode, so a value
+bootstrap sees the difference gymnasium asks for.
+
+The ego footprint: the profile's rectangle (``pycrcc.RectOBB`` at the vehicle centre, CommonRoad's state
+convention) or, for a disc profile, a ``pycrcc.Circle``.
+"""
+
+from __future__ import annotations
+
+import time
+import warnings
+from collections.abc import Callable, Iterable
+from typing import NamedTuple
+
+import numpy as np
+
+from mhhtof.runtime.profiles import EgoProfile
+
+GoalCheck = Callable[[float, float, float, float, int], bool]
+
+
+def create_obstacle_collision_checker(scenario: object, exclude_ids: Iterable[int] = ()) -> object:
+    """A ``pycrcc.CollisionChecker`` of the scenario's dynamic and static obstacles, without ``exclude_ids``.
+
+    Same construction as commonroad_dc's ``create_collision_checker(scenario)`` (one time-variant object per
+    dynamic obstacle, one shape group of the static ones), with the option of leaving obstacles out — e.g.
+    the ego's own duplicate in OSC_PedestrianCollision-1_1.
+    """
+    import commonroad_dc.pycrcc as pycrcc
+    from commonroad_dc.collision.collision_detection.pycrcc_collision_dispatch import (
+        create_collision_checker, create_collision_object)
+
+    excluded = {int(i) for i in exclude_ids}
+    if not excluded:
+        return create_collision_checker(scenario)
+    checker = pycrcc.CollisionChecker()
+    for obstacle in scenario.dynamic_obstacles:  # type: ignore[attr-defined]
+        if obstacle.obstacle_id not in excluded:
+            checker.add_collision_object(create_collision_object(obstacle))
+    statics = pycrcc.ShapeGroup()
+    for obstacle in scenario.static_obstacles:  # type: ignore[attr-defined]
+        if obstacle.obstacle_id in excluded:
+            continue
+        shape = create_collision_object(obstacle)
+        for part in (shape.unpack() if isinstance(shape, pycrcc.ShapeGroup) else [shape]):
+            statics.add_shape(part)
+    checker.add_collision_object(statics)
+    return checker
+
+
+def create_road_boundary(scenario: object) -> object | None:
+    """The road boundary as a ``pycrcc.ShapeGroup`` of oriented rectangles, or None when it cannot be built."""
+    from commonroad_dc.boundary.boundary import create_road_boundary_obstacle
+
+    try:
+        _, boundary = create_road_boundary_obstacle(scenario, method="obb_rectangles")
+    except Exception as error:  # commonroad_dc raises assorted errors on odd lanelet networks
+        warnings.warn(f"road boundary could not be built ({type(error).__name__}: {error}); "
+                      "only the off-road check guards the road edge", RuntimeWarning, stacklevel=2)
+        return None
+    return boundary
+
+
+class EpisodeStatus(NamedTuple):
+    """The result of one ``EpisodeChecker.check``."""
+
+    terminated: bool
+    truncated: bool
+    reason: str
+    """"" while running; else one of collision, road_boundary, off_road, goal_reached, no_feasible, timeout,
+    late_arrival, end_of_data."""
+    goal_reached: bool
+    collision: bool
+    """Obstacle or road-boundary collision."""
+    off_road: bool
+    timeout: bool
+    late_arrival: bool
+    no_feasible_limit: bool
+
+
+class EpisodeChecker:
+    """Termination checks for one scenario; build once per scenario (construction costs a few ms)."""
+
+    def __init__(self, scenario: object, profile: EgoProfile, goal_check: GoalCheck,
+                 goal_time_steps: tuple[int, int], last_obstacle_step: int,
+                 exclude_obstacle_ids: Iterable[int] = (), no_feasible_cycles: int = 5,
+                 check_road_boundary: bool = True) -> None:
+        import commonroad_dc.pycrcc as pycrcc
+
+        if not (isinstance(no_feasible_cycles, int) and no_feasible_cycles >= 1):
+            raise ValueError(f"no_feasible_cycles must be an int >= 1, got {no_feasible_cycles!r}")
+        start, end = (int(goal_time_steps[0]), int(goal_time_steps[1]))
+        if end < start:
+            raise ValueError(f"goal_time_steps must be (start, end) with end >= start, got {goal_time_steps!r}")
+        self._pycrcc = pycrcc
+        self.scenario = scenario
+        self.profile = profile
+        self.goal_check = goal_check
+        self.goal_start_step, self.goal_end_step = start, end
+        self.last_obstacle_step = int(last_obstacle_step)
+        self.no_feasible_cycles = no_feasible_cycles
+        self.obstacle_checker = create_obstacle_collision_checker(scenario, exclude_obstacle_ids)
+        self.road_boundary = create_road_boundary(scenario) if check_road_boundary else None
+        self.lanelet_network = scenario.lanelet_network  # type: ignore[attr-defined]
+        self.no_feasible_count = 0
+        #: Time spent in the commonroad checks since the last reset [ns] (for the benchmark's breakdown).
+        self.time_ns_collision = 0
+
+    def reset(self) -> None:
+        self.no_feasible_count = 0
+        self.time_ns_collision = 0
+
+    def footprint(self, x: float, y: float, theta: float) -> object:
+        """The ego's collision shape at (x, y, theta)."""
+        p = self.profile
+        if p.disc:
+            return self._pycrcc.Circle(p.circle_radius_m, x, y)
+        return self._pycrcc.RectOBB(p.half_length_m, p.half_width_m, theta, x, y)
+
+    def collides_with_obstacle(self, shape: object, time_step: int) -> bool:
+        return bool(self.obstacle_checker.time_slice(int(time_step)).collide(shape))
+
+    def crosses_road_boundary(self, shape: object) -> bool:
+        return self.road_boundary is not None and bool(self.road_boundary.collide(shape))
+
+    def is_off_road(self, x: float, y: float) -> bool:
+        return not self.lanelet_network.find_lanelet_by_position([np.array([x, y])])[0]
+
+    def goal_met_except_time(self, x: float, y: float, theta: float, v: float) -> bool:
+        """Every goal condition holds when the time is taken to lie inside the goal's window."""
+        return bool(self.goal_check(x, y, theta, v, self.goal_end_step))
+
+    def check(self, x: float, y: float, theta: float, v: float, time_step: int,
+              plan_feasible: bool = True) -> EpisodeStatus:
+        """Check the ego's state at scenario step ``time_step``; ``plan_feasible`` False after a NO_FEASIBLE cycle."""
+        self.no_feasible_count = 0 if plan_feasible else self.no_feasible_count + 1
+        if not all(np.isfinite((x, y, theta, v))):
+            # A broken state cannot be checked against the world: count it as leaving the road.
+            return EpisodeStatus(True, False, "off_road", False, False, True, False, False, False)
+        t0 = time.perf_counter_ns()
+        shape = self.footprint(x, y, theta)
+        hit_obstacle = self.collides_with_obstacle(shape, time_step)
+        hit_boundary = (not hit_obstacle) and self.crosses_road_boundary(shape)
+        off_road = (not hit_obstacle) and (not hit_boundary) and self.is_off_road(x, y)
+        self.time_ns_collision += time.perf_counter_ns() - t0
+        if hit_obstacle or hit_boundary:
+            reason = "collision" if hit_obstacle else "road_boundary"
+            return EpisodeStatus(True, False, reason, False, True, False, False, False, False)
+        if off_road:
+            return EpisodeStatus(True, False, "off_road", False, False, True, False, False, False)
+        if self.goal_check(x, y, theta, v, int(time_step)):
+            return EpisodeStatus(True, False, "goal_reached", True, False, False, False, False, False)
+        if self.no_feasible_count >= self.no_feasible_cycles:
+            return EpisodeStatus(True, False, "no_feasible", False, False, False, False, False, True)
+        if time_step >= self.goal_end_step:
+            late = self.goal_met_except_time(x, y, theta, v)
+            return EpisodeStatus(True, False, "late_arrival" if late else "timeout", False, False, False, True,
+                                 late, False)
+        if time_step >= self.last_obstacle_step:
+            return EpisodeStatus(False, True, "end_of_data", False, False, False, False, False, False)
+        return EpisodeStatus(False, False, "", False, False, False, False, False, False)
+
+
+__all__ = ["EpisodeChecker", "EpisodeStatus", "create_obstacle_collision_checker", "create_road_boundary"]
