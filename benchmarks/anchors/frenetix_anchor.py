@@ -1,0 +1,291 @@
+"""frenetix 0.4.0 (TUM-AVS/Frenetix, C++ with Python bindings) set up the way Frenetix-Motion-Planner plans one step.
+
+What one timed cycle does (``FrenetixAnchor.cycle``), as ``ReactivePlannerCpp.plan`` in TUM-AVS/Frenetix-Motion-
+Planner does per planning step, minus its Python logging and its commonroad-drivability-checker collision loop:
+
+1. ``compute_initial_state``: the ego's Cartesian state -> curvilinear (s, s_dot, s_ddot), (d, d_dot, d_ddot);
+2. the sampling matrix: one row per end condition, the 13 columns of Frenetix-Motion-Planner's
+   ``generate_sampling_matrix`` [t0, T, s0, s_dot0, s_ddot0, s_dot_T, s_ddot_T=0, d0, d_dot0, d_ddot0, d_T,
+   d_dot_T=0, d_ddot_T=0] - filled into a preallocated array (cheaper than the planner's ``itertools.product``,
+   so frenetix is timed at its best);
+3. ``TrajectoryHandler.reset_Trajectories`` + ``generate_trajectories(matrix, lowVelocityMode=False)``: per row a
+   quartic in time for s(t) (end s_dot_T, s_ddot_T = 0) and a quintic in time for d(t) (end d_T, 0, 0);
+4. ``evaluate_all_current_functions(calculateAllCosts=True)`` (what the planner calls without multiprocessing; the
+   ``_concurrent`` variant is the multithreaded one and is not used), which per trajectory runs
+   - ``FillCoordinates`` (the "other" function): 31 states at dt = 0.1 s - s, s_dot, s_ddot, d, d_dot, d_ddot from
+     the polynomials, constant-velocity extension after T, d' and d'', the reference angle, curvature and its
+     derivative interpolated at s, and the Cartesian theta, kappa, kappa_dot, v, a, x, y
+     (``convertToCartesianCoords``);
+   - feasibility, exactly these four (``wholeTrajectory=False``, vehicle limits of CommonRoad vehicle 2 as
+     Frenetix-Motion-Planner passes them): ``CheckYawRateConstraint``, ``CheckAccelerationConstraint``,
+     ``CheckCurvatureConstraint``, ``CheckCurvatureRateConstraint``; each counts violating states, none exits
+     early;
+   - costs, exactly these six, on every trajectory (``calculateAllCosts=True``): ``CalculateLateralJerkCost``
+     and ``CalculateLongitudinalJerkCost`` (closed-form squared-jerk integrals of the polynomials),
+     ``CalculateDistanceToReferencePathCost`` (mean |d| with the end weighted 5x), ``CalculateVelocityOffsetCost``
+     (L2 norm of v - v_desired over all states; ``limit_to_t_min=False, norm_order=2`` as the current planner),
+     ``CalculateCollisionProbabilityFast`` (per state 1..30 and obstacle: skipped when the ego box is farther than
+     sqrt(50) m from the predicted centre, else five bivariate-normal box integrals - centre and four corners - of
+     the prediction's position covariance), ``CalculateDistanceToObstacleCost`` (sum of 1/dist^2 from each state
+     to each obstacle's current position);
+5. ``sort()`` (C++: feasible first, then by total cost) - the selection.
+
+Not timed (one-time setup, also outside the planner's per-step loop or done once here): building the
+``CoordinateSystemWrapper``, the handler and the function objects (Frenetix-Motion-Planner re-creates
+FillCoordinates and the prediction-dependent costs every step: leaving that out again favours frenetix).
+
+Threads: ``evaluate_all_current_functions`` is a plain loop on the calling thread. The handler owns a Taskflow
+executor whose worker threads only serve the ``_concurrent`` variant and stay idle here; libgomp (bundled) is
+capped by ``OMP_NUM_THREADS=1``, set before frenetix is imported, and the process is pinned to one core.
+
+Known differences from our planner (reported by the benchmark): frenetix's feasibility limits are the vehicle's
+physical ones (a <= 11.5 m/s^2, steering 1.066 rad, curvature rate 0.4 1/(m s)) while ours are comfort limits, so
+the feasible shares differ; frenetix computes every cost on every trajectory, ours only on the feasible ones in
+stage 2; its obstacle costs use the obstacle's current position (distance) and one predicted box (probability),
+ours the exact clearance to the footprint at every step and a risk field.
+
+Run: ``python -m mhhtof.benchmarks.anchors.frenetix_anchor --grids 8x10x10,8x20x20 --repeats 300`` prints JSON.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from mhhtof.benchmarks.anchors.harness import (
+    GRIDS,
+    BenchScene,
+    grid_name,
+    machine_description,
+    parse_grid,
+    pin_to_core,
+    single_thread_env,
+    summarise_ns,
+    thread_count,
+    time_cycles,
+)
+
+#: Names of the frenetix functions of one cycle (the keys frenetix reports in costMap / feasabilityMap).
+COST_NAMES: tuple[str, ...] = ("lateral_jerk", "longitudinal_jerk", "distance_to_reference_path",
+                               "velocity_offset", "prediction", "distance_to_obstacles")
+FEASIBILITY_NAMES: tuple[str, ...] = ("Yaw rate Constraint", "Acceleration Constraint", "Curvature Constraint",
+                                      "Curvature Rate Constraint")
+
+
+@dataclass(frozen=True)
+class FrenetixVehicle:
+    """CommonRoad vehicle 2 (BMW 320i) as Frenetix-Motion-Planner passes it to the feasibility checks."""
+
+    length_m: float = 4.508
+    """Body length [m]."""
+    width_m: float = 1.61
+    """Body width [m]."""
+    wb_front_axle_m: float = 1.1561957064
+    """Front axle to centre [m]."""
+    wb_rear_axle_m: float = 1.4227170936
+    """Rear axle to centre [m]; frenetix positions are the rear axle."""
+    a_max_mps2: float = 11.5
+    """Acceleration limit [m/s^2]."""
+    v_switch_mps: float = 7.319
+    """Switching velocity of the acceleration limit [m/s]."""
+    delta_max_rad: float = 1.066
+    """Steering limit [rad]."""
+    v_delta_max_radps: float = 0.4
+    """Steering-rate limit [rad/s]."""
+
+    @property
+    def wheelbase_m(self) -> float:
+        return self.wb_front_axle_m + self.wb_rear_axle_m
+
+
+#: Cost weights of Frenetix-Motion-Planner's default cost.yaml for the six functions (distance_to_obstacles is 0
+#: there, which would skip it; 1.0 keeps it in, as the issue lists it).
+COST_WEIGHTS: dict[str, float] = {"lateral_jerk": 1.0, "longitudinal_jerk": 1.0, "distance_to_reference_path": 3.0,
+                                  "velocity_offset": 1.0, "prediction": 200.0, "distance_to_obstacles": 1.0}
+
+
+class FrenetixAnchor:
+    """One frenetix planning problem: the bench scene at one end-condition grid (see the module docstring)."""
+
+    def __init__(self, scene: BenchScene, end_conditions: np.ndarray,
+                 vehicle: FrenetixVehicle | None = None) -> None:
+        import frenetix
+        import frenetix.trajectory_functions as trajectory_functions
+        import frenetix.trajectory_functions.cost_functions as cf
+        import frenetix.trajectory_functions.feasability_functions as ff
+
+        end_conditions = np.asarray(end_conditions, dtype=np.float64)
+        if end_conditions.ndim != 2 or end_conditions.shape[1] != 3 or len(end_conditions) == 0:
+            raise ValueError(f"end_conditions must be (n, 3) [T, s_dot_T, d_T], got shape {end_conditions.shape}")
+        if not np.all(np.isfinite(end_conditions)):
+            raise ValueError("end_conditions must be finite")
+        self.scene = scene
+        self.vehicle = vehicle or FrenetixVehicle()
+        veh = self.vehicle
+        self._frenetix = frenetix
+
+        # frenetix keeps Eigen::Ref views of some arrays (the obstacle matrix of the distance cost): every array
+        # handed to it is an attribute here, so it lives as long as the handler.
+        self._reference = np.ascontiguousarray(scene.reference_xy())
+        self.coordinate_system = frenetix.CoordinateSystemWrapper(self._reference)
+        self.handler = frenetix.TrajectoryHandler(dt=scene.dt_s)
+
+        # Horizon of FillCoordinates: frenetix sizes a trajectory as size_t(1 + horizon / dt), and 3.0 / 0.1 is
+        # 29.999..., so the horizon is given as (n_steps - 1 + 0.5) dt to get exactly n_steps states.
+        self.handler.add_function(trajectory_functions.FillCoordinates(
+            lowVelocityMode=False, initialOrientation=0.0, coordinateSystem=self.coordinate_system,
+            horizon=(scene.n_steps - 1 + 0.5) * scene.dt_s))
+
+        self.handler.add_feasability_function(ff.CheckYawRateConstraint(
+            deltaMax=veh.delta_max_rad, wheelbase=veh.wheelbase_m, wholeTrajectory=False))
+        self.handler.add_feasability_function(ff.CheckAccelerationConstraint(
+            switchingVelocity=veh.v_switch_mps, maxAcceleration=veh.a_max_mps2, wholeTrajectory=False))
+        self.handler.add_feasability_function(ff.CheckCurvatureConstraint(
+            deltaMax=veh.delta_max_rad, wheelbase=veh.wheelbase_m, wholeTrajectory=False))
+        self.handler.add_feasability_function(ff.CheckCurvatureRateConstraint(
+            wheelbase=veh.wheelbase_m, velocityDeltaMax=veh.v_delta_max_radps, wholeTrajectory=False))
+
+        w = COST_WEIGHTS
+        self._predictions = {1: self._predicted_object(1)}
+        obs = scene.obstacle_ahead
+        self._obstacle_positions = np.array([[obs.x_m, obs.y_m]], dtype=np.float64)
+        self.handler.add_cost_function(cf.CalculateLateralJerkCost("lateral_jerk", w["lateral_jerk"]))
+        self.handler.add_cost_function(cf.CalculateLongitudinalJerkCost("longitudinal_jerk",
+                                                                        w["longitudinal_jerk"]))
+        self.handler.add_cost_function(cf.CalculateDistanceToReferencePathCost(
+            "distance_to_reference_path", w["distance_to_reference_path"]))
+        self.handler.add_cost_function(cf.CalculateVelocityOffsetCost(
+            "velocity_offset", w["velocity_offset"], scene.v_desired_mps, scene.dt_s, scene.t_min_s, False, 2))
+        self.handler.add_cost_function(cf.CalculateCollisionProbabilityFast(
+            "prediction", w["prediction"], self._predictions, veh.length_m, veh.width_m, veh.wb_rear_axle_m))
+        self.handler.add_cost_function(cf.CalculateDistanceToObstacleCost(
+            "distance_to_obstacles", w["distance_to_obstacles"], self._obstacle_positions))
+
+        # frenetix's state is at the rear axle; the scene's ego centre is at the origin.
+        self._x0 = frenetix.CartesianPlannerState(np.array([-veh.wb_rear_axle_m, 0.0]), 0.0, scene.ego_v_mps,
+                                                  0.0, 0.0)
+        self.end_conditions = end_conditions
+        self._matrix = np.zeros((len(end_conditions), 13), dtype=np.float64)
+        self._matrix[:, 1] = end_conditions[:, 0]
+        self._matrix[:, 5] = end_conditions[:, 1]
+        self._matrix[:, 10] = end_conditions[:, 2]
+
+    @property
+    def n_candidates(self) -> int:
+        return len(self.end_conditions)
+
+    def _predicted_object(self, object_id: int) -> Any:
+        """The obstacle ahead as a frenetix PredictedObject: poses at t = dt .. n_steps dt (as the planner's
+        prediction list, whose entry i-1 is compared with trajectory state i), 6x6 covariances."""
+        fx = self._frenetix
+        scene = self.scene
+        obs = scene.obstacle_ahead
+        states = obs.states(scene.n_steps, scene.dt_s, first_step=1)
+        covs = scene.position_covariance(obs.theta_rad, (1 + np.arange(scene.n_steps)) * scene.dt_s)
+        poses = []
+        for k in range(scene.n_steps):
+            position = np.array([states[k, 0], states[k, 1], 0.0])
+            half = 0.5 * states[k, 2]
+            orientation = np.array([0.0, 0.0, np.sin(half), np.cos(half)])    # quaternion (x, y, z, w)
+            cov6 = np.zeros((6, 6), order="F")
+            cov6[:2, :2] = covs[k]
+            poses.append(fx.PoseWithCovariance(position, orientation, cov6))
+        return fx.PredictedObject(object_id, poses, obs.length_m, obs.width_m)
+
+    def cycle(self) -> None:
+        """One planning step: initial state, sampling matrix, generate, evaluate, select."""
+        fx = self._frenetix
+        initial = fx.compute_initial_state(self.coordinate_system, self._x0, self.vehicle.wheelbase_m, False)
+        lon = initial.x0_lon
+        lat = initial.x0_lat
+        m = self._matrix
+        m[:, 2] = lon[0]
+        m[:, 3] = lon[1]
+        m[:, 4] = lon[2]
+        m[:, 7] = lat[0]
+        m[:, 8] = lat[1]
+        m[:, 9] = lat[2]
+        self.handler.reset_Trajectories()
+        self.handler.generate_trajectories(m, False)
+        self.handler.evaluate_all_current_functions(True)
+        self.handler.sort()
+
+    def audit(self) -> dict[str, Any]:
+        """What the last cycle really evaluated (for the like-for-like check); run ``cycle`` first."""
+        n_states: set[int] = set()
+        cost_sets: set[tuple[str, ...]] = set()
+        feas_sets: set[tuple[str, ...]] = set()
+        n_valid = 0
+        best_cost = None
+        for trajectory in self.handler.get_sorted_trajectories():
+            if best_cost is None and trajectory.feasible:
+                best_cost = float(trajectory.cost)
+            n_valid += bool(trajectory.valid)
+            n_states.add(len(trajectory.cartesian.x))
+            cost_sets.add(tuple(sorted(trajectory.costMap)))
+            feas_sets.add(tuple(sorted(trajectory.feasabilityMap)))
+        n_feasible = int(self.handler.get_feasible_count())
+        n_infeasible = int(self.handler.get_infeasible_count())
+        return {
+            "candidates": self.n_candidates,
+            "evaluated": n_feasible + n_infeasible,
+            "feasible": n_feasible,
+            "valid": n_valid,
+            "states_per_candidate": sorted(n_states),
+            "cost_functions": sorted({name for names in cost_sets for name in names}),
+            "cost_functions_on_every_candidate": len(cost_sets) == 1,
+            "feasibility_functions": sorted({name for names in feas_sets for name in names}),
+            "best_feasible_cost": best_cost,
+        }
+
+
+def run(grids: list[tuple[int, int, int]], repeats: dict[str, int], warmup: int,
+        core: int | None) -> dict[str, Any]:
+    """Time frenetix at each grid in this process; ``repeats`` maps grid name -> timed cycles."""
+    single_thread_env()
+    pinned = pin_to_core(core)
+    import frenetix  # noqa: F401  (after the thread caps)
+    from importlib.metadata import version
+
+    scene = BenchScene()
+    out: dict[str, Any] = {"workloads": [], "machine": machine_description(), "pinned_core": pinned,
+                           "frenetix_version": version("frenetix")}
+    for grid in grids:
+        anchor = FrenetixAnchor(scene, scene.end_conditions(*grid))
+        anchor.cycle()
+        audit = anchor.audit()
+        samples = time_cycles(anchor.cycle, repeats[grid_name(grid)], warmup)
+        stats = summarise_ns(samples)
+        out["workloads"].append({"name": grid_name(grid), **audit,
+                                 **{f"frenetix_{k}": v for k, v in stats.items()},
+                                 "threads_in_process": thread_count()})
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description="Time frenetix 0.4.0 on the mhhtof bench scene; prints JSON.")
+    parser.add_argument("--grids", default=",".join(grid_name(g) for g in GRIDS))
+    parser.add_argument("--repeats", default="300",
+                        help="timed cycles: one number for every grid, or one per grid, comma-separated")
+    parser.add_argument("--warmup", type=int, default=20)
+    parser.add_argument("--core", type=int, default=None)
+    args = parser.parse_args(argv)
+    grids = [parse_grid(g) for g in args.grids.split(",") if g]
+    counts = [int(r) for r in args.repeats.split(",")]
+    if len(counts) == 1:
+        counts = counts * len(grids)
+    if len(counts) != len(grids):
+        raise ValueError(f"--repeats needs 1 or {len(grids)} values, got {len(counts)}")
+    result = run(grids, {grid_name(g): n for g, n in zip(grids, counts)}, args.warmup, args.core)
+    json.dump(result, sys.stdout)
+    sys.stdout.write("\n")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
