@@ -1,0 +1,187 @@
+"""PlannerConfig: every setting of the MHHTOF planner core (SPEC §1–8), one frozen dataclass.
+
+The cost constants (MTO, stage 1, stage 2, risk and their reference scales) live in ``CostConfig``
+(``runtime/cost_config.py``), embedded here as ``costs``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields, replace
+
+import numpy as np
+
+from mhhtof.runtime.cost_config import CostConfig
+from mhhtof.runtime.profiles import EgoProfile, get_profile
+
+#: Order of the six stage-2 weights (runtime/kernels/layout.py PHI_*).
+WEIGHT_NAMES: tuple[str, ...] = ("AE", "JM", "VO", "OPP", "RFP", "SC")
+
+
+def _default_costs_for(profile: EgoProfile) -> CostConfig:
+    maker = getattr(CostConfig, "for_profile", None)
+    if maker is not None:
+        return maker(profile.name) if profile.name in ("vehicle", "pedestrian") else CostConfig()
+    return CostConfig()
+
+
+@dataclass(frozen=True)
+class PlannerConfig:
+    """Planner settings. Build with ``PlannerConfig.for_profile("vehicle" | "pedestrian", **overrides)``."""
+
+    profile: EgoProfile
+    """Ego body and comfort limits (SPEC §1)."""
+    costs: CostConfig = field(default_factory=CostConfig)
+    """Cost constants and reference scales (SPEC §6–8)."""
+    dt_s: float = 0.1
+    """Time step of the candidate states [s]."""
+    horizon_s: float = 3.0
+    """Planning horizon H [s]; every candidate is extended to it (SPEC §3)."""
+    t_min_s: float = 1.1
+    """Shortest end time T of the grid [s] (T in linspace(t_min_s, horizon_s, n_t))."""
+    n_t: int = 8
+    """End-time samples n_T."""
+    n_v: int = 10
+    """End-speed samples n_v."""
+    n_d: int = 10
+    """End-offset samples n_d."""
+    lateral_spacing_m: float = 0.5
+    """Nominal spacing Delta_0 of adjacent end offsets d_T [m] (scaled by alpha_p, SPEC §3)."""
+    alpha_p_max: float = 1.2
+    """alpha_p at zero complexity (alpha_p = alpha_p_max - alpha_p_slope * c)."""
+    alpha_p_slope: float = 0.4
+    """Decrease of alpha_p from c = 0 to c = 1 (gives alpha_p in [0.8, 1.2] by default)."""
+    complexity_radius_m: float = 20.0
+    """Obstacles within this distance of the ego count for the density part of the complexity c [m]."""
+    complexity_obstacles_norm: float = 10.0
+    """Obstacle count within complexity_radius_m that makes the density part 1 [-]."""
+    complexity_kappa_norm_per_m: float = 0.1
+    """max |kappa| ahead that makes the curvature part 1 [1/m]."""
+    complexity_lookahead_m: float = 30.0
+    """Length of path ahead scanned for max |kappa| [m]."""
+    budget_ms: float | None = None
+    """Default stage-2 time budget per cycle [ms]; None = no deadline (all candidates evaluated)."""
+    use_mto: bool = True
+    """Include the MTO cost S_mto in stage 1 (SPEC §6)."""
+    stage2_chunk: int = 64
+    """Stage-2 candidates per kernel call between deadline checks (anytime, SPEC §7)."""
+    max_obstacles: int = 32
+    """Initial capacity of the obstacle buffers (grows when a cycle brings more) [-]."""
+    obstacle_range_m: float = 60.0
+    """Obstacles whose predicted footprint is farther than this from the ego everywhere are dropped [m]."""
+    continuity_pos_m: float = 0.3
+    """Start-state continuity: max position error to start from the previous trajectory [m] (SPEC §3)."""
+    continuity_vel_mps: float = 0.5
+    """Start-state continuity: max speed error to start from the previous trajectory [m/s] (SPEC §3)."""
+    off_path_max_m: float = 10.0
+    """|d| of the ego beyond which the planner answers ERROR_OFF_PATH [m]."""
+    emergency_decel_mps2: float | None = None
+    """Deceleration of the emergency braking trajectory [m/s^2]; None = the profile's a_max."""
+    refine_steps: int = 0
+    """Euler-Lagrange backtracking steps on (T, s_dot_T, d_T) of the chosen candidate; 0 = off (SPEC §6)."""
+    lambda_default: tuple[float, ...] = (1.0, 1.0, 1.0, 1.0, 1.0, 1.0)
+    """Default stage-2 weights lambda_0 [AE, JM, VO, OPP, RFP, SC] (the phi are normalised to O(1))."""
+    lambda_min: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    """Lower bounds of the weights."""
+    lambda_max: tuple[float, ...] = (5.0, 5.0, 5.0, 5.0, 5.0, 5.0)
+    """Upper bounds of the weights."""
+    sigma0_m: float = 0.2
+    """Obstacle position std at t = 0 [m] (SPEC §2)."""
+    sigma_rate_lon_mps: float = 0.3
+    """Growth of the longitudinal position std [m/s] (SPEC §2)."""
+    sigma_rate_lat_mps: float = 0.1
+    """Growth of the lateral position std [m/s] (SPEC §2)."""
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.profile, EgoProfile):
+            raise ValueError(f"PlannerConfig.profile must be an EgoProfile, got {type(self.profile).__name__}")
+        if not isinstance(self.costs, CostConfig):
+            raise ValueError(f"PlannerConfig.costs must be a CostConfig, got {type(self.costs).__name__}")
+        positive = ("dt_s", "horizon_s", "t_min_s", "lateral_spacing_m", "complexity_radius_m",
+                    "complexity_obstacles_norm", "complexity_kappa_norm_per_m", "complexity_lookahead_m",
+                    "obstacle_range_m", "continuity_pos_m", "continuity_vel_mps", "off_path_max_m")
+        for name in positive:
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+                    and value > 0):
+                raise ValueError(f"PlannerConfig.{name} must be a finite number > 0, got {value!r}")
+        for name in ("alpha_p_max", "alpha_p_slope", "sigma0_m", "sigma_rate_lon_mps", "sigma_rate_lat_mps"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
+                raise ValueError(f"PlannerConfig.{name} must be finite and >= 0, got {value!r}")
+        if self.alpha_p_max - self.alpha_p_slope <= 0:
+            raise ValueError("PlannerConfig.alpha_p_max - alpha_p_slope must be > 0 (alpha_p stays positive)")
+        if self.t_min_s > self.horizon_s:
+            raise ValueError("PlannerConfig.t_min_s must be <= horizon_s")
+        if self.t_min_s < 2 * self.dt_s:
+            raise ValueError("PlannerConfig.t_min_s must be at least two time steps")
+        steps = self.horizon_s / self.dt_s
+        if abs(steps - round(steps)) > 1e-6:
+            raise ValueError("PlannerConfig.horizon_s must be a whole number of dt_s")
+        for name in ("n_t", "n_v", "n_d"):
+            value = getattr(self, name)
+            if not (isinstance(value, int) and not isinstance(value, bool) and 1 <= value <= 1000):
+                raise ValueError(f"PlannerConfig.{name} must be an int in [1, 1000], got {value!r}")
+        for name in ("stage2_chunk", "max_obstacles"):
+            value = getattr(self, name)
+            if not (isinstance(value, int) and value >= 1):
+                raise ValueError(f"PlannerConfig.{name} must be an int >= 1, got {value!r}")
+        if not (isinstance(self.refine_steps, int) and 0 <= self.refine_steps <= 50):
+            raise ValueError(f"PlannerConfig.refine_steps must be an int in [0, 50], got {self.refine_steps!r}")
+        if self.budget_ms is not None and not (math.isfinite(self.budget_ms) and self.budget_ms > 0):
+            raise ValueError(f"PlannerConfig.budget_ms must be None or a finite number > 0, got {self.budget_ms!r}")
+        if self.emergency_decel_mps2 is not None and not (math.isfinite(self.emergency_decel_mps2)
+                                                          and self.emergency_decel_mps2 > 0):
+            raise ValueError("PlannerConfig.emergency_decel_mps2 must be None or finite and > 0")
+        for name in ("lambda_default", "lambda_min", "lambda_max"):
+            arr = np.asarray(getattr(self, name), dtype=np.float64)
+            if arr.shape != (6,) or not np.isfinite(arr).all() or (arr < 0).any():
+                raise ValueError(f"PlannerConfig.{name} must be 6 finite values >= 0 {WEIGHT_NAMES}")
+            object.__setattr__(self, name, tuple(float(v) for v in arr))
+        lo, de, hi = (np.asarray(getattr(self, n)) for n in ("lambda_min", "lambda_default", "lambda_max"))
+        if (lo > de).any() or (de > hi).any() or (lo >= hi).any():
+            raise ValueError("PlannerConfig needs lambda_min <= lambda_default <= lambda_max and min < max")
+        object.__setattr__(self, "use_mto", bool(self.use_mto))
+
+    @classmethod
+    def for_profile(cls, name: str | EgoProfile, **overrides) -> "PlannerConfig":
+        """The default config of a profile (``"vehicle"`` or ``"pedestrian"``) with field overrides."""
+        profile = name if isinstance(name, EgoProfile) else get_profile(name)
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(overrides) - known)
+        if unknown:
+            raise ValueError(f"PlannerConfig has no field(s) {unknown}")
+        defaults: dict = {"profile": profile, "costs": _default_costs_for(profile)}
+        if profile.name == "pedestrian":
+            # A sidewalk is ~2-3 m wide and a pedestrian is 0.7 m: finer end offsets, a tighter off-path
+            # limit, fewer obstacles for "crowded", tighter curvature for "complex" than a road.
+            defaults.update(lateral_spacing_m=0.2, off_path_max_m=5.0, complexity_obstacles_norm=8.0,
+                            complexity_kappa_norm_per_m=1.0, complexity_lookahead_m=6.0, obstacle_range_m=25.0)
+        defaults.update(overrides)
+        return cls(**defaults)
+
+    def with_overrides(self, **overrides) -> "PlannerConfig":
+        """A copy with some fields changed (validated again)."""
+        return replace(self, **overrides)
+
+    @property
+    def n_steps(self) -> int:
+        """States per candidate, horizon / dt + 1 (31 by default)."""
+        return int(round(self.horizon_s / self.dt_s)) + 1
+
+    @property
+    def n_candidates(self) -> int:
+        """Candidates per cycle, n_T * n_v * n_d (800 by default)."""
+        return self.n_t * self.n_v * self.n_d
+
+    @property
+    def emergency_decel(self) -> float:
+        """Deceleration of the emergency braking trajectory [m/s^2]."""
+        return self.profile.a_max_mps2 if self.emergency_decel_mps2 is None else float(self.emergency_decel_mps2)
+
+    def lambda_default_array(self) -> np.ndarray:
+        """float64 (6,) copy of lambda_default."""
+        return np.array(self.lambda_default, dtype=np.float64)
+
+
+__all__ = ["PlannerConfig", "WEIGHT_NAMES"]
