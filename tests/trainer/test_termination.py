@@ -1,0 +1,124 @@
+"""Termination (SPEC §9) on tiny constructed scenarios: collision, road boundary, off-road, goal, timeout,
+end of data — each ends the episode with the right terminated/truncated flag."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from commonroad.scenario.state import CustomState
+
+from crafted_scenarios import add_moving_car, add_static_car, planning_problem, straight_scenario
+from mhhtof.runtime.profiles import PEDESTRIAN, VEHICLE
+from mhhtof.trainer.termination import EpisodeChecker
+
+
+def _checker(scenario, problems, profile=VEHICLE, last_obstacle_step=100, exclude=()):
+    problem = next(iter(problems.planning_problem_dict.values()))
+
+    def goal_check(x, y, theta, v, t):
+        state = CustomState(position=np.array([x, y]), orientation=theta, velocity=v, time_step=int(t))
+        return problem.goal.is_reached(state)
+
+    interval = problem.goal.state_list[0].time_step
+    return EpisodeChecker(scenario, profile, goal_check, (interval.start, interval.end), last_obstacle_step,
+                          exclude_obstacle_ids=exclude)
+
+
+def test_free_road_keeps_running():
+    checker = _checker(straight_scenario(), planning_problem(150.0, (40, 50)))
+    status = checker.check(12.0, 0.0, 0.0, 5.0, 3)
+    assert not status.terminated and not status.truncated and status.reason == ""
+
+
+def test_static_obstacle_collision_terminates():
+    scenario = straight_scenario()
+    add_static_car(scenario, 20.0)
+    checker = _checker(scenario, planning_problem(150.0, (40, 50)))
+    assert not checker.check(12.0, 0.0, 0.0, 5.0, 1).terminated  # 8 m apart, footprints 4.5 m long
+    status = checker.check(17.0, 0.0, 0.0, 5.0, 2)
+    assert status.terminated and not status.truncated and status.collision and status.reason == "collision"
+
+
+def test_dynamic_obstacle_is_checked_at_its_own_time_step():
+    scenario = straight_scenario()
+    add_moving_car(scenario, 30.0, 10.0, 60)  # at x = 30 + k m at step k
+    checker = _checker(scenario, planning_problem(150.0, (40, 50)))
+    # the car is at x=50 at step 20: the ego at x=50 collides at step 20 but not at step 0 (car at 30)
+    assert checker.check(50.0, 0.0, 0.0, 5.0, 20).collision
+    assert not checker.check(50.0, 0.0, 0.0, 5.0, 0).terminated
+
+
+def test_excluded_obstacle_does_not_collide():
+    scenario = straight_scenario()
+    add_static_car(scenario, 20.0, obstacle_id=201)
+    checker = _checker(scenario, planning_problem(150.0, (40, 50)), exclude=[201])
+    assert not checker.check(20.0, 0.0, 0.0, 5.0, 1).terminated
+
+
+def test_road_boundary_and_off_road():
+    checker = _checker(straight_scenario(), planning_problem(150.0, (40, 50)))
+    crossing = checker.check(30.0, 2.0, 0.0, 5.0, 1)  # half the car over the left edge
+    assert crossing.terminated and crossing.collision and crossing.reason == "road_boundary"
+    gone = checker.check(30.0, 30.0, 0.0, 5.0, 1)  # entirely off the road
+    assert gone.terminated and gone.off_road and not gone.collision
+
+
+def test_goal_reached_terminates():
+    checker = _checker(straight_scenario(), planning_problem(12.0, (0, 50)))  # goal around the start
+    status = checker.check(12.0, 0.0, 0.0, 5.0, 1)
+    assert status.terminated and not status.truncated and status.goal_reached
+
+
+def test_goal_position_before_its_window_does_not_count():
+    checker = _checker(straight_scenario(), planning_problem(12.0, (20, 50)))
+    status = checker.check(12.0, 0.0, 0.0, 5.0, 5)
+    assert not status.terminated and not status.goal_reached
+
+
+def test_timeout_terminates_and_late_arrival_is_told_apart():
+    checker = _checker(straight_scenario(), planning_problem(100.0, (0, 5)))
+    status = checker.check(20.0, 0.0, 0.0, 5.0, 5)  # last goal step reached far from the goal
+    assert status.terminated and not status.truncated and status.timeout and not status.late_arrival
+    late = _checker(straight_scenario(), planning_problem(22.0, (0, 5)))
+    status = late.check(22.0, 0.0, 0.0, 5.0, 6)  # at the goal, one step too late
+    assert status.terminated and status.timeout and status.late_arrival and not status.goal_reached
+
+
+def test_end_of_obstacle_data_truncates():
+    checker = _checker(straight_scenario(), planning_problem(150.0, (0, 500)), last_obstacle_step=30)
+    assert not checker.check(20.0, 0.0, 0.0, 5.0, 29).truncated
+    status = checker.check(20.0, 0.0, 0.0, 5.0, 30)
+    assert status.truncated and not status.terminated and status.reason == "end_of_data"
+
+
+def test_no_feasible_cycles_terminate():
+    checker = _checker(straight_scenario(), planning_problem(150.0, (40, 50)))
+    for step in range(1, 5):
+        assert not checker.check(20.0, 0.0, 0.0, 5.0, step, plan_feasible=False).terminated
+    status = checker.check(20.0, 0.0, 0.0, 5.0, 5, plan_feasible=False)
+    assert status.terminated and status.no_feasible_limit
+    checker.reset()
+    assert not checker.check(20.0, 0.0, 0.0, 5.0, 6, plan_feasible=False).terminated
+
+
+def test_pedestrian_disc_footprint():
+    scenario = straight_scenario()
+    add_static_car(scenario, 20.0)
+    checker = _checker(scenario, planning_problem(150.0, (40, 50)), profile=PEDESTRIAN)
+    assert not checker.check(17.3, 0.0, 0.0, 1.0, 1).terminated  # disc front 17.65, car rear 17.75
+    assert not checker.check(17.3, 0.0, 1.5, 1.0, 2).terminated  # a disc has no heading
+    assert checker.check(17.5, 0.0, 0.0, 1.0, 3).collision  # disc front 17.85
+
+
+def test_non_finite_state_ends_the_episode():
+    checker = _checker(straight_scenario(), planning_problem(150.0, (40, 50)))
+    status = checker.check(float("nan"), 0.0, 0.0, 5.0, 1)
+    assert status.terminated and status.off_road
+
+
+def test_rejects_bad_arguments():
+    scenario, problems = straight_scenario(), planning_problem(150.0, (40, 50))
+    with pytest.raises(ValueError, match="goal_time_steps"):
+        EpisodeChecker(scenario, VEHICLE, lambda *a: False, (10, 5), 50)
+    with pytest.raises(ValueError, match="no_feasible_cycles"):
+        EpisodeChecker(scenario, VEHICLE, lambda *a: False, (0, 5), 50, no_feasible_cycles=0)
