@@ -1,0 +1,211 @@
+"""DCMM costs (SPEC §7): the stage-1 Frenet ranking cost J1 and the six stage-2 Cartesian terms phi.
+
+Integrals over the horizon use the trapezoid rule on the n_steps samples (step k at t = k dt), and every phi
+is divided by its fixed reference scale (CostConfig; rates are multiplied by H = (n_steps - 1) dt here).
+
+Stage 2, in PHI_* order (layout.py):
+  AE   int a^2 dt                       a = tangential acceleration (F_A)
+  JM   int j^2 dt                       j = tangential jerk (F_JERK)
+  VO   int |v - v_des| dt + (v_T - v_des)^2      v_T = speed at the last step (constant after T, SPEC §3)
+  OPP  int 1 / max(dx, floor)^2 dt      dx = min over obstacles of the exact clearance between the ego's
+                                        covering circles and the obstacle rectangle (geometry.py). Obstacles
+                                        whose footprint is certainly beyond DCMM_OPP_CUTOFF are skipped (a
+                                        step with none left adds 0 instead of at most 1/cutoff^2).
+  RFP  int sum_j mass of N(mu_j, Sigma_j) over the ego footprint dt; the footprint is the union of the
+                                        bounding boxes (in Sigma_j's principal frame) of the covering discs,
+                                        integrated exactly (risk.gaussian_box_chain_mass): an upper bound of
+                                        the disc mass, tight for a narrow Sigma. Obstacles whose mean lies more
+                                        than DCMM_GAUSS_CUTOFF sqrt(Tr Sigma) beyond the footprint are skipped
+                                        (neglected mass < Phi(-8) = 6e-16 each).
+  SC   int max(0, 1 - t/T) sum_j 1 / max(d_M, floor) dt, with the Mahalanobis distance over position and
+                                        velocity  d_M^2 = dp^T Sigma_j^-1 dp + |dv|^2 / sigma_v^2,
+                                        dp = ego - obstacle position, dv = ego - obstacle velocity (the
+                                        prediction carries no velocity covariance: sigma_v is a config value).
+                                        T = t_end (the planner passes the horizon H: every candidate is
+                                        extended to H, SPEC §3). Obstacles beyond DCMM_SC_CUTOFF are skipped.
+A zero weight skips its term (phi = 0). Kernels allocate nothing.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from mhhtof.runtime.kernels._jit import JIT, njit
+from mhhtof.runtime.kernels.geometry import ego_obstacle_clearance
+from mhhtof.runtime.kernels.layout import (
+    C_XX, C_XY, C_YY, F_A, F_D, F_D_PPP, F_JERK, F_S_D, F_S_DDD, F_THETA, F_V, F_X, F_Y, G_HALF_LENGTH,
+    G_HALF_WIDTH, O_THETA, O_V, O_X, O_Y, PHI_AE, PHI_JM, PHI_OPP, PHI_RFP, PHI_SC, PHI_VO,
+)
+from mhhtof.runtime.kernels.risk import gaussian_box_chain_mass, principal_axes
+
+# --- dcmm_params vector (CostConfig.dcmm_params) ------------------------------------------------------
+DCMM_REF_AE = 0           # AE reference rate [m^2/s^4]; scale = rate * H
+DCMM_REF_JM = 1           # JM reference rate [m^2/s^6]; scale = rate * H
+DCMM_REF_VO_SPEED = 2     # VO reference speed v_ref [m/s]
+DCMM_REF_VO_FRACTION = 3  # VO scale = fraction * (v_ref H + v_ref^2)
+DCMM_REF_OPP = 4          # OPP reference rate [1/m^2]; scale = rate * H
+DCMM_REF_RFP = 5          # RFP reference mass [-]; scale = mass * H
+DCMM_REF_SC = 6           # SC reference inverse distance [-]; scale = value * H
+DCMM_OPP_FLOOR = 7        # clearance floor of OPP [m] (0.1, SPEC §7)
+DCMM_OPP_CUTOFF = 8       # OPP footprint cut-off [m]
+DCMM_SC_CUTOFF = 9        # SC centre-distance cut-off [m]
+DCMM_SC_SIGMA_V = 10      # velocity std of SC's Mahalanobis distance [m/s]
+DCMM_SC_FLOOR = 11        # floor of d_M [-]
+DCMM_GAUSS_CUTOFF = 12    # RFP Gaussian cut-off in sqrt(Tr Sigma) [-]
+DCMM_K_J = 13             # stage 1: k_j
+DCMM_K_T = 14             # stage 1: k_T [1/s]
+DCMM_K_D = 15             # stage 1: k_d [1/m^2]
+DCMM_K_V = 16             # stage 1: k_v [s^2/m^2]
+DCMM_K_S = 17             # stage 1: k_s
+DCMM_W_MTO = 18           # stage 1: w_mto
+N_DCMM_PARAMS = 19
+
+
+@njit(**JIT)
+def stage1_cost(cand: np.ndarray, i: int, n_steps: int, dt: float, t_end: float, v_desired: float,
+                s_mto: float, dcmm_params: np.ndarray) -> float:
+    """J1 = J_d + k_s J_s + w_mto S_mto (SPEC §7) of candidate i with end time t_end = T [s].
+
+    J_d = k_j int d'''(s)^2 ds + k_T T + k_d d_T^2, with ds = s_dot dt;
+    J_s = k_j int s'''(t)^2 dt + k_T T + k_v (s_dot_T - v_desired)^2.
+    Both jerks vanish after T (SPEC §3 extension), so the integrals run over the whole horizon (trapezoid);
+    d_T and s_dot_T are the values at the last step (constant after T). s_mto: normalised MTO cost.
+    """
+    p = dcmm_params
+    int_d = 0.0
+    int_s = 0.0
+    last = n_steps - 1
+    for k in range(n_steps):
+        w = 0.5 * dt if (k == 0 or k == last) else dt
+        dppp = cand[i, F_D_PPP, k]
+        sddd = cand[i, F_S_DDD, k]
+        int_d += w * dppp * dppp * abs(cand[i, F_S_D, k])
+        int_s += w * sddd * sddd
+    d_t = cand[i, F_D, last]
+    dv = cand[i, F_S_D, last] - v_desired
+    j_d = p[DCMM_K_J] * int_d + p[DCMM_K_T] * t_end + p[DCMM_K_D] * d_t * d_t
+    j_s = p[DCMM_K_J] * int_s + p[DCMM_K_T] * t_end + p[DCMM_K_V] * dv * dv
+    return j_d + p[DCMM_K_S] * j_s + p[DCMM_W_MTO] * s_mto
+
+
+@njit(**JIT)
+def stage2_terms(cand: np.ndarray, i: int, n_steps: int, dt: float, t_end: float, v_desired: float,
+                 obs_state: np.ndarray, obs_cov: np.ndarray, obs_geom: np.ndarray, obs_valid: np.ndarray,
+                 n_obs: int, circle_offsets: np.ndarray, radius: float, weights: np.ndarray,
+                 dcmm_params: np.ndarray, phi_out: np.ndarray) -> None:
+    """The six normalised stage-2 terms of candidate i into phi_out (N_PHI,), PHI_* order (module doc).
+
+    cand (n_cand, N_FIELDS, n_steps); obstacle arrays as layout.py; circle_offsets (n_circles,) sorted;
+    weights (N_PHI,) lambda: a zero weight leaves its phi at 0 without computing it.
+    """
+    p = dcmm_params
+    do_ae = weights[PHI_AE] != 0.0
+    do_jm = weights[PHI_JM] != 0.0
+    do_vo = weights[PHI_VO] != 0.0
+    do_opp = weights[PHI_OPP] != 0.0 and n_obs > 0
+    do_rfp = weights[PHI_RFP] != 0.0 and n_obs > 0
+    do_sc = weights[PHI_SC] != 0.0 and n_obs > 0 and t_end > 0.0
+    do_obs = do_opp or do_rfp or do_sc
+    reach = 0.0
+    for c in range(circle_offsets.shape[0]):
+        if abs(circle_offsets[c]) > reach:
+            reach = abs(circle_offsets[c])
+    opp_floor = p[DCMM_OPP_FLOOR]
+    opp_cut = p[DCMM_OPP_CUTOFF]
+    sc_cut2 = p[DCMM_SC_CUTOFF] * p[DCMM_SC_CUTOFF]
+    inv_sv2 = 1.0 / (p[DCMM_SC_SIGMA_V] * p[DCMM_SC_SIGMA_V])
+    sc_floor = p[DCMM_SC_FLOOR]
+    g_cut2 = p[DCMM_GAUSS_CUTOFF] * p[DCMM_GAUSS_CUTOFF]
+    rfp_reach = reach + radius * math.sqrt(2.0)   # farthest point of the discs' bounding boxes
+    ae = 0.0
+    jm = 0.0
+    vo = 0.0
+    opp = 0.0
+    rfp = 0.0
+    sc = 0.0
+    last = n_steps - 1
+    for k in range(n_steps):
+        w = 0.5 * dt if (k == 0 or k == last) else dt
+        if do_ae:
+            a = cand[i, F_A, k]
+            ae += w * a * a
+        if do_jm:
+            j = cand[i, F_JERK, k]
+            jm += w * j * j
+        if do_vo:
+            vo += w * abs(cand[i, F_V, k] - v_desired)
+        if not do_obs:
+            continue
+        x = cand[i, F_X, k]
+        y = cand[i, F_Y, k]
+        theta = cand[i, F_THETA, k]
+        hx = math.cos(theta)
+        hy = math.sin(theta)
+        v = cand[i, F_V, k]
+        sc_w = 1.0 - k * dt / t_end if do_sc else 0.0
+        best = np.inf   # OPP: nearest clearance at this step
+        rfp_k = 0.0
+        sc_k = 0.0
+        for jo in range(n_obs):
+            if obs_valid[jo, k] == 0:
+                continue
+            mx = obs_state[jo, k, O_X]
+            my = obs_state[jo, k, O_Y]
+            dx = x - mx
+            dy = y - my
+            dist = math.sqrt(dx * dx + dy * dy)
+            if do_opp:
+                hl = obs_geom[jo, G_HALF_LENGTH]
+                hw = obs_geom[jo, G_HALF_WIDTH]
+                lower = dist - reach - radius - math.sqrt(hl * hl + hw * hw)   # clearance lower bound
+                if lower <= opp_cut and lower < best:
+                    cl = ego_obstacle_clearance(x, y, theta, circle_offsets, radius, mx, my,
+                                                obs_state[jo, k, O_THETA], hl, hw)
+                    if cl < best:
+                        best = cl
+            if do_rfp or sc_w > 0.0:
+                sxx = obs_cov[jo, k, C_XX]
+                sxy = obs_cov[jo, k, C_XY]
+                syy = obs_cov[jo, k, C_YY]
+                if do_rfp:
+                    gap = dist - rfp_reach
+                    if gap <= 0.0 or gap * gap <= g_cut2 * (sxx + syy):
+                        c, s, k1, k2 = principal_axes(sxx, sxy, syy)
+                        rfp_k += gaussian_box_chain_mass(mx, my, c, s, k1, k2, x, y, hx, hy, circle_offsets,
+                                                         radius, radius)
+                if sc_w > 0.0 and dist * dist <= sc_cut2:
+                    det = sxx * syy - sxy * sxy
+                    if det < 1e-24:
+                        det = 1e-24
+                    v_j = obs_state[jo, k, O_V]
+                    th_o = obs_state[jo, k, O_THETA]
+                    dvx = v * hx - v_j * math.cos(th_o)
+                    dvy = v * hy - v_j * math.sin(th_o)
+                    d2 = (syy * dx * dx - 2.0 * sxy * dx * dy + sxx * dy * dy) / det \
+                        + (dvx * dvx + dvy * dvy) * inv_sv2
+                    d_m = math.sqrt(d2) if d2 > 0.0 else 0.0
+                    if d_m < sc_floor:
+                        d_m = sc_floor
+                    sc_k += 1.0 / d_m
+        if do_opp and best < np.inf:
+            cl = best if best > opp_floor else opp_floor
+            opp += w / (cl * cl)
+        rfp += w * rfp_k
+        sc += w * sc_w * sc_k
+    horizon = last * dt
+    phi_out[PHI_AE] = ae / (p[DCMM_REF_AE] * horizon) if do_ae else 0.0
+    phi_out[PHI_JM] = jm / (p[DCMM_REF_JM] * horizon) if do_jm else 0.0
+    if do_vo:
+        dv_t = cand[i, F_V, last] - v_desired
+        v_ref = p[DCMM_REF_VO_SPEED]
+        phi_out[PHI_VO] = (vo + dv_t * dv_t) / (p[DCMM_REF_VO_FRACTION] * (v_ref * horizon + v_ref * v_ref))
+    else:
+        phi_out[PHI_VO] = 0.0
+    phi_out[PHI_OPP] = opp / (p[DCMM_REF_OPP] * horizon) if do_opp else 0.0
+    phi_out[PHI_RFP] = rfp / (p[DCMM_REF_RFP] * horizon) if do_rfp else 0.0
+    phi_out[PHI_SC] = sc / (p[DCMM_REF_SC] * horizon) if do_sc else 0.0
+
+
+__all__ = ["stage1_cost", "stage2_terms", "N_DCMM_PARAMS"] + [n for n in dir() if n.startswith("DCMM_")]
