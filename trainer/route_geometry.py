@@ -1,0 +1,211 @@
+"""Geometry between a CommonRoad lanelet network and the planner's world model (numpy + commonroad objects).
+
+Three steps of the scenario adapter (``mhhtof.trainer.scenario_adapter``) live here:
+
+* ``successor_route``: the fallback route when commonroad-route-planner finds none: follow the successors of
+  the initial lanelet (the one best aligned with the current heading) until a length is reached.
+* ``fit_path_window``: the route's centre line spans whole lanelets and can start far behind the ego (up to
+  160 m on the real files). We cut it to [s_ego - behind, s_end] and extend it by straight lines along the end
+  tangents when the route is shorter than that window (documented: beyond the map the corridor copies the
+  last mapped edges and the environment's off-road check decides).
+* ``corridor_offsets``: lane-edge offsets d_left > 0 > d_right at each reference sample, by casting the
+  sample's normal against the OUTER boundaries of the route's lanelets together with their same-direction
+  neighbours (so lane changes along the route stay inside the corridor, oncoming lanes stay outside). A bound
+  is outer when no lanelet of that set lies beside it. Samples whose rays hit nothing within ``max_offset_m``
+  (the straight extensions, gaps at junctions) take the offsets of the nearest sample that hit.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+def route_lanelet_set(network, lanelet_ids: list[int]) -> list[int]:
+    """The route's lanelets plus every adjacent same-direction lanelet (transitively), in a stable order."""
+    seen: dict[int, None] = {}
+    stack = list(lanelet_ids)
+    while stack:
+        lid = stack.pop(0)
+        if lid in seen:
+            continue
+        lanelet = network.find_lanelet_by_id(lid)
+        if lanelet is None:
+            continue
+        seen[lid] = None
+        if lanelet.adj_left is not None and lanelet.adj_left_same_direction:
+            stack.append(lanelet.adj_left)
+        if lanelet.adj_right is not None and lanelet.adj_right_same_direction:
+            stack.append(lanelet.adj_right)
+    return list(seen)
+
+
+def outer_boundary_segments(network, lanelet_ids: list[int]) -> np.ndarray:
+    """Segments (M, 4) [ax, ay, bx, by] of the bounds of ``lanelet_ids`` with no member lanelet beside them."""
+    members = set(lanelet_ids)
+    segs = []
+    for lid in lanelet_ids:
+        lanelet = network.find_lanelet_by_id(lid)
+        for vertices, adj, same in ((lanelet.left_vertices, lanelet.adj_left, lanelet.adj_left_same_direction),
+                                    (lanelet.right_vertices, lanelet.adj_right, lanelet.adj_right_same_direction)):
+            if adj is not None and same and adj in members:
+                continue  # an inner bound between two lanes of the corridor
+            v = np.asarray(vertices, dtype=np.float64)
+            if v.shape[0] >= 2:
+                segs.append(np.column_stack((v[:-1], v[1:])))
+    if not segs:
+        return np.zeros((0, 4))
+    return np.concatenate(segs)
+
+
+def _ray_hits(origins: np.ndarray, dirs: np.ndarray, segs: np.ndarray, max_range: float) -> np.ndarray:
+    """Smallest t in (0, max_range] with origin + t dir on a segment, per ray; inf where none. (N,)."""
+    n = origins.shape[0]
+    out = np.full(n, np.inf)
+    if segs.shape[0] == 0:
+        return out
+    a = segs[:, 0:2]
+    e = segs[:, 2:4] - a  # (M, 2)
+    block = max(1, 2_000_000 // segs.shape[0])
+    for start in range(0, n, block):
+        o = origins[start:start + block, None, :]  # (B, 1, 2)
+        d = dirs[start:start + block, None, :]
+        # Solve o + t d = a + u e  ->  t = cross(a - o, e) / cross(d, e), u = cross(a - o, d) / cross(d, e).
+        w = a[None, :, :] - o
+        denom = d[..., 0] * e[None, :, 1] - d[..., 1] * e[None, :, 0]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = (w[..., 0] * e[None, :, 1] - w[..., 1] * e[None, :, 0]) / denom
+            u = (w[..., 0] * d[..., 1] - w[..., 1] * d[..., 0]) / denom
+        ok = (np.abs(denom) > 1e-12) & (u >= -1e-9) & (u <= 1 + 1e-9) & (t > 1e-6) & (t <= max_range)
+        t = np.where(ok, t, np.inf)
+        out[start:start + block] = t.min(axis=1)
+    return out
+
+
+def corridor_offsets(x: np.ndarray, y: np.ndarray, theta: np.ndarray, segs: np.ndarray,
+                     max_offset_m: float, default_half_width_m: float,
+                     min_offset_m: float = 0.05) -> tuple[np.ndarray, np.ndarray, float]:
+    """(d_left (n,), d_right (n,), share of samples filled from neighbours) for the reference samples.
+
+    d_left >= min_offset_m and d_right <= -min_offset_m always, so the corridor is never empty.
+    """
+    origins = np.column_stack((x, y))
+    normals = np.column_stack((-np.sin(theta), np.cos(theta)))
+    left = _ray_hits(origins, normals, segs, max_offset_m)
+    right = _ray_hits(origins, -normals, segs, max_offset_m)
+    hit = np.isfinite(left) & np.isfinite(right)
+    n = x.shape[0]
+    if hit.any():
+        idx = np.flatnonzero(hit)
+        # nearest sample that hit on both sides (ties to the lower index)
+        pos = np.searchsorted(idx, np.arange(n))
+        lo = idx[np.clip(pos - 1, 0, idx.size - 1)]
+        hi = idx[np.clip(pos, 0, idx.size - 1)]
+        nearest = np.where(np.abs(np.arange(n) - lo) <= np.abs(hi - np.arange(n)), lo, hi)
+        left = np.where(hit, left, left[nearest])
+        right = np.where(hit, right, right[nearest])
+    else:
+        left = np.full(n, default_half_width_m)
+        right = np.full(n, default_half_width_m)
+    d_left = np.maximum(left, min_offset_m)
+    d_right = -np.maximum(right, min_offset_m)
+    return d_left, d_right, float(1.0 - hit.mean()) if n else 0.0
+
+
+def cumulative_length(points: np.ndarray) -> np.ndarray:
+    """Arc length (n,) [m] along a polyline (n, 2)."""
+    seg = np.hypot(np.diff(points[:, 0]), np.diff(points[:, 1]))
+    return np.concatenate(([0.0], np.cumsum(seg)))
+
+
+def project_on_polyline(points: np.ndarray, px: float, py: float) -> tuple[float, float]:
+    """(s, distance) [m] of the point's nearest projection on the polyline (n, 2), n >= 2."""
+    a = points[:-1]
+    e = points[1:] - a
+    len2 = np.einsum("ij,ij->i", e, e)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        u = np.clip(((px - a[:, 0]) * e[:, 0] + (py - a[:, 1]) * e[:, 1]) / len2, 0.0, 1.0)
+    u = np.where(len2 > 0, u, 0.0)
+    q = a + u[:, None] * e
+    dist = np.hypot(q[:, 0] - px, q[:, 1] - py)
+    i = int(np.argmin(dist))
+    s = cumulative_length(points)
+    return float(s[i] + u[i] * math.sqrt(len2[i])), float(dist[i])
+
+
+def _point_at(points: np.ndarray, s_all: np.ndarray, s: float) -> np.ndarray:
+    return np.array([np.interp(s, s_all, points[:, 0]), np.interp(s, s_all, points[:, 1])])
+
+
+def fit_path_window(points: np.ndarray, s_start: float, s_end: float, step_m: float = 1.0) -> np.ndarray:
+    """The polyline (n, 2) cut to arc lengths [s_start, s_end] and extended straight beyond its ends.
+
+    Extension uses the direction of the last (first) 2 m of the polyline, sampled every ``step_m``.
+    """
+    s_all = cumulative_length(points)
+    length = s_all[-1]
+    inner_lo, inner_hi = max(s_start, 0.0), min(s_end, length)
+    keep = (s_all > inner_lo) & (s_all < inner_hi)
+    core = np.vstack((_point_at(points, s_all, inner_lo), points[keep], _point_at(points, s_all, inner_hi)))
+    parts = []
+    if s_start < 0.0:
+        p0 = points[0]
+        ref = _point_at(points, s_all, min(2.0, length))
+        u = (p0 - ref) / max(np.linalg.norm(p0 - ref), 1e-9)
+        n_ext = int(math.ceil(-s_start / step_m))
+        parts.append(p0 + u * np.linspace(-s_start, 0.0, n_ext, endpoint=False)[:, None])
+    parts.append(core)
+    if s_end > length:
+        p1 = points[-1]
+        ref = _point_at(points, s_all, max(length - 2.0, 0.0))
+        u = (p1 - ref) / max(np.linalg.norm(p1 - ref), 1e-9)
+        n_ext = int(math.ceil((s_end - length) / step_m))
+        parts.append(p1 + u * np.linspace(s_end - length, 0.0, n_ext, endpoint=False)[::-1][:, None])
+    return np.vstack(parts)
+
+
+def successor_route(network, start_ids: list[int], heading_rad: float | None, min_length_m: float,
+                    max_lanelets: int = 50) -> list[int]:
+    """Lanelet ids from the best-aligned start lanelet along first successors until ``min_length_m`` [m].
+
+    Stops at the end of the network or when it would revisit a lanelet. Among several successors it takes
+    the one whose direction at its start changes the heading least (straight on, where there is one).
+    """
+    def direction(lanelet, at_start: bool) -> float:
+        c = np.asarray(lanelet.center_vertices)
+        p, q = (c[0], c[min(1, len(c) - 1)]) if at_start else (c[max(len(c) - 2, 0)], c[-1])
+        return math.atan2(q[1] - p[1], q[0] - p[0])
+
+    def turn(a: float, b: float) -> float:
+        return abs((b - a + math.pi) % (2 * math.pi) - math.pi)
+
+    if not start_ids:
+        return []
+    lanelets = [network.find_lanelet_by_id(i) for i in start_ids]
+    if heading_rad is not None:
+        lanelets.sort(key=lambda ll: turn(heading_rad, direction(ll, True)))
+    route = [lanelets[0].lanelet_id]
+    length = float(cumulative_length(np.asarray(lanelets[0].center_vertices))[-1])
+    current = lanelets[0]
+    while length < min_length_m and len(route) < max_lanelets and current.successor:
+        end_dir = direction(current, False)
+        nxt = sorted((network.find_lanelet_by_id(i) for i in current.successor),
+                     key=lambda ll: turn(end_dir, direction(ll, True)))[0]
+        if nxt.lanelet_id in route:
+            break
+        route.append(nxt.lanelet_id)
+        length += float(cumulative_length(np.asarray(nxt.center_vertices))[-1])
+        current = nxt
+    return route
+
+
+def concatenated_centerline(network, lanelet_ids: list[int]) -> np.ndarray:
+    """Centre vertices of consecutive lanelets joined into one polyline (n, 2), shared end points once."""
+    pts = []
+    for lid in lanelet_ids:
+        c = np.asarray(network.find_lanelet_by_id(lid).center_vertices, dtype=np.float64)
+        if pts and np.linalg.norm(pts[-1][-1] - c[0]) < 1e-6:
+            c = c[1:]
+        pts.append(c)
+    return np.vstack(pts)

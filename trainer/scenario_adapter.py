@@ -1,0 +1,470 @@
+"""CommonRoad scenario (commonroad-io XML) -> the planner's world model (SPEC §2, §9).
+
+``load_scenario(path, profile)`` reads the file and builds a :class:`ScenarioWorld`:
+
+* Reference path: commonroad-route-planner's ``RoutePlanner(...).plan_routes()`` and
+  ``ReferencePathPlanner(...).plan_shortest_reference_path(retrieve_shortest=True,
+  consider_least_lance_changes=True)``. For time-only goals the route planner itself returns a "survival"
+  route (no goal lanelet); when it finds no route at all we follow the initial lanelet's successors
+  (``route_source`` says which was used). The centre line is cut to [s_ego - 10 m, far enough] and extended
+  straight when it is too short (``route_geometry.fit_path_window``): "far enough" is the farther of the goal
+  and the distance reachable at v_max until the episode can last (goal end or obstacle data end, whichever is
+  first), plus one planning horizon at v_max and 10 m.
+* Corridor: lane-edge offsets from the lanelet bounds of the route and its same-direction neighbours
+  (``route_geometry.corridor_offsets``).
+* Obstacles: each dynamic obstacle's trajectory (initial state + ``prediction.trajectory.state_list``) as
+  arrays per scenario time step; static obstacles stand at every step. A dynamic obstacle whose first state is
+  the ego's initial state (within 0.5 m, 0.2 rad, 1 m/s) is the ego recorded twice and is dropped (reported in
+  ``dropped_obstacles``): OSC_PedestrianCollision-1_1 (obstacle 34) and DEU_AAH1-2_76900 (obstacle 10066).
+* Goal: its time interval, whether it has a position, the region's centre and its projection on the path; the
+  desired speed is the middle of the goal's velocity interval clipped to [0, v_max] when there is one, else
+  the profile's default. ``goal_reached`` asks commonroad's own ``GoalRegion.is_reached``.
+
+Unusable files raise :class:`ScenarioError` (a ValueError) with a message naming the file and the problem.
+Loaded worlds are cached per (file, modification time, profile, horizon); arrays are read-only, so a cached
+world can be shared by several environments.
+"""
+
+from __future__ import annotations
+
+import functools
+import logging
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from mhhtof.runtime.profiles import EgoProfile, get_profile
+from mhhtof.runtime.recording import sample_tracks
+from mhhtof.runtime.world_model import Corridor, EgoState, ObstacleSet, ObstacleType, ReferencePath
+from mhhtof.trainer import route_geometry as rg
+
+#: Path kept behind the ego's projection [m] (brief: the planner may project slightly behind it).
+BEHIND_EGO_M = 10.0
+#: Extra path beyond what the horizon needs [m].
+AHEAD_MARGIN_M = 10.0
+#: Rays from the reference path farther than this find no lane edge [m].
+MAX_EDGE_OFFSET_M = 15.0
+#: An obstacle this close to the ego's initial state (position [m], heading [rad], speed [m/s]) is the ego.
+SELF_MATCH_TOLERANCE = (0.5, 0.2, 1.0)
+
+_TYPE_MAP = {
+    "CAR": ObstacleType.CAR, "TAXI": ObstacleType.CAR, "PRIORITY_VEHICLE": ObstacleType.CAR,
+    "PARKED_VEHICLE": ObstacleType.CAR, "TRUCK": ObstacleType.TRUCK, "TRAIN": ObstacleType.TRUCK,
+    "BUS": ObstacleType.BUS, "MOTORCYCLE": ObstacleType.MOTORCYCLE, "BICYCLE": ObstacleType.BICYCLE,
+    "PEDESTRIAN": ObstacleType.PEDESTRIAN,
+}
+
+
+class ScenarioError(ValueError):
+    """A scenario file the environment cannot use (the message names the file and why)."""
+
+
+@dataclass(frozen=True, eq=False)
+class ScenarioWorld:
+    """A CommonRoad scenario as the planner's world model (see the module docstring). Arrays are read-only."""
+
+    name: str
+    """Scenario id, e.g. ``"ZAM_Tjunction-1_119_T-1"``."""
+    path: Path
+    """The XML file."""
+    profile: str
+    """Ego profile the world was built for."""
+    dt_s: float
+    """Scenario time step [s] (0.1, or 0.04 for DEU_AAH1-2)."""
+    scenario: Any
+    """The commonroad-io ``Scenario`` (for collision checks and rendering)."""
+    planning_problem: Any
+    """The commonroad-io ``PlanningProblem``."""
+    reference_path: ReferencePath
+    """The planner's reference path."""
+    reference_points: np.ndarray
+    """(N, 2) [m] points ``reference_path`` was built from (``ReferencePath.from_points``)."""
+    reference_ds_m: float
+    """Resampling step [m] used for ``reference_path``."""
+    corridor: Corridor
+    """Lane-edge offsets along ``reference_path.s``."""
+    corridor_filled_share: float
+    """Share of reference samples whose edges were copied from a neighbour (no lane bound hit) [0..1]."""
+    route_source: str
+    """``"route-planner"``, ``"route-planner-survival"`` (no goal lanelet) or ``"successor-fallback"``."""
+    route_lanelet_ids: tuple[int, ...]
+    """Lanelets of the route, start to end."""
+    initial_state: EgoState
+    """Ego at time step 0 (the planning problem's initial state)."""
+    v_desired_mps: float
+    """Desired speed [m/s]."""
+    obstacle_ids: list[int]
+    """Kept obstacles, in array order (dynamic first, then static)."""
+    obstacle_states: np.ndarray
+    """(K, n_total_steps, 4) [x, y, theta, v] per scenario time step (zeros where invalid)."""
+    obstacle_valid: np.ndarray
+    """(K, n_total_steps) bool."""
+    obstacle_static: np.ndarray
+    """(K,) bool: a static obstacle, present at every step (also beyond the data)."""
+    obstacle_length_m: np.ndarray
+    """(K,) footprint length [m] (circles: the diameter)."""
+    obstacle_width_m: np.ndarray
+    """(K,) footprint width [m]."""
+    obstacle_types: np.ndarray
+    """(K,) int64 ``ObstacleType`` values (static obstacles: STATIC)."""
+    dropped_obstacles: list[tuple[int, str]]
+    """(id, reason) of obstacles left out."""
+    goal_time_steps: tuple[int, int]
+    """The goal's time interval [start, end] in scenario steps (union over goal states)."""
+    has_position_goal: bool
+    """True when the goal constrains the position."""
+    goal_center_xy: np.ndarray | None
+    """(2,) centre of the goal region [m], or None."""
+    goal_s_m: float | None
+    """Goal centre projected on ``reference_path`` [m], or None."""
+    last_obstacle_step: int
+    """Last scenario time step with obstacle data (0 when there are no dynamic obstacles)."""
+
+    @property
+    def n_total_steps(self) -> int:
+        """Scenario time steps covered by the obstacle arrays."""
+        return int(self.obstacle_states.shape[1])
+
+    def obstacle_arrays(self, time_step: float, n_steps: int, dt_s: float = 0.1) -> tuple[np.ndarray, np.ndarray]:
+        """(states (K, n_steps, 4), valid (K, n_steps)) at planner times time_step * self.dt_s + k * dt_s."""
+        return sample_tracks(self.obstacle_states, self.obstacle_valid, self.obstacle_static, self.dt_s,
+                             float(time_step) * self.dt_s, n_steps, dt_s)
+
+    def obstacles_at(self, time_step: float, n_steps: int, dt_s: float = 0.1, **obstacle_set_kwargs) -> ObstacleSet:
+        """Predictions for the planner at scenario step ``time_step`` (fractional allowed), resampled to the
+        planner's ``dt_s`` when it differs from the scenario's; steps beyond the data are invalid."""
+        states, valid = self.obstacle_arrays(time_step, n_steps, dt_s)
+        return ObstacleSet.from_arrays(states, self.obstacle_length_m, self.obstacle_width_m, self.obstacle_types,
+                                       valid, dt_s=dt_s, **obstacle_set_kwargs)
+
+    def goal_reached(self, x: float, y: float, theta: float, v: float, time_step: int) -> bool:
+        """commonroad's ``planning_problem.goal.is_reached`` for the ego at (x, y, theta, v, time_step)."""
+        from commonroad.scenario.state import CustomState
+        state = CustomState(position=np.array([float(x), float(y)]), velocity=float(v),
+                            orientation=float(theta), time_step=int(time_step))
+        return bool(self.planning_problem.goal.is_reached(state))
+
+
+def load_scenario(path: str | Path, profile: str | EgoProfile = "vehicle", config=None, *,
+                  reference_ds_m: float = 0.5, use_cache: bool = True) -> ScenarioWorld:
+    """Read a CommonRoad XML file into a :class:`ScenarioWorld` for ``profile``; ScenarioError if unusable.
+
+    ``config`` (a ``PlannerConfig``) supplies the profile and horizon; without it the profile's defaults
+    and a 3 s horizon are used.
+    """
+    path = Path(path)
+    if config is not None:
+        prof, horizon_s = config.profile, float(config.horizon_s)
+    else:
+        prof, horizon_s = (get_profile(profile) if isinstance(profile, str) else profile), 3.0
+    if not path.is_file():
+        raise ScenarioError(f"{path}: scenario file does not exist")
+    stat = path.stat()
+    key = (str(path.resolve()), stat.st_mtime_ns, stat.st_size, prof, horizon_s, float(reference_ds_m))
+    if use_cache:
+        return _load_cached(*key)
+    return _load(path, prof, horizon_s, float(reference_ds_m))
+
+
+@functools.lru_cache(maxsize=64)
+def _load_cached(path: str, _mtime: int, _size: int, prof: EgoProfile, horizon_s: float,
+                 ds_m: float) -> ScenarioWorld:
+    return _load(Path(path), prof, horizon_s, ds_m)
+
+
+def _read(path: Path):
+    from commonroad.common.file_reader import CommonRoadFileReader
+    try:
+        scenario, problems = CommonRoadFileReader(str(path)).open()
+    except Exception as exc:  # lxml / ElementTree / commonroad parse errors all mean the same to us
+        raise ScenarioError(f"{path.name}: unreadable CommonRoad XML ({type(exc).__name__}: {exc})") from exc
+    if problems is None or not problems.planning_problem_dict:
+        raise ScenarioError(f"{path.name}: the file has no planning problem")
+    problem = problems.planning_problem_dict[sorted(problems.planning_problem_dict)[0]]
+    if not hasattr(problem.initial_state, "position"):
+        raise ScenarioError(f"{path.name}: the planning problem's initial state has no position")
+    return scenario, problem
+
+
+def _load(path: Path, prof: EgoProfile, horizon_s: float, ds_m: float) -> ScenarioWorld:
+    scenario, problem = _read(path)
+    name = path.stem  # the file's name: some files carry another id inside (OSC_PedestrianCollision: ZAM_OpenDrive-1)
+    dt = float(scenario.dt)
+    init = problem.initial_state
+    ego = EgoState(float(init.position[0]), float(init.position[1]), float(getattr(init, "orientation", 0.0)),
+                   float(getattr(init, "velocity", 0.0)), float(getattr(init, "acceleration", 0.0) or 0.0),
+                   float(getattr(init, "yaw_rate", 0.0) or 0.0))
+    if not ego.is_finite():
+        raise ScenarioError(f"{path.name}: the ego's initial state is not finite: {ego}")
+
+    ids, states, valid, static, lengths, widths, types, dropped = _obstacle_tracks(scenario, ego)
+    last_obstacle_step = max(0, states.shape[1] - 1) if np.any(~static) else 0
+
+    goal = _goal_info(problem)
+    t_end_steps = goal["time"][1]
+    if np.any(~static):
+        t_end_steps = min(t_end_steps, last_obstacle_step)
+    reach_m = prof.v_max_mps * max(t_end_steps, 0) * dt
+    horizon_m = prof.v_max_mps * horizon_s
+
+    lanelets, centre, source = _route(path.name, scenario, problem, ego, reach_m + horizon_m)
+    s_ego, _ = rg.project_on_polyline(centre, ego.x_m, ego.y_m)
+    s_goal_raw = None
+    if goal["center"] is not None:
+        s_goal_raw, _ = rg.project_on_polyline(centre, *goal["center"])
+    s_end = max(s_ego + reach_m, s_goal_raw if s_goal_raw is not None else -math.inf) + horizon_m + AHEAD_MARGIN_M
+    lanelets, centre = _extend_along_successors(scenario.lanelet_network, list(lanelets), centre, s_end)
+    points = rg.fit_path_window(centre, s_ego - BEHIND_EGO_M, s_end)
+    try:
+        ref = ReferencePath.from_points(points, ds_m=ds_m)
+    except ValueError as exc:  # a straight extension may cross the route where it curves back
+        points = rg.fit_path_window(centre, s_ego - BEHIND_EGO_M, min(s_end, rg.cumulative_length(centre)[-1]))
+        try:
+            ref = ReferencePath.from_points(points, ds_m=ds_m)
+        except ValueError:
+            raise ScenarioError(f"{path.name}: no usable reference path along the route: {exc}") from exc
+
+    network = scenario.lanelet_network
+    segs = rg.outer_boundary_segments(network, rg.route_lanelet_set(network, list(lanelets)))
+    d_left, d_right, filled = rg.corridor_offsets(ref.x, ref.y, ref.theta, segs, MAX_EDGE_OFFSET_M,
+                                                  max(1.5, prof.width_m))
+    corridor = Corridor(ref, d_left, d_right)
+
+    goal_s = None
+    if goal["center"] is not None:
+        goal_s = float(ref.project(*goal["center"])[0])
+    v_desired = _desired_speed(goal["velocity"], prof)
+
+    for arr in (points, states, valid, static, lengths, widths, types):
+        arr.setflags(write=False)
+    center = None if goal["center"] is None else np.array(goal["center"], dtype=np.float64)
+    if center is not None:
+        center.setflags(write=False)
+    return ScenarioWorld(
+        name=name, path=path, profile=prof.name, dt_s=dt, scenario=scenario, planning_problem=problem,
+        reference_path=ref, reference_points=points, reference_ds_m=ds_m, corridor=corridor,
+        corridor_filled_share=filled, route_source=source, route_lanelet_ids=tuple(int(i) for i in lanelets),
+        initial_state=ego, v_desired_mps=v_desired, obstacle_ids=ids, obstacle_states=states,
+        obstacle_valid=valid, obstacle_static=static, obstacle_length_m=lengths, obstacle_width_m=widths,
+        obstacle_types=types, dropped_obstacles=dropped, goal_time_steps=goal["time"],
+        has_position_goal=goal["center"] is not None, goal_center_xy=center, goal_s_m=goal_s,
+        last_obstacle_step=last_obstacle_step,
+    )
+
+
+def _route(fname: str, scenario, problem, ego: EgoState, min_length_m: float):
+    """(route lanelet ids, centre polyline (n, 2), source) — see the module docstring."""
+    from commonroad_route_planner.reference_path_planner import ReferencePathPlanner
+    from commonroad_route_planner.route_planner import RoutePlanner
+
+    network = scenario.lanelet_network
+    start_ids = network.find_lanelet_by_position([np.array([ego.x_m, ego.y_m])])[0]
+    if not start_ids:
+        dist = min((lanelet.polygon.shapely_object.distance(_shapely_point(ego.x_m, ego.y_m))
+                    for lanelet in network.lanelets), default=math.inf)
+        raise ScenarioError(f"{fname}: the ego starts off the map: its initial position ({ego.x_m:.1f}, "
+                            f"{ego.y_m:.1f}) lies on no lanelet (nearest lanelet {dist:.1f} m away)")
+    try:
+        planner = RoutePlanner(lanelet_network=network, planning_problem=problem, logging_level=logging.CRITICAL)
+        routes = planner.plan_routes()
+        path_planner = ReferencePathPlanner(lanelet_network=network, planning_problem=problem, routes=routes,
+                                            logging_level=logging.CRITICAL)
+        route = path_planner.plan_shortest_reference_path(retrieve_shortest=True,
+                                                          consider_least_lance_changes=True)
+        centre = np.asarray(route.reference_path, dtype=np.float64)
+        kind = getattr(getattr(route, "type_of_route", None), "value", None)
+        has_goal_lanelets = bool(getattr(planner, "_ids_lanelets_goal", []))
+        source = "route-planner" if (kind != "survival" and has_goal_lanelets) else "route-planner-survival"
+        if centre.ndim == 2 and centre.shape[0] >= 2 and np.isfinite(centre).all():
+            return list(route.lanelet_ids), centre, source
+    except Exception:  # the route planner raises bare ValueErrors/KeyErrors on unroutable maps
+        pass
+    lanelets = rg.successor_route(network, list(start_ids), ego.theta_rad, min_length_m)
+    if not lanelets:
+        raise ScenarioError(f"{fname}: no route from the ego's lanelet")
+    centre = rg.concatenated_centerline(network, lanelets)
+    if rg.cumulative_length(centre)[-1] < 1.0:
+        raise ScenarioError(f"{fname}: no route: the lanelets ahead of the ego are shorter than 1 m")
+    return lanelets, centre, "successor-fallback"
+
+
+def _extend_along_successors(network, lanelets: list[int], centre: np.ndarray, s_end: float):
+    """Route and centre line continued along the last lanelet's successors when shorter than ``s_end``.
+
+    The route planner stops at the goal lanelet; the road usually goes on, and following it beats a straight
+    extension (which ``fit_path_window`` still adds where the network ends).
+    """
+    deficit = s_end - rg.cumulative_length(centre)[-1]
+    last = network.find_lanelet_by_id(lanelets[-1]) if lanelets else None
+    if deficit <= 0 or last is None or not last.successor:
+        return lanelets, centre
+    heading = math.atan2(centre[-1, 1] - centre[-2, 1], centre[-1, 0] - centre[-2, 0])
+    extra = [i for i in rg.successor_route(network, list(last.successor), heading, deficit) if i not in lanelets]
+    if not extra:
+        return lanelets, centre
+    tail = rg.concatenated_centerline(network, extra)
+    if np.linalg.norm(tail[0] - centre[-1]) > 1.0:  # the route's end is not where its successor starts
+        return lanelets, centre
+    if np.linalg.norm(tail[0] - centre[-1]) < 1e-6:
+        tail = tail[1:]
+    return lanelets + extra, np.vstack((centre, tail))
+
+
+def _shapely_point(x: float, y: float):
+    import shapely.geometry
+    return shapely.geometry.Point(x, y)
+
+
+def _shape_dims(shape) -> tuple[float, float, np.ndarray]:
+    """(length, width, centre offset (2,) in the obstacle frame) of a commonroad shape [m]."""
+    from commonroad.geometry.shape import Circle, Polygon, Rectangle, ShapeGroup
+    if isinstance(shape, Rectangle):
+        return float(shape.length), float(shape.width), np.asarray(shape.center, dtype=np.float64)
+    if isinstance(shape, Circle):
+        return 2.0 * float(shape.radius), 2.0 * float(shape.radius), np.asarray(shape.center, dtype=np.float64)
+    if isinstance(shape, (Polygon, ShapeGroup)):
+        verts = (np.asarray(shape.vertices) if isinstance(shape, Polygon)
+                 else np.vstack([np.asarray(getattr(s, "vertices", [s.center])) for s in shape.shapes]))
+        lo, hi = verts.min(axis=0), verts.max(axis=0)
+        return float(hi[0] - lo[0]), float(hi[1] - lo[1]), 0.5 * (lo + hi)
+    raise TypeError(f"unsupported obstacle shape {type(shape).__name__}")
+
+
+def _obstacle_tracks(scenario, ego: EgoState):
+    """Kept obstacles as arrays (see ScenarioWorld) and the dropped ones with their reasons."""
+    dynamic = sorted(scenario.dynamic_obstacles, key=lambda o: o.obstacle_id)
+    stat_obs = sorted(scenario.static_obstacles, key=lambda o: o.obstacle_id)
+    tracks = []
+    for obs in dynamic:
+        st = [obs.initial_state]
+        pred = obs.prediction
+        traj = getattr(pred, "trajectory", None)
+        if traj is not None:
+            st = st + [s for s in traj.state_list if s.time_step > obs.initial_state.time_step]
+        tracks.append((obs, st))
+    n_total = max([int(st[-1].time_step) + 1 for _, st in tracks] + [1])
+    ids, rows, valid_rows, static, lengths, widths, types, dropped = [], [], [], [], [], [], [], []
+    pos_tol, ang_tol, v_tol = SELF_MATCH_TOLERANCE
+    for obs, st in tracks:
+        # The ego's own recording: an obstacle whose first state IS the ego's initial state (at step 0 it
+        # collides with the ego at once; appearing later it is the ego's logged trajectory, time-shifted).
+        s0 = st[0]
+        d = math.hypot(float(s0.position[0]) - ego.x_m, float(s0.position[1]) - ego.y_m)
+        dth = abs((float(getattr(s0, "orientation", ego.theta_rad) or 0.0) - ego.theta_rad + math.pi)
+                  % (2 * math.pi) - math.pi)
+        dv = abs(float(getattr(s0, "velocity", ego.v_mps) or 0.0) - ego.v_mps)
+        if d <= pos_tol and dth <= ang_tol and dv <= v_tol:
+            dropped.append((int(obs.obstacle_id),
+                            f"its state at time step {int(s0.time_step)} is the ego's initial state ({d:.2f} m, "
+                            f"{dth:.2f} rad, {dv:.2f} m/s apart): the ego recorded as an obstacle"))
+            continue
+        try:
+            length, width, offset = _shape_dims(obs.obstacle_shape)
+        except TypeError as exc:
+            dropped.append((int(obs.obstacle_id), str(exc)))
+            continue
+        arr = np.zeros((n_total, 4))
+        val = np.zeros(n_total, dtype=bool)
+        steps = np.array([int(s.time_step) for s in st])
+        xy = np.array([np.asarray(s.position, dtype=np.float64)[:2] for s in st])
+        theta = np.array([float(getattr(s, "orientation", np.nan) if getattr(s, "orientation", None) is not None
+                                else np.nan) for s in st])
+        vel = np.array([float(s.velocity) if getattr(s, "velocity", None) is not None else np.nan for s in st])
+        _fill_missing_kinematics(xy, theta, vel, steps, float(scenario.dt))
+        if np.any(offset != 0.0):  # shape centre offset from the state's position, in the obstacle frame
+            c, s_ = np.cos(theta), np.sin(theta)
+            xy = xy + np.column_stack((c * offset[0] - s_ * offset[1], s_ * offset[0] + c * offset[1]))
+        ok = (steps >= 0) & (steps < n_total) & np.isfinite(xy).all(axis=1)
+        arr[steps[ok], 0:2] = xy[ok]
+        arr[steps[ok], 2] = theta[ok]
+        arr[steps[ok], 3] = vel[ok]
+        val[steps[ok]] = True
+        ids.append(int(obs.obstacle_id))
+        rows.append(arr)
+        valid_rows.append(val)
+        static.append(False)
+        lengths.append(length)
+        widths.append(width)
+        types.append(int(_TYPE_MAP.get(obs.obstacle_type.name, ObstacleType.UNKNOWN)))
+    for obs in stat_obs:
+        try:
+            length, width, offset = _shape_dims(obs.obstacle_shape)
+        except TypeError as exc:
+            dropped.append((int(obs.obstacle_id), str(exc)))
+            continue
+        s0 = obs.initial_state
+        th = float(getattr(s0, "orientation", 0.0) or 0.0)
+        c, s_ = math.cos(th), math.sin(th)
+        x = float(s0.position[0]) + c * offset[0] - s_ * offset[1]
+        y = float(s0.position[1]) + s_ * offset[0] + c * offset[1]
+        arr = np.zeros((n_total, 4))
+        arr[:] = (x, y, th, 0.0)
+        ids.append(int(obs.obstacle_id))
+        rows.append(arr)
+        valid_rows.append(np.ones(n_total, dtype=bool))
+        static.append(True)
+        lengths.append(length)
+        widths.append(width)
+        types.append(int(ObstacleType.STATIC))
+    k = len(ids)
+    states = np.array(rows).reshape(k, n_total, 4) if k else np.zeros((0, n_total, 4))
+    valid = np.array(valid_rows).reshape(k, n_total) if k else np.zeros((0, n_total), dtype=bool)
+    np.nan_to_num(states, copy=False)
+    valid &= np.isfinite(states).all(axis=2)
+    return (ids, states, valid, np.array(static, dtype=bool), np.array(lengths, dtype=np.float64),
+            np.array(widths, dtype=np.float64), np.array(types, dtype=np.int64), dropped)
+
+
+def _fill_missing_kinematics(xy: np.ndarray, theta: np.ndarray, vel: np.ndarray, steps: np.ndarray,
+                             dt: float) -> None:
+    """Heading and speed from finite differences of the positions where the file leaves them out (in place)."""
+    if np.isnan(theta).any() or np.isnan(vel).any():
+        if xy.shape[0] >= 2:
+            t = steps * dt
+            vx = np.gradient(xy[:, 0], t)
+            vy = np.gradient(xy[:, 1], t)
+        else:
+            vx = vy = np.zeros(xy.shape[0])
+        theta[np.isnan(theta)] = np.arctan2(vy, vx)[np.isnan(theta)]
+        vel[np.isnan(vel)] = np.hypot(vx, vy)[np.isnan(vel)]
+
+
+def _shape_center(shape) -> np.ndarray:
+    from commonroad.geometry.shape import ShapeGroup
+    if isinstance(shape, ShapeGroup):
+        return np.mean([np.asarray(s.center, dtype=np.float64) for s in shape.shapes], axis=0)
+    return np.asarray(shape.center, dtype=np.float64)
+
+
+def _goal_info(problem) -> dict:
+    """time (start, end) union over goal states; center (x, y) of the first positional state or None;
+    velocity (lo, hi) of the first state that has one or None."""
+    states = problem.goal.state_list
+    starts, ends, center, velocity = [], [], None, None
+    for gs in states:
+        ts = getattr(gs, "time_step", None)
+        if ts is not None:
+            starts.append(int(math.floor(getattr(ts, "start", ts))))
+            ends.append(int(math.ceil(getattr(ts, "end", ts))))
+        if center is None and getattr(gs, "position", None) is not None:
+            center = tuple(float(c) for c in _shape_center(gs.position))
+        if velocity is None and getattr(gs, "velocity", None) is not None:
+            v = gs.velocity
+            velocity = (float(getattr(v, "start", v)), float(getattr(v, "end", v)))
+    time = (min(starts), max(ends)) if starts else (0, 0)
+    return {"time": time, "center": center, "velocity": velocity}
+
+
+def _desired_speed(velocity: tuple[float, float] | None, prof: EgoProfile) -> float:
+    """Middle of the goal's velocity interval clipped to [0, v_max]; the profile default without one."""
+    if velocity is None:
+        return float(prof.v_desired_mps)
+    lo = min(max(velocity[0], 0.0), prof.v_max_mps)
+    hi = min(max(velocity[1], 0.0), prof.v_max_mps)
+    return float(0.5 * (lo + hi))
+
+
+__all__ = ["ScenarioError", "ScenarioWorld", "load_scenario", "BEHIND_EGO_M", "SELF_MATCH_TOLERANCE"]
