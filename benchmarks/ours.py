@@ -1,0 +1,252 @@
+"""Our planner on the bench scene: the like-for-like workload, the full MHHTOF cycle, first-call and allocation checks.
+
+Run in a process of its own (``python -m mhhtof.benchmarks.ours ...``, started by ``mhhtof.benchmarks.planner``),
+pinned to one core with Numba at one thread.
+
+Like-for-like (against frenetix, ``anchors/frenetix_anchor.py``): ``PlannerConfig.for_profile("vehicle", n_t, n_v,
+n_d, use_mto=False)``, the scene's one obstacle ahead, weights zero except VO, OPP and RFP - the closest
+equivalents of frenetix's velocity offset, distance-to-obstacle and collision-probability costs; frenetix's lateral
+and longitudinal jerk and distance-to-reference costs correspond to our stage 1 (J_d, J_s), which always runs; no
+time budget, so every feasible candidate is evaluated in stage 2. Feasibility checks ours: speed, acceleration,
+jerk, curvature, yaw rate, corridor, 1 - kappa_r d > 0 and exact circle-OBB collision (SPEC §5) - a superset of
+frenetix's four.
+
+Full cycle: the default vehicle config (MTO on, both DCMM stages, default weights lambda_0) with the scene's ten
+obstacles, at each grid.
+
+One timed cycle is one ``Planner.plan`` call: candidate generation from the measured state through selection.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+import tracemalloc
+from typing import Any
+
+import numpy as np
+
+from mhhtof.benchmarks.anchors.harness import (
+    GRIDS,
+    BenchScene,
+    ObstacleSpec,
+    grid_name,
+    machine_description,
+    parse_grid,
+    pin_to_core,
+    single_thread_env,
+    summarise_ns,
+    thread_count,
+    time_cycles,
+)
+
+#: Stage-2 terms that stand in for frenetix's velocity offset, distance-to-obstacle and collision probability.
+LIKE_FOR_LIKE_TERMS: tuple[str, ...] = ("VO", "OPP", "RFP")
+
+
+def _obstacle_type(kind: str) -> int:
+    from mhhtof.runtime.world_model import ObstacleType
+    return int({"car": ObstacleType.CAR, "pedestrian": ObstacleType.PEDESTRIAN, "bicycle": ObstacleType.BICYCLE,
+                "static": ObstacleType.STATIC}.get(kind, ObstacleType.UNKNOWN))
+
+
+def build_obstacles(scene: BenchScene, specs: tuple[ObstacleSpec, ...], n_steps: int) -> Any:
+    """Our ObstacleSet of constant-velocity predictions (step k at t0 + k dt)."""
+    from mhhtof.runtime.world_model import ObstacleSet
+    states = np.stack([spec.states(n_steps, scene.dt_s) for spec in specs])
+    return ObstacleSet.from_arrays(
+        states, np.array([s.length_m for s in specs]), np.array([s.width_m for s in specs]),
+        np.array([_obstacle_type(s.kind) for s in specs], dtype=np.int64), dt_s=scene.dt_s,
+        sigma0_m=scene.sigma0_m, sigma_rate_lon_mps=scene.sigma_rate_lon_mps,
+        sigma_rate_lat_mps=scene.sigma_rate_lat_mps)
+
+
+class OursWorkload:
+    """A constructed planner with its inputs for one workload; ``cycle`` is one timed planning step."""
+
+    def __init__(self, scene: BenchScene, grid: tuple[int, int, int], full_cycle: bool) -> None:
+        from mhhtof.runtime.config import WEIGHT_NAMES, PlannerConfig
+        from mhhtof.runtime.planner import Planner
+        from mhhtof.runtime.world_model import Corridor, EgoState, ReferencePath
+
+        n_t, n_v, n_d = grid
+        if full_cycle:
+            config = PlannerConfig.for_profile("vehicle", n_t=n_t, n_v=n_v, n_d=n_d)
+            weights = config.lambda_default_array()
+            specs = (scene.obstacle_ahead,) + tuple(scene.extra_obstacles)
+        else:
+            config = PlannerConfig.for_profile("vehicle", n_t=n_t, n_v=n_v, n_d=n_d, use_mto=False, budget_ms=None)
+            defaults = config.lambda_default_array()
+            weights = np.zeros(len(WEIGHT_NAMES))
+            for name in LIKE_FOR_LIKE_TERMS:
+                i = WEIGHT_NAMES.index(name)
+                weights[i] = defaults[i] if defaults[i] > 0 else 1.0
+            specs = (scene.obstacle_ahead,)
+        self.config = config
+        self.weights = np.ascontiguousarray(weights, dtype=np.float64)
+        self.reference = ReferencePath.from_points(scene.reference_xy(), ds_m=scene.path_ds_m)
+        self.corridor = Corridor.constant(self.reference, scene.d_left_m, scene.d_right_m)
+        self.obstacles = build_obstacles(scene, specs, config.n_steps)
+        self.ego = EgoState(0.0, 0.0, 0.0, scene.ego_v_mps, 0.0, 0.0)
+        self.planner = Planner(config, self.reference, self.corridor)
+        self.result = self.planner.new_result()
+        self.status = None
+
+    def cycle(self) -> None:
+        self.status = self.planner.plan(self.ego, self.obstacles, self.weights, self.result, t_s=0.0,
+                                        budget_ms=None)
+
+    def counts(self) -> dict[str, Any]:
+        r = self.result
+        return {
+            "candidates": int(getattr(r, "n_candidates", self.config.n_candidates)),
+            "feasible": int(getattr(r, "n_feasible", -1)),
+            "collision_free": int(getattr(r, "n_collision_free", -1)),
+            "evaluated": int(getattr(r, "n_evaluated", -1)),
+            "status": int(self.status) if self.status is not None else None,
+            "status_name": getattr(self.status, "name", str(self.status)),
+        }
+
+
+def _nrt_allocations() -> int | None:
+    """Allocations made so far by Numba's runtime (arrays created inside kernels), None where unavailable."""
+    try:
+        from numba.core.runtime import rtsys
+        return int(rtsys.get_allocation_stats().alloc)
+    except Exception:  # pragma: no cover - depends on the numba build
+        return None
+
+
+def allocation_check(workload: OursWorkload, cycles: int) -> dict[str, Any]:
+    """Steady-state allocation per cycle: Python/NumPy heap (tracemalloc) and Numba runtime (NRT) allocations.
+
+    ``tracemalloc_peak_bytes_per_cycle`` is the largest rise of traced memory within one cycle above its start
+    (any Python object counts, so a few hundred bytes of glue are expected; a candidate-sized array would be
+    >= 8 * n_candidates bytes); ``tracemalloc_retained_bytes_per_cycle`` what stays allocated after it.
+    """
+    for _ in range(3):
+        workload.cycle()
+    nrt_before = _nrt_allocations()
+    tracemalloc.start()
+    try:
+        peaks = []
+        start_total, _ = tracemalloc.get_traced_memory()
+        for _ in range(cycles):
+            before, _ = tracemalloc.get_traced_memory()
+            tracemalloc.reset_peak()
+            workload.cycle()
+            _, peak = tracemalloc.get_traced_memory()
+            peaks.append(peak - before)
+        end_total, _ = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    nrt_after = _nrt_allocations()
+    nrt = None if nrt_before is None or nrt_after is None else (nrt_after - nrt_before) / cycles
+    return {
+        "tracemalloc_peak_bytes_per_cycle": int(max(peaks)),
+        "tracemalloc_retained_bytes_per_cycle": float(end_total - start_total) / cycles,
+        "numba_nrt_allocations_per_cycle": nrt,
+        "cycles": cycles,
+    }
+
+
+def run(grids: list[tuple[int, int, int]], repeats: dict[str, int], warmup: int, core: int | None,
+        full_cycle: bool, alloc_cycles: int) -> dict[str, Any]:
+    """Time our planner at each grid (like-for-like and, with ``full_cycle``, the full cycle) in this process."""
+    single_thread_env()
+    pinned = pin_to_core(core)
+    import numba
+    numba.set_num_threads(1)
+
+    scene = BenchScene()
+    out: dict[str, Any] = {"workloads": [], "pinned_core": pinned, "machine": machine_description(),
+                           "numba_version": numba.__version__, "numpy_version": np.__version__}
+    for grid in grids:
+        name = grid_name(grid)
+        entry: dict[str, Any] = {"name": name}
+        kinds = [("ours", False)] + ([("full_cycle", True)] if full_cycle else [])
+        for label, full in kinds:
+            t0 = time.perf_counter_ns()
+            workload = OursWorkload(scene, grid, full)
+            workload.cycle()
+            entry[f"{label}_first_cycle_ms"] = (time.perf_counter_ns() - t0) / 1e6
+            samples = time_cycles(workload.cycle, repeats[name], warmup)
+            stats = summarise_ns(samples)
+            entry.update({f"{label}_{k}": v for k, v in stats.items()})
+            entry[f"{label}_counts"] = workload.counts()
+            if alloc_cycles > 0:
+                entry[f"{label}_allocation"] = allocation_check(workload, alloc_cycles)
+            del workload
+        out["workloads"].append(entry)
+    out["threads_in_process"] = thread_count()
+    return out
+
+
+def first_call(grid: tuple[int, int, int]) -> dict[str, Any]:
+    """Import, construct and run one full cycle from a fresh interpreter; times each step (ms)."""
+    t0 = time.perf_counter_ns()
+    single_thread_env()
+    import mhhtof.runtime.planner  # noqa: F401
+    t1 = time.perf_counter_ns()
+    workload = OursWorkload(BenchScene(), grid, True)
+    t2 = time.perf_counter_ns()
+    workload.cycle()
+    t3 = time.perf_counter_ns()
+    workload.cycle()
+    t4 = time.perf_counter_ns()
+    return {"import_ms": (t1 - t0) / 1e6, "construct_ms": (t2 - t1) / 1e6, "first_plan_ms": (t3 - t2) / 1e6,
+            "second_plan_ms": (t4 - t3) / 1e6, "total_to_first_plan_ms": (t3 - t0) / 1e6,
+            "numba_cache_dir": os.environ.get("NUMBA_CACHE_DIR")}
+
+
+def first_call_subprocess(grid: tuple[int, int, int], cache_dir: str | None, timeout_s: float) -> dict[str, Any]:
+    """``first_call`` in a fresh interpreter; ``cache_dir`` sets NUMBA_CACHE_DIR (an empty folder = cold)."""
+    env = dict(os.environ)
+    if cache_dir is not None:
+        env["NUMBA_CACHE_DIR"] = cache_dir
+    t0 = time.perf_counter_ns()
+    proc = subprocess.run([sys.executable, "-m", "mhhtof.benchmarks.ours", "first-call", "--grid", grid_name(grid)],
+                          capture_output=True, text=True, env=env, timeout=timeout_s)
+    wall_ms = (time.perf_counter_ns() - t0) / 1e6
+    if proc.returncode != 0:
+        raise RuntimeError(f"first-call subprocess failed (rc {proc.returncode}):\n{proc.stderr[-3000:]}")
+    result = json.loads(proc.stdout.strip().splitlines()[-1])
+    result["process_wall_ms"] = wall_ms
+    return result
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description="Time our planner on the mhhtof bench scene; prints JSON.")
+    sub = parser.add_subparsers(dest="command", required=True)
+    p_run = sub.add_parser("run")
+    p_run.add_argument("--grids", default=",".join(grid_name(g) for g in GRIDS))
+    p_run.add_argument("--repeats", default="300", help="one number, or one per grid, comma-separated")
+    p_run.add_argument("--warmup", type=int, default=20)
+    p_run.add_argument("--core", type=int, default=None)
+    p_run.add_argument("--no-full-cycle", action="store_true")
+    p_run.add_argument("--alloc-cycles", type=int, default=20)
+    p_first = sub.add_parser("first-call")
+    p_first.add_argument("--grid", default="8x10x10")
+    args = parser.parse_args(argv)
+    if args.command == "first-call":
+        result = first_call(parse_grid(args.grid))
+    else:
+        grids = [parse_grid(g) for g in args.grids.split(",") if g]
+        counts = [int(r) for r in args.repeats.split(",")]
+        if len(counts) == 1:
+            counts = counts * len(grids)
+        if len(counts) != len(grids):
+            raise ValueError(f"--repeats needs 1 or {len(grids)} values, got {len(counts)}")
+        result = run(grids, {grid_name(g): n for g, n in zip(grids, counts)}, args.warmup, args.core,
+                     not args.no_full_cycle, args.alloc_cycles)
+    json.dump(result, sys.stdout)
+    sys.stdout.write("\n")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
