@@ -30,13 +30,18 @@ Planner does per planning step, minus its Python logging and its commonroad-driv
      to each obstacle's current position);
 5. ``sort()`` (C++: feasible first, then by total cost) - the selection.
 
+Also reported: the same cycle with ``calculateAllCosts=False`` (costs on feasible trajectories only, as our
+stage 2 does) and the median of each phase.
+
 Not timed (one-time setup, also outside the planner's per-step loop or done once here): building the
 ``CoordinateSystemWrapper``, the handler and the function objects (Frenetix-Motion-Planner re-creates
 FillCoordinates and the prediction-dependent costs every step: leaving that out again favours frenetix).
 
-Threads: ``evaluate_all_current_functions`` is a plain loop on the calling thread. The handler owns a Taskflow
-executor whose worker threads only serve the ``_concurrent`` variant and stay idle here; libgomp (bundled) is
-capped by ``OMP_NUM_THREADS=1``, set before frenetix is imported, and the process is pinned to one core.
+Threads: ``evaluate_all_current_functions`` is a plain loop on the calling thread. Building the anchor starts
+idle worker threads (the handler's Taskflow executor, which only serves the ``_concurrent`` variant, and library
+pools); none of them works during a cycle - unpinned, the process's CPU time over wall time while cycling at
+10,000 candidates measured 1.000. libgomp (bundled) is capped by ``OMP_NUM_THREADS=1``, set before frenetix is
+imported, and the process is pinned to one core.
 
 Known differences from our planner (reported by the benchmark): frenetix's feasibility limits are the vehicle's
 physical ones (a <= 11.5 m/s^2, steering 1.066 rad, curvature rate 0.4 1/(m s)) while ours are comfort limits, so
@@ -197,10 +202,9 @@ class FrenetixAnchor:
             poses.append(fx.PoseWithCovariance(position, orientation, cov6))
         return fx.PredictedObject(object_id, poses, obs.length_m, obs.width_m)
 
-    def cycle(self) -> None:
-        """One planning step: initial state, sampling matrix, generate, evaluate, select."""
-        fx = self._frenetix
-        initial = fx.compute_initial_state(self.coordinate_system, self._x0, self.vehicle.wheelbase_m, False)
+    def _fill_matrix(self) -> np.ndarray:
+        initial = self._frenetix.compute_initial_state(self.coordinate_system, self._x0, self.vehicle.wheelbase_m,
+                                                       False)
         lon = initial.x0_lon
         lat = initial.x0_lat
         m = self._matrix
@@ -210,10 +214,43 @@ class FrenetixAnchor:
         m[:, 7] = lat[0]
         m[:, 8] = lat[1]
         m[:, 9] = lat[2]
+        return m
+
+    def cycle(self) -> None:
+        """One planning step: initial state, sampling matrix, generate, evaluate (all costs), select."""
+        m = self._fill_matrix()
         self.handler.reset_Trajectories()
         self.handler.generate_trajectories(m, False)
         self.handler.evaluate_all_current_functions(True)
         self.handler.sort()
+
+    def cycle_feasible_costs_only(self) -> None:
+        """As ``cycle`` but costs only on feasible trajectories (``calculateAllCosts=False``), as our stage 2."""
+        m = self._fill_matrix()
+        self.handler.reset_Trajectories()
+        self.handler.generate_trajectories(m, False)
+        self.handler.evaluate_all_current_functions(False)
+        self.handler.sort()
+
+    def phase_breakdown(self, repeats: int) -> dict[str, float]:
+        """Median time of each phase of ``cycle`` [ms] (separately timed, so their sum is not the cycle)."""
+        from time import perf_counter_ns
+
+        phases: dict[str, list[int]] = {"initial_state_and_matrix": [], "generate": [], "evaluate": [], "sort": []}
+        for _ in range(repeats):
+            t0 = perf_counter_ns()
+            m = self._fill_matrix()
+            t1 = perf_counter_ns()
+            self.handler.reset_Trajectories()
+            self.handler.generate_trajectories(m, False)
+            t2 = perf_counter_ns()
+            self.handler.evaluate_all_current_functions(True)
+            t3 = perf_counter_ns()
+            self.handler.sort()
+            t4 = perf_counter_ns()
+            for key, value in zip(phases, (t1 - t0, t2 - t1, t3 - t2, t4 - t3)):
+                phases[key].append(value)
+        return {f"{key}_ms_median": float(np.median(v)) / 1e6 for key, v in phases.items()}
 
     def audit(self) -> dict[str, Any]:
         """What the last cycle really evaluated (for the like-for-like check); run ``cycle`` first."""
@@ -259,11 +296,15 @@ def run(grids: list[tuple[int, int, int]], repeats: dict[str, int], warmup: int,
         anchor = FrenetixAnchor(scene, scene.end_conditions(*grid))
         anchor.cycle()
         audit = anchor.audit()
-        samples = time_cycles(anchor.cycle, repeats[grid_name(grid)], warmup)
-        stats = summarise_ns(samples)
+        n = repeats[grid_name(grid)]
+        stats = summarise_ns(time_cycles(anchor.cycle, n, warmup))
+        feasible_only = summarise_ns(time_cycles(anchor.cycle_feasible_costs_only, max(1, n // 3), warmup))
         out["workloads"].append({"name": grid_name(grid), **audit,
                                  **{f"frenetix_{k}": v for k, v in stats.items()},
+                                 "frenetix_feasible_costs_only_ms_median": feasible_only["ms_median"],
+                                 "frenetix_phases": anchor.phase_breakdown(max(3, n // 5)),
                                  "threads_in_process": thread_count()})
+        del anchor      # its Taskflow executor's idle worker threads go with it
     return out
 
 
