@@ -43,6 +43,11 @@ pools); none of them works during a cycle - unpinned, the process's CPU time ove
 10,000 candidates measured 1.000. libgomp (bundled) is capped by ``OMP_NUM_THREADS=1``, set before frenetix is
 imported, and the process is pinned to one core.
 
+Sensitivity: the collision-probability cost dominates frenetix's time once predicted states come within its
+sqrt(50) m gate. With the obstacle ahead at 25 m (the scene's default, 4 m/s against the ego's 8 m/s) frenetix
+took 6.9 ms at 800 candidates on the development machine; at 40 m (no state in the gate) 5.0 ms, at 20 m 11 ms,
+at 15 m 23 ms, at 10 m 56 ms. The 25 m scene therefore times frenetix near its cheapest.
+
 Known differences from our planner (reported by the benchmark): frenetix's feasibility limits are the vehicle's
 physical ones (a <= 11.5 m/s^2, steering 1.066 rad, curvature rate 0.4 1/(m s)) while ours are comfort limits, so
 the feasible shares differ; frenetix computes every cost on every trajectory, ours only on the feasible ones in
