@@ -1,0 +1,506 @@
+"""Host side of the serial link: non-blocking guidance, acknowledged CONFIG, heartbeat, loss, reconnect.
+
+SPEC §16. One background I/O thread owns the pyserial port; callers never touch it:
+
+- :meth:`Link.send_guidance` encodes the frame in the caller's thread (a few µs) and appends it to a
+  bounded queue; it never blocks. When the queue is full the OLDEST queued GUIDANCE is dropped (GUIDANCE
+  is idempotent state: the newest one is what matters) and counted.
+- :meth:`Link.send_config` sends CONFIG and waits for the matching ACK, retransmitting 3 times 50 ms
+  apart (defaults); :meth:`Link.send_config_async` returns a ``concurrent.futures.Future`` instead.
+- A HEARTBEAT goes out every second (and at once after every (re)open). The link is CONNECTED while
+  device HEARTBEATs arrive, LOST after 3 s without one, RECONNECTING while the port is gone: on
+  ``SerialException`` / ``OSError`` the port is closed and reopened with exponential back-off.
+- :attr:`Link.counters` is a consistent snapshot of every counter.
+
+Writes go through ``os.write`` on the port's non-blocking file descriptor after ``select`` reports it
+writable: pyserial's own ``write`` with ``write_timeout=0`` spins when the driver buffer is full (it
+retries EAGAIN in a loop), which would stall the I/O thread. Ports without a file descriptor
+(``loop://``, ``socket://`` on some platforms) fall back to polling.
+"""
+
+from __future__ import annotations
+
+import collections
+import enum
+import os
+import select
+import threading
+import time
+from concurrent.futures import Future
+from dataclasses import dataclass, field
+from typing import Callable, NamedTuple
+
+import serial
+
+from mhhtof.firmware_io.framing import Frame, FrameDecoder, decode_message, encode_message
+from mhhtof.firmware_io.messages_generated import (
+    Ack,
+    AckResult,
+    Config,
+    DeviceStatus,
+    Guidance,
+    Heartbeat,
+    Role,
+    StatusBits,
+)
+
+
+_SENT_COUNTER = {"guidance": "guidance_sent", "config": "config_sent", "heartbeat": "heartbeats_sent"}
+
+
+class LinkState(enum.Enum):
+    CLOSED = "closed"  # not started, or stopped
+    RECONNECTING = "reconnecting"  # port not open; retrying with back-off
+    WAITING = "waiting"  # port open, no device HEARTBEAT yet
+    CONNECTED = "connected"  # device HEARTBEATs arriving
+    LOST = "lost"  # port open but no device HEARTBEAT for loss_timeout_s
+
+
+@dataclass(frozen=True)
+class LinkConfig:
+    """Serial link settings (SPEC §16)."""
+
+    port: str
+    """Serial device path or pyserial URL (``/dev/ttyACM0``, the simulator's symlink, ``loop://``)."""
+    baud: int = 115200
+    """Baud rate, 8N1 (a pty ignores it)."""
+    queue_capacity: int = 8
+    """Queued frames at most; a full queue drops the oldest GUIDANCE."""
+    heartbeat_period_s: float = 1.0
+    """Host HEARTBEAT period [s]."""
+    loss_timeout_s: float = 3.0
+    """Declare the link LOST after this long without a device HEARTBEAT [s]."""
+    config_retries: int = 3
+    """CONFIG retransmissions after the first try when no ACK comes."""
+    config_retry_interval_s: float = 0.05
+    """Wait for an ACK before retransmitting CONFIG [s]."""
+    backoff_min_s: float = 0.02
+    """First reconnect delay after the port vanished [s]; doubled per failed attempt."""
+    backoff_max_s: float = 1.0
+    """Longest reconnect delay [s]."""
+    tx_buffer_bytes: int = 1024
+    """Bytes handed to the driver ahead of time; the rest waits in the (droppable) queue."""
+    poll_interval_s: float = 0.001
+    """Polling period for ports without a file descriptor [s]."""
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.port, str) or not self.port:
+            raise ValueError("port: must be a non-empty path or URL")
+        if self.baud <= 0:
+            raise ValueError(f"baud: {self.baud} must be > 0")
+        if self.queue_capacity < 1:
+            raise ValueError(f"queue_capacity: {self.queue_capacity} must be >= 1")
+        for name in ("heartbeat_period_s", "loss_timeout_s", "config_retry_interval_s", "backoff_min_s",
+                     "poll_interval_s"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name}: {getattr(self, name)} must be > 0 s")
+        if self.backoff_max_s < self.backoff_min_s:
+            raise ValueError("backoff_max_s: must be >= backoff_min_s")
+        if self.config_retries < 0:
+            raise ValueError("config_retries: must be >= 0")
+        if self.tx_buffer_bytes < 64:
+            raise ValueError("tx_buffer_bytes: must hold at least one 64-byte frame")
+
+
+class LinkCounters(NamedTuple):
+    """Snapshot of the link's counters."""
+
+    frames_sent: int  # frames handed to the driver
+    bytes_sent: int
+    guidance_queued: int
+    guidance_sent: int
+    guidance_dropped: int  # oldest GUIDANCE dropped from a full queue
+    config_sent: int  # CONFIG transmissions, retries included
+    config_retried: int
+    config_acked: int
+    config_failed: int  # no ACK after every retry, or ACK result not OK
+    heartbeats_sent: int
+    heartbeats_received: int
+    frames_received: int
+    crc_errors: int
+    framing_errors: int
+    overflow_errors: int
+    length_errors: int
+    unknown_id_errors: int
+    rx_seq_gaps: int  # device frames missing by sequence number
+    reconnects: int  # successful reopens after the port vanished
+    open_failures: int
+    port_errors: int  # times the port failed under us
+    losses: int  # CONNECTED -> LOST transitions
+
+
+class ConfigResult(NamedTuple):
+    """Outcome of :meth:`Link.send_config`."""
+
+    ok: bool
+    result: AckResult | None  # None: no ACK came
+    attempts: int
+    rtt_ns: int | None  # CONFIG -> ACK round trip of the acknowledged attempt
+
+
+@dataclass
+class _PendingConfig:
+    msg: Config
+    future: Future
+    attempts: int = 0
+    deadline_ns: int = 0
+    sent_ns: dict[int, int] = field(default_factory=dict)  # seq -> perf_counter_ns of that attempt
+
+
+class Link:
+    """The host end of the serial link. ``with Link(LinkConfig(port)) as link: link.send_guidance(g)``."""
+
+    def __init__(self, config: LinkConfig, on_message: Callable[[Frame, NamedTuple], None] | None = None) -> None:
+        self.config = config
+        self._on_message = on_message
+        self._lock = threading.Lock()
+        self._changed = threading.Condition(self._lock)
+        self._guidance: collections.deque[bytes] = collections.deque()
+        self._control: collections.deque[tuple[str, bytes]] = collections.deque()
+        self._config_requests: collections.deque[_PendingConfig] = collections.deque()
+        self._pending: _PendingConfig | None = None
+        self._seq = 0
+        self._c = collections.Counter()
+        self._state = LinkState.CLOSED
+        self._state_since_ns = time.perf_counter_ns()
+        self._device_status: DeviceStatus | None = None
+        self._running = False
+        self._thread: threading.Thread | None = None
+        self._wake_r, self._wake_w = os.pipe()
+        os.set_blocking(self._wake_r, False)
+        os.set_blocking(self._wake_w, False)
+        self._decoder = FrameDecoder()
+        self._t0_ns = time.perf_counter_ns()
+        self._last_rx_seq: int | None = None
+        self._last_hb_rx_ns = 0
+
+    # ------------------------------------------------------------------ public API (any thread)
+    def start(self) -> Link:
+        if self._running:
+            return self
+        self._running = True
+        self._set_state(LinkState.RECONNECTING)
+        self._thread = threading.Thread(target=self._run, name="mhhtof-link", daemon=True)
+        self._thread.start()
+        return self
+
+    def stop(self) -> None:
+        """Stop the I/O thread and close the port (pending CONFIGs fail)."""
+        self._running = False
+        self._wake()
+        if self._thread is not None:
+            self._thread.join(timeout=5.0)
+            self._thread = None
+        with self._lock:
+            pending = ([self._pending] if self._pending else []) + list(self._config_requests)
+            self._pending = None
+            self._config_requests.clear()
+        for p in pending:
+            if not p.future.done():
+                p.future.set_result(ConfigResult(False, None, p.attempts, None))
+        self._set_state(LinkState.CLOSED)
+
+    def close(self) -> None:
+        self.stop()
+        for fd in (self._wake_r, self._wake_w):
+            try:
+                os.close(fd)
+            except OSError:
+                pass
+
+    def __enter__(self) -> Link:
+        return self.start()
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def send_guidance(self, msg: Guidance) -> bool:
+        """Queue one GUIDANCE; never blocks. False when it displaced an older queued GUIDANCE."""
+        with self._lock:
+            frame = encode_message(msg, self._seq)
+            self._seq = (self._seq + 1) & 0xFF
+            self._c["guidance_queued"] += 1
+            dropped = False
+            if len(self._guidance) + len(self._control) >= self.config.queue_capacity and self._guidance:
+                self._guidance.popleft()
+                self._c["guidance_dropped"] += 1
+                dropped = True
+            self._guidance.append(frame)
+        self._wake()
+        return not dropped
+
+    def send_config_async(self, msg: Config) -> Future:
+        """Send CONFIG; the future resolves to a :class:`ConfigResult` after the ACK or the last retry."""
+        fut: Future = Future()
+        with self._lock:
+            self._config_requests.append(_PendingConfig(msg, fut))
+        self._wake()
+        return fut
+
+    def send_config(self, msg: Config) -> ConfigResult:
+        """Send CONFIG and wait for its ACK (at most (1 + retries) x retry interval, plus queueing)."""
+        return self.send_config_async(msg).result()
+
+    @property
+    def state(self) -> LinkState:
+        return self._state
+
+    @property
+    def counters(self) -> LinkCounters:
+        with self._lock:
+            c = self._c
+            d = self._decoder.counters
+            return LinkCounters(c["frames_sent"], c["bytes_sent"], c["guidance_queued"], c["guidance_sent"],
+                                c["guidance_dropped"], c["config_sent"], c["config_retried"], c["config_acked"],
+                                c["config_failed"], c["heartbeats_sent"], c["heartbeats_received"], d.frames_ok,
+                                d.crc_errors, d.framing_errors, d.overflow_errors, d.length_errors,
+                                d.unknown_id_errors, c["rx_seq_gaps"], c["reconnects"], c["open_failures"],
+                                c["port_errors"], c["losses"])
+
+    @property
+    def device_status(self) -> DeviceStatus | None:
+        """The last DEVICE_STATUS received, if any."""
+        return self._device_status
+
+    @property
+    def queue_depth(self) -> int:
+        with self._lock:
+            return len(self._guidance) + len(self._control)
+
+    def wait_for_state(self, states: LinkState | tuple[LinkState, ...], timeout_s: float) -> bool:
+        """Block until the state is one of ``states``; False on timeout."""
+        wanted = states if isinstance(states, tuple) else (states,)
+        with self._changed:
+            return self._changed.wait_for(lambda: self._state in wanted, timeout=timeout_s)
+
+    def flush(self, timeout_s: float) -> bool:
+        """Block until every queued frame has been handed to the driver; False on timeout."""
+        with self._changed:
+            return self._changed.wait_for(lambda: not self._guidance and not self._control and not self._tx_busy,
+                                          timeout=timeout_s)
+
+    # ------------------------------------------------------------------ I/O thread
+    _tx_busy = False
+
+    def _wake(self) -> None:
+        try:
+            os.write(self._wake_w, b"\x01")
+        except (BlockingIOError, OSError):
+            pass  # a wake-up is already pending (pipe full) or we are closing
+
+    def _set_state(self, state: LinkState) -> None:
+        with self._changed:
+            if state is not self._state:
+                if state is LinkState.LOST and self._state is LinkState.CONNECTED:
+                    self._c["losses"] += 1
+                self._state = state
+                self._state_since_ns = time.perf_counter_ns()
+                self._changed.notify_all()
+
+    def _next_seq(self) -> int:
+        seq = self._seq
+        self._seq = (seq + 1) & 0xFF
+        return seq
+
+    def _queue_heartbeat(self, now: int) -> None:
+        bits = StatusBits.PEER_LOST if self._state is LinkState.LOST else 0
+        hb = Heartbeat(int(Role.HOST), ((now - self._t0_ns) // 1_000_000) & 0xFFFFFFFF, int(bits))
+        with self._lock:
+            self._control.append(("heartbeat", encode_message(hb, self._next_seq())))
+
+    def _open(self) -> serial.SerialBase | None:
+        try:
+            port = serial.serial_for_url(self.config.port, baudrate=self.config.baud, timeout=0, write_timeout=0)
+        except (serial.SerialException, OSError, ValueError):
+            with self._lock:
+                self._c["open_failures"] += 1
+            return None
+        return port
+
+    def _run(self) -> None:
+        backoff = 0.0  # first open: try at once
+        ever_opened = False
+        while self._running:
+            if backoff > 0:
+                self._sleep(backoff)
+                if not self._running:
+                    break
+            port = self._open()
+            if port is None:
+                backoff = min(max(2 * backoff, self.config.backoff_min_s), self.config.backoff_max_s)
+                continue
+            if ever_opened:
+                with self._lock:
+                    self._c["reconnects"] += 1
+            ever_opened = True
+            backoff = 0.0
+            try:
+                self._serve(port)
+            except (serial.SerialException, OSError):
+                with self._lock:
+                    self._c["port_errors"] += 1
+                backoff = self.config.backoff_min_s
+            finally:
+                try:
+                    port.close()
+                except (serial.SerialException, OSError):
+                    pass
+            if self._running:
+                self._set_state(LinkState.RECONNECTING)
+
+    def _sleep(self, seconds: float) -> None:
+        try:
+            r, _, _ = select.select([self._wake_r], [], [], seconds)
+            if r:
+                os.read(self._wake_r, 4096)
+        except (OSError, ValueError):
+            time.sleep(seconds)
+
+    def _serve(self, port: serial.SerialBase) -> None:
+        """Run the open port until it fails (raises) or the link stops."""
+        cfg = self.config
+        try:
+            fd: int | None = port.fileno()
+        except (AttributeError, NotImplementedError, serial.SerialException, OSError):
+            fd = None
+        self._decoder.reset()
+        self._last_rx_seq = None
+        now = time.perf_counter_ns()
+        self._last_hb_rx_ns = now  # the loss timer starts at open
+        self._set_state(LinkState.WAITING)
+        tx = bytearray()
+        tx_frames: collections.deque[tuple[int, str]] = collections.deque()  # (end offset, kind)
+        hb_period_ns = int(cfg.heartbeat_period_s * 1e9)
+        next_hb = now
+        while self._running:
+            now = time.perf_counter_ns()
+            if now >= next_hb:
+                self._queue_heartbeat(now)
+                next_hb = now + hb_period_ns
+            self._config_timers(now)
+            if self._state in (LinkState.CONNECTED, LinkState.WAITING) and \
+                    now - self._last_hb_rx_ns > cfg.loss_timeout_s * 1e9:
+                self._set_state(LinkState.LOST)
+            # move whole frames from the queues into the driver buffer, control traffic first
+            with self._lock:
+                while len(tx) < cfg.tx_buffer_bytes and (self._control or self._guidance):
+                    if self._control:
+                        kind, frame = self._control.popleft()
+                    else:
+                        kind, frame = "guidance", self._guidance.popleft()
+                    tx += frame
+                    tx_frames.append((len(tx), kind))
+                self._tx_busy = bool(tx)
+            timeout = (next_hb - now) / 1e9
+            if self._pending is not None:
+                timeout = min(timeout, max(0.0, (self._pending.deadline_ns - now) / 1e9))
+            if self._state is not LinkState.LOST:
+                timeout = min(timeout, max(0.0, (self._last_hb_rx_ns + cfg.loss_timeout_s * 1e9 - now) / 1e9))
+            if fd is None:
+                readable = port.in_waiting > 0
+                writable = bool(tx)
+                if not readable:
+                    self._sleep(min(timeout, cfg.poll_interval_s))
+            else:
+                r, w, _ = select.select([fd, self._wake_r], [fd] if tx else [], [], max(0.0, timeout))
+                if self._wake_r in r:
+                    try:
+                        os.read(self._wake_r, 4096)
+                    except BlockingIOError:
+                        pass
+                readable, writable = fd in r, fd in w
+            if readable:
+                data = os.read(fd, 4096) if fd is not None else port.read(port.in_waiting)
+                if not data:
+                    raise serial.SerialException("port closed by the device (read returned nothing)")
+                self._receive(data)
+            if writable and tx:
+                try:
+                    n = os.write(fd, tx) if fd is not None else port.write(bytes(tx))
+                except BlockingIOError:
+                    n = 0
+                if n:
+                    del tx[:n]
+                    self._account_written(n, tx_frames)
+                    if not tx:
+                        with self._changed:
+                            self._tx_busy = False
+                            self._changed.notify_all()
+
+    def _account_written(self, n: int, tx_frames: collections.deque[tuple[int, str]]) -> None:
+        with self._lock:
+            self._c["bytes_sent"] += n
+            # shift the end offsets; frames whose last byte went out are sent
+            for i in range(len(tx_frames)):
+                end, kind = tx_frames[i]
+                tx_frames[i] = (end - n, kind)
+            while tx_frames and tx_frames[0][0] <= 0:
+                _, kind = tx_frames.popleft()
+                self._c["frames_sent"] += 1
+                self._c[_SENT_COUNTER[kind]] += 1
+            if not self._guidance and not self._control:
+                self._changed.notify_all()
+
+    def _config_timers(self, now: int) -> None:
+        cfg = self.config
+        with self._lock:
+            p = self._pending
+            if p is None and self._config_requests:
+                p = self._pending = self._config_requests.popleft()
+            if p is None or now < p.deadline_ns:
+                return
+            if p.attempts > cfg.config_retries:
+                self._pending = None
+                self._c["config_failed"] += 1
+                fail: _PendingConfig | None = p
+            else:
+                fail = None
+                seq = self._next_seq()
+                self._control.append(("config", encode_message(p.msg, seq)))
+                if p.attempts:
+                    self._c["config_retried"] += 1
+                p.attempts += 1
+                p.sent_ns[seq] = now
+                p.deadline_ns = now + int(cfg.config_retry_interval_s * 1e9)
+        if fail is not None:
+            fail.future.set_result(ConfigResult(False, None, fail.attempts, None))
+
+    def _receive(self, data: bytes) -> None:
+        now = time.perf_counter_ns()
+        frames = self._decoder.feed(data)
+        for frame in frames:
+            if self._last_rx_seq is not None:
+                gap = (frame.seq - self._last_rx_seq - 1) & 0xFF
+                if gap:
+                    with self._lock:
+                        self._c["rx_seq_gaps"] += gap
+            self._last_rx_seq = frame.seq
+            msg = decode_message(frame)
+            if frame.msg_id == Heartbeat.MSG_ID and msg.role == Role.DEVICE:  # type: ignore[attr-defined]
+                with self._lock:
+                    self._c["heartbeats_received"] += 1
+                self._last_hb_rx_ns = now
+                if self._state is not LinkState.CONNECTED:
+                    self._set_state(LinkState.CONNECTED)
+            elif frame.msg_id == Ack.MSG_ID:
+                self._on_ack(msg, now)  # type: ignore[arg-type]
+            elif frame.msg_id == DeviceStatus.MSG_ID:
+                self._device_status = msg  # type: ignore[assignment]
+            if self._on_message is not None:
+                self._on_message(frame, msg)
+
+    def _on_ack(self, ack: Ack, now: int) -> None:
+        with self._lock:
+            p = self._pending
+            if p is None or ack.acked_msg_id != Config.MSG_ID or ack.ref_id != p.msg.config_id:
+                return  # a late ACK of an earlier attempt or request
+            self._pending = None
+            ok = ack.result == AckResult.OK
+            self._c["config_acked" if ok else "config_failed"] += 1
+            sent = p.sent_ns.get(ack.acked_seq)
+        try:
+            result: AckResult | None = AckResult(ack.result)
+        except ValueError:
+            result = None  # a newer device's code: not OK, and not ours to name
+        p.future.set_result(ConfigResult(ok, result, p.attempts, None if sent is None else now - sent))
+        self._wake()

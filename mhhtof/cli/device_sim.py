@@ -1,0 +1,53 @@
+"""``mhhtof device-sim``: the simulated belt on a pseudo-terminal, until Ctrl-C (firmware_io/device_sim.py)."""
+
+from __future__ import annotations
+
+import typer
+
+from mhhtof.cli import app
+
+
+@app.command("device-sim")
+def device_sim(
+    tactors: int = typer.Option(8, min=1, max=32, help="Tactors on the belt."),
+    drop: float = typer.Option(0.0, min=0.0, max=1.0, help="Probability that a received byte is lost."),
+    corrupt: float = typer.Option(0.0, min=0.0, max=1.0, help="Probability that a received byte is changed."),
+    delay_ms: float = typer.Option(0.0, min=0.0, max=60_000.0, help="Delay of received bytes [ms]."),
+    seed: int = typer.Option(0, help="Fault injector seed."),
+    watchdog_ms: int = typer.Option(1000, min=1, max=65535, help="Upper bound on GUIDANCE validity [ms]."),
+    quiet: bool = typer.Option(False, "--quiet", help="Print only the port, not every cue."),
+) -> None:
+    """Run the device simulator; prints the port to connect to (a stable symlink), then one line per cue."""
+    import time
+
+    from mhhtof.firmware_io.device_model import BeltConfig
+    from mhhtof.firmware_io.device_sim import DeviceSim, DeviceSimConfig, FaultConfig
+
+    try:
+        faults = FaultConfig(drop_prob=drop, corrupt_prob=corrupt, delay_ms=delay_ms, seed=seed)
+        config = DeviceSimConfig(belt=BeltConfig(tactor_count=tactors, watchdog_ms=watchdog_ms))
+    except ValueError as exc:
+        raise typer.BadParameter(str(exc)) from None
+    sim = DeviceSim(config, faults).start()
+    typer.echo(sim.port, err=False)
+    typer.echo(f"device simulator: {tactors} tactors, drop {drop}, corrupt {corrupt}, delay {delay_ms} ms; "
+               "Ctrl-C to stop", err=True)
+    shown = 0
+    t0 = time.perf_counter_ns()
+    try:
+        while True:
+            time.sleep(0.2)
+            if quiet:
+                continue
+            log = list(sim.cue_log)
+            for e in log[shown:] if len(log) >= shown else log:
+                detail = (f"tactor={e.tactor_index} intensity={e.intensity} speed={e.speed_cue} "
+                          f"hazard={e.hazard} earcon={e.earcon_id} counter={e.command_counter}"
+                          if e.kind == "guidance" else f"earcon={e.earcon_id}" if e.kind == "earcon" else e.reason)
+                typer.echo(f"{(e.t_ns - t0) / 1e9:10.4f} s  {e.kind:10s} {detail}")
+            shown = len(log)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        sim.stop()
+        typer.echo(str(sim.stats()), err=True)

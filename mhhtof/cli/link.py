@@ -1,0 +1,42 @@
+"""``mhhtof link ...``: the serial guidance link (firmware_io/). ``mhhtof link selftest [--json]``."""
+
+from __future__ import annotations
+
+import json
+
+import typer
+
+from mhhtof.cli import app
+
+link_app = typer.Typer(help="Serial guidance link to the belt: end-to-end selftest over a pseudo-terminal.",
+                       no_args_is_help=True)
+app.add_typer(link_app, name="link")
+
+
+@link_app.command("selftest")
+def selftest(
+    frames: int = typer.Option(10_000, min=1, help="GUIDANCE frames per phase (clean, corrupted)."),
+    corrupt: float = typer.Option(0.01, min=0.0, max=1.0, help="Fraction of received bytes corrupted."),
+    roundtrips: int = typer.Option(1000, min=1, help="CONFIG -> ACK round trips timed."),
+    validity_ms: int = typer.Option(200, min=1, max=10_000, help="GUIDANCE validity [ms]."),
+    seed: int = typer.Option(1, help="Fault injector seed."),
+    as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
+) -> None:
+    """Clean run, corrupted run, disconnect + reconnect, host-silent watchdog, against the device simulator.
+
+    Exits 1 when an invariant breaks (frame lost on the clean link, corruption accepted beyond CRC-16
+    odds, reconnect >= 1 s, motors still on after one validity period).
+    """
+    from mhhtof.firmware_io.selftest import SelftestConfig, run_selftest
+
+    result = run_selftest(SelftestConfig(frames=frames, corrupt_prob=corrupt, roundtrips=roundtrips,
+                                         validity_ms=validity_ms, seed=seed))
+    failures = result.failures
+    if as_json:
+        typer.echo(json.dumps({**result.to_dict(), "passed": not failures, "failures": failures}))
+    else:
+        for key, value in result.to_dict().items():
+            typer.echo(f"{key:34s} {value}")
+        typer.echo("PASSED" if not failures else "FAILED: " + "; ".join(failures))
+    if failures:
+        raise typer.Exit(1)
