@@ -25,6 +25,9 @@ app.add_typer(bench_app, name="bench")
 
 # Modules that register commands on `app` or `bench_app` when imported.
 _COMMAND_MODULES: tuple[str, ...] = (
+    "link",
+    "device_sim",
+    "bench_link",
     "bench_planner",
 )
 
