@@ -367,3 +367,15 @@ class Recording:
                 if math.hypot(x - cx, y - cy) <= r:
                     return True
         return False
+
+
+def demo_recording_path() -> Path:
+    """The recording bundled for the runtime's demo (``runtime/data/demo_recording.npz``: the bundled
+    crosswalk scenario, seed 0, pedestrian profile; rewritten by ``mhhtof record``)."""
+    from importlib import resources
+    return Path(str(resources.files("mhhtof.runtime") / "data" / "demo_recording.npz"))
+
+
+def demo_recording() -> Recording:
+    """The bundled demo :class:`Recording`."""
+    return Recording.load(demo_recording_path())

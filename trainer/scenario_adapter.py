@@ -6,10 +6,11 @@
   ``ReferencePathPlanner(...).plan_shortest_reference_path(retrieve_shortest=True,
   consider_least_lance_changes=True)``. For time-only goals the route planner itself returns a "survival"
   route (no goal lanelet); when it finds no route at all we follow the initial lanelet's successors
-  (``route_source`` says which was used). The centre line is cut to [s_ego - 10 m, far enough] and extended
-  straight when it is too short (``route_geometry.fit_path_window``): "far enough" is the farther of the goal
-  and the distance reachable at v_max until the episode can last (goal end or obstacle data end, whichever is
-  first), plus one planning horizon at v_max and 10 m.
+  (``route_source`` says which was used). The centre line is cut to [s_ego - 10 m, far enough], continued
+  along successor lanelets and then straight when it is too short (``route_geometry.fit_path_window``): "far
+  enough" is the farther of the goal and the distance reachable at v_max until the episode can end (position
+  goal: the goal window's start; time-only goal: its end; never past the obstacle data), plus one planning
+  horizon at v_max and 10 m.
 * Corridor: lane-edge offsets from the lanelet bounds of the route and its same-direction neighbours
   (``route_geometry.corridor_offsets``).
 * Obstacles: each dynamic obstacle's trajectory (initial state + ``prediction.trajectory.state_list``) as
@@ -204,10 +205,13 @@ def _load(path: Path, prof: EgoProfile, horizon_s: float, ds_m: float) -> Scenar
     last_obstacle_step = max(0, states.shape[1] - 1) if np.any(~static) else 0
 
     goal = _goal_info(problem)
-    t_end_steps = goal["time"][1]
+    # How far the ego can get before the episode may end: a position goal ends it on arrival once its window
+    # has opened (before that the ego may walk on past it), a time-only goal at the window's end; the
+    # obstacle data's end truncates it either way.
+    reach_steps = goal["time"][0] if goal["center"] is not None else goal["time"][1]
     if np.any(~static):
-        t_end_steps = min(t_end_steps, last_obstacle_step)
-    reach_m = prof.v_max_mps * max(t_end_steps, 0) * dt
+        reach_steps = min(reach_steps, last_obstacle_step)
+    reach_m = prof.v_max_mps * max(reach_steps, 0) * dt
     horizon_m = prof.v_max_mps * horizon_s
 
     lanelets, centre, source = _route(path.name, scenario, problem, ego, reach_m + horizon_m)

@@ -1,0 +1,29 @@
+"""``mhhtof generate-scenarios``: assistive CommonRoad scenarios (pedestrian profile) by family and seed."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+from mhhtof.cli import app
+
+
+@app.command("generate-scenarios")
+def generate_scenarios(
+    family: list[str] = typer.Option(None, "--family", help="sidewalk, crosswalk, narrow_passage or "
+                                     "t_junction (repeatable; default: all)."),
+    seed: list[int] = typer.Option(None, "--seed", min=0, help="Seed (repeatable; default: 0)."),
+    out: Path = typer.Option(Path("."), "--out", file_okay=False, help="Output folder."),
+) -> None:
+    """Write one CommonRoad XML file per family and seed into OUT."""
+    from mhhtof.trainer.scenario_generator import FAMILIES, write_scenario
+
+    families = family or list(FAMILIES)
+    for f in families:
+        if f not in FAMILIES:
+            raise typer.BadParameter(f"unknown family {f!r}; choose from {', '.join(FAMILIES)}",
+                                     param_hint="--family")
+    for f in families:
+        for s in seed or [0]:
+            typer.echo(str(write_scenario(f, s, out)))
