@@ -29,6 +29,8 @@ _COMMAND_MODULES: tuple[str, ...] = (
     "device_sim",
     "bench_link",
     "bench_planner",
+    "record",
+    "generate",
 )
 
 
