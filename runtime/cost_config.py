@@ -142,6 +142,26 @@ class CostConfig:
         if abs(self.cross_slope_sin) > 1.0:
             raise ValueError(f"CostConfig.cross_slope_sin must lie in [-1, 1], got {self.cross_slope_sin!r}")
 
+    @classmethod
+    def for_profile(cls, name: str, **overrides: Any) -> "CostConfig":
+        """Defaults for the built-in profile ``"vehicle"`` or ``"pedestrian"``, then ``overrides``.
+
+        The pedestrian halves the MTO safety buffers (a walker keeps about a step, not a car length, from
+        others) and uses its own maximum speed as v_law; everything else is shared.
+        """
+        if name == "vehicle":
+            base: dict[str, Any] = {}
+        elif name == "pedestrian":
+            base = {"b_safe_s_m": 1.0, "b_safe_d_m": 0.5, "v_law_mps": 1.8}
+        else:
+            raise ValueError(f"CostConfig.for_profile: name must be 'vehicle' or 'pedestrian', got {name!r}")
+        names = {f.name for f in fields(cls)}
+        for key in overrides:
+            if key not in names:
+                raise ValueError(f"CostConfig has no field {key!r}")
+        base.update(overrides)
+        return cls(**base)
+
     # ---- packing for the kernels ----------------------------------------------------------------------
     def mto_params(self, profile: Any) -> np.ndarray:
         """float64 (cost_mto.N_MTO_PARAMS,) for ``cost_mto.mto_cost`` (indices ``cost_mto.MTO_*``).

@@ -8,9 +8,10 @@ Stage 2, in PHI_* order (layout.py):
   JM   int j^2 dt                       j = tangential jerk (F_JERK)
   VO   int |v - v_des| dt + (v_T - v_des)^2      v_T = speed at the last step (constant after T, SPEC §3)
   OPP  int 1 / max(dx, floor)^2 dt      dx = min over obstacles of the exact clearance between the ego's
-                                        covering circles and the obstacle rectangle (geometry.py). Obstacles
-                                        whose footprint is certainly beyond DCMM_OPP_CUTOFF are skipped (a
-                                        step with none left adds 0 instead of at most 1/cutoff^2).
+                                        covering circles and the obstacle rectangle (geometry.py). A step
+                                        whose nearest clearance exceeds DCMM_OPP_CUTOFF adds 0 (instead of at
+                                        most 1/cutoff^2); obstacles that cannot be nearer than the current
+                                        nearest or the cut-off (centre-distance bound) are not evaluated.
   RFP  int sum_j mass of N(mu_j, Sigma_j) over the ego footprint dt; the footprint is the union of the
                                         bounding boxes (in Sigma_j's principal frame) of the covering discs,
                                         integrated exactly (risk.gaussian_box_chain_mass): an upper bound of
@@ -189,7 +190,7 @@ def stage2_terms(cand: np.ndarray, i: int, n_steps: int, dt: float, t_end: float
                     if d_m < sc_floor:
                         d_m = sc_floor
                     sc_k += 1.0 / d_m
-        if do_opp and best < np.inf:
+        if do_opp and best <= opp_cut:   # a step whose nearest obstacle is beyond the cut-off adds 0
             cl = best if best > opp_floor else opp_floor
             opp += w / (cl * cl)
         rfp += w * rfp_k

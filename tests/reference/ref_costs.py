@@ -1,0 +1,311 @@
+"""Plain NumPy references for the cost, risk and geometry kernels (geometry.py, cost_mto.py, cost_dcmm.py,
+risk.py), written from SPEC §5-8 without looking at the kernels' tricks:
+
+- geometry: point-in-polygon by edge cross products and point-segment distances to the four edges;
+- MTO: vectorised over steps, path heading by arcsin, constants read from CostConfig + profile directly
+  (so the packing of ``mto_params`` is checked too);
+- Gaussian masses: eigh of Sigma, full inclusion-exclusion over every subset of boxes with scipy's ndtr,
+  box extents from the rotated rectangle's corners;
+- integrals with ``np.trapezoid``; inverse covariance with ``np.linalg.inv``.
+They take one candidate as ``c`` = cand[i] (N_FIELDS, n_steps).
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import numpy as np
+from scipy.special import ndtr
+
+from mhhtof.runtime.kernels import layout as L
+
+VRU_TYPES = (4, 5, 6)   # ObstacleType.MOTORCYCLE, BICYCLE, PEDESTRIAN
+
+
+# ----------------------------------------------------------------------------------------------------- geometry
+def box_corners(ox: float, oy: float, theta: float, hl: float, hw: float) -> np.ndarray:
+    """(4, 2) corners of the rectangle, counter-clockwise."""
+    rot = np.array([[math.cos(theta), -math.sin(theta)], [math.sin(theta), math.cos(theta)]])
+    local = np.array([[hl, hw], [-hl, hw], [-hl, -hw], [hl, -hw]])
+    return local @ rot.T + np.array([ox, oy])
+
+
+def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
+    ab = b - a
+    t = np.clip(np.dot(p - a, ab) / np.dot(ab, ab), 0.0, 1.0) if np.dot(ab, ab) > 0 else 0.0
+    return float(np.linalg.norm(p - (a + t * ab)))
+
+
+def ref_point_box_signed_distance(px, py, ox, oy, theta, hl, hw) -> float:
+    corners = box_corners(ox, oy, theta, hl, hw)
+    p = np.array([px, py])
+    dists = [_segment_distance(p, corners[k], corners[(k + 1) % 4]) for k in range(4)]
+    inside = all(np.cross(corners[(k + 1) % 4] - corners[k], p - corners[k]) >= 0 for k in range(4))
+    return -min(dists) if inside else min(dists)
+
+
+def ref_circle_obb_distance(cx, cy, r, ox, oy, theta, hl, hw) -> float:
+    return ref_point_box_signed_distance(cx, cy, ox, oy, theta, hl, hw) - r
+
+
+def circle_centres(x, y, theta, offsets) -> np.ndarray:
+    offsets = np.asarray(offsets, dtype=float)
+    return np.stack([x + offsets * math.cos(theta), y + offsets * math.sin(theta)], axis=1)
+
+
+def ref_ego_obstacle_clearance(x, y, theta, offsets, radius, ox, oy, otheta, hl, hw) -> float:
+    return min(ref_circle_obb_distance(cx, cy, radius, ox, oy, otheta, hl, hw)
+               for cx, cy in circle_centres(x, y, theta, offsets))
+
+
+# ----------------------------------------------------------------------------------------------------- MTO
+def ref_obstacle_force(x, y, e_s, e_d, v_s, k, obs_state, obs_geom, obs_valid, cfg):
+    """(F_s, F_d, nearest index or -1) per paper eq. 21-23 with the magnitude clamped at 0 (SPEC §6)."""
+    f = np.zeros(2)
+    nearest, nearest_r = -1, np.inf
+    ego = np.array([x, y])
+    for j in range(obs_state.shape[0]):
+        if not obs_valid[j, k]:
+            continue
+        delta = ego - obs_state[j, k, :2]
+        r = float(np.linalg.norm(delta))
+        if r > cfg.influence_radius_m:
+            continue
+        if r < nearest_r:
+            nearest, nearest_r = j, r
+        if r < 1e-9:
+            continue
+        n = delta / r
+        n_s, n_d = float(n @ e_s), float(n @ e_d)
+        cos_t = v_s / (abs(v_s) + cfg.eps_theta_mps) * n_s
+        r_s = abs(delta @ e_s) + cfg.b_safe_s_m * (1 + cfg.eta_s * (1 - cos_t))
+        r_d = abs(delta @ e_d) + cfg.b_safe_d_m * (1 + cfg.eta_d * (1 - cos_t ** 2))
+        mag = 0.5 * obs_geom[j, L.G_MASS] * obs_state[j, k, L.O_V] ** 2 * r * (r_s ** -2 - r_d ** -2)
+        f += max(mag, 0.0) * np.array([n_s, n_d])
+    return f[0], f[1], nearest
+
+
+def ref_path_axes(c: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """Unit tangent e_s and normal e_d of the reference path at the ego's s, step k."""
+    v = c[L.F_V, k]
+    if v > 1e-6:
+        dtheta = math.asin(float(np.clip(c[L.F_D_D, k] / v, -1, 1)))
+    else:
+        dtheta = math.atan(c[L.F_D_P, k])
+    th = c[L.F_THETA, k] - dtheta
+    return np.array([math.cos(th), math.sin(th)]), np.array([-math.sin(th), math.cos(th)])
+
+
+def ref_mto_cost(c, dt, obs_state, obs_cov, obs_geom, obs_valid, cfg, profile, v_desired=None) -> float:
+    """Normalised S_mto = H mean(L_s + L_d) / (E_ref H) of one candidate c (N_FIELDS, n)."""
+    n = c.shape[1]
+    m = profile.mass_kg
+    v_des = profile.v_desired_mps if v_desired is None else v_desired
+    sin_phi = float(np.clip(cfg.lambda_ter * cfg.b_bump * v_des / cfg.v_law_mps, -1, 1))
+    f_ter_s = m * cfg.g_mps2 * sin_phi
+    f_ter_d = m * cfg.g_mps2 * cfg.cross_slope_sin
+    lam_s, lam_u = cfg.lambda_s_s2 * m, cfg.lambda_u_per_s2 * m
+    lsum = np.zeros(n)
+    for k in range(n):
+        e_s, e_d = ref_path_axes(c, k)
+        fs, fd, nearest = ref_obstacle_force(c[L.F_X, k], c[L.F_Y, k], e_s, e_d, c[L.F_S_D, k], k,
+                                             obs_state, obs_geom, obs_valid, cfg)
+        trace = 0.0 if nearest < 0 else obs_cov[nearest, k, L.C_XX] + obs_cov[nearest, k, L.C_YY]
+        centre = 0.5 * (c[L.F_D_LEFT, k] + c[L.F_D_RIGHT, k])
+        w = c[L.F_D_LEFT, k] - c[L.F_D_RIGHT, k]
+        d = c[L.F_D, k] - centre
+        f_lane = cfg.lane_force_sign * m * cfg.b_type_per_s2 * (w / 2 - abs(d)) * d / math.hypot(d, cfg.eps_lane_m)
+        vs, vd = c[L.F_S_D, k], c[L.F_D_D, k]
+        l_s = 0.5 * m * vs ** 2 - (f_ter_s + fs) * vs + lam_s * c[L.F_S_DD, k] ** 2 + lam_u * trace
+        l_d = 0.5 * m * vd ** 2 - (f_lane - f_ter_d + fd) * vd + lam_s * c[L.F_D_DD, k] ** 2 + lam_u * trace
+        lsum[k] = l_s + l_d
+    horizon = (n - 1) * dt
+    s_mto = horizon * lsum.mean()
+    e_ref = cfg.mto_reference_fraction * 0.5 * m * max(profile.v_desired_mps, 0.1) ** 2
+    return s_mto / (e_ref * horizon)
+
+
+# ----------------------------------------------------------------------------------------------------- Gaussians
+def ref_box_union_mass(mean, cov, centres, half_extent_fn) -> float:
+    """Mass of N(mean, cov) over the union of boxes (aligned with cov's principal frame) around centres.
+
+    half_extent_fn(axes) -> (a1, a2) half extents along the two eigenvectors (columns of axes)."""
+    evals, axes = np.linalg.eigh(np.asarray(cov, dtype=float))
+    sig = np.sqrt(np.maximum(evals, 1e-12))
+    a = np.asarray(half_extent_fn(axes), dtype=float)
+    rel = (np.asarray(centres, dtype=float) - mean) @ axes      # (n, 2) centres in the principal frame
+    lo, hi = rel - a, rel + a
+    total = 0.0
+    for size in range(1, len(rel) + 1):
+        for subset in itertools.combinations(range(len(rel)), size):
+            l = lo[list(subset)].max(axis=0)
+            h = hi[list(subset)].min(axis=0)
+            if np.any(h <= l):
+                continue
+            mass = np.prod(ndtr(h / sig) - ndtr(l / sig))
+            total += (-1) ** (size + 1) * mass
+    return float(min(max(total, 0.0), 1.0))
+
+
+def _cov(obs_cov, j, k):
+    return np.array([[obs_cov[j, k, L.C_XX], obs_cov[j, k, L.C_XY]], [obs_cov[j, k, L.C_XY], obs_cov[j, k, L.C_YY]]])
+
+
+def ref_footprint_mass(x, y, theta, offsets, radius, mean, cov) -> float:
+    """RFP integrand: Gaussian mass over the bounding boxes of the covering discs."""
+    return ref_box_union_mass(mean, cov, circle_centres(x, y, theta, offsets), lambda axes: (radius, radius))
+
+
+def ref_collision_probability(x, y, theta, offsets, radius, mean, cov, otheta, hl, hw) -> float:
+    """Gaussian mass over the boxes bounding (disc (+) obstacle rectangle) in the principal frame."""
+    def extents(axes):
+        corners = box_corners(0.0, 0.0, otheta, hl, hw) @ axes
+        return np.abs(corners).max(axis=0) + radius
+    return ref_box_union_mass(mean, cov, circle_centres(x, y, theta, offsets), extents)
+
+
+# ----------------------------------------------------------------------------------------------------- DCMM
+def ref_stage1_cost(c, dt, t_end, v_desired, s_mto, cfg) -> float:
+    int_d = np.trapezoid(c[L.F_D_PPP] ** 2 * np.abs(c[L.F_S_D]), dx=dt)
+    int_s = np.trapezoid(c[L.F_S_DDD] ** 2, dx=dt)
+    j_d = cfg.k_j * int_d + cfg.k_t * t_end + cfg.k_d * c[L.F_D, -1] ** 2
+    j_s = cfg.k_j * int_s + cfg.k_t * t_end + cfg.k_v * (c[L.F_S_D, -1] - v_desired) ** 2
+    return float(j_d + cfg.k_s * j_s + cfg.w_mto * s_mto)
+
+
+def ref_stage2_terms(c, dt, t_end, v_desired, obs_state, obs_cov, obs_geom, obs_valid, offsets, radius,
+                     weights, cfg, profile) -> np.ndarray:
+    """The six normalised stage-2 terms (SPEC §7), PHI order, no early exits."""
+    n = c.shape[1]
+    horizon = (n - 1) * dt
+    t = np.arange(n) * dt
+    K = obs_state.shape[0]
+    v_ref = max(profile.v_desired_mps, 0.1)
+    phi = np.zeros(L.N_PHI)
+    phi[L.PHI_AE] = np.trapezoid(c[L.F_A] ** 2, dx=dt) / (cfg.ae_reference_fraction * profile.a_max_mps2 ** 2 * horizon)
+    phi[L.PHI_JM] = np.trapezoid(c[L.F_JERK] ** 2, dx=dt) / (cfg.jm_reference_fraction * profile.j_max_mps3 ** 2 * horizon)
+    vo = np.trapezoid(np.abs(c[L.F_V] - v_desired), dx=dt) + (c[L.F_V, -1] - v_desired) ** 2
+    phi[L.PHI_VO] = vo / (cfg.vo_reference_fraction * (v_ref * horizon + v_ref ** 2))
+    opp, rfp, sc = np.zeros(n), np.zeros(n), np.zeros(n)
+    for k in range(n):
+        x, y, th, v = c[L.F_X, k], c[L.F_Y, k], c[L.F_THETA, k], c[L.F_V, k]
+        clear = [ref_ego_obstacle_clearance(x, y, th, offsets, radius, *obs_state[j, k, :3],
+                                            obs_geom[j, L.G_HALF_LENGTH], obs_geom[j, L.G_HALF_WIDTH])
+                 for j in range(K) if obs_valid[j, k]]
+        if clear and min(clear) <= cfg.opp_cutoff_m:
+            opp[k] = 1.0 / max(min(clear), cfg.opp_clearance_floor_m) ** 2
+        wsc = max(0.0, 1.0 - t[k] / t_end) if t_end > 0 else 0.0
+        for j in range(K):
+            if not obs_valid[j, k]:
+                continue
+            cov = _cov(obs_cov, j, k)
+            mean = obs_state[j, k, :2]
+            rfp[k] += ref_footprint_mass(x, y, th, offsets, radius, mean, cov)
+            dp = np.array([x, y]) - mean
+            if np.linalg.norm(dp) <= cfg.sc_cutoff_m and wsc > 0:
+                vj, thj = obs_state[j, k, L.O_V], obs_state[j, k, L.O_THETA]
+                dv = v * np.array([math.cos(th), math.sin(th)]) - vj * np.array([math.cos(thj), math.sin(thj)])
+                d_m = math.sqrt(dp @ np.linalg.inv(cov) @ dp + dv @ dv / cfg.sc_sigma_v_mps ** 2)
+                sc[k] += wsc / max(d_m, cfg.sc_distance_floor)
+    phi[L.PHI_OPP] = np.trapezoid(opp, dx=dt) * (cfg.opp_reference_clearance_widths * profile.width_m) ** 2 / horizon
+    phi[L.PHI_RFP] = np.trapezoid(rfp, dx=dt) / (cfg.rfp_reference_mass * horizon)
+    phi[L.PHI_SC] = np.trapezoid(sc, dx=dt) / (cfg.sc_reference_inverse_distance * horizon)
+    if K == 0:
+        phi[[L.PHI_OPP, L.PHI_RFP, L.PHI_SC]] = 0.0
+    phi[np.asarray(weights) == 0.0] = 0.0
+    return phi
+
+
+# ----------------------------------------------------------------------------------------------------- risk
+def ref_harm(dv, v50, width) -> float:
+    return float(1.0 / (1.0 + np.exp(-(dv - v50) / width)))
+
+
+def ref_trajectory_risk(c, obs_state, obs_cov, obs_geom, obs_valid, obs_type, offsets, radius, cfg,
+                        profile) -> tuple[float, float]:
+    """(ego risk, obstacle risk) = max over steps of sum over obstacles of P_collision * harm (SPEC §8)."""
+    ego_vru = getattr(profile, "disc", False) or profile.name == "pedestrian"
+    ego_v50, ego_w = ((cfg.harm_v50_vru_mps, cfg.harm_width_vru_mps) if ego_vru
+                      else (cfg.harm_v50_occupant_mps, cfg.harm_width_occupant_mps))
+    m_e = profile.mass_kg
+    n = c.shape[1]
+    ego_sum, obs_sum = np.zeros(n), np.zeros(n)
+    for k in range(n):
+        x, y, th, v = c[L.F_X, k], c[L.F_Y, k], c[L.F_THETA, k], c[L.F_V, k]
+        for j in range(obs_state.shape[0]):
+            if not obs_valid[j, k]:
+                continue
+            xj, yj, thj, vj = obs_state[j, k]
+            p = ref_collision_probability(x, y, th, offsets, radius, np.array([xj, yj]), _cov(obs_cov, j, k),
+                                          thj, obs_geom[j, L.G_HALF_LENGTH], obs_geom[j, L.G_HALF_WIDTH])
+            v_rel = np.hypot(v * math.cos(th) - vj * math.cos(thj), v * math.sin(th) - vj * math.sin(thj))
+            m_j = obs_geom[j, L.G_MASS]
+            ego_sum[k] += p * ref_harm(m_j / (m_e + m_j) * v_rel, ego_v50, ego_w)
+            if int(obs_type[j]) in VRU_TYPES:
+                obs_sum[k] += p * ref_harm(m_e / (m_e + m_j) * v_rel, cfg.harm_v50_vru_mps, cfg.harm_width_vru_mps)
+            else:
+                obs_sum[k] += p * ref_harm(m_e / (m_e + m_j) * v_rel, cfg.harm_v50_occupant_mps,
+                                           cfg.harm_width_occupant_mps)
+    return float(ego_sum.max(initial=0.0)), float(obs_sum.max(initial=0.0))
+
+
+# ----------------------------------------------------------------------------------------------------- scenes
+MASS_BY_TYPE = np.array([1500.0, 1500.0, 10000.0, 12000.0, 250.0, 90.0, 75.0, 1500.0])
+
+
+def random_scene(rng: np.random.Generator, n_cand: int = 3, n_steps: int = 31, n_obs: int = 6,
+                 dt: float = 0.1, spread_m: float = 12.0, general_cov: bool = False):
+    """Seeded random candidates and obstacles (shapes as layout.py). Not physically consistent beyond what
+    the kernels assume (|d_dot| <= v). Returns dict with cand, obs_state, obs_cov, obs_geom, obs_valid,
+    obs_type."""
+    t = np.arange(n_steps) * dt
+    cand = np.zeros((n_cand, L.N_FIELDS, n_steps))
+    for i in range(n_cand):
+        v = np.clip(rng.uniform(0, 9) + rng.normal(0, 1.5) * t, 0, 14)
+        if i == 0:
+            v[:5] = 0.0   # some states at rest (path-axis fallback)
+        theta = rng.uniform(-np.pi, np.pi) + np.cumsum(rng.normal(0, 0.05, n_steps))
+        x = rng.normal(0, 3) + np.cumsum(v * np.cos(theta)) * dt
+        y = rng.normal(0, 3) + np.cumsum(v * np.sin(theta)) * dt
+        u = rng.uniform(0.7, 1.0, n_steps)
+        cand[i, L.F_S_D] = v * u
+        cand[i, L.F_D_D] = v * np.sqrt(1 - u ** 2) * rng.choice([-1, 1], n_steps)
+        for f in (L.F_S_DD, L.F_D_DD, L.F_A):
+            cand[i, f] = rng.normal(0, 1.0, n_steps)
+        for f in (L.F_S_DDD, L.F_D_DDD, L.F_JERK):
+            cand[i, f] = rng.normal(0, 2.0, n_steps)
+        cand[i, L.F_D] = rng.uniform(-2.0, 2.0, n_steps)
+        cand[i, L.F_D_P] = rng.normal(0, 0.2, n_steps)
+        cand[i, L.F_D_PP] = rng.normal(0, 0.1, n_steps)
+        cand[i, L.F_D_PPP] = rng.normal(0, 0.1, n_steps)
+        cand[i, L.F_X], cand[i, L.F_Y], cand[i, L.F_THETA], cand[i, L.F_V] = x, y, theta, v
+        cand[i, L.F_T] = t
+        cand[i, L.F_S] = np.cumsum(cand[i, L.F_S_D]) * dt
+        cand[i, L.F_D_LEFT] = rng.uniform(1.5, 3.0)
+        cand[i, L.F_D_RIGHT] = -rng.uniform(1.5, 3.0)
+    ref = cand[0]
+    obs_state = np.zeros((n_obs, n_steps, 4))
+    obs_cov = np.zeros((n_obs, n_steps, 3))
+    types = rng.integers(0, 8, n_obs)
+    geom = np.zeros((n_obs, 3))
+    for j in range(n_obs):
+        k0 = rng.integers(0, n_steps)
+        start = np.array([ref[L.F_X, k0], ref[L.F_Y, k0]]) + rng.normal(0, spread_m, 2)
+        th = rng.uniform(-np.pi, np.pi)
+        vj = 0.0 if types[j] == 7 else rng.uniform(0, 8)
+        obs_state[j, :, 0] = start[0] + vj * math.cos(th) * (t - t[k0])
+        obs_state[j, :, 1] = start[1] + vj * math.sin(th) * (t - t[k0])
+        obs_state[j, :, 2] = th
+        obs_state[j, :, 3] = vj
+        lon = (0.2 + 0.3 * t) ** 2
+        lat = (0.2 + 0.1 * t) ** 2
+        ang = th if not general_cov else th + rng.uniform(-1, 1)
+        c, s = math.cos(ang), math.sin(ang)
+        obs_cov[j, :, 0] = c * c * lon + s * s * lat
+        obs_cov[j, :, 1] = c * s * (lon - lat)
+        obs_cov[j, :, 2] = s * s * lon + c * c * lat
+        geom[j] = [rng.uniform(0.2, 3.0), rng.uniform(0.2, 1.2), MASS_BY_TYPE[types[j]]]
+    valid = (rng.random((n_obs, n_steps)) > 0.1).astype(np.uint8)
+    return dict(cand=cand, obs_state=obs_state, obs_cov=obs_cov, obs_geom=geom, obs_valid=valid,
+                obs_type=types.astype(np.int64))

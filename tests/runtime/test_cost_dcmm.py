@@ -1,0 +1,214 @@
+"""DCMM kernels (SPEC §7): stage-2 terms and stage-1 cost against the NumPy reference, analytic cases, and a
+run of every cost kernel with NUMBA_DISABLE_JIT=1 (coverage of the kernel bodies)."""
+
+from __future__ import annotations
+
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from reference.ref_costs import random_scene, ref_stage1_cost, ref_stage2_terms  # noqa: E402
+
+from mhhtof.runtime.cost_config import CostConfig  # noqa: E402
+from mhhtof.runtime.kernels import layout as L  # noqa: E402
+from mhhtof.runtime.kernels.cost_dcmm import N_DCMM_PARAMS, stage1_cost, stage2_terms  # noqa: E402
+from mhhtof.runtime.kernels.risk import gaussian_box_chain_mass, principal_axes  # noqa: E402
+from mhhtof.runtime.profiles import PEDESTRIAN, VEHICLE  # noqa: E402
+
+DT = 0.1
+N = 31
+H = (N - 1) * DT
+
+
+def _phi(sc, i, profile, cfg, weights=None, t_end=H, v_des=None, n_obs=None):
+    phi = np.full(L.N_PHI, np.nan)
+    weights = np.ones(L.N_PHI) if weights is None else weights
+    v_des = profile.v_desired_mps if v_des is None else v_des
+    n_obs = sc["obs_state"].shape[0] if n_obs is None else n_obs
+    stage2_terms(sc["cand"], i, N, DT, t_end, v_des, sc["obs_state"], sc["obs_cov"], sc["obs_geom"],
+                 sc["obs_valid"], n_obs, np.array(profile.circle_offsets_m), profile.circle_radius_m, weights,
+                 cfg.dcmm_params(profile), phi)
+    return phi
+
+
+@pytest.mark.parametrize("profile", [VEHICLE, PEDESTRIAN], ids=["vehicle", "pedestrian"])
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_stage2_terms_match_reference(profile, seed):
+    rng = np.random.default_rng(10 + seed)
+    sc = random_scene(rng, n_obs=6, spread_m=6.0 if profile is VEHICLE else 3.0, general_cov=seed == 2)
+    cfg = CostConfig(opp_cutoff_m=8.0 if seed == 1 else 30.0, sc_cutoff_m=10.0 if seed == 1 else 30.0)
+    t_end = [H, 2.0, 1.3][seed]
+    for i in range(sc["cand"].shape[0]):
+        got = _phi(sc, i, profile, cfg, t_end=t_end)
+        want = ref_stage2_terms(sc["cand"][i], DT, t_end, profile.v_desired_mps, sc["obs_state"], sc["obs_cov"],
+                                sc["obs_geom"], sc["obs_valid"], np.array(profile.circle_offsets_m),
+                                profile.circle_radius_m, np.ones(6), cfg, profile)
+        np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-12)
+    # the scenes exercise every obstacle term
+    assert all(np.any([_phi(sc, i, profile, cfg)[t] > 0 for i in range(3)]) for t in (L.PHI_OPP, L.PHI_RFP, L.PHI_SC))
+
+
+def test_zero_weight_skips_its_term():
+    sc = random_scene(np.random.default_rng(5), n_obs=5, spread_m=5.0)
+    cfg = CostConfig()
+    full = _phi(sc, 1, VEHICLE, cfg)
+    for k in range(L.N_PHI):
+        w = np.ones(L.N_PHI)
+        w[k] = 0.0
+        got = _phi(sc, 1, VEHICLE, cfg, weights=w)
+        assert got[k] == 0.0
+        others = [m for m in range(L.N_PHI) if m != k]
+        np.testing.assert_allclose(got[others], full[others], rtol=1e-12)
+    assert np.all(_phi(sc, 1, VEHICLE, cfg, weights=np.zeros(6)) == 0.0)
+
+
+def _straight(v, n=N, a=0.0):
+    t = np.arange(n) * DT
+    cand = np.zeros((1, L.N_FIELDS, n))
+    cand[0, L.F_T] = t
+    cand[0, L.F_V] = v + a * t
+    cand[0, L.F_S_D] = v + a * t
+    cand[0, L.F_A] = a
+    cand[0, L.F_X] = v * t + 0.5 * a * t * t
+    return cand
+
+
+def _scene(cand, obstacles=()):
+    """obstacles: tuples (x, y, theta, v, hl, hw, sigma_lon, sigma_lat), constant over time."""
+    k = len(obstacles)
+    st = np.zeros((k, N, 4))
+    cov = np.zeros((k, N, 3))
+    geom = np.zeros((k, 3))
+    for j, (x, y, th, v, hl, hw, sl, sd) in enumerate(obstacles):
+        st[j, :] = [x, y, th, v]
+        c, s = math.cos(th), math.sin(th)
+        cov[j, :] = [c * c * sl ** 2 + s * s * sd ** 2, c * s * (sl ** 2 - sd ** 2), s * s * sl ** 2 + c * c * sd ** 2]
+        geom[j] = [hl, hw, 1500.0]
+    return dict(cand=cand, obs_state=st, obs_cov=cov, obs_geom=geom, obs_valid=np.ones((k, N), np.uint8))
+
+
+def test_ego_at_rest_has_no_acceleration_or_jerk_and_desired_speed_has_no_velocity_cost():
+    cfg = CostConfig()
+    rest = _phi(_scene(_straight(0.0)), 0, VEHICLE, cfg)
+    assert rest[L.PHI_AE] == 0.0 and rest[L.PHI_JM] == 0.0
+    cruise = _phi(_scene(_straight(VEHICLE.v_desired_mps)), 0, VEHICLE, cfg)
+    assert cruise[L.PHI_VO] == 0.0 and cruise[L.PHI_AE] == 0.0
+    assert np.all(cruise[[L.PHI_OPP, L.PHI_RFP, L.PHI_SC]] == 0.0)   # no obstacles
+    # constant acceleration a for H: AE = a^2 H / (0.25 a_max^2 H)
+    acc = _phi(_scene(_straight(2.0, a=1.5)), 0, VEHICLE, cfg)
+    assert acc[L.PHI_AE] == pytest.approx(1.5 ** 2 / (0.25 * 9.0), rel=1e-12)
+    # VO at speed v_des - 2 held: (2 H + 4) / (0.25 (8 H + 64))
+    slow = _phi(_scene(_straight(6.0)), 0, VEHICLE, cfg)
+    assert slow[L.PHI_VO] == pytest.approx((2 * H + 4) / (0.25 * (8 * H + 64)), rel=1e-12)
+
+
+def test_opp_of_a_standing_obstacle_at_known_clearance():
+    cfg = CostConfig()
+    # ego at rest at the origin heading +x; obstacle box beside it, its near side 3 m from the ego axis
+    sc = _scene(_straight(0.0), [(0.0, 4.0, 0.0, 0.0, 2.0, 1.0, 0.2, 0.2)])
+    phi = _phi(sc, 0, VEHICLE, cfg)
+    clearance = 3.0 - VEHICLE.circle_radius_m
+    assert phi[L.PHI_OPP] == pytest.approx(VEHICLE.width_m ** 2 / clearance ** 2, rel=1e-12)
+    # overlapping: the clearance floor 0.1 m caps the penalty
+    sc = _scene(_straight(0.0), [(0.5, 0.0, 0.0, 0.0, 2.0, 1.0, 0.2, 0.2)])
+    assert _phi(sc, 0, VEHICLE, cfg)[L.PHI_OPP] == pytest.approx(VEHICLE.width_m ** 2 / 0.01, rel=1e-12)
+
+
+def test_rfp_footprint_mass_bounds_the_disc_mass_and_is_tight_for_a_narrow_gaussian():
+    # pedestrian disc r = 0.35 m: mass of N over the disc by a fine polar grid vs the kernel's box mass
+    r = PEDESTRIAN.circle_radius_m
+    offsets = np.array(PEDESTRIAN.circle_offsets_m)
+    rng = np.random.default_rng(7)
+    for _ in range(20):
+        mean = rng.normal(0, 0.6, 2)
+        a = rng.normal(0, 0.4, (2, 2))
+        cov = a @ a.T + 0.01 * np.eye(2)
+        c, s, k1, k2 = principal_axes(cov[0, 0], cov[0, 1], cov[1, 1])
+        box = gaussian_box_chain_mass(mean[0], mean[1], c, s, k1, k2, 0.0, 0.0, 1.0, 0.0, offsets, r, r)
+        rho, ang = np.meshgrid((np.arange(400) + 0.5) / 400 * r, (np.arange(720) + 0.5) / 720 * 2 * np.pi)
+        pts = np.stack([rho * np.cos(ang), rho * np.sin(ang)], -1) - mean
+        inv = np.linalg.inv(cov)
+        dens = np.exp(-0.5 * np.einsum("...i,ij,...j", pts, inv, pts)) / (2 * np.pi * math.sqrt(np.linalg.det(cov)))
+        disc = float((dens * rho).sum() * (r / 400) * (2 * np.pi / 720))
+        assert box >= disc - 1e-6   # conservative: the bounding square contains the disc
+    # a wide Gaussian is nearly uniform over the disc: the over-estimate tends to the area ratio 4/pi
+    c, s, k1, k2 = principal_axes(25.0, 0.0, 25.0)
+    box = gaussian_box_chain_mass(0.0, 0.0, c, s, k1, k2, 0.0, 0.0, 1.0, 0.0, offsets, r, r)
+    disc = 1.0 - math.exp(-0.5 * r * r / 25.0)   # isotropic: closed form (Rayleigh)
+    assert box / disc == pytest.approx(4 / math.pi, rel=1e-2)
+    # a narrow Gaussian at the ego centre: all its mass is inside the footprint
+    sc = _scene(_straight(0.0), [(0.0, 0.0, 0.0, 0.0, 0.3, 0.3, 1e-3, 1e-3)])
+    phi = _phi(sc, 0, VEHICLE, CostConfig())
+    assert phi[L.PHI_RFP] == pytest.approx(1.0 / CostConfig().rfp_reference_mass, rel=1e-9)
+
+
+def test_sc_weight_decays_to_zero_at_t_end():
+    cfg = CostConfig()
+    sc = _scene(_straight(0.0), [(6.0, 0.0, 0.0, 0.0, 1.0, 1.0, 0.5, 0.5)])
+    # d_M = 6 / 0.5 = 12 at every step (both at rest): int_0^T (1 - t/T) dt / 12 by the trapezoid rule
+    for t_end in (H, 1.5):
+        t = np.arange(N) * DT
+        want = np.trapezoid(np.maximum(0, 1 - t / t_end), dx=DT) / 12.0 / (cfg.sc_reference_inverse_distance * H)
+        assert _phi(sc, 0, VEHICLE, cfg, t_end=t_end)[L.PHI_SC] == pytest.approx(want, rel=1e-12)
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_stage1_cost_matches_reference(seed):
+    sc = random_scene(np.random.default_rng(20 + seed), n_obs=0)
+    cfg = CostConfig(k_j=0.3, k_t=0.2, k_d=1.5, k_v=0.7, k_s=1.1, w_mto=0.9)
+    p = cfg.dcmm_params(VEHICLE)
+    for i in range(3):
+        got = stage1_cost(sc["cand"], i, N, DT, 2.2, 7.0, 0.8, p)
+        assert got == pytest.approx(ref_stage1_cost(sc["cand"][i], DT, 2.2, 7.0, 0.8, cfg), rel=1e-9)
+
+
+def test_params_vector_length():
+    assert CostConfig().dcmm_params(VEHICLE).shape == (N_DCMM_PARAMS,)
+
+
+_NOJIT_SCRIPT = r"""
+import sys
+import numpy as np
+sys.path.insert(0, sys.argv[1])
+from reference.ref_costs import (random_scene, ref_ego_obstacle_clearance, ref_mto_cost, ref_stage2_terms,
+                                 ref_trajectory_risk)
+from mhhtof.runtime.cost_config import CostConfig
+from mhhtof.runtime.kernels.cost_dcmm import stage2_terms, stage1_cost
+from mhhtof.runtime.kernels.cost_mto import mto_cost
+from mhhtof.runtime.kernels.geometry import ego_obstacle_clearance
+from mhhtof.runtime.kernels.risk import trajectory_risk
+from mhhtof.runtime.profiles import VEHICLE
+assert not hasattr(mto_cost, "py_func"), "NUMBA_DISABLE_JIT must leave plain functions"
+cfg = CostConfig()
+sc = random_scene(np.random.default_rng(0), n_cand=1, n_obs=4, spread_m=5.0)
+off = np.array(VEHICLE.circle_offsets_m); r = VEHICLE.circle_radius_m
+args = (sc["obs_state"], sc["obs_cov"], sc["obs_geom"], sc["obs_valid"])
+phi = np.zeros(6); out = np.zeros(2)
+stage2_terms(sc["cand"], 0, 31, 0.1, 3.0, 8.0, *args, 4, off, r, np.ones(6), cfg.dcmm_params(VEHICLE), phi)
+np.testing.assert_allclose(phi, ref_stage2_terms(sc["cand"][0], 0.1, 3.0, 8.0, *args, off, r, np.ones(6), cfg,
+                                                 VEHICLE), rtol=1e-9, atol=1e-12)
+s = mto_cost(sc["cand"], 0, 31, 0.1, *args, 4, cfg.mto_params(VEHICLE))
+np.testing.assert_allclose(s, ref_mto_cost(sc["cand"][0], 0.1, *args, cfg, VEHICLE), rtol=1e-9)
+trajectory_risk(sc["cand"], 0, 31, *args, sc["obs_type"], 4, off, r, cfg.risk_params(VEHICLE), out)
+np.testing.assert_allclose(out, ref_trajectory_risk(sc["cand"][0], *args, sc["obs_type"], off, r, cfg, VEHICLE),
+                           rtol=1e-9, atol=1e-12)
+stage1_cost(sc["cand"], 0, 31, 0.1, 2.0, 8.0, s, cfg.dcmm_params(VEHICLE))
+c = ego_obstacle_clearance(0.0, 0.0, 0.3, off, r, 4.0, 1.0, 0.2, 2.0, 1.0)
+assert abs(c - ref_ego_obstacle_clearance(0.0, 0.0, 0.3, off, r, 4.0, 1.0, 0.2, 2.0, 1.0)) < 1e-12
+print("NOJIT-OK")
+"""
+
+
+def test_cost_kernels_run_without_jit():
+    env = dict(os.environ, NUMBA_DISABLE_JIT="1")
+    tests_dir = str(Path(__file__).resolve().parents[1])
+    proc = subprocess.run([sys.executable, "-c", _NOJIT_SCRIPT, tests_dir], env=env, capture_output=True,
+                          text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "NOJIT-OK" in proc.stdout
