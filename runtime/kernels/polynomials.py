@@ -25,9 +25,8 @@ MIN_LATERAL_ARC_M = 0.05
 
 
 @njit(**JIT)
-def quintic_coefficients(x0: float, v0: float, acc0: float, x1: float, v1: float, acc1: float, T: float,
-                         out: np.ndarray) -> None:
-    """Quintic through (x0, v0, acc0) at 0 and (x1, v1, acc1) at T into out (6,) (paper A1/B1, A2/B2).
+def quintic_tuple(x0: float, v0: float, acc0: float, x1: float, v1: float, acc1: float, T: float):
+    """Quintic through (x0, v0, acc0) at 0 and (x1, v1, acc1) at T: (a0, ..., a5) (paper A1/B1, A2/B2).
 
     Inverse of A1 applied to B1: with h = B1,
     a3 = (10 h0 - 4 h1 T + h2 T^2 / 2) / T^3, a4 = (-15 h0 + 7 h1 T - h2 T^2) / T^4,
@@ -42,18 +41,15 @@ def quintic_coefficients(x0: float, v0: float, acc0: float, x1: float, v1: float
     it = 1.0 / T
     it2 = it * it
     it3 = it2 * it
-    out[0] = a0
-    out[1] = a1
-    out[2] = a2
-    out[3] = (10.0 * h0 - 4.0 * h1 * T + 0.5 * h2 * T * T) * it3
-    out[4] = (-15.0 * h0 + 7.0 * h1 * T - h2 * T * T) * it3 * it
-    out[5] = (6.0 * h0 - 3.0 * h1 * T + 0.5 * h2 * T * T) * it3 * it2
+    a3 = (10.0 * h0 - 4.0 * h1 * T + 0.5 * h2 * T * T) * it3
+    a4 = (-15.0 * h0 + 7.0 * h1 * T - h2 * T * T) * it3 * it
+    a5 = (6.0 * h0 - 3.0 * h1 * T + 0.5 * h2 * T * T) * it3 * it2
+    return a0, a1, a2, a3, a4, a5
 
 
 @njit(**JIT)
-def quartic_coefficients(x0: float, v0: float, acc0: float, v1: float, acc1: float, T: float,
-                         out: np.ndarray) -> None:
-    """Quartic with start (x0, v0, acc0) and end velocity/acceleration (v1, acc1) at T into out (6,), out[5]=0.
+def quartic_tuple(x0: float, v0: float, acc0: float, v1: float, acc1: float, T: float):
+    """Quartic with start (x0, v0, acc0) and end velocity/acceleration (v1, acc1) at T: (a0, ..., a4, 0).
 
     The lower 2x2 block of A1 without the t^5 column: [[3T^2, 4T^3], [6T, 12T^2]] [a3, a4] = [h1, h2],
     determinant 12 T^4: a3 = (3 h1 - h2 T) / (3 T^2), a4 = (h2 T - 2 h1) / (4 T^3).
@@ -62,12 +58,43 @@ def quartic_coefficients(x0: float, v0: float, acc0: float, v1: float, acc1: flo
     a2 = 0.5 * acc0
     h1 = v1 - a1 - 2.0 * a2 * T
     h2 = acc1 - 2.0 * a2
-    out[0] = x0
-    out[1] = a1
-    out[2] = a2
-    out[3] = (3.0 * h1 - h2 * T) / (3.0 * T * T)
-    out[4] = (h2 * T - 2.0 * h1) / (4.0 * T * T * T)
-    out[5] = 0.0
+    a3 = (3.0 * h1 - h2 * T) / (3.0 * T * T)
+    a4 = (h2 * T - 2.0 * h1) / (4.0 * T * T * T)
+    return x0, a1, a2, a3, a4, 0.0
+
+
+@njit(**JIT)
+def jerk_squared_integral_tuple(c3: float, c4: float, c5: float, T: float) -> float:
+    """Exact integral over [0, T] of the squared third derivative of a quintic with coefficients c3..c5.
+
+    x''' = q0 + q1 t + q2 t^2 with q0 = 6 c3, q1 = 24 c4, q2 = 60 c5, so the integral is
+    q0^2 T + q0 q1 T^2 + (q1^2 + 2 q0 q2) T^3 / 3 + q1 q2 T^4 / 2 + q2^2 T^5 / 5.
+    """
+    q0 = 6.0 * c3
+    q1 = 24.0 * c4
+    q2 = 60.0 * c5
+    T2 = T * T
+    T3 = T2 * T
+    return (q0 * q0 * T + q0 * q1 * T2 + (q1 * q1 + 2.0 * q0 * q2) * T3 / 3.0
+            + q1 * q2 * T2 * T2 / 2.0 + q2 * q2 * T3 * T2 / 5.0)
+
+
+@njit(**JIT)
+def quintic_coefficients(x0: float, v0: float, acc0: float, x1: float, v1: float, acc1: float, T: float,
+                         out: np.ndarray) -> None:
+    """``quintic_tuple`` into out (6,)."""
+    c = quintic_tuple(x0, v0, acc0, x1, v1, acc1, T)
+    for k in range(6):
+        out[k] = c[k]
+
+
+@njit(**JIT)
+def quartic_coefficients(x0: float, v0: float, acc0: float, v1: float, acc1: float, T: float,
+                         out: np.ndarray) -> None:
+    """``quartic_tuple`` into out (6,), out[5] = 0."""
+    c = quartic_tuple(x0, v0, acc0, v1, acc1, T)
+    for k in range(6):
+        out[k] = c[k]
 
 
 @njit(**JIT)
@@ -81,18 +108,8 @@ def poly_eval(c: np.ndarray, t: float, out: np.ndarray) -> None:
 
 @njit(**JIT)
 def jerk_squared_integral(c: np.ndarray, T: float) -> float:
-    """Exact integral over [0, T] of (third derivative of the quintic c)^2.
-
-    x''' = q0 + q1 t + q2 t^2 with q0 = 6 c3, q1 = 24 c4, q2 = 60 c5, so the integral is
-    q0^2 T + q0 q1 T^2 + (q1^2 + 2 q0 q2) T^3 / 3 + q1 q2 T^4 / 2 + q2^2 T^5 / 5.
-    """
-    q0 = 6.0 * c[3]
-    q1 = 24.0 * c[4]
-    q2 = 60.0 * c[5]
-    T2 = T * T
-    T3 = T2 * T
-    return (q0 * q0 * T + q0 * q1 * T2 + (q1 * q1 + 2.0 * q0 * q2) * T3 / 3.0
-            + q1 * q2 * T2 * T2 / 2.0 + q2 * q2 * T3 * T2 / 5.0)
+    """Exact integral over [0, T] of (third derivative of the quintic c (6,))^2."""
+    return jerk_squared_integral_tuple(c[3], c[4], c[5], T)
 
 
 @njit(**JIT)
@@ -159,5 +176,5 @@ def speed_grid(v0: float, a_max: float, v_max: float, T: float, n_v: int, v_desi
         out[j] = lo + j * step
 
 
-__all__ = ["quintic_coefficients", "quartic_coefficients", "poly_eval", "jerk_squared_integral",
+__all__ = ["quintic_tuple", "quartic_tuple", "jerk_squared_integral_tuple", "quintic_coefficients", "quartic_coefficients", "poly_eval", "jerk_squared_integral",
            "lateral_coefficients", "end_offsets", "speed_grid", "MIN_LATERAL_ARC_M"]

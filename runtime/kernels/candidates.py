@@ -1,0 +1,221 @@
+"""Generation of the candidate cluster (SPEC §3, §4): longitudinal profiles and full candidates.
+
+Sharing. The longitudinal profile s(t) depends only on (T, s_dot_T) (or the stop target), so it is computed
+once per profile together with the reference geometry at s(t) (``lon``, one row per profile, fields ``L_*``)
+and every candidate of that profile only adds its lateral quintic d(sigma) and the Frenet -> Cartesian
+step (SPEC §4; the reference point, its sine and cosine come from ``lon``). No atan2: with 1 - kappa_r d > 0
+(checked first) cos(dtheta) = 1 / sqrt(1 + tan^2) and dtheta = atan(tan).
+
+Every candidate is extended to the horizon (SPEC §3): for t > T, s_dot = s_dot_T, s_ddot = 0, d = d_T.
+Jerk is the backward difference of the tangential acceleration, jerk[k] = (a[k] - a[k-1]) / dt, and
+jerk[0] = jerk[1].
+
+``generate_candidate`` writes every field of ``cand[i]`` while checking feasibility state by state
+(feasibility.py) and stops at the first violation: the return code is 0 for a feasible candidate.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from mhhtof.runtime.kernels._jit import JIT, njit
+from mhhtof.runtime.kernels.feasibility import LIM_HALF_WIDTH, OK, corridor_ok, dynamics_ok
+from mhhtof.runtime.kernels.frenet import ref_lookup
+from mhhtof.runtime.kernels.layout import (
+    F_A, F_D, F_D_D, F_D_DD, F_D_DDD, F_D_LEFT, F_D_P, F_D_PP, F_D_PPP, F_D_RIGHT, F_JERK, F_KAPPA, F_S,
+    F_S_D, F_S_DD, F_S_DDD, F_T, F_THETA, F_V, F_X, F_Y, F_YAW_RATE, FS_D, FS_D_P, FS_D_PP, FS_S, FS_S_D,
+    FS_S_DD, R_D_LEFT, R_D_RIGHT, R_DKAPPA, R_KAPPA, R_THETA, R_X, R_Y,
+)
+from mhhtof.runtime.kernels.polynomials import (MIN_LATERAL_ARC_M, jerk_squared_integral_tuple, quartic_tuple,
+                                                quintic_tuple)
+
+# --- longitudinal profile rows: lon float64 (n_lon, N_LON, n_steps) ------------------------------
+L_S = 0
+L_S_D = 1
+L_S_DD = 2
+L_S_DDD = 3
+L_RX = 4      # reference point at s(t)
+L_RY = 5
+L_RTHETA = 6
+L_RSIN = 7    # sin / cos of the reference heading
+L_RCOS = 8
+L_RKAPPA = 9
+L_RDKAPPA = 10
+L_DLEFT = 11  # corridor edges at s(t)
+L_DRIGHT = 12
+N_LON = 13
+
+# --- per-profile scalars: lon_info float64 (n_lon, N_LON_INFO) -----------------------------------
+LI_T = 0        # end time T [s]
+LI_V_END = 1    # s_dot_T [m/s]
+LI_ARC = 2      # S = s(T) - s0 [m], the lateral quintic's arc length
+LI_J_S = 3      # J_s = k_j int s'''^2 dt + k_T T + k_v (s_dot_T - v_desired)^2 (SPEC §7)
+LI_KIND = 4     # 0 velocity keeping (quartic), 1 stop at a fixed position (quintic)
+LI_S_END = 5    # s(T) [m]
+N_LON_INFO = 6
+
+KIND_VELOCITY = 0
+KIND_STOP = 1
+
+
+@njit(**JIT)
+def generate_lon(lon: np.ndarray, lon_info: np.ndarray, l: int, kind: int, T: float, v_end: float,
+                 s_stop: float, start: np.ndarray, ref: np.ndarray, ds: float, dt: float, n_steps: int,
+                 k_j: float, k_t: float, k_v: float, v_desired: float, rbuf: np.ndarray) -> None:
+    """Longitudinal profile l: quartic to (v_end, 0) at T, or (KIND_STOP) quintic to (s_stop, 0, 0) at T.
+
+    start (N_FRENET,) the Frenet start state; rbuf (N_REF_FIELDS,) scratch for the reference look-up.
+    """
+    s0 = start[FS_S]
+    if kind == KIND_STOP:
+        v_end = 0.0
+        c0, c1, c2, c3, c4, c5 = quintic_tuple(s0, start[FS_S_D], start[FS_S_DD], s_stop, 0.0, 0.0, T)
+    else:
+        c0, c1, c2, c3, c4, c5 = quartic_tuple(s0, start[FS_S_D], start[FS_S_DD], v_end, 0.0, T)
+    s_end = c0 + T * (c1 + T * (c2 + T * (c3 + T * (c4 + T * c5))))
+    for k in range(n_steps):
+        t = k * dt
+        if t <= T:
+            s = c0 + t * (c1 + t * (c2 + t * (c3 + t * (c4 + t * c5))))
+            sd = c1 + t * (2.0 * c2 + t * (3.0 * c3 + t * (4.0 * c4 + t * 5.0 * c5)))
+            sdd = 2.0 * c2 + t * (6.0 * c3 + t * (12.0 * c4 + t * 20.0 * c5))
+            sddd = 6.0 * c3 + t * (24.0 * c4 + t * 60.0 * c5)
+        else:
+            s = s_end + v_end * (t - T)
+            sd = v_end
+            sdd = 0.0
+            sddd = 0.0
+        lon[l, L_S, k] = s
+        lon[l, L_S_D, k] = sd
+        lon[l, L_S_DD, k] = sdd
+        lon[l, L_S_DDD, k] = sddd
+        ref_lookup(ref, ds, s, rbuf)
+        th = rbuf[R_THETA]
+        lon[l, L_RX, k] = rbuf[R_X]
+        lon[l, L_RY, k] = rbuf[R_Y]
+        lon[l, L_RTHETA, k] = th
+        lon[l, L_RSIN, k] = math.sin(th)
+        lon[l, L_RCOS, k] = math.cos(th)
+        lon[l, L_RKAPPA, k] = rbuf[R_KAPPA]
+        lon[l, L_RDKAPPA, k] = rbuf[R_DKAPPA]
+        lon[l, L_DLEFT, k] = rbuf[R_D_LEFT]
+        lon[l, L_DRIGHT, k] = rbuf[R_D_RIGHT]
+    dv = v_end - v_desired
+    lon_info[l, LI_T] = T
+    lon_info[l, LI_V_END] = v_end
+    lon_info[l, LI_ARC] = s_end - s0
+    lon_info[l, LI_J_S] = k_j * jerk_squared_integral_tuple(c3, c4, c5, T) + k_t * T + k_v * dv * dv
+    lon_info[l, LI_KIND] = kind
+    lon_info[l, LI_S_END] = s_end
+
+
+@njit(**JIT)
+def generate_candidate(cand: np.ndarray, i: int, lon: np.ndarray, l: int, arc: float, d_end: float,
+                       start: np.ndarray, dt: float, n_steps: int, limits: np.ndarray, check: bool):
+    """Candidate i = longitudinal profile l + lateral quintic to (d_end, 0, 0) over arc length ``arc``.
+
+    Writes every field of cand[i] (layout.py). With ``check`` it stops at the first infeasible state
+    (k >= 1) and returns its violation code; 0 = feasible (or not checked). Second return value: the
+    exact integral of d'''(sigma)^2 over [0, arc] (J_d's jerk term).
+    """
+    s0 = start[FS_S]
+    d0 = start[FS_D]
+    if arc >= MIN_LATERAL_ARC_M:
+        b0, b1, b2, b3, b4, b5 = quintic_tuple(d0, start[FS_D_P], start[FS_D_PP], d_end, 0.0, 0.0, arc)
+        lat_jerk = jerk_squared_integral_tuple(b3, b4, b5, arc)
+        has_lat = True
+    else:
+        b0, b1, b2, b3, b4, b5 = d0, 0.0, 0.0, 0.0, 0.0, 0.0
+        lat_jerk = 0.0
+        has_lat = False
+    hw = limits[LIM_HALF_WIDTH]
+    a_prev = 0.0
+    for k in range(n_steps):
+        s = lon[l, L_S, k]
+        sd = lon[l, L_S_D, k]
+        sdd = lon[l, L_S_DD, k]
+        sddd = lon[l, L_S_DDD, k]
+        if has_lat:
+            sig = s - s0
+            if sig >= arc:
+                d = d_end
+                dp = 0.0
+                dpp = 0.0
+                dppp = 0.0
+            else:
+                if sig < 0.0:
+                    sig = 0.0
+                d = b0 + sig * (b1 + sig * (b2 + sig * (b3 + sig * (b4 + sig * b5))))
+                dp = b1 + sig * (2.0 * b2 + sig * (3.0 * b3 + sig * (4.0 * b4 + sig * 5.0 * b5)))
+                dpp = 2.0 * b2 + sig * (6.0 * b3 + sig * (12.0 * b4 + sig * 20.0 * b5))
+                dppp = 6.0 * b3 + sig * (24.0 * b4 + sig * 60.0 * b5)
+        else:
+            d = d0
+            dp = 0.0
+            dpp = 0.0
+            dppp = 0.0
+        rk = lon[l, L_RKAPPA, k]
+        one_minus = 1.0 - rk * d
+        d_left = lon[l, L_DLEFT, k]
+        d_right = lon[l, L_DRIGHT, k]
+        if check and k > 0:
+            code = corridor_ok(d, d_left, d_right, one_minus, hw)
+            if code != OK:
+                return code, lat_jerk
+        if abs(one_minus) < 1e-9:
+            one_minus = 1e-9
+        # Frenet -> Cartesian (SPEC §4, Werling / Apollo), dtheta = atan(d' / (1 - kappa_r d))
+        inv = 1.0 / one_minus
+        tan_dt = dp * inv
+        sec2 = 1.0 + tan_dt * tan_dt
+        sec = math.sqrt(sec2)
+        cos_dt = 1.0 / sec
+        cos2 = cos_dt * cos_dt
+        krdp = lon[l, L_RDKAPPA, k] * d + rk * dp
+        kappa = (((dpp + krdp * tan_dt) * cos2) * inv + rk) * cos_dt * inv
+        v = sd * one_minus * sec
+        dtheta_p = one_minus * sec * kappa - rk
+        a = sdd * one_minus * sec + sd * sd * sec * (dp * dtheta_p - krdp)
+        yaw = kappa * v
+        if k == 0:
+            jerk = 0.0
+        else:
+            jerk = (a - a_prev) * (1.0 / dt)
+        a_prev = a
+        if check and k > 0:
+            code = dynamics_ok(v, a, jerk, kappa, yaw, limits)
+            if code != OK:
+                return code, lat_jerk
+        if k == 1:
+            cand[i, F_JERK, 0] = jerk
+        cand[i, F_S, k] = s
+        cand[i, F_S_D, k] = sd
+        cand[i, F_S_DD, k] = sdd
+        cand[i, F_S_DDD, k] = sddd
+        cand[i, F_D, k] = d
+        cand[i, F_D_D, k] = dp * sd
+        cand[i, F_D_DD, k] = dpp * sd * sd + dp * sdd
+        cand[i, F_D_DDD, k] = dppp * sd * sd * sd + 3.0 * dpp * sd * sdd + dp * sddd
+        cand[i, F_D_P, k] = dp
+        cand[i, F_D_PP, k] = dpp
+        cand[i, F_D_PPP, k] = dppp
+        cand[i, F_X, k] = lon[l, L_RX, k] - lon[l, L_RSIN, k] * d
+        cand[i, F_Y, k] = lon[l, L_RY, k] + lon[l, L_RCOS, k] * d
+        cand[i, F_THETA, k] = lon[l, L_RTHETA, k] + math.atan(tan_dt)
+        cand[i, F_V, k] = v
+        cand[i, F_A, k] = a
+        cand[i, F_KAPPA, k] = kappa
+        cand[i, F_YAW_RATE, k] = yaw
+        cand[i, F_JERK, k] = jerk
+        cand[i, F_T, k] = k * dt
+        cand[i, F_D_LEFT, k] = d_left
+        cand[i, F_D_RIGHT, k] = d_right
+    if n_steps == 1:
+        cand[i, F_JERK, 0] = 0.0
+    return OK, lat_jerk
+
+
+__all__ = ["generate_lon", "generate_candidate", "N_LON", "N_LON_INFO", "KIND_VELOCITY", "KIND_STOP"] + [
+    n for n in dir() if n.startswith(("L_", "LI_"))]

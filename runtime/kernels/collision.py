@@ -1,0 +1,75 @@
+"""Collision check of a candidate: ego covering circles vs each obstacle's rectangle at the same step (SPEC §5).
+
+Exact circle-OBB distances (``geometry.ego_obstacle_clearance``) behind a cheap bounding-circle test: the
+ego circles lie within ``ego_reach`` = max |offset| + r of the ego reference point and the obstacle rectangle
+within its half-diagonal of its centre, so centres farther apart than the sum cannot touch. A clearance <= 0
+(touching counts) is a collision. Conservative because the circles cover the ego rectangle.
+
+Obstacle arrays as in layout.py; ``obs_bound`` float64 (K,) the half-diagonals sqrt(hl^2 + hw^2).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from mhhtof.runtime.kernels._jit import JIT, njit
+from mhhtof.runtime.kernels.geometry import ego_obstacle_clearance
+from mhhtof.runtime.kernels.layout import (F_THETA, F_X, F_Y, G_HALF_LENGTH, G_HALF_WIDTH, O_THETA, O_X, O_Y)
+
+
+@njit(**JIT)
+def ego_reach(circle_offsets: np.ndarray, radius: float) -> float:
+    """Radius [m] of a circle about the ego reference point that contains every covering circle."""
+    reach = 0.0
+    for k in range(circle_offsets.shape[0]):
+        if abs(circle_offsets[k]) > reach:
+            reach = abs(circle_offsets[k])
+    return reach + radius
+
+
+@njit(**JIT)
+def candidate_collides(cand: np.ndarray, i: int, n_steps: int, obs_state: np.ndarray, obs_geom: np.ndarray,
+                       obs_valid: np.ndarray, obs_bound: np.ndarray, n_obs: int, circle_offsets: np.ndarray,
+                       radius: float, reach: float) -> bool:
+    """True when candidate i touches any live obstacle at any step (early exit at the first contact)."""
+    for k in range(n_steps):
+        x = cand[i, F_X, k]
+        y = cand[i, F_Y, k]
+        for j in range(n_obs):
+            if obs_valid[j, k] == 0:
+                continue
+            dx = x - obs_state[j, k, O_X]
+            dy = y - obs_state[j, k, O_Y]
+            lim = reach + obs_bound[j]
+            if dx * dx + dy * dy > lim * lim:
+                continue
+            c = ego_obstacle_clearance(x, y, cand[i, F_THETA, k], circle_offsets, radius,
+                                       obs_state[j, k, O_X], obs_state[j, k, O_Y], obs_state[j, k, O_THETA],
+                                       obs_geom[j, G_HALF_LENGTH], obs_geom[j, G_HALF_WIDTH])
+            if c <= 0.0:
+                return True
+    return False
+
+
+@njit(**JIT)
+def candidate_min_clearance(cand: np.ndarray, i: int, n_steps: int, obs_state: np.ndarray, obs_geom: np.ndarray,
+                            obs_valid: np.ndarray, n_obs: int, circle_offsets: np.ndarray,
+                            radius: float) -> float:
+    """Smallest ego-obstacle clearance [m] over all steps and live obstacles (inf when there are none)."""
+    best = np.inf
+    for k in range(n_steps):
+        x = cand[i, F_X, k]
+        y = cand[i, F_Y, k]
+        th = cand[i, F_THETA, k]
+        for j in range(n_obs):
+            if obs_valid[j, k] == 0:
+                continue
+            c = ego_obstacle_clearance(x, y, th, circle_offsets, radius, obs_state[j, k, O_X],
+                                       obs_state[j, k, O_Y], obs_state[j, k, O_THETA],
+                                       obs_geom[j, G_HALF_LENGTH], obs_geom[j, G_HALF_WIDTH])
+            if c < best:
+                best = c
+    return best
+
+
+__all__ = ["ego_reach", "candidate_collides", "candidate_min_clearance"]

@@ -1,0 +1,90 @@
+"""Hard feasibility checks of a candidate (SPEC §5), with early exit.
+
+A state k >= 1 is feasible when 0 <= v <= v_max, |a| <= a_max, |jerk| <= j_max, |kappa| <= kappa_max,
+|yaw rate| <= omega_max, the ego stays inside the corridor (d_right + w/2 <= d <= d_left - w/2, the edges
+shrunk by the ego half-width, SPEC §2) and 1 - kappa_r d > 0 (the Frenet frame is regular). State 0 is the
+measured (or continued) start state: it is not the planner's choice, so it is not checked; otherwise an ego
+that is momentarily out of bounds (a hard braking, a metre out of its lane) would have no candidate at all.
+
+Generation calls ``corridor_ok`` and ``dynamics_ok`` per state while it writes the candidate and stops at the
+first violation; ``candidate_violation`` re-checks a finished candidate (tests, refinement).
+
+Limits vector ``limits`` float64 (N_LIMITS,), indices ``LIM_*``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from mhhtof.runtime.kernels._jit import JIT, njit
+from mhhtof.runtime.kernels.layout import (F_A, F_D, F_D_LEFT, F_D_RIGHT, F_JERK, F_KAPPA, F_V, F_YAW_RATE)
+
+LIM_V_MAX = 0        # [m/s]
+LIM_A_MAX = 1        # [m/s^2]
+LIM_J_MAX = 2        # [m/s^3]
+LIM_KAPPA_MAX = 3    # [1/m]
+LIM_YAW_MAX = 4      # [rad/s]
+LIM_HALF_WIDTH = 5   # ego half-width [m], subtracted from the corridor edges
+N_LIMITS = 6
+
+#: Rounding slack of the checks (a quartic ending at v = 0 may dip to -1e-15 m/s).
+EPS = 1e-9
+
+# Violation codes (0 = feasible); the first violated condition is reported.
+OK = 0
+V_SPEED = 1
+V_ACCEL = 2
+V_JERK = 3
+V_KAPPA = 4
+V_YAW = 5
+V_CORRIDOR = 6
+V_FRAME = 7
+V_NONFINITE = 8
+
+
+@njit(**JIT)
+def corridor_ok(d: float, d_left: float, d_right: float, one_minus_kappa_d: float, half_width: float) -> int:
+    """Violation code of the lateral conditions of one state (corridor, 1 - kappa_r d > 0)."""
+    if not (one_minus_kappa_d > 0.0):
+        return V_FRAME
+    if d > d_left - half_width + EPS or d < d_right + half_width - EPS:
+        return V_CORRIDOR
+    return OK
+
+
+@njit(**JIT)
+def dynamics_ok(v: float, a: float, jerk: float, kappa: float, yaw_rate: float, limits: np.ndarray) -> int:
+    """Violation code of the dynamic conditions of one state. NaN fails every comparison: V_NONFINITE."""
+    if not (v >= -EPS and v <= limits[LIM_V_MAX] + EPS):
+        return V_SPEED if v == v else V_NONFINITE
+    if not (abs(a) <= limits[LIM_A_MAX] + EPS):
+        return V_ACCEL if a == a else V_NONFINITE
+    if not (abs(kappa) <= limits[LIM_KAPPA_MAX] + EPS):
+        return V_KAPPA if kappa == kappa else V_NONFINITE
+    if not (abs(yaw_rate) <= limits[LIM_YAW_MAX] + EPS):
+        return V_YAW if yaw_rate == yaw_rate else V_NONFINITE
+    if not (abs(jerk) <= limits[LIM_J_MAX] + EPS):
+        return V_JERK if jerk == jerk else V_NONFINITE
+    return OK
+
+
+@njit(**JIT)
+def candidate_violation(cand: np.ndarray, i: int, n_steps: int, one_minus: np.ndarray, limits: np.ndarray) -> int:
+    """First violation code over states 1..n_steps-1 of a finished candidate i (0 = feasible).
+
+    one_minus (n_steps,): 1 - kappa_r(s(t)) d(t) for that candidate (the caller knows kappa_r).
+    """
+    hw = limits[LIM_HALF_WIDTH]
+    for k in range(1, n_steps):
+        code = corridor_ok(cand[i, F_D, k], cand[i, F_D_LEFT, k], cand[i, F_D_RIGHT, k], one_minus[k], hw)
+        if code != OK:
+            return code
+        code = dynamics_ok(cand[i, F_V, k], cand[i, F_A, k], cand[i, F_JERK, k], cand[i, F_KAPPA, k],
+                           cand[i, F_YAW_RATE, k], limits)
+        if code != OK:
+            return code
+    return OK
+
+
+__all__ = ["corridor_ok", "dynamics_ok", "candidate_violation", "LIM_V_MAX", "LIM_A_MAX", "LIM_J_MAX",
+           "LIM_KAPPA_MAX", "LIM_YAW_MAX", "LIM_HALF_WIDTH", "N_LIMITS", "EPS"]
