@@ -1,0 +1,179 @@
+"""The C reference decoder (firmware_io/c/) decodes exactly like the Python one.
+
+Compiled here with the system C compiler (-std=c99 -Wall -Wextra -Werror -pedantic); driven with the golden
+frames, 100,000 random byte strings, and 100,000 random corruptions of valid frames, each batch in one
+process call. The rate at which corruption slips through both decoders is measured and printed
+(run with ``-s`` to see it); only a loose bound is asserted so the test cannot flake.
+"""
+
+from __future__ import annotations
+
+import struct
+
+import numpy as np
+import pytest
+from cobs import cobs
+from conftest import python_decode_lines, run_c
+from golden_frames import GOLDEN_PATH
+
+from mhhtof.firmware_io.crc import crc16
+from mhhtof.firmware_io.device_model import Watchdog
+from mhhtof.firmware_io.framing import FrameDecoder, encode_frame
+from mhhtof.firmware_io.messages_generated import MESSAGES
+
+_SPECS = list(MESSAGES.values())
+
+
+def _golden_stream() -> bytes:
+    return b"".join(bytes.fromhex(line.split()[1]) for line in GOLDEN_PATH.read_text().splitlines())
+
+
+def test_c_decoder_decodes_golden_frames_like_python(c_driver) -> None:
+    stream = _golden_stream()
+    c_lines = run_c(c_driver, "decode", stream)
+    assert c_lines == python_decode_lines(stream)
+    assert c_lines[-1].startswith(f"C {len(GOLDEN_PATH.read_text().splitlines())} 0 0 0 0 0")
+
+
+def test_c_encoder_produces_the_golden_frames(c_driver) -> None:
+    dec = FrameDecoder()
+    lines, expected = [], []
+    for line in GOLDEN_PATH.read_text().splitlines():
+        frame_hex = line.split()[1]
+        (frame,) = dec.feed(bytes.fromhex(frame_hex))
+        lines.append(f"{frame.seq} {frame.msg_id} {frame.payload.hex()}\n")
+        expected.append(frame_hex)
+    lines.append("1 99 00\n")  # unknown id: the C encoder refuses
+    assert run_c(c_driver, "encode", "".join(lines).encode()) == expected + ["ERR"]
+
+
+def _random_frames(rng: np.random.Generator, n: int) -> list[bytes]:
+    """n valid frames of random messages with random payload bytes (every bit pattern is a valid value)."""
+    ids = rng.integers(0, len(_SPECS), n)
+    seqs = rng.integers(0, 256, n)
+    blob = rng.integers(0, 256, n * 32, dtype=np.uint8).tobytes()
+    out = []
+    for i in range(n):
+        spec = _SPECS[ids[i]]
+        out.append(encode_frame(int(seqs[i]), spec.msg_id, blob[32 * i:32 * i + spec.payload_len], spec.crc_extra))
+    return out
+
+
+def test_100k_random_byte_strings_decode_identically(c_driver) -> None:
+    rng = np.random.default_rng(20261214)
+    n = 100_000
+    lengths = rng.integers(0, 90, n)
+    blob = rng.integers(0, 256, int(lengths.sum()), dtype=np.uint8)
+    # a quarter of the strings carry no zero byte, so they reach the COBS and length checks
+    parts, pos = [], 0
+    for i, length in enumerate(lengths):
+        piece = blob[pos:pos + length]
+        pos += length
+        if i % 4 == 0:
+            piece = np.where(piece == 0, 1, piece)
+        parts.append(piece.tobytes())
+    # and 10,000 random *raw* frames, COBS-encoded, that exercise the id, length and CRC checks
+    raw_ids = rng.integers(0, 8, 10_000)
+    for i in range(10_000):
+        spec = MESSAGES.get(int(raw_ids[i]))
+        plen = spec.payload_len if spec is not None and i % 2 else int(rng.integers(0, 40))
+        raw = bytes((int(rng.integers(0, 256)), int(raw_ids[i]), plen)) + rng.bytes(plen + 2)
+        parts.append(cobs.encode(raw))
+    stream = b"\x00".join(parts) + b"\x00"
+    py = python_decode_lines(stream)
+    c = run_c(c_driver, "decode", stream)
+    assert c == py
+    counts = list(map(int, py[-1].split()[1:]))
+    assert all(k > 0 for k in counts[1:]), f"every rejection class should occur: {py[-1]}"
+
+
+def _corrupt(rng: np.random.Generator, frames: list[bytes]) -> tuple[bytes, int]:
+    """Each frame damaged once (byte flips, a lost byte, an inserted byte, truncation); returns the stream."""
+    out = []
+    for i, frame in enumerate(frames):
+        body = bytearray(frame[:-1])
+        kind = i % 5
+        if kind <= 1:  # 1..4 bytes changed
+            for pos in rng.choice(len(body), size=min(len(body), 1 + i % 4), replace=False):
+                body[pos] ^= int(rng.integers(1, 256))
+        elif kind == 2:
+            del body[int(rng.integers(0, len(body)))]
+        elif kind == 3:
+            body.insert(int(rng.integers(0, len(body) + 1)), int(rng.integers(1, 256)))
+        else:
+            del body[int(rng.integers(1, len(body))):]
+        out.append(bytes(body))
+    return b"\x00".join(out) + b"\x00", len(frames)
+
+
+def test_100k_random_corruptions_decode_identically_and_are_rejected(c_driver) -> None:
+    rng = np.random.default_rng(7)
+    frames = _random_frames(rng, 100_000)
+    stream, n = _corrupt(rng, frames)
+    py = python_decode_lines(stream)
+    assert run_c(c_driver, "decode", stream) == py
+    accepted = int(py[-1].split()[1])
+    rate = accepted / n
+    print(f"\n[slip-through] wire-level corruption: {accepted} of {n} corrupted frames accepted "
+          f"({rate:.2e} per frame; CRC-16 bound 1/65536 = {1 / 65536:.2e})")
+    assert accepted <= 10 + 5 * n / 65536
+
+
+def _crc_level_slip(rng: np.random.Generator, n: int) -> tuple[int, int]:
+    """Corrupt 3..8 random payload/CRC bytes of the *decoded* frame and re-encode it, so every damaged
+    frame passes COBS and the length checks and only the CRC stands between it and the motors."""
+    frames = _random_frames(rng, n)
+    out = []
+    flips = rng.integers(3, 9, n)
+    for i, frame in enumerate(frames):
+        raw = bytearray(cobs.decode(frame[:-1]))
+        for pos in rng.choice(len(raw) - 3, size=min(int(flips[i]), len(raw) - 3), replace=False):
+            raw[3 + pos] ^= int(rng.integers(1, 256))
+        out.append(cobs.encode(bytes(raw)))
+    dec = FrameDecoder()
+    dec.feed(b"\x00".join(out) + b"\x00")
+    c = dec.counters
+    assert c.crc_errors + c.frames_ok == n
+    return c.frames_ok, n
+
+
+def test_crc_level_slip_through_rate_is_near_one_in_65536() -> None:
+    slipped, n = _crc_level_slip(np.random.default_rng(11), 100_000)
+    print(f"\n[slip-through] CRC-level corruption: {slipped} of {n} accepted ({slipped / n:.2e}; "
+          f"expected {n / 65536:.2f} frames at 1/65536)")
+    assert slipped <= 10 + 5 * n / 65536
+
+
+@pytest.mark.slow
+def test_crc_level_slip_through_rate_2m() -> None:
+    slipped, n = _crc_level_slip(np.random.default_rng(12), 2_000_000)
+    rate = slipped / n
+    print(f"\n[slip-through] CRC-level corruption, 2M frames: {slipped} accepted, {rate:.3e} per frame "
+          f"(1/65536 = {1 / 65536:.3e}, ratio {rate * 65536:.2f})")
+    assert 0.3 < rate * 65536 < 3.0
+
+
+def test_c_watchdog_matches_python(c_driver) -> None:
+    rng = np.random.default_rng(3)
+    lines, expected = [], []
+    wd = Watchdog()
+    now = 0xFFFFFFFF - 5000  # the millisecond counter wraps during the run
+    for _ in range(5000):
+        now = (now + int(rng.integers(0, 40))) & 0xFFFFFFFF
+        if rng.random() < 0.2:
+            validity, cap = int(rng.integers(0, 300)), int(rng.integers(1, 400))
+            lines.append(f"F {now} {validity} {cap}\n")
+            wd.feed(now, validity, cap)
+        else:
+            lines.append(f"T {now}\n")
+            fired = wd.tick(now)
+            expected.append(f"T {now} {'expired' if fired else 'on' if wd.armed else 'off'}")
+    out = run_c(c_driver, "watchdog", "".join(lines).encode())
+    assert out == expected
+    assert any(x.endswith("expired") for x in out) and any(x.endswith(" on") for x in out)
+
+
+def test_decoder_crc_helper_agrees_with_the_c_definition() -> None:
+    # CRC over header+payload then CRC_EXTRA equals one CRC over the concatenation (what C computes)
+    raw = struct.pack("<BBB", 1, 2, 3) + b"\x10\x20"
+    assert crc16(bytes((99,)), crc16(raw)) == crc16(raw + bytes((99,)))
