@@ -1,0 +1,183 @@
+"""The host link against the device simulator over a real pseudo-terminal."""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+
+from mhhtof.firmware_io.device_model import BeltConfig
+from mhhtof.firmware_io.device_sim import DeviceSim, DeviceSimConfig, FaultConfig
+from mhhtof.firmware_io.link import Link, LinkConfig, LinkState
+from mhhtof.firmware_io.messages_generated import AckResult, Config, Guidance, SpeedCue
+
+pytestmark = pytest.mark.timeout(60)
+
+
+def _g(i: int, validity_ms: int = 500, tactor: int = 1, earcon: int = 0) -> Guidance:
+    return Guidance(i, i, validity_ms, tactor, 2, int(SpeedCue.KEEP), 0, earcon)
+
+
+def _wait(predicate, timeout_s: float = 3.0) -> bool:
+    end = time.perf_counter() + timeout_s
+    while time.perf_counter() < end:
+        if predicate():
+            return True
+        time.sleep(0.002)
+    return bool(predicate())
+
+
+@pytest.fixture
+def sim():
+    with DeviceSim(DeviceSimConfig(record_frames=True)) as s:
+        yield s
+
+
+@pytest.fixture
+def link(sim):
+    with Link(LinkConfig(sim.port, queue_capacity=64)) as lk:
+        assert lk.wait_for_state(LinkState.CONNECTED, 3.0), lk.state
+        yield lk
+
+
+def test_link_config_validation_names_the_field() -> None:
+    with pytest.raises(ValueError, match="queue_capacity"):
+        LinkConfig("/dev/null", queue_capacity=0)
+    with pytest.raises(ValueError, match="backoff_max_s"):
+        LinkConfig("/dev/null", backoff_min_s=1.0, backoff_max_s=0.5)
+    with pytest.raises(ValueError, match="port"):
+        LinkConfig("")
+    with pytest.raises(ValueError, match="drop_prob"):
+        FaultConfig(drop_prob=1.5)
+
+
+def test_guidance_reaches_the_belt_and_motors_stop_after_validity(sim, link) -> None:
+    link.send_guidance(_g(1, validity_ms=150, tactor=3))
+    assert _wait(lambda: sim.motors_on)
+    assert sim._belt.pwm[3] > 0
+    t_on = time.perf_counter()
+    assert _wait(lambda: not sim.motors_on, 2.0)
+    assert time.perf_counter() - t_on < 1.0
+    off = sim.motors_off_events()[-1]
+    cmd = [e for e in sim.cue_log if e.kind == "guidance"][-1]
+    assert off.reason == "validity"
+    # the watchdog counts whole milliseconds: off at most 1 ms early, never late beyond scheduling
+    assert 149.0 <= (off.t_ns - cmd.t_ns) / 1e6 <= 150.0 + 20.0
+    assert sim.stats().watchdog_expiries == 1
+
+
+def test_config_is_acknowledged_and_applied(sim, link) -> None:
+    r = link.send_config(Config(7, 12, (0, 60, 120, 240), 400))
+    assert r.ok and r.result is AckResult.OK and r.attempts == 1 and r.rtt_ns > 0
+    assert sim.belt_config == BeltConfig(12, (0, 60, 120, 240), 400, 7)
+    bad = link.send_config(Config(8, 0, (0, 1, 2, 3), 400))  # 0 tactors: the device refuses
+    assert not bad.ok and bad.result is AckResult.INVALID
+    assert sim.belt_config.config_id == 7
+    c = link.counters
+    assert (c.config_acked, c.config_failed, c.config_retried) == (1, 1, 0)
+
+
+def test_config_without_ack_is_retried_three_times_50ms_apart(sim, link) -> None:
+    sim.set_faults(FaultConfig(drop_prob=1.0))
+    t = time.perf_counter()
+    r = link.send_config(Config(9, 8, (0, 90, 170, 255), 1000))
+    elapsed = time.perf_counter() - t
+    assert not r.ok and r.result is None and r.attempts == 4
+    assert 0.19 <= elapsed < 1.0  # 4 tries x 50 ms
+    c = link.counters
+    assert (c.config_sent, c.config_retried, c.config_failed) == (4, 3, 1)
+    sim.set_faults(FaultConfig())
+    assert link.send_config(Config(10, 8, (0, 90, 170, 255), 1000)).ok
+
+
+def test_full_queue_drops_the_oldest_guidance_without_blocking(sim) -> None:
+    link = Link(LinkConfig(sim.port, queue_capacity=4))  # not started: nothing drains the queue
+    try:
+        results = [link.send_guidance(_g(i)) for i in range(10)]
+        assert results == [True] * 4 + [False] * 6
+        assert link.counters.guidance_dropped == 6 and link.queue_depth == 4
+        link.start()
+        assert link.flush(3.0)
+        assert _wait(lambda: sim.stats().guidance_received == 4)
+        got = [e.command_counter for e in sim.cue_log if e.kind == "guidance"]
+        assert got == [6, 7, 8, 9]  # the newest four survive
+    finally:
+        link.close()
+
+
+def test_heartbeats_flow_both_ways_and_loss_is_detected() -> None:
+    # a device that falls silent after its first HEARTBEAT (period far beyond the loss timeout)
+    with DeviceSim(DeviceSimConfig(heartbeat_period_s=60.0, status_period_s=60.0)) as sim:
+        with Link(LinkConfig(sim.port, loss_timeout_s=0.3, heartbeat_period_s=0.05)) as link:
+            assert link.wait_for_state(LinkState.CONNECTED, 3.0)
+            assert link.wait_for_state(LinkState.LOST, 2.0)
+            c = link.counters
+            assert c.losses == 1 and c.heartbeats_received >= 1 and c.heartbeats_sent >= 2
+            assert _wait(lambda: sim.stats().heartbeats_received >= 2)
+
+
+def test_device_cuts_motors_when_the_host_goes_silent() -> None:
+    cfg = DeviceSimConfig(peer_loss_timeout_s=0.2, belt=BeltConfig(watchdog_ms=5000))
+    with DeviceSim(cfg) as sim:
+        with Link(LinkConfig(sim.port, heartbeat_period_s=10.0)) as link:
+            assert link.wait_for_state(LinkState.CONNECTED, 3.0)
+            link.send_guidance(_g(1, validity_ms=5000))
+            assert _wait(lambda: sim.motors_on)
+            assert _wait(lambda: not sim.motors_on, 2.0)  # long validity, but no host HEARTBEAT for 0.2 s
+            assert sim.motors_off_events()[-1].reason == "peer_lost"
+
+
+def test_reconnects_after_the_port_vanishes(sim, link) -> None:
+    link.send_guidance(_g(1))
+    assert _wait(lambda: sim.motors_on)
+    t0 = time.perf_counter()
+    sim.disconnect(down_s=0.3)
+    assert link.wait_for_state(LinkState.RECONNECTING, 2.0)
+    # writes never block while the port is gone
+    for i in range(100):
+        link.send_guidance(_g(100 + i))
+    assert link.queue_depth <= 64
+    assert link.wait_for_state(LinkState.CONNECTED, 3.0)
+    assert time.perf_counter() - t0 < 0.3 + 1.0
+    c = link.counters
+    assert c.reconnects == 1 and c.port_errors == 1 and c.open_failures >= 1
+    assert _wait(lambda: any(e.kind == "guidance" and e.command_counter == 199 for e in sim.cue_log))
+    # a device that loses its port fails safe at once
+    assert [e.reason for e in sim.motors_off_events()] == ["disconnect"]
+
+
+def test_earcon_and_device_status_reach_the_host(sim, link) -> None:
+    link.send_guidance(_g(1, earcon=3))
+    link.send_guidance(_g(2, earcon=3))
+    assert _wait(lambda: sim.stats().earcons_played == 1)
+    assert _wait(lambda: link.device_status is not None, 3.0)
+    assert link.device_status.battery_mv == sim.config.battery_mv
+
+
+def test_corruption_ground_truth_adds_up(sim, link) -> None:
+    sim.set_faults(FaultConfig(corrupt_prob=0.05, drop_prob=0.01, seed=5))
+    for i in range(400):
+        while link.queue_depth > 32:
+            time.sleep(0.0005)
+        link.send_guidance(_g(i))
+    link.flush(3.0)
+    time.sleep(0.1)
+    sim.set_faults(FaultConfig())
+    link.send_guidance(_g(10_000))
+    assert _wait(lambda: any(e.command_counter == 10_000 for e in sim.cue_log))
+    s = sim.stats()
+    assert s.frames_touched > 50 and s.bytes_corrupted > 0 and s.bytes_dropped > 0
+    assert s.tainted_accepted <= 2  # CRC-16 odds
+    assert s.clean_rejected == 0
+    sent = {_g(i).pack() for i in range(400)} | {_g(10_000).pack()}
+    accepted = [f.payload for f in sim.frames if f.msg_id == Guidance.MSG_ID]
+    assert sum(p not in sent for p in accepted) == s.tainted_accepted
+    assert len(accepted) >= 401 - s.frames_touched - 2 * 20  # collateral losses stay small
+
+
+def test_delay_fault_delays_delivery(sim, link) -> None:
+    sim.set_faults(FaultConfig(delay_ms=80))
+    t = time.perf_counter()
+    link.send_guidance(_g(42))
+    assert _wait(lambda: any(e.command_counter == 42 for e in sim.cue_log))
+    assert time.perf_counter() - t >= 0.075

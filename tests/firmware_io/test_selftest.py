@@ -1,0 +1,78 @@
+"""Reduced end-to-end selftest, the CLI commands and the link benchmark (runs, never timed)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+from typer.testing import CliRunner
+
+from mhhtof.firmware_io.selftest import SelftestConfig, run_selftest
+
+pytestmark = pytest.mark.timeout(120)
+
+ISSUE_KEYS = {"clean_sent", "clean_received", "corrupt_sent", "corrupt_rejected", "corrupt_accepted",
+              "reconnect_s", "roundtrip_us_p50", "roundtrip_us_p99"}
+
+
+def test_reduced_selftest_holds_every_invariant() -> None:
+    r = run_selftest(SelftestConfig(frames=500, roundtrips=50, validity_ms=100))
+    assert r.failures == []
+    assert r.clean_sent == r.clean_received == 500 and r.clean_rejected == 0
+    assert r.corrupt_sent > 20  # 1 % of ~22 bytes: about one frame in five is hit
+    assert r.corrupt_accepted + r.corrupt_rejected == r.corrupt_sent and r.corrupt_accepted <= 3
+    assert r.corrupt_accepted_unmatched == r.corrupt_accepted
+    assert r.reconnect_s < 1.0
+    assert r.motors_off_after_last_command_ms <= 100 + 5.0
+    assert 0 < r.roundtrip_us_p50 <= r.roundtrip_us_p99
+    assert ISSUE_KEYS <= set(r.to_dict())
+
+
+def _cli():
+    from mhhtof import cli
+
+    cli._register()
+    return cli.app
+
+
+def test_cli_link_selftest_json() -> None:
+    res = CliRunner().invoke(_cli(), ["link", "selftest", "--json", "--frames", "200", "--roundtrips", "20"])
+    assert res.exit_code == 0, res.output
+    out = json.loads(res.output)
+    assert ISSUE_KEYS <= set(out) and out["passed"] is True
+
+
+def test_cli_bench_link_runs() -> None:
+    res = CliRunner().invoke(_cli(), ["bench", "link", "--json", "--samples", "200", "--roundtrips", "20"])
+    assert res.exit_code == 0, res.output
+    out = json.loads(res.output)
+    for key in ("encode_ns", "encode_write_ns", "send_guidance_ns", "roundtrip_us"):
+        assert out[key]["n"] > 0 and out[key]["p50"] <= out[key]["p99"]
+
+
+def test_cli_device_sim_prints_its_port_and_stops_on_interrupt() -> None:
+    proc = subprocess.Popen([sys.executable, "-c", "from mhhtof.cli import main; main()", "device-sim", "--quiet"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        port = proc.stdout.readline().strip()
+        assert port.endswith("/tty")
+        from mhhtof.firmware_io.link import Link, LinkConfig, LinkState
+
+        with Link(LinkConfig(port)) as link:
+            assert link.wait_for_state(LinkState.CONNECTED, 5.0)
+    finally:
+        proc.send_signal(2)  # Ctrl-C
+        proc.wait(timeout=10)
+    assert proc.returncode == 0
+
+
+def test_firmware_io_imports_nothing_else_of_mhhtof() -> None:
+    code = ("import sys, mhhtof.firmware_io.link, mhhtof.firmware_io.device_sim, mhhtof.firmware_io.selftest, "
+            "mhhtof.firmware_io.codegen\n"
+            "bad = sorted(m for m in sys.modules if m.startswith('mhhtof.') and not m.startswith('mhhtof.firmware_io')"
+            " or m.split('.')[0] in ('torch', 'stable_baselines3', 'gymnasium', 'commonroad', 'numba'))\n"
+            "print(bad)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip()
+    assert out == "[]"
