@@ -189,6 +189,36 @@ def build_observation(
     return out
 
 
+def nearest_obstacle_clearance(x: float, y: float, theta: float, circle_offsets_m: np.ndarray, radius_m: float,
+                               obstacle_states: np.ndarray, obstacle_half_length_m: np.ndarray,
+                               obstacle_half_width_m: np.ndarray, obstacle_valid: np.ndarray) -> float:
+    """Clearance [m] between the ego's covering circles and the nearest obstacle rectangle now; inf if none.
+
+    obstacle_states (K, >=3) [x, y, theta, ...] at the current time, half sizes (K,), obstacle_valid (K,) bool.
+    Exact circle-to-box distance (the box signed-distance function in each obstacle's frame), negative when
+    they overlap; vectorised over obstacles and circles (K x n_circles values).
+    """
+    if obstacle_states.shape[0] == 0 or not obstacle_valid.any():
+        return math.inf
+    c, s = math.cos(theta), math.sin(theta)
+    offsets = np.asarray(circle_offsets_m, dtype=np.float64)
+    cx = x + offsets * c  # (n_circles,)
+    cy = y + offsets * s
+    ox = obstacle_states[:, 0:1]  # (K, 1)
+    oy = obstacle_states[:, 1:2]
+    oc = np.cos(obstacle_states[:, 2:3])
+    os_ = np.sin(obstacle_states[:, 2:3])
+    dx = cx[None, :] - ox  # (K, n_circles)
+    dy = cy[None, :] - oy
+    qx = np.abs(oc * dx + os_ * dy) - obstacle_half_length_m[:, None]
+    qy = np.abs(-os_ * dx + oc * dy) - obstacle_half_width_m[:, None]
+    outside = np.hypot(np.maximum(qx, 0.0), np.maximum(qy, 0.0))
+    inside = np.minimum(np.maximum(qx, qy), 0.0)
+    dist = outside + inside - radius_m
+    dist[~obstacle_valid] = np.inf
+    return float(dist.min())
+
+
 def planner_features(result: object) -> dict[str, float]:
     """The candidate statistics ``build_observation`` needs, from a ``PlanResult`` (or None before the first plan).
 
@@ -206,5 +236,5 @@ def planner_features(result: object) -> dict[str, float]:
     )
 
 
-__all__ = ["ObservationConfig", "build_observation", "planner_features", "COG_FEATURES", "WEIGHT_FEATURES",
+__all__ = ["ObservationConfig", "build_observation", "planner_features", "nearest_obstacle_clearance", "COG_FEATURES", "WEIGHT_FEATURES",
            "N_COG", "N_WEIGHTS", "OBS_BOUND"]

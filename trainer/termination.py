@@ -36,6 +36,26 @@ from mhhtof.runtime.profiles import EgoProfile
 GoalCheck = Callable[[float, float, float, float, int], bool]
 
 
+def goal_bounding_circles(planning_problem: object) -> list[tuple[float, float, float]] | None:
+    """(x, y, radius) [m] of circles around every goal region, or None when some goal state has no position.
+
+    Lets the "every goal condition but the time" test skip commonroad's goal check (~20-90 us, shapely)
+    while the ego is clearly outside every region; the check itself stays the exact one.
+    """
+    circles: list[tuple[float, float, float]] = []
+    for state in planning_problem.goal.state_list:  # type: ignore[attr-defined]
+        shape = getattr(state, "position", None)
+        if shape is None:
+            return None
+        parts = getattr(shape, "shapes", None) or [shape]  # a ShapeGroup holds several shapes
+        bounds = np.array([part.shapely_object.bounds for part in parts])  # (n, 4) min_x, min_y, max_x, max_y
+        lo_x, lo_y = bounds[:, 0].min(), bounds[:, 1].min()
+        hi_x, hi_y = bounds[:, 2].max(), bounds[:, 3].max()
+        cx, cy = 0.5 * (lo_x + hi_x), 0.5 * (lo_y + hi_y)
+        circles.append((cx, cy, 0.5 * float(np.hypot(hi_x - lo_x, hi_y - lo_y)) + 1e-6))
+    return circles
+
+
 def create_obstacle_collision_checker(scenario: object, exclude_ids: Iterable[int] = ()) -> object:
     """A ``pycrcc.CollisionChecker`` of the scenario's dynamic and static obstacles, without ``exclude_ids``.
 
@@ -101,7 +121,8 @@ class EpisodeChecker:
     def __init__(self, scenario: object, profile: EgoProfile, goal_check: GoalCheck,
                  goal_time_steps: tuple[int, int], last_obstacle_step: int,
                  exclude_obstacle_ids: Iterable[int] = (), no_feasible_cycles: int = 5,
-                 check_road_boundary: bool = True) -> None:
+                 check_road_boundary: bool = True,
+                 goal_circles: list[tuple[float, float, float]] | None = None) -> None:
         import commonroad_dc.pycrcc as pycrcc
 
         if not (isinstance(no_feasible_cycles, int) and no_feasible_cycles >= 1):
@@ -119,6 +140,7 @@ class EpisodeChecker:
         self.obstacle_checker = create_obstacle_collision_checker(scenario, exclude_obstacle_ids)
         self.road_boundary = create_road_boundary(scenario) if check_road_boundary else None
         self.lanelet_network = scenario.lanelet_network  # type: ignore[attr-defined]
+        self.goal_circles = goal_circles
         self.no_feasible_count = 0
         #: Time spent in the commonroad checks since the last reset [ns] (for the benchmark's breakdown).
         self.time_ns_collision = 0
@@ -145,6 +167,9 @@ class EpisodeChecker:
 
     def goal_met_except_time(self, x: float, y: float, theta: float, v: float) -> bool:
         """Every goal condition holds when the time is taken to lie inside the goal's window."""
+        if self.goal_circles is not None and not any(
+                (x - cx) ** 2 + (y - cy) ** 2 <= r * r for cx, cy, r in self.goal_circles):
+            return False  # outside every goal region's bounding circle: the exact check would say no
         return bool(self.goal_check(x, y, theta, v, self.goal_end_step))
 
     def check(self, x: float, y: float, theta: float, v: float, time_step: int,
@@ -165,7 +190,9 @@ class EpisodeChecker:
             return EpisodeStatus(True, False, reason, False, True, False, False, False, False)
         if off_road:
             return EpisodeStatus(True, False, "off_road", False, False, True, False, False, False)
-        if self.goal_check(x, y, theta, v, int(time_step)):
+        # The goal check requires the time inside the goal's window: skip it (it is slow) outside.
+        if self.goal_start_step <= time_step <= self.goal_end_step and self.goal_check(x, y, theta, v,
+                                                                                       int(time_step)):
             return EpisodeStatus(True, False, "goal_reached", True, False, False, False, False, False)
         if self.no_feasible_count >= self.no_feasible_cycles:
             return EpisodeStatus(True, False, "no_feasible", False, False, False, False, False, True)
@@ -178,4 +205,4 @@ class EpisodeChecker:
         return EpisodeStatus(False, False, "", False, False, False, False, False, False)
 
 
-__all__ = ["EpisodeChecker", "EpisodeStatus", "create_obstacle_collision_checker", "create_road_boundary"]
+__all__ = ["EpisodeChecker", "EpisodeStatus", "goal_bounding_circles", "create_obstacle_collision_checker", "create_road_boundary"]

@@ -31,6 +31,8 @@ _COMMAND_MODULES: tuple[str, ...] = (
     "bench_planner",
     "record",
     "generate",
+    "evaluate",
+    "bench_env",
 )
 
 

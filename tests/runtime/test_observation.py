@@ -88,3 +88,21 @@ def test_config_rejects_bad_weight_bounds():
     with pytest.raises(ValueError, match="lambda"):
         ObservationConfig(v_max_mps=10.0, a_max_mps2=3.0, yaw_rate_max_radps=1.0, lambda_min=(1.0,) * 6,
                           lambda_max=(1.0,) * 6)
+
+
+def test_nearest_obstacle_clearance_matches_geometry():
+    from mhhtof.runtime.observation import nearest_obstacle_clearance
+    from mhhtof.runtime.profiles import VEHICLE
+
+    offsets = np.array(VEHICLE.circle_offsets_m)
+    r = VEHICLE.circle_radius_m
+    # one car 10 m ahead on the same axis, one far to the side, one invalid right on top of the ego
+    states = np.array([[10.0, 0.0, 0.0, 0.0], [0.0, 50.0, 1.0, 0.0], [0.0, 0.0, 0.0, 0.0]])
+    hl = np.array([2.25, 2.25, 2.25])
+    hw = np.array([0.9, 0.9, 0.9])
+    valid = np.array([True, True, False])
+    got = nearest_obstacle_clearance(0.0, 0.0, 0.0, offsets, r, states, hl, hw, valid)
+    assert got == pytest.approx(10.0 - 2.25 - offsets[-1] - r)
+    assert nearest_obstacle_clearance(0.0, 0.0, 0.0, offsets, r, states[:0], hl[:0], hw[:0], valid[:0]) == math.inf
+    valid[2] = True
+    assert nearest_obstacle_clearance(0.0, 0.0, 0.0, offsets, r, states, hl, hw, valid) < 0.0

@@ -122,3 +122,18 @@ def test_rejects_bad_arguments():
         EpisodeChecker(scenario, VEHICLE, lambda *a: False, (10, 5), 50)
     with pytest.raises(ValueError, match="no_feasible_cycles"):
         EpisodeChecker(scenario, VEHICLE, lambda *a: False, (0, 5), 50, no_feasible_cycles=0)
+
+
+def test_goal_bounding_circles_cover_the_region():
+    from mhhtof.trainer.termination import goal_bounding_circles
+
+    problems = planning_problem(50.0, (0, 5), goal_length_m=10.0)
+    problem = next(iter(problems.planning_problem_dict.values()))
+    (cx, cy, r), = goal_bounding_circles(problem)
+    assert (cx, cy) == pytest.approx((50.0, 0.0)) and r == pytest.approx(np.hypot(5.0, 2.0), abs=1e-5)
+    timeless = next(iter(planning_problem(None, (0, 5)).planning_problem_dict.values()))
+    assert goal_bounding_circles(timeless) is None
+    checker = _checker(straight_scenario(), problems)
+    checker.goal_circles = goal_bounding_circles(problem)
+    assert checker.goal_met_except_time(52.0, 0.0, 0.0, 5.0)
+    assert not checker.goal_met_except_time(70.0, 0.0, 0.0, 5.0)

@@ -1,0 +1,181 @@
+"""MhhtofEnv (SPEC §9): gymnasium's checker, determinism under a seed, the train/val split, termination flags
+through the whole loop (adapter -> planner -> ego motion -> drivability checker) on crafted scenarios."""
+
+from __future__ import annotations
+
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from crafted_scenarios import (add_moving_car, add_static_car, planning_problem, straight_scenario,
+                               write_scenario)
+from mhhtof.trainer.env import MhhtofEnv, select_split, split_of
+
+
+def _write(folder: Path, name: str, goal_x, goal_steps, cars=(), v0=5.0, moving=()) -> Path:
+    scenario = straight_scenario(name)
+    for k, x in enumerate(cars):
+        add_static_car(scenario, x, obstacle_id=200 + k)
+    for k, (x0, v, n) in enumerate(moving):
+        add_moving_car(scenario, x0, v, n, obstacle_id=300 + k)
+    return write_scenario(folder / f"{name}.xml", scenario, planning_problem(goal_x, goal_steps, v0_mps=v0))
+
+
+@pytest.fixture(scope="module")
+def crafted(tmp_path_factory) -> dict[str, Path]:
+    folder = tmp_path_factory.mktemp("crafted")
+    return {
+        "free": _write(folder, "ZAM_Free-1_1_T-1", 150.0, (80, 90), moving=[(120.0, 3.0, 100)]),
+        "parked": _write(folder, "ZAM_Parked-1_1_T-1", 150.0, (80, 90), cars=[60.0], moving=[(130.0, 2.0, 100)]),
+        "rear_end": _write(folder, "ZAM_RearEnd-1_1_T-1", 150.0, (80, 90), moving=[(0.0, 25.0, 100)]),
+        "goal_now": _write(folder, "ZAM_GoalNow-1_1_T-1", 12.0, (0, 50), moving=[(120.0, 3.0, 100)]),
+        "timeout": _write(folder, "ZAM_Timeout-1_1_T-1", 190.0, (0, 3), moving=[(120.0, 3.0, 100)]),
+        "data_end": _write(folder, "ZAM_DataEnd-1_1_T-1", 190.0, (0, 100), moving=[(120.0, 3.0, 5)]),
+    }
+
+
+def _run(env: MhhtofEnv, scenario: str, limit: int = 60):
+    obs, info = env.reset(options={"scenario": scenario})
+    for _ in range(limit):
+        obs, reward, terminated, truncated, info = env.step(np.zeros(6, dtype=np.float32))
+        if terminated or truncated:
+            return terminated, truncated, info, reward
+    return False, False, info, None
+
+
+@pytest.fixture(scope="module")
+def env(crafted) -> MhhtofEnv:
+    return MhhtofEnv(list(crafted.values()), split="all", seed=0)
+
+
+def test_spaces(env):
+    assert env.observation_space.shape == (21,) and env.action_space.shape == (6,)
+    obs, info = env.reset(seed=1)
+    assert env.observation_space.contains(obs)
+    assert info["scenario"] in env.scenario_names
+
+
+def test_paper_obs_flag(crafted):
+    env = MhhtofEnv([crafted["free"]], split="all", paper_obs=True)
+    assert env.observation_space.shape == (15,)
+    assert env.reset(seed=0)[0].shape == (15,)
+
+
+def test_check_env_passes(crafted):
+    from gymnasium.utils.env_checker import check_env
+
+    env = MhhtofEnv([crafted["free"], crafted["parked"]], split="all", seed=0, max_episode_steps=8)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", UserWarning)  # gymnasium reports problems as warnings
+        check_env(env, skip_render_check=True)
+
+
+def test_deterministic_under_a_seed(crafted):
+    files = [crafted["free"], crafted["parked"], crafted["rear_end"]]
+    runs = []
+    for _ in range(2):
+        env = MhhtofEnv(files, split="all", max_episode_steps=15)
+        rng = np.random.default_rng(7)
+        trace = []
+        obs, info = env.reset(seed=123)
+        trace.append((info["scenario"], obs))
+        for _ in range(2):  # two episodes: the scenario choice follows the seeded generator too
+            done = False
+            while not done:
+                obs, reward, terminated, truncated, info = env.step(rng.uniform(-1, 1, 6).astype(np.float32))
+                trace.append((obs, reward, terminated, truncated))
+                done = terminated or truncated
+            obs, info = env.reset()
+            trace.append((info["scenario"], obs))
+        runs.append(trace)
+    assert len(runs[0]) == len(runs[1])
+    for a, b in zip(*runs):
+        for x, y in zip(a, b):
+            if isinstance(x, np.ndarray):
+                np.testing.assert_array_equal(x, y)
+            else:
+                assert x == y
+
+
+def test_split_is_deterministic_and_disjoint():
+    names = [Path(f"/some/where/SCN_{i}-1_1_T-1.xml") for i in range(200)]
+    train = select_split(names, "train", 0.2)
+    val = select_split(names, "val", 0.2)
+    assert set(train).isdisjoint(val) and set(train) | set(val) == set(names)
+    assert 20 <= len(val) <= 60  # about a fifth
+    assert select_split(names, "val", 0.2) == val
+    # the split depends on the file name only, not on the folder
+    assert split_of(Path("/a/X-1.xml"), 0.5) == split_of(Path("/b/c/X-1.xml"), 0.5)
+    with pytest.raises(ValueError, match="split"):
+        select_split(names, "test", 0.2)
+    with pytest.raises(ValueError, match="val_fraction"):
+        select_split(names, "val", 1.5)
+
+
+def test_unusable_scenarios_are_skipped_or_raise(crafted, tmp_path):
+    broken = tmp_path / "ZAM_Broken-1_1_T-1.xml"
+    broken.write_text(crafted["free"].read_text()[:500])  # truncated XML
+    with pytest.warns(RuntimeWarning, match="Broken"):
+        env = MhhtofEnv([crafted["free"], broken], split="all")
+    assert env.scenario_names == ["ZAM_Free-1_1_T-1"] and env.load_errors[0][0] == broken
+    with pytest.raises(ValueError, match="no usable scenario"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        MhhtofEnv([broken], split="all")
+
+
+def test_free_road_makes_progress(env):
+    env.reset(options={"scenario": "ZAM_Free-1_1_T-1"})
+    s0 = env.s_m
+    rewards = []
+    for _ in range(10):
+        _, reward, terminated, truncated, info = env.step(np.zeros(6, dtype=np.float32))
+        rewards.append(reward)
+        assert not terminated and not truncated
+    assert env.s_m - s0 > 3.0 and info["status"] >= 0
+    assert np.isfinite(rewards).all()
+
+
+def test_collision_terminates(env):
+    terminated, truncated, info, reward = _run(env, "ZAM_RearEnd-1_1_T-1")
+    assert terminated and not truncated and info["collision"] and info["reason"] == "collision"
+    assert reward <= -10000.0 + 50.0
+
+
+def test_goal_terminates(env):
+    terminated, truncated, info, reward = _run(env, "ZAM_GoalNow-1_1_T-1")
+    assert terminated and not truncated and info["goal_reached"] and reward > 1000.0
+
+
+def test_timeout_terminates(env):
+    terminated, truncated, info, reward = _run(env, "ZAM_Timeout-1_1_T-1")
+    assert terminated and not truncated and info["timeout"] and info["time_step"] == 3
+    assert reward < -7000.0
+
+
+def test_end_of_obstacle_data_truncates(env):
+    terminated, truncated, info, _ = _run(env, "ZAM_DataEnd-1_1_T-1")
+    assert truncated and not terminated and info["reason"] == "end_of_data"
+
+
+def test_parked_car_is_passed_or_waited_for_without_collision(env):
+    env.reset(options={"scenario": "ZAM_Parked-1_1_T-1"})
+    for _ in range(60):
+        _, _, terminated, truncated, info = env.step(np.zeros(6, dtype=np.float32))
+        assert not info["collision"]
+        if terminated or truncated:
+            break
+
+
+def test_step_after_end_raises(env):
+    _run(env, "ZAM_Timeout-1_1_T-1")
+    with pytest.raises(RuntimeError, match="reset"):
+        env.step(np.zeros(6, dtype=np.float32))
+
+
+def test_bad_scenario_option(env):
+    with pytest.raises(ValueError, match="scenario"):
+        env.reset(options={"scenario": "nope"})
+    with pytest.raises(ValueError, match="out of range"):
+        env.reset(options={"scenario": 99})

@@ -1,0 +1,429 @@
+"""Gymnasium environment: the policy tunes the planner's six stage-2 weights on CommonRoad scenarios (SPEC §9).
+
+One step is one planning cycle:
+
+1. lambda update from the action (``runtime/weights.py``);
+2. plan with the obstacles predicted from the current scenario step (``ScenarioWorld.obstacles_at``) and the
+   target speed (see below);
+3. the ego moves along the chosen trajectory by one scenario time step (the trajectory is sampled at the
+   planner's dt; when the scenario's dt differs — DEU_AAH1-2 has 0.04 s — the state is interpolated);
+4. termination / truncation (``trainer/termination.py``), reward (``trainer/reward.py``), observation
+   (``runtime/observation.py``).
+
+Target speed (the env's goal handling). Most position goals here are time windows at the scenario's end
+(e.g. steps 146–147 of a T-junction 130 m away): arriving early is as much a failure as arriving late, so the
+planner is given the speed that reaches the goal centre at the middle of its window,
+v = (s_goal - s) / (t_goal_mid - t), capped by the braking speed that can still stop at the goal centre
+sqrt(a_max (s_goal - s)), the goal's velocity interval (when the goal has one) and the profile's v_max. Goals
+without a position use the world's desired speed (the goal velocity's middle or the profile default).
+
+Corridor margin. The planner keeps the ego's centre line half a width inside the lane edges, whatever the
+heading; a 4.5 m car turned by 0.05 rad reaches 0.11 m further out with a corner, which commonroad's road
+boundary check reports as a collision. The env narrows the corridor it gives the planner by
+``corridor_margin_m`` on each side (default 0.25 m for rectangular egos, 0 for the disc) — the lane stays the
+one the reward and the observation measure against.
+
+Reset plans once at the initial state with the default weights, so the first observation already carries
+the candidate-cluster statistics of a real plan.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import time
+import warnings
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from mhhtof.runtime.config import PlannerConfig
+from mhhtof.runtime.observation import (OBS_BOUND, ObservationConfig, build_observation,
+                                        nearest_obstacle_clearance, planner_features)
+from mhhtof.runtime.planner import Planner, PlanStatus
+from mhhtof.runtime.weights import WeightSchedule
+from mhhtof.runtime.world_model import Corridor, EgoState
+from mhhtof.trainer.reward import RewardConfig, StepOutcome, compute_reward
+from mhhtof.trainer.scenario_adapter import ScenarioError, ScenarioWorld, load_scenario
+from mhhtof.trainer.termination import EpisodeChecker, goal_bounding_circles
+
+# Trajectory columns of PlanResult.trajectory (runtime/planner.py): [t, x, y, theta, v, a, kappa, yaw_rate].
+_T, _X, _Y, _TH, _V, _A, _K, _W = range(8)
+
+SPLITS = ("train", "val", "all")
+#: Default narrowing of the planner's corridor on each side for rectangular egos [m] (module docstring).
+CORRIDOR_MARGIN_M = 0.25
+
+
+def scenario_files(scenarios: Path | str | Sequence[Path | str]) -> list[Path]:
+    """The XML files of a folder (sorted by name), or the given list (order kept, duplicates dropped)."""
+    if isinstance(scenarios, (str, Path)):
+        root = Path(scenarios)
+        if root.is_dir():
+            files = sorted(root.glob("*.xml"))
+            if not files:
+                raise ValueError(f"scenarios: no *.xml file in folder {root}")
+            return files
+        return [root]
+    files: list[Path] = []
+    for item in scenarios:
+        path = Path(item)
+        if path.is_dir():
+            files.extend(p for p in sorted(path.glob("*.xml")) if p not in files)
+        elif path not in files:
+            files.append(path)
+    if not files:
+        raise ValueError("scenarios: the list is empty")
+    return files
+
+
+def split_of(path: Path, val_fraction: float) -> str:
+    """``"val"`` or ``"train"``, from a hash of the file name only: stable across machines and folder moves."""
+    digest = hashlib.sha256(Path(path).name.encode("utf-8")).digest()
+    u = int.from_bytes(digest[:8], "little") / 2.0 ** 64  # uniform in [0, 1)
+    return "val" if u < val_fraction else "train"
+
+
+def select_split(files: Sequence[Path], split: str, val_fraction: float) -> list[Path]:
+    """The files of ``split`` ("train", "val" or "all"), deterministic and disjoint between train and val."""
+    if split not in SPLITS:
+        raise ValueError(f"split must be one of {SPLITS}, got {split!r}")
+    if not (isinstance(val_fraction, (int, float)) and 0.0 <= val_fraction <= 1.0):
+        raise ValueError(f"val_fraction must be a number in [0, 1], got {val_fraction!r}")
+    if split == "all":
+        return list(files)
+    return [p for p in files if split_of(p, val_fraction) == split]
+
+
+class MhhtofEnv(gym.Env):
+    """CommonRoad scenarios, the MHHTOF planner, and a policy that adjusts its cost weights (SPEC §9).
+
+    ``scenarios``: a folder of CommonRoad XML files or a list of files; ``split`` picks the train or the
+    validation part by a hash of the file name (``val_fraction`` of them are validation), or "all".
+    Scenarios that cannot be loaded are skipped with a warning (``load_errors`` lists them); none usable
+    raises ValueError. ``max_episode_steps`` truncates longer episodes (None: the scenario decides).
+    """
+
+    metadata = {"render_modes": []}
+
+    def __init__(self, scenarios: Path | str | Sequence[Path | str], profile: str = "vehicle",
+                 config: PlannerConfig | None = None, reward_config: RewardConfig | None = None,
+                 split: str = "train", val_fraction: float = 0.2, seed: int | None = None,
+                 paper_obs: bool = False, max_episode_steps: int | None = None,
+                 corridor_margin_m: float | None = None) -> None:
+        super().__init__()
+        # A given config wins over ``profile`` (its profile is the one simulated).
+        self.config = config if config is not None else PlannerConfig.for_profile(profile)
+        self.profile = self.config.profile
+        self.reward_config = reward_config if reward_config is not None else RewardConfig()
+        if max_episode_steps is not None and not (isinstance(max_episode_steps, int) and max_episode_steps >= 1):
+            raise ValueError(f"max_episode_steps must be None or an int >= 1, got {max_episode_steps!r}")
+        self.max_episode_steps = max_episode_steps
+        if corridor_margin_m is None:
+            corridor_margin_m = 0.0 if self.profile.disc else CORRIDOR_MARGIN_M
+        if not (isinstance(corridor_margin_m, (int, float)) and 0.0 <= corridor_margin_m < 5.0):
+            raise ValueError(f"corridor_margin_m must be a number in [0, 5), got {corridor_margin_m!r}")
+        self.corridor_margin_m = float(corridor_margin_m)
+        self._corridors: dict[int, Corridor] = {}
+        self.obs_config = ObservationConfig.for_planner(self.config, include_weights=not paper_obs)
+        self.observation_space = gym.spaces.Box(-OBS_BOUND, OBS_BOUND, (self.obs_config.obs_dim,), np.float32)
+        self.action_space = gym.spaces.Box(-1.0, 1.0, (6,), np.float32)
+
+        files = select_split(scenario_files(scenarios), split, val_fraction)
+        if not files:
+            raise ValueError(f"split {split!r} with val_fraction={val_fraction} leaves no scenario")
+        self.worlds: list[ScenarioWorld] = []
+        self.load_errors: list[tuple[Path, str]] = []
+        for path in files:
+            try:
+                self.worlds.append(load_scenario(path, self.profile.name, self.config))
+            except ScenarioError as error:
+                self.load_errors.append((path, str(error)))
+                warnings.warn(f"skipping scenario: {error}", RuntimeWarning, stacklevel=2)
+        if not self.worlds:
+            raise ValueError("no usable scenario: " + "; ".join(msg for _, msg in self.load_errors))
+        self._goal_velocities = [_goal_velocity(w) for w in self.worlds]
+        self._goal_v: tuple[float, float] | None = None
+        self._stop_s: float | None = None
+        self._checkers: dict[int, EpisodeChecker] = {}
+
+        self.weights = WeightSchedule.from_config(self.config)
+        self._planner: Planner | None = None
+        self._result = None
+        self._obs = np.zeros(self.obs_config.obs_dim, dtype=np.float32)
+        self._initial_seed = seed
+        self._seeded = False
+        # episode state
+        self.world: ScenarioWorld | None = None
+        self.checker: EpisodeChecker | None = None
+        self.ego: EgoState | None = None
+        self.time_step = 0
+        self.episode_steps = 0
+        self.s_m = 0.0
+        self.d_m = 0.0
+        self.target_speed_mps = 0.0
+        self._data_end_step = 0
+        self._done = True
+        #: Clearance [m] of the ego to the nearest obstacle footprint at the current step (inf: none).
+        self.current_clearance_m = math.inf
+        #: Time spent since the last reset [ns]: planning, commonroad checks, and the whole step.
+        self.time_ns = {"plan": 0, "check": 0, "step": 0}
+
+    # ----------------------------------------------------------------------------------------------
+    @property
+    def scenario_names(self) -> list[str]:
+        return [w.name for w in self.worlds]
+
+    @property
+    def last_result(self):
+        """The PlanResult of the latest planning cycle (preallocated; overwritten by the next step)."""
+        return self._result
+
+    def _checker_for(self, index: int) -> EpisodeChecker:
+        checker = self._checkers.get(index)
+        if checker is None:
+            world = self.worlds[index]
+            checker = EpisodeChecker(
+                world.scenario, self.profile, world.goal_reached, world.goal_time_steps,
+                self._data_end(world), exclude_obstacle_ids=[i for i, _ in world.dropped_obstacles],
+                no_feasible_cycles=self.reward_config.no_feasible_cycles,
+                goal_circles=goal_bounding_circles(world.planning_problem))
+            self._checkers[index] = checker
+        return checker
+
+    def _planner_corridor(self, index: int) -> Corridor:
+        """The world's corridor narrowed by ``corridor_margin_m`` on each side (module docstring), kept at
+        least the ego's width plus 0.1 m wide where the lane is narrow."""
+        corridor = self._corridors.get(index)
+        if corridor is None:
+            world = self.worlds[index]
+            left = np.array(world.corridor.d_left_m, dtype=np.float64)
+            right = np.array(world.corridor.d_right_m, dtype=np.float64)
+            room = np.maximum(0.5 * ((left - right) - (self.profile.width_m + 0.1)), 0.0)  # spare per side
+            margin = np.minimum(self.corridor_margin_m, room)
+            corridor = Corridor(world.reference_path, left - margin, right + margin)
+            self._corridors[index] = corridor
+        return corridor
+
+    @staticmethod
+    def _data_end(world: ScenarioWorld) -> int:
+        """Last step with obstacle data; without dynamic obstacles the data never ends before the goal."""
+        if np.any(~world.obstacle_static):
+            return int(world.last_obstacle_step)
+        return int(world.goal_time_steps[1]) + 1
+
+    def _scenario_index(self, options: dict[str, Any] | None) -> int:
+        choice = None if options is None else options.get("scenario")
+        if choice is None:
+            return int(self.np_random.integers(len(self.worlds)))
+        if isinstance(choice, (int, np.integer)) and not isinstance(choice, bool):
+            if not 0 <= int(choice) < len(self.worlds):
+                raise ValueError(f"options['scenario'] index {choice} out of range 0..{len(self.worlds) - 1}")
+            return int(choice)
+        names = self.scenario_names
+        if choice in names:
+            return names.index(choice)
+        raise ValueError(f"options['scenario'] {choice!r} is not one of the loaded scenarios")
+
+    # ----------------------------------------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        if seed is None and not self._seeded:
+            seed = self._initial_seed
+        super().reset(seed=seed)
+        self._seeded = True
+        index = self._scenario_index(options)
+        world = self.worlds[index]
+        self.world = world
+        self._goal_v = self._goal_velocities[index]
+        # Stopping candidates at the goal centre, where the goal allows standing (no positive speed floor).
+        may_stop = self._goal_v is None or self._goal_v[0] <= 0.0
+        self._stop_s = world.goal_s_m if (world.has_position_goal and may_stop) else None
+        self.checker = self._checker_for(index)
+        self.checker.reset()
+        self._data_end_step = self._data_end(world)
+        corridor = self._planner_corridor(index)
+        if self._planner is None:
+            self._planner = Planner(self.config, world.reference_path, corridor)
+            self._result = self._planner.new_result()
+        else:
+            self._planner.set_reference(world.reference_path, corridor)
+        self._planner.reset()
+        self.weights.reset()
+        self.ego = world.initial_state
+        self.time_step = 0
+        self.episode_steps = 0
+        self._done = False
+        self.time_ns = {"plan": 0, "check": 0, "step": 0}
+        self.s_m, self.d_m = world.reference_path.project(self.ego.x_m, self.ego.y_m)
+        self._plan()  # a first plan with the default weights: the first observation sees a real cluster
+        self._build_obs()
+        return self._obs.copy(), self._info(status=None, terms=None)
+
+    def step(self, action):
+        if self._done or self.world is None:
+            raise RuntimeError("step() called before reset() or after the episode ended")
+        t_start = time.perf_counter_ns()
+        world = self.world
+        weights = self.weights.update(np.asarray(action, dtype=np.float64))
+        status = self._plan()
+        s_old = self.s_m
+        self.ego = self._advance(status)
+        self.time_step += 1
+        self.episode_steps += 1
+        ego = self.ego
+        self.s_m, self.d_m = world.reference_path.project(ego.x_m, ego.y_m)
+        t0 = time.perf_counter_ns()
+        outcome = self.checker.check(ego.x_m, ego.y_m, ego.theta_rad, ego.v_mps, self.time_step,
+                                     plan_feasible=status >= 0)
+        self.time_ns["check"] += time.perf_counter_ns() - t0
+        terminated, truncated = outcome.terminated, outcome.truncated
+        if not terminated and not truncated and self.max_episode_steps is not None \
+                and self.episode_steps >= self.max_episode_steps:
+            truncated = True
+
+        result = self._result
+        goal_end = world.goal_time_steps[1]
+        progress = self.s_m - s_old
+        if world.goal_s_m is not None:  # no reward for running past the goal centre
+            progress = min(self.s_m, world.goal_s_m) - min(s_old, world.goal_s_m)
+        d_left, d_right = world.corridor.bounds_at(self.s_m)
+        cost_ego, cost_min = self._cost_gap()
+        step_outcome = StepOutcome(
+            goal_reached=outcome.goal_reached, collision=outcome.collision, off_road=outcome.off_road,
+            timeout=outcome.timeout, late_arrival=outcome.late_arrival,
+            no_feasible_limit=outcome.no_feasible_limit,
+            time_left_share=max(goal_end - self.time_step, 0) / max(goal_end, 1),
+            lateral_offset_m=self.d_m, half_corridor_width_m=d_left if self.d_m >= 0 else -d_right,
+            speed_mps=ego.v_mps, target_speed_mps=self.target_speed_mps, speed_limit_mps=self.profile.v_max_mps,
+            progress_m=progress, cost_ego=cost_ego, cost_min=cost_min, ego_risk=float(result.ego_risk),
+            obstacle_risk=float(result.obstacle_risk))
+        reward, terms = compute_reward(self.reward_config, step_outcome)
+        self._build_obs()
+        self._done = terminated or truncated
+        info = self._info(status=status, terms=terms)
+        info.update(reason=outcome.reason if (outcome.terminated or outcome.truncated)
+                    else ("step_limit" if truncated else ""),
+                    goal_reached=outcome.goal_reached, collision=outcome.collision, off_road=outcome.off_road,
+                    timeout=outcome.timeout, late_arrival=outcome.late_arrival,
+                    no_feasible=outcome.no_feasible_limit, lambda_=weights.copy())
+        self.time_ns["step"] += time.perf_counter_ns() - t_start
+        return self._obs.copy(), float(reward), bool(terminated), bool(truncated), info
+
+    # ----------------------------------------------------------------------------------------------
+    def _target_speed(self) -> float:
+        """The speed handed to the planner (module docstring: target speed)."""
+        world = self.world
+        prof = self.profile
+        v_cap = prof.v_max_mps
+        goal_v = self._goal_v
+        if goal_v is not None:
+            v_cap = min(v_cap, max(goal_v[1], 0.0))
+        if not world.has_position_goal or world.goal_s_m is None:
+            return float(min(world.v_desired_mps, v_cap))
+        dt = world.dt_s
+        remaining_m = world.goal_s_m - self.s_m
+        if remaining_m <= 0.0:
+            return float(max(goal_v[0], 0.0)) if goal_v is not None else 0.0
+        start, end = world.goal_time_steps
+        t_mid = 0.5 * (start + end) * dt
+        time_left_s = max(t_mid - self.time_step * dt, dt)
+        v = min(remaining_m / time_left_s, math.sqrt(prof.a_max_mps2 * remaining_m), v_cap)
+        if goal_v is not None:
+            v = max(v, min(max(goal_v[0], 0.0), v_cap))
+        return float(v)
+
+    def _plan(self) -> int:
+        world = self.world
+        cfg = self.config
+        obstacles = world.obstacles_at(self.time_step, cfg.n_steps, cfg.dt_s, sigma0_m=cfg.sigma0_m,
+                                       sigma_rate_lon_mps=cfg.sigma_rate_lon_mps,
+                                       sigma_rate_lat_mps=cfg.sigma_rate_lat_mps)
+        self.target_speed_mps = self._target_speed()
+        t0 = time.perf_counter_ns()
+        status = self._planner.plan(self.ego, obstacles, self.weights.weights, self._result,
+                                    t_s=self.time_step * world.dt_s, v_desired_mps=self.target_speed_mps,
+                                    stop_s_m=self._stop_s)
+        self.time_ns["plan"] += time.perf_counter_ns() - t0
+        return int(status)
+
+    def _advance(self, status: int) -> EgoState:
+        """The ego one scenario step later on the chosen trajectory (or braking straight on when the planner
+        gave nothing to follow)."""
+        dt = self.world.dt_s
+        traj = self._result.trajectory
+        if status >= PlanStatus.NO_FEASIBLE and np.isfinite(traj[:2]).all():
+            pos = dt / self.config.dt_s  # fractional row of the trajectory one scenario step ahead
+            i = min(int(pos), traj.shape[0] - 2)
+            w = pos - i
+            row = (1.0 - w) * traj[i] + w * traj[i + 1]
+            return EgoState(float(row[_X]), float(row[_Y]), float(row[_TH]), max(float(row[_V]), 0.0),
+                            float(row[_A]), float(row[_W]))
+        ego = self.ego
+        a = -self.profile.a_max_mps2
+        v_new = max(ego.v_mps + a * dt, 0.0)
+        dist = 0.5 * (ego.v_mps + v_new) * dt
+        return EgoState(ego.x_m + dist * math.cos(ego.theta_rad), ego.y_m + dist * math.sin(ego.theta_rad),
+                        ego.theta_rad, v_new, a if ego.v_mps > 0 else 0.0, 0.0)
+
+    def _cost_gap(self) -> tuple[float, float]:
+        """(C_ego, C_min) for the reward's cost term: the chosen trajectory's J2 against the cluster's best
+        J2 over evaluated candidates (the planner's argmin is over the feasible, collision-free ones)."""
+        result = self._result
+        c_ego = float(result.j2)
+        c_min = float(getattr(result, "j2_min", c_ego))
+        if not (math.isfinite(c_ego) and math.isfinite(c_min)):
+            return 0.0, 0.0
+        return c_ego, min(c_min, c_ego)
+
+    def _build_obs(self) -> None:
+        world = self.world
+        ego = self.ego
+        ref = world.reference_path
+        prof = self.profile
+        s, d = self.s_m, self.d_m
+        heading_ref = float(np.interp(s, ref.s, ref.theta))
+        d_left, d_right = world.corridor.bounds_at(s)
+        k = min(self.time_step, world.n_total_steps - 1)
+        clearance = nearest_obstacle_clearance(
+            ego.x_m, ego.y_m, ego.theta_rad, np.asarray(prof.circle_offsets_m), prof.circle_radius_m,
+            world.obstacle_states[:, k], 0.5 * world.obstacle_length_m, 0.5 * world.obstacle_width_m,
+            world.obstacle_valid[:, k] if self.time_step < world.n_total_steps else world.obstacle_static)
+        self.current_clearance_m = clearance
+        goal_distance = (world.goal_s_m - s) if (world.has_position_goal and world.goal_s_m is not None) else 0.0
+        build_observation(
+            self.obs_config, self._obs, v_mps=ego.v_mps, a_mps2=ego.a_mps2, yaw_rate_radps=ego.yaw_rate_radps,
+            heading_error_rad=ego.theta_rad - heading_ref, goal_distance_m=goal_distance,
+            time_remaining_s=(world.goal_time_steps[1] - self.time_step) * world.dt_s,
+            goal_flag=self.checker.goal_met_except_time(ego.x_m, ego.y_m, ego.theta_rad, ego.v_mps),
+            clearance_left_m=d_left - d - prof.half_width_m, clearance_right_m=d - d_right - prof.half_width_m,
+            obstacle_clearance_m=clearance, weights=self.weights.weights, **planner_features(self._result))
+
+    def _info(self, status: int | None, terms: dict[str, float] | None) -> dict[str, Any]:
+        result = self._result
+        ego = self.ego
+        return {
+            "scenario": self.world.name, "time_step": self.time_step, "status": status,
+            "phi": result.phi.copy(), "j2": float(result.j2), "ego_risk": float(result.ego_risk),
+            "obstacle_risk": float(result.obstacle_risk), "min_clearance_m": float(result.min_clearance_m),
+            "max_abs_jerk": float(result.max_abs_jerk), "n_feasible": int(result.n_feasible),
+            "n_collision_free": int(result.n_collision_free), "lambda_": self.weights.weights.copy(),
+            "x": ego.x_m, "y": ego.y_m, "v": ego.v_mps, "a": ego.a_mps2, "s": self.s_m, "d": self.d_m,
+            "target_speed": self.target_speed_mps, "reward_terms": terms, "goal_reached": False,
+            "collision": False, "off_road": False, "timeout": False, "late_arrival": False, "no_feasible": False,
+            "reason": "",
+        }
+
+
+def _goal_velocity(world: ScenarioWorld) -> tuple[float, float] | None:
+    """(lo, hi) of the goal's velocity interval [m/s], or None."""
+    for state in world.planning_problem.goal.state_list:
+        v = getattr(state, "velocity", None)
+        if v is not None:
+            return float(getattr(v, "start", v)), float(getattr(v, "end", v))
+    return None
+
+
+__all__ = ["MhhtofEnv", "scenario_files", "split_of", "select_split", "SPLITS"]

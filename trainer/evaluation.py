@@ -1,0 +1,297 @@
+"""Evaluate a policy on scenarios: one episode per scenario, the SPEC §12 metrics, CSV and Markdown tables.
+
+Per scenario (paper Tables 8 and 10):
+    goal_reached      1 when the planning problem's goal check passed
+    clusters          planning cycles (trajectory clusters) until the episode ended
+    avg_ego_risk      mean over cycles of the chosen trajectory's ego risk (SPEC §8)
+    avg_obstacle_risk mean over cycles of the chosen trajectory's obstacle risk
+    avg_cost          mean over cycles of the chosen trajectory's J2, and var_cost its variance
+    collision         1 for a collision with an obstacle or the road boundary
+    min_clearance_m   smallest clearance between the ego (as driven) and any obstacle footprint
+    max_abs_jerk      largest |jerk| of the ego as driven, from its acceleration step to step [m/s^3]
+plus the episode's end (reason), its return and the planner's mean cycle time. A scenario that cannot be
+used (or whose episode raises) gives a row with status "error" and the message; the others still run.
+Rates count error rows as failures: an unusable scenario is not a reached goal.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from mhhtof.trainer.policies import Policy
+
+
+@dataclass
+class EpisodeLog:
+    """Per-step record of one episode (index k = after step k; row 0 is the initial state)."""
+
+    name: str
+    dt_s: float
+    time_step: list[int] = field(default_factory=list)
+    x: list[float] = field(default_factory=list)
+    y: list[float] = field(default_factory=list)
+    v: list[float] = field(default_factory=list)
+    a: list[float] = field(default_factory=list)
+    s: list[float] = field(default_factory=list)
+    clearance_m: list[float] = field(default_factory=list)
+    # per planning cycle (one per step)
+    j2: list[float] = field(default_factory=list)
+    ego_risk: list[float] = field(default_factory=list)
+    obstacle_risk: list[float] = field(default_factory=list)
+    status: list[int] = field(default_factory=list)
+    reward: list[float] = field(default_factory=list)
+    action: list[np.ndarray] = field(default_factory=list)
+    weights: list[np.ndarray] = field(default_factory=list)
+    plan_ms: list[float] = field(default_factory=list)
+    chosen_xy: list[np.ndarray] = field(default_factory=list)
+    """Chosen trajectory of each cycle, (n_steps, 2) [m]."""
+    reason: str = ""
+
+    def record_state(self, info: dict, clearance_m: float) -> None:
+        self.time_step.append(int(info["time_step"]))
+        self.x.append(float(info["x"]))
+        self.y.append(float(info["y"]))
+        self.v.append(float(info["v"]))
+        self.a.append(float(info["a"]))
+        self.s.append(float(info["s"]))
+        self.clearance_m.append(float(clearance_m))
+
+
+@dataclass
+class ScenarioMetrics:
+    """One row of the evaluation table (see the module docstring)."""
+
+    name: str
+    status: str
+    """"ok" or "error"."""
+    goal_reached: bool = False
+    collision: bool = False
+    off_road: bool = False
+    timeout: bool = False
+    reason: str = ""
+    has_position_goal: bool = False
+    clusters: int = 0
+    avg_cost: float = math.nan
+    var_cost: float = math.nan
+    avg_ego_risk: float = math.nan
+    avg_obstacle_risk: float = math.nan
+    min_clearance_m: float = math.nan
+    max_abs_jerk: float = math.nan
+    episode_return: float = math.nan
+    mean_plan_ms: float = math.nan
+    no_feasible_cycles: int = 0
+    error: str = ""
+
+
+#: Columns of metrics.csv / metrics.md, in order.
+COLUMNS = tuple(ScenarioMetrics.__dataclass_fields__)
+
+
+def run_episode(env, scenario: int | str, policy: Policy, max_steps: int | None = None,
+                keep_trajectories: bool = True) -> tuple[EpisodeLog, ScenarioMetrics]:
+    """One deterministic episode of ``policy`` on ``scenario`` (index or name) of ``env`` (an MhhtofEnv)."""
+    obs, info = env.reset(options={"scenario": scenario})
+    world = env.world
+    log = EpisodeLog(name=world.name, dt_s=world.dt_s)
+    log.record_state(info, env.current_clearance_m)
+    policy.reset()
+    total = 0.0
+    while True:
+        action = np.array(policy.act(obs), dtype=np.float64)
+        obs, reward, terminated, truncated, info = env.step(action.astype(np.float32))
+        result = env.last_result
+        log.record_state(info, env.current_clearance_m)
+        log.j2.append(float(result.j2))
+        log.ego_risk.append(float(result.ego_risk))
+        log.obstacle_risk.append(float(result.obstacle_risk))
+        log.status.append(int(info["status"]))
+        log.reward.append(float(reward))
+        log.action.append(action)
+        log.weights.append(np.array(info["lambda_"]))
+        log.plan_ms.append(float(getattr(result, "time_ms_total", math.nan)))
+        if keep_trajectories:
+            log.chosen_xy.append(np.array(result.trajectory[:, 1:3]))
+        total += reward
+        if terminated or truncated or (max_steps is not None and len(log.j2) >= max_steps):
+            log.reason = info["reason"] if (terminated or truncated) else "step_limit"
+            break
+    return log, _metrics(log, info, world, total)
+
+
+def _finite_mean(values: Sequence[float]) -> float:
+    arr = np.asarray(values, dtype=np.float64)
+    arr = arr[np.isfinite(arr)]
+    return float(arr.mean()) if arr.size else math.nan
+
+
+def _metrics(log: EpisodeLog, info: dict, world, episode_return: float) -> ScenarioMetrics:
+    j2 = np.asarray(log.j2, dtype=np.float64)
+    j2 = j2[np.isfinite(j2)]
+    a = np.asarray(log.a, dtype=np.float64)
+    jerk = np.abs(np.diff(a)) / log.dt_s if a.size > 1 else np.zeros(0)
+    clearance = np.asarray(log.clearance_m, dtype=np.float64)
+    clearance = clearance[np.isfinite(clearance)]
+    return ScenarioMetrics(
+        name=log.name, status="ok", goal_reached=bool(info["goal_reached"]), collision=bool(info["collision"]),
+        off_road=bool(info["off_road"]), timeout=bool(info["timeout"]), reason=log.reason,
+        has_position_goal=bool(world.has_position_goal), clusters=len(log.j2),
+        avg_cost=float(j2.mean()) if j2.size else math.nan, var_cost=float(j2.var()) if j2.size else math.nan,
+        avg_ego_risk=_finite_mean(log.ego_risk), avg_obstacle_risk=_finite_mean(log.obstacle_risk),
+        min_clearance_m=float(clearance.min()) if clearance.size else math.inf,
+        max_abs_jerk=float(jerk.max()) if jerk.size else 0.0, episode_return=float(episode_return),
+        mean_plan_ms=_finite_mean(log.plan_ms), no_feasible_cycles=int(sum(1 for s in log.status if s < 0)),
+    )
+
+
+@dataclass
+class EvaluationReport:
+    rows: list[ScenarioMetrics]
+    policy: str
+    profile: str
+    wall_s: float = 0.0
+
+    def _rate(self, pick: Callable[[ScenarioMetrics], bool], among: Callable[[ScenarioMetrics], bool]) -> float:
+        pool = [r for r in self.rows if among(r)]
+        return sum(1 for r in pool if pick(r)) / len(pool) if pool else math.nan
+
+    @property
+    def goal_rate(self) -> float:
+        return self._rate(lambda r: r.goal_reached, lambda r: True)
+
+    @property
+    def collision_rate(self) -> float:
+        return self._rate(lambda r: r.collision, lambda r: True)
+
+    @property
+    def goal_rate_position(self) -> float:
+        """Goal rate on the scenarios with a position goal (errors excluded: their goal kind is unknown)."""
+        return self._rate(lambda r: r.goal_reached, lambda r: r.status == "ok" and r.has_position_goal)
+
+    @property
+    def n_errors(self) -> int:
+        return sum(1 for r in self.rows if r.status == "error")
+
+    def as_json(self) -> dict:
+        def clean(value):
+            return None if isinstance(value, float) and not math.isfinite(value) else value
+        return {
+            "scenarios": [{k: clean(v) for k, v in asdict(r).items()} for r in self.rows],
+            "goal_rate": clean(self.goal_rate), "collision_rate": clean(self.collision_rate),
+            "goal_rate_position": clean(self.goal_rate_position), "n_scenarios": len(self.rows),
+            "n_errors": self.n_errors, "policy": self.policy, "profile": self.profile,
+            "wall_s": round(self.wall_s, 2),
+        }
+
+
+def _fmt(value) -> str:
+    if isinstance(value, bool):
+        return "1" if value else "0"
+    if isinstance(value, float):
+        if math.isnan(value):
+            return "—"
+        if value != 0 and (abs(value) < 1e-3 or abs(value) >= 1e5):
+            return f"{value:.3e}"
+        return f"{value:.4g}"
+    return str(value)
+
+
+def write_csv(report: EvaluationReport, path: Path) -> Path:
+    with open(path, "w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(COLUMNS)
+        for row in report.rows:
+            writer.writerow([_fmt(getattr(row, c)) if isinstance(getattr(row, c), bool) else getattr(row, c)
+                             for c in COLUMNS])
+    return path
+
+
+MARKDOWN_COLUMNS = ("name", "status", "goal_reached", "collision", "reason", "clusters", "avg_cost", "var_cost",
+                    "avg_ego_risk", "avg_obstacle_risk", "min_clearance_m", "max_abs_jerk")
+
+
+def write_markdown(report: EvaluationReport, path: Path) -> Path:
+    lines = [f"# Evaluation: policy `{report.policy}`, profile `{report.profile}`", "",
+             f"Goal reached: {_fmt(report.goal_rate)} of {len(report.rows)} scenarios "
+             f"(position goals: {_fmt(report.goal_rate_position)}); collisions: {_fmt(report.collision_rate)}; "
+             f"errors: {report.n_errors}.", "",
+             "| " + " | ".join(MARKDOWN_COLUMNS) + " |", "|" + "---|" * len(MARKDOWN_COLUMNS)]
+    for row in report.rows:
+        cells = [_fmt(getattr(row, c)) for c in MARKDOWN_COLUMNS]
+        lines.append("| " + " | ".join(cells) + " |")
+    errors = [r for r in report.rows if r.status == "error"]
+    if errors:
+        lines += ["", "## Errors", ""] + [f"- `{r.name}`: {r.error}" for r in errors]
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def evaluate(scenarios: Sequence[Path], policy_spec: str, profile: str, out_dir: Path | None = None,
+             plots: bool = True, max_steps: int | None = None, progress: Callable | None = None,
+             config=None) -> EvaluationReport:
+    """Run one episode per scenario; write ``out_dir/metrics.csv``, ``metrics.md`` and per-scenario plots.
+
+    ``progress(name)`` is called after each scenario (for a progress bar).
+    """
+    import warnings
+
+    from mhhtof.trainer.env import MhhtofEnv, scenario_files
+    from mhhtof.trainer.policies import load_policy
+
+    started = time.perf_counter()
+    files = scenario_files(list(scenarios))
+    rows: dict[Path, ScenarioMetrics] = {}
+    env = None
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # load errors become rows below
+        try:
+            env = MhhtofEnv(files, profile=profile, config=config, split="all")
+        except ValueError as error:  # not a single usable scenario
+            for path in files:
+                rows[path] = ScenarioMetrics(name=path.stem, status="error", error=str(error))
+    if env is not None:
+        for path, message in env.load_errors:
+            rows[path] = ScenarioMetrics(name=path.stem, status="error", error=message)
+    policy = load_policy(policy_spec, obs_dim=env.obs_config.obs_dim if env is not None else 21)
+    if out_dir is not None:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    usable = [] if env is None else [w.path for w in env.worlds]
+    for path in files:
+        if path in rows:
+            if progress is not None:
+                progress(path.stem)
+            continue
+        index = usable.index(path)
+        name = env.worlds[index].name
+        try:
+            log, metrics = run_episode(env, index, policy, max_steps=max_steps)
+        except Exception as error:  # one broken episode must not stop the evaluation
+            rows[path] = ScenarioMetrics(name=name, status="error", error=f"{type(error).__name__}: {error}")
+        else:
+            rows[path] = metrics
+            if plots and out_dir is not None:
+                from mhhtof.trainer.plots import plot_episode
+                try:
+                    plot_episode(log, env.worlds[index], out_dir / name)
+                except Exception as error:  # a plotting failure is reported, the metrics stand
+                    metrics.error = f"plots failed: {type(error).__name__}: {error}"
+        if progress is not None:
+            progress(name)
+    report = EvaluationReport([rows[p] for p in files], policy=policy_spec, profile=profile,
+                              wall_s=time.perf_counter() - started)
+    if out_dir is not None:
+        write_csv(report, out_dir / "metrics.csv")
+        write_markdown(report, out_dir / "metrics.md")
+        (out_dir / "summary.json").write_text(json.dumps(report.as_json(), indent=2))
+    return report
+
+
+__all__ = ["EpisodeLog", "ScenarioMetrics", "EvaluationReport", "run_episode", "evaluate", "write_csv",
+           "write_markdown", "COLUMNS"]
