@@ -1,0 +1,45 @@
+"""Compile every planner kernel ahead of the first deadline (STYLE: warm every kernel).
+
+``warmup()`` plans a tiny problem through every code path (fused and anytime schedules, with and without
+obstacles, the emergency trajectory, the off-path exit, projection and conversion). Kernels are compiled
+with ``cache=True``, so after the first run in an environment this mostly loads the cache.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+
+def warmup(profiles: tuple[str, ...] = ("vehicle",)) -> float:
+    """Compile (or load) every kernel; returns the seconds it took."""
+    t0 = time.perf_counter_ns()
+    from mhhtof.runtime.config import PlannerConfig
+    from mhhtof.runtime.planner import Planner
+    from mhhtof.runtime.world_model import Corridor, EgoState, ObstacleSet, ReferencePath
+
+    for name in profiles:
+        config = PlannerConfig.for_profile(name, n_t=2, n_v=2, n_d=2)
+        path = ReferencePath.from_points(np.array([[0.0, 0.0], [20.0, 0.0], [40.0, 5.0]]))
+        path.project(1.0, 0.5)
+        path.to_cartesian(np.array([1.0, 2.0]), np.array([0.0, 0.1]))
+        corridor = Corridor.constant(path, 3.0, -3.0)
+        planner = Planner(config, path, corridor)
+        result = planner.new_result()
+        n = config.n_steps
+        states = np.zeros((1, n, 4))
+        states[0, :, 0] = 10.0
+        obstacles = ObstacleSet.from_arrays(states, [2.0], [1.0], [1], dt_s=config.dt_s)
+        ego = EgoState(0.0, 0.0, 0.0, 1.0)
+        weights = np.ones(6)
+        planner.plan(ego, obstacles, weights, result)
+        planner.plan(ego, obstacles, weights, result, budget_ms=50.0)
+        planner.plan(ego, ObstacleSet.empty(n), weights, result, stop_s_m=15.0)
+        blocked = np.zeros((1, n, 4))
+        planner.plan(ego, ObstacleSet.from_arrays(blocked, [3.0], [3.0], [7]), weights, result)
+        planner.plan(EgoState(0.0, 50.0, 0.0, 1.0), obstacles, weights, result)
+    return (time.perf_counter_ns() - t0) * 1e-9
+
+
+__all__ = ["warmup"]
