@@ -33,6 +33,8 @@ _COMMAND_MODULES: tuple[str, ...] = (
     "generate",
     "evaluate",
     "bench_env",
+    "plan",
+    "warmup",
 )
 
 
