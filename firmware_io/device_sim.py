@@ -12,9 +12,9 @@ Fault injection on the host -> device bytes (:class:`FaultConfig`): dropped byte
 descriptor fails for real (EIO) and its reconnect logic reopens the path once the simulator has
 re-pointed it at a fresh pty.
 
-Corruption is tracked as ground truth: every decoded frame span is marked *tainted* when a fault touched
-it, so the simulator can count corrupted frames that were rejected and the ones that slipped through
-the CRC (``DeviceStats``).
+Corruption is tracked as ground truth (``fault_injection.py``): every decoded frame span is marked
+*tainted* when a fault touched it, so the simulator counts corrupted frames that were rejected and the
+ones that slipped through the CRC (``DeviceStats``).
 """
 
 from __future__ import annotations
@@ -26,13 +26,14 @@ import tempfile
 import threading
 import time
 import tty
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
 
 from mhhtof.firmware_io.device_model import BeltConfig, BeltModel, CueEvent, EarconPlayer, Watchdog
+from mhhtof.firmware_io.fault_injection import FaultConfig, FaultInjector
 from mhhtof.firmware_io.framing import Frame, FrameDecoder, FrameStatus, encode_message
 from mhhtof.firmware_io.messages_generated import (
     Ack,
@@ -46,31 +47,7 @@ from mhhtof.firmware_io.messages_generated import (
     StatusBits,
 )
 
-
-@dataclass(frozen=True)
-class FaultConfig:
-    """Faults injected into the bytes the device receives."""
-
-    drop_prob: float = 0.0
-    """Probability that a received byte is lost."""
-    corrupt_prob: float = 0.0
-    """Probability that a received byte is changed (XOR with a random non-zero value)."""
-    delay_ms: float = 0.0
-    """Extra latency before received bytes reach the decoder [ms]."""
-    seed: int = 0
-    """Seed of the fault generator (reproducible runs)."""
-
-    def __post_init__(self) -> None:
-        for name in ("drop_prob", "corrupt_prob"):
-            v = getattr(self, name)
-            if not 0.0 <= v <= 1.0:
-                raise ValueError(f"{name}: {v} is not a probability in [0, 1]")
-        if not 0.0 <= self.delay_ms <= 60_000.0:
-            raise ValueError(f"delay_ms: {self.delay_ms} is not in [0, 60000] ms")
-
-    @property
-    def active(self) -> bool:
-        return self.drop_prob > 0.0 or self.corrupt_prob > 0.0
+__all__ = ["DeviceSim", "DeviceSimConfig", "DeviceStats", "FaultConfig"]
 
 
 @dataclass(frozen=True)
@@ -151,8 +128,7 @@ class DeviceSim:
     def __init__(self, config: DeviceSimConfig | None = None, faults: FaultConfig | None = None,
                  port_dir: str | os.PathLike[str] | None = None) -> None:
         self.config = config or DeviceSimConfig()
-        self._faults = faults or FaultConfig()
-        self._rng = np.random.default_rng(self._faults.seed)
+        self._injector = FaultInjector(faults)
         self._own_dir = port_dir is None
         self._dir = Path(tempfile.mkdtemp(prefix="mhhtof-sim-")) if port_dir is None else Path(port_dir)
         self.port = str(self._dir / "tty")
@@ -179,11 +155,6 @@ class DeviceSim:
         self._greeted = False
         self._peer_lost = False
         self._c = collections.Counter()
-        # fault ground truth
-        self._span_tainted = False
-        self._pending_taint = False
-        self._orig_frame = 0
-        self._last_touched = -1
 
     # ------------------------------------------------------------------ controls (any thread)
     def start(self) -> DeviceSim:
@@ -228,12 +199,11 @@ class DeviceSim:
 
     def set_faults(self, faults: FaultConfig) -> None:
         with self._lock:
-            self._faults = faults
-            self._rng = np.random.default_rng(faults.seed)
+            self._injector.configure(faults)
 
     @property
     def faults(self) -> FaultConfig:
-        return self._faults
+        return self._injector.faults
 
     def disconnect(self, down_s: float = 0.0) -> None:
         """Make the port vanish (host sees EIO), and reappear at the same path after ``down_s``."""
@@ -250,8 +220,9 @@ class DeviceSim:
             return DeviceStats(d.frames_ok, d.framing_errors, d.overflow_errors, d.length_errors,
                                d.unknown_id_errors, d.crc_errors, c["guidance"], c["config"], c["heartbeat"],
                                c["frames_sent"], c["tx_dropped"], self._belt.motors_on, self._watchdog.expiries,
-                               self._earcons.played, c["disconnects"], c["bytes_dropped"], c["bytes_corrupted"],
-                               c["frames_touched"], c["tainted_accepted"], c["tainted_rejected"],
+                               self._earcons.played, c["disconnects"], self._injector.bytes_dropped,
+                               self._injector.bytes_corrupted, self._injector.frames_touched,
+                               c["tainted_accepted"], c["tainted_rejected"],
                                c["clean_rejected"])
 
     @property
@@ -396,7 +367,7 @@ class DeviceSim:
 
     # ------------------------------------------------------------------ rx path
     def _receive(self, data: bytes, now: int) -> None:
-        delay = self._faults.delay_ms
+        delay = self._injector.faults.delay_ms
         if delay > 0:
             self._delayed.append((now + int(delay * 1e6), data))
         else:
@@ -404,63 +375,10 @@ class DeviceSim:
 
     def _process(self, data: bytes, now: int) -> None:
         with self._lock:
-            faults, rng = self._faults, self._rng
-        if not faults.active and not self._span_tainted and not self._pending_taint:
-            zeros = data.count(0)
-            self._orig_frame += zeros
-            for status, frame in self._decoder.feed_events(data):
-                self._outcome(status, frame, False, now)
-            return
-        self._process_faulty(data, faults, rng, now)
-
-    def _process_faulty(self, data: bytes, faults: FaultConfig, rng: np.random.Generator, now: int) -> None:
-        arr = np.frombuffer(data, dtype=np.uint8).copy()
-        n = arr.size
-        orig_zero = arr == 0
-        # index of the original host frame each byte belongs to (its delimiter included)
-        frame_idx = self._orig_frame + np.concatenate(([0], np.cumsum(orig_zero)[:-1]))
-        self._orig_frame += int(orig_zero.sum())
-        corrupt = rng.random(n) < faults.corrupt_prob
-        drop = rng.random(n) < faults.drop_prob
-        corrupt &= ~drop
-        arr[corrupt] ^= rng.integers(1, 256, size=n, dtype=np.uint8)[corrupt]
-        touched = np.unique(frame_idx[corrupt | drop])
-        new_touched = int(np.count_nonzero(touched != self._last_touched))
-        if touched.size:
-            self._last_touched = int(touched[-1])
-        keep = ~drop
-        out = arr[keep]
-        taint = corrupt[keep].copy()
-        # a corrupted byte that became 0x00 ends a span early: the rest of that frame is tainted too
-        became_zero = np.flatnonzero(taint & (out == 0))
-        # a dropped byte taints the span of the next byte kept after it
-        drop_at = np.cumsum(keep)[drop] if drop.any() else np.empty(0, dtype=np.int64)
-        carry = self._pending_taint
-        self._pending_taint = False
-        for j in np.concatenate((became_zero + 1, drop_at)):
-            if j < out.size:
-                taint[j] = True
-            else:
-                self._pending_taint = True
-        if carry and out.size:
-            taint[0] = True
-        elif carry:
-            self._pending_taint = True
-        with self._lock:
-            self._c["bytes_corrupted"] += int(corrupt.sum())
-            self._c["bytes_dropped"] += int(drop.sum())
-            self._c["frames_touched"] += new_touched
-        out_b = out.tobytes()
-        start = 0
-        for z in np.flatnonzero(out == 0).tolist() + [out.size]:
-            span = out_b[start:z + 1]
-            if span:
-                tainted = self._span_tainted or bool(taint[start:z + 1].any())
-                events = self._decoder.feed_events(span)
-                for status, frame in events:
-                    self._outcome(status, frame, tainted, now)
-                self._span_tainted = False if span.endswith(b"\x00") else tainted
-            start = z + 1
+            pieces = self._injector.spans(data)
+        for piece, tainted in pieces:
+            for status, frame in self._decoder.feed_events(piece):
+                self._outcome(status, frame, tainted, now)
 
     def _outcome(self, status: FrameStatus, frame: Frame | None, tainted: bool, now: int) -> None:
         if status is FrameStatus.OK:
@@ -567,8 +485,3 @@ class DeviceSim:
 def _sat(value: int) -> int:
     """u16 counters saturate on the wire instead of wrapping."""
     return min(int(value), 0xFFFF)
-
-
-def with_faults(config: FaultConfig, **changes: float) -> FaultConfig:
-    """A copy of ``config`` with some fields changed (validated)."""
-    return replace(config, **changes)

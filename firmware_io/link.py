@@ -27,6 +27,7 @@ import select
 import threading
 import time
 from concurrent.futures import Future
+from concurrent.futures import TimeoutError as FutureTimeout
 from dataclasses import dataclass, field
 from typing import Callable, NamedTuple
 
@@ -127,6 +128,7 @@ class LinkCounters(NamedTuple):
     open_failures: int
     port_errors: int  # times the port failed under us
     losses: int  # CONNECTED -> LOST transitions
+    callback_errors: int  # exceptions raised by the on_message callback (swallowed, counted)
 
 
 class ConfigResult(NamedTuple):
@@ -173,6 +175,7 @@ class Link:
         self._t0_ns = time.perf_counter_ns()
         self._last_rx_seq: int | None = None
         self._last_hb_rx_ns = 0
+        self.error: BaseException | None = None  # what stopped the I/O thread, if it died
 
     # ------------------------------------------------------------------ public API (any thread)
     def start(self) -> Link:
@@ -180,7 +183,8 @@ class Link:
             return self
         self._running = True
         self._set_state(LinkState.RECONNECTING)
-        self._thread = threading.Thread(target=self._run, name="mhhtof-link", daemon=True)
+        self.error = None
+        self._thread = threading.Thread(target=self._run_guarded, name="mhhtof-link", daemon=True)
         self._thread.start()
         return self
 
@@ -237,9 +241,33 @@ class Link:
         self._wake()
         return fut
 
-    def send_config(self, msg: Config) -> ConfigResult:
-        """Send CONFIG and wait for its ACK (at most (1 + retries) x retry interval, plus queueing)."""
-        return self.send_config_async(msg).result()
+    def send_config(self, msg: Config, timeout_s: float | None = None) -> ConfigResult:
+        """Send CONFIG and wait for its ACK; never hangs.
+
+        Gives up after ``timeout_s`` (default: every retry's wait plus 1 s of queueing), or at once when the
+        link is not running, and returns a failed :class:`ConfigResult`.
+        """
+        if not self._running:
+            return ConfigResult(False, None, 0, None)
+        cfg = self.config
+        if timeout_s is None:
+            timeout_s = (cfg.config_retries + 1) * cfg.config_retry_interval_s + 1.0
+        fut = self.send_config_async(msg)
+        try:
+            return fut.result(timeout=timeout_s)
+        except FutureTimeout:
+            with self._lock:
+                attempts, ours = 0, False
+                if self._pending is not None and self._pending.future is fut:
+                    attempts, ours, self._pending = self._pending.attempts, True, None
+                elif any(p.future is fut for p in self._config_requests):
+                    ours = True
+                    self._config_requests = collections.deque(p for p in self._config_requests if p.future is not fut)
+                if ours:
+                    self._c["config_failed"] += 1
+            if not ours and fut.done():  # the ACK won the race
+                return fut.result()
+            return ConfigResult(False, None, attempts, None)
 
     @property
     def state(self) -> LinkState:
@@ -255,7 +283,7 @@ class Link:
                                 c["config_failed"], c["heartbeats_sent"], c["heartbeats_received"], d.frames_ok,
                                 d.crc_errors, d.framing_errors, d.overflow_errors, d.length_errors,
                                 d.unknown_id_errors, c["rx_seq_gaps"], c["reconnects"], c["open_failures"],
-                                c["port_errors"], c["losses"])
+                                c["port_errors"], c["losses"], c["callback_errors"])
 
     @property
     def device_status(self) -> DeviceStatus | None:
@@ -316,6 +344,16 @@ class Link:
                 self._c["open_failures"] += 1
             return None
         return port
+
+    def _run_guarded(self) -> None:
+        try:
+            self._run()
+        except BaseException as exc:
+            # an unexpected failure: say so (state CLOSED, .error) instead of pretending to be connected
+            self.error = exc
+            self._running = False
+            self._set_state(LinkState.CLOSED)
+            raise
 
     def _run(self) -> None:
         backoff = 0.0  # first open: try at once
@@ -487,7 +525,11 @@ class Link:
             elif frame.msg_id == DeviceStatus.MSG_ID:
                 self._device_status = msg  # type: ignore[assignment]
             if self._on_message is not None:
-                self._on_message(frame, msg)
+                try:
+                    self._on_message(frame, msg)
+                except Exception:  # noqa: BLE001 - a caller's bug must not kill the link
+                    with self._lock:
+                        self._c["callback_errors"] += 1
 
     def _on_ack(self, ack: Ack, now: int) -> None:
         with self._lock:

@@ -13,7 +13,7 @@ from mhhtof.firmware_io.codegen import format_message
 from mhhtof.firmware_io.framing import FrameDecoder, FrameStatus, decode_message
 
 C_DIR = Path(__file__).resolve().parents[2] / "firmware_io" / "c"
-CFLAGS = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-O2"]
+CFLAGS = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-Wconversion", "-Wsign-conversion", "-Wshadow", "-O2"]
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # golden_frames.py lives next to the tests
 

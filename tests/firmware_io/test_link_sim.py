@@ -181,3 +181,33 @@ def test_delay_fault_delays_delivery(sim, link) -> None:
     link.send_guidance(_g(42))
     assert _wait(lambda: any(e.command_counter == 42 for e in sim.cue_log))
     assert time.perf_counter() - t >= 0.075
+
+
+def test_send_config_never_hangs() -> None:
+    stopped = Link(LinkConfig("/nonexistent/mhhtof-port"))
+    assert stopped.send_config(Config(1, 8, (0, 90, 170, 255), 1000)) == (False, None, 0, None)
+    with Link(LinkConfig("/nonexistent/mhhtof-port", backoff_min_s=0.01, backoff_max_s=0.05)) as link:
+        t = time.perf_counter()
+        r = link.send_config(Config(1, 8, (0, 90, 170, 255), 1000), timeout_s=0.2)
+        assert not r.ok and time.perf_counter() - t < 1.0
+        assert link.state is LinkState.RECONNECTING and link.counters.open_failures >= 2
+        assert link.send_guidance(_g(1))  # queued; never blocks
+
+
+def test_a_failing_callback_is_counted_not_fatal(sim) -> None:
+    def boom(frame, msg) -> None:
+        raise RuntimeError("caller bug")
+
+    with Link(LinkConfig(sim.port), on_message=boom) as link:
+        assert link.wait_for_state(LinkState.CONNECTED, 3.0)
+        assert link.counters.callback_errors >= 1
+        assert link.send_config(Config(3, 8, (0, 90, 170, 255), 1000)).ok
+        assert link.error is None
+
+
+def test_package_exports_resolve() -> None:
+    import mhhtof.firmware_io as fio
+
+    assert fio.Link is Link and fio.Guidance is Guidance
+    for name in fio.__all__:
+        getattr(fio, name)
