@@ -3,14 +3,18 @@
 Four families, each a small sidewalk network with other road users whose trajectories are fixed in the file
 (non-reactive, like the recorded CommonRoad benchmarks):
 
-* ``sidewalk``: a gently curved sidewalk; two or three oncoming pedestrians (swaying slightly) and a cyclist,
-  oncoming or overtaking from behind.
+* ``sidewalk``: a gently curved sidewalk; two or three oncoming pedestrians (swaying slightly, keeping to
+  their right; one may wander towards the middle) and a cyclist, oncoming or overtaking from behind.
 * ``crosswalk``: the ego walks over a two-lane road on a crosswalk; one car passes before the ego reaches the
   kerb, the others yield (brake to a stop before the crosswalk and wait until the ego is across, then go).
-* ``narrow_passage``: a parked obstacle narrows the sidewalk to a gap of 1.0–1.4 m (the ego is 0.7 m wide); a
-  pedestrian comes the other way around the time the ego reaches it, another walks ahead more slowly.
+* ``narrow_passage``: a parked obstacle narrows the sidewalk to a gap of 1.2–1.6 m (the ego is 0.7 m wide); a
+  pedestrian comes the other way through the gap around the time the ego reaches it, often a second later.
 * ``t_junction``: the ego turns right around a corner into the crossing sidewalk; a cyclist comes from the
-  side arm across the junction, pedestrians come the other way along the crossing sidewalk.
+  side arm across the junction and rides on ahead of the ego (the ego yields), pedestrians come the other
+  way along the crossing sidewalk.
+
+Other road users are non-reactive but keep to their right, so every scenario has a way through for an ego
+that keeps right or waits.
 
 The seed jitters the geometry (lengths, widths, curvature, corner radius, gap) and the agents (number, speed,
 lateral position, timing). Every agent exists from its start step to the end of the scenario (it walks on
@@ -215,14 +219,20 @@ def _sidewalk(seed: int, rng: np.random.Generator):
     n = end + 1
     obstacles = []
     half = 0.5 * width - 0.45
+    # Others keep to their right: oncoming walkers and the cyclist pass on the ego's left (d > 0), so keeping
+    # right is always a way through; one walker may wander towards the middle.
+    wanderer = int(rng.integers(0, 4))
     for j in range(int(rng.integers(2, 4))):
         start = int(rng.integers(0, 80))
         s_start = rng.uniform(0.55, 1.0) * length
-        s = s_start - rng.uniform(0.9, 1.5) * DT_S * np.arange(n - start)
-        obstacles.append(_agent(200 + j, "pedestrian", path, s, rng.uniform(-half, half), start, rng, 0.06))
+        m = n - start
+        s = s_start - rng.uniform(0.9, 1.5) * DT_S * np.arange(m)
+        d0 = rng.uniform(0.1, half)
+        d = np.full(m, d0) if j != wanderer else np.linspace(d0, rng.uniform(-0.5, 0.0), m)
+        obstacles.append(_agent(200 + j, "pedestrian", path, s, d, start, rng, 0.06))
     start = int(rng.integers(20, 100))
     v_bike = rng.uniform(3.0, 4.5)
-    side = half * rng.choice([-1.0, 1.0]) * 0.8
+    side = half * rng.uniform(0.5, 1.0)
     if rng.random() < 0.5:  # oncoming
         s = length + 2.0 - v_bike * DT_S * np.arange(n - start)
     else:  # overtaking from behind: enters at the start of the sidewalk
@@ -270,8 +280,8 @@ def _crosswalk(seed: int, rng: np.random.Generator):
         lane, _ = lanes[(first + j) % 2]
         v = rng.uniform(6.0, 9.0)
         stop_line = road_len / 2 - walk_w / 2 - 2.5 - 2.25  # car centre 2.5 m before the crosswalk
-        if j == 0:  # passes before the ego can reach the kerb: at the crosswalk within 0.5-2 s
-            s0 = road_len / 2 - v * rng.uniform(0.5, 2.0)
+        if j == 0:  # passes before the ego can reach the kerb: at the crosswalk within 0.3-1.2 s
+            s0 = road_len / 2 - v * rng.uniform(0.3, 1.2)
             s = _speed_profile(n, v, s0)
         else:
             s0 = road_len / 2 - rng.uniform(18.0, 30.0) - 8.0 * (j - 1)
@@ -293,7 +303,7 @@ def _narrow_passage(seed: int, rng: np.random.Generator):
     half = length / 2
     lanelets = [_lanelet(_at(path, np.linspace(0, half, 9)), width, 100, "SIDEWALK", [], [101]),
                 _lanelet(_at(path, np.linspace(half, length, 9)), width, 101, "SIDEWALK", [100], [])]
-    gap = rng.uniform(1.0, 1.4)
+    gap = rng.uniform(1.2, 1.6)
     side = rng.choice([-1.0, 1.0])  # the obstacle stands on this side (+1: left)
     obs_len = rng.uniform(2.0, 4.5)
     overhang = 0.3  # the obstacle reaches a little beyond the sidewalk's edge
@@ -309,15 +319,21 @@ def _narrow_passage(seed: int, rng: np.random.Generator):
     end = _goal_end_step(goal_s - ego_s)
     n = end + 1
     d_gap = -side * (0.5 * width - 0.5 * gap)  # centre of the free gap
-    # An oncoming pedestrian reaching the obstacle about when the ego does (at 1.0 m/s), +-3 s.
-    v_on = rng.uniform(0.9, 1.3)
+    half_w = 0.5 * width - 0.45
+    # Oncoming pedestrians: on their right (the ego's left) until 1-4 m before the obstacle, then through the
+    # gap and on along the gap's line; the first reaches the obstacle about when the ego does (at 1 m/s,
+    # +-3 s), a second (60 %) 6-10 s later. The ego can wait beside the obstacle's end, off their line.
+    s_far = s_obs + 0.5 * obs_len + rng.uniform(3.0, 4.0)
+    s_near = s_obs + 0.5 * obs_len + 1.0
+    obstacles = []
     t_meet = (s_obs - ego_s) / 1.0 + rng.uniform(-3.0, 3.0)
-    s_on0 = s_obs + v_on * t_meet
-    s_on = s_on0 - v_on * DT_S * np.arange(n)
-    obstacles = [_agent(200, "pedestrian", path, s_on, d_gap + rng.uniform(-0.15, 0.15), 0, rng, 0.04)]
-    if rng.random() < 0.7:  # someone ahead walking more slowly the same way
-        s_ahead = rng.uniform(4.0, 6.0) + rng.uniform(0.5, 0.8) * DT_S * np.arange(n)
-        obstacles.append(_agent(201, "pedestrian", path, s_ahead, rng.uniform(-0.4, 0.4), 0, rng, 0.04))
+    for j in range(1 + int(rng.random() < 0.6)):
+        v_on = rng.uniform(0.9, 1.3)
+        s_on = s_obs + v_on * (t_meet + j * rng.uniform(6.0, 10.0)) - v_on * DT_S * np.arange(n)
+        w = np.clip((s_far - s_on) / (s_far - s_near), 0.0, 1.0)
+        d_free = rng.uniform(0.2, half_w)
+        d_on = d_free + w * (d_gap + rng.uniform(-0.1, 0.1) - d_free)
+        obstacles.append(_agent(200 + j, "pedestrian", path, s_on, d_on, 0, rng, 0.04))
     problem = _problem(path, ego_s, rng.uniform(-0.3, 0.3), rng.uniform(0.6, 1.2), goal_s, 2.0, width,
                        goal_s - ego_s)
     return lanelets, [*obstacles, parked], problem
@@ -347,17 +363,19 @@ def _t_junction(seed: int, rng: np.random.Generator):
     n = end + 1
     side_path = np.vstack((west, through[1:], east[1:]))  # west arm -> across the junction -> east arm
     half = 0.5 * width - 0.45
-    # The cyclist reaches the junction (arc length west_len + a) about when the ego reaches the corner.
+    # The cyclist reaches the junction (arc length west_len + a) about when the ego reaches the corner and
+    # rides on east on its right (the ego's side): the ego has to let it pass. Pedestrians come the other
+    # way along the crossing sidewalk, on their right (the ego's left, d > 0 along side_path).
     v_bike = rng.uniform(2.5, 4.0)
     t_corner = (south_len - ego_s) / 1.0 + rng.uniform(-2.0, 2.0)
     start = max(0, int((t_corner - (west_len + a + 3.0) / v_bike) / DT_S))
     s_bike = -3.0 + v_bike * DT_S * np.arange(n - start)
-    obstacles = [_agent(300, "bicycle", side_path, s_bike, rng.uniform(-half, half) * 0.6, start)]
-    for j in range(int(rng.integers(1, 3))):  # pedestrians coming the other way along the crossing sidewalk
+    obstacles = [_agent(300, "bicycle", side_path, s_bike, -rng.uniform(0.2, 0.8) * half, start)]
+    for j in range(int(rng.integers(1, 3))):
         start = int(rng.integers(0, 60))
         s0 = _length(side_path) + rng.uniform(-2.0, 1.0)
         s = s0 - rng.uniform(0.9, 1.4) * DT_S * np.arange(n - start)
-        obstacles.append(_agent(200 + j, "pedestrian", side_path, s, rng.uniform(-half, half), start, rng, 0.06))
+        obstacles.append(_agent(200 + j, "pedestrian", side_path, s, rng.uniform(0.1, half), start, rng, 0.06))
     problem = _problem(ego_path, ego_s, rng.uniform(-0.3, 0.3), rng.uniform(0.6, 1.2), goal_s, 2.0, width,
                        goal_s - ego_s)
     return lanelets, obstacles, problem

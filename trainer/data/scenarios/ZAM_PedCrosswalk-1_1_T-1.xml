@@ -945,7 +945,7 @@
       </time>
       <position>
         <point>
-          <x>7.8717</x>
+          <x>4.7230</x>
           <y>1.6279</y>
         </point>
       </position>
@@ -972,7 +972,7 @@
         </time>
         <position>
           <point>
-            <x>7.1781</x>
+            <x>4.0294</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -989,7 +989,7 @@
         </time>
         <position>
           <point>
-            <x>6.4846</x>
+            <x>3.3359</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -1006,7 +1006,7 @@
         </time>
         <position>
           <point>
-            <x>5.7910</x>
+            <x>2.6423</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -1023,7 +1023,7 @@
         </time>
         <position>
           <point>
-            <x>5.0975</x>
+            <x>1.9488</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -1040,7 +1040,7 @@
         </time>
         <position>
           <point>
-            <x>4.4039</x>
+            <x>1.2552</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -1057,7 +1057,7 @@
         </time>
         <position>
           <point>
-            <x>3.7104</x>
+            <x>0.5617</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -1074,7 +1074,7 @@
         </time>
         <position>
           <point>
-            <x>3.0168</x>
+            <x>-0.1318</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -1091,7 +1091,7 @@
         </time>
         <position>
           <point>
-            <x>2.3233</x>
+            <x>-0.8253</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -1108,7 +1108,7 @@
         </time>
         <position>
           <point>
-            <x>1.6297</x>
+            <x>-1.5189</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -1125,7 +1125,7 @@
         </time>
         <position>
           <point>
-            <x>0.9362</x>
+            <x>-2.2124</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -1142,7 +1142,7 @@
         </time>
         <position>
           <point>
-            <x>0.2426</x>
+            <x>-2.9060</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -1159,7 +1159,7 @@
         </time>
         <position>
           <point>
-            <x>-0.4508</x>
+            <x>-3.5995</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -1176,7 +1176,7 @@
         </time>
         <position>
           <point>
-            <x>-1.1444</x>
+            <x>-4.2931</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -1193,7 +1193,7 @@
         </time>
         <position>
           <point>
-            <x>-1.8379</x>
+            <x>-4.9866</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -1210,7 +1210,7 @@
         </time>
         <position>
           <point>
-            <x>-2.5315</x>
+            <x>-5.6802</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -1227,7 +1227,7 @@
         </time>
         <position>
           <point>
-            <x>-3.2250</x>
+            <x>-6.3737</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -1244,7 +1244,7 @@
         </time>
         <position>
           <point>
-            <x>-3.9186</x>
+            <x>-7.0673</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -1261,7 +1261,7 @@
         </time>
         <position>
           <point>
-            <x>-4.6121</x>
+            <x>-7.7608</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -1278,7 +1278,7 @@
         </time>
         <position>
           <point>
-            <x>-5.3057</x>
+            <x>-8.4544</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -1295,7 +1295,7 @@
         </time>
         <position>
           <point>
-            <x>-5.9992</x>
+            <x>-9.1479</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -1312,7 +1312,7 @@
         </time>
         <position>
           <point>
-            <x>-6.6928</x>
+            <x>-9.8415</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -1329,7 +1329,7 @@
         </time>
         <position>
           <point>
-            <x>-7.3863</x>
+            <x>-10.5350</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -1346,7 +1346,7 @@
         </time>
         <position>
           <point>
-            <x>-8.0799</x>
+            <x>-11.2286</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -1363,7 +1363,7 @@
         </time>
         <position>
           <point>
-            <x>-8.7734</x>
+            <x>-11.9221</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -1380,7 +1380,7 @@
         </time>
         <position>
           <point>
-            <x>-9.4670</x>
+            <x>-12.6157</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -1397,7 +1397,7 @@
         </time>
         <position>
           <point>
-            <x>-10.1605</x>
+            <x>-13.3092</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -1414,7 +1414,7 @@
         </time>
         <position>
           <point>
-            <x>-10.8541</x>
+            <x>-14.0028</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -1431,7 +1431,7 @@
         </time>
         <position>
           <point>
-            <x>-11.5476</x>
+            <x>-14.6963</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -1448,7 +1448,7 @@
         </time>
         <position>
           <point>
-            <x>-12.2412</x>
+            <x>-15.3899</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -1465,7 +1465,7 @@
         </time>
         <position>
           <point>
-            <x>-12.9347</x>
+            <x>-16.0834</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -1482,7 +1482,7 @@
         </time>
         <position>
           <point>
-            <x>-13.6283</x>
+            <x>-16.7770</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -1499,7 +1499,7 @@
         </time>
         <position>
           <point>
-            <x>-14.3218</x>
+            <x>-17.4705</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -1516,7 +1516,7 @@
         </time>
         <position>
           <point>
-            <x>-15.0154</x>
+            <x>-18.1641</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -1533,7 +1533,7 @@
         </time>
         <position>
           <point>
-            <x>-15.7089</x>
+            <x>-18.8576</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -1550,7 +1550,7 @@
         </time>
         <position>
           <point>
-            <x>-16.4025</x>
+            <x>-19.5512</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -1567,7 +1567,7 @@
         </time>
         <position>
           <point>
-            <x>-17.0960</x>
+            <x>-20.2447</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -1584,7 +1584,7 @@
         </time>
         <position>
           <point>
-            <x>-17.7896</x>
+            <x>-20.9383</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -1601,7 +1601,7 @@
         </time>
         <position>
           <point>
-            <x>-18.4831</x>
+            <x>-21.6318</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -1618,7 +1618,7 @@
         </time>
         <position>
           <point>
-            <x>-19.1767</x>
+            <x>-22.3253</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -1635,7 +1635,7 @@
         </time>
         <position>
           <point>
-            <x>-19.8702</x>
+            <x>-23.0189</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -1652,7 +1652,7 @@
         </time>
         <position>
           <point>
-            <x>-20.5638</x>
+            <x>-23.7124</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -1669,7 +1669,7 @@
         </time>
         <position>
           <point>
-            <x>-21.2573</x>
+            <x>-24.4060</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -1686,7 +1686,7 @@
         </time>
         <position>
           <point>
-            <x>-21.9509</x>
+            <x>-25.0995</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -1703,7 +1703,7 @@
         </time>
         <position>
           <point>
-            <x>-22.6444</x>
+            <x>-25.7931</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -1720,7 +1720,7 @@
         </time>
         <position>
           <point>
-            <x>-23.3380</x>
+            <x>-26.4866</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -1737,7 +1737,7 @@
         </time>
         <position>
           <point>
-            <x>-24.0315</x>
+            <x>-27.1802</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -1754,7 +1754,7 @@
         </time>
         <position>
           <point>
-            <x>-24.7251</x>
+            <x>-27.8737</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -1771,7 +1771,7 @@
         </time>
         <position>
           <point>
-            <x>-25.4186</x>
+            <x>-28.5673</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -1788,7 +1788,7 @@
         </time>
         <position>
           <point>
-            <x>-26.1122</x>
+            <x>-29.2608</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -1805,7 +1805,7 @@
         </time>
         <position>
           <point>
-            <x>-26.8057</x>
+            <x>-29.9544</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -1822,7 +1822,7 @@
         </time>
         <position>
           <point>
-            <x>-27.4993</x>
+            <x>-30.6479</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -1839,7 +1839,7 @@
         </time>
         <position>
           <point>
-            <x>-28.1928</x>
+            <x>-31.3415</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -1856,7 +1856,7 @@
         </time>
         <position>
           <point>
-            <x>-28.8864</x>
+            <x>-32.0350</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -1873,7 +1873,7 @@
         </time>
         <position>
           <point>
-            <x>-29.5799</x>
+            <x>-32.7286</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -1890,7 +1890,7 @@
         </time>
         <position>
           <point>
-            <x>-30.2735</x>
+            <x>-33.4221</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -1907,7 +1907,7 @@
         </time>
         <position>
           <point>
-            <x>-30.9670</x>
+            <x>-34.1157</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -1924,7 +1924,7 @@
         </time>
         <position>
           <point>
-            <x>-31.6606</x>
+            <x>-34.8092</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -1941,7 +1941,7 @@
         </time>
         <position>
           <point>
-            <x>-32.3541</x>
+            <x>-35.5028</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -1958,7 +1958,7 @@
         </time>
         <position>
           <point>
-            <x>-33.0477</x>
+            <x>-36.1963</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -1975,7 +1975,7 @@
         </time>
         <position>
           <point>
-            <x>-33.7412</x>
+            <x>-36.8899</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -1992,7 +1992,7 @@
         </time>
         <position>
           <point>
-            <x>-34.4348</x>
+            <x>-37.5834</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -2009,7 +2009,7 @@
         </time>
         <position>
           <point>
-            <x>-35.1283</x>
+            <x>-38.2770</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -2026,7 +2026,7 @@
         </time>
         <position>
           <point>
-            <x>-35.8218</x>
+            <x>-38.9705</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -2043,7 +2043,7 @@
         </time>
         <position>
           <point>
-            <x>-36.5154</x>
+            <x>-39.6641</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -2060,7 +2060,7 @@
         </time>
         <position>
           <point>
-            <x>-37.2089</x>
+            <x>-40.3576</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -2077,7 +2077,7 @@
         </time>
         <position>
           <point>
-            <x>-37.9025</x>
+            <x>-41.0512</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -2094,7 +2094,7 @@
         </time>
         <position>
           <point>
-            <x>-38.5960</x>
+            <x>-41.7447</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -2111,7 +2111,7 @@
         </time>
         <position>
           <point>
-            <x>-39.2896</x>
+            <x>-42.4383</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -2128,7 +2128,7 @@
         </time>
         <position>
           <point>
-            <x>-39.9831</x>
+            <x>-43.1318</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -2145,7 +2145,7 @@
         </time>
         <position>
           <point>
-            <x>-40.6767</x>
+            <x>-43.8254</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -2162,7 +2162,7 @@
         </time>
         <position>
           <point>
-            <x>-41.3702</x>
+            <x>-44.5189</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -2179,7 +2179,7 @@
         </time>
         <position>
           <point>
-            <x>-42.0638</x>
+            <x>-45.2125</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -2196,7 +2196,7 @@
         </time>
         <position>
           <point>
-            <x>-42.7573</x>
+            <x>-45.9060</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -2213,7 +2213,7 @@
         </time>
         <position>
           <point>
-            <x>-43.4509</x>
+            <x>-46.5996</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -2230,7 +2230,7 @@
         </time>
         <position>
           <point>
-            <x>-44.1444</x>
+            <x>-47.2931</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -2247,7 +2247,7 @@
         </time>
         <position>
           <point>
-            <x>-44.8380</x>
+            <x>-47.9867</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -2264,7 +2264,7 @@
         </time>
         <position>
           <point>
-            <x>-45.5315</x>
+            <x>-48.6802</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -2281,7 +2281,7 @@
         </time>
         <position>
           <point>
-            <x>-46.2251</x>
+            <x>-49.3738</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -2298,7 +2298,7 @@
         </time>
         <position>
           <point>
-            <x>-46.9186</x>
+            <x>-50.0673</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -2315,7 +2315,7 @@
         </time>
         <position>
           <point>
-            <x>-47.6122</x>
+            <x>-50.7609</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -2332,7 +2332,7 @@
         </time>
         <position>
           <point>
-            <x>-48.3057</x>
+            <x>-51.4544</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -2349,7 +2349,7 @@
         </time>
         <position>
           <point>
-            <x>-48.9993</x>
+            <x>-52.1480</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -2366,7 +2366,7 @@
         </time>
         <position>
           <point>
-            <x>-49.6928</x>
+            <x>-52.8415</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -2383,7 +2383,7 @@
         </time>
         <position>
           <point>
-            <x>-50.3864</x>
+            <x>-53.5351</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -2400,7 +2400,7 @@
         </time>
         <position>
           <point>
-            <x>-51.0799</x>
+            <x>-54.2286</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -2417,7 +2417,7 @@
         </time>
         <position>
           <point>
-            <x>-51.7735</x>
+            <x>-54.9222</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -2434,7 +2434,7 @@
         </time>
         <position>
           <point>
-            <x>-52.4670</x>
+            <x>-55.6157</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -2451,7 +2451,7 @@
         </time>
         <position>
           <point>
-            <x>-53.1606</x>
+            <x>-56.3093</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -2468,7 +2468,7 @@
         </time>
         <position>
           <point>
-            <x>-53.8541</x>
+            <x>-57.0028</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -2485,7 +2485,7 @@
         </time>
         <position>
           <point>
-            <x>-54.5477</x>
+            <x>-57.6964</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -2502,7 +2502,7 @@
         </time>
         <position>
           <point>
-            <x>-55.2412</x>
+            <x>-58.3899</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -2519,7 +2519,7 @@
         </time>
         <position>
           <point>
-            <x>-55.9348</x>
+            <x>-59.0835</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -2536,7 +2536,7 @@
         </time>
         <position>
           <point>
-            <x>-56.6283</x>
+            <x>-59.7770</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -2553,7 +2553,7 @@
         </time>
         <position>
           <point>
-            <x>-57.3219</x>
+            <x>-60.4706</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -2570,7 +2570,7 @@
         </time>
         <position>
           <point>
-            <x>-58.0154</x>
+            <x>-61.1641</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -2587,7 +2587,7 @@
         </time>
         <position>
           <point>
-            <x>-58.7090</x>
+            <x>-61.8577</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -2604,7 +2604,7 @@
         </time>
         <position>
           <point>
-            <x>-59.4025</x>
+            <x>-62.5512</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -2621,7 +2621,7 @@
         </time>
         <position>
           <point>
-            <x>-60.0961</x>
+            <x>-63.2448</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -2638,7 +2638,7 @@
         </time>
         <position>
           <point>
-            <x>-60.7896</x>
+            <x>-63.9383</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -2655,7 +2655,7 @@
         </time>
         <position>
           <point>
-            <x>-61.4832</x>
+            <x>-64.6319</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -2672,7 +2672,7 @@
         </time>
         <position>
           <point>
-            <x>-62.1767</x>
+            <x>-65.3254</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -2689,7 +2689,7 @@
         </time>
         <position>
           <point>
-            <x>-62.8703</x>
+            <x>-66.0190</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -2706,7 +2706,7 @@
         </time>
         <position>
           <point>
-            <x>-63.5638</x>
+            <x>-66.7125</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -2723,7 +2723,7 @@
         </time>
         <position>
           <point>
-            <x>-64.2574</x>
+            <x>-67.4061</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -2740,7 +2740,7 @@
         </time>
         <position>
           <point>
-            <x>-64.9509</x>
+            <x>-68.0996</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -2757,7 +2757,7 @@
         </time>
         <position>
           <point>
-            <x>-65.6445</x>
+            <x>-68.7932</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -2774,7 +2774,7 @@
         </time>
         <position>
           <point>
-            <x>-66.3380</x>
+            <x>-69.4867</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -2791,7 +2791,7 @@
         </time>
         <position>
           <point>
-            <x>-67.0316</x>
+            <x>-70.1803</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -2808,7 +2808,7 @@
         </time>
         <position>
           <point>
-            <x>-67.7251</x>
+            <x>-70.8738</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -2825,7 +2825,7 @@
         </time>
         <position>
           <point>
-            <x>-68.4187</x>
+            <x>-71.5674</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -2842,7 +2842,7 @@
         </time>
         <position>
           <point>
-            <x>-69.1122</x>
+            <x>-72.2609</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -2859,7 +2859,7 @@
         </time>
         <position>
           <point>
-            <x>-69.8058</x>
+            <x>-72.9545</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -2876,7 +2876,7 @@
         </time>
         <position>
           <point>
-            <x>-70.4993</x>
+            <x>-73.6480</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -2893,7 +2893,7 @@
         </time>
         <position>
           <point>
-            <x>-71.1929</x>
+            <x>-74.3416</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -2910,7 +2910,7 @@
         </time>
         <position>
           <point>
-            <x>-71.8864</x>
+            <x>-75.0351</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -2927,7 +2927,7 @@
         </time>
         <position>
           <point>
-            <x>-72.5800</x>
+            <x>-75.7287</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -2944,7 +2944,7 @@
         </time>
         <position>
           <point>
-            <x>-73.2735</x>
+            <x>-76.4222</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -2961,7 +2961,7 @@
         </time>
         <position>
           <point>
-            <x>-73.9671</x>
+            <x>-77.1158</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -2978,7 +2978,7 @@
         </time>
         <position>
           <point>
-            <x>-74.6606</x>
+            <x>-77.8093</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -2995,7 +2995,7 @@
         </time>
         <position>
           <point>
-            <x>-75.3542</x>
+            <x>-78.5029</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -3012,7 +3012,7 @@
         </time>
         <position>
           <point>
-            <x>-76.0477</x>
+            <x>-79.1964</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -3029,7 +3029,7 @@
         </time>
         <position>
           <point>
-            <x>-76.7413</x>
+            <x>-79.8900</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -3046,7 +3046,7 @@
         </time>
         <position>
           <point>
-            <x>-77.4348</x>
+            <x>-80.5835</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -3063,7 +3063,7 @@
         </time>
         <position>
           <point>
-            <x>-78.1284</x>
+            <x>-81.2771</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -3080,7 +3080,7 @@
         </time>
         <position>
           <point>
-            <x>-78.8219</x>
+            <x>-81.9706</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -3097,7 +3097,7 @@
         </time>
         <position>
           <point>
-            <x>-79.5155</x>
+            <x>-82.6642</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -3114,7 +3114,7 @@
         </time>
         <position>
           <point>
-            <x>-80.2090</x>
+            <x>-83.3577</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -3131,7 +3131,7 @@
         </time>
         <position>
           <point>
-            <x>-80.9026</x>
+            <x>-84.0512</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -3148,7 +3148,7 @@
         </time>
         <position>
           <point>
-            <x>-81.5961</x>
+            <x>-84.7448</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -3165,7 +3165,7 @@
         </time>
         <position>
           <point>
-            <x>-82.2897</x>
+            <x>-85.4383</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -3182,7 +3182,7 @@
         </time>
         <position>
           <point>
-            <x>-82.9832</x>
+            <x>-86.1319</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -3199,7 +3199,7 @@
         </time>
         <position>
           <point>
-            <x>-83.6768</x>
+            <x>-86.8254</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -3216,7 +3216,7 @@
         </time>
         <position>
           <point>
-            <x>-84.3703</x>
+            <x>-87.5190</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -3233,7 +3233,7 @@
         </time>
         <position>
           <point>
-            <x>-85.0639</x>
+            <x>-88.2125</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -3250,7 +3250,7 @@
         </time>
         <position>
           <point>
-            <x>-85.7574</x>
+            <x>-88.9061</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -3267,7 +3267,7 @@
         </time>
         <position>
           <point>
-            <x>-86.4510</x>
+            <x>-89.5996</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -3284,7 +3284,7 @@
         </time>
         <position>
           <point>
-            <x>-87.1445</x>
+            <x>-90.2932</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -3301,7 +3301,7 @@
         </time>
         <position>
           <point>
-            <x>-87.8381</x>
+            <x>-90.9867</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -3318,7 +3318,7 @@
         </time>
         <position>
           <point>
-            <x>-88.5316</x>
+            <x>-91.6803</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -3335,7 +3335,7 @@
         </time>
         <position>
           <point>
-            <x>-89.2252</x>
+            <x>-92.3738</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -3352,7 +3352,7 @@
         </time>
         <position>
           <point>
-            <x>-89.9187</x>
+            <x>-93.0674</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -3369,7 +3369,7 @@
         </time>
         <position>
           <point>
-            <x>-90.6123</x>
+            <x>-93.7609</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -3386,7 +3386,7 @@
         </time>
         <position>
           <point>
-            <x>-91.3058</x>
+            <x>-94.4545</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -3403,7 +3403,7 @@
         </time>
         <position>
           <point>
-            <x>-91.9994</x>
+            <x>-95.1480</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -3420,7 +3420,7 @@
         </time>
         <position>
           <point>
-            <x>-92.6929</x>
+            <x>-95.8416</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -3437,7 +3437,7 @@
         </time>
         <position>
           <point>
-            <x>-93.3865</x>
+            <x>-96.5351</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -3454,7 +3454,7 @@
         </time>
         <position>
           <point>
-            <x>-94.0800</x>
+            <x>-97.2287</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -3471,7 +3471,7 @@
         </time>
         <position>
           <point>
-            <x>-94.7736</x>
+            <x>-97.9222</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -3488,7 +3488,7 @@
         </time>
         <position>
           <point>
-            <x>-95.4671</x>
+            <x>-98.6158</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -3505,7 +3505,7 @@
         </time>
         <position>
           <point>
-            <x>-96.1607</x>
+            <x>-99.3093</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -3522,7 +3522,7 @@
         </time>
         <position>
           <point>
-            <x>-96.8542</x>
+            <x>-100.0029</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -3539,7 +3539,7 @@
         </time>
         <position>
           <point>
-            <x>-97.5477</x>
+            <x>-100.6964</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -3556,7 +3556,7 @@
         </time>
         <position>
           <point>
-            <x>-98.2413</x>
+            <x>-101.3900</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -3573,7 +3573,7 @@
         </time>
         <position>
           <point>
-            <x>-98.9348</x>
+            <x>-102.0835</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -3590,7 +3590,7 @@
         </time>
         <position>
           <point>
-            <x>-99.6284</x>
+            <x>-102.7771</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -3607,7 +3607,7 @@
         </time>
         <position>
           <point>
-            <x>-100.3219</x>
+            <x>-103.4706</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -3624,7 +3624,7 @@
         </time>
         <position>
           <point>
-            <x>-101.0155</x>
+            <x>-104.1642</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -3641,7 +3641,7 @@
         </time>
         <position>
           <point>
-            <x>-101.7090</x>
+            <x>-104.8577</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -3658,7 +3658,7 @@
         </time>
         <position>
           <point>
-            <x>-102.4026</x>
+            <x>-105.5513</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -3675,7 +3675,7 @@
         </time>
         <position>
           <point>
-            <x>-103.0961</x>
+            <x>-106.2448</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -3692,7 +3692,7 @@
         </time>
         <position>
           <point>
-            <x>-103.7897</x>
+            <x>-106.9384</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -3709,7 +3709,7 @@
         </time>
         <position>
           <point>
-            <x>-104.4832</x>
+            <x>-107.6319</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -3726,7 +3726,7 @@
         </time>
         <position>
           <point>
-            <x>-105.1768</x>
+            <x>-108.3255</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -3743,7 +3743,7 @@
         </time>
         <position>
           <point>
-            <x>-105.8703</x>
+            <x>-109.0190</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -3760,7 +3760,7 @@
         </time>
         <position>
           <point>
-            <x>-106.5639</x>
+            <x>-109.7126</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -3777,7 +3777,7 @@
         </time>
         <position>
           <point>
-            <x>-107.2574</x>
+            <x>-110.4061</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -3794,7 +3794,7 @@
         </time>
         <position>
           <point>
-            <x>-107.9510</x>
+            <x>-111.0997</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -3811,7 +3811,7 @@
         </time>
         <position>
           <point>
-            <x>-108.6445</x>
+            <x>-111.7932</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -3828,7 +3828,7 @@
         </time>
         <position>
           <point>
-            <x>-109.3381</x>
+            <x>-112.4868</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -3845,7 +3845,7 @@
         </time>
         <position>
           <point>
-            <x>-110.0316</x>
+            <x>-113.1803</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -3862,7 +3862,7 @@
         </time>
         <position>
           <point>
-            <x>-110.7252</x>
+            <x>-113.8739</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -3879,7 +3879,7 @@
         </time>
         <position>
           <point>
-            <x>-111.4187</x>
+            <x>-114.5674</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -3896,7 +3896,7 @@
         </time>
         <position>
           <point>
-            <x>-112.1123</x>
+            <x>-115.2610</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -3913,7 +3913,7 @@
         </time>
         <position>
           <point>
-            <x>-112.8058</x>
+            <x>-115.9545</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -3930,7 +3930,7 @@
         </time>
         <position>
           <point>
-            <x>-113.4994</x>
+            <x>-116.6481</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -3947,7 +3947,7 @@
         </time>
         <position>
           <point>
-            <x>-114.1929</x>
+            <x>-117.3416</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -3964,7 +3964,7 @@
         </time>
         <position>
           <point>
-            <x>-114.8865</x>
+            <x>-118.0352</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -3981,7 +3981,7 @@
         </time>
         <position>
           <point>
-            <x>-115.5800</x>
+            <x>-118.7287</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -3998,7 +3998,7 @@
         </time>
         <position>
           <point>
-            <x>-116.2736</x>
+            <x>-119.4223</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -4015,7 +4015,7 @@
         </time>
         <position>
           <point>
-            <x>-116.9671</x>
+            <x>-120.1158</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -4032,7 +4032,7 @@
         </time>
         <position>
           <point>
-            <x>-117.6607</x>
+            <x>-120.8094</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -4049,7 +4049,7 @@
         </time>
         <position>
           <point>
-            <x>-118.3542</x>
+            <x>-121.5029</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -4066,7 +4066,7 @@
         </time>
         <position>
           <point>
-            <x>-119.0478</x>
+            <x>-122.1965</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -4083,7 +4083,7 @@
         </time>
         <position>
           <point>
-            <x>-119.7413</x>
+            <x>-122.8900</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -4100,7 +4100,7 @@
         </time>
         <position>
           <point>
-            <x>-120.4349</x>
+            <x>-123.5836</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -4117,7 +4117,7 @@
         </time>
         <position>
           <point>
-            <x>-121.1284</x>
+            <x>-124.2771</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -4134,7 +4134,7 @@
         </time>
         <position>
           <point>
-            <x>-121.8220</x>
+            <x>-124.9707</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -4151,7 +4151,7 @@
         </time>
         <position>
           <point>
-            <x>-122.5155</x>
+            <x>-125.6642</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -4168,7 +4168,7 @@
         </time>
         <position>
           <point>
-            <x>-123.2091</x>
+            <x>-126.3578</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -4185,7 +4185,7 @@
         </time>
         <position>
           <point>
-            <x>-123.9026</x>
+            <x>-127.0513</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -4202,7 +4202,7 @@
         </time>
         <position>
           <point>
-            <x>-124.5962</x>
+            <x>-127.7449</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -4219,7 +4219,7 @@
         </time>
         <position>
           <point>
-            <x>-125.2897</x>
+            <x>-128.4384</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -4236,7 +4236,7 @@
         </time>
         <position>
           <point>
-            <x>-125.9833</x>
+            <x>-129.1320</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -4253,7 +4253,7 @@
         </time>
         <position>
           <point>
-            <x>-126.6768</x>
+            <x>-129.8255</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -4270,7 +4270,7 @@
         </time>
         <position>
           <point>
-            <x>-127.3704</x>
+            <x>-130.5191</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -4287,7 +4287,7 @@
         </time>
         <position>
           <point>
-            <x>-128.0639</x>
+            <x>-131.2126</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -4304,7 +4304,7 @@
         </time>
         <position>
           <point>
-            <x>-128.7575</x>
+            <x>-131.9062</x>
             <y>1.6279</y>
           </point>
         </position>
@@ -4321,7 +4321,7 @@
         </time>
         <position>
           <point>
-            <x>-129.4510</x>
+            <x>-132.5997</x>
             <y>1.6279</y>
           </point>
         </position>

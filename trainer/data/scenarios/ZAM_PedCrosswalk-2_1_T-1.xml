@@ -953,7 +953,7 @@
       </time>
       <position>
         <point>
-          <x>4.4440</x>
+          <x>2.6664</x>
           <y>1.5829</y>
         </point>
       </position>
@@ -980,7 +980,7 @@
         </time>
         <position>
           <point>
-            <x>3.6028</x>
+            <x>1.8252</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -997,7 +997,7 @@
         </time>
         <position>
           <point>
-            <x>2.7616</x>
+            <x>0.9840</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -1014,7 +1014,7 @@
         </time>
         <position>
           <point>
-            <x>1.9204</x>
+            <x>0.1428</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -1031,7 +1031,7 @@
         </time>
         <position>
           <point>
-            <x>1.0792</x>
+            <x>-0.6983</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -1048,7 +1048,7 @@
         </time>
         <position>
           <point>
-            <x>0.2380</x>
+            <x>-1.5396</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -1065,7 +1065,7 @@
         </time>
         <position>
           <point>
-            <x>-0.6031</x>
+            <x>-2.3808</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -1082,7 +1082,7 @@
         </time>
         <position>
           <point>
-            <x>-1.4443</x>
+            <x>-3.2220</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -1099,7 +1099,7 @@
         </time>
         <position>
           <point>
-            <x>-2.2856</x>
+            <x>-4.0632</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -1116,7 +1116,7 @@
         </time>
         <position>
           <point>
-            <x>-3.1268</x>
+            <x>-4.9044</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -1133,7 +1133,7 @@
         </time>
         <position>
           <point>
-            <x>-3.9680</x>
+            <x>-5.7456</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -1150,7 +1150,7 @@
         </time>
         <position>
           <point>
-            <x>-4.8092</x>
+            <x>-6.5868</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -1167,7 +1167,7 @@
         </time>
         <position>
           <point>
-            <x>-5.6504</x>
+            <x>-7.4280</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -1184,7 +1184,7 @@
         </time>
         <position>
           <point>
-            <x>-6.4916</x>
+            <x>-8.2692</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -1201,7 +1201,7 @@
         </time>
         <position>
           <point>
-            <x>-7.3328</x>
+            <x>-9.1104</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -1218,7 +1218,7 @@
         </time>
         <position>
           <point>
-            <x>-8.1740</x>
+            <x>-9.9516</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -1235,7 +1235,7 @@
         </time>
         <position>
           <point>
-            <x>-9.0152</x>
+            <x>-10.7929</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -1252,7 +1252,7 @@
         </time>
         <position>
           <point>
-            <x>-9.8564</x>
+            <x>-11.6341</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -1269,7 +1269,7 @@
         </time>
         <position>
           <point>
-            <x>-10.6976</x>
+            <x>-12.4753</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -1286,7 +1286,7 @@
         </time>
         <position>
           <point>
-            <x>-11.5389</x>
+            <x>-13.3165</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -1303,7 +1303,7 @@
         </time>
         <position>
           <point>
-            <x>-12.3801</x>
+            <x>-14.1577</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -1320,7 +1320,7 @@
         </time>
         <position>
           <point>
-            <x>-13.2213</x>
+            <x>-14.9989</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -1337,7 +1337,7 @@
         </time>
         <position>
           <point>
-            <x>-14.0625</x>
+            <x>-15.8401</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -1354,7 +1354,7 @@
         </time>
         <position>
           <point>
-            <x>-14.9037</x>
+            <x>-16.6813</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -1371,7 +1371,7 @@
         </time>
         <position>
           <point>
-            <x>-15.7449</x>
+            <x>-17.5225</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -1388,7 +1388,7 @@
         </time>
         <position>
           <point>
-            <x>-16.5861</x>
+            <x>-18.3637</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -1405,7 +1405,7 @@
         </time>
         <position>
           <point>
-            <x>-17.4273</x>
+            <x>-19.2050</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -1422,7 +1422,7 @@
         </time>
         <position>
           <point>
-            <x>-18.2685</x>
+            <x>-20.0462</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -1439,7 +1439,7 @@
         </time>
         <position>
           <point>
-            <x>-19.1097</x>
+            <x>-20.8874</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -1456,7 +1456,7 @@
         </time>
         <position>
           <point>
-            <x>-19.9510</x>
+            <x>-21.7286</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -1473,7 +1473,7 @@
         </time>
         <position>
           <point>
-            <x>-20.7922</x>
+            <x>-22.5698</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -1490,7 +1490,7 @@
         </time>
         <position>
           <point>
-            <x>-21.6334</x>
+            <x>-23.4110</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -1507,7 +1507,7 @@
         </time>
         <position>
           <point>
-            <x>-22.4746</x>
+            <x>-24.2522</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -1524,7 +1524,7 @@
         </time>
         <position>
           <point>
-            <x>-23.3158</x>
+            <x>-25.0934</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -1541,7 +1541,7 @@
         </time>
         <position>
           <point>
-            <x>-24.1570</x>
+            <x>-25.9346</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -1558,7 +1558,7 @@
         </time>
         <position>
           <point>
-            <x>-24.9982</x>
+            <x>-26.7758</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -1575,7 +1575,7 @@
         </time>
         <position>
           <point>
-            <x>-25.8394</x>
+            <x>-27.6170</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -1592,7 +1592,7 @@
         </time>
         <position>
           <point>
-            <x>-26.6806</x>
+            <x>-28.4583</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -1609,7 +1609,7 @@
         </time>
         <position>
           <point>
-            <x>-27.5218</x>
+            <x>-29.2995</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -1626,7 +1626,7 @@
         </time>
         <position>
           <point>
-            <x>-28.3630</x>
+            <x>-30.1407</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -1643,7 +1643,7 @@
         </time>
         <position>
           <point>
-            <x>-29.2043</x>
+            <x>-30.9819</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -1660,7 +1660,7 @@
         </time>
         <position>
           <point>
-            <x>-30.0455</x>
+            <x>-31.8231</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -1677,7 +1677,7 @@
         </time>
         <position>
           <point>
-            <x>-30.8867</x>
+            <x>-32.6643</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -1694,7 +1694,7 @@
         </time>
         <position>
           <point>
-            <x>-31.7279</x>
+            <x>-33.5055</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -1711,7 +1711,7 @@
         </time>
         <position>
           <point>
-            <x>-32.5691</x>
+            <x>-34.3467</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -1728,7 +1728,7 @@
         </time>
         <position>
           <point>
-            <x>-33.4103</x>
+            <x>-35.1879</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -1745,7 +1745,7 @@
         </time>
         <position>
           <point>
-            <x>-34.2515</x>
+            <x>-36.0291</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -1762,7 +1762,7 @@
         </time>
         <position>
           <point>
-            <x>-35.0927</x>
+            <x>-36.8704</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -1779,7 +1779,7 @@
         </time>
         <position>
           <point>
-            <x>-35.9339</x>
+            <x>-37.7116</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -1796,7 +1796,7 @@
         </time>
         <position>
           <point>
-            <x>-36.7751</x>
+            <x>-38.5528</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -1813,7 +1813,7 @@
         </time>
         <position>
           <point>
-            <x>-37.6164</x>
+            <x>-39.3940</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -1830,7 +1830,7 @@
         </time>
         <position>
           <point>
-            <x>-38.4576</x>
+            <x>-40.2352</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -1847,7 +1847,7 @@
         </time>
         <position>
           <point>
-            <x>-39.2988</x>
+            <x>-41.0764</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -1864,7 +1864,7 @@
         </time>
         <position>
           <point>
-            <x>-40.1400</x>
+            <x>-41.9176</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -1881,7 +1881,7 @@
         </time>
         <position>
           <point>
-            <x>-40.9812</x>
+            <x>-42.7588</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -1898,7 +1898,7 @@
         </time>
         <position>
           <point>
-            <x>-41.8224</x>
+            <x>-43.6000</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -1915,7 +1915,7 @@
         </time>
         <position>
           <point>
-            <x>-42.6636</x>
+            <x>-44.4412</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -1932,7 +1932,7 @@
         </time>
         <position>
           <point>
-            <x>-43.5048</x>
+            <x>-45.2824</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -1949,7 +1949,7 @@
         </time>
         <position>
           <point>
-            <x>-44.3460</x>
+            <x>-46.1237</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -1966,7 +1966,7 @@
         </time>
         <position>
           <point>
-            <x>-45.1872</x>
+            <x>-46.9649</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -1983,7 +1983,7 @@
         </time>
         <position>
           <point>
-            <x>-46.0284</x>
+            <x>-47.8061</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -2000,7 +2000,7 @@
         </time>
         <position>
           <point>
-            <x>-46.8697</x>
+            <x>-48.6473</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -2017,7 +2017,7 @@
         </time>
         <position>
           <point>
-            <x>-47.7109</x>
+            <x>-49.4885</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -2034,7 +2034,7 @@
         </time>
         <position>
           <point>
-            <x>-48.5521</x>
+            <x>-50.3297</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -2051,7 +2051,7 @@
         </time>
         <position>
           <point>
-            <x>-49.3933</x>
+            <x>-51.1709</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -2068,7 +2068,7 @@
         </time>
         <position>
           <point>
-            <x>-50.2345</x>
+            <x>-52.0121</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -2085,7 +2085,7 @@
         </time>
         <position>
           <point>
-            <x>-51.0757</x>
+            <x>-52.8533</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -2102,7 +2102,7 @@
         </time>
         <position>
           <point>
-            <x>-51.9169</x>
+            <x>-53.6945</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -2119,7 +2119,7 @@
         </time>
         <position>
           <point>
-            <x>-52.7581</x>
+            <x>-54.5358</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -2136,7 +2136,7 @@
         </time>
         <position>
           <point>
-            <x>-53.5993</x>
+            <x>-55.3770</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -2153,7 +2153,7 @@
         </time>
         <position>
           <point>
-            <x>-54.4405</x>
+            <x>-56.2182</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -2170,7 +2170,7 @@
         </time>
         <position>
           <point>
-            <x>-55.2818</x>
+            <x>-57.0594</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -2187,7 +2187,7 @@
         </time>
         <position>
           <point>
-            <x>-56.1230</x>
+            <x>-57.9006</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -2204,7 +2204,7 @@
         </time>
         <position>
           <point>
-            <x>-56.9642</x>
+            <x>-58.7418</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -2221,7 +2221,7 @@
         </time>
         <position>
           <point>
-            <x>-57.8054</x>
+            <x>-59.5830</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -2238,7 +2238,7 @@
         </time>
         <position>
           <point>
-            <x>-58.6466</x>
+            <x>-60.4242</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -2255,7 +2255,7 @@
         </time>
         <position>
           <point>
-            <x>-59.4878</x>
+            <x>-61.2654</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -2272,7 +2272,7 @@
         </time>
         <position>
           <point>
-            <x>-60.3290</x>
+            <x>-62.1066</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -2289,7 +2289,7 @@
         </time>
         <position>
           <point>
-            <x>-61.1702</x>
+            <x>-62.9478</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -2306,7 +2306,7 @@
         </time>
         <position>
           <point>
-            <x>-62.0114</x>
+            <x>-63.7891</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -2323,7 +2323,7 @@
         </time>
         <position>
           <point>
-            <x>-62.8526</x>
+            <x>-64.6303</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -2340,7 +2340,7 @@
         </time>
         <position>
           <point>
-            <x>-63.6938</x>
+            <x>-65.4715</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -2357,7 +2357,7 @@
         </time>
         <position>
           <point>
-            <x>-64.5351</x>
+            <x>-66.3127</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -2374,7 +2374,7 @@
         </time>
         <position>
           <point>
-            <x>-65.3763</x>
+            <x>-67.1539</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -2391,7 +2391,7 @@
         </time>
         <position>
           <point>
-            <x>-66.2175</x>
+            <x>-67.9951</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -2408,7 +2408,7 @@
         </time>
         <position>
           <point>
-            <x>-67.0587</x>
+            <x>-68.8363</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -2425,7 +2425,7 @@
         </time>
         <position>
           <point>
-            <x>-67.8999</x>
+            <x>-69.6775</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -2442,7 +2442,7 @@
         </time>
         <position>
           <point>
-            <x>-68.7411</x>
+            <x>-70.5187</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -2459,7 +2459,7 @@
         </time>
         <position>
           <point>
-            <x>-69.5823</x>
+            <x>-71.3599</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -2476,7 +2476,7 @@
         </time>
         <position>
           <point>
-            <x>-70.4235</x>
+            <x>-72.2012</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -2493,7 +2493,7 @@
         </time>
         <position>
           <point>
-            <x>-71.2647</x>
+            <x>-73.0424</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -2510,7 +2510,7 @@
         </time>
         <position>
           <point>
-            <x>-72.1059</x>
+            <x>-73.8836</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -2527,7 +2527,7 @@
         </time>
         <position>
           <point>
-            <x>-72.9472</x>
+            <x>-74.7248</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -2544,7 +2544,7 @@
         </time>
         <position>
           <point>
-            <x>-73.7884</x>
+            <x>-75.5660</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -2561,7 +2561,7 @@
         </time>
         <position>
           <point>
-            <x>-74.6296</x>
+            <x>-76.4072</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -2578,7 +2578,7 @@
         </time>
         <position>
           <point>
-            <x>-75.4708</x>
+            <x>-77.2484</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -2595,7 +2595,7 @@
         </time>
         <position>
           <point>
-            <x>-76.3120</x>
+            <x>-78.0896</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -2612,7 +2612,7 @@
         </time>
         <position>
           <point>
-            <x>-77.1532</x>
+            <x>-78.9308</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -2629,7 +2629,7 @@
         </time>
         <position>
           <point>
-            <x>-77.9944</x>
+            <x>-79.7720</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -2646,7 +2646,7 @@
         </time>
         <position>
           <point>
-            <x>-78.8356</x>
+            <x>-80.6132</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -2663,7 +2663,7 @@
         </time>
         <position>
           <point>
-            <x>-79.6768</x>
+            <x>-81.4545</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -2680,7 +2680,7 @@
         </time>
         <position>
           <point>
-            <x>-80.5180</x>
+            <x>-82.2957</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -2697,7 +2697,7 @@
         </time>
         <position>
           <point>
-            <x>-81.3592</x>
+            <x>-83.1369</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -2714,7 +2714,7 @@
         </time>
         <position>
           <point>
-            <x>-82.2005</x>
+            <x>-83.9781</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -2731,7 +2731,7 @@
         </time>
         <position>
           <point>
-            <x>-83.0417</x>
+            <x>-84.8193</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -2748,7 +2748,7 @@
         </time>
         <position>
           <point>
-            <x>-83.8829</x>
+            <x>-85.6605</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -2765,7 +2765,7 @@
         </time>
         <position>
           <point>
-            <x>-84.7241</x>
+            <x>-86.5017</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -2782,7 +2782,7 @@
         </time>
         <position>
           <point>
-            <x>-85.5653</x>
+            <x>-87.3429</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -2799,7 +2799,7 @@
         </time>
         <position>
           <point>
-            <x>-86.4065</x>
+            <x>-88.1841</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -2816,7 +2816,7 @@
         </time>
         <position>
           <point>
-            <x>-87.2477</x>
+            <x>-89.0253</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -2833,7 +2833,7 @@
         </time>
         <position>
           <point>
-            <x>-88.0889</x>
+            <x>-89.8666</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -2850,7 +2850,7 @@
         </time>
         <position>
           <point>
-            <x>-88.9301</x>
+            <x>-90.7078</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -2867,7 +2867,7 @@
         </time>
         <position>
           <point>
-            <x>-89.7713</x>
+            <x>-91.5490</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -2884,7 +2884,7 @@
         </time>
         <position>
           <point>
-            <x>-90.6126</x>
+            <x>-92.3902</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -2901,7 +2901,7 @@
         </time>
         <position>
           <point>
-            <x>-91.4538</x>
+            <x>-93.2314</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -2918,7 +2918,7 @@
         </time>
         <position>
           <point>
-            <x>-92.2950</x>
+            <x>-94.0726</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -2935,7 +2935,7 @@
         </time>
         <position>
           <point>
-            <x>-93.1362</x>
+            <x>-94.9138</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -2952,7 +2952,7 @@
         </time>
         <position>
           <point>
-            <x>-93.9774</x>
+            <x>-95.7550</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -2969,7 +2969,7 @@
         </time>
         <position>
           <point>
-            <x>-94.8186</x>
+            <x>-96.5962</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -2986,7 +2986,7 @@
         </time>
         <position>
           <point>
-            <x>-95.6598</x>
+            <x>-97.4374</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -3003,7 +3003,7 @@
         </time>
         <position>
           <point>
-            <x>-96.5010</x>
+            <x>-98.2786</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -3020,7 +3020,7 @@
         </time>
         <position>
           <point>
-            <x>-97.3422</x>
+            <x>-99.1199</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -3037,7 +3037,7 @@
         </time>
         <position>
           <point>
-            <x>-98.1834</x>
+            <x>-99.9611</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -3054,7 +3054,7 @@
         </time>
         <position>
           <point>
-            <x>-99.0246</x>
+            <x>-100.8023</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -3071,7 +3071,7 @@
         </time>
         <position>
           <point>
-            <x>-99.8659</x>
+            <x>-101.6435</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -3088,7 +3088,7 @@
         </time>
         <position>
           <point>
-            <x>-100.7071</x>
+            <x>-102.4847</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -3105,7 +3105,7 @@
         </time>
         <position>
           <point>
-            <x>-101.5483</x>
+            <x>-103.3259</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -3122,7 +3122,7 @@
         </time>
         <position>
           <point>
-            <x>-102.3895</x>
+            <x>-104.1671</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -3139,7 +3139,7 @@
         </time>
         <position>
           <point>
-            <x>-103.2307</x>
+            <x>-105.0083</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -3156,7 +3156,7 @@
         </time>
         <position>
           <point>
-            <x>-104.0719</x>
+            <x>-105.8495</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -3173,7 +3173,7 @@
         </time>
         <position>
           <point>
-            <x>-104.9131</x>
+            <x>-106.6907</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -3190,7 +3190,7 @@
         </time>
         <position>
           <point>
-            <x>-105.7543</x>
+            <x>-107.5320</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -3207,7 +3207,7 @@
         </time>
         <position>
           <point>
-            <x>-106.5955</x>
+            <x>-108.3732</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -3224,7 +3224,7 @@
         </time>
         <position>
           <point>
-            <x>-107.4367</x>
+            <x>-109.2144</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -3241,7 +3241,7 @@
         </time>
         <position>
           <point>
-            <x>-108.2780</x>
+            <x>-110.0556</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -3258,7 +3258,7 @@
         </time>
         <position>
           <point>
-            <x>-109.1192</x>
+            <x>-110.8968</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -3275,7 +3275,7 @@
         </time>
         <position>
           <point>
-            <x>-109.9604</x>
+            <x>-111.7380</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -3292,7 +3292,7 @@
         </time>
         <position>
           <point>
-            <x>-110.8016</x>
+            <x>-112.5792</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -3309,7 +3309,7 @@
         </time>
         <position>
           <point>
-            <x>-111.6428</x>
+            <x>-113.4204</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -3326,7 +3326,7 @@
         </time>
         <position>
           <point>
-            <x>-112.4840</x>
+            <x>-114.2616</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -3343,7 +3343,7 @@
         </time>
         <position>
           <point>
-            <x>-113.3252</x>
+            <x>-115.1028</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -3360,7 +3360,7 @@
         </time>
         <position>
           <point>
-            <x>-114.1664</x>
+            <x>-115.9440</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -3377,7 +3377,7 @@
         </time>
         <position>
           <point>
-            <x>-115.0076</x>
+            <x>-116.7853</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -3394,7 +3394,7 @@
         </time>
         <position>
           <point>
-            <x>-115.8488</x>
+            <x>-117.6265</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -3411,7 +3411,7 @@
         </time>
         <position>
           <point>
-            <x>-116.6900</x>
+            <x>-118.4677</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -3428,7 +3428,7 @@
         </time>
         <position>
           <point>
-            <x>-117.5313</x>
+            <x>-119.3089</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -3445,7 +3445,7 @@
         </time>
         <position>
           <point>
-            <x>-118.3725</x>
+            <x>-120.1501</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -3462,7 +3462,7 @@
         </time>
         <position>
           <point>
-            <x>-119.2137</x>
+            <x>-120.9913</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -3479,7 +3479,7 @@
         </time>
         <position>
           <point>
-            <x>-120.0549</x>
+            <x>-121.8325</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -3496,7 +3496,7 @@
         </time>
         <position>
           <point>
-            <x>-120.8961</x>
+            <x>-122.6737</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -3513,7 +3513,7 @@
         </time>
         <position>
           <point>
-            <x>-121.7373</x>
+            <x>-123.5149</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -3530,7 +3530,7 @@
         </time>
         <position>
           <point>
-            <x>-122.5785</x>
+            <x>-124.3561</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -3547,7 +3547,7 @@
         </time>
         <position>
           <point>
-            <x>-123.4197</x>
+            <x>-125.1974</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -3564,7 +3564,7 @@
         </time>
         <position>
           <point>
-            <x>-124.2609</x>
+            <x>-126.0386</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -3581,7 +3581,7 @@
         </time>
         <position>
           <point>
-            <x>-125.1021</x>
+            <x>-126.8798</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -3598,7 +3598,7 @@
         </time>
         <position>
           <point>
-            <x>-125.9434</x>
+            <x>-127.7210</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -3615,7 +3615,7 @@
         </time>
         <position>
           <point>
-            <x>-126.7846</x>
+            <x>-128.5622</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -3632,7 +3632,7 @@
         </time>
         <position>
           <point>
-            <x>-127.6258</x>
+            <x>-129.4034</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -3649,7 +3649,7 @@
         </time>
         <position>
           <point>
-            <x>-128.4670</x>
+            <x>-130.2446</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -3666,7 +3666,7 @@
         </time>
         <position>
           <point>
-            <x>-129.3082</x>
+            <x>-131.0858</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -3683,7 +3683,7 @@
         </time>
         <position>
           <point>
-            <x>-130.1494</x>
+            <x>-131.9270</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -3700,7 +3700,7 @@
         </time>
         <position>
           <point>
-            <x>-130.9906</x>
+            <x>-132.7682</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -3717,7 +3717,7 @@
         </time>
         <position>
           <point>
-            <x>-131.8318</x>
+            <x>-133.6094</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -3734,7 +3734,7 @@
         </time>
         <position>
           <point>
-            <x>-132.6730</x>
+            <x>-134.4507</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -3751,7 +3751,7 @@
         </time>
         <position>
           <point>
-            <x>-133.5142</x>
+            <x>-135.2919</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -3768,7 +3768,7 @@
         </time>
         <position>
           <point>
-            <x>-134.3554</x>
+            <x>-136.1331</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -3785,7 +3785,7 @@
         </time>
         <position>
           <point>
-            <x>-135.1967</x>
+            <x>-136.9743</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -3802,7 +3802,7 @@
         </time>
         <position>
           <point>
-            <x>-136.0379</x>
+            <x>-137.8155</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -3819,7 +3819,7 @@
         </time>
         <position>
           <point>
-            <x>-136.8791</x>
+            <x>-138.6567</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -3836,7 +3836,7 @@
         </time>
         <position>
           <point>
-            <x>-137.7203</x>
+            <x>-139.4979</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -3853,7 +3853,7 @@
         </time>
         <position>
           <point>
-            <x>-138.5615</x>
+            <x>-140.3391</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -3870,7 +3870,7 @@
         </time>
         <position>
           <point>
-            <x>-139.4027</x>
+            <x>-141.1803</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -3887,7 +3887,7 @@
         </time>
         <position>
           <point>
-            <x>-140.2439</x>
+            <x>-142.0215</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -3904,7 +3904,7 @@
         </time>
         <position>
           <point>
-            <x>-141.0851</x>
+            <x>-142.8628</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -3921,7 +3921,7 @@
         </time>
         <position>
           <point>
-            <x>-141.9263</x>
+            <x>-143.7040</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -3938,7 +3938,7 @@
         </time>
         <position>
           <point>
-            <x>-142.7675</x>
+            <x>-144.5452</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -3955,7 +3955,7 @@
         </time>
         <position>
           <point>
-            <x>-143.6088</x>
+            <x>-145.3864</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -3972,7 +3972,7 @@
         </time>
         <position>
           <point>
-            <x>-144.4500</x>
+            <x>-146.2276</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -3989,7 +3989,7 @@
         </time>
         <position>
           <point>
-            <x>-145.2912</x>
+            <x>-147.0688</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -4006,7 +4006,7 @@
         </time>
         <position>
           <point>
-            <x>-146.1324</x>
+            <x>-147.9100</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -4023,7 +4023,7 @@
         </time>
         <position>
           <point>
-            <x>-146.9736</x>
+            <x>-148.7512</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -4040,7 +4040,7 @@
         </time>
         <position>
           <point>
-            <x>-147.8148</x>
+            <x>-149.5924</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -4057,7 +4057,7 @@
         </time>
         <position>
           <point>
-            <x>-148.6560</x>
+            <x>-150.4336</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -4074,7 +4074,7 @@
         </time>
         <position>
           <point>
-            <x>-149.4972</x>
+            <x>-151.2748</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -4091,7 +4091,7 @@
         </time>
         <position>
           <point>
-            <x>-150.3384</x>
+            <x>-152.1161</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -4108,7 +4108,7 @@
         </time>
         <position>
           <point>
-            <x>-151.1796</x>
+            <x>-152.9573</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -4125,7 +4125,7 @@
         </time>
         <position>
           <point>
-            <x>-152.0208</x>
+            <x>-153.7985</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -4142,7 +4142,7 @@
         </time>
         <position>
           <point>
-            <x>-152.8621</x>
+            <x>-154.6397</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -4159,7 +4159,7 @@
         </time>
         <position>
           <point>
-            <x>-153.7033</x>
+            <x>-155.4809</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -4176,7 +4176,7 @@
         </time>
         <position>
           <point>
-            <x>-154.5445</x>
+            <x>-156.3221</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -4193,7 +4193,7 @@
         </time>
         <position>
           <point>
-            <x>-155.3857</x>
+            <x>-157.1633</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -4210,7 +4210,7 @@
         </time>
         <position>
           <point>
-            <x>-156.2269</x>
+            <x>-158.0045</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -4227,7 +4227,7 @@
         </time>
         <position>
           <point>
-            <x>-157.0681</x>
+            <x>-158.8457</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -4244,7 +4244,7 @@
         </time>
         <position>
           <point>
-            <x>-157.9093</x>
+            <x>-159.6869</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -4261,7 +4261,7 @@
         </time>
         <position>
           <point>
-            <x>-158.7505</x>
+            <x>-160.5282</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -4278,7 +4278,7 @@
         </time>
         <position>
           <point>
-            <x>-159.5917</x>
+            <x>-161.3694</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -4295,7 +4295,7 @@
         </time>
         <position>
           <point>
-            <x>-160.4329</x>
+            <x>-162.2106</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -4312,7 +4312,7 @@
         </time>
         <position>
           <point>
-            <x>-161.2741</x>
+            <x>-163.0518</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -4329,7 +4329,7 @@
         </time>
         <position>
           <point>
-            <x>-162.1154</x>
+            <x>-163.8930</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -4346,7 +4346,7 @@
         </time>
         <position>
           <point>
-            <x>-162.9566</x>
+            <x>-164.7342</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -4363,7 +4363,7 @@
         </time>
         <position>
           <point>
-            <x>-163.7978</x>
+            <x>-165.5754</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -4380,7 +4380,7 @@
         </time>
         <position>
           <point>
-            <x>-164.6390</x>
+            <x>-166.4166</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -4397,7 +4397,7 @@
         </time>
         <position>
           <point>
-            <x>-165.4802</x>
+            <x>-167.2578</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -4414,7 +4414,7 @@
         </time>
         <position>
           <point>
-            <x>-166.3214</x>
+            <x>-168.0990</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -4431,7 +4431,7 @@
         </time>
         <position>
           <point>
-            <x>-167.1626</x>
+            <x>-168.9402</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -4448,7 +4448,7 @@
         </time>
         <position>
           <point>
-            <x>-168.0038</x>
+            <x>-169.7815</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -4465,7 +4465,7 @@
         </time>
         <position>
           <point>
-            <x>-168.8450</x>
+            <x>-170.6227</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -4482,7 +4482,7 @@
         </time>
         <position>
           <point>
-            <x>-169.6862</x>
+            <x>-171.4639</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -4499,7 +4499,7 @@
         </time>
         <position>
           <point>
-            <x>-170.5275</x>
+            <x>-172.3051</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -4516,7 +4516,7 @@
         </time>
         <position>
           <point>
-            <x>-171.3687</x>
+            <x>-173.1463</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -4533,7 +4533,7 @@
         </time>
         <position>
           <point>
-            <x>-172.2099</x>
+            <x>-173.9875</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -4550,7 +4550,7 @@
         </time>
         <position>
           <point>
-            <x>-173.0511</x>
+            <x>-174.8287</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -4567,7 +4567,7 @@
         </time>
         <position>
           <point>
-            <x>-173.8923</x>
+            <x>-175.6699</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -4584,7 +4584,7 @@
         </time>
         <position>
           <point>
-            <x>-174.7335</x>
+            <x>-176.5111</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -4601,7 +4601,7 @@
         </time>
         <position>
           <point>
-            <x>-175.5747</x>
+            <x>-177.3523</x>
             <y>1.5829</y>
           </point>
         </position>
@@ -4618,7 +4618,7 @@
         </time>
         <position>
           <point>
-            <x>-176.4159</x>
+            <x>-178.1936</x>
             <y>1.5829</y>
           </point>
         </position>

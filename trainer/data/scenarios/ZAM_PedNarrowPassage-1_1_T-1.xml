@@ -177,7 +177,7 @@
     <shape>
       <rectangle>
         <length>2.4697526834165084</length>
-        <width>1.8390544756622127</width>
+        <width>1.6390544756622127</width>
         <orientation>0.0</orientation>
         <center>
           <x>0.0</x>
@@ -191,8 +191,8 @@
       </time>
       <position>
         <point>
-          <x>-6.1246</x>
-          <y>-5.1539</y>
+          <x>-6.0656</x>
+          <y>-5.2346</y>
         </point>
       </position>
       <orientation>
@@ -225,15 +225,15 @@
       </time>
       <position>
         <point>
-          <x>-13.0013</x>
-          <y>-8.5198</y>
+          <x>-11.8227</x>
+          <y>-9.3981</y>
         </point>
       </position>
       <orientation>
-        <exact>0.8775</exact>
+        <exact>0.4270</exact>
       </orientation>
       <velocity>
-        <exact>1.0310</exact>
+        <exact>0.9902</exact>
       </velocity>
       <acceleration>
         <exact>0.0</exact>
@@ -252,15 +252,15 @@
         </time>
         <position>
           <point>
-            <x>-12.9354</x>
-            <y>-8.4405</y>
+            <x>-11.7326</x>
+            <y>-9.3570</y>
           </point>
         </position>
         <orientation>
-          <exact>0.8715</exact>
+          <exact>0.4580</exact>
         </orientation>
         <velocity>
-          <exact>1.0298</exact>
+          <exact>0.9830</exact>
         </velocity>
       </state>
       <state>
@@ -269,15 +269,15 @@
         </time>
         <position>
           <point>
-            <x>-12.8688</x>
-            <y>-8.3622</y>
+            <x>-11.6464</x>
+            <y>-9.3111</y>
           </point>
         </position>
         <orientation>
-          <exact>0.8337</exact>
+          <exact>0.5559</exact>
         </orientation>
         <velocity>
-          <exact>1.0228</exact>
+          <exact>0.9668</exact>
         </velocity>
       </state>
       <state>
@@ -286,15 +286,15 @@
         </time>
         <position>
           <point>
-            <x>-12.7980</x>
-            <y>-8.2890</y>
+            <x>-11.5683</x>
+            <y>-9.2550</y>
           </point>
         </position>
         <orientation>
-          <exact>0.7517</exact>
+          <exact>0.7008</exact>
         </orientation>
         <velocity>
-          <exact>1.0129</exact>
+          <exact>0.9603</exact>
         </velocity>
       </state>
       <state>
@@ -303,15 +303,15 @@
         </time>
         <position>
           <point>
-            <x>-12.7208</x>
-            <y>-8.2238</y>
+            <x>-11.4996</x>
+            <y>-9.1873</y>
           </point>
         </position>
         <orientation>
-          <exact>0.6475</exact>
+          <exact>0.8380</exact>
         </orientation>
         <velocity>
-          <exact>1.0103</exact>
+          <exact>0.9505</exact>
         </velocity>
       </state>
       <state>
@@ -320,15 +320,15 @@
         </time>
         <position>
           <point>
-            <x>-12.6368</x>
-            <y>-8.1671</y>
+            <x>-11.4411</x>
+            <y>-9.1137</y>
           </point>
         </position>
         <orientation>
-          <exact>0.5513</exact>
+          <exact>0.9087</exact>
         </orientation>
         <velocity>
-          <exact>1.0177</exact>
+          <exact>0.9649</exact>
         </velocity>
       </state>
       <state>
@@ -337,15 +337,15 @@
         </time>
         <position>
           <point>
-            <x>-12.5474</x>
-            <y>-8.1172</y>
+            <x>-11.3809</x>
+            <y>-9.0350</y>
           </point>
         </position>
         <orientation>
-          <exact>0.4902</exact>
+          <exact>0.8884</exact>
         </orientation>
         <velocity>
-          <exact>1.0274</exact>
+          <exact>0.9836</exact>
         </velocity>
       </state>
       <state>
@@ -354,15 +354,15 @@
         </time>
         <position>
           <point>
-            <x>-12.4555</x>
-            <y>-8.0704</y>
+            <x>-11.3171</x>
+            <y>-8.9610</y>
           </point>
         </position>
         <orientation>
-          <exact>0.4794</exact>
+          <exact>0.7941</exact>
         </orientation>
         <velocity>
-          <exact>1.0295</exact>
+          <exact>0.9676</exact>
         </velocity>
       </state>
       <state>
@@ -371,15 +371,15 @@
         </time>
         <position>
           <point>
-            <x>-12.3647</x>
-            <y>-8.0222</y>
+            <x>-11.2453</x>
+            <y>-8.8970</y>
           </point>
         </position>
         <orientation>
-          <exact>0.5220</exact>
+          <exact>0.6503</exact>
         </orientation>
         <velocity>
-          <exact>1.0445</exact>
+          <exact>0.9601</exact>
         </velocity>
       </state>
       <state>
@@ -388,15 +388,15 @@
         </time>
         <position>
           <point>
-            <x>-12.2744</x>
-            <y>-7.9662</y>
+            <x>-11.1642</x>
+            <y>-8.8447</y>
           </point>
         </position>
         <orientation>
-          <exact>0.6019</exact>
+          <exact>0.5139</exact>
         </orientation>
         <velocity>
-          <exact>1.0350</exact>
+          <exact>0.9716</exact>
         </velocity>
       </state>
       <state>
@@ -405,15 +405,15 @@
         </time>
         <position>
           <point>
-            <x>-12.1941</x>
-            <y>-7.9050</y>
+            <x>-11.0761</x>
+            <y>-8.8015</y>
           </point>
         </position>
         <orientation>
-          <exact>0.7047</exact>
+          <exact>0.4377</exact>
         </orientation>
         <velocity>
-          <exact>1.0106</exact>
+          <exact>0.9862</exact>
         </velocity>
       </state>
       <state>
@@ -422,15 +422,15 @@
         </time>
         <position>
           <point>
-            <x>-12.1204</x>
-            <y>-7.8352</y>
+            <x>-10.9856</x>
+            <y>-8.7611</y>
           </point>
         </position>
         <orientation>
-          <exact>0.7989</exact>
+          <exact>0.4461</exact>
         </orientation>
         <velocity>
-          <exact>1.0186</exact>
+          <exact>0.9842</exact>
         </velocity>
       </state>
       <state>
@@ -439,15 +439,15 @@
         </time>
         <position>
           <point>
-            <x>-12.0520</x>
-            <y>-7.7590</y>
+            <x>-10.8985</x>
+            <y>-8.7165</y>
           </point>
         </position>
         <orientation>
-          <exact>0.8562</exact>
+          <exact>0.5367</exact>
         </orientation>
         <velocity>
-          <exact>1.0280</exact>
+          <exact>0.9684</exact>
         </velocity>
       </state>
       <state>
@@ -456,15 +456,15 @@
         </time>
         <position>
           <point>
-            <x>-11.9857</x>
-            <y>-7.6799</y>
+            <x>-10.8191</x>
+            <y>-8.6621</y>
           </point>
         </position>
         <orientation>
-          <exact>0.8625</exact>
+          <exact>0.6792</exact>
         </orientation>
         <velocity>
-          <exact>1.0292</exact>
+          <exact>0.9600</exact>
         </velocity>
       </state>
       <state>
@@ -473,15 +473,15 @@
         </time>
         <position>
           <point>
-            <x>-11.9181</x>
-            <y>-7.6026</y>
+            <x>-10.7491</x>
+            <y>-8.5959</y>
           </point>
         </position>
         <orientation>
-          <exact>0.8164</exact>
+          <exact>0.8206</exact>
         </orientation>
         <velocity>
-          <exact>1.0211</exact>
+          <exact>0.9487</exact>
         </velocity>
       </state>
       <state>
@@ -490,15 +490,15 @@
         </time>
         <position>
           <point>
-            <x>-11.8459</x>
-            <y>-7.5311</y>
+            <x>-10.6898</x>
+            <y>-8.5233</y>
           </point>
         </position>
         <orientation>
-          <exact>0.7289</exact>
+          <exact>0.8993</exact>
         </orientation>
         <velocity>
-          <exact>1.0118</exact>
+          <exact>0.9641</exact>
         </velocity>
       </state>
       <state>
@@ -507,15 +507,15 @@
         </time>
         <position>
           <point>
-            <x>-11.7671</x>
-            <y>-7.4678</y>
+            <x>-10.6291</x>
+            <y>-8.4449</y>
           </point>
         </position>
         <orientation>
-          <exact>0.6239</exact>
+          <exact>0.8874</exact>
         </orientation>
         <velocity>
-          <exact>1.0109</exact>
+          <exact>0.9848</exact>
         </velocity>
       </state>
       <state>
@@ -524,15 +524,15 @@
         </time>
         <position>
           <point>
-            <x>-11.6818</x>
-            <y>-7.4130</y>
+            <x>-10.5654</x>
+            <y>-8.3705</y>
           </point>
         </position>
         <orientation>
-          <exact>0.5344</exact>
+          <exact>0.8005</exact>
         </orientation>
         <velocity>
-          <exact>1.0433</exact>
+          <exact>0.9692</exact>
         </velocity>
       </state>
       <state>
@@ -541,15 +541,15 @@
         </time>
         <position>
           <point>
-            <x>-11.5876</x>
-            <y>-7.3615</y>
+            <x>-10.4941</x>
+            <y>-8.3058</y>
           </point>
         </position>
         <orientation>
-          <exact>0.4790</exact>
+          <exact>0.6593</exact>
         </orientation>
         <velocity>
-          <exact>1.0521</exact>
+          <exact>0.9600</exact>
         </velocity>
       </state>
       <state>
@@ -558,15 +558,15 @@
         </time>
         <position>
           <point>
-            <x>-11.4950</x>
-            <y>-7.3160</y>
+            <x>-10.4137</x>
+            <y>-8.2529</y>
           </point>
         </position>
         <orientation>
-          <exact>0.4703</exact>
+          <exact>0.5194</exact>
         </orientation>
         <velocity>
-          <exact>1.0289</exact>
+          <exact>0.9699</exact>
         </velocity>
       </state>
       <state>
@@ -575,15 +575,15 @@
         </time>
         <position>
           <point>
-            <x>-11.4041</x>
-            <y>-7.2683</y>
+            <x>-10.3257</x>
+            <y>-8.2095</y>
           </point>
         </position>
         <orientation>
-          <exact>0.5204</exact>
+          <exact>0.4354</exact>
         </orientation>
         <velocity>
-          <exact>1.0202</exact>
+          <exact>0.9852</exact>
         </velocity>
       </state>
       <state>
@@ -592,15 +592,15 @@
         </time>
         <position>
           <point>
-            <x>-11.3180</x>
-            <y>-7.2145</y>
+            <x>-10.2350</x>
+            <y>-8.1698</y>
           </point>
         </position>
         <orientation>
-          <exact>0.6105</exact>
+          <exact>0.4349</exact>
         </orientation>
         <velocity>
-          <exact>1.0113</exact>
+          <exact>0.9853</exact>
         </velocity>
       </state>
       <state>
@@ -609,15 +609,15 @@
         </time>
         <position>
           <point>
-            <x>-11.2384</x>
-            <y>-7.1523</y>
+            <x>-10.1470</x>
+            <y>-8.1264</y>
           </point>
         </position>
         <orientation>
-          <exact>0.7156</exact>
+          <exact>0.5181</exact>
         </orientation>
         <velocity>
-          <exact>1.0114</exact>
+          <exact>0.9700</exact>
         </velocity>
       </state>
       <state>
@@ -626,15 +626,15 @@
         </time>
         <position>
           <point>
-            <x>-11.1653</x>
-            <y>-7.0818</y>
+            <x>-10.0664</x>
+            <y>-8.0737</y>
           </point>
         </position>
         <orientation>
-          <exact>0.8052</exact>
+          <exact>0.6576</exact>
         </orientation>
         <velocity>
-          <exact>1.0203</exact>
+          <exact>0.9600</exact>
         </velocity>
       </state>
       <state>
@@ -643,15 +643,15 @@
         </time>
         <position>
           <point>
-            <x>-11.0970</x>
-            <y>-7.0052</y>
+            <x>-9.9951</x>
+            <y>-8.0091</y>
           </point>
         </position>
         <orientation>
-          <exact>0.8547</exact>
+          <exact>0.7991</exact>
         </orientation>
         <velocity>
-          <exact>1.0289</exact>
+          <exact>0.9690</exact>
         </velocity>
       </state>
       <state>
@@ -660,15 +660,15 @@
         </time>
         <position>
           <point>
-            <x>-11.0302</x>
-            <y>-6.9265</y>
+            <x>-9.9313</x>
+            <y>-7.9348</y>
           </point>
         </position>
         <orientation>
-          <exact>0.8521</exact>
+          <exact>0.8890</exact>
         </orientation>
         <velocity>
-          <exact>1.0284</exact>
+          <exact>0.9631</exact>
         </velocity>
       </state>
       <state>
@@ -677,15 +677,15 @@
         </time>
         <position>
           <point>
-            <x>-10.9616</x>
-            <y>-6.8504</y>
+            <x>-9.8737</x>
+            <y>-7.8595</y>
           </point>
         </position>
         <orientation>
-          <exact>0.7980</exact>
+          <exact>0.8909</exact>
         </orientation>
         <velocity>
-          <exact>1.0193</exact>
+          <exact>0.9642</exact>
         </velocity>
       </state>
       <state>
@@ -694,15 +694,15 @@
         </time>
         <position>
           <point>
-            <x>-10.8879</x>
-            <y>-6.7806</y>
+            <x>-9.8100</x>
+            <y>-7.7848</y>
           </point>
         </position>
         <orientation>
-          <exact>0.7030</exact>
+          <exact>0.9867</exact>
         </orientation>
         <velocity>
-          <exact>1.0356</exact>
+          <exact>1.0150</exact>
         </velocity>
       </state>
       <state>
@@ -711,15 +711,15 @@
         </time>
         <position>
           <point>
-            <x>-10.8036</x>
-            <y>-6.7164</y>
+            <x>-9.7617</x>
+            <y>-7.6902</y>
           </point>
         </position>
         <orientation>
-          <exact>0.5974</exact>
+          <exact>1.1257</exact>
         </orientation>
         <velocity>
-          <exact>1.0365</exact>
+          <exact>1.0766</exact>
         </velocity>
       </state>
       <state>
@@ -728,15 +728,15 @@
         </time>
         <position>
           <point>
-            <x>-10.7165</x>
-            <y>-6.6639</y>
+            <x>-9.7174</x>
+            <y>-7.5904</y>
           </point>
         </position>
         <orientation>
-          <exact>0.5073</exact>
+          <exact>1.0998</exact>
         </orientation>
         <velocity>
-          <exact>1.0212</exact>
+          <exact>1.0629</exact>
         </velocity>
       </state>
       <state>
@@ -745,15 +745,15 @@
         </time>
         <position>
           <point>
-            <x>-10.6250</x>
-            <y>-6.6172</y>
+            <x>-9.6653</x>
+            <y>-7.5007</y>
           </point>
         </position>
         <orientation>
-          <exact>0.4618</exact>
+          <exact>1.0200</exact>
         </orientation>
         <velocity>
-          <exact>1.0293</exact>
+          <exact>1.0273</exact>
         </velocity>
       </state>
       <state>
@@ -762,15 +762,15 @@
         </time>
         <position>
           <point>
-            <x>-10.5322</x>
-            <y>-6.5722</y>
+            <x>-9.6098</x>
+            <y>-7.4154</y>
           </point>
         </position>
         <orientation>
-          <exact>0.4689</exact>
+          <exact>1.0113</exact>
         </orientation>
         <velocity>
-          <exact>1.0279</exact>
+          <exact>1.0239</exact>
         </velocity>
       </state>
       <state>
@@ -779,15 +779,15 @@
         </time>
         <position>
           <point>
-            <x>-10.4416</x>
-            <y>-6.5243</y>
+            <x>-9.5566</x>
+            <y>-7.3271</y>
           </point>
         </position>
         <orientation>
-          <exact>0.5269</exact>
+          <exact>1.0783</exact>
         </orientation>
         <velocity>
-          <exact>1.0184</exact>
+          <exact>1.0524</exact>
         </velocity>
       </state>
       <state>
@@ -796,15 +796,15 @@
         </time>
         <position>
           <point>
-            <x>-10.3562</x>
-            <y>-6.4698</y>
+            <x>-9.5103</x>
+            <y>-7.2299</y>
           </point>
         </position>
         <orientation>
-          <exact>0.6214</exact>
+          <exact>1.1865</exact>
         </orientation>
         <velocity>
-          <exact>1.0105</exact>
+          <exact>1.1130</exact>
         </velocity>
       </state>
       <state>
@@ -813,15 +813,15 @@
         </time>
         <position>
           <point>
-            <x>-10.2773</x>
-            <y>-6.4066</y>
+            <x>-9.4731</x>
+            <y>-7.1208</y>
           </point>
         </position>
         <orientation>
-          <exact>0.7260</exact>
+          <exact>1.2875</exact>
         </orientation>
         <velocity>
-          <exact>1.0124</exact>
+          <exact>1.1893</exact>
         </velocity>
       </state>
       <state>
@@ -830,15 +830,15 @@
         </time>
         <position>
           <point>
-            <x>-10.2047</x>
-            <y>-6.3353</y>
+            <x>-9.4438</x>
+            <y>-7.0015</y>
           </point>
         </position>
         <orientation>
-          <exact>0.8104</exact>
+          <exact>1.3500</exact>
         </orientation>
         <velocity>
-          <exact>1.0221</exact>
+          <exact>1.2413</exact>
         </velocity>
       </state>
       <state>
@@ -847,15 +847,15 @@
         </time>
         <position>
           <point>
-            <x>-10.1364</x>
-            <y>-6.2585</y>
+            <x>-9.4188</x>
+            <y>-6.8785</y>
           </point>
         </position>
         <orientation>
-          <exact>0.8517</exact>
+          <exact>1.3555</exact>
         </orientation>
         <velocity>
-          <exact>1.0296</exact>
+          <exact>1.2502</exact>
         </velocity>
       </state>
       <state>
@@ -864,15 +864,15 @@
         </time>
         <position>
           <point>
-            <x>-10.0691</x>
-            <y>-6.1804</y>
+            <x>-9.3904</x>
+            <y>-6.7572</y>
           </point>
         </position>
         <orientation>
-          <exact>0.8335</exact>
+          <exact>1.3056</exact>
         </orientation>
         <velocity>
-          <exact>1.0510</exact>
+          <exact>1.2113</exact>
         </velocity>
       </state>
       <state>
@@ -881,15 +881,15 @@
         </time>
         <position>
           <point>
-            <x>-9.9951</x>
-            <y>-6.1029</y>
+            <x>-9.3553</x>
+            <y>-6.6447</y>
           </point>
         </position>
         <orientation>
-          <exact>0.7700</exact>
+          <exact>1.2149</exact>
         </orientation>
         <velocity>
-          <exact>1.0415</exact>
+          <exact>1.1368</exact>
         </velocity>
       </state>
       <state>
@@ -898,15 +898,15 @@
         </time>
         <position>
           <point>
-            <x>-9.9196</x>
-            <y>-6.0353</y>
+            <x>-9.3112</x>
+            <y>-6.5441</y>
           </point>
         </position>
         <orientation>
-          <exact>0.6757</exact>
+          <exact>1.1041</exact>
         </orientation>
         <velocity>
-          <exact>1.0103</exact>
+          <exact>1.0684</exact>
         </velocity>
       </state>
       <state>
@@ -915,15 +915,15 @@
         </time>
         <position>
           <point>
-            <x>-9.8374</x>
-            <y>-5.9765</y>
+            <x>-9.2592</x>
+            <y>-6.4539</y>
           </point>
         </position>
         <orientation>
-          <exact>0.5716</exact>
+          <exact>1.0190</exact>
         </orientation>
         <velocity>
-          <exact>1.0130</exact>
+          <exact>1.0294</exact>
         </velocity>
       </state>
       <state>
@@ -932,15 +932,15 @@
         </time>
         <position>
           <point>
-            <x>-9.7492</x>
-            <y>-5.9257</y>
+            <x>-9.2033</x>
+            <y>-6.3687</y>
           </point>
         </position>
         <orientation>
-          <exact>0.4901</exact>
+          <exact>1.0022</exact>
         </orientation>
         <velocity>
-          <exact>1.0229</exact>
+          <exact>1.0228</exact>
         </velocity>
       </state>
       <state>
@@ -949,15 +949,15 @@
         </time>
         <position>
           <point>
-            <x>-9.6569</x>
-            <y>-5.8802</y>
+            <x>-9.1490</x>
+            <y>-6.2815</y>
           </point>
         </position>
         <orientation>
-          <exact>0.4530</exact>
+          <exact>1.0626</exact>
         </orientation>
         <velocity>
-          <exact>1.0298</exact>
+          <exact>1.0480</exact>
         </velocity>
       </state>
       <state>
@@ -966,15 +966,15 @@
         </time>
         <position>
           <point>
-            <x>-9.5640</x>
-            <y>-5.8356</y>
+            <x>-9.1013</x>
+            <y>-6.1856</y>
           </point>
         </position>
         <orientation>
-          <exact>0.4689</exact>
+          <exact>1.1688</exact>
         </orientation>
         <velocity>
-          <exact>1.0267</exact>
+          <exact>1.1056</exact>
         </velocity>
       </state>
       <state>
@@ -983,15 +983,15 @@
         </time>
         <position>
           <point>
-            <x>-9.4737</x>
-            <y>-5.7874</y>
+            <x>-9.0625</x>
+            <y>-6.0779</y>
           </point>
         </position>
         <orientation>
-          <exact>0.5343</exact>
+          <exact>1.2724</exact>
         </orientation>
         <velocity>
-          <exact>1.0167</exact>
+          <exact>1.1818</exact>
         </velocity>
       </state>
       <state>
@@ -1000,15 +1000,15 @@
         </time>
         <position>
           <point>
-            <x>-9.3890</x>
-            <y>-5.7320</y>
+            <x>-9.0318</x>
+            <y>-5.9597</y>
           </point>
         </position>
         <orientation>
-          <exact>0.6326</exact>
+          <exact>1.3309</exact>
         </orientation>
         <velocity>
-          <exact>1.0101</exact>
+          <exact>1.2517</exact>
         </velocity>
       </state>
       <state>
@@ -1017,15 +1017,15 @@
         </time>
         <position>
           <point>
-            <x>-9.3108</x>
-            <y>-5.6679</y>
+            <x>-9.0030</x>
+            <y>-5.8348</y>
           </point>
         </position>
         <orientation>
-          <exact>0.7336</exact>
+          <exact>1.3418</exact>
         </orientation>
         <velocity>
-          <exact>1.0365</exact>
+          <exact>1.2663</exact>
         </velocity>
       </state>
       <state>
@@ -1034,15 +1034,15 @@
         </time>
         <position>
           <point>
-            <x>-9.2350</x>
-            <y>-5.5932</y>
+            <x>-8.9743</x>
+            <y>-5.7130</y>
           </point>
         </position>
         <orientation>
-          <exact>0.8073</exact>
+          <exact>1.3063</exact>
         </orientation>
         <velocity>
-          <exact>1.0464</exact>
+          <exact>1.2178</exact>
         </velocity>
       </state>
       <state>
@@ -1051,15 +1051,15 @@
         </time>
         <position>
           <point>
-            <x>-9.1661</x>
-            <y>-5.5167</y>
+            <x>-8.9394</x>
+            <y>-5.5997</y>
           </point>
         </position>
         <orientation>
-          <exact>0.8410</exact>
+          <exact>1.2194</exact>
         </orientation>
         <velocity>
-          <exact>1.0300</exact>
+          <exact>1.1446</exact>
         </velocity>
       </state>
       <state>
@@ -1068,15 +1068,15 @@
         </time>
         <position>
           <point>
-            <x>-9.0976</x>
-            <y>-5.4397</y>
+            <x>-8.8955</x>
+            <y>-5.4981</y>
           </point>
         </position>
         <orientation>
-          <exact>0.8206</exact>
+          <exact>1.1088</exact>
         </orientation>
         <velocity>
-          <exact>1.0260</exact>
+          <exact>1.0742</exact>
         </velocity>
       </state>
       <state>
@@ -1085,15 +1085,15 @@
         </time>
         <position>
           <point>
-            <x>-9.0262</x>
-            <y>-5.3666</y>
+            <x>-8.8436</x>
+            <y>-5.4073</y>
           </point>
         </position>
         <orientation>
-          <exact>0.7517</exact>
+          <exact>1.0188</exact>
         </orientation>
         <velocity>
-          <exact>1.0159</exact>
+          <exact>1.0318</exact>
         </velocity>
       </state>
       <state>
@@ -1102,15 +1102,15 @@
         </time>
         <position>
           <point>
-            <x>-8.9492</x>
-            <y>-5.3009</y>
+            <x>-8.7873</x>
+            <y>-5.3224</y>
           </point>
         </position>
         <orientation>
-          <exact>0.6518</exact>
+          <exact>0.7249</exact>
         </orientation>
         <velocity>
-          <exact>1.0100</exact>
+          <exact>0.9632</exact>
         </velocity>
       </state>
       <state>
@@ -1119,15 +1119,15 @@
         </time>
         <position>
           <point>
-            <x>-8.8656</x>
-            <y>-5.2440</y>
+            <x>-8.6994</x>
+            <y>-5.2796</y>
           </point>
         </position>
         <orientation>
-          <exact>0.5495</exact>
+          <exact>0.4850</exact>
         </orientation>
         <velocity>
-          <exact>1.0144</exact>
+          <exact>0.9722</exact>
         </velocity>
       </state>
       <state>
@@ -1136,15 +1136,15 @@
         </time>
         <position>
           <point>
-            <x>-8.7762</x>
-            <y>-5.1949</y>
+            <x>-8.6153</x>
+            <y>-5.2317</y>
           </point>
         </position>
         <orientation>
-          <exact>0.4742</exact>
+          <exact>0.5932</exact>
         </orientation>
         <velocity>
-          <exact>1.0246</exact>
+          <exact>0.9612</exact>
         </velocity>
       </state>
       <state>
@@ -1153,15 +1153,15 @@
         </time>
         <position>
           <point>
-            <x>-8.6833</x>
-            <y>-5.1505</y>
+            <x>-8.5400</x>
+            <y>-5.1721</y>
           </point>
         </position>
         <orientation>
-          <exact>0.4456</exact>
+          <exact>0.7407</exact>
         </orientation>
         <velocity>
-          <exact>1.0300</exact>
+          <exact>0.9645</exact>
         </velocity>
       </state>
       <state>
@@ -1170,15 +1170,15 @@
         </time>
         <position>
           <point>
-            <x>-8.5903</x>
-            <y>-5.1061</y>
+            <x>-8.4729</x>
+            <y>-5.1015</y>
           </point>
         </position>
         <orientation>
-          <exact>0.4703</exact>
+          <exact>0.8438</exact>
         </orientation>
         <velocity>
-          <exact>1.0253</exact>
+          <exact>1.0016</exact>
         </velocity>
       </state>
       <state>
@@ -1187,15 +1187,15 @@
         </time>
         <position>
           <point>
-            <x>-8.5005</x>
-            <y>-5.0575</y>
+            <x>-8.4069</x>
+            <y>-5.0224</y>
           </point>
         </position>
         <orientation>
-          <exact>0.5435</exact>
+          <exact>0.8716</exact>
         </orientation>
         <velocity>
-          <exact>1.0375</exact>
+          <exact>1.0084</exact>
         </velocity>
       </state>
       <state>
@@ -1204,15 +1204,15 @@
         </time>
         <position>
           <point>
-            <x>-8.4127</x>
-            <y>-4.9988</y>
+            <x>-8.3431</x>
+            <y>-4.9472</y>
           </point>
         </position>
         <orientation>
-          <exact>0.6395</exact>
+          <exact>0.8195</exact>
         </orientation>
         <velocity>
-          <exact>1.0324</exact>
+          <exact>0.9761</exact>
         </velocity>
       </state>
       <state>
@@ -1221,15 +1221,15 @@
         </time>
         <position>
           <point>
-            <x>-8.3348</x>
-            <y>-4.9343</y>
+            <x>-8.2736</x>
+            <y>-4.8797</y>
           </point>
         </position>
         <orientation>
-          <exact>0.7388</exact>
+          <exact>0.6949</exact>
         </orientation>
         <velocity>
-          <exact>1.0152</exact>
+          <exact>0.9616</exact>
         </velocity>
       </state>
       <state>
@@ -1238,15 +1238,15 @@
         </time>
         <position>
           <point>
-            <x>-8.2626</x>
-            <y>-4.8621</y>
+            <x>-8.1954</x>
+            <y>-4.8240</y>
           </point>
         </position>
         <orientation>
-          <exact>0.8108</exact>
+          <exact>0.5470</exact>
         </orientation>
         <velocity>
-          <exact>1.0253</exact>
+          <exact>0.9639</exact>
         </velocity>
       </state>
       <state>
@@ -1255,15 +1255,15 @@
         </time>
         <position>
           <point>
-            <x>-8.1935</x>
-            <y>-4.7856</y>
+            <x>-8.1089</x>
+            <y>-4.7795</y>
           </point>
         </position>
         <orientation>
-          <exact>0.8350</exact>
+          <exact>0.4352</exact>
         </orientation>
         <velocity>
-          <exact>1.0300</exact>
+          <exact>0.9799</exact>
         </velocity>
       </state>
       <state>
@@ -1272,15 +1272,15 @@
         </time>
         <position>
           <point>
-            <x>-8.1243</x>
-            <y>-4.7094</y>
+            <x>-8.0177</x>
+            <y>-4.7414</y>
           </point>
         </position>
         <orientation>
-          <exact>0.8059</exact>
+          <exact>0.3994</exact>
         </orientation>
         <velocity>
-          <exact>1.0245</exact>
+          <exact>0.9878</exact>
         </velocity>
       </state>
       <state>
@@ -1289,15 +1289,15 @@
         </time>
         <position>
           <point>
-            <x>-8.0517</x>
-            <y>-4.6378</y>
+            <x>-7.9269</x>
+            <y>-4.7026</y>
           </point>
         </position>
         <orientation>
-          <exact>0.7303</exact>
+          <exact>0.4502</exact>
         </orientation>
         <velocity>
-          <exact>1.0143</exact>
+          <exact>0.9770</exact>
         </velocity>
       </state>
       <state>
@@ -1306,15 +1306,15 @@
         </time>
         <position>
           <point>
-            <x>-7.9732</x>
-            <y>-4.5740</y>
+            <x>-7.8418</x>
+            <y>-4.6563</y>
           </point>
         </position>
         <orientation>
-          <exact>0.6278</exact>
+          <exact>0.5721</exact>
         </orientation>
         <velocity>
-          <exact>1.0100</exact>
+          <exact>0.9620</exact>
         </velocity>
       </state>
       <state>
@@ -1323,15 +1323,15 @@
         </time>
         <position>
           <point>
-            <x>-7.8882</x>
-            <y>-4.5191</y>
+            <x>-7.7652</x>
+            <y>-4.5984</y>
           </point>
         </position>
         <orientation>
-          <exact>0.5281</exact>
+          <exact>0.7203</exact>
         </orientation>
         <velocity>
-          <exact>1.0160</exact>
+          <exact>0.9633</exact>
         </velocity>
       </state>
       <state>
@@ -1340,15 +1340,15 @@
         </time>
         <position>
           <point>
-            <x>-7.7977</x>
-            <y>-4.4716</y>
+            <x>-7.6969</x>
+            <y>-4.5292</y>
           </point>
         </position>
         <orientation>
-          <exact>0.4596</exact>
+          <exact>0.8303</exact>
         </orientation>
         <velocity>
-          <exact>1.0261</exact>
+          <exact>1.0001</exact>
         </velocity>
       </state>
       <state>
@@ -1357,15 +1357,15 @@
         </time>
         <position>
           <point>
-            <x>-7.7043</x>
-            <y>-4.4281</y>
+            <x>-7.6302</x>
+            <y>-4.4508</y>
           </point>
         </position>
         <orientation>
-          <exact>0.4417</exact>
+          <exact>0.8666</exact>
         </orientation>
         <velocity>
-          <exact>1.0529</exact>
+          <exact>1.0087</exact>
         </velocity>
       </state>
       <state>
@@ -1374,15 +1374,15 @@
         </time>
         <position>
           <point>
-            <x>-7.6073</x>
-            <y>-4.3816</y>
+            <x>-7.5663</x>
+            <y>-4.3755</y>
           </point>
         </position>
         <orientation>
-          <exact>0.4713</exact>
+          <exact>0.8224</exact>
         </orientation>
         <velocity>
-          <exact>1.0467</exact>
+          <exact>0.9779</exact>
         </velocity>
       </state>
       <state>
@@ -1391,15 +1391,15 @@
         </time>
         <position>
           <point>
-            <x>-7.5177</x>
-            <y>-4.3330</y>
+            <x>-7.4972</x>
+            <y>-4.3074</y>
           </point>
         </position>
         <orientation>
-          <exact>0.5456</exact>
+          <exact>0.7033</exact>
         </orientation>
         <velocity>
-          <exact>1.0136</exact>
+          <exact>0.9625</exact>
         </velocity>
       </state>
       <state>
@@ -1408,15 +1408,15 @@
         </time>
         <position>
           <point>
-            <x>-7.4340</x>
-            <y>-4.2764</y>
+            <x>-7.4195</x>
+            <y>-4.2510</y>
           </point>
         </position>
         <orientation>
-          <exact>0.6490</exact>
+          <exact>0.5550</exact>
         </orientation>
         <velocity>
-          <exact>1.0101</exact>
+          <exact>0.9627</exact>
         </velocity>
       </state>
       <state>
@@ -1425,15 +1425,15 @@
         </time>
         <position>
           <point>
-            <x>-7.3568</x>
-            <y>-4.2109</y>
+            <x>-7.3335</x>
+            <y>-4.2060</y>
           </point>
         </position>
         <orientation>
-          <exact>0.7471</exact>
+          <exact>0.4372</exact>
         </orientation>
         <velocity>
-          <exact>1.0168</exact>
+          <exact>0.9783</exact>
         </velocity>
       </state>
       <state>
@@ -1442,15 +1442,15 @@
         </time>
         <position>
           <point>
-            <x>-7.2848</x>
-            <y>-4.1382</y>
+            <x>-7.2423</x>
+            <y>-4.1681</y>
           </point>
         </position>
         <orientation>
-          <exact>0.8121</exact>
+          <exact>0.3927</exact>
         </orientation>
         <velocity>
-          <exact>1.0268</exact>
+          <exact>0.9879</exact>
         </velocity>
       </state>
       <state>
@@ -1459,15 +1459,15 @@
         </time>
         <position>
           <point>
-            <x>-7.2155</x>
-            <y>-4.0618</y>
+            <x>-7.1510</x>
+            <y>-4.1303</y>
           </point>
         </position>
         <orientation>
-          <exact>0.8276</exact>
+          <exact>0.4350</exact>
         </orientation>
         <velocity>
-          <exact>1.0298</exact>
+          <exact>0.9787</exact>
         </velocity>
       </state>
       <state>
@@ -1476,15 +1476,15 @@
         </time>
         <position>
           <point>
-            <x>-7.1455</x>
-            <y>-3.9865</y>
+            <x>-7.0647</x>
+            <y>-4.0856</y>
           </point>
         </position>
         <orientation>
-          <exact>0.7900</exact>
+          <exact>0.5513</exact>
         </orientation>
         <velocity>
-          <exact>1.0229</exact>
+          <exact>0.9630</exact>
         </velocity>
       </state>
       <state>
@@ -1493,15 +1493,15 @@
         </time>
         <position>
           <point>
-            <x>-7.0715</x>
-            <y>-3.9165</y>
+            <x>-6.9869</x>
+            <y>-4.0295</y>
           </point>
         </position>
         <orientation>
-          <exact>0.7081</exact>
+          <exact>0.6995</exact>
         </orientation>
         <velocity>
-          <exact>1.0130</exact>
+          <exact>0.9622</exact>
         </velocity>
       </state>
       <state>
@@ -1510,15 +1510,15 @@
         </time>
         <position>
           <point>
-            <x>-6.9916</x>
-            <y>-3.8547</y>
+            <x>-6.9175</x>
+            <y>-3.9617</y>
           </point>
         </position>
         <orientation>
-          <exact>0.6044</exact>
+          <exact>0.8201</exact>
         </orientation>
         <velocity>
-          <exact>1.0349</exact>
+          <exact>0.9774</exact>
         </velocity>
       </state>
       <state>
@@ -1527,15 +1527,15 @@
         </time>
         <position>
           <point>
-            <x>-6.9012</x>
-            <y>-3.7989</y>
+            <x>-6.8535</x>
+            <y>-3.8865</y>
           </point>
         </position>
         <orientation>
-          <exact>0.5073</exact>
+          <exact>0.8608</exact>
         </orientation>
         <velocity>
-          <exact>1.0419</exact>
+          <exact>1.0087</exact>
         </velocity>
       </state>
       <state>
@@ -1544,15 +1544,15 @@
         </time>
         <position>
           <point>
-            <x>-6.8094</x>
-            <y>-3.7535</y>
+            <x>-6.7860</x>
+            <y>-3.8087</y>
           </point>
         </position>
         <orientation>
-          <exact>0.4401</exact>
+          <exact>0.8205</exact>
         </orientation>
         <velocity>
-          <exact>1.0274</exact>
+          <exact>1.0006</exact>
         </velocity>
       </state>
       <state>
@@ -1561,15 +1561,15 @@
         </time>
         <position>
           <point>
-            <x>-6.7153</x>
-            <y>-3.7113</y>
+            <x>-6.7171</x>
+            <y>-3.7401</y>
           </point>
         </position>
         <orientation>
-          <exact>0.4291</exact>
+          <exact>0.7114</exact>
         </orientation>
         <velocity>
-          <exact>1.0296</exact>
+          <exact>0.9636</exact>
         </velocity>
       </state>
       <state>
@@ -1578,15 +1578,15 @@
         </time>
         <position>
           <point>
-            <x>-6.6222</x>
-            <y>-3.6678</y>
+            <x>-6.6400</x>
+            <y>-3.6828</y>
           </point>
         </position>
         <orientation>
-          <exact>0.4709</exact>
+          <exact>0.5633</exact>
         </orientation>
         <velocity>
-          <exact>1.0220</exact>
+          <exact>0.9618</exact>
         </velocity>
       </state>
       <state>
@@ -1595,15 +1595,15 @@
         </time>
         <position>
           <point>
-            <x>-6.5332</x>
-            <y>-3.6186</y>
+            <x>-6.5545</x>
+            <y>-3.6374</y>
           </point>
         </position>
         <orientation>
-          <exact>0.5555</exact>
+          <exact>0.4400</exact>
         </orientation>
         <velocity>
-          <exact>1.0124</exact>
+          <exact>0.9766</exact>
         </velocity>
       </state>
       <state>
@@ -1612,15 +1612,15 @@
         </time>
         <position>
           <point>
-            <x>-6.4502</x>
-            <y>-3.5610</y>
+            <x>-6.4633</x>
+            <y>-3.5996</y>
           </point>
         </position>
         <orientation>
-          <exact>0.6602</exact>
+          <exact>0.3870</exact>
         </orientation>
         <velocity>
-          <exact>1.0106</exact>
+          <exact>0.9877</exact>
         </velocity>
       </state>
       <state>
@@ -1629,15 +1629,15 @@
         </time>
         <position>
           <point>
-            <x>-6.3735</x>
-            <y>-3.4946</y>
+            <x>-6.3715</x>
+            <y>-3.5628</y>
           </point>
         </position>
         <orientation>
-          <exact>0.7545</exact>
+          <exact>0.4206</exact>
         </orientation>
         <velocity>
-          <exact>1.0185</exact>
+          <exact>0.9803</exact>
         </velocity>
       </state>
       <state>
@@ -1646,15 +1646,15 @@
         </time>
         <position>
           <point>
-            <x>-6.3017</x>
-            <y>-3.4215</y>
+            <x>-6.2843</x>
+            <y>-3.5196</y>
           </point>
         </position>
         <orientation>
-          <exact>0.8121</exact>
+          <exact>0.5308</exact>
         </orientation>
         <velocity>
-          <exact>1.0279</exact>
+          <exact>0.9642</exact>
         </velocity>
       </state>
       <state>
@@ -1663,15 +1663,15 @@
         </time>
         <position>
           <point>
-            <x>-6.2321</x>
-            <y>-3.3454</y>
+            <x>-6.2052</x>
+            <y>-3.4652</y>
           </point>
         </position>
         <orientation>
-          <exact>0.8186</exact>
+          <exact>0.6785</exact>
         </orientation>
         <velocity>
-          <exact>1.0293</exact>
+          <exact>0.9614</exact>
         </velocity>
       </state>
       <state>
@@ -1680,15 +1680,15 @@
         </time>
         <position>
           <point>
-            <x>-6.1611</x>
-            <y>-3.2711</y>
+            <x>-6.1346</x>
+            <y>-3.3989</y>
           </point>
         </position>
         <orientation>
-          <exact>0.7681</exact>
+          <exact>0.8044</exact>
         </orientation>
         <velocity>
-          <exact>1.0455</exact>
+          <exact>0.9757</exact>
         </velocity>
       </state>
       <state>
@@ -1697,15 +1697,15 @@
         </time>
         <position>
           <point>
-            <x>-6.0817</x>
-            <y>-3.2001</y>
+            <x>-6.0699</x>
+            <y>-3.3246</y>
           </point>
         </position>
         <orientation>
-          <exact>0.6797</exact>
+          <exact>0.8541</exact>
         </orientation>
         <velocity>
-          <exact>1.0363</exact>
+          <exact>1.0086</exact>
         </velocity>
       </state>
       <state>
@@ -1714,15 +1714,15 @@
         </time>
         <position>
           <point>
-            <x>-5.9999</x>
-            <y>-3.1408</y>
+            <x>-6.0021</x>
+            <y>-3.2468</y>
           </point>
         </position>
         <orientation>
-          <exact>0.5741</exact>
+          <exact>0.8224</exact>
         </orientation>
         <velocity>
-          <exact>1.0109</exact>
+          <exact>1.0022</exact>
         </velocity>
       </state>
       <state>
@@ -1731,15 +1731,15 @@
         </time>
         <position>
           <point>
-            <x>-5.9119</x>
-            <y>-3.0903</y>
+            <x>-5.9335</x>
+            <y>-3.1777</y>
           </point>
         </position>
         <orientation>
-          <exact>0.4819</exact>
+          <exact>0.7191</exact>
         </orientation>
         <velocity>
-          <exact>1.0194</exact>
+          <exact>0.9649</exact>
         </velocity>
       </state>
       <state>
@@ -1748,15 +1748,15 @@
         </time>
         <position>
           <point>
-            <x>-5.8192</x>
-            <y>-3.0463</y>
+            <x>-5.8569</x>
+            <y>-3.1197</y>
           </point>
         </position>
         <orientation>
-          <exact>0.4283</exact>
+          <exact>0.5719</exact>
         </orientation>
         <velocity>
-          <exact>1.0285</exact>
+          <exact>0.9610</exact>
         </velocity>
       </state>
       <state>
@@ -1765,15 +1765,15 @@
         </time>
         <position>
           <point>
-            <x>-5.7248</x>
-            <y>-3.0049</y>
+            <x>-5.7719</x>
+            <y>-3.0736</y>
           </point>
         </position>
         <orientation>
-          <exact>0.4262</exact>
+          <exact>0.4435</exact>
         </orientation>
         <velocity>
-          <exact>1.0289</exact>
+          <exact>0.9748</exact>
         </velocity>
       </state>
       <state>
@@ -1782,15 +1782,15 @@
         </time>
         <position>
           <point>
-            <x>-5.6319</x>
-            <y>-2.9612</y>
+            <x>-5.6808</x>
+            <y>-3.0360</y>
           </point>
         </position>
         <orientation>
-          <exact>0.4761</exact>
+          <exact>0.3822</exact>
         </orientation>
         <velocity>
-          <exact>1.0202</exact>
+          <exact>0.9874</exact>
         </velocity>
       </state>
       <state>
@@ -1799,15 +1799,15 @@
         </time>
         <position>
           <point>
-            <x>-5.5434</x>
-            <y>-2.9113</y>
+            <x>-5.5886</x>
+            <y>-3.0000</y>
           </point>
         </position>
         <orientation>
-          <exact>0.5660</exact>
+          <exact>0.4071</exact>
         </orientation>
         <velocity>
-          <exact>1.0113</exact>
+          <exact>0.9818</exact>
         </velocity>
       </state>
       <state>
@@ -1816,15 +1816,15 @@
         </time>
         <position>
           <point>
-            <x>-5.4611</x>
-            <y>-2.8528</y>
+            <x>-5.5005</x>
+            <y>-2.9582</y>
           </point>
         </position>
         <orientation>
-          <exact>0.6711</exact>
+          <exact>0.5107</exact>
         </orientation>
         <velocity>
-          <exact>1.0113</exact>
+          <exact>0.9656</exact>
         </velocity>
       </state>
       <state>
@@ -1833,15 +1833,15 @@
         </time>
         <position>
           <point>
-            <x>-5.3850</x>
-            <y>-2.7855</y>
+            <x>-5.4202</x>
+            <y>-2.9056</y>
           </point>
         </position>
         <orientation>
-          <exact>0.7609</exact>
+          <exact>0.6572</exact>
         </orientation>
         <velocity>
-          <exact>1.0203</exact>
+          <exact>0.9607</exact>
         </velocity>
       </state>
       <state>
@@ -1850,15 +1850,15 @@
         </time>
         <position>
           <point>
-            <x>-5.3134</x>
-            <y>-2.7120</y>
+            <x>-5.3484</x>
+            <y>-2.8408</y>
           </point>
         </position>
         <orientation>
-          <exact>0.8042</exact>
+          <exact>0.7879</exact>
         </orientation>
         <velocity>
-          <exact>1.0520</exact>
+          <exact>0.9739</exact>
         </velocity>
       </state>
       <state>
@@ -1867,15 +1867,15 @@
         </time>
         <position>
           <point>
-            <x>-5.2391</x>
-            <y>-2.6340</y>
+            <x>-5.2828</x>
+            <y>-2.7675</y>
           </point>
         </position>
         <orientation>
-          <exact>0.7988</exact>
+          <exact>0.8465</exact>
         </orientation>
         <velocity>
-          <exact>1.0515</exact>
+          <exact>1.0082</exact>
         </velocity>
       </state>
       <state>
@@ -1884,15 +1884,15 @@
         </time>
         <position>
           <point>
-            <x>-5.1667</x>
-            <y>-2.5613</y>
+            <x>-5.2148</x>
+            <y>-2.6898</y>
           </point>
         </position>
         <orientation>
-          <exact>0.7480</exact>
+          <exact>0.8234</exact>
         </orientation>
         <velocity>
-          <exact>1.0194</exact>
+          <exact>1.0036</exact>
         </velocity>
       </state>
       <state>
@@ -1901,15 +1901,15 @@
         </time>
         <position>
           <point>
-            <x>-5.0896</x>
-            <y>-2.4953</y>
+            <x>-5.1463</x>
+            <y>-2.6202</y>
           </point>
         </position>
         <orientation>
-          <exact>0.6558</exact>
+          <exact>0.7264</exact>
         </orientation>
         <velocity>
-          <exact>1.0109</exact>
+          <exact>0.9663</exact>
         </velocity>
       </state>
       <state>
@@ -1918,15 +1918,15 @@
         </time>
         <position>
           <point>
-            <x>-5.0064</x>
-            <y>-2.4380</y>
+            <x>-5.0703</x>
+            <y>-2.5614</y>
           </point>
         </position>
         <orientation>
-          <exact>0.5508</exact>
+          <exact>0.5807</exact>
         </orientation>
         <velocity>
-          <exact>1.0118</exact>
+          <exact>0.9604</exact>
         </velocity>
       </state>
       <state>
@@ -1935,15 +1935,15 @@
         </time>
         <position>
           <point>
-            <x>-4.9172</x>
-            <y>-2.3894</y>
+            <x>-4.9857</x>
+            <y>-2.5148</y>
           </point>
         </position>
         <orientation>
-          <exact>0.4636</exact>
+          <exact>0.4478</exact>
         </orientation>
         <velocity>
-          <exact>1.0212</exact>
+          <exact>0.9731</exact>
         </velocity>
       </state>
       <state>
@@ -1952,15 +1952,15 @@
         </time>
         <position>
           <point>
-            <x>-4.8237</x>
-            <y>-2.3467</y>
+            <x>-4.8949</x>
+            <y>-2.4772</y>
           </point>
         </position>
         <orientation>
-          <exact>0.4179</exact>
+          <exact>0.3783</exact>
         </orientation>
         <velocity>
-          <exact>1.0293</exact>
+          <exact>0.9868</exact>
         </velocity>
       </state>
       <state>
@@ -1969,15 +1969,15 @@
         </time>
         <position>
           <point>
-            <x>-4.7290</x>
-            <y>-2.3058</y>
+            <x>-4.8023</x>
+            <y>-2.4419</y>
           </point>
         </position>
         <orientation>
-          <exact>0.4247</exact>
+          <exact>0.3943</exact>
         </orientation>
         <velocity>
-          <exact>1.0279</exact>
+          <exact>0.9832</exact>
         </velocity>
       </state>
       <state>
@@ -1986,15 +1986,15 @@
         </time>
         <position>
           <point>
-            <x>-4.6364</x>
-            <y>-2.2620</y>
+            <x>-4.7133</x>
+            <y>-2.4016</y>
           </point>
         </position>
         <orientation>
-          <exact>0.4825</exact>
+          <exact>0.4911</exact>
         </orientation>
         <velocity>
-          <exact>1.0185</exact>
+          <exact>0.9670</exact>
         </velocity>
       </state>
       <state>
@@ -2003,15 +2003,15 @@
         </time>
         <position>
           <point>
-            <x>-4.5486</x>
-            <y>-2.2113</y>
+            <x>-4.6318</x>
+            <y>-2.3507</y>
           </point>
         </position>
         <orientation>
-          <exact>0.5769</exact>
+          <exact>0.6357</exact>
         </orientation>
         <velocity>
-          <exact>1.0106</exact>
+          <exact>0.9602</exact>
         </velocity>
       </state>
       <state>
@@ -2020,15 +2020,15 @@
         </time>
         <position>
           <point>
-            <x>-4.4670</x>
-            <y>-2.1517</y>
+            <x>-4.5588</x>
+            <y>-2.2876</y>
           </point>
         </position>
         <orientation>
-          <exact>0.6770</exact>
+          <exact>0.7707</exact>
         </orientation>
         <velocity>
-          <exact>1.0349</exact>
+          <exact>0.9722</exact>
         </velocity>
       </state>
       <state>
@@ -2037,15 +2037,15 @@
         </time>
         <position>
           <point>
-            <x>-4.3873</x>
-            <y>-2.0816</y>
+            <x>-4.4923</x>
+            <y>-2.2152</y>
           </point>
         </position>
         <orientation>
-          <exact>0.7566</exact>
+          <exact>0.8380</exact>
         </orientation>
         <velocity>
-          <exact>1.0442</exact>
+          <exact>1.0076</exact>
         </velocity>
       </state>
       <state>
@@ -2054,15 +2054,15 @@
         </time>
         <position>
           <point>
-            <x>-4.3151</x>
-            <y>-2.0083</y>
+            <x>-4.4240</x>
+            <y>-2.1378</y>
           </point>
         </position>
         <orientation>
-          <exact>0.8014</exact>
+          <exact>0.8236</exact>
         </orientation>
         <velocity>
-          <exact>1.0296</exact>
+          <exact>1.0050</exact>
         </velocity>
       </state>
       <state>
@@ -2071,15 +2071,15 @@
         </time>
         <position>
           <point>
-            <x>-4.2440</x>
-            <y>-1.9337</y>
+            <x>-4.3557</x>
+            <y>-2.0677</y>
           </point>
         </position>
         <orientation>
-          <exact>0.7901</exact>
+          <exact>0.7332</exact>
         </orientation>
         <velocity>
-          <exact>1.0273</exact>
+          <exact>0.9678</exact>
         </velocity>
       </state>
       <state>
@@ -2088,15 +2088,15 @@
         </time>
         <position>
           <point>
-            <x>-4.1705</x>
-            <y>-1.8623</y>
+            <x>-4.2801</x>
+            <y>-2.0082</y>
           </point>
         </position>
         <orientation>
-          <exact>0.7285</exact>
+          <exact>0.5897</exact>
         </orientation>
         <velocity>
-          <exact>1.0176</exact>
+          <exact>0.9601</exact>
         </velocity>
       </state>
       <state>
@@ -2105,15 +2105,15 @@
         </time>
         <position>
           <point>
-            <x>-4.0921</x>
-            <y>-1.7982</y>
+            <x>-4.1961</x>
+            <y>-1.9610</y>
           </point>
         </position>
         <orientation>
-          <exact>0.6321</exact>
+          <exact>0.4528</exact>
         </orientation>
         <velocity>
-          <exact>1.0103</exact>
+          <exact>0.9713</exact>
         </velocity>
       </state>
       <state>
@@ -2122,15 +2122,15 @@
         </time>
         <position>
           <point>
-            <x>-4.0075</x>
-            <y>-1.7429</y>
+            <x>-4.1054</x>
+            <y>-1.9232</y>
           </point>
         </position>
         <orientation>
-          <exact>0.5280</exact>
+          <exact>0.3753</exact>
         </orientation>
         <velocity>
-          <exact>1.0130</exact>
+          <exact>0.9860</exact>
         </velocity>
       </state>
       <state>
@@ -2139,15 +2139,15 @@
         </time>
         <position>
           <point>
-            <x>-3.9171</x>
-            <y>-1.6961</y>
+            <x>-4.0126</x>
+            <y>-1.8886</y>
           </point>
         </position>
         <orientation>
-          <exact>0.4464</exact>
+          <exact>0.3825</exact>
         </orientation>
         <velocity>
-          <exact>1.0229</exact>
+          <exact>0.9844</exact>
         </velocity>
       </state>
       <state>
@@ -2156,15 +2156,15 @@
         </time>
         <position>
           <point>
-            <x>-3.8230</x>
-            <y>-1.6546</y>
+            <x>-3.9228</x>
+            <y>-1.8497</y>
           </point>
         </position>
         <orientation>
-          <exact>0.4090</exact>
+          <exact>0.4720</exact>
         </orientation>
         <velocity>
-          <exact>1.0298</exact>
+          <exact>0.9686</exact>
         </velocity>
       </state>
       <state>
@@ -2173,15 +2173,15 @@
         </time>
         <position>
           <point>
-            <x>-3.7282</x>
-            <y>-1.6141</y>
+            <x>-3.8401</x>
+            <y>-1.8005</y>
           </point>
         </position>
         <orientation>
-          <exact>0.4276</exact>
+          <exact>0.6142</exact>
         </orientation>
         <velocity>
-          <exact>1.0491</exact>
+          <exact>0.9600</exact>
         </velocity>
       </state>
       <state>
@@ -2190,15 +2190,15 @@
         </time>
         <position>
           <point>
-            <x>-3.6321</x>
-            <y>-1.5676</y>
+            <x>-3.7659</x>
+            <y>-1.7391</y>
           </point>
         </position>
         <orientation>
-          <exact>0.4884</exact>
+          <exact>0.7529</exact>
         </orientation>
         <velocity>
-          <exact>1.0394</exact>
+          <exact>0.9705</exact>
         </velocity>
       </state>
       <state>
@@ -2207,15 +2207,15 @@
         </time>
         <position>
           <point>
-            <x>-3.5446</x>
-            <y>-1.5166</y>
+            <x>-3.6984</x>
+            <y>-1.6678</y>
           </point>
         </position>
         <orientation>
-          <exact>0.5819</exact>
+          <exact>0.8286</exact>
         </orientation>
         <velocity>
-          <exact>1.0101</exact>
+          <exact>1.0068</exact>
         </velocity>
       </state>
       <state>
@@ -2224,15 +2224,15 @@
         </time>
         <position>
           <point>
-            <x>-3.4633</x>
-            <y>-1.4565</y>
+            <x>-3.6298</x>
+            <y>-1.5906</y>
           </point>
         </position>
         <orientation>
-          <exact>0.6852</exact>
+          <exact>0.8229</exact>
         </orientation>
         <velocity>
-          <exact>1.0137</exact>
+          <exact>1.0061</exact>
         </velocity>
       </state>
       <state>
@@ -2241,15 +2241,15 @@
         </time>
         <position>
           <point>
-            <x>-3.3876</x>
-            <y>-1.3883</y>
+            <x>-3.5616</x>
+            <y>-1.5203</y>
           </point>
         </position>
         <orientation>
-          <exact>0.7638</exact>
+          <exact>0.7394</exact>
         </orientation>
         <velocity>
-          <exact>1.0237</exact>
+          <exact>0.9695</exact>
         </velocity>
       </state>
       <state>
@@ -2258,15 +2258,15 @@
         </time>
         <position>
           <point>
-            <x>-3.3154</x>
-            <y>-1.3149</y>
+            <x>-3.4865</x>
+            <y>-1.4600</y>
           </point>
         </position>
         <orientation>
-          <exact>0.7970</exact>
+          <exact>0.5987</exact>
         </orientation>
         <velocity>
-          <exact>1.0300</exact>
+          <exact>0.9600</exact>
         </velocity>
       </state>
       <state>
@@ -2275,15 +2275,15 @@
         </time>
         <position>
           <point>
-            <x>-3.2436</x>
-            <y>-1.2409</y>
+            <x>-3.4030</x>
+            <y>-1.4121</y>
           </point>
         </position>
         <orientation>
-          <exact>0.7768</exact>
+          <exact>0.4583</exact>
         </orientation>
         <velocity>
-          <exact>1.0260</exact>
+          <exact>0.9696</exact>
         </velocity>
       </state>
       <state>
@@ -2292,15 +2292,15 @@
         </time>
         <position>
           <point>
-            <x>-3.1691</x>
-            <y>-1.1710</y>
+            <x>-3.3126</x>
+            <y>-1.3742</y>
           </point>
         </position>
         <orientation>
-          <exact>0.7081</exact>
+          <exact>0.3732</exact>
         </orientation>
         <velocity>
-          <exact>1.0159</exact>
+          <exact>0.9851</exact>
         </velocity>
       </state>
       <state>
@@ -2309,15 +2309,15 @@
         </time>
         <position>
           <point>
-            <x>-3.0893</x>
-            <y>-1.1088</y>
+            <x>-3.2195</x>
+            <y>-1.3402</y>
           </point>
         </position>
         <orientation>
-          <exact>0.6083</exact>
+          <exact>0.3715</exact>
         </orientation>
         <velocity>
-          <exact>1.0100</exact>
+          <exact>0.9855</exact>
         </velocity>
       </state>
       <state>
@@ -2326,15 +2326,15 @@
         </time>
         <position>
           <point>
-            <x>-3.0033</x>
-            <y>-1.0556</y>
+            <x>-3.1289</x>
+            <y>-1.3026</y>
           </point>
         </position>
         <orientation>
-          <exact>0.5059</exact>
+          <exact>0.4535</exact>
         </orientation>
         <velocity>
-          <exact>1.0144</exact>
+          <exact>0.9703</exact>
         </velocity>
       </state>
       <state>
@@ -2343,15 +2343,15 @@
         </time>
         <position>
           <point>
-            <x>-2.9118</x>
-            <y>-1.0104</y>
+            <x>-3.0451</x>
+            <y>-1.2552</y>
           </point>
         </position>
         <orientation>
-          <exact>0.4323</exact>
+          <exact>0.5926</exact>
         </orientation>
         <velocity>
-          <exact>1.0482</exact>
+          <exact>0.9600</exact>
         </velocity>
       </state>
       <state>
@@ -2360,15 +2360,15 @@
         </time>
         <position>
           <point>
-            <x>-2.8130</x>
-            <y>-0.9677</y>
+            <x>-2.9697</x>
+            <y>-1.1954</y>
           </point>
         </position>
         <orientation>
-          <exact>0.4011</exact>
+          <exact>0.7344</exact>
         </orientation>
         <velocity>
-          <exact>1.0536</exact>
+          <exact>0.9688</exact>
         </velocity>
       </state>
       <state>
@@ -2377,15 +2377,15 @@
         </time>
         <position>
           <point>
-            <x>-2.7178</x>
-            <y>-0.9282</y>
+            <x>-2.9013</x>
+            <y>-1.1253</y>
           </point>
         </position>
         <orientation>
-          <exact>0.4198</exact>
+          <exact>0.8184</exact>
         </orientation>
         <velocity>
-          <exact>1.0253</exact>
+          <exact>1.0058</exact>
         </velocity>
       </state>
       <state>
@@ -2394,15 +2394,15 @@
         </time>
         <position>
           <point>
-            <x>-2.6257</x>
-            <y>-0.8841</y>
+            <x>-2.8322</x>
+            <y>-1.0485</y>
           </point>
         </position>
         <orientation>
-          <exact>0.4920</exact>
+          <exact>0.8214</exact>
         </orientation>
         <velocity>
-          <exact>1.0151</exact>
+          <exact>1.0072</exact>
         </velocity>
       </state>
       <state>
@@ -2411,15 +2411,15 @@
         </time>
         <position>
           <point>
-            <x>-2.5389</x>
-            <y>-0.8322</y>
+            <x>-2.7640</x>
+            <y>-0.9778</y>
           </point>
         </position>
         <orientation>
-          <exact>0.5932</exact>
+          <exact>0.7450</exact>
         </orientation>
         <velocity>
-          <exact>1.0099</exact>
+          <exact>0.9712</exact>
         </velocity>
       </state>
       <state>
@@ -2428,15 +2428,15 @@
         </time>
         <position>
           <point>
-            <x>-2.4582</x>
-            <y>-0.7712</y>
+            <x>-2.6894</x>
+            <y>-0.9168</y>
           </point>
         </position>
         <orientation>
-          <exact>0.6944</exact>
+          <exact>0.6077</exact>
         </orientation>
         <velocity>
-          <exact>1.0151</exact>
+          <exact>0.9601</exact>
         </velocity>
       </state>
       <state>
@@ -2445,15 +2445,15 @@
         </time>
         <position>
           <point>
-            <x>-2.3829</x>
-            <y>-0.7023</y>
+            <x>-2.6064</x>
+            <y>-0.8682</y>
           </point>
         </position>
         <orientation>
-          <exact>0.7666</exact>
+          <exact>0.4645</exact>
         </orientation>
         <velocity>
-          <exact>1.0253</exact>
+          <exact>0.9680</exact>
         </velocity>
       </state>
       <state>
@@ -2462,15 +2462,15 @@
         </time>
         <position>
           <point>
-            <x>-2.3105</x>
-            <y>-0.6290</y>
+            <x>-2.5163</x>
+            <y>-0.8301</y>
           </point>
         </position>
         <orientation>
-          <exact>0.7910</exact>
+          <exact>0.3720</exact>
         </orientation>
         <velocity>
-          <exact>1.0300</exact>
+          <exact>0.9839</exact>
         </velocity>
       </state>
       <state>
@@ -2479,15 +2479,15 @@
         </time>
         <position>
           <point>
-            <x>-2.2380</x>
-            <y>-0.5558</y>
+            <x>-2.4231</x>
+            <y>-0.7966</y>
           </point>
         </position>
         <orientation>
-          <exact>0.7622</exact>
+          <exact>0.3613</exact>
         </orientation>
         <velocity>
-          <exact>1.0245</exact>
+          <exact>0.9864</exact>
         </velocity>
       </state>
       <state>
@@ -2496,15 +2496,15 @@
         </time>
         <position>
           <point>
-            <x>-2.1623</x>
-            <y>-0.4875</y>
+            <x>-2.3318</x>
+            <y>-0.7603</y>
           </point>
         </position>
         <orientation>
-          <exact>0.6867</exact>
+          <exact>0.4356</exact>
         </orientation>
         <velocity>
-          <exact>1.0144</exact>
+          <exact>0.9720</exact>
         </velocity>
       </state>
       <state>
@@ -2513,15 +2513,15 @@
         </time>
         <position>
           <point>
-            <x>-2.0811</x>
-            <y>-0.4272</y>
+            <x>-2.2468</x>
+            <y>-0.7146</y>
           </point>
         </position>
         <orientation>
-          <exact>0.5816</exact>
+          <exact>0.5710</exact>
         </orientation>
         <velocity>
-          <exact>1.0346</exact>
+          <exact>0.9602</exact>
         </velocity>
       </state>
       <state>
@@ -2530,15 +2530,15 @@
         </time>
         <position>
           <point>
-            <x>-1.9894</x>
-            <y>-0.3738</y>
+            <x>-2.1702</x>
+            <y>-0.6565</y>
           </point>
         </position>
         <orientation>
-          <exact>0.4811</exact>
+          <exact>0.7154</exact>
         </orientation>
         <velocity>
-          <exact>1.0406</exact>
+          <exact>0.9672</exact>
         </velocity>
       </state>
       <state>
@@ -2547,15 +2547,15 @@
         </time>
         <position>
           <point>
-            <x>-1.8966</x>
-            <y>-0.3308</y>
+            <x>-2.1008</x>
+            <y>-0.5877</y>
           </point>
         </position>
         <orientation>
-          <exact>0.4095</exact>
+          <exact>0.8115</exact>
         </orientation>
         <velocity>
-          <exact>1.0260</exact>
+          <exact>0.9833</exact>
         </velocity>
       </state>
       <state>
@@ -2564,15 +2564,15 @@
         </time>
         <position>
           <point>
-            <x>-1.8011</x>
-            <y>-0.2920</y>
+            <x>-2.0348</x>
+            <y>-0.5138</y>
           </point>
         </position>
         <orientation>
-          <exact>0.3894</exact>
+          <exact>0.8190</exact>
         </orientation>
         <velocity>
-          <exact>1.0300</exact>
+          <exact>1.0080</exact>
         </velocity>
       </state>
       <state>
@@ -2581,15 +2581,15 @@
         </time>
         <position>
           <point>
-            <x>-1.7061</x>
-            <y>-0.2526</y>
+            <x>-1.9631</x>
+            <y>-0.4404</y>
           </point>
         </position>
         <orientation>
-          <exact>0.4226</exact>
+          <exact>0.7471</exact>
         </orientation>
         <velocity>
-          <exact>1.0237</exact>
+          <exact>0.9945</exact>
         </velocity>
       </state>
       <state>
@@ -2598,15 +2598,15 @@
         </time>
         <position>
           <point>
-            <x>-1.6144</x>
-            <y>-0.2081</y>
+            <x>-1.8889</x>
+            <y>-0.3787</y>
           </point>
         </position>
         <orientation>
-          <exact>0.5012</exact>
+          <exact>0.6167</exact>
         </orientation>
         <velocity>
-          <exact>1.0137</exact>
+          <exact>0.9604</exact>
         </velocity>
       </state>
       <state>
@@ -2615,15 +2615,15 @@
         </time>
         <position>
           <point>
-            <x>-1.5283</x>
-            <y>-0.1552</y>
+            <x>-1.8064</x>
+            <y>-0.3293</y>
           </point>
         </position>
         <orientation>
-          <exact>0.6046</exact>
+          <exact>0.4713</exact>
         </orientation>
         <velocity>
-          <exact>1.0101</exact>
+          <exact>0.9664</exact>
         </velocity>
       </state>
       <state>
@@ -2632,15 +2632,15 @@
         </time>
         <position>
           <point>
-            <x>-1.4482</x>
-            <y>-0.0932</y>
+            <x>-1.7167</x>
+            <y>-0.2909</y>
           </point>
         </position>
         <orientation>
-          <exact>0.7028</exact>
+          <exact>0.3717</exact>
         </orientation>
         <velocity>
-          <exact>1.0168</exact>
+          <exact>0.9826</exact>
         </velocity>
       </state>
       <state>
@@ -2649,15 +2649,15 @@
         </time>
         <position>
           <point>
-            <x>-1.3731</x>
-            <y>-0.0238</y>
+            <x>-1.6233</x>
+            <y>-0.2579</y>
           </point>
         </position>
         <orientation>
-          <exact>0.7680</exact>
+          <exact>0.3521</exact>
         </orientation>
         <velocity>
-          <exact>1.0267</exact>
+          <exact>0.9871</exact>
         </velocity>
       </state>
       <state>
@@ -2666,15 +2666,15 @@
         </time>
         <position>
           <point>
-            <x>-1.3005</x>
-            <y>0.0494</y>
+            <x>-1.5314</x>
+            <y>-0.2228</y>
           </point>
         </position>
         <orientation>
-          <exact>0.7784</exact>
+          <exact>0.4184</exact>
         </orientation>
         <velocity>
-          <exact>1.0535</exact>
+          <exact>0.9738</exact>
         </velocity>
       </state>
       <state>
@@ -2683,15 +2683,15 @@
         </time>
         <position>
           <point>
-            <x>-1.2231</x>
-            <y>0.1241</y>
+            <x>-1.4454</x>
+            <y>-0.1788</y>
           </point>
         </position>
         <orientation>
-          <exact>0.7387</exact>
+          <exact>0.5495</exact>
         </orientation>
         <velocity>
-          <exact>1.0467</exact>
+          <exact>0.9606</exact>
         </velocity>
       </state>
       <state>
@@ -2700,15 +2700,15 @@
         </time>
         <position>
           <point>
-            <x>-1.1457</x>
-            <y>0.1903</y>
+            <x>-1.3675</x>
+            <y>-0.1224</y>
           </point>
         </position>
         <orientation>
-          <exact>0.6583</exact>
+          <exact>0.6958</exact>
         </orientation>
         <velocity>
-          <exact>1.0130</exact>
+          <exact>0.9657</exact>
         </velocity>
       </state>
       <state>
@@ -2717,15 +2717,15 @@
         </time>
         <position>
           <point>
-            <x>-1.0628</x>
-            <y>0.2481</y>
+            <x>-1.2971</x>
+            <y>-0.0550</y>
           </point>
         </position>
         <orientation>
-          <exact>0.5542</exact>
+          <exact>0.7988</exact>
         </orientation>
         <velocity>
-          <exact>1.0103</exact>
+          <exact>0.9819</exact>
         </velocity>
       </state>
       <state>
@@ -2734,15 +2734,15 @@
         </time>
         <position>
           <point>
-            <x>-0.9739</x>
-            <y>0.2967</y>
+            <x>-1.2305</x>
+            <y>0.0182</y>
           </point>
         </position>
         <orientation>
-          <exact>0.4578</exact>
+          <exact>0.8157</exact>
         </orientation>
         <velocity>
-          <exact>1.0176</exact>
+          <exact>1.0087</exact>
         </velocity>
       </state>
       <state>
@@ -2751,15 +2751,15 @@
         </time>
         <position>
           <point>
-            <x>-0.8802</x>
-            <y>0.3380</y>
+            <x>-1.1589</x>
+            <y>0.0919</y>
           </point>
         </position>
         <orientation>
-          <exact>0.3963</exact>
+          <exact>0.7518</exact>
         </orientation>
         <velocity>
-          <exact>1.0273</exact>
+          <exact>0.9962</exact>
         </velocity>
       </state>
       <state>
@@ -2768,15 +2768,15 @@
         </time>
         <position>
           <point>
-            <x>-0.7843</x>
-            <y>0.3760</y>
+            <x>-1.0850</x>
+            <y>0.1543</y>
           </point>
         </position>
         <orientation>
-          <exact>0.3850</exact>
+          <exact>0.6255</exact>
         </orientation>
         <velocity>
-          <exact>1.0296</exact>
+          <exact>0.9609</exact>
         </velocity>
       </state>
       <state>
@@ -2785,15 +2785,15 @@
         </time>
         <position>
           <point>
-            <x>-0.6894</x>
-            <y>0.4154</y>
+            <x>-1.0031</x>
+            <y>0.2044</y>
           </point>
         </position>
         <orientation>
-          <exact>0.4266</exact>
+          <exact>0.4785</exact>
         </orientation>
         <velocity>
-          <exact>1.0220</exact>
+          <exact>0.9650</exact>
         </velocity>
       </state>
       <state>
@@ -2802,15 +2802,15 @@
         </time>
         <position>
           <point>
-            <x>-0.5982</x>
-            <y>0.4606</y>
+            <x>-0.9137</x>
+            <y>0.2432</y>
           </point>
         </position>
         <orientation>
-          <exact>0.5111</exact>
+          <exact>0.3722</exact>
         </orientation>
         <velocity>
-          <exact>1.0124</exact>
+          <exact>0.9812</exact>
         </velocity>
       </state>
       <state>
@@ -2819,15 +2819,15 @@
         </time>
         <position>
           <point>
-            <x>-0.5128</x>
-            <y>0.5144</y>
+            <x>-0.8202</x>
+            <y>0.2758</y>
           </point>
         </position>
         <orientation>
-          <exact>0.6158</exact>
+          <exact>0.3438</exact>
         </orientation>
         <velocity>
-          <exact>1.0106</exact>
+          <exact>0.9875</exact>
         </velocity>
       </state>
       <state>
@@ -2836,15 +2836,15 @@
         </time>
         <position>
           <point>
-            <x>-0.4332</x>
-            <y>0.5773</y>
+            <x>-0.7277</x>
+            <y>0.3098</y>
           </point>
         </position>
         <orientation>
-          <exact>0.7102</exact>
+          <exact>0.4018</exact>
         </orientation>
         <velocity>
-          <exact>1.0185</exact>
+          <exact>0.9755</exact>
         </velocity>
       </state>
       <state>
@@ -2853,15 +2853,15 @@
         </time>
         <position>
           <point>
-            <x>-0.3583</x>
-            <y>0.6472</y>
+            <x>-0.6407</x>
+            <y>0.3521</y>
           </point>
         </position>
         <orientation>
-          <exact>0.7679</exact>
+          <exact>0.5282</exact>
         </orientation>
         <velocity>
-          <exact>1.0279</exact>
+          <exact>0.9613</exact>
         </velocity>
       </state>
       <state>
@@ -2870,15 +2870,15 @@
         </time>
         <position>
           <point>
-            <x>-0.2854</x>
-            <y>0.7202</y>
+            <x>-0.5617</x>
+            <y>0.4067</y>
           </point>
         </position>
         <orientation>
-          <exact>0.7747</exact>
+          <exact>0.6758</exact>
         </orientation>
         <velocity>
-          <exact>1.0293</exact>
+          <exact>0.9643</exact>
         </velocity>
       </state>
       <state>
@@ -2887,15 +2887,15 @@
         </time>
         <position>
           <point>
-            <x>-0.2112</x>
-            <y>0.7913</y>
+            <x>-0.4902</x>
+            <y>0.4728</y>
           </point>
         </position>
         <orientation>
-          <exact>0.7290</exact>
+          <exact>0.7854</exact>
         </orientation>
         <velocity>
-          <exact>1.0212</exact>
+          <exact>0.9805</exact>
         </velocity>
       </state>
       <state>
@@ -2904,15 +2904,15 @@
         </time>
         <position>
           <point>
-            <x>-0.1330</x>
-            <y>0.8562</y>
+            <x>-0.4230</x>
+            <y>0.5453</y>
           </point>
         </position>
         <orientation>
-          <exact>0.6418</exact>
+          <exact>0.8181</exact>
         </orientation>
         <velocity>
-          <exact>1.0118</exact>
+          <exact>0.9877</exact>
         </velocity>
       </state>
       <state>
@@ -2921,15 +2921,15 @@
         </time>
         <position>
           <point>
-            <x>-0.0491</x>
-            <y>0.9124</y>
+            <x>-0.3552</x>
+            <y>0.6169</y>
           </point>
         </position>
         <orientation>
-          <exact>0.5368</exact>
+          <exact>0.7643</exact>
         </orientation>
         <velocity>
-          <exact>1.0109</exact>
+          <exact>0.9764</exact>
         </velocity>
       </state>
       <state>
@@ -2938,15 +2938,15 @@
         </time>
         <position>
           <point>
-            <x>0.0406</x>
-            <y>0.9596</y>
+            <x>-0.2820</x>
+            <y>0.6805</y>
           </point>
         </position>
         <orientation>
-          <exact>0.4446</exact>
+          <exact>0.6405</exact>
         </orientation>
         <velocity>
-          <exact>1.0194</exact>
+          <exact>0.9617</exact>
         </velocity>
       </state>
       <state>
@@ -2955,15 +2955,15 @@
         </time>
         <position>
           <point>
-            <x>0.1348</x>
-            <y>1.0001</y>
+            <x>-0.2009</x>
+            <y>0.7319</y>
           </point>
         </position>
         <orientation>
-          <exact>0.3907</exact>
+          <exact>0.4925</exact>
         </orientation>
         <velocity>
-          <exact>1.0284</exact>
+          <exact>0.9637</exact>
         </velocity>
       </state>
       <state>
@@ -2972,15 +2972,15 @@
         </time>
         <position>
           <point>
-            <x>0.2308</x>
-            <y>1.0380</y>
+            <x>-0.1122</x>
+            <y>0.7716</y>
           </point>
         </position>
         <orientation>
-          <exact>0.3884</exact>
+          <exact>0.3798</exact>
         </orientation>
         <velocity>
-          <exact>1.0289</exact>
+          <exact>0.9797</exact>
         </velocity>
       </state>
       <state>
@@ -2989,15 +2989,15 @@
         </time>
         <position>
           <point>
-            <x>0.3253</x>
-            <y>1.0780</y>
+            <x>-0.0190</x>
+            <y>0.8045</y>
           </point>
         </position>
         <orientation>
-          <exact>0.4381</exact>
+          <exact>0.3427</exact>
         </orientation>
         <velocity>
-          <exact>1.0203</exact>
+          <exact>0.9878</exact>
         </velocity>
       </state>
       <state>
@@ -3006,15 +3006,15 @@
         </time>
         <position>
           <point>
-            <x>0.4156</x>
-            <y>1.1245</y>
+            <x>0.0738</x>
+            <y>0.8380</y>
           </point>
         </position>
         <orientation>
-          <exact>0.5279</exact>
+          <exact>0.3923</exact>
         </orientation>
         <velocity>
-          <exact>1.0113</exact>
+          <exact>0.9773</exact>
         </velocity>
       </state>
       <state>
@@ -3023,15 +3023,15 @@
         </time>
         <position>
           <point>
-            <x>0.5000</x>
-            <y>1.1799</y>
+            <x>0.1616</x>
+            <y>0.8793</y>
           </point>
         </position>
         <orientation>
-          <exact>0.6330</exact>
+          <exact>0.5134</exact>
         </orientation>
         <velocity>
-          <exact>1.0113</exact>
+          <exact>0.9621</exact>
         </velocity>
       </state>
       <state>
@@ -3040,15 +3040,15 @@
         </time>
         <position>
           <point>
-            <x>0.5787</x>
-            <y>1.2442</y>
+            <x>0.2414</x>
+            <y>0.9325</y>
           </point>
         </position>
         <orientation>
-          <exact>0.7229</exact>
+          <exact>0.6617</exact>
         </orientation>
         <velocity>
-          <exact>1.0202</exact>
+          <exact>0.9631</exact>
         </velocity>
       </state>
       <state>
@@ -3057,15 +3057,15 @@
         </time>
         <position>
           <point>
-            <x>0.6531</x>
-            <y>1.3149</y>
+            <x>0.3135</x>
+            <y>0.9976</y>
           </point>
         </position>
         <orientation>
-          <exact>0.7728</exact>
+          <exact>0.7773</exact>
         </orientation>
         <velocity>
-          <exact>1.0289</exact>
+          <exact>0.9789</exact>
         </velocity>
       </state>
       <state>
@@ -3074,15 +3074,15 @@
         </time>
         <position>
           <point>
-            <x>0.7260</x>
-            <y>1.3879</y>
+            <x>0.3810</x>
+            <y>1.0699</y>
           </point>
         </position>
         <orientation>
-          <exact>0.7707</exact>
+          <exact>0.8188</exact>
         </orientation>
         <velocity>
-          <exact>1.0285</exact>
+          <exact>0.9879</exact>
         </velocity>
       </state>
       <state>
@@ -3091,15 +3091,15 @@
         </time>
         <position>
           <point>
-            <x>0.8006</x>
-            <y>1.4582</y>
+            <x>0.4485</x>
+            <y>1.1419</y>
           </point>
         </position>
         <orientation>
-          <exact>0.7169</exact>
+          <exact>0.7734</exact>
         </orientation>
         <velocity>
-          <exact>1.0194</exact>
+          <exact>0.9781</exact>
         </velocity>
       </state>
       <state>
@@ -3108,15 +3108,15 @@
         </time>
         <position>
           <point>
-            <x>0.8797</x>
-            <y>1.5219</y>
+            <x>0.5209</x>
+            <y>1.2066</y>
           </point>
         </position>
         <orientation>
-          <exact>0.6248</exact>
+          <exact>0.6551</exact>
         </orientation>
         <velocity>
-          <exact>1.0109</exact>
+          <exact>0.9626</exact>
         </velocity>
       </state>
       <state>
@@ -3125,15 +3125,15 @@
         </time>
         <position>
           <point>
-            <x>0.9646</x>
-            <y>1.5765</y>
+            <x>0.6012</x>
+            <y>1.2592</y>
           </point>
         </position>
         <orientation>
-          <exact>0.5198</exact>
+          <exact>0.5068</exact>
         </orientation>
         <velocity>
-          <exact>1.0118</exact>
+          <exact>0.9626</exact>
         </velocity>
       </state>
       <state>
@@ -3142,15 +3142,15 @@
         </time>
         <position>
           <point>
-            <x>1.0553</x>
-            <y>1.6224</y>
+            <x>0.6893</x>
+            <y>1.3000</y>
           </point>
         </position>
         <orientation>
-          <exact>0.4325</exact>
+          <exact>0.3882</exact>
         </orientation>
         <velocity>
-          <exact>1.0211</exact>
+          <exact>0.9780</exact>
         </velocity>
       </state>
       <state>
@@ -3159,15 +3159,15 @@
         </time>
         <position>
           <point>
-            <x>1.1501</x>
-            <y>1.6621</y>
+            <x>0.7822</x>
+            <y>1.3333</y>
           </point>
         </position>
         <orientation>
-          <exact>0.3866</exact>
+          <exact>0.3425</exact>
         </orientation>
         <velocity>
-          <exact>1.0293</exact>
+          <exact>0.9879</exact>
         </velocity>
       </state>
       <state>
@@ -3176,15 +3176,15 @@
         </time>
         <position>
           <point>
-            <x>1.2460</x>
-            <y>1.7000</y>
+            <x>0.8754</x>
+            <y>1.3664</y>
           </point>
         </position>
         <orientation>
-          <exact>0.3932</exact>
+          <exact>0.3835</exact>
         </orientation>
         <velocity>
-          <exact>1.0279</exact>
+          <exact>0.9789</exact>
         </velocity>
       </state>
       <state>
@@ -3193,15 +3193,15 @@
         </time>
         <position>
           <point>
-            <x>1.3400</x>
-            <y>1.7409</y>
+            <x>0.9638</x>
+            <y>1.4066</y>
           </point>
         </position>
         <orientation>
-          <exact>0.4507</exact>
+          <exact>0.4989</exact>
         </orientation>
         <velocity>
-          <exact>1.0185</exact>
+          <exact>0.9632</exact>
         </velocity>
       </state>
       <state>
@@ -3210,15 +3210,15 @@
         </time>
         <position>
           <point>
-            <x>1.4294</x>
-            <y>1.7888</y>
+            <x>1.0445</x>
+            <y>1.4586</y>
           </point>
         </position>
         <orientation>
-          <exact>0.5451</exact>
+          <exact>0.6471</exact>
         </orientation>
         <velocity>
-          <exact>1.0106</exact>
+          <exact>0.9621</exact>
         </velocity>
       </state>
       <state>
@@ -3227,15 +3227,15 @@
         </time>
         <position>
           <point>
-            <x>1.5128</x>
-            <y>1.8457</y>
+            <x>1.1173</x>
+            <y>1.5226</y>
           </point>
         </position>
         <orientation>
-          <exact>0.6498</exact>
+          <exact>0.7685</exact>
         </orientation>
         <velocity>
-          <exact>1.0124</exact>
+          <exact>0.9772</exact>
         </velocity>
       </state>
       <state>
@@ -3244,15 +3244,15 @@
         </time>
         <position>
           <point>
-            <x>1.5906</x>
-            <y>1.9113</y>
+            <x>1.1850</x>
+            <y>1.5944</y>
           </point>
         </position>
         <orientation>
-          <exact>0.7344</exact>
+          <exact>0.8185</exact>
         </orientation>
         <velocity>
-          <exact>1.0220</exact>
+          <exact>0.9878</exact>
         </velocity>
       </state>
       <state>
@@ -3261,15 +3261,15 @@
         </time>
         <position>
           <point>
-            <x>1.6645</x>
-            <y>1.9827</y>
+            <x>1.2523</x>
+            <y>1.6669</y>
           </point>
         </position>
         <orientation>
-          <exact>0.7762</exact>
+          <exact>0.7818</exact>
         </orientation>
         <velocity>
-          <exact>1.0296</exact>
+          <exact>0.9797</exact>
         </velocity>
       </state>
       <state>
@@ -3278,15 +3278,15 @@
         </time>
         <position>
           <point>
-            <x>1.7375</x>
-            <y>2.0555</y>
+            <x>1.3241</x>
+            <y>1.7325</y>
           </point>
         </position>
         <orientation>
-          <exact>0.7651</exact>
+          <exact>0.6694</exact>
         </orientation>
         <velocity>
-          <exact>1.0274</exact>
+          <exact>0.9638</exact>
         </velocity>
       </state>
       <state>
@@ -3295,15 +3295,15 @@
         </time>
         <position>
           <point>
-            <x>1.8127</x>
-            <y>2.1250</y>
+            <x>1.4035</x>
+            <y>1.7865</y>
           </point>
         </position>
         <orientation>
-          <exact>0.7038</exact>
+          <exact>0.5215</exact>
         </orientation>
         <velocity>
-          <exact>1.0176</exact>
+          <exact>0.9617</exact>
         </velocity>
       </state>
       <state>
@@ -3312,15 +3312,15 @@
         </time>
         <position>
           <point>
-            <x>1.8927</x>
-            <y>2.1873</y>
+            <x>1.4908</x>
+            <y>1.8283</y>
           </point>
         </position>
         <orientation>
-          <exact>0.6075</exact>
+          <exact>0.3974</exact>
         </orientation>
         <velocity>
-          <exact>1.0103</exact>
+          <exact>0.9763</exact>
         </velocity>
       </state>
       <state>
@@ -3329,15 +3329,15 @@
         </time>
         <position>
           <point>
-            <x>1.9786</x>
-            <y>2.2404</y>
+            <x>1.5835</x>
+            <y>1.8621</y>
           </point>
         </position>
         <orientation>
-          <exact>0.5033</exact>
+          <exact>0.3432</exact>
         </orientation>
         <velocity>
-          <exact>1.0130</exact>
+          <exact>0.9877</exact>
         </velocity>
       </state>
       <state>
@@ -3346,15 +3346,15 @@
         </time>
         <position>
           <point>
-            <x>2.0702</x>
-            <y>2.2850</y>
+            <x>1.6769</x>
+            <y>1.8948</y>
           </point>
         </position>
         <orientation>
-          <exact>0.4215</exact>
+          <exact>0.3755</exact>
         </orientation>
         <velocity>
-          <exact>1.0229</exact>
+          <exact>0.9805</exact>
         </velocity>
       </state>
       <state>
@@ -3363,15 +3363,15 @@
         </time>
         <position>
           <point>
-            <x>2.1653</x>
-            <y>2.3241</y>
+            <x>1.7660</x>
+            <y>1.9340</y>
           </point>
         </position>
         <orientation>
-          <exact>0.3839</exact>
+          <exact>0.4848</exact>
         </orientation>
         <velocity>
-          <exact>1.0298</exact>
+          <exact>0.9644</exact>
         </velocity>
       </state>
       <state>
@@ -3380,15 +3380,15 @@
         </time>
         <position>
           <point>
-            <x>2.2611</x>
-            <y>2.3621</y>
+            <x>1.8475</x>
+            <y>1.9847</y>
           </point>
         </position>
         <orientation>
-          <exact>0.3994</exact>
+          <exact>0.6323</exact>
         </orientation>
         <velocity>
-          <exact>1.0267</exact>
+          <exact>0.9613</exact>
         </velocity>
       </state>
       <state>
@@ -3397,15 +3397,15 @@
         </time>
         <position>
           <point>
-            <x>2.3545</x>
-            <y>2.4040</y>
+            <x>1.9211</x>
+            <y>2.0476</y>
           </point>
         </position>
         <orientation>
-          <exact>0.4644</exact>
+          <exact>0.7590</exact>
         </orientation>
         <velocity>
-          <exact>1.0168</exact>
+          <exact>0.9754</exact>
         </velocity>
       </state>
       <state>
@@ -3414,15 +3414,15 @@
         </time>
         <position>
           <point>
-            <x>2.4430</x>
-            <y>2.4533</y>
+            <x>1.9891</x>
+            <y>2.1190</y>
           </point>
         </position>
         <orientation>
-          <exact>0.5625</exact>
+          <exact>0.8173</exact>
         </orientation>
         <velocity>
-          <exact>1.0101</exact>
+          <exact>0.9875</exact>
         </velocity>
       </state>
       <state>
@@ -3431,15 +3431,15 @@
         </time>
         <position>
           <point>
-            <x>2.5254</x>
-            <y>2.5117</y>
+            <x>2.0562</x>
+            <y>2.1917</y>
           </point>
         </position>
         <orientation>
-          <exact>0.6660</exact>
+          <exact>0.7894</exact>
         </orientation>
         <velocity>
-          <exact>1.0136</exact>
+          <exact>0.9813</exact>
         </velocity>
       </state>
       <state>
@@ -3448,15 +3448,15 @@
         </time>
         <position>
           <point>
-            <x>2.6024</x>
-            <y>2.5785</y>
+            <x>2.1273</x>
+            <y>2.2583</y>
           </point>
         </position>
         <orientation>
-          <exact>0.7447</exact>
+          <exact>0.6834</exact>
         </orientation>
         <velocity>
-          <exact>1.0237</exact>
+          <exact>0.9651</exact>
         </velocity>
       </state>
       <state>
@@ -3465,15 +3465,15 @@
         </time>
         <position>
           <point>
-            <x>2.6759</x>
-            <y>2.6505</y>
+            <x>2.2059</x>
+            <y>2.3136</y>
           </point>
         </position>
         <orientation>
-          <exact>0.7781</exact>
+          <exact>0.5364</exact>
         </orientation>
         <velocity>
-          <exact>1.0300</exact>
+          <exact>0.9609</exact>
         </velocity>
       </state>
       <state>
@@ -3482,15 +3482,15 @@
         </time>
         <position>
           <point>
-            <x>2.7491</x>
-            <y>2.7231</y>
+            <x>2.2925</x>
+            <y>2.3565</y>
           </point>
         </position>
         <orientation>
-          <exact>0.7582</exact>
+          <exact>0.4073</exact>
         </orientation>
         <velocity>
-          <exact>1.0261</exact>
+          <exact>0.9746</exact>
         </velocity>
       </state>
       <state>
@@ -3499,15 +3499,15 @@
         </time>
         <position>
           <point>
-            <x>2.8249</x>
-            <y>2.7916</y>
+            <x>2.3848</x>
+            <y>2.3908</y>
           </point>
         </position>
         <orientation>
-          <exact>0.6896</exact>
+          <exact>0.3448</exact>
         </orientation>
         <velocity>
-          <exact>1.0160</exact>
+          <exact>0.9873</exact>
         </velocity>
       </state>
       <state>
@@ -3516,15 +3516,15 @@
         </time>
         <position>
           <point>
-            <x>2.9058</x>
-            <y>2.8524</y>
+            <x>2.4783</x>
+            <y>2.4233</y>
           </point>
         </position>
         <orientation>
-          <exact>0.5899</exact>
+          <exact>0.3684</exact>
         </orientation>
         <velocity>
-          <exact>1.0100</exact>
+          <exact>0.9820</exact>
         </velocity>
       </state>
       <state>
@@ -3533,15 +3533,15 @@
         </time>
         <position>
           <point>
-            <x>2.9928</x>
-            <y>2.9040</y>
+            <x>2.5681</x>
+            <y>2.4615</y>
           </point>
         </position>
         <orientation>
-          <exact>0.4874</exact>
+          <exact>0.4711</exact>
         </orientation>
         <velocity>
-          <exact>1.0143</exact>
+          <exact>0.9658</exact>
         </velocity>
       </state>
       <state>
@@ -3550,15 +3550,15 @@
         </time>
         <position>
           <point>
-            <x>3.0851</x>
-            <y>2.9474</y>
+            <x>2.6505</x>
+            <y>2.5110</y>
           </point>
         </position>
         <orientation>
-          <exact>0.4118</exact>
+          <exact>0.6173</exact>
         </orientation>
         <velocity>
-          <exact>1.0245</exact>
+          <exact>0.9606</exact>
         </velocity>
       </state>
       <state>
@@ -3567,15 +3567,15 @@
         </time>
         <position>
           <point>
-            <x>3.1806</x>
-            <y>2.9860</y>
+            <x>2.7247</x>
+            <y>2.5728</y>
           </point>
         </position>
         <orientation>
-          <exact>0.3828</exact>
+          <exact>0.7487</exact>
         </orientation>
         <velocity>
-          <exact>1.0300</exact>
+          <exact>0.9737</exact>
         </velocity>
       </state>
       <state>
@@ -3584,15 +3584,15 @@
         </time>
         <position>
           <point>
-            <x>3.2762</x>
-            <y>3.0244</y>
+            <x>2.7931</x>
+            <y>2.6435</y>
           </point>
         </position>
         <orientation>
-          <exact>0.4071</exact>
+          <exact>0.8153</exact>
         </orientation>
         <velocity>
-          <exact>1.0253</exact>
+          <exact>0.9870</exact>
         </velocity>
       </state>
       <state>
@@ -3601,15 +3601,15 @@
         </time>
         <position>
           <point>
-            <x>3.3689</x>
-            <y>3.0672</y>
+            <x>2.8601</x>
+            <y>2.7165</y>
           </point>
         </position>
         <orientation>
-          <exact>0.4791</exact>
+          <exact>0.7961</exact>
         </orientation>
         <velocity>
-          <exact>1.0152</exact>
+          <exact>0.9827</exact>
         </velocity>
       </state>
       <state>
@@ -3618,15 +3618,15 @@
         </time>
         <position>
           <point>
-            <x>3.4564</x>
-            <y>3.1180</y>
+            <x>2.9306</x>
+            <y>2.7840</y>
           </point>
         </position>
         <orientation>
-          <exact>0.5802</exact>
+          <exact>0.6969</exact>
         </orientation>
         <velocity>
-          <exact>1.0099</exact>
+          <exact>0.9665</exact>
         </velocity>
       </state>
       <state>
@@ -3635,15 +3635,15 @@
         </time>
         <position>
           <point>
-            <x>3.5378</x>
-            <y>3.1780</y>
+            <x>3.0083</x>
+            <y>2.8406</y>
           </point>
         </position>
         <orientation>
-          <exact>0.6814</exact>
+          <exact>0.5515</exact>
         </orientation>
         <velocity>
-          <exact>1.0151</exact>
+          <exact>0.9604</exact>
         </velocity>
       </state>
       <state>
@@ -3652,15 +3652,15 @@
         </time>
         <position>
           <point>
-            <x>3.6141</x>
-            <y>3.2459</y>
+            <x>3.0942</x>
+            <y>2.8847</y>
           </point>
         </position>
         <orientation>
-          <exact>0.7538</exact>
+          <exact>0.4180</exact>
         </orientation>
         <velocity>
-          <exact>1.0253</exact>
+          <exact>0.9728</exact>
         </velocity>
       </state>
       <state>
@@ -3669,15 +3669,15 @@
         </time>
         <position>
           <point>
-            <x>3.6873</x>
-            <y>3.3183</y>
+            <x>3.1861</x>
+            <y>2.9195</y>
           </point>
         </position>
         <orientation>
-          <exact>0.7785</exact>
+          <exact>0.3473</exact>
         </orientation>
         <velocity>
-          <exact>1.0300</exact>
+          <exact>0.9867</exact>
         </velocity>
       </state>
       <state>
@@ -3686,15 +3686,15 @@
         </time>
         <position>
           <point>
-            <x>3.7607</x>
-            <y>3.3906</y>
+            <x>3.2798</x>
+            <y>2.9518</y>
           </point>
         </position>
         <orientation>
-          <exact>0.7499</exact>
+          <exact>0.3620</exact>
         </orientation>
         <velocity>
-          <exact>1.0246</exact>
+          <exact>0.9834</exact>
         </velocity>
       </state>
       <state>
@@ -3703,15 +3703,15 @@
         </time>
         <position>
           <point>
-            <x>3.8373</x>
-            <y>3.4580</y>
+            <x>3.3701</x>
+            <y>2.9892</y>
           </point>
         </position>
         <orientation>
-          <exact>0.6745</exact>
+          <exact>0.4578</exact>
         </orientation>
         <velocity>
-          <exact>1.0144</exact>
+          <exact>0.9673</exact>
         </velocity>
       </state>
       <state>
@@ -3720,15 +3720,15 @@
         </time>
         <position>
           <point>
-            <x>3.9192</x>
-            <y>3.5173</y>
+            <x>3.4533</x>
+            <y>3.0374</y>
           </point>
         </position>
         <orientation>
-          <exact>0.5722</exact>
+          <exact>0.6021</exact>
         </orientation>
         <velocity>
-          <exact>1.0100</exact>
+          <exact>0.9602</exact>
         </velocity>
       </state>
       <state>
@@ -3737,15 +3737,15 @@
         </time>
         <position>
           <point>
-            <x>4.0071</x>
-            <y>3.5674</y>
+            <x>3.5283</x>
+            <y>3.0980</y>
           </point>
         </position>
         <orientation>
-          <exact>0.4723</exact>
+          <exact>0.7377</exact>
         </orientation>
         <velocity>
-          <exact>1.0159</exact>
+          <exact>0.9719</exact>
         </velocity>
       </state>
       <state>
@@ -3754,15 +3754,15 @@
         </time>
         <position>
           <point>
-            <x>4.1001</x>
-            <y>3.6097</y>
+            <x>3.5972</x>
+            <y>3.1681</y>
           </point>
         </position>
         <orientation>
-          <exact>0.4034</exact>
+          <exact>0.8123</exact>
         </orientation>
         <velocity>
-          <exact>1.0260</exact>
+          <exact>0.9863</exact>
         </velocity>
       </state>
       <state>
@@ -3771,15 +3771,15 @@
         </time>
         <position>
           <point>
-            <x>4.1958</x>
-            <y>3.6479</y>
+            <x>3.6640</x>
+            <y>3.2412</y>
           </point>
         </position>
         <orientation>
-          <exact>0.3831</exact>
+          <exact>0.8020</exact>
         </orientation>
         <velocity>
-          <exact>1.0300</exact>
+          <exact>0.9840</exact>
         </velocity>
       </state>
       <state>
@@ -3788,15 +3788,15 @@
         </time>
         <position>
           <point>
-            <x>4.2912</x>
-            <y>3.6867</y>
+            <x>3.7340</x>
+            <y>3.3096</y>
           </point>
         </position>
         <orientation>
-          <exact>0.4160</exact>
+          <exact>0.7099</exact>
         </orientation>
         <velocity>
-          <exact>1.0238</exact>
+          <exact>0.9680</exact>
         </velocity>
       </state>
       <state>
@@ -3805,15 +3805,15 @@
         </time>
         <position>
           <point>
-            <x>4.3831</x>
-            <y>3.7307</y>
+            <x>3.8109</x>
+            <y>3.3674</y>
           </point>
         </position>
         <orientation>
-          <exact>0.4945</exact>
+          <exact>0.5668</exact>
         </orientation>
         <velocity>
-          <exact>1.0137</exact>
+          <exact>0.9601</exact>
         </velocity>
       </state>
       <state>
@@ -3822,15 +3822,15 @@
         </time>
         <position>
           <point>
-            <x>4.4696</x>
-            <y>3.7830</y>
+            <x>3.8960</x>
+            <y>3.4127</y>
           </point>
         </position>
         <orientation>
-          <exact>0.5978</exact>
+          <exact>0.4293</exact>
         </orientation>
         <velocity>
-          <exact>1.0101</exact>
+          <exact>0.9711</exact>
         </velocity>
       </state>
       <state>
@@ -3839,15 +3839,15 @@
         </time>
         <position>
           <point>
-            <x>4.5501</x>
-            <y>3.8444</y>
+            <x>3.9875</x>
+            <y>3.4482</y>
           </point>
         </position>
         <orientation>
-          <exact>0.6961</exact>
+          <exact>0.3508</exact>
         </orientation>
         <velocity>
-          <exact>1.0167</exact>
+          <exact>0.9859</exact>
         </velocity>
       </state>
       <state>
@@ -3856,15 +3856,15 @@
         </time>
         <position>
           <point>
-            <x>4.6257</x>
-            <y>3.9134</y>
+            <x>4.0812</x>
+            <y>3.4805</y>
           </point>
         </position>
         <orientation>
-          <exact>0.7615</exact>
+          <exact>0.3566</exact>
         </orientation>
         <velocity>
-          <exact>1.0267</exact>
+          <exact>0.9846</exact>
         </velocity>
       </state>
       <state>
@@ -3873,15 +3873,15 @@
         </time>
         <position>
           <point>
-            <x>4.6987</x>
-            <y>3.9861</y>
+            <x>4.1720</x>
+            <y>3.5170</y>
           </point>
         </position>
         <orientation>
-          <exact>0.7774</exact>
+          <exact>0.4451</exact>
         </orientation>
         <velocity>
-          <exact>1.0298</exact>
+          <exact>0.9689</exact>
         </velocity>
       </state>
       <state>
@@ -3890,15 +3890,15 @@
         </time>
         <position>
           <point>
-            <x>4.7725</x>
-            <y>4.0579</y>
+            <x>4.2561</x>
+            <y>3.5639</y>
           </point>
         </position>
         <orientation>
-          <exact>0.7402</exact>
+          <exact>0.5868</exact>
         </orientation>
         <velocity>
-          <exact>1.0229</exact>
+          <exact>0.9600</exact>
         </velocity>
       </state>
       <state>
@@ -3907,15 +3907,15 @@
         </time>
         <position>
           <point>
-            <x>4.8498</x>
-            <y>4.1241</y>
+            <x>4.3319</x>
+            <y>3.6233</y>
           </point>
         </position>
         <orientation>
-          <exact>0.6587</exact>
+          <exact>0.7260</exact>
         </orientation>
         <velocity>
-          <exact>1.0130</exact>
+          <exact>0.9702</exact>
         </velocity>
       </state>
       <state>
@@ -3924,15 +3924,15 @@
         </time>
         <position>
           <point>
-            <x>4.9327</x>
-            <y>4.1819</y>
+            <x>4.4012</x>
+            <y>3.6927</y>
           </point>
         </position>
         <orientation>
-          <exact>0.5546</exact>
+          <exact>0.8084</exact>
         </orientation>
         <velocity>
-          <exact>1.0103</exact>
+          <exact>0.9854</exact>
         </velocity>
       </state>
       <state>
@@ -3941,15 +3941,15 @@
         </time>
         <position>
           <point>
-            <x>5.0216</x>
-            <y>4.2305</y>
+            <x>4.4680</x>
+            <y>3.7659</y>
           </point>
         </position>
         <orientation>
-          <exact>0.4581</exact>
+          <exact>0.8071</exact>
         </orientation>
         <velocity>
-          <exact>1.0176</exact>
+          <exact>0.9851</exact>
         </velocity>
       </state>
       <state>
@@ -3958,15 +3958,15 @@
         </time>
         <position>
           <point>
-            <x>5.1152</x>
-            <y>4.2719</y>
+            <x>4.5374</x>
+            <y>3.8351</y>
           </point>
         </position>
         <orientation>
-          <exact>0.3964</exact>
+          <exact>0.7223</exact>
         </orientation>
         <velocity>
-          <exact>1.0273</exact>
+          <exact>0.9697</exact>
         </velocity>
       </state>
       <state>
@@ -3975,15 +3975,15 @@
         </time>
         <position>
           <point>
-            <x>5.2111</x>
-            <y>4.3099</y>
+            <x>4.6135</x>
+            <y>3.8941</y>
           </point>
         </position>
         <orientation>
-          <exact>0.3849</exact>
+          <exact>0.5821</exact>
         </orientation>
         <velocity>
-          <exact>1.0296</exact>
+          <exact>0.9600</exact>
         </velocity>
       </state>
       <state>
@@ -3992,15 +3992,15 @@
         </time>
         <position>
           <point>
-            <x>5.3061</x>
-            <y>4.3493</y>
+            <x>4.6978</x>
+            <y>3.9406</y>
           </point>
         </position>
         <orientation>
-          <exact>0.4263</exact>
+          <exact>0.4413</exact>
         </orientation>
         <velocity>
-          <exact>1.0221</exact>
+          <exact>0.9694</exact>
         </velocity>
       </state>
       <state>
@@ -4009,15 +4009,15 @@
         </time>
         <position>
           <point>
-            <x>5.3972</x>
-            <y>4.3944</y>
+            <x>4.7888</x>
+            <y>3.9769</y>
           </point>
         </position>
         <orientation>
-          <exact>0.5107</exact>
+          <exact>0.3551</exact>
         </orientation>
         <velocity>
-          <exact>1.0124</exact>
+          <exact>0.9849</exact>
         </velocity>
       </state>
       <state>
@@ -4026,15 +4026,15 @@
         </time>
         <position>
           <point>
-            <x>5.4827</x>
-            <y>4.4482</y>
+            <x>4.8825</x>
+            <y>4.0091</y>
           </point>
         </position>
         <orientation>
-          <exact>0.6153</exact>
+          <exact>0.3520</exact>
         </orientation>
         <velocity>
-          <exact>1.0105</exact>
+          <exact>0.9856</exact>
         </velocity>
       </state>
       <state>
@@ -4043,15 +4043,15 @@
         </time>
         <position>
           <point>
-            <x>5.5623</x>
-            <y>4.5111</y>
+            <x>4.9739</x>
+            <y>4.0449</y>
           </point>
         </position>
         <orientation>
-          <exact>0.7098</exact>
+          <exact>0.4329</exact>
         </orientation>
         <velocity>
-          <exact>1.0184</exact>
+          <exact>0.9705</exact>
         </velocity>
       </state>
       <state>
@@ -4060,15 +4060,15 @@
         </time>
         <position>
           <point>
-            <x>5.6372</x>
-            <y>4.5810</y>
+            <x>5.0587</x>
+            <y>4.0906</y>
           </point>
         </position>
         <orientation>
-          <exact>0.7678</exact>
+          <exact>0.5715</exact>
         </orientation>
         <velocity>
-          <exact>1.0279</exact>
+          <exact>0.9600</exact>
         </velocity>
       </state>
       <state>
@@ -4077,15 +4077,15 @@
         </time>
         <position>
           <point>
-            <x>5.7102</x>
-            <y>4.6539</y>
+            <x>5.1354</x>
+            <y>4.1488</y>
           </point>
         </position>
         <orientation>
-          <exact>0.7748</exact>
+          <exact>0.7138</exact>
         </orientation>
         <velocity>
-          <exact>1.0293</exact>
+          <exact>0.9685</exact>
         </velocity>
       </state>
       <state>
@@ -4094,15 +4094,15 @@
         </time>
         <position>
           <point>
-            <x>5.7843</x>
-            <y>4.7250</y>
+            <x>5.2051</x>
+            <y>4.2174</y>
           </point>
         </position>
         <orientation>
-          <exact>0.7293</exact>
+          <exact>0.8037</exact>
         </orientation>
         <velocity>
-          <exact>1.0212</exact>
+          <exact>0.9844</exact>
         </velocity>
       </state>
       <state>
@@ -4111,15 +4111,15 @@
         </time>
         <position>
           <point>
-            <x>5.8625</x>
-            <y>4.7900</y>
+            <x>5.2720</x>
+            <y>4.2905</y>
           </point>
         </position>
         <orientation>
-          <exact>0.6423</exact>
+          <exact>0.8112</exact>
         </orientation>
         <velocity>
-          <exact>1.0119</exact>
+          <exact>0.9861</exact>
         </velocity>
       </state>
       <state>
@@ -4128,15 +4128,15 @@
         </time>
         <position>
           <point>
-            <x>5.9464</x>
-            <y>4.8463</y>
+            <x>5.3409</x>
+            <y>4.3604</y>
           </point>
         </position>
         <orientation>
-          <exact>0.5372</exact>
+          <exact>0.7341</exact>
         </orientation>
         <velocity>
-          <exact>1.0109</exact>
+          <exact>0.9714</exact>
         </velocity>
       </state>
       <state>
@@ -4145,15 +4145,15 @@
         </time>
         <position>
           <point>
-            <x>6.0362</x>
-            <y>4.8935</y>
+            <x>5.4162</x>
+            <y>4.4207</y>
           </point>
         </position>
         <orientation>
-          <exact>0.4449</exact>
+          <exact>0.5974</exact>
         </orientation>
         <velocity>
-          <exact>1.0193</exact>
+          <exact>0.9601</exact>
         </velocity>
       </state>
       <state>
@@ -4162,15 +4162,15 @@
         </time>
         <position>
           <point>
-            <x>6.1304</x>
-            <y>4.9340</y>
+            <x>5.4997</x>
+            <y>4.4684</y>
           </point>
         </position>
         <orientation>
-          <exact>0.3908</exact>
+          <exact>0.4538</exact>
         </orientation>
         <velocity>
-          <exact>1.0284</exact>
+          <exact>0.9677</exact>
         </velocity>
       </state>
       <state>
@@ -4179,15 +4179,15 @@
         </time>
         <position>
           <point>
-            <x>6.2263</x>
-            <y>4.9719</y>
+            <x>5.5902</x>
+            <y>4.5055</y>
           </point>
         </position>
         <orientation>
-          <exact>0.3882</exact>
+          <exact>0.3603</exact>
         </orientation>
         <velocity>
-          <exact>1.0289</exact>
+          <exact>0.9838</exact>
         </velocity>
       </state>
       <state>
@@ -4196,15 +4196,15 @@
         </time>
         <position>
           <point>
-            <x>6.3208</x>
-            <y>5.0119</y>
+            <x>5.6838</x>
+            <y>4.5378</y>
           </point>
         </position>
         <orientation>
-          <exact>0.4378</exact>
+          <exact>0.3483</exact>
         </orientation>
         <velocity>
-          <exact>1.0203</exact>
+          <exact>0.9865</exact>
         </velocity>
       </state>
       <state>
@@ -4213,15 +4213,15 @@
         </time>
         <position>
           <point>
-            <x>6.4112</x>
-            <y>5.0584</y>
+            <x>5.7757</x>
+            <y>4.5729</y>
           </point>
         </position>
         <orientation>
-          <exact>0.5274</exact>
+          <exact>0.4214</exact>
         </orientation>
         <velocity>
-          <exact>1.0114</exact>
+          <exact>0.9723</exact>
         </velocity>
       </state>
       <state>
@@ -4230,15 +4230,15 @@
         </time>
         <position>
           <point>
-            <x>6.4956</x>
-            <y>5.1137</y>
+            <x>5.8613</x>
+            <y>4.6174</y>
           </point>
         </position>
         <orientation>
-          <exact>0.6325</exact>
+          <exact>0.5562</exact>
         </orientation>
         <velocity>
-          <exact>1.0113</exact>
+          <exact>0.9603</exact>
         </velocity>
       </state>
       <state>
@@ -4247,15 +4247,15 @@
         </time>
         <position>
           <point>
-            <x>6.5743</x>
-            <y>5.1780</y>
+            <x>5.9388</x>
+            <y>4.6743</y>
           </point>
         </position>
         <orientation>
-          <exact>0.7225</exact>
+          <exact>0.7009</exact>
         </orientation>
         <velocity>
-          <exact>1.0202</exact>
+          <exact>0.9670</exact>
         </velocity>
       </state>
       <state>
@@ -4264,15 +4264,15 @@
         </time>
         <position>
           <point>
-            <x>6.6487</x>
-            <y>5.2487</y>
+            <x>6.0091</x>
+            <y>4.7421</y>
           </point>
         </position>
         <orientation>
-          <exact>0.7727</exact>
+          <exact>0.7981</exact>
         </orientation>
         <velocity>
-          <exact>1.0289</exact>
+          <exact>0.9831</exact>
         </velocity>
       </state>
       <state>
@@ -4281,15 +4281,15 @@
         </time>
         <position>
           <point>
-            <x>6.7216</x>
-            <y>5.3216</y>
+            <x>6.0760</x>
+            <y>4.8151</y>
           </point>
         </position>
         <orientation>
-          <exact>0.7708</exact>
+          <exact>0.8145</exact>
         </orientation>
         <velocity>
-          <exact>1.0285</exact>
+          <exact>0.9868</exact>
         </velocity>
       </state>
       <state>
@@ -4298,15 +4298,15 @@
         </time>
         <position>
           <point>
-            <x>6.7963</x>
-            <y>5.3920</y>
+            <x>6.1445</x>
+            <y>4.8857</y>
           </point>
         </position>
         <orientation>
-          <exact>0.7173</exact>
+          <exact>0.7453</exact>
         </orientation>
         <velocity>
-          <exact>1.0194</exact>
+          <exact>0.9731</exact>
         </velocity>
       </state>
       <state>
@@ -4315,15 +4315,15 @@
         </time>
         <position>
           <point>
-            <x>6.8753</x>
-            <y>5.4557</y>
+            <x>6.2190</x>
+            <y>4.9471</y>
           </point>
         </position>
         <orientation>
-          <exact>0.6253</exact>
+          <exact>0.6126</exact>
         </orientation>
         <velocity>
-          <exact>1.0109</exact>
+          <exact>0.9605</exact>
         </velocity>
       </state>
       <state>
@@ -4332,15 +4332,15 @@
         </time>
         <position>
           <point>
-            <x>6.9602</x>
-            <y>5.5104</y>
+            <x>6.3017</x>
+            <y>4.9961</y>
           </point>
         </position>
         <orientation>
-          <exact>0.5202</exact>
+          <exact>0.4669</exact>
         </orientation>
         <velocity>
-          <exact>1.0118</exact>
+          <exact>0.9662</exact>
         </velocity>
       </state>
       <state>
@@ -4349,15 +4349,15 @@
         </time>
         <position>
           <point>
-            <x>7.0509</x>
-            <y>5.5563</y>
+            <x>6.3916</x>
+            <y>5.0341</y>
           </point>
         </position>
         <orientation>
-          <exact>0.4328</exact>
+          <exact>0.3663</exact>
         </orientation>
         <velocity>
-          <exact>1.0211</exact>
+          <exact>0.9824</exact>
         </velocity>
       </state>
       <state>
@@ -4366,15 +4366,15 @@
         </time>
         <position>
           <point>
-            <x>7.1456</x>
-            <y>5.5960</y>
+            <x>6.4852</x>
+            <y>5.0665</y>
           </point>
         </position>
         <orientation>
-          <exact>0.3867</exact>
+          <exact>0.3455</exact>
         </orientation>
         <velocity>
-          <exact>1.0292</exact>
+          <exact>0.9871</exact>
         </velocity>
       </state>
       <state>
@@ -4383,15 +4383,15 @@
         </time>
         <position>
           <point>
-            <x>7.2415</x>
-            <y>5.6339</y>
+            <x>6.5774</x>
+            <y>5.1010</y>
           </point>
         </position>
         <orientation>
-          <exact>0.3930</exact>
+          <exact>0.4105</exact>
         </orientation>
         <velocity>
-          <exact>1.0280</exact>
+          <exact>0.9740</exact>
         </velocity>
       </state>
       <state>
@@ -4400,15 +4400,15 @@
         </time>
         <position>
           <point>
-            <x>7.3355</x>
-            <y>5.6748</y>
+            <x>6.6638</x>
+            <y>5.1443</y>
           </point>
         </position>
         <orientation>
-          <exact>0.4504</exact>
+          <exact>0.5410</exact>
         </orientation>
         <velocity>
-          <exact>1.0186</exact>
+          <exact>0.9607</exact>
         </velocity>
       </state>
       <state>
@@ -4417,15 +4417,15 @@
         </time>
         <position>
           <point>
-            <x>7.4249</x>
-            <y>5.7226</y>
+            <x>6.7421</x>
+            <y>5.2000</y>
           </point>
         </position>
         <orientation>
-          <exact>0.5446</exact>
+          <exact>0.6876</exact>
         </orientation>
         <velocity>
-          <exact>1.0106</exact>
+          <exact>0.9655</exact>
         </velocity>
       </state>
       <state>
@@ -4434,15 +4434,15 @@
         </time>
         <position>
           <point>
-            <x>7.5084</x>
-            <y>5.7795</y>
+            <x>6.8130</x>
+            <y>5.2669</y>
           </point>
         </position>
         <orientation>
-          <exact>0.6493</exact>
+          <exact>0.7916</exact>
         </orientation>
         <velocity>
-          <exact>1.0123</exact>
+          <exact>0.9817</exact>
         </velocity>
       </state>
       <state>
@@ -4451,15 +4451,15 @@
         </time>
         <position>
           <point>
-            <x>7.5862</x>
-            <y>5.8451</y>
+            <x>6.8801</x>
+            <y>5.3397</y>
           </point>
         </position>
         <orientation>
-          <exact>0.7341</exact>
+          <exact>0.8168</exact>
         </orientation>
         <velocity>
-          <exact>1.0220</exact>
+          <exact>0.9874</exact>
         </velocity>
       </state>
       <state>
@@ -4468,15 +4468,15 @@
         </time>
         <position>
           <point>
-            <x>7.6601</x>
-            <y>5.9165</y>
+            <x>6.9482</x>
+            <y>5.4108</y>
           </point>
         </position>
         <orientation>
-          <exact>0.7761</exact>
+          <exact>0.7559</exact>
         </orientation>
         <velocity>
-          <exact>1.0295</exact>
+          <exact>0.9749</exact>
         </velocity>
       </state>
       <state>
@@ -4485,15 +4485,15 @@
         </time>
         <position>
           <point>
-            <x>7.7331</x>
-            <y>5.9893</y>
+            <x>7.0219</x>
+            <y>5.4734</y>
           </point>
         </position>
         <orientation>
-          <exact>0.7653</exact>
+          <exact>0.6277</exact>
         </orientation>
         <velocity>
-          <exact>1.0274</exact>
+          <exact>0.9610</exact>
         </velocity>
       </state>
       <state>
@@ -4502,15 +4502,15 @@
         </time>
         <position>
           <point>
-            <x>7.8083</x>
-            <y>6.0588</y>
+            <x>7.1038</x>
+            <y>5.5237</y>
           </point>
         </position>
         <orientation>
-          <exact>0.7461</exact>
+          <exact>0.5512</exact>
         </orientation>
         <velocity>
-          <exact>1.0239</exact>
+          <exact>0.9604</exact>
         </velocity>
       </state>
     </trajectory>
@@ -4528,15 +4528,15 @@
       </time>
       <position>
         <point>
-          <x>-3.7906</x>
-          <y>-3.0362</y>
+          <x>-20.0836</x>
+          <y>-15.8031</y>
         </point>
       </position>
       <orientation>
-        <exact>-2.8698</exact>
+        <exact>0.5145</exact>
       </orientation>
       <velocity>
-        <exact>0.7053</exact>
+        <exact>1.1936</exact>
       </velocity>
       <acceleration>
         <exact>0.0</exact>
@@ -4555,15 +4555,15 @@
         </time>
         <position>
           <point>
-            <x>-3.8585</x>
-            <y>-3.0551</y>
+            <x>-19.9797</x>
+            <y>-15.7443</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.8664</exact>
+          <exact>0.5106</exact>
         </orientation>
         <velocity>
-          <exact>0.7177</exact>
+          <exact>1.1946</exact>
         </velocity>
       </state>
       <state>
@@ -4572,15 +4572,15 @@
         </time>
         <position>
           <point>
-            <x>-3.9288</x>
-            <y>-3.0752</y>
+            <x>-19.8752</x>
+            <y>-15.6863</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.8068</exact>
+          <exact>0.5356</exact>
         </orientation>
         <velocity>
-          <exact>0.7173</exact>
+          <exact>1.1892</exact>
         </velocity>
       </state>
       <state>
@@ -4589,15 +4589,15 @@
         </time>
         <position>
           <point>
-            <x>-3.9941</x>
-            <y>-3.1023</y>
+            <x>-19.7752</x>
+            <y>-15.6229</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.6466</exact>
+          <exact>0.6179</exact>
         </orientation>
         <velocity>
-          <exact>0.6947</exact>
+          <exact>1.1771</exact>
         </velocity>
       </state>
       <state>
@@ -4606,15 +4606,15 @@
         </time>
         <position>
           <point>
-            <x>-4.0510</x>
-            <y>-3.1412</y>
+            <x>-19.6833</x>
+            <y>-15.5499</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.4350</exact>
+          <exact>0.7300</exact>
         </orientation>
         <velocity>
-          <exact>0.6930</exact>
+          <exact>1.1737</exact>
         </velocity>
       </state>
       <state>
@@ -4623,15 +4623,15 @@
         </time>
         <position>
           <point>
-            <x>-4.0995</x>
-            <y>-3.1922</y>
+            <x>-19.6003</x>
+            <y>-15.4664</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.2652</exact>
+          <exact>0.8311</exact>
         </orientation>
         <velocity>
-          <exact>0.7147</exact>
+          <exact>1.1833</exact>
         </velocity>
       </state>
       <state>
@@ -4640,15 +4640,15 @@
         </time>
         <position>
           <point>
-            <x>-4.1425</x>
-            <y>-3.2510</y>
+            <x>-19.5238</x>
+            <y>-15.3751</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.1998</exact>
+          <exact>0.8856</exact>
         </orientation>
         <velocity>
-          <exact>0.7292</exact>
+          <exact>1.1937</exact>
         </velocity>
       </state>
       <state>
@@ -4657,15 +4657,15 @@
         </time>
         <position>
           <point>
-            <x>-4.1853</x>
-            <y>-3.3102</y>
+            <x>-19.4492</x>
+            <y>-15.2815</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.2549</exact>
+          <exact>0.8765</exact>
         </orientation>
         <velocity>
-          <exact>0.7168</exact>
+          <exact>1.1917</exact>
         </velocity>
       </state>
       <state>
@@ -4674,15 +4674,15 @@
         </time>
         <position>
           <point>
-            <x>-4.2331</x>
-            <y>-3.3621</y>
+            <x>-19.3713</x>
+            <y>-15.1919</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.4173</exact>
+          <exact>0.8064</exact>
         </orientation>
         <velocity>
-          <exact>0.6943</exact>
+          <exact>1.1798</exact>
         </velocity>
       </state>
       <state>
@@ -4691,15 +4691,15 @@
         </time>
         <position>
           <point>
-            <x>-4.2893</x>
-            <y>-3.4022</y>
+            <x>-19.2859</x>
+            <y>-15.1112</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.6289</exact>
+          <exact>0.6981</exact>
         </orientation>
         <velocity>
-          <exact>0.6933</exact>
+          <exact>1.1732</exact>
         </velocity>
       </state>
       <state>
@@ -4708,15 +4708,15 @@
         </time>
         <position>
           <point>
-            <x>-4.3540</x>
-            <y>-3.4301</y>
+            <x>-19.1915</x>
+            <y>-15.0411</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.7967</exact>
+          <exact>0.5905</exact>
         </orientation>
         <velocity>
-          <exact>0.7153</exact>
+          <exact>1.1802</exact>
         </velocity>
       </state>
       <state>
@@ -4725,15 +4725,15 @@
         </time>
         <position>
           <point>
-            <x>-4.4239</x>
-            <y>-3.4505</y>
+            <x>-19.0898</x>
+            <y>-14.9797</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.8592</exact>
+          <exact>0.5222</exact>
         </orientation>
         <velocity>
-          <exact>0.7292</exact>
+          <exact>1.1920</exact>
         </velocity>
       </state>
       <state>
@@ -4742,15 +4742,15 @@
         </time>
         <position>
           <point>
-            <x>-4.4940</x>
-            <y>-3.4708</y>
+            <x>-18.9849</x>
+            <y>-14.9222</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.8012</exact>
+          <exact>0.5153</exact>
         </orientation>
         <velocity>
-          <exact>0.7162</exact>
+          <exact>1.1935</exact>
         </velocity>
       </state>
       <state>
@@ -4759,15 +4759,15 @@
         </time>
         <position>
           <point>
-            <x>-4.5590</x>
-            <y>-3.4984</y>
+            <x>-18.8821</x>
+            <y>-14.8621</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.6367</exact>
+          <exact>0.5717</exact>
         </orientation>
         <velocity>
-          <exact>0.6939</exact>
+          <exact>1.1829</exact>
         </velocity>
       </state>
       <state>
@@ -4776,15 +4776,15 @@
         </time>
         <position>
           <point>
-            <x>-4.6155</x>
-            <y>-3.5379</y>
+            <x>-18.7859</x>
+            <y>-14.7941</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.4229</exact>
+          <exact>0.6738</exact>
         </orientation>
         <velocity>
-          <exact>0.6828</exact>
+          <exact>1.1736</exact>
         </velocity>
       </state>
       <state>
@@ -4793,15 +4793,15 @@
         </time>
         <position>
           <point>
-            <x>-4.6618</x>
-            <y>-3.5883</y>
+            <x>-18.6987</x>
+            <y>-14.7156</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.2515</exact>
+          <exact>0.7855</exact>
         </orientation>
         <velocity>
-          <exact>0.7052</exact>
+          <exact>1.1775</exact>
         </velocity>
       </state>
       <state>
@@ -4810,15 +4810,15 @@
         </time>
         <position>
           <point>
-            <x>-4.7043</x>
-            <y>-3.6475</y>
+            <x>-18.6194</x>
+            <y>-14.6276</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.1934</exact>
+          <exact>0.8663</exact>
         </orientation>
         <velocity>
-          <exact>0.7292</exact>
+          <exact>1.1896</exact>
         </velocity>
       </state>
       <state>
@@ -4827,15 +4827,15 @@
         </time>
         <position>
           <point>
-            <x>-4.7468</x>
-            <y>-3.7067</y>
+            <x>-18.5446</x>
+            <y>-14.5343</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.2543</exact>
+          <exact>0.8892</exact>
         </orientation>
         <velocity>
-          <exact>0.7156</exact>
+          <exact>1.1945</exact>
         </velocity>
       </state>
       <state>
@@ -4844,15 +4844,15 @@
         </time>
         <position>
           <point>
-            <x>-4.7947</x>
-            <y>-3.7585</y>
+            <x>-18.4689</x>
+            <y>-14.4420</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.4209</exact>
+          <exact>0.8474</exact>
         </orientation>
         <velocity>
-          <exact>0.6935</exact>
+          <exact>1.1860</exact>
         </velocity>
       </state>
       <state>
@@ -4861,15 +4861,15 @@
         </time>
         <position>
           <point>
-            <x>-4.8511</x>
-            <y>-3.7983</y>
+            <x>-18.3876</x>
+            <y>-14.3565</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.6326</exact>
+          <exact>0.7537</exact>
         </orientation>
         <velocity>
-          <exact>0.6941</exact>
+          <exact>1.1749</exact>
         </velocity>
       </state>
       <state>
@@ -4878,15 +4878,15 @@
         </time>
         <position>
           <point>
-            <x>-4.9159</x>
-            <y>-3.8261</y>
+            <x>-18.2976</x>
+            <y>-14.2812</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.7962</exact>
+          <exact>0.6404</exact>
         </orientation>
         <velocity>
-          <exact>0.7164</exact>
+          <exact>1.1753</exact>
         </velocity>
       </state>
       <state>
@@ -4895,15 +4895,15 @@
         </time>
         <position>
           <point>
-            <x>-4.9859</x>
-            <y>-3.8468</y>
+            <x>-18.1991</x>
+            <y>-14.2160</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.8528</exact>
+          <exact>0.5489</exact>
         </orientation>
         <velocity>
-          <exact>0.7292</exact>
+          <exact>1.1867</exact>
         </velocity>
       </state>
       <state>
@@ -4912,15 +4912,15 @@
         </time>
         <position>
           <point>
-            <x>-5.0557</x>
-            <y>-3.8677</y>
+            <x>-18.0951</x>
+            <y>-14.1574</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.7891</exact>
+          <exact>0.5104</exact>
         </orientation>
         <velocity>
-          <exact>0.7150</exact>
+          <exact>1.1946</exact>
         </velocity>
       </state>
       <state>
@@ -4929,15 +4929,15 @@
         </time>
         <position>
           <point>
-            <x>-5.1201</x>
-            <y>-3.8962</y>
+            <x>-17.9906</x>
+            <y>-14.0993</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.6204</exact>
+          <exact>0.5368</exact>
         </orientation>
         <velocity>
-          <exact>0.6932</exact>
+          <exact>1.1890</exact>
         </velocity>
       </state>
       <state>
@@ -4946,15 +4946,15 @@
         </time>
         <position>
           <point>
-            <x>-5.1760</x>
-            <y>-3.9367</y>
+            <x>-17.8908</x>
+            <y>-14.0357</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.4088</exact>
+          <exact>0.6201</exact>
         </orientation>
         <velocity>
-          <exact>0.6944</exact>
+          <exact>1.1769</exact>
         </velocity>
       </state>
       <state>
@@ -4963,15 +4963,15 @@
         </time>
         <position>
           <point>
-            <x>-5.2234</x>
-            <y>-3.9891</y>
+            <x>-17.7991</x>
+            <y>-13.9625</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.2474</exact>
+          <exact>0.7323</exact>
         </orientation>
         <velocity>
-          <exact>0.7170</exact>
+          <exact>1.1738</exact>
         </velocity>
       </state>
       <state>
@@ -4980,15 +4980,15 @@
         </time>
         <position>
           <point>
-            <x>-5.2658</x>
-            <y>-4.0485</y>
+            <x>-17.7162</x>
+            <y>-13.8788</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.1936</exact>
+          <exact>0.8328</exact>
         </orientation>
         <velocity>
-          <exact>0.7291</exact>
+          <exact>1.1836</exact>
         </velocity>
       </state>
       <state>
@@ -4997,15 +4997,15 @@
         </time>
         <position>
           <point>
-            <x>-5.3085</x>
-            <y>-4.1075</y>
+            <x>-17.6398</x>
+            <y>-13.7874</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.2603</exact>
+          <exact>0.8861</exact>
         </orientation>
         <velocity>
-          <exact>0.7145</exact>
+          <exact>1.1938</exact>
         </velocity>
       </state>
       <state>
@@ -5014,15 +5014,15 @@
         </time>
         <position>
           <point>
-            <x>-5.3567</x>
-            <y>-4.1588</y>
+            <x>-17.5652</x>
+            <y>-13.6938</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.4309</exact>
+          <exact>0.8756</exact>
         </orientation>
         <velocity>
-          <exact>0.6928</exact>
+          <exact>1.1915</exact>
         </velocity>
       </state>
       <state>
@@ -5031,15 +5031,15 @@
         </time>
         <position>
           <point>
-            <x>-5.4135</x>
-            <y>-4.1979</y>
+            <x>-17.4872</x>
+            <y>-13.6044</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.6416</exact>
+          <exact>0.8044</exact>
         </orientation>
         <velocity>
-          <exact>0.6822</exact>
+          <exact>1.1796</exact>
         </velocity>
       </state>
       <state>
@@ -5048,15 +5048,15 @@
         </time>
         <position>
           <point>
-            <x>-5.4764</x>
-            <y>-4.2242</y>
+            <x>-17.4016</x>
+            <y>-13.5238</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.8005</exact>
+          <exact>0.6957</exact>
         </orientation>
         <velocity>
-          <exact>0.7052</exact>
+          <exact>1.1732</exact>
         </velocity>
       </state>
       <state>
@@ -5065,15 +5065,15 @@
         </time>
         <position>
           <point>
-            <x>-5.5464</x>
-            <y>-4.2451</y>
+            <x>-17.3070</x>
+            <y>-13.4540</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.8462</exact>
+          <exact>0.5886</exact>
         </orientation>
         <velocity>
-          <exact>0.7291</exact>
+          <exact>1.1805</exact>
         </velocity>
       </state>
       <state>
@@ -5082,15 +5082,15 @@
         </time>
         <position>
           <point>
-            <x>-5.6159</x>
-            <y>-4.2666</y>
+            <x>-17.2052</x>
+            <y>-13.3927</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.7767</exact>
+          <exact>0.5214</exact>
         </orientation>
         <velocity>
-          <exact>0.7139</exact>
+          <exact>1.1921</exact>
         </velocity>
       </state>
       <state>
@@ -5099,15 +5099,15 @@
         </time>
         <position>
           <point>
-            <x>-5.6798</x>
-            <y>-4.2960</y>
+            <x>-17.1003</x>
+            <y>-13.3352</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.6040</exact>
+          <exact>0.5158</exact>
         </orientation>
         <velocity>
-          <exact>0.6925</exact>
+          <exact>1.1934</exact>
         </velocity>
       </state>
       <state>
@@ -5116,15 +5116,15 @@
         </time>
         <position>
           <point>
-            <x>-5.7349</x>
-            <y>-4.3375</y>
+            <x>-16.9976</x>
+            <y>-13.2750</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.3928</exact>
+          <exact>0.5735</exact>
         </orientation>
         <velocity>
-          <exact>0.6953</exact>
+          <exact>1.1826</exact>
         </velocity>
       </state>
       <state>
@@ -5133,15 +5133,15 @@
         </time>
         <position>
           <point>
-            <x>-5.7817</x>
-            <y>-4.3907</y>
+            <x>-16.9016</x>
+            <y>-13.2068</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.2357</exact>
+          <exact>0.6762</exact>
         </orientation>
         <velocity>
-          <exact>0.7181</exact>
+          <exact>1.1735</exact>
         </velocity>
       </state>
       <state>
@@ -5150,15 +5150,15 @@
         </time>
         <position>
           <point>
-            <x>-5.8236</x>
-            <y>-4.4506</y>
+            <x>-16.8145</x>
+            <y>-13.1281</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.1878</exact>
+          <exact>0.7877</exact>
         </orientation>
         <velocity>
-          <exact>0.7290</exact>
+          <exact>1.1777</exact>
         </velocity>
       </state>
       <state>
@@ -5167,15 +5167,15 @@
         </time>
         <position>
           <point>
-            <x>-5.8660</x>
-            <y>-4.5096</y>
+            <x>-16.7354</x>
+            <y>-13.0399</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.2602</exact>
+          <exact>0.8674</exact>
         </orientation>
         <velocity>
-          <exact>0.7133</exact>
+          <exact>1.1898</exact>
         </velocity>
       </state>
       <state>
@@ -5184,15 +5184,15 @@
         </time>
         <position>
           <point>
-            <x>-5.9143</x>
-            <y>-4.5606</y>
+            <x>-16.6606</x>
+            <y>-12.9466</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.4348</exact>
+          <exact>0.8890</exact>
         </orientation>
         <velocity>
-          <exact>0.6922</exact>
+          <exact>1.1944</exact>
         </velocity>
       </state>
       <state>
@@ -5201,15 +5201,15 @@
         </time>
         <position>
           <point>
-            <x>-5.9713</x>
-            <y>-4.5995</y>
+            <x>-16.5849</x>
+            <y>-12.8544</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.6458</exact>
+          <exact>0.8459</exact>
         </orientation>
         <velocity>
-          <exact>0.6957</exact>
+          <exact>1.1858</exact>
         </velocity>
       </state>
       <state>
@@ -5218,15 +5218,15 @@
         </time>
         <position>
           <point>
-            <x>-6.0367</x>
-            <y>-4.6268</y>
+            <x>-16.5034</x>
+            <y>-12.7691</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.8006</exact>
+          <exact>0.7514</exact>
         </orientation>
         <velocity>
-          <exact>0.7186</exact>
+          <exact>1.1747</exact>
         </velocity>
       </state>
       <state>
@@ -5235,15 +5235,15 @@
         </time>
         <position>
           <point>
-            <x>-6.1068</x>
-            <y>-4.6476</y>
+            <x>-16.4132</x>
+            <y>-12.6940</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.8456</exact>
+          <exact>0.6382</exact>
         </orientation>
         <velocity>
-          <exact>0.7289</exact>
+          <exact>1.1754</exact>
         </velocity>
       </state>
       <state>
@@ -5252,15 +5252,15 @@
         </time>
         <position>
           <point>
-            <x>-6.1762</x>
-            <y>-4.6693</y>
+            <x>-16.3146</x>
+            <y>-12.6290</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.7704</exact>
+          <exact>0.5475</exact>
         </orientation>
         <velocity>
-          <exact>0.7127</exact>
+          <exact>1.1870</exact>
         </velocity>
       </state>
       <state>
@@ -5269,15 +5269,15 @@
         </time>
         <position>
           <point>
-            <x>-6.2396</x>
-            <y>-4.6993</y>
+            <x>-16.2105</x>
+            <y>-12.5704</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.5926</exact>
+          <exact>0.5103</exact>
         </orientation>
         <velocity>
-          <exact>0.6813</exact>
+          <exact>1.1946</exact>
         </velocity>
       </state>
       <state>
@@ -5286,15 +5286,15 @@
         </time>
         <position>
           <point>
-            <x>-6.2924</x>
-            <y>-4.7404</y>
+            <x>-16.1061</x>
+            <y>-12.5123</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.3754</exact>
+          <exact>0.5380</exact>
         </orientation>
         <velocity>
-          <exact>0.6856</exact>
+          <exact>1.1887</exact>
         </velocity>
       </state>
       <state>
@@ -5303,15 +5303,15 @@
         </time>
         <position>
           <point>
-            <x>-6.3385</x>
-            <y>-4.7944</y>
+            <x>-16.0063</x>
+            <y>-12.4486</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.2243</exact>
+          <exact>0.6222</exact>
         </orientation>
         <velocity>
-          <exact>0.7192</exact>
+          <exact>1.1767</exact>
         </velocity>
       </state>
       <state>
@@ -5320,15 +5320,15 @@
         </time>
         <position>
           <point>
-            <x>-6.3799</x>
-            <y>-4.8546</y>
+            <x>-15.9148</x>
+            <y>-12.3751</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.1823</exact>
+          <exact>0.7347</exact>
         </orientation>
         <velocity>
-          <exact>0.7288</exact>
+          <exact>1.1739</exact>
         </velocity>
       </state>
       <state>
@@ -5337,15 +5337,15 @@
         </time>
         <position>
           <point>
-            <x>-6.4222</x>
-            <y>-4.9137</y>
+            <x>-15.8321</x>
+            <y>-12.2912</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.2604</exact>
+          <exact>0.8344</exact>
         </orientation>
         <velocity>
-          <exact>0.7121</exact>
+          <exact>1.1839</exact>
         </velocity>
       </state>
       <state>
@@ -5354,15 +5354,15 @@
         </time>
         <position>
           <point>
-            <x>-6.4705</x>
-            <y>-4.9645</y>
+            <x>-15.7558</x>
+            <y>-12.1997</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.4388</exact>
+          <exact>0.8865</exact>
         </orientation>
         <velocity>
-          <exact>0.6917</exact>
+          <exact>1.1939</exact>
         </velocity>
       </state>
       <state>
@@ -5371,15 +5371,15 @@
         </time>
         <position>
           <point>
-            <x>-6.5277</x>
-            <y>-5.0031</y>
+            <x>-15.6812</x>
+            <y>-12.1061</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.6491</exact>
+          <exact>0.8747</exact>
         </orientation>
         <velocity>
-          <exact>0.6966</exact>
+          <exact>1.1913</exact>
         </velocity>
       </state>
       <state>
@@ -5388,15 +5388,15 @@
         </time>
         <position>
           <point>
-            <x>-6.5933</x>
-            <y>-5.0304</y>
+            <x>-15.6030</x>
+            <y>-12.0168</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.7993</exact>
+          <exact>0.8025</exact>
         </orientation>
         <velocity>
-          <exact>0.7197</exact>
+          <exact>1.1794</exact>
         </velocity>
       </state>
       <state>
@@ -5405,15 +5405,15 @@
         </time>
         <position>
           <point>
-            <x>-6.6633</x>
-            <y>-5.0515</y>
+            <x>-15.5173</x>
+            <y>-11.9365</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.8384</exact>
+          <exact>0.6934</exact>
         </orientation>
         <velocity>
-          <exact>0.7287</exact>
+          <exact>1.1732</exact>
         </velocity>
       </state>
       <state>
@@ -5422,15 +5422,15 @@
         </time>
         <position>
           <point>
-            <x>-6.7324</x>
-            <y>-5.0739</y>
+            <x>-15.4226</x>
+            <y>-11.8668</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.7575</exact>
+          <exact>0.5867</exact>
         </orientation>
         <velocity>
-          <exact>0.7115</exact>
+          <exact>1.1808</exact>
         </velocity>
       </state>
       <state>
@@ -5439,15 +5439,15 @@
         </time>
         <position>
           <point>
-            <x>-6.7953</x>
-            <y>-5.1048</y>
+            <x>-15.3206</x>
+            <y>-11.8057</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.5773</exact>
+          <exact>0.5206</exact>
         </orientation>
         <velocity>
-          <exact>0.6914</exact>
+          <exact>1.1923</exact>
         </velocity>
       </state>
       <state>
@@ -5456,15 +5456,15 @@
         </time>
         <position>
           <point>
-            <x>-6.8492</x>
-            <y>-5.1479</y>
+            <x>-15.2157</x>
+            <y>-11.7482</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.3674</exact>
+          <exact>0.5164</exact>
         </orientation>
         <velocity>
-          <exact>0.6970</exact>
+          <exact>1.1932</exact>
         </velocity>
       </state>
       <state>
@@ -5473,15 +5473,15 @@
         </time>
         <position>
           <point>
-            <x>-6.8949</x>
-            <y>-5.2022</y>
+            <x>-15.1131</x>
+            <y>-11.6879</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.2195</exact>
+          <exact>0.5752</exact>
         </orientation>
         <velocity>
-          <exact>0.7202</exact>
+          <exact>1.1824</exact>
         </velocity>
       </state>
       <state>
@@ -5490,15 +5490,15 @@
         </time>
         <position>
           <point>
-            <x>-6.9363</x>
-            <y>-5.2626</y>
+            <x>-15.0173</x>
+            <y>-11.6195</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.1833</exact>
+          <exact>0.6786</exact>
         </orientation>
         <velocity>
-          <exact>0.7286</exact>
+          <exact>1.1734</exact>
         </velocity>
       </state>
       <state>
@@ -5507,15 +5507,15 @@
         </time>
         <position>
           <point>
-            <x>-6.9787</x>
-            <y>-5.3215</y>
+            <x>-14.9304</x>
+            <y>-11.5406</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.2609</exact>
+          <exact>0.7897</exact>
         </orientation>
         <velocity>
-          <exact>0.6986</exact>
+          <exact>1.1779</exact>
         </velocity>
       </state>
       <state>
@@ -5524,15 +5524,15 @@
         </time>
         <position>
           <point>
-            <x>-7.0252</x>
-            <y>-5.3704</y>
+            <x>-14.8514</x>
+            <y>-11.4522</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.4429</exact>
+          <exact>0.8685</exact>
         </orientation>
         <velocity>
-          <exact>0.6786</exact>
+          <exact>1.1900</exact>
         </velocity>
       </state>
       <state>
@@ -5541,15 +5541,15 @@
         </time>
         <position>
           <point>
-            <x>-7.0827</x>
-            <y>-5.4088</y>
+            <x>-14.7767</x>
+            <y>-11.3589</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.6522</exact>
+          <exact>0.8892</exact>
         </orientation>
         <velocity>
-          <exact>0.6975</exact>
+          <exact>1.1845</exact>
         </velocity>
       </state>
       <state>
@@ -5558,15 +5558,15 @@
         </time>
         <position>
           <point>
-            <x>-7.1484</x>
-            <y>-5.4360</y>
+            <x>-14.7022</x>
+            <y>-11.2682</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.7977</exact>
+          <exact>0.8414</exact>
         </orientation>
         <velocity>
-          <exact>0.7207</exact>
+          <exact>1.1755</exact>
         </velocity>
       </state>
       <state>
@@ -5575,15 +5575,15 @@
         </time>
         <position>
           <point>
-            <x>-7.2184</x>
-            <y>-5.4574</y>
+            <x>-14.6200</x>
+            <y>-11.1836</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.8309</exact>
+          <exact>0.7429</exact>
         </orientation>
         <velocity>
-          <exact>0.7284</exact>
+          <exact>1.1746</exact>
         </velocity>
       </state>
       <state>
@@ -5592,15 +5592,15 @@
         </time>
         <position>
           <point>
-            <x>-7.2871</x>
-            <y>-5.4805</y>
+            <x>-14.5292</x>
+            <y>-11.1093</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.7443</exact>
+          <exact>0.6296</exact>
         </orientation>
         <velocity>
-          <exact>0.7103</exact>
+          <exact>1.1756</exact>
         </velocity>
       </state>
       <state>
@@ -5609,15 +5609,15 @@
         </time>
         <position>
           <point>
-            <x>-7.3494</x>
-            <y>-5.5123</y>
+            <x>-14.4299</x>
+            <y>-11.0451</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.5606</exact>
+          <exact>0.5398</exact>
         </orientation>
         <velocity>
-          <exact>0.6910</exact>
+          <exact>1.1872</exact>
         </velocity>
       </state>
       <state>
@@ -5626,15 +5626,15 @@
         </time>
         <position>
           <point>
-            <x>-7.4026</x>
-            <y>-5.5563</y>
+            <x>-14.3255</x>
+            <y>-10.9873</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.3518</exact>
+          <exact>0.5039</exact>
         </orientation>
         <velocity>
-          <exact>0.6980</exact>
+          <exact>1.1946</exact>
         </velocity>
       </state>
       <state>
@@ -5643,15 +5643,15 @@
         </time>
         <position>
           <point>
-            <x>-7.4477</x>
-            <y>-5.6115</y>
+            <x>-14.2207</x>
+            <y>-10.9297</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.2087</exact>
+          <exact>0.5329</exact>
         </orientation>
         <velocity>
-          <exact>0.7212</exact>
+          <exact>1.1885</exact>
         </velocity>
       </state>
       <state>
@@ -5660,15 +5660,15 @@
         </time>
         <position>
           <point>
-            <x>-7.4885</x>
-            <y>-5.6722</y>
+            <x>-14.1207</x>
+            <y>-10.8665</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.1784</exact>
+          <exact>0.6181</exact>
         </orientation>
         <velocity>
-          <exact>0.7282</exact>
+          <exact>1.1765</exact>
         </velocity>
       </state>
       <state>
@@ -5677,15 +5677,15 @@
         </time>
         <position>
           <point>
-            <x>-7.5308</x>
-            <y>-5.7310</y>
+            <x>-14.0289</x>
+            <y>-10.7934</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.2678</exact>
+          <exact>0.7311</exact>
         </orientation>
         <velocity>
-          <exact>0.7097</exact>
+          <exact>1.1625</exact>
         </velocity>
       </state>
       <state>
@@ -5694,15 +5694,15 @@
         </time>
         <position>
           <point>
-            <x>-7.5797</x>
-            <y>-5.7811</y>
+            <x>-13.9477</x>
+            <y>-10.7112</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.4532</exact>
+          <exact>0.8279</exact>
         </orientation>
         <velocity>
-          <exact>0.6908</exact>
+          <exact>1.1729</exact>
         </velocity>
       </state>
       <state>
@@ -5711,15 +5711,15 @@
         </time>
         <position>
           <point>
-            <x>-7.6375</x>
-            <y>-5.8188</y>
+            <x>-13.8703</x>
+            <y>-10.6206</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.6615</exact>
+          <exact>0.8744</exact>
         </orientation>
         <velocity>
-          <exact>0.6985</exact>
+          <exact>1.1940</exact>
         </velocity>
       </state>
       <state>
@@ -5728,15 +5728,15 @@
         </time>
         <position>
           <point>
-            <x>-7.7036</x>
-            <y>-5.8456</y>
+            <x>-13.7945</x>
+            <y>-10.5280</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.8021</exact>
+          <exact>0.8612</exact>
         </orientation>
         <velocity>
-          <exact>0.7217</exact>
+          <exact>1.1911</exact>
         </velocity>
       </state>
       <state>
@@ -5745,15 +5745,15 @@
         </time>
         <position>
           <point>
-            <x>-7.7737</x>
-            <y>-5.8669</y>
+            <x>-13.7151</x>
+            <y>-10.4398</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.8331</exact>
+          <exact>0.7879</exact>
         </orientation>
         <velocity>
-          <exact>0.7175</exact>
+          <exact>1.1791</exact>
         </velocity>
       </state>
       <state>
@@ -5762,15 +5762,15 @@
         </time>
         <position>
           <point>
-            <x>-7.8403</x>
-            <y>-5.8891</y>
+            <x>-13.6282</x>
+            <y>-10.3608</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.7365</exact>
+          <exact>0.6784</exact>
         </orientation>
         <velocity>
-          <exact>0.6981</exact>
+          <exact>1.1732</exact>
         </velocity>
       </state>
       <state>
@@ -5779,15 +5779,15 @@
         </time>
         <position>
           <point>
-            <x>-7.9020</x>
-            <y>-5.9219</y>
+            <x>-13.5324</x>
+            <y>-10.2926</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.5439</exact>
+          <exact>0.5722</exact>
         </orientation>
         <velocity>
-          <exact>0.6906</exact>
+          <exact>1.1810</exact>
         </velocity>
       </state>
       <state>
@@ -5796,15 +5796,15 @@
         </time>
         <position>
           <point>
-            <x>-7.9545</x>
-            <y>-5.9669</y>
+            <x>-13.4296</x>
+            <y>-10.2329</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.3363</exact>
+          <exact>0.5073</exact>
         </orientation>
         <velocity>
-          <exact>0.6990</exact>
+          <exact>1.1925</exact>
         </velocity>
       </state>
       <state>
@@ -5813,15 +5813,15 @@
         </time>
         <position>
           <point>
-            <x>-7.9989</x>
-            <y>-6.0227</y>
+            <x>-13.3239</x>
+            <y>-10.1767</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.1981</exact>
+          <exact>0.5044</exact>
         </orientation>
         <velocity>
-          <exact>0.7221</exact>
+          <exact>1.1931</exact>
         </velocity>
       </state>
       <state>
@@ -5830,15 +5830,15 @@
         </time>
         <position>
           <point>
-            <x>-8.0393</x>
-            <y>-6.0838</y>
+            <x>-13.2207</x>
+            <y>-10.1176</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.1738</exact>
+          <exact>0.5611</exact>
         </orientation>
         <velocity>
-          <exact>0.7278</exact>
+          <exact>1.1706</exact>
         </velocity>
       </state>
       <state>
@@ -5847,15 +5847,15 @@
         </time>
         <position>
           <point>
-            <x>-8.0814</x>
-            <y>-6.1426</y>
+            <x>-13.1257</x>
+            <y>-10.0521</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.2687</exact>
+          <exact>0.6629</exact>
         </orientation>
         <velocity>
-          <exact>0.7084</exact>
+          <exact>1.1618</exact>
         </velocity>
       </state>
       <state>
@@ -5864,15 +5864,15 @@
         </time>
         <position>
           <point>
-            <x>-8.1304</x>
-            <y>-6.1924</y>
+            <x>-13.0375</x>
+            <y>-9.9746</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.4574</exact>
+          <exact>0.7730</exact>
         </orientation>
         <velocity>
-          <exact>0.6905</exact>
+          <exact>1.1781</exact>
         </velocity>
       </state>
       <state>
@@ -5881,15 +5881,15 @@
         </time>
         <position>
           <point>
-            <x>-8.1885</x>
-            <y>-6.2299</y>
+            <x>-12.9570</x>
+            <y>-9.8875</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.6642</exact>
+          <exact>0.8507</exact>
         </orientation>
         <velocity>
-          <exact>0.6995</exact>
+          <exact>1.1902</exact>
         </velocity>
       </state>
       <state>
@@ -5898,15 +5898,15 @@
         </time>
         <position>
           <point>
-            <x>-8.2546</x>
-            <y>-6.2566</y>
+            <x>-12.8805</x>
+            <y>-9.7956</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.8000</exact>
+          <exact>0.8696</exact>
         </orientation>
         <velocity>
-          <exact>0.7226</exact>
+          <exact>1.1943</exact>
         </velocity>
       </state>
       <state>
@@ -5915,15 +5915,15 @@
         </time>
         <position>
           <point>
-            <x>-8.3246</x>
-            <y>-6.2783</y>
+            <x>-12.8029</x>
+            <y>-9.7050</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.8214</exact>
+          <exact>0.8240</exact>
         </orientation>
         <velocity>
-          <exact>0.7276</exact>
+          <exact>1.1852</exact>
         </velocity>
       </state>
       <state>
@@ -5932,15 +5932,15 @@
         </time>
         <position>
           <point>
-            <x>-8.3928</x>
-            <y>-6.3025</y>
+            <x>-12.7195</x>
+            <y>-9.6216</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.7236</exact>
+          <exact>0.7280</exact>
         </orientation>
         <velocity>
-          <exact>0.7078</exact>
+          <exact>1.1745</exact>
         </velocity>
       </state>
       <state>
@@ -5949,15 +5949,15 @@
         </time>
         <position>
           <point>
-            <x>-8.4540</x>
-            <y>-6.3358</y>
+            <x>-12.6276</x>
+            <y>-9.5487</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.5334</exact>
+          <exact>0.6148</exact>
         </orientation>
         <velocity>
-          <exact>0.6903</exact>
+          <exact>1.1758</exact>
         </velocity>
       </state>
       <state>
@@ -5966,15 +5966,15 @@
         </time>
         <position>
           <point>
-            <x>-8.5061</x>
-            <y>-6.3813</y>
+            <x>-12.5274</x>
+            <y>-9.4860</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.3274</exact>
+          <exact>0.5235</exact>
         </orientation>
         <velocity>
-          <exact>0.7001</exact>
+          <exact>1.1772</exact>
         </velocity>
       </state>
       <state>
@@ -5983,15 +5983,15 @@
         </time>
         <position>
           <point>
-            <x>-8.5502</x>
-            <y>-6.4376</y>
+            <x>-12.4237</x>
+            <y>-9.4310</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.1884</exact>
+          <exact>0.4854</exact>
         </orientation>
         <velocity>
-          <exact>0.7117</exact>
+          <exact>1.1845</exact>
         </velocity>
       </state>
       <state>
@@ -6000,15 +6000,15 @@
         </time>
         <position>
           <point>
-            <x>-8.5885</x>
-            <y>-6.4974</y>
+            <x>-12.3179</x>
+            <y>-9.3754</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.1666</exact>
+          <exact>0.5154</exact>
         </orientation>
         <velocity>
-          <exact>0.7162</exact>
+          <exact>1.1883</exact>
         </velocity>
       </state>
       <state>
@@ -6017,15 +6017,15 @@
         </time>
         <position>
           <point>
-            <x>-8.6306</x>
-            <y>-6.5561</y>
+            <x>-12.2169</x>
+            <y>-9.3139</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.2699</exact>
+          <exact>0.6014</exact>
         </orientation>
         <velocity>
-          <exact>0.7072</exact>
+          <exact>1.1763</exact>
         </velocity>
       </state>
       <state>
@@ -6034,15 +6034,15 @@
         </time>
         <position>
           <point>
-            <x>-8.6796</x>
-            <y>-6.6057</y>
+            <x>-12.1239</x>
+            <y>-9.2423</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.4616</exact>
+          <exact>0.7142</exact>
         </orientation>
         <velocity>
-          <exact>0.6902</exact>
+          <exact>1.1741</exact>
         </velocity>
       </state>
       <state>
@@ -6051,15 +6051,15 @@
         </time>
         <position>
           <point>
-            <x>-8.7379</x>
-            <y>-6.6429</y>
+            <x>-12.0395</x>
+            <y>-9.1600</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.6668</exact>
+          <exact>0.8126</exact>
         </orientation>
         <velocity>
-          <exact>0.7006</exact>
+          <exact>1.1844</exact>
         </velocity>
       </state>
       <state>
@@ -6068,15 +6068,15 @@
         </time>
         <position>
           <point>
-            <x>-8.8042</x>
-            <y>-6.6697</y>
+            <x>-11.9610</x>
+            <y>-9.0703</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.7976</exact>
+          <exact>0.8622</exact>
         </orientation>
         <velocity>
-          <exact>0.7235</exact>
+          <exact>1.1941</exact>
         </velocity>
       </state>
       <state>
@@ -6085,15 +6085,15 @@
         </time>
         <position>
           <point>
-            <x>-8.8741</x>
-            <y>-6.6917</y>
+            <x>-11.8841</x>
+            <y>-8.9787</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.8130</exact>
+          <exact>0.8477</exact>
         </orientation>
         <velocity>
-          <exact>0.7271</exact>
+          <exact>1.1909</exact>
         </velocity>
       </state>
       <state>
@@ -6102,15 +6102,15 @@
         </time>
         <position>
           <point>
-            <x>-8.9419</x>
-            <y>-6.7166</y>
+            <x>-11.8034</x>
+            <y>-8.8917</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.7098</exact>
+          <exact>0.7733</exact>
         </orientation>
         <velocity>
-          <exact>0.7066</exact>
+          <exact>1.1789</exact>
         </velocity>
       </state>
       <state>
@@ -6119,15 +6119,15 @@
         </time>
         <position>
           <point>
-            <x>-9.0025</x>
-            <y>-6.7509</y>
+            <x>-11.7153</x>
+            <y>-8.8140</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.5166</exact>
+          <exact>0.6602</exact>
         </orientation>
         <velocity>
-          <exact>0.6901</exact>
+          <exact>1.1636</exact>
         </velocity>
       </state>
       <state>
@@ -6136,15 +6136,15 @@
         </time>
         <position>
           <point>
-            <x>-9.0538</x>
-            <y>-6.7974</y>
+            <x>-11.6196</x>
+            <y>-8.7489</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.3123</exact>
+          <exact>0.5506</exact>
         </orientation>
         <velocity>
-          <exact>0.7012</exact>
+          <exact>1.1719</exact>
         </velocity>
       </state>
       <state>
@@ -6153,15 +6153,15 @@
         </time>
         <position>
           <point>
-            <x>-9.0972</x>
-            <y>-6.8543</y>
+            <x>-11.5156</x>
+            <y>-8.6913</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.1841</exact>
+          <exact>0.4877</exact>
         </orientation>
         <velocity>
-          <exact>0.7239</exact>
+          <exact>1.1926</exact>
         </velocity>
       </state>
       <state>
@@ -6170,15 +6170,15 @@
         </time>
         <position>
           <point>
-            <x>-9.1372</x>
-            <y>-6.9158</y>
+            <x>-11.4089</x>
+            <y>-8.6371</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.1716</exact>
+          <exact>0.4862</exact>
         </orientation>
         <velocity>
-          <exact>0.7268</exact>
+          <exact>1.1930</exact>
         </velocity>
       </state>
       <state>
@@ -6187,15 +6187,15 @@
         </time>
         <position>
           <point>
-            <x>-9.1794</x>
-            <y>-6.9742</y>
+            <x>-11.3046</x>
+            <y>-8.5798</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.2776</exact>
+          <exact>0.5474</exact>
         </orientation>
         <velocity>
-          <exact>0.7060</exact>
+          <exact>1.1818</exact>
         </velocity>
       </state>
       <state>
@@ -6204,15 +6204,15 @@
         </time>
         <position>
           <point>
-            <x>-9.2289</x>
-            <y>-7.0232</y>
+            <x>-11.2071</x>
+            <y>-8.5141</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.4722</exact>
+          <exact>0.6519</exact>
         </orientation>
         <velocity>
-          <exact>0.6900</exact>
+          <exact>1.1733</exact>
         </velocity>
       </state>
       <state>
@@ -6221,15 +6221,15 @@
         </time>
         <position>
           <point>
-            <x>-9.2877</x>
-            <y>-7.0599</y>
+            <x>-11.1181</x>
+            <y>-8.4375</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.6786</exact>
+          <exact>0.7625</exact>
         </orientation>
         <velocity>
-          <exact>0.6897</exact>
+          <exact>1.1784</exact>
         </velocity>
       </state>
       <state>
@@ -6238,15 +6238,15 @@
         </time>
         <position>
           <point>
-            <x>-9.3523</x>
-            <y>-7.0848</y>
+            <x>-11.0366</x>
+            <y>-8.3513</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.8030</exact>
+          <exact>0.8392</exact>
         </orientation>
         <velocity>
-          <exact>0.7127</exact>
+          <exact>1.1905</exact>
         </velocity>
       </state>
       <state>
@@ -6255,15 +6255,15 @@
         </time>
         <position>
           <point>
-            <x>-9.4221</x>
-            <y>-7.1072</y>
+            <x>-10.9590</x>
+            <y>-8.2603</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.8044</exact>
+          <exact>0.8563</exact>
         </orientation>
         <velocity>
-          <exact>0.7265</exact>
+          <exact>1.1842</exact>
         </velocity>
       </state>
       <state>
@@ -6272,15 +6272,15 @@
         </time>
         <position>
           <point>
-            <x>-9.4894</x>
-            <y>-7.1328</y>
+            <x>-10.8815</x>
+            <y>-8.1724</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.6957</exact>
+          <exact>0.8059</exact>
         </orientation>
         <velocity>
-          <exact>0.7054</exact>
+          <exact>1.1748</exact>
         </velocity>
       </state>
       <state>
@@ -6289,15 +6289,15 @@
         </time>
         <position>
           <point>
-            <x>-9.5494</x>
-            <y>-7.1680</y>
+            <x>-10.7963</x>
+            <y>-8.0908</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.4998</exact>
+          <exact>0.7068</exact>
         </orientation>
         <velocity>
-          <exact>0.6900</exact>
+          <exact>1.1743</exact>
         </velocity>
       </state>
       <state>
@@ -6306,15 +6306,15 @@
         </time>
         <position>
           <point>
-            <x>-9.6000</x>
-            <y>-7.2155</y>
+            <x>-10.7029</x>
+            <y>-8.0198</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.2974</exact>
+          <exact>0.5938</exact>
         </orientation>
         <velocity>
-          <exact>0.7023</exact>
+          <exact>1.1759</exact>
         </velocity>
       </state>
       <state>
@@ -6323,15 +6323,15 @@
         </time>
         <position>
           <point>
-            <x>-9.6427</x>
-            <y>-7.2730</y>
+            <x>-10.6014</x>
+            <y>-7.9592</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.1744</exact>
+          <exact>0.5057</exact>
         </orientation>
         <velocity>
-          <exact>0.7247</exact>
+          <exact>1.1877</exact>
         </velocity>
       </state>
       <state>
@@ -6340,15 +6340,15 @@
         </time>
         <position>
           <point>
-            <x>-9.6823</x>
-            <y>-7.3348</y>
+            <x>-10.4950</x>
+            <y>-7.9047</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.1679</exact>
+          <exact>0.4724</exact>
         </orientation>
         <velocity>
-          <exact>0.7262</exact>
+          <exact>1.1947</exact>
         </velocity>
       </state>
       <state>
@@ -6357,15 +6357,15 @@
         </time>
         <position>
           <point>
-            <x>-9.7244</x>
-            <y>-7.3932</y>
+            <x>-10.3886</x>
+            <y>-7.8504</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.2792</exact>
+          <exact>0.5041</exact>
         </orientation>
         <velocity>
-          <exact>0.7048</exact>
+          <exact>1.1880</exact>
         </velocity>
       </state>
       <state>
@@ -6374,15 +6374,15 @@
         </time>
         <position>
           <point>
-            <x>-9.7740</x>
-            <y>-7.4418</y>
+            <x>-10.2870</x>
+            <y>-7.7900</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.4764</exact>
+          <exact>0.5911</exact>
         </orientation>
         <velocity>
-          <exact>0.6899</exact>
+          <exact>1.1762</exact>
         </velocity>
       </state>
       <state>
@@ -6391,15 +6391,15 @@
         </time>
         <position>
           <point>
-            <x>-9.8330</x>
-            <y>-7.4783</y>
+            <x>-10.1933</x>
+            <y>-7.7193</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.6777</exact>
+          <exact>0.7034</exact>
         </orientation>
         <velocity>
-          <exact>0.7029</exact>
+          <exact>1.1627</exact>
         </velocity>
       </state>
       <state>
@@ -6408,15 +6408,15 @@
         </time>
         <position>
           <point>
-            <x>-9.8997</x>
-            <y>-7.5047</y>
+            <x>-10.1097</x>
+            <y>-7.6395</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.7981</exact>
+          <exact>0.7989</exact>
         </orientation>
         <velocity>
-          <exact>0.7251</exact>
+          <exact>1.1733</exact>
         </velocity>
       </state>
       <state>
@@ -6425,15 +6425,15 @@
         </time>
         <position>
           <point>
-            <x>-9.9696</x>
-            <y>-7.5271</y>
+            <x>-10.0296</x>
+            <y>-7.5512</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.8017</exact>
+          <exact>0.9368</exact>
         </orientation>
         <velocity>
-          <exact>0.7259</exact>
+          <exact>1.2210</exact>
         </velocity>
       </state>
       <state>
@@ -6442,15 +6442,15 @@
         </time>
         <position>
           <point>
-            <x>-10.0366</x>
-            <y>-7.5531</y>
+            <x>-9.9650</x>
+            <y>-7.4428</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.6877</exact>
+          <exact>1.1199</exact>
         </orientation>
         <velocity>
-          <exact>0.7043</exact>
+          <exact>1.3118</exact>
         </velocity>
       </state>
       <state>
@@ -6459,15 +6459,15 @@
         </time>
         <position>
           <point>
-            <x>-10.0962</x>
-            <y>-7.5889</y>
+            <x>-9.9153</x>
+            <y>-7.3150</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.4892</exact>
+          <exact>1.1614</exact>
         </orientation>
         <velocity>
-          <exact>0.6899</exact>
+          <exact>1.3408</exact>
         </velocity>
       </state>
       <state>
@@ -6476,15 +6476,15 @@
         </time>
         <position>
           <point>
-            <x>-10.1463</x>
-            <y>-7.6369</y>
+            <x>-9.8583</x>
+            <y>-7.1968</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.2832</exact>
+          <exact>1.0729</exact>
         </orientation>
         <velocity>
-          <exact>0.6927</exact>
+          <exact>1.2831</exact>
         </velocity>
       </state>
       <state>
@@ -6493,15 +6493,15 @@
         </time>
         <position>
           <point>
-            <x>-10.1867</x>
-            <y>-7.6937</y>
+            <x>-9.7928</x>
+            <y>-7.0895</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.1607</exact>
+          <exact>0.9812</exact>
         </orientation>
         <velocity>
-          <exact>0.7151</exact>
+          <exact>1.2381</exact>
         </velocity>
       </state>
       <state>
@@ -6510,15 +6510,15 @@
         </time>
         <position>
           <point>
-            <x>-10.2259</x>
-            <y>-7.7558</y>
+            <x>-9.7206</x>
+            <y>-6.9909</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.1644</exact>
+          <exact>0.9226</exact>
         </orientation>
         <velocity>
-          <exact>0.7256</exact>
+          <exact>1.2161</exact>
         </velocity>
       </state>
       <state>
@@ -6527,15 +6527,15 @@
         </time>
         <position>
           <point>
-            <x>-10.2679</x>
-            <y>-7.8140</y>
+            <x>-9.6459</x>
+            <y>-6.8956</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.2811</exact>
+          <exact>0.9224</exact>
         </orientation>
         <velocity>
-          <exact>0.7037</exact>
+          <exact>1.2161</exact>
         </velocity>
       </state>
       <state>
@@ -6544,15 +6544,15 @@
         </time>
         <position>
           <point>
-            <x>-10.3176</x>
-            <y>-7.8625</y>
+            <x>-9.5737</x>
+            <y>-6.7971</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.4807</exact>
+          <exact>0.9779</exact>
         </orientation>
         <velocity>
-          <exact>0.6899</exact>
+          <exact>1.2373</exact>
         </velocity>
       </state>
       <state>
@@ -6561,15 +6561,15 @@
         </time>
         <position>
           <point>
-            <x>-10.3768</x>
-            <y>-7.8987</y>
+            <x>-9.5076</x>
+            <y>-6.6904</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.6797</exact>
+          <exact>1.0665</exact>
         </orientation>
         <velocity>
-          <exact>0.7040</exact>
+          <exact>1.2821</exact>
         </velocity>
       </state>
       <state>
@@ -6578,15 +6578,15 @@
         </time>
         <position>
           <point>
-            <x>-10.4437</x>
-            <y>-7.9252</y>
+            <x>-9.4498</x>
+            <y>-6.5726</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.7948</exact>
+          <exact>1.1548</exact>
         </orientation>
         <velocity>
-          <exact>0.7258</exact>
+          <exact>1.3405</exact>
         </velocity>
       </state>
       <state>
@@ -6595,15 +6595,15 @@
         </time>
         <position>
           <point>
-            <x>-10.5134</x>
-            <y>-7.9481</y>
+            <x>-9.3993</x>
+            <y>-6.4451</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.7925</exact>
+          <exact>1.2119</exact>
         </orientation>
         <velocity>
-          <exact>0.7252</exact>
+          <exact>1.3865</exact>
         </velocity>
       </state>
       <state>
@@ -6612,15 +6612,15 @@
         </time>
         <position>
           <point>
-            <x>-10.5800</x>
-            <y>-7.9748</y>
+            <x>-9.3524</x>
+            <y>-6.3129</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.6731</exact>
+          <exact>1.2238</exact>
         </orientation>
         <velocity>
-          <exact>0.7031</exact>
+          <exact>1.3971</exact>
         </velocity>
       </state>
       <state>
@@ -6629,15 +6629,15 @@
         </time>
         <position>
           <point>
-            <x>-10.6389</x>
-            <y>-8.0115</y>
+            <x>-9.3043</x>
+            <y>-6.1824</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.4723</exact>
+          <exact>1.1881</exact>
         </orientation>
         <velocity>
-          <exact>0.6899</exact>
+          <exact>1.3665</exact>
         </velocity>
       </state>
       <state>
@@ -6646,15 +6646,15 @@
         </time>
         <position>
           <point>
-            <x>-10.6882</x>
-            <y>-8.0604</y>
+            <x>-9.2504</x>
+            <y>-6.0594</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.2746</exact>
+          <exact>1.1125</exact>
         </orientation>
         <velocity>
-          <exact>0.7046</exact>
+          <exact>1.3111</exact>
         </velocity>
       </state>
       <state>
@@ -6663,15 +6663,15 @@
         </time>
         <position>
           <point>
-            <x>-10.7301</x>
-            <y>-8.1190</y>
+            <x>-9.1883</x>
+            <y>-5.9472</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.1621</exact>
+          <exact>1.0179</exact>
         </orientation>
         <velocity>
-          <exact>0.7261</exact>
+          <exact>1.2574</exact>
         </velocity>
       </state>
       <state>
@@ -6680,15 +6680,15 @@
         </time>
         <position>
           <point>
-            <x>-10.7692</x>
-            <y>-8.1810</y>
+            <x>-9.1183</x>
+            <y>-5.8453</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.1675</exact>
+          <exact>0.9334</exact>
         </orientation>
         <velocity>
-          <exact>0.7248</exact>
+          <exact>1.2380</exact>
         </velocity>
       </state>
       <state>
@@ -6697,15 +6697,15 @@
         </time>
         <position>
           <point>
-            <x>-10.8115</x>
-            <y>-8.2389</y>
+            <x>-9.0409</x>
+            <y>-5.7482</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.2894</exact>
+          <exact>0.9001</exact>
         </orientation>
         <velocity>
-          <exact>0.7025</exact>
+          <exact>1.2277</exact>
         </velocity>
       </state>
       <state>
@@ -6714,15 +6714,15 @@
         </time>
         <position>
           <point>
-            <x>-10.8617</x>
-            <y>-8.2868</y>
+            <x>-8.9657</x>
+            <y>-5.6530</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.4894</exact>
+          <exact>0.9334</exact>
         </orientation>
         <velocity>
-          <exact>0.6772</exact>
+          <exact>1.2243</exact>
         </velocity>
       </state>
       <state>
@@ -6731,15 +6731,15 @@
         </time>
         <position>
           <point>
-            <x>-10.9192</x>
-            <y>-8.3211</y>
+            <x>-8.8952</x>
+            <y>-5.5514</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.6863</exact>
+          <exact>1.0131</exact>
         </orientation>
         <velocity>
-          <exact>0.6926</exact>
+          <exact>1.2582</exact>
         </velocity>
       </state>
       <state>
@@ -6748,15 +6748,15 @@
         </time>
         <position>
           <point>
-            <x>-10.9861</x>
-            <y>-8.3477</y>
+            <x>-8.8325</x>
+            <y>-5.4394</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.7913</exact>
+          <exact>1.1002</exact>
         </orientation>
         <velocity>
-          <exact>0.7264</exact>
+          <exact>1.3072</exact>
         </velocity>
       </state>
       <state>
@@ -6765,15 +6765,15 @@
         </time>
         <position>
           <point>
-            <x>-11.0556</x>
-            <y>-8.3710</y>
+            <x>-8.7767</x>
+            <y>-5.3184</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.7830</exact>
+          <exact>0.9898</exact>
         </orientation>
         <velocity>
-          <exact>0.7245</exact>
+          <exact>1.2472</exact>
         </velocity>
       </state>
       <state>
@@ -6782,15 +6782,15 @@
         </time>
         <position>
           <point>
-            <x>-11.1218</x>
-            <y>-8.3985</y>
+            <x>-8.6956</x>
+            <y>-5.2309</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.6584</exact>
+          <exact>0.8315</exact>
         </orientation>
         <velocity>
-          <exact>0.7020</exact>
+          <exact>1.1942</exact>
         </velocity>
       </state>
       <state>
@@ -6799,15 +6799,15 @@
         </time>
         <position>
           <point>
-            <x>-11.1800</x>
-            <y>-8.4362</y>
+            <x>-8.6158</x>
+            <y>-5.1419</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.4555</exact>
+          <exact>0.8143</exact>
         </orientation>
         <velocity>
-          <exact>0.6900</exact>
+          <exact>1.1905</exact>
         </velocity>
       </state>
       <state>
@@ -6816,15 +6816,15 @@
         </time>
         <position>
           <point>
-            <x>-11.2286</x>
-            <y>-8.4860</y>
+            <x>-8.5322</x>
+            <y>-5.0577</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.2604</exact>
+          <exact>0.7350</exact>
         </orientation>
         <velocity>
-          <exact>0.7058</exact>
+          <exact>1.2015</exact>
         </velocity>
       </state>
       <state>
@@ -6833,15 +6833,15 @@
         </time>
         <position>
           <point>
-            <x>-11.2698</x>
-            <y>-8.5451</y>
+            <x>-8.4375</x>
+            <y>-4.9807</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.1533</exact>
+          <exact>0.6236</exact>
         </orientation>
         <velocity>
-          <exact>0.7267</exact>
+          <exact>1.1964</exact>
         </velocity>
       </state>
       <state>
@@ -6850,15 +6850,15 @@
         </time>
         <position>
           <point>
-            <x>-11.3086</x>
-            <y>-8.6073</y>
+            <x>-8.3380</x>
+            <y>-4.9180</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.1645</exact>
+          <exact>0.5164</exact>
         </orientation>
         <velocity>
-          <exact>0.7241</exact>
+          <exact>1.1818</exact>
         </velocity>
       </state>
       <state>
@@ -6867,15 +6867,15 @@
         </time>
         <position>
           <point>
-            <x>-11.3508</x>
-            <y>-8.6651</y>
+            <x>-8.2320</x>
+            <y>-4.8640</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.2917</exact>
+          <exact>0.4549</exact>
         </orientation>
         <velocity>
-          <exact>0.7014</exact>
+          <exact>1.1929</exact>
         </velocity>
       </state>
       <state>
@@ -6884,15 +6884,15 @@
         </time>
         <position>
           <point>
-            <x>-11.4012</x>
-            <y>-8.7127</y>
+            <x>-8.1236</x>
+            <y>-4.8131</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.4956</exact>
+          <exact>0.4561</exact>
         </orientation>
         <velocity>
-          <exact>0.6901</exact>
+          <exact>1.1927</exact>
         </velocity>
       </state>
       <state>
@@ -6901,15 +6901,15 @@
         </time>
         <position>
           <point>
-            <x>-11.4610</x>
-            <y>-8.7482</y>
+            <x>-8.0178</x>
+            <y>-4.7589</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.6893</exact>
+          <exact>0.5197</exact>
         </orientation>
         <velocity>
-          <exact>0.7064</exact>
+          <exact>1.1813</exact>
         </velocity>
       </state>
       <state>
@@ -6918,15 +6918,15 @@
         </time>
         <position>
           <point>
-            <x>-11.5282</x>
-            <y>-8.7745</y>
+            <x>-7.9186</x>
+            <y>-4.6958</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.7937</exact>
+          <exact>0.6252</exact>
         </orientation>
         <velocity>
-          <exact>0.7270</exact>
+          <exact>1.1733</exact>
         </velocity>
       </state>
       <state>
@@ -6935,15 +6935,15 @@
         </time>
         <position>
           <point>
-            <x>-11.5977</x>
-            <y>-8.7978</y>
+            <x>-7.8276</x>
+            <y>-4.6215</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.7795</exact>
+          <exact>0.7351</exact>
         </orientation>
         <velocity>
-          <exact>0.7236</exact>
+          <exact>1.1788</exact>
         </velocity>
       </state>
       <state>
@@ -6952,15 +6952,15 @@
         </time>
         <position>
           <point>
-            <x>-11.6636</x>
-            <y>-8.8257</y>
+            <x>-7.7437</x>
+            <y>-4.5377</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.6509</exact>
+          <exact>0.8098</exact>
         </orientation>
         <velocity>
-          <exact>0.6903</exact>
+          <exact>1.1909</exact>
         </velocity>
       </state>
       <state>
@@ -6969,15 +6969,15 @@
         </time>
         <position>
           <point>
-            <x>-11.7195</x>
-            <y>-8.8628</y>
+            <x>-7.6633</x>
+            <y>-4.4491</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.4397</exact>
+          <exact>0.8182</exact>
         </orientation>
         <velocity>
-          <exact>0.6795</exact>
+          <exact>1.2159</exact>
         </velocity>
       </state>
       <state>
@@ -6986,15 +6986,15 @@
         </time>
         <position>
           <point>
-            <x>-11.7674</x>
-            <y>-8.9135</y>
+            <x>-7.5775</x>
+            <y>-4.3601</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.2463</exact>
+          <exact>0.7666</exact>
         </orientation>
         <velocity>
-          <exact>0.7070</exact>
+          <exact>1.2065</exact>
         </velocity>
       </state>
       <state>
@@ -7003,15 +7003,15 @@
         </time>
         <position>
           <point>
-            <x>-11.8080</x>
-            <y>-8.9732</y>
+            <x>-7.4895</x>
+            <y>-4.2817</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.1447</exact>
+          <exact>0.6708</exact>
         </orientation>
         <velocity>
-          <exact>0.7273</exact>
+          <exact>1.1741</exact>
         </velocity>
       </state>
       <state>
@@ -7020,15 +7020,15 @@
         </time>
         <position>
           <point>
-            <x>-11.8464</x>
-            <y>-9.0356</y>
+            <x>-7.3935</x>
+            <y>-4.2142</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.1619</exact>
+          <exact>0.5579</exact>
         </orientation>
         <velocity>
-          <exact>0.7232</exact>
+          <exact>1.1763</exact>
         </velocity>
       </state>
       <state>
@@ -7037,15 +7037,15 @@
         </time>
         <position>
           <point>
-            <x>-11.8886</x>
-            <y>-9.0933</y>
+            <x>-7.2899</x>
+            <y>-4.1571</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.2941</exact>
+          <exact>0.4717</exact>
         </orientation>
         <velocity>
-          <exact>0.7003</exact>
+          <exact>1.1882</exact>
         </velocity>
       </state>
       <state>
@@ -7054,15 +7054,15 @@
         </time>
         <position>
           <point>
-            <x>-11.9391</x>
-            <y>-9.1406</y>
+            <x>-7.1818</x>
+            <y>-4.1062</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.4998</exact>
+          <exact>0.4410</exact>
         </orientation>
         <velocity>
-          <exact>0.6903</exact>
+          <exact>1.1946</exact>
         </velocity>
       </state>
       <state>
@@ -7071,15 +7071,15 @@
         </time>
         <position>
           <point>
-            <x>-11.9992</x>
-            <y>-9.1759</y>
+            <x>-7.0739</x>
+            <y>-4.0551</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.6907</exact>
+          <exact>0.4753</exact>
         </orientation>
         <velocity>
-          <exact>0.7076</exact>
+          <exact>1.1875</exact>
         </velocity>
       </state>
       <state>
@@ -7088,15 +7088,15 @@
         </time>
         <position>
           <point>
-            <x>-12.0665</x>
-            <y>-9.2023</y>
+            <x>-6.9706</x>
+            <y>-3.9975</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.7895</exact>
+          <exact>0.5641</exact>
         </orientation>
         <velocity>
-          <exact>0.7275</exact>
+          <exact>1.1758</exact>
         </velocity>
       </state>
       <state>
@@ -7105,15 +7105,15 @@
         </time>
         <position>
           <point>
-            <x>-12.1358</x>
-            <y>-9.2261</y>
+            <x>-6.8751</x>
+            <y>-3.9293</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.7694</exact>
+          <exact>0.6744</exact>
         </orientation>
         <velocity>
-          <exact>0.7228</exact>
+          <exact>1.1955</exact>
         </velocity>
       </state>
       <state>
@@ -7122,15 +7122,15 @@
         </time>
         <position>
           <point>
-            <x>-12.2011</x>
-            <y>-9.2549</y>
+            <x>-6.7839</x>
+            <y>-3.8482</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.6347</exact>
+          <exact>0.7659</exact>
         </orientation>
         <velocity>
-          <exact>0.6998</exact>
+          <exact>1.2060</exact>
         </velocity>
       </state>
       <state>
@@ -7139,15 +7139,15 @@
         </time>
         <position>
           <point>
-            <x>-12.2581</x>
-            <y>-9.2941</y>
+            <x>-6.7013</x>
+            <y>-3.7621</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.4281</exact>
+          <exact>0.8130</exact>
         </orientation>
         <velocity>
-          <exact>0.6904</exact>
+          <exact>1.1943</exact>
         </velocity>
       </state>
       <state>
@@ -7156,15 +7156,15 @@
         </time>
         <position>
           <point>
-            <x>-12.3056</x>
-            <y>-9.3452</y>
+            <x>-6.6197</x>
+            <y>-3.6747</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.2388</exact>
+          <exact>0.7944</exact>
         </orientation>
         <velocity>
-          <exact>0.7082</exact>
+          <exact>1.1903</exact>
         </velocity>
       </state>
       <state>
@@ -7173,15 +7173,15 @@
         </time>
         <position>
           <point>
-            <x>-12.3459</x>
-            <y>-9.4053</y>
+            <x>-6.5345</x>
+            <y>-3.5923</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.1427</exact>
+          <exact>0.7169</exact>
         </orientation>
         <velocity>
-          <exact>0.7277</exact>
+          <exact>1.1782</exact>
         </velocity>
       </state>
       <state>
@@ -7190,15 +7190,15 @@
         </time>
         <position>
           <point>
-            <x>-12.3843</x>
-            <y>-9.4676</y>
+            <x>-6.4421</x>
+            <y>-3.5198</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.1596</exact>
+          <exact>0.6061</exact>
         </orientation>
         <velocity>
-          <exact>0.7103</exact>
+          <exact>1.1734</exact>
         </velocity>
       </state>
       <state>
@@ -7207,15 +7207,15 @@
         </time>
         <position>
           <point>
-            <x>-12.4248</x>
-            <y>-9.5234</y>
+            <x>-6.3416</x>
+            <y>-3.4586</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.2959</exact>
+          <exact>0.5020</exact>
         </orientation>
         <velocity>
-          <exact>0.6869</exact>
+          <exact>1.1820</exact>
         </velocity>
       </state>
       <state>
@@ -7224,15 +7224,15 @@
         </time>
         <position>
           <point>
-            <x>-12.4755</x>
-            <y>-9.5704</y>
+            <x>-6.2348</x>
+            <y>-3.4060</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.5040</exact>
+          <exact>0.4417</exact>
         </orientation>
         <velocity>
-          <exact>0.6906</exact>
+          <exact>1.1931</exact>
         </velocity>
       </state>
       <state>
@@ -7241,15 +7241,15 @@
         </time>
         <position>
           <point>
-            <x>-12.5358</x>
-            <y>-9.6056</y>
+            <x>-6.1259</x>
+            <y>-3.3566</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.6918</exact>
+          <exact>0.4465</exact>
         </orientation>
         <velocity>
-          <exact>0.7088</exact>
+          <exact>1.2134</exact>
         </velocity>
       </state>
       <state>
@@ -7258,15 +7258,15 @@
         </time>
         <position>
           <point>
-            <x>-12.6031</x>
-            <y>-9.6321</y>
+            <x>-6.0159</x>
+            <y>-3.3012</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.7851</exact>
+          <exact>0.5070</exact>
         </orientation>
         <velocity>
-          <exact>0.7280</exact>
+          <exact>1.2022</exact>
         </velocity>
       </state>
       <state>
@@ -7275,15 +7275,15 @@
         </time>
         <position>
           <point>
-            <x>-12.6722</x>
-            <y>-9.6564</y>
+            <x>-5.9157</x>
+            <y>-3.2398</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.7590</exact>
+          <exact>0.6087</exact>
         </orientation>
         <velocity>
-          <exact>0.7219</exact>
+          <exact>1.1732</exact>
         </velocity>
       </state>
       <state>
@@ -7292,15 +7292,15 @@
         </time>
         <position>
           <point>
-            <x>-12.7371</x>
-            <y>-9.6860</y>
+            <x>-5.8234</x>
+            <y>-3.1670</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.6194</exact>
+          <exact>0.7183</exact>
         </orientation>
         <velocity>
-          <exact>0.6987</exact>
+          <exact>1.1791</exact>
         </velocity>
       </state>
       <state>
@@ -7309,15 +7309,15 @@
         </time>
         <position>
           <point>
-            <x>-12.7934</x>
-            <y>-9.7261</y>
+            <x>-5.7381</x>
+            <y>-3.0846</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.4114</exact>
+          <exact>0.7919</exact>
         </orientation>
         <velocity>
-          <exact>0.6907</exact>
+          <exact>1.1911</exact>
         </velocity>
       </state>
       <state>
@@ -7326,15 +7326,15 @@
         </time>
         <position>
           <point>
-            <x>-12.8400</x>
-            <y>-9.7781</y>
+            <x>-5.6561</x>
+            <y>-2.9975</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.2253</exact>
+          <exact>0.8054</exact>
         </orientation>
         <velocity>
-          <exact>0.7094</exact>
+          <exact>1.1940</exact>
         </velocity>
       </state>
       <state>
@@ -7343,15 +7343,15 @@
         </time>
         <position>
           <point>
-            <x>-12.8797</x>
-            <y>-9.8387</y>
+            <x>-5.5727</x>
+            <y>-2.9124</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.1347</exact>
+          <exact>0.7548</exact>
         </orientation>
         <velocity>
-          <exact>0.7282</exact>
+          <exact>1.1842</exact>
         </velocity>
       </state>
       <state>
@@ -7360,15 +7360,15 @@
         </time>
         <position>
           <point>
-            <x>-12.9179</x>
-            <y>-9.9012</y>
+            <x>-5.4836</x>
+            <y>-2.8352</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.1638</exact>
+          <exact>0.6559</exact>
         </orientation>
         <velocity>
-          <exact>0.7214</exact>
+          <exact>1.1740</exact>
         </velocity>
       </state>
       <state>
@@ -7377,15 +7377,15 @@
         </time>
         <position>
           <point>
-            <x>-12.9604</x>
-            <y>-9.9583</y>
+            <x>-5.3866</x>
+            <y>-2.7692</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.3059</exact>
+          <exact>0.5432</exact>
         </orientation>
         <velocity>
-          <exact>0.6982</exact>
+          <exact>1.1765</exact>
         </velocity>
       </state>
       <state>
@@ -7394,15 +7394,15 @@
         </time>
         <position>
           <point>
-            <x>-13.0115</x>
-            <y>-10.0048</y>
+            <x>-5.2821</x>
+            <y>-2.7136</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.5145</exact>
+          <exact>0.4579</exact>
         </orientation>
         <velocity>
-          <exact>0.6909</exact>
+          <exact>1.2107</exact>
         </velocity>
       </state>
       <state>
@@ -7411,15 +7411,15 @@
         </time>
         <position>
           <point>
-            <x>-13.0723</x>
-            <y>-10.0394</y>
+            <x>-5.1694</x>
+            <y>-2.6621</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.6989</exact>
+          <exact>0.4260</exact>
         </orientation>
         <velocity>
-          <exact>0.7100</exact>
+          <exact>1.2169</exact>
         </velocity>
       </state>
       <state>
@@ -7428,15 +7428,15 @@
         </time>
         <position>
           <point>
-            <x>-13.1399</x>
-            <y>-10.0656</y>
+            <x>-5.0605</x>
+            <y>-2.6130</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.7913</exact>
+          <exact>0.4578</exact>
         </orientation>
         <velocity>
-          <exact>0.7177</exact>
+          <exact>1.1873</exact>
         </velocity>
       </state>
       <state>
@@ -7445,15 +7445,15 @@
         </time>
         <position>
           <point>
-            <x>-13.2071</x>
-            <y>-10.0887</y>
+            <x>-4.9564</x>
+            <y>-2.5572</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.7557</exact>
+          <exact>0.5474</exact>
         </orientation>
         <velocity>
-          <exact>0.7100</exact>
+          <exact>1.1756</exact>
         </velocity>
       </state>
       <state>
@@ -7462,15 +7462,15 @@
         </time>
         <position>
           <point>
-            <x>-13.2714</x>
-            <y>-10.1191</y>
+            <x>-4.8598</x>
+            <y>-2.4906</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.6039</exact>
+          <exact>0.6606</exact>
         </orientation>
         <velocity>
-          <exact>0.6977</exact>
+          <exact>1.1746</exact>
         </velocity>
       </state>
       <state>
@@ -7479,15 +7479,15 @@
         </time>
         <position>
           <point>
-            <x>-13.3270</x>
-            <y>-10.1601</y>
+            <x>-4.7709</x>
+            <y>-2.4130</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.3947</exact>
+          <exact>0.7560</exact>
         </orientation>
         <velocity>
-          <exact>0.6911</exact>
+          <exact>1.1854</exact>
         </velocity>
       </state>
       <state>
@@ -7496,15 +7496,15 @@
         </time>
         <position>
           <point>
-            <x>-13.3729</x>
-            <y>-10.2130</y>
+            <x>-4.6873</x>
+            <y>-2.3279</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.2120</exact>
+          <exact>0.8007</exact>
         </orientation>
         <velocity>
-          <exact>0.7106</exact>
+          <exact>1.1944</exact>
         </velocity>
       </state>
       <state>
@@ -7513,15 +7513,15 @@
         </time>
         <position>
           <point>
-            <x>-13.4120</x>
-            <y>-10.2740</y>
+            <x>-4.6046</x>
+            <y>-2.2415</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.1270</exact>
+          <exact>0.7808</exact>
         </orientation>
         <velocity>
-          <exact>0.7285</exact>
+          <exact>1.1901</exact>
         </velocity>
       </state>
       <state>
@@ -7530,15 +7530,15 @@
         </time>
         <position>
           <point>
-            <x>-13.4498</x>
-            <y>-10.3367</y>
+            <x>-4.5182</x>
+            <y>-2.1604</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.1620</exact>
+          <exact>0.6986</exact>
         </orientation>
         <velocity>
-          <exact>0.7204</exact>
+          <exact>1.2009</exact>
         </velocity>
       </state>
       <state>
@@ -7547,15 +7547,15 @@
         </time>
         <position>
           <point>
-            <x>-13.4923</x>
-            <y>-10.3937</y>
+            <x>-4.4207</x>
+            <y>-2.0870</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.3089</exact>
+          <exact>0.5866</exact>
         </orientation>
         <velocity>
-          <exact>0.6972</exact>
+          <exact>1.1965</exact>
         </velocity>
       </state>
       <state>
@@ -7564,15 +7564,15 @@
         </time>
         <position>
           <point>
-            <x>-13.5437</x>
-            <y>-10.4399</y>
+            <x>-4.3189</x>
+            <y>-2.0279</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.5186</exact>
+          <exact>0.4814</exact>
         </orientation>
         <velocity>
-          <exact>0.6913</exact>
+          <exact>1.1823</exact>
         </velocity>
       </state>
       <state>
@@ -7581,15 +7581,15 @@
         </time>
         <position>
           <point>
-            <x>-13.6046</x>
-            <y>-10.4744</y>
+            <x>-4.2111</x>
+            <y>-1.9775</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.6995</exact>
+          <exact>0.4223</exact>
         </orientation>
         <velocity>
-          <exact>0.7112</exact>
+          <exact>1.1932</exact>
         </velocity>
       </state>
       <state>
@@ -7598,15 +7598,15 @@
         </time>
         <position>
           <point>
-            <x>-13.6722</x>
-            <y>-10.5007</y>
+            <x>-4.1012</x>
+            <y>-1.9301</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.7816</exact>
+          <exact>0.4262</exact>
         </orientation>
         <velocity>
-          <exact>0.7287</exact>
+          <exact>1.1923</exact>
         </velocity>
       </state>
       <state>
@@ -7615,15 +7615,15 @@
         </time>
         <position>
           <point>
-            <x>-13.7410</x>
-            <y>-10.5257</y>
+            <x>-3.9939</x>
+            <y>-1.8789</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.7437</exact>
+          <exact>0.4920</exact>
         </orientation>
         <velocity>
-          <exact>0.7199</exact>
+          <exact>1.1808</exact>
         </velocity>
       </state>
       <state>
@@ -7632,15 +7632,15 @@
         </time>
         <position>
           <point>
-            <x>-13.8050</x>
-            <y>-10.5565</y>
+            <x>-3.8930</x>
+            <y>-1.8185</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.5945</exact>
+          <exact>0.5985</exact>
         </orientation>
         <velocity>
-          <exact>0.6968</exact>
+          <exact>1.1732</exact>
         </velocity>
       </state>
       <state>
@@ -7649,15 +7649,15 @@
         </time>
         <position>
           <point>
-            <x>-13.8601</x>
-            <y>-10.5982</y>
+            <x>-3.8001</x>
+            <y>-1.7467</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.3843</exact>
+          <exact>0.7077</exact>
         </orientation>
         <velocity>
-          <exact>0.6916</exact>
+          <exact>1.1793</exact>
         </velocity>
       </state>
       <state>
@@ -7666,15 +7666,15 @@
         </time>
         <position>
           <point>
-            <x>-13.9055</x>
-            <y>-10.6515</y>
+            <x>-3.7138</x>
+            <y>-1.6652</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.2052</exact>
+          <exact>0.7762</exact>
         </orientation>
         <velocity>
-          <exact>0.7118</exact>
+          <exact>1.2130</exact>
         </velocity>
       </state>
       <state>
@@ -7683,15 +7683,15 @@
         </time>
         <position>
           <point>
-            <x>-13.9444</x>
-            <y>-10.7129</y>
+            <x>-3.6270</x>
+            <y>-1.5767</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.1177</exact>
+          <exact>0.7851</exact>
         </orientation>
         <velocity>
-          <exact>0.7177</exact>
+          <exact>1.2156</exact>
         </velocity>
       </state>
       <state>
@@ -7700,15 +7700,15 @@
         </time>
         <position>
           <point>
-            <x>-13.9802</x>
-            <y>-10.7741</y>
+            <x>-3.5419</x>
+            <y>-1.4933</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.1559</exact>
+          <exact>0.7343</exact>
         </orientation>
         <velocity>
-          <exact>0.7082</exact>
+          <exact>1.1839</exact>
         </velocity>
       </state>
       <state>
@@ -7717,15 +7717,15 @@
         </time>
         <position>
           <point>
-            <x>-14.0227</x>
-            <y>-10.8309</y>
+            <x>-3.4512</x>
+            <y>-1.4181</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.3120</exact>
+          <exact>0.6347</exact>
         </orientation>
         <velocity>
-          <exact>0.6963</exact>
+          <exact>1.1739</exact>
         </velocity>
       </state>
       <state>
@@ -7734,15 +7734,15 @@
         </time>
         <position>
           <point>
-            <x>-14.0742</x>
-            <y>-10.8769</y>
+            <x>-3.3528</x>
+            <y>-1.3541</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.5226</exact>
+          <exact>0.5222</exact>
         </orientation>
         <velocity>
-          <exact>0.6918</exact>
+          <exact>1.1767</exact>
         </velocity>
       </state>
       <state>
@@ -7751,15 +7751,15 @@
         </time>
         <position>
           <point>
-            <x>-14.1354</x>
-            <y>-10.9112</y>
+            <x>-3.2472</x>
+            <y>-1.3007</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.6999</exact>
+          <exact>0.4377</exact>
         </orientation>
         <velocity>
-          <exact>0.7124</exact>
+          <exact>1.1887</exact>
         </velocity>
       </state>
       <state>
@@ -7768,15 +7768,15 @@
         </time>
         <position>
           <point>
-            <x>-14.2031</x>
-            <y>-10.9378</y>
+            <x>-3.1375</x>
+            <y>-1.2533</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.7763</exact>
+          <exact>0.4097</exact>
         </orientation>
         <velocity>
-          <exact>0.7289</exact>
+          <exact>1.1946</exact>
         </velocity>
       </state>
       <state>
@@ -7785,15 +7785,15 @@
         </time>
         <position>
           <point>
-            <x>-14.2716</x>
-            <y>-10.9633</y>
+            <x>-3.0281</x>
+            <y>-1.2055</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.7326</exact>
+          <exact>0.4466</exact>
         </orientation>
         <velocity>
-          <exact>0.7189</exact>
+          <exact>1.1870</exact>
         </velocity>
       </state>
       <state>
@@ -7802,15 +7802,15 @@
         </time>
         <position>
           <point>
-            <x>-14.3350</x>
-            <y>-10.9950</y>
+            <x>-2.9234</x>
+            <y>-1.1508</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.5787</exact>
+          <exact>0.5371</exact>
         </orientation>
         <velocity>
-          <exact>0.6959</exact>
+          <exact>1.1755</exact>
         </velocity>
       </state>
       <state>
@@ -7819,15 +7819,15 @@
         </time>
         <position>
           <point>
-            <x>-14.3893</x>
-            <y>-11.0376</y>
+            <x>-2.8261</x>
+            <y>-1.0852</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.3678</exact>
+          <exact>0.6466</exact>
         </orientation>
         <velocity>
-          <exact>0.6921</exact>
+          <exact>1.1957</exact>
         </velocity>
       </state>
       <state>
@@ -7836,15 +7836,15 @@
         </time>
         <position>
           <point>
-            <x>-14.4340</x>
-            <y>-11.0917</y>
+            <x>-2.7325</x>
+            <y>-1.0067</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.1924</exact>
+          <exact>0.7365</exact>
         </orientation>
         <velocity>
-          <exact>0.7130</exact>
+          <exact>1.2063</exact>
         </velocity>
       </state>
       <state>
@@ -7853,15 +7853,15 @@
         </time>
         <position>
           <point>
-            <x>-14.4723</x>
-            <y>-11.1535</y>
+            <x>-2.6473</x>
+            <y>-0.9231</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.1188</exact>
+          <exact>0.7821</exact>
         </orientation>
         <velocity>
-          <exact>0.7290</exact>
+          <exact>1.1944</exact>
         </velocity>
       </state>
       <state>
@@ -7870,15 +7870,15 @@
         </time>
         <position>
           <point>
-            <x>-14.5100</x>
-            <y>-11.2161</y>
+            <x>-2.5630</x>
+            <y>-0.8383</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.1655</exact>
+          <exact>0.7608</exact>
         </orientation>
         <velocity>
-          <exact>0.7183</exact>
+          <exact>1.1899</exact>
         </velocity>
       </state>
       <state>
@@ -7887,15 +7887,15 @@
         </time>
         <position>
           <point>
-            <x>-14.5528</x>
-            <y>-11.2725</y>
+            <x>-2.4750</x>
+            <y>-0.7590</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.3216</exact>
+          <exact>0.6813</exact>
         </orientation>
         <velocity>
-          <exact>0.6954</exact>
+          <exact>1.1777</exact>
         </velocity>
       </state>
       <state>
@@ -7904,15 +7904,15 @@
         </time>
         <position>
           <point>
-            <x>-14.6049</x>
-            <y>-11.3178</y>
+            <x>-2.3800</x>
+            <y>-0.6899</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.5328</exact>
+          <exact>0.5699</exact>
         </orientation>
         <velocity>
-          <exact>0.6924</exact>
+          <exact>1.1735</exact>
         </velocity>
       </state>
       <state>
@@ -7921,15 +7921,15 @@
         </time>
         <position>
           <point>
-            <x>-14.6665</x>
-            <y>-11.3517</y>
+            <x>-2.2774</x>
+            <y>-0.6324</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.7083</exact>
+          <exact>0.4670</exact>
         </orientation>
         <velocity>
-          <exact>0.7018</exact>
+          <exact>1.1826</exact>
         </velocity>
       </state>
       <state>
@@ -7938,15 +7938,15 @@
         </time>
         <position>
           <point>
-            <x>-14.7323</x>
-            <y>-11.3768</y>
+            <x>-2.1689</x>
+            <y>-0.5834</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.7770</exact>
+          <exact>0.4091</exact>
         </orientation>
         <velocity>
-          <exact>0.7174</exact>
+          <exact>1.1933</exact>
         </velocity>
       </state>
       <state>
@@ -7955,15 +7955,15 @@
         </time>
         <position>
           <point>
-            <x>-14.8005</x>
-            <y>-11.4029</y>
+            <x>-2.0584</x>
+            <y>-0.5374</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.7211</exact>
+          <exact>0.4157</exact>
         </orientation>
         <velocity>
-          <exact>0.7178</exact>
+          <exact>1.2132</exact>
         </velocity>
       </state>
       <state>
@@ -7972,15 +7972,15 @@
         </time>
         <position>
           <point>
-            <x>-14.8633</x>
-            <y>-11.4354</y>
+            <x>-1.9469</x>
+            <y>-0.4854</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.5627</exact>
+          <exact>0.4784</exact>
         </orientation>
         <velocity>
-          <exact>0.6950</exact>
+          <exact>1.2018</exact>
         </velocity>
       </state>
       <state>
@@ -7989,15 +7989,15 @@
         </time>
         <position>
           <point>
-            <x>-14.9169</x>
-            <y>-11.4789</y>
+            <x>-1.8450</x>
+            <y>-0.4267</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.3513</exact>
+          <exact>0.5821</exact>
         </orientation>
         <velocity>
-          <exact>0.6927</exact>
+          <exact>1.1732</exact>
         </velocity>
       </state>
       <state>
@@ -8006,15 +8006,15 @@
         </time>
         <position>
           <point>
-            <x>-14.9608</x>
-            <y>-11.5338</y>
+            <x>-1.7509</x>
+            <y>-0.3564</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.1798</exact>
+          <exact>0.6909</exact>
         </orientation>
         <velocity>
-          <exact>0.7142</exact>
+          <exact>1.1795</exact>
         </velocity>
       </state>
       <state>
@@ -8023,15 +8023,15 @@
         </time>
         <position>
           <point>
-            <x>-14.9986</x>
-            <y>-11.5961</y>
+            <x>-1.6632</x>
+            <y>-0.2764</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.1120</exact>
+          <exact>0.7623</exact>
         </orientation>
         <velocity>
-          <exact>0.7291</exact>
+          <exact>1.1915</exact>
         </velocity>
       </state>
       <state>
@@ -8040,15 +8040,15 @@
         </time>
         <position>
           <point>
-            <x>-15.0360</x>
-            <y>-11.6588</y>
+            <x>-1.5785</x>
+            <y>-0.1919</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.1645</exact>
+          <exact>0.7731</exact>
         </orientation>
         <velocity>
-          <exact>0.7172</exact>
+          <exact>1.1938</exact>
         </velocity>
       </state>
       <state>
@@ -8057,15 +8057,15 @@
         </time>
         <position>
           <point>
-            <x>-15.0789</x>
-            <y>-11.7150</y>
+            <x>-1.4923</x>
+            <y>-0.1096</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.3251</exact>
+          <exact>0.7200</exact>
         </orientation>
         <velocity>
-          <exact>0.6946</exact>
+          <exact>1.1837</exact>
         </velocity>
       </state>
       <state>
@@ -8074,15 +8074,15 @@
         </time>
         <position>
           <point>
-            <x>-15.1311</x>
-            <y>-11.7600</y>
+            <x>-1.4006</x>
+            <y>-0.0357</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.5367</exact>
+          <exact>0.6198</exact>
         </orientation>
         <velocity>
-          <exact>0.6930</exact>
+          <exact>1.1738</exact>
         </velocity>
       </state>
       <state>
@@ -8091,15 +8091,15 @@
         </time>
         <position>
           <point>
-            <x>-15.1929</x>
-            <y>-11.7938</y>
+            <x>-1.3012</x>
+            <y>0.0266</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.7062</exact>
+          <exact>0.5082</exact>
         </orientation>
         <velocity>
-          <exact>0.7148</exact>
+          <exact>1.1995</exact>
         </velocity>
       </state>
       <state>
@@ -8108,15 +8108,15 @@
         </time>
         <position>
           <point>
-            <x>-15.2607</x>
-            <y>-11.8203</y>
+            <x>-1.1910</x>
+            <y>0.0809</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.7711</exact>
+          <exact>0.4231</exact>
         </orientation>
         <velocity>
-          <exact>0.7292</exact>
+          <exact>1.2113</exact>
         </velocity>
       </state>
       <state>
@@ -8125,15 +8125,15 @@
         </time>
         <position>
           <point>
-            <x>-15.3288</x>
-            <y>-11.8466</y>
+            <x>-1.0803</x>
+            <y>0.1261</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.7156</exact>
+          <exact>0.3910</exact>
         </orientation>
         <velocity>
-          <exact>0.7167</exact>
+          <exact>1.1946</exact>
         </velocity>
       </state>
       <state>
@@ -8142,15 +8142,15 @@
         </time>
         <position>
           <point>
-            <x>-15.3913</x>
-            <y>-11.8796</y>
+            <x>-0.9701</x>
+            <y>0.1720</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.5529</exact>
+          <exact>0.4291</exact>
         </orientation>
         <velocity>
-          <exact>0.6942</exact>
+          <exact>1.1868</exact>
         </velocity>
       </state>
       <state>
@@ -8159,15 +8159,15 @@
         </time>
         <position>
           <point>
-            <x>-15.4443</x>
-            <y>-11.9237</y>
+            <x>-0.8645</x>
+            <y>0.2249</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.3413</exact>
+          <exact>0.5205</exact>
         </orientation>
         <velocity>
-          <exact>0.6934</exact>
+          <exact>1.1753</exact>
         </velocity>
       </state>
       <state>
@@ -8176,15 +8176,15 @@
         </time>
         <position>
           <point>
-            <x>-15.4879</x>
-            <y>-11.9791</y>
+            <x>-0.7661</x>
+            <y>0.2889</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.1738</exact>
+          <exact>0.6338</exact>
         </orientation>
         <velocity>
-          <exact>0.7154</exact>
+          <exact>1.1748</exact>
         </velocity>
       </state>
       <state>
@@ -8193,15 +8193,15 @@
         </time>
         <position>
           <point>
-            <x>-15.5255</x>
-            <y>-12.0415</y>
+            <x>-0.6751</x>
+            <y>0.3641</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.1118</exact>
+          <exact>0.7276</exact>
         </orientation>
         <velocity>
-          <exact>0.7292</exact>
+          <exact>1.1860</exact>
         </velocity>
       </state>
       <state>
@@ -8210,15 +8210,15 @@
         </time>
         <position>
           <point>
-            <x>-15.5630</x>
-            <y>-12.1041</y>
+            <x>-0.5890</x>
+            <y>0.4467</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.1701</exact>
+          <exact>0.7697</exact>
         </orientation>
         <velocity>
-          <exact>0.7161</exact>
+          <exact>1.1945</exact>
         </velocity>
       </state>
       <state>
@@ -8227,15 +8227,15 @@
         </time>
         <position>
           <point>
-            <x>-15.6063</x>
-            <y>-12.1598</y>
+            <x>-0.5036</x>
+            <y>0.5303</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.3349</exact>
+          <exact>0.7471</exact>
         </orientation>
         <velocity>
-          <exact>0.6938</exact>
+          <exact>1.1896</exact>
         </velocity>
       </state>
       <state>
@@ -8244,15 +8244,15 @@
         </time>
         <position>
           <point>
-            <x>-15.6590</x>
-            <y>-12.2043</y>
+            <x>-0.4145</x>
+            <y>0.6084</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.5467</exact>
+          <exact>0.6666</exact>
         </orientation>
         <velocity>
-          <exact>0.6937</exact>
+          <exact>1.1775</exact>
         </velocity>
       </state>
       <state>
@@ -8261,15 +8261,15 @@
         </time>
         <position>
           <point>
-            <x>-15.7212</x>
-            <y>-12.2375</y>
+            <x>-0.3185</x>
+            <y>0.6760</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.7120</exact>
+          <exact>0.5550</exact>
         </orientation>
         <velocity>
-          <exact>0.7160</exact>
+          <exact>1.1736</exact>
         </velocity>
       </state>
       <state>
@@ -8278,15 +8278,15 @@
         </time>
         <position>
           <point>
-            <x>-15.7892</x>
-            <y>-12.2639</y>
+            <x>-0.2150</x>
+            <y>0.7321</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.7712</exact>
+          <exact>0.4527</exact>
         </orientation>
         <velocity>
-          <exact>0.7292</exact>
+          <exact>1.1828</exact>
         </velocity>
       </state>
       <state>
@@ -8295,15 +8295,15 @@
         </time>
         <position>
           <point>
-            <x>-15.8572</x>
-            <y>-12.2903</y>
+            <x>-0.1058</x>
+            <y>0.7795</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.7099</exact>
+          <exact>0.3960</exact>
         </orientation>
         <velocity>
-          <exact>0.7155</exact>
+          <exact>1.1935</exact>
         </velocity>
       </state>
       <state>
@@ -8312,15 +8312,15 @@
         </time>
         <position>
           <point>
-            <x>-15.9192</x>
-            <y>-12.3238</y>
+            <x>0.0052</x>
+            <y>0.8241</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.5430</exact>
+          <exact>0.4026</exact>
         </orientation>
         <velocity>
-          <exact>0.6935</exact>
+          <exact>1.1920</exact>
         </velocity>
       </state>
       <state>
@@ -8329,15 +8329,15 @@
         </time>
         <position>
           <point>
-            <x>-15.9718</x>
-            <y>-12.3685</y>
+            <x>0.1135</x>
+            <y>0.8729</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.3313</exact>
+          <exact>0.4707</exact>
         </orientation>
         <velocity>
-          <exact>0.6941</exact>
+          <exact>1.1803</exact>
         </velocity>
       </state>
       <state>
@@ -8346,15 +8346,15 @@
         </time>
         <position>
           <point>
-            <x>-16.0149</x>
-            <y>-12.4244</y>
+            <x>0.2156</x>
+            <y>0.9312</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.1681</exact>
+          <exact>0.5782</exact>
         </orientation>
         <velocity>
-          <exact>0.7165</exact>
+          <exact>1.1732</exact>
         </velocity>
       </state>
       <state>
@@ -8363,15 +8363,15 @@
         </time>
         <position>
           <point>
-            <x>-16.0524</x>
-            <y>-12.4870</y>
+            <x>0.3100</x>
+            <y>1.0011</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.1118</exact>
+          <exact>0.6866</exact>
         </orientation>
         <velocity>
-          <exact>0.7292</exact>
+          <exact>1.1798</exact>
         </velocity>
       </state>
       <state>
@@ -8380,15 +8380,15 @@
         </time>
         <position>
           <point>
-            <x>-16.0900</x>
-            <y>-12.5494</y>
+            <x>0.3981</x>
+            <y>1.0808</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.1760</exact>
+          <exact>0.7569</exact>
         </orientation>
         <velocity>
-          <exact>0.7150</exact>
+          <exact>1.1916</exact>
         </velocity>
       </state>
       <state>
@@ -8397,15 +8397,15 @@
         </time>
         <position>
           <point>
-            <x>-16.1337</x>
-            <y>-12.6046</y>
+            <x>0.4832</x>
+            <y>1.1648</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.3449</exact>
+          <exact>0.7663</exact>
         </orientation>
         <velocity>
-          <exact>0.6931</exact>
+          <exact>1.1937</exact>
         </velocity>
       </state>
       <state>
@@ -8414,15 +8414,15 @@
         </time>
         <position>
           <point>
-            <x>-16.1869</x>
-            <y>-12.6485</y>
+            <x>0.5701</x>
+            <y>1.2464</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.5565</exact>
+          <exact>0.7121</exact>
         </orientation>
         <velocity>
-          <exact>0.6945</exact>
+          <exact>1.1834</exact>
         </velocity>
       </state>
       <state>
@@ -8431,15 +8431,15 @@
         </time>
         <position>
           <point>
-            <x>-16.2495</x>
-            <y>-12.6813</y>
+            <x>0.6624</x>
+            <y>1.3195</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.7177</exact>
+          <exact>0.6111</exact>
         </orientation>
         <velocity>
-          <exact>0.7171</exact>
+          <exact>1.1737</exact>
         </velocity>
       </state>
       <state>
@@ -8448,15 +8448,15 @@
         </time>
         <position>
           <point>
-            <x>-16.3177</x>
-            <y>-12.7075</y>
+            <x>0.7623</x>
+            <y>1.3811</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.7710</exact>
+          <exact>0.4990</exact>
         </orientation>
         <velocity>
-          <exact>0.7291</exact>
+          <exact>1.1771</exact>
         </velocity>
       </state>
       <state>
@@ -8465,15 +8465,15 @@
         </time>
         <position>
           <point>
-            <x>-16.3855</x>
-            <y>-12.7341</y>
+            <x>0.8691</x>
+            <y>1.4321</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.7039</exact>
+          <exact>0.4165</exact>
         </orientation>
         <velocity>
-          <exact>0.7144</exact>
+          <exact>1.1892</exact>
         </velocity>
       </state>
       <state>
@@ -8482,15 +8482,15 @@
         </time>
         <position>
           <point>
-            <x>-16.4471</x>
-            <y>-12.7680</y>
+            <x>0.9798</x>
+            <y>1.4773</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.5330</exact>
+          <exact>0.3911</exact>
         </orientation>
         <velocity>
-          <exact>0.6928</exact>
+          <exact>1.1946</exact>
         </velocity>
       </state>
       <state>
@@ -8499,15 +8499,15 @@
         </time>
         <position>
           <point>
-            <x>-16.4992</x>
-            <y>-12.8133</y>
+            <x>1.0900</x>
+            <y>1.5232</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.3215</exact>
+          <exact>0.4306</exact>
         </orientation>
         <velocity>
-          <exact>0.6949</exact>
+          <exact>1.1865</exact>
         </velocity>
       </state>
       <state>
@@ -8516,15 +8516,15 @@
         </time>
         <position>
           <point>
-            <x>-16.5419</x>
-            <y>-12.8697</y>
+            <x>1.1955</x>
+            <y>1.5764</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.1626</exact>
+          <exact>0.5228</exact>
         </orientation>
         <velocity>
-          <exact>0.7176</exact>
+          <exact>1.1751</exact>
         </velocity>
       </state>
       <state>
@@ -8533,15 +8533,15 @@
         </time>
         <position>
           <point>
-            <x>-16.5792</x>
-            <y>-12.9325</y>
+            <x>1.2936</x>
+            <y>1.6406</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.1122</exact>
+          <exact>0.6361</exact>
         </orientation>
         <velocity>
-          <exact>0.7291</exact>
+          <exact>1.1750</exact>
         </velocity>
       </state>
       <state>
@@ -8550,15 +8550,15 @@
         </time>
         <position>
           <point>
-            <x>-16.6171</x>
-            <y>-12.9946</y>
+            <x>1.3845</x>
+            <y>1.7160</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.1821</exact>
+          <exact>0.7291</exact>
         </orientation>
         <velocity>
-          <exact>0.7138</exact>
+          <exact>1.1862</exact>
         </velocity>
       </state>
       <state>
@@ -8567,15 +8567,15 @@
         </time>
         <position>
           <point>
-            <x>-16.6612</x>
-            <y>-13.0494</y>
+            <x>1.4706</x>
+            <y>1.7987</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.3550</exact>
+          <exact>0.7699</exact>
         </orientation>
         <velocity>
-          <exact>0.6925</exact>
+          <exact>1.1945</exact>
         </velocity>
       </state>
       <state>
@@ -8584,15 +8584,15 @@
         </time>
         <position>
           <point>
-            <x>-16.7149</x>
-            <y>-13.0927</y>
+            <x>1.5560</x>
+            <y>1.8823</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.5663</exact>
+          <exact>0.7460</exact>
         </orientation>
         <velocity>
-          <exact>0.6953</exact>
+          <exact>1.1894</exact>
         </velocity>
       </state>
       <state>
@@ -8601,15 +8601,15 @@
         </time>
         <position>
           <point>
-            <x>-16.7779</x>
-            <y>-13.1250</y>
+            <x>1.6453</x>
+            <y>1.9601</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.7230</exact>
+          <exact>0.6645</exact>
         </orientation>
         <velocity>
-          <exact>0.7182</exact>
+          <exact>1.1773</exact>
         </velocity>
       </state>
       <state>
@@ -8618,15 +8618,15 @@
         </time>
         <position>
           <point>
-            <x>-16.8462</x>
-            <y>-13.1511</y>
+            <x>1.7414</x>
+            <y>2.0275</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.7705</exact>
+          <exact>0.5526</exact>
         </orientation>
         <velocity>
-          <exact>0.7290</exact>
+          <exact>1.1736</exact>
         </velocity>
       </state>
       <state>
@@ -8635,15 +8635,15 @@
         </time>
         <position>
           <point>
-            <x>-16.9138</x>
-            <y>-13.1779</y>
+            <x>1.8451</x>
+            <y>2.0834</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.6977</exact>
+          <exact>0.4510</exact>
         </orientation>
         <velocity>
-          <exact>0.7132</exact>
+          <exact>1.1831</exact>
         </velocity>
       </state>
       <state>
@@ -8652,15 +8652,15 @@
         </time>
         <position>
           <point>
-            <x>-16.9750</x>
-            <y>-13.2123</y>
+            <x>1.9544</x>
+            <y>2.1307</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.5228</exact>
+          <exact>0.3955</exact>
         </orientation>
         <velocity>
-          <exact>0.6922</exact>
+          <exact>1.1936</exact>
         </velocity>
       </state>
       <state>
@@ -8669,15 +8669,15 @@
         </time>
         <position>
           <point>
-            <x>-17.0265</x>
-            <y>-13.2582</y>
+            <x>2.0654</x>
+            <y>2.1753</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.3118</exact>
+          <exact>0.4034</exact>
         </orientation>
         <velocity>
-          <exact>0.6957</exact>
+          <exact>1.1918</exact>
         </velocity>
       </state>
       <state>
@@ -8686,15 +8686,15 @@
         </time>
         <position>
           <point>
-            <x>-17.0689</x>
-            <y>-13.3150</y>
+            <x>2.1736</x>
+            <y>2.2242</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.1574</exact>
+          <exact>0.4726</exact>
         </orientation>
         <velocity>
-          <exact>0.7187</exact>
+          <exact>1.1801</exact>
         </velocity>
       </state>
       <state>
@@ -8703,15 +8703,15 @@
         </time>
         <position>
           <point>
-            <x>-17.1061</x>
-            <y>-13.3779</y>
+            <x>2.2755</x>
+            <y>2.2828</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.1128</exact>
+          <exact>0.5805</exact>
         </orientation>
         <velocity>
-          <exact>0.7289</exact>
+          <exact>1.1732</exact>
         </velocity>
       </state>
       <state>
@@ -8720,15 +8720,15 @@
         </time>
         <position>
           <point>
-            <x>-17.1441</x>
-            <y>-13.4399</y>
+            <x>2.3698</x>
+            <y>2.3530</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.1885</exact>
+          <exact>0.6885</exact>
         </orientation>
         <velocity>
-          <exact>0.7126</exact>
+          <exact>1.1800</exact>
         </velocity>
       </state>
       <state>
@@ -8737,15 +8737,15 @@
         </time>
         <position>
           <point>
-            <x>-17.1887</x>
-            <y>-13.4941</y>
+            <x>2.4578</x>
+            <y>2.4327</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.3653</exact>
+          <exact>0.7577</exact>
         </orientation>
         <velocity>
-          <exact>0.6919</exact>
+          <exact>1.1918</exact>
         </velocity>
       </state>
       <state>
@@ -8754,15 +8754,15 @@
         </time>
         <position>
           <point>
-            <x>-17.2429</x>
-            <y>-13.5368</y>
+            <x>2.5429</x>
+            <y>2.5168</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.5759</exact>
+          <exact>0.7658</exact>
         </orientation>
         <velocity>
-          <exact>0.6962</exact>
+          <exact>1.1936</exact>
         </velocity>
       </state>
       <state>
@@ -8771,15 +8771,15 @@
         </time>
         <position>
           <point>
-            <x>-17.3062</x>
-            <y>-13.5687</y>
+            <x>2.6298</x>
+            <y>2.5982</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.7281</exact>
+          <exact>0.7104</exact>
         </orientation>
         <velocity>
-          <exact>0.7193</exact>
+          <exact>1.1831</exact>
         </velocity>
       </state>
       <state>
@@ -8788,15 +8788,15 @@
         </time>
         <position>
           <point>
-            <x>-17.3746</x>
-            <y>-13.5946</y>
+            <x>2.7223</x>
+            <y>2.6711</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.7697</exact>
+          <exact>0.6088</exact>
         </orientation>
         <velocity>
-          <exact>0.7288</exact>
+          <exact>1.1736</exact>
         </velocity>
       </state>
       <state>
@@ -8805,15 +8805,15 @@
         </time>
         <position>
           <point>
-            <x>-17.4420</x>
-            <y>-13.6217</y>
+            <x>2.8224</x>
+            <y>2.7325</y>
           </point>
         </position>
         <orientation>
-          <exact>-2.7598</exact>
+          <exact>0.5501</exact>
         </orientation>
         <velocity>
-          <exact>0.7264</exact>
+          <exact>1.1737</exact>
         </velocity>
       </state>
     </trajectory>
@@ -8825,15 +8825,15 @@
       </time>
       <position>
         <point>
-          <x>-1.3562</x>
-          <y>-0.6693</y>
+          <x>-1.1607</x>
+          <y>-0.9632</y>
         </point>
       </position>
       <orientation>
         <exact>-2.5546</exact>
       </orientation>
       <velocity>
-        <exact>0.8075</exact>
+        <exact>0.7908</exact>
       </velocity>
       <acceleration>
         <exact>0.0</exact>

@@ -177,7 +177,7 @@
     <shape>
       <rectangle>
         <length>2.123594641620284</length>
-        <width>2.396167660133922</width>
+        <width>2.196167660133922</width>
         <orientation>0.0</orientation>
         <center>
           <x>0.0</x>
@@ -191,8 +191,8 @@
       </time>
       <position>
         <point>
-          <x>-11.3001</x>
-          <y>3.5007</y>
+          <x>-11.2728</x>
+          <y>3.5969</y>
         </point>
       </position>
       <orientation>
@@ -225,15 +225,15 @@
       </time>
       <position>
         <point>
-          <x>-18.6895</x>
-          <y>3.7782</y>
+          <x>-19.1487</x>
+          <y>4.3237</y>
         </point>
       </position>
       <orientation>
-        <exact>-0.3894</exact>
+        <exact>-0.3495</exact>
       </orientation>
       <velocity>
-        <exact>0.9455</exact>
+        <exact>1.0223</exact>
       </velocity>
       <acceleration>
         <exact>0.0</exact>
@@ -252,15 +252,15 @@
         </time>
         <position>
           <point>
-            <x>-18.6021</x>
-            <y>3.7423</y>
+            <x>-19.0527</x>
+            <y>4.2887</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3248</exact>
+          <exact>-0.4138</exact>
         </orientation>
         <velocity>
-          <exact>0.9427</exact>
+          <exact>1.0476</exact>
         </velocity>
       </state>
       <state>
@@ -269,15 +269,15 @@
         </time>
         <position>
           <point>
-            <x>-18.5109</x>
-            <y>3.7180</y>
+            <x>-18.9569</x>
+            <y>4.2394</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2036</exact>
+          <exact>-0.5111</exact>
         </orientation>
         <velocity>
-          <exact>0.9480</exact>
+          <exact>1.0635</exact>
         </velocity>
       </state>
       <state>
@@ -286,15 +286,15 @@
         </time>
         <position>
           <point>
-            <x>-18.4164</x>
-            <y>3.7040</y>
+            <x>-18.8672</x>
+            <y>4.1846</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1167</exact>
+          <exact>-0.5366</exact>
         </orientation>
         <velocity>
-          <exact>0.9606</exact>
+          <exact>1.0484</exact>
         </velocity>
       </state>
       <state>
@@ -303,15 +303,15 @@
         </time>
         <position>
           <point>
-            <x>-18.3201</x>
-            <y>3.6957</y>
+            <x>-18.7767</x>
+            <y>4.1322</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0891</exact>
+          <exact>-0.4715</exact>
         </orientation>
         <velocity>
-          <exact>0.9662</exact>
+          <exact>1.0351</exact>
         </velocity>
       </state>
       <state>
@@ -320,15 +320,15 @@
         </time>
         <position>
           <point>
-            <x>-18.2239</x>
-            <y>3.6868</y>
+            <x>-18.6827</x>
+            <y>4.0906</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1303</exact>
+          <exact>-0.3415</exact>
         </orientation>
         <velocity>
-          <exact>0.9865</exact>
+          <exact>1.0222</exact>
         </velocity>
       </state>
       <state>
@@ -337,15 +337,15 @@
         </time>
         <position>
           <point>
-            <x>-18.1244</x>
-            <y>3.6700</y>
+            <x>-18.5840</x>
+            <y>4.0637</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2199</exact>
+          <exact>-0.1984</exact>
         </orientation>
         <velocity>
-          <exact>0.9744</exact>
+          <exact>1.0282</exact>
         </velocity>
       </state>
       <state>
@@ -354,15 +354,15 @@
         </time>
         <position>
           <point>
-            <x>-18.0337</x>
-            <y>3.6443</y>
+            <x>-18.4811</x>
+            <y>4.0500</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3405</exact>
+          <exact>-0.1017</exact>
         </orientation>
         <velocity>
-          <exact>0.9431</exact>
+          <exact>1.0444</exact>
         </velocity>
       </state>
       <state>
@@ -371,15 +371,15 @@
         </time>
         <position>
           <point>
-            <x>-17.9466</x>
-            <y>3.6070</y>
+            <x>-18.3762</x>
+            <y>4.0425</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4524</exact>
+          <exact>-0.0864</exact>
         </orientation>
         <velocity>
-          <exact>0.9528</exact>
+          <exact>1.0479</exact>
         </velocity>
       </state>
       <state>
@@ -388,15 +388,15 @@
         </time>
         <position>
           <point>
-            <x>-17.8623</x>
-            <y>3.5609</y>
+            <x>-18.2723</x>
+            <y>4.0319</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.5181</exact>
+          <exact>-0.1573</exact>
         </orientation>
         <velocity>
-          <exact>0.9642</exact>
+          <exact>1.0338</exact>
         </velocity>
       </state>
       <state>
@@ -405,15 +405,15 @@
         </time>
         <position>
           <point>
-            <x>-17.7791</x>
-            <y>3.5115</y>
+            <x>-18.1720</x>
+            <y>4.0101</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.5199</exact>
+          <exact>-0.2896</exact>
         </orientation>
         <velocity>
-          <exact>0.9646</exact>
+          <exact>1.0424</exact>
         </velocity>
       </state>
       <state>
@@ -422,15 +422,15 @@
         </time>
         <position>
           <point>
-            <x>-17.6949</x>
-            <y>3.4651</y>
+            <x>-18.0725</x>
+            <y>3.9724</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4575</exact>
+          <exact>-0.4260</exact>
         </orientation>
         <velocity>
-          <exact>0.9535</exact>
+          <exact>1.0496</exact>
         </velocity>
       </state>
       <state>
@@ -439,15 +439,15 @@
         </time>
         <position>
           <point>
-            <x>-17.6080</x>
-            <y>3.4272</y>
+            <x>-17.9808</x>
+            <y>3.9233</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3474</exact>
+          <exact>-0.5186</exact>
         </orientation>
         <velocity>
-          <exact>0.9434</exact>
+          <exact>1.0453</exact>
         </velocity>
       </state>
       <state>
@@ -456,15 +456,15 @@
         </time>
         <position>
           <point>
-            <x>-17.5175</x>
-            <y>3.4008</y>
+            <x>-17.8909</x>
+            <y>3.8687</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2235</exact>
+          <exact>-0.5274</exact>
         </orientation>
         <velocity>
-          <exact>0.9458</exact>
+          <exact>1.0474</exact>
         </velocity>
       </state>
       <state>
@@ -473,15 +473,15 @@
         </time>
         <position>
           <point>
-            <x>-17.4235</x>
-            <y>3.3853</y>
+            <x>-17.7998</x>
+            <y>3.8179</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1264</exact>
+          <exact>-0.4508</exact>
         </orientation>
         <velocity>
-          <exact>0.9579</exact>
+          <exact>1.0326</exact>
         </velocity>
       </state>
       <state>
@@ -490,15 +490,15 @@
         </time>
         <position>
           <point>
-            <x>-17.3274</x>
-            <y>3.3767</y>
+            <x>-17.7050</x>
+            <y>3.7787</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0894</exact>
+          <exact>-0.3151</exact>
         </orientation>
         <velocity>
-          <exact>0.9941</exact>
+          <exact>1.0217</exact>
         </velocity>
       </state>
       <state>
@@ -507,15 +507,15 @@
         </time>
         <position>
           <point>
-            <x>-17.2255</x>
-            <y>3.3675</y>
+            <x>-17.6055</x>
+            <y>3.7545</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1105</exact>
+          <exact>-0.1754</exact>
         </orientation>
         <velocity>
-          <exact>0.9893</exact>
+          <exact>1.0304</exact>
         </velocity>
       </state>
       <state>
@@ -524,15 +524,15 @@
         </time>
         <position>
           <point>
-            <x>-17.1307</x>
-            <y>3.3549</y>
+            <x>-17.5021</x>
+            <y>3.7427</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1877</exact>
+          <exact>-0.0891</exact>
         </orientation>
         <velocity>
-          <exact>0.9486</exact>
+          <exact>1.0461</exact>
         </velocity>
       </state>
       <state>
@@ -541,15 +541,15 @@
         </time>
         <position>
           <point>
-            <x>-17.0391</x>
-            <y>3.3321</y>
+            <x>-17.3971</x>
+            <y>3.7359</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3080</exact>
+          <exact>-0.0867</exact>
         </orientation>
         <velocity>
-          <exact>0.9426</exact>
+          <exact>1.0467</exact>
         </velocity>
       </state>
       <state>
@@ -558,15 +558,15 @@
         </time>
         <position>
           <point>
-            <x>-16.9511</x>
-            <y>3.2977</y>
+            <x>-17.2935</x>
+            <y>3.7246</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4260</exact>
+          <exact>-0.1689</exact>
         </orientation>
         <velocity>
-          <exact>0.9500</exact>
+          <exact>1.0313</exact>
         </velocity>
       </state>
       <state>
@@ -575,15 +575,15 @@
         </time>
         <position>
           <point>
-            <x>-16.8661</x>
-            <y>3.2536</y>
+            <x>-17.1938</x>
+            <y>3.7012</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.5039</exact>
+          <exact>-0.3047</exact>
         </orientation>
         <velocity>
-          <exact>0.9624</exact>
+          <exact>1.0422</exact>
         </velocity>
       </state>
       <state>
@@ -592,15 +592,15 @@
         </time>
         <position>
           <point>
-            <x>-16.7825</x>
-            <y>3.2047</y>
+            <x>-17.0947</x>
+            <y>3.6621</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.5203</exact>
+          <exact>-0.4372</exact>
         </orientation>
         <velocity>
-          <exact>0.9658</exact>
+          <exact>1.0518</exact>
         </velocity>
       </state>
       <state>
@@ -609,15 +609,15 @@
         </time>
         <position>
           <point>
-            <x>-16.6985</x>
-            <y>3.1576</y>
+            <x>-17.0032</x>
+            <y>3.6121</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4712</exact>
+          <exact>-0.5204</exact>
         </orientation>
         <velocity>
-          <exact>0.9564</exact>
+          <exact>1.0469</exact>
         </velocity>
       </state>
       <state>
@@ -626,15 +626,15 @@
         </time>
         <position>
           <point>
-            <x>-16.6121</x>
-            <y>3.1179</y>
+            <x>-16.9130</x>
+            <y>3.5579</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3692</exact>
+          <exact>-0.5164</exact>
         </orientation>
         <velocity>
-          <exact>0.9448</exact>
+          <exact>1.0459</exact>
         </velocity>
       </state>
       <state>
@@ -643,15 +643,15 @@
         </time>
         <position>
           <point>
-            <x>-16.5222</x>
-            <y>3.0893</y>
+            <x>-16.8213</x>
+            <y>3.5088</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2448</exact>
+          <exact>-0.4289</exact>
         </orientation>
         <velocity>
-          <exact>0.9440</exact>
+          <exact>1.0301</exact>
         </velocity>
       </state>
       <state>
@@ -660,15 +660,15 @@
         </time>
         <position>
           <point>
-            <x>-16.4289</x>
-            <y>3.0721</y>
+            <x>-16.7257</x>
+            <y>3.4722</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1429</exact>
+          <exact>-0.2887</exact>
         </orientation>
         <velocity>
-          <exact>0.9838</exact>
+          <exact>1.0218</exact>
         </velocity>
       </state>
       <state>
@@ -677,15 +677,15 @@
         </time>
         <position>
           <point>
-            <x>-16.3275</x>
-            <y>3.0613</y>
+            <x>-16.6254</x>
+            <y>3.4506</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0866</exact>
+          <exact>-0.1536</exact>
         </orientation>
         <velocity>
-          <exact>0.9938</exact>
+          <exact>1.0329</exact>
         </velocity>
       </state>
       <state>
@@ -694,15 +694,15 @@
         </time>
         <position>
           <point>
-            <x>-16.2309</x>
-            <y>3.0549</y>
+            <x>-16.5215</x>
+            <y>3.4406</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0879</exact>
+          <exact>-0.0784</exact>
         </orientation>
         <velocity>
-          <exact>0.9633</exact>
+          <exact>1.0475</exact>
         </velocity>
       </state>
       <state>
@@ -711,15 +711,15 @@
         </time>
         <position>
           <point>
-            <x>-16.1355</x>
-            <y>3.0444</y>
+            <x>-16.4165</x>
+            <y>3.4342</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1602</exact>
+          <exact>-0.0888</exact>
         </orientation>
         <velocity>
-          <exact>0.9513</exact>
+          <exact>1.0451</exact>
         </velocity>
       </state>
       <state>
@@ -728,15 +728,15 @@
         </time>
         <position>
           <point>
-            <x>-16.0430</x>
-            <y>3.0246</y>
+            <x>-16.3133</x>
+            <y>3.4221</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2755</exact>
+          <exact>-0.1830</exact>
         </orientation>
         <velocity>
-          <exact>0.9428</exact>
+          <exact>1.0493</exact>
         </velocity>
       </state>
       <state>
@@ -745,15 +745,15 @@
         </time>
         <position>
           <point>
-            <x>-15.9541</x>
-            <y>2.9931</y>
+            <x>-16.2102</x>
+            <y>3.3960</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3975</exact>
+          <exact>-0.3198</exact>
         </orientation>
         <velocity>
-          <exact>0.9475</exact>
+          <exact>1.0425</exact>
         </velocity>
       </state>
       <state>
@@ -762,15 +762,15 @@
         </time>
         <position>
           <point>
-            <x>-15.8683</x>
-            <y>2.9512</y>
+            <x>-16.1154</x>
+            <y>3.3565</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4867</exact>
+          <exact>-0.4510</exact>
         </orientation>
         <velocity>
-          <exact>0.9600</exact>
+          <exact>1.0341</exact>
         </velocity>
       </state>
       <state>
@@ -779,15 +779,15 @@
         </time>
         <position>
           <point>
-            <x>-15.7844</x>
-            <y>2.9033</y>
+            <x>-16.0240</x>
+            <y>3.3059</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.5175</exact>
+          <exact>-0.5205</exact>
         </orientation>
         <velocity>
-          <exact>0.9662</exact>
+          <exact>1.0480</exact>
         </velocity>
       </state>
       <state>
@@ -796,15 +796,15 @@
         </time>
         <position>
           <point>
-            <x>-15.7004</x>
-            <y>2.8556</y>
+            <x>-15.9335</x>
+            <y>3.2523</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4823</exact>
+          <exact>-0.5036</exact>
         </orientation>
         <velocity>
-          <exact>0.9592</exact>
+          <exact>1.0442</exact>
         </velocity>
       </state>
       <state>
@@ -813,15 +813,15 @@
         </time>
         <position>
           <point>
-            <x>-15.6144</x>
-            <y>2.8143</y>
+            <x>-15.8411</x>
+            <y>3.2051</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3899</exact>
+          <exact>-0.4057</exact>
         </orientation>
         <velocity>
-          <exact>0.9468</exact>
+          <exact>1.0279</exact>
         </velocity>
       </state>
       <state>
@@ -830,15 +830,15 @@
         </time>
         <position>
           <point>
-            <x>-15.5252</x>
-            <y>2.7836</y>
+            <x>-15.7446</x>
+            <y>3.1711</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2671</exact>
+          <exact>-0.3044</exact>
         </orientation>
         <velocity>
-          <exact>0.9430</exact>
+          <exact>1.0217</exact>
         </velocity>
       </state>
       <state>
@@ -847,15 +847,15 @@
         </time>
         <position>
           <point>
-            <x>-15.4325</x>
-            <y>2.7645</y>
+            <x>-15.6461</x>
+            <y>3.1438</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1556</exact>
+          <exact>-0.2160</exact>
         </orientation>
         <velocity>
-          <exact>0.9813</exact>
+          <exact>1.0250</exact>
         </velocity>
       </state>
       <state>
@@ -864,15 +864,15 @@
         </time>
         <position>
           <point>
-            <x>-15.3313</x>
-            <y>2.7532</y>
+            <x>-15.5444</x>
+            <y>3.1272</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0868</exact>
+          <exact>-0.1507</exact>
         </orientation>
         <velocity>
-          <exact>0.9928</exact>
+          <exact>1.0326</exact>
         </velocity>
       </state>
       <state>
@@ -881,15 +881,15 @@
         </time>
         <position>
           <point>
-            <x>-15.2347</x>
-            <y>2.7473</y>
+            <x>-15.4420</x>
+            <y>3.1128</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0752</exact>
+          <exact>-0.1747</exact>
         </orientation>
         <velocity>
-          <exact>0.9649</exact>
+          <exact>1.0292</exact>
         </velocity>
       </state>
       <state>
@@ -898,15 +898,15 @@
         </time>
         <position>
           <point>
-            <x>-15.1389</x>
-            <y>2.7386</y>
+            <x>-15.3417</x>
+            <y>3.0914</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1347</exact>
+          <exact>-0.2776</exact>
         </orientation>
         <velocity>
-          <exact>0.9542</exact>
+          <exact>1.0433</exact>
         </velocity>
       </state>
       <state>
@@ -915,15 +915,15 @@
         </time>
         <position>
           <point>
-            <x>-15.0456</x>
-            <y>2.7216</y>
+            <x>-15.2413</x>
+            <y>3.0556</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2432</exact>
+          <exact>-0.4165</exact>
         </orientation>
         <velocity>
-          <exact>0.9436</exact>
+          <exact>1.0512</exact>
         </velocity>
       </state>
       <state>
@@ -932,15 +932,15 @@
         </time>
         <position>
           <point>
-            <x>-14.9557</x>
-            <y>2.6932</y>
+            <x>-15.1494</x>
+            <y>3.0063</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3674</exact>
+          <exact>-0.5415</exact>
         </orientation>
         <velocity>
-          <exact>0.9453</exact>
+          <exact>1.0546</exact>
         </velocity>
       </state>
       <state>
@@ -949,15 +949,15 @@
         </time>
         <position>
           <point>
-            <x>-14.8691</x>
-            <y>2.6537</y>
+            <x>-15.0605</x>
+            <y>2.9469</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4666</exact>
+          <exact>-0.5970</exact>
         </orientation>
         <velocity>
-          <exact>0.9573</exact>
+          <exact>1.0715</exact>
         </velocity>
       </state>
       <state>
@@ -966,15 +966,15 @@
         </time>
         <position>
           <point>
-            <x>-14.7847</x>
-            <y>2.6070</y>
+            <x>-14.9721</x>
+            <y>2.8859</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.5115</exact>
+          <exact>-0.5686</exact>
         </orientation>
         <velocity>
-          <exact>0.9660</exact>
+          <exact>1.0624</exact>
         </velocity>
       </state>
       <state>
@@ -983,15 +983,15 @@
         </time>
         <position>
           <point>
-            <x>-14.7007</x>
-            <y>2.5591</y>
+            <x>-14.8815</x>
+            <y>2.8325</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4906</exact>
+          <exact>-0.4643</exact>
         </orientation>
         <velocity>
-          <exact>0.9617</exact>
+          <exact>1.0373</exact>
         </velocity>
       </state>
       <state>
@@ -1000,15 +1000,15 @@
         </time>
         <position>
           <point>
-            <x>-14.6151</x>
-            <y>2.5164</y>
+            <x>-14.7867</x>
+            <y>2.7929</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4091</exact>
+          <exact>-0.3205</exact>
         </orientation>
         <velocity>
-          <exact>0.9492</exact>
+          <exact>1.0221</exact>
         </velocity>
       </state>
       <state>
@@ -1017,15 +1017,15 @@
         </time>
         <position>
           <point>
-            <x>-14.5265</x>
-            <y>2.4836</y>
+            <x>-14.6874</x>
+            <y>2.7681</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2883</exact>
+          <exact>-0.1967</exact>
         </orientation>
         <velocity>
-          <exact>0.9722</exact>
+          <exact>1.0263</exact>
         </velocity>
       </state>
       <state>
@@ -1034,15 +1034,15 @@
         </time>
         <position>
           <point>
-            <x>-14.4286</x>
-            <y>2.4611</y>
+            <x>-14.5853</x>
+            <y>2.7528</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1705</exact>
+          <exact>-0.1436</exact>
         </orientation>
         <velocity>
-          <exact>0.9789</exact>
+          <exact>1.0329</exact>
         </velocity>
       </state>
       <state>
@@ -1051,15 +1051,15 @@
         </time>
         <position>
           <point>
-            <x>-14.3335</x>
-            <y>2.4504</y>
+            <x>-14.4830</x>
+            <y>2.7385</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0853</exact>
+          <exact>-0.1822</exact>
         </orientation>
         <velocity>
-          <exact>0.9619</exact>
+          <exact>1.0513</exact>
         </velocity>
       </state>
       <state>
@@ -1068,15 +1068,15 @@
         </time>
         <position>
           <point>
-            <x>-14.2369</x>
-            <y>2.4447</y>
+            <x>-14.3786</x>
+            <y>2.7147</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0657</exact>
+          <exact>-0.2910</exact>
         </orientation>
         <velocity>
-          <exact>0.9659</exact>
+          <exact>1.0452</exact>
         </velocity>
       </state>
       <state>
@@ -1085,15 +1085,15 @@
         </time>
         <position>
           <point>
-            <x>-14.1408</x>
-            <y>2.4377</y>
+            <x>-14.2827</x>
+            <y>2.6785</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1118</exact>
+          <exact>-0.4343</exact>
         </orientation>
         <velocity>
-          <exact>0.9571</exact>
+          <exact>1.0330</exact>
         </velocity>
       </state>
       <state>
@@ -1102,15 +1102,15 @@
         </time>
         <position>
           <point>
-            <x>-14.0467</x>
-            <y>2.4233</y>
+            <x>-14.1911</x>
+            <y>2.6278</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2118</exact>
+          <exact>-0.5495</exact>
         </orientation>
         <velocity>
-          <exact>0.9452</exact>
+          <exact>1.0582</exact>
         </velocity>
       </state>
       <state>
@@ -1119,15 +1119,15 @@
         </time>
         <position>
           <point>
-            <x>-13.9559</x>
-            <y>2.3979</y>
+            <x>-14.1022</x>
+            <y>2.5679</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3360</exact>
+          <exact>-0.5932</exact>
         </orientation>
         <velocity>
-          <exact>0.9437</exact>
+          <exact>1.0719</exact>
         </velocity>
       </state>
       <state>
@@ -1136,15 +1136,15 @@
         </time>
         <position>
           <point>
-            <x>-13.8685</x>
-            <y>2.3611</y>
+            <x>-14.0134</x>
+            <y>2.5079</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4438</exact>
+          <exact>-0.5527</exact>
         </orientation>
         <velocity>
-          <exact>0.9544</exact>
+          <exact>1.0592</exact>
         </velocity>
       </state>
       <state>
@@ -1153,15 +1153,15 @@
         </time>
         <position>
           <point>
-            <x>-13.7835</x>
-            <y>2.3159</y>
+            <x>-13.9219</x>
+            <y>2.4567</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.5022</exact>
+          <exact>-0.4397</exact>
         </orientation>
         <velocity>
-          <exact>0.9650</exact>
+          <exact>1.0339</exact>
         </velocity>
       </state>
       <state>
@@ -1170,15 +1170,15 @@
         </time>
         <position>
           <point>
-            <x>-13.6993</x>
-            <y>2.2682</y>
+            <x>-13.8263</x>
+            <y>2.4199</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4959</exact>
+          <exact>-0.2788</exact>
         </orientation>
         <velocity>
-          <exact>0.9637</exact>
+          <exact>1.0217</exact>
         </velocity>
       </state>
       <state>
@@ -1187,15 +1187,15 @@
         </time>
         <position>
           <point>
-            <x>-13.6140</x>
-            <y>2.2242</y>
+            <x>-13.7255</x>
+            <y>2.4004</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4215</exact>
+          <exact>-0.1217</exact>
         </orientation>
         <velocity>
-          <exact>0.9814</exact>
+          <exact>1.0356</exact>
         </velocity>
       </state>
       <state>
@@ -1204,15 +1204,15 @@
         </time>
         <position>
           <point>
-            <x>-13.5202</x>
-            <y>2.1878</y>
+            <x>-13.6207</x>
+            <y>2.3947</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3086</exact>
+          <exact>-0.0572</exact>
         </orientation>
         <velocity>
-          <exact>0.9725</exact>
+          <exact>1.0490</exact>
         </velocity>
       </state>
       <state>
@@ -1221,15 +1221,15 @@
         </time>
         <position>
           <point>
-            <x>-13.4287</x>
-            <y>2.1651</y>
+            <x>-13.5160</x>
+            <y>2.3884</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1849</exact>
+          <exact>-0.1078</exact>
         </orientation>
         <velocity>
-          <exact>0.9469</exact>
+          <exact>1.0633</exact>
         </velocity>
       </state>
       <state>
@@ -1238,15 +1238,15 @@
         </time>
         <position>
           <point>
-            <x>-13.3341</x>
-            <y>2.1530</y>
+            <x>-13.4092</x>
+            <y>2.3718</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0934</exact>
+          <exact>-0.2229</exact>
         </orientation>
         <velocity>
-          <exact>0.9594</exact>
+          <exact>1.0485</exact>
         </velocity>
       </state>
       <state>
@@ -1255,15 +1255,15 @@
         </time>
         <position>
           <point>
-            <x>-13.2376</x>
-            <y>2.1472</y>
+            <x>-13.3115</x>
+            <y>2.3421</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0594</exact>
+          <exact>-0.3664</exact>
         </orientation>
         <velocity>
-          <exact>0.9662</exact>
+          <exact>1.0254</exact>
         </velocity>
       </state>
       <state>
@@ -1272,15 +1272,15 @@
         </time>
         <position>
           <point>
-            <x>-13.1412</x>
-            <y>2.1415</y>
+            <x>-13.2178</x>
+            <y>2.2983</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0914</exact>
+          <exact>-0.4763</exact>
         </orientation>
         <velocity>
-          <exact>0.9598</exact>
+          <exact>1.0415</exact>
         </velocity>
       </state>
       <state>
@@ -1289,15 +1289,15 @@
         </time>
         <position>
           <point>
-            <x>-13.0465</x>
-            <y>2.1297</y>
+            <x>-13.1264</x>
+            <y>2.2466</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1816</exact>
+          <exact>-0.5094</exact>
         </orientation>
         <velocity>
-          <exact>0.9473</exact>
+          <exact>1.0489</exact>
         </velocity>
       </state>
       <state>
@@ -1306,15 +1306,15 @@
         </time>
         <position>
           <point>
-            <x>-12.9548</x>
-            <y>2.1073</y>
+            <x>-13.0346</x>
+            <y>2.1960</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3038</exact>
+          <exact>-0.4549</exact>
         </orientation>
         <velocity>
-          <exact>0.9428</exact>
+          <exact>1.0373</exact>
         </velocity>
       </state>
       <state>
@@ -1323,15 +1323,15 @@
         </time>
         <position>
           <point>
-            <x>-12.8665</x>
-            <y>2.0733</y>
+            <x>-12.9400</x>
+            <y>2.1554</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4186</exact>
+          <exact>-0.3309</exact>
         </orientation>
         <velocity>
-          <exact>0.9515</exact>
+          <exact>1.0230</exact>
         </velocity>
       </state>
       <state>
@@ -1340,15 +1340,15 @@
         </time>
         <position>
           <point>
-            <x>-12.7809</x>
-            <y>2.0299</y>
+            <x>-12.8411</x>
+            <y>2.1295</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4898</exact>
+          <exact>-0.1860</exact>
         </orientation>
         <velocity>
-          <exact>0.9635</exact>
+          <exact>1.0263</exact>
         </velocity>
       </state>
       <state>
@@ -1357,15 +1357,15 @@
         </time>
         <position>
           <point>
-            <x>-12.6965</x>
-            <y>1.9826</y>
+            <x>-12.7383</x>
+            <y>2.1174</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4981</exact>
+          <exact>-0.0806</exact>
         </orientation>
         <velocity>
-          <exact>0.9652</exact>
+          <exact>1.0426</exact>
         </velocity>
       </state>
       <state>
@@ -1374,15 +1374,15 @@
         </time>
         <position>
           <point>
-            <x>-12.6113</x>
-            <y>1.9377</y>
+            <x>-12.6333</x>
+            <y>2.1127</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4344</exact>
+          <exact>-0.0585</exact>
         </orientation>
         <velocity>
-          <exact>0.9839</exact>
+          <exact>1.0732</exact>
         </velocity>
       </state>
       <state>
@@ -1391,15 +1391,15 @@
         </time>
         <position>
           <point>
-            <x>-12.5180</x>
-            <y>1.8998</y>
+            <x>-12.5240</x>
+            <y>2.1049</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3284</exact>
+          <exact>-0.1153</exact>
         </orientation>
         <velocity>
-          <exact>0.9734</exact>
+          <exact>1.0610</exact>
         </velocity>
       </state>
       <state>
@@ -1408,15 +1408,15 @@
         </time>
         <position>
           <point>
-            <x>-12.4271</x>
-            <y>1.8749</y>
+            <x>-12.4225</x>
+            <y>2.0883</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2055</exact>
+          <exact>-0.2370</exact>
         </orientation>
         <velocity>
-          <exact>0.9449</exact>
+          <exact>1.0225</exact>
         </velocity>
       </state>
       <state>
@@ -1425,15 +1425,15 @@
         </time>
         <position>
           <point>
-            <x>-12.3330</x>
-            <y>1.8612</y>
+            <x>-12.3252</x>
+            <y>2.0568</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1042</exact>
+          <exact>-0.3810</exact>
         </orientation>
         <velocity>
-          <exact>0.9567</exact>
+          <exact>1.0273</exact>
         </velocity>
       </state>
       <state>
@@ -1442,15 +1442,15 @@
         </time>
         <position>
           <point>
-            <x>-12.2368</x>
-            <y>1.8550</y>
+            <x>-12.2317</x>
+            <y>2.0119</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0563</exact>
+          <exact>-0.4816</exact>
         </orientation>
         <velocity>
-          <exact>0.9658</exact>
+          <exact>1.0436</exact>
         </velocity>
       </state>
       <state>
@@ -1459,15 +1459,15 @@
         </time>
         <position>
           <point>
-            <x>-12.1401</x>
-            <y>1.8503</y>
+            <x>-12.1402</x>
+            <y>1.9601</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0740</exact>
+          <exact>-0.5019</exact>
         </orientation>
         <velocity>
-          <exact>0.9622</exact>
+          <exact>1.0483</exact>
         </velocity>
       </state>
       <state>
@@ -1476,15 +1476,15 @@
         </time>
         <position>
           <point>
-            <x>-12.0448</x>
-            <y>1.8407</y>
+            <x>-12.0479</x>
+            <y>1.9110</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1529</exact>
+          <exact>-0.4355</exact>
         </orientation>
         <velocity>
-          <exact>0.9498</exact>
+          <exact>1.0348</exact>
         </velocity>
       </state>
       <state>
@@ -1493,15 +1493,15 @@
         </time>
         <position>
           <point>
-            <x>-11.9524</x>
-            <y>1.8213</y>
+            <x>-11.9525</x>
+            <y>1.8728</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2713</exact>
+          <exact>-0.3048</exact>
         </orientation>
         <velocity>
-          <exact>0.9426</exact>
+          <exact>1.0221</exact>
         </velocity>
       </state>
       <state>
@@ -1510,15 +1510,15 @@
         </time>
         <position>
           <point>
-            <x>-11.8632</x>
-            <y>1.7902</y>
+            <x>-11.8529</x>
+            <y>1.8496</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3912</exact>
+          <exact>-0.1620</exact>
         </orientation>
         <velocity>
-          <exact>0.9488</exact>
+          <exact>1.0284</exact>
         </velocity>
       </state>
       <state>
@@ -1527,15 +1527,15 @@
         </time>
         <position>
           <point>
-            <x>-11.7769</x>
-            <y>1.7490</y>
+            <x>-11.7496</x>
+            <y>1.8396</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4743</exact>
+          <exact>-0.0664</exact>
         </orientation>
         <velocity>
-          <exact>0.9614</exact>
+          <exact>1.0446</exact>
         </velocity>
       </state>
       <state>
@@ -1544,15 +1544,15 @@
         </time>
         <position>
           <point>
-            <x>-11.6922</x>
-            <y>1.7024</y>
+            <x>-11.6444</x>
+            <y>1.8358</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4892</exact>
+          <exact>-0.0560</exact>
         </orientation>
         <velocity>
-          <exact>0.9945</exact>
+          <exact>1.0725</exact>
         </velocity>
       </state>
       <state>
@@ -1561,15 +1561,15 @@
         </time>
         <position>
           <point>
-            <x>-11.6014</x>
-            <y>1.6555</y>
+            <x>-11.5354</x>
+            <y>1.8276</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4450</exact>
+          <exact>-0.1241</exact>
         </orientation>
         <velocity>
-          <exact>0.9863</exact>
+          <exact>1.0586</exact>
         </velocity>
       </state>
       <state>
@@ -1578,15 +1578,15 @@
         </time>
         <position>
           <point>
-            <x>-11.5141</x>
-            <y>1.6175</y>
+            <x>-11.4343</x>
+            <y>1.8095</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3512</exact>
+          <exact>-0.2534</exact>
         </orientation>
         <velocity>
-          <exact>0.9456</exact>
+          <exact>1.0219</exact>
         </velocity>
       </state>
       <state>
@@ -1595,15 +1595,15 @@
         </time>
         <position>
           <point>
-            <x>-11.4238</x>
-            <y>1.5904</y>
+            <x>-11.3375</x>
+            <y>1.7764</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2273</exact>
+          <exact>-0.3946</exact>
         </orientation>
         <velocity>
-          <exact>0.9435</exact>
+          <exact>1.0295</exact>
         </velocity>
       </state>
       <state>
@@ -1612,15 +1612,15 @@
         </time>
         <position>
           <point>
-            <x>-11.3302</x>
-            <y>1.5749</y>
+            <x>-11.2443</x>
+            <y>1.7304</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1178</exact>
+          <exact>-0.4850</exact>
         </orientation>
         <velocity>
-          <exact>0.9538</exact>
+          <exact>1.0455</exact>
         </velocity>
       </state>
       <state>
@@ -1629,15 +1629,15 @@
         </time>
         <position>
           <point>
-            <x>-11.2343</x>
-            <y>1.5680</y>
+            <x>-11.1525</x>
+            <y>1.6789</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0565</exact>
+          <exact>-0.4925</exact>
         </orientation>
         <velocity>
-          <exact>0.9647</exact>
+          <exact>1.0472</exact>
         </velocity>
       </state>
       <state>
@@ -1646,15 +1646,15 @@
         </time>
         <position>
           <point>
-            <x>-11.1376</x>
-            <y>1.5640</y>
+            <x>-11.0597</x>
+            <y>1.6313</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0596</exact>
+          <exact>-0.4147</exact>
         </orientation>
         <velocity>
-          <exact>0.9641</exact>
+          <exact>1.0323</exact>
         </velocity>
       </state>
       <state>
@@ -1663,15 +1663,15 @@
         </time>
         <position>
           <point>
-            <x>-11.0418</x>
-            <y>1.5565</y>
+            <x>-10.9636</x>
+            <y>1.5957</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1263</exact>
+          <exact>-0.2784</exact>
         </orientation>
         <velocity>
-          <exact>0.9526</exact>
+          <exact>1.0217</exact>
         </velocity>
       </state>
       <state>
@@ -1680,15 +1680,15 @@
         </time>
         <position>
           <point>
-            <x>-10.9486</x>
-            <y>1.5400</y>
+            <x>-10.8632</x>
+            <y>1.5752</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2388</exact>
+          <exact>-0.1391</exact>
         </orientation>
         <velocity>
-          <exact>0.9431</exact>
+          <exact>1.0307</exact>
         </velocity>
       </state>
       <state>
@@ -1697,15 +1697,15 @@
         </time>
         <position>
           <point>
-            <x>-10.8586</x>
-            <y>1.5119</y>
+            <x>-10.7594</x>
+            <y>1.5671</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3620</exact>
+          <exact>-0.0586</exact>
         </orientation>
         <velocity>
-          <exact>0.9465</exact>
+          <exact>1.0712</exact>
         </velocity>
       </state>
       <state>
@@ -1714,15 +1714,15 @@
         </time>
         <position>
           <point>
-            <x>-10.7716</x>
-            <y>1.4730</y>
+            <x>-10.6493</x>
+            <y>1.5626</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4497</exact>
+          <exact>-0.0552</exact>
         </orientation>
         <velocity>
-          <exact>0.9870</exact>
+          <exact>1.0715</exact>
         </velocity>
       </state>
       <state>
@@ -1731,15 +1731,15 @@
         </time>
         <position>
           <point>
-            <x>-10.6808</x>
-            <y>1.4260</y>
+            <x>-10.5454</x>
+            <y>1.5552</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4834</exact>
+          <exact>-0.1315</exact>
         </orientation>
         <velocity>
-          <exact>0.9942</exact>
+          <exact>1.0311</exact>
         </velocity>
       </state>
       <state>
@@ -1748,15 +1748,15 @@
         </time>
         <position>
           <point>
-            <x>-10.5955</x>
-            <y>1.3805</y>
+            <x>-10.4449</x>
+            <y>1.5355</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4591</exact>
+          <exact>-0.2701</exact>
         </orientation>
         <velocity>
-          <exact>0.9603</exact>
+          <exact>1.0217</exact>
         </velocity>
       </state>
       <state>
@@ -1765,15 +1765,15 @@
         </time>
         <position>
           <point>
-            <x>-10.5086</x>
-            <y>1.3409</y>
+            <x>-10.3485</x>
+            <y>1.5007</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3713</exact>
+          <exact>-0.4071</exact>
         </orientation>
         <velocity>
-          <exact>0.9478</exact>
+          <exact>1.0319</exact>
         </velocity>
       </state>
       <state>
@@ -1782,15 +1782,15 @@
         </time>
         <position>
           <point>
-            <x>-10.4189</x>
-            <y>1.3117</y>
+            <x>-10.2554</x>
+            <y>1.4538</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2498</exact>
+          <exact>-0.4867</exact>
         </orientation>
         <velocity>
-          <exact>0.9427</exact>
+          <exact>1.0470</exact>
         </velocity>
       </state>
       <state>
@@ -1799,15 +1799,15 @@
         </time>
         <position>
           <point>
-            <x>-10.3259</x>
-            <y>1.2943</y>
+            <x>-10.1634</x>
+            <y>1.4027</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1337</exact>
+          <exact>-0.4813</exact>
         </orientation>
         <velocity>
-          <exact>0.9509</exact>
+          <exact>1.0458</exact>
         </velocity>
       </state>
       <state>
@@ -1816,15 +1816,15 @@
         </time>
         <position>
           <point>
-            <x>-10.2304</x>
-            <y>1.2864</y>
+            <x>-10.0700</x>
+            <y>1.3570</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0598</exact>
+          <exact>-0.3925</exact>
         </orientation>
         <velocity>
-          <exact>0.9630</exact>
+          <exact>1.0299</exact>
         </velocity>
       </state>
       <state>
@@ -1833,15 +1833,15 @@
         </time>
         <position>
           <point>
-            <x>-10.1336</x>
-            <y>1.2828</y>
+            <x>-9.9731</x>
+            <y>1.3239</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0483</exact>
+          <exact>-0.2519</exact>
         </orientation>
         <velocity>
-          <exact>0.9654</exact>
+          <exact>1.0218</exact>
         </velocity>
       </state>
       <state>
@@ -1850,15 +1850,15 @@
         </time>
         <position>
           <point>
-            <x>-10.0375</x>
-            <y>1.2771</y>
+            <x>-9.8721</x>
+            <y>1.3060</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1019</exact>
+          <exact>-0.1174</exact>
         </orientation>
         <velocity>
-          <exact>0.9555</exact>
+          <exact>1.0331</exact>
         </velocity>
       </state>
       <state>
@@ -1867,15 +1867,15 @@
         </time>
         <position>
           <point>
-            <x>-9.9435</x>
-            <y>1.2633</y>
+            <x>-9.7679</x>
+            <y>1.2997</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2069</exact>
+          <exact>-0.0471</exact>
         </orientation>
         <velocity>
-          <exact>0.9442</exact>
+          <exact>1.0727</exact>
         </velocity>
       </state>
       <state>
@@ -1884,15 +1884,15 @@
         </time>
         <position>
           <point>
-            <x>-9.8527</x>
-            <y>1.2383</y>
+            <x>-9.6578</x>
+            <y>1.2959</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3313</exact>
+          <exact>-0.0563</exact>
         </orientation>
         <velocity>
-          <exact>0.9446</exact>
+          <exact>1.0700</exact>
         </velocity>
       </state>
       <state>
@@ -1901,15 +1901,15 @@
         </time>
         <position>
           <point>
-            <x>-9.7649</x>
-            <y>1.2019</y>
+            <x>-9.5542</x>
+            <y>1.2877</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4274</exact>
+          <exact>-0.1444</exact>
         </orientation>
         <velocity>
-          <exact>0.9840</exact>
+          <exact>1.0287</exact>
         </velocity>
       </state>
       <state>
@@ -1918,15 +1918,15 @@
         </time>
         <position>
           <point>
-            <x>-9.6736</x>
-            <y>1.1567</y>
+            <x>-9.4541</x>
+            <y>1.2663</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4745</exact>
+          <exact>-0.2867</exact>
         </orientation>
         <velocity>
-          <exact>0.9932</exact>
+          <exact>1.0220</exact>
         </velocity>
       </state>
       <state>
@@ -1935,15 +1935,15 @@
         </time>
         <position>
           <point>
-            <x>-9.5882</x>
-            <y>1.1111</y>
+            <x>-9.3581</x>
+            <y>1.2298</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4661</exact>
+          <exact>-0.4183</exact>
         </orientation>
         <velocity>
-          <exact>0.9626</exact>
+          <exact>1.0344</exact>
         </velocity>
       </state>
       <state>
@@ -1952,15 +1952,15 @@
         </time>
         <position>
           <point>
-            <x>-9.5016</x>
-            <y>1.0702</y>
+            <x>-9.2651</x>
+            <y>1.1822</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3897</exact>
+          <exact>-0.4866</exact>
         </orientation>
         <velocity>
-          <exact>0.9504</exact>
+          <exact>1.0481</exact>
         </velocity>
       </state>
       <state>
@@ -1969,15 +1969,15 @@
         </time>
         <position>
           <point>
-            <x>-9.4124</x>
-            <y>1.0389</y>
+            <x>-9.1728</x>
+            <y>1.1318</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2725</exact>
+          <exact>-0.4683</exact>
         </orientation>
         <velocity>
-          <exact>0.9426</exact>
+          <exact>1.0439</exact>
         </velocity>
       </state>
       <state>
@@ -1986,15 +1986,15 @@
         </time>
         <position>
           <point>
-            <x>-9.3200</x>
-            <y>1.0194</y>
+            <x>-9.0788</x>
+            <y>1.0880</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1517</exact>
+          <exact>-0.3693</exact>
         </orientation>
         <velocity>
-          <exact>0.9483</exact>
+          <exact>1.0277</exact>
         </velocity>
       </state>
       <state>
@@ -2003,15 +2003,15 @@
         </time>
         <position>
           <point>
-            <x>-9.2249</x>
-            <y>1.0102</y>
+            <x>-8.9811</x>
+            <y>1.0576</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0662</exact>
+          <exact>-0.2256</exact>
         </orientation>
         <velocity>
-          <exact>0.9608</exact>
+          <exact>1.0224</exact>
         </velocity>
       </state>
       <state>
@@ -2020,15 +2020,15 @@
         </time>
         <position>
           <point>
-            <x>-9.1282</x>
-            <y>1.0067</y>
+            <x>-8.8795</x>
+            <y>1.0422</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0402</exact>
+          <exact>-0.1007</exact>
         </orientation>
         <velocity>
-          <exact>0.9661</exact>
+          <exact>1.0612</exact>
         </velocity>
       </state>
       <state>
@@ -2037,15 +2037,15 @@
         </time>
         <position>
           <point>
-            <x>-9.0318</x>
-            <y>1.0024</y>
+            <x>-8.7700</x>
+            <y>1.0363</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0801</exact>
+          <exact>-0.0374</exact>
         </orientation>
         <velocity>
-          <exact>0.9583</exact>
+          <exact>1.0738</exact>
         </velocity>
       </state>
       <state>
@@ -2054,15 +2054,15 @@
         </time>
         <position>
           <point>
-            <x>-8.9372</x>
-            <y>0.9913</y>
+            <x>-8.6649</x>
+            <y>1.0342</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1759</exact>
+          <exact>-0.0545</exact>
         </orientation>
         <velocity>
-          <exact>0.9460</exact>
+          <exact>1.0429</exact>
         </velocity>
       </state>
       <state>
@@ -2071,15 +2071,15 @@
         </time>
         <position>
           <point>
-            <x>-8.8455</x>
-            <y>0.9693</y>
+            <x>-8.5617</x>
+            <y>1.0249</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2969</exact>
+          <exact>-0.1583</exact>
         </orientation>
         <velocity>
-          <exact>0.9713</exact>
+          <exact>1.0267</exact>
         </velocity>
       </state>
       <state>
@@ -2088,15 +2088,15 @@
         </time>
         <position>
           <point>
-            <x>-8.7514</x>
-            <y>0.9345</y>
+            <x>-8.4621</x>
+            <y>1.0018</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4024</exact>
+          <exact>-0.3031</exact>
         </orientation>
         <velocity>
-          <exact>0.9809</exact>
+          <exact>1.0228</exact>
         </velocity>
       </state>
       <state>
@@ -2105,15 +2105,15 @@
         </time>
         <position>
           <point>
-            <x>-8.6650</x>
-            <y>0.8925</y>
+            <x>-8.3664</x>
+            <y>0.9638</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4698</exact>
+          <exact>-0.4282</exact>
         </orientation>
         <velocity>
-          <exact>0.9644</exact>
+          <exact>1.0369</exact>
         </velocity>
       </state>
       <state>
@@ -2122,15 +2122,15 @@
         </time>
         <position>
           <point>
-            <x>-8.5794</x>
-            <y>0.8472</y>
+            <x>-8.2734</x>
+            <y>0.9157</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4700</exact>
+          <exact>-0.4845</exact>
         </orientation>
         <velocity>
-          <exact>0.9644</exact>
+          <exact>1.0488</exact>
         </velocity>
       </state>
       <state>
@@ -2139,15 +2139,15 @@
         </time>
         <position>
           <point>
-            <x>-8.4930</x>
-            <y>0.8051</y>
+            <x>-8.1808</x>
+            <y>0.8661</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4061</exact>
+          <exact>-0.4535</exact>
         </orientation>
         <velocity>
-          <exact>0.9532</exact>
+          <exact>1.0418</exact>
         </velocity>
       </state>
       <state>
@@ -2156,15 +2156,15 @@
         </time>
         <position>
           <point>
-            <x>-8.4043</x>
-            <y>0.7718</y>
+            <x>-8.0861</x>
+            <y>0.8244</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2951</exact>
+          <exact>-0.3450</exact>
         </orientation>
         <velocity>
-          <exact>0.9433</exact>
+          <exact>1.0257</exact>
         </velocity>
       </state>
       <state>
@@ -2173,15 +2173,15 @@
         </time>
         <position>
           <point>
-            <x>-8.3125</x>
-            <y>0.7502</y>
+            <x>-7.9877</x>
+            <y>0.7967</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1715</exact>
+          <exact>-0.1996</exact>
         </orientation>
         <velocity>
-          <exact>0.9460</exact>
+          <exact>1.0234</exact>
         </velocity>
       </state>
       <state>
@@ -2190,15 +2190,15 @@
         </time>
         <position>
           <point>
-            <x>-8.2179</x>
-            <y>0.7395</y>
+            <x>-7.8855</x>
+            <y>0.7838</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0755</exact>
+          <exact>-0.0810</exact>
         </orientation>
         <velocity>
-          <exact>0.9582</exact>
+          <exact>1.0638</exact>
         </velocity>
       </state>
       <state>
@@ -2207,15 +2207,15 @@
         </time>
         <position>
           <point>
-            <x>-8.1214</x>
-            <y>0.7358</y>
+            <x>-7.7757</x>
+            <y>0.7795</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0353</exact>
+          <exact>-0.0295</exact>
         </orientation>
         <velocity>
-          <exact>0.9661</exact>
+          <exact>1.0744</exact>
         </velocity>
       </state>
       <state>
@@ -2224,15 +2224,15 @@
         </time>
         <position>
           <point>
-            <x>-8.0247</x>
-            <y>0.7327</y>
+            <x>-7.6707</x>
+            <y>0.7774</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0610</exact>
+          <exact>-0.0603</exact>
         </orientation>
         <velocity>
-          <exact>0.9609</exact>
+          <exact>1.0407</exact>
         </velocity>
       </state>
       <state>
@@ -2241,15 +2241,15 @@
         </time>
         <position>
           <point>
-            <x>-7.9296</x>
-            <y>0.7240</y>
+            <x>-7.5679</x>
+            <y>0.7669</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1487</exact>
+          <exact>-0.1732</exact>
         </orientation>
         <velocity>
-          <exact>0.9761</exact>
+          <exact>1.0249</exact>
         </velocity>
       </state>
       <state>
@@ -2258,15 +2258,15 @@
         </time>
         <position>
           <point>
-            <x>-7.8317</x>
-            <y>0.7038</y>
+            <x>-7.4688</x>
+            <y>0.7421</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2636</exact>
+          <exact>-0.3190</exact>
         </orientation>
         <velocity>
-          <exact>0.9706</exact>
+          <exact>1.0240</exact>
         </velocity>
       </state>
       <state>
@@ -2275,15 +2275,15 @@
         </time>
         <position>
           <point>
-            <x>-7.7421</x>
-            <y>0.6734</y>
+            <x>-7.3734</x>
+            <y>0.7027</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3795</exact>
+          <exact>-0.4365</exact>
         </orientation>
         <velocity>
-          <exact>0.9503</exact>
+          <exact>1.0394</exact>
         </velocity>
       </state>
       <state>
@@ -2292,15 +2292,15 @@
         </time>
         <position>
           <point>
-            <x>-7.6551</x>
-            <y>0.6334</y>
+            <x>-7.2804</x>
+            <y>0.6542</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4560</exact>
+          <exact>-0.4806</exact>
         </orientation>
         <velocity>
-          <exact>0.9626</exact>
+          <exact>1.0491</exact>
         </velocity>
       </state>
       <state>
@@ -2309,15 +2309,15 @@
         </time>
         <position>
           <point>
-            <x>-7.5693</x>
-            <y>0.5886</y>
+            <x>-7.1874</x>
+            <y>0.6057</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4708</exact>
+          <exact>-0.4371</exact>
         </orientation>
         <velocity>
-          <exact>0.9657</exact>
+          <exact>1.0395</exact>
         </velocity>
       </state>
       <state>
@@ -2326,15 +2326,15 @@
         </time>
         <position>
           <point>
-            <x>-7.4830</x>
-            <y>0.5458</y>
+            <x>-7.0920</x>
+            <y>0.5662</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4201</exact>
+          <exact>-0.3199</exact>
         </orientation>
         <velocity>
-          <exact>0.9561</exact>
+          <exact>1.0241</exact>
         </velocity>
       </state>
       <state>
@@ -2343,15 +2343,15 @@
         </time>
         <position>
           <point>
-            <x>-7.3947</x>
-            <y>0.5106</y>
+            <x>-6.9929</x>
+            <y>0.5413</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3171</exact>
+          <exact>-0.1758</exact>
         </orientation>
         <velocity>
-          <exact>0.9446</exact>
+          <exact>1.0509</exact>
         </velocity>
       </state>
       <state>
@@ -2360,15 +2360,15 @@
         </time>
         <position>
           <point>
-            <x>-7.3035</x>
-            <y>0.4868</y>
+            <x>-6.8851</x>
+            <y>0.5294</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1926</exact>
+          <exact>-0.0628</exact>
         </orientation>
         <velocity>
-          <exact>0.9442</exact>
+          <exact>1.0663</exact>
         </velocity>
       </state>
       <state>
@@ -2377,15 +2377,15 @@
         </time>
         <position>
           <point>
-            <x>-7.2093</x>
-            <y>0.4745</y>
+            <x>-6.7801</x>
+            <y>0.5279</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0875</exact>
+          <exact>-0.0180</exact>
         </orientation>
         <velocity>
-          <exact>0.9554</exact>
+          <exact>1.0490</exact>
         </velocity>
       </state>
       <state>
@@ -2394,15 +2394,15 @@
         </time>
         <position>
           <point>
-            <x>-7.1131</x>
-            <y>0.4701</y>
+            <x>-6.6753</x>
+            <y>0.5256</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0336</exact>
+          <exact>-0.0677</exact>
         </orientation>
         <velocity>
-          <exact>0.9654</exact>
+          <exact>1.0383</exact>
         </velocity>
       </state>
       <state>
@@ -2411,15 +2411,15 @@
         </time>
         <position>
           <point>
-            <x>-7.0164</x>
-            <y>0.4680</y>
+            <x>-6.5729</x>
+            <y>0.5138</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0449</exact>
+          <exact>-0.1888</exact>
         </orientation>
         <velocity>
-          <exact>0.9631</exact>
+          <exact>1.0234</exact>
         </velocity>
       </state>
       <state>
@@ -2428,15 +2428,15 @@
         </time>
         <position>
           <point>
-            <x>-6.9207</x>
-            <y>0.4615</y>
+            <x>-6.4742</x>
+            <y>0.4872</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1200</exact>
+          <exact>-0.3343</exact>
         </orientation>
         <velocity>
-          <exact>0.9789</exact>
+          <exact>1.0256</exact>
         </velocity>
       </state>
       <state>
@@ -2445,15 +2445,15 @@
         </time>
         <position>
           <point>
-            <x>-6.8220</x>
-            <y>0.4445</y>
+            <x>-6.3791</x>
+            <y>0.4465</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2303</exact>
+          <exact>-0.4432</exact>
         </orientation>
         <velocity>
-          <exact>0.9707</exact>
+          <exact>1.0417</exact>
         </velocity>
       </state>
       <state>
@@ -2462,15 +2462,15 @@
         </time>
         <position>
           <point>
-            <x>-6.7317</x>
-            <y>0.4171</y>
+            <x>-6.2860</x>
+            <y>0.3978</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3512</exact>
+          <exact>-0.4748</exact>
         </orientation>
         <velocity>
-          <exact>0.9477</exact>
+          <exact>1.0489</exact>
         </velocity>
       </state>
       <state>
@@ -2479,15 +2479,15 @@
         </time>
         <position>
           <point>
-            <x>-6.6440</x>
-            <y>0.3793</y>
+            <x>-6.1926</x>
+            <y>0.3506</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4392</exact>
+          <exact>-0.4190</exact>
         </orientation>
         <velocity>
-          <exact>0.9603</exact>
+          <exact>1.0370</exact>
         </velocity>
       </state>
       <state>
@@ -2496,15 +2496,15 @@
         </time>
         <position>
           <point>
-            <x>-6.5578</x>
-            <y>0.3355</y>
+            <x>-6.0965</x>
+            <y>0.3134</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4684</exact>
+          <exact>-0.2942</exact>
         </orientation>
         <velocity>
-          <exact>0.9662</exact>
+          <exact>1.0229</exact>
         </velocity>
       </state>
       <state>
@@ -2513,15 +2513,15 @@
         </time>
         <position>
           <point>
-            <x>-6.4716</x>
-            <y>0.2920</y>
+            <x>-5.9968</x>
+            <y>0.2912</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4315</exact>
+          <exact>-0.1505</exact>
         </orientation>
         <velocity>
-          <exact>0.9589</exact>
+          <exact>1.0527</exact>
         </velocity>
       </state>
       <state>
@@ -2530,15 +2530,15 @@
         </time>
         <position>
           <point>
-            <x>-6.3836</x>
-            <y>0.2552</y>
+            <x>-5.8884</x>
+            <y>0.2819</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3379</exact>
+          <exact>-0.0463</exact>
         </orientation>
         <velocity>
-          <exact>0.9465</exact>
+          <exact>1.0686</exact>
         </velocity>
       </state>
       <state>
@@ -2547,15 +2547,15 @@
         </time>
         <position>
           <point>
-            <x>-6.2930</x>
-            <y>0.2293</y>
+            <x>-5.7833</x>
+            <y>0.2813</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2148</exact>
+          <exact>-0.0150</exact>
         </orientation>
         <velocity>
-          <exact>0.9430</exact>
+          <exact>1.0486</exact>
         </velocity>
       </state>
       <state>
@@ -2564,15 +2564,15 @@
         </time>
         <position>
           <point>
-            <x>-6.1993</x>
-            <y>0.2150</y>
+            <x>-5.6787</x>
+            <y>0.2787</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1021</exact>
+          <exact>-0.0768</exact>
         </orientation>
         <velocity>
-          <exact>0.9525</exact>
+          <exact>1.0358</exact>
         </velocity>
       </state>
       <state>
@@ -2581,15 +2581,15 @@
         </time>
         <position>
           <point>
-            <x>-6.1034</x>
-            <y>0.2098</y>
+            <x>-5.5767</x>
+            <y>0.2654</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0352</exact>
+          <exact>-0.2050</exact>
         </orientation>
         <velocity>
-          <exact>0.9641</exact>
+          <exact>1.0224</exact>
         </velocity>
       </state>
       <state>
@@ -2598,15 +2598,15 @@
         </time>
         <position>
           <point>
-            <x>-6.0066</x>
-            <y>0.2082</y>
+            <x>-5.4785</x>
+            <y>0.2371</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0364</exact>
+          <exact>-0.3488</exact>
         </orientation>
         <velocity>
-          <exact>0.9926</exact>
+          <exact>1.0276</exact>
         </velocity>
       </state>
       <state>
@@ -2615,15 +2615,15 @@
         </time>
         <position>
           <point>
-            <x>-5.9050</x>
-            <y>0.2026</y>
+            <x>-5.3836</x>
+            <y>0.1952</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0933</exact>
+          <exact>-0.4482</exact>
         </orientation>
         <velocity>
-          <exact>0.9820</exact>
+          <exact>1.0439</exact>
         </velocity>
       </state>
       <state>
@@ -2632,15 +2632,15 @@
         </time>
         <position>
           <point>
-            <x>-5.8111</x>
-            <y>0.1899</y>
+            <x>-5.2903</x>
+            <y>0.1466</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1973</exact>
+          <exact>-0.4671</exact>
         </orientation>
         <velocity>
-          <exact>0.9435</exact>
+          <exact>1.0482</exact>
         </velocity>
       </state>
       <state>
@@ -2649,15 +2649,15 @@
         </time>
         <position>
           <point>
-            <x>-5.7200</x>
-            <y>0.1656</y>
+            <x>-5.1964</x>
+            <y>0.1008</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3213</exact>
+          <exact>-0.3994</exact>
         </orientation>
         <velocity>
-          <exact>0.9455</exact>
+          <exact>1.0345</exact>
         </velocity>
       </state>
       <state>
@@ -2666,15 +2666,15 @@
         </time>
         <position>
           <point>
-            <x>-5.6317</x>
-            <y>0.1302</y>
+            <x>-5.0997</x>
+            <y>0.0661</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4194</exact>
+          <exact>-0.2673</exact>
         </orientation>
         <velocity>
-          <exact>0.9576</exact>
+          <exact>1.0486</exact>
         </velocity>
       </state>
       <state>
@@ -2683,15 +2683,15 @@
         </time>
         <position>
           <point>
-            <x>-5.5451</x>
-            <y>0.0876</y>
+            <x>-4.9941</x>
+            <y>0.0454</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4627</exact>
+          <exact>-0.1260</exact>
         </orientation>
         <velocity>
-          <exact>0.9660</exact>
+          <exact>1.0548</exact>
         </velocity>
       </state>
       <state>
@@ -2700,15 +2700,15 @@
         </time>
         <position>
           <point>
-            <x>-5.4588</x>
-            <y>0.0439</y>
+            <x>-4.8904</x>
+            <y>0.0396</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4402</exact>
+          <exact>-0.0263</exact>
         </orientation>
         <velocity>
-          <exact>0.9614</exact>
+          <exact>1.0448</exact>
         </velocity>
       </state>
       <state>
@@ -2717,15 +2717,15 @@
         </time>
         <position>
           <point>
-            <x>-5.3711</x>
-            <y>0.0057</y>
+            <x>-4.7852</x>
+            <y>0.0399</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3573</exact>
+          <exact>-0.0138</exact>
         </orientation>
         <velocity>
-          <exact>0.9489</exact>
+          <exact>1.0477</exact>
         </velocity>
       </state>
       <state>
@@ -2734,15 +2734,15 @@
         </time>
         <position>
           <point>
-            <x>-5.2810</x>
-            <y>-0.0224</y>
+            <x>-4.6809</x>
+            <y>0.0367</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2374</exact>
+          <exact>-0.0872</exact>
         </orientation>
         <velocity>
-          <exact>0.9426</exact>
+          <exact>1.0333</exact>
         </velocity>
       </state>
       <state>
@@ -2751,15 +2751,15 @@
         </time>
         <position>
           <point>
-            <x>-5.1879</x>
-            <y>-0.0386</y>
+            <x>-4.5793</x>
+            <y>0.0219</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1190</exact>
+          <exact>-0.2215</exact>
         </orientation>
         <velocity>
-          <exact>0.9497</exact>
+          <exact>1.0218</exact>
         </velocity>
       </state>
       <state>
@@ -2768,15 +2768,15 @@
         </time>
         <position>
           <point>
-            <x>-5.0924</x>
-            <y>-0.0449</y>
+            <x>-4.4815</x>
+            <y>-0.0081</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0449</exact>
+          <exact>-0.3623</exact>
         </orientation>
         <velocity>
-          <exact>0.9904</exact>
+          <exact>1.0298</exact>
         </velocity>
       </state>
       <state>
@@ -2785,15 +2785,15 @@
         </time>
         <position>
           <point>
-            <x>-4.9900</x>
-            <y>-0.0475</y>
+            <x>-4.3867</x>
+            <y>-0.0510</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0251</exact>
+          <exact>-0.4515</exact>
         </orientation>
         <velocity>
-          <exact>0.9940</exact>
+          <exact>1.0457</exact>
         </velocity>
       </state>
       <state>
@@ -2802,15 +2802,15 @@
         </time>
         <position>
           <point>
-            <x>-4.8936</x>
-            <y>-0.0499</y>
+            <x>-4.2933</x>
+            <y>-0.0994</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0647</exact>
+          <exact>-0.4575</exact>
         </orientation>
         <velocity>
-          <exact>0.9567</exact>
+          <exact>1.0471</exact>
         </velocity>
       </state>
       <state>
@@ -2819,15 +2819,15 @@
         </time>
         <position>
           <point>
-            <x>-4.7990</x>
-            <y>-0.0599</y>
+            <x>-4.1989</x>
+            <y>-0.1436</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1658</exact>
+          <exact>-0.3785</exact>
         </orientation>
         <velocity>
-          <exact>0.9450</exact>
+          <exact>1.0320</exact>
         </velocity>
       </state>
       <state>
@@ -2836,15 +2836,15 @@
         </time>
         <position>
           <point>
-            <x>-4.7072</x>
-            <y>-0.0811</y>
+            <x>-4.1015</x>
+            <y>-0.1757</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2901</exact>
+          <exact>-0.2403</exact>
         </orientation>
         <velocity>
-          <exact>0.9439</exact>
+          <exact>1.0482</exact>
         </velocity>
       </state>
       <state>
@@ -2853,15 +2853,15 @@
         </time>
         <position>
           <point>
-            <x>-4.6181</x>
-            <y>-0.1139</y>
+            <x>-3.9952</x>
+            <y>-0.1935</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3970</exact>
+          <exact>-0.1026</exact>
         </orientation>
         <velocity>
-          <exact>0.9548</exact>
+          <exact>1.0572</exact>
         </velocity>
       </state>
       <state>
@@ -2870,15 +2870,15 @@
         </time>
         <position>
           <point>
-            <x>-4.5311</x>
-            <y>-0.1549</y>
+            <x>-3.8912</x>
+            <y>-0.1973</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4538</exact>
+          <exact>-0.0141</exact>
         </orientation>
         <velocity>
-          <exact>0.9652</exact>
+          <exact>1.0465</exact>
         </velocity>
       </state>
       <state>
@@ -2887,15 +2887,15 @@
         </time>
         <position>
           <point>
-            <x>-4.4446</x>
-            <y>-0.1985</y>
+            <x>-3.7860</x>
+            <y>-0.1964</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4458</exact>
+          <exact>-0.0145</exact>
         </orientation>
         <velocity>
-          <exact>0.9635</exact>
+          <exact>1.0464</exact>
         </velocity>
       </state>
       <state>
@@ -2904,15 +2904,15 @@
         </time>
         <position>
           <point>
-            <x>-4.3572</x>
-            <y>-0.2380</y>
+            <x>-3.6819</x>
+            <y>-0.2003</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3749</exact>
+          <exact>-0.0990</exact>
         </orientation>
         <velocity>
-          <exact>0.9516</exact>
+          <exact>1.0308</exact>
         </velocity>
       </state>
       <state>
@@ -2921,15 +2921,15 @@
         </time>
         <position>
           <point>
-            <x>-4.2675</x>
-            <y>-0.2682</y>
+            <x>-3.5808</x>
+            <y>-0.2168</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2602</exact>
+          <exact>-0.2381</exact>
         </orientation>
         <velocity>
-          <exact>0.9428</exact>
+          <exact>1.0217</exact>
         </velocity>
       </state>
       <state>
@@ -2938,15 +2938,15 @@
         </time>
         <position>
           <point>
-            <x>-4.1750</x>
-            <y>-0.2866</y>
+            <x>-3.4833</x>
+            <y>-0.2486</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1379</exact>
+          <exact>-0.3746</exact>
         </orientation>
         <velocity>
-          <exact>0.9472</exact>
+          <exact>1.0322</exact>
         </velocity>
       </state>
       <state>
@@ -2955,15 +2955,15 @@
         </time>
         <position>
           <point>
-            <x>-4.0799</x>
-            <y>-0.2943</y>
+            <x>-3.3887</x>
+            <y>-0.2924</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0507</exact>
+          <exact>-0.4530</exact>
         </orientation>
         <velocity>
-          <exact>0.9885</exact>
+          <exact>1.0472</exact>
         </velocity>
       </state>
       <state>
@@ -2972,15 +2972,15 @@
         </time>
         <position>
           <point>
-            <x>-3.9775</x>
-            <y>-0.2966</y>
+            <x>-3.2950</x>
+            <y>-0.3402</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0169</exact>
+          <exact>-0.4461</exact>
         </orientation>
         <velocity>
-          <exact>0.9948</exact>
+          <exact>1.0456</exact>
         </velocity>
       </state>
       <state>
@@ -2989,15 +2989,15 @@
         </time>
         <position>
           <point>
-            <x>-3.8809</x>
-            <y>-0.2976</y>
+            <x>-3.2000</x>
+            <y>-0.3826</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0440</exact>
+          <exact>-0.3562</exact>
         </orientation>
         <velocity>
-          <exact>0.9595</exact>
+          <exact>1.0296</exact>
         </velocity>
       </state>
       <state>
@@ -3006,15 +3006,15 @@
         </time>
         <position>
           <point>
-            <x>-3.7858</x>
-            <y>-0.3051</y>
+            <x>-3.1020</x>
+            <y>-0.4121</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1354</exact>
+          <exact>-0.2132</exact>
         </orientation>
         <velocity>
-          <exact>0.9470</exact>
+          <exact>1.0483</exact>
         </velocity>
       </state>
       <state>
@@ -3023,15 +3023,15 @@
         </time>
         <position>
           <point>
-            <x>-3.6932</x>
-            <y>-0.3232</y>
+            <x>-2.9951</x>
+            <y>-0.4270</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2580</exact>
+          <exact>-0.0803</exact>
         </orientation>
         <velocity>
-          <exact>0.9429</exact>
+          <exact>1.0598</exact>
         </velocity>
       </state>
       <state>
@@ -3040,15 +3040,15 @@
         </time>
         <position>
           <point>
-            <x>-3.6035</x>
-            <y>-0.3532</y>
+            <x>-2.8907</x>
+            <y>-0.4291</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3720</exact>
+          <exact>-0.0037</exact>
         </orientation>
         <velocity>
-          <exact>0.9519</exact>
+          <exact>1.0478</exact>
         </velocity>
       </state>
       <state>
@@ -3057,15 +3057,15 @@
         </time>
         <position>
           <point>
-            <x>-3.5159</x>
-            <y>-0.3924</y>
+            <x>-2.7855</x>
+            <y>-0.4278</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4418</exact>
+          <exact>-0.0170</exact>
         </orientation>
         <velocity>
-          <exact>0.9637</exact>
+          <exact>1.0447</exact>
         </velocity>
       </state>
       <state>
@@ -3074,15 +3074,15 @@
         </time>
         <position>
           <point>
-            <x>-3.4292</x>
-            <y>-0.4356</y>
+            <x>-2.6818</x>
+            <y>-0.4326</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4484</exact>
+          <exact>-0.1121</exact>
         </orientation>
         <velocity>
-          <exact>0.9651</exact>
+          <exact>1.0285</exact>
         </velocity>
       </state>
       <state>
@@ -3091,15 +3091,15 @@
         </time>
         <position>
           <point>
-            <x>-3.3419</x>
-            <y>-0.4761</y>
+            <x>-2.5811</x>
+            <y>-0.4508</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3902</exact>
+          <exact>-0.2547</exact>
         </orientation>
         <velocity>
-          <exact>0.9545</exact>
+          <exact>1.0221</exact>
         </velocity>
       </state>
       <state>
@@ -3108,15 +3108,15 @@
         </time>
         <position>
           <point>
-            <x>-3.2527</x>
-            <y>-0.5082</y>
+            <x>-2.4840</x>
+            <y>-0.4841</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2825</exact>
+          <exact>-0.3857</exact>
         </orientation>
         <velocity>
-          <exact>0.9438</exact>
+          <exact>1.0347</exact>
         </velocity>
       </state>
       <state>
@@ -3125,15 +3125,15 @@
         </time>
         <position>
           <point>
-            <x>-3.1607</x>
-            <y>-0.5287</y>
+            <x>-2.3894</x>
+            <y>-0.5286</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1589</exact>
+          <exact>-0.4526</exact>
         </orientation>
         <velocity>
-          <exact>0.9746</exact>
+          <exact>1.0482</exact>
         </velocity>
       </state>
       <state>
@@ -3142,15 +3142,15 @@
         </time>
         <position>
           <point>
-            <x>-3.0602</x>
-            <y>-0.5391</y>
+            <x>-2.2954</x>
+            <y>-0.5758</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0593</exact>
+          <exact>-0.4329</exact>
         </orientation>
         <velocity>
-          <exact>0.9862</exact>
+          <exact>1.0437</exact>
         </velocity>
       </state>
       <state>
@@ -3159,15 +3159,15 @@
         </time>
         <position>
           <point>
-            <x>-2.9638</x>
-            <y>-0.5404</y>
+            <x>-2.1999</x>
+            <y>-0.6162</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0069</exact>
+          <exact>-0.3291</exact>
         </orientation>
         <velocity>
-          <exact>0.9659</exact>
+          <exact>1.0538</exact>
         </velocity>
       </state>
       <state>
@@ -3176,15 +3176,15 @@
         </time>
         <position>
           <point>
-            <x>-2.8670</x>
-            <y>-0.5404</y>
+            <x>-2.0960</x>
+            <y>-0.6440</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0262</exact>
+          <exact>-0.1864</exact>
         </orientation>
         <velocity>
-          <exact>0.9619</exact>
+          <exact>1.0489</exact>
         </velocity>
       </state>
       <state>
@@ -3193,15 +3193,15 @@
         </time>
         <position>
           <point>
-            <x>-2.7714</x>
-            <y>-0.5455</y>
+            <x>-1.9937</x>
+            <y>-0.6551</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1065</exact>
+          <exact>-0.0562</exact>
         </orientation>
         <velocity>
-          <exact>0.9495</exact>
+          <exact>1.0359</exact>
         </velocity>
       </state>
       <state>
@@ -3210,15 +3210,15 @@
         </time>
         <position>
           <point>
-            <x>-2.6782</x>
-            <y>-0.5606</y>
+            <x>-1.8891</x>
+            <y>-0.6556</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2254</exact>
+          <exact>0.0047</exact>
         </orientation>
         <velocity>
-          <exact>0.9426</exact>
+          <exact>1.0486</exact>
         </velocity>
       </state>
       <state>
@@ -3227,15 +3227,15 @@
         </time>
         <position>
           <point>
-            <x>-2.5877</x>
-            <y>-0.5876</y>
+            <x>-1.7840</x>
+            <y>-0.6541</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3449</exact>
+          <exact>-0.0212</exact>
         </orientation>
         <velocity>
-          <exact>0.9491</exact>
+          <exact>1.0427</exact>
         </velocity>
       </state>
       <state>
@@ -3244,15 +3244,15 @@
         </time>
         <position>
           <point>
-            <x>-2.4995</x>
-            <y>-0.6248</y>
+            <x>-1.6806</x>
+            <y>-0.6600</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4266</exact>
+          <exact>-0.1261</exact>
         </orientation>
         <velocity>
-          <exact>0.9616</exact>
+          <exact>1.0264</exact>
         </velocity>
       </state>
       <state>
@@ -3261,15 +3261,15 @@
         </time>
         <position>
           <point>
-            <x>-2.4126</x>
-            <y>-0.6672</y>
+            <x>-1.5803</x>
+            <y>-0.6799</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4477</exact>
+          <exact>-0.2710</exact>
         </orientation>
         <velocity>
-          <exact>0.9660</exact>
+          <exact>1.0229</exact>
         </velocity>
       </state>
       <state>
@@ -3278,15 +3278,15 @@
         </time>
         <position>
           <point>
-            <x>-2.3254</x>
-            <y>-0.7085</y>
+            <x>-1.4835</x>
+            <y>-0.7148</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4031</exact>
+          <exact>-0.3954</exact>
         </orientation>
         <velocity>
-          <exact>0.9574</exact>
+          <exact>1.0372</exact>
         </velocity>
       </state>
       <state>
@@ -3295,15 +3295,15 @@
         </time>
         <position>
           <point>
-            <x>-2.2365</x>
-            <y>-0.7424</y>
+            <x>-1.3889</x>
+            <y>-0.7598</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3009</exact>
+          <exact>-0.4504</exact>
         </orientation>
         <velocity>
-          <exact>0.9750</exact>
+          <exact>1.0489</exact>
         </velocity>
       </state>
       <state>
@@ -3312,15 +3312,15 @@
         </time>
         <position>
           <point>
-            <x>-2.1391</x>
-            <y>-0.7663</y>
+            <x>-1.2946</x>
+            <y>-0.8062</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1782</exact>
+          <exact>-0.4180</exact>
         </orientation>
         <velocity>
-          <exact>0.9733</exact>
+          <exact>1.0416</exact>
         </velocity>
       </state>
       <state>
@@ -3329,15 +3329,15 @@
         </time>
         <position>
           <point>
-            <x>-2.0449</x>
-            <y>-0.7769</y>
+            <x>-1.1985</x>
+            <y>-0.8444</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0664</exact>
+          <exact>-0.3041</exact>
         </orientation>
         <velocity>
-          <exact>0.9541</exact>
+          <exact>1.0518</exact>
         </velocity>
       </state>
       <state>
@@ -3346,15 +3346,15 @@
         </time>
         <position>
           <point>
-            <x>-1.9487</x>
-            <y>-0.7789</y>
+            <x>-1.0939</x>
+            <y>-0.8692</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0066</exact>
+          <exact>-0.1598</exact>
         </orientation>
         <velocity>
-          <exact>0.9649</exact>
+          <exact>1.0500</exact>
         </velocity>
       </state>
       <state>
@@ -3363,15 +3363,15 @@
         </time>
         <position>
           <point>
-            <x>-1.8519</x>
-            <y>-0.7782</y>
+            <x>-0.9912</x>
+            <y>-0.8778</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0114</exact>
+          <exact>-0.0375</exact>
         </orientation>
         <velocity>
-          <exact>0.9639</exact>
+          <exact>1.0385</exact>
         </velocity>
       </state>
       <state>
@@ -3380,15 +3380,15 @@
         </time>
         <position>
           <point>
-            <x>-1.7559</x>
-            <y>-0.7812</y>
+            <x>-0.8863</x>
+            <y>-0.8769</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0796</exact>
+          <exact>0.0114</exact>
         </orientation>
         <velocity>
-          <exact>0.9522</exact>
+          <exact>1.0490</exact>
         </velocity>
       </state>
       <state>
@@ -3397,15 +3397,15 @@
         </time>
         <position>
           <point>
-            <x>-1.6620</x>
-            <y>-0.7933</y>
+            <x>-0.7814</x>
+            <y>-0.8755</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1929</exact>
+          <exact>-0.0272</exact>
         </orientation>
         <velocity>
-          <exact>0.9430</exact>
+          <exact>1.0404</exact>
         </velocity>
       </state>
       <state>
@@ -3414,15 +3414,15 @@
         </time>
         <position>
           <point>
-            <x>-1.5708</x>
-            <y>-0.8173</y>
+            <x>-0.6783</x>
+            <y>-0.8826</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3158</exact>
+          <exact>-0.1411</exact>
         </orientation>
         <velocity>
-          <exact>0.9467</exact>
+          <exact>1.0247</exact>
         </velocity>
       </state>
       <state>
@@ -3431,15 +3431,15 @@
         </time>
         <position>
           <point>
-            <x>-1.4821</x>
-            <y>-0.8522</y>
+            <x>-0.5784</x>
+            <y>-0.9043</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4084</exact>
+          <exact>-0.2869</exact>
         </orientation>
         <velocity>
-          <exact>0.9592</exact>
+          <exact>1.0242</exact>
         </velocity>
       </state>
       <state>
@@ -3448,15 +3448,15 @@
         </time>
         <position>
           <point>
-            <x>-1.3948</x>
-            <y>-0.8935</y>
+            <x>-0.4818</x>
+            <y>-0.9406</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4439</exact>
+          <exact>-0.4035</exact>
         </orientation>
         <velocity>
-          <exact>0.9662</exact>
+          <exact>1.0397</exact>
         </velocity>
       </state>
       <state>
@@ -3465,15 +3465,15 @@
         </time>
         <position>
           <point>
-            <x>-1.3075</x>
-            <y>-0.9352</y>
+            <x>-0.3872</x>
+            <y>-0.9859</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4133</exact>
+          <exact>-0.4462</exact>
         </orientation>
         <velocity>
-          <exact>0.9600</exact>
+          <exact>1.0491</exact>
         </velocity>
       </state>
       <state>
@@ -3482,15 +3482,15 @@
         </time>
         <position>
           <point>
-            <x>-1.2189</x>
-            <y>-0.9707</y>
+            <x>-0.2926</x>
+            <y>-1.0312</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3188</exact>
+          <exact>-0.4013</exact>
         </orientation>
         <velocity>
-          <exact>0.9769</exact>
+          <exact>1.0392</exact>
         </velocity>
       </state>
       <state>
@@ -3499,15 +3499,15 @@
         </time>
         <position>
           <point>
-            <x>-1.1220</x>
-            <y>-0.9964</y>
+            <x>-0.1959</x>
+            <y>-1.0671</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1982</exact>
+          <exact>-0.2833</exact>
         </orientation>
         <velocity>
-          <exact>0.9725</exact>
+          <exact>1.0239</exact>
         </velocity>
       </state>
       <state>
@@ -3516,15 +3516,15 @@
         </time>
         <position>
           <point>
-            <x>-1.0282</x>
-            <y>-1.0090</y>
+            <x>-0.0959</x>
+            <y>-1.0884</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0820</exact>
+          <exact>-0.1376</exact>
         </orientation>
         <velocity>
-          <exact>0.9513</exact>
+          <exact>1.0250</exact>
         </velocity>
       </state>
       <state>
@@ -3533,15 +3533,15 @@
         </time>
         <position>
           <point>
-            <x>-0.9324</x>
-            <y>-1.0120</y>
+            <x>0.0071</x>
+            <y>-1.0953</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0096</exact>
+          <exact>-0.0252</exact>
         </orientation>
         <velocity>
-          <exact>0.9633</exact>
+          <exact>1.0409</exact>
         </velocity>
       </state>
       <state>
@@ -3550,15 +3550,15 @@
         </time>
         <position>
           <point>
-            <x>-0.8356</x>
-            <y>-1.0108</y>
+            <x>0.1121</x>
+            <y>-1.0937</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0001</exact>
+          <exact>0.0112</exact>
         </orientation>
         <velocity>
-          <exact>0.9653</exact>
+          <exact>1.0490</exact>
         </velocity>
       </state>
       <state>
@@ -3567,15 +3567,15 @@
         </time>
         <position>
           <point>
-            <x>-0.7393</x>
-            <y>-1.0120</y>
+            <x>0.2169</x>
+            <y>-1.0929</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0550</exact>
+          <exact>-0.0398</exact>
         </orientation>
         <velocity>
-          <exact>0.9551</exact>
+          <exact>1.0380</exact>
         </velocity>
       </state>
       <state>
@@ -3584,15 +3584,15 @@
         </time>
         <position>
           <point>
-            <x>-0.6448</x>
-            <y>-1.0213</y>
+            <x>0.3195</x>
+            <y>-1.1019</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1609</exact>
+          <exact>-0.1617</exact>
         </orientation>
         <velocity>
-          <exact>0.9441</exact>
+          <exact>1.0233</exact>
         </velocity>
       </state>
       <state>
@@ -3601,15 +3601,15 @@
         </time>
         <position>
           <point>
-            <x>-0.5529</x>
-            <y>-1.0422</y>
+            <x>0.4189</x>
+            <y>-1.1259</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2853</exact>
+          <exact>-0.3070</exact>
         </orientation>
         <velocity>
-          <exact>0.9447</exact>
+          <exact>1.0258</exact>
         </velocity>
       </state>
       <state>
@@ -3618,15 +3618,15 @@
         </time>
         <position>
           <point>
-            <x>-0.4635</x>
-            <y>-1.0745</y>
+            <x>0.5151</x>
+            <y>-1.1640</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3875</exact>
+          <exact>-0.4149</exact>
         </orientation>
         <velocity>
-          <exact>0.9564</exact>
+          <exact>1.0420</exact>
         </velocity>
       </state>
       <state>
@@ -3635,15 +3635,15 @@
         </time>
         <position>
           <point>
-            <x>-0.3758</x>
-            <y>-1.1145</y>
+            <x>0.6096</x>
+            <y>-1.2099</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4368</exact>
+          <exact>-0.4451</exact>
         </orientation>
         <velocity>
-          <exact>0.9657</exact>
+          <exact>1.0488</exact>
         </velocity>
       </state>
       <state>
@@ -3652,15 +3652,15 @@
         </time>
         <position>
           <point>
-            <x>-0.2885</x>
-            <y>-1.1562</y>
+            <x>0.7044</x>
+            <y>-1.2543</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4207</exact>
+          <exact>-0.3880</exact>
         </orientation>
         <velocity>
-          <exact>0.9624</exact>
+          <exact>1.0368</exact>
         </velocity>
       </state>
       <state>
@@ -3669,15 +3669,15 @@
         </time>
         <position>
           <point>
-            <x>-0.2001</x>
-            <y>-1.1931</y>
+            <x>0.8016</x>
+            <y>-1.2884</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3429</exact>
+          <exact>-0.2624</exact>
         </orientation>
         <velocity>
-          <exact>0.9501</exact>
+          <exact>1.0227</exact>
         </velocity>
       </state>
       <state>
@@ -3686,15 +3686,15 @@
         </time>
         <position>
           <point>
-            <x>-0.1095</x>
-            <y>-1.2201</y>
+            <x>0.9020</x>
+            <y>-1.3074</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2251</exact>
+          <exact>-0.1178</exact>
         </orientation>
         <velocity>
-          <exact>0.9426</exact>
+          <exact>1.0268</exact>
         </velocity>
       </state>
       <state>
@@ -3703,15 +3703,15 @@
         </time>
         <position>
           <point>
-            <x>-0.0163</x>
-            <y>-1.2352</y>
+            <x>1.0055</x>
+            <y>-1.3125</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1047</exact>
+          <exact>-0.0146</exact>
         </orientation>
         <velocity>
-          <exact>0.9486</exact>
+          <exact>1.0431</exact>
         </velocity>
       </state>
       <state>
@@ -3720,15 +3720,15 @@
         </time>
         <position>
           <point>
-            <x>0.0790</x>
-            <y>-1.2400</y>
+            <x>1.1106</x>
+            <y>-1.3104</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0205</exact>
+          <exact>0.0091</exact>
         </orientation>
         <velocity>
-          <exact>0.9611</exact>
+          <exact>1.0485</exact>
         </velocity>
       </state>
       <state>
@@ -3737,15 +3737,15 @@
         </time>
         <position>
           <point>
-            <x>0.1757</x>
-            <y>-1.2392</y>
+            <x>1.2152</x>
+            <y>-1.3106</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0037</exact>
+          <exact>-0.0539</exact>
         </orientation>
         <velocity>
-          <exact>0.9661</exact>
+          <exact>1.0355</exact>
         </velocity>
       </state>
       <state>
@@ -3754,15 +3754,15 @@
         </time>
         <position>
           <point>
-            <x>0.2723</x>
-            <y>-1.2393</y>
+            <x>1.3174</x>
+            <y>-1.3216</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0377</exact>
+          <exact>-0.1828</exact>
         </orientation>
         <velocity>
-          <exact>0.9580</exact>
+          <exact>1.0223</exact>
         </velocity>
       </state>
       <state>
@@ -3771,15 +3771,15 @@
         </time>
         <position>
           <point>
-            <x>0.3672</x>
-            <y>-1.2464</y>
+            <x>1.4163</x>
+            <y>-1.3478</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1347</exact>
+          <exact>-0.3263</exact>
         </orientation>
         <velocity>
-          <exact>0.9458</exact>
+          <exact>1.0278</exact>
         </velocity>
       </state>
       <state>
@@ -3788,15 +3788,15 @@
         </time>
         <position>
           <point>
-            <x>0.4597</x>
-            <y>-1.2647</y>
+            <x>1.5121</x>
+            <y>-1.3875</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2585</exact>
+          <exact>-0.4247</exact>
         </orientation>
         <velocity>
-          <exact>0.9434</exact>
+          <exact>1.0441</exact>
         </velocity>
       </state>
       <state>
@@ -3805,15 +3805,15 @@
         </time>
         <position>
           <point>
-            <x>0.5496</x>
-            <y>-1.2947</y>
+            <x>1.6065</x>
+            <y>-1.4338</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3688</exact>
+          <exact>-0.4421</exact>
         </orientation>
         <velocity>
-          <exact>0.9535</exact>
+          <exact>1.0481</exact>
         </velocity>
       </state>
       <state>
@@ -3822,15 +3822,15 @@
         </time>
         <position>
           <point>
-            <x>0.6376</x>
-            <y>-1.3334</y>
+            <x>1.7016</x>
+            <y>-1.4772</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4314</exact>
+          <exact>-0.3732</exact>
         </orientation>
         <velocity>
-          <exact>0.9646</exact>
+          <exact>1.0342</exact>
         </velocity>
       </state>
       <state>
@@ -3839,15 +3839,15 @@
         </time>
         <position>
           <point>
-            <x>0.7249</x>
-            <y>-1.3753</y>
+            <x>1.7991</x>
+            <y>-1.5092</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4299</exact>
+          <exact>-0.2411</exact>
         </orientation>
         <velocity>
-          <exact>0.9643</exact>
+          <exact>1.0220</exact>
         </velocity>
       </state>
       <state>
@@ -3856,15 +3856,15 @@
         </time>
         <position>
           <point>
-            <x>0.8129</x>
-            <y>-1.4138</y>
+            <x>1.9001</x>
+            <y>-1.5260</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3645</exact>
+          <exact>-0.0990</exact>
         </orientation>
         <velocity>
-          <exact>0.9529</exact>
+          <exact>1.0289</exact>
         </velocity>
       </state>
       <state>
@@ -3873,15 +3873,15 @@
         </time>
         <position>
           <point>
-            <x>0.9029</x>
-            <y>-1.4433</y>
+            <x>2.0039</x>
+            <y>-1.5296</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2527</exact>
+          <exact>-0.0057</exact>
         </orientation>
         <velocity>
-          <exact>0.9432</exact>
+          <exact>1.0450</exact>
         </velocity>
       </state>
       <state>
@@ -3890,15 +3890,15 @@
         </time>
         <position>
           <point>
-            <x>0.9956</x>
-            <y>-1.4610</y>
+            <x>2.1091</x>
+            <y>-1.5272</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1292</exact>
+          <exact>0.0052</exact>
         </orientation>
         <velocity>
-          <exact>0.9462</exact>
+          <exact>1.0476</exact>
         </velocity>
       </state>
       <state>
@@ -3907,15 +3907,15 @@
         </time>
         <position>
           <point>
-            <x>1.0906</x>
-            <y>-1.4677</y>
+            <x>2.2134</x>
+            <y>-1.5285</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0344</exact>
+          <exact>-0.0694</exact>
         </orientation>
         <velocity>
-          <exact>0.9586</exact>
+          <exact>1.0330</exact>
         </velocity>
       </state>
       <state>
@@ -3924,15 +3924,15 @@
         </time>
         <position>
           <point>
-            <x>1.1872</x>
-            <y>-1.4676</y>
+            <x>2.3152</x>
+            <y>-1.5416</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0041</exact>
+          <exact>-0.2042</exact>
         </orientation>
         <velocity>
-          <exact>0.9662</exact>
+          <exact>1.0218</exact>
         </velocity>
       </state>
       <state>
@@ -3941,15 +3941,15 @@
         </time>
         <position>
           <point>
-            <x>1.2838</x>
-            <y>-1.4669</y>
+            <x>2.4136</x>
+            <y>-1.5700</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0232</exact>
+          <exact>-0.3446</exact>
         </orientation>
         <velocity>
-          <exact>0.9606</exact>
+          <exact>1.0300</exact>
         </velocity>
       </state>
       <state>
@@ -3958,15 +3958,15 @@
         </time>
         <position>
           <point>
-            <x>1.3792</x>
-            <y>-1.4721</y>
+            <x>2.5091</x>
+            <y>-1.6112</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1098</exact>
+          <exact>-0.4327</exact>
         </orientation>
         <velocity>
-          <exact>0.9480</exact>
+          <exact>1.0459</exact>
         </velocity>
       </state>
       <state>
@@ -3975,15 +3975,15 @@
         </time>
         <position>
           <point>
-            <x>1.4723</x>
-            <y>-1.4877</y>
+            <x>2.6035</x>
+            <y>-1.6577</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2311</exact>
+          <exact>-0.4373</exact>
         </orientation>
         <velocity>
-          <exact>0.9427</exact>
+          <exact>1.0469</exact>
         </velocity>
       </state>
       <state>
@@ -3992,15 +3992,15 @@
         </time>
         <position>
           <point>
-            <x>1.5628</x>
-            <y>-1.5152</y>
+            <x>2.6988</x>
+            <y>-1.6998</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3477</exact>
+          <exact>-0.3570</exact>
         </orientation>
         <velocity>
-          <exact>0.9506</exact>
+          <exact>1.0317</exact>
         </velocity>
       </state>
       <state>
@@ -4009,15 +4009,15 @@
         </time>
         <position>
           <point>
-            <x>1.6511</x>
-            <y>-1.5525</y>
+            <x>2.7968</x>
+            <y>-1.7298</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4229</exact>
+          <exact>-0.2196</exact>
         </orientation>
         <velocity>
-          <exact>0.9628</exact>
+          <exact>1.0217</exact>
         </velocity>
       </state>
       <state>
@@ -4026,15 +4026,15 @@
         </time>
         <position>
           <point>
-            <x>1.7384</x>
-            <y>-1.5943</y>
+            <x>2.8982</x>
+            <y>-1.7444</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4359</exact>
+          <exact>-0.0813</exact>
         </orientation>
         <velocity>
-          <exact>0.9655</exact>
+          <exact>1.0312</exact>
         </velocity>
       </state>
       <state>
@@ -4043,15 +4043,15 @@
         </time>
         <position>
           <point>
-            <x>1.8261</x>
-            <y>-1.6341</y>
+            <x>3.0024</x>
+            <y>-1.7465</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3837</exact>
+          <exact>0.0013</exact>
         </orientation>
         <velocity>
-          <exact>0.9558</exact>
+          <exact>1.0466</exact>
         </velocity>
       </state>
       <state>
@@ -4060,15 +4060,15 @@
         </time>
         <position>
           <point>
-            <x>1.9156</x>
-            <y>-1.6659</y>
+            <x>3.1076</x>
+            <y>-1.7441</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2796</exact>
+          <exact>-0.0005</exact>
         </orientation>
         <velocity>
-          <exact>0.9444</exact>
+          <exact>1.0462</exact>
         </velocity>
       </state>
       <state>
@@ -4077,15 +4077,15 @@
         </time>
         <position>
           <point>
-            <x>2.0077</x>
-            <y>-1.6862</y>
+            <x>3.2116</x>
+            <y>-1.7467</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1552</exact>
+          <exact>-0.0863</exact>
         </orientation>
         <velocity>
-          <exact>0.9444</exact>
+          <exact>1.0305</exact>
         </velocity>
       </state>
       <state>
@@ -4094,15 +4094,15 @@
         </time>
         <position>
           <point>
-            <x>2.1023</x>
-            <y>-1.6951</y>
+            <x>3.3129</x>
+            <y>-1.7619</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0511</exact>
+          <exact>-0.2258</exact>
         </orientation>
         <velocity>
-          <exact>0.9557</exact>
+          <exact>1.0217</exact>
         </velocity>
       </state>
       <state>
@@ -4111,15 +4111,15 @@
         </time>
         <position>
           <point>
-            <x>2.1986</x>
-            <y>-1.6960</y>
+            <x>3.4108</x>
+            <y>-1.7924</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0012</exact>
+          <exact>-0.3617</exact>
         </orientation>
         <velocity>
-          <exact>0.9655</exact>
+          <exact>1.0325</exact>
         </velocity>
       </state>
       <state>
@@ -4128,15 +4128,15 @@
         </time>
         <position>
           <point>
-            <x>2.2954</x>
-            <y>-1.6948</y>
+            <x>3.5060</x>
+            <y>-1.8350</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0117</exact>
+          <exact>-0.4389</exact>
         </orientation>
         <velocity>
-          <exact>0.9629</exact>
+          <exact>1.0473</exact>
         </velocity>
       </state>
       <state>
@@ -4145,15 +4145,15 @@
         </time>
         <position>
           <point>
-            <x>2.3912</x>
-            <y>-1.6982</y>
+            <x>3.6004</x>
+            <y>-1.8814</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0867</exact>
+          <exact>-0.4306</exact>
         </orientation>
         <velocity>
-          <exact>0.9507</exact>
+          <exact>1.0454</exact>
         </velocity>
       </state>
       <state>
@@ -4162,15 +4162,15 @@
         </time>
         <position>
           <point>
-            <x>2.4848</x>
-            <y>-1.7113</y>
+            <x>3.6960</x>
+            <y>-1.9222</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2034</exact>
+          <exact>-0.3395</exact>
         </orientation>
         <velocity>
-          <exact>0.9427</exact>
+          <exact>1.0294</exact>
         </velocity>
       </state>
       <state>
@@ -4179,15 +4179,15 @@
         </time>
         <position>
           <point>
-            <x>2.5758</x>
-            <y>-1.7363</y>
+            <x>3.7946</x>
+            <y>-1.9500</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3246</exact>
+          <exact>-0.1981</exact>
         </orientation>
         <velocity>
-          <exact>0.9480</exact>
+          <exact>1.0219</exact>
         </velocity>
       </state>
       <state>
@@ -4196,15 +4196,15 @@
         </time>
         <position>
           <point>
-            <x>2.6645</x>
-            <y>-1.7718</y>
+            <x>3.8964</x>
+            <y>-1.9625</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4113</exact>
+          <exact>-0.0648</exact>
         </orientation>
         <velocity>
-          <exact>0.9606</exact>
+          <exact>1.0337</exact>
         </velocity>
       </state>
       <state>
@@ -4213,15 +4213,15 @@
         </time>
         <position>
           <point>
-            <x>2.7519</x>
-            <y>-1.8131</y>
+            <x>4.0009</x>
+            <y>-1.9634</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4388</exact>
+          <exact>0.0065</exact>
         </orientation>
         <velocity>
-          <exact>0.9662</exact>
+          <exact>1.0479</exact>
         </velocity>
       </state>
       <state>
@@ -4230,15 +4230,15 @@
         </time>
         <position>
           <point>
-            <x>2.8394</x>
-            <y>-1.8539</y>
+            <x>4.1060</x>
+            <y>-1.9611</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4003</exact>
+          <exact>-0.0081</exact>
         </orientation>
         <velocity>
-          <exact>0.9586</exact>
+          <exact>1.0445</exact>
         </velocity>
       </state>
       <state>
@@ -4247,15 +4247,15 @@
         </time>
         <position>
           <point>
-            <x>2.9285</x>
-            <y>-1.8879</y>
+            <x>4.2098</x>
+            <y>-1.9651</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3055</exact>
+          <exact>-0.1043</exact>
         </orientation>
         <velocity>
-          <exact>0.9462</exact>
+          <exact>1.0283</exact>
         </velocity>
       </state>
       <state>
@@ -4264,15 +4264,15 @@
         </time>
         <position>
           <point>
-            <x>3.0199</x>
-            <y>-1.9108</y>
+            <x>4.3106</x>
+            <y>-1.9825</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1821</exact>
+          <exact>-0.2473</exact>
         </orientation>
         <velocity>
-          <exact>0.9431</exact>
+          <exact>1.0222</exact>
         </velocity>
       </state>
       <state>
@@ -4281,15 +4281,15 @@
         </time>
         <position>
           <point>
-            <x>3.1140</x>
-            <y>-1.9220</y>
+            <x>4.4080</x>
+            <y>-2.0151</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0703</exact>
+          <exact>-0.3776</exact>
         </orientation>
         <velocity>
-          <exact>0.9528</exact>
+          <exact>1.0350</exact>
         </velocity>
       </state>
       <state>
@@ -4298,15 +4298,15 @@
         </time>
         <position>
           <point>
-            <x>3.2100</x>
-            <y>-1.9242</y>
+            <x>4.5030</x>
+            <y>-2.0588</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0048</exact>
+          <exact>-0.4432</exact>
         </orientation>
         <velocity>
-          <exact>0.9643</exact>
+          <exact>1.0483</exact>
         </velocity>
       </state>
       <state>
@@ -4315,15 +4315,15 @@
         </time>
         <position>
           <point>
-            <x>3.3069</x>
-            <y>-1.9230</y>
+            <x>4.5974</x>
+            <y>-2.1051</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0032</exact>
+          <exact>-0.4221</exact>
         </orientation>
         <velocity>
-          <exact>0.9646</exact>
+          <exact>1.0435</exact>
         </velocity>
       </state>
       <state>
@@ -4332,15 +4332,15 @@
         </time>
         <position>
           <point>
-            <x>3.4030</x>
-            <y>-1.9249</y>
+            <x>4.6934</x>
+            <y>-2.1443</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0657</exact>
+          <exact>-0.3209</exact>
         </orientation>
         <velocity>
-          <exact>0.9535</exact>
+          <exact>1.0272</exact>
         </velocity>
       </state>
       <state>
@@ -4349,15 +4349,15 @@
         </time>
         <position>
           <point>
-            <x>3.4972</x>
-            <y>-1.9355</y>
+            <x>4.7924</x>
+            <y>-2.1699</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1759</exact>
+          <exact>-0.1767</exact>
         </orientation>
         <velocity>
-          <exact>0.9434</exact>
+          <exact>1.0225</exact>
         </velocity>
       </state>
       <state>
@@ -4366,15 +4366,15 @@
         </time>
         <position>
           <point>
-            <x>3.5887</x>
-            <y>-1.9579</y>
+            <x>4.8947</x>
+            <y>-2.1803</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2998</exact>
+          <exact>-0.0497</exact>
         </orientation>
         <velocity>
-          <exact>0.9458</exact>
+          <exact>1.0362</exact>
         </velocity>
       </state>
       <state>
@@ -4383,15 +4383,15 @@
         </time>
         <position>
           <point>
-            <x>3.6779</x>
-            <y>-1.9914</y>
+            <x>4.9994</x>
+            <y>-2.1802</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3968</exact>
+          <exact>0.0099</exact>
         </orientation>
         <velocity>
-          <exact>0.9580</exact>
+          <exact>1.0487</exact>
         </velocity>
       </state>
       <state>
@@ -4400,15 +4400,15 @@
         </time>
         <position>
           <point>
-            <x>3.7655</x>
-            <y>-2.0319</y>
+            <x>5.1044</x>
+            <y>-2.1782</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4384</exact>
+          <exact>-0.0175</exact>
         </orientation>
         <velocity>
-          <exact>0.9661</exact>
+          <exact>1.0425</exact>
         </velocity>
       </state>
       <state>
@@ -4417,15 +4417,15 @@
         </time>
         <position>
           <point>
-            <x>3.8528</x>
-            <y>-2.0734</y>
+            <x>5.2078</x>
+            <y>-2.1838</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4142</exact>
+          <exact>-0.1234</exact>
         </orientation>
         <velocity>
-          <exact>0.9611</exact>
+          <exact>1.0262</exact>
         </velocity>
       </state>
       <state>
@@ -4434,15 +4434,15 @@
         </time>
         <position>
           <point>
-            <x>3.9414</x>
-            <y>-2.1093</y>
+            <x>5.3081</x>
+            <y>-2.2035</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3300</exact>
+          <exact>-0.2685</exact>
         </orientation>
         <velocity>
-          <exact>0.9486</exact>
+          <exact>1.0230</exact>
         </velocity>
       </state>
       <state>
@@ -4451,15 +4451,15 @@
         </time>
         <position>
           <point>
-            <x>4.0323</x>
-            <y>-2.1349</y>
+            <x>5.4051</x>
+            <y>-2.2381</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2097</exact>
+          <exact>-0.3920</exact>
         </orientation>
         <velocity>
-          <exact>0.9426</exact>
+          <exact>1.0375</exact>
         </velocity>
       </state>
       <state>
@@ -4468,15 +4468,15 @@
         </time>
         <position>
           <point>
-            <x>4.1258</x>
-            <y>-2.1486</y>
+            <x>5.4999</x>
+            <y>-2.2828</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0918</exact>
+          <exact>-0.4456</exact>
         </orientation>
         <velocity>
-          <exact>0.9500</exact>
+          <exact>1.0489</exact>
         </velocity>
       </state>
       <state>
@@ -4485,15 +4485,15 @@
         </time>
         <position>
           <point>
-            <x>4.2215</x>
-            <y>-2.1523</y>
+            <x>5.5944</x>
+            <y>-2.3286</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0140</exact>
+          <exact>-0.4118</exact>
         </orientation>
         <velocity>
-          <exact>0.9624</exact>
+          <exact>1.0413</exact>
         </velocity>
       </state>
       <state>
@@ -4502,15 +4502,15 @@
         </time>
         <position>
           <point>
-            <x>4.3183</x>
-            <y>-2.1513</y>
+            <x>5.6908</x>
+            <y>-2.3661</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0021</exact>
+          <exact>-0.3013</exact>
         </orientation>
         <velocity>
-          <exact>0.9657</exact>
+          <exact>1.0253</exact>
         </velocity>
       </state>
       <state>
@@ -4519,15 +4519,15 @@
         </time>
         <position>
           <point>
-            <x>4.4147</x>
-            <y>-2.1519</y>
+            <x>5.7903</x>
+            <y>-2.3894</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0470</exact>
+          <exact>-0.1557</exact>
         </orientation>
         <velocity>
-          <exact>0.9564</exact>
+          <exact>1.0236</exact>
         </velocity>
       </state>
       <state>
@@ -4536,15 +4536,15 @@
         </time>
         <position>
           <point>
-            <x>4.5094</x>
-            <y>-2.1603</y>
+            <x>5.8930</x>
+            <y>-2.3979</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1492</exact>
+          <exact>-0.0360</exact>
         </orientation>
         <velocity>
-          <exact>0.9448</exact>
+          <exact>1.0387</exact>
         </velocity>
       </state>
       <state>
@@ -4553,15 +4553,15 @@
         </time>
         <position>
           <point>
-            <x>4.6015</x>
-            <y>-2.1800</y>
+            <x>5.9979</x>
+            <y>-2.3969</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2736</exact>
+          <exact>0.0114</exact>
         </orientation>
         <velocity>
-          <exact>0.9441</exact>
+          <exact>1.0491</exact>
         </velocity>
       </state>
       <state>
@@ -4570,15 +4570,15 @@
         </time>
         <position>
           <point>
-            <x>4.6912</x>
-            <y>-2.2113</y>
+            <x>6.1028</x>
+            <y>-2.3955</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3795</exact>
+          <exact>-0.0285</exact>
         </orientation>
         <velocity>
-          <exact>0.9551</exact>
+          <exact>1.0402</exact>
         </velocity>
       </state>
       <state>
@@ -4587,15 +4587,15 @@
         </time>
         <position>
           <point>
-            <x>4.7790</x>
-            <y>-2.2508</y>
+            <x>6.2058</x>
+            <y>-2.4029</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4348</exact>
+          <exact>-0.1434</exact>
         </orientation>
         <velocity>
-          <exact>0.9653</exact>
+          <exact>1.0245</exact>
         </velocity>
       </state>
       <state>
@@ -4604,15 +4604,15 @@
         </time>
         <position>
           <point>
-            <x>4.8663</x>
-            <y>-2.2926</y>
+            <x>6.3056</x>
+            <y>-2.4248</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4251</exact>
+          <exact>-0.2892</exact>
         </orientation>
         <velocity>
-          <exact>0.9633</exact>
+          <exact>1.0243</exact>
         </velocity>
       </state>
       <state>
@@ -4621,15 +4621,15 @@
         </time>
         <position>
           <point>
-            <x>4.9545</x>
-            <y>-2.3303</y>
+            <x>6.4022</x>
+            <y>-2.4613</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3527</exact>
+          <exact>-0.4048</exact>
         </orientation>
         <velocity>
-          <exact>0.9513</exact>
+          <exact>1.0399</exact>
         </velocity>
       </state>
       <state>
@@ -4638,15 +4638,15 @@
         </time>
         <position>
           <point>
-            <x>5.0448</x>
-            <y>-2.3584</y>
+            <x>6.4968</x>
+            <y>-2.5067</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2373</exact>
+          <exact>-0.4462</exact>
         </orientation>
         <velocity>
-          <exact>0.9428</exact>
+          <exact>1.0491</exact>
         </velocity>
       </state>
       <state>
@@ -4655,15 +4655,15 @@
         </time>
         <position>
           <point>
-            <x>5.1378</x>
-            <y>-2.3746</y>
+            <x>6.5915</x>
+            <y>-2.5519</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1154</exact>
+          <exact>-0.3999</exact>
         </orientation>
         <velocity>
-          <exact>0.9475</exact>
+          <exact>1.0390</exact>
         </velocity>
       </state>
       <state>
@@ -4672,15 +4672,15 @@
         </time>
         <position>
           <point>
-            <x>5.2331</x>
-            <y>-2.3802</y>
+            <x>6.6882</x>
+            <y>-2.5876</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0263</exact>
+          <exact>-0.2810</exact>
         </orientation>
         <velocity>
-          <exact>0.9600</exact>
+          <exact>1.0238</exact>
         </velocity>
       </state>
       <state>
@@ -4689,15 +4689,15 @@
         </time>
         <position>
           <point>
-            <x>5.3297</x>
-            <y>-2.3797</y>
+            <x>6.7882</x>
+            <y>-2.6087</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0043</exact>
+          <exact>-0.1353</exact>
         </orientation>
         <velocity>
-          <exact>0.9662</exact>
+          <exact>1.0251</exact>
         </velocity>
       </state>
       <state>
@@ -4706,15 +4706,15 @@
         </time>
         <position>
           <point>
-            <x>5.4263</x>
-            <y>-2.3794</y>
+            <x>6.8914</x>
+            <y>-2.6153</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0310</exact>
+          <exact>-0.0239</exact>
         </orientation>
         <velocity>
-          <exact>0.9592</exact>
+          <exact>1.0411</exact>
         </velocity>
       </state>
       <state>
@@ -4723,15 +4723,15 @@
         </time>
         <position>
           <point>
-            <x>5.5215</x>
-            <y>-2.3856</y>
+            <x>6.9964</x>
+            <y>-2.6137</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1235</exact>
+          <exact>0.0111</exact>
         </orientation>
         <velocity>
-          <exact>0.9467</exact>
+          <exact>1.0490</exact>
         </velocity>
       </state>
       <state>
@@ -4740,15 +4740,15 @@
         </time>
         <position>
           <point>
-            <x>5.6142</x>
-            <y>-2.4027</y>
+            <x>7.1012</x>
+            <y>-2.6130</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2464</exact>
+          <exact>-0.0413</exact>
         </orientation>
         <velocity>
-          <exact>0.9430</exact>
+          <exact>1.0377</exact>
         </velocity>
       </state>
       <state>
@@ -4757,15 +4757,15 @@
         </time>
         <position>
           <point>
-            <x>5.7044</x>
-            <y>-2.4316</y>
+            <x>7.2038</x>
+            <y>-2.6222</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3598</exact>
+          <exact>-0.1640</exact>
         </orientation>
         <velocity>
-          <exact>0.9522</exact>
+          <exact>1.0232</exact>
         </velocity>
       </state>
       <state>
@@ -4774,15 +4774,15 @@
         </time>
         <position>
           <point>
-            <x>5.7925</x>
-            <y>-2.4698</y>
+            <x>7.3031</x>
+            <y>-2.6464</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4280</exact>
+          <exact>-0.3092</exact>
         </orientation>
         <velocity>
-          <exact>0.9639</exact>
+          <exact>1.0260</exact>
         </velocity>
       </state>
       <state>
@@ -4791,15 +4791,15 @@
         </time>
         <position>
           <point>
-            <x>5.8798</x>
-            <y>-2.5117</y>
+            <x>7.3992</x>
+            <y>-2.6847</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4329</exact>
+          <exact>-0.4161</exact>
         </orientation>
         <velocity>
-          <exact>0.9649</exact>
+          <exact>1.0422</exact>
         </velocity>
       </state>
       <state>
@@ -4808,15 +4808,15 @@
         </time>
         <position>
           <point>
-            <x>5.9677</x>
-            <y>-2.5507</y>
+            <x>7.4937</x>
+            <y>-2.7307</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3733</exact>
+          <exact>-0.4449</exact>
         </orientation>
         <velocity>
-          <exact>0.9541</exact>
+          <exact>1.0487</exact>
         </velocity>
       </state>
       <state>
@@ -4825,15 +4825,15 @@
         </time>
         <position>
           <point>
-            <x>6.0575</x>
-            <y>-2.5813</y>
+            <x>7.5886</x>
+            <y>-2.7750</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2647</exact>
+          <exact>-0.3864</exact>
         </orientation>
         <velocity>
-          <exact>0.9436</exact>
+          <exact>1.0365</exact>
         </velocity>
       </state>
       <state>
@@ -4842,15 +4842,15 @@
         </time>
         <position>
           <point>
-            <x>6.1498</x>
-            <y>-2.6001</y>
+            <x>7.6857</x>
+            <y>-2.8088</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1405</exact>
+          <exact>-0.2601</exact>
         </orientation>
         <velocity>
-          <exact>0.9453</exact>
+          <exact>1.0226</exact>
         </velocity>
       </state>
       <state>
@@ -4859,15 +4859,15 @@
         </time>
         <position>
           <point>
-            <x>6.2447</x>
-            <y>-2.6078</y>
+            <x>7.7862</x>
+            <y>-2.8276</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0414</exact>
+          <exact>-0.1157</exact>
         </orientation>
         <velocity>
-          <exact>0.9573</exact>
+          <exact>1.0270</exact>
         </velocity>
       </state>
       <state>
@@ -4876,15 +4876,15 @@
         </time>
         <position>
           <point>
-            <x>6.3411</x>
-            <y>-2.6081</y>
+            <x>7.8898</x>
+            <y>-2.8325</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0032</exact>
+          <exact>-0.0135</exact>
         </orientation>
         <velocity>
-          <exact>0.9660</exact>
+          <exact>1.0433</exact>
         </velocity>
       </state>
       <state>
@@ -4893,15 +4893,15 @@
         </time>
         <position>
           <point>
-            <x>6.4379</x>
-            <y>-2.6071</y>
+            <x>7.9949</x>
+            <y>-2.8304</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0178</exact>
+          <exact>0.0088</exact>
         </orientation>
         <velocity>
-          <exact>0.9616</exact>
+          <exact>1.0484</exact>
         </velocity>
       </state>
       <state>
@@ -4910,15 +4910,15 @@
         </time>
         <position>
           <point>
-            <x>6.5334</x>
-            <y>-2.6115</y>
+            <x>8.0995</x>
+            <y>-2.8307</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0994</exact>
+          <exact>-0.0555</exact>
         </orientation>
         <velocity>
-          <exact>0.9492</exact>
+          <exact>1.0352</exact>
         </velocity>
       </state>
       <state>
@@ -4927,15 +4927,15 @@
         </time>
         <position>
           <point>
-            <x>6.6268</x>
-            <y>-2.6260</y>
+            <x>8.2016</x>
+            <y>-2.8419</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2188</exact>
+          <exact>-0.1852</exact>
         </orientation>
         <velocity>
-          <exact>0.9426</exact>
+          <exact>1.0222</exact>
         </velocity>
       </state>
       <state>
@@ -4944,15 +4944,15 @@
         </time>
         <position>
           <point>
-            <x>6.7175</x>
-            <y>-2.6524</y>
+            <x>8.3004</x>
+            <y>-2.8683</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3378</exact>
+          <exact>-0.3284</exact>
         </orientation>
         <velocity>
-          <exact>0.9494</exact>
+          <exact>1.0280</exact>
         </velocity>
       </state>
       <state>
@@ -4961,15 +4961,15 @@
         </time>
         <position>
           <point>
-            <x>6.8059</x>
-            <y>-2.6889</y>
+            <x>8.3962</x>
+            <y>-2.9082</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4181</exact>
+          <exact>-0.4257</exact>
         </orientation>
         <velocity>
-          <exact>0.9619</exact>
+          <exact>1.0443</exact>
         </velocity>
       </state>
       <state>
@@ -4978,15 +4978,15 @@
         </time>
         <position>
           <point>
-            <x>6.8933</x>
-            <y>-2.7306</y>
+            <x>8.4906</x>
+            <y>-2.9546</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4376</exact>
+          <exact>-0.4417</exact>
         </orientation>
         <velocity>
-          <exact>0.9659</exact>
+          <exact>1.0480</exact>
         </velocity>
       </state>
       <state>
@@ -4995,15 +4995,15 @@
         </time>
         <position>
           <point>
-            <x>6.9809</x>
-            <y>-2.7708</y>
+            <x>8.5857</x>
+            <y>-2.9978</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3914</exact>
+          <exact>-0.3714</exact>
         </orientation>
         <velocity>
-          <exact>0.9570</exact>
+          <exact>1.0340</exact>
         </velocity>
       </state>
       <state>
@@ -5012,15 +5012,15 @@
         </time>
         <position>
           <point>
-            <x>7.0702</x>
-            <y>-2.8036</y>
+            <x>8.6833</x>
+            <y>-3.0297</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2912</exact>
+          <exact>-0.2388</exact>
         </orientation>
         <velocity>
-          <exact>0.9451</exact>
+          <exact>1.0219</exact>
         </velocity>
       </state>
       <state>
@@ -5029,15 +5029,15 @@
         </time>
         <position>
           <point>
-            <x>7.1620</x>
-            <y>-2.8251</y>
+            <x>8.7843</x>
+            <y>-3.0462</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1670</exact>
+          <exact>-0.0970</exact>
         </orientation>
         <velocity>
-          <exact>0.9438</exact>
+          <exact>1.0291</exact>
         </velocity>
       </state>
       <state>
@@ -5046,15 +5046,15 @@
         </time>
         <position>
           <point>
-            <x>7.2564</x>
-            <y>-2.8350</y>
+            <x>8.8882</x>
+            <y>-3.0496</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0593</exact>
+          <exact>-0.0048</exact>
         </orientation>
         <velocity>
-          <exact>0.9545</exact>
+          <exact>1.0452</exact>
         </velocity>
       </state>
       <state>
@@ -5063,15 +5063,15 @@
         </time>
         <position>
           <point>
-            <x>7.3526</x>
-            <y>-2.8364</y>
+            <x>8.9934</x>
+            <y>-3.0472</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0010</exact>
+          <exact>0.0047</exact>
         </orientation>
         <velocity>
-          <exact>0.9651</exact>
+          <exact>1.0474</exact>
         </velocity>
       </state>
       <state>
@@ -5080,15 +5080,15 @@
         </time>
         <position>
           <point>
-            <x>7.4494</x>
-            <y>-2.8352</y>
+            <x>9.0977</x>
+            <y>-3.0486</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0075</exact>
+          <exact>-0.0712</exact>
         </orientation>
         <velocity>
-          <exact>0.9637</exact>
+          <exact>1.0327</exact>
         </velocity>
       </state>
       <state>
@@ -5097,15 +5097,15 @@
         </time>
         <position>
           <point>
-            <x>7.5453</x>
-            <y>-2.8379</y>
+            <x>9.1994</x>
+            <y>-3.0619</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0772</exact>
+          <exact>-0.2066</exact>
         </orientation>
         <velocity>
-          <exact>0.9519</exact>
+          <exact>1.0218</exact>
         </velocity>
       </state>
       <state>
@@ -5114,15 +5114,15 @@
         </time>
         <position>
           <point>
-            <x>7.6392</x>
-            <y>-2.8499</y>
+            <x>9.2977</x>
+            <y>-3.0906</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1912</exact>
+          <exact>-0.3466</exact>
         </orientation>
         <velocity>
-          <exact>0.9429</exact>
+          <exact>1.0303</exact>
         </velocity>
       </state>
       <state>
@@ -5131,15 +5131,15 @@
         </time>
         <position>
           <point>
-            <x>7.7305</x>
-            <y>-2.8737</y>
+            <x>9.3932</x>
+            <y>-3.1319</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3138</exact>
+          <exact>-0.4334</exact>
         </orientation>
         <velocity>
-          <exact>0.9470</exact>
+          <exact>1.0460</exact>
         </velocity>
       </state>
       <state>
@@ -5148,15 +5148,15 @@
         </time>
         <position>
           <point>
-            <x>7.8194</x>
-            <y>-2.9083</y>
+            <x>9.4876</x>
+            <y>-3.1784</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4052</exact>
+          <exact>-0.4366</exact>
         </orientation>
         <velocity>
-          <exact>0.9595</exact>
+          <exact>1.0468</exact>
         </velocity>
       </state>
       <state>
@@ -5165,15 +5165,15 @@
         </time>
         <position>
           <point>
-            <x>7.9068</x>
-            <y>-2.9494</y>
+            <x>9.5829</x>
+            <y>-3.2205</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4390</exact>
+          <exact>-0.3551</exact>
         </orientation>
         <velocity>
-          <exact>0.9662</exact>
+          <exact>1.0315</exact>
         </velocity>
       </state>
       <state>
@@ -5182,15 +5182,15 @@
         </time>
         <position>
           <point>
-            <x>7.9943</x>
-            <y>-2.9905</y>
+            <x>9.6810</x>
+            <y>-3.2502</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4068</exact>
+          <exact>-0.2172</exact>
         </orientation>
         <velocity>
-          <exact>0.9597</exact>
+          <exact>1.0217</exact>
         </velocity>
       </state>
       <state>
@@ -5199,15 +5199,15 @@
         </time>
         <position>
           <point>
-            <x>8.0831</x>
-            <y>-3.0253</y>
+            <x>9.7825</x>
+            <y>-3.2645</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3166</exact>
+          <exact>-0.0794</exact>
         </orientation>
         <velocity>
-          <exact>0.9472</exact>
+          <exact>1.0315</exact>
         </velocity>
       </state>
       <state>
@@ -5216,15 +5216,15 @@
         </time>
         <position>
           <point>
-            <x>8.1743</x>
-            <y>-3.0495</y>
+            <x>9.8867</x>
+            <y>-3.2665</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1943</exact>
+          <exact>0.0019</exact>
         </orientation>
         <velocity>
-          <exact>0.9428</exact>
+          <exact>1.0468</exact>
         </velocity>
       </state>
       <state>
@@ -5233,15 +5233,15 @@
         </time>
         <position>
           <point>
-            <x>8.2681</x>
-            <y>-3.0617</y>
+            <x>9.9919</x>
+            <y>-3.2641</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0795</exact>
+          <exact>-0.0012</exact>
         </orientation>
         <velocity>
-          <exact>0.9516</exact>
+          <exact>1.0460</exact>
         </velocity>
       </state>
       <state>
@@ -5250,15 +5250,15 @@
         </time>
         <position>
           <point>
-            <x>8.3640</x>
-            <y>-3.0646</y>
+            <x>10.0959</x>
+            <y>-3.2668</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0085</exact>
+          <exact>-0.0882</exact>
         </orientation>
         <velocity>
-          <exact>0.9635</exact>
+          <exact>1.0303</exact>
         </velocity>
       </state>
       <state>
@@ -5267,15 +5267,15 @@
         </time>
         <position>
           <point>
-            <x>8.4608</x>
-            <y>-3.0634</y>
+            <x>10.1971</x>
+            <y>-3.2823</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0004</exact>
+          <exact>-0.2282</exact>
         </orientation>
         <velocity>
-          <exact>0.9652</exact>
+          <exact>1.0218</exact>
         </velocity>
       </state>
       <state>
@@ -5284,15 +5284,15 @@
         </time>
         <position>
           <point>
-            <x>8.5571</x>
-            <y>-3.0647</y>
+            <x>10.2950</x>
+            <y>-3.3131</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0571</exact>
+          <exact>-0.3635</exact>
         </orientation>
         <velocity>
-          <exact>0.9548</exact>
+          <exact>1.0327</exact>
         </velocity>
       </state>
       <state>
@@ -5301,15 +5301,15 @@
         </time>
         <position>
           <point>
-            <x>8.6515</x>
-            <y>-3.0743</y>
+            <x>10.3902</x>
+            <y>-3.3557</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1640</exact>
+          <exact>-0.4394</exact>
         </orientation>
         <velocity>
-          <exact>0.9439</exact>
+          <exact>1.0474</exact>
         </velocity>
       </state>
       <state>
@@ -5318,15 +5318,15 @@
         </time>
         <position>
           <point>
-            <x>8.7433</x>
-            <y>-3.0955</y>
+            <x>10.4845</x>
+            <y>-3.4022</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2883</exact>
+          <exact>-0.4297</exact>
         </orientation>
         <velocity>
-          <exact>0.9449</exact>
+          <exact>1.0452</exact>
         </velocity>
       </state>
       <state>
@@ -5335,15 +5335,15 @@
         </time>
         <position>
           <point>
-            <x>8.8327</x>
-            <y>-3.1281</y>
+            <x>10.5802</x>
+            <y>-3.4428</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3895</exact>
+          <exact>-0.3375</exact>
         </orientation>
         <velocity>
-          <exact>0.9567</exact>
+          <exact>1.0291</exact>
         </velocity>
       </state>
       <state>
@@ -5352,15 +5352,15 @@
         </time>
         <position>
           <point>
-            <x>8.9204</x>
-            <y>-3.1682</y>
+            <x>10.6788</x>
+            <y>-3.4703</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4372</exact>
+          <exact>-0.1957</exact>
         </orientation>
         <velocity>
-          <exact>0.9658</exact>
+          <exact>1.0219</exact>
         </velocity>
       </state>
       <state>
@@ -5369,15 +5369,15 @@
         </time>
         <position>
           <point>
-            <x>9.0077</x>
-            <y>-3.2099</y>
+            <x>10.7807</x>
+            <y>-3.4826</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4452</exact>
+          <exact>-0.1194</exact>
         </orientation>
         <velocity>
-          <exact>0.9676</exact>
+          <exact>1.0266</exact>
         </velocity>
       </state>
     </trajectory>
@@ -5389,15 +5389,15 @@
       </time>
       <position>
         <point>
-          <x>-1.5288</x>
-          <y>0.0395</y>
+          <x>-1.5287</x>
+          <y>0.0402</y>
         </point>
       </position>
       <orientation>
         <exact>2.9193</exact>
       </orientation>
       <velocity>
-        <exact>1.0294</exact>
+        <exact>1.0348</exact>
       </velocity>
       <acceleration>
         <exact>0.0</exact>

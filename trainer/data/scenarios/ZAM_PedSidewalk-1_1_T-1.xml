@@ -264,19 +264,19 @@
     </shape>
     <initialState>
       <time>
-        <exact>65</exact>
+        <exact>51</exact>
       </time>
       <position>
         <point>
-          <x>-20.9326</x>
-          <y>0.6923</y>
+          <x>-17.9845</x>
+          <y>0.0027</y>
         </point>
       </position>
       <orientation>
-        <exact>-0.4847</exact>
+        <exact>-0.3987</exact>
       </orientation>
       <velocity>
-        <exact>1.3131</exact>
+        <exact>1.4567</exact>
       </velocity>
       <acceleration>
         <exact>0.0</exact>
@@ -291,19 +291,257 @@
     <trajectory>
       <state>
         <time>
+          <exact>52</exact>
+        </time>
+        <position>
+          <point>
+            <x>-17.8502</x>
+            <y>-0.0538</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.3459</exact>
+        </orientation>
+        <velocity>
+          <exact>1.4014</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>53</exact>
+        </time>
+        <position>
+          <point>
+            <x>-17.7208</x>
+            <y>-0.0923</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1992</exact>
+        </orientation>
+        <velocity>
+          <exact>1.3392</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>54</exact>
+        </time>
+        <position>
+          <point>
+            <x>-17.5877</x>
+            <y>-0.1068</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.0241</exact>
+        </orientation>
+        <velocity>
+          <exact>1.3486</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>55</exact>
+        </time>
+        <position>
+          <point>
+            <x>-17.4511</x>
+            <y>-0.0988</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.1008</exact>
+        </orientation>
+        <velocity>
+          <exact>1.3815</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>56</exact>
+        </time>
+        <position>
+          <point>
+            <x>-17.3128</x>
+            <y>-0.0790</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.1286</exact>
+        </orientation>
+        <velocity>
+          <exact>1.3920</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>57</exact>
+        </time>
+        <position>
+          <point>
+            <x>-17.1750</x>
+            <y>-0.0631</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.0510</exact>
+        </orientation>
+        <velocity>
+          <exact>1.3656</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>58</exact>
+        </time>
+        <position>
+          <point>
+            <x>-17.0400</x>
+            <y>-0.0651</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1067</exact>
+        </orientation>
+        <velocity>
+          <exact>1.3390</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>59</exact>
+        </time>
+        <position>
+          <point>
+            <x>-16.9087</x>
+            <y>-0.0916</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.2690</exact>
+        </orientation>
+        <velocity>
+          <exact>1.3814</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>60</exact>
+        </time>
+        <position>
+          <point>
+            <x>-16.7737</x>
+            <y>-0.1385</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.3676</exact>
+        </orientation>
+        <velocity>
+          <exact>1.4071</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>61</exact>
+        </time>
+        <position>
+          <point>
+            <x>-16.6461</x>
+            <y>-0.1927</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.3764</exact>
+        </orientation>
+        <velocity>
+          <exact>1.3769</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>62</exact>
+        </time>
+        <position>
+          <point>
+            <x>-16.5176</x>
+            <y>-0.2397</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.2766</exact>
+        </orientation>
+        <velocity>
+          <exact>1.3508</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>63</exact>
+        </time>
+        <position>
+          <point>
+            <x>-16.3862</x>
+            <y>-0.2665</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1083</exact>
+        </orientation>
+        <velocity>
+          <exact>1.3382</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>64</exact>
+        </time>
+        <position>
+          <point>
+            <x>-16.2515</x>
+            <y>-0.2687</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.0539</exact>
+        </orientation>
+        <velocity>
+          <exact>1.3624</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>65</exact>
+        </time>
+        <position>
+          <point>
+            <x>-16.1141</x>
+            <y>-0.2518</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.1404</exact>
+        </orientation>
+        <velocity>
+          <exact>1.3909</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
           <exact>66</exact>
         </time>
         <position>
           <point>
-            <x>-20.8164</x>
-            <y>0.6311</y>
+            <x>-15.9760</x>
+            <y>-0.2297</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4557</exact>
+          <exact>0.1195</exact>
         </orientation>
         <velocity>
-          <exact>1.3359</exact>
+          <exact>1.4147</exact>
         </velocity>
       </state>
       <state>
@@ -312,15 +550,15 @@
         </time>
         <position>
           <point>
-            <x>-20.6927</x>
-            <y>0.5747</y>
+            <x>-15.8332</x>
+            <y>-0.2181</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3746</exact>
+          <exact>0.0116</exact>
         </orientation>
         <velocity>
-          <exact>1.3146</exact>
+          <exact>1.3830</exact>
         </velocity>
       </state>
       <state>
@@ -329,15 +567,15 @@
         </time>
         <position>
           <point>
-            <x>-20.5717</x>
-            <y>0.5349</y>
+            <x>-15.6994</x>
+            <y>-0.2265</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2352</exact>
+          <exact>-0.1541</exact>
         </orientation>
         <velocity>
-          <exact>1.2649</exact>
+          <exact>1.3383</exact>
         </velocity>
       </state>
       <state>
@@ -346,15 +584,15 @@
         </time>
         <position>
           <point>
-            <x>-20.4467</x>
-            <y>0.5157</y>
+            <x>-15.5687</x>
+            <y>-0.2592</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0768</exact>
+          <exact>-0.3061</exact>
         </orientation>
         <velocity>
-          <exact>1.2729</exact>
+          <exact>1.3605</exact>
         </velocity>
       </state>
       <state>
@@ -363,15 +601,15 @@
         </time>
         <position>
           <point>
-            <x>-20.3179</x>
-            <y>0.5153</y>
+            <x>-15.4400</x>
+            <y>-0.3085</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0361</exact>
+          <exact>-0.3724</exact>
         </orientation>
         <velocity>
-          <exact>1.2986</exact>
+          <exact>1.3805</exact>
         </velocity>
       </state>
       <state>
@@ -380,15 +618,15 @@
         </time>
         <position>
           <point>
-            <x>-20.1871</x>
-            <y>0.5251</y>
+            <x>-15.3115</x>
+            <y>-0.3597</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0669</exact>
+          <exact>-0.3307</exact>
         </orientation>
         <velocity>
-          <exact>1.3088</exact>
+          <exact>1.3672</exact>
         </velocity>
       </state>
       <state>
@@ -397,15 +635,15 @@
         </time>
         <position>
           <point>
-            <x>-20.0567</x>
-            <y>0.5329</y>
+            <x>-15.1814</x>
+            <y>-0.3973</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0077</exact>
+          <exact>-0.1946</exact>
         </orientation>
         <velocity>
-          <exact>1.2905</exact>
+          <exact>1.3411</exact>
         </velocity>
       </state>
       <state>
@@ -414,15 +652,15 @@
         </time>
         <position>
           <point>
-            <x>-19.9290</x>
-            <y>0.5271</y>
+            <x>-15.0483</x>
+            <y>-0.4116</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1259</exact>
+          <exact>-0.0186</exact>
         </orientation>
         <velocity>
-          <exact>1.2917</exact>
+          <exact>1.3449</exact>
         </velocity>
       </state>
       <state>
@@ -431,15 +669,15 @@
         </time>
         <position>
           <point>
-            <x>-19.8004</x>
-            <y>0.5004</y>
+            <x>-14.9124</x>
+            <y>-0.4023</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2760</exact>
+          <exact>0.1186</exact>
         </orientation>
         <velocity>
-          <exact>1.2942</exact>
+          <exact>1.4114</exact>
         </velocity>
       </state>
       <state>
@@ -448,15 +686,15 @@
         </time>
         <position>
           <point>
-            <x>-19.6799</x>
-            <y>0.4566</y>
+            <x>-14.7680</x>
+            <y>-0.3781</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3966</exact>
+          <exact>0.1677</exact>
         </orientation>
         <velocity>
-          <exact>1.2939</exact>
+          <exact>1.4274</exact>
         </velocity>
       </state>
       <state>
@@ -465,15 +703,15 @@
         </time>
         <position>
           <point>
-            <x>-19.5617</x>
-            <y>0.4004</y>
+            <x>-14.6309</x>
+            <y>-0.3547</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4446</exact>
+          <exact>0.1119</exact>
         </orientation>
         <velocity>
-          <exact>1.3092</exact>
+          <exact>1.3706</exact>
         </velocity>
       </state>
       <state>
@@ -482,15 +720,15 @@
         </time>
         <position>
           <point>
-            <x>-19.4435</x>
-            <y>0.3439</y>
+            <x>-14.4956</x>
+            <y>-0.3475</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4022</exact>
+          <exact>-0.0375</exact>
         </orientation>
         <velocity>
-          <exact>1.2955</exact>
+          <exact>1.3410</exact>
         </velocity>
       </state>
       <state>
@@ -499,15 +737,15 @@
         </time>
         <position>
           <point>
-            <x>-19.3233</x>
-            <y>0.2990</y>
+            <x>-14.3629</x>
+            <y>-0.3647</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2806</exact>
+          <exact>-0.2119</exact>
         </orientation>
         <velocity>
-          <exact>1.2702</exact>
+          <exact>1.3449</exact>
         </velocity>
       </state>
       <state>
@@ -516,15 +754,15 @@
         </time>
         <position>
           <point>
-            <x>-19.1994</x>
-            <y>0.2735</y>
+            <x>-14.2326</x>
+            <y>-0.4041</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1206</exact>
+          <exact>-0.3326</exact>
         </orientation>
         <velocity>
-          <exact>1.2662</exact>
+          <exact>1.3721</exact>
         </velocity>
       </state>
       <state>
@@ -533,15 +771,15 @@
         </time>
         <position>
           <point>
-            <x>-19.0718</x>
-            <y>0.2685</y>
+            <x>-14.1035</x>
+            <y>-0.4543</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0158</exact>
+          <exact>-0.3532</exact>
         </orientation>
         <velocity>
-          <exact>1.2888</exact>
+          <exact>1.3789</exact>
         </velocity>
       </state>
       <state>
@@ -550,15 +788,15 @@
         </time>
         <position>
           <point>
-            <x>-18.9417</x>
-            <y>0.2776</y>
+            <x>-13.9739</x>
+            <y>-0.4995</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0770</exact>
+          <exact>-0.2590</exact>
         </orientation>
         <velocity>
-          <exact>1.3349</exact>
+          <exact>1.3899</exact>
         </velocity>
       </state>
       <state>
@@ -567,15 +805,15 @@
         </time>
         <position>
           <point>
-            <x>-18.8057</x>
-            <y>0.2891</y>
+            <x>-13.8348</x>
+            <y>-0.5256</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0593</exact>
+          <exact>-0.0936</exact>
         </orientation>
         <velocity>
-          <exact>1.3269</exact>
+          <exact>1.3731</exact>
         </velocity>
       </state>
       <state>
@@ -584,15 +822,15 @@
         </time>
         <position>
           <point>
-            <x>-18.6768</x>
-            <y>0.2934</y>
+            <x>-13.7004</x>
+            <y>-0.5252</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0386</exact>
+          <exact>0.0779</exact>
         </orientation>
         <velocity>
-          <exact>1.2743</exact>
+          <exact>1.3575</exact>
         </velocity>
       </state>
       <state>
@@ -601,15 +839,15 @@
         </time>
         <position>
           <point>
-            <x>-18.5510</x>
-            <y>0.2792</y>
+            <x>-13.5641</x>
+            <y>-0.5044</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1958</exact>
+          <exact>0.1780</exact>
         </orientation>
         <velocity>
-          <exact>1.2645</exact>
+          <exact>1.3885</exact>
         </velocity>
       </state>
       <state>
@@ -618,15 +856,15 @@
         </time>
         <position>
           <point>
-            <x>-18.4287</x>
-            <y>0.2442</y>
+            <x>-13.4271</x>
+            <y>-0.4760</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3415</exact>
+          <exact>0.1753</exact>
         </orientation>
         <velocity>
-          <exact>1.2836</exact>
+          <exact>1.3874</exact>
         </velocity>
       </state>
       <state>
@@ -635,15 +873,15 @@
         </time>
         <position>
           <point>
-            <x>-18.3091</x>
-            <y>0.1932</y>
+            <x>-13.2909</x>
+            <y>-0.4560</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4221</exact>
+          <exact>0.0704</exact>
         </orientation>
         <velocity>
-          <exact>1.3065</exact>
+          <exact>1.3558</exact>
         </velocity>
       </state>
       <state>
@@ -652,15 +890,15 @@
         </time>
         <position>
           <point>
-            <x>-18.1903</x>
-            <y>0.1371</y>
+            <x>-13.1566</x>
+            <y>-0.4569</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4144</exact>
+          <exact>-0.0994</exact>
         </orientation>
         <velocity>
-          <exact>1.3038</exact>
+          <exact>1.3377</exact>
         </velocity>
       </state>
       <state>
@@ -669,15 +907,15 @@
         </time>
         <position>
           <point>
-            <x>-18.0704</x>
-            <y>0.0882</y>
+            <x>-13.0247</x>
+            <y>-0.4826</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3201</exact>
+          <exact>-0.2546</exact>
         </orientation>
         <velocity>
-          <exact>1.2790</exact>
+          <exact>1.3857</exact>
         </velocity>
       </state>
       <state>
@@ -686,15 +924,15 @@
         </time>
         <position>
           <point>
-            <x>-17.9475</x>
-            <y>0.0566</y>
+            <x>-12.8884</x>
+            <y>-0.5268</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1650</exact>
+          <exact>-0.3267</exact>
         </orientation>
         <velocity>
-          <exact>1.2963</exact>
+          <exact>1.4085</exact>
         </velocity>
       </state>
       <state>
@@ -703,15 +941,15 @@
         </time>
         <position>
           <point>
-            <x>-17.8146</x>
-            <y>0.0456</y>
+            <x>-12.7579</x>
+            <y>-0.5730</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0089</exact>
+          <exact>-0.2994</exact>
         </orientation>
         <velocity>
-          <exact>1.3104</exact>
+          <exact>1.3709</exact>
         </velocity>
       </state>
       <state>
@@ -720,15 +958,15 @@
         </time>
         <position>
           <point>
-            <x>-17.6854</x>
-            <y>0.0542</y>
+            <x>-12.6264</x>
+            <y>-0.6076</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0951</exact>
+          <exact>-0.1745</exact>
         </orientation>
         <velocity>
-          <exact>1.3035</exact>
+          <exact>1.3438</exact>
         </velocity>
       </state>
       <state>
@@ -737,15 +975,15 @@
         </time>
         <position>
           <point>
-            <x>-17.5551</x>
-            <y>0.0704</y>
+            <x>-12.4932</x>
+            <y>-0.6197</y>
           </point>
         </position>
         <orientation>
-          <exact>0.1048</exact>
+          <exact>0.0006</exact>
         </orientation>
         <velocity>
-          <exact>1.3067</exact>
+          <exact>1.3419</exact>
         </velocity>
       </state>
       <state>
@@ -754,15 +992,15 @@
         </time>
         <position>
           <point>
-            <x>-17.4255</x>
-            <y>0.0816</y>
+            <x>-12.3580</x>
+            <y>-0.6075</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0259</exact>
+          <exact>0.1467</exact>
         </orientation>
         <velocity>
-          <exact>1.2841</exact>
+          <exact>1.3724</exact>
         </velocity>
       </state>
       <state>
@@ -771,15 +1009,15 @@
         </time>
         <position>
           <point>
-            <x>-17.2984</x>
-            <y>0.0771</y>
+            <x>-12.2216</x>
+            <y>-0.5795</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1188</exact>
+          <exact>0.2047</exact>
         </orientation>
         <velocity>
-          <exact>1.2646</exact>
+          <exact>1.3933</exact>
         </velocity>
       </state>
       <state>
@@ -788,15 +1026,15 @@
         </time>
         <position>
           <point>
-            <x>-17.1744</x>
-            <y>0.0516</y>
+            <x>-12.0852</x>
+            <y>-0.5508</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2764</exact>
+          <exact>0.1563</exact>
         </orientation>
         <velocity>
-          <exact>1.2738</exact>
+          <exact>1.3755</exact>
         </velocity>
       </state>
       <state>
@@ -805,15 +1043,15 @@
         </time>
         <position>
           <point>
-            <x>-17.0533</x>
-            <y>0.0075</y>
+            <x>-11.9499</x>
+            <y>-0.5367</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3864</exact>
+          <exact>0.0200</exact>
         </orientation>
         <velocity>
-          <exact>1.2996</exact>
+          <exact>1.3696</exact>
         </velocity>
       </state>
       <state>
@@ -822,15 +1060,15 @@
         </time>
         <position>
           <point>
-            <x>-16.9336</x>
-            <y>-0.0463</y>
+            <x>-11.8113</x>
+            <y>-0.5453</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4037</exact>
+          <exact>-0.1453</exact>
         </orientation>
         <velocity>
-          <exact>1.3378</exact>
+          <exact>1.3676</exact>
         </velocity>
       </state>
       <state>
@@ -839,15 +1077,15 @@
         </time>
         <position>
           <point>
-            <x>-16.8072</x>
-            <y>-0.0975</y>
+            <x>-11.6793</x>
+            <y>-0.5763</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3350</exact>
+          <exact>-0.2770</exact>
         </orientation>
         <velocity>
-          <exact>1.3189</exact>
+          <exact>1.3686</exact>
         </velocity>
       </state>
       <state>
@@ -856,15 +1094,15 @@
         </time>
         <position>
           <point>
-            <x>-16.6845</x>
-            <y>-0.1330</y>
+            <x>-11.5480</x>
+            <y>-0.6202</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2008</exact>
+          <exact>-0.3132</exact>
         </orientation>
         <velocity>
-          <exact>1.2665</exact>
+          <exact>1.3802</exact>
         </velocity>
       </state>
       <state>
@@ -873,15 +1111,15 @@
         </time>
         <position>
           <point>
-            <x>-16.5590</x>
-            <y>-0.1480</y>
+            <x>-11.4166</x>
+            <y>-0.6614</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0405</exact>
+          <exact>-0.2416</exact>
         </orientation>
         <velocity>
-          <exact>1.2698</exact>
+          <exact>1.3590</exact>
         </velocity>
       </state>
       <state>
@@ -890,15 +1128,15 @@
         </time>
         <position>
           <point>
-            <x>-16.4307</x>
-            <y>-0.1433</y>
+            <x>-11.2841</x>
+            <y>-0.6853</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0823</exact>
+          <exact>-0.0866</exact>
         </orientation>
         <velocity>
-          <exact>1.2950</exact>
+          <exact>1.3380</exact>
         </velocity>
       </state>
       <state>
@@ -907,15 +1145,15 @@
         </time>
         <position>
           <point>
-            <x>-16.3008</x>
-            <y>-0.1267</y>
+            <x>-11.1500</x>
+            <y>-0.6845</y>
           </point>
         </position>
         <orientation>
-          <exact>0.1265</exact>
+          <exact>0.0858</exact>
         </orientation>
         <velocity>
-          <exact>1.3092</exact>
+          <exact>1.3528</exact>
         </velocity>
       </state>
       <state>
@@ -924,15 +1162,15 @@
         </time>
         <position>
           <point>
-            <x>-16.1710</x>
-            <y>-0.1103</y>
+            <x>-11.0145</x>
+            <y>-0.6621</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0804</exact>
+          <exact>0.1961</exact>
         </orientation>
         <velocity>
-          <exact>1.2945</exact>
+          <exact>1.4123</exact>
         </velocity>
       </state>
       <state>
@@ -941,15 +1179,15 @@
         </time>
         <position>
           <point>
-            <x>-16.0428</x>
-            <y>-0.1059</y>
+            <x>-10.8730</x>
+            <y>-0.6295</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0437</exact>
+          <exact>0.2156</exact>
         </orientation>
         <velocity>
-          <exact>1.2695</exact>
+          <exact>1.4173</exact>
         </velocity>
       </state>
       <state>
@@ -958,15 +1196,15 @@
         </time>
         <position>
           <point>
-            <x>-15.9173</x>
-            <y>-0.1214</y>
+            <x>-10.7376</x>
+            <y>-0.6014</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1976</exact>
+          <exact>0.1346</exact>
         </orientation>
         <velocity>
-          <exact>1.2921</exact>
+          <exact>1.3607</exact>
         </velocity>
       </state>
       <state>
@@ -975,15 +1213,15 @@
         </time>
         <position>
           <point>
-            <x>-15.7894</x>
-            <y>-0.1567</y>
+            <x>-10.6033</x>
+            <y>-0.5930</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3222</exact>
+          <exact>-0.0299</exact>
         </orientation>
         <velocity>
-          <exact>1.3145</exact>
+          <exact>1.3379</exact>
         </velocity>
       </state>
       <state>
@@ -992,15 +1230,15 @@
         </time>
         <position>
           <point>
-            <x>-15.6679</x>
-            <y>-0.2046</y>
+            <x>-10.4702</x>
+            <y>-0.6094</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3847</exact>
+          <exact>-0.1963</exact>
         </orientation>
         <velocity>
-          <exact>1.3087</exact>
+          <exact>1.3522</exact>
         </velocity>
       </state>
       <state>
@@ -1009,15 +1247,15 @@
         </time>
         <position>
           <point>
-            <x>-15.5468</x>
-            <y>-0.2549</y>
+            <x>-10.3380</x>
+            <y>-0.6457</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3557</exact>
+          <exact>-0.2911</exact>
         </orientation>
         <velocity>
-          <exact>1.2991</exact>
+          <exact>1.3777</exact>
         </velocity>
       </state>
       <state>
@@ -1026,15 +1264,15 @@
         </time>
         <position>
           <point>
-            <x>-15.4244</x>
-            <y>-0.2951</y>
+            <x>-10.2062</x>
+            <y>-0.6885</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2442</exact>
+          <exact>-0.2806</exact>
         </orientation>
         <velocity>
-          <exact>1.2734</exact>
+          <exact>1.3742</exact>
         </velocity>
       </state>
       <state>
@@ -1043,15 +1281,15 @@
         </time>
         <position>
           <point>
-            <x>-15.2996</x>
-            <y>-0.3165</y>
+            <x>-10.0739</x>
+            <y>-0.7218</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0862</exact>
+          <exact>-0.1679</exact>
         </orientation>
         <velocity>
-          <exact>1.2648</exact>
+          <exact>1.3471</exact>
         </velocity>
       </state>
       <state>
@@ -1060,15 +1298,15 @@
         </time>
         <position>
           <point>
-            <x>-15.1723</x>
-            <y>-0.3169</y>
+            <x>-9.9406</x>
+            <y>-0.7336</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0575</exact>
+          <exact>0.0099</exact>
         </orientation>
         <velocity>
-          <exact>1.2847</exact>
+          <exact>1.3699</exact>
         </velocity>
       </state>
       <state>
@@ -1077,15 +1315,15 @@
         </time>
         <position>
           <point>
-            <x>-15.0431</x>
-            <y>-0.3017</y>
+            <x>-9.7999</x>
+            <y>-0.7191</y>
           </point>
         </position>
         <orientation>
-          <exact>0.1348</exact>
+          <exact>0.1686</exact>
         </orientation>
         <velocity>
-          <exact>1.3070</exact>
+          <exact>1.3979</exact>
         </velocity>
       </state>
       <state>
@@ -1094,15 +1332,15 @@
         </time>
         <position>
           <point>
-            <x>-14.9133</x>
-            <y>-0.2818</y>
+            <x>-9.6650</x>
+            <y>-0.6866</y>
           </point>
         </position>
         <orientation>
-          <exact>0.1244</exact>
+          <exact>0.2467</exact>
         </orientation>
         <velocity>
-          <exact>1.3293</exact>
+          <exact>1.3925</exact>
         </velocity>
       </state>
       <state>
@@ -1111,15 +1349,15 @@
         </time>
         <position>
           <point>
-            <x>-14.7793</x>
-            <y>-0.2687</y>
+            <x>-9.5299</x>
+            <y>-0.6511</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0360</exact>
+          <exact>0.2134</exact>
         </orientation>
         <velocity>
-          <exact>1.3046</exact>
+          <exact>1.3800</exact>
         </velocity>
       </state>
       <state>
@@ -1128,15 +1366,15 @@
         </time>
         <position>
           <point>
-            <x>-14.6526</x>
-            <y>-0.2724</y>
+            <x>-9.3952</x>
+            <y>-0.6282</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1130</exact>
+          <exact>0.0842</exact>
         </orientation>
         <velocity>
-          <exact>1.2639</exact>
+          <exact>1.3472</exact>
         </velocity>
       </state>
       <state>
@@ -1145,15 +1383,15 @@
         </time>
         <position>
           <point>
-            <x>-14.5281</x>
-            <y>-0.2972</y>
+            <x>-9.2614</x>
+            <y>-0.6284</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2644</exact>
+          <exact>-0.0913</exact>
         </orientation>
         <velocity>
-          <exact>1.2796</exact>
+          <exact>1.3398</exact>
         </velocity>
       </state>
       <state>
@@ -1162,15 +1400,15 @@
         </time>
         <position>
           <point>
-            <x>-14.4055</x>
-            <y>-0.3393</y>
+            <x>-9.1284</x>
+            <y>-0.6526</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3570</exact>
+          <exact>-0.2340</exact>
         </orientation>
         <velocity>
-          <exact>1.3042</exact>
+          <exact>1.3646</exact>
         </velocity>
       </state>
       <state>
@@ -1179,15 +1417,15 @@
         </time>
         <position>
           <point>
-            <x>-14.2837</x>
-            <y>-0.3884</y>
+            <x>-8.9959</x>
+            <y>-0.6917</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3629</exact>
+          <exact>-0.2771</exact>
         </orientation>
         <velocity>
-          <exact>1.3062</exact>
+          <exact>1.4071</exact>
         </velocity>
       </state>
       <state>
@@ -1196,15 +1434,15 @@
         </time>
         <position>
           <point>
-            <x>-14.1613</x>
-            <y>-0.4320</y>
+            <x>-8.8577</x>
+            <y>-0.7296</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2806</exact>
+          <exact>-0.2143</exact>
         </orientation>
         <velocity>
-          <exact>1.2830</exact>
+          <exact>1.3896</exact>
         </velocity>
       </state>
       <state>
@@ -1213,15 +1451,15 @@
         </time>
         <position>
           <point>
-            <x>-14.0371</x>
-            <y>-0.4595</y>
+            <x>-8.7243</x>
+            <y>-0.7508</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1340</exact>
+          <exact>-0.0680</exact>
         </orientation>
         <velocity>
-          <exact>1.2644</exact>
+          <exact>1.3392</exact>
         </velocity>
       </state>
       <state>
@@ -1230,15 +1468,15 @@
         </time>
         <position>
           <point>
-            <x>-13.9107</x>
-            <y>-0.4658</y>
+            <x>-8.5905</x>
+            <y>-0.7478</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0268</exact>
+          <exact>0.1070</exact>
         </orientation>
         <velocity>
-          <exact>1.3064</exact>
+          <exact>1.3486</exact>
         </velocity>
       </state>
       <state>
@@ -1247,15 +1485,15 @@
         </time>
         <position>
           <point>
-            <x>-13.7759</x>
-            <y>-0.4525</y>
+            <x>-8.4561</x>
+            <y>-0.7220</y>
           </point>
         </position>
         <orientation>
-          <exact>0.1384</exact>
+          <exact>0.2321</exact>
         </orientation>
         <velocity>
-          <exact>1.3321</exact>
+          <exact>1.3815</exact>
         </velocity>
       </state>
       <state>
@@ -1264,15 +1502,15 @@
         </time>
         <position>
           <point>
-            <x>-13.6468</x>
-            <y>-0.4291</y>
+            <x>-8.3216</x>
+            <y>-0.6842</y>
           </point>
         </position>
         <orientation>
-          <exact>0.1676</exact>
+          <exact>0.2601</exact>
         </orientation>
         <velocity>
-          <exact>1.3082</exact>
+          <exact>1.3920</exact>
         </velocity>
       </state>
       <state>
@@ -1281,15 +1519,15 @@
         </time>
         <position>
           <point>
-            <x>-13.5180</x>
-            <y>-0.4088</y>
+            <x>-8.1871</x>
+            <y>-0.6504</y>
           </point>
         </position>
         <orientation>
-          <exact>0.1012</exact>
+          <exact>0.1826</exact>
         </orientation>
         <velocity>
-          <exact>1.2882</exact>
+          <exact>1.3657</exact>
         </velocity>
       </state>
       <state>
@@ -1298,15 +1536,15 @@
         </time>
         <position>
           <point>
-            <x>-13.3905</x>
-            <y>-0.4030</y>
+            <x>-8.0530</x>
+            <y>-0.6346</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0363</exact>
+          <exact>0.0248</exact>
         </orientation>
         <velocity>
-          <exact>1.2660</exact>
+          <exact>1.3597</exact>
         </velocity>
       </state>
       <state>
@@ -1315,15 +1553,15 @@
         </time>
         <position>
           <point>
-            <x>-13.2649</x>
-            <y>-0.4180</y>
+            <x>-7.9152</x>
+            <y>-0.6436</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1961</exact>
+          <exact>-0.1365</exact>
         </orientation>
         <velocity>
-          <exact>1.2706</exact>
+          <exact>1.3695</exact>
         </velocity>
       </state>
       <state>
@@ -1332,15 +1570,15 @@
         </time>
         <position>
           <point>
-            <x>-13.1412</x>
-            <y>-0.4526</y>
+            <x>-7.7816</x>
+            <y>-0.6719</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3163</exact>
+          <exact>-0.2399</exact>
         </orientation>
         <velocity>
-          <exact>1.2960</exact>
+          <exact>1.3752</exact>
         </velocity>
       </state>
       <state>
@@ -1349,15 +1587,15 @@
         </time>
         <position>
           <point>
-            <x>-13.0186</x>
-            <y>-0.4986</y>
+            <x>-7.6480</x>
+            <y>-0.7090</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3496</exact>
+          <exact>-0.2450</exact>
         </orientation>
         <velocity>
-          <exact>1.3390</exact>
+          <exact>1.3769</exact>
         </velocity>
       </state>
       <state>
@@ -1366,15 +1604,15 @@
         </time>
         <position>
           <point>
-            <x>-12.8896</x>
-            <y>-0.5443</y>
+            <x>-7.5144</x>
+            <y>-0.7387</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2938</exact>
+          <exact>-0.1454</exact>
         </orientation>
         <velocity>
-          <exact>1.3233</exact>
+          <exact>1.3508</exact>
         </velocity>
       </state>
       <state>
@@ -1383,15 +1621,15 @@
         </time>
         <position>
           <point>
-            <x>-12.7652</x>
-            <y>-0.5753</y>
+            <x>-7.3807</x>
+            <y>-0.7481</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1657</exact>
+          <exact>0.0228</exact>
         </orientation>
         <velocity>
-          <exact>1.2687</exact>
+          <exact>1.3382</exact>
         </velocity>
       </state>
       <state>
@@ -1400,15 +1638,15 @@
         </time>
         <position>
           <point>
-            <x>-12.6393</x>
-            <y>-0.5862</y>
+            <x>-7.2469</x>
+            <y>-0.7326</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0052</exact>
+          <exact>0.1851</exact>
         </orientation>
         <velocity>
-          <exact>1.2674</exact>
+          <exact>1.3624</exact>
         </velocity>
       </state>
       <state>
@@ -1417,15 +1655,15 @@
         </time>
         <position>
           <point>
-            <x>-12.5118</x>
-            <y>-0.5766</y>
+            <x>-7.1129</x>
+            <y>-0.6980</y>
           </point>
         </position>
         <orientation>
-          <exact>0.1266</exact>
+          <exact>0.2718</exact>
         </orientation>
         <velocity>
-          <exact>1.2911</exact>
+          <exact>1.3909</exact>
         </velocity>
       </state>
       <state>
@@ -1434,15 +1672,15 @@
         </time>
         <position>
           <point>
-            <x>-12.3832</x>
-            <y>-0.5535</y>
+            <x>-6.9789</x>
+            <y>-0.6579</y>
           </point>
         </position>
         <orientation>
-          <exact>0.1841</exact>
+          <exact>0.2548</exact>
         </orientation>
         <velocity>
-          <exact>1.3089</exact>
+          <exact>1.4041</exact>
         </velocity>
       </state>
       <state>
@@ -1451,15 +1689,15 @@
         </time>
         <position>
           <point>
-            <x>-12.2544</x>
-            <y>-0.5287</y>
+            <x>-6.8411</x>
+            <y>-0.6271</y>
           </point>
         </position>
         <orientation>
-          <exact>0.1513</exact>
+          <exact>0.1463</exact>
         </orientation>
         <velocity>
-          <exact>1.2981</exact>
+          <exact>1.3719</exact>
         </velocity>
       </state>
       <state>
@@ -1468,15 +1706,15 @@
         </time>
         <position>
           <point>
-            <x>-12.1265</x>
-            <y>-0.5144</y>
+            <x>-6.7074</x>
+            <y>-0.6179</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0369</exact>
+          <exact>-0.0224</exact>
         </orientation>
         <velocity>
-          <exact>1.2724</exact>
+          <exact>1.3383</exact>
         </velocity>
       </state>
       <state>
@@ -1485,15 +1723,15 @@
         </time>
         <position>
           <point>
-            <x>-12.0001</x>
-            <y>-0.5193</y>
+            <x>-6.5735</x>
+            <y>-0.6332</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1185</exact>
+          <exact>-0.1745</exact>
         </orientation>
         <velocity>
-          <exact>1.2905</exact>
+          <exact>1.3605</exact>
         </velocity>
       </state>
       <state>
@@ -1502,15 +1740,15 @@
         </time>
         <position>
           <point>
-            <x>-11.8702</x>
-            <y>-0.5449</y>
+            <x>-6.4395</x>
+            <y>-0.6651</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2505</exact>
+          <exact>-0.2409</exact>
         </orientation>
         <velocity>
-          <exact>1.3110</exact>
+          <exact>1.3805</exact>
         </velocity>
       </state>
       <state>
@@ -1519,15 +1757,15 @@
         </time>
         <position>
           <point>
-            <x>-11.7461</x>
-            <y>-0.5843</y>
+            <x>-6.3054</x>
+            <y>-0.6991</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3228</exact>
+          <exact>-0.1994</exact>
         </orientation>
         <velocity>
-          <exact>1.3074</exact>
+          <exact>1.3672</exact>
         </velocity>
       </state>
       <state>
@@ -1536,15 +1774,15 @@
         </time>
         <position>
           <point>
-            <x>-11.6222</x>
-            <y>-0.6279</y>
+            <x>-6.1714</x>
+            <y>-0.7193</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3074</exact>
+          <exact>-0.0633</exact>
         </orientation>
         <velocity>
-          <exact>1.3023</exact>
+          <exact>1.3412</exact>
         </velocity>
       </state>
       <state>
@@ -1553,15 +1791,15 @@
         </time>
         <position>
           <point>
-            <x>-11.4978</x>
-            <y>-0.6631</y>
+            <x>-6.0377</x>
+            <y>-0.7160</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2067</exact>
+          <exact>0.1125</exact>
         </orientation>
         <velocity>
-          <exact>1.2769</exact>
+          <exact>1.3693</exact>
         </velocity>
       </state>
       <state>
@@ -1570,15 +1808,15 @@
         </time>
         <position>
           <point>
-            <x>-11.3722</x>
-            <y>-0.6803</y>
+            <x>-5.8993</x>
+            <y>-0.6886</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0521</exact>
+          <exact>0.2537</exact>
         </orientation>
         <velocity>
-          <exact>1.2640</exact>
+          <exact>1.4007</exact>
         </velocity>
       </state>
       <state>
@@ -1587,15 +1825,15 @@
         </time>
         <position>
           <point>
-            <x>-11.2453</x>
-            <y>-0.6763</y>
+            <x>-5.7665</x>
+            <y>-0.6457</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0977</exact>
+          <exact>0.3065</exact>
         </orientation>
         <velocity>
-          <exact>1.2807</exact>
+          <exact>1.3931</exact>
         </velocity>
       </state>
       <state>
@@ -1604,15 +1842,15 @@
         </time>
         <position>
           <point>
-            <x>-11.1173</x>
-            <y>-0.6553</y>
+            <x>-5.6337</x>
+            <y>-0.6045</y>
           </point>
         </position>
         <orientation>
-          <exact>0.1871</exact>
+          <exact>0.2434</exact>
         </orientation>
         <velocity>
-          <exact>1.3049</exact>
+          <exact>1.3707</exact>
         </velocity>
       </state>
       <state>
@@ -1621,15 +1859,15 @@
         </time>
         <position>
           <point>
-            <x>-10.9889</x>
-            <y>-0.6278</y>
+            <x>-5.5004</x>
+            <y>-0.5796</y>
           </point>
         </position>
         <orientation>
-          <exact>0.1876</exact>
+          <exact>0.0941</exact>
         </orientation>
         <velocity>
-          <exact>1.3312</exact>
+          <exact>1.3410</exact>
         </velocity>
       </state>
       <state>
@@ -1638,15 +1876,15 @@
         </time>
         <position>
           <point>
-            <x>-10.8557</x>
-            <y>-0.6057</y>
+            <x>-5.3666</x>
+            <y>-0.5793</y>
           </point>
         </position>
         <orientation>
-          <exact>0.1106</exact>
+          <exact>-0.0803</exact>
         </orientation>
         <velocity>
-          <exact>1.3081</exact>
+          <exact>1.3449</exact>
         </velocity>
       </state>
       <state>
@@ -1655,15 +1893,15 @@
         </time>
         <position>
           <point>
-            <x>-10.7289</x>
-            <y>-0.5989</y>
+            <x>-5.2323</x>
+            <y>-0.6012</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0301</exact>
+          <exact>-0.2010</exact>
         </orientation>
         <velocity>
-          <exact>1.2642</exact>
+          <exact>1.3721</exact>
         </velocity>
       </state>
       <state>
@@ -1672,15 +1910,15 @@
         </time>
         <position>
           <point>
-            <x>-10.6030</x>
-            <y>-0.6133</y>
+            <x>-5.0977</x>
+            <y>-0.6341</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1859</exact>
+          <exact>-0.2218</exact>
         </orientation>
         <velocity>
-          <exact>1.2758</exact>
+          <exact>1.3789</exact>
         </velocity>
       </state>
       <state>
@@ -1689,15 +1927,15 @@
         </time>
         <position>
           <point>
-            <x>-10.4781</x>
-            <y>-0.6460</y>
+            <x>-4.9633</x>
+            <y>-0.6619</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2899</exact>
+          <exact>-0.1272</exact>
         </orientation>
         <velocity>
-          <exact>1.3014</exact>
+          <exact>1.3781</exact>
         </velocity>
       </state>
       <state>
@@ -1706,15 +1944,15 @@
         </time>
         <position>
           <point>
-            <x>-10.3536</x>
-            <y>-0.6877</y>
+            <x>-4.8244</x>
+            <y>-0.6691</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3095</exact>
+          <exact>0.0395</exact>
         </orientation>
         <velocity>
-          <exact>1.3079</exact>
+          <exact>1.3616</exact>
         </velocity>
       </state>
       <state>
@@ -1723,15 +1961,15 @@
         </time>
         <position>
           <point>
-            <x>-10.2289</x>
-            <y>-0.7257</y>
+            <x>-4.6912</x>
+            <y>-0.6511</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2395</exact>
+          <exact>0.2091</exact>
         </orientation>
         <velocity>
-          <exact>1.2871</exact>
+          <exact>1.3575</exact>
         </velocity>
       </state>
       <state>
@@ -1740,15 +1978,15 @@
         </time>
         <position>
           <point>
-            <x>-10.1035</x>
-            <y>-0.7488</y>
+            <x>-4.5588</x>
+            <y>-0.6127</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0998</exact>
+          <exact>0.3094</exact>
         </orientation>
         <velocity>
-          <exact>1.2655</exact>
+          <exact>1.3884</exact>
         </velocity>
       </state>
       <state>
@@ -1757,15 +1995,15 @@
         </time>
         <position>
           <point>
-            <x>-9.9771</x>
-            <y>-0.7510</y>
+            <x>-4.4267</x>
+            <y>-0.5666</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0614</exact>
+          <exact>0.3068</exact>
         </orientation>
         <velocity>
-          <exact>1.3029</exact>
+          <exact>1.3874</exact>
         </velocity>
       </state>
       <state>
@@ -1774,15 +2012,15 @@
         </time>
         <position>
           <point>
-            <x>-9.8434</x>
-            <y>-0.7328</y>
+            <x>-4.2942</x>
+            <y>-0.5289</y>
           </point>
         </position>
         <orientation>
-          <exact>0.1832</exact>
+          <exact>0.2020</exact>
         </orientation>
         <velocity>
-          <exact>1.3281</exact>
+          <exact>1.3558</exact>
         </velocity>
       </state>
       <state>
@@ -1791,15 +2029,15 @@
         </time>
         <position>
           <point>
-            <x>-9.7159</x>
-            <y>-0.7026</y>
+            <x>-4.1610</x>
+            <y>-0.5121</y>
           </point>
         </position>
         <orientation>
-          <exact>0.2284</exact>
+          <exact>0.0322</exact>
         </orientation>
         <velocity>
-          <exact>1.3091</exact>
+          <exact>1.3377</exact>
         </velocity>
       </state>
       <state>
@@ -1808,15 +2046,15 @@
         </time>
         <position>
           <point>
-            <x>-9.5884</x>
-            <y>-0.6735</y>
+            <x>-4.0268</x>
+            <y>-0.5202</y>
           </point>
         </position>
         <orientation>
-          <exact>0.1749</exact>
+          <exact>-0.1226</exact>
         </orientation>
         <velocity>
-          <exact>1.2923</exact>
+          <exact>1.3738</exact>
         </velocity>
       </state>
       <state>
@@ -1825,15 +2063,15 @@
         </time>
         <position>
           <point>
-            <x>-9.4614</x>
-            <y>-0.6576</y>
+            <x>-3.8883</x>
+            <y>-0.5457</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0456</exact>
+          <exact>-0.1954</exact>
         </orientation>
         <velocity>
-          <exact>1.2680</exact>
+          <exact>1.3966</exact>
         </velocity>
       </state>
       <state>
@@ -1842,15 +2080,15 @@
         </time>
         <position>
           <point>
-            <x>-9.3350</x>
-            <y>-0.6619</y>
+            <x>-3.7528</x>
+            <y>-0.5745</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1149</exact>
+          <exact>-0.1681</exact>
         </orientation>
         <velocity>
-          <exact>1.2680</exact>
+          <exact>1.3709</exact>
         </velocity>
       </state>
       <state>
@@ -1859,15 +2097,15 @@
         </time>
         <position>
           <point>
-            <x>-9.2094</x>
-            <y>-0.6866</y>
+            <x>-3.6180</x>
+            <y>-0.5916</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2444</exact>
+          <exact>-0.0432</exact>
         </orientation>
         <velocity>
-          <exact>1.2922</exact>
+          <exact>1.3438</exact>
         </velocity>
       </state>
       <state>
@@ -1876,15 +2114,15 @@
         </time>
         <position>
           <point>
-            <x>-9.0843</x>
-            <y>-0.7245</y>
+            <x>-3.4843</x>
+            <y>-0.5861</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2982</exact>
+          <exact>0.1318</exact>
         </orientation>
         <velocity>
-          <exact>1.3090</exact>
+          <exact>1.3418</exact>
         </velocity>
       </state>
       <state>
@@ -1893,15 +2131,15 @@
         </time>
         <position>
           <point>
-            <x>-8.9592</x>
-            <y>-0.7636</y>
+            <x>-3.3519</x>
+            <y>-0.5563</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2508</exact>
+          <exact>0.2780</exact>
         </orientation>
         <velocity>
-          <exact>1.3275</exact>
+          <exact>1.3724</exact>
         </velocity>
       </state>
       <state>
@@ -1910,15 +2148,15 @@
         </time>
         <position>
           <point>
-            <x>-8.8271</x>
-            <y>-0.7904</y>
+            <x>-3.2204</x>
+            <y>-0.5108</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1291</exact>
+          <exact>0.3361</exact>
         </orientation>
         <velocity>
-          <exact>1.3027</exact>
+          <exact>1.3932</exact>
         </velocity>
       </state>
       <state>
@@ -1927,15 +2165,15 @@
         </time>
         <position>
           <point>
-            <x>-8.7008</x>
-            <y>-0.7971</y>
+            <x>-3.0888</x>
+            <y>-0.4644</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0294</exact>
+          <exact>0.2879</exact>
         </orientation>
         <velocity>
-          <exact>1.2655</exact>
+          <exact>1.3755</exact>
         </velocity>
       </state>
       <state>
@@ -1944,15 +2182,15 @@
         </time>
         <position>
           <point>
-            <x>-8.5741</x>
-            <y>-0.7829</y>
+            <x>-2.9566</x>
+            <y>-0.4326</y>
           </point>
         </position>
         <orientation>
-          <exact>0.1693</exact>
+          <exact>0.1543</exact>
         </orientation>
         <velocity>
-          <exact>1.2870</exact>
+          <exact>1.3584</exact>
         </velocity>
       </state>
       <state>
@@ -1961,15 +2199,15 @@
         </time>
         <position>
           <point>
-            <x>-8.4471</x>
-            <y>-0.7537</y>
+            <x>-2.8204</x>
+            <y>-0.4226</y>
           </point>
         </position>
         <orientation>
-          <exact>0.2395</exact>
+          <exact>-0.0124</exact>
         </orientation>
         <velocity>
-          <exact>1.3079</exact>
+          <exact>1.3558</exact>
         </velocity>
       </state>
       <state>
@@ -1978,15 +2216,15 @@
         </time>
         <position>
           <point>
-            <x>-8.3200</x>
-            <y>-0.7208</y>
+            <x>-2.6854</x>
+            <y>-0.4360</y>
           </point>
         </position>
         <orientation>
-          <exact>0.2203</exact>
+          <exact>-0.1455</exact>
         </orientation>
         <velocity>
-          <exact>1.3014</exact>
+          <exact>1.3685</exact>
         </velocity>
       </state>
       <state>
@@ -1995,15 +2233,15 @@
         </time>
         <position>
           <point>
-            <x>-8.1931</x>
-            <y>-0.6968</y>
+            <x>-2.5496</x>
+            <y>-0.4623</y>
           </point>
         </position>
         <orientation>
-          <exact>0.1166</exact>
+          <exact>-0.1817</exact>
         </orientation>
         <velocity>
-          <exact>1.2759</exact>
+          <exact>1.3803</exact>
         </velocity>
       </state>
       <state>
@@ -2012,15 +2250,15 @@
         </time>
         <position>
           <point>
-            <x>-8.0665</x>
-            <y>-0.6911</y>
+            <x>-2.4139</x>
+            <y>-0.4859</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0390</exact>
+          <exact>-0.1103</exact>
         </orientation>
         <velocity>
-          <exact>1.2642</exact>
+          <exact>1.3590</exact>
         </velocity>
       </state>
       <state>
@@ -2029,15 +2267,15 @@
         </time>
         <position>
           <point>
-            <x>-7.9404</x>
-            <y>-0.7067</y>
+            <x>-2.2794</x>
+            <y>-0.4923</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1773</exact>
+          <exact>0.0445</exact>
         </orientation>
         <velocity>
-          <exact>1.3075</exact>
+          <exact>1.3380</exact>
         </velocity>
       </state>
       <state>
@@ -2046,15 +2284,15 @@
         </time>
         <position>
           <point>
-            <x>-7.8091</x>
-            <y>-0.7373</y>
+            <x>-2.1466</x>
+            <y>-0.4740</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2547</exact>
+          <exact>0.2170</exact>
         </orientation>
         <velocity>
-          <exact>1.3303</exact>
+          <exact>1.3528</exact>
         </velocity>
       </state>
       <state>
@@ -2063,15 +2301,15 @@
         </time>
         <position>
           <point>
-            <x>-7.6829</x>
-            <y>-0.7738</y>
+            <x>-2.0152</x>
+            <y>-0.4340</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2570</exact>
+          <exact>0.3313</exact>
         </orientation>
         <velocity>
-          <exact>1.3050</exact>
+          <exact>1.4017</exact>
         </velocity>
       </state>
       <state>
@@ -2080,15 +2318,15 @@
         </time>
         <position>
           <point>
-            <x>-7.5567</x>
-            <y>-0.8037</y>
+            <x>-1.8815</x>
+            <y>-0.3828</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1680</exact>
+          <exact>0.3511</exact>
         </orientation>
         <velocity>
-          <exact>1.2808</exact>
+          <exact>1.4068</exact>
         </velocity>
       </state>
       <state>
@@ -2097,15 +2335,15 @@
         </time>
         <position>
           <point>
-            <x>-7.4304</x>
-            <y>-0.8166</y>
+            <x>-1.7510</x>
+            <y>-0.3372</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0182</exact>
+          <exact>0.2662</exact>
         </orientation>
         <velocity>
-          <exact>1.2640</exact>
+          <exact>1.3607</exact>
         </velocity>
       </state>
       <state>
@@ -2114,15 +2352,15 @@
         </time>
         <position>
           <point>
-            <x>-7.3039</x>
-            <y>-0.8083</y>
+            <x>-1.6189</x>
+            <y>-0.3112</y>
           </point>
         </position>
         <orientation>
-          <exact>0.1364</exact>
+          <exact>0.1017</exact>
         </orientation>
         <velocity>
-          <exact>1.2768</exact>
+          <exact>1.3379</exact>
         </velocity>
       </state>
       <state>
@@ -2131,15 +2369,15 @@
         </time>
         <position>
           <point>
-            <x>-7.1774</x>
-            <y>-0.7819</y>
+            <x>-1.4848</x>
+            <y>-0.3100</y>
           </point>
         </position>
         <orientation>
-          <exact>0.2373</exact>
+          <exact>-0.0646</exact>
         </orientation>
         <velocity>
-          <exact>1.3022</exact>
+          <exact>1.3522</exact>
         </velocity>
       </state>
       <state>
@@ -2148,15 +2386,15 @@
         </time>
         <position>
           <point>
-            <x>-7.0508</x>
-            <y>-0.7470</y>
+            <x>-1.3490</x>
+            <y>-0.3287</y>
           </point>
         </position>
         <orientation>
-          <exact>0.2487</exact>
+          <exact>-0.1596</exact>
         </orientation>
         <velocity>
-          <exact>1.3324</exact>
+          <exact>1.3777</exact>
         </velocity>
       </state>
       <state>
@@ -2165,15 +2403,15 @@
         </time>
         <position>
           <point>
-            <x>-6.9191</x>
-            <y>-0.7162</y>
+            <x>-1.2127</x>
+            <y>-0.3538</y>
           </point>
         </position>
         <orientation>
-          <exact>0.1837</exact>
+          <exact>-0.1492</exact>
         </orientation>
         <velocity>
-          <exact>1.3118</exact>
+          <exact>1.3742</exact>
         </velocity>
       </state>
       <state>
@@ -2182,15 +2420,15 @@
         </time>
         <position>
           <point>
-            <x>-6.7928</x>
-            <y>-0.6991</y>
+            <x>-1.0772</x>
+            <y>-0.3695</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0525</exact>
+          <exact>-0.0337</exact>
         </orientation>
         <velocity>
-          <exact>1.2651</exact>
+          <exact>1.3665</exact>
         </velocity>
       </state>
       <state>
@@ -2199,15 +2437,15 @@
         </time>
         <position>
           <point>
-            <x>-6.6664</x>
-            <y>-0.7029</y>
+            <x>-0.9396</x>
+            <y>-0.3631</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1062</exact>
+          <exact>0.1435</exact>
         </orientation>
         <velocity>
-          <exact>1.2724</exact>
+          <exact>1.3585</exact>
         </velocity>
       </state>
       <state>
@@ -2216,15 +2454,15 @@
         </time>
         <position>
           <point>
-            <x>-6.5398</x>
-            <y>-0.7261</y>
+            <x>-0.8083</x>
+            <y>-0.3307</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2209</exact>
+          <exact>0.3054</exact>
         </orientation>
         <velocity>
-          <exact>1.2981</exact>
+          <exact>1.3674</exact>
         </velocity>
       </state>
       <state>
@@ -2233,15 +2471,15 @@
         </time>
         <position>
           <point>
-            <x>-6.4131</x>
-            <y>-0.7598</y>
+            <x>-0.6787</x>
+            <y>-0.2808</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2539</exact>
+          <exact>0.3781</exact>
         </orientation>
         <velocity>
-          <exact>1.3089</exact>
+          <exact>1.3925</exact>
         </velocity>
       </state>
       <state>
@@ -2250,15 +2488,15 @@
         </time>
         <position>
           <point>
-            <x>-6.2864</x>
-            <y>-0.7918</y>
+            <x>-0.5495</x>
+            <y>-0.2278</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1968</exact>
+          <exact>0.3449</exact>
         </orientation>
         <velocity>
-          <exact>1.2912</exact>
+          <exact>1.3800</exact>
         </velocity>
       </state>
       <state>
@@ -2267,15 +2505,15 @@
         </time>
         <position>
           <point>
-            <x>-6.1598</x>
-            <y>-0.8103</y>
+            <x>-0.4190</x>
+            <y>-0.1875</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0651</exact>
+          <exact>0.2159</exact>
         </orientation>
         <velocity>
-          <exact>1.2674</exact>
+          <exact>1.3472</exact>
         </velocity>
       </state>
       <state>
@@ -2284,15 +2522,15 @@
         </time>
         <position>
           <point>
-            <x>-6.0334</x>
-            <y>-0.8084</y>
+            <x>-0.2863</x>
+            <y>-0.1701</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0950</exact>
+          <exact>0.0403</exact>
         </orientation>
         <velocity>
-          <exact>1.3001</exact>
+          <exact>1.3398</exact>
         </velocity>
       </state>
       <state>
@@ -2301,15 +2539,15 @@
         </time>
         <position>
           <point>
-            <x>-5.9010</x>
-            <y>-0.7857</y>
+            <x>-0.1513</x>
+            <y>-0.1767</y>
           </point>
         </position>
         <orientation>
-          <exact>0.2262</exact>
+          <exact>-0.1025</exact>
         </orientation>
         <velocity>
-          <exact>1.3239</exact>
+          <exact>1.3646</exact>
         </velocity>
       </state>
       <state>
@@ -2318,15 +2556,15 @@
         </time>
         <position>
           <point>
-            <x>-5.7754</x>
-            <y>-0.7490</y>
+            <x>-0.0148</x>
+            <y>-0.1980</y>
           </point>
         </position>
         <orientation>
-          <exact>0.2871</exact>
+          <exact>-0.1540</exact>
         </orientation>
         <velocity>
-          <exact>1.3092</exact>
+          <exact>1.3808</exact>
         </velocity>
       </state>
       <state>
@@ -2335,15 +2573,15 @@
         </time>
         <position>
           <point>
-            <x>-5.6498</x>
-            <y>-0.7115</y>
+            <x>0.1215</x>
+            <y>-0.2190</y>
           </point>
         </position>
         <orientation>
-          <exact>0.2468</exact>
+          <exact>-0.0975</exact>
         </orientation>
         <velocity>
-          <exact>1.2961</exact>
+          <exact>1.3632</exact>
         </velocity>
       </state>
       <state>
@@ -2352,15 +2590,15 @@
         </time>
         <position>
           <point>
-            <x>-5.5240</x>
-            <y>-0.6856</y>
+            <x>0.2565</x>
+            <y>-0.2246</y>
           </point>
         </position>
         <orientation>
-          <exact>0.1268</exact>
+          <exact>0.0485</exact>
         </orientation>
         <velocity>
-          <exact>1.2707</exact>
+          <exact>1.3392</exact>
         </velocity>
       </state>
       <state>
@@ -2369,15 +2607,15 @@
         </time>
         <position>
           <point>
-            <x>-5.3977</x>
-            <y>-0.6794</y>
+            <x>0.3891</x>
+            <y>-0.2060</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0329</exact>
+          <exact>0.2236</exact>
         </orientation>
         <velocity>
-          <exact>1.2659</exact>
+          <exact>1.3485</exact>
         </velocity>
       </state>
       <state>
@@ -2386,15 +2624,15 @@
         </time>
         <position>
           <point>
-            <x>-5.2709</x>
-            <y>-0.6939</y>
+            <x>0.5195</x>
+            <y>-0.1647</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1706</exact>
+          <exact>0.3489</exact>
         </orientation>
         <velocity>
-          <exact>1.2881</exact>
+          <exact>1.3814</exact>
         </velocity>
       </state>
       <state>
@@ -2403,15 +2641,15 @@
         </time>
         <position>
           <point>
-            <x>-5.1438</x>
-            <y>-0.7231</y>
+            <x>0.6487</x>
+            <y>-0.1116</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2374</exact>
+          <exact>0.3770</exact>
         </orientation>
         <velocity>
-          <exact>1.3082</exact>
+          <exact>1.3921</exact>
         </velocity>
       </state>
       <state>
@@ -2420,15 +2658,15 @@
         </time>
         <position>
           <point>
-            <x>-5.0166</x>
-            <y>-0.7555</y>
+            <x>0.7783</x>
+            <y>-0.0622</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2059</exact>
+          <exact>0.2996</exact>
         </orientation>
         <velocity>
-          <exact>1.3314</exact>
+          <exact>1.3657</exact>
         </velocity>
       </state>
       <state>
@@ -2437,15 +2675,15 @@
         </time>
         <position>
           <point>
-            <x>-4.8832</x>
-            <y>-0.7776</y>
+            <x>0.9097</x>
+            <y>-0.0309</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0945</exact>
+          <exact>0.1420</exact>
         </orientation>
         <velocity>
-          <exact>1.3060</exact>
+          <exact>1.3390</exact>
         </velocity>
       </state>
       <state>
@@ -2454,15 +2692,15 @@
         </time>
         <position>
           <point>
-            <x>-4.7566</x>
-            <y>-0.7801</y>
+            <x>1.0435</x>
+            <y>-0.0243</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0636</exact>
+          <exact>-0.0292</exact>
         </orientation>
         <velocity>
-          <exact>1.2643</exact>
+          <exact>1.3483</exact>
         </velocity>
       </state>
       <state>
@@ -2471,15 +2709,15 @@
         </time>
         <position>
           <point>
-            <x>-4.6308</x>
-            <y>-0.7615</y>
+            <x>1.1793</x>
+            <y>-0.0388</y>
           </point>
         </position>
         <orientation>
-          <exact>0.2103</exact>
+          <exact>-0.1376</exact>
         </orientation>
         <velocity>
-          <exact>1.2829</exact>
+          <exact>1.3752</exact>
         </velocity>
       </state>
       <state>
@@ -2488,15 +2726,15 @@
         </time>
         <position>
           <point>
-            <x>-4.5056</x>
-            <y>-0.7266</y>
+            <x>1.3159</x>
+            <y>-0.0621</y>
           </point>
         </position>
         <orientation>
-          <exact>0.2930</exact>
+          <exact>-0.1428</exact>
         </orientation>
         <velocity>
-          <exact>1.3061</exact>
+          <exact>1.3769</exact>
         </velocity>
       </state>
       <state>
@@ -2505,15 +2743,15 @@
         </time>
         <position>
           <point>
-            <x>-4.3807</x>
-            <y>-0.6860</y>
+            <x>1.4518</x>
+            <y>-0.0780</y>
           </point>
         </position>
         <orientation>
-          <exact>0.2874</exact>
+          <exact>-0.0433</exact>
         </orientation>
         <velocity>
-          <exact>1.3043</exact>
+          <exact>1.3508</exact>
         </velocity>
       </state>
       <state>
@@ -2522,15 +2760,15 @@
         </time>
         <position>
           <point>
-            <x>-4.2555</x>
-            <y>-0.6526</y>
+            <x>1.5858</x>
+            <y>-0.0738</y>
           </point>
         </position>
         <orientation>
-          <exact>0.1950</exact>
+          <exact>0.1248</exact>
         </orientation>
         <velocity>
-          <exact>1.2797</exact>
+          <exact>1.3382</exact>
         </velocity>
       </state>
       <state>
@@ -2539,15 +2777,15 @@
         </time>
         <position>
           <point>
-            <x>-4.1296</x>
-            <y>-0.6364</y>
+            <x>1.7174</x>
+            <y>-0.0447</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0438</exact>
+          <exact>0.2872</exact>
         </orientation>
         <velocity>
-          <exact>1.2640</exact>
+          <exact>1.3623</exact>
         </velocity>
       </state>
       <state>
@@ -2556,15 +2794,15 @@
         </time>
         <position>
           <point>
-            <x>-4.0029</x>
-            <y>-0.6415</y>
+            <x>1.8471</x>
+            <y>0.0033</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1027</exact>
+          <exact>0.3740</exact>
         </orientation>
         <velocity>
-          <exact>1.3039</exact>
+          <exact>1.3909</exact>
         </velocity>
       </state>
       <state>
@@ -2573,15 +2811,15 @@
         </time>
         <position>
           <point>
-            <x>-3.8702</x>
-            <y>-0.6632</y>
+            <x>1.9764</x>
+            <y>0.0569</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1915</exact>
+          <exact>0.3562</exact>
         </orientation>
         <velocity>
-          <exact>1.3284</exact>
+          <exact>1.3840</exact>
         </velocity>
       </state>
       <state>
@@ -2590,15 +2828,15 @@
         </time>
         <position>
           <point>
-            <x>-3.7421</x>
-            <y>-0.6921</y>
+            <x>2.1066</x>
+            <y>0.0999</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2047</exact>
+          <exact>0.2389</exact>
         </orientation>
         <velocity>
-          <exact>1.3070</exact>
+          <exact>1.3513</exact>
         </velocity>
       </state>
       <state>
@@ -2607,15 +2845,15 @@
         </time>
         <position>
           <point>
-            <x>-3.6142</x>
-            <y>-0.7163</y>
+            <x>2.2390</x>
+            <y>0.1208</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1278</exact>
+          <exact>0.0653</exact>
         </orientation>
         <velocity>
-          <exact>1.2848</exact>
+          <exact>1.3383</exact>
         </velocity>
       </state>
       <state>
@@ -2624,15 +2862,15 @@
         </time>
         <position>
           <point>
-            <x>-3.4872</x>
-            <y>-0.7249</y>
+            <x>2.3737</x>
+            <y>0.1174</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0158</exact>
+          <exact>-0.0867</exact>
         </orientation>
         <velocity>
-          <exact>1.2648</exact>
+          <exact>1.3604</exact>
         </velocity>
       </state>
       <state>
@@ -2641,15 +2879,15 @@
         </time>
         <position>
           <point>
-            <x>-3.3613</x>
-            <y>-0.7123</y>
+            <x>2.5100</x>
+            <y>0.0972</y>
           </point>
         </position>
         <orientation>
-          <exact>0.1739</exact>
+          <exact>-0.1533</exact>
         </orientation>
         <velocity>
-          <exact>1.2733</exact>
+          <exact>1.3805</exact>
         </velocity>
       </state>
       <state>
@@ -2658,15 +2896,15 @@
         </time>
         <position>
           <point>
-            <x>-3.2364</x>
-            <y>-0.6808</y>
+            <x>2.6466</x>
+            <y>0.0752</y>
           </point>
         </position>
         <orientation>
-          <exact>0.2857</exact>
+          <exact>-0.1119</exact>
         </orientation>
         <velocity>
-          <exact>1.2990</exact>
+          <exact>1.3673</exact>
         </velocity>
       </state>
       <state>
@@ -2675,15 +2913,15 @@
         </time>
         <position>
           <point>
-            <x>-3.1120</x>
-            <y>-0.6391</y>
+            <x>2.7818</x>
+            <y>0.0667</y>
           </point>
         </position>
         <orientation>
-          <exact>0.3150</exact>
+          <exact>0.0240</exact>
         </orientation>
         <velocity>
-          <exact>1.3087</exact>
+          <exact>1.3412</exact>
         </velocity>
       </state>
       <state>
@@ -2692,15 +2930,15 @@
         </time>
         <position>
           <point>
-            <x>-2.9875</x>
-            <y>-0.5997</y>
+            <x>2.9147</x>
+            <y>0.0816</y>
           </point>
         </position>
         <orientation>
-          <exact>0.2553</exact>
+          <exact>0.1999</exact>
         </orientation>
         <velocity>
-          <exact>1.3153</exact>
+          <exact>1.3448</exact>
         </velocity>
       </state>
       <state>
@@ -2709,15 +2947,15 @@
         </time>
         <position>
           <point>
-            <x>-2.8575</x>
-            <y>-0.5727</y>
+            <x>3.0454</x>
+            <y>0.1201</y>
           </point>
         </position>
         <orientation>
-          <exact>0.1310</exact>
+          <exact>0.3363</exact>
         </orientation>
         <velocity>
-          <exact>1.2924</exact>
+          <exact>1.3771</exact>
         </velocity>
       </state>
       <state>
@@ -2726,15 +2964,15 @@
         </time>
         <position>
           <point>
-            <x>-2.7312</x>
-            <y>-0.5659</y>
+            <x>3.1747</x>
+            <y>0.1725</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0255</exact>
+          <exact>0.3796</exact>
         </orientation>
         <velocity>
-          <exact>1.2694</exact>
+          <exact>1.3931</exact>
         </velocity>
       </state>
       <state>
@@ -2743,15 +2981,15 @@
         </time>
         <position>
           <point>
-            <x>-2.6037</x>
-            <y>-0.5791</y>
+            <x>3.3042</x>
+            <y>0.2234</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1499</exact>
+          <exact>0.3166</exact>
         </orientation>
         <velocity>
-          <exact>1.2944</exact>
+          <exact>1.3707</exact>
         </velocity>
       </state>
       <state>
@@ -2760,15 +2998,15 @@
         </time>
         <position>
           <point>
-            <x>-2.4753</x>
-            <y>-0.6046</y>
+            <x>3.4352</x>
+            <y>0.2579</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1964</exact>
+          <exact>0.1673</exact>
         </orientation>
         <velocity>
-          <exact>1.3092</exact>
+          <exact>1.3410</exact>
         </velocity>
       </state>
       <state>
@@ -2777,15 +3015,15 @@
         </time>
         <position>
           <point>
-            <x>-2.3469</x>
-            <y>-0.6302</y>
+            <x>3.5686</x>
+            <y>0.2681</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1524</exact>
+          <exact>-0.0070</exact>
         </orientation>
         <velocity>
-          <exact>1.2951</exact>
+          <exact>1.3449</exact>
         </velocity>
       </state>
       <state>
@@ -2794,15 +3032,15 @@
         </time>
         <position>
           <point>
-            <x>-2.2192</x>
-            <y>-0.6439</y>
+            <x>3.7042</x>
+            <y>0.2560</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0297</exact>
+          <exact>-0.1279</exact>
         </orientation>
         <velocity>
-          <exact>1.2699</exact>
+          <exact>1.3721</exact>
         </velocity>
       </state>
       <state>
@@ -2811,15 +3049,15 @@
         </time>
         <position>
           <point>
-            <x>-2.0930</x>
-            <y>-0.6378</y>
+            <x>3.8408</x>
+            <y>0.2330</y>
           </point>
         </position>
         <orientation>
-          <exact>0.1304</exact>
+          <exact>-0.1488</exact>
         </orientation>
         <velocity>
-          <exact>1.2665</exact>
+          <exact>1.3790</exact>
         </velocity>
       </state>
       <state>
@@ -2828,15 +3066,15 @@
         </time>
         <position>
           <point>
-            <x>-1.9681</x>
-            <y>-0.6110</y>
+            <x>3.9770</x>
+            <y>0.2151</y>
           </point>
         </position>
         <orientation>
-          <exact>0.2674</exact>
+          <exact>-0.0631</exact>
         </orientation>
         <velocity>
-          <exact>1.3195</exact>
+          <exact>1.3549</exact>
         </velocity>
       </state>
       <state>
@@ -2845,15 +3083,15 @@
         </time>
         <position>
           <point>
-            <x>-1.8384</x>
-            <y>-0.5680</y>
+            <x>4.1113</x>
+            <y>0.2159</y>
           </point>
         </position>
         <orientation>
-          <exact>0.3363</exact>
+          <exact>0.0991</exact>
         </orientation>
         <velocity>
-          <exact>1.3387</exact>
+          <exact>1.3377</exact>
         </velocity>
       </state>
       <state>
@@ -2862,15 +3100,15 @@
         </time>
         <position>
           <point>
-            <x>-1.7153</x>
-            <y>-0.5226</y>
+            <x>4.2432</x>
+            <y>0.2416</y>
           </point>
         </position>
         <orientation>
-          <exact>0.3169</exact>
+          <exact>0.2674</exact>
         </orientation>
         <velocity>
-          <exact>1.2997</exact>
+          <exact>1.3574</exact>
         </velocity>
       </state>
       <state>
@@ -2879,15 +3117,15 @@
         </time>
         <position>
           <point>
-            <x>-1.5914</x>
-            <y>-0.4870</y>
+            <x>4.3731</x>
+            <y>0.2877</y>
           </point>
         </position>
         <orientation>
-          <exact>0.2071</exact>
+          <exact>0.3678</exact>
         </orientation>
         <velocity>
-          <exact>1.2739</exact>
+          <exact>1.3884</exact>
         </velocity>
       </state>
       <state>
@@ -2896,15 +3134,15 @@
         </time>
         <position>
           <point>
-            <x>-1.4660</x>
-            <y>-0.4702</y>
+            <x>4.5023</x>
+            <y>0.3414</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0495</exact>
+          <exact>0.3653</exact>
         </orientation>
         <velocity>
-          <exact>1.2646</exact>
+          <exact>1.3875</exact>
         </velocity>
       </state>
       <state>
@@ -2913,15 +3151,15 @@
         </time>
         <position>
           <point>
-            <x>-1.3388</x>
-            <y>-0.4745</y>
+            <x>4.6323</x>
+            <y>0.3868</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0953</exact>
+          <exact>0.2606</exact>
         </orientation>
         <velocity>
-          <exact>1.2840</exact>
+          <exact>1.3559</exact>
         </velocity>
       </state>
       <state>
@@ -2930,15 +3168,15 @@
         </time>
         <position>
           <point>
-            <x>-1.2104</x>
-            <y>-0.4947</y>
+            <x>4.7643</x>
+            <y>0.4113</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1745</exact>
+          <exact>0.0908</exact>
         </orientation>
         <velocity>
-          <exact>1.3067</exact>
+          <exact>1.3377</exact>
         </velocity>
       </state>
       <state>
@@ -2947,15 +3185,15 @@
         </time>
         <position>
           <point>
-            <x>-1.0815</x>
-            <y>-0.5199</y>
+            <x>4.8988</x>
+            <y>0.4111</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1651</exact>
+          <exact>-0.0691</exact>
         </orientation>
         <velocity>
-          <exact>1.3035</exact>
+          <exact>1.3562</exact>
         </velocity>
       </state>
       <state>
@@ -2964,15 +3202,15 @@
         </time>
         <position>
           <point>
-            <x>-0.9532</x>
-            <y>-0.5375</y>
+            <x>5.0349</x>
+            <y>0.3926</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0587</exact>
+          <exact>-0.1502</exact>
         </orientation>
         <velocity>
-          <exact>1.3099</exact>
+          <exact>1.3795</exact>
         </velocity>
       </state>
       <state>
@@ -2981,15 +3219,15 @@
         </time>
         <position>
           <point>
-            <x>-0.8199</x>
-            <y>-0.5353</y>
+            <x>5.1715</x>
+            <y>0.3698</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0973</exact>
+          <exact>-0.1243</exact>
         </orientation>
         <velocity>
-          <exact>1.2963</exact>
+          <exact>1.3710</exact>
         </velocity>
       </state>
       <state>
@@ -2998,15 +3236,15 @@
         </time>
         <position>
           <point>
-            <x>-0.6951</x>
-            <y>-0.5123</y>
+            <x>5.3070</x>
+            <y>0.3586</y>
           </point>
         </position>
         <orientation>
-          <exact>0.2498</exact>
+          <exact>0.0003</exact>
         </orientation>
         <velocity>
-          <exact>1.2789</exact>
+          <exact>1.3439</exact>
         </velocity>
       </state>
       <state>
@@ -3015,15 +3253,15 @@
         </time>
         <position>
           <point>
-            <x>-0.5721</x>
-            <y>-0.4720</y>
+            <x>5.4403</x>
+            <y>0.3699</y>
           </point>
         </position>
         <orientation>
-          <exact>0.3444</exact>
+          <exact>0.1754</exact>
         </orientation>
         <velocity>
-          <exact>1.3038</exact>
+          <exact>1.3418</exact>
         </velocity>
       </state>
       <state>
@@ -3032,15 +3270,15 @@
         </time>
         <position>
           <point>
-            <x>-0.4497</x>
-            <y>-0.4243</y>
+            <x>5.5713</x>
+            <y>0.4054</y>
           </point>
         </position>
         <orientation>
-          <exact>0.3525</exact>
+          <exact>0.3217</exact>
         </orientation>
         <velocity>
-          <exact>1.3065</exact>
+          <exact>1.3723</exact>
         </velocity>
       </state>
       <state>
@@ -3049,15 +3287,15 @@
         </time>
         <position>
           <point>
-            <x>-0.3268</x>
-            <y>-0.3818</y>
+            <x>5.7007</x>
+            <y>0.4567</y>
           </point>
         </position>
         <orientation>
-          <exact>0.2721</exact>
+          <exact>0.3799</exact>
         </orientation>
         <velocity>
-          <exact>1.2837</exact>
+          <exact>1.3932</exact>
         </velocity>
       </state>
       <state>
@@ -3066,15 +3304,15 @@
         </time>
         <position>
           <point>
-            <x>-0.2024</x>
-            <y>-0.3553</y>
+            <x>5.8301</x>
+            <y>0.5088</y>
           </point>
         </position>
         <orientation>
-          <exact>0.1266</exact>
+          <exact>0.3318</exact>
         </orientation>
         <velocity>
-          <exact>1.2645</exact>
+          <exact>1.3756</exact>
         </velocity>
       </state>
       <state>
@@ -3083,15 +3321,15 @@
         </time>
         <position>
           <point>
-            <x>-0.0759</x>
-            <y>-0.3498</y>
+            <x>5.9608</x>
+            <y>0.5463</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0306</exact>
+          <exact>0.1921</exact>
         </orientation>
         <velocity>
-          <exact>1.2742</exact>
+          <exact>1.3438</exact>
         </velocity>
       </state>
       <state>
@@ -3100,15 +3338,15 @@
         </time>
         <position>
           <point>
-            <x>0.0522</x>
-            <y>-0.3631</y>
+            <x>6.0939</x>
+            <y>0.5601</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1394</exact>
+          <exact>0.0162</exact>
         </orientation>
         <velocity>
-          <exact>1.3000</exact>
+          <exact>1.3420</exact>
         </velocity>
       </state>
       <state>
@@ -3117,15 +3355,15 @@
         </time>
         <position>
           <point>
-            <x>0.1814</x>
-            <y>-0.3860</y>
+            <x>6.2292</x>
+            <y>0.5507</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1649</exact>
+          <exact>-0.1161</exact>
         </orientation>
         <velocity>
-          <exact>1.3084</exact>
+          <exact>1.3685</exact>
         </velocity>
       </state>
       <state>
@@ -3134,15 +3372,15 @@
         </time>
         <position>
           <point>
-            <x>0.3104</x>
-            <y>-0.4061</y>
+            <x>6.3657</x>
+            <y>0.5284</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1006</exact>
+          <exact>-0.1525</exact>
         </orientation>
         <velocity>
-          <exact>1.2889</exact>
+          <exact>1.3803</exact>
         </velocity>
       </state>
       <state>
@@ -3151,15 +3389,15 @@
         </time>
         <position>
           <point>
-            <x>0.4379</x>
-            <y>-0.4119</y>
+            <x>6.5020</x>
+            <y>0.5087</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0356</exact>
+          <exact>-0.0812</exact>
         </orientation>
         <velocity>
-          <exact>1.2663</exact>
+          <exact>1.3591</exact>
         </velocity>
       </state>
       <state>
@@ -3168,15 +3406,15 @@
         </time>
         <position>
           <point>
-            <x>0.5635</x>
-            <y>-0.3970</y>
+            <x>6.6367</x>
+            <y>0.5063</y>
           </point>
         </position>
         <orientation>
-          <exact>0.1957</exact>
+          <exact>0.0735</exact>
         </orientation>
         <velocity>
-          <exact>1.2702</exact>
+          <exact>1.3380</exact>
         </velocity>
       </state>
       <state>
@@ -3185,15 +3423,15 @@
         </time>
         <position>
           <point>
-            <x>0.6871</x>
-            <y>-0.3625</y>
+            <x>6.7689</x>
+            <y>0.5284</y>
           </point>
         </position>
         <orientation>
-          <exact>0.3175</exact>
+          <exact>0.2460</exact>
         </orientation>
         <velocity>
-          <exact>1.2954</exact>
+          <exact>1.3527</exact>
         </velocity>
       </state>
       <state>
@@ -3202,15 +3440,15 @@
         </time>
         <position>
           <point>
-            <x>0.8096</x>
-            <y>-0.3161</y>
+            <x>6.8991</x>
+            <y>0.5722</y>
           </point>
         </position>
         <orientation>
-          <exact>0.3602</exact>
+          <exact>0.3593</exact>
         </orientation>
         <velocity>
-          <exact>1.3092</exact>
+          <exact>1.3852</exact>
         </velocity>
       </state>
       <state>
@@ -3219,15 +3457,15 @@
         </time>
         <position>
           <point>
-            <x>0.9322</x>
-            <y>-0.2702</y>
+            <x>7.0283</x>
+            <y>0.6258</y>
           </point>
         </position>
         <orientation>
-          <exact>0.3125</exact>
+          <exact>0.3723</exact>
         </orientation>
         <velocity>
-          <exact>1.2940</exact>
+          <exact>1.3902</exact>
         </velocity>
       </state>
       <state>
@@ -3236,15 +3474,15 @@
         </time>
         <position>
           <point>
-            <x>1.0559</x>
-            <y>-0.2366</y>
+            <x>7.1581</x>
+            <y>0.6733</y>
           </point>
         </position>
         <orientation>
-          <exact>0.1872</exact>
+          <exact>0.2810</exact>
         </orientation>
         <velocity>
-          <exact>1.2692</exact>
+          <exact>1.3607</exact>
         </velocity>
       </state>
       <state>
@@ -3253,15 +3491,15 @@
         </time>
         <position>
           <point>
-            <x>1.1816</x>
-            <y>-0.2229</y>
+            <x>7.2898</x>
+            <y>0.7013</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0268</exact>
+          <exact>0.1165</exact>
         </orientation>
         <velocity>
-          <exact>1.2670</exact>
+          <exact>1.3379</exact>
         </velocity>
       </state>
       <state>
@@ -3270,15 +3508,15 @@
         </time>
         <position>
           <point>
-            <x>1.3092</x>
-            <y>-0.2297</y>
+            <x>7.4239</x>
+            <y>0.7045</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1064</exact>
+          <exact>-0.0499</exact>
         </orientation>
         <velocity>
-          <exact>1.2904</exact>
+          <exact>1.3521</exact>
         </velocity>
       </state>
       <state>
@@ -3287,15 +3525,15 @@
         </time>
         <position>
           <point>
-            <x>1.4382</x>
-            <y>-0.2503</y>
+            <x>7.5599</x>
+            <y>0.6878</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1659</exact>
+          <exact>-0.1450</exact>
         </orientation>
         <velocity>
-          <exact>1.3088</exact>
+          <exact>1.3777</exact>
         </velocity>
       </state>
       <state>
@@ -3304,15 +3542,15 @@
         </time>
         <position>
           <point>
-            <x>1.5674</x>
-            <y>-0.2730</y>
+            <x>7.6965</x>
+            <y>0.6646</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1354</exact>
+          <exact>-0.1347</exact>
         </orientation>
         <velocity>
-          <exact>1.2987</exact>
+          <exact>1.3742</exact>
         </velocity>
       </state>
       <state>
@@ -3321,15 +3559,15 @@
         </time>
         <position>
           <point>
-            <x>1.6956</x>
-            <y>-0.2854</y>
+            <x>7.8322</x>
+            <y>0.6509</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0226</exact>
+          <exact>-0.0222</exact>
         </orientation>
         <velocity>
-          <exact>1.2730</exact>
+          <exact>1.3471</exact>
         </velocity>
       </state>
       <state>
@@ -3338,15 +3576,15 @@
         </time>
         <position>
           <point>
-            <x>1.8219</x>
-            <y>-0.2788</y>
+            <x>7.9659</x>
+            <y>0.6586</y>
           </point>
         </position>
         <orientation>
-          <exact>0.1356</exact>
+          <exact>0.1502</exact>
         </orientation>
         <velocity>
-          <exact>1.2649</exact>
+          <exact>1.3396</exact>
         </velocity>
       </state>
       <state>
@@ -3355,15 +3593,15 @@
         </time>
         <position>
           <point>
-            <x>1.9462</x>
-            <y>-0.2512</y>
+            <x>8.0971</x>
+            <y>0.6910</y>
           </point>
         </position>
         <orientation>
-          <exact>0.2786</exact>
+          <exact>0.3053</exact>
         </orientation>
         <velocity>
-          <exact>1.2852</exact>
+          <exact>1.3673</exact>
         </velocity>
       </state>
       <state>
@@ -3372,15 +3610,15 @@
         </time>
         <position>
           <point>
-            <x>2.0691</x>
-            <y>-0.2081</y>
+            <x>8.2267</x>
+            <y>0.7408</y>
           </point>
         </position>
         <orientation>
-          <exact>0.3544</exact>
+          <exact>0.3781</exact>
         </orientation>
         <velocity>
-          <exact>1.3072</exact>
+          <exact>1.3925</exact>
         </velocity>
       </state>
       <state>
@@ -3389,15 +3627,15 @@
         </time>
         <position>
           <point>
-            <x>2.1914</x>
-            <y>-0.1604</y>
+            <x>8.3560</x>
+            <y>0.7938</y>
           </point>
         </position>
         <orientation>
-          <exact>0.3412</exact>
+          <exact>0.3450</exact>
         </orientation>
         <velocity>
-          <exact>1.3028</exact>
+          <exact>1.3801</exact>
         </velocity>
       </state>
       <state>
@@ -3406,15 +3644,15 @@
         </time>
         <position>
           <point>
-            <x>2.3146</x>
-            <y>-0.1208</y>
+            <x>8.4865</x>
+            <y>0.8342</y>
           </point>
         </position>
         <orientation>
-          <exact>0.2424</exact>
+          <exact>0.2161</exact>
         </orientation>
         <velocity>
-          <exact>1.2775</exact>
+          <exact>1.3473</exact>
         </velocity>
       </state>
       <state>
@@ -3423,15 +3661,15 @@
         </time>
         <position>
           <point>
-            <x>2.4395</x>
-            <y>-0.0991</y>
+            <x>8.6192</x>
+            <y>0.8516</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0885</exact>
+          <exact>0.0405</exact>
         </orientation>
         <velocity>
-          <exact>1.2640</exact>
+          <exact>1.3397</exact>
         </velocity>
       </state>
       <state>
@@ -3440,15 +3678,15 @@
         </time>
         <position>
           <point>
-            <x>2.5664</x>
-            <y>-0.0985</y>
+            <x>8.7542</x>
+            <y>0.8451</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0622</exact>
+          <exact>-0.1023</exact>
         </orientation>
         <velocity>
-          <exact>1.2800</exact>
+          <exact>1.3646</exact>
         </velocity>
       </state>
       <state>
@@ -3457,15 +3695,15 @@
         </time>
         <position>
           <point>
-            <x>2.6950</x>
-            <y>-0.1150</y>
+            <x>8.8907</x>
+            <y>0.8237</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1534</exact>
+          <exact>-0.1540</exact>
         </orientation>
         <velocity>
-          <exact>1.3045</exact>
+          <exact>1.3808</exact>
         </velocity>
       </state>
       <state>
@@ -3474,15 +3712,15 @@
         </time>
         <position>
           <point>
-            <x>2.8242</x>
-            <y>-0.1384</y>
+            <x>9.0271</x>
+            <y>0.8027</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1577</exact>
+          <exact>-0.0976</exact>
         </orientation>
         <velocity>
-          <exact>1.3059</exact>
+          <exact>1.3633</exact>
         </velocity>
       </state>
       <state>
@@ -3491,15 +3729,15 @@
         </time>
         <position>
           <point>
-            <x>2.9529</x>
-            <y>-0.1560</y>
+            <x>9.1620</x>
+            <y>0.7971</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0740</exact>
+          <exact>0.0483</exact>
         </orientation>
         <velocity>
-          <exact>1.2825</exact>
+          <exact>1.3392</exact>
         </velocity>
       </state>
       <state>
@@ -3508,15 +3746,15 @@
         </time>
         <position>
           <point>
-            <x>3.0801</x>
-            <y>-0.1573</y>
+            <x>9.2946</x>
+            <y>0.8157</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0732</exact>
+          <exact>0.2234</exact>
         </orientation>
         <velocity>
-          <exact>1.2643</exact>
+          <exact>1.3485</exact>
         </velocity>
       </state>
       <state>
@@ -3525,15 +3763,15 @@
         </time>
         <position>
           <point>
-            <x>3.2051</x>
-            <y>-0.1375</y>
+            <x>9.4250</x>
+            <y>0.8569</y>
           </point>
         </position>
         <orientation>
-          <exact>0.2296</exact>
+          <exact>0.3488</exact>
         </orientation>
         <velocity>
-          <exact>1.2752</exact>
+          <exact>1.3814</exact>
         </velocity>
       </state>
       <state>
@@ -3542,15 +3780,15 @@
         </time>
         <position>
           <point>
-            <x>3.3284</x>
-            <y>-0.0993</y>
+            <x>9.5543</x>
+            <y>0.9101</y>
           </point>
         </position>
         <orientation>
-          <exact>0.3353</exact>
+          <exact>0.3770</exact>
         </orientation>
         <velocity>
-          <exact>1.3009</exact>
+          <exact>1.3921</exact>
         </velocity>
       </state>
       <state>
@@ -3559,15 +3797,15 @@
         </time>
         <position>
           <point>
-            <x>3.4508</x>
-            <y>-0.0519</y>
+            <x>9.6839</x>
+            <y>0.9594</y>
           </point>
         </position>
         <orientation>
-          <exact>0.3571</exact>
+          <exact>0.2997</exact>
         </orientation>
         <velocity>
-          <exact>1.3081</exact>
+          <exact>1.3658</exact>
         </velocity>
       </state>
       <state>
@@ -3576,15 +3814,15 @@
         </time>
         <position>
           <point>
-            <x>3.5735</x>
-            <y>-0.0078</y>
+            <x>9.8153</x>
+            <y>0.9908</y>
           </point>
         </position>
         <orientation>
-          <exact>0.2892</exact>
+          <exact>0.1422</exact>
         </orientation>
         <velocity>
-          <exact>1.2878</exact>
+          <exact>1.3390</exact>
         </velocity>
       </state>
       <state>
@@ -3593,15 +3831,15 @@
         </time>
         <position>
           <point>
-            <x>3.6977</x>
-            <y>0.0215</y>
+            <x>9.9490</x>
+            <y>0.9974</y>
           </point>
         </position>
         <orientation>
-          <exact>0.1507</exact>
+          <exact>-0.0290</exact>
         </orientation>
         <velocity>
-          <exact>1.2658</exact>
+          <exact>1.3483</exact>
         </velocity>
       </state>
       <state>
@@ -3610,15 +3848,15 @@
         </time>
         <position>
           <point>
-            <x>3.8238</x>
-            <y>0.0301</y>
+            <x>10.0848</x>
+            <y>0.9829</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0088</exact>
+          <exact>-0.1375</exact>
         </orientation>
         <velocity>
-          <exact>1.2710</exact>
+          <exact>1.3752</exact>
         </velocity>
       </state>
       <state>
@@ -3627,15 +3865,15 @@
         </time>
         <position>
           <point>
-            <x>3.9519</x>
-            <y>0.0192</y>
+            <x>10.2214</x>
+            <y>0.9597</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1279</exact>
+          <exact>-0.1429</exact>
         </orientation>
         <velocity>
-          <exact>1.2965</exact>
+          <exact>1.3769</exact>
         </velocity>
       </state>
       <state>
@@ -3644,15 +3882,15 @@
         </time>
         <position>
           <point>
-            <x>4.0810</x>
-            <y>-0.0029</y>
+            <x>10.3574</x>
+            <y>0.9437</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1669</exact>
+          <exact>-0.0435</exact>
         </orientation>
         <velocity>
-          <exact>1.3091</exact>
+          <exact>1.3509</exact>
         </velocity>
       </state>
       <state>
@@ -3661,15 +3899,15 @@
         </time>
         <position>
           <point>
-            <x>4.2101</x>
-            <y>-0.0242</y>
+            <x>10.4914</x>
+            <y>0.9479</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1156</exact>
+          <exact>0.1246</exact>
         </orientation>
         <velocity>
-          <exact>1.2929</exact>
+          <exact>1.3382</exact>
         </velocity>
       </state>
       <state>
@@ -3678,15 +3916,15 @@
         </time>
         <position>
           <point>
-            <x>4.3379</x>
-            <y>-0.0327</y>
+            <x>10.6230</x>
+            <y>0.9770</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0122</exact>
+          <exact>0.2870</exact>
         </orientation>
         <velocity>
-          <exact>1.2684</exact>
+          <exact>1.3623</exact>
         </velocity>
       </state>
       <state>
@@ -3695,15 +3933,15 @@
         </time>
         <position>
           <point>
-            <x>4.4638</x>
-            <y>-0.0211</y>
+            <x>10.7527</x>
+            <y>1.0251</y>
           </point>
         </position>
         <orientation>
-          <exact>0.1727</exact>
+          <exact>0.3740</exact>
         </orientation>
         <velocity>
-          <exact>1.2676</exact>
+          <exact>1.3909</exact>
         </velocity>
       </state>
       <state>
@@ -3712,15 +3950,15 @@
         </time>
         <position>
           <point>
-            <x>4.5876</x>
-            <y>0.0108</y>
+            <x>10.8819</x>
+            <y>1.0786</y>
           </point>
         </position>
         <orientation>
-          <exact>0.3036</exact>
+          <exact>0.3563</exact>
         </orientation>
         <velocity>
-          <exact>1.2915</exact>
+          <exact>1.3841</exact>
         </velocity>
       </state>
       <state>
@@ -3729,15 +3967,15 @@
         </time>
         <position>
           <point>
-            <x>4.7103</x>
-            <y>0.0561</y>
+            <x>11.0121</x>
+            <y>1.1216</y>
           </point>
         </position>
         <orientation>
-          <exact>0.3596</exact>
+          <exact>0.2391</exact>
         </orientation>
         <velocity>
-          <exact>1.3090</exact>
+          <exact>1.3514</exact>
         </velocity>
       </state>
       <state>
@@ -3746,15 +3984,15 @@
         </time>
         <position>
           <point>
-            <x>4.8327</x>
-            <y>0.1029</y>
+            <x>11.1445</x>
+            <y>1.1426</y>
           </point>
         </position>
         <orientation>
-          <exact>0.3252</exact>
+          <exact>0.0656</exact>
         </orientation>
         <velocity>
-          <exact>1.2977</exact>
+          <exact>1.3383</exact>
         </velocity>
       </state>
       <state>
@@ -3763,15 +4001,15 @@
         </time>
         <position>
           <point>
-            <x>4.9562</x>
-            <y>0.1390</y>
+            <x>11.2792</x>
+            <y>1.1392</y>
           </point>
         </position>
         <orientation>
-          <exact>0.2096</exact>
+          <exact>-0.0866</exact>
         </orientation>
         <velocity>
-          <exact>1.2721</exact>
+          <exact>1.3604</exact>
         </velocity>
       </state>
       <state>
@@ -3780,15 +4018,15 @@
         </time>
         <position>
           <point>
-            <x>5.0816</x>
-            <y>0.1559</y>
+            <x>11.4156</x>
+            <y>1.1191</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0506</exact>
+          <exact>-0.1533</exact>
         </orientation>
         <velocity>
-          <exact>1.2653</exact>
+          <exact>1.3805</exact>
         </velocity>
       </state>
       <state>
@@ -3797,15 +4035,15 @@
         </time>
         <position>
           <point>
-            <x>5.2089</x>
-            <y>0.1518</y>
+            <x>11.5521</x>
+            <y>1.0970</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0903</exact>
+          <exact>-0.1120</exact>
         </orientation>
         <velocity>
-          <exact>1.2863</exact>
+          <exact>1.3673</exact>
         </velocity>
       </state>
       <state>
@@ -3814,15 +4052,15 @@
         </time>
         <position>
           <point>
-            <x>5.3378</x>
-            <y>0.1326</y>
+            <x>11.6873</x>
+            <y>1.0885</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1626</exact>
+          <exact>0.0237</exact>
         </orientation>
         <velocity>
-          <exact>1.3076</exact>
+          <exact>1.3412</exact>
         </velocity>
       </state>
       <state>
@@ -3831,15 +4069,15 @@
         </time>
         <position>
           <point>
-            <x>5.4670</x>
-            <y>0.1095</y>
+            <x>11.8203</x>
+            <y>1.1034</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1456</exact>
+          <exact>0.1997</exact>
         </orientation>
         <velocity>
-          <exact>1.3019</exact>
+          <exact>1.3448</exact>
         </velocity>
       </state>
       <state>
@@ -3848,15 +4086,15 @@
         </time>
         <position>
           <point>
-            <x>5.5954</x>
-            <y>0.0948</y>
+            <x>11.9509</x>
+            <y>1.1419</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0437</exact>
+          <exact>0.3362</exact>
         </orientation>
         <velocity>
-          <exact>1.2765</exact>
+          <exact>1.3770</exact>
         </velocity>
       </state>
       <state>
@@ -3865,15 +4103,15 @@
         </time>
         <position>
           <point>
-            <x>5.7221</x>
-            <y>0.0983</y>
+            <x>12.0803</x>
+            <y>1.1943</y>
           </point>
         </position>
         <orientation>
-          <exact>0.1113</exact>
+          <exact>0.3796</exact>
         </orientation>
         <velocity>
-          <exact>1.2641</exact>
+          <exact>1.3931</exact>
         </velocity>
       </state>
       <state>
@@ -3882,15 +4120,15 @@
         </time>
         <position>
           <point>
-            <x>5.8467</x>
-            <y>0.1229</y>
+            <x>12.2097</x>
+            <y>1.2451</y>
           </point>
         </position>
         <orientation>
-          <exact>0.2606</exact>
+          <exact>0.3168</exact>
         </orientation>
         <velocity>
-          <exact>1.2811</exact>
+          <exact>1.3708</exact>
         </velocity>
       </state>
       <state>
@@ -3899,15 +4137,15 @@
         </time>
         <position>
           <point>
-            <x>5.9697</x>
-            <y>0.1643</y>
+            <x>12.3408</x>
+            <y>1.2797</y>
           </point>
         </position>
         <orientation>
-          <exact>0.3485</exact>
+          <exact>0.1675</exact>
         </orientation>
         <velocity>
-          <exact>1.3052</exact>
+          <exact>1.3410</exact>
         </velocity>
       </state>
       <state>
@@ -3916,15 +4154,15 @@
         </time>
         <position>
           <point>
-            <x>6.0920</x>
-            <y>0.2121</y>
+            <x>12.4742</x>
+            <y>1.2899</y>
           </point>
         </position>
         <orientation>
-          <exact>0.3490</exact>
+          <exact>-0.0068</exact>
         </orientation>
         <velocity>
-          <exact>1.3053</exact>
+          <exact>1.3448</exact>
         </velocity>
       </state>
       <state>
@@ -3933,15 +4171,15 @@
         </time>
         <position>
           <point>
-            <x>6.2150</x>
-            <y>0.2536</y>
+            <x>12.6098</x>
+            <y>1.2778</y>
           </point>
         </position>
         <orientation>
-          <exact>0.2619</exact>
+          <exact>-0.1278</exact>
         </orientation>
         <velocity>
-          <exact>1.2814</exact>
+          <exact>1.3721</exact>
         </velocity>
       </state>
       <state>
@@ -3950,15 +4188,15 @@
         </time>
         <position>
           <point>
-            <x>6.3396</x>
-            <y>0.2785</y>
+            <x>12.7464</x>
+            <y>1.2549</y>
           </point>
         </position>
         <orientation>
-          <exact>0.1968</exact>
+          <exact>-0.1663</exact>
         </orientation>
         <velocity>
-          <exact>1.2703</exact>
+          <exact>1.3853</exact>
         </velocity>
       </state>
     </trajectory>
@@ -3972,19 +4210,19 @@
     </shape>
     <initialState>
       <time>
-        <exact>22</exact>
+        <exact>73</exact>
       </time>
       <position>
         <point>
-          <x>-11.9530</x>
-          <y>0.5615</y>
+          <x>-20.4406</x>
+          <y>0.3509</y>
         </point>
       </position>
       <orientation>
-        <exact>-0.1190</exact>
+        <exact>-0.4771</exact>
       </orientation>
       <velocity>
-        <exact>1.3072</exact>
+        <exact>0.9578</exact>
       </velocity>
       <acceleration>
         <exact>0.0</exact>
@@ -3999,886 +4237,19 @@
     <trajectory>
       <state>
         <time>
-          <exact>23</exact>
-        </time>
-        <position>
-          <point>
-            <x>-11.8232</x>
-            <y>0.5459</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.0244</exact>
-        </orientation>
-        <velocity>
-          <exact>1.3609</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>24</exact>
-        </time>
-        <position>
-          <point>
-            <x>-11.6809</x>
-            <y>0.5548</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.1184</exact>
-        </orientation>
-        <velocity>
-          <exact>1.4383</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>25</exact>
-        </time>
-        <position>
-          <point>
-            <x>-11.5376</x>
-            <y>0.5799</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.1824</exact>
-        </orientation>
-        <velocity>
-          <exact>1.4585</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>26</exact>
-        </time>
-        <position>
-          <point>
-            <x>-11.3941</x>
-            <y>0.6077</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.1516</exact>
-        </orientation>
-        <velocity>
-          <exact>1.4480</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>27</exact>
-        </time>
-        <position>
-          <point>
-            <x>-11.2513</x>
-            <y>0.6237</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.0353</exact>
-        </orientation>
-        <velocity>
-          <exact>1.4214</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>28</exact>
-        </time>
-        <position>
-          <point>
-            <x>-11.1099</x>
-            <y>0.6178</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.1231</exact>
-        </orientation>
-        <velocity>
-          <exact>1.4169</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>29</exact>
-        </time>
-        <position>
-          <point>
-            <x>-10.9701</x>
-            <y>0.5889</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.2640</exact>
-        </orientation>
-        <velocity>
-          <exact>1.3832</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>30</exact>
-        </time>
-        <position>
-          <point>
-            <x>-10.8429</x>
-            <y>0.5456</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.3141</exact>
-        </orientation>
-        <velocity>
-          <exact>1.4019</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>31</exact>
-        </time>
-        <position>
-          <point>
-            <x>-10.7034</x>
-            <y>0.5022</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.2576</exact>
-        </orientation>
-        <velocity>
-          <exact>1.4456</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>32</exact>
-        </time>
-        <position>
-          <point>
-            <x>-10.5633</x>
-            <y>0.4719</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.1351</exact>
-        </orientation>
-        <velocity>
-          <exact>1.4196</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>33</exact>
-        </time>
-        <position>
-          <point>
-            <x>-10.4221</x>
-            <y>0.4640</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.0239</exact>
-        </orientation>
-        <velocity>
-          <exact>1.4182</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>34</exact>
-        </time>
-        <position>
-          <point>
-            <x>-10.2797</x>
-            <y>0.4787</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.1516</exact>
-        </orientation>
-        <velocity>
-          <exact>1.4435</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>35</exact>
-        </time>
-        <position>
-          <point>
-            <x>-10.1367</x>
-            <y>0.5076</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.1986</exact>
-        </orientation>
-        <velocity>
-          <exact>1.4591</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>36</exact>
-        </time>
-        <position>
-          <point>
-            <x>-9.9936</x>
-            <y>0.5363</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.1596</exact>
-        </orientation>
-        <velocity>
-          <exact>1.3819</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>37</exact>
-        </time>
-        <position>
-          <point>
-            <x>-9.8638</x>
-            <y>0.5515</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.0330</exact>
-        </orientation>
-        <velocity>
-          <exact>1.3564</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>38</exact>
-        </time>
-        <position>
-          <point>
-            <x>-9.7225</x>
-            <y>0.5453</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.1225</exact>
-        </orientation>
-        <velocity>
-          <exact>1.4198</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>39</exact>
-        </time>
-        <position>
-          <point>
-            <x>-9.5819</x>
-            <y>0.5168</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.2442</exact>
-        </orientation>
-        <velocity>
-          <exact>1.4460</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>40</exact>
-        </time>
-        <position>
-          <point>
-            <x>-9.4419</x>
-            <y>0.4753</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.2825</exact>
-        </orientation>
-        <velocity>
-          <exact>1.4589</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>41</exact>
-        </time>
-        <position>
-          <point>
-            <x>-9.3017</x>
-            <y>0.4354</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.2257</exact>
-        </orientation>
-        <velocity>
-          <exact>1.4405</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>42</exact>
-        </time>
-        <position>
-          <point>
-            <x>-9.1610</x>
-            <y>0.4109</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.0917</exact>
-        </orientation>
-        <velocity>
-          <exact>1.4167</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>43</exact>
-        </time>
-        <position>
-          <point>
-            <x>-9.0196</x>
-            <y>0.4094</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.0709</exact>
-        </orientation>
-        <velocity>
-          <exact>1.3658</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>44</exact>
-        </time>
-        <position>
-          <point>
-            <x>-8.8886</x>
-            <y>0.4302</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.1984</exact>
-        </orientation>
-        <velocity>
-          <exact>1.3931</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>45</exact>
-        </time>
-        <position>
-          <point>
-            <x>-8.7464</x>
-            <y>0.4644</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.2260</exact>
-        </orientation>
-        <velocity>
-          <exact>1.4584</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>46</exact>
-        </time>
-        <position>
-          <point>
-            <x>-8.6043</x>
-            <y>0.4956</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.1607</exact>
-        </orientation>
-        <velocity>
-          <exact>1.4379</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>47</exact>
-        </time>
-        <position>
-          <point>
-            <x>-8.4625</x>
-            <y>0.5104</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.0218</exact>
-        </orientation>
-        <velocity>
-          <exact>1.4157</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>48</exact>
-        </time>
-        <position>
-          <point>
-            <x>-8.3212</x>
-            <y>0.5018</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.1351</exact>
-        </orientation>
-        <velocity>
-          <exact>1.4238</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>49</exact>
-        </time>
-        <position>
-          <point>
-            <x>-8.1804</x>
-            <y>0.4720</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.2438</exact>
-        </orientation>
-        <velocity>
-          <exact>1.4505</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>50</exact>
-        </time>
-        <position>
-          <point>
-            <x>-8.0397</x>
-            <y>0.4318</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.2738</exact>
-        </orientation>
-        <velocity>
-          <exact>1.4041</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>51</exact>
-        </time>
-        <position>
-          <point>
-            <x>-7.9100</x>
-            <y>0.3961</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.1901</exact>
-        </orientation>
-        <velocity>
-          <exact>1.3801</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>52</exact>
-        </time>
-        <position>
-          <point>
-            <x>-7.7686</x>
-            <y>0.3796</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.0329</exact>
-        </orientation>
-        <velocity>
-          <exact>1.4149</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>53</exact>
-        </time>
-        <position>
-          <point>
-            <x>-7.6272</x>
-            <y>0.3867</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.1221</exact>
-        </orientation>
-        <velocity>
-          <exact>1.4260</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>54</exact>
-        </time>
-        <position>
-          <point>
-            <x>-7.4856</x>
-            <y>0.4144</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.2237</exact>
-        </orientation>
-        <velocity>
-          <exact>1.4525</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>55</exact>
-        </time>
-        <position>
-          <point>
-            <x>-7.3439</x>
-            <y>0.4512</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.2355</exact>
-        </orientation>
-        <velocity>
-          <exact>1.4566</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>56</exact>
-        </time>
-        <position>
-          <point>
-            <x>-7.2023</x>
-            <y>0.4823</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.1539</exact>
-        </orientation>
-        <velocity>
-          <exact>1.4326</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>57</exact>
-        </time>
-        <position>
-          <point>
-            <x>-7.0608</x>
-            <y>0.4951</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.0071</exact>
-        </orientation>
-        <velocity>
-          <exact>1.3524</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>58</exact>
-        </time>
-        <position>
-          <point>
-            <x>-6.9318</x>
-            <y>0.4843</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.1447</exact>
-        </orientation>
-        <velocity>
-          <exact>1.3676</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>59</exact>
-        </time>
-        <position>
-          <point>
-            <x>-6.7901</x>
-            <y>0.4557</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.2256</exact>
-        </orientation>
-        <velocity>
-          <exact>1.4542</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>60</exact>
-        </time>
-        <position>
-          <point>
-            <x>-6.6483</x>
-            <y>0.4192</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.2285</exact>
-        </orientation>
-        <velocity>
-          <exact>1.4552</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>61</exact>
-        </time>
-        <position>
-          <point>
-            <x>-6.5066</x>
-            <y>0.3898</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.1391</exact>
-        </orientation>
-        <velocity>
-          <exact>1.4300</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>62</exact>
-        </time>
-        <position>
-          <point>
-            <x>-6.3651</x>
-            <y>0.3795</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.0116</exact>
-        </orientation>
-        <velocity>
-          <exact>1.4144</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>63</exact>
-        </time>
-        <position>
-          <point>
-            <x>-6.2237</x>
-            <y>0.3931</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.1612</exact>
-        </orientation>
-        <velocity>
-          <exact>1.4310</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>64</exact>
-        </time>
-        <position>
-          <point>
-            <x>-6.0826</x>
-            <y>0.4255</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.2578</exact>
-        </orientation>
-        <velocity>
-          <exact>1.3975</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>65</exact>
-        </time>
-        <position>
-          <point>
-            <x>-5.9535</x>
-            <y>0.4643</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.2591</exact>
-        </orientation>
-        <velocity>
-          <exact>1.3956</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>66</exact>
-        </time>
-        <position>
-          <point>
-            <x>-5.8127</x>
-            <y>0.4970</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.1594</exact>
-        </orientation>
-        <velocity>
-          <exact>1.4276</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>67</exact>
-        </time>
-        <position>
-          <point>
-            <x>-5.6716</x>
-            <y>0.5097</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.0057</exact>
-        </orientation>
-        <velocity>
-          <exact>1.4146</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>68</exact>
-        </time>
-        <position>
-          <point>
-            <x>-5.5298</x>
-            <y>0.4986</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.1402</exact>
-        </orientation>
-        <velocity>
-          <exact>1.4336</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>69</exact>
-        </time>
-        <position>
-          <point>
-            <x>-5.3877</x>
-            <y>0.4696</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.2188</exact>
-        </orientation>
-        <velocity>
-          <exact>1.4570</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>70</exact>
-        </time>
-        <position>
-          <point>
-            <x>-5.2454</x>
-            <y>0.4354</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.2038</exact>
-        </orientation>
-        <velocity>
-          <exact>1.4518</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>71</exact>
-        </time>
-        <position>
-          <point>
-            <x>-5.1033</x>
-            <y>0.4108</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.1046</exact>
-        </orientation>
-        <velocity>
-          <exact>1.3716</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>72</exact>
-        </time>
-        <position>
-          <point>
-            <x>-4.9725</x>
-            <y>0.4067</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.0650</exact>
-        </orientation>
-        <velocity>
-          <exact>1.3602</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>73</exact>
-        </time>
-        <position>
-          <point>
-            <x>-4.8318</x>
-            <y>0.4285</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.2126</exact>
-        </orientation>
-        <velocity>
-          <exact>1.4362</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
           <exact>74</exact>
         </time>
         <position>
           <point>
-            <x>-4.6918</x>
-            <y>0.4673</y>
+            <x>-20.3555</x>
+            <y>0.3069</y>
           </point>
         </position>
         <orientation>
-          <exact>0.2832</exact>
+          <exact>-0.5026</exact>
         </orientation>
         <velocity>
-          <exact>1.4580</exact>
+          <exact>0.9652</exact>
         </velocity>
       </state>
       <state>
@@ -4887,15 +4258,15 @@
         </time>
         <position>
           <point>
-            <x>-4.5518</x>
-            <y>0.5100</y>
+            <x>-20.2714</x>
+            <y>0.2579</y>
           </point>
         </position>
         <orientation>
-          <exact>0.2592</exact>
+          <exact>-0.5092</exact>
         </orientation>
         <velocity>
-          <exact>1.4497</exact>
+          <exact>0.9673</exact>
         </velocity>
       </state>
       <state>
@@ -4904,15 +4275,15 @@
         </time>
         <position>
           <point>
-            <x>-4.4115</x>
-            <y>0.5417</y>
+            <x>-20.1866</x>
+            <y>0.2126</y>
           </point>
         </position>
         <orientation>
-          <exact>0.1481</exact>
+          <exact>-0.4318</exact>
         </orientation>
         <velocity>
-          <exact>1.4230</exact>
+          <exact>0.9464</exact>
         </velocity>
       </state>
       <state>
@@ -4921,15 +4292,15 @@
         </time>
         <position>
           <point>
-            <x>-4.2704</x>
-            <y>0.5520</y>
+            <x>-20.0995</x>
+            <y>0.1787</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0094</exact>
+          <exact>-0.2850</exact>
         </orientation>
         <velocity>
-          <exact>1.4160</exact>
+          <exact>0.9238</exact>
         </velocity>
       </state>
       <state>
@@ -4938,15 +4309,15 @@
         </time>
         <position>
           <point>
-            <x>-4.1283</x>
-            <y>0.5390</y>
+            <x>-20.0093</x>
+            <y>0.1606</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1546</exact>
+          <exact>-0.1092</exact>
         </orientation>
         <velocity>
-          <exact>1.3811</exact>
+          <exact>0.9235</exact>
         </velocity>
       </state>
       <state>
@@ -4955,15 +4326,15 @@
         </time>
         <position>
           <point>
-            <x>-3.9974</x>
-            <y>0.5094</y>
+            <x>-19.9159</x>
+            <y>0.1585</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2117</exact>
+          <exact>0.0318</exact>
         </orientation>
         <velocity>
-          <exact>1.4016</exact>
+          <exact>0.9944</exact>
         </velocity>
       </state>
       <state>
@@ -4972,15 +4343,15 @@
         </time>
         <position>
           <point>
-            <x>-3.8542</x>
-            <y>0.4801</y>
+            <x>-19.8105</x>
+            <y>0.1670</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1614</exact>
+          <exact>0.1141</exact>
         </orientation>
         <velocity>
-          <exact>1.4475</exact>
+          <exact>1.0147</exact>
         </velocity>
       </state>
       <state>
@@ -4989,15 +4360,15 @@
         </time>
         <position>
           <point>
-            <x>-3.7117</x>
-            <y>0.4629</y>
+            <x>-19.7143</x>
+            <y>0.1816</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0437</exact>
+          <exact>0.1269</exact>
         </orientation>
         <velocity>
-          <exact>1.4210</exact>
+          <exact>0.9655</exact>
         </velocity>
       </state>
       <state>
@@ -5006,15 +4377,15 @@
         </time>
         <position>
           <point>
-            <x>-3.5703</x>
-            <y>0.4677</y>
+            <x>-19.6190</x>
+            <y>0.1914</y>
           </point>
         </position>
         <orientation>
-          <exact>0.1149</exact>
+          <exact>0.0388</exact>
         </orientation>
         <velocity>
-          <exact>1.4171</exact>
+          <exact>0.9428</exact>
         </velocity>
       </state>
       <state>
@@ -5023,15 +4394,15 @@
         </time>
         <position>
           <point>
-            <x>-3.4301</x>
-            <y>0.4954</y>
+            <x>-19.5259</x>
+            <y>0.1890</y>
           </point>
         </position>
         <orientation>
-          <exact>0.2469</exact>
+          <exact>-0.1149</exact>
         </orientation>
         <velocity>
-          <exact>1.4415</exact>
+          <exact>0.9221</exact>
         </velocity>
       </state>
       <state>
@@ -5040,15 +4411,15 @@
         </time>
         <position>
           <point>
-            <x>-3.2907</x>
-            <y>0.5381</y>
+            <x>-19.4357</x>
+            <y>0.1703</y>
           </point>
         </position>
         <orientation>
-          <exact>0.3006</exact>
+          <exact>-0.2902</exact>
         </orientation>
         <velocity>
-          <exact>1.4590</exact>
+          <exact>0.9256</exact>
         </velocity>
       </state>
       <state>
@@ -5057,15 +4428,15 @@
         </time>
         <position>
           <point>
-            <x>-3.1514</x>
-            <y>0.5818</y>
+            <x>-19.3485</x>
+            <y>0.1360</y>
           </point>
         </position>
         <orientation>
-          <exact>0.2591</exact>
+          <exact>-0.4304</exact>
         </orientation>
         <velocity>
-          <exact>1.4451</exact>
+          <exact>0.9495</exact>
         </velocity>
       </state>
       <state>
@@ -5074,15 +4445,15 @@
         </time>
         <position>
           <point>
-            <x>-3.0114</x>
-            <y>0.6122</y>
+            <x>-19.2632</x>
+            <y>0.0910</y>
           </point>
         </position>
         <orientation>
-          <exact>0.1462</exact>
+          <exact>-0.4983</exact>
         </orientation>
         <velocity>
-          <exact>1.3576</exact>
+          <exact>0.9685</exact>
         </velocity>
       </state>
       <state>
@@ -5091,15 +4462,15 @@
         </time>
         <position>
           <point>
-            <x>-2.8828</x>
-            <y>0.6214</y>
+            <x>-19.1783</x>
+            <y>0.0434</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0124</exact>
+          <exact>-0.4816</exact>
         </orientation>
         <velocity>
-          <exact>1.3561</exact>
+          <exact>0.9633</exact>
         </velocity>
       </state>
       <state>
@@ -5108,15 +4479,15 @@
         </time>
         <position>
           <point>
-            <x>-2.7401</x>
-            <y>0.6088</y>
+            <x>-19.0924</x>
+            <y>0.0018</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1356</exact>
+          <exact>-0.3829</exact>
         </orientation>
         <velocity>
-          <exact>1.4440</exact>
+          <exact>0.9392</exact>
         </velocity>
       </state>
       <state>
@@ -5125,15 +4496,15 @@
         </time>
         <position>
           <point>
-            <x>-2.5966</x>
-            <y>0.5824</y>
+            <x>-19.0041</x>
+            <y>-0.0267</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1808</exact>
+          <exact>-0.2230</exact>
         </orientation>
         <velocity>
-          <exact>1.4591</exact>
+          <exact>0.9209</exact>
         </velocity>
       </state>
       <state>
@@ -5142,15 +4513,15 @@
         </time>
         <position>
           <point>
-            <x>-2.4531</x>
-            <y>0.5563</y>
+            <x>-18.9128</x>
+            <y>-0.0389</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1306</exact>
+          <exact>-0.0497</exact>
         </orientation>
         <velocity>
-          <exact>1.4426</exact>
+          <exact>0.9787</exact>
         </velocity>
       </state>
       <state>
@@ -5159,15 +4530,15 @@
         </time>
         <position>
           <point>
-            <x>-2.3105</x>
-            <y>0.5448</y>
+            <x>-18.8086</x>
+            <y>-0.0364</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0009</exact>
+          <exact>0.0825</exact>
         </orientation>
         <velocity>
-          <exact>1.4177</exact>
+          <exact>1.0027</exact>
         </velocity>
       </state>
       <state>
@@ -5176,15 +4547,15 @@
         </time>
         <position>
           <point>
-            <x>-2.1695</x>
-            <y>0.5561</y>
+            <x>-18.7129</x>
+            <y>-0.0223</y>
           </point>
         </position>
         <orientation>
-          <exact>0.1579</exact>
+          <exact>0.1537</exact>
         </orientation>
         <velocity>
-          <exact>1.4202</exact>
+          <exact>0.9693</exact>
         </velocity>
       </state>
       <state>
@@ -5193,15 +4564,15 @@
         </time>
         <position>
           <point>
-            <x>-2.0300</x>
-            <y>0.5895</y>
+            <x>-18.6170</x>
+            <y>-0.0067</y>
           </point>
         </position>
         <orientation>
-          <exact>0.2940</exact>
+          <exact>0.1254</exact>
         </orientation>
         <velocity>
-          <exact>1.3911</exact>
+          <exact>0.9607</exact>
         </velocity>
       </state>
       <state>
@@ -5210,15 +4581,15 @@
         </time>
         <position>
           <point>
-            <x>-1.9032</x>
-            <y>0.6367</y>
+            <x>-18.5223</x>
+            <y>0.0016</y>
           </point>
         </position>
         <orientation>
-          <exact>0.3393</exact>
+          <exact>0.0166</exact>
         </orientation>
         <velocity>
-          <exact>1.4046</exact>
+          <exact>0.9357</exact>
         </velocity>
       </state>
       <state>
@@ -5227,15 +4598,15 @@
         </time>
         <position>
           <point>
-            <x>-1.7651</x>
-            <y>0.6830</y>
+            <x>-18.4298</x>
+            <y>-0.0036</y>
           </point>
         </position>
         <orientation>
-          <exact>0.2707</exact>
+          <exact>-0.1484</exact>
         </orientation>
         <velocity>
-          <exact>1.4400</exact>
+          <exact>0.9202</exact>
         </velocity>
       </state>
       <state>
@@ -5244,15 +4615,15 @@
         </time>
         <position>
           <point>
-            <x>-1.6257</x>
-            <y>0.7137</y>
+            <x>-18.3402</x>
+            <y>-0.0255</y>
           </point>
         </position>
         <orientation>
-          <exact>0.1356</exact>
+          <exact>-0.3194</exact>
         </orientation>
         <velocity>
-          <exact>1.4164</exact>
+          <exact>0.9310</exact>
         </velocity>
       </state>
       <state>
@@ -5261,15 +4632,15 @@
         </time>
         <position>
           <point>
-            <x>-1.4844</x>
-            <y>0.7213</y>
+            <x>-18.2531</x>
+            <y>-0.0621</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0224</exact>
+          <exact>-0.4423</exact>
         </orientation>
         <velocity>
-          <exact>1.4221</exact>
+          <exact>0.9563</exact>
         </velocity>
       </state>
       <state>
@@ -5278,15 +4649,15 @@
         </time>
         <position>
           <point>
-            <x>-1.3413</x>
-            <y>0.7073</y>
+            <x>-18.1674</x>
+            <y>-0.1074</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1363</exact>
+          <exact>-0.4876</exact>
         </orientation>
         <velocity>
-          <exact>1.4488</exact>
+          <exact>0.9697</exact>
         </velocity>
       </state>
       <state>
@@ -5295,15 +4666,15 @@
         </time>
         <position>
           <point>
-            <x>-1.1973</x>
-            <y>0.6819</y>
+            <x>-18.0817</x>
+            <y>-0.1530</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1640</exact>
+          <exact>-0.4478</exact>
         </orientation>
         <velocity>
-          <exact>1.4583</exact>
+          <exact>0.9578</exact>
         </velocity>
       </state>
       <state>
@@ -5312,15 +4683,15 @@
         </time>
         <position>
           <point>
-            <x>-1.0536</x>
-            <y>0.6597</y>
+            <x>-17.9947</x>
+            <y>-0.1903</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0970</exact>
+          <exact>-0.3196</exact>
         </orientation>
         <velocity>
-          <exact>1.3823</exact>
+          <exact>0.9837</exact>
         </velocity>
       </state>
       <state>
@@ -5329,15 +4700,15 @@
         </time>
         <position>
           <point>
-            <x>-0.9222</x>
-            <y>0.6551</y>
+            <x>-17.8949</x>
+            <y>-0.2148</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0560</exact>
+          <exact>-0.1523</exact>
         </orientation>
         <velocity>
-          <exact>1.3601</exact>
+          <exact>0.9716</exact>
         </velocity>
       </state>
       <state>
@@ -5346,15 +4717,15 @@
         </time>
         <position>
           <point>
-            <x>-0.7820</x>
-            <y>0.6749</y>
+            <x>-17.8026</x>
+            <y>-0.2198</y>
           </point>
         </position>
         <orientation>
-          <exact>0.2142</exact>
+          <exact>0.0218</exact>
         </orientation>
         <velocity>
-          <exact>1.4243</exact>
+          <exact>0.9341</exact>
         </velocity>
       </state>
       <state>
@@ -5363,15 +4734,15 @@
         </time>
         <position>
           <point>
-            <x>-0.6438</x>
-            <y>0.7157</y>
+            <x>-17.7081</x>
+            <y>-0.2107</y>
           </point>
         </position>
         <orientation>
-          <exact>0.3213</exact>
+          <exact>0.1353</exact>
         </orientation>
         <velocity>
-          <exact>1.4509</exact>
+          <exact>0.9594</exact>
         </velocity>
       </state>
       <state>
@@ -5380,15 +4751,15 @@
         </time>
         <position>
           <point>
-            <x>-0.5066</x>
-            <y>0.7666</y>
+            <x>-17.6125</x>
+            <y>-0.1939</y>
           </point>
         </position>
         <orientation>
-          <exact>0.3401</exact>
+          <exact>0.1691</exact>
         </orientation>
         <velocity>
-          <exact>1.4574</exact>
+          <exact>0.9696</exact>
         </velocity>
       </state>
       <state>
@@ -5397,15 +4768,15 @@
         </time>
         <position>
           <point>
-            <x>-0.3690</x>
-            <y>0.8129</y>
+            <x>-17.5170</x>
+            <y>-0.1781</y>
           </point>
         </position>
         <orientation>
-          <exact>0.2649</exact>
+          <exact>0.1178</exact>
         </orientation>
         <velocity>
-          <exact>1.4347</exact>
+          <exact>0.9546</exact>
         </velocity>
       </state>
       <state>
@@ -5414,15 +4785,15 @@
         </time>
         <position>
           <point>
-            <x>-0.2297</x>
-            <y>0.8417</y>
+            <x>-17.4229</x>
+            <y>-0.1715</y>
           </point>
         </position>
         <orientation>
-          <exact>0.1206</exact>
+          <exact>-0.0098</exact>
         </orientation>
         <velocity>
-          <exact>1.4148</exact>
+          <exact>0.9294</exact>
         </velocity>
       </state>
       <state>
@@ -5431,15 +4802,15 @@
         </time>
         <position>
           <point>
-            <x>-0.0881</x>
-            <y>0.8470</y>
+            <x>-17.3311</x>
+            <y>-0.1799</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0340</exact>
+          <exact>-0.1823</exact>
         </orientation>
         <velocity>
-          <exact>1.4265</exact>
+          <exact>0.9205</exact>
         </velocity>
       </state>
       <state>
@@ -5448,15 +4819,15 @@
         </time>
         <position>
           <point>
-            <x>0.0553</x>
-            <y>0.8320</y>
+            <x>-17.2418</x>
+            <y>-0.2049</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1340</exact>
+          <exact>-0.3448</exact>
         </orientation>
         <velocity>
-          <exact>1.4529</exact>
+          <exact>0.9375</exact>
         </velocity>
       </state>
       <state>
@@ -5465,15 +4836,15 @@
         </time>
         <position>
           <point>
-            <x>0.1998</x>
-            <y>0.8081</y>
+            <x>-17.1546</x>
+            <y>-0.2433</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1439</exact>
+          <exact>-0.4483</exact>
         </orientation>
         <velocity>
-          <exact>1.4563</exact>
+          <exact>0.9621</exact>
         </velocity>
       </state>
       <state>
@@ -5482,15 +4853,15 @@
         </time>
         <position>
           <point>
-            <x>0.3436</x>
-            <y>0.7902</y>
+            <x>-17.0684</x>
+            <y>-0.2883</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0606</exact>
+          <exact>-0.4706</exact>
         </orientation>
         <velocity>
-          <exact>1.4321</exact>
+          <exact>0.9689</exact>
         </velocity>
       </state>
       <state>
@@ -5499,15 +4870,15 @@
         </time>
         <position>
           <point>
-            <x>0.4857</x>
-            <y>0.7908</y>
+            <x>-16.9819</x>
+            <y>-0.3312</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0874</exact>
+          <exact>-0.3925</exact>
         </orientation>
         <velocity>
-          <exact>1.4145</exact>
+          <exact>1.0007</exact>
         </velocity>
       </state>
       <state>
@@ -5516,15 +4887,15 @@
         </time>
         <position>
           <point>
-            <x>0.6254</x>
-            <y>0.8150</y>
+            <x>-16.8835</x>
+            <y>-0.3649</y>
           </point>
         </position>
         <orientation>
-          <exact>0.2395</exact>
+          <exact>-0.2559</exact>
         </orientation>
         <velocity>
-          <exact>1.4290</exact>
+          <exact>0.9774</exact>
         </velocity>
       </state>
       <state>
@@ -5533,15 +4904,15 @@
         </time>
         <position>
           <point>
-            <x>0.7633</x>
-            <y>0.8586</y>
+            <x>-16.7928</x>
+            <y>-0.3807</y>
           </point>
         </position>
         <orientation>
-          <exact>0.3321</exact>
+          <exact>-0.0824</exact>
         </orientation>
         <velocity>
-          <exact>1.4546</exact>
+          <exact>0.9215</exact>
         </velocity>
       </state>
       <state>
@@ -5550,15 +4921,15 @@
         </time>
         <position>
           <point>
-            <x>0.9004</x>
-            <y>0.9098</y>
+            <x>-16.6998</x>
+            <y>-0.3800</y>
           </point>
         </position>
         <orientation>
-          <exact>0.3330</exact>
+          <exact>0.0743</exact>
         </orientation>
         <velocity>
-          <exact>1.4549</exact>
+          <exact>0.9411</exact>
         </velocity>
       </state>
       <state>
@@ -5567,15 +4938,15 @@
         </time>
         <position>
           <point>
-            <x>1.0383</x>
-            <y>0.9537</y>
+            <x>-16.6051</x>
+            <y>-0.3667</y>
           </point>
         </position>
         <orientation>
-          <exact>0.2420</exact>
+          <exact>0.1675</exact>
         </orientation>
         <velocity>
-          <exact>1.4295</exact>
+          <exact>0.9645</exact>
         </velocity>
       </state>
       <state>
@@ -5584,15 +4955,15 @@
         </time>
         <position>
           <point>
-            <x>1.1780</x>
-            <y>0.9783</y>
+            <x>-16.5096</x>
+            <y>-0.3479</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0905</exact>
+          <exact>0.1781</exact>
         </orientation>
         <velocity>
-          <exact>1.4144</exact>
+          <exact>0.9678</exact>
         </velocity>
       </state>
       <state>
@@ -5601,15 +4972,15 @@
         </time>
         <position>
           <point>
-            <x>1.3200</x>
-            <y>0.9793</y>
+            <x>-16.4146</x>
+            <y>-0.3324</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0583</exact>
+          <exact>0.1044</exact>
         </orientation>
         <velocity>
-          <exact>1.4315</exact>
+          <exact>0.9476</exact>
         </velocity>
       </state>
       <state>
@@ -5618,15 +4989,15 @@
         </time>
         <position>
           <point>
-            <x>1.4638</x>
-            <y>0.9616</y>
+            <x>-16.3211</x>
+            <y>-0.3281</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1431</exact>
+          <exact>-0.0398</exact>
         </orientation>
         <velocity>
-          <exact>1.4560</exact>
+          <exact>0.9245</exact>
         </velocity>
       </state>
       <state>
@@ -5635,15 +5006,15 @@
         </time>
         <position>
           <point>
-            <x>1.6083</x>
-            <y>0.9378</y>
+            <x>-16.2298</x>
+            <y>-0.3397</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1351</exact>
+          <exact>-0.2154</exact>
         </orientation>
         <velocity>
-          <exact>1.4532</exact>
+          <exact>0.9229</exact>
         </velocity>
       </state>
       <state>
@@ -5652,15 +5023,15 @@
         </time>
         <position>
           <point>
-            <x>1.7519</x>
-            <y>0.9225</y>
+            <x>-16.1407</x>
+            <y>-0.3676</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0366</exact>
+          <exact>-0.3657</exact>
         </orientation>
         <velocity>
-          <exact>1.4270</exact>
+          <exact>0.9447</exact>
         </velocity>
       </state>
       <state>
@@ -5669,15 +5040,15 @@
         </time>
         <position>
           <point>
-            <x>1.8935</x>
-            <y>0.9273</y>
+            <x>-16.0533</x>
+            <y>-0.4073</y>
           </point>
         </position>
         <orientation>
-          <exact>0.1175</exact>
+          <exact>-0.4482</exact>
         </orientation>
         <velocity>
-          <exact>1.4147</exact>
+          <exact>0.9665</exact>
         </velocity>
       </state>
       <state>
@@ -5686,15 +5057,15 @@
         </time>
         <position>
           <point>
-            <x>2.0329</x>
-            <y>0.9557</y>
+            <x>-15.9665</x>
+            <y>-0.4514</y>
           </point>
         </position>
         <orientation>
-          <exact>0.2626</exact>
+          <exact>-0.4281</exact>
         </orientation>
         <velocity>
-          <exact>1.4341</exact>
+          <exact>1.0136</exact>
         </velocity>
       </state>
       <state>
@@ -5703,15 +5074,15 @@
         </time>
         <position>
           <point>
-            <x>2.1705</x>
-            <y>1.0018</y>
+            <x>-15.8689</x>
+            <y>-0.4915</y>
           </point>
         </position>
         <orientation>
-          <exact>0.3396</exact>
+          <exact>-0.3404</exact>
         </orientation>
         <velocity>
-          <exact>1.4572</exact>
+          <exact>0.9924</exact>
         </velocity>
       </state>
       <state>
@@ -5720,15 +5091,15 @@
         </time>
         <position>
           <point>
-            <x>2.3077</x>
-            <y>1.0527</y>
+            <x>-15.7794</x>
+            <y>-0.5176</y>
           </point>
         </position>
         <orientation>
-          <exact>0.3226</exact>
+          <exact>-0.1965</exact>
         </orientation>
         <velocity>
-          <exact>1.4513</exact>
+          <exact>0.9226</exact>
         </velocity>
       </state>
       <state>
@@ -5737,15 +5108,15 @@
         </time>
         <position>
           <point>
-            <x>2.4458</x>
-            <y>1.0938</y>
+            <x>-15.6879</x>
+            <y>-0.5275</y>
           </point>
         </position>
         <orientation>
-          <exact>0.2169</exact>
+          <exact>-0.0209</exact>
         </orientation>
         <velocity>
-          <exact>1.4247</exact>
+          <exact>0.9249</exact>
         </velocity>
       </state>
       <state>
@@ -5754,15 +5125,15 @@
         </time>
         <position>
           <point>
-            <x>2.5859</x>
-            <y>1.1141</y>
+            <x>-15.5945</x>
+            <y>-0.5215</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0606</exact>
+          <exact>0.1218</exact>
         </orientation>
         <velocity>
-          <exact>1.4153</exact>
+          <exact>0.9483</exact>
         </velocity>
       </state>
       <state>
@@ -5771,15 +5142,15 @@
         </time>
         <position>
           <point>
-            <x>2.7283</x>
-            <y>1.1110</y>
+            <x>-15.4997</x>
+            <y>-0.5045</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0802</exact>
+          <exact>0.1935</exact>
         </orientation>
         <velocity>
-          <exact>1.4368</exact>
+          <exact>0.9680</exact>
         </velocity>
       </state>
       <state>
@@ -5788,15 +5159,15 @@
         </time>
         <position>
           <point>
-            <x>2.8724</x>
-            <y>1.0911</y>
+            <x>-15.4045</x>
+            <y>-0.4843</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1490</exact>
+          <exact>0.1807</exact>
         </orientation>
         <velocity>
-          <exact>1.4581</exact>
+          <exact>0.9641</exact>
         </velocity>
       </state>
       <state>
@@ -5805,15 +5176,15 @@
         </time>
         <position>
           <point>
-            <x>3.0167</x>
-            <y>1.0677</y>
+            <x>-15.3100</x>
+            <y>-0.4698</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1231</exact>
+          <exact>0.0856</exact>
         </orientation>
         <velocity>
-          <exact>1.4492</exact>
+          <exact>0.9404</exact>
         </velocity>
       </state>
       <state>
@@ -5822,15 +5193,15 @@
         </time>
         <position>
           <point>
-            <x>3.1600</x>
-            <y>1.0554</y>
+            <x>-15.2171</x>
+            <y>-0.4682</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0106</exact>
+          <exact>-0.0722</exact>
         </orientation>
         <velocity>
-          <exact>1.4226</exact>
+          <exact>0.9213</exact>
         </velocity>
       </state>
       <state>
@@ -5839,15 +5210,15 @@
         </time>
         <position>
           <point>
-            <x>3.3013</x>
-            <y>1.0646</y>
+            <x>-15.1262</x>
+            <y>-0.4831</y>
           </point>
         </position>
         <orientation>
-          <exact>0.1472</exact>
+          <exact>-0.2466</exact>
         </orientation>
         <velocity>
-          <exact>1.4162</exact>
+          <exact>0.9272</exact>
         </velocity>
       </state>
       <state>
@@ -5856,15 +5227,15 @@
         </time>
         <position>
           <point>
-            <x>3.4402</x>
-            <y>1.0970</y>
+            <x>-15.0372</x>
+            <y>-0.5135</y>
           </point>
         </position>
         <orientation>
-          <exact>0.2833</exact>
+          <exact>-0.3814</exact>
         </orientation>
         <velocity>
-          <exact>1.4394</exact>
+          <exact>0.9518</exact>
         </velocity>
       </state>
       <state>
@@ -5873,15 +5244,15 @@
         </time>
         <position>
           <point>
-            <x>3.5777</x>
-            <y>1.1451</y>
+            <x>-14.9495</x>
+            <y>-0.5540</y>
           </point>
         </position>
         <orientation>
-          <exact>0.3437</exact>
+          <exact>-0.4214</exact>
         </orientation>
         <velocity>
-          <exact>1.4587</exact>
+          <exact>1.0145</exact>
         </velocity>
       </state>
       <state>
@@ -5890,15 +5261,15 @@
         </time>
         <position>
           <point>
-            <x>3.7149</x>
-            <y>1.1953</y>
+            <x>-14.8521</x>
+            <y>-0.5965</y>
           </point>
         </position>
         <orientation>
-          <exact>0.3091</exact>
+          <exact>-0.3911</exact>
         </orientation>
         <velocity>
-          <exact>1.4470</exact>
+          <exact>1.0074</exact>
         </velocity>
       </state>
       <state>
@@ -5907,15 +5278,15 @@
         </time>
         <position>
           <point>
-            <x>3.8534</x>
-            <y>1.2332</y>
+            <x>-14.7632</x>
+            <y>-0.6308</y>
           </point>
         </position>
         <orientation>
-          <exact>0.1900</exact>
+          <exact>-0.2975</exact>
         </orientation>
         <velocity>
-          <exact>1.4206</exact>
+          <exact>0.9369</exact>
         </velocity>
       </state>
       <state>
@@ -5924,15 +5295,15 @@
         </time>
         <position>
           <point>
-            <x>3.9939</x>
-            <y>1.2490</y>
+            <x>-14.6729</x>
+            <y>-0.6514</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0312</exact>
+          <exact>-0.1340</exact>
         </orientation>
         <velocity>
-          <exact>1.4174</exact>
+          <exact>0.9204</exact>
         </velocity>
       </state>
       <state>
@@ -5941,15 +5312,15 @@
         </time>
         <position>
           <point>
-            <x>4.1367</x>
-            <y>1.2420</y>
+            <x>-14.5808</x>
+            <y>-0.6554</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0995</exact>
+          <exact>0.0379</exact>
         </orientation>
         <velocity>
-          <exact>1.4420</exact>
+          <exact>0.9300</exact>
         </velocity>
       </state>
       <state>
@@ -5958,15 +5329,15 @@
         </time>
         <position>
           <point>
-            <x>4.2809</x>
-            <y>1.2203</y>
+            <x>-14.4871</x>
+            <y>-0.6444</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1515</exact>
+          <exact>0.1639</exact>
         </orientation>
         <velocity>
-          <exact>1.4591</exact>
+          <exact>0.9552</exact>
         </velocity>
       </state>
       <state>
@@ -5975,15 +5346,15 @@
         </time>
         <position>
           <point>
-            <x>4.4252</x>
-            <y>1.1980</y>
+            <x>-14.3923</x>
+            <y>-0.6242</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1081</exact>
+          <exact>0.2131</exact>
         </orientation>
         <velocity>
-          <exact>1.4445</exact>
+          <exact>0.9697</exact>
         </velocity>
       </state>
       <state>
@@ -5992,15 +5363,15 @@
         </time>
         <position>
           <point>
-            <x>4.5681</x>
-            <y>1.1892</y>
+            <x>-14.2975</x>
+            <y>-0.6034</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0170</exact>
+          <exact>0.1772</exact>
         </orientation>
         <velocity>
-          <exact>1.4189</exact>
+          <exact>0.9588</exact>
         </velocity>
       </state>
       <state>
@@ -6009,15 +5380,15 @@
         </time>
         <position>
           <point>
-            <x>4.7089</x>
-            <y>1.2028</y>
+            <x>-14.2035</x>
+            <y>-0.5904</y>
           </point>
         </position>
         <orientation>
-          <exact>0.1761</exact>
+          <exact>0.0619</exact>
         </orientation>
         <velocity>
-          <exact>1.4189</exact>
+          <exact>0.9335</exact>
         </velocity>
       </state>
       <state>
@@ -6026,15 +5397,15 @@
         </time>
         <position>
           <point>
-            <x>4.8475</x>
-            <y>1.2389</y>
+            <x>-14.1111</x>
+            <y>-0.5918</y>
           </point>
         </position>
         <orientation>
-          <exact>0.3012</exact>
+          <exact>-0.1060</exact>
         </orientation>
         <velocity>
-          <exact>1.4446</exact>
+          <exact>0.9201</exact>
         </velocity>
       </state>
       <state>
@@ -6043,15 +5414,15 @@
         </time>
         <position>
           <point>
-            <x>4.9848</x>
-            <y>1.2885</y>
+            <x>-14.0205</x>
+            <y>-0.6099</y>
           </point>
         </position>
         <orientation>
-          <exact>0.3446</exact>
+          <exact>-0.2746</exact>
         </orientation>
         <velocity>
-          <exact>1.4591</exact>
+          <exact>0.9330</exact>
         </velocity>
       </state>
       <state>
@@ -6060,15 +5431,15 @@
         </time>
         <position>
           <point>
-            <x>5.1222</x>
-            <y>1.3375</y>
+            <x>-13.9315</x>
+            <y>-0.6424</y>
           </point>
         </position>
         <orientation>
-          <exact>0.2925</exact>
+          <exact>-0.3714</exact>
         </orientation>
         <velocity>
-          <exact>1.4420</exact>
+          <exact>1.0025</exact>
         </velocity>
       </state>
       <state>
@@ -6077,15 +5448,15 @@
         </time>
         <position>
           <point>
-            <x>5.2610</x>
-            <y>1.3717</y>
+            <x>-13.8337</x>
+            <y>-0.6827</y>
           </point>
         </position>
         <orientation>
-          <exact>0.1616</exact>
+          <exact>-0.4007</exact>
         </orientation>
         <velocity>
-          <exact>1.4174</exact>
+          <exact>1.0132</exact>
         </velocity>
       </state>
       <state>
@@ -6094,15 +5465,15 @@
         </time>
         <position>
           <point>
-            <x>5.4020</x>
-            <y>1.3831</y>
+            <x>-13.7449</x>
+            <y>-0.7215</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0028</exact>
+          <exact>-0.3671</exact>
         </orientation>
         <velocity>
-          <exact>1.4206</exact>
+          <exact>0.9557</exact>
         </velocity>
       </state>
       <state>
@@ -6111,15 +5482,15 @@
         </time>
         <position>
           <point>
-            <x>5.5451</x>
-            <y>1.3726</y>
+            <x>-13.6553</x>
+            <y>-0.7513</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1161</exact>
+          <exact>-0.2425</exact>
         </orientation>
         <velocity>
-          <exact>1.4470</exact>
+          <exact>0.9304</exact>
         </velocity>
       </state>
       <state>
@@ -6128,15 +5499,15 @@
         </time>
         <position>
           <point>
-            <x>5.6895</x>
-            <y>1.3496</y>
+            <x>-13.5643</x>
+            <y>-0.7662</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1506</exact>
+          <exact>-0.0709</exact>
         </orientation>
         <velocity>
-          <exact>1.4587</exact>
+          <exact>0.9203</exact>
         </velocity>
       </state>
       <state>
@@ -6145,15 +5516,15 @@
         </time>
         <position>
           <point>
-            <x>5.8336</x>
-            <y>1.3288</y>
+            <x>-13.4717</x>
+            <y>-0.7643</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0901</exact>
+          <exact>0.0932</exact>
         </orientation>
         <velocity>
-          <exact>1.4394</exact>
+          <exact>0.9364</exact>
         </velocity>
       </state>
       <state>
@@ -6162,15 +5533,15 @@
         </time>
         <position>
           <point>
-            <x>5.9762</x>
-            <y>1.3237</y>
+            <x>-13.3778</x>
+            <y>-0.7487</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0459</exact>
+          <exact>0.2002</exact>
         </orientation>
         <velocity>
-          <exact>1.4162</exact>
+          <exact>0.9612</exact>
         </velocity>
       </state>
       <state>
@@ -6179,15 +5550,15 @@
         </time>
         <position>
           <point>
-            <x>6.1165</x>
-            <y>1.3418</y>
+            <x>-13.2833</x>
+            <y>-0.7261</y>
           </point>
         </position>
         <orientation>
-          <exact>0.2038</exact>
+          <exact>0.2264</exact>
         </orientation>
         <velocity>
-          <exact>1.4226</exact>
+          <exact>0.9692</exact>
         </velocity>
       </state>
       <state>
@@ -6196,15 +5567,15 @@
         </time>
         <position>
           <point>
-            <x>6.2548</x>
-            <y>1.3813</y>
+            <x>-13.1889</x>
+            <y>-0.7052</y>
           </point>
         </position>
         <orientation>
-          <exact>0.3163</exact>
+          <exact>0.1676</exact>
         </orientation>
         <velocity>
-          <exact>1.4493</exact>
+          <exact>0.9524</exact>
         </velocity>
       </state>
       <state>
@@ -6213,15 +5584,15 @@
         </time>
         <position>
           <point>
-            <x>6.3920</x>
-            <y>1.4320</y>
+            <x>-13.0955</x>
+            <y>-0.6943</y>
           </point>
         </position>
         <orientation>
-          <exact>0.3420</exact>
+          <exact>0.0342</exact>
         </orientation>
         <velocity>
-          <exact>1.4581</exact>
+          <exact>0.9276</exact>
         </velocity>
       </state>
       <state>
@@ -6230,15 +5601,15 @@
         </time>
         <position>
           <point>
-            <x>6.5296</x>
-            <y>1.4791</y>
+            <x>-13.0035</x>
+            <y>-0.6988</y>
           </point>
         </position>
         <orientation>
-          <exact>0.2732</exact>
+          <exact>-0.1359</exact>
         </orientation>
         <velocity>
-          <exact>1.4368</exact>
+          <exact>0.9652</exact>
         </velocity>
       </state>
       <state>
@@ -6247,15 +5618,15 @@
         </time>
         <position>
           <point>
-            <x>6.6687</x>
-            <y>1.5095</y>
+            <x>-12.9042</x>
+            <y>-0.7205</y>
           </point>
         </position>
         <orientation>
-          <exact>0.1323</exact>
+          <exact>-0.2807</exact>
         </orientation>
         <velocity>
-          <exact>1.4153</exact>
+          <exact>0.9834</exact>
         </velocity>
       </state>
       <state>
@@ -6264,15 +5635,15 @@
         </time>
         <position>
           <point>
-            <x>6.8101</x>
-            <y>1.5165</y>
+            <x>-12.8145</x>
+            <y>-0.7533</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0240</exact>
+          <exact>-0.3808</exact>
         </orientation>
         <velocity>
-          <exact>1.4247</exact>
+          <exact>0.9638</exact>
         </velocity>
       </state>
       <state>
@@ -6281,15 +5652,15 @@
         </time>
         <position>
           <point>
-            <x>6.9536</x>
-            <y>1.5026</y>
+            <x>-12.7252</x>
+            <y>-0.7921</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1296</exact>
+          <exact>-0.3953</exact>
         </orientation>
         <velocity>
-          <exact>1.4514</exact>
+          <exact>0.9682</exact>
         </velocity>
       </state>
       <state>
@@ -6298,15 +5669,15 @@
         </time>
         <position>
           <point>
-            <x>7.0980</x>
-            <y>1.4789</y>
+            <x>-12.6358</x>
+            <y>-0.8279</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1464</exact>
+          <exact>-0.3254</exact>
         </orientation>
         <velocity>
-          <exact>1.4572</exact>
+          <exact>0.9488</exact>
         </velocity>
       </state>
       <state>
@@ -6315,15 +5686,15 @@
         </time>
         <position>
           <point>
-            <x>7.2419</x>
-            <y>1.4601</y>
+            <x>-12.5454</x>
+            <y>-0.8528</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0694</exact>
+          <exact>-0.1838</exact>
         </orientation>
         <velocity>
-          <exact>1.4341</exact>
+          <exact>0.9252</exact>
         </velocity>
       </state>
       <state>
@@ -6332,15 +5703,15 @@
         </time>
         <position>
           <point>
-            <x>7.3841</x>
-            <y>1.4590</y>
+            <x>-12.4538</x>
+            <y>-0.8618</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0757</exact>
+          <exact>-0.0083</exact>
         </orientation>
         <velocity>
-          <exact>1.4147</exact>
+          <exact>0.9224</exact>
         </velocity>
       </state>
       <state>
@@ -6349,15 +5720,15 @@
         </time>
         <position>
           <point>
-            <x>7.5241</x>
-            <y>1.4815</y>
+            <x>-12.3609</x>
+            <y>-0.8543</y>
           </point>
         </position>
         <orientation>
-          <exact>0.2298</exact>
+          <exact>0.1441</exact>
         </orientation>
         <velocity>
-          <exact>1.4271</exact>
+          <exact>0.9434</exact>
         </velocity>
       </state>
       <state>
@@ -6366,15 +5737,15 @@
         </time>
         <position>
           <point>
-            <x>7.6620</x>
-            <y>1.5241</y>
+            <x>-12.2671</x>
+            <y>-0.8347</y>
           </point>
         </position>
         <orientation>
-          <exact>0.3282</exact>
+          <exact>0.2304</exact>
         </orientation>
         <velocity>
-          <exact>1.4532</exact>
+          <exact>0.9659</exact>
         </velocity>
       </state>
       <state>
@@ -6383,15 +5754,15 @@
         </time>
         <position>
           <point>
-            <x>7.7992</x>
-            <y>1.5752</y>
+            <x>-12.1729</x>
+            <y>-0.8102</y>
           </point>
         </position>
         <orientation>
-          <exact>0.3362</exact>
+          <exact>0.2332</exact>
         </orientation>
         <velocity>
-          <exact>1.4560</exact>
+          <exact>0.9668</exact>
         </velocity>
       </state>
       <state>
@@ -6400,15 +5771,15 @@
         </time>
         <position>
           <point>
-            <x>7.9370</x>
-            <y>1.6201</y>
+            <x>-12.0790</x>
+            <y>-0.7899</y>
           </point>
         </position>
         <orientation>
-          <exact>0.2512</exact>
+          <exact>0.1524</exact>
         </orientation>
         <velocity>
-          <exact>1.4315</exact>
+          <exact>0.9452</exact>
         </velocity>
       </state>
       <state>
@@ -6417,15 +5788,15 @@
         </time>
         <position>
           <point>
-            <x>8.0765</x>
-            <y>1.6464</y>
+            <x>-11.9860</x>
+            <y>-0.7815</y>
           </point>
         </position>
         <orientation>
-          <exact>0.1023</exact>
+          <exact>0.0028</exact>
         </orientation>
         <velocity>
-          <exact>1.4144</exact>
+          <exact>0.9668</exact>
         </velocity>
       </state>
       <state>
@@ -6434,15 +5805,15 @@
         </time>
         <position>
           <point>
-            <x>8.2184</x>
-            <y>1.6490</y>
+            <x>-11.8856</x>
+            <y>-0.7894</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0490</exact>
+          <exact>-0.1579</exact>
         </orientation>
         <velocity>
-          <exact>1.4295</exact>
+          <exact>0.9678</exact>
         </velocity>
       </state>
       <state>
@@ -6451,15 +5822,15 @@
         </time>
         <position>
           <point>
-            <x>8.3621</x>
-            <y>1.6324</y>
+            <x>-11.7948</x>
+            <y>-0.8120</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1399</exact>
+          <exact>-0.3033</exact>
         </orientation>
         <velocity>
-          <exact>1.4549</exact>
+          <exact>0.9471</exact>
         </velocity>
       </state>
       <state>
@@ -6468,15 +5839,15 @@
         </time>
         <position>
           <point>
-            <x>8.5065</x>
-            <y>1.6084</y>
+            <x>-11.7048</x>
+            <y>-0.8460</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1389</exact>
+          <exact>-0.3786</exact>
         </orientation>
         <velocity>
-          <exact>1.4546</exact>
+          <exact>0.9676</exact>
         </velocity>
       </state>
       <state>
@@ -6485,15 +5856,15 @@
         </time>
         <position>
           <point>
-            <x>8.6502</x>
-            <y>1.5921</y>
+            <x>-11.6150</x>
+            <y>-0.8835</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0463</exact>
+          <exact>-0.3698</exact>
         </orientation>
         <velocity>
-          <exact>1.4290</exact>
+          <exact>0.9649</exact>
         </velocity>
       </state>
       <state>
@@ -6502,15 +5873,15 @@
         </time>
         <position>
           <point>
-            <x>8.7920</x>
-            <y>1.5952</y>
+            <x>-11.5249</x>
+            <y>-0.9157</y>
           </point>
         </position>
         <orientation>
-          <exact>0.1057</exact>
+          <exact>-0.2783</exact>
         </orientation>
         <velocity>
-          <exact>1.4145</exact>
+          <exact>0.9416</exact>
         </velocity>
       </state>
       <state>
@@ -6519,15 +5890,15 @@
         </time>
         <position>
           <point>
-            <x>8.9315</x>
-            <y>1.6220</y>
+            <x>-11.4339</x>
+            <y>-0.9353</y>
           </point>
         </position>
         <orientation>
-          <exact>0.2538</exact>
+          <exact>-0.1224</exact>
         </orientation>
         <velocity>
-          <exact>1.4321</exact>
+          <exact>0.9217</exact>
         </velocity>
       </state>
       <state>
@@ -6536,15 +5907,15 @@
         </time>
         <position>
           <point>
-            <x>9.0692</x>
-            <y>1.6671</y>
+            <x>-11.3419</x>
+            <y>-0.9383</y>
           </point>
         </position>
         <orientation>
-          <exact>0.3370</exact>
+          <exact>0.0524</exact>
         </orientation>
         <velocity>
-          <exact>1.4563</exact>
+          <exact>0.9264</exact>
         </velocity>
       </state>
       <state>
@@ -6553,15 +5924,15 @@
         </time>
         <position>
           <point>
-            <x>9.2064</x>
-            <y>1.7183</y>
+            <x>-11.2489</x>
+            <y>-0.9256</y>
           </point>
         </position>
         <orientation>
-          <exact>0.3270</exact>
+          <exact>0.1900</exact>
         </orientation>
         <velocity>
-          <exact>1.4528</exact>
+          <exact>0.9506</exact>
         </velocity>
       </state>
       <state>
@@ -6570,15 +5941,15 @@
         </time>
         <position>
           <point>
-            <x>9.3444</x>
-            <y>1.7605</y>
+            <x>-11.1552</x>
+            <y>-0.9024</y>
           </point>
         </position>
         <orientation>
-          <exact>0.2270</exact>
+          <exact>0.2542</exact>
         </orientation>
         <velocity>
-          <exact>1.4265</exact>
+          <exact>0.9688</exact>
         </velocity>
       </state>
       <state>
@@ -6587,15 +5958,15 @@
         </time>
         <position>
           <point>
-            <x>9.4844</x>
-            <y>1.7825</y>
+            <x>-11.0614</x>
+            <y>-0.8768</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0723</exact>
+          <exact>0.2338</exact>
         </orientation>
         <velocity>
-          <exact>1.4148</exact>
+          <exact>0.9625</exact>
         </velocity>
       </state>
       <state>
@@ -6604,15 +5975,15 @@
         </time>
         <position>
           <point>
-            <x>9.6267</x>
-            <y>1.7810</y>
+            <x>-10.9679</x>
+            <y>-0.8577</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0719</exact>
+          <exact>0.1279</exact>
         </orientation>
         <velocity>
-          <exact>1.4347</exact>
+          <exact>0.9814</exact>
         </velocity>
       </state>
       <state>
@@ -6621,15 +5992,15 @@
         </time>
         <position>
           <point>
-            <x>9.7706</x>
-            <y>1.7619</y>
+            <x>-10.8667</x>
+            <y>-0.8518</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1471</exact>
+          <exact>-0.0195</exact>
         </orientation>
         <velocity>
-          <exact>1.4574</exact>
+          <exact>0.9647</exact>
         </velocity>
       </state>
       <state>
@@ -6638,15 +6009,15 @@
         </time>
         <position>
           <point>
-            <x>9.9150</x>
-            <y>1.7382</y>
+            <x>-10.7750</x>
+            <y>-0.8615</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1282</exact>
+          <exact>-0.1880</exact>
         </orientation>
         <velocity>
-          <exact>1.4509</exact>
+          <exact>0.9290</exact>
         </velocity>
       </state>
       <state>
@@ -6655,15 +6026,15 @@
         </time>
         <position>
           <point>
-            <x>10.0584</x>
-            <y>1.7248</y>
+            <x>-10.6841</x>
+            <y>-0.8865</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0210</exact>
+          <exact>-0.3171</exact>
         </orientation>
         <velocity>
-          <exact>1.4242</exact>
+          <exact>0.9541</exact>
         </velocity>
       </state>
       <state>
@@ -6672,15 +6043,15 @@
         </time>
         <position>
           <point>
-            <x>10.1998</x>
-            <y>1.7322</y>
+            <x>-10.5937</x>
+            <y>-0.9210</y>
           </point>
         </position>
         <orientation>
-          <exact>0.1356</exact>
+          <exact>-0.3701</exact>
         </orientation>
         <velocity>
-          <exact>1.4155</exact>
+          <exact>0.9695</exact>
         </velocity>
       </state>
       <state>
@@ -6689,15 +6060,15 @@
         </time>
         <position>
           <point>
-            <x>10.3389</x>
-            <y>1.7631</y>
+            <x>-10.5034</x>
+            <y>-0.9567</y>
           </point>
         </position>
         <orientation>
-          <exact>0.2755</exact>
+          <exact>-0.3381</exact>
         </orientation>
         <velocity>
-          <exact>1.4374</exact>
+          <exact>0.9598</exact>
         </velocity>
       </state>
       <state>
@@ -6706,15 +6077,15 @@
         </time>
         <position>
           <point>
-            <x>10.4764</x>
-            <y>1.8104</y>
+            <x>-10.4126</x>
+            <y>-0.9847</y>
           </point>
         </position>
         <orientation>
-          <exact>0.3425</exact>
+          <exact>-0.2262</exact>
         </orientation>
         <velocity>
-          <exact>1.4583</exact>
+          <exact>0.9347</exact>
         </velocity>
       </state>
       <state>
@@ -6723,15 +6094,15 @@
         </time>
         <position>
           <point>
-            <x>10.6136</x>
-            <y>1.8610</y>
+            <x>-10.3212</x>
+            <y>-0.9986</y>
           </point>
         </position>
         <orientation>
-          <exact>0.3147</exact>
+          <exact>-0.0596</exact>
         </orientation>
         <velocity>
-          <exact>1.4488</exact>
+          <exact>0.9201</exact>
         </velocity>
       </state>
       <state>
@@ -6740,15 +6111,15 @@
         </time>
         <position>
           <point>
-            <x>10.7520</x>
-            <y>1.9002</y>
+            <x>-10.2289</x>
+            <y>-0.9957</y>
           </point>
         </position>
         <orientation>
-          <exact>0.2007</exact>
+          <exact>0.1102</exact>
         </orientation>
         <velocity>
-          <exact>1.4221</exact>
+          <exact>0.9320</exact>
         </velocity>
       </state>
       <state>
@@ -6757,15 +6128,15 @@
         </time>
         <position>
           <point>
-            <x>10.8924</x>
-            <y>1.9178</y>
+            <x>-10.1359</x>
+            <y>-0.9781</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0426</exact>
+          <exact>0.2302</exact>
         </orientation>
         <velocity>
-          <exact>1.4164</exact>
+          <exact>0.9573</exact>
         </velocity>
       </state>
       <state>
@@ -6774,15 +6145,15 @@
         </time>
         <position>
           <point>
-            <x>11.0350</x>
-            <y>1.9122</y>
+            <x>-10.0425</x>
+            <y>-0.9520</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0923</exact>
+          <exact>0.2718</exact>
         </orientation>
         <velocity>
-          <exact>1.4400</exact>
+          <exact>0.9697</exact>
         </velocity>
       </state>
       <state>
@@ -6791,15 +6162,15 @@
         </time>
         <position>
           <point>
-            <x>11.1791</x>
-            <y>1.8912</y>
+            <x>-9.9491</x>
+            <y>-0.9260</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1509</exact>
+          <exact>0.2221</exact>
         </orientation>
         <velocity>
-          <exact>1.4588</exact>
+          <exact>1.0006</exact>
         </velocity>
       </state>
       <state>
@@ -6808,15 +6179,15 @@
         </time>
         <position>
           <point>
-            <x>11.3235</x>
-            <y>1.8684</y>
+            <x>-9.8473</x>
+            <y>-0.9079</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1143</exact>
+          <exact>0.1128</exact>
         </orientation>
         <velocity>
-          <exact>1.4465</exact>
+          <exact>0.9762</exact>
         </velocity>
       </state>
       <state>
@@ -6825,15 +6196,15 @@
         </time>
         <position>
           <point>
-            <x>11.4666</x>
-            <y>1.8582</y>
+            <x>-9.7551</x>
+            <y>-0.9040</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0060</exact>
+          <exact>-0.0490</exact>
         </orientation>
         <velocity>
-          <exact>1.4202</exact>
+          <exact>0.9202</exact>
         </velocity>
       </state>
       <state>
@@ -6842,15 +6213,15 @@
         </time>
         <position>
           <point>
-            <x>11.6075</x>
-            <y>1.8701</y>
+            <x>-9.6635</x>
+            <y>-0.9169</y>
           </point>
         </position>
         <orientation>
-          <exact>0.1649</exact>
+          <exact>-0.2148</exact>
         </orientation>
         <velocity>
-          <exact>1.4177</exact>
+          <exact>0.9352</exact>
         </velocity>
       </state>
       <state>
@@ -6859,15 +6230,15 @@
         </time>
         <position>
           <point>
-            <x>11.7463</x>
-            <y>1.9047</y>
+            <x>-9.5723</x>
+            <y>-0.9439</y>
           </point>
         </position>
         <orientation>
-          <exact>0.2945</exact>
+          <exact>-0.3252</exact>
         </orientation>
         <velocity>
-          <exact>1.4426</exact>
+          <exact>0.9603</exact>
         </velocity>
       </state>
       <state>
@@ -6876,15 +6247,15 @@
         </time>
         <position>
           <point>
-            <x>11.8836</x>
-            <y>1.9539</y>
+            <x>-9.4815</x>
+            <y>-0.9783</y>
           </point>
         </position>
         <orientation>
-          <exact>0.3446</exact>
+          <exact>-0.3553</exact>
         </orientation>
         <velocity>
-          <exact>1.4591</exact>
+          <exact>0.9694</exact>
         </velocity>
       </state>
       <state>
@@ -6893,15 +6264,15 @@
         </time>
         <position>
           <point>
-            <x>12.0209</x>
-            <y>2.0034</y>
+            <x>-9.3905</x>
+            <y>-1.0114</y>
           </point>
         </position>
         <orientation>
-          <exact>0.2994</exact>
+          <exact>-0.3004</exact>
         </orientation>
         <velocity>
-          <exact>1.4440</exact>
+          <exact>0.9535</exact>
         </velocity>
       </state>
       <state>
@@ -6910,15 +6281,15 @@
         </time>
         <position>
           <point>
-            <x>12.1596</x>
-            <y>2.0390</y>
+            <x>-9.2993</x>
+            <y>-1.0347</y>
           </point>
         </position>
         <orientation>
-          <exact>0.1729</exact>
+          <exact>-0.1698</exact>
         </orientation>
         <velocity>
-          <exact>1.4185</exact>
+          <exact>0.9285</exact>
         </velocity>
       </state>
       <state>
@@ -6927,15 +6298,15 @@
         </time>
         <position>
           <point>
-            <x>12.3004</x>
-            <y>2.0522</y>
+            <x>-9.2075</x>
+            <y>-1.0428</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0138</exact>
+          <exact>0.0034</exact>
         </orientation>
         <velocity>
-          <exact>1.4192</exact>
+          <exact>0.9208</exact>
         </velocity>
       </state>
       <state>
@@ -6944,15 +6315,15 @@
         </time>
         <position>
           <point>
-            <x>12.4434</x>
-            <y>2.0430</y>
+            <x>-9.1151</x>
+            <y>-1.0341</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1099</exact>
+          <exact>0.1642</exact>
         </orientation>
         <velocity>
-          <exact>1.4451</exact>
+          <exact>0.9387</exact>
         </velocity>
       </state>
       <state>
@@ -6961,15 +6332,15 @@
         </time>
         <position>
           <point>
-            <x>12.5877</x>
-            <y>2.0205</y>
+            <x>-9.0223</x>
+            <y>-1.0121</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1514</exact>
+          <exact>0.2515</exact>
         </orientation>
         <velocity>
-          <exact>1.4590</exact>
+          <exact>1.0082</exact>
         </velocity>
       </state>
       <state>
@@ -6978,15 +6349,15 @@
         </time>
         <position>
           <point>
-            <x>12.7319</x>
-            <y>1.9990</y>
+            <x>-8.9198</x>
+            <y>-0.9839</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0975</exact>
+          <exact>0.2762</exact>
         </orientation>
         <velocity>
-          <exact>1.4415</exact>
+          <exact>1.0136</exact>
         </velocity>
       </state>
       <state>
@@ -6995,15 +6366,15 @@
         </time>
         <position>
           <point>
-            <x>12.8746</x>
-            <y>1.9924</y>
+            <x>-8.8272</x>
+            <y>-0.9568</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0345</exact>
+          <exact>0.2314</exact>
         </orientation>
         <velocity>
-          <exact>1.4171</exact>
+          <exact>0.9500</exact>
         </velocity>
       </state>
       <state>
@@ -7012,15 +6383,15 @@
         </time>
         <position>
           <point>
-            <x>13.0151</x>
-            <y>2.0087</y>
+            <x>-8.7349</x>
+            <y>-0.9403</y>
           </point>
         </position>
         <orientation>
-          <exact>0.1931</exact>
+          <exact>0.0924</exact>
         </orientation>
         <velocity>
-          <exact>1.4210</exact>
+          <exact>0.9260</exact>
         </velocity>
       </state>
       <state>
@@ -7029,15 +6400,15 @@
         </time>
         <position>
           <point>
-            <x>13.1535</x>
-            <y>2.0469</y>
+            <x>-8.6428</x>
+            <y>-0.9397</y>
           </point>
         </position>
         <orientation>
-          <exact>0.3108</exact>
+          <exact>-0.0826</exact>
         </orientation>
         <velocity>
-          <exact>1.4475</exact>
+          <exact>0.9219</exact>
         </velocity>
       </state>
       <state>
@@ -7046,15 +6417,15 @@
         </time>
         <position>
           <point>
-            <x>13.2908</x>
-            <y>2.0973</y>
+            <x>-8.5511</x>
+            <y>-0.9555</y>
           </point>
         </position>
         <orientation>
-          <exact>0.3434</exact>
+          <exact>-0.2373</exact>
         </orientation>
         <velocity>
-          <exact>1.4586</exact>
+          <exact>0.9422</exact>
         </velocity>
       </state>
       <state>
@@ -7063,15 +6434,15 @@
         </time>
         <position>
           <point>
-            <x>13.4282</x>
-            <y>2.1452</y>
+            <x>-8.4596</x>
+            <y>-0.9840</y>
           </point>
         </position>
         <orientation>
-          <exact>0.2811</exact>
+          <exact>-0.3272</exact>
         </orientation>
         <velocity>
-          <exact>1.4388</exact>
+          <exact>0.9652</exact>
         </velocity>
       </state>
       <state>
@@ -7080,15 +6451,15 @@
         </time>
         <position>
           <point>
-            <x>13.5673</x>
-            <y>2.1771</y>
+            <x>-8.3683</x>
+            <y>-1.0176</y>
           </point>
         </position>
         <orientation>
-          <exact>0.1439</exact>
+          <exact>-0.3340</exact>
         </orientation>
         <velocity>
-          <exact>1.4160</exact>
+          <exact>0.9673</exact>
         </velocity>
       </state>
       <state>
@@ -7097,15 +6468,15 @@
         </time>
         <position>
           <point>
-            <x>13.7085</x>
-            <y>2.1858</y>
+            <x>-8.2769</x>
+            <y>-1.0474</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0136</exact>
+          <exact>-0.2568</exact>
         </orientation>
         <velocity>
-          <exact>1.4230</exact>
+          <exact>0.9465</exact>
         </velocity>
       </state>
       <state>
@@ -7114,15 +6485,15 @@
         </time>
         <position>
           <point>
-            <x>13.8518</x>
-            <y>2.1732</y>
+            <x>-8.1852</x>
+            <y>-1.0657</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1246</exact>
+          <exact>-0.1102</exact>
         </orientation>
         <velocity>
-          <exact>1.4497</exact>
+          <exact>0.9238</exact>
         </velocity>
       </state>
       <state>
@@ -7131,15 +6502,15 @@
         </time>
         <position>
           <point>
-            <x>13.9962</x>
-            <y>2.1497</y>
+            <x>-8.0932</x>
+            <y>-1.0677</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1485</exact>
+          <exact>0.0655</exact>
         </orientation>
         <velocity>
-          <exact>1.4580</exact>
+          <exact>0.9235</exact>
         </velocity>
       </state>
       <state>
@@ -7148,15 +6519,15 @@
         </time>
         <position>
           <point>
-            <x>14.1402</x>
-            <y>2.1301</y>
+            <x>-8.0009</x>
+            <y>-1.0536</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0778</exact>
+          <exact>0.2044</exact>
         </orientation>
         <velocity>
-          <exact>1.4362</exact>
+          <exact>0.9938</exact>
         </velocity>
       </state>
       <state>
@@ -7165,15 +6536,15 @@
         </time>
         <position>
           <point>
-            <x>14.2826</x>
-            <y>2.1274</y>
+            <x>-7.8986</x>
+            <y>-1.0274</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0639</exact>
+          <exact>0.2870</exact>
         </orientation>
         <velocity>
-          <exact>1.4151</exact>
+          <exact>1.0140</exact>
         </velocity>
       </state>
       <state>
@@ -7182,15 +6553,15 @@
         </time>
         <position>
           <point>
-            <x>14.4227</x>
-            <y>2.1482</y>
+            <x>-7.8064</x>
+            <y>-0.9961</y>
           </point>
         </position>
         <orientation>
-          <exact>0.2199</exact>
+          <exact>0.3023</exact>
         </orientation>
         <velocity>
-          <exact>1.4252</exact>
+          <exact>0.9656</exact>
         </velocity>
       </state>
       <state>
@@ -7199,15 +6570,15 @@
         </time>
         <position>
           <point>
-            <x>14.5608</x>
-            <y>2.1896</y>
+            <x>-7.7142</x>
+            <y>-0.9699</y>
           </point>
         </position>
         <orientation>
-          <exact>0.3239</exact>
+          <exact>0.2143</exact>
         </orientation>
         <velocity>
-          <exact>1.4518</exact>
+          <exact>0.9428</exact>
         </velocity>
       </state>
       <state>
@@ -7216,15 +6587,15 @@
         </time>
         <position>
           <point>
-            <x>14.6980</x>
-            <y>2.2406</y>
+            <x>-7.6221</x>
+            <y>-0.9560</y>
           </point>
         </position>
         <orientation>
-          <exact>0.3389</exact>
+          <exact>0.0607</exact>
         </orientation>
         <velocity>
-          <exact>1.4570</exact>
+          <exact>0.9221</exact>
         </velocity>
       </state>
       <state>
@@ -7233,15 +6604,15 @@
         </time>
         <position>
           <point>
-            <x>14.8356</x>
-            <y>2.2865</y>
+            <x>-7.5301</x>
+            <y>-0.9587</y>
           </point>
         </position>
         <orientation>
-          <exact>0.2601</exact>
+          <exact>-0.1145</exact>
         </orientation>
         <velocity>
-          <exact>1.4335</exact>
+          <exact>0.9256</exact>
         </velocity>
       </state>
       <state>
@@ -7250,15 +6621,15 @@
         </time>
         <position>
           <point>
-            <x>14.9750</x>
-            <y>2.3144</y>
+            <x>-7.4382</x>
+            <y>-0.9772</y>
           </point>
         </position>
         <orientation>
-          <exact>0.1141</exact>
+          <exact>-0.2548</exact>
         </orientation>
         <velocity>
-          <exact>1.4146</exact>
+          <exact>0.9494</exact>
         </velocity>
       </state>
       <state>
@@ -7267,15 +6638,15 @@
         </time>
         <position>
           <point>
-            <x>15.1167</x>
-            <y>2.3187</y>
+            <x>-7.3464</x>
+            <y>-1.0065</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0395</exact>
+          <exact>-0.3229</exact>
         </orientation>
         <velocity>
-          <exact>1.4276</exact>
+          <exact>0.9684</exact>
         </velocity>
       </state>
       <state>
@@ -7284,15 +6655,15 @@
         </time>
         <position>
           <point>
-            <x>15.2603</x>
-            <y>2.3031</y>
+            <x>-7.2545</x>
+            <y>-1.0387</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1363</exact>
+          <exact>-0.3065</exact>
         </orientation>
         <velocity>
-          <exact>1.4536</exact>
+          <exact>0.9634</exact>
         </velocity>
       </state>
       <state>
@@ -7301,15 +6672,15 @@
         </time>
         <position>
           <point>
-            <x>15.4047</x>
-            <y>2.2792</y>
+            <x>-7.1627</x>
+            <y>-1.0647</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1423</exact>
+          <exact>-0.2080</exact>
         </orientation>
         <velocity>
-          <exact>1.4557</exact>
+          <exact>0.9393</exact>
         </velocity>
       </state>
       <state>
@@ -7318,15 +6689,15 @@
         </time>
         <position>
           <point>
-            <x>15.5485</x>
-            <y>2.2618</y>
+            <x>-7.0707</x>
+            <y>-1.0775</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0556</exact>
+          <exact>-0.0482</exact>
         </orientation>
         <velocity>
-          <exact>1.4309</exact>
+          <exact>0.9209</exact>
         </velocity>
       </state>
       <state>
@@ -7335,15 +6706,15 @@
         </time>
         <position>
           <point>
-            <x>15.6905</x>
-            <y>2.2632</y>
+            <x>-6.9787</x>
+            <y>-1.0736</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0939</exact>
+          <exact>0.1226</exact>
         </orientation>
         <velocity>
-          <exact>1.4144</exact>
+          <exact>0.9784</exact>
         </velocity>
       </state>
       <state>
@@ -7352,15 +6723,15 @@
         </time>
         <position>
           <point>
-            <x>15.8302</x>
-            <y>2.2883</y>
+            <x>-6.8765</x>
+            <y>-1.0535</y>
           </point>
         </position>
         <orientation>
-          <exact>0.2447</exact>
+          <exact>0.2552</exact>
         </orientation>
         <velocity>
-          <exact>1.4301</exact>
+          <exact>1.0020</exact>
         </velocity>
       </state>
       <state>
@@ -7369,15 +6740,15 @@
         </time>
         <position>
           <point>
-            <x>15.9680</x>
-            <y>2.3326</y>
+            <x>-6.7847</x>
+            <y>-1.0230</y>
           </point>
         </position>
         <orientation>
-          <exact>0.3340</exact>
+          <exact>0.3289</exact>
         </orientation>
         <velocity>
-          <exact>1.4552</exact>
+          <exact>0.9693</exact>
         </velocity>
       </state>
       <state>
@@ -7386,15 +6757,15 @@
         </time>
         <position>
           <point>
-            <x>16.1051</x>
-            <y>2.3838</y>
+            <x>-6.6930</x>
+            <y>-0.9909</y>
           </point>
         </position>
         <orientation>
-          <exact>0.3310</exact>
+          <exact>0.3009</exact>
         </orientation>
         <velocity>
-          <exact>1.4542</exact>
+          <exact>0.9608</exact>
         </velocity>
       </state>
       <state>
@@ -7403,15 +6774,15 @@
         </time>
         <position>
           <point>
-            <x>16.2431</x>
-            <y>2.4271</y>
+            <x>-6.6012</x>
+            <y>-0.9660</y>
           </point>
         </position>
         <orientation>
-          <exact>0.2367</exact>
+          <exact>0.1923</exact>
         </orientation>
         <velocity>
-          <exact>1.4284</exact>
+          <exact>0.9358</exact>
         </velocity>
       </state>
       <state>
@@ -7420,15 +6791,15 @@
         </time>
         <position>
           <point>
-            <x>16.3829</x>
-            <y>2.4508</y>
+            <x>-6.5093</x>
+            <y>-0.9551</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0840</exact>
+          <exact>0.0272</exact>
         </orientation>
         <velocity>
-          <exact>1.4145</exact>
+          <exact>0.9203</exact>
         </velocity>
       </state>
       <state>
@@ -7437,15 +6808,15 @@
         </time>
         <position>
           <point>
-            <x>16.5250</x>
-            <y>2.4509</y>
+            <x>-6.4172</x>
+            <y>-0.9610</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0632</exact>
+          <exact>-0.1437</exact>
         </orientation>
         <velocity>
-          <exact>1.4326</exact>
+          <exact>0.9309</exact>
         </velocity>
       </state>
       <state>
@@ -7454,15 +6825,15 @@
         </time>
         <position>
           <point>
-            <x>16.6688</x>
-            <y>2.4327</y>
+            <x>-6.3250</x>
+            <y>-0.9818</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1447</exact>
+          <exact>-0.2668</exact>
         </orientation>
         <velocity>
-          <exact>1.4566</exact>
+          <exact>0.9562</exact>
         </velocity>
       </state>
       <state>
@@ -7471,15 +6842,15 @@
         </time>
         <position>
           <point>
-            <x>16.8133</x>
-            <y>2.4088</y>
+            <x>-6.2327</x>
+            <y>-1.0114</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1328</exact>
+          <exact>-0.3123</exact>
         </orientation>
         <velocity>
-          <exact>1.4524</exact>
+          <exact>0.9697</exact>
         </velocity>
       </state>
       <state>
@@ -7488,15 +6859,15 @@
         </time>
         <position>
           <point>
-            <x>16.9568</x>
-            <y>2.3942</y>
+            <x>-6.1405</x>
+            <y>-1.0414</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0312</exact>
+          <exact>-0.2727</exact>
         </orientation>
         <velocity>
-          <exact>1.4260</exact>
+          <exact>0.9579</exact>
         </velocity>
       </state>
       <state>
@@ -7505,15 +6876,15 @@
         </time>
         <position>
           <point>
-            <x>17.0983</x>
-            <y>2.3999</y>
+            <x>-6.0482</x>
+            <y>-1.0630</y>
           </point>
         </position>
         <orientation>
-          <exact>0.1240</exact>
+          <exact>-0.1544</exact>
         </orientation>
         <velocity>
-          <exact>1.4149</exact>
+          <exact>0.9325</exact>
         </velocity>
       </state>
       <state>
@@ -7522,15 +6893,15 @@
         </time>
         <position>
           <point>
-            <x>17.2376</x>
-            <y>2.4292</y>
+            <x>-5.9562</x>
+            <y>-1.0701</y>
           </point>
         </position>
         <orientation>
-          <exact>0.2673</exact>
+          <exact>0.0200</exact>
         </orientation>
         <velocity>
-          <exact>1.4353</exact>
+          <exact>0.9715</exact>
         </velocity>
       </state>
       <state>
@@ -7539,15 +6910,15 @@
         </time>
         <position>
           <point>
-            <x>17.3752</x>
-            <y>2.4758</y>
+            <x>-5.8540</x>
+            <y>-1.0591</y>
           </point>
         </position>
         <orientation>
-          <exact>0.3407</exact>
+          <exact>0.1855</exact>
         </orientation>
         <velocity>
-          <exact>1.4577</exact>
+          <exact>0.9851</exact>
         </velocity>
       </state>
       <state>
@@ -7556,15 +6927,15 @@
         </time>
         <position>
           <point>
-            <x>17.5124</x>
-            <y>2.5266</y>
+            <x>-5.7625</x>
+            <y>-1.0337</y>
           </point>
         </position>
         <orientation>
-          <exact>0.3199</exact>
+          <exact>0.3104</exact>
         </orientation>
         <velocity>
-          <exact>1.4505</exact>
+          <exact>0.9593</exact>
         </velocity>
       </state>
       <state>
@@ -7573,15 +6944,15 @@
         </time>
         <position>
           <point>
-            <x>17.6506</x>
-            <y>2.5670</y>
+            <x>-5.6713</x>
+            <y>-1.0005</y>
           </point>
         </position>
         <orientation>
-          <exact>0.2112</exact>
+          <exact>0.3444</exact>
         </orientation>
         <velocity>
-          <exact>1.4238</exact>
+          <exact>0.9696</exact>
         </velocity>
       </state>
       <state>
@@ -7590,15 +6961,15 @@
         </time>
         <position>
           <point>
-            <x>17.7908</x>
-            <y>2.5864</y>
+            <x>-5.5800</x>
+            <y>-0.9683</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0542</exact>
+          <exact>0.2933</exact>
         </orientation>
         <velocity>
-          <exact>1.4157</exact>
+          <exact>0.9547</exact>
         </velocity>
       </state>
       <state>
@@ -7607,15 +6978,15 @@
         </time>
         <position>
           <point>
-            <x>17.9333</x>
-            <y>2.5824</y>
+            <x>-5.4885</x>
+            <y>-0.9453</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0846</exact>
+          <exact>0.1658</exact>
         </orientation>
         <velocity>
-          <exact>1.4379</exact>
+          <exact>0.9295</exact>
         </velocity>
       </state>
       <state>
@@ -7624,15 +6995,15 @@
         </time>
         <position>
           <point>
-            <x>18.0774</x>
-            <y>2.5620</y>
+            <x>-5.3966</x>
+            <y>-0.9376</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1498</exact>
+          <exact>-0.0066</exact>
         </orientation>
         <velocity>
-          <exact>1.4584</exact>
+          <exact>0.9205</exact>
         </velocity>
       </state>
       <state>
@@ -7641,15 +7012,15 @@
         </time>
         <position>
           <point>
-            <x>18.2217</x>
-            <y>2.5388</y>
+            <x>-5.3044</x>
+            <y>-0.9465</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1201</exact>
+          <exact>-0.1692</exact>
         </orientation>
         <velocity>
-          <exact>1.4483</exact>
+          <exact>0.9375</exact>
         </velocity>
       </state>
       <state>
@@ -7658,15 +7029,15 @@
         </time>
         <position>
           <point>
-            <x>18.3649</x>
-            <y>2.5273</y>
+            <x>-5.2118</x>
+            <y>-0.9691</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0047</exact>
+          <exact>-0.2729</exact>
         </orientation>
         <velocity>
-          <exact>1.4217</exact>
+          <exact>0.9621</exact>
         </velocity>
       </state>
       <state>
@@ -7675,15 +7046,15 @@
         </time>
         <position>
           <point>
-            <x>18.5061</x>
-            <y>2.5375</y>
+            <x>-5.1191</x>
+            <y>-0.9984</y>
           </point>
         </position>
         <orientation>
-          <exact>0.1535</exact>
+          <exact>-0.2954</exact>
         </orientation>
         <velocity>
-          <exact>1.4167</exact>
+          <exact>0.9690</exact>
         </velocity>
       </state>
       <state>
@@ -7692,15 +7063,15 @@
         </time>
         <position>
           <point>
-            <x>18.6450</x>
-            <y>2.5707</y>
+            <x>-5.0264</x>
+            <y>-1.0256</y>
           </point>
         </position>
         <orientation>
-          <exact>0.2874</exact>
+          <exact>-0.2330</exact>
         </orientation>
         <velocity>
-          <exact>1.4406</exact>
+          <exact>0.9512</exact>
         </velocity>
       </state>
       <state>
@@ -7709,15 +7080,15 @@
         </time>
         <position>
           <point>
-            <x>18.7824</x>
-            <y>2.6192</y>
+            <x>-4.9340</x>
+            <y>-1.0424</y>
           </point>
         </position>
         <orientation>
-          <exact>0.3442</exact>
+          <exact>-0.0835</exact>
         </orientation>
         <velocity>
-          <exact>1.4589</exact>
+          <exact>0.9777</exact>
         </velocity>
       </state>
       <state>
@@ -7726,15 +7097,15 @@
         </time>
         <position>
           <point>
-            <x>18.9196</x>
-            <y>2.6691</y>
+            <x>-4.8315</x>
+            <y>-1.0419</y>
           </point>
         </position>
         <orientation>
-          <exact>0.3057</exact>
+          <exact>0.0888</exact>
         </orientation>
         <velocity>
-          <exact>1.4459</exact>
+          <exact>0.9731</exact>
         </velocity>
       </state>
       <state>
@@ -7743,15 +7114,15 @@
         </time>
         <position>
           <point>
-            <x>19.0581</x>
-            <y>2.7062</y>
+            <x>-4.7401</x>
+            <y>-1.0251</y>
           </point>
         </position>
         <orientation>
-          <exact>0.1840</exact>
+          <exact>0.2492</exact>
         </orientation>
         <velocity>
-          <exact>1.4198</exact>
+          <exact>0.9410</exact>
         </velocity>
       </state>
       <state>
@@ -7760,15 +7131,15 @@
         </time>
         <position>
           <point>
-            <x>19.1988</x>
-            <y>2.7211</y>
+            <x>-4.6491</x>
+            <y>-0.9955</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0250</exact>
+          <exact>0.3426</exact>
         </orientation>
         <velocity>
-          <exact>1.4180</exact>
+          <exact>0.9645</exact>
         </velocity>
       </state>
       <state>
@@ -7777,15 +7148,15 @@
         </time>
         <position>
           <point>
-            <x>19.3417</x>
-            <y>2.7133</y>
+            <x>-4.5584</x>
+            <y>-0.9603</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1034</exact>
+          <exact>0.3534</exact>
         </orientation>
         <velocity>
-          <exact>1.4431</exact>
+          <exact>0.9678</exact>
         </velocity>
       </state>
       <state>
@@ -7794,15 +7165,15 @@
         </time>
         <position>
           <point>
-            <x>19.4859</x>
-            <y>2.6913</y>
+            <x>-4.4675</x>
+            <y>-0.9285</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1516</exact>
+          <exact>0.2800</exact>
         </orientation>
         <velocity>
-          <exact>1.4591</exact>
+          <exact>0.9477</exact>
         </velocity>
       </state>
       <state>
@@ -7811,15 +7182,15 @@
         </time>
         <position>
           <point>
-            <x>19.6302</x>
-            <y>2.6692</y>
+            <x>-4.3762</x>
+            <y>-0.9079</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1044</exact>
+          <exact>0.1358</exact>
         </orientation>
         <velocity>
-          <exact>1.4435</exact>
+          <exact>0.9245</exact>
         </velocity>
       </state>
       <state>
@@ -7828,15 +7199,15 @@
         </time>
         <position>
           <point>
-            <x>19.7730</x>
-            <y>2.6612</y>
+            <x>-4.2843</x>
+            <y>-0.9034</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0232</exact>
+          <exact>-0.0397</exact>
         </orientation>
         <velocity>
-          <exact>1.4182</exact>
+          <exact>0.9229</exact>
         </velocity>
       </state>
       <state>
@@ -7845,15 +7216,15 @@
         </time>
         <position>
           <point>
-            <x>19.9137</x>
-            <y>2.6758</y>
+            <x>-4.1918</x>
+            <y>-0.9152</y>
           </point>
         </position>
         <orientation>
-          <exact>0.1822</exact>
+          <exact>-0.1901</exact>
         </orientation>
         <velocity>
-          <exact>1.4196</exact>
+          <exact>0.9446</exact>
         </velocity>
       </state>
       <state>
@@ -7862,15 +7233,15 @@
         </time>
         <position>
           <point>
-            <x>20.0523</x>
-            <y>2.7127</y>
+            <x>-4.0988</x>
+            <y>-0.9391</y>
           </point>
         </position>
         <orientation>
-          <exact>0.3048</exact>
+          <exact>-0.2729</exact>
         </orientation>
         <velocity>
-          <exact>1.4456</exact>
+          <exact>0.9665</exact>
         </velocity>
       </state>
       <state>
@@ -7879,15 +7250,15 @@
         </time>
         <position>
           <point>
-            <x>20.1895</x>
-            <y>2.7626</y>
+            <x>-4.0056</x>
+            <y>-0.9673</y>
           </point>
         </position>
         <orientation>
-          <exact>0.3443</exact>
+          <exact>-0.2552</exact>
         </orientation>
         <velocity>
-          <exact>1.4590</exact>
+          <exact>1.0143</exact>
         </velocity>
       </state>
       <state>
@@ -7896,15 +7267,15 @@
         </time>
         <position>
           <point>
-            <x>20.3269</x>
-            <y>2.8112</y>
+            <x>-3.9025</x>
+            <y>-0.9903</y>
           </point>
         </position>
         <orientation>
-          <exact>0.2886</exact>
+          <exact>-0.1678</exact>
         </orientation>
         <velocity>
-          <exact>1.4409</exact>
+          <exact>0.9930</exact>
         </velocity>
       </state>
       <state>
@@ -7913,15 +7284,15 @@
         </time>
         <position>
           <point>
-            <x>20.4658</x>
-            <y>2.8446</y>
+            <x>-3.8098</x>
+            <y>-1.0005</y>
           </point>
         </position>
         <orientation>
-          <exact>0.1554</exact>
+          <exact>-0.0217</exact>
         </orientation>
         <velocity>
-          <exact>1.4168</exact>
+          <exact>0.9227</exact>
         </velocity>
       </state>
       <state>
@@ -7930,15 +7301,15 @@
         </time>
         <position>
           <point>
-            <x>20.6069</x>
-            <y>2.8550</y>
+            <x>-3.7180</x>
+            <y>-0.9943</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0030</exact>
+          <exact>0.1538</exact>
         </orientation>
         <velocity>
-          <exact>1.4214</exact>
+          <exact>0.9248</exact>
         </velocity>
       </state>
       <state>
@@ -7947,15 +7318,15 @@
         </time>
         <position>
           <point>
-            <x>20.7501</x>
-            <y>2.8437</y>
+            <x>-3.6270</x>
+            <y>-0.9722</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1192</exact>
+          <exact>0.2968</exact>
         </orientation>
         <velocity>
-          <exact>1.4480</exact>
+          <exact>0.9482</exact>
         </velocity>
       </state>
       <state>
@@ -7964,15 +7335,15 @@
         </time>
         <position>
           <point>
-            <x>20.8944</x>
-            <y>2.8206</y>
+            <x>-3.5366</x>
+            <y>-0.9389</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1500</exact>
+          <exact>0.3686</exact>
         </orientation>
         <velocity>
-          <exact>1.4585</exact>
+          <exact>0.9680</exact>
         </velocity>
       </state>
       <state>
@@ -7981,15 +7352,15 @@
         </time>
         <position>
           <point>
-            <x>21.0385</x>
-            <y>2.8001</y>
+            <x>-3.4464</x>
+            <y>-0.9024</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0859</exact>
+          <exact>0.3561</exact>
         </orientation>
         <velocity>
-          <exact>1.4383</exact>
+          <exact>0.9642</exact>
         </velocity>
       </state>
       <state>
@@ -7998,15 +7369,15 @@
         </time>
         <position>
           <point>
-            <x>21.1811</x>
-            <y>2.7959</y>
+            <x>-3.3559</x>
+            <y>-0.8716</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0523</exact>
+          <exact>0.2612</exact>
         </orientation>
         <velocity>
-          <exact>1.4158</exact>
+          <exact>0.9405</exact>
         </velocity>
       </state>
       <state>
@@ -8015,15 +7386,15 @@
         </time>
         <position>
           <point>
-            <x>21.3213</x>
-            <y>2.8150</y>
+            <x>-3.2647</x>
+            <y>-0.8538</y>
           </point>
         </position>
         <orientation>
-          <exact>0.2096</exact>
+          <exact>0.1034</exact>
         </orientation>
         <velocity>
-          <exact>1.4235</exact>
+          <exact>0.9213</exact>
         </velocity>
       </state>
       <state>
@@ -8032,15 +7403,15 @@
         </time>
         <position>
           <point>
-            <x>21.4595</x>
-            <y>2.8552</y>
+            <x>-3.1726</x>
+            <y>-0.8526</y>
           </point>
         </position>
         <orientation>
-          <exact>0.3191</exact>
+          <exact>-0.0709</exact>
         </orientation>
         <velocity>
-          <exact>1.4502</exact>
+          <exact>0.9272</exact>
         </velocity>
       </state>
       <state>
@@ -8049,15 +7420,15 @@
         </time>
         <position>
           <point>
-            <x>21.5967</x>
-            <y>2.9060</y>
+            <x>-3.0797</x>
+            <y>-0.8670</y>
           </point>
         </position>
         <orientation>
-          <exact>0.3410</exact>
+          <exact>-0.2058</exact>
         </orientation>
         <velocity>
-          <exact>1.4578</exact>
+          <exact>0.9518</exact>
         </velocity>
       </state>
       <state>
@@ -8066,15 +7437,15 @@
         </time>
         <position>
           <point>
-            <x>21.7343</x>
-            <y>2.9527</y>
+            <x>-2.9863</x>
+            <y>-0.8915</y>
           </point>
         </position>
         <orientation>
-          <exact>0.2686</exact>
+          <exact>-0.2484</exact>
         </orientation>
         <velocity>
-          <exact>1.4356</exact>
+          <exact>1.0152</exact>
         </velocity>
       </state>
       <state>
@@ -8083,15 +7454,15 @@
         </time>
         <position>
           <point>
-            <x>21.8735</x>
-            <y>2.9822</y>
+            <x>-2.8829</x>
+            <y>-0.9169</y>
           </point>
         </position>
         <orientation>
-          <exact>0.1258</exact>
+          <exact>-0.2183</exact>
         </orientation>
         <velocity>
-          <exact>1.4150</exact>
+          <exact>1.0081</exact>
         </velocity>
       </state>
       <state>
@@ -8100,15 +7471,15 @@
         </time>
         <position>
           <point>
-            <x>22.0151</x>
-            <y>2.9882</y>
+            <x>-2.7894</x>
+            <y>-0.9352</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0296</exact>
+          <exact>-0.1226</exact>
         </orientation>
         <velocity>
-          <exact>1.4257</exact>
+          <exact>0.9370</exact>
         </velocity>
       </state>
       <state>
@@ -8117,15 +7488,15 @@
         </time>
         <position>
           <point>
-            <x>22.1586</x>
-            <y>2.9738</y>
+            <x>-2.6969</x>
+            <y>-0.9398</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1321</exact>
+          <exact>0.0407</exact>
         </orientation>
         <velocity>
-          <exact>1.4522</exact>
+          <exact>0.9204</exact>
         </velocity>
       </state>
       <state>
@@ -8134,15 +7505,15 @@
         </time>
         <position>
           <point>
-            <x>22.3030</x>
-            <y>2.9499</y>
+            <x>-2.6055</x>
+            <y>-0.9277</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1451</exact>
+          <exact>0.2128</exact>
         </orientation>
         <velocity>
-          <exact>1.4567</exact>
+          <exact>0.9299</exact>
         </velocity>
       </state>
       <state>
@@ -8151,15 +7522,15 @@
         </time>
         <position>
           <point>
-            <x>22.4469</x>
-            <y>2.9316</y>
+            <x>-2.5151</x>
+            <y>-0.9005</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0646</exact>
+          <exact>0.3390</exact>
         </orientation>
         <velocity>
-          <exact>1.4330</exact>
+          <exact>0.9551</exact>
         </velocity>
       </state>
       <state>
@@ -8168,15 +7539,15 @@
         </time>
         <position>
           <point>
-            <x>22.5890</x>
-            <y>2.9314</y>
+            <x>-2.4253</x>
+            <y>-0.8642</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0821</exact>
+          <exact>0.3883</exact>
         </orientation>
         <velocity>
-          <exact>1.4145</exact>
+          <exact>0.9697</exact>
         </velocity>
       </state>
       <state>
@@ -8185,15 +7556,15 @@
         </time>
         <position>
           <point>
-            <x>22.7288</x>
-            <y>2.9548</y>
+            <x>-2.3356</x>
+            <y>-0.8271</y>
           </point>
         </position>
         <orientation>
-          <exact>0.2352</exact>
+          <exact>0.3526</exact>
         </orientation>
         <velocity>
-          <exact>1.4281</exact>
+          <exact>0.9589</exact>
         </velocity>
       </state>
       <state>
@@ -8202,15 +7573,15 @@
         </time>
         <position>
           <point>
-            <x>22.8668</x>
-            <y>2.9980</y>
+            <x>-2.2453</x>
+            <y>-0.7979</y>
           </point>
         </position>
         <orientation>
-          <exact>0.3304</exact>
+          <exact>0.2376</exact>
         </orientation>
         <velocity>
-          <exact>1.4540</exact>
+          <exact>0.9336</exact>
         </velocity>
       </state>
       <state>
@@ -8219,15 +7590,15 @@
         </time>
         <position>
           <point>
-            <x>23.0039</x>
-            <y>3.0492</y>
+            <x>-2.1541</x>
+            <y>-0.7831</y>
           </point>
         </position>
         <orientation>
-          <exact>0.3345</exact>
+          <exact>0.0696</exact>
         </orientation>
         <velocity>
-          <exact>1.4554</exact>
+          <exact>0.9201</exact>
         </velocity>
       </state>
       <state>
@@ -8236,15 +7607,15 @@
         </time>
         <position>
           <point>
-            <x>23.1417</x>
-            <y>3.0936</y>
+            <x>-2.0618</x>
+            <y>-0.7851</y>
           </point>
         </position>
         <orientation>
-          <exact>0.2462</exact>
+          <exact>-0.0990</exact>
         </orientation>
         <velocity>
-          <exact>1.4304</exact>
+          <exact>0.9330</exact>
         </velocity>
       </state>
       <state>
@@ -8253,15 +7624,15 @@
         </time>
         <position>
           <point>
-            <x>23.2814</x>
-            <y>3.1189</y>
+            <x>-1.9684</x>
+            <y>-0.8016</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0958</exact>
+          <exact>-0.1983</exact>
         </orientation>
         <velocity>
-          <exact>1.4144</exact>
+          <exact>1.0031</exact>
         </velocity>
       </state>
       <state>
@@ -8270,15 +7641,15 @@
         </time>
         <position>
           <point>
-            <x>23.4233</x>
-            <y>3.1207</y>
+            <x>-1.8651</x>
+            <y>-0.8246</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0542</exact>
+          <exact>-0.2277</exact>
         </orientation>
         <velocity>
-          <exact>1.4306</exact>
+          <exact>1.0139</exact>
         </velocity>
       </state>
       <state>
@@ -8287,15 +7658,15 @@
         </time>
         <position>
           <point>
-            <x>23.5671</x>
-            <y>3.1034</y>
+            <x>-1.7709</x>
+            <y>-0.8474</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1418</exact>
+          <exact>-0.1920</exact>
         </orientation>
         <velocity>
-          <exact>1.4555</exact>
+          <exact>0.9558</exact>
         </velocity>
       </state>
       <state>
@@ -8304,15 +7675,15 @@
         </time>
         <position>
           <point>
-            <x>23.7115</x>
-            <y>3.0795</y>
+            <x>-1.6774</x>
+            <y>-0.8611</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1369</exact>
+          <exact>-0.0676</exact>
         </orientation>
         <velocity>
-          <exact>1.4538</exact>
+          <exact>0.9305</exact>
         </velocity>
       </state>
       <state>
@@ -8321,15 +7692,15 @@
         </time>
         <position>
           <point>
-            <x>23.8551</x>
-            <y>3.0637</y>
+            <x>-1.5852</x>
+            <y>-0.8600</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0410</exact>
+          <exact>0.1038</exact>
         </orientation>
         <velocity>
-          <exact>1.4279</exact>
+          <exact>0.9203</exact>
         </velocity>
       </state>
       <state>
@@ -8338,15 +7709,15 @@
         </time>
         <position>
           <point>
-            <x>23.9968</x>
-            <y>3.0678</y>
+            <x>-1.4943</x>
+            <y>-0.8420</y>
           </point>
         </position>
         <orientation>
-          <exact>0.1122</exact>
+          <exact>0.2681</exact>
         </orientation>
         <velocity>
-          <exact>1.4146</exact>
+          <exact>0.9363</exact>
         </velocity>
       </state>
       <state>
@@ -8355,15 +7726,15 @@
         </time>
         <position>
           <point>
-            <x>24.1363</x>
-            <y>3.0954</y>
+            <x>-1.4046</x>
+            <y>-0.8103</y>
           </point>
         </position>
         <orientation>
-          <exact>0.2587</exact>
+          <exact>0.3753</exact>
         </orientation>
         <velocity>
-          <exact>1.4332</exact>
+          <exact>0.9612</exact>
         </velocity>
       </state>
       <state>
@@ -8372,15 +7743,15 @@
         </time>
         <position>
           <point>
-            <x>24.2739</x>
-            <y>3.1411</y>
+            <x>-1.3155</x>
+            <y>-0.7716</y>
           </point>
         </position>
         <orientation>
-          <exact>0.3385</exact>
+          <exact>0.4017</exact>
         </orientation>
         <velocity>
-          <exact>1.4568</exact>
+          <exact>0.9692</exact>
         </velocity>
       </state>
       <state>
@@ -8389,15 +7760,4811 @@
         </time>
         <position>
           <point>
-            <x>24.4111</x>
-            <y>3.1922</y>
+            <x>-1.2262</x>
+            <y>-0.7345</y>
           </point>
         </position>
         <orientation>
-          <exact>0.3563</exact>
+          <exact>0.3932</exact>
         </orientation>
         <velocity>
-          <exact>1.4635</exact>
+          <exact>0.9666</exact>
+        </velocity>
+      </state>
+    </trajectory>
+  </dynamicObstacle>
+  <dynamicObstacle id="202">
+    <type>pedestrian</type>
+    <shape>
+      <circle>
+        <radius>0.3</radius>
+      </circle>
+    </shape>
+    <initialState>
+      <time>
+        <exact>1</exact>
+      </time>
+      <position>
+        <point>
+          <x>-14.9231</x>
+          <y>0.0247</y>
+        </point>
+      </position>
+      <orientation>
+        <exact>-0.0567</exact>
+      </orientation>
+      <velocity>
+        <exact>1.1650</exact>
+      </velocity>
+      <acceleration>
+        <exact>0.0</exact>
+      </acceleration>
+      <yawRate>
+        <exact>0.0</exact>
+      </yawRate>
+      <slipAngle>
+        <exact>0.0</exact>
+      </slipAngle>
+    </initialState>
+    <trajectory>
+      <state>
+        <time>
+          <exact>2</exact>
+        </time>
+        <position>
+          <point>
+            <x>-14.8067</x>
+            <y>0.0181</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1222</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1586</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>3</exact>
+        </time>
+        <position>
+          <point>
+            <x>-14.6930</x>
+            <y>-0.0034</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.2468</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1648</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>4</exact>
+        </time>
+        <position>
+          <point>
+            <x>-14.5808</x>
+            <y>-0.0387</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.3355</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1841</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>5</exact>
+        </time>
+        <position>
+          <point>
+            <x>-14.4694</x>
+            <y>-0.0814</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.3631</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1922</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>6</exact>
+        </time>
+        <position>
+          <point>
+            <x>-14.3579</x>
+            <y>-0.1234</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.3240</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1810</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>7</exact>
+        </time>
+        <position>
+          <point>
+            <x>-14.2455</x>
+            <y>-0.1567</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.2262</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1617</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>8</exact>
+        </time>
+        <position>
+          <point>
+            <x>-14.1315</x>
+            <y>-0.1755</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.0939</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1537</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>9</exact>
+        </time>
+        <position>
+          <point>
+            <x>-14.0158</x>
+            <y>-0.1783</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.0341</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1653</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>10</exact>
+        </time>
+        <position>
+          <point>
+            <x>-13.8986</x>
+            <y>-0.1676</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.1254</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1945</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>11</exact>
+        </time>
+        <position>
+          <point>
+            <x>-13.7787</x>
+            <y>-0.1484</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.1581</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2022</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>12</exact>
+        </time>
+        <position>
+          <point>
+            <x>-13.6611</x>
+            <y>-0.1297</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.1207</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1805</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>13</exact>
+        </time>
+        <position>
+          <point>
+            <x>-13.5443</x>
+            <y>-0.1200</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.0215</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1612</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>14</exact>
+        </time>
+        <position>
+          <point>
+            <x>-13.4289</x>
+            <y>-0.1247</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1111</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1537</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>15</exact>
+        </time>
+        <position>
+          <point>
+            <x>-13.3150</x>
+            <y>-0.1456</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.2385</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1658</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>16</exact>
+        </time>
+        <position>
+          <point>
+            <x>-13.2024</x>
+            <y>-0.1798</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.3242</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1850</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>17</exact>
+        </time>
+        <position>
+          <point>
+            <x>-13.0903</x>
+            <y>-0.2211</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.3480</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1920</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>18</exact>
+        </time>
+        <position>
+          <point>
+            <x>-12.9782</x>
+            <y>-0.2611</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.3014</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1921</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>19</exact>
+        </time>
+        <position>
+          <point>
+            <x>-12.8627</x>
+            <y>-0.2919</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1946</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1727</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>20</exact>
+        </time>
+        <position>
+          <point>
+            <x>-12.7481</x>
+            <y>-0.3065</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.0569</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1538</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>21</exact>
+        </time>
+        <position>
+          <point>
+            <x>-12.6323</x>
+            <y>-0.3050</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.0696</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1664</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>22</exact>
+        </time>
+        <position>
+          <point>
+            <x>-12.5154</x>
+            <y>-0.2903</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.1538</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1855</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>23</exact>
+        </time>
+        <position>
+          <point>
+            <x>-12.3980</x>
+            <y>-0.2687</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.1757</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1919</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>24</exact>
+        </time>
+        <position>
+          <point>
+            <x>-12.2807</x>
+            <y>-0.2486</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.1311</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1795</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>25</exact>
+        </time>
+        <position>
+          <point>
+            <x>-12.1641</x>
+            <y>-0.2378</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.0292</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1603</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>26</exact>
+        </time>
+        <position>
+          <point>
+            <x>-12.0487</x>
+            <y>-0.2418</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1043</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1539</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>27</exact>
+        </time>
+        <position>
+          <point>
+            <x>-11.9345</x>
+            <y>-0.2619</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.2248</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1731</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>28</exact>
+        </time>
+        <position>
+          <point>
+            <x>-11.8200</x>
+            <y>-0.2941</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.2997</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1918</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>29</exact>
+        </time>
+        <position>
+          <point>
+            <x>-11.7068</x>
+            <y>-0.3322</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.3182</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1918</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>30</exact>
+        </time>
+        <position>
+          <point>
+            <x>-11.5935</x>
+            <y>-0.3687</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.2718</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1789</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>31</exact>
+        </time>
+        <position>
+          <point>
+            <x>-11.4797</x>
+            <y>-0.3956</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1685</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1599</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>32</exact>
+        </time>
+        <position>
+          <point>
+            <x>-11.3648</x>
+            <y>-0.4076</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.0346</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1541</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>33</exact>
+        </time>
+        <position>
+          <point>
+            <x>-11.2490</x>
+            <y>-0.4036</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.0904</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1675</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>34</exact>
+        </time>
+        <position>
+          <point>
+            <x>-11.1323</x>
+            <y>-0.3865</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.1714</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1863</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>35</exact>
+        </time>
+        <position>
+          <point>
+            <x>-11.0152</x>
+            <y>-0.3631</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.1885</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1978</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>36</exact>
+        </time>
+        <position>
+          <point>
+            <x>-10.8970</x>
+            <y>-0.3416</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.1477</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1848</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>37</exact>
+        </time>
+        <position>
+          <point>
+            <x>-10.7808</x>
+            <y>-0.3282</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.0513</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1595</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>38</exact>
+        </time>
+        <position>
+          <point>
+            <x>-10.6654</x>
+            <y>-0.3297</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.0828</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1542</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>39</exact>
+        </time>
+        <position>
+          <point>
+            <x>-10.5507</x>
+            <y>-0.3473</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.2070</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1680</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>40</exact>
+        </time>
+        <position>
+          <point>
+            <x>-10.4367</x>
+            <y>-0.3777</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.2864</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1867</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>41</exact>
+        </time>
+        <position>
+          <point>
+            <x>-10.3231</x>
+            <y>-0.4144</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.3027</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1916</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>42</exact>
+        </time>
+        <position>
+          <point>
+            <x>-10.2093</x>
+            <y>-0.4488</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.2527</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1778</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>43</exact>
+        </time>
+        <position>
+          <point>
+            <x>-10.0950</x>
+            <y>-0.4733</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1468</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1590</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>44</exact>
+        </time>
+        <position>
+          <point>
+            <x>-9.9799</x>
+            <y>-0.4827</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.0095</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1668</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>45</exact>
+        </time>
+        <position>
+          <point>
+            <x>-9.8616</x>
+            <y>-0.4755</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.1198</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1808</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>46</exact>
+        </time>
+        <position>
+          <point>
+            <x>-9.7455</x>
+            <y>-0.4545</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.2034</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1871</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>47</exact>
+        </time>
+        <position>
+          <point>
+            <x>-9.6291</x>
+            <y>-0.4275</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.2177</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1914</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>48</exact>
+        </time>
+        <position>
+          <point>
+            <x>-9.5128</x>
+            <y>-0.4030</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.1660</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1772</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>49</exact>
+        </time>
+        <position>
+          <point>
+            <x>-9.3969</x>
+            <y>-0.3886</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.0588</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1587</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>50</exact>
+        </time>
+        <position>
+          <point>
+            <x>-9.2815</x>
+            <y>-0.3894</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.0759</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1545</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>51</exact>
+        </time>
+        <position>
+          <point>
+            <x>-9.1666</x>
+            <y>-0.4061</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1984</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1692</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>52</exact>
+        </time>
+        <position>
+          <point>
+            <x>-9.0522</x>
+            <y>-0.4355</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.2745</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1875</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>53</exact>
+        </time>
+        <position>
+          <point>
+            <x>-8.9380</x>
+            <y>-0.4705</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.2788</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2007</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>54</exact>
+        </time>
+        <position>
+          <point>
+            <x>-8.8213</x>
+            <y>-0.5016</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.2184</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1864</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>55</exact>
+        </time>
+        <position>
+          <point>
+            <x>-8.7064</x>
+            <y>-0.5220</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1104</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1583</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>56</exact>
+        </time>
+        <position>
+          <point>
+            <x>-8.5911</x>
+            <y>-0.5271</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.0245</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1547</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>57</exact>
+        </time>
+        <position>
+          <point>
+            <x>-8.4755</x>
+            <y>-0.5163</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.1461</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1697</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>58</exact>
+        </time>
+        <position>
+          <point>
+            <x>-8.3596</x>
+            <y>-0.4930</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.2206</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1879</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>59</exact>
+        </time>
+        <position>
+          <point>
+            <x>-8.2436</x>
+            <y>-0.4643</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.2312</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1910</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>60</exact>
+        </time>
+        <position>
+          <point>
+            <x>-8.1277</x>
+            <y>-0.4385</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.1758</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1761</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>61</exact>
+        </time>
+        <position>
+          <point>
+            <x>-8.0120</x>
+            <y>-0.4231</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.0675</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1626</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>62</exact>
+        </time>
+        <position>
+          <point>
+            <x>-7.8957</x>
+            <y>-0.4227</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.0597</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1599</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>63</exact>
+        </time>
+        <position>
+          <point>
+            <x>-7.7804</x>
+            <y>-0.4370</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1750</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1703</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>64</exact>
+        </time>
+        <position>
+          <point>
+            <x>-7.6652</x>
+            <y>-0.4635</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.2478</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1882</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>65</exact>
+        </time>
+        <position>
+          <point>
+            <x>-7.5501</x>
+            <y>-0.4953</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.2565</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1908</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>66</exact>
+        </time>
+        <position>
+          <point>
+            <x>-7.4349</x>
+            <y>-0.5239</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1993</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1755</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>67</exact>
+        </time>
+        <position>
+          <point>
+            <x>-7.3196</x>
+            <y>-0.5419</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.0885</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1575</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>68</exact>
+        </time>
+        <position>
+          <point>
+            <x>-7.2042</x>
+            <y>-0.5444</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.0467</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1552</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>69</exact>
+        </time>
+        <position>
+          <point>
+            <x>-7.0888</x>
+            <y>-0.5311</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.1664</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1709</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>70</exact>
+        </time>
+        <position>
+          <point>
+            <x>-6.9733</x>
+            <y>-0.5056</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.2404</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1976</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>71</exact>
+        </time>
+        <position>
+          <point>
+            <x>-6.8562</x>
+            <y>-0.4740</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.2543</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1997</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>72</exact>
+        </time>
+        <position>
+          <point>
+            <x>-6.7411</x>
+            <y>-0.4452</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.2001</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1750</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>73</exact>
+        </time>
+        <position>
+          <point>
+            <x>-6.6259</x>
+            <y>-0.4273</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.0880</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1572</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>74</exact>
+        </time>
+        <position>
+          <point>
+            <x>-6.5105</x>
+            <y>-0.4249</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.0473</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1554</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>75</exact>
+        </time>
+        <position>
+          <point>
+            <x>-6.3950</x>
+            <y>-0.4383</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1660</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1714</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>76</exact>
+        </time>
+        <position>
+          <point>
+            <x>-6.2794</x>
+            <y>-0.4636</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.2355</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1889</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>77</exact>
+        </time>
+        <position>
+          <point>
+            <x>-6.1638</x>
+            <y>-0.4937</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.2403</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1904</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>78</exact>
+        </time>
+        <position>
+          <point>
+            <x>-6.0482</x>
+            <y>-0.5203</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1773</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1872</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>79</exact>
+        </time>
+        <position>
+          <point>
+            <x>-5.9301</x>
+            <y>-0.5356</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.0581</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1693</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>80</exact>
+        </time>
+        <position>
+          <point>
+            <x>-5.8147</x>
+            <y>-0.5339</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.0835</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1556</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>81</exact>
+        </time>
+        <position>
+          <point>
+            <x>-5.6998</x>
+            <y>-0.5163</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.2012</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1720</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>82</exact>
+        </time>
+        <position>
+          <point>
+            <x>-5.5850</x>
+            <y>-0.4870</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.2690</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1892</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>83</exact>
+        </time>
+        <position>
+          <point>
+            <x>-5.4705</x>
+            <y>-0.4531</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.2719</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1901</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>84</exact>
+        </time>
+        <position>
+          <point>
+            <x>-5.3558</x>
+            <y>-0.4231</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.2095</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1738</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>85</exact>
+        </time>
+        <position>
+          <point>
+            <x>-5.2408</x>
+            <y>-0.4043</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.0952</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1565</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>86</exact>
+        </time>
+        <position>
+          <point>
+            <x>-5.1255</x>
+            <y>-0.4011</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.0402</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1559</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>87</exact>
+        </time>
+        <position>
+          <point>
+            <x>-5.0098</x>
+            <y>-0.4136</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1526</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1795</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>88</exact>
+        </time>
+        <position>
+          <point>
+            <x>-4.8923</x>
+            <y>-0.4369</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.2110</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1962</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>89</exact>
+        </time>
+        <position>
+          <point>
+            <x>-4.7759</x>
+            <y>-0.4637</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.2094</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1898</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>90</exact>
+        </time>
+        <position>
+          <point>
+            <x>-4.6596</x>
+            <y>-0.4864</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1453</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1733</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>91</exact>
+        </time>
+        <position>
+          <point>
+            <x>-4.5437</x>
+            <y>-0.4977</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.0299</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1562</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>92</exact>
+        </time>
+        <position>
+          <point>
+            <x>-4.4284</x>
+            <y>-0.4933</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.1056</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1562</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>93</exact>
+        </time>
+        <position>
+          <point>
+            <x>-4.3137</x>
+            <y>-0.4733</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.2212</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1732</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>94</exact>
+        </time>
+        <position>
+          <point>
+            <x>-4.1995</x>
+            <y>-0.4418</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.2855</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1898</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>95</exact>
+        </time>
+        <position>
+          <point>
+            <x>-4.0854</x>
+            <y>-0.4063</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.2847</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1896</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>96</exact>
+        </time>
+        <position>
+          <point>
+            <x>-3.9711</x>
+            <y>-0.3750</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.2241</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1785</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>97</exact>
+        </time>
+        <position>
+          <point>
+            <x>-3.8556</x>
+            <y>-0.3539</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.1155</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1616</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>98</exact>
+        </time>
+        <position>
+          <point>
+            <x>-3.7404</x>
+            <y>-0.3482</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.0185</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1565</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>99</exact>
+        </time>
+        <position>
+          <point>
+            <x>-3.6243</x>
+            <y>-0.3582</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1330</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1738</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>100</exact>
+        </time>
+        <position>
+          <point>
+            <x>-3.5077</x>
+            <y>-0.3794</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1956</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1901</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>101</exact>
+        </time>
+        <position>
+          <point>
+            <x>-3.3908</x>
+            <y>-0.4044</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1928</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1893</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>102</exact>
+        </time>
+        <position>
+          <point>
+            <x>-3.2742</x>
+            <y>-0.4250</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1253</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1721</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>103</exact>
+        </time>
+        <position>
+          <point>
+            <x>-3.1582</x>
+            <y>-0.4337</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.0078</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1557</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>104</exact>
+        </time>
+        <position>
+          <point>
+            <x>-3.0431</x>
+            <y>-0.4268</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.1288</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1688</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>105</exact>
+        </time>
+        <position>
+          <point>
+            <x>-2.9264</x>
+            <y>-0.4037</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.2482</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1859</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>106</exact>
+        </time>
+        <position>
+          <point>
+            <x>-2.8132</x>
+            <y>-0.3685</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.3165</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1903</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>107</exact>
+        </time>
+        <position>
+          <point>
+            <x>-2.7002</x>
+            <y>-0.3296</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.3118</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1889</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>108</exact>
+        </time>
+        <position>
+          <point>
+            <x>-2.5868</x>
+            <y>-0.2955</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.2426</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1715</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>109</exact>
+        </time>
+        <position>
+          <point>
+            <x>-2.4727</x>
+            <y>-0.2733</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.1240</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1554</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>110</exact>
+        </time>
+        <position>
+          <point>
+            <x>-2.3575</x>
+            <y>-0.2669</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.0113</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1571</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>111</exact>
+        </time>
+        <position>
+          <point>
+            <x>-2.2413</x>
+            <y>-0.2759</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1235</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1749</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>112</exact>
+        </time>
+        <position>
+          <point>
+            <x>-2.1243</x>
+            <y>-0.2959</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1826</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1906</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>113</exact>
+        </time>
+        <position>
+          <point>
+            <x>-2.0071</x>
+            <y>-0.3192</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1692</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1990</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>114</exact>
+        </time>
+        <position>
+          <point>
+            <x>-1.8879</x>
+            <y>-0.3362</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.0916</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1815</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>115</exact>
+        </time>
+        <position>
+          <point>
+            <x>-1.7718</x>
+            <y>-0.3408</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.0289</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1552</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>116</exact>
+        </time>
+        <position>
+          <point>
+            <x>-1.6570</x>
+            <y>-0.3295</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.1643</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1575</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>117</exact>
+        </time>
+        <position>
+          <point>
+            <x>-1.5434</x>
+            <y>-0.3029</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.2753</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1755</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>118</exact>
+        </time>
+        <position>
+          <point>
+            <x>-1.4307</x>
+            <y>-0.2656</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.3326</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1908</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>119</exact>
+        </time>
+        <position>
+          <point>
+            <x>-1.3183</x>
+            <y>-0.2252</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.3242</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1883</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>120</exact>
+        </time>
+        <position>
+          <point>
+            <x>-1.2054</x>
+            <y>-0.1899</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.2516</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1704</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>121</exact>
+        </time>
+        <position>
+          <point>
+            <x>-1.0916</x>
+            <y>-0.1669</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.1312</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1597</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>122</exact>
+        </time>
+        <position>
+          <point>
+            <x>-0.9755</x>
+            <y>-0.1596</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.0039</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1631</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>123</exact>
+        </time>
+        <position>
+          <point>
+            <x>-0.8590</x>
+            <y>-0.1660</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.0992</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1760</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>124</exact>
+        </time>
+        <position>
+          <point>
+            <x>-0.7414</x>
+            <y>-0.1829</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1548</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1910</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>125</exact>
+        </time>
+        <position>
+          <point>
+            <x>-0.6236</x>
+            <y>-0.2027</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1445</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1879</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>126</exact>
+        </time>
+        <position>
+          <point>
+            <x>-0.5063</x>
+            <y>-0.2171</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.0702</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1698</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>127</exact>
+        </time>
+        <position>
+          <point>
+            <x>-0.3902</x>
+            <y>-0.2191</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.0512</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1547</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>128</exact>
+        </time>
+        <position>
+          <point>
+            <x>-0.2756</x>
+            <y>-0.2053</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.1862</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1582</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>129</exact>
+        </time>
+        <position>
+          <point>
+            <x>-0.1626</x>
+            <y>-0.1763</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.2947</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1766</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>130</exact>
+        </time>
+        <position>
+          <point>
+            <x>-0.0505</x>
+            <y>-0.1369</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.3485</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1912</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>131</exact>
+        </time>
+        <position>
+          <point>
+            <x>0.0613</x>
+            <y>-0.0949</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.3363</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1876</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>132</exact>
+        </time>
+        <position>
+          <point>
+            <x>0.1736</x>
+            <y>-0.0585</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.2604</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1692</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>133</exact>
+        </time>
+        <position>
+          <point>
+            <x>0.2872</x>
+            <y>-0.0346</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.1380</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1546</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>134</exact>
+        </time>
+        <position>
+          <point>
+            <x>0.4024</x>
+            <y>-0.0267</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.0032</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1586</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>135</exact>
+        </time>
+        <position>
+          <point>
+            <x>0.5190</x>
+            <y>-0.0339</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1040</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1772</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>136</exact>
+        </time>
+        <position>
+          <point>
+            <x>0.6365</x>
+            <y>-0.0512</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1560</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1914</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>137</exact>
+        </time>
+        <position>
+          <point>
+            <x>0.7543</x>
+            <y>-0.0709</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1419</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1872</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>138</exact>
+        </time>
+        <position>
+          <point>
+            <x>0.8716</x>
+            <y>-0.0848</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.0644</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1687</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>139</exact>
+        </time>
+        <position>
+          <point>
+            <x>0.9876</x>
+            <y>-0.0860</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.0588</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1544</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>140</exact>
+        </time>
+        <position>
+          <point>
+            <x>1.1021</x>
+            <y>-0.0712</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.1934</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1590</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>141</exact>
+        </time>
+        <position>
+          <point>
+            <x>1.2151</x>
+            <y>-0.0414</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.2994</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1777</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>142</exact>
+        </time>
+        <position>
+          <point>
+            <x>1.3272</x>
+            <y>-0.0017</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.3497</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1915</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>143</exact>
+        </time>
+        <position>
+          <point>
+            <x>1.4390</x>
+            <y>0.0401</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.3336</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1868</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>144</exact>
+        </time>
+        <position>
+          <point>
+            <x>1.5514</x>
+            <y>0.0759</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.2545</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1681</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>145</exact>
+        </time>
+        <position>
+          <point>
+            <x>1.6651</x>
+            <y>0.0990</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.1303</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1542</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>146</exact>
+        </time>
+        <position>
+          <point>
+            <x>1.7803</x>
+            <y>0.1059</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.0038</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1594</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>147</exact>
+        </time>
+        <position>
+          <point>
+            <x>1.8970</x>
+            <y>0.0980</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1086</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1783</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>148</exact>
+        </time>
+        <position>
+          <point>
+            <x>2.0146</x>
+            <y>0.0804</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1570</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1917</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>149</exact>
+        </time>
+        <position>
+          <point>
+            <x>2.1324</x>
+            <y>0.0608</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1391</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1864</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>150</exact>
+        </time>
+        <position>
+          <point>
+            <x>2.2496</x>
+            <y>0.0475</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.0584</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1676</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>151</exact>
+        </time>
+        <position>
+          <point>
+            <x>2.3655</x>
+            <y>0.0471</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.0665</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1541</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>152</exact>
+        </time>
+        <position>
+          <point>
+            <x>2.4799</x>
+            <y>0.0628</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.2005</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1598</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>153</exact>
+        </time>
+        <position>
+          <point>
+            <x>2.5928</x>
+            <y>0.0933</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.3039</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1788</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>154</exact>
+        </time>
+        <position>
+          <point>
+            <x>2.7049</x>
+            <y>0.1334</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.3505</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1918</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>155</exact>
+        </time>
+        <position>
+          <point>
+            <x>2.8167</x>
+            <y>0.1752</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.3307</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1860</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>156</exact>
+        </time>
+        <position>
+          <point>
+            <x>2.9292</x>
+            <y>0.2104</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.2484</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1670</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>157</exact>
+        </time>
+        <position>
+          <point>
+            <x>3.0430</x>
+            <y>0.2326</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.1226</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1540</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>158</exact>
+        </time>
+        <position>
+          <point>
+            <x>3.1583</x>
+            <y>0.2387</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.0109</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1603</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>159</exact>
+        </time>
+        <position>
+          <point>
+            <x>3.2750</x>
+            <y>0.2301</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1130</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1794</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>160</exact>
+        </time>
+        <position>
+          <point>
+            <x>3.3927</x>
+            <y>0.2121</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1578</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1919</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>161</exact>
+        </time>
+        <position>
+          <point>
+            <x>3.5104</x>
+            <y>0.1926</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1361</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1855</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>162</exact>
+        </time>
+        <position>
+          <point>
+            <x>3.6276</x>
+            <y>0.1799</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.0522</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1665</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>163</exact>
+        </time>
+        <position>
+          <point>
+            <x>3.7434</x>
+            <y>0.1804</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.0743</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1538</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>164</exact>
+        </time>
+        <position>
+          <point>
+            <x>3.8577</x>
+            <y>0.1970</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.2075</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1607</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>165</exact>
+        </time>
+        <position>
+          <point>
+            <x>3.9706</x>
+            <y>0.2282</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.3083</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1799</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>166</exact>
+        </time>
+        <position>
+          <point>
+            <x>4.0826</x>
+            <y>0.2686</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.3512</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1920</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>167</exact>
+        </time>
+        <position>
+          <point>
+            <x>4.1945</x>
+            <y>0.3103</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.3276</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1851</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>168</exact>
+        </time>
+        <position>
+          <point>
+            <x>4.3070</x>
+            <y>0.3449</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.2421</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1659</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>169</exact>
+        </time>
+        <position>
+          <point>
+            <x>4.4208</x>
+            <y>0.3662</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.1148</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1538</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>170</exact>
+        </time>
+        <position>
+          <point>
+            <x>4.5362</x>
+            <y>0.3714</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.0179</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1612</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>171</exact>
+        </time>
+        <position>
+          <point>
+            <x>4.6530</x>
+            <y>0.3620</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1173</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1805</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>172</exact>
+        </time>
+        <position>
+          <point>
+            <x>4.7707</x>
+            <y>0.3437</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1584</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1921</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>173</exact>
+        </time>
+        <position>
+          <point>
+            <x>4.8885</x>
+            <y>0.3244</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1329</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1846</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>174</exact>
+        </time>
+        <position>
+          <point>
+            <x>5.0056</x>
+            <y>0.3123</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.0459</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1654</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>175</exact>
+        </time>
+        <position>
+          <point>
+            <x>5.1213</x>
+            <y>0.3137</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.0820</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1537</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>176</exact>
+        </time>
+        <position>
+          <point>
+            <x>5.2355</x>
+            <y>0.3312</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.2144</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1616</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>177</exact>
+        </time>
+        <position>
+          <point>
+            <x>5.3483</x>
+            <y>0.3631</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.3124</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1810</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>178</exact>
+        </time>
+        <position>
+          <point>
+            <x>5.4603</x>
+            <y>0.4038</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.3517</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1922</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>179</exact>
+        </time>
+        <position>
+          <point>
+            <x>5.5722</x>
+            <y>0.4453</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.3244</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1842</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>180</exact>
+        </time>
+        <position>
+          <point>
+            <x>5.6848</x>
+            <y>0.4793</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.2358</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1648</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>181</exact>
+        </time>
+        <position>
+          <point>
+            <x>5.7987</x>
+            <y>0.4997</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.1071</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1536</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>182</exact>
+        </time>
+        <position>
+          <point>
+            <x>5.9142</x>
+            <y>0.5040</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.0247</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1621</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>183</exact>
+        </time>
+        <position>
+          <point>
+            <x>6.0311</x>
+            <y>0.4940</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1213</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1815</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>184</exact>
+        </time>
+        <position>
+          <point>
+            <x>6.1488</x>
+            <y>0.4754</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1587</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1922</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>185</exact>
+        </time>
+        <position>
+          <point>
+            <x>6.2665</x>
+            <y>0.4563</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1295</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1837</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>186</exact>
+        </time>
+        <position>
+          <point>
+            <x>6.3835</x>
+            <y>0.4448</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.0395</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1643</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>187</exact>
+        </time>
+        <position>
+          <point>
+            <x>6.4992</x>
+            <y>0.4471</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.0898</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1536</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>188</exact>
+        </time>
+        <position>
+          <point>
+            <x>6.6133</x>
+            <y>0.4655</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.2212</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1626</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>189</exact>
+        </time>
+        <position>
+          <point>
+            <x>6.7261</x>
+            <y>0.4981</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.3163</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1820</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>190</exact>
+        </time>
+        <position>
+          <point>
+            <x>6.8380</x>
+            <y>0.5391</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.3519</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1922</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>191</exact>
+        </time>
+        <position>
+          <point>
+            <x>6.9499</x>
+            <y>0.5803</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.3209</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1832</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>192</exact>
+        </time>
+        <position>
+          <point>
+            <x>7.0626</x>
+            <y>0.6137</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.2293</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1638</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>193</exact>
+        </time>
+        <position>
+          <point>
+            <x>7.1766</x>
+            <y>0.6332</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.0993</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1536</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>194</exact>
+        </time>
+        <position>
+          <point>
+            <x>7.2922</x>
+            <y>0.6366</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.0314</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1631</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>195</exact>
+        </time>
+        <position>
+          <point>
+            <x>7.4091</x>
+            <y>0.6259</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1251</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1825</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>196</exact>
+        </time>
+        <position>
+          <point>
+            <x>7.5268</x>
+            <y>0.6071</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1589</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1923</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>197</exact>
+        </time>
+        <position>
+          <point>
+            <x>7.6446</x>
+            <y>0.5882</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1259</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1827</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>198</exact>
+        </time>
+        <position>
+          <point>
+            <x>7.7615</x>
+            <y>0.5773</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.0329</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1633</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>199</exact>
+        </time>
+        <position>
+          <point>
+            <x>7.8771</x>
+            <y>0.5805</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.0976</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1536</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>200</exact>
+        </time>
+        <position>
+          <point>
+            <x>7.9911</x>
+            <y>0.5998</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.2278</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1636</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>201</exact>
+        </time>
+        <position>
+          <point>
+            <x>8.1038</x>
+            <y>0.6331</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.3201</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1830</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>202</exact>
+        </time>
+        <position>
+          <point>
+            <x>8.2157</x>
+            <y>0.6743</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.3519</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1923</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>203</exact>
+        </time>
+        <position>
+          <point>
+            <x>8.3277</x>
+            <y>0.7153</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.3172</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1822</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>204</exact>
+        </time>
+        <position>
+          <point>
+            <x>8.4404</x>
+            <y>0.7480</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.2226</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1628</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>205</exact>
+        </time>
+        <position>
+          <point>
+            <x>8.5545</x>
+            <y>0.7666</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.0915</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1536</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>206</exact>
+        </time>
+        <position>
+          <point>
+            <x>8.6702</x>
+            <y>0.7691</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.0380</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1641</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>207</exact>
+        </time>
+        <position>
+          <point>
+            <x>8.7871</x>
+            <y>0.7578</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1288</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1835</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>208</exact>
+        </time>
+        <position>
+          <point>
+            <x>8.9049</x>
+            <y>0.7387</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1588</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1922</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>209</exact>
+        </time>
+        <position>
+          <point>
+            <x>9.0226</x>
+            <y>0.7201</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1221</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1817</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>210</exact>
+        </time>
+        <position>
+          <point>
+            <x>9.1395</x>
+            <y>0.7099</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.0262</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1623</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>211</exact>
+        </time>
+        <position>
+          <point>
+            <x>9.2550</x>
+            <y>0.7140</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.1054</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1536</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>212</exact>
+        </time>
+        <position>
+          <point>
+            <x>9.3689</x>
+            <y>0.7342</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.2344</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1646</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>213</exact>
+        </time>
+        <position>
+          <point>
+            <x>9.4816</x>
+            <y>0.7681</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.3236</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1840</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>214</exact>
+        </time>
+        <position>
+          <point>
+            <x>9.5934</x>
+            <y>0.8095</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.3517</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1922</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>215</exact>
+        </time>
+        <position>
+          <point>
+            <x>9.7054</x>
+            <y>0.8502</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.3133</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1812</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>216</exact>
+        </time>
+        <position>
+          <point>
+            <x>9.8182</x>
+            <y>0.8823</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.2159</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1618</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>217</exact>
+        </time>
+        <position>
+          <point>
+            <x>9.9324</x>
+            <y>0.9000</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.0837</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1537</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>218</exact>
+        </time>
+        <position>
+          <point>
+            <x>10.0481</x>
+            <y>0.9016</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.0445</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1651</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>219</exact>
+        </time>
+        <position>
+          <point>
+            <x>10.1652</x>
+            <y>0.8897</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1322</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1844</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>220</exact>
+        </time>
+        <position>
+          <point>
+            <x>10.2830</x>
+            <y>0.8704</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1585</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1921</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>221</exact>
+        </time>
+        <position>
+          <point>
+            <x>10.4006</x>
+            <y>0.8520</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1182</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1807</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>222</exact>
+        </time>
+        <position>
+          <point>
+            <x>10.5175</x>
+            <y>0.8425</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.0194</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1614</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>223</exact>
+        </time>
+        <position>
+          <point>
+            <x>10.6329</x>
+            <y>0.8475</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.1131</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1537</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>224</exact>
+        </time>
+        <position>
+          <point>
+            <x>10.7467</x>
+            <y>0.8686</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.2408</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1657</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>225</exact>
+        </time>
+        <position>
+          <point>
+            <x>10.8593</x>
+            <y>0.9031</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.3269</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1849</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>226</exact>
+        </time>
+        <position>
+          <point>
+            <x>10.9712</x>
+            <y>0.9447</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.3513</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1921</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>227</exact>
+        </time>
+        <position>
+          <point>
+            <x>11.0831</x>
+            <y>0.9852</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.3092</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1802</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>228</exact>
+        </time>
+        <position>
+          <point>
+            <x>11.1960</x>
+            <y>1.0165</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.2090</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1609</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>229</exact>
+        </time>
+        <position>
+          <point>
+            <x>11.3103</x>
+            <y>1.0334</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.0760</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1538</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>230</exact>
+        </time>
+        <position>
+          <point>
+            <x>11.4261</x>
+            <y>1.0341</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.0508</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1662</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>231</exact>
+        </time>
+        <position>
+          <point>
+            <x>11.5432</x>
+            <y>1.0215</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1354</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1853</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>232</exact>
+        </time>
+        <position>
+          <point>
+            <x>11.6610</x>
+            <y>1.0020</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1580</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1920</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>233</exact>
+        </time>
+        <position>
+          <point>
+            <x>11.7787</x>
+            <y>0.9840</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1140</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1796</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>234</exact>
+        </time>
+        <position>
+          <point>
+            <x>11.8954</x>
+            <y>0.9752</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.0124</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1605</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>235</exact>
+        </time>
+        <position>
+          <point>
+            <x>12.0108</x>
+            <y>0.9811</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.1209</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1539</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>236</exact>
+        </time>
+        <position>
+          <point>
+            <x>12.1245</x>
+            <y>1.0030</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.2470</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1668</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>237</exact>
+        </time>
+        <position>
+          <point>
+            <x>12.2370</x>
+            <y>1.0382</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.3301</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1858</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>238</exact>
+        </time>
+        <position>
+          <point>
+            <x>12.3489</x>
+            <y>1.0799</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.3507</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1919</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>239</exact>
+        </time>
+        <position>
+          <point>
+            <x>12.4609</x>
+            <y>1.1201</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.3049</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1791</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>240</exact>
+        </time>
+        <position>
+          <point>
+            <x>12.5738</x>
+            <y>1.1507</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.2020</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1600</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>241</exact>
+        </time>
+        <position>
+          <point>
+            <x>12.6882</x>
+            <y>1.1666</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.0682</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1540</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>242</exact>
+        </time>
+        <position>
+          <point>
+            <x>12.8041</x>
+            <y>1.1665</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.0570</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1673</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>243</exact>
+        </time>
+        <position>
+          <point>
+            <x>12.9213</x>
+            <y>1.1533</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1385</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1862</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>244</exact>
+        </time>
+        <position>
+          <point>
+            <x>13.0391</x>
+            <y>1.1337</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1572</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1917</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>245</exact>
+        </time>
+        <position>
+          <point>
+            <x>13.1567</x>
+            <y>1.1160</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1096</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1785</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>246</exact>
+        </time>
+        <position>
+          <point>
+            <x>13.2734</x>
+            <y>1.1079</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.0054</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1596</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>247</exact>
+        </time>
+        <position>
+          <point>
+            <x>13.3886</x>
+            <y>1.1147</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.1286</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1542</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>248</exact>
+        </time>
+        <position>
+          <point>
+            <x>13.5023</x>
+            <y>1.1375</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.2531</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1679</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>249</exact>
+        </time>
+        <position>
+          <point>
+            <x>13.6148</x>
+            <y>1.1732</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.3330</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1866</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>250</exact>
+        </time>
+        <position>
+          <point>
+            <x>13.7266</x>
+            <y>1.2151</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.3499</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1916</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>251</exact>
+        </time>
+        <position>
+          <point>
+            <x>13.8386</x>
+            <y>1.2549</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.3004</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1780</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>252</exact>
+        </time>
+        <position>
+          <point>
+            <x>13.9516</x>
+            <y>1.2849</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.1949</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1592</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>253</exact>
+        </time>
+        <position>
+          <point>
+            <x>14.0661</x>
+            <y>1.2999</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.0605</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1543</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>254</exact>
+        </time>
+        <position>
+          <point>
+            <x>14.1821</x>
+            <y>1.2988</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.0631</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1684</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>255</exact>
+        </time>
+        <position>
+          <point>
+            <x>14.2993</x>
+            <y>1.2851</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1413</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1870</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>256</exact>
+        </time>
+        <position>
+          <point>
+            <x>14.4171</x>
+            <y>1.2654</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1563</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1915</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>257</exact>
+        </time>
+        <position>
+          <point>
+            <x>14.5347</x>
+            <y>1.2480</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1051</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1774</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>258</exact>
+        </time>
+        <position>
+          <point>
+            <x>14.6513</x>
+            <y>1.2407</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.0016</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1588</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>259</exact>
+        </time>
+        <position>
+          <point>
+            <x>14.7665</x>
+            <y>1.2484</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.1363</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1545</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>260</exact>
+        </time>
+        <position>
+          <point>
+            <x>14.8801</x>
+            <y>1.2721</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.2591</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1690</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>261</exact>
+        </time>
+        <position>
+          <point>
+            <x>14.9925</x>
+            <y>1.3083</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.3357</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1874</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>262</exact>
+        </time>
+        <position>
+          <point>
+            <x>15.1043</x>
+            <y>1.3503</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.3488</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1913</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>263</exact>
+        </time>
+        <position>
+          <point>
+            <x>15.2164</x>
+            <y>1.3898</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.2958</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1769</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>264</exact>
+        </time>
+        <position>
+          <point>
+            <x>15.3295</x>
+            <y>1.4190</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.1878</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1584</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>265</exact>
+        </time>
+        <position>
+          <point>
+            <x>15.4440</x>
+            <y>1.4330</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.0528</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1547</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>266</exact>
+        </time>
+        <position>
+          <point>
+            <x>15.5601</x>
+            <y>1.4312</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.0689</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1696</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>267</exact>
+        </time>
+        <position>
+          <point>
+            <x>15.6774</x>
+            <y>1.4169</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1439</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1878</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>268</exact>
+        </time>
+        <position>
+          <point>
+            <x>15.7952</x>
+            <y>1.3971</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1551</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1911</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>269</exact>
+        </time>
+        <position>
+          <point>
+            <x>15.9127</x>
+            <y>1.3801</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1003</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1763</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>270</exact>
+        </time>
+        <position>
+          <point>
+            <x>16.0293</x>
+            <y>1.3735</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.0088</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1580</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>271</exact>
+        </time>
+        <position>
+          <point>
+            <x>16.1443</x>
+            <y>1.3821</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.1440</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1549</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>272</exact>
+        </time>
+        <position>
+          <point>
+            <x>16.2579</x>
+            <y>1.4067</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.2649</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1701</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>273</exact>
+        </time>
+        <position>
+          <point>
+            <x>16.3702</x>
+            <y>1.4434</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.3383</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1881</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>274</exact>
+        </time>
+        <position>
+          <point>
+            <x>16.4820</x>
+            <y>1.4855</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.3475</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1909</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>275</exact>
+        </time>
+        <position>
+          <point>
+            <x>16.5942</x>
+            <y>1.5246</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.2910</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1757</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>276</exact>
+        </time>
+        <position>
+          <point>
+            <x>16.7073</x>
+            <y>1.5530</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.1805</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1576</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>277</exact>
+        </time>
+        <position>
+          <point>
+            <x>16.8219</x>
+            <y>1.5661</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.0452</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1551</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>278</exact>
+        </time>
+        <position>
+          <point>
+            <x>16.9381</x>
+            <y>1.5634</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.0747</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1707</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>279</exact>
+        </time>
+        <position>
+          <point>
+            <x>17.0554</x>
+            <y>1.5487</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1464</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1885</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>280</exact>
+        </time>
+        <position>
+          <point>
+            <x>17.1733</x>
+            <y>1.5288</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1537</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1907</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>281</exact>
+        </time>
+        <position>
+          <point>
+            <x>17.2908</x>
+            <y>1.5122</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1402</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1867</exact>
         </velocity>
       </state>
     </trajectory>
@@ -8412,19 +12579,19 @@
     </shape>
     <initialState>
       <time>
-        <exact>85</exact>
+        <exact>63</exact>
       </time>
       <position>
         <point>
-          <x>-23.5059</x>
-          <y>2.3222</y>
+          <x>-23.7937</x>
+          <y>0.9733</y>
         </point>
       </position>
       <orientation>
         <exact>-0.2101</exact>
       </orientation>
       <velocity>
-        <exact>4.2947</exact>
+        <exact>3.9707</exact>
       </velocity>
       <acceleration>
         <exact>0.0</exact>
@@ -8439,19 +12606,393 @@
     <trajectory>
       <state>
         <time>
-          <exact>86</exact>
+          <exact>64</exact>
         </time>
         <position>
           <point>
-            <x>-23.0859</x>
-            <y>2.2326</y>
+            <x>-23.4053</x>
+            <y>0.8905</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2101</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>65</exact>
+        </time>
+        <position>
+          <point>
+            <x>-23.0170</x>
+            <y>0.8076</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.2101</exact>
+        </orientation>
+        <velocity>
+          <exact>3.9707</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>66</exact>
+        </time>
+        <position>
+          <point>
+            <x>-22.6286</x>
+            <y>0.7248</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.2101</exact>
+        </orientation>
+        <velocity>
+          <exact>3.9707</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>67</exact>
+        </time>
+        <position>
+          <point>
+            <x>-22.2403</x>
+            <y>0.6419</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.2101</exact>
+        </orientation>
+        <velocity>
+          <exact>3.9707</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>68</exact>
+        </time>
+        <position>
+          <point>
+            <x>-21.8520</x>
+            <y>0.5591</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.2101</exact>
+        </orientation>
+        <velocity>
+          <exact>3.9707</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>69</exact>
+        </time>
+        <position>
+          <point>
+            <x>-21.4636</x>
+            <y>0.4763</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.2101</exact>
+        </orientation>
+        <velocity>
+          <exact>3.9707</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>70</exact>
+        </time>
+        <position>
+          <point>
+            <x>-21.0753</x>
+            <y>0.3934</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.2067</exact>
+        </orientation>
+        <velocity>
+          <exact>4.0213</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>71</exact>
+        </time>
+        <position>
+          <point>
+            <x>-20.6765</x>
+            <y>0.3112</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1995</exact>
+        </orientation>
+        <velocity>
+          <exact>4.0213</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>72</exact>
+        </time>
+        <position>
+          <point>
+            <x>-20.2870</x>
+            <y>0.2340</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1955</exact>
+        </orientation>
+        <velocity>
+          <exact>3.9707</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>73</exact>
+        </time>
+        <position>
+          <point>
+            <x>-19.8975</x>
+            <y>0.1569</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1884</exact>
+        </orientation>
+        <velocity>
+          <exact>4.0212</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>74</exact>
+        </time>
+        <position>
+          <point>
+            <x>-19.4970</x>
+            <y>0.0833</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1812</exact>
+        </orientation>
+        <velocity>
+          <exact>4.0213</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>75</exact>
+        </time>
+        <position>
+          <point>
+            <x>-19.1064</x>
+            <y>0.0118</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1774</exact>
+        </orientation>
+        <velocity>
+          <exact>4.0213</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>76</exact>
+        </time>
+        <position>
+          <point>
+            <x>-18.7053</x>
+            <y>-0.0586</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1702</exact>
+        </orientation>
+        <velocity>
+          <exact>4.0213</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>77</exact>
+        </time>
+        <position>
+          <point>
+            <x>-18.3137</x>
+            <y>-0.1243</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1663</exact>
+        </orientation>
+        <velocity>
+          <exact>3.9707</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>78</exact>
+        </time>
+        <position>
+          <point>
+            <x>-17.9221</x>
+            <y>-0.1901</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1592</exact>
+        </orientation>
+        <velocity>
+          <exact>4.0212</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>79</exact>
+        </time>
+        <position>
+          <point>
+            <x>-17.5197</x>
+            <y>-0.2519</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1520</exact>
+        </orientation>
+        <velocity>
+          <exact>4.0213</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>80</exact>
+        </time>
+        <position>
+          <point>
+            <x>-17.1271</x>
+            <y>-0.3119</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1482</exact>
+        </orientation>
+        <velocity>
+          <exact>4.0213</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>81</exact>
+        </time>
+        <position>
+          <point>
+            <x>-16.7242</x>
+            <y>-0.3707</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1410</exact>
+        </orientation>
+        <velocity>
+          <exact>4.0213</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>82</exact>
+        </time>
+        <position>
+          <point>
+            <x>-16.3309</x>
+            <y>-0.4250</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1371</exact>
+        </orientation>
+        <velocity>
+          <exact>3.9707</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>83</exact>
+        </time>
+        <position>
+          <point>
+            <x>-15.9375</x>
+            <y>-0.4792</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1300</exact>
+        </orientation>
+        <velocity>
+          <exact>4.0212</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>84</exact>
+        </time>
+        <position>
+          <point>
+            <x>-15.5334</x>
+            <y>-0.5292</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1228</exact>
+        </orientation>
+        <velocity>
+          <exact>4.0213</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>85</exact>
+        </time>
+        <position>
+          <point>
+            <x>-15.1393</x>
+            <y>-0.5778</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1190</exact>
+        </orientation>
+        <velocity>
+          <exact>4.0213</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>86</exact>
+        </time>
+        <position>
+          <point>
+            <x>-14.7348</x>
+            <y>-0.6247</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1117</exact>
+        </orientation>
+        <velocity>
+          <exact>4.0213</exact>
         </velocity>
       </state>
       <state>
@@ -8460,15 +13001,15 @@
         </time>
         <position>
           <point>
-            <x>-22.6659</x>
-            <y>2.1430</y>
+            <x>-14.3400</x>
+            <y>-0.6675</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2101</exact>
+          <exact>-0.1079</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -8477,15 +13018,15 @@
         </time>
         <position>
           <point>
-            <x>-22.2458</x>
-            <y>2.0534</y>
+            <x>-13.9453</x>
+            <y>-0.7103</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2101</exact>
+          <exact>-0.1007</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>4.0212</exact>
         </velocity>
       </state>
       <state>
@@ -8494,15 +13035,15 @@
         </time>
         <position>
           <point>
-            <x>-21.8258</x>
-            <y>1.9638</y>
+            <x>-13.5399</x>
+            <y>-0.7484</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2101</exact>
+          <exact>-0.0935</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>4.0213</exact>
         </velocity>
       </state>
       <state>
@@ -8511,15 +13052,15 @@
         </time>
         <position>
           <point>
-            <x>-21.4058</x>
-            <y>1.8742</y>
+            <x>-13.1445</x>
+            <y>-0.7854</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2101</exact>
+          <exact>-0.0897</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>4.0213</exact>
         </velocity>
       </state>
       <state>
@@ -8528,15 +13069,15 @@
         </time>
         <position>
           <point>
-            <x>-20.9857</x>
-            <y>1.7846</y>
+            <x>-12.7389</x>
+            <y>-0.8205</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2100</exact>
+          <exact>-0.0825</exact>
         </orientation>
         <velocity>
-          <exact>4.2446</exact>
+          <exact>4.0213</exact>
         </velocity>
       </state>
       <state>
@@ -8545,15 +13086,15 @@
         </time>
         <position>
           <point>
-            <x>-20.5755</x>
-            <y>1.6972</y>
+            <x>-12.3430</x>
+            <y>-0.8517</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2026</exact>
+          <exact>-0.0787</exact>
         </orientation>
         <velocity>
-          <exact>4.2445</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -8562,15 +13103,15 @@
         </time>
         <position>
           <point>
-            <x>-20.1542</x>
-            <y>1.6138</y>
+            <x>-11.9472</x>
+            <y>-0.8830</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1955</exact>
+          <exact>-0.0715</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>4.0212</exact>
         </velocity>
       </state>
       <state>
@@ -8579,15 +13120,15 @@
         </time>
         <position>
           <point>
-            <x>-19.7329</x>
-            <y>1.5303</y>
+            <x>-11.5408</x>
+            <y>-0.9092</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1903</exact>
+          <exact>-0.0643</exact>
         </orientation>
         <velocity>
-          <exact>4.2445</exact>
+          <exact>4.0213</exact>
         </velocity>
       </state>
       <state>
@@ -8596,15 +13137,15 @@
         </time>
         <position>
           <point>
-            <x>-19.3206</x>
-            <y>1.4532</y>
+            <x>-11.1445</x>
+            <y>-0.9347</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1829</exact>
+          <exact>-0.0605</exact>
         </orientation>
         <velocity>
-          <exact>4.2445</exact>
+          <exact>4.0213</exact>
         </velocity>
       </state>
       <state>
@@ -8613,15 +13154,15 @@
         </time>
         <position>
           <point>
-            <x>-18.8982</x>
-            <y>1.3759</y>
+            <x>-10.7380</x>
+            <y>-0.9579</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1779</exact>
+          <exact>-0.0533</exact>
         </orientation>
         <velocity>
-          <exact>4.2445</exact>
+          <exact>4.0213</exact>
         </velocity>
       </state>
       <state>
@@ -8630,15 +13171,15 @@
         </time>
         <position>
           <point>
-            <x>-18.4851</x>
-            <y>1.3029</y>
+            <x>-10.3414</x>
+            <y>-0.9775</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1705</exact>
+          <exact>-0.0495</exact>
         </orientation>
         <velocity>
-          <exact>4.2445</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -8647,15 +13188,15 @@
         </time>
         <position>
           <point>
-            <x>-18.0616</x>
-            <y>1.2318</y>
+            <x>-9.9448</x>
+            <y>-0.9972</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1656</exact>
+          <exact>-0.0422</exact>
         </orientation>
         <velocity>
-          <exact>4.2446</exact>
+          <exact>4.0212</exact>
         </velocity>
       </state>
       <state>
@@ -8664,15 +13205,15 @@
         </time>
         <position>
           <point>
-            <x>-17.6478</x>
-            <y>1.1629</y>
+            <x>-9.5379</x>
+            <y>-1.0115</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1582</exact>
+          <exact>-0.0350</exact>
         </orientation>
         <velocity>
-          <exact>4.2445</exact>
+          <exact>4.0213</exact>
         </velocity>
       </state>
       <state>
@@ -8681,15 +13222,15 @@
         </time>
         <position>
           <point>
-            <x>-17.2233</x>
-            <y>1.0980</y>
+            <x>-9.1410</x>
+            <y>-1.0254</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1517</exact>
+          <exact>-0.0312</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>4.0213</exact>
         </velocity>
       </state>
       <state>
@@ -8698,15 +13239,15 @@
         </time>
         <position>
           <point>
-            <x>-16.7987</x>
-            <y>1.0331</y>
+            <x>-8.7340</x>
+            <y>-1.0367</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1459</exact>
+          <exact>-0.0240</exact>
         </orientation>
         <velocity>
-          <exact>4.2445</exact>
+          <exact>4.0213</exact>
         </velocity>
       </state>
       <state>
@@ -8715,15 +13256,15 @@
         </time>
         <position>
           <point>
-            <x>-16.3834</x>
-            <y>0.9745</y>
+            <x>-8.3370</x>
+            <y>-1.0447</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1385</exact>
+          <exact>-0.0202</exact>
         </orientation>
         <velocity>
-          <exact>4.2446</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -8732,15 +13273,15 @@
         </time>
         <position>
           <point>
-            <x>-15.9579</x>
-            <y>0.9158</y>
+            <x>-7.9400</x>
+            <y>-1.0528</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1336</exact>
+          <exact>-0.0130</exact>
         </orientation>
         <velocity>
-          <exact>4.2445</exact>
+          <exact>4.0212</exact>
         </velocity>
       </state>
       <state>
@@ -8749,15 +13290,15 @@
         </time>
         <position>
           <point>
-            <x>-15.5421</x>
-            <y>0.8614</y>
+            <x>-7.5328</x>
+            <y>-1.0552</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1262</exact>
+          <exact>-0.0058</exact>
         </orientation>
         <velocity>
-          <exact>4.2445</exact>
+          <exact>4.0213</exact>
         </velocity>
       </state>
       <state>
@@ -8766,15 +13307,15 @@
         </time>
         <position>
           <point>
-            <x>-15.1158</x>
-            <y>0.8089</y>
+            <x>-7.1358</x>
+            <y>-1.0575</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1213</exact>
+          <exact>-0.0020</exact>
         </orientation>
         <velocity>
-          <exact>4.2446</exact>
+          <exact>4.0213</exact>
         </velocity>
       </state>
       <state>
@@ -8783,15 +13324,15 @@
         </time>
         <position>
           <point>
-            <x>-14.6994</x>
-            <y>0.7587</y>
+            <x>-6.7286</x>
+            <y>-1.0569</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1139</exact>
+          <exact>0.0051</exact>
         </orientation>
         <velocity>
-          <exact>4.2445</exact>
+          <exact>4.0213</exact>
         </velocity>
       </state>
       <state>
@@ -8800,15 +13341,15 @@
         </time>
         <position>
           <point>
-            <x>-14.2724</x>
-            <y>0.7124</y>
+            <x>-6.3315</x>
+            <y>-1.0533</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1079</exact>
+          <exact>0.0089</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -8817,15 +13358,15 @@
         </time>
         <position>
           <point>
-            <x>-13.8454</x>
-            <y>0.6662</y>
+            <x>-5.9344</x>
+            <y>-1.0498</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1016</exact>
+          <exact>0.0161</exact>
         </orientation>
         <velocity>
-          <exact>4.2445</exact>
+          <exact>4.0212</exact>
         </velocity>
       </state>
       <state>
@@ -8834,15 +13375,15 @@
         </time>
         <position>
           <point>
-            <x>-13.4279</x>
-            <y>0.6263</y>
+            <x>-5.5274</x>
+            <y>-1.0403</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0942</exact>
+          <exact>0.0233</exact>
         </orientation>
         <velocity>
-          <exact>4.2446</exact>
+          <exact>4.0213</exact>
         </velocity>
       </state>
       <state>
@@ -8851,15 +13392,15 @@
         </time>
         <position>
           <point>
-            <x>-13.0003</x>
-            <y>0.5863</y>
+            <x>-5.1304</x>
+            <y>-1.0310</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0892</exact>
+          <exact>0.0271</exact>
         </orientation>
         <velocity>
-          <exact>4.2445</exact>
+          <exact>4.0213</exact>
         </velocity>
       </state>
       <state>
@@ -8868,15 +13409,15 @@
         </time>
         <position>
           <point>
-            <x>-12.5823</x>
-            <y>0.5506</y>
+            <x>-4.7234</x>
+            <y>-1.0185</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0819</exact>
+          <exact>0.0344</exact>
         </orientation>
         <velocity>
-          <exact>4.2445</exact>
+          <exact>4.0213</exact>
         </velocity>
       </state>
       <state>
@@ -8885,15 +13426,15 @@
         </time>
         <position>
           <point>
-            <x>-12.1542</x>
-            <y>0.5168</y>
+            <x>-4.3266</x>
+            <y>-1.0033</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0769</exact>
+          <exact>0.0381</exact>
         </orientation>
         <velocity>
-          <exact>4.2445</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -8902,15 +13443,15 @@
         </time>
         <position>
           <point>
-            <x>-11.7359</x>
-            <y>0.4853</y>
+            <x>-3.9298</x>
+            <y>-0.9882</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0695</exact>
+          <exact>0.0454</exact>
         </orientation>
         <velocity>
-          <exact>4.2445</exact>
+          <exact>4.0212</exact>
         </velocity>
       </state>
       <state>
@@ -8919,15 +13460,15 @@
         </time>
         <position>
           <point>
-            <x>-11.3073</x>
-            <y>0.4578</y>
+            <x>-3.5232</x>
+            <y>-0.9668</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0641</exact>
+          <exact>0.0526</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>4.0213</exact>
         </velocity>
       </state>
       <state>
@@ -8936,15 +13477,15 @@
         </time>
         <position>
           <point>
-            <x>-10.8787</x>
-            <y>0.4303</y>
+            <x>-3.1267</x>
+            <y>-0.9459</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0572</exact>
+          <exact>0.0564</exact>
         </orientation>
         <velocity>
-          <exact>4.2445</exact>
+          <exact>4.0213</exact>
         </velocity>
       </state>
       <state>
@@ -8953,15 +13494,15 @@
         </time>
         <position>
           <point>
-            <x>-10.4598</x>
-            <y>0.4092</y>
+            <x>-2.7202</x>
+            <y>-0.9214</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0498</exact>
+          <exact>0.0636</exact>
         </orientation>
         <velocity>
-          <exact>4.2446</exact>
+          <exact>4.0213</exact>
         </velocity>
       </state>
       <state>
@@ -8970,15 +13511,15 @@
         </time>
         <position>
           <point>
-            <x>-10.0309</x>
-            <y>0.3880</y>
+            <x>-2.3240</x>
+            <y>-0.8947</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0449</exact>
+          <exact>0.0674</exact>
         </orientation>
         <velocity>
-          <exact>4.2445</exact>
+          <exact>4.0213</exact>
         </velocity>
       </state>
       <state>
@@ -8987,15 +13528,15 @@
         </time>
         <position>
           <point>
-            <x>-9.6118</x>
-            <y>0.3711</y>
+            <x>-1.9178</x>
+            <y>-0.8672</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0375</exact>
+          <exact>0.0746</exact>
         </orientation>
         <velocity>
-          <exact>4.2445</exact>
+          <exact>4.0212</exact>
         </velocity>
       </state>
       <state>
@@ -9004,15 +13545,15 @@
         </time>
         <position>
           <point>
-            <x>-9.1826</x>
-            <y>0.3561</y>
+            <x>-1.5220</x>
+            <y>-0.8347</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0326</exact>
+          <exact>0.0819</exact>
         </orientation>
         <velocity>
-          <exact>4.2445</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -9021,15 +13562,15 @@
         </time>
         <position>
           <point>
-            <x>-8.7633</x>
-            <y>0.3434</y>
+            <x>-1.1263</x>
+            <y>-0.8022</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0252</exact>
+          <exact>0.0856</exact>
         </orientation>
         <velocity>
-          <exact>4.2445</exact>
+          <exact>4.0213</exact>
         </velocity>
       </state>
       <state>
@@ -9038,15 +13579,15 @@
         </time>
         <position>
           <point>
-            <x>-8.3339</x>
-            <y>0.3346</y>
+            <x>-0.7207</x>
+            <y>-0.7659</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0203</exact>
+          <exact>0.0928</exact>
         </orientation>
         <velocity>
-          <exact>4.2446</exact>
+          <exact>4.0213</exact>
         </velocity>
       </state>
       <state>
@@ -9055,15 +13596,15 @@
         </time>
         <position>
           <point>
-            <x>-7.9145</x>
-            <y>0.3261</y>
+            <x>-0.3255</x>
+            <y>-0.7276</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0129</exact>
+          <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2445</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -9072,15 +13613,15 @@
         </time>
         <position>
           <point>
-            <x>-7.4851</x>
-            <y>0.3237</y>
+            <x>0.0697</x>
+            <y>-0.6894</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0056</exact>
+          <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -9089,15 +13630,15 @@
         </time>
         <position>
           <point>
-            <x>-7.0556</x>
-            <y>0.3212</y>
+            <x>0.4649</x>
+            <y>-0.6511</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0006</exact>
+          <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2445</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -9106,15 +13647,15 @@
         </time>
         <position>
           <point>
-            <x>-6.6362</x>
-            <y>0.3232</y>
+            <x>0.8601</x>
+            <y>-0.6128</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0067</exact>
+          <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2445</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -9123,15 +13664,15 @@
         </time>
         <position>
           <point>
-            <x>-6.2067</x>
-            <y>0.3270</y>
+            <x>1.2554</x>
+            <y>-0.5745</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0117</exact>
+          <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2445</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -9140,15 +13681,15 @@
         </time>
         <position>
           <point>
-            <x>-5.7873</x>
-            <y>0.3331</y>
+            <x>1.6506</x>
+            <y>-0.5363</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0190</exact>
+          <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2445</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -9157,15 +13698,15 @@
         </time>
         <position>
           <point>
-            <x>-5.3580</x>
-            <y>0.3432</y>
+            <x>2.0458</x>
+            <y>-0.4980</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0240</exact>
+          <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2446</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -9174,15 +13715,15 @@
         </time>
         <position>
           <point>
-            <x>-4.9386</x>
-            <y>0.3535</y>
+            <x>2.4410</x>
+            <y>-0.4597</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0314</exact>
+          <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2445</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -9191,15 +13732,15 @@
         </time>
         <position>
           <point>
-            <x>-4.5095</x>
-            <y>0.3699</y>
+            <x>2.8363</x>
+            <y>-0.4214</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0381</exact>
+          <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -9208,15 +13749,15 @@
         </time>
         <position>
           <point>
-            <x>-4.0803</x>
-            <y>0.3862</y>
+            <x>3.2315</x>
+            <y>-0.3832</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0437</exact>
+          <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2445</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -9225,15 +13766,15 @@
         </time>
         <position>
           <point>
-            <x>-3.6614</x>
-            <y>0.4070</y>
+            <x>3.6267</x>
+            <y>-0.3449</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0511</exact>
+          <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2446</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -9242,15 +13783,15 @@
         </time>
         <position>
           <point>
-            <x>-3.2325</x>
-            <y>0.4296</y>
+            <x>4.0220</x>
+            <y>-0.3066</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0560</exact>
+          <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2445</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -9259,15 +13800,15 @@
         </time>
         <position>
           <point>
-            <x>-2.8138</x>
-            <y>0.4545</y>
+            <x>4.4172</x>
+            <y>-0.2683</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0634</exact>
+          <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2445</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -9276,15 +13817,15 @@
         </time>
         <position>
           <point>
-            <x>-2.3853</x>
-            <y>0.4834</y>
+            <x>4.8124</x>
+            <y>-0.2301</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0683</exact>
+          <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2446</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -9293,15 +13834,15 @@
         </time>
         <position>
           <point>
-            <x>-1.9668</x>
-            <y>0.5125</y>
+            <x>5.2076</x>
+            <y>-0.1918</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0757</exact>
+          <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2445</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -9310,15 +13851,15 @@
         </time>
         <position>
           <point>
-            <x>-1.5388</x>
-            <y>0.5477</y>
+            <x>5.6029</x>
+            <y>-0.1535</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0819</exact>
+          <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -9327,15 +13868,15 @@
         </time>
         <position>
           <point>
-            <x>-1.1108</x>
-            <y>0.5828</y>
+            <x>5.9981</x>
+            <y>-0.1152</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0880</exact>
+          <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2445</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -9344,15 +13885,15 @@
         </time>
         <position>
           <point>
-            <x>-0.6932</x>
-            <y>0.6224</y>
+            <x>6.3933</x>
+            <y>-0.0770</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0954</exact>
+          <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2446</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -9361,15 +13902,15 @@
         </time>
         <position>
           <point>
-            <x>-0.2657</x>
-            <y>0.6638</y>
+            <x>6.7886</x>
+            <y>-0.0387</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -9378,15 +13919,15 @@
         </time>
         <position>
           <point>
-            <x>0.1617</x>
-            <y>0.7052</y>
+            <x>7.1838</x>
+            <y>-0.0004</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -9395,15 +13936,15 @@
         </time>
         <position>
           <point>
-            <x>0.5891</x>
-            <y>0.7466</y>
+            <x>7.5790</x>
+            <y>0.0378</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -9412,15 +13953,15 @@
         </time>
         <position>
           <point>
-            <x>1.0166</x>
-            <y>0.7880</y>
+            <x>7.9743</x>
+            <y>0.0760</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -9429,15 +13970,15 @@
         </time>
         <position>
           <point>
-            <x>1.4441</x>
-            <y>0.8293</y>
+            <x>8.3695</x>
+            <y>0.1143</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -9446,15 +13987,15 @@
         </time>
         <position>
           <point>
-            <x>1.8716</x>
-            <y>0.8707</y>
+            <x>8.7647</x>
+            <y>0.1526</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -9463,15 +14004,15 @@
         </time>
         <position>
           <point>
-            <x>2.2990</x>
-            <y>0.9121</y>
+            <x>9.1599</x>
+            <y>0.1909</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -9480,15 +14021,15 @@
         </time>
         <position>
           <point>
-            <x>2.7265</x>
-            <y>0.9535</y>
+            <x>9.5552</x>
+            <y>0.2291</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -9497,15 +14038,15 @@
         </time>
         <position>
           <point>
-            <x>3.1540</x>
-            <y>0.9949</y>
+            <x>9.9504</x>
+            <y>0.2674</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -9514,15 +14055,15 @@
         </time>
         <position>
           <point>
-            <x>3.5815</x>
-            <y>1.0363</y>
+            <x>10.3456</x>
+            <y>0.3057</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -9531,15 +14072,15 @@
         </time>
         <position>
           <point>
-            <x>4.0090</x>
-            <y>1.0777</y>
+            <x>10.7409</x>
+            <y>0.3440</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -9548,15 +14089,15 @@
         </time>
         <position>
           <point>
-            <x>4.4364</x>
-            <y>1.1191</y>
+            <x>11.1361</x>
+            <y>0.3823</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -9565,15 +14106,15 @@
         </time>
         <position>
           <point>
-            <x>4.8639</x>
-            <y>1.1605</y>
+            <x>11.5313</x>
+            <y>0.4205</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -9582,15 +14123,15 @@
         </time>
         <position>
           <point>
-            <x>5.2914</x>
-            <y>1.2019</y>
+            <x>11.9265</x>
+            <y>0.4588</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -9599,15 +14140,15 @@
         </time>
         <position>
           <point>
-            <x>5.7189</x>
-            <y>1.2433</y>
+            <x>12.3218</x>
+            <y>0.4971</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -9616,15 +14157,15 @@
         </time>
         <position>
           <point>
-            <x>6.1463</x>
-            <y>1.2847</y>
+            <x>12.7170</x>
+            <y>0.5354</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -9633,15 +14174,15 @@
         </time>
         <position>
           <point>
-            <x>6.5738</x>
-            <y>1.3261</y>
+            <x>13.1122</x>
+            <y>0.5736</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -9650,15 +14191,15 @@
         </time>
         <position>
           <point>
-            <x>7.0013</x>
-            <y>1.3675</y>
+            <x>13.5075</x>
+            <y>0.6119</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -9667,15 +14208,15 @@
         </time>
         <position>
           <point>
-            <x>7.4288</x>
-            <y>1.4089</y>
+            <x>13.9027</x>
+            <y>0.6502</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -9684,15 +14225,15 @@
         </time>
         <position>
           <point>
-            <x>7.8562</x>
-            <y>1.4503</y>
+            <x>14.2979</x>
+            <y>0.6885</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -9701,15 +14242,15 @@
         </time>
         <position>
           <point>
-            <x>8.2837</x>
-            <y>1.4917</y>
+            <x>14.6932</x>
+            <y>0.7267</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -9718,15 +14259,15 @@
         </time>
         <position>
           <point>
-            <x>8.7112</x>
-            <y>1.5331</y>
+            <x>15.0884</x>
+            <y>0.7650</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -9735,15 +14276,15 @@
         </time>
         <position>
           <point>
-            <x>9.1387</x>
-            <y>1.5745</y>
+            <x>15.4836</x>
+            <y>0.8033</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -9752,15 +14293,15 @@
         </time>
         <position>
           <point>
-            <x>9.5662</x>
-            <y>1.6159</y>
+            <x>15.8788</x>
+            <y>0.8416</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -9769,15 +14310,15 @@
         </time>
         <position>
           <point>
-            <x>9.9936</x>
-            <y>1.6573</y>
+            <x>16.2741</x>
+            <y>0.8798</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -9786,15 +14327,15 @@
         </time>
         <position>
           <point>
-            <x>10.4211</x>
-            <y>1.6987</y>
+            <x>16.6693</x>
+            <y>0.9181</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -9803,15 +14344,15 @@
         </time>
         <position>
           <point>
-            <x>10.8486</x>
-            <y>1.7401</y>
+            <x>17.0645</x>
+            <y>0.9564</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -9820,15 +14361,15 @@
         </time>
         <position>
           <point>
-            <x>11.2761</x>
-            <y>1.7815</y>
+            <x>17.4598</x>
+            <y>0.9947</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -9837,15 +14378,15 @@
         </time>
         <position>
           <point>
-            <x>11.7035</x>
-            <y>1.8229</y>
+            <x>17.8550</x>
+            <y>1.0329</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -9854,15 +14395,15 @@
         </time>
         <position>
           <point>
-            <x>12.1310</x>
-            <y>1.8643</y>
+            <x>18.2502</x>
+            <y>1.0712</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -9871,15 +14412,15 @@
         </time>
         <position>
           <point>
-            <x>12.5585</x>
-            <y>1.9057</y>
+            <x>18.6454</x>
+            <y>1.1095</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -9888,15 +14429,15 @@
         </time>
         <position>
           <point>
-            <x>12.9860</x>
-            <y>1.9471</y>
+            <x>19.0407</x>
+            <y>1.1478</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -9905,15 +14446,15 @@
         </time>
         <position>
           <point>
-            <x>13.4134</x>
-            <y>1.9885</y>
+            <x>19.4359</x>
+            <y>1.1860</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -9922,15 +14463,15 @@
         </time>
         <position>
           <point>
-            <x>13.8409</x>
-            <y>2.0299</y>
+            <x>19.8311</x>
+            <y>1.2243</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -9939,15 +14480,15 @@
         </time>
         <position>
           <point>
-            <x>14.2684</x>
-            <y>2.0713</y>
+            <x>20.2264</x>
+            <y>1.2626</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -9956,15 +14497,15 @@
         </time>
         <position>
           <point>
-            <x>14.6959</x>
-            <y>2.1127</y>
+            <x>20.6216</x>
+            <y>1.3009</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -9973,15 +14514,15 @@
         </time>
         <position>
           <point>
-            <x>15.1233</x>
-            <y>2.1541</y>
+            <x>21.0168</x>
+            <y>1.3391</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -9990,15 +14531,15 @@
         </time>
         <position>
           <point>
-            <x>15.5508</x>
-            <y>2.1955</y>
+            <x>21.4121</x>
+            <y>1.3774</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -10007,15 +14548,15 @@
         </time>
         <position>
           <point>
-            <x>15.9783</x>
-            <y>2.2369</y>
+            <x>21.8073</x>
+            <y>1.4157</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -10024,15 +14565,15 @@
         </time>
         <position>
           <point>
-            <x>16.4058</x>
-            <y>2.2783</y>
+            <x>22.2025</x>
+            <y>1.4540</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -10041,15 +14582,15 @@
         </time>
         <position>
           <point>
-            <x>16.8333</x>
-            <y>2.3197</y>
+            <x>22.5977</x>
+            <y>1.4923</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -10058,15 +14599,15 @@
         </time>
         <position>
           <point>
-            <x>17.2607</x>
-            <y>2.3611</y>
+            <x>22.9930</x>
+            <y>1.5305</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -10075,15 +14616,15 @@
         </time>
         <position>
           <point>
-            <x>17.6882</x>
-            <y>2.4025</y>
+            <x>23.3882</x>
+            <y>1.5688</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -10092,15 +14633,15 @@
         </time>
         <position>
           <point>
-            <x>18.1157</x>
-            <y>2.4439</y>
+            <x>23.7834</x>
+            <y>1.6071</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -10109,15 +14650,15 @@
         </time>
         <position>
           <point>
-            <x>18.5432</x>
-            <y>2.4853</y>
+            <x>24.1787</x>
+            <y>1.6454</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -10126,15 +14667,15 @@
         </time>
         <position>
           <point>
-            <x>18.9706</x>
-            <y>2.5267</y>
+            <x>24.5739</x>
+            <y>1.6836</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -10143,15 +14684,15 @@
         </time>
         <position>
           <point>
-            <x>19.3981</x>
-            <y>2.5681</y>
+            <x>24.9691</x>
+            <y>1.7219</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -10160,15 +14701,15 @@
         </time>
         <position>
           <point>
-            <x>19.8256</x>
-            <y>2.6095</y>
+            <x>25.3643</x>
+            <y>1.7602</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -10177,15 +14718,15 @@
         </time>
         <position>
           <point>
-            <x>20.2531</x>
-            <y>2.6509</y>
+            <x>25.7596</x>
+            <y>1.7985</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -10194,15 +14735,15 @@
         </time>
         <position>
           <point>
-            <x>20.6805</x>
-            <y>2.6923</y>
+            <x>26.1548</x>
+            <y>1.8367</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -10211,15 +14752,15 @@
         </time>
         <position>
           <point>
-            <x>21.1080</x>
-            <y>2.7337</y>
+            <x>26.5500</x>
+            <y>1.8750</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -10228,15 +14769,15 @@
         </time>
         <position>
           <point>
-            <x>21.5355</x>
-            <y>2.7751</y>
+            <x>26.9453</x>
+            <y>1.9133</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -10245,15 +14786,15 @@
         </time>
         <position>
           <point>
-            <x>21.9630</x>
-            <y>2.8165</y>
+            <x>27.3405</x>
+            <y>1.9516</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -10262,15 +14803,15 @@
         </time>
         <position>
           <point>
-            <x>22.3905</x>
-            <y>2.8579</y>
+            <x>27.7357</x>
+            <y>1.9898</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -10279,15 +14820,15 @@
         </time>
         <position>
           <point>
-            <x>22.8179</x>
-            <y>2.8993</y>
+            <x>28.1309</x>
+            <y>2.0281</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -10296,15 +14837,15 @@
         </time>
         <position>
           <point>
-            <x>23.2454</x>
-            <y>2.9407</y>
+            <x>28.5262</x>
+            <y>2.0664</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -10313,15 +14854,15 @@
         </time>
         <position>
           <point>
-            <x>23.6729</x>
-            <y>2.9821</y>
+            <x>28.9214</x>
+            <y>2.1047</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -10330,15 +14871,15 @@
         </time>
         <position>
           <point>
-            <x>24.1004</x>
-            <y>3.0235</y>
+            <x>29.3166</x>
+            <y>2.1429</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -10347,15 +14888,15 @@
         </time>
         <position>
           <point>
-            <x>24.5278</x>
-            <y>3.0649</y>
+            <x>29.7119</x>
+            <y>2.1812</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -10364,15 +14905,15 @@
         </time>
         <position>
           <point>
-            <x>24.9553</x>
-            <y>3.1063</y>
+            <x>30.1071</x>
+            <y>2.2195</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -10381,15 +14922,15 @@
         </time>
         <position>
           <point>
-            <x>25.3828</x>
-            <y>3.1477</y>
+            <x>30.5023</x>
+            <y>2.2578</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -10398,15 +14939,15 @@
         </time>
         <position>
           <point>
-            <x>25.8103</x>
-            <y>3.1891</y>
+            <x>30.8976</x>
+            <y>2.2960</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -10415,15 +14956,15 @@
         </time>
         <position>
           <point>
-            <x>26.2377</x>
-            <y>3.2305</y>
+            <x>31.2928</x>
+            <y>2.3343</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -10432,15 +14973,15 @@
         </time>
         <position>
           <point>
-            <x>26.6652</x>
-            <y>3.2719</y>
+            <x>31.6880</x>
+            <y>2.3726</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -10449,15 +14990,15 @@
         </time>
         <position>
           <point>
-            <x>27.0927</x>
-            <y>3.3133</y>
+            <x>32.0832</x>
+            <y>2.4109</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -10466,15 +15007,15 @@
         </time>
         <position>
           <point>
-            <x>27.5202</x>
-            <y>3.3547</y>
+            <x>32.4785</x>
+            <y>2.4491</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -10483,15 +15024,15 @@
         </time>
         <position>
           <point>
-            <x>27.9477</x>
-            <y>3.3961</y>
+            <x>32.8737</x>
+            <y>2.4874</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -10500,15 +15041,15 @@
         </time>
         <position>
           <point>
-            <x>28.3751</x>
-            <y>3.4375</y>
+            <x>33.2689</x>
+            <y>2.5257</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -10517,15 +15058,15 @@
         </time>
         <position>
           <point>
-            <x>28.8026</x>
-            <y>3.4789</y>
+            <x>33.6642</x>
+            <y>2.5640</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -10534,15 +15075,15 @@
         </time>
         <position>
           <point>
-            <x>29.2301</x>
-            <y>3.5203</y>
+            <x>34.0594</x>
+            <y>2.6022</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -10551,15 +15092,15 @@
         </time>
         <position>
           <point>
-            <x>29.6576</x>
-            <y>3.5617</y>
+            <x>34.4546</x>
+            <y>2.6405</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -10568,15 +15109,15 @@
         </time>
         <position>
           <point>
-            <x>30.0850</x>
-            <y>3.6031</y>
+            <x>34.8498</x>
+            <y>2.6788</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -10585,15 +15126,15 @@
         </time>
         <position>
           <point>
-            <x>30.5125</x>
-            <y>3.6445</y>
+            <x>35.2451</x>
+            <y>2.7171</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -10602,15 +15143,15 @@
         </time>
         <position>
           <point>
-            <x>30.9400</x>
-            <y>3.6859</y>
+            <x>35.6403</x>
+            <y>2.7554</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -10619,15 +15160,15 @@
         </time>
         <position>
           <point>
-            <x>31.3675</x>
-            <y>3.7273</y>
+            <x>36.0355</x>
+            <y>2.7936</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -10636,15 +15177,15 @@
         </time>
         <position>
           <point>
-            <x>31.7949</x>
-            <y>3.7687</y>
+            <x>36.4308</x>
+            <y>2.8319</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -10653,15 +15194,15 @@
         </time>
         <position>
           <point>
-            <x>32.2224</x>
-            <y>3.8101</y>
+            <x>36.8260</x>
+            <y>2.8702</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -10670,15 +15211,15 @@
         </time>
         <position>
           <point>
-            <x>32.6499</x>
-            <y>3.8515</y>
+            <x>37.2212</x>
+            <y>2.9085</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -10687,15 +15228,15 @@
         </time>
         <position>
           <point>
-            <x>33.0774</x>
-            <y>3.8929</y>
+            <x>37.6165</x>
+            <y>2.9467</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -10704,15 +15245,15 @@
         </time>
         <position>
           <point>
-            <x>33.5049</x>
-            <y>3.9343</y>
+            <x>38.0117</x>
+            <y>2.9850</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -10721,15 +15262,15 @@
         </time>
         <position>
           <point>
-            <x>33.9323</x>
-            <y>3.9757</y>
+            <x>38.4069</x>
+            <y>3.0233</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -10738,15 +15279,15 @@
         </time>
         <position>
           <point>
-            <x>34.3598</x>
-            <y>4.0171</y>
+            <x>38.8021</x>
+            <y>3.0616</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -10755,15 +15296,15 @@
         </time>
         <position>
           <point>
-            <x>34.7873</x>
-            <y>4.0585</y>
+            <x>39.1974</x>
+            <y>3.0998</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -10772,15 +15313,15 @@
         </time>
         <position>
           <point>
-            <x>35.2148</x>
-            <y>4.0999</y>
+            <x>39.5926</x>
+            <y>3.1381</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -10789,15 +15330,15 @@
         </time>
         <position>
           <point>
-            <x>35.6422</x>
-            <y>4.1413</y>
+            <x>39.9878</x>
+            <y>3.1764</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -10806,15 +15347,15 @@
         </time>
         <position>
           <point>
-            <x>36.0697</x>
-            <y>4.1827</y>
+            <x>40.3831</x>
+            <y>3.2147</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -10823,15 +15364,15 @@
         </time>
         <position>
           <point>
-            <x>36.4972</x>
-            <y>4.2241</y>
+            <x>40.7783</x>
+            <y>3.2529</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -10840,15 +15381,15 @@
         </time>
         <position>
           <point>
-            <x>36.9247</x>
-            <y>4.2655</y>
+            <x>41.1735</x>
+            <y>3.2912</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -10857,15 +15398,15 @@
         </time>
         <position>
           <point>
-            <x>37.3521</x>
-            <y>4.3069</y>
+            <x>41.5687</x>
+            <y>3.3295</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -10874,15 +15415,15 @@
         </time>
         <position>
           <point>
-            <x>37.7796</x>
-            <y>4.3482</y>
+            <x>41.9640</x>
+            <y>3.3678</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -10891,15 +15432,15 @@
         </time>
         <position>
           <point>
-            <x>38.2071</x>
-            <y>4.3896</y>
+            <x>42.3592</x>
+            <y>3.4060</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -10908,15 +15449,15 @@
         </time>
         <position>
           <point>
-            <x>38.6346</x>
-            <y>4.4310</y>
+            <x>42.7544</x>
+            <y>3.4443</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -10925,15 +15466,15 @@
         </time>
         <position>
           <point>
-            <x>39.0621</x>
-            <y>4.4724</y>
+            <x>43.1497</x>
+            <y>3.4826</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -10942,15 +15483,15 @@
         </time>
         <position>
           <point>
-            <x>39.4895</x>
-            <y>4.5138</y>
+            <x>43.5449</x>
+            <y>3.5209</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -10959,15 +15500,15 @@
         </time>
         <position>
           <point>
-            <x>39.9170</x>
-            <y>4.5552</y>
+            <x>43.9401</x>
+            <y>3.5591</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -10976,15 +15517,15 @@
         </time>
         <position>
           <point>
-            <x>40.3445</x>
-            <y>4.5966</y>
+            <x>44.3354</x>
+            <y>3.5974</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -10993,15 +15534,15 @@
         </time>
         <position>
           <point>
-            <x>40.7720</x>
-            <y>4.6380</y>
+            <x>44.7306</x>
+            <y>3.6357</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -11010,15 +15551,15 @@
         </time>
         <position>
           <point>
-            <x>41.1994</x>
-            <y>4.6794</y>
+            <x>45.1258</x>
+            <y>3.6740</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -11027,15 +15568,15 @@
         </time>
         <position>
           <point>
-            <x>41.6269</x>
-            <y>4.7208</y>
+            <x>45.5210</x>
+            <y>3.7122</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -11044,15 +15585,15 @@
         </time>
         <position>
           <point>
-            <x>42.0544</x>
-            <y>4.7622</y>
+            <x>45.9163</x>
+            <y>3.7505</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -11061,15 +15602,15 @@
         </time>
         <position>
           <point>
-            <x>42.4819</x>
-            <y>4.8036</y>
+            <x>46.3115</x>
+            <y>3.7888</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -11078,15 +15619,15 @@
         </time>
         <position>
           <point>
-            <x>42.9093</x>
-            <y>4.8450</y>
+            <x>46.7067</x>
+            <y>3.8271</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -11095,15 +15636,15 @@
         </time>
         <position>
           <point>
-            <x>43.3368</x>
-            <y>4.8864</y>
+            <x>47.1020</x>
+            <y>3.8654</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -11112,15 +15653,15 @@
         </time>
         <position>
           <point>
-            <x>43.7643</x>
-            <y>4.9278</y>
+            <x>47.4972</x>
+            <y>3.9036</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -11129,15 +15670,15 @@
         </time>
         <position>
           <point>
-            <x>44.1918</x>
-            <y>4.9692</y>
+            <x>47.8924</x>
+            <y>3.9419</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -11146,15 +15687,15 @@
         </time>
         <position>
           <point>
-            <x>44.6193</x>
-            <y>5.0106</y>
+            <x>48.2876</x>
+            <y>3.9802</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -11163,15 +15704,15 @@
         </time>
         <position>
           <point>
-            <x>45.0467</x>
-            <y>5.0520</y>
+            <x>48.6829</x>
+            <y>4.0185</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -11180,15 +15721,15 @@
         </time>
         <position>
           <point>
-            <x>45.4742</x>
-            <y>5.0934</y>
+            <x>49.0781</x>
+            <y>4.0567</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -11197,15 +15738,15 @@
         </time>
         <position>
           <point>
-            <x>45.9017</x>
-            <y>5.1348</y>
+            <x>49.4733</x>
+            <y>4.0950</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -11214,15 +15755,15 @@
         </time>
         <position>
           <point>
-            <x>46.3292</x>
-            <y>5.1762</y>
+            <x>49.8686</x>
+            <y>4.1333</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -11231,15 +15772,15 @@
         </time>
         <position>
           <point>
-            <x>46.7566</x>
-            <y>5.2176</y>
+            <x>50.2638</x>
+            <y>4.1716</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -11248,15 +15789,15 @@
         </time>
         <position>
           <point>
-            <x>47.1841</x>
-            <y>5.2590</y>
+            <x>50.6590</x>
+            <y>4.2098</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -11265,15 +15806,15 @@
         </time>
         <position>
           <point>
-            <x>47.6116</x>
-            <y>5.3004</y>
+            <x>51.0543</x>
+            <y>4.2481</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -11282,15 +15823,15 @@
         </time>
         <position>
           <point>
-            <x>48.0391</x>
-            <y>5.3418</y>
+            <x>51.4495</x>
+            <y>4.2864</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -11299,15 +15840,15 @@
         </time>
         <position>
           <point>
-            <x>48.4665</x>
-            <y>5.3832</y>
+            <x>51.8447</x>
+            <y>4.3247</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -11316,15 +15857,15 @@
         </time>
         <position>
           <point>
-            <x>48.8940</x>
-            <y>5.4246</y>
+            <x>52.2399</x>
+            <y>4.3629</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -11333,15 +15874,15 @@
         </time>
         <position>
           <point>
-            <x>49.3215</x>
-            <y>5.4660</y>
+            <x>52.6352</x>
+            <y>4.4012</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -11350,15 +15891,15 @@
         </time>
         <position>
           <point>
-            <x>49.7490</x>
-            <y>5.5074</y>
+            <x>53.0304</x>
+            <y>4.4395</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -11367,15 +15908,15 @@
         </time>
         <position>
           <point>
-            <x>50.1765</x>
-            <y>5.5488</y>
+            <x>53.4256</x>
+            <y>4.4778</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -11384,15 +15925,15 @@
         </time>
         <position>
           <point>
-            <x>50.6039</x>
-            <y>5.5902</y>
+            <x>53.8209</x>
+            <y>4.5160</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -11401,15 +15942,15 @@
         </time>
         <position>
           <point>
-            <x>51.0314</x>
-            <y>5.6316</y>
+            <x>54.2161</x>
+            <y>4.5543</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -11418,15 +15959,15 @@
         </time>
         <position>
           <point>
-            <x>51.4589</x>
-            <y>5.6730</y>
+            <x>54.6113</x>
+            <y>4.5926</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -11435,15 +15976,15 @@
         </time>
         <position>
           <point>
-            <x>51.8864</x>
-            <y>5.7144</y>
+            <x>55.0065</x>
+            <y>4.6309</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -11452,15 +15993,15 @@
         </time>
         <position>
           <point>
-            <x>52.3138</x>
-            <y>5.7558</y>
+            <x>55.4018</x>
+            <y>4.6691</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -11469,15 +16010,15 @@
         </time>
         <position>
           <point>
-            <x>52.7413</x>
-            <y>5.7972</y>
+            <x>55.7970</x>
+            <y>4.7074</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -11486,15 +16027,15 @@
         </time>
         <position>
           <point>
-            <x>53.1688</x>
-            <y>5.8386</y>
+            <x>56.1922</x>
+            <y>4.7457</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -11503,15 +16044,15 @@
         </time>
         <position>
           <point>
-            <x>53.5963</x>
-            <y>5.8800</y>
+            <x>56.5875</x>
+            <y>4.7840</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -11520,15 +16061,15 @@
         </time>
         <position>
           <point>
-            <x>54.0237</x>
-            <y>5.9214</y>
+            <x>56.9827</x>
+            <y>4.8222</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -11537,15 +16078,15 @@
         </time>
         <position>
           <point>
-            <x>54.4512</x>
-            <y>5.9628</y>
+            <x>57.3779</x>
+            <y>4.8605</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -11554,15 +16095,15 @@
         </time>
         <position>
           <point>
-            <x>54.8787</x>
-            <y>6.0042</y>
+            <x>57.7732</x>
+            <y>4.8988</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -11571,15 +16112,15 @@
         </time>
         <position>
           <point>
-            <x>55.3062</x>
-            <y>6.0456</y>
+            <x>58.1684</x>
+            <y>4.9371</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -11588,15 +16129,15 @@
         </time>
         <position>
           <point>
-            <x>55.7337</x>
-            <y>6.0870</y>
+            <x>58.5636</x>
+            <y>4.9753</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -11605,15 +16146,15 @@
         </time>
         <position>
           <point>
-            <x>56.1611</x>
-            <y>6.1284</y>
+            <x>58.9588</x>
+            <y>5.0136</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -11622,15 +16163,15 @@
         </time>
         <position>
           <point>
-            <x>56.5886</x>
-            <y>6.1698</y>
+            <x>59.3541</x>
+            <y>5.0519</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -11639,15 +16180,15 @@
         </time>
         <position>
           <point>
-            <x>57.0161</x>
-            <y>6.2112</y>
+            <x>59.7493</x>
+            <y>5.0902</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -11656,15 +16197,15 @@
         </time>
         <position>
           <point>
-            <x>57.4436</x>
-            <y>6.2526</y>
+            <x>60.1445</x>
+            <y>5.1285</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -11673,15 +16214,15 @@
         </time>
         <position>
           <point>
-            <x>57.8710</x>
-            <y>6.2940</y>
+            <x>60.5398</x>
+            <y>5.1667</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -11690,15 +16231,15 @@
         </time>
         <position>
           <point>
-            <x>58.2985</x>
-            <y>6.3354</y>
+            <x>60.9350</x>
+            <y>5.2050</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -11707,15 +16248,15 @@
         </time>
         <position>
           <point>
-            <x>58.7260</x>
-            <y>6.3768</y>
+            <x>61.3302</x>
+            <y>5.2433</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -11724,15 +16265,15 @@
         </time>
         <position>
           <point>
-            <x>59.1535</x>
-            <y>6.4182</y>
+            <x>61.7254</x>
+            <y>5.2816</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -11741,15 +16282,15 @@
         </time>
         <position>
           <point>
-            <x>59.5809</x>
-            <y>6.4596</y>
+            <x>62.1207</x>
+            <y>5.3198</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
       <state>
@@ -11758,15 +16299,15 @@
         </time>
         <position>
           <point>
-            <x>60.0084</x>
-            <y>6.5010</y>
+            <x>62.5159</x>
+            <y>5.3581</y>
           </point>
         </position>
         <orientation>
           <exact>0.0965</exact>
         </orientation>
         <velocity>
-          <exact>4.2947</exact>
+          <exact>3.9707</exact>
         </velocity>
       </state>
     </trajectory>
@@ -11778,15 +16319,15 @@
       </time>
       <position>
         <point>
-          <x>-1.4974</x>
-          <y>-0.0909</y>
+          <x>-1.4692</x>
+          <y>-0.4345</y>
         </point>
       </position>
       <orientation>
         <exact>-3.0596</exact>
       </orientation>
       <velocity>
-        <exact>0.6169</exact>
+        <exact>1.1885</exact>
       </velocity>
       <acceleration>
         <exact>0.0</exact>

@@ -264,19 +264,19 @@
     </shape>
     <initialState>
       <time>
-        <exact>4</exact>
+        <exact>5</exact>
       </time>
       <position>
         <point>
-          <x>-14.8505</x>
-          <y>4.1056</y>
+          <x>-20.8073</x>
+          <y>2.9982</y>
         </point>
       </position>
       <orientation>
-        <exact>-0.0075</exact>
+        <exact>-0.4508</exact>
       </orientation>
       <velocity>
-        <exact>1.3843</exact>
+        <exact>0.9641</exact>
       </velocity>
       <acceleration>
         <exact>0.0</exact>
@@ -291,36 +291,19 @@
     <trajectory>
       <state>
         <time>
-          <exact>5</exact>
-        </time>
-        <position>
-          <point>
-            <x>-14.7120</x>
-            <y>4.1045</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.0918</exact>
-        </orientation>
-        <velocity>
-          <exact>1.3740</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
           <exact>6</exact>
         </time>
         <position>
           <point>
-            <x>-14.5768</x>
-            <y>4.0804</y>
+            <x>-20.7205</x>
+            <y>2.9562</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2535</exact>
+          <exact>-0.3844</exact>
         </orientation>
         <velocity>
-          <exact>1.3820</exact>
+          <exact>0.9422</exact>
         </velocity>
       </state>
       <state>
@@ -329,15 +312,15 @@
         </time>
         <position>
           <point>
-            <x>-14.4445</x>
-            <y>4.0352</y>
+            <x>-20.6326</x>
+            <y>2.9275</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3660</exact>
+          <exact>-0.2008</exact>
         </orientation>
         <velocity>
-          <exact>1.4094</exact>
+          <exact>0.9063</exact>
         </velocity>
       </state>
       <state>
@@ -346,15 +329,15 @@
         </time>
         <position>
           <point>
-            <x>-14.3136</x>
-            <y>3.9795</y>
+            <x>-20.5429</x>
+            <y>2.9201</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3887</exact>
+          <exact>0.0338</exact>
         </orientation>
         <velocity>
-          <exact>1.4172</exact>
+          <exact>0.9065</exact>
         </velocity>
       </state>
       <state>
@@ -363,15 +346,15 @@
         </time>
         <position>
           <point>
-            <x>-14.1822</x>
-            <y>3.9278</y>
+            <x>-20.4514</x>
+            <y>2.9337</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3126</exact>
+          <exact>0.2165</exact>
         </orientation>
         <velocity>
-          <exact>1.4347</exact>
+          <exact>0.9426</exact>
         </velocity>
       </state>
       <state>
@@ -380,15 +363,15 @@
         </time>
         <position>
           <point>
-            <x>-14.0406</x>
-            <y>3.8912</y>
+            <x>-20.3588</x>
+            <y>2.9606</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1744</exact>
+          <exact>0.2845</exact>
         </orientation>
         <velocity>
-          <exact>1.4140</exact>
+          <exact>0.9651</exact>
         </velocity>
       </state>
       <state>
@@ -397,15 +380,15 @@
         </time>
         <position>
           <point>
-            <x>-13.9037</x>
-            <y>3.8787</y>
+            <x>-20.2661</x>
+            <y>2.9879</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0169</exact>
+          <exact>0.2246</exact>
         </orientation>
         <velocity>
-          <exact>1.3841</exact>
+          <exact>0.9449</exact>
         </velocity>
       </state>
       <state>
@@ -414,15 +397,15 @@
         </time>
         <position>
           <point>
-            <x>-13.7638</x>
-            <y>3.8865</y>
+            <x>-20.1745</x>
+            <y>3.0027</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0887</exact>
+          <exact>0.0510</exact>
         </orientation>
         <velocity>
-          <exact>1.4113</exact>
+          <exact>0.8785</exact>
         </velocity>
       </state>
       <state>
@@ -431,15 +414,15 @@
         </time>
         <position>
           <point>
-            <x>-13.6225</x>
-            <y>3.9037</y>
+            <x>-20.0906</x>
+            <y>2.9969</y>
           </point>
         </position>
         <orientation>
-          <exact>0.1028</exact>
+          <exact>-0.1958</exact>
         </orientation>
         <velocity>
-          <exact>1.4162</exact>
+          <exact>0.8750</exact>
         </velocity>
       </state>
       <state>
@@ -448,15 +431,15 @@
         </time>
         <position>
           <point>
-            <x>-13.4820</x>
-            <y>3.9156</y>
+            <x>-20.0029</x>
+            <y>2.9686</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0210</exact>
+          <exact>-0.3846</exact>
         </orientation>
         <velocity>
-          <exact>1.3920</exact>
+          <exact>0.9397</exact>
         </velocity>
       </state>
       <state>
@@ -465,15 +448,15 @@
         </time>
         <position>
           <point>
-            <x>-13.3441</x>
-            <y>3.9096</y>
+            <x>-19.9164</x>
+            <y>2.9263</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1294</exact>
+          <exact>-0.4617</exact>
         </orientation>
         <velocity>
-          <exact>1.3728</exact>
+          <exact>0.9649</exact>
         </velocity>
       </state>
       <state>
@@ -482,15 +465,15 @@
         </time>
         <position>
           <point>
-            <x>-13.2097</x>
-            <y>3.8801</y>
+            <x>-19.8301</x>
+            <y>2.8826</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2853</exact>
+          <exact>-0.4110</exact>
         </orientation>
         <velocity>
-          <exact>1.4301</exact>
+          <exact>0.9476</exact>
         </velocity>
       </state>
       <state>
@@ -499,15 +482,15 @@
         </time>
         <position>
           <point>
-            <x>-13.0697</x>
-            <y>3.8290</y>
+            <x>-19.7427</x>
+            <y>2.8506</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3854</exact>
+          <exact>-0.2417</exact>
         </orientation>
         <velocity>
-          <exact>1.4561</exact>
+          <exact>0.9102</exact>
         </velocity>
       </state>
       <state>
@@ -516,15 +499,15 @@
         </time>
         <position>
           <point>
-            <x>-12.9399</x>
-            <y>3.7706</y>
+            <x>-19.6533</x>
+            <y>2.8390</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4000</exact>
+          <exact>-0.0082</exact>
         </orientation>
         <velocity>
-          <exact>1.4150</exact>
+          <exact>0.9034</exact>
         </velocity>
       </state>
       <state>
@@ -533,15 +516,15 @@
         </time>
         <position>
           <point>
-            <x>-12.8090</x>
-            <y>3.7188</y>
+            <x>-19.5620</x>
+            <y>2.8491</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3107</exact>
+          <exact>0.1875</exact>
         </orientation>
         <velocity>
-          <exact>1.3895</exact>
+          <exact>0.9369</exact>
         </velocity>
       </state>
       <state>
@@ -550,15 +533,15 @@
         </time>
         <position>
           <point>
-            <x>-12.6753</x>
-            <y>3.6857</y>
+            <x>-19.4692</x>
+            <y>2.8740</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1567</exact>
+          <exact>0.2738</exact>
         </orientation>
         <velocity>
-          <exact>1.3726</exact>
+          <exact>0.9644</exact>
         </velocity>
       </state>
       <state>
@@ -567,15 +550,15 @@
         </time>
         <position>
           <point>
-            <x>-12.5379</x>
-            <y>3.6759</y>
+            <x>-19.3763</x>
+            <y>2.9013</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0019</exact>
+          <exact>0.2324</exact>
         </orientation>
         <velocity>
-          <exact>1.3888</exact>
+          <exact>0.9501</exact>
         </velocity>
       </state>
       <state>
@@ -584,15 +567,15 @@
         </time>
         <position>
           <point>
-            <x>-12.3975</x>
-            <y>3.6851</y>
+            <x>-19.2843</x>
+            <y>2.9177</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0894</exact>
+          <exact>0.0707</exact>
         </orientation>
         <velocity>
-          <exact>1.4146</exact>
+          <exact>0.9124</exact>
         </velocity>
       </state>
       <state>
@@ -601,15 +584,15 @@
         </time>
         <position>
           <point>
-            <x>-12.2561</x>
-            <y>3.7012</y>
+            <x>-19.1942</x>
+            <y>2.9142</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0769</exact>
+          <exact>-0.1660</exact>
         </orientation>
         <velocity>
-          <exact>1.4564</exact>
+          <exact>0.8721</exact>
         </velocity>
       </state>
       <state>
@@ -618,15 +601,15 @@
         </time>
         <position>
           <point>
-            <x>-12.1071</x>
-            <y>3.7075</y>
+            <x>-19.1123</x>
+            <y>2.8889</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0212</exact>
+          <exact>-0.3788</exact>
         </orientation>
         <velocity>
-          <exact>1.4306</exact>
+          <exact>0.9050</exact>
         </velocity>
       </state>
       <state>
@@ -635,15 +618,15 @@
         </time>
         <position>
           <point>
-            <x>-11.9700</x>
-            <y>3.6952</y>
+            <x>-19.0261</x>
+            <y>2.8472</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1760</exact>
+          <exact>-0.4672</exact>
         </orientation>
         <velocity>
-          <exact>1.3727</exact>
+          <exact>0.9637</exact>
         </velocity>
       </state>
       <state>
@@ -652,15 +635,15 @@
         </time>
         <position>
           <point>
-            <x>-11.8367</x>
-            <y>3.6594</y>
+            <x>-18.9402</x>
+            <y>2.8021</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3275</exact>
+          <exact>-0.4351</exact>
         </orientation>
         <velocity>
-          <exact>1.3913</exact>
+          <exact>0.9525</exact>
         </velocity>
       </state>
       <state>
@@ -669,15 +652,15 @@
         </time>
         <position>
           <point>
-            <x>-11.7065</x>
-            <y>3.6056</y>
+            <x>-18.8533</x>
+            <y>2.7669</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4114</exact>
+          <exact>-0.2812</exact>
         </orientation>
         <velocity>
-          <exact>1.4159</exact>
+          <exact>0.9148</exact>
         </velocity>
       </state>
       <state>
@@ -686,15 +669,15 @@
         </time>
         <position>
           <point>
-            <x>-11.5772</x>
-            <y>3.5462</y>
+            <x>-18.7644</x>
+            <y>2.7513</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3997</exact>
+          <exact>-0.0512</exact>
         </orientation>
         <velocity>
-          <exact>1.4118</exact>
+          <exact>0.9013</exact>
         </velocity>
       </state>
       <state>
@@ -703,15 +686,15 @@
         </time>
         <position>
           <point>
-            <x>-11.4464</x>
-            <y>3.4957</y>
+            <x>-18.6733</x>
+            <y>2.7577</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2959</exact>
+          <exact>0.1561</exact>
         </orientation>
         <velocity>
-          <exact>1.3848</exact>
+          <exact>0.9310</exact>
         </velocity>
       </state>
       <state>
@@ -720,15 +703,15 @@
         </time>
         <position>
           <point>
-            <x>-11.3123</x>
-            <y>3.4654</y>
+            <x>-18.5805</x>
+            <y>2.7803</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1392</exact>
+          <exact>0.2603</exact>
         </orientation>
         <velocity>
-          <exact>1.4138</exact>
+          <exact>0.9627</exact>
         </velocity>
       </state>
       <state>
@@ -737,15 +720,15 @@
         </time>
         <position>
           <point>
-            <x>-11.1664</x>
-            <y>3.4565</y>
+            <x>-18.4872</x>
+            <y>2.8072</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0001</exact>
+          <exact>0.2376</exact>
         </orientation>
         <velocity>
-          <exact>1.4339</exact>
+          <exact>0.9547</exact>
         </velocity>
       </state>
       <state>
@@ -754,15 +737,15 @@
         </time>
         <position>
           <point>
-            <x>-11.0255</x>
-            <y>3.4654</y>
+            <x>-18.3949</x>
+            <y>2.8252</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0785</exact>
+          <exact>0.0918</exact>
         </orientation>
         <velocity>
-          <exact>1.4170</exact>
+          <exact>0.9173</exact>
         </velocity>
       </state>
       <state>
@@ -771,15 +754,15 @@
         </time>
         <position>
           <point>
-            <x>-10.8838</x>
-            <y>3.4787</y>
+            <x>-18.3045</x>
+            <y>2.8241</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0582</exact>
+          <exact>-0.1356</exact>
         </orientation>
         <velocity>
-          <exact>1.4100</exact>
+          <exact>0.9006</exact>
         </velocity>
       </state>
       <state>
@@ -788,15 +771,15 @@
         </time>
         <position>
           <point>
-            <x>-10.7440</x>
-            <y>3.4818</y>
+            <x>-18.2164</x>
+            <y>2.8008</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0523</exact>
+          <exact>-0.3596</exact>
         </orientation>
         <velocity>
-          <exact>1.3826</exact>
+          <exact>0.8982</exact>
         </velocity>
       </state>
       <state>
@@ -805,15 +788,15 @@
         </time>
         <position>
           <point>
-            <x>-10.6077</x>
-            <y>3.4643</y>
+            <x>-18.1364</x>
+            <y>2.7608</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2136</exact>
+          <exact>-0.4803</exact>
         </orientation>
         <velocity>
-          <exact>1.3738</exact>
+          <exact>0.9329</exact>
         </velocity>
       </state>
       <state>
@@ -822,15 +805,15 @@
         </time>
         <position>
           <point>
-            <x>-10.4754</x>
-            <y>3.4236</y>
+            <x>-18.0509</x>
+            <y>2.7146</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3570</exact>
+          <exact>-0.4565</exact>
         </orientation>
         <velocity>
-          <exact>1.3964</exact>
+          <exact>0.9567</exact>
         </velocity>
       </state>
       <state>
@@ -839,15 +822,15 @@
         </time>
         <position>
           <point>
-            <x>-10.3460</x>
-            <y>3.3666</y>
+            <x>-17.9646</x>
+            <y>2.6765</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4196</exact>
+          <exact>-0.3190</exact>
         </orientation>
         <velocity>
-          <exact>1.4584</exact>
+          <exact>0.9200</exact>
         </velocity>
       </state>
       <state>
@@ -856,15 +839,15 @@
         </time>
         <position>
           <point>
-            <x>-10.2090</x>
-            <y>3.3047</y>
+            <x>-17.8762</x>
+            <y>2.6569</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3958</exact>
+          <exact>-0.0947</exact>
         </orientation>
         <velocity>
-          <exact>1.4489</exact>
+          <exact>0.9003</exact>
         </velocity>
       </state>
       <state>
@@ -873,15 +856,15 @@
         </time>
         <position>
           <point>
-            <x>-10.0786</x>
-            <y>3.2549</y>
+            <x>-17.7854</x>
+            <y>2.6594</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2881</exact>
+          <exact>0.1223</exact>
         </orientation>
         <velocity>
-          <exact>1.3805</exact>
+          <exact>0.9252</exact>
         </velocity>
       </state>
       <state>
@@ -890,15 +873,15 @@
         </time>
         <position>
           <point>
-            <x>-9.9443</x>
-            <y>3.2263</y>
+            <x>-17.6926</x>
+            <y>2.6795</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1255</exact>
+          <exact>0.2441</exact>
         </orientation>
         <velocity>
-          <exact>1.3748</exact>
+          <exact>0.9600</exact>
         </velocity>
       </state>
       <state>
@@ -907,15 +890,15 @@
         </time>
         <position>
           <point>
-            <x>-9.8058</x>
-            <y>3.2205</y>
+            <x>-17.5990</x>
+            <y>2.7059</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0131</exact>
+          <exact>0.2401</exact>
         </orientation>
         <velocity>
-          <exact>1.3989</exact>
+          <exact>0.9586</exact>
         </velocity>
       </state>
       <state>
@@ -924,15 +907,15 @@
         </time>
         <position>
           <point>
-            <x>-9.6645</x>
-            <y>3.2300</y>
+            <x>-17.5063</x>
+            <y>2.7251</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0733</exact>
+          <exact>0.1110</exact>
         </orientation>
         <velocity>
-          <exact>1.4183</exact>
+          <exact>0.9228</exact>
         </velocity>
       </state>
       <state>
@@ -941,15 +924,15 @@
         </time>
         <position>
           <point>
-            <x>-9.5229</x>
-            <y>3.2413</y>
+            <x>-17.4156</x>
+            <y>2.7263</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0360</exact>
+          <exact>-0.1095</exact>
         </orientation>
         <velocity>
-          <exact>1.4057</exact>
+          <exact>0.9001</exact>
         </velocity>
       </state>
       <state>
@@ -958,15 +941,15 @@
         </time>
         <position>
           <point>
-            <x>-9.3836</x>
-            <y>3.2401</y>
+            <x>-17.3274</x>
+            <y>2.7054</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0914</exact>
+          <exact>-0.3307</exact>
         </orientation>
         <velocity>
-          <exact>1.4235</exact>
+          <exact>0.9223</exact>
         </velocity>
       </state>
       <state>
@@ -975,15 +958,15 @@
         </time>
         <position>
           <point>
-            <x>-9.2394</x>
-            <y>3.2153</y>
+            <x>-17.2411</x>
+            <y>2.6664</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2539</exact>
+          <exact>-0.4768</exact>
         </orientation>
         <velocity>
-          <exact>1.4207</exact>
+          <exact>0.9287</exact>
         </velocity>
       </state>
       <state>
@@ -992,15 +975,15 @@
         </time>
         <position>
           <point>
-            <x>-9.1085</x>
-            <y>3.1687</y>
+            <x>-17.1623</x>
+            <y>2.6201</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3929</exact>
+          <exact>-0.4868</exact>
         </orientation>
         <velocity>
-          <exact>1.4014</exact>
+          <exact>0.9309</exact>
         </velocity>
       </state>
       <state>
@@ -1009,15 +992,15 @@
         </time>
         <position>
           <point>
-            <x>-8.9804</x>
-            <y>3.1079</y>
+            <x>-17.0766</x>
+            <y>2.5793</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4449</exact>
+          <exact>-0.3548</exact>
         </orientation>
         <velocity>
-          <exact>1.4185</exact>
+          <exact>0.9256</exact>
         </velocity>
       </state>
       <state>
@@ -1026,15 +1009,15 @@
         </time>
         <position>
           <point>
-            <x>-8.8525</x>
-            <y>3.0466</y>
+            <x>-16.9887</x>
+            <y>2.5558</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3993</exact>
+          <exact>-0.1384</exact>
         </orientation>
         <velocity>
-          <exact>1.4033</exact>
+          <exact>0.9003</exact>
         </velocity>
       </state>
       <state>
@@ -1043,15 +1026,15 @@
         </time>
         <position>
           <point>
-            <x>-8.7219</x>
-            <y>2.9988</y>
+            <x>-16.8982</x>
+            <y>2.5544</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2700</exact>
+          <exact>0.0864</exact>
         </orientation>
         <velocity>
-          <exact>1.3771</exact>
+          <exact>0.9196</exact>
         </velocity>
       </state>
       <state>
@@ -1060,15 +1043,15 @@
         </time>
         <position>
           <point>
-            <x>-8.5870</x>
-            <y>2.9731</y>
+            <x>-16.8055</x>
+            <y>2.5717</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1064</exact>
+          <exact>0.2251</exact>
         </orientation>
         <velocity>
-          <exact>1.3774</exact>
+          <exact>0.9564</exact>
         </velocity>
       </state>
       <state>
@@ -1077,15 +1060,15 @@
         </time>
         <position>
           <point>
-            <x>-8.4479</x>
-            <y>2.9695</y>
+            <x>-16.7118</x>
+            <y>2.5972</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0144</exact>
+          <exact>0.2399</exact>
         </orientation>
         <velocity>
-          <exact>1.4455</exact>
+          <exact>0.9616</exact>
         </velocity>
       </state>
       <state>
@@ -1094,15 +1077,15 @@
         </time>
         <position>
           <point>
-            <x>-8.2979</x>
-            <y>2.9773</y>
+            <x>-16.6187</x>
+            <y>2.6174</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0527</exact>
+          <exact>0.1282</exact>
         </orientation>
         <velocity>
-          <exact>1.4597</exact>
+          <exact>0.9285</exact>
         </velocity>
       </state>
       <state>
@@ -1111,15 +1094,15 @@
         </time>
         <position>
           <point>
-            <x>-8.1564</x>
-            <y>2.9849</y>
+            <x>-16.5276</x>
+            <y>2.6209</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0024</exact>
+          <exact>-0.0834</exact>
         </orientation>
         <velocity>
-          <exact>1.4009</exact>
+          <exact>0.9007</exact>
         </velocity>
       </state>
       <state>
@@ -1128,15 +1111,15 @@
         </time>
         <position>
           <point>
-            <x>-8.0178</x>
-            <y>2.9780</y>
+            <x>-16.4391</x>
+            <y>2.6024</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1322</exact>
+          <exact>-0.3113</exact>
         </orientation>
         <velocity>
-          <exact>1.3757</exact>
+          <exact>0.9169</exact>
         </velocity>
       </state>
       <state>
@@ -1145,15 +1128,15 @@
         </time>
         <position>
           <point>
-            <x>-7.8836</x>
-            <y>2.9486</y>
+            <x>-16.3530</x>
+            <y>2.5647</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2955</exact>
+          <exact>-0.4705</exact>
         </orientation>
         <velocity>
-          <exact>1.3791</exact>
+          <exact>0.9237</exact>
         </velocity>
       </state>
       <state>
@@ -1162,15 +1145,15 @@
         </time>
         <position>
           <point>
-            <x>-7.7539</x>
-            <y>2.8977</y>
+            <x>-16.2745</x>
+            <y>2.5186</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4175</exact>
+          <exact>-0.4998</exact>
         </orientation>
         <velocity>
-          <exact>1.4062</exact>
+          <exact>0.9326</exact>
         </velocity>
       </state>
       <state>
@@ -1179,15 +1162,15 @@
         </time>
         <position>
           <point>
-            <x>-7.6266</x>
-            <y>2.8346</y>
+            <x>-16.1893</x>
+            <y>2.4753</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4527</exact>
+          <exact>-0.3884</exact>
         </orientation>
         <velocity>
-          <exact>1.4182</exact>
+          <exact>0.9314</exact>
         </velocity>
       </state>
       <state>
@@ -1196,15 +1179,15 @@
         </time>
         <position>
           <point>
-            <x>-7.4988</x>
-            <y>2.7736</y>
+            <x>-16.1020</x>
+            <y>2.4481</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3858</exact>
+          <exact>-0.1819</exact>
         </orientation>
         <velocity>
-          <exact>1.4378</exact>
+          <exact>0.9014</exact>
         </velocity>
       </state>
       <state>
@@ -1213,15 +1196,15 @@
         </time>
         <position>
           <point>
-            <x>-7.3601</x>
-            <y>2.7264</y>
+            <x>-16.0120</x>
+            <y>2.4427</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2541</exact>
+          <exact>0.0485</exact>
         </orientation>
         <velocity>
-          <exact>1.4151</exact>
+          <exact>0.9144</exact>
         </velocity>
       </state>
       <state>
@@ -1230,15 +1213,15 @@
         </time>
         <position>
           <point>
-            <x>-7.2249</x>
-            <y>2.7024</y>
+            <x>-15.9194</x>
+            <y>2.4569</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0973</exact>
+          <exact>0.2035</exact>
         </orientation>
         <velocity>
-          <exact>1.3810</exact>
+          <exact>0.9521</exact>
         </velocity>
       </state>
       <state>
@@ -1247,15 +1230,15 @@
         </time>
         <position>
           <point>
-            <x>-7.0852</x>
-            <y>2.6995</y>
+            <x>-15.8255</x>
+            <y>2.4812</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0183</exact>
+          <exact>0.2370</exact>
         </orientation>
         <velocity>
-          <exact>1.4084</exact>
+          <exact>0.9638</exact>
         </velocity>
       </state>
       <state>
@@ -1264,15 +1247,15 @@
         </time>
         <position>
           <point>
-            <x>-6.9432</x>
-            <y>2.7076</y>
+            <x>-15.7320</x>
+            <y>2.5022</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0451</exact>
+          <exact>0.1431</exact>
         </orientation>
         <velocity>
-          <exact>1.4176</exact>
+          <exact>0.9344</exact>
         </velocity>
       </state>
       <state>
@@ -1281,15 +1264,15 @@
         </time>
         <position>
           <point>
-            <x>-6.8020</x>
-            <y>2.7123</y>
+            <x>-15.6405</x>
+            <y>2.5079</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0249</exact>
+          <exact>-0.0577</exact>
         </orientation>
         <velocity>
-          <exact>1.3958</exact>
+          <exact>0.9024</exact>
         </velocity>
       </state>
       <state>
@@ -1298,15 +1281,15 @@
         </time>
         <position>
           <point>
-            <x>-6.6642</x>
-            <y>2.7007</y>
+            <x>-15.5518</x>
+            <y>2.4918</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1694</exact>
+          <exact>-0.2901</exact>
         </orientation>
         <velocity>
-          <exact>1.3736</exact>
+          <exact>0.9120</exact>
         </velocity>
       </state>
       <state>
@@ -1315,15 +1298,15 @@
         </time>
         <position>
           <point>
-            <x>-6.5312</x>
-            <y>2.6660</y>
+            <x>-15.4657</x>
+            <y>2.4557</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3302</exact>
+          <exact>-0.4529</exact>
         </orientation>
         <velocity>
-          <exact>1.3831</exact>
+          <exact>0.9497</exact>
         </velocity>
       </state>
       <state>
@@ -1332,15 +1315,15 @@
         </time>
         <position>
           <point>
-            <x>-6.4025</x>
-            <y>2.6109</y>
+            <x>-15.3810</x>
+            <y>2.4086</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4368</exact>
+          <exact>-0.5100</exact>
         </orientation>
         <velocity>
-          <exact>1.4528</exact>
+          <exact>0.9333</exact>
         </velocity>
       </state>
       <state>
@@ -1349,15 +1332,15 @@
         </time>
         <position>
           <point>
-            <x>-6.2679</x>
-            <y>2.5431</y>
+            <x>-15.3028</x>
+            <y>2.3645</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4588</exact>
+          <exact>-0.4270</exact>
         </orientation>
         <velocity>
-          <exact>1.4592</exact>
+          <exact>0.9054</exact>
         </velocity>
       </state>
       <state>
@@ -1366,15 +1349,15 @@
         </time>
         <position>
           <point>
-            <x>-6.1408</x>
-            <y>2.4817</y>
+            <x>-15.2162</x>
+            <y>2.3336</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3884</exact>
+          <exact>-0.2248</exact>
         </orientation>
         <velocity>
-          <exact>1.3933</exact>
+          <exact>0.9036</exact>
         </velocity>
       </state>
       <state>
@@ -1383,15 +1366,15 @@
         </time>
         <position>
           <point>
-            <x>-6.0100</x>
-            <y>2.4375</y>
+            <x>-15.1266</x>
+            <y>2.3242</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2397</exact>
+          <exact>0.0089</exact>
         </orientation>
         <velocity>
-          <exact>1.3730</exact>
+          <exact>0.9098</exact>
         </velocity>
       </state>
       <state>
@@ -1400,15 +1383,15 @@
         </time>
         <position>
           <point>
-            <x>-5.8741</x>
-            <y>2.4165</y>
+            <x>-15.0342</x>
+            <y>2.3353</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0809</exact>
+          <exact>0.1793</exact>
         </orientation>
         <velocity>
-          <exact>1.3853</exact>
+          <exact>0.9472</exact>
         </velocity>
       </state>
       <state>
@@ -1417,15 +1400,15 @@
         </time>
         <position>
           <point>
-            <x>-5.7338</x>
-            <y>2.4151</y>
+            <x>-14.9402</x>
+            <y>2.3580</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0212</exact>
+          <exact>0.2313</exact>
         </orientation>
         <velocity>
-          <exact>1.4123</exact>
+          <exact>0.9649</exact>
         </velocity>
       </state>
       <state>
@@ -1434,15 +1417,15 @@
         </time>
         <position>
           <point>
-            <x>-5.5917</x>
-            <y>2.4225</y>
+            <x>-14.8464</x>
+            <y>2.3795</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0309</exact>
+          <exact>0.1556</exact>
         </orientation>
         <velocity>
-          <exact>1.4156</exact>
+          <exact>0.9402</exact>
         </velocity>
       </state>
       <state>
@@ -1451,15 +1434,15 @@
         </time>
         <position>
           <point>
-            <x>-5.4508</x>
-            <y>2.4239</y>
+            <x>-14.7544</x>
+            <y>2.3872</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0636</exact>
+          <exact>-0.0327</exact>
         </orientation>
         <velocity>
-          <exact>1.4346</exact>
+          <exact>0.9051</exact>
         </velocity>
       </state>
       <state>
@@ -1468,15 +1451,15 @@
         </time>
         <position>
           <point>
-            <x>-5.3053</x>
-            <y>2.4042</y>
+            <x>-14.6654</x>
+            <y>2.3736</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2156</exact>
+          <exact>-0.2673</exact>
         </orientation>
         <velocity>
-          <exact>1.4174</exact>
+          <exact>0.9078</exact>
         </velocity>
       </state>
       <state>
@@ -1485,15 +1468,15 @@
         </time>
         <position>
           <point>
-            <x>-5.1739</x>
-            <y>2.3633</y>
+            <x>-14.5793</x>
+            <y>2.3392</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3721</exact>
+          <exact>-0.4449</exact>
         </orientation>
         <velocity>
-          <exact>1.3876</exact>
+          <exact>0.9445</exact>
         </velocity>
       </state>
       <state>
@@ -1502,15 +1485,15 @@
         </time>
         <position>
           <point>
-            <x>-5.0468</x>
-            <y>2.3033</y>
+            <x>-14.4949</x>
+            <y>2.2923</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4671</exact>
+          <exact>-0.5063</exact>
         </orientation>
         <velocity>
-          <exact>1.4139</exact>
+          <exact>0.9651</exact>
         </velocity>
       </state>
       <state>
@@ -1519,15 +1502,15 @@
         </time>
         <position>
           <point>
-            <x>-4.9214</x>
-            <y>2.2359</y>
+            <x>-14.4105</x>
+            <y>2.2456</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4682</exact>
+          <exact>-0.4531</exact>
         </orientation>
         <velocity>
-          <exact>1.4143</exact>
+          <exact>0.9105</exact>
         </velocity>
       </state>
       <state>
@@ -1536,15 +1519,15 @@
         </time>
         <position>
           <point>
-            <x>-4.7944</x>
-            <y>2.1756</y>
+            <x>-14.3312</x>
+            <y>2.2125</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3751</exact>
+          <exact>-0.2696</exact>
         </orientation>
         <velocity>
-          <exact>1.3883</exact>
+          <exact>0.8730</exact>
         </velocity>
       </state>
       <state>
@@ -1553,15 +1536,15 @@
         </time>
         <position>
           <point>
-            <x>-4.6630</x>
-            <y>2.1342</y>
+            <x>-14.2422</x>
+            <y>2.1991</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2195</exact>
+          <exact>-0.0321</exact>
         </orientation>
         <velocity>
-          <exact>1.3727</exact>
+          <exact>0.9060</exact>
         </velocity>
       </state>
       <state>
@@ -1570,15 +1553,15 @@
         </time>
         <position>
           <point>
-            <x>-4.5264</x>
-            <y>2.1158</y>
+            <x>-14.1501</x>
+            <y>2.2067</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0745</exact>
+          <exact>0.1524</exact>
         </orientation>
         <velocity>
-          <exact>1.4307</exact>
+          <exact>0.9418</exact>
         </velocity>
       </state>
       <state>
@@ -1587,15 +1570,15 @@
         </time>
         <position>
           <point>
-            <x>-4.3777</x>
-            <y>2.1129</y>
+            <x>-14.0560</x>
+            <y>2.2277</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0065</exact>
+          <exact>0.2230</exact>
         </orientation>
         <velocity>
-          <exact>1.4550</exact>
+          <exact>0.9651</exact>
         </velocity>
       </state>
       <state>
@@ -1604,15 +1587,15 @@
         </time>
         <position>
           <point>
-            <x>-4.2354</x>
-            <y>2.1177</y>
+            <x>-13.9618</x>
+            <y>2.2494</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0049</exact>
+          <exact>0.1656</exact>
         </orientation>
         <velocity>
-          <exact>1.4127</exact>
+          <exact>0.9457</exact>
         </velocity>
       </state>
       <state>
@@ -1621,15 +1604,15 @@
         </time>
         <position>
           <point>
-            <x>-4.0951</x>
-            <y>2.1143</y>
+            <x>-13.8694</x>
+            <y>2.2589</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0953</exact>
+          <exact>-0.0088</exact>
         </orientation>
         <velocity>
-          <exact>1.3859</exact>
+          <exact>0.9087</exact>
         </velocity>
       </state>
       <state>
@@ -1638,15 +1621,15 @@
         </time>
         <position>
           <point>
-            <x>-3.9595</x>
-            <y>2.0913</y>
+            <x>-13.7801</x>
+            <y>2.2478</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2536</exact>
+          <exact>-0.2431</exact>
         </orientation>
         <velocity>
-          <exact>1.3729</exact>
+          <exact>0.9044</exact>
         </velocity>
       </state>
       <state>
@@ -1655,15 +1638,15 @@
         </time>
         <position>
           <point>
-            <x>-3.8293</x>
-            <y>2.0454</y>
+            <x>-13.6939</x>
+            <y>2.2153</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4032</exact>
+          <exact>-0.4344</exact>
         </orientation>
         <velocity>
-          <exact>1.3926</exact>
+          <exact>0.9389</exact>
         </velocity>
       </state>
       <state>
@@ -1672,15 +1655,15 @@
         </time>
         <position>
           <point>
-            <x>-3.7033</x>
-            <y>1.9820</y>
+            <x>-13.6097</x>
+            <y>2.1687</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4832</exact>
+          <exact>-0.5141</exact>
         </orientation>
         <velocity>
-          <exact>1.4165</exact>
+          <exact>0.9648</exact>
         </velocity>
       </state>
       <state>
@@ -1689,15 +1672,15 @@
         </time>
         <position>
           <point>
-            <x>-3.5785</x>
-            <y>1.9137</y>
+            <x>-13.5258</x>
+            <y>2.1204</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4638</exact>
+          <exact>-0.4660</exact>
         </orientation>
         <velocity>
-          <exact>1.4512</exact>
+          <exact>0.9483</exact>
         </velocity>
       </state>
       <state>
@@ -1706,15 +1689,15 @@
         </time>
         <position>
           <point>
-            <x>-3.4437</x>
-            <y>1.8522</y>
+            <x>-13.4403</x>
+            <y>2.0835</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3636</exact>
+          <exact>-0.3080</exact>
         </orientation>
         <velocity>
-          <exact>1.4247</exact>
+          <exact>0.8768</exact>
         </velocity>
       </state>
       <state>
@@ -1723,15 +1706,15 @@
         </time>
         <position>
           <point>
-            <x>-3.3122</x>
-            <y>1.8124</y>
+            <x>-13.3587</x>
+            <y>2.0673</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2081</exact>
+          <exact>-0.0701</exact>
         </orientation>
         <velocity>
-          <exact>1.3734</exact>
+          <exact>0.8686</exact>
         </velocity>
       </state>
       <state>
@@ -1740,15 +1723,15 @@
         </time>
         <position>
           <point>
-            <x>-3.1749</x>
-            <y>1.7954</y>
+            <x>-13.2670</x>
+            <y>2.0713</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0626</exact>
+          <exact>0.1230</exact>
         </orientation>
         <velocity>
-          <exact>1.3952</exact>
+          <exact>0.9360</exact>
         </velocity>
       </state>
       <state>
@@ -1757,15 +1740,15 @@
         </time>
         <position>
           <point>
-            <x>-3.0337</x>
-            <y>1.7949</y>
+            <x>-13.1729</x>
+            <y>2.0903</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0095</exact>
+          <exact>0.2118</exact>
         </orientation>
         <velocity>
-          <exact>1.4174</exact>
+          <exact>0.9642</exact>
         </velocity>
       </state>
       <state>
@@ -1774,15 +1757,15 @@
         </time>
         <position>
           <point>
-            <x>-2.8915</x>
-            <y>1.7981</y>
+            <x>-13.0784</x>
+            <y>2.1119</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0151</exact>
+          <exact>0.1731</exact>
         </orientation>
         <velocity>
-          <exact>1.4089</exact>
+          <exact>0.9508</exact>
         </velocity>
       </state>
       <state>
@@ -1791,15 +1774,15 @@
         </time>
         <position>
           <point>
-            <x>-2.7519</x>
-            <y>1.7907</y>
+            <x>-12.9856</x>
+            <y>2.1230</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1291</exact>
+          <exact>0.0136</exact>
         </orientation>
         <velocity>
-          <exact>1.3815</exact>
+          <exact>0.9130</exact>
         </velocity>
       </state>
       <state>
@@ -1808,15 +1791,15 @@
         </time>
         <position>
           <point>
-            <x>-2.6175</x>
-            <y>1.7625</y>
+            <x>-12.8958</x>
+            <y>2.1144</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2925</exact>
+          <exact>-0.2179</exact>
         </orientation>
         <velocity>
-          <exact>1.4188</exact>
+          <exact>0.9019</exact>
         </velocity>
       </state>
       <state>
@@ -1825,15 +1808,15 @@
         </time>
         <position>
           <point>
-            <x>-2.4802</x>
-            <y>1.7088</y>
+            <x>-12.8095</x>
+            <y>2.0840</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4334</exact>
+          <exact>-0.4213</exact>
         </orientation>
         <velocity>
-          <exact>1.4417</exact>
+          <exact>0.9331</exact>
         </velocity>
       </state>
       <state>
@@ -1842,15 +1825,15 @@
         </time>
         <position>
           <point>
-            <x>-2.3558</x>
-            <y>1.6414</y>
+            <x>-12.7255</x>
+            <y>2.0380</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.5051</exact>
+          <exact>-0.5191</exact>
         </orientation>
         <velocity>
-          <exact>1.4181</exact>
+          <exact>0.9634</exact>
         </velocity>
       </state>
       <state>
@@ -1859,15 +1842,15 @@
         </time>
         <position>
           <point>
-            <x>-2.2320</x>
-            <y>1.5716</y>
+            <x>-12.6422</x>
+            <y>1.9884</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4719</exact>
+          <exact>-0.4897</exact>
         </orientation>
         <velocity>
-          <exact>1.4068</exact>
+          <exact>0.9531</exact>
         </velocity>
       </state>
       <state>
@@ -1876,15 +1859,15 @@
         </time>
         <position>
           <point>
-            <x>-2.1052</x>
-            <y>1.5135</y>
+            <x>-12.5573</x>
+            <y>1.9484</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3515</exact>
+          <exact>-0.3381</exact>
         </orientation>
         <velocity>
-          <exact>1.3796</exact>
+          <exact>0.9155</exact>
         </velocity>
       </state>
       <state>
@@ -1893,15 +1876,15 @@
         </time>
         <position>
           <point>
-            <x>-1.9729</x>
-            <y>1.4765</y>
+            <x>-12.4694</x>
+            <y>1.9276</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1885</exact>
+          <exact>-0.1109</exact>
         </orientation>
         <velocity>
-          <exact>1.3753</exact>
+          <exact>0.8668</exact>
         </velocity>
       </state>
       <state>
@@ -1910,15 +1893,15 @@
         </time>
         <position>
           <point>
-            <x>-1.8350</x>
-            <y>1.4619</y>
+            <x>-12.3850</x>
+            <y>1.9292</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0524</exact>
+          <exact>0.1012</exact>
         </orientation>
         <velocity>
-          <exact>1.4002</exact>
+          <exact>0.8966</exact>
         </velocity>
       </state>
       <state>
@@ -1927,15 +1910,15 @@
         </time>
         <position>
           <point>
-            <x>-1.6933</x>
-            <y>1.4619</y>
+            <x>-12.2910</x>
+            <y>1.9458</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0064</exact>
+          <exact>0.1980</exact>
         </orientation>
         <velocity>
-          <exact>1.4603</exact>
+          <exact>0.9623</exact>
         </velocity>
       </state>
       <state>
@@ -1944,15 +1927,15 @@
         </time>
         <position>
           <point>
-            <x>-1.5429</x>
-            <y>1.4600</y>
+            <x>-12.1963</x>
+            <y>1.9670</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0511</exact>
+          <exact>0.1779</exact>
         </orientation>
         <velocity>
-          <exact>1.4466</exact>
+          <exact>0.9553</exact>
         </velocity>
       </state>
       <state>
@@ -1961,15 +1944,15 @@
         </time>
         <position>
           <point>
-            <x>-1.4043</x>
-            <y>1.4471</y>
+            <x>-12.1030</x>
+            <y>1.9796</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1731</exact>
+          <exact>0.0344</exact>
         </orientation>
         <velocity>
-          <exact>1.3778</exact>
+          <exact>0.9181</exact>
         </velocity>
       </state>
       <state>
@@ -1978,15 +1961,15 @@
         </time>
         <position>
           <point>
-            <x>-1.2714</x>
-            <y>1.4125</y>
+            <x>-12.0128</x>
+            <y>1.9733</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3367</exact>
+          <exact>-0.1921</exact>
         </orientation>
         <velocity>
-          <exact>1.3767</exact>
+          <exact>0.9005</exact>
         </velocity>
       </state>
       <state>
@@ -1995,15 +1978,15 @@
         </time>
         <position>
           <point>
-            <x>-1.1444</x>
-            <y>1.3561</y>
+            <x>-11.9262</x>
+            <y>1.9452</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4674</exact>
+          <exact>-0.4059</exact>
         </orientation>
         <velocity>
-          <exact>1.4027</exact>
+          <exact>0.9273</exact>
         </velocity>
       </state>
       <state>
@@ -2012,15 +1995,15 @@
         </time>
         <position>
           <point>
-            <x>-1.0210</x>
-            <y>1.2861</y>
+            <x>-11.8424</x>
+            <y>1.9001</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.5152</exact>
+          <exact>-0.5214</exact>
         </orientation>
         <velocity>
-          <exact>1.4186</exact>
+          <exact>0.9611</exact>
         </velocity>
       </state>
       <state>
@@ -2029,15 +2012,15 @@
         </time>
         <position>
           <point>
-            <x>-0.8975</x>
-            <y>1.2163</y>
+            <x>-11.7595</x>
+            <y>1.8494</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4653</exact>
+          <exact>-0.5107</exact>
         </orientation>
         <velocity>
-          <exact>1.4021</exact>
+          <exact>0.9573</exact>
         </velocity>
       </state>
       <state>
@@ -2046,15 +2029,15 @@
         </time>
         <position>
           <point>
-            <x>-0.7704</x>
-            <y>1.1603</y>
+            <x>-11.6753</x>
+            <y>1.8065</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3333</exact>
+          <exact>-0.3756</exact>
         </orientation>
         <velocity>
-          <exact>1.4166</exact>
+          <exact>0.9208</exact>
         </velocity>
       </state>
       <state>
@@ -2063,15 +2046,15 @@
         </time>
         <position>
           <point>
-            <x>-0.6298</x>
-            <y>1.1236</y>
+            <x>-11.5882</x>
+            <y>1.7819</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1787</exact>
+          <exact>-0.1522</exact>
         </orientation>
         <velocity>
-          <exact>1.4185</exact>
+          <exact>0.8659</exact>
         </velocity>
       </state>
       <state>
@@ -2080,15 +2063,15 @@
         </time>
         <position>
           <point>
-            <x>-0.4912</x>
-            <y>1.1098</y>
+            <x>-11.5042</x>
+            <y>1.7802</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0535</exact>
+          <exact>0.0696</exact>
         </orientation>
         <velocity>
-          <exact>1.4051</exact>
+          <exact>0.8913</exact>
         </velocity>
       </state>
       <state>
@@ -2097,15 +2080,15 @@
         </time>
         <position>
           <point>
-            <x>-0.3492</x>
-            <y>1.1086</y>
+            <x>-11.4103</x>
+            <y>1.7943</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0141</exact>
+          <exact>0.1814</exact>
         </orientation>
         <velocity>
-          <exact>1.4184</exact>
+          <exact>0.9595</exact>
         </velocity>
       </state>
       <state>
@@ -2114,15 +2097,15 @@
         </time>
         <position>
           <point>
-            <x>-0.2075</x>
-            <y>1.1058</y>
+            <x>-11.3154</x>
+            <y>1.8149</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0722</exact>
+          <exact>0.1800</exact>
         </orientation>
         <velocity>
-          <exact>1.3996</exact>
+          <exact>0.9591</exact>
         </velocity>
       </state>
       <state>
@@ -2131,15 +2114,15 @@
         </time>
         <position>
           <point>
-            <x>-0.0700</x>
-            <y>1.0883</y>
+            <x>-11.2216</x>
+            <y>1.8286</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2096</exact>
+          <exact>0.0534</exact>
         </orientation>
         <velocity>
-          <exact>1.3750</exact>
+          <exact>0.9236</exact>
         </velocity>
       </state>
       <state>
@@ -2148,15 +2131,15 @@
         </time>
         <position>
           <point>
-            <x>0.0614</x>
-            <y>1.0486</y>
+            <x>-11.1309</x>
+            <y>1.8247</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3725</exact>
+          <exact>-0.1660</exact>
         </orientation>
         <velocity>
-          <exact>1.3800</exact>
+          <exact>0.9002</exact>
         </velocity>
       </state>
       <state>
@@ -2165,15 +2148,15 @@
         </time>
         <position>
           <point>
-            <x>0.1870</x>
-            <y>0.9879</y>
+            <x>-11.0441</x>
+            <y>1.7989</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4913</exact>
+          <exact>-0.3883</exact>
         </orientation>
         <velocity>
-          <exact>1.4073</exact>
+          <exact>0.9216</exact>
         </velocity>
       </state>
       <state>
@@ -2182,15 +2165,15 @@
         </time>
         <position>
           <point>
-            <x>0.3095</x>
-            <y>0.9158</y>
+            <x>-10.9603</x>
+            <y>1.7549</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.5222</exact>
+          <exact>-0.5210</exact>
         </orientation>
         <velocity>
-          <exact>1.4179</exact>
+          <exact>0.9578</exact>
         </velocity>
       </state>
       <state>
@@ -2199,15 +2182,15 @@
         </time>
         <position>
           <point>
-            <x>0.4328</x>
-            <y>0.8464</y>
+            <x>-10.8779</x>
+            <y>1.7035</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4560</exact>
+          <exact>-0.5291</exact>
         </orientation>
         <velocity>
-          <exact>1.3971</exact>
+          <exact>0.9606</exact>
         </velocity>
       </state>
       <state>
@@ -2216,15 +2199,15 @@
         </time>
         <position>
           <point>
-            <x>0.5604</x>
-            <y>0.7927</y>
+            <x>-10.7945</x>
+            <y>1.6579</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3138</exact>
+          <exact>-0.4111</exact>
         </orientation>
         <velocity>
-          <exact>1.3740</exact>
+          <exact>0.9264</exact>
         </velocity>
       </state>
       <state>
@@ -2233,15 +2216,15 @@
         </time>
         <position>
           <point>
-            <x>0.6942</x>
-            <y>0.7616</y>
+            <x>-10.7081</x>
+            <y>1.6295</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1521</exact>
+          <exact>-0.1959</exact>
         </orientation>
         <velocity>
-          <exact>1.3820</exact>
+          <exact>0.9004</exact>
         </velocity>
       </state>
       <state>
@@ -2250,15 +2233,15 @@
         </time>
         <position>
           <point>
-            <x>0.8336</x>
-            <y>0.7508</y>
+            <x>-10.6178</x>
+            <y>1.6229</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0398</exact>
+          <exact>0.0360</exact>
         </orientation>
         <velocity>
-          <exact>1.4094</exact>
+          <exact>0.8861</exact>
         </velocity>
       </state>
       <state>
@@ -2267,15 +2250,15 @@
         </time>
         <position>
           <point>
-            <x>0.9759</x>
-            <y>0.7503</y>
+            <x>-10.5309</x>
+            <y>1.6358</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0173</exact>
+          <exact>0.1772</exact>
         </orientation>
         <velocity>
-          <exact>1.4172</exact>
+          <exact>0.9244</exact>
         </velocity>
       </state>
       <state>
@@ -2284,15 +2267,15 @@
         </time>
         <position>
           <point>
-            <x>1.1170</x>
-            <y>0.7459</y>
+            <x>-10.4358</x>
+            <y>1.6555</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0915</exact>
+          <exact>0.1795</exact>
         </orientation>
         <velocity>
-          <exact>1.3945</exact>
+          <exact>0.9620</exact>
         </velocity>
       </state>
       <state>
@@ -2301,15 +2284,15 @@
         </time>
         <position>
           <point>
-            <x>1.2536</x>
-            <y>0.7248</y>
+            <x>-10.3416</x>
+            <y>1.6702</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2382</exact>
+          <exact>0.0702</exact>
         </orientation>
         <velocity>
-          <exact>1.3733</exact>
+          <exact>0.9293</exact>
         </velocity>
       </state>
       <state>
@@ -2318,15 +2301,15 @@
         </time>
         <position>
           <point>
-            <x>1.3839</x>
-            <y>0.6811</y>
+            <x>-10.2504</x>
+            <y>1.6685</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3981</exact>
+          <exact>-0.1399</exact>
         </orientation>
         <velocity>
-          <exact>1.3842</exact>
+          <exact>0.9009</exact>
         </velocity>
       </state>
       <state>
@@ -2335,15 +2318,15 @@
         </time>
         <position>
           <point>
-            <x>1.5088</x>
-            <y>0.6175</y>
+            <x>-10.1632</x>
+            <y>1.6451</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.5036</exact>
+          <exact>-0.3686</exact>
         </orientation>
         <velocity>
-          <exact>1.4114</exact>
+          <exact>0.9162</exact>
         </velocity>
       </state>
       <state>
@@ -2352,15 +2335,15 @@
         </time>
         <position>
           <point>
-            <x>1.6312</x>
-            <y>0.5448</y>
+            <x>-10.0795</x>
+            <y>1.6025</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.5175</exact>
+          <exact>-0.5179</exact>
         </orientation>
         <velocity>
-          <exact>1.4162</exact>
+          <exact>0.9538</exact>
         </velocity>
       </state>
       <state>
@@ -2369,15 +2352,15 @@
         </time>
         <position>
           <point>
-            <x>1.7550</x>
-            <y>0.4774</y>
+            <x>-9.9975</x>
+            <y>1.5506</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4356</exact>
+          <exact>-0.5447</exact>
         </orientation>
         <velocity>
-          <exact>1.3920</exact>
+          <exact>0.9631</exact>
         </velocity>
       </state>
       <state>
@@ -2386,15 +2369,15 @@
         </time>
         <position>
           <point>
-            <x>1.8836</x>
-            <y>0.4274</y>
+            <x>-9.9147</x>
+            <y>1.5027</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2850</exact>
+          <exact>-0.4443</exact>
         </orientation>
         <velocity>
-          <exact>1.3728</exact>
+          <exact>0.9323</exact>
         </velocity>
       </state>
       <state>
@@ -2403,15 +2386,15 @@
         </time>
         <position>
           <point>
-            <x>2.0185</x>
-            <y>0.4002</y>
+            <x>-9.8291</x>
+            <y>1.4704</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1274</exact>
+          <exact>-0.2394</exact>
         </orientation>
         <velocity>
-          <exact>1.3865</exact>
+          <exact>0.9017</exact>
         </velocity>
       </state>
       <state>
@@ -2420,15 +2403,15 @@
         </time>
         <position>
           <point>
-            <x>2.1586</x>
-            <y>0.3921</y>
+            <x>-9.7395</x>
+            <y>1.4599</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0288</exact>
+          <exact>-0.0083</exact>
         </orientation>
         <velocity>
-          <exact>1.4131</exact>
+          <exact>0.9137</exact>
         </velocity>
       </state>
       <state>
@@ -2437,15 +2420,15 @@
         </time>
         <position>
           <point>
-            <x>2.3010</x>
-            <y>0.3920</y>
+            <x>-9.6464</x>
+            <y>1.4689</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0235</exact>
+          <exact>0.1581</exact>
         </orientation>
         <velocity>
-          <exact>1.4150</exact>
+          <exact>0.9208</exact>
         </velocity>
       </state>
       <state>
@@ -2454,15 +2437,15 @@
         </time>
         <position>
           <point>
-            <x>2.4416</x>
-            <y>0.3854</y>
+            <x>-9.5577</x>
+            <y>1.4889</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1131</exact>
+          <exact>0.1907</exact>
         </orientation>
         <velocity>
-          <exact>1.3895</exact>
+          <exact>0.9335</exact>
         </velocity>
       </state>
       <state>
@@ -2471,15 +2454,15 @@
         </time>
         <position>
           <point>
-            <x>2.5771</x>
-            <y>0.3606</y>
+            <x>-9.4630</x>
+            <y>1.5043</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2671</exact>
+          <exact>0.0848</exact>
         </orientation>
         <velocity>
-          <exact>1.3726</exact>
+          <exact>0.9352</exact>
         </velocity>
       </state>
       <state>
@@ -2488,15 +2471,15 @@
         </time>
         <position>
           <point>
-            <x>2.7064</x>
-            <y>0.3130</y>
+            <x>-9.3713</x>
+            <y>1.5047</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4219</exact>
+          <exact>-0.1143</exact>
         </orientation>
         <velocity>
-          <exact>1.3889</exact>
+          <exact>0.9027</exact>
         </velocity>
       </state>
       <state>
@@ -2505,15 +2488,15 @@
         </time>
         <position>
           <point>
-            <x>2.8305</x>
-            <y>0.2469</y>
+            <x>-9.2837</x>
+            <y>1.4837</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.5131</exact>
+          <exact>-0.3472</exact>
         </orientation>
         <velocity>
-          <exact>1.4147</exact>
+          <exact>0.9114</exact>
         </velocity>
       </state>
       <state>
@@ -2522,15 +2505,15 @@
         </time>
         <position>
           <point>
-            <x>2.9529</x>
-            <y>0.1740</y>
+            <x>-9.1999</x>
+            <y>1.4427</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.5098</exact>
+          <exact>-0.5122</exact>
         </orientation>
         <velocity>
-          <exact>1.4135</exact>
+          <exact>0.9490</exact>
         </velocity>
       </state>
       <state>
@@ -2539,15 +2522,15 @@
         </time>
         <position>
           <point>
-            <x>3.0773</x>
-            <y>0.1089</y>
+            <x>-9.1182</x>
+            <y>1.3907</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4130</exact>
+          <exact>-0.5576</exact>
         </orientation>
         <velocity>
-          <exact>1.3870</exact>
+          <exact>0.9646</exact>
         </velocity>
       </state>
       <state>
@@ -2556,15 +2539,15 @@
         </time>
         <position>
           <point>
-            <x>3.2069</x>
-            <y>0.0627</y>
+            <x>-9.0362</x>
+            <y>1.3406</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2560</exact>
+          <exact>-0.4753</exact>
         </orientation>
         <velocity>
-          <exact>1.3728</exact>
+          <exact>0.9381</exact>
         </velocity>
       </state>
       <state>
@@ -2573,15 +2556,15 @@
         </time>
         <position>
           <point>
-            <x>3.3429</x>
-            <y>0.0394</y>
+            <x>-8.9514</x>
+            <y>1.3048</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1045</exact>
+          <exact>-0.2822</exact>
         </orientation>
         <velocity>
-          <exact>1.3914</exact>
+          <exact>0.9040</exact>
         </velocity>
       </state>
       <state>
@@ -2590,15 +2573,15 @@
         </time>
         <position>
           <point>
-            <x>3.4837</x>
-            <y>0.0337</y>
+            <x>-8.8625</x>
+            <y>1.2903</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0208</exact>
+          <exact>-0.0482</exact>
         </orientation>
         <velocity>
-          <exact>1.4160</exact>
+          <exact>0.9092</exact>
         </velocity>
       </state>
       <state>
@@ -2607,15 +2590,15 @@
         </time>
         <position>
           <point>
-            <x>3.6260</x>
-            <y>0.0334</y>
+            <x>-8.7697</x>
+            <y>1.2960</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0327</exact>
+          <exact>0.1242</exact>
         </orientation>
         <velocity>
-          <exact>1.4118</exact>
+          <exact>0.9464</exact>
         </velocity>
       </state>
       <state>
@@ -2624,15 +2607,15 @@
         </time>
         <position>
           <point>
-            <x>3.7659</x>
-            <y>0.0244</y>
+            <x>-8.6747</x>
+            <y>1.3137</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1367</exact>
+          <exact>0.1880</exact>
         </orientation>
         <velocity>
-          <exact>1.3847</exact>
+          <exact>0.9356</exact>
         </velocity>
       </state>
       <state>
@@ -2641,15 +2624,15 @@
         </time>
         <position>
           <point>
-            <x>3.9004</x>
-            <y>-0.0042</y>
+            <x>-8.5859</x>
+            <y>1.3310</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2961</exact>
+          <exact>0.1083</exact>
         </orientation>
         <velocity>
-          <exact>1.3731</exact>
+          <exact>0.9106</exact>
         </velocity>
       </state>
       <state>
@@ -2658,15 +2641,15 @@
         </time>
         <position>
           <point>
-            <x>4.0286</x>
-            <y>-0.0556</y>
+            <x>-8.4936</x>
+            <y>1.3334</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4437</exact>
+          <exact>-0.0895</exact>
         </orientation>
         <velocity>
-          <exact>1.3939</exact>
+          <exact>0.9055</exact>
         </velocity>
       </state>
       <state>
@@ -2675,15 +2658,15 @@
         </time>
         <position>
           <point>
-            <x>4.1522</x>
-            <y>-0.1239</y>
+            <x>-8.4055</x>
+            <y>1.3148</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.5197</exact>
+          <exact>-0.3241</exact>
         </orientation>
         <velocity>
-          <exact>1.4170</exact>
+          <exact>0.9073</exact>
         </velocity>
       </state>
       <state>
@@ -2692,15 +2675,15 @@
         </time>
         <position>
           <point>
-            <x>4.2746</x>
-            <y>-0.1964</y>
+            <x>-8.3216</x>
+            <y>1.2756</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4992</exact>
+          <exact>-0.5038</exact>
         </orientation>
         <velocity>
-          <exact>1.4099</exact>
+          <exact>0.9438</exact>
         </velocity>
       </state>
       <state>
@@ -2709,15 +2692,15 @@
         </time>
         <position>
           <point>
-            <x>4.3998</x>
-            <y>-0.2589</y>
+            <x>-8.2402</x>
+            <y>1.2237</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3884</exact>
+          <exact>-0.5677</exact>
         </orientation>
         <velocity>
-          <exact>1.3825</exact>
+          <exact>0.9652</exact>
         </velocity>
       </state>
       <state>
@@ -2726,15 +2709,15 @@
         </time>
         <position>
           <point>
-            <x>4.5305</x>
-            <y>-0.3011</y>
+            <x>-8.1588</x>
+            <y>1.1718</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2271</exact>
+          <exact>-0.5038</exact>
         </orientation>
         <velocity>
-          <exact>1.3738</exact>
+          <exact>0.9437</exact>
         </velocity>
       </state>
       <state>
@@ -2743,15 +2726,15 @@
         </time>
         <position>
           <point>
-            <x>4.6675</x>
-            <y>-0.3208</y>
+            <x>-8.0749</x>
+            <y>1.1326</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0838</exact>
+          <exact>-0.3241</exact>
         </orientation>
         <velocity>
-          <exact>1.3965</exact>
+          <exact>0.9073</exact>
         </velocity>
       </state>
       <state>
@@ -2760,15 +2743,15 @@
         </time>
         <position>
           <point>
-            <x>4.8088</x>
-            <y>-0.3245</y>
+            <x>-7.9868</x>
+            <y>1.1140</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0157</exact>
+          <exact>-0.0895</exact>
         </orientation>
         <velocity>
-          <exact>1.4178</exact>
+          <exact>0.9055</exact>
         </velocity>
       </state>
       <state>
@@ -2777,15 +2760,15 @@
         </time>
         <position>
           <point>
-            <x>4.9510</x>
-            <y>-0.3253</y>
+            <x>-7.8945</x>
+            <y>1.1164</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0447</exact>
+          <exact>0.0970</exact>
         </orientation>
         <velocity>
-          <exact>1.4078</exact>
+          <exact>0.9410</exact>
         </velocity>
       </state>
       <state>
@@ -2794,15 +2777,15 @@
         </time>
         <position>
           <point>
-            <x>5.0901</x>
-            <y>-0.3371</y>
+            <x>-7.7995</x>
+            <y>1.1322</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1621</exact>
+          <exact>0.1701</exact>
         </orientation>
         <velocity>
-          <exact>1.3805</exact>
+          <exact>0.9650</exact>
         </velocity>
       </state>
       <state>
@@ -2811,15 +2794,15 @@
         </time>
         <position>
           <point>
-            <x>5.2235</x>
-            <y>-0.3698</y>
+            <x>-7.7043</x>
+            <y>1.1491</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3247</exact>
+          <exact>0.1218</exact>
         </orientation>
         <velocity>
-          <exact>1.3748</exact>
+          <exact>0.9171</exact>
         </velocity>
       </state>
       <state>
@@ -2828,15 +2811,15 @@
         </time>
         <position>
           <point>
-            <x>5.3507</x>
-            <y>-0.4249</y>
+            <x>-7.6174</x>
+            <y>1.1545</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4632</exact>
+          <exact>-0.0606</exact>
         </orientation>
         <velocity>
-          <exact>1.3990</exact>
+          <exact>0.8788</exact>
         </velocity>
       </state>
       <state>
@@ -2845,15 +2828,15 @@
         </time>
         <position>
           <point>
-            <x>5.4738</x>
-            <y>-0.4949</y>
+            <x>-7.5288</x>
+            <y>1.1384</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.5232</exact>
+          <exact>-0.2998</exact>
         </orientation>
         <velocity>
-          <exact>1.4183</exact>
+          <exact>0.9040</exact>
         </velocity>
       </state>
       <state>
@@ -2862,15 +2845,15 @@
         </time>
         <position>
           <point>
-            <x>5.5964</x>
-            <y>-0.5666</y>
+            <x>-7.4447</x>
+            <y>1.1011</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4858</exact>
+          <exact>-0.4929</exact>
         </orientation>
         <velocity>
-          <exact>1.4056</exact>
+          <exact>0.9381</exact>
         </velocity>
       </state>
       <state>
@@ -2879,15 +2862,15 @@
         </time>
         <position>
           <point>
-            <x>5.7224</x>
-            <y>-0.6262</y>
+            <x>-7.3635</x>
+            <y>1.0496</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3623</exact>
+          <exact>-0.5751</exact>
         </orientation>
         <velocity>
-          <exact>1.3787</exact>
+          <exact>0.9646</exact>
         </velocity>
       </state>
       <state>
@@ -2896,15 +2879,15 @@
         </time>
         <position>
           <point>
-            <x>5.8543</x>
-            <y>-0.6644</y>
+            <x>-7.2828</x>
+            <y>0.9962</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1989</exact>
+          <exact>-0.5297</exact>
         </orientation>
         <velocity>
-          <exact>1.3760</exact>
+          <exact>0.9490</exact>
         </velocity>
       </state>
       <state>
@@ -2913,15 +2896,15 @@
         </time>
         <position>
           <point>
-            <x>5.9922</x>
-            <y>-0.6805</y>
+            <x>-7.1997</x>
+            <y>0.9537</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0655</exact>
+          <exact>-0.3647</exact>
         </orientation>
         <velocity>
-          <exact>1.4015</exact>
+          <exact>0.9114</exact>
         </velocity>
       </state>
       <state>
@@ -2930,15 +2913,15 @@
         </time>
         <position>
           <point>
-            <x>6.1340</x>
-            <y>-0.6827</y>
+            <x>-7.1125</x>
+            <y>0.9311</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0137</exact>
+          <exact>-0.1318</exact>
         </orientation>
         <velocity>
-          <exact>1.4185</exact>
+          <exact>0.9027</exact>
         </velocity>
       </state>
       <state>
@@ -2947,15 +2930,15 @@
         </time>
         <position>
           <point>
-            <x>6.2759</x>
-            <y>-0.6844</y>
+            <x>-7.0208</x>
+            <y>0.9300</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0595</exact>
+          <exact>0.0673</exact>
         </orientation>
         <velocity>
-          <exact>1.4033</exact>
+          <exact>0.9352</exact>
         </velocity>
       </state>
       <state>
@@ -2964,15 +2947,15 @@
         </time>
         <position>
           <point>
-            <x>6.4141</x>
-            <y>-0.6994</y>
+            <x>-6.9259</x>
+            <y>0.9437</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1889</exact>
+          <exact>0.1586</exact>
         </orientation>
         <velocity>
-          <exact>1.3770</exact>
+          <exact>0.9640</exact>
         </velocity>
       </state>
       <state>
@@ -2981,15 +2964,15 @@
         </time>
         <position>
           <point>
-            <x>6.5464</x>
-            <y>-0.7362</y>
+            <x>-6.8304</x>
+            <y>0.9604</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3525</exact>
+          <exact>0.1326</exact>
         </orientation>
         <velocity>
-          <exact>1.3775</exact>
+          <exact>0.9232</exact>
         </velocity>
       </state>
       <state>
@@ -2998,15 +2981,15 @@
         </time>
         <position>
           <point>
-            <x>6.6727</x>
-            <y>-0.7946</y>
+            <x>-6.7428</x>
+            <y>0.9682</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4803</exact>
+          <exact>-0.0337</exact>
         </orientation>
         <velocity>
-          <exact>1.4039</exact>
+          <exact>0.8838</exact>
         </velocity>
       </state>
       <state>
@@ -3015,15 +2998,15 @@
         </time>
         <position>
           <point>
-            <x>6.7954</x>
-            <y>-0.8659</y>
+            <x>-6.6537</x>
+            <y>0.9545</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.5238</exact>
+          <exact>-0.2745</exact>
         </orientation>
         <velocity>
-          <exact>1.4185</exact>
+          <exact>0.9017</exact>
         </velocity>
       </state>
       <state>
@@ -3032,15 +3015,15 @@
         </time>
         <position>
           <point>
-            <x>6.9184</x>
-            <y>-0.9365</y>
+            <x>-6.5693</x>
+            <y>0.9193</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4697</exact>
+          <exact>-0.4795</exact>
         </orientation>
         <velocity>
-          <exact>1.4008</exact>
+          <exact>0.9323</exact>
         </velocity>
       </state>
       <state>
@@ -3049,15 +3032,15 @@
         </time>
         <position>
           <point>
-            <x>7.0452</x>
-            <y>-0.9927</y>
+            <x>-6.4883</x>
+            <y>0.8684</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3348</exact>
+          <exact>-0.5798</exact>
         </orientation>
         <velocity>
-          <exact>1.3756</exact>
+          <exact>0.9631</exact>
         </velocity>
       </state>
       <state>
@@ -3066,15 +3049,15 @@
         </time>
         <position>
           <point>
-            <x>7.1782</x>
-            <y>-1.0269</y>
+            <x>-6.4081</x>
+            <y>0.8137</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1716</exact>
+          <exact>-0.5530</exact>
         </orientation>
         <velocity>
-          <exact>1.3791</exact>
+          <exact>0.9538</exact>
         </velocity>
       </state>
       <state>
@@ -3083,15 +3066,15 @@
         </time>
         <position>
           <point>
-            <x>7.3170</x>
-            <y>-1.0399</y>
+            <x>-6.3259</x>
+            <y>0.7682</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0497</exact>
+          <exact>-0.4037</exact>
         </orientation>
         <velocity>
-          <exact>1.4062</exact>
+          <exact>0.9162</exact>
         </velocity>
       </state>
       <state>
@@ -3100,15 +3083,15 @@
         </time>
         <position>
           <point>
-            <x>7.4591</x>
-            <y>-1.0409</y>
+            <x>-6.2396</x>
+            <y>0.7417</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0147</exact>
+          <exact>-0.1750</exact>
         </orientation>
         <velocity>
-          <exact>1.4182</exact>
+          <exact>0.9009</exact>
         </velocity>
       </state>
       <state>
@@ -3117,15 +3100,15 @@
         </time>
         <position>
           <point>
-            <x>7.6006</x>
-            <y>-1.0440</y>
+            <x>-6.1485</x>
+            <y>0.7368</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0769</exact>
+          <exact>0.0351</exact>
         </orientation>
         <velocity>
-          <exact>1.3983</exact>
+          <exact>0.9293</exact>
         </velocity>
       </state>
       <state>
@@ -3134,15 +3117,15 @@
         </time>
         <position>
           <point>
-            <x>7.7380</x>
-            <y>-1.0624</y>
+            <x>-6.0538</x>
+            <y>0.7483</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2169</exact>
+          <exact>0.1444</exact>
         </orientation>
         <velocity>
-          <exact>1.3745</exact>
+          <exact>0.9620</exact>
         </velocity>
       </state>
       <state>
@@ -3151,15 +3134,15 @@
         </time>
         <position>
           <point>
-            <x>7.8691</x>
-            <y>-1.1032</y>
+            <x>-5.9581</x>
+            <y>0.7645</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3792</exact>
+          <exact>0.1269</exact>
         </orientation>
         <velocity>
-          <exact>1.3810</exact>
+          <exact>0.9559</exact>
         </velocity>
       </state>
       <state>
@@ -3168,15 +3151,15 @@
         </time>
         <position>
           <point>
-            <x>7.9946</x>
-            <y>-1.1647</y>
+            <x>-5.8642</x>
+            <y>0.7725</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4947</exact>
+          <exact>-0.0086</exact>
         </orientation>
         <velocity>
-          <exact>1.4084</exact>
+          <exact>0.8897</exact>
         </velocity>
       </state>
       <state>
@@ -3185,15 +3168,15 @@
         </time>
         <position>
           <point>
-            <x>8.1170</x>
-            <y>-1.2369</y>
+            <x>-5.7802</x>
+            <y>0.7630</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.5213</exact>
+          <exact>-0.2465</exact>
         </orientation>
         <velocity>
-          <exact>1.4176</exact>
+          <exact>0.8704</exact>
         </velocity>
       </state>
       <state>
@@ -3202,15 +3185,15 @@
         </time>
         <position>
           <point>
-            <x>8.2404</x>
-            <y>-1.3059</y>
+            <x>-5.6954</x>
+            <y>0.7300</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4510</exact>
+          <exact>-0.4637</exact>
         </orientation>
         <velocity>
-          <exact>1.3957</exact>
+          <exact>0.9264</exact>
         </velocity>
       </state>
       <state>
@@ -3219,15 +3202,15 @@
         </time>
         <position>
           <point>
-            <x>8.3683</x>
-            <y>-1.3586</y>
+            <x>-5.6144</x>
+            <y>0.6801</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3065</exact>
+          <exact>-0.5817</exact>
         </orientation>
         <velocity>
-          <exact>1.3736</exact>
+          <exact>0.9607</exact>
         </velocity>
       </state>
       <state>
@@ -3236,15 +3219,15 @@
         </time>
         <position>
           <point>
-            <x>8.5023</x>
-            <y>-1.3888</y>
+            <x>-5.5348</x>
+            <y>0.6244</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1456</exact>
+          <exact>-0.5737</exact>
         </orientation>
         <velocity>
-          <exact>1.3831</exact>
+          <exact>0.9578</exact>
         </velocity>
       </state>
       <state>
@@ -3253,15 +3236,15 @@
         </time>
         <position>
           <point>
-            <x>8.6420</x>
-            <y>-1.3988</y>
+            <x>-5.4535</x>
+            <y>0.5761</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0367</exact>
+          <exact>-0.4409</exact>
         </orientation>
         <velocity>
-          <exact>1.4105</exact>
+          <exact>0.9216</exact>
         </velocity>
       </state>
       <state>
@@ -3270,15 +3253,15 @@
         </time>
         <position>
           <point>
-            <x>8.7843</x>
-            <y>-1.3991</y>
+            <x>-5.3681</x>
+            <y>0.5457</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0186</exact>
+          <exact>-0.2186</exact>
         </orientation>
         <velocity>
-          <exact>1.4167</exact>
+          <exact>0.9002</exact>
         </velocity>
       </state>
       <state>
@@ -3287,15 +3270,15 @@
         </time>
         <position>
           <point>
-            <x>8.9253</x>
-            <y>-1.4041</y>
+            <x>-5.2778</x>
+            <y>0.5371</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0968</exact>
+          <exact>0.0007</exact>
         </orientation>
         <velocity>
-          <exact>1.3932</exact>
+          <exact>0.9236</exact>
         </velocity>
       </state>
       <state>
@@ -3304,15 +3287,15 @@
         </time>
         <position>
           <point>
-            <x>9.0616</x>
-            <y>-1.4261</y>
+            <x>-5.1834</x>
+            <y>0.5459</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2455</exact>
+          <exact>0.1274</exact>
         </orientation>
         <velocity>
-          <exact>1.3730</exact>
+          <exact>0.9591</exact>
         </velocity>
       </state>
       <state>
@@ -3321,15 +3304,15 @@
         </time>
         <position>
           <point>
-            <x>9.1916</x>
-            <y>-1.4709</y>
+            <x>-5.0875</x>
+            <y>0.5614</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4043</exact>
+          <exact>0.1287</exact>
         </orientation>
         <velocity>
-          <exact>1.3853</exact>
+          <exact>0.9595</exact>
         </velocity>
       </state>
       <state>
@@ -3338,15 +3321,15 @@
         </time>
         <position>
           <point>
-            <x>9.3163</x>
-            <y>-1.5351</y>
+            <x>-4.9931</x>
+            <y>0.5705</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.5063</exact>
+          <exact>0.0045</exact>
         </orientation>
         <velocity>
-          <exact>1.4123</exact>
+          <exact>0.9244</exact>
         </velocity>
       </state>
       <state>
@@ -3355,15 +3338,15 @@
         </time>
         <position>
           <point>
-            <x>9.4387</x>
-            <y>-1.6079</y>
+            <x>-4.9026</x>
+            <y>0.5623</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.5158</exact>
+          <exact>-0.2155</exact>
         </orientation>
         <velocity>
-          <exact>1.4156</exact>
+          <exact>0.8702</exact>
         </velocity>
       </state>
       <state>
@@ -3372,15 +3355,15 @@
         </time>
         <position>
           <point>
-            <x>9.5626</x>
-            <y>-1.6748</y>
+            <x>-4.8231</x>
+            <y>0.5333</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4300</exact>
+          <exact>-0.4508</exact>
         </orientation>
         <velocity>
-          <exact>1.3907</exact>
+          <exact>0.8915</exact>
         </velocity>
       </state>
       <state>
@@ -3389,15 +3372,15 @@
         </time>
         <position>
           <point>
-            <x>9.6915</x>
-            <y>-1.7238</y>
+            <x>-4.7421</x>
+            <y>0.4846</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2776</exact>
+          <exact>-0.5810</exact>
         </orientation>
         <velocity>
-          <exact>1.3727</exact>
+          <exact>0.9573</exact>
         </velocity>
       </state>
       <state>
@@ -3406,15 +3389,15 @@
         </time>
         <position>
           <point>
-            <x>9.8266</x>
-            <y>-1.7500</y>
+            <x>-4.6630</x>
+            <y>0.4282</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1213</exact>
+          <exact>-0.5916</exact>
         </orientation>
         <velocity>
-          <exact>1.3877</exact>
+          <exact>0.9611</exact>
         </velocity>
       </state>
       <state>
@@ -3423,15 +3406,15 @@
         </time>
         <position>
           <point>
-            <x>9.9670</x>
-            <y>-1.7574</y>
+            <x>-4.5826</x>
+            <y>0.3774</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0265</exact>
+          <exact>-0.4761</exact>
         </orientation>
         <velocity>
-          <exact>1.4139</exact>
+          <exact>0.9272</exact>
         </velocity>
       </state>
       <state>
@@ -3440,15 +3423,15 @@
         </time>
         <position>
           <point>
-            <x>10.1093</x>
-            <y>-1.7575</y>
+            <x>-4.4982</x>
+            <y>0.3432</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0256</exact>
+          <exact>-0.2623</exact>
         </orientation>
         <velocity>
-          <exact>1.4143</exact>
+          <exact>0.9005</exact>
         </velocity>
       </state>
       <state>
@@ -3457,15 +3440,15 @@
         </time>
         <position>
           <point>
-            <x>10.2498</x>
-            <y>-1.7647</y>
+            <x>-4.4086</x>
+            <y>0.3306</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1189</exact>
+          <exact>-0.0357</exact>
         </orientation>
         <velocity>
-          <exact>1.3882</exact>
+          <exact>0.9181</exact>
         </velocity>
       </state>
       <state>
@@ -3474,15 +3457,15 @@
         </time>
         <position>
           <point>
-            <x>10.3850</x>
-            <y>-1.7905</y>
+            <x>-4.3147</x>
+            <y>0.3366</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2745</exact>
+          <exact>0.1077</exact>
         </orientation>
         <velocity>
-          <exact>1.3727</exact>
+          <exact>0.9553</exact>
         </velocity>
       </state>
       <state>
@@ -3491,15 +3474,15 @@
         </time>
         <position>
           <point>
-            <x>10.5140</x>
-            <y>-1.8391</y>
+            <x>-4.2187</x>
+            <y>0.3512</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4277</exact>
+          <exact>0.1277</exact>
         </orientation>
         <velocity>
-          <exact>1.3901</exact>
+          <exact>0.9623</exact>
         </velocity>
       </state>
       <state>
@@ -3508,15 +3491,15 @@
         </time>
         <position>
           <point>
-            <x>10.6380</x>
-            <y>-1.9058</y>
+            <x>-4.1238</x>
+            <y>0.3612</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.5151</exact>
+          <exact>0.0210</exact>
         </orientation>
         <velocity>
-          <exact>1.4154</exact>
+          <exact>0.9302</exact>
         </velocity>
       </state>
       <state>
@@ -3525,15 +3508,15 @@
         </time>
         <position>
           <point>
-            <x>10.7604</x>
-            <y>-1.9786</y>
+            <x>-4.0327</x>
+            <y>0.3551</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.5074</exact>
+          <exact>-0.1877</exact>
         </orientation>
         <velocity>
-          <exact>1.4127</exact>
+          <exact>0.9011</exact>
         </velocity>
       </state>
       <state>
@@ -3542,15 +3525,15 @@
         </time>
         <position>
           <point>
-            <x>10.8850</x>
-            <y>-2.0431</y>
+            <x>-3.9467</x>
+            <y>0.3275</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4069</exact>
+          <exact>-0.4265</exact>
         </orientation>
         <velocity>
-          <exact>1.3858</exact>
+          <exact>0.8855</exact>
         </velocity>
       </state>
       <state>
@@ -3559,15 +3542,15 @@
         </time>
         <position>
           <point>
-            <x>11.0149</x>
-            <y>-2.0883</y>
+            <x>-3.8714</x>
+            <y>0.2818</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2486</exact>
+          <exact>-0.5870</exact>
         </orientation>
         <velocity>
-          <exact>1.3729</exact>
+          <exact>0.9246</exact>
         </velocity>
       </state>
       <state>
@@ -3576,15 +3559,15 @@
         </time>
         <position>
           <point>
-            <x>11.1511</x>
-            <y>-2.1107</y>
+            <x>-3.7928</x>
+            <y>0.2251</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0990</exact>
+          <exact>-0.6069</exact>
         </orientation>
         <velocity>
-          <exact>1.3927</exact>
+          <exact>0.9634</exact>
         </velocity>
       </state>
       <state>
@@ -3593,15 +3576,15 @@
         </time>
         <position>
           <point>
-            <x>11.2921</x>
-            <y>-2.1158</y>
+            <x>-3.7132</x>
+            <y>0.1719</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0192</exact>
+          <exact>-0.5090</exact>
         </orientation>
         <velocity>
-          <exact>1.4165</exact>
+          <exact>0.9331</exact>
         </velocity>
       </state>
       <state>
@@ -3610,15 +3593,15 @@
         </time>
         <position>
           <point>
-            <x>11.4344</x>
-            <y>-2.1161</y>
+            <x>-3.6298</x>
+            <y>0.1341</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0355</exact>
+          <exact>-0.3057</exact>
         </orientation>
         <velocity>
-          <exact>1.4109</exact>
+          <exact>0.9019</exact>
         </velocity>
       </state>
       <state>
@@ -3627,15 +3610,15 @@
         </time>
         <position>
           <point>
-            <x>11.5741</x>
-            <y>-2.1259</y>
+            <x>-3.5411</x>
+            <y>0.1176</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1430</exact>
+          <exact>-0.0741</exact>
         </orientation>
         <velocity>
-          <exact>1.3836</exact>
+          <exact>0.9131</exact>
         </velocity>
       </state>
       <state>
@@ -3644,15 +3627,15 @@
         </time>
         <position>
           <point>
-            <x>11.7083</x>
-            <y>-2.1556</y>
+            <x>-3.4477</x>
+            <y>0.1206</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3035</exact>
+          <exact>0.0853</exact>
         </orientation>
         <velocity>
-          <exact>1.3735</exact>
+          <exact>0.9508</exact>
         </velocity>
       </state>
       <state>
@@ -3661,15 +3644,15 @@
         </time>
         <position>
           <point>
-            <x>11.8362</x>
-            <y>-2.2080</y>
+            <x>-3.3517</x>
+            <y>0.1339</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4489</exact>
+          <exact>0.1241</exact>
         </orientation>
         <velocity>
-          <exact>1.3952</exact>
+          <exact>0.9642</exact>
         </velocity>
       </state>
       <state>
@@ -3678,15 +3661,15 @@
         </time>
         <position>
           <point>
-            <x>11.9597</x>
-            <y>-2.2767</y>
+            <x>-3.2563</x>
+            <y>0.1445</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.5209</exact>
+          <exact>0.0352</exact>
         </orientation>
         <velocity>
-          <exact>1.4174</exact>
+          <exact>0.9360</exact>
         </velocity>
       </state>
       <state>
@@ -3695,15 +3678,15 @@
         </time>
         <position>
           <point>
-            <x>12.0821</x>
-            <y>-2.3491</y>
+            <x>-3.1646</x>
+            <y>0.1405</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4961</exact>
+          <exact>-0.1622</exact>
         </orientation>
         <velocity>
-          <exact>1.4089</exact>
+          <exact>0.9030</exact>
         </velocity>
       </state>
       <state>
@@ -3712,15 +3695,15 @@
         </time>
         <position>
           <point>
-            <x>12.2075</x>
-            <y>-2.4108</y>
+            <x>-3.0781</x>
+            <y>0.1153</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3819</exact>
+          <exact>-0.3954</exact>
         </orientation>
         <velocity>
-          <exact>1.3815</exact>
+          <exact>0.9108</exact>
         </velocity>
       </state>
       <state>
@@ -3729,15 +3712,15 @@
         </time>
         <position>
           <point>
-            <x>12.3385</x>
-            <y>-2.4520</y>
+            <x>-2.9965</x>
+            <y>0.0703</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2198</exact>
+          <exact>-0.5772</exact>
         </orientation>
         <velocity>
-          <exact>1.3743</exact>
+          <exact>0.9187</exact>
         </velocity>
       </state>
       <state>
@@ -3746,15 +3729,15 @@
         </time>
         <position>
           <point>
-            <x>12.4757</x>
-            <y>-2.4708</y>
+            <x>-2.9241</x>
+            <y>0.0150</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0789</exact>
+          <exact>-0.6310</exact>
         </orientation>
         <velocity>
-          <exact>1.3978</exact>
+          <exact>0.9360</exact>
         </velocity>
       </state>
       <state>
@@ -3763,15 +3746,15 @@
         </time>
         <position>
           <point>
-            <x>12.6172</x>
-            <y>-2.4741</y>
+            <x>-2.8453</x>
+            <y>-0.0401</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0149</exact>
+          <exact>-0.5397</exact>
         </orientation>
         <velocity>
-          <exact>1.4181</exact>
+          <exact>0.9389</exact>
         </velocity>
       </state>
       <state>
@@ -3780,15 +3763,15 @@
         </time>
         <position>
           <point>
-            <x>12.7593</x>
-            <y>-2.4750</y>
+            <x>-2.7630</x>
+            <y>-0.0814</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0483</exact>
+          <exact>-0.3484</exact>
         </orientation>
         <velocity>
-          <exact>1.4067</exact>
+          <exact>0.9044</exact>
         </velocity>
       </state>
       <state>
@@ -3797,15 +3780,15 @@
         </time>
         <position>
           <point>
-            <x>12.8982</x>
-            <y>-2.4877</y>
+            <x>-2.6753</x>
+            <y>-0.1018</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1688</exact>
+          <exact>-0.1141</exact>
         </orientation>
         <velocity>
-          <exact>1.3795</exact>
+          <exact>0.9087</exact>
         </velocity>
       </state>
       <state>
@@ -3814,15 +3797,15 @@
         </time>
         <position>
           <point>
-            <x>13.0313</x>
-            <y>-2.5214</y>
+            <x>-2.5824</x>
+            <y>-0.1021</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3319</exact>
+          <exact>0.0603</exact>
         </orientation>
         <velocity>
-          <exact>1.3754</exact>
+          <exact>0.9457</exact>
         </velocity>
       </state>
       <state>
@@ -3831,15 +3814,15 @@
         </time>
         <position>
           <point>
-            <x>13.1583</x>
-            <y>-2.5773</y>
+            <x>-2.4865</x>
+            <y>-0.0904</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4678</exact>
+          <exact>0.1176</exact>
         </orientation>
         <velocity>
-          <exact>1.4003</exact>
+          <exact>0.9651</exact>
         </velocity>
       </state>
       <state>
@@ -3848,15 +3831,15 @@
         </time>
         <position>
           <point>
-            <x>13.2813</x>
-            <y>-2.6477</y>
+            <x>-2.3907</x>
+            <y>-0.0794</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.5237</exact>
+          <exact>0.0471</exact>
         </orientation>
         <velocity>
-          <exact>1.4185</exact>
+          <exact>0.9418</exact>
         </velocity>
       </state>
       <state>
@@ -3865,15 +3848,15 @@
         </time>
         <position>
           <point>
-            <x>13.4040</x>
-            <y>-2.7192</y>
+            <x>-2.2983</x>
+            <y>-0.0815</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4819</exact>
+          <exact>-0.1375</exact>
         </orientation>
         <velocity>
-          <exact>1.4044</exact>
+          <exact>0.9060</exact>
         </velocity>
       </state>
       <state>
@@ -3882,15 +3865,15 @@
         </time>
         <position>
           <point>
-            <x>13.5302</x>
-            <y>-2.7779</y>
+            <x>-2.2112</x>
+            <y>-0.1043</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3554</exact>
+          <exact>-0.3722</exact>
         </orientation>
         <velocity>
-          <exact>1.3778</exact>
+          <exact>0.9068</exact>
         </velocity>
       </state>
       <state>
@@ -3899,15 +3882,15 @@
         </time>
         <position>
           <point>
-            <x>13.6623</x>
-            <y>-2.8151</y>
+            <x>-2.1294</x>
+            <y>-0.1475</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1918</exact>
+          <exact>-0.5646</exact>
         </orientation>
         <velocity>
-          <exact>1.3767</exact>
+          <exact>0.9124</exact>
         </velocity>
       </state>
       <state>
@@ -3916,15 +3899,15 @@
         </time>
         <position>
           <point>
-            <x>13.8005</x>
-            <y>-2.8304</y>
+            <x>-2.0571</x>
+            <y>-0.2019</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0612</exact>
+          <exact>-0.6375</exact>
         </orientation>
         <velocity>
-          <exact>1.4027</exact>
+          <exact>0.9354</exact>
         </velocity>
       </state>
       <state>
@@ -3933,15 +3916,15 @@
         </time>
         <position>
           <point>
-            <x>13.9424</x>
-            <y>-2.8323</y>
+            <x>-1.9791</x>
+            <y>-0.2589</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0136</exact>
+          <exact>-0.5678</exact>
         </orientation>
         <velocity>
-          <exact>1.4186</exact>
+          <exact>0.9445</exact>
         </velocity>
       </state>
       <state>
@@ -3950,15 +3933,15 @@
         </time>
         <position>
           <point>
-            <x>14.0842</x>
-            <y>-2.8343</y>
+            <x>-1.8978</x>
+            <y>-0.3035</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0637</exact>
+          <exact>-0.3901</exact>
         </orientation>
         <velocity>
-          <exact>1.4020</exact>
+          <exact>0.9078</exact>
         </velocity>
       </state>
       <state>
@@ -3967,15 +3950,15 @@
         </time>
         <position>
           <point>
-            <x>14.2222</x>
-            <y>-2.8501</y>
+            <x>-1.8111</x>
+            <y>-0.3279</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1960</exact>
+          <exact>-0.1556</exact>
         </orientation>
         <velocity>
-          <exact>1.3763</exact>
+          <exact>0.9051</exact>
         </velocity>
       </state>
       <state>
@@ -3984,15 +3967,15 @@
         </time>
         <position>
           <point>
-            <x>14.3542</x>
-            <y>-2.8879</y>
+            <x>-1.7190</x>
+            <y>-0.3316</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3594</exact>
+          <exact>0.0327</exact>
         </orientation>
         <velocity>
-          <exact>1.3783</exact>
+          <exact>0.9402</exact>
         </velocity>
       </state>
       <state>
@@ -4001,15 +3984,15 @@
         </time>
         <position>
           <point>
-            <x>14.4802</x>
-            <y>-2.9471</y>
+            <x>-1.6232</x>
+            <y>-0.3217</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4842</exact>
+          <exact>0.1085</exact>
         </orientation>
         <velocity>
-          <exact>1.4051</exact>
+          <exact>0.9649</exact>
         </velocity>
       </state>
       <state>
@@ -4018,15 +4001,15 @@
         </time>
         <position>
           <point>
-            <x>14.6029</x>
-            <y>-3.0188</y>
+            <x>-1.5271</x>
+            <y>-0.3107</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.5234</exact>
+          <exact>0.0564</exact>
         </orientation>
         <velocity>
-          <exact>1.4184</exact>
+          <exact>0.9472</exact>
         </velocity>
       </state>
       <state>
@@ -4035,15 +4018,15 @@
         </time>
         <position>
           <point>
-            <x>14.7259</x>
-            <y>-3.0889</y>
+            <x>-1.4340</x>
+            <y>-0.3111</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4651</exact>
+          <exact>-0.1140</exact>
         </orientation>
         <velocity>
-          <exact>1.3995</exact>
+          <exact>0.9098</exact>
         </velocity>
       </state>
       <state>
@@ -4052,15 +4035,15 @@
         </time>
         <position>
           <point>
-            <x>14.8531</x>
-            <y>-3.1443</y>
+            <x>-1.3463</x>
+            <y>-0.3314</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3276</exact>
+          <exact>-0.3477</exact>
         </orientation>
         <velocity>
-          <exact>1.3750</exact>
+          <exact>0.9036</exact>
         </velocity>
       </state>
       <state>
@@ -4069,15 +4052,15 @@
         </time>
         <position>
           <point>
-            <x>14.9863</x>
-            <y>-3.1775</y>
+            <x>-1.2641</x>
+            <y>-0.3727</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1648</exact>
+          <exact>-0.5425</exact>
         </orientation>
         <velocity>
-          <exact>1.3801</exact>
+          <exact>0.9373</exact>
         </velocity>
       </state>
       <state>
@@ -4086,15 +4069,15 @@
         </time>
         <position>
           <point>
-            <x>15.1253</x>
-            <y>-3.1896</y>
+            <x>-1.1858</x>
+            <y>-0.4282</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0461</exact>
+          <exact>-0.6413</exact>
         </orientation>
         <velocity>
-          <exact>1.4074</exact>
+          <exact>0.9337</exact>
         </velocity>
       </state>
       <state>
@@ -4103,15 +4086,15 @@
         </time>
         <position>
           <point>
-            <x>15.2675</x>
-            <y>-3.1905</y>
+            <x>-1.1145</x>
+            <y>-0.4844</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0154</exact>
+          <exact>-0.6017</exact>
         </orientation>
         <velocity>
-          <exact>1.4179</exact>
+          <exact>0.9187</exact>
         </velocity>
       </state>
       <state>
@@ -4120,15 +4103,15 @@
         </time>
         <position>
           <point>
-            <x>15.4089</x>
-            <y>-3.1940</y>
+            <x>-1.0343</x>
+            <y>-0.5322</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0818</exact>
+          <exact>-0.4305</exact>
         </orientation>
         <velocity>
-          <exact>1.3970</exact>
+          <exact>0.9120</exact>
         </velocity>
       </state>
       <state>
@@ -4137,15 +4120,15 @@
         </time>
         <position>
           <point>
-            <x>15.5460</x>
-            <y>-3.2133</y>
+            <x>-0.9487</x>
+            <y>-0.5605</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2241</exact>
+          <exact>-0.1981</exact>
         </orientation>
         <velocity>
-          <exact>1.3740</exact>
+          <exact>0.9024</exact>
         </velocity>
       </state>
       <state>
@@ -4154,15 +4137,15 @@
         </time>
         <position>
           <point>
-            <x>15.6768</x>
-            <y>-3.2551</y>
+            <x>-0.8573</x>
+            <y>-0.5677</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3858</exact>
+          <exact>0.0027</exact>
         </orientation>
         <velocity>
-          <exact>1.3821</exact>
+          <exact>0.9344</exact>
         </velocity>
       </state>
       <state>
@@ -4171,15 +4154,15 @@
         </time>
         <position>
           <point>
-            <x>15.8021</x>
-            <y>-3.3173</y>
+            <x>-0.7618</x>
+            <y>-0.5600</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4979</exact>
+          <exact>0.0966</exact>
         </orientation>
         <velocity>
-          <exact>1.4095</exact>
+          <exact>0.9638</exact>
         </velocity>
       </state>
       <state>
@@ -4188,15 +4171,15 @@
         </time>
         <position>
           <point>
-            <x>15.9245</x>
-            <y>-3.3898</y>
+            <x>-0.6655</x>
+            <y>-0.5491</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.5202</exact>
+          <exact>0.0631</exact>
         </orientation>
         <velocity>
-          <exact>1.4172</exact>
+          <exact>0.9521</exact>
         </velocity>
       </state>
       <state>
@@ -4205,15 +4188,15 @@
         </time>
         <position>
           <point>
-            <x>16.0480</x>
-            <y>-3.4582</y>
+            <x>-0.5718</x>
+            <y>-0.5480</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4459</exact>
+          <exact>-0.0919</exact>
         </orientation>
         <velocity>
-          <exact>1.3944</exact>
+          <exact>0.9144</exact>
         </velocity>
       </state>
       <state>
@@ -4222,15 +4205,15 @@
         </time>
         <position>
           <point>
-            <x>16.1761</x>
-            <y>-3.5100</y>
+            <x>-0.4833</x>
+            <y>-0.5659</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2991</exact>
+          <exact>-0.3223</exact>
         </orientation>
         <velocity>
-          <exact>1.3733</exact>
+          <exact>0.9014</exact>
         </velocity>
       </state>
       <state>
@@ -4239,15 +4222,15 @@
         </time>
         <position>
           <point>
-            <x>16.3105</x>
-            <y>-3.5392</y>
+            <x>-0.4008</x>
+            <y>-0.6051</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1393</exact>
+          <exact>-0.5288</exact>
         </orientation>
         <velocity>
-          <exact>1.3842</exact>
+          <exact>0.9314</exact>
         </velocity>
       </state>
       <state>
@@ -4256,15 +4239,15 @@
         </time>
         <position>
           <point>
-            <x>16.4503</x>
-            <y>-3.5485</y>
+            <x>-0.3225</x>
+            <y>-0.6599</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0338</exact>
+          <exact>-0.6317</exact>
         </orientation>
         <velocity>
-          <exact>1.4114</exact>
+          <exact>0.9628</exact>
         </velocity>
       </state>
       <state>
@@ -4273,15 +4256,15 @@
         </time>
         <position>
           <point>
-            <x>16.5926</x>
-            <y>-3.5487</y>
+            <x>-0.2454</x>
+            <y>-0.7188</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0201</exact>
+          <exact>-0.6075</exact>
         </orientation>
         <velocity>
-          <exact>1.4162</exact>
+          <exact>0.9544</exact>
         </velocity>
       </state>
       <state>
@@ -4290,15 +4273,15 @@
         </time>
         <position>
           <point>
-            <x>16.7335</x>
-            <y>-3.5542</y>
+            <x>-0.1658</x>
+            <y>-0.7689</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1023</exact>
+          <exact>-0.4605</exact>
         </orientation>
         <velocity>
-          <exact>1.3919</exact>
+          <exact>0.9169</exact>
         </velocity>
       </state>
       <state>
@@ -4307,15 +4290,15 @@
         </time>
         <position>
           <point>
-            <x>16.8696</x>
-            <y>-3.5772</y>
+            <x>-0.0811</x>
+            <y>-0.8003</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2529</exact>
+          <exact>-0.2326</exact>
         </orientation>
         <velocity>
-          <exact>1.3728</exact>
+          <exact>0.9007</exact>
         </velocity>
       </state>
       <state>
@@ -4324,15 +4307,15 @@
         </time>
         <position>
           <point>
-            <x>16.9993</x>
-            <y>-3.6229</y>
+            <x>0.0094</x>
+            <y>-0.8104</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4105</exact>
+          <exact>-0.0209</exact>
         </orientation>
         <velocity>
-          <exact>1.3865</exact>
+          <exact>0.9285</exact>
         </velocity>
       </state>
       <state>
@@ -4341,15 +4324,15 @@
         </time>
         <position>
           <point>
-            <x>17.1238</x>
-            <y>-3.6878</y>
+            <x>0.1045</x>
+            <y>-0.8042</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.5089</exact>
+          <exact>0.0907</exact>
         </orientation>
         <velocity>
-          <exact>1.4132</exact>
+          <exact>0.9616</exact>
         </velocity>
       </state>
       <state>
@@ -4358,15 +4341,15 @@
         </time>
         <position>
           <point>
-            <x>17.2462</x>
-            <y>-3.7606</y>
+            <x>0.2010</x>
+            <y>-0.7930</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.5140</exact>
+          <exact>0.0759</exact>
         </orientation>
         <velocity>
-          <exact>1.4149</exact>
+          <exact>0.9564</exact>
         </velocity>
       </state>
       <state>
@@ -4375,15 +4358,15 @@
         </time>
         <position>
           <point>
-            <x>17.3703</x>
-            <y>-3.8270</y>
+            <x>0.2952</x>
+            <y>-0.7897</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4243</exact>
+          <exact>-0.0628</exact>
         </orientation>
         <velocity>
-          <exact>1.3894</exact>
+          <exact>0.9196</exact>
         </velocity>
       </state>
       <state>
@@ -4392,15 +4375,15 @@
         </time>
         <position>
           <point>
-            <x>17.4994</x>
-            <y>-3.8750</y>
+            <x>0.3845</x>
+            <y>-0.8045</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2702</exact>
+          <exact>-0.2876</exact>
         </orientation>
         <velocity>
-          <exact>1.3726</exact>
+          <exact>0.9003</exact>
         </velocity>
       </state>
       <state>
@@ -4409,15 +4392,15 @@
         </time>
         <position>
           <point>
-            <x>17.6348</x>
-            <y>-3.9003</y>
+            <x>0.4679</x>
+            <y>-0.8408</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1154</exact>
+          <exact>-0.5040</exact>
         </orientation>
         <velocity>
-          <exact>1.3889</exact>
+          <exact>0.9256</exact>
         </velocity>
       </state>
       <state>
@@ -4426,15 +4409,15 @@
         </time>
         <position>
           <point>
-            <x>17.7754</x>
-            <y>-3.9071</y>
+            <x>0.5466</x>
+            <y>-0.8939</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0244</exact>
+          <exact>-0.6244</exact>
         </orientation>
         <velocity>
-          <exact>1.4147</exact>
+          <exact>0.9602</exact>
         </velocity>
       </state>
       <state>
@@ -4443,15 +4426,15 @@
         </time>
         <position>
           <point>
-            <x>17.9177</x>
-            <y>-3.9072</y>
+            <x>0.6237</x>
+            <y>-0.9531</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0279</exact>
+          <exact>-0.6190</exact>
         </orientation>
         <velocity>
-          <exact>1.4135</exact>
+          <exact>0.9583</exact>
         </velocity>
       </state>
       <state>
@@ -4460,15 +4443,15 @@
         </time>
         <position>
           <point>
-            <x>18.0579</x>
-            <y>-3.9149</y>
+            <x>0.7028</x>
+            <y>-1.0052</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1249</exact>
+          <exact>-0.4886</exact>
         </orientation>
         <velocity>
-          <exact>1.3870</exact>
+          <exact>0.9223</exact>
         </velocity>
       </state>
       <state>
@@ -4477,15 +4460,15 @@
         </time>
         <position>
           <point>
-            <x>18.1930</x>
-            <y>-3.9417</y>
+            <x>0.7866</x>
+            <y>-1.0397</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2819</exact>
+          <exact>-0.2674</exact>
         </orientation>
         <velocity>
-          <exact>1.3728</exact>
+          <exact>0.9001</exact>
         </velocity>
       </state>
       <state>
@@ -4494,15 +4477,15 @@
         </time>
         <position>
           <point>
-            <x>18.3217</x>
-            <y>-3.9913</y>
+            <x>0.8764</x>
+            <y>-1.0527</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4333</exact>
+          <exact>-0.0468</exact>
         </orientation>
         <velocity>
-          <exact>1.3914</exact>
+          <exact>0.9228</exact>
         </velocity>
       </state>
       <state>
@@ -4511,15 +4494,15 @@
         </time>
         <position>
           <point>
-            <x>18.4455</x>
-            <y>-4.0586</y>
+            <x>0.9710</x>
+            <y>-1.0483</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.5169</exact>
+          <exact>0.0821</exact>
         </orientation>
         <velocity>
-          <exact>1.4160</exact>
+          <exact>0.9586</exact>
         </velocity>
       </state>
       <state>
@@ -4528,15 +4511,15 @@
         </time>
         <position>
           <point>
-            <x>18.5679</x>
-            <y>-4.1313</y>
+            <x>1.0675</x>
+            <y>-1.0370</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.5048</exact>
+          <exact>0.0861</exact>
         </orientation>
         <velocity>
-          <exact>1.4118</exact>
+          <exact>0.9600</exact>
         </velocity>
       </state>
       <state>
@@ -4545,15 +4528,15 @@
         </time>
         <position>
           <point>
-            <x>18.6927</x>
-            <y>-4.1952</y>
+            <x>1.1623</x>
+            <y>-1.0318</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4006</exact>
+          <exact>-0.0356</exact>
         </orientation>
         <velocity>
-          <exact>1.3847</exact>
+          <exact>0.9252</exact>
         </velocity>
       </state>
       <state>
@@ -4562,15 +4545,15 @@
         </time>
         <position>
           <point>
-            <x>18.8229</x>
-            <y>-4.2393</y>
+            <x>1.2524</x>
+            <y>-1.0436</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2412</exact>
+          <exact>-0.2527</exact>
         </orientation>
         <velocity>
-          <exact>1.3732</exact>
+          <exact>0.9003</exact>
         </velocity>
       </state>
       <state>
@@ -4579,15 +4562,15 @@
         </time>
         <position>
           <point>
-            <x>18.9594</x>
-            <y>-4.2608</y>
+            <x>1.3366</x>
+            <y>-1.0769</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0937</exact>
+          <exact>-0.4770</exact>
         </orientation>
         <velocity>
-          <exact>1.3940</exact>
+          <exact>0.9200</exact>
         </velocity>
       </state>
       <state>
@@ -4596,15 +4579,15 @@
         </time>
         <position>
           <point>
-            <x>19.1005</x>
-            <y>-4.2654</y>
+            <x>1.4159</x>
+            <y>-1.1281</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0178</exact>
+          <exact>-0.6145</exact>
         </orientation>
         <velocity>
-          <exact>1.4170</exact>
+          <exact>0.9567</exact>
         </velocity>
       </state>
       <state>
@@ -4613,15 +4596,15 @@
         </time>
         <position>
           <point>
-            <x>19.2427</x>
-            <y>-4.2658</y>
+            <x>1.4930</x>
+            <y>-1.1872</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0385</exact>
+          <exact>-0.6278</exact>
         </orientation>
         <velocity>
-          <exact>1.4099</exact>
+          <exact>0.9614</exact>
         </velocity>
       </state>
       <state>
@@ -4630,15 +4613,15 @@
         </time>
         <position>
           <point>
-            <x>19.3822</x>
-            <y>-4.2763</y>
+            <x>1.5715</x>
+            <y>-1.2411</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1495</exact>
+          <exact>-0.5147</exact>
         </orientation>
         <velocity>
-          <exact>1.3825</exact>
+          <exact>0.9281</exact>
         </velocity>
       </state>
       <state>
@@ -4647,15 +4630,15 @@
         </time>
         <position>
           <point>
-            <x>19.5161</x>
-            <y>-4.3070</y>
+            <x>1.6545</x>
+            <y>-1.2786</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3108</exact>
+          <exact>-0.3023</exact>
         </orientation>
         <velocity>
-          <exact>1.3738</exact>
+          <exact>0.9006</exact>
         </velocity>
       </state>
       <state>
@@ -4664,15 +4647,15 @@
         </time>
         <position>
           <point>
-            <x>19.6438</x>
-            <y>-4.3603</y>
+            <x>1.7434</x>
+            <y>-1.2947</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4540</exact>
+          <exact>-0.0748</exact>
         </orientation>
         <velocity>
-          <exact>1.3965</exact>
+          <exact>0.9173</exact>
         </velocity>
       </state>
       <state>
@@ -4681,15 +4664,15 @@
         </time>
         <position>
           <point>
-            <x>19.7672</x>
-            <y>-4.4295</y>
+            <x>1.8375</x>
+            <y>-1.2923</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.5219</exact>
+          <exact>0.0708</exact>
         </orientation>
         <velocity>
-          <exact>1.4178</exact>
+          <exact>0.9547</exact>
         </velocity>
       </state>
       <state>
@@ -4698,15 +4681,15 @@
         </time>
         <position>
           <point>
-            <x>19.8897</x>
-            <y>-4.5017</y>
+            <x>1.9339</x>
+            <y>-1.2812</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4927</exact>
+          <exact>0.0935</exact>
         </orientation>
         <velocity>
-          <exact>1.4078</exact>
+          <exact>0.9627</exact>
         </velocity>
       </state>
       <state>
@@ -4715,15 +4698,15 @@
         </time>
         <position>
           <point>
-            <x>20.0152</x>
-            <y>-4.5627</y>
+            <x>2.0292</x>
+            <y>-1.2743</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3752</exact>
+          <exact>-0.0106</exact>
         </orientation>
         <velocity>
-          <exact>1.3804</exact>
+          <exact>0.9310</exact>
         </velocity>
       </state>
       <state>
@@ -4732,15 +4715,15 @@
         </time>
         <position>
           <point>
-            <x>20.1465</x>
-            <y>-4.6029</y>
+            <x>2.1201</x>
+            <y>-1.2832</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2126</exact>
+          <exact>-0.2179</exact>
         </orientation>
         <velocity>
-          <exact>1.3748</exact>
+          <exact>0.9013</exact>
         </velocity>
       </state>
       <state>
@@ -4749,15 +4732,15 @@
         </time>
         <position>
           <point>
-            <x>20.2840</x>
-            <y>-4.6208</y>
+            <x>2.2052</x>
+            <y>-1.3133</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0741</exact>
+          <exact>-0.4480</exact>
         </orientation>
         <velocity>
-          <exact>1.3991</exact>
+          <exact>0.9148</exact>
         </velocity>
       </state>
       <state>
@@ -4766,15 +4749,15 @@
         </time>
         <position>
           <point>
-            <x>20.4256</x>
-            <y>-4.6236</y>
+            <x>2.2850</x>
+            <y>-1.3624</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0143</exact>
+          <exact>-0.6019</exact>
         </orientation>
         <velocity>
-          <exact>1.4183</exact>
+          <exact>0.9525</exact>
         </velocity>
       </state>
       <state>
@@ -4783,15 +4766,15 @@
         </time>
         <position>
           <point>
-            <x>20.5677</x>
-            <y>-4.6248</y>
+            <x>2.3622</x>
+            <y>-1.4212</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0520</exact>
+          <exact>-0.6339</exact>
         </orientation>
         <velocity>
-          <exact>1.4056</exact>
+          <exact>0.9637</exact>
         </velocity>
       </state>
       <state>
@@ -4800,15 +4783,15 @@
         </time>
         <position>
           <point>
-            <x>20.7063</x>
-            <y>-4.6383</y>
+            <x>2.4403</x>
+            <y>-1.4766</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1756</exact>
+          <exact>-0.5386</exact>
         </orientation>
         <velocity>
-          <exact>1.3786</exact>
+          <exact>0.9339</exact>
         </velocity>
       </state>
       <state>
@@ -4817,15 +4800,15 @@
         </time>
         <position>
           <point>
-            <x>20.8391</x>
-            <y>-4.6730</y>
+            <x>2.5226</x>
+            <y>-1.5170</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3390</exact>
+          <exact>-0.3368</exact>
         </orientation>
         <velocity>
-          <exact>1.3760</exact>
+          <exact>0.9022</exact>
         </velocity>
       </state>
       <state>
@@ -4834,15 +4817,15 @@
         </time>
         <position>
           <point>
-            <x>20.9659</x>
-            <y>-4.7298</y>
+            <x>2.6106</x>
+            <y>-1.5363</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4723</exact>
+          <exact>-0.1047</exact>
         </orientation>
         <velocity>
-          <exact>1.4016</exact>
+          <exact>0.9124</exact>
         </velocity>
       </state>
       <state>
@@ -4851,15 +4834,15 @@
         </time>
         <position>
           <point>
-            <x>21.0888</x>
-            <y>-4.8006</y>
+            <x>2.7040</x>
+            <y>-1.5361</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.5239</exact>
+          <exact>0.0569</exact>
         </orientation>
         <velocity>
-          <exact>1.4186</exact>
+          <exact>0.9501</exact>
         </velocity>
       </state>
       <state>
@@ -4868,15 +4851,15 @@
         </time>
         <position>
           <point>
-            <x>21.2115</x>
-            <y>-4.8717</y>
+            <x>2.8003</x>
+            <y>-1.5254</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4779</exact>
+          <exact>0.0982</exact>
         </orientation>
         <velocity>
-          <exact>1.4032</exact>
+          <exact>0.9644</exact>
         </velocity>
       </state>
       <state>
@@ -4885,15 +4868,15 @@
         </time>
         <position>
           <point>
-            <x>21.3380</x>
-            <y>-4.9296</y>
+            <x>2.8960</x>
+            <y>-1.5172</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3484</exact>
+          <exact>0.0120</exact>
         </orientation>
         <velocity>
-          <exact>1.3770</exact>
+          <exact>0.9368</exact>
         </velocity>
       </state>
       <state>
@@ -4902,15 +4885,15 @@
         </time>
         <position>
           <point>
-            <x>21.4704</x>
-            <y>-4.9658</y>
+            <x>2.9877</x>
+            <y>-1.5232</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1848</exact>
+          <exact>-0.1837</exact>
         </orientation>
         <velocity>
-          <exact>1.3775</exact>
+          <exact>0.9034</exact>
         </velocity>
       </state>
       <state>
@@ -4919,15 +4902,15 @@
         </time>
         <position>
           <point>
-            <x>21.6088</x>
-            <y>-4.9803</y>
+            <x>3.0737</x>
+            <y>-1.5502</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0571</exact>
+          <exact>-0.4173</exact>
         </orientation>
         <velocity>
-          <exact>1.4040</exact>
+          <exact>0.9102</exact>
         </velocity>
       </state>
       <state>
@@ -4936,15 +4919,15 @@
         </time>
         <position>
           <point>
-            <x>21.7507</x>
-            <y>-4.9818</y>
+            <x>3.1541</x>
+            <y>-1.5970</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0138</exact>
+          <exact>-0.5866</exact>
         </orientation>
         <velocity>
-          <exact>1.4185</exact>
+          <exact>0.9476</exact>
         </velocity>
       </state>
       <state>
@@ -4953,15 +4936,15 @@
         </time>
         <position>
           <point>
-            <x>21.8925</x>
-            <y>-4.9842</y>
+            <x>3.2315</x>
+            <y>-1.6551</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0681</exact>
+          <exact>-0.6372</exact>
         </orientation>
         <velocity>
-          <exact>1.4008</exact>
+          <exact>0.9649</exact>
         </velocity>
       </state>
       <state>
@@ -4970,15 +4953,15 @@
         </time>
         <position>
           <point>
-            <x>22.0303</x>
-            <y>-5.0009</y>
+            <x>3.3092</x>
+            <y>-1.7118</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2031</exact>
+          <exact>-0.5601</exact>
         </orientation>
         <velocity>
-          <exact>1.3756</exact>
+          <exact>0.9397</exact>
         </velocity>
       </state>
       <state>
@@ -4987,15 +4970,15 @@
         </time>
         <position>
           <point>
-            <x>22.1619</x>
-            <y>-5.0397</y>
+            <x>3.3907</x>
+            <y>-1.7550</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3663</exact>
+          <exact>-0.3706</exact>
         </orientation>
         <velocity>
-          <exact>1.3792</exact>
+          <exact>0.9048</exact>
         </velocity>
       </state>
       <state>
@@ -5004,15 +4987,15 @@
         </time>
         <position>
           <point>
-            <x>22.2878</x>
-            <y>-5.0997</y>
+            <x>3.4779</x>
+            <y>-1.7774</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4880</exact>
+          <exact>-0.1362</exact>
         </orientation>
         <velocity>
-          <exact>1.4063</exact>
+          <exact>0.9081</exact>
         </velocity>
       </state>
       <state>
@@ -5021,15 +5004,15 @@
         </time>
         <position>
           <point>
-            <x>22.4104</x>
-            <y>-5.1716</y>
+            <x>3.5707</x>
+            <y>-1.7796</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.5229</exact>
+          <exact>0.0403</exact>
         </orientation>
         <velocity>
-          <exact>1.4182</exact>
+          <exact>0.9449</exact>
         </velocity>
       </state>
       <state>
@@ -5038,15 +5021,15 @@
         </time>
         <position>
           <point>
-            <x>22.5335</x>
-            <y>-5.2414</y>
+            <x>3.6668</x>
+            <y>-1.7698</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4604</exact>
+          <exact>0.1002</exact>
         </orientation>
         <velocity>
-          <exact>1.3982</exact>
+          <exact>0.9651</exact>
         </velocity>
       </state>
       <state>
@@ -5055,15 +5038,15 @@
         </time>
         <position>
           <point>
-            <x>22.6609</x>
-            <y>-5.2959</y>
+            <x>3.7627</x>
+            <y>-1.7603</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3204</exact>
+          <exact>0.0322</exact>
         </orientation>
         <velocity>
-          <exact>1.3745</exact>
+          <exact>0.9425</exact>
         </velocity>
       </state>
       <state>
@@ -5072,15 +5055,15 @@
         </time>
         <position>
           <point>
-            <x>22.7944</x>
-            <y>-5.3280</y>
+            <x>3.8552</x>
+            <y>-1.7637</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1581</exact>
+          <exact>-0.1504</exact>
         </orientation>
         <velocity>
-          <exact>1.3811</exact>
+          <exact>0.9065</exact>
         </velocity>
       </state>
       <state>
@@ -5089,15 +5072,15 @@
         </time>
         <position>
           <point>
-            <x>22.9337</x>
-            <y>-5.3394</y>
+            <x>3.9420</x>
+            <y>-1.7875</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0427</exact>
+          <exact>-0.3851</exact>
         </orientation>
         <velocity>
-          <exact>1.4085</exact>
+          <exact>0.9063</exact>
         </velocity>
       </state>
       <state>
@@ -5106,15 +5089,15 @@
         </time>
         <position>
           <point>
-            <x>23.0759</x>
-            <y>-5.3400</y>
+            <x>4.0232</x>
+            <y>-1.8318</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0163</exact>
+          <exact>-0.5687</exact>
         </orientation>
         <velocity>
-          <exact>1.4176</exact>
+          <exact>0.9422</exact>
         </velocity>
       </state>
       <state>
@@ -5123,15 +5106,15 @@
         </time>
         <position>
           <point>
-            <x>23.2172</x>
-            <y>-5.3440</y>
+            <x>4.1008</x>
+            <y>-1.8890</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0868</exact>
+          <exact>-0.6378</exact>
         </orientation>
         <velocity>
-          <exact>1.3957</exact>
+          <exact>0.9651</exact>
         </velocity>
       </state>
       <state>
@@ -5140,15 +5123,15 @@
         </time>
         <position>
           <point>
-            <x>23.3540</x>
-            <y>-5.3642</y>
+            <x>4.1782</x>
+            <y>-1.9467</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2315</exact>
+          <exact>-0.5791</exact>
         </orientation>
         <velocity>
-          <exact>1.3736</exact>
+          <exact>0.9453</exact>
         </velocity>
       </state>
       <state>
@@ -5157,15 +5140,15 @@
         </time>
         <position>
           <point>
-            <x>23.4846</x>
-            <y>-5.4071</y>
+            <x>4.2590</x>
+            <y>-1.9925</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3922</exact>
+          <exact>-0.4034</exact>
         </orientation>
         <velocity>
-          <exact>1.3832</exact>
+          <exact>0.9084</exact>
         </velocity>
       </state>
       <state>
@@ -5174,15 +5157,15 @@
         </time>
         <position>
           <point>
-            <x>23.6096</x>
-            <y>-5.4700</y>
+            <x>4.3453</x>
+            <y>-2.0181</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.5010</exact>
+          <exact>-0.1690</exact>
         </orientation>
         <velocity>
-          <exact>1.4105</exact>
+          <exact>0.9046</exact>
         </velocity>
       </state>
       <state>
@@ -5191,15 +5174,15 @@
         </time>
         <position>
           <point>
-            <x>23.7320</x>
-            <y>-5.5426</y>
+            <x>4.4374</x>
+            <y>-2.0229</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.5189</exact>
+          <exact>0.0211</exact>
         </orientation>
         <velocity>
-          <exact>1.4167</exact>
+          <exact>0.9394</exact>
         </velocity>
       </state>
       <state>
@@ -5208,15 +5191,15 @@
         </time>
         <position>
           <point>
-            <x>23.8557</x>
-            <y>-5.6105</y>
+            <x>4.5332</x>
+            <y>-2.0141</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4405</exact>
+          <exact>0.0994</exact>
         </orientation>
         <velocity>
-          <exact>1.3931</exact>
+          <exact>0.9648</exact>
         </velocity>
       </state>
       <state>
@@ -5225,15 +5208,15 @@
         </time>
         <position>
           <point>
-            <x>23.9840</x>
-            <y>-5.6614</y>
+            <x>4.6294</x>
+            <y>-2.0037</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2917</exact>
+          <exact>0.0499</exact>
         </orientation>
         <velocity>
-          <exact>1.3730</exact>
+          <exact>0.9479</exact>
         </velocity>
       </state>
       <state>
@@ -5242,15 +5225,15 @@
         </time>
         <position>
           <point>
-            <x>24.1187</x>
-            <y>-5.6895</y>
+            <x>4.7225</x>
+            <y>-2.0046</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1330</exact>
+          <exact>-0.1183</exact>
         </orientation>
         <velocity>
-          <exact>1.3854</exact>
+          <exact>0.9104</exact>
         </velocity>
       </state>
       <state>
@@ -5259,15 +5242,15 @@
         </time>
         <position>
           <point>
-            <x>24.2587</x>
-            <y>-5.6982</y>
+            <x>4.8102</x>
+            <y>-2.0252</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0311</exact>
+          <exact>-0.3517</exact>
         </orientation>
         <velocity>
-          <exact>1.4123</exact>
+          <exact>0.9032</exact>
         </velocity>
       </state>
       <state>
@@ -5276,15 +5259,15 @@
         </time>
         <position>
           <point>
-            <x>24.4010</x>
-            <y>-5.6983</y>
+            <x>4.8921</x>
+            <y>-2.0669</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0218</exact>
+          <exact>-0.5483</exact>
         </orientation>
         <velocity>
-          <exact>1.4156</exact>
+          <exact>0.9365</exact>
         </velocity>
       </state>
       <state>
@@ -5293,15 +5276,15 @@
         </time>
         <position>
           <point>
-            <x>24.5417</x>
-            <y>-5.7043</y>
+            <x>4.9701</x>
+            <y>-2.1229</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1078</exact>
+          <exact>-0.6357</exact>
         </orientation>
         <velocity>
-          <exact>1.3906</exact>
+          <exact>0.9643</exact>
         </velocity>
       </state>
       <state>
@@ -5310,15 +5293,15 @@
         </time>
         <position>
           <point>
-            <x>24.6775</x>
-            <y>-5.7283</y>
+            <x>5.0473</x>
+            <y>-2.1814</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2603</exact>
+          <exact>-0.5955</exact>
         </orientation>
         <velocity>
-          <exact>1.3727</exact>
+          <exact>0.9504</exact>
         </velocity>
       </state>
       <state>
@@ -5327,15 +5310,15 @@
         </time>
         <position>
           <point>
-            <x>24.8070</x>
-            <y>-5.7750</y>
+            <x>5.1274</x>
+            <y>-2.2295</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4165</exact>
+          <exact>-0.4348</exact>
         </orientation>
         <velocity>
-          <exact>1.3877</exact>
+          <exact>0.9127</exact>
         </velocity>
       </state>
       <state>
@@ -5344,15 +5327,15 @@
         </time>
         <position>
           <point>
-            <x>24.9313</x>
-            <y>-5.8406</y>
+            <x>5.2129</x>
+            <y>-2.2583</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4851</exact>
+          <exact>-0.3247</exact>
         </orientation>
         <velocity>
-          <exact>1.4054</exact>
+          <exact>0.9015</exact>
         </velocity>
       </state>
     </trajectory>
@@ -5366,12 +5349,12 @@
     </shape>
     <initialState>
       <time>
-        <exact>39</exact>
+        <exact>18</exact>
       </time>
       <position>
         <point>
-          <x>-13.7375</x>
-          <y>2.3658</y>
+          <x>-13.7747</x>
+          <y>2.1129</y>
         </point>
       </position>
       <orientation>
@@ -5393,12 +5376,12 @@
     <trajectory>
       <state>
         <time>
-          <exact>40</exact>
+          <exact>19</exact>
         </time>
         <position>
           <point>
-            <x>-13.6432</x>
-            <y>2.3352</y>
+            <x>-13.6803</x>
+            <y>2.0823</y>
           </point>
         </position>
         <orientation>
@@ -5410,12 +5393,12 @@
       </state>
       <state>
         <time>
-          <exact>41</exact>
+          <exact>20</exact>
         </time>
         <position>
           <point>
-            <x>-13.5449</x>
-            <y>2.3311</y>
+            <x>-13.5821</x>
+            <y>2.0782</y>
           </point>
         </position>
         <orientation>
@@ -5427,46 +5410,46 @@
       </state>
       <state>
         <time>
-          <exact>42</exact>
+          <exact>21</exact>
         </time>
         <position>
           <point>
-            <x>-13.4434</x>
-            <y>2.3490</y>
+            <x>-13.4805</x>
+            <y>2.0961</y>
           </point>
         </position>
         <orientation>
-          <exact>0.2156</exact>
+          <exact>0.2195</exact>
         </orientation>
         <velocity>
-          <exact>1.0231</exact>
+          <exact>1.0126</exact>
         </velocity>
       </state>
       <state>
         <time>
-          <exact>43</exact>
+          <exact>22</exact>
         </time>
         <position>
           <point>
-            <x>-13.3450</x>
-            <y>2.3749</y>
+            <x>-13.3844</x>
+            <y>2.1223</y>
           </point>
         </position>
         <orientation>
-          <exact>0.1986</exact>
+          <exact>0.2024</exact>
         </orientation>
         <velocity>
-          <exact>1.0181</exact>
+          <exact>1.0075</exact>
         </velocity>
       </state>
       <state>
         <time>
-          <exact>44</exact>
+          <exact>23</exact>
         </time>
         <position>
           <point>
-            <x>-13.2437</x>
-            <y>2.3892</y>
+            <x>-13.2831</x>
+            <y>2.1366</y>
           </point>
         </position>
         <orientation>
@@ -5478,12 +5461,12 @@
       </state>
       <state>
         <time>
-          <exact>45</exact>
+          <exact>24</exact>
         </time>
         <position>
           <point>
-            <x>-13.1461</x>
-            <y>2.3801</y>
+            <x>-13.1856</x>
+            <y>2.1275</y>
           </point>
         </position>
         <orientation>
@@ -5495,12 +5478,12 @@
       </state>
       <state>
         <time>
-          <exact>46</exact>
+          <exact>25</exact>
         </time>
         <position>
           <point>
-            <x>-13.0526</x>
-            <y>2.3448</y>
+            <x>-13.0920</x>
+            <y>2.0922</y>
           </point>
         </position>
         <orientation>
@@ -5512,12 +5495,12 @@
       </state>
       <state>
         <time>
-          <exact>47</exact>
+          <exact>26</exact>
         </time>
         <position>
           <point>
-            <x>-12.9618</x>
-            <y>2.2925</y>
+            <x>-13.0012</x>
+            <y>2.0399</y>
           </point>
         </position>
         <orientation>
@@ -5529,12 +5512,12 @@
       </state>
       <state>
         <time>
-          <exact>48</exact>
+          <exact>27</exact>
         </time>
         <position>
           <point>
-            <x>-12.8710</x>
-            <y>2.2398</y>
+            <x>-12.9104</x>
+            <y>1.9872</y>
           </point>
         </position>
         <orientation>
@@ -5546,12 +5529,12 @@
       </state>
       <state>
         <time>
-          <exact>49</exact>
+          <exact>28</exact>
         </time>
         <position>
           <point>
-            <x>-12.7776</x>
-            <y>2.2037</y>
+            <x>-12.8170</x>
+            <y>1.9511</y>
           </point>
         </position>
         <orientation>
@@ -5563,12 +5546,12 @@
       </state>
       <state>
         <time>
-          <exact>50</exact>
+          <exact>29</exact>
         </time>
         <position>
           <point>
-            <x>-12.6802</x>
-            <y>2.1936</y>
+            <x>-12.7196</x>
+            <y>1.9410</y>
           </point>
         </position>
         <orientation>
@@ -5580,12 +5563,12 @@
       </state>
       <state>
         <time>
-          <exact>51</exact>
+          <exact>30</exact>
         </time>
         <position>
           <point>
-            <x>-12.5790</x>
-            <y>2.2072</y>
+            <x>-12.6184</x>
+            <y>1.9546</y>
           </point>
         </position>
         <orientation>
@@ -5597,46 +5580,46 @@
       </state>
       <state>
         <time>
-          <exact>52</exact>
+          <exact>31</exact>
         </time>
         <position>
           <point>
-            <x>-12.4762</x>
-            <y>2.2317</y>
+            <x>-12.5156</x>
+            <y>1.9791</y>
           </point>
         </position>
         <orientation>
-          <exact>0.2085</exact>
+          <exact>0.2125</exact>
         </orientation>
         <velocity>
-          <exact>1.0250</exact>
+          <exact>1.0145</exact>
         </velocity>
       </state>
       <state>
         <time>
-          <exact>53</exact>
+          <exact>32</exact>
         </time>
         <position>
           <point>
-            <x>-12.3785</x>
-            <y>2.2497</y>
+            <x>-12.4201</x>
+            <y>1.9974</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0665</exact>
+          <exact>0.0691</exact>
         </orientation>
         <velocity>
-          <exact>0.9825</exact>
+          <exact>0.9715</exact>
         </velocity>
       </state>
       <state>
         <time>
-          <exact>54</exact>
+          <exact>33</exact>
         </time>
         <position>
           <point>
-            <x>-12.2801</x>
-            <y>2.2448</y>
+            <x>-12.3217</x>
+            <y>1.9926</y>
           </point>
         </position>
         <orientation>
@@ -5648,12 +5631,12 @@
       </state>
       <state>
         <time>
-          <exact>55</exact>
+          <exact>34</exact>
         </time>
         <position>
           <point>
-            <x>-12.1862</x>
-            <y>2.2134</y>
+            <x>-12.2278</x>
+            <y>1.9612</y>
           </point>
         </position>
         <orientation>
@@ -5665,12 +5648,12 @@
       </state>
       <state>
         <time>
-          <exact>56</exact>
+          <exact>35</exact>
         </time>
         <position>
           <point>
-            <x>-12.0954</x>
-            <y>2.1624</y>
+            <x>-12.1370</x>
+            <y>1.9102</y>
           </point>
         </position>
         <orientation>
@@ -5682,12 +5665,12 @@
       </state>
       <state>
         <time>
-          <exact>57</exact>
+          <exact>36</exact>
         </time>
         <position>
           <point>
-            <x>-12.0053</x>
-            <y>2.1076</y>
+            <x>-12.0469</x>
+            <y>1.8553</y>
           </point>
         </position>
         <orientation>
@@ -5699,12 +5682,12 @@
       </state>
       <state>
         <time>
-          <exact>58</exact>
+          <exact>37</exact>
         </time>
         <position>
           <point>
-            <x>-11.9130</x>
-            <y>2.0664</y>
+            <x>-11.9546</x>
+            <y>1.8141</y>
           </point>
         </position>
         <orientation>
@@ -5716,12 +5699,12 @@
       </state>
       <state>
         <time>
-          <exact>59</exact>
+          <exact>38</exact>
         </time>
         <position>
           <point>
-            <x>-11.8165</x>
-            <y>2.0502</y>
+            <x>-11.8581</x>
+            <y>1.7979</y>
           </point>
         </position>
         <orientation>
@@ -5733,12 +5716,12 @@
       </state>
       <state>
         <time>
-          <exact>60</exact>
+          <exact>39</exact>
         </time>
         <position>
           <point>
-            <x>-11.7159</x>
-            <y>2.0590</y>
+            <x>-11.7575</x>
+            <y>1.8068</y>
           </point>
         </position>
         <orientation>
@@ -5750,12 +5733,12 @@
       </state>
       <state>
         <time>
-          <exact>61</exact>
+          <exact>40</exact>
         </time>
         <position>
           <point>
-            <x>-11.6129</x>
-            <y>2.0819</y>
+            <x>-11.6546</x>
+            <y>1.8297</y>
           </point>
         </position>
         <orientation>
@@ -5767,46 +5750,46 @@
       </state>
       <state>
         <time>
-          <exact>62</exact>
+          <exact>41</exact>
         </time>
         <position>
           <point>
-            <x>-11.5106</x>
-            <y>2.1013</y>
+            <x>-11.5522</x>
+            <y>1.8491</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0998</exact>
+          <exact>0.1028</exact>
         </orientation>
         <velocity>
-          <exact>0.9928</exact>
+          <exact>0.9819</exact>
         </velocity>
       </state>
       <state>
         <time>
-          <exact>63</exact>
+          <exact>42</exact>
         </time>
         <position>
           <point>
-            <x>-11.4154</x>
-            <y>2.1017</y>
+            <x>-11.4592</x>
+            <y>1.8498</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1406</exact>
+          <exact>-0.1403</exact>
         </orientation>
         <velocity>
-          <exact>0.9583</exact>
+          <exact>0.9471</exact>
         </velocity>
       </state>
       <state>
         <time>
-          <exact>64</exact>
+          <exact>43</exact>
         </time>
         <position>
           <point>
-            <x>-11.3208</x>
-            <y>2.0744</y>
+            <x>-11.3646</x>
+            <y>1.8226</y>
           </point>
         </position>
         <orientation>
@@ -5818,12 +5801,12 @@
       </state>
       <state>
         <time>
-          <exact>65</exact>
+          <exact>44</exact>
         </time>
         <position>
           <point>
-            <x>-11.2300</x>
-            <y>2.0254</y>
+            <x>-11.2739</x>
+            <y>1.7736</y>
           </point>
         </position>
         <orientation>
@@ -5835,12 +5818,12 @@
       </state>
       <state>
         <time>
-          <exact>66</exact>
+          <exact>45</exact>
         </time>
         <position>
           <point>
-            <x>-11.1405</x>
-            <y>1.9691</y>
+            <x>-11.1844</x>
+            <y>1.7172</y>
           </point>
         </position>
         <orientation>
@@ -5852,12 +5835,12 @@
       </state>
       <state>
         <time>
-          <exact>67</exact>
+          <exact>46</exact>
         </time>
         <position>
           <point>
-            <x>-11.0492</x>
-            <y>1.9233</y>
+            <x>-11.0930</x>
+            <y>1.6714</y>
           </point>
         </position>
         <orientation>
@@ -5869,12 +5852,12 @@
       </state>
       <state>
         <time>
-          <exact>68</exact>
+          <exact>47</exact>
         </time>
         <position>
           <point>
-            <x>-10.9538</x>
-            <y>1.9010</y>
+            <x>-10.9976</x>
+            <y>1.6491</y>
           </point>
         </position>
         <orientation>
@@ -5886,12 +5869,12 @@
       </state>
       <state>
         <time>
-          <exact>69</exact>
+          <exact>48</exact>
         </time>
         <position>
           <point>
-            <x>-10.8538</x>
-            <y>1.9047</y>
+            <x>-10.8977</x>
+            <y>1.6528</y>
           </point>
         </position>
         <orientation>
@@ -5903,12 +5886,12 @@
       </state>
       <state>
         <time>
-          <exact>70</exact>
+          <exact>49</exact>
         </time>
         <position>
           <point>
-            <x>-10.7510</x>
-            <y>1.9252</y>
+            <x>-10.7948</x>
+            <y>1.6733</y>
           </point>
         </position>
         <orientation>
@@ -5920,12 +5903,12 @@
       </state>
       <state>
         <time>
-          <exact>71</exact>
+          <exact>50</exact>
         </time>
         <position>
           <point>
-            <x>-10.6481</x>
-            <y>1.9458</y>
+            <x>-10.6919</x>
+            <y>1.6939</y>
           </point>
         </position>
         <orientation>
@@ -5937,46 +5920,46 @@
       </state>
       <state>
         <time>
-          <exact>72</exact>
+          <exact>51</exact>
         </time>
         <position>
           <point>
-            <x>-10.5481</x>
-            <y>1.9496</y>
+            <x>-10.5919</x>
+            <y>1.6978</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0934</exact>
+          <exact>-0.0924</exact>
         </orientation>
         <velocity>
-          <exact>0.9612</exact>
+          <exact>0.9500</exact>
         </velocity>
       </state>
       <state>
         <time>
-          <exact>73</exact>
+          <exact>52</exact>
         </time>
         <position>
           <point>
-            <x>-10.4567</x>
-            <y>1.9278</y>
+            <x>-10.5027</x>
+            <y>1.6763</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3583</exact>
+          <exact>-0.3604</exact>
         </orientation>
         <velocity>
-          <exact>0.9737</exact>
+          <exact>0.9627</exact>
         </velocity>
       </state>
       <state>
         <time>
-          <exact>74</exact>
+          <exact>53</exact>
         </time>
         <position>
           <point>
-            <x>-10.3657</x>
-            <y>1.8813</y>
+            <x>-10.4118</x>
+            <y>1.6298</y>
           </point>
         </position>
         <orientation>
@@ -5988,12 +5971,12 @@
       </state>
       <state>
         <time>
-          <exact>75</exact>
+          <exact>54</exact>
         </time>
         <position>
           <point>
-            <x>-10.2767</x>
-            <y>1.8243</y>
+            <x>-10.3228</x>
+            <y>1.5728</y>
           </point>
         </position>
         <orientation>
@@ -6005,12 +5988,12 @@
       </state>
       <state>
         <time>
-          <exact>76</exact>
+          <exact>55</exact>
         </time>
         <position>
           <point>
-            <x>-10.1864</x>
-            <y>1.7743</y>
+            <x>-10.2325</x>
+            <y>1.5228</y>
           </point>
         </position>
         <orientation>
@@ -6022,12 +6005,12 @@
       </state>
       <state>
         <time>
-          <exact>77</exact>
+          <exact>56</exact>
         </time>
         <position>
           <point>
-            <x>-10.0921</x>
-            <y>1.7460</y>
+            <x>-10.1382</x>
+            <y>1.4945</y>
           </point>
         </position>
         <orientation>
@@ -6039,12 +6022,12 @@
       </state>
       <state>
         <time>
-          <exact>78</exact>
+          <exact>57</exact>
         </time>
         <position>
           <point>
-            <x>-9.9930</x>
-            <y>1.7442</y>
+            <x>-10.0391</x>
+            <y>1.4927</y>
           </point>
         </position>
         <orientation>
@@ -6056,12 +6039,12 @@
       </state>
       <state>
         <time>
-          <exact>79</exact>
+          <exact>58</exact>
         </time>
         <position>
           <point>
-            <x>-9.8904</x>
-            <y>1.7617</y>
+            <x>-9.9364</x>
+            <y>1.5102</y>
           </point>
         </position>
         <orientation>
@@ -6073,12 +6056,12 @@
       </state>
       <state>
         <time>
-          <exact>80</exact>
+          <exact>59</exact>
         </time>
         <position>
           <point>
-            <x>-9.7870</x>
-            <y>1.7828</y>
+            <x>-9.8331</x>
+            <y>1.5313</y>
           </point>
         </position>
         <orientation>
@@ -6090,12 +6073,12 @@
       </state>
       <state>
         <time>
-          <exact>81</exact>
+          <exact>60</exact>
         </time>
         <position>
           <point>
-            <x>-9.6862</x>
-            <y>1.7901</y>
+            <x>-9.7323</x>
+            <y>1.5386</y>
           </point>
         </position>
         <orientation>
@@ -6107,46 +6090,46 @@
       </state>
       <state>
         <time>
-          <exact>82</exact>
+          <exact>61</exact>
         </time>
         <position>
           <point>
-            <x>-9.5900</x>
-            <y>1.7724</y>
+            <x>-9.6361</x>
+            <y>1.5209</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3160</exact>
+          <exact>-0.3176</exact>
         </orientation>
         <velocity>
-          <exact>0.9660</exact>
+          <exact>0.9549</exact>
         </velocity>
       </state>
       <state>
         <time>
-          <exact>83</exact>
+          <exact>62</exact>
         </time>
         <position>
           <point>
-            <x>-9.5026</x>
-            <y>1.7300</y>
+            <x>-9.5508</x>
+            <y>1.4790</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.5143</exact>
+          <exact>-0.5180</exact>
         </orientation>
         <velocity>
-          <exact>1.0112</exact>
+          <exact>1.0006</exact>
         </velocity>
       </state>
       <state>
         <time>
-          <exact>84</exact>
+          <exact>63</exact>
         </time>
         <position>
           <point>
-            <x>-9.4140</x>
-            <y>1.6729</y>
+            <x>-9.4622</x>
+            <y>1.4218</y>
           </point>
         </position>
         <orientation>
@@ -6158,12 +6141,12 @@
       </state>
       <state>
         <time>
-          <exact>85</exact>
+          <exact>64</exact>
         </time>
         <position>
           <point>
-            <x>-9.3246</x>
-            <y>1.6194</y>
+            <x>-9.3729</x>
+            <y>1.3683</y>
           </point>
         </position>
         <orientation>
@@ -6175,12 +6158,12 @@
       </state>
       <state>
         <time>
-          <exact>86</exact>
+          <exact>65</exact>
         </time>
         <position>
           <point>
-            <x>-9.2315</x>
-            <y>1.5854</y>
+            <x>-9.2798</x>
+            <y>1.3343</y>
           </point>
         </position>
         <orientation>
@@ -6192,12 +6175,12 @@
       </state>
       <state>
         <time>
-          <exact>87</exact>
+          <exact>66</exact>
         </time>
         <position>
           <point>
-            <x>-9.1334</x>
-            <y>1.5777</y>
+            <x>-9.1816</x>
+            <y>1.3266</y>
           </point>
         </position>
         <orientation>
@@ -6209,12 +6192,12 @@
       </state>
       <state>
         <time>
-          <exact>88</exact>
+          <exact>67</exact>
         </time>
         <position>
           <point>
-            <x>-9.0311</x>
-            <y>1.5916</y>
+            <x>-9.0793</x>
+            <y>1.3405</y>
           </point>
         </position>
         <orientation>
@@ -6226,12 +6209,12 @@
       </state>
       <state>
         <time>
-          <exact>89</exact>
+          <exact>68</exact>
         </time>
         <position>
           <point>
-            <x>-8.9275</x>
-            <y>1.6125</y>
+            <x>-8.9757</x>
+            <y>1.3615</y>
           </point>
         </position>
         <orientation>
@@ -6243,12 +6226,12 @@
       </state>
       <state>
         <time>
-          <exact>90</exact>
+          <exact>69</exact>
         </time>
         <position>
           <point>
-            <x>-8.8259</x>
-            <y>1.6228</y>
+            <x>-8.8741</x>
+            <y>1.3717</y>
           </point>
         </position>
         <orientation>
@@ -6260,12 +6243,12 @@
       </state>
       <state>
         <time>
-          <exact>91</exact>
+          <exact>70</exact>
         </time>
         <position>
           <point>
-            <x>-8.7288</x>
-            <y>1.6095</y>
+            <x>-8.7770</x>
+            <y>1.3584</y>
           </point>
         </position>
         <orientation>
@@ -6277,46 +6260,46 @@
       </state>
       <state>
         <time>
-          <exact>92</exact>
+          <exact>71</exact>
         </time>
         <position>
           <point>
-            <x>-8.6367</x>
-            <y>1.5703</y>
+            <x>-8.6850</x>
+            <y>1.3192</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4920</exact>
+          <exact>-0.4953</exact>
         </orientation>
         <velocity>
-          <exact>1.0013</exact>
+          <exact>0.9905</exact>
         </velocity>
       </state>
       <state>
         <time>
-          <exact>93</exact>
+          <exact>72</exact>
         </time>
         <position>
           <point>
-            <x>-8.5523</x>
-            <y>1.5148</y>
+            <x>-8.6027</x>
+            <y>1.2642</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.5739</exact>
+          <exact>-0.5780</exact>
         </orientation>
         <velocity>
-          <exact>1.0292</exact>
+          <exact>1.0188</exact>
         </velocity>
       </state>
       <state>
         <time>
-          <exact>94</exact>
+          <exact>73</exact>
         </time>
         <position>
           <point>
-            <x>-8.4639</x>
-            <y>1.4585</y>
+            <x>-8.5143</x>
+            <y>1.2079</y>
           </point>
         </position>
         <orientation>
@@ -6328,12 +6311,12 @@
       </state>
       <state>
         <time>
-          <exact>95</exact>
+          <exact>74</exact>
         </time>
         <position>
           <point>
-            <x>-8.3720</x>
-            <y>1.4190</y>
+            <x>-8.4225</x>
+            <y>1.1683</y>
           </point>
         </position>
         <orientation>
@@ -6345,12 +6328,12 @@
       </state>
       <state>
         <time>
-          <exact>96</exact>
+          <exact>75</exact>
         </time>
         <position>
           <point>
-            <x>-8.2750</x>
-            <y>1.4053</y>
+            <x>-8.3254</x>
+            <y>1.1547</y>
           </point>
         </position>
         <orientation>
@@ -6362,12 +6345,12 @@
       </state>
       <state>
         <time>
-          <exact>97</exact>
+          <exact>76</exact>
         </time>
         <position>
           <point>
-            <x>-8.1732</x>
-            <y>1.4151</y>
+            <x>-8.2237</x>
+            <y>1.1644</y>
           </point>
         </position>
         <orientation>
@@ -6379,12 +6362,12 @@
       </state>
       <state>
         <time>
-          <exact>98</exact>
+          <exact>77</exact>
         </time>
         <position>
           <point>
-            <x>-8.0694</x>
-            <y>1.4351</y>
+            <x>-8.1198</x>
+            <y>1.1845</y>
           </point>
         </position>
         <orientation>
@@ -6396,12 +6379,12 @@
       </state>
       <state>
         <time>
-          <exact>99</exact>
+          <exact>78</exact>
         </time>
         <position>
           <point>
-            <x>-7.9670</x>
-            <y>1.4478</y>
+            <x>-8.0175</x>
+            <y>1.1972</y>
           </point>
         </position>
         <orientation>
@@ -6413,12 +6396,12 @@
       </state>
       <state>
         <time>
-          <exact>100</exact>
+          <exact>79</exact>
         </time>
         <position>
           <point>
-            <x>-7.8691</x>
-            <y>1.4388</y>
+            <x>-7.9195</x>
+            <y>1.1881</y>
           </point>
         </position>
         <orientation>
@@ -6430,12 +6413,12 @@
       </state>
       <state>
         <time>
-          <exact>101</exact>
+          <exact>80</exact>
         </time>
         <position>
           <point>
-            <x>-7.7764</x>
-            <y>1.4034</y>
+            <x>-7.8268</x>
+            <y>1.1528</y>
           </point>
         </position>
         <orientation>
@@ -6447,46 +6430,46 @@
       </state>
       <state>
         <time>
-          <exact>102</exact>
+          <exact>81</exact>
         </time>
         <position>
           <point>
-            <x>-7.6876</x>
-            <y>1.3489</y>
+            <x>-7.7380</x>
+            <y>1.0983</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.5763</exact>
+          <exact>-0.5803</exact>
         </orientation>
         <velocity>
-          <exact>1.0269</exact>
+          <exact>1.0164</exact>
         </velocity>
       </state>
       <state>
         <time>
-          <exact>103</exact>
+          <exact>82</exact>
         </time>
         <position>
           <point>
-            <x>-7.6042</x>
-            <y>1.2915</y>
+            <x>-7.6568</x>
+            <y>1.0413</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.5305</exact>
+          <exact>-0.5341</exact>
         </orientation>
         <velocity>
-          <exact>1.0084</exact>
+          <exact>0.9978</exact>
         </velocity>
       </state>
       <state>
         <time>
-          <exact>104</exact>
+          <exact>83</exact>
         </time>
         <position>
           <point>
-            <x>-7.5136</x>
-            <y>1.2468</y>
+            <x>-7.5662</x>
+            <y>0.9967</y>
           </point>
         </position>
         <orientation>
@@ -6498,12 +6481,12 @@
       </state>
       <state>
         <time>
-          <exact>105</exact>
+          <exact>84</exact>
         </time>
         <position>
           <point>
-            <x>-7.4178</x>
-            <y>1.2272</y>
+            <x>-7.4704</x>
+            <y>0.9770</y>
           </point>
         </position>
         <orientation>
@@ -6515,12 +6498,12 @@
       </state>
       <state>
         <time>
-          <exact>106</exact>
+          <exact>85</exact>
         </time>
         <position>
           <point>
-            <x>-7.3167</x>
-            <y>1.2322</y>
+            <x>-7.3694</x>
+            <y>0.9820</y>
           </point>
         </position>
         <orientation>
@@ -6532,12 +6515,12 @@
       </state>
       <state>
         <time>
-          <exact>107</exact>
+          <exact>86</exact>
         </time>
         <position>
           <point>
-            <x>-7.2129</x>
-            <y>1.2507</y>
+            <x>-7.2655</x>
+            <y>1.0005</y>
           </point>
         </position>
         <orientation>
@@ -6549,12 +6532,12 @@
       </state>
       <state>
         <time>
-          <exact>108</exact>
+          <exact>87</exact>
         </time>
         <position>
           <point>
-            <x>-7.1098</x>
-            <y>1.2652</y>
+            <x>-7.1625</x>
+            <y>1.0151</y>
           </point>
         </position>
         <orientation>
@@ -6566,12 +6549,12 @@
       </state>
       <state>
         <time>
-          <exact>109</exact>
+          <exact>88</exact>
         </time>
         <position>
           <point>
-            <x>-7.0109</x>
-            <y>1.2603</y>
+            <x>-7.0636</x>
+            <y>1.0101</y>
           </point>
         </position>
         <orientation>
@@ -6583,12 +6566,12 @@
       </state>
       <state>
         <time>
-          <exact>110</exact>
+          <exact>89</exact>
         </time>
         <position>
           <point>
-            <x>-6.9175</x>
-            <y>1.2290</y>
+            <x>-6.9702</x>
+            <y>0.9788</y>
           </point>
         </position>
         <orientation>
@@ -6600,12 +6583,12 @@
       </state>
       <state>
         <time>
-          <exact>111</exact>
+          <exact>90</exact>
         </time>
         <position>
           <point>
-            <x>-6.8286</x>
-            <y>1.1764</y>
+            <x>-6.8813</x>
+            <y>0.9262</y>
           </point>
         </position>
         <orientation>
@@ -6617,46 +6600,46 @@
       </state>
       <state>
         <time>
-          <exact>112</exact>
+          <exact>91</exact>
         </time>
         <position>
           <point>
-            <x>-6.7411</x>
-            <y>1.1170</y>
+            <x>-6.7938</x>
+            <y>0.8668</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.5575</exact>
+          <exact>-0.5613</exact>
         </orientation>
         <velocity>
-          <exact>1.0151</exact>
+          <exact>1.0046</exact>
         </velocity>
       </state>
       <state>
         <time>
-          <exact>113</exact>
+          <exact>92</exact>
         </time>
         <position>
           <point>
-            <x>-6.6563</x>
-            <y>1.0689</y>
+            <x>-6.7112</x>
+            <y>0.8192</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3904</exact>
+          <exact>-0.3925</exact>
         </orientation>
         <velocity>
-          <exact>0.9695</exact>
+          <exact>0.9585</exact>
         </velocity>
       </state>
       <state>
         <time>
-          <exact>114</exact>
+          <exact>93</exact>
         </time>
         <position>
           <point>
-            <x>-6.5618</x>
-            <y>1.0432</y>
+            <x>-6.6167</x>
+            <y>0.7935</y>
           </point>
         </position>
         <orientation>
@@ -6668,12 +6651,12 @@
       </state>
       <state>
         <time>
-          <exact>115</exact>
+          <exact>94</exact>
         </time>
         <position>
           <point>
-            <x>-6.4617</x>
-            <y>1.0432</y>
+            <x>-6.5165</x>
+            <y>0.7935</y>
           </point>
         </position>
         <orientation>
@@ -6685,12 +6668,12 @@
       </state>
       <state>
         <time>
-          <exact>116</exact>
+          <exact>95</exact>
         </time>
         <position>
           <point>
-            <x>-6.3579</x>
-            <y>1.0594</y>
+            <x>-6.4128</x>
+            <y>0.8097</y>
           </point>
         </position>
         <orientation>
@@ -6702,12 +6685,12 @@
       </state>
       <state>
         <time>
-          <exact>117</exact>
+          <exact>96</exact>
         </time>
         <position>
           <point>
-            <x>-6.2543</x>
-            <y>1.0752</y>
+            <x>-6.3091</x>
+            <y>0.8255</y>
           </point>
         </position>
         <orientation>
@@ -6719,12 +6702,12 @@
       </state>
       <state>
         <time>
-          <exact>118</exact>
+          <exact>97</exact>
         </time>
         <position>
           <point>
-            <x>-6.1544</x>
-            <y>1.0740</y>
+            <x>-6.2092</x>
+            <y>0.8243</y>
           </point>
         </position>
         <orientation>
@@ -6736,12 +6719,12 @@
       </state>
       <state>
         <time>
-          <exact>119</exact>
+          <exact>98</exact>
         </time>
         <position>
           <point>
-            <x>-6.0602</x>
-            <y>1.0470</y>
+            <x>-6.1150</x>
+            <y>0.7973</y>
           </point>
         </position>
         <orientation>
@@ -6753,12 +6736,12 @@
       </state>
       <state>
         <time>
-          <exact>120</exact>
+          <exact>99</exact>
         </time>
         <position>
           <point>
-            <x>-5.9710</x>
-            <y>0.9968</y>
+            <x>-6.0259</x>
+            <y>0.7471</y>
           </point>
         </position>
         <orientation>
@@ -6770,12 +6753,12 @@
       </state>
       <state>
         <time>
-          <exact>121</exact>
+          <exact>100</exact>
         </time>
         <position>
           <point>
-            <x>-5.8841</x>
-            <y>0.9366</y>
+            <x>-5.9389</x>
+            <y>0.6869</y>
           </point>
         </position>
         <orientation>
@@ -6787,46 +6770,46 @@
       </state>
       <state>
         <time>
-          <exact>122</exact>
+          <exact>101</exact>
         </time>
         <position>
           <point>
-            <x>-5.7955</x>
-            <y>0.8840</y>
+            <x>-5.8503</x>
+            <y>0.6343</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4388</exact>
+          <exact>-0.4413</exact>
         </orientation>
         <velocity>
-          <exact>0.9774</exact>
+          <exact>0.9664</exact>
         </velocity>
       </state>
       <state>
         <time>
-          <exact>123</exact>
+          <exact>102</exact>
         </time>
         <position>
           <point>
-            <x>-5.7071</x>
-            <y>0.8536</y>
+            <x>-5.7642</x>
+            <y>0.6044</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1893</exact>
+          <exact>-0.1889</exact>
         </orientation>
         <velocity>
-          <exact>0.9543</exact>
+          <exact>0.9431</exact>
         </velocity>
       </state>
       <state>
         <time>
-          <exact>124</exact>
+          <exact>103</exact>
         </time>
         <position>
           <point>
-            <x>-5.6080</x>
-            <y>0.8481</y>
+            <x>-5.6651</x>
+            <y>0.5989</y>
           </point>
         </position>
         <orientation>
@@ -6838,12 +6821,12 @@
       </state>
       <state>
         <time>
-          <exact>125</exact>
+          <exact>104</exact>
         </time>
         <position>
           <point>
-            <x>-5.5046</x>
-            <y>0.8614</y>
+            <x>-5.5616</x>
+            <y>0.6122</y>
           </point>
         </position>
         <orientation>
@@ -6855,12 +6838,12 @@
       </state>
       <state>
         <time>
-          <exact>126</exact>
+          <exact>105</exact>
         </time>
         <position>
           <point>
-            <x>-5.4005</x>
-            <y>0.8778</y>
+            <x>-5.4575</x>
+            <y>0.6286</y>
           </point>
         </position>
         <orientation>
@@ -6872,12 +6855,12 @@
       </state>
       <state>
         <time>
-          <exact>127</exact>
+          <exact>106</exact>
         </time>
         <position>
           <point>
-            <x>-5.2996</x>
-            <y>0.8801</y>
+            <x>-5.3567</x>
+            <y>0.6308</y>
           </point>
         </position>
         <orientation>
@@ -6889,12 +6872,12 @@
       </state>
       <state>
         <time>
-          <exact>128</exact>
+          <exact>107</exact>
         </time>
         <position>
           <point>
-            <x>-5.2045</x>
-            <y>0.8574</y>
+            <x>-5.2615</x>
+            <y>0.6082</y>
           </point>
         </position>
         <orientation>
@@ -6906,12 +6889,12 @@
       </state>
       <state>
         <time>
-          <exact>129</exact>
+          <exact>108</exact>
         </time>
         <position>
           <point>
-            <x>-5.1149</x>
-            <y>0.8102</y>
+            <x>-5.1719</x>
+            <y>0.5610</y>
           </point>
         </position>
         <orientation>
@@ -6923,12 +6906,12 @@
       </state>
       <state>
         <time>
-          <exact>130</exact>
+          <exact>109</exact>
         </time>
         <position>
           <point>
-            <x>-5.0284</x>
-            <y>0.7498</y>
+            <x>-5.0854</x>
+            <y>0.5006</y>
           </point>
         </position>
         <orientation>
@@ -6940,12 +6923,12 @@
       </state>
       <state>
         <time>
-          <exact>131</exact>
+          <exact>110</exact>
         </time>
         <position>
           <point>
-            <x>-4.9409</x>
-            <y>0.6936</y>
+            <x>-4.9979</x>
+            <y>0.4444</y>
           </point>
         </position>
         <orientation>
@@ -6957,46 +6940,46 @@
       </state>
       <state>
         <time>
-          <exact>132</exact>
+          <exact>111</exact>
         </time>
         <position>
           <point>
-            <x>-4.8489</x>
-            <y>0.6570</y>
+            <x>-4.9059</x>
+            <y>0.4078</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2465</exact>
+          <exact>-0.2467</exact>
         </orientation>
         <velocity>
-          <exact>0.9540</exact>
+          <exact>0.9428</exact>
         </velocity>
       </state>
       <state>
         <time>
-          <exact>133</exact>
+          <exact>112</exact>
         </time>
         <position>
           <point>
-            <x>-4.7558</x>
-            <y>0.6470</y>
+            <x>-4.8150</x>
+            <y>0.3983</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0006</exact>
+          <exact>0.0019</exact>
         </orientation>
         <velocity>
-          <exact>0.9798</exact>
+          <exact>0.9688</exact>
         </velocity>
       </state>
       <state>
         <time>
-          <exact>134</exact>
+          <exact>113</exact>
         </time>
         <position>
           <point>
-            <x>-4.6529</x>
-            <y>0.6569</y>
+            <x>-4.7121</x>
+            <y>0.4082</y>
           </point>
         </position>
         <orientation>
@@ -7008,12 +6991,12 @@
       </state>
       <state>
         <time>
-          <exact>135</exact>
+          <exact>114</exact>
         </time>
         <position>
           <point>
-            <x>-4.5485</x>
-            <y>0.6732</y>
+            <x>-4.6077</x>
+            <y>0.4245</y>
           </point>
         </position>
         <orientation>
@@ -7025,12 +7008,12 @@
       </state>
       <state>
         <time>
-          <exact>136</exact>
+          <exact>115</exact>
         </time>
         <position>
           <point>
-            <x>-4.4467</x>
-            <y>0.6784</y>
+            <x>-4.5059</x>
+            <y>0.4297</y>
           </point>
         </position>
         <orientation>
@@ -7042,12 +7025,12 @@
       </state>
       <state>
         <time>
-          <exact>137</exact>
+          <exact>116</exact>
         </time>
         <position>
           <point>
-            <x>-4.3505</x>
-            <y>0.6601</y>
+            <x>-4.4097</x>
+            <y>0.4114</y>
           </point>
         </position>
         <orientation>
@@ -7059,12 +7042,12 @@
       </state>
       <state>
         <time>
-          <exact>138</exact>
+          <exact>117</exact>
         </time>
         <position>
           <point>
-            <x>-4.2603</x>
-            <y>0.6163</y>
+            <x>-4.3195</x>
+            <y>0.3675</y>
           </point>
         </position>
         <orientation>
@@ -7076,12 +7059,12 @@
       </state>
       <state>
         <time>
-          <exact>139</exact>
+          <exact>118</exact>
         </time>
         <position>
           <point>
-            <x>-4.1740</x>
-            <y>0.5564</y>
+            <x>-4.2332</x>
+            <y>0.3077</y>
           </point>
         </position>
         <orientation>
@@ -7093,12 +7076,12 @@
       </state>
       <state>
         <time>
-          <exact>140</exact>
+          <exact>119</exact>
         </time>
         <position>
           <point>
-            <x>-4.0875</x>
-            <y>0.4973</y>
+            <x>-4.1467</x>
+            <y>0.2485</y>
           </point>
         </position>
         <orientation>
@@ -7110,12 +7093,12 @@
       </state>
       <state>
         <time>
-          <exact>141</exact>
+          <exact>120</exact>
         </time>
         <position>
           <point>
-            <x>-3.9970</x>
-            <y>0.4552</y>
+            <x>-4.0562</x>
+            <y>0.2065</y>
           </point>
         </position>
         <orientation>
@@ -7127,46 +7110,46 @@
       </state>
       <state>
         <time>
-          <exact>142</exact>
+          <exact>121</exact>
         </time>
         <position>
           <point>
-            <x>-3.9003</x>
-            <y>0.4389</y>
+            <x>-3.9595</x>
+            <y>0.1902</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0477</exact>
+          <exact>-0.0455</exact>
         </orientation>
         <velocity>
-          <exact>0.9717</exact>
+          <exact>0.9607</exact>
         </velocity>
       </state>
       <state>
         <time>
-          <exact>143</exact>
+          <exact>122</exact>
         </time>
         <position>
           <point>
-            <x>-3.8029</x>
-            <y>0.4459</y>
+            <x>-3.8643</x>
+            <y>0.1977</y>
           </point>
         </position>
         <orientation>
-          <exact>0.1109</exact>
+          <exact>0.1147</exact>
         </orientation>
         <velocity>
-          <exact>1.0164</exact>
+          <exact>1.0059</exact>
         </velocity>
       </state>
       <state>
         <time>
-          <exact>144</exact>
+          <exact>123</exact>
         </time>
         <position>
           <point>
-            <x>-3.6982</x>
-            <y>0.4614</y>
+            <x>-3.7596</x>
+            <y>0.2132</y>
           </point>
         </position>
         <orientation>
@@ -7178,12 +7161,12 @@
       </state>
       <state>
         <time>
-          <exact>145</exact>
+          <exact>124</exact>
         </time>
         <position>
           <point>
-            <x>-3.5956</x>
-            <y>0.4691</y>
+            <x>-3.6569</x>
+            <y>0.2210</y>
           </point>
         </position>
         <orientation>
@@ -7195,12 +7178,12 @@
       </state>
       <state>
         <time>
-          <exact>146</exact>
+          <exact>125</exact>
         </time>
         <position>
           <point>
-            <x>-3.4983</x>
-            <y>0.4551</y>
+            <x>-3.5596</x>
+            <y>0.2069</y>
           </point>
         </position>
         <orientation>
@@ -7212,12 +7195,12 @@
       </state>
       <state>
         <time>
-          <exact>147</exact>
+          <exact>126</exact>
         </time>
         <position>
           <point>
-            <x>-3.4074</x>
-            <y>0.4150</y>
+            <x>-3.4688</x>
+            <y>0.1668</y>
           </point>
         </position>
         <orientation>
@@ -7229,12 +7212,12 @@
       </state>
       <state>
         <time>
-          <exact>148</exact>
+          <exact>127</exact>
         </time>
         <position>
           <point>
-            <x>-3.3211</x>
-            <y>0.3563</y>
+            <x>-3.3825</x>
+            <y>0.1081</y>
           </point>
         </position>
         <orientation>
@@ -7246,12 +7229,12 @@
       </state>
       <state>
         <time>
-          <exact>149</exact>
+          <exact>128</exact>
         </time>
         <position>
           <point>
-            <x>-3.2355</x>
-            <y>0.2949</y>
+            <x>-3.2969</x>
+            <y>0.0467</y>
           </point>
         </position>
         <orientation>
@@ -7263,12 +7246,12 @@
       </state>
       <state>
         <time>
-          <exact>150</exact>
+          <exact>129</exact>
         </time>
         <position>
           <point>
-            <x>-3.1464</x>
-            <y>0.2477</y>
+            <x>-3.2078</x>
+            <y>-0.0004</y>
           </point>
         </position>
         <orientation>
@@ -7280,12 +7263,12 @@
       </state>
       <state>
         <time>
-          <exact>151</exact>
+          <exact>130</exact>
         </time>
         <position>
           <point>
-            <x>-3.0512</x>
-            <y>0.2254</y>
+            <x>-3.1126</x>
+            <y>-0.0227</y>
           </point>
         </position>
         <orientation>
@@ -7297,46 +7280,46 @@
       </state>
       <state>
         <time>
-          <exact>152</exact>
+          <exact>131</exact>
         </time>
         <position>
           <point>
-            <x>-2.9499</x>
-            <y>0.2275</y>
+            <x>-3.0113</x>
+            <y>-0.0206</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0857</exact>
+          <exact>0.0893</exact>
         </orientation>
         <velocity>
-          <exact>1.0103</exact>
+          <exact>0.9997</exact>
         </velocity>
       </state>
       <state>
         <time>
-          <exact>153</exact>
+          <exact>132</exact>
         </time>
         <position>
           <point>
-            <x>-2.8498</x>
-            <y>0.2427</y>
+            <x>-2.9134</x>
+            <y>-0.0048</y>
           </point>
         </position>
         <orientation>
-          <exact>0.1215</exact>
+          <exact>0.1255</exact>
         </orientation>
         <velocity>
-          <exact>1.0250</exact>
+          <exact>1.0146</exact>
         </velocity>
       </state>
       <state>
         <time>
-          <exact>154</exact>
+          <exact>133</exact>
         </time>
         <position>
           <point>
-            <x>-2.7464</x>
-            <y>0.2524</y>
+            <x>-2.8099</x>
+            <y>0.0047</y>
           </point>
         </position>
         <orientation>
@@ -7348,12 +7331,12 @@
       </state>
       <state>
         <time>
-          <exact>155</exact>
+          <exact>134</exact>
         </time>
         <position>
           <point>
-            <x>-2.6479</x>
-            <y>0.2424</y>
+            <x>-2.7115</x>
+            <y>-0.0052</y>
           </point>
         </position>
         <orientation>
@@ -7365,12 +7348,12 @@
       </state>
       <state>
         <time>
-          <exact>156</exact>
+          <exact>135</exact>
         </time>
         <position>
           <point>
-            <x>-2.5562</x>
-            <y>0.2063</y>
+            <x>-2.6198</x>
+            <y>-0.0412</y>
           </point>
         </position>
         <orientation>
@@ -7382,12 +7365,12 @@
       </state>
       <state>
         <time>
-          <exact>157</exact>
+          <exact>136</exact>
         </time>
         <position>
           <point>
-            <x>-2.4698</x>
-            <y>0.1494</y>
+            <x>-2.5334</x>
+            <y>-0.0981</y>
           </point>
         </position>
         <orientation>
@@ -7399,12 +7382,12 @@
       </state>
       <state>
         <time>
-          <exact>158</exact>
+          <exact>137</exact>
         </time>
         <position>
           <point>
-            <x>-2.3850</x>
-            <y>0.0863</y>
+            <x>-2.4486</x>
+            <y>-0.1612</y>
           </point>
         </position>
         <orientation>
@@ -7416,12 +7399,12 @@
       </state>
       <state>
         <time>
-          <exact>159</exact>
+          <exact>138</exact>
         </time>
         <position>
           <point>
-            <x>-2.2973</x>
-            <y>0.0345</y>
+            <x>-2.3609</x>
+            <y>-0.2131</y>
           </point>
         </position>
         <orientation>
@@ -7433,12 +7416,12 @@
       </state>
       <state>
         <time>
-          <exact>160</exact>
+          <exact>139</exact>
         </time>
         <position>
           <point>
-            <x>-2.2035</x>
-            <y>0.0062</y>
+            <x>-2.2671</x>
+            <y>-0.2413</y>
           </point>
         </position>
         <orientation>
@@ -7450,46 +7433,46 @@
       </state>
       <state>
         <time>
-          <exact>161</exact>
+          <exact>140</exact>
         </time>
         <position>
           <point>
-            <x>-2.1033</x>
-            <y>0.0033</y>
+            <x>-2.1669</x>
+            <y>-0.2442</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0548</exact>
+          <exact>0.0582</exact>
         </orientation>
         <velocity>
-          <exact>1.0026</exact>
+          <exact>0.9919</exact>
         </velocity>
       </state>
       <state>
         <time>
-          <exact>162</exact>
+          <exact>141</exact>
         </time>
         <position>
           <point>
-            <x>-2.0033</x>
-            <y>0.0172</y>
+            <x>-2.0691</x>
+            <y>-0.2298</y>
           </point>
         </position>
         <orientation>
-          <exact>0.1212</exact>
+          <exact>0.1252</exact>
         </orientation>
         <velocity>
-          <exact>1.0281</exact>
+          <exact>1.0177</exact>
         </velocity>
       </state>
       <state>
         <time>
-          <exact>163</exact>
+          <exact>142</exact>
         </time>
         <position>
           <point>
-            <x>-1.8992</x>
-            <y>0.0282</y>
+            <x>-1.9649</x>
+            <y>-0.2188</y>
           </point>
         </position>
         <orientation>
@@ -7501,12 +7484,12 @@
       </state>
       <state>
         <time>
-          <exact>164</exact>
+          <exact>143</exact>
         </time>
         <position>
           <point>
-            <x>-1.7996</x>
-            <y>0.0220</y>
+            <x>-1.8653</x>
+            <y>-0.2250</y>
           </point>
         </position>
         <orientation>
@@ -7518,12 +7501,12 @@
       </state>
       <state>
         <time>
-          <exact>165</exact>
+          <exact>144</exact>
         </time>
         <position>
           <point>
-            <x>-1.7068</x>
-            <y>-0.0098</y>
+            <x>-1.7726</x>
+            <y>-0.2569</y>
           </point>
         </position>
         <orientation>
@@ -7535,12 +7518,12 @@
       </state>
       <state>
         <time>
-          <exact>166</exact>
+          <exact>145</exact>
         </time>
         <position>
           <point>
-            <x>-1.6201</x>
-            <y>-0.0644</y>
+            <x>-1.6858</x>
+            <y>-0.3114</y>
           </point>
         </position>
         <orientation>
@@ -7552,12 +7535,12 @@
       </state>
       <state>
         <time>
-          <exact>167</exact>
+          <exact>146</exact>
         </time>
         <position>
           <point>
-            <x>-1.5359</x>
-            <y>-0.1284</y>
+            <x>-1.6016</x>
+            <y>-0.3754</y>
           </point>
         </position>
         <orientation>
@@ -7569,12 +7552,12 @@
       </state>
       <state>
         <time>
-          <exact>168</exact>
+          <exact>147</exact>
         </time>
         <position>
           <point>
-            <x>-1.4496</x>
-            <y>-0.1844</y>
+            <x>-1.5153</x>
+            <y>-0.4314</y>
           </point>
         </position>
         <orientation>
@@ -7586,12 +7569,12 @@
       </state>
       <state>
         <time>
-          <exact>169</exact>
+          <exact>148</exact>
         </time>
         <position>
           <point>
-            <x>-1.3574</x>
-            <y>-0.2185</y>
+            <x>-1.4232</x>
+            <y>-0.4656</y>
           </point>
         </position>
         <orientation>
@@ -7603,12 +7586,12 @@
       </state>
       <state>
         <time>
-          <exact>170</exact>
+          <exact>149</exact>
         </time>
         <position>
           <point>
-            <x>-1.2584</x>
-            <y>-0.2268</y>
+            <x>-1.3241</x>
+            <y>-0.4739</y>
           </point>
         </position>
         <orientation>
@@ -7620,46 +7603,46 @@
       </state>
       <state>
         <time>
-          <exact>171</exact>
+          <exact>150</exact>
         </time>
         <position>
           <point>
-            <x>-1.1545</x>
-            <y>-0.2168</y>
+            <x>-1.2202</x>
+            <y>-0.4639</y>
           </point>
         </position>
         <orientation>
-          <exact>0.1148</exact>
+          <exact>0.1188</exact>
         </orientation>
         <velocity>
-          <exact>1.0288</exact>
+          <exact>1.0184</exact>
         </velocity>
       </state>
       <state>
         <time>
-          <exact>172</exact>
+          <exact>151</exact>
         </time>
         <position>
           <point>
-            <x>-1.0540</x>
-            <y>-0.2033</y>
+            <x>-1.1219</x>
+            <y>-0.4497</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0535</exact>
+          <exact>0.0570</exact>
         </orientation>
         <velocity>
-          <exact>1.0075</exact>
+          <exact>0.9969</exact>
         </velocity>
       </state>
       <state>
         <time>
-          <exact>173</exact>
+          <exact>152</exact>
         </time>
         <position>
           <point>
-            <x>-0.9533</x>
-            <y>-0.2060</y>
+            <x>-1.0212</x>
+            <y>-0.4525</y>
           </point>
         </position>
         <orientation>
@@ -7671,12 +7654,12 @@
       </state>
       <state>
         <time>
-          <exact>174</exact>
+          <exact>153</exact>
         </time>
         <position>
           <point>
-            <x>-0.8594</x>
-            <y>-0.2336</y>
+            <x>-0.9273</x>
+            <y>-0.4801</y>
           </point>
         </position>
         <orientation>
@@ -7688,12 +7671,12 @@
       </state>
       <state>
         <time>
-          <exact>175</exact>
+          <exact>154</exact>
         </time>
         <position>
           <point>
-            <x>-0.7722</x>
-            <y>-0.2853</y>
+            <x>-0.8401</x>
+            <y>-0.5318</y>
           </point>
         </position>
         <orientation>
@@ -7705,12 +7688,12 @@
       </state>
       <state>
         <time>
-          <exact>176</exact>
+          <exact>155</exact>
         </time>
         <position>
           <point>
-            <x>-0.6884</x>
-            <y>-0.3495</y>
+            <x>-0.7563</x>
+            <y>-0.5960</y>
           </point>
         </position>
         <orientation>
@@ -7722,12 +7705,12 @@
       </state>
       <state>
         <time>
-          <exact>177</exact>
+          <exact>156</exact>
         </time>
         <position>
           <point>
-            <x>-0.6033</x>
-            <y>-0.4091</y>
+            <x>-0.6712</x>
+            <y>-0.6556</y>
           </point>
         </position>
         <orientation>
@@ -7739,12 +7722,12 @@
       </state>
       <state>
         <time>
-          <exact>178</exact>
+          <exact>157</exact>
         </time>
         <position>
           <point>
-            <x>-0.5128</x>
-            <y>-0.4490</y>
+            <x>-0.5807</x>
+            <y>-0.6955</y>
           </point>
         </position>
         <orientation>
@@ -7756,12 +7739,12 @@
       </state>
       <state>
         <time>
-          <exact>179</exact>
+          <exact>158</exact>
         </time>
         <position>
           <point>
-            <x>-0.4152</x>
-            <y>-0.4630</y>
+            <x>-0.4831</x>
+            <y>-0.7094</y>
           </point>
         </position>
         <orientation>
@@ -7773,12 +7756,12 @@
       </state>
       <state>
         <time>
-          <exact>180</exact>
+          <exact>159</exact>
         </time>
         <position>
           <point>
-            <x>-0.3119</x>
-            <y>-0.4563</y>
+            <x>-0.3798</x>
+            <y>-0.7028</y>
           </point>
         </position>
         <orientation>
@@ -7790,12 +7773,12 @@
       </state>
       <state>
         <time>
-          <exact>181</exact>
+          <exact>160</exact>
         </time>
         <position>
           <point>
-            <x>-0.2070</x>
-            <y>-0.4438</y>
+            <x>-0.2749</x>
+            <y>-0.6903</y>
           </point>
         </position>
         <orientation>
@@ -7807,12 +7790,12 @@
       </state>
       <state>
         <time>
-          <exact>182</exact>
+          <exact>161</exact>
         </time>
         <position>
           <point>
-            <x>-0.1052</x>
-            <y>-0.4426</y>
+            <x>-0.1731</x>
+            <y>-0.6891</y>
           </point>
         </position>
         <orientation>
@@ -7824,12 +7807,12 @@
       </state>
       <state>
         <time>
-          <exact>183</exact>
+          <exact>162</exact>
         </time>
         <position>
           <point>
-            <x>-0.0099</x>
-            <y>-0.4651</y>
+            <x>-0.0778</x>
+            <y>-0.7116</y>
           </point>
         </position>
         <orientation>
@@ -7841,12 +7824,12 @@
       </state>
       <state>
         <time>
-          <exact>184</exact>
+          <exact>163</exact>
         </time>
         <position>
           <point>
-            <x>0.0784</x>
-            <y>-0.5127</y>
+            <x>0.0105</x>
+            <y>-0.7592</y>
           </point>
         </position>
         <orientation>
@@ -7858,12 +7841,12 @@
       </state>
       <state>
         <time>
-          <exact>185</exact>
+          <exact>164</exact>
         </time>
         <position>
           <point>
-            <x>0.1625</x>
-            <y>-0.5758</y>
+            <x>0.0946</x>
+            <y>-0.8222</y>
           </point>
         </position>
         <orientation>
@@ -7875,12 +7858,12 @@
       </state>
       <state>
         <time>
-          <exact>186</exact>
+          <exact>165</exact>
         </time>
         <position>
           <point>
-            <x>0.2469</x>
-            <y>-0.6376</y>
+            <x>0.1790</x>
+            <y>-0.8841</y>
           </point>
         </position>
         <orientation>
@@ -7892,12 +7875,12 @@
       </state>
       <state>
         <time>
-          <exact>187</exact>
+          <exact>166</exact>
         </time>
         <position>
           <point>
-            <x>0.3361</x>
-            <y>-0.6822</y>
+            <x>0.2682</x>
+            <y>-0.9287</y>
           </point>
         </position>
         <orientation>
@@ -7909,12 +7892,12 @@
       </state>
       <state>
         <time>
-          <exact>188</exact>
+          <exact>167</exact>
         </time>
         <position>
           <point>
-            <x>0.4324</x>
-            <y>-0.7011</y>
+            <x>0.3645</x>
+            <y>-0.9476</y>
           </point>
         </position>
         <orientation>
@@ -7926,12 +7909,12 @@
       </state>
       <state>
         <time>
-          <exact>189</exact>
+          <exact>168</exact>
         </time>
         <position>
           <point>
-            <x>0.5348</x>
-            <y>-0.6975</y>
+            <x>0.4669</x>
+            <y>-0.9440</y>
           </point>
         </position>
         <orientation>
@@ -7943,12 +7926,12 @@
       </state>
       <state>
         <time>
-          <exact>190</exact>
+          <exact>169</exact>
         </time>
         <position>
           <point>
-            <x>0.6398</x>
-            <y>-0.6848</y>
+            <x>0.5719</x>
+            <y>-0.9312</y>
           </point>
         </position>
         <orientation>
@@ -7960,12 +7943,12 @@
       </state>
       <state>
         <time>
-          <exact>191</exact>
+          <exact>170</exact>
         </time>
         <position>
           <point>
-            <x>0.7426</x>
-            <y>-0.6802</y>
+            <x>0.6746</x>
+            <y>-0.9267</y>
           </point>
         </position>
         <orientation>
@@ -7977,12 +7960,12 @@
       </state>
       <state>
         <time>
-          <exact>192</exact>
+          <exact>171</exact>
         </time>
         <position>
           <point>
-            <x>0.8392</x>
-            <y>-0.6975</y>
+            <x>0.7713</x>
+            <y>-0.9440</y>
           </point>
         </position>
         <orientation>
@@ -7994,12 +7977,12 @@
       </state>
       <state>
         <time>
-          <exact>193</exact>
+          <exact>172</exact>
         </time>
         <position>
           <point>
-            <x>0.9288</x>
-            <y>-0.7407</y>
+            <x>0.8609</x>
+            <y>-0.9872</y>
           </point>
         </position>
         <orientation>
@@ -8011,12 +7994,12 @@
       </state>
       <state>
         <time>
-          <exact>194</exact>
+          <exact>173</exact>
         </time>
         <position>
           <point>
-            <x>1.0134</x>
-            <y>-0.8020</y>
+            <x>0.9455</x>
+            <y>-1.0484</y>
           </point>
         </position>
         <orientation>
@@ -8028,12 +8011,12 @@
       </state>
       <state>
         <time>
-          <exact>195</exact>
+          <exact>174</exact>
         </time>
         <position>
           <point>
-            <x>1.0974</x>
-            <y>-0.8655</y>
+            <x>1.0295</x>
+            <y>-1.1119</y>
           </point>
         </position>
         <orientation>
@@ -8045,12 +8028,12 @@
       </state>
       <state>
         <time>
-          <exact>196</exact>
+          <exact>175</exact>
         </time>
         <position>
           <point>
-            <x>1.1854</x>
-            <y>-0.9144</y>
+            <x>1.1175</x>
+            <y>-1.1608</y>
           </point>
         </position>
         <orientation>
@@ -8062,12 +8045,12 @@
       </state>
       <state>
         <time>
-          <exact>197</exact>
+          <exact>176</exact>
         </time>
         <position>
           <point>
-            <x>1.2803</x>
-            <y>-0.9384</y>
+            <x>1.2124</x>
+            <y>-1.1848</y>
           </point>
         </position>
         <orientation>
@@ -8079,12 +8062,12 @@
       </state>
       <state>
         <time>
-          <exact>198</exact>
+          <exact>177</exact>
         </time>
         <position>
           <point>
-            <x>1.3817</x>
-            <y>-0.9384</y>
+            <x>1.3138</x>
+            <y>-1.1849</y>
           </point>
         </position>
         <orientation>
@@ -8096,12 +8079,12 @@
       </state>
       <state>
         <time>
-          <exact>199</exact>
+          <exact>178</exact>
         </time>
         <position>
           <point>
-            <x>1.4866</x>
-            <y>-0.9261</y>
+            <x>1.4187</x>
+            <y>-1.1725</y>
           </point>
         </position>
         <orientation>
@@ -8113,12 +8096,12 @@
       </state>
       <state>
         <time>
-          <exact>200</exact>
+          <exact>179</exact>
         </time>
         <position>
           <point>
-            <x>1.5901</x>
-            <y>-0.9186</y>
+            <x>1.5222</x>
+            <y>-1.1651</y>
           </point>
         </position>
         <orientation>
@@ -8130,12 +8113,12 @@
       </state>
       <state>
         <time>
-          <exact>201</exact>
+          <exact>180</exact>
         </time>
         <position>
           <point>
-            <x>1.6882</x>
-            <y>-0.9310</y>
+            <x>1.6203</x>
+            <y>-1.1775</y>
           </point>
         </position>
         <orientation>
@@ -8147,12 +8130,12 @@
       </state>
       <state>
         <time>
-          <exact>202</exact>
+          <exact>181</exact>
         </time>
         <position>
           <point>
-            <x>1.7791</x>
-            <y>-0.9694</y>
+            <x>1.7112</x>
+            <y>-1.2159</y>
           </point>
         </position>
         <orientation>
@@ -8164,12 +8147,12 @@
       </state>
       <state>
         <time>
-          <exact>203</exact>
+          <exact>182</exact>
         </time>
         <position>
           <point>
-            <x>1.8644</x>
-            <y>-1.0282</y>
+            <x>1.7965</x>
+            <y>-1.2747</y>
           </point>
         </position>
         <orientation>
@@ -8181,12 +8164,12 @@
       </state>
       <state>
         <time>
-          <exact>204</exact>
+          <exact>183</exact>
         </time>
         <position>
           <point>
-            <x>1.9481</x>
-            <y>-1.0927</y>
+            <x>1.8802</x>
+            <y>-1.3392</y>
           </point>
         </position>
         <orientation>
@@ -8198,12 +8181,12 @@
       </state>
       <state>
         <time>
-          <exact>205</exact>
+          <exact>184</exact>
         </time>
         <position>
           <point>
-            <x>2.0350</x>
-            <y>-1.1455</y>
+            <x>1.9671</x>
+            <y>-1.3920</y>
           </point>
         </position>
         <orientation>
@@ -8215,12 +8198,12 @@
       </state>
       <state>
         <time>
-          <exact>206</exact>
+          <exact>185</exact>
         </time>
         <position>
           <point>
-            <x>2.1284</x>
-            <y>-1.1747</y>
+            <x>2.0605</x>
+            <y>-1.4212</y>
           </point>
         </position>
         <orientation>
@@ -8232,12 +8215,12 @@
       </state>
       <state>
         <time>
-          <exact>207</exact>
+          <exact>186</exact>
         </time>
         <position>
           <point>
-            <x>2.2288</x>
-            <y>-1.1787</y>
+            <x>2.1609</x>
+            <y>-1.4252</y>
           </point>
         </position>
         <orientation>
@@ -8249,12 +8232,12 @@
       </state>
       <state>
         <time>
-          <exact>208</exact>
+          <exact>187</exact>
         </time>
         <position>
           <point>
-            <x>2.3334</x>
-            <y>-1.1675</y>
+            <x>2.2655</x>
+            <y>-1.4140</y>
           </point>
         </position>
         <orientation>
@@ -8266,12 +8249,12 @@
       </state>
       <state>
         <time>
-          <exact>209</exact>
+          <exact>188</exact>
         </time>
         <position>
           <point>
-            <x>2.4375</x>
-            <y>-1.1578</y>
+            <x>2.3696</x>
+            <y>-1.4043</y>
           </point>
         </position>
         <orientation>
@@ -8283,12 +8266,12 @@
       </state>
       <state>
         <time>
-          <exact>210</exact>
+          <exact>189</exact>
         </time>
         <position>
           <point>
-            <x>2.5369</x>
-            <y>-1.1655</y>
+            <x>2.4690</x>
+            <y>-1.4120</y>
           </point>
         </position>
         <orientation>
@@ -8300,12 +8283,12 @@
       </state>
       <state>
         <time>
-          <exact>211</exact>
+          <exact>190</exact>
         </time>
         <position>
           <point>
-            <x>2.6291</x>
-            <y>-1.1990</y>
+            <x>2.5612</x>
+            <y>-1.4454</y>
           </point>
         </position>
         <orientation>
@@ -8317,12 +8300,12 @@
       </state>
       <state>
         <time>
-          <exact>212</exact>
+          <exact>191</exact>
         </time>
         <position>
           <point>
-            <x>2.7152</x>
-            <y>-1.2547</y>
+            <x>2.6473</x>
+            <y>-1.5012</y>
           </point>
         </position>
         <orientation>
@@ -8334,12 +8317,12 @@
       </state>
       <state>
         <time>
-          <exact>213</exact>
+          <exact>192</exact>
         </time>
         <position>
           <point>
-            <x>2.7989</x>
-            <y>-1.3195</y>
+            <x>2.7310</x>
+            <y>-1.5660</y>
           </point>
         </position>
         <orientation>
@@ -8351,12 +8334,12 @@
       </state>
       <state>
         <time>
-          <exact>214</exact>
+          <exact>193</exact>
         </time>
         <position>
           <point>
-            <x>2.8848</x>
-            <y>-1.3758</y>
+            <x>2.8169</x>
+            <y>-1.6223</y>
           </point>
         </position>
         <orientation>
@@ -8368,12 +8351,12 @@
       </state>
       <state>
         <time>
-          <exact>215</exact>
+          <exact>194</exact>
         </time>
         <position>
           <point>
-            <x>2.9769</x>
-            <y>-1.4100</y>
+            <x>2.9090</x>
+            <y>-1.6565</y>
           </point>
         </position>
         <orientation>
@@ -8385,12 +8368,12 @@
       </state>
       <state>
         <time>
-          <exact>216</exact>
+          <exact>195</exact>
         </time>
         <position>
           <point>
-            <x>3.0760</x>
-            <y>-1.4185</y>
+            <x>3.0081</x>
+            <y>-1.6650</y>
           </point>
         </position>
         <orientation>
@@ -8402,12 +8385,12 @@
       </state>
       <state>
         <time>
-          <exact>217</exact>
+          <exact>196</exact>
         </time>
         <position>
           <point>
-            <x>3.1801</x>
-            <y>-1.4091</y>
+            <x>3.1122</x>
+            <y>-1.6556</y>
           </point>
         </position>
         <orientation>
@@ -8419,12 +8402,12 @@
       </state>
       <state>
         <time>
-          <exact>218</exact>
+          <exact>197</exact>
         </time>
         <position>
           <point>
-            <x>3.2847</x>
-            <y>-1.3977</y>
+            <x>3.2168</x>
+            <y>-1.6441</y>
           </point>
         </position>
         <orientation>
@@ -8436,12 +8419,12 @@
       </state>
       <state>
         <time>
-          <exact>219</exact>
+          <exact>198</exact>
         </time>
         <position>
           <point>
-            <x>3.3853</x>
-            <y>-1.4010</y>
+            <x>3.3174</x>
+            <y>-1.6475</y>
           </point>
         </position>
         <orientation>
@@ -8453,12 +8436,12 @@
       </state>
       <state>
         <time>
-          <exact>220</exact>
+          <exact>199</exact>
         </time>
         <position>
           <point>
-            <x>3.4789</x>
-            <y>-1.4294</y>
+            <x>3.4110</x>
+            <y>-1.6758</y>
           </point>
         </position>
         <orientation>
@@ -8470,12 +8453,12 @@
       </state>
       <state>
         <time>
-          <exact>221</exact>
+          <exact>200</exact>
         </time>
         <position>
           <point>
-            <x>3.5660</x>
-            <y>-1.4816</y>
+            <x>3.4981</x>
+            <y>-1.7281</y>
           </point>
         </position>
         <orientation>
@@ -8487,12 +8470,12 @@
       </state>
       <state>
         <time>
-          <exact>222</exact>
+          <exact>201</exact>
         </time>
         <position>
           <point>
-            <x>3.6498</x>
-            <y>-1.5460</y>
+            <x>3.5819</x>
+            <y>-1.7924</y>
           </point>
         </position>
         <orientation>
@@ -8504,12 +8487,12 @@
       </state>
       <state>
         <time>
-          <exact>223</exact>
+          <exact>202</exact>
         </time>
         <position>
           <point>
-            <x>3.7349</x>
-            <y>-1.6052</y>
+            <x>3.6670</x>
+            <y>-1.8517</y>
           </point>
         </position>
         <orientation>
@@ -8521,12 +8504,12 @@
       </state>
       <state>
         <time>
-          <exact>224</exact>
+          <exact>203</exact>
         </time>
         <position>
           <point>
-            <x>3.8256</x>
-            <y>-1.6444</y>
+            <x>3.7577</x>
+            <y>-1.8908</y>
           </point>
         </position>
         <orientation>
@@ -8538,12 +8521,12 @@
       </state>
       <state>
         <time>
-          <exact>225</exact>
+          <exact>204</exact>
         </time>
         <position>
           <point>
-            <x>3.9234</x>
-            <y>-1.6576</y>
+            <x>3.8555</x>
+            <y>-1.9041</y>
           </point>
         </position>
         <orientation>
@@ -8555,12 +8538,12 @@
       </state>
       <state>
         <time>
-          <exact>226</exact>
+          <exact>205</exact>
         </time>
         <position>
           <point>
-            <x>4.0268</x>
-            <y>-1.6505</y>
+            <x>3.9589</x>
+            <y>-1.8970</y>
           </point>
         </position>
         <orientation>
@@ -8572,12 +8555,12 @@
       </state>
       <state>
         <time>
-          <exact>227</exact>
+          <exact>206</exact>
         </time>
         <position>
           <point>
-            <x>4.1317</x>
-            <y>-1.6381</y>
+            <x>4.0638</x>
+            <y>-1.8846</y>
           </point>
         </position>
         <orientation>
@@ -8589,12 +8572,12 @@
       </state>
       <state>
         <time>
-          <exact>228</exact>
+          <exact>207</exact>
         </time>
         <position>
           <point>
-            <x>4.2334</x>
-            <y>-1.6375</y>
+            <x>4.1655</x>
+            <y>-1.8840</y>
           </point>
         </position>
         <orientation>
@@ -8606,12 +8589,12 @@
       </state>
       <state>
         <time>
-          <exact>229</exact>
+          <exact>208</exact>
         </time>
         <position>
           <point>
-            <x>4.3285</x>
-            <y>-1.6607</y>
+            <x>4.2606</x>
+            <y>-1.9072</y>
           </point>
         </position>
         <orientation>
@@ -8623,12 +8606,12 @@
       </state>
       <state>
         <time>
-          <exact>230</exact>
+          <exact>209</exact>
         </time>
         <position>
           <point>
-            <x>4.4167</x>
-            <y>-1.7089</y>
+            <x>4.3488</x>
+            <y>-1.9554</y>
           </point>
         </position>
         <orientation>
@@ -8640,12 +8623,12 @@
       </state>
       <state>
         <time>
-          <exact>231</exact>
+          <exact>210</exact>
         </time>
         <position>
           <point>
-            <x>4.5007</x>
-            <y>-1.7722</y>
+            <x>4.4328</x>
+            <y>-2.0187</y>
           </point>
         </position>
         <orientation>
@@ -8657,12 +8640,12 @@
       </state>
       <state>
         <time>
-          <exact>232</exact>
+          <exact>211</exact>
         </time>
         <position>
           <point>
-            <x>4.5852</x>
-            <y>-1.8338</y>
+            <x>4.5173</x>
+            <y>-2.0803</y>
           </point>
         </position>
         <orientation>
@@ -8674,12 +8657,12 @@
       </state>
       <state>
         <time>
-          <exact>233</exact>
+          <exact>212</exact>
         </time>
         <position>
           <point>
-            <x>4.6746</x>
-            <y>-1.8777</y>
+            <x>4.6067</x>
+            <y>-2.1242</y>
           </point>
         </position>
         <orientation>
@@ -8691,12 +8674,12 @@
       </state>
       <state>
         <time>
-          <exact>234</exact>
+          <exact>213</exact>
         </time>
         <position>
           <point>
-            <x>4.7711</x>
-            <y>-1.8958</y>
+            <x>4.7032</x>
+            <y>-2.1423</y>
           </point>
         </position>
         <orientation>
@@ -8708,12 +8691,12 @@
       </state>
       <state>
         <time>
-          <exact>235</exact>
+          <exact>214</exact>
         </time>
         <position>
           <point>
-            <x>4.8737</x>
-            <y>-1.8918</y>
+            <x>4.8057</x>
+            <y>-2.1383</y>
           </point>
         </position>
         <orientation>
@@ -8725,12 +8708,12 @@
       </state>
       <state>
         <time>
-          <exact>236</exact>
+          <exact>215</exact>
         </time>
         <position>
           <point>
-            <x>4.9787</x>
-            <y>-1.8790</y>
+            <x>4.9107</x>
+            <y>-2.1255</y>
           </point>
         </position>
         <orientation>
@@ -8742,12 +8725,12 @@
       </state>
       <state>
         <time>
-          <exact>237</exact>
+          <exact>216</exact>
         </time>
         <position>
           <point>
-            <x>5.0813</x>
-            <y>-1.8749</y>
+            <x>5.0133</x>
+            <y>-2.1214</y>
           </point>
         </position>
         <orientation>
@@ -8759,12 +8742,12 @@
       </state>
       <state>
         <time>
-          <exact>238</exact>
+          <exact>217</exact>
         </time>
         <position>
           <point>
-            <x>5.1777</x>
-            <y>-1.8930</y>
+            <x>5.1098</x>
+            <y>-2.1395</y>
           </point>
         </position>
         <orientation>
@@ -8776,12 +8759,12 @@
       </state>
       <state>
         <time>
-          <exact>239</exact>
+          <exact>218</exact>
         </time>
         <position>
           <point>
-            <x>5.2671</x>
-            <y>-1.9369</y>
+            <x>5.1992</x>
+            <y>-2.1833</y>
           </point>
         </position>
         <orientation>
@@ -8793,12 +8776,12 @@
       </state>
       <state>
         <time>
-          <exact>240</exact>
+          <exact>219</exact>
         </time>
         <position>
           <point>
-            <x>5.3517</x>
-            <y>-1.9984</y>
+            <x>5.2838</x>
+            <y>-2.2449</y>
           </point>
         </position>
         <orientation>
@@ -8810,12 +8793,12 @@
       </state>
       <state>
         <time>
-          <exact>241</exact>
+          <exact>220</exact>
         </time>
         <position>
           <point>
-            <x>5.4357</x>
-            <y>-2.0617</y>
+            <x>5.3678</x>
+            <y>-2.3082</y>
           </point>
         </position>
         <orientation>
@@ -8827,12 +8810,12 @@
       </state>
       <state>
         <time>
-          <exact>242</exact>
+          <exact>221</exact>
         </time>
         <position>
           <point>
-            <x>5.5239</x>
-            <y>-2.1100</y>
+            <x>5.4560</x>
+            <y>-2.3565</y>
           </point>
         </position>
         <orientation>
@@ -8844,12 +8827,12 @@
       </state>
       <state>
         <time>
-          <exact>243</exact>
+          <exact>222</exact>
         </time>
         <position>
           <point>
-            <x>5.6189</x>
-            <y>-2.1333</y>
+            <x>5.5510</x>
+            <y>-2.3797</y>
           </point>
         </position>
         <orientation>
@@ -8861,12 +8844,12 @@
       </state>
       <state>
         <time>
-          <exact>244</exact>
+          <exact>223</exact>
         </time>
         <position>
           <point>
-            <x>5.7206</x>
-            <y>-2.1327</y>
+            <x>5.6527</x>
+            <y>-2.3792</y>
           </point>
         </position>
         <orientation>
@@ -8878,12 +8861,12 @@
       </state>
       <state>
         <time>
-          <exact>245</exact>
+          <exact>224</exact>
         </time>
         <position>
           <point>
-            <x>5.8255</x>
-            <y>-2.1203</y>
+            <x>5.7576</x>
+            <y>-2.3667</y>
           </point>
         </position>
         <orientation>
@@ -8895,12 +8878,12 @@
       </state>
       <state>
         <time>
-          <exact>246</exact>
+          <exact>225</exact>
         </time>
         <position>
           <point>
-            <x>5.9289</x>
-            <y>-2.1132</y>
+            <x>5.8610</x>
+            <y>-2.3597</y>
           </point>
         </position>
         <orientation>
@@ -8912,12 +8895,12 @@
       </state>
       <state>
         <time>
-          <exact>247</exact>
+          <exact>226</exact>
         </time>
         <position>
           <point>
-            <x>6.0267</x>
-            <y>-2.1263</y>
+            <x>5.9588</x>
+            <y>-2.3728</y>
           </point>
         </position>
         <orientation>
@@ -8929,12 +8912,12 @@
       </state>
       <state>
         <time>
-          <exact>248</exact>
+          <exact>227</exact>
         </time>
         <position>
           <point>
-            <x>6.1174</x>
-            <y>-2.1655</y>
+            <x>6.0495</x>
+            <y>-2.4119</y>
           </point>
         </position>
         <orientation>
@@ -8946,12 +8929,12 @@
       </state>
       <state>
         <time>
-          <exact>249</exact>
+          <exact>228</exact>
         </time>
         <position>
           <point>
-            <x>6.2026</x>
-            <y>-2.2247</y>
+            <x>6.1347</x>
+            <y>-2.4711</y>
           </point>
         </position>
         <orientation>
@@ -8963,12 +8946,12 @@
       </state>
       <state>
         <time>
-          <exact>250</exact>
+          <exact>229</exact>
         </time>
         <position>
           <point>
-            <x>6.2863</x>
-            <y>-2.2890</y>
+            <x>6.2184</x>
+            <y>-2.5355</y>
           </point>
         </position>
         <orientation>
@@ -8980,12 +8963,12 @@
       </state>
       <state>
         <time>
-          <exact>251</exact>
+          <exact>230</exact>
         </time>
         <position>
           <point>
-            <x>6.3734</x>
-            <y>-2.3413</y>
+            <x>6.3055</x>
+            <y>-2.5878</y>
           </point>
         </position>
         <orientation>
@@ -8997,12 +8980,12 @@
       </state>
       <state>
         <time>
-          <exact>252</exact>
+          <exact>231</exact>
         </time>
         <position>
           <point>
-            <x>6.4671</x>
-            <y>-2.3697</y>
+            <x>6.3992</x>
+            <y>-2.6162</y>
           </point>
         </position>
         <orientation>
@@ -9014,12 +8997,12 @@
       </state>
       <state>
         <time>
-          <exact>253</exact>
+          <exact>232</exact>
         </time>
         <position>
           <point>
-            <x>6.5676</x>
-            <y>-2.3732</y>
+            <x>6.4997</x>
+            <y>-2.6196</y>
           </point>
         </position>
         <orientation>
@@ -9031,12 +9014,12 @@
       </state>
       <state>
         <time>
-          <exact>254</exact>
+          <exact>233</exact>
         </time>
         <position>
           <point>
-            <x>6.6722</x>
-            <y>-2.3617</y>
+            <x>6.6043</x>
+            <y>-2.6082</y>
           </point>
         </position>
         <orientation>
@@ -9048,12 +9031,12 @@
       </state>
       <state>
         <time>
-          <exact>255</exact>
+          <exact>234</exact>
         </time>
         <position>
           <point>
-            <x>6.7763</x>
-            <y>-2.3523</y>
+            <x>6.7084</x>
+            <y>-2.5988</y>
           </point>
         </position>
         <orientation>
@@ -9065,12 +9048,12 @@
       </state>
       <state>
         <time>
-          <exact>256</exact>
+          <exact>235</exact>
         </time>
         <position>
           <point>
-            <x>6.8755</x>
-            <y>-2.3607</y>
+            <x>6.8075</x>
+            <y>-2.6072</y>
           </point>
         </position>
         <orientation>
@@ -9082,12 +9065,12 @@
       </state>
       <state>
         <time>
-          <exact>257</exact>
+          <exact>236</exact>
         </time>
         <position>
           <point>
-            <x>6.9675</x>
-            <y>-2.3949</y>
+            <x>6.8996</x>
+            <y>-2.6413</y>
           </point>
         </position>
         <orientation>
@@ -9099,12 +9082,12 @@
       </state>
       <state>
         <time>
-          <exact>258</exact>
+          <exact>237</exact>
         </time>
         <position>
           <point>
-            <x>7.0535</x>
-            <y>-2.4511</y>
+            <x>6.9856</x>
+            <y>-2.6976</y>
           </point>
         </position>
         <orientation>
@@ -9116,12 +9099,12 @@
       </state>
       <state>
         <time>
-          <exact>259</exact>
+          <exact>238</exact>
         </time>
         <position>
           <point>
-            <x>7.1371</x>
-            <y>-2.5159</y>
+            <x>7.0692</x>
+            <y>-2.7624</y>
           </point>
         </position>
         <orientation>
@@ -9133,12 +9116,12 @@
       </state>
       <state>
         <time>
-          <exact>260</exact>
+          <exact>239</exact>
         </time>
         <position>
           <point>
-            <x>7.2232</x>
-            <y>-2.5717</y>
+            <x>7.1553</x>
+            <y>-2.8182</y>
           </point>
         </position>
         <orientation>
@@ -9150,12 +9133,12 @@
       </state>
       <state>
         <time>
-          <exact>261</exact>
+          <exact>240</exact>
         </time>
         <position>
           <point>
-            <x>7.3155</x>
-            <y>-2.6052</y>
+            <x>7.2476</x>
+            <y>-2.8517</y>
           </point>
         </position>
         <orientation>
@@ -9167,12 +9150,12 @@
       </state>
       <state>
         <time>
-          <exact>262</exact>
+          <exact>241</exact>
         </time>
         <position>
           <point>
-            <x>7.4148</x>
-            <y>-2.6130</y>
+            <x>7.3469</x>
+            <y>-2.8595</y>
           </point>
         </position>
         <orientation>
@@ -9184,12 +9167,12 @@
       </state>
       <state>
         <time>
-          <exact>263</exact>
+          <exact>242</exact>
         </time>
         <position>
           <point>
-            <x>7.5189</x>
-            <y>-2.6033</y>
+            <x>7.4510</x>
+            <y>-2.8498</y>
           </point>
         </position>
         <orientation>
@@ -9201,12 +9184,12 @@
       </state>
       <state>
         <time>
-          <exact>264</exact>
+          <exact>243</exact>
         </time>
         <position>
           <point>
-            <x>7.6235</x>
-            <y>-2.5921</y>
+            <x>7.5556</x>
+            <y>-2.8385</y>
           </point>
         </position>
         <orientation>
@@ -9218,12 +9201,12 @@
       </state>
       <state>
         <time>
-          <exact>265</exact>
+          <exact>244</exact>
         </time>
         <position>
           <point>
-            <x>7.7239</x>
-            <y>-2.5960</y>
+            <x>7.6560</x>
+            <y>-2.8425</y>
           </point>
         </position>
         <orientation>
@@ -9235,12 +9218,12 @@
       </state>
       <state>
         <time>
-          <exact>266</exact>
+          <exact>245</exact>
         </time>
         <position>
           <point>
-            <x>7.8173</x>
-            <y>-2.6251</y>
+            <x>7.7494</x>
+            <y>-2.8716</y>
           </point>
         </position>
         <orientation>
@@ -9252,12 +9235,12 @@
       </state>
       <state>
         <time>
-          <exact>267</exact>
+          <exact>246</exact>
         </time>
         <position>
           <point>
-            <x>7.9043</x>
-            <y>-2.6779</y>
+            <x>7.8364</x>
+            <y>-2.9244</y>
           </point>
         </position>
         <orientation>
@@ -9269,12 +9252,12 @@
       </state>
       <state>
         <time>
-          <exact>268</exact>
+          <exact>247</exact>
         </time>
         <position>
           <point>
-            <x>7.9880</x>
-            <y>-2.7424</y>
+            <x>7.9201</x>
+            <y>-2.9889</y>
           </point>
         </position>
         <orientation>
@@ -9286,12 +9269,12 @@
       </state>
       <state>
         <time>
-          <exact>269</exact>
+          <exact>248</exact>
         </time>
         <position>
           <point>
-            <x>8.0733</x>
-            <y>-2.8012</y>
+            <x>8.0054</x>
+            <y>-3.0477</y>
           </point>
         </position>
         <orientation>
@@ -9303,12 +9286,12 @@
       </state>
       <state>
         <time>
-          <exact>270</exact>
+          <exact>249</exact>
         </time>
         <position>
           <point>
-            <x>8.1641</x>
-            <y>-2.8397</y>
+            <x>8.0962</x>
+            <y>-3.0862</y>
           </point>
         </position>
         <orientation>
@@ -9320,12 +9303,12 @@
       </state>
       <state>
         <time>
-          <exact>271</exact>
+          <exact>250</exact>
         </time>
         <position>
           <point>
-            <x>8.2622</x>
-            <y>-2.8522</y>
+            <x>8.1943</x>
+            <y>-3.0987</y>
           </point>
         </position>
         <orientation>
@@ -9337,12 +9320,12 @@
       </state>
       <state>
         <time>
-          <exact>272</exact>
+          <exact>251</exact>
         </time>
         <position>
           <point>
-            <x>8.3657</x>
-            <y>-2.8448</y>
+            <x>8.2978</x>
+            <y>-3.0912</y>
           </point>
         </position>
         <orientation>
@@ -9354,12 +9337,12 @@
       </state>
       <state>
         <time>
-          <exact>273</exact>
+          <exact>252</exact>
         </time>
         <position>
           <point>
-            <x>8.4706</x>
-            <y>-2.8324</y>
+            <x>8.4027</x>
+            <y>-3.0789</y>
           </point>
         </position>
         <orientation>
@@ -9371,12 +9354,12 @@
       </state>
       <state>
         <time>
-          <exact>274</exact>
+          <exact>253</exact>
         </time>
         <position>
           <point>
-            <x>8.5721</x>
-            <y>-2.8324</y>
+            <x>8.5041</x>
+            <y>-3.0789</y>
           </point>
         </position>
         <orientation>
@@ -9388,12 +9371,12 @@
       </state>
       <state>
         <time>
-          <exact>275</exact>
+          <exact>254</exact>
         </time>
         <position>
           <point>
-            <x>8.6669</x>
-            <y>-2.8563</y>
+            <x>8.5990</x>
+            <y>-3.1028</y>
           </point>
         </position>
         <orientation>
@@ -9405,12 +9388,12 @@
       </state>
       <state>
         <time>
-          <exact>276</exact>
+          <exact>255</exact>
         </time>
         <position>
           <point>
-            <x>8.7549</x>
-            <y>-2.9052</y>
+            <x>8.6870</x>
+            <y>-3.1517</y>
           </point>
         </position>
         <orientation>
@@ -9422,12 +9405,12 @@
       </state>
       <state>
         <time>
-          <exact>277</exact>
+          <exact>256</exact>
         </time>
         <position>
           <point>
-            <x>8.8389</x>
-            <y>-2.9687</y>
+            <x>8.7710</x>
+            <y>-3.2151</y>
           </point>
         </position>
         <orientation>
@@ -9439,12 +9422,12 @@
       </state>
       <state>
         <time>
-          <exact>278</exact>
+          <exact>257</exact>
         </time>
         <position>
           <point>
-            <x>8.9235</x>
-            <y>-3.0299</y>
+            <x>8.8556</x>
+            <y>-3.2764</y>
           </point>
         </position>
         <orientation>
@@ -9456,12 +9439,12 @@
       </state>
       <state>
         <time>
-          <exact>279</exact>
+          <exact>258</exact>
         </time>
         <position>
           <point>
-            <x>9.0131</x>
-            <y>-3.0732</y>
+            <x>8.9452</x>
+            <y>-3.3196</y>
           </point>
         </position>
         <orientation>
@@ -9473,12 +9456,12 @@
       </state>
       <state>
         <time>
-          <exact>280</exact>
+          <exact>259</exact>
         </time>
         <position>
           <point>
-            <x>9.1098</x>
-            <y>-3.0906</y>
+            <x>9.0419</x>
+            <y>-3.3371</y>
           </point>
         </position>
         <orientation>
@@ -9490,12 +9473,12 @@
       </state>
       <state>
         <time>
-          <exact>281</exact>
+          <exact>260</exact>
         </time>
         <position>
           <point>
-            <x>9.2125</x>
-            <y>-3.0861</y>
+            <x>9.1446</x>
+            <y>-3.3325</y>
           </point>
         </position>
         <orientation>
@@ -9507,12 +9490,12 @@
       </state>
       <state>
         <time>
-          <exact>282</exact>
+          <exact>261</exact>
         </time>
         <position>
           <point>
-            <x>9.3175</x>
-            <y>-3.0733</y>
+            <x>9.2496</x>
+            <y>-3.3198</y>
           </point>
         </position>
         <orientation>
@@ -9524,12 +9507,12 @@
       </state>
       <state>
         <time>
-          <exact>283</exact>
+          <exact>262</exact>
         </time>
         <position>
           <point>
-            <x>9.4200</x>
-            <y>-3.0697</y>
+            <x>9.3520</x>
+            <y>-3.3161</y>
           </point>
         </position>
         <orientation>
@@ -9541,12 +9524,12 @@
       </state>
       <state>
         <time>
-          <exact>284</exact>
+          <exact>263</exact>
         </time>
         <position>
           <point>
-            <x>9.5162</x>
-            <y>-3.0885</y>
+            <x>9.4483</x>
+            <y>-3.3350</y>
           </point>
         </position>
         <orientation>
@@ -9558,12 +9541,12 @@
       </state>
       <state>
         <time>
-          <exact>285</exact>
+          <exact>264</exact>
         </time>
         <position>
           <point>
-            <x>9.6055</x>
-            <y>-3.1330</y>
+            <x>9.5375</x>
+            <y>-3.3795</y>
           </point>
         </position>
         <orientation>
@@ -9575,12 +9558,12 @@
       </state>
       <state>
         <time>
-          <exact>286</exact>
+          <exact>265</exact>
         </time>
         <position>
           <point>
-            <x>9.6899</x>
-            <y>-3.1949</y>
+            <x>9.6220</x>
+            <y>-3.4413</y>
           </point>
         </position>
         <orientation>
@@ -9592,12 +9575,12 @@
       </state>
       <state>
         <time>
-          <exact>287</exact>
+          <exact>266</exact>
         </time>
         <position>
           <point>
-            <x>9.7740</x>
-            <y>-3.2579</y>
+            <x>9.7061</x>
+            <y>-3.5044</y>
           </point>
         </position>
         <orientation>
@@ -9609,12 +9592,12 @@
       </state>
       <state>
         <time>
-          <exact>288</exact>
+          <exact>267</exact>
         </time>
         <position>
           <point>
-            <x>9.8623</x>
-            <y>-3.3056</y>
+            <x>9.7944</x>
+            <y>-3.5521</y>
           </point>
         </position>
         <orientation>
@@ -9626,12 +9609,12 @@
       </state>
       <state>
         <time>
-          <exact>289</exact>
+          <exact>268</exact>
         </time>
         <position>
           <point>
-            <x>9.9576</x>
-            <y>-3.3281</y>
+            <x>9.8897</x>
+            <y>-3.5746</y>
           </point>
         </position>
         <orientation>
@@ -9643,12 +9626,12 @@
       </state>
       <state>
         <time>
-          <exact>290</exact>
+          <exact>269</exact>
         </time>
         <position>
           <point>
-            <x>10.0594</x>
-            <y>-3.3270</y>
+            <x>9.9915</x>
+            <y>-3.5735</y>
           </point>
         </position>
         <orientation>
@@ -9660,12 +9643,12 @@
       </state>
       <state>
         <time>
-          <exact>291</exact>
+          <exact>270</exact>
         </time>
         <position>
           <point>
-            <x>10.1643</x>
-            <y>-3.3145</y>
+            <x>10.0964</x>
+            <y>-3.5610</y>
           </point>
         </position>
         <orientation>
@@ -9677,12 +9660,12 @@
       </state>
       <state>
         <time>
-          <exact>292</exact>
+          <exact>271</exact>
         </time>
         <position>
           <point>
-            <x>10.2676</x>
-            <y>-3.3078</y>
+            <x>10.1997</x>
+            <y>-3.5543</y>
           </point>
         </position>
         <orientation>
@@ -9694,12 +9677,12 @@
       </state>
       <state>
         <time>
-          <exact>293</exact>
+          <exact>272</exact>
         </time>
         <position>
           <point>
-            <x>10.3653</x>
-            <y>-3.3217</y>
+            <x>10.2974</x>
+            <y>-3.5682</y>
           </point>
         </position>
         <orientation>
@@ -9711,12 +9694,12 @@
       </state>
       <state>
         <time>
-          <exact>294</exact>
+          <exact>273</exact>
         </time>
         <position>
           <point>
-            <x>10.4558</x>
-            <y>-3.3615</y>
+            <x>10.3879</x>
+            <y>-3.6080</y>
           </point>
         </position>
         <orientation>
@@ -9728,12 +9711,12 @@
       </state>
       <state>
         <time>
-          <exact>295</exact>
+          <exact>274</exact>
         </time>
         <position>
           <point>
-            <x>10.5408</x>
-            <y>-3.4211</y>
+            <x>10.4729</x>
+            <y>-3.6676</y>
           </point>
         </position>
         <orientation>
@@ -9745,12 +9728,12 @@
       </state>
       <state>
         <time>
-          <exact>296</exact>
+          <exact>275</exact>
         </time>
         <position>
           <point>
-            <x>10.6246</x>
-            <y>-3.4853</y>
+            <x>10.5567</x>
+            <y>-3.7318</y>
           </point>
         </position>
         <orientation>
@@ -9762,12 +9745,12 @@
       </state>
       <state>
         <time>
-          <exact>297</exact>
+          <exact>276</exact>
         </time>
         <position>
           <point>
-            <x>10.7118</x>
-            <y>-3.5371</y>
+            <x>10.6439</x>
+            <y>-3.7836</y>
           </point>
         </position>
         <orientation>
@@ -9779,12 +9762,12 @@
       </state>
       <state>
         <time>
-          <exact>298</exact>
+          <exact>277</exact>
         </time>
         <position>
           <point>
-            <x>10.8057</x>
-            <y>-3.5647</y>
+            <x>10.7378</x>
+            <y>-3.8112</y>
           </point>
         </position>
         <orientation>
@@ -9796,12 +9779,12 @@
       </state>
       <state>
         <time>
-          <exact>299</exact>
+          <exact>278</exact>
         </time>
         <position>
           <point>
-            <x>10.9064</x>
-            <y>-3.5675</y>
+            <x>10.8385</x>
+            <y>-3.8140</y>
           </point>
         </position>
         <orientation>
@@ -9813,12 +9796,12 @@
       </state>
       <state>
         <time>
-          <exact>300</exact>
+          <exact>279</exact>
         </time>
         <position>
           <point>
-            <x>11.0111</x>
-            <y>-3.5559</y>
+            <x>10.9432</x>
+            <y>-3.8024</y>
           </point>
         </position>
         <orientation>
@@ -9830,12 +9813,12 @@
       </state>
       <state>
         <time>
-          <exact>301</exact>
+          <exact>280</exact>
         </time>
         <position>
           <point>
-            <x>11.1151</x>
-            <y>-3.5468</y>
+            <x>11.0472</x>
+            <y>-3.7933</y>
           </point>
         </position>
         <orientation>
@@ -9847,4832 +9830,19 @@
       </state>
       <state>
         <time>
-          <exact>302</exact>
-        </time>
-        <position>
-          <point>
-            <x>11.2140</x>
-            <y>-3.5559</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.0915</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9938</exact>
-        </velocity>
-      </state>
-    </trajectory>
-  </dynamicObstacle>
-  <dynamicObstacle id="202">
-    <type>pedestrian</type>
-    <shape>
-      <circle>
-        <radius>0.3</radius>
-      </circle>
-    </shape>
-    <initialState>
-      <time>
-        <exact>0</exact>
-      </time>
-      <position>
-        <point>
-          <x>-18.4831</x>
-          <y>4.3721</y>
-        </point>
-      </position>
-      <orientation>
-        <exact>0.0094</exact>
-      </orientation>
-      <velocity>
-        <exact>1.0956</exact>
-      </velocity>
-      <acceleration>
-        <exact>0.0</exact>
-      </acceleration>
-      <yawRate>
-        <exact>0.0</exact>
-      </yawRate>
-      <slipAngle>
-        <exact>0.0</exact>
-      </slipAngle>
-    </initialState>
-    <trajectory>
-      <state>
-        <time>
-          <exact>1</exact>
-        </time>
-        <position>
-          <point>
-            <x>-18.3736</x>
-            <y>4.3731</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.0760</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1063</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>2</exact>
-        </time>
-        <position>
-          <point>
-            <x>-18.2625</x>
-            <y>4.3889</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.1686</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1299</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>3</exact>
-        </time>
-        <position>
-          <point>
-            <x>-18.1508</x>
-            <y>4.4110</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.1787</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1332</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>4</exact>
-        </time>
-        <position>
-          <point>
-            <x>-18.0395</x>
-            <y>4.4292</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.0932</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1531</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>5</exact>
-        </time>
-        <position>
-          <point>
-            <x>-17.9212</x>
-            <y>4.4325</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.0473</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1327</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>6</exact>
-        </time>
-        <position>
-          <point>
-            <x>-17.8132</x>
-            <y>4.4185</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.2097</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0941</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>7</exact>
-        </time>
-        <position>
-          <point>
-            <x>-17.7071</x>
-            <y>4.3869</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.3396</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1179</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>8</exact>
-        </time>
-        <position>
-          <point>
-            <x>-17.6024</x>
-            <y>4.3440</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.3968</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1348</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>9</exact>
-        </time>
-        <position>
-          <point>
-            <x>-17.4978</x>
-            <y>4.2992</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.3685</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1259</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>10</exact>
-        </time>
-        <position>
-          <point>
-            <x>-17.3923</x>
-            <y>4.2628</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.2606</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1011</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>11</exact>
-        </time>
-        <position>
-          <point>
-            <x>-17.2850</x>
-            <y>4.2425</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.1021</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0888</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>12</exact>
-        </time>
-        <position>
-          <point>
-            <x>-17.1756</x>
-            <y>4.2406</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.0532</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1036</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>13</exact>
-        </time>
-        <position>
-          <point>
-            <x>-17.0646</x>
-            <y>4.2542</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.1407</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1657</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>14</exact>
-        </time>
-        <position>
-          <point>
-            <x>-16.9448</x>
-            <y>4.2734</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.1553</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1716</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>15</exact>
-        </time>
-        <position>
-          <point>
-            <x>-16.8331</x>
-            <y>4.2905</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.0985</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1152</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>16</exact>
-        </time>
-        <position>
-          <point>
-            <x>-16.7228</x>
-            <y>4.2953</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.0371</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0925</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>17</exact>
-        </time>
-        <position>
-          <point>
-            <x>-16.6147</x>
-            <y>4.2823</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.2017</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0924</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>18</exact>
-        </time>
-        <position>
-          <point>
-            <x>-16.5088</x>
-            <y>4.2515</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.3376</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1151</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>19</exact>
-        </time>
-        <position>
-          <point>
-            <x>-16.4043</x>
-            <y>4.2085</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.4035</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1341</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>20</exact>
-        </time>
-        <position>
-          <point>
-            <x>-16.3001</x>
-            <y>4.1625</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.3843</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1281</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>21</exact>
-        </time>
-        <position>
-          <point>
-            <x>-16.1951</x>
-            <y>4.1239</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.2789</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1404</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>22</exact>
-        </time>
-        <position>
-          <point>
-            <x>-16.0809</x>
-            <y>4.0997</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.1329</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1264</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>23</exact>
-        </time>
-        <position>
-          <point>
-            <x>-15.9718</x>
-            <y>4.0940</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.0210</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1010</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>24</exact>
-        </time>
-        <position>
-          <point>
-            <x>-15.8607</x>
-            <y>4.1043</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.1290</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1259</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>25</exact>
-        </time>
-        <position>
-          <point>
-            <x>-15.7485</x>
-            <y>4.1230</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.1575</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1348</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>26</exact>
-        </time>
-        <position>
-          <point>
-            <x>-15.6365</x>
-            <y>4.1399</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.1006</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1180</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>27</exact>
-        </time>
-        <position>
-          <point>
-            <x>-15.5260</x>
-            <y>4.1454</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.0291</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0941</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>28</exact>
-        </time>
-        <position>
-          <point>
-            <x>-15.4178</x>
-            <y>4.1335</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.1933</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0911</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>29</exact>
-        </time>
-        <position>
-          <point>
-            <x>-15.3119</x>
-            <y>4.1035</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.3347</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1124</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>30</exact>
-        </time>
-        <position>
-          <point>
-            <x>-15.2077</x>
-            <y>4.0604</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.4004</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1708</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>31</exact>
-        </time>
-        <position>
-          <point>
-            <x>-15.0962</x>
-            <y>4.0122</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.3950</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1677</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>32</exact>
-        </time>
-        <position>
-          <point>
-            <x>-14.9921</x>
-            <y>3.9705</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.3156</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1063</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>33</exact>
-        </time>
-        <position>
-          <point>
-            <x>-14.8859</x>
-            <y>3.9435</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.1640</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0892</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>34</exact>
-        </time>
-        <position>
-          <point>
-            <x>-14.7772</x>
-            <y>3.9350</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.0030</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0986</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>35</exact>
-        </time>
-        <position>
-          <point>
-            <x>-14.6662</x>
-            <y>3.9429</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.1122</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1235</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>36</exact>
-        </time>
-        <position>
-          <point>
-            <x>-14.5539</x>
-            <y>3.9601</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.1498</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1352</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>37</exact>
-        </time>
-        <position>
-          <point>
-            <x>-14.4417</x>
-            <y>3.9768</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.1017</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1206</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>38</exact>
-        </time>
-        <position>
-          <point>
-            <x>-14.3309</x>
-            <y>3.9829</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.0215</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0961</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>39</exact>
-        </time>
-        <position>
-          <point>
-            <x>-14.2225</x>
-            <y>3.9720</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.1837</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1318</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>40</exact>
-        </time>
-        <position>
-          <point>
-            <x>-14.1083</x>
-            <y>3.9416</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.3291</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1504</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>41</exact>
-        </time>
-        <position>
-          <point>
-            <x>-14.0047</x>
-            <y>3.8977</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.4227</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1318</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>42</exact>
-        </time>
-        <position>
-          <point>
-            <x>-13.9019</x>
-            <y>3.8487</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.4219</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1316</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>43</exact>
-        </time>
-        <position>
-          <point>
-            <x>-13.7983</x>
-            <y>3.8050</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.3377</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1091</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>44</exact>
-        </time>
-        <position>
-          <point>
-            <x>-13.6926</x>
-            <y>3.7752</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.1905</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0898</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>45</exact>
-        </time>
-        <position>
-          <point>
-            <x>-13.5842</x>
-            <y>3.7637</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.0276</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0964</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>46</exact>
-        </time>
-        <position>
-          <point>
-            <x>-13.4734</x>
-            <y>3.7691</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.0945</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1210</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>47</exact>
-        </time>
-        <position>
-          <point>
-            <x>-13.3610</x>
-            <y>3.7849</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.1411</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1352</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>48</exact>
-        </time>
-        <position>
-          <point>
-            <x>-13.2486</x>
-            <y>3.8011</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.0921</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1638</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>49</exact>
-        </time>
-        <position>
-          <point>
-            <x>-13.1292</x>
-            <y>3.8063</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.0245</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1396</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>50</exact>
-        </time>
-        <position>
-          <point>
-            <x>-13.0207</x>
-            <y>3.7955</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.1845</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0892</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>51</exact>
-        </time>
-        <position>
-          <point>
-            <x>-12.9151</x>
-            <y>3.7663</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.3354</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1068</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>52</exact>
-        </time>
-        <position>
-          <point>
-            <x>-12.8117</x>
-            <y>3.7226</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.4265</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1302</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>53</exact>
-        </time>
-        <position>
-          <point>
-            <x>-12.7093</x>
-            <y>3.6728</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.4349</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1329</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>54</exact>
-        </time>
-        <position>
-          <point>
-            <x>-12.6062</x>
-            <y>3.6271</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.3590</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1119</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>55</exact>
-        </time>
-        <position>
-          <point>
-            <x>-12.5011</x>
-            <y>3.5946</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.2167</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0909</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>56</exact>
-        </time>
-        <position>
-          <point>
-            <x>-12.3931</x>
-            <y>3.5802</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.0527</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0944</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>57</exact>
-        </time>
-        <position>
-          <point>
-            <x>-12.2825</x>
-            <y>3.5831</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.0668</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1566</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>58</exact>
-        </time>
-        <position>
-          <point>
-            <x>-12.1623</x>
-            <y>3.5956</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.1163</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1726</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>59</exact>
-        </time>
-        <position>
-          <point>
-            <x>-12.0495</x>
-            <y>3.6103</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.0926</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1255</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>60</exact>
-        </time>
-        <position>
-          <point>
-            <x>-11.9382</x>
-            <y>3.6165</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.0165</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1006</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>61</exact>
-        </time>
-        <position>
-          <point>
-            <x>-11.8294</x>
-            <y>3.6067</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.1756</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0888</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>62</exact>
-        </time>
-        <position>
-          <point>
-            <x>-11.7237</x>
-            <y>3.5784</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.3303</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1041</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>63</exact>
-        </time>
-        <position>
-          <point>
-            <x>-11.6205</x>
-            <y>3.5350</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.4293</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1284</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>64</exact>
-        </time>
-        <position>
-          <point>
-            <x>-11.5185</x>
-            <y>3.4845</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.4469</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1340</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>65</exact>
-        </time>
-        <position>
-          <point>
-            <x>-11.4160</x>
-            <y>3.4370</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.3796</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1147</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>66</exact>
-        </time>
-        <position>
-          <point>
-            <x>-11.3115</x>
-            <y>3.4019</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.2417</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1295</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>67</exact>
-        </time>
-        <position>
-          <point>
-            <x>-11.1967</x>
-            <y>3.3829</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.0869</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1302</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>68</exact>
-        </time>
-        <position>
-          <point>
-            <x>-11.0863</x>
-            <y>3.3822</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.0477</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1157</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>69</exact>
-        </time>
-        <position>
-          <point>
-            <x>-10.9738</x>
-            <y>3.3936</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.1120</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1343</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>70</exact>
-        </time>
-        <position>
-          <point>
-            <x>-10.8608</x>
-            <y>3.4076</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.0911</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1277</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>71</exact>
-        </time>
-        <position>
-          <point>
-            <x>-10.7492</x>
-            <y>3.4141</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.0105</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1032</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>72</exact>
-        </time>
-        <position>
-          <point>
-            <x>-10.6402</x>
-            <y>3.4053</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.1665</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0888</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>73</exact>
-        </time>
-        <position>
-          <point>
-            <x>-10.5344</x>
-            <y>3.3780</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.3245</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1015</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>74</exact>
-        </time>
-        <position>
-          <point>
-            <x>-10.4314</x>
-            <y>3.3350</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.4311</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1263</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>75</exact>
-        </time>
-        <position>
-          <point>
-            <x>-10.3298</x>
-            <y>3.2838</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.4506</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1720</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>76</exact>
-        </time>
-        <position>
-          <point>
-            <x>-10.2204</x>
-            <y>3.2329</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.3979</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1554</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>77</exact>
-        </time>
-        <position>
-          <point>
-            <x>-10.1167</x>
-            <y>3.1943</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.2771</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0938</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>78</exact>
-        </time>
-        <position>
-          <point>
-            <x>-10.0099</x>
-            <y>3.1730</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.1128</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0913</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>79</exact>
-        </time>
-        <position>
-          <point>
-            <x>-9.8999</x>
-            <y>3.1697</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.0275</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1129</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>80</exact>
-        </time>
-        <position>
-          <point>
-            <x>-9.7874</x>
-            <y>3.1792</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.1003</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1334</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>81</exact>
-        </time>
-        <position>
-          <point>
-            <x>-9.6743</x>
-            <y>3.1924</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.0886</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1296</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>82</exact>
-        </time>
-        <position>
-          <point>
-            <x>-9.5624</x>
-            <y>3.1992</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.0052</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1058</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>83</exact>
-        </time>
-        <position>
-          <point>
-            <x>-9.4532</x>
-            <y>3.1913</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.1575</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0891</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>84</exact>
-        </time>
-        <position>
-          <point>
-            <x>-9.3473</x>
-            <y>3.1650</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.3154</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1402</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>85</exact>
-        </time>
-        <position>
-          <point>
-            <x>-9.2364</x>
-            <y>3.1205</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.4297</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1643</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>86</exact>
-        </time>
-        <position>
-          <point>
-            <x>-9.1356</x>
-            <y>3.0680</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.4767</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1352</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>87</exact>
-        </time>
-        <position>
-          <point>
-            <x>-9.0346</x>
-            <y>3.0163</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.4270</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1201</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>88</exact>
-        </time>
-        <position>
-          <point>
-            <x>-8.9317</x>
-            <y>2.9752</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.3024</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0957</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>89</exact>
-        </time>
-        <position>
-          <point>
-            <x>-8.8254</x>
-            <y>2.9510</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.1390</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0902</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>90</exact>
-        </time>
-        <position>
-          <point>
-            <x>-8.7157</x>
-            <y>2.9450</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.0064</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1101</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>91</exact>
-        </time>
-        <position>
-          <point>
-            <x>-8.6034</x>
-            <y>2.9525</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.0877</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1321</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>92</exact>
-        </time>
-        <position>
-          <point>
-            <x>-8.4902</x>
-            <y>2.9648</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.0852</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1313</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>93</exact>
-        </time>
-        <position>
-          <point>
-            <x>-8.3780</x>
-            <y>2.9717</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.0099</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1497</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>94</exact>
-        </time>
-        <position>
-          <point>
-            <x>-8.2602</x>
-            <y>2.9625</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.1569</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1316</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>95</exact>
-        </time>
-        <position>
-          <point>
-            <x>-8.1544</x>
-            <y>2.9364</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.3200</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0968</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>96</exact>
-        </time>
-        <position>
-          <point>
-            <x>-8.0520</x>
-            <y>2.8935</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.4409</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1215</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>97</exact>
-        </time>
-        <position>
-          <point>
-            <x>-7.9516</x>
-            <y>2.8406</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.4858</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1353</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>98</exact>
-        </time>
-        <position>
-          <point>
-            <x>-7.8512</x>
-            <y>2.7875</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.4450</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1227</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>99</exact>
-        </time>
-        <position>
-          <point>
-            <x>-7.7489</x>
-            <y>2.7440</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.3272</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0978</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>100</exact>
-        </time>
-        <position>
-          <point>
-            <x>-7.6433</x>
-            <y>2.7169</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.1654</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0894</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>101</exact>
-        </time>
-        <position>
-          <point>
-            <x>-7.5340</x>
-            <y>2.7081</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.0153</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1073</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>102</exact>
-        </time>
-        <position>
-          <point>
-            <x>-7.4218</x>
-            <y>2.7135</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.0621</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1687</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>103</exact>
-        </time>
-        <position>
-          <point>
-            <x>-7.3007</x>
-            <y>2.7226</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.0644</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1707</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>104</exact>
-        </time>
-        <position>
-          <point>
-            <x>-7.1882</x>
-            <y>2.7286</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.0054</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1114</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>105</exact>
-        </time>
-        <position>
-          <point>
-            <x>-7.0784</x>
-            <y>2.7214</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.1486</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0906</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>106</exact>
-        </time>
-        <position>
-          <point>
-            <x>-6.9724</x>
-            <y>2.6963</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.3125</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0948</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>107</exact>
-        </time>
-        <position>
-          <point>
-            <x>-6.8701</x>
-            <y>2.6541</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.4400</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1189</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>108</exact>
-        </time>
-        <position>
-          <point>
-            <x>-6.7700</x>
-            <y>2.6009</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.4938</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1350</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>109</exact>
-        </time>
-        <position>
-          <point>
-            <x>-6.6702</x>
-            <y>2.5465</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.4621</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1251</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>110</exact>
-        </time>
-        <position>
-          <point>
-            <x>-6.5685</x>
-            <y>2.5006</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.3514</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1002</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>111</exact>
-        </time>
-        <position>
-          <point>
-            <x>-6.4636</x>
-            <y>2.4707</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.1956</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1265</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>112</exact>
-        </time>
-        <position>
-          <point>
-            <x>-6.3475</x>
-            <y>2.4568</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.0508</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1415</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>113</exact>
-        </time>
-        <position>
-          <point>
-            <x>-6.2356</x>
-            <y>2.4591</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.0508</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1288</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>114</exact>
-        </time>
-        <position>
-          <point>
-            <x>-6.1221</x>
-            <y>2.4683</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.0666</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1338</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>115</exact>
-        </time>
-        <position>
-          <point>
-            <x>-6.0093</x>
-            <y>2.4742</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.0022</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1142</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>116</exact>
-        </time>
-        <position>
-          <point>
-            <x>-5.8992</x>
-            <y>2.4678</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.1402</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0919</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>117</exact>
-        </time>
-        <position>
-          <point>
-            <x>-5.7930</x>
-            <y>2.4437</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.3046</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0930</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>118</exact>
-        </time>
-        <position>
-          <point>
-            <x>-5.6907</x>
-            <y>2.4022</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.4383</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1162</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>119</exact>
-        </time>
-        <position>
-          <point>
-            <x>-5.5909</x>
-            <y>2.3489</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.5009</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1344</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>120</exact>
-        </time>
-        <position>
-          <point>
-            <x>-5.4917</x>
-            <y>2.2932</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.4731</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1646</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>121</exact>
-        </time>
-        <position>
-          <point>
-            <x>-5.3836</x>
-            <y>2.2428</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.3774</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1407</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>122</exact>
-        </time>
-        <position>
-          <point>
-            <x>-5.2796</x>
-            <y>2.2091</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.2273</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0888</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>123</exact>
-        </time>
-        <position>
-          <point>
-            <x>-5.1714</x>
-            <y>2.1937</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.0698</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1020</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>124</exact>
-        </time>
-        <position>
-          <point>
-            <x>-5.0597</x>
-            <y>2.1938</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.0353</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1267</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>125</exact>
-        </time>
-        <position>
-          <point>
-            <x>-4.9462</x>
-            <y>2.2017</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.0603</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1346</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>126</exact>
-        </time>
-        <position>
-          <point>
-            <x>-4.8332</x>
-            <y>2.2074</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.0001</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1169</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>127</exact>
-        </time>
-        <position>
-          <point>
-            <x>-4.7228</x>
-            <y>2.2017</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.1320</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0935</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>128</exact>
-        </time>
-        <position>
-          <point>
-            <x>-4.6164</x>
-            <y>2.1786</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.2964</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0915</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>129</exact>
-        </time>
-        <position>
-          <point>
-            <x>-4.5140</x>
-            <y>2.1379</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.4320</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1537</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>130</exact>
-        </time>
-        <position>
-          <point>
-            <x>-4.4068</x>
-            <y>2.0820</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.5051</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1734</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>131</exact>
-        </time>
-        <position>
-          <point>
-            <x>-4.3086</x>
-            <y>2.0243</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.5023</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1293</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>132</exact>
-        </time>
-        <position>
-          <point>
-            <x>-4.2089</x>
-            <y>1.9733</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.4069</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1053</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>133</exact>
-        </time>
-        <position>
-          <point>
-            <x>-4.1056</x>
-            <y>1.9368</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.2538</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0890</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>134</exact>
-        </time>
-        <position>
-          <point>
-            <x>-3.9980</x>
-            <y>1.9186</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.0937</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0995</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>135</exact>
-        </time>
-        <position>
-          <point>
-            <x>-3.8867</x>
-            <y>1.9163</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.0188</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1244</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>136</exact>
-        </time>
-        <position>
-          <point>
-            <x>-3.7732</x>
-            <y>1.9228</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.0530</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1351</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>137</exact>
-        </time>
-        <position>
-          <point>
-            <x>-3.6599</x>
-            <y>1.9283</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.0015</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1196</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>138</exact>
-        </time>
-        <position>
-          <point>
-            <x>-3.5492</x>
-            <y>1.9232</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.1323</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1370</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>139</exact>
-        </time>
-        <position>
-          <point>
-            <x>-3.4345</x>
-            <y>1.8983</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.2940</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1325</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>140</exact>
-        </time>
-        <position>
-          <point>
-            <x>-3.3325</x>
-            <y>1.8575</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.4412</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1106</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>141</exact>
-        </time>
-        <position>
-          <point>
-            <x>-3.2337</x>
-            <y>1.8034</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.5209</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1324</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>142</exact>
-        </time>
-        <position>
-          <point>
-            <x>-3.1360</x>
-            <y>1.7448</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.5166</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1310</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>143</exact>
-        </time>
-        <position>
-          <point>
-            <x>-3.0370</x>
-            <y>1.6917</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.4293</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1080</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>144</exact>
-        </time>
-        <position>
-          <point>
-            <x>-2.9345</x>
-            <y>1.6525</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.2803</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0895</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>145</exact>
-        </time>
-        <position>
-          <point>
-            <x>-2.8276</x>
-            <y>1.6314</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.1181</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0972</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>146</exact>
-        </time>
-        <position>
-          <point>
-            <x>-2.7166</x>
-            <y>1.6267</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.0015</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1220</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>147</exact>
-        </time>
-        <position>
-          <point>
-            <x>-2.6032</x>
-            <y>1.6317</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.0307</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1735</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>148</exact>
-        </time>
-        <position>
-          <point>
-            <x>-2.4820</x>
-            <y>1.6339</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.0146</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1609</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>149</exact>
-        </time>
-        <position>
-          <point>
-            <x>-2.3710</x>
-            <y>1.6283</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.1257</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0974</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>150</exact>
-        </time>
-        <position>
-          <point>
-            <x>-2.2642</x>
-            <y>1.6064</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.2878</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0895</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>151</exact>
-        </time>
-        <position>
-          <point>
-            <x>-2.1620</x>
-            <y>1.5665</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.4371</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1078</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>152</exact>
-        </time>
-        <position>
-          <point>
-            <x>-2.0635</x>
-            <y>1.5126</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.5250</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1309</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>153</exact>
-        </time>
-        <position>
-          <point>
-            <x>-1.9663</x>
-            <y>1.4531</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.5300</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1325</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>154</exact>
-        </time>
-        <position>
-          <point>
-            <x>-1.8680</x>
-            <y>1.3981</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.4509</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1108</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>155</exact>
-        </time>
-        <position>
-          <point>
-            <x>-1.7664</x>
-            <y>1.3563</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.3052</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1278</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>156</exact>
-        </time>
-        <position>
-          <point>
-            <x>-1.6529</x>
-            <y>1.3303</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.1512</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1327</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>157</exact>
-        </time>
-        <position>
-          <point>
-            <x>-1.5424</x>
-            <y>1.3221</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.0254</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1194</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>158</exact>
-        </time>
-        <position>
-          <point>
-            <x>-1.4291</x>
-            <y>1.3246</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.0266</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1351</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>159</exact>
-        </time>
-        <position>
-          <point>
-            <x>-1.3155</x>
-            <y>1.3282</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.0068</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1246</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>160</exact>
-        </time>
-        <position>
-          <point>
-            <x>-1.2042</x>
-            <y>1.3230</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.1189</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0997</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>161</exact>
-        </time>
-        <position>
-          <point>
-            <x>-1.0971</x>
-            <y>1.3021</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.2789</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0890</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>162</exact>
-        </time>
-        <position>
-          <point>
-            <x>-0.9948</x>
-            <y>1.2631</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.4322</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1051</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>163</exact>
-        </time>
-        <position>
-          <point>
-            <x>-0.8964</x>
-            <y>1.2095</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.5282</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1291</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>164</exact>
-        </time>
-        <position>
-          <point>
-            <x>-0.7997</x>
-            <y>1.1493</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.5339</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1704</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>165</exact>
-        </time>
-        <position>
-          <point>
-            <x>-0.6949</x>
-            <y>1.0904</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.4696</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1512</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>166</exact>
-        </time>
-        <position>
-          <point>
-            <x>-0.5944</x>
-            <y>1.0451</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.3415</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0916</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>167</exact>
-        </time>
-        <position>
-          <point>
-            <x>-0.4891</x>
-            <y>1.0172</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.1771</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0933</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>168</exact>
-        </time>
-        <position>
-          <point>
-            <x>-0.3791</x>
-            <y>1.0065</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.0445</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1167</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>169</exact>
-        </time>
-        <position>
-          <point>
-            <x>-0.2660</x>
-            <y>1.0073</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.0163</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1346</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>170</exact>
-        </time>
-        <position>
-          <point>
-            <x>-0.1522</x>
-            <y>1.0102</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.0080</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1269</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>171</exact>
-        </time>
-        <position>
-          <point>
-            <x>-0.0406</x>
-            <y>1.0054</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.1126</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1022</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>172</exact>
-        </time>
-        <position>
-          <point>
-            <x>0.0667</x>
-            <y>0.9854</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.2698</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0888</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>173</exact>
-        </time>
-        <position>
-          <point>
-            <x>0.1692</x>
-            <y>0.9474</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.4267</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1025</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>174</exact>
-        </time>
-        <position>
-          <point>
-            <x>0.2674</x>
-            <y>0.8942</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.5304</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1271</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>175</exact>
-        </time>
-        <position>
-          <point>
-            <x>0.3636</x>
-            <y>0.8333</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.5537</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1345</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>176</exact>
-        </time>
-        <position>
-          <point>
-            <x>0.4604</x>
-            <y>0.7748</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.4918</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1164</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>177</exact>
-        </time>
-        <position>
-          <point>
-            <x>0.5604</x>
-            <y>0.7279</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.3585</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0932</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>178</exact>
-        </time>
-        <position>
-          <point>
-            <x>0.6652</x>
-            <y>0.6981</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.1941</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0918</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>179</exact>
-        </time>
-        <position>
-          <point>
-            <x>0.7747</x>
-            <y>0.6858</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.0557</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1139</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>180</exact>
-        </time>
-        <position>
-          <point>
-            <x>0.8876</x>
-            <y>0.6857</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.0138</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1338</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>181</exact>
-        </time>
-        <position>
-          <point>
-            <x>1.0014</x>
-            <y>0.6889</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.0013</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1289</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>182</exact>
-        </time>
-        <position>
-          <point>
-            <x>1.1134</x>
-            <y>0.6854</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.0982</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1048</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>183</exact>
-        </time>
-        <position>
-          <point>
-            <x>1.2213</x>
-            <y>0.6672</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.2520</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0889</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>184</exact>
-        </time>
-        <position>
-          <point>
-            <x>1.3243</x>
-            <y>0.6311</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.4117</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1000</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>185</exact>
-        </time>
-        <position>
-          <point>
-            <x>1.4230</x>
-            <y>0.5792</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.5229</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1249</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>186</exact>
-        </time>
-        <position>
-          <point>
-            <x>1.5192</x>
-            <y>0.5187</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.5553</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1350</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>187</exact>
-        </time>
-        <position>
-          <point>
-            <x>1.6159</x>
-            <y>0.4595</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.5022</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1191</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>188</exact>
-        </time>
-        <position>
-          <point>
-            <x>1.7154</x>
-            <y>0.4109</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.3752</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0949</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>189</exact>
-        </time>
-        <position>
-          <point>
-            <x>1.8196</x>
-            <y>0.3792</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.2114</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0906</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>190</exact>
-        </time>
-        <position>
-          <point>
-            <x>1.9287</x>
-            <y>0.3652</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.0677</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1111</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>191</exact>
-        </time>
-        <position>
-          <point>
-            <x>2.0413</x>
-            <y>0.3642</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.0103</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1326</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>192</exact>
-        </time>
-        <position>
-          <point>
-            <x>2.1552</x>
-            <y>0.3675</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.0043</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1307</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>193</exact>
-        </time>
-        <position>
-          <point>
-            <x>2.2675</x>
-            <y>0.3651</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.0845</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1075</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>194</exact>
-        </time>
-        <position>
-          <point>
-            <x>2.3759</x>
-            <y>0.3488</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.2343</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0894</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>195</exact>
-        </time>
-        <position>
-          <point>
-            <x>2.4794</x>
-            <y>0.3145</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.3962</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0977</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>196</exact>
-        </time>
-        <position>
-          <point>
-            <x>2.5785</x>
-            <y>0.2640</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.5145</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1225</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>197</exact>
-        </time>
-        <position>
-          <point>
-            <x>2.6749</x>
-            <y>0.2040</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.5560</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1353</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>198</exact>
-        </time>
-        <position>
-          <point>
-            <x>2.7713</x>
-            <y>0.1442</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.5118</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1217</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>199</exact>
-        </time>
-        <position>
-          <point>
-            <x>2.8705</x>
-            <y>0.0942</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.3913</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0970</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>200</exact>
-        </time>
-        <position>
-          <point>
-            <x>2.9741</x>
-            <y>0.0605</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.2289</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0896</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>201</exact>
-        </time>
-        <position>
-          <point>
-            <x>3.0827</x>
-            <y>0.0447</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.0805</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1084</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>202</exact>
-        </time>
-        <position>
-          <point>
-            <x>3.1951</x>
-            <y>0.0427</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.0058</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1312</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>203</exact>
-        </time>
-        <position>
-          <point>
-            <x>3.3089</x>
-            <y>0.0460</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.0090</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1322</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>204</exact>
-        </time>
-        <position>
-          <point>
-            <x>3.4215</x>
-            <y>0.0447</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.0715</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1103</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>205</exact>
-        </time>
-        <position>
-          <point>
-            <x>3.5304</x>
-            <y>0.0301</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.2167</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0902</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>206</exact>
-        </time>
-        <position>
-          <point>
-            <x>3.6345</x>
-            <y>-0.0021</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.3802</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0955</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>207</exact>
-        </time>
-        <position>
-          <point>
-            <x>3.7339</x>
-            <y>-0.0511</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.5052</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1199</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>208</exact>
-        </time>
-        <position>
-          <point>
-            <x>3.8305</x>
-            <y>-0.1105</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.5557</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1351</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>209</exact>
-        </time>
-        <position>
-          <point>
-            <x>3.9268</x>
-            <y>-0.1708</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.5205</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1242</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>210</exact>
-        </time>
-        <position>
-          <point>
-            <x>4.0256</x>
-            <y>-0.2223</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.4070</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0992</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>211</exact>
-        </time>
-        <position>
-          <point>
-            <x>4.1287</x>
-            <y>-0.2579</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.2466</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0890</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>212</exact>
-        </time>
-        <position>
-          <point>
-            <x>4.2368</x>
-            <y>-0.2755</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.0940</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1056</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>213</exact>
-        </time>
-        <position>
-          <point>
-            <x>4.3488</x>
-            <y>-0.2787</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.0004</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1295</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>214</exact>
-        </time>
-        <position>
-          <point>
-            <x>4.4627</x>
-            <y>-0.2754</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.0128</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1334</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>215</exact>
-        </time>
-        <position>
-          <point>
-            <x>4.5755</x>
-            <y>-0.2757</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.0593</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1131</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>216</exact>
-        </time>
-        <position>
-          <point>
-            <x>4.6849</x>
-            <y>-0.2886</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.1993</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0914</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>217</exact>
-        </time>
-        <position>
-          <point>
-            <x>4.7895</x>
-            <y>-0.3190</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.3637</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0937</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>218</exact>
-        </time>
-        <position>
-          <point>
-            <x>4.8894</x>
-            <y>-0.3664</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.4951</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1172</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>219</exact>
-        </time>
-        <position>
-          <point>
-            <x>4.9861</x>
-            <y>-0.4251</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.5543</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1347</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>220</exact>
-        </time>
-        <position>
-          <point>
-            <x>5.0823</x>
-            <y>-0.4859</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.5282</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1265</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>221</exact>
-        </time>
-        <position>
-          <point>
-            <x>5.1807</x>
-            <y>-0.5387</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.4222</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1017</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>222</exact>
-        </time>
-        <position>
-          <point>
-            <x>5.2833</x>
-            <y>-0.5762</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.2644</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0888</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>223</exact>
-        </time>
-        <position>
-          <point>
-            <x>5.3909</x>
-            <y>-0.5956</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.1081</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1030</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>224</exact>
-        </time>
-        <position>
-          <point>
-            <x>5.5026</x>
-            <y>-0.6000</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.0059</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1275</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>225</exact>
-        </time>
-        <position>
-          <point>
-            <x>5.6164</x>
-            <y>-0.5970</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.0156</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1344</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>226</exact>
-        </time>
-        <position>
-          <point>
-            <x>5.7295</x>
-            <y>-0.5964</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.0479</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1159</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>227</exact>
-        </time>
-        <position>
-          <point>
-            <x>5.8393</x>
-            <y>-0.6076</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.1823</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0928</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>228</exact>
-        </time>
-        <position>
-          <point>
-            <x>5.9444</x>
-            <y>-0.6361</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.3468</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0921</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>229</exact>
-        </time>
-        <position>
-          <point>
-            <x>6.0447</x>
-            <y>-0.6819</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.4840</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1145</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>230</exact>
-        </time>
-        <position>
-          <point>
-            <x>6.1417</x>
-            <y>-0.7398</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.5520</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1339</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>231</exact>
-        </time>
-        <position>
-          <point>
-            <x>6.2379</x>
-            <y>-0.8008</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.5351</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1285</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>232</exact>
-        </time>
-        <position>
-          <point>
-            <x>6.3359</x>
-            <y>-0.8549</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.4367</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1043</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>233</exact>
-        </time>
-        <position>
-          <point>
-            <x>6.4380</x>
-            <y>-0.8943</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.2822</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0889</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>234</exact>
-        </time>
-        <position>
-          <point>
-            <x>6.5451</x>
-            <y>-0.9156</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.1230</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1004</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>235</exact>
-        </time>
-        <position>
-          <point>
-            <x>6.6564</x>
-            <y>-0.9213</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.0132</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1253</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>236</exact>
-        </time>
-        <position>
-          <point>
-            <x>6.7701</x>
-            <y>-0.9185</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.0174</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1350</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>237</exact>
-        </time>
-        <position>
-          <point>
-            <x>6.8834</x>
-            <y>-0.9173</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.0373</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1186</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>238</exact>
-        </time>
-        <position>
-          <point>
-            <x>6.9937</x>
-            <y>-0.9269</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.1656</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0946</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>239</exact>
-        </time>
-        <position>
-          <point>
-            <x>7.0993</x>
-            <y>-0.9534</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.3295</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0908</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>240</exact>
-        </time>
-        <position>
-          <point>
-            <x>7.2001</x>
-            <y>-0.9975</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.4722</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1117</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>241</exact>
-        </time>
-        <position>
-          <point>
-            <x>7.2973</x>
-            <y>-1.0545</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.5487</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1329</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>242</exact>
-        </time>
-        <position>
-          <point>
-            <x>7.3934</x>
-            <y>-1.1157</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.5410</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1304</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>243</exact>
-        </time>
-        <position>
-          <point>
-            <x>7.4911</x>
-            <y>-1.1710</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.4505</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1070</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>244</exact>
-        </time>
-        <position>
-          <point>
-            <x>7.5927</x>
-            <y>-1.2121</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.2999</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0893</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>245</exact>
-        </time>
-        <position>
-          <point>
-            <x>7.6993</x>
-            <y>-1.2353</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.1384</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0981</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>246</exact>
-        </time>
-        <position>
-          <point>
-            <x>7.8103</x>
-            <y>-1.2424</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.0214</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1230</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>247</exact>
-        </time>
-        <position>
-          <point>
-            <x>7.9238</x>
-            <y>-1.2402</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.0183</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1352</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>248</exact>
-        </time>
-        <position>
-          <point>
-            <x>8.0373</x>
-            <y>-1.2383</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.0276</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1212</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>249</exact>
-        </time>
-        <position>
-          <point>
-            <x>8.1480</x>
-            <y>-1.2463</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.1493</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0966</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>250</exact>
-        </time>
-        <position>
-          <point>
-            <x>8.2542</x>
-            <y>-1.2709</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.3120</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0898</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>251</exact>
-        </time>
-        <position>
-          <point>
-            <x>8.3554</x>
-            <y>-1.3133</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.4596</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1089</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>252</exact>
-        </time>
-        <position>
-          <point>
-            <x>8.4529</x>
-            <y>-1.3693</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.5444</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1315</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>253</exact>
-        </time>
-        <position>
-          <point>
-            <x>8.5490</x>
-            <y>-1.4305</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.5459</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1319</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>254</exact>
-        </time>
-        <position>
-          <point>
-            <x>8.6464</x>
-            <y>-1.4868</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.4636</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1098</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>255</exact>
-        </time>
-        <position>
-          <point>
-            <x>8.7475</x>
-            <y>-1.5298</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.3176</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0901</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>256</exact>
-        </time>
-        <position>
-          <point>
-            <x>8.8535</x>
-            <y>-1.5549</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.1543</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0959</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>257</exact>
-        </time>
-        <position>
-          <point>
-            <x>8.9641</x>
-            <y>-1.5635</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.0305</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1204</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>258</exact>
-        </time>
-        <position>
-          <point>
-            <x>9.0775</x>
-            <y>-1.5618</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.0181</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1352</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>259</exact>
-        </time>
-        <position>
-          <point>
-            <x>9.1911</x>
-            <y>-1.5594</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.0187</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1237</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>260</exact>
-        </time>
-        <position>
-          <point>
-            <x>9.3022</x>
-            <y>-1.5660</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.1335</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0988</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>261</exact>
-        </time>
-        <position>
-          <point>
-            <x>9.4089</x>
-            <y>-1.5886</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.2944</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0891</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>262</exact>
-        </time>
-        <position>
-          <point>
-            <x>9.5107</x>
-            <y>-1.6292</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.4462</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1061</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>263</exact>
-        </time>
-        <position>
-          <point>
-            <x>9.6085</x>
-            <y>-1.6841</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.5392</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1298</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>264</exact>
-        </time>
-        <position>
-          <point>
-            <x>9.7046</x>
-            <y>-1.7452</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.5499</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1332</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>265</exact>
-        </time>
-        <position>
-          <point>
-            <x>9.8017</x>
-            <y>-1.8026</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.4760</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1126</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>266</exact>
-        </time>
-        <position>
-          <point>
-            <x>9.9024</x>
-            <y>-1.8472</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.3350</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0911</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>267</exact>
-        </time>
-        <position>
-          <point>
-            <x>10.0078</x>
-            <y>-1.8743</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.1708</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0940</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>268</exact>
-        </time>
-        <position>
-          <point>
-            <x>10.1180</x>
-            <y>-1.8844</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.0405</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1178</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>269</exact>
-        </time>
-        <position>
-          <point>
-            <x>10.2312</x>
-            <y>-1.8834</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.0170</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1348</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>270</exact>
-        </time>
-        <position>
-          <point>
-            <x>10.3449</x>
-            <y>-1.8805</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.0108</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1260</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>271</exact>
-        </time>
-        <position>
-          <point>
-            <x>10.4564</x>
-            <y>-1.8858</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.1183</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1012</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>272</exact>
-        </time>
-        <position>
-          <point>
-            <x>10.5637</x>
-            <y>-1.9065</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.2766</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0888</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>273</exact>
-        </time>
-        <position>
-          <point>
-            <x>10.6659</x>
-            <y>-1.9453</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.4322</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1035</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>274</exact>
-        </time>
-        <position>
-          <point>
-            <x>10.7641</x>
-            <y>-1.9990</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.5330</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1279</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>275</exact>
-        </time>
-        <position>
-          <point>
-            <x>10.8602</x>
-            <y>-2.0599</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.5528</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1342</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>276</exact>
-        </time>
-        <position>
-          <point>
-            <x>10.9571</x>
-            <y>-2.1181</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.4876</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1154</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>277</exact>
-        </time>
-        <position>
-          <point>
-            <x>11.0573</x>
-            <y>-2.1645</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.3521</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0925</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>278</exact>
-        </time>
-        <position>
-          <point>
-            <x>11.1622</x>
-            <y>-2.1935</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.1876</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0924</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>279</exact>
-        </time>
-        <position>
-          <point>
-            <x>11.2719</x>
-            <y>-2.2052</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.0514</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1150</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>280</exact>
-        </time>
-        <position>
-          <point>
-            <x>11.3849</x>
-            <y>-2.2050</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.0148</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1341</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
           <exact>281</exact>
         </time>
         <position>
           <point>
-            <x>11.4987</x>
-            <y>-2.2018</y>
+            <x>11.1461</x>
+            <y>-3.8024</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0037</exact>
+          <exact>-0.2266</exact>
         </orientation>
         <velocity>
-          <exact>1.1282</exact>
+          <exact>0.9791</exact>
         </velocity>
       </state>
       <state>
@@ -14681,15 +9851,15 @@
         </time>
         <position>
           <point>
-            <x>11.6106</x>
-            <y>-2.2058</y>
+            <x>11.2380</x>
+            <y>-3.8373</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1036</exact>
+          <exact>-0.4761</exact>
         </orientation>
         <velocity>
-          <exact>1.1038</exact>
+          <exact>0.9997</exact>
         </velocity>
       </state>
       <state>
@@ -14698,15 +9868,15 @@
         </time>
         <position>
           <point>
-            <x>11.7183</x>
-            <y>-2.2247</y>
+            <x>11.3238</x>
+            <y>-3.8940</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2588</exact>
+          <exact>-0.6218</exact>
         </orientation>
         <velocity>
-          <exact>1.0888</exact>
+          <exact>1.0425</exact>
         </velocity>
       </state>
       <state>
@@ -14715,15 +9885,15 @@
         </time>
         <position>
           <point>
-            <x>11.8211</x>
-            <y>-2.2616</y>
+            <x>11.4075</x>
+            <y>-3.9587</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4175</exact>
+          <exact>-0.6153</exact>
         </orientation>
         <velocity>
-          <exact>1.1009</exact>
+          <exact>1.0401</exact>
         </velocity>
       </state>
       <state>
@@ -14732,15 +9902,15 @@
         </time>
         <position>
           <point>
-            <x>11.9196</x>
-            <y>-2.3140</y>
+            <x>11.4937</x>
+            <y>-4.0141</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.5259</exact>
+          <exact>-0.4580</exact>
         </orientation>
         <velocity>
-          <exact>1.1258</exact>
+          <exact>0.9960</exact>
         </velocity>
       </state>
       <state>
@@ -14749,15 +9919,15 @@
         </time>
         <position>
           <point>
-            <x>12.0158</x>
-            <y>-2.3746</y>
+            <x>11.5861</x>
+            <y>-4.0468</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.5548</exact>
+          <exact>-0.2049</exact>
         </orientation>
         <velocity>
-          <exact>1.1349</exact>
+          <exact>0.9803</exact>
         </velocity>
       </state>
       <state>
@@ -14766,15 +9936,15 @@
         </time>
         <position>
           <point>
-            <x>12.1125</x>
-            <y>-2.4336</y>
+            <x>11.6857</x>
+            <y>-4.0540</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4984</exact>
+          <exact>0.0141</exact>
         </orientation>
         <velocity>
-          <exact>1.1181</exact>
+          <exact>1.0188</exact>
         </velocity>
       </state>
       <state>
@@ -14783,15 +9953,15 @@
         </time>
         <position>
           <point>
-            <x>12.2122</x>
-            <y>-2.4815</y>
+            <x>11.7899</x>
+            <y>-4.0440</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3689</exact>
+          <exact>0.1003</exact>
         </orientation>
         <velocity>
-          <exact>1.0942</exact>
+          <exact>1.0489</exact>
         </velocity>
       </state>
       <state>
@@ -14800,15 +9970,15 @@
         </time>
         <position>
           <point>
-            <x>12.3166</x>
-            <y>-2.5125</y>
+            <x>11.8944</x>
+            <y>-4.0329</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2048</exact>
+          <exact>0.0311</exact>
         </orientation>
         <velocity>
-          <exact>1.0910</exact>
+          <exact>1.0240</exact>
         </velocity>
       </state>
       <state>
@@ -14817,15 +9987,15 @@
         </time>
         <position>
           <point>
-            <x>12.4259</x>
-            <y>-2.5259</y>
+            <x>11.9946</x>
+            <y>-4.0376</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0631</exact>
+          <exact>-0.1762</exact>
         </orientation>
         <velocity>
-          <exact>1.1122</exact>
+          <exact>0.9825</exact>
         </velocity>
       </state>
       <state>
@@ -14834,15 +10004,15 @@
         </time>
         <position>
           <point>
-            <x>12.5387</x>
-            <y>-2.5265</y>
+            <x>12.0879</x>
+            <y>-4.0674</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0117</exact>
+          <exact>-0.4327</exact>
         </orientation>
         <velocity>
-          <exact>1.1331</exact>
+          <exact>0.9915</exact>
         </velocity>
       </state>
       <state>
@@ -14851,15 +10021,15 @@
         </time>
         <position>
           <point>
-            <x>12.6525</x>
-            <y>-2.5232</y>
+            <x>12.1746</x>
+            <y>-4.1207</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0022</exact>
+          <exact>-0.6049</exact>
         </orientation>
         <velocity>
-          <exact>1.1300</exact>
+          <exact>1.0362</exact>
         </velocity>
       </state>
       <state>
@@ -14868,15 +10038,15 @@
         </time>
         <position>
           <point>
-            <x>12.7647</x>
-            <y>-2.5260</y>
+            <x>12.2583</x>
+            <y>-4.1853</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0896</exact>
+          <exact>-0.6288</exact>
         </orientation>
         <velocity>
-          <exact>1.1065</exact>
+          <exact>1.0453</exact>
         </velocity>
       </state>
       <state>
@@ -14885,15 +10055,15 @@
         </time>
         <position>
           <point>
-            <x>12.8729</x>
-            <y>-2.5430</y>
+            <x>12.3437</x>
+            <y>-4.2437</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2410</exact>
+          <exact>-0.4990</exact>
         </orientation>
         <velocity>
-          <exact>1.0892</exact>
+          <exact>1.0048</exact>
         </velocity>
       </state>
       <state>
@@ -14902,15 +10072,15 @@
         </time>
         <position>
           <point>
-            <x>12.9762</x>
-            <y>-2.5780</y>
+            <x>12.4348</x>
+            <y>-4.2815</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4022</exact>
+          <exact>-0.2559</exact>
         </orientation>
         <velocity>
-          <exact>1.0985</exact>
+          <exact>0.9783</exact>
         </velocity>
       </state>
       <state>
@@ -14919,15 +10089,15 @@
         </time>
         <position>
           <point>
-            <x>13.0751</x>
-            <y>-2.6290</y>
+            <x>12.5330</x>
+            <y>-4.2933</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.5178</exact>
+          <exact>-0.0197</exact>
         </orientation>
         <velocity>
-          <exact>1.1234</exact>
+          <exact>1.0094</exact>
         </velocity>
       </state>
       <state>
@@ -14936,15 +10106,15 @@
         </time>
         <position>
           <point>
-            <x>13.1715</x>
-            <y>-2.6892</y>
+            <x>12.6366</x>
+            <y>-4.2855</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.5559</exact>
+          <exact>0.0957</exact>
         </orientation>
         <velocity>
-          <exact>1.1352</exact>
+          <exact>1.0471</exact>
         </velocity>
       </state>
       <state>
@@ -14953,15 +10123,15 @@
         </time>
         <position>
           <point>
-            <x>13.2680</x>
-            <y>-2.7489</y>
+            <x>12.7415</x>
+            <y>-4.2732</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.5083</exact>
+          <exact>0.0566</exact>
         </orientation>
         <velocity>
-          <exact>1.1207</exact>
+          <exact>1.0325</exact>
         </velocity>
       </state>
       <state>
@@ -14970,15 +10140,15 @@
         </time>
         <position>
           <point>
-            <x>13.3673</x>
-            <y>-2.7983</y>
+            <x>12.8428</x>
+            <y>-4.2738</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3853</exact>
+          <exact>-0.1280</exact>
         </orientation>
         <velocity>
-          <exact>1.0962</exact>
+          <exact>0.9880</exact>
         </velocity>
       </state>
       <state>
@@ -14987,15 +10157,15 @@
         </time>
         <position>
           <point>
-            <x>13.4711</x>
-            <y>-2.8313</y>
+            <x>12.9375</x>
+            <y>-4.2985</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2222</exact>
+          <exact>-0.3859</exact>
         </orientation>
         <velocity>
-          <exact>1.0899</exact>
+          <exact>0.9850</exact>
         </velocity>
       </state>
       <state>
@@ -15004,15 +10174,15 @@
         </time>
         <position>
           <point>
-            <x>13.5799</x>
-            <y>-2.8464</y>
+            <x>13.0253</x>
+            <y>-4.3479</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0755</exact>
+          <exact>-0.5823</exact>
         </orientation>
         <velocity>
-          <exact>1.1094</exact>
+          <exact>1.0284</exact>
         </velocity>
       </state>
       <state>
@@ -15021,15 +10191,15 @@
         </time>
         <position>
           <point>
-            <x>13.6924</x>
-            <y>-2.8480</y>
+            <x>13.1093</x>
+            <y>-4.4116</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0144</exact>
+          <exact>-0.6489</exact>
         </orientation>
         <velocity>
-          <exact>1.1250</exact>
+          <exact>1.0534</exact>
         </velocity>
       </state>
     </trajectory>
@@ -15044,19 +10214,19 @@
     </shape>
     <initialState>
       <time>
-        <exact>38</exact>
+        <exact>57</exact>
       </time>
       <position>
         <point>
-          <x>-25.0153</x>
-          <y>3.2505</y>
+          <x>-24.9969</x>
+          <y>3.5255</y>
         </point>
       </position>
       <orientation>
         <exact>-0.0669</exact>
       </orientation>
       <velocity>
-        <exact>3.6508</exact>
+        <exact>3.4720</exact>
       </velocity>
       <acceleration>
         <exact>0.0</exact>
@@ -15071,342 +10241,19 @@
     <trajectory>
       <state>
         <time>
-          <exact>39</exact>
-        </time>
-        <position>
-          <point>
-            <x>-24.6510</x>
-            <y>3.2261</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.0669</exact>
-        </orientation>
-        <velocity>
-          <exact>3.6508</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>40</exact>
-        </time>
-        <position>
-          <point>
-            <x>-24.2868</x>
-            <y>3.2017</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.0669</exact>
-        </orientation>
-        <velocity>
-          <exact>3.6508</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>41</exact>
-        </time>
-        <position>
-          <point>
-            <x>-23.9225</x>
-            <y>3.1772</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.0669</exact>
-        </orientation>
-        <velocity>
-          <exact>3.6508</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>42</exact>
-        </time>
-        <position>
-          <point>
-            <x>-23.5582</x>
-            <y>3.1528</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.0669</exact>
-        </orientation>
-        <velocity>
-          <exact>3.6508</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>43</exact>
-        </time>
-        <position>
-          <point>
-            <x>-23.1940</x>
-            <y>3.1284</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.0669</exact>
-        </orientation>
-        <velocity>
-          <exact>3.6508</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>44</exact>
-        </time>
-        <position>
-          <point>
-            <x>-22.8297</x>
-            <y>3.1039</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.0669</exact>
-        </orientation>
-        <velocity>
-          <exact>3.6508</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>45</exact>
-        </time>
-        <position>
-          <point>
-            <x>-22.4654</x>
-            <y>3.0795</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.0669</exact>
-        </orientation>
-        <velocity>
-          <exact>3.6508</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>46</exact>
-        </time>
-        <position>
-          <point>
-            <x>-22.1011</x>
-            <y>3.0550</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.0707</exact>
-        </orientation>
-        <velocity>
-          <exact>3.6167</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>47</exact>
-        </time>
-        <position>
-          <point>
-            <x>-21.7439</x>
-            <y>3.0284</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.0751</exact>
-        </orientation>
-        <velocity>
-          <exact>3.6167</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>48</exact>
-        </time>
-        <position>
-          <point>
-            <x>-21.3798</x>
-            <y>3.0007</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.0765</exact>
-        </orientation>
-        <velocity>
-          <exact>3.6167</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>49</exact>
-        </time>
-        <position>
-          <point>
-            <x>-21.0227</x>
-            <y>2.9730</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.0810</exact>
-        </orientation>
-        <velocity>
-          <exact>3.6167</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>50</exact>
-        </time>
-        <position>
-          <point>
-            <x>-20.6589</x>
-            <y>2.9422</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.0845</exact>
-        </orientation>
-        <velocity>
-          <exact>3.6508</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>51</exact>
-        </time>
-        <position>
-          <point>
-            <x>-20.2951</x>
-            <y>2.9114</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.0868</exact>
-        </orientation>
-        <velocity>
-          <exact>3.6167</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>52</exact>
-        </time>
-        <position>
-          <point>
-            <x>-19.9383</x>
-            <y>2.8794</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.0912</exact>
-        </orientation>
-        <velocity>
-          <exact>3.6167</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>53</exact>
-        </time>
-        <position>
-          <point>
-            <x>-19.5748</x>
-            <y>2.8454</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.0933</exact>
-        </orientation>
-        <velocity>
-          <exact>3.6508</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>54</exact>
-        </time>
-        <position>
-          <point>
-            <x>-19.2113</x>
-            <y>2.8114</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.0971</exact>
-        </orientation>
-        <velocity>
-          <exact>3.6167</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>55</exact>
-        </time>
-        <position>
-          <point>
-            <x>-18.8548</x>
-            <y>2.7753</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.1015</exact>
-        </orientation>
-        <velocity>
-          <exact>3.6167</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>56</exact>
-        </time>
-        <position>
-          <point>
-            <x>-18.4916</x>
-            <y>2.7381</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.1029</exact>
-        </orientation>
-        <velocity>
-          <exact>3.6167</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>57</exact>
-        </time>
-        <position>
-          <point>
-            <x>-18.1353</x>
-            <y>2.7009</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>-0.1073</exact>
-        </orientation>
-        <velocity>
-          <exact>3.6167</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
           <exact>58</exact>
         </time>
         <position>
           <point>
-            <x>-17.7725</x>
-            <y>2.6606</y>
+            <x>-24.6504</x>
+            <y>3.5023</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1108</exact>
+          <exact>-0.0669</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -15415,15 +10262,15 @@
         </time>
         <position>
           <point>
-            <x>-17.4096</x>
-            <y>2.6202</y>
+            <x>-24.3040</x>
+            <y>3.4790</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1132</exact>
+          <exact>-0.0669</exact>
         </orientation>
         <velocity>
-          <exact>3.6167</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -15432,15 +10279,15 @@
         </time>
         <position>
           <point>
-            <x>-17.0537</x>
-            <y>2.5788</y>
+            <x>-23.9576</x>
+            <y>3.4558</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1176</exact>
+          <exact>-0.0669</exact>
         </orientation>
         <velocity>
-          <exact>3.6167</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -15449,15 +10296,15 @@
         </time>
         <position>
           <point>
-            <x>-16.6913</x>
-            <y>2.5353</y>
+            <x>-23.6112</x>
+            <y>3.4326</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1196</exact>
+          <exact>-0.0669</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -15466,15 +10313,15 @@
         </time>
         <position>
           <point>
-            <x>-16.3288</x>
-            <y>2.4917</y>
+            <x>-23.2647</x>
+            <y>3.4093</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1234</exact>
+          <exact>-0.0669</exact>
         </orientation>
         <velocity>
-          <exact>3.6167</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -15483,15 +10330,15 @@
         </time>
         <position>
           <point>
-            <x>-15.9734</x>
-            <y>2.4462</y>
+            <x>-22.9183</x>
+            <y>3.3861</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1279</exact>
+          <exact>-0.0669</exact>
         </orientation>
         <velocity>
-          <exact>3.6167</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -15500,15 +10347,15 @@
         </time>
         <position>
           <point>
-            <x>-15.6114</x>
-            <y>2.3994</y>
+            <x>-22.5719</x>
+            <y>3.3628</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1293</exact>
+          <exact>-0.0669</exact>
         </orientation>
         <velocity>
-          <exact>3.6167</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -15517,15 +10364,15 @@
         </time>
         <position>
           <point>
-            <x>-15.2561</x>
-            <y>2.3529</y>
+            <x>-22.2255</x>
+            <y>3.3396</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1337</exact>
+          <exact>-0.0688</exact>
         </orientation>
         <velocity>
-          <exact>3.6167</exact>
+          <exact>3.4499</exact>
         </velocity>
       </state>
       <state>
@@ -15534,15 +10381,15 @@
         </time>
         <position>
           <point>
-            <x>-14.8945</x>
-            <y>2.3029</y>
+            <x>-21.8835</x>
+            <y>3.3153</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1371</exact>
+          <exact>-0.0733</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4499</exact>
         </velocity>
       </state>
       <state>
@@ -15551,15 +10398,15 @@
         </time>
         <position>
           <point>
-            <x>-14.5328</x>
-            <y>2.2530</y>
+            <x>-21.5373</x>
+            <y>3.2891</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1395</exact>
+          <exact>-0.0757</exact>
         </orientation>
         <velocity>
-          <exact>3.6167</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -15568,15 +10415,15 @@
         </time>
         <position>
           <point>
-            <x>-14.1782</x>
-            <y>2.2023</y>
+            <x>-21.1911</x>
+            <y>3.2628</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1440</exact>
+          <exact>-0.0785</exact>
         </orientation>
         <velocity>
-          <exact>3.6167</exact>
+          <exact>3.4499</exact>
         </velocity>
       </state>
       <state>
@@ -15585,15 +10432,15 @@
         </time>
         <position>
           <point>
-            <x>-13.8170</x>
-            <y>2.1492</y>
+            <x>-20.8495</x>
+            <y>3.2349</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1459</exact>
+          <exact>-0.0829</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4499</exact>
         </velocity>
       </state>
       <state>
@@ -15602,15 +10449,15 @@
         </time>
         <position>
           <point>
-            <x>-13.4558</x>
-            <y>2.0961</y>
+            <x>-20.5035</x>
+            <y>3.2056</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1498</exact>
+          <exact>-0.0845</exact>
         </orientation>
         <velocity>
-          <exact>3.6167</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -15619,15 +10466,15 @@
         </time>
         <position>
           <point>
-            <x>-13.1017</x>
-            <y>2.0412</y>
+            <x>-20.1576</x>
+            <y>3.1763</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1542</exact>
+          <exact>-0.0882</exact>
         </orientation>
         <velocity>
-          <exact>3.6167</exact>
+          <exact>3.4499</exact>
         </velocity>
       </state>
       <state>
@@ -15636,15 +10483,15 @@
         </time>
         <position>
           <point>
-            <x>-12.7410</x>
-            <y>1.9849</y>
+            <x>-19.8162</x>
+            <y>3.1448</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1556</exact>
+          <exact>-0.0926</exact>
         </orientation>
         <velocity>
-          <exact>3.6167</exact>
+          <exact>3.4499</exact>
         </velocity>
       </state>
       <state>
@@ -15653,15 +10500,15 @@
         </time>
         <position>
           <point>
-            <x>-12.3871</x>
-            <y>1.9290</y>
+            <x>-19.4705</x>
+            <y>3.1125</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1601</exact>
+          <exact>-0.0934</exact>
         </orientation>
         <velocity>
-          <exact>3.6167</exact>
+          <exact>3.4499</exact>
         </velocity>
       </state>
       <state>
@@ -15670,15 +10517,15 @@
         </time>
         <position>
           <point>
-            <x>-12.0269</x>
-            <y>1.8696</y>
+            <x>-19.1292</x>
+            <y>3.0804</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1635</exact>
+          <exact>-0.0978</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4499</exact>
         </velocity>
       </state>
       <state>
@@ -15687,15 +10534,15 @@
         </time>
         <position>
           <point>
-            <x>-11.6667</x>
-            <y>1.8102</y>
+            <x>-18.7838</x>
+            <y>3.0451</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1659</exact>
+          <exact>-0.1020</exact>
         </orientation>
         <velocity>
-          <exact>3.6167</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -15704,15 +10551,15 @@
         </time>
         <position>
           <point>
-            <x>-11.3135</x>
-            <y>1.7501</y>
+            <x>-18.4385</x>
+            <y>3.0097</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1703</exact>
+          <exact>-0.1031</exact>
         </orientation>
         <velocity>
-          <exact>3.6167</exact>
+          <exact>3.4499</exact>
         </velocity>
       </state>
       <state>
@@ -15721,15 +10568,15 @@
         </time>
         <position>
           <point>
-            <x>-10.9538</x>
-            <y>1.6875</y>
+            <x>-18.0975</x>
+            <y>2.9740</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1723</exact>
+          <exact>-0.1075</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4499</exact>
         </velocity>
       </state>
       <state>
@@ -15738,15 +10585,15 @@
         </time>
         <position>
           <point>
-            <x>-10.5941</x>
-            <y>1.6249</y>
+            <x>-17.7525</x>
+            <y>2.9356</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1762</exact>
+          <exact>-0.1108</exact>
         </orientation>
         <velocity>
-          <exact>3.6167</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -15755,15 +10602,15 @@
         </time>
         <position>
           <point>
-            <x>-10.2417</x>
-            <y>1.5607</y>
+            <x>-17.4074</x>
+            <y>2.8972</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1806</exact>
+          <exact>-0.1127</exact>
         </orientation>
         <velocity>
-          <exact>3.6167</exact>
+          <exact>3.4499</exact>
         </velocity>
       </state>
       <state>
@@ -15772,15 +10619,15 @@
         </time>
         <position>
           <point>
-            <x>-9.8826</x>
-            <y>1.4949</y>
+            <x>-17.0668</x>
+            <y>2.8580</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1820</exact>
+          <exact>-0.1171</exact>
         </orientation>
         <velocity>
-          <exact>3.6167</exact>
+          <exact>3.4499</exact>
         </velocity>
       </state>
       <state>
@@ -15789,15 +10636,15 @@
         </time>
         <position>
           <point>
-            <x>-9.5303</x>
-            <y>1.4297</y>
+            <x>-16.7221</x>
+            <y>2.8165</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1864</exact>
+          <exact>-0.1196</exact>
         </orientation>
         <velocity>
-          <exact>3.6167</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -15806,15 +10653,15 @@
         </time>
         <position>
           <point>
-            <x>-9.1718</x>
-            <y>1.3608</y>
+            <x>-16.3774</x>
+            <y>2.7751</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1898</exact>
+          <exact>-0.1224</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4499</exact>
         </velocity>
       </state>
       <state>
@@ -15823,15 +10670,15 @@
         </time>
         <position>
           <point>
-            <x>-8.8132</x>
-            <y>1.2919</y>
+            <x>-16.0373</x>
+            <y>2.7323</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1923</exact>
+          <exact>-0.1268</exact>
         </orientation>
         <velocity>
-          <exact>3.6167</exact>
+          <exact>3.4499</exact>
         </velocity>
       </state>
       <state>
@@ -15840,15 +10687,15 @@
         </time>
         <position>
           <point>
-            <x>-8.4618</x>
-            <y>1.2226</y>
+            <x>-15.6930</x>
+            <y>2.6878</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1967</exact>
+          <exact>-0.1284</exact>
         </orientation>
         <velocity>
-          <exact>3.6167</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -15857,15 +10704,15 @@
         </time>
         <position>
           <point>
-            <x>-8.1039</x>
-            <y>1.1505</y>
+            <x>-15.3486</x>
+            <y>2.6434</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1986</exact>
+          <exact>-0.1320</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4499</exact>
         </velocity>
       </state>
       <state>
@@ -15874,15 +10721,15 @@
         </time>
         <position>
           <point>
-            <x>-7.7459</x>
-            <y>1.0785</y>
+            <x>-15.0090</x>
+            <y>2.5970</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2025</exact>
+          <exact>-0.1364</exact>
         </orientation>
         <velocity>
-          <exact>3.6167</exact>
+          <exact>3.4499</exact>
         </velocity>
       </state>
       <state>
@@ -15891,15 +10738,15 @@
         </time>
         <position>
           <point>
-            <x>-7.3953</x>
-            <y>1.0050</y>
+            <x>-14.6650</x>
+            <y>2.5495</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2070</exact>
+          <exact>-0.1373</exact>
         </orientation>
         <velocity>
-          <exact>3.6167</exact>
+          <exact>3.4499</exact>
         </velocity>
       </state>
       <state>
@@ -15908,15 +10755,15 @@
         </time>
         <position>
           <point>
-            <x>-7.0380</x>
-            <y>0.9298</y>
+            <x>-14.3255</x>
+            <y>2.5025</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2084</exact>
+          <exact>-0.1417</exact>
         </orientation>
         <velocity>
-          <exact>3.6167</exact>
+          <exact>3.4499</exact>
         </velocity>
       </state>
       <state>
@@ -15925,15 +10772,15 @@
         </time>
         <position>
           <point>
-            <x>-6.6876</x>
-            <y>0.8553</y>
+            <x>-13.9820</x>
+            <y>2.4520</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2128</exact>
+          <exact>-0.1459</exact>
         </orientation>
         <velocity>
-          <exact>3.6167</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -15942,15 +10789,15 @@
         </time>
         <position>
           <point>
-            <x>-6.3310</x>
-            <y>0.7770</y>
+            <x>-13.6385</x>
+            <y>2.4015</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2161</exact>
+          <exact>-0.1469</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4499</exact>
         </velocity>
       </state>
       <state>
@@ -15959,15 +10806,15 @@
         </time>
         <position>
           <point>
-            <x>-5.9744</x>
-            <y>0.6987</y>
+            <x>-13.2994</x>
+            <y>2.3510</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2187</exact>
+          <exact>-0.1513</exact>
         </orientation>
         <velocity>
-          <exact>3.6167</exact>
+          <exact>3.4499</exact>
         </velocity>
       </state>
       <state>
@@ -15976,15 +10823,15 @@
         </time>
         <position>
           <point>
-            <x>-5.6249</x>
-            <y>0.6200</y>
+            <x>-12.9564</x>
+            <y>2.2975</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2231</exact>
+          <exact>-0.1547</exact>
         </orientation>
         <velocity>
-          <exact>3.6167</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -15993,15 +10840,15 @@
         </time>
         <position>
           <point>
-            <x>-5.2690</x>
-            <y>0.5386</y>
+            <x>-12.6133</x>
+            <y>2.2439</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2249</exact>
+          <exact>-0.1566</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4499</exact>
         </velocity>
       </state>
       <state>
@@ -16010,15 +10857,15 @@
         </time>
         <position>
           <point>
-            <x>-4.9131</x>
-            <y>0.4572</y>
+            <x>-12.2748</x>
+            <y>2.1898</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2289</exact>
+          <exact>-0.1610</exact>
         </orientation>
         <velocity>
-          <exact>3.6167</exact>
+          <exact>3.4499</exact>
         </velocity>
       </state>
       <state>
@@ -16027,15 +10874,15 @@
         </time>
         <position>
           <point>
-            <x>-4.5646</x>
-            <y>0.3744</y>
+            <x>-11.9323</x>
+            <y>2.1333</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2333</exact>
+          <exact>-0.1635</exact>
         </orientation>
         <velocity>
-          <exact>3.6167</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -16044,15 +10891,15 @@
         </time>
         <position>
           <point>
-            <x>-4.2094</x>
-            <y>0.2899</y>
+            <x>-11.5897</x>
+            <y>2.0768</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2348</exact>
+          <exact>-0.1662</exact>
         </orientation>
         <velocity>
-          <exact>3.6167</exact>
+          <exact>3.4499</exact>
         </velocity>
       </state>
       <state>
@@ -16061,15 +10908,15 @@
         </time>
         <position>
           <point>
-            <x>-3.8611</x>
-            <y>0.2061</y>
+            <x>-11.2518</x>
+            <y>2.0191</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2392</exact>
+          <exact>-0.1706</exact>
         </orientation>
         <velocity>
-          <exact>3.6167</exact>
+          <exact>3.4499</exact>
         </velocity>
       </state>
       <state>
@@ -16078,15 +10925,15 @@
         </time>
         <position>
           <point>
-            <x>-3.5067</x>
-            <y>0.1185</y>
+            <x>-10.9097</x>
+            <y>1.9596</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2425</exact>
+          <exact>-0.1723</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -16095,15 +10942,15 @@
         </time>
         <position>
           <point>
-            <x>-3.1523</x>
-            <y>0.0308</y>
+            <x>-10.5677</x>
+            <y>1.9000</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2450</exact>
+          <exact>-0.1759</exact>
         </orientation>
         <velocity>
-          <exact>3.6167</exact>
+          <exact>3.4499</exact>
         </velocity>
       </state>
       <state>
@@ -16112,15 +10959,15 @@
         </time>
         <position>
           <point>
-            <x>-2.8049</x>
-            <y>-0.0570</y>
+            <x>-10.2304</x>
+            <y>1.8388</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2495</exact>
+          <exact>-0.1803</exact>
         </orientation>
         <velocity>
-          <exact>3.6167</exact>
+          <exact>3.4499</exact>
         </velocity>
       </state>
       <state>
@@ -16129,15 +10976,15 @@
         </time>
         <position>
           <point>
-            <x>-2.4513</x>
-            <y>-0.1477</y>
+            <x>-9.8889</x>
+            <y>1.7763</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2512</exact>
+          <exact>-0.1811</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4499</exact>
         </velocity>
       </state>
       <state>
@@ -16146,15 +10993,15 @@
         </time>
         <position>
           <point>
-            <x>-2.0977</x>
-            <y>-0.2385</y>
+            <x>-9.5517</x>
+            <y>1.7145</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2553</exact>
+          <exact>-0.1855</exact>
         </orientation>
         <velocity>
-          <exact>3.6167</exact>
+          <exact>3.4499</exact>
         </velocity>
       </state>
       <state>
@@ -16163,15 +11010,15 @@
         </time>
         <position>
           <point>
-            <x>-1.7514</x>
-            <y>-0.3304</y>
+            <x>-9.2107</x>
+            <y>1.6490</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2597</exact>
+          <exact>-0.1898</exact>
         </orientation>
         <velocity>
-          <exact>3.6167</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -16180,15 +11027,15 @@
         </time>
         <position>
           <point>
-            <x>-1.3986</x>
-            <y>-0.4243</y>
+            <x>-8.8698</x>
+            <y>1.5834</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2611</exact>
+          <exact>-0.1908</exact>
         </orientation>
         <velocity>
-          <exact>3.6167</exact>
+          <exact>3.4499</exact>
         </velocity>
       </state>
       <state>
@@ -16197,15 +11044,15 @@
         </time>
         <position>
           <point>
-            <x>-1.0526</x>
-            <y>-0.5172</y>
+            <x>-8.5333</x>
+            <y>1.5181</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2656</exact>
+          <exact>-0.1952</exact>
         </orientation>
         <velocity>
-          <exact>3.6167</exact>
+          <exact>3.4499</exact>
         </velocity>
       </state>
       <state>
@@ -16214,15 +11061,15 @@
         </time>
         <position>
           <point>
-            <x>-0.7006</x>
-            <y>-0.6142</y>
+            <x>-8.1929</x>
+            <y>1.4496</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2688</exact>
+          <exact>-0.1986</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -16231,15 +11078,15 @@
         </time>
         <position>
           <point>
-            <x>-0.3487</x>
-            <y>-0.7112</y>
+            <x>-7.8525</x>
+            <y>1.3811</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2688</exact>
+          <exact>-0.2004</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4499</exact>
         </velocity>
       </state>
       <state>
@@ -16248,15 +11095,15 @@
         </time>
         <position>
           <point>
-            <x>0.0032</x>
-            <y>-0.8081</y>
+            <x>-7.5167</x>
+            <y>1.3122</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2688</exact>
+          <exact>-0.2049</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4499</exact>
         </velocity>
       </state>
       <state>
@@ -16265,15 +11112,15 @@
         </time>
         <position>
           <point>
-            <x>0.3552</x>
-            <y>-0.9051</y>
+            <x>-7.1770</x>
+            <y>1.2407</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2688</exact>
+          <exact>-0.2074</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -16282,15 +11129,15 @@
         </time>
         <position>
           <point>
-            <x>0.7072</x>
-            <y>-1.0021</y>
+            <x>-6.8372</x>
+            <y>1.1692</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2688</exact>
+          <exact>-0.2101</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4499</exact>
         </velocity>
       </state>
       <state>
@@ -16299,15 +11146,15 @@
         </time>
         <position>
           <point>
-            <x>1.0591</x>
-            <y>-1.0991</y>
+            <x>-6.5022</x>
+            <y>1.0967</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2688</exact>
+          <exact>-0.2145</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4499</exact>
         </velocity>
       </state>
       <state>
@@ -16316,15 +11163,15 @@
         </time>
         <position>
           <point>
-            <x>1.4111</x>
-            <y>-1.1960</y>
+            <x>-6.1630</x>
+            <y>1.0222</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2688</exact>
+          <exact>-0.2161</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -16333,15 +11180,15 @@
         </time>
         <position>
           <point>
-            <x>1.7631</x>
-            <y>-1.2930</y>
+            <x>-5.8239</x>
+            <y>0.9478</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2688</exact>
+          <exact>-0.2198</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4499</exact>
         </velocity>
       </state>
       <state>
@@ -16350,15 +11197,15 @@
         </time>
         <position>
           <point>
-            <x>2.1151</x>
-            <y>-1.3900</y>
+            <x>-5.4897</x>
+            <y>0.8718</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2688</exact>
+          <exact>-0.2242</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4499</exact>
         </velocity>
       </state>
       <state>
@@ -16367,15 +11214,15 @@
         </time>
         <position>
           <point>
-            <x>2.4670</x>
-            <y>-1.4869</y>
+            <x>-5.1512</x>
+            <y>0.7944</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2688</exact>
+          <exact>-0.2250</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4499</exact>
         </velocity>
       </state>
       <state>
@@ -16384,15 +11231,15 @@
         </time>
         <position>
           <point>
-            <x>2.8190</x>
-            <y>-1.5839</y>
+            <x>-4.8171</x>
+            <y>0.7178</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2688</exact>
+          <exact>-0.2294</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4499</exact>
         </velocity>
       </state>
       <state>
@@ -16401,15 +11248,15 @@
         </time>
         <position>
           <point>
-            <x>3.1710</x>
-            <y>-1.6809</y>
+            <x>-4.4793</x>
+            <y>0.6374</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2688</exact>
+          <exact>-0.2337</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -16418,15 +11265,15 @@
         </time>
         <position>
           <point>
-            <x>3.5230</x>
-            <y>-1.7779</y>
+            <x>-4.1416</x>
+            <y>0.5570</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2688</exact>
+          <exact>-0.2346</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4499</exact>
         </velocity>
       </state>
       <state>
@@ -16435,15 +11282,15 @@
         </time>
         <position>
           <point>
-            <x>3.8749</x>
-            <y>-1.8748</y>
+            <x>-3.8082</x>
+            <y>0.4770</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2688</exact>
+          <exact>-0.2391</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4499</exact>
         </velocity>
       </state>
       <state>
@@ -16452,15 +11299,15 @@
         </time>
         <position>
           <point>
-            <x>4.2269</x>
-            <y>-1.9718</y>
+            <x>-3.4712</x>
+            <y>0.3936</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2688</exact>
+          <exact>-0.2425</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -16469,15 +11316,15 @@
         </time>
         <position>
           <point>
-            <x>4.5789</x>
-            <y>-2.0688</y>
+            <x>-3.1342</x>
+            <y>0.3102</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2688</exact>
+          <exact>-0.2443</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4499</exact>
         </velocity>
       </state>
       <state>
@@ -16486,15 +11333,15 @@
         </time>
         <position>
           <point>
-            <x>4.9309</x>
-            <y>-2.1658</y>
+            <x>-2.8017</x>
+            <y>0.2267</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2688</exact>
+          <exact>-0.2487</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4499</exact>
         </velocity>
       </state>
       <state>
@@ -16503,15 +11350,15 @@
         </time>
         <position>
           <point>
-            <x>5.2828</x>
-            <y>-2.2627</y>
+            <x>-2.4654</x>
+            <y>0.1403</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2688</exact>
+          <exact>-0.2512</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -16520,15 +11367,15 @@
         </time>
         <position>
           <point>
-            <x>5.6348</x>
-            <y>-2.3597</y>
+            <x>-2.1291</x>
+            <y>0.0540</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2688</exact>
+          <exact>-0.2540</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4499</exact>
         </velocity>
       </state>
       <state>
@@ -16537,15 +11384,15 @@
         </time>
         <position>
           <point>
-            <x>5.9868</x>
-            <y>-2.4567</y>
+            <x>-1.7976</x>
+            <y>-0.0330</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2688</exact>
+          <exact>-0.2584</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4499</exact>
         </velocity>
       </state>
       <state>
@@ -16554,15 +11401,15 @@
         </time>
         <position>
           <point>
-            <x>6.3388</x>
-            <y>-2.5537</y>
+            <x>-1.4620</x>
+            <y>-0.1222</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2688</exact>
+          <exact>-0.2600</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -16571,15 +11418,15 @@
         </time>
         <position>
           <point>
-            <x>6.6907</x>
-            <y>-2.6506</y>
+            <x>-1.1265</x>
+            <y>-0.2115</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2688</exact>
+          <exact>-0.2636</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4499</exact>
         </velocity>
       </state>
       <state>
@@ -16588,15 +11435,15 @@
         </time>
         <position>
           <point>
-            <x>7.0427</x>
-            <y>-2.7476</y>
+            <x>-0.7959</x>
+            <y>-0.3021</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2688</exact>
+          <exact>-0.2680</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4499</exact>
         </velocity>
       </state>
       <state>
@@ -16605,15 +11452,15 @@
         </time>
         <position>
           <point>
-            <x>7.3947</x>
-            <y>-2.8446</y>
+            <x>-0.4612</x>
+            <y>-0.3943</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -16622,15 +11469,15 @@
         </time>
         <position>
           <point>
-            <x>7.7467</x>
-            <y>-2.9416</y>
+            <x>-0.1264</x>
+            <y>-0.4865</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -16639,15 +11486,15 @@
         </time>
         <position>
           <point>
-            <x>8.0986</x>
-            <y>-3.0385</y>
+            <x>0.2082</x>
+            <y>-0.5787</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -16656,15 +11503,15 @@
         </time>
         <position>
           <point>
-            <x>8.4506</x>
-            <y>-3.1355</y>
+            <x>0.5429</x>
+            <y>-0.6710</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -16673,15 +11520,15 @@
         </time>
         <position>
           <point>
-            <x>8.8026</x>
-            <y>-3.2325</y>
+            <x>0.8777</x>
+            <y>-0.7632</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -16690,15 +11537,15 @@
         </time>
         <position>
           <point>
-            <x>9.1546</x>
-            <y>-3.3294</y>
+            <x>1.2124</x>
+            <y>-0.8554</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -16707,15 +11554,15 @@
         </time>
         <position>
           <point>
-            <x>9.5065</x>
-            <y>-3.4264</y>
+            <x>1.5471</x>
+            <y>-0.9476</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -16724,15 +11571,15 @@
         </time>
         <position>
           <point>
-            <x>9.8585</x>
-            <y>-3.5234</y>
+            <x>1.8818</x>
+            <y>-1.0399</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -16741,15 +11588,15 @@
         </time>
         <position>
           <point>
-            <x>10.2105</x>
-            <y>-3.6204</y>
+            <x>2.2166</x>
+            <y>-1.1321</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -16758,15 +11605,15 @@
         </time>
         <position>
           <point>
-            <x>10.5625</x>
-            <y>-3.7173</y>
+            <x>2.5513</x>
+            <y>-1.2243</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -16775,15 +11622,15 @@
         </time>
         <position>
           <point>
-            <x>10.9144</x>
-            <y>-3.8143</y>
+            <x>2.8860</x>
+            <y>-1.3165</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -16792,15 +11639,15 @@
         </time>
         <position>
           <point>
-            <x>11.2664</x>
-            <y>-3.9113</y>
+            <x>3.2208</x>
+            <y>-1.4087</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -16809,15 +11656,15 @@
         </time>
         <position>
           <point>
-            <x>11.6184</x>
-            <y>-4.0083</y>
+            <x>3.5555</x>
+            <y>-1.5010</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -16826,15 +11673,15 @@
         </time>
         <position>
           <point>
-            <x>11.9704</x>
-            <y>-4.1052</y>
+            <x>3.8902</x>
+            <y>-1.5932</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -16843,15 +11690,15 @@
         </time>
         <position>
           <point>
-            <x>12.3223</x>
-            <y>-4.2022</y>
+            <x>4.2249</x>
+            <y>-1.6854</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -16860,15 +11707,15 @@
         </time>
         <position>
           <point>
-            <x>12.6743</x>
-            <y>-4.2992</y>
+            <x>4.5597</x>
+            <y>-1.7776</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -16877,15 +11724,15 @@
         </time>
         <position>
           <point>
-            <x>13.0263</x>
-            <y>-4.3962</y>
+            <x>4.8944</x>
+            <y>-1.8699</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -16894,15 +11741,15 @@
         </time>
         <position>
           <point>
-            <x>13.3783</x>
-            <y>-4.4931</y>
+            <x>5.2291</x>
+            <y>-1.9621</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -16911,15 +11758,15 @@
         </time>
         <position>
           <point>
-            <x>13.7302</x>
-            <y>-4.5901</y>
+            <x>5.5639</x>
+            <y>-2.0543</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -16928,15 +11775,15 @@
         </time>
         <position>
           <point>
-            <x>14.0822</x>
-            <y>-4.6871</y>
+            <x>5.8986</x>
+            <y>-2.1465</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -16945,15 +11792,15 @@
         </time>
         <position>
           <point>
-            <x>14.4342</x>
-            <y>-4.7841</y>
+            <x>6.2333</x>
+            <y>-2.2387</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -16962,15 +11809,15 @@
         </time>
         <position>
           <point>
-            <x>14.7862</x>
-            <y>-4.8810</y>
+            <x>6.5681</x>
+            <y>-2.3310</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -16979,15 +11826,15 @@
         </time>
         <position>
           <point>
-            <x>15.1381</x>
-            <y>-4.9780</y>
+            <x>6.9028</x>
+            <y>-2.4232</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -16996,15 +11843,15 @@
         </time>
         <position>
           <point>
-            <x>15.4901</x>
-            <y>-5.0750</y>
+            <x>7.2375</x>
+            <y>-2.5154</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -17013,15 +11860,15 @@
         </time>
         <position>
           <point>
-            <x>15.8421</x>
-            <y>-5.1720</y>
+            <x>7.5722</x>
+            <y>-2.6076</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -17030,15 +11877,15 @@
         </time>
         <position>
           <point>
-            <x>16.1941</x>
-            <y>-5.2689</y>
+            <x>7.9070</x>
+            <y>-2.6999</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -17047,15 +11894,15 @@
         </time>
         <position>
           <point>
-            <x>16.5460</x>
-            <y>-5.3659</y>
+            <x>8.2417</x>
+            <y>-2.7921</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -17064,15 +11911,15 @@
         </time>
         <position>
           <point>
-            <x>16.8980</x>
-            <y>-5.4629</y>
+            <x>8.5764</x>
+            <y>-2.8843</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -17081,15 +11928,15 @@
         </time>
         <position>
           <point>
-            <x>17.2500</x>
-            <y>-5.5598</y>
+            <x>8.9112</x>
+            <y>-2.9765</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -17098,15 +11945,15 @@
         </time>
         <position>
           <point>
-            <x>17.6019</x>
-            <y>-5.6568</y>
+            <x>9.2459</x>
+            <y>-3.0688</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -17115,15 +11962,15 @@
         </time>
         <position>
           <point>
-            <x>17.9539</x>
-            <y>-5.7538</y>
+            <x>9.5806</x>
+            <y>-3.1610</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -17132,15 +11979,15 @@
         </time>
         <position>
           <point>
-            <x>18.3059</x>
-            <y>-5.8508</y>
+            <x>9.9154</x>
+            <y>-3.2532</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -17149,15 +11996,15 @@
         </time>
         <position>
           <point>
-            <x>18.6579</x>
-            <y>-5.9477</y>
+            <x>10.2501</x>
+            <y>-3.3454</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -17166,15 +12013,15 @@
         </time>
         <position>
           <point>
-            <x>19.0098</x>
-            <y>-6.0447</y>
+            <x>10.5848</x>
+            <y>-3.4376</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -17183,15 +12030,15 @@
         </time>
         <position>
           <point>
-            <x>19.3618</x>
-            <y>-6.1417</y>
+            <x>10.9195</x>
+            <y>-3.5299</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -17200,15 +12047,15 @@
         </time>
         <position>
           <point>
-            <x>19.7138</x>
-            <y>-6.2387</y>
+            <x>11.2543</x>
+            <y>-3.6221</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -17217,15 +12064,15 @@
         </time>
         <position>
           <point>
-            <x>20.0658</x>
-            <y>-6.3356</y>
+            <x>11.5890</x>
+            <y>-3.7143</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -17234,15 +12081,15 @@
         </time>
         <position>
           <point>
-            <x>20.4177</x>
-            <y>-6.4326</y>
+            <x>11.9237</x>
+            <y>-3.8065</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -17251,15 +12098,15 @@
         </time>
         <position>
           <point>
-            <x>20.7697</x>
-            <y>-6.5296</y>
+            <x>12.2585</x>
+            <y>-3.8988</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -17268,15 +12115,15 @@
         </time>
         <position>
           <point>
-            <x>21.1217</x>
-            <y>-6.6266</y>
+            <x>12.5932</x>
+            <y>-3.9910</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -17285,15 +12132,15 @@
         </time>
         <position>
           <point>
-            <x>21.4737</x>
-            <y>-6.7235</y>
+            <x>12.9279</x>
+            <y>-4.0832</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -17302,15 +12149,15 @@
         </time>
         <position>
           <point>
-            <x>21.8256</x>
-            <y>-6.8205</y>
+            <x>13.2627</x>
+            <y>-4.1754</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -17319,15 +12166,15 @@
         </time>
         <position>
           <point>
-            <x>22.1776</x>
-            <y>-6.9175</y>
+            <x>13.5974</x>
+            <y>-4.2676</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -17336,15 +12183,15 @@
         </time>
         <position>
           <point>
-            <x>22.5296</x>
-            <y>-7.0145</y>
+            <x>13.9321</x>
+            <y>-4.3599</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -17353,15 +12200,15 @@
         </time>
         <position>
           <point>
-            <x>22.8816</x>
-            <y>-7.1114</y>
+            <x>14.2668</x>
+            <y>-4.4521</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -17370,15 +12217,15 @@
         </time>
         <position>
           <point>
-            <x>23.2335</x>
-            <y>-7.2084</y>
+            <x>14.6016</x>
+            <y>-4.5443</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -17387,15 +12234,15 @@
         </time>
         <position>
           <point>
-            <x>23.5855</x>
-            <y>-7.3054</y>
+            <x>14.9363</x>
+            <y>-4.6365</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -17404,15 +12251,15 @@
         </time>
         <position>
           <point>
-            <x>23.9375</x>
-            <y>-7.4023</y>
+            <x>15.2710</x>
+            <y>-4.7288</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -17421,15 +12268,15 @@
         </time>
         <position>
           <point>
-            <x>24.2895</x>
-            <y>-7.4993</y>
+            <x>15.6058</x>
+            <y>-4.8210</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -17438,15 +12285,15 @@
         </time>
         <position>
           <point>
-            <x>24.6414</x>
-            <y>-7.5963</y>
+            <x>15.9405</x>
+            <y>-4.9132</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -17455,15 +12302,15 @@
         </time>
         <position>
           <point>
-            <x>24.9934</x>
-            <y>-7.6933</y>
+            <x>16.2752</x>
+            <y>-5.0054</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -17472,15 +12319,15 @@
         </time>
         <position>
           <point>
-            <x>25.3454</x>
-            <y>-7.7902</y>
+            <x>16.6100</x>
+            <y>-5.0976</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -17489,15 +12336,15 @@
         </time>
         <position>
           <point>
-            <x>25.6974</x>
-            <y>-7.8872</y>
+            <x>16.9447</x>
+            <y>-5.1899</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -17506,15 +12353,15 @@
         </time>
         <position>
           <point>
-            <x>26.0493</x>
-            <y>-7.9842</y>
+            <x>17.2794</x>
+            <y>-5.2821</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -17523,15 +12370,15 @@
         </time>
         <position>
           <point>
-            <x>26.4013</x>
-            <y>-8.0812</y>
+            <x>17.6141</x>
+            <y>-5.3743</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -17540,15 +12387,15 @@
         </time>
         <position>
           <point>
-            <x>26.7533</x>
-            <y>-8.1781</y>
+            <x>17.9489</x>
+            <y>-5.4665</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -17557,15 +12404,15 @@
         </time>
         <position>
           <point>
-            <x>27.1053</x>
-            <y>-8.2751</y>
+            <x>18.2836</x>
+            <y>-5.5588</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -17574,15 +12421,15 @@
         </time>
         <position>
           <point>
-            <x>27.4572</x>
-            <y>-8.3721</y>
+            <x>18.6183</x>
+            <y>-5.6510</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -17591,15 +12438,15 @@
         </time>
         <position>
           <point>
-            <x>27.8092</x>
-            <y>-8.4691</y>
+            <x>18.9531</x>
+            <y>-5.7432</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -17608,15 +12455,15 @@
         </time>
         <position>
           <point>
-            <x>28.1612</x>
-            <y>-8.5660</y>
+            <x>19.2878</x>
+            <y>-5.8354</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -17625,15 +12472,15 @@
         </time>
         <position>
           <point>
-            <x>28.5132</x>
-            <y>-8.6630</y>
+            <x>19.6225</x>
+            <y>-5.9277</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -17642,15 +12489,15 @@
         </time>
         <position>
           <point>
-            <x>28.8651</x>
-            <y>-8.7600</y>
+            <x>19.9573</x>
+            <y>-6.0199</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -17659,15 +12506,15 @@
         </time>
         <position>
           <point>
-            <x>29.2171</x>
-            <y>-8.8570</y>
+            <x>20.2920</x>
+            <y>-6.1121</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -17676,15 +12523,15 @@
         </time>
         <position>
           <point>
-            <x>29.5691</x>
-            <y>-8.9539</y>
+            <x>20.6267</x>
+            <y>-6.2043</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -17693,15 +12540,15 @@
         </time>
         <position>
           <point>
-            <x>29.9211</x>
-            <y>-9.0509</y>
+            <x>20.9614</x>
+            <y>-6.2965</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -17710,15 +12557,15 @@
         </time>
         <position>
           <point>
-            <x>30.2730</x>
-            <y>-9.1479</y>
+            <x>21.2962</x>
+            <y>-6.3888</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -17727,15 +12574,15 @@
         </time>
         <position>
           <point>
-            <x>30.6250</x>
-            <y>-9.2449</y>
+            <x>21.6309</x>
+            <y>-6.4810</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -17744,15 +12591,15 @@
         </time>
         <position>
           <point>
-            <x>30.9770</x>
-            <y>-9.3418</y>
+            <x>21.9656</x>
+            <y>-6.5732</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -17761,15 +12608,15 @@
         </time>
         <position>
           <point>
-            <x>31.3290</x>
-            <y>-9.4388</y>
+            <x>22.3004</x>
+            <y>-6.6654</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -17778,15 +12625,15 @@
         </time>
         <position>
           <point>
-            <x>31.6809</x>
-            <y>-9.5358</y>
+            <x>22.6351</x>
+            <y>-6.7577</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -17795,15 +12642,15 @@
         </time>
         <position>
           <point>
-            <x>32.0329</x>
-            <y>-9.6327</y>
+            <x>22.9698</x>
+            <y>-6.8499</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -17812,15 +12659,15 @@
         </time>
         <position>
           <point>
-            <x>32.3849</x>
-            <y>-9.7297</y>
+            <x>23.3045</x>
+            <y>-6.9421</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -17829,15 +12676,15 @@
         </time>
         <position>
           <point>
-            <x>32.7369</x>
-            <y>-9.8267</y>
+            <x>23.6393</x>
+            <y>-7.0343</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -17846,15 +12693,15 @@
         </time>
         <position>
           <point>
-            <x>33.0888</x>
-            <y>-9.9237</y>
+            <x>23.9740</x>
+            <y>-7.1265</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -17863,15 +12710,15 @@
         </time>
         <position>
           <point>
-            <x>33.4408</x>
-            <y>-10.0206</y>
+            <x>24.3087</x>
+            <y>-7.2188</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -17880,15 +12727,15 @@
         </time>
         <position>
           <point>
-            <x>33.7928</x>
-            <y>-10.1176</y>
+            <x>24.6435</x>
+            <y>-7.3110</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -17897,15 +12744,15 @@
         </time>
         <position>
           <point>
-            <x>34.1448</x>
-            <y>-10.2146</y>
+            <x>24.9782</x>
+            <y>-7.4032</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -17914,15 +12761,15 @@
         </time>
         <position>
           <point>
-            <x>34.4967</x>
-            <y>-10.3116</y>
+            <x>25.3129</x>
+            <y>-7.4954</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -17931,15 +12778,15 @@
         </time>
         <position>
           <point>
-            <x>34.8487</x>
-            <y>-10.4085</y>
+            <x>25.6477</x>
+            <y>-7.5877</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -17948,15 +12795,15 @@
         </time>
         <position>
           <point>
-            <x>35.2007</x>
-            <y>-10.5055</y>
+            <x>25.9824</x>
+            <y>-7.6799</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -17965,15 +12812,15 @@
         </time>
         <position>
           <point>
-            <x>35.5527</x>
-            <y>-10.6025</y>
+            <x>26.3171</x>
+            <y>-7.7721</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -17982,15 +12829,15 @@
         </time>
         <position>
           <point>
-            <x>35.9046</x>
-            <y>-10.6995</y>
+            <x>26.6518</x>
+            <y>-7.8643</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -17999,15 +12846,15 @@
         </time>
         <position>
           <point>
-            <x>36.2566</x>
-            <y>-10.7964</y>
+            <x>26.9866</x>
+            <y>-7.9565</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -18016,15 +12863,15 @@
         </time>
         <position>
           <point>
-            <x>36.6086</x>
-            <y>-10.8934</y>
+            <x>27.3213</x>
+            <y>-8.0488</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -18033,15 +12880,15 @@
         </time>
         <position>
           <point>
-            <x>36.9606</x>
-            <y>-10.9904</y>
+            <x>27.6560</x>
+            <y>-8.1410</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -18050,15 +12897,15 @@
         </time>
         <position>
           <point>
-            <x>37.3125</x>
-            <y>-11.0874</y>
+            <x>27.9908</x>
+            <y>-8.2332</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -18067,15 +12914,15 @@
         </time>
         <position>
           <point>
-            <x>37.6645</x>
-            <y>-11.1843</y>
+            <x>28.3255</x>
+            <y>-8.3254</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -18084,15 +12931,15 @@
         </time>
         <position>
           <point>
-            <x>38.0165</x>
-            <y>-11.2813</y>
+            <x>28.6602</x>
+            <y>-8.4177</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -18101,15 +12948,15 @@
         </time>
         <position>
           <point>
-            <x>38.3685</x>
-            <y>-11.3783</y>
+            <x>28.9950</x>
+            <y>-8.5099</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -18118,15 +12965,15 @@
         </time>
         <position>
           <point>
-            <x>38.7204</x>
-            <y>-11.4752</y>
+            <x>29.3297</x>
+            <y>-8.6021</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -18135,15 +12982,15 @@
         </time>
         <position>
           <point>
-            <x>39.0724</x>
-            <y>-11.5722</y>
+            <x>29.6644</x>
+            <y>-8.6943</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -18152,15 +12999,15 @@
         </time>
         <position>
           <point>
-            <x>39.4244</x>
-            <y>-11.6692</y>
+            <x>29.9991</x>
+            <y>-8.7866</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -18169,15 +13016,15 @@
         </time>
         <position>
           <point>
-            <x>39.7764</x>
-            <y>-11.7662</y>
+            <x>30.3339</x>
+            <y>-8.8788</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -18186,15 +13033,15 @@
         </time>
         <position>
           <point>
-            <x>40.1283</x>
-            <y>-11.8631</y>
+            <x>30.6686</x>
+            <y>-8.9710</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -18203,15 +13050,15 @@
         </time>
         <position>
           <point>
-            <x>40.4803</x>
-            <y>-11.9601</y>
+            <x>31.0033</x>
+            <y>-9.0632</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -18220,15 +13067,15 @@
         </time>
         <position>
           <point>
-            <x>40.8323</x>
-            <y>-12.0571</y>
+            <x>31.3381</x>
+            <y>-9.1554</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -18237,15 +13084,15 @@
         </time>
         <position>
           <point>
-            <x>41.1843</x>
-            <y>-12.1541</y>
+            <x>31.6728</x>
+            <y>-9.2477</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -18254,15 +13101,15 @@
         </time>
         <position>
           <point>
-            <x>41.5362</x>
-            <y>-12.2510</y>
+            <x>32.0075</x>
+            <y>-9.3399</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -18271,15 +13118,15 @@
         </time>
         <position>
           <point>
-            <x>41.8882</x>
-            <y>-12.3480</y>
+            <x>32.3423</x>
+            <y>-9.4321</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -18288,15 +13135,15 @@
         </time>
         <position>
           <point>
-            <x>42.2402</x>
-            <y>-12.4450</y>
+            <x>32.6770</x>
+            <y>-9.5243</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -18305,15 +13152,15 @@
         </time>
         <position>
           <point>
-            <x>42.5922</x>
-            <y>-12.5420</y>
+            <x>33.0117</x>
+            <y>-9.6166</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -18322,15 +13169,15 @@
         </time>
         <position>
           <point>
-            <x>42.9441</x>
-            <y>-12.6389</y>
+            <x>33.3464</x>
+            <y>-9.7088</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -18339,15 +13186,15 @@
         </time>
         <position>
           <point>
-            <x>43.2961</x>
-            <y>-12.7359</y>
+            <x>33.6812</x>
+            <y>-9.8010</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -18356,15 +13203,15 @@
         </time>
         <position>
           <point>
-            <x>43.6481</x>
-            <y>-12.8329</y>
+            <x>34.0159</x>
+            <y>-9.8932</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -18373,15 +13220,15 @@
         </time>
         <position>
           <point>
-            <x>44.0001</x>
-            <y>-12.9299</y>
+            <x>34.3506</x>
+            <y>-9.9854</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -18390,15 +13237,15 @@
         </time>
         <position>
           <point>
-            <x>44.3520</x>
-            <y>-13.0268</y>
+            <x>34.6854</x>
+            <y>-10.0777</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -18407,15 +13254,15 @@
         </time>
         <position>
           <point>
-            <x>44.7040</x>
-            <y>-13.1238</y>
+            <x>35.0201</x>
+            <y>-10.1699</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -18424,15 +13271,15 @@
         </time>
         <position>
           <point>
-            <x>45.0560</x>
-            <y>-13.2208</y>
+            <x>35.3548</x>
+            <y>-10.2621</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -18441,15 +13288,15 @@
         </time>
         <position>
           <point>
-            <x>45.4080</x>
-            <y>-13.3177</y>
+            <x>35.6896</x>
+            <y>-10.3543</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -18458,15 +13305,15 @@
         </time>
         <position>
           <point>
-            <x>45.7599</x>
-            <y>-13.4147</y>
+            <x>36.0243</x>
+            <y>-10.4466</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -18475,15 +13322,15 @@
         </time>
         <position>
           <point>
-            <x>46.1119</x>
-            <y>-13.5117</y>
+            <x>36.3590</x>
+            <y>-10.5388</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -18492,15 +13339,15 @@
         </time>
         <position>
           <point>
-            <x>46.4639</x>
-            <y>-13.6087</y>
+            <x>36.6937</x>
+            <y>-10.6310</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -18509,15 +13356,15 @@
         </time>
         <position>
           <point>
-            <x>46.8159</x>
-            <y>-13.7056</y>
+            <x>37.0285</x>
+            <y>-10.7232</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -18526,15 +13373,15 @@
         </time>
         <position>
           <point>
-            <x>47.1678</x>
-            <y>-13.8026</y>
+            <x>37.3632</x>
+            <y>-10.8154</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -18543,15 +13390,15 @@
         </time>
         <position>
           <point>
-            <x>47.5198</x>
-            <y>-13.8996</y>
+            <x>37.6979</x>
+            <y>-10.9077</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -18560,15 +13407,15 @@
         </time>
         <position>
           <point>
-            <x>47.8718</x>
-            <y>-13.9966</y>
+            <x>38.0327</x>
+            <y>-10.9999</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -18577,15 +13424,15 @@
         </time>
         <position>
           <point>
-            <x>48.2238</x>
-            <y>-14.0935</y>
+            <x>38.3674</x>
+            <y>-11.0921</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -18594,15 +13441,15 @@
         </time>
         <position>
           <point>
-            <x>48.5757</x>
-            <y>-14.1905</y>
+            <x>38.7021</x>
+            <y>-11.1843</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -18611,15 +13458,15 @@
         </time>
         <position>
           <point>
-            <x>48.9277</x>
-            <y>-14.2875</y>
+            <x>39.0369</x>
+            <y>-11.2766</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -18628,15 +13475,15 @@
         </time>
         <position>
           <point>
-            <x>49.2797</x>
-            <y>-14.3845</y>
+            <x>39.3716</x>
+            <y>-11.3688</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -18645,15 +13492,15 @@
         </time>
         <position>
           <point>
-            <x>49.6317</x>
-            <y>-14.4814</y>
+            <x>39.7063</x>
+            <y>-11.4610</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -18662,15 +13509,15 @@
         </time>
         <position>
           <point>
-            <x>49.9836</x>
-            <y>-14.5784</y>
+            <x>40.0410</x>
+            <y>-11.5532</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -18679,15 +13526,15 @@
         </time>
         <position>
           <point>
-            <x>50.3356</x>
-            <y>-14.6754</y>
+            <x>40.3758</x>
+            <y>-11.6455</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -18696,15 +13543,15 @@
         </time>
         <position>
           <point>
-            <x>50.6876</x>
-            <y>-14.7724</y>
+            <x>40.7105</x>
+            <y>-11.7377</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -18713,15 +13560,15 @@
         </time>
         <position>
           <point>
-            <x>51.0395</x>
-            <y>-14.8693</y>
+            <x>41.0452</x>
+            <y>-11.8299</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -18730,15 +13577,15 @@
         </time>
         <position>
           <point>
-            <x>51.3915</x>
-            <y>-14.9663</y>
+            <x>41.3800</x>
+            <y>-11.9221</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -18747,15 +13594,15 @@
         </time>
         <position>
           <point>
-            <x>51.7435</x>
-            <y>-15.0633</y>
+            <x>41.7147</x>
+            <y>-12.0143</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -18764,15 +13611,15 @@
         </time>
         <position>
           <point>
-            <x>52.0955</x>
-            <y>-15.1603</y>
+            <x>42.0494</x>
+            <y>-12.1066</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -18781,15 +13628,15 @@
         </time>
         <position>
           <point>
-            <x>52.4474</x>
-            <y>-15.2572</y>
+            <x>42.3842</x>
+            <y>-12.1988</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -18798,15 +13645,15 @@
         </time>
         <position>
           <point>
-            <x>52.7994</x>
-            <y>-15.3542</y>
+            <x>42.7189</x>
+            <y>-12.2910</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -18815,15 +13662,15 @@
         </time>
         <position>
           <point>
-            <x>53.1514</x>
-            <y>-15.4512</y>
+            <x>43.0536</x>
+            <y>-12.3832</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -18832,15 +13679,15 @@
         </time>
         <position>
           <point>
-            <x>53.5034</x>
-            <y>-15.5481</y>
+            <x>43.3883</x>
+            <y>-12.4755</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -18849,15 +13696,15 @@
         </time>
         <position>
           <point>
-            <x>53.8553</x>
-            <y>-15.6451</y>
+            <x>43.7231</x>
+            <y>-12.5677</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -18866,15 +13713,15 @@
         </time>
         <position>
           <point>
-            <x>54.2073</x>
-            <y>-15.7421</y>
+            <x>44.0578</x>
+            <y>-12.6599</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -18883,15 +13730,15 @@
         </time>
         <position>
           <point>
-            <x>54.5593</x>
-            <y>-15.8391</y>
+            <x>44.3925</x>
+            <y>-12.7521</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -18900,15 +13747,15 @@
         </time>
         <position>
           <point>
-            <x>54.9113</x>
-            <y>-15.9360</y>
+            <x>44.7273</x>
+            <y>-12.8443</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -18917,15 +13764,15 @@
         </time>
         <position>
           <point>
-            <x>55.2632</x>
-            <y>-16.0330</y>
+            <x>45.0620</x>
+            <y>-12.9366</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -18934,15 +13781,15 @@
         </time>
         <position>
           <point>
-            <x>55.6152</x>
-            <y>-16.1300</y>
+            <x>45.3967</x>
+            <y>-13.0288</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -18951,15 +13798,15 @@
         </time>
         <position>
           <point>
-            <x>55.9672</x>
-            <y>-16.2270</y>
+            <x>45.7314</x>
+            <y>-13.1210</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -18968,15 +13815,15 @@
         </time>
         <position>
           <point>
-            <x>56.3192</x>
-            <y>-16.3239</y>
+            <x>46.0662</x>
+            <y>-13.2132</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -18985,15 +13832,15 @@
         </time>
         <position>
           <point>
-            <x>56.6711</x>
-            <y>-16.4209</y>
+            <x>46.4009</x>
+            <y>-13.3055</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -19002,15 +13849,15 @@
         </time>
         <position>
           <point>
-            <x>57.0231</x>
-            <y>-16.5179</y>
+            <x>46.7356</x>
+            <y>-13.3977</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -19019,15 +13866,15 @@
         </time>
         <position>
           <point>
-            <x>57.3751</x>
-            <y>-16.6149</y>
+            <x>47.0704</x>
+            <y>-13.4899</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -19036,15 +13883,15 @@
         </time>
         <position>
           <point>
-            <x>57.7271</x>
-            <y>-16.7118</y>
+            <x>47.4051</x>
+            <y>-13.5821</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -19053,15 +13900,15 @@
         </time>
         <position>
           <point>
-            <x>58.0790</x>
-            <y>-16.8088</y>
+            <x>47.7398</x>
+            <y>-13.6743</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -19070,15 +13917,15 @@
         </time>
         <position>
           <point>
-            <x>58.4310</x>
-            <y>-16.9058</y>
+            <x>48.0746</x>
+            <y>-13.7666</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -19087,15 +13934,15 @@
         </time>
         <position>
           <point>
-            <x>58.7830</x>
-            <y>-17.0028</y>
+            <x>48.4093</x>
+            <y>-13.8588</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -19104,15 +13951,15 @@
         </time>
         <position>
           <point>
-            <x>59.1350</x>
-            <y>-17.0997</y>
+            <x>48.7440</x>
+            <y>-13.9510</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -19121,15 +13968,15 @@
         </time>
         <position>
           <point>
-            <x>59.4869</x>
-            <y>-17.1967</y>
+            <x>49.0787</x>
+            <y>-14.0432</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -19138,15 +13985,15 @@
         </time>
         <position>
           <point>
-            <x>59.8389</x>
-            <y>-17.2937</y>
+            <x>49.4135</x>
+            <y>-14.1355</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -19155,15 +14002,15 @@
         </time>
         <position>
           <point>
-            <x>60.1909</x>
-            <y>-17.3906</y>
+            <x>49.7482</x>
+            <y>-14.2277</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -19172,15 +14019,15 @@
         </time>
         <position>
           <point>
-            <x>60.5429</x>
-            <y>-17.4876</y>
+            <x>50.0829</x>
+            <y>-14.3199</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -19189,15 +14036,15 @@
         </time>
         <position>
           <point>
-            <x>60.8948</x>
-            <y>-17.5846</y>
+            <x>50.4177</x>
+            <y>-14.4121</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -19206,15 +14053,15 @@
         </time>
         <position>
           <point>
-            <x>61.2468</x>
-            <y>-17.6816</y>
+            <x>50.7524</x>
+            <y>-14.5044</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -19223,15 +14070,15 @@
         </time>
         <position>
           <point>
-            <x>61.5988</x>
-            <y>-17.7785</y>
+            <x>51.0871</x>
+            <y>-14.5966</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -19240,15 +14087,15 @@
         </time>
         <position>
           <point>
-            <x>61.9508</x>
-            <y>-17.8755</y>
+            <x>51.4219</x>
+            <y>-14.6888</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -19257,15 +14104,15 @@
         </time>
         <position>
           <point>
-            <x>62.3027</x>
-            <y>-17.9725</y>
+            <x>51.7566</x>
+            <y>-14.7810</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -19274,15 +14121,15 @@
         </time>
         <position>
           <point>
-            <x>62.6547</x>
-            <y>-18.0695</y>
+            <x>52.0913</x>
+            <y>-14.8732</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -19291,15 +14138,15 @@
         </time>
         <position>
           <point>
-            <x>63.0067</x>
-            <y>-18.1664</y>
+            <x>52.4260</x>
+            <y>-14.9655</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -19308,15 +14155,15 @@
         </time>
         <position>
           <point>
-            <x>63.3587</x>
-            <y>-18.2634</y>
+            <x>52.7608</x>
+            <y>-15.0577</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -19325,15 +14172,15 @@
         </time>
         <position>
           <point>
-            <x>63.7106</x>
-            <y>-18.3604</y>
+            <x>53.0955</x>
+            <y>-15.1499</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -19342,15 +14189,15 @@
         </time>
         <position>
           <point>
-            <x>64.0626</x>
-            <y>-18.4574</y>
+            <x>53.4302</x>
+            <y>-15.2421</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -19359,15 +14206,15 @@
         </time>
         <position>
           <point>
-            <x>64.4146</x>
-            <y>-18.5543</y>
+            <x>53.7650</x>
+            <y>-15.3344</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -19376,15 +14223,15 @@
         </time>
         <position>
           <point>
-            <x>64.7666</x>
-            <y>-18.6513</y>
+            <x>54.0997</x>
+            <y>-15.4266</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -19393,15 +14240,15 @@
         </time>
         <position>
           <point>
-            <x>65.1185</x>
-            <y>-18.7483</y>
+            <x>54.4344</x>
+            <y>-15.5188</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -19410,15 +14257,15 @@
         </time>
         <position>
           <point>
-            <x>65.4705</x>
-            <y>-18.8453</y>
+            <x>54.7692</x>
+            <y>-15.6110</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -19427,15 +14274,15 @@
         </time>
         <position>
           <point>
-            <x>65.8225</x>
-            <y>-18.9422</y>
+            <x>55.1039</x>
+            <y>-15.7032</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -19444,15 +14291,15 @@
         </time>
         <position>
           <point>
-            <x>66.1745</x>
-            <y>-19.0392</y>
+            <x>55.4386</x>
+            <y>-15.7955</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -19461,15 +14308,15 @@
         </time>
         <position>
           <point>
-            <x>66.5264</x>
-            <y>-19.1362</y>
+            <x>55.7733</x>
+            <y>-15.8877</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -19478,15 +14325,15 @@
         </time>
         <position>
           <point>
-            <x>66.8784</x>
-            <y>-19.2331</y>
+            <x>56.1081</x>
+            <y>-15.9799</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -19495,15 +14342,15 @@
         </time>
         <position>
           <point>
-            <x>67.2304</x>
-            <y>-19.3301</y>
+            <x>56.4428</x>
+            <y>-16.0721</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -19512,15 +14359,15 @@
         </time>
         <position>
           <point>
-            <x>67.5824</x>
-            <y>-19.4271</y>
+            <x>56.7775</x>
+            <y>-16.1644</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -19529,15 +14376,15 @@
         </time>
         <position>
           <point>
-            <x>67.9343</x>
-            <y>-19.5241</y>
+            <x>57.1123</x>
+            <y>-16.2566</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
       <state>
@@ -19546,15 +14393,15 @@
         </time>
         <position>
           <point>
-            <x>68.2863</x>
-            <y>-19.6210</y>
+            <x>57.4470</x>
+            <y>-16.3488</y>
           </point>
         </position>
         <orientation>
           <exact>-0.2688</exact>
         </orientation>
         <velocity>
-          <exact>3.6508</exact>
+          <exact>3.4720</exact>
         </velocity>
       </state>
     </trajectory>
@@ -19566,15 +14413,15 @@
       </time>
       <position>
         <point>
-          <x>-1.4985</x>
-          <y>0.2015</y>
+          <x>-1.4108</x>
+          <y>0.5310</y>
         </point>
       </position>
       <orientation>
         <exact>2.8815</exact>
       </orientation>
       <velocity>
-        <exact>0.8564</exact>
+        <exact>1.0213</exact>
       </velocity>
       <acceleration>
         <exact>0.0</exact>

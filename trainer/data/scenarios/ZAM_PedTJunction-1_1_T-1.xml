@@ -460,7 +460,7 @@
       <position>
         <point>
           <x>-13.0916</x>
-          <y>-0.2758</y>
+          <y>-0.1998</y>
         </point>
       </position>
       <orientation>
@@ -487,7 +487,7 @@
         <position>
           <point>
             <x>-12.7766</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -504,7 +504,7 @@
         <position>
           <point>
             <x>-12.4617</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -521,7 +521,7 @@
         <position>
           <point>
             <x>-12.1467</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -538,7 +538,7 @@
         <position>
           <point>
             <x>-11.8317</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -555,7 +555,7 @@
         <position>
           <point>
             <x>-11.5168</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -572,7 +572,7 @@
         <position>
           <point>
             <x>-11.2018</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -589,7 +589,7 @@
         <position>
           <point>
             <x>-10.8868</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -606,7 +606,7 @@
         <position>
           <point>
             <x>-10.5719</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -623,7 +623,7 @@
         <position>
           <point>
             <x>-10.2569</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -640,7 +640,7 @@
         <position>
           <point>
             <x>-9.9419</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -657,7 +657,7 @@
         <position>
           <point>
             <x>-9.6269</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -674,7 +674,7 @@
         <position>
           <point>
             <x>-9.3120</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -691,7 +691,7 @@
         <position>
           <point>
             <x>-8.9970</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -708,7 +708,7 @@
         <position>
           <point>
             <x>-8.6820</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -725,7 +725,7 @@
         <position>
           <point>
             <x>-8.3671</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -742,7 +742,7 @@
         <position>
           <point>
             <x>-8.0521</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -759,7 +759,7 @@
         <position>
           <point>
             <x>-7.7371</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -776,7 +776,7 @@
         <position>
           <point>
             <x>-7.4222</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -793,7 +793,7 @@
         <position>
           <point>
             <x>-7.1072</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -810,7 +810,7 @@
         <position>
           <point>
             <x>-6.7922</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -827,7 +827,7 @@
         <position>
           <point>
             <x>-6.4773</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -844,7 +844,7 @@
         <position>
           <point>
             <x>-6.1623</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -861,7 +861,7 @@
         <position>
           <point>
             <x>-5.8473</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -878,7 +878,7 @@
         <position>
           <point>
             <x>-5.5324</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -895,7 +895,7 @@
         <position>
           <point>
             <x>-5.2174</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -912,7 +912,7 @@
         <position>
           <point>
             <x>-4.9024</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -929,7 +929,7 @@
         <position>
           <point>
             <x>-4.5874</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -946,7 +946,7 @@
         <position>
           <point>
             <x>-4.2725</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -963,7 +963,7 @@
         <position>
           <point>
             <x>-3.9575</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -980,7 +980,7 @@
         <position>
           <point>
             <x>-3.6425</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -997,7 +997,7 @@
         <position>
           <point>
             <x>-3.3276</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -1014,7 +1014,7 @@
         <position>
           <point>
             <x>-3.0126</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -1031,7 +1031,7 @@
         <position>
           <point>
             <x>-2.6976</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -1048,7 +1048,7 @@
         <position>
           <point>
             <x>-2.3827</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -1065,7 +1065,7 @@
         <position>
           <point>
             <x>-2.0677</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -1082,7 +1082,7 @@
         <position>
           <point>
             <x>-1.7527</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -1099,7 +1099,7 @@
         <position>
           <point>
             <x>-1.4378</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -1116,7 +1116,7 @@
         <position>
           <point>
             <x>-1.1228</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -1133,7 +1133,7 @@
         <position>
           <point>
             <x>-0.8078</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -1150,7 +1150,7 @@
         <position>
           <point>
             <x>-0.4928</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -1167,7 +1167,7 @@
         <position>
           <point>
             <x>-0.1779</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -1184,7 +1184,7 @@
         <position>
           <point>
             <x>0.1370</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -1201,7 +1201,7 @@
         <position>
           <point>
             <x>0.4520</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -1218,7 +1218,7 @@
         <position>
           <point>
             <x>0.7669</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -1235,7 +1235,7 @@
         <position>
           <point>
             <x>1.0819</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -1252,7 +1252,7 @@
         <position>
           <point>
             <x>1.3969</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -1269,7 +1269,7 @@
         <position>
           <point>
             <x>1.7118</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -1286,7 +1286,7 @@
         <position>
           <point>
             <x>2.0268</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -1303,7 +1303,7 @@
         <position>
           <point>
             <x>2.3418</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -1320,7 +1320,7 @@
         <position>
           <point>
             <x>2.6567</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -1337,7 +1337,7 @@
         <position>
           <point>
             <x>2.9717</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -1354,7 +1354,7 @@
         <position>
           <point>
             <x>3.2867</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -1371,7 +1371,7 @@
         <position>
           <point>
             <x>3.6017</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -1388,7 +1388,7 @@
         <position>
           <point>
             <x>3.9166</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -1405,7 +1405,7 @@
         <position>
           <point>
             <x>4.2316</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -1422,7 +1422,7 @@
         <position>
           <point>
             <x>4.5466</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -1439,7 +1439,7 @@
         <position>
           <point>
             <x>4.8615</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -1456,7 +1456,7 @@
         <position>
           <point>
             <x>5.1765</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -1473,7 +1473,7 @@
         <position>
           <point>
             <x>5.4915</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -1490,7 +1490,7 @@
         <position>
           <point>
             <x>5.8064</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -1507,7 +1507,7 @@
         <position>
           <point>
             <x>6.1214</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -1524,7 +1524,7 @@
         <position>
           <point>
             <x>6.4364</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -1541,7 +1541,7 @@
         <position>
           <point>
             <x>6.7513</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -1558,7 +1558,7 @@
         <position>
           <point>
             <x>7.0663</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -1575,7 +1575,7 @@
         <position>
           <point>
             <x>7.3813</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -1592,7 +1592,7 @@
         <position>
           <point>
             <x>7.6962</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -1609,7 +1609,7 @@
         <position>
           <point>
             <x>8.0112</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -1626,7 +1626,7 @@
         <position>
           <point>
             <x>8.3262</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -1643,7 +1643,7 @@
         <position>
           <point>
             <x>8.6412</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -1660,7 +1660,7 @@
         <position>
           <point>
             <x>8.9561</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -1677,7 +1677,7 @@
         <position>
           <point>
             <x>9.2711</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -1694,7 +1694,7 @@
         <position>
           <point>
             <x>9.5861</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -1711,7 +1711,7 @@
         <position>
           <point>
             <x>9.9010</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -1728,7 +1728,7 @@
         <position>
           <point>
             <x>10.2160</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -1745,7 +1745,7 @@
         <position>
           <point>
             <x>10.5310</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -1762,7 +1762,7 @@
         <position>
           <point>
             <x>10.8459</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -1779,7 +1779,7 @@
         <position>
           <point>
             <x>11.1609</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -1796,7 +1796,7 @@
         <position>
           <point>
             <x>11.4759</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -1813,7 +1813,7 @@
         <position>
           <point>
             <x>11.7908</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -1830,7 +1830,7 @@
         <position>
           <point>
             <x>12.1058</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -1847,7 +1847,7 @@
         <position>
           <point>
             <x>12.4208</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -1864,7 +1864,7 @@
         <position>
           <point>
             <x>12.7358</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -1881,7 +1881,7 @@
         <position>
           <point>
             <x>13.0507</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -1898,7 +1898,7 @@
         <position>
           <point>
             <x>13.3657</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -1915,7 +1915,7 @@
         <position>
           <point>
             <x>13.6807</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -1932,7 +1932,7 @@
         <position>
           <point>
             <x>13.9956</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -1949,7 +1949,7 @@
         <position>
           <point>
             <x>14.3106</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -1966,7 +1966,7 @@
         <position>
           <point>
             <x>14.6256</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -1983,7 +1983,7 @@
         <position>
           <point>
             <x>14.9405</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -2000,7 +2000,7 @@
         <position>
           <point>
             <x>15.2555</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -2017,7 +2017,7 @@
         <position>
           <point>
             <x>15.5705</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -2034,7 +2034,7 @@
         <position>
           <point>
             <x>15.8854</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -2051,7 +2051,7 @@
         <position>
           <point>
             <x>16.2004</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -2068,7 +2068,7 @@
         <position>
           <point>
             <x>16.5154</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -2085,7 +2085,7 @@
         <position>
           <point>
             <x>16.8304</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -2102,7 +2102,7 @@
         <position>
           <point>
             <x>17.1453</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -2119,7 +2119,7 @@
         <position>
           <point>
             <x>17.4603</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -2136,7 +2136,7 @@
         <position>
           <point>
             <x>17.7753</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -2153,7 +2153,7 @@
         <position>
           <point>
             <x>18.0902</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -2170,7 +2170,7 @@
         <position>
           <point>
             <x>18.4052</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -2187,7 +2187,7 @@
         <position>
           <point>
             <x>18.7202</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -2204,7 +2204,7 @@
         <position>
           <point>
             <x>19.0351</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -2221,7 +2221,7 @@
         <position>
           <point>
             <x>19.3501</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -2238,7 +2238,7 @@
         <position>
           <point>
             <x>19.6651</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -2255,7 +2255,7 @@
         <position>
           <point>
             <x>19.9800</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -2272,7 +2272,7 @@
         <position>
           <point>
             <x>20.2950</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -2289,7 +2289,7 @@
         <position>
           <point>
             <x>20.6100</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -2306,7 +2306,7 @@
         <position>
           <point>
             <x>20.9249</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -2323,7 +2323,7 @@
         <position>
           <point>
             <x>21.2399</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -2340,7 +2340,7 @@
         <position>
           <point>
             <x>21.5549</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -2357,7 +2357,7 @@
         <position>
           <point>
             <x>21.8699</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -2374,7 +2374,7 @@
         <position>
           <point>
             <x>22.1848</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -2391,7 +2391,7 @@
         <position>
           <point>
             <x>22.4998</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -2408,7 +2408,7 @@
         <position>
           <point>
             <x>22.8148</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -2425,7 +2425,7 @@
         <position>
           <point>
             <x>23.1297</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -2442,7 +2442,7 @@
         <position>
           <point>
             <x>23.4447</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -2459,7 +2459,7 @@
         <position>
           <point>
             <x>23.7597</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -2476,7 +2476,7 @@
         <position>
           <point>
             <x>24.0746</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -2493,7 +2493,7 @@
         <position>
           <point>
             <x>24.3896</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -2510,7 +2510,7 @@
         <position>
           <point>
             <x>24.7046</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -2527,7 +2527,7 @@
         <position>
           <point>
             <x>25.0195</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -2544,7 +2544,7 @@
         <position>
           <point>
             <x>25.3345</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -2561,7 +2561,7 @@
         <position>
           <point>
             <x>25.6495</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -2578,7 +2578,7 @@
         <position>
           <point>
             <x>25.9645</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -2595,7 +2595,7 @@
         <position>
           <point>
             <x>26.2794</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -2612,7 +2612,7 @@
         <position>
           <point>
             <x>26.5944</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -2629,7 +2629,7 @@
         <position>
           <point>
             <x>26.9094</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -2646,7 +2646,7 @@
         <position>
           <point>
             <x>27.2243</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -2663,7 +2663,7 @@
         <position>
           <point>
             <x>27.5393</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -2680,7 +2680,7 @@
         <position>
           <point>
             <x>27.8543</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -2697,7 +2697,7 @@
         <position>
           <point>
             <x>28.1692</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -2714,7 +2714,7 @@
         <position>
           <point>
             <x>28.4842</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -2731,7 +2731,7 @@
         <position>
           <point>
             <x>28.7992</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -2748,7 +2748,7 @@
         <position>
           <point>
             <x>29.1141</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -2765,7 +2765,7 @@
         <position>
           <point>
             <x>29.4291</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -2782,7 +2782,7 @@
         <position>
           <point>
             <x>29.7441</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -2799,7 +2799,7 @@
         <position>
           <point>
             <x>30.0591</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -2816,7 +2816,7 @@
         <position>
           <point>
             <x>30.3740</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -2833,7 +2833,7 @@
         <position>
           <point>
             <x>30.6890</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -2850,7 +2850,7 @@
         <position>
           <point>
             <x>31.0040</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -2867,7 +2867,7 @@
         <position>
           <point>
             <x>31.3189</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -2884,7 +2884,7 @@
         <position>
           <point>
             <x>31.6339</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -2901,7 +2901,7 @@
         <position>
           <point>
             <x>31.9489</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -2918,7 +2918,7 @@
         <position>
           <point>
             <x>32.2638</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -2935,7 +2935,7 @@
         <position>
           <point>
             <x>32.5788</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -2952,7 +2952,7 @@
         <position>
           <point>
             <x>32.8938</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -2969,7 +2969,7 @@
         <position>
           <point>
             <x>33.2087</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -2986,7 +2986,7 @@
         <position>
           <point>
             <x>33.5237</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -3003,7 +3003,7 @@
         <position>
           <point>
             <x>33.8387</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -3020,7 +3020,7 @@
         <position>
           <point>
             <x>34.1536</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -3037,7 +3037,7 @@
         <position>
           <point>
             <x>34.4686</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -3054,7 +3054,7 @@
         <position>
           <point>
             <x>34.7836</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -3071,7 +3071,7 @@
         <position>
           <point>
             <x>35.0986</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -3088,7 +3088,7 @@
         <position>
           <point>
             <x>35.4135</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -3105,7 +3105,7 @@
         <position>
           <point>
             <x>35.7285</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -3122,7 +3122,7 @@
         <position>
           <point>
             <x>36.0435</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -3139,7 +3139,7 @@
         <position>
           <point>
             <x>36.3584</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -3156,7 +3156,7 @@
         <position>
           <point>
             <x>36.6734</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -3173,7 +3173,7 @@
         <position>
           <point>
             <x>36.9884</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -3190,7 +3190,7 @@
         <position>
           <point>
             <x>37.3033</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -3207,7 +3207,7 @@
         <position>
           <point>
             <x>37.6183</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -3224,7 +3224,7 @@
         <position>
           <point>
             <x>37.9333</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -3241,7 +3241,7 @@
         <position>
           <point>
             <x>38.2482</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -3258,7 +3258,7 @@
         <position>
           <point>
             <x>38.5632</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -3275,7 +3275,7 @@
         <position>
           <point>
             <x>38.8782</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -3292,7 +3292,7 @@
         <position>
           <point>
             <x>39.1932</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -3309,7 +3309,7 @@
         <position>
           <point>
             <x>39.5081</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -3326,7 +3326,7 @@
         <position>
           <point>
             <x>39.8231</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -3343,7 +3343,7 @@
         <position>
           <point>
             <x>40.1381</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -3360,7 +3360,7 @@
         <position>
           <point>
             <x>40.4530</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -3377,7 +3377,7 @@
         <position>
           <point>
             <x>40.7680</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -3394,7 +3394,7 @@
         <position>
           <point>
             <x>41.0830</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -3411,7 +3411,7 @@
         <position>
           <point>
             <x>41.3979</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -3428,7 +3428,7 @@
         <position>
           <point>
             <x>41.7129</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -3445,7 +3445,7 @@
         <position>
           <point>
             <x>42.0279</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -3462,7 +3462,7 @@
         <position>
           <point>
             <x>42.3428</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -3479,7 +3479,7 @@
         <position>
           <point>
             <x>42.6578</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -3496,7 +3496,7 @@
         <position>
           <point>
             <x>42.9728</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -3513,7 +3513,7 @@
         <position>
           <point>
             <x>43.2878</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -3530,7 +3530,7 @@
         <position>
           <point>
             <x>43.6027</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -3547,7 +3547,7 @@
         <position>
           <point>
             <x>43.9177</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -3564,7 +3564,7 @@
         <position>
           <point>
             <x>44.2327</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -3581,7 +3581,7 @@
         <position>
           <point>
             <x>44.5476</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -3598,7 +3598,7 @@
         <position>
           <point>
             <x>44.8626</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -3615,7 +3615,7 @@
         <position>
           <point>
             <x>45.1776</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -3632,7 +3632,7 @@
         <position>
           <point>
             <x>45.4925</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -3649,7 +3649,7 @@
         <position>
           <point>
             <x>45.8075</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -3666,7 +3666,7 @@
         <position>
           <point>
             <x>46.1225</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -3683,7 +3683,7 @@
         <position>
           <point>
             <x>46.4374</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -3700,7 +3700,7 @@
         <position>
           <point>
             <x>46.7524</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -3717,7 +3717,7 @@
         <position>
           <point>
             <x>47.0674</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -3734,7 +3734,7 @@
         <position>
           <point>
             <x>47.3823</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -3751,7 +3751,7 @@
         <position>
           <point>
             <x>47.6973</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -3768,7 +3768,7 @@
         <position>
           <point>
             <x>48.0123</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -3785,7 +3785,7 @@
         <position>
           <point>
             <x>48.3273</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -3802,7 +3802,7 @@
         <position>
           <point>
             <x>48.6422</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -3819,7 +3819,7 @@
         <position>
           <point>
             <x>48.9572</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -3836,7 +3836,7 @@
         <position>
           <point>
             <x>49.2722</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -3853,7 +3853,7 @@
         <position>
           <point>
             <x>49.5871</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -3870,7 +3870,7 @@
         <position>
           <point>
             <x>49.9021</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -3887,7 +3887,7 @@
         <position>
           <point>
             <x>50.2171</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -3904,7 +3904,7 @@
         <position>
           <point>
             <x>50.5320</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -3921,7 +3921,7 @@
         <position>
           <point>
             <x>50.8470</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -3938,7 +3938,7 @@
         <position>
           <point>
             <x>51.1620</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -3955,7 +3955,7 @@
         <position>
           <point>
             <x>51.4769</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -3972,7 +3972,7 @@
         <position>
           <point>
             <x>51.7919</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -3989,7 +3989,7 @@
         <position>
           <point>
             <x>52.1069</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -4006,7 +4006,7 @@
         <position>
           <point>
             <x>52.4219</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -4023,7 +4023,7 @@
         <position>
           <point>
             <x>52.7368</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -4040,7 +4040,7 @@
         <position>
           <point>
             <x>53.0518</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -4057,7 +4057,7 @@
         <position>
           <point>
             <x>53.3668</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -4074,7 +4074,7 @@
         <position>
           <point>
             <x>53.6817</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -4091,7 +4091,7 @@
         <position>
           <point>
             <x>53.9967</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -4108,7 +4108,7 @@
         <position>
           <point>
             <x>54.3117</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -4125,7 +4125,7 @@
         <position>
           <point>
             <x>54.6266</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -4142,7 +4142,7 @@
         <position>
           <point>
             <x>54.9416</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -4159,7 +4159,7 @@
         <position>
           <point>
             <x>55.2566</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -4176,7 +4176,7 @@
         <position>
           <point>
             <x>55.5715</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -4193,7 +4193,7 @@
         <position>
           <point>
             <x>55.8865</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -4210,7 +4210,7 @@
         <position>
           <point>
             <x>56.2015</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -4227,7 +4227,7 @@
         <position>
           <point>
             <x>56.5165</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -4244,7 +4244,7 @@
         <position>
           <point>
             <x>56.8314</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -4261,7 +4261,7 @@
         <position>
           <point>
             <x>57.1464</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -4278,7 +4278,7 @@
         <position>
           <point>
             <x>57.4614</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -4295,7 +4295,7 @@
         <position>
           <point>
             <x>57.7763</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -4312,7 +4312,7 @@
         <position>
           <point>
             <x>58.0913</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -4329,7 +4329,7 @@
         <position>
           <point>
             <x>58.4063</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -4346,7 +4346,7 @@
         <position>
           <point>
             <x>58.7212</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -4363,7 +4363,7 @@
         <position>
           <point>
             <x>59.0362</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -4380,7 +4380,7 @@
         <position>
           <point>
             <x>59.3512</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -4397,7 +4397,7 @@
         <position>
           <point>
             <x>59.6661</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -4414,7 +4414,7 @@
         <position>
           <point>
             <x>59.9811</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -4431,7 +4431,7 @@
         <position>
           <point>
             <x>60.2961</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -4448,7 +4448,7 @@
         <position>
           <point>
             <x>60.6110</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -4465,7 +4465,7 @@
         <position>
           <point>
             <x>60.9260</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -4482,7 +4482,7 @@
         <position>
           <point>
             <x>61.2410</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -4499,7 +4499,7 @@
         <position>
           <point>
             <x>61.5560</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -4516,7 +4516,7 @@
         <position>
           <point>
             <x>61.8709</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -4533,7 +4533,7 @@
         <position>
           <point>
             <x>62.1859</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -4550,7 +4550,7 @@
         <position>
           <point>
             <x>62.5009</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -4567,7 +4567,7 @@
         <position>
           <point>
             <x>62.8158</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -4584,7 +4584,7 @@
         <position>
           <point>
             <x>63.1308</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -4601,7 +4601,7 @@
         <position>
           <point>
             <x>63.4458</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -4618,7 +4618,7 @@
         <position>
           <point>
             <x>63.7607</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -4635,7 +4635,7 @@
         <position>
           <point>
             <x>64.0757</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -4652,7 +4652,7 @@
         <position>
           <point>
             <x>64.3907</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -4669,7 +4669,7 @@
         <position>
           <point>
             <x>64.7056</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -4686,7 +4686,7 @@
         <position>
           <point>
             <x>65.0206</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -4703,7 +4703,7 @@
         <position>
           <point>
             <x>65.3356</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -4720,7 +4720,7 @@
         <position>
           <point>
             <x>65.6506</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -4737,7 +4737,7 @@
         <position>
           <point>
             <x>65.9655</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -4754,7 +4754,7 @@
         <position>
           <point>
             <x>66.2805</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -4771,7 +4771,7 @@
         <position>
           <point>
             <x>66.5955</x>
-            <y>-0.2758</y>
+            <y>-0.1998</y>
           </point>
         </position>
         <orientation>
@@ -4797,7 +4797,7 @@
       <position>
         <point>
           <x>10.3848</x>
-          <y>-0.0090</y>
+          <y>0.3658</y>
         </point>
       </position>
       <orientation>
@@ -4824,7 +4824,7 @@
         <position>
           <point>
             <x>10.2752</x>
-            <y>-0.0318</y>
+            <y>0.3429</y>
           </point>
         </position>
         <orientation>
@@ -4841,7 +4841,7 @@
         <position>
           <point>
             <x>10.1656</x>
-            <y>-0.0366</y>
+            <y>0.3381</y>
           </point>
         </position>
         <orientation>
@@ -4858,7 +4858,7 @@
         <position>
           <point>
             <x>10.0561</x>
-            <y>-0.0218</y>
+            <y>0.3530</y>
           </point>
         </position>
         <orientation>
@@ -4875,7 +4875,7 @@
         <position>
           <point>
             <x>9.9465</x>
-            <y>0.0077</y>
+            <y>0.3825</y>
           </point>
         </position>
         <orientation>
@@ -4892,7 +4892,7 @@
         <position>
           <point>
             <x>9.8370</x>
-            <y>0.0422</y>
+            <y>0.4170</y>
           </point>
         </position>
         <orientation>
@@ -4909,7 +4909,7 @@
         <position>
           <point>
             <x>9.7274</x>
-            <y>0.0702</y>
+            <y>0.4450</y>
           </point>
         </position>
         <orientation>
@@ -4926,7 +4926,7 @@
         <position>
           <point>
             <x>9.6178</x>
-            <y>0.0824</y>
+            <y>0.4573</y>
           </point>
         </position>
         <orientation>
@@ -4943,7 +4943,7 @@
         <position>
           <point>
             <x>9.5083</x>
-            <y>0.0748</y>
+            <y>0.4497</y>
           </point>
         </position>
         <orientation>
@@ -4960,7 +4960,7 @@
         <position>
           <point>
             <x>9.3987</x>
-            <y>0.0499</y>
+            <y>0.4248</y>
           </point>
         </position>
         <orientation>
@@ -4977,7 +4977,7 @@
         <position>
           <point>
             <x>9.2891</x>
-            <y>0.0160</y>
+            <y>0.3908</y>
           </point>
         </position>
         <orientation>
@@ -4994,7 +4994,7 @@
         <position>
           <point>
             <x>9.1796</x>
-            <y>-0.0157</y>
+            <y>0.3591</y>
           </point>
         </position>
         <orientation>
@@ -5011,7 +5011,7 @@
         <position>
           <point>
             <x>9.0700</x>
-            <y>-0.0348</y>
+            <y>0.3400</y>
           </point>
         </position>
         <orientation>
@@ -5028,7 +5028,7 @@
         <position>
           <point>
             <x>8.9605</x>
-            <y>-0.0348</y>
+            <y>0.3400</y>
           </point>
         </position>
         <orientation>
@@ -5045,7 +5045,7 @@
         <position>
           <point>
             <x>8.8509</x>
-            <y>-0.0158</y>
+            <y>0.3590</y>
           </point>
         </position>
         <orientation>
@@ -5062,7 +5062,7 @@
         <position>
           <point>
             <x>8.7413</x>
-            <y>0.0159</y>
+            <y>0.3907</y>
           </point>
         </position>
         <orientation>
@@ -5079,7 +5079,7 @@
         <position>
           <point>
             <x>8.6318</x>
-            <y>0.0498</y>
+            <y>0.4247</y>
           </point>
         </position>
         <orientation>
@@ -5096,7 +5096,7 @@
         <position>
           <point>
             <x>8.5222</x>
-            <y>0.0748</y>
+            <y>0.4496</y>
           </point>
         </position>
         <orientation>
@@ -5113,7 +5113,7 @@
         <position>
           <point>
             <x>8.4127</x>
-            <y>0.0824</y>
+            <y>0.4573</y>
           </point>
         </position>
         <orientation>
@@ -5130,7 +5130,7 @@
         <position>
           <point>
             <x>8.3031</x>
-            <y>0.0703</y>
+            <y>0.4451</y>
           </point>
         </position>
         <orientation>
@@ -5147,7 +5147,7 @@
         <position>
           <point>
             <x>8.1935</x>
-            <y>0.0423</y>
+            <y>0.4171</y>
           </point>
         </position>
         <orientation>
@@ -5164,7 +5164,7 @@
         <position>
           <point>
             <x>8.0840</x>
-            <y>0.0078</y>
+            <y>0.3826</y>
           </point>
         </position>
         <orientation>
@@ -5181,7 +5181,7 @@
         <position>
           <point>
             <x>7.9744</x>
-            <y>-0.0217</y>
+            <y>0.3530</y>
           </point>
         </position>
         <orientation>
@@ -5198,7 +5198,7 @@
         <position>
           <point>
             <x>7.8648</x>
-            <y>-0.0366</y>
+            <y>0.3381</y>
           </point>
         </position>
         <orientation>
@@ -5215,7 +5215,7 @@
         <position>
           <point>
             <x>7.7553</x>
-            <y>-0.0319</y>
+            <y>0.3429</y>
           </point>
         </position>
         <orientation>
@@ -5232,7 +5232,7 @@
         <position>
           <point>
             <x>7.6457</x>
-            <y>-0.0090</y>
+            <y>0.3657</y>
           </point>
         </position>
         <orientation>
@@ -5249,7 +5249,7 @@
         <position>
           <point>
             <x>7.5362</x>
-            <y>0.0242</y>
+            <y>0.3990</y>
           </point>
         </position>
         <orientation>
@@ -5266,7 +5266,7 @@
         <position>
           <point>
             <x>7.4266</x>
-            <y>0.0570</y>
+            <y>0.4318</y>
           </point>
         </position>
         <orientation>
@@ -5283,7 +5283,7 @@
         <position>
           <point>
             <x>7.3170</x>
-            <y>0.0784</y>
+            <y>0.4532</y>
           </point>
         </position>
         <orientation>
@@ -5300,7 +5300,7 @@
         <position>
           <point>
             <x>7.2075</x>
-            <y>0.0813</y>
+            <y>0.4561</y>
           </point>
         </position>
         <orientation>
@@ -5317,7 +5317,7 @@
         <position>
           <point>
             <x>7.0979</x>
-            <y>0.0647</y>
+            <y>0.4396</y>
           </point>
         </position>
         <orientation>
@@ -5334,7 +5334,7 @@
         <position>
           <point>
             <x>6.9884</x>
-            <y>0.0342</y>
+            <y>0.4091</y>
           </point>
         </position>
         <orientation>
@@ -5351,7 +5351,7 @@
         <position>
           <point>
             <x>6.8788</x>
-            <y>-0.0001</y>
+            <y>0.3747</y>
           </point>
         </position>
         <orientation>
@@ -5368,7 +5368,7 @@
         <position>
           <point>
             <x>6.7692</x>
-            <y>-0.0269</y>
+            <y>0.3479</y>
           </point>
         </position>
         <orientation>
@@ -5385,7 +5385,7 @@
         <position>
           <point>
             <x>6.6597</x>
-            <y>-0.0373</y>
+            <y>0.3374</y>
           </point>
         </position>
         <orientation>
@@ -5402,7 +5402,7 @@
         <position>
           <point>
             <x>6.5501</x>
-            <y>-0.0279</y>
+            <y>0.3469</y>
           </point>
         </position>
         <orientation>
@@ -5419,7 +5419,7 @@
         <position>
           <point>
             <x>6.4405</x>
-            <y>-0.0017</y>
+            <y>0.3731</y>
           </point>
         </position>
         <orientation>
@@ -5436,7 +5436,7 @@
         <position>
           <point>
             <x>6.3310</x>
-            <y>0.0325</y>
+            <y>0.4073</y>
           </point>
         </position>
         <orientation>
@@ -5453,7 +5453,7 @@
         <position>
           <point>
             <x>6.2214</x>
-            <y>0.0634</y>
+            <y>0.4383</y>
           </point>
         </position>
         <orientation>
@@ -5470,7 +5470,7 @@
         <position>
           <point>
             <x>6.1119</x>
-            <y>0.0809</y>
+            <y>0.4558</y>
           </point>
         </position>
         <orientation>
@@ -5487,7 +5487,7 @@
         <position>
           <point>
             <x>6.0023</x>
-            <y>0.0790</y>
+            <y>0.4539</y>
           </point>
         </position>
         <orientation>
@@ -5504,7 +5504,7 @@
         <position>
           <point>
             <x>5.8927</x>
-            <y>0.0584</y>
+            <y>0.4333</y>
           </point>
         </position>
         <orientation>
@@ -5521,7 +5521,7 @@
         <position>
           <point>
             <x>5.7832</x>
-            <y>0.0260</y>
+            <y>0.4008</y>
           </point>
         </position>
         <orientation>
@@ -5538,7 +5538,7 @@
         <position>
           <point>
             <x>5.6736</x>
-            <y>-0.0075</y>
+            <y>0.3673</y>
           </point>
         </position>
         <orientation>
@@ -5555,7 +5555,7 @@
         <position>
           <point>
             <x>5.5641</x>
-            <y>-0.0311</y>
+            <y>0.3437</y>
           </point>
         </position>
         <orientation>
@@ -5572,7 +5572,7 @@
         <position>
           <point>
             <x>5.4545</x>
-            <y>-0.0369</y>
+            <y>0.3379</y>
           </point>
         </position>
         <orientation>
@@ -5589,7 +5589,7 @@
         <position>
           <point>
             <x>5.3449</x>
-            <y>-0.0229</y>
+            <y>0.3518</y>
           </point>
         </position>
         <orientation>
@@ -5606,7 +5606,7 @@
         <position>
           <point>
             <x>5.2354</x>
-            <y>0.0060</y>
+            <y>0.3809</y>
           </point>
         </position>
         <orientation>
@@ -5623,7 +5623,7 @@
         <position>
           <point>
             <x>5.1258</x>
-            <y>0.0406</y>
+            <y>0.4154</y>
           </point>
         </position>
         <orientation>
@@ -5640,7 +5640,7 @@
         <position>
           <point>
             <x>5.0162</x>
-            <y>0.0691</y>
+            <y>0.4440</y>
           </point>
         </position>
         <orientation>
@@ -5657,7 +5657,7 @@
         <position>
           <point>
             <x>4.9067</x>
-            <y>0.0823</y>
+            <y>0.4571</y>
           </point>
         </position>
         <orientation>
@@ -5674,7 +5674,7 @@
         <position>
           <point>
             <x>4.7971</x>
-            <y>0.0756</y>
+            <y>0.4505</y>
           </point>
         </position>
         <orientation>
@@ -5691,7 +5691,7 @@
         <position>
           <point>
             <x>4.6876</x>
-            <y>0.0514</y>
+            <y>0.4263</y>
           </point>
         </position>
         <orientation>
@@ -5708,7 +5708,7 @@
         <position>
           <point>
             <x>4.5780</x>
-            <y>0.0177</y>
+            <y>0.3925</y>
           </point>
         </position>
         <orientation>
@@ -5725,7 +5725,7 @@
         <position>
           <point>
             <x>4.4684</x>
-            <y>-0.0144</y>
+            <y>0.3604</y>
           </point>
         </position>
         <orientation>
@@ -5742,7 +5742,7 @@
         <position>
           <point>
             <x>4.3589</x>
-            <y>-0.0343</y>
+            <y>0.3405</y>
           </point>
         </position>
         <orientation>
@@ -5759,7 +5759,7 @@
         <position>
           <point>
             <x>4.2493</x>
-            <y>-0.0353</y>
+            <y>0.3395</y>
           </point>
         </position>
         <orientation>
@@ -5776,7 +5776,7 @@
         <position>
           <point>
             <x>4.1398</x>
-            <y>-0.0171</y>
+            <y>0.3577</y>
           </point>
         </position>
         <orientation>
@@ -5793,7 +5793,7 @@
         <position>
           <point>
             <x>4.0302</x>
-            <y>0.0142</y>
+            <y>0.3890</y>
           </point>
         </position>
         <orientation>
@@ -5810,7 +5810,7 @@
         <position>
           <point>
             <x>3.9206</x>
-            <y>0.0483</y>
+            <y>0.4232</y>
           </point>
         </position>
         <orientation>
@@ -5827,7 +5827,7 @@
         <position>
           <point>
             <x>3.8111</x>
-            <y>0.0739</y>
+            <y>0.4488</y>
           </point>
         </position>
         <orientation>
@@ -5844,7 +5844,7 @@
         <position>
           <point>
             <x>3.7015</x>
-            <y>0.0825</y>
+            <y>0.4574</y>
           </point>
         </position>
         <orientation>
@@ -5861,7 +5861,7 @@
         <position>
           <point>
             <x>3.5919</x>
-            <y>0.0713</y>
+            <y>0.4461</y>
           </point>
         </position>
         <orientation>
@@ -5878,7 +5878,7 @@
         <position>
           <point>
             <x>3.4824</x>
-            <y>0.0439</y>
+            <y>0.4187</y>
           </point>
         </position>
         <orientation>
@@ -5895,7 +5895,7 @@
         <position>
           <point>
             <x>3.3728</x>
-            <y>0.0094</y>
+            <y>0.3843</y>
           </point>
         </position>
         <orientation>
@@ -5912,7 +5912,7 @@
         <position>
           <point>
             <x>3.2633</x>
-            <y>-0.0206</y>
+            <y>0.3542</y>
           </point>
         </position>
         <orientation>
@@ -5929,7 +5929,7 @@
         <position>
           <point>
             <x>3.1537</x>
-            <y>-0.0363</y>
+            <y>0.3384</y>
           </point>
         </position>
         <orientation>
@@ -5946,7 +5946,7 @@
         <position>
           <point>
             <x>3.0441</x>
-            <y>-0.0326</y>
+            <y>0.3422</y>
           </point>
         </position>
         <orientation>
@@ -5963,7 +5963,7 @@
         <position>
           <point>
             <x>2.9346</x>
-            <y>-0.0105</y>
+            <y>0.3643</y>
           </point>
         </position>
         <orientation>
@@ -5980,7 +5980,7 @@
         <position>
           <point>
             <x>2.8250</x>
-            <y>0.0225</y>
+            <y>0.3973</y>
           </point>
         </position>
         <orientation>
@@ -5997,7 +5997,7 @@
         <position>
           <point>
             <x>2.7155</x>
-            <y>0.0556</y>
+            <y>0.4304</y>
           </point>
         </position>
         <orientation>
@@ -6014,7 +6014,7 @@
         <position>
           <point>
             <x>2.6059</x>
-            <y>0.0777</y>
+            <y>0.4526</y>
           </point>
         </position>
         <orientation>
@@ -6031,7 +6031,7 @@
         <position>
           <point>
             <x>2.4963</x>
-            <y>0.0816</y>
+            <y>0.4565</y>
           </point>
         </position>
         <orientation>
@@ -6048,7 +6048,7 @@
         <position>
           <point>
             <x>2.3868</x>
-            <y>0.0659</y>
+            <y>0.4408</y>
           </point>
         </position>
         <orientation>
@@ -6065,7 +6065,7 @@
         <position>
           <point>
             <x>2.2772</x>
-            <y>0.0359</y>
+            <y>0.4108</y>
           </point>
         </position>
         <orientation>
@@ -6082,7 +6082,7 @@
         <position>
           <point>
             <x>2.1677</x>
-            <y>0.0014</y>
+            <y>0.3763</y>
           </point>
         </position>
         <orientation>
@@ -6099,7 +6099,7 @@
         <position>
           <point>
             <x>2.0581</x>
-            <y>-0.0259</y>
+            <y>0.3488</y>
           </point>
         </position>
         <orientation>
@@ -6116,7 +6116,7 @@
         <position>
           <point>
             <x>1.9485</x>
-            <y>-0.0373</y>
+            <y>0.3375</y>
           </point>
         </position>
         <orientation>
@@ -6133,7 +6133,7 @@
         <position>
           <point>
             <x>1.8390</x>
-            <y>-0.0288</y>
+            <y>0.3460</y>
           </point>
         </position>
         <orientation>
@@ -6150,7 +6150,7 @@
         <position>
           <point>
             <x>1.7294</x>
-            <y>-0.0032</y>
+            <y>0.3715</y>
           </point>
         </position>
         <orientation>
@@ -6167,7 +6167,7 @@
         <position>
           <point>
             <x>1.6198</x>
-            <y>0.0308</y>
+            <y>0.4057</y>
           </point>
         </position>
         <orientation>
@@ -6184,7 +6184,7 @@
         <position>
           <point>
             <x>1.5103</x>
-            <y>0.0622</y>
+            <y>0.4371</y>
           </point>
         </position>
         <orientation>
@@ -6201,7 +6201,7 @@
         <position>
           <point>
             <x>1.4007</x>
-            <y>0.0805</y>
+            <y>0.4553</y>
           </point>
         </position>
         <orientation>
@@ -6218,7 +6218,7 @@
         <position>
           <point>
             <x>1.2912</x>
-            <y>0.0796</y>
+            <y>0.4544</y>
           </point>
         </position>
         <orientation>
@@ -6235,7 +6235,7 @@
         <position>
           <point>
             <x>1.1816</x>
-            <y>0.0598</y>
+            <y>0.4346</y>
           </point>
         </position>
         <orientation>
@@ -6252,7 +6252,7 @@
         <position>
           <point>
             <x>1.0720</x>
-            <y>0.0277</y>
+            <y>0.4025</y>
           </point>
         </position>
         <orientation>
@@ -6269,7 +6269,7 @@
         <position>
           <point>
             <x>0.9625</x>
-            <y>-0.0060</y>
+            <y>0.3687</y>
           </point>
         </position>
         <orientation>
@@ -6286,7 +6286,7 @@
         <position>
           <point>
             <x>0.8529</x>
-            <y>-0.0303</y>
+            <y>0.3444</y>
           </point>
         </position>
         <orientation>
@@ -6303,7 +6303,7 @@
         <position>
           <point>
             <x>0.7434</x>
-            <y>-0.0371</y>
+            <y>0.3377</y>
           </point>
         </position>
         <orientation>
@@ -6320,7 +6320,7 @@
         <position>
           <point>
             <x>0.6338</x>
-            <y>-0.0240</y>
+            <y>0.3508</y>
           </point>
         </position>
         <orientation>
@@ -6337,7 +6337,7 @@
         <position>
           <point>
             <x>0.5242</x>
-            <y>0.0044</y>
+            <y>0.3793</y>
           </point>
         </position>
         <orientation>
@@ -6354,7 +6354,7 @@
         <position>
           <point>
             <x>0.4147</x>
-            <y>0.0389</y>
+            <y>0.4138</y>
           </point>
         </position>
         <orientation>
@@ -6371,7 +6371,7 @@
         <position>
           <point>
             <x>0.3051</x>
-            <y>0.0681</y>
+            <y>0.4429</y>
           </point>
         </position>
         <orientation>
@@ -6388,7 +6388,7 @@
         <position>
           <point>
             <x>0.1955</x>
-            <y>0.0821</y>
+            <y>0.4570</y>
           </point>
         </position>
         <orientation>
@@ -6405,7 +6405,7 @@
         <position>
           <point>
             <x>0.0860</x>
-            <y>0.0764</y>
+            <y>0.4513</y>
           </point>
         </position>
         <orientation>
@@ -6422,7 +6422,7 @@
         <position>
           <point>
             <x>-0.0235</x>
-            <y>0.0529</y>
+            <y>0.4278</y>
           </point>
         </position>
         <orientation>
@@ -6439,7 +6439,7 @@
         <position>
           <point>
             <x>-0.1330</x>
-            <y>0.0193</y>
+            <y>0.3942</y>
           </point>
         </position>
         <orientation>
@@ -6456,7 +6456,7 @@
         <position>
           <point>
             <x>-0.2426</x>
-            <y>-0.0130</y>
+            <y>0.3617</y>
           </point>
         </position>
         <orientation>
@@ -6473,7 +6473,7 @@
         <position>
           <point>
             <x>-0.3522</x>
-            <y>-0.0337</y>
+            <y>0.3411</y>
           </point>
         </position>
         <orientation>
@@ -6490,7 +6490,7 @@
         <position>
           <point>
             <x>-0.4617</x>
-            <y>-0.0357</y>
+            <y>0.3391</y>
           </point>
         </position>
         <orientation>
@@ -6507,7 +6507,7 @@
         <position>
           <point>
             <x>-0.5713</x>
-            <y>-0.0183</y>
+            <y>0.3564</y>
           </point>
         </position>
         <orientation>
@@ -6524,7 +6524,7 @@
         <position>
           <point>
             <x>-0.6808</x>
-            <y>0.0125</y>
+            <y>0.3874</y>
           </point>
         </position>
         <orientation>
@@ -6541,7 +6541,7 @@
         <position>
           <point>
             <x>-0.7904</x>
-            <y>0.0468</y>
+            <y>0.4216</y>
           </point>
         </position>
         <orientation>
@@ -6558,7 +6558,7 @@
         <position>
           <point>
             <x>-0.9000</x>
-            <y>0.0730</y>
+            <y>0.4479</y>
           </point>
         </position>
         <orientation>
@@ -6575,7 +6575,7 @@
         <position>
           <point>
             <x>-1.0095</x>
-            <y>0.0826</y>
+            <y>0.4574</y>
           </point>
         </position>
         <orientation>
@@ -6592,7 +6592,7 @@
         <position>
           <point>
             <x>-1.1191</x>
-            <y>0.0722</y>
+            <y>0.4471</y>
           </point>
         </position>
         <orientation>
@@ -6609,7 +6609,7 @@
         <position>
           <point>
             <x>-1.2287</x>
-            <y>0.0454</y>
+            <y>0.4203</y>
           </point>
         </position>
         <orientation>
@@ -6626,7 +6626,7 @@
         <position>
           <point>
             <x>-1.3382</x>
-            <y>0.0111</y>
+            <y>0.3859</y>
           </point>
         </position>
         <orientation>
@@ -6643,7 +6643,7 @@
         <position>
           <point>
             <x>-1.4478</x>
-            <y>-0.0194</y>
+            <y>0.3554</y>
           </point>
         </position>
         <orientation>
@@ -6660,7 +6660,7 @@
         <position>
           <point>
             <x>-1.5573</x>
-            <y>-0.0360</y>
+            <y>0.3388</y>
           </point>
         </position>
         <orientation>
@@ -6677,7 +6677,7 @@
         <position>
           <point>
             <x>-1.6669</x>
-            <y>-0.0332</y>
+            <y>0.3416</y>
           </point>
         </position>
         <orientation>
@@ -6694,7 +6694,7 @@
         <position>
           <point>
             <x>-1.7765</x>
-            <y>-0.0119</y>
+            <y>0.3629</y>
           </point>
         </position>
         <orientation>
@@ -6711,7 +6711,7 @@
         <position>
           <point>
             <x>-1.8860</x>
-            <y>0.0208</y>
+            <y>0.3957</y>
           </point>
         </position>
         <orientation>
@@ -6728,7 +6728,7 @@
         <position>
           <point>
             <x>-1.9956</x>
-            <y>0.0541</y>
+            <y>0.4290</y>
           </point>
         </position>
         <orientation>
@@ -6745,7 +6745,7 @@
         <position>
           <point>
             <x>-2.1051</x>
-            <y>0.0770</y>
+            <y>0.4519</y>
           </point>
         </position>
         <orientation>
@@ -6762,7 +6762,7 @@
         <position>
           <point>
             <x>-2.2147</x>
-            <y>0.0819</y>
+            <y>0.4568</y>
           </point>
         </position>
         <orientation>
@@ -6779,7 +6779,7 @@
         <position>
           <point>
             <x>-2.3243</x>
-            <y>0.0671</y>
+            <y>0.4420</y>
           </point>
         </position>
         <orientation>
@@ -6796,7 +6796,7 @@
         <position>
           <point>
             <x>-2.4338</x>
-            <y>0.0375</y>
+            <y>0.4124</y>
           </point>
         </position>
         <orientation>
@@ -6813,7 +6813,7 @@
         <position>
           <point>
             <x>-2.5434</x>
-            <y>0.0030</y>
+            <y>0.3779</y>
           </point>
         </position>
         <orientation>
@@ -6830,7 +6830,7 @@
         <position>
           <point>
             <x>-2.6530</x>
-            <y>-0.0249</y>
+            <y>0.3499</y>
           </point>
         </position>
         <orientation>
@@ -6847,7 +6847,7 @@
         <position>
           <point>
             <x>-2.7625</x>
-            <y>-0.0372</y>
+            <y>0.3376</y>
           </point>
         </position>
         <orientation>
@@ -6864,7 +6864,7 @@
         <position>
           <point>
             <x>-2.8721</x>
-            <y>-0.0296</y>
+            <y>0.3451</y>
           </point>
         </position>
         <orientation>
@@ -6881,7 +6881,7 @@
         <position>
           <point>
             <x>-2.9816</x>
-            <y>-0.0047</y>
+            <y>0.3700</y>
           </point>
         </position>
         <orientation>
@@ -6898,7 +6898,7 @@
         <position>
           <point>
             <x>-3.0912</x>
-            <y>0.0291</y>
+            <y>0.4040</y>
           </point>
         </position>
         <orientation>
@@ -6915,7 +6915,7 @@
         <position>
           <point>
             <x>-3.2008</x>
-            <y>0.0609</y>
+            <y>0.4358</y>
           </point>
         </position>
         <orientation>
@@ -6932,7 +6932,7 @@
         <position>
           <point>
             <x>-3.3103</x>
-            <y>0.0800</y>
+            <y>0.4549</y>
           </point>
         </position>
         <orientation>
@@ -6949,7 +6949,7 @@
         <position>
           <point>
             <x>-3.4199</x>
-            <y>0.0801</y>
+            <y>0.4549</y>
           </point>
         </position>
         <orientation>
@@ -6966,7 +6966,7 @@
         <position>
           <point>
             <x>-3.5294</x>
-            <y>0.0611</y>
+            <y>0.4360</y>
           </point>
         </position>
         <orientation>
@@ -6983,7 +6983,7 @@
         <position>
           <point>
             <x>-3.6390</x>
-            <y>0.0294</y>
+            <y>0.4042</y>
           </point>
         </position>
         <orientation>
@@ -7000,7 +7000,7 @@
         <position>
           <point>
             <x>-3.7486</x>
-            <y>-0.0045</y>
+            <y>0.3702</y>
           </point>
         </position>
         <orientation>
@@ -7017,7 +7017,7 @@
         <position>
           <point>
             <x>-3.8581</x>
-            <y>-0.0295</y>
+            <y>0.3453</y>
           </point>
         </position>
         <orientation>
@@ -7034,7 +7034,7 @@
         <position>
           <point>
             <x>-3.9677</x>
-            <y>-0.0372</y>
+            <y>0.3376</y>
           </point>
         </position>
         <orientation>
@@ -7051,7 +7051,7 @@
         <position>
           <point>
             <x>-4.0772</x>
-            <y>-0.0250</y>
+            <y>0.3497</y>
           </point>
         </position>
         <orientation>
@@ -7068,7 +7068,7 @@
         <position>
           <point>
             <x>-4.1868</x>
-            <y>0.0028</y>
+            <y>0.3777</y>
           </point>
         </position>
         <orientation>
@@ -7085,7 +7085,7 @@
         <position>
           <point>
             <x>-4.2964</x>
-            <y>0.0373</y>
+            <y>0.4122</y>
           </point>
         </position>
         <orientation>
@@ -7102,7 +7102,7 @@
         <position>
           <point>
             <x>-4.4059</x>
-            <y>0.0669</y>
+            <y>0.4418</y>
           </point>
         </position>
         <orientation>
@@ -7119,7 +7119,7 @@
         <position>
           <point>
             <x>-4.5155</x>
-            <y>0.0819</y>
+            <y>0.4567</y>
           </point>
         </position>
         <orientation>
@@ -7136,7 +7136,7 @@
         <position>
           <point>
             <x>-4.6251</x>
-            <y>0.0771</y>
+            <y>0.4520</y>
           </point>
         </position>
         <orientation>
@@ -7153,7 +7153,7 @@
         <position>
           <point>
             <x>-4.7346</x>
-            <y>0.0543</y>
+            <y>0.4292</y>
           </point>
         </position>
         <orientation>
@@ -7170,7 +7170,7 @@
         <position>
           <point>
             <x>-4.8442</x>
-            <y>0.0210</y>
+            <y>0.3959</y>
           </point>
         </position>
         <orientation>
@@ -7187,7 +7187,7 @@
         <position>
           <point>
             <x>-4.9537</x>
-            <y>-0.0117</y>
+            <y>0.3631</y>
           </point>
         </position>
         <orientation>
@@ -7204,7 +7204,7 @@
         <position>
           <point>
             <x>-5.0633</x>
-            <y>-0.0331</y>
+            <y>0.3417</y>
           </point>
         </position>
         <orientation>
@@ -7221,7 +7221,7 @@
         <position>
           <point>
             <x>-5.1729</x>
-            <y>-0.0361</y>
+            <y>0.3387</y>
           </point>
         </position>
         <orientation>
@@ -7238,7 +7238,7 @@
         <position>
           <point>
             <x>-5.2824</x>
-            <y>-0.0195</y>
+            <y>0.3552</y>
           </point>
         </position>
         <orientation>
@@ -7255,7 +7255,7 @@
         <position>
           <point>
             <x>-5.3920</x>
-            <y>0.0108</y>
+            <y>0.3857</y>
           </point>
         </position>
         <orientation>
@@ -7272,7 +7272,7 @@
         <position>
           <point>
             <x>-5.5015</x>
-            <y>0.0452</y>
+            <y>0.4201</y>
           </point>
         </position>
         <orientation>
@@ -7289,7 +7289,7 @@
         <position>
           <point>
             <x>-5.6111</x>
-            <y>0.0721</y>
+            <y>0.4470</y>
           </point>
         </position>
         <orientation>
@@ -7306,7 +7306,7 @@
         <position>
           <point>
             <x>-5.7207</x>
-            <y>0.0826</y>
+            <y>0.4574</y>
           </point>
         </position>
         <orientation>
@@ -7323,7 +7323,7 @@
         <position>
           <point>
             <x>-5.8302</x>
-            <y>0.0732</y>
+            <y>0.4480</y>
           </point>
         </position>
         <orientation>
@@ -7340,7 +7340,7 @@
         <position>
           <point>
             <x>-5.9398</x>
-            <y>0.0470</y>
+            <y>0.4219</y>
           </point>
         </position>
         <orientation>
@@ -7357,7 +7357,7 @@
         <position>
           <point>
             <x>-6.0494</x>
-            <y>0.0127</y>
+            <y>0.3876</y>
           </point>
         </position>
         <orientation>
@@ -7374,7 +7374,7 @@
         <position>
           <point>
             <x>-6.1589</x>
-            <y>-0.0182</y>
+            <y>0.3566</y>
           </point>
         </position>
         <orientation>
@@ -7391,7 +7391,7 @@
         <position>
           <point>
             <x>-6.2685</x>
-            <y>-0.0356</y>
+            <y>0.3391</y>
           </point>
         </position>
         <orientation>
@@ -7408,7 +7408,7 @@
         <position>
           <point>
             <x>-6.3780</x>
-            <y>-0.0338</y>
+            <y>0.3410</y>
           </point>
         </position>
         <orientation>
@@ -7425,7 +7425,7 @@
         <position>
           <point>
             <x>-6.4876</x>
-            <y>-0.0132</y>
+            <y>0.3615</y>
           </point>
         </position>
         <orientation>
@@ -7442,7 +7442,7 @@
         <position>
           <point>
             <x>-6.5972</x>
-            <y>0.0191</y>
+            <y>0.3940</y>
           </point>
         </position>
         <orientation>
@@ -7459,7 +7459,7 @@
         <position>
           <point>
             <x>-6.7067</x>
-            <y>0.0527</y>
+            <y>0.4276</y>
           </point>
         </position>
         <orientation>
@@ -7476,7 +7476,7 @@
         <position>
           <point>
             <x>-6.8163</x>
-            <y>0.0763</y>
+            <y>0.4512</y>
           </point>
         </position>
         <orientation>
@@ -7493,7 +7493,7 @@
         <position>
           <point>
             <x>-6.9258</x>
-            <y>0.0821</y>
+            <y>0.4570</y>
           </point>
         </position>
         <orientation>
@@ -7510,7 +7510,7 @@
         <position>
           <point>
             <x>-7.0354</x>
-            <y>0.0682</y>
+            <y>0.4431</y>
           </point>
         </position>
         <orientation>
@@ -7527,7 +7527,7 @@
         <position>
           <point>
             <x>-7.1450</x>
-            <y>0.0392</y>
+            <y>0.4140</y>
           </point>
         </position>
         <orientation>
@@ -7544,7 +7544,7 @@
         <position>
           <point>
             <x>-7.2545</x>
-            <y>0.0046</y>
+            <y>0.3795</y>
           </point>
         </position>
         <orientation>
@@ -7561,7 +7561,7 @@
         <position>
           <point>
             <x>-7.3641</x>
-            <y>-0.0239</y>
+            <y>0.3509</y>
           </point>
         </position>
         <orientation>
@@ -7578,7 +7578,7 @@
         <position>
           <point>
             <x>-7.4737</x>
-            <y>-0.0370</y>
+            <y>0.3377</y>
           </point>
         </position>
         <orientation>
@@ -7595,7 +7595,7 @@
         <position>
           <point>
             <x>-7.5832</x>
-            <y>-0.0304</y>
+            <y>0.3443</y>
           </point>
         </position>
         <orientation>
@@ -7612,7 +7612,7 @@
         <position>
           <point>
             <x>-7.6928</x>
-            <y>-0.0062</y>
+            <y>0.3685</y>
           </point>
         </position>
         <orientation>
@@ -7629,7 +7629,7 @@
         <position>
           <point>
             <x>-7.8023</x>
-            <y>0.0274</y>
+            <y>0.4023</y>
           </point>
         </position>
         <orientation>
@@ -7646,7 +7646,7 @@
         <position>
           <point>
             <x>-7.9119</x>
-            <y>0.0596</y>
+            <y>0.4345</y>
           </point>
         </position>
         <orientation>
@@ -7663,7 +7663,7 @@
         <position>
           <point>
             <x>-8.0215</x>
-            <y>0.0795</y>
+            <y>0.4543</y>
           </point>
         </position>
         <orientation>
@@ -7680,7 +7680,7 @@
         <position>
           <point>
             <x>-8.1310</x>
-            <y>0.0805</y>
+            <y>0.4554</y>
           </point>
         </position>
         <orientation>
@@ -7697,7 +7697,7 @@
         <position>
           <point>
             <x>-8.2406</x>
-            <y>0.0624</y>
+            <y>0.4372</y>
           </point>
         </position>
         <orientation>
@@ -7714,7 +7714,7 @@
         <position>
           <point>
             <x>-8.3501</x>
-            <y>0.0310</y>
+            <y>0.4059</y>
           </point>
         </position>
         <orientation>
@@ -7731,7 +7731,7 @@
         <position>
           <point>
             <x>-8.4597</x>
-            <y>-0.0030</y>
+            <y>0.3717</y>
           </point>
         </position>
         <orientation>
@@ -7748,7 +7748,7 @@
         <position>
           <point>
             <x>-8.5693</x>
-            <y>-0.0286</y>
+            <y>0.3461</y>
           </point>
         </position>
         <orientation>
@@ -7765,7 +7765,7 @@
         <position>
           <point>
             <x>-8.6788</x>
-            <y>-0.0373</y>
+            <y>0.3375</y>
           </point>
         </position>
         <orientation>
@@ -7782,7 +7782,7 @@
         <position>
           <point>
             <x>-8.7884</x>
-            <y>-0.0261</y>
+            <y>0.3487</y>
           </point>
         </position>
         <orientation>
@@ -7799,7 +7799,7 @@
         <position>
           <point>
             <x>-8.8980</x>
-            <y>0.0012</y>
+            <y>0.3761</y>
           </point>
         </position>
         <orientation>
@@ -7816,7 +7816,7 @@
         <position>
           <point>
             <x>-9.0075</x>
-            <y>0.0357</y>
+            <y>0.4105</y>
           </point>
         </position>
         <orientation>
@@ -7833,7 +7833,7 @@
         <position>
           <point>
             <x>-9.1171</x>
-            <y>0.0658</y>
+            <y>0.4406</y>
           </point>
         </position>
         <orientation>
@@ -7850,7 +7850,7 @@
         <position>
           <point>
             <x>-9.2266</x>
-            <y>0.0816</y>
+            <y>0.4564</y>
           </point>
         </position>
         <orientation>
@@ -7867,7 +7867,7 @@
         <position>
           <point>
             <x>-9.3362</x>
-            <y>0.0778</y>
+            <y>0.4527</y>
           </point>
         </position>
         <orientation>
@@ -7884,7 +7884,7 @@
         <position>
           <point>
             <x>-9.4458</x>
-            <y>0.0558</y>
+            <y>0.4306</y>
           </point>
         </position>
         <orientation>
@@ -7901,7 +7901,7 @@
         <position>
           <point>
             <x>-9.5553</x>
-            <y>0.0227</y>
+            <y>0.3976</y>
           </point>
         </position>
         <orientation>
@@ -7918,7 +7918,7 @@
         <position>
           <point>
             <x>-9.6649</x>
-            <y>-0.0103</y>
+            <y>0.3645</y>
           </point>
         </position>
         <orientation>
@@ -7935,7 +7935,7 @@
         <position>
           <point>
             <x>-9.7744</x>
-            <y>-0.0325</y>
+            <y>0.3423</y>
           </point>
         </position>
         <orientation>
@@ -7952,7 +7952,7 @@
         <position>
           <point>
             <x>-9.8840</x>
-            <y>-0.0364</y>
+            <y>0.3384</y>
           </point>
         </position>
         <orientation>
@@ -7969,7 +7969,7 @@
         <position>
           <point>
             <x>-9.9936</x>
-            <y>-0.0207</y>
+            <y>0.3540</y>
           </point>
         </position>
         <orientation>
@@ -7986,7 +7986,7 @@
         <position>
           <point>
             <x>-10.1031</x>
-            <y>0.0092</y>
+            <y>0.3840</y>
           </point>
         </position>
         <orientation>
@@ -8003,7 +8003,7 @@
         <position>
           <point>
             <x>-10.2127</x>
-            <y>0.0436</y>
+            <y>0.4185</y>
           </point>
         </position>
         <orientation>
@@ -8020,7 +8020,7 @@
         <position>
           <point>
             <x>-10.3222</x>
-            <y>0.0711</y>
+            <y>0.4460</y>
           </point>
         </position>
         <orientation>
@@ -8037,7 +8037,7 @@
         <position>
           <point>
             <x>-10.4318</x>
-            <y>0.0825</y>
+            <y>0.4574</y>
           </point>
         </position>
         <orientation>
@@ -8054,7 +8054,7 @@
         <position>
           <point>
             <x>-10.5414</x>
-            <y>0.0740</y>
+            <y>0.4489</y>
           </point>
         </position>
         <orientation>
@@ -8071,7 +8071,7 @@
         <position>
           <point>
             <x>-10.6509</x>
-            <y>0.0485</y>
+            <y>0.4234</y>
           </point>
         </position>
         <orientation>
@@ -8088,7 +8088,7 @@
         <position>
           <point>
             <x>-10.7605</x>
-            <y>0.0144</y>
+            <y>0.3893</y>
           </point>
         </position>
         <orientation>
@@ -8105,7 +8105,7 @@
         <position>
           <point>
             <x>-10.8701</x>
-            <y>-0.0169</y>
+            <y>0.3579</y>
           </point>
         </position>
         <orientation>
@@ -8122,7 +8122,7 @@
         <position>
           <point>
             <x>-10.9796</x>
-            <y>-0.0352</y>
+            <y>0.3396</y>
           </point>
         </position>
         <orientation>
@@ -8139,7 +8139,7 @@
         <position>
           <point>
             <x>-11.0892</x>
-            <y>-0.0343</y>
+            <y>0.3404</y>
           </point>
         </position>
         <orientation>
@@ -8156,7 +8156,7 @@
         <position>
           <point>
             <x>-11.1987</x>
-            <y>-0.0146</y>
+            <y>0.3602</y>
           </point>
         </position>
         <orientation>
@@ -8173,7 +8173,7 @@
         <position>
           <point>
             <x>-11.3083</x>
-            <y>0.0174</y>
+            <y>0.3923</y>
           </point>
         </position>
         <orientation>
@@ -8190,7 +8190,7 @@
         <position>
           <point>
             <x>-11.4179</x>
-            <y>0.0512</y>
+            <y>0.4261</y>
           </point>
         </position>
         <orientation>
@@ -8207,7 +8207,7 @@
         <position>
           <point>
             <x>-11.5274</x>
-            <y>0.0755</y>
+            <y>0.4504</y>
           </point>
         </position>
         <orientation>
@@ -8224,7 +8224,7 @@
         <position>
           <point>
             <x>-11.6370</x>
-            <y>0.0823</y>
+            <y>0.4572</y>
           </point>
         </position>
         <orientation>
@@ -8241,7 +8241,7 @@
         <position>
           <point>
             <x>-11.7465</x>
-            <y>0.0693</y>
+            <y>0.4441</y>
           </point>
         </position>
         <orientation>
@@ -8258,7 +8258,7 @@
         <position>
           <point>
             <x>-11.8561</x>
-            <y>0.0408</y>
+            <y>0.4157</y>
           </point>
         </position>
         <orientation>
@@ -8275,7 +8275,7 @@
         <position>
           <point>
             <x>-11.9657</x>
-            <y>0.0063</y>
+            <y>0.3811</y>
           </point>
         </position>
         <orientation>
@@ -8292,7 +8292,7 @@
         <position>
           <point>
             <x>-12.0752</x>
-            <y>-0.0228</y>
+            <y>0.3520</y>
           </point>
         </position>
         <orientation>
@@ -8309,7 +8309,7 @@
         <position>
           <point>
             <x>-12.1848</x>
-            <y>-0.0368</y>
+            <y>0.3379</y>
           </point>
         </position>
         <orientation>
@@ -8326,7 +8326,7 @@
         <position>
           <point>
             <x>-12.2944</x>
-            <y>-0.0312</y>
+            <y>0.3436</y>
           </point>
         </position>
         <orientation>
@@ -8343,7 +8343,7 @@
         <position>
           <point>
             <x>-12.4039</x>
-            <y>-0.0077</y>
+            <y>0.3671</y>
           </point>
         </position>
         <orientation>
@@ -8360,7 +8360,7 @@
         <position>
           <point>
             <x>-12.5135</x>
-            <y>0.0257</y>
+            <y>0.4006</y>
           </point>
         </position>
         <orientation>
@@ -8377,7 +8377,7 @@
         <position>
           <point>
             <x>-12.6230</x>
-            <y>0.0582</y>
+            <y>0.4331</y>
           </point>
         </position>
         <orientation>
@@ -8394,7 +8394,7 @@
         <position>
           <point>
             <x>-12.7326</x>
-            <y>0.0789</y>
+            <y>0.4538</y>
           </point>
         </position>
         <orientation>
@@ -8411,7 +8411,7 @@
         <position>
           <point>
             <x>-12.8422</x>
-            <y>0.0809</y>
+            <y>0.4558</y>
           </point>
         </position>
         <orientation>
@@ -8428,7 +8428,7 @@
         <position>
           <point>
             <x>-12.9517</x>
-            <y>0.0636</y>
+            <y>0.4385</y>
           </point>
         </position>
         <orientation>
@@ -8445,7 +8445,7 @@
         <position>
           <point>
             <x>-13.0613</x>
-            <y>0.0327</y>
+            <y>0.4076</y>
           </point>
         </position>
         <orientation>
@@ -8462,7 +8462,7 @@
         <position>
           <point>
             <x>-13.1708</x>
-            <y>-0.0015</y>
+            <y>0.3733</y>
           </point>
         </position>
         <orientation>
@@ -8479,7 +8479,7 @@
         <position>
           <point>
             <x>-13.2804</x>
-            <y>-0.0278</y>
+            <y>0.3470</y>
           </point>
         </position>
         <orientation>
@@ -8496,7 +8496,7 @@
         <position>
           <point>
             <x>-13.3900</x>
-            <y>-0.0373</y>
+            <y>0.3374</y>
           </point>
         </position>
         <orientation>
@@ -8513,7 +8513,7 @@
         <position>
           <point>
             <x>-13.4995</x>
-            <y>-0.0270</y>
+            <y>0.3477</y>
           </point>
         </position>
         <orientation>
@@ -8530,7 +8530,7 @@
         <position>
           <point>
             <x>-13.6091</x>
-            <y>-0.0003</y>
+            <y>0.3745</y>
           </point>
         </position>
         <orientation>
@@ -8547,7 +8547,7 @@
         <position>
           <point>
             <x>-13.7187</x>
-            <y>0.0340</y>
+            <y>0.4089</y>
           </point>
         </position>
         <orientation>
@@ -8564,7 +8564,7 @@
         <position>
           <point>
             <x>-13.8282</x>
-            <y>0.0646</y>
+            <y>0.4394</y>
           </point>
         </position>
         <orientation>
@@ -8581,7 +8581,7 @@
         <position>
           <point>
             <x>-13.9378</x>
-            <y>0.0812</y>
+            <y>0.4561</y>
           </point>
         </position>
         <orientation>
@@ -8598,7 +8598,7 @@
         <position>
           <point>
             <x>-14.0473</x>
-            <y>0.0785</y>
+            <y>0.4533</y>
           </point>
         </position>
         <orientation>
@@ -8615,7 +8615,7 @@
         <position>
           <point>
             <x>-14.1569</x>
-            <y>0.0572</y>
+            <y>0.4320</y>
           </point>
         </position>
         <orientation>
@@ -8632,7 +8632,7 @@
         <position>
           <point>
             <x>-14.2665</x>
-            <y>0.0244</y>
+            <y>0.3993</y>
           </point>
         </position>
         <orientation>
@@ -8649,7 +8649,7 @@
         <position>
           <point>
             <x>-14.3760</x>
-            <y>-0.0088</y>
+            <y>0.3659</y>
           </point>
         </position>
         <orientation>
@@ -8666,7 +8666,7 @@
         <position>
           <point>
             <x>-14.4856</x>
-            <y>-0.0318</y>
+            <y>0.3430</y>
           </point>
         </position>
         <orientation>
@@ -8683,7 +8683,7 @@
         <position>
           <point>
             <x>-14.5951</x>
-            <y>-0.0367</y>
+            <y>0.3381</y>
           </point>
         </position>
         <orientation>
@@ -8700,7 +8700,7 @@
         <position>
           <point>
             <x>-14.7047</x>
-            <y>-0.0219</y>
+            <y>0.3529</y>
           </point>
         </position>
         <orientation>
@@ -8717,7 +8717,7 @@
         <position>
           <point>
             <x>-14.8143</x>
-            <y>0.0075</y>
+            <y>0.3824</y>
           </point>
         </position>
         <orientation>
@@ -8734,7 +8734,7 @@
         <position>
           <point>
             <x>-14.9238</x>
-            <y>0.0421</y>
+            <y>0.4169</y>
           </point>
         </position>
         <orientation>
@@ -8751,7 +8751,7 @@
         <position>
           <point>
             <x>-15.0334</x>
-            <y>0.0701</y>
+            <y>0.4450</y>
           </point>
         </position>
         <orientation>
@@ -8768,7 +8768,7 @@
         <position>
           <point>
             <x>-15.1430</x>
-            <y>0.0824</y>
+            <y>0.4573</y>
           </point>
         </position>
         <orientation>
@@ -8785,7 +8785,7 @@
         <position>
           <point>
             <x>-15.2525</x>
-            <y>0.0749</y>
+            <y>0.4498</y>
           </point>
         </position>
         <orientation>
@@ -8802,7 +8802,7 @@
         <position>
           <point>
             <x>-15.3621</x>
-            <y>0.0500</y>
+            <y>0.4249</y>
           </point>
         </position>
         <orientation>
@@ -8819,7 +8819,7 @@
         <position>
           <point>
             <x>-15.4716</x>
-            <y>0.0161</y>
+            <y>0.3910</y>
           </point>
         </position>
         <orientation>
@@ -8836,7 +8836,7 @@
         <position>
           <point>
             <x>-15.5812</x>
-            <y>-0.0156</y>
+            <y>0.3592</y>
           </point>
         </position>
         <orientation>
@@ -8853,7 +8853,7 @@
         <position>
           <point>
             <x>-15.6908</x>
-            <y>-0.0347</y>
+            <y>0.3400</y>
           </point>
         </position>
         <orientation>
@@ -8870,7 +8870,7 @@
         <position>
           <point>
             <x>-15.8003</x>
-            <y>-0.0348</y>
+            <y>0.3399</y>
           </point>
         </position>
         <orientation>
@@ -8887,7 +8887,7 @@
         <position>
           <point>
             <x>-15.9099</x>
-            <y>-0.0159</y>
+            <y>0.3589</y>
           </point>
         </position>
         <orientation>
@@ -8904,7 +8904,7 @@
         <position>
           <point>
             <x>-16.0194</x>
-            <y>0.0157</y>
+            <y>0.3906</y>
           </point>
         </position>
         <orientation>
@@ -8921,7 +8921,7 @@
         <position>
           <point>
             <x>-16.1290</x>
-            <y>0.0497</y>
+            <y>0.4246</y>
           </point>
         </position>
         <orientation>
@@ -8938,7 +8938,7 @@
         <position>
           <point>
             <x>-16.2386</x>
-            <y>0.0747</y>
+            <y>0.4496</y>
           </point>
         </position>
         <orientation>
@@ -8955,7 +8955,7 @@
         <position>
           <point>
             <x>-16.3481</x>
-            <y>0.0824</y>
+            <y>0.4573</y>
           </point>
         </position>
         <orientation>
@@ -8972,7 +8972,7 @@
         <position>
           <point>
             <x>-16.4577</x>
-            <y>0.0703</y>
+            <y>0.4452</y>
           </point>
         </position>
         <orientation>
@@ -8998,7 +8998,7 @@
       <position>
         <point>
           <x>12.9125</x>
-          <y>0.2585</y>
+          <y>0.5311</y>
         </point>
       </position>
       <orientation>
@@ -9025,7 +9025,7 @@
         <position>
           <point>
             <x>12.8083</x>
-            <y>0.2377</y>
+            <y>0.5103</y>
           </point>
         </position>
         <orientation>
@@ -9042,7 +9042,7 @@
         <position>
           <point>
             <x>12.7041</x>
-            <y>0.2025</y>
+            <y>0.4751</y>
           </point>
         </position>
         <orientation>
@@ -9059,7 +9059,7 @@
         <position>
           <point>
             <x>12.5999</x>
-            <y>0.1666</y>
+            <y>0.4392</y>
           </point>
         </position>
         <orientation>
@@ -9076,7 +9076,7 @@
         <position>
           <point>
             <x>12.4957</x>
-            <y>0.1440</y>
+            <y>0.4166</y>
           </point>
         </position>
         <orientation>
@@ -9093,7 +9093,7 @@
         <position>
           <point>
             <x>12.3915</x>
-            <y>0.1434</y>
+            <y>0.4160</y>
           </point>
         </position>
         <orientation>
@@ -9110,7 +9110,7 @@
         <position>
           <point>
             <x>12.2873</x>
-            <y>0.1651</y>
+            <y>0.4377</y>
           </point>
         </position>
         <orientation>
@@ -9127,7 +9127,7 @@
         <position>
           <point>
             <x>12.1831</x>
-            <y>0.2006</y>
+            <y>0.4732</y>
           </point>
         </position>
         <orientation>
@@ -9144,7 +9144,7 @@
         <position>
           <point>
             <x>12.0789</x>
-            <y>0.2361</y>
+            <y>0.5088</y>
           </point>
         </position>
         <orientation>
@@ -9161,7 +9161,7 @@
         <position>
           <point>
             <x>11.9747</x>
-            <y>0.2579</y>
+            <y>0.5305</y>
           </point>
         </position>
         <orientation>
@@ -9178,7 +9178,7 @@
         <position>
           <point>
             <x>11.8704</x>
-            <y>0.2575</y>
+            <y>0.5301</y>
           </point>
         </position>
         <orientation>
@@ -9195,7 +9195,7 @@
         <position>
           <point>
             <x>11.7662</x>
-            <y>0.2350</y>
+            <y>0.5076</y>
           </point>
         </position>
         <orientation>
@@ -9212,7 +9212,7 @@
         <position>
           <point>
             <x>11.6620</x>
-            <y>0.1991</y>
+            <y>0.4718</y>
           </point>
         </position>
         <orientation>
@@ -9229,7 +9229,7 @@
         <position>
           <point>
             <x>11.5578</x>
-            <y>0.1639</y>
+            <y>0.4365</y>
           </point>
         </position>
         <orientation>
@@ -9246,7 +9246,7 @@
         <position>
           <point>
             <x>11.4536</x>
-            <y>0.1430</y>
+            <y>0.4156</y>
           </point>
         </position>
         <orientation>
@@ -9263,7 +9263,7 @@
         <position>
           <point>
             <x>11.3494</x>
-            <y>0.1445</y>
+            <y>0.4171</y>
           </point>
         </position>
         <orientation>
@@ -9280,7 +9280,7 @@
         <position>
           <point>
             <x>11.2452</x>
-            <y>0.1678</y>
+            <y>0.4404</y>
           </point>
         </position>
         <orientation>
@@ -9297,7 +9297,7 @@
         <position>
           <point>
             <x>11.1410</x>
-            <y>0.2039</y>
+            <y>0.4765</y>
           </point>
         </position>
         <orientation>
@@ -9314,7 +9314,7 @@
         <position>
           <point>
             <x>11.0368</x>
-            <y>0.2388</y>
+            <y>0.5114</y>
           </point>
         </position>
         <orientation>
@@ -9331,7 +9331,7 @@
         <position>
           <point>
             <x>10.9326</x>
-            <y>0.2588</y>
+            <y>0.5315</y>
           </point>
         </position>
         <orientation>
@@ -9348,7 +9348,7 @@
         <position>
           <point>
             <x>10.8283</x>
-            <y>0.2563</y>
+            <y>0.5289</y>
           </point>
         </position>
         <orientation>
@@ -9365,7 +9365,7 @@
         <position>
           <point>
             <x>10.7241</x>
-            <y>0.2322</y>
+            <y>0.5048</y>
           </point>
         </position>
         <orientation>
@@ -9382,7 +9382,7 @@
         <position>
           <point>
             <x>10.6199</x>
-            <y>0.1958</y>
+            <y>0.4684</y>
           </point>
         </position>
         <orientation>
@@ -9399,7 +9399,7 @@
         <position>
           <point>
             <x>10.5157</x>
-            <y>0.1613</y>
+            <y>0.4340</y>
           </point>
         </position>
         <orientation>
@@ -9416,7 +9416,7 @@
         <position>
           <point>
             <x>10.4115</x>
-            <y>0.1422</y>
+            <y>0.4148</y>
           </point>
         </position>
         <orientation>
@@ -9433,7 +9433,7 @@
         <position>
           <point>
             <x>10.3073</x>
-            <y>0.1457</y>
+            <y>0.4184</y>
           </point>
         </position>
         <orientation>
@@ -9450,7 +9450,7 @@
         <position>
           <point>
             <x>10.2031</x>
-            <y>0.1707</y>
+            <y>0.4433</y>
           </point>
         </position>
         <orientation>
@@ -9467,7 +9467,7 @@
         <position>
           <point>
             <x>10.0989</x>
-            <y>0.2073</y>
+            <y>0.4799</y>
           </point>
         </position>
         <orientation>
@@ -9484,7 +9484,7 @@
         <position>
           <point>
             <x>9.9947</x>
-            <y>0.2413</y>
+            <y>0.5139</y>
           </point>
         </position>
         <orientation>
@@ -9501,7 +9501,7 @@
         <position>
           <point>
             <x>9.8905</x>
-            <y>0.2596</y>
+            <y>0.5322</y>
           </point>
         </position>
         <orientation>
@@ -9518,7 +9518,7 @@
         <position>
           <point>
             <x>9.7862</x>
-            <y>0.2550</y>
+            <y>0.5276</y>
           </point>
         </position>
         <orientation>
@@ -9535,7 +9535,7 @@
         <position>
           <point>
             <x>9.6820</x>
-            <y>0.2293</y>
+            <y>0.5019</y>
           </point>
         </position>
         <orientation>
@@ -9552,7 +9552,7 @@
         <position>
           <point>
             <x>9.5778</x>
-            <y>0.1925</y>
+            <y>0.4651</y>
           </point>
         </position>
         <orientation>
@@ -9569,7 +9569,7 @@
         <position>
           <point>
             <x>9.4736</x>
-            <y>0.1589</y>
+            <y>0.4315</y>
           </point>
         </position>
         <orientation>
@@ -9586,7 +9586,7 @@
         <position>
           <point>
             <x>9.3694</x>
-            <y>0.1415</y>
+            <y>0.4141</y>
           </point>
         </position>
         <orientation>
@@ -9603,7 +9603,7 @@
         <position>
           <point>
             <x>9.2652</x>
-            <y>0.1472</y>
+            <y>0.4198</y>
           </point>
         </position>
         <orientation>
@@ -9620,7 +9620,7 @@
         <position>
           <point>
             <x>9.1610</x>
-            <y>0.1736</y>
+            <y>0.4462</y>
           </point>
         </position>
         <orientation>
@@ -9637,7 +9637,7 @@
         <position>
           <point>
             <x>9.0568</x>
-            <y>0.2106</y>
+            <y>0.4832</y>
           </point>
         </position>
         <orientation>
@@ -9654,7 +9654,7 @@
         <position>
           <point>
             <x>8.9526</x>
-            <y>0.2437</y>
+            <y>0.5163</y>
           </point>
         </position>
         <orientation>
@@ -9671,7 +9671,7 @@
         <position>
           <point>
             <x>8.8484</x>
-            <y>0.2601</y>
+            <y>0.5327</y>
           </point>
         </position>
         <orientation>
@@ -9688,7 +9688,7 @@
         <position>
           <point>
             <x>8.7441</x>
-            <y>0.2535</y>
+            <y>0.5261</y>
           </point>
         </position>
         <orientation>
@@ -9705,7 +9705,7 @@
         <position>
           <point>
             <x>8.6399</x>
-            <y>0.2263</y>
+            <y>0.4989</y>
           </point>
         </position>
         <orientation>
@@ -9722,7 +9722,7 @@
         <position>
           <point>
             <x>8.5357</x>
-            <y>0.1892</y>
+            <y>0.4618</y>
           </point>
         </position>
         <orientation>
@@ -9739,7 +9739,7 @@
         <position>
           <point>
             <x>8.4315</x>
-            <y>0.1565</y>
+            <y>0.4292</y>
           </point>
         </position>
         <orientation>
@@ -9756,7 +9756,7 @@
         <position>
           <point>
             <x>8.3273</x>
-            <y>0.1411</y>
+            <y>0.4137</y>
           </point>
         </position>
         <orientation>
@@ -9773,7 +9773,7 @@
         <position>
           <point>
             <x>8.2231</x>
-            <y>0.1487</y>
+            <y>0.4214</y>
           </point>
         </position>
         <orientation>
@@ -9790,7 +9790,7 @@
         <position>
           <point>
             <x>8.1189</x>
-            <y>0.1766</y>
+            <y>0.4492</y>
           </point>
         </position>
         <orientation>
@@ -9807,7 +9807,7 @@
         <position>
           <point>
             <x>8.0147</x>
-            <y>0.2138</y>
+            <y>0.4865</y>
           </point>
         </position>
         <orientation>
@@ -9824,7 +9824,7 @@
         <position>
           <point>
             <x>7.9105</x>
-            <y>0.2460</y>
+            <y>0.5186</y>
           </point>
         </position>
         <orientation>
@@ -9841,7 +9841,7 @@
         <position>
           <point>
             <x>7.8063</x>
-            <y>0.2605</y>
+            <y>0.5331</y>
           </point>
         </position>
         <orientation>
@@ -9858,7 +9858,7 @@
         <position>
           <point>
             <x>7.7020</x>
-            <y>0.2518</y>
+            <y>0.5244</y>
           </point>
         </position>
         <orientation>
@@ -9875,7 +9875,7 @@
         <position>
           <point>
             <x>7.5978</x>
-            <y>0.2232</y>
+            <y>0.4959</y>
           </point>
         </position>
         <orientation>
@@ -9892,7 +9892,7 @@
         <position>
           <point>
             <x>7.4936</x>
-            <y>0.1859</y>
+            <y>0.4585</y>
           </point>
         </position>
         <orientation>
@@ -9909,7 +9909,7 @@
         <position>
           <point>
             <x>7.3894</x>
-            <y>0.1543</y>
+            <y>0.4270</y>
           </point>
         </position>
         <orientation>
@@ -9926,7 +9926,7 @@
         <position>
           <point>
             <x>7.2852</x>
-            <y>0.1408</y>
+            <y>0.4134</y>
           </point>
         </position>
         <orientation>
@@ -9943,7 +9943,7 @@
         <position>
           <point>
             <x>7.1810</x>
-            <y>0.1505</y>
+            <y>0.4231</y>
           </point>
         </position>
         <orientation>
@@ -9960,7 +9960,7 @@
         <position>
           <point>
             <x>7.0768</x>
-            <y>0.1797</y>
+            <y>0.4523</y>
           </point>
         </position>
         <orientation>
@@ -9977,7 +9977,7 @@
         <position>
           <point>
             <x>6.9726</x>
-            <y>0.2171</y>
+            <y>0.4897</y>
           </point>
         </position>
         <orientation>
@@ -9994,7 +9994,7 @@
         <position>
           <point>
             <x>6.8684</x>
-            <y>0.2481</y>
+            <y>0.5207</y>
           </point>
         </position>
         <orientation>
@@ -10011,7 +10011,7 @@
         <position>
           <point>
             <x>6.7641</x>
-            <y>0.2607</y>
+            <y>0.5333</y>
           </point>
         </position>
         <orientation>
@@ -10028,7 +10028,7 @@
         <position>
           <point>
             <x>6.6599</x>
-            <y>0.2500</y>
+            <y>0.5226</y>
           </point>
         </position>
         <orientation>
@@ -10045,7 +10045,7 @@
         <position>
           <point>
             <x>6.5557</x>
-            <y>0.2201</y>
+            <y>0.4927</y>
           </point>
         </position>
         <orientation>
@@ -10062,7 +10062,7 @@
         <position>
           <point>
             <x>6.4515</x>
-            <y>0.1827</y>
+            <y>0.4553</y>
           </point>
         </position>
         <orientation>
@@ -10079,7 +10079,7 @@
         <position>
           <point>
             <x>6.3473</x>
-            <y>0.1523</y>
+            <y>0.4249</y>
           </point>
         </position>
         <orientation>
@@ -10096,7 +10096,7 @@
         <position>
           <point>
             <x>6.2431</x>
-            <y>0.1407</y>
+            <y>0.4133</y>
           </point>
         </position>
         <orientation>
@@ -10113,7 +10113,7 @@
         <position>
           <point>
             <x>6.1389</x>
-            <y>0.1524</y>
+            <y>0.4250</y>
           </point>
         </position>
         <orientation>
@@ -10130,7 +10130,7 @@
         <position>
           <point>
             <x>6.0347</x>
-            <y>0.1829</y>
+            <y>0.4555</y>
           </point>
         </position>
         <orientation>
@@ -10147,7 +10147,7 @@
         <position>
           <point>
             <x>5.9305</x>
-            <y>0.2203</y>
+            <y>0.4929</y>
           </point>
         </position>
         <orientation>
@@ -10164,7 +10164,7 @@
         <position>
           <point>
             <x>5.8263</x>
-            <y>0.2501</y>
+            <y>0.5227</y>
           </point>
         </position>
         <orientation>
@@ -10181,7 +10181,7 @@
         <position>
           <point>
             <x>5.7220</x>
-            <y>0.2607</y>
+            <y>0.5333</y>
           </point>
         </position>
         <orientation>
@@ -10198,7 +10198,7 @@
         <position>
           <point>
             <x>5.6178</x>
-            <y>0.2480</y>
+            <y>0.5206</y>
           </point>
         </position>
         <orientation>
@@ -10215,7 +10215,7 @@
         <position>
           <point>
             <x>5.5136</x>
-            <y>0.2169</y>
+            <y>0.4895</y>
           </point>
         </position>
         <orientation>
@@ -10232,7 +10232,7 @@
         <position>
           <point>
             <x>5.4094</x>
-            <y>0.1795</y>
+            <y>0.4522</y>
           </point>
         </position>
         <orientation>
@@ -10249,7 +10249,7 @@
         <position>
           <point>
             <x>5.3052</x>
-            <y>0.1504</y>
+            <y>0.4230</y>
           </point>
         </position>
         <orientation>
@@ -10266,7 +10266,7 @@
         <position>
           <point>
             <x>5.2010</x>
-            <y>0.1408</y>
+            <y>0.4134</y>
           </point>
         </position>
         <orientation>
@@ -10283,7 +10283,7 @@
         <position>
           <point>
             <x>5.0968</x>
-            <y>0.1545</y>
+            <y>0.4271</y>
           </point>
         </position>
         <orientation>
@@ -10300,7 +10300,7 @@
         <position>
           <point>
             <x>4.9926</x>
-            <y>0.1861</y>
+            <y>0.4587</y>
           </point>
         </position>
         <orientation>
@@ -10317,7 +10317,7 @@
         <position>
           <point>
             <x>4.8884</x>
-            <y>0.2234</y>
+            <y>0.4960</y>
           </point>
         </position>
         <orientation>
@@ -10334,7 +10334,7 @@
         <position>
           <point>
             <x>4.7842</x>
-            <y>0.2519</y>
+            <y>0.5245</y>
           </point>
         </position>
         <orientation>
@@ -10351,7 +10351,7 @@
         <position>
           <point>
             <x>4.6799</x>
-            <y>0.2605</y>
+            <y>0.5331</y>
           </point>
         </position>
         <orientation>
@@ -10368,7 +10368,7 @@
         <position>
           <point>
             <x>4.5757</x>
-            <y>0.2458</y>
+            <y>0.5185</y>
           </point>
         </position>
         <orientation>
@@ -10385,7 +10385,7 @@
         <position>
           <point>
             <x>4.4715</x>
-            <y>0.2137</y>
+            <y>0.4863</y>
           </point>
         </position>
         <orientation>
@@ -10402,7 +10402,7 @@
         <position>
           <point>
             <x>4.3673</x>
-            <y>0.1765</y>
+            <y>0.4491</y>
           </point>
         </position>
         <orientation>
@@ -10419,7 +10419,7 @@
         <position>
           <point>
             <x>4.2631</x>
-            <y>0.1487</y>
+            <y>0.4213</y>
           </point>
         </position>
         <orientation>
@@ -10436,7 +10436,7 @@
         <position>
           <point>
             <x>4.1589</x>
-            <y>0.1411</y>
+            <y>0.4137</y>
           </point>
         </position>
         <orientation>
@@ -10453,7 +10453,7 @@
         <position>
           <point>
             <x>4.0547</x>
-            <y>0.1567</y>
+            <y>0.4293</y>
           </point>
         </position>
         <orientation>
@@ -10470,7 +10470,7 @@
         <position>
           <point>
             <x>3.9505</x>
-            <y>0.1894</y>
+            <y>0.4620</y>
           </point>
         </position>
         <orientation>
@@ -10487,7 +10487,7 @@
         <position>
           <point>
             <x>3.8463</x>
-            <y>0.2265</y>
+            <y>0.4991</y>
           </point>
         </position>
         <orientation>
@@ -10504,7 +10504,7 @@
         <position>
           <point>
             <x>3.7421</x>
-            <y>0.2535</y>
+            <y>0.5262</y>
           </point>
         </position>
         <orientation>
@@ -10521,7 +10521,7 @@
         <position>
           <point>
             <x>3.6378</x>
-            <y>0.2601</y>
+            <y>0.5327</y>
           </point>
         </position>
         <orientation>
@@ -10538,7 +10538,7 @@
         <position>
           <point>
             <x>3.5336</x>
-            <y>0.2436</y>
+            <y>0.5162</y>
           </point>
         </position>
         <orientation>
@@ -10555,7 +10555,7 @@
         <position>
           <point>
             <x>3.4294</x>
-            <y>0.2104</y>
+            <y>0.4830</y>
           </point>
         </position>
         <orientation>
@@ -10572,7 +10572,7 @@
         <position>
           <point>
             <x>3.3252</x>
-            <y>0.1734</y>
+            <y>0.4461</y>
           </point>
         </position>
         <orientation>
@@ -10589,7 +10589,7 @@
         <position>
           <point>
             <x>3.2210</x>
-            <y>0.1471</y>
+            <y>0.4197</y>
           </point>
         </position>
         <orientation>
@@ -10606,7 +10606,7 @@
         <position>
           <point>
             <x>3.1168</x>
-            <y>0.1415</y>
+            <y>0.4142</y>
           </point>
         </position>
         <orientation>
@@ -10623,7 +10623,7 @@
         <position>
           <point>
             <x>3.0126</x>
-            <y>0.1590</y>
+            <y>0.4316</y>
           </point>
         </position>
         <orientation>
@@ -10640,7 +10640,7 @@
         <position>
           <point>
             <x>2.9084</x>
-            <y>0.1927</y>
+            <y>0.4653</y>
           </point>
         </position>
         <orientation>
@@ -10657,7 +10657,7 @@
         <position>
           <point>
             <x>2.8042</x>
-            <y>0.2294</y>
+            <y>0.5021</y>
           </point>
         </position>
         <orientation>
@@ -10674,7 +10674,7 @@
         <position>
           <point>
             <x>2.7000</x>
-            <y>0.2550</y>
+            <y>0.5277</y>
           </point>
         </position>
         <orientation>
@@ -10691,7 +10691,7 @@
         <position>
           <point>
             <x>2.5957</x>
-            <y>0.2595</y>
+            <y>0.5322</y>
           </point>
         </position>
         <orientation>
@@ -10708,7 +10708,7 @@
         <position>
           <point>
             <x>2.4915</x>
-            <y>0.2412</y>
+            <y>0.5138</y>
           </point>
         </position>
         <orientation>
@@ -10725,7 +10725,7 @@
         <position>
           <point>
             <x>2.3873</x>
-            <y>0.2071</y>
+            <y>0.4797</y>
           </point>
         </position>
         <orientation>
@@ -10742,7 +10742,7 @@
         <position>
           <point>
             <x>2.2831</x>
-            <y>0.1705</y>
+            <y>0.4431</y>
           </point>
         </position>
         <orientation>
@@ -10759,7 +10759,7 @@
         <position>
           <point>
             <x>2.1789</x>
-            <y>0.1457</y>
+            <y>0.4183</y>
           </point>
         </position>
         <orientation>
@@ -10776,7 +10776,7 @@
         <position>
           <point>
             <x>2.0747</x>
-            <y>0.1422</y>
+            <y>0.4148</y>
           </point>
         </position>
         <orientation>
@@ -10793,7 +10793,7 @@
         <position>
           <point>
             <x>1.9705</x>
-            <y>0.1615</y>
+            <y>0.4341</y>
           </point>
         </position>
         <orientation>
@@ -10810,7 +10810,7 @@
         <position>
           <point>
             <x>1.8663</x>
-            <y>0.1960</y>
+            <y>0.4686</y>
           </point>
         </position>
         <orientation>
@@ -10827,7 +10827,7 @@
         <position>
           <point>
             <x>1.7621</x>
-            <y>0.2323</y>
+            <y>0.5049</y>
           </point>
         </position>
         <orientation>
@@ -10844,7 +10844,7 @@
         <position>
           <point>
             <x>1.6579</x>
-            <y>0.2564</y>
+            <y>0.5290</y>
           </point>
         </position>
         <orientation>
@@ -10861,7 +10861,7 @@
         <position>
           <point>
             <x>1.5536</x>
-            <y>0.2588</y>
+            <y>0.5314</y>
           </point>
         </position>
         <orientation>
@@ -10878,7 +10878,7 @@
         <position>
           <point>
             <x>1.4494</x>
-            <y>0.2386</y>
+            <y>0.5113</y>
           </point>
         </position>
         <orientation>
@@ -10895,7 +10895,7 @@
         <position>
           <point>
             <x>1.3452</x>
-            <y>0.2037</y>
+            <y>0.4764</y>
           </point>
         </position>
         <orientation>
@@ -10912,7 +10912,7 @@
         <position>
           <point>
             <x>1.2410</x>
-            <y>0.1677</y>
+            <y>0.4403</y>
           </point>
         </position>
         <orientation>
@@ -10929,7 +10929,7 @@
         <position>
           <point>
             <x>1.1368</x>
-            <y>0.1444</y>
+            <y>0.4170</y>
           </point>
         </position>
         <orientation>
@@ -10946,7 +10946,7 @@
         <position>
           <point>
             <x>1.0326</x>
-            <y>0.1430</y>
+            <y>0.4157</y>
           </point>
         </position>
         <orientation>
@@ -10963,7 +10963,7 @@
         <position>
           <point>
             <x>0.9284</x>
-            <y>0.1641</y>
+            <y>0.4367</y>
           </point>
         </position>
         <orientation>
@@ -10980,7 +10980,7 @@
         <position>
           <point>
             <x>0.8242</x>
-            <y>0.1993</y>
+            <y>0.4719</y>
           </point>
         </position>
         <orientation>
@@ -10997,7 +10997,7 @@
         <position>
           <point>
             <x>0.7200</x>
-            <y>0.2351</y>
+            <y>0.5077</y>
           </point>
         </position>
         <orientation>
@@ -11014,7 +11014,7 @@
         <position>
           <point>
             <x>0.6158</x>
-            <y>0.2575</y>
+            <y>0.5302</y>
           </point>
         </position>
         <orientation>
@@ -11031,7 +11031,7 @@
         <position>
           <point>
             <x>0.5115</x>
-            <y>0.2579</y>
+            <y>0.5305</y>
           </point>
         </position>
         <orientation>
@@ -11048,7 +11048,7 @@
         <position>
           <point>
             <x>0.4073</x>
-            <y>0.2360</y>
+            <y>0.5086</y>
           </point>
         </position>
         <orientation>
@@ -11065,7 +11065,7 @@
         <position>
           <point>
             <x>0.3031</x>
-            <y>0.2004</y>
+            <y>0.4730</y>
           </point>
         </position>
         <orientation>
@@ -11082,7 +11082,7 @@
         <position>
           <point>
             <x>0.1989</x>
-            <y>0.1649</y>
+            <y>0.4375</y>
           </point>
         </position>
         <orientation>
@@ -11099,7 +11099,7 @@
         <position>
           <point>
             <x>0.0947</x>
-            <y>0.1433</y>
+            <y>0.4160</y>
           </point>
         </position>
         <orientation>
@@ -11116,7 +11116,7 @@
         <position>
           <point>
             <x>-0.0094</x>
-            <y>0.1440</y>
+            <y>0.4167</y>
           </point>
         </position>
         <orientation>
@@ -11133,7 +11133,7 @@
         <position>
           <point>
             <x>-0.1136</x>
-            <y>0.1668</y>
+            <y>0.4394</y>
           </point>
         </position>
         <orientation>
@@ -11150,7 +11150,7 @@
         <position>
           <point>
             <x>-0.2178</x>
-            <y>0.2027</y>
+            <y>0.4753</y>
           </point>
         </position>
         <orientation>
@@ -11167,7 +11167,7 @@
         <position>
           <point>
             <x>-0.3220</x>
-            <y>0.2378</y>
+            <y>0.5104</y>
           </point>
         </position>
         <orientation>
@@ -11184,7 +11184,7 @@
         <position>
           <point>
             <x>-0.4262</x>
-            <y>0.2585</y>
+            <y>0.5311</y>
           </point>
         </position>
         <orientation>
@@ -11201,7 +11201,7 @@
         <position>
           <point>
             <x>-0.5305</x>
-            <y>0.2568</y>
+            <y>0.5294</y>
           </point>
         </position>
         <orientation>
@@ -11218,7 +11218,7 @@
         <position>
           <point>
             <x>-0.6347</x>
-            <y>0.2332</y>
+            <y>0.5059</y>
           </point>
         </position>
         <orientation>
@@ -11235,7 +11235,7 @@
         <position>
           <point>
             <x>-0.7389</x>
-            <y>0.1971</y>
+            <y>0.4697</y>
           </point>
         </position>
         <orientation>
@@ -11252,7 +11252,7 @@
         <position>
           <point>
             <x>-0.8431</x>
-            <y>0.1623</y>
+            <y>0.4349</y>
           </point>
         </position>
         <orientation>
@@ -11269,7 +11269,7 @@
         <position>
           <point>
             <x>-0.9473</x>
-            <y>0.1425</y>
+            <y>0.4151</y>
           </point>
         </position>
         <orientation>
@@ -11286,7 +11286,7 @@
         <position>
           <point>
             <x>-1.0515</x>
-            <y>0.1452</y>
+            <y>0.4179</y>
           </point>
         </position>
         <orientation>
@@ -11303,7 +11303,7 @@
         <position>
           <point>
             <x>-1.1557</x>
-            <y>0.1696</y>
+            <y>0.4422</y>
           </point>
         </position>
         <orientation>
@@ -11320,7 +11320,7 @@
         <position>
           <point>
             <x>-1.2599</x>
-            <y>0.2060</y>
+            <y>0.4786</y>
           </point>
         </position>
         <orientation>
@@ -11337,7 +11337,7 @@
         <position>
           <point>
             <x>-1.3641</x>
-            <y>0.2404</y>
+            <y>0.5130</y>
           </point>
         </position>
         <orientation>
@@ -11354,7 +11354,7 @@
         <position>
           <point>
             <x>-1.4683</x>
-            <y>0.2593</y>
+            <y>0.5319</y>
           </point>
         </position>
         <orientation>
@@ -11371,7 +11371,7 @@
         <position>
           <point>
             <x>-1.5726</x>
-            <y>0.2555</y>
+            <y>0.5281</y>
           </point>
         </position>
         <orientation>
@@ -11388,7 +11388,7 @@
         <position>
           <point>
             <x>-1.6768</x>
-            <y>0.2304</y>
+            <y>0.5030</y>
           </point>
         </position>
         <orientation>
@@ -11405,7 +11405,7 @@
         <position>
           <point>
             <x>-1.7810</x>
-            <y>0.1937</y>
+            <y>0.4664</y>
           </point>
         </position>
         <orientation>
@@ -11422,7 +11422,7 @@
         <position>
           <point>
             <x>-1.8852</x>
-            <y>0.1598</y>
+            <y>0.4324</y>
           </point>
         </position>
         <orientation>
@@ -11439,7 +11439,7 @@
         <position>
           <point>
             <x>-1.9894</x>
-            <y>0.1417</y>
+            <y>0.4144</y>
           </point>
         </position>
         <orientation>
@@ -11456,7 +11456,7 @@
         <position>
           <point>
             <x>-2.0936</x>
-            <y>0.1466</y>
+            <y>0.4192</y>
           </point>
         </position>
         <orientation>
@@ -11473,7 +11473,7 @@
         <position>
           <point>
             <x>-2.1978</x>
-            <y>0.1725</y>
+            <y>0.4451</y>
           </point>
         </position>
         <orientation>
@@ -11490,7 +11490,7 @@
         <position>
           <point>
             <x>-2.3020</x>
-            <y>0.2093</y>
+            <y>0.4819</y>
           </point>
         </position>
         <orientation>
@@ -11507,7 +11507,7 @@
         <position>
           <point>
             <x>-2.4062</x>
-            <y>0.2428</y>
+            <y>0.5154</y>
           </point>
         </position>
         <orientation>
@@ -11524,7 +11524,7 @@
         <position>
           <point>
             <x>-2.5104</x>
-            <y>0.2599</y>
+            <y>0.5326</y>
           </point>
         </position>
         <orientation>
@@ -11541,7 +11541,7 @@
         <position>
           <point>
             <x>-2.6147</x>
-            <y>0.2541</y>
+            <y>0.5267</y>
           </point>
         </position>
         <orientation>
@@ -11558,7 +11558,7 @@
         <position>
           <point>
             <x>-2.7189</x>
-            <y>0.2274</y>
+            <y>0.5001</y>
           </point>
         </position>
         <orientation>
@@ -11575,7 +11575,7 @@
         <position>
           <point>
             <x>-2.8231</x>
-            <y>0.1904</y>
+            <y>0.4631</y>
           </point>
         </position>
         <orientation>
@@ -11592,7 +11592,7 @@
         <position>
           <point>
             <x>-2.9273</x>
-            <y>0.1574</y>
+            <y>0.4300</y>
           </point>
         </position>
         <orientation>
@@ -11609,7 +11609,7 @@
         <position>
           <point>
             <x>-3.0315</x>
-            <y>0.1412</y>
+            <y>0.4138</y>
           </point>
         </position>
         <orientation>
@@ -11626,7 +11626,7 @@
         <position>
           <point>
             <x>-3.1357</x>
-            <y>0.1481</y>
+            <y>0.4207</y>
           </point>
         </position>
         <orientation>
@@ -11643,7 +11643,7 @@
         <position>
           <point>
             <x>-3.2399</x>
-            <y>0.1755</y>
+            <y>0.4481</y>
           </point>
         </position>
         <orientation>
@@ -11660,7 +11660,7 @@
         <position>
           <point>
             <x>-3.3441</x>
-            <y>0.2126</y>
+            <y>0.4852</y>
           </point>
         </position>
         <orientation>
@@ -11677,7 +11677,7 @@
         <position>
           <point>
             <x>-3.4483</x>
-            <y>0.2451</y>
+            <y>0.5177</y>
           </point>
         </position>
         <orientation>
@@ -11694,7 +11694,7 @@
         <position>
           <point>
             <x>-3.5525</x>
-            <y>0.2604</y>
+            <y>0.5330</y>
           </point>
         </position>
         <orientation>
@@ -11711,7 +11711,7 @@
         <position>
           <point>
             <x>-3.6568</x>
-            <y>0.2524</y>
+            <y>0.5251</y>
           </point>
         </position>
         <orientation>
@@ -11728,7 +11728,7 @@
         <position>
           <point>
             <x>-3.7610</x>
-            <y>0.2244</y>
+            <y>0.4970</y>
           </point>
         </position>
         <orientation>
@@ -11745,7 +11745,7 @@
         <position>
           <point>
             <x>-3.8652</x>
-            <y>0.1872</y>
+            <y>0.4598</y>
           </point>
         </position>
         <orientation>
@@ -11762,7 +11762,7 @@
         <position>
           <point>
             <x>-3.9694</x>
-            <y>0.1552</y>
+            <y>0.4278</y>
           </point>
         </position>
         <orientation>
@@ -11779,7 +11779,7 @@
         <position>
           <point>
             <x>-4.0736</x>
-            <y>0.1409</y>
+            <y>0.4135</y>
           </point>
         </position>
         <orientation>
@@ -11796,7 +11796,7 @@
         <position>
           <point>
             <x>-4.1778</x>
-            <y>0.1498</y>
+            <y>0.4224</y>
           </point>
         </position>
         <orientation>
@@ -11813,7 +11813,7 @@
         <position>
           <point>
             <x>-4.2820</x>
-            <y>0.1785</y>
+            <y>0.4511</y>
           </point>
         </position>
         <orientation>
@@ -11830,7 +11830,7 @@
         <position>
           <point>
             <x>-4.3862</x>
-            <y>0.2159</y>
+            <y>0.4885</y>
           </point>
         </position>
         <orientation>
@@ -11847,7 +11847,7 @@
         <position>
           <point>
             <x>-4.4904</x>
-            <y>0.2473</y>
+            <y>0.5199</y>
           </point>
         </position>
         <orientation>
@@ -11864,7 +11864,7 @@
         <position>
           <point>
             <x>-4.5946</x>
-            <y>0.2606</y>
+            <y>0.5332</y>
           </point>
         </position>
         <orientation>
@@ -11881,7 +11881,7 @@
         <position>
           <point>
             <x>-4.6989</x>
-            <y>0.2507</y>
+            <y>0.5233</y>
           </point>
         </position>
         <orientation>
@@ -11898,7 +11898,7 @@
         <position>
           <point>
             <x>-4.8031</x>
-            <y>0.2213</y>
+            <y>0.4939</y>
           </point>
         </position>
         <orientation>
@@ -11915,7 +11915,7 @@
         <position>
           <point>
             <x>-4.9073</x>
-            <y>0.1839</y>
+            <y>0.4565</y>
           </point>
         </position>
         <orientation>
@@ -11932,7 +11932,7 @@
         <position>
           <point>
             <x>-5.0115</x>
-            <y>0.1531</y>
+            <y>0.4257</y>
           </point>
         </position>
         <orientation>
@@ -11949,7 +11949,7 @@
         <position>
           <point>
             <x>-5.1157</x>
-            <y>0.1407</y>
+            <y>0.4133</y>
           </point>
         </position>
         <orientation>
@@ -11966,7 +11966,7 @@
         <position>
           <point>
             <x>-5.2199</x>
-            <y>0.1517</y>
+            <y>0.4243</y>
           </point>
         </position>
         <orientation>
@@ -11983,7 +11983,7 @@
         <position>
           <point>
             <x>-5.3241</x>
-            <y>0.1817</y>
+            <y>0.4543</y>
           </point>
         </position>
         <orientation>
@@ -12000,7 +12000,7 @@
         <position>
           <point>
             <x>-5.4283</x>
-            <y>0.2191</y>
+            <y>0.4917</y>
           </point>
         </position>
         <orientation>
@@ -12017,7 +12017,7 @@
         <position>
           <point>
             <x>-5.5325</x>
-            <y>0.2493</y>
+            <y>0.5219</y>
           </point>
         </position>
         <orientation>
@@ -12034,7 +12034,7 @@
         <position>
           <point>
             <x>-5.6367</x>
-            <y>0.2607</y>
+            <y>0.5333</y>
           </point>
         </position>
         <orientation>
@@ -12051,7 +12051,7 @@
         <position>
           <point>
             <x>-5.7410</x>
-            <y>0.2487</y>
+            <y>0.5214</y>
           </point>
         </position>
         <orientation>
@@ -12068,7 +12068,7 @@
         <position>
           <point>
             <x>-5.8452</x>
-            <y>0.2181</y>
+            <y>0.4908</y>
           </point>
         </position>
         <orientation>
@@ -12085,7 +12085,7 @@
         <position>
           <point>
             <x>-5.9494</x>
-            <y>0.1807</y>
+            <y>0.4534</y>
           </point>
         </position>
         <orientation>
@@ -12102,7 +12102,7 @@
         <position>
           <point>
             <x>-6.0536</x>
-            <y>0.1511</y>
+            <y>0.4237</y>
           </point>
         </position>
         <orientation>
@@ -12119,7 +12119,7 @@
         <position>
           <point>
             <x>-6.1578</x>
-            <y>0.1407</y>
+            <y>0.4134</y>
           </point>
         </position>
         <orientation>
@@ -12136,7 +12136,7 @@
         <position>
           <point>
             <x>-6.2620</x>
-            <y>0.1537</y>
+            <y>0.4263</y>
           </point>
         </position>
         <orientation>
@@ -12153,7 +12153,7 @@
         <position>
           <point>
             <x>-6.3662</x>
-            <y>0.1849</y>
+            <y>0.4575</y>
           </point>
         </position>
         <orientation>
@@ -12170,7 +12170,7 @@
         <position>
           <point>
             <x>-6.4704</x>
-            <y>0.2222</y>
+            <y>0.4948</y>
           </point>
         </position>
         <orientation>
@@ -12187,7 +12187,7 @@
         <position>
           <point>
             <x>-6.5746</x>
-            <y>0.2512</y>
+            <y>0.5238</y>
           </point>
         </position>
         <orientation>
@@ -12204,7 +12204,7 @@
         <position>
           <point>
             <x>-6.6788</x>
-            <y>0.2606</y>
+            <y>0.5332</y>
           </point>
         </position>
         <orientation>
@@ -12221,7 +12221,7 @@
         <position>
           <point>
             <x>-6.7831</x>
-            <y>0.2467</y>
+            <y>0.5193</y>
           </point>
         </position>
         <orientation>
@@ -12238,7 +12238,7 @@
         <position>
           <point>
             <x>-6.8873</x>
-            <y>0.2149</y>
+            <y>0.4875</y>
           </point>
         </position>
         <orientation>
@@ -12255,7 +12255,7 @@
         <position>
           <point>
             <x>-6.9915</x>
-            <y>0.1776</y>
+            <y>0.4502</y>
           </point>
         </position>
         <orientation>
@@ -12272,7 +12272,7 @@
         <position>
           <point>
             <x>-7.0957</x>
-            <y>0.1493</y>
+            <y>0.4219</y>
           </point>
         </position>
         <orientation>
@@ -12289,7 +12289,7 @@
         <position>
           <point>
             <x>-7.1999</x>
-            <y>0.1409</y>
+            <y>0.4136</y>
           </point>
         </position>
         <orientation>
@@ -12306,7 +12306,7 @@
         <position>
           <point>
             <x>-7.3041</x>
-            <y>0.1558</y>
+            <y>0.4284</y>
           </point>
         </position>
         <orientation>
@@ -12323,7 +12323,7 @@
         <position>
           <point>
             <x>-7.4083</x>
-            <y>0.1881</y>
+            <y>0.4607</y>
           </point>
         </position>
         <orientation>
@@ -12340,7 +12340,7 @@
         <position>
           <point>
             <x>-7.5125</x>
-            <y>0.2253</y>
+            <y>0.4979</y>
           </point>
         </position>
         <orientation>
@@ -12357,7 +12357,7 @@
         <position>
           <point>
             <x>-7.6167</x>
-            <y>0.2529</y>
+            <y>0.5256</y>
           </point>
         </position>
         <orientation>
@@ -12374,7 +12374,7 @@
         <position>
           <point>
             <x>-7.7209</x>
-            <y>0.2603</y>
+            <y>0.5329</y>
           </point>
         </position>
         <orientation>
@@ -12391,7 +12391,7 @@
         <position>
           <point>
             <x>-7.8252</x>
-            <y>0.2445</y>
+            <y>0.5171</y>
           </point>
         </position>
         <orientation>
@@ -12408,7 +12408,7 @@
         <position>
           <point>
             <x>-7.9294</x>
-            <y>0.2116</y>
+            <y>0.4843</y>
           </point>
         </position>
         <orientation>
@@ -12425,7 +12425,7 @@
         <position>
           <point>
             <x>-8.0336</x>
-            <y>0.1746</y>
+            <y>0.4472</y>
           </point>
         </position>
         <orientation>
@@ -12442,7 +12442,7 @@
         <position>
           <point>
             <x>-8.1378</x>
-            <y>0.1477</y>
+            <y>0.4203</y>
           </point>
         </position>
         <orientation>
@@ -12459,7 +12459,7 @@
         <position>
           <point>
             <x>-8.2420</x>
-            <y>0.1413</y>
+            <y>0.4140</y>
           </point>
         </position>
         <orientation>
@@ -12476,7 +12476,7 @@
         <position>
           <point>
             <x>-8.3462</x>
-            <y>0.1581</y>
+            <y>0.4307</y>
           </point>
         </position>
         <orientation>
@@ -12493,7 +12493,7 @@
         <position>
           <point>
             <x>-8.4504</x>
-            <y>0.1914</y>
+            <y>0.4640</y>
           </point>
         </position>
         <orientation>
@@ -12510,7 +12510,7 @@
         <position>
           <point>
             <x>-8.5546</x>
-            <y>0.2283</y>
+            <y>0.5009</y>
           </point>
         </position>
         <orientation>
@@ -12527,7 +12527,7 @@
         <position>
           <point>
             <x>-8.6588</x>
-            <y>0.2545</y>
+            <y>0.5271</y>
           </point>
         </position>
         <orientation>
@@ -12544,7 +12544,7 @@
         <position>
           <point>
             <x>-8.7630</x>
-            <y>0.2598</y>
+            <y>0.5324</y>
           </point>
         </position>
         <orientation>
@@ -12561,7 +12561,7 @@
         <position>
           <point>
             <x>-8.8673</x>
-            <y>0.2421</y>
+            <y>0.5147</y>
           </point>
         </position>
         <orientation>
@@ -12578,7 +12578,7 @@
         <position>
           <point>
             <x>-8.9715</x>
-            <y>0.2083</y>
+            <y>0.4810</y>
           </point>
         </position>
         <orientation>
@@ -12595,7 +12595,7 @@
         <position>
           <point>
             <x>-9.0757</x>
-            <y>0.1716</y>
+            <y>0.4442</y>
           </point>
         </position>
         <orientation>
@@ -12612,7 +12612,7 @@
         <position>
           <point>
             <x>-9.1799</x>
-            <y>0.1462</y>
+            <y>0.4188</y>
           </point>
         </position>
         <orientation>
@@ -12629,7 +12629,7 @@
         <position>
           <point>
             <x>-9.2841</x>
-            <y>0.1419</y>
+            <y>0.4145</y>
           </point>
         </position>
         <orientation>
@@ -12646,7 +12646,7 @@
         <position>
           <point>
             <x>-9.3883</x>
-            <y>0.1605</y>
+            <y>0.4331</y>
           </point>
         </position>
         <orientation>
@@ -12663,7 +12663,7 @@
         <position>
           <point>
             <x>-9.4925</x>
-            <y>0.1947</y>
+            <y>0.4673</y>
           </point>
         </position>
         <orientation>
@@ -12680,7 +12680,7 @@
         <position>
           <point>
             <x>-9.5967</x>
-            <y>0.2312</y>
+            <y>0.5039</y>
           </point>
         </position>
         <orientation>
@@ -12697,7 +12697,7 @@
         <position>
           <point>
             <x>-9.7009</x>
-            <y>0.2559</y>
+            <y>0.5285</y>
           </point>
         </position>
         <orientation>
@@ -12714,7 +12714,7 @@
         <position>
           <point>
             <x>-9.8051</x>
-            <y>0.2591</y>
+            <y>0.5317</y>
           </point>
         </position>
         <orientation>
@@ -12731,7 +12731,7 @@
         <position>
           <point>
             <x>-9.9094</x>
-            <y>0.2396</y>
+            <y>0.5122</y>
           </point>
         </position>
         <orientation>
@@ -12748,7 +12748,7 @@
         <position>
           <point>
             <x>-10.0136</x>
-            <y>0.2050</y>
+            <y>0.4776</y>
           </point>
         </position>
         <orientation>
@@ -12765,7 +12765,7 @@
         <position>
           <point>
             <x>-10.1178</x>
-            <y>0.1687</y>
+            <y>0.4414</y>
           </point>
         </position>
         <orientation>
@@ -12782,7 +12782,7 @@
         <position>
           <point>
             <x>-10.2220</x>
-            <y>0.1449</y>
+            <y>0.4175</y>
           </point>
         </position>
         <orientation>
@@ -12799,7 +12799,7 @@
         <position>
           <point>
             <x>-10.3262</x>
-            <y>0.1427</y>
+            <y>0.4153</y>
           </point>
         </position>
         <orientation>
@@ -12816,7 +12816,7 @@
         <position>
           <point>
             <x>-10.4304</x>
-            <y>0.1631</y>
+            <y>0.4357</y>
           </point>
         </position>
         <orientation>
@@ -12833,7 +12833,7 @@
         <position>
           <point>
             <x>-10.5346</x>
-            <y>0.1980</y>
+            <y>0.4707</y>
           </point>
         </position>
         <orientation>
@@ -12850,7 +12850,7 @@
         <position>
           <point>
             <x>-10.6388</x>
-            <y>0.2341</y>
+            <y>0.5067</y>
           </point>
         </position>
         <orientation>
@@ -12867,7 +12867,7 @@
         <position>
           <point>
             <x>-10.7430</x>
-            <y>0.2571</y>
+            <y>0.5297</y>
           </point>
         </position>
         <orientation>
@@ -12884,7 +12884,7 @@
         <position>
           <point>
             <x>-10.8473</x>
-            <y>0.2582</y>
+            <y>0.5309</y>
           </point>
         </position>
         <orientation>
@@ -12901,7 +12901,7 @@
         <position>
           <point>
             <x>-10.9515</x>
-            <y>0.2370</y>
+            <y>0.5096</y>
           </point>
         </position>
         <orientation>
@@ -12918,7 +12918,7 @@
         <position>
           <point>
             <x>-11.0557</x>
-            <y>0.2017</y>
+            <y>0.4743</y>
           </point>
         </position>
         <orientation>
@@ -12935,7 +12935,7 @@
         <position>
           <point>
             <x>-11.1599</x>
-            <y>0.1660</y>
+            <y>0.4386</y>
           </point>
         </position>
         <orientation>
@@ -12952,7 +12952,7 @@
         <position>
           <point>
             <x>-11.2641</x>
-            <y>0.1437</y>
+            <y>0.4163</y>
           </point>
         </position>
         <orientation>
@@ -12969,7 +12969,7 @@
         <position>
           <point>
             <x>-11.3683</x>
-            <y>0.1436</y>
+            <y>0.4163</y>
           </point>
         </position>
         <orientation>
@@ -12986,7 +12986,7 @@
         <position>
           <point>
             <x>-11.4725</x>
-            <y>0.1657</y>
+            <y>0.4383</y>
           </point>
         </position>
         <orientation>
@@ -13003,7 +13003,7 @@
         <position>
           <point>
             <x>-11.5767</x>
-            <y>0.2014</y>
+            <y>0.4740</y>
           </point>
         </position>
         <orientation>
@@ -13020,7 +13020,7 @@
         <position>
           <point>
             <x>-11.6809</x>
-            <y>0.2368</y>
+            <y>0.5094</y>
           </point>
         </position>
         <orientation>
@@ -13037,7 +13037,7 @@
         <position>
           <point>
             <x>-11.7851</x>
-            <y>0.2582</y>
+            <y>0.5308</y>
           </point>
         </position>
         <orientation>
@@ -13054,7 +13054,7 @@
         <position>
           <point>
             <x>-11.8894</x>
-            <y>0.2572</y>
+            <y>0.5298</y>
           </point>
         </position>
         <orientation>
@@ -13071,7 +13071,7 @@
         <position>
           <point>
             <x>-11.9936</x>
-            <y>0.2343</y>
+            <y>0.5069</y>
           </point>
         </position>
         <orientation>
@@ -13088,7 +13088,7 @@
         <position>
           <point>
             <x>-12.0978</x>
-            <y>0.1983</y>
+            <y>0.4710</y>
           </point>
         </position>
         <orientation>
@@ -13105,7 +13105,7 @@
         <position>
           <point>
             <x>-12.2020</x>
-            <y>0.1633</y>
+            <y>0.4359</y>
           </point>
         </position>
         <orientation>
@@ -13122,7 +13122,7 @@
         <position>
           <point>
             <x>-12.3062</x>
-            <y>0.1428</y>
+            <y>0.4154</y>
           </point>
         </position>
         <orientation>
@@ -13139,7 +13139,7 @@
         <position>
           <point>
             <x>-12.4104</x>
-            <y>0.1448</y>
+            <y>0.4174</y>
           </point>
         </position>
         <orientation>
@@ -13156,7 +13156,7 @@
         <position>
           <point>
             <x>-12.5146</x>
-            <y>0.1685</y>
+            <y>0.4411</y>
           </point>
         </position>
         <orientation>
@@ -13173,7 +13173,7 @@
         <position>
           <point>
             <x>-12.6188</x>
-            <y>0.2047</y>
+            <y>0.4773</y>
           </point>
         </position>
         <orientation>
@@ -13190,7 +13190,7 @@
         <position>
           <point>
             <x>-12.7230</x>
-            <y>0.2394</y>
+            <y>0.5120</y>
           </point>
         </position>
         <orientation>
@@ -13207,7 +13207,7 @@
         <position>
           <point>
             <x>-12.8272</x>
-            <y>0.2590</y>
+            <y>0.5317</y>
           </point>
         </position>
         <orientation>
@@ -13224,7 +13224,7 @@
         <position>
           <point>
             <x>-12.9315</x>
-            <y>0.2560</y>
+            <y>0.5286</y>
           </point>
         </position>
         <orientation>
@@ -13241,7 +13241,7 @@
         <position>
           <point>
             <x>-13.0357</x>
-            <y>0.2315</y>
+            <y>0.5041</y>
           </point>
         </position>
         <orientation>
@@ -13258,7 +13258,7 @@
         <position>
           <point>
             <x>-13.1399</x>
-            <y>0.1950</y>
+            <y>0.4676</y>
           </point>
         </position>
         <orientation>
@@ -13275,7 +13275,7 @@
         <position>
           <point>
             <x>-13.2441</x>
-            <y>0.1607</y>
+            <y>0.4334</y>
           </point>
         </position>
         <orientation>
@@ -13292,7 +13292,7 @@
         <position>
           <point>
             <x>-13.3483</x>
-            <y>0.1420</y>
+            <y>0.4146</y>
           </point>
         </position>
         <orientation>
@@ -13309,7 +13309,7 @@
         <position>
           <point>
             <x>-13.4525</x>
-            <y>0.1461</y>
+            <y>0.4187</y>
           </point>
         </position>
         <orientation>
@@ -13326,7 +13326,7 @@
         <position>
           <point>
             <x>-13.5567</x>
-            <y>0.1714</y>
+            <y>0.4440</y>
           </point>
         </position>
         <orientation>
@@ -13343,7 +13343,7 @@
         <position>
           <point>
             <x>-13.6609</x>
-            <y>0.2080</y>
+            <y>0.4807</y>
           </point>
         </position>
         <orientation>
@@ -13360,7 +13360,7 @@
         <position>
           <point>
             <x>-13.7651</x>
-            <y>0.2419</y>
+            <y>0.5145</y>
           </point>
         </position>
         <orientation>
@@ -13377,7 +13377,7 @@
         <position>
           <point>
             <x>-13.8693</x>
-            <y>0.2597</y>
+            <y>0.5323</y>
           </point>
         </position>
         <orientation>
@@ -13394,7 +13394,7 @@
         <position>
           <point>
             <x>-13.9736</x>
-            <y>0.2546</y>
+            <y>0.5272</y>
           </point>
         </position>
         <orientation>
@@ -13411,7 +13411,7 @@
         <position>
           <point>
             <x>-14.0778</x>
-            <y>0.2286</y>
+            <y>0.5012</y>
           </point>
         </position>
         <orientation>
@@ -13428,7 +13428,7 @@
         <position>
           <point>
             <x>-14.1820</x>
-            <y>0.1917</y>
+            <y>0.4643</y>
           </point>
         </position>
         <orientation>
@@ -13445,7 +13445,7 @@
         <position>
           <point>
             <x>-14.2862</x>
-            <y>0.1583</y>
+            <y>0.4309</y>
           </point>
         </position>
         <orientation>
@@ -13462,7 +13462,7 @@
         <position>
           <point>
             <x>-14.3904</x>
-            <y>0.1414</y>
+            <y>0.4140</y>
           </point>
         </position>
         <orientation>
@@ -13479,7 +13479,7 @@
         <position>
           <point>
             <x>-14.4946</x>
-            <y>0.1475</y>
+            <y>0.4201</y>
           </point>
         </position>
         <orientation>
@@ -13496,7 +13496,7 @@
         <position>
           <point>
             <x>-14.5988</x>
-            <y>0.1743</y>
+            <y>0.4469</y>
           </point>
         </position>
         <orientation>
@@ -13513,7 +13513,7 @@
         <position>
           <point>
             <x>-14.7030</x>
-            <y>0.2114</y>
+            <y>0.4840</y>
           </point>
         </position>
         <orientation>
@@ -13530,7 +13530,7 @@
         <position>
           <point>
             <x>-14.8072</x>
-            <y>0.2443</y>
+            <y>0.5169</y>
           </point>
         </position>
         <orientation>
@@ -13547,7 +13547,7 @@
         <position>
           <point>
             <x>-14.9114</x>
-            <y>0.2602</y>
+            <y>0.5329</y>
           </point>
         </position>
         <orientation>
@@ -13564,7 +13564,7 @@
         <position>
           <point>
             <x>-15.0157</x>
-            <y>0.2531</y>
+            <y>0.5257</y>
           </point>
         </position>
         <orientation>
@@ -13581,7 +13581,7 @@
         <position>
           <point>
             <x>-15.1199</x>
-            <y>0.2256</y>
+            <y>0.4982</y>
           </point>
         </position>
         <orientation>
@@ -13598,7 +13598,7 @@
         <position>
           <point>
             <x>-15.2241</x>
-            <y>0.1884</y>
+            <y>0.4610</y>
           </point>
         </position>
         <orientation>
@@ -13615,7 +13615,7 @@
         <position>
           <point>
             <x>-15.3283</x>
-            <y>0.1560</y>
+            <y>0.4286</y>
           </point>
         </position>
         <orientation>
@@ -13632,7 +13632,7 @@
         <position>
           <point>
             <x>-15.4325</x>
-            <y>0.1410</y>
+            <y>0.4136</y>
           </point>
         </position>
         <orientation>
@@ -13649,7 +13649,7 @@
         <position>
           <point>
             <x>-15.5367</x>
-            <y>0.1491</y>
+            <y>0.4218</y>
           </point>
         </position>
         <orientation>
@@ -13666,7 +13666,7 @@
         <position>
           <point>
             <x>-15.6409</x>
-            <y>0.1774</y>
+            <y>0.4500</y>
           </point>
         </position>
         <orientation>
@@ -13683,7 +13683,7 @@
         <position>
           <point>
             <x>-15.7451</x>
-            <y>0.2146</y>
+            <y>0.4872</y>
           </point>
         </position>
         <orientation>
@@ -13700,7 +13700,7 @@
         <position>
           <point>
             <x>-15.8493</x>
-            <y>0.2465</y>
+            <y>0.5191</y>
           </point>
         </position>
         <orientation>
@@ -13717,7 +13717,7 @@
         <position>
           <point>
             <x>-15.9535</x>
-            <y>0.2606</y>
+            <y>0.5332</y>
           </point>
         </position>
         <orientation>
@@ -13734,7 +13734,7 @@
         <position>
           <point>
             <x>-16.0578</x>
-            <y>0.2514</y>
+            <y>0.5240</y>
           </point>
         </position>
         <orientation>
@@ -13751,7 +13751,7 @@
         <position>
           <point>
             <x>-16.1620</x>
-            <y>0.2225</y>
+            <y>0.4951</y>
           </point>
         </position>
         <orientation>

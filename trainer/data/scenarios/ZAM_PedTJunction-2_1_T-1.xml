@@ -468,7 +468,7 @@
       <position>
         <point>
           <x>-15.0567</x>
-          <y>0.0187</y>
+          <y>-0.3723</y>
         </point>
       </position>
       <orientation>
@@ -495,7 +495,7 @@
         <position>
           <point>
             <x>-14.6707</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -512,7 +512,7 @@
         <position>
           <point>
             <x>-14.2848</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -529,7 +529,7 @@
         <position>
           <point>
             <x>-13.8988</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -546,7 +546,7 @@
         <position>
           <point>
             <x>-13.5128</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -563,7 +563,7 @@
         <position>
           <point>
             <x>-13.1268</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -580,7 +580,7 @@
         <position>
           <point>
             <x>-12.7408</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -597,7 +597,7 @@
         <position>
           <point>
             <x>-12.3549</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -614,7 +614,7 @@
         <position>
           <point>
             <x>-11.9689</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -631,7 +631,7 @@
         <position>
           <point>
             <x>-11.5829</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -648,7 +648,7 @@
         <position>
           <point>
             <x>-11.1969</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -665,7 +665,7 @@
         <position>
           <point>
             <x>-10.8109</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -682,7 +682,7 @@
         <position>
           <point>
             <x>-10.4250</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -699,7 +699,7 @@
         <position>
           <point>
             <x>-10.0390</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -716,7 +716,7 @@
         <position>
           <point>
             <x>-9.6530</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -733,7 +733,7 @@
         <position>
           <point>
             <x>-9.2670</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -750,7 +750,7 @@
         <position>
           <point>
             <x>-8.8810</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -767,7 +767,7 @@
         <position>
           <point>
             <x>-8.4950</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -784,7 +784,7 @@
         <position>
           <point>
             <x>-8.1091</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -801,7 +801,7 @@
         <position>
           <point>
             <x>-7.7231</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -818,7 +818,7 @@
         <position>
           <point>
             <x>-7.3371</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -835,7 +835,7 @@
         <position>
           <point>
             <x>-6.9511</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -852,7 +852,7 @@
         <position>
           <point>
             <x>-6.5651</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -869,7 +869,7 @@
         <position>
           <point>
             <x>-6.1792</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -886,7 +886,7 @@
         <position>
           <point>
             <x>-5.7932</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -903,7 +903,7 @@
         <position>
           <point>
             <x>-5.4072</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -920,7 +920,7 @@
         <position>
           <point>
             <x>-5.0212</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -937,7 +937,7 @@
         <position>
           <point>
             <x>-4.6352</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -954,7 +954,7 @@
         <position>
           <point>
             <x>-4.2493</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -971,7 +971,7 @@
         <position>
           <point>
             <x>-3.8633</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -988,7 +988,7 @@
         <position>
           <point>
             <x>-3.4773</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -1005,7 +1005,7 @@
         <position>
           <point>
             <x>-3.0913</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -1022,7 +1022,7 @@
         <position>
           <point>
             <x>-2.7053</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -1039,7 +1039,7 @@
         <position>
           <point>
             <x>-2.3193</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -1056,7 +1056,7 @@
         <position>
           <point>
             <x>-1.9334</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -1073,7 +1073,7 @@
         <position>
           <point>
             <x>-1.5474</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -1090,7 +1090,7 @@
         <position>
           <point>
             <x>-1.1614</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -1107,7 +1107,7 @@
         <position>
           <point>
             <x>-0.7754</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -1124,7 +1124,7 @@
         <position>
           <point>
             <x>-0.3894</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -1141,7 +1141,7 @@
         <position>
           <point>
             <x>-0.0035</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -1158,7 +1158,7 @@
         <position>
           <point>
             <x>0.3824</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -1175,7 +1175,7 @@
         <position>
           <point>
             <x>0.7684</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -1192,7 +1192,7 @@
         <position>
           <point>
             <x>1.1544</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -1209,7 +1209,7 @@
         <position>
           <point>
             <x>1.5404</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -1226,7 +1226,7 @@
         <position>
           <point>
             <x>1.9263</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -1243,7 +1243,7 @@
         <position>
           <point>
             <x>2.3123</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -1260,7 +1260,7 @@
         <position>
           <point>
             <x>2.6983</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -1277,7 +1277,7 @@
         <position>
           <point>
             <x>3.0843</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -1294,7 +1294,7 @@
         <position>
           <point>
             <x>3.4703</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -1311,7 +1311,7 @@
         <position>
           <point>
             <x>3.8563</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -1328,7 +1328,7 @@
         <position>
           <point>
             <x>4.2422</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -1345,7 +1345,7 @@
         <position>
           <point>
             <x>4.6282</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -1362,7 +1362,7 @@
         <position>
           <point>
             <x>5.0142</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -1379,7 +1379,7 @@
         <position>
           <point>
             <x>5.4002</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -1396,7 +1396,7 @@
         <position>
           <point>
             <x>5.7862</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -1413,7 +1413,7 @@
         <position>
           <point>
             <x>6.1721</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -1430,7 +1430,7 @@
         <position>
           <point>
             <x>6.5581</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -1447,7 +1447,7 @@
         <position>
           <point>
             <x>6.9441</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -1464,7 +1464,7 @@
         <position>
           <point>
             <x>7.3301</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -1481,7 +1481,7 @@
         <position>
           <point>
             <x>7.7161</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -1498,7 +1498,7 @@
         <position>
           <point>
             <x>8.1020</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -1515,7 +1515,7 @@
         <position>
           <point>
             <x>8.4880</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -1532,7 +1532,7 @@
         <position>
           <point>
             <x>8.8740</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -1549,7 +1549,7 @@
         <position>
           <point>
             <x>9.2600</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -1566,7 +1566,7 @@
         <position>
           <point>
             <x>9.6460</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -1583,7 +1583,7 @@
         <position>
           <point>
             <x>10.0320</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -1600,7 +1600,7 @@
         <position>
           <point>
             <x>10.4179</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -1617,7 +1617,7 @@
         <position>
           <point>
             <x>10.8039</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -1634,7 +1634,7 @@
         <position>
           <point>
             <x>11.1899</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -1651,7 +1651,7 @@
         <position>
           <point>
             <x>11.5759</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -1668,7 +1668,7 @@
         <position>
           <point>
             <x>11.9619</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -1685,7 +1685,7 @@
         <position>
           <point>
             <x>12.3478</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -1702,7 +1702,7 @@
         <position>
           <point>
             <x>12.7338</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -1719,7 +1719,7 @@
         <position>
           <point>
             <x>13.1198</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -1736,7 +1736,7 @@
         <position>
           <point>
             <x>13.5058</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -1753,7 +1753,7 @@
         <position>
           <point>
             <x>13.8918</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -1770,7 +1770,7 @@
         <position>
           <point>
             <x>14.2777</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -1787,7 +1787,7 @@
         <position>
           <point>
             <x>14.6637</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -1804,7 +1804,7 @@
         <position>
           <point>
             <x>15.0497</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -1821,7 +1821,7 @@
         <position>
           <point>
             <x>15.4357</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -1838,7 +1838,7 @@
         <position>
           <point>
             <x>15.8217</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -1855,7 +1855,7 @@
         <position>
           <point>
             <x>16.2077</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -1872,7 +1872,7 @@
         <position>
           <point>
             <x>16.5936</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -1889,7 +1889,7 @@
         <position>
           <point>
             <x>16.9796</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -1906,7 +1906,7 @@
         <position>
           <point>
             <x>17.3656</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -1923,7 +1923,7 @@
         <position>
           <point>
             <x>17.7516</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -1940,7 +1940,7 @@
         <position>
           <point>
             <x>18.1376</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -1957,7 +1957,7 @@
         <position>
           <point>
             <x>18.5235</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -1974,7 +1974,7 @@
         <position>
           <point>
             <x>18.9095</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -1991,7 +1991,7 @@
         <position>
           <point>
             <x>19.2955</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -2008,7 +2008,7 @@
         <position>
           <point>
             <x>19.6815</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -2025,7 +2025,7 @@
         <position>
           <point>
             <x>20.0675</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -2042,7 +2042,7 @@
         <position>
           <point>
             <x>20.4534</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -2059,7 +2059,7 @@
         <position>
           <point>
             <x>20.8394</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -2076,7 +2076,7 @@
         <position>
           <point>
             <x>21.2254</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -2093,7 +2093,7 @@
         <position>
           <point>
             <x>21.6114</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -2110,7 +2110,7 @@
         <position>
           <point>
             <x>21.9974</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -2127,7 +2127,7 @@
         <position>
           <point>
             <x>22.3834</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -2144,7 +2144,7 @@
         <position>
           <point>
             <x>22.7693</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -2161,7 +2161,7 @@
         <position>
           <point>
             <x>23.1553</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -2178,7 +2178,7 @@
         <position>
           <point>
             <x>23.5413</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -2195,7 +2195,7 @@
         <position>
           <point>
             <x>23.9273</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -2212,7 +2212,7 @@
         <position>
           <point>
             <x>24.3133</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -2229,7 +2229,7 @@
         <position>
           <point>
             <x>24.6992</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -2246,7 +2246,7 @@
         <position>
           <point>
             <x>25.0852</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -2263,7 +2263,7 @@
         <position>
           <point>
             <x>25.4712</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -2280,7 +2280,7 @@
         <position>
           <point>
             <x>25.8572</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -2297,7 +2297,7 @@
         <position>
           <point>
             <x>26.2432</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -2314,7 +2314,7 @@
         <position>
           <point>
             <x>26.6291</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -2331,7 +2331,7 @@
         <position>
           <point>
             <x>27.0151</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -2348,7 +2348,7 @@
         <position>
           <point>
             <x>27.4011</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -2365,7 +2365,7 @@
         <position>
           <point>
             <x>27.7871</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -2382,7 +2382,7 @@
         <position>
           <point>
             <x>28.1731</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -2399,7 +2399,7 @@
         <position>
           <point>
             <x>28.5591</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -2416,7 +2416,7 @@
         <position>
           <point>
             <x>28.9450</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -2433,7 +2433,7 @@
         <position>
           <point>
             <x>29.3310</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -2450,7 +2450,7 @@
         <position>
           <point>
             <x>29.7170</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -2467,7 +2467,7 @@
         <position>
           <point>
             <x>30.1030</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -2484,7 +2484,7 @@
         <position>
           <point>
             <x>30.4890</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -2501,7 +2501,7 @@
         <position>
           <point>
             <x>30.8749</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -2518,7 +2518,7 @@
         <position>
           <point>
             <x>31.2609</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -2535,7 +2535,7 @@
         <position>
           <point>
             <x>31.6469</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -2552,7 +2552,7 @@
         <position>
           <point>
             <x>32.0329</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -2569,7 +2569,7 @@
         <position>
           <point>
             <x>32.4189</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -2586,7 +2586,7 @@
         <position>
           <point>
             <x>32.8048</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -2603,7 +2603,7 @@
         <position>
           <point>
             <x>33.1908</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -2620,7 +2620,7 @@
         <position>
           <point>
             <x>33.5768</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -2637,7 +2637,7 @@
         <position>
           <point>
             <x>33.9628</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -2654,7 +2654,7 @@
         <position>
           <point>
             <x>34.3488</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -2671,7 +2671,7 @@
         <position>
           <point>
             <x>34.7348</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -2688,7 +2688,7 @@
         <position>
           <point>
             <x>35.1207</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -2705,7 +2705,7 @@
         <position>
           <point>
             <x>35.5067</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -2722,7 +2722,7 @@
         <position>
           <point>
             <x>35.8927</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -2739,7 +2739,7 @@
         <position>
           <point>
             <x>36.2787</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -2756,7 +2756,7 @@
         <position>
           <point>
             <x>36.6647</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -2773,7 +2773,7 @@
         <position>
           <point>
             <x>37.0506</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -2790,7 +2790,7 @@
         <position>
           <point>
             <x>37.4366</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -2807,7 +2807,7 @@
         <position>
           <point>
             <x>37.8226</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -2824,7 +2824,7 @@
         <position>
           <point>
             <x>38.2086</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -2841,7 +2841,7 @@
         <position>
           <point>
             <x>38.5946</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -2858,7 +2858,7 @@
         <position>
           <point>
             <x>38.9805</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -2875,7 +2875,7 @@
         <position>
           <point>
             <x>39.3665</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -2892,7 +2892,7 @@
         <position>
           <point>
             <x>39.7525</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -2909,7 +2909,7 @@
         <position>
           <point>
             <x>40.1385</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -2926,7 +2926,7 @@
         <position>
           <point>
             <x>40.5245</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -2943,7 +2943,7 @@
         <position>
           <point>
             <x>40.9105</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -2960,7 +2960,7 @@
         <position>
           <point>
             <x>41.2964</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -2977,7 +2977,7 @@
         <position>
           <point>
             <x>41.6824</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -2994,7 +2994,7 @@
         <position>
           <point>
             <x>42.0684</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -3011,7 +3011,7 @@
         <position>
           <point>
             <x>42.4544</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -3028,7 +3028,7 @@
         <position>
           <point>
             <x>42.8404</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -3045,7 +3045,7 @@
         <position>
           <point>
             <x>43.2263</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -3062,7 +3062,7 @@
         <position>
           <point>
             <x>43.6123</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -3079,7 +3079,7 @@
         <position>
           <point>
             <x>43.9983</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -3096,7 +3096,7 @@
         <position>
           <point>
             <x>44.3843</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -3113,7 +3113,7 @@
         <position>
           <point>
             <x>44.7703</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -3130,7 +3130,7 @@
         <position>
           <point>
             <x>45.1562</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -3147,7 +3147,7 @@
         <position>
           <point>
             <x>45.5422</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -3164,7 +3164,7 @@
         <position>
           <point>
             <x>45.9282</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -3181,7 +3181,7 @@
         <position>
           <point>
             <x>46.3142</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -3198,7 +3198,7 @@
         <position>
           <point>
             <x>46.7002</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -3215,7 +3215,7 @@
         <position>
           <point>
             <x>47.0862</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -3232,7 +3232,7 @@
         <position>
           <point>
             <x>47.4721</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -3249,7 +3249,7 @@
         <position>
           <point>
             <x>47.8581</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -3266,7 +3266,7 @@
         <position>
           <point>
             <x>48.2441</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -3283,7 +3283,7 @@
         <position>
           <point>
             <x>48.6301</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -3300,7 +3300,7 @@
         <position>
           <point>
             <x>49.0161</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -3317,7 +3317,7 @@
         <position>
           <point>
             <x>49.4020</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -3334,7 +3334,7 @@
         <position>
           <point>
             <x>49.7880</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -3351,7 +3351,7 @@
         <position>
           <point>
             <x>50.1740</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -3368,7 +3368,7 @@
         <position>
           <point>
             <x>50.5600</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -3385,7 +3385,7 @@
         <position>
           <point>
             <x>50.9460</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -3402,7 +3402,7 @@
         <position>
           <point>
             <x>51.3319</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -3419,7 +3419,7 @@
         <position>
           <point>
             <x>51.7179</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -3436,7 +3436,7 @@
         <position>
           <point>
             <x>52.1039</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -3453,7 +3453,7 @@
         <position>
           <point>
             <x>52.4899</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -3470,7 +3470,7 @@
         <position>
           <point>
             <x>52.8759</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -3487,7 +3487,7 @@
         <position>
           <point>
             <x>53.2619</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -3504,7 +3504,7 @@
         <position>
           <point>
             <x>53.6478</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -3521,7 +3521,7 @@
         <position>
           <point>
             <x>54.0338</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -3538,7 +3538,7 @@
         <position>
           <point>
             <x>54.4198</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -3555,7 +3555,7 @@
         <position>
           <point>
             <x>54.8058</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -3572,7 +3572,7 @@
         <position>
           <point>
             <x>55.1918</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -3589,7 +3589,7 @@
         <position>
           <point>
             <x>55.5777</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -3606,7 +3606,7 @@
         <position>
           <point>
             <x>55.9637</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -3623,7 +3623,7 @@
         <position>
           <point>
             <x>56.3497</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -3640,7 +3640,7 @@
         <position>
           <point>
             <x>56.7357</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -3657,7 +3657,7 @@
         <position>
           <point>
             <x>57.1217</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -3674,7 +3674,7 @@
         <position>
           <point>
             <x>57.5076</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -3691,7 +3691,7 @@
         <position>
           <point>
             <x>57.8936</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -3708,7 +3708,7 @@
         <position>
           <point>
             <x>58.2796</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -3725,7 +3725,7 @@
         <position>
           <point>
             <x>58.6656</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -3742,7 +3742,7 @@
         <position>
           <point>
             <x>59.0516</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -3759,7 +3759,7 @@
         <position>
           <point>
             <x>59.4376</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -3776,7 +3776,7 @@
         <position>
           <point>
             <x>59.8235</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -3793,7 +3793,7 @@
         <position>
           <point>
             <x>60.2095</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -3810,7 +3810,7 @@
         <position>
           <point>
             <x>60.5955</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -3827,7 +3827,7 @@
         <position>
           <point>
             <x>60.9815</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -3844,7 +3844,7 @@
         <position>
           <point>
             <x>61.3675</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -3861,7 +3861,7 @@
         <position>
           <point>
             <x>61.7534</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -3878,7 +3878,7 @@
         <position>
           <point>
             <x>62.1394</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -3895,7 +3895,7 @@
         <position>
           <point>
             <x>62.5254</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -3912,7 +3912,7 @@
         <position>
           <point>
             <x>62.9114</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -3929,7 +3929,7 @@
         <position>
           <point>
             <x>63.2974</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -3946,7 +3946,7 @@
         <position>
           <point>
             <x>63.6833</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -3963,7 +3963,7 @@
         <position>
           <point>
             <x>64.0693</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -3980,7 +3980,7 @@
         <position>
           <point>
             <x>64.4553</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -3997,7 +3997,7 @@
         <position>
           <point>
             <x>64.8413</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -4014,7 +4014,7 @@
         <position>
           <point>
             <x>65.2273</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -4031,7 +4031,7 @@
         <position>
           <point>
             <x>65.6133</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -4048,7 +4048,7 @@
         <position>
           <point>
             <x>65.9992</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -4065,7 +4065,7 @@
         <position>
           <point>
             <x>66.3852</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -4082,7 +4082,7 @@
         <position>
           <point>
             <x>66.7712</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -4099,7 +4099,7 @@
         <position>
           <point>
             <x>67.1572</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -4116,7 +4116,7 @@
         <position>
           <point>
             <x>67.5432</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -4133,7 +4133,7 @@
         <position>
           <point>
             <x>67.9291</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -4150,7 +4150,7 @@
         <position>
           <point>
             <x>68.3151</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -4167,7 +4167,7 @@
         <position>
           <point>
             <x>68.7011</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -4184,7 +4184,7 @@
         <position>
           <point>
             <x>69.0871</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -4201,7 +4201,7 @@
         <position>
           <point>
             <x>69.4731</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -4218,7 +4218,7 @@
         <position>
           <point>
             <x>69.8591</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -4235,7 +4235,7 @@
         <position>
           <point>
             <x>70.2450</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -4252,7 +4252,7 @@
         <position>
           <point>
             <x>70.6310</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -4269,7 +4269,7 @@
         <position>
           <point>
             <x>71.0170</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -4286,7 +4286,7 @@
         <position>
           <point>
             <x>71.4030</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -4303,7 +4303,7 @@
         <position>
           <point>
             <x>71.7890</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -4320,7 +4320,7 @@
         <position>
           <point>
             <x>72.1749</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -4337,7 +4337,7 @@
         <position>
           <point>
             <x>72.5609</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -4354,7 +4354,7 @@
         <position>
           <point>
             <x>72.9469</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -4371,7 +4371,7 @@
         <position>
           <point>
             <x>73.3329</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -4388,7 +4388,7 @@
         <position>
           <point>
             <x>73.7189</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -4405,7 +4405,7 @@
         <position>
           <point>
             <x>74.1048</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -4422,7 +4422,7 @@
         <position>
           <point>
             <x>74.4908</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -4439,7 +4439,7 @@
         <position>
           <point>
             <x>74.8768</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -4456,7 +4456,7 @@
         <position>
           <point>
             <x>75.2628</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -4473,7 +4473,7 @@
         <position>
           <point>
             <x>75.6488</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -4490,7 +4490,7 @@
         <position>
           <point>
             <x>76.0348</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -4507,7 +4507,7 @@
         <position>
           <point>
             <x>76.4207</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -4524,7 +4524,7 @@
         <position>
           <point>
             <x>76.8067</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -4541,7 +4541,7 @@
         <position>
           <point>
             <x>77.1927</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -4558,7 +4558,7 @@
         <position>
           <point>
             <x>77.5787</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -4575,7 +4575,7 @@
         <position>
           <point>
             <x>77.9647</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -4592,7 +4592,7 @@
         <position>
           <point>
             <x>78.3506</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -4609,7 +4609,7 @@
         <position>
           <point>
             <x>78.7366</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -4626,7 +4626,7 @@
         <position>
           <point>
             <x>79.1226</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -4643,7 +4643,7 @@
         <position>
           <point>
             <x>79.5086</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -4660,7 +4660,7 @@
         <position>
           <point>
             <x>79.8946</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -4677,7 +4677,7 @@
         <position>
           <point>
             <x>80.2805</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -4694,7 +4694,7 @@
         <position>
           <point>
             <x>80.6665</x>
-            <y>0.0187</y>
+            <y>-0.3723</y>
           </point>
         </position>
         <orientation>
@@ -4720,7 +4720,7 @@
       <position>
         <point>
           <x>11.4996</x>
-          <y>-0.3303</y>
+          <y>0.2583</y>
         </point>
       </position>
       <orientation>
@@ -4747,7 +4747,7 @@
         <position>
           <point>
             <x>11.3803</x>
-            <y>-0.2968</y>
+            <y>0.2918</y>
           </point>
         </position>
         <orientation>
@@ -4764,7 +4764,7 @@
         <position>
           <point>
             <x>11.2610</x>
-            <y>-0.2671</y>
+            <y>0.3215</y>
           </point>
         </position>
         <orientation>
@@ -4781,7 +4781,7 @@
         <position>
           <point>
             <x>11.1416</x>
-            <y>-0.2505</y>
+            <y>0.3381</y>
           </point>
         </position>
         <orientation>
@@ -4798,7 +4798,7 @@
         <position>
           <point>
             <x>11.0223</x>
-            <y>-0.2521</y>
+            <y>0.3365</y>
           </point>
         </position>
         <orientation>
@@ -4815,7 +4815,7 @@
         <position>
           <point>
             <x>10.9030</x>
-            <y>-0.2714</y>
+            <y>0.3172</y>
           </point>
         </position>
         <orientation>
@@ -4832,7 +4832,7 @@
         <position>
           <point>
             <x>10.7837</x>
-            <y>-0.3024</y>
+            <y>0.2862</y>
           </point>
         </position>
         <orientation>
@@ -4849,7 +4849,7 @@
         <position>
           <point>
             <x>10.6644</x>
-            <y>-0.3355</y>
+            <y>0.2531</y>
           </point>
         </position>
         <orientation>
@@ -4866,7 +4866,7 @@
         <position>
           <point>
             <x>10.5451</x>
-            <y>-0.3601</y>
+            <y>0.2284</y>
           </point>
         </position>
         <orientation>
@@ -4883,7 +4883,7 @@
         <position>
           <point>
             <x>10.4258</x>
-            <y>-0.3688</y>
+            <y>0.2198</y>
           </point>
         </position>
         <orientation>
@@ -4900,7 +4900,7 @@
         <position>
           <point>
             <x>10.3065</x>
-            <y>-0.3587</y>
+            <y>0.2299</y>
           </point>
         </position>
         <orientation>
@@ -4917,7 +4917,7 @@
         <position>
           <point>
             <x>10.1872</x>
-            <y>-0.3330</y>
+            <y>0.2556</y>
           </point>
         </position>
         <orientation>
@@ -4934,7 +4934,7 @@
         <position>
           <point>
             <x>10.0679</x>
-            <y>-0.2997</y>
+            <y>0.2889</y>
           </point>
         </position>
         <orientation>
@@ -4951,7 +4951,7 @@
         <position>
           <point>
             <x>9.9486</x>
-            <y>-0.2693</y>
+            <y>0.3193</y>
           </point>
         </position>
         <orientation>
@@ -4968,7 +4968,7 @@
         <position>
           <point>
             <x>9.8293</x>
-            <y>-0.2512</y>
+            <y>0.3374</y>
           </point>
         </position>
         <orientation>
@@ -4985,7 +4985,7 @@
         <position>
           <point>
             <x>9.7100</x>
-            <y>-0.2512</y>
+            <y>0.3374</y>
           </point>
         </position>
         <orientation>
@@ -5002,7 +5002,7 @@
         <position>
           <point>
             <x>9.5906</x>
-            <y>-0.2691</y>
+            <y>0.3195</y>
           </point>
         </position>
         <orientation>
@@ -5019,7 +5019,7 @@
         <position>
           <point>
             <x>9.4713</x>
-            <y>-0.2995</y>
+            <y>0.2891</y>
           </point>
         </position>
         <orientation>
@@ -5036,7 +5036,7 @@
         <position>
           <point>
             <x>9.3520</x>
-            <y>-0.3328</y>
+            <y>0.2558</y>
           </point>
         </position>
         <orientation>
@@ -5053,7 +5053,7 @@
         <position>
           <point>
             <x>9.2327</x>
-            <y>-0.3586</y>
+            <y>0.2300</y>
           </point>
         </position>
         <orientation>
@@ -5070,7 +5070,7 @@
         <position>
           <point>
             <x>9.1134</x>
-            <y>-0.3688</y>
+            <y>0.2198</y>
           </point>
         </position>
         <orientation>
@@ -5087,7 +5087,7 @@
         <position>
           <point>
             <x>8.9941</x>
-            <y>-0.3603</y>
+            <y>0.2283</y>
           </point>
         </position>
         <orientation>
@@ -5104,7 +5104,7 @@
         <position>
           <point>
             <x>8.8748</x>
-            <y>-0.3357</y>
+            <y>0.2529</y>
           </point>
         </position>
         <orientation>
@@ -5121,7 +5121,7 @@
         <position>
           <point>
             <x>8.7555</x>
-            <y>-0.3027</y>
+            <y>0.2859</y>
           </point>
         </position>
         <orientation>
@@ -5138,7 +5138,7 @@
         <position>
           <point>
             <x>8.6362</x>
-            <y>-0.2716</y>
+            <y>0.3170</y>
           </point>
         </position>
         <orientation>
@@ -5155,7 +5155,7 @@
         <position>
           <point>
             <x>8.5169</x>
-            <y>-0.2521</y>
+            <y>0.3365</y>
           </point>
         </position>
         <orientation>
@@ -5172,7 +5172,7 @@
         <position>
           <point>
             <x>8.3976</x>
-            <y>-0.2504</y>
+            <y>0.3382</y>
           </point>
         </position>
         <orientation>
@@ -5189,7 +5189,7 @@
         <position>
           <point>
             <x>8.2783</x>
-            <y>-0.2670</y>
+            <y>0.3216</y>
           </point>
         </position>
         <orientation>
@@ -5206,7 +5206,7 @@
         <position>
           <point>
             <x>8.1590</x>
-            <y>-0.2966</y>
+            <y>0.2920</y>
           </point>
         </position>
         <orientation>
@@ -5223,7 +5223,7 @@
         <position>
           <point>
             <x>8.0396</x>
-            <y>-0.3300</y>
+            <y>0.2586</y>
           </point>
         </position>
         <orientation>
@@ -5240,7 +5240,7 @@
         <position>
           <point>
             <x>7.9203</x>
-            <y>-0.3568</y>
+            <y>0.2317</y>
           </point>
         </position>
         <orientation>
@@ -5257,7 +5257,7 @@
         <position>
           <point>
             <x>7.8010</x>
-            <y>-0.3686</y>
+            <y>0.2200</y>
           </point>
         </position>
         <orientation>
@@ -5274,7 +5274,7 @@
         <position>
           <point>
             <x>7.6817</x>
-            <y>-0.3617</y>
+            <y>0.2269</y>
           </point>
         </position>
         <orientation>
@@ -5291,7 +5291,7 @@
         <position>
           <point>
             <x>7.5624</x>
-            <y>-0.3383</y>
+            <y>0.2503</y>
           </point>
         </position>
         <orientation>
@@ -5308,7 +5308,7 @@
         <position>
           <point>
             <x>7.4431</x>
-            <y>-0.3056</y>
+            <y>0.2830</y>
           </point>
         </position>
         <orientation>
@@ -5325,7 +5325,7 @@
         <position>
           <point>
             <x>7.3238</x>
-            <y>-0.2739</y>
+            <y>0.3147</y>
           </point>
         </position>
         <orientation>
@@ -5342,7 +5342,7 @@
         <position>
           <point>
             <x>7.2045</x>
-            <y>-0.2532</y>
+            <y>0.3354</y>
           </point>
         </position>
         <orientation>
@@ -5359,7 +5359,7 @@
         <position>
           <point>
             <x>7.0852</x>
-            <y>-0.2498</y>
+            <y>0.3388</y>
           </point>
         </position>
         <orientation>
@@ -5376,7 +5376,7 @@
         <position>
           <point>
             <x>6.9659</x>
-            <y>-0.2649</y>
+            <y>0.3237</y>
           </point>
         </position>
         <orientation>
@@ -5393,7 +5393,7 @@
         <position>
           <point>
             <x>6.8466</x>
-            <y>-0.2937</y>
+            <y>0.2949</y>
           </point>
         </position>
         <orientation>
@@ -5410,7 +5410,7 @@
         <position>
           <point>
             <x>6.7273</x>
-            <y>-0.3272</y>
+            <y>0.2613</y>
           </point>
         </position>
         <orientation>
@@ -5427,7 +5427,7 @@
         <position>
           <point>
             <x>6.6079</x>
-            <y>-0.3550</y>
+            <y>0.2336</y>
           </point>
         </position>
         <orientation>
@@ -5444,7 +5444,7 @@
         <position>
           <point>
             <x>6.4886</x>
-            <y>-0.3683</y>
+            <y>0.2202</y>
           </point>
         </position>
         <orientation>
@@ -5461,7 +5461,7 @@
         <position>
           <point>
             <x>6.3693</x>
-            <y>-0.3631</y>
+            <y>0.2255</y>
           </point>
         </position>
         <orientation>
@@ -5478,7 +5478,7 @@
         <position>
           <point>
             <x>6.2500</x>
-            <y>-0.3408</y>
+            <y>0.2478</y>
           </point>
         </position>
         <orientation>
@@ -5495,7 +5495,7 @@
         <position>
           <point>
             <x>6.1307</x>
-            <y>-0.3086</y>
+            <y>0.2800</y>
           </point>
         </position>
         <orientation>
@@ -5512,7 +5512,7 @@
         <position>
           <point>
             <x>6.0114</x>
-            <y>-0.2764</y>
+            <y>0.3122</y>
           </point>
         </position>
         <orientation>
@@ -5529,7 +5529,7 @@
         <position>
           <point>
             <x>5.8921</x>
-            <y>-0.2544</y>
+            <y>0.3342</y>
           </point>
         </position>
         <orientation>
@@ -5546,7 +5546,7 @@
         <position>
           <point>
             <x>5.7728</x>
-            <y>-0.2493</y>
+            <y>0.3392</y>
           </point>
         </position>
         <orientation>
@@ -5563,7 +5563,7 @@
         <position>
           <point>
             <x>5.6535</x>
-            <y>-0.2629</y>
+            <y>0.3257</y>
           </point>
         </position>
         <orientation>
@@ -5580,7 +5580,7 @@
         <position>
           <point>
             <x>5.5342</x>
-            <y>-0.2909</y>
+            <y>0.2977</y>
           </point>
         </position>
         <orientation>
@@ -5597,7 +5597,7 @@
         <position>
           <point>
             <x>5.4149</x>
-            <y>-0.3244</y>
+            <y>0.2642</y>
           </point>
         </position>
         <orientation>
@@ -5614,7 +5614,7 @@
         <position>
           <point>
             <x>5.2956</x>
-            <y>-0.3531</y>
+            <y>0.2355</y>
           </point>
         </position>
         <orientation>
@@ -5631,7 +5631,7 @@
         <position>
           <point>
             <x>5.1763</x>
-            <y>-0.3679</y>
+            <y>0.2207</y>
           </point>
         </position>
         <orientation>
@@ -5648,7 +5648,7 @@
         <position>
           <point>
             <x>5.0569</x>
-            <y>-0.3643</y>
+            <y>0.2243</y>
           </point>
         </position>
         <orientation>
@@ -5665,7 +5665,7 @@
         <position>
           <point>
             <x>4.9376</x>
-            <y>-0.3433</y>
+            <y>0.2453</y>
           </point>
         </position>
         <orientation>
@@ -5682,7 +5682,7 @@
         <position>
           <point>
             <x>4.8183</x>
-            <y>-0.3115</y>
+            <y>0.2771</y>
           </point>
         </position>
         <orientation>
@@ -5699,7 +5699,7 @@
         <position>
           <point>
             <x>4.6990</x>
-            <y>-0.2789</y>
+            <y>0.3097</y>
           </point>
         </position>
         <orientation>
@@ -5716,7 +5716,7 @@
         <position>
           <point>
             <x>4.5797</x>
-            <y>-0.2557</y>
+            <y>0.3329</y>
           </point>
         </position>
         <orientation>
@@ -5733,7 +5733,7 @@
         <position>
           <point>
             <x>4.4604</x>
-            <y>-0.2490</y>
+            <y>0.3396</y>
           </point>
         </position>
         <orientation>
@@ -5750,7 +5750,7 @@
         <position>
           <point>
             <x>4.3411</x>
-            <y>-0.2611</y>
+            <y>0.3275</y>
           </point>
         </position>
         <orientation>
@@ -5767,7 +5767,7 @@
         <position>
           <point>
             <x>4.2218</x>
-            <y>-0.2881</y>
+            <y>0.3005</y>
           </point>
         </position>
         <orientation>
@@ -5784,7 +5784,7 @@
         <position>
           <point>
             <x>4.1025</x>
-            <y>-0.3215</y>
+            <y>0.2671</y>
           </point>
         </position>
         <orientation>
@@ -5801,7 +5801,7 @@
         <position>
           <point>
             <x>3.9832</x>
-            <y>-0.3510</y>
+            <y>0.2376</y>
           </point>
         </position>
         <orientation>
@@ -5818,7 +5818,7 @@
         <position>
           <point>
             <x>3.8639</x>
-            <y>-0.3673</y>
+            <y>0.2213</y>
           </point>
         </position>
         <orientation>
@@ -5835,7 +5835,7 @@
         <position>
           <point>
             <x>3.7446</x>
-            <y>-0.3653</y>
+            <y>0.2233</y>
           </point>
         </position>
         <orientation>
@@ -5852,7 +5852,7 @@
         <position>
           <point>
             <x>3.6253</x>
-            <y>-0.3456</y>
+            <y>0.2429</y>
           </point>
         </position>
         <orientation>
@@ -5869,7 +5869,7 @@
         <position>
           <point>
             <x>3.5059</x>
-            <y>-0.3145</y>
+            <y>0.2741</y>
           </point>
         </position>
         <orientation>
@@ -5886,7 +5886,7 @@
         <position>
           <point>
             <x>3.3866</x>
-            <y>-0.2815</y>
+            <y>0.3071</y>
           </point>
         </position>
         <orientation>
@@ -5903,7 +5903,7 @@
         <position>
           <point>
             <x>3.2673</x>
-            <y>-0.2571</y>
+            <y>0.3315</y>
           </point>
         </position>
         <orientation>
@@ -5920,7 +5920,7 @@
         <position>
           <point>
             <x>3.1480</x>
-            <y>-0.2488</y>
+            <y>0.3397</y>
           </point>
         </position>
         <orientation>
@@ -5937,7 +5937,7 @@
         <position>
           <point>
             <x>3.0287</x>
-            <y>-0.2594</y>
+            <y>0.3292</y>
           </point>
         </position>
         <orientation>
@@ -5954,7 +5954,7 @@
         <position>
           <point>
             <x>2.9094</x>
-            <y>-0.2853</y>
+            <y>0.3033</y>
           </point>
         </position>
         <orientation>
@@ -5971,7 +5971,7 @@
         <position>
           <point>
             <x>2.7901</x>
-            <y>-0.3186</y>
+            <y>0.2700</y>
           </point>
         </position>
         <orientation>
@@ -5988,7 +5988,7 @@
         <position>
           <point>
             <x>2.6708</x>
-            <y>-0.3489</y>
+            <y>0.2397</y>
           </point>
         </position>
         <orientation>
@@ -6005,7 +6005,7 @@
         <position>
           <point>
             <x>2.5515</x>
-            <y>-0.3666</y>
+            <y>0.2220</y>
           </point>
         </position>
         <orientation>
@@ -6022,7 +6022,7 @@
         <position>
           <point>
             <x>2.4322</x>
-            <y>-0.3662</y>
+            <y>0.2224</y>
           </point>
         </position>
         <orientation>
@@ -6039,7 +6039,7 @@
         <position>
           <point>
             <x>2.3129</x>
-            <y>-0.3479</y>
+            <y>0.2407</y>
           </point>
         </position>
         <orientation>
@@ -6056,7 +6056,7 @@
         <position>
           <point>
             <x>2.1936</x>
-            <y>-0.3174</y>
+            <y>0.2712</y>
           </point>
         </position>
         <orientation>
@@ -6073,7 +6073,7 @@
         <position>
           <point>
             <x>2.0743</x>
-            <y>-0.2842</y>
+            <y>0.3044</y>
           </point>
         </position>
         <orientation>
@@ -6090,7 +6090,7 @@
         <position>
           <point>
             <x>1.9549</x>
-            <y>-0.2587</y>
+            <y>0.3299</y>
           </point>
         </position>
         <orientation>
@@ -6107,7 +6107,7 @@
         <position>
           <point>
             <x>1.8356</x>
-            <y>-0.2488</y>
+            <y>0.3398</y>
           </point>
         </position>
         <orientation>
@@ -6124,7 +6124,7 @@
         <position>
           <point>
             <x>1.7163</x>
-            <y>-0.2577</y>
+            <y>0.3308</y>
           </point>
         </position>
         <orientation>
@@ -6141,7 +6141,7 @@
         <position>
           <point>
             <x>1.5970</x>
-            <y>-0.2826</y>
+            <y>0.3060</y>
           </point>
         </position>
         <orientation>
@@ -6158,7 +6158,7 @@
         <position>
           <point>
             <x>1.4777</x>
-            <y>-0.3157</y>
+            <y>0.2729</y>
           </point>
         </position>
         <orientation>
@@ -6175,7 +6175,7 @@
         <position>
           <point>
             <x>1.3584</x>
-            <y>-0.3466</y>
+            <y>0.2420</y>
           </point>
         </position>
         <orientation>
@@ -6192,7 +6192,7 @@
         <position>
           <point>
             <x>1.2391</x>
-            <y>-0.3657</y>
+            <y>0.2229</y>
           </point>
         </position>
         <orientation>
@@ -6209,7 +6209,7 @@
         <position>
           <point>
             <x>1.1198</x>
-            <y>-0.3670</y>
+            <y>0.2216</y>
           </point>
         </position>
         <orientation>
@@ -6226,7 +6226,7 @@
         <position>
           <point>
             <x>1.0005</x>
-            <y>-0.3501</y>
+            <y>0.2385</y>
           </point>
         </position>
         <orientation>
@@ -6243,7 +6243,7 @@
         <position>
           <point>
             <x>0.8812</x>
-            <y>-0.3203</y>
+            <y>0.2683</y>
           </point>
         </position>
         <orientation>
@@ -6260,7 +6260,7 @@
         <position>
           <point>
             <x>0.7619</x>
-            <y>-0.2869</y>
+            <y>0.3017</y>
           </point>
         </position>
         <orientation>
@@ -6277,7 +6277,7 @@
         <position>
           <point>
             <x>0.6426</x>
-            <y>-0.2603</y>
+            <y>0.3283</y>
           </point>
         </position>
         <orientation>
@@ -6294,7 +6294,7 @@
         <position>
           <point>
             <x>0.5232</x>
-            <y>-0.2489</y>
+            <y>0.3397</y>
           </point>
         </position>
         <orientation>
@@ -6311,7 +6311,7 @@
         <position>
           <point>
             <x>0.4039</x>
-            <y>-0.2563</y>
+            <y>0.3323</y>
           </point>
         </position>
         <orientation>
@@ -6328,7 +6328,7 @@
         <position>
           <point>
             <x>0.2846</x>
-            <y>-0.2800</y>
+            <y>0.3086</y>
           </point>
         </position>
         <orientation>
@@ -6345,7 +6345,7 @@
         <position>
           <point>
             <x>0.1653</x>
-            <y>-0.3128</y>
+            <y>0.2758</y>
           </point>
         </position>
         <orientation>
@@ -6362,7 +6362,7 @@
         <position>
           <point>
             <x>0.0460</x>
-            <y>-0.3443</y>
+            <y>0.2443</y>
           </point>
         </position>
         <orientation>
@@ -6379,7 +6379,7 @@
         <position>
           <point>
             <x>-0.0732</x>
-            <y>-0.3647</y>
+            <y>0.2239</y>
           </point>
         </position>
         <orientation>
@@ -6396,7 +6396,7 @@
         <position>
           <point>
             <x>-0.1925</x>
-            <y>-0.3677</y>
+            <y>0.2209</y>
           </point>
         </position>
         <orientation>
@@ -6413,7 +6413,7 @@
         <position>
           <point>
             <x>-0.3118</x>
-            <y>-0.3522</y>
+            <y>0.2364</y>
           </point>
         </position>
         <orientation>
@@ -6430,7 +6430,7 @@
         <position>
           <point>
             <x>-0.4311</x>
-            <y>-0.3232</y>
+            <y>0.2654</y>
           </point>
         </position>
         <orientation>
@@ -6447,7 +6447,7 @@
         <position>
           <point>
             <x>-0.5504</x>
-            <y>-0.2897</y>
+            <y>0.2989</y>
           </point>
         </position>
         <orientation>
@@ -6464,7 +6464,7 @@
         <position>
           <point>
             <x>-0.6697</x>
-            <y>-0.2621</y>
+            <y>0.3265</y>
           </point>
         </position>
         <orientation>
@@ -6481,7 +6481,7 @@
         <position>
           <point>
             <x>-0.7890</x>
-            <y>-0.2492</y>
+            <y>0.3394</y>
           </point>
         </position>
         <orientation>
@@ -6498,7 +6498,7 @@
         <position>
           <point>
             <x>-0.9083</x>
-            <y>-0.2549</y>
+            <y>0.3337</y>
           </point>
         </position>
         <orientation>
@@ -6515,7 +6515,7 @@
         <position>
           <point>
             <x>-1.0277</x>
-            <y>-0.2775</y>
+            <y>0.3111</y>
           </point>
         </position>
         <orientation>
@@ -6532,7 +6532,7 @@
         <position>
           <point>
             <x>-1.1470</x>
-            <y>-0.3098</y>
+            <y>0.2788</y>
           </point>
         </position>
         <orientation>
@@ -6549,7 +6549,7 @@
         <position>
           <point>
             <x>-1.2663</x>
-            <y>-0.3419</y>
+            <y>0.2467</y>
           </point>
         </position>
         <orientation>
@@ -6566,7 +6566,7 @@
         <position>
           <point>
             <x>-1.3856</x>
-            <y>-0.3636</y>
+            <y>0.2250</y>
           </point>
         </position>
         <orientation>
@@ -6583,7 +6583,7 @@
         <position>
           <point>
             <x>-1.5049</x>
-            <y>-0.3682</y>
+            <y>0.2204</y>
           </point>
         </position>
         <orientation>
@@ -6600,7 +6600,7 @@
         <position>
           <point>
             <x>-1.6242</x>
-            <y>-0.3542</y>
+            <y>0.2344</y>
           </point>
         </position>
         <orientation>
@@ -6617,7 +6617,7 @@
         <position>
           <point>
             <x>-1.7435</x>
-            <y>-0.3260</y>
+            <y>0.2626</y>
           </point>
         </position>
         <orientation>
@@ -6634,7 +6634,7 @@
         <position>
           <point>
             <x>-1.8628</x>
-            <y>-0.2925</y>
+            <y>0.2961</y>
           </point>
         </position>
         <orientation>
@@ -6651,7 +6651,7 @@
         <position>
           <point>
             <x>-1.9821</x>
-            <y>-0.2640</y>
+            <y>0.3245</y>
           </point>
         </position>
         <orientation>
@@ -6668,7 +6668,7 @@
         <position>
           <point>
             <x>-2.1014</x>
-            <y>-0.2496</y>
+            <y>0.3390</y>
           </point>
         </position>
         <orientation>
@@ -6685,7 +6685,7 @@
         <position>
           <point>
             <x>-2.2207</x>
-            <y>-0.2537</y>
+            <y>0.3349</y>
           </point>
         </position>
         <orientation>
@@ -6702,7 +6702,7 @@
         <position>
           <point>
             <x>-2.3400</x>
-            <y>-0.2750</y>
+            <y>0.3136</y>
           </point>
         </position>
         <orientation>
@@ -6719,7 +6719,7 @@
         <position>
           <point>
             <x>-2.4593</x>
-            <y>-0.3069</y>
+            <y>0.2817</y>
           </point>
         </position>
         <orientation>
@@ -6736,7 +6736,7 @@
         <position>
           <point>
             <x>-2.5787</x>
-            <y>-0.3394</y>
+            <y>0.2492</y>
           </point>
         </position>
         <orientation>
@@ -6753,7 +6753,7 @@
         <position>
           <point>
             <x>-2.6980</x>
-            <y>-0.3623</y>
+            <y>0.2263</y>
           </point>
         </position>
         <orientation>
@@ -6770,7 +6770,7 @@
         <position>
           <point>
             <x>-2.8173</x>
-            <y>-0.3685</y>
+            <y>0.2201</y>
           </point>
         </position>
         <orientation>
@@ -6787,7 +6787,7 @@
         <position>
           <point>
             <x>-2.9366</x>
-            <y>-0.3561</y>
+            <y>0.2325</y>
           </point>
         </position>
         <orientation>
@@ -6804,7 +6804,7 @@
         <position>
           <point>
             <x>-3.0559</x>
-            <y>-0.3288</y>
+            <y>0.2597</y>
           </point>
         </position>
         <orientation>
@@ -6821,7 +6821,7 @@
         <position>
           <point>
             <x>-3.1752</x>
-            <y>-0.2954</y>
+            <y>0.2932</y>
           </point>
         </position>
         <orientation>
@@ -6838,7 +6838,7 @@
         <position>
           <point>
             <x>-3.2945</x>
-            <y>-0.2661</y>
+            <y>0.3225</y>
           </point>
         </position>
         <orientation>
@@ -6855,7 +6855,7 @@
         <position>
           <point>
             <x>-3.4138</x>
-            <y>-0.2501</y>
+            <y>0.3384</y>
           </point>
         </position>
         <orientation>
@@ -6872,7 +6872,7 @@
         <position>
           <point>
             <x>-3.5331</x>
-            <y>-0.2526</y>
+            <y>0.3360</y>
           </point>
         </position>
         <orientation>
@@ -6889,7 +6889,7 @@
         <position>
           <point>
             <x>-3.6524</x>
-            <y>-0.2726</y>
+            <y>0.3160</y>
           </point>
         </position>
         <orientation>
@@ -6906,7 +6906,7 @@
         <position>
           <point>
             <x>-3.7717</x>
-            <y>-0.3039</y>
+            <y>0.2847</y>
           </point>
         </position>
         <orientation>
@@ -6923,7 +6923,7 @@
         <position>
           <point>
             <x>-3.8910</x>
-            <y>-0.3368</y>
+            <y>0.2518</y>
           </point>
         </position>
         <orientation>
@@ -6940,7 +6940,7 @@
         <position>
           <point>
             <x>-4.0103</x>
-            <y>-0.3609</y>
+            <y>0.2277</y>
           </point>
         </position>
         <orientation>
@@ -6957,7 +6957,7 @@
         <position>
           <point>
             <x>-4.1297</x>
-            <y>-0.3687</y>
+            <y>0.2198</y>
           </point>
         </position>
         <orientation>
@@ -6974,7 +6974,7 @@
         <position>
           <point>
             <x>-4.2490</x>
-            <y>-0.3578</y>
+            <y>0.2308</y>
           </point>
         </position>
         <orientation>
@@ -6991,7 +6991,7 @@
         <position>
           <point>
             <x>-4.3683</x>
-            <y>-0.3316</y>
+            <y>0.2570</y>
           </point>
         </position>
         <orientation>
@@ -7008,7 +7008,7 @@
         <position>
           <point>
             <x>-4.4876</x>
-            <y>-0.2982</y>
+            <y>0.2903</y>
           </point>
         </position>
         <orientation>
@@ -7025,7 +7025,7 @@
         <position>
           <point>
             <x>-4.6069</x>
-            <y>-0.2682</y>
+            <y>0.3204</y>
           </point>
         </position>
         <orientation>
@@ -7042,7 +7042,7 @@
         <position>
           <point>
             <x>-4.7262</x>
-            <y>-0.2508</y>
+            <y>0.3378</y>
           </point>
         </position>
         <orientation>
@@ -7059,7 +7059,7 @@
         <position>
           <point>
             <x>-4.8455</x>
-            <y>-0.2516</y>
+            <y>0.3370</y>
           </point>
         </position>
         <orientation>
@@ -7076,7 +7076,7 @@
         <position>
           <point>
             <x>-4.9648</x>
-            <y>-0.2703</y>
+            <y>0.3183</y>
           </point>
         </position>
         <orientation>
@@ -7093,7 +7093,7 @@
         <position>
           <point>
             <x>-5.0841</x>
-            <y>-0.3010</y>
+            <y>0.2876</y>
           </point>
         </position>
         <orientation>
@@ -7110,7 +7110,7 @@
         <position>
           <point>
             <x>-5.2034</x>
-            <y>-0.3341</y>
+            <y>0.2545</y>
           </point>
         </position>
         <orientation>
@@ -7127,7 +7127,7 @@
         <position>
           <point>
             <x>-5.3227</x>
-            <y>-0.3594</y>
+            <y>0.2292</y>
           </point>
         </position>
         <orientation>
@@ -7144,7 +7144,7 @@
         <position>
           <point>
             <x>-5.4420</x>
-            <y>-0.3688</y>
+            <y>0.2198</y>
           </point>
         </position>
         <orientation>
@@ -7161,7 +7161,7 @@
         <position>
           <point>
             <x>-5.5614</x>
-            <y>-0.3595</y>
+            <y>0.2291</y>
           </point>
         </position>
         <orientation>
@@ -7178,7 +7178,7 @@
         <position>
           <point>
             <x>-5.6807</x>
-            <y>-0.3343</y>
+            <y>0.2543</y>
           </point>
         </position>
         <orientation>
@@ -7195,7 +7195,7 @@
         <position>
           <point>
             <x>-5.8000</x>
-            <y>-0.3012</y>
+            <y>0.2874</y>
           </point>
         </position>
         <orientation>
@@ -7212,7 +7212,7 @@
         <position>
           <point>
             <x>-5.9193</x>
-            <y>-0.2704</y>
+            <y>0.3182</y>
           </point>
         </position>
         <orientation>
@@ -7229,7 +7229,7 @@
         <position>
           <point>
             <x>-6.0386</x>
-            <y>-0.2517</y>
+            <y>0.3369</y>
           </point>
         </position>
         <orientation>
@@ -7246,7 +7246,7 @@
         <position>
           <point>
             <x>-6.1579</x>
-            <y>-0.2508</y>
+            <y>0.3378</y>
           </point>
         </position>
         <orientation>
@@ -7263,7 +7263,7 @@
         <position>
           <point>
             <x>-6.2772</x>
-            <y>-0.2680</y>
+            <y>0.3205</y>
           </point>
         </position>
         <orientation>
@@ -7280,7 +7280,7 @@
         <position>
           <point>
             <x>-6.3965</x>
-            <y>-0.2981</y>
+            <y>0.2905</y>
           </point>
         </position>
         <orientation>
@@ -7297,7 +7297,7 @@
         <position>
           <point>
             <x>-6.5158</x>
-            <y>-0.3314</y>
+            <y>0.2572</y>
           </point>
         </position>
         <orientation>
@@ -7314,7 +7314,7 @@
         <position>
           <point>
             <x>-6.6351</x>
-            <y>-0.3577</y>
+            <y>0.2309</y>
           </point>
         </position>
         <orientation>
@@ -7331,7 +7331,7 @@
         <position>
           <point>
             <x>-6.7544</x>
-            <y>-0.3687</y>
+            <y>0.2199</y>
           </point>
         </position>
         <orientation>
@@ -7348,7 +7348,7 @@
         <position>
           <point>
             <x>-6.8737</x>
-            <y>-0.3610</y>
+            <y>0.2276</y>
           </point>
         </position>
         <orientation>
@@ -7365,7 +7365,7 @@
         <position>
           <point>
             <x>-6.9930</x>
-            <y>-0.3370</y>
+            <y>0.2516</y>
           </point>
         </position>
         <orientation>
@@ -7382,7 +7382,7 @@
         <position>
           <point>
             <x>-7.1124</x>
-            <y>-0.3041</y>
+            <y>0.2845</y>
           </point>
         </position>
         <orientation>
@@ -7399,7 +7399,7 @@
         <position>
           <point>
             <x>-7.2317</x>
-            <y>-0.2727</y>
+            <y>0.3159</y>
           </point>
         </position>
         <orientation>
@@ -7416,7 +7416,7 @@
         <position>
           <point>
             <x>-7.3510</x>
-            <y>-0.2526</y>
+            <y>0.3360</y>
           </point>
         </position>
         <orientation>
@@ -7433,7 +7433,7 @@
         <position>
           <point>
             <x>-7.4703</x>
-            <y>-0.2501</y>
+            <y>0.3385</y>
           </point>
         </position>
         <orientation>
@@ -7450,7 +7450,7 @@
         <position>
           <point>
             <x>-7.5896</x>
-            <y>-0.2659</y>
+            <y>0.3227</y>
           </point>
         </position>
         <orientation>
@@ -7467,7 +7467,7 @@
         <position>
           <point>
             <x>-7.7089</x>
-            <y>-0.2952</y>
+            <y>0.2934</y>
           </point>
         </position>
         <orientation>
@@ -7484,7 +7484,7 @@
         <position>
           <point>
             <x>-7.8282</x>
-            <y>-0.3287</y>
+            <y>0.2599</y>
           </point>
         </position>
         <orientation>
@@ -7501,7 +7501,7 @@
         <position>
           <point>
             <x>-7.9475</x>
-            <y>-0.3560</y>
+            <y>0.2326</y>
           </point>
         </position>
         <orientation>
@@ -7518,7 +7518,7 @@
         <position>
           <point>
             <x>-8.0668</x>
-            <y>-0.3685</y>
+            <y>0.2201</y>
           </point>
         </position>
         <orientation>
@@ -7535,7 +7535,7 @@
         <position>
           <point>
             <x>-8.1861</x>
-            <y>-0.3624</y>
+            <y>0.2262</y>
           </point>
         </position>
         <orientation>
@@ -7552,7 +7552,7 @@
         <position>
           <point>
             <x>-8.3054</x>
-            <y>-0.3395</y>
+            <y>0.2491</y>
           </point>
         </position>
         <orientation>
@@ -7569,7 +7569,7 @@
         <position>
           <point>
             <x>-8.4247</x>
-            <y>-0.3071</y>
+            <y>0.2815</y>
           </point>
         </position>
         <orientation>
@@ -7586,7 +7586,7 @@
         <position>
           <point>
             <x>-8.5440</x>
-            <y>-0.2751</y>
+            <y>0.3135</y>
           </point>
         </position>
         <orientation>
@@ -7603,7 +7603,7 @@
         <position>
           <point>
             <x>-8.6634</x>
-            <y>-0.2537</y>
+            <y>0.3349</y>
           </point>
         </position>
         <orientation>
@@ -7620,7 +7620,7 @@
         <position>
           <point>
             <x>-8.7827</x>
-            <y>-0.2496</y>
+            <y>0.3390</y>
           </point>
         </position>
         <orientation>
@@ -7637,7 +7637,7 @@
         <position>
           <point>
             <x>-8.9020</x>
-            <y>-0.2639</y>
+            <y>0.3247</y>
           </point>
         </position>
         <orientation>
@@ -7654,7 +7654,7 @@
         <position>
           <point>
             <x>-9.0213</x>
-            <y>-0.2923</y>
+            <y>0.2963</y>
           </point>
         </position>
         <orientation>
@@ -7671,7 +7671,7 @@
         <position>
           <point>
             <x>-9.1406</x>
-            <y>-0.3259</y>
+            <y>0.2627</y>
           </point>
         </position>
         <orientation>
@@ -7688,7 +7688,7 @@
         <position>
           <point>
             <x>-9.2599</x>
-            <y>-0.3541</y>
+            <y>0.2345</y>
           </point>
         </position>
         <orientation>
@@ -7705,7 +7705,7 @@
         <position>
           <point>
             <x>-9.3792</x>
-            <y>-0.3681</y>
+            <y>0.2204</y>
           </point>
         </position>
         <orientation>
@@ -7722,7 +7722,7 @@
         <position>
           <point>
             <x>-9.4985</x>
-            <y>-0.3637</y>
+            <y>0.2249</y>
           </point>
         </position>
         <orientation>
@@ -7739,7 +7739,7 @@
         <position>
           <point>
             <x>-9.6178</x>
-            <y>-0.3420</y>
+            <y>0.2466</y>
           </point>
         </position>
         <orientation>
@@ -7756,7 +7756,7 @@
         <position>
           <point>
             <x>-9.7371</x>
-            <y>-0.3100</y>
+            <y>0.2786</y>
           </point>
         </position>
         <orientation>
@@ -7773,7 +7773,7 @@
         <position>
           <point>
             <x>-9.8564</x>
-            <y>-0.2776</y>
+            <y>0.3110</y>
           </point>
         </position>
         <orientation>
@@ -7790,7 +7790,7 @@
         <position>
           <point>
             <x>-9.9757</x>
-            <y>-0.2550</y>
+            <y>0.3336</y>
           </point>
         </position>
         <orientation>
@@ -7807,7 +7807,7 @@
         <position>
           <point>
             <x>-10.0950</x>
-            <y>-0.2492</y>
+            <y>0.3394</y>
           </point>
         </position>
         <orientation>
@@ -7824,7 +7824,7 @@
         <position>
           <point>
             <x>-10.2144</x>
-            <y>-0.2620</y>
+            <y>0.3266</y>
           </point>
         </position>
         <orientation>
@@ -7841,7 +7841,7 @@
         <position>
           <point>
             <x>-10.3337</x>
-            <y>-0.2895</y>
+            <y>0.2991</y>
           </point>
         </position>
         <orientation>
@@ -7858,7 +7858,7 @@
         <position>
           <point>
             <x>-10.4530</x>
-            <y>-0.3230</y>
+            <y>0.2656</y>
           </point>
         </position>
         <orientation>
@@ -7875,7 +7875,7 @@
         <position>
           <point>
             <x>-10.5723</x>
-            <y>-0.3521</y>
+            <y>0.2365</y>
           </point>
         </position>
         <orientation>
@@ -7892,7 +7892,7 @@
         <position>
           <point>
             <x>-10.6916</x>
-            <y>-0.3676</y>
+            <y>0.2210</y>
           </point>
         </position>
         <orientation>
@@ -7909,7 +7909,7 @@
         <position>
           <point>
             <x>-10.8109</x>
-            <y>-0.3648</y>
+            <y>0.2238</y>
           </point>
         </position>
         <orientation>
@@ -7926,7 +7926,7 @@
         <position>
           <point>
             <x>-10.9302</x>
-            <y>-0.3444</y>
+            <y>0.2441</y>
           </point>
         </position>
         <orientation>
@@ -7943,7 +7943,7 @@
         <position>
           <point>
             <x>-11.0495</x>
-            <y>-0.3130</y>
+            <y>0.2756</y>
           </point>
         </position>
         <orientation>
@@ -7960,7 +7960,7 @@
         <position>
           <point>
             <x>-11.1688</x>
-            <y>-0.2802</y>
+            <y>0.3084</y>
           </point>
         </position>
         <orientation>
@@ -7977,7 +7977,7 @@
         <position>
           <point>
             <x>-11.2881</x>
-            <y>-0.2563</y>
+            <y>0.3322</y>
           </point>
         </position>
         <orientation>
@@ -7994,7 +7994,7 @@
         <position>
           <point>
             <x>-11.4074</x>
-            <y>-0.2489</y>
+            <y>0.3397</y>
           </point>
         </position>
         <orientation>
@@ -8011,7 +8011,7 @@
         <position>
           <point>
             <x>-11.5267</x>
-            <y>-0.2602</y>
+            <y>0.3284</y>
           </point>
         </position>
         <orientation>
@@ -8028,7 +8028,7 @@
         <position>
           <point>
             <x>-11.6461</x>
-            <y>-0.2867</y>
+            <y>0.3019</y>
           </point>
         </position>
         <orientation>
@@ -8045,7 +8045,7 @@
         <position>
           <point>
             <x>-11.7654</x>
-            <y>-0.3201</y>
+            <y>0.2685</y>
           </point>
         </position>
         <orientation>
@@ -8062,7 +8062,7 @@
         <position>
           <point>
             <x>-11.8847</x>
-            <y>-0.3500</y>
+            <y>0.2386</y>
           </point>
         </position>
         <orientation>
@@ -8079,7 +8079,7 @@
         <position>
           <point>
             <x>-12.0040</x>
-            <y>-0.3670</y>
+            <y>0.2216</y>
           </point>
         </position>
         <orientation>
@@ -8096,7 +8096,7 @@
         <position>
           <point>
             <x>-12.1233</x>
-            <y>-0.3658</y>
+            <y>0.2228</y>
           </point>
         </position>
         <orientation>
@@ -8113,7 +8113,7 @@
         <position>
           <point>
             <x>-12.2426</x>
-            <y>-0.3468</y>
+            <y>0.2418</y>
           </point>
         </position>
         <orientation>
@@ -8130,7 +8130,7 @@
         <position>
           <point>
             <x>-12.3619</x>
-            <y>-0.3159</y>
+            <y>0.2727</y>
           </point>
         </position>
         <orientation>
@@ -8147,7 +8147,7 @@
         <position>
           <point>
             <x>-12.4812</x>
-            <y>-0.2828</y>
+            <y>0.3058</y>
           </point>
         </position>
         <orientation>
@@ -8164,7 +8164,7 @@
         <position>
           <point>
             <x>-12.6005</x>
-            <y>-0.2578</y>
+            <y>0.3307</y>
           </point>
         </position>
         <orientation>
@@ -8181,7 +8181,7 @@
         <position>
           <point>
             <x>-12.7198</x>
-            <y>-0.2488</y>
+            <y>0.3398</y>
           </point>
         </position>
         <orientation>
@@ -8198,7 +8198,7 @@
         <position>
           <point>
             <x>-12.8391</x>
-            <y>-0.2585</y>
+            <y>0.3300</y>
           </point>
         </position>
         <orientation>
@@ -8215,7 +8215,7 @@
         <position>
           <point>
             <x>-12.9584</x>
-            <y>-0.2840</y>
+            <y>0.3046</y>
           </point>
         </position>
         <orientation>
@@ -8232,7 +8232,7 @@
         <position>
           <point>
             <x>-13.0777</x>
-            <y>-0.3172</y>
+            <y>0.2714</y>
           </point>
         </position>
         <orientation>
@@ -8249,7 +8249,7 @@
         <position>
           <point>
             <x>-13.1971</x>
-            <y>-0.3478</y>
+            <y>0.2408</y>
           </point>
         </position>
         <orientation>
@@ -8266,7 +8266,7 @@
         <position>
           <point>
             <x>-13.3164</x>
-            <y>-0.3662</y>
+            <y>0.2224</y>
           </point>
         </position>
         <orientation>
@@ -8283,7 +8283,7 @@
         <position>
           <point>
             <x>-13.4357</x>
-            <y>-0.3666</y>
+            <y>0.2219</y>
           </point>
         </position>
         <orientation>
@@ -8300,7 +8300,7 @@
         <position>
           <point>
             <x>-13.5550</x>
-            <y>-0.3490</y>
+            <y>0.2396</y>
           </point>
         </position>
         <orientation>
@@ -8317,7 +8317,7 @@
         <position>
           <point>
             <x>-13.6743</x>
-            <y>-0.3188</y>
+            <y>0.2698</y>
           </point>
         </position>
         <orientation>
@@ -8334,7 +8334,7 @@
         <position>
           <point>
             <x>-13.7936</x>
-            <y>-0.2855</y>
+            <y>0.3031</y>
           </point>
         </position>
         <orientation>
@@ -8351,7 +8351,7 @@
         <position>
           <point>
             <x>-13.9129</x>
-            <y>-0.2595</y>
+            <y>0.3291</y>
           </point>
         </position>
         <orientation>
@@ -8368,7 +8368,7 @@
         <position>
           <point>
             <x>-14.0322</x>
-            <y>-0.2489</y>
+            <y>0.3397</y>
           </point>
         </position>
         <orientation>
@@ -8385,7 +8385,7 @@
         <position>
           <point>
             <x>-14.1515</x>
-            <y>-0.2570</y>
+            <y>0.3316</y>
           </point>
         </position>
         <orientation>
@@ -8402,7 +8402,7 @@
         <position>
           <point>
             <x>-14.2708</x>
-            <y>-0.2813</y>
+            <y>0.3073</y>
           </point>
         </position>
         <orientation>
@@ -8419,7 +8419,7 @@
         <position>
           <point>
             <x>-14.3901</x>
-            <y>-0.3143</y>
+            <y>0.2743</y>
           </point>
         </position>
         <orientation>
@@ -8436,7 +8436,7 @@
         <position>
           <point>
             <x>-14.5094</x>
-            <y>-0.3455</y>
+            <y>0.2431</y>
           </point>
         </position>
         <orientation>
@@ -8453,7 +8453,7 @@
         <position>
           <point>
             <x>-14.6287</x>
-            <y>-0.3652</y>
+            <y>0.2233</y>
           </point>
         </position>
         <orientation>
@@ -8470,7 +8470,7 @@
         <position>
           <point>
             <x>-14.7481</x>
-            <y>-0.3674</y>
+            <y>0.2212</y>
           </point>
         </position>
         <orientation>
@@ -8487,7 +8487,7 @@
         <position>
           <point>
             <x>-14.8674</x>
-            <y>-0.3512</y>
+            <y>0.2374</y>
           </point>
         </position>
         <orientation>
@@ -8504,7 +8504,7 @@
         <position>
           <point>
             <x>-14.9867</x>
-            <y>-0.3217</y>
+            <y>0.2669</y>
           </point>
         </position>
         <orientation>
@@ -8521,7 +8521,7 @@
         <position>
           <point>
             <x>-15.1060</x>
-            <y>-0.2883</y>
+            <y>0.3003</y>
           </point>
         </position>
         <orientation>
@@ -8547,7 +8547,7 @@
       <position>
         <point>
           <x>10.4343</x>
-          <y>0.1568</y>
+          <y>0.5131</y>
         </point>
       </position>
       <orientation>
@@ -8574,7 +8574,7 @@
         <position>
           <point>
             <x>10.3067</x>
-            <y>0.1578</y>
+            <y>0.5141</y>
           </point>
         </position>
         <orientation>
@@ -8591,7 +8591,7 @@
         <position>
           <point>
             <x>10.1791</x>
-            <y>0.1415</y>
+            <y>0.4978</y>
           </point>
         </position>
         <orientation>
@@ -8608,7 +8608,7 @@
         <position>
           <point>
             <x>10.0516</x>
-            <y>0.1127</y>
+            <y>0.4690</y>
           </point>
         </position>
         <orientation>
@@ -8625,7 +8625,7 @@
         <position>
           <point>
             <x>9.9240</x>
-            <y>0.0800</y>
+            <y>0.4363</y>
           </point>
         </position>
         <orientation>
@@ -8642,7 +8642,7 @@
         <position>
           <point>
             <x>9.7964</x>
-            <y>0.0531</y>
+            <y>0.4094</y>
           </point>
         </position>
         <orientation>
@@ -8659,7 +8659,7 @@
         <position>
           <point>
             <x>9.6689</x>
-            <y>0.0401</y>
+            <y>0.3964</y>
           </point>
         </position>
         <orientation>
@@ -8676,7 +8676,7 @@
         <position>
           <point>
             <x>9.5413</x>
-            <y>0.0448</y>
+            <y>0.4011</y>
           </point>
         </position>
         <orientation>
@@ -8693,7 +8693,7 @@
         <position>
           <point>
             <x>9.4137</x>
-            <y>0.0659</y>
+            <y>0.4222</y>
           </point>
         </position>
         <orientation>
@@ -8710,7 +8710,7 @@
         <position>
           <point>
             <x>9.2861</x>
-            <y>0.0969</y>
+            <y>0.4532</y>
           </point>
         </position>
         <orientation>
@@ -8727,7 +8727,7 @@
         <position>
           <point>
             <x>9.1586</x>
-            <y>0.1288</y>
+            <y>0.4851</y>
           </point>
         </position>
         <orientation>
@@ -8744,7 +8744,7 @@
         <position>
           <point>
             <x>9.0310</x>
-            <y>0.1520</y>
+            <y>0.5083</y>
           </point>
         </position>
         <orientation>
@@ -8761,7 +8761,7 @@
         <position>
           <point>
             <x>8.9034</x>
-            <y>0.1595</y>
+            <y>0.5158</y>
           </point>
         </position>
         <orientation>
@@ -8778,7 +8778,7 @@
         <position>
           <point>
             <x>8.7759</x>
-            <y>0.1493</y>
+            <y>0.5056</y>
           </point>
         </position>
         <orientation>
@@ -8795,7 +8795,7 @@
         <position>
           <point>
             <x>8.6483</x>
-            <y>0.1242</y>
+            <y>0.4805</y>
           </point>
         </position>
         <orientation>
@@ -8812,7 +8812,7 @@
         <position>
           <point>
             <x>8.5207</x>
-            <y>0.0918</y>
+            <y>0.4481</y>
           </point>
         </position>
         <orientation>
@@ -8829,7 +8829,7 @@
         <position>
           <point>
             <x>8.3931</x>
-            <y>0.0617</y>
+            <y>0.4180</y>
           </point>
         </position>
         <orientation>
@@ -8846,7 +8846,7 @@
         <position>
           <point>
             <x>8.2656</x>
-            <y>0.0429</y>
+            <y>0.3992</y>
           </point>
         </position>
         <orientation>
@@ -8863,7 +8863,7 @@
         <position>
           <point>
             <x>8.1380</x>
-            <y>0.0410</y>
+            <y>0.3973</y>
           </point>
         </position>
         <orientation>
@@ -8880,7 +8880,7 @@
         <position>
           <point>
             <x>8.0104</x>
-            <y>0.0566</y>
+            <y>0.4129</y>
           </point>
         </position>
         <orientation>
@@ -8897,7 +8897,7 @@
         <position>
           <point>
             <x>7.8829</x>
-            <y>0.0849</y>
+            <y>0.4412</y>
           </point>
         </position>
         <orientation>
@@ -8914,7 +8914,7 @@
         <position>
           <point>
             <x>7.7553</x>
-            <y>0.1177</y>
+            <y>0.4740</y>
           </point>
         </position>
         <orientation>
@@ -8931,7 +8931,7 @@
         <position>
           <point>
             <x>7.6277</x>
-            <y>0.1450</y>
+            <y>0.5013</y>
           </point>
         </position>
         <orientation>
@@ -8948,7 +8948,7 @@
         <position>
           <point>
             <x>7.5002</x>
-            <y>0.1588</y>
+            <y>0.5151</y>
           </point>
         </position>
         <orientation>
@@ -8965,7 +8965,7 @@
         <position>
           <point>
             <x>7.3726</x>
-            <y>0.1550</y>
+            <y>0.5113</y>
           </point>
         </position>
         <orientation>
@@ -8982,7 +8982,7 @@
         <position>
           <point>
             <x>7.2450</x>
-            <y>0.1347</y>
+            <y>0.4910</y>
           </point>
         </position>
         <orientation>
@@ -8999,7 +8999,7 @@
         <position>
           <point>
             <x>7.1174</x>
-            <y>0.1039</y>
+            <y>0.4602</y>
           </point>
         </position>
         <orientation>
@@ -9016,7 +9016,7 @@
         <position>
           <point>
             <x>6.9899</x>
-            <y>0.0718</y>
+            <y>0.4281</y>
           </point>
         </position>
         <orientation>
@@ -9033,7 +9033,7 @@
         <position>
           <point>
             <x>6.8623</x>
-            <y>0.0480</y>
+            <y>0.4043</y>
           </point>
         </position>
         <orientation>
@@ -9050,7 +9050,7 @@
         <position>
           <point>
             <x>6.7347</x>
-            <y>0.0396</y>
+            <y>0.3959</y>
           </point>
         </position>
         <orientation>
@@ -9067,7 +9067,7 @@
         <position>
           <point>
             <x>6.6072</x>
-            <y>0.0490</y>
+            <y>0.4053</y>
           </point>
         </position>
         <orientation>
@@ -9084,7 +9084,7 @@
         <position>
           <point>
             <x>6.4796</x>
-            <y>0.0735</y>
+            <y>0.4298</y>
           </point>
         </position>
         <orientation>
@@ -9101,7 +9101,7 @@
         <position>
           <point>
             <x>6.3520</x>
-            <y>0.1058</y>
+            <y>0.4621</y>
           </point>
         </position>
         <orientation>
@@ -9118,7 +9118,7 @@
         <position>
           <point>
             <x>6.2244</x>
-            <y>0.1362</y>
+            <y>0.4925</y>
           </point>
         </position>
         <orientation>
@@ -9135,7 +9135,7 @@
         <position>
           <point>
             <x>6.0969</x>
-            <y>0.1557</y>
+            <y>0.5120</y>
           </point>
         </position>
         <orientation>
@@ -9152,7 +9152,7 @@
         <position>
           <point>
             <x>5.9693</x>
-            <y>0.1585</y>
+            <y>0.5148</y>
           </point>
         </position>
         <orientation>
@@ -9169,7 +9169,7 @@
         <position>
           <point>
             <x>5.8417</x>
-            <y>0.1438</y>
+            <y>0.5001</y>
           </point>
         </position>
         <orientation>
@@ -9186,7 +9186,7 @@
         <position>
           <point>
             <x>5.7142</x>
-            <y>0.1158</y>
+            <y>0.4721</y>
           </point>
         </position>
         <orientation>
@@ -9203,7 +9203,7 @@
         <position>
           <point>
             <x>5.5866</x>
-            <y>0.0831</y>
+            <y>0.4394</y>
           </point>
         </position>
         <orientation>
@@ -9220,7 +9220,7 @@
         <position>
           <point>
             <x>5.4590</x>
-            <y>0.0553</y>
+            <y>0.4116</y>
           </point>
         </position>
         <orientation>
@@ -9237,7 +9237,7 @@
         <position>
           <point>
             <x>5.3315</x>
-            <y>0.0406</y>
+            <y>0.3969</y>
           </point>
         </position>
         <orientation>
@@ -9254,7 +9254,7 @@
         <position>
           <point>
             <x>5.2039</x>
-            <y>0.0436</y>
+            <y>0.3999</y>
           </point>
         </position>
         <orientation>
@@ -9271,7 +9271,7 @@
         <position>
           <point>
             <x>5.0763</x>
-            <y>0.0632</y>
+            <y>0.4195</y>
           </point>
         </position>
         <orientation>
@@ -9288,7 +9288,7 @@
         <position>
           <point>
             <x>4.9487</x>
-            <y>0.0937</y>
+            <y>0.4500</y>
           </point>
         </position>
         <orientation>
@@ -9305,7 +9305,7 @@
         <position>
           <point>
             <x>4.8212</x>
-            <y>0.1259</y>
+            <y>0.4822</y>
           </point>
         </position>
         <orientation>
@@ -9322,7 +9322,7 @@
         <position>
           <point>
             <x>4.6936</x>
-            <y>0.1503</y>
+            <y>0.5066</y>
           </point>
         </position>
         <orientation>
@@ -9339,7 +9339,7 @@
         <position>
           <point>
             <x>4.5660</x>
-            <y>0.1596</y>
+            <y>0.5159</y>
           </point>
         </position>
         <orientation>
@@ -9356,7 +9356,7 @@
         <position>
           <point>
             <x>4.4385</x>
-            <y>0.1510</y>
+            <y>0.5073</y>
           </point>
         </position>
         <orientation>
@@ -9373,7 +9373,7 @@
         <position>
           <point>
             <x>4.3109</x>
-            <y>0.1271</y>
+            <y>0.4834</y>
           </point>
         </position>
         <orientation>
@@ -9390,7 +9390,7 @@
         <position>
           <point>
             <x>4.1833</x>
-            <y>0.0950</y>
+            <y>0.4513</y>
           </point>
         </position>
         <orientation>
@@ -9407,7 +9407,7 @@
         <position>
           <point>
             <x>4.0557</x>
-            <y>0.0643</y>
+            <y>0.4206</y>
           </point>
         </position>
         <orientation>
@@ -9424,7 +9424,7 @@
         <position>
           <point>
             <x>3.9282</x>
-            <y>0.0441</y>
+            <y>0.4004</y>
           </point>
         </position>
         <orientation>
@@ -9441,7 +9441,7 @@
         <position>
           <point>
             <x>3.8006</x>
-            <y>0.0404</y>
+            <y>0.3967</y>
           </point>
         </position>
         <orientation>
@@ -9458,7 +9458,7 @@
         <position>
           <point>
             <x>3.6730</x>
-            <y>0.0543</y>
+            <y>0.4106</y>
           </point>
         </position>
         <orientation>
@@ -9475,7 +9475,7 @@
         <position>
           <point>
             <x>3.5455</x>
-            <y>0.0818</y>
+            <y>0.4381</y>
           </point>
         </position>
         <orientation>
@@ -9492,7 +9492,7 @@
         <position>
           <point>
             <x>3.4179</x>
-            <y>0.1145</y>
+            <y>0.4708</y>
           </point>
         </position>
         <orientation>
@@ -9509,7 +9509,7 @@
         <position>
           <point>
             <x>3.2903</x>
-            <y>0.1428</y>
+            <y>0.4991</y>
           </point>
         </position>
         <orientation>
@@ -9526,7 +9526,7 @@
         <position>
           <point>
             <x>3.1627</x>
-            <y>0.1582</y>
+            <y>0.5145</y>
           </point>
         </position>
         <orientation>
@@ -9543,7 +9543,7 @@
         <position>
           <point>
             <x>3.0352</x>
-            <y>0.1562</y>
+            <y>0.5125</y>
           </point>
         </position>
         <orientation>
@@ -9560,7 +9560,7 @@
         <position>
           <point>
             <x>2.9076</x>
-            <y>0.1373</y>
+            <y>0.4936</y>
           </point>
         </position>
         <orientation>
@@ -9577,7 +9577,7 @@
         <position>
           <point>
             <x>2.7800</x>
-            <y>0.1072</y>
+            <y>0.4635</y>
           </point>
         </position>
         <orientation>
@@ -9594,7 +9594,7 @@
         <position>
           <point>
             <x>2.6525</x>
-            <y>0.0748</y>
+            <y>0.4311</y>
           </point>
         </position>
         <orientation>
@@ -9611,7 +9611,7 @@
         <position>
           <point>
             <x>2.5249</x>
-            <y>0.0498</y>
+            <y>0.4061</y>
           </point>
         </position>
         <orientation>
@@ -9628,7 +9628,7 @@
         <position>
           <point>
             <x>2.3973</x>
-            <y>0.0396</y>
+            <y>0.3959</y>
           </point>
         </position>
         <orientation>
@@ -9645,7 +9645,7 @@
         <position>
           <point>
             <x>2.2698</x>
-            <y>0.0473</y>
+            <y>0.4036</y>
           </point>
         </position>
         <orientation>
@@ -9662,7 +9662,7 @@
         <position>
           <point>
             <x>2.1422</x>
-            <y>0.0706</y>
+            <y>0.4269</y>
           </point>
         </position>
         <orientation>
@@ -9679,7 +9679,7 @@
         <position>
           <point>
             <x>2.0146</x>
-            <y>0.1025</y>
+            <y>0.4588</y>
           </point>
         </position>
         <orientation>
@@ -9696,7 +9696,7 @@
         <position>
           <point>
             <x>1.8870</x>
-            <y>0.1335</y>
+            <y>0.4898</y>
           </point>
         </position>
         <orientation>
@@ -9713,7 +9713,7 @@
         <position>
           <point>
             <x>1.7595</x>
-            <y>0.1545</y>
+            <y>0.5108</y>
           </point>
         </position>
         <orientation>
@@ -9730,7 +9730,7 @@
         <position>
           <point>
             <x>1.6319</x>
-            <y>0.1590</y>
+            <y>0.5153</y>
           </point>
         </position>
         <orientation>
@@ -9747,7 +9747,7 @@
         <position>
           <point>
             <x>1.5043</x>
-            <y>0.1459</y>
+            <y>0.5022</y>
           </point>
         </position>
         <orientation>
@@ -9764,7 +9764,7 @@
         <position>
           <point>
             <x>1.3768</x>
-            <y>0.1190</y>
+            <y>0.4753</y>
           </point>
         </position>
         <orientation>
@@ -9781,7 +9781,7 @@
         <position>
           <point>
             <x>1.2492</x>
-            <y>0.0863</y>
+            <y>0.4426</y>
           </point>
         </position>
         <orientation>
@@ -9798,7 +9798,7 @@
         <position>
           <point>
             <x>1.1216</x>
-            <y>0.0575</y>
+            <y>0.4138</y>
           </point>
         </position>
         <orientation>
@@ -9815,7 +9815,7 @@
         <position>
           <point>
             <x>0.9940</x>
-            <y>0.0413</y>
+            <y>0.3976</y>
           </point>
         </position>
         <orientation>
@@ -9832,7 +9832,7 @@
         <position>
           <point>
             <x>0.8665</x>
-            <y>0.0425</y>
+            <y>0.3988</y>
           </point>
         </position>
         <orientation>
@@ -9849,7 +9849,7 @@
         <position>
           <point>
             <x>0.7389</x>
-            <y>0.0606</y>
+            <y>0.4169</y>
           </point>
         </position>
         <orientation>
@@ -9866,7 +9866,7 @@
         <position>
           <point>
             <x>0.6113</x>
-            <y>0.0904</y>
+            <y>0.4467</y>
           </point>
         </position>
         <orientation>
@@ -9883,7 +9883,7 @@
         <position>
           <point>
             <x>0.4838</x>
-            <y>0.1229</y>
+            <y>0.4792</y>
           </point>
         </position>
         <orientation>
@@ -9900,7 +9900,7 @@
         <position>
           <point>
             <x>0.3562</x>
-            <y>0.1485</y>
+            <y>0.5048</y>
           </point>
         </position>
         <orientation>
@@ -9917,7 +9917,7 @@
         <position>
           <point>
             <x>0.2286</x>
-            <y>0.1595</y>
+            <y>0.5158</y>
           </point>
         </position>
         <orientation>
@@ -9934,7 +9934,7 @@
         <position>
           <point>
             <x>0.1011</x>
-            <y>0.1526</y>
+            <y>0.5089</y>
           </point>
         </position>
         <orientation>
@@ -9951,7 +9951,7 @@
         <position>
           <point>
             <x>-0.0264</x>
-            <y>0.1300</y>
+            <y>0.4863</y>
           </point>
         </position>
         <orientation>
@@ -9968,7 +9968,7 @@
         <position>
           <point>
             <x>-0.1540</x>
-            <y>0.0983</y>
+            <y>0.4546</y>
           </point>
         </position>
         <orientation>
@@ -9985,7 +9985,7 @@
         <position>
           <point>
             <x>-0.2816</x>
-            <y>0.0670</y>
+            <y>0.4233</y>
           </point>
         </position>
         <orientation>
@@ -10002,7 +10002,7 @@
         <position>
           <point>
             <x>-0.4091</x>
-            <y>0.0454</y>
+            <y>0.4017</y>
           </point>
         </position>
         <orientation>
@@ -10019,7 +10019,7 @@
         <position>
           <point>
             <x>-0.5367</x>
-            <y>0.0399</y>
+            <y>0.3963</y>
           </point>
         </position>
         <orientation>
@@ -10036,7 +10036,7 @@
         <position>
           <point>
             <x>-0.6643</x>
-            <y>0.0523</y>
+            <y>0.4086</y>
           </point>
         </position>
         <orientation>
@@ -10053,7 +10053,7 @@
         <position>
           <point>
             <x>-0.7918</x>
-            <y>0.0787</y>
+            <y>0.4350</y>
           </point>
         </position>
         <orientation>
@@ -10070,7 +10070,7 @@
         <position>
           <point>
             <x>-0.9194</x>
-            <y>0.1113</y>
+            <y>0.4676</y>
           </point>
         </position>
         <orientation>
@@ -10087,7 +10087,7 @@
         <position>
           <point>
             <x>-1.0470</x>
-            <y>0.1405</y>
+            <y>0.4968</y>
           </point>
         </position>
         <orientation>
@@ -10104,7 +10104,7 @@
         <position>
           <point>
             <x>-1.1746</x>
-            <y>0.1574</y>
+            <y>0.5137</y>
           </point>
         </position>
         <orientation>
@@ -10121,7 +10121,7 @@
         <position>
           <point>
             <x>-1.3021</x>
-            <y>0.1572</y>
+            <y>0.5135</y>
           </point>
         </position>
         <orientation>
@@ -10138,7 +10138,7 @@
         <position>
           <point>
             <x>-1.4297</x>
-            <y>0.1398</y>
+            <y>0.4961</y>
           </point>
         </position>
         <orientation>
@@ -10155,7 +10155,7 @@
         <position>
           <point>
             <x>-1.5573</x>
-            <y>0.1104</y>
+            <y>0.4667</y>
           </point>
         </position>
         <orientation>
@@ -10172,7 +10172,7 @@
         <position>
           <point>
             <x>-1.6848</x>
-            <y>0.0778</y>
+            <y>0.4341</y>
           </point>
         </position>
         <orientation>
@@ -10189,7 +10189,7 @@
         <position>
           <point>
             <x>-1.8124</x>
-            <y>0.0517</y>
+            <y>0.4080</y>
           </point>
         </position>
         <orientation>
@@ -10206,7 +10206,7 @@
         <position>
           <point>
             <x>-1.9400</x>
-            <y>0.0399</y>
+            <y>0.3962</y>
           </point>
         </position>
         <orientation>
@@ -10223,7 +10223,7 @@
         <position>
           <point>
             <x>-2.0676</x>
-            <y>0.0458</y>
+            <y>0.4021</y>
           </point>
         </position>
         <orientation>
@@ -10240,7 +10240,7 @@
         <position>
           <point>
             <x>-2.1951</x>
-            <y>0.0678</y>
+            <y>0.4241</y>
           </point>
         </position>
         <orientation>
@@ -10257,7 +10257,7 @@
         <position>
           <point>
             <x>-2.3227</x>
-            <y>0.0992</y>
+            <y>0.4555</y>
           </point>
         </position>
         <orientation>
@@ -10274,7 +10274,7 @@
         <position>
           <point>
             <x>-2.4503</x>
-            <y>0.1308</y>
+            <y>0.4871</y>
           </point>
         </position>
         <orientation>
@@ -10291,7 +10291,7 @@
         <position>
           <point>
             <x>-2.5778</x>
-            <y>0.1531</y>
+            <y>0.5094</y>
           </point>
         </position>
         <orientation>
@@ -10308,7 +10308,7 @@
         <position>
           <point>
             <x>-2.7054</x>
-            <y>0.1594</y>
+            <y>0.5157</y>
           </point>
         </position>
         <orientation>
@@ -10325,7 +10325,7 @@
         <position>
           <point>
             <x>-2.8330</x>
-            <y>0.1479</y>
+            <y>0.5042</y>
           </point>
         </position>
         <orientation>
@@ -10342,7 +10342,7 @@
         <position>
           <point>
             <x>-2.9605</x>
-            <y>0.1221</y>
+            <y>0.4784</y>
           </point>
         </position>
         <orientation>
@@ -10359,7 +10359,7 @@
         <position>
           <point>
             <x>-3.0881</x>
-            <y>0.0895</y>
+            <y>0.4458</y>
           </point>
         </position>
         <orientation>
@@ -10376,7 +10376,7 @@
         <position>
           <point>
             <x>-3.2157</x>
-            <y>0.0599</y>
+            <y>0.4162</y>
           </point>
         </position>
         <orientation>
@@ -10393,7 +10393,7 @@
         <position>
           <point>
             <x>-3.3433</x>
-            <y>0.0422</y>
+            <y>0.3985</y>
           </point>
         </position>
         <orientation>
@@ -10410,7 +10410,7 @@
         <position>
           <point>
             <x>-3.4708</x>
-            <y>0.0416</y>
+            <y>0.3979</y>
           </point>
         </position>
         <orientation>
@@ -10427,7 +10427,7 @@
         <position>
           <point>
             <x>-3.5984</x>
-            <y>0.0582</y>
+            <y>0.4145</y>
           </point>
         </position>
         <orientation>
@@ -10444,7 +10444,7 @@
         <position>
           <point>
             <x>-3.7260</x>
-            <y>0.0872</y>
+            <y>0.4435</y>
           </point>
         </position>
         <orientation>
@@ -10461,7 +10461,7 @@
         <position>
           <point>
             <x>-3.8535</x>
-            <y>0.1198</y>
+            <y>0.4761</y>
           </point>
         </position>
         <orientation>
@@ -10478,7 +10478,7 @@
         <position>
           <point>
             <x>-3.9811</x>
-            <y>0.1465</y>
+            <y>0.5028</y>
           </point>
         </position>
         <orientation>
@@ -10495,7 +10495,7 @@
         <position>
           <point>
             <x>-4.1087</x>
-            <y>0.1592</y>
+            <y>0.5155</y>
           </point>
         </position>
         <orientation>
@@ -10512,7 +10512,7 @@
         <position>
           <point>
             <x>-4.2363</x>
-            <y>0.1541</y>
+            <y>0.5104</y>
           </point>
         </position>
         <orientation>
@@ -10529,7 +10529,7 @@
         <position>
           <point>
             <x>-4.3638</x>
-            <y>0.1328</y>
+            <y>0.4891</y>
           </point>
         </position>
         <orientation>
@@ -10546,7 +10546,7 @@
         <position>
           <point>
             <x>-4.4914</x>
-            <y>0.1016</y>
+            <y>0.4579</y>
           </point>
         </position>
         <orientation>
@@ -10563,7 +10563,7 @@
         <position>
           <point>
             <x>-4.6190</x>
-            <y>0.0698</y>
+            <y>0.4261</y>
           </point>
         </position>
         <orientation>
@@ -10580,7 +10580,7 @@
         <position>
           <point>
             <x>-4.7465</x>
-            <y>0.0469</y>
+            <y>0.4032</y>
           </point>
         </position>
         <orientation>
@@ -10597,7 +10597,7 @@
         <position>
           <point>
             <x>-4.8741</x>
-            <y>0.0397</y>
+            <y>0.3960</y>
           </point>
         </position>
         <orientation>
@@ -10614,7 +10614,7 @@
         <position>
           <point>
             <x>-5.0017</x>
-            <y>0.0503</y>
+            <y>0.4066</y>
           </point>
         </position>
         <orientation>
@@ -10631,7 +10631,7 @@
         <position>
           <point>
             <x>-5.1293</x>
-            <y>0.0756</y>
+            <y>0.4319</y>
           </point>
         </position>
         <orientation>
@@ -10648,7 +10648,7 @@
         <position>
           <point>
             <x>-5.2568</x>
-            <y>0.1081</y>
+            <y>0.4644</y>
           </point>
         </position>
         <orientation>
@@ -10665,7 +10665,7 @@
         <position>
           <point>
             <x>-5.3844</x>
-            <y>0.1380</y>
+            <y>0.4943</y>
           </point>
         </position>
         <orientation>
@@ -10682,7 +10682,7 @@
         <position>
           <point>
             <x>-5.5120</x>
-            <y>0.1565</y>
+            <y>0.5128</y>
           </point>
         </position>
         <orientation>
@@ -10699,7 +10699,7 @@
         <position>
           <point>
             <x>-5.6395</x>
-            <y>0.1580</y>
+            <y>0.5143</y>
           </point>
         </position>
         <orientation>
@@ -10716,7 +10716,7 @@
         <position>
           <point>
             <x>-5.7671</x>
-            <y>0.1422</y>
+            <y>0.4985</y>
           </point>
         </position>
         <orientation>
@@ -10733,7 +10733,7 @@
         <position>
           <point>
             <x>-5.8947</x>
-            <y>0.1136</y>
+            <y>0.4699</y>
           </point>
         </position>
         <orientation>
@@ -10750,7 +10750,7 @@
         <position>
           <point>
             <x>-6.0222</x>
-            <y>0.0809</y>
+            <y>0.4372</y>
           </point>
         </position>
         <orientation>
@@ -10767,7 +10767,7 @@
         <position>
           <point>
             <x>-6.1498</x>
-            <y>0.0537</y>
+            <y>0.4100</y>
           </point>
         </position>
         <orientation>
@@ -10784,7 +10784,7 @@
         <position>
           <point>
             <x>-6.2774</x>
-            <y>0.0403</y>
+            <y>0.3966</y>
           </point>
         </position>
         <orientation>
@@ -10801,7 +10801,7 @@
         <position>
           <point>
             <x>-6.4050</x>
-            <y>0.0444</y>
+            <y>0.4007</y>
           </point>
         </position>
         <orientation>
@@ -10818,7 +10818,7 @@
         <position>
           <point>
             <x>-6.5325</x>
-            <y>0.0650</y>
+            <y>0.4214</y>
           </point>
         </position>
         <orientation>
@@ -10835,7 +10835,7 @@
         <position>
           <point>
             <x>-6.6601</x>
-            <y>0.0960</y>
+            <y>0.4523</y>
           </point>
         </position>
         <orientation>
@@ -10852,7 +10852,7 @@
         <position>
           <point>
             <x>-6.7877</x>
-            <y>0.1279</y>
+            <y>0.4842</y>
           </point>
         </position>
         <orientation>
@@ -10869,7 +10869,7 @@
         <position>
           <point>
             <x>-6.9152</x>
-            <y>0.1515</y>
+            <y>0.5078</y>
           </point>
         </position>
         <orientation>
@@ -10886,7 +10886,7 @@
         <position>
           <point>
             <x>-7.0428</x>
-            <y>0.1596</y>
+            <y>0.5159</y>
           </point>
         </position>
         <orientation>
@@ -10903,7 +10903,7 @@
         <position>
           <point>
             <x>-7.1704</x>
-            <y>0.1498</y>
+            <y>0.5061</y>
           </point>
         </position>
         <orientation>
@@ -10920,7 +10920,7 @@
         <position>
           <point>
             <x>-7.2980</x>
-            <y>0.1251</y>
+            <y>0.4814</y>
           </point>
         </position>
         <orientation>
@@ -10937,7 +10937,7 @@
         <position>
           <point>
             <x>-7.4255</x>
-            <y>0.0927</y>
+            <y>0.4490</y>
           </point>
         </position>
         <orientation>
@@ -10954,7 +10954,7 @@
         <position>
           <point>
             <x>-7.5531</x>
-            <y>0.0625</y>
+            <y>0.4188</y>
           </point>
         </position>
         <orientation>
@@ -10971,7 +10971,7 @@
         <position>
           <point>
             <x>-7.6807</x>
-            <y>0.0432</y>
+            <y>0.3996</y>
           </point>
         </position>
         <orientation>
@@ -10988,7 +10988,7 @@
         <position>
           <point>
             <x>-7.8082</x>
-            <y>0.0408</y>
+            <y>0.3971</y>
           </point>
         </position>
         <orientation>
@@ -11005,7 +11005,7 @@
         <position>
           <point>
             <x>-7.9358</x>
-            <y>0.0559</y>
+            <y>0.4122</y>
           </point>
         </position>
         <orientation>
@@ -11022,7 +11022,7 @@
         <position>
           <point>
             <x>-8.0634</x>
-            <y>0.0840</y>
+            <y>0.4403</y>
           </point>
         </position>
         <orientation>
@@ -11039,7 +11039,7 @@
         <position>
           <point>
             <x>-8.1909</x>
-            <y>0.1167</y>
+            <y>0.4730</y>
           </point>
         </position>
         <orientation>
@@ -11056,7 +11056,7 @@
         <position>
           <point>
             <x>-8.3185</x>
-            <y>0.1444</y>
+            <y>0.5007</y>
           </point>
         </position>
         <orientation>
@@ -11073,7 +11073,7 @@
         <position>
           <point>
             <x>-8.4461</x>
-            <y>0.1587</y>
+            <y>0.5150</y>
           </point>
         </position>
         <orientation>
@@ -11090,7 +11090,7 @@
         <position>
           <point>
             <x>-8.5737</x>
-            <y>0.1554</y>
+            <y>0.5117</y>
           </point>
         </position>
         <orientation>
@@ -11107,7 +11107,7 @@
         <position>
           <point>
             <x>-8.7012</x>
-            <y>0.1355</y>
+            <y>0.4918</y>
           </point>
         </position>
         <orientation>
@@ -11124,7 +11124,7 @@
         <position>
           <point>
             <x>-8.8288</x>
-            <y>0.1049</y>
+            <y>0.4612</y>
           </point>
         </position>
         <orientation>
@@ -11141,7 +11141,7 @@
         <position>
           <point>
             <x>-8.9564</x>
-            <y>0.0727</y>
+            <y>0.4290</y>
           </point>
         </position>
         <orientation>
@@ -11158,7 +11158,7 @@
         <position>
           <point>
             <x>-9.0839</x>
-            <y>0.0485</y>
+            <y>0.4048</y>
           </point>
         </position>
         <orientation>
@@ -11175,7 +11175,7 @@
         <position>
           <point>
             <x>-9.2115</x>
-            <y>0.0396</y>
+            <y>0.3959</y>
           </point>
         </position>
         <orientation>
@@ -11192,7 +11192,7 @@
         <position>
           <point>
             <x>-9.3391</x>
-            <y>0.0485</y>
+            <y>0.4048</y>
           </point>
         </position>
         <orientation>
@@ -11209,7 +11209,7 @@
         <position>
           <point>
             <x>-9.4667</x>
-            <y>0.0727</y>
+            <y>0.4290</y>
           </point>
         </position>
         <orientation>
@@ -11226,7 +11226,7 @@
         <position>
           <point>
             <x>-9.5942</x>
-            <y>0.1048</y>
+            <y>0.4611</y>
           </point>
         </position>
         <orientation>
@@ -11243,7 +11243,7 @@
         <position>
           <point>
             <x>-9.7218</x>
-            <y>0.1354</y>
+            <y>0.4917</y>
           </point>
         </position>
         <orientation>
@@ -11260,7 +11260,7 @@
         <position>
           <point>
             <x>-9.8494</x>
-            <y>0.1554</y>
+            <y>0.5117</y>
           </point>
         </position>
         <orientation>
@@ -11277,7 +11277,7 @@
         <position>
           <point>
             <x>-9.9769</x>
-            <y>0.1587</y>
+            <y>0.5150</y>
           </point>
         </position>
         <orientation>
@@ -11294,7 +11294,7 @@
         <position>
           <point>
             <x>-10.1045</x>
-            <y>0.1444</y>
+            <y>0.5007</y>
           </point>
         </position>
         <orientation>
@@ -11311,7 +11311,7 @@
         <position>
           <point>
             <x>-10.2321</x>
-            <y>0.1168</y>
+            <y>0.4731</y>
           </point>
         </position>
         <orientation>
@@ -11328,7 +11328,7 @@
         <position>
           <point>
             <x>-10.3597</x>
-            <y>0.0840</y>
+            <y>0.4403</y>
           </point>
         </position>
         <orientation>
@@ -11345,7 +11345,7 @@
         <position>
           <point>
             <x>-10.4872</x>
-            <y>0.0559</y>
+            <y>0.4122</y>
           </point>
         </position>
         <orientation>
@@ -11362,7 +11362,7 @@
         <position>
           <point>
             <x>-10.6148</x>
-            <y>0.0408</y>
+            <y>0.3971</y>
           </point>
         </position>
         <orientation>
@@ -11379,7 +11379,7 @@
         <position>
           <point>
             <x>-10.7424</x>
-            <y>0.0432</y>
+            <y>0.3995</y>
           </point>
         </position>
         <orientation>
@@ -11396,7 +11396,7 @@
         <position>
           <point>
             <x>-10.8699</x>
-            <y>0.0624</y>
+            <y>0.4187</y>
           </point>
         </position>
         <orientation>
@@ -11413,7 +11413,7 @@
         <position>
           <point>
             <x>-10.9975</x>
-            <y>0.0927</y>
+            <y>0.4490</y>
           </point>
         </position>
         <orientation>
@@ -11430,7 +11430,7 @@
         <position>
           <point>
             <x>-11.1251</x>
-            <y>0.1250</y>
+            <y>0.4813</y>
           </point>
         </position>
         <orientation>
@@ -11447,7 +11447,7 @@
         <position>
           <point>
             <x>-11.2526</x>
-            <y>0.1498</y>
+            <y>0.5061</y>
           </point>
         </position>
         <orientation>
@@ -11464,7 +11464,7 @@
         <position>
           <point>
             <x>-11.3802</x>
-            <y>0.1596</y>
+            <y>0.5159</y>
           </point>
         </position>
         <orientation>
@@ -11481,7 +11481,7 @@
         <position>
           <point>
             <x>-11.5078</x>
-            <y>0.1515</y>
+            <y>0.5078</y>
           </point>
         </position>
         <orientation>
@@ -11498,7 +11498,7 @@
         <position>
           <point>
             <x>-11.6354</x>
-            <y>0.1280</y>
+            <y>0.4843</y>
           </point>
         </position>
         <orientation>
@@ -11515,7 +11515,7 @@
         <position>
           <point>
             <x>-11.7629</x>
-            <y>0.0960</y>
+            <y>0.4523</y>
           </point>
         </position>
         <orientation>
@@ -11532,7 +11532,7 @@
         <position>
           <point>
             <x>-11.8905</x>
-            <y>0.0651</y>
+            <y>0.4214</y>
           </point>
         </position>
         <orientation>
@@ -11549,7 +11549,7 @@
         <position>
           <point>
             <x>-12.0181</x>
-            <y>0.0445</y>
+            <y>0.4008</y>
           </point>
         </position>
         <orientation>
@@ -11566,7 +11566,7 @@
         <position>
           <point>
             <x>-12.1456</x>
-            <y>0.0402</y>
+            <y>0.3965</y>
           </point>
         </position>
         <orientation>
@@ -11583,7 +11583,7 @@
         <position>
           <point>
             <x>-12.2732</x>
-            <y>0.0537</y>
+            <y>0.4100</y>
           </point>
         </position>
         <orientation>
@@ -11600,7 +11600,7 @@
         <position>
           <point>
             <x>-12.4008</x>
-            <y>0.0808</y>
+            <y>0.4371</y>
           </point>
         </position>
         <orientation>
@@ -11617,7 +11617,7 @@
         <position>
           <point>
             <x>-12.5284</x>
-            <y>0.1136</y>
+            <y>0.4699</y>
           </point>
         </position>
         <orientation>
@@ -11634,7 +11634,7 @@
         <position>
           <point>
             <x>-12.6559</x>
-            <y>0.1421</y>
+            <y>0.4984</y>
           </point>
         </position>
         <orientation>
@@ -11651,7 +11651,7 @@
         <position>
           <point>
             <x>-12.7835</x>
-            <y>0.1580</y>
+            <y>0.5143</y>
           </point>
         </position>
         <orientation>
@@ -11668,7 +11668,7 @@
         <position>
           <point>
             <x>-12.9111</x>
-            <y>0.1565</y>
+            <y>0.5128</y>
           </point>
         </position>
         <orientation>
@@ -11685,7 +11685,7 @@
         <position>
           <point>
             <x>-13.0386</x>
-            <y>0.1380</y>
+            <y>0.4943</y>
           </point>
         </position>
         <orientation>
@@ -11702,7 +11702,7 @@
         <position>
           <point>
             <x>-13.1662</x>
-            <y>0.1081</y>
+            <y>0.4644</y>
           </point>
         </position>
         <orientation>
@@ -11719,7 +11719,7 @@
         <position>
           <point>
             <x>-13.2938</x>
-            <y>0.0757</y>
+            <y>0.4320</y>
           </point>
         </position>
         <orientation>
@@ -11736,7 +11736,7 @@
         <position>
           <point>
             <x>-13.4213</x>
-            <y>0.0503</y>
+            <y>0.4066</y>
           </point>
         </position>
         <orientation>
@@ -11753,7 +11753,7 @@
         <position>
           <point>
             <x>-13.5489</x>
-            <y>0.0397</y>
+            <y>0.3960</y>
           </point>
         </position>
         <orientation>
@@ -11770,7 +11770,7 @@
         <position>
           <point>
             <x>-13.6765</x>
-            <y>0.0469</y>
+            <y>0.4032</y>
           </point>
         </position>
         <orientation>
@@ -11787,7 +11787,7 @@
         <position>
           <point>
             <x>-13.8041</x>
-            <y>0.0698</y>
+            <y>0.4261</y>
           </point>
         </position>
         <orientation>
@@ -11804,7 +11804,7 @@
         <position>
           <point>
             <x>-13.9316</x>
-            <y>0.1015</y>
+            <y>0.4578</y>
           </point>
         </position>
         <orientation>
@@ -11821,7 +11821,7 @@
         <position>
           <point>
             <x>-14.0592</x>
-            <y>0.1327</y>
+            <y>0.4890</y>
           </point>
         </position>
         <orientation>
@@ -11838,7 +11838,7 @@
         <position>
           <point>
             <x>-14.1868</x>
-            <y>0.1541</y>
+            <y>0.5104</y>
           </point>
         </position>
         <orientation>
@@ -11855,7 +11855,7 @@
         <position>
           <point>
             <x>-14.3143</x>
-            <y>0.1592</y>
+            <y>0.5155</y>
           </point>
         </position>
         <orientation>
@@ -11872,7 +11872,7 @@
         <position>
           <point>
             <x>-14.4419</x>
-            <y>0.1465</y>
+            <y>0.5028</y>
           </point>
         </position>
         <orientation>
@@ -11889,7 +11889,7 @@
         <position>
           <point>
             <x>-14.5695</x>
-            <y>0.1199</y>
+            <y>0.4762</y>
           </point>
         </position>
         <orientation>
@@ -11906,7 +11906,7 @@
         <position>
           <point>
             <x>-14.6971</x>
-            <y>0.0872</y>
+            <y>0.4435</y>
           </point>
         </position>
         <orientation>
@@ -11923,7 +11923,7 @@
         <position>
           <point>
             <x>-14.8246</x>
-            <y>0.0582</y>
+            <y>0.4145</y>
           </point>
         </position>
         <orientation>
@@ -11940,7 +11940,7 @@
         <position>
           <point>
             <x>-14.9522</x>
-            <y>0.0416</y>
+            <y>0.3979</y>
           </point>
         </position>
         <orientation>
@@ -11957,7 +11957,7 @@
         <position>
           <point>
             <x>-15.0798</x>
-            <y>0.0422</y>
+            <y>0.3985</y>
           </point>
         </position>
         <orientation>
@@ -11974,7 +11974,7 @@
         <position>
           <point>
             <x>-15.2073</x>
-            <y>0.0599</y>
+            <y>0.4162</y>
           </point>
         </position>
         <orientation>
@@ -11991,7 +11991,7 @@
         <position>
           <point>
             <x>-15.3349</x>
-            <y>0.0894</y>
+            <y>0.4457</y>
           </point>
         </position>
         <orientation>
@@ -12008,7 +12008,7 @@
         <position>
           <point>
             <x>-15.4625</x>
-            <y>0.1220</y>
+            <y>0.4783</y>
           </point>
         </position>
         <orientation>
@@ -12025,7 +12025,7 @@
         <position>
           <point>
             <x>-15.5901</x>
-            <y>0.1479</y>
+            <y>0.5042</y>
           </point>
         </position>
         <orientation>
@@ -12042,7 +12042,7 @@
         <position>
           <point>
             <x>-15.7176</x>
-            <y>0.1594</y>
+            <y>0.5157</y>
           </point>
         </position>
         <orientation>
@@ -12059,7 +12059,7 @@
         <position>
           <point>
             <x>-15.8452</x>
-            <y>0.1531</y>
+            <y>0.5094</y>
           </point>
         </position>
         <orientation>
@@ -12076,7 +12076,7 @@
         <position>
           <point>
             <x>-15.9728</x>
-            <y>0.1308</y>
+            <y>0.4871</y>
           </point>
         </position>
         <orientation>
@@ -12093,7 +12093,7 @@
         <position>
           <point>
             <x>-16.1003</x>
-            <y>0.0993</y>
+            <y>0.4556</y>
           </point>
         </position>
         <orientation>
@@ -12110,7 +12110,7 @@
         <position>
           <point>
             <x>-16.2279</x>
-            <y>0.0678</y>
+            <y>0.4241</y>
           </point>
         </position>
         <orientation>
@@ -12127,7 +12127,7 @@
         <position>
           <point>
             <x>-16.3555</x>
-            <y>0.0458</y>
+            <y>0.4021</y>
           </point>
         </position>
         <orientation>
@@ -12144,7 +12144,7 @@
         <position>
           <point>
             <x>-16.4830</x>
-            <y>0.0399</y>
+            <y>0.3962</y>
           </point>
         </position>
         <orientation>
@@ -12161,7 +12161,7 @@
         <position>
           <point>
             <x>-16.6106</x>
-            <y>0.0517</y>
+            <y>0.4080</y>
           </point>
         </position>
         <orientation>
@@ -12178,7 +12178,7 @@
         <position>
           <point>
             <x>-16.7382</x>
-            <y>0.0778</y>
+            <y>0.4341</y>
           </point>
         </position>
         <orientation>
@@ -12195,7 +12195,7 @@
         <position>
           <point>
             <x>-16.8658</x>
-            <y>0.1103</y>
+            <y>0.4666</y>
           </point>
         </position>
         <orientation>
@@ -12212,7 +12212,7 @@
         <position>
           <point>
             <x>-16.9933</x>
-            <y>0.1397</y>
+            <y>0.4960</y>
           </point>
         </position>
         <orientation>
@@ -12229,7 +12229,7 @@
         <position>
           <point>
             <x>-17.1209</x>
-            <y>0.1572</y>
+            <y>0.5135</y>
           </point>
         </position>
         <orientation>
@@ -12246,7 +12246,7 @@
         <position>
           <point>
             <x>-17.2485</x>
-            <y>0.1575</y>
+            <y>0.5138</y>
           </point>
         </position>
         <orientation>
@@ -12263,7 +12263,7 @@
         <position>
           <point>
             <x>-17.3760</x>
-            <y>0.1405</y>
+            <y>0.4968</y>
           </point>
         </position>
         <orientation>
@@ -12280,7 +12280,7 @@
         <position>
           <point>
             <x>-17.5036</x>
-            <y>0.1114</y>
+            <y>0.4677</y>
           </point>
         </position>
         <orientation>
@@ -12297,7 +12297,7 @@
         <position>
           <point>
             <x>-17.6312</x>
-            <y>0.0787</y>
+            <y>0.4350</y>
           </point>
         </position>
         <orientation>
@@ -12314,7 +12314,7 @@
         <position>
           <point>
             <x>-17.7588</x>
-            <y>0.0523</y>
+            <y>0.4086</y>
           </point>
         </position>
         <orientation>
@@ -12331,7 +12331,7 @@
         <position>
           <point>
             <x>-17.8863</x>
-            <y>0.0400</y>
+            <y>0.3963</y>
           </point>
         </position>
         <orientation>
@@ -12348,7 +12348,7 @@
         <position>
           <point>
             <x>-18.0139</x>
-            <y>0.0454</y>
+            <y>0.4017</y>
           </point>
         </position>
         <orientation>
@@ -12365,7 +12365,7 @@
         <position>
           <point>
             <x>-18.1415</x>
-            <y>0.0670</y>
+            <y>0.4233</y>
           </point>
         </position>
         <orientation>
@@ -12382,7 +12382,7 @@
         <position>
           <point>
             <x>-18.2690</x>
-            <y>0.0983</y>
+            <y>0.4546</y>
           </point>
         </position>
         <orientation>
@@ -12399,7 +12399,7 @@
         <position>
           <point>
             <x>-18.3966</x>
-            <y>0.1300</y>
+            <y>0.4863</y>
           </point>
         </position>
         <orientation>
@@ -12416,7 +12416,7 @@
         <position>
           <point>
             <x>-18.5242</x>
-            <y>0.1526</y>
+            <y>0.5089</y>
           </point>
         </position>
         <orientation>
@@ -12433,7 +12433,7 @@
         <position>
           <point>
             <x>-18.6517</x>
-            <y>0.1595</y>
+            <y>0.5158</y>
           </point>
         </position>
         <orientation>

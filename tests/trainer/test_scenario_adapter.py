@@ -1,0 +1,202 @@
+"""Scenario adapter: the 33 real CommonRoad files, the pitfalls NOTES.md records, bad files, XML round trip."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from mhhtof.runtime.world_model import ObstacleSet
+from mhhtof.trainer.recording_writer import recording_from_world
+from mhhtof.trainer.scenario_adapter import BEHIND_EGO_M, ScenarioError, ScenarioWorld, load_scenario
+
+TIME_ONLY = {"BEL_Putte-8_2_T-1", "DEU_Guetersloh-32_1_T-1", "DEU_Moelln-10_2_T-1", "DEU_Muehlhausen-5_1_T-1",
+             "ESP_Ceuta-5_2_T-1", "FRA_Anglet-1_1_T-1", "ITA_Empoli-7_2_T-1"}
+OFF_MAP = "DEU_TestIntersectionInteract-3_1_T-1"
+
+
+@pytest.fixture(scope="module")
+def real_worlds(scenarios_dir) -> dict[str, ScenarioWorld | ScenarioError]:
+    """Every real file loaded once for the vehicle profile (or the ScenarioError it raised)."""
+    out: dict[str, ScenarioWorld | ScenarioError] = {}
+    for path in sorted(scenarios_dir.glob("*.xml")):
+        try:
+            out[path.stem] = load_scenario(path, "vehicle")
+        except ScenarioError as exc:
+            out[path.stem] = exc
+    return out
+
+
+def test_all_real_files_load_except_the_off_map_one(real_worlds):
+    assert len(real_worlds) == 33
+    failed = {name: str(err) for name, err in real_worlds.items() if isinstance(err, ScenarioError)}
+    assert set(failed) == {OFF_MAP}
+    assert "off the map" in failed[OFF_MAP] and "57.0 m" in failed[OFF_MAP]
+
+
+def test_real_worlds_are_consistent(real_worlds):
+    for name, w in real_worlds.items():
+        if isinstance(w, ScenarioError):
+            continue
+        ref, c = w.reference_path, w.corridor
+        assert w.name == name
+        s, d = ref.project(w.initial_state.x_m, w.initial_state.y_m)
+        # the path starts BEHIND_EGO_M behind the ego's projection and goes on far enough
+        assert s == pytest.approx(BEHIND_EGO_M, abs=0.6), name
+        assert ref.length_m - s >= 13.9 * 3.0 + 10.0 - 0.5, name
+        lo, hi = c.bounds_at(s)
+        assert hi < d < lo, name
+        assert np.all(c.d_left_m > 0) and np.all(c.d_right_m < 0), name
+        k, t = w.obstacle_states.shape[:2]
+        assert w.obstacle_valid.shape == (k, t) and len(w.obstacle_ids) == k and t == w.n_total_steps
+        assert np.isfinite(w.obstacle_states).all()
+        assert np.all(w.obstacle_length_m > 0) and np.all(w.obstacle_width_m > 0)
+        assert not w.obstacle_states.flags.writeable
+        obs = w.obstacles_at(0, 31, 0.1)
+        assert isinstance(obs, ObstacleSet) and len(obs) == k and obs.n_steps == 31
+        assert 0.0 < w.v_desired_mps <= 13.9
+        assert w.route_source in ("route-planner", "route-planner-survival"), name
+        if w.has_position_goal:
+            assert w.goal_center_xy is not None and w.goal_s_m is not None and w.goal_s_m > 0
+        lo_t, hi_t = w.goal_time_steps
+        assert 0 <= lo_t <= hi_t
+
+
+def test_ego_duplicates_are_dropped(real_worlds):
+    osc = real_worlds["OSC_PedestrianCollision-1_1_T-1"]
+    assert [i for i, _ in osc.dropped_obstacles] == [34]
+    assert 34 not in osc.obstacle_ids and "ego" in osc.dropped_obstacles[0][1]
+    # DEU_AAH1-2: obstacle 10066 appears at step 55 exactly at the ego's initial state (its own log)
+    aah = real_worlds["DEU_AAH1-2_76900_T-7049"]
+    assert [i for i, _ in aah.dropped_obstacles] == [10066]
+    for name, w in real_worlds.items():
+        if isinstance(w, ScenarioError):
+            continue
+        if name not in ("OSC_PedestrianCollision-1_1_T-1", "DEU_AAH1-2_76900_T-7049"):
+            assert w.dropped_obstacles == [], name
+        # no kept obstacle sits on the ego at step 0
+        states, valid = w.obstacle_arrays(0, 1, w.dt_s)
+        dist = np.hypot(states[:, 0, 0] - w.initial_state.x_m, states[:, 0, 1] - w.initial_state.y_m)
+        assert not np.any(valid[:, 0] & (dist < 1.0)), name
+
+
+def test_time_only_goals(real_worlds):
+    for name in TIME_ONLY:
+        w = real_worlds[name]
+        assert not w.has_position_goal and w.goal_center_xy is None and w.goal_s_m is None
+        assert w.goal_time_steps == (33, 33)
+        assert w.route_source == "route-planner-survival"
+        # usable: the path covers what the ego can reach by step 33 at v_max plus a horizon
+        s, _ = w.reference_path.project(w.initial_state.x_m, w.initial_state.y_m)
+        assert w.reference_path.length_m - s >= 13.9 * (3.3 + 3.0)
+        x, y, th, v = w.initial_state.x_m, w.initial_state.y_m, w.initial_state.theta_rad, w.initial_state.v_mps
+        assert w.goal_reached(x, y, th, v, 33) and not w.goal_reached(x, y, th, v, 32)
+
+
+def test_goal_checks_follow_commonroad(real_worlds):
+    # GRC_NeaSmyrni-87_1 starts inside its goal rectangle: reached once the window (149-150) opens
+    w = real_worlds["GRC_NeaSmyrni-87_1_T-1"]
+    e = w.initial_state
+    assert not w.goal_reached(e.x_m, e.y_m, e.theta_rad, e.v_mps, 0)
+    assert w.goal_reached(e.x_m, e.y_m, e.theta_rad, e.v_mps, 149)
+    # the recording's numpy goal check agrees with commonroad's on random states near each goal
+    rng = np.random.default_rng(0)
+    for name in ("GRC_NeaSmyrni-87_1_T-1", "USA_Lanker-1_2_T-1", "ZAM_Tjunction-1_119_T-1", "BEL_Leuven-19_1_T-1"):
+        w = real_worlds[name]
+        rec = recording_from_world(w)
+        lo, hi = w.goal_time_steps
+        hits = 0
+        for _ in range(150):
+            x, y = w.goal_center_xy + rng.normal(0.0, 2.0, 2)
+            th, v, t = rng.uniform(-math.pi, math.pi), rng.uniform(0, 14), int(rng.integers(lo - 1, hi + 2))
+            a = w.goal_reached(x, y, th, v, t)
+            assert a == rec.goal_reached(x, y, th, v, t), (name, x, y, th, v, t)
+            hits += a
+        assert hits > 0, name
+
+
+def test_scenario_dt_004_is_resampled(real_worlds):
+    w = real_worlds["DEU_AAH1-2_76900_T-7049"]
+    assert w.dt_s == pytest.approx(0.04) and w.last_obstacle_step == 149
+    states, valid = w.obstacle_arrays(10, 31, 0.1)
+    # planner step k is at scenario index 10 + 2.5 k: even k on a step, odd k halfway
+    for k in range(0, 31, 2):
+        i = 10 + int(2.5 * k)
+        assert np.array_equal(valid[:, k], w.obstacle_valid[:, i])
+        assert np.allclose(states[valid[:, k], k], w.obstacle_states[valid[:, k], i])
+    both = w.obstacle_valid[:, 12] & w.obstacle_valid[:, 13]
+    assert np.allclose(states[both, 1, :2], 0.5 * (w.obstacle_states[both, 12, :2] + w.obstacle_states[both, 13, :2]))
+    # beyond the data (index > 149) nothing is valid
+    _, valid = w.obstacle_arrays(140, 31, 0.1)
+    assert valid[:, 4:].sum() == 0 and valid[:, :4].any()
+
+
+def test_truncated_and_garbage_xml_raise_scenario_error(scenarios_dir, tmp_path):
+    text = (scenarios_dir / "ZAM_Tjunction-1_1_T-1.xml").read_bytes()
+    cut = tmp_path / "truncated.xml"
+    cut.write_bytes(text[: len(text) // 2])
+    with pytest.raises(ScenarioError, match="unreadable CommonRoad XML"):
+        load_scenario(cut, "vehicle")
+    junk = tmp_path / "junk.xml"
+    junk.write_text("this is not xml")
+    with pytest.raises(ScenarioError, match="unreadable"):
+        load_scenario(junk, "vehicle")
+    with pytest.raises(ScenarioError, match="does not exist"):
+        load_scenario(tmp_path / "missing.xml", "vehicle")
+    assert issubclass(ScenarioError, ValueError)
+
+
+def test_file_without_planning_problem(tmp_path):
+    from commonroad.common.file_writer import CommonRoadFileWriter, OverwriteExistingFile
+    from commonroad.planning.planning_problem import PlanningProblemSet
+    from commonroad.scenario.scenario import Location, Tag
+
+    from mhhtof.trainer.scenario_generator import generate_scenario
+    scenario, _ = generate_scenario("sidewalk", 0)
+    path = tmp_path / "no_problem.xml"
+    CommonRoadFileWriter(scenario, PlanningProblemSet([]), author="t", affiliation="t", source="t",
+                         tags={Tag.URBAN}, location=Location()).write_to_file(str(path), OverwriteExistingFile.ALWAYS)
+    with pytest.raises(ScenarioError, match="no planning problem"):
+        load_scenario(path, "pedestrian")
+
+
+def test_generated_scenario_round_trips_through_xml(tmp_path):
+    from commonroad.common.file_reader import CommonRoadFileReader
+
+    from mhhtof.trainer.scenario_generator import generate_scenario, write_scenario
+    scenario, problems = generate_scenario("t_junction", 4)
+    path = write_scenario("t_junction", 4, tmp_path)
+    back, back_problems = CommonRoadFileReader(str(path)).open()
+    assert str(back.scenario_id) == path.stem == str(scenario.scenario_id)
+    assert back.dt == scenario.dt
+    for a in scenario.lanelet_network.lanelets:
+        b = back.lanelet_network.find_lanelet_by_id(a.lanelet_id)
+        assert np.allclose(a.left_vertices, b.left_vertices, atol=1e-4)
+        assert np.allclose(a.right_vertices, b.right_vertices, atol=1e-4)
+        assert a.successor == b.successor and a.lanelet_type == b.lanelet_type
+    assert sorted(o.obstacle_id for o in scenario.obstacles) == sorted(o.obstacle_id for o in back.obstacles)
+    for a in scenario.dynamic_obstacles:
+        b = back.obstacle_by_id(a.obstacle_id)
+        assert a.obstacle_type == b.obstacle_type
+        pa = np.array([s.position for s in a.prediction.trajectory.state_list])
+        pb = np.array([s.position for s in b.prediction.trajectory.state_list])
+        assert np.allclose(pa, pb, atol=1e-4)
+    pa, pb = (list(p.planning_problem_dict.values())[0] for p in (problems, back_problems))
+    assert np.allclose(pa.initial_state.position, pb.initial_state.position, atol=1e-4)
+    assert pa.goal.state_list[0].time_step.end == pb.goal.state_list[0].time_step.end
+    # and the written file loads through the adapter like any other
+    w = load_scenario(path, "pedestrian")
+    assert w.has_position_goal and w.route_source == "route-planner"
+    assert w.route_lanelet_ids[:3] == (100, 101, 102)
+
+
+def test_loading_is_cached_and_profile_specific(scenarios_dir):
+    path = scenarios_dir / "ZAM_Tjunction-1_1_T-1.xml"
+    a = load_scenario(path, "vehicle")
+    assert load_scenario(path, "vehicle") is a
+    p = load_scenario(path, "pedestrian")
+    assert p is not a and p.profile == "pedestrian"
+    # the pedestrian's path only needs what a walker reaches (v_max 1.8 m/s): much shorter
+    assert p.reference_path.length_m < a.reference_path.length_m
+    assert p.v_desired_mps <= 1.8
