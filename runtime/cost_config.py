@@ -27,6 +27,17 @@ def _profile_is_vulnerable(profile: Any) -> bool:
     return bool(getattr(profile, "disc", False)) or getattr(profile, "name", "") == "pedestrian"
 
 
+def _pack_footprint(profile: Any, p: np.ndarray, i_hl: int, i_hw: int, i_disc: int) -> None:
+    """Ego footprint for the Gaussian masses: half length, half width [m], disc flag (radius = half width)."""
+    if getattr(profile, "disc", False):
+        p[i_hl] = p[i_hw] = 0.5 * float(profile.width_m)
+        p[i_disc] = 1.0
+    else:
+        p[i_hl] = 0.5 * float(profile.length_m)
+        p[i_hw] = 0.5 * float(profile.width_m)
+        p[i_disc] = 0.0
+
+
 @dataclass(frozen=True)
 class CostConfig:
     """Every constant of the MTO, DCMM and risk costs (SPEC §6-8), with units."""
@@ -194,7 +205,10 @@ class CostConfig:
         return p
 
     def dcmm_params(self, profile: Any) -> np.ndarray:
-        """float64 (cost_dcmm.N_DCMM_PARAMS,) for ``cost_dcmm.stage2_terms`` / ``stage1_cost``."""
+        """float64 (cost_dcmm.N_DCMM_PARAMS,) for ``cost_dcmm.stage2_terms`` (indices ``cost_dcmm.DCMM_*``).
+
+        Stage 1 (k_j ... w_mto) is computed by the cycle kernel from the fields directly.
+        """
         from mhhtof.runtime.kernels import cost_dcmm as k
 
         v_ref = max(float(profile.v_desired_mps), 0.1)
@@ -213,12 +227,7 @@ class CostConfig:
         p[k.DCMM_SC_SIGMA_V] = self.sc_sigma_v_mps
         p[k.DCMM_SC_FLOOR] = self.sc_distance_floor
         p[k.DCMM_GAUSS_CUTOFF] = self.gaussian_cutoff_sigmas
-        p[k.DCMM_K_J] = self.k_j
-        p[k.DCMM_K_T] = self.k_t
-        p[k.DCMM_K_D] = self.k_d
-        p[k.DCMM_K_V] = self.k_v
-        p[k.DCMM_K_S] = self.k_s
-        p[k.DCMM_W_MTO] = self.w_mto
+        _pack_footprint(profile, p, k.DCMM_EGO_HALF_LENGTH, k.DCMM_EGO_HALF_WIDTH, k.DCMM_EGO_DISC)
         return p
 
     def risk_params(self, profile: Any) -> np.ndarray:
@@ -238,6 +247,7 @@ class CostConfig:
         p[k.RISK_VRU_V50] = self.harm_v50_vru_mps
         p[k.RISK_VRU_WIDTH] = self.harm_width_vru_mps
         p[k.RISK_GAUSS_CUTOFF] = self.gaussian_cutoff_sigmas
+        _pack_footprint(profile, p, k.RISK_EGO_HALF_LENGTH, k.RISK_EGO_HALF_WIDTH, k.RISK_EGO_DISC)
         return p
 
 

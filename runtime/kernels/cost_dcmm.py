@@ -1,4 +1,4 @@
-"""DCMM costs (SPEC §7): the stage-1 Frenet ranking cost J1 and the six stage-2 Cartesian terms phi.
+"""DCMM stage 2 (SPEC §7): the six Cartesian terms phi of one candidate (stage 1 lives in cycle.py).
 
 Integrals over the horizon use the trapezoid rule on the n_steps samples (step k at t = k dt), and every phi
 is divided by its fixed reference scale (CostConfig; rates are multiplied by H = (n_steps - 1) dt here).
@@ -12,11 +12,11 @@ Stage 2, in PHI_* order (layout.py):
                                         whose nearest clearance exceeds DCMM_OPP_CUTOFF adds 0 (instead of at
                                         most 1/cutoff^2); obstacles that cannot be nearer than the current
                                         nearest or the cut-off (centre-distance bound) are not evaluated.
-  RFP  int sum_j mass of N(mu_j, Sigma_j) over the ego footprint dt; the footprint is the union of the
-                                        bounding boxes (in Sigma_j's principal frame) of the covering discs,
-                                        integrated exactly (risk.gaussian_box_chain_mass): an upper bound of
-                                        the disc mass, tight for a narrow Sigma. Obstacles whose mean lies more
-                                        than DCMM_GAUSS_CUTOFF sqrt(Tr Sigma) beyond the footprint are skipped
+  RFP  int sum_j mass of N(mu_j, Sigma_j) over the ego footprint dt: the footprint rectangle (or disc)
+                                        from dcmm_params, integrated by risk.gaussian_region_mass (slab boxes
+                                        in Sigma_j's principal frame: an upper bound, exact when the ego is
+                                        aligned with Sigma_j). Obstacles whose mean lies more than
+                                        DCMM_GAUSS_CUTOFF sqrt(Tr Sigma) beyond the footprint are skipped
                                         (neglected mass < Phi(-8) = 6e-16 each).
   SC   int max(0, 1 - t/T) sum_j 1 / max(d_M, floor) dt, with the Mahalanobis distance over position and
                                         velocity  d_M^2 = dp^T Sigma_j^-1 dp + |dv|^2 / sigma_v^2,
@@ -36,10 +36,10 @@ import numpy as np
 from mhhtof.runtime.kernels._jit import JIT, njit
 from mhhtof.runtime.kernels.geometry import ego_obstacle_clearance
 from mhhtof.runtime.kernels.layout import (
-    C_XX, C_XY, C_YY, F_A, F_D, F_D_PPP, F_JERK, F_S_D, F_S_DDD, F_THETA, F_V, F_X, F_Y, G_HALF_LENGTH,
+    C_XX, C_XY, C_YY, F_A, F_JERK, F_THETA, F_V, F_X, F_Y, G_HALF_LENGTH,
     G_HALF_WIDTH, O_THETA, O_V, O_X, O_Y, PHI_AE, PHI_JM, PHI_OPP, PHI_RFP, PHI_SC, PHI_VO,
 )
-from mhhtof.runtime.kernels.risk import gaussian_box_chain_mass, principal_axes
+from mhhtof.runtime.kernels.risk import footprint_gaussian_mass
 
 # --- dcmm_params vector (CostConfig.dcmm_params) ------------------------------------------------------
 DCMM_REF_AE = 0           # AE reference rate [m^2/s^4]; scale = rate * H
@@ -55,40 +55,10 @@ DCMM_SC_CUTOFF = 9        # SC centre-distance cut-off [m]
 DCMM_SC_SIGMA_V = 10      # velocity std of SC's Mahalanobis distance [m/s]
 DCMM_SC_FLOOR = 11        # floor of d_M [-]
 DCMM_GAUSS_CUTOFF = 12    # RFP Gaussian cut-off in sqrt(Tr Sigma) [-]
-DCMM_K_J = 13             # stage 1: k_j
-DCMM_K_T = 14             # stage 1: k_T [1/s]
-DCMM_K_D = 15             # stage 1: k_d [1/m^2]
-DCMM_K_V = 16             # stage 1: k_v [s^2/m^2]
-DCMM_K_S = 17             # stage 1: k_s
-DCMM_W_MTO = 18           # stage 1: w_mto
-N_DCMM_PARAMS = 19
-
-
-@njit(**JIT)
-def stage1_cost(cand: np.ndarray, i: int, n_steps: int, dt: float, t_end: float, v_desired: float,
-                s_mto: float, dcmm_params: np.ndarray) -> float:
-    """J1 = J_d + k_s J_s + w_mto S_mto (SPEC §7) of candidate i with end time t_end = T [s].
-
-    J_d = k_j int d'''(s)^2 ds + k_T T + k_d d_T^2, with ds = s_dot dt;
-    J_s = k_j int s'''(t)^2 dt + k_T T + k_v (s_dot_T - v_desired)^2.
-    Both jerks vanish after T (SPEC §3 extension), so the integrals run over the whole horizon (trapezoid);
-    d_T and s_dot_T are the values at the last step (constant after T). s_mto: normalised MTO cost.
-    """
-    p = dcmm_params
-    int_d = 0.0
-    int_s = 0.0
-    last = n_steps - 1
-    for k in range(n_steps):
-        w = 0.5 * dt if (k == 0 or k == last) else dt
-        dppp = cand[i, F_D_PPP, k]
-        sddd = cand[i, F_S_DDD, k]
-        int_d += w * dppp * dppp * abs(cand[i, F_S_D, k])
-        int_s += w * sddd * sddd
-    d_t = cand[i, F_D, last]
-    dv = cand[i, F_S_D, last] - v_desired
-    j_d = p[DCMM_K_J] * int_d + p[DCMM_K_T] * t_end + p[DCMM_K_D] * d_t * d_t
-    j_s = p[DCMM_K_J] * int_s + p[DCMM_K_T] * t_end + p[DCMM_K_V] * dv * dv
-    return j_d + p[DCMM_K_S] * j_s + p[DCMM_W_MTO] * s_mto
+DCMM_EGO_HALF_LENGTH = 13  # RFP footprint half length [m] (disc: radius)
+DCMM_EGO_HALF_WIDTH = 14   # RFP footprint half width [m] (disc: radius)
+DCMM_EGO_DISC = 15         # 1.0: disc footprint (pedestrian profile), 0.0: rectangle
+N_DCMM_PARAMS = 16
 
 
 @njit(**JIT)
@@ -119,7 +89,10 @@ def stage2_terms(cand: np.ndarray, i: int, n_steps: int, dt: float, t_end: float
     inv_sv2 = 1.0 / (p[DCMM_SC_SIGMA_V] * p[DCMM_SC_SIGMA_V])
     sc_floor = p[DCMM_SC_FLOOR]
     g_cut2 = p[DCMM_GAUSS_CUTOFF] * p[DCMM_GAUSS_CUTOFF]
-    rfp_reach = reach + radius * math.sqrt(2.0)   # farthest point of the discs' bounding boxes
+    e_hl = p[DCMM_EGO_HALF_LENGTH]
+    e_hw = p[DCMM_EGO_HALF_WIDTH]
+    disc = p[DCMM_EGO_DISC] != 0.0
+    rfp_reach = e_hl if disc else math.sqrt(e_hl * e_hl + e_hw * e_hw)   # farthest footprint point
     ae = 0.0
     jm = 0.0
     vo = 0.0
@@ -173,9 +146,8 @@ def stage2_terms(cand: np.ndarray, i: int, n_steps: int, dt: float, t_end: float
                 if do_rfp:
                     gap = dist - rfp_reach
                     if gap <= 0.0 or gap * gap <= g_cut2 * (sxx + syy):
-                        c, s, k1, k2 = principal_axes(sxx, sxy, syy)
-                        rfp_k += gaussian_box_chain_mass(mx, my, c, s, k1, k2, x, y, hx, hy, circle_offsets,
-                                                         radius, radius)
+                        rfp_k += footprint_gaussian_mass(x, y, hx, hy, mx, my, sxx, sxy, syy, e_hl, e_hw, disc,
+                                                         0.0, 0.0, 0.0)
                 if sc_w > 0.0 and dist * dist <= sc_cut2:
                     det = sxx * syy - sxy * sxy
                     if det < 1e-24:
@@ -209,4 +181,4 @@ def stage2_terms(cand: np.ndarray, i: int, n_steps: int, dt: float, t_end: float
     phi_out[PHI_SC] = sc / (p[DCMM_REF_SC] * horizon) if do_sc else 0.0
 
 
-__all__ = ["stage1_cost", "stage2_terms", "N_DCMM_PARAMS"] + [n for n in dir() if n.startswith("DCMM_")]
+__all__ = ["stage2_terms", "N_DCMM_PARAMS"] + [n for n in dir() if n.startswith("DCMM_")]

@@ -3,20 +3,17 @@
 Collision probability. Obstacle j's centre at step k is N(mu_j, Sigma_j) (obs_state x, y; obs_cov), its
 footprint a rectangle (half_length, half_width) at the predicted heading, the ego is deterministic. The ego
 collides with j when the obstacle centre lies in the Minkowski sum  ego footprint (+) obstacle rectangle.
-We integrate the Gaussian exactly over a region that CONTAINS that sum (so the probability is an upper
-bound, conservative):
-  1. the ego footprint is replaced by its covering circles (profile offsets along the heading, radius r);
-  2. each circle (+) obstacle rectangle is replaced by its bounding box in the principal frame of Sigma_j
-     (for SPEC §2 covariances the principal frame is the obstacle's heading, so the box is the rectangle
-     grown by r on every side: only the four rounded corners, (4 - pi) r^2, are over-counted);
-  3. the mass of the union of those equal boxes, whose centres lie on one line (the ego axis), is exact:
-     in the principal frame the Gaussian factorises into two 1-D normals, a box's mass is a product of erf
-     differences, and for boxes ordered along a line box_a ∩ box_c ⊆ box_b for a < b < c, so
-     P(union) = sum_k P(box_k) - sum_k P(box_k ∩ box_k+1) exactly (4 erf calls per circle).
-  ``circle_offsets`` must therefore be sorted (EgoProfile.circle_offsets_m is, rear to front).
-The same union-of-boxes mass with zero obstacle extent is the risk-field mass over the ego footprint (RFP,
-cost_dcmm.py): the discs' bounding boxes, an upper bound of the footprint mass by at most the area ratio
-(4/pi for a disc profile) when Sigma is wide, and exact in the limit of a narrow Sigma inside the footprint.
+We integrate the Gaussian over a region that CONTAINS that sum (so the probability is an upper bound,
+conservative), in the principal frame of Sigma_j where the Gaussian factorises into two 1-D normals:
+  1. the obstacle rectangle is replaced by its bounding box in that frame (no change for SPEC §2
+     covariances, which are aligned with the obstacle heading);
+  2. the sum  ego rectangle (+) box  (a convex octagon) is cut into N_SLABS slabs along the first axis and
+     each slab replaced by the box spanning the octagon's exact extent over the slab; the boxes' masses are
+     products of erf differences (3 N_SLABS + 1 erf calls). Exact when the ego is aligned with Sigma_j;
+     otherwise the over-estimate shrinks with N_SLABS (tests compare with Monte Carlo).
+The ego footprint (half length, half width, disc flag) comes from risk_params (CostConfig.risk_params packs
+the profile's); the covering circles are not used here. The same bound with no obstacle box is the
+risk-field mass over the ego footprint (RFP, cost_dcmm.py).
 
 Harm. Impact speed from a perfectly plastic collision of the two masses (momentum conservation): with the
 relative velocity v_rel = v_ego - v_j, the ego's velocity change is m_j / (m_ego + m_j) |v_rel| and the
@@ -46,13 +43,17 @@ RISK_OCC_WIDTH = 4     # occupant harm width [m/s]
 RISK_VRU_V50 = 5       # vulnerable road user harm midpoint [m/s] (MOTORCYCLE, BICYCLE, PEDESTRIAN)
 RISK_VRU_WIDTH = 6     # VRU harm width [m/s]
 RISK_GAUSS_CUTOFF = 7  # skip an obstacle whose mean is this many sqrt(Tr Sigma) beyond the region [-]
-N_RISK_PARAMS = 8
+RISK_EGO_HALF_LENGTH = 8  # ego footprint half length [m] (disc: radius)
+RISK_EGO_HALF_WIDTH = 9   # ego footprint half width [m] (disc: radius)
+RISK_EGO_DISC = 10        # 1.0: the ego footprint is a disc (pedestrian profile), 0.0: a rectangle
+N_RISK_PARAMS = 11
 
 # ObstacleType values (runtime/world_model.py) that are vulnerable road users
 TYPE_MOTORCYCLE = 4
 TYPE_BICYCLE = 5
 TYPE_PEDESTRIAN = 6
 
+N_SLABS = 6            # slabs of the Gaussian-mass bound (gaussian_region_mass)
 _VARIANCE_FLOOR = 1e-12   # [m^2]: a zero variance would make 1/sigma infinite; 1e-6 m is a point mass
 
 
@@ -92,61 +93,118 @@ def principal_axes(sxx: float, sxy: float, syy: float) -> tuple[float, float, fl
 
 
 @njit(**JIT)
-def gaussian_box_chain_mass(mx: float, my: float, c: float, s: float, k1: float, k2: float,
-                            ex: float, ey: float, hx: float, hy: float, circle_offsets: np.ndarray,
-                            a1: float, a2: float) -> float:
-    """Mass of N((mx, my), Sigma) over the union of boxes centred at (ex, ey) + circle_offsets[k] (hx, hy),
-    each with half extents a1 along the principal axis 1 = (c, s) and a2 along axis 2 = (-s, c).
+def _upper_boundary(x: float, ru: float, rw: float, x_top: float, w_right: float, disc: bool) -> float:
+    """Upper boundary w(x) of the ego shape centred at 0 (x in [-ru, ru], the shape's u-extent).
 
-    (c, s, k1, k2) from ``principal_axes``; circle_offsets sorted (see the module docstring). Exact.
+    Rectangle: the chain left vertex (-ru, -w_right) -> top vertex (x_top, rw) -> right vertex (ru, w_right).
+    Disc of radius ru: sqrt(ru^2 - x^2).
     """
-    # box centres relative to the mean, in the principal frame: (u0 + off du, w0 + off dw)
-    rx = ex - mx
-    ry = ey - my
-    u0 = c * rx + s * ry
-    w0 = -s * rx + c * ry
-    du = c * hx + s * hy
-    dw = -s * hx + c * hy
+    if disc:
+        h = ru * ru - x * x
+        return math.sqrt(h) if h > 0.0 else 0.0
+    if x <= x_top:
+        span = x_top + ru
+        if span <= 1e-12:
+            return rw
+        return -w_right + (x + ru) * (rw + w_right) / span
+    span = ru - x_top
+    if span <= 1e-12:
+        return rw
+    return rw + (x - x_top) * (w_right - rw) / span
+
+
+@njit(**JIT)
+def _sup_upper(a: float, b: float, ru: float, rw: float, x_top: float, w_right: float, disc: bool) -> float:
+    """max of the (concave) upper boundary over [a, b] ∩ [-ru, ru]: at the top vertex clamped into it."""
+    if a < -ru:
+        a = -ru
+    if b > ru:
+        b = ru
+    x = x_top
+    if x < a:
+        x = a
+    elif x > b:
+        x = b
+    return _upper_boundary(x, ru, rw, x_top, w_right, disc)
+
+
+@njit(**JIT)
+def gaussian_region_mass(eu: float, ew: float, ca: float, sa: float, hl: float, hw: float, disc: bool,
+                         a1: float, a2: float, k1: float, k2: float) -> float:
+    """Upper bound of the mass of a centred Gaussian over  E (+) B  in its principal frame (u, w).
+
+    The Gaussian has independent axes with erf scales k1, k2 (``principal_axes``). E is the ego footprint,
+    centred at (eu, ew) relative to the mean, a rectangle of half extents (hl, hw) whose long axis is
+    (ca, sa) in (u, w), or a disc of radius hl when ``disc``. B is the box [-a1, a1] x [-a2, a2] (a1 = a2 = 0
+    gives the footprint itself). The u-extent of E (+) B is cut into N_SLABS equal slabs; each slab is
+    replaced by the box spanning the region's exact w-range over the slab, and the boxes' masses (products of
+    erf differences) are summed. The boxes are disjoint and contain the region: an upper bound, exact when E
+    is axis-aligned, converging to the exact mass as slabs are added.
+    """
+    if disc:
+        ru = hl
+        rw = hl
+        x_top = 0.0
+        w_right = 0.0
+    else:
+        aca = abs(ca)
+        asa = abs(sa)
+        ru = hl * aca + hw * asa
+        rw = hl * asa + hw * aca
+        sg_ca = 1.0 if ca >= 0.0 else -1.0
+        sg_sa = 1.0 if sa >= 0.0 else -1.0
+        x_top = sg_sa * hl * ca - sg_ca * hw * sa   # top vertex: signs that make both w-components positive
+        w_right = sg_ca * hl * sa - sg_sa * hw * ca  # right vertex: signs that make both u-components positive
+    u_half = ru + a1
+    width = 2.0 * u_half / N_SLABS
+    x0 = -u_half
+    e_lo = math.erf(k1 * (eu + x0))
     total = 0.0
-    pu = 0.0
-    pw = 0.0
-    p_eu_hi = 0.0
-    p_eu_lo = 0.0
-    p_ew_hi = 0.0
-    p_ew_lo = 0.0
-    for k in range(circle_offsets.shape[0]):
-        off = circle_offsets[k]
-        u = u0 + off * du
-        w = w0 + off * dw
-        eu_hi = math.erf(k1 * (u + a1))
-        eu_lo = math.erf(k1 * (u - a1))
-        ew_hi = math.erf(k2 * (w + a2))
-        ew_lo = math.erf(k2 * (w - a2))
-        total += (eu_hi - eu_lo) * (ew_hi - ew_lo)
-        if k > 0:
-            # box_k ∩ box_{k-1}: [max centre - a, min centre + a] on each axis (empty if negative)
-            if u >= pu:
-                xu = p_eu_hi - eu_lo
-            else:
-                xu = eu_hi - p_eu_lo
-            if w >= pw:
-                xw = p_ew_hi - ew_lo
-            else:
-                xw = ew_hi - p_ew_lo
-            if xu > 0.0 and xw > 0.0:
-                total -= xu * xw
-        pu = u
-        pw = w
-        p_eu_hi = eu_hi
-        p_eu_lo = eu_lo
-        p_ew_hi = ew_hi
-        p_ew_lo = ew_lo
+    for q in range(N_SLABS):
+        x1 = x0 + width if q < N_SLABS - 1 else u_half
+        e_hi = math.erf(k1 * (eu + x1))
+        # E (+) B over the slab: E's boundary over [x0 - a1, x1 + a1], widened by a2
+        w_hi = ew + _sup_upper(x0 - a1, x1 + a1, ru, rw, x_top, w_right, disc) + a2
+        w_lo = ew - _sup_upper(-x1 - a1, -x0 + a1, ru, rw, x_top, w_right, disc) - a2   # central symmetry
+        total += (e_hi - e_lo) * (math.erf(k2 * w_hi) - math.erf(k2 * w_lo))
+        x0 = x1
+        e_lo = e_hi
     mass = 0.25 * total
     if mass < 0.0:
         mass = 0.0   # rounding only
     elif mass > 1.0:
         mass = 1.0
     return mass
+
+
+@njit(**JIT)
+def footprint_gaussian_mass(x: float, y: float, hx: float, hy: float, mx: float, my: float, sxx: float,
+                            sxy: float, syy: float, hl: float, hw: float, disc: bool, box_theta: float,
+                            box_hl: float, box_hw: float) -> float:
+    """Upper bound of the mass of N((mx, my), Sigma) over  ego footprint (+) obstacle box.
+
+    Ego footprint: centre (x, y), heading (hx, hy) unit, half extents (hl, hw) or a disc of radius hl.
+    Obstacle box: heading box_theta, half extents (box_hl, box_hw); (0, 0) for the footprint mass alone.
+    The obstacle box is bounded by its box in Sigma's principal frame (exact when aligned, as SPEC §2's
+    covariances are with the obstacle heading).
+    """
+    c, s, k1, k2 = principal_axes(sxx, sxy, syy)
+    rx = x - mx
+    ry = y - my
+    eu = c * rx + s * ry
+    ew = -s * rx + c * ry
+    ca = c * hx + s * hy
+    sa = -s * hx + c * hy
+    a1 = 0.0
+    a2 = 0.0
+    if box_hl > 0.0 or box_hw > 0.0:
+        cb = math.cos(box_theta)
+        sb = math.sin(box_theta)
+        cd = abs(cb * c + sb * s)   # |cos(box_theta - phi)|
+        sd = abs(sb * c - cb * s)   # |sin(box_theta - phi)|
+        a1 = cd * box_hl + sd * box_hw
+        a2 = sd * box_hl + cd * box_hw
+    return gaussian_region_mass(eu, ew, ca, sa, hl, hw, disc, a1, a2, k1, k2)
 
 
 @njit(**JIT)
@@ -162,15 +220,15 @@ def trajectory_risk(cand: np.ndarray, i: int, n_steps: int, obs_state: np.ndarra
                     out2: np.ndarray) -> None:
     """Ego risk and obstacle risk of candidate i (module docstring): out2[0] = ego, out2[1] = obstacle.
 
-    cand (n_cand, N_FIELDS, n_steps); obstacle arrays as layout.py; obs_type int64 (K,);
-    circle_offsets float64 (n_circles,) sorted; radius [m].
+    cand (n_cand, N_FIELDS, n_steps); obstacle arrays as layout.py; obs_type int64 (K,). circle_offsets and
+    radius are part of the common cost-kernel call but unused: the exact footprint is in risk_params.
     """
     m_e = risk_params[RISK_M_EGO]
     cutoff = risk_params[RISK_GAUSS_CUTOFF]
-    reach = 0.0
-    for k in range(circle_offsets.shape[0]):
-        if abs(circle_offsets[k]) > reach:
-            reach = abs(circle_offsets[k])
+    e_hl = risk_params[RISK_EGO_HALF_LENGTH]
+    e_hw = risk_params[RISK_EGO_HALF_WIDTH]
+    disc = risk_params[RISK_EGO_DISC] != 0.0
+    e_reach = e_hl if disc else math.sqrt(e_hl * e_hl + e_hw * e_hw)
     ego_risk = 0.0
     obs_risk = 0.0
     for t in range(n_steps):
@@ -193,17 +251,12 @@ def trajectory_risk(cand: np.ndarray, i: int, n_steps: int, obs_state: np.ndarra
             hl = obs_geom[j, G_HALF_LENGTH]
             hw = obs_geom[j, G_HALF_WIDTH]
             # early exit: mean farther than cutoff * sqrt(Tr Sigma) (>= cutoff * sigma_max) beyond the region
-            gap = math.sqrt((x - mx) ** 2 + (y - my) ** 2) - reach - radius - math.sqrt(hl * hl + hw * hw)
+            gap = math.sqrt((x - mx) ** 2 + (y - my) ** 2) - e_reach - math.sqrt(hl * hl + hw * hw)
             if gap > 0.0 and gap * gap > cutoff * cutoff * (sxx + syy):
                 continue
-            c, s, k1, k2 = principal_axes(sxx, obs_cov[j, t, C_XY], syy)
-            # obstacle rectangle (+) disc, bounded in the principal frame (exact for an aligned Sigma)
             th_o = obs_state[j, t, O_THETA]
-            ca = abs(math.cos(th_o) * c + math.sin(th_o) * s)   # |cos(theta_o - phi)|
-            sa = abs(math.sin(th_o) * c - math.cos(th_o) * s)   # |sin(theta_o - phi)|
-            a1 = ca * hl + sa * hw + radius
-            a2 = sa * hl + ca * hw + radius
-            p = gaussian_box_chain_mass(mx, my, c, s, k1, k2, x, y, hx, hy, circle_offsets, a1, a2)
+            p = footprint_gaussian_mass(x, y, hx, hy, mx, my, sxx, obs_cov[j, t, C_XY], syy, e_hl, e_hw, disc,
+                                        th_o, hl, hw)
             if p <= 0.0:
                 continue
             v_j = obs_state[j, t, O_V]
@@ -228,5 +281,5 @@ def trajectory_risk(cand: np.ndarray, i: int, n_steps: int, obs_state: np.ndarra
     out2[1] = obs_risk
 
 
-__all__ = ["trajectory_risk", "principal_axes", "gaussian_box_chain_mass", "harm_logistic",
+__all__ = ["trajectory_risk", "principal_axes", "gaussian_region_mass", "footprint_gaussian_mass", "harm_logistic",
            "N_RISK_PARAMS"] + [n for n in dir() if n.startswith("RISK_")]

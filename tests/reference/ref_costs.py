@@ -4,15 +4,14 @@ risk.py), written from SPEC §5-8 without looking at the kernels' tricks:
 - geometry: point-in-polygon by edge cross products and point-segment distances to the four edges;
 - MTO: vectorised over steps, path heading by arcsin, constants read from CostConfig + profile directly
   (so the packing of ``mto_params`` is checked too);
-- Gaussian masses: eigh of Sigma, full inclusion-exclusion over every subset of boxes with scipy's ndtr,
-  box extents from the rotated rectangle's corners;
+- Gaussian masses: eigh of Sigma, the Minkowski octagon as a convex hull of corner sums, each slab's extent
+  by clipping it, scipy's ndtr;
 - integrals with ``np.trapezoid``; inverse covariance with ``np.linalg.inv``.
 They take one candidate as ``c`` = cand[i] (N_FIELDS, n_steps).
 """
 
 from __future__ import annotations
 
-import itertools
 import math
 
 import numpy as np
@@ -127,53 +126,84 @@ def ref_mto_cost(c, dt, obs_state, obs_cov, obs_geom, obs_valid, cfg, profile, v
 
 
 # ----------------------------------------------------------------------------------------------------- Gaussians
-def ref_box_union_mass(mean, cov, centres, half_extent_fn) -> float:
-    """Mass of N(mean, cov) over the union of boxes (aligned with cov's principal frame) around centres.
+N_SLABS = 6   # must equal risk.N_SLABS (test_risk checks): the bound is defined by its slab count
 
-    half_extent_fn(axes) -> (a1, a2) half extents along the two eigenvectors (columns of axes)."""
-    evals, axes = np.linalg.eigh(np.asarray(cov, dtype=float))
-    sig = np.sqrt(np.maximum(evals, 1e-12))
-    a = np.asarray(half_extent_fn(axes), dtype=float)
-    rel = (np.asarray(centres, dtype=float) - mean) @ axes      # (n, 2) centres in the principal frame
-    lo, hi = rel - a, rel + a
+
+def _principal(cov):
+    """(axes (2, 2) columns u then w, sigma (2,)): u = eigenvector of the larger eigenvalue."""
+    evals, vecs = np.linalg.eigh(np.asarray(cov, dtype=float))
+    if abs(evals[1] - evals[0]) <= 1e-15 * abs(evals.sum()):
+        vecs = np.eye(2)[:, ::-1]
+        evals = evals[::-1] * 0 + evals.mean()
+    axes = vecs[:, ::-1]
+    return axes, np.sqrt(np.maximum(evals[::-1], 1e-12))
+
+
+def _convex_hull(points: np.ndarray) -> np.ndarray:
+    """Monotone-chain convex hull, counter-clockwise."""
+    pts = sorted(map(tuple, np.round(points, 15)))
+    def half(seq):
+        out = []
+        for p in seq:
+            while len(out) >= 2 and np.cross(np.subtract(out[-1], out[-2]), np.subtract(p, out[-2])) <= 0:
+                out.pop()
+            out.append(p)
+        return out
+    lower, upper = half(pts), half(pts[::-1])
+    return np.array(lower[:-1] + upper[:-1])
+
+
+def _polygon_w_range(poly: np.ndarray, u0: float, u1: float) -> tuple[float, float]:
+    """min and max of w over the convex polygon (n, 2) restricted to u in [u0, u1]."""
+    ws = [w for u, w in poly if u0 <= u <= u1]
+    for k in range(len(poly)):
+        (ua, wa), (ub, wb) = poly[k], poly[(k + 1) % len(poly)]
+        for uc in (u0, u1):
+            if min(ua, ub) <= uc <= max(ua, ub) and ua != ub:
+                ws.append(wa + (uc - ua) * (wb - wa) / (ub - ua))
+    return min(ws), max(ws)
+
+
+def ref_region_mass(mean, cov, x, y, theta, hl, hw, disc, box_theta=0.0, box_hl=0.0, box_hw=0.0) -> float:
+    """Slab bound of the Gaussian mass over  footprint (+) obstacle box  (see risk.py), built independently:
+    the octagon as the convex hull of corner sums, slabs clipped from it; disc via the rounded box."""
+    axes, sig = _principal(cov)
+    rel = np.array([x, y]) - np.asarray(mean, dtype=float)
+    centre = rel @ axes
+    ob = np.abs(box_corners(0.0, 0.0, box_theta, box_hl, box_hw) @ axes).max(axis=0)   # principal-frame box
+    if disc:
+        r = hl
+        u_lo, u_hi = centre[0] - r - ob[0], centre[0] + r + ob[0]
+    else:
+        ego = box_corners(rel[0], rel[1], theta, hl, hw) @ axes
+        box = np.array([[ob[0], ob[1]], [-ob[0], ob[1]], [-ob[0], -ob[1]], [ob[0], -ob[1]]])
+        poly = _convex_hull((ego[:, None, :] + box[None, :, :]).reshape(-1, 2))
+        u_lo, u_hi = poly[:, 0].min(), poly[:, 0].max()
+    edges = np.linspace(u_lo, u_hi, N_SLABS + 1)
     total = 0.0
-    for size in range(1, len(rel) + 1):
-        for subset in itertools.combinations(range(len(rel)), size):
-            l = lo[list(subset)].max(axis=0)
-            h = hi[list(subset)].min(axis=0)
-            if np.any(h <= l):
-                continue
-            mass = np.prod(ndtr(h / sig) - ndtr(l / sig))
-            total += (-1) ** (size + 1) * mass
+    for u0, u1 in zip(edges[:-1], edges[1:]):
+        if disc:
+            uc = min(max(centre[0], u0), u1)               # slab point nearest the rounded box's axis
+            gap = max(0.0, abs(uc - centre[0]) - ob[0])
+            half = ob[1] + math.sqrt(max(r * r - gap * gap, 0.0))
+            w0, w1 = centre[1] - half, centre[1] + half
+        else:
+            w0, w1 = _polygon_w_range(poly, u0, u1)
+        total += (ndtr(u1 / sig[0]) - ndtr(u0 / sig[0])) * (ndtr(w1 / sig[1]) - ndtr(w0 / sig[1]))
     return float(min(max(total, 0.0), 1.0))
+
+
+def _footprint(profile):
+    if getattr(profile, "disc", False):
+        return profile.width_m / 2, profile.width_m / 2, True
+    return profile.length_m / 2, profile.width_m / 2, False
 
 
 def _cov(obs_cov, j, k):
     return np.array([[obs_cov[j, k, L.C_XX], obs_cov[j, k, L.C_XY]], [obs_cov[j, k, L.C_XY], obs_cov[j, k, L.C_YY]]])
 
 
-def ref_footprint_mass(x, y, theta, offsets, radius, mean, cov) -> float:
-    """RFP integrand: Gaussian mass over the bounding boxes of the covering discs."""
-    return ref_box_union_mass(mean, cov, circle_centres(x, y, theta, offsets), lambda axes: (radius, radius))
-
-
-def ref_collision_probability(x, y, theta, offsets, radius, mean, cov, otheta, hl, hw) -> float:
-    """Gaussian mass over the boxes bounding (disc (+) obstacle rectangle) in the principal frame."""
-    def extents(axes):
-        corners = box_corners(0.0, 0.0, otheta, hl, hw) @ axes
-        return np.abs(corners).max(axis=0) + radius
-    return ref_box_union_mass(mean, cov, circle_centres(x, y, theta, offsets), extents)
-
-
 # ----------------------------------------------------------------------------------------------------- DCMM
-def ref_stage1_cost(c, dt, t_end, v_desired, s_mto, cfg) -> float:
-    int_d = np.trapezoid(c[L.F_D_PPP] ** 2 * np.abs(c[L.F_S_D]), dx=dt)
-    int_s = np.trapezoid(c[L.F_S_DDD] ** 2, dx=dt)
-    j_d = cfg.k_j * int_d + cfg.k_t * t_end + cfg.k_d * c[L.F_D, -1] ** 2
-    j_s = cfg.k_j * int_s + cfg.k_t * t_end + cfg.k_v * (c[L.F_S_D, -1] - v_desired) ** 2
-    return float(j_d + cfg.k_s * j_s + cfg.w_mto * s_mto)
-
-
 def ref_stage2_terms(c, dt, t_end, v_desired, obs_state, obs_cov, obs_geom, obs_valid, offsets, radius,
                      weights, cfg, profile) -> np.ndarray:
     """The six normalised stage-2 terms (SPEC §7), PHI order, no early exits."""
@@ -201,7 +231,7 @@ def ref_stage2_terms(c, dt, t_end, v_desired, obs_state, obs_cov, obs_geom, obs_
                 continue
             cov = _cov(obs_cov, j, k)
             mean = obs_state[j, k, :2]
-            rfp[k] += ref_footprint_mass(x, y, th, offsets, radius, mean, cov)
+            rfp[k] += ref_region_mass(mean, cov, x, y, th, *_footprint(profile))
             dp = np.array([x, y]) - mean
             if np.linalg.norm(dp) <= cfg.sc_cutoff_m and wsc > 0:
                 vj, thj = obs_state[j, k, L.O_V], obs_state[j, k, L.O_THETA]
@@ -237,8 +267,8 @@ def ref_trajectory_risk(c, obs_state, obs_cov, obs_geom, obs_valid, obs_type, of
             if not obs_valid[j, k]:
                 continue
             xj, yj, thj, vj = obs_state[j, k]
-            p = ref_collision_probability(x, y, th, offsets, radius, np.array([xj, yj]), _cov(obs_cov, j, k),
-                                          thj, obs_geom[j, L.G_HALF_LENGTH], obs_geom[j, L.G_HALF_WIDTH])
+            p = ref_region_mass(np.array([xj, yj]), _cov(obs_cov, j, k), x, y, th, *_footprint(profile), thj,
+                                obs_geom[j, L.G_HALF_LENGTH], obs_geom[j, L.G_HALF_WIDTH])
             v_rel = np.hypot(v * math.cos(th) - vj * math.cos(thj), v * math.sin(th) - vj * math.sin(thj))
             m_j = obs_geom[j, L.G_MASS]
             ego_sum[k] += p * ref_harm(m_j / (m_e + m_j) * v_rel, ego_v50, ego_w)

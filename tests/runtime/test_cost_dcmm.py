@@ -1,4 +1,4 @@
-"""DCMM kernels (SPEC §7): stage-2 terms and stage-1 cost against the NumPy reference, analytic cases, and a
+"""DCMM stage-2 kernel (SPEC §7): terms against the NumPy reference, analytic cases, and a
 run of every cost kernel with NUMBA_DISABLE_JIT=1 (coverage of the kernel bodies)."""
 
 from __future__ import annotations
@@ -13,12 +13,12 @@ import numpy as np
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from reference.ref_costs import random_scene, ref_stage1_cost, ref_stage2_terms  # noqa: E402
+from reference.ref_costs import random_scene, ref_stage2_terms  # noqa: E402
 
 from mhhtof.runtime.cost_config import CostConfig  # noqa: E402
 from mhhtof.runtime.kernels import layout as L  # noqa: E402
-from mhhtof.runtime.kernels.cost_dcmm import N_DCMM_PARAMS, stage1_cost, stage2_terms  # noqa: E402
-from mhhtof.runtime.kernels.risk import gaussian_box_chain_mass, principal_axes  # noqa: E402
+from mhhtof.runtime.kernels.cost_dcmm import N_DCMM_PARAMS, stage2_terms  # noqa: E402
+from mhhtof.runtime.kernels.risk import footprint_gaussian_mass  # noqa: E402
 from mhhtof.runtime.profiles import PEDESTRIAN, VEHICLE  # noqa: E402
 
 DT = 0.1
@@ -121,27 +121,25 @@ def test_opp_of_a_standing_obstacle_at_known_clearance():
 
 
 def test_rfp_footprint_mass_bounds_the_disc_mass_and_is_tight_for_a_narrow_gaussian():
-    # pedestrian disc r = 0.35 m: mass of N over the disc by a fine polar grid vs the kernel's box mass
+    # pedestrian disc r = 0.35 m: mass of N over the disc by a fine polar grid vs the kernel's slab bound
     r = PEDESTRIAN.circle_radius_m
-    offsets = np.array(PEDESTRIAN.circle_offsets_m)
     rng = np.random.default_rng(7)
     for _ in range(20):
         mean = rng.normal(0, 0.6, 2)
         a = rng.normal(0, 0.4, (2, 2))
         cov = a @ a.T + 0.01 * np.eye(2)
-        c, s, k1, k2 = principal_axes(cov[0, 0], cov[0, 1], cov[1, 1])
-        box = gaussian_box_chain_mass(mean[0], mean[1], c, s, k1, k2, 0.0, 0.0, 1.0, 0.0, offsets, r, r)
+        bound = footprint_gaussian_mass(0.0, 0.0, 1.0, 0.0, mean[0], mean[1], cov[0, 0], cov[0, 1], cov[1, 1],
+                                        r, r, True, 0.0, 0.0, 0.0)
         rho, ang = np.meshgrid((np.arange(400) + 0.5) / 400 * r, (np.arange(720) + 0.5) / 720 * 2 * np.pi)
         pts = np.stack([rho * np.cos(ang), rho * np.sin(ang)], -1) - mean
         inv = np.linalg.inv(cov)
         dens = np.exp(-0.5 * np.einsum("...i,ij,...j", pts, inv, pts)) / (2 * np.pi * math.sqrt(np.linalg.det(cov)))
         disc = float((dens * rho).sum() * (r / 400) * (2 * np.pi / 720))
-        assert box >= disc - 1e-6   # conservative: the bounding square contains the disc
-    # a wide Gaussian is nearly uniform over the disc: the over-estimate tends to the area ratio 4/pi
-    c, s, k1, k2 = principal_axes(25.0, 0.0, 25.0)
-    box = gaussian_box_chain_mass(0.0, 0.0, c, s, k1, k2, 0.0, 0.0, 1.0, 0.0, offsets, r, r)
-    disc = 1.0 - math.exp(-0.5 * r * r / 25.0)   # isotropic: closed form (Rayleigh)
-    assert box / disc == pytest.approx(4 / math.pi, rel=1e-2)
+        assert disc - 1e-6 <= bound <= 2.0 * disc + 1e-6   # conservative; in the tails at most 2x
+    # a wide isotropic Gaussian: closed-form disc mass (Rayleigh); the slab bound over-counts by the area ratio
+    bound = footprint_gaussian_mass(0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 25.0, 0.0, 25.0, r, r, True, 0.0, 0.0, 0.0)
+    disc = 1.0 - math.exp(-0.5 * r * r / 25.0)
+    assert 1.0 <= bound / disc < 1.2   # the slab boxes cover 1.14 x the disc area
     # a narrow Gaussian at the ego centre: all its mass is inside the footprint
     sc = _scene(_straight(0.0), [(0.0, 0.0, 0.0, 0.0, 0.3, 0.3, 1e-3, 1e-3)])
     phi = _phi(sc, 0, VEHICLE, CostConfig())
@@ -158,16 +156,6 @@ def test_sc_weight_decays_to_zero_at_t_end():
         assert _phi(sc, 0, VEHICLE, cfg, t_end=t_end)[L.PHI_SC] == pytest.approx(want, rel=1e-12)
 
 
-@pytest.mark.parametrize("seed", [0, 1])
-def test_stage1_cost_matches_reference(seed):
-    sc = random_scene(np.random.default_rng(20 + seed), n_obs=0)
-    cfg = CostConfig(k_j=0.3, k_t=0.2, k_d=1.5, k_v=0.7, k_s=1.1, w_mto=0.9)
-    p = cfg.dcmm_params(VEHICLE)
-    for i in range(3):
-        got = stage1_cost(sc["cand"], i, N, DT, 2.2, 7.0, 0.8, p)
-        assert got == pytest.approx(ref_stage1_cost(sc["cand"][i], DT, 2.2, 7.0, 0.8, cfg), rel=1e-9)
-
-
 def test_params_vector_length():
     assert CostConfig().dcmm_params(VEHICLE).shape == (N_DCMM_PARAMS,)
 
@@ -179,7 +167,7 @@ sys.path.insert(0, sys.argv[1])
 from reference.ref_costs import (random_scene, ref_ego_obstacle_clearance, ref_mto_cost, ref_stage2_terms,
                                  ref_trajectory_risk)
 from mhhtof.runtime.cost_config import CostConfig
-from mhhtof.runtime.kernels.cost_dcmm import stage2_terms, stage1_cost
+from mhhtof.runtime.kernels.cost_dcmm import stage2_terms
 from mhhtof.runtime.kernels.cost_mto import mto_cost
 from mhhtof.runtime.kernels.geometry import ego_obstacle_clearance
 from mhhtof.runtime.kernels.risk import trajectory_risk
@@ -198,7 +186,6 @@ np.testing.assert_allclose(s, ref_mto_cost(sc["cand"][0], 0.1, *args, cfg, VEHIC
 trajectory_risk(sc["cand"], 0, 31, *args, sc["obs_type"], 4, off, r, cfg.risk_params(VEHICLE), out)
 np.testing.assert_allclose(out, ref_trajectory_risk(sc["cand"][0], *args, sc["obs_type"], off, r, cfg, VEHICLE),
                            rtol=1e-9, atol=1e-12)
-stage1_cost(sc["cand"], 0, 31, 0.1, 2.0, 8.0, s, cfg.dcmm_params(VEHICLE))
 c = ego_obstacle_clearance(0.0, 0.0, 0.3, off, r, 4.0, 1.0, 0.2, 2.0, 1.0)
 assert abs(c - ref_ego_obstacle_clearance(0.0, 0.0, 0.3, off, r, 4.0, 1.0, 0.2, 2.0, 1.0)) < 1e-12
 print("NOJIT-OK")

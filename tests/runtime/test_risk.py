@@ -68,10 +68,12 @@ def test_collision_probability_is_conservative_against_monte_carlo():
     params = cfg.risk_params(VEHICLE)
     params[RISK_EGO_V50] = -1e3   # harm = 1 whatever the impact speed: the ego risk is the probability
     hl_e, hw_e = 0.5 * VEHICLE.length_m, 0.5 * VEHICLE.width_m
-    ego = box_corners(0.0, 0.0, 0.0, hl_e, hw_e)
     n_mc = 40000
-    for case in range(12):
+    ratios = []
+    for case in range(16):
         th = rng.uniform(-np.pi, np.pi)
+        ego_th = 0.0 if case < 3 else rng.uniform(-np.pi, np.pi)   # aligned cases: the bound is exact
+        ego = box_corners(0.0, 0.0, ego_th if case >= 3 else th, hl_e, hw_e)
         hl, hw = rng.uniform(0.3, 2.5), rng.uniform(0.3, 1.0)
         mean = rng.normal(0, 3.0, 2)
         sl, sd = rng.uniform(0.2, 1.5), rng.uniform(0.1, 0.8)
@@ -79,6 +81,7 @@ def test_collision_probability_is_conservative_against_monte_carlo():
         cov = np.array([[c * c * sl ** 2 + s * s * sd ** 2, c * s * (sl ** 2 - sd ** 2)],
                         [c * s * (sl ** 2 - sd ** 2), s * s * sl ** 2 + c * c * sd ** 2]])
         cand = np.zeros((1, L.N_FIELDS, N))
+        cand[0, L.F_THETA] = ego_th if case >= 3 else th
         st = np.zeros((1, N, 4))
         st[0, :] = [mean[0], mean[1], th, 0.0]
         oc = np.zeros((1, N, 3))
@@ -89,7 +92,21 @@ def test_collision_probability_is_conservative_against_monte_carlo():
         centres = rng.multivariate_normal(mean, cov, n_mc)
         local = box_corners(0.0, 0.0, th, hl, hw)
         p_mc = _rects_overlap(ego, centres[:, None, :] + local[None]).mean()
-        assert p >= p_mc - 4 * math.sqrt(p_mc * (1 - p_mc) / n_mc) - 1e-4, (case, p, p_mc)
+        tol = 4 * math.sqrt(max(p_mc * (1 - p_mc), 1e-4) / n_mc)
+        assert p >= p_mc - tol, (case, p, p_mc)
+        if case < 3:
+            assert p == pytest.approx(p_mc, abs=tol)   # ego aligned with Sigma: exact
+        if p_mc > 0.01:
+            ratios.append(p / p_mc)
+    assert len(ratios) >= 5
+    assert np.median(ratios) < 1.3   # an upper bound, but a tight one for typical cases
+
+
+def test_slab_count_of_the_reference_matches_the_kernel():
+    from reference.ref_costs import N_SLABS as REF_SLABS
+
+    from mhhtof.runtime.kernels.risk import N_SLABS
+    assert REF_SLABS == N_SLABS
 
 
 def test_harm_is_monotone_and_heavier_for_vulnerable_road_users():
