@@ -64,6 +64,18 @@ def sample_tracks(states: np.ndarray, valid: np.ndarray, static: np.ndarray, tra
     f = np.where(on_step, f_round, f)
     i0 = np.floor(f).astype(np.int64)
     w = f - i0  # 0 on a step
+    if on_step.all() and n_steps > 1 and np.all(np.diff(i0) == 1):
+        # Fast path (planner dt = scenario dt): a contiguous slice of the tracks, no interpolation.
+        lo, hi = int(i0[0]), int(i0[-1]) + 1
+        a, b = max(lo, 0), min(hi, n_track)
+        if a < b:
+            out_states[:, a - lo:b - lo] = states[:, a:b]
+            out_valid[:, a - lo:b - lo] = valid[:, a:b]
+        if np.any(static):
+            out_states[static] = states[static, 0, :][:, None, :]
+            out_valid[static] = True
+        np.nan_to_num(out_states, copy=False, nan=0.0, posinf=0.0, neginf=0.0)
+        return out_states, out_valid
     inside = (i0 >= 0) & (i0 <= n_track - 1) & (on_step | (i0 + 1 <= n_track - 1))
     i0c = np.clip(i0, 0, n_track - 1)
     i1c = np.clip(i0 + 1, 0, n_track - 1)

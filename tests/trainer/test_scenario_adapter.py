@@ -200,3 +200,32 @@ def test_loading_is_cached_and_profile_specific(scenarios_dir):
     # the pedestrian's path only needs what a walker reaches (v_max 1.8 m/s): much shorter
     assert p.reference_path.length_m < a.reference_path.length_m
     assert p.v_desired_mps <= 1.8
+
+
+def test_unroutable_goal_falls_back_to_successors(tmp_path):
+    """A goal on a lanelet the ego cannot reach (the road beside a crosswalk): the route planner finds no
+    route, the adapter follows the ego lanelet's successors instead and says so."""
+    from commonroad.common.file_writer import CommonRoadFileWriter, OverwriteExistingFile
+    from commonroad.common.util import Interval
+    from commonroad.geometry.shape import Rectangle
+    from commonroad.planning.goal import GoalRegion
+    from commonroad.planning.planning_problem import PlanningProblem, PlanningProblemSet
+    from commonroad.scenario.scenario import Location, Tag
+    from commonroad.scenario.state import CustomState
+
+    from mhhtof.trainer.scenario_generator import generate_scenario
+    scenario, problems = generate_scenario("crosswalk", 0)
+    problem = list(problems.planning_problem_dict.values())[0]
+    road = scenario.lanelet_network.find_lanelet_by_id(110)  # the eastbound lane, not reachable on foot
+    goal = GoalRegion([CustomState(position=Rectangle(3.0, 3.0, road.center_vertices[-2].copy(), 0.0),
+                                   time_step=Interval(0, 100))])
+    path = tmp_path / "ZAM_Unroutable-1_1_T-1.xml"
+    CommonRoadFileWriter(scenario, PlanningProblemSet([PlanningProblem(1, problem.initial_state, goal)]),
+                         author="t", affiliation="t", source="t", tags={Tag.URBAN},
+                         location=Location()).write_to_file(str(path), OverwriteExistingFile.ALWAYS)
+    w = load_scenario(path, "pedestrian")
+    assert w.route_source == "successor-fallback"
+    assert w.route_lanelet_ids == (100, 101, 102)
+    s, d = w.reference_path.project(w.initial_state.x_m, w.initial_state.y_m)
+    lo, hi = w.corridor.bounds_at(s)
+    assert hi < d < lo
