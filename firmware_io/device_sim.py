@@ -152,6 +152,8 @@ class DeviceSim:
         self.cue_log: collections.deque[CueEvent] = collections.deque(maxlen=self.config.cue_log_capacity)
         self.frames: list[Frame] = []
         self._last_host_hb_ns: int | None = None
+        self.last_disconnect_ns = 0  # perf_counter_ns when the port last vanished
+        self.last_reopen_ns = 0  # ... and when it was back
         self._greeted = False
         self._peer_lost = False
         self._c = collections.Counter()
@@ -334,11 +336,14 @@ class DeviceSim:
         self._close_pty()
         with self._lock:
             self._c["disconnects"] += 1
+            self.last_disconnect_ns = now
         self._motors_off(now, "disconnect")
         self._delayed.clear()
         if down_s > 0:
-            time.sleep(down_s)
+            time.sleep(down_s)  # the device is unplugged: it does nothing
         self._open_pty()
+        with self._lock:
+            self.last_reopen_ns = time.perf_counter_ns()
 
     def _tick(self, now: int) -> None:
         if self._watchdog.tick(self._now_ms(now)):

@@ -77,7 +77,7 @@ class LinkConfig:
     """Wait for an ACK before retransmitting CONFIG [s]."""
     backoff_min_s: float = 0.02
     """First reconnect delay after the port vanished [s]; doubled per failed attempt."""
-    backoff_max_s: float = 1.0
+    backoff_max_s: float = 0.5
     """Longest reconnect delay [s]."""
     tx_buffer_bytes: int = 1024
     """Bytes handed to the driver ahead of time; the rest waits in the (droppable) queue."""
@@ -356,7 +356,9 @@ class Link:
             raise
 
     def _run(self) -> None:
-        backoff = 0.0  # first open: try at once
+        cfg = self.config
+        backoff = 0.0  # the first open is tried at once
+        flap = 0.0  # back-off for a port that fails right after opening
         ever_opened = False
         while self._running:
             if backoff > 0:
@@ -365,34 +367,47 @@ class Link:
                     break
             port = self._open()
             if port is None:
-                backoff = min(max(2 * backoff, self.config.backoff_min_s), self.config.backoff_max_s)
+                backoff = min(max(2 * backoff, cfg.backoff_min_s), cfg.backoff_max_s)
                 continue
             if ever_opened:
                 with self._lock:
                     self._c["reconnects"] += 1
             ever_opened = True
-            backoff = 0.0
+            opened_ns = time.perf_counter_ns()
             try:
                 self._serve(port)
             except (serial.SerialException, OSError):
                 with self._lock:
                     self._c["port_errors"] += 1
-                backoff = self.config.backoff_min_s
             finally:
                 try:
                     port.close()
                 except (serial.SerialException, OSError):
                     pass
+            # a port that served a while is retried at once (the device is often back already, e.g. a USB
+            # re-enumeration); one that fails right after opening backs off, so a flapping port cannot spin
+            if time.perf_counter_ns() - opened_ns > 1e9:
+                backoff = flap = 0.0
+            else:
+                backoff = flap = min(max(2 * flap, cfg.backoff_min_s), cfg.backoff_max_s)
             if self._running:
                 self._set_state(LinkState.RECONNECTING)
 
     def _sleep(self, seconds: float) -> None:
-        try:
-            r, _, _ = select.select([self._wake_r], [], [], seconds)
-            if r:
-                os.read(self._wake_r, 4096)
-        except (OSError, ValueError):
-            time.sleep(seconds)
+        """Back-off wait: the whole period (queued frames must not cut it short); only stop() ends it early."""
+        end = time.perf_counter_ns() + int(seconds * 1e9)
+        while self._running:
+            left = (end - time.perf_counter_ns()) / 1e9
+            if left <= 0:
+                return
+            try:
+                r, _, _ = select.select([self._wake_r], [], [], left)
+                if r:
+                    os.read(self._wake_r, 4096)
+            except BlockingIOError:
+                pass
+            except (OSError, ValueError):
+                time.sleep(left)
 
     def _serve(self, port: serial.SerialBase) -> None:
         """Run the open port until it fails (raises) or the link stops."""
@@ -438,7 +453,7 @@ class Link:
                 readable = port.in_waiting > 0
                 writable = bool(tx)
                 if not readable:
-                    self._sleep(min(timeout, cfg.poll_interval_s))
+                    time.sleep(max(0.0, min(timeout, cfg.poll_interval_s)))
             else:
                 r, w, _ = select.select([fd, self._wake_r], [fd] if tx else [], [], max(0.0, timeout))
                 if self._wake_r in r:

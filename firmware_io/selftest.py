@@ -44,6 +44,8 @@ class SelftestConfig:
     """Host queue; the sender paces itself below it so the clean phase never drops."""
     settle_s: float = 0.3
     """Wait for the device to drain its input after each phase [s]."""
+    outage_s: float = 0.5
+    """How long the port stays away in the second disconnect [s]."""
 
     def __post_init__(self) -> None:
         if self.frames < 1:
@@ -54,6 +56,8 @@ class SelftestConfig:
             raise ValueError("roundtrips: must be >= 1")
         if not 1 <= self.validity_ms <= 10_000:
             raise ValueError("validity_ms: must be in 1..10000")
+        if not 0.0 <= self.outage_s <= 10.0:
+            raise ValueError("outage_s: must be in [0, 10] s")
         if self.queue_capacity < 8:
             raise ValueError("queue_capacity: must be >= 8")
 
@@ -65,8 +69,8 @@ class SelftestResult:
     corrupt_sent: int  # frames with at least one byte corrupted on the way
     corrupt_rejected: int
     corrupt_accepted: int  # corrupted frames that passed COBS, length and CRC checks (slip-through)
-    reconnect_s: float  # port vanished -> first GUIDANCE accepted on the new port
-    roundtrip_us_p50: float
+    reconnect_s: float  # port vanished (and back at once) -> first GUIDANCE accepted on the new port
+    roundtrip_us_p50: float  # send_config() call -> ACK result returned to the caller
     roundtrip_us_p99: float
     # more detail
     corrupt_accepted_unmatched: int  # accepted GUIDANCE payloads the host never sent (independent check)
@@ -75,8 +79,12 @@ class SelftestResult:
     clean_rejected: int
     clean_elapsed_s: float
     clean_frames_per_s: float
-    host_guidance_dropped: int
-    reconnect_state_s: float  # port vanished -> host link CONNECTED again
+    clean_host_dropped: int  # GUIDANCE dropped by the host queue during the clean phase (must be 0)
+    outage_host_dropped: int  # ... while the port was gone (the queue keeps the newest; by design)
+    reconnect_after_outage_s: float  # port back after an outage -> first GUIDANCE accepted
+    outage_s: float
+    roundtrip_io_us_p50: float  # CONFIG queued by the I/O thread -> ACK decoded by it (no caller hand-off)
+    roundtrip_io_us_p99: float
     motors_off_after_last_command_ms: float  # device: last GUIDANCE accepted -> motors off
     motors_off_after_host_silent_ms: float  # host: last GUIDANCE written -> motors off
     validity_ms: int
@@ -89,7 +97,7 @@ class SelftestResult:
     def failures(self) -> list[str]:
         """The invariants of the issue that this run broke (empty: passed)."""
         out = []
-        if self.clean_received != self.clean_sent or self.clean_rejected:
+        if self.clean_received != self.clean_sent or self.clean_rejected or self.clean_host_dropped:
             out.append(f"clean link lost frames: sent {self.clean_sent}, received {self.clean_received}")
         # CRC-16 odds: 1/65536 per corrupted frame; allow 5 expected values + 3 before calling it broken
         if self.corrupt_accepted > 3 + 5 * self.corrupt_sent / 65536:
@@ -98,6 +106,8 @@ class SelftestResult:
             out.append("corrupted frames unaccounted for")
         if not self.reconnect_s < 1.0:
             out.append(f"reconnect took {self.reconnect_s:.3f} s (limit 1 s)")
+        if not self.reconnect_after_outage_s < 1.0:
+            out.append(f"reconnect after the port came back took {self.reconnect_after_outage_s:.3f} s (limit 1 s)")
         # 1 ms watchdog tick + scheduling slack of the simulator's thread
         if not self.motors_off_after_last_command_ms <= self.validity_ms + 5.0:
             out.append(f"motors off {self.motors_off_after_last_command_ms:.1f} ms after the last command "
@@ -137,19 +147,22 @@ def run_selftest(config: SelftestConfig | None = None) -> SelftestResult:
     high_water = cfg.queue_capacity // 2
     sim = DeviceSim(DeviceSimConfig(record_frames=True))
     sim.start()
-    link = Link(LinkConfig(sim.port, queue_capacity=cfg.queue_capacity, backoff_min_s=0.01, backoff_max_s=0.2))
+    link = Link(LinkConfig(sim.port, queue_capacity=cfg.queue_capacity))  # default back-off
     try:
         link.start()
         if not link.wait_for_state(LinkState.CONNECTED, 3.0):
             raise RuntimeError(f"link did not connect to the simulator at {sim.port}: {link.state}")
 
         # (1) round trips CONFIG -> ACK
-        rtts = []
+        rtts, io_rtts = [], []
         for k in range(cfg.roundtrips):
+            t = time.perf_counter_ns()
             r = link.send_config(Config(1 + k % 60000, 8, (0, 90, 170, 255), 1000))
             if r.ok and r.rtt_ns is not None:
-                rtts.append(r.rtt_ns)
+                rtts.append(time.perf_counter_ns() - t)
+                io_rtts.append(r.rtt_ns)
         rtt_us = np.asarray(rtts, dtype=np.float64) / 1e3 if rtts else np.full(1, np.nan)
+        io_rtt_us = np.asarray(io_rtts, dtype=np.float64) / 1e3 if io_rtts else np.full(1, np.nan)
 
         # (2) clean
         s0, h0 = sim.stats(), link.counters
@@ -183,7 +196,7 @@ def run_selftest(config: SelftestConfig | None = None) -> SelftestResult:
         good_received = len(accepted) - unmatched
         collateral = max(0, (n + 1 - touched) - good_received)
 
-        # (4) disconnect mid-stream
+        # (4) disconnect mid-stream: the port vanishes and is back at once, then a 0.5 s outage
         stop_sender = threading.Event()
 
         def sender() -> None:
@@ -195,21 +208,34 @@ def run_selftest(config: SelftestConfig | None = None) -> SelftestResult:
 
         thread = threading.Thread(target=sender, daemon=True)
         thread.start()
-        time.sleep(0.1)
-        before = sim.stats().guidance_received
-        t_cut = time.perf_counter_ns()
-        sim.disconnect(0.0)
-        _wait_until(lambda: sim.stats().disconnects >= 1, 2.0)
-        base = sim.stats().guidance_received
-        ok_dev = _wait_until(lambda: sim.stats().guidance_received > base, 5.0)
-        t_dev = time.perf_counter_ns()
-        link.wait_for_state(LinkState.CONNECTED, 5.0)
-        t_state = time.perf_counter_ns()
-        del before
-        stop_sender.set()
-        thread.join()
-        reconnect_s = (t_dev - t_cut) / 1e9 if ok_dev else float("inf")
-        reconnect_state_s = (t_state - t_cut) / 1e9
+        reconnect = []
+        try:
+            for k, down_s in enumerate((0.0, cfg.outage_s)):
+                time.sleep(0.1)
+                sim.disconnect(down_s)
+                _wait_until(lambda k=k: sim.stats().disconnects > k and sim.last_reopen_ns > sim.last_disconnect_ns,
+                            down_s + 3.0)
+                t_cut, t_back = sim.last_disconnect_ns, sim.last_reopen_ns
+
+                def first_after(t_back: int = t_back) -> int | None:
+                    first = None
+                    for e in reversed(list(sim.cue_log)):  # newest first; stop at the reopen
+                        if e.t_ns < t_back:
+                            break
+                        if e.kind == "guidance":
+                            first = e.t_ns
+                    return first
+
+                ok = _wait_until(lambda: first_after() is not None, 5.0)
+                t_dev = first_after() if ok else None
+                link.wait_for_state(LinkState.CONNECTED, 5.0)
+                reconnect.append((float("inf") if t_dev is None else (t_dev - t_cut) / 1e9,
+                                  float("inf") if t_dev is None else (t_dev - t_back) / 1e9))
+        finally:
+            stop_sender.set()
+            thread.join()
+        reconnect_s = reconnect[0][0]
+        reconnect_after_outage_s = reconnect[1][1]
 
         # (5) host silent: one last command, then nothing; the device must cut the motors
         link.flush(2.0)
@@ -238,7 +264,11 @@ def run_selftest(config: SelftestConfig | None = None) -> SelftestResult:
         corrupt_accepted_unmatched=unmatched, corrupt_collateral_lost=collateral,
         corrupt_bytes=s2.bytes_corrupted - s1.bytes_corrupted, clean_rejected=s1.clean_rejected - s0.clean_rejected,
         clean_elapsed_s=round(clean_elapsed, 4), clean_frames_per_s=round(n / clean_elapsed, 1),
-        host_guidance_dropped=h_end.guidance_dropped, reconnect_state_s=round(reconnect_state_s, 6),
+        clean_host_dropped=h1.guidance_dropped - h0.guidance_dropped,
+        outage_host_dropped=h_end.guidance_dropped - h1.guidance_dropped,
+        reconnect_after_outage_s=round(reconnect_after_outage_s, 6), outage_s=cfg.outage_s,
+        roundtrip_io_us_p50=round(float(np.percentile(io_rtt_us, 50)), 1),
+        roundtrip_io_us_p99=round(float(np.percentile(io_rtt_us, 99)), 1),
         motors_off_after_last_command_ms=round(off_after_cmd, 3),
         motors_off_after_host_silent_ms=round(off_after_host, 3), validity_ms=cfg.validity_ms,
         frame_bytes=frame_bytes, baud_115200_frame_ms=round(frame_ms, 3),

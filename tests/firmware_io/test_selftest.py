@@ -18,13 +18,14 @@ ISSUE_KEYS = {"clean_sent", "clean_received", "corrupt_sent", "corrupt_rejected"
 
 
 def test_reduced_selftest_holds_every_invariant() -> None:
-    r = run_selftest(SelftestConfig(frames=500, roundtrips=50, validity_ms=100))
+    r = run_selftest(SelftestConfig(frames=500, roundtrips=50, validity_ms=100, outage_s=0.2))
     assert r.failures == []
     assert r.clean_sent == r.clean_received == 500 and r.clean_rejected == 0
     assert r.corrupt_sent > 20  # 1 % of ~22 bytes: about one frame in five is hit
     assert r.corrupt_accepted + r.corrupt_rejected == r.corrupt_sent and r.corrupt_accepted <= 3
     assert r.corrupt_accepted_unmatched == r.corrupt_accepted
-    assert r.reconnect_s < 1.0
+    assert r.reconnect_s < 1.0 and r.reconnect_after_outage_s < 1.0
+    assert r.clean_host_dropped == 0
     assert r.motors_off_after_last_command_ms <= 100 + 5.0
     assert 0 < r.roundtrip_us_p50 <= r.roundtrip_us_p99
     assert ISSUE_KEYS <= set(r.to_dict())
