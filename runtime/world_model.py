@@ -29,13 +29,23 @@ DUPLICATE_TOLERANCE_M = 1e-6
 
 
 def _segments_cross(p: np.ndarray) -> tuple[int, int] | None:
-    """First pair (i, j), j >= i + 2, of polyline segments that intersect or touch; None when none.
+    """First pair (i, j) of polyline segments that overlap: j >= i + 2 intersecting or touching, or j = i + 1
+    folding straight back; None when none.
 
     p: (n, 2). Exact orientation tests, vectorised over all pairs in blocks (bounding boxes first).
     """
     a = p[:-1]
     b = p[1:]
     m = a.shape[0]
+    # adjacent segments overlap only when the path folds straight back on itself
+    e = b - a
+    if m >= 2:
+        cross = e[:-1, 0] * e[1:, 1] - e[:-1, 1] * e[1:, 0]
+        dot = (e[:-1] * e[1:]).sum(axis=1)
+        norms = np.hypot(e[:-1, 0], e[:-1, 1]) * np.hypot(e[1:, 0], e[1:, 1])
+        fold = np.nonzero((np.abs(cross) <= 1e-9 * norms) & (dot < 0))[0]
+        if fold.size:
+            return int(fold[0]), int(fold[0]) + 1
     lo = np.minimum(a, b)
     hi = np.maximum(a, b)
     scale = max(float(np.abs(p).max()), 1.0)
@@ -148,7 +158,7 @@ class ReferencePath:
         crossing = _segments_cross(p)
         if crossing is not None:
             i, j = crossing
-            raise ValueError(f"reference path xy is self-overlapping: segment {i} meets non-adjacent segment {j}")
+            raise ValueError(f"reference path xy is self-overlapping: segment {i} meets segment {j}")
         fine = _resample(p, ds_m / 4.0)
         smooth = _smooth(fine, smoothing_m / (ds_m / 4.0))
         q = _resample(smooth, ds_m)
