@@ -129,6 +129,7 @@ class LinkCounters(NamedTuple):
     port_errors: int  # times the port failed under us
     losses: int  # CONNECTED -> LOST transitions
     callback_errors: int  # exceptions raised by the on_message callback (swallowed, counted)
+    tx_discarded: int  # frames cut off mid-write when the port vanished
 
 
 class ConfigResult(NamedTuple):
@@ -283,7 +284,7 @@ class Link:
                                 c["config_failed"], c["heartbeats_sent"], c["heartbeats_received"], d.frames_ok,
                                 d.crc_errors, d.framing_errors, d.overflow_errors, d.length_errors,
                                 d.unknown_id_errors, c["rx_seq_gaps"], c["reconnects"], c["open_failures"],
-                                c["port_errors"], c["losses"], c["callback_errors"])
+                                c["port_errors"], c["losses"], c["callback_errors"], c["tx_discarded"])
 
     @property
     def device_status(self) -> DeviceStatus | None:
@@ -411,20 +412,30 @@ class Link:
 
     def _serve(self, port: serial.SerialBase) -> None:
         """Run the open port until it fails (raises) or the link stops."""
-        cfg = self.config
         try:
             fd: int | None = port.fileno()
         except (AttributeError, NotImplementedError, serial.SerialException, OSError):
             fd = None
         self._decoder.reset()
         self._last_rx_seq = None
-        now = time.perf_counter_ns()
-        self._last_hb_rx_ns = now  # the loss timer starts at open
+        self._last_hb_rx_ns = time.perf_counter_ns()  # the loss timer starts at open
         self._set_state(LinkState.WAITING)
+        # frames handed to the driver buffer: (stream offset one past their last byte, kind)
+        tx_frames: collections.deque[tuple[int, str]] = collections.deque()
+        try:
+            self._serve_loop(port, fd, tx_frames)
+        finally:
+            if tx_frames:  # handed to us but never fully written: the port went away under them
+                with self._lock:
+                    self._c["tx_discarded"] += len(tx_frames)
+
+    def _serve_loop(self, port: serial.SerialBase, fd: int | None,
+                    tx_frames: collections.deque[tuple[int, str]]) -> None:
+        cfg = self.config
         tx = bytearray()
-        tx_frames: collections.deque[tuple[int, str]] = collections.deque()  # (end offset, kind)
+        queued_total = written_total = 0  # bytes since open
         hb_period_ns = int(cfg.heartbeat_period_s * 1e9)
-        next_hb = now
+        next_hb = time.perf_counter_ns()  # a HEARTBEAT at once: the device answers, the link connects
         while self._running:
             now = time.perf_counter_ns()
             if now >= next_hb:
@@ -442,7 +453,8 @@ class Link:
                     else:
                         kind, frame = "guidance", self._guidance.popleft()
                     tx += frame
-                    tx_frames.append((len(tx), kind))
+                    queued_total += len(frame)
+                    tx_frames.append((queued_total, kind))
                 self._tx_busy = bool(tx)
             timeout = (next_hb - now) / 1e9
             if self._pending is not None:
@@ -474,20 +486,17 @@ class Link:
                     n = 0
                 if n:
                     del tx[:n]
-                    self._account_written(n, tx_frames)
+                    written_total += n
+                    self._account_written(n, written_total, tx_frames)
                     if not tx:
                         with self._changed:
                             self._tx_busy = False
                             self._changed.notify_all()
 
-    def _account_written(self, n: int, tx_frames: collections.deque[tuple[int, str]]) -> None:
+    def _account_written(self, n: int, written_total: int, tx_frames: collections.deque[tuple[int, str]]) -> None:
         with self._lock:
             self._c["bytes_sent"] += n
-            # shift the end offsets; frames whose last byte went out are sent
-            for i in range(len(tx_frames)):
-                end, kind = tx_frames[i]
-                tx_frames[i] = (end - n, kind)
-            while tx_frames and tx_frames[0][0] <= 0:
+            while tx_frames and tx_frames[0][0] <= written_total:  # its last byte went out
                 _, kind = tx_frames.popleft()
                 self._c["frames_sent"] += 1
                 self._c[_SENT_COUNTER[kind]] += 1
