@@ -177,3 +177,12 @@ def test_decoder_crc_helper_agrees_with_the_c_definition() -> None:
     # CRC over header+payload then CRC_EXTRA equals one CRC over the concatenation (what C computes)
     raw = struct.pack("<BBB", 1, 2, 3) + b"\x10\x20"
     assert crc16(bytes((99,)), crc16(raw)) == crc16(raw + bytes((99,)))
+
+
+def test_random_valid_frames_unpack_identically_in_c(c_driver) -> None:
+    # every field of every message through the generated C unpack functions (printed) and Python's
+    frames = _random_frames(np.random.default_rng(5), 20_000)
+    stream = b"".join(frames)
+    py = python_decode_lines(stream)
+    assert py[-1] == "C 20000 0 0 0 0 0"
+    assert run_c(c_driver, "decode", stream) == py
