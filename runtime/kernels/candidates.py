@@ -4,7 +4,9 @@ Sharing. The longitudinal profile s(t) depends only on (T, s_dot_T) (or the stop
 once per profile together with the reference geometry at s(t) (``lon``, one row per profile, fields ``L_*``)
 and every candidate of that profile only adds its lateral quintic d(sigma) and the Frenet -> Cartesian
 step (SPEC §4; the reference point, its sine and cosine come from ``lon``). No atan2: with 1 - kappa_r d > 0
-(checked first) cos(dtheta) = 1 / sqrt(1 + tan^2) and dtheta = atan(tan).
+(checked first) cos(dtheta) = 1 / sqrt(1 + tan^2) and dtheta = atan(tan). The speed keeps the sign of s_dot
+(v = s_dot (1 - kappa_r d) / cos(dtheta)), so a profile that reverses along the path has v < 0 and fails
+the check 0 <= v (SPEC §5).
 
 Every candidate is extended to the horizon (SPEC §3): for t > T, s_dot = s_dot_T, s_ddot = 0, d = d_T.
 Jerk is the backward difference of the tangential acceleration, jerk[k] = (a[k] - a[k-1]) / dt, and
@@ -139,7 +141,7 @@ def generate_candidate(cand: np.ndarray, i: int, lon: np.ndarray, l: int, arc: f
         sddd = lon[l, L_S_DDD, k]
         if has_lat:
             sig = s - s0
-            if sig >= arc:
+            if sig >= arc - 1e-9:    # at (or, by rounding, just short of) the end: the end state exactly
                 d = d_end
                 dp = 0.0
                 dpp = 0.0

@@ -75,7 +75,8 @@ def frenet_to_cartesian(rx, ry, rtheta, rkappa, rdkappa, s_d, s_dd, d, d_p, d_pp
     theta = rtheta + dth
     krdp = rdkappa * d + rkappa * d_p
     kappa = ((d_pp + krdp * np.tan(dth)) * c * c / om + rkappa) * c / om
-    v = np.hypot(om * s_d, d_p * s_d)
+    # signed like the kernel: negative when s_d < 0 (driving backwards along the path, rejected by SPEC §5)
+    v = np.sign(s_d) * np.hypot(om * s_d, d_p * s_d)
     dthp = om / c * kappa - rkappa
     a = s_dd * om / c + s_d ** 2 / c * (d_p * dthp - krdp)
     return x, y, theta, kappa, v, a
@@ -124,7 +125,7 @@ def candidate(ref, ds, start, T, v_end, d_end, dt, n_steps, stop_s=None):
         b = quintic(d0, dp0, dpp0, d_end, 0.0, 0.0, arc)
         sig = np.clip(s - s0, 0.0, arc)
         d, dp, dpp, dppp = poly_derivs(b, sig)
-        beyond = (s - s0) >= arc
+        beyond = (s - s0) >= arc - 1e-9
         d = np.where(beyond, d_end, d)
         dp = np.where(beyond, 0.0, dp)
         dpp = np.where(beyond, 0.0, dpp)
