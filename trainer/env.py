@@ -12,8 +12,9 @@ One step is one planning cycle:
 
 Target speed (the env's goal handling). Most position goals here are time windows at the scenario's end
 (e.g. steps 146–147 of a T-junction 130 m away): arriving early is as much a failure as arriving late, so the
-planner is given the speed that reaches the goal centre at the middle of its window,
-v = (s_goal - s) / (t_goal_mid - t), capped by the braking speed that can still stop at the goal centre
+planner is given the speed that reaches the goal centre inside its window: v = (s_goal - s) / (t_arrive - t)
+with t_arrive the arrival time at the desired speed, clamped into the window (its middle when the window is
+under 2 s, else no closer than 1 s to either end), capped by the braking speed that can still stop at the goal centre
 sqrt(a_max (s_goal - s)), the goal's velocity interval (when the goal has one) and the profile's v_max. Goals
 without a position use the world's desired speed (the goal velocity's middle or the profile default).
 
@@ -21,7 +22,10 @@ Corridor margin. The planner keeps the ego's centre line half a width inside the
 heading; a 4.5 m car turned by 0.05 rad reaches 0.11 m further out with a corner, which commonroad's road
 boundary check reports as a collision. The env narrows the corridor it gives the planner by
 ``corridor_margin_m`` on each side (default 0.25 m for rectangular egos, 0 for the disc) — the lane stays the
-one the reward and the observation measure against.
+one the reward and the observation measure against. Where the ego starts with part of its footprint beyond
+the lane edges (DEU_AAH1-2 starts 1.06 m left of its lane centre, 0.17 m over the edge), no candidate could
+start inside the corridor, so the planner's corridor bulges out to contain the ego's start and fades back to
+the lane over 30 m; commonroad's road boundary stays the judge of what is drivable.
 
 Reset plans once at the initial state with the default weights, so the first observation already carries
 the candidate-cluster statistics of a real plan.
@@ -56,6 +60,10 @@ _T, _X, _Y, _TH, _V, _A, _K, _W = range(8)
 SPLITS = ("train", "val", "all")
 #: Default narrowing of the planner's corridor on each side for rectangular egos [m] (module docstring).
 CORRIDOR_MARGIN_M = 0.25
+#: Start widening: full width within this distance of the ego's start [m], then a linear fade over
+#: START_FADE_M [m] ahead.
+START_HOLD_M = 10.0
+START_FADE_M = 30.0
 
 
 def scenario_files(scenarios: Path | str | Sequence[Path | str]) -> list[Path]:
@@ -195,16 +203,27 @@ class MhhtofEnv(gym.Env):
         return checker
 
     def _planner_corridor(self, index: int) -> Corridor:
-        """The world's corridor narrowed by ``corridor_margin_m`` on each side (module docstring), kept at
-        least the ego's width plus 0.1 m wide where the lane is narrow."""
+        """The corridor handed to the planner (module docstring: corridor margin and start widening)."""
         corridor = self._corridors.get(index)
         if corridor is None:
             world = self.worlds[index]
+            ref = world.reference_path
             left = np.array(world.corridor.d_left_m, dtype=np.float64)
             right = np.array(world.corridor.d_right_m, dtype=np.float64)
+            margin_m = self.corridor_margin_m
+            # Start widening: an ego that starts across a lane edge must still have candidates that start
+            # where it is; the corridor bulges out around the start and fades back over START_FADE_M.
+            ego = world.initial_state
+            s0, d0 = ref.project(ego.x_m, ego.y_m)
+            reach = self.profile.half_width_m + margin_m + 0.05
+            fade = np.clip(1.0 - (ref.s - (s0 + START_HOLD_M)) / START_FADE_M, 0.0, 1.0)
+            fade[ref.s < s0 - START_HOLD_M] = 0.0
+            left = np.maximum(left, (1.0 - fade) * left + fade * (d0 + reach))
+            right = np.minimum(right, (1.0 - fade) * right + fade * (d0 - reach))
+            # Margin, keeping at least the ego's width plus 0.1 m where the lane is narrow.
             room = np.maximum(0.5 * ((left - right) - (self.profile.width_m + 0.1)), 0.0)  # spare per side
-            margin = np.minimum(self.corridor_margin_m, room)
-            corridor = Corridor(world.reference_path, left - margin, right + margin)
+            margin = np.minimum(margin_m, room)
+            corridor = Corridor(ref, left - margin, right + margin)
             self._corridors[index] = corridor
         return corridor
 
@@ -321,16 +340,22 @@ class MhhtofEnv(gym.Env):
         goal_v = self._goal_v
         if goal_v is not None:
             v_cap = min(v_cap, max(goal_v[1], 0.0))
+        v_free = min(world.v_desired_mps, v_cap)
         if not world.has_position_goal or world.goal_s_m is None:
-            return float(min(world.v_desired_mps, v_cap))
+            return float(v_free)
         dt = world.dt_s
+        now = self.time_step * dt
         remaining_m = world.goal_s_m - self.s_m
         if remaining_m <= 0.0:
             return float(max(goal_v[0], 0.0)) if goal_v is not None else 0.0
-        start, end = world.goal_time_steps
-        t_mid = 0.5 * (start + end) * dt
-        time_left_s = max(t_mid - self.time_step * dt, dt)
-        v = min(remaining_m / time_left_s, math.sqrt(prof.a_max_mps2 * remaining_m), v_cap)
+        # Arrival time: at the free speed if that falls inside the goal window, else the nearest time the
+        # window allows (a narrow window: its middle; a wide one: a second inside either end).
+        start_s, end_s = (step * dt for step in world.goal_time_steps)
+        mid_s = 0.5 * (start_s + end_s)
+        earliest, latest = min(mid_s, start_s + 1.0), max(mid_s, end_s - 1.0)
+        arrive = now + remaining_m / max(v_free, 0.1)
+        arrive = min(max(arrive, earliest), latest)
+        v = min(remaining_m / max(arrive - now, dt), math.sqrt(prof.a_max_mps2 * remaining_m), v_cap)
         if goal_v is not None:
             v = max(v, min(max(goal_v[0], 0.0), v_cap))
         return float(v)

@@ -245,21 +245,26 @@ def evaluate(scenarios: Sequence[Path], policy_spec: str, profile: str, out_dir:
     from mhhtof.trainer.env import MhhtofEnv, scenario_files
     from mhhtof.trainer.policies import load_policy
 
+    from mhhtof.runtime.config import PlannerConfig
+    from mhhtof.runtime.observation import ObservationConfig
+
     started = time.perf_counter()
+    planner_config = config if config is not None else PlannerConfig.for_profile(profile)
+    # The policy first: an unusable one fails before any scenario is loaded.
+    policy = load_policy(policy_spec, obs_dim=ObservationConfig.for_planner(planner_config).obs_dim)
     files = scenario_files(list(scenarios))
     rows: dict[Path, ScenarioMetrics] = {}
     env = None
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)  # load errors become rows below
         try:
-            env = MhhtofEnv(files, profile=profile, config=config, split="all")
+            env = MhhtofEnv(files, profile=profile, config=planner_config, split="all")
         except ValueError as error:  # not a single usable scenario
             for path in files:
                 rows[path] = ScenarioMetrics(name=path.stem, status="error", error=str(error))
     if env is not None:
         for path, message in env.load_errors:
             rows[path] = ScenarioMetrics(name=path.stem, status="error", error=message)
-    policy = load_policy(policy_spec, obs_dim=env.obs_config.obs_dim if env is not None else 21)
     if out_dir is not None:
         out_dir.mkdir(parents=True, exist_ok=True)
     usable = [] if env is None else [w.path for w in env.worlds]

@@ -82,17 +82,23 @@ def _trajectory(plt, log, world, path: Path, every: int) -> Path:
     lo, hi = allp.min(axis=0) - margin, allp.max(axis=0) + margin
     fig, ax = plt.subplots(figsize=(9, 7))
     renderer = MPRenderer(ax=ax, plot_limits=[float(lo[0]), float(hi[0]), float(lo[1]), float(hi[1])])
-    renderer.draw_params.time_begin = int(log.time_step[-1]) if log.time_step else 0
+    params = renderer.draw_params
+    params.time_begin = int(log.time_step[-1]) if log.time_step else 0
+    # Traffic lights and signs are drawn with text boxes that fail under current matplotlib (commonroad-io
+    # 2024.3 traffic_sign.get_bbox); they carry nothing these plots need.
+    for group in (params, params.lanelet_network):
+        group.traffic_light.draw_traffic_lights = False
+        group.traffic_sign.draw_traffic_signs = False
     world.scenario.draw(renderer)
     world.planning_problem.draw(renderer)
     renderer.render()
     for k, xy in enumerate(log.chosen_xy):
         if k % every == 0:
-            ax.plot(xy[:, 0], xy[:, 1], color="tab:orange", lw=0.6, alpha=0.6, zorder=60)
+            ax.plot(xy[:, 0], xy[:, 1], color="tab:red", lw=0.7, alpha=0.5, zorder=60)
     ax.plot(xs, ys, color="tab:green", lw=2.0, zorder=61, label="ego (driven)")
     ax.plot(xs[:1], ys[:1], "o", color="tab:green", zorder=62)
     if log.chosen_xy:
-        ax.plot([], [], color="tab:orange", lw=0.8, label=f"chosen trajectories (every {every}th)")
+        ax.plot([], [], color="tab:red", lw=0.8, label=f"chosen trajectories (every {every}th)")
     ax.legend(loc="upper right", fontsize=8)
     ax.set_title(f"{log.name}: step {log.time_step[-1] if log.time_step else 0}, {log.reason}")
     return _save(plt, fig, path)

@@ -1,0 +1,54 @@
+"""``mhhtof evaluate --json`` end to end: a usable and a broken scenario -> an error row, the run goes on,
+the exit status says a scenario failed; metrics.csv, metrics.md and the plots are written."""
+
+from __future__ import annotations
+
+import csv
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+from crafted_scenarios import add_moving_car, planning_problem, straight_scenario, write_scenario
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def test_evaluate_json_with_a_broken_scenario(tmp_path):
+    scenario = straight_scenario("ZAM_EvalOk-1_1_T-1")
+    add_moving_car(scenario, 120.0, 3.0, 100)
+    good = write_scenario(tmp_path / "ZAM_EvalOk-1_1_T-1.xml", scenario, planning_problem(40.0, (0, 60)))
+    broken = tmp_path / "ZAM_EvalBroken-1_1_T-1.xml"
+    broken.write_text(good.read_text()[:400])  # truncated XML
+    out = tmp_path / "eval"
+    proc = subprocess.run(
+        [sys.executable, "-m", "mhhtof", "evaluate", "--scenarios", str(broken), str(good), "--policy", "fixed",
+         "--profile", "vehicle", "--out", str(out), "--json", "--max-steps", "40"],
+        capture_output=True, text=True, cwd=REPO, timeout=300)
+    assert proc.returncode == 1, proc.stderr[-2000:]
+    summary = json.loads(proc.stdout)
+    assert set(summary) >= {"scenarios", "goal_rate", "collision_rate"}
+    rows = {r["name"]: r for r in summary["scenarios"]}
+    assert list(rows) == ["ZAM_EvalBroken-1_1_T-1", "ZAM_EvalOk-1_1_T-1"]  # input order kept
+    for row in rows.values():
+        assert set(row) >= {"name", "status", "goal_reached", "collision", "clusters", "avg_cost", "avg_ego_risk",
+                            "error"}
+    bad, ok = rows["ZAM_EvalBroken-1_1_T-1"], rows["ZAM_EvalOk-1_1_T-1"]
+    assert bad["status"] == "error" and "unreadable" in bad["error"]
+    assert ok["status"] == "ok" and ok["goal_reached"] and not ok["collision"] and ok["clusters"] > 0
+    assert summary["goal_rate"] == 0.5 and summary["collision_rate"] == 0.0
+    with open(out / "metrics.csv") as handle:
+        table = list(csv.DictReader(handle))
+    assert [r["name"] for r in table] == list(rows)
+    assert "| ZAM_EvalOk-1_1_T-1 | ok | 1 |" in (out / "metrics.md").read_text()
+    for figure in ("trajectory", "speed_acceleration", "cumulative_cost", "cumulative_action"):
+        assert (out / "ZAM_EvalOk-1_1_T-1" / f"{figure}.png").stat().st_size > 1000
+
+
+def test_evaluate_rejects_a_checkpoint_policy(tmp_path):
+    ckpt = tmp_path / "model.zip"
+    ckpt.write_bytes(b"PK")
+    proc = subprocess.run([sys.executable, "-m", "mhhtof", "evaluate", "--scenarios", str(tmp_path / "x.xml"),
+                           "--policy", str(ckpt), "--out", str(tmp_path / "o")],
+                          capture_output=True, text=True, cwd=REPO, timeout=300)
+    assert proc.returncode == 2 and "checkpoint" in proc.stderr
