@@ -7,8 +7,9 @@ Four families, each a small sidewalk network with other road users whose traject
   their right; one may wander towards the middle) and a cyclist, oncoming or overtaking from behind.
 * ``crosswalk``: the ego walks over a two-lane road on a crosswalk; one car passes before the ego reaches the
   kerb, the others yield (brake to a stop before the crosswalk and wait until the ego is across, then go).
-* ``narrow_passage``: a parked obstacle narrows the sidewalk to a gap of 1.2–1.6 m (the ego is 0.7 m wide); a
-  pedestrian comes the other way through the gap around the time the ego reaches it, often a second later.
+* ``narrow_passage``: a parked obstacle on the ego's side narrows the sidewalk to a gap of 1.2–1.6 m (the ego
+  is 0.7 m wide); a pedestrian comes the other way through the gap around the time the ego reaches it, often a
+  second one later: the ego waits behind the obstacle, then goes through.
 * ``t_junction``: the ego turns right around a corner into the crossing sidewalk; a cyclist comes from the
   side arm across the junction and rides on ahead of the ego (the ego yields), pedestrians come the other
   way along the crossing sidewalk.
@@ -304,7 +305,10 @@ def _narrow_passage(seed: int, rng: np.random.Generator):
     lanelets = [_lanelet(_at(path, np.linspace(0, half, 9)), width, 100, "SIDEWALK", [], [101]),
                 _lanelet(_at(path, np.linspace(half, length, 9)), width, 101, "SIDEWALK", [100], [])]
     gap = rng.uniform(1.2, 1.6)
-    side = rng.choice([-1.0, 1.0])  # the obstacle stands on this side (+1: left)
+    # The obstacle stands on the ego's right (-1), the gap is on its left, which is the oncoming walkers'
+    # right: they keep their side through the gap and the ego can wait tucked in behind the obstacle, off
+    # their line. (With the gap on the ego's right the non-reactive walkers would have to cross its path.)
+    side = -1.0
     obs_len = rng.uniform(2.0, 4.5)
     overhang = 0.3  # the obstacle reaches a little beyond the sidewalk's edge
     obs_w = width - gap + overhang

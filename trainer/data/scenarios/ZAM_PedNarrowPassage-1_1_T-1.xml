@@ -176,7 +176,7 @@
     <type>parkedVehicle</type>
     <shape>
       <rectangle>
-        <length>2.4697526834165084</length>
+        <length>3.8214013170294865</length>
         <width>1.6390544756622127</width>
         <orientation>0.0</orientation>
         <center>
@@ -191,8 +191,8 @@
       </time>
       <position>
         <point>
-          <x>-6.0656</x>
-          <y>-5.2346</y>
+          <x>-7.4067</x>
+          <y>-4.0595</y>
         </point>
       </position>
       <orientation>
@@ -225,15 +225,15 @@
       </time>
       <position>
         <point>
-          <x>-11.8227</x>
-          <y>-9.3981</y>
+          <x>-11.5363</x>
+          <y>-8.9165</y>
         </point>
       </position>
       <orientation>
-        <exact>0.4270</exact>
+        <exact>0.7539</exact>
       </orientation>
       <velocity>
-        <exact>0.9902</exact>
+        <exact>1.1290</exact>
       </velocity>
       <acceleration>
         <exact>0.0</exact>
@@ -252,15 +252,15 @@
         </time>
         <position>
           <point>
-            <x>-11.7326</x>
-            <y>-9.3570</y>
+            <x>-11.4540</x>
+            <y>-8.8392</y>
           </point>
         </position>
         <orientation>
-          <exact>0.4580</exact>
+          <exact>0.6961</exact>
         </orientation>
         <velocity>
-          <exact>0.9830</exact>
+          <exact>1.1253</exact>
         </velocity>
       </state>
       <state>
@@ -269,15 +269,15 @@
         </time>
         <position>
           <point>
-            <x>-11.6464</x>
-            <y>-9.3111</y>
+            <x>-11.3636</x>
+            <y>-8.7722</y>
           </point>
         </position>
         <orientation>
-          <exact>0.5559</exact>
+          <exact>0.5853</exact>
         </orientation>
         <velocity>
-          <exact>0.9668</exact>
+          <exact>1.1288</exact>
         </velocity>
       </state>
       <state>
@@ -286,15 +286,15 @@
         </time>
         <position>
           <point>
-            <x>-11.5683</x>
-            <y>-9.2550</y>
+            <x>-11.2658</x>
+            <y>-8.7145</y>
           </point>
         </position>
         <orientation>
-          <exact>0.7008</exact>
+          <exact>0.5031</exact>
         </orientation>
         <velocity>
-          <exact>0.9603</exact>
+          <exact>1.1404</exact>
         </velocity>
       </state>
       <state>
@@ -303,15 +303,15 @@
         </time>
         <position>
           <point>
-            <x>-11.4996</x>
-            <y>-9.1873</y>
+            <x>-11.1638</x>
+            <y>-8.6622</y>
           </point>
         </position>
         <orientation>
-          <exact>0.8380</exact>
+          <exact>0.4756</exact>
         </orientation>
         <velocity>
-          <exact>0.9505</exact>
+          <exact>1.1461</exact>
         </velocity>
       </state>
       <state>
@@ -320,15 +320,15 @@
         </time>
         <position>
           <point>
-            <x>-11.4411</x>
-            <y>-9.1137</y>
+            <x>-11.0620</x>
+            <y>-8.6095</y>
           </point>
         </position>
         <orientation>
-          <exact>0.9087</exact>
+          <exact>0.5105</exact>
         </orientation>
         <velocity>
-          <exact>0.9649</exact>
+          <exact>1.1391</exact>
         </velocity>
       </state>
       <state>
@@ -337,15 +337,15 @@
         </time>
         <position>
           <point>
-            <x>-11.3809</x>
-            <y>-9.0350</y>
+            <x>-10.9650</x>
+            <y>-8.5509</y>
           </point>
         </position>
         <orientation>
-          <exact>0.8884</exact>
+          <exact>0.5978</exact>
         </orientation>
         <velocity>
-          <exact>0.9836</exact>
+          <exact>1.1277</exact>
         </velocity>
       </state>
       <state>
@@ -354,15 +354,15 @@
         </time>
         <position>
           <point>
-            <x>-11.3171</x>
-            <y>-8.9610</y>
+            <x>-10.8756</x>
+            <y>-8.4826</y>
           </point>
         </position>
         <orientation>
-          <exact>0.7941</exact>
+          <exact>0.7096</exact>
         </orientation>
         <velocity>
-          <exact>0.9676</exact>
+          <exact>1.1258</exact>
         </velocity>
       </state>
       <state>
@@ -371,15 +371,15 @@
         </time>
         <position>
           <point>
-            <x>-11.2453</x>
-            <y>-8.8970</y>
+            <x>-10.7942</x>
+            <y>-8.4041</y>
           </point>
         </position>
         <orientation>
-          <exact>0.6503</exact>
+          <exact>0.8061</exact>
         </orientation>
         <velocity>
-          <exact>0.9601</exact>
+          <exact>1.1188</exact>
         </velocity>
       </state>
       <state>
@@ -388,15 +388,15 @@
         </time>
         <position>
           <point>
-            <x>-11.1642</x>
-            <y>-8.8447</y>
+            <x>-10.7207</x>
+            <y>-8.3211</y>
           </point>
         </position>
         <orientation>
-          <exact>0.5139</exact>
+          <exact>0.8547</exact>
         </orientation>
         <velocity>
-          <exact>0.9716</exact>
+          <exact>1.1285</exact>
         </velocity>
       </state>
       <state>
@@ -405,15 +405,15 @@
         </time>
         <position>
           <point>
-            <x>-11.0761</x>
-            <y>-8.8015</y>
+            <x>-10.6461</x>
+            <y>-8.2339</y>
           </point>
         </position>
         <orientation>
-          <exact>0.4377</exact>
+          <exact>0.8414</exact>
         </orientation>
         <velocity>
-          <exact>0.9862</exact>
+          <exact>1.1431</exact>
         </velocity>
       </state>
       <state>
@@ -422,15 +422,15 @@
         </time>
         <position>
           <point>
-            <x>-10.9856</x>
-            <y>-8.7611</y>
+            <x>-10.5684</x>
+            <y>-8.1506</y>
           </point>
         </position>
         <orientation>
-          <exact>0.4461</exact>
+          <exact>0.7347</exact>
         </orientation>
         <velocity>
-          <exact>0.9842</exact>
+          <exact>1.1278</exact>
         </velocity>
       </state>
       <state>
@@ -439,15 +439,15 @@
         </time>
         <position>
           <point>
-            <x>-10.8985</x>
-            <y>-8.7165</y>
+            <x>-10.4787</x>
+            <y>-8.0826</y>
           </point>
         </position>
         <orientation>
-          <exact>0.5367</exact>
+          <exact>0.5834</exact>
         </orientation>
         <velocity>
-          <exact>0.9684</exact>
+          <exact>1.1284</exact>
         </velocity>
       </state>
       <state>
@@ -456,15 +456,15 @@
         </time>
         <position>
           <point>
-            <x>-10.8191</x>
-            <y>-8.6621</y>
+            <x>-10.3800</x>
+            <y>-8.0263</y>
           </point>
         </position>
         <orientation>
-          <exact>0.6792</exact>
+          <exact>0.4709</exact>
         </orientation>
         <velocity>
-          <exact>0.9600</exact>
+          <exact>1.1458</exact>
         </velocity>
       </state>
       <state>
@@ -473,15 +473,15 @@
         </time>
         <position>
           <point>
-            <x>-10.7491</x>
-            <y>-8.5959</y>
+            <x>-10.2745</x>
+            <y>-7.9787</y>
           </point>
         </position>
         <orientation>
-          <exact>0.8206</exact>
+          <exact>0.4010</exact>
         </orientation>
         <velocity>
-          <exact>0.9487</exact>
+          <exact>1.1644</exact>
         </velocity>
       </state>
       <state>
@@ -490,15 +490,15 @@
         </time>
         <position>
           <point>
-            <x>-10.6898</x>
-            <y>-8.5233</y>
+            <x>-10.1656</x>
+            <y>-7.9354</y>
           </point>
         </position>
         <orientation>
-          <exact>0.8993</exact>
+          <exact>0.3871</exact>
         </orientation>
         <velocity>
-          <exact>0.9641</exact>
+          <exact>1.1688</exact>
         </velocity>
       </state>
       <state>
@@ -507,15 +507,15 @@
         </time>
         <position>
           <point>
-            <x>-10.6291</x>
-            <y>-8.4449</y>
+            <x>-10.0580</x>
+            <y>-7.8904</y>
           </point>
         </position>
         <orientation>
-          <exact>0.8874</exact>
+          <exact>0.4281</exact>
         </orientation>
         <velocity>
-          <exact>0.9848</exact>
+          <exact>1.1365</exact>
         </velocity>
       </state>
       <state>
@@ -524,15 +524,15 @@
         </time>
         <position>
           <point>
-            <x>-10.5654</x>
-            <y>-8.3705</y>
+            <x>-9.9588</x>
+            <y>-7.8410</y>
           </point>
         </position>
         <orientation>
-          <exact>0.8005</exact>
+          <exact>0.5195</exact>
         </orientation>
         <velocity>
-          <exact>0.9692</exact>
+          <exact>1.1165</exact>
         </velocity>
       </state>
       <state>
@@ -541,15 +541,15 @@
         </time>
         <position>
           <point>
-            <x>-10.4941</x>
-            <y>-8.3058</y>
+            <x>-9.8641</x>
+            <y>-7.7795</y>
           </point>
         </position>
         <orientation>
-          <exact>0.6593</exact>
+          <exact>0.6309</exact>
         </orientation>
         <velocity>
-          <exact>0.9600</exact>
+          <exact>1.1252</exact>
         </velocity>
       </state>
       <state>
@@ -558,15 +558,15 @@
         </time>
         <position>
           <point>
-            <x>-10.4137</x>
-            <y>-8.2529</y>
+            <x>-9.7771</x>
+            <y>-7.7082</y>
           </point>
         </position>
         <orientation>
-          <exact>0.5194</exact>
+          <exact>0.7219</exact>
         </orientation>
         <velocity>
-          <exact>0.9699</exact>
+          <exact>1.1273</exact>
         </velocity>
       </state>
       <state>
@@ -575,15 +575,15 @@
         </time>
         <position>
           <point>
-            <x>-10.3257</x>
-            <y>-8.2095</y>
+            <x>-9.6949</x>
+            <y>-7.6305</y>
           </point>
         </position>
         <orientation>
-          <exact>0.4354</exact>
+          <exact>0.7614</exact>
         </orientation>
         <velocity>
-          <exact>0.9852</exact>
+          <exact>1.1311</exact>
         </velocity>
       </state>
       <state>
@@ -592,15 +592,15 @@
         </time>
         <position>
           <point>
-            <x>-10.2350</x>
-            <y>-8.1698</y>
+            <x>-9.6133</x>
+            <y>-7.5521</y>
           </point>
         </position>
         <orientation>
-          <exact>0.4349</exact>
+          <exact>0.7372</exact>
         </orientation>
         <velocity>
-          <exact>0.9853</exact>
+          <exact>1.1286</exact>
         </velocity>
       </state>
       <state>
@@ -609,15 +609,15 @@
         </time>
         <position>
           <point>
-            <x>-10.1470</x>
-            <y>-8.1264</y>
+            <x>-9.5278</x>
+            <y>-7.4788</y>
           </point>
         </position>
         <orientation>
-          <exact>0.5181</exact>
+          <exact>0.6567</exact>
         </orientation>
         <velocity>
-          <exact>0.9700</exact>
+          <exact>1.1249</exact>
         </velocity>
       </state>
       <state>
@@ -626,15 +626,15 @@
         </time>
         <position>
           <point>
-            <x>-10.0664</x>
-            <y>-8.0737</y>
+            <x>-9.4352</x>
+            <y>-7.4147</y>
           </point>
         </position>
         <orientation>
-          <exact>0.6576</exact>
+          <exact>0.5468</exact>
         </orientation>
         <velocity>
-          <exact>0.9600</exact>
+          <exact>1.1316</exact>
         </velocity>
       </state>
       <state>
@@ -643,15 +643,15 @@
         </time>
         <position>
           <point>
-            <x>-9.9951</x>
-            <y>-8.0091</y>
+            <x>-9.3345</x>
+            <y>-7.3611</y>
           </point>
         </position>
         <orientation>
-          <exact>0.7991</exact>
+          <exact>0.4459</exact>
         </orientation>
         <velocity>
-          <exact>0.9690</exact>
+          <exact>1.1501</exact>
         </velocity>
       </state>
       <state>
@@ -660,15 +660,15 @@
         </time>
         <position>
           <point>
-            <x>-9.9313</x>
-            <y>-7.9348</y>
+            <x>-9.2276</x>
+            <y>-7.3155</y>
           </point>
         </position>
         <orientation>
-          <exact>0.8890</exact>
+          <exact>0.3801</exact>
         </orientation>
         <velocity>
-          <exact>0.9631</exact>
+          <exact>1.1469</exact>
         </velocity>
       </state>
       <state>
@@ -677,15 +677,15 @@
         </time>
         <position>
           <point>
-            <x>-9.8737</x>
-            <y>-7.8595</y>
+            <x>-9.1215</x>
+            <y>-7.2760</y>
           </point>
         </position>
         <orientation>
-          <exact>0.8909</exact>
+          <exact>0.3758</exact>
         </orientation>
         <velocity>
-          <exact>0.9642</exact>
+          <exact>1.1473</exact>
         </velocity>
       </state>
       <state>
@@ -694,15 +694,15 @@
         </time>
         <position>
           <point>
-            <x>-9.8100</x>
-            <y>-7.7848</y>
+            <x>-9.0142</x>
+            <y>-7.2313</y>
           </point>
         </position>
         <orientation>
-          <exact>0.9867</exact>
+          <exact>0.4366</exact>
         </orientation>
         <velocity>
-          <exact>1.0150</exact>
+          <exact>1.1509</exact>
         </velocity>
       </state>
       <state>
@@ -711,15 +711,15 @@
         </time>
         <position>
           <point>
-            <x>-9.7617</x>
-            <y>-7.6902</y>
+            <x>-8.9129</x>
+            <y>-7.1786</y>
           </point>
         </position>
         <orientation>
-          <exact>1.1257</exact>
+          <exact>0.5365</exact>
         </orientation>
         <velocity>
-          <exact>1.0766</exact>
+          <exact>1.1321</exact>
         </velocity>
       </state>
       <state>
@@ -728,15 +728,15 @@
         </time>
         <position>
           <point>
-            <x>-9.7174</x>
-            <y>-7.5904</y>
+            <x>-8.8195</x>
+            <y>-7.1156</y>
           </point>
         </position>
         <orientation>
-          <exact>1.0998</exact>
+          <exact>0.6727</exact>
         </orientation>
         <velocity>
-          <exact>1.0629</exact>
+          <exact>1.1252</exact>
         </velocity>
       </state>
       <state>
@@ -745,15 +745,15 @@
         </time>
         <position>
           <point>
-            <x>-9.6653</x>
-            <y>-7.5007</y>
+            <x>-8.7369</x>
+            <y>-7.0384</y>
           </point>
         </position>
         <orientation>
-          <exact>1.0200</exact>
+          <exact>0.7986</exact>
         </orientation>
         <velocity>
-          <exact>1.0273</exact>
+          <exact>1.1374</exact>
         </velocity>
       </state>
       <state>
@@ -762,15 +762,15 @@
         </time>
         <position>
           <point>
-            <x>-9.6098</x>
-            <y>-7.4154</y>
+            <x>-8.6608</x>
+            <y>-6.9526</y>
           </point>
         </position>
         <orientation>
-          <exact>1.0113</exact>
+          <exact>0.8426</exact>
         </orientation>
         <velocity>
-          <exact>1.0239</exact>
+          <exact>1.1461</exact>
         </velocity>
       </state>
       <state>
@@ -779,15 +779,15 @@
         </time>
         <position>
           <point>
-            <x>-9.5566</x>
-            <y>-7.3271</y>
+            <x>-8.5844</x>
+            <y>-6.8673</y>
           </point>
         </position>
         <orientation>
-          <exact>1.0783</exact>
+          <exact>0.8061</exact>
         </orientation>
         <velocity>
-          <exact>1.0524</exact>
+          <exact>1.1388</exact>
         </velocity>
       </state>
       <state>
@@ -796,15 +796,15 @@
         </time>
         <position>
           <point>
-            <x>-9.5103</x>
-            <y>-7.2299</y>
+            <x>-8.5032</x>
+            <y>-6.7882</y>
           </point>
         </position>
         <orientation>
-          <exact>1.1865</exact>
+          <exact>0.7177</exact>
         </orientation>
         <velocity>
-          <exact>1.1130</exact>
+          <exact>1.1275</exact>
         </velocity>
       </state>
       <state>
@@ -813,15 +813,15 @@
         </time>
         <position>
           <point>
-            <x>-9.4731</x>
-            <y>-7.1208</y>
+            <x>-8.4145</x>
+            <y>-6.7190</y>
           </point>
         </position>
         <orientation>
-          <exact>1.2875</exact>
+          <exact>0.6021</exact>
         </orientation>
         <velocity>
-          <exact>1.1893</exact>
+          <exact>1.1049</exact>
         </velocity>
       </state>
       <state>
@@ -830,15 +830,15 @@
         </time>
         <position>
           <point>
-            <x>-9.4438</x>
-            <y>-7.0015</y>
+            <x>-8.3210</x>
+            <y>-6.6630</y>
           </point>
         </position>
         <orientation>
-          <exact>1.3500</exact>
+          <exact>0.5005</exact>
         </orientation>
         <velocity>
-          <exact>1.2413</exact>
+          <exact>1.1154</exact>
         </velocity>
       </state>
       <state>
@@ -847,15 +847,15 @@
         </time>
         <position>
           <point>
-            <x>-9.4188</x>
-            <y>-6.8785</y>
+            <x>-8.2188</x>
+            <y>-6.6119</y>
           </point>
         </position>
         <orientation>
-          <exact>1.3555</exact>
+          <exact>0.4533</exact>
         </orientation>
         <velocity>
-          <exact>1.2502</exact>
+          <exact>1.1455</exact>
         </velocity>
       </state>
       <state>
@@ -864,15 +864,15 @@
         </time>
         <position>
           <point>
-            <x>-9.3904</x>
-            <y>-6.7572</y>
+            <x>-8.1151</x>
+            <y>-6.5627</y>
           </point>
         </position>
         <orientation>
-          <exact>1.3056</exact>
+          <exact>0.4655</exact>
         </orientation>
         <velocity>
-          <exact>1.2113</exact>
+          <exact>1.1429</exact>
         </velocity>
       </state>
       <state>
@@ -881,12 +881,2664 @@
         </time>
         <position>
           <point>
-            <x>-9.3553</x>
-            <y>-6.6447</y>
+            <x>-8.0145</x>
+            <y>-6.5093</y>
           </point>
         </position>
         <orientation>
-          <exact>1.2149</exact>
+          <exact>0.5358</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1314</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>39</exact>
+        </time>
+        <position>
+          <point>
+            <x>-7.9205</x>
+            <y>-6.4471</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.6429</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1249</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>40</exact>
+        </time>
+        <position>
+          <point>
+            <x>-7.8344</x>
+            <y>-6.3744</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.7501</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1313</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>41</exact>
+        </time>
+        <position>
+          <point>
+            <x>-7.7550</x>
+            <y>-6.2929</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.8210</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1428</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>42</exact>
+        </time>
+        <position>
+          <point>
+            <x>-7.6787</x>
+            <y>-6.2071</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.8368</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1246</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>43</exact>
+        </time>
+        <position>
+          <point>
+            <x>-7.6043</x>
+            <y>-6.1259</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.7838</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1149</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>44</exact>
+        </time>
+        <position>
+          <point>
+            <x>-7.5208</x>
+            <y>-6.0497</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.6823</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1260</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>45</exact>
+        </time>
+        <position>
+          <point>
+            <x>-7.4295</x>
+            <y>-5.9839</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.5703</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1274</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>46</exact>
+        </time>
+        <position>
+          <point>
+            <x>-7.3310</x>
+            <y>-5.9280</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.4815</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1386</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>47</exact>
+        </time>
+        <position>
+          <point>
+            <x>-7.2277</x>
+            <y>-5.8784</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.4443</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1461</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>48</exact>
+        </time>
+        <position>
+          <point>
+            <x>-7.1240</x>
+            <y>-5.8294</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.4696</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1408</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>49</exact>
+        </time>
+        <position>
+          <point>
+            <x>-7.0242</x>
+            <y>-5.7751</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.5501</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1291</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>50</exact>
+        </time>
+        <position>
+          <point>
+            <x>-6.9315</x>
+            <y>-5.7113</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.6605</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1252</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>51</exact>
+        </time>
+        <position>
+          <point>
+            <x>-6.8465</x>
+            <y>-5.6370</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.7638</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1113</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>52</exact>
+        </time>
+        <position>
+          <point>
+            <x>-6.7710</x>
+            <y>-5.5576</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.8216</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1221</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>53</exact>
+        </time>
+        <position>
+          <point>
+            <x>-6.6937</x>
+            <y>-5.4727</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.8158</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1444</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>54</exact>
+        </time>
+        <position>
+          <point>
+            <x>-6.6141</x>
+            <y>-5.3909</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.7551</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1336</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>55</exact>
+        </time>
+        <position>
+          <point>
+            <x>-6.5286</x>
+            <y>-5.3173</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.6524</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1251</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>56</exact>
+        </time>
+        <position>
+          <point>
+            <x>-6.4353</x>
+            <y>-5.2543</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.5422</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1293</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>57</exact>
+        </time>
+        <position>
+          <point>
+            <x>-6.3351</x>
+            <y>-5.2007</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.4624</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1410</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>58</exact>
+        </time>
+        <position>
+          <point>
+            <x>-6.2311</x>
+            <y>-5.1524</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.4382</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1461</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>59</exact>
+        </time>
+        <position>
+          <point>
+            <x>-6.1275</x>
+            <y>-5.1035</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.4763</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1384</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>60</exact>
+        </time>
+        <position>
+          <point>
+            <x>-6.0287</x>
+            <y>-5.0480</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.5619</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1042</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>61</exact>
+        </time>
+        <position>
+          <point>
+            <x>-5.9407</x>
+            <y>-4.9858</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.6731</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1029</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>62</exact>
+        </time>
+        <position>
+          <point>
+            <x>-5.8563</x>
+            <y>-4.9105</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.7672</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1364</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>63</exact>
+        </time>
+        <position>
+          <point>
+            <x>-5.7771</x>
+            <y>-4.8280</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.8152</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1456</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>64</exact>
+        </time>
+        <position>
+          <point>
+            <x>-5.6991</x>
+            <y>-4.7437</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.8014</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1427</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>65</exact>
+        </time>
+        <position>
+          <point>
+            <x>-5.6181</x>
+            <y>-4.6638</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.7297</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1311</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>66</exact>
+        </time>
+        <position>
+          <point>
+            <x>-5.5305</x>
+            <y>-4.5929</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.6222</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1249</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>67</exact>
+        </time>
+        <position>
+          <point>
+            <x>-5.4353</x>
+            <y>-4.5327</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.5154</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1316</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>68</exact>
+        </time>
+        <position>
+          <point>
+            <x>-5.3336</x>
+            <y>-4.4813</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.4421</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1211</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>69</exact>
+        </time>
+        <position>
+          <point>
+            <x>-5.2326</x>
+            <y>-4.4367</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.4276</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1236</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>70</exact>
+        </time>
+        <position>
+          <point>
+            <x>-5.1291</x>
+            <y>-4.3881</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.4790</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1359</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>71</exact>
+        </time>
+        <position>
+          <point>
+            <x>-5.0310</x>
+            <y>-4.3320</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.5762</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1259</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>72</exact>
+        </time>
+        <position>
+          <point>
+            <x>-4.9403</x>
+            <y>-4.2654</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.6880</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1276</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>73</exact>
+        </time>
+        <position>
+          <point>
+            <x>-4.8568</x>
+            <y>-4.1888</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.7758</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1389</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>74</exact>
+        </time>
+        <position>
+          <point>
+            <x>-4.7777</x>
+            <y>-4.1059</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.8113</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1461</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>75</exact>
+        </time>
+        <position>
+          <point>
+            <x>-4.6989</x>
+            <y>-4.0226</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.7844</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1405</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>76</exact>
+        </time>
+        <position>
+          <point>
+            <x>-4.6162</x>
+            <y>-3.9448</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.7027</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1289</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>77</exact>
+        </time>
+        <position>
+          <point>
+            <x>-4.5266</x>
+            <y>-3.8766</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.5902</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1041</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>78</exact>
+        </time>
+        <position>
+          <point>
+            <x>-4.4328</x>
+            <y>-3.8218</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.4836</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1132</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>79</exact>
+        </time>
+        <position>
+          <point>
+            <x>-4.3295</x>
+            <y>-3.7731</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.4258</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1447</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>80</exact>
+        </time>
+        <position>
+          <point>
+            <x>-4.2243</x>
+            <y>-3.7273</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.4280</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1442</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>81</exact>
+        </time>
+        <position>
+          <point>
+            <x>-4.1213</x>
+            <y>-3.6781</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.4901</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1333</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>82</exact>
+        </time>
+        <position>
+          <point>
+            <x>-4.0243</x>
+            <y>-3.6206</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.5936</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1250</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>83</exact>
+        </time>
+        <position>
+          <point>
+            <x>-3.9348</x>
+            <y>-3.5523</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.7034</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1296</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>84</exact>
+        </time>
+        <position>
+          <point>
+            <x>-3.8520</x>
+            <y>-3.4744</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.7819</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1413</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>85</exact>
+        </time>
+        <position>
+          <point>
+            <x>-3.7728</x>
+            <y>-3.3914</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.8045</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1460</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>86</exact>
+        </time>
+        <position>
+          <point>
+            <x>-3.6931</x>
+            <y>-3.3093</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.7656</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1171</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>87</exact>
+        </time>
+        <position>
+          <point>
+            <x>-3.6118</x>
+            <y>-3.2366</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.6701</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1058</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>88</exact>
+        </time>
+        <position>
+          <point>
+            <x>-3.5197</x>
+            <y>-3.1719</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.5559</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1263</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>89</exact>
+        </time>
+        <position>
+          <point>
+            <x>-3.4204</x>
+            <y>-3.1177</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.4611</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1367</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>90</exact>
+        </time>
+        <position>
+          <point>
+            <x>-3.3161</x>
+            <y>-3.0707</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.4147</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1457</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>91</exact>
+        </time>
+        <position>
+          <point>
+            <x>-3.2107</x>
+            <y>-3.0253</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.4302</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1424</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>92</exact>
+        </time>
+        <position>
+          <point>
+            <x>-3.1085</x>
+            <y>-2.9754</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.5032</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1308</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>93</exact>
+        </time>
+        <position>
+          <point>
+            <x>-3.0126</x>
+            <y>-2.9163</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.6112</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1249</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>94</exact>
+        </time>
+        <position>
+          <point>
+            <x>-2.9242</x>
+            <y>-2.8463</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.7197</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1095</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>95</exact>
+        </time>
+        <position>
+          <point>
+            <x>-2.8457</x>
+            <y>-2.7700</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.7860</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1212</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>96</exact>
+        </time>
+        <position>
+          <point>
+            <x>-2.7657</x>
+            <y>-2.6876</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.7887</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1453</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>97</exact>
+        </time>
+        <position>
+          <point>
+            <x>-2.6843</x>
+            <y>-2.6075</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.7367</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1355</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>98</exact>
+        </time>
+        <position>
+          <point>
+            <x>-2.5975</x>
+            <y>-2.5350</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.6387</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1257</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>99</exact>
+        </time>
+        <position>
+          <point>
+            <x>-2.5035</x>
+            <y>-2.4733</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.5270</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1278</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>100</exact>
+        </time>
+        <position>
+          <point>
+            <x>-2.4026</x>
+            <y>-2.4216</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.4403</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1393</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>101</exact>
+        </time>
+        <position>
+          <point>
+            <x>-2.2974</x>
+            <y>-2.3761</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.4064</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1462</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>102</exact>
+        </time>
+        <position>
+          <point>
+            <x>-2.1920</x>
+            <y>-2.3309</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.4349</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1403</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>103</exact>
+        </time>
+        <position>
+          <point>
+            <x>-2.0906</x>
+            <y>-2.2800</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.5152</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1054</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>104</exact>
+        </time>
+        <position>
+          <point>
+            <x>-1.9996</x>
+            <y>-2.2220</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.6253</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1022</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>105</exact>
+        </time>
+        <position>
+          <point>
+            <x>-1.9118</x>
+            <y>-2.1510</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.7233</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1344</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>106</exact>
+        </time>
+        <position>
+          <point>
+            <x>-1.8295</x>
+            <y>-2.0718</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.7802</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1448</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>107</exact>
+        </time>
+        <position>
+          <point>
+            <x>-1.7491</x>
+            <y>-1.9899</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.7763</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1440</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>108</exact>
+        </time>
+        <position>
+          <point>
+            <x>-1.6663</x>
+            <y>-1.9115</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.7128</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1329</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>109</exact>
+        </time>
+        <position>
+          <point>
+            <x>-1.5777</x>
+            <y>-1.8417</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.6087</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1250</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>110</exact>
+        </time>
+        <position>
+          <point>
+            <x>-1.4817</x>
+            <y>-1.7828</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.4992</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1298</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>111</exact>
+        </time>
+        <position>
+          <point>
+            <x>-1.3793</x>
+            <y>-1.7335</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.4219</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1416</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>112</exact>
+        </time>
+        <position>
+          <point>
+            <x>-1.2734</x>
+            <y>-1.6893</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.3952</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1239</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>113</exact>
+        </time>
+        <position>
+          <point>
+            <x>-1.1718</x>
+            <y>-1.6470</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.4341</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1156</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>114</exact>
+        </time>
+        <position>
+          <point>
+            <x>-1.0709</x>
+            <y>-1.5955</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.5275</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1268</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>115</exact>
+        </time>
+        <position>
+          <point>
+            <x>-0.9771</x>
+            <y>-1.5335</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.6396</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1264</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>116</exact>
+        </time>
+        <position>
+          <point>
+            <x>-0.8902</x>
+            <y>-1.4610</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.7335</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1371</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>117</exact>
+        </time>
+        <position>
+          <point>
+            <x>-0.8081</x>
+            <y>-1.3813</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.7784</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1458</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>118</exact>
+        </time>
+        <position>
+          <point>
+            <x>-0.7270</x>
+            <y>-1.3001</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.7613</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1422</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>119</exact>
+        </time>
+        <position>
+          <point>
+            <x>-0.6427</x>
+            <y>-1.2237</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.6869</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1305</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>120</exact>
+        </time>
+        <position>
+          <point>
+            <x>-0.5522</x>
+            <y>-1.1567</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.5784</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1249</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>121</exact>
+        </time>
+        <position>
+          <point>
+            <x>-0.4544</x>
+            <y>-1.1007</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.4678</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1111</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>122</exact>
+        </time>
+        <position>
+          <point>
+            <x>-0.3539</x>
+            <y>-1.0565</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.3966</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1227</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>123</exact>
+        </time>
+        <position>
+          <point>
+            <x>-0.2472</x>
+            <y>-1.0139</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.3920</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1452</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>124</exact>
+        </time>
+        <position>
+          <point>
+            <x>-0.1422</x>
+            <y>-0.9689</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.4455</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1352</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>125</exact>
+        </time>
+        <position>
+          <point>
+            <x>-0.0424</x>
+            <y>-0.9161</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.5444</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1256</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>126</exact>
+        </time>
+        <position>
+          <point>
+            <x>0.0503</x>
+            <y>-0.8523</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.6559</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1281</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>127</exact>
+        </time>
+        <position>
+          <point>
+            <x>0.1363</x>
+            <y>-0.7785</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.7414</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1396</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>128</exact>
+        </time>
+        <position>
+          <point>
+            <x>0.2184</x>
+            <y>-0.6984</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.7737</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1462</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>129</exact>
+        </time>
+        <position>
+          <point>
+            <x>0.3003</x>
+            <y>-0.6182</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.7436</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1400</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>130</exact>
+        </time>
+        <position>
+          <point>
+            <x>0.3862</x>
+            <y>-0.5441</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.6595</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1284</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>131</exact>
+        </time>
+        <position>
+          <point>
+            <x>0.4787</x>
+            <y>-0.4799</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.5483</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1254</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>132</exact>
+        </time>
+        <position>
+          <point>
+            <x>0.5783</x>
+            <y>-0.4267</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.4483</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1348</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>133</exact>
+        </time>
+        <position>
+          <point>
+            <x>0.6832</x>
+            <y>-0.3816</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.3929</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1450</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>134</exact>
+        </time>
+        <position>
+          <point>
+            <x>0.7898</x>
+            <y>-0.3390</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.3984</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1438</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>135</exact>
+        </time>
+        <position>
+          <point>
+            <x>0.8940</x>
+            <y>-0.2928</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.4634</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1326</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>136</exact>
+        </time>
+        <position>
+          <point>
+            <x>0.9925</x>
+            <y>-0.2378</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.5681</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1249</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>137</exact>
+        </time>
+        <position>
+          <point>
+            <x>1.0837</x>
+            <y>-0.1717</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.6772</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1301</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>138</exact>
+        </time>
+        <position>
+          <point>
+            <x>1.1686</x>
+            <y>-0.0961</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.7532</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1418</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>139</exact>
+        </time>
+        <position>
+          <point>
+            <x>1.2503</x>
+            <y>-0.0155</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.7726</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1459</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>140</exact>
+        </time>
+        <position>
+          <point>
+            <x>1.3327</x>
+            <y>0.0638</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.7297</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1375</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>141</exact>
+        </time>
+        <position>
+          <point>
+            <x>1.4198</x>
+            <y>0.1361</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.6372</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1267</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>142</exact>
+        </time>
+        <position>
+          <point>
+            <x>1.5138</x>
+            <y>0.1978</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.5250</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1266</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>143</exact>
+        </time>
+        <position>
+          <point>
+            <x>1.6148</x>
+            <y>0.2490</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.4321</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1374</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>144</exact>
+        </time>
+        <position>
+          <point>
+            <x>1.7204</x>
+            <y>0.2931</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.3888</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1459</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>145</exact>
+        </time>
+        <position>
+          <point>
+            <x>1.8269</x>
+            <y>0.3359</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.4076</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1419</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>146</exact>
+        </time>
+        <position>
+          <point>
+            <x>1.9301</x>
+            <y>0.3837</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.4832</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1302</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>147</exact>
+        </time>
+        <position>
+          <point>
+            <x>2.0271</x>
+            <y>0.4409</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.5921</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1249</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>148</exact>
+        </time>
+        <position>
+          <point>
+            <x>2.1168</x>
+            <y>0.5092</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.6971</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1325</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>149</exact>
+        </time>
+        <position>
+          <point>
+            <x>2.2007</x>
+            <y>0.5864</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.7625</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1437</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>150</exact>
+        </time>
+        <position>
+          <point>
+            <x>2.2822</x>
+            <y>0.6673</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.7686</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1450</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>151</exact>
+        </time>
+        <position>
+          <point>
+            <x>2.3654</x>
+            <y>0.7456</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.7136</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1349</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>152</exact>
+        </time>
+        <position>
+          <point>
+            <x>2.4538</x>
+            <y>0.8158</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.6139</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1255</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>153</exact>
+        </time>
+        <position>
+          <point>
+            <x>2.5494</x>
+            <y>0.8752</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.5026</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1283</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>154</exact>
+        </time>
+        <position>
+          <point>
+            <x>2.6515</x>
+            <y>0.9246</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.4182</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1399</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>155</exact>
+        </time>
+        <position>
+          <point>
+            <x>2.7577</x>
+            <y>0.9678</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.3875</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1462</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>156</exact>
+        </time>
+        <position>
+          <point>
+            <x>2.8638</x>
+            <y>1.0112</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.4193</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1397</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>157</exact>
+        </time>
+        <position>
+          <point>
+            <x>2.9659</x>
+            <y>1.0606</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.5044</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1281</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>158</exact>
+        </time>
+        <position>
+          <point>
+            <x>3.0613</x>
+            <y>1.1203</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.6159</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1256</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>159</exact>
+        </time>
+        <position>
+          <point>
+            <x>3.1496</x>
+            <y>1.1907</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.7151</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1351</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>160</exact>
+        </time>
+        <position>
+          <point>
+            <x>3.2327</x>
+            <y>1.2691</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.7690</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1451</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>161</exact>
+        </time>
+        <position>
+          <point>
+            <x>3.3142</x>
+            <y>1.3500</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.7618</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1436</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>162</exact>
+        </time>
+        <position>
+          <point>
+            <x>3.3982</x>
+            <y>1.4270</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.6954</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1323</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>163</exact>
+        </time>
+        <position>
+          <point>
+            <x>3.4881</x>
+            <y>1.4951</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.5901</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1249</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>164</exact>
+        </time>
+        <position>
+          <point>
+            <x>3.5852</x>
+            <y>1.5522</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.4814</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1304</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>165</exact>
+        </time>
+        <position>
+          <point>
+            <x>3.6885</x>
+            <y>1.5998</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.4067</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1421</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>166</exact>
+        </time>
+        <position>
+          <point>
+            <x>3.7950</x>
+            <y>1.6426</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.3890</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1458</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>167</exact>
+        </time>
+        <position>
+          <point>
+            <x>3.9005</x>
+            <y>1.6867</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.4334</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1372</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>168</exact>
+        </time>
+        <position>
+          <point>
+            <x>4.0014</x>
+            <y>1.7381</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.5269</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1265</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>169</exact>
+        </time>
+        <position>
+          <point>
+            <x>4.0953</x>
+            <y>1.8001</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.6391</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1268</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>170</exact>
+        </time>
+        <position>
+          <point>
+            <x>4.1822</x>
+            <y>1.8725</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.7310</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1377</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>171</exact>
+        </time>
+        <position>
+          <point>
+            <x>4.2647</x>
+            <y>1.9520</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.7728</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1459</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>172</exact>
+        </time>
+        <position>
+          <point>
+            <x>4.3463</x>
+            <y>2.0325</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.7523</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1416</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>173</exact>
+        </time>
+        <position>
+          <point>
+            <x>4.4314</x>
+            <y>2.1080</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.6755</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1299</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>174</exact>
+        </time>
+        <position>
+          <point>
+            <x>4.5227</x>
+            <y>2.1739</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.5661</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1250</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>175</exact>
+        </time>
+        <position>
+          <point>
+            <x>4.6213</x>
+            <y>2.2287</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.4618</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1328</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>176</exact>
+        </time>
+        <position>
+          <point>
+            <x>4.7255</x>
+            <y>2.2748</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.3978</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1439</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>177</exact>
+        </time>
+        <position>
+          <point>
+            <x>4.8322</x>
+            <y>2.3174</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.3934</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1449</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>178</exact>
+        </time>
+        <position>
+          <point>
+            <x>4.9370</x>
+            <y>2.3626</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.4498</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1346</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>179</exact>
+        </time>
+        <position>
+          <point>
+            <x>5.0365</x>
+            <y>2.4160</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.5503</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1254</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>180</exact>
+        </time>
+        <position>
+          <point>
+            <x>5.1289</x>
+            <y>2.4803</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.6614</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1285</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>181</exact>
+        </time>
+        <position>
+          <point>
+            <x>5.2146</x>
+            <y>2.5547</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.7446</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1402</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>182</exact>
+        </time>
+        <position>
+          <point>
+            <x>5.2966</x>
+            <y>2.6349</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.7737</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1462</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>183</exact>
+        </time>
+        <position>
+          <point>
+            <x>5.3786</x>
+            <y>2.7149</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.7403</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1394</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>184</exact>
+        </time>
+        <position>
+          <point>
+            <x>5.4648</x>
+            <y>2.7886</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.6540</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1279</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>185</exact>
+        </time>
+        <position>
+          <point>
+            <x>5.5576</x>
+            <y>2.8521</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.5424</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1257</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>186</exact>
+        </time>
+        <position>
+          <point>
+            <x>5.6576</x>
+            <y>2.9048</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.4440</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1354</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>187</exact>
+        </time>
+        <position>
+          <point>
+            <x>5.7627</x>
+            <y>2.9497</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.3916</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1453</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>188</exact>
+        </time>
+        <position>
+          <point>
+            <x>5.8693</x>
+            <y>2.9923</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.4005</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1434</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>189</exact>
+        </time>
+        <position>
+          <point>
+            <x>5.9733</x>
+            <y>3.0389</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.4682</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1320</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>190</exact>
+        </time>
+        <position>
+          <point>
+            <x>6.0714</x>
+            <y>3.0945</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.5742</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1249</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>191</exact>
+        </time>
+        <position>
+          <point>
+            <x>6.1622</x>
+            <y>3.1611</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.6824</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1307</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>192</exact>
+        </time>
+        <position>
+          <point>
+            <x>6.2469</x>
+            <y>3.2371</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.7558</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1423</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>193</exact>
+        </time>
+        <position>
+          <point>
+            <x>6.3285</x>
+            <y>3.3178</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.7718</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1457</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>194</exact>
+        </time>
+        <position>
+          <point>
+            <x>6.4111</x>
+            <y>3.3969</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>0.7259</exact>
         </orientation>
         <velocity>
           <exact>1.1368</exact>
@@ -894,2722 +3546,70 @@
       </state>
       <state>
         <time>
-          <exact>39</exact>
+          <exact>195</exact>
         </time>
         <position>
           <point>
-            <x>-9.3112</x>
-            <y>-6.5441</y>
+            <x>6.4985</x>
+            <y>3.4687</y>
           </point>
         </position>
         <orientation>
-          <exact>1.1041</exact>
+          <exact>0.6314</exact>
         </orientation>
         <velocity>
-          <exact>1.0684</exact>
+          <exact>1.1263</exact>
         </velocity>
       </state>
       <state>
         <time>
-          <exact>40</exact>
+          <exact>196</exact>
         </time>
         <position>
           <point>
-            <x>-9.2592</x>
-            <y>-6.4539</y>
+            <x>6.5929</x>
+            <y>3.5299</y>
           </point>
         </position>
         <orientation>
-          <exact>1.0190</exact>
+          <exact>0.5193</exact>
         </orientation>
         <velocity>
-          <exact>1.0294</exact>
+          <exact>1.1270</exact>
         </velocity>
       </state>
       <state>
         <time>
-          <exact>41</exact>
+          <exact>197</exact>
         </time>
         <position>
           <point>
-            <x>-9.2033</x>
-            <y>-6.3687</y>
+            <x>6.6942</x>
+            <y>3.5806</y>
           </point>
         </position>
         <orientation>
-          <exact>1.0022</exact>
+          <exact>0.4284</exact>
         </orientation>
         <velocity>
-          <exact>1.0228</exact>
+          <exact>1.1380</exact>
         </velocity>
       </state>
       <state>
         <time>
-          <exact>42</exact>
+          <exact>198</exact>
         </time>
         <position>
           <point>
-            <x>-9.1490</x>
-            <y>-6.2815</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>1.0626</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0480</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>43</exact>
-        </time>
-        <position>
-          <point>
-            <x>-9.1013</x>
-            <y>-6.1856</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>1.1688</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1056</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>44</exact>
-        </time>
-        <position>
-          <point>
-            <x>-9.0625</x>
-            <y>-6.0779</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>1.2724</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1818</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>45</exact>
-        </time>
-        <position>
-          <point>
-            <x>-9.0318</x>
-            <y>-5.9597</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>1.3309</exact>
-        </orientation>
-        <velocity>
-          <exact>1.2517</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>46</exact>
-        </time>
-        <position>
-          <point>
-            <x>-9.0030</x>
-            <y>-5.8348</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>1.3418</exact>
-        </orientation>
-        <velocity>
-          <exact>1.2663</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>47</exact>
-        </time>
-        <position>
-          <point>
-            <x>-8.9743</x>
-            <y>-5.7130</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>1.3063</exact>
-        </orientation>
-        <velocity>
-          <exact>1.2178</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>48</exact>
-        </time>
-        <position>
-          <point>
-            <x>-8.9394</x>
-            <y>-5.5997</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>1.2194</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1446</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>49</exact>
-        </time>
-        <position>
-          <point>
-            <x>-8.8955</x>
-            <y>-5.4981</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>1.1088</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0742</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>50</exact>
-        </time>
-        <position>
-          <point>
-            <x>-8.8436</x>
-            <y>-5.4073</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>1.0188</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0318</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>51</exact>
-        </time>
-        <position>
-          <point>
-            <x>-8.7873</x>
-            <y>-5.3224</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.7249</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9632</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>52</exact>
-        </time>
-        <position>
-          <point>
-            <x>-8.6994</x>
-            <y>-5.2796</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.4850</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9722</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>53</exact>
-        </time>
-        <position>
-          <point>
-            <x>-8.6153</x>
-            <y>-5.2317</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.5932</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9612</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>54</exact>
-        </time>
-        <position>
-          <point>
-            <x>-8.5400</x>
-            <y>-5.1721</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.7407</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9645</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>55</exact>
-        </time>
-        <position>
-          <point>
-            <x>-8.4729</x>
-            <y>-5.1015</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.8438</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0016</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>56</exact>
-        </time>
-        <position>
-          <point>
-            <x>-8.4069</x>
-            <y>-5.0224</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.8716</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0084</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>57</exact>
-        </time>
-        <position>
-          <point>
-            <x>-8.3431</x>
-            <y>-4.9472</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.8195</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9761</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>58</exact>
-        </time>
-        <position>
-          <point>
-            <x>-8.2736</x>
-            <y>-4.8797</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.6949</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9616</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>59</exact>
-        </time>
-        <position>
-          <point>
-            <x>-8.1954</x>
-            <y>-4.8240</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.5470</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9639</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>60</exact>
-        </time>
-        <position>
-          <point>
-            <x>-8.1089</x>
-            <y>-4.7795</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.4352</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9799</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>61</exact>
-        </time>
-        <position>
-          <point>
-            <x>-8.0177</x>
-            <y>-4.7414</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.3994</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9878</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>62</exact>
-        </time>
-        <position>
-          <point>
-            <x>-7.9269</x>
-            <y>-4.7026</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.4502</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9770</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>63</exact>
-        </time>
-        <position>
-          <point>
-            <x>-7.8418</x>
-            <y>-4.6563</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.5721</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9620</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>64</exact>
-        </time>
-        <position>
-          <point>
-            <x>-7.7652</x>
-            <y>-4.5984</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.7203</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9633</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>65</exact>
-        </time>
-        <position>
-          <point>
-            <x>-7.6969</x>
-            <y>-4.5292</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.8303</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0001</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>66</exact>
-        </time>
-        <position>
-          <point>
-            <x>-7.6302</x>
-            <y>-4.4508</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.8666</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0087</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>67</exact>
-        </time>
-        <position>
-          <point>
-            <x>-7.5663</x>
-            <y>-4.3755</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.8224</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9779</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>68</exact>
-        </time>
-        <position>
-          <point>
-            <x>-7.4972</x>
-            <y>-4.3074</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.7033</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9625</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>69</exact>
-        </time>
-        <position>
-          <point>
-            <x>-7.4195</x>
-            <y>-4.2510</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.5550</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9627</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>70</exact>
-        </time>
-        <position>
-          <point>
-            <x>-7.3335</x>
-            <y>-4.2060</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.4372</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9783</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>71</exact>
-        </time>
-        <position>
-          <point>
-            <x>-7.2423</x>
-            <y>-4.1681</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.3927</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9879</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>72</exact>
-        </time>
-        <position>
-          <point>
-            <x>-7.1510</x>
-            <y>-4.1303</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.4350</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9787</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>73</exact>
-        </time>
-        <position>
-          <point>
-            <x>-7.0647</x>
-            <y>-4.0856</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.5513</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9630</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>74</exact>
-        </time>
-        <position>
-          <point>
-            <x>-6.9869</x>
-            <y>-4.0295</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.6995</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9622</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>75</exact>
-        </time>
-        <position>
-          <point>
-            <x>-6.9175</x>
-            <y>-3.9617</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.8201</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9774</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>76</exact>
-        </time>
-        <position>
-          <point>
-            <x>-6.8535</x>
-            <y>-3.8865</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.8608</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0087</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>77</exact>
-        </time>
-        <position>
-          <point>
-            <x>-6.7860</x>
-            <y>-3.8087</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.8205</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0006</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>78</exact>
-        </time>
-        <position>
-          <point>
-            <x>-6.7171</x>
-            <y>-3.7401</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.7114</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9636</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>79</exact>
-        </time>
-        <position>
-          <point>
-            <x>-6.6400</x>
-            <y>-3.6828</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.5633</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9618</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>80</exact>
-        </time>
-        <position>
-          <point>
-            <x>-6.5545</x>
-            <y>-3.6374</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.4400</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9766</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>81</exact>
-        </time>
-        <position>
-          <point>
-            <x>-6.4633</x>
-            <y>-3.5996</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.3870</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9877</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>82</exact>
-        </time>
-        <position>
-          <point>
-            <x>-6.3715</x>
-            <y>-3.5628</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.4206</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9803</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>83</exact>
-        </time>
-        <position>
-          <point>
-            <x>-6.2843</x>
-            <y>-3.5196</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.5308</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9642</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>84</exact>
-        </time>
-        <position>
-          <point>
-            <x>-6.2052</x>
-            <y>-3.4652</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.6785</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9614</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>85</exact>
-        </time>
-        <position>
-          <point>
-            <x>-6.1346</x>
-            <y>-3.3989</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.8044</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9757</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>86</exact>
-        </time>
-        <position>
-          <point>
-            <x>-6.0699</x>
-            <y>-3.3246</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.8541</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0086</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>87</exact>
-        </time>
-        <position>
-          <point>
-            <x>-6.0021</x>
-            <y>-3.2468</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.8224</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0022</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>88</exact>
-        </time>
-        <position>
-          <point>
-            <x>-5.9335</x>
-            <y>-3.1777</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.7191</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9649</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>89</exact>
-        </time>
-        <position>
-          <point>
-            <x>-5.8569</x>
-            <y>-3.1197</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.5719</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9610</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>90</exact>
-        </time>
-        <position>
-          <point>
-            <x>-5.7719</x>
-            <y>-3.0736</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.4435</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9748</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>91</exact>
-        </time>
-        <position>
-          <point>
-            <x>-5.6808</x>
-            <y>-3.0360</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.3822</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9874</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>92</exact>
-        </time>
-        <position>
-          <point>
-            <x>-5.5886</x>
-            <y>-3.0000</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.4071</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9818</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>93</exact>
-        </time>
-        <position>
-          <point>
-            <x>-5.5005</x>
-            <y>-2.9582</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.5107</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9656</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>94</exact>
-        </time>
-        <position>
-          <point>
-            <x>-5.4202</x>
-            <y>-2.9056</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.6572</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9607</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>95</exact>
-        </time>
-        <position>
-          <point>
-            <x>-5.3484</x>
-            <y>-2.8408</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.7879</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9739</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>96</exact>
-        </time>
-        <position>
-          <point>
-            <x>-5.2828</x>
-            <y>-2.7675</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.8465</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0082</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>97</exact>
-        </time>
-        <position>
-          <point>
-            <x>-5.2148</x>
-            <y>-2.6898</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.8234</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0036</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>98</exact>
-        </time>
-        <position>
-          <point>
-            <x>-5.1463</x>
-            <y>-2.6202</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.7264</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9663</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>99</exact>
-        </time>
-        <position>
-          <point>
-            <x>-5.0703</x>
-            <y>-2.5614</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.5807</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9604</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>100</exact>
-        </time>
-        <position>
-          <point>
-            <x>-4.9857</x>
-            <y>-2.5148</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.4478</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9731</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>101</exact>
-        </time>
-        <position>
-          <point>
-            <x>-4.8949</x>
-            <y>-2.4772</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.3783</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9868</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>102</exact>
-        </time>
-        <position>
-          <point>
-            <x>-4.8023</x>
-            <y>-2.4419</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.3943</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9832</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>103</exact>
-        </time>
-        <position>
-          <point>
-            <x>-4.7133</x>
-            <y>-2.4016</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.4911</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9670</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>104</exact>
-        </time>
-        <position>
-          <point>
-            <x>-4.6318</x>
-            <y>-2.3507</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.6357</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9602</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>105</exact>
-        </time>
-        <position>
-          <point>
-            <x>-4.5588</x>
-            <y>-2.2876</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.7707</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9722</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>106</exact>
-        </time>
-        <position>
-          <point>
-            <x>-4.4923</x>
-            <y>-2.2152</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.8380</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0076</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>107</exact>
-        </time>
-        <position>
-          <point>
-            <x>-4.4240</x>
-            <y>-2.1378</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.8236</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0050</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>108</exact>
-        </time>
-        <position>
-          <point>
-            <x>-4.3557</x>
-            <y>-2.0677</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.7332</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9678</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>109</exact>
-        </time>
-        <position>
-          <point>
-            <x>-4.2801</x>
-            <y>-2.0082</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.5897</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9601</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>110</exact>
-        </time>
-        <position>
-          <point>
-            <x>-4.1961</x>
-            <y>-1.9610</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.4528</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9713</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>111</exact>
-        </time>
-        <position>
-          <point>
-            <x>-4.1054</x>
-            <y>-1.9232</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.3753</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9860</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>112</exact>
-        </time>
-        <position>
-          <point>
-            <x>-4.0126</x>
-            <y>-1.8886</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.3825</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9844</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>113</exact>
-        </time>
-        <position>
-          <point>
-            <x>-3.9228</x>
-            <y>-1.8497</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.4720</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9686</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>114</exact>
-        </time>
-        <position>
-          <point>
-            <x>-3.8401</x>
-            <y>-1.8005</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.6142</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9600</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>115</exact>
-        </time>
-        <position>
-          <point>
-            <x>-3.7659</x>
-            <y>-1.7391</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.7529</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9705</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>116</exact>
-        </time>
-        <position>
-          <point>
-            <x>-3.6984</x>
-            <y>-1.6678</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.8286</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0068</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>117</exact>
-        </time>
-        <position>
-          <point>
-            <x>-3.6298</x>
-            <y>-1.5906</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.8229</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0061</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>118</exact>
-        </time>
-        <position>
-          <point>
-            <x>-3.5616</x>
-            <y>-1.5203</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.7394</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9695</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>119</exact>
-        </time>
-        <position>
-          <point>
-            <x>-3.4865</x>
-            <y>-1.4600</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.5987</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9600</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>120</exact>
-        </time>
-        <position>
-          <point>
-            <x>-3.4030</x>
-            <y>-1.4121</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.4583</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9696</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>121</exact>
-        </time>
-        <position>
-          <point>
-            <x>-3.3126</x>
-            <y>-1.3742</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.3732</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9851</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>122</exact>
-        </time>
-        <position>
-          <point>
-            <x>-3.2195</x>
-            <y>-1.3402</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.3715</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9855</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>123</exact>
-        </time>
-        <position>
-          <point>
-            <x>-3.1289</x>
-            <y>-1.3026</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.4535</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9703</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>124</exact>
-        </time>
-        <position>
-          <point>
-            <x>-3.0451</x>
-            <y>-1.2552</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.5926</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9600</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>125</exact>
-        </time>
-        <position>
-          <point>
-            <x>-2.9697</x>
-            <y>-1.1954</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.7344</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9688</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>126</exact>
-        </time>
-        <position>
-          <point>
-            <x>-2.9013</x>
-            <y>-1.1253</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.8184</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0058</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>127</exact>
-        </time>
-        <position>
-          <point>
-            <x>-2.8322</x>
-            <y>-1.0485</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.8214</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0072</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>128</exact>
-        </time>
-        <position>
-          <point>
-            <x>-2.7640</x>
-            <y>-0.9778</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.7450</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9712</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>129</exact>
-        </time>
-        <position>
-          <point>
-            <x>-2.6894</x>
-            <y>-0.9168</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.6077</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9601</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>130</exact>
-        </time>
-        <position>
-          <point>
-            <x>-2.6064</x>
-            <y>-0.8682</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.4645</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9680</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>131</exact>
-        </time>
-        <position>
-          <point>
-            <x>-2.5163</x>
-            <y>-0.8301</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.3720</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9839</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>132</exact>
-        </time>
-        <position>
-          <point>
-            <x>-2.4231</x>
-            <y>-0.7966</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.3613</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9864</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>133</exact>
-        </time>
-        <position>
-          <point>
-            <x>-2.3318</x>
-            <y>-0.7603</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.4356</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9720</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>134</exact>
-        </time>
-        <position>
-          <point>
-            <x>-2.2468</x>
-            <y>-0.7146</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.5710</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9602</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>135</exact>
-        </time>
-        <position>
-          <point>
-            <x>-2.1702</x>
-            <y>-0.6565</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.7154</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9672</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>136</exact>
-        </time>
-        <position>
-          <point>
-            <x>-2.1008</x>
-            <y>-0.5877</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.8115</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9833</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>137</exact>
-        </time>
-        <position>
-          <point>
-            <x>-2.0348</x>
-            <y>-0.5138</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.8190</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0080</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>138</exact>
-        </time>
-        <position>
-          <point>
-            <x>-1.9631</x>
-            <y>-0.4404</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.7471</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9945</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>139</exact>
-        </time>
-        <position>
-          <point>
-            <x>-1.8889</x>
-            <y>-0.3787</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.6167</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9604</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>140</exact>
-        </time>
-        <position>
-          <point>
-            <x>-1.8064</x>
-            <y>-0.3293</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.4713</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9664</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>141</exact>
-        </time>
-        <position>
-          <point>
-            <x>-1.7167</x>
-            <y>-0.2909</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.3717</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9826</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>142</exact>
-        </time>
-        <position>
-          <point>
-            <x>-1.6233</x>
-            <y>-0.2579</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.3521</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9871</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>143</exact>
-        </time>
-        <position>
-          <point>
-            <x>-1.5314</x>
-            <y>-0.2228</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.4184</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9738</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>144</exact>
-        </time>
-        <position>
-          <point>
-            <x>-1.4454</x>
-            <y>-0.1788</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.5495</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9606</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>145</exact>
-        </time>
-        <position>
-          <point>
-            <x>-1.3675</x>
-            <y>-0.1224</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.6958</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9657</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>146</exact>
-        </time>
-        <position>
-          <point>
-            <x>-1.2971</x>
-            <y>-0.0550</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.7988</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9819</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>147</exact>
-        </time>
-        <position>
-          <point>
-            <x>-1.2305</x>
-            <y>0.0182</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.8157</exact>
-        </orientation>
-        <velocity>
-          <exact>1.0087</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>148</exact>
-        </time>
-        <position>
-          <point>
-            <x>-1.1589</x>
-            <y>0.0919</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.7518</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9962</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>149</exact>
-        </time>
-        <position>
-          <point>
-            <x>-1.0850</x>
-            <y>0.1543</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.6255</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9609</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>150</exact>
-        </time>
-        <position>
-          <point>
-            <x>-1.0031</x>
-            <y>0.2044</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.4785</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9650</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>151</exact>
-        </time>
-        <position>
-          <point>
-            <x>-0.9137</x>
-            <y>0.2432</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.3722</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9812</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>152</exact>
-        </time>
-        <position>
-          <point>
-            <x>-0.8202</x>
-            <y>0.2758</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.3438</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9875</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>153</exact>
-        </time>
-        <position>
-          <point>
-            <x>-0.7277</x>
-            <y>0.3098</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.4018</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9755</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>154</exact>
-        </time>
-        <position>
-          <point>
-            <x>-0.6407</x>
-            <y>0.3521</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.5282</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9613</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>155</exact>
-        </time>
-        <position>
-          <point>
-            <x>-0.5617</x>
-            <y>0.4067</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.6758</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9643</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>156</exact>
-        </time>
-        <position>
-          <point>
-            <x>-0.4902</x>
-            <y>0.4728</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.7854</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9805</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>157</exact>
-        </time>
-        <position>
-          <point>
-            <x>-0.4230</x>
-            <y>0.5453</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.8181</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9877</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>158</exact>
-        </time>
-        <position>
-          <point>
-            <x>-0.3552</x>
-            <y>0.6169</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.7643</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9764</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>159</exact>
-        </time>
-        <position>
-          <point>
-            <x>-0.2820</x>
-            <y>0.6805</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.6405</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9617</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>160</exact>
-        </time>
-        <position>
-          <point>
-            <x>-0.2009</x>
-            <y>0.7319</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.4925</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9637</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>161</exact>
-        </time>
-        <position>
-          <point>
-            <x>-0.1122</x>
-            <y>0.7716</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.3798</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9797</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>162</exact>
-        </time>
-        <position>
-          <point>
-            <x>-0.0190</x>
-            <y>0.8045</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.3427</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9878</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>163</exact>
-        </time>
-        <position>
-          <point>
-            <x>0.0738</x>
-            <y>0.8380</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.3923</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9773</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>164</exact>
-        </time>
-        <position>
-          <point>
-            <x>0.1616</x>
-            <y>0.8793</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.5134</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9621</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>165</exact>
-        </time>
-        <position>
-          <point>
-            <x>0.2414</x>
-            <y>0.9325</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.6617</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9631</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>166</exact>
-        </time>
-        <position>
-          <point>
-            <x>0.3135</x>
-            <y>0.9976</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.7773</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9789</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>167</exact>
-        </time>
-        <position>
-          <point>
-            <x>0.3810</x>
-            <y>1.0699</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.8188</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9879</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>168</exact>
-        </time>
-        <position>
-          <point>
-            <x>0.4485</x>
-            <y>1.1419</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.7734</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9781</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>169</exact>
-        </time>
-        <position>
-          <point>
-            <x>0.5209</x>
-            <y>1.2066</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.6551</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9626</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>170</exact>
-        </time>
-        <position>
-          <point>
-            <x>0.6012</x>
-            <y>1.2592</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.5068</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9626</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>171</exact>
-        </time>
-        <position>
-          <point>
-            <x>0.6893</x>
-            <y>1.3000</y>
+            <x>6.8000</x>
+            <y>3.6245</y>
           </point>
         </position>
         <orientation>
           <exact>0.3882</exact>
         </orientation>
         <velocity>
-          <exact>0.9780</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>172</exact>
-        </time>
-        <position>
-          <point>
-            <x>0.7822</x>
-            <y>1.3333</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.3425</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9879</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>173</exact>
-        </time>
-        <position>
-          <point>
-            <x>0.8754</x>
-            <y>1.3664</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.3835</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9789</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>174</exact>
-        </time>
-        <position>
-          <point>
-            <x>0.9638</x>
-            <y>1.4066</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.4989</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9632</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>175</exact>
-        </time>
-        <position>
-          <point>
-            <x>1.0445</x>
-            <y>1.4586</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.6471</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9621</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>176</exact>
-        </time>
-        <position>
-          <point>
-            <x>1.1173</x>
-            <y>1.5226</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.7685</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9772</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>177</exact>
-        </time>
-        <position>
-          <point>
-            <x>1.1850</x>
-            <y>1.5944</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.8185</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9878</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>178</exact>
-        </time>
-        <position>
-          <point>
-            <x>1.2523</x>
-            <y>1.6669</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.7818</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9797</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>179</exact>
-        </time>
-        <position>
-          <point>
-            <x>1.3241</x>
-            <y>1.7325</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.6694</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9638</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>180</exact>
-        </time>
-        <position>
-          <point>
-            <x>1.4035</x>
-            <y>1.7865</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.5215</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9617</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>181</exact>
-        </time>
-        <position>
-          <point>
-            <x>1.4908</x>
-            <y>1.8283</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.3974</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9763</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>182</exact>
-        </time>
-        <position>
-          <point>
-            <x>1.5835</x>
-            <y>1.8621</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.3432</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9877</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>183</exact>
-        </time>
-        <position>
-          <point>
-            <x>1.6769</x>
-            <y>1.8948</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.3755</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9805</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>184</exact>
-        </time>
-        <position>
-          <point>
-            <x>1.7660</x>
-            <y>1.9340</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.4848</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9644</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>185</exact>
-        </time>
-        <position>
-          <point>
-            <x>1.8475</x>
-            <y>1.9847</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.6323</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9613</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>186</exact>
-        </time>
-        <position>
-          <point>
-            <x>1.9211</x>
-            <y>2.0476</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.7590</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9754</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>187</exact>
-        </time>
-        <position>
-          <point>
-            <x>1.9891</x>
-            <y>2.1190</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.8173</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9875</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>188</exact>
-        </time>
-        <position>
-          <point>
-            <x>2.0562</x>
-            <y>2.1917</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.7894</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9813</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>189</exact>
-        </time>
-        <position>
-          <point>
-            <x>2.1273</x>
-            <y>2.2583</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.6834</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9651</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>190</exact>
-        </time>
-        <position>
-          <point>
-            <x>2.2059</x>
-            <y>2.3136</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.5364</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9609</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>191</exact>
-        </time>
-        <position>
-          <point>
-            <x>2.2925</x>
-            <y>2.3565</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.4073</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9746</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>192</exact>
-        </time>
-        <position>
-          <point>
-            <x>2.3848</x>
-            <y>2.3908</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.3448</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9873</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>193</exact>
-        </time>
-        <position>
-          <point>
-            <x>2.4783</x>
-            <y>2.4233</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.3684</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9820</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>194</exact>
-        </time>
-        <position>
-          <point>
-            <x>2.5681</x>
-            <y>2.4615</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.4711</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9658</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>195</exact>
-        </time>
-        <position>
-          <point>
-            <x>2.6505</x>
-            <y>2.5110</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.6173</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9606</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>196</exact>
-        </time>
-        <position>
-          <point>
-            <x>2.7247</x>
-            <y>2.5728</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.7487</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9737</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>197</exact>
-        </time>
-        <position>
-          <point>
-            <x>2.7931</x>
-            <y>2.6435</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.8153</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9870</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>198</exact>
-        </time>
-        <position>
-          <point>
-            <x>2.8601</x>
-            <y>2.7165</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.7961</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9827</exact>
+          <exact>1.1460</exact>
         </velocity>
       </state>
       <state>
@@ -3618,15 +3618,15 @@
         </time>
         <position>
           <point>
-            <x>2.9306</x>
-            <y>2.7840</y>
+            <x>6.9063</x>
+            <y>3.6674</y>
           </point>
         </position>
         <orientation>
-          <exact>0.6969</exact>
+          <exact>0.4103</exact>
         </orientation>
         <velocity>
-          <exact>0.9665</exact>
+          <exact>1.1414</exact>
         </velocity>
       </state>
       <state>
@@ -3635,15 +3635,15 @@
         </time>
         <position>
           <point>
-            <x>3.0083</x>
-            <y>2.8406</y>
+            <x>7.0093</x>
+            <y>3.7155</y>
           </point>
         </position>
         <orientation>
-          <exact>0.5515</exact>
+          <exact>0.4884</exact>
         </orientation>
         <velocity>
-          <exact>0.9604</exact>
+          <exact>1.1297</exact>
         </velocity>
       </state>
       <state>
@@ -3652,15 +3652,15 @@
         </time>
         <position>
           <point>
-            <x>3.0942</x>
-            <y>2.8847</y>
+            <x>7.1059</x>
+            <y>3.7734</y>
           </point>
         </position>
         <orientation>
-          <exact>0.4180</exact>
+          <exact>0.5981</exact>
         </orientation>
         <velocity>
-          <exact>0.9728</exact>
+          <exact>1.1250</exact>
         </velocity>
       </state>
       <state>
@@ -3669,15 +3669,15 @@
         </time>
         <position>
           <point>
-            <x>3.1861</x>
-            <y>2.9195</y>
+            <x>7.1952</x>
+            <y>3.8422</y>
           </point>
         </position>
         <orientation>
-          <exact>0.3473</exact>
+          <exact>0.7018</exact>
         </orientation>
         <velocity>
-          <exact>0.9867</exact>
+          <exact>1.1332</exact>
         </velocity>
       </state>
       <state>
@@ -3686,15 +3686,15 @@
         </time>
         <position>
           <point>
-            <x>3.2798</x>
-            <y>2.9518</y>
+            <x>7.2790</x>
+            <y>3.9197</y>
           </point>
         </position>
         <orientation>
-          <exact>0.3620</exact>
+          <exact>0.7644</exact>
         </orientation>
         <velocity>
-          <exact>0.9834</exact>
+          <exact>1.1441</exact>
         </velocity>
       </state>
       <state>
@@ -3703,15 +3703,15 @@
         </time>
         <position>
           <point>
-            <x>3.3701</x>
-            <y>2.9892</y>
+            <x>7.3604</x>
+            <y>4.0006</y>
           </point>
         </position>
         <orientation>
-          <exact>0.4578</exact>
+          <exact>0.7671</exact>
         </orientation>
         <velocity>
-          <exact>0.9673</exact>
+          <exact>1.1447</exact>
         </velocity>
       </state>
       <state>
@@ -3720,15 +3720,15 @@
         </time>
         <position>
           <point>
-            <x>3.4533</x>
-            <y>3.0374</y>
+            <x>7.4438</x>
+            <y>4.0786</y>
           </point>
         </position>
         <orientation>
-          <exact>0.6021</exact>
+          <exact>0.7092</exact>
         </orientation>
         <velocity>
-          <exact>0.9602</exact>
+          <exact>1.1342</exact>
         </velocity>
       </state>
       <state>
@@ -3737,15 +3737,15 @@
         </time>
         <position>
           <point>
-            <x>3.5283</x>
-            <y>3.0980</y>
+            <x>7.5326</x>
+            <y>4.1484</y>
           </point>
         </position>
         <orientation>
-          <exact>0.7377</exact>
+          <exact>0.6079</exact>
         </orientation>
         <velocity>
-          <exact>0.9719</exact>
+          <exact>1.1253</exact>
         </velocity>
       </state>
       <state>
@@ -3754,15 +3754,15 @@
         </time>
         <position>
           <point>
-            <x>3.5972</x>
-            <y>3.1681</y>
+            <x>7.6285</x>
+            <y>4.2072</y>
           </point>
         </position>
         <orientation>
-          <exact>0.8123</exact>
+          <exact>0.4971</exact>
         </orientation>
         <velocity>
-          <exact>0.9863</exact>
+          <exact>1.1288</exact>
         </velocity>
       </state>
       <state>
@@ -3771,15 +3771,15 @@
         </time>
         <position>
           <point>
-            <x>3.6640</x>
-            <y>3.2412</y>
+            <x>7.7310</x>
+            <y>4.2560</y>
           </point>
         </position>
         <orientation>
-          <exact>0.8020</exact>
+          <exact>0.4150</exact>
         </orientation>
         <velocity>
-          <exact>0.9840</exact>
+          <exact>1.1405</exact>
         </velocity>
       </state>
       <state>
@@ -3788,15 +3788,15 @@
         </time>
         <position>
           <point>
-            <x>3.7340</x>
-            <y>3.3096</y>
+            <x>7.8372</x>
+            <y>4.2992</y>
           </point>
         </position>
         <orientation>
-          <exact>0.7099</exact>
+          <exact>0.3876</exact>
         </orientation>
         <velocity>
-          <exact>0.9680</exact>
+          <exact>1.1461</exact>
         </velocity>
       </state>
       <state>
@@ -3805,15 +3805,15 @@
         </time>
         <position>
           <point>
-            <x>3.8109</x>
-            <y>3.3674</y>
+            <x>7.9432</x>
+            <y>4.3427</y>
           </point>
         </position>
         <orientation>
-          <exact>0.5668</exact>
+          <exact>0.4226</exact>
         </orientation>
         <velocity>
-          <exact>0.9601</exact>
+          <exact>1.1390</exact>
         </velocity>
       </state>
       <state>
@@ -3822,15 +3822,15 @@
         </time>
         <position>
           <point>
-            <x>3.8960</x>
-            <y>3.4127</y>
+            <x>8.0450</x>
+            <y>4.3926</y>
           </point>
         </position>
         <orientation>
-          <exact>0.4293</exact>
+          <exact>0.5100</exact>
         </orientation>
         <velocity>
-          <exact>0.9711</exact>
+          <exact>1.1277</exact>
         </velocity>
       </state>
       <state>
@@ -3839,15 +3839,15 @@
         </time>
         <position>
           <point>
-            <x>3.9875</x>
-            <y>3.4482</y>
+            <x>8.1400</x>
+            <y>4.4528</y>
           </point>
         </position>
         <orientation>
-          <exact>0.3508</exact>
+          <exact>0.6218</exact>
         </orientation>
         <velocity>
-          <exact>0.9859</exact>
+          <exact>1.1258</exact>
         </velocity>
       </state>
       <state>
@@ -3856,15 +3856,15 @@
         </time>
         <position>
           <point>
-            <x>4.0812</x>
-            <y>3.4805</y>
+            <x>8.2280</x>
+            <y>4.5238</y>
           </point>
         </position>
         <orientation>
-          <exact>0.3566</exact>
+          <exact>0.7193</exact>
         </orientation>
         <velocity>
-          <exact>0.9846</exact>
+          <exact>1.1358</exact>
         </velocity>
       </state>
       <state>
@@ -3873,15 +3873,15 @@
         </time>
         <position>
           <point>
-            <x>4.1720</x>
-            <y>3.5170</y>
+            <x>8.3109</x>
+            <y>4.6025</y>
           </point>
         </position>
         <orientation>
-          <exact>0.4451</exact>
+          <exact>0.7702</exact>
         </orientation>
         <velocity>
-          <exact>0.9689</exact>
+          <exact>1.1454</exact>
         </velocity>
       </state>
       <state>
@@ -3890,15 +3890,15 @@
         </time>
         <position>
           <point>
-            <x>4.2561</x>
-            <y>3.5639</y>
+            <x>8.3924</x>
+            <y>4.6833</y>
           </point>
         </position>
         <orientation>
-          <exact>0.5868</exact>
+          <exact>0.7597</exact>
         </orientation>
         <velocity>
-          <exact>0.9600</exact>
+          <exact>1.1431</exact>
         </velocity>
       </state>
       <state>
@@ -3907,15 +3907,15 @@
         </time>
         <position>
           <point>
-            <x>4.3319</x>
-            <y>3.6233</y>
+            <x>8.4767</x>
+            <y>4.7599</y>
           </point>
         </position>
         <orientation>
-          <exact>0.7260</exact>
+          <exact>0.6906</exact>
         </orientation>
         <velocity>
-          <exact>0.9702</exact>
+          <exact>1.1317</exact>
         </velocity>
       </state>
       <state>
@@ -3924,15 +3924,15 @@
         </time>
         <position>
           <point>
-            <x>4.4012</x>
-            <y>3.6927</y>
+            <x>8.5669</x>
+            <y>4.8275</y>
           </point>
         </position>
         <orientation>
-          <exact>0.8084</exact>
+          <exact>0.5840</exact>
         </orientation>
         <velocity>
-          <exact>0.9854</exact>
+          <exact>1.1249</exact>
         </velocity>
       </state>
       <state>
@@ -3941,15 +3941,15 @@
         </time>
         <position>
           <point>
-            <x>4.4680</x>
-            <y>3.7659</y>
+            <x>8.6644</x>
+            <y>4.8840</y>
           </point>
         </position>
         <orientation>
-          <exact>0.8071</exact>
+          <exact>0.4763</exact>
         </orientation>
         <velocity>
-          <exact>0.9851</exact>
+          <exact>1.1310</exact>
         </velocity>
       </state>
       <state>
@@ -3958,15 +3958,15 @@
         </time>
         <position>
           <point>
-            <x>4.5374</x>
-            <y>3.8351</y>
+            <x>8.7680</x>
+            <y>4.9312</y>
           </point>
         </position>
         <orientation>
-          <exact>0.7223</exact>
+          <exact>0.4042</exact>
         </orientation>
         <velocity>
-          <exact>0.9697</exact>
+          <exact>1.1426</exact>
         </velocity>
       </state>
       <state>
@@ -3975,15 +3975,15 @@
         </time>
         <position>
           <point>
-            <x>4.6135</x>
-            <y>3.8941</y>
+            <x>8.8745</x>
+            <y>4.9739</y>
           </point>
         </position>
         <orientation>
-          <exact>0.5821</exact>
+          <exact>0.3899</exact>
         </orientation>
         <velocity>
-          <exact>0.9600</exact>
+          <exact>1.1456</exact>
         </velocity>
       </state>
       <state>
@@ -3992,15 +3992,15 @@
         </time>
         <position>
           <point>
-            <x>4.6978</x>
-            <y>3.9406</y>
+            <x>8.9799</x>
+            <y>5.0183</y>
           </point>
         </position>
         <orientation>
-          <exact>0.4413</exact>
+          <exact>0.4373</exact>
         </orientation>
         <velocity>
-          <exact>0.9694</exact>
+          <exact>1.1365</exact>
         </velocity>
       </state>
       <state>
@@ -4009,15 +4009,15 @@
         </time>
         <position>
           <point>
-            <x>4.7888</x>
-            <y>3.9769</y>
+            <x>9.0804</x>
+            <y>5.0702</y>
           </point>
         </position>
         <orientation>
-          <exact>0.3551</exact>
+          <exact>0.5328</exact>
         </orientation>
         <velocity>
-          <exact>0.9849</exact>
+          <exact>1.1261</exact>
         </velocity>
       </state>
       <state>
@@ -4026,15 +4026,15 @@
         </time>
         <position>
           <point>
-            <x>4.8825</x>
-            <y>4.0091</y>
+            <x>9.1739</x>
+            <y>5.1327</y>
           </point>
         </position>
         <orientation>
-          <exact>0.3520</exact>
+          <exact>0.6448</exact>
         </orientation>
         <velocity>
-          <exact>0.9856</exact>
+          <exact>1.1272</exact>
         </velocity>
       </state>
       <state>
@@ -4043,4318 +4043,15 @@
         </time>
         <position>
           <point>
-            <x>4.9739</x>
-            <y>4.0449</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.4329</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9705</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>225</exact>
-        </time>
-        <position>
-          <point>
-            <x>5.0587</x>
-            <y>4.0906</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.5715</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9600</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>226</exact>
-        </time>
-        <position>
-          <point>
-            <x>5.1354</x>
-            <y>4.1488</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.7138</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9685</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>227</exact>
-        </time>
-        <position>
-          <point>
-            <x>5.2051</x>
-            <y>4.2174</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.8037</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9844</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>228</exact>
-        </time>
-        <position>
-          <point>
-            <x>5.2720</x>
-            <y>4.2905</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.8112</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9861</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>229</exact>
-        </time>
-        <position>
-          <point>
-            <x>5.3409</x>
-            <y>4.3604</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.7341</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9714</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>230</exact>
-        </time>
-        <position>
-          <point>
-            <x>5.4162</x>
-            <y>4.4207</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.5974</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9601</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>231</exact>
-        </time>
-        <position>
-          <point>
-            <x>5.4997</x>
-            <y>4.4684</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.4538</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9677</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>232</exact>
-        </time>
-        <position>
-          <point>
-            <x>5.5902</x>
-            <y>4.5055</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.3603</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9838</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>233</exact>
-        </time>
-        <position>
-          <point>
-            <x>5.6838</x>
-            <y>4.5378</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.3483</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9865</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>234</exact>
-        </time>
-        <position>
-          <point>
-            <x>5.7757</x>
-            <y>4.5729</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.4214</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9723</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>235</exact>
-        </time>
-        <position>
-          <point>
-            <x>5.8613</x>
-            <y>4.6174</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.5562</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9603</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>236</exact>
-        </time>
-        <position>
-          <point>
-            <x>5.9388</x>
-            <y>4.6743</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.7009</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9670</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>237</exact>
-        </time>
-        <position>
-          <point>
-            <x>6.0091</x>
-            <y>4.7421</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.7981</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9831</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>238</exact>
-        </time>
-        <position>
-          <point>
-            <x>6.0760</x>
-            <y>4.8151</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.8145</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9868</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>239</exact>
-        </time>
-        <position>
-          <point>
-            <x>6.1445</x>
-            <y>4.8857</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.7453</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9731</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>240</exact>
-        </time>
-        <position>
-          <point>
-            <x>6.2190</x>
-            <y>4.9471</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.6126</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9605</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>241</exact>
-        </time>
-        <position>
-          <point>
-            <x>6.3017</x>
-            <y>4.9961</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.4669</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9662</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>242</exact>
-        </time>
-        <position>
-          <point>
-            <x>6.3916</x>
-            <y>5.0341</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.3663</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9824</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>243</exact>
-        </time>
-        <position>
-          <point>
-            <x>6.4852</x>
-            <y>5.0665</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.3455</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9871</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>244</exact>
-        </time>
-        <position>
-          <point>
-            <x>6.5774</x>
-            <y>5.1010</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.4105</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9740</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>245</exact>
-        </time>
-        <position>
-          <point>
-            <x>6.6638</x>
-            <y>5.1443</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.5410</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9607</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>246</exact>
-        </time>
-        <position>
-          <point>
-            <x>6.7421</x>
-            <y>5.2000</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.6876</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9655</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>247</exact>
-        </time>
-        <position>
-          <point>
-            <x>6.8130</x>
-            <y>5.2669</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.7916</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9817</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>248</exact>
-        </time>
-        <position>
-          <point>
-            <x>6.8801</x>
-            <y>5.3397</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.8168</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9874</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>249</exact>
-        </time>
-        <position>
-          <point>
-            <x>6.9482</x>
-            <y>5.4108</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.7559</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9749</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>250</exact>
-        </time>
-        <position>
-          <point>
-            <x>7.0219</x>
-            <y>5.4734</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.6277</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9610</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>251</exact>
-        </time>
-        <position>
-          <point>
-            <x>7.1038</x>
-            <y>5.5237</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.5512</exact>
-        </orientation>
-        <velocity>
-          <exact>0.9604</exact>
-        </velocity>
-      </state>
-    </trajectory>
-  </dynamicObstacle>
-  <dynamicObstacle id="201">
-    <type>pedestrian</type>
-    <shape>
-      <circle>
-        <radius>0.3</radius>
-      </circle>
-    </shape>
-    <initialState>
-      <time>
-        <exact>0</exact>
-      </time>
-      <position>
-        <point>
-          <x>-20.0836</x>
-          <y>-15.8031</y>
-        </point>
-      </position>
-      <orientation>
-        <exact>0.5145</exact>
-      </orientation>
-      <velocity>
-        <exact>1.1936</exact>
-      </velocity>
-      <acceleration>
-        <exact>0.0</exact>
-      </acceleration>
-      <yawRate>
-        <exact>0.0</exact>
-      </yawRate>
-      <slipAngle>
-        <exact>0.0</exact>
-      </slipAngle>
-    </initialState>
-    <trajectory>
-      <state>
-        <time>
-          <exact>1</exact>
-        </time>
-        <position>
-          <point>
-            <x>-19.9797</x>
-            <y>-15.7443</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.5106</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1946</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>2</exact>
-        </time>
-        <position>
-          <point>
-            <x>-19.8752</x>
-            <y>-15.6863</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.5356</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1892</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>3</exact>
-        </time>
-        <position>
-          <point>
-            <x>-19.7752</x>
-            <y>-15.6229</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.6179</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1771</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>4</exact>
-        </time>
-        <position>
-          <point>
-            <x>-19.6833</x>
-            <y>-15.5499</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.7300</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1737</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>5</exact>
-        </time>
-        <position>
-          <point>
-            <x>-19.6003</x>
-            <y>-15.4664</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.8311</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1833</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>6</exact>
-        </time>
-        <position>
-          <point>
-            <x>-19.5238</x>
-            <y>-15.3751</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.8856</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1937</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>7</exact>
-        </time>
-        <position>
-          <point>
-            <x>-19.4492</x>
-            <y>-15.2815</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.8765</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1917</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>8</exact>
-        </time>
-        <position>
-          <point>
-            <x>-19.3713</x>
-            <y>-15.1919</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.8064</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1798</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>9</exact>
-        </time>
-        <position>
-          <point>
-            <x>-19.2859</x>
-            <y>-15.1112</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.6981</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1732</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>10</exact>
-        </time>
-        <position>
-          <point>
-            <x>-19.1915</x>
-            <y>-15.0411</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.5905</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1802</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>11</exact>
-        </time>
-        <position>
-          <point>
-            <x>-19.0898</x>
-            <y>-14.9797</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.5222</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1920</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>12</exact>
-        </time>
-        <position>
-          <point>
-            <x>-18.9849</x>
-            <y>-14.9222</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.5153</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1935</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>13</exact>
-        </time>
-        <position>
-          <point>
-            <x>-18.8821</x>
-            <y>-14.8621</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.5717</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1829</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>14</exact>
-        </time>
-        <position>
-          <point>
-            <x>-18.7859</x>
-            <y>-14.7941</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.6738</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1736</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>15</exact>
-        </time>
-        <position>
-          <point>
-            <x>-18.6987</x>
-            <y>-14.7156</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.7855</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1775</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>16</exact>
-        </time>
-        <position>
-          <point>
-            <x>-18.6194</x>
-            <y>-14.6276</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.8663</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1896</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>17</exact>
-        </time>
-        <position>
-          <point>
-            <x>-18.5446</x>
-            <y>-14.5343</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.8892</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1945</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>18</exact>
-        </time>
-        <position>
-          <point>
-            <x>-18.4689</x>
-            <y>-14.4420</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.8474</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1860</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>19</exact>
-        </time>
-        <position>
-          <point>
-            <x>-18.3876</x>
-            <y>-14.3565</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.7537</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1749</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>20</exact>
-        </time>
-        <position>
-          <point>
-            <x>-18.2976</x>
-            <y>-14.2812</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.6404</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1753</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>21</exact>
-        </time>
-        <position>
-          <point>
-            <x>-18.1991</x>
-            <y>-14.2160</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.5489</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1867</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>22</exact>
-        </time>
-        <position>
-          <point>
-            <x>-18.0951</x>
-            <y>-14.1574</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.5104</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1946</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>23</exact>
-        </time>
-        <position>
-          <point>
-            <x>-17.9906</x>
-            <y>-14.0993</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.5368</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1890</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>24</exact>
-        </time>
-        <position>
-          <point>
-            <x>-17.8908</x>
-            <y>-14.0357</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.6201</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1769</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>25</exact>
-        </time>
-        <position>
-          <point>
-            <x>-17.7991</x>
-            <y>-13.9625</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.7323</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1738</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>26</exact>
-        </time>
-        <position>
-          <point>
-            <x>-17.7162</x>
-            <y>-13.8788</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.8328</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1836</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>27</exact>
-        </time>
-        <position>
-          <point>
-            <x>-17.6398</x>
-            <y>-13.7874</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.8861</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1938</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>28</exact>
-        </time>
-        <position>
-          <point>
-            <x>-17.5652</x>
-            <y>-13.6938</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.8756</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1915</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>29</exact>
-        </time>
-        <position>
-          <point>
-            <x>-17.4872</x>
-            <y>-13.6044</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.8044</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1796</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>30</exact>
-        </time>
-        <position>
-          <point>
-            <x>-17.4016</x>
-            <y>-13.5238</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.6957</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1732</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>31</exact>
-        </time>
-        <position>
-          <point>
-            <x>-17.3070</x>
-            <y>-13.4540</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.5886</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1805</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>32</exact>
-        </time>
-        <position>
-          <point>
-            <x>-17.2052</x>
-            <y>-13.3927</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.5214</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1921</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>33</exact>
-        </time>
-        <position>
-          <point>
-            <x>-17.1003</x>
-            <y>-13.3352</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.5158</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1934</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>34</exact>
-        </time>
-        <position>
-          <point>
-            <x>-16.9976</x>
-            <y>-13.2750</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.5735</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1826</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>35</exact>
-        </time>
-        <position>
-          <point>
-            <x>-16.9016</x>
-            <y>-13.2068</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.6762</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1735</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>36</exact>
-        </time>
-        <position>
-          <point>
-            <x>-16.8145</x>
-            <y>-13.1281</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.7877</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1777</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>37</exact>
-        </time>
-        <position>
-          <point>
-            <x>-16.7354</x>
-            <y>-13.0399</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.8674</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1898</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>38</exact>
-        </time>
-        <position>
-          <point>
-            <x>-16.6606</x>
-            <y>-12.9466</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.8890</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1944</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>39</exact>
-        </time>
-        <position>
-          <point>
-            <x>-16.5849</x>
-            <y>-12.8544</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.8459</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1858</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>40</exact>
-        </time>
-        <position>
-          <point>
-            <x>-16.5034</x>
-            <y>-12.7691</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.7514</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1747</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>41</exact>
-        </time>
-        <position>
-          <point>
-            <x>-16.4132</x>
-            <y>-12.6940</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.6382</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1754</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>42</exact>
-        </time>
-        <position>
-          <point>
-            <x>-16.3146</x>
-            <y>-12.6290</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.5475</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1870</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>43</exact>
-        </time>
-        <position>
-          <point>
-            <x>-16.2105</x>
-            <y>-12.5704</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.5103</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1946</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>44</exact>
-        </time>
-        <position>
-          <point>
-            <x>-16.1061</x>
-            <y>-12.5123</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.5380</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1887</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>45</exact>
-        </time>
-        <position>
-          <point>
-            <x>-16.0063</x>
-            <y>-12.4486</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.6222</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1767</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>46</exact>
-        </time>
-        <position>
-          <point>
-            <x>-15.9148</x>
-            <y>-12.3751</y>
+            <x>9.2606</x>
+            <y>5.2057</y>
           </point>
         </position>
         <orientation>
           <exact>0.7347</exact>
         </orientation>
         <velocity>
-          <exact>1.1739</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>47</exact>
-        </time>
-        <position>
-          <point>
-            <x>-15.8321</x>
-            <y>-12.2912</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.8344</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1839</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>48</exact>
-        </time>
-        <position>
-          <point>
-            <x>-15.7558</x>
-            <y>-12.1997</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.8865</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1939</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>49</exact>
-        </time>
-        <position>
-          <point>
-            <x>-15.6812</x>
-            <y>-12.1061</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.8747</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1913</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>50</exact>
-        </time>
-        <position>
-          <point>
-            <x>-15.6030</x>
-            <y>-12.0168</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.8025</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1794</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>51</exact>
-        </time>
-        <position>
-          <point>
-            <x>-15.5173</x>
-            <y>-11.9365</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.6934</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1732</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>52</exact>
-        </time>
-        <position>
-          <point>
-            <x>-15.4226</x>
-            <y>-11.8668</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.5867</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1808</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>53</exact>
-        </time>
-        <position>
-          <point>
-            <x>-15.3206</x>
-            <y>-11.8057</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.5206</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1923</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>54</exact>
-        </time>
-        <position>
-          <point>
-            <x>-15.2157</x>
-            <y>-11.7482</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.5164</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1932</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>55</exact>
-        </time>
-        <position>
-          <point>
-            <x>-15.1131</x>
-            <y>-11.6879</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.5752</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1824</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>56</exact>
-        </time>
-        <position>
-          <point>
-            <x>-15.0173</x>
-            <y>-11.6195</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.6786</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1734</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>57</exact>
-        </time>
-        <position>
-          <point>
-            <x>-14.9304</x>
-            <y>-11.5406</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.7897</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1779</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>58</exact>
-        </time>
-        <position>
-          <point>
-            <x>-14.8514</x>
-            <y>-11.4522</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.8685</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1900</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>59</exact>
-        </time>
-        <position>
-          <point>
-            <x>-14.7767</x>
-            <y>-11.3589</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.8892</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1845</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>60</exact>
-        </time>
-        <position>
-          <point>
-            <x>-14.7022</x>
-            <y>-11.2682</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.8414</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1755</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>61</exact>
-        </time>
-        <position>
-          <point>
-            <x>-14.6200</x>
-            <y>-11.1836</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.7429</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1746</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>62</exact>
-        </time>
-        <position>
-          <point>
-            <x>-14.5292</x>
-            <y>-11.1093</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.6296</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1756</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>63</exact>
-        </time>
-        <position>
-          <point>
-            <x>-14.4299</x>
-            <y>-11.0451</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.5398</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1872</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>64</exact>
-        </time>
-        <position>
-          <point>
-            <x>-14.3255</x>
-            <y>-10.9873</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.5039</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1946</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>65</exact>
-        </time>
-        <position>
-          <point>
-            <x>-14.2207</x>
-            <y>-10.9297</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.5329</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1885</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>66</exact>
-        </time>
-        <position>
-          <point>
-            <x>-14.1207</x>
-            <y>-10.8665</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.6181</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1765</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>67</exact>
-        </time>
-        <position>
-          <point>
-            <x>-14.0289</x>
-            <y>-10.7934</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.7311</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1625</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>68</exact>
-        </time>
-        <position>
-          <point>
-            <x>-13.9477</x>
-            <y>-10.7112</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.8279</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1729</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>69</exact>
-        </time>
-        <position>
-          <point>
-            <x>-13.8703</x>
-            <y>-10.6206</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.8744</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1940</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>70</exact>
-        </time>
-        <position>
-          <point>
-            <x>-13.7945</x>
-            <y>-10.5280</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.8612</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1911</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>71</exact>
-        </time>
-        <position>
-          <point>
-            <x>-13.7151</x>
-            <y>-10.4398</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.7879</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1791</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>72</exact>
-        </time>
-        <position>
-          <point>
-            <x>-13.6282</x>
-            <y>-10.3608</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.6784</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1732</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>73</exact>
-        </time>
-        <position>
-          <point>
-            <x>-13.5324</x>
-            <y>-10.2926</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.5722</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1810</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>74</exact>
-        </time>
-        <position>
-          <point>
-            <x>-13.4296</x>
-            <y>-10.2329</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.5073</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1925</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>75</exact>
-        </time>
-        <position>
-          <point>
-            <x>-13.3239</x>
-            <y>-10.1767</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.5044</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1931</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>76</exact>
-        </time>
-        <position>
-          <point>
-            <x>-13.2207</x>
-            <y>-10.1176</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.5611</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1706</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>77</exact>
-        </time>
-        <position>
-          <point>
-            <x>-13.1257</x>
-            <y>-10.0521</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.6629</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1618</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>78</exact>
-        </time>
-        <position>
-          <point>
-            <x>-13.0375</x>
-            <y>-9.9746</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.7730</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1781</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>79</exact>
-        </time>
-        <position>
-          <point>
-            <x>-12.9570</x>
-            <y>-9.8875</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.8507</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1902</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>80</exact>
-        </time>
-        <position>
-          <point>
-            <x>-12.8805</x>
-            <y>-9.7956</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.8696</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1943</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>81</exact>
-        </time>
-        <position>
-          <point>
-            <x>-12.8029</x>
-            <y>-9.7050</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.8240</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1852</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>82</exact>
-        </time>
-        <position>
-          <point>
-            <x>-12.7195</x>
-            <y>-9.6216</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.7280</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1745</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>83</exact>
-        </time>
-        <position>
-          <point>
-            <x>-12.6276</x>
-            <y>-9.5487</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.6148</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1758</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>84</exact>
-        </time>
-        <position>
-          <point>
-            <x>-12.5274</x>
-            <y>-9.4860</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.5235</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1772</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>85</exact>
-        </time>
-        <position>
-          <point>
-            <x>-12.4237</x>
-            <y>-9.4310</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.4854</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1845</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>86</exact>
-        </time>
-        <position>
-          <point>
-            <x>-12.3179</x>
-            <y>-9.3754</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.5154</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1883</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>87</exact>
-        </time>
-        <position>
-          <point>
-            <x>-12.2169</x>
-            <y>-9.3139</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.6014</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1763</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>88</exact>
-        </time>
-        <position>
-          <point>
-            <x>-12.1239</x>
-            <y>-9.2423</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.7142</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1741</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>89</exact>
-        </time>
-        <position>
-          <point>
-            <x>-12.0395</x>
-            <y>-9.1600</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.8126</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1844</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>90</exact>
-        </time>
-        <position>
-          <point>
-            <x>-11.9610</x>
-            <y>-9.0703</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.8622</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1941</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>91</exact>
-        </time>
-        <position>
-          <point>
-            <x>-11.8841</x>
-            <y>-8.9787</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.8477</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1909</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>92</exact>
-        </time>
-        <position>
-          <point>
-            <x>-11.8034</x>
-            <y>-8.8917</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.7733</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1789</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>93</exact>
-        </time>
-        <position>
-          <point>
-            <x>-11.7153</x>
-            <y>-8.8140</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.6602</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1636</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>94</exact>
-        </time>
-        <position>
-          <point>
-            <x>-11.6196</x>
-            <y>-8.7489</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.5506</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1719</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>95</exact>
-        </time>
-        <position>
-          <point>
-            <x>-11.5156</x>
-            <y>-8.6913</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.4877</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1926</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>96</exact>
-        </time>
-        <position>
-          <point>
-            <x>-11.4089</x>
-            <y>-8.6371</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.4862</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1930</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>97</exact>
-        </time>
-        <position>
-          <point>
-            <x>-11.3046</x>
-            <y>-8.5798</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.5474</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1818</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>98</exact>
-        </time>
-        <position>
-          <point>
-            <x>-11.2071</x>
-            <y>-8.5141</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.6519</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1733</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>99</exact>
-        </time>
-        <position>
-          <point>
-            <x>-11.1181</x>
-            <y>-8.4375</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.7625</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1784</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>100</exact>
-        </time>
-        <position>
-          <point>
-            <x>-11.0366</x>
-            <y>-8.3513</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.8392</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1905</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>101</exact>
-        </time>
-        <position>
-          <point>
-            <x>-10.9590</x>
-            <y>-8.2603</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.8563</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1842</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>102</exact>
-        </time>
-        <position>
-          <point>
-            <x>-10.8815</x>
-            <y>-8.1724</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.8059</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1748</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>103</exact>
-        </time>
-        <position>
-          <point>
-            <x>-10.7963</x>
-            <y>-8.0908</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.7068</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1743</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>104</exact>
-        </time>
-        <position>
-          <point>
-            <x>-10.7029</x>
-            <y>-8.0198</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.5938</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1759</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>105</exact>
-        </time>
-        <position>
-          <point>
-            <x>-10.6014</x>
-            <y>-7.9592</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.5057</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1877</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>106</exact>
-        </time>
-        <position>
-          <point>
-            <x>-10.4950</x>
-            <y>-7.9047</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.4724</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1947</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>107</exact>
-        </time>
-        <position>
-          <point>
-            <x>-10.3886</x>
-            <y>-7.8504</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.5041</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1880</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>108</exact>
-        </time>
-        <position>
-          <point>
-            <x>-10.2870</x>
-            <y>-7.7900</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.5911</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1762</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>109</exact>
-        </time>
-        <position>
-          <point>
-            <x>-10.1933</x>
-            <y>-7.7193</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.7034</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1627</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>110</exact>
-        </time>
-        <position>
-          <point>
-            <x>-10.1097</x>
-            <y>-7.6395</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.7989</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1733</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>111</exact>
-        </time>
-        <position>
-          <point>
-            <x>-10.0296</x>
-            <y>-7.5512</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.9368</exact>
-        </orientation>
-        <velocity>
-          <exact>1.2210</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>112</exact>
-        </time>
-        <position>
-          <point>
-            <x>-9.9650</x>
-            <y>-7.4428</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>1.1199</exact>
-        </orientation>
-        <velocity>
-          <exact>1.3118</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>113</exact>
-        </time>
-        <position>
-          <point>
-            <x>-9.9153</x>
-            <y>-7.3150</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>1.1614</exact>
-        </orientation>
-        <velocity>
-          <exact>1.3408</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>114</exact>
-        </time>
-        <position>
-          <point>
-            <x>-9.8583</x>
-            <y>-7.1968</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>1.0729</exact>
-        </orientation>
-        <velocity>
-          <exact>1.2831</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>115</exact>
-        </time>
-        <position>
-          <point>
-            <x>-9.7928</x>
-            <y>-7.0895</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.9812</exact>
-        </orientation>
-        <velocity>
-          <exact>1.2381</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>116</exact>
-        </time>
-        <position>
-          <point>
-            <x>-9.7206</x>
-            <y>-6.9909</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.9226</exact>
-        </orientation>
-        <velocity>
-          <exact>1.2161</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>117</exact>
-        </time>
-        <position>
-          <point>
-            <x>-9.6459</x>
-            <y>-6.8956</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.9224</exact>
-        </orientation>
-        <velocity>
-          <exact>1.2161</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>118</exact>
-        </time>
-        <position>
-          <point>
-            <x>-9.5737</x>
-            <y>-6.7971</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.9779</exact>
-        </orientation>
-        <velocity>
-          <exact>1.2373</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>119</exact>
-        </time>
-        <position>
-          <point>
-            <x>-9.5076</x>
-            <y>-6.6904</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>1.0665</exact>
-        </orientation>
-        <velocity>
-          <exact>1.2821</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>120</exact>
-        </time>
-        <position>
-          <point>
-            <x>-9.4498</x>
-            <y>-6.5726</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>1.1548</exact>
-        </orientation>
-        <velocity>
-          <exact>1.3405</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>121</exact>
-        </time>
-        <position>
-          <point>
-            <x>-9.3993</x>
-            <y>-6.4451</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>1.2119</exact>
-        </orientation>
-        <velocity>
-          <exact>1.3865</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>122</exact>
-        </time>
-        <position>
-          <point>
-            <x>-9.3524</x>
-            <y>-6.3129</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>1.2238</exact>
-        </orientation>
-        <velocity>
-          <exact>1.3971</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>123</exact>
-        </time>
-        <position>
-          <point>
-            <x>-9.3043</x>
-            <y>-6.1824</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>1.1881</exact>
-        </orientation>
-        <velocity>
-          <exact>1.3665</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>124</exact>
-        </time>
-        <position>
-          <point>
-            <x>-9.2504</x>
-            <y>-6.0594</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>1.1125</exact>
-        </orientation>
-        <velocity>
-          <exact>1.3111</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>125</exact>
-        </time>
-        <position>
-          <point>
-            <x>-9.1883</x>
-            <y>-5.9472</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>1.0179</exact>
-        </orientation>
-        <velocity>
-          <exact>1.2574</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>126</exact>
-        </time>
-        <position>
-          <point>
-            <x>-9.1183</x>
-            <y>-5.8453</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.9334</exact>
-        </orientation>
-        <velocity>
-          <exact>1.2380</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>127</exact>
-        </time>
-        <position>
-          <point>
-            <x>-9.0409</x>
-            <y>-5.7482</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.9001</exact>
-        </orientation>
-        <velocity>
-          <exact>1.2277</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>128</exact>
-        </time>
-        <position>
-          <point>
-            <x>-8.9657</x>
-            <y>-5.6530</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.9334</exact>
-        </orientation>
-        <velocity>
-          <exact>1.2243</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>129</exact>
-        </time>
-        <position>
-          <point>
-            <x>-8.8952</x>
-            <y>-5.5514</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>1.0131</exact>
-        </orientation>
-        <velocity>
-          <exact>1.2582</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>130</exact>
-        </time>
-        <position>
-          <point>
-            <x>-8.8325</x>
-            <y>-5.4394</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>1.1002</exact>
-        </orientation>
-        <velocity>
-          <exact>1.3072</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>131</exact>
-        </time>
-        <position>
-          <point>
-            <x>-8.7767</x>
-            <y>-5.3184</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.9898</exact>
-        </orientation>
-        <velocity>
-          <exact>1.2472</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>132</exact>
-        </time>
-        <position>
-          <point>
-            <x>-8.6956</x>
-            <y>-5.2309</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.8315</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1942</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>133</exact>
-        </time>
-        <position>
-          <point>
-            <x>-8.6158</x>
-            <y>-5.1419</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.8143</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1905</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>134</exact>
-        </time>
-        <position>
-          <point>
-            <x>-8.5322</x>
-            <y>-5.0577</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.7350</exact>
-        </orientation>
-        <velocity>
-          <exact>1.2015</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>135</exact>
-        </time>
-        <position>
-          <point>
-            <x>-8.4375</x>
-            <y>-4.9807</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.6236</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1964</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>136</exact>
-        </time>
-        <position>
-          <point>
-            <x>-8.3380</x>
-            <y>-4.9180</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.5164</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1818</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>137</exact>
-        </time>
-        <position>
-          <point>
-            <x>-8.2320</x>
-            <y>-4.8640</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.4549</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1929</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>138</exact>
-        </time>
-        <position>
-          <point>
-            <x>-8.1236</x>
-            <y>-4.8131</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.4561</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1927</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>139</exact>
-        </time>
-        <position>
-          <point>
-            <x>-8.0178</x>
-            <y>-4.7589</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.5197</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1813</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>140</exact>
-        </time>
-        <position>
-          <point>
-            <x>-7.9186</x>
-            <y>-4.6958</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.6252</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1733</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>141</exact>
-        </time>
-        <position>
-          <point>
-            <x>-7.8276</x>
-            <y>-4.6215</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.7351</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1788</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>142</exact>
-        </time>
-        <position>
-          <point>
-            <x>-7.7437</x>
-            <y>-4.5377</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.8098</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1909</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>143</exact>
-        </time>
-        <position>
-          <point>
-            <x>-7.6633</x>
-            <y>-4.4491</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.8182</exact>
-        </orientation>
-        <velocity>
-          <exact>1.2159</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>144</exact>
-        </time>
-        <position>
-          <point>
-            <x>-7.5775</x>
-            <y>-4.3601</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.7666</exact>
-        </orientation>
-        <velocity>
-          <exact>1.2065</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>145</exact>
-        </time>
-        <position>
-          <point>
-            <x>-7.4895</x>
-            <y>-4.2817</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.6708</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1741</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>146</exact>
-        </time>
-        <position>
-          <point>
-            <x>-7.3935</x>
-            <y>-4.2142</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.5579</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1763</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>147</exact>
-        </time>
-        <position>
-          <point>
-            <x>-7.2899</x>
-            <y>-4.1571</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.4717</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1882</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>148</exact>
-        </time>
-        <position>
-          <point>
-            <x>-7.1818</x>
-            <y>-4.1062</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.4410</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1946</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>149</exact>
-        </time>
-        <position>
-          <point>
-            <x>-7.0739</x>
-            <y>-4.0551</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.4753</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1875</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>150</exact>
-        </time>
-        <position>
-          <point>
-            <x>-6.9706</x>
-            <y>-3.9975</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.5641</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1758</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>151</exact>
-        </time>
-        <position>
-          <point>
-            <x>-6.8751</x>
-            <y>-3.9293</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.6744</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1955</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>152</exact>
-        </time>
-        <position>
-          <point>
-            <x>-6.7839</x>
-            <y>-3.8482</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.7659</exact>
-        </orientation>
-        <velocity>
-          <exact>1.2060</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>153</exact>
-        </time>
-        <position>
-          <point>
-            <x>-6.7013</x>
-            <y>-3.7621</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.8130</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1943</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>154</exact>
-        </time>
-        <position>
-          <point>
-            <x>-6.6197</x>
-            <y>-3.6747</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.7944</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1903</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>155</exact>
-        </time>
-        <position>
-          <point>
-            <x>-6.5345</x>
-            <y>-3.5923</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.7169</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1782</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>156</exact>
-        </time>
-        <position>
-          <point>
-            <x>-6.4421</x>
-            <y>-3.5198</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.6061</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1734</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>157</exact>
-        </time>
-        <position>
-          <point>
-            <x>-6.3416</x>
-            <y>-3.4586</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.5020</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1820</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>158</exact>
-        </time>
-        <position>
-          <point>
-            <x>-6.2348</x>
-            <y>-3.4060</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.4417</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1931</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>159</exact>
-        </time>
-        <position>
-          <point>
-            <x>-6.1259</x>
-            <y>-3.3566</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.4465</exact>
-        </orientation>
-        <velocity>
-          <exact>1.2134</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>160</exact>
-        </time>
-        <position>
-          <point>
-            <x>-6.0159</x>
-            <y>-3.3012</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.5070</exact>
-        </orientation>
-        <velocity>
-          <exact>1.2022</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>161</exact>
-        </time>
-        <position>
-          <point>
-            <x>-5.9157</x>
-            <y>-3.2398</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.6087</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1732</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>162</exact>
-        </time>
-        <position>
-          <point>
-            <x>-5.8234</x>
-            <y>-3.1670</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.7183</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1791</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>163</exact>
-        </time>
-        <position>
-          <point>
-            <x>-5.7381</x>
-            <y>-3.0846</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.7919</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1911</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>164</exact>
-        </time>
-        <position>
-          <point>
-            <x>-5.6561</x>
-            <y>-2.9975</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.8054</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1940</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>165</exact>
-        </time>
-        <position>
-          <point>
-            <x>-5.5727</x>
-            <y>-2.9124</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.7548</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1842</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>166</exact>
-        </time>
-        <position>
-          <point>
-            <x>-5.4836</x>
-            <y>-2.8352</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.6559</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1740</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>167</exact>
-        </time>
-        <position>
-          <point>
-            <x>-5.3866</x>
-            <y>-2.7692</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.5432</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1765</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>168</exact>
-        </time>
-        <position>
-          <point>
-            <x>-5.2821</x>
-            <y>-2.7136</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.4579</exact>
-        </orientation>
-        <velocity>
-          <exact>1.2107</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>169</exact>
-        </time>
-        <position>
-          <point>
-            <x>-5.1694</x>
-            <y>-2.6621</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.4260</exact>
-        </orientation>
-        <velocity>
-          <exact>1.2169</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>170</exact>
-        </time>
-        <position>
-          <point>
-            <x>-5.0605</x>
-            <y>-2.6130</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.4578</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1873</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>171</exact>
-        </time>
-        <position>
-          <point>
-            <x>-4.9564</x>
-            <y>-2.5572</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.5474</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1756</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>172</exact>
-        </time>
-        <position>
-          <point>
-            <x>-4.8598</x>
-            <y>-2.4906</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.6606</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1746</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>173</exact>
-        </time>
-        <position>
-          <point>
-            <x>-4.7709</x>
-            <y>-2.4130</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.7560</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1854</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>174</exact>
-        </time>
-        <position>
-          <point>
-            <x>-4.6873</x>
-            <y>-2.3279</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.8007</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1944</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>175</exact>
-        </time>
-        <position>
-          <point>
-            <x>-4.6046</x>
-            <y>-2.2415</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.7808</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1901</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>176</exact>
-        </time>
-        <position>
-          <point>
-            <x>-4.5182</x>
-            <y>-2.1604</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.6986</exact>
-        </orientation>
-        <velocity>
-          <exact>1.2009</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>177</exact>
-        </time>
-        <position>
-          <point>
-            <x>-4.4207</x>
-            <y>-2.0870</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.5866</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1965</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>178</exact>
-        </time>
-        <position>
-          <point>
-            <x>-4.3189</x>
-            <y>-2.0279</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.4814</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1823</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>179</exact>
-        </time>
-        <position>
-          <point>
-            <x>-4.2111</x>
-            <y>-1.9775</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.4223</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1932</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>180</exact>
-        </time>
-        <position>
-          <point>
-            <x>-4.1012</x>
-            <y>-1.9301</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.4262</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1923</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>181</exact>
-        </time>
-        <position>
-          <point>
-            <x>-3.9939</x>
-            <y>-1.8789</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.4920</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1808</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>182</exact>
-        </time>
-        <position>
-          <point>
-            <x>-3.8930</x>
-            <y>-1.8185</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.5985</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1732</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>183</exact>
-        </time>
-        <position>
-          <point>
-            <x>-3.8001</x>
-            <y>-1.7467</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.7077</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1793</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>184</exact>
-        </time>
-        <position>
-          <point>
-            <x>-3.7138</x>
-            <y>-1.6652</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.7762</exact>
-        </orientation>
-        <velocity>
-          <exact>1.2130</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>185</exact>
-        </time>
-        <position>
-          <point>
-            <x>-3.6270</x>
-            <y>-1.5767</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.7851</exact>
-        </orientation>
-        <velocity>
-          <exact>1.2156</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>186</exact>
-        </time>
-        <position>
-          <point>
-            <x>-3.5419</x>
-            <y>-1.4933</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.7343</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1839</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>187</exact>
-        </time>
-        <position>
-          <point>
-            <x>-3.4512</x>
-            <y>-1.4181</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.6347</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1739</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>188</exact>
-        </time>
-        <position>
-          <point>
-            <x>-3.3528</x>
-            <y>-1.3541</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.5222</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1767</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>189</exact>
-        </time>
-        <position>
-          <point>
-            <x>-3.2472</x>
-            <y>-1.3007</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.4377</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1887</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>190</exact>
-        </time>
-        <position>
-          <point>
-            <x>-3.1375</x>
-            <y>-1.2533</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.4097</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1946</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>191</exact>
-        </time>
-        <position>
-          <point>
-            <x>-3.0281</x>
-            <y>-1.2055</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.4466</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1870</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>192</exact>
-        </time>
-        <position>
-          <point>
-            <x>-2.9234</x>
-            <y>-1.1508</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.5371</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1755</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>193</exact>
-        </time>
-        <position>
-          <point>
-            <x>-2.8261</x>
-            <y>-1.0852</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.6466</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1957</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>194</exact>
-        </time>
-        <position>
-          <point>
-            <x>-2.7325</x>
-            <y>-1.0067</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.7365</exact>
-        </orientation>
-        <velocity>
-          <exact>1.2063</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>195</exact>
-        </time>
-        <position>
-          <point>
-            <x>-2.6473</x>
-            <y>-0.9231</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.7821</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1944</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>196</exact>
-        </time>
-        <position>
-          <point>
-            <x>-2.5630</x>
-            <y>-0.8383</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.7608</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1899</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>197</exact>
-        </time>
-        <position>
-          <point>
-            <x>-2.4750</x>
-            <y>-0.7590</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.6813</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1777</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>198</exact>
-        </time>
-        <position>
-          <point>
-            <x>-2.3800</x>
-            <y>-0.6899</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.5699</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1735</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>199</exact>
-        </time>
-        <position>
-          <point>
-            <x>-2.2774</x>
-            <y>-0.6324</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.4670</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1826</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>200</exact>
-        </time>
-        <position>
-          <point>
-            <x>-2.1689</x>
-            <y>-0.5834</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.4091</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1933</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>201</exact>
-        </time>
-        <position>
-          <point>
-            <x>-2.0584</x>
-            <y>-0.5374</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.4157</exact>
-        </orientation>
-        <velocity>
-          <exact>1.2132</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>202</exact>
-        </time>
-        <position>
-          <point>
-            <x>-1.9469</x>
-            <y>-0.4854</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.4784</exact>
-        </orientation>
-        <velocity>
-          <exact>1.2018</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>203</exact>
-        </time>
-        <position>
-          <point>
-            <x>-1.8450</x>
-            <y>-0.4267</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.5821</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1732</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>204</exact>
-        </time>
-        <position>
-          <point>
-            <x>-1.7509</x>
-            <y>-0.3564</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.6909</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1795</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>205</exact>
-        </time>
-        <position>
-          <point>
-            <x>-1.6632</x>
-            <y>-0.2764</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.7623</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1915</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>206</exact>
-        </time>
-        <position>
-          <point>
-            <x>-1.5785</x>
-            <y>-0.1919</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.7731</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1938</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>207</exact>
-        </time>
-        <position>
-          <point>
-            <x>-1.4923</x>
-            <y>-0.1096</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.7200</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1837</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>208</exact>
-        </time>
-        <position>
-          <point>
-            <x>-1.4006</x>
-            <y>-0.0357</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.6198</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1738</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>209</exact>
-        </time>
-        <position>
-          <point>
-            <x>-1.3012</x>
-            <y>0.0266</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.5082</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1995</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>210</exact>
-        </time>
-        <position>
-          <point>
-            <x>-1.1910</x>
-            <y>0.0809</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.4231</exact>
-        </orientation>
-        <velocity>
-          <exact>1.2113</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>211</exact>
-        </time>
-        <position>
-          <point>
-            <x>-1.0803</x>
-            <y>0.1261</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.3910</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1946</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>212</exact>
-        </time>
-        <position>
-          <point>
-            <x>-0.9701</x>
-            <y>0.1720</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.4291</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1868</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>213</exact>
-        </time>
-        <position>
-          <point>
-            <x>-0.8645</x>
-            <y>0.2249</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.5205</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1753</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>214</exact>
-        </time>
-        <position>
-          <point>
-            <x>-0.7661</x>
-            <y>0.2889</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.6338</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1748</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>215</exact>
-        </time>
-        <position>
-          <point>
-            <x>-0.6751</x>
-            <y>0.3641</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.7276</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1860</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>216</exact>
-        </time>
-        <position>
-          <point>
-            <x>-0.5890</x>
-            <y>0.4467</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.7697</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1945</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>217</exact>
-        </time>
-        <position>
-          <point>
-            <x>-0.5036</x>
-            <y>0.5303</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.7471</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1896</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>218</exact>
-        </time>
-        <position>
-          <point>
-            <x>-0.4145</x>
-            <y>0.6084</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.6666</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1775</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>219</exact>
-        </time>
-        <position>
-          <point>
-            <x>-0.3185</x>
-            <y>0.6760</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.5550</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1736</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>220</exact>
-        </time>
-        <position>
-          <point>
-            <x>-0.2150</x>
-            <y>0.7321</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.4527</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1828</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>221</exact>
-        </time>
-        <position>
-          <point>
-            <x>-0.1058</x>
-            <y>0.7795</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.3960</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1935</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>222</exact>
-        </time>
-        <position>
-          <point>
-            <x>0.0052</x>
-            <y>0.8241</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.4026</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1920</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>223</exact>
-        </time>
-        <position>
-          <point>
-            <x>0.1135</x>
-            <y>0.8729</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.4707</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1803</exact>
-        </velocity>
-      </state>
-      <state>
-        <time>
-          <exact>224</exact>
-        </time>
-        <position>
-          <point>
-            <x>0.2156</x>
-            <y>0.9312</y>
-          </point>
-        </position>
-        <orientation>
-          <exact>0.5782</exact>
-        </orientation>
-        <velocity>
-          <exact>1.1732</exact>
+          <exact>1.1383</exact>
         </velocity>
       </state>
       <state>
@@ -8363,15 +4060,15 @@
         </time>
         <position>
           <point>
-            <x>0.3100</x>
-            <y>1.0011</y>
+            <x>9.3428</x>
+            <y>5.2854</y>
           </point>
         </position>
         <orientation>
-          <exact>0.6866</exact>
+          <exact>0.7733</exact>
         </orientation>
         <velocity>
-          <exact>1.1798</exact>
+          <exact>1.1461</exact>
         </velocity>
       </state>
       <state>
@@ -8380,15 +4077,15 @@
         </time>
         <position>
           <point>
-            <x>0.3981</x>
-            <y>1.0808</y>
+            <x>9.4246</x>
+            <y>5.3658</y>
           </point>
         </position>
         <orientation>
-          <exact>0.7569</exact>
+          <exact>0.7496</exact>
         </orientation>
         <velocity>
-          <exact>1.1916</exact>
+          <exact>1.1411</exact>
         </velocity>
       </state>
       <state>
@@ -8397,15 +4094,15 @@
         </time>
         <position>
           <point>
-            <x>0.4832</x>
-            <y>1.1648</y>
+            <x>9.5099</x>
+            <y>5.4409</y>
           </point>
         </position>
         <orientation>
-          <exact>0.7663</exact>
+          <exact>0.6702</exact>
         </orientation>
         <velocity>
-          <exact>1.1937</exact>
+          <exact>1.1294</exact>
         </velocity>
       </state>
       <state>
@@ -8414,15 +4111,15 @@
         </time>
         <position>
           <point>
-            <x>0.5701</x>
-            <y>1.2464</y>
+            <x>9.6016</x>
+            <y>5.5061</y>
           </point>
         </position>
         <orientation>
-          <exact>0.7121</exact>
+          <exact>0.5601</exact>
         </orientation>
         <velocity>
-          <exact>1.1834</exact>
+          <exact>1.1251</exact>
         </velocity>
       </state>
       <state>
@@ -8431,15 +4128,15 @@
         </time>
         <position>
           <point>
-            <x>0.6624</x>
-            <y>1.3195</y>
+            <x>9.7005</x>
+            <y>5.5604</y>
           </point>
         </position>
         <orientation>
-          <exact>0.6111</exact>
+          <exact>0.4571</exact>
         </orientation>
         <velocity>
-          <exact>1.1737</exact>
+          <exact>1.1335</exact>
         </velocity>
       </state>
       <state>
@@ -8448,15 +4145,15 @@
         </time>
         <position>
           <point>
-            <x>0.7623</x>
-            <y>1.3811</y>
+            <x>9.8050</x>
+            <y>5.6062</y>
           </point>
         </position>
         <orientation>
-          <exact>0.4990</exact>
+          <exact>0.3960</exact>
         </orientation>
         <velocity>
-          <exact>1.1771</exact>
+          <exact>1.1443</exact>
         </velocity>
       </state>
       <state>
@@ -8465,15 +4162,15 @@
         </time>
         <position>
           <point>
-            <x>0.8691</x>
-            <y>1.4321</y>
+            <x>9.9117</x>
+            <y>5.6487</y>
           </point>
         </position>
         <orientation>
-          <exact>0.4165</exact>
+          <exact>0.3949</exact>
         </orientation>
         <velocity>
-          <exact>1.1892</exact>
+          <exact>1.1445</exact>
         </velocity>
       </state>
       <state>
@@ -8482,15 +4179,15 @@
         </time>
         <position>
           <point>
-            <x>0.9798</x>
-            <y>1.4773</y>
+            <x>10.0163</x>
+            <y>5.6943</y>
           </point>
         </position>
         <orientation>
-          <exact>0.3911</exact>
+          <exact>0.4542</exact>
         </orientation>
         <velocity>
-          <exact>1.1946</exact>
+          <exact>1.1339</exact>
         </velocity>
       </state>
       <state>
@@ -8499,15 +4196,15 @@
         </time>
         <position>
           <point>
-            <x>1.0900</x>
-            <y>1.5232</y>
+            <x>10.1155</x>
+            <y>5.7482</y>
           </point>
         </position>
         <orientation>
-          <exact>0.4306</exact>
+          <exact>0.5563</exact>
         </orientation>
         <velocity>
-          <exact>1.1865</exact>
+          <exact>1.1252</exact>
         </velocity>
       </state>
       <state>
@@ -8516,15 +4213,15 @@
         </time>
         <position>
           <point>
-            <x>1.1955</x>
-            <y>1.5764</y>
+            <x>10.2075</x>
+            <y>5.8131</y>
           </point>
         </position>
         <orientation>
-          <exact>0.5228</exact>
+          <exact>0.6668</exact>
         </orientation>
         <velocity>
-          <exact>1.1751</exact>
+          <exact>1.1290</exact>
         </velocity>
       </state>
       <state>
@@ -8533,15 +4230,15 @@
         </time>
         <position>
           <point>
-            <x>1.2936</x>
-            <y>1.6406</y>
+            <x>10.2929</x>
+            <y>5.8879</y>
           </point>
         </position>
         <orientation>
-          <exact>0.6361</exact>
+          <exact>0.7477</exact>
         </orientation>
         <velocity>
-          <exact>1.1750</exact>
+          <exact>1.1407</exact>
         </velocity>
       </state>
       <state>
@@ -8550,15 +4247,15 @@
         </time>
         <position>
           <point>
-            <x>1.3845</x>
-            <y>1.7160</y>
+            <x>10.3747</x>
+            <y>5.9683</y>
           </point>
         </position>
         <orientation>
-          <exact>0.7291</exact>
+          <exact>0.7735</exact>
         </orientation>
         <velocity>
-          <exact>1.1862</exact>
+          <exact>1.1461</exact>
         </velocity>
       </state>
       <state>
@@ -8567,15 +4264,15 @@
         </time>
         <position>
           <point>
-            <x>1.4706</x>
-            <y>1.7987</y>
+            <x>10.4569</x>
+            <y>6.0481</y>
           </point>
         </position>
         <orientation>
-          <exact>0.7699</exact>
+          <exact>0.7369</exact>
         </orientation>
         <velocity>
-          <exact>1.1945</exact>
+          <exact>1.1387</exact>
         </velocity>
       </state>
       <state>
@@ -8584,15 +4281,15 @@
         </time>
         <position>
           <point>
-            <x>1.5560</x>
-            <y>1.8823</y>
+            <x>10.5434</x>
+            <y>6.1213</y>
           </point>
         </position>
         <orientation>
-          <exact>0.7460</exact>
+          <exact>0.6484</exact>
         </orientation>
         <velocity>
-          <exact>1.1894</exact>
+          <exact>1.1274</exact>
         </velocity>
       </state>
       <state>
@@ -8601,15 +4298,15 @@
         </time>
         <position>
           <point>
-            <x>1.6453</x>
-            <y>1.9601</y>
+            <x>10.6367</x>
+            <y>6.1843</y>
           </point>
         </position>
         <orientation>
-          <exact>0.6645</exact>
+          <exact>0.5365</exact>
         </orientation>
         <velocity>
-          <exact>1.1773</exact>
+          <exact>1.1260</exact>
         </velocity>
       </state>
       <state>
@@ -8618,15 +4315,15 @@
         </time>
         <position>
           <point>
-            <x>1.7414</x>
-            <y>2.0275</y>
+            <x>10.7370</x>
+            <y>6.2364</y>
           </point>
         </position>
         <orientation>
-          <exact>0.5526</exact>
+          <exact>0.4399</exact>
         </orientation>
         <velocity>
-          <exact>1.1736</exact>
+          <exact>1.1361</exact>
         </velocity>
       </state>
       <state>
@@ -8635,15 +4332,15 @@
         </time>
         <position>
           <point>
-            <x>1.8451</x>
-            <y>2.0834</y>
+            <x>10.8422</x>
+            <y>6.2810</y>
           </point>
         </position>
         <orientation>
-          <exact>0.4510</exact>
+          <exact>0.3905</exact>
         </orientation>
         <velocity>
-          <exact>1.1831</exact>
+          <exact>1.1455</exact>
         </velocity>
       </state>
       <state>
@@ -8652,15 +4349,15 @@
         </time>
         <position>
           <point>
-            <x>1.9544</x>
-            <y>2.1307</y>
+            <x>10.9488</x>
+            <y>6.3237</y>
           </point>
         </position>
         <orientation>
-          <exact>0.3955</exact>
+          <exact>0.4027</exact>
         </orientation>
         <velocity>
-          <exact>1.1936</exact>
+          <exact>1.1429</exact>
         </velocity>
       </state>
       <state>
@@ -8669,15 +4366,15 @@
         </time>
         <position>
           <point>
-            <x>2.0654</x>
-            <y>2.1753</y>
+            <x>11.0525</x>
+            <y>6.3706</y>
           </point>
         </position>
         <orientation>
-          <exact>0.4034</exact>
+          <exact>0.4731</exact>
         </orientation>
         <velocity>
-          <exact>1.1918</exact>
+          <exact>1.1314</exact>
         </velocity>
       </state>
       <state>
@@ -8686,15 +4383,15 @@
         </time>
         <position>
           <point>
-            <x>2.1736</x>
-            <y>2.2242</y>
+            <x>11.1502</x>
+            <y>6.4268</y>
           </point>
         </position>
         <orientation>
-          <exact>0.4726</exact>
+          <exact>0.5802</exact>
         </orientation>
         <velocity>
-          <exact>1.1801</exact>
+          <exact>1.1249</exact>
         </velocity>
       </state>
       <state>
@@ -8703,15 +4400,15 @@
         </time>
         <position>
           <point>
-            <x>2.2755</x>
-            <y>2.2828</y>
+            <x>11.2407</x>
+            <y>6.4940</y>
           </point>
         </position>
         <orientation>
-          <exact>0.5805</exact>
+          <exact>0.6874</exact>
         </orientation>
         <velocity>
-          <exact>1.1732</exact>
+          <exact>1.1313</exact>
         </velocity>
       </state>
       <state>
@@ -8720,15 +4417,15 @@
         </time>
         <position>
           <point>
-            <x>2.3698</x>
-            <y>2.3530</y>
+            <x>11.3251</x>
+            <y>6.5704</y>
           </point>
         </position>
         <orientation>
-          <exact>0.6885</exact>
+          <exact>0.7582</exact>
         </orientation>
         <velocity>
-          <exact>1.1800</exact>
+          <exact>1.1428</exact>
         </velocity>
       </state>
       <state>
@@ -8737,15 +4434,15 @@
         </time>
         <position>
           <point>
-            <x>2.4578</x>
-            <y>2.4327</y>
+            <x>11.4067</x>
+            <y>6.6512</y>
           </point>
         </position>
         <orientation>
-          <exact>0.7577</exact>
+          <exact>0.7709</exact>
         </orientation>
         <velocity>
-          <exact>1.1918</exact>
+          <exact>1.1455</exact>
         </velocity>
       </state>
       <state>
@@ -8754,15 +4451,15 @@
         </time>
         <position>
           <point>
-            <x>2.5429</x>
-            <y>2.5168</y>
+            <x>11.4894</x>
+            <y>6.7300</y>
           </point>
         </position>
         <orientation>
-          <exact>0.7658</exact>
+          <exact>0.7219</exact>
         </orientation>
         <velocity>
-          <exact>1.1936</exact>
+          <exact>1.1362</exact>
         </velocity>
       </state>
       <state>
@@ -8771,15 +4468,15 @@
         </time>
         <position>
           <point>
-            <x>2.6298</x>
-            <y>2.5982</y>
+            <x>11.5772</x>
+            <y>6.8013</y>
           </point>
         </position>
         <orientation>
-          <exact>0.7104</exact>
+          <exact>0.6255</exact>
         </orientation>
         <velocity>
-          <exact>1.1831</exact>
+          <exact>1.1260</exact>
         </velocity>
       </state>
       <state>
@@ -8788,15 +4485,15 @@
         </time>
         <position>
           <point>
-            <x>2.7223</x>
-            <y>2.6711</y>
+            <x>11.6720</x>
+            <y>6.8619</y>
           </point>
         </position>
         <orientation>
-          <exact>0.6088</exact>
+          <exact>0.5136</exact>
         </orientation>
         <velocity>
-          <exact>1.1736</exact>
+          <exact>1.1274</exact>
         </velocity>
       </state>
       <state>
@@ -8805,15 +4502,15 @@
         </time>
         <position>
           <point>
-            <x>2.8224</x>
-            <y>2.7325</y>
+            <x>11.7736</x>
+            <y>6.9121</y>
           </point>
         </position>
         <orientation>
-          <exact>0.5501</exact>
+          <exact>0.4590</exact>
         </orientation>
         <velocity>
-          <exact>1.1737</exact>
+          <exact>1.1332</exact>
         </velocity>
       </state>
     </trajectory>
@@ -8825,15 +4522,15 @@
       </time>
       <position>
         <point>
-          <x>-1.1607</x>
-          <y>-0.9632</y>
+          <x>-1.0970</x>
+          <y>-1.0591</y>
         </point>
       </position>
       <orientation>
         <exact>-2.5546</exact>
       </orientation>
       <velocity>
-        <exact>0.7908</exact>
+        <exact>1.0098</exact>
       </velocity>
       <acceleration>
         <exact>0.0</exact>

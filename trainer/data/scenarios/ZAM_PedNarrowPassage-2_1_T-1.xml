@@ -176,7 +176,7 @@
     <type>parkedVehicle</type>
     <shape>
       <rectangle>
-        <length>2.123594641620284</length>
+        <length>3.190050598832498</length>
         <width>2.196167660133922</width>
         <orientation>0.0</orientation>
         <center>
@@ -191,12 +191,12 @@
       </time>
       <position>
         <point>
-          <x>-11.2728</x>
-          <y>3.5969</y>
+          <x>-9.0529</x>
+          <y>2.9856</y>
         </point>
       </position>
       <orientation>
-        <exact>2.8653</exact>
+        <exact>2.8800</exact>
       </orientation>
       <velocity>
         <exact>0.0</exact>
@@ -225,15 +225,15 @@
       </time>
       <position>
         <point>
-          <x>-19.1487</x>
-          <y>4.3237</y>
+          <x>-16.2393</x>
+          <y>3.9614</y>
         </point>
       </position>
       <orientation>
-        <exact>-0.3495</exact>
+        <exact>-0.3308</exact>
       </orientation>
       <velocity>
-        <exact>1.0223</exact>
+        <exact>1.2699</exact>
       </velocity>
       <acceleration>
         <exact>0.0</exact>
@@ -252,15 +252,15 @@
         </time>
         <position>
           <point>
-            <x>-19.0527</x>
-            <y>4.2887</y>
+            <x>-16.1192</x>
+            <y>3.9202</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4138</exact>
+          <exact>-0.3916</exact>
         </orientation>
         <velocity>
-          <exact>1.0476</exact>
+          <exact>1.2825</exact>
         </velocity>
       </state>
       <state>
@@ -269,15 +269,15 @@
         </time>
         <position>
           <point>
-            <x>-18.9569</x>
-            <y>4.2394</y>
+            <x>-16.0022</x>
+            <y>3.8635</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.5111</exact>
+          <exact>-0.4781</exact>
         </orientation>
         <velocity>
-          <exact>1.0635</exact>
+          <exact>1.2983</exact>
         </velocity>
       </state>
       <state>
@@ -286,15 +286,15 @@
         </time>
         <position>
           <point>
-            <x>-18.8672</x>
-            <y>4.1846</y>
+            <x>-15.8887</x>
+            <y>3.8007</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.5366</exact>
+          <exact>-0.4853</exact>
         </orientation>
         <velocity>
-          <exact>1.0484</exact>
+          <exact>1.2925</exact>
         </velocity>
       </state>
       <state>
@@ -303,15 +303,15 @@
         </time>
         <position>
           <point>
-            <x>-18.7767</x>
-            <y>4.1322</y>
+            <x>-15.7736</x>
+            <y>3.7429</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4715</exact>
+          <exact>-0.4065</exact>
         </orientation>
         <velocity>
-          <exact>1.0351</exact>
+          <exact>1.2772</exact>
         </velocity>
       </state>
       <state>
@@ -320,15 +320,15 @@
         </time>
         <position>
           <point>
-            <x>-18.6827</x>
-            <y>4.0906</y>
+            <x>-15.6540</x>
+            <y>3.6997</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3415</exact>
+          <exact>-0.2756</exact>
         </orientation>
         <velocity>
-          <exact>1.0222</exact>
+          <exact>1.2696</exact>
         </velocity>
       </state>
       <state>
@@ -337,15 +337,15 @@
         </time>
         <position>
           <point>
-            <x>-18.5840</x>
-            <y>4.0637</y>
+            <x>-15.5292</x>
+            <y>3.6738</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1984</exact>
+          <exact>-0.1544</exact>
         </orientation>
         <velocity>
-          <exact>1.0282</exact>
+          <exact>1.2822</exact>
         </velocity>
       </state>
       <state>
@@ -354,15 +354,15 @@
         </time>
         <position>
           <point>
-            <x>-18.4811</x>
-            <y>4.0500</y>
+            <x>-15.4006</x>
+            <y>3.6602</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1017</exact>
+          <exact>-0.0989</exact>
         </orientation>
         <velocity>
-          <exact>1.0444</exact>
+          <exact>1.2944</exact>
         </velocity>
       </state>
       <state>
@@ -371,15 +371,15 @@
         </time>
         <position>
           <point>
-            <x>-18.3762</x>
-            <y>4.0425</y>
+            <x>-15.2716</x>
+            <y>3.6482</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0864</exact>
+          <exact>-0.1323</exact>
         </orientation>
         <velocity>
-          <exact>1.0479</exact>
+          <exact>1.2939</exact>
         </velocity>
       </state>
       <state>
@@ -388,15 +388,15 @@
         </time>
         <position>
           <point>
-            <x>-18.2723</x>
-            <y>4.0319</y>
+            <x>-15.1441</x>
+            <y>3.6261</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1573</exact>
+          <exact>-0.2374</exact>
         </orientation>
         <velocity>
-          <exact>1.0338</exact>
+          <exact>1.2789</exact>
         </velocity>
       </state>
       <state>
@@ -405,15 +405,15 @@
         </time>
         <position>
           <point>
-            <x>-18.1720</x>
-            <y>4.0101</y>
+            <x>-15.0230</x>
+            <y>3.5881</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2896</exact>
+          <exact>-0.3698</exact>
         </orientation>
         <velocity>
-          <exact>1.0424</exact>
+          <exact>1.2733</exact>
         </velocity>
       </state>
       <state>
@@ -422,15 +422,15 @@
         </time>
         <position>
           <point>
-            <x>-18.0725</x>
-            <y>3.9724</y>
+            <x>-14.9067</x>
+            <y>3.5340</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4260</exact>
+          <exact>-0.4672</exact>
         </orientation>
         <velocity>
-          <exact>1.0496</exact>
+          <exact>1.2893</exact>
         </velocity>
       </state>
       <state>
@@ -439,15 +439,15 @@
         </time>
         <position>
           <point>
-            <x>-17.9808</x>
-            <y>3.9233</y>
+            <x>-14.7927</x>
+            <y>3.4719</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.5186</exact>
+          <exact>-0.4843</exact>
         </orientation>
         <velocity>
-          <exact>1.0453</exact>
+          <exact>1.2935</exact>
         </velocity>
       </state>
       <state>
@@ -456,15 +456,15 @@
         </time>
         <position>
           <point>
-            <x>-17.8909</x>
-            <y>3.8687</y>
+            <x>-14.6777</x>
+            <y>3.4135</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.5274</exact>
+          <exact>-0.4145</exact>
         </orientation>
         <velocity>
-          <exact>1.0474</exact>
+          <exact>1.2791</exact>
         </velocity>
       </state>
       <state>
@@ -473,15 +473,15 @@
         </time>
         <position>
           <point>
-            <x>-17.7998</x>
-            <y>3.8179</y>
+            <x>-14.5586</x>
+            <y>3.3689</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4508</exact>
+          <exact>-0.3101</exact>
         </orientation>
         <velocity>
-          <exact>1.0326</exact>
+          <exact>1.2696</exact>
         </velocity>
       </state>
       <state>
@@ -490,15 +490,15 @@
         </time>
         <position>
           <point>
-            <x>-17.7050</x>
-            <y>3.7787</y>
+            <x>-14.4359</x>
+            <y>3.3360</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3151</exact>
+          <exact>-0.3053</exact>
         </orientation>
         <velocity>
-          <exact>1.0217</exact>
+          <exact>1.2695</exact>
         </velocity>
       </state>
       <state>
@@ -507,15 +507,15 @@
         </time>
         <position>
           <point>
-            <x>-17.6055</x>
-            <y>3.7545</y>
+            <x>-14.3164</x>
+            <y>3.2925</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1754</exact>
+          <exact>-0.3353</exact>
         </orientation>
         <velocity>
-          <exact>1.0304</exact>
+          <exact>1.2800</exact>
         </velocity>
       </state>
       <state>
@@ -524,15 +524,15 @@
         </time>
         <position>
           <point>
-            <x>-17.5021</x>
-            <y>3.7427</y>
+            <x>-14.1941</x>
+            <y>3.2518</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0891</exact>
+          <exact>-0.3559</exact>
         </orientation>
         <velocity>
-          <exact>1.0461</exact>
+          <exact>1.2818</exact>
         </velocity>
       </state>
       <state>
@@ -541,15 +541,15 @@
         </time>
         <position>
           <point>
-            <x>-17.3971</x>
-            <y>3.7359</y>
+            <x>-14.0761</x>
+            <y>3.2032</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0867</exact>
+          <exact>-0.4563</exact>
         </orientation>
         <velocity>
-          <exact>1.0467</exact>
+          <exact>1.2880</exact>
         </velocity>
       </state>
       <state>
@@ -558,15 +558,15 @@
         </time>
         <position>
           <point>
-            <x>-17.2935</x>
-            <y>3.7246</y>
+            <x>-13.9629</x>
+            <y>3.1383</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1689</exact>
+          <exact>-0.5841</exact>
         </orientation>
         <velocity>
-          <exact>1.0313</exact>
+          <exact>1.3279</exact>
         </velocity>
       </state>
       <state>
@@ -575,15 +575,15 @@
         </time>
         <position>
           <point>
-            <x>-17.1938</x>
-            <y>3.7012</y>
+            <x>-13.8546</x>
+            <y>3.0567</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3047</exact>
+          <exact>-0.6780</exact>
         </orientation>
         <velocity>
-          <exact>1.0422</exact>
+          <exact>1.3736</exact>
         </velocity>
       </state>
       <state>
@@ -592,15 +592,15 @@
         </time>
         <position>
           <point>
-            <x>-17.0947</x>
-            <y>3.6621</y>
+            <x>-13.7489</x>
+            <y>2.9659</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4372</exact>
+          <exact>-0.7022</exact>
         </orientation>
         <velocity>
-          <exact>1.0518</exact>
+          <exact>1.3878</exact>
         </velocity>
       </state>
       <state>
@@ -609,15 +609,15 @@
         </time>
         <position>
           <point>
-            <x>-17.0032</x>
-            <y>3.6121</y>
+            <x>-13.6427</x>
+            <y>2.8774</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.5204</exact>
+          <exact>-0.6490</exact>
         </orientation>
         <velocity>
-          <exact>1.0469</exact>
+          <exact>1.3578</exact>
         </velocity>
       </state>
       <state>
@@ -626,15 +626,15 @@
         </time>
         <position>
           <point>
-            <x>-16.9130</x>
-            <y>3.5579</y>
+            <x>-13.5326</x>
+            <y>2.8018</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.5164</exact>
+          <exact>-0.5360</exact>
         </orientation>
         <velocity>
-          <exact>1.0459</exact>
+          <exact>1.3101</exact>
         </velocity>
       </state>
       <state>
@@ -643,15 +643,15 @@
         </time>
         <position>
           <point>
-            <x>-16.8213</x>
-            <y>3.5088</y>
+            <x>-13.4174</x>
+            <y>2.7436</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4289</exact>
+          <exact>-0.4073</exact>
         </orientation>
         <velocity>
-          <exact>1.0301</exact>
+          <exact>1.2951</exact>
         </velocity>
       </state>
       <state>
@@ -660,15 +660,15 @@
         </time>
         <position>
           <point>
-            <x>-16.7257</x>
-            <y>3.4722</y>
+            <x>-13.2948</x>
+            <y>2.6992</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2887</exact>
+          <exact>-0.3303</exact>
         </orientation>
         <velocity>
-          <exact>1.0218</exact>
+          <exact>1.2869</exact>
         </velocity>
       </state>
       <state>
@@ -677,15 +677,15 @@
         </time>
         <position>
           <point>
-            <x>-16.6254</x>
-            <y>3.4506</y>
+            <x>-13.1739</x>
+            <y>2.6601</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1536</exact>
+          <exact>-0.3428</exact>
         </orientation>
         <velocity>
-          <exact>1.0329</exact>
+          <exact>1.2718</exact>
         </velocity>
       </state>
       <state>
@@ -694,15 +694,15 @@
         </time>
         <position>
           <point>
-            <x>-16.5215</x>
-            <y>3.4406</y>
+            <x>-13.0552</x>
+            <y>2.6137</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0784</exact>
+          <exact>-0.4369</exact>
         </orientation>
         <velocity>
-          <exact>1.0475</exact>
+          <exact>1.2849</exact>
         </velocity>
       </state>
       <state>
@@ -711,15 +711,15 @@
         </time>
         <position>
           <point>
-            <x>-16.4165</x>
-            <y>3.4342</y>
+            <x>-12.9411</x>
+            <y>2.5514</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0888</exact>
+          <exact>-0.5650</exact>
         </orientation>
         <velocity>
-          <exact>1.0451</exact>
+          <exact>1.3223</exact>
         </velocity>
       </state>
       <state>
@@ -728,15 +728,15 @@
         </time>
         <position>
           <point>
-            <x>-16.3133</x>
-            <y>3.4221</y>
+            <x>-12.8318</x>
+            <y>2.4720</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1830</exact>
+          <exact>-0.6653</exact>
         </orientation>
         <velocity>
-          <exact>1.0493</exact>
+          <exact>1.3692</exact>
         </velocity>
       </state>
       <state>
@@ -745,15 +745,15 @@
         </time>
         <position>
           <point>
-            <x>-16.2102</x>
-            <y>3.3960</y>
+            <x>-12.7256</x>
+            <y>2.3823</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3198</exact>
+          <exact>-0.6985</exact>
         </orientation>
         <velocity>
-          <exact>1.0425</exact>
+          <exact>1.3886</exact>
         </velocity>
       </state>
       <state>
@@ -762,15 +762,15 @@
         </time>
         <position>
           <point>
-            <x>-16.1154</x>
-            <y>3.3565</y>
+            <x>-12.6192</x>
+            <y>2.2934</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4510</exact>
+          <exact>-0.6479</exact>
         </orientation>
         <velocity>
-          <exact>1.0341</exact>
+          <exact>1.3836</exact>
         </velocity>
       </state>
       <state>
@@ -779,15 +779,15 @@
         </time>
         <position>
           <point>
-            <x>-16.0240</x>
-            <y>3.3059</y>
+            <x>-12.5050</x>
+            <y>2.2153</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.5205</exact>
+          <exact>-0.5391</exact>
         </orientation>
         <velocity>
-          <exact>1.0480</exact>
+          <exact>1.3365</exact>
         </velocity>
       </state>
       <state>
@@ -796,15 +796,15 @@
         </time>
         <position>
           <point>
-            <x>-15.9335</x>
-            <y>3.2523</y>
+            <x>-12.3898</x>
+            <y>2.1562</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.5036</exact>
+          <exact>-0.4142</exact>
         </orientation>
         <velocity>
-          <exact>1.0442</exact>
+          <exact>1.2815</exact>
         </velocity>
       </state>
       <state>
@@ -813,15 +813,15 @@
         </time>
         <position>
           <point>
-            <x>-15.8411</x>
-            <y>3.2051</y>
+            <x>-12.2703</x>
+            <y>2.1121</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4057</exact>
+          <exact>-0.3301</exact>
         </orientation>
         <velocity>
-          <exact>1.0279</exact>
+          <exact>1.2712</exact>
         </velocity>
       </state>
       <state>
@@ -830,15 +830,15 @@
         </time>
         <position>
           <point>
-            <x>-15.7446</x>
-            <y>3.1711</y>
+            <x>-12.1493</x>
+            <y>2.0738</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3044</exact>
+          <exact>-0.3316</exact>
         </orientation>
         <velocity>
-          <exact>1.0217</exact>
+          <exact>1.2713</exact>
         </velocity>
       </state>
       <state>
@@ -847,15 +847,15 @@
         </time>
         <position>
           <point>
-            <x>-15.6461</x>
-            <y>3.1438</y>
+            <x>-12.0299</x>
+            <y>2.0293</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2160</exact>
+          <exact>-0.3160</exact>
         </orientation>
         <velocity>
-          <exact>1.0250</exact>
+          <exact>1.2704</exact>
         </velocity>
       </state>
       <state>
@@ -864,15 +864,15 @@
         </time>
         <position>
           <point>
-            <x>-15.5444</x>
-            <y>3.1272</y>
+            <x>-11.9078</x>
+            <y>1.9948</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1507</exact>
+          <exact>-0.3275</exact>
         </orientation>
         <velocity>
-          <exact>1.0326</exact>
+          <exact>1.2710</exact>
         </velocity>
       </state>
       <state>
@@ -881,15 +881,15 @@
         </time>
         <position>
           <point>
-            <x>-15.4420</x>
-            <y>3.1128</y>
+            <x>-11.7892</x>
+            <y>1.9475</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1747</exact>
+          <exact>-0.4260</exact>
         </orientation>
         <velocity>
-          <exact>1.0292</exact>
+          <exact>1.2837</exact>
         </velocity>
       </state>
       <state>
@@ -898,15 +898,15 @@
         </time>
         <position>
           <point>
-            <x>-15.3417</x>
-            <y>3.0914</y>
+            <x>-11.6739</x>
+            <y>1.8887</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2776</exact>
+          <exact>-0.4691</exact>
         </orientation>
         <velocity>
-          <exact>1.0433</exact>
+          <exact>1.3188</exact>
         </velocity>
       </state>
       <state>
@@ -915,15 +915,15 @@
         </time>
         <position>
           <point>
-            <x>-15.2413</x>
-            <y>3.0556</y>
+            <x>-11.5539</x>
+            <y>1.8283</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4165</exact>
+          <exact>-0.4267</exact>
         </orientation>
         <velocity>
-          <exact>1.0512</exact>
+          <exact>1.3095</exact>
         </velocity>
       </state>
       <state>
@@ -932,15 +932,15 @@
         </time>
         <position>
           <point>
-            <x>-15.1494</x>
-            <y>3.0063</y>
+            <x>-11.4355</x>
+            <y>1.7803</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.5415</exact>
+          <exact>-0.3153</exact>
         </orientation>
         <velocity>
-          <exact>1.0546</exact>
+          <exact>1.2706</exact>
         </velocity>
       </state>
       <state>
@@ -949,15 +949,15 @@
         </time>
         <position>
           <point>
-            <x>-15.0605</x>
-            <y>2.9469</y>
+            <x>-11.3123</x>
+            <y>1.7495</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.5970</exact>
+          <exact>-0.1812</exact>
         </orientation>
         <velocity>
-          <exact>1.0715</exact>
+          <exact>1.2745</exact>
         </velocity>
       </state>
       <state>
@@ -966,15 +966,15 @@
         </time>
         <position>
           <point>
-            <x>-14.9721</x>
-            <y>2.8859</y>
+            <x>-11.1848</x>
+            <y>1.7343</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.5686</exact>
+          <exact>-0.0899</exact>
         </orientation>
         <velocity>
-          <exact>1.0624</exact>
+          <exact>1.2905</exact>
         </velocity>
       </state>
       <state>
@@ -983,15 +983,15 @@
         </time>
         <position>
           <point>
-            <x>-14.8815</x>
-            <y>2.8325</y>
+            <x>-11.0553</x>
+            <y>1.7263</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4643</exact>
+          <exact>-0.0808</exact>
         </orientation>
         <velocity>
-          <exact>1.0373</exact>
+          <exact>1.2927</exact>
         </velocity>
       </state>
       <state>
@@ -1000,15 +1000,15 @@
         </time>
         <position>
           <point>
-            <x>-14.7867</x>
-            <y>2.7929</y>
+            <x>-10.9271</x>
+            <y>1.7134</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3205</exact>
+          <exact>-0.1576</exact>
         </orientation>
         <velocity>
-          <exact>1.0221</exact>
+          <exact>1.2776</exact>
         </velocity>
       </state>
       <state>
@@ -1017,15 +1017,15 @@
         </time>
         <position>
           <point>
-            <x>-14.6874</x>
-            <y>2.7681</y>
+            <x>-10.8029</x>
+            <y>1.6862</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1967</exact>
+          <exact>-0.2879</exact>
         </orientation>
         <velocity>
-          <exact>1.0263</exact>
+          <exact>1.2695</exact>
         </velocity>
       </state>
       <state>
@@ -1034,15 +1034,15 @@
         </time>
         <position>
           <point>
-            <x>-14.5853</x>
-            <y>2.7528</y>
+            <x>-10.6836</x>
+            <y>1.6413</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1436</exact>
+          <exact>-0.4057</exact>
         </orientation>
         <velocity>
-          <exact>1.0329</exact>
+          <exact>1.3055</exact>
         </velocity>
       </state>
       <state>
@@ -1051,15 +1051,15 @@
         </time>
         <position>
           <point>
-            <x>-14.4830</x>
-            <y>2.7385</y>
+            <x>-10.5630</x>
+            <y>1.5831</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1822</exact>
+          <exact>-0.4600</exact>
         </orientation>
         <velocity>
-          <exact>1.0513</exact>
+          <exact>1.3177</exact>
         </velocity>
       </state>
       <state>
@@ -1068,15 +1068,15 @@
         </time>
         <position>
           <point>
-            <x>-14.3786</x>
-            <y>2.7147</y>
+            <x>-10.4475</x>
+            <y>1.5243</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2910</exact>
+          <exact>-0.4325</exact>
         </orientation>
         <velocity>
-          <exact>1.0452</exact>
+          <exact>1.2871</exact>
         </velocity>
       </state>
       <state>
@@ -1085,15 +1085,15 @@
         </time>
         <position>
           <point>
-            <x>-14.2827</x>
-            <y>2.6785</y>
+            <x>-10.3293</x>
+            <y>1.4752</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4343</exact>
+          <exact>-0.3260</exact>
         </orientation>
         <velocity>
-          <exact>1.0330</exact>
+          <exact>1.2716</exact>
         </velocity>
       </state>
       <state>
@@ -1102,15 +1102,15 @@
         </time>
         <position>
           <point>
-            <x>-14.1911</x>
-            <y>2.6278</y>
+            <x>-10.2065</x>
+            <y>1.4429</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.5495</exact>
+          <exact>-0.1909</exact>
         </orientation>
         <velocity>
-          <exact>1.0582</exact>
+          <exact>1.2730</exact>
         </velocity>
       </state>
       <state>
@@ -1119,15 +1119,15 @@
         </time>
         <position>
           <point>
-            <x>-14.1022</x>
-            <y>2.5679</y>
+            <x>-10.0793</x>
+            <y>1.4269</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.5932</exact>
+          <exact>-0.0918</exact>
         </orientation>
         <velocity>
-          <exact>1.0719</exact>
+          <exact>1.2890</exact>
         </velocity>
       </state>
       <state>
@@ -1136,15 +1136,15 @@
         </time>
         <position>
           <point>
-            <x>-14.0134</x>
-            <y>2.5079</y>
+            <x>-9.9498</x>
+            <y>1.4192</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.5527</exact>
+          <exact>-0.0723</exact>
         </orientation>
         <velocity>
-          <exact>1.0592</exact>
+          <exact>1.2937</exact>
         </velocity>
       </state>
       <state>
@@ -1153,15 +1153,15 @@
         </time>
         <position>
           <point>
-            <x>-13.9219</x>
-            <y>2.4567</y>
+            <x>-9.8212</x>
+            <y>1.4082</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4397</exact>
+          <exact>-0.1419</exact>
         </orientation>
         <velocity>
-          <exact>1.0339</exact>
+          <exact>1.3029</exact>
         </velocity>
       </state>
       <state>
@@ -1170,15 +1170,15 @@
         </time>
         <position>
           <point>
-            <x>-13.8263</x>
-            <y>2.4199</y>
+            <x>-9.6918</x>
+            <y>1.3823</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2788</exact>
+          <exact>-0.2641</exact>
         </orientation>
         <velocity>
-          <exact>1.0217</exact>
+          <exact>1.2930</exact>
         </velocity>
       </state>
       <state>
@@ -1187,15 +1187,15 @@
         </time>
         <position>
           <point>
-            <x>-13.7255</x>
-            <y>2.4004</y>
+            <x>-9.5716</x>
+            <y>1.3406</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1217</exact>
+          <exact>-0.3885</exact>
         </orientation>
         <velocity>
-          <exact>1.0356</exact>
+          <exact>1.2797</exact>
         </velocity>
       </state>
       <state>
@@ -1204,15 +1204,15 @@
         </time>
         <position>
           <point>
-            <x>-13.6207</x>
-            <y>2.3947</y>
+            <x>-9.4550</x>
+            <y>1.2854</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0572</exact>
+          <exact>-0.4558</exact>
         </orientation>
         <velocity>
-          <exact>1.0490</exact>
+          <exact>1.2937</exact>
         </velocity>
       </state>
       <state>
@@ -1221,15 +1221,15 @@
         </time>
         <position>
           <point>
-            <x>-13.5160</x>
-            <y>2.3884</y>
+            <x>-9.3393</x>
+            <y>1.2268</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1078</exact>
+          <exact>-0.4357</exact>
         </orientation>
         <velocity>
-          <exact>1.0633</exact>
+          <exact>1.2889</exact>
         </velocity>
       </state>
       <state>
@@ -1238,15 +1238,15 @@
         </time>
         <position>
           <point>
-            <x>-13.4092</x>
-            <y>2.3718</y>
+            <x>-9.2213</x>
+            <y>1.1766</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2229</exact>
+          <exact>-0.3362</exact>
         </orientation>
         <velocity>
-          <exact>1.0485</exact>
+          <exact>1.2729</exact>
         </velocity>
       </state>
       <state>
@@ -1255,15 +1255,15 @@
         </time>
         <position>
           <point>
-            <x>-13.3115</x>
-            <y>2.3421</y>
+            <x>-9.0989</x>
+            <y>1.1427</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3664</exact>
+          <exact>-0.2011</exact>
         </orientation>
         <velocity>
-          <exact>1.0254</exact>
+          <exact>1.2717</exact>
         </velocity>
       </state>
       <state>
@@ -1272,15 +1272,15 @@
         </time>
         <position>
           <point>
-            <x>-13.2178</x>
-            <y>2.2983</y>
+            <x>-8.9721</x>
+            <y>1.1257</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4763</exact>
+          <exact>-0.0949</exact>
         </orientation>
         <velocity>
-          <exact>1.0415</exact>
+          <exact>1.2872</exact>
         </velocity>
       </state>
       <state>
@@ -1289,15 +1289,15 @@
         </time>
         <position>
           <point>
-            <x>-13.1264</x>
-            <y>2.2466</y>
+            <x>-8.8426</x>
+            <y>1.1183</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.5094</exact>
+          <exact>-0.0674</exact>
         </orientation>
         <velocity>
-          <exact>1.0489</exact>
+          <exact>1.3178</exact>
         </velocity>
       </state>
       <state>
@@ -1306,15 +1306,15 @@
         </time>
         <position>
           <point>
-            <x>-13.0346</x>
-            <y>2.1960</y>
+            <x>-8.7091</x>
+            <y>1.1080</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4549</exact>
+          <exact>-0.1222</exact>
         </orientation>
         <velocity>
-          <exact>1.0373</exact>
+          <exact>1.3054</exact>
         </velocity>
       </state>
       <state>
@@ -1323,15 +1323,15 @@
         </time>
         <position>
           <point>
-            <x>-12.9400</x>
-            <y>2.1554</y>
+            <x>-8.5835</x>
+            <y>1.0865</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3309</exact>
+          <exact>-0.2408</exact>
         </orientation>
         <velocity>
-          <exact>1.0230</exact>
+          <exact>1.2695</exact>
         </velocity>
       </state>
       <state>
@@ -1340,15 +1340,15 @@
         </time>
         <position>
           <point>
-            <x>-12.8411</x>
-            <y>2.1295</y>
+            <x>-8.4625</x>
+            <y>1.0474</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1860</exact>
+          <exact>-0.3710</exact>
         </orientation>
         <velocity>
-          <exact>1.0263</exact>
+          <exact>1.2777</exact>
         </velocity>
       </state>
       <state>
@@ -1357,15 +1357,15 @@
         </time>
         <position>
           <point>
-            <x>-12.7383</x>
-            <y>2.1174</y>
+            <x>-8.3453</x>
+            <y>0.9938</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0806</exact>
+          <exact>-0.4473</exact>
         </orientation>
         <velocity>
-          <exact>1.0426</exact>
+          <exact>1.2928</exact>
         </velocity>
       </state>
       <state>
@@ -1374,15 +1374,15 @@
         </time>
         <position>
           <point>
-            <x>-12.6333</x>
-            <y>2.1127</y>
+            <x>-8.2294</x>
+            <y>0.9355</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0585</exact>
+          <exact>-0.4377</exact>
         </orientation>
         <velocity>
-          <exact>1.0732</exact>
+          <exact>1.2905</exact>
         </velocity>
       </state>
       <state>
@@ -1391,15 +1391,15 @@
         </time>
         <position>
           <point>
-            <x>-12.5240</x>
-            <y>2.1049</y>
+            <x>-8.1116</x>
+            <y>0.8844</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1153</exact>
+          <exact>-0.3459</exact>
         </orientation>
         <velocity>
-          <exact>1.0610</exact>
+          <exact>1.2744</exact>
         </velocity>
       </state>
       <state>
@@ -1408,15 +1408,15 @@
         </time>
         <position>
           <point>
-            <x>-12.4225</x>
-            <y>2.0883</y>
+            <x>-7.9896</x>
+            <y>0.8491</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2370</exact>
+          <exact>-0.2118</exact>
         </orientation>
         <velocity>
-          <exact>1.0225</exact>
+          <exact>1.2706</exact>
         </velocity>
       </state>
       <state>
@@ -1425,15 +1425,15 @@
         </time>
         <position>
           <point>
-            <x>-12.3252</x>
-            <y>2.0568</y>
+            <x>-7.8631</x>
+            <y>0.8310</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3810</exact>
+          <exact>-0.1002</exact>
         </orientation>
         <velocity>
-          <exact>1.0273</exact>
+          <exact>1.3097</exact>
         </velocity>
       </state>
       <state>
@@ -1442,15 +1442,15 @@
         </time>
         <position>
           <point>
-            <x>-12.2317</x>
-            <y>2.0119</y>
+            <x>-7.7289</x>
+            <y>0.8229</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4816</exact>
+          <exact>-0.0583</exact>
         </orientation>
         <velocity>
-          <exact>1.0436</exact>
+          <exact>1.3190</exact>
         </velocity>
       </state>
       <state>
@@ -1459,15 +1459,15 @@
         </time>
         <position>
           <point>
-            <x>-12.1402</x>
-            <y>1.9601</y>
+            <x>-7.5997</x>
+            <y>0.8156</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.5019</exact>
+          <exact>-0.1025</exact>
         </orientation>
         <velocity>
-          <exact>1.0483</exact>
+          <exact>1.2836</exact>
         </velocity>
       </state>
       <state>
@@ -1476,15 +1476,15 @@
         </time>
         <position>
           <point>
-            <x>-12.0479</x>
-            <y>1.9110</y>
+            <x>-7.4735</x>
+            <y>0.7966</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4355</exact>
+          <exact>-0.2199</exact>
         </orientation>
         <velocity>
-          <exact>1.0348</exact>
+          <exact>1.2700</exact>
         </velocity>
       </state>
       <state>
@@ -1493,15 +1493,15 @@
         </time>
         <position>
           <point>
-            <x>-11.9525</x>
-            <y>1.8728</y>
+            <x>-7.3518</x>
+            <y>0.7602</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3048</exact>
+          <exact>-0.3526</exact>
         </orientation>
         <velocity>
-          <exact>1.0221</exact>
+          <exact>1.2759</exact>
         </velocity>
       </state>
       <state>
@@ -1510,15 +1510,15 @@
         </time>
         <position>
           <point>
-            <x>-11.8529</x>
-            <y>1.8496</y>
+            <x>-7.2341</x>
+            <y>0.7085</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1620</exact>
+          <exact>-0.4376</exact>
         </orientation>
         <velocity>
-          <exact>1.0284</exact>
+          <exact>1.2916</exact>
         </velocity>
       </state>
       <state>
@@ -1527,15 +1527,15 @@
         </time>
         <position>
           <point>
-            <x>-11.7496</x>
-            <y>1.8396</y>
+            <x>-7.1179</x>
+            <y>0.6507</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0664</exact>
+          <exact>-0.4385</exact>
         </orientation>
         <velocity>
-          <exact>1.0446</exact>
+          <exact>1.2919</exact>
         </velocity>
       </state>
       <state>
@@ -1544,15 +1544,15 @@
         </time>
         <position>
           <point>
-            <x>-11.6444</x>
-            <y>1.8358</y>
+            <x>-7.0001</x>
+            <y>0.5988</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0560</exact>
+          <exact>-0.3528</exact>
         </orientation>
         <velocity>
-          <exact>1.0725</exact>
+          <exact>1.3014</exact>
         </velocity>
       </state>
       <state>
@@ -1561,15 +1561,15 @@
         </time>
         <position>
           <point>
-            <x>-11.5354</x>
-            <y>1.8276</y>
+            <x>-6.8736</x>
+            <y>0.5608</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1241</exact>
+          <exact>-0.2206</exact>
         </orientation>
         <velocity>
-          <exact>1.0586</exact>
+          <exact>1.2951</exact>
         </velocity>
       </state>
       <state>
@@ -1578,15 +1578,15 @@
         </time>
         <position>
           <point>
-            <x>-11.4343</x>
-            <y>1.8095</y>
+            <x>-6.7474</x>
+            <y>0.5421</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2534</exact>
+          <exact>-0.0994</exact>
         </orientation>
         <velocity>
-          <exact>1.0219</exact>
+          <exact>1.2833</exact>
         </velocity>
       </state>
       <state>
@@ -1595,15 +1595,15 @@
         </time>
         <position>
           <point>
-            <x>-11.3375</x>
-            <y>1.7764</y>
+            <x>-6.6182</x>
+            <y>0.5353</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3946</exact>
+          <exact>-0.0492</exact>
         </orientation>
         <velocity>
-          <exact>1.0295</exact>
+          <exact>1.2945</exact>
         </velocity>
       </state>
       <state>
@@ -1612,15 +1612,15 @@
         </time>
         <position>
           <point>
-            <x>-11.2443</x>
-            <y>1.7304</y>
+            <x>-6.4888</x>
+            <y>0.5293</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4850</exact>
+          <exact>-0.0876</exact>
         </orientation>
         <velocity>
-          <exact>1.0455</exact>
+          <exact>1.2856</exact>
         </velocity>
       </state>
       <state>
@@ -1629,15 +1629,15 @@
         </time>
         <position>
           <point>
-            <x>-11.1525</x>
-            <y>1.6789</y>
+            <x>-6.3621</x>
+            <y>0.5128</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4925</exact>
+          <exact>-0.1992</exact>
         </orientation>
         <velocity>
-          <exact>1.0472</exact>
+          <exact>1.2708</exact>
         </velocity>
       </state>
       <state>
@@ -1646,15 +1646,15 @@
         </time>
         <position>
           <point>
-            <x>-11.0597</x>
-            <y>1.6313</y>
+            <x>-6.2397</x>
+            <y>0.4790</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4147</exact>
+          <exact>-0.3336</exact>
         </orientation>
         <velocity>
-          <exact>1.0323</exact>
+          <exact>1.2742</exact>
         </velocity>
       </state>
       <state>
@@ -1663,15 +1663,15 @@
         </time>
         <position>
           <point>
-            <x>-10.9636</x>
-            <y>1.5957</y>
+            <x>-6.1213</x>
+            <y>0.4293</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2784</exact>
+          <exact>-0.4267</exact>
         </orientation>
         <velocity>
-          <exact>1.0217</exact>
+          <exact>1.2902</exact>
         </velocity>
       </state>
       <state>
@@ -1680,15 +1680,15 @@
         </time>
         <position>
           <point>
-            <x>-10.8632</x>
-            <y>1.5752</y>
+            <x>-6.0048</x>
+            <y>0.3722</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1391</exact>
+          <exact>-0.4335</exact>
         </orientation>
         <velocity>
-          <exact>1.0307</exact>
+          <exact>1.3175</exact>
         </velocity>
       </state>
       <state>
@@ -1697,15 +1697,15 @@
         </time>
         <position>
           <point>
-            <x>-10.7594</x>
-            <y>1.5671</y>
+            <x>-5.8821</x>
+            <y>0.3186</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0586</exact>
+          <exact>-0.3577</exact>
         </orientation>
         <velocity>
-          <exact>1.0712</exact>
+          <exact>1.3028</exact>
         </velocity>
       </state>
       <state>
@@ -1714,15 +1714,15 @@
         </time>
         <position>
           <point>
-            <x>-10.6493</x>
-            <y>1.5626</y>
+            <x>-5.7607</x>
+            <y>0.2809</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0552</exact>
+          <exact>-0.2290</exact>
         </orientation>
         <velocity>
-          <exact>1.0715</exact>
+          <exact>1.2695</exact>
         </velocity>
       </state>
       <state>
@@ -1731,15 +1731,15 @@
         </time>
         <position>
           <point>
-            <x>-10.5454</x>
-            <y>1.5552</y>
+            <x>-5.6349</x>
+            <y>0.2610</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1315</exact>
+          <exact>-0.1056</exact>
         </orientation>
         <velocity>
-          <exact>1.0311</exact>
+          <exact>1.2812</exact>
         </velocity>
       </state>
       <state>
@@ -1748,15 +1748,15 @@
         </time>
         <position>
           <point>
-            <x>-10.4449</x>
-            <y>1.5355</y>
+            <x>-5.5059</x>
+            <y>0.2539</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2701</exact>
+          <exact>-0.0457</exact>
         </orientation>
         <velocity>
-          <exact>1.0217</exact>
+          <exact>1.2942</exact>
         </velocity>
       </state>
       <state>
@@ -1765,15 +1765,15 @@
         </time>
         <position>
           <point>
-            <x>-10.3485</x>
-            <y>1.5007</y>
+            <x>-5.3763</x>
+            <y>0.2491</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4071</exact>
+          <exact>-0.0738</exact>
         </orientation>
         <velocity>
-          <exact>1.0319</exact>
+          <exact>1.2875</exact>
         </velocity>
       </state>
       <state>
@@ -1782,15 +1782,15 @@
         </time>
         <position>
           <point>
-            <x>-10.2554</x>
-            <y>1.4538</y>
+            <x>-5.2490</x>
+            <y>0.2349</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4867</exact>
+          <exact>-0.1788</exact>
         </orientation>
         <velocity>
-          <exact>1.0470</exact>
+          <exact>1.2719</exact>
         </velocity>
       </state>
       <state>
@@ -1799,15 +1799,15 @@
         </time>
         <position>
           <point>
-            <x>-10.1634</x>
-            <y>1.4027</y>
+            <x>-5.1260</x>
+            <y>0.2039</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4813</exact>
+          <exact>-0.3139</exact>
         </orientation>
         <velocity>
-          <exact>1.0458</exact>
+          <exact>1.2727</exact>
         </velocity>
       </state>
       <state>
@@ -1816,15 +1816,15 @@
         </time>
         <position>
           <point>
-            <x>-10.0700</x>
-            <y>1.3570</y>
+            <x>-5.0069</x>
+            <y>0.1563</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3925</exact>
+          <exact>-0.4096</exact>
         </orientation>
         <velocity>
-          <exact>1.0299</exact>
+          <exact>1.3124</exact>
         </velocity>
       </state>
       <state>
@@ -1833,15 +1833,15 @@
         </time>
         <position>
           <point>
-            <x>-9.9731</x>
-            <y>1.3239</y>
+            <x>-4.8852</x>
+            <y>0.0993</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2519</exact>
+          <exact>-0.4288</exact>
         </orientation>
         <velocity>
-          <exact>1.0218</exact>
+          <exact>1.3175</exact>
         </velocity>
       </state>
       <state>
@@ -1850,15 +1850,15 @@
         </time>
         <position>
           <point>
-            <x>-9.8721</x>
-            <y>1.3060</y>
+            <x>-4.7673</x>
+            <y>0.0467</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1174</exact>
+          <exact>-0.3662</exact>
         </orientation>
         <velocity>
-          <exact>1.0331</exact>
+          <exact>1.2800</exact>
         </velocity>
       </state>
       <state>
@@ -1867,15 +1867,15 @@
         </time>
         <position>
           <point>
-            <x>-9.7679</x>
-            <y>1.2997</y>
+            <x>-4.6462</x>
+            <y>0.0077</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0471</exact>
+          <exact>-0.2402</exact>
         </orientation>
         <velocity>
-          <exact>1.0727</exact>
+          <exact>1.2694</exact>
         </velocity>
       </state>
       <state>
@@ -1884,15 +1884,15 @@
         </time>
         <position>
           <point>
-            <x>-9.6578</x>
-            <y>1.2959</y>
+            <x>-4.5207</x>
+            <y>-0.0136</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0563</exact>
+          <exact>-0.1127</exact>
         </orientation>
         <velocity>
-          <exact>1.0700</exact>
+          <exact>1.2792</exact>
         </velocity>
       </state>
       <state>
@@ -1901,15 +1901,15 @@
         </time>
         <position>
           <point>
-            <x>-9.5542</x>
-            <y>1.2877</y>
+            <x>-4.3919</x>
+            <y>-0.0210</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1444</exact>
+          <exact>-0.0434</exact>
         </orientation>
         <velocity>
-          <exact>1.0287</exact>
+          <exact>1.2935</exact>
         </velocity>
       </state>
       <state>
@@ -1918,15 +1918,15 @@
         </time>
         <position>
           <point>
-            <x>-9.4541</x>
-            <y>1.2663</y>
+            <x>-4.2622</x>
+            <y>-0.0248</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2867</exact>
+          <exact>-0.0611</exact>
         </orientation>
         <velocity>
-          <exact>1.0220</exact>
+          <exact>1.2892</exact>
         </velocity>
       </state>
       <state>
@@ -1935,15 +1935,15 @@
         </time>
         <position>
           <point>
-            <x>-9.3581</x>
-            <y>1.2298</y>
+            <x>-4.1345</x>
+            <y>-0.0368</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4183</exact>
+          <exact>-0.1600</exact>
         </orientation>
         <velocity>
-          <exact>1.0344</exact>
+          <exact>1.2967</exact>
         </velocity>
       </state>
       <state>
@@ -1952,15 +1952,15 @@
         </time>
         <position>
           <point>
-            <x>-9.2651</x>
-            <y>1.1822</y>
+            <x>-4.0062</x>
+            <y>-0.0661</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4866</exact>
+          <exact>-0.2901</exact>
         </orientation>
         <velocity>
-          <exact>1.0481</exact>
+          <exact>1.2951</exact>
         </velocity>
       </state>
       <state>
@@ -1969,15 +1969,15 @@
         </time>
         <position>
           <point>
-            <x>-9.1728</x>
-            <y>1.1318</y>
+            <x>-3.8863</x>
+            <y>-0.1109</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4683</exact>
+          <exact>-0.3966</exact>
         </orientation>
         <velocity>
-          <exact>1.0439</exact>
+          <exact>1.2868</exact>
         </velocity>
       </state>
       <state>
@@ -1986,15 +1986,15 @@
         </time>
         <position>
           <point>
-            <x>-9.0788</x>
-            <y>1.0880</y>
+            <x>-3.7688</x>
+            <y>-0.1656</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3693</exact>
+          <exact>-0.4289</exact>
         </orientation>
         <velocity>
-          <exact>1.0277</exact>
+          <exact>1.2944</exact>
         </velocity>
       </state>
       <state>
@@ -2003,15 +2003,15 @@
         </time>
         <position>
           <point>
-            <x>-8.9811</x>
-            <y>1.0576</y>
+            <x>-3.6509</x>
+            <y>-0.2186</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2256</exact>
+          <exact>-0.3729</exact>
         </orientation>
         <velocity>
-          <exact>1.0224</exact>
+          <exact>1.2821</exact>
         </velocity>
       </state>
       <state>
@@ -2020,15 +2020,15 @@
         </time>
         <position>
           <point>
-            <x>-8.8795</x>
-            <y>1.0422</y>
+            <x>-3.5300</x>
+            <y>-0.2590</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1007</exact>
+          <exact>-0.2515</exact>
         </orientation>
         <velocity>
-          <exact>1.0612</exact>
+          <exact>1.2696</exact>
         </velocity>
       </state>
       <state>
@@ -2037,15 +2037,15 @@
         </time>
         <position>
           <point>
-            <x>-8.7700</x>
-            <y>1.0363</y>
+            <x>-3.4050</x>
+            <y>-0.2818</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0374</exact>
+          <exact>-0.1207</exact>
         </orientation>
         <velocity>
-          <exact>1.0738</exact>
+          <exact>1.2773</exact>
         </velocity>
       </state>
       <state>
@@ -2054,15 +2054,15 @@
         </time>
         <position>
           <point>
-            <x>-8.6649</x>
-            <y>1.0342</y>
+            <x>-3.2764</x>
+            <y>-0.2898</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0545</exact>
+          <exact>-0.0423</exact>
         </orientation>
         <velocity>
-          <exact>1.0429</exact>
+          <exact>1.2926</exact>
         </velocity>
       </state>
       <state>
@@ -2071,15 +2071,15 @@
         </time>
         <position>
           <point>
-            <x>-8.5617</x>
-            <y>1.0249</y>
+            <x>-3.1467</x>
+            <y>-0.2927</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1583</exact>
+          <exact>-0.0517</exact>
         </orientation>
         <velocity>
-          <exact>1.0267</exact>
+          <exact>1.3142</exact>
         </velocity>
       </state>
       <state>
@@ -2088,15 +2088,15 @@
         </time>
         <position>
           <point>
-            <x>-8.4621</x>
-            <y>1.0018</y>
+            <x>-3.0139</x>
+            <y>-0.3034</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3031</exact>
+          <exact>-0.1377</exact>
         </orientation>
         <velocity>
-          <exact>1.0228</exact>
+          <exact>1.2986</exact>
         </velocity>
       </state>
       <state>
@@ -2105,15 +2105,15 @@
         </time>
         <position>
           <point>
-            <x>-8.3664</x>
-            <y>0.9638</y>
+            <x>-2.8894</x>
+            <y>-0.3284</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4282</exact>
+          <exact>-0.2683</exact>
         </orientation>
         <velocity>
-          <exact>1.0369</exact>
+          <exact>1.2704</exact>
         </velocity>
       </state>
       <state>
@@ -2122,15 +2122,15 @@
         </time>
         <position>
           <point>
-            <x>-8.2734</x>
-            <y>0.9157</y>
+            <x>-2.7689</x>
+            <y>-0.3708</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4845</exact>
+          <exact>-0.3824</exact>
         </orientation>
         <velocity>
-          <exact>1.0488</exact>
+          <exact>1.2848</exact>
         </velocity>
       </state>
       <state>
@@ -2139,15 +2139,15 @@
         </time>
         <position>
           <point>
-            <x>-8.1808</x>
-            <y>0.8661</y>
+            <x>-2.6510</x>
+            <y>-0.4243</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4535</exact>
+          <exact>-0.4249</exact>
         </orientation>
         <velocity>
-          <exact>1.0418</exact>
+          <exact>1.2946</exact>
         </velocity>
       </state>
       <state>
@@ -2156,15 +2156,15 @@
         </time>
         <position>
           <point>
-            <x>-8.0861</x>
-            <y>0.8244</y>
+            <x>-2.5330</x>
+            <y>-0.4775</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3450</exact>
+          <exact>-0.3787</exact>
         </orientation>
         <velocity>
-          <exact>1.0257</exact>
+          <exact>1.2841</exact>
         </velocity>
       </state>
       <state>
@@ -2173,15 +2173,15 @@
         </time>
         <position>
           <point>
-            <x>-7.9877</x>
-            <y>0.7967</y>
+            <x>-2.4124</x>
+            <y>-0.5192</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1996</exact>
+          <exact>-0.2625</exact>
         </orientation>
         <velocity>
-          <exact>1.0234</exact>
+          <exact>1.2702</exact>
         </velocity>
       </state>
       <state>
@@ -2190,15 +2190,15 @@
         </time>
         <position>
           <point>
-            <x>-7.8855</x>
-            <y>0.7838</y>
+            <x>-2.2877</x>
+            <y>-0.5434</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0810</exact>
+          <exact>-0.1294</exact>
         </orientation>
         <velocity>
-          <exact>1.0638</exact>
+          <exact>1.2755</exact>
         </velocity>
       </state>
       <state>
@@ -2207,15 +2207,15 @@
         </time>
         <position>
           <point>
-            <x>-7.7757</x>
-            <y>0.7795</y>
+            <x>-2.1594</x>
+            <y>-0.5521</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0295</exact>
+          <exact>-0.0440</exact>
         </orientation>
         <velocity>
-          <exact>1.0744</exact>
+          <exact>1.3155</exact>
         </velocity>
       </state>
       <state>
@@ -2224,15 +2224,15 @@
         </time>
         <position>
           <point>
-            <x>-7.6707</x>
-            <y>0.7774</y>
+            <x>-2.0248</x>
+            <y>-0.5550</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0603</exact>
+          <exact>-0.0384</exact>
         </orientation>
         <velocity>
-          <exact>1.0407</exact>
+          <exact>1.3163</exact>
         </velocity>
       </state>
       <state>
@@ -2241,15 +2241,15 @@
         </time>
         <position>
           <point>
-            <x>-7.5679</x>
-            <y>0.7669</y>
+            <x>-1.8963</x>
+            <y>-0.5623</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1732</exact>
+          <exact>-0.1157</exact>
         </orientation>
         <velocity>
-          <exact>1.0249</exact>
+          <exact>1.2766</exact>
         </velocity>
       </state>
       <state>
@@ -2258,15 +2258,15 @@
         </time>
         <position>
           <point>
-            <x>-7.4688</x>
-            <y>0.7421</y>
+            <x>-1.7712</x>
+            <y>-0.5845</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3190</exact>
+          <exact>-0.2475</exact>
         </orientation>
         <velocity>
-          <exact>1.0240</exact>
+          <exact>1.2698</exact>
         </velocity>
       </state>
       <state>
@@ -2275,15 +2275,15 @@
         </time>
         <position>
           <point>
-            <x>-7.3734</x>
-            <y>0.7027</y>
+            <x>-1.6501</x>
+            <y>-0.6245</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4365</exact>
+          <exact>-0.3671</exact>
         </orientation>
         <velocity>
-          <exact>1.0394</exact>
+          <exact>1.2828</exact>
         </velocity>
       </state>
       <state>
@@ -2292,15 +2292,15 @@
         </time>
         <position>
           <point>
-            <x>-7.2804</x>
-            <y>0.6542</y>
+            <x>-1.5318</x>
+            <y>-0.6766</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4806</exact>
+          <exact>-0.4196</exact>
         </orientation>
         <velocity>
-          <exact>1.0491</exact>
+          <exact>1.2945</exact>
         </velocity>
       </state>
       <state>
@@ -2309,15 +2309,15 @@
         </time>
         <position>
           <point>
-            <x>-7.1874</x>
-            <y>0.6057</y>
+            <x>-1.4137</x>
+            <y>-0.7300</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4371</exact>
+          <exact>-0.3835</exact>
         </orientation>
         <velocity>
-          <exact>1.0395</exact>
+          <exact>1.2861</exact>
         </velocity>
       </state>
       <state>
@@ -2326,15 +2326,15 @@
         </time>
         <position>
           <point>
-            <x>-7.0920</x>
-            <y>0.5662</y>
+            <x>-1.2932</x>
+            <y>-0.7729</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3199</exact>
+          <exact>-0.2722</exact>
         </orientation>
         <velocity>
-          <exact>1.0241</exact>
+          <exact>1.2963</exact>
         </velocity>
       </state>
       <state>
@@ -2343,15 +2343,15 @@
         </time>
         <position>
           <point>
-            <x>-6.9929</x>
-            <y>0.5413</y>
+            <x>-1.1639</x>
+            <y>-0.7997</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1758</exact>
+          <exact>-0.1377</exact>
         </orientation>
         <velocity>
-          <exact>1.0509</exact>
+          <exact>1.2988</exact>
         </velocity>
       </state>
       <state>
@@ -2360,15 +2360,15 @@
         </time>
         <position>
           <point>
-            <x>-6.8851</x>
-            <y>0.5294</y>
+            <x>-1.0359</x>
+            <y>-0.8086</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0628</exact>
+          <exact>-0.0389</exact>
         </orientation>
         <velocity>
-          <exact>1.0663</exact>
+          <exact>1.2898</exact>
         </velocity>
       </state>
       <state>
@@ -2377,15 +2377,15 @@
         </time>
         <position>
           <point>
-            <x>-6.7801</x>
-            <y>0.5279</y>
+            <x>-0.9062</x>
+            <y>-0.8097</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0180</exact>
+          <exact>-0.0250</exact>
         </orientation>
         <velocity>
-          <exact>1.0490</exact>
+          <exact>1.2932</exact>
         </velocity>
       </state>
       <state>
@@ -2394,15 +2394,15 @@
         </time>
         <position>
           <point>
-            <x>-6.6753</x>
-            <y>0.5256</y>
+            <x>-0.7773</x>
+            <y>-0.8151</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0677</exact>
+          <exact>-0.0977</exact>
         </orientation>
         <velocity>
-          <exact>1.0383</exact>
+          <exact>1.2785</exact>
         </velocity>
       </state>
       <state>
@@ -2411,15 +2411,15 @@
         </time>
         <position>
           <point>
-            <x>-6.5729</x>
-            <y>0.5138</y>
+            <x>-0.6517</x>
+            <y>-0.8347</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1888</exact>
+          <exact>-0.2265</exact>
         </orientation>
         <velocity>
-          <exact>1.0234</exact>
+          <exact>1.2694</exact>
         </velocity>
       </state>
       <state>
@@ -2428,15 +2428,15 @@
         </time>
         <position>
           <point>
-            <x>-6.4742</x>
-            <y>0.4872</y>
+            <x>-0.5299</x>
+            <y>-0.8721</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3343</exact>
+          <exact>-0.3509</exact>
         </orientation>
         <velocity>
-          <exact>1.0256</exact>
+          <exact>1.2808</exact>
         </velocity>
       </state>
       <state>
@@ -2445,15 +2445,15 @@
         </time>
         <position>
           <point>
-            <x>-6.3791</x>
-            <y>0.4465</y>
+            <x>-0.4111</x>
+            <y>-0.9227</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4432</exact>
+          <exact>-0.4130</exact>
         </orientation>
         <velocity>
-          <exact>1.0417</exact>
+          <exact>1.2941</exact>
         </velocity>
       </state>
       <state>
@@ -2462,15 +2462,15 @@
         </time>
         <position>
           <point>
-            <x>-6.2860</x>
-            <y>0.3978</y>
+            <x>-0.2929</x>
+            <y>-0.9760</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4748</exact>
+          <exact>-0.3873</exact>
         </orientation>
         <velocity>
-          <exact>1.0489</exact>
+          <exact>1.2879</exact>
         </velocity>
       </state>
       <state>
@@ -2479,15 +2479,15 @@
         </time>
         <position>
           <point>
-            <x>-6.1926</x>
-            <y>0.3506</y>
+            <x>-0.1726</x>
+            <y>-1.0200</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4190</exact>
+          <exact>-0.2839</exact>
         </orientation>
         <velocity>
-          <exact>1.0370</exact>
+          <exact>1.2722</exact>
         </velocity>
       </state>
       <state>
@@ -2496,15 +2496,15 @@
         </time>
         <position>
           <point>
-            <x>-6.0965</x>
-            <y>0.3134</y>
+            <x>-0.0486</x>
+            <y>-1.0472</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2942</exact>
+          <exact>-0.1487</exact>
         </orientation>
         <velocity>
-          <exact>1.0229</exact>
+          <exact>1.2724</exact>
         </velocity>
       </state>
       <state>
@@ -2513,15 +2513,15 @@
         </time>
         <position>
           <point>
-            <x>-5.9968</x>
-            <y>0.2912</y>
+            <x>0.0790</x>
+            <y>-1.0577</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1505</exact>
+          <exact>-0.0463</exact>
         </orientation>
         <velocity>
-          <exact>1.0527</exact>
+          <exact>1.2882</exact>
         </velocity>
       </state>
       <state>
@@ -2530,15 +2530,15 @@
         </time>
         <position>
           <point>
-            <x>-5.8884</x>
-            <y>0.2819</y>
+            <x>0.2087</x>
+            <y>-1.0592</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0463</exact>
+          <exact>-0.0219</exact>
         </orientation>
         <velocity>
-          <exact>1.0686</exact>
+          <exact>1.2940</exact>
         </velocity>
       </state>
       <state>
@@ -2547,15 +2547,15 @@
         </time>
         <position>
           <point>
-            <x>-5.7833</x>
-            <y>0.2813</y>
+            <x>0.3377</x>
+            <y>-1.0634</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0150</exact>
+          <exact>-0.0854</exact>
         </orientation>
         <velocity>
-          <exact>1.0486</exact>
+          <exact>1.2805</exact>
         </velocity>
       </state>
       <state>
@@ -2564,15 +2564,15 @@
         </time>
         <position>
           <point>
-            <x>-5.6787</x>
-            <y>0.2787</y>
+            <x>0.4638</x>
+            <y>-1.0810</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0768</exact>
+          <exact>-0.2103</exact>
         </orientation>
         <velocity>
-          <exact>1.0358</exact>
+          <exact>1.2694</exact>
         </velocity>
       </state>
       <state>
@@ -2581,15 +2581,15 @@
         </time>
         <position>
           <point>
-            <x>-5.5767</x>
-            <y>0.2654</y>
+            <x>0.5860</x>
+            <y>-1.1164</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2050</exact>
+          <exact>-0.3387</exact>
         </orientation>
         <velocity>
-          <exact>1.0224</exact>
+          <exact>1.2788</exact>
         </velocity>
       </state>
       <state>
@@ -2598,15 +2598,15 @@
         </time>
         <position>
           <point>
-            <x>-5.4785</x>
-            <y>0.2371</y>
+            <x>0.7051</x>
+            <y>-1.1660</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3488</exact>
+          <exact>-0.4101</exact>
         </orientation>
         <velocity>
-          <exact>1.0276</exact>
+          <exact>1.2933</exact>
         </velocity>
       </state>
       <state>
@@ -2615,15 +2615,15 @@
         </time>
         <position>
           <point>
-            <x>-5.3836</x>
-            <y>0.1952</y>
+            <x>0.8232</x>
+            <y>-1.2196</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4482</exact>
+          <exact>-0.3948</exact>
         </orientation>
         <velocity>
-          <exact>1.0439</exact>
+          <exact>1.2896</exact>
         </velocity>
       </state>
       <state>
@@ -2632,15 +2632,15 @@
         </time>
         <position>
           <point>
-            <x>-5.2903</x>
-            <y>0.1466</y>
+            <x>0.9431</x>
+            <y>-1.2652</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4671</exact>
+          <exact>-0.2988</exact>
         </orientation>
         <velocity>
-          <exact>1.0482</exact>
+          <exact>1.2736</exact>
         </velocity>
       </state>
       <state>
@@ -2649,15 +2649,15 @@
         </time>
         <position>
           <point>
-            <x>-5.1964</x>
-            <y>0.1008</y>
+            <x>1.0667</x>
+            <y>-1.2946</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3994</exact>
+          <exact>-0.1640</exact>
         </orientation>
         <velocity>
-          <exact>1.0345</exact>
+          <exact>1.2712</exact>
         </velocity>
       </state>
       <state>
@@ -2666,15 +2666,15 @@
         </time>
         <position>
           <point>
-            <x>-5.0997</x>
-            <y>0.0661</y>
+            <x>1.1940</x>
+            <y>-1.3068</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2673</exact>
+          <exact>-0.0548</exact>
         </orientation>
         <velocity>
-          <exact>1.0486</exact>
+          <exact>1.2863</exact>
         </velocity>
       </state>
       <state>
@@ -2683,15 +2683,15 @@
         </time>
         <position>
           <point>
-            <x>-4.9941</x>
-            <y>0.0454</y>
+            <x>1.3235</x>
+            <y>-1.3087</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1260</exact>
+          <exact>-0.0201</exact>
         </orientation>
         <velocity>
-          <exact>1.0548</exact>
+          <exact>1.2944</exact>
         </velocity>
       </state>
       <state>
@@ -2700,15 +2700,15 @@
         </time>
         <position>
           <point>
-            <x>-4.8904</x>
-            <y>0.0396</y>
+            <x>1.4528</x>
+            <y>-1.3120</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0263</exact>
+          <exact>-0.0739</exact>
         </orientation>
         <velocity>
-          <exact>1.0448</exact>
+          <exact>1.2825</exact>
         </velocity>
       </state>
       <state>
@@ -2717,15 +2717,15 @@
         </time>
         <position>
           <point>
-            <x>-4.7852</x>
-            <y>0.0399</y>
+            <x>1.5794</x>
+            <y>-1.3276</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0138</exact>
+          <exact>-0.1942</exact>
         </orientation>
         <velocity>
-          <exact>1.0477</exact>
+          <exact>1.2697</exact>
         </velocity>
       </state>
       <state>
@@ -2734,15 +2734,15 @@
         </time>
         <position>
           <point>
-            <x>-4.6809</x>
-            <y>0.0367</y>
+            <x>1.7020</x>
+            <y>-1.3610</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0872</exact>
+          <exact>-0.3256</exact>
         </orientation>
         <velocity>
-          <exact>1.0333</exact>
+          <exact>1.2768</exact>
         </velocity>
       </state>
       <state>
@@ -2751,15 +2751,15 @@
         </time>
         <position>
           <point>
-            <x>-4.5793</x>
-            <y>0.0219</y>
+            <x>1.8213</x>
+            <y>-1.4094</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2215</exact>
+          <exact>-0.4060</exact>
         </orientation>
         <velocity>
-          <exact>1.0218</exact>
+          <exact>1.2923</exact>
         </velocity>
       </state>
       <state>
@@ -2768,15 +2768,15 @@
         </time>
         <position>
           <point>
-            <x>-4.4815</x>
-            <y>-0.0081</y>
+            <x>1.9394</x>
+            <y>-1.4631</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3623</exact>
+          <exact>-0.4012</exact>
         </orientation>
         <velocity>
-          <exact>1.0298</exact>
+          <exact>1.2911</exact>
         </velocity>
       </state>
       <state>
@@ -2785,15 +2785,15 @@
         </time>
         <position>
           <point>
-            <x>-4.3867</x>
-            <y>-0.0510</y>
+            <x>2.0590</x>
+            <y>-1.5102</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4515</exact>
+          <exact>-0.3132</exact>
         </orientation>
         <velocity>
-          <exact>1.0457</exact>
+          <exact>1.2752</exact>
         </velocity>
       </state>
       <state>
@@ -2802,15 +2802,15 @@
         </time>
         <position>
           <point>
-            <x>-4.2933</x>
-            <y>-0.0994</y>
+            <x>2.1821</x>
+            <y>-1.5417</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4575</exact>
+          <exact>-0.1797</exact>
         </orientation>
         <velocity>
-          <exact>1.0471</exact>
+          <exact>1.2703</exact>
         </velocity>
       </state>
       <state>
@@ -2819,15 +2819,15 @@
         </time>
         <position>
           <point>
-            <x>-4.1989</x>
-            <y>-0.1436</y>
+            <x>2.3090</x>
+            <y>-1.5556</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3785</exact>
+          <exact>-0.0643</exact>
         </orientation>
         <velocity>
-          <exact>1.0320</exact>
+          <exact>1.2844</exact>
         </velocity>
       </state>
       <state>
@@ -2836,15 +2836,15 @@
         </time>
         <position>
           <point>
-            <x>-4.1015</x>
-            <y>-0.1757</y>
+            <x>2.4384</x>
+            <y>-1.5582</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2403</exact>
+          <exact>-0.0196</exact>
         </orientation>
         <velocity>
-          <exact>1.0482</exact>
+          <exact>1.2946</exact>
         </velocity>
       </state>
       <state>
@@ -2853,15 +2853,15 @@
         </time>
         <position>
           <point>
-            <x>-3.9952</x>
-            <y>-0.1935</y>
+            <x>2.5679</x>
+            <y>-1.5607</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1026</exact>
+          <exact>-0.0634</exact>
         </orientation>
         <velocity>
-          <exact>1.0572</exact>
+          <exact>1.2845</exact>
         </velocity>
       </state>
       <state>
@@ -2870,15 +2870,15 @@
         </time>
         <position>
           <point>
-            <x>-3.8912</x>
-            <y>-0.1973</y>
+            <x>2.6948</x>
+            <y>-1.5745</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0141</exact>
+          <exact>-0.1783</exact>
         </orientation>
         <velocity>
-          <exact>1.0465</exact>
+          <exact>1.2703</exact>
         </velocity>
       </state>
       <state>
@@ -2887,15 +2887,15 @@
         </time>
         <position>
           <point>
-            <x>-3.7860</x>
-            <y>-0.1964</y>
+            <x>2.8179</x>
+            <y>-1.6058</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0145</exact>
+          <exact>-0.3119</exact>
         </orientation>
         <velocity>
-          <exact>1.0464</exact>
+          <exact>1.2751</exact>
         </velocity>
       </state>
       <state>
@@ -2904,15 +2904,15 @@
         </time>
         <position>
           <point>
-            <x>-3.6819</x>
-            <y>-0.2003</y>
+            <x>2.9376</x>
+            <y>-1.6528</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0990</exact>
+          <exact>-0.4007</exact>
         </orientation>
         <velocity>
-          <exact>1.0308</exact>
+          <exact>1.2910</exact>
         </velocity>
       </state>
       <state>
@@ -2921,15 +2921,15 @@
         </time>
         <position>
           <point>
-            <x>-3.5808</x>
-            <y>-0.2168</y>
+            <x>3.0557</x>
+            <y>-1.7065</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2381</exact>
+          <exact>-0.4064</exact>
         </orientation>
         <velocity>
-          <exact>1.0217</exact>
+          <exact>1.2924</exact>
         </velocity>
       </state>
       <state>
@@ -2938,15 +2938,15 @@
         </time>
         <position>
           <point>
-            <x>-3.4833</x>
-            <y>-0.2486</y>
+            <x>3.1750</x>
+            <y>-1.7550</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3746</exact>
+          <exact>-0.3269</exact>
         </orientation>
         <velocity>
-          <exact>1.0322</exact>
+          <exact>1.2770</exact>
         </velocity>
       </state>
       <state>
@@ -2955,15 +2955,15 @@
         </time>
         <position>
           <point>
-            <x>-3.3887</x>
-            <y>-0.2924</y>
+            <x>3.2976</x>
+            <y>-1.7885</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4530</exact>
+          <exact>-0.1957</exact>
         </orientation>
         <velocity>
-          <exact>1.0472</exact>
+          <exact>1.2697</exact>
         </velocity>
       </state>
       <state>
@@ -2972,15 +2972,15 @@
         </time>
         <position>
           <point>
-            <x>-3.2950</x>
-            <y>-0.3402</y>
+            <x>3.4241</x>
+            <y>-1.8044</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4461</exact>
+          <exact>-0.0749</exact>
         </orientation>
         <velocity>
-          <exact>1.0456</exact>
+          <exact>1.2823</exact>
         </velocity>
       </state>
       <state>
@@ -2989,15 +2989,15 @@
         </time>
         <position>
           <point>
-            <x>-3.2000</x>
-            <y>-0.3826</y>
+            <x>3.5533</x>
+            <y>-1.8077</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3562</exact>
+          <exact>-0.0202</exact>
         </orientation>
         <velocity>
-          <exact>1.0296</exact>
+          <exact>1.2944</exact>
         </velocity>
       </state>
       <state>
@@ -3006,15 +3006,15 @@
         </time>
         <position>
           <point>
-            <x>-3.1020</x>
-            <y>-0.4121</y>
+            <x>3.6829</x>
+            <y>-1.8096</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2132</exact>
+          <exact>-0.0539</exact>
         </orientation>
         <velocity>
-          <exact>1.0483</exact>
+          <exact>1.2865</exact>
         </velocity>
       </state>
       <state>
@@ -3023,15 +3023,15 @@
         </time>
         <position>
           <point>
-            <x>-2.9951</x>
-            <y>-0.4270</y>
+            <x>3.8103</x>
+            <y>-1.8216</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0803</exact>
+          <exact>-0.1626</exact>
         </orientation>
         <velocity>
-          <exact>1.0598</exact>
+          <exact>1.2713</exact>
         </velocity>
       </state>
       <state>
@@ -3040,15 +3040,15 @@
         </time>
         <position>
           <point>
-            <x>-2.8907</x>
-            <y>-0.4291</y>
+            <x>3.9338</x>
+            <y>-1.8508</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0037</exact>
+          <exact>-0.2974</exact>
         </orientation>
         <velocity>
-          <exact>1.0478</exact>
+          <exact>1.2734</exact>
         </velocity>
       </state>
       <state>
@@ -3057,15 +3057,15 @@
         </time>
         <position>
           <point>
-            <x>-2.7855</x>
-            <y>-0.4278</y>
+            <x>4.0538</x>
+            <y>-1.8963</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0170</exact>
+          <exact>-0.3942</exact>
         </orientation>
         <velocity>
-          <exact>1.0447</exact>
+          <exact>1.2895</exact>
         </velocity>
       </state>
       <state>
@@ -3074,15 +3074,15 @@
         </time>
         <position>
           <point>
-            <x>-2.6818</x>
-            <y>-0.4326</y>
+            <x>4.1720</x>
+            <y>-1.9498</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1121</exact>
+          <exact>-0.4104</exact>
         </orientation>
         <velocity>
-          <exact>1.0285</exact>
+          <exact>1.2934</exact>
         </velocity>
       </state>
       <state>
@@ -3091,15 +3091,15 @@
         </time>
         <position>
           <point>
-            <x>-2.5811</x>
-            <y>-0.4508</y>
+            <x>4.2910</x>
+            <y>-1.9995</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2547</exact>
+          <exact>-0.3398</exact>
         </orientation>
         <velocity>
-          <exact>1.0221</exact>
+          <exact>1.2789</exact>
         </velocity>
       </state>
       <state>
@@ -3108,15 +3108,15 @@
         </time>
         <position>
           <point>
-            <x>-2.4840</x>
-            <y>-0.4841</y>
+            <x>4.4131</x>
+            <y>-2.0351</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3857</exact>
+          <exact>-0.2118</exact>
         </orientation>
         <velocity>
-          <exact>1.0347</exact>
+          <exact>1.2694</exact>
         </velocity>
       </state>
       <state>
@@ -3125,15 +3125,15 @@
         </time>
         <position>
           <point>
-            <x>-2.3894</x>
-            <y>-0.5286</y>
+            <x>4.5392</x>
+            <y>-2.0529</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4526</exact>
+          <exact>-0.0865</exact>
         </orientation>
         <velocity>
-          <exact>1.0482</exact>
+          <exact>1.2803</exact>
         </velocity>
       </state>
       <state>
@@ -3142,15 +3142,15 @@
         </time>
         <position>
           <point>
-            <x>-2.2954</x>
-            <y>-0.5758</y>
+            <x>4.6682</x>
+            <y>-2.0572</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4329</exact>
+          <exact>-0.0222</exact>
         </orientation>
         <velocity>
-          <exact>1.0437</exact>
+          <exact>1.2939</exact>
         </velocity>
       </state>
       <state>
@@ -3159,15 +3159,15 @@
         </time>
         <position>
           <point>
-            <x>-2.1999</x>
-            <y>-0.6162</y>
+            <x>4.7979</x>
+            <y>-2.0587</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3291</exact>
+          <exact>-0.0455</exact>
         </orientation>
         <velocity>
-          <exact>1.0538</exact>
+          <exact>1.2883</exact>
         </velocity>
       </state>
       <state>
@@ -3176,15 +3176,15 @@
         </time>
         <position>
           <point>
-            <x>-2.0960</x>
-            <y>-0.6440</y>
+            <x>4.9256</x>
+            <y>-2.0690</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1864</exact>
+          <exact>-0.1473</exact>
         </orientation>
         <velocity>
-          <exact>1.0489</exact>
+          <exact>1.2725</exact>
         </velocity>
       </state>
       <state>
@@ -3193,15 +3193,15 @@
         </time>
         <position>
           <point>
-            <x>-1.9937</x>
-            <y>-0.6551</y>
+            <x>5.0497</x>
+            <y>-2.0960</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0562</exact>
+          <exact>-0.2825</exact>
         </orientation>
         <velocity>
-          <exact>1.0359</exact>
+          <exact>1.2721</exact>
         </velocity>
       </state>
       <state>
@@ -3210,15 +3210,15 @@
         </time>
         <position>
           <point>
-            <x>-1.8891</x>
-            <y>-0.6556</y>
+            <x>5.1700</x>
+            <y>-2.1399</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0047</exact>
+          <exact>-0.3865</exact>
         </orientation>
         <velocity>
-          <exact>1.0486</exact>
+          <exact>1.2878</exact>
         </velocity>
       </state>
       <state>
@@ -3227,15 +3227,15 @@
         </time>
         <position>
           <point>
-            <x>-1.7840</x>
-            <y>-0.6541</y>
+            <x>5.2882</x>
+            <y>-2.1931</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0212</exact>
+          <exact>-0.4132</exact>
         </orientation>
         <velocity>
-          <exact>1.0427</exact>
+          <exact>1.2941</exact>
         </velocity>
       </state>
       <state>
@@ -3244,15 +3244,15 @@
         </time>
         <position>
           <point>
-            <x>-1.6806</x>
-            <y>-0.6600</y>
+            <x>5.4070</x>
+            <y>-2.2439</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1261</exact>
+          <exact>-0.3520</exact>
         </orientation>
         <velocity>
-          <exact>1.0264</exact>
+          <exact>1.2810</exact>
         </velocity>
       </state>
       <state>
@@ -3261,15 +3261,15 @@
         </time>
         <position>
           <point>
-            <x>-1.5803</x>
-            <y>-0.6799</y>
+            <x>5.5287</x>
+            <y>-2.2815</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2710</exact>
+          <exact>-0.2280</exact>
         </orientation>
         <velocity>
-          <exact>1.0229</exact>
+          <exact>1.2694</exact>
         </velocity>
       </state>
       <state>
@@ -3278,15 +3278,15 @@
         </time>
         <position>
           <point>
-            <x>-1.4835</x>
-            <y>-0.7148</y>
+            <x>5.6543</x>
+            <y>-2.3013</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3954</exact>
+          <exact>-0.0989</exact>
         </orientation>
         <velocity>
-          <exact>1.0372</exact>
+          <exact>1.2783</exact>
         </velocity>
       </state>
       <state>
@@ -3295,15 +3295,15 @@
         </time>
         <position>
           <point>
-            <x>-1.3889</x>
-            <y>-0.7598</y>
+            <x>5.7831</x>
+            <y>-2.3067</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4504</exact>
+          <exact>-0.0253</exact>
         </orientation>
         <velocity>
-          <exact>1.0489</exact>
+          <exact>1.2931</exact>
         </velocity>
       </state>
       <state>
@@ -3312,15 +3312,15 @@
         </time>
         <position>
           <point>
-            <x>-1.2946</x>
-            <y>-0.8062</y>
+            <x>5.9129</x>
+            <y>-2.3078</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4180</exact>
+          <exact>-0.0383</exact>
         </orientation>
         <velocity>
-          <exact>1.0416</exact>
+          <exact>1.2900</exact>
         </velocity>
       </state>
       <state>
@@ -3329,15 +3329,15 @@
         </time>
         <position>
           <point>
-            <x>-1.1985</x>
-            <y>-0.8444</y>
+            <x>6.0410</x>
+            <y>-2.3166</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3041</exact>
+          <exact>-0.1325</exact>
         </orientation>
         <velocity>
-          <exact>1.0518</exact>
+          <exact>1.2739</exact>
         </velocity>
       </state>
       <state>
@@ -3346,15 +3346,15 @@
         </time>
         <position>
           <point>
-            <x>-1.0939</x>
-            <y>-0.8692</y>
+            <x>6.1655</x>
+            <y>-2.3415</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1598</exact>
+          <exact>-0.2670</exact>
         </orientation>
         <velocity>
-          <exact>1.0500</exact>
+          <exact>1.2709</exact>
         </velocity>
       </state>
       <state>
@@ -3363,15 +3363,15 @@
         </time>
         <position>
           <point>
-            <x>-0.9912</x>
-            <y>-0.8778</y>
+            <x>6.2861</x>
+            <y>-2.3837</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0375</exact>
+          <exact>-0.3778</exact>
         </orientation>
         <velocity>
-          <exact>1.0385</exact>
+          <exact>1.2859</exact>
         </velocity>
       </state>
       <state>
@@ -3380,15 +3380,15 @@
         </time>
         <position>
           <point>
-            <x>-0.8863</x>
-            <y>-0.8769</y>
+            <x>6.4045</x>
+            <y>-2.4364</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0114</exact>
+          <exact>-0.4147</exact>
         </orientation>
         <velocity>
-          <exact>1.0490</exact>
+          <exact>1.2945</exact>
         </velocity>
       </state>
       <state>
@@ -3397,15 +3397,15 @@
         </time>
         <position>
           <point>
-            <x>-0.7814</x>
-            <y>-0.8755</y>
+            <x>6.5231</x>
+            <y>-2.4880</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0272</exact>
+          <exact>-0.3632</exact>
         </orientation>
         <velocity>
-          <exact>1.0404</exact>
+          <exact>1.2830</exact>
         </velocity>
       </state>
       <state>
@@ -3414,15 +3414,15 @@
         </time>
         <position>
           <point>
-            <x>-0.6783</x>
-            <y>-0.8826</y>
+            <x>6.6444</x>
+            <y>-2.5275</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1411</exact>
+          <exact>-0.2441</exact>
         </orientation>
         <velocity>
-          <exact>1.0247</exact>
+          <exact>1.2698</exact>
         </velocity>
       </state>
       <state>
@@ -3431,15 +3431,15 @@
         </time>
         <position>
           <point>
-            <x>-0.5784</x>
-            <y>-0.9043</y>
+            <x>6.7695</x>
+            <y>-2.5494</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2869</exact>
+          <exact>-0.1121</exact>
         </orientation>
         <velocity>
-          <exact>1.0242</exact>
+          <exact>1.2764</exact>
         </velocity>
       </state>
       <state>
@@ -3448,15 +3448,15 @@
         </time>
         <position>
           <point>
-            <x>-0.4818</x>
-            <y>-0.9406</y>
+            <x>6.8981</x>
+            <y>-2.5561</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4035</exact>
+          <exact>-0.0297</exact>
         </orientation>
         <velocity>
-          <exact>1.0397</exact>
+          <exact>1.2920</exact>
         </velocity>
       </state>
       <state>
@@ -3465,15 +3465,15 @@
         </time>
         <position>
           <point>
-            <x>-0.3872</x>
-            <y>-0.9859</y>
+            <x>7.0278</x>
+            <y>-2.5571</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4462</exact>
+          <exact>-0.0321</exact>
         </orientation>
         <velocity>
-          <exact>1.0491</exact>
+          <exact>1.2914</exact>
         </velocity>
       </state>
       <state>
@@ -3482,15 +3482,15 @@
         </time>
         <position>
           <point>
-            <x>-0.2926</x>
-            <y>-1.0312</y>
+            <x>7.1562</x>
+            <y>-2.5644</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4013</exact>
+          <exact>-0.1183</exact>
         </orientation>
         <velocity>
-          <exact>1.0392</exact>
+          <exact>1.2756</exact>
         </velocity>
       </state>
       <state>
@@ -3499,15 +3499,15 @@
         </time>
         <position>
           <point>
-            <x>-0.1959</x>
-            <y>-1.0671</y>
+            <x>7.2812</x>
+            <y>-2.5872</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2833</exact>
+          <exact>-0.2513</exact>
         </orientation>
         <velocity>
-          <exact>1.0239</exact>
+          <exact>1.2701</exact>
         </velocity>
       </state>
       <state>
@@ -3516,15 +3516,15 @@
         </time>
         <position>
           <point>
-            <x>-0.0959</x>
-            <y>-1.0884</y>
+            <x>7.4023</x>
+            <y>-2.6276</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1376</exact>
+          <exact>-0.3679</exact>
         </orientation>
         <velocity>
-          <exact>1.0250</exact>
+          <exact>1.2839</exact>
         </velocity>
       </state>
       <state>
@@ -3533,15 +3533,15 @@
         </time>
         <position>
           <point>
-            <x>0.0071</x>
-            <y>-1.0953</y>
+            <x>7.5208</x>
+            <y>-2.6796</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0252</exact>
+          <exact>-0.4150</exact>
         </orientation>
         <velocity>
-          <exact>1.0409</exact>
+          <exact>1.2946</exact>
         </velocity>
       </state>
       <state>
@@ -3550,15 +3550,15 @@
         </time>
         <position>
           <point>
-            <x>0.1121</x>
-            <y>-1.0937</y>
+            <x>7.6392</x>
+            <y>-2.7320</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0112</exact>
+          <exact>-0.3735</exact>
         </orientation>
         <velocity>
-          <exact>1.0490</exact>
+          <exact>1.2850</exact>
         </velocity>
       </state>
       <state>
@@ -3567,15 +3567,15 @@
         </time>
         <position>
           <point>
-            <x>0.2169</x>
-            <y>-1.0929</y>
+            <x>7.7601</x>
+            <y>-2.7734</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0398</exact>
+          <exact>-0.2600</exact>
         </orientation>
         <velocity>
-          <exact>1.0380</exact>
+          <exact>1.2705</exact>
         </velocity>
       </state>
       <state>
@@ -3584,15 +3584,15 @@
         </time>
         <position>
           <point>
-            <x>0.3195</x>
-            <y>-1.1019</y>
+            <x>7.8848</x>
+            <y>-2.7973</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1617</exact>
+          <exact>-0.1260</exact>
         </orientation>
         <velocity>
-          <exact>1.0233</exact>
+          <exact>1.2747</exact>
         </velocity>
       </state>
       <state>
@@ -3601,15 +3601,15 @@
         </time>
         <position>
           <point>
-            <x>0.4189</x>
-            <y>-1.1259</y>
+            <x>8.0130</x>
+            <y>-2.8054</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3070</exact>
+          <exact>-0.0353</exact>
         </orientation>
         <velocity>
-          <exact>1.0258</exact>
+          <exact>1.2907</exact>
         </velocity>
       </state>
       <state>
@@ -3618,15 +3618,15 @@
         </time>
         <position>
           <point>
-            <x>0.5151</x>
-            <y>-1.1640</y>
+            <x>8.1428</x>
+            <y>-2.8065</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4149</exact>
+          <exact>-0.0272</exact>
         </orientation>
         <velocity>
-          <exact>1.0420</exact>
+          <exact>1.2927</exact>
         </velocity>
       </state>
       <state>
@@ -3635,15 +3635,15 @@
         </time>
         <position>
           <point>
-            <x>0.6096</x>
-            <y>-1.2099</y>
+            <x>8.2715</x>
+            <y>-2.8125</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4451</exact>
+          <exact>-0.1047</exact>
         </orientation>
         <velocity>
-          <exact>1.0488</exact>
+          <exact>1.2775</exact>
         </velocity>
       </state>
       <state>
@@ -3652,15 +3652,15 @@
         </time>
         <position>
           <point>
-            <x>0.7044</x>
-            <y>-1.2543</y>
+            <x>8.3969</x>
+            <y>-2.8332</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3880</exact>
+          <exact>-0.2352</exact>
         </orientation>
         <velocity>
-          <exact>1.0368</exact>
+          <exact>1.2696</exact>
         </velocity>
       </state>
       <state>
@@ -3669,15 +3669,15 @@
         </time>
         <position>
           <point>
-            <x>0.8016</x>
-            <y>-1.2884</y>
+            <x>8.5184</x>
+            <y>-2.8717</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2624</exact>
+          <exact>-0.3571</exact>
         </orientation>
         <velocity>
-          <exact>1.0227</exact>
+          <exact>1.2819</exact>
         </velocity>
       </state>
       <state>
@@ -3686,15 +3686,15 @@
         </time>
         <position>
           <point>
-            <x>0.9020</x>
-            <y>-1.3074</y>
+            <x>8.6371</x>
+            <y>-2.9228</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1178</exact>
+          <exact>-0.4140</exact>
         </orientation>
         <velocity>
-          <exact>1.0268</exact>
+          <exact>1.2943</exact>
         </velocity>
       </state>
       <state>
@@ -3703,15 +3703,15 @@
         </time>
         <position>
           <point>
-            <x>1.0055</x>
-            <y>-1.3125</y>
+            <x>8.7554</x>
+            <y>-2.9758</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0146</exact>
+          <exact>-0.3827</exact>
         </orientation>
         <velocity>
-          <exact>1.0431</exact>
+          <exact>1.2869</exact>
         </velocity>
       </state>
       <state>
@@ -3720,15 +3720,15 @@
         </time>
         <position>
           <point>
-            <x>1.1106</x>
-            <y>-1.3104</y>
+            <x>8.8758</x>
+            <y>-3.0190</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0091</exact>
+          <exact>-0.2756</exact>
         </orientation>
         <velocity>
-          <exact>1.0485</exact>
+          <exact>1.2715</exact>
         </velocity>
       </state>
       <state>
@@ -3737,15 +3737,15 @@
         </time>
         <position>
           <point>
-            <x>1.2152</x>
-            <y>-1.3106</y>
+            <x>9.0001</x>
+            <y>-3.0450</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0539</exact>
+          <exact>-0.1406</exact>
         </orientation>
         <velocity>
-          <exact>1.0355</exact>
+          <exact>1.2731</exact>
         </velocity>
       </state>
       <state>
@@ -3754,15 +3754,15 @@
         </time>
         <position>
           <point>
-            <x>1.3174</x>
-            <y>-1.3216</y>
+            <x>9.1280</x>
+            <y>-3.0546</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1828</exact>
+          <exact>-0.0421</exact>
         </orientation>
         <velocity>
-          <exact>1.0223</exact>
+          <exact>1.2891</exact>
         </velocity>
       </state>
       <state>
@@ -3771,15 +3771,15 @@
         </time>
         <position>
           <point>
-            <x>1.4163</x>
-            <y>-1.3478</y>
+            <x>9.2577</x>
+            <y>-3.0559</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3263</exact>
+          <exact>-0.0235</exact>
         </orientation>
         <velocity>
-          <exact>1.0278</exact>
+          <exact>1.2936</exact>
         </velocity>
       </state>
       <state>
@@ -3788,15 +3788,15 @@
         </time>
         <position>
           <point>
-            <x>1.5121</x>
-            <y>-1.3875</y>
+            <x>9.3866</x>
+            <y>-3.0607</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4247</exact>
+          <exact>-0.0919</exact>
         </orientation>
         <velocity>
-          <exact>1.0441</exact>
+          <exact>1.2794</exact>
         </velocity>
       </state>
       <state>
@@ -3805,15 +3805,15 @@
         </time>
         <position>
           <point>
-            <x>1.6065</x>
-            <y>-1.4338</y>
+            <x>9.5125</x>
+            <y>-3.0794</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4421</exact>
+          <exact>-0.2191</exact>
         </orientation>
         <velocity>
-          <exact>1.0481</exact>
+          <exact>1.2694</exact>
         </velocity>
       </state>
       <state>
@@ -3822,15 +3822,15 @@
         </time>
         <position>
           <point>
-            <x>1.7016</x>
-            <y>-1.4772</y>
+            <x>9.6344</x>
+            <y>-3.1159</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3732</exact>
+          <exact>-0.3454</exact>
         </orientation>
         <velocity>
-          <exact>1.0342</exact>
+          <exact>1.2798</exact>
         </velocity>
       </state>
       <state>
@@ -3839,15 +3839,15 @@
         </time>
         <position>
           <point>
-            <x>1.7991</x>
-            <y>-1.5092</y>
+            <x>9.7534</x>
+            <y>-3.1661</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2411</exact>
+          <exact>-0.4118</exact>
         </orientation>
         <velocity>
-          <exact>1.0220</exact>
+          <exact>1.2938</exact>
         </velocity>
       </state>
       <state>
@@ -3856,15 +3856,15 @@
         </time>
         <position>
           <point>
-            <x>1.9001</x>
-            <y>-1.5260</y>
+            <x>9.8716</x>
+            <y>-3.2195</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0990</exact>
+          <exact>-0.3908</exact>
         </orientation>
         <velocity>
-          <exact>1.0289</exact>
+          <exact>1.2887</exact>
         </velocity>
       </state>
       <state>
@@ -3873,15 +3873,15 @@
         </time>
         <position>
           <point>
-            <x>2.0039</x>
-            <y>-1.5296</y>
+            <x>9.9917</x>
+            <y>-3.2643</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0057</exact>
+          <exact>-0.2908</exact>
         </orientation>
         <velocity>
-          <exact>1.0450</exact>
+          <exact>1.2728</exact>
         </velocity>
       </state>
       <state>
@@ -3890,15 +3890,15 @@
         </time>
         <position>
           <point>
-            <x>2.1091</x>
-            <y>-1.5272</y>
+            <x>10.1154</x>
+            <y>-3.2925</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0052</exact>
+          <exact>-0.1557</exact>
         </orientation>
         <velocity>
-          <exact>1.0476</exact>
+          <exact>1.2718</exact>
         </velocity>
       </state>
       <state>
@@ -3907,15 +3907,15 @@
         </time>
         <position>
           <point>
-            <x>2.2134</x>
-            <y>-1.5285</y>
+            <x>10.2430</x>
+            <y>-3.3037</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0694</exact>
+          <exact>-0.0500</exact>
         </orientation>
         <velocity>
-          <exact>1.0330</exact>
+          <exact>1.2873</exact>
         </velocity>
       </state>
       <state>
@@ -3924,15 +3924,15 @@
         </time>
         <position>
           <point>
-            <x>2.3152</x>
-            <y>-1.5416</y>
+            <x>10.3726</x>
+            <y>-3.3054</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2042</exact>
+          <exact>-0.0210</exact>
         </orientation>
         <velocity>
-          <exact>1.0218</exact>
+          <exact>1.2942</exact>
         </velocity>
       </state>
       <state>
@@ -3941,15 +3941,15 @@
         </time>
         <position>
           <point>
-            <x>2.4136</x>
-            <y>-1.5700</y>
+            <x>10.5018</x>
+            <y>-3.3092</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3446</exact>
+          <exact>-0.0800</exact>
         </orientation>
         <velocity>
-          <exact>1.0300</exact>
+          <exact>1.2814</exact>
         </velocity>
       </state>
       <state>
@@ -3958,15 +3958,15 @@
         </time>
         <position>
           <point>
-            <x>2.5091</x>
-            <y>-1.6112</y>
+            <x>10.6281</x>
+            <y>-3.3259</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4327</exact>
+          <exact>-0.2030</exact>
         </orientation>
         <velocity>
-          <exact>1.0459</exact>
+          <exact>1.2695</exact>
         </velocity>
       </state>
       <state>
@@ -3975,15 +3975,15 @@
         </time>
         <position>
           <point>
-            <x>2.6035</x>
-            <y>-1.6577</y>
+            <x>10.7504</x>
+            <y>-3.3604</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4373</exact>
+          <exact>-0.3328</exact>
         </orientation>
         <velocity>
-          <exact>1.0469</exact>
+          <exact>1.2779</exact>
         </velocity>
       </state>
       <state>
@@ -3992,15 +3992,15 @@
         </time>
         <position>
           <point>
-            <x>2.6988</x>
-            <y>-1.6998</y>
+            <x>10.8696</x>
+            <y>-3.4094</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3570</exact>
+          <exact>-0.4084</exact>
         </orientation>
         <velocity>
-          <exact>1.0317</exact>
+          <exact>1.2929</exact>
         </velocity>
       </state>
       <state>
@@ -4009,15 +4009,15 @@
         </time>
         <position>
           <point>
-            <x>2.7968</x>
-            <y>-1.7298</y>
+            <x>10.9878</x>
+            <y>-3.4631</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2196</exact>
+          <exact>-0.3979</exact>
         </orientation>
         <velocity>
-          <exact>1.0217</exact>
+          <exact>1.2903</exact>
         </velocity>
       </state>
       <state>
@@ -4026,15 +4026,15 @@
         </time>
         <position>
           <point>
-            <x>2.8982</x>
-            <y>-1.7444</y>
+            <x>11.1075</x>
+            <y>-3.5094</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0813</exact>
+          <exact>-0.3054</exact>
         </orientation>
         <velocity>
-          <exact>1.0312</exact>
+          <exact>1.2743</exact>
         </velocity>
       </state>
       <state>
@@ -4043,15 +4043,15 @@
         </time>
         <position>
           <point>
-            <x>3.0024</x>
-            <y>-1.7465</y>
+            <x>11.2308</x>
+            <y>-3.5397</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0013</exact>
+          <exact>-0.1712</exact>
         </orientation>
         <velocity>
-          <exact>1.0466</exact>
+          <exact>1.2707</exact>
         </velocity>
       </state>
       <state>
@@ -4060,15 +4060,15 @@
         </time>
         <position>
           <point>
-            <x>3.1076</x>
-            <y>-1.7441</y>
+            <x>11.3580</x>
+            <y>-3.5527</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0005</exact>
+          <exact>-0.0590</exact>
         </orientation>
         <velocity>
-          <exact>1.0462</exact>
+          <exact>1.2854</exact>
         </velocity>
       </state>
       <state>
@@ -4077,15 +4077,15 @@
         </time>
         <position>
           <point>
-            <x>3.2116</x>
-            <y>-1.7467</y>
+            <x>11.4875</x>
+            <y>-3.5549</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0863</exact>
+          <exact>-0.0197</exact>
         </orientation>
         <velocity>
-          <exact>1.0305</exact>
+          <exact>1.2946</exact>
         </velocity>
       </state>
       <state>
@@ -4094,15 +4094,15 @@
         </time>
         <position>
           <point>
-            <x>3.3129</x>
-            <y>-1.7619</y>
+            <x>11.6168</x>
+            <y>-3.5578</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2258</exact>
+          <exact>-0.0690</exact>
         </orientation>
         <velocity>
-          <exact>1.0217</exact>
+          <exact>1.2835</exact>
         </velocity>
       </state>
       <state>
@@ -4111,15 +4111,15 @@
         </time>
         <position>
           <point>
-            <x>3.4108</x>
-            <y>-1.7924</y>
+            <x>11.7436</x>
+            <y>-3.5726</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3617</exact>
+          <exact>-0.1869</exact>
         </orientation>
         <velocity>
-          <exact>1.0325</exact>
+          <exact>1.2700</exact>
         </velocity>
       </state>
       <state>
@@ -4128,15 +4128,15 @@
         </time>
         <position>
           <point>
-            <x>3.5060</x>
-            <y>-1.8350</y>
+            <x>11.8664</x>
+            <y>-3.6050</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4389</exact>
+          <exact>-0.3194</exact>
         </orientation>
         <velocity>
-          <exact>1.0473</exact>
+          <exact>1.2760</exact>
         </velocity>
       </state>
       <state>
@@ -4145,15 +4145,15 @@
         </time>
         <position>
           <point>
-            <x>3.6004</x>
-            <y>-1.8814</y>
+            <x>11.9859</x>
+            <y>-3.6528</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4306</exact>
+          <exact>-0.4037</exact>
         </orientation>
         <velocity>
-          <exact>1.0454</exact>
+          <exact>1.2917</exact>
         </velocity>
       </state>
       <state>
@@ -4162,15 +4162,15 @@
         </time>
         <position>
           <point>
-            <x>3.6960</x>
-            <y>-1.9222</y>
+            <x>12.1040</x>
+            <y>-3.7065</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3395</exact>
+          <exact>-0.4037</exact>
         </orientation>
         <velocity>
-          <exact>1.0294</exact>
+          <exact>1.2917</exact>
         </velocity>
       </state>
       <state>
@@ -4179,15 +4179,15 @@
         </time>
         <position>
           <point>
-            <x>3.7946</x>
-            <y>-1.9500</y>
+            <x>12.2235</x>
+            <y>-3.7543</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1981</exact>
+          <exact>-0.3195</exact>
         </orientation>
         <velocity>
-          <exact>1.0219</exact>
+          <exact>1.2760</exact>
         </velocity>
       </state>
       <state>
@@ -4196,15 +4196,15 @@
         </time>
         <position>
           <point>
-            <x>3.8964</x>
-            <y>-1.9625</y>
+            <x>12.3463</x>
+            <y>-3.7867</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0648</exact>
+          <exact>-0.1870</exact>
         </orientation>
         <velocity>
-          <exact>1.0337</exact>
+          <exact>1.2699</exact>
         </velocity>
       </state>
       <state>
@@ -4213,15 +4213,15 @@
         </time>
         <position>
           <point>
-            <x>4.0009</x>
-            <y>-1.9634</y>
+            <x>12.4730</x>
+            <y>-3.8015</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0065</exact>
+          <exact>-0.0691</exact>
         </orientation>
         <velocity>
-          <exact>1.0479</exact>
+          <exact>1.2834</exact>
         </velocity>
       </state>
       <state>
@@ -4230,15 +4230,15 @@
         </time>
         <position>
           <point>
-            <x>4.1060</x>
-            <y>-1.9611</y>
+            <x>12.6024</x>
+            <y>-3.8044</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0081</exact>
+          <exact>-0.0197</exact>
         </orientation>
         <velocity>
-          <exact>1.0445</exact>
+          <exact>1.2946</exact>
         </velocity>
       </state>
       <state>
@@ -4247,15 +4247,15 @@
         </time>
         <position>
           <point>
-            <x>4.2098</x>
-            <y>-1.9651</y>
+            <x>12.7319</x>
+            <y>-3.8066</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1043</exact>
+          <exact>-0.0590</exact>
         </orientation>
         <velocity>
-          <exact>1.0283</exact>
+          <exact>1.2854</exact>
         </velocity>
       </state>
       <state>
@@ -4264,15 +4264,15 @@
         </time>
         <position>
           <point>
-            <x>4.3106</x>
-            <y>-1.9825</y>
+            <x>12.8590</x>
+            <y>-3.8196</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2473</exact>
+          <exact>-0.1711</exact>
         </orientation>
         <velocity>
-          <exact>1.0222</exact>
+          <exact>1.2707</exact>
         </velocity>
       </state>
       <state>
@@ -4281,15 +4281,15 @@
         </time>
         <position>
           <point>
-            <x>4.4080</x>
-            <y>-2.0151</y>
+            <x>12.9823</x>
+            <y>-3.8499</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3776</exact>
+          <exact>-0.3053</exact>
         </orientation>
         <velocity>
-          <exact>1.0350</exact>
+          <exact>1.2743</exact>
         </velocity>
       </state>
       <state>
@@ -4298,15 +4298,15 @@
         </time>
         <position>
           <point>
-            <x>4.5030</x>
-            <y>-2.0588</y>
+            <x>13.1021</x>
+            <y>-3.8962</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4432</exact>
+          <exact>-0.3978</exact>
         </orientation>
         <velocity>
-          <exact>1.0483</exact>
+          <exact>1.2903</exact>
         </velocity>
       </state>
       <state>
@@ -4315,15 +4315,15 @@
         </time>
         <position>
           <point>
-            <x>4.5974</x>
-            <y>-2.1051</y>
+            <x>13.2203</x>
+            <y>-3.9499</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4221</exact>
+          <exact>-0.4084</exact>
         </orientation>
         <velocity>
-          <exact>1.0435</exact>
+          <exact>1.2929</exact>
         </velocity>
       </state>
       <state>
@@ -4332,15 +4332,15 @@
         </time>
         <position>
           <point>
-            <x>4.6934</x>
-            <y>-2.1443</y>
+            <x>13.3394</x>
+            <y>-3.9989</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3209</exact>
+          <exact>-0.3329</exact>
         </orientation>
         <velocity>
-          <exact>1.0272</exact>
+          <exact>1.2779</exact>
         </velocity>
       </state>
       <state>
@@ -4349,15 +4349,15 @@
         </time>
         <position>
           <point>
-            <x>4.7924</x>
-            <y>-2.1699</y>
+            <x>13.4618</x>
+            <y>-4.0334</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1767</exact>
+          <exact>-0.2031</exact>
         </orientation>
         <velocity>
-          <exact>1.0225</exact>
+          <exact>1.2695</exact>
         </velocity>
       </state>
       <state>
@@ -4366,15 +4366,15 @@
         </time>
         <position>
           <point>
-            <x>4.8947</x>
-            <y>-2.1803</y>
+            <x>13.5881</x>
+            <y>-4.0502</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0497</exact>
+          <exact>-0.0801</exact>
         </orientation>
         <velocity>
-          <exact>1.0362</exact>
+          <exact>1.2814</exact>
         </velocity>
       </state>
       <state>
@@ -4383,15 +4383,15 @@
         </time>
         <position>
           <point>
-            <x>4.9994</x>
-            <y>-2.1802</y>
+            <x>13.7173</x>
+            <y>-4.0540</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0099</exact>
+          <exact>-0.0210</exact>
         </orientation>
         <velocity>
-          <exact>1.0487</exact>
+          <exact>1.2942</exact>
         </velocity>
       </state>
       <state>
@@ -4400,15 +4400,15 @@
         </time>
         <position>
           <point>
-            <x>5.1044</x>
-            <y>-2.1782</y>
+            <x>13.8469</x>
+            <y>-4.0556</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0175</exact>
+          <exact>-0.0500</exact>
         </orientation>
         <velocity>
-          <exact>1.0425</exact>
+          <exact>1.2873</exact>
         </velocity>
       </state>
       <state>
@@ -4417,15 +4417,15 @@
         </time>
         <position>
           <point>
-            <x>5.2078</x>
-            <y>-2.1838</y>
+            <x>13.9744</x>
+            <y>-4.0668</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1234</exact>
+          <exact>-0.1556</exact>
         </orientation>
         <velocity>
-          <exact>1.0262</exact>
+          <exact>1.2718</exact>
         </velocity>
       </state>
       <state>
@@ -4434,15 +4434,15 @@
         </time>
         <position>
           <point>
-            <x>5.3081</x>
-            <y>-2.2035</y>
+            <x>14.0982</x>
+            <y>-4.0950</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2685</exact>
+          <exact>-0.2907</exact>
         </orientation>
         <velocity>
-          <exact>1.0230</exact>
+          <exact>1.2728</exact>
         </velocity>
       </state>
       <state>
@@ -4451,15 +4451,15 @@
         </time>
         <position>
           <point>
-            <x>5.4051</x>
-            <y>-2.2381</y>
+            <x>14.2183</x>
+            <y>-4.1398</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3920</exact>
+          <exact>-0.3908</exact>
         </orientation>
         <velocity>
-          <exact>1.0375</exact>
+          <exact>1.2887</exact>
         </velocity>
       </state>
       <state>
@@ -4468,15 +4468,15 @@
         </time>
         <position>
           <point>
-            <x>5.4999</x>
-            <y>-2.2828</y>
+            <x>14.3365</x>
+            <y>-4.1932</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4456</exact>
+          <exact>-0.4118</exact>
         </orientation>
         <velocity>
-          <exact>1.0489</exact>
+          <exact>1.2938</exact>
         </velocity>
       </state>
       <state>
@@ -4485,15 +4485,15 @@
         </time>
         <position>
           <point>
-            <x>5.5944</x>
-            <y>-2.3286</y>
+            <x>14.4554</x>
+            <y>-4.2434</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4118</exact>
+          <exact>-0.3455</exact>
         </orientation>
         <velocity>
-          <exact>1.0413</exact>
+          <exact>1.2799</exact>
         </velocity>
       </state>
       <state>
@@ -4502,15 +4502,15 @@
         </time>
         <position>
           <point>
-            <x>5.6908</x>
-            <y>-2.3661</y>
+            <x>14.5774</x>
+            <y>-4.2799</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3013</exact>
+          <exact>-0.2192</exact>
         </orientation>
         <velocity>
-          <exact>1.0253</exact>
+          <exact>1.2694</exact>
         </velocity>
       </state>
       <state>
@@ -4519,15 +4519,15 @@
         </time>
         <position>
           <point>
-            <x>5.7903</x>
-            <y>-2.3894</y>
+            <x>14.7032</x>
+            <y>-4.2986</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1557</exact>
+          <exact>-0.0920</exact>
         </orientation>
         <velocity>
-          <exact>1.0236</exact>
+          <exact>1.2794</exact>
         </velocity>
       </state>
       <state>
@@ -4536,15 +4536,15 @@
         </time>
         <position>
           <point>
-            <x>5.8930</x>
-            <y>-2.3979</y>
+            <x>14.8322</x>
+            <y>-4.3034</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0360</exact>
+          <exact>-0.0235</exact>
         </orientation>
         <velocity>
-          <exact>1.0387</exact>
+          <exact>1.2936</exact>
         </velocity>
       </state>
       <state>
@@ -4553,15 +4553,15 @@
         </time>
         <position>
           <point>
-            <x>5.9979</x>
-            <y>-2.3969</y>
+            <x>14.9619</x>
+            <y>-4.3047</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0114</exact>
+          <exact>-0.0421</exact>
         </orientation>
         <velocity>
-          <exact>1.0491</exact>
+          <exact>1.2891</exact>
         </velocity>
       </state>
       <state>
@@ -4570,15 +4570,15 @@
         </time>
         <position>
           <point>
-            <x>6.1028</x>
-            <y>-2.3955</y>
+            <x>15.0898</x>
+            <y>-4.3143</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0285</exact>
+          <exact>-0.1405</exact>
         </orientation>
         <velocity>
-          <exact>1.0402</exact>
+          <exact>1.2731</exact>
         </velocity>
       </state>
       <state>
@@ -4587,15 +4587,15 @@
         </time>
         <position>
           <point>
-            <x>6.2058</x>
-            <y>-2.4029</y>
+            <x>15.2140</x>
+            <y>-4.3404</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1434</exact>
+          <exact>-0.2755</exact>
         </orientation>
         <velocity>
-          <exact>1.0245</exact>
+          <exact>1.2715</exact>
         </velocity>
       </state>
       <state>
@@ -4604,15 +4604,15 @@
         </time>
         <position>
           <point>
-            <x>6.3056</x>
-            <y>-2.4248</y>
+            <x>15.3345</x>
+            <y>-4.3835</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2892</exact>
+          <exact>-0.3826</exact>
         </orientation>
         <velocity>
-          <exact>1.0243</exact>
+          <exact>1.2869</exact>
         </velocity>
       </state>
       <state>
@@ -4621,15 +4621,15 @@
         </time>
         <position>
           <point>
-            <x>6.4022</x>
-            <y>-2.4613</y>
+            <x>15.4528</x>
+            <y>-4.4365</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4048</exact>
+          <exact>-0.4141</exact>
         </orientation>
         <velocity>
-          <exact>1.0399</exact>
+          <exact>1.2943</exact>
         </velocity>
       </state>
       <state>
@@ -4638,15 +4638,15 @@
         </time>
         <position>
           <point>
-            <x>6.4968</x>
-            <y>-2.5067</y>
+            <x>15.5715</x>
+            <y>-4.4876</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4462</exact>
+          <exact>-0.3572</exact>
         </orientation>
         <velocity>
-          <exact>1.0491</exact>
+          <exact>1.2819</exact>
         </velocity>
       </state>
       <state>
@@ -4655,15 +4655,15 @@
         </time>
         <position>
           <point>
-            <x>6.5915</x>
-            <y>-2.5519</y>
+            <x>15.6930</x>
+            <y>-4.5261</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3999</exact>
+          <exact>-0.2354</exact>
         </orientation>
         <velocity>
-          <exact>1.0390</exact>
+          <exact>1.2696</exact>
         </velocity>
       </state>
       <state>
@@ -4672,15 +4672,15 @@
         </time>
         <position>
           <point>
-            <x>6.6882</x>
-            <y>-2.5876</y>
+            <x>15.8184</x>
+            <y>-4.5469</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2810</exact>
+          <exact>-0.1048</exact>
         </orientation>
         <velocity>
-          <exact>1.0238</exact>
+          <exact>1.2774</exact>
         </velocity>
       </state>
       <state>
@@ -4689,15 +4689,15 @@
         </time>
         <position>
           <point>
-            <x>6.7882</x>
-            <y>-2.6087</y>
+            <x>15.9471</x>
+            <y>-4.5529</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1353</exact>
+          <exact>-0.0272</exact>
         </orientation>
         <velocity>
-          <exact>1.0251</exact>
+          <exact>1.2927</exact>
         </velocity>
       </state>
       <state>
@@ -4706,15 +4706,15 @@
         </time>
         <position>
           <point>
-            <x>6.8914</x>
-            <y>-2.6153</y>
+            <x>16.0769</x>
+            <y>-4.5539</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0239</exact>
+          <exact>-0.0353</exact>
         </orientation>
         <velocity>
-          <exact>1.0411</exact>
+          <exact>1.2907</exact>
         </velocity>
       </state>
       <state>
@@ -4723,15 +4723,15 @@
         </time>
         <position>
           <point>
-            <x>6.9964</x>
-            <y>-2.6137</y>
+            <x>16.2051</x>
+            <y>-4.5620</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0111</exact>
+          <exact>-0.1259</exact>
         </orientation>
         <velocity>
-          <exact>1.0490</exact>
+          <exact>1.2747</exact>
         </velocity>
       </state>
       <state>
@@ -4740,15 +4740,15 @@
         </time>
         <position>
           <point>
-            <x>7.1012</x>
-            <y>-2.6130</y>
+            <x>16.3298</x>
+            <y>-4.5859</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0413</exact>
+          <exact>-0.2599</exact>
         </orientation>
         <velocity>
-          <exact>1.0377</exact>
+          <exact>1.2705</exact>
         </velocity>
       </state>
       <state>
@@ -4757,15 +4757,15 @@
         </time>
         <position>
           <point>
-            <x>7.2038</x>
-            <y>-2.6222</y>
+            <x>16.4507</x>
+            <y>-4.6273</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1640</exact>
+          <exact>-0.3734</exact>
         </orientation>
         <velocity>
-          <exact>1.0232</exact>
+          <exact>1.2850</exact>
         </velocity>
       </state>
       <state>
@@ -4774,15 +4774,15 @@
         </time>
         <position>
           <point>
-            <x>7.3031</x>
-            <y>-2.6464</y>
+            <x>16.5691</x>
+            <y>-4.6797</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3092</exact>
+          <exact>-0.4150</exact>
         </orientation>
         <velocity>
-          <exact>1.0260</exact>
+          <exact>1.2946</exact>
         </velocity>
       </state>
       <state>
@@ -4791,15 +4791,15 @@
         </time>
         <position>
           <point>
-            <x>7.3992</x>
-            <y>-2.6847</y>
+            <x>16.6876</x>
+            <y>-4.7317</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4161</exact>
+          <exact>-0.3680</exact>
         </orientation>
         <velocity>
-          <exact>1.0422</exact>
+          <exact>1.2839</exact>
         </velocity>
       </state>
       <state>
@@ -4808,15 +4808,15 @@
         </time>
         <position>
           <point>
-            <x>7.4937</x>
-            <y>-2.7307</y>
+            <x>16.8087</x>
+            <y>-4.7721</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4449</exact>
+          <exact>-0.2514</exact>
         </orientation>
         <velocity>
-          <exact>1.0487</exact>
+          <exact>1.2701</exact>
         </velocity>
       </state>
       <state>
@@ -4825,15 +4825,15 @@
         </time>
         <position>
           <point>
-            <x>7.5886</x>
-            <y>-2.7750</y>
+            <x>16.9336</x>
+            <y>-4.7949</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3864</exact>
+          <exact>-0.1184</exact>
         </orientation>
         <velocity>
-          <exact>1.0365</exact>
+          <exact>1.2756</exact>
         </velocity>
       </state>
       <state>
@@ -4842,15 +4842,15 @@
         </time>
         <position>
           <point>
-            <x>7.6857</x>
-            <y>-2.8088</y>
+            <x>17.0620</x>
+            <y>-4.8022</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2601</exact>
+          <exact>-0.0322</exact>
         </orientation>
         <velocity>
-          <exact>1.0226</exact>
+          <exact>1.2914</exact>
         </velocity>
       </state>
       <state>
@@ -4859,15 +4859,15 @@
         </time>
         <position>
           <point>
-            <x>7.7862</x>
-            <y>-2.8276</y>
+            <x>17.1918</x>
+            <y>-4.8032</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1157</exact>
+          <exact>-0.0297</exact>
         </orientation>
         <velocity>
-          <exact>1.0270</exact>
+          <exact>1.2920</exact>
         </velocity>
       </state>
       <state>
@@ -4876,15 +4876,15 @@
         </time>
         <position>
           <point>
-            <x>7.8898</x>
-            <y>-2.8325</y>
+            <x>17.3203</x>
+            <y>-4.8099</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0135</exact>
+          <exact>-0.1120</exact>
         </orientation>
         <velocity>
-          <exact>1.0433</exact>
+          <exact>1.2764</exact>
         </velocity>
       </state>
       <state>
@@ -4893,15 +4893,15 @@
         </time>
         <position>
           <point>
-            <x>7.9949</x>
-            <y>-2.8304</y>
+            <x>17.4455</x>
+            <y>-4.8318</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0088</exact>
+          <exact>-0.2440</exact>
         </orientation>
         <velocity>
-          <exact>1.0484</exact>
+          <exact>1.2698</exact>
         </velocity>
       </state>
       <state>
@@ -4910,15 +4910,15 @@
         </time>
         <position>
           <point>
-            <x>8.0995</x>
-            <y>-2.8307</y>
+            <x>17.5668</x>
+            <y>-4.8713</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0555</exact>
+          <exact>-0.3631</exact>
         </orientation>
         <velocity>
-          <exact>1.0352</exact>
+          <exact>1.2830</exact>
         </velocity>
       </state>
       <state>
@@ -4927,15 +4927,15 @@
         </time>
         <position>
           <point>
-            <x>8.2016</x>
-            <y>-2.8419</y>
+            <x>17.6854</x>
+            <y>-4.9229</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1852</exact>
+          <exact>-0.4147</exact>
         </orientation>
         <velocity>
-          <exact>1.0222</exact>
+          <exact>1.2945</exact>
         </velocity>
       </state>
       <state>
@@ -4944,15 +4944,15 @@
         </time>
         <position>
           <point>
-            <x>8.3004</x>
-            <y>-2.8683</y>
+            <x>17.8037</x>
+            <y>-4.9756</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3284</exact>
+          <exact>-0.3778</exact>
         </orientation>
         <velocity>
-          <exact>1.0280</exact>
+          <exact>1.2859</exact>
         </velocity>
       </state>
       <state>
@@ -4961,15 +4961,15 @@
         </time>
         <position>
           <point>
-            <x>8.3962</x>
-            <y>-2.9082</y>
+            <x>17.9244</x>
+            <y>-5.0178</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4257</exact>
+          <exact>-0.2671</exact>
         </orientation>
         <velocity>
-          <exact>1.0443</exact>
+          <exact>1.2709</exact>
         </velocity>
       </state>
       <state>
@@ -4978,15 +4978,15 @@
         </time>
         <position>
           <point>
-            <x>8.4906</x>
-            <y>-2.9546</y>
+            <x>18.0489</x>
+            <y>-5.0427</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4417</exact>
+          <exact>-0.1326</exact>
         </orientation>
         <velocity>
-          <exact>1.0480</exact>
+          <exact>1.2739</exact>
         </velocity>
       </state>
       <state>
@@ -4995,15 +4995,15 @@
         </time>
         <position>
           <point>
-            <x>8.5857</x>
-            <y>-2.9978</y>
+            <x>18.1770</x>
+            <y>-5.0515</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3714</exact>
+          <exact>-0.0383</exact>
         </orientation>
         <velocity>
-          <exact>1.0340</exact>
+          <exact>1.2900</exact>
         </velocity>
       </state>
       <state>
@@ -5012,15 +5012,15 @@
         </time>
         <position>
           <point>
-            <x>8.6833</x>
-            <y>-3.0297</y>
+            <x>18.3067</x>
+            <y>-5.0526</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2388</exact>
+          <exact>-0.0253</exact>
         </orientation>
         <velocity>
-          <exact>1.0219</exact>
+          <exact>1.2931</exact>
         </velocity>
       </state>
       <state>
@@ -5029,15 +5029,15 @@
         </time>
         <position>
           <point>
-            <x>8.7843</x>
-            <y>-3.0462</y>
+            <x>18.4355</x>
+            <y>-5.0581</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0970</exact>
+          <exact>-0.0988</exact>
         </orientation>
         <velocity>
-          <exact>1.0291</exact>
+          <exact>1.2783</exact>
         </velocity>
       </state>
       <state>
@@ -5046,15 +5046,15 @@
         </time>
         <position>
           <point>
-            <x>8.8882</x>
-            <y>-3.0496</y>
+            <x>18.5612</x>
+            <y>-5.0779</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0048</exact>
+          <exact>-0.2279</exact>
         </orientation>
         <velocity>
-          <exact>1.0452</exact>
+          <exact>1.2694</exact>
         </velocity>
       </state>
       <state>
@@ -5063,15 +5063,15 @@
         </time>
         <position>
           <point>
-            <x>8.9934</x>
-            <y>-3.0472</y>
+            <x>18.6829</x>
+            <y>-5.1155</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0047</exact>
+          <exact>-0.3519</exact>
         </orientation>
         <velocity>
-          <exact>1.0474</exact>
+          <exact>1.2809</exact>
         </velocity>
       </state>
       <state>
@@ -5080,15 +5080,15 @@
         </time>
         <position>
           <point>
-            <x>9.0977</x>
-            <y>-3.0486</y>
+            <x>18.8016</x>
+            <y>-5.1662</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0712</exact>
+          <exact>-0.4132</exact>
         </orientation>
         <velocity>
-          <exact>1.0327</exact>
+          <exact>1.2941</exact>
         </velocity>
       </state>
       <state>
@@ -5097,15 +5097,15 @@
         </time>
         <position>
           <point>
-            <x>9.1994</x>
-            <y>-3.0619</y>
+            <x>18.9199</x>
+            <y>-5.2194</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2066</exact>
+          <exact>-0.3866</exact>
         </orientation>
         <velocity>
-          <exact>1.0218</exact>
+          <exact>1.2878</exact>
         </velocity>
       </state>
       <state>
@@ -5114,15 +5114,15 @@
         </time>
         <position>
           <point>
-            <x>9.2977</x>
-            <y>-3.0906</y>
+            <x>19.0402</x>
+            <y>-5.2633</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3466</exact>
+          <exact>-0.2826</exact>
         </orientation>
         <velocity>
-          <exact>1.0303</exact>
+          <exact>1.2721</exact>
         </velocity>
       </state>
       <state>
@@ -5131,15 +5131,15 @@
         </time>
         <position>
           <point>
-            <x>9.3932</x>
-            <y>-3.1319</y>
+            <x>19.1642</x>
+            <y>-5.2903</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4334</exact>
+          <exact>-0.1474</exact>
         </orientation>
         <velocity>
-          <exact>1.0460</exact>
+          <exact>1.2725</exact>
         </velocity>
       </state>
       <state>
@@ -5148,15 +5148,15 @@
         </time>
         <position>
           <point>
-            <x>9.4876</x>
-            <y>-3.1784</y>
+            <x>19.2919</x>
+            <y>-5.3007</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4366</exact>
+          <exact>-0.0456</exact>
         </orientation>
         <velocity>
-          <exact>1.0468</exact>
+          <exact>1.2883</exact>
         </velocity>
       </state>
       <state>
@@ -5165,15 +5165,15 @@
         </time>
         <position>
           <point>
-            <x>9.5829</x>
-            <y>-3.2205</y>
+            <x>19.4216</x>
+            <y>-5.3021</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3551</exact>
+          <exact>-0.0222</exact>
         </orientation>
         <velocity>
-          <exact>1.0315</exact>
+          <exact>1.2939</exact>
         </velocity>
       </state>
       <state>
@@ -5182,15 +5182,15 @@
         </time>
         <position>
           <point>
-            <x>9.6810</x>
-            <y>-3.2502</y>
+            <x>19.5507</x>
+            <y>-5.3064</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2172</exact>
+          <exact>-0.0864</exact>
         </orientation>
         <velocity>
-          <exact>1.0217</exact>
+          <exact>1.2803</exact>
         </velocity>
       </state>
       <state>
@@ -5199,15 +5199,15 @@
         </time>
         <position>
           <point>
-            <x>9.7825</x>
-            <y>-3.2645</y>
+            <x>19.6768</x>
+            <y>-5.3242</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0794</exact>
+          <exact>-0.2117</exact>
         </orientation>
         <velocity>
-          <exact>1.0315</exact>
+          <exact>1.2694</exact>
         </velocity>
       </state>
       <state>
@@ -5216,15 +5216,15 @@
         </time>
         <position>
           <point>
-            <x>9.8867</x>
-            <y>-3.2665</y>
+            <x>19.7989</x>
+            <y>-5.3598</y>
           </point>
         </position>
         <orientation>
-          <exact>0.0019</exact>
+          <exact>-0.3397</exact>
         </orientation>
         <velocity>
-          <exact>1.0468</exact>
+          <exact>1.2789</exact>
         </velocity>
       </state>
       <state>
@@ -5233,15 +5233,15 @@
         </time>
         <position>
           <point>
-            <x>9.9919</x>
-            <y>-3.2641</y>
+            <x>19.9179</x>
+            <y>-5.4095</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0012</exact>
+          <exact>-0.4104</exact>
         </orientation>
         <velocity>
-          <exact>1.0460</exact>
+          <exact>1.2934</exact>
         </velocity>
       </state>
       <state>
@@ -5250,15 +5250,15 @@
         </time>
         <position>
           <point>
-            <x>10.0959</x>
-            <y>-3.2668</y>
+            <x>20.0361</x>
+            <y>-5.4630</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.0882</exact>
+          <exact>-0.3942</exact>
         </orientation>
         <velocity>
-          <exact>1.0303</exact>
+          <exact>1.2895</exact>
         </velocity>
       </state>
       <state>
@@ -5267,15 +5267,15 @@
         </time>
         <position>
           <point>
-            <x>10.1971</x>
-            <y>-3.2823</y>
+            <x>20.1560</x>
+            <y>-5.5085</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.2282</exact>
+          <exact>-0.2975</exact>
         </orientation>
         <velocity>
-          <exact>1.0218</exact>
+          <exact>1.2735</exact>
         </velocity>
       </state>
       <state>
@@ -5284,15 +5284,15 @@
         </time>
         <position>
           <point>
-            <x>10.2950</x>
-            <y>-3.3131</y>
+            <x>20.2796</x>
+            <y>-5.5377</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3635</exact>
+          <exact>-0.1627</exact>
         </orientation>
         <velocity>
-          <exact>1.0327</exact>
+          <exact>1.2713</exact>
         </velocity>
       </state>
       <state>
@@ -5301,15 +5301,15 @@
         </time>
         <position>
           <point>
-            <x>10.3902</x>
-            <y>-3.3557</y>
+            <x>20.4069</x>
+            <y>-5.5497</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4394</exact>
+          <exact>-0.0540</exact>
         </orientation>
         <velocity>
-          <exact>1.0474</exact>
+          <exact>1.2865</exact>
         </velocity>
       </state>
       <state>
@@ -5318,15 +5318,15 @@
         </time>
         <position>
           <point>
-            <x>10.4845</x>
-            <y>-3.4022</y>
+            <x>20.5365</x>
+            <y>-5.5516</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.4297</exact>
+          <exact>-0.0202</exact>
         </orientation>
         <velocity>
-          <exact>1.0452</exact>
+          <exact>1.2944</exact>
         </velocity>
       </state>
       <state>
@@ -5335,15 +5335,15 @@
         </time>
         <position>
           <point>
-            <x>10.5802</x>
-            <y>-3.4428</y>
+            <x>20.6658</x>
+            <y>-5.5550</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.3375</exact>
+          <exact>-0.0749</exact>
         </orientation>
         <velocity>
-          <exact>1.0291</exact>
+          <exact>1.2824</exact>
         </velocity>
       </state>
       <state>
@@ -5352,15 +5352,15 @@
         </time>
         <position>
           <point>
-            <x>10.6788</x>
-            <y>-3.4703</y>
+            <x>20.7923</x>
+            <y>-5.5708</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1957</exact>
+          <exact>-0.1956</exact>
         </orientation>
         <velocity>
-          <exact>1.0219</exact>
+          <exact>1.2697</exact>
         </velocity>
       </state>
       <state>
@@ -5369,15 +5369,5185 @@
         </time>
         <position>
           <point>
-            <x>10.7807</x>
-            <y>-3.4826</y>
+            <x>20.9149</x>
+            <y>-5.6043</y>
           </point>
         </position>
         <orientation>
-          <exact>-0.1194</exact>
+          <exact>-0.2670</exact>
         </orientation>
         <velocity>
-          <exact>1.0266</exact>
+          <exact>1.2709</exact>
+        </velocity>
+      </state>
+    </trajectory>
+  </dynamicObstacle>
+  <dynamicObstacle id="201">
+    <type>pedestrian</type>
+    <shape>
+      <circle>
+        <radius>0.3</radius>
+      </circle>
+    </shape>
+    <initialState>
+      <time>
+        <exact>0</exact>
+      </time>
+      <position>
+        <point>
+          <x>-27.1939</x>
+          <y>7.0633</y>
+        </point>
+      </position>
+      <orientation>
+        <exact>-0.4311</exact>
+      </orientation>
+      <velocity>
+        <exact>1.1938</exact>
+      </velocity>
+      <acceleration>
+        <exact>0.0</exact>
+      </acceleration>
+      <yawRate>
+        <exact>0.0</exact>
+      </yawRate>
+      <slipAngle>
+        <exact>0.0</exact>
+      </slipAngle>
+    </initialState>
+    <trajectory>
+      <state>
+        <time>
+          <exact>1</exact>
+        </time>
+        <position>
+          <point>
+            <x>-27.0854</x>
+            <y>7.0134</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.4608</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1980</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>2</exact>
+        </time>
+        <position>
+          <point>
+            <x>-26.9793</x>
+            <y>6.9567</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.4978</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2046</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>3</exact>
+        </time>
+        <position>
+          <point>
+            <x>-26.8737</x>
+            <y>6.8983</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.4887</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2028</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>4</exact>
+        </time>
+        <position>
+          <point>
+            <x>-26.7669</x>
+            <y>6.8438</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.4357</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1944</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>5</exact>
+        </time>
+        <position>
+          <point>
+            <x>-26.6572</x>
+            <y>6.7975</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.3526</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1881</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>6</exact>
+        </time>
+        <position>
+          <point>
+            <x>-26.5439</x>
+            <y>6.7617</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.2630</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1904</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>7</exact>
+        </time>
+        <position>
+          <point>
+            <x>-26.4273</x>
+            <y>6.7356</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1928</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1991</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>8</exact>
+        </time>
+        <position>
+          <point>
+            <x>-26.3085</x>
+            <y>6.7157</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1611</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2049</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>9</exact>
+        </time>
+        <position>
+          <point>
+            <x>-26.1894</x>
+            <y>6.6969</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1759</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2020</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>10</exact>
+        </time>
+        <position>
+          <point>
+            <x>-26.0718</x>
+            <y>6.6736</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.2336</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1933</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>11</exact>
+        </time>
+        <position>
+          <point>
+            <x>-25.9572</x>
+            <y>6.6417</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.3189</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1878</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>12</exact>
+        </time>
+        <position>
+          <point>
+            <x>-25.8462</x>
+            <y>6.5992</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.4075</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1913</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>13</exact>
+        </time>
+        <position>
+          <point>
+            <x>-25.7384</x>
+            <y>6.5472</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.4738</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2001</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>14</exact>
+        </time>
+        <position>
+          <point>
+            <x>-25.6326</x>
+            <y>6.4896</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.5000</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2051</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>15</exact>
+        </time>
+        <position>
+          <point>
+            <x>-25.5269</x>
+            <y>6.4317</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.4795</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2011</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>16</exact>
+        </time>
+        <position>
+          <point>
+            <x>-25.4195</x>
+            <y>6.3788</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.4175</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1923</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>17</exact>
+        </time>
+        <position>
+          <point>
+            <x>-25.3089</x>
+            <y>6.3350</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.3304</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1878</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>18</exact>
+        </time>
+        <position>
+          <point>
+            <x>-25.1948</x>
+            <y>6.3017</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.2432</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1923</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>19</exact>
+        </time>
+        <position>
+          <point>
+            <x>-25.0775</x>
+            <y>6.2775</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1810</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2011</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>20</exact>
+        </time>
+        <position>
+          <point>
+            <x>-24.9585</x>
+            <y>6.2584</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1604</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2051</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>21</exact>
+        </time>
+        <position>
+          <point>
+            <x>-24.8396</x>
+            <y>6.2390</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1864</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2001</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>22</exact>
+        </time>
+        <position>
+          <point>
+            <x>-24.7226</x>
+            <y>6.2139</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.2526</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1913</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>23</exact>
+        </time>
+        <position>
+          <point>
+            <x>-24.6089</x>
+            <y>6.1795</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.3412</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1878</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>24</exact>
+        </time>
+        <position>
+          <point>
+            <x>-24.4987</x>
+            <y>6.1344</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.4265</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1933</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>25</exact>
+        </time>
+        <position>
+          <point>
+            <x>-24.3916</x>
+            <y>6.0807</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.4843</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2020</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>26</exact>
+        </time>
+        <position>
+          <point>
+            <x>-24.2860</x>
+            <y>6.0225</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.4993</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2049</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>27</exact>
+        </time>
+        <position>
+          <point>
+            <x>-24.1800</x>
+            <y>5.9653</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.4678</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1991</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>28</exact>
+        </time>
+        <position>
+          <point>
+            <x>-24.0719</x>
+            <y>5.9143</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.3977</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1905</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>29</exact>
+        </time>
+        <position>
+          <point>
+            <x>-23.9605</x>
+            <y>5.8731</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.3081</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1880</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>30</exact>
+        </time>
+        <position>
+          <point>
+            <x>-23.8455</x>
+            <y>5.8423</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.2249</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1944</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>31</exact>
+        </time>
+        <position>
+          <point>
+            <x>-23.7276</x>
+            <y>5.8198</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1718</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2028</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>32</exact>
+        </time>
+        <position>
+          <point>
+            <x>-23.6085</x>
+            <y>5.8011</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1625</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2047</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>33</exact>
+        </time>
+        <position>
+          <point>
+            <x>-23.4899</x>
+            <y>5.7808</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1993</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1980</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>34</exact>
+        </time>
+        <position>
+          <point>
+            <x>-23.3736</x>
+            <y>5.7537</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.2730</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1897</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>35</exact>
+        </time>
+        <position>
+          <point>
+            <x>-23.2607</x>
+            <y>5.7166</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.3633</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1884</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>36</exact>
+        </time>
+        <position>
+          <point>
+            <x>-23.1514</x>
+            <y>5.6692</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.4439</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1955</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>37</exact>
+        </time>
+        <position>
+          <point>
+            <x>-23.0448</x>
+            <y>5.6139</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.4922</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2035</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>38</exact>
+        </time>
+        <position>
+          <point>
+            <x>-22.9393</x>
+            <y>5.5554</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.4958</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2042</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>39</exact>
+        </time>
+        <position>
+          <point>
+            <x>-22.8330</x>
+            <y>5.4993</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.4538</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1969</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>40</exact>
+        </time>
+        <position>
+          <point>
+            <x>-22.7241</x>
+            <y>5.4505</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.3768</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1890</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>41</exact>
+        </time>
+        <position>
+          <point>
+            <x>-22.6118</x>
+            <y>5.4118</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.2863</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1889</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>42</exact>
+        </time>
+        <position>
+          <point>
+            <x>-22.4960</x>
+            <y>5.3833</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.2085</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1966</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>43</exact>
+        </time>
+        <position>
+          <point>
+            <x>-22.3777</x>
+            <y>5.3622</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1652</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2041</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>44</exact>
+        </time>
+        <position>
+          <point>
+            <x>-22.2585</x>
+            <y>5.3437</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1674</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2037</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>45</exact>
+        </time>
+        <position>
+          <point>
+            <x>-22.1403</x>
+            <y>5.3221</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.2145</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1958</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>46</exact>
+        </time>
+        <position>
+          <point>
+            <x>-22.0248</x>
+            <y>5.2928</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.2944</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1885</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>47</exact>
+        </time>
+        <position>
+          <point>
+            <x>-21.9128</x>
+            <y>5.2531</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.3832</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2098</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>48</exact>
+        </time>
+        <position>
+          <point>
+            <x>-21.8004</x>
+            <y>5.2023</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.4541</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2179</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>49</exact>
+        </time>
+        <position>
+          <point>
+            <x>-21.6939</x>
+            <y>5.1463</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.4925</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2046</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>50</exact>
+        </time>
+        <position>
+          <point>
+            <x>-21.5881</x>
+            <y>5.0884</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.4847</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2030</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>51</exact>
+        </time>
+        <position>
+          <point>
+            <x>-21.4810</x>
+            <y>5.0342</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.4327</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1946</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>52</exact>
+        </time>
+        <position>
+          <point>
+            <x>-21.3712</x>
+            <y>4.9882</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.3501</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1881</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>53</exact>
+        </time>
+        <position>
+          <point>
+            <x>-21.2578</x>
+            <y>4.9526</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.2603</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1903</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>54</exact>
+        </time>
+        <position>
+          <point>
+            <x>-21.1411</x>
+            <y>4.9269</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1893</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1988</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>55</exact>
+        </time>
+        <position>
+          <point>
+            <x>-21.0223</x>
+            <y>4.9075</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1591</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2253</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>56</exact>
+        </time>
+        <position>
+          <point>
+            <x>-20.8992</x>
+            <y>4.8880</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1701</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2227</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>57</exact>
+        </time>
+        <position>
+          <point>
+            <x>-20.7813</x>
+            <y>4.8661</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.2218</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1935</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>58</exact>
+        </time>
+        <position>
+          <point>
+            <x>-20.6663</x>
+            <y>4.8355</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.3067</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1879</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>59</exact>
+        </time>
+        <position>
+          <point>
+            <x>-20.5548</x>
+            <y>4.7944</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.3955</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1911</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>60</exact>
+        </time>
+        <position>
+          <point>
+            <x>-20.4465</x>
+            <y>4.7437</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.4627</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1999</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>61</exact>
+        </time>
+        <position>
+          <point>
+            <x>-20.3401</x>
+            <y>4.6872</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.4901</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2051</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>62</exact>
+        </time>
+        <position>
+          <point>
+            <x>-20.2338</x>
+            <y>4.6303</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.4708</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2013</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>63</exact>
+        </time>
+        <position>
+          <point>
+            <x>-20.1259</x>
+            <y>4.5782</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.4097</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1925</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>64</exact>
+        </time>
+        <position>
+          <point>
+            <x>-20.0151</x>
+            <y>4.5352</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.3208</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2096</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>65</exact>
+        </time>
+        <position>
+          <point>
+            <x>-19.8964</x>
+            <y>4.5019</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.2325</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2139</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>66</exact>
+        </time>
+        <position>
+          <point>
+            <x>-19.7788</x>
+            <y>4.4793</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1674</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2009</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>67</exact>
+        </time>
+        <position>
+          <point>
+            <x>-19.6595</x>
+            <y>4.4619</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1456</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2051</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>68</exact>
+        </time>
+        <position>
+          <point>
+            <x>-19.5403</x>
+            <y>4.4443</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1704</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2004</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>69</exact>
+        </time>
+        <position>
+          <point>
+            <x>-19.4229</x>
+            <y>4.4212</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.2358</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1915</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>70</exact>
+        </time>
+        <position>
+          <point>
+            <x>-19.3086</x>
+            <y>4.3886</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.3241</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1878</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>71</exact>
+        </time>
+        <position>
+          <point>
+            <x>-19.1977</x>
+            <y>4.3455</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.4098</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1931</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>72</exact>
+        </time>
+        <position>
+          <point>
+            <x>-19.0898</x>
+            <y>4.2935</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.4643</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2224</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>73</exact>
+        </time>
+        <position>
+          <point>
+            <x>-18.9791</x>
+            <y>4.2360</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.4779</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2255</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>74</exact>
+        </time>
+        <position>
+          <point>
+            <x>-18.8721</x>
+            <y>4.1808</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.4496</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1993</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>75</exact>
+        </time>
+        <position>
+          <point>
+            <x>-18.7631</x>
+            <y>4.1318</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.3803</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1906</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>76</exact>
+        </time>
+        <position>
+          <point>
+            <x>-18.6510</x>
+            <y>4.0924</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.2909</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1880</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>77</exact>
+        </time>
+        <position>
+          <point>
+            <x>-18.5355</x>
+            <y>4.0636</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.2072</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1941</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>78</exact>
+        </time>
+        <position>
+          <point>
+            <x>-18.4173</x>
+            <y>4.0433</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1530</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2026</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>79</exact>
+        </time>
+        <position>
+          <point>
+            <x>-18.2978</x>
+            <y>4.0269</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1425</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2047</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>80</exact>
+        </time>
+        <position>
+          <point>
+            <x>-18.1788</x>
+            <y>4.0090</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1792</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2184</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>81</exact>
+        </time>
+        <position>
+          <point>
+            <x>-18.0580</x>
+            <y>3.9835</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.2485</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2101</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>82</exact>
+        </time>
+        <position>
+          <point>
+            <x>-17.9442</x>
+            <y>3.9495</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.3364</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1883</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>83</exact>
+        </time>
+        <position>
+          <point>
+            <x>-17.8336</x>
+            <y>3.9050</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.4176</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1952</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>84</exact>
+        </time>
+        <position>
+          <point>
+            <x>-17.7257</x>
+            <y>3.8525</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.4670</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2034</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>85</exact>
+        </time>
+        <position>
+          <point>
+            <x>-17.6187</x>
+            <y>3.7966</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.4718</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2043</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>86</exact>
+        </time>
+        <position>
+          <point>
+            <x>-17.5111</x>
+            <y>3.7430</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.4308</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1971</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>87</exact>
+        </time>
+        <position>
+          <point>
+            <x>-17.4012</x>
+            <y>3.6966</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.3545</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1892</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>88</exact>
+        </time>
+        <position>
+          <point>
+            <x>-17.2880</x>
+            <y>3.6604</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.2641</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2105</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>89</exact>
+        </time>
+        <position>
+          <point>
+            <x>-17.1675</x>
+            <y>3.6334</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1847</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2179</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>90</exact>
+        </time>
+        <position>
+          <point>
+            <x>-17.0486</x>
+            <y>3.6157</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1363</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2040</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>91</exact>
+        </time>
+        <position>
+          <point>
+            <x>-16.9289</x>
+            <y>3.6007</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1373</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2038</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>92</exact>
+        </time>
+        <position>
+          <point>
+            <x>-16.8101</x>
+            <y>3.5827</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1833</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1960</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>93</exact>
+        </time>
+        <position>
+          <point>
+            <x>-16.6937</x>
+            <y>3.5571</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.2626</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1886</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>94</exact>
+        </time>
+        <position>
+          <point>
+            <x>-16.5805</x>
+            <y>3.5210</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.3531</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1894</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>95</exact>
+        </time>
+        <position>
+          <point>
+            <x>-16.4705</x>
+            <y>3.4748</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.4283</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1975</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>96</exact>
+        </time>
+        <position>
+          <point>
+            <x>-16.3626</x>
+            <y>3.4215</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.4645</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2255</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>97</exact>
+        </time>
+        <position>
+          <point>
+            <x>-16.2513</x>
+            <y>3.3650</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.4555</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2242</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>98</exact>
+        </time>
+        <position>
+          <point>
+            <x>-16.1428</x>
+            <y>3.3138</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.4051</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1949</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>99</exact>
+        </time>
+        <position>
+          <point>
+            <x>-16.0317</x>
+            <y>3.2708</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.3230</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1882</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>100</exact>
+        </time>
+        <position>
+          <point>
+            <x>-15.9174</x>
+            <y>3.2384</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.2330</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1901</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>101</exact>
+        </time>
+        <position>
+          <point>
+            <x>-15.8001</x>
+            <y>3.2158</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1613</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1986</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>102</exact>
+        </time>
+        <position>
+          <point>
+            <x>-15.6808</x>
+            <y>3.1999</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1273</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2048</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>103</exact>
+        </time>
+        <position>
+          <point>
+            <x>-15.5611</x>
+            <y>3.1852</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1397</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2024</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>104</exact>
+        </time>
+        <position>
+          <point>
+            <x>-15.4427</x>
+            <y>3.1664</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1953</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1938</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>105</exact>
+        </time>
+        <position>
+          <point>
+            <x>-15.3269</x>
+            <y>3.1389</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.2779</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2081</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>106</exact>
+        </time>
+        <position>
+          <point>
+            <x>-15.2103</x>
+            <y>3.1001</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.3631</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2110</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>107</exact>
+        </time>
+        <position>
+          <point>
+            <x>-15.1005</x>
+            <y>3.0528</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.4320</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1997</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>108</exact>
+        </time>
+        <position>
+          <point>
+            <x>-14.9924</x>
+            <y>2.9996</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.4605</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2050</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>109</exact>
+        </time>
+        <position>
+          <point>
+            <x>-14.8846</x>
+            <y>2.9457</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.4425</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2015</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>110</exact>
+        </time>
+        <position>
+          <point>
+            <x>-14.7752</x>
+            <y>2.8967</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.3823</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1927</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>111</exact>
+        </time>
+        <position>
+          <point>
+            <x>-14.6632</x>
+            <y>2.8567</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.3047</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1879</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>112</exact>
+        </time>
+        <position>
+          <point>
+            <x>-14.5486</x>
+            <y>2.8254</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.2335</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1897</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>113</exact>
+        </time>
+        <position>
+          <point>
+            <x>-14.4317</x>
+            <y>2.8016</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1773</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2169</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>114</exact>
+        </time>
+        <position>
+          <point>
+            <x>-14.3090</x>
+            <y>2.7825</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1521</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2204</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>115</exact>
+        </time>
+        <position>
+          <point>
+            <x>-14.1905</x>
+            <y>2.7647</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1727</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1954</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>116</exact>
+        </time>
+        <position>
+          <point>
+            <x>-14.0735</x>
+            <y>2.7414</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.2375</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1891</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>117</exact>
+        </time>
+        <position>
+          <point>
+            <x>-13.9593</x>
+            <y>2.7087</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.3257</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1887</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>118</exact>
+        </time>
+        <position>
+          <point>
+            <x>-13.8483</x>
+            <y>2.6653</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.4115</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1972</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>119</exact>
+        </time>
+        <position>
+          <point>
+            <x>-13.7399</x>
+            <y>2.6129</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.4706</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2083</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>120</exact>
+        </time>
+        <position>
+          <point>
+            <x>-13.6329</x>
+            <y>2.5557</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.4878</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2124</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>121</exact>
+        </time>
+        <position>
+          <point>
+            <x>-13.5257</x>
+            <y>2.4992</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.4546</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2281</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>122</exact>
+        </time>
+        <position>
+          <point>
+            <x>-13.4122</x>
+            <y>2.4478</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.3856</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2169</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>123</exact>
+        </time>
+        <position>
+          <point>
+            <x>-13.3002</x>
+            <y>2.4077</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.2973</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1879</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>124</exact>
+        </time>
+        <position>
+          <point>
+            <x>-13.1850</x>
+            <y>2.3782</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.2129</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1905</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>125</exact>
+        </time>
+        <position>
+          <point>
+            <x>-13.0674</x>
+            <y>2.3574</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1573</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1969</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>126</exact>
+        </time>
+        <position>
+          <point>
+            <x>-12.9486</x>
+            <y>2.3407</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1454</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1988</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>127</exact>
+        </time>
+        <position>
+          <point>
+            <x>-12.8302</x>
+            <y>2.3226</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1803</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1938</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>128</exact>
+        </time>
+        <position>
+          <point>
+            <x>-12.7137</x>
+            <y>2.2979</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.2528</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1882</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>129</exact>
+        </time>
+        <position>
+          <point>
+            <x>-12.6001</x>
+            <y>2.2632</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.3410</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2120</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>130</exact>
+        </time>
+        <position>
+          <point>
+            <x>-12.4852</x>
+            <y>2.2168</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.4185</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2219</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>131</exact>
+        </time>
+        <position>
+          <point>
+            <x>-12.3768</x>
+            <y>2.1638</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.4692</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2102</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>132</exact>
+        </time>
+        <position>
+          <point>
+            <x>-12.2694</x>
+            <y>2.1073</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.4752</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2117</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>133</exact>
+        </time>
+        <position>
+          <point>
+            <x>-12.1613</x>
+            <y>2.0530</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.4358</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2030</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>134</exact>
+        </time>
+        <position>
+          <point>
+            <x>-12.0512</x>
+            <y>2.0058</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.3488</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1909</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>135</exact>
+        </time>
+        <position>
+          <point>
+            <x>-11.9375</x>
+            <y>1.9716</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.2416</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1885</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>136</exact>
+        </time>
+        <position>
+          <point>
+            <x>-11.8204</x>
+            <y>1.9489</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1579</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1961</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>137</exact>
+        </time>
+        <position>
+          <point>
+            <x>-11.7012</x>
+            <y>1.9339</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1152</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2266</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>138</exact>
+        </time>
+        <position>
+          <point>
+            <x>-11.5767</x>
+            <y>1.9207</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1125</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2267</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>139</exact>
+        </time>
+        <position>
+          <point>
+            <x>-11.4574</x>
+            <y>1.9064</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1521</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1962</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>140</exact>
+        </time>
+        <position>
+          <point>
+            <x>-11.3402</x>
+            <y>1.8844</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.2309</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1887</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>141</exact>
+        </time>
+        <position>
+          <point>
+            <x>-11.2260</x>
+            <y>1.8520</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.3213</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1892</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>142</exact>
+        </time>
+        <position>
+          <point>
+            <x>-11.1146</x>
+            <y>1.8092</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.3973</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1972</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>143</exact>
+        </time>
+        <position>
+          <point>
+            <x>-11.0052</x>
+            <y>1.7593</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.4377</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2044</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>144</exact>
+        </time>
+        <position>
+          <point>
+            <x>-10.8964</x>
+            <y>1.7071</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.4322</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2033</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>145</exact>
+        </time>
+        <position>
+          <point>
+            <x>-10.7866</x>
+            <y>1.6585</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.3823</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1951</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>146</exact>
+        </time>
+        <position>
+          <point>
+            <x>-10.6746</x>
+            <y>1.6179</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.2981</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2124</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>147</exact>
+        </time>
+        <position>
+          <point>
+            <x>-10.5549</x>
+            <y>1.5872</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.2073</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2141</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>148</exact>
+        </time>
+        <position>
+          <point>
+            <x>-10.4370</x>
+            <y>1.5679</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1333</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1984</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>149</exact>
+        </time>
+        <position>
+          <point>
+            <x>-10.3173</x>
+            <y>1.5554</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.0982</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2048</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>150</exact>
+        </time>
+        <position>
+          <point>
+            <x>-10.1972</x>
+            <y>1.5443</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1093</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2026</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>151</exact>
+        </time>
+        <position>
+          <point>
+            <x>-10.0782</x>
+            <y>1.5291</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1640</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1940</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>152</exact>
+        </time>
+        <position>
+          <point>
+            <x>-9.9616</x>
+            <y>1.5053</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.2479</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1880</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>153</exact>
+        </time>
+        <position>
+          <point>
+            <x>-9.8479</x>
+            <y>1.4708</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.3372</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1907</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>154</exact>
+        </time>
+        <position>
+          <point>
+            <x>-9.7368</x>
+            <y>1.4265</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.4018</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2221</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>155</exact>
+        </time>
+        <position>
+          <point>
+            <x>-9.6229</x>
+            <y>1.3752</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.4285</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2275</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>156</exact>
+        </time>
+        <position>
+          <point>
+            <x>-9.5135</x>
+            <y>1.3245</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.4141</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2017</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>157</exact>
+        </time>
+        <position>
+          <point>
+            <x>-9.4029</x>
+            <y>1.2785</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.3548</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1929</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>158</exact>
+        </time>
+        <position>
+          <point>
+            <x>-9.2898</x>
+            <y>1.2416</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.2688</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1878</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>159</exact>
+        </time>
+        <position>
+          <point>
+            <x>-9.1739</x>
+            <y>1.2154</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1807</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1916</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>160</exact>
+        </time>
+        <position>
+          <point>
+            <x>-9.0554</x>
+            <y>1.1987</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1158</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2005</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>161</exact>
+        </time>
+        <position>
+          <point>
+            <x>-8.9354</x>
+            <y>1.1876</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.0916</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2051</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>162</exact>
+        </time>
+        <position>
+          <point>
+            <x>-8.8153</x>
+            <y>1.1767</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1155</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2232</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>163</exact>
+        </time>
+        <position>
+          <point>
+            <x>-8.6923</x>
+            <y>1.1594</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1755</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2145</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>164</exact>
+        </time>
+        <position>
+          <point>
+            <x>-8.5762</x>
+            <y>1.1342</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.2604</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1878</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>165</exact>
+        </time>
+        <position>
+          <point>
+            <x>-8.4628</x>
+            <y>1.0983</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.3469</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1926</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>166</exact>
+        </time>
+        <position>
+          <point>
+            <x>-8.3518</x>
+            <y>1.0531</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.4076</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2014</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>167</exact>
+        </time>
+        <position>
+          <point>
+            <x>-8.2422</x>
+            <y>1.0030</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.4262</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2050</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>168</exact>
+        </time>
+        <position>
+          <point>
+            <x>-8.1324</x>
+            <y>0.9535</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.3982</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1998</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>169</exact>
+        </time>
+        <position>
+          <point>
+            <x>-8.0210</x>
+            <y>0.9099</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.3306</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1910</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>170</exact>
+        </time>
+        <position>
+          <point>
+            <x>-7.9071</x>
+            <y>0.8761</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.2412</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2119</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>171</exact>
+        </time>
+        <position>
+          <point>
+            <x>-7.7856</x>
+            <y>0.8520</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1558</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2176</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>172</exact>
+        </time>
+        <position>
+          <point>
+            <x>-7.6665</x>
+            <y>0.8383</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.0959</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2023</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>173</exact>
+        </time>
+        <position>
+          <point>
+            <x>-7.5463</x>
+            <y>0.8290</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.0830</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2049</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>174</exact>
+        </time>
+        <position>
+          <point>
+            <x>-7.4264</x>
+            <y>0.8183</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1164</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1987</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>175</exact>
+        </time>
+        <position>
+          <point>
+            <x>-7.3081</x>
+            <y>0.8011</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1878</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1902</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>176</exact>
+        </time>
+        <position>
+          <point>
+            <x>-7.1925</x>
+            <y>0.7739</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.2777</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1882</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>177</exact>
+        </time>
+        <position>
+          <point>
+            <x>-7.0796</x>
+            <y>0.7360</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.3600</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1948</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>178</exact>
+        </time>
+        <position>
+          <point>
+            <x>-6.9689</x>
+            <y>0.6897</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.4081</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2262</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>179</exact>
+        </time>
+        <position>
+          <point>
+            <x>-6.8545</x>
+            <y>0.6386</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.4129</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2276</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>180</exact>
+        </time>
+        <position>
+          <point>
+            <x>-6.7440</x>
+            <y>0.5912</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.3751</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1976</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>181</exact>
+        </time>
+        <position>
+          <point>
+            <x>-6.6316</x>
+            <y>0.5508</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.3002</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1894</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>182</exact>
+        </time>
+        <position>
+          <point>
+            <x>-6.5167</x>
+            <y>0.5208</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.2098</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1886</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>183</exact>
+        </time>
+        <position>
+          <point>
+            <x>-6.3991</x>
+            <y>0.5013</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1301</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1959</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>184</exact>
+        </time>
+        <position>
+          <point>
+            <x>-6.2796</x>
+            <y>0.4898</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.0836</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2037</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>185</exact>
+        </time>
+        <position>
+          <point>
+            <x>-6.1592</x>
+            <y>0.4812</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.0821</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2040</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>186</exact>
+        </time>
+        <position>
+          <point>
+            <x>-6.0395</x>
+            <y>0.4700</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1259</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1965</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>187</exact>
+        </time>
+        <position>
+          <point>
+            <x>-5.9218</x>
+            <y>0.4511</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.2026</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2112</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>188</exact>
+        </time>
+        <position>
+          <point>
+            <x>-5.8022</x>
+            <y>0.4212</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.2890</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2114</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>189</exact>
+        </time>
+        <position>
+          <point>
+            <x>-5.6896</x>
+            <y>0.3821</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.3662</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1970</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>190</exact>
+        </time>
+        <position>
+          <point>
+            <x>-5.5787</x>
+            <y>0.3355</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.4077</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2043</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>191</exact>
+        </time>
+        <position>
+          <point>
+            <x>-5.4685</x>
+            <y>0.2866</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.4035</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2034</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>192</exact>
+        </time>
+        <position>
+          <point>
+            <x>-5.3574</x>
+            <y>0.2410</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.3547</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1953</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>193</exact>
+        </time>
+        <position>
+          <point>
+            <x>-5.2443</x>
+            <y>0.2035</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.2737</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1884</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>194</exact>
+        </time>
+        <position>
+          <point>
+            <x>-5.1285</x>
+            <y>0.1767</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1835</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1898</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>195</exact>
+        </time>
+        <position>
+          <point>
+            <x>-5.0103</x>
+            <y>0.1601</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1110</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2216</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>196</exact>
+        </time>
+        <position>
+          <point>
+            <x>-4.8857</x>
+            <y>0.1496</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.0730</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2281</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>197</exact>
+        </time>
+        <position>
+          <point>
+            <x>-4.7653</x>
+            <y>0.1422</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.0790</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2027</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>198</exact>
+        </time>
+        <position>
+          <point>
+            <x>-4.6459</x>
+            <y>0.1306</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1326</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1942</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>199</exact>
+        </time>
+        <position>
+          <point>
+            <x>-4.5286</x>
+            <y>0.1105</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.2161</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1880</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>200</exact>
+        </time>
+        <position>
+          <point>
+            <x>-4.4138</x>
+            <y>0.0797</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.3056</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1906</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>201</exact>
+        </time>
+        <position>
+          <point>
+            <x>-4.3015</x>
+            <y>0.0389</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.3753</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1992</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>202</exact>
+        </time>
+        <position>
+          <point>
+            <x>-4.1907</x>
+            <y>-0.0081</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.4062</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2050</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>203</exact>
+        </time>
+        <position>
+          <point>
+            <x>-4.0801</x>
+            <y>-0.0562</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.3863</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2255</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>204</exact>
+        </time>
+        <position>
+          <point>
+            <x>-3.9636</x>
+            <y>-0.1005</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.3267</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2169</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>205</exact>
+        </time>
+        <position>
+          <point>
+            <x>-3.8496</x>
+            <y>-0.1344</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.2418</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1878</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>206</exact>
+        </time>
+        <position>
+          <point>
+            <x>-3.7330</x>
+            <y>-0.1574</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1534</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1914</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>207</exact>
+        </time>
+        <position>
+          <point>
+            <x>-3.6141</x>
+            <y>-0.1708</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.0876</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2002</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>208</exact>
+        </time>
+        <position>
+          <point>
+            <x>-3.4938</x>
+            <y>-0.1784</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.0622</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2051</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>209</exact>
+        </time>
+        <position>
+          <point>
+            <x>-3.3735</x>
+            <y>-0.1858</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.0834</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2010</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>210</exact>
+        </time>
+        <position>
+          <point>
+            <x>-3.2545</x>
+            <y>-0.1984</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1461</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1922</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>211</exact>
+        </time>
+        <position>
+          <point>
+            <x>-3.1376</x>
+            <y>-0.2205</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.2326</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2102</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>212</exact>
+        </time>
+        <position>
+          <point>
+            <x>-3.0189</x>
+            <y>-0.2542</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.3156</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2148</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>213</exact>
+        </time>
+        <position>
+          <point>
+            <x>-2.9067</x>
+            <y>-0.2959</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.3770</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2012</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>214</exact>
+        </time>
+        <position>
+          <point>
+            <x>-2.7956</x>
+            <y>-0.3427</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.3969</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2051</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>215</exact>
+        </time>
+        <position>
+          <point>
+            <x>-2.6844</x>
+            <y>-0.3891</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.3701</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2000</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>216</exact>
+        </time>
+        <position>
+          <point>
+            <x>-2.5718</x>
+            <y>-0.4295</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.3033</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1912</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>217</exact>
+        </time>
+        <position>
+          <point>
+            <x>-2.4570</x>
+            <y>-0.4603</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.2146</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1878</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>218</exact>
+        </time>
+        <position>
+          <point>
+            <x>-2.3397</x>
+            <y>-0.4801</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1295</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1934</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>219</exact>
+        </time>
+        <position>
+          <point>
+            <x>-2.2203</x>
+            <y>-0.4911</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.0750</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2251</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>220</exact>
+        </time>
+        <position>
+          <point>
+            <x>-2.0953</x>
+            <y>-0.4985</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.0586</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2278</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>221</exact>
+        </time>
+        <position>
+          <point>
+            <x>-1.9752</x>
+            <y>-0.5055</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.0855</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1989</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>222</exact>
+        </time>
+        <position>
+          <point>
+            <x>-1.8564</x>
+            <y>-0.5190</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1561</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1903</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>223</exact>
+        </time>
+        <position>
+          <point>
+            <x>-1.7400</x>
+            <y>-0.5425</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.2459</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1881</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>224</exact>
+        </time>
+        <position>
+          <point>
+            <x>-1.6260</x>
+            <y>-0.5768</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.3287</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1945</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>225</exact>
+        </time>
+        <position>
+          <point>
+            <x>-1.5139</x>
+            <y>-0.6197</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.3812</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2029</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>226</exact>
+        </time>
+        <position>
+          <point>
+            <x>-1.4026</x>
+            <y>-0.6664</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.3897</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2046</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>227</exact>
+        </time>
+        <position>
+          <point>
+            <x>-1.2910</x>
+            <y>-0.7112</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.3521</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1978</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>228</exact>
+        </time>
+        <position>
+          <point>
+            <x>-1.1778</x>
+            <y>-0.7490</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.2746</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2136</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>229</exact>
+        </time>
+        <position>
+          <point>
+            <x>-1.0573</x>
+            <y>-0.7770</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1836</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2126</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>230</exact>
+        </time>
+        <position>
+          <point>
+            <x>-0.9393</x>
+            <y>-0.7933</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1024</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1956</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>231</exact>
+        </time>
+        <position>
+          <point>
+            <x>-0.8195</x>
+            <y>-0.8015</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.0548</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2036</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>232</exact>
+        </time>
+        <position>
+          <point>
+            <x>-0.6989</x>
+            <y>-0.8065</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.0521</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2042</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>233</exact>
+        </time>
+        <position>
+          <point>
+            <x>-0.5790</x>
+            <y>-0.8140</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.0948</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1967</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>234</exact>
+        </time>
+        <position>
+          <point>
+            <x>-0.4607</x>
+            <y>-0.8292</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1723</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1890</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>235</exact>
+        </time>
+        <position>
+          <point>
+            <x>-0.3447</x>
+            <y>-0.8548</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.2628</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1890</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>236</exact>
+        </time>
+        <position>
+          <point>
+            <x>-0.2310</x>
+            <y>-0.8909</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.3401</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1968</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>237</exact>
+        </time>
+        <position>
+          <point>
+            <x>-0.1190</x>
+            <y>-0.9347</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.3827</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2042</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>238</exact>
+        </time>
+        <position>
+          <point>
+            <x>-0.0076</x>
+            <y>-0.9809</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.3797</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2036</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>239</exact>
+        </time>
+        <position>
+          <point>
+            <x>0.1045</x>
+            <y>-1.0239</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.3319</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1956</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>240</exact>
+        </time>
+        <position>
+          <point>
+            <x>0.2184</x>
+            <y>-1.0588</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.2515</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1884</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>241</exact>
+        </time>
+        <position>
+          <point>
+            <x>0.3347</x>
+            <y>-1.0831</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1612</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1896</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>242</exact>
+        </time>
+        <position>
+          <point>
+            <x>0.4532</x>
+            <y>-1.0970</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.0872</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1979</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>243</exact>
+        </time>
+        <position>
+          <point>
+            <x>0.5733</x>
+            <y>-1.1039</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.0498</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2046</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>244</exact>
+        </time>
+        <position>
+          <point>
+            <x>0.6939</x>
+            <y>-1.1090</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.0585</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2029</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>245</exact>
+        </time>
+        <position>
+          <point>
+            <x>0.8135</x>
+            <y>-1.1180</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1112</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1945</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>246</exact>
+        </time>
+        <position>
+          <point>
+            <x>0.9313</x>
+            <y>-1.1355</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1941</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1881</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>247</exact>
+        </time>
+        <position>
+          <point>
+            <x>1.0467</x>
+            <y>-1.1638</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.2838</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1904</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>248</exact>
+        </time>
+        <position>
+          <point>
+            <x>1.1599</x>
+            <y>-1.2022</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.3543</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1990</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>249</exact>
+        </time>
+        <position>
+          <point>
+            <x>1.2716</x>
+            <y>-1.2470</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.3863</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2049</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>250</exact>
+        </time>
+        <position>
+          <point>
+            <x>1.3831</x>
+            <y>-1.2930</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.3719</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2021</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>251</exact>
+        </time>
+        <position>
+          <point>
+            <x>1.4956</x>
+            <y>-1.3344</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.3146</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1934</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>252</exact>
+        </time>
+        <position>
+          <point>
+            <x>1.6101</x>
+            <y>-1.3669</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.2294</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1878</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>253</exact>
+        </time>
+        <position>
+          <point>
+            <x>1.7269</x>
+            <y>-1.3885</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1408</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1912</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>254</exact>
+        </time>
+        <position>
+          <point>
+            <x>1.8460</x>
+            <y>-1.4003</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.0741</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2000</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>255</exact>
+        </time>
+        <position>
+          <point>
+            <x>1.9663</x>
+            <y>-1.4063</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.0476</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2051</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>256</exact>
+        </time>
+        <position>
+          <point>
+            <x>2.0867</x>
+            <y>-1.4118</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.0676</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2012</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>257</exact>
+        </time>
+        <position>
+          <point>
+            <x>2.2060</x>
+            <y>-1.4225</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1293</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1924</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>258</exact>
+        </time>
+        <position>
+          <point>
+            <x>2.3232</x>
+            <y>-1.4426</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.2163</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1878</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>259</exact>
+        </time>
+        <position>
+          <point>
+            <x>2.4380</x>
+            <y>-1.4735</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.3036</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1922</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>260</exact>
+        </time>
+        <position>
+          <point>
+            <x>2.5507</x>
+            <y>-1.5139</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.3661</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2010</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>261</exact>
+        </time>
+        <position>
+          <point>
+            <x>2.6623</x>
+            <y>-1.5595</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.3871</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2051</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>262</exact>
+        </time>
+        <position>
+          <point>
+            <x>2.7739</x>
+            <y>-1.6049</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.3615</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2002</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>263</exact>
+        </time>
+        <position>
+          <point>
+            <x>2.8868</x>
+            <y>-1.6444</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.2956</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1914</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>264</exact>
+        </time>
+        <position>
+          <point>
+            <x>3.0019</x>
+            <y>-1.6743</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.2071</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1878</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>265</exact>
+        </time>
+        <position>
+          <point>
+            <x>3.1193</x>
+            <y>-1.6933</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1216</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1932</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>266</exact>
+        </time>
+        <position>
+          <point>
+            <x>3.2388</x>
+            <y>-1.7033</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.0635</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2019</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>267</exact>
+        </time>
+        <position>
+          <point>
+            <x>3.3592</x>
+            <y>-1.7086</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.0481</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2050</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>268</exact>
+        </time>
+        <position>
+          <point>
+            <x>3.4795</x>
+            <y>-1.7149</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.0792</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1992</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>269</exact>
+        </time>
+        <position>
+          <point>
+            <x>3.5983</x>
+            <y>-1.7276</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1490</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1905</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>270</exact>
+        </time>
+        <position>
+          <point>
+            <x>3.7150</x>
+            <y>-1.7502</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.2386</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1880</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>271</exact>
+        </time>
+        <position>
+          <point>
+            <x>3.8292</x>
+            <y>-1.7837</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.3219</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1943</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>272</exact>
+        </time>
+        <position>
+          <point>
+            <x>3.9415</x>
+            <y>-1.8258</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.3754</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2028</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>273</exact>
+        </time>
+        <position>
+          <point>
+            <x>4.0530</x>
+            <y>-1.8720</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.3851</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2047</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>274</exact>
+        </time>
+        <position>
+          <point>
+            <x>4.1648</x>
+            <y>-1.9164</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.3487</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1981</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>275</exact>
+        </time>
+        <position>
+          <point>
+            <x>4.2782</x>
+            <y>-1.9538</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.2753</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1897</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>276</exact>
+        </time>
+        <position>
+          <point>
+            <x>4.3938</x>
+            <y>-1.9811</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1850</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1884</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>277</exact>
+        </time>
+        <position>
+          <point>
+            <x>4.5118</x>
+            <y>-1.9976</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1042</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1954</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>278</exact>
+        </time>
+        <position>
+          <point>
+            <x>4.6316</x>
+            <y>-2.0059</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.0555</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2035</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>279</exact>
+        </time>
+        <position>
+          <point>
+            <x>4.7522</x>
+            <y>-2.0109</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.0515</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2043</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>280</exact>
+        </time>
+        <position>
+          <point>
+            <x>4.8722</x>
+            <y>-2.0183</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.0932</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1970</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>281</exact>
+        </time>
+        <position>
+          <point>
+            <x>4.9905</x>
+            <y>-2.0332</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1700</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1891</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>282</exact>
+        </time>
+        <position>
+          <point>
+            <x>5.1066</x>
+            <y>-2.0586</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.2605</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1889</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>283</exact>
+        </time>
+        <position>
+          <point>
+            <x>5.2203</x>
+            <y>-2.0945</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.3384</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1965</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>284</exact>
+        </time>
+        <position>
+          <point>
+            <x>5.3323</x>
+            <y>-2.1381</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.3821</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2041</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>285</exact>
+        </time>
+        <position>
+          <point>
+            <x>5.4437</x>
+            <y>-2.1843</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.3804</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2037</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>286</exact>
+        </time>
+        <position>
+          <point>
+            <x>5.5558</x>
+            <y>-2.2274</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.3336</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1958</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>287</exact>
+        </time>
+        <position>
+          <point>
+            <x>5.6697</x>
+            <y>-2.2626</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.2539</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1885</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>288</exact>
+        </time>
+        <position>
+          <point>
+            <x>5.7859</x>
+            <y>-2.2872</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1635</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1895</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>289</exact>
+        </time>
+        <position>
+          <point>
+            <x>5.9044</x>
+            <y>-2.3014</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.0887</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1976</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>290</exact>
+        </time>
+        <position>
+          <point>
+            <x>6.0245</x>
+            <y>-2.3084</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.0502</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2045</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>291</exact>
+        </time>
+        <position>
+          <point>
+            <x>6.1451</x>
+            <y>-2.3135</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.0577</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2030</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>292</exact>
+        </time>
+        <position>
+          <point>
+            <x>6.2648</x>
+            <y>-2.3223</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1093</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1947</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>293</exact>
+        </time>
+        <position>
+          <point>
+            <x>6.3826</x>
+            <y>-2.3395</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1917</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1881</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>294</exact>
+        </time>
+        <position>
+          <point>
+            <x>6.4980</x>
+            <y>-2.3676</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.2816</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1902</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>295</exact>
+        </time>
+        <position>
+          <point>
+            <x>6.6113</x>
+            <y>-2.4057</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.3528</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1987</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>296</exact>
+        </time>
+        <position>
+          <point>
+            <x>6.7230</x>
+            <y>-2.4504</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.3860</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2049</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>297</exact>
+        </time>
+        <position>
+          <point>
+            <x>6.8345</x>
+            <y>-2.4964</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.3729</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2023</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>298</exact>
+        </time>
+        <position>
+          <point>
+            <x>6.9470</x>
+            <y>-2.5380</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.3165</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1936</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>299</exact>
+        </time>
+        <position>
+          <point>
+            <x>7.0614</x>
+            <y>-2.5708</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.2318</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1879</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>300</exact>
+        </time>
+        <position>
+          <point>
+            <x>7.1782</x>
+            <y>-2.5926</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.1429</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1910</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>301</exact>
+        </time>
+        <position>
+          <point>
+            <x>7.2972</x>
+            <y>-2.6047</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.0754</exact>
+        </orientation>
+        <velocity>
+          <exact>1.1998</exact>
+        </velocity>
+      </state>
+      <state>
+        <time>
+          <exact>302</exact>
+        </time>
+        <position>
+          <point>
+            <x>7.4175</x>
+            <y>-2.6107</y>
+          </point>
+        </position>
+        <orientation>
+          <exact>-0.0500</exact>
+        </orientation>
+        <velocity>
+          <exact>1.2046</exact>
         </velocity>
       </state>
     </trajectory>
@@ -5389,15 +10559,15 @@
       </time>
       <position>
         <point>
-          <x>-1.5287</x>
-          <y>0.0402</y>
+          <x>-1.4070</x>
+          <y>0.5785</y>
         </point>
       </position>
       <orientation>
         <exact>2.9193</exact>
       </orientation>
       <velocity>
-        <exact>1.0348</exact>
+        <exact>0.9953</exact>
       </velocity>
       <acceleration>
         <exact>0.0</exact>
