@@ -192,3 +192,12 @@ def test_demo_recording_loads_and_builds_a_world():
     obs = rec.obstacles_at(0, 31, 0.1)
     assert len(obs) == rec.obstacle_ids.size
     assert rec.has_position_goal and not rec.goal_reached(ego.x_m, ego.y_m, ego.theta_rad, ego.v_mps, 0)
+
+
+def test_recording_module_imports_no_commonroad():
+    import subprocess
+    import sys
+    code = ("import sys, mhhtof.runtime.recording as r; r.demo_recording().obstacles_at(0, 31); "
+            "bad = [m for m in sys.modules if m.split('.')[0] in ('commonroad', 'torch', 'gymnasium')]; "
+            "assert not bad, bad")
+    subprocess.run([sys.executable, "-c", code], check=True)
