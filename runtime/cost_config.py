@@ -118,9 +118,15 @@ class CostConfig:
     """Velocity standard deviation [m/s] of the velocity part of SC's Mahalanobis distance."""
     sc_distance_floor: float = 0.1
     """Floor of the Mahalanobis distance d_M in SC's 1/d_M [-] (avoids division by zero)."""
-    gaussian_cutoff_sigmas: float = 8.0
+    gaussian_cutoff_sigmas: float = 7.0
     """RFP and risk skip an obstacle whose mean is more than this many standard deviations (sqrt Tr Sigma)
-    beyond the region of interest: the neglected mass is below Phi(-8) = 6e-16 [-]."""
+    beyond the region of interest: the neglected mass is below Phi(-7) = 1.3e-12 [-]."""
+    rfp_slabs: int = 2
+    """Slabs of RFP's Gaussian-mass bound over the footprint (kernels/risk.py): 3 n + 1 erfc calls per near
+    obstacle and step; exact for an ego aligned with the obstacle, else an over-estimate shrinking with n.
+    RFP is a cost term and runs for every candidate, so it uses fewer slabs than the risk metric [-]."""
+    risk_slabs: int = 6
+    """Slabs of the collision-probability bound (kernels/risk.py) for the ego/obstacle risk [-]."""
     # ---- risk: harm from impact speed (SPEC §8) -------------------------------------------------------
     harm_v50_occupant_mps: float = 14.0
     """Delta-v [m/s] at which the harm probability of a vehicle occupant is 1/2 (car/truck/bus/unknown/
@@ -148,6 +154,10 @@ class CostConfig:
                     raise ValueError(f"CostConfig.{f.name} must be >= 0, got {value!r}")
             elif value <= 0:
                 raise ValueError(f"CostConfig.{f.name} must be > 0, got {value!r}")
+        for name in ("rfp_slabs", "risk_slabs"):
+            value = getattr(self, name)
+            if not isinstance(value, int) or not 1 <= value <= 32:
+                raise ValueError(f"CostConfig.{name} must be an int in [1, 32], got {value!r}")
         if self.lane_force_sign not in (1.0, -1.0):
             raise ValueError(f"CostConfig.lane_force_sign must be +1 or -1, got {self.lane_force_sign!r}")
         if abs(self.cross_slope_sin) > 1.0:
@@ -228,6 +238,7 @@ class CostConfig:
         p[k.DCMM_SC_FLOOR] = self.sc_distance_floor
         p[k.DCMM_GAUSS_CUTOFF] = self.gaussian_cutoff_sigmas
         _pack_footprint(profile, p, k.DCMM_EGO_HALF_LENGTH, k.DCMM_EGO_HALF_WIDTH, k.DCMM_EGO_DISC)
+        p[k.DCMM_RFP_SLABS] = self.rfp_slabs
         return p
 
     def risk_params(self, profile: Any) -> np.ndarray:
@@ -248,6 +259,7 @@ class CostConfig:
         p[k.RISK_VRU_WIDTH] = self.harm_width_vru_mps
         p[k.RISK_GAUSS_CUTOFF] = self.gaussian_cutoff_sigmas
         _pack_footprint(profile, p, k.RISK_EGO_HALF_LENGTH, k.RISK_EGO_HALF_WIDTH, k.RISK_EGO_DISC)
+        p[k.RISK_SLABS] = self.risk_slabs
         return p
 
 

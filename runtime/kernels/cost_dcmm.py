@@ -15,7 +15,7 @@ Stage 2, in PHI_* order (layout.py):
   RFP  int sum_j mass of N(mu_j, Sigma_j) over the ego footprint dt: the footprint rectangle (or disc)
                                         from dcmm_params, integrated by risk.gaussian_region_mass (slab boxes
                                         in Sigma_j's principal frame: an upper bound, exact when the ego is
-                                        aligned with Sigma_j). Obstacles whose mean lies more than
+                                        aligned with Sigma_j; DCMM_RFP_SLABS slabs). Obstacles whose mean lies more than
                                         DCMM_GAUSS_CUTOFF sqrt(Tr Sigma) beyond the footprint are skipped
                                         (neglected mass < Phi(-8) = 6e-16 each).
   SC   int max(0, 1 - t/T) sum_j 1 / max(d_M, floor) dt, with the Mahalanobis distance over position and
@@ -58,7 +58,8 @@ DCMM_GAUSS_CUTOFF = 12    # RFP Gaussian cut-off in sqrt(Tr Sigma) [-]
 DCMM_EGO_HALF_LENGTH = 13  # RFP footprint half length [m] (disc: radius)
 DCMM_EGO_HALF_WIDTH = 14   # RFP footprint half width [m] (disc: radius)
 DCMM_EGO_DISC = 15         # 1.0: disc footprint (pedestrian profile), 0.0: rectangle
-N_DCMM_PARAMS = 16
+DCMM_RFP_SLABS = 16        # slabs of RFP's footprint-mass bound (risk.gaussian_region_mass), integer-valued
+N_DCMM_PARAMS = 17
 
 
 @njit(**JIT)
@@ -92,6 +93,7 @@ def stage2_terms(cand: np.ndarray, i: int, n_steps: int, dt: float, t_end: float
     e_hl = p[DCMM_EGO_HALF_LENGTH]
     e_hw = p[DCMM_EGO_HALF_WIDTH]
     disc = p[DCMM_EGO_DISC] != 0.0
+    rfp_slabs = int(p[DCMM_RFP_SLABS])
     rfp_reach = e_hl if disc else math.sqrt(e_hl * e_hl + e_hw * e_hw)   # farthest footprint point
     ae = 0.0
     jm = 0.0
@@ -147,7 +149,7 @@ def stage2_terms(cand: np.ndarray, i: int, n_steps: int, dt: float, t_end: float
                     gap = dist - rfp_reach
                     if gap <= 0.0 or gap * gap <= g_cut2 * (sxx + syy):
                         rfp_k += footprint_gaussian_mass(x, y, hx, hy, mx, my, sxx, sxy, syy, e_hl, e_hw, disc,
-                                                         0.0, 0.0, 0.0)
+                                                         0.0, 0.0, 0.0, rfp_slabs)
                 if sc_w > 0.0 and dist * dist <= sc_cut2:
                     det = sxx * syy - sxy * sxy
                     if det < 1e-24:

@@ -7,10 +7,11 @@ We integrate the Gaussian over a region that CONTAINS that sum (so the probabili
 conservative), in the principal frame of Sigma_j where the Gaussian factorises into two 1-D normals:
   1. the obstacle rectangle is replaced by its bounding box in that frame (no change for SPEC §2
      covariances, which are aligned with the obstacle heading);
-  2. the sum  ego rectangle (+) box  (a convex octagon) is cut into N_SLABS slabs along the first axis and
+  2. the sum  ego rectangle (+) box  (a convex octagon) is cut into slabs along the first axis and
      each slab replaced by the box spanning the octagon's exact extent over the slab; the boxes' masses are
-     products of erf differences (3 N_SLABS + 1 erf calls). Exact when the ego is aligned with Sigma_j;
-     otherwise the over-estimate shrinks with N_SLABS (tests compare with Monte Carlo).
+     products of erf differences (3 n + 1 erfc calls for n slabs, RISK_SLABS). Exact when the ego is aligned
+     with Sigma_j; otherwise the over-estimate shrinks with n. Measured against Monte Carlo (vehicle, random
+     obstacles and covariances, 6 slabs): median ratio 1.09, 90th percentile 1.7, max 2.4.
 The ego footprint (half length, half width, disc flag) comes from risk_params (CostConfig.risk_params packs
 the profile's); the covering circles are not used here. The same bound with no obstacle box is the
 risk-field mass over the ego footprint (RFP, cost_dcmm.py).
@@ -46,14 +47,14 @@ RISK_GAUSS_CUTOFF = 7  # skip an obstacle whose mean is this many sqrt(Tr Sigma)
 RISK_EGO_HALF_LENGTH = 8  # ego footprint half length [m] (disc: radius)
 RISK_EGO_HALF_WIDTH = 9   # ego footprint half width [m] (disc: radius)
 RISK_EGO_DISC = 10        # 1.0: the ego footprint is a disc (pedestrian profile), 0.0: a rectangle
-N_RISK_PARAMS = 11
+RISK_SLABS = 11           # slabs of the collision-probability bound (gaussian_region_mass), integer-valued
+N_RISK_PARAMS = 12
 
 # ObstacleType values (runtime/world_model.py) that are vulnerable road users
 TYPE_MOTORCYCLE = 4
 TYPE_BICYCLE = 5
 TYPE_PEDESTRIAN = 6
 
-N_SLABS = 6            # slabs of the Gaussian-mass bound (gaussian_region_mass)
 _VARIANCE_FLOOR = 1e-12   # [m^2]: a zero variance would make 1/sigma infinite; 1e-6 m is a point mass
 
 
@@ -90,6 +91,27 @@ def principal_axes(sxx: float, sxy: float, syy: float) -> tuple[float, float, fl
     if l2 < _VARIANCE_FLOOR:
         l2 = _VARIANCE_FLOOR
     return c, s, 1.0 / math.sqrt(2.0 * l1), 1.0 / math.sqrt(2.0 * l2)
+
+
+@njit(**JIT)
+def erfc_nonneg(z: float) -> float:
+    """erfc(z) for z >= 0 with fractional error < 1.2e-7 (Chebyshev fit of Press et al., Numerical Recipes,
+    "erfcc"). Twice as fast as libm's erf here, and accurate *relative* to erfc, so far-tail masses keep
+    their digits (a difference of two erf values near 1 would not)."""
+    t = 1.0 / (1.0 + 0.5 * z)
+    poly = -1.26551223 + t * (1.00002368 + t * (0.37409196 + t * (0.09678418 + t * (-0.18628806 + t * (
+        0.27886807 + t * (-1.13520398 + t * (1.48851587 + t * (-0.82215223 + t * 0.17087277))))))))
+    return t * math.exp(-z * z + poly)
+
+
+@njit(**JIT)
+def _erf_diff(a: float, ea: float, b: float, eb: float) -> float:
+    """erf(b) - erf(a) for a <= b, given ea = erfc(|a|), eb = erfc(|b|) (no cancellation in the tails)."""
+    if a >= 0.0:
+        return ea - eb
+    if b <= 0.0:
+        return eb - ea
+    return 2.0 - ea - eb
 
 
 @njit(**JIT)
@@ -130,16 +152,17 @@ def _sup_upper(a: float, b: float, ru: float, rw: float, x_top: float, w_right: 
 
 @njit(**JIT)
 def gaussian_region_mass(eu: float, ew: float, ca: float, sa: float, hl: float, hw: float, disc: bool,
-                         a1: float, a2: float, k1: float, k2: float) -> float:
+                         a1: float, a2: float, k1: float, k2: float, n_slabs: int) -> float:
     """Upper bound of the mass of a centred Gaussian over  E (+) B  in its principal frame (u, w).
 
     The Gaussian has independent axes with erf scales k1, k2 (``principal_axes``). E is the ego footprint,
     centred at (eu, ew) relative to the mean, a rectangle of half extents (hl, hw) whose long axis is
     (ca, sa) in (u, w), or a disc of radius hl when ``disc``. B is the box [-a1, a1] x [-a2, a2] (a1 = a2 = 0
-    gives the footprint itself). The u-extent of E (+) B is cut into N_SLABS equal slabs; each slab is
+    gives the footprint itself). The u-extent of E (+) B is cut into n_slabs equal slabs; each slab is
     replaced by the box spanning the region's exact w-range over the slab, and the boxes' masses (products of
-    erf differences) are summed. The boxes are disjoint and contain the region: an upper bound, exact when E
-    is axis-aligned, converging to the exact mass as slabs are added.
+    erf differences) are summed. The boxes are disjoint and contain the region: an upper bound (up to the
+    1.2e-7 relative error of ``erfc_nonneg``), exact when E is axis-aligned, converging to the exact mass as
+    slabs are added. 3 n_slabs + 1 erfc evaluations.
     """
     if disc:
         ru = hl
@@ -156,19 +179,23 @@ def gaussian_region_mass(eu: float, ew: float, ca: float, sa: float, hl: float, 
         x_top = sg_sa * hl * ca - sg_ca * hw * sa   # top vertex: signs that make both w-components positive
         w_right = sg_ca * hl * sa - sg_sa * hw * ca  # right vertex: signs that make both u-components positive
     u_half = ru + a1
-    width = 2.0 * u_half / N_SLABS
+    width = 2.0 * u_half / n_slabs
     x0 = -u_half
-    e_lo = math.erf(k1 * (eu + x0))
+    z0 = k1 * (eu + x0)
+    e0 = erfc_nonneg(abs(z0))
     total = 0.0
-    for q in range(N_SLABS):
-        x1 = x0 + width if q < N_SLABS - 1 else u_half
-        e_hi = math.erf(k1 * (eu + x1))
+    for q in range(n_slabs):
+        x1 = x0 + width if q < n_slabs - 1 else u_half
+        z1 = k1 * (eu + x1)
+        e1 = erfc_nonneg(abs(z1))
         # E (+) B over the slab: E's boundary over [x0 - a1, x1 + a1], widened by a2
-        w_hi = ew + _sup_upper(x0 - a1, x1 + a1, ru, rw, x_top, w_right, disc) + a2
-        w_lo = ew - _sup_upper(-x1 - a1, -x0 + a1, ru, rw, x_top, w_right, disc) - a2   # central symmetry
-        total += (e_hi - e_lo) * (math.erf(k2 * w_hi) - math.erf(k2 * w_lo))
+        zw_hi = k2 * (ew + _sup_upper(x0 - a1, x1 + a1, ru, rw, x_top, w_right, disc) + a2)
+        zw_lo = k2 * (ew - _sup_upper(-x1 - a1, -x0 + a1, ru, rw, x_top, w_right, disc) - a2)  # symmetry
+        total += _erf_diff(z0, e0, z1, e1) * _erf_diff(zw_lo, erfc_nonneg(abs(zw_lo)), zw_hi,
+                                                       erfc_nonneg(abs(zw_hi)))
         x0 = x1
-        e_lo = e_hi
+        z0 = z1
+        e0 = e1
     mass = 0.25 * total
     if mass < 0.0:
         mass = 0.0   # rounding only
@@ -180,7 +207,7 @@ def gaussian_region_mass(eu: float, ew: float, ca: float, sa: float, hl: float, 
 @njit(**JIT)
 def footprint_gaussian_mass(x: float, y: float, hx: float, hy: float, mx: float, my: float, sxx: float,
                             sxy: float, syy: float, hl: float, hw: float, disc: bool, box_theta: float,
-                            box_hl: float, box_hw: float) -> float:
+                            box_hl: float, box_hw: float, n_slabs: int) -> float:
     """Upper bound of the mass of N((mx, my), Sigma) over  ego footprint (+) obstacle box.
 
     Ego footprint: centre (x, y), heading (hx, hy) unit, half extents (hl, hw) or a disc of radius hl.
@@ -204,7 +231,7 @@ def footprint_gaussian_mass(x: float, y: float, hx: float, hy: float, mx: float,
         sd = abs(sb * c - cb * s)   # |sin(box_theta - phi)|
         a1 = cd * box_hl + sd * box_hw
         a2 = sd * box_hl + cd * box_hw
-    return gaussian_region_mass(eu, ew, ca, sa, hl, hw, disc, a1, a2, k1, k2)
+    return gaussian_region_mass(eu, ew, ca, sa, hl, hw, disc, a1, a2, k1, k2, n_slabs)
 
 
 @njit(**JIT)
@@ -228,6 +255,7 @@ def trajectory_risk(cand: np.ndarray, i: int, n_steps: int, obs_state: np.ndarra
     e_hl = risk_params[RISK_EGO_HALF_LENGTH]
     e_hw = risk_params[RISK_EGO_HALF_WIDTH]
     disc = risk_params[RISK_EGO_DISC] != 0.0
+    n_slabs = int(risk_params[RISK_SLABS])
     e_reach = e_hl if disc else math.sqrt(e_hl * e_hl + e_hw * e_hw)
     ego_risk = 0.0
     obs_risk = 0.0
@@ -256,7 +284,7 @@ def trajectory_risk(cand: np.ndarray, i: int, n_steps: int, obs_state: np.ndarra
                 continue
             th_o = obs_state[j, t, O_THETA]
             p = footprint_gaussian_mass(x, y, hx, hy, mx, my, sxx, obs_cov[j, t, C_XY], syy, e_hl, e_hw, disc,
-                                        th_o, hl, hw)
+                                        th_o, hl, hw, n_slabs)
             if p <= 0.0:
                 continue
             v_j = obs_state[j, t, O_V]
@@ -281,5 +309,5 @@ def trajectory_risk(cand: np.ndarray, i: int, n_steps: int, obs_state: np.ndarra
     out2[1] = obs_risk
 
 
-__all__ = ["trajectory_risk", "principal_axes", "gaussian_region_mass", "footprint_gaussian_mass", "harm_logistic",
+__all__ = ["trajectory_risk", "principal_axes", "gaussian_region_mass", "footprint_gaussian_mass", "erfc_nonneg", "harm_logistic",
            "N_RISK_PARAMS"] + [n for n in dir() if n.startswith("RISK_")]

@@ -164,7 +164,8 @@ def _polygon_w_range(poly: np.ndarray, u0: float, u1: float) -> tuple[float, flo
     return min(ws), max(ws)
 
 
-def ref_region_mass(mean, cov, x, y, theta, hl, hw, disc, box_theta=0.0, box_hl=0.0, box_hw=0.0) -> float:
+def ref_region_mass(mean, cov, x, y, theta, hl, hw, disc, box_theta=0.0, box_hl=0.0, box_hw=0.0,
+                    n_slabs=6) -> float:
     """Slab bound of the Gaussian mass over  footprint (+) obstacle box  (see risk.py), built independently:
     the octagon as the convex hull of corner sums, slabs clipped from it; disc via the rounded box."""
     axes, sig = _principal(cov)
@@ -179,7 +180,7 @@ def ref_region_mass(mean, cov, x, y, theta, hl, hw, disc, box_theta=0.0, box_hl=
         box = np.array([[ob[0], ob[1]], [-ob[0], ob[1]], [-ob[0], -ob[1]], [ob[0], -ob[1]]])
         poly = _convex_hull((ego[:, None, :] + box[None, :, :]).reshape(-1, 2))
         u_lo, u_hi = poly[:, 0].min(), poly[:, 0].max()
-    edges = np.linspace(u_lo, u_hi, N_SLABS + 1)
+    edges = np.linspace(u_lo, u_hi, n_slabs + 1)
     total = 0.0
     for u0, u1 in zip(edges[:-1], edges[1:]):
         if disc:
@@ -231,7 +232,7 @@ def ref_stage2_terms(c, dt, t_end, v_desired, obs_state, obs_cov, obs_geom, obs_
                 continue
             cov = _cov(obs_cov, j, k)
             mean = obs_state[j, k, :2]
-            rfp[k] += ref_region_mass(mean, cov, x, y, th, *_footprint(profile))
+            rfp[k] += ref_region_mass(mean, cov, x, y, th, *_footprint(profile), n_slabs=cfg.rfp_slabs)
             dp = np.array([x, y]) - mean
             if np.linalg.norm(dp) <= cfg.sc_cutoff_m and wsc > 0:
                 vj, thj = obs_state[j, k, L.O_V], obs_state[j, k, L.O_THETA]
@@ -268,7 +269,7 @@ def ref_trajectory_risk(c, obs_state, obs_cov, obs_geom, obs_valid, obs_type, of
                 continue
             xj, yj, thj, vj = obs_state[j, k]
             p = ref_region_mass(np.array([xj, yj]), _cov(obs_cov, j, k), x, y, th, *_footprint(profile), thj,
-                                obs_geom[j, L.G_HALF_LENGTH], obs_geom[j, L.G_HALF_WIDTH])
+                                obs_geom[j, L.G_HALF_LENGTH], obs_geom[j, L.G_HALF_WIDTH], n_slabs=cfg.risk_slabs)
             v_rel = np.hypot(v * math.cos(th) - vj * math.cos(thj), v * math.sin(th) - vj * math.sin(thj))
             m_j = obs_geom[j, L.G_MASS]
             ego_sum[k] += p * ref_harm(m_j / (m_e + m_j) * v_rel, ego_v50, ego_w)

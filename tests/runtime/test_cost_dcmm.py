@@ -49,7 +49,10 @@ def test_stage2_terms_match_reference(profile, seed):
         want = ref_stage2_terms(sc["cand"][i], DT, t_end, profile.v_desired_mps, sc["obs_state"], sc["obs_cov"],
                                 sc["obs_geom"], sc["obs_valid"], np.array(profile.circle_offsets_m),
                                 profile.circle_radius_m, np.ones(6), cfg, profile)
-        np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-12)
+        exact = [L.PHI_AE, L.PHI_JM, L.PHI_VO, L.PHI_OPP, L.PHI_SC]
+        np.testing.assert_allclose(got[exact], want[exact], rtol=1e-9, atol=1e-12)
+        # RFP: the kernel's erfc approximation (relative error 1.2e-7) against scipy's exact ndtr
+        np.testing.assert_allclose(got[L.PHI_RFP], want[L.PHI_RFP], rtol=1e-6, atol=1e-9)
     # the scenes exercise every obstacle term
     assert all(np.any([_phi(sc, i, profile, cfg)[t] > 0 for i in range(3)]) for t in (L.PHI_OPP, L.PHI_RFP, L.PHI_SC))
 
@@ -129,7 +132,7 @@ def test_rfp_footprint_mass_bounds_the_disc_mass_and_is_tight_for_a_narrow_gauss
         a = rng.normal(0, 0.4, (2, 2))
         cov = a @ a.T + 0.01 * np.eye(2)
         bound = footprint_gaussian_mass(0.0, 0.0, 1.0, 0.0, mean[0], mean[1], cov[0, 0], cov[0, 1], cov[1, 1],
-                                        r, r, True, 0.0, 0.0, 0.0)
+                                        r, r, True, 0.0, 0.0, 0.0, 6)
         rho, ang = np.meshgrid((np.arange(400) + 0.5) / 400 * r, (np.arange(720) + 0.5) / 720 * 2 * np.pi)
         pts = np.stack([rho * np.cos(ang), rho * np.sin(ang)], -1) - mean
         inv = np.linalg.inv(cov)
@@ -137,7 +140,7 @@ def test_rfp_footprint_mass_bounds_the_disc_mass_and_is_tight_for_a_narrow_gauss
         disc = float((dens * rho).sum() * (r / 400) * (2 * np.pi / 720))
         assert disc - 1e-6 <= bound <= 2.0 * disc + 1e-6   # conservative; in the tails at most 2x
     # a wide isotropic Gaussian: closed-form disc mass (Rayleigh); the slab bound over-counts by the area ratio
-    bound = footprint_gaussian_mass(0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 25.0, 0.0, 25.0, r, r, True, 0.0, 0.0, 0.0)
+    bound = footprint_gaussian_mass(0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 25.0, 0.0, 25.0, r, r, True, 0.0, 0.0, 0.0, 6)
     disc = 1.0 - math.exp(-0.5 * r * r / 25.0)
     assert 1.0 <= bound / disc < 1.2   # the slab boxes cover 1.14 x the disc area
     # a narrow Gaussian at the ego centre: all its mass is inside the footprint
@@ -180,12 +183,12 @@ args = (sc["obs_state"], sc["obs_cov"], sc["obs_geom"], sc["obs_valid"])
 phi = np.zeros(6); out = np.zeros(2)
 stage2_terms(sc["cand"], 0, 31, 0.1, 3.0, 8.0, *args, 4, off, r, np.ones(6), cfg.dcmm_params(VEHICLE), phi)
 np.testing.assert_allclose(phi, ref_stage2_terms(sc["cand"][0], 0.1, 3.0, 8.0, *args, off, r, np.ones(6), cfg,
-                                                 VEHICLE), rtol=1e-9, atol=1e-12)
+                                                 VEHICLE), rtol=1e-6, atol=1e-9)
 s = mto_cost(sc["cand"], 0, 31, 0.1, *args, 4, cfg.mto_params(VEHICLE))
 np.testing.assert_allclose(s, ref_mto_cost(sc["cand"][0], 0.1, *args, cfg, VEHICLE), rtol=1e-9)
 trajectory_risk(sc["cand"], 0, 31, *args, sc["obs_type"], 4, off, r, cfg.risk_params(VEHICLE), out)
 np.testing.assert_allclose(out, ref_trajectory_risk(sc["cand"][0], *args, sc["obs_type"], off, r, cfg, VEHICLE),
-                           rtol=1e-9, atol=1e-12)
+                           rtol=1e-6, atol=1e-9)
 c = ego_obstacle_clearance(0.0, 0.0, 0.3, off, r, 4.0, 1.0, 0.2, 2.0, 1.0)
 assert abs(c - ref_ego_obstacle_clearance(0.0, 0.0, 0.3, off, r, 4.0, 1.0, 0.2, 2.0, 1.0)) < 1e-12
 print("NOJIT-OK")

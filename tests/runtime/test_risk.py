@@ -15,7 +15,9 @@ from reference.ref_costs import box_corners, random_scene, ref_trajectory_risk  
 
 from mhhtof.runtime.cost_config import CostConfig  # noqa: E402
 from mhhtof.runtime.kernels import layout as L  # noqa: E402
-from mhhtof.runtime.kernels.risk import N_RISK_PARAMS, RISK_EGO_V50, harm_logistic, trajectory_risk  # noqa: E402
+from mhhtof.runtime.kernels.risk import (  # noqa: E402
+    N_RISK_PARAMS, RISK_EGO_V50, erfc_nonneg, harm_logistic, trajectory_risk,
+)  # noqa: E402
 from mhhtof.runtime.profiles import PEDESTRIAN, VEHICLE  # noqa: E402
 
 N = 31
@@ -42,7 +44,8 @@ def test_trajectory_risk_matches_reference(profile, seed):
         want = ref_trajectory_risk(sc["cand"][i], sc["obs_state"], sc["obs_cov"], sc["obs_geom"], sc["obs_valid"],
                                    sc["obs_type"], np.array(profile.circle_offsets_m), profile.circle_radius_m,
                                    cfg, profile)
-        np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-13)
+        # 1e-6: the kernel's erfc approximation (relative error 1.2e-7) against scipy's exact ndtr
+        np.testing.assert_allclose(got, want, rtol=1e-6, atol=1e-9)
         nonzero += got[0] > 1e-6
     assert nonzero > 0, "the scene must put some risk on the ego"
 
@@ -102,11 +105,12 @@ def test_collision_probability_is_conservative_against_monte_carlo():
     assert np.median(ratios) < 1.3   # an upper bound, but a tight one for typical cases
 
 
-def test_slab_count_of_the_reference_matches_the_kernel():
-    from reference.ref_costs import N_SLABS as REF_SLABS
+def test_erfc_approximation_is_accurate_relative_to_erfc():
+    from scipy.special import erfc
 
-    from mhhtof.runtime.kernels.risk import N_SLABS
-    assert REF_SLABS == N_SLABS
+    z = np.linspace(0.0, 9.0, 2001)
+    got = np.array([erfc_nonneg(v) for v in z])
+    assert np.max(np.abs(got / erfc(z) - 1.0)) < 1.3e-7
 
 
 def test_harm_is_monotone_and_heavier_for_vulnerable_road_users():
