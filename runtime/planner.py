@@ -304,7 +304,7 @@ class Planner:
                 cand = self._cand_full = np.zeros((self.n_cap + 1, N_FIELDS, self.n_steps))
             _cy.stage1_all(self._ref, self._ds, self._start, prm, self._limits, self._lon, self._lon_info, cand,
                            self._cand_info, self._order, self._obs_state, self._obs_cov, self._obs_geom,
-                           self._obs_valid, n_obs, self._mto_params, self._dbuf, self._rbuf, ist, acc)
+                           self._obs_valid, n_obs, self._mto_params, self._dbuf, self._rbuf, ist, acc, True)
             t2 = time.perf_counter_ns()
             chunk = cfg.stage2_chunk
             while True:

@@ -435,8 +435,13 @@ def stage1_all(ref: np.ndarray, ds: float, start: np.ndarray, prm: np.ndarray, l
                lon: np.ndarray, lon_info: np.ndarray, cand: np.ndarray, cand_info: np.ndarray, order: np.ndarray,
                obs_state: np.ndarray, obs_cov: np.ndarray, obs_geom: np.ndarray, obs_valid: np.ndarray,
                n_obs: int, mto_params: np.ndarray, dbuf: np.ndarray, rbuf: np.ndarray, ist: np.ndarray,
-               acc: np.ndarray) -> None:
-    """Anytime schedule, part 1: every candidate into its row, feasibility, J1, and the J1 min-heap."""
+               acc: np.ndarray, check: bool) -> None:
+    """Anytime schedule, part 1: every candidate into its row, feasibility, J1, and the J1 min-heap.
+
+    check=False generates the whole cluster without feasibility checks (every candidate counts as feasible;
+    for inspection). Note: this kernel deliberately does not take exactly 20 arguments: numba 0.68's
+    dispatcher leaks two small objects per call of a 20-argument function.
+    """
     n_steps = cand.shape[2]
     n_d = int(prm[P_N_D])
     dt = prm[P_DT]
@@ -455,7 +460,7 @@ def stage1_all(ref: np.ndarray, ds: float, start: np.ndarray, prm: np.ndarray, l
                 i += 1
                 continue
             ist[I_N_CAND] += 1
-            code, lat_jerk = generate_candidate(cand, i, lon, l, arc, d_end, start, dt, n_steps, limits, True)
+            code, lat_jerk = generate_candidate(cand, i, lon, l, arc, d_end, start, dt, n_steps, limits, check)
             if code != 0:
                 cand_info[i, CI_FLAG] = FLAG_INFEASIBLE
                 i += 1

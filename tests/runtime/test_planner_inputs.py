@@ -1,0 +1,193 @@
+"""Planner.plan on defined and bad inputs (SPEC §3, §7): statuses, continuity, deadline, emergency braking,
+no allocation in steady state."""
+
+from __future__ import annotations
+
+import math
+import tracemalloc
+
+import numpy as np
+import pytest
+
+from mhhtof.runtime.config import PlannerConfig
+from mhhtof.runtime.planner import Planner, PlanStatus
+from mhhtof.runtime.world_model import Corridor, EgoState, ObstacleSet, ObstacleType, ReferencePath
+
+
+@pytest.fixture(scope="module")
+def straight():
+    cfg = PlannerConfig.for_profile("vehicle")
+    path = ReferencePath.from_points([[0.0, 0.0], [200.0, 0.0]])
+    return cfg, path, Corridor.constant(path, 3.5, -3.5)
+
+
+def _obstacle_at(x, y, v=0.0, n=31, length=4.5, width=1.8, kind=ObstacleType.CAR):
+    st = np.zeros((1, n, 4))
+    st[0, :, 0] = x + v * 0.1 * np.arange(n)
+    st[0, :, 1] = y
+    st[0, :, 3] = v
+    return ObstacleSet.from_arrays(st, [length], [width], [kind])
+
+
+def test_open_road_plan_is_ok_and_starts_at_the_ego(straight):
+    cfg, path, cor = straight
+    planner = Planner(cfg, path, cor)
+    res = planner.new_result()
+    status = planner.plan(EgoState(5.0, 0.5, 0.02, 6.0), ObstacleSet.empty(31), np.ones(6), res)
+    assert status == PlanStatus.OK == res.status and res.ok
+    assert res.trajectory[0, 1:3] == pytest.approx([5.0, 0.5], abs=1e-9)
+    assert res.trajectory[0, 4] == pytest.approx(6.0, abs=1e-6)
+    assert np.isfinite(res.trajectory).all() and res.replanned
+    assert res.n_candidates == 800 - 0 or res.n_candidates <= 800
+    assert 0 < res.n_feasible <= res.n_candidates and res.n_collision_free == res.n_evaluated == res.n_feasible
+    assert np.allclose(np.diff(res.trajectory[:, 0]), cfg.dt_s)
+
+
+def test_continuity_uses_previous_trajectory(straight):
+    cfg, path, cor = straight
+    planner = Planner(cfg, path, cor)
+    res = planner.new_result()
+    planner.plan(EgoState(0.0, 0.0, 0.0, 5.0), ObstacleSet.empty(31), np.ones(6), res, t_s=0.0)
+    x, y, th, v, a, k = res.trajectory[1, 1:7]
+    nxt = res.trajectory[1].copy()
+    planner.plan(EgoState(x, y, th, v, a, k * v), ObstacleSet.empty(31), np.ones(6), res, t_s=0.1)
+    assert not res.replanned
+    # C2: the new plan starts exactly at the previous plan's state one step later
+    assert res.trajectory[0, 1:6] == pytest.approx(nxt[1:6], abs=1e-9)
+    planner.plan(EgoState(x + 1.0, y, th, v), ObstacleSet.empty(31), np.ones(6), res, t_s=0.2)
+    assert res.replanned                                   # 1 m off: > 0.3 m, replans from the measurement
+    planner.reset()
+    planner.plan(EgoState(x, y, th, v), ObstacleSet.empty(31), np.ones(6), res, t_s=0.3)
+    assert res.replanned
+
+
+def test_obstacle_overlapping_ego_gives_emergency_braking(straight):
+    cfg, path, cor = straight
+    planner = Planner(cfg, path, cor)
+    res = planner.new_result()
+    status = planner.plan(EgoState(10.0, 0.0, 0.0, 6.0), _obstacle_at(11.0, 0.0), np.ones(6), res)
+    assert status == PlanStatus.NO_FEASIBLE and res.emergency
+    assert res.n_collision_free == 0 and res.n_feasible > 0
+    v = res.trajectory[:, 4]
+    assert np.isfinite(res.trajectory).all()
+    assert (np.diff(v) <= 1e-12).all() and v[-1] == pytest.approx(0.0)          # comfortable braking to a stop
+    assert np.allclose(res.trajectory[:, 2], 0.0, atol=1e-9)                     # along the current d
+    assert np.abs(res.trajectory[1:, 5]).max() <= cfg.profile.a_max_mps2 + 1e-9
+
+
+def test_corridor_narrower_than_ego_gives_no_feasible():
+    cfg = PlannerConfig.for_profile("vehicle")
+    path = ReferencePath.from_points([[0.0, 0.0], [100.0, 0.0]])
+    planner = Planner(cfg, path, Corridor.constant(path, 0.5, -0.5))             # 1 m wide, ego 1.61 m
+    res = planner.new_result()
+    status = planner.plan(EgoState(0.0, 0.0, 0.0, 3.0), ObstacleSet.empty(31), np.ones(6), res)
+    assert status == PlanStatus.NO_FEASIBLE and res.n_feasible == 0
+    assert np.isfinite(res.trajectory).all()
+
+
+@pytest.mark.parametrize("ego", [EgoState(math.nan, 0, 0, 1), EgoState(0, 0, 0, math.inf),
+                                 EgoState(0, 0, math.nan, 1), EgoState(0, 0, 0, 1, a_mps2=math.nan),
+                                 EgoState(0, 0, 0, 1, yaw_rate_radps=-math.inf)])
+def test_non_finite_state_is_error_input(straight, ego):
+    cfg, path, cor = straight
+    planner = Planner(cfg, path, cor)
+    res = planner.new_result()
+    assert planner.plan(ego, ObstacleSet.empty(31), np.ones(6), res) == PlanStatus.ERROR_INPUT
+    assert not res.ok and np.isfinite(res.trajectory).all()
+
+
+def test_off_path_and_budget_errors(straight):
+    cfg, path, cor = straight
+    planner = Planner(cfg, path, cor)
+    res = planner.new_result()
+    empty = ObstacleSet.empty(31)
+    assert planner.plan(EgoState(50.0, 30.0, 0, 5), empty, np.ones(6), res) == PlanStatus.ERROR_OFF_PATH
+    assert planner.plan(EgoState(500.0, 0.0, 0, 5), empty, np.ones(6), res) == PlanStatus.ERROR_OFF_PATH
+    for budget in (0.0, -1.0, math.nan):
+        assert planner.plan(EgoState(0, 0, 0, 5), empty, np.ones(6), res, budget_ms=budget) == PlanStatus.ERROR_BUDGET
+    assert planner.plan(EgoState(0, 0, 0, 5), empty, np.ones(6), res) == PlanStatus.OK
+
+
+def test_bad_weights(straight):
+    cfg, path, cor = straight
+    planner = Planner(cfg, path, cor)
+    res = planner.new_result()
+    ego, empty = EgoState(0, 0, 0, 5), ObstacleSet.empty(31)
+    with pytest.raises(ValueError, match="weights"):
+        planner.plan(ego, empty, np.ones(5), res)
+    with pytest.raises(ValueError, match="weights"):
+        planner.plan(ego, empty, "abc", res)
+    assert planner.plan(ego, empty, np.array([1, 1, math.nan, 1, 1, 1]), res) == PlanStatus.ERROR_INPUT
+    assert planner.plan(ego, empty, np.array([1, 1, -1, 1, 1, 1.0]), res) == PlanStatus.ERROR_INPUT
+    assert planner.plan(ego, empty, np.zeros(6), res) == PlanStatus.OK           # all-zero: J1 decides ties
+
+
+def test_tiny_budget_returns_best_so_far(straight):
+    cfg, path, cor = straight
+    planner = Planner(cfg.with_overrides(stage2_chunk=8), path, cor)
+    res = planner.new_result()
+    status = planner.plan(EgoState(0, 0, 0, 5), _obstacle_at(40.0, 0.0, 2.0), np.ones(6), res, budget_ms=1e-6)
+    assert status == PlanStatus.OK_DEADLINE
+    assert 0 < res.n_evaluated < res.n_feasible and np.isfinite(res.trajectory).all()
+
+
+def test_stop_target_adds_stopping_candidates(straight):
+    cfg, path, cor = straight
+    planner = Planner(cfg, path, cor)
+    res = planner.new_result()
+    planner.plan(EgoState(0, 0, 0, 3.0), ObstacleSet.empty(31), np.ones(6), res)
+    n_plain = res.n_candidates
+    planner.reset()
+    planner.plan(EgoState(0, 0, 0, 3.0), ObstacleSet.empty(31), np.array([0, 0, 0, 0, 0, 0.0]), res,
+                 stop_s_m=6.0, v_desired_mps=0.0)
+    assert res.n_candidates > n_plain
+    from mhhtof.runtime.kernels.candidates import KIND_STOP, LI_KIND, LI_S_END
+    stops = planner._lon_info[planner._lon_info[:, LI_KIND] == KIND_STOP]
+    assert stops.shape[0] == cfg.n_t and np.allclose(stops[:, LI_S_END], 6.0)   # quintic to the fixed stop (A1/B1)
+    assert res.status == PlanStatus.OK and res.trajectory[-1, 4] == pytest.approx(0.0, abs=1e-9)
+
+
+def test_wrong_types_raise(straight):
+    cfg, path, cor = straight
+    with pytest.raises(ValueError, match="config"):
+        Planner("vehicle", path, cor)
+    with pytest.raises(ValueError, match="corridor"):
+        Planner(cfg, path, Corridor.constant(ReferencePath.from_points([[0, 0], [5, 5]]), 1, -1))
+    planner = Planner(cfg, path, cor)
+    with pytest.raises(ValueError, match="ego"):
+        planner.plan((0, 0, 0, 1), ObstacleSet.empty(31), np.ones(6), planner.new_result())
+    with pytest.raises(ValueError, match="obstacles"):
+        planner.plan(EgoState(0, 0, 0, 1), None, np.ones(6), planner.new_result())
+
+
+def test_short_obstacle_predictions_are_absent_beyond_their_end(straight):
+    cfg, path, cor = straight
+    planner = Planner(cfg, path, cor)
+    res = planner.new_result()
+    short = _obstacle_at(30.0, 0.0, n=5)
+    assert planner.plan(EgoState(0, 0, 0, 5), short, np.ones(6), res) == PlanStatus.OK
+
+
+@pytest.mark.parametrize("budget", [None, 50.0])
+def test_steady_state_cycles_allocate_no_arrays(straight, budget):
+    cfg, path, cor = straight
+    planner = Planner(cfg, path, cor)
+    res = planner.new_result()
+    obs = _obstacle_at(40.0, 1.0, 3.0)
+    w = np.ones(6)
+    for i in range(3):
+        planner.plan(EgoState(0.5 * i, 0, 0, 5), obs, w, res, budget_ms=budget)
+    tracemalloc.start()
+    try:
+        snap0 = tracemalloc.take_snapshot()
+        for i in range(200):
+            planner.reset()
+            planner.plan(EgoState(0.01 * i, 0.1, 0, 5), obs, w, res, budget_ms=budget)
+        snap1 = tracemalloc.take_snapshot()
+    finally:
+        tracemalloc.stop()
+    grown = sum(st.size_diff for st in snap1.compare_to(snap0, "filename") if st.size_diff > 0)
+    numpy_blocks = [st for st in snap1.compare_to(snap0, "lineno")
+                    if st.size_diff > 0 and st.count_diff >= 50]                 # grows with the cycle count
+    assert not numpy_blocks, numpy_blocks[:5]
+    assert grown < 20_000                                                         # a few caches, not 200 x arrays
