@@ -61,6 +61,26 @@ def test_families_have_their_agents(generated):
             assert len(w.route_lanelet_ids) >= 3  # around the corner
 
 
+def test_narrow_passage_has_a_free_waiting_spot(generated):
+    """Non-reactive walkers come through the gap, so the family must leave a way out: the spot tucked in
+    behind the obstacle (0.6 m before it, on its line) stays clear of every walker at every step."""
+    for (family, seed), w in generated.items():
+        if family != "narrow_passage":
+            continue
+        k = int(np.flatnonzero(w.obstacle_static)[0])
+        s_obs, d_obs = w.reference_path.project(*w.obstacle_states[k, 0, :2])
+        x, y = w.reference_path.to_cartesian(s_obs - 0.5 * w.obstacle_length_m[k] - 0.6, d_obs)
+        dyn = ~w.obstacle_static
+        st, ok = w.obstacle_states[dyn], w.obstacle_valid[dyn]
+        c, s = np.cos(st[..., 2]), np.sin(st[..., 2])
+        dx, dy = x - st[..., 0], y - st[..., 1]
+        half_l, half_w = 0.5 * w.obstacle_length_m[dyn, None], 0.5 * w.obstacle_width_m[dyn, None]
+        ex = np.maximum(np.abs(c * dx + s * dy) - half_l, 0.0)
+        ey = np.maximum(np.abs(-s * dx + c * dy) - half_w, 0.0)
+        clearance = np.hypot(ex, ey) - 0.35  # the ego's radius
+        assert clearance[ok].min() > 0.3, seed
+
+
 def test_seeds_are_deterministic_and_distinct():
     a, _ = generate_scenario("sidewalk", 3)
     b, _ = generate_scenario("sidewalk", 3)
