@@ -6,9 +6,14 @@ Per step, at the ego's new state at scenario time step t, in this order:
    with a plain shape tests every time step of every obstacle and reports a collision at t0 in most files —
    see the scenarios' NOTES.md.)
 2. collision with the road boundary — ``create_road_boundary_obstacle(scenario, method='obb_rectangles')``,
-   which detects crossing the road edge;
-3. off-road — the ego's reference point lies in no lanelet (``find_lanelet_by_position``), which catches an
-   ego that is already entirely off the road (the boundary check does not);
+   which detects crossing the road edge. Its rectangles also line the gaps between lanelets that do not quite
+   touch (slivers and cracks a few centimetres wide inside the road: 4–28 rectangles in 15 of the 33 files
+   here, e.g. in the middle of USA_Lanker-1_2's intersection), where a car on its lane would "hit" them. A
+   hit is therefore confirmed against the road itself: it counts when the footprint is not inside the union
+   of the lanelets with gaps narrower than 2 * ``GAP_CLOSING_M`` closed (a morphological closing);
+   ``overruled_boundary_hits`` counts the hits that were not confirmed;
+3. off-road — the ego's reference point lies in no lanelet (``find_lanelet_by_position``) nor in a closed gap
+   between lanelets, which catches an ego that is already entirely off the road (the boundary check does not);
 4. goal reached — the planning problem's own goal check (time included);
 5. no feasible trajectory for ``no_feasible_cycles`` consecutive planning cycles;
 6. timeout — t has reached the goal's last time step without reaching the goal: no later state can reach it,
@@ -34,6 +39,23 @@ import numpy as np
 from mhhtof.runtime.profiles import EgoProfile
 
 GoalCheck = Callable[[float, float, float, float, int], bool]
+
+#: Gaps between lanelets narrower than twice this are closed before confirming a road-boundary hit [m].
+GAP_CLOSING_M = 0.25
+
+
+def closed_road_polygon(scenario: object, closing_m: float = GAP_CLOSING_M) -> object:
+    """The union of the lanelet polygons (made valid first: USA_Peach-2_1 has self-touching ones) with gaps
+    narrower than 2 * closing_m closed (buffer out, then in, with mitred corners); a prepared shapely geometry."""
+    import shapely
+    from shapely.ops import unary_union
+    from shapely.validation import make_valid
+
+    lanelets = scenario.lanelet_network.lanelets  # type: ignore[attr-defined]
+    road = unary_union([make_valid(lanelet.polygon.shapely_object) for lanelet in lanelets])
+    closed = road.buffer(closing_m, join_style="mitre").buffer(-closing_m, join_style="mitre")
+    shapely.prepare(closed)
+    return closed
 
 
 def goal_bounding_circles(planning_problem: object) -> list[tuple[float, float, float]] | None:
@@ -141,6 +163,9 @@ class EpisodeChecker:
         self.road_boundary = create_road_boundary(scenario) if check_road_boundary else None
         self.lanelet_network = scenario.lanelet_network  # type: ignore[attr-defined]
         self.goal_circles = goal_circles
+        self._closed_road = None  # built on the first road-boundary hit (tens of ms)
+        #: Road-boundary hits not confirmed by the closed road polygon since the last reset.
+        self.overruled_boundary_hits = 0
         self.no_feasible_count = 0
         #: Time spent in the commonroad checks since the last reset [ns] (for the benchmark's breakdown).
         self.time_ns_collision = 0
@@ -148,6 +173,7 @@ class EpisodeChecker:
     def reset(self) -> None:
         self.no_feasible_count = 0
         self.time_ns_collision = 0
+        self.overruled_boundary_hits = 0
 
     def footprint(self, x: float, y: float, theta: float) -> object:
         """The ego's collision shape at (x, y, theta)."""
@@ -159,11 +185,45 @@ class EpisodeChecker:
     def collides_with_obstacle(self, shape: object, time_step: int) -> bool:
         return bool(self.obstacle_checker.time_slice(int(time_step)).collide(shape))
 
-    def crosses_road_boundary(self, shape: object) -> bool:
-        return self.road_boundary is not None and bool(self.road_boundary.collide(shape))
+    def footprint_polygon(self, x: float, y: float, theta: float) -> object:
+        """The ego's footprint as a shapely geometry (for confirming boundary hits)."""
+        import shapely
+
+        p = self.profile
+        if p.disc:
+            return shapely.Point(x, y).buffer(p.circle_radius_m, quad_segs=8)
+        c, s = np.cos(theta), np.sin(theta)
+        hl, hw = p.half_length_m, p.half_width_m
+        corners = [(x + c * u - s * v, y + s * u + c * v) for u, v in ((hl, hw), (-hl, hw), (-hl, -hw), (hl, -hw))]
+        return shapely.Polygon(corners)
+
+    def crosses_road_boundary(self, shape: object, x: float, y: float, theta: float) -> bool:
+        """commonroad's road-boundary hit, confirmed by the footprint leaving the closed road (module doc)."""
+        if self.road_boundary is None or not self.road_boundary.collide(shape):
+            return False
+        closed = self._closed_road_or_false()
+        if closed is False or not closed.contains(self.footprint_polygon(x, y, theta)):
+            return True
+        self.overruled_boundary_hits += 1
+        return False
 
     def is_off_road(self, x: float, y: float) -> bool:
-        return not self.lanelet_network.find_lanelet_by_position([np.array([x, y])])[0]
+        """The reference point lies on no lanelet — nor in a gap between lanelets the closing fills."""
+        if self.lanelet_network.find_lanelet_by_position([np.array([x, y])])[0]:
+            return False
+        closed = self._closed_road_or_false()
+        if closed is False:
+            return True
+        import shapely
+        return not closed.contains(shapely.Point(x, y))
+
+    def _closed_road_or_false(self) -> object:
+        if self._closed_road is None:
+            try:
+                self._closed_road = closed_road_polygon(self.scenario)
+            except Exception:  # shapely could not build the union: keep commonroad's verdicts
+                self._closed_road = False
+        return self._closed_road
 
     def goal_met_except_time(self, x: float, y: float, theta: float, v: float) -> bool:
         """Every goal condition holds when the time is taken to lie inside the goal's window."""
@@ -182,7 +242,7 @@ class EpisodeChecker:
         t0 = time.perf_counter_ns()
         shape = self.footprint(x, y, theta)
         hit_obstacle = self.collides_with_obstacle(shape, time_step)
-        hit_boundary = (not hit_obstacle) and self.crosses_road_boundary(shape)
+        hit_boundary = (not hit_obstacle) and self.crosses_road_boundary(shape, x, y, theta)
         off_road = (not hit_obstacle) and (not hit_boundary) and self.is_off_road(x, y)
         self.time_ns_collision += time.perf_counter_ns() - t0
         if hit_obstacle or hit_boundary:
@@ -205,4 +265,4 @@ class EpisodeChecker:
         return EpisodeStatus(False, False, "", False, False, False, False, False, False)
 
 
-__all__ = ["EpisodeChecker", "EpisodeStatus", "goal_bounding_circles", "create_obstacle_collision_checker", "create_road_boundary"]
+__all__ = ["EpisodeChecker", "EpisodeStatus", "goal_bounding_circles", "closed_road_polygon", "GAP_CLOSING_M", "create_obstacle_collision_checker", "create_road_boundary"]

@@ -79,3 +79,17 @@ def write_scenario(path: Path, scenario: Scenario, problems: PlanningProblemSet)
     CommonRoadFileWriter(scenario, problems, author="mhhtof tests", affiliation="", source="crafted",
                          tags=set()).write_to_file(str(path), OverwriteExistingFile.ALWAYS)
     return path
+
+
+def two_lanes_with_gap(gap_m: float = 0.05, name: str = "ZAM_Gap-1_1_T-1") -> Scenario:
+    """Two parallel lanelets along +x, y in [-2, 2] and [2 + gap, 6 + gap]: a modelling gap between them."""
+    scenario = Scenario(dt=0.1, scenario_id=ScenarioID.from_benchmark_id(name, "2020a"))
+    xs = np.linspace(0.0, LANE_LENGTH_M, 41)
+    lanelets = []
+    for k, (lo, hi) in enumerate(((-2.0, 2.0), (2.0 + gap_m, 6.0 + gap_m))):
+        lanelets.append(Lanelet(left_vertices=np.column_stack((xs, np.full_like(xs, hi))),
+                                center_vertices=np.column_stack((xs, np.full_like(xs, 0.5 * (lo + hi)))),
+                                right_vertices=np.column_stack((xs, np.full_like(xs, lo))),
+                                lanelet_id=100 + k, lanelet_type={LaneletType.URBAN}))
+    scenario.add_objects(LaneletNetwork.create_from_lanelet_list(lanelets))
+    return scenario

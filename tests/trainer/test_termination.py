@@ -137,3 +137,15 @@ def test_goal_bounding_circles_cover_the_region():
     checker.goal_circles = goal_bounding_circles(problem)
     assert checker.goal_met_except_time(52.0, 0.0, 0.0, 5.0)
     assert not checker.goal_met_except_time(70.0, 0.0, 0.0, 5.0)
+
+
+def test_gap_between_lanelets_is_no_road_edge():
+    from crafted_scenarios import two_lanes_with_gap
+
+    checker = _checker(two_lanes_with_gap(0.05), planning_problem(150.0, (40, 50)))
+    assert checker.road_boundary.collide(checker.footprint(30.0, 1.9, 0.0))  # commonroad sees the gap's edges
+    status = checker.check(30.0, 1.9, 0.0, 5.0, 1)  # straddling the 5 cm gap
+    assert not status.terminated and checker.overruled_boundary_hits == 1
+    assert not checker.check(30.0, 2.02, 0.0, 5.0, 2).terminated  # centre inside the gap: still on the road
+    status = checker.check(30.0, 5.6, 0.0, 5.0, 3)  # over the outer edge at y = 6.05
+    assert status.terminated and status.reason == "road_boundary"
