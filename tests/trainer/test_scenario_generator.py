@@ -96,7 +96,7 @@ def test_seeds_are_deterministic_and_distinct():
 
 
 def test_fixed_weight_planner_runs_every_family(generated):
-    planner_mod = pytest.importorskip("mhhtof.runtime.planner")
+    from mhhtof.runtime import planner as planner_mod
     from mhhtof.runtime.config import PlannerConfig
     from mhhtof.runtime.world_model import EgoState
     cfg = PlannerConfig.for_profile("pedestrian")
