@@ -173,6 +173,13 @@ class Link:
         os.set_blocking(self._wake_r, False)
         os.set_blocking(self._wake_w, False)
         self._decoder = FrameDecoder()
+        # driver buffer, shared by the I/O thread and send_guidance's direct path (under self._lock)
+        self._fd: int | None = None
+        self._tx = bytearray()
+        self._tx_frames: collections.deque[tuple[int, str]] = collections.deque()  # (stream end offset, kind)
+        self._queued_total = 0  # bytes put into _tx since the port opened
+        self._written_total = 0  # bytes written since the port opened
+        self._tx_busy = False
         self._t0_ns = time.perf_counter_ns()
         self._last_rx_seq: int | None = None
         self._last_hb_rx_ns = 0
@@ -220,17 +227,36 @@ class Link:
         self.close()
 
     def send_guidance(self, msg: Guidance) -> bool:
-        """Queue one GUIDANCE; never blocks. False when it displaced an older queued GUIDANCE."""
+        """Send one GUIDANCE; never blocks. False when it displaced an older queued GUIDANCE.
+
+        When nothing is queued and the port is open, the frame is written straight to the non-blocking
+        file descriptor from the caller's thread (a few µs, no wake-up of the I/O thread, no GIL
+        ping-pong); otherwise, or for whatever the driver did not take, it goes through the queue.
+        """
         with self._lock:
             frame = encode_message(msg, self._seq)
             self._seq = (self._seq + 1) & 0xFF
             self._c["guidance_queued"] += 1
-            dropped = False
-            if len(self._guidance) + len(self._control) >= self.config.queue_capacity and self._guidance:
-                self._guidance.popleft()
-                self._c["guidance_dropped"] += 1
-                dropped = True
-            self._guidance.append(frame)
+            fd = self._fd
+            if fd is not None and not self._tx and not self._guidance and not self._control:
+                self._tx += frame
+                self._queued_total += len(frame)
+                self._tx_frames.append((self._queued_total, "guidance"))
+                try:
+                    self._wrote(os.write(fd, self._tx))
+                except OSError:
+                    pass  # full or failing: the I/O thread writes the rest or finds the error
+                if not self._tx:
+                    return True
+                self._tx_busy = True
+                dropped = False
+            else:
+                dropped = False
+                if len(self._guidance) + len(self._control) >= self.config.queue_capacity and self._guidance:
+                    self._guidance.popleft()
+                    self._c["guidance_dropped"] += 1
+                    dropped = True
+                self._guidance.append(frame)
         self._wake()
         return not dropped
 
@@ -309,7 +335,6 @@ class Link:
                                           timeout=timeout_s)
 
     # ------------------------------------------------------------------ I/O thread
-    _tx_busy = False
 
     def _wake(self) -> None:
         try:
@@ -419,21 +444,25 @@ class Link:
         self._decoder.reset()
         self._last_rx_seq = None
         self._last_hb_rx_ns = time.perf_counter_ns()  # the loss timer starts at open
+        with self._lock:
+            self._tx.clear()
+            self._tx_frames.clear()
+            self._queued_total = self._written_total = 0
+            self._fd = fd  # callers may now write directly (see send_guidance)
         self._set_state(LinkState.WAITING)
-        # frames handed to the driver buffer: (stream offset one past their last byte, kind)
-        tx_frames: collections.deque[tuple[int, str]] = collections.deque()
         try:
-            self._serve_loop(port, fd, tx_frames)
+            self._serve_loop(port, fd)
         finally:
-            if tx_frames:  # handed to us but never fully written: the port went away under them
-                with self._lock:
-                    self._c["tx_discarded"] += len(tx_frames)
+            with self._lock:
+                self._fd = None
+                # handed to the driver buffer but never fully written: the port went away under them
+                self._c["tx_discarded"] += len(self._tx_frames)
+                self._tx.clear()
+                self._tx_frames.clear()
+                self._tx_busy = False
 
-    def _serve_loop(self, port: serial.SerialBase, fd: int | None,
-                    tx_frames: collections.deque[tuple[int, str]]) -> None:
+    def _serve_loop(self, port: serial.SerialBase, fd: int | None) -> None:
         cfg = self.config
-        tx = bytearray()
-        queued_total = written_total = 0  # bytes since open
         hb_period_ns = int(cfg.heartbeat_period_s * 1e9)
         next_hb = time.perf_counter_ns()  # a HEARTBEAT at once: the device answers, the link connects
         while self._running:
@@ -445,29 +474,20 @@ class Link:
             if self._state in (LinkState.CONNECTED, LinkState.WAITING) and \
                     now - self._last_hb_rx_ns > cfg.loss_timeout_s * 1e9:
                 self._set_state(LinkState.LOST)
-            # move whole frames from the queues into the driver buffer, control traffic first
             with self._lock:
-                while len(tx) < cfg.tx_buffer_bytes and (self._control or self._guidance):
-                    if self._control:
-                        kind, frame = self._control.popleft()
-                    else:
-                        kind, frame = "guidance", self._guidance.popleft()
-                    tx += frame
-                    queued_total += len(frame)
-                    tx_frames.append((queued_total, kind))
-                self._tx_busy = bool(tx)
+                self._fill_tx()
+                want_write = bool(self._tx)
             timeout = (next_hb - now) / 1e9
             if self._pending is not None:
                 timeout = min(timeout, max(0.0, (self._pending.deadline_ns - now) / 1e9))
             if self._state is not LinkState.LOST:
                 timeout = min(timeout, max(0.0, (self._last_hb_rx_ns + cfg.loss_timeout_s * 1e9 - now) / 1e9))
             if fd is None:
-                readable = port.in_waiting > 0
-                writable = bool(tx)
+                readable, writable = port.in_waiting > 0, want_write
                 if not readable:
                     time.sleep(max(0.0, min(timeout, cfg.poll_interval_s)))
             else:
-                r, w, _ = select.select([fd, self._wake_r], [fd] if tx else [], [], max(0.0, timeout))
+                r, w, _ = select.select([fd, self._wake_r], [fd] if want_write else [], [], max(0.0, timeout))
                 if self._wake_r in r:
                     try:
                         os.read(self._wake_r, 4096)
@@ -479,29 +499,42 @@ class Link:
                 if not data:
                     raise serial.SerialException("port closed by the device (read returned nothing)")
                 self._receive(data)
-            if writable and tx:
-                try:
-                    n = os.write(fd, tx) if fd is not None else port.write(bytes(tx))
-                except BlockingIOError:
-                    n = 0
-                if n:
-                    del tx[:n]
-                    written_total += n
-                    self._account_written(n, written_total, tx_frames)
-                    if not tx:
-                        with self._changed:
-                            self._tx_busy = False
-                            self._changed.notify_all()
+            if writable:
+                with self._changed:
+                    if self._tx:
+                        try:
+                            n = os.write(fd, self._tx) if fd is not None else port.write(bytes(self._tx))
+                        except BlockingIOError:
+                            n = 0  # the driver filled up again since select(); try on the next round
+                        self._wrote(n or 0)
 
-    def _account_written(self, n: int, written_total: int, tx_frames: collections.deque[tuple[int, str]]) -> None:
-        with self._lock:
-            self._c["bytes_sent"] += n
-            while tx_frames and tx_frames[0][0] <= written_total:  # its last byte went out
-                _, kind = tx_frames.popleft()
-                self._c["frames_sent"] += 1
-                self._c[_SENT_COUNTER[kind]] += 1
-            if not self._guidance and not self._control:
-                self._changed.notify_all()
+    # --- transmit buffer; every method below runs with self._lock held
+    def _fill_tx(self) -> None:
+        """Move whole frames from the queues into the driver buffer, control traffic first."""
+        while len(self._tx) < self.config.tx_buffer_bytes and (self._control or self._guidance):
+            if self._control:
+                kind, frame = self._control.popleft()
+            else:
+                kind, frame = "guidance", self._guidance.popleft()
+            self._tx += frame
+            self._queued_total += len(frame)
+            self._tx_frames.append((self._queued_total, kind))
+        self._tx_busy = bool(self._tx)
+
+    def _wrote(self, n: int) -> None:
+        """n bytes of the driver buffer went out."""
+        if n <= 0:
+            return
+        del self._tx[:n]
+        self._written_total += n
+        self._c["bytes_sent"] += n
+        while self._tx_frames and self._tx_frames[0][0] <= self._written_total:  # its last byte went out
+            _, kind = self._tx_frames.popleft()
+            self._c["frames_sent"] += 1
+            self._c[_SENT_COUNTER[kind]] += 1
+        if not self._tx:
+            self._tx_busy = False
+            self._changed.notify_all()
 
     def _config_timers(self, now: int) -> None:
         cfg = self.config

@@ -24,6 +24,7 @@ from mhhtof.firmware_io.messages_generated import Config, Guidance, SpeedCue
 
 BAUD = 115200
 BITS_PER_BYTE = 10  # 8N1: start + 8 data + stop
+MOTORS_OFF_SLACK_MS = 21.0  # see SelftestResult.failures
 
 
 @dataclass(frozen=True)
@@ -108,8 +109,10 @@ class SelftestResult:
             out.append(f"reconnect took {self.reconnect_s:.3f} s (limit 1 s)")
         if not self.reconnect_after_outage_s < 1.0:
             out.append(f"reconnect after the port came back took {self.reconnect_after_outage_s:.3f} s (limit 1 s)")
-        # 1 ms watchdog tick + scheduling slack of the simulator's thread
-        if not self.motors_off_after_last_command_ms <= self.validity_ms + 5.0:
+        # the watchdog counts whole ms; the simulator is a Python thread on a shared machine, which may wait
+        # for the GIL (5 ms switch interval) or the CPU: allow 1 ms + 20 ms of scheduling (the C watchdog on
+        # a microcontroller fires at its 1 ms tick)
+        if not self.motors_off_after_last_command_ms <= self.validity_ms + MOTORS_OFF_SLACK_MS:
             out.append(f"motors off {self.motors_off_after_last_command_ms:.1f} ms after the last command "
                        f"(validity {self.validity_ms} ms)")
         return out

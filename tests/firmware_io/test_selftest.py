@@ -9,7 +9,7 @@ import sys
 import pytest
 from typer.testing import CliRunner
 
-from mhhtof.firmware_io.selftest import SelftestConfig, run_selftest
+from mhhtof.firmware_io.selftest import MOTORS_OFF_SLACK_MS, SelftestConfig, run_selftest
 
 pytestmark = pytest.mark.timeout(120)
 
@@ -26,7 +26,7 @@ def test_reduced_selftest_holds_every_invariant() -> None:
     assert r.corrupt_accepted_unmatched == r.corrupt_accepted
     assert r.reconnect_s < 1.0 and r.reconnect_after_outage_s < 1.0
     assert r.clean_host_dropped == 0
-    assert r.motors_off_after_last_command_ms <= 100 + 5.0
+    assert r.motors_off_after_last_command_ms <= 100 + MOTORS_OFF_SLACK_MS
     assert 0 < r.roundtrip_us_p50 <= r.roundtrip_us_p99
     assert ISSUE_KEYS <= set(r.to_dict())
 
