@@ -80,6 +80,15 @@ class OursWorkload:
             specs = (scene.obstacle_ahead,) + tuple(scene.extra_obstacles)
         else:
             config = PlannerConfig.for_profile("vehicle", n_t=n_t, n_v=n_v, n_d=n_d, use_mto=False, budget_ms=None)
+        # The end offsets are alpha_p * Delta_0 apart around the corridor centre and clipped to the corridor
+        # (SPEC §3), so the default Delta_0 = 0.5 m fits only ~10 distinct offsets into the scene's 5.4 m:
+        # beyond that Delta_0 is shrunk so that n_d offsets span the corridor at alpha_p_max - the same lateral
+        # grid frenetix gets (BenchScene.end_conditions) and the candidate count the grid names.
+        d_lo, d_hi = scene.d_range_m()
+        fit = (d_hi - d_lo) / (max(n_d - 1, 1) * config.alpha_p_max)
+        if n_d > 1 and (n_d - 1) * config.lateral_spacing_m * config.alpha_p_max > (d_hi - d_lo) + 0.05:
+            config = config.with_overrides(lateral_spacing_m=fit)
+        if not full_cycle:
             defaults = config.lambda_default_array()
             weights = np.zeros(len(WEIGHT_NAMES))
             for name in LIKE_FOR_LIKE_TERMS:
@@ -109,11 +118,17 @@ class OursWorkload:
             "evaluated": int(getattr(r, "n_evaluated", -1)),
             "status": int(self.status) if self.status is not None else None,
             "status_name": getattr(self.status, "name", str(self.status)),
+            "lateral_spacing_m": float(self.config.lateral_spacing_m),
+            "alpha_p": float(getattr(r, "alpha_p", float("nan"))),
+            "obstacles": len(self.obstacles),
+            "use_mto": bool(self.config.use_mto),
+            "weights": [float(v) for v in self.weights],
         }
 
 
 def _nrt_allocations() -> int | None:
-    """Allocations made so far by Numba's runtime (arrays created inside kernels), None where unavailable."""
+    """Allocations made so far by Numba's runtime (arrays created inside kernels); None unless NUMBA_NRT_STATS=1
+    was set before numba was imported."""
     try:
         from numba.core.runtime import rtsys
         return int(rtsys.get_allocation_stats().alloc)
@@ -130,24 +145,23 @@ def allocation_check(workload: OursWorkload, cycles: int) -> dict[str, Any]:
     """
     for _ in range(3):
         workload.cycle()
+    peaks = np.zeros(cycles, dtype=np.int64)       # allocated before tracing starts
     nrt_before = _nrt_allocations()
     tracemalloc.start()
     try:
-        peaks = []
-        start_total, _ = tracemalloc.get_traced_memory()
-        for _ in range(cycles):
-            before, _ = tracemalloc.get_traced_memory()
+        start_total = tracemalloc.get_traced_memory()[0]
+        for i in range(cycles):
+            before = tracemalloc.get_traced_memory()[0]
             tracemalloc.reset_peak()
             workload.cycle()
-            _, peak = tracemalloc.get_traced_memory()
-            peaks.append(peak - before)
-        end_total, _ = tracemalloc.get_traced_memory()
+            peaks[i] = tracemalloc.get_traced_memory()[1] - before
+        end_total = tracemalloc.get_traced_memory()[0]
     finally:
         tracemalloc.stop()
     nrt_after = _nrt_allocations()
     nrt = None if nrt_before is None or nrt_after is None else (nrt_after - nrt_before) / cycles
     return {
-        "tracemalloc_peak_bytes_per_cycle": int(max(peaks)),
+        "tracemalloc_peak_bytes_per_cycle": int(peaks.max()),
         "tracemalloc_retained_bytes_per_cycle": float(end_total - start_total) / cycles,
         "numba_nrt_allocations_per_cycle": nrt,
         "cycles": cycles,
@@ -158,6 +172,7 @@ def run(grids: list[tuple[int, int, int]], repeats: dict[str, int], warmup: int,
         full_cycle: bool, alloc_cycles: int) -> dict[str, Any]:
     """Time our planner at each grid (like-for-like and, with ``full_cycle``, the full cycle) in this process."""
     single_thread_env()
+    os.environ["NUMBA_NRT_STATS"] = "1"     # count kernel-side allocations (read when numba is imported)
     pinned = pin_to_core(core)
     import numba
     numba.set_num_threads(1)

@@ -127,6 +127,31 @@ def _ratio(num: float | None, den: float | None) -> float | None:
     return num / den
 
 
+def _allocation_summary(workloads: list[dict[str, Any]]) -> dict[str, Any]:
+    """Steady-state allocation of ours across grids.
+
+    Numba counts one NRT allocation per array argument a kernel call receives (the adapter of the caller's
+    array), so a count that stays the same from 800 to 10,000 candidates means the kernels create no arrays of
+    their own; tracemalloc sees the Python/NumPy side (argument tuples, small temporaries of input checks).
+    """
+    rows = []
+    for w in workloads:
+        for label in ("ours", "full_cycle"):
+            a = w.get(f"{label}_allocation")
+            if a:
+                rows.append({"workload": w["name"], "kind": label, "candidates": w["candidates"], **a})
+    nrt = {r["numba_nrt_allocations_per_cycle"] for r in rows}
+    peak = max((r["tracemalloc_peak_bytes_per_cycle"] for r in rows), default=None)
+    smallest = min((r["candidates"] for r in rows), default=0)
+    return {
+        "per_workload": rows,
+        "numba_nrt_allocations_constant_across_grids": (len(nrt) == 1 and None not in nrt) if rows else None,
+        "tracemalloc_peak_bytes_max": peak,
+        # A candidate-sized float64 buffer at the smallest grid would be 8 * candidates bytes.
+        "no_candidate_sized_python_arrays": (peak < 8 * smallest) if peak is not None else None,
+    }
+
+
 def run_benchmark(options: BenchPlannerOptions, progress: Any = None) -> dict[str, Any]:
     """Run every part of the benchmark; returns the result object (see ``mhhtof bench planner --json``)."""
     say = progress or (lambda message: None)
@@ -188,6 +213,10 @@ def run_benchmark(options: BenchPlannerOptions, progress: Any = None) -> dict[st
             "full_cycle_ms_median": ours_w.get("full_cycle_ms_median"),
             "full_cycle_ms_p99": ours_w.get("full_cycle_ms_p99"),
             "frenetix_over_ours": _ratio(fx["frenetix_ms_median"], ours_w["ours_ms_median"]),
+            "frenetix_feasible_costs_only_ms_median": fx.get("frenetix_feasible_costs_only_ms_median"),
+            "frenetix_feasible_costs_only_over_ours": _ratio(fx.get("frenetix_feasible_costs_only_ms_median"),
+                                                             ours_w["ours_ms_median"]),
+            "frenetix_phases": fx.get("frenetix_phases"),
             "full_cycle_over_frenetix": _ratio(ours_w.get("full_cycle_ms_median"), fx["frenetix_ms_median"]),
             "ours_repeats": ours_w["ours_n"],
             "frenetix_repeats": fx["frenetix_n"],
@@ -226,6 +255,8 @@ def run_benchmark(options: BenchPlannerOptions, progress: Any = None) -> dict[st
         else:
             target["met"] = value <= target["target_max"]
 
+    allocation = _allocation_summary(workloads)
+
     machine = dict(machine_description())
     machine.update({"numba": ours.get("numba_version"), "numpy": ours.get("numpy_version"),
                     "frenetix": frenetix.get("frenetix_version"),
@@ -244,6 +275,7 @@ def run_benchmark(options: BenchPlannerOptions, progress: Any = None) -> dict[st
         "ratios": ratios,
         "targets": targets,
         "first_call": compile_info,
+        "allocation": allocation,
         "machine": machine,
         "benchmark_wall_s": (time.perf_counter_ns() - started) / 1e9,
         **options.extra,

@@ -14,24 +14,29 @@ def _fmt(value: Optional[float], digits: int = 3) -> str:
     return "—" if value is None else f"{value:.{digits}f}"
 
 
+def _ms(value: Optional[float]) -> str:
+    """Three significant figures (0.954, 12.5, 117)."""
+    if value is None:
+        return "—"
+    return f"{value:.3g}" if value < 100 else f"{value:.0f}"
+
+
 def _print_table(result: dict[str, Any]) -> None:
     from rich.console import Console
     from rich.table import Table
 
-    console = Console()
-    table = Table(title="Planner cycle time [ms] — median / p99, one core, one thread")
-    for column in ("grid", "candidates", "ours", "frenetix", "frenetix / ours", "full cycle",
-                   "full / frenetix", "ours feasible", "frenetix feasible"):
+    console = Console(width=max(Console().width, 132))
+    table = Table(title="Planner cycle time [ms], median and p99 — one core, one thread each")
+    for column in ("grid", "candidates", "ours med", "ours p99", "frenetix med", "frenetix p99", "frenetix/ours",
+                   "full med", "full p99", "full/frenetix", "feasible ours | frenetix"):
         table.add_column(column, justify="right")
     for w in result["workloads"]:
         table.add_row(
-            w["name"], str(w["candidates"]),
-            f"{_fmt(w['ours_ms_median'])} / {_fmt(w['ours_ms_p99'])}",
-            f"{_fmt(w['frenetix_ms_median'])} / {_fmt(w['frenetix_ms_p99'])}",
-            f"{_fmt(w['frenetix_over_ours'], 1)}x",
-            f"{_fmt(w['full_cycle_ms_median'])} / {_fmt(w['full_cycle_ms_p99'])}",
+            w["name"], str(w["candidates"]), _ms(w["ours_ms_median"]), _ms(w["ours_ms_p99"]),
+            _ms(w["frenetix_ms_median"]), _ms(w["frenetix_ms_p99"]), f"{_fmt(w['frenetix_over_ours'], 1)}x",
+            _ms(w["full_cycle_ms_median"]), _ms(w["full_cycle_ms_p99"]),
             f"{_fmt(w['full_cycle_over_frenetix'], 2)}x",
-            str(w["ours_counts"].get("feasible")), str(w["frenetix_counts"].get("feasible")))
+            f"{w['ours_counts'].get('feasible')} | {w['frenetix_counts'].get('feasible')}")
     console.print(table)
 
     if result["reactive_planner_ms_median"] is not None:

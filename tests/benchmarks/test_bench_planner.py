@@ -85,7 +85,6 @@ def _positive_finite(value) -> bool:
 
 
 def test_bench_planner_quick_json_runs_and_reports_every_key(scenarios_dir_or_none):
-    pytest.importorskip("mhhtof.runtime.planner")
     args = [sys.executable, "-m", "mhhtof", "bench", "planner", "--quick", "--json"]
     if scenarios_dir_or_none is None:
         args.append("--no-reactive")
