@@ -8,9 +8,9 @@
   route (no goal lanelet); when it finds no route at all we follow the initial lanelet's successors
   (``route_source`` says which was used). The centre line is cut to [s_ego - 10 m, far enough], continued
   along successor lanelets and then straight when it is too short (``route_geometry.fit_path_window``): "far
-  enough" is the farther of the goal and the distance reachable at v_max until the episode can end (position
-  goal: the goal window's start; time-only goal: its end; never past the obstacle data), plus one planning
-  horizon at v_max and 10 m.
+  enough" is the farther of the goal and the distance reachable at v_max until the episode must end (the
+  goal window's end or the end of the obstacle data, whichever is first), plus one planning horizon at v_max
+  and 10 m.
 * Corridor: lane-edge offsets from the lanelet bounds of the route and its same-direction neighbours
   (``route_geometry.corridor_offsets``).
 * Obstacles: each dynamic obstacle's trajectory (initial state + ``prediction.trajectory.state_list``) as
@@ -205,10 +205,9 @@ def _load(path: Path, prof: EgoProfile, horizon_s: float, ds_m: float) -> Scenar
     last_obstacle_step = max(0, states.shape[1] - 1) if np.any(~static) else 0
 
     goal = _goal_info(problem)
-    # How far the ego can get before the episode may end: a position goal ends it on arrival once its window
-    # has opened (before that the ego may walk on past it), a time-only goal at the window's end; the
-    # obstacle data's end truncates it either way.
-    reach_steps = goal["time"][0] if goal["center"] is not None else goal["time"][1]
+    # How far the ego can get before the episode must end: at the goal window's end (an ego that misses a
+    # position goal's region, speed or heading goes on until then) or when the obstacle data ends.
+    reach_steps = goal["time"][1]
     if np.any(~static):
         reach_steps = min(reach_steps, last_obstacle_step)
     reach_m = prof.v_max_mps * max(reach_steps, 0) * dt
