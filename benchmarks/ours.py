@@ -202,7 +202,8 @@ def run(grids: list[tuple[int, int, int]], repeats: dict[str, int], warmup: int,
 
 
 def first_call(grid: tuple[int, int, int]) -> dict[str, Any]:
-    """Import, construct and run one full cycle from a fresh interpreter; times each step (ms)."""
+    """Import, construct and run one full cycle from a fresh interpreter, then ``runtime.warmup`` for the code
+    paths that cycle did not take; times each step (ms)."""
     t0 = time.perf_counter_ns()
     single_thread_env()
     import mhhtof.runtime.planner  # noqa: F401
@@ -213,9 +214,12 @@ def first_call(grid: tuple[int, int, int]) -> dict[str, Any]:
     t3 = time.perf_counter_ns()
     workload.cycle()
     t4 = time.perf_counter_ns()
+    # Then every other code path (anytime schedule, emergency, off-path, ...), as `mhhtof warmup` does.
+    from mhhtof.runtime.warmup import warmup
+    warmup_s = warmup()
     return {"import_ms": (t1 - t0) / 1e6, "construct_ms": (t2 - t1) / 1e6, "first_plan_ms": (t3 - t2) / 1e6,
             "second_plan_ms": (t4 - t3) / 1e6, "total_to_first_plan_ms": (t3 - t0) / 1e6,
-            "numba_cache_dir": os.environ.get("NUMBA_CACHE_DIR")}
+            "warmup_rest_ms": warmup_s * 1e3, "numba_cache_dir": os.environ.get("NUMBA_CACHE_DIR")}
 
 
 def first_call_subprocess(grid: tuple[int, int, int], cache_dir: str | None, timeout_s: float) -> dict[str, Any]:

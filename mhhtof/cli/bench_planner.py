@@ -63,7 +63,8 @@ def _print_table(result: dict[str, Any]) -> None:
         if key in first:
             f = first[key]
             console.print(f"{label}: import {f['import_ms']:.0f} ms, construct {f['construct_ms']:.0f} ms, "
-                          f"first plan {f['first_plan_ms']:.0f} ms, process {f['process_wall_ms']:.0f} ms")
+                          f"first plan {f['first_plan_ms']:.0f} ms, warm-up of the other paths "
+                          f"{f['warmup_rest_ms']:.0f} ms, process {f['process_wall_ms']:.0f} ms")
     w0 = result["workloads"][0]
     for label in ("ours", "full_cycle"):
         alloc = w0.get(f"{label}_allocation")
