@@ -168,12 +168,14 @@ class CostConfig:
         """Defaults for the built-in profile ``"vehicle"`` or ``"pedestrian"``, then ``overrides``.
 
         The pedestrian halves the MTO safety buffers (a walker keeps about a step, not a car length, from
-        others) and uses its own maximum speed as v_law; everything else is shared.
+        others), uses its own maximum speed as v_law and one RFP slab (see below); everything else is shared.
         """
         if name == "vehicle":
             base: dict[str, Any] = {}
         elif name == "pedestrian":
-            base = {"b_safe_s_m": 1.0, "b_safe_d_m": 0.5, "v_law_mps": 1.8}
+            # rfp_slabs 1: for a disc footprint two slabs give the same boxes as one (each half-slab spans the
+            # disc's full height at its centre line), at 7 instead of 4 erfc calls
+            base = {"b_safe_s_m": 1.0, "b_safe_d_m": 0.5, "v_law_mps": 1.8, "rfp_slabs": 1}
         else:
             raise ValueError(f"CostConfig.for_profile: name must be 'vehicle' or 'pedestrian', got {name!r}")
         names = {f.name for f in fields(cls)}

@@ -95,6 +95,7 @@ def stage2_terms(cand: np.ndarray, i: int, n_steps: int, dt: float, t_end: float
     disc = p[DCMM_EGO_DISC] != 0.0
     rfp_slabs = int(p[DCMM_RFP_SLABS])
     rfp_reach = e_hl if disc else math.sqrt(e_hl * e_hl + e_hw * e_hw)   # farthest footprint point
+    rfp_reach2 = rfp_reach * rfp_reach
     ae = 0.0
     jm = 0.0
     vo = 0.0
@@ -131,39 +132,45 @@ def stage2_terms(cand: np.ndarray, i: int, n_steps: int, dt: float, t_end: float
             my = obs_state[jo, k, O_Y]
             dx = x - mx
             dy = y - my
-            dist = math.sqrt(dx * dx + dy * dy)
+            dist2 = dx * dx + dy * dy
+            # cheap square-distance pre-filters first; every one is a superset of its exact test below
             if do_opp:
                 hl = obs_geom[jo, G_HALF_LENGTH]
                 hw = obs_geom[jo, G_HALF_WIDTH]
-                lower = dist - reach - radius - math.sqrt(hl * hl + hw * hw)   # clearance lower bound
-                if lower <= opp_cut and lower < best:
+                # clearance >= dist - (reach + r + hl + hw): evaluate only if it can beat min(best, cut-off)
+                lim = (best if best < opp_cut else opp_cut) + reach + radius + hl + hw
+                if lim > 0.0 and dist2 <= lim * lim:
                     cl = ego_obstacle_clearance(x, y, theta, circle_offsets, radius, mx, my,
                                                 obs_state[jo, k, O_THETA], hl, hw)
                     if cl < best:
                         best = cl
-            if do_rfp or sc_w > 0.0:
+            if do_rfp:
+                sxx = obs_cov[jo, k, C_XX]
+                syy = obs_cov[jo, k, C_YY]
+                tr = sxx + syy
+                # (a + b)^2 <= 2 a^2 + 2 b^2: superset of dist <= reach + cut * sqrt(tr) without a sqrt
+                if dist2 <= 2.0 * (rfp_reach2 + g_cut2 * tr):
+                    gap = math.sqrt(dist2) - rfp_reach
+                    if gap <= 0.0 or gap * gap <= g_cut2 * tr:
+                        rfp_k += footprint_gaussian_mass(x, y, hx, hy, mx, my, sxx, obs_cov[jo, k, C_XY], syy,
+                                                         e_hl, e_hw, disc, 0.0, 0.0, 0.0, rfp_slabs)
+            if sc_w > 0.0 and dist2 <= sc_cut2:
                 sxx = obs_cov[jo, k, C_XX]
                 sxy = obs_cov[jo, k, C_XY]
                 syy = obs_cov[jo, k, C_YY]
-                if do_rfp:
-                    gap = dist - rfp_reach
-                    if gap <= 0.0 or gap * gap <= g_cut2 * (sxx + syy):
-                        rfp_k += footprint_gaussian_mass(x, y, hx, hy, mx, my, sxx, sxy, syy, e_hl, e_hw, disc,
-                                                         0.0, 0.0, 0.0, rfp_slabs)
-                if sc_w > 0.0 and dist * dist <= sc_cut2:
-                    det = sxx * syy - sxy * sxy
-                    if det < 1e-24:
-                        det = 1e-24
-                    v_j = obs_state[jo, k, O_V]
-                    th_o = obs_state[jo, k, O_THETA]
-                    dvx = v * hx - v_j * math.cos(th_o)
-                    dvy = v * hy - v_j * math.sin(th_o)
-                    d2 = (syy * dx * dx - 2.0 * sxy * dx * dy + sxx * dy * dy) / det \
-                        + (dvx * dvx + dvy * dvy) * inv_sv2
-                    d_m = math.sqrt(d2) if d2 > 0.0 else 0.0
-                    if d_m < sc_floor:
-                        d_m = sc_floor
-                    sc_k += 1.0 / d_m
+                det = sxx * syy - sxy * sxy
+                if det < 1e-24:
+                    det = 1e-24
+                v_j = obs_state[jo, k, O_V]
+                th_o = obs_state[jo, k, O_THETA]
+                dvx = v * hx - v_j * math.cos(th_o)
+                dvy = v * hy - v_j * math.sin(th_o)
+                dm2 = (syy * dx * dx - 2.0 * sxy * dx * dy + sxx * dy * dy) / det \
+                    + (dvx * dvx + dvy * dvy) * inv_sv2
+                d_m = math.sqrt(dm2) if dm2 > 0.0 else 0.0
+                if d_m < sc_floor:
+                    d_m = sc_floor
+                sc_k += 1.0 / d_m
         if do_opp and best <= opp_cut:   # a step whose nearest obstacle is beyond the cut-off adds 0
             cl = best if best > opp_floor else opp_floor
             opp += w / (cl * cl)

@@ -278,9 +278,15 @@ def trajectory_risk(cand: np.ndarray, i: int, n_steps: int, obs_state: np.ndarra
             syy = obs_cov[j, t, C_YY]
             hl = obs_geom[j, G_HALF_LENGTH]
             hw = obs_geom[j, G_HALF_WIDTH]
-            # early exit: mean farther than cutoff * sqrt(Tr Sigma) (>= cutoff * sigma_max) beyond the region
-            gap = math.sqrt((x - mx) ** 2 + (y - my) ** 2) - e_reach - math.sqrt(hl * hl + hw * hw)
-            if gap > 0.0 and gap * gap > cutoff * cutoff * (sxx + syy):
+            # early exit: mean farther than cutoff * sqrt(Tr Sigma) (>= cutoff * sigma_max) beyond the region;
+            # first without a sqrt, with hl + hw >= the circumradius and (a + b)^2 <= 2 a^2 + 2 b^2 (superset)
+            dist2 = (x - mx) ** 2 + (y - my) ** 2
+            tr = sxx + syy
+            reach = e_reach + hl + hw
+            if dist2 > 2.0 * (reach * reach + cutoff * cutoff * tr):
+                continue
+            gap = math.sqrt(dist2) - e_reach - math.sqrt(hl * hl + hw * hw)
+            if gap > 0.0 and gap * gap > cutoff * cutoff * tr:
                 continue
             th_o = obs_state[j, t, O_THETA]
             p = footprint_gaussian_mass(x, y, hx, hy, mx, my, sxx, obs_cov[j, t, C_XY], syy, e_hl, e_hw, disc,
