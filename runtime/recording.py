@@ -343,6 +343,11 @@ class Recording:
         x, y, theta, v, a, w = (float(c) for c in self.initial_state)
         return EgoState(x, y, theta, v, a, w)
 
+    def to_world(self):
+        """(ReferencePath, Corridor, EgoState): what a ``Planner`` needs besides the obstacles."""
+        ref = self.reference_path()
+        return ref, self.corridor(ref), self.ego_state()
+
     def obstacle_arrays(self, time_step: float, n_steps: int, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
         """Tracks sampled for the planner from scenario step ``time_step`` (see :func:`sample_tracks`)."""
         return sample_tracks(self.obstacle_states, self.obstacle_valid, self.obstacle_static, self.dt_s,

@@ -183,9 +183,7 @@ def test_point_in_polygon_concave():
 def test_demo_recording_loads_and_builds_a_world():
     assert demo_recording_path().is_file()
     rec = demo_recording()
-    ref = rec.reference_path()
-    corridor = rec.corridor(ref)
-    ego = rec.ego_state()
+    ref, corridor, ego = rec.to_world()
     s, d = ref.project(ego.x_m, ego.y_m)
     lo, hi = corridor.bounds_at(s)
     assert hi < d < lo
@@ -201,3 +199,23 @@ def test_recording_module_imports_no_commonroad():
             "bad = [m for m in sys.modules if m.split('.')[0] in ('commonroad', 'torch', 'gymnasium')]; "
             "assert not bad, bad")
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_planner_runs_on_the_demo_recording():
+    """The runtime can plan from a recording alone (no commonroad): a few closed-loop cycles."""
+    from mhhtof.runtime.config import PlannerConfig
+    from mhhtof.runtime.planner import Planner, PlanStatus
+    from mhhtof.runtime.world_model import EgoState
+    rec = demo_recording()
+    ref, corridor, ego = rec.to_world()
+    cfg = PlannerConfig.for_profile(rec.profile)
+    planner = Planner(cfg, ref, corridor)
+    result = planner.new_result()
+    weights = np.array(cfg.lambda_default, dtype=np.float64)
+    for k in range(10):
+        status = planner.plan(ego, rec.obstacles_at(k, cfg.n_steps, cfg.dt_s), weights, result,
+                              t_s=k * cfg.dt_s, v_desired_mps=rec.v_desired_mps)
+        assert status in (PlanStatus.OK, PlanStatus.OK_DEADLINE, PlanStatus.NO_FEASIBLE)
+        x, y, th, v, a, w = (float(result.trajectory[1, i]) for i in (1, 2, 3, 4, 5, 7))
+        ego = EgoState(x, y, th, v, a, w)
+    assert ref.project(ego.x_m, ego.y_m)[0] > ref.project(*rec.initial_state[:2])[0]
