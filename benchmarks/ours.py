@@ -109,6 +109,16 @@ class OursWorkload:
         self.status = self.planner.plan(self.ego, self.obstacles, self.weights, self.result, t_s=0.0,
                                         budget_ms=None)
 
+    def phase_breakdown(self, cycles: int) -> dict[str, float]:
+        """Medians of the planner's own phase timers over ``cycles`` extra cycles [ms]."""
+        keys = ("time_ms_generate", "time_ms_stage1", "time_ms_stage2", "time_ms_total")
+        values = np.zeros((len(keys), max(cycles, 1)))
+        for i in range(values.shape[1]):
+            self.cycle()
+            for k, key in enumerate(keys):
+                values[k, i] = float(getattr(self.result, key, float("nan")))
+        return {f"{key[8:]}_ms_median": float(np.median(values[k])) for k, key in enumerate(keys)}
+
     def counts(self) -> dict[str, Any]:
         r = self.result
         return {
@@ -193,6 +203,7 @@ def run(grids: list[tuple[int, int, int]], repeats: dict[str, int], warmup: int,
             stats = summarise_ns(samples)
             entry.update({f"{label}_{k}": v for k, v in stats.items()})
             entry[f"{label}_counts"] = workload.counts()
+            entry[f"{label}_phases"] = workload.phase_breakdown(max(3, repeats[name] // 5))
             if alloc_cycles > 0:
                 entry[f"{label}_allocation"] = allocation_check(workload, alloc_cycles)
             del workload

@@ -217,6 +217,8 @@ def run_benchmark(options: BenchPlannerOptions, progress: Any = None) -> dict[st
             "frenetix_feasible_costs_only_over_ours": _ratio(fx.get("frenetix_feasible_costs_only_ms_median"),
                                                              ours_w["ours_ms_median"]),
             "frenetix_phases": fx.get("frenetix_phases"),
+            "ours_phases": ours_w.get("ours_phases"),
+            "full_cycle_phases": ours_w.get("full_cycle_phases"),
             "full_cycle_over_frenetix": _ratio(ours_w.get("full_cycle_ms_median"), fx["frenetix_ms_median"]),
             "ours_repeats": ours_w["ours_n"],
             "frenetix_repeats": fx["frenetix_n"],
@@ -238,6 +240,9 @@ def run_benchmark(options: BenchPlannerOptions, progress: Any = None) -> dict[st
         "frenetix_over_ours_10000": w10k["frenetix_over_ours"] if w10k else None,
         "full_800_over_frenetix_800": w800["full_cycle_over_frenetix"] if w800 else None,
         "reactive_over_ours_800": _ratio(reactive_ms, ours_800),
+        "reactive_over_full_cycle_800": _ratio(reactive_ms, w800["full_cycle_ms_median"] if w800 else None),
+        "frenetix_feasible_costs_only_over_ours_800":
+            w800["frenetix_feasible_costs_only_over_ours"] if w800 else None,
     }
     targets = {
         "frenetix_over_ours_800": {"target_min": TARGET_FRENETIX_OVER_OURS_800},
