@@ -47,7 +47,7 @@ def corridor_ok(d: float, d_left: float, d_right: float, one_minus_kappa_d: floa
     """Violation code of the lateral conditions of one state (corridor, 1 - kappa_r d > 0)."""
     if not (one_minus_kappa_d > 0.0):
         return V_FRAME
-    if d > d_left - half_width + EPS or d < d_right + half_width - EPS:
+    if not (d <= d_left - half_width + EPS and d >= d_right + half_width - EPS):   # NaN fails too
         return V_CORRIDOR
     return OK
 

@@ -216,3 +216,28 @@ def limits_of(profile) -> dict:
     return dict(v_max=profile.v_max_mps, a_max=profile.a_max_mps2, j_max=profile.j_max_mps3,
                 kappa_max=profile.kappa_max_per_m, yaw_max=profile.yaw_rate_max_radps,
                 half_width=profile.half_width_m)
+
+
+def trajectory_collides_vec(traj, obs_states, obs_half, obs_valid, offsets, radius):
+    """Vectorised ``trajectory_collides``: every circle of every step against every valid obstacle."""
+    n = traj.shape[0]
+    if obs_states.shape[0] == 0:
+        return False
+    th = traj[:, 3][:, None]
+    offs = np.asarray(offsets)[None, :]
+    cx = (traj[:, 1][:, None] + offs * np.cos(th))[:, None, :]          # (n, 1, C)
+    cy = (traj[:, 2][:, None] + offs * np.sin(th))[:, None, :]
+    ox = obs_states[:, :n, 0].T[:, :, None]                              # (n, K, 1)
+    oy = obs_states[:, :n, 1].T[:, :, None]
+    ot = obs_states[:, :n, 2].T[:, :, None]
+    c, s = np.cos(ot), np.sin(ot)
+    lx = c * (cx - ox) + s * (cy - oy)
+    ly = -s * (cx - ox) + c * (cy - oy)
+    hl = obs_half[:, 0][None, :, None]
+    hw = obs_half[:, 1][None, :, None]
+    qx = np.clip(lx, -hl, hl)
+    qy = np.clip(ly, -hw, hw)
+    inside = (np.abs(lx) <= hl) & (np.abs(ly) <= hw)
+    dist = np.where(inside, -np.minimum(hl - np.abs(lx), hw - np.abs(ly)), np.hypot(lx - qx, ly - qy)) - radius
+    hit = (dist <= 0.0) & obs_valid[:, :n].T[:, :, None].astype(bool)
+    return bool(hit.any())

@@ -1,0 +1,40 @@
+"""Per-state feasibility checks (SPEC §5): each limit, NaN, corridor shrunk by the half-width, frame."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from mhhtof.runtime.kernels import feasibility as fz
+
+LIMITS = np.array([10.0, 3.0, 6.0, 0.2, 1.0, 0.8])
+
+
+@pytest.mark.parametrize("state, code", [
+    ((5.0, 1.0, 1.0, 0.05, 0.25), fz.OK),
+    ((10.0, 3.0, 6.0, 0.2, 1.0), fz.OK),                 # on every limit
+    ((-0.1, 0.0, 0.0, 0.0, 0.0), fz.V_SPEED),
+    ((10.1, 0.0, 0.0, 0.0, 0.0), fz.V_SPEED),
+    ((5.0, -3.1, 0.0, 0.0, 0.0), fz.V_ACCEL),
+    ((5.0, 0.0, 6.1, 0.0, 0.0), fz.V_JERK),
+    ((5.0, 0.0, 0.0, -0.21, 0.0), fz.V_KAPPA),
+    ((5.0, 0.0, 0.0, 0.0, 1.01), fz.V_YAW),
+    ((math.nan, 0.0, 0.0, 0.0, 0.0), fz.V_NONFINITE),
+    ((5.0, math.nan, 0.0, 0.0, 0.0), fz.V_NONFINITE),
+    ((5.0, 0.0, 0.0, 0.0, math.inf), fz.V_YAW),
+])
+def test_dynamics(state, code):
+    assert fz.dynamics_ok(*state, LIMITS) == code
+
+
+def test_corridor_is_shrunk_by_half_width_and_frame_checked():
+    hw = 0.8
+    assert fz.corridor_ok(0.0, 2.0, -2.0, 1.0, hw) == fz.OK
+    assert fz.corridor_ok(1.2, 2.0, -2.0, 1.0, hw) == fz.OK
+    assert fz.corridor_ok(1.21, 2.0, -2.0, 1.0, hw) == fz.V_CORRIDOR
+    assert fz.corridor_ok(-1.21, 2.0, -2.0, 1.0, hw) == fz.V_CORRIDOR
+    assert fz.corridor_ok(0.0, 2.0, -2.0, 0.0, hw) == fz.V_FRAME
+    assert fz.corridor_ok(0.0, 2.0, -2.0, math.nan, hw) == fz.V_FRAME
+    assert fz.corridor_ok(math.nan, 2.0, -2.0, 1.0, hw) == fz.V_CORRIDOR
