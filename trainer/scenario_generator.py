@@ -256,7 +256,6 @@ def _crosswalk(seed: int, rng: np.random.Generator):
     north = _line((x_cross, road_half), (x_cross, road_half + side_len))
     east_lane = _line((-road_len / 2, -0.5 * lane_w), (road_len / 2, -0.5 * lane_w), 2.0)
     west_lane = _line((road_len / 2, 0.5 * lane_w), (-road_len / 2, 0.5 * lane_w), 2.0)
-    from commonroad.scenario.lanelet import Lanelet  # noqa: F401  (type of the objects built below)
     lanelets = [
         _lanelet(south, walk_w, 100, "SIDEWALK", [], [101]),
         _lanelet(cross, walk_w, 101, "CROSSWALK", [100], [102]),
