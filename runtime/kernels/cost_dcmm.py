@@ -14,10 +14,11 @@ Stage 2, in PHI_* order (layout.py):
                                         nearest or the cut-off (centre-distance bound) are not evaluated.
   RFP  int sum_j mass of N(mu_j, Sigma_j) over the ego footprint dt: the footprint rectangle (or disc)
                                         from dcmm_params, integrated by risk.gaussian_region_mass (slab boxes
-                                        in Sigma_j's principal frame: an upper bound, exact when the ego is
-                                        aligned with Sigma_j; DCMM_RFP_SLABS slabs). Obstacles whose mean lies more than
+                                        in Sigma_j's principal frame, DCMM_RFP_SLABS of them: an upper bound,
+                                        exact when the ego is aligned with Sigma_j; 4/pi x the disc area for a
+                                        wide Sigma with one slab). Obstacles whose mean lies more than
                                         DCMM_GAUSS_CUTOFF sqrt(Tr Sigma) beyond the footprint are skipped
-                                        (neglected mass < Phi(-8) = 6e-16 each).
+                                        (neglected mass < Phi(-7) = 1.3e-12 each by default).
   SC   int max(0, 1 - t/T) sum_j 1 / max(d_M, floor) dt, with the Mahalanobis distance over position and
                                         velocity  d_M^2 = dp^T Sigma_j^-1 dp + |dv|^2 / sigma_v^2,
                                         dp = ego - obstacle position, dv = ego - obstacle velocity (the
@@ -36,8 +37,8 @@ import numpy as np
 from mhhtof.runtime.kernels._jit import JIT, njit
 from mhhtof.runtime.kernels.geometry import ego_obstacle_clearance
 from mhhtof.runtime.kernels.layout import (
-    C_XX, C_XY, C_YY, F_A, F_JERK, F_THETA, F_V, F_X, F_Y, G_HALF_LENGTH,
-    G_HALF_WIDTH, O_THETA, O_V, O_X, O_Y, PHI_AE, PHI_JM, PHI_OPP, PHI_RFP, PHI_SC, PHI_VO,
+    C_XX, C_XY, C_YY, F_A, F_JERK, F_THETA, F_V, F_X, F_Y, G_HALF_LENGTH, G_HALF_WIDTH, O_THETA, O_V, O_X,
+    O_Y, PHI_AE, PHI_JM, PHI_OPP, PHI_RFP, PHI_SC, PHI_VO,
 )
 from mhhtof.runtime.kernels.risk import footprint_gaussian_mass
 
