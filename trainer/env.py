@@ -11,12 +11,17 @@ One step is one planning cycle:
    (``runtime/observation.py``).
 
 Target speed (the env's goal handling). Most position goals here are time windows at the scenario's end
-(e.g. steps 146–147 of a T-junction 130 m away): arriving early is as much a failure as arriving late, so the
-planner is given the speed that reaches the goal centre inside its window: v = (s_goal - s) / (t_arrive - t)
-with t_arrive the arrival time at the desired speed, clamped into the window (its middle when the window is
-under 2 s, else no closer than 1 s to either end), capped by the braking speed that can still stop at the goal centre
-sqrt(a_max (s_goal - s)), the goal's velocity interval (when the goal has one) and the profile's v_max. Goals
-without a position use the world's desired speed (the goal velocity's middle or the profile default).
+(e.g. steps 146–147 of a T-junction whose goal lanelets start 30 m ahead): arriving early is as much a
+failure as arriving late. The planner is given the speed that puts the ego at an aim point of the goal's
+stretch of path [s_entry, s_exit] (the goal region projected on the path) at the goal time t_aim. t_aim is
+the window's middle when the window is under 2 s, else the time cruising at the profile's desired speed
+would arrive, kept 1 s inside the window. The aim is the goal centre (kept AIM_INSET_M inside the stretch),
+or, when cruising cannot get there by t_aim, as far as cruising gets (but inside the stretch).
+v = (s_aim - s) / (t_aim - t), capped by v_max, by the braking speed that can stop at the aim
+(sqrt(a_max (s_aim - s)), when the goal allows standing still) and by the goal's top speed plus what braking
+at a_max / 2 removes before the aim; close to the aim it is raised to the goal's bottom speed. The planner
+also gets stopping candidates at the goal centre when standing is allowed (``stop_s_m``). Goals without a
+position use the world's desired speed (the goal velocity's middle or the profile default).
 
 Corridor margin. The planner keeps the ego's centre line half a width inside the lane edges, whatever the
 heading; a 4.5 m car turned by 0.05 rad reaches 0.11 m further out with a corner, which commonroad's road
@@ -60,6 +65,8 @@ _T, _X, _Y, _TH, _V, _A, _K, _W = range(8)
 SPLITS = ("train", "val", "all")
 #: Default narrowing of the planner's corridor on each side for rectangular egos [m] (module docstring).
 CORRIDOR_MARGIN_M = 0.25
+#: The arrival aim stays this far inside the goal's stretch of path (or a quarter of it when shorter) [m].
+AIM_INSET_M = 3.0
 #: Start widening: full width within this distance of the ego's start [m], then a linear fade over
 #: START_FADE_M [m] ahead.
 START_HOLD_M = 10.0
@@ -154,6 +161,8 @@ class MhhtofEnv(gym.Env):
         if not self.worlds:
             raise ValueError("no usable scenario: " + "; ".join(msg for _, msg in self.load_errors))
         self._goal_velocities = [_goal_velocity(w) for w in self.worlds]
+        self._goal_spans = [_goal_span(w) for w in self.worlds]
+        self._goal_span: tuple[float, float] | None = None
         self._goal_v: tuple[float, float] | None = None
         self._stop_s: float | None = None
         self._checkers: dict[int, EpisodeChecker] = {}
@@ -257,6 +266,7 @@ class MhhtofEnv(gym.Env):
         world = self.worlds[index]
         self.world = world
         self._goal_v = self._goal_velocities[index]
+        self._goal_span = self._goal_spans[index]
         # Stopping candidates at the goal centre, where the goal allows standing (no positive speed floor).
         may_stop = self._goal_v is None or self._goal_v[0] <= 0.0
         self._stop_s = world.goal_s_m if (world.has_position_goal and may_stop) else None
@@ -336,28 +346,39 @@ class MhhtofEnv(gym.Env):
         """The speed handed to the planner (module docstring: target speed)."""
         world = self.world
         prof = self.profile
-        v_cap = prof.v_max_mps
         goal_v = self._goal_v
-        if goal_v is not None:
-            v_cap = min(v_cap, max(goal_v[1], 0.0))
-        v_free = min(world.v_desired_mps, v_cap)
-        if not world.has_position_goal or world.goal_s_m is None:
-            return float(v_free)
+        span = self._goal_span
+        if not world.has_position_goal or span is None:
+            v_cap = prof.v_max_mps if goal_v is None else min(prof.v_max_mps, max(goal_v[1], 0.0))
+            return float(min(world.v_desired_mps, v_cap))
         dt = world.dt_s
         now = self.time_step * dt
-        remaining_m = world.goal_s_m - self.s_m
-        if remaining_m <= 0.0:
-            return float(max(goal_v[0], 0.0)) if goal_v is not None else 0.0
-        # Arrival time: at the free speed if that falls inside the goal window, else the nearest time the
-        # window allows (a narrow window: its middle; a wide one: a second inside either end).
+        entry, exit_ = span
+        # The aim: the goal centre, kept inside the goal's stretch of path, or — when cruising at the
+        # profile's desired speed cannot get there by the goal time — as far as cruising gets (but inside).
+        inset = min(AIM_INSET_M, 0.25 * (exit_ - entry))
+        lo, hi = entry + inset, exit_ - inset
+        centre = min(max(world.goal_s_m if world.goal_s_m is not None else lo, lo), hi)
         start_s, end_s = (step * dt for step in world.goal_time_steps)
-        mid_s = 0.5 * (start_s + end_s)
-        earliest, latest = min(mid_s, start_s + 1.0), max(mid_s, end_s - 1.0)
-        arrive = now + remaining_m / max(v_free, 0.1)
-        arrive = min(max(arrive, earliest), latest)
-        v = min(remaining_m / max(arrive - now, dt), math.sqrt(prof.a_max_mps2 * remaining_m), v_cap)
+        t_mid = 0.5 * (start_s + end_s)
+        earliest, latest = min(t_mid, start_s + 1.0), max(t_mid, end_s - 1.0)
+        v_cruise = prof.v_desired_mps
+        s_now = self.s_m
+        t_aim = min(max(now + max(centre - s_now, 0.0) / max(v_cruise, 0.1), earliest), latest)
+        horizon_s = max(t_aim - now, dt)
+        aim = max(min(centre, s_now + v_cruise * horizon_s), lo)
+        remaining_m = aim - s_now
+        if remaining_m <= 0.0:  # at or past the aim point early: wait there
+            return float(max(goal_v[0], 0.0)) if goal_v is not None else 0.0
+        v = min(remaining_m / horizon_s, prof.v_max_mps)
+        if goal_v is None or goal_v[0] <= 0.0:  # the goal lets the ego stand: be able to stop at the aim
+            v = min(v, math.sqrt(prof.a_max_mps2 * remaining_m))
         if goal_v is not None:
-            v = max(v, min(max(goal_v[0], 0.0), v_cap))
+            # The goal's speed interval holds on arrival: below its top by the aim (braking at a_max / 2
+            # until there) and, close to the aim, above its bottom.
+            v = min(v, math.sqrt(max(goal_v[1], 0.0) ** 2 + prof.a_max_mps2 * remaining_m))
+            if remaining_m < 2.0 * prof.length_m + v * 1.0:
+                v = max(v, min(max(goal_v[0], 0.0), prof.v_max_mps))
         return float(v)
 
     def _plan(self) -> int:
@@ -440,6 +461,29 @@ class MhhtofEnv(gym.Env):
             "collision": False, "off_road": False, "timeout": False, "late_arrival": False, "no_feasible": False,
             "reason": "",
         }
+
+
+def _goal_span(world: ScenarioWorld) -> tuple[float, float] | None:
+    """(s_entry, s_exit) [m]: the stretch of the reference path the goal region covers (its shapes' vertices
+    within 10 m of the path, projected), or None without a position goal."""
+    if not world.has_position_goal:
+        return None
+    ref = world.reference_path
+    points = []
+    for state in world.planning_problem.goal.state_list:
+        shape = getattr(state, "position", None)
+        for part in (getattr(shape, "shapes", None) or ([shape] if shape is not None else [])):
+            points.append(np.asarray(part.shapely_object.exterior.coords, dtype=np.float64))
+    if not points:
+        return None
+    xy = np.vstack(points)
+    s, d = ref.project(xy[:, 0], xy[:, 1])
+    near = np.abs(d) < 10.0
+    s = s[near] if near.any() else s
+    lo, hi = float(s.min()), float(s.max())
+    if world.goal_s_m is not None and not lo <= world.goal_s_m <= hi:
+        lo, hi = min(lo, world.goal_s_m), max(hi, world.goal_s_m)
+    return lo, hi
 
 
 def _goal_velocity(world: ScenarioWorld) -> tuple[float, float] | None:
