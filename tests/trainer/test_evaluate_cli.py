@@ -23,7 +23,7 @@ def test_evaluate_json_with_a_broken_scenario(tmp_path):
     out = tmp_path / "eval"
     proc = subprocess.run(
         [sys.executable, "-m", "mhhtof", "evaluate", "--scenarios", str(broken), str(good), "--policy", "fixed",
-         "--profile", "vehicle", "--out", str(out), "--json", "--max-steps", "40"],
+         "--profile", "vehicle", "--out", str(out), "--json", "--max-steps", "80"],
         capture_output=True, text=True, cwd=REPO, timeout=300)
     assert proc.returncode == 1, proc.stderr[-2000:]
     summary = json.loads(proc.stdout)
