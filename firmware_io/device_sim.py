@@ -160,6 +160,8 @@ class DeviceSim:
 
     # ------------------------------------------------------------------ controls (any thread)
     def start(self) -> DeviceSim:
+        if self._wake_r < 0:
+            raise RuntimeError("DeviceSim.start: this simulator was stopped; make a new one")
         self._open_pty()
         self._running = True
         self._thread = threading.Thread(target=self._run, name="mhhtof-device-sim", daemon=True)
@@ -173,11 +175,10 @@ class DeviceSim:
             self._thread.join(timeout=5.0)
             self._thread = None
         self._close_pty()
-        for fd in (self._wake_r, self._wake_w):
-            try:
+        wake_r, wake_w, self._wake_r, self._wake_w = self._wake_r, self._wake_w, -1, -1
+        for fd in (wake_r, wake_w):  # once only: a closed number may be reused by the next open()
+            if fd >= 0:
                 os.close(fd)
-            except OSError:
-                pass
         if self._own_dir:
             try:
                 self._dir.rmdir()
@@ -189,15 +190,6 @@ class DeviceSim:
 
     def __exit__(self, *exc: object) -> None:
         self.stop()
-
-    def run_forever(self) -> None:
-        """Run in the calling thread until :meth:`stop` (or KeyboardInterrupt)."""
-        self._open_pty()
-        self._running = True
-        try:
-            self._run()
-        finally:
-            self._close_pty()
 
     def set_faults(self, faults: FaultConfig) -> None:
         with self._lock:
@@ -263,6 +255,8 @@ class DeviceSim:
             self._pty = None
 
     def _wake(self) -> None:
+        if self._wake_w < 0:
+            return  # closed
         try:
             os.write(self._wake_w, b"\x01")
         except OSError:

@@ -187,6 +187,8 @@ class Link:
 
     # ------------------------------------------------------------------ public API (any thread)
     def start(self) -> Link:
+        if self._wake_r < 0:
+            raise RuntimeError("Link.start: this link was closed; make a new one")
         if self._running:
             return self
         self._running = True
@@ -214,11 +216,10 @@ class Link:
 
     def close(self) -> None:
         self.stop()
-        for fd in (self._wake_r, self._wake_w):
-            try:
+        wake_r, wake_w, self._wake_r, self._wake_w = self._wake_r, self._wake_w, -1, -1
+        for fd in (wake_r, wake_w):  # once only: a closed number may be reused by the next open()
+            if fd >= 0:
                 os.close(fd)
-            except OSError:
-                pass
 
     def __enter__(self) -> Link:
         return self.start()
@@ -337,6 +338,8 @@ class Link:
     # ------------------------------------------------------------------ I/O thread
 
     def _wake(self) -> None:
+        if self._wake_w < 0:
+            return  # closed
         try:
             os.write(self._wake_w, b"\x01")
         except (BlockingIOError, OSError):

@@ -28,13 +28,20 @@ def device_sim(
         config = DeviceSimConfig(belt=BeltConfig(tactor_count=tactors, watchdog_ms=watchdog_ms))
     except ValueError as exc:
         raise typer.BadParameter(str(exc)) from None
-    sim = DeviceSim(config, faults).start()
-    typer.echo(sim.port, err=False)
-    typer.echo(f"device simulator: {tactors} tactors, drop {drop}, corrupt {corrupt}, delay {delay_ms} ms; "
-               "Ctrl-C to stop", err=True)
-    shown = 0
-    t0 = time.perf_counter_ns()
+    import signal
+
+    def _terminate(signum: int, frame: object) -> None:
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, _terminate)  # `kill` stops it as cleanly as Ctrl-C
+    sim = DeviceSim(config, faults)
     try:
+        sim.start()
+        typer.echo(sim.port)
+        typer.echo(f"device simulator: {tactors} tactors, drop {drop}, corrupt {corrupt}, delay {delay_ms} ms; "
+                   "Ctrl-C to stop", err=True)
+        shown = 0
+        t0 = time.perf_counter_ns()
         while True:
             time.sleep(0.2)
             if quiet:

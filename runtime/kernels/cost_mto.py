@@ -64,21 +64,50 @@ N_MTO_PARAMS = 17
 
 
 @njit(**JIT)
-def obstacle_force(x: float, y: float, es_x: float, es_y: float, v_s: float, k: int,
+def path_axis(theta: float, v: float, v_d: float, d_p: float) -> tuple[float, float]:
+    """Unit tangent e_s = (cos, sin)(theta_r) of the reference path at the ego (module docstring):
+    theta_r = theta - dtheta, sin(dtheta) = v_d / v, cos(dtheta) = sqrt(1 - sin^2); atan(d') at v ~ 0."""
+    if v > 1e-6:
+        sin_dt = v_d / v
+        if sin_dt > 1.0:
+            sin_dt = 1.0
+        elif sin_dt < -1.0:
+            sin_dt = -1.0
+        cos_dt = math.sqrt(1.0 - sin_dt * sin_dt)
+    else:
+        cos_dt = 1.0 / math.sqrt(1.0 + d_p * d_p)
+        sin_dt = d_p * cos_dt
+    ct = math.cos(theta)
+    st = math.sin(theta)
+    return ct * cos_dt + st * sin_dt, st * cos_dt - ct * sin_dt   # cos, sin of (theta - dtheta)
+
+
+@njit(**JIT)
+def obstacle_force(x: float, y: float, theta: float, v: float, v_d: float, d_p: float, v_s: float, k: int,
                    obs_state: np.ndarray, obs_geom: np.ndarray, obs_valid: np.ndarray, n_obs: int,
                    p: np.ndarray) -> tuple[float, float, int]:
-    """F_obs (paper eq. 21-23) at ego position (x, y), step k, on the path axes e_s = (es_x, es_y),
-    e_d = (-es_y, es_x). Returns (F_obs,s [N], F_obs,d [N], index of the nearest obstacle in range or -1)."""
+    """F_obs (paper eq. 21-23) at ego position (x, y), step k, on the path axes e_s, e_d = (-e_s,y, e_s,x)
+    at the ego (``path_axis`` of the ego heading theta, speed v, lateral rate v_d and slope d_p; computed
+    only when an obstacle needs it). v_s: longitudinal rate s_dot.
+    Returns (F_obs,s [N], F_obs,d [N], index of the nearest obstacle within the radius or -1).
+
+    With Delta = ego - obstacle and r = |Delta|: F = 1/2 m_j v_j^2 r (1/r_s^2 - 1/r_d^2) Delta / r
+                                                   = 1/2 m_j v_j^2 (r_d^2 - r_s^2) / (r_s^2 r_d^2) Delta.
+    """
     b_s = p[MTO_B_SAFE_S]
     b_d = p[MTO_B_SAFE_D]
     eta_s = p[MTO_ETA_S]
     eta_d = p[MTO_ETA_D]
+    rd_span = b_d * (1.0 + eta_d)   # largest angle term of r_d
     radius2 = p[MTO_RADIUS] * p[MTO_RADIUS]
     v_unit = v_s / (abs(v_s) + p[MTO_EPS_THETA])
     fs = 0.0
     fd = 0.0
     nearest = -1
     nearest_r2 = np.inf
+    es_x = 0.0
+    es_y = 0.0
+    have_axis = False
     for j in range(n_obs):
         if obs_valid[j, k] == 0:
             continue
@@ -93,19 +122,25 @@ def obstacle_force(x: float, y: float, es_x: float, es_y: float, v_s: float, k: 
         v_j = obs_state[j, k, O_V]
         if r2 < 1e-18 or v_j == 0.0:
             continue   # n_ij undefined / no kinetic energy: no force
-        r = math.sqrt(r2)
+        if not have_axis:
+            es_x, es_y = path_axis(theta, v, v_d, d_p)
+            have_axis = True
         delta_s = dx * es_x + dy * es_y
         delta_d = -dx * es_y + dy * es_x
-        n_s = delta_s / r
-        n_d = delta_d / r
-        cos_t = v_unit * n_s                       # eq. theta_def, |cos_t| < 1
-        sin2_t = 1.0 - cos_t * cos_t
-        r_s = abs(delta_s) + b_s * (1.0 + eta_s * (1.0 - cos_t))   # eq. rs_rd_def
-        r_d = abs(delta_d) + b_d * (1.0 + eta_d * sin2_t)
-        mag = 0.5 * obs_geom[j, G_MASS] * v_j * v_j * r * (1.0 / (r_s * r_s) - 1.0 / (r_d * r_d))
-        if mag > 0.0:                              # SPEC §6: clamp the magnitude at >= 0 (repulsion only)
-            fs += mag * n_s
-            fd += mag * n_d
+        abs_s = abs(delta_s)
+        abs_d = abs(delta_d)
+        # r_s >= |Delta_s| + B_s and r_d <= |Delta_d| + B_d (1 + eta_d): no repulsion possible -> clamped 0
+        if abs_s + b_s >= abs_d + rd_span:
+            continue
+        cos_t = v_unit * delta_s / math.sqrt(r2)   # eq. theta_def, |cos_t| < 1
+        r_s = abs_s + b_s * (1.0 + eta_s * (1.0 - cos_t))   # eq. rs_rd_def
+        r_d = abs_d + b_d * (1.0 + eta_d * (1.0 - cos_t * cos_t))
+        rs2 = r_s * r_s
+        rd2 = r_d * r_d
+        if rd2 > rs2:   # SPEC §6: the paper's bracket clamped at >= 0 (repulsion only)
+            gain = 0.5 * obs_geom[j, G_MASS] * v_j * v_j * (rd2 - rs2) / (rs2 * rd2)
+            fs += gain * delta_s
+            fd += gain * delta_d
     return fs, fd, nearest
 
 
@@ -137,29 +172,12 @@ def mto_cost(cand: np.ndarray, i: int, n_steps: int, dt: float, obs_state: np.nd
         v_d = cand[i, F_D_D, k]
         a_s = cand[i, F_S_DD, k]
         a_d = cand[i, F_D_DD, k]
-        # path heading at the ego: theta_r = theta - dtheta (module docstring)
-        v = cand[i, F_V, k]
-        theta = cand[i, F_THETA, k]
-        if v > 1e-6:
-            sin_dt = v_d / v
-            if sin_dt > 1.0:
-                sin_dt = 1.0
-            elif sin_dt < -1.0:
-                sin_dt = -1.0
-            cos_dt = math.sqrt(1.0 - sin_dt * sin_dt)
-        else:
-            dp = cand[i, F_D_P, k]
-            cos_dt = 1.0 / math.sqrt(1.0 + dp * dp)
-            sin_dt = dp * cos_dt
-        ct = math.cos(theta)
-        st = math.sin(theta)
-        es_x = ct * cos_dt + st * sin_dt   # cos(theta - dtheta)
-        es_y = st * cos_dt - ct * sin_dt   # sin(theta - dtheta)
         f_obs_s = 0.0
         f_obs_d = 0.0
         trace = 0.0
         if n_obs > 0:
-            f_obs_s, f_obs_d, nearest = obstacle_force(cand[i, F_X, k], cand[i, F_Y, k], es_x, es_y, v_s, k,
+            f_obs_s, f_obs_d, nearest = obstacle_force(cand[i, F_X, k], cand[i, F_Y, k], cand[i, F_THETA, k],
+                                                       cand[i, F_V, k], v_d, cand[i, F_D_P, k], v_s, k,
                                                        obs_state, obs_geom, obs_valid, n_obs, p)
             if nearest >= 0:
                 trace = obs_cov[nearest, k, C_XX] + obs_cov[nearest, k, C_YY]
@@ -175,4 +193,4 @@ def mto_cost(cand: np.ndarray, i: int, n_steps: int, dt: float, obs_state: np.nd
     return total / (n_steps * p[MTO_E_REF])
 
 
-__all__ = ["mto_cost", "obstacle_force", "N_MTO_PARAMS"] + [n for n in dir() if n.startswith("MTO_")]
+__all__ = ["mto_cost", "obstacle_force", "path_axis", "N_MTO_PARAMS"] + [n for n in dir() if n.startswith("MTO_")]

@@ -13,7 +13,7 @@ import struct
 import numpy as np
 import pytest
 from cobs import cobs
-from conftest import python_decode_lines, run_c
+from fio_helpers import c_driver, python_decode_lines, run_c  # noqa: F401 - c_driver is a fixture
 from golden_frames import GOLDEN_PATH
 
 from mhhtof.firmware_io.crc import crc16

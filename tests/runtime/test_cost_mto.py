@@ -54,6 +54,8 @@ def test_mto_cost_matches_reference(profile, seed):
         want = ref_mto_cost(sc["cand"][i], DT, sc["obs_state"], sc["obs_cov"], sc["obs_geom"], sc["obs_valid"],
                             cfg, profile)
         assert got == pytest.approx(want, rel=1e-9, abs=1e-12)
+        alone = mto_cost(sc["cand"], i, N, DT, sc["obs_state"], sc["obs_cov"], sc["obs_geom"], sc["obs_valid"], 0, p)
+        assert alone != got   # the obstacles (force, Tr Sigma) take part in the comparison
 
 
 def test_cruising_at_desired_speed_on_the_centre_line_is_one():
@@ -89,7 +91,7 @@ def test_obstacle_force_repels_and_is_clamped():
     p = CostConfig().mto_params(VEHICLE)
     # obstacle beside and slightly ahead of the ego (path = x axis, ego at the origin moving at 5 m/s)
     st, cov, geom, valid = _single_obstacle(1.0, 4.0, 0.0, 6.0)
-    fs, fd, nearest = obstacle_force(0.0, 0.0, 1.0, 0.0, 5.0, 0, st, geom, valid, 1, p)
+    fs, fd, nearest = obstacle_force(0.0, 0.0, 0.0, 5.0, 0.0, 0.0, 5.0, 0, st, geom, valid, 1, p)
     assert nearest == 0
     f = np.array([fs, fd])
     away = np.array([0.0 - 1.0, 0.0 - 4.0]) / math.hypot(1.0, 4.0)   # from obstacle to ego
@@ -97,14 +99,14 @@ def test_obstacle_force_repels_and_is_clamped():
     assert f @ away == pytest.approx(np.linalg.norm(f), rel=1e-12)   # parallel to n_ij: repels
     # straight ahead: r_ij,d = 0 makes the paper's bracket negative; the magnitude is clamped at 0
     st, cov, geom, valid = _single_obstacle(15.0, 0.0, 0.0, 6.0)
-    fs, fd, nearest = obstacle_force(0.0, 0.0, 1.0, 0.0, 5.0, 0, st, geom, valid, 1, p)
+    fs, fd, nearest = obstacle_force(0.0, 0.0, 0.0, 5.0, 0.0, 0.0, 5.0, 0, st, geom, valid, 1, p)
     assert (fs, fd, nearest) == (0.0, 0.0, 0)
     # beyond the influence radius nothing counts
     st, cov, geom, valid = _single_obstacle(1.0, 31.0, 0.0, 6.0)
-    assert obstacle_force(0.0, 0.0, 1.0, 0.0, 5.0, 0, st, geom, valid, 1, p) == (0.0, 0.0, -1)
+    assert obstacle_force(0.0, 0.0, 0.0, 5.0, 0.0, 0.0, 5.0, 0, st, geom, valid, 1, p) == (0.0, 0.0, -1)
     # a standing obstacle has no kinetic energy: no force
     st, cov, geom, valid = _single_obstacle(1.0, 4.0, 0.0, 0.0)
-    assert obstacle_force(0.0, 0.0, 1.0, 0.0, 5.0, 0, st, geom, valid, 1, p)[:2] == (0.0, 0.0)
+    assert obstacle_force(0.0, 0.0, 0.0, 5.0, 0.0, 0.0, 5.0, 0, st, geom, valid, 1, p)[:2] == (0.0, 0.0)
 
 
 def test_moving_towards_a_neighbour_costs_more_than_moving_away():
