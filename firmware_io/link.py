@@ -314,6 +314,13 @@ class Link:
                                 c["port_errors"], c["losses"], c["callback_errors"], c["tx_discarded"])
 
     @property
+    def heartbeat_age_s(self) -> float | None:
+        """Seconds since the last device HEARTBEAT (None while the port is not open)."""
+        if self._state in (LinkState.CLOSED, LinkState.RECONNECTING):
+            return None
+        return (time.perf_counter_ns() - self._last_hb_rx_ns) / 1e9
+
+    @property
     def device_status(self) -> DeviceStatus | None:
         """The last DEVICE_STATUS received, if any."""
         return self._device_status

@@ -111,6 +111,7 @@ def test_heartbeats_flow_both_ways_and_loss_is_detected() -> None:
         with Link(LinkConfig(sim.port, loss_timeout_s=0.3, heartbeat_period_s=0.05)) as link:
             assert link.wait_for_state(LinkState.CONNECTED, 3.0)
             assert link.wait_for_state(LinkState.LOST, 2.0)
+            assert link.heartbeat_age_s >= 0.3
             c = link.counters
             assert c.losses == 1 and c.heartbeats_received >= 1 and c.heartbeats_sent >= 2
             assert _wait(lambda: sim.stats().heartbeats_received >= 2)
