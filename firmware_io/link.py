@@ -1,10 +1,10 @@
 """Host side of the serial link: non-blocking guidance, acknowledged CONFIG, heartbeat, loss, reconnect.
 
-SPEC §16. One background I/O thread owns the pyserial port; callers never touch it:
+SPEC §16. One background I/O thread owns the pyserial port (opens, reads, supervises, reconnects):
 
-- :meth:`Link.send_guidance` encodes the frame in the caller's thread (a few µs) and appends it to a
-  bounded queue; it never blocks. When the queue is full the OLDEST queued GUIDANCE is dropped (GUIDANCE
-  is idempotent state: the newest one is what matters) and counted.
+- :meth:`Link.send_guidance` encodes the frame in the caller's thread (a few µs) and writes it at once
+  when nothing is queued, else appends it to a bounded queue; it never blocks. When the queue is full the
+  OLDEST queued GUIDANCE is dropped (GUIDANCE is idempotent state: the newest one matters) and counted.
 - :meth:`Link.send_config` sends CONFIG and waits for the matching ACK, retransmitting 3 times 50 ms
   apart (defaults); :meth:`Link.send_config_async` returns a ``concurrent.futures.Future`` instead.
 - A HEARTBEAT goes out every second (and at once after every (re)open). The link is CONNECTED while
@@ -12,10 +12,11 @@ SPEC §16. One background I/O thread owns the pyserial port; callers never touch
   ``SerialException`` / ``OSError`` the port is closed and reopened with exponential back-off.
 - :attr:`Link.counters` is a consistent snapshot of every counter.
 
-Writes go through ``os.write`` on the port's non-blocking file descriptor after ``select`` reports it
-writable: pyserial's own ``write`` with ``write_timeout=0`` spins when the driver buffer is full (it
-retries EAGAIN in a loop), which would stall the I/O thread. Ports without a file descriptor
-(``loop://``, ``socket://`` on some platforms) fall back to polling.
+Writes use ``os.write`` on the port's non-blocking file descriptor: from the caller's thread when nothing is
+queued (no thread hand-off), else from the I/O thread once ``select`` reports the port writable. pyserial's
+own ``write`` with ``write_timeout=0`` is not used because it retries EAGAIN in a loop when the driver
+buffer is full, which would stall its caller. Ports without a file descriptor (``loop://``, ``socket://``)
+fall back to polling and blocking writes in the I/O thread (the caller still never blocks).
 """
 
 from __future__ import annotations
@@ -451,6 +452,10 @@ class Link:
             fd: int | None = port.fileno()
         except (AttributeError, NotImplementedError, serial.SerialException, OSError):
             fd = None
+        if fd is None:
+            # no descriptor to write non-blocking: such ports (loop://, socket://) are written by the I/O
+            # thread only, with pyserial's blocking write (loop:// refuses any write under a zero timeout)
+            port.write_timeout = None
         self._decoder.reset()
         self._last_rx_seq = None
         self._last_hb_rx_ns = time.perf_counter_ns()  # the loss timer starts at open

@@ -212,3 +212,13 @@ def test_package_exports_resolve() -> None:
     assert fio.Link is Link and fio.Guidance is Guidance
     for name in fio.__all__:
         getattr(fio, name)
+
+
+def test_ports_without_a_file_descriptor_are_polled() -> None:
+    # pyserial's loop:// echoes what we send: our own frames come back and are decoded (and ignored,
+    # a host HEARTBEAT is not the device's, so the link stays WAITING)
+    with Link(LinkConfig("loop://")) as link:
+        assert link.wait_for_state(LinkState.WAITING, 2.0)
+        link.send_guidance(_g(1))
+        assert _wait(lambda: link.counters.frames_received >= 2)
+        assert link.state is LinkState.WAITING and link.counters.guidance_sent == 1
