@@ -35,7 +35,7 @@ import math
 import numpy as np
 
 from mhhtof.runtime.kernels._jit import JIT, njit
-from mhhtof.runtime.kernels.geometry import ego_obstacle_clearance
+from mhhtof.runtime.kernels.geometry import ego_obstacle_clearance_cs
 from mhhtof.runtime.kernels.layout import (
     C_XX, C_XY, C_YY, F_A, F_JERK, F_THETA, F_V, F_X, F_Y, G_HALF_LENGTH, G_HALF_WIDTH, O_THETA, O_V, O_X,
     O_Y, PHI_AE, PHI_JM, PHI_OPP, PHI_RFP, PHI_SC, PHI_VO,
@@ -119,8 +119,9 @@ def stage2_terms(cand: np.ndarray, i: int, n_steps: int, dt: float, t_end: float
         x = cand[i, F_X, k]
         y = cand[i, F_Y, k]
         theta = cand[i, F_THETA, k]
-        hx = math.cos(theta)
-        hy = math.sin(theta)
+        hx = 0.0   # heading vector, computed on first need (trigonometry is most of the per-step cost)
+        hy = 0.0
+        have_heading = False
         v = cand[i, F_V, k]
         sc_w = 1.0 - k * dt / t_end if do_sc else 0.0
         best = np.inf   # OPP: nearest clearance at this step
@@ -141,8 +142,13 @@ def stage2_terms(cand: np.ndarray, i: int, n_steps: int, dt: float, t_end: float
                 # clearance >= dist - (reach + r + hl + hw): evaluate only if it can beat min(best, cut-off)
                 lim = (best if best < opp_cut else opp_cut) + reach + radius + hl + hw
                 if lim > 0.0 and dist2 <= lim * lim:
-                    cl = ego_obstacle_clearance(x, y, theta, circle_offsets, radius, mx, my,
-                                                obs_state[jo, k, O_THETA], hl, hw)
+                    if not have_heading:
+                        hx = math.cos(theta)
+                        hy = math.sin(theta)
+                        have_heading = True
+                    th_o = obs_state[jo, k, O_THETA]
+                    cl = ego_obstacle_clearance_cs(x, y, hx, hy, circle_offsets, radius, mx, my, math.cos(th_o),
+                                                   math.sin(th_o), hl, hw)
                     if cl < best:
                         best = cl
             if do_rfp:
@@ -153,6 +159,10 @@ def stage2_terms(cand: np.ndarray, i: int, n_steps: int, dt: float, t_end: float
                 if dist2 <= 2.0 * (rfp_reach2 + g_cut2 * tr):
                     gap = math.sqrt(dist2) - rfp_reach
                     if gap <= 0.0 or gap * gap <= g_cut2 * tr:
+                        if not have_heading:
+                            hx = math.cos(theta)
+                            hy = math.sin(theta)
+                            have_heading = True
                         rfp_k += footprint_gaussian_mass(x, y, hx, hy, mx, my, sxx, obs_cov[jo, k, C_XY], syy,
                                                          e_hl, e_hw, disc, 0.0, 0.0, 0.0, rfp_slabs)
             if sc_w > 0.0 and dist2 <= sc_cut2:
@@ -163,11 +173,11 @@ def stage2_terms(cand: np.ndarray, i: int, n_steps: int, dt: float, t_end: float
                 if det < 1e-24:
                     det = 1e-24
                 v_j = obs_state[jo, k, O_V]
-                th_o = obs_state[jo, k, O_THETA]
-                dvx = v * hx - v_j * math.cos(th_o)
-                dvy = v * hy - v_j * math.sin(th_o)
-                dm2 = (syy * dx * dx - 2.0 * sxy * dx * dy + sxx * dy * dy) / det \
-                    + (dvx * dvx + dvy * dvy) * inv_sv2
+                # |v_ego - v_j|^2 by the law of cosines: one cos instead of a sin and a cos
+                dv2 = v * v + v_j * v_j - 2.0 * v * v_j * math.cos(theta - obs_state[jo, k, O_THETA])
+                if dv2 < 0.0:
+                    dv2 = 0.0
+                dm2 = (syy * dx * dx - 2.0 * sxy * dx * dy + sxx * dy * dy) / det + dv2 * inv_sv2
                 d_m = math.sqrt(dm2) if dm2 > 0.0 else 0.0
                 if d_m < sc_floor:
                     d_m = sc_floor

@@ -53,6 +53,33 @@ def circle_obb_distance(cx: float, cy: float, r: float, ox: float, oy: float, ot
 
 
 @njit(**JIT)
+def ego_obstacle_clearance_cs(x: float, y: float, hx: float, hy: float, circle_offsets: np.ndarray,
+                              radius: float, ox: float, oy: float, oc: float, os: float, hl: float,
+                              hw: float) -> float:
+    """``ego_obstacle_clearance`` with the headings given as unit vectors: ego (hx, hy), obstacle (oc, os).
+
+    For callers that already hold the cosines and sines (saves four trigonometric calls per pair).
+    """
+    best = np.inf
+    for k in range(circle_offsets.shape[0]):
+        off = circle_offsets[k]
+        dx = x + off * hx - ox
+        dy = y + off * hy - oy
+        # centre in the box frame, folded into the first quadrant (as point_obb_signed_distance)
+        qx = abs(oc * dx + os * dy) - hl
+        qy = abs(-os * dx + oc * dy) - hw
+        ex = qx if qx > 0.0 else 0.0
+        ey = qy if qy > 0.0 else 0.0
+        inside = qx if qx > qy else qy
+        if inside > 0.0:
+            inside = 0.0
+        dist = math.sqrt(ex * ex + ey * ey) + inside - radius
+        if dist < best:
+            best = dist
+    return best
+
+
+@njit(**JIT)
 def ego_obstacle_clearance(x: float, y: float, theta: float, circle_offsets: np.ndarray, radius: float,
                            ox: float, oy: float, otheta: float, hl: float, hw: float) -> float:
     """Clearance [m] between the ego's covering circles and one obstacle rectangle: min over circles.
@@ -60,15 +87,9 @@ def ego_obstacle_clearance(x: float, y: float, theta: float, circle_offsets: np.
     circle_offsets: float64 (n_circles,), centre k sits circle_offsets[k] metres along the heading theta
     from the ego reference point (x, y). Negative result = collision (conservative, see module docstring).
     """
-    c = math.cos(theta)
-    s = math.sin(theta)
-    best = np.inf
-    for k in range(circle_offsets.shape[0]):
-        off = circle_offsets[k]
-        dist = circle_obb_distance(x + off * c, y + off * s, radius, ox, oy, otheta, hl, hw)
-        if dist < best:
-            best = dist
-    return best
+    return ego_obstacle_clearance_cs(x, y, math.cos(theta), math.sin(theta), circle_offsets, radius, ox, oy,
+                                     math.cos(otheta), math.sin(otheta), hl, hw)
 
 
-__all__ = ["point_obb_signed_distance", "circle_obb_distance", "ego_obstacle_clearance"]
+__all__ = ["point_obb_signed_distance", "circle_obb_distance", "ego_obstacle_clearance",
+           "ego_obstacle_clearance_cs"]

@@ -265,8 +265,6 @@ def trajectory_risk(cand: np.ndarray, i: int, n_steps: int, obs_state: np.ndarra
         theta = cand[i, F_THETA, t]
         hx = math.cos(theta)
         hy = math.sin(theta)
-        vx = cand[i, F_V, t] * hx
-        vy = cand[i, F_V, t] * hy
         sum_ego = 0.0
         sum_obs = 0.0
         for j in range(n_obs):
@@ -294,9 +292,9 @@ def trajectory_risk(cand: np.ndarray, i: int, n_steps: int, obs_state: np.ndarra
             if p <= 0.0:
                 continue
             v_j = obs_state[j, t, O_V]
-            dvx = vx - v_j * math.cos(th_o)
-            dvy = vy - v_j * math.sin(th_o)
-            v_rel = math.sqrt(dvx * dvx + dvy * dvy)
+            v_e = cand[i, F_V, t]
+            dv2 = v_e * v_e + v_j * v_j - 2.0 * v_e * v_j * math.cos(theta - th_o)   # law of cosines
+            v_rel = math.sqrt(dv2) if dv2 > 0.0 else 0.0
             m_j = obs_geom[j, G_MASS]
             dv_ego = m_j / (m_e + m_j) * v_rel
             dv_obs = m_e / (m_e + m_j) * v_rel
