@@ -30,7 +30,9 @@ boundary check reports as a collision. The env narrows the corridor it gives the
 one the reward and the observation measure against. Where the ego starts with part of its footprint beyond
 the lane edges (DEU_AAH1-2 starts 1.06 m left of its lane centre, 0.17 m over the edge), no candidate could
 start inside the corridor, so the planner's corridor bulges out to contain the ego's start and fades back to
-the lane over 30 m; commonroad's road boundary stays the judge of what is drivable.
+the lane over 30 m; commonroad's road boundary stays the judge of what is drivable. Over the goal's stretch of
+path the corridor is narrowed (tapering in over 20 m) to keep the ego's centre within the goal region's
+lateral extent where that is narrower than the lanes (a goal rectangle in one lane of a multi-lane road).
 
 Reset plans once at the initial state with the default weights, so the first observation already carries
 the candidate-cluster statistics of a real plan.
@@ -67,6 +69,8 @@ SPLITS = ("train", "val", "all")
 CORRIDOR_MARGIN_M = 0.25
 #: The arrival aim stays this far inside the goal's stretch of path (or a quarter of it when shorter) [m].
 AIM_INSET_M = 3.0
+#: Goal narrowing tapers in over this distance before the goal's stretch of path [m].
+GOAL_TAPER_M = 20.0
 #: Start widening: full width within this distance of the ego's start [m], then a linear fade over
 #: START_FADE_M [m] ahead.
 START_HOLD_M = 10.0
@@ -212,7 +216,7 @@ class MhhtofEnv(gym.Env):
         return checker
 
     def _planner_corridor(self, index: int) -> Corridor:
-        """The corridor handed to the planner (module docstring: corridor margin and start widening)."""
+        """The corridor handed to the planner (module docstring: goal narrowing, start widening, margin)."""
         corridor = self._corridors.get(index)
         if corridor is None:
             world = self.worlds[index]
@@ -220,6 +224,21 @@ class MhhtofEnv(gym.Env):
             left = np.array(world.corridor.d_left_m, dtype=np.float64)
             right = np.array(world.corridor.d_right_m, dtype=np.float64)
             margin_m = self.corridor_margin_m
+            # Goal narrowing: over the goal's stretch of path (tapering in over GOAL_TAPER_M before it) the
+            # corridor keeps the ego's centre inside the goal region's lateral extent, where that is narrower
+            # than the lane (a goal rectangle in one lane of a multi-lane road, USA_Lanker-1_3).
+            span = self._goal_spans[index]
+            if span is not None:
+                entry, exit_, g_lo, g_hi = span
+                reach_goal = self.profile.half_width_m + margin_m
+                weight = np.clip(1.0 - (entry - ref.s) / GOAL_TAPER_M, 0.0, 1.0)
+                weight[ref.s > exit_] = 0.0
+                new_left = np.minimum(left, g_hi + reach_goal)
+                new_right = np.maximum(right, g_lo - reach_goal)
+                ok = new_left - new_right >= self.profile.width_m + 2.0 * margin_m + 0.1
+                weight[~ok] = 0.0
+                left = (1.0 - weight) * left + weight * new_left
+                right = (1.0 - weight) * right + weight * new_right
             # Start widening: an ego that starts across a lane edge must still have candidates that start
             # where it is; the corridor bulges out around the start and fades back over START_FADE_M.
             ego = world.initial_state
@@ -353,7 +372,7 @@ class MhhtofEnv(gym.Env):
             return float(min(world.v_desired_mps, v_cap))
         dt = world.dt_s
         now = self.time_step * dt
-        entry, exit_ = span
+        entry, exit_ = span[0], span[1]
         # The aim: the goal centre, kept inside the goal's stretch of path, or — when cruising at the
         # profile's desired speed cannot get there by the goal time — as far as cruising gets (but inside).
         inset = min(AIM_INSET_M, 0.25 * (exit_ - entry))
@@ -463,9 +482,9 @@ class MhhtofEnv(gym.Env):
         }
 
 
-def _goal_span(world: ScenarioWorld) -> tuple[float, float] | None:
-    """(s_entry, s_exit) [m]: the stretch of the reference path the goal region covers (its shapes' vertices
-    within 10 m of the path, projected), or None without a position goal."""
+def _goal_span(world: ScenarioWorld) -> tuple[float, float, float, float] | None:
+    """(s_entry, s_exit, d_min, d_max) [m]: the stretch of the reference path the goal region covers and its
+    lateral extent (its shapes' vertices within 10 m of the path, projected), or None without a position goal."""
     if not world.has_position_goal:
         return None
     ref = world.reference_path
@@ -479,11 +498,12 @@ def _goal_span(world: ScenarioWorld) -> tuple[float, float] | None:
     xy = np.vstack(points)
     s, d = ref.project(xy[:, 0], xy[:, 1])
     near = np.abs(d) < 10.0
-    s = s[near] if near.any() else s
+    if near.any():
+        s, d = s[near], d[near]
     lo, hi = float(s.min()), float(s.max())
     if world.goal_s_m is not None and not lo <= world.goal_s_m <= hi:
         lo, hi = min(lo, world.goal_s_m), max(hi, world.goal_s_m)
-    return lo, hi
+    return lo, hi, float(d.min()), float(d.max())
 
 
 def _goal_velocity(world: ScenarioWorld) -> tuple[float, float] | None:
