@@ -118,9 +118,13 @@ class CostConfig:
     """Velocity standard deviation [m/s] of the velocity part of SC's Mahalanobis distance."""
     sc_distance_floor: float = 0.1
     """Floor of the Mahalanobis distance d_M in SC's 1/d_M [-] (avoids division by zero)."""
-    gaussian_cutoff_sigmas: float = 7.0
-    """RFP and risk skip an obstacle whose mean is more than this many standard deviations (sqrt Tr Sigma)
-    beyond the region of interest: the neglected mass is below Phi(-7) = 1.3e-12 [-]."""
+    rfp_cutoff_sigmas: float = 5.0
+    """RFP skips an obstacle whose mean is more than this many standard deviations (sqrt Tr Sigma) beyond
+    the ego footprint: the neglected mass is below Phi(-5) = 2.9e-7 per obstacle and step, 3e-5 of the RFP
+    reference mass; RFP runs for every candidate, so the cut-off trades that for speed [-]."""
+    risk_cutoff_sigmas: float = 7.0
+    """The risk metric skips an obstacle whose mean is more than this many standard deviations beyond the
+    collision region: neglected probability below Phi(-7) = 1.3e-12 [-]."""
     rfp_slabs: int = 2
     """Slabs of RFP's Gaussian-mass bound over the footprint (kernels/risk.py): 3 n + 1 erfc calls per near
     obstacle and step; exact for an ego aligned with the obstacle, else an over-estimate shrinking with n.
@@ -238,7 +242,7 @@ class CostConfig:
         p[k.DCMM_SC_CUTOFF] = self.sc_cutoff_m
         p[k.DCMM_SC_SIGMA_V] = self.sc_sigma_v_mps
         p[k.DCMM_SC_FLOOR] = self.sc_distance_floor
-        p[k.DCMM_GAUSS_CUTOFF] = self.gaussian_cutoff_sigmas
+        p[k.DCMM_GAUSS_CUTOFF] = self.rfp_cutoff_sigmas
         _pack_footprint(profile, p, k.DCMM_EGO_HALF_LENGTH, k.DCMM_EGO_HALF_WIDTH, k.DCMM_EGO_DISC)
         p[k.DCMM_RFP_SLABS] = self.rfp_slabs
         return p
@@ -259,7 +263,7 @@ class CostConfig:
         p[k.RISK_OCC_WIDTH] = self.harm_width_occupant_mps
         p[k.RISK_VRU_V50] = self.harm_v50_vru_mps
         p[k.RISK_VRU_WIDTH] = self.harm_width_vru_mps
-        p[k.RISK_GAUSS_CUTOFF] = self.gaussian_cutoff_sigmas
+        p[k.RISK_GAUSS_CUTOFF] = self.risk_cutoff_sigmas
         _pack_footprint(profile, p, k.RISK_EGO_HALF_LENGTH, k.RISK_EGO_HALF_WIDTH, k.RISK_EGO_DISC)
         p[k.RISK_SLABS] = self.risk_slabs
         return p

@@ -18,7 +18,7 @@ Stage 2, in PHI_* order (layout.py):
                                         exact when the ego is aligned with Sigma_j; 4/pi x the disc area for a
                                         wide Sigma with one slab). Obstacles whose mean lies more than
                                         DCMM_GAUSS_CUTOFF sqrt(Tr Sigma) beyond the footprint are skipped
-                                        (neglected mass < Phi(-7) = 1.3e-12 each by default).
+                                        (neglected mass < Phi(-5) = 2.9e-7 each by default).
   SC   int max(0, 1 - t/T) sum_j 1 / max(d_M, floor) dt, with the Mahalanobis distance over position and
                                         velocity  d_M^2 = dp^T Sigma_j^-1 dp + |dv|^2 / sigma_v^2,
                                         dp = ego - obstacle position, dv = ego - obstacle velocity (the

@@ -35,7 +35,7 @@ def test_non_finite_values_are_rejected_naming_the_field(field):
     ("b_safe_s_m", 0.0), ("b_safe_d_m", -1.0), ("eps_theta_mps", 0.0), ("influence_radius_m", -5.0),
     ("eps_lane_m", 0.0), ("g_mps2", 0.0), ("v_law_mps", 0.0), ("mto_reference_fraction", 0.0),
     ("eta_s", -0.1), ("lambda_s_s2", -1.0), ("k_j", -1.0), ("w_mto", -0.5), ("opp_clearance_floor_m", 0.0),
-    ("sc_sigma_v_mps", 0.0), ("gaussian_cutoff_sigmas", 0.0), ("harm_width_vru_mps", 0.0),
+    ("sc_sigma_v_mps", 0.0), ("rfp_cutoff_sigmas", 0.0), ("risk_cutoff_sigmas", -7.0), ("harm_width_vru_mps", 0.0),
     ("lane_force_sign", 0.5), ("cross_slope_sin", 1.5), ("rfp_reference_mass", -0.01),
 ])
 def test_out_of_range_values_are_rejected_naming_the_field(field, bad):
