@@ -26,7 +26,7 @@ def bench_env(
     from rich.console import Console
     from rich.table import Table
 
-    console = Console()
+    console = Console(width=max(Console().width, 130))
     table = Table(title="MhhtofEnv.step, fixed-weight policy, one core")
     for column in ("workload", "steps", "median ms", "p90 ms", "steps/s (median)", "steps/s (total)",
                    "planner", "collision checks", "rest"):
