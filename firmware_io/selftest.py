@@ -92,6 +92,7 @@ class SelftestResult:
     frame_bytes: int
     baud_115200_frame_ms: float
     baud_115200_max_frames_per_s: float
+    baud_115200_clean_phase_s: float  # the clean phase's frames on a real 115200 8N1 wire
     roundtrips: int
 
     @property
@@ -275,4 +276,5 @@ def run_selftest(config: SelftestConfig | None = None) -> SelftestResult:
         motors_off_after_last_command_ms=round(off_after_cmd, 3),
         motors_off_after_host_silent_ms=round(off_after_host, 3), validity_ms=cfg.validity_ms,
         frame_bytes=frame_bytes, baud_115200_frame_ms=round(frame_ms, 3),
-        baud_115200_max_frames_per_s=round(1e3 / frame_ms, 1), roundtrips=len(rtts))
+        baud_115200_max_frames_per_s=round(1e3 / frame_ms, 1),
+        baud_115200_clean_phase_s=round(n * frame_ms / 1e3, 2), roundtrips=len(rtts))

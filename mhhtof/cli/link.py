@@ -40,3 +40,25 @@ def selftest(
         typer.echo("PASSED" if not failures else "FAILED: " + "; ".join(failures))
     if failures:
         raise typer.Exit(1)
+
+
+@link_app.command("slip-rate")
+def slip_rate(
+    frames: int = typer.Option(1_000_000, min=1, help="Corrupted frames fed to the decoder."),
+    kind: str = typer.Option("crc", help="'crc': damage only the CRC can catch; 'wire': line noise."),
+    seed: int = typer.Option(0, help="Random seed."),
+    as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
+) -> None:
+    """Measure how often a corrupted frame slips through the decoder (CRC-16 odds: 1/65536)."""
+    from mhhtof.firmware_io.slip_rate import CRC16_ODDS, measure
+
+    try:
+        r = measure(frames, kind, seed)
+    except ValueError as exc:
+        raise typer.BadParameter(str(exc)) from None
+    out = {**r._asdict(), "crc16_odds": CRC16_ODDS, "ratio_to_crc16_odds": r.rate_at_crc / CRC16_ODDS}
+    if as_json:
+        typer.echo(json.dumps(out))
+    else:
+        for key, value in out.items():
+            typer.echo(f"{key:22s} {value}")

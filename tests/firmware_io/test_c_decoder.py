@@ -16,12 +16,12 @@ from cobs import cobs
 from fio_helpers import c_driver, python_decode_lines, run_c  # noqa: F401 - c_driver is a fixture
 from golden_frames import GOLDEN_PATH
 
+from mhhtof.firmware_io import slip_rate
 from mhhtof.firmware_io.crc import crc16
 from mhhtof.firmware_io.device_model import Watchdog
-from mhhtof.firmware_io.framing import FrameDecoder, encode_frame
+from mhhtof.firmware_io.framing import FrameDecoder
 from mhhtof.firmware_io.messages_generated import MESSAGES
-
-_SPECS = list(MESSAGES.values())
+from mhhtof.firmware_io.slip_rate import corrupt_crc_level, corrupt_wire, random_frames
 
 
 def _golden_stream() -> bytes:
@@ -45,18 +45,6 @@ def test_c_encoder_produces_the_golden_frames(c_driver) -> None:
         expected.append(frame_hex)
     lines.append("1 99 00\n")  # unknown id: the C encoder refuses
     assert run_c(c_driver, "encode", "".join(lines).encode()) == expected + ["ERR"]
-
-
-def _random_frames(rng: np.random.Generator, n: int) -> list[bytes]:
-    """n valid frames of random messages with random payload bytes (every bit pattern is a valid value)."""
-    ids = rng.integers(0, len(_SPECS), n)
-    seqs = rng.integers(0, 256, n)
-    blob = rng.integers(0, 256, n * 32, dtype=np.uint8).tobytes()
-    out = []
-    for i in range(n):
-        spec = _SPECS[ids[i]]
-        out.append(encode_frame(int(seqs[i]), spec.msg_id, blob[32 * i:32 * i + spec.payload_len], spec.crc_extra))
-    return out
 
 
 def test_100k_random_byte_strings_decode_identically(c_driver) -> None:
@@ -87,29 +75,10 @@ def test_100k_random_byte_strings_decode_identically(c_driver) -> None:
     assert all(k > 0 for k in counts[1:]), f"every rejection class should occur: {py[-1]}"
 
 
-def _corrupt(rng: np.random.Generator, frames: list[bytes]) -> tuple[bytes, int]:
-    """Each frame damaged once (byte flips, a lost byte, an inserted byte, truncation); returns the stream."""
-    out = []
-    for i, frame in enumerate(frames):
-        body = bytearray(frame[:-1])
-        kind = i % 5
-        if kind <= 1:  # 1..4 bytes changed
-            for pos in rng.choice(len(body), size=min(len(body), 1 + i % 4), replace=False):
-                body[pos] ^= int(rng.integers(1, 256))
-        elif kind == 2:
-            del body[int(rng.integers(0, len(body)))]
-        elif kind == 3:
-            body.insert(int(rng.integers(0, len(body) + 1)), int(rng.integers(1, 256)))
-        else:
-            del body[int(rng.integers(1, len(body))):]
-        out.append(bytes(body))
-    return b"\x00".join(out) + b"\x00", len(frames)
-
-
 def test_100k_random_corruptions_decode_identically_and_are_rejected(c_driver) -> None:
     rng = np.random.default_rng(7)
-    frames = _random_frames(rng, 100_000)
-    stream, n = _corrupt(rng, frames)
+    n = 100_000
+    stream = corrupt_wire(rng, random_frames(rng, n))
     py = python_decode_lines(stream)
     assert run_c(c_driver, "decode", stream) == py
     accepted = int(py[-1].split()[1])
@@ -119,38 +88,25 @@ def test_100k_random_corruptions_decode_identically_and_are_rejected(c_driver) -
     assert accepted <= 10 + 5 * n / 65536
 
 
-def _crc_level_slip(rng: np.random.Generator, n: int) -> tuple[int, int]:
-    """Corrupt 3..8 random payload/CRC bytes of the *decoded* frame and re-encode it, so every damaged
-    frame passes COBS and the length checks and only the CRC stands between it and the motors."""
-    frames = _random_frames(rng, n)
-    out = []
-    flips = rng.integers(3, 9, n)
-    for i, frame in enumerate(frames):
-        raw = bytearray(cobs.decode(frame[:-1]))
-        for pos in rng.choice(len(raw) - 3, size=min(int(flips[i]), len(raw) - 3), replace=False):
-            raw[3 + pos] ^= int(rng.integers(1, 256))
-        out.append(cobs.encode(bytes(raw)))
-    dec = FrameDecoder()
-    dec.feed(b"\x00".join(out) + b"\x00")
-    c = dec.counters
-    assert c.crc_errors + c.frames_ok == n
-    return c.frames_ok, n
-
-
-def test_crc_level_slip_through_rate_is_near_one_in_65536() -> None:
-    slipped, n = _crc_level_slip(np.random.default_rng(11), 100_000)
-    print(f"\n[slip-through] CRC-level corruption: {slipped} of {n} accepted ({slipped / n:.2e}; "
+def test_crc_level_slip_through_rate_is_near_one_in_65536(c_driver) -> None:
+    rng = np.random.default_rng(11)
+    n = 100_000
+    stream = corrupt_crc_level(rng, random_frames(rng, n))
+    py = python_decode_lines(stream)
+    assert run_c(c_driver, "decode", stream) == py
+    r = slip_rate.measure(n, "crc", seed=11)
+    print(f"\n[slip-through] CRC-level corruption: {r.accepted} of {n} accepted ({r.rate:.2e}; "
           f"expected {n / 65536:.2f} frames at 1/65536)")
-    assert slipped <= 10 + 5 * n / 65536
+    assert r.crc_checked == n  # every damaged frame reached the CRC check
+    assert r.accepted <= 10 + 5 * n / 65536
 
 
 @pytest.mark.slow
 def test_crc_level_slip_through_rate_2m() -> None:
-    slipped, n = _crc_level_slip(np.random.default_rng(12), 2_000_000)
-    rate = slipped / n
-    print(f"\n[slip-through] CRC-level corruption, 2M frames: {slipped} accepted, {rate:.3e} per frame "
-          f"(1/65536 = {1 / 65536:.3e}, ratio {rate * 65536:.2f})")
-    assert 0.3 < rate * 65536 < 3.0
+    r = slip_rate.measure(2_000_000, "crc", seed=12)
+    print(f"\n[slip-through] CRC-level corruption, 2M frames: {r.accepted} accepted, {r.rate:.3e} per frame "
+          f"(1/65536 = {1 / 65536:.3e}, ratio {r.rate * 65536:.2f})")
+    assert 0.3 < r.rate * 65536 < 3.0
 
 
 def test_c_watchdog_matches_python(c_driver) -> None:
@@ -181,7 +137,7 @@ def test_decoder_crc_helper_agrees_with_the_c_definition() -> None:
 
 def test_random_valid_frames_unpack_identically_in_c(c_driver) -> None:
     # every field of every message through the generated C unpack functions (printed) and Python's
-    frames = _random_frames(np.random.default_rng(5), 20_000)
+    frames = random_frames(np.random.default_rng(5), 20_000)
     stream = b"".join(frames)
     py = python_decode_lines(stream)
     assert py[-1] == "C 20000 0 0 0 0 0"

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+import time
 
 import pytest
 from typer.testing import CliRunner
@@ -53,20 +54,35 @@ def test_cli_bench_link_runs() -> None:
         assert out[key]["n"] > 0 and out[key]["p50"] <= out[key]["p99"]
 
 
-def test_cli_device_sim_prints_its_port_and_stops_on_interrupt() -> None:
-    proc = subprocess.Popen([sys.executable, "-c", "from mhhtof.cli import main; main()", "device-sim", "--quiet"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+def test_cli_device_sim_prints_its_port_logs_cues_and_stops_on_interrupt(tmp_path) -> None:
+    log = tmp_path / "cues.jsonl"
+    proc = subprocess.Popen([sys.executable, "-c", "from mhhtof.cli import main; main()", "device-sim", "--quiet",
+                             "--log", str(log)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         port = proc.stdout.readline().strip()
         assert port.endswith("/tty")
         from mhhtof.firmware_io.link import Link, LinkConfig, LinkState
+        from mhhtof.firmware_io.messages_generated import Guidance
 
         with Link(LinkConfig(port)) as link:
             assert link.wait_for_state(LinkState.CONNECTED, 5.0)
+            link.send_guidance(Guidance(77, 0, 100, 2, 1, 0, 0, 0))
+            link.flush(2.0)
+            time.sleep(0.5)  # the CLI writes its log every 0.2 s; the motors go off after 100 ms
     finally:
         proc.send_signal(2)  # Ctrl-C
         proc.wait(timeout=10)
     assert proc.returncode == 0
+    cues = [json.loads(line) for line in log.read_text().splitlines()]
+    assert [c["kind"] for c in cues] == ["guidance", "motors_off"] and cues[0]["command_counter"] == 77
+    assert cues[1]["reason"] == "validity"
+
+
+def test_cli_slip_rate_json() -> None:
+    res = CliRunner().invoke(_cli(), ["link", "slip-rate", "--frames", "2000", "--json"])
+    assert res.exit_code == 0, res.output
+    out = json.loads(res.output)
+    assert out["frames"] == out["crc_checked"] == 2000 and out["accepted"] <= 3
 
 
 def test_firmware_io_imports_nothing_else_of_mhhtof() -> None:
