@@ -8,7 +8,8 @@ runs even while ``messages_generated.py`` is being rewritten)::
 Modules: ``messages.toml`` (the one message table) -> ``codegen.py`` -> ``messages_generated.py`` and
 ``c/mhhtof_messages.h``; ``crc.py``, ``framing.py`` (COBS + CRC-16/CCITT-FALSE + CRC_EXTRA); ``link.py``
 (host side); ``device_model.py``, ``fault_injection.py``, ``device_sim.py`` (the simulated belt);
-``selftest.py``; ``c/`` (C99 reference decoder and watchdog).
+``selftest.py``, ``slip_rate.py``; ``c/`` (C99 reference decoder and watchdog); ``PROTOCOL.md`` (generated
+reference).
 """
 
 from __future__ import annotations

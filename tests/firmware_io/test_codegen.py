@@ -12,7 +12,7 @@ from mhhtof.firmware_io.messages_generated import MAX_PAYLOAD_BYTES, MESSAGES, T
 
 def test_generated_files_are_up_to_date(tmp_path: Path) -> None:
     codegen.generate(tmp_path)
-    for rel in (codegen.PY_OUT_NAME, codegen.C_OUT_NAME):
+    for rel in (codegen.PY_OUT_NAME, codegen.C_OUT_NAME, codegen.DOC_OUT_NAME):
         fresh = (tmp_path / rel).read_bytes()
         committed = (codegen.PACKAGE_DIR / rel).read_bytes()
         assert fresh == committed, f"{rel} is stale: run python -m mhhtof.firmware_io.codegen"
