@@ -235,8 +235,10 @@ class Link:
         file descriptor from the caller's thread (a few µs, no wake-up of the I/O thread, no GIL
         ping-pong); otherwise, or for whatever the driver did not take, it goes through the queue.
         """
+        if not isinstance(msg, Guidance):
+            raise ValueError(f"msg: send_guidance takes a Guidance, got {type(msg).__name__}")
         with self._lock:
-            frame = encode_message(msg, self._seq)
+            frame = encode_message(msg, self._seq)  # ValueError naming the field, before any state change
             self._seq = (self._seq + 1) & 0xFF
             self._c["guidance_queued"] += 1
             fd = self._fd
@@ -264,6 +266,9 @@ class Link:
 
     def send_config_async(self, msg: Config) -> Future:
         """Send CONFIG; the future resolves to a :class:`ConfigResult` after the ACK or the last retry."""
+        if not isinstance(msg, Config):
+            raise ValueError(f"msg: send_config takes a Config, got {type(msg).__name__}")
+        msg.pack()  # ValueError naming a field that does not fit, in the caller's thread
         fut: Future = Future()
         with self._lock:
             self._config_requests.append(_PendingConfig(msg, fut))

@@ -49,6 +49,15 @@ def test_link_config_validation_names_the_field() -> None:
         LinkConfig("")
     with pytest.raises(ValueError, match="drop_prob"):
         FaultConfig(drop_prob=1.5)
+    link = Link(LinkConfig("/nonexistent/mhhtof-port"))
+    with pytest.raises(ValueError, match="takes a Guidance"):
+        link.send_guidance(Config(1, 8, (0, 1, 2, 3), 100))  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="GUIDANCE.hazard"):
+        link.send_guidance(Guidance(1, 2, 3, 4, 1, 0, 999, 0))
+    with pytest.raises(ValueError, match="CONFIG.watchdog_ms"):
+        link.send_config_async(Config(1, 8, (0, 1, 2, 3), -1))
+    assert link.counters.guidance_queued == 0
+    link.close()
 
 
 def test_guidance_reaches_the_belt_and_motors_stop_after_validity(sim, link) -> None:
