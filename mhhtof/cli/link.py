@@ -8,7 +8,7 @@ import typer
 
 from mhhtof.cli import app
 
-link_app = typer.Typer(help="Serial guidance link to the belt: end-to-end selftest over a pseudo-terminal.",
+link_app = typer.Typer(help="Serial guidance link to the belt: end-to-end selftest, slip-through rate.",
                        no_args_is_help=True)
 app.add_typer(link_app, name="link")
 
