@@ -26,7 +26,8 @@ position use the world's desired speed (the goal velocity's middle or the profil
 Corridor margin. The planner keeps the ego's centre line half a width inside the lane edges, whatever the
 heading; a 4.5 m car turned by 0.05 rad reaches 0.11 m further out with a corner, which commonroad's road
 boundary check reports as a collision. The env narrows the corridor it gives the planner by
-``corridor_margin_m`` on each side (default 0.25 m for rectangular egos, 0 for the disc) — the lane stays the
+``corridor_margin_m`` on each side (default 0.25 m for rectangular egos, 0.1 m for the disc, whose edge
+offsets measured along the path normals miss an inner corner's vertex in tight turns) — the lane stays the
 one the reward and the observation measure against. Where the ego starts with part of its footprint beyond
 the lane edges (DEU_AAH1-2 starts 1.06 m left of its lane centre, 0.17 m over the edge), no candidate could
 start inside the corridor, so the planner's corridor bulges out to contain the ego's start and fades back to
@@ -67,6 +68,9 @@ _T, _X, _Y, _TH, _V, _A, _K, _W = range(8)
 SPLITS = ("train", "val", "all")
 #: Default narrowing of the planner's corridor on each side for rectangular egos [m] (module docstring).
 CORRIDOR_MARGIN_M = 0.25
+#: The same for a disc ego [m]: no heading overhang, but the lane-edge offsets are measured along normals of
+#: the reference path and miss an inner corner's vertex by a few centimetres in tight turns.
+DISC_CORRIDOR_MARGIN_M = 0.1
 #: The arrival aim stays this far inside the goal's stretch of path (or a quarter of it when shorter) [m].
 AIM_INSET_M = 3.0
 #: Goal narrowing tapers in over this distance before the goal's stretch of path [m].
@@ -142,7 +146,7 @@ class MhhtofEnv(gym.Env):
             raise ValueError(f"max_episode_steps must be None or an int >= 1, got {max_episode_steps!r}")
         self.max_episode_steps = max_episode_steps
         if corridor_margin_m is None:
-            corridor_margin_m = 0.0 if self.profile.disc else CORRIDOR_MARGIN_M
+            corridor_margin_m = DISC_CORRIDOR_MARGIN_M if self.profile.disc else CORRIDOR_MARGIN_M
         if not (isinstance(corridor_margin_m, (int, float)) and 0.0 <= corridor_margin_m < 5.0):
             raise ValueError(f"corridor_margin_m must be a number in [0, 5), got {corridor_margin_m!r}")
         self.corridor_margin_m = float(corridor_margin_m)
@@ -246,8 +250,11 @@ class MhhtofEnv(gym.Env):
             reach = self.profile.half_width_m + margin_m + 0.05
             fade = np.clip(1.0 - (ref.s - (s0 + START_HOLD_M)) / START_FADE_M, 0.0, 1.0)
             fade[ref.s < s0 - START_HOLD_M] = 0.0
-            left = np.maximum(left, (1.0 - fade) * left + fade * (d0 + reach))
-            right = np.minimum(right, (1.0 - fade) * right + fade * (d0 - reach))
+            left0, right0 = np.interp(s0, ref.s, left), np.interp(s0, ref.s, right)
+            if d0 + reach > left0:  # only a side the ego's start actually sticks out of
+                left = np.maximum(left, (1.0 - fade) * left + fade * (d0 + reach))
+            if d0 - reach < right0:
+                right = np.minimum(right, (1.0 - fade) * right + fade * (d0 - reach))
             # Margin, keeping at least the ego's width plus 0.1 m where the lane is narrow.
             room = np.maximum(0.5 * ((left - right) - (self.profile.width_m + 0.1)), 0.0)  # spare per side
             margin = np.minimum(margin_m, room)
