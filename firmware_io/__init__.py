@@ -7,7 +7,7 @@ runs even while ``messages_generated.py`` is being rewritten)::
 
 Modules: ``messages.toml`` (the one message table) -> ``codegen.py`` -> ``messages_generated.py`` and
 ``c/mhhtof_messages.h``; ``crc.py``, ``framing.py`` (COBS + CRC-16/CCITT-FALSE + CRC_EXTRA); ``link.py``
-(host side); ``device_model.py``, ``fault_injection.py``, ``device_sim.py`` (the simulated belt);
+and ``link_config.py`` (host side); ``device_model.py``, ``fault_injection.py``, ``device_sim.py`` (the simulated belt);
 ``selftest.py``, ``slip_rate.py``; ``c/`` (C99 reference decoder and watchdog); ``PROTOCOL.md`` (generated
 reference).
 """
