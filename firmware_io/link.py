@@ -63,9 +63,14 @@ class _PendingConfig:
 class Link:
     """The host end of the serial link. ``with Link(LinkConfig(port)) as link: link.send_guidance(g)``."""
 
-    def __init__(self, config: LinkConfig, on_message: Callable[[Frame, NamedTuple], None] | None = None) -> None:
+    def __init__(self, config: LinkConfig, on_message: Callable[[Frame, NamedTuple], None] | None = None,
+                 on_state_change: Callable[[LinkState, LinkState], None] | None = None) -> None:
+        """``on_message(frame, msg)`` runs in the I/O thread for every frame received;
+        ``on_state_change(old, new)`` on every state change (I/O thread, or the caller of start/stop).
+        Both must be quick; an exception they raise is counted (``callback_errors``) and swallowed."""
         self.config = config
         self._on_message = on_message
+        self._on_state_change = on_state_change
         self._lock = threading.Lock()
         self._changed = threading.Condition(self._lock)
         self._guidance: collections.deque[bytes] = collections.deque()
@@ -269,12 +274,20 @@ class Link:
 
     def _set_state(self, state: LinkState) -> None:
         with self._changed:
-            if state is not self._state:
-                if state is LinkState.LOST and self._state is LinkState.CONNECTED:
-                    self._c["losses"] += 1
-                self._state = state
-                self._state_since_ns = time.perf_counter_ns()
-                self._changed.notify_all()
+            old = self._state
+            if state is old:
+                return
+            if state is LinkState.LOST and old is LinkState.CONNECTED:
+                self._c["losses"] += 1
+            self._state = state
+            self._state_since_ns = time.perf_counter_ns()
+            self._changed.notify_all()
+        if self._on_state_change is not None:
+            try:
+                self._on_state_change(old, state)
+            except Exception:  # noqa: BLE001 - a caller's bug must not kill the link
+                with self._lock:
+                    self._c["callback_errors"] += 1
 
     def _next_seq(self) -> int:
         seq = self._seq

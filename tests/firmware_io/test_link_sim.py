@@ -116,14 +116,18 @@ def test_full_queue_drops_the_oldest_guidance_without_blocking(sim) -> None:
 
 def test_heartbeats_flow_both_ways_and_loss_is_detected() -> None:
     # a device that falls silent after its first HEARTBEAT (period far beyond the loss timeout)
+    changes: list[tuple[LinkState, LinkState]] = []
     with DeviceSim(DeviceSimConfig(heartbeat_period_s=60.0, status_period_s=60.0)) as sim:
-        with Link(LinkConfig(sim.port, loss_timeout_s=0.3, heartbeat_period_s=0.05)) as link:
+        with Link(LinkConfig(sim.port, loss_timeout_s=0.3, heartbeat_period_s=0.05),
+                  on_state_change=lambda old, new: changes.append((old, new))) as link:
             assert link.wait_for_state(LinkState.CONNECTED, 3.0)
             assert link.wait_for_state(LinkState.LOST, 2.0)
             assert link.heartbeat_age_s >= 0.3
             c = link.counters
             assert c.losses == 1 and c.heartbeats_received >= 1 and c.heartbeats_sent >= 2
             assert _wait(lambda: sim.stats().heartbeats_received >= 2)
+    assert [new for _, new in changes] == [LinkState.RECONNECTING, LinkState.WAITING, LinkState.CONNECTED,
+                                           LinkState.LOST, LinkState.CLOSED]
 
 
 def test_device_cuts_motors_when_the_host_goes_silent() -> None:
