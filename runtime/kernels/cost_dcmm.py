@@ -26,6 +26,11 @@ Stage 2, in PHI_* order (layout.py):
                                         T = t_end (the planner passes the horizon H: every candidate is
                                         extended to H, SPEC §3). Obstacles beyond DCMM_SC_CUTOFF are skipped.
 A zero weight skips its term (phi = 0). Kernels allocate nothing.
+
+Obstacle cache. Each (obstacle, step) pair's principal frame, inverse covariance and heading vector are the
+same for every candidate; ``prepare_obstacles`` computes them once per cycle into ``obs_cache`` (layout.py
+OC_*) and ``stage2_terms_cached`` reads them (same arguments as ``stage2_terms`` with obs_cov replaced by
+obs_cache). The eigen-decomposition alone is about half of an RFP evaluation.
 """
 
 from __future__ import annotations
@@ -37,10 +42,11 @@ import numpy as np
 from mhhtof.runtime.kernels._jit import JIT, njit
 from mhhtof.runtime.kernels.geometry import ego_obstacle_clearance_cs
 from mhhtof.runtime.kernels.layout import (
-    C_XX, C_XY, C_YY, F_A, F_JERK, F_THETA, F_V, F_X, F_Y, G_HALF_LENGTH, G_HALF_WIDTH, O_THETA, O_V, O_X,
-    O_Y, PHI_AE, PHI_JM, PHI_OPP, PHI_RFP, PHI_SC, PHI_VO,
+    C_XX, C_XY, C_YY, F_A, F_JERK, F_THETA, F_V, F_X, F_Y, G_HALF_LENGTH, G_HALF_WIDTH, O_THETA,
+    O_V, O_X, O_Y, OC_AX_C, OC_AX_S, OC_COS, OC_ICXX, OC_ICXY, OC_ICYY, OC_K1, OC_K2, OC_SIN, OC_TRACE, PHI_AE,
+    PHI_JM, PHI_OPP, PHI_RFP, PHI_SC, PHI_VO,
 )
-from mhhtof.runtime.kernels.risk import footprint_gaussian_mass
+from mhhtof.runtime.kernels.risk import footprint_mass_in_frame, principal_axes
 
 # --- dcmm_params vector (CostConfig.dcmm_params) ------------------------------------------------------
 DCMM_REF_AE = 0           # AE reference rate [m^2/s^4]; scale = rate * H
@@ -64,6 +70,37 @@ N_DCMM_PARAMS = 17
 
 
 @njit(**JIT)
+def prepare_obstacles(obs_state: np.ndarray, obs_cov: np.ndarray, obs_geom: np.ndarray, obs_valid: np.ndarray,
+                      n_obs: int, out_cache: np.ndarray) -> None:
+    """Per obstacle and step, the quantities every candidate's stage 2 needs (layout.py OC_*), once per cycle.
+
+    out_cache float64 (K, >= n_steps, N_OBS_CACHE); rows of invalid steps are filled too (never read).
+    obs_geom is part of the common obstacle call and unused here.
+    """
+    n_steps = min(out_cache.shape[1], obs_cov.shape[1])
+    for j in range(n_obs):
+        for k in range(n_steps):
+            sxx = obs_cov[j, k, C_XX]
+            sxy = obs_cov[j, k, C_XY]
+            syy = obs_cov[j, k, C_YY]
+            c, s, k1, k2 = principal_axes(sxx, sxy, syy)
+            out_cache[j, k, OC_AX_C] = c
+            out_cache[j, k, OC_AX_S] = s
+            out_cache[j, k, OC_K1] = k1
+            out_cache[j, k, OC_K2] = k2
+            out_cache[j, k, OC_TRACE] = sxx + syy
+            det = sxx * syy - sxy * sxy
+            if det < 1e-24:
+                det = 1e-24
+            out_cache[j, k, OC_ICXX] = syy / det
+            out_cache[j, k, OC_ICXY] = -sxy / det
+            out_cache[j, k, OC_ICYY] = sxx / det
+            th = obs_state[j, k, O_THETA]
+            out_cache[j, k, OC_COS] = math.cos(th)
+            out_cache[j, k, OC_SIN] = math.sin(th)
+
+
+@njit(**JIT)
 def stage2_terms(cand: np.ndarray, i: int, n_steps: int, dt: float, t_end: float, v_desired: float,
                  obs_state: np.ndarray, obs_cov: np.ndarray, obs_geom: np.ndarray, obs_valid: np.ndarray,
                  n_obs: int, circle_offsets: np.ndarray, radius: float, weights: np.ndarray,
@@ -73,6 +110,27 @@ def stage2_terms(cand: np.ndarray, i: int, n_steps: int, dt: float, t_end: float
     cand (n_cand, N_FIELDS, n_steps); obstacle arrays as layout.py; circle_offsets (n_circles,) sorted;
     weights (N_PHI,) lambda: a zero weight leaves its phi at 0 without computing it.
     """
+    _stage2(cand, i, n_steps, dt, t_end, v_desired, obs_state, obs_cov, obs_cov, False, obs_geom, obs_valid,
+            n_obs, circle_offsets, radius, weights, dcmm_params, phi_out)
+
+
+@njit(**JIT)
+def stage2_terms_cached(cand: np.ndarray, i: int, n_steps: int, dt: float, t_end: float, v_desired: float,
+                        obs_state: np.ndarray, obs_cache: np.ndarray, obs_geom: np.ndarray, obs_valid: np.ndarray,
+                        n_obs: int, circle_offsets: np.ndarray, radius: float, weights: np.ndarray,
+                        dcmm_params: np.ndarray, phi_out: np.ndarray) -> None:
+    """``stage2_terms`` with obs_cov replaced by the cycle's ``prepare_obstacles`` cache (K, n, N_OBS_CACHE):
+    the same numbers (to rounding), without the per-pair eigen-decomposition, inverse and trigonometry."""
+    _stage2(cand, i, n_steps, dt, t_end, v_desired, obs_state, obs_cache, obs_cache, True, obs_geom, obs_valid,
+            n_obs, circle_offsets, radius, weights, dcmm_params, phi_out)
+
+
+@njit(**JIT)
+def _stage2(cand: np.ndarray, i: int, n_steps: int, dt: float, t_end: float, v_desired: float,
+            obs_state: np.ndarray, obs_cov: np.ndarray, obs_cache: np.ndarray, use_cache: bool,
+            obs_geom: np.ndarray, obs_valid: np.ndarray, n_obs: int, circle_offsets: np.ndarray, radius: float,
+            weights: np.ndarray, dcmm_params: np.ndarray, phi_out: np.ndarray) -> None:
+    """The stage-2 loop; per-pair Gaussian quantities from obs_cache (use_cache) or computed from obs_cov."""
     p = dcmm_params
     do_ae = weights[PHI_AE] != 0.0
     do_jm = weights[PHI_JM] != 0.0
@@ -146,15 +204,18 @@ def stage2_terms(cand: np.ndarray, i: int, n_steps: int, dt: float, t_end: float
                         hx = math.cos(theta)
                         hy = math.sin(theta)
                         have_heading = True
-                    th_o = obs_state[jo, k, O_THETA]
-                    cl = ego_obstacle_clearance_cs(x, y, hx, hy, circle_offsets, radius, mx, my, math.cos(th_o),
-                                                   math.sin(th_o), hl, hw)
+                    if use_cache:
+                        oc = obs_cache[jo, k, OC_COS]
+                        os = obs_cache[jo, k, OC_SIN]
+                    else:
+                        th_o = obs_state[jo, k, O_THETA]
+                        oc = math.cos(th_o)
+                        os = math.sin(th_o)
+                    cl = ego_obstacle_clearance_cs(x, y, hx, hy, circle_offsets, radius, mx, my, oc, os, hl, hw)
                     if cl < best:
                         best = cl
             if do_rfp:
-                sxx = obs_cov[jo, k, C_XX]
-                syy = obs_cov[jo, k, C_YY]
-                tr = sxx + syy
+                tr = obs_cache[jo, k, OC_TRACE] if use_cache else obs_cov[jo, k, C_XX] + obs_cov[jo, k, C_YY]
                 # (a + b)^2 <= 2 a^2 + 2 b^2: superset of dist <= reach + cut * sqrt(tr) without a sqrt
                 if dist2 <= 2.0 * (rfp_reach2 + g_cut2 * tr):
                     gap = math.sqrt(dist2) - rfp_reach
@@ -163,21 +224,37 @@ def stage2_terms(cand: np.ndarray, i: int, n_steps: int, dt: float, t_end: float
                             hx = math.cos(theta)
                             hy = math.sin(theta)
                             have_heading = True
-                        rfp_k += footprint_gaussian_mass(x, y, hx, hy, mx, my, sxx, obs_cov[jo, k, C_XY], syy,
-                                                         e_hl, e_hw, disc, 0.0, 0.0, 0.0, rfp_slabs)
+                        if use_cache:
+                            c = obs_cache[jo, k, OC_AX_C]
+                            s = obs_cache[jo, k, OC_AX_S]
+                            k1 = obs_cache[jo, k, OC_K1]
+                            k2 = obs_cache[jo, k, OC_K2]
+                        else:
+                            c, s, k1, k2 = principal_axes(obs_cov[jo, k, C_XX], obs_cov[jo, k, C_XY],
+                                                          obs_cov[jo, k, C_YY])
+                        rfp_k += footprint_mass_in_frame(x, y, hx, hy, mx, my, c, s, k1, k2, e_hl, e_hw, disc,
+                                                         0.0, 0.0, rfp_slabs)
             if sc_w > 0.0 and dist2 <= sc_cut2:
-                sxx = obs_cov[jo, k, C_XX]
-                sxy = obs_cov[jo, k, C_XY]
-                syy = obs_cov[jo, k, C_YY]
-                det = sxx * syy - sxy * sxy
-                if det < 1e-24:
-                    det = 1e-24
+                if use_cache:
+                    ixx = obs_cache[jo, k, OC_ICXX]
+                    ixy = obs_cache[jo, k, OC_ICXY]
+                    iyy = obs_cache[jo, k, OC_ICYY]
+                else:
+                    sxx = obs_cov[jo, k, C_XX]
+                    sxy = obs_cov[jo, k, C_XY]
+                    syy = obs_cov[jo, k, C_YY]
+                    det = sxx * syy - sxy * sxy
+                    if det < 1e-24:
+                        det = 1e-24
+                    ixx = syy / det
+                    ixy = -sxy / det
+                    iyy = sxx / det
                 v_j = obs_state[jo, k, O_V]
                 # |v_ego - v_j|^2 by the law of cosines: one cos instead of a sin and a cos
                 dv2 = v * v + v_j * v_j - 2.0 * v * v_j * math.cos(theta - obs_state[jo, k, O_THETA])
                 if dv2 < 0.0:
                     dv2 = 0.0
-                dm2 = (syy * dx * dx - 2.0 * sxy * dx * dy + sxx * dy * dy) / det + dv2 * inv_sv2
+                dm2 = ixx * dx * dx + 2.0 * ixy * dx * dy + iyy * dy * dy + dv2 * inv_sv2
                 d_m = math.sqrt(dm2) if dm2 > 0.0 else 0.0
                 if d_m < sc_floor:
                     d_m = sc_floor
@@ -201,4 +278,4 @@ def stage2_terms(cand: np.ndarray, i: int, n_steps: int, dt: float, t_end: float
     phi_out[PHI_SC] = sc / (p[DCMM_REF_SC] * horizon) if do_sc else 0.0
 
 
-__all__ = ["stage2_terms", "N_DCMM_PARAMS"] + [n for n in dir() if n.startswith("DCMM_")]
+__all__ = ["stage2_terms", "stage2_terms_cached", "prepare_obstacles", "N_DCMM_PARAMS"] + [n for n in dir() if n.startswith("DCMM_")]

@@ -73,7 +73,9 @@ R_KAPPA = 3    # curvature [1/m]
 R_DKAPPA = 4   # d kappa / ds [1/m^2]
 R_D_LEFT = 5   # left corridor edge [m] (lane edge, before the ego half-width)
 R_D_RIGHT = 6  # right corridor edge [m]
-N_REF_FIELDS = 7
+R_COS = 7      # cos(theta) at the sample (look-ups rotate it exactly, not by interpolation)
+R_SIN = 8      # sin(theta) at the sample
+N_REF_FIELDS = 9
 
 # --- Frenet start / sampled state (planner-core; float64 (N_FRENET,)) ----------------------------
 # [s, s_d, s_dd, d, d_prime, d_pprime]: lateral derivatives with respect to arc length (SPEC §3)
@@ -84,3 +86,17 @@ FS_D = 3
 FS_D_P = 4
 FS_D_PP = 5
 N_FRENET = 6
+
+# --- obstacle cache (costs; cost_dcmm.prepare_obstacles fills ``obs_cache``: float64 (K, n_steps,
+# N_OBS_CACHE) once per cycle, read by cost_dcmm.stage2_terms_cached; values per obstacle and step) -----
+OC_AX_C = 0        # principal axis 1 of Sigma (the larger variance): cos of its angle
+OC_AX_S = 1        # principal axis 1 of Sigma: sin of its angle
+OC_K1 = 2          # 1 / (sqrt(2) sigma_1) [1/m], the erf scale along axis 1
+OC_K2 = 3          # 1 / (sqrt(2) sigma_2) [1/m], the erf scale along axis 2
+OC_TRACE = 4       # Tr Sigma [m^2]
+OC_ICXX = 5        # (Sigma^-1)_xx [1/m^2]
+OC_ICXY = 6        # (Sigma^-1)_xy [1/m^2]
+OC_ICYY = 7        # (Sigma^-1)_yy [1/m^2]
+OC_COS = 8         # cos(obstacle heading)
+OC_SIN = 9         # sin(obstacle heading)
+N_OBS_CACHE = 10

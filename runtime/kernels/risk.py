@@ -205,6 +205,21 @@ def gaussian_region_mass(eu: float, ew: float, ca: float, sa: float, hl: float, 
 
 
 @njit(**JIT)
+def footprint_mass_in_frame(x: float, y: float, hx: float, hy: float, mx: float, my: float, c: float, s: float,
+                            k1: float, k2: float, hl: float, hw: float, disc: bool, a1: float, a2: float,
+                            n_slabs: int) -> float:
+    """``footprint_gaussian_mass`` given Sigma's principal frame (c, s, k1, k2 from ``principal_axes``) and
+    the obstacle box's half extents (a1, a2) in that frame (0, 0 for the footprint alone)."""
+    rx = x - mx
+    ry = y - my
+    eu = c * rx + s * ry
+    ew = -s * rx + c * ry
+    ca = c * hx + s * hy
+    sa = -s * hx + c * hy
+    return gaussian_region_mass(eu, ew, ca, sa, hl, hw, disc, a1, a2, k1, k2, n_slabs)
+
+
+@njit(**JIT)
 def footprint_gaussian_mass(x: float, y: float, hx: float, hy: float, mx: float, my: float, sxx: float,
                             sxy: float, syy: float, hl: float, hw: float, disc: bool, box_theta: float,
                             box_hl: float, box_hw: float, n_slabs: int) -> float:
@@ -216,12 +231,6 @@ def footprint_gaussian_mass(x: float, y: float, hx: float, hy: float, mx: float,
     covariances are with the obstacle heading).
     """
     c, s, k1, k2 = principal_axes(sxx, sxy, syy)
-    rx = x - mx
-    ry = y - my
-    eu = c * rx + s * ry
-    ew = -s * rx + c * ry
-    ca = c * hx + s * hy
-    sa = -s * hx + c * hy
     a1 = 0.0
     a2 = 0.0
     if box_hl > 0.0 or box_hw > 0.0:
@@ -231,7 +240,7 @@ def footprint_gaussian_mass(x: float, y: float, hx: float, hy: float, mx: float,
         sd = abs(sb * c - cb * s)   # |sin(box_theta - phi)|
         a1 = cd * box_hl + sd * box_hw
         a2 = sd * box_hl + cd * box_hw
-    return gaussian_region_mass(eu, ew, ca, sa, hl, hw, disc, a1, a2, k1, k2, n_slabs)
+    return footprint_mass_in_frame(x, y, hx, hy, mx, my, c, s, k1, k2, hl, hw, disc, a1, a2, n_slabs)
 
 
 @njit(**JIT)
@@ -313,5 +322,6 @@ def trajectory_risk(cand: np.ndarray, i: int, n_steps: int, obs_state: np.ndarra
     out2[1] = obs_risk
 
 
-__all__ = ["trajectory_risk", "principal_axes", "gaussian_region_mass", "footprint_gaussian_mass", "erfc_nonneg", "harm_logistic",
+__all__ = ["trajectory_risk", "principal_axes", "gaussian_region_mass", "footprint_gaussian_mass", "footprint_mass_in_frame",
+           "erfc_nonneg", "harm_logistic",
            "N_RISK_PARAMS"] + [n for n in dir() if n.startswith("RISK_")]

@@ -17,7 +17,9 @@ from reference.ref_costs import random_scene, ref_stage2_terms  # noqa: E402
 
 from mhhtof.runtime.cost_config import CostConfig  # noqa: E402
 from mhhtof.runtime.kernels import layout as L  # noqa: E402
-from mhhtof.runtime.kernels.cost_dcmm import N_DCMM_PARAMS, stage2_terms  # noqa: E402
+from mhhtof.runtime.kernels.cost_dcmm import (  # noqa: E402
+    N_DCMM_PARAMS, prepare_obstacles, stage2_terms, stage2_terms_cached,
+)
 from mhhtof.runtime.kernels.risk import footprint_gaussian_mass  # noqa: E402
 from mhhtof.runtime.profiles import PEDESTRIAN, VEHICLE  # noqa: E402
 
@@ -55,6 +57,38 @@ def test_stage2_terms_match_reference(profile, seed):
         np.testing.assert_allclose(got[L.PHI_RFP], want[L.PHI_RFP], rtol=1e-6, atol=1e-9)
     # the scenes exercise every obstacle term
     assert all(np.any([_phi(sc, i, profile, cfg)[t] > 0 for i in range(3)]) for t in (L.PHI_OPP, L.PHI_RFP, L.PHI_SC))
+
+
+def test_prepare_obstacles_matches_numpy_and_the_cached_terms_match():
+    sc = random_scene(np.random.default_rng(15), n_obs=7, spread_m=5.0, general_cov=True)
+    k_obs, n = sc["obs_state"].shape[:2]
+    cache = np.full((k_obs, n, L.N_OBS_CACHE), np.nan)
+    prepare_obstacles(sc["obs_state"], sc["obs_cov"], sc["obs_geom"], sc["obs_valid"], k_obs, cache)
+    for j in range(k_obs):
+        for k in (0, 13, n - 1):
+            cov = np.array([[sc["obs_cov"][j, k, 0], sc["obs_cov"][j, k, 1]],
+                            [sc["obs_cov"][j, k, 1], sc["obs_cov"][j, k, 2]]])
+            evals, vecs = np.linalg.eigh(cov)
+            axis = np.array([cache[j, k, L.OC_AX_C], cache[j, k, L.OC_AX_S]])
+            if evals[1] - evals[0] > 1e-6 * evals.sum():   # (isotropic at k = 0: any axis is principal)
+                assert abs(axis @ vecs[:, 1]) == pytest.approx(1.0, abs=1e-9)   # the larger-variance axis
+            assert cache[j, k, L.OC_K1] == pytest.approx(1 / math.sqrt(2 * evals[1]), rel=1e-9)
+            assert cache[j, k, L.OC_K2] == pytest.approx(1 / math.sqrt(2 * evals[0]), rel=1e-9)
+            assert cache[j, k, L.OC_TRACE] == pytest.approx(np.trace(cov), rel=1e-12)
+            inv = np.linalg.inv(cov)
+            np.testing.assert_allclose(cache[j, k, [L.OC_ICXX, L.OC_ICXY, L.OC_ICYY]],
+                                       [inv[0, 0], inv[0, 1], inv[1, 1]], rtol=1e-9)
+            th = sc["obs_state"][j, k, L.O_THETA]
+            assert (cache[j, k, L.OC_COS], cache[j, k, L.OC_SIN]) == pytest.approx((math.cos(th), math.sin(th)))
+    for profile in (VEHICLE, PEDESTRIAN):
+        cfg = CostConfig.for_profile(profile.name)
+        for i in range(3):
+            direct = _phi(sc, i, profile, cfg)
+            cached = np.full(L.N_PHI, np.nan)
+            stage2_terms_cached(sc["cand"], i, N, DT, H, profile.v_desired_mps, sc["obs_state"], cache,
+                                sc["obs_geom"], sc["obs_valid"], k_obs, np.array(profile.circle_offsets_m),
+                                profile.circle_radius_m, np.ones(L.N_PHI), cfg.dcmm_params(profile), cached)
+            np.testing.assert_allclose(cached, direct, rtol=1e-12, atol=1e-15)
 
 
 def test_zero_weight_skips_its_term():
@@ -170,7 +204,7 @@ sys.path.insert(0, sys.argv[1])
 from reference.ref_costs import (random_scene, ref_ego_obstacle_clearance, ref_mto_cost, ref_stage2_terms,
                                  ref_trajectory_risk)
 from mhhtof.runtime.cost_config import CostConfig
-from mhhtof.runtime.kernels.cost_dcmm import stage2_terms
+from mhhtof.runtime.kernels.cost_dcmm import prepare_obstacles, stage2_terms, stage2_terms_cached
 from mhhtof.runtime.kernels.cost_mto import mto_cost
 from mhhtof.runtime.kernels.geometry import ego_obstacle_clearance
 from mhhtof.runtime.kernels.risk import trajectory_risk
@@ -184,6 +218,12 @@ phi = np.zeros(6); out = np.zeros(2)
 stage2_terms(sc["cand"], 0, 31, 0.1, 3.0, 8.0, *args, 4, off, r, np.ones(6), cfg.dcmm_params(VEHICLE), phi)
 np.testing.assert_allclose(phi, ref_stage2_terms(sc["cand"][0], 0.1, 3.0, 8.0, *args, off, r, np.ones(6), cfg,
                                                  VEHICLE), rtol=1e-6, atol=1e-9)
+cache = np.zeros((4, 31, 10))
+prepare_obstacles(*args, 4, cache)
+phi2 = np.zeros(6)
+stage2_terms_cached(sc["cand"], 0, 31, 0.1, 3.0, 8.0, sc["obs_state"], cache, sc["obs_geom"], sc["obs_valid"], 4,
+                    off, r, np.ones(6), cfg.dcmm_params(VEHICLE), phi2)
+np.testing.assert_allclose(phi2, phi, rtol=1e-12, atol=1e-15)
 s = mto_cost(sc["cand"], 0, 31, 0.1, *args, 4, cfg.mto_params(VEHICLE))
 np.testing.assert_allclose(s, ref_mto_cost(sc["cand"][0], 0.1, *args, cfg, VEHICLE), rtol=1e-9)
 trajectory_risk(sc["cand"], 0, 31, *args, sc["obs_type"], 4, off, r, cfg.risk_params(VEHICLE), out)
