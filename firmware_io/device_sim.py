@@ -289,6 +289,8 @@ class DeviceSim:
                 timeout_ns = min(timeout_ns, max(0, self._wd_deadline_ns - now))
             if self._delayed:
                 timeout_ns = min(timeout_ns, self._delayed[0][0] - now)
+            if self._last_host_hb_ns is not None and not self._peer_lost:
+                timeout_ns = min(timeout_ns, self._last_host_hb_ns + int(self.config.peer_loss_timeout_s * 1e9) - now)
             pty = self._pty
             if pty is None:
                 break
@@ -297,6 +299,7 @@ class DeviceSim:
                 readable, writable, _ = select.select([pty.master, self._wake_r], wlist, [],
                                                       max(0.0, timeout_ns / 1e9))
             except (OSError, ValueError):
+                time.sleep(0.001)  # a descriptor closed under us (stop/disconnect): do not spin
                 continue
             if self._wake_r in readable:
                 try:
