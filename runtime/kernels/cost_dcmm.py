@@ -278,4 +278,5 @@ def _stage2(cand: np.ndarray, i: int, n_steps: int, dt: float, t_end: float, v_d
     phi_out[PHI_SC] = sc / (p[DCMM_REF_SC] * horizon) if do_sc else 0.0
 
 
-__all__ = ["stage2_terms", "stage2_terms_cached", "prepare_obstacles", "N_DCMM_PARAMS"] + [n for n in dir() if n.startswith("DCMM_")]
+__all__ = ["stage2_terms", "stage2_terms_cached", "prepare_obstacles", "N_DCMM_PARAMS"] + [
+    n for n in dir() if n.startswith("DCMM_")]

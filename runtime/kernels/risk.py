@@ -322,6 +322,6 @@ def trajectory_risk(cand: np.ndarray, i: int, n_steps: int, obs_state: np.ndarra
     out2[1] = obs_risk
 
 
-__all__ = ["trajectory_risk", "principal_axes", "gaussian_region_mass", "footprint_gaussian_mass", "footprint_mass_in_frame",
-           "erfc_nonneg", "harm_logistic",
-           "N_RISK_PARAMS"] + [n for n in dir() if n.startswith("RISK_")]
+__all__ = ["trajectory_risk", "principal_axes", "gaussian_region_mass", "footprint_gaussian_mass",
+           "footprint_mass_in_frame", "erfc_nonneg", "harm_logistic", "N_RISK_PARAMS"] + [
+    n for n in dir() if n.startswith("RISK_")]

@@ -215,7 +215,8 @@ def ref_stage2_terms(c, dt, t_end, v_desired, obs_state, obs_cov, obs_geom, obs_
     v_ref = max(profile.v_desired_mps, 0.1)
     phi = np.zeros(L.N_PHI)
     phi[L.PHI_AE] = np.trapezoid(c[L.F_A] ** 2, dx=dt) / (cfg.ae_reference_fraction * profile.a_max_mps2 ** 2 * horizon)
-    phi[L.PHI_JM] = np.trapezoid(c[L.F_JERK] ** 2, dx=dt) / (cfg.jm_reference_fraction * profile.j_max_mps3 ** 2 * horizon)
+    phi[L.PHI_JM] = np.trapezoid(c[L.F_JERK] ** 2, dx=dt) / (cfg.jm_reference_fraction * profile.j_max_mps3 ** 2
+                                                              * horizon)
     vo = np.trapezoid(np.abs(c[L.F_V] - v_desired), dx=dt) + (c[L.F_V, -1] - v_desired) ** 2
     phi[L.PHI_VO] = vo / (cfg.vo_reference_fraction * (v_ref * horizon + v_ref ** 2))
     opp, rfp, sc = np.zeros(n), np.zeros(n), np.zeros(n)
