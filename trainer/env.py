@@ -16,10 +16,12 @@ failure as arriving late. The planner is given the speed that puts the ego at an
 stretch of path [s_entry, s_exit] (the goal region projected on the path) at the goal time t_aim. t_aim is
 the window's middle when the window is under 2 s, else the time cruising at the profile's desired speed
 would arrive, kept 1 s inside the window. The aim is the goal centre (kept AIM_INSET_M inside the stretch),
-or, when cruising cannot get there by t_aim, as far as cruising gets (but inside the stretch).
+or, when cruising cannot get there by t_aim, as far as cruising gets (but inside the stretch); with a goal
+speed interval, cruising is no faster than its top less 0.5 m/s (the planner tracks speed with a lag).
 v = (s_aim - s) / (t_aim - t), capped by v_max, by the braking speed that can stop at the aim
-(sqrt(a_max (s_aim - s)), when the goal allows standing still) and by the goal's top speed plus what braking
-at a_max / 2 removes before the aim; close to the aim it is raised to the goal's bottom speed. The planner
+(sqrt(a_max (s_aim - s)), when the goal allows standing still and the current speed would arrive before
+the window opens) and by that top speed plus what braking at
+a_max / 2 removes before the aim; close to the aim it is raised to the goal's bottom speed. The planner
 also gets stopping candidates at the goal centre when standing is allowed (``stop_s_m``). Goals without a
 position use the world's desired speed (the goal velocity's middle or the profile default).
 
@@ -176,6 +178,7 @@ class MhhtofEnv(gym.Env):
         self._checkers: dict[int, EpisodeChecker] = {}
 
         self.weights = WeightSchedule.from_config(self.config)
+        self._lambda_default = self.config.lambda_default_array()
         self._planner: Planner | None = None
         self._result = None
         self._obs = np.zeros(self.obs_config.obs_dim, dtype=np.float32)
@@ -389,6 +392,12 @@ class MhhtofEnv(gym.Env):
         t_mid = 0.5 * (start_s + end_s)
         earliest, latest = min(t_mid, start_s + 1.0), max(t_mid, end_s - 1.0)
         v_cruise = prof.v_desired_mps
+        v_top = prof.v_max_mps
+        if goal_v is not None:
+            # The goal's top speed less a little for the planner's speed-tracking lag (0.5 m/s, or half the
+            # interval when it is narrow); cruising above it would only have to brake before the aim.
+            v_top = max(goal_v[1] - 0.5, 0.5 * (max(goal_v[0], 0.0) + goal_v[1]), 0.0)
+            v_cruise = min(v_cruise, v_top)
         s_now = self.s_m
         t_aim = min(max(now + max(centre - s_now, 0.0) / max(v_cruise, 0.1), earliest), latest)
         horizon_s = max(t_aim - now, dt)
@@ -397,12 +406,13 @@ class MhhtofEnv(gym.Env):
         if remaining_m <= 0.0:  # at or past the aim point early: wait there
             return float(max(goal_v[0], 0.0)) if goal_v is not None else 0.0
         v = min(remaining_m / horizon_s, prof.v_max_mps)
-        if goal_v is None or goal_v[0] <= 0.0:  # the goal lets the ego stand: be able to stop at the aim
+        early = now + remaining_m / max(self.ego.v_mps, 0.5) < start_s  # at this speed it would be early
+        if early and (goal_v is None or goal_v[0] <= 0.0):  # the goal lets it stand: able to stop at the aim
             v = min(v, math.sqrt(prof.a_max_mps2 * remaining_m))
         if goal_v is not None:
             # The goal's speed interval holds on arrival: below its top by the aim (braking at a_max / 2
             # until there) and, close to the aim, above its bottom.
-            v = min(v, math.sqrt(max(goal_v[1], 0.0) ** 2 + prof.a_max_mps2 * remaining_m))
+            v = min(v, math.sqrt(v_top ** 2 + prof.a_max_mps2 * remaining_m))
             if remaining_m < 2.0 * prof.length_m + v * 1.0:
                 v = max(v, min(max(goal_v[0], 0.0), prof.v_max_mps))
         return float(v)
@@ -441,14 +451,19 @@ class MhhtofEnv(gym.Env):
                         ego.theta_rad, v_new, a if ego.v_mps > 0 else 0.0, 0.0)
 
     def _cost_gap(self) -> tuple[float, float]:
-        """(C_ego, C_min) for the reward's cost term: the chosen trajectory's J2 against the cluster's best
-        J2 over evaluated candidates (the planner's argmin is over the feasible, collision-free ones)."""
-        result = self._result
-        c_ego = float(result.j2)
-        c_min = float(getattr(result, "j2_min", c_ego))
-        if not (math.isfinite(c_ego) and math.isfinite(c_min)):
+        """(C_ego, C_min) for the reward's cost term.
+
+        C_ego is the chosen trajectory's stage-2 cost under the DEFAULT weights, lambda_0 . phi: measured with
+        the current weights the policy could shrink it by shrinking lambda, and the chosen trajectory is the
+        argmin of the current J2 anyway (so "J2 - min J2" would always be 0). C_min = 0, the floor of a sum
+        of non-negative normalised terms: the planner does not report the cluster's best lambda_0 . phi
+        (that would give the paper's C_min exactly).
+        """
+        phi = self._result.phi
+        c_ego = float(np.dot(self._lambda_default, phi))
+        if not math.isfinite(c_ego):
             return 0.0, 0.0
-        return c_ego, min(c_min, c_ego)
+        return c_ego, 0.0
 
     def _build_obs(self) -> None:
         world = self.world

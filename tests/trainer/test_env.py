@@ -33,6 +33,8 @@ def crafted(tmp_path_factory) -> dict[str, Path]:
         "goal_now": _write(folder, "ZAM_GoalNow-1_1_T-1", 12.0, (0, 50), moving=[(120.0, 3.0, 100)]),
         "timeout": _write(folder, "ZAM_Timeout-1_1_T-1", 190.0, (0, 3), moving=[(120.0, 3.0, 100)]),
         "data_end": _write(folder, "ZAM_DataEnd-1_1_T-1", 190.0, (0, 100), moving=[(120.0, 3.0, 5)]),
+        "late_window": _write(folder, "ZAM_LateWindow-1_1_T-1", 100.0, (100, 101), moving=[(190.0, 1.0, 120)]),
+        "wait": _write(folder, "ZAM_Wait-1_1_T-1", 40.0, (60, 70), moving=[(190.0, 1.0, 120)]),
     }
 
 
@@ -157,6 +159,18 @@ def test_timeout_terminates(env):
 def test_end_of_obstacle_data_truncates(env):
     terminated, truncated, info, _ = _run(env, "ZAM_DataEnd-1_1_T-1")
     assert truncated and not terminated and info["reason"] == "end_of_data"
+
+
+def test_goal_window_far_ahead_is_met_on_time(env):
+    """90 m to a goal whose window is steps 100-101: the target speed must neither dawdle nor arrive early."""
+    terminated, truncated, info, _ = _run(env, "ZAM_LateWindow-1_1_T-1", limit=120)
+    assert terminated and info["goal_reached"] and info["time_step"] in (100, 101)
+
+
+def test_early_arrival_waits_in_the_goal(env):
+    """The goal region is 30 m ahead but opens at step 60: stop inside it and wait."""
+    terminated, truncated, info, _ = _run(env, "ZAM_Wait-1_1_T-1", limit=80)
+    assert terminated and info["goal_reached"] and info["time_step"] == 60
 
 
 def test_parked_car_is_passed_or_waited_for_without_collision(env):
