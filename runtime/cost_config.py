@@ -3,6 +3,7 @@
 ``CostConfig`` is a frozen dataclass embedded in ``PlannerConfig.costs``. The kernels take the constants as
 float64 vectors packed by ``mto_params`` / ``dcmm_params`` / ``risk_params``; the index constants of those
 vectors live at the top of the kernel modules (``cost_mto.MTO_*``, ``cost_dcmm.DCMM_*``, ``risk.RISK_*``).
+The stage-1 weights (k_j ... w_mto) are read by the planner, which packs them for the cycle kernel itself.
 
 The paper gives no values for its MTO constants; the defaults below are ours and chosen so that every term
 is of the order of the kinetic-energy term for a typical candidate (each choice is documented on its field).
