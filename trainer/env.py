@@ -317,6 +317,9 @@ class MhhtofEnv(gym.Env):
         self.time_ns = {"plan": 0, "check": 0, "step": 0}
         self.s_m, self.d_m = world.reference_path.project(self.ego.x_m, self.ego.y_m)
         self._plan()  # a first plan with the default weights: the first observation sees a real cluster
+        # ... but the first step plans afresh from the measured state: continuing this plan would carry an
+        # emergency trajectory (NO_FEASIBLE at the start) into the first executed step.
+        self._planner.reset()
         self._build_obs()
         return self._obs.copy(), self._info(status=None, terms=None)
 
