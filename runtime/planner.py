@@ -104,7 +104,7 @@ class Planner:
         self.n_steps = n = config.n_steps
         self.n_lon_grid = config.n_t * (config.n_v + 1)                  # + 1 stop profile per T
         self.n_cap = self.n_lon_grid * config.n_d
-        self._lon = np.zeros((self.n_lon_grid + 1, N_LON, n))             # + 1 row: emergency
+        self._lon = np.zeros((self.n_lon_grid + 1, n, N_LON))             # + 1 row: emergency
         self._lon_info = np.zeros((self.n_lon_grid + 1, N_LON_INFO))
         self._cand_small = np.zeros((3, N_FIELDS, n))                     # fused: rows 0/1, emergency 2
         self._cand_full: np.ndarray | None = None                        # anytime: allocated on first use

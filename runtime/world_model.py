@@ -21,8 +21,8 @@ import numpy as np
 
 from mhhtof.runtime.kernels import frenet as _fk
 from mhhtof.runtime.kernels.layout import (C_XX, C_XY, C_YY, G_HALF_LENGTH, G_HALF_WIDTH, G_MASS,
-                                           N_REF_FIELDS, R_D_LEFT, R_D_RIGHT, R_DKAPPA, R_KAPPA, R_THETA,
-                                           R_X, R_Y)
+                                           N_REF_FIELDS, R_COS, R_D_LEFT, R_D_RIGHT, R_DKAPPA, R_KAPPA,
+                                           R_SIN, R_THETA, R_X, R_Y)
 
 #: Points closer than this are one point [m].
 DUPLICATE_TOLERANCE_M = 1e-6
@@ -205,6 +205,8 @@ class ReferencePath:
         ref[R_DKAPPA] = self.dkappa
         ref[R_D_LEFT] = d_left_m
         ref[R_D_RIGHT] = d_right_m
+        ref[R_COS] = np.cos(self.theta)
+        ref[R_SIN] = np.sin(self.theta)
         return ref
 
     def project(self, x, y):

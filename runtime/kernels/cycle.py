@@ -10,7 +10,7 @@ then smaller index):
   checks the clock between chunks (cache=True kernels cannot read a clock).
 ``finalize`` fills the outputs from the best candidate, or from the emergency braking trajectory.
 
-Arrays (all preallocated by the Planner): cand (n_rows, N_FIELDS, n_steps); lon (n_lon_cap, N_LON, n_steps);
+Arrays (all preallocated by the Planner): cand (n_rows, N_FIELDS, n_steps); lon (n_lon_cap, n_steps, N_LON);
 lon_info (n_lon_cap, N_LON_INFO); cand_info (n_cap, N_CI); order int64 (n_cap,) the heap; ist int64 (N_IST,)
 and acc float64 (N_ACC,) the cycle's counters; prm float64 (N_PRM,) the parameters; limits (N_LIMITS,).
 """
@@ -22,8 +22,9 @@ import math
 import numpy as np
 
 from mhhtof.runtime.kernels._jit import JIT, njit
-from mhhtof.runtime.kernels.candidates import (KIND_STOP, KIND_VELOCITY, L_RKAPPA, L_S, LI_ARC, LI_J_S, LI_S_END,
-                                               LI_T, generate_candidate, generate_lon)
+from mhhtof.runtime.kernels.candidates import (KIND_STOP, KIND_VELOCITY, L_S, L_S_D, L_S_DD, L_S_DDD, LI_ARC,
+                                               LI_J_S, LI_S_END, LI_T, generate_candidate, generate_lon,
+                                               store_frame)
 from mhhtof.runtime.kernels.collision import candidate_collides, candidate_min_clearance
 from mhhtof.runtime.kernels.cost_dcmm import stage2_terms
 from mhhtof.runtime.kernels.cost_mto import mto_cost
@@ -35,6 +36,9 @@ from mhhtof.runtime.kernels.layout import (
 )
 from mhhtof.runtime.kernels.polynomials import end_offsets, speed_grid
 from mhhtof.runtime.kernels.risk import trajectory_risk
+
+# Helpers called once per candidate are inlined at the Numba IR level (inline="always"): a call passes every
+# array as an exploded struct, and with ~15 array arguments that costs ~100 ns, more than their work.
 
 # --- prm: cycle parameters ---------------------------------------------------------------------------
 P_DT = 0
@@ -277,7 +281,7 @@ def prepare(ref: np.ndarray, ds: float, meas: np.ndarray, prev_fren: np.ndarray,
     ist[I_BEST_ROW] = -1
     acc[A_BEST_J2] = np.inf
     acc[A_BEST_J1] = np.inf
-    n_steps = lon.shape[2]
+    n_steps = lon.shape[1]
     status = start_state(ref, ds, meas, prev_fren, prev_xyv, prev_ok, elapsed_steps, prm, start, rbuf, ist)
     if status != STATUS_OK:
         return status
@@ -323,7 +327,7 @@ def _heap_sift_down(order: np.ndarray, key: np.ndarray, n: int, pos: int) -> Non
     order[pos] = item
 
 
-@njit(**JIT)
+@njit(inline="always", **JIT)
 def _better(j2: float, j1: float, i: int, acc: np.ndarray, ist: np.ndarray) -> bool:
     if j2 < acc[A_BEST_J2]:
         return True
@@ -335,7 +339,7 @@ def _better(j2: float, j1: float, i: int, acc: np.ndarray, ist: np.ndarray) -> b
     return False
 
 
-@njit(**JIT)
+@njit(inline="always", **JIT)
 def _stage2_visit(cand: np.ndarray, row: int, i: int, cand_info: np.ndarray, n_steps: int, prm: np.ndarray,
                   obs_state: np.ndarray, obs_cov: np.ndarray, obs_geom: np.ndarray, obs_valid: np.ndarray,
                   obs_bound: np.ndarray, n_obs: int, circle_offsets: np.ndarray, weights: np.ndarray,
@@ -373,7 +377,7 @@ def _stage2_visit(cand: np.ndarray, row: int, i: int, cand_info: np.ndarray, n_s
     return False
 
 
-@njit(**JIT)
+@njit(inline="always", **JIT)
 def _rank(cand: np.ndarray, row: int, i: int, l: int, d_end: float, lat_jerk: float, lon_info: np.ndarray,
           cand_info: np.ndarray, n_steps: int, prm: np.ndarray, obs_state: np.ndarray, obs_cov: np.ndarray,
           obs_geom: np.ndarray, obs_valid: np.ndarray, n_obs: int, mto_params: np.ndarray) -> None:
@@ -504,7 +508,7 @@ def stage2_chunk(max_visits: int, cand: np.ndarray, cand_info: np.ndarray, order
 def brake_lon(lon: np.ndarray, lon_info: np.ndarray, l: int, start: np.ndarray, ref: np.ndarray, ds: float,
               dt: float, decel: float, rbuf: np.ndarray) -> None:
     """Emergency longitudinal profile (SPEC §7): constant deceleration ``decel`` to a stop, then standing."""
-    n_steps = lon.shape[2]
+    n_steps = lon.shape[1]
     s0 = start[FS_S]
     v0 = start[FS_S_D]
     t_stop = v0 / decel
@@ -518,25 +522,15 @@ def brake_lon(lon: np.ndarray, lon_info: np.ndarray, l: int, start: np.ndarray, 
             s = s0 + 0.5 * v0 * t_stop
             sd = 0.0
             sdd = 0.0
-        lon[l, L_S, k] = s
-        lon[l, 1, k] = sd
-        lon[l, 2, k] = sdd
-        lon[l, 3, k] = 0.0
-        ref_lookup(ref, ds, s, rbuf)
-        th = rbuf[R_THETA]
-        lon[l, 4, k] = rbuf[R_X]
-        lon[l, 5, k] = rbuf[R_Y]
-        lon[l, 6, k] = th
-        lon[l, 7, k] = math.sin(th)
-        lon[l, 8, k] = math.cos(th)
-        lon[l, L_RKAPPA, k] = rbuf[R_KAPPA]
-        lon[l, 10, k] = rbuf[R_DKAPPA]
-        lon[l, 11, k] = rbuf[R_D_LEFT]
-        lon[l, 12, k] = rbuf[R_D_RIGHT]
+        lon[l, k, L_S] = s
+        lon[l, k, L_S_D] = sd
+        lon[l, k, L_S_DD] = sdd
+        lon[l, k, L_S_DDD] = 0.0
+        store_frame(lon, l, k, ref, ds, s)
     lon_info[l, LI_T] = min(max(t_stop, dt), (n_steps - 1) * dt)
     lon_info[l, LI_ARC] = 0.0
     lon_info[l, LI_J_S] = 0.0
-    lon_info[l, LI_S_END] = lon[l, L_S, n_steps - 1]
+    lon_info[l, LI_S_END] = lon[l, n_steps - 1, L_S]
 
 
 @njit(**JIT)

@@ -42,7 +42,7 @@ V_FRAME = 7
 V_NONFINITE = 8
 
 
-@njit(**JIT)
+@njit(inline="always", **JIT)   # called per state in generation: inlined, no call overhead
 def corridor_ok(d: float, d_left: float, d_right: float, one_minus_kappa_d: float, half_width: float) -> int:
     """Violation code of the lateral conditions of one state (corridor, 1 - kappa_r d > 0)."""
     if not (one_minus_kappa_d > 0.0):
@@ -52,7 +52,7 @@ def corridor_ok(d: float, d_left: float, d_right: float, one_minus_kappa_d: floa
     return OK
 
 
-@njit(**JIT)
+@njit(inline="always", **JIT)
 def dynamics_ok(v: float, a: float, jerk: float, kappa: float, yaw_rate: float, limits: np.ndarray) -> int:
     """Violation code of the dynamic conditions of one state. NaN fails every comparison: V_NONFINITE."""
     if not (v >= -EPS and v <= limits[LIM_V_MAX] + EPS):

@@ -17,12 +17,13 @@ import math
 import numpy as np
 
 from mhhtof.runtime.kernels._jit import JIT, njit
-from mhhtof.runtime.kernels.layout import (R_D_LEFT, R_D_RIGHT, R_DKAPPA, R_KAPPA, R_THETA, R_X, R_Y)
+from mhhtof.runtime.kernels.layout import (R_COS, R_D_LEFT, R_D_RIGHT, R_DKAPPA, R_KAPPA, R_SIN, R_THETA, R_X,
+                                           R_Y)
 
 
 @njit(**JIT)
 def ref_lookup(ref: np.ndarray, ds: float, s: float, out: np.ndarray) -> None:
-    """Reference state at arc length s into out (N_REF_FIELDS,): x, y, theta, kappa, dkappa, d_left, d_right.
+    """Reference state at arc length s into out (N_REF_FIELDS,): every row of ref (R_* order).
 
     O(1): uniform sampling. Outside [0, s_end] the path is extended straight (kappa = dkappa = 0), the
     corridor keeps its end values.
@@ -38,6 +39,8 @@ def ref_lookup(ref: np.ndarray, ds: float, s: float, out: np.ndarray) -> None:
         out[R_DKAPPA] = 0.0 if s < 0.0 else ref[R_DKAPPA, 0]
         out[R_D_LEFT] = ref[R_D_LEFT, 0]
         out[R_D_RIGHT] = ref[R_D_RIGHT, 0]
+        out[R_COS] = ref[R_COS, 0]
+        out[R_SIN] = ref[R_SIN, 0]
         return
     if s >= s_end:
         th = ref[R_THETA, n - 1]
@@ -49,6 +52,8 @@ def ref_lookup(ref: np.ndarray, ds: float, s: float, out: np.ndarray) -> None:
         out[R_DKAPPA] = 0.0 if e > 0.0 else ref[R_DKAPPA, n - 1]
         out[R_D_LEFT] = ref[R_D_LEFT, n - 1]
         out[R_D_RIGHT] = ref[R_D_RIGHT, n - 1]
+        out[R_COS] = ref[R_COS, n - 1]
+        out[R_SIN] = ref[R_SIN, n - 1]
         return
     u = s / ds
     i = int(u)
@@ -57,6 +62,52 @@ def ref_lookup(ref: np.ndarray, ds: float, s: float, out: np.ndarray) -> None:
     w = u - i
     for f in range(ref.shape[0]):
         out[f] = ref[f, i] + w * (ref[f, i + 1] - ref[f, i])
+
+
+@njit(**JIT)
+def frame_at(ref: np.ndarray, ds: float, s: float):
+    """Reference frame at arc length s: (x, y, theta, sin theta, cos theta, kappa, dkappa, d_left, d_right).
+
+    Like ``ref_lookup`` (linear interpolation, straight extension), but the heading's sine and cosine come
+    from rotating the sample's (R_COS, R_SIN) by the interpolated angle delta = w (theta[i+1] - theta[i]),
+    with Taylor series for |delta| < 0.1 (truncation error < 3e-15) and libm otherwise: exact to rounding
+    (~1e-13), and no
+    trigonometric call per look-up on smooth paths.
+    """
+    n = ref.shape[1]
+    s_end = (n - 1) * ds
+    if s <= 0.0 or s >= s_end:
+        j = 0 if s <= 0.0 else n - 1
+        e = s if s <= 0.0 else s - s_end
+        c = ref[R_COS, j]
+        sn = ref[R_SIN, j]
+        k = ref[R_KAPPA, j] if e == 0.0 else 0.0
+        dk = ref[R_DKAPPA, j] if e == 0.0 else 0.0
+        return (ref[R_X, j] + e * c, ref[R_Y, j] + e * sn, ref[R_THETA, j], sn, c, k, dk,
+                ref[R_D_LEFT, j], ref[R_D_RIGHT, j])
+    u = s / ds
+    i = int(u)
+    if i > n - 2:
+        i = n - 2
+    w = u - i
+    th0 = ref[R_THETA, i]
+    delta = w * (ref[R_THETA, i + 1] - th0)
+    if abs(delta) < 0.1:
+        d2 = delta * delta
+        sd = delta * (1.0 - d2 / 6.0 * (1.0 - d2 / 20.0 * (1.0 - d2 / 42.0)))
+        cd = 1.0 - d2 / 2.0 * (1.0 - d2 / 12.0 * (1.0 - d2 / 30.0 * (1.0 - d2 / 56.0)))
+    else:
+        sd = math.sin(delta)
+        cd = math.cos(delta)
+    c0 = ref[R_COS, i]
+    s0 = ref[R_SIN, i]
+    x = ref[R_X, i] + w * (ref[R_X, i + 1] - ref[R_X, i])
+    y = ref[R_Y, i] + w * (ref[R_Y, i + 1] - ref[R_Y, i])
+    k = ref[R_KAPPA, i] + w * (ref[R_KAPPA, i + 1] - ref[R_KAPPA, i])
+    dk = ref[R_DKAPPA, i] + w * (ref[R_DKAPPA, i + 1] - ref[R_DKAPPA, i])
+    dl = ref[R_D_LEFT, i] + w * (ref[R_D_LEFT, i + 1] - ref[R_D_LEFT, i])
+    dr = ref[R_D_RIGHT, i] + w * (ref[R_D_RIGHT, i + 1] - ref[R_D_RIGHT, i])
+    return x, y, th0 + delta, s0 * cd + c0 * sd, c0 * cd - s0 * sd, k, dk, dl, dr
 
 
 @njit(**JIT)
@@ -182,5 +233,5 @@ def to_cartesian_points(ref: np.ndarray, ds: float, sd: np.ndarray, out: np.ndar
         out[k, 1] = r[R_Y] + math.cos(r[R_THETA]) * sd[k, 1]
 
 
-__all__ = ["ref_lookup", "frenet_to_cartesian", "cartesian_to_frenet", "project_point", "project_points",
+__all__ = ["frame_at", "ref_lookup", "frenet_to_cartesian", "cartesian_to_frenet", "project_point", "project_points",
            "to_cartesian_points"]

@@ -46,7 +46,7 @@ def test_generated_candidates_match_reference(seed):
     ds = path.ds_m
     n = 31
     dt = 0.1
-    lon = np.zeros((1, ck.N_LON, n))
+    lon = np.zeros((1, n, ck.N_LON))
     info = np.zeros((1, ck.N_LON_INFO))
     cand = np.zeros((1, L.N_FIELDS, n))
     rbuf = np.zeros(L.N_REF_FIELDS)
@@ -79,7 +79,7 @@ def test_feasibility_codes_agree_with_reference():
     limits = np.array([lim["v_max"], lim["a_max"], lim["j_max"], lim["kappa_max"], lim["yaw_max"],
                        lim["half_width"]])
     n, dt = 31, 0.1
-    lon = np.zeros((1, ck.N_LON, n))
+    lon = np.zeros((1, n, ck.N_LON))
     info = np.zeros((1, ck.N_LON_INFO))
     cand = np.zeros((1, L.N_FIELDS, n))
     rbuf = np.zeros(L.N_REF_FIELDS)

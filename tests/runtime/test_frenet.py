@@ -13,6 +13,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from reference import ref_planner as ref  # noqa: E402
 
 from mhhtof.runtime.kernels import frenet as fk  # noqa: E402
+from mhhtof.runtime.kernels import layout as L  # noqa: E402
 from mhhtof.runtime.kernels.layout import N_REF_FIELDS, R_DKAPPA, R_KAPPA, R_THETA, R_X, R_Y  # noqa: E402
 
 
@@ -23,6 +24,8 @@ def _circle_ref(radius=20.0, ds=0.05, n=1500):
     ref_arr[R_Y] = radius * (1 - np.cos(s / radius))
     ref_arr[R_THETA] = s / radius
     ref_arr[R_KAPPA] = 1.0 / radius
+    ref_arr[L.R_COS] = np.cos(ref_arr[R_THETA])
+    ref_arr[L.R_SIN] = np.sin(ref_arr[R_THETA])
     return ref_arr
 
 
@@ -95,3 +98,17 @@ def test_projection_on_circle_is_analytic():
     phi, d = 1.1, 1.5
     fk.project_point(r, 0.05, R * math.sin(phi) - math.sin(phi) * d, R * (1 - math.cos(phi)) + math.cos(phi) * d, sd)
     assert sd[0] == pytest.approx(R * phi, abs=2e-3) and sd[1] == pytest.approx(d, abs=1e-4)
+
+
+def test_frame_at_matches_lookup_and_trig():
+    rng = np.random.default_rng(9)
+    for radius, ds in ((20.0, 0.05), (0.6, 0.5), (5.0, 0.5)):          # small and large heading steps
+        r = _circle_ref(radius, ds, 400)
+        buf = np.empty(N_REF_FIELDS)
+        for s in rng.uniform(-3, 400 * ds + 3, 200):
+            x, y, th, sn, c, k, dk, dl, dr = fk.frame_at(r, ds, s)
+            fk.ref_lookup(r, ds, s, buf)
+            np.testing.assert_allclose([x, y, th, k, dk, dl, dr],
+                                       buf[[R_X, R_Y, R_THETA, R_KAPPA, R_DKAPPA, L.R_D_LEFT, L.R_D_RIGHT]],
+                                       atol=1e-12)
+            assert sn == pytest.approx(math.sin(th), abs=1e-12) and c == pytest.approx(math.cos(th), abs=1e-12)
