@@ -500,7 +500,7 @@ class MhhtofEnv(gym.Env):
             "obstacle_risk": float(result.obstacle_risk), "min_clearance_m": float(result.min_clearance_m),
             "max_abs_jerk": float(result.max_abs_jerk), "n_feasible": int(result.n_feasible),
             "n_collision_free": int(result.n_collision_free), "lambda_": self.weights.weights.copy(),
-            "x": ego.x_m, "y": ego.y_m, "v": ego.v_mps, "a": ego.a_mps2, "s": self.s_m, "d": self.d_m,
+            "x": ego.x_m, "y": ego.y_m, "theta": ego.theta_rad, "v": ego.v_mps, "a": ego.a_mps2, "s": self.s_m, "d": self.d_m,
             "target_speed": self.target_speed_mps, "reward_terms": terms, "goal_reached": False,
             "collision": False, "off_road": False, "timeout": False, "late_arrival": False, "no_feasible": False,
             "reason": "",

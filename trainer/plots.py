@@ -97,11 +97,27 @@ def _trajectory(plt, log, world, path: Path, every: int) -> Path:
             ax.plot(xy[:, 0], xy[:, 1], color="tab:red", lw=0.7, alpha=0.5, zorder=60)
     ax.plot(xs, ys, color="tab:green", lw=2.0, zorder=61, label="ego (driven)")
     ax.plot(xs[:1], ys[:1], "o", color="tab:green", zorder=62)
+    if log.theta:  # the ego's footprint where the episode ended
+        from matplotlib.patches import Circle, Polygon
+        prof = _profile_of(world)
+        if prof.disc:
+            ax.add_patch(Circle((xs[-1], ys[-1]), prof.circle_radius_m, color="tab:green", zorder=63))
+        else:
+            c, s_ = np.cos(log.theta[-1]), np.sin(log.theta[-1])
+            hl, hw = prof.half_length_m, prof.half_width_m
+            corners = [(xs[-1] + c * u - s_ * v, ys[-1] + s_ * u + c * v)
+                       for u, v in ((hl, hw), (-hl, hw), (-hl, -hw), (hl, -hw))]
+            ax.add_patch(Polygon(corners, closed=True, color="tab:green", zorder=63))
     if log.chosen_xy:
         ax.plot([], [], color="tab:red", lw=0.8, label=f"chosen trajectories (every {every}th)")
-    ax.legend(loc="upper right", fontsize=8)
+    ax.legend(loc="upper right", fontsize=8).set_zorder(100)
     ax.set_title(f"{log.name}: step {log.time_step[-1] if log.time_step else 0}, {log.reason}")
     return _save(plt, fig, path)
+
+
+def _profile_of(world):
+    from mhhtof.runtime.profiles import get_profile
+    return get_profile(world.profile)
 
 
 def _save(plt, fig, path: Path) -> Path:
