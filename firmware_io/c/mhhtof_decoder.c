@@ -6,7 +6,9 @@ uint16_t mhhtof_crc16(const uint8_t *data, size_t n, uint16_t crc) {
     for (size_t i = 0; i < n; ++i) {
         crc ^= (uint16_t)((uint16_t)data[i] << 8);
         for (int b = 0; b < 8; ++b) {
-            crc = (crc & 0x8000u) ? (uint16_t)((crc << 1) ^ 0x1021u) : (uint16_t)(crc << 1);
+            /* shift in uint16_t first: the same code then compiles warning-free at every -O level */
+            uint16_t shifted = (uint16_t)(crc << 1);
+            crc = (crc & 0x8000u) ? (uint16_t)(shifted ^ 0x1021u) : shifted;
         }
     }
     return crc;
@@ -44,7 +46,7 @@ static int cobs_decode(const uint8_t *buf, size_t n, uint8_t raw[MHHTOF_MAX_RAW_
 static mhhtof_rx_status_t check_frame(const uint8_t *buf, size_t n, mhhtof_frame_t *out) {
     uint8_t raw[MHHTOF_MAX_RAW_BYTES];
     int m = cobs_decode(buf, n, raw);
-    uint8_t expected_len, extra;
+    uint8_t expected_len = 0, extra = 0;
     if (m < MHHTOF_MIN_RAW_BYTES) {
         return MHHTOF_RX_FRAMING;
     }
@@ -105,7 +107,7 @@ mhhtof_rx_status_t mhhtof_decoder_push(mhhtof_decoder_t *d, uint8_t byte, mhhtof
 size_t mhhtof_encode_frame(uint8_t seq, uint8_t msg_id, const uint8_t *payload, uint8_t len,
                            uint8_t out[MHHTOF_MAX_FRAME_BYTES]) {
     uint8_t raw[MHHTOF_MAX_RAW_BYTES];
-    uint8_t expected_len, extra;
+    uint8_t expected_len = 0, extra = 0;
     size_t m, o = 1, code_at = 0;
     uint8_t code = 1;
     uint16_t crc;
