@@ -11,6 +11,7 @@
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -89,9 +90,12 @@ def _trajectory(plt, log, world, path: Path, every: int) -> Path:
     for group in (params, params.lanelet_network):
         group.traffic_light.draw_traffic_lights = False
         group.traffic_sign.draw_traffic_signs = False
-    world.scenario.draw(renderer)
-    world.planning_problem.draw(renderer)
-    renderer.render()
+    with warnings.catch_warnings():
+        # "Plotting signal states only implemented for obstacle_shapes Rectangle." once per obstacle
+        warnings.simplefilter("ignore", UserWarning)
+        world.scenario.draw(renderer)
+        world.planning_problem.draw(renderer)
+        renderer.render()
     for k, xy in enumerate(log.chosen_xy):
         if k % every == 0:
             ax.plot(xy[:, 0], xy[:, 1], color="tab:red", lw=0.7, alpha=0.5, zorder=60)
