@@ -43,3 +43,16 @@ def test_non_finite_action_keeps_the_weight():
 def test_rejects_bad_bounds(args, match):
     with pytest.raises(ValueError, match=match):
         WeightSchedule(*args)
+
+
+def test_policy_interface_modules_import_no_trainer_stack():
+    """observation, weights and the ONNX runner run on the device: numpy (and onnxruntime) only."""
+    import subprocess
+    import sys
+
+    code = ("import sys, mhhtof.runtime.observation, mhhtof.runtime.weights, mhhtof.runtime.onnx_policy\n"
+            "bad = [m for m in ('torch', 'gymnasium', 'stable_baselines3', 'commonroad', 'onnx') if m in sys.modules]\n"
+            "print(','.join(bad))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == ""
