@@ -21,6 +21,7 @@ import numpy as np
 
 from mhhtof.runtime.config import PlannerConfig
 from mhhtof.runtime.kernels import cycle as _cy
+from mhhtof.runtime.kernels import refine as _rf
 from mhhtof.runtime.kernels.candidates import N_LON, N_LON_INFO
 from mhhtof.runtime.kernels.collision import ego_reach
 from mhhtof.runtime.kernels.cost_mto import MTO_V_DESIRED
@@ -69,6 +70,8 @@ class PlanResult:
         self.alpha_p = math.nan
         self.replanned = True
         self.emergency = False
+        self.refine_gain = 0.0
+        """J2 drop from the Euler-Lagrange backtracking refinement (0 when off or not accepted)."""
         self.time_ms_total = 0.0
         self.time_ms_generate = 0.0
         self.time_ms_stage1 = 0.0
@@ -120,6 +123,7 @@ class Planner:
         self._dbuf = np.zeros(config.n_d)
         self._rbuf = np.zeros(N_REF_FIELDS)
         self._scalars = np.zeros(8)
+        self._refine_scratch = np.zeros(6)
         self._prev_fren = np.zeros((n, 6))
         self._prev_xyv = np.zeros((n, 3))
         self._prev_ok = False
@@ -317,6 +321,16 @@ class Planner:
                     deadline_hit = True
                     break
             t3 = time.perf_counter_ns()
+        refine_gain = 0.0
+        if cfg.refine_steps > 0 and ist[_cy.I_BEST] >= 0:
+            best_row = int(ist[_cy.I_BEST_ROW])
+            spare_a, spare_b = (0, 1) if budget is None else (cand.shape[0] - 1, best_row)
+            refine_gain = _rf.refine(cfg.refine_steps, self._ref, self._ds, self._start, prm, self._limits,
+                                     self._lon, self._lon_info, cand, self._cand_info, spare_a, spare_b,
+                                     self._obs_state, self._obs_cov, self._obs_geom, self._obs_valid,
+                                     self._obs_bound, n_obs, self._circle_offsets, w, self._mto_params,
+                                     self._dcmm_params, self._rbuf, self._phi, ist, acc, self._refine_scratch)
+            t3 = time.perf_counter_ns()
         finite = _cy.finalize(self._ref, self._ds, self._start, prm, self._limits, self._lon, self._lon_info,
                               cand, cand.shape[0] - 1, self._obs_state, self._obs_cov, self._obs_geom,
                               self._obs_valid, self._obs_type, n_obs, self._circle_offsets, w, self._dcmm_params,
@@ -341,6 +355,7 @@ class Planner:
         result.min_clearance_m = float(sc[5])
         result.max_abs_jerk = float(sc[6])
         result.emergency = emergency
+        result.refine_gain = float(refine_gain)
         result.n_candidates = int(ist[_cy.I_N_CAND])
         result.n_feasible = int(ist[_cy.I_N_FEAS])
         result.n_collision_free = int(ist[_cy.I_N_FREE])
@@ -379,6 +394,7 @@ class Planner:
         result.j2_mean = result.j2_std = math.nan
         result.replanned = True
         result.emergency = False
+        result.refine_gain = 0.0
         result.time_ms_generate = result.time_ms_stage1 = result.time_ms_stage2 = 0.0
         result.time_ms_total = (time.perf_counter_ns() - t0) * 1e-6
         result.status = status

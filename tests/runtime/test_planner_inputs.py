@@ -191,3 +191,29 @@ def test_steady_state_cycles_allocate_no_arrays(straight, budget):
                     if st.size_diff > 0 and st.count_diff >= 50]                 # grows with the cycle count
     assert not numpy_blocks, numpy_blocks[:5]
     assert grown < 20_000                                                         # a few caches, not 200 x arrays
+
+
+@pytest.mark.parametrize("budget", [None, 50.0])
+def test_refinement_never_raises_cost_and_stays_valid(budget):
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+    from reference import ref_planner as ref
+
+    from mhhtof.runtime.plan_input import demo_input, parse_input
+
+    inp = parse_input(demo_input("vehicle"))
+    results = []
+    for steps in (0, 3):
+        planner = Planner(inp.config.with_overrides(refine_steps=steps), inp.reference_path, inp.corridor)
+        res = planner.new_result()
+        assert planner.plan(inp.ego, inp.obstacles, inp.weights, res, budget_ms=budget) == PlanStatus.OK
+        results.append(res)
+    plain, refined = results
+    assert refined.j2 <= plain.j2 + 1e-12
+    assert refined.refine_gain == pytest.approx(plain.j2 - refined.j2, abs=1e-12) and refined.refine_gain >= 0
+    prof = inp.config.profile
+    assert not ref.trajectory_feasible(refined.trajectory, ref.limits_of(prof), inp.config.dt_s)
+    assert not ref.trajectory_collides_vec(refined.trajectory, inp.obstacles.states, inp.obstacles.geom[:, :2],
+                                           inp.obstacles.valid, prof.circle_offsets_m, prof.circle_radius_m)
