@@ -90,8 +90,9 @@ def test_mass_random_planning_inputs():
     setups = []
     for profile in ("vehicle", "pedestrian"):
         pool = _scene_pool(rng, profile, 30)
-        for grid in grids:
-            cfg = PlannerConfig.for_profile(profile, n_t=grid[0], n_v=grid[1], n_d=grid[2], stage2_chunk=16)
+        for g, grid in enumerate(grids):
+            cfg = PlannerConfig.for_profile(profile, n_t=grid[0], n_v=grid[1], n_d=grid[2], stage2_chunk=16,
+                                            refine_steps=2 if g == 1 else 0)
             planner = Planner(cfg, *pool[0])
             setups.append((cfg, pool, planner, planner.new_result()))
     counts = {s: 0 for s in VALID}
