@@ -10,12 +10,19 @@ from mhhtof.firmware_io import codegen
 from mhhtof.firmware_io.messages_generated import MAX_PAYLOAD_BYTES, MESSAGES, TABLE_SHA256
 
 
-def test_generated_files_are_up_to_date(tmp_path: Path) -> None:
-    codegen.generate(tmp_path)
+# The repository's copy (what gets committed) and the imported package's (the same folder in an editable
+# install; site-packages in a non-editable one, where PROTOCOL.md must be package data).
+SOURCE_DIR = Path(__file__).resolve().parents[2] / "firmware_io"
+_DIRS = sorted({codegen.PACKAGE_DIR, *([SOURCE_DIR] if (SOURCE_DIR / "messages.toml").is_file() else [])})
+
+
+@pytest.mark.parametrize("package_dir", _DIRS, ids=lambda d: "source" if d == SOURCE_DIR else "installed")
+def test_generated_files_are_up_to_date(tmp_path: Path, package_dir: Path) -> None:
+    codegen.generate(tmp_path, package_dir / "messages.toml")
     for rel in (codegen.PY_OUT_NAME, codegen.C_OUT_NAME, codegen.DOC_OUT_NAME):
         fresh = (tmp_path / rel).read_bytes()
-        committed = (codegen.PACKAGE_DIR / rel).read_bytes()
-        assert fresh == committed, f"{rel} is stale: run python -m mhhtof.firmware_io.codegen"
+        committed = (package_dir / rel).read_bytes()
+        assert fresh == committed, f"{package_dir / rel} is stale: run python -m mhhtof.firmware_io.codegen"
 
 
 def test_check_mode_reports_fresh() -> None:
