@@ -135,6 +135,7 @@ class DeviceSim:
         self._lock = threading.Lock()
         self._thread: threading.Thread | None = None
         self._running = False
+        self._stopped = threading.Event()  # ends a simulated unplugged period early on stop()
         self._wake_r, self._wake_w = os.pipe()
         os.set_blocking(self._wake_r, False)
         os.set_blocking(self._wake_w, False)
@@ -156,6 +157,7 @@ class DeviceSim:
         self.last_reopen_ns = 0  # ... and when it was back
         self._greeted = False
         self._peer_lost = False
+        self._config_invalid = False  # the last CONFIG was refused (FaultBits.CONFIG_INVALID until a valid one)
         self._c = collections.Counter()
 
     # ------------------------------------------------------------------ controls (any thread)
@@ -170,6 +172,7 @@ class DeviceSim:
 
     def stop(self) -> None:
         self._running = False
+        self._stopped.set()
         self._wake()
         if self._thread is not None:
             self._thread.join(timeout=5.0)
@@ -337,7 +340,9 @@ class DeviceSim:
         self._motors_off(now, "disconnect")
         self._delayed.clear()
         if down_s > 0:
-            time.sleep(down_s)  # the device is unplugged: it does nothing
+            self._stopped.wait(down_s)  # the device is unplugged: it does nothing (stop() ends this)
+        if not self._running:
+            return  # stopped while unplugged: no new pty that nobody would close
         self._open_pty()
         with self._lock:
             self.last_reopen_ns = time.perf_counter_ns()
@@ -423,6 +428,7 @@ class DeviceSim:
                 result = AckResult.OK
             except ValueError:
                 new, result = None, AckResult.INVALID
+            self._config_invalid = new is None
             if new is not None:
                 self._belt.reconfigure(new)
                 self._watchdog.armed = False
@@ -472,13 +478,22 @@ class DeviceSim:
             bits |= StatusBits.WATCHDOG_EXPIRED
         if self._peer_lost:
             bits |= StatusBits.PEER_LOST
+        if self._fault_bits():
+            bits |= StatusBits.FAULT
+        return int(bits)
+
+    def _fault_bits(self) -> int:
+        bits = 0
+        if self._decoder.counters.overflow_errors:
+            bits |= FaultBits.RX_OVERFLOW
+        if self._config_invalid:
+            bits |= FaultBits.CONFIG_INVALID
         return int(bits)
 
     def _device_status(self) -> DeviceStatus:
         d = self._decoder.counters
-        faults = FaultBits.RX_OVERFLOW if d.overflow_errors else 0
         pct = int(np.clip((self.config.battery_mv - 3300) / 9.0, 0, 100))
-        return DeviceStatus(self.config.battery_mv, pct, int(self._belt.motors_on), int(faults),
+        return DeviceStatus(self.config.battery_mv, pct, int(self._belt.motors_on), self._fault_bits(),
                             _sat(d.crc_errors), _sat(d.framing_errors), _sat(d.overflow_errors), _sat(d.length_errors),
                             _sat(d.unknown_id_errors), d.frames_ok & 0xFFFFFFFF, _sat(self._watchdog.expiries),
                             self._belt.config.config_id)

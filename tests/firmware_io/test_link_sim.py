@@ -9,7 +9,7 @@ import pytest
 from mhhtof.firmware_io.device_model import BeltConfig
 from mhhtof.firmware_io.device_sim import DeviceSim, DeviceSimConfig, FaultConfig
 from mhhtof.firmware_io.link import Link, LinkConfig, LinkState
-from mhhtof.firmware_io.messages_generated import AckResult, Config, Guidance, SpeedCue
+from mhhtof.firmware_io.messages_generated import AckResult, Config, FaultBits, Guidance, SpeedCue
 
 pytestmark = pytest.mark.timeout(60)
 
@@ -64,14 +64,14 @@ def test_guidance_reaches_the_belt_and_motors_stop_after_validity(sim, link) -> 
     link.send_guidance(_g(1, validity_ms=150, tactor=3))
     assert _wait(lambda: sim.motors_on)
     assert sim._belt.pwm[3] > 0
-    t_on = time.perf_counter()
     assert _wait(lambda: not sim.motors_on, 2.0)
-    assert time.perf_counter() - t_on < 1.0
     off = sim.motors_off_events()[-1]
     cmd = [e for e in sim.cue_log if e.kind == "guidance"][-1]
     assert off.reason == "validity"
-    # the watchdog counts whole milliseconds: off at most 1 ms early, never late beyond scheduling
-    assert 149.0 <= (off.t_ns - cmd.t_ns) / 1e6 <= 150.0 + 20.0
+    # the watchdog counts whole milliseconds: off at most 1 ms early. Late only by scheduling: the bound
+    # tolerates a loaded 2-core machine yet stays far below the 0.5 s between the simulator's periodic
+    # wake-ups (HEARTBEAT, DEVICE_STATUS), so it still shows that the simulator woke for the deadline.
+    assert 149.0 <= (off.t_ns - cmd.t_ns) / 1e6 <= 150.0 + 200.0
     assert sim.stats().watchdog_expiries == 1
 
 
@@ -131,14 +131,17 @@ def test_heartbeats_flow_both_ways_and_loss_is_detected() -> None:
 
 
 def test_device_cuts_motors_when_the_host_goes_silent() -> None:
-    cfg = DeviceSimConfig(peer_loss_timeout_s=0.2, belt=BeltConfig(watchdog_ms=5000))
+    # a long validity (5 s) that only the peer-loss timer (0.5 s without a host HEARTBEAT) can cut short;
+    # the host sends HEARTBEATs every 50 ms until it closes, so the device sees the peer alive until then
+    cfg = DeviceSimConfig(peer_loss_timeout_s=0.5, belt=BeltConfig(watchdog_ms=5000))
     with DeviceSim(cfg) as sim:
-        with Link(LinkConfig(sim.port, heartbeat_period_s=10.0)) as link:
+        with Link(LinkConfig(sim.port, heartbeat_period_s=0.05)) as link:
             assert link.wait_for_state(LinkState.CONNECTED, 3.0)
             link.send_guidance(_g(1, validity_ms=5000))
             assert _wait(lambda: sim.motors_on)
-            assert _wait(lambda: not sim.motors_on, 2.0)  # long validity, but no host HEARTBEAT for 0.2 s
-            assert sim.motors_off_events()[-1].reason == "peer_lost"
+        assert _wait(lambda: not sim.motors_on, 3.0)  # well before the 5 s validity
+        assert sim.motors_off_events()[-1].reason == "peer_lost"
+        assert sim.stats().watchdog_expiries == 0
 
 
 def test_reconnects_after_the_port_vanishes(sim, link) -> None:
@@ -156,8 +159,9 @@ def test_reconnects_after_the_port_vanishes(sim, link) -> None:
     c = link.counters
     assert c.reconnects == 1 and c.port_errors == 1 and c.open_failures >= 1
     assert _wait(lambda: any(e.kind == "guidance" and e.command_counter == 199 for e in sim.cue_log))
-    # a device that loses its port fails safe at once
-    assert [e.reason for e in sim.motors_off_events()] == ["disconnect"]
+    # a device that loses its port fails safe at once (validity expiries of the replayed queue may follow)
+    reasons = [e.reason for e in sim.motors_off_events()]
+    assert reasons[0] == "disconnect" and set(reasons[1:]) <= {"validity"}
 
 
 def test_earcon_and_device_status_reach_the_host(sim, link) -> None:
@@ -204,7 +208,8 @@ def test_send_config_never_hangs() -> None:
         t = time.perf_counter()
         r = link.send_config(Config(1, 8, (0, 90, 170, 255), 1000), timeout_s=0.2)
         assert not r.ok and time.perf_counter() - t < 1.0
-        assert link.state is LinkState.RECONNECTING and link.counters.open_failures >= 2
+        assert link.state is LinkState.RECONNECTING
+        assert _wait(lambda: link.counters.open_failures >= 2)
         assert link.send_guidance(_g(1))  # queued; never blocks
 
 
@@ -214,7 +219,7 @@ def test_a_failing_callback_is_counted_not_fatal(sim) -> None:
 
     with Link(LinkConfig(sim.port), on_message=boom) as link:
         assert link.wait_for_state(LinkState.CONNECTED, 3.0)
-        assert link.counters.callback_errors >= 1
+        assert _wait(lambda: link.counters.callback_errors >= 1)  # on_message runs after the state change
         assert link.send_config(Config(3, 8, (0, 90, 170, 255), 1000)).ok
         assert link.error is None
 
@@ -235,3 +240,32 @@ def test_ports_without_a_file_descriptor_are_polled() -> None:
         link.send_guidance(_g(1))
         assert _wait(lambda: link.counters.frames_received >= 2)
         assert link.state is LinkState.WAITING and link.counters.guidance_sent == 1
+
+
+def test_refused_config_is_reported_as_a_fault() -> None:
+    with DeviceSim(DeviceSimConfig(status_period_s=0.05)) as sim:
+        with Link(LinkConfig(sim.port)) as link:
+            assert link.wait_for_state(LinkState.CONNECTED, 3.0)
+            absurd = link.send_config(Config(5, 200, (9, 1, 2, 3), 0))  # 200 tactors, level 0 on, 0 ms
+            assert not absurd.ok and absurd.result is AckResult.INVALID
+            assert sim.belt_config == BeltConfig()  # the defaults stay in force
+            assert _wait(lambda: link.device_status is not None
+                         and link.device_status.fault_bits & FaultBits.CONFIG_INVALID)
+            assert link.send_config(Config(6, 8, (0, 90, 170, 255), 1000)).ok
+            assert _wait(lambda: not link.device_status.fault_bits & FaultBits.CONFIG_INVALID
+                         and link.device_status.config_id == 6)
+
+
+def test_stop_while_unplugged_returns_at_once_and_leaks_nothing() -> None:
+    import os
+
+    fds = len(os.listdir("/proc/self/fd")) if os.path.isdir("/proc/self/fd") else None
+    sim = DeviceSim().start()
+    sim.disconnect(down_s=30.0)
+    assert _wait(lambda: sim.stats().disconnects == 1)
+    t = time.perf_counter()
+    sim.stop()
+    assert time.perf_counter() - t < 2.0
+    assert not os.path.lexists(sim.port)
+    if fds is not None:
+        assert len(os.listdir("/proc/self/fd")) == fds
