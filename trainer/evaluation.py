@@ -220,10 +220,18 @@ MARKDOWN_COLUMNS = ("name", "status", "goal_reached", "collision", "reason", "cl
 
 
 def write_markdown(report: EvaluationReport, path: Path) -> Path:
+    rows = report.rows
+    reached = sum(1 for r in rows if r.goal_reached)
+    position = [r for r in rows if r.status == "ok" and r.has_position_goal]
+    collided = sum(1 for r in rows if r.collision)
+
+    def share(k: int, n: int) -> str:
+        return f"{k}/{n} ({100.0 * k / n:.1f} %)" if n else "—"
+
     lines = [f"# Evaluation: policy `{report.policy}`, profile `{report.profile}`", "",
-             f"Goal reached: {_fmt(report.goal_rate)} of {len(report.rows)} scenarios "
-             f"(position goals: {_fmt(report.goal_rate_position)}); collisions: {_fmt(report.collision_rate)}; "
-             f"errors: {report.n_errors}.", "",
+             f"Goal reached: {share(reached, len(rows))} of the scenarios; on the position goals "
+             f"{share(sum(1 for r in position if r.goal_reached), len(position))}. Collisions: "
+             f"{share(collided, len(rows))}. Unusable scenarios (errors): {report.n_errors}.", "",
              "| " + " | ".join(MARKDOWN_COLUMNS) + " |", "|" + "---|" * len(MARKDOWN_COLUMNS)]
     for row in report.rows:
         cells = [_fmt(getattr(row, c)) for c in MARKDOWN_COLUMNS]
