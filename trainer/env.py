@@ -37,6 +37,12 @@ the lane over 30 m; commonroad's road boundary stays the judge of what is drivab
 path the corridor is narrowed (tapering in over 20 m) to keep the ego's centre within the goal region's
 lateral extent where that is narrower than the lanes (a goal rectangle in one lane of a multi-lane road).
 
+Info (reset and step): scenario, time_step, status (PlanStatus of the cycle; None at reset), phi (6,), j2,
+ego_risk, obstacle_risk, min_clearance_m, max_abs_jerk (of the chosen trajectory), n_feasible,
+n_collision_free, lambda_ (6,) the weights used, x, y, theta, v, a, s, d (the ego after the step),
+target_speed, reward_terms (per-term breakdown, None at reset), goal_reached, collision, off_road, timeout,
+late_arrival, no_feasible, reason ("" while running; see termination.py, plus "step_limit").
+
 Reset plans once at the initial state with the default weights, so the first observation already carries
 the candidate-cluster statistics of a real plan.
 """
