@@ -24,7 +24,7 @@ from mhhtof.firmware_io.messages_generated import Config, Guidance, SpeedCue
 
 BAUD = 115200
 BITS_PER_BYTE = 10  # 8N1: start + 8 data + stop
-MOTORS_OFF_SLACK_MS = 21.0  # see SelftestResult.failures
+MOTORS_OFF_SLACK_MS = 21.0  # default scheduling allowance, see SelftestResult.failures
 
 
 @dataclass(frozen=True)
@@ -47,6 +47,9 @@ class SelftestConfig:
     """Wait for the device to drain its input after each phase [s]."""
     outage_s: float = 0.5
     """How long the port stays away in the second disconnect [s]."""
+    motors_off_slack_ms: float = MOTORS_OFF_SLACK_MS
+    """Scheduling allowance of the simulator thread beyond the validity before "motors off" fails [ms]:
+    1 ms of watchdog resolution + 20 ms for the GIL and the CPU; raise it on a heavily loaded machine."""
 
     def __post_init__(self) -> None:
         if self.frames < 1:
@@ -61,6 +64,8 @@ class SelftestConfig:
             raise ValueError("outage_s: must be in [0, 10] s")
         if self.queue_capacity < 8:
             raise ValueError("queue_capacity: must be >= 8")
+        if not 0.0 <= self.motors_off_slack_ms <= 1000.0:
+            raise ValueError("motors_off_slack_ms: must be in [0, 1000] ms")
 
 
 @dataclass(frozen=True)
@@ -89,6 +94,7 @@ class SelftestResult:
     motors_off_after_last_command_ms: float  # device: last GUIDANCE accepted -> motors off
     motors_off_after_host_silent_ms: float  # host: last GUIDANCE written -> motors off
     validity_ms: int
+    motors_off_slack_ms: float  # allowance beyond validity_ms before the motors-off check fails
     frame_bytes: int
     baud_115200_frame_ms: float
     baud_115200_max_frames_per_s: float
@@ -111,9 +117,9 @@ class SelftestResult:
         if not self.reconnect_after_outage_s < 1.0:
             out.append(f"reconnect after the port came back took {self.reconnect_after_outage_s:.3f} s (limit 1 s)")
         # the watchdog counts whole ms; the simulator is a Python thread on a shared machine, which may wait
-        # for the GIL (5 ms switch interval) or the CPU: allow 1 ms + 20 ms of scheduling (the C watchdog on
-        # a microcontroller fires at its 1 ms tick)
-        if not self.motors_off_after_last_command_ms <= self.validity_ms + MOTORS_OFF_SLACK_MS:
+        # for the GIL (5 ms switch interval) or the CPU: allow 1 ms + 20 ms of scheduling by default (the C
+        # watchdog on a microcontroller fires at its 1 ms tick)
+        if not self.motors_off_after_last_command_ms <= self.validity_ms + self.motors_off_slack_ms:
             out.append(f"motors off {self.motors_off_after_last_command_ms:.1f} ms after the last command "
                        f"(validity {self.validity_ms} ms)")
         return out
@@ -275,6 +281,7 @@ def run_selftest(config: SelftestConfig | None = None) -> SelftestResult:
         roundtrip_io_us_p99=round(float(np.percentile(io_rtt_us, 99)), 1),
         motors_off_after_last_command_ms=round(off_after_cmd, 3),
         motors_off_after_host_silent_ms=round(off_after_host, 3), validity_ms=cfg.validity_ms,
+        motors_off_slack_ms=cfg.motors_off_slack_ms,
         frame_bytes=frame_bytes, baud_115200_frame_ms=round(frame_ms, 3),
         baud_115200_max_frames_per_s=round(1e3 / frame_ms, 1),
         baud_115200_clean_phase_s=round(n * frame_ms / 1e3, 2), roundtrips=len(rtts))

@@ -20,6 +20,8 @@ def selftest(
     roundtrips: int = typer.Option(1000, min=1, help="CONFIG -> ACK round trips timed."),
     validity_ms: int = typer.Option(200, min=1, max=10_000, help="GUIDANCE validity [ms]."),
     seed: int = typer.Option(1, help="Fault injector seed."),
+    motors_off_slack_ms: float = typer.Option(21.0, min=0.0, max=1000.0,
+                                              help="Scheduling allowance beyond the validity [ms]."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
 ) -> None:
     """Clean run, corrupted run, disconnect + reconnect, host-silent watchdog, against the device simulator.
@@ -30,7 +32,8 @@ def selftest(
     from mhhtof.firmware_io.selftest import SelftestConfig, run_selftest
 
     result = run_selftest(SelftestConfig(frames=frames, corrupt_prob=corrupt, roundtrips=roundtrips,
-                                         validity_ms=validity_ms, seed=seed))
+                                         validity_ms=validity_ms, seed=seed,
+                                         motors_off_slack_ms=motors_off_slack_ms))
     failures = result.failures
     if as_json:
         typer.echo(json.dumps({**result.to_dict(), "passed": not failures, "failures": failures}))

@@ -10,16 +10,21 @@ import time
 import pytest
 from typer.testing import CliRunner
 
-from mhhtof.firmware_io.selftest import MOTORS_OFF_SLACK_MS, SelftestConfig, run_selftest
+from mhhtof.firmware_io.selftest import SelftestConfig, run_selftest
 
 pytestmark = pytest.mark.timeout(120)
 
+# Motors-off allowance for the simulator thread on a loaded 2-core CI machine: well above the default 21 ms,
+# yet well below the ~0.3 s between the simulator's other wake-ups (its HEARTBEAT and DEVICE_STATUS, the host's
+# HEARTBEAT), so a simulator that did not wake for the deadline would usually fail.
+SLACK_MS = 100.0
 ISSUE_KEYS = {"clean_sent", "clean_received", "corrupt_sent", "corrupt_rejected", "corrupt_accepted",
               "reconnect_s", "roundtrip_us_p50", "roundtrip_us_p99"}
 
 
 def test_reduced_selftest_holds_every_invariant() -> None:
-    r = run_selftest(SelftestConfig(frames=500, roundtrips=50, validity_ms=100, outage_s=0.2))
+    r = run_selftest(SelftestConfig(frames=500, roundtrips=50, validity_ms=100, outage_s=0.2,
+                                    motors_off_slack_ms=SLACK_MS))
     assert r.failures == []
     assert r.clean_sent == r.clean_received == 500 and r.clean_rejected == 0
     assert r.corrupt_sent > 20  # 1 % of ~22 bytes: about one frame in five is hit
@@ -27,7 +32,7 @@ def test_reduced_selftest_holds_every_invariant() -> None:
     assert r.corrupt_accepted_unmatched == r.corrupt_accepted
     assert r.reconnect_s < 1.0 and r.reconnect_after_outage_s < 1.0
     assert r.clean_host_dropped == 0
-    assert r.motors_off_after_last_command_ms <= 100 + MOTORS_OFF_SLACK_MS
+    assert 99.0 <= r.motors_off_after_last_command_ms <= 100 + SLACK_MS
     assert 0 < r.roundtrip_us_p50 <= r.roundtrip_us_p99
     assert ISSUE_KEYS <= set(r.to_dict())
 
@@ -40,7 +45,8 @@ def _cli():
 
 
 def test_cli_link_selftest_json() -> None:
-    res = CliRunner().invoke(_cli(), ["link", "selftest", "--json", "--frames", "200", "--roundtrips", "20"])
+    res = CliRunner().invoke(_cli(), ["link", "selftest", "--json", "--frames", "200", "--roundtrips", "20",
+                                          "--motors-off-slack-ms", str(SLACK_MS)])
     assert res.exit_code == 0, res.output
     out = json.loads(res.output)
     assert ISSUE_KEYS <= set(out) and out["passed"] is True

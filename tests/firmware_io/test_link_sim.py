@@ -68,10 +68,10 @@ def test_guidance_reaches_the_belt_and_motors_stop_after_validity(sim, link) -> 
     off = sim.motors_off_events()[-1]
     cmd = [e for e in sim.cue_log if e.kind == "guidance"][-1]
     assert off.reason == "validity"
-    # the watchdog counts whole milliseconds: off at most 1 ms early. Late only by scheduling: the bound
-    # tolerates a loaded 2-core machine yet stays far below the 0.5 s between the simulator's periodic
-    # wake-ups (HEARTBEAT, DEVICE_STATUS), so it still shows that the simulator woke for the deadline.
-    assert 149.0 <= (off.t_ns - cmd.t_ns) / 1e6 <= 150.0 + 200.0
+    # the watchdog counts whole milliseconds: off at most 1 ms early. Late only by scheduling: 100 ms
+    # tolerates a loaded 2-core machine yet stays well below the ~0.3 s between the simulator's other
+    # wake-ups (its HEARTBEAT and DEVICE_STATUS, the host's HEARTBEAT), so it shows the deadline wake-up.
+    assert 149.0 <= (off.t_ns - cmd.t_ns) / 1e6 <= 150.0 + 100.0
     assert sim.stats().watchdog_expiries == 1
 
 
