@@ -66,6 +66,7 @@ from mhhtof.runtime.observation import (OBS_BOUND, ObservationConfig, build_obse
 from mhhtof.runtime.planner import Planner, PlanStatus
 from mhhtof.runtime.weights import WeightSchedule
 from mhhtof.runtime.world_model import Corridor, EgoState
+from mhhtof.trainer.recording_writer import recording_from_world
 from mhhtof.trainer.reward import RewardConfig, StepOutcome, compute_reward
 from mhhtof.trainer.scenario_adapter import ScenarioError, ScenarioWorld, load_scenario
 from mhhtof.trainer.termination import EpisodeChecker, goal_bounding_circles
@@ -182,6 +183,7 @@ class MhhtofEnv(gym.Env):
         self._goal_v: tuple[float, float] | None = None
         self._stop_s: float | None = None
         self._checkers: dict[int, EpisodeChecker] = {}
+        self._recordings: dict = {}
 
         self.weights = WeightSchedule.from_config(self.config)
         self._lambda_default = self.config.lambda_default_array()
@@ -227,6 +229,12 @@ class MhhtofEnv(gym.Env):
                 goal_circles=goal_bounding_circles(world.planning_problem))
             self._checkers[index] = checker
         return checker
+
+    def _recording_for(self, index: int):
+        recording = self._recordings.get(index)
+        if recording is None:
+            recording = self._recordings[index] = recording_from_world(self.worlds[index])
+        return recording
 
     def _planner_corridor(self, index: int) -> Corridor:
         """The corridor handed to the planner (module docstring: goal narrowing, start widening, margin)."""
@@ -306,6 +314,7 @@ class MhhtofEnv(gym.Env):
         may_stop = self._goal_v is None or self._goal_v[0] <= 0.0
         self._stop_s = world.goal_s_m if (world.has_position_goal and may_stop) else None
         self.checker = self._checker_for(index)
+        self._recording = self._recording_for(index)
         self.checker.reset()
         self._data_end_step = self._data_end(world)
         corridor = self._planner_corridor(index)
@@ -493,9 +502,19 @@ class MhhtofEnv(gym.Env):
             self.obs_config, self._obs, v_mps=ego.v_mps, a_mps2=ego.a_mps2, yaw_rate_radps=ego.yaw_rate_radps,
             heading_error_rad=ego.theta_rad - heading_ref, goal_distance_m=goal_distance,
             time_remaining_s=(world.goal_time_steps[1] - self.time_step) * world.dt_s,
-            goal_flag=self.checker.goal_met_except_time(ego.x_m, ego.y_m, ego.theta_rad, ego.v_mps),
+            goal_flag=self._goal_flag(ego),
             clearance_left_m=d_left - d - prof.half_width_m, clearance_right_m=d - d_right - prof.half_width_m,
             obstacle_clearance_m=clearance, weights=self.weights.weights, **planner_features(self._result))
+
+    def _goal_flag(self, ego: EgoState) -> bool:
+        """Every goal condition but the time holds: the runtime's numpy goal check (``Recording``), the one the
+        runtime loop builds its observation with, behind the checker's bounding-circle prefilter."""
+        circles = self.checker.goal_circles
+        if circles is not None and not any((ego.x_m - cx) ** 2 + (ego.y_m - cy) ** 2 <= r * r
+                                           for cx, cy, r in circles):
+            return False
+        return bool(self._recording.goal_reached(ego.x_m, ego.y_m, ego.theta_rad, ego.v_mps,
+                                                 self.world.goal_time_steps[1]))
 
     def _info(self, status: int | None, terms: dict[str, float] | None) -> dict[str, Any]:
         result = self._result
