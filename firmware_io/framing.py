@@ -85,6 +85,8 @@ def encode_frame(seq: int, msg_id: int, payload: bytes, crc_extra: int) -> bytes
         raise ValueError(f"seq: {seq} is not in 0..255")
     if not 0 <= msg_id <= 0xFF:
         raise ValueError(f"msg_id: {msg_id} is not in 0..255")
+    if not 0 <= crc_extra <= 0xFF:
+        raise ValueError(f"crc_extra: {crc_extra} is not in 0..255")
     if len(payload) > MAX_PAYLOAD_BYTES:
         raise ValueError(f"payload: {len(payload)} bytes exceed {MAX_PAYLOAD_BYTES} (frames are at most "
                          f"{MAX_FRAME_BYTES} bytes)")

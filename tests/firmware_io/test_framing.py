@@ -20,7 +20,14 @@ from mhhtof.firmware_io.framing import (
     encode_frame,
     encode_message,
 )
-from mhhtof.firmware_io.messages_generated import MAX_FRAME_BYTES, MESSAGES, Config, Guidance
+from mhhtof.firmware_io.messages_generated import (
+    MAX_FRAME_BYTES,
+    MAX_PAYLOAD_BYTES,
+    MESSAGES,
+    Config,
+    Guidance,
+    MessageSpec,
+)
 
 _RANGES = {"u8": (0, 2**8 - 1), "u16": (0, 2**16 - 1), "u32": (0, 2**32 - 1), "i8": (-2**7, 2**7 - 1),
            "i16": (-2**15, 2**15 - 1), "i32": (-2**31, 2**31 - 1)}
@@ -151,7 +158,44 @@ def test_encode_rejects_what_cannot_be_a_frame() -> None:
         encode_frame(0, 1, bytes(58), 0)
     with pytest.raises(ValueError, match="seq"):
         encode_frame(256, 1, b"", 0)
+    with pytest.raises(ValueError, match="crc_extra"):
+        encode_frame(0, 1, bytes(15), -1)  # would index the CRC_EXTRA byte table from the end
     with pytest.raises(ValueError, match="GUIDANCE.intensity"):
         encode_message(Guidance(1, 2, 3, 4, 256, 0, 0, 0), 0)
     with pytest.raises(ValueError, match="CONFIG.intensity_pwm"):
         encode_message(Config(1, 8, (0, 1, 2), 100), 0)  # type: ignore[arg-type]
+
+
+# a table with a largest-possible and an empty message (the real one has neither): the frame-size edges
+_EDGE_TABLE = {**MESSAGES, 200: MessageSpec(200, "BIG", bytes, MAX_PAYLOAD_BYTES, 0x5A),
+               201: MessageSpec(201, "EMPTY", bytes, 0, 0xA5)}
+
+
+@given(st.binary(min_size=MAX_PAYLOAD_BYTES, max_size=MAX_PAYLOAD_BYTES), st.integers(0, 255))
+@settings(max_examples=200, deadline=None)
+def test_a_frame_of_exactly_64_bytes_decodes_byte_by_byte(payload: bytes, seq: int) -> None:
+    frame = encode_frame(seq, 200, payload, 0x5A)
+    assert len(frame) == MAX_FRAME_BYTES
+    dec = FrameDecoder(_EDGE_TABLE)
+    out = [f for b in frame for f in dec.feed(bytes((b,)))]
+    assert out == [(seq, 200, payload)] and dec.counters.rejected == 0
+
+
+def test_zero_length_payload_and_seq_wrap() -> None:
+    dec = FrameDecoder(_EDGE_TABLE)
+    stream = b"".join(encode_frame(s & 0xFF, 201, b"", 0xA5) for s in range(250, 262))
+    assert [f.seq for f in dec.feed(stream)] == [*range(250, 256), *range(0, 6)]
+    assert all(f.payload == b"" for f in dec.feed(encode_frame(0, 201, b"", 0xA5)))
+    assert dec.counters.rejected == 0
+
+
+def test_decoder_resynchronises_after_garbage_and_cobs_block_codes() -> None:
+    good = encode_message(Guidance(1, 2, 3, 4, 1, 0, 0, 0), 9)
+    dec = FrameDecoder()
+    # a 0xFF code byte (a 254-byte COBS block) cannot fit a frame; nor can a code that overruns the frame
+    garbage = [b"\xff" + bytes(range(1, 40)), b"\x40\x01\x02", b"\x01", b"\x02\x01\x01\x01\x01\x01"]
+    frames = dec.feed(b"\x00".join(garbage) + b"\x00" + good + b"\x00\x00" + good)
+    assert len(frames) == 2 and dec.counters.rejected == len(garbage)
+    # a frame whose delimiter was lost is merged with the next one: both rejected, the third one is fine
+    dec = FrameDecoder()
+    assert dec.feed(good[:-1] + good + good) == frames[:1] and dec.counters.rejected == 1
