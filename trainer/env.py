@@ -214,6 +214,11 @@ class MhhtofEnv(gym.Env):
         return [w.name for w in self.worlds]
 
     @property
+    def goal_span(self) -> tuple[float, float, float, float] | None:
+        """(s_entry, s_exit, d_min, d_max) [m] of the current scenario's goal region on the path, or None."""
+        return self._goal_span
+
+    @property
     def last_result(self):
         """The PlanResult of the latest planning cycle (preallocated; overwritten by the next step)."""
         return self._result

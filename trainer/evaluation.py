@@ -9,7 +9,8 @@ Per scenario (paper Tables 8 and 10):
     collision         1 for a collision with an obstacle or the road boundary
     min_clearance_m   smallest clearance between the ego (as driven) and any obstacle footprint
     max_abs_jerk      largest |jerk| of the ego as driven, from its acceleration step to step [m/s^3]
-plus the episode's end (reason), its return and the planner's mean cycle time. A scenario that cannot be
+plus the episode's end (reason), its return, the planner's mean cycle time, how far the ego still was from
+the goal's stretch of path and its speed when the episode ended (for the failure analysis). A scenario that cannot be
 used (or whose episode raises) gives a row with status "error" and the message; the others still run.
 Rates count error rows as failures: an unusable scenario is not a reached goal.
 """
@@ -90,6 +91,9 @@ class ScenarioMetrics:
     episode_return: float = math.nan
     mean_plan_ms: float = math.nan
     no_feasible_cycles: int = 0
+    end_short_of_goal_m: float = math.nan
+    """Arc length still to go to the goal's stretch of path when the episode ended (0 inside it or past)."""
+    end_speed_mps: float = math.nan
     error: str = ""
 
 
@@ -125,7 +129,12 @@ def run_episode(env, scenario: int | str, policy: Policy, max_steps: int | None 
         if terminated or truncated or (max_steps is not None and len(log.j2) >= max_steps):
             log.reason = info["reason"] if (terminated or truncated) else "step_limit"
             break
-    return log, _metrics(log, info, world, total)
+    metrics = _metrics(log, info, world, total)
+    span = getattr(env, "goal_span", None)
+    if span is not None:
+        metrics.end_short_of_goal_m = float(max(span[0] - log.s[-1], 0.0))
+    metrics.end_speed_mps = float(log.v[-1])
+    return log, metrics
 
 
 def _finite_mean(values: Sequence[float]) -> float:
