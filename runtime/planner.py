@@ -21,6 +21,7 @@ import numpy as np
 
 from mhhtof.runtime.config import PlannerConfig
 from mhhtof.runtime.kernels import cycle as _cy
+from mhhtof.runtime.kernels import prepare as _pp
 from mhhtof.runtime.kernels import refine as _rf
 from mhhtof.runtime.kernels.candidates import N_LON, N_LON_INFO
 from mhhtof.runtime.kernels.collision import ego_reach
@@ -281,13 +282,13 @@ class Planner:
 
         if len(obstacles) > self._obs_state.shape[0]:
             self._alloc_obstacles(max(len(obstacles), 2 * self._obs_state.shape[0]))
-        n_obs = _cy.load_obstacles(obstacles.states, obstacles.cov, obstacles.geom, obstacles.valid,
+        n_obs = _pp.load_obstacles(obstacles.states, obstacles.cov, obstacles.geom, obstacles.valid,
                                    obstacles.types, m[0], m[1], cfg.obstacle_range_m, self.n_steps,
                                    self._obs_state, self._obs_cov, self._obs_geom, self._obs_valid,
                                    self._obs_type, self._obs_bound)
         ist = self._ist
         acc = self._acc
-        code = _cy.prepare(self._ref, self._ds, m, self._prev_fren, self._prev_xyv, self._prev_ok, elapsed,
+        code = _pp.prepare(self._ref, self._ds, m, self._prev_fren, self._prev_xyv, self._prev_ok, elapsed,
                            self._obs_state, self._obs_valid, n_obs, prm, self._start, self._lon, self._lon_info,
                            self._vbuf, self._rbuf, ist, acc)
         if code != _cy.STATUS_OK:

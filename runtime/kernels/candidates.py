@@ -131,7 +131,7 @@ def generate_lon(lon: np.ndarray, lon_info: np.ndarray, l: int, kind: int, T: fl
     lon_info[l, LI_S_END] = s_end
 
 
-@njit(**JIT)
+@njit(inline="always", **JIT)
 def generate_candidate(cand: np.ndarray, i: int, lon: np.ndarray, l: int, arc: float, d_end: float,
                        start: np.ndarray, dt: float, n_steps: int, limits: np.ndarray, check: bool):
     """Candidate i = longitudinal profile l + lateral quintic to (d_end, 0, 0) over arc length ``arc``.

@@ -8,7 +8,8 @@ then smaller index):
 - anytime (a deadline): ``stage1_all`` writes every candidate into its own row and builds a min-heap of the
   feasible ones by J1; ``stage2_chunk`` pops up to ``max_visits`` in J1 order and evaluates them; Python
   checks the clock between chunks (cache=True kernels cannot read a clock).
-``finalize`` fills the outputs from the best candidate, or from the emergency braking trajectory.
+``finalize`` fills the outputs from the best candidate, or from the emergency braking trajectory. The set-up
+(start state, complexity, profiles) is ``prepare.prepare``; the index constants live in ``cycle_state``.
 
 Arrays (all preallocated by the Planner): cand (n_rows, N_FIELDS, n_steps); lon (n_lon_cap, n_steps, N_LON);
 lon_info (n_lon_cap, N_LON_INFO); cand_info (n_cap, N_CI); order int64 (n_cap,) the heap; ist int64 (N_IST,)
@@ -22,274 +23,29 @@ import math
 import numpy as np
 
 from mhhtof.runtime.kernels._jit import JIT, njit
-from mhhtof.runtime.kernels.candidates import (KIND_STOP, KIND_VELOCITY, L_S, L_S_D, L_S_DD, L_S_DDD, LI_ARC,
-                                               LI_J_S, LI_S_END, LI_T, generate_candidate, generate_lon,
-                                               store_frame)
+from mhhtof.runtime.kernels.candidates import (L_S, L_S_D, L_S_DD, L_S_DDD, LI_ARC, LI_J_S, LI_S_END, LI_T,
+                                               generate_candidate, store_frame)
 from mhhtof.runtime.kernels.collision import candidate_collides, candidate_min_clearance
 from mhhtof.runtime.kernels.cost_dcmm import stage2_terms
 from mhhtof.runtime.kernels.cost_mto import mto_cost
-from mhhtof.runtime.kernels.frenet import cartesian_to_frenet, project_point, ref_lookup
-from mhhtof.runtime.kernels.layout import (
-    F_A, F_D, F_D_D, F_D_DD, F_D_P, F_D_PP, F_JERK, F_KAPPA, F_S, F_S_D, F_S_DD, F_THETA, F_V, F_X, F_Y,
-    F_YAW_RATE, FS_D, FS_D_P, FS_D_PP, FS_S, FS_S_D, FS_S_DD, N_PHI, O_X, O_Y, R_D_LEFT, R_D_RIGHT, R_DKAPPA,
-    R_KAPPA, R_THETA, R_X, R_Y,
+from mhhtof.runtime.kernels.cycle_state import *  # noqa: F401,F403  (re-exported: P_*, CI_*, FLAG_*, I_*, A_*)
+from mhhtof.runtime.kernels.cycle_state import (
+    A_ALPHA, A_BEST_J1, A_BEST_J2, A_BEST_S_MTO, A_PHI, A_SUM_J2, A_SUM_J2SQ, CI_D_END, CI_FLAG, CI_J1, CI_J2,
+    CI_LON, CI_S_MTO, FLAG_COLLISION, FLAG_DUPLICATE, FLAG_EVALUATED, FLAG_FEASIBLE, FLAG_INFEASIBLE, I_BEST,
+    I_BEST_ROW, I_HEAP_N, I_N_CAND, I_N_EVAL, I_N_FEAS, I_N_FREE, I_N_LON, I_N_TOTAL, P_BRAKE_DECEL, P_DELTA0,
+    P_DT, P_HALF_WIDTH, P_HORIZON, P_K_D, P_K_J, P_K_S, P_K_T, P_N_D, P_RADIUS, P_REACH, P_USE_MTO,
+    P_V_DESIRED, P_W_MTO,
 )
-from mhhtof.runtime.kernels.polynomials import end_offsets, speed_grid
+from mhhtof.runtime.kernels.frenet import ref_lookup
+from mhhtof.runtime.kernels.layout import (F_A, F_D, F_D_D, F_D_DD, F_D_P, F_D_PP, F_JERK, F_KAPPA, F_S, F_S_D,
+                                           F_S_DD, F_THETA, F_V, F_X, F_Y, F_YAW_RATE, FS_D, FS_S, FS_S_D, N_PHI,
+                                           R_D_LEFT, R_D_RIGHT)
+from mhhtof.runtime.kernels.polynomials import end_offsets
 from mhhtof.runtime.kernels.risk import trajectory_risk
 
 # Helpers called once per candidate are inlined at the Numba IR level (inline="always"): a call passes every
 # array as an exploded struct, and with ~15 array arguments that costs ~100 ns, more than their work.
 
-# --- prm: cycle parameters ---------------------------------------------------------------------------
-P_DT = 0
-P_HORIZON = 1
-P_T_MIN = 2
-P_N_T = 3
-P_N_V = 4
-P_N_D = 5
-P_V_MAX = 6
-P_A_MAX = 7
-P_DELTA0 = 8           # Delta_0 [m]
-P_ALPHA_MAX = 9
-P_ALPHA_SLOPE = 10
-P_CPLX_RADIUS = 11
-P_CPLX_OBS_NORM = 12
-P_CPLX_KAPPA_NORM = 13
-P_CPLX_LOOKAHEAD = 14
-P_V_DESIRED = 15
-P_USE_MTO = 16
-P_K_J = 17
-P_K_T = 18
-P_K_D = 19
-P_K_V = 20
-P_K_S = 21
-P_W_MTO = 22
-P_BRAKE_DECEL = 23
-P_STOP_S = 24          # fixed stop position s [m] (goal end); NaN = none
-P_CONT_POS = 25
-P_CONT_VEL = 26
-P_OFF_PATH = 27
-P_HALF_WIDTH = 28
-P_RADIUS = 29          # covering-circle radius [m]
-P_REACH = 30           # ego_reach [m]
-P_HALF_LENGTH = 31
-N_PRM = 32
-
-# --- cand_info columns ----------------------------------------------------------------------------------
-CI_LON = 0
-CI_D_END = 1
-CI_J1 = 2
-CI_J2 = 3
-CI_S_MTO = 4
-CI_FLAG = 5
-N_CI = 6
-FLAG_INFEASIBLE = 0
-FLAG_FEASIBLE = 1
-FLAG_COLLISION = 2
-FLAG_EVALUATED = 3
-FLAG_DUPLICATE = 4
-
-# --- ist: integer counters -----------------------------------------------------------------------------
-I_N_CAND = 0
-I_N_FEAS = 1
-I_N_FREE = 2
-I_N_EVAL = 3
-I_BEST = 4        # candidate index of the best, -1 = none
-I_BEST_ROW = 5    # its row in cand
-I_HEAP_N = 6
-I_REPLANNED = 7
-I_N_LON = 8
-I_N_TOTAL = 9     # candidate slots generated (incl. duplicates)
-N_IST = 10
-
-# --- acc: float accumulators ---------------------------------------------------------------------------
-A_BEST_J2 = 0
-A_BEST_J1 = 1
-A_SUM_J2 = 2
-A_SUM_J2SQ = 3
-A_COMPLEXITY = 4
-A_ALPHA = 5
-A_BEST_S_MTO = 6
-A_PHI = 7          # 6 entries: the best candidate's phi
-N_ACC = A_PHI + N_PHI
-
-STATUS_OK = 0
-STATUS_OFF_PATH = -3
-
-
-@njit(**JIT)
-def load_obstacles(src_state: np.ndarray, src_cov: np.ndarray, src_geom: np.ndarray, src_valid: np.ndarray,
-                   src_types: np.ndarray, ex: float, ey: float, range_m: float, n_steps: int,
-                   obs_state: np.ndarray, obs_cov: np.ndarray, obs_geom: np.ndarray, obs_valid: np.ndarray,
-                   obs_type: np.ndarray, obs_bound: np.ndarray) -> int:
-    """Copy the obstacles that come within range_m of the ego start (x, y) at some valid step into the
-    planner's buffers; steps beyond the source's are invalid. Returns the number copied (n_obs)."""
-    n_src = src_state.shape[0]
-    m_src = src_state.shape[1]
-    cap = obs_state.shape[0]
-    n = 0
-    r2 = range_m * range_m
-    for j in range(n_src):
-        if n >= cap:
-            break
-        near = False
-        for k in range(min(n_steps, m_src)):
-            if src_valid[j, k]:
-                dx = src_state[j, k, 0] - ex
-                dy = src_state[j, k, 1] - ey
-                if dx * dx + dy * dy <= r2:
-                    near = True
-                    break
-        if not near:
-            continue
-        for k in range(n_steps):
-            if k < m_src and src_valid[j, k]:
-                obs_valid[n, k] = 1
-                for f in range(4):
-                    obs_state[n, k, f] = src_state[j, k, f]
-                for f in range(3):
-                    obs_cov[n, k, f] = src_cov[j, k, f]
-            else:
-                obs_valid[n, k] = 0
-                for f in range(4):
-                    obs_state[n, k, f] = 0.0
-                for f in range(3):
-                    obs_cov[n, k, f] = 0.0
-        for f in range(3):
-            obs_geom[n, f] = src_geom[j, f]
-        obs_type[n] = src_types[j]
-        obs_bound[n] = math.sqrt(src_geom[j, 0] ** 2 + src_geom[j, 1] ** 2)
-        n += 1
-    return n
-
-
-@njit(**JIT)
-def start_state(ref: np.ndarray, ds: float, meas: np.ndarray, prev_fren: np.ndarray, prev_xyv: np.ndarray,
-                prev_ok: bool, elapsed_steps: float, prm: np.ndarray, start: np.ndarray, rbuf: np.ndarray,
-                ist: np.ndarray) -> int:
-    """Frenet start state into start (N_FRENET,) (SPEC §3 start-state continuity); returns a status code.
-
-    meas (6,) [x, y, theta, v, a, yaw_rate]; prev_fren (n_steps, 6) [s, s_d, s_dd, d, d', d''] and
-    prev_xyv (n_steps, 3) [x, y, v] of the previous chosen trajectory, valid when prev_ok; elapsed_steps the
-    time since its start in steps. The previous trajectory at that time is used when it is within
-    P_CONT_POS of the measured position and P_CONT_VEL of the measured speed; otherwise the measured state is
-    converted (Apollo cartesian_to_frenet) and ist[I_REPLANNED] = 1.
-    """
-    n_steps = prev_fren.shape[0]
-    x = meas[0]
-    y = meas[1]
-    ist[I_REPLANNED] = 1
-    used_prev = False
-    if prev_ok and elapsed_steps >= 0.0 and elapsed_steps <= n_steps - 1:
-        k0 = int(elapsed_steps)
-        if k0 > n_steps - 2:
-            k0 = n_steps - 2
-        w = elapsed_steps - k0
-        px = prev_xyv[k0, 0] + w * (prev_xyv[k0 + 1, 0] - prev_xyv[k0, 0])
-        py = prev_xyv[k0, 1] + w * (prev_xyv[k0 + 1, 1] - prev_xyv[k0, 1])
-        pv = prev_xyv[k0, 2] + w * (prev_xyv[k0 + 1, 2] - prev_xyv[k0, 2])
-        if math.hypot(px - x, py - y) <= prm[P_CONT_POS] and abs(pv - meas[3]) <= prm[P_CONT_VEL]:
-            for f in range(6):
-                start[f] = prev_fren[k0, f] + w * (prev_fren[k0 + 1, f] - prev_fren[k0, f])
-            used_prev = True
-            ist[I_REPLANNED] = 0
-    if not used_prev:
-        project_point(ref, ds, x, y, rbuf)
-        s = rbuf[0]
-        ref_lookup(ref, ds, s, rbuf)
-        v = meas[3]
-        kappa = meas[5] / v if abs(v) > 0.1 else 0.0
-        cartesian_to_frenet(s, rbuf[R_X], rbuf[R_Y], rbuf[R_THETA], rbuf[R_KAPPA], rbuf[R_DKAPPA],
-                            x, y, meas[2], kappa, v, meas[4], start)
-    if start[FS_S_D] < 0.0:
-        start[FS_S_D] = 0.0
-    s_end = (ref.shape[1] - 1) * ds
-    off = prm[P_OFF_PATH]
-    if not (abs(start[FS_D]) <= off and start[FS_S] >= -off and start[FS_S] <= s_end + off):
-        return STATUS_OFF_PATH
-    for f in range(6):
-        if not math.isfinite(start[f]):
-            return STATUS_OFF_PATH
-    return STATUS_OK
-
-
-@njit(**JIT)
-def complexity(ref: np.ndarray, ds: float, s0: float, ex: float, ey: float, obs_state: np.ndarray,
-               obs_valid: np.ndarray, n_obs: int, prm: np.ndarray) -> float:
-    """Local complexity c in [0, 1] (SPEC §3): max of obstacle density within P_CPLX_RADIUS (count / norm)
-    and max |kappa| on the path ahead over P_CPLX_LOOKAHEAD (/ norm), each clipped to 1."""
-    r2 = prm[P_CPLX_RADIUS] * prm[P_CPLX_RADIUS]
-    count = 0
-    for j in range(n_obs):
-        if obs_valid[j, 0] != 0:
-            dx = obs_state[j, 0, O_X] - ex
-            dy = obs_state[j, 0, O_Y] - ey
-            if dx * dx + dy * dy <= r2:
-                count += 1
-    c_obs = count / prm[P_CPLX_OBS_NORM]
-    n = ref.shape[1]
-    i0 = int(max(s0, 0.0) / ds)
-    i1 = int((max(s0, 0.0) + prm[P_CPLX_LOOKAHEAD]) / ds) + 1
-    kmax = 0.0
-    for i in range(min(i0, n - 1), min(i1, n - 1) + 1):
-        a = abs(ref[R_KAPPA, i])
-        if a > kmax:
-            kmax = a
-    c_kappa = kmax / prm[P_CPLX_KAPPA_NORM]
-    c = c_obs if c_obs > c_kappa else c_kappa
-    if c > 1.0:
-        c = 1.0
-    return c
-
-
-@njit(**JIT)
-def build_profiles(ref: np.ndarray, ds: float, start: np.ndarray, prm: np.ndarray, lon: np.ndarray,
-                   lon_info: np.ndarray, vbuf: np.ndarray, rbuf: np.ndarray, n_steps: int) -> int:
-    """All longitudinal profiles of the grid (n_T x (n_v [+ 1 stop])); returns their number."""
-    n_t = int(prm[P_N_T])
-    n_v = int(prm[P_N_V])
-    horizon = prm[P_HORIZON]
-    t_min = prm[P_T_MIN]
-    stop_s = prm[P_STOP_S]
-    has_stop = stop_s == stop_s and stop_s > start[FS_S] + 0.05
-    n = 0
-    for a in range(n_t):
-        T = horizon if n_t == 1 else t_min + a * (horizon - t_min) / (n_t - 1)
-        speed_grid(start[FS_S_D], prm[P_A_MAX], prm[P_V_MAX], T, n_v, prm[P_V_DESIRED], vbuf)
-        for b in range(n_v):
-            generate_lon(lon, lon_info, n, KIND_VELOCITY, T, vbuf[b], 0.0, start, ref, ds, prm[P_DT], n_steps,
-                         prm[P_K_J], prm[P_K_T], prm[P_K_V], prm[P_V_DESIRED], rbuf)
-            n += 1
-        if has_stop:
-            generate_lon(lon, lon_info, n, KIND_STOP, T, 0.0, stop_s, start, ref, ds, prm[P_DT], n_steps,
-                         prm[P_K_J], prm[P_K_T], prm[P_K_V], prm[P_V_DESIRED], rbuf)
-            n += 1
-    return n
-
-
-@njit(**JIT)
-def prepare(ref: np.ndarray, ds: float, meas: np.ndarray, prev_fren: np.ndarray, prev_xyv: np.ndarray,
-            prev_ok: bool, elapsed_steps: float, obs_state: np.ndarray, obs_valid: np.ndarray, n_obs: int,
-            prm: np.ndarray, start: np.ndarray, lon: np.ndarray, lon_info: np.ndarray, vbuf: np.ndarray,
-            rbuf: np.ndarray, ist: np.ndarray, acc: np.ndarray) -> int:
-    """Start state, complexity -> alpha_p, longitudinal profiles. Resets the counters. Returns a status."""
-    for f in range(ist.shape[0]):
-        ist[f] = 0
-    for f in range(acc.shape[0]):
-        acc[f] = 0.0
-    ist[I_BEST] = -1
-    ist[I_BEST_ROW] = -1
-    acc[A_BEST_J2] = np.inf
-    acc[A_BEST_J1] = np.inf
-    n_steps = lon.shape[1]
-    status = start_state(ref, ds, meas, prev_fren, prev_xyv, prev_ok, elapsed_steps, prm, start, rbuf, ist)
-    if status != STATUS_OK:
-        return status
-    c = complexity(ref, ds, start[FS_S], meas[0], meas[1], obs_state, obs_valid, n_obs, prm)
-    acc[A_COMPLEXITY] = c
-    acc[A_ALPHA] = prm[P_ALPHA_MAX] - prm[P_ALPHA_SLOPE] * c
-    ist[I_N_LON] = build_profiles(ref, ds, start, prm, lon, lon_info, vbuf, rbuf, n_steps)
-    return STATUS_OK
 
 
 @njit(**JIT)
@@ -613,5 +369,4 @@ def finalize(ref: np.ndarray, ds: float, start: np.ndarray, prm: np.ndarray, lim
     return finite
 
 
-__all__ = ["prepare", "fused_cycle", "stage1_all", "stage2_chunk", "finalize", "load_obstacles", "start_state",
-           "complexity", "build_profiles", "brake_lon", "N_PRM", "N_CI", "N_IST", "N_ACC"]
+__all__ = ["fused_cycle", "stage1_all", "stage2_chunk", "finalize", "brake_lon"]

@@ -1,0 +1,89 @@
+"""Index constants of the cycle kernels' parameter and state vectors (one place for cycle, prepare, refine).
+
+prm float64 (N_PRM,): the cycle parameters (``P_*``, packed by the Planner); cand_info float64 (n_cap, N_CI):
+per candidate (``CI_*``, flags ``FLAG_*``); ist int64 (N_IST,): counters (``I_*``); acc float64 (N_ACC,):
+accumulators and the best candidate's phi (``A_*``).
+"""
+
+from __future__ import annotations
+
+from mhhtof.runtime.kernels.layout import N_PHI
+
+# --- prm: cycle parameters ---------------------------------------------------------------------------
+P_DT = 0
+P_HORIZON = 1
+P_T_MIN = 2
+P_N_T = 3
+P_N_V = 4
+P_N_D = 5
+P_V_MAX = 6
+P_A_MAX = 7
+P_DELTA0 = 8           # Delta_0 [m]
+P_ALPHA_MAX = 9
+P_ALPHA_SLOPE = 10
+P_CPLX_RADIUS = 11
+P_CPLX_OBS_NORM = 12
+P_CPLX_KAPPA_NORM = 13
+P_CPLX_LOOKAHEAD = 14
+P_V_DESIRED = 15
+P_USE_MTO = 16
+P_K_J = 17
+P_K_T = 18
+P_K_D = 19
+P_K_V = 20
+P_K_S = 21
+P_W_MTO = 22
+P_BRAKE_DECEL = 23
+P_STOP_S = 24          # fixed stop position s [m] (goal end); NaN = none
+P_CONT_POS = 25
+P_CONT_VEL = 26
+P_OFF_PATH = 27
+P_HALF_WIDTH = 28
+P_RADIUS = 29          # covering-circle radius [m]
+P_REACH = 30           # ego_reach [m]
+P_HALF_LENGTH = 31
+N_PRM = 32
+
+# --- cand_info columns ----------------------------------------------------------------------------------
+CI_LON = 0
+CI_D_END = 1
+CI_J1 = 2
+CI_J2 = 3
+CI_S_MTO = 4
+CI_FLAG = 5
+N_CI = 6
+FLAG_INFEASIBLE = 0
+FLAG_FEASIBLE = 1
+FLAG_COLLISION = 2
+FLAG_EVALUATED = 3
+FLAG_DUPLICATE = 4
+
+# --- ist: integer counters -----------------------------------------------------------------------------
+I_N_CAND = 0
+I_N_FEAS = 1
+I_N_FREE = 2
+I_N_EVAL = 3
+I_BEST = 4        # candidate index of the best, -1 = none
+I_BEST_ROW = 5    # its row in cand
+I_HEAP_N = 6
+I_REPLANNED = 7
+I_N_LON = 8
+I_N_TOTAL = 9     # candidate slots generated (incl. duplicates)
+N_IST = 10
+
+# --- acc: float accumulators ---------------------------------------------------------------------------
+A_BEST_J2 = 0
+A_BEST_J1 = 1
+A_SUM_J2 = 2
+A_SUM_J2SQ = 3
+A_COMPLEXITY = 4
+A_ALPHA = 5
+A_BEST_S_MTO = 6
+A_PHI = 7          # 6 entries: the best candidate's phi
+N_ACC = A_PHI + N_PHI
+
+STATUS_OK = 0
+STATUS_OFF_PATH = -3
+
+
+__all__ = [n for n in dir() if n.isupper()]
