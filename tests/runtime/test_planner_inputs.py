@@ -217,3 +217,18 @@ def test_refinement_never_raises_cost_and_stays_valid(budget):
     assert not ref.trajectory_feasible(refined.trajectory, ref.limits_of(prof), inp.config.dt_s)
     assert not ref.trajectory_collides_vec(refined.trajectory, inp.obstacles.states, inp.obstacles.geom[:, :2],
                                            inp.obstacles.valid, prof.circle_offsets_m, prof.circle_radius_m)
+
+
+def test_more_obstacles_than_capacity_and_far_ones_dropped(straight):
+    cfg, path, cor = straight
+    planner = Planner(cfg.with_overrides(max_obstacles=4), path, cor)
+    res = planner.new_result()
+    n, k = 31, 40
+    st = np.zeros((k, n, 4))
+    st[:, :, 0] = np.linspace(20.0, 180.0, k)[:, None]      # a row of parked cars beside the lane
+    st[:, :, 1] = 5.0
+    obs = ObstacleSet.from_arrays(st, np.full(k, 4.0), np.full(k, 1.8), np.full(k, int(ObstacleType.STATIC)))
+    assert planner.plan(EgoState(0, 0, 0, 5), obs, np.ones(6), res) == PlanStatus.OK
+    # the buffers grew; only obstacles within obstacle_range_m (60 m) of the ego are kept
+    assert planner._obs_state.shape[0] >= k
+    assert res.n_obstacles == int((np.hypot(np.linspace(20.0, 180.0, k), 5.0) <= cfg.obstacle_range_m).sum())
