@@ -66,13 +66,28 @@ def corrupt_wire(rng: np.random.Generator, frames: list[bytes]) -> bytes:
 
 def corrupt_crc_level(rng: np.random.Generator, frames: list[bytes]) -> bytes:
     """3..8 payload/CRC bytes of each decoded frame changed, re-encoded: only the CRC can reject it."""
+    n = len(frames)
+    if n == 0:
+        return b""
+    raws = [cobs.decode(frame[:-1]) for frame in frames]
+    body = np.fromiter((len(r) - 3 for r in raws), dtype=np.int64, count=n)  # payload + CRC bytes per frame
+    width = int(body.max())
+    col = np.arange(width)
+    # shape (n, width): a random permutation of each frame's body positions (padding sorts last); the first
+    # k = min(3..8, body) of them are changed by XOR with a random non-zero byte (always a change)
+    keys = rng.random((n, width))
+    keys[col[None, :] >= body[:, None]] = 2.0
+    order = np.argsort(keys, axis=1)
+    chosen = col[None, :] < np.minimum(rng.integers(3, 9, n), body)[:, None]
+    xor = np.zeros((n, width), dtype=np.uint8)
+    rows = np.broadcast_to(np.arange(n)[:, None], (n, width))
+    xor[rows[chosen], order[chosen]] = rng.integers(1, 256, (n, width), dtype=np.uint8)[chosen]
+    xor_bytes = xor.tobytes()
     out = []
-    flips = rng.integers(3, 9, len(frames))
-    for i, frame in enumerate(frames):
-        raw = bytearray(cobs.decode(frame[:-1]))
-        for pos in rng.choice(len(raw) - 3, size=min(int(flips[i]), len(raw) - 3), replace=False):
-            raw[3 + pos] ^= int(rng.integers(1, 256))
-        out.append(cobs.encode(bytes(raw)))
+    for i, raw in enumerate(raws):
+        m = len(raw) - 3
+        mask = int.from_bytes(xor_bytes[i * width:i * width + m], "little")
+        out.append(cobs.encode(raw[:3] + (int.from_bytes(raw[3:], "little") ^ mask).to_bytes(m, "little")))
     return b"\x00".join(out) + b"\x00"
 
 

@@ -7,6 +7,7 @@ default import mode puts this folder on ``sys.path``).
 
 from __future__ import annotations
 
+import os
 import shutil
 import subprocess
 from pathlib import Path
@@ -29,13 +30,31 @@ def find_compiler() -> str | None:
     return None
 
 
-def compile_driver(cc: str, exe: Path) -> subprocess.CompletedProcess:
-    cmd = [cc, *CFLAGS, "-o", str(exe), str(C_DIR / "mhhtof_decoder.c"), str(C_DIR / "test_driver.c")]
+# AddressSanitizer + UndefinedBehaviorSanitizer, any finding fatal; -O1 also checks that the -Werror build is
+# warning-free at a second optimisation level (gcc's warnings differ between levels)
+SANITIZE_FLAGS = ["-O1", "-g", "-fno-omit-frame-pointer", "-fsanitize=address,undefined", "-fno-sanitize-recover=all"]
+SANITIZE_ENV = {"ASAN_OPTIONS": "detect_leaks=0:abort_on_error=0", "UBSAN_OPTIONS": "print_stacktrace=1"}
+
+
+def compile_driver(cc: str, exe: Path, extra_flags: list[str] | None = None) -> subprocess.CompletedProcess:
+    cmd = [cc, *CFLAGS, *(extra_flags or []), "-o", str(exe), str(C_DIR / "mhhtof_decoder.c"),
+           str(C_DIR / "test_driver.c")]
     return subprocess.run(cmd, capture_output=True, text=True)
 
 
-def run_c(exe: Path, mode: str, data: bytes) -> list[str]:
-    proc = subprocess.run([str(exe), mode], input=data, capture_output=True, timeout=120)
+def sanitizers_work(cc: str, tmp: Path) -> bool:
+    """Whether ``cc`` can build and run a trivial program with the sanitizers (their runtimes are optional)."""
+    src, exe = tmp / "probe.c", tmp / "probe"
+    src.write_text("int main(void) { return 0; }\n")
+    built = subprocess.run([cc, *SANITIZE_FLAGS, "-o", str(exe), str(src)], capture_output=True)
+    if built.returncode != 0:
+        return False
+    return subprocess.run([str(exe)], capture_output=True, env={**os.environ, **SANITIZE_ENV}).returncode == 0
+
+
+def run_c(exe: Path, mode: str, data: bytes, env: dict[str, str] | None = None) -> list[str]:
+    proc = subprocess.run([str(exe), mode], input=data, capture_output=True, timeout=120,
+                          env=None if env is None else {**os.environ, **env})
     if proc.returncode != 0:
         raise RuntimeError(proc.stderr.decode(errors="replace"))
     return proc.stdout.decode("ascii").splitlines()
@@ -64,6 +83,22 @@ def c_driver(tmp_path_factory: pytest.TempPathFactory) -> Path:
         pytest.skip("no C compiler (cc/gcc/clang) on PATH: the C reference decoder tests need one")
     exe = tmp_path_factory.mktemp("cdriver") / "test_driver"
     proc = compile_driver(cc, exe)
+    if proc.returncode != 0:
+        pytest.fail(f"C decoder does not compile cleanly:\n{' '.join(proc.args)}\n{proc.stderr}")
+    return exe
+
+
+@pytest.fixture(scope="session")
+def c_driver_sanitized(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The test driver built with -fsanitize=address,undefined (skipped when the sanitizer runtimes are missing)."""
+    cc = find_compiler()
+    if cc is None:
+        pytest.skip("no C compiler (cc/gcc/clang) on PATH: the C reference decoder tests need one")
+    tmp = tmp_path_factory.mktemp("cdriver_asan")
+    if not sanitizers_work(cc, tmp):
+        pytest.skip(f"{cc} cannot build and run -fsanitize=address,undefined programs here")
+    exe = tmp / "test_driver"
+    proc = compile_driver(cc, exe, SANITIZE_FLAGS)
     if proc.returncode != 0:
         pytest.fail(f"C decoder does not compile cleanly:\n{' '.join(proc.args)}\n{proc.stderr}")
     return exe

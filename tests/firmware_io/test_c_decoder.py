@@ -2,8 +2,9 @@
 
 Compiled here with the system C compiler (-std=c99 -Wall -Wextra -Werror -pedantic); driven with the golden
 frames, 100,000 random byte strings, and 100,000 random corruptions of valid frames, each batch in one
-process call. The rate at which corruption slips through both decoders is measured and printed
-(run with ``-s`` to see it); only a loose bound is asserted so the test cannot flake.
+process call; once more built with ``-fsanitize=address,undefined`` on every bounds edge. The rate at which
+corruption slips through both decoders is measured and printed (run with ``-s`` to see it); the seeds are
+fixed, so its bounds cannot flake.
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ import struct
 import numpy as np
 import pytest
 from cobs import cobs
-from fio_helpers import c_driver, python_decode_lines, run_c  # noqa: F401 - c_driver is a fixture
+from fio_helpers import SANITIZE_ENV, c_driver, c_driver_sanitized, python_decode_lines, run_c  # noqa: F401 - fixtures
 from golden_frames import GOLDEN_PATH
 
 from mhhtof.firmware_io import slip_rate
@@ -89,16 +90,19 @@ def test_100k_random_corruptions_decode_identically_and_are_rejected(c_driver) -
 
 
 def test_crc_level_slip_through_rate_is_near_one_in_65536(c_driver) -> None:
+    # 300,000 frames damaged where only the CRC can catch it: about 4.6 slip through at 1/65536. The seed
+    # is fixed, so the bounds cannot flake; they fail when the CRC is weaker (or CRC_EXTRA unfolded) or
+    # rejects more than a CRC-16 can.
     rng = np.random.default_rng(11)
-    n = 100_000
+    n = 300_000
     stream = corrupt_crc_level(rng, random_frames(rng, n))
     py = python_decode_lines(stream)
     assert run_c(c_driver, "decode", stream) == py
-    r = slip_rate.measure(n, "crc", seed=11)
-    print(f"\n[slip-through] CRC-level corruption: {r.accepted} of {n} accepted ({r.rate:.2e}; "
+    ok, framing, overflow, length, unknown_id, crc = map(int, py[-1].split()[1:])
+    print(f"\n[slip-through] CRC-level corruption: {ok} of {n} accepted ({ok / n:.2e}; "
           f"expected {n / 65536:.2f} frames at 1/65536)")
-    assert r.crc_checked == n  # every damaged frame reached the CRC check
-    assert r.accepted <= 10 + 5 * n / 65536
+    assert ok + crc == n and framing == overflow == length == unknown_id == 0  # all reached the CRC check
+    assert 0.3 < ok / (n / 65536) < 3.0
 
 
 @pytest.mark.slow
@@ -142,3 +146,20 @@ def test_random_valid_frames_unpack_identically_in_c(c_driver) -> None:
     py = python_decode_lines(stream)
     assert py[-1] == "C 20000 0 0 0 0 0"
     assert run_c(c_driver, "decode", stream) == py
+
+
+def test_c_decoder_is_clean_under_address_and_undefined_behaviour_sanitizers(c_driver_sanitized) -> None:
+    # every path of the decoder's bounds: random bytes, delimiter-free runs of every length around the
+    # 63-byte limit, 0xFF (254-byte block) and overrunning COBS codes, damaged and valid frames, no delimiter
+    rng = np.random.default_rng(2026)
+    parts = [rng.integers(1, 256, length, dtype=np.uint8).tobytes() for length in range(0, 140) for _ in range(5)]
+    parts += [b"\xff" + rng.integers(1, 256, int(rng.integers(0, 70)), dtype=np.uint8).tobytes() for _ in range(500)]
+    parts.append(rng.integers(0, 256, 200_000, dtype=np.uint8).tobytes())
+    frames = random_frames(rng, 5000)
+    stream = (b"\x00".join(parts) + b"\x00" + corrupt_wire(rng, frames) + corrupt_crc_level(rng, frames)
+              + b"".join(frames) + b"\x01" * 300)
+    assert run_c(c_driver_sanitized, "decode", stream, SANITIZE_ENV) == python_decode_lines(stream)
+    encode_lines = "".join(f"{int(rng.integers(0, 256))} {int(rng.integers(0, 8))} "
+                           f"{rng.bytes(int(rng.integers(0, 60))).hex()}\n" for _ in range(2000))
+    assert all(line == "ERR" or len(line) <= 128 for line in
+               run_c(c_driver_sanitized, "encode", encode_lines.encode(), SANITIZE_ENV))
