@@ -154,7 +154,8 @@ void mhhtof_watchdog_feed(mhhtof_watchdog_t *w, uint32_t now_ms, uint16_t validi
 }
 
 int mhhtof_watchdog_tick(mhhtof_watchdog_t *w, uint32_t now_ms) {
-    if (w->armed && (int32_t)(now_ms - w->deadline_ms) >= 0) {
+    /* now at or after the deadline, modulo 2^32; unsigned compare: no implementation-defined int32 cast */
+    if (w->armed && (uint32_t)(now_ms - w->deadline_ms) < 0x80000000u) {
         w->armed = 0;
         w->expiries++;
         return 1;
