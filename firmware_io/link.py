@@ -5,6 +5,9 @@ SPEC §16. One background I/O thread owns the pyserial port (opens, reads, super
 - :meth:`Link.send_guidance` encodes the frame in the caller's thread (a few µs) and writes it at once
   when nothing is queued, else appends it to a bounded queue; it never blocks. When the queue is full the
   OLDEST queued GUIDANCE is dropped (GUIDANCE is idempotent state: the newest one matters) and counted.
+  A queued GUIDANCE whose validity runs out before it reaches the driver (the port was gone, say) is
+  stale: it is discarded and counted (``guidance_expired``), so a reconnect never replays old cues
+  (earcons included); one with ``validity_ms == 0`` ("motors off now") is always delivered.
 - :meth:`Link.send_config` sends CONFIG and waits for the matching ACK, retransmitting 3 times 50 ms
   apart (defaults); :meth:`Link.send_config_async` returns a ``concurrent.futures.Future`` instead.
 - A HEARTBEAT goes out every second (and at once after every (re)open). The link is CONNECTED while
@@ -73,7 +76,7 @@ class Link:
         self._on_state_change = on_state_change
         self._lock = threading.Lock()
         self._changed = threading.Condition(self._lock)
-        self._guidance: collections.deque[bytes] = collections.deque()
+        self._guidance: collections.deque[tuple[bytes, int | None]] = collections.deque()  # (frame, expiry ns)
         self._control: collections.deque[tuple[str, bytes]] = collections.deque()
         self._config_requests: collections.deque[_PendingConfig] = collections.deque()
         self._pending: _PendingConfig | None = None
@@ -151,6 +154,7 @@ class Link:
         """
         if not isinstance(msg, Guidance):
             raise ValueError(f"msg: send_guidance takes a Guidance, got {type(msg).__name__}")
+        dropped = False
         with self._lock:
             frame = encode_message(msg, self._seq)  # ValueError naming the field, before any state change
             self._seq = (self._seq + 1) & 0xFF
@@ -167,14 +171,13 @@ class Link:
                 if not self._tx:
                     return True
                 self._tx_busy = True
-                dropped = False
             else:
-                dropped = False
                 if len(self._guidance) + len(self._control) >= self.config.queue_capacity and self._guidance:
                     self._guidance.popleft()
                     self._c["guidance_dropped"] += 1
                     dropped = True
-                self._guidance.append(frame)
+                expires = time.perf_counter_ns() + msg.validity_ms * 1_000_000 if msg.validity_ms else None
+                self._guidance.append((frame, expires))
         self._wake()
         return not dropped
 
@@ -227,8 +230,9 @@ class Link:
             c = self._c
             d = self._decoder.counters
             return LinkCounters(c["frames_sent"], c["bytes_sent"], c["guidance_queued"], c["guidance_sent"],
-                                c["guidance_dropped"], c["config_sent"], c["config_retried"], c["config_acked"],
-                                c["config_failed"], c["heartbeats_sent"], c["heartbeats_received"], d.frames_ok,
+                                c["guidance_dropped"], c["guidance_expired"], c["config_sent"], c["config_retried"],
+                                c["config_acked"], c["config_failed"], c["heartbeats_sent"], c["heartbeats_received"],
+                                d.frames_ok,
                                 d.crc_errors, d.framing_errors, d.overflow_errors, d.length_errors,
                                 d.unknown_id_errors, c["rx_seq_gaps"], c["reconnects"], c["open_failures"],
                                 c["port_errors"], c["losses"], c["callback_errors"], c["tx_discarded"])
@@ -452,12 +456,18 @@ class Link:
 
     # --- transmit buffer; every method below runs with self._lock held
     def _fill_tx(self) -> None:
-        """Move whole frames from the queues into the driver buffer, control traffic first."""
+        """Move whole frames from the queues into the driver buffer, control traffic first; stale
+        GUIDANCE (validity run out while queued) is discarded."""
+        now = time.perf_counter_ns()
         while len(self._tx) < self.config.tx_buffer_bytes and (self._control or self._guidance):
             if self._control:
                 kind, frame = self._control.popleft()
             else:
-                kind, frame = "guidance", self._guidance.popleft()
+                frame, expires = self._guidance.popleft()
+                if expires is not None and now >= expires:
+                    self._c["guidance_expired"] += 1
+                    continue
+                kind = "guidance"
             self._tx += frame
             self._queued_total += len(frame)
             self._tx_frames.append((self._queued_total, kind))

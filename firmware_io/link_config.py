@@ -75,6 +75,7 @@ class LinkCounters(NamedTuple):
     guidance_queued: int
     guidance_sent: int
     guidance_dropped: int  # oldest GUIDANCE dropped from a full queue
+    guidance_expired: int  # queued GUIDANCE whose validity ran out before it could be written (stale, not sent)
     config_sent: int  # CONFIG transmissions, retries included
     config_retried: int
     config_acked: int

@@ -87,6 +87,7 @@ class SelftestResult:
     clean_frames_per_s: float
     clean_host_dropped: int  # GUIDANCE dropped by the host queue during the clean phase (must be 0)
     outage_host_dropped: int  # ... while the port was gone (the queue keeps the newest; by design)
+    outage_host_expired: int  # queued GUIDANCE gone stale while the port was gone (discarded, never sent)
     reconnect_after_outage_s: float  # port back after an outage -> first GUIDANCE accepted
     outage_s: float
     roundtrip_io_us_p50: float  # CONFIG queued by the I/O thread -> ACK decoded by it (no caller hand-off)
@@ -276,6 +277,7 @@ def run_selftest(config: SelftestConfig | None = None) -> SelftestResult:
         clean_elapsed_s=round(clean_elapsed, 4), clean_frames_per_s=round(n / clean_elapsed, 1),
         clean_host_dropped=h1.guidance_dropped - h0.guidance_dropped,
         outage_host_dropped=h_end.guidance_dropped - h1.guidance_dropped,
+        outage_host_expired=h_end.guidance_expired - h1.guidance_expired,
         reconnect_after_outage_s=round(reconnect_after_outage_s, 6), outage_s=cfg.outage_s,
         roundtrip_io_us_p50=round(float(np.percentile(io_rtt_us, 50)), 1),
         roundtrip_io_us_p99=round(float(np.percentile(io_rtt_us, 99)), 1),

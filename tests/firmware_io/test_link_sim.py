@@ -114,6 +114,25 @@ def test_full_queue_drops_the_oldest_guidance_without_blocking(sim) -> None:
         link.close()
 
 
+def test_stale_queued_guidance_is_discarded_not_replayed(sim) -> None:
+    link = Link(LinkConfig(sim.port, queue_capacity=16))  # not started: the commands wait in the queue
+    try:
+        for i in range(5):
+            link.send_guidance(_g(i, validity_ms=50, earcon=1 + i))
+        link.send_guidance(_g(5, validity_ms=0))  # "motors off now": delivered however old
+        time.sleep(0.1)  # every validity has run out
+        link.send_guidance(_g(6, validity_ms=5000))  # fresh
+        link.start()
+        assert link.flush(3.0)
+        assert _wait(lambda: sim.stats().guidance_received == 2)
+        assert [e.command_counter for e in sim.cue_log if e.kind == "guidance"] == [5, 6]
+        c = link.counters
+        assert (c.guidance_expired, c.guidance_sent, c.guidance_dropped) == (5, 2, 0)
+        assert sim.stats().earcons_played == 0  # no stale earcon replayed
+    finally:
+        link.close()
+
+
 def test_heartbeats_flow_both_ways_and_loss_is_detected() -> None:
     # a device that falls silent after its first HEARTBEAT (period far beyond the loss timeout)
     changes: list[tuple[LinkState, LinkState]] = []
@@ -150,9 +169,9 @@ def test_reconnects_after_the_port_vanishes(sim, link) -> None:
     t0 = time.perf_counter()
     sim.disconnect(down_s=0.3)
     assert link.wait_for_state(LinkState.RECONNECTING, 2.0)
-    # writes never block while the port is gone
+    # writes never block while the port is gone (a long validity: not yet stale when the port is back)
     for i in range(100):
-        link.send_guidance(_g(100 + i))
+        link.send_guidance(_g(100 + i, validity_ms=10_000))
     assert link.queue_depth <= 64
     assert link.wait_for_state(LinkState.CONNECTED, 3.0)
     assert time.perf_counter() - t0 < 0.3 + 1.0
