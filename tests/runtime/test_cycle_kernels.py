@@ -1,0 +1,126 @@
+"""Smaller cycle kernels against NumPy references: collision and clearance, the J1 heap, complexity and
+alpha_p, obstacle loading, emergency braking profile."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from reference import ref_planner as ref  # noqa: E402
+
+from mhhtof.runtime.config import PlannerConfig  # noqa: E402
+from mhhtof.runtime.kernels import candidates as ck  # noqa: E402
+from mhhtof.runtime.kernels import collision as col  # noqa: E402
+from mhhtof.runtime.kernels import cycle as cy  # noqa: E402
+from mhhtof.runtime.kernels import layout as L  # noqa: E402
+from mhhtof.runtime.kernels import prepare as pp  # noqa: E402
+from mhhtof.runtime.profiles import PEDESTRIAN, VEHICLE  # noqa: E402
+from mhhtof.runtime.world_model import Corridor, ObstacleSet, ReferencePath  # noqa: E402
+
+
+@pytest.mark.parametrize("profile", [VEHICLE, PEDESTRIAN])
+def test_collision_and_clearance_match_reference(profile):
+    rng = np.random.default_rng(17)
+    n = 31
+    offsets = np.array(profile.circle_offsets_m)
+    radius = profile.circle_radius_m
+    reach = col.ego_reach(offsets, radius)
+    cand = np.zeros((1, L.N_FIELDS, n))
+    hits = 0
+    for _ in range(300):
+        cand[0, L.F_X] = np.cumsum(rng.normal(0.5, 0.2, n))
+        cand[0, L.F_Y] = np.cumsum(rng.normal(0, 0.1, n))
+        cand[0, L.F_THETA] = rng.uniform(-np.pi, np.pi) + np.cumsum(rng.normal(0, 0.05, n))
+        k = int(rng.integers(1, 4))
+        st = np.zeros((k, n, 4))
+        st[:, :, 0] = rng.uniform(-5, 20, (k, 1)) + np.cumsum(rng.normal(0, 0.3, (k, n)), axis=1)
+        st[:, :, 1] = rng.uniform(-5, 5, (k, 1))
+        st[:, :, 2] = rng.uniform(-np.pi, np.pi, (k, 1))
+        geom = np.column_stack((rng.uniform(0.2, 3, k), rng.uniform(0.2, 1.5, k), np.ones(k)))
+        valid = (rng.random((k, n)) > 0.1).astype(np.uint8)
+        bound = np.hypot(geom[:, 0], geom[:, 1])
+        traj = np.zeros((n, 8))
+        traj[:, 1], traj[:, 2], traj[:, 3] = cand[0, L.F_X], cand[0, L.F_Y], cand[0, L.F_THETA]
+        expect = ref.trajectory_collides(traj, st, geom[:, :2], valid, offsets, radius)
+        got = col.candidate_collides(cand, 0, n, st, geom, valid, bound, k, offsets, radius, reach)
+        assert got == expect
+        hits += got
+        clear = col.candidate_min_clearance(cand, 0, n, st, geom, valid, k, offsets, radius)
+        best = min((ref.circle_obb_distance(traj[t, 1] + o * np.cos(traj[t, 3]), traj[t, 2] + o * np.sin(traj[t, 3]),
+                                            radius, *st[j, t, :3], *geom[j, :2])
+                    for t in range(n) for j in range(k) if valid[j, t] for o in offsets), default=np.inf)
+        assert clear == pytest.approx(best, abs=1e-9)
+    assert 20 < hits < 280                      # both outcomes are exercised
+
+
+def test_heap_pops_in_j1_order():
+    rng = np.random.default_rng(3)
+    n = 500
+    info = np.zeros((n, cy.N_CI))
+    info[:, cy.CI_J1] = rng.normal(size=n).round(1)             # many ties
+    order = rng.permutation(n).astype(np.int64)
+    for pos in range(n // 2 - 1, -1, -1):
+        cy._heap_sift_down(order, info, n, pos)
+    popped = []
+    m = n
+    while m:
+        popped.append(order[0])
+        m -= 1
+        order[0] = order[m]
+        if m > 1:
+            cy._heap_sift_down(order, info, m, 0)
+    expect = sorted(range(n), key=lambda i: (info[i, cy.CI_J1], i))
+    assert popped == expect
+
+
+def test_complexity_and_alpha():
+    cfg = PlannerConfig.for_profile("vehicle")
+    t = np.linspace(0, 3.0, 200)
+    path = ReferencePath.from_points(np.column_stack((20 * np.sin(t), 20 * (1 - np.cos(t)))))   # kappa 0.05
+    refa = Corridor.constant(path, 3, -3).kernel_array()
+    prm = np.zeros(cy.N_PRM)
+    prm[cy.P_CPLX_RADIUS] = 20.0
+    prm[cy.P_CPLX_OBS_NORM] = 10.0
+    prm[cy.P_CPLX_KAPPA_NORM] = 0.1
+    prm[cy.P_CPLX_LOOKAHEAD] = 30.0
+    st = np.zeros((20, 31, 4))
+    st[:, :, 0] = np.linspace(-30, 30, 20)[:, None]
+    valid = np.ones((20, 31), np.uint8)
+    c = pp.complexity(refa, path.ds_m, 10.0, 0.0, 0.0, st, valid, 20, prm)
+    near = int((np.abs(np.linspace(-30, 30, 20)) <= 20).sum())
+    assert near >= 10 and c == 1.0                              # crowded: the density part saturates
+    kappa_ahead = np.abs(path.kappa[(path.s >= 10.0 - path.ds_m) & (path.s <= 40.0 + path.ds_m)]).max()
+    c_path = pp.complexity(refa, path.ds_m, 10.0, 0.0, 0.0, st, valid, 0, prm)
+    assert c_path == pytest.approx(kappa_ahead / 0.1, rel=1e-3) and 0.4 < c_path < 0.6
+    c_few = pp.complexity(refa, path.ds_m, 10.0, 0.0, 0.0, st[8:12], valid[8:12], 4, prm)  # 4 near, < kappa part
+    assert c_few == pytest.approx(max(0.4, c_path))
+    assert cfg.alpha_p_max - cfg.alpha_p_slope * 1.0 == pytest.approx(0.8)
+
+
+def test_load_obstacles_copies_and_pads():
+    n = 31
+    src = ObstacleSet.from_arrays(np.ones((3, 10, 4)) * [[[1.0]], [[100.0]], [[2.0]]], [2, 2, 2], [1, 1, 1], [1, 2, 6])
+    dst = [np.full((4, n, 4), 7.0), np.full((4, n, 3), 7.0), np.zeros((4, 3)), np.ones((4, n), np.uint8),
+           np.zeros(4, np.int64), np.zeros(4)]
+    k = pp.load_obstacles(src.states, src.cov, src.geom, src.valid, src.types, 0.0, 0.0, 50.0, n, *dst)
+    assert k == 2                                               # the one at (100, 100) is out of range
+    assert dst[4][:2].tolist() == [1, 6] and dst[3][:2, :10].all() and not dst[3][:2, 10:].any()
+    assert (dst[0][:2, 10:] == 0).all() and dst[0][1, 0, 0] == 2.0
+    assert dst[5][0] == pytest.approx(np.hypot(1.0, 0.5))
+
+
+def test_emergency_profile_brakes_to_a_stop():
+    path = ReferencePath.from_points([[0, 0], [100, 0]])
+    refa = Corridor.constant(path, 3, -3).kernel_array()
+    lon = np.zeros((1, 31, ck.N_LON))
+    info = np.zeros((1, ck.N_LON_INFO))
+    start = np.array([5.0, 6.0, 0.0, 0.5, 0.0, 0.0])
+    cy.brake_lon(lon, info, 0, start, refa, path.ds_m, 0.1, 3.0, np.zeros(L.N_REF_FIELDS))
+    t = np.arange(31) * 0.1
+    v = np.maximum(6.0 - 3.0 * t, 0.0)
+    np.testing.assert_allclose(lon[0, :, ck.L_S_D], v, atol=1e-12)
+    np.testing.assert_allclose(lon[0, -1, ck.L_S], 5.0 + 6.0 ** 2 / 6.0, atol=1e-12)
