@@ -194,6 +194,7 @@ class Planner:
         self._obs_valid = np.zeros((capacity, n), dtype=np.uint8)
         self._obs_type = np.zeros(capacity, dtype=np.int64)
         self._obs_bound = np.zeros(capacity)
+        self._obs_trig = np.zeros((capacity, n, 2))
 
     def set_reference(self, reference_path: ReferencePath, corridor: Corridor) -> None:
         """Switch to a new reference path and corridor (forgets the previous trajectory)."""
@@ -285,7 +286,7 @@ class Planner:
         n_obs = _pp.load_obstacles(obstacles.states, obstacles.cov, obstacles.geom, obstacles.valid,
                                    obstacles.types, m[0], m[1], cfg.obstacle_range_m, self.n_steps,
                                    self._obs_state, self._obs_cov, self._obs_geom, self._obs_valid,
-                                   self._obs_type, self._obs_bound)
+                                   self._obs_type, self._obs_bound, self._obs_trig)
         ist = self._ist
         acc = self._acc
         code = _pp.prepare(self._ref, self._ds, m, self._prev_fren, self._prev_xyv, self._prev_ok, elapsed,
@@ -299,7 +300,7 @@ class Planner:
             cand = self._cand_small
             _cy.fused_cycle(self._ref, self._ds, self._start, prm, self._limits, self._lon, self._lon_info, cand,
                             self._cand_info, self._obs_state, self._obs_cov, self._obs_geom, self._obs_valid,
-                            self._obs_bound, n_obs, self._circle_offsets, w, self._mto_params,
+                            self._obs_bound, self._obs_trig, n_obs, self._circle_offsets, w, self._mto_params,
                             self._dcmm_params, self._dbuf, self._rbuf, self._phi, ist, acc)
             t2 = t3 = time.perf_counter_ns()
         else:
@@ -314,8 +315,9 @@ class Planner:
             chunk = cfg.stage2_chunk
             while True:
                 left = _cy.stage2_chunk(chunk, cand, self._cand_info, self._order, prm, self._obs_state,
-                                        self._obs_cov, self._obs_geom, self._obs_valid, self._obs_bound, n_obs,
-                                        self._circle_offsets, w, self._dcmm_params, self._phi, ist, acc)
+                                        self._obs_cov, self._obs_geom, self._obs_valid, self._obs_bound,
+                                        self._obs_trig, n_obs, self._circle_offsets, w, self._dcmm_params,
+                                        self._phi, ist, acc)
                 if left == 0:
                     break
                 if time.perf_counter_ns() >= deadline:
@@ -329,7 +331,8 @@ class Planner:
             refine_gain = _rf.refine(cfg.refine_steps, self._ref, self._ds, self._start, prm, self._limits,
                                      self._lon, self._lon_info, cand, self._cand_info, spare_a, spare_b,
                                      self._obs_state, self._obs_cov, self._obs_geom, self._obs_valid,
-                                     self._obs_bound, n_obs, self._circle_offsets, w, self._mto_params,
+                                     self._obs_bound, self._obs_trig, n_obs, self._circle_offsets, w,
+                                     self._mto_params,
                                      self._dcmm_params, self._rbuf, self._phi, ist, acc, self._refine_scratch)
             t3 = time.perf_counter_ns()
         finite = _cy.finalize(self._ref, self._ds, self._start, prm, self._limits, self._lon, self._lon_info,

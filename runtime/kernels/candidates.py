@@ -27,9 +27,9 @@ from mhhtof.runtime.kernels._jit import JIT, njit
 from mhhtof.runtime.kernels.feasibility import LIM_HALF_WIDTH, OK, corridor_ok, dynamics_ok
 from mhhtof.runtime.kernels.frenet import frame_at
 from mhhtof.runtime.kernels.layout import (
-    F_A, F_D, F_D_D, F_D_DD, F_D_DDD, F_D_LEFT, F_D_P, F_D_PP, F_D_PPP, F_D_RIGHT, F_JERK, F_KAPPA, F_S,
-    F_S_D, F_S_DD, F_S_DDD, F_T, F_THETA, F_V, F_X, F_Y, F_YAW_RATE, FS_D, FS_D_P, FS_D_PP, FS_S, FS_S_D,
-    FS_S_DD,
+    F_A, F_COS_THETA, F_D, F_D_D, F_D_DD, F_D_DDD, F_D_LEFT, F_D_P, F_D_PP, F_D_PPP, F_D_RIGHT, F_JERK, F_KAPPA,
+    F_S, F_S_D, F_S_DD, F_S_DDD, F_SIN_THETA, F_T, F_THETA, F_V, F_X, F_Y, F_YAW_RATE, FS_D, FS_D_P, FS_D_PP,
+    FS_S, FS_S_D, FS_S_DD,
 )
 from mhhtof.runtime.kernels.polynomials import (MIN_LATERAL_ARC_M, jerk_squared_integral_tuple, quartic_tuple,
                                                 quintic_tuple)
@@ -224,6 +224,10 @@ def generate_candidate(cand: np.ndarray, i: int, lon: np.ndarray, l: int, arc: f
         cand[i, F_X, k] = lon[l, k, L_RX] - lon[l, k, L_RSIN] * d
         cand[i, F_Y, k] = lon[l, k, L_RY] + lon[l, k, L_RCOS] * d
         cand[i, F_THETA, k] = tan_dt          # heading below, once the candidate is known to be feasible
+        # heading direction = reference direction rotated by dtheta: cos(dtheta) = cos_dt, sin = tan cos
+        sin_dt = tan_dt * cos_dt
+        cand[i, F_COS_THETA, k] = lon[l, k, L_RCOS] * cos_dt - lon[l, k, L_RSIN] * sin_dt
+        cand[i, F_SIN_THETA, k] = lon[l, k, L_RSIN] * cos_dt + lon[l, k, L_RCOS] * sin_dt
         cand[i, F_V, k] = v
         cand[i, F_A, k] = a
         cand[i, F_KAPPA, k] = kappa

@@ -5,16 +5,20 @@ ego circles lie within ``ego_reach`` = max |offset| + r of the ego reference poi
 within its half-diagonal of its centre, so centres farther apart than the sum cannot touch. A clearance <= 0
 (touching counts) is a collision. Conservative because the circles cover the ego rectangle.
 
-Obstacle arrays as in layout.py; ``obs_bound`` float64 (K,) the half-diagonals sqrt(hl^2 + hw^2).
+Obstacle arrays as in layout.py; ``obs_bound`` float64 (K,) the half-diagonals sqrt(hl^2 + hw^2); ``obs_trig``
+(K, n_steps, 2) the cosine and sine of each obstacle's heading.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 
 from mhhtof.runtime.kernels._jit import JIT, njit
 from mhhtof.runtime.kernels.geometry import ego_obstacle_clearance
-from mhhtof.runtime.kernels.layout import (F_THETA, F_X, F_Y, G_HALF_LENGTH, G_HALF_WIDTH, O_THETA, O_X, O_Y)
+from mhhtof.runtime.kernels.layout import (F_COS_THETA, F_SIN_THETA, F_THETA, F_X, F_Y, G_HALF_LENGTH, G_HALF_WIDTH,
+                                           O_THETA, O_X, O_Y, T_COS, T_SIN)
 
 
 @njit(**JIT)
@@ -29,25 +33,48 @@ def ego_reach(circle_offsets: np.ndarray, radius: float) -> float:
 
 @njit(**JIT)
 def candidate_collides(cand: np.ndarray, i: int, n_steps: int, obs_state: np.ndarray, obs_geom: np.ndarray,
-                       obs_valid: np.ndarray, obs_bound: np.ndarray, n_obs: int, circle_offsets: np.ndarray,
-                       radius: float, reach: float) -> bool:
-    """True when candidate i touches any live obstacle at any step (early exit at the first contact)."""
+                       obs_valid: np.ndarray, obs_bound: np.ndarray, obs_trig: np.ndarray, n_obs: int,
+                       circle_offsets: np.ndarray, radius: float, reach: float) -> bool:
+    """True when candidate i touches any live obstacle at any step (early exit at the first contact).
+
+    The exact test is geometry.point_obb_signed_distance's box signed distance, written out here so that the
+    trigonometry comes precomputed: the ego's heading direction from cand (F_COS_THETA, F_SIN_THETA, filled at
+    generation) and the obstacle's from obs_trig (K, n_steps, 2) [cos, sin] (filled once per cycle). A test
+    compares it with geometry.ego_obstacle_clearance.
+    """
+    n_c = circle_offsets.shape[0]
     for k in range(n_steps):
         x = cand[i, F_X, k]
         y = cand[i, F_Y, k]
         for j in range(n_obs):
             if obs_valid[j, k] == 0:
                 continue
-            dx = x - obs_state[j, k, O_X]
-            dy = y - obs_state[j, k, O_Y]
+            ox = obs_state[j, k, O_X]
+            oy = obs_state[j, k, O_Y]
+            dx = x - ox
+            dy = y - oy
             lim = reach + obs_bound[j]
             if dx * dx + dy * dy > lim * lim:
                 continue
-            c = ego_obstacle_clearance(x, y, cand[i, F_THETA, k], circle_offsets, radius,
-                                       obs_state[j, k, O_X], obs_state[j, k, O_Y], obs_state[j, k, O_THETA],
-                                       obs_geom[j, G_HALF_LENGTH], obs_geom[j, G_HALF_WIDTH])
-            if c <= 0.0:
-                return True
+            hc = cand[i, F_COS_THETA, k]
+            hs = cand[i, F_SIN_THETA, k]
+            c = obs_trig[j, k, T_COS]
+            s = obs_trig[j, k, T_SIN]
+            hl = obs_geom[j, G_HALF_LENGTH]
+            hw = obs_geom[j, G_HALF_WIDTH]
+            for q in range(n_c):
+                off = circle_offsets[q]
+                px = dx + off * hc
+                py = dy + off * hs
+                qx = abs(c * px + s * py) - hl
+                qy = abs(-s * px + c * py) - hw
+                ex = qx if qx > 0.0 else 0.0
+                ey = qy if qy > 0.0 else 0.0
+                inside = qx if qx > qy else qy
+                if inside > 0.0:
+                    inside = 0.0
+                if math.sqrt(ex * ex + ey * ey) + inside - radius <= 0.0:
+                    return True
     return False
 
 

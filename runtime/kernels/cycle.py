@@ -98,12 +98,13 @@ def _better(j2: float, j1: float, i: int, acc: np.ndarray, ist: np.ndarray) -> b
 @njit(inline="always", **JIT)
 def _stage2_visit(cand: np.ndarray, row: int, i: int, cand_info: np.ndarray, n_steps: int, prm: np.ndarray,
                   obs_state: np.ndarray, obs_cov: np.ndarray, obs_geom: np.ndarray, obs_valid: np.ndarray,
-                  obs_bound: np.ndarray, n_obs: int, circle_offsets: np.ndarray, weights: np.ndarray,
-                  dcmm_params: np.ndarray, phi: np.ndarray, ist: np.ndarray, acc: np.ndarray) -> bool:
+                  obs_bound: np.ndarray, obs_trig: np.ndarray, n_obs: int, circle_offsets: np.ndarray,
+                  weights: np.ndarray, dcmm_params: np.ndarray, phi: np.ndarray, ist: np.ndarray,
+                  acc: np.ndarray) -> bool:
     """Collision check then stage-2 terms of candidate i (in cand[row]); True when it is the new best."""
     ist[I_N_EVAL] += 1
-    if candidate_collides(cand, row, n_steps, obs_state, obs_geom, obs_valid, obs_bound, n_obs, circle_offsets,
-                          prm[P_RADIUS], prm[P_REACH]):
+    if candidate_collides(cand, row, n_steps, obs_state, obs_geom, obs_valid, obs_bound, obs_trig, n_obs,
+                          circle_offsets, prm[P_RADIUS], prm[P_REACH]):
         cand_info[i, CI_FLAG] = FLAG_COLLISION
         return False
     stage2_terms(cand, row, n_steps, prm[P_DT], prm[P_HORIZON], prm[P_V_DESIRED], obs_state, obs_cov, obs_geom,
@@ -152,9 +153,9 @@ def _rank(cand: np.ndarray, row: int, i: int, l: int, d_end: float, lat_jerk: fl
 def fused_cycle(ref: np.ndarray, ds: float, start: np.ndarray, prm: np.ndarray, limits: np.ndarray,
                 lon: np.ndarray, lon_info: np.ndarray, cand: np.ndarray, cand_info: np.ndarray,
                 obs_state: np.ndarray, obs_cov: np.ndarray, obs_geom: np.ndarray, obs_valid: np.ndarray,
-                obs_bound: np.ndarray, n_obs: int, circle_offsets: np.ndarray, weights: np.ndarray,
-                mto_params: np.ndarray, dcmm_params: np.ndarray, dbuf: np.ndarray, rbuf: np.ndarray,
-                phi: np.ndarray, ist: np.ndarray, acc: np.ndarray) -> None:
+                obs_bound: np.ndarray, obs_trig: np.ndarray, n_obs: int, circle_offsets: np.ndarray,
+                weights: np.ndarray, mto_params: np.ndarray, dcmm_params: np.ndarray, dbuf: np.ndarray,
+                rbuf: np.ndarray, phi: np.ndarray, ist: np.ndarray, acc: np.ndarray) -> None:
     """Every candidate generated, ranked and evaluated in one pass (no deadline); rows 0 and 1 of cand."""
     n_steps = cand.shape[2]
     n_d = int(prm[P_N_D])
@@ -184,7 +185,7 @@ def fused_cycle(ref: np.ndarray, ds: float, start: np.ndarray, prm: np.ndarray, 
             _rank(cand, work, i, l, d_end, lat_jerk, lon_info, cand_info, n_steps, prm, obs_state, obs_cov,
                   obs_geom, obs_valid, n_obs, mto_params)
             if _stage2_visit(cand, work, i, cand_info, n_steps, prm, obs_state, obs_cov, obs_geom, obs_valid,
-                             obs_bound, n_obs, circle_offsets, weights, dcmm_params, phi, ist, acc):
+                             obs_bound, obs_trig, n_obs, circle_offsets, weights, dcmm_params, phi, ist, acc):
                 work = 1 - work
             i += 1
     ist[I_N_TOTAL] = i
@@ -241,8 +242,9 @@ def stage1_all(ref: np.ndarray, ds: float, start: np.ndarray, prm: np.ndarray, l
 @njit(**JIT)
 def stage2_chunk(max_visits: int, cand: np.ndarray, cand_info: np.ndarray, order: np.ndarray, prm: np.ndarray,
                  obs_state: np.ndarray, obs_cov: np.ndarray, obs_geom: np.ndarray, obs_valid: np.ndarray,
-                 obs_bound: np.ndarray, n_obs: int, circle_offsets: np.ndarray, weights: np.ndarray,
-                 dcmm_params: np.ndarray, phi: np.ndarray, ist: np.ndarray, acc: np.ndarray) -> int:
+                 obs_bound: np.ndarray, obs_trig: np.ndarray, n_obs: int, circle_offsets: np.ndarray,
+                 weights: np.ndarray, dcmm_params: np.ndarray, phi: np.ndarray, ist: np.ndarray,
+                 acc: np.ndarray) -> int:
     """Anytime schedule, part 2: visit up to max_visits candidates in J1 order; returns how many are left."""
     n_steps = cand.shape[2]
     for _ in range(max_visits):
@@ -256,7 +258,7 @@ def stage2_chunk(max_visits: int, cand: np.ndarray, cand_info: np.ndarray, order
         if n_heap > 1:
             _heap_sift_down(order, cand_info, n_heap, 0)
         _stage2_visit(cand, i, i, cand_info, n_steps, prm, obs_state, obs_cov, obs_geom, obs_valid, obs_bound,
-                      n_obs, circle_offsets, weights, dcmm_params, phi, ist, acc)
+                      obs_trig, n_obs, circle_offsets, weights, dcmm_params, phi, ist, acc)
     return ist[I_HEAP_N]
 
 

@@ -35,7 +35,10 @@ F_T = 19       # time since t0 [s]
 # --- corridor at s(t), filled during generation (used by feasibility and the lane force) --------
 F_D_LEFT = 20  # left corridor edge at s(t) [m] (lane edge, before subtracting the ego half-width)
 F_D_RIGHT = 21  # right corridor edge at s(t) [m] (negative)
-N_FIELDS = 22
+# --- heading direction, filled during generation without trigonometry (cos/sin of F_THETA) ---------
+F_COS_THETA = 22  # cos(heading) [-]
+F_SIN_THETA = 23  # sin(heading) [-]
+N_FIELDS = 24
 
 # --- obstacle arrays (ObstacleSet.as_kernel_arrays) ------------------------------------------------
 # obs_state: float64 (K, n_steps, 4), step k at t0 + k*dt
@@ -54,6 +57,9 @@ G_HALF_WIDTH = 1
 G_MASS = 2
 # obs_valid: uint8 (K, n_steps): 1 where the obstacle exists at that step (data may end early)
 # obs_type: int64 (K,): ObstacleType value
+# obs_trig: float64 (K, n_steps, 2): [cos, sin] of the obstacle heading (planner-core, filled once per cycle)
+T_COS = 0
+T_SIN = 1
 
 # --- stage-2 (DCMM Cartesian) terms, the order of the six policy weights lambda -----------------
 PHI_AE = 0     # acceleration energy  int a^2 dt

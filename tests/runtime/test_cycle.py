@@ -67,6 +67,8 @@ def test_generated_candidates_match_reference(seed):
         expect = ref.candidate(refa, ds, start, T, v_end, d_end, dt, n, s_stop if stop else None)
         for name, f in FIELD_MAP.items():
             np.testing.assert_allclose(cand[0, f], expect[name], rtol=1e-7, atol=1e-7, err_msg=name)
+        np.testing.assert_allclose(cand[0, L.F_COS_THETA], np.cos(expect["theta"]), atol=1e-9)
+        np.testing.assert_allclose(cand[0, L.F_SIN_THETA], np.sin(expect["theta"]), atol=1e-9)
         if expect["arc"] >= 0.05:
             b = ref.quintic(start[3], start[4], start[5], d_end, 0, 0, expect["arc"])
             np.testing.assert_allclose(lat_jerk, ref.jerk_integral(b, expect["arc"]), rtol=1e-7)
