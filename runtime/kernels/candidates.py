@@ -34,7 +34,7 @@ from mhhtof.runtime.kernels.layout import (
 from mhhtof.runtime.kernels.polynomials import (MIN_LATERAL_ARC_M, jerk_squared_integral_tuple, quartic_tuple,
                                                 quintic_tuple)
 
-# --- longitudinal profile rows: lon float64 (n_lon, n_steps, N_LON): the fields of one step are contiguous ------------------------------
+# --- longitudinal profile fields: lon float64 (n_lon, n_steps, N_LON), one step's fields contiguous --------
 L_S = 0
 L_S_D = 1
 L_S_DD = 2

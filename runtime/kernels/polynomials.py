@@ -176,5 +176,6 @@ def speed_grid(v0: float, a_max: float, v_max: float, T: float, n_v: int, v_desi
         out[j] = lo + j * step
 
 
-__all__ = ["quintic_tuple", "quartic_tuple", "jerk_squared_integral_tuple", "quintic_coefficients", "quartic_coefficients", "poly_eval", "jerk_squared_integral",
-           "lateral_coefficients", "end_offsets", "speed_grid", "MIN_LATERAL_ARC_M"]
+__all__ = ["quintic_tuple", "quartic_tuple", "jerk_squared_integral_tuple", "quintic_coefficients",
+           "quartic_coefficients", "poly_eval", "jerk_squared_integral", "lateral_coefficients", "end_offsets",
+           "speed_grid", "MIN_LATERAL_ARC_M"]
