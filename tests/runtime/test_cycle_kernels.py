@@ -128,3 +128,11 @@ def test_emergency_profile_brakes_to_a_stop():
     v = np.maximum(6.0 - 3.0 * t, 0.0)
     np.testing.assert_allclose(lon[0, :, ck.L_S_D], v, atol=1e-12)
     np.testing.assert_allclose(lon[0, -1, ck.L_S], 5.0 + 6.0 ** 2 / 6.0, atol=1e-12)
+
+
+def test_series_atan_matches_libm():
+    import math
+
+    xs = np.concatenate((np.linspace(-0.25, 0.25, 20001), np.linspace(-20, 20, 2001)))
+    err = max(abs(ck.atan_small(x) - math.atan(x)) for x in xs)
+    assert err < 1e-15
