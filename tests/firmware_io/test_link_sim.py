@@ -200,8 +200,17 @@ def test_corruption_ground_truth_adds_up(sim, link) -> None:
     link.flush(3.0)
     time.sleep(0.1)
     sim.set_faults(FaultConfig())
-    link.send_guidance(_g(10_000))
-    assert _wait(lambda: any(e.command_counter == 10_000 for e in sim.cue_log))
+
+    def delivered() -> bool:
+        return any(e.command_counter == 10_000 for e in sim.cue_log)
+
+    # the first clean frame may be lost with the last damaged one (its delimiter lost or corrupted: merged,
+    # or swallowed by the discard after an overflow), so repeat it; GUIDANCE is state, repeats are harmless
+    for _ in range(5):
+        link.send_guidance(_g(10_000))
+        if _wait(delivered, 1.0):
+            break
+    assert delivered()
     s = sim.stats()
     assert s.frames_touched > 50 and s.bytes_corrupted > 0 and s.bytes_dropped > 0
     assert s.tainted_accepted <= 2  # CRC-16 odds
