@@ -3,6 +3,10 @@
 ``warmup()`` plans a tiny problem through every code path (fused and anytime schedules, with and without
 obstacles, the emergency trajectory, the off-path exit, projection and conversion). Kernels are compiled
 with ``cache=True``, so after the first run in an environment this mostly loads the cache.
+
+Numba's cache is keyed on the source file of each kernel only, not on the kernels it calls: after editing a
+kernel module, ``clear_cache()`` (``mhhtof warmup --clear-cache``) drops every cached planner kernel so that
+callers in other modules are recompiled too.
 """
 
 from __future__ import annotations
@@ -10,6 +14,21 @@ from __future__ import annotations
 import time
 
 import numpy as np
+
+
+def clear_cache() -> int:
+    """Delete the Numba cache files (*.nbi, *.nbc) of mhhtof.runtime.kernels; returns how many."""
+    from pathlib import Path
+
+    import mhhtof.runtime.kernels as kernels
+
+    removed = 0
+    for folder in {Path(p) / "__pycache__" for p in kernels.__path__}:
+        for pattern in ("*.nbi", "*.nbc"):
+            for f in folder.glob(pattern):
+                f.unlink(missing_ok=True)
+                removed += 1
+    return removed
 
 
 def warmup(profiles: tuple[str, ...] = ("vehicle",)) -> float:
@@ -42,4 +61,4 @@ def warmup(profiles: tuple[str, ...] = ("vehicle",)) -> float:
     return (time.perf_counter_ns() - t0) * 1e-9
 
 
-__all__ = ["warmup"]
+__all__ = ["warmup", "clear_cache"]
