@@ -177,18 +177,29 @@ def cartesian_to_frenet(rs: float, rx: float, ry: float, rtheta: float, rkappa: 
 
 
 @njit(**JIT)
-def project_point(ref: np.ndarray, ds: float, px: float, py: float, out: np.ndarray) -> None:
-    """Nearest-segment projection of (px, py) onto the reference polyline: out (2,) = [s, d].
+def project_point_window(ref: np.ndarray, ds: float, px: float, py: float, s_lo: float, s_hi: float,
+                         out: np.ndarray) -> None:
+    """Nearest-segment projection of (px, py) onto the part of the polyline with s in [s_lo, s_hi]:
+    out (2,) = [s, d]. No allocation.
 
-    Scans every segment (O(n_ref), no allocation). The first segment is not clamped before its start and the
-    last not after its end, so points before/after the path get s < 0 / s > s_end (straight extension).
-    d is the signed distance to the segment, positive to the left.
+    The path's first segment is not clamped before its start and the last not after its end, so points
+    before/after the path get s < 0 / s > s_end (straight extension). d is the signed distance to the
+    segment, positive to the left. A window keeps a path that comes back near itself (a hairpin) from
+    capturing the projection on its other leg.
     """
     n = ref.shape[1]
+    i0 = int(s_lo / ds) if s_lo > 0.0 else 0
+    i1 = int(s_hi / ds) + 1 if s_hi < (n - 1) * ds else n - 1
+    if i0 > n - 2:
+        i0 = n - 2
+    if i1 > n - 1:
+        i1 = n - 1
+    if i1 <= i0:
+        i1 = i0 + 1
     best = np.inf
     best_s = 0.0
     best_d = 0.0
-    for i in range(n - 1):
+    for i in range(i0, i1):
         ax = ref[R_X, i]
         ay = ref[R_Y, i]
         ex = ref[R_X, i + 1] - ax
@@ -214,6 +225,12 @@ def project_point(ref: np.ndarray, ds: float, px: float, py: float, out: np.ndar
 
 
 @njit(**JIT)
+def project_point(ref: np.ndarray, ds: float, px: float, py: float, out: np.ndarray) -> None:
+    """Nearest-segment projection onto the whole polyline (every segment, O(n_ref)): out (2,) = [s, d]."""
+    project_point_window(ref, ds, px, py, -np.inf, np.inf, out)
+
+
+@njit(**JIT)
 def project_points(ref: np.ndarray, ds: float, pts: np.ndarray, out: np.ndarray) -> None:
     """project_point for each row of pts (m, 2) into out (m, 2)."""
     tmp = np.empty(2)
@@ -233,5 +250,5 @@ def to_cartesian_points(ref: np.ndarray, ds: float, sd: np.ndarray, out: np.ndar
         out[k, 1] = r[R_Y] + math.cos(r[R_THETA]) * sd[k, 1]
 
 
-__all__ = ["frame_at", "ref_lookup", "frenet_to_cartesian", "cartesian_to_frenet", "project_point", "project_points",
-           "to_cartesian_points"]
+__all__ = ["frame_at", "ref_lookup", "frenet_to_cartesian", "cartesian_to_frenet", "project_point_window",
+           "project_point", "project_points", "to_cartesian_points"]

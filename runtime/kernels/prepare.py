@@ -16,7 +16,7 @@ from mhhtof.runtime.kernels.cycle_state import (A_ALPHA, A_BEST_J1, A_BEST_J2, A
                                                 P_CPLX_OBS_NORM, P_CPLX_RADIUS, P_DT, P_HORIZON, P_K_J, P_K_T,
                                                 P_K_V, P_N_T, P_N_V, P_OFF_PATH, P_STOP_S, P_T_MIN, P_V_DESIRED,
                                                 P_V_MAX, STATUS_OFF_PATH, STATUS_OK)
-from mhhtof.runtime.kernels.frenet import cartesian_to_frenet, project_point, ref_lookup
+from mhhtof.runtime.kernels.frenet import cartesian_to_frenet, project_point, project_point_window, ref_lookup
 from mhhtof.runtime.kernels.layout import (FS_D, FS_S, FS_S_D, O_X, O_Y, R_DKAPPA, R_KAPPA, R_THETA, R_X,
                                            R_Y)
 from mhhtof.runtime.kernels.polynomials import speed_grid
@@ -104,8 +104,18 @@ def start_state(ref: np.ndarray, ds: float, meas: np.ndarray, prev_fren: np.ndar
             used_prev = True
             ist[I_REPLANNED] = 0
     if not used_prev:
-        project_point(ref, ds, x, y, rbuf)
-        s = rbuf[0]
+        s = np.nan
+        if prev_ok:
+            # search near where the previous plan expected the ego (a hairpin's other leg may be nearer)
+            k0 = min(max(int(elapsed_steps), 0), n_steps - 1)
+            hint = prev_fren[k0, 0]
+            reach = 2.0 * prm[P_OFF_PATH] + 10.0
+            project_point_window(ref, ds, x, y, hint - reach, hint + reach, rbuf)
+            if abs(rbuf[1]) <= prm[P_OFF_PATH]:
+                s = rbuf[0]
+        if not (s == s):
+            project_point(ref, ds, x, y, rbuf)
+            s = rbuf[0]
         ref_lookup(ref, ds, s, rbuf)
         v = meas[3]
         kappa = meas[5] / v if abs(v) > 0.1 else 0.0

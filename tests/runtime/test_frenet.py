@@ -112,3 +112,20 @@ def test_frame_at_matches_lookup_and_trig():
                                        buf[[R_X, R_Y, R_THETA, R_KAPPA, R_DKAPPA, L.R_D_LEFT, L.R_D_RIGHT]],
                                        atol=1e-12)
             assert sn == pytest.approx(math.sin(th), abs=1e-12) and c == pytest.approx(math.cos(th), abs=1e-12)
+
+
+def test_projection_window_ignores_the_other_leg_of_a_hairpin():
+    # out along y = 0, a tight U-turn, back along y = 3: a point at y = 1.6 is nearer the return leg
+    t = np.linspace(-np.pi / 2, np.pi / 2, 40)
+    xy = np.concatenate((np.column_stack((np.linspace(0, 30, 31), np.zeros(31))),
+                         np.column_stack((30 + 1.5 * np.cos(t[1:-1]), 1.5 + 1.5 * np.sin(t[1:-1]))),
+                         np.column_stack((np.linspace(30, 0, 31), np.full(31, 3.0)))))
+    from mhhtof.runtime.world_model import ReferencePath
+
+    path = ReferencePath.from_points(xy, smoothing_m=0.2)
+    r = path.kernel_array()
+    out = np.empty(2)
+    fk.project_point(r, path.ds_m, 10.0, 1.6, out)
+    assert out[0] > 35.0                                  # global: the return leg
+    fk.project_point_window(r, path.ds_m, 10.0, 1.6, 0.0, 20.0, out)
+    assert out[0] == pytest.approx(10.0, abs=0.1) and out[1] == pytest.approx(1.6, abs=0.05)
