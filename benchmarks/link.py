@@ -13,7 +13,8 @@
   device simulator; ``roundtrip_io_us`` the same from the I/O thread's point of view (no caller hand-off).
 
 The host-side figures run against ``mhhtof device-sim`` in a separate process (as a real belt would be: it
-does not share our GIL); ``same_process_*`` repeat them against a simulator thread. The pty has no baud limit; ``baud_115200_frame_ms`` gives the wire time the real 115200 8N1 link adds.
+does not share our GIL); ``same_process_*`` repeat them against a simulator thread. The pty has no baud
+limit; ``baud_115200_frame_ms`` gives the wire time the real 115200 8N1 link adds.
 """
 
 from __future__ import annotations

@@ -121,7 +121,8 @@ class Link:
         self._running = False
         self._wake()
         if self._thread is not None:
-            self._thread.join(timeout=5.0)
+            if self._thread is not threading.current_thread():  # stop() from a callback: the loop just ends
+                self._thread.join(timeout=5.0)
             self._thread = None
         with self._lock:
             pending = ([self._pending] if self._pending else []) + list(self._config_requests)
@@ -424,8 +425,9 @@ class Link:
                 self._fill_tx()
                 want_write = bool(self._tx)
             timeout = (next_hb - now) / 1e9
-            if self._pending is not None:
-                timeout = min(timeout, max(0.0, (self._pending.deadline_ns - now) / 1e9))
+            pending = self._pending  # once: send_config() may clear it from another thread meanwhile
+            if pending is not None:
+                timeout = min(timeout, max(0.0, (pending.deadline_ns - now) / 1e9))
             if self._state is not LinkState.LOST:
                 timeout = min(timeout, max(0.0, (self._last_hb_rx_ns + cfg.loss_timeout_s * 1e9 - now) / 1e9))
             if fd is None:

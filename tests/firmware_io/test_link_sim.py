@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import threading
 import time
 
 import pytest
@@ -297,3 +298,13 @@ def test_stop_while_unplugged_returns_at_once_and_leaks_nothing() -> None:
     assert not os.path.lexists(sim.port)
     if fds is not None:
         assert len(os.listdir("/proc/self/fd")) == fds
+
+
+def test_close_from_a_callback_ends_the_link_cleanly(sim) -> None:
+    links: list[Link] = []
+    link = Link(LinkConfig(sim.port), on_message=lambda frame, msg: links[0].close())
+    links.append(link)
+    thread_count = threading.active_count()
+    link.start()
+    assert _wait(lambda: link.state is LinkState.CLOSED and threading.active_count() < thread_count + 1)
+    assert link.error is None and link.counters.callback_errors == 0
