@@ -308,3 +308,23 @@ def test_close_from_a_callback_ends_the_link_cleanly(sim) -> None:
     link.start()
     assert _wait(lambda: link.state is LinkState.CLOSED and threading.active_count() < thread_count + 1)
     assert link.error is None and link.counters.callback_errors == 0
+
+
+def test_writes_never_block_when_nobody_reads_the_port() -> None:
+    import os
+    import tty
+
+    master, slave = os.openpty()  # we hold the device end and never read it: the driver buffer fills up
+    try:
+        tty.setraw(slave)
+        with Link(LinkConfig(os.ttyname(slave), queue_capacity=8)) as link:
+            assert link.wait_for_state(LinkState.WAITING, 3.0)
+            for i in range(5000):  # a blocking write would hang here (and trip the test timeout)
+                link.send_guidance(_g(i))
+            assert link.queue_depth <= 8
+            c = link.counters
+            assert c.guidance_queued == 5000 and c.guidance_dropped > 0
+            assert c.guidance_sent + c.guidance_dropped + link.queue_depth <= 5000
+    finally:
+        os.close(slave)
+        os.close(master)
