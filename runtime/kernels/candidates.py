@@ -207,7 +207,7 @@ def generate_candidate(cand: np.ndarray, i: int, lon: np.ndarray, l: int, arc: f
         d_left = lon[l, k, L_DLEFT]
         d_right = lon[l, k, L_DRIGHT]
         if check and k > 0:
-            code = corridor_ok(d, d_left, d_right, one_minus, hw)
+            code = corridor_ok(d, d_left, d_right, one_minus, hw, d0)
             if code != OK:
                 return code, lat_jerk
         if abs(one_minus) < 1e-9:

@@ -2,7 +2,8 @@
 
 A state k >= 1 is feasible when 0 <= v <= v_max, |a| <= a_max, |jerk| <= j_max, |kappa| <= kappa_max,
 |yaw rate| <= omega_max, the ego stays inside the corridor (d_right + w/2 <= d <= d_left - w/2, the edges
-shrunk by the ego half-width, SPEC §2) and 1 - kappa_r d > 0 (the Frenet frame is regular). State 0 is the
+shrunk by the ego half-width, SPEC §2; widened to the start offset when the ego starts outside) and
+1 - kappa_r d > 0 (the Frenet frame is regular). State 0 is the
 measured (or continued) start state: it is not the planner's choice, so it is not checked; otherwise an ego
 that is momentarily out of bounds (a hard braking, a metre out of its lane) would have no candidate at all.
 
@@ -43,11 +44,25 @@ V_NONFINITE = 8
 
 
 @njit(inline="always", **JIT)   # called per state in generation: inlined, no call overhead
-def corridor_ok(d: float, d_left: float, d_right: float, one_minus_kappa_d: float, half_width: float) -> int:
-    """Violation code of the lateral conditions of one state (corridor, 1 - kappa_r d > 0)."""
+def corridor_ok(d: float, d_left: float, d_right: float, one_minus_kappa_d: float, half_width: float,
+                d_start: float) -> int:
+    """Violation code of the lateral conditions of one state (corridor, 1 - kappa_r d > 0).
+
+    An ego that starts outside the shrunk corridor (d_start beyond an edge) may stay as far out as it starts
+    while it returns: the bound on that side is widened to d_start. Without this an ego a few centimetres
+    over the edge would have no candidate at all and could never recover. A corridor narrower than the ego
+    (shrunk edges crossed) is not widened.
+    """
     if not (one_minus_kappa_d > 0.0):
         return V_FRAME
-    if not (d <= d_left - half_width + EPS and d >= d_right + half_width - EPS):   # NaN fails too
+    hi = d_left - half_width
+    lo = d_right + half_width
+    if hi >= lo:                  # a corridor narrower than the ego stays empty (no candidate fits)
+        if d_start > hi:
+            hi = d_start
+        if d_start < lo:
+            lo = d_start
+    if not (d <= hi + EPS and d >= lo - EPS):   # NaN fails too
         return V_CORRIDOR
     return OK
 
@@ -70,13 +85,15 @@ def dynamics_ok(v: float, a: float, jerk: float, kappa: float, yaw_rate: float, 
 
 @njit(**JIT)
 def candidate_violation(cand: np.ndarray, i: int, n_steps: int, one_minus: np.ndarray, limits: np.ndarray) -> int:
-    """First violation code over states 1..n_steps-1 of a finished candidate i (0 = feasible).
+    """First violation code over states 1..n_steps-1 of a finished candidate i (0 = feasible); the corridor is
+    widened to the candidate's start offset (corridor_ok).
 
     one_minus (n_steps,): 1 - kappa_r(s(t)) d(t) for that candidate (the caller knows kappa_r).
     """
     hw = limits[LIM_HALF_WIDTH]
     for k in range(1, n_steps):
-        code = corridor_ok(cand[i, F_D, k], cand[i, F_D_LEFT, k], cand[i, F_D_RIGHT, k], one_minus[k], hw)
+        code = corridor_ok(cand[i, F_D, k], cand[i, F_D_LEFT, k], cand[i, F_D_RIGHT, k], one_minus[k], hw,
+                           cand[i, F_D, 0])
         if code != OK:
             return code
         code = dynamics_ok(cand[i, F_V, k], cand[i, F_A, k], cand[i, F_JERK, k], cand[i, F_KAPPA, k],

@@ -159,7 +159,12 @@ def violations(c, limits_dict, tol=1e-6):
     if (np.abs(c["yaw_rate"][k]) > L["yaw_max"] + tol).any():
         out.append("yaw")
     hw = L["half_width"]
-    if (c["d"][k] > c["d_left"][k] - hw + tol).any() or (c["d"][k] < c["d_right"][k] + hw - tol).any():
+    d0 = c["d"][0]                      # a start outside the shrunk corridor widens it to the start offset
+    hi0, lo0 = c["d_left"][k] - hw, c["d_right"][k] + hw
+    room = hi0 >= lo0                   # ... unless the corridor is narrower than the ego
+    hi = np.where(room, np.maximum(hi0, d0), hi0)
+    lo = np.where(room, np.minimum(lo0, d0), lo0)
+    if (c["d"][k] > hi + tol).any() or (c["d"][k] < lo - tol).any():
         out.append("corridor")
     if (c["one_minus"][k] <= 0).any():
         out.append("frame")

@@ -31,10 +31,21 @@ def test_dynamics(state, code):
 
 def test_corridor_is_shrunk_by_half_width_and_frame_checked():
     hw = 0.8
-    assert fz.corridor_ok(0.0, 2.0, -2.0, 1.0, hw) == fz.OK
-    assert fz.corridor_ok(1.2, 2.0, -2.0, 1.0, hw) == fz.OK
-    assert fz.corridor_ok(1.21, 2.0, -2.0, 1.0, hw) == fz.V_CORRIDOR
-    assert fz.corridor_ok(-1.21, 2.0, -2.0, 1.0, hw) == fz.V_CORRIDOR
-    assert fz.corridor_ok(0.0, 2.0, -2.0, 0.0, hw) == fz.V_FRAME
-    assert fz.corridor_ok(0.0, 2.0, -2.0, math.nan, hw) == fz.V_FRAME
-    assert fz.corridor_ok(math.nan, 2.0, -2.0, 1.0, hw) == fz.V_CORRIDOR
+    assert fz.corridor_ok(0.0, 2.0, -2.0, 1.0, hw, 0.0) == fz.OK
+    assert fz.corridor_ok(1.2, 2.0, -2.0, 1.0, hw, 0.0) == fz.OK
+    assert fz.corridor_ok(1.21, 2.0, -2.0, 1.0, hw, 0.0) == fz.V_CORRIDOR
+    assert fz.corridor_ok(-1.21, 2.0, -2.0, 1.0, hw, 0.0) == fz.V_CORRIDOR
+    assert fz.corridor_ok(0.0, 2.0, -2.0, 0.0, hw, 0.0) == fz.V_FRAME
+    assert fz.corridor_ok(0.0, 2.0, -2.0, math.nan, hw, 0.0) == fz.V_FRAME
+    assert fz.corridor_ok(math.nan, 2.0, -2.0, 1.0, hw, 0.0) == fz.V_CORRIDOR
+
+
+def test_start_outside_the_corridor_may_return():
+    hw = 0.8
+    # started at d = 1.5 (0.3 m over the shrunk edge 1.2): anything up to 1.5 is allowed, not beyond
+    assert fz.corridor_ok(1.4, 2.0, -2.0, 1.0, hw, 1.5) == fz.OK
+    assert fz.corridor_ok(1.5, 2.0, -2.0, 1.0, hw, 1.5) == fz.OK
+    assert fz.corridor_ok(1.6, 2.0, -2.0, 1.0, hw, 1.5) == fz.V_CORRIDOR
+    assert fz.corridor_ok(-1.3, 2.0, -2.0, 1.0, hw, 1.5) == fz.V_CORRIDOR
+    assert fz.corridor_ok(-1.5, 2.0, -2.0, 1.0, hw, -1.6) == fz.OK
+    assert fz.corridor_ok(0.0, 0.5, -0.5, 1.0, hw, 0.0) == fz.V_CORRIDOR   # narrower than the ego: not widened

@@ -78,7 +78,11 @@ def _check_ok_result(res, planner, obstacles, profile):
     left = np.interp(s, cor.reference_path.s, cor.d_left_m)
     right = np.interp(s, cor.reference_path.s, cor.d_right_m)
     hw = profile.half_width_m
-    assert (d <= left - hw + 1e-6).all() and (d >= right + hw - 1e-6).all()
+    d0 = res.frenet[0, 3]                 # SPEC §5 corridor, widened to the start offset (feasibility.py)
+    room = left - hw >= right + hw
+    hi = np.where(room, np.maximum(left - hw, d0), left - hw)
+    lo = np.where(room, np.minimum(right + hw, d0), right + hw)
+    assert (d <= hi + 1e-6).all() and (d >= lo - 1e-6).all()
     half = obstacles.geom[:, :2]
     assert not ref.trajectory_collides_vec(traj, obstacles.states, half, obstacles.valid,
                                            profile.circle_offsets_m, profile.circle_radius_m)
