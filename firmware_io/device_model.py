@@ -51,7 +51,7 @@ class CueEvent(NamedTuple):
     speed_cue: int
     hazard: int
     earcon_id: int
-    reason: str  # why motors went off ("validity", "peer_lost", "disconnect"), else ""
+    reason: str  # why motors went off ("validity", "peer_lost", "disconnect", "invalid_command"), else ""
 
 
 @dataclass(frozen=True)
@@ -99,14 +99,15 @@ class BeltModel:
         return bool(self.pwm.any())
 
     def apply(self, g: Guidance) -> bool:
-        """Drive the belt from one GUIDANCE; False (and motors off) when it is out of range."""
+        """Drive the belt from one GUIDANCE; False (motors off, speed cue STOP) when it is out of range."""
         self.pwm[:] = 0
-        self.speed_cue = g.speed_cue
-        if g.tactor_index == NO_TACTOR:
-            return True
-        if g.tactor_index >= self.config.tactor_count or g.intensity > 3 or g.speed_cue > 3 or g.hazard > 3:
+        if (g.intensity > 3 or g.speed_cue > 3 or g.hazard > 3
+                or (g.tactor_index != NO_TACTOR and g.tactor_index >= self.config.tactor_count)):
+            self.speed_cue = int(SpeedCue.STOP)
             return False
-        self.pwm[g.tactor_index] = self.config.intensity_pwm[g.intensity]
+        self.speed_cue = g.speed_cue
+        if g.tactor_index != NO_TACTOR:
+            self.pwm[g.tactor_index] = self.config.intensity_pwm[g.intensity]
         return True
 
     def off(self) -> None:

@@ -158,6 +158,7 @@ class DeviceSim:
         self._greeted = False
         self._peer_lost = False
         self._config_invalid = False  # the last CONFIG was refused (FaultBits.CONFIG_INVALID until a valid one)
+        self._command_invalid = False  # the last GUIDANCE was out of range (FaultBits.COMMAND_INVALID)
         self._c = collections.Counter()
 
     # ------------------------------------------------------------------ controls (any thread)
@@ -406,7 +407,15 @@ class DeviceSim:
             g = Guidance.unpack(frame.payload)
             with self._lock:
                 self._c["guidance"] += 1
-            if self._belt.apply(g):
+            self._log(now, "guidance", g)
+            was_on = self._belt.motors_on
+            self._command_invalid = not self._belt.apply(g)
+            if self._command_invalid:
+                # out of range for this belt (tactor index, a level): motors off, and say so in the fault bits
+                self._watchdog.armed = False
+                if was_on:
+                    self._log(now, "motors_off", reason="invalid_command")
+            else:
                 cfg = self._belt.config
                 self._watchdog.feed(self._now_ms(now), g.validity_ms, cfg.watchdog_ms)
                 # the instant the millisecond watchdog (the C twin's clock) reaches its deadline
@@ -414,9 +423,6 @@ class DeviceSim:
                     g.validity_ms, cfg.watchdog_ms)) * 1_000_000
                 if g.validity_ms == 0:
                     self._tick(now)
-            else:
-                self._watchdog.armed = False
-            self._log(now, "guidance", g)
             if self._earcons.update(g.earcon_id, now):
                 self._log(now, "earcon", earcon_id=g.earcon_id)
         elif msg_id == Config.MSG_ID:
@@ -488,6 +494,8 @@ class DeviceSim:
             bits |= FaultBits.RX_OVERFLOW
         if self._config_invalid:
             bits |= FaultBits.CONFIG_INVALID
+        if self._command_invalid:
+            bits |= FaultBits.COMMAND_INVALID
         return int(bits)
 
     def _device_status(self) -> DeviceStatus:

@@ -9,7 +9,7 @@ import enum
 import struct
 from typing import NamedTuple
 
-TABLE_SHA256 = 'dbef065740050325247f6c209fce007aabcf785ee8cad6a315d08eed7f9e976a'
+TABLE_SHA256 = '6bbac4c08511b93b5690318bef6cef4e4dba3cf694b0ffc8f2adc9d760631737'
 PROTOCOL_VERSION = 1
 MAX_FRAME_BYTES = 64
 HEADER_BYTES = 3
@@ -33,6 +33,7 @@ class FaultBits(enum.IntFlag):
     AUDIO_FAULT = 4
     RX_OVERFLOW = 8
     CONFIG_INVALID = 16
+    COMMAND_INVALID = 32
 
 
 class Role(enum.IntEnum):

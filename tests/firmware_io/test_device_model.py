@@ -31,8 +31,11 @@ def test_belt_drives_one_tactor_from_the_intensity_map() -> None:
     assert belt.pwm.tolist() == [0, 0, 0, 0, 0, 200, 0, 0] and belt.motors_on
     assert belt.apply(Guidance(2, 0, 200, NO_TACTOR, 0, int(SpeedCue.STOP), 3, 1))
     assert not belt.motors_on and belt.speed_cue == SpeedCue.STOP
-    assert not belt.apply(Guidance(3, 0, 200, 8, 1, 0, 0, 0))  # no tactor 8 on an 8-tactor belt
-    assert not belt.motors_on
+    assert belt.apply(Guidance(3, 0, 200, 2, 1, int(SpeedCue.GO), 0, 0)) and belt.motors_on
+    assert not belt.apply(Guidance(4, 0, 200, 8, 1, 0, 0, 0))  # no tactor 8 on an 8-tactor belt
+    assert not belt.motors_on and belt.speed_cue == SpeedCue.STOP
+    assert not belt.apply(Guidance(5, 0, 200, NO_TACTOR, 0, 7, 0, 0))  # no speed cue 7, even without a tactor
+    assert not belt.apply(Guidance(6, 0, 200, 1, 4, 0, 0, 0)) and not belt.motors_on  # no intensity 4
 
 
 def test_belt_config_validation_names_the_field() -> None:

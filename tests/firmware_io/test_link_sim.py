@@ -328,3 +328,18 @@ def test_writes_never_block_when_nobody_reads_the_port() -> None:
     finally:
         os.close(slave)
         os.close(master)
+
+
+def test_out_of_range_guidance_stops_the_belt_and_is_reported() -> None:
+    with DeviceSim(DeviceSimConfig(status_period_s=0.05)) as sim:
+        with Link(LinkConfig(sim.port)) as link:
+            assert link.wait_for_state(LinkState.CONNECTED, 3.0)
+            link.send_guidance(_g(1, validity_ms=5000, tactor=2))
+            assert _wait(lambda: sim.motors_on)
+            link.send_guidance(_g(2, validity_ms=5000, tactor=8))  # the belt has 8 tactors: 0..7
+            assert _wait(lambda: not sim.motors_on)
+            assert sim.motors_off_events()[-1].reason == "invalid_command"
+            assert _wait(lambda: link.device_status is not None
+                         and link.device_status.fault_bits & FaultBits.COMMAND_INVALID)
+            link.send_guidance(_g(3, validity_ms=5000, tactor=7))
+            assert _wait(lambda: sim.motors_on and not link.device_status.fault_bits & FaultBits.COMMAND_INVALID)
