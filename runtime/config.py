@@ -77,6 +77,8 @@ class PlannerConfig:
     """|d| of the ego beyond which the planner answers ERROR_OFF_PATH [m]."""
     emergency_decel_mps2: float | None = None
     """Deceleration of the emergency braking trajectory [m/s^2]; None = the profile's a_max."""
+    stop_margin_m: float = 2.0
+    """Gap the stopping candidates keep to a standing obstacle ahead (bounding circle to ego front) [m]."""
     refine_steps: int = 0
     """Euler-Lagrange backtracking steps on (T, s_dot_T, d_T) of the chosen candidate; 0 = off (SPEC §6)."""
     lambda_default: tuple[float, ...] = (1.0, 1.0, 1.0, 1.0, 1.0, 1.0)
@@ -99,7 +101,7 @@ class PlannerConfig:
             raise ValueError(f"PlannerConfig.costs must be a CostConfig, got {type(self.costs).__name__}")
         positive = ("dt_s", "horizon_s", "t_min_s", "lateral_spacing_m", "complexity_radius_m",
                     "complexity_obstacles_norm", "complexity_kappa_norm_per_m", "complexity_lookahead_m",
-                    "obstacle_range_m", "continuity_pos_m", "continuity_vel_mps", "off_path_max_m")
+                    "obstacle_range_m", "continuity_pos_m", "continuity_vel_mps", "off_path_max_m", "stop_margin_m")
         for name in positive:
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
@@ -156,7 +158,8 @@ class PlannerConfig:
             # A sidewalk is ~2-3 m wide and a pedestrian is 0.7 m: finer end offsets, a tighter off-path
             # limit, fewer obstacles for "crowded", tighter curvature for "complex" than a road.
             defaults.update(lateral_spacing_m=0.2, off_path_max_m=5.0, complexity_obstacles_norm=8.0,
-                            complexity_kappa_norm_per_m=1.0, complexity_lookahead_m=6.0, obstacle_range_m=25.0)
+                            complexity_kappa_norm_per_m=1.0, complexity_lookahead_m=6.0, obstacle_range_m=25.0,
+                            stop_margin_m=0.5)
         defaults.update(overrides)
         return cls(**defaults)
 

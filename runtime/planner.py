@@ -69,6 +69,8 @@ class PlanResult:
         self.j2_std = math.nan
         self.complexity = math.nan
         self.alpha_p = math.nan
+        self.stop_s_m = math.nan
+        """Stop position of this cycle's stopping candidates (goal end or behind a standing obstacle) [m]."""
         self.replanned = True
         self.emergency = False
         self.refine_gain = 0.0
@@ -184,6 +186,7 @@ class Planner:
         p[_cy.P_RADIUS] = self._radius
         p[_cy.P_REACH] = ego_reach(self._circle_offsets, self._radius)
         p[_cy.P_HALF_LENGTH] = prof.half_length_m
+        p[_cy.P_STOP_MARGIN] = c.stop_margin_m
         return p
 
     def _alloc_obstacles(self, capacity: int) -> None:
@@ -290,8 +293,8 @@ class Planner:
         ist = self._ist
         acc = self._acc
         code = _pp.prepare(self._ref, self._ds, m, self._prev_fren, self._prev_xyv, self._prev_ok, elapsed,
-                           self._obs_state, self._obs_valid, n_obs, prm, self._start, self._lon, self._lon_info,
-                           self._vbuf, self._rbuf, ist, acc)
+                           self._obs_state, self._obs_valid, self._obs_bound, n_obs, prm, self._start, self._lon,
+                           self._lon_info, self._vbuf, self._rbuf, ist, acc)
         if code != _cy.STATUS_OK:
             return self._fail(result, PlanStatus.ERROR_OFF_PATH, t0)
         t1 = time.perf_counter_ns()
@@ -375,6 +378,7 @@ class Planner:
             result.j2_std = math.nan
         result.complexity = float(acc[_cy.A_COMPLEXITY])
         result.alpha_p = float(acc[_cy.A_ALPHA])
+        result.stop_s_m = float(acc[_cy.A_STOP_S])
         result.replanned = bool(ist[_cy.I_REPLANNED])
         t4 = time.perf_counter_ns()
         result.time_ms_generate = (t1 - t0) * 1e-6
@@ -399,6 +403,7 @@ class Planner:
         result.replanned = True
         result.emergency = False
         result.refine_gain = 0.0
+        result.stop_s_m = math.nan
         result.time_ms_generate = result.time_ms_stage1 = result.time_ms_stage2 = 0.0
         result.time_ms_total = (time.perf_counter_ns() - t0) * 1e-6
         result.status = status

@@ -42,7 +42,8 @@ P_HALF_WIDTH = 28
 P_RADIUS = 29          # covering-circle radius [m]
 P_REACH = 30           # ego_reach [m]
 P_HALF_LENGTH = 31
-N_PRM = 32
+P_STOP_MARGIN = 32     # gap kept to a standing obstacle by the stopping candidates [m]
+N_PRM = 33
 
 # --- cand_info columns ----------------------------------------------------------------------------------
 CI_LON = 0
@@ -80,7 +81,8 @@ A_COMPLEXITY = 4
 A_ALPHA = 5
 A_BEST_S_MTO = 6
 A_PHI = 7          # 6 entries: the best candidate's phi
-N_ACC = A_PHI + N_PHI
+A_STOP_S = A_PHI + N_PHI   # stop position of the stopping candidates this cycle [m]; NaN = none
+N_ACC = A_STOP_S + 1
 
 STATUS_OK = 0
 STATUS_OFF_PATH = -3

@@ -1,5 +1,5 @@
 """Cycle set-up kernels (SPEC §3): obstacle copy, start state with continuity, complexity and alpha_p, the
-longitudinal profiles of the grid. ``prepare`` runs them in order once per cycle.
+stop target, the longitudinal profiles of the grid. ``prepare`` runs them in order once per cycle.
 """
 
 from __future__ import annotations
@@ -10,15 +10,17 @@ import numpy as np
 
 from mhhtof.runtime.kernels._jit import JIT, njit
 from mhhtof.runtime.kernels.candidates import KIND_STOP, KIND_VELOCITY, generate_lon
-from mhhtof.runtime.kernels.cycle_state import (A_ALPHA, A_BEST_J1, A_BEST_J2, A_COMPLEXITY, I_BEST, I_BEST_ROW,
+from mhhtof.runtime.kernels.cycle_state import (A_ALPHA, A_BEST_J1, A_BEST_J2, A_COMPLEXITY, A_STOP_S, I_BEST,
+                                                I_BEST_ROW,
                                                 I_N_LON, I_REPLANNED, P_A_MAX, P_ALPHA_MAX, P_ALPHA_SLOPE,
                                                 P_CONT_POS, P_CONT_VEL, P_CPLX_KAPPA_NORM, P_CPLX_LOOKAHEAD,
                                                 P_CPLX_OBS_NORM, P_CPLX_RADIUS, P_DT, P_HORIZON, P_K_J, P_K_T,
                                                 P_K_V, P_N_T, P_N_V, P_OFF_PATH, P_STOP_S, P_T_MIN, P_V_DESIRED,
-                                                P_V_MAX, STATUS_OFF_PATH, STATUS_OK)
+                                                P_V_MAX, P_HALF_LENGTH, P_HALF_WIDTH, P_STOP_MARGIN, STATUS_OFF_PATH,
+                                                STATUS_OK)
 from mhhtof.runtime.kernels.frenet import cartesian_to_frenet, project_point, project_point_window, ref_lookup
-from mhhtof.runtime.kernels.layout import (FS_D, FS_S, FS_S_D, O_X, O_Y, R_DKAPPA, R_KAPPA, R_THETA, R_X,
-                                           R_Y)
+from mhhtof.runtime.kernels.layout import (FS_D, FS_S, FS_S_D, O_V, O_X, O_Y, R_DKAPPA, R_KAPPA, R_THETA,
+                                           R_X, R_Y)
 from mhhtof.runtime.kernels.polynomials import speed_grid
 
 
@@ -163,14 +165,40 @@ def complexity(ref: np.ndarray, ds: float, s0: float, ex: float, ey: float, obs_
 
 
 @njit(**JIT)
+def stop_target(ref: np.ndarray, ds: float, start: np.ndarray, obs_state: np.ndarray, obs_valid: np.ndarray,
+                obs_bound: np.ndarray, n_obs: int, prm: np.ndarray, rbuf: np.ndarray) -> float:
+    """Fixed stop position s [m] for the stopping candidates (SPEC §3), NaN when none.
+
+    The nearer of the caller's stop (P_STOP_S, e.g. the goal's end) and the point P_STOP_MARGIN behind the
+    nearest standing obstacle (speed <= 0.3 m/s at t0) ahead whose footprint (bounding circle) reaches the
+    ego's lateral band |d - d0| <= half-width; obstacles are looked for within v_max * H + 20 m.
+    """
+    s0 = start[FS_S]
+    d0 = start[FS_D]
+    best = prm[P_STOP_S]
+    reach = prm[P_V_MAX] * prm[P_HORIZON] + 20.0
+    for j in range(n_obs):
+        if obs_valid[j, 0] == 0 or obs_state[j, 0, O_V] > 0.3:
+            continue
+        project_point_window(ref, ds, obs_state[j, 0, O_X], obs_state[j, 0, O_Y], s0 - 5.0, s0 + reach, rbuf)
+        so = rbuf[0]
+        if so <= s0 or so > s0 + reach or abs(rbuf[1] - d0) > obs_bound[j] + prm[P_HALF_WIDTH]:
+            continue
+        target = so - obs_bound[j] - prm[P_HALF_LENGTH] - prm[P_STOP_MARGIN]
+        if target > s0 + 0.05 and not (target >= best):       # NaN best: any target wins
+            best = target
+    return best
+
+
+@njit(**JIT)
 def build_profiles(ref: np.ndarray, ds: float, start: np.ndarray, prm: np.ndarray, lon: np.ndarray,
-                   lon_info: np.ndarray, vbuf: np.ndarray, rbuf: np.ndarray, n_steps: int) -> int:
-    """All longitudinal profiles of the grid (n_T x (n_v [+ 1 stop])); returns their number."""
+                   lon_info: np.ndarray, vbuf: np.ndarray, rbuf: np.ndarray, n_steps: int, stop_s: float) -> int:
+    """All longitudinal profiles of the grid (n_T x (n_v [+ 1 stop at stop_s, unless NaN])); returns their
+    number."""
     n_t = int(prm[P_N_T])
     n_v = int(prm[P_N_V])
     horizon = prm[P_HORIZON]
     t_min = prm[P_T_MIN]
-    stop_s = prm[P_STOP_S]
     has_stop = stop_s == stop_s and stop_s > start[FS_S] + 0.05
     n = 0
     for a in range(n_t):
@@ -189,9 +217,9 @@ def build_profiles(ref: np.ndarray, ds: float, start: np.ndarray, prm: np.ndarra
 
 @njit(**JIT)
 def prepare(ref: np.ndarray, ds: float, meas: np.ndarray, prev_fren: np.ndarray, prev_xyv: np.ndarray,
-            prev_ok: bool, elapsed_steps: float, obs_state: np.ndarray, obs_valid: np.ndarray, n_obs: int,
-            prm: np.ndarray, start: np.ndarray, lon: np.ndarray, lon_info: np.ndarray, vbuf: np.ndarray,
-            rbuf: np.ndarray, ist: np.ndarray, acc: np.ndarray) -> int:
+            prev_ok: bool, elapsed_steps: float, obs_state: np.ndarray, obs_valid: np.ndarray,
+            obs_bound: np.ndarray, n_obs: int, prm: np.ndarray, start: np.ndarray, lon: np.ndarray,
+            lon_info: np.ndarray, vbuf: np.ndarray, rbuf: np.ndarray, ist: np.ndarray, acc: np.ndarray) -> int:
     """Start state, complexity -> alpha_p, longitudinal profiles. Resets the counters. Returns a status."""
     for f in range(ist.shape[0]):
         ist[f] = 0
@@ -208,8 +236,10 @@ def prepare(ref: np.ndarray, ds: float, meas: np.ndarray, prev_fren: np.ndarray,
     c = complexity(ref, ds, start[FS_S], meas[0], meas[1], obs_state, obs_valid, n_obs, prm)
     acc[A_COMPLEXITY] = c
     acc[A_ALPHA] = prm[P_ALPHA_MAX] - prm[P_ALPHA_SLOPE] * c
-    ist[I_N_LON] = build_profiles(ref, ds, start, prm, lon, lon_info, vbuf, rbuf, n_steps)
+    stop_s = stop_target(ref, ds, start, obs_state, obs_valid, obs_bound, n_obs, prm, rbuf)
+    acc[A_STOP_S] = stop_s
+    ist[I_N_LON] = build_profiles(ref, ds, start, prm, lon, lon_info, vbuf, rbuf, n_steps, stop_s)
     return STATUS_OK
 
 
-__all__ = ["load_obstacles", "start_state", "complexity", "build_profiles", "prepare"]
+__all__ = ["load_obstacles", "start_state", "complexity", "stop_target", "build_profiles", "prepare"]

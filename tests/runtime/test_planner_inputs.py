@@ -232,3 +232,29 @@ def test_more_obstacles_than_capacity_and_far_ones_dropped(straight):
     # the buffers grew; only obstacles within obstacle_range_m (60 m) of the ego are kept
     assert planner._obs_state.shape[0] >= k
     assert res.n_obstacles == int((np.hypot(np.linspace(20.0, 180.0, k), 5.0) <= cfg.obstacle_range_m).sum())
+
+
+def test_standing_obstacle_ahead_gets_stopping_candidates():
+    cfg = PlannerConfig.for_profile("vehicle")
+    path = ReferencePath.from_points([[0.0, 0.0], [200.0, 0.0]])
+    planner = Planner(cfg, path, Corridor.constant(path, 1.75, -1.75))       # one lane: no way around
+    res = planner.new_result()
+    parked = _obstacle_at(14.0, 0.0, 0.0, kind=ObstacleType.STATIC)    # stop target ~7 m ahead
+    status = planner.plan(EgoState(0.0, 0.0, 0.0, 5.0), parked, np.ones(6), res)
+    bound = math.hypot(4.5 / 2, 1.8 / 2)
+    expect = 14.0 - bound - cfg.profile.half_length_m - cfg.stop_margin_m
+    assert res.stop_s_m == pytest.approx(expect, abs=0.05)
+    assert status == PlanStatus.OK
+    from mhhtof.runtime.kernels import cycle as cy
+    from mhhtof.runtime.kernels.candidates import KIND_STOP, LI_KIND, LI_S_END
+    info, lon_info = planner._cand_info, planner._lon_info
+    stop_rows = np.nonzero(lon_info[:, LI_KIND] == KIND_STOP)[0]
+    assert stop_rows.size == cfg.n_t and np.allclose(lon_info[stop_rows, LI_S_END], expect)
+    # some stopping candidate is feasible and collision-free (the quintic of A1/B1 to (s_stop, 0, 0))
+    of_stop = np.isin(info[:res.n_candidates * 2, cy.CI_LON], stop_rows)
+    assert (info[:res.n_candidates * 2][of_stop, cy.CI_FLAG] == cy.FLAG_EVALUATED).any()
+    # a moving car ahead, or a parked one beside the lane, adds none
+    planner.plan(EgoState(0.0, 0.0, 0.0, 5.0), _obstacle_at(25.0, 0.0, 5.0), np.ones(6), res)
+    assert math.isnan(res.stop_s_m)
+    planner.plan(EgoState(0.0, 0.0, 0.0, 5.0), _obstacle_at(25.0, 4.5, 0.0), np.ones(6), res)
+    assert math.isnan(res.stop_s_m)
