@@ -293,7 +293,7 @@ class Planner:
         ist = self._ist
         acc = self._acc
         code = _pp.prepare(self._ref, self._ds, m, self._prev_fren, self._prev_xyv, self._prev_ok, elapsed,
-                           self._obs_state, self._obs_valid, self._obs_bound, n_obs, prm, self._start, self._lon,
+                           self._obs_state, self._obs_valid, self._obs_geom, n_obs, prm, self._start, self._lon,
                            self._lon_info, self._vbuf, self._rbuf, ist, acc)
         if code != _cy.STATUS_OK:
             return self._fail(result, PlanStatus.ERROR_OFF_PATH, t0)

@@ -18,9 +18,10 @@ from mhhtof.runtime.kernels.cycle_state import (A_ALPHA, A_BEST_J1, A_BEST_J2, A
                                                 P_K_V, P_N_T, P_N_V, P_OFF_PATH, P_STOP_S, P_T_MIN, P_V_DESIRED,
                                                 P_V_MAX, P_HALF_LENGTH, P_HALF_WIDTH, P_STOP_MARGIN, STATUS_OFF_PATH,
                                                 STATUS_OK)
-from mhhtof.runtime.kernels.frenet import cartesian_to_frenet, project_point, project_point_window, ref_lookup
-from mhhtof.runtime.kernels.layout import (FS_D, FS_S, FS_S_D, O_V, O_X, O_Y, R_DKAPPA, R_KAPPA, R_THETA,
-                                           R_X, R_Y)
+from mhhtof.runtime.kernels.frenet import (cartesian_to_frenet, frame_at, project_point, project_point_window,
+                                           ref_lookup)
+from mhhtof.runtime.kernels.layout import (FS_D, FS_S, FS_S_D, G_HALF_LENGTH, G_HALF_WIDTH, O_THETA, O_V, O_X,
+                                           O_Y, R_DKAPPA, R_KAPPA, R_THETA, R_X, R_Y)
 from mhhtof.runtime.kernels.polynomials import speed_grid
 
 
@@ -166,12 +167,13 @@ def complexity(ref: np.ndarray, ds: float, s0: float, ex: float, ey: float, obs_
 
 @njit(**JIT)
 def stop_target(ref: np.ndarray, ds: float, start: np.ndarray, obs_state: np.ndarray, obs_valid: np.ndarray,
-                obs_bound: np.ndarray, n_obs: int, prm: np.ndarray, rbuf: np.ndarray) -> float:
+                obs_geom: np.ndarray, n_obs: int, prm: np.ndarray, rbuf: np.ndarray) -> float:
     """Fixed stop position s [m] for the stopping candidates (SPEC §3), NaN when none.
 
     The nearer of the caller's stop (P_STOP_S, e.g. the goal's end) and the point P_STOP_MARGIN behind the
-    nearest standing obstacle (speed <= 0.3 m/s at t0) ahead whose footprint (bounding circle) reaches the
-    ego's lateral band |d - d0| <= half-width; obstacles are looked for within v_max * H + 20 m.
+    nearest standing obstacle (speed <= 0.3 m/s at t0) ahead that blocks the ego's lateral band: its footprint,
+    projected on the path normal, comes within the ego half-width (+ 0.1 m) of the ego's offset d0. Obstacles
+    are looked for within v_max * H + 20 m.
     """
     s0 = start[FS_S]
     d0 = start[FS_D]
@@ -182,9 +184,19 @@ def stop_target(ref: np.ndarray, ds: float, start: np.ndarray, obs_state: np.nda
             continue
         project_point_window(ref, ds, obs_state[j, 0, O_X], obs_state[j, 0, O_Y], s0 - 5.0, s0 + reach, rbuf)
         so = rbuf[0]
-        if so <= s0 or so > s0 + reach or abs(rbuf[1] - d0) > obs_bound[j] + prm[P_HALF_WIDTH]:
+        do = rbuf[1]
+        if so <= s0 or so > s0 + reach:
             continue
-        target = so - obs_bound[j] - prm[P_HALF_LENGTH] - prm[P_STOP_MARGIN]
+        rel = obs_state[j, 0, O_THETA] - frame_at(ref, ds, so)[2]
+        c = abs(math.cos(rel))
+        sn = abs(math.sin(rel))
+        hl = obs_geom[j, G_HALF_LENGTH]
+        hw = obs_geom[j, G_HALF_WIDTH]
+        lat = hl * sn + hw * c          # half-extents of the rectangle along the path normal / tangent
+        lon_ext = hl * c + hw * sn
+        if abs(do - d0) > lat + prm[P_HALF_WIDTH] + 0.1:
+            continue
+        target = so - lon_ext - prm[P_HALF_LENGTH] - prm[P_STOP_MARGIN]
         if target > s0 + 0.05 and not (target >= best):       # NaN best: any target wins
             best = target
     return best
@@ -218,7 +230,7 @@ def build_profiles(ref: np.ndarray, ds: float, start: np.ndarray, prm: np.ndarra
 @njit(**JIT)
 def prepare(ref: np.ndarray, ds: float, meas: np.ndarray, prev_fren: np.ndarray, prev_xyv: np.ndarray,
             prev_ok: bool, elapsed_steps: float, obs_state: np.ndarray, obs_valid: np.ndarray,
-            obs_bound: np.ndarray, n_obs: int, prm: np.ndarray, start: np.ndarray, lon: np.ndarray,
+            obs_geom: np.ndarray, n_obs: int, prm: np.ndarray, start: np.ndarray, lon: np.ndarray,
             lon_info: np.ndarray, vbuf: np.ndarray, rbuf: np.ndarray, ist: np.ndarray, acc: np.ndarray) -> int:
     """Start state, complexity -> alpha_p, longitudinal profiles. Resets the counters. Returns a status."""
     for f in range(ist.shape[0]):
@@ -236,7 +248,7 @@ def prepare(ref: np.ndarray, ds: float, meas: np.ndarray, prev_fren: np.ndarray,
     c = complexity(ref, ds, start[FS_S], meas[0], meas[1], obs_state, obs_valid, n_obs, prm)
     acc[A_COMPLEXITY] = c
     acc[A_ALPHA] = prm[P_ALPHA_MAX] - prm[P_ALPHA_SLOPE] * c
-    stop_s = stop_target(ref, ds, start, obs_state, obs_valid, obs_bound, n_obs, prm, rbuf)
+    stop_s = stop_target(ref, ds, start, obs_state, obs_valid, obs_geom, n_obs, prm, rbuf)
     acc[A_STOP_S] = stop_s
     ist[I_N_LON] = build_profiles(ref, ds, start, prm, lon, lon_info, vbuf, rbuf, n_steps, stop_s)
     return STATUS_OK

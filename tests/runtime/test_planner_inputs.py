@@ -241,8 +241,7 @@ def test_standing_obstacle_ahead_gets_stopping_candidates():
     res = planner.new_result()
     parked = _obstacle_at(14.0, 0.0, 0.0, kind=ObstacleType.STATIC)    # stop target ~7 m ahead
     status = planner.plan(EgoState(0.0, 0.0, 0.0, 5.0), parked, np.ones(6), res)
-    bound = math.hypot(4.5 / 2, 1.8 / 2)
-    expect = 14.0 - bound - cfg.profile.half_length_m - cfg.stop_margin_m
+    expect = 14.0 - 4.5 / 2 - cfg.profile.half_length_m - cfg.stop_margin_m      # aligned: half-length 2.25
     assert res.stop_s_m == pytest.approx(expect, abs=0.05)
     assert status == PlanStatus.OK
     from mhhtof.runtime.kernels import cycle as cy
@@ -256,5 +255,5 @@ def test_standing_obstacle_ahead_gets_stopping_candidates():
     # a moving car ahead, or a parked one beside the lane, adds none
     planner.plan(EgoState(0.0, 0.0, 0.0, 5.0), _obstacle_at(25.0, 0.0, 5.0), np.ones(6), res)
     assert math.isnan(res.stop_s_m)
-    planner.plan(EgoState(0.0, 0.0, 0.0, 5.0), _obstacle_at(25.0, 4.5, 0.0), np.ones(6), res)
-    assert math.isnan(res.stop_s_m)
+    planner.plan(EgoState(0.0, 0.0, 0.0, 5.0), _obstacle_at(25.0, 3.0, 0.0), np.ones(6), res)
+    assert math.isnan(res.stop_s_m)                                     # 3 m left: 0.9 + 0.8 + 0.1 < 3
