@@ -20,6 +20,7 @@ from enum import IntEnum
 import numpy as np
 
 from mhhtof.runtime.config import PlannerConfig
+from mhhtof.runtime.kernels import cost_dcmm as _cd
 from mhhtof.runtime.kernels import cycle as _cy
 from mhhtof.runtime.kernels import prepare as _pp
 from mhhtof.runtime.kernels import refine as _rf
@@ -28,7 +29,7 @@ from mhhtof.runtime.kernels.collision import ego_reach
 from mhhtof.runtime.kernels.cost_mto import MTO_V_DESIRED
 from mhhtof.runtime.kernels.feasibility import (LIM_A_MAX, LIM_HALF_WIDTH, LIM_J_MAX, LIM_KAPPA_MAX, LIM_V_MAX,
                                                 LIM_YAW_MAX, N_LIMITS)
-from mhhtof.runtime.kernels.layout import N_FIELDS, N_PHI, N_REF_FIELDS
+from mhhtof.runtime.kernels.layout import N_FIELDS, N_OBS_CACHE, N_PHI, N_REF_FIELDS
 from mhhtof.runtime.world_model import Corridor, EgoState, ObstacleSet, ReferencePath
 
 
@@ -197,7 +198,7 @@ class Planner:
         self._obs_valid = np.zeros((capacity, n), dtype=np.uint8)
         self._obs_type = np.zeros(capacity, dtype=np.int64)
         self._obs_bound = np.zeros(capacity)
-        self._obs_trig = np.zeros((capacity, n, 2))
+        self._obs_cache = np.zeros((capacity, n, N_OBS_CACHE))     # cost_dcmm.prepare_obstacles, per cycle
 
     def set_reference(self, reference_path: ReferencePath, corridor: Corridor) -> None:
         """Switch to a new reference path and corridor (forgets the previous trajectory)."""
@@ -289,7 +290,8 @@ class Planner:
         n_obs = _pp.load_obstacles(obstacles.states, obstacles.cov, obstacles.geom, obstacles.valid,
                                    obstacles.types, m[0], m[1], cfg.obstacle_range_m, self.n_steps,
                                    self._obs_state, self._obs_cov, self._obs_geom, self._obs_valid,
-                                   self._obs_type, self._obs_bound, self._obs_trig)
+                                   self._obs_type, self._obs_bound)
+        _cd.prepare_obstacles(self._obs_state, self._obs_cov, self._obs_geom, self._obs_valid, n_obs, self._obs_cache)
         ist = self._ist
         acc = self._acc
         code = _pp.prepare(self._ref, self._ds, m, self._prev_fren, self._prev_xyv, self._prev_ok, elapsed,
@@ -303,7 +305,7 @@ class Planner:
             cand = self._cand_small
             _cy.fused_cycle(self._ref, self._ds, self._start, prm, self._limits, self._lon, self._lon_info, cand,
                             self._cand_info, self._obs_state, self._obs_cov, self._obs_geom, self._obs_valid,
-                            self._obs_bound, self._obs_trig, n_obs, self._circle_offsets, w, self._mto_params,
+                            self._obs_bound, self._obs_cache, n_obs, self._circle_offsets, w, self._mto_params,
                             self._dcmm_params, self._dbuf, self._rbuf, self._phi, ist, acc)
             t2 = t3 = time.perf_counter_ns()
         else:
@@ -318,9 +320,8 @@ class Planner:
             chunk = cfg.stage2_chunk
             while True:
                 left = _cy.stage2_chunk(chunk, cand, self._cand_info, self._order, prm, self._obs_state,
-                                        self._obs_cov, self._obs_geom, self._obs_valid, self._obs_bound,
-                                        self._obs_trig, n_obs, self._circle_offsets, w, self._dcmm_params,
-                                        self._phi, ist, acc)
+                                        self._obs_geom, self._obs_valid, self._obs_bound, self._obs_cache, n_obs,
+                                        self._circle_offsets, w, self._dcmm_params, self._phi, ist, acc)
                 if left == 0:
                     break
                 if time.perf_counter_ns() >= deadline:
@@ -334,13 +335,14 @@ class Planner:
             refine_gain = _rf.refine(cfg.refine_steps, self._ref, self._ds, self._start, prm, self._limits,
                                      self._lon, self._lon_info, cand, self._cand_info, spare_a, spare_b,
                                      self._obs_state, self._obs_cov, self._obs_geom, self._obs_valid,
-                                     self._obs_bound, self._obs_trig, n_obs, self._circle_offsets, w,
+                                     self._obs_bound, self._obs_cache, n_obs, self._circle_offsets, w,
                                      self._mto_params,
                                      self._dcmm_params, self._rbuf, self._phi, ist, acc, self._refine_scratch)
             t3 = time.perf_counter_ns()
         finite = _cy.finalize(self._ref, self._ds, self._start, prm, self._limits, self._lon, self._lon_info,
-                              cand, cand.shape[0] - 1, self._obs_state, self._obs_cov, self._obs_geom,
-                              self._obs_valid, self._obs_type, n_obs, self._circle_offsets, w, self._dcmm_params,
+                              cand, cand.shape[0] - 1, self._obs_state, self._obs_cov, self._obs_cache,
+                              self._obs_geom, self._obs_valid, self._obs_type, n_obs, self._circle_offsets, w,
+                              self._dcmm_params,
                               self._risk_params, self._rbuf, self._phi, ist, acc, result.trajectory,
                               result.frenet, self._prev_fren, self._prev_xyv, self._scalars)
         sc = self._scalars

@@ -5,8 +5,8 @@ ego circles lie within ``ego_reach`` = max |offset| + r of the ego reference poi
 within its half-diagonal of its centre, so centres farther apart than the sum cannot touch. A clearance <= 0
 (touching counts) is a collision. Conservative because the circles cover the ego rectangle.
 
-Obstacle arrays as in layout.py; ``obs_bound`` float64 (K,) the half-diagonals sqrt(hl^2 + hw^2); ``obs_trig``
-(K, n_steps, 2) the cosine and sine of each obstacle's heading.
+Obstacle arrays as in layout.py; ``obs_bound`` float64 (K,) the half-diagonals sqrt(hl^2 + hw^2); ``obs_cache``
+(K, n_steps, N_OBS_CACHE) the per-cycle obstacle cache (its OC_COS, OC_SIN: each obstacle's heading direction).
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ import numpy as np
 from mhhtof.runtime.kernels._jit import JIT, njit
 from mhhtof.runtime.kernels.geometry import ego_obstacle_clearance
 from mhhtof.runtime.kernels.layout import (F_COS_THETA, F_SIN_THETA, F_THETA, F_X, F_Y, G_HALF_LENGTH, G_HALF_WIDTH,
-                                           O_THETA, O_X, O_Y, T_COS, T_SIN)
+                                           O_THETA, O_X, O_Y, OC_COS, OC_SIN)
 
 
 @njit(**JIT)
@@ -33,13 +33,14 @@ def ego_reach(circle_offsets: np.ndarray, radius: float) -> float:
 
 @njit(**JIT)
 def candidate_collides(cand: np.ndarray, i: int, n_steps: int, obs_state: np.ndarray, obs_geom: np.ndarray,
-                       obs_valid: np.ndarray, obs_bound: np.ndarray, obs_trig: np.ndarray, n_obs: int,
+                       obs_valid: np.ndarray, obs_bound: np.ndarray, obs_cache: np.ndarray, n_obs: int,
                        circle_offsets: np.ndarray, radius: float, reach: float) -> bool:
     """True when candidate i touches any live obstacle at any step (early exit at the first contact).
 
     The exact test is geometry.point_obb_signed_distance's box signed distance, written out here so that the
     trigonometry comes precomputed: the ego's heading direction from cand (F_COS_THETA, F_SIN_THETA, filled at
-    generation) and the obstacle's from obs_trig (K, n_steps, 2) [cos, sin] (filled once per cycle). A test
+    generation) and the obstacle's from obs_cache (OC_COS, OC_SIN; cost_dcmm.prepare_obstacles, once per
+    cycle). A test
     compares it with geometry.ego_obstacle_clearance.
     """
     n_c = circle_offsets.shape[0]
@@ -58,8 +59,8 @@ def candidate_collides(cand: np.ndarray, i: int, n_steps: int, obs_state: np.nda
                 continue
             hc = cand[i, F_COS_THETA, k]
             hs = cand[i, F_SIN_THETA, k]
-            c = obs_trig[j, k, T_COS]
-            s = obs_trig[j, k, T_SIN]
+            c = obs_cache[j, k, OC_COS]
+            s = obs_cache[j, k, OC_SIN]
             hl = obs_geom[j, G_HALF_LENGTH]
             hw = obs_geom[j, G_HALF_WIDTH]
             for q in range(n_c):

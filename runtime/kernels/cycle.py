@@ -26,7 +26,7 @@ from mhhtof.runtime.kernels._jit import JIT, njit
 from mhhtof.runtime.kernels.candidates import (L_S, L_S_D, L_S_DD, L_S_DDD, LI_ARC, LI_J_S, LI_S_END, LI_T,
                                                generate_candidate, store_frame)
 from mhhtof.runtime.kernels.collision import candidate_collides, candidate_min_clearance
-from mhhtof.runtime.kernels.cost_dcmm import stage2_terms
+from mhhtof.runtime.kernels.cost_dcmm import stage2_terms_cached
 from mhhtof.runtime.kernels.cost_mto import mto_cost
 from mhhtof.runtime.kernels.cycle_state import *  # noqa: F401,F403  (re-exported: P_*, CI_*, FLAG_*, I_*, A_*)
 from mhhtof.runtime.kernels.cycle_state import (
@@ -97,18 +97,18 @@ def _better(j2: float, j1: float, i: int, acc: np.ndarray, ist: np.ndarray) -> b
 
 @njit(inline="always", **JIT)
 def _stage2_visit(cand: np.ndarray, row: int, i: int, cand_info: np.ndarray, n_steps: int, prm: np.ndarray,
-                  obs_state: np.ndarray, obs_cov: np.ndarray, obs_geom: np.ndarray, obs_valid: np.ndarray,
-                  obs_bound: np.ndarray, obs_trig: np.ndarray, n_obs: int, circle_offsets: np.ndarray,
+                  obs_state: np.ndarray, obs_geom: np.ndarray, obs_valid: np.ndarray,
+                  obs_bound: np.ndarray, obs_cache: np.ndarray, n_obs: int, circle_offsets: np.ndarray,
                   weights: np.ndarray, dcmm_params: np.ndarray, phi: np.ndarray, ist: np.ndarray,
                   acc: np.ndarray) -> bool:
     """Collision check then stage-2 terms of candidate i (in cand[row]); True when it is the new best."""
     ist[I_N_EVAL] += 1
-    if candidate_collides(cand, row, n_steps, obs_state, obs_geom, obs_valid, obs_bound, obs_trig, n_obs,
+    if candidate_collides(cand, row, n_steps, obs_state, obs_geom, obs_valid, obs_bound, obs_cache, n_obs,
                           circle_offsets, prm[P_RADIUS], prm[P_REACH]):
         cand_info[i, CI_FLAG] = FLAG_COLLISION
         return False
-    stage2_terms(cand, row, n_steps, prm[P_DT], prm[P_HORIZON], prm[P_V_DESIRED], obs_state, obs_cov, obs_geom,
-                 obs_valid, n_obs, circle_offsets, prm[P_RADIUS], weights, dcmm_params, phi)
+    stage2_terms_cached(cand, row, n_steps, prm[P_DT], prm[P_HORIZON], prm[P_V_DESIRED], obs_state, obs_cache,
+                        obs_geom, obs_valid, n_obs, circle_offsets, prm[P_RADIUS], weights, dcmm_params, phi)
     j2 = 0.0
     for f in range(N_PHI):
         if weights[f] != 0.0:
@@ -153,7 +153,7 @@ def _rank(cand: np.ndarray, row: int, i: int, l: int, d_end: float, lat_jerk: fl
 def fused_cycle(ref: np.ndarray, ds: float, start: np.ndarray, prm: np.ndarray, limits: np.ndarray,
                 lon: np.ndarray, lon_info: np.ndarray, cand: np.ndarray, cand_info: np.ndarray,
                 obs_state: np.ndarray, obs_cov: np.ndarray, obs_geom: np.ndarray, obs_valid: np.ndarray,
-                obs_bound: np.ndarray, obs_trig: np.ndarray, n_obs: int, circle_offsets: np.ndarray,
+                obs_bound: np.ndarray, obs_cache: np.ndarray, n_obs: int, circle_offsets: np.ndarray,
                 weights: np.ndarray, mto_params: np.ndarray, dcmm_params: np.ndarray, dbuf: np.ndarray,
                 rbuf: np.ndarray, phi: np.ndarray, ist: np.ndarray, acc: np.ndarray) -> None:
     """Every candidate generated, ranked and evaluated in one pass (no deadline); rows 0 and 1 of cand."""
@@ -184,8 +184,8 @@ def fused_cycle(ref: np.ndarray, ds: float, start: np.ndarray, prm: np.ndarray, 
             cand_info[i, CI_FLAG] = FLAG_FEASIBLE
             _rank(cand, work, i, l, d_end, lat_jerk, lon_info, cand_info, n_steps, prm, obs_state, obs_cov,
                   obs_geom, obs_valid, n_obs, mto_params)
-            if _stage2_visit(cand, work, i, cand_info, n_steps, prm, obs_state, obs_cov, obs_geom, obs_valid,
-                             obs_bound, obs_trig, n_obs, circle_offsets, weights, dcmm_params, phi, ist, acc):
+            if _stage2_visit(cand, work, i, cand_info, n_steps, prm, obs_state, obs_geom, obs_valid,
+                             obs_bound, obs_cache, n_obs, circle_offsets, weights, dcmm_params, phi, ist, acc):
                 work = 1 - work
             i += 1
     ist[I_N_TOTAL] = i
@@ -241,8 +241,8 @@ def stage1_all(ref: np.ndarray, ds: float, start: np.ndarray, prm: np.ndarray, l
 
 @njit(**JIT)
 def stage2_chunk(max_visits: int, cand: np.ndarray, cand_info: np.ndarray, order: np.ndarray, prm: np.ndarray,
-                 obs_state: np.ndarray, obs_cov: np.ndarray, obs_geom: np.ndarray, obs_valid: np.ndarray,
-                 obs_bound: np.ndarray, obs_trig: np.ndarray, n_obs: int, circle_offsets: np.ndarray,
+                 obs_state: np.ndarray, obs_geom: np.ndarray, obs_valid: np.ndarray,
+                 obs_bound: np.ndarray, obs_cache: np.ndarray, n_obs: int, circle_offsets: np.ndarray,
                  weights: np.ndarray, dcmm_params: np.ndarray, phi: np.ndarray, ist: np.ndarray,
                  acc: np.ndarray) -> int:
     """Anytime schedule, part 2: visit up to max_visits candidates in J1 order; returns how many are left."""
@@ -257,8 +257,8 @@ def stage2_chunk(max_visits: int, cand: np.ndarray, cand_info: np.ndarray, order
         ist[I_HEAP_N] = n_heap
         if n_heap > 1:
             _heap_sift_down(order, cand_info, n_heap, 0)
-        _stage2_visit(cand, i, i, cand_info, n_steps, prm, obs_state, obs_cov, obs_geom, obs_valid, obs_bound,
-                      obs_trig, n_obs, circle_offsets, weights, dcmm_params, phi, ist, acc)
+        _stage2_visit(cand, i, i, cand_info, n_steps, prm, obs_state, obs_geom, obs_valid, obs_bound,
+                      obs_cache, n_obs, circle_offsets, weights, dcmm_params, phi, ist, acc)
     return ist[I_HEAP_N]
 
 
@@ -294,9 +294,9 @@ def brake_lon(lon: np.ndarray, lon_info: np.ndarray, l: int, start: np.ndarray, 
 @njit(**JIT)
 def finalize(ref: np.ndarray, ds: float, start: np.ndarray, prm: np.ndarray, limits: np.ndarray,
              lon: np.ndarray, lon_info: np.ndarray, cand: np.ndarray, emergency_row: int,
-             obs_state: np.ndarray, obs_cov: np.ndarray, obs_geom: np.ndarray, obs_valid: np.ndarray,
-             obs_type: np.ndarray, n_obs: int, circle_offsets: np.ndarray, weights: np.ndarray,
-             dcmm_params: np.ndarray, risk_params: np.ndarray, rbuf: np.ndarray, phi: np.ndarray,
+             obs_state: np.ndarray, obs_cov: np.ndarray, obs_cache: np.ndarray, obs_geom: np.ndarray,
+             obs_valid: np.ndarray, obs_type: np.ndarray, n_obs: int, circle_offsets: np.ndarray,
+             weights: np.ndarray, dcmm_params: np.ndarray, risk_params: np.ndarray, rbuf: np.ndarray, phi: np.ndarray,
              ist: np.ndarray, acc: np.ndarray, traj: np.ndarray, fren: np.ndarray, prev_fren: np.ndarray,
              prev_xyv: np.ndarray, out_scalars: np.ndarray) -> bool:
     """Fill the outputs from the best candidate, or (none) from the emergency braking trajectory.
@@ -314,8 +314,8 @@ def finalize(ref: np.ndarray, ds: float, start: np.ndarray, prm: np.ndarray, lim
         l = lon.shape[0] - 1
         brake_lon(lon, lon_info, l, start, ref, ds, dt, prm[P_BRAKE_DECEL], rbuf)
         generate_candidate(cand, row, lon, l, 0.0, start[FS_D], start, dt, n_steps, limits, False)
-        stage2_terms(cand, row, n_steps, dt, prm[P_HORIZON], prm[P_V_DESIRED], obs_state, obs_cov, obs_geom,
-                     obs_valid, n_obs, circle_offsets, prm[P_RADIUS], weights, dcmm_params, phi)
+        stage2_terms_cached(cand, row, n_steps, dt, prm[P_HORIZON], prm[P_V_DESIRED], obs_state, obs_cache,
+                            obs_geom, obs_valid, n_obs, circle_offsets, prm[P_RADIUS], weights, dcmm_params, phi)
         j2 = 0.0
         for f in range(N_PHI):
             acc[A_PHI + f] = phi[f]

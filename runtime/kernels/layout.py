@@ -57,9 +57,6 @@ G_HALF_WIDTH = 1
 G_MASS = 2
 # obs_valid: uint8 (K, n_steps): 1 where the obstacle exists at that step (data may end early)
 # obs_type: int64 (K,): ObstacleType value
-# obs_trig: float64 (K, n_steps, 2): [cos, sin] of the obstacle heading (planner-core, filled once per cycle)
-T_COS = 0
-T_SIN = 1
 
 # --- stage-2 (DCMM Cartesian) terms, the order of the six policy weights lambda -----------------
 PHI_AE = 0     # acceleration energy  int a^2 dt

@@ -29,10 +29,9 @@ from mhhtof.runtime.kernels.polynomials import speed_grid
 def load_obstacles(src_state: np.ndarray, src_cov: np.ndarray, src_geom: np.ndarray, src_valid: np.ndarray,
                    src_types: np.ndarray, ex: float, ey: float, range_m: float, n_steps: int,
                    obs_state: np.ndarray, obs_cov: np.ndarray, obs_geom: np.ndarray, obs_valid: np.ndarray,
-                   obs_type: np.ndarray, obs_bound: np.ndarray, obs_trig: np.ndarray) -> int:
+                   obs_type: np.ndarray, obs_bound: np.ndarray) -> int:
     """Copy the obstacles that come within range_m of the ego start (x, y) at some valid step into the
-    planner's buffers (and the cosine and sine of their headings into obs_trig); steps beyond the source's are
-    invalid. Returns the number copied (n_obs)."""
+    planner's buffers; steps beyond the source's are invalid. Returns the number copied (n_obs)."""
     n_src = src_state.shape[0]
     m_src = src_state.shape[1]
     cap = obs_state.shape[0]
@@ -58,16 +57,12 @@ def load_obstacles(src_state: np.ndarray, src_cov: np.ndarray, src_geom: np.ndar
                     obs_state[n, k, f] = src_state[j, k, f]
                 for f in range(3):
                     obs_cov[n, k, f] = src_cov[j, k, f]
-                obs_trig[n, k, 0] = math.cos(src_state[j, k, 2])
-                obs_trig[n, k, 1] = math.sin(src_state[j, k, 2])
             else:
                 obs_valid[n, k] = 0
                 for f in range(4):
                     obs_state[n, k, f] = 0.0
                 for f in range(3):
                     obs_cov[n, k, f] = 0.0
-                obs_trig[n, k, 0] = 1.0
-                obs_trig[n, k, 1] = 0.0
         for f in range(3):
             obs_geom[n, f] = src_geom[j, f]
         obs_type[n] = src_types[j]

@@ -45,11 +45,13 @@ def test_collision_and_clearance_match_reference(profile):
         geom = np.column_stack((rng.uniform(0.2, 3, k), rng.uniform(0.2, 1.5, k), np.ones(k)))
         valid = (rng.random((k, n)) > 0.1).astype(np.uint8)
         bound = np.hypot(geom[:, 0], geom[:, 1])
-        trig = np.stack((np.cos(st[:, :, 2]), np.sin(st[:, :, 2])), axis=2)
+        cache = np.zeros((k, n, L.N_OBS_CACHE))
+        cache[:, :, L.OC_COS] = np.cos(st[:, :, 2])
+        cache[:, :, L.OC_SIN] = np.sin(st[:, :, 2])
         traj = np.zeros((n, 8))
         traj[:, 1], traj[:, 2], traj[:, 3] = cand[0, L.F_X], cand[0, L.F_Y], cand[0, L.F_THETA]
         expect = ref.trajectory_collides(traj, st, geom[:, :2], valid, offsets, radius)
-        got = col.candidate_collides(cand, 0, n, st, geom, valid, bound, trig, k, offsets, radius, reach)
+        got = col.candidate_collides(cand, 0, n, st, geom, valid, bound, cache, k, offsets, radius, reach)
         assert got == expect
         hits += got
         clear = col.candidate_min_clearance(cand, 0, n, st, geom, valid, k, offsets, radius)
@@ -108,13 +110,12 @@ def test_load_obstacles_copies_and_pads():
     n = 31
     src = ObstacleSet.from_arrays(np.ones((3, 10, 4)) * [[[1.0]], [[100.0]], [[2.0]]], [2, 2, 2], [1, 1, 1], [1, 2, 6])
     dst = [np.full((4, n, 4), 7.0), np.full((4, n, 3), 7.0), np.zeros((4, 3)), np.ones((4, n), np.uint8),
-           np.zeros(4, np.int64), np.zeros(4), np.zeros((4, n, 2))]
+           np.zeros(4, np.int64), np.zeros(4)]
     k = pp.load_obstacles(src.states, src.cov, src.geom, src.valid, src.types, 0.0, 0.0, 50.0, n, *dst)
     assert k == 2                                               # the one at (100, 100) is out of range
     assert dst[4][:2].tolist() == [1, 6] and dst[3][:2, :10].all() and not dst[3][:2, 10:].any()
     assert (dst[0][:2, 10:] == 0).all() and dst[0][1, 0, 0] == 2.0
     assert dst[5][0] == pytest.approx(np.hypot(1.0, 0.5))
-    np.testing.assert_allclose(dst[6][0, :10], np.column_stack((np.full(10, np.cos(1.0)), np.full(10, np.sin(1.0)))))
 
 
 def test_emergency_profile_brakes_to_a_stop():
