@@ -31,7 +31,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from mhhtof.firmware_io.device_sim import DeviceSim, DeviceSimConfig
-from mhhtof.firmware_io.framing import encode_message
+from mhhtof.firmware_io.framing import encode_for_wire, encode_message
 from mhhtof.firmware_io.link import Link, LinkConfig, LinkState
 from mhhtof.firmware_io.messages_generated import Config, Guidance, SpeedCue
 
@@ -200,7 +200,7 @@ def run(cfg: LinkBenchConfig | None = None) -> dict:
     enc_paced = bench_encode_paced(cfg.one_way_samples)
     ext = bench_link_separate_process(cfg)
     same = bench_link_same_process(cfg)
-    frame_bytes = len(encode_message(_guidance(12345), 0))
+    frame_bytes = len(encode_for_wire(_guidance(12345), 0))  # on the wire: the idle 0x00 + the frame
 
     def pct(values: np.ndarray, scale: float = 1.0) -> dict:
         return asdict(Percentiles.of(values, scale))

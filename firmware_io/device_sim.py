@@ -34,7 +34,7 @@ import numpy as np
 
 from mhhtof.firmware_io.device_model import BeltConfig, BeltModel, CueEvent, EarconPlayer, Watchdog
 from mhhtof.firmware_io.fault_injection import FaultConfig, FaultInjector
-from mhhtof.firmware_io.framing import Frame, FrameDecoder, FrameStatus, encode_message
+from mhhtof.firmware_io.framing import Frame, FrameDecoder, FrameStatus, encode_for_wire
 from mhhtof.firmware_io.messages_generated import (
     Ack,
     AckResult,
@@ -455,7 +455,7 @@ class DeviceSim:
 
     # ------------------------------------------------------------------ tx path
     def _send(self, msg: NamedTuple) -> None:
-        frame = encode_message(msg, self._seq)
+        frame = encode_for_wire(msg, self._seq)
         self._seq = (self._seq + 1) & 0xFF
         if len(self._tx) > 4096:  # nobody is reading: drop rather than grow (counted)
             with self._lock:

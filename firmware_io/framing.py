@@ -11,7 +11,8 @@ extension, ~0.1 µs per frame; a hand-written one would only be slower and less 
 The streaming :class:`FrameDecoder` is specified byte by byte so the C reference decoder
 (``c/mhhtof_decoder.c``) can match it exactly; the parity tests hold both to the same outputs:
 
-- ``0x00`` ends a frame. An empty frame (two delimiters in a row) is idle fill, not an error.
+- ``0x00`` ends a frame. An empty frame (two delimiters in a row) is idle fill, not an error; the link
+  writes one before every frame (:func:`encode_for_wire`) so a damaged frame cannot take the next one along.
 - A frame longer than 63 encoded bytes is an OVERFLOW the moment its 64th byte arrives; the decoder
   then discards everything up to the next ``0x00`` (resynchronisation) and counts it once.
 - A completed frame is checked in this order: COBS valid and >= 5 decoded bytes (else FRAMING),
@@ -98,6 +99,17 @@ def encode_frame(seq: int, msg_id: int, payload: bytes, crc_extra: int) -> bytes
 def encode_message(msg: NamedTuple, seq: int) -> bytes:
     """Frame a generated message (``Guidance(...)``, ``Config(...)`` ...) with sequence number ``seq``."""
     return encode_frame(seq, msg.MSG_ID, msg.pack(), msg.CRC_EXTRA)  # type: ignore[attr-defined]
+
+
+def encode_for_wire(msg: NamedTuple, seq: int) -> bytes:
+    """``encode_message`` led by one 0x00, as the link and the device write every frame.
+
+    The leading delimiter is idle fill (an empty frame, never an error), so each frame starts on a fresh
+    decoder whatever came before: when noise destroys the previous frame's delimiter, or a byte lost in it
+    leaves the decoder discarding an overlong run, only the damaged frame is lost, not its successor too.
+    One byte more per frame; the frame itself stays at most 64 bytes.
+    """
+    return b"\x00" + encode_message(msg, seq)
 
 
 def decode_message(frame: Frame, messages: dict[int, MessageSpec] = MESSAGES) -> NamedTuple:

@@ -36,7 +36,7 @@ from typing import Callable, NamedTuple
 
 import serial
 
-from mhhtof.firmware_io.framing import Frame, FrameDecoder, decode_message, encode_message
+from mhhtof.firmware_io.framing import Frame, FrameDecoder, decode_message, encode_for_wire
 from mhhtof.firmware_io.link_config import ConfigResult, LinkConfig, LinkCounters, LinkState
 from mhhtof.firmware_io.messages_generated import (
     Ack,
@@ -157,7 +157,7 @@ class Link:
             raise ValueError(f"msg: send_guidance takes a Guidance, got {type(msg).__name__}")
         dropped = False
         with self._lock:
-            frame = encode_message(msg, self._seq)  # ValueError naming the field, before any state change
+            frame = encode_for_wire(msg, self._seq)  # ValueError naming the field, before any state change
             self._seq = (self._seq + 1) & 0xFF
             self._c["guidance_queued"] += 1
             fd = self._fd
@@ -303,7 +303,7 @@ class Link:
         bits = StatusBits.PEER_LOST if self._state is LinkState.LOST else 0
         hb = Heartbeat(int(Role.HOST), ((now - self._t0_ns) // 1_000_000) & 0xFFFFFFFF, int(bits))
         with self._lock:
-            self._control.append(("heartbeat", encode_message(hb, self._next_seq())))
+            self._control.append(("heartbeat", encode_for_wire(hb, self._next_seq())))
 
     def _open(self) -> serial.SerialBase | None:
         try:
@@ -505,7 +505,7 @@ class Link:
             else:
                 fail = None
                 seq = self._next_seq()
-                self._control.append(("config", encode_message(p.msg, seq)))
+                self._control.append(("config", encode_for_wire(p.msg, seq)))
                 if p.attempts:
                     self._c["config_retried"] += 1
                 p.attempts += 1

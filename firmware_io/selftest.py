@@ -18,7 +18,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from mhhtof.firmware_io.device_sim import DeviceSim, DeviceSimConfig, FaultConfig
-from mhhtof.firmware_io.framing import encode_message
+from mhhtof.firmware_io.framing import encode_for_wire
 from mhhtof.firmware_io.link import Link, LinkConfig, LinkState
 from mhhtof.firmware_io.messages_generated import Config, Guidance, SpeedCue
 
@@ -96,7 +96,7 @@ class SelftestResult:
     motors_off_after_host_silent_ms: float  # host: last GUIDANCE written -> motors off
     validity_ms: int
     motors_off_slack_ms: float  # allowance beyond validity_ms before the motors-off check fails
-    frame_bytes: int
+    frame_bytes: int  # bytes on the wire per GUIDANCE (the leading idle 0x00 included)
     baud_115200_frame_ms: float
     baud_115200_max_frames_per_s: float
     baud_115200_clean_phase_s: float  # the clean phase's frames on a real 115200 8N1 wire
@@ -265,7 +265,7 @@ def run_selftest(config: SelftestConfig | None = None) -> SelftestResult:
         link.close()
         sim.stop()
 
-    frame_bytes = len(encode_message(_guidance(12345, cfg.validity_ms), 0))
+    frame_bytes = len(encode_for_wire(_guidance(12345, cfg.validity_ms), 0))  # idle 0x00 + frame
     frame_ms = frame_bytes * BITS_PER_BYTE / BAUD * 1e3
     return SelftestResult(
         clean_sent=clean_sent, clean_received=clean_received, corrupt_sent=touched,
