@@ -20,7 +20,7 @@ from typing import Any
 _EXPORTS = {
     "Link": "link", "LinkConfig": "link", "LinkState": "link", "LinkCounters": "link", "ConfigResult": "link",
     "Frame": "framing", "FrameDecoder": "framing", "FrameStatus": "framing", "DecoderCounters": "framing",
-    "encode_frame": "framing", "encode_message": "framing", "decode_message": "framing",
+    "encode_frame": "framing", "encode_message": "framing", "encode_for_wire": "framing", "decode_message": "framing",
     "Heartbeat": "messages_generated", "Guidance": "messages_generated", "Ack": "messages_generated",
     "DeviceStatus": "messages_generated", "Config": "messages_generated", "SpeedCue": "messages_generated",
     "Role": "messages_generated", "AckResult": "messages_generated", "StatusBits": "messages_generated",

@@ -402,7 +402,9 @@ def generate_markdown(table: Table) -> str:
            f"crc16 u16 LE) 0x00`, at most {table.max_frame_bytes} bytes, payload at most "
            f"{table.max_payload_bytes} bytes, little-endian. CRC-16/CCITT-FALSE (poly 0x1021, init 0xFFFF) over "
            "seq..payload, then over the message's CRC_EXTRA byte (a hash of its name and field types, names and "
-           "counts), so peers built from different tables reject each other's frames.", "",
+           "counts), so peers built from different tables reject each other's frames. Both ends write one 0x00 "
+           "before each frame (idle fill: an empty frame is never an error), so a frame whose delimiter is lost "
+           "never takes the next frame with it.", "",
            "| id | message | payload bytes | CRC_EXTRA | frame bytes |", "|---:|---|---:|---:|---:|"]
     for m in table.messages:
         frame = m.payload_len + table.header_bytes + table.crc_bytes + 2  # + COBS byte + delimiter
