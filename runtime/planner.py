@@ -9,6 +9,17 @@ fill preallocated outputs (only the obstacle buffers grow, once, when a cycle br
 ever before). Without a budget all candidates are evaluated in one fused pass (kernels/cycle.py); with a
 budget stage 2 runs in chunks in J1 order and the clock is read between chunks (anytime, SPEC §7). At least
 one chunk is always evaluated, so a feasible cluster yields a trajectory even under a tiny budget.
+
+Choices where SPEC §3-7 leaves room (each documented at its kernel):
+- state 0 of a candidate is the measured (or continued) state and is not feasibility-checked; the corridor is
+  widened to the start offset when the ego starts outside it (feasibility.py);
+- jerk is the backward difference of the tangential acceleration (candidates.py);
+- end offsets clipped onto the same value are generated once (n_candidates counts distinct candidates);
+- stopping candidates (quintic to a fixed s) are added per T for a caller's stop_s_m or a standing obstacle
+  ahead (prepare.stop_target);
+- start-state continuity interpolates the previous plan at t_s (default: previous t_s + dt);
+- the Euler-Lagrange refinement is projected finite-difference backtracking on (T, s_dot_T, d_T)
+  (refine.py), off by default.
 """
 
 from __future__ import annotations
