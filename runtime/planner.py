@@ -255,6 +255,9 @@ class Planner:
             raise ValueError(f"ego must be an EgoState, got {type(ego).__name__}")
         if not isinstance(obstacles, ObstacleSet):
             raise ValueError(f"obstacles must be an ObstacleSet, got {type(obstacles).__name__}")
+        if len(obstacles) and abs(obstacles.dt_s - cfg.dt_s) > 1e-9:
+            raise ValueError(f"obstacles.dt_s ({obstacles.dt_s}) must equal the planner's dt_s ({cfg.dt_s}): "
+                             "resample the predictions to the planner's steps")
         w = self._weights
         try:
             w_in = np.asarray(weights, dtype=np.float64)

@@ -158,6 +158,9 @@ def test_wrong_types_raise(straight):
         planner.plan((0, 0, 0, 1), ObstacleSet.empty(31), np.ones(6), planner.new_result())
     with pytest.raises(ValueError, match="obstacles"):
         planner.plan(EgoState(0, 0, 0, 1), None, np.ones(6), planner.new_result())
+    other_dt = ObstacleSet.from_arrays(np.zeros((1, 76, 4)), [1.0], [1.0], [1], dt_s=0.04)
+    with pytest.raises(ValueError, match="dt_s"):
+        planner.plan(EgoState(0, 0, 0, 1), other_dt, np.ones(6), planner.new_result())
 
 
 def test_short_obstacle_predictions_are_absent_beyond_their_end(straight):
