@@ -215,9 +215,14 @@ def generate_candidate(cand: np.ndarray, i: int, lon: np.ndarray, l: int, arc: f
         # Frenet -> Cartesian (SPEC §4, Werling / Apollo), dtheta = atan(d' / (1 - kappa_r d))
         inv = 1.0 / one_minus
         tan_dt = dp * inv
-        sec2 = 1.0 + tan_dt * tan_dt
-        sec = math.sqrt(sec2)
-        cos_dt = 1.0 / sec
+        if dp == 0.0:
+            # after the lateral manoeuvre (and when d stays constant): dtheta = 0, the same values as below
+            # without the square root and the division
+            sec = 1.0
+            cos_dt = 1.0
+        else:
+            sec = math.sqrt(1.0 + tan_dt * tan_dt)
+            cos_dt = 1.0 / sec
         cos2 = cos_dt * cos_dt
         krdp = lon[l, k, L_RDKAPPA] * d + rk * dp
         kappa = (((dpp + krdp * tan_dt) * cos2) * inv + rk) * cos_dt * inv
