@@ -79,6 +79,8 @@ class DeviceSimConfig:
             raise ValueError("earcon_duration_ms: must be >= 0")
         if self.cue_log_capacity < 1:
             raise ValueError("cue_log_capacity: must be >= 1")
+        if not 0 <= self.battery_mv <= 0xFFFF:
+            raise ValueError(f"battery_mv: {self.battery_mv} is not in 0..65535 mV")
 
 
 class DeviceStats(NamedTuple):
@@ -160,6 +162,7 @@ class DeviceSim:
         self._config_invalid = False  # the last CONFIG was refused (FaultBits.CONFIG_INVALID until a valid one)
         self._command_invalid = False  # the last GUIDANCE was out of range (FaultBits.COMMAND_INVALID)
         self._c = collections.Counter()
+        self.error: BaseException | None = None  # what stopped the simulator thread, if it died
 
     # ------------------------------------------------------------------ controls (any thread)
     def start(self) -> DeviceSim:
@@ -167,7 +170,7 @@ class DeviceSim:
             raise RuntimeError("DeviceSim.start: this simulator was stopped; make a new one")
         self._open_pty()
         self._running = True
-        self._thread = threading.Thread(target=self._run, name="mhhtof-device-sim", daemon=True)
+        self._thread = threading.Thread(target=self._run_guarded, name="mhhtof-device-sim", daemon=True)
         self._thread.start()
         return self
 
@@ -270,6 +273,16 @@ class DeviceSim:
         return ((now_ns - self._t0_ns) // 1_000_000) & 0xFFFFFFFF
 
     # ------------------------------------------------------------------ main loop
+    def _run_guarded(self) -> None:
+        try:
+            self._run()
+        except BaseException as exc:
+            # a simulator bug: the "device" dies the way a real one would, its port vanishes (the host sees it)
+            self.error = exc
+            self._running = False
+            self._close_pty()
+            raise
+
     def _run(self) -> None:
         now = time.perf_counter_ns()
         next_hb = now

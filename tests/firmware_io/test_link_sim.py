@@ -50,6 +50,8 @@ def test_link_config_validation_names_the_field() -> None:
         LinkConfig("")
     with pytest.raises(ValueError, match="drop_prob"):
         FaultConfig(drop_prob=1.5)
+    with pytest.raises(ValueError, match="battery_mv"):
+        DeviceSimConfig(battery_mv=70_000)  # would not fit DEVICE_STATUS (and kill the simulator thread)
     link = Link(LinkConfig("/nonexistent/mhhtof-port"))
     with pytest.raises(ValueError, match="takes a Guidance"):
         link.send_guidance(Config(1, 8, (0, 1, 2, 3), 100))  # type: ignore[arg-type]
