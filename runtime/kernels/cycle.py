@@ -40,23 +40,31 @@ from mhhtof.runtime.kernels.frenet import ref_lookup
 from mhhtof.runtime.kernels.layout import (F_A, F_D, F_D_D, F_D_DD, F_D_P, F_D_PP, F_JERK, F_KAPPA, F_S, F_S_D,
                                            F_S_DD, F_THETA, F_V, F_X, F_Y, F_YAW_RATE, FS_D, FS_S, FS_S_D, N_PHI,
                                            R_D_LEFT, R_D_RIGHT)
-from mhhtof.runtime.kernels.polynomials import end_offsets
+from mhhtof.runtime.kernels.polynomials import MIN_LATERAL_ARC_M, end_offsets
 from mhhtof.runtime.kernels.risk import trajectory_risk
 
 # Helpers called once per candidate are inlined at the Numba IR level (inline="always"): a call passes every
 # array as an exploded struct, and with ~15 array arguments that costs ~100 ns, more than their work.
 
 
-
 @njit(**JIT)
 def _d_grid(ref: np.ndarray, ds: float, lon_info: np.ndarray, l: int, prm: np.ndarray, alpha: float,
-            rbuf: np.ndarray, dbuf: np.ndarray) -> None:
-    """End offsets of profile l around the corridor centre at s(T), clipped to the shrunk corridor."""
+            d0: float, rbuf: np.ndarray, dbuf: np.ndarray) -> None:
+    """End offsets of profile l around the corridor centre at s(T), clipped to the shrunk corridor.
+
+    A profile that travels less than MIN_LATERAL_ARC_M keeps d = d0 (SPEC §3): all its offsets are d0, so
+    it yields one candidate (the others are duplicates) whose end offset is the real one.
+    """
+    n_d = int(prm[P_N_D])
+    if lon_info[l, LI_ARC] < MIN_LATERAL_ARC_M:
+        for j in range(n_d):
+            dbuf[j] = d0
+        return
     ref_lookup(ref, ds, lon_info[l, LI_S_END], rbuf)
     hw = prm[P_HALF_WIDTH]
     lo = rbuf[R_D_RIGHT] + hw
     hi = rbuf[R_D_LEFT] - hw
-    end_offsets(0.5 * (lo + hi), alpha * prm[P_DELTA0], int(prm[P_N_D]), lo, hi, dbuf)
+    end_offsets(0.5 * (lo + hi), alpha * prm[P_DELTA0], n_d, lo, hi, dbuf)
 
 
 @njit(**JIT)
@@ -163,7 +171,7 @@ def fused_cycle(ref: np.ndarray, ds: float, start: np.ndarray, prm: np.ndarray, 
     work = 0
     i = 0
     for l in range(ist[I_N_LON]):
-        _d_grid(ref, ds, lon_info, l, prm, acc[A_ALPHA], rbuf, dbuf)
+        _d_grid(ref, ds, lon_info, l, prm, acc[A_ALPHA], start[FS_D], rbuf, dbuf)
         arc = lon_info[l, LI_ARC]
         for j in range(n_d):
             d_end = dbuf[j]
@@ -209,7 +217,7 @@ def stage1_all(ref: np.ndarray, ds: float, start: np.ndarray, prm: np.ndarray, l
     i = 0
     n_heap = 0
     for l in range(ist[I_N_LON]):
-        _d_grid(ref, ds, lon_info, l, prm, acc[A_ALPHA], rbuf, dbuf)
+        _d_grid(ref, ds, lon_info, l, prm, acc[A_ALPHA], start[FS_D], rbuf, dbuf)
         arc = lon_info[l, LI_ARC]
         for j in range(n_d):
             d_end = dbuf[j]

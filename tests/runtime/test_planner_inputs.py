@@ -260,3 +260,21 @@ def test_standing_obstacle_ahead_gets_stopping_candidates():
     assert math.isnan(res.stop_s_m)
     planner.plan(EgoState(0.0, 0.0, 0.0, 5.0), _obstacle_at(25.0, 3.0, 0.0), np.ones(6), res)
     assert math.isnan(res.stop_s_m)                                     # 3 m left: 0.9 + 0.8 + 0.1 < 3
+
+
+def test_standing_profiles_give_one_candidate(straight):
+    """A profile that does not move (s(T) - s0 < 0.05 m) keeps d constant (SPEC §3): one candidate, not n_d."""
+    from mhhtof.runtime.kernels import cycle as cy
+    from mhhtof.runtime.kernels.candidates import LI_ARC
+
+    cfg, path, cor = straight
+    planner = Planner(cfg, path, cor)
+    res = planner.new_result()
+    assert planner.plan(EgoState(5.0, 0.3, 0.0, 0.0), ObstacleSet.empty(31), np.ones(6), res) == PlanStatus.OK
+    info, lon_info = planner._cand_info, planner._lon_info
+    n_total = int(planner._ist[cy.I_N_TOTAL])
+    still = lon_info[info[:n_total, cy.CI_LON].astype(int), LI_ARC] < 0.05
+    assert still.any()
+    kept = still & (info[:n_total, cy.CI_FLAG] != cy.FLAG_DUPLICATE)
+    assert kept.sum() == np.unique(info[:n_total][still, cy.CI_LON]).size
+    assert np.allclose(info[:n_total][kept, cy.CI_D_END], 0.3)
