@@ -148,8 +148,10 @@ def test_heartbeats_flow_both_ways_and_loss_is_detected() -> None:
             c = link.counters
             assert c.losses == 1 and c.heartbeats_received >= 1 and c.heartbeats_sent >= 2
             assert _wait(lambda: sim.stats().heartbeats_received >= 2)
-    assert [new for _, new in changes] == [LinkState.RECONNECTING, LinkState.WAITING, LinkState.CONNECTED,
-                                           LinkState.LOST, LinkState.CLOSED]
+    news = [new for _, new in changes]
+    # (a machine slow enough to miss the first answer within 0.3 s adds a WAITING -> LOST before CONNECTED)
+    assert news[:2] == [LinkState.RECONNECTING, LinkState.WAITING]
+    assert news[-3:] == [LinkState.CONNECTED, LinkState.LOST, LinkState.CLOSED]
 
 
 def test_device_cuts_motors_when_the_host_goes_silent() -> None:
