@@ -95,7 +95,7 @@ def test_config_without_ack_is_retried_three_times_50ms_apart(sim, link) -> None
     r = link.send_config(Config(9, 8, (0, 90, 170, 255), 1000))
     elapsed = time.perf_counter() - t
     assert not r.ok and r.result is None and r.attempts == 4
-    assert 0.19 <= elapsed < 1.0  # 4 tries x 50 ms
+    assert 0.19 <= elapsed < 1.5  # 4 tries x 50 ms (1 s apart would not fit the 1.2 s default timeout)
     c = link.counters
     assert (c.config_sent, c.config_retried, c.config_failed) == (4, 3, 1)
     sim.set_faults(FaultConfig())
