@@ -56,7 +56,13 @@ class PlanStatus(IntEnum):
 
 
 class PlanResult:
-    """Preallocated outputs of ``Planner.plan`` (create with ``Planner.new_result``)."""
+    """Preallocated outputs of ``Planner.plan`` (create with ``Planner.new_result``).
+
+    Timings [ms]: time_ms_generate = set-up (obstacle copy, start state, complexity, longitudinal profiles);
+    anytime schedule (a budget): time_ms_stage1 = candidates + feasibility + J1 + heap, time_ms_stage2 = the
+    stage-2 chunks (and the refinement); fused schedule (no budget): candidates, stage 1 and stage 2 run
+    interleaved in one pass, all of it in time_ms_stage1, time_ms_stage2 = 0 (plus the refinement if on).
+    """
 
     def __init__(self, n_steps: int) -> None:
         self.trajectory = np.zeros((n_steps, 8))
