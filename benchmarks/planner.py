@@ -46,13 +46,13 @@ class BenchPlannerOptions:
 
     grids: tuple[tuple[int, int, int], ...] = GRIDS
     """(n_T, n_v, n_d) end-condition grids."""
-    ours_repeats_800: int = 1000
+    ours_repeats_800: int = 2000
     """Timed cycles of ours at 800 candidates; larger grids get proportionally fewer (at least ``min_repeats``)."""
-    frenetix_repeats_800: int = 300
+    frenetix_repeats_800: int = 500
     """Timed cycles of frenetix at 800 candidates; scaled like ``ours_repeats_800``."""
     reactive_repeats: int = 30
     """Timed ``plan()`` calls of commonroad-reactive-planner."""
-    min_repeats: int = 30
+    min_repeats: int = 50
     """Fewest timed cycles at any grid."""
     warmup: int = 20
     """Untimed cycles before timing (each planner, each grid)."""
