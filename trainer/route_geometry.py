@@ -209,3 +209,89 @@ def concatenated_centerline(network, lanelet_ids: list[int]) -> np.ndarray:
             c = c[1:]
         pts.append(c)
     return np.vstack(pts)
+
+
+def polyline_curvature(points: np.ndarray) -> np.ndarray:
+    """Signed discrete curvature (n,) [1/m] of a polyline (n, 2): turning angle over the mean neighbour gap
+    (Menger-style, exact on a uniformly sampled circle to O(ds^2)); 0 at both ends."""
+    k = np.zeros(points.shape[0])
+    if points.shape[0] < 3:
+        return k
+    a = points[1:-1] - points[:-2]
+    b = points[2:] - points[1:-1]
+    turn = np.arctan2(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0], np.einsum("ij,ij->i", a, b))
+    gap = 0.5 * (np.hypot(a[:, 0], a[:, 1]) + np.hypot(b[:, 0], b[:, 1]))
+    k[1:-1] = turn / np.maximum(gap, 1e-9)
+    return k
+
+
+def limit_curvature(x: np.ndarray, y: np.ndarray, theta: np.ndarray, kappa: np.ndarray,
+                    q_min: np.ndarray, q_max: np.ndarray, kappa_bound: float, ds_m: float,
+                    window_m: float = 20.0, keep_weight: float = 1e-3, max_rounds: int = 12) -> np.ndarray:
+    """Lateral shifts q (n,) [m] along the path's left normals that bring |kappa| <= ``kappa_bound`` [1/m].
+
+    Curvature-limited smoothing within the corridor, as a bounded linear least-squares problem (the
+    "minimum-curvature line" of racing-line planners, restricted to where it is needed). The shifted path
+    is p_i = c_i + q_i n_i (c: the uniformly spaced samples (x, y), ds_m apart; n: their left normals); its
+    curvature, linearised in q, is kappa_i(q) = [(c_{i-1} - 2 c_i + c_{i+1}) . n_i + q_{i-1} n_{i-1} . n_i
+    - 2 q_i + q_{i+1} n_{i+1} . n_i] / ds^2. Only the samples within ``window_m`` of a place where
+    |kappa| > bound move; we minimise sum_i w_i kappa_i(q)^2 + keep_weight sum_i q_i^2 subject to
+    q_min <= q <= q_max (the room the lanes leave the ego, from the caller) and re-solve with w_i tripled
+    where the bound is still exceeded (iteratively reweighted, at most ``max_rounds`` solves), so the bend
+    widens into the room on either side only as far as needed and the path stays on the lane centre
+    elsewhere. Where the lanes are too narrow the bound stays exceeded (the caller checks). The inside of
+    each bend is capped at half its radius (1 - kappa q > 0.5, the shifted normals never cross).
+    Arrays (n,); q_min <= 0 <= q_max is enforced.
+    """
+    from scipy.optimize import lsq_linear  # scipy comes with commonroad-io (trainer side only)
+    from scipy.sparse import csr_matrix, diags, vstack
+
+    n = x.shape[0]
+    q = np.zeros(n)
+    over = np.abs(kappa) > kappa_bound
+    if n < 5 or not over.any():
+        return q
+    c = np.column_stack((x, y))
+    nrm = np.column_stack((-np.sin(theta), np.cos(theta)))
+    with np.errstate(divide="ignore"):
+        inside = np.where(np.abs(kappa) > 1e-9, 0.5 / np.abs(kappa), np.inf)
+    lo = np.minimum(np.where(kappa < 0, np.maximum(q_min, -inside), q_min), 0.0)  # right bend: centre on the right
+    hi = np.maximum(np.where(kappa > 0, np.minimum(q_max, inside), q_max), 0.0)
+    half = max(1, int(round(window_m / ds_m)))
+    region = np.convolve(over, np.ones(2 * half + 1), mode="same") > 0
+    region[[0, -1]] = False  # the path's ends stay where they are
+    var = np.flatnonzero(region)
+    col = np.full(n, -1)
+    col[var] = np.arange(var.size)
+    # curvature rows for every interior sample that touches a variable
+    rows = np.array([i for i in range(1, n - 1) if region[i - 1] or region[i] or region[i + 1]])
+    inv = 1.0 / (ds_m * ds_m)
+    kap0 = np.einsum("ij,ij->i", c[rows - 1] - 2.0 * c[rows] + c[rows + 1], nrm[rows]) * inv
+    r_idx, c_idx, vals = [], [], []
+    for r, i in enumerate(rows):
+        for j, coef in ((i - 1, float(nrm[i - 1] @ nrm[i])), (i, -2.0), (i + 1, float(nrm[i + 1] @ nrm[i]))):
+            if col[j] >= 0:
+                r_idx.append(r)
+                c_idx.append(col[j])
+                vals.append(coef * inv)
+    a_k = csr_matrix((vals, (r_idx, c_idx)), shape=(rows.size, var.size))
+    keep = math.sqrt(keep_weight) * diags(np.ones(var.size))
+    lb, ub = lo[var], np.maximum(hi[var], lo[var] + 1e-9)
+    w = np.ones(rows.size)
+    best, best_k = q, math.inf
+    for _ in range(max_rounds):
+        a = vstack((diags(w) @ a_k, keep)).tocsr()
+        b = np.concatenate((-w * kap0, np.zeros(var.size)))
+        sol = lsq_linear(a.toarray(), b, bounds=(lb, ub), method="bvls").x  # a few hundred unknowns: dense
+        k_new = kap0 + a_k @ sol
+        worst = float(np.max(np.abs(k_new)))
+        if worst > best_k - 1e-3:  # no longer improving: the lanes leave no more room
+            break
+        best_k = worst
+        best = np.zeros(n)
+        best[var] = sol
+        bad = np.abs(k_new) > 0.98 * kappa_bound
+        if not bad.any():
+            break
+        w[bad] *= 3.0
+    return best

@@ -11,8 +11,17 @@
   enough" is the farther of the goal and the distance reachable at v_max until the episode must end (the
   goal window's end or the end of the obstacle data, whichever is first), plus one planning horizon at v_max
   and 10 m.
+* Curvature limit: where the lane centre line bends sharper than KAPPA_BOUND_FRACTION (0.9) of the
+  profile's kappa_max (USA_Peach-2_1: 0.31 1/m against the vehicle's 0.2 1/m, so no candidate through the
+  bend was feasible), the path is shifted sideways within the lanes (``route_geometry.limit_curvature``:
+  a bounded least-squares minimum-curvature line around the bend, keeping the ego's half width plus
+  PATH_EDGE_CLEARANCE_M from the lane edges). Measured on the 32 usable files (vehicle): max |kappa| before
+  -> after: BEL_Leuven-19_1 0.214 -> 0.185, CHN_Qingdao-12_1 0.203 -> 0.160, ESP_Vigo-63_4 0.211 -> 0.175,
+  FRA_Dijon-28_4 0.183 -> 0.154, USA_Peach-2_1 0.309 -> 0.258 (its second bend lies in a 2.5 m lane that
+  leaves no room; its first, 0.28, drops to 0.18); the other 27 files stay below the bound and unchanged.
+  ``centre_line_kappa_max_per_m`` keeps the value before.
 * Corridor: lane-edge offsets from the lanelet bounds of the route and its same-direction neighbours
-  (``route_geometry.corridor_offsets``).
+  (``route_geometry.corridor_offsets``), measured from the final (possibly shifted) reference path.
 * Obstacles: each dynamic obstacle's trajectory (initial state + ``prediction.trajectory.state_list``) as
   arrays per scenario time step; static obstacles stand at every step. A dynamic obstacle whose first state is
   the ego's initial state (within 0.5 m, 0.2 rad, 1 m/s) is the ego recorded twice and is dropped (reported in
@@ -48,6 +57,12 @@ BEHIND_EGO_M = 10.0
 AHEAD_MARGIN_M = 10.0
 #: Rays from the reference path farther than this find no lane edge [m].
 MAX_EDGE_OFFSET_M = 15.0
+#: The reference path's |kappa| is kept below this share of the profile's kappa_max where the lanes allow it
+#: (``_limit_path_curvature``): a candidate at an offset inside a bend curves sharper than the path.
+KAPPA_BOUND_FRACTION = 0.9
+#: Room the curvature-limited path leaves between the ego's side and the lane edge [m] (the environment's
+#: corridor margin, 0.25 m, plus 0.1 m).
+PATH_EDGE_CLEARANCE_M = 0.6
 #: An obstacle this close to the ego's initial state (position [m], heading [rad], speed [m/s]) is the ego.
 SELF_MATCH_TOLERANCE = (0.5, 0.2, 1.0)
 
@@ -123,6 +138,9 @@ class ScenarioWorld:
     """Goal centre projected on ``reference_path`` [m], or None."""
     last_obstacle_step: int
     """Last scenario time step with obstacle data (0 when there are no dynamic obstacles)."""
+    centre_line_kappa_max_per_m: float = 0.0
+    """max |kappa| [1/m] of the path along the lane centre lines, before the curvature limit (equal to the
+    reference path's when it did not have to move)."""
 
     @property
     def n_total_steps(self) -> int:
@@ -234,6 +252,10 @@ def _load(path: Path, prof: EgoProfile, horizon_s: float, ds_m: float) -> Scenar
     segs = rg.outer_boundary_segments(network, rg.route_lanelet_set(network, list(lanelets)))
     d_left, d_right, filled = rg.corridor_offsets(ref.x, ref.y, ref.theta, segs, MAX_EDGE_OFFSET_M,
                                                   max(1.5, prof.width_m))
+    ref, points, kappa_before = _limit_path_curvature(ref, points, d_left, d_right, prof, ds_m)
+    if kappa_before is not None:  # the path moved: lane edges measured from the new one
+        d_left, d_right, filled = rg.corridor_offsets(ref.x, ref.y, ref.theta, segs, MAX_EDGE_OFFSET_M,
+                                                      max(1.5, prof.width_m))
     corridor = Corridor(ref, d_left, d_right)
 
     goal_s = None
@@ -255,7 +277,44 @@ def _load(path: Path, prof: EgoProfile, horizon_s: float, ds_m: float) -> Scenar
         obstacle_types=types, dropped_obstacles=dropped, goal_time_steps=goal["time"],
         has_position_goal=goal["center"] is not None, goal_center_xy=center, goal_s_m=goal_s,
         last_obstacle_step=last_obstacle_step,
+        centre_line_kappa_max_per_m=float(np.max(np.abs(ref.kappa))) if kappa_before is None else kappa_before,
     )
+
+
+def _limit_path_curvature(ref: ReferencePath, points: np.ndarray, d_left: np.ndarray, d_right: np.ndarray,
+                          prof: EgoProfile, ds_m: float):
+    """(reference path, its points, max |kappa| before or None when unchanged): the path with
+    |kappa| <= KAPPA_BOUND_FRACTION * kappa_max where the lanes leave room (``route_geometry.limit_curvature``).
+
+    Lane centre lines turn sharper than a car can at some junctions (USA_Peach-2_1: 0.31 1/m against the
+    vehicle's 0.2 1/m), and then no candidate through the bend is feasible. The ego keeps its half width plus
+    PATH_EDGE_CLEARANCE_M from the lane edges measured from the original path. from_points smooths the new
+    points once more, so the bound is checked on the final path and tightened a little when missed.
+    """
+    bound = KAPPA_BOUND_FRACTION * prof.kappa_max_per_m
+    k0 = float(np.max(np.abs(ref.kappa)))
+    if k0 <= bound:
+        return ref, points, None
+    keep = prof.half_width_m + PATH_EDGE_CLEARANCE_M
+    q_min, q_max = d_right + keep, d_left - keep
+    best = (k0, ref, points)
+    target = bound
+    for _ in range(3):
+        q = rg.limit_curvature(ref.x, ref.y, ref.theta, ref.kappa, q_min, q_max, target, ref.ds_m)
+        new_points = np.column_stack((ref.x - q * np.sin(ref.theta), ref.y + q * np.cos(ref.theta)))
+        try:
+            new_ref = ReferencePath.from_points(new_points, ds_m=ds_m)
+        except ValueError:  # a shifted path that overlaps itself: keep the lane centre line
+            break
+        k = float(np.max(np.abs(new_ref.kappa)))
+        if k < best[0]:
+            best = (k, new_ref, new_points)
+        if k <= bound or k >= best[0] - 1e-3:  # done, or the lanes leave no more room
+            break
+        target *= 0.95
+    if best[1] is ref:
+        return ref, points, None
+    return best[1], best[2], k0
 
 
 def _route(fname: str, scenario, problem, ego: EgoState, min_length_m: float):
