@@ -42,9 +42,9 @@ import numpy as np
 from mhhtof.runtime.kernels._jit import JIT, njit
 from mhhtof.runtime.kernels.geometry import ego_obstacle_clearance_cs
 from mhhtof.runtime.kernels.layout import (
-    C_XX, C_XY, C_YY, F_A, F_JERK, F_THETA, F_V, F_X, F_Y, G_HALF_LENGTH, G_HALF_WIDTH, O_THETA,
-    O_V, O_X, O_Y, OC_AX_C, OC_AX_S, OC_COS, OC_ICXX, OC_ICXY, OC_ICYY, OC_K1, OC_K2, OC_SIN, OC_TRACE, PHI_AE,
-    PHI_JM, PHI_OPP, PHI_RFP, PHI_SC, PHI_VO,
+    C_XX, C_XY, C_YY, F_A, F_COS_THETA, F_JERK, F_SIN_THETA, F_THETA, F_V, F_X, F_Y, G_HALF_LENGTH, G_HALF_WIDTH,
+    O_THETA, O_V, O_X, O_Y, OC_AX_C, OC_AX_S, OC_COS, OC_ICXX, OC_ICXY, OC_ICYY, OC_K1, OC_K2, OC_SIN, OC_TRACE,
+    PHI_AE, PHI_JM, PHI_OPP, PHI_RFP, PHI_SC, PHI_VO,
 )
 from mhhtof.runtime.kernels.risk import footprint_mass_in_frame, principal_axes
 
@@ -120,7 +120,9 @@ def stage2_terms_cached(cand: np.ndarray, i: int, n_steps: int, dt: float, t_end
                         n_obs: int, circle_offsets: np.ndarray, radius: float, weights: np.ndarray,
                         dcmm_params: np.ndarray, phi_out: np.ndarray) -> None:
     """``stage2_terms`` with obs_cov replaced by the cycle's ``prepare_obstacles`` cache (K, n, N_OBS_CACHE):
-    the same numbers (to rounding), without the per-pair eigen-decomposition, inverse and trigonometry."""
+    the same numbers (to rounding), without the per-pair eigen-decomposition, inverse and trigonometry.
+    The ego heading direction is read from cand's F_COS_THETA / F_SIN_THETA (generation fills them), not
+    computed from F_THETA: both must describe the same heading."""
     _stage2(cand, i, n_steps, dt, t_end, v_desired, obs_state, obs_cache, obs_cache, True, obs_geom, obs_valid,
             n_obs, circle_offsets, radius, weights, dcmm_params, phi_out)
 
@@ -177,9 +179,15 @@ def _stage2(cand: np.ndarray, i: int, n_steps: int, dt: float, t_end: float, v_d
         x = cand[i, F_X, k]
         y = cand[i, F_Y, k]
         theta = cand[i, F_THETA, k]
-        hx = 0.0   # heading vector, computed on first need (trigonometry is most of the per-step cost)
-        hy = 0.0
-        have_heading = False
+        if use_cache:
+            # the cycle's candidates carry their heading direction (generation fills it without trigonometry)
+            hx = cand[i, F_COS_THETA, k]
+            hy = cand[i, F_SIN_THETA, k]
+            have_heading = True
+        else:
+            hx = 0.0   # heading vector, computed on first need (trigonometry is most of the per-step cost)
+            hy = 0.0
+            have_heading = False
         v = cand[i, F_V, k]
         sc_w = 1.0 - k * dt / t_end if do_sc else 0.0
         best = np.inf   # OPP: nearest clearance at this step
@@ -250,8 +258,12 @@ def _stage2(cand: np.ndarray, i: int, n_steps: int, dt: float, t_end: float, v_d
                     ixy = -sxy / det
                     iyy = sxx / det
                 v_j = obs_state[jo, k, O_V]
-                # |v_ego - v_j|^2 by the law of cosines: one cos instead of a sin and a cos
-                dv2 = v * v + v_j * v_j - 2.0 * v * v_j * math.cos(theta - obs_state[jo, k, O_THETA])
+                # |v_ego - v_j|^2 by the law of cosines; cos(theta - theta_j) from the heading vectors when cached
+                if use_cache:
+                    cos_rel = hx * obs_cache[jo, k, OC_COS] + hy * obs_cache[jo, k, OC_SIN]
+                else:
+                    cos_rel = math.cos(theta - obs_state[jo, k, O_THETA])
+                dv2 = v * v + v_j * v_j - 2.0 * v * v_j * cos_rel
                 if dv2 < 0.0:
                     dv2 = 0.0
                 dm2 = ixx * dx * dx + 2.0 * ixy * dx * dy + iyy * dy * dy + dv2 * inv_sv2

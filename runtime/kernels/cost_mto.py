@@ -38,8 +38,8 @@ import numpy as np
 
 from mhhtof.runtime.kernels._jit import JIT, njit
 from mhhtof.runtime.kernels.layout import (
-    C_XX, C_YY, F_D, F_D_D, F_D_DD, F_D_LEFT, F_D_P, F_D_RIGHT, F_S_D, F_S_DD, F_THETA, F_V, F_X, F_Y,
-    G_MASS, O_V, O_X, O_Y,
+    C_XX, C_YY, F_COS_THETA, F_D, F_D_D, F_D_DD, F_D_LEFT, F_D_P, F_D_RIGHT, F_S_D, F_S_DD, F_SIN_THETA,
+    F_THETA, F_V, F_X, F_Y, G_MASS, O_V, O_X, O_Y,
 )
 
 # --- mto_params vector (CostConfig.mto_params) -------------------------------------------------------
@@ -67,6 +67,12 @@ N_MTO_PARAMS = 17
 def path_axis(theta: float, v: float, v_d: float, d_p: float) -> tuple[float, float]:
     """Unit tangent e_s = (cos, sin)(theta_r) of the reference path at the ego (module docstring):
     theta_r = theta - dtheta, sin(dtheta) = v_d / v, cos(dtheta) = sqrt(1 - sin^2); atan(d') at v ~ 0."""
+    return path_axis_cs(math.cos(theta), math.sin(theta), v, v_d, d_p)
+
+
+@njit(inline="always", **JIT)
+def path_axis_cs(ct: float, st: float, v: float, v_d: float, d_p: float) -> tuple[float, float]:
+    """``path_axis`` given the heading direction (ct, st) = (cos, sin)(theta)."""
     if v > 1e-6:
         sin_dt = v_d / v
         if sin_dt > 1.0:
@@ -77,8 +83,6 @@ def path_axis(theta: float, v: float, v_d: float, d_p: float) -> tuple[float, fl
     else:
         cos_dt = 1.0 / math.sqrt(1.0 + d_p * d_p)
         sin_dt = d_p * cos_dt
-    ct = math.cos(theta)
-    st = math.sin(theta)
     return ct * cos_dt + st * sin_dt, st * cos_dt - ct * sin_dt   # cos, sin of (theta - dtheta)
 
 
@@ -86,6 +90,15 @@ def path_axis(theta: float, v: float, v_d: float, d_p: float) -> tuple[float, fl
 def obstacle_force(x: float, y: float, theta: float, v: float, v_d: float, d_p: float, v_s: float, k: int,
                    obs_state: np.ndarray, obs_geom: np.ndarray, obs_valid: np.ndarray, n_obs: int,
                    p: np.ndarray) -> tuple[float, float, int]:
+    """``_obstacle_force`` of the ego heading theta (its cosine and sine computed on first need)."""
+    return _obstacle_force(x, y, theta, 0.0, 0.0, False, v, v_d, d_p, v_s, k, obs_state, obs_geom, obs_valid,
+                           n_obs, p)
+
+
+@njit(inline="always", **JIT)
+def _obstacle_force(x: float, y: float, theta: float, ct: float, st: float, use_cs: bool, v: float, v_d: float,
+                    d_p: float, v_s: float, k: int, obs_state: np.ndarray, obs_geom: np.ndarray,
+                    obs_valid: np.ndarray, n_obs: int, p: np.ndarray) -> tuple[float, float, int]:
     """F_obs (paper eq. 21-23) at ego position (x, y), step k, on the path axes e_s, e_d = (-e_s,y, e_s,x)
     at the ego (``path_axis`` of the ego heading theta, speed v, lateral rate v_d and slope d_p; computed
     only when an obstacle needs it). v_s: longitudinal rate s_dot.
@@ -123,7 +136,10 @@ def obstacle_force(x: float, y: float, theta: float, v: float, v_d: float, d_p: 
         if r2 < 1e-18 or v_j == 0.0:
             continue   # n_ij undefined / no kinetic energy: no force
         if not have_axis:
-            es_x, es_y = path_axis(theta, v, v_d, d_p)
+            if use_cs:      # the heading direction given (the cycle's candidates carry it)
+                es_x, es_y = path_axis_cs(ct, st, v, v_d, d_p)
+            else:
+                es_x, es_y = path_axis(theta, v, v_d, d_p)
             have_axis = True
         delta_s = dx * es_x + dy * es_y
         delta_d = -dx * es_y + dy * es_x
@@ -152,6 +168,21 @@ def mto_cost(cand: np.ndarray, i: int, n_steps: int, dt: float, obs_state: np.nd
     cand (n_cand, N_FIELDS, n_steps); obs_state (K, >= n_steps, 4); obs_cov (K, >= n_steps, 3);
     obs_geom (K, 3); obs_valid (K, >= n_steps) uint8; n_obs <= K obstacles used.
     """
+    return _mto_cost(cand, i, n_steps, dt, obs_state, obs_cov, obs_geom, obs_valid, n_obs, mto_params, False)
+
+
+@njit(inline="always", **JIT)
+def mto_cost_cs(cand: np.ndarray, i: int, n_steps: int, dt: float, obs_state: np.ndarray, obs_cov: np.ndarray,
+                obs_geom: np.ndarray, obs_valid: np.ndarray, n_obs: int, mto_params: np.ndarray) -> float:
+    """``mto_cost`` with the ego heading direction read from cand's F_COS_THETA / F_SIN_THETA (generation
+    fills them) instead of the cosine and sine of F_THETA; inlined into the cycle kernels."""
+    return _mto_cost(cand, i, n_steps, dt, obs_state, obs_cov, obs_geom, obs_valid, n_obs, mto_params, True)
+
+
+@njit(inline="always", **JIT)
+def _mto_cost(cand: np.ndarray, i: int, n_steps: int, dt: float, obs_state: np.ndarray, obs_cov: np.ndarray,
+              obs_geom: np.ndarray, obs_valid: np.ndarray, n_obs: int, mto_params: np.ndarray,
+              use_cs: bool) -> float:
     p = mto_params
     m = p[MTO_M_EGO]
     lam_s = p[MTO_LAMBDA_S]
@@ -176,9 +207,11 @@ def mto_cost(cand: np.ndarray, i: int, n_steps: int, dt: float, obs_state: np.nd
         f_obs_d = 0.0
         trace = 0.0
         if n_obs > 0:
-            f_obs_s, f_obs_d, nearest = obstacle_force(cand[i, F_X, k], cand[i, F_Y, k], cand[i, F_THETA, k],
-                                                       cand[i, F_V, k], v_d, cand[i, F_D_P, k], v_s, k,
-                                                       obs_state, obs_geom, obs_valid, n_obs, p)
+            f_obs_s, f_obs_d, nearest = _obstacle_force(cand[i, F_X, k], cand[i, F_Y, k], cand[i, F_THETA, k],
+                                                        cand[i, F_COS_THETA, k] if use_cs else 0.0,
+                                                        cand[i, F_SIN_THETA, k] if use_cs else 0.0, use_cs,
+                                                        cand[i, F_V, k], v_d, cand[i, F_D_P, k], v_s, k,
+                                                        obs_state, obs_geom, obs_valid, n_obs, p)
             if nearest >= 0:
                 trace = obs_cov[nearest, k, C_XX] + obs_cov[nearest, k, C_YY]
         # lateral lane feedback F_lane = m B_type (w/2 - |d|) d / sqrt(d^2 + eps^2), d from the corridor centre
@@ -193,4 +226,4 @@ def mto_cost(cand: np.ndarray, i: int, n_steps: int, dt: float, obs_state: np.nd
     return total / (n_steps * p[MTO_E_REF])
 
 
-__all__ = ["mto_cost", "obstacle_force", "path_axis", "N_MTO_PARAMS"] + [n for n in dir() if n.startswith("MTO_")]
+__all__ = ["mto_cost", "mto_cost_cs", "obstacle_force", "path_axis", "path_axis_cs", "N_MTO_PARAMS"] + [n for n in dir() if n.startswith("MTO_")]

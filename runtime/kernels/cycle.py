@@ -27,7 +27,7 @@ from mhhtof.runtime.kernels.candidates import (L_S, L_S_D, L_S_DD, L_S_DDD, LI_A
                                                generate_candidate, store_frame)
 from mhhtof.runtime.kernels.collision import candidate_collides, candidate_min_clearance
 from mhhtof.runtime.kernels.cost_dcmm import stage2_terms_cached
-from mhhtof.runtime.kernels.cost_mto import mto_cost
+from mhhtof.runtime.kernels.cost_mto import mto_cost_cs
 from mhhtof.runtime.kernels.cycle_state import *  # noqa: F401,F403  (re-exported: P_*, CI_*, FLAG_*, I_*, A_*)
 from mhhtof.runtime.kernels.cycle_state import (
     A_ALPHA, A_BEST_J1, A_BEST_J2, A_BEST_S_MTO, A_PHI, A_SUM_J2, A_SUM_J2SQ, CI_D_END, CI_FLAG, CI_J1, CI_J2,
@@ -149,8 +149,8 @@ def _rank(cand: np.ndarray, row: int, i: int, l: int, d_end: float, lat_jerk: fl
     """Stage 1 (SPEC §7): J1 = J_d + k_s J_s + w_mto S_mto with the exact jerk integrals."""
     s_mto = 0.0
     if prm[P_USE_MTO] != 0.0:
-        s_mto = mto_cost(cand, row, n_steps, prm[P_DT], obs_state, obs_cov, obs_geom, obs_valid, n_obs,
-                         mto_params)
+        s_mto = mto_cost_cs(cand, row, n_steps, prm[P_DT], obs_state, obs_cov, obs_geom, obs_valid, n_obs,
+                            mto_params)
     T = lon_info[l, LI_T]
     j_d = prm[P_K_J] * lat_jerk + prm[P_K_T] * T + prm[P_K_D] * d_end * d_end
     cand_info[i, CI_J1] = j_d + prm[P_K_S] * lon_info[l, LI_J_S] + prm[P_W_MTO] * s_mto

@@ -312,6 +312,7 @@ def random_scene(rng: np.random.Generator, n_cand: int = 3, n_steps: int = 31, n
         cand[i, L.F_D_PP] = rng.normal(0, 0.1, n_steps)
         cand[i, L.F_D_PPP] = rng.normal(0, 0.1, n_steps)
         cand[i, L.F_X], cand[i, L.F_Y], cand[i, L.F_THETA], cand[i, L.F_V] = x, y, theta, v
+        cand[i, L.F_COS_THETA], cand[i, L.F_SIN_THETA] = np.cos(theta), np.sin(theta)
         cand[i, L.F_T] = t
         cand[i, L.F_S] = np.cumsum(cand[i, L.F_S_D]) * dt
         cand[i, L.F_D_LEFT] = rng.uniform(1.5, 3.0)

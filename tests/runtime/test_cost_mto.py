@@ -14,7 +14,7 @@ from reference.ref_costs import random_scene, ref_mto_cost  # noqa: E402
 
 from mhhtof.runtime.cost_config import CostConfig  # noqa: E402
 from mhhtof.runtime.kernels import layout as L  # noqa: E402
-from mhhtof.runtime.kernels.cost_mto import N_MTO_PARAMS, mto_cost, obstacle_force  # noqa: E402
+from mhhtof.runtime.kernels.cost_mto import N_MTO_PARAMS, mto_cost, mto_cost_cs, obstacle_force  # noqa: E402
 from mhhtof.runtime.profiles import PEDESTRIAN, VEHICLE  # noqa: E402
 
 DT = 0.1
@@ -54,6 +54,10 @@ def test_mto_cost_matches_reference(profile, seed):
         want = ref_mto_cost(sc["cand"][i], DT, sc["obs_state"], sc["obs_cov"], sc["obs_geom"], sc["obs_valid"],
                             cfg, profile)
         assert got == pytest.approx(want, rel=1e-9, abs=1e-12)
+        # the cycle's variant reads the heading direction from F_COS_THETA / F_SIN_THETA (random_scene fills them)
+        got_cs = mto_cost_cs(sc["cand"], i, N, DT, sc["obs_state"], sc["obs_cov"], sc["obs_geom"], sc["obs_valid"],
+                             sc["obs_state"].shape[0], p)
+        assert got_cs == pytest.approx(got, rel=1e-12, abs=1e-15)
         alone = mto_cost(sc["cand"], i, N, DT, sc["obs_state"], sc["obs_cov"], sc["obs_geom"], sc["obs_valid"], 0, p)
         assert alone != got   # the obstacles (force, Tr Sigma) take part in the comparison
 
