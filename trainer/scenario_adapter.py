@@ -15,10 +15,11 @@
   profile's kappa_max (USA_Peach-2_1: 0.31 1/m against the vehicle's 0.2 1/m, so no candidate through the
   bend was feasible), the path is shifted sideways within the lanes (``route_geometry.limit_curvature``:
   a bounded least-squares minimum-curvature line around the bend, keeping the ego's half width plus
-  PATH_EDGE_CLEARANCE_M from the lane edges). Measured on the 32 usable files (vehicle): max |kappa| before
-  -> after: BEL_Leuven-19_1 0.214 -> 0.185, CHN_Qingdao-12_1 0.203 -> 0.160, ESP_Vigo-63_4 0.211 -> 0.175,
-  FRA_Dijon-28_4 0.183 -> 0.154, USA_Peach-2_1 0.309 -> 0.258 (its second bend lies in a 2.5 m lane that
-  leaves no room; its first, 0.28, drops to 0.18); the other 27 files stay below the bound and unchanged.
+  PATH_EDGE_CLEARANCE_M from the lane edges, in passes re-linearised about the last path). Measured on
+  the 32 usable files (vehicle): max |kappa| before -> after: BEL_Leuven-19_1 0.214 -> 0.177,
+  CHN_Qingdao-12_1 0.203 -> 0.160, ESP_Vigo-63_4 0.211 -> 0.175, FRA_Dijon-28_4 0.183 -> 0.154,
+  USA_Peach-2_1 0.309 -> 0.210 (its second bend lies in a 2.5 m lane with little room; its first, 0.28,
+  drops to 0.18); the other 27 files stay below the bound and unchanged.
   ``centre_line_kappa_max_per_m`` keeps the value before.
 * Corridor: lane-edge offsets from the lanelet bounds of the route and its same-direction neighbours
   (``route_geometry.corridor_offsets``), measured from the final (possibly shifted) reference path.
@@ -252,7 +253,12 @@ def _load(path: Path, prof: EgoProfile, horizon_s: float, ds_m: float) -> Scenar
     segs = rg.outer_boundary_segments(network, rg.route_lanelet_set(network, list(lanelets)))
     d_left, d_right, filled = rg.corridor_offsets(ref.x, ref.y, ref.theta, segs, MAX_EDGE_OFFSET_M,
                                                   max(1.5, prof.width_m))
-    ref, points, kappa_before = _limit_path_curvature(ref, points, d_left, d_right, prof, ds_m)
+    def offsets(path: ReferencePath) -> tuple[np.ndarray, np.ndarray]:
+        if path is ref:
+            return d_left, d_right
+        return rg.corridor_offsets(path.x, path.y, path.theta, segs, MAX_EDGE_OFFSET_M, max(1.5, prof.width_m))[:2]
+
+    ref, points, kappa_before = _limit_path_curvature(ref, points, offsets, prof, ds_m)
     if kappa_before is not None:  # the path moved: lane edges measured from the new one
         d_left, d_right, filled = rg.corridor_offsets(ref.x, ref.y, ref.theta, segs, MAX_EDGE_OFFSET_M,
                                                       max(1.5, prof.width_m))
@@ -281,37 +287,43 @@ def _load(path: Path, prof: EgoProfile, horizon_s: float, ds_m: float) -> Scenar
     )
 
 
-def _limit_path_curvature(ref: ReferencePath, points: np.ndarray, d_left: np.ndarray, d_right: np.ndarray,
-                          prof: EgoProfile, ds_m: float):
+def _limit_path_curvature(ref: ReferencePath, points: np.ndarray, offsets, prof: EgoProfile, ds_m: float,
+                          max_passes: int = 4):
     """(reference path, its points, max |kappa| before or None when unchanged): the path with
     |kappa| <= KAPPA_BOUND_FRACTION * kappa_max where the lanes leave room (``route_geometry.limit_curvature``).
 
     Lane centre lines turn sharper than a car can at some junctions (USA_Peach-2_1: 0.31 1/m against the
-    vehicle's 0.2 1/m), and then no candidate through the bend is feasible. The ego keeps its half width plus
-    PATH_EDGE_CLEARANCE_M from the lane edges measured from the original path. from_points smooths the new
-    points once more, so the bound is checked on the final path and tightened a little when missed.
+    vehicle's 0.2 1/m), and then no candidate through the bend is feasible. ``offsets(ref)`` gives the lane
+    edges (d_left (n,), d_right (n,)) [m] around a path; the ego keeps its half width plus
+    PATH_EDGE_CLEARANCE_M from them. The shift is linearised (moving to the inside of a bend tightens it by
+    1 / (1 - kappa q)), so it is applied in passes, each one re-linearised about the path from the last and
+    checked after ``ReferencePath.from_points`` (which resamples and smooths); the best pass is kept.
     """
     bound = KAPPA_BOUND_FRACTION * prof.kappa_max_per_m
     k0 = float(np.max(np.abs(ref.kappa)))
     if k0 <= bound:
         return ref, points, None
     keep = prof.half_width_m + PATH_EDGE_CLEARANCE_M
-    q_min, q_max = d_right + keep, d_left - keep
     best = (k0, ref, points)
-    target = bound
-    for _ in range(3):
-        q = rg.limit_curvature(ref.x, ref.y, ref.theta, ref.kappa, q_min, q_max, target, ref.ds_m)
-        new_points = np.column_stack((ref.x - q * np.sin(ref.theta), ref.y + q * np.cos(ref.theta)))
+    current = ref
+    for _ in range(max_passes):
+        d_left, d_right = offsets(current)
+        q = rg.limit_curvature(current.x, current.y, current.theta, current.kappa, d_right + keep,
+                               d_left - keep, bound, current.ds_m)
+        if not np.any(q):
+            break
+        new_points = np.column_stack((current.x - q * np.sin(current.theta), current.y + q * np.cos(current.theta)))
         try:
             new_ref = ReferencePath.from_points(new_points, ds_m=ds_m)
-        except ValueError:  # a shifted path that overlaps itself: keep the lane centre line
+        except ValueError:  # a shifted path that overlaps itself: keep the last good one
             break
         k = float(np.max(np.abs(new_ref.kappa)))
-        if k < best[0]:
-            best = (k, new_ref, new_points)
-        if k <= bound or k >= best[0] - 1e-3:  # done, or the lanes leave no more room
+        if k >= best[0] - 1e-3:  # the lanes leave no more room
             break
-        target *= 0.95
+        best = (k, new_ref, new_points)
+        current = new_ref
+        if k <= bound:
+            break
     if best[1] is ref:
         return ref, points, None
     return best[1], best[2], k0

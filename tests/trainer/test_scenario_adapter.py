@@ -229,3 +229,72 @@ def test_unroutable_goal_falls_back_to_successors(tmp_path):
     s, d = w.reference_path.project(w.initial_state.x_m, w.initial_state.y_m)
     lo, hi = w.corridor.bounds_at(s)
     assert hi < d < lo
+
+
+def _arc_corner(radius_m: float, ds_m: float = 0.5):
+    """A uniformly sampled path: 30 m straight east, a 90 deg left arc of ``radius_m``, 30 m straight north.
+    Returns (x, y, theta, kappa) (n,)."""
+    pts = [np.column_stack((np.arange(-30.0, 0.0, ds_m), np.zeros(int(30 / ds_m))))]
+    phi = np.arange(0.0, math.pi / 2, ds_m / radius_m)
+    pts.append(np.column_stack((radius_m * np.sin(phi), radius_m * (1 - np.cos(phi)))))
+    pts.append(np.column_stack((np.full(int(30 / ds_m), radius_m), radius_m + np.arange(0.0, 30.0, ds_m))))
+    from mhhtof.runtime.world_model import ReferencePath
+    ref = ReferencePath.from_points(np.vstack(pts), ds_m=ds_m, smoothing_m=0.0)
+    return ref
+
+
+def test_sharp_corner_is_smoothed_within_the_corridor():
+    from mhhtof.runtime.profiles import get_profile
+    from mhhtof.trainer import route_geometry as rg
+    from mhhtof.trainer.scenario_adapter import KAPPA_BOUND_FRACTION, _limit_path_curvature
+    ref = _arc_corner(3.0)  # kappa 0.33 1/m in the bend
+    assert np.max(np.abs(ref.kappa)) > 0.3
+    # lane edges 3.5 m either side of the centre line, as boundary segments the corridor rays hit
+    half = 3.5
+    edges = [np.column_stack((ref.x - side * half * np.sin(ref.theta), ref.y + side * half * np.cos(ref.theta)))
+             for side in (1.0, -1.0)]
+    segs = np.vstack([np.column_stack((e[:-1], e[1:])) for e in edges])
+
+    def offsets(path):
+        return rg.corridor_offsets(path.x, path.y, path.theta, segs, 15.0, 1.61)[:2]
+
+    prof = get_profile("vehicle")
+    new, points, before = _limit_path_curvature(ref, np.column_stack((ref.x, ref.y)), offsets, prof, 0.5)
+    assert before == pytest.approx(np.max(np.abs(ref.kappa)))
+    assert np.max(np.abs(new.kappa)) <= KAPPA_BOUND_FRACTION * prof.kappa_max_per_m * 1.02
+    # the new path stays inside the lanes with the ego's half width to spare
+    d_left, d_right = offsets(new)
+    assert np.all(d_left >= prof.half_width_m) and np.all(d_right <= -prof.half_width_m)
+    # away from the bend it keeps to the centre line
+    for x, y in ((-25.0, 0.0), (3.0, 28.0)):
+        assert abs(new.project(x, y)[1]) < 1e-3
+    # a bend within the bound is not touched; a lane with no room leaves the sharp bend as it was
+    gentle = _arc_corner(8.0)
+    assert _limit_path_curvature(gentle, np.column_stack((gentle.x, gentle.y)), offsets, prof, 0.5)[2] is None
+    room = np.zeros(ref.s.size)
+    assert np.abs(rg.limit_curvature(ref.x, ref.y, ref.theta, ref.kappa, room, room, 0.18, ref.ds_m)).max() < 1e-6
+
+
+def test_real_reference_paths_respect_the_curvature_bound_where_lanes_allow(real_worlds):
+    from mhhtof.trainer.scenario_adapter import KAPPA_BOUND_FRACTION
+    bound = KAPPA_BOUND_FRACTION * 0.2  # vehicle kappa_max
+    moved = {}
+    for name, w in real_worlds.items():
+        if isinstance(w, ScenarioError):
+            continue
+        k = float(np.max(np.abs(w.reference_path.kappa)))
+        raw = w.centre_line_kappa_max_per_m
+        if raw <= bound:
+            assert k == pytest.approx(raw), name  # untouched
+        else:
+            moved[name] = (raw, k)
+            assert k < raw - 0.02, name
+            if name != "USA_Peach-2_1_T-1":  # its second bend lies in a 2.5 m lane: no room to widen it
+                assert k <= bound * 1.04, name
+            # the corridor is measured from the new path: the ego's start and the path lie inside it
+            c = w.corridor
+            assert np.all(c.d_left_m > 0) and np.all(c.d_right_m < 0), name
+    assert set(moved) >= {"USA_Peach-2_1_T-1", "BEL_Leuven-19_1_T-1", "ESP_Vigo-63_4_T-1"}
+    # the sharp first bend of USA_Peach-2_1 (0.28 1/m on the centre line) is within the bound now
+    peach = real_worlds["USA_Peach-2_1_T-1"].reference_path
+    assert np.max(np.abs(peach.kappa[peach.s < 40.0])) <= bound * 1.04
