@@ -227,7 +227,8 @@ def polyline_curvature(points: np.ndarray) -> np.ndarray:
 
 def limit_curvature(x: np.ndarray, y: np.ndarray, theta: np.ndarray, kappa: np.ndarray,
                     q_min: np.ndarray, q_max: np.ndarray, kappa_bound: float, ds_m: float,
-                    window_m: float = 20.0, keep_weight: float = 1e-3, max_rounds: int = 12) -> np.ndarray:
+                    window_m: float = 20.0, keep_weight: float = 1e-3, max_rounds: int = 12,
+                    pinned: np.ndarray | None = None) -> np.ndarray:
     """Lateral shifts q (n,) [m] along the path's left normals that bring |kappa| <= ``kappa_bound`` [1/m].
 
     Curvature-limited smoothing within the corridor, as a bounded linear least-squares problem (the
@@ -241,7 +242,8 @@ def limit_curvature(x: np.ndarray, y: np.ndarray, theta: np.ndarray, kappa: np.n
     widens into the room on either side only as far as needed and the path stays on the lane centre
     elsewhere. Where the lanes are too narrow the bound stays exceeded (the caller checks). The inside of
     each bend is capped at half its radius (1 - kappa q > 0.5, the shifted normals never cross).
-    Arrays (n,); q_min <= 0 <= q_max is enforced.
+    Arrays (n,); q_min <= 0 <= q_max is enforced. ``pinned`` (n,) bool marks samples that must not move
+    (the adapter pins the path up to the ego's start, so the ego starts on it, aligned).
     """
     from scipy.optimize import lsq_linear  # scipy comes with commonroad-io (trainer side only)
     from scipy.sparse import csr_matrix, diags, vstack
@@ -260,6 +262,10 @@ def limit_curvature(x: np.ndarray, y: np.ndarray, theta: np.ndarray, kappa: np.n
     half = max(1, int(round(window_m / ds_m)))
     region = np.convolve(over, np.ones(2 * half + 1), mode="same") > 0
     region[[0, -1]] = False  # the path's ends stay where they are
+    if pinned is not None:
+        region &= ~np.asarray(pinned, dtype=bool)
+    if not region.any():
+        return q
     var = np.flatnonzero(region)
     col = np.full(n, -1)
     col[var] = np.arange(var.size)

@@ -258,7 +258,7 @@ def _load(path: Path, prof: EgoProfile, horizon_s: float, ds_m: float) -> Scenar
             return d_left, d_right
         return rg.corridor_offsets(path.x, path.y, path.theta, segs, MAX_EDGE_OFFSET_M, max(1.5, prof.width_m))[:2]
 
-    ref, points, kappa_before = _limit_path_curvature(ref, points, offsets, prof, ds_m)
+    ref, points, kappa_before = _limit_path_curvature(ref, points, offsets, prof, ds_m, (ego.x_m, ego.y_m))
     if kappa_before is not None:  # the path moved: lane edges measured from the new one
         d_left, d_right, filled = rg.corridor_offsets(ref.x, ref.y, ref.theta, segs, MAX_EDGE_OFFSET_M,
                                                       max(1.5, prof.width_m))
@@ -288,7 +288,7 @@ def _load(path: Path, prof: EgoProfile, horizon_s: float, ds_m: float) -> Scenar
 
 
 def _limit_path_curvature(ref: ReferencePath, points: np.ndarray, offsets, prof: EgoProfile, ds_m: float,
-                          max_passes: int = 4):
+                          start_xy: tuple[float, float] | None = None, max_passes: int = 4):
     """(reference path, its points, max |kappa| before or None when unchanged): the path with
     |kappa| <= KAPPA_BOUND_FRACTION * kappa_max where the lanes leave room (``route_geometry.limit_curvature``).
 
@@ -297,7 +297,8 @@ def _limit_path_curvature(ref: ReferencePath, points: np.ndarray, offsets, prof:
     edges (d_left (n,), d_right (n,)) [m] around a path; the ego keeps its half width plus
     PATH_EDGE_CLEARANCE_M from them. The shift is linearised (moving to the inside of a bend tightens it by
     1 / (1 - kappa q)), so it is applied in passes, each one re-linearised about the path from the last and
-    checked after ``ReferencePath.from_points`` (which resamples and smooths); the best pass is kept.
+    checked after ``ReferencePath.from_points`` (which resamples and smooths); the best pass is kept. The
+    path up to the projection of ``start_xy`` (the ego's start) does not move, so the ego starts on it.
     """
     bound = KAPPA_BOUND_FRACTION * prof.kappa_max_per_m
     k0 = float(np.max(np.abs(ref.kappa)))
@@ -308,8 +309,11 @@ def _limit_path_curvature(ref: ReferencePath, points: np.ndarray, offsets, prof:
     current = ref
     for _ in range(max_passes):
         d_left, d_right = offsets(current)
+        pinned = None
+        if start_xy is not None:
+            pinned = current.s <= current.project(*start_xy)[0] + 0.5 * current.ds_m
         q = rg.limit_curvature(current.x, current.y, current.theta, current.kappa, d_right + keep,
-                               d_left - keep, bound, current.ds_m)
+                               d_left - keep, bound, current.ds_m, pinned=pinned)
         if not np.any(q):
             break
         new_points = np.column_stack((current.x - q * np.sin(current.theta), current.y + q * np.cos(current.theta)))
