@@ -114,7 +114,7 @@ def stage2_terms(cand: np.ndarray, i: int, n_steps: int, dt: float, t_end: float
             n_obs, circle_offsets, radius, weights, dcmm_params, phi_out)
 
 
-@njit(**JIT)
+@njit(inline="always", **JIT)   # called per candidate by the cycle kernels: inlined, no call overhead
 def stage2_terms_cached(cand: np.ndarray, i: int, n_steps: int, dt: float, t_end: float, v_desired: float,
                         obs_state: np.ndarray, obs_cache: np.ndarray, obs_geom: np.ndarray, obs_valid: np.ndarray,
                         n_obs: int, circle_offsets: np.ndarray, radius: float, weights: np.ndarray,
@@ -127,7 +127,7 @@ def stage2_terms_cached(cand: np.ndarray, i: int, n_steps: int, dt: float, t_end
             n_obs, circle_offsets, radius, weights, dcmm_params, phi_out)
 
 
-@njit(**JIT)
+@njit(inline="always", **JIT)
 def _stage2(cand: np.ndarray, i: int, n_steps: int, dt: float, t_end: float, v_desired: float,
             obs_state: np.ndarray, obs_cov: np.ndarray, obs_cache: np.ndarray, use_cache: bool,
             obs_geom: np.ndarray, obs_valid: np.ndarray, n_obs: int, circle_offsets: np.ndarray, radius: float,
