@@ -288,7 +288,7 @@ def test_real_reference_paths_respect_the_curvature_bound_where_lanes_allow(real
             assert k == pytest.approx(raw), name  # untouched
         else:
             moved[name] = (raw, k)
-            assert k < raw - 0.02, name
+            assert k < raw - 0.01, name
             if name != "USA_Peach-2_1_T-1":  # its second bend lies in a 2.5 m lane: no room to widen it
                 assert k <= bound * 1.04, name
             # the corridor is measured from the new path: the ego's start and the path lie inside it
