@@ -79,6 +79,11 @@ class PlannerConfig:
     """Deceleration of the emergency braking trajectory [m/s^2]; None = the profile's a_max."""
     stop_margin_m: float = 2.0
     """Gap the stopping candidates keep to a standing obstacle ahead (bounding circle to ego front) [m]."""
+    low_speed_lateral_below_mps: float = 0.0
+    """Low-speed lateral mode (holonomic profiles only; 0 = off): when the start speed along the path is below
+    this, every candidate's lateral quintic is in time, d(t) with end (d_T, 0, 0) at T (Werling et al. 2010),
+    instead of in arc length, so a walker at rest can step aside; the curvature and yaw-rate limits are not
+    applied below this speed in that mode (turning on the spot is fine for a walker) [m/s]. Pedestrian: 0.5."""
     refine_steps: int = 0
     """Euler-Lagrange backtracking steps on (T, s_dot_T, d_T) of the chosen candidate; 0 = off (SPEC §6)."""
     lambda_default: tuple[float, ...] = (1.0, 1.0, 1.0, 1.0, 1.0, 1.0)
@@ -128,6 +133,12 @@ class PlannerConfig:
             value = getattr(self, name)
             if not (isinstance(value, int) and value >= 1):
                 raise ValueError(f"PlannerConfig.{name} must be an int >= 1, got {value!r}")
+        lsl = self.low_speed_lateral_below_mps
+        if not (isinstance(lsl, (int, float)) and not isinstance(lsl, bool) and math.isfinite(lsl) and lsl >= 0):
+            raise ValueError(f"PlannerConfig.low_speed_lateral_below_mps must be finite and >= 0, got {lsl!r}")
+        if lsl > 0 and not self.profile.holonomic:
+            raise ValueError("PlannerConfig.low_speed_lateral_below_mps must be 0 for a non-holonomic profile "
+                             f"({self.profile.name!r} cannot move sideways)")
         if not (isinstance(self.refine_steps, int) and 0 <= self.refine_steps <= 50):
             raise ValueError(f"PlannerConfig.refine_steps must be an int in [0, 50], got {self.refine_steps!r}")
         if self.budget_ms is not None and not (math.isfinite(self.budget_ms) and self.budget_ms > 0):
@@ -156,10 +167,13 @@ class PlannerConfig:
         defaults: dict = {"profile": profile, "costs": _default_costs_for(profile)}
         if profile.name == "pedestrian":
             # A sidewalk is ~2-3 m wide and a pedestrian is 0.7 m: finer end offsets, a tighter off-path
-            # limit, fewer obstacles for "crowded", tighter curvature for "complex" than a road.
+            # limit, fewer obstacles for "crowded", tighter curvature for "complex" than a road. Horizon 5 s
+            # instead of SPEC §3's 3 s: at walking pace 3 s sees an oncoming walker only ~7 m ahead, too late
+            # to wait before a narrow passage (ZAM_PedNarrowPassage-1: goal with 5 s, no feasible plan with 3 s).
+            # The low-speed lateral mode lets a walker at rest step aside (planner.py).
             defaults.update(lateral_spacing_m=0.2, off_path_max_m=5.0, complexity_obstacles_norm=8.0,
                             complexity_kappa_norm_per_m=1.0, complexity_lookahead_m=6.0, obstacle_range_m=25.0,
-                            stop_margin_m=0.5)
+                            stop_margin_m=0.5, low_speed_lateral_below_mps=0.5, horizon_s=5.0)
         defaults.update(overrides)
         return cls(**defaults)
 

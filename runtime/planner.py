@@ -19,7 +19,28 @@ Choices where SPEC §3-7 leaves room (each documented at its kernel):
   ahead (prepare.stop_target);
 - start-state continuity interpolates the previous plan at t_s (default: previous t_s + dt);
 - the Euler-Lagrange refinement is projected finite-difference backtracking on (T, s_dot_T, d_T)
-  (refine.py), off by default.
+  (refine.py), off by default;
+- the emergency trajectory (SPEC §7 "comfortable braking") is jerk-limited from the current acceleration:
+  ramp at j_max to -emergency_decel, hold, release so that a and v reach 0 together, then stand
+  (cycle.brake_lon), along the current d.
+
+Deviations from SPEC (documented):
+- Low-speed lateral mode (SPEC §3 says d(s), and d constant when s(T) - s0 < 0.05 m, so a walker at rest
+  could never step aside). For a holonomic profile (EgoProfile.holonomic, the pedestrian) whose start speed
+  along the path is below config.low_speed_lateral_below_mps (pedestrian 0.5 m/s; 0 = off, required for the
+  vehicle), every candidate of the cycle uses a lateral quintic in TIME, d(t) from (d0, d_dot0, d_ddot0) to
+  (d_T, 0, 0) at T, the low-speed case of Werling et al. 2010; the full d_T grid is generated even for
+  profiles that do not move. Cartesian states come from the path-frame velocity (u = s_dot (1 - kappa_r d),
+  d_dot): heading theta_r + atan2(d_dot, u), kept at rest (v < 1e-3 m/s); speed, tangential acceleration,
+  yaw rate and kappa from the exact derivatives (candidates.generate_candidate_time). Feasibility in this
+  mode (feasibility.low_speed_ok): speed, tangential a and jerk as usual, plus |d_ddot| <= a_max; kappa and
+  yaw rate are limited only at v >= low_speed_lateral_below_mps (a walker may turn on the spot; kappa =
+  omega / v is meaningless as v -> 0). J_d's jerk term is then the time integral of the squared lateral
+  jerk (all candidates of a cycle share one mode, so the ranking stays consistent). Start-state continuity
+  carries (d_dot, d_ddot) from a d(t) plan and converts at a mode switch (d_dot = d' s_dot,
+  d_ddot = d'' s_dot^2 + d' s_ddot).
+- The pedestrian's default horizon is 5 s, not 3 s (config.for_profile: at walking pace 3 s sees an
+  oncoming walker too late to wait before a narrow passage).
 """
 
 from __future__ import annotations
@@ -38,8 +59,9 @@ from mhhtof.runtime.kernels import refine as _rf
 from mhhtof.runtime.kernels.candidates import N_LON, N_LON_INFO
 from mhhtof.runtime.kernels.collision import ego_reach
 from mhhtof.runtime.kernels.cost_mto import MTO_V_DESIRED
-from mhhtof.runtime.kernels.feasibility import (LIM_A_MAX, LIM_HALF_WIDTH, LIM_J_MAX, LIM_KAPPA_MAX, LIM_V_MAX,
-                                                LIM_YAW_MAX, N_LIMITS)
+from mhhtof.runtime.kernels.feasibility import (LIM_A_MAX, LIM_HALF_WIDTH, LIM_J_MAX, LIM_KAPPA_MAX,
+                                                LIM_LAT_TIME, LIM_TURN_V_MIN, LIM_V_MAX, LIM_YAW_MAX, N_LIMITS)
+from mhhtof.runtime.kernels.layout import FS_D_P, FS_D_PP, FS_S_D, FS_S_DD
 from mhhtof.runtime.kernels.layout import N_FIELDS, N_OBS_CACHE, N_PHI, N_REF_FIELDS
 from mhhtof.runtime.world_model import Corridor, EgoState, ObstacleSet, ReferencePath
 
@@ -158,6 +180,10 @@ class Planner:
         self._limits[LIM_KAPPA_MAX] = prof.kappa_max_per_m
         self._limits[LIM_YAW_MAX] = prof.yaw_rate_max_radps
         self._limits[LIM_HALF_WIDTH] = prof.half_width_m
+        self._limits[LIM_LAT_TIME] = 0.0          # set per cycle (_lateral_mode)
+        self._limits[LIM_TURN_V_MIN] = config.low_speed_lateral_below_mps
+        self._low_speed_lat = float(config.low_speed_lateral_below_mps) if prof.holonomic else 0.0
+        self._prev_lat_time = False               # the previous plan's lateral derivatives are in time
         costs = config.costs
         self._mto_params = costs.mto_params(prof)
         self._dcmm_params = costs.dcmm_params(prof)
@@ -205,6 +231,8 @@ class Planner:
         p[_cy.P_REACH] = ego_reach(self._circle_offsets, self._radius)
         p[_cy.P_HALF_LENGTH] = prof.half_length_m
         p[_cy.P_STOP_MARGIN] = c.stop_margin_m
+        p[_cy.P_LAT_TIME] = 0.0
+        p[_cy.P_J_MAX] = prof.j_max_mps3
         return p
 
     def _alloc_obstacles(self, capacity: int) -> None:
@@ -238,6 +266,35 @@ class Planner:
         """New episode: forget the previous chosen trajectory (the next cycle replans from the measurement)."""
         self._prev_ok = False
         self._prev_t = 0.0
+        self._prev_lat_time = False
+
+    def _lateral_mode(self) -> None:
+        """Choose this cycle's lateral mode and express the start's lateral derivatives in it.
+
+        d(t) (low-speed lateral mode) when the profile is holonomic and the start speed along the path is below
+        config.low_speed_lateral_below_mps, else d(s) (SPEC §3). start[FS_D_P], start[FS_D_PP] hold
+        (d', d'') in arc length, or (d_dot, d_ddot) in time when the start was continued from a d(t) plan; they
+        are converted with d_dot = d' s_dot, d_ddot = d'' s_dot^2 + d' s_ddot (and back). Scalars only.
+        """
+        st = self._start
+        sd = float(st[FS_S_D])
+        sdd = float(st[FS_S_DD])
+        now_time = self._low_speed_lat > 0.0 and sd < self._low_speed_lat
+        was_time = self._prev_lat_time and not bool(self._ist[_cy.I_REPLANNED])
+        if now_time and not was_time:
+            dp = float(st[FS_D_P])
+            dpp = float(st[FS_D_PP])
+            st[FS_D_P] = dp * sd
+            st[FS_D_PP] = dpp * sd * sd + dp * sdd
+        elif was_time and not now_time:
+            dd = float(st[FS_D_P])
+            ddd = float(st[FS_D_PP])
+            dp = dd / sd                       # sd >= low_speed_lateral_below_mps > 0 here
+            st[FS_D_P] = dp
+            st[FS_D_PP] = (ddd - dp * sdd) / (sd * sd)
+        flag = 1.0 if now_time else 0.0
+        self._limits[LIM_LAT_TIME] = flag
+        self._prm[_cy.P_LAT_TIME] = flag
 
     def new_result(self) -> PlanResult:
         """A preallocated result for ``plan``."""
@@ -319,6 +376,7 @@ class Planner:
                            self._lon_info, self._vbuf, self._rbuf, ist, acc)
         if code != _cy.STATUS_OK:
             return self._fail(result, PlanStatus.ERROR_OFF_PATH, t0)
+        self._lateral_mode()
         t1 = time.perf_counter_ns()
         deadline_hit = False
         if budget is None:
@@ -375,6 +433,11 @@ class Planner:
             status = PlanStatus.OK_DEADLINE if deadline_hit else PlanStatus.OK
         self._prev_ok = True
         self._prev_t = t_now
+        lat_time = self._prm[_cy.P_LAT_TIME] != 0.0
+        if lat_time:
+            # d(t) plan: continue from its time derivatives (finalize stored the slope d', undefined at rest)
+            self._prev_fren[:, 4:6] = result.frenet[:, 4:6]
+        self._prev_lat_time = lat_time
         result.phi[:] = acc[_cy.A_PHI:_cy.A_PHI + N_PHI]
         result.j1 = float(sc[0])
         result.j2 = float(sc[1])

@@ -58,6 +58,9 @@ class EgoProfile:
     """Yaw-rate limit |omega| [rad/s] (see the module docstring for the derivation of the defaults)."""
     disc: bool = False
     """True: the footprint is a disc of diameter ``width_m`` (one circle of radius width/2, offset 0)."""
+    holonomic: bool = False
+    """True: the ego can move sideways and turn on the spot (a walker). Enables the planner's low-speed
+    lateral mode (d(t) instead of d(s), PlannerConfig.low_speed_lateral_below_mps); a car is not holonomic."""
 
     def __post_init__(self) -> None:
         for name in ("length_m", "width_m", "mass_kg", "v_max_mps", "a_max_mps2", "j_max_mps3",
@@ -108,7 +111,7 @@ VEHICLE = EgoProfile(
 PEDESTRIAN = EgoProfile(
     name="pedestrian", length_m=0.7, width_m=0.7, n_circles=1, mass_kg=80.0,
     v_max_mps=1.8, v_desired_mps=1.2, a_max_mps2=0.8, j_max_mps3=1.5, kappa_max_per_m=2.0,
-    yaw_rate_max_radps=derived_yaw_rate_max(0.8, 2.0), disc=True,
+    yaw_rate_max_radps=derived_yaw_rate_max(0.8, 2.0), disc=True, holonomic=True,
 )
 
 PROFILES: dict[str, EgoProfile] = {"vehicle": VEHICLE, "pedestrian": PEDESTRIAN}

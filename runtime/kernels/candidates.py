@@ -24,7 +24,8 @@ import math
 import numpy as np
 
 from mhhtof.runtime.kernels._jit import JIT, njit
-from mhhtof.runtime.kernels.feasibility import LIM_HALF_WIDTH, OK, corridor_ok, dynamics_ok
+from mhhtof.runtime.kernels.feasibility import (LIM_HALF_WIDTH, LIM_LAT_TIME, OK, corridor_ok, dynamics_ok,
+                                                low_speed_ok)
 from mhhtof.runtime.kernels.frenet import frame_at
 from mhhtof.runtime.kernels.layout import (
     F_A, F_COS_THETA, F_D, F_D_D, F_D_DD, F_D_DDD, F_D_LEFT, F_D_P, F_D_PP, F_D_PPP, F_D_RIGHT, F_JERK, F_KAPPA,
@@ -48,7 +49,8 @@ L_RKAPPA = 9
 L_RDKAPPA = 10
 L_DLEFT = 11  # corridor edges at s(t)
 L_DRIGHT = 12
-N_LON = 13
+L_T_END = 13  # the profile's end time T [s] (step 0 only; the low-speed lateral mode's d(t) ends at T)
+N_LON = 14
 
 # --- per-profile scalars: lon_info float64 (n_lon, N_LON_INFO) -----------------------------------
 LI_T = 0        # end time T [s]
@@ -148,6 +150,7 @@ def generate_lon(lon: np.ndarray, lon_info: np.ndarray, l: int, kind: int, T: fl
         row[L_RDKAPPA] = dkap
         row[L_DLEFT] = dl
         row[L_DRIGHT] = dr
+    lon[l, 0, L_T_END] = T
     dv = v_end - v_desired
     lon_info[l, LI_T] = T
     lon_info[l, LI_V_END] = v_end
@@ -155,6 +158,125 @@ def generate_lon(lon: np.ndarray, lon_info: np.ndarray, l: int, kind: int, T: fl
     lon_info[l, LI_J_S] = k_j * jerk_squared_integral_tuple(c3, c4, c5, T) + k_t * T + k_v * dv * dv
     lon_info[l, LI_KIND] = kind
     lon_info[l, LI_S_END] = s_end
+
+
+#: Low-speed lateral mode: below this speed [m/s] the direction of motion is undefined and kept.
+_V_HEADING_MIN = 1e-3
+
+
+@njit(**JIT)
+def generate_candidate_time(cand: np.ndarray, i: int, lon: np.ndarray, l: int, d_end: float, start: np.ndarray,
+                            dt: float, n_steps: int, limits: np.ndarray, check: bool):
+    """Low-speed lateral mode (holonomic walker; Werling et al. 2010, low-speed case): candidate i =
+    longitudinal profile l + lateral quintic IN TIME d(t) from (d0, d_dot0, d_ddot0) to (d_end, 0, 0) at the
+    profile's T (lon[l, 0, L_T_END]); d = d_end after T. Here start[FS_D_P], start[FS_D_PP] hold the TIME
+    derivatives d_dot0, d_ddot0 (the Planner converts). Returns (code, integral of the lateral jerk^2 dt).
+
+    Frenet -> Cartesian from the velocity in the path frame, u = s_dot (1 - kappa_r d) along the tangent and
+    d_dot along the normal (the frame turns at kappa_r s_dot): v = |(u, d_dot)|, heading = theta_r +
+    atan2(d_dot, u) (kept from the previous state when v < 1e-3 m/s; leading states at rest take the first
+    defined heading), tangential a = (u u_dot + d_dot d_ddot) / v with u_dot = s_ddot (1 - kappa_r d) -
+    s_dot (kappa_r' s_dot d + kappa_r d_dot) (|acceleration| at v = 0), yaw rate = kappa_r s_dot +
+    (u d_ddot - d_dot u_dot) / v^2, kappa = yaw rate / v (both 0 at rest). F_D_P holds the geometric slope
+    (1 - kappa_r d) tan(dtheta), F_D_PP and F_D_PPP are 0 (d(s) is not defined at rest). Feasibility:
+    feasibility.low_speed_ok.
+    """
+    d0 = start[FS_D]
+    T = lon[l, 0, L_T_END]
+    if T < dt:
+        T = dt
+    b0, b1, b2, b3, b4, b5 = quintic_tuple(d0, start[FS_D_P], start[FS_D_PP], d_end, 0.0, 0.0, T)
+    lat_jerk = jerk_squared_integral_tuple(b3, b4, b5, T)
+    hw = limits[LIM_HALF_WIDTH]
+    a_prev = 0.0
+    first_moving = -1
+    dth_prev = 0.0
+    for k in range(n_steps):
+        t = k * dt
+        s = lon[l, k, L_S]
+        sd = lon[l, k, L_S_D]
+        sdd = lon[l, k, L_S_DD]
+        sddd = lon[l, k, L_S_DDD]
+        if t < T:
+            d = b0 + t * (b1 + t * (b2 + t * (b3 + t * (b4 + t * b5))))
+            dd = b1 + t * (2.0 * b2 + t * (3.0 * b3 + t * (4.0 * b4 + t * 5.0 * b5)))
+            ddd = 2.0 * b2 + t * (6.0 * b3 + t * (12.0 * b4 + t * 20.0 * b5))
+            dddd = 6.0 * b3 + t * (24.0 * b4 + t * 60.0 * b5)
+        else:
+            d = d_end
+            dd = 0.0
+            ddd = 0.0
+            dddd = 0.0
+        rk = lon[l, k, L_RKAPPA]
+        one_minus = 1.0 - rk * d
+        d_left = lon[l, k, L_DLEFT]
+        d_right = lon[l, k, L_DRIGHT]
+        if check and k > 0:
+            code = corridor_ok(d, d_left, d_right, one_minus, hw, d0)
+            if code != OK:
+                return code, lat_jerk
+        u = sd * one_minus
+        u_dot = sdd * one_minus - sd * (lon[l, k, L_RDKAPPA] * sd * d + rk * dd)
+        v = math.sqrt(u * u + dd * dd)
+        if v >= _V_HEADING_MIN:
+            a = (u * u_dot + dd * ddd) / v
+            yaw = rk * sd + (u * ddd - dd * u_dot) / (v * v)
+            kappa = yaw / v
+            dth = math.atan2(dd, u)
+            if first_moving < 0:
+                first_moving = k
+        else:
+            # at rest: the speed can only grow, at the magnitude of the acceleration
+            ax = u_dot - dd * rk * sd
+            ay = u * rk * sd + ddd
+            a = math.sqrt(ax * ax + ay * ay)
+            yaw = 0.0
+            kappa = 0.0
+            dth = dth_prev
+        dth_prev = dth
+        if k == 0:
+            jerk = 0.0
+        else:
+            jerk = (a - a_prev) * (1.0 / dt)
+        a_prev = a
+        if check and k > 0:
+            code = low_speed_ok(v, a, jerk, kappa, yaw, ddd, limits)
+            if code != OK:
+                return code, lat_jerk
+        if k == 1:
+            cand[i, F_JERK, 0] = jerk
+        cand[i, F_S, k] = s
+        cand[i, F_S_D, k] = sd
+        cand[i, F_S_DD, k] = sdd
+        cand[i, F_S_DDD, k] = sddd
+        cand[i, F_D, k] = d
+        cand[i, F_D_D, k] = dd
+        cand[i, F_D_DD, k] = ddd
+        cand[i, F_D_DDD, k] = dddd
+        cand[i, F_D_P, k] = one_minus * math.tan(dth) if abs(dth) < 1.5 else 0.0
+        cand[i, F_D_PP, k] = 0.0
+        cand[i, F_D_PPP, k] = 0.0
+        cand[i, F_X, k] = lon[l, k, L_RX] - lon[l, k, L_RSIN] * d
+        cand[i, F_Y, k] = lon[l, k, L_RY] + lon[l, k, L_RCOS] * d
+        cand[i, F_THETA, k] = dth             # heading offset; absolute heading below
+        cand[i, F_V, k] = v
+        cand[i, F_A, k] = a
+        cand[i, F_KAPPA, k] = kappa
+        cand[i, F_YAW_RATE, k] = yaw
+        cand[i, F_JERK, k] = jerk
+        cand[i, F_T, k] = t
+        cand[i, F_D_LEFT, k] = d_left
+        cand[i, F_D_RIGHT, k] = d_right
+    if n_steps == 1:
+        cand[i, F_JERK, 0] = 0.0
+    lead = cand[i, F_THETA, first_moving] if first_moving >= 0 else 0.0
+    for k in range(n_steps):
+        dth = lead if (first_moving < 0 or k < first_moving) else cand[i, F_THETA, k]
+        th = lon[l, k, L_RTHETA] + dth
+        cand[i, F_THETA, k] = th
+        cand[i, F_COS_THETA, k] = math.cos(th)
+        cand[i, F_SIN_THETA, k] = math.sin(th)
+    return OK, lat_jerk
 
 
 @njit(inline="always", **JIT)
@@ -166,6 +288,8 @@ def generate_candidate(cand: np.ndarray, i: int, lon: np.ndarray, l: int, arc: f
     (k >= 1) and returns its violation code; 0 = feasible (or not checked). Second return value: the
     exact integral of d'''(sigma)^2 over [0, arc] (J_d's jerk term).
     """
+    if limits.shape[0] > LIM_LAT_TIME and limits[LIM_LAT_TIME] != 0.0:
+        return generate_candidate_time(cand, i, lon, l, d_end, start, dt, n_steps, limits, check)
     s0 = start[FS_S]
     d0 = start[FS_D]
     if arc >= MIN_LATERAL_ARC_M:
@@ -275,5 +399,5 @@ def generate_candidate(cand: np.ndarray, i: int, lon: np.ndarray, l: int, arc: f
 
 
 
-__all__ = ["atan_small", "store_frame", "generate_lon", "generate_candidate", "N_LON", "N_LON_INFO",
+__all__ = ["atan_small", "generate_candidate_time", "store_frame", "generate_lon", "generate_candidate", "N_LON", "N_LON_INFO",
            "KIND_VELOCITY", "KIND_STOP"] + [n for n in dir() if n.startswith(("L_", "LI_"))]

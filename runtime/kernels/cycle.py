@@ -8,7 +8,8 @@ then smaller index):
 - anytime (a deadline): ``stage1_all`` writes every candidate into its own row and builds a min-heap of the
   feasible ones by J1; ``stage2_chunk`` pops up to ``max_visits`` in J1 order and evaluates them; Python
   checks the clock between chunks (cache=True kernels cannot read a clock).
-``finalize`` fills the outputs from the best candidate, or from the emergency braking trajectory. The set-up
+``finalize`` fills the outputs from the best candidate, or from the emergency braking trajectory (jerk-limited
+from the current acceleration, ``brake_lon``). The set-up
 (start state, complexity, profiles) is ``prepare.prepare``; the index constants live in ``cycle_state``.
 
 Arrays (all preallocated by the Planner): cand (n_rows, N_FIELDS, n_steps); lon (n_lon_cap, n_steps, N_LON);
@@ -23,7 +24,7 @@ import math
 import numpy as np
 
 from mhhtof.runtime.kernels._jit import JIT, njit
-from mhhtof.runtime.kernels.candidates import (L_S, L_S_D, L_S_DD, L_S_DDD, LI_ARC, LI_J_S, LI_S_END, LI_T,
+from mhhtof.runtime.kernels.candidates import (L_S, L_S_D, L_S_DD, L_S_DDD, L_T_END, LI_ARC, LI_J_S, LI_S_END, LI_T,
                                                generate_candidate, store_frame)
 from mhhtof.runtime.kernels.collision import candidate_collides, candidate_min_clearance
 from mhhtof.runtime.kernels.cost_dcmm import stage2_terms_cached
@@ -33,12 +34,13 @@ from mhhtof.runtime.kernels.cycle_state import (
     A_ALPHA, A_BEST_J1, A_BEST_J2, A_BEST_S_MTO, A_PHI, A_SUM_J2, A_SUM_J2SQ, CI_D_END, CI_FLAG, CI_J1, CI_J2,
     CI_LON, CI_S_MTO, FLAG_COLLISION, FLAG_DUPLICATE, FLAG_EVALUATED, FLAG_FEASIBLE, FLAG_INFEASIBLE, I_BEST,
     I_BEST_ROW, I_HEAP_N, I_N_CAND, I_N_EVAL, I_N_FEAS, I_N_FREE, I_N_LON, I_N_TOTAL, P_BRAKE_DECEL, P_DELTA0,
-    P_DT, P_HALF_WIDTH, P_HORIZON, P_K_D, P_K_J, P_K_S, P_K_T, P_N_D, P_RADIUS, P_REACH, P_USE_MTO,
-    P_V_DESIRED, P_W_MTO,
+    P_DT, P_HALF_WIDTH, P_HORIZON, P_J_MAX, P_K_D, P_K_J, P_K_S, P_K_T, P_LAT_TIME, P_N_D, P_RADIUS, P_REACH,
+    P_USE_MTO, P_V_DESIRED, P_W_MTO,
 )
 from mhhtof.runtime.kernels.frenet import ref_lookup
 from mhhtof.runtime.kernels.layout import (F_A, F_D, F_D_D, F_D_DD, F_D_P, F_D_PP, F_JERK, F_KAPPA, F_S, F_S_D,
-                                           F_S_DD, F_THETA, F_V, F_X, F_Y, F_YAW_RATE, FS_D, FS_S, FS_S_D, N_PHI,
+                                           F_S_DD, F_THETA, F_V, F_X, F_Y, F_YAW_RATE, FS_D, FS_D_P, FS_S, FS_S_D,
+                                           FS_S_DD, N_PHI,
                                            R_D_LEFT, R_D_RIGHT)
 from mhhtof.runtime.kernels.polynomials import MIN_LATERAL_ARC_M, end_offsets
 from mhhtof.runtime.kernels.risk import trajectory_risk
@@ -56,7 +58,7 @@ def _d_grid(ref: np.ndarray, ds: float, lon_info: np.ndarray, l: int, prm: np.nd
     it yields one candidate (the others are duplicates) whose end offset is the real one.
     """
     n_d = int(prm[P_N_D])
-    if lon_info[l, LI_ARC] < MIN_LATERAL_ARC_M:
+    if lon_info[l, LI_ARC] < MIN_LATERAL_ARC_M and prm[P_LAT_TIME] == 0.0:   # (d(t) mode: the full grid)
         for j in range(n_d):
             dbuf[j] = d0
         return
@@ -272,27 +274,77 @@ def stage2_chunk(max_visits: int, cand: np.ndarray, cand_info: np.ndarray, order
 
 @njit(**JIT)
 def brake_lon(lon: np.ndarray, lon_info: np.ndarray, l: int, start: np.ndarray, ref: np.ndarray, ds: float,
-              dt: float, decel: float, rbuf: np.ndarray) -> None:
-    """Emergency longitudinal profile (SPEC §7): constant deceleration ``decel`` to a stop, then standing."""
+              dt: float, decel: float, j_max: float, rbuf: np.ndarray) -> None:
+    """Emergency longitudinal profile (SPEC §7 "comfortable braking"), jerk-limited from the current state.
+
+    From the start acceleration a0 = s_ddot(0) the deceleration ramps at j_max to -decel, is held, and ramps
+    back to 0 so that the acceleration reaches 0 as the speed reaches 0 (release when s_dot is about
+    a^2 / (2 j_max), the speed lost while ramping a to 0, with the jerk a^2 / (2 s_dot) <= j_max); then the
+    ego stands. Integrated exactly per
+    piecewise-constant-jerk substep (20 per dt), so every sampled jerk is within j_max. A start speed too low
+    for the full ramp gives a triangular profile. lon[l, 0, L_T_END] = the stop time (the d(t) mode's T).
+    """
     n_steps = lon.shape[1]
-    s0 = start[FS_S]
-    v0 = start[FS_S_D]
-    t_stop = v0 / decel
+    n_sub = 20
+    h = dt / n_sub
+    s = start[FS_S]
+    v = start[FS_S_D]
+    a = start[FS_S_DD]
+    if v <= 0.0:
+        v = 0.0
+        a = 0.0
+    t_stop = 0.0
+    stopped = v <= 0.0 and a <= 0.0
+    releasing = False
+    j_rel = j_max
+    jerk = 0.0
     for k in range(n_steps):
-        t = k * dt
-        if t < t_stop:
-            s = s0 + v0 * t - 0.5 * decel * t * t
-            sd = v0 - decel * t
-            sdd = -decel
-        else:
-            s = s0 + 0.5 * v0 * t_stop
-            sd = 0.0
-            sdd = 0.0
+        if k > 0:
+            for _ in range(n_sub):
+                if stopped:
+                    break
+                if releasing:
+                    jerk = j_rel
+                elif a < 0.0 and v + a * h <= a * a / (2.0 * j_max):
+                    # release (checked one substep ahead): the constant jerk a^2 / (2 v) <= j_max brings a and
+                    # v to 0 together, latched
+                    releasing = True
+                    j_rel = min(a * a / (2.0 * v), j_max)
+                    jerk = j_rel
+                elif a > -decel:
+                    jerk = -j_max                     # ramp the deceleration in
+                    if a - j_max * h < -decel:
+                        jerk = (-decel - a) / h
+                else:
+                    jerk = 0.0
+                v_next = v + a * h + 0.5 * jerk * h * h
+                if v_next <= 0.0:
+                    # stops within this substep: advance to v = 0 (a quadratic in the substep's time)
+                    s += max(v * h * 0.5, 0.0)
+                    v = 0.0
+                    a = 0.0
+                    jerk = 0.0
+                    stopped = True
+                    t_stop = (k - 1) * dt + (_ + 1) * h
+                    break
+                s += v * h + 0.5 * a * h * h + jerk * h * h * h / 6.0
+                v = v_next
+                a += jerk * h
+                if jerk > 0.0 and (a >= -1e-9 or v <= 1e-9):     # the release has brought both to 0
+                    v = 0.0
+                    a = 0.0
+                    jerk = 0.0
+                    stopped = True
+                    t_stop = (k - 1) * dt + (_ + 1) * h
+                    break
         lon[l, k, L_S] = s
-        lon[l, k, L_S_D] = sd
-        lon[l, k, L_S_DD] = sdd
-        lon[l, k, L_S_DDD] = 0.0
+        lon[l, k, L_S_D] = v
+        lon[l, k, L_S_DD] = a
+        lon[l, k, L_S_DDD] = 0.0 if stopped else jerk
         store_frame(lon, l, k, ref, ds, s)
+    if not stopped:
+        t_stop = (n_steps - 1) * dt
+    lon[l, 0, L_T_END] = min(max(t_stop, 1.0), (n_steps - 1) * dt)
     lon_info[l, LI_T] = min(max(t_stop, dt), (n_steps - 1) * dt)
     lon_info[l, LI_ARC] = 0.0
     lon_info[l, LI_J_S] = 0.0
@@ -320,8 +372,11 @@ def finalize(ref: np.ndarray, ds: float, start: np.ndarray, prm: np.ndarray, lim
     if emergency:
         row = emergency_row
         l = lon.shape[0] - 1
-        brake_lon(lon, lon_info, l, start, ref, ds, dt, prm[P_BRAKE_DECEL], rbuf)
-        generate_candidate(cand, row, lon, l, 0.0, start[FS_D], start, dt, n_steps, limits, False)
+        brake_lon(lon, lon_info, l, start, ref, ds, dt, prm[P_BRAKE_DECEL], prm[P_J_MAX], rbuf)
+        d_em = start[FS_D]
+        if prm[P_LAT_TIME] != 0.0:   # d(t) mode: start[FS_D_P] = d_dot0; come to rest laterally as well
+            d_em += 0.5 * start[FS_D_P] * lon[l, 0, L_T_END]
+        generate_candidate(cand, row, lon, l, 0.0, d_em, start, dt, n_steps, limits, False)
         stage2_terms_cached(cand, row, n_steps, dt, prm[P_HORIZON], prm[P_V_DESIRED], obs_state, obs_cache,
                             obs_geom, obs_valid, n_obs, circle_offsets, prm[P_RADIUS], weights, dcmm_params, phi)
         j2 = 0.0

@@ -43,7 +43,9 @@ P_RADIUS = 29          # covering-circle radius [m]
 P_REACH = 30           # ego_reach [m]
 P_HALF_LENGTH = 31
 P_STOP_MARGIN = 32     # gap kept to a standing obstacle by the stopping candidates [m]
-N_PRM = 33
+P_LAT_TIME = 33        # 1.0: low-speed lateral mode this cycle (d(t); every profile gets the full d grid)
+P_J_MAX = 34           # comfort jerk limit [m/s^3] (the emergency trajectory's ramp)
+N_PRM = 35
 
 # --- cand_info columns ----------------------------------------------------------------------------------
 CI_LON = 0

@@ -10,7 +10,12 @@ that is momentarily out of bounds (a hard braking, a metre out of its lane) woul
 Generation calls ``corridor_ok`` and ``dynamics_ok`` per state while it writes the candidate and stops at the
 first violation; ``candidate_violation`` re-checks a finished candidate (tests, refinement).
 
-Limits vector ``limits`` float64 (N_LIMITS,), indices ``LIM_*``.
+Limits vector ``limits`` float64 (N_LIMITS,), indices ``LIM_*`` (a vector of only the first N_LIMITS_BASE
+entries is accepted: low-speed lateral mode off).
+
+Low-speed lateral mode (holonomic walker, a documented deviation from SPEC §3/§5, see planner.py): the
+lateral quintic is in time and ``low_speed_ok`` replaces ``dynamics_ok`` (kappa and yaw rate unlimited below
+LIM_TURN_V_MIN, lateral acceleration |d_ddot| <= a_max added).
 """
 
 from __future__ import annotations
@@ -26,7 +31,11 @@ LIM_J_MAX = 2        # [m/s^3]
 LIM_KAPPA_MAX = 3    # [1/m]
 LIM_YAW_MAX = 4      # [rad/s]
 LIM_HALF_WIDTH = 5   # ego half-width [m], subtracted from the corridor edges
-N_LIMITS = 6
+LIM_LAT_TIME = 6     # 1.0: low-speed lateral mode this cycle (d(t), holonomic walker; candidates.py), 0.0: d(s)
+LIM_TURN_V_MIN = 7   # low-speed lateral mode: below this speed kappa and yaw rate are not limited [m/s]
+N_LIMITS = 8
+#: Entries a limits vector must have; shorter ones (the first six) mean the low-speed mode is off.
+N_LIMITS_BASE = 6
 
 #: Rounding slack of the checks (a quartic ending at v = 0 may dip to -1e-15 m/s).
 EPS = 1e-9
@@ -74,6 +83,12 @@ def dynamics_ok(v: float, a: float, jerk: float, kappa: float, yaw_rate: float, 
         return V_SPEED if v == v else V_NONFINITE
     if not (abs(a) <= limits[LIM_A_MAX] + EPS):
         return V_ACCEL if a == a else V_NONFINITE
+    return turn_jerk_ok(jerk, kappa, yaw_rate, limits)
+
+
+@njit(inline="always", **JIT)
+def turn_jerk_ok(jerk: float, kappa: float, yaw_rate: float, limits: np.ndarray) -> int:
+    """Violation code of the curvature, yaw-rate and jerk conditions of one state."""
     if not (abs(kappa) <= limits[LIM_KAPPA_MAX] + EPS):
         return V_KAPPA if kappa == kappa else V_NONFINITE
     if not (abs(yaw_rate) <= limits[LIM_YAW_MAX] + EPS):
@@ -86,22 +101,52 @@ def dynamics_ok(v: float, a: float, jerk: float, kappa: float, yaw_rate: float, 
 @njit(**JIT)
 def candidate_violation(cand: np.ndarray, i: int, n_steps: int, one_minus: np.ndarray, limits: np.ndarray) -> int:
     """First violation code over states 1..n_steps-1 of a finished candidate i (0 = feasible); the corridor is
-    widened to the candidate's start offset (corridor_ok).
+    widened to the candidate's start offset (corridor_ok). In the low-speed lateral mode (limits[LIM_LAT_TIME])
+    the rules of ``low_speed_ok`` apply.
 
     one_minus (n_steps,): 1 - kappa_r(s(t)) d(t) for that candidate (the caller knows kappa_r).
     """
     hw = limits[LIM_HALF_WIDTH]
+    lat_time = limits.shape[0] > LIM_LAT_TIME and limits[LIM_LAT_TIME] != 0.0
     for k in range(1, n_steps):
         code = corridor_ok(cand[i, F_D, k], cand[i, F_D_LEFT, k], cand[i, F_D_RIGHT, k], one_minus[k], hw,
                            cand[i, F_D, 0])
         if code != OK:
             return code
-        code = dynamics_ok(cand[i, F_V, k], cand[i, F_A, k], cand[i, F_JERK, k], cand[i, F_KAPPA, k],
-                           cand[i, F_YAW_RATE, k], limits)
+        if lat_time:
+            code = low_speed_ok(cand[i, F_V, k], cand[i, F_A, k], cand[i, F_JERK, k], cand[i, F_KAPPA, k],
+                                cand[i, F_YAW_RATE, k], cand[i, F_D_DD, k], limits)
+        else:
+            code = dynamics_ok(cand[i, F_V, k], cand[i, F_A, k], cand[i, F_JERK, k], cand[i, F_KAPPA, k],
+                               cand[i, F_YAW_RATE, k], limits)
         if code != OK:
             return code
     return OK
 
 
-__all__ = ["corridor_ok", "dynamics_ok", "candidate_violation", "LIM_V_MAX", "LIM_A_MAX", "LIM_J_MAX",
+@njit(inline="always", **JIT)
+def low_speed_ok(v: float, a: float, jerk: float, kappa: float, yaw_rate: float, d_ddot: float,
+                 limits: np.ndarray) -> int:
+    """Dynamic conditions in the low-speed lateral mode (a holonomic walker, lateral quintic in time).
+
+    Speed, tangential acceleration and jerk as ``dynamics_ok``; in addition the lateral acceleration
+    |d_ddot| <= a_max (a sidestep is an acceleration the tangential a does not see when the walker also moves
+    forward). Curvature and yaw rate are limited only at v >= limits[LIM_TURN_V_MIN]: at walking pace and
+    below, the direction of motion may turn on the spot (kappa = omega / v is unbounded as v -> 0 and means
+    nothing for a walker that steps sideways).
+    """
+    if not (v >= -EPS and v <= limits[LIM_V_MAX] + EPS):
+        return V_SPEED if v == v else V_NONFINITE
+    if not (abs(a) <= limits[LIM_A_MAX] + EPS):
+        return V_ACCEL if a == a else V_NONFINITE
+    if not (abs(d_ddot) <= limits[LIM_A_MAX] + EPS):
+        return V_ACCEL if d_ddot == d_ddot else V_NONFINITE
+    if v < limits[LIM_TURN_V_MIN]:
+        kappa = 0.0
+        yaw_rate = 0.0
+    return turn_jerk_ok(jerk, kappa, yaw_rate, limits)
+
+
+__all__ = ["corridor_ok", "dynamics_ok", "turn_jerk_ok", "low_speed_ok", "candidate_violation", "LIM_LAT_TIME",
+           "LIM_TURN_V_MIN", "N_LIMITS_BASE", "LIM_V_MAX", "LIM_A_MAX", "LIM_J_MAX",
            "LIM_KAPPA_MAX", "LIM_YAW_MAX", "LIM_HALF_WIDTH", "N_LIMITS", "EPS"]

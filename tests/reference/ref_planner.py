@@ -198,9 +198,15 @@ def trajectory_collides(traj, obs_states, obs_half, obs_valid, offsets, radius):
     return False
 
 
-def trajectory_feasible(traj, limits_dict, dt, tol=1e-6):
-    """SPEC §5 dynamic limits on a result trajectory (n, 8): list of the conditions broken (k >= 1)."""
+def trajectory_feasible(traj, limits_dict, dt, tol=1e-6, turn_free_below_mps=0.0):
+    """SPEC §5 dynamic limits on a result trajectory (n, 8): list of the conditions broken (k >= 1).
+
+    turn_free_below_mps: kappa and yaw rate are not limited below this speed (the planner's low-speed lateral
+    mode of a holonomic walker, feasibility.low_speed_ok)."""
     v, a, kappa, yaw = traj[1:, 4], traj[1:, 5], traj[1:, 6], traj[1:, 7]
+    turning = v >= turn_free_below_mps
+    kappa = np.where(turning, kappa, 0.0)
+    yaw = np.where(turning, yaw, 0.0)
     jerk = np.diff(traj[:, 5]) / dt
     L = limits_dict
     out = []

@@ -11,6 +11,7 @@ from typer.testing import CliRunner
 
 from mhhtof.cli import _register, app
 from mhhtof.runtime.plan_input import demo_input
+from mhhtof.runtime.config import PlannerConfig
 
 _register()
 runner = CliRunner()
@@ -24,7 +25,7 @@ def test_plan_demo_json(profile, tmp_path):
     payload = json.loads(result.stdout)
     assert payload["status"] in ("OK", "OK_DEADLINE") and payload["profile"] == profile
     rows = np.array(payload["trajectory"]["rows"])
-    assert rows.shape == (31, 8) and np.isfinite(rows).all()
+    assert rows.shape == (PlannerConfig.for_profile(profile).n_steps, 8) and np.isfinite(rows).all()
     assert len(payload["costs"]["phi"]) == 6 and payload["counts"]["n_candidates"] > 0
     csv = np.loadtxt(out, delimiter=",", skiprows=1)
     np.testing.assert_allclose(csv, rows, atol=1e-5)

@@ -118,17 +118,39 @@ def test_load_obstacles_copies_and_pads():
     assert dst[5][0] == pytest.approx(np.hypot(1.0, 0.5))
 
 
-def test_emergency_profile_brakes_to_a_stop():
+def _brake(start, decel=3.0, j_max=6.0):
     path = ReferencePath.from_points([[0, 0], [100, 0]])
     refa = Corridor.constant(path, 3, -3).kernel_array()
     lon = np.zeros((1, 31, ck.N_LON))
     info = np.zeros((1, ck.N_LON_INFO))
-    start = np.array([5.0, 6.0, 0.0, 0.5, 0.0, 0.0])
-    cy.brake_lon(lon, info, 0, start, refa, path.ds_m, 0.1, 3.0, np.zeros(L.N_REF_FIELDS))
-    t = np.arange(31) * 0.1
-    v = np.maximum(6.0 - 3.0 * t, 0.0)
-    np.testing.assert_allclose(lon[0, :, ck.L_S_D], v, atol=1e-12)
-    np.testing.assert_allclose(lon[0, -1, ck.L_S], 5.0 + 6.0 ** 2 / 6.0, atol=1e-12)
+    cy.brake_lon(lon, info, 0, np.asarray(start, dtype=float), refa, path.ds_m, 0.1, decel, j_max,
+                 np.zeros(L.N_REF_FIELDS))
+    return lon[0]
+
+
+def test_emergency_profile_brakes_to_a_stop():
+    # from a = 0 at 6 m/s: ramp at 6 m/s^3 to -3, hold, ramp back to 0 exactly as v reaches 0
+    lon = _brake([5.0, 6.0, 0.0, 0.5, 0.0, 0.0])
+    v, a, s = lon[:, ck.L_S_D], lon[:, ck.L_S_DD], lon[:, ck.L_S]
+    # trapezoid: v lost in the two ramps = 2 * 3^2 / (2 * 6) = 1.5 m/s, hold 4.5 / 3 = 1.5 s: stop at 2.5 s
+    assert v[24] > 0.0 and v[26] == 0.0 and v[-1] == 0.0
+    assert (np.diff(v) <= 1e-12).all() and (v >= 0).all()
+    assert a.min() == pytest.approx(-3.0, abs=1e-9)
+    assert np.abs(np.diff(a)).max() / 0.1 <= 6.0 + 1e-6          # sampled jerk within j_max
+    # distance: v0^2 / (2 A) + v0 * A / (2 j) for the symmetric trapezoid
+    np.testing.assert_allclose(s[-1], 5.0 + 36.0 / 6.0 + 6.0 * 3.0 / 12.0, atol=2e-3)
+
+
+def test_emergency_profile_starts_from_the_measured_acceleration():
+    # accelerating at +2 m/s^2: the deceleration ramps in at j_max, no step to -a_max
+    lon = _brake([0.0, 5.0, 2.0, 0.0, 0.0, 0.0])
+    a = lon[:, ck.L_S_DD]
+    assert a[0] == 2.0 and a[1] == pytest.approx(2.0 - 0.6, abs=1e-9)
+    assert np.abs(np.diff(a)).max() / 0.1 <= 6.0 + 1e-6
+    assert lon[-1, ck.L_S_D] == 0.0
+    # at rest it stays
+    lon = _brake([3.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+    assert (lon[:, ck.L_S] == 3.0).all() and (lon[:, ck.L_S_D] == 0.0).all()
 
 
 def test_series_atan_matches_libm():

@@ -71,7 +71,8 @@ def _obstacles(rng, path, profile, n_steps, dt):
 def _check_ok_result(res, planner, obstacles, profile):
     traj = res.trajectory
     lim = ref.limits_of(profile)
-    broken = ref.trajectory_feasible(traj, lim, planner.config.dt_s, tol=1e-6)
+    broken = ref.trajectory_feasible(traj, lim, planner.config.dt_s, tol=1e-6,
+                                     turn_free_below_mps=planner.config.low_speed_lateral_below_mps)
     assert not broken, broken
     cor = planner.corridor
     s, d = res.frenet[1:, 0], res.frenet[1:, 3]

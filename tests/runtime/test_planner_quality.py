@@ -1,0 +1,95 @@
+"""Closed-loop behaviour of the planner on small constructed cases (pedestrian sidestep, emergency braking,
+corridor footprint, risk asymmetry, speed tracking)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from mhhtof.runtime.config import PlannerConfig
+from mhhtof.runtime.planner import Planner, PlanStatus
+from mhhtof.runtime.world_model import Corridor, EgoState, ObstacleSet, ReferencePath
+
+
+def _straight(half_width_m: float, length_m: float = 60.0):
+    path = ReferencePath.from_points(np.array([[-5.0, 0.0], [length_m, 0.0]]))
+    return path, Corridor.constant(path, half_width_m, -half_width_m)
+
+
+def _oncoming(n: int, x0: float, v: float, length: float, width: float, typ: int, y: float = 0.0) -> ObstacleSet:
+    st = np.zeros((1, n, 4))
+    st[0, :, 0] = x0 - v * np.arange(n) * 0.1
+    st[0, :, 1] = y
+    st[0, :, 2] = math.pi
+    st[0, :, 3] = v
+    return ObstacleSet.from_arrays(st, [length], [width], [typ])
+
+
+def _walk_to_meet(cfg: PlannerConfig, gap_m: float, cycles: int = 80):
+    """Ego pedestrian at rest at the origin, a walker gap_m ahead coming head-on at 1 m/s in the same line.
+    Returns (min centre-distance clearance [m], statuses, max |d| of the ego)."""
+    path, cor = _straight(1.5)
+    planner = Planner(cfg, path, cor)
+    res = planner.new_result()
+    ego = EgoState(0.0, 0.0, 0.0, 0.0)
+    w = cfg.lambda_default_array()
+    ox = gap_m
+    min_gap = math.inf
+    max_d = 0.0
+    statuses = []
+    for _ in range(cycles):
+        obs = _oncoming(cfg.n_steps, ox, 1.0, 0.6, 0.6, 6)
+        statuses.append(planner.plan(ego, obs, w, res))
+        assert np.isfinite(res.trajectory).all()
+        tr = res.trajectory[1]
+        ego = EgoState(tr[1], tr[2], tr[3], tr[4], tr[5], tr[7])
+        ox -= 0.1
+        min_gap = min(min_gap, math.hypot(ego.x_m - ox, ego.y_m) - 0.35 - 0.3)
+        max_d = max(max_d, abs(ego.y_m))
+    return min_gap, statuses, max_d
+
+
+def test_pedestrian_at_rest_sidesteps_an_oncoming_walker():
+    cfg = PlannerConfig.for_profile("pedestrian")
+    assert cfg.low_speed_lateral_below_mps > 0
+    min_gap, statuses, max_d = _walk_to_meet(cfg, 4.5)
+    assert min_gap > 0.1, min_gap                      # never touches the walker
+    assert max_d > 0.5                                 # it stepped aside
+    assert statuses[0] == PlanStatus.OK and PlanStatus.NO_FEASIBLE not in statuses
+
+
+def test_pedestrian_without_low_speed_mode_cannot_sidestep():
+    # SPEC §3's d(s) alone: at rest a candidate keeps d, so the walker walks into the ego (the motivating bug)
+    cfg = PlannerConfig.for_profile("pedestrian", low_speed_lateral_below_mps=0.0)
+    min_gap, statuses, _ = _walk_to_meet(cfg, 4.5)
+    assert min_gap < 0.0 and PlanStatus.NO_FEASIBLE in statuses
+
+
+def test_low_speed_lateral_mode_needs_a_holonomic_profile():
+    with pytest.raises(ValueError, match="low_speed_lateral_below_mps"):
+        PlannerConfig.for_profile("vehicle", low_speed_lateral_below_mps=0.5)
+    with pytest.raises(ValueError, match="low_speed_lateral_below_mps"):
+        PlannerConfig.for_profile("pedestrian", low_speed_lateral_below_mps=-1.0)
+
+
+def test_pedestrian_crossing_the_low_speed_threshold_stays_smooth():
+    # accelerate from rest through 0.5 m/s with a lateral offset to reach: both modes in one run, continuity kept
+    cfg = PlannerConfig.for_profile("pedestrian")
+    path, cor = _straight(1.5)
+    planner = Planner(cfg, path, cor)
+    res = planner.new_result()
+    ego = EgoState(0.0, 0.6, 0.0, 0.0)
+    w = cfg.lambda_default_array()
+    obs = ObstacleSet.empty(cfg.n_steps)
+    prev_a = 0.0
+    for c in range(60):
+        assert planner.plan(ego, obs, w, res) == PlanStatus.OK
+        tr = res.trajectory[1]
+        assert np.isfinite(res.trajectory).all()
+        if c > 0:
+            assert abs(tr[5] - prev_a) / 0.1 <= cfg.profile.j_max_mps3 + 1e-6
+        prev_a = tr[5]
+        ego = EgoState(tr[1], tr[2], tr[3], tr[4], tr[5], tr[7])
+    assert ego.v_mps > 0.9
