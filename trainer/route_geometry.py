@@ -246,7 +246,7 @@ def limit_curvature(x: np.ndarray, y: np.ndarray, theta: np.ndarray, kappa: np.n
     (the adapter pins the path up to the ego's start, so the ego starts on it, aligned).
     """
     from scipy.optimize import lsq_linear  # scipy comes with commonroad-io (trainer side only)
-    from scipy.sparse import csr_matrix, diags, vstack
+    from scipy.sparse import diags, vstack
 
     n = x.shape[0]
     q = np.zeros(n)
@@ -266,24 +266,10 @@ def limit_curvature(x: np.ndarray, y: np.ndarray, theta: np.ndarray, kappa: np.n
         region &= ~np.asarray(pinned, dtype=bool)
     if not region.any():
         return q
-    var = np.flatnonzero(region)
-    col = np.full(n, -1)
-    col[var] = np.arange(var.size)
-    # curvature rows for every interior sample that touches a variable
-    rows = np.array([i for i in range(1, n - 1) if region[i - 1] or region[i] or region[i + 1]])
-    inv = 1.0 / (ds_m * ds_m)
-    kap0 = np.einsum("ij,ij->i", c[rows - 1] - 2.0 * c[rows] + c[rows + 1], nrm[rows]) * inv
-    r_idx, c_idx, vals = [], [], []
-    for r, i in enumerate(rows):
-        for j, coef in ((i - 1, float(nrm[i - 1] @ nrm[i])), (i, -2.0), (i + 1, float(nrm[i + 1] @ nrm[i]))):
-            if col[j] >= 0:
-                r_idx.append(r)
-                c_idx.append(col[j])
-                vals.append(coef * inv)
-    a_k = csr_matrix((vals, (r_idx, c_idx)), shape=(rows.size, var.size))
+    var, a_k, kap0 = _curvature_system(c, nrm, region, ds_m)
     keep = math.sqrt(keep_weight) * diags(np.ones(var.size))
     lb, ub = lo[var], np.maximum(hi[var], lo[var] + 1e-9)
-    w = np.ones(rows.size)
+    w = np.ones(kap0.size)
     best, best_k = q, math.inf
     for _ in range(max_rounds):
         a = vstack((diags(w) @ a_k, keep)).tocsr()
@@ -301,3 +287,81 @@ def limit_curvature(x: np.ndarray, y: np.ndarray, theta: np.ndarray, kappa: np.n
             break
         w[bad] *= 3.0
     return best
+
+
+def _curvature_system(c: np.ndarray, nrm: np.ndarray, region: np.ndarray, ds_m: float):
+    """(variable sample indices (m,), A (r, m) sparse, kappa0 (r,)): the linearised curvature
+    kappa(q) = kappa0 + A q of the path c + q n at every interior sample touching a variable (see
+    ``limit_curvature``); ``region`` (n,) bool marks the samples that may move."""
+    from scipy.sparse import csr_matrix
+
+    n = c.shape[0]
+    var = np.flatnonzero(region)
+    col = np.full(n, -1)
+    col[var] = np.arange(var.size)
+    rows = np.array([i for i in range(1, n - 1) if region[i - 1] or region[i] or region[i + 1]], dtype=np.int64)
+    inv = 1.0 / (ds_m * ds_m)
+    kap0 = np.einsum("ij,ij->i", c[rows - 1] - 2.0 * c[rows] + c[rows + 1], nrm[rows]) * inv
+    r_idx, c_idx, vals = [], [], []
+    for r, i in enumerate(rows):
+        for j, coef in ((i - 1, float(nrm[i - 1] @ nrm[i])), (i, -2.0), (i + 1, float(nrm[i + 1] @ nrm[i]))):
+            if col[j] >= 0:
+                r_idx.append(r)
+                c_idx.append(col[j])
+                vals.append(coef * inv)
+    return var, csr_matrix((vals, (r_idx, c_idx)), shape=(rows.size, var.size)), kap0
+
+
+def fit_pose(x: np.ndarray, y: np.ndarray, theta: np.ndarray, q_min: np.ndarray, q_max: np.ndarray,
+             ds_m: float, poses: list[tuple[int, float, float]], window_m: float = 15.0,
+             keep_weight: float = 1e-3, pose_weight: float = 1e3,
+             pinned: np.ndarray | None = None) -> np.ndarray:
+    """Lateral shifts q (n,) [m] that make the path pass each pose (sample index, lateral offset [m], heading
+    change [rad]) of ``poses``, bending smoothly within [q_min, q_max].
+
+    For a goal that also fixes the heading (USA_Lanker-1_8: the recorded car cut a left turn, so its goal
+    rectangle sits on the inside of the lane centre line and asks for a heading the centre line reaches
+    only later); the adapter passes the ego's start pose and the goal pose. Same linearised model as
+    ``limit_curvature``: minimise sum_i kappa_i(q)^2 + keep_weight sum_i q_i^2 + pose_weight sum_poses
+    [(q_index - offset)^2 + ((q_{index+1} - q_{index-1}) / (2 ds) - tan(heading change))^2] over the samples
+    from ``window_m`` before the first pose to ``window_m`` after the last (not ``pinned``), within the
+    bounds (q_min <= 0 <= q_max enforced, except where a pose's own offset lies outside them). The pose
+    terms are soft: where the lanes do not allow them the path gets as close as they do.
+    """
+    from scipy.optimize import lsq_linear
+    from scipy.sparse import csr_matrix, diags, vstack
+
+    n = x.shape[0]
+    q = np.zeros(n)
+    poses = [p for p in poses if 1 <= p[0] <= n - 2]
+    if n < 5 or not poses:
+        return q
+    c = np.column_stack((x, y))
+    nrm = np.column_stack((-np.sin(theta), np.cos(theta)))
+    lo, hi = np.minimum(q_min, 0.0), np.maximum(q_max, 0.0)
+    half = max(2, int(round(window_m / ds_m)))
+    first, last = min(p[0] for p in poses), max(p[0] for p in poses)
+    region = np.zeros(n, dtype=bool)
+    region[max(1, first - half):min(n - 1, last + half + 1)] = True
+    if pinned is not None:
+        region &= ~np.asarray(pinned, dtype=bool)
+    poses = [p for p in poses if region[p[0] - 1] and region[p[0]] and region[p[0] + 1]]
+    if not poses:
+        return q
+    var, a_k, kap0 = _curvature_system(c, nrm, region, ds_m)
+    col = np.full(n, -1)
+    col[var] = np.arange(var.size)
+    wp = math.sqrt(pose_weight)
+    r_idx, c_idx, vals, rhs = [], [], [], []
+    for k, (index, offset, dheading) in enumerate(poses):
+        r_idx += [2 * k, 2 * k + 1, 2 * k + 1]
+        c_idx += [col[index], col[index - 1], col[index + 1]]
+        vals += [wp, -wp / (2 * ds_m), wp / (2 * ds_m)]
+        rhs += [wp * offset, wp * math.tan(dheading)]
+        lo[index], hi[index] = min(lo[index], offset), max(hi[index], offset)
+    pose = csr_matrix((vals, (r_idx, c_idx)), shape=(2 * len(poses), var.size))
+    a = vstack((a_k, math.sqrt(keep_weight) * diags(np.ones(var.size)), pose)).toarray()
+    b = np.concatenate((-kap0, np.zeros(var.size), rhs))
+    lb, ub = lo[var], np.maximum(hi[var], lo[var] + 1e-9)
+    q[var] = lsq_linear(a, b, bounds=(lb, ub), method="bvls").x
+    return q

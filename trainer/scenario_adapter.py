@@ -64,6 +64,8 @@ KAPPA_BOUND_FRACTION = 0.9
 #: Room the curvature-limited path leaves between the ego's side and the lane edge [m] (the environment's
 #: corridor margin, 0.25 m, plus 0.1 m).
 PATH_EDGE_CLEARANCE_M = 0.6
+#: A path bent to reach a goal pose (``_fit_goal_pose``) stays put farther than this behind the ego [m].
+START_POSE_BACK_M = 5.0
 #: An obstacle this close to the ego's initial state (position [m], heading [rad], speed [m/s]) is the ego.
 SELF_MATCH_TOLERANCE = (0.5, 0.2, 1.0)
 
@@ -142,6 +144,9 @@ class ScenarioWorld:
     centre_line_kappa_max_per_m: float = 0.0
     """max |kappa| [1/m] of the path along the lane centre lines, before the curvature limit (equal to the
     reference path's when it did not have to move)."""
+    goal_pose_fitted: bool = False
+    """True when the path was bent to pass the goal region with a heading the goal accepts
+    (``_fit_goal_pose``)."""
 
     @property
     def n_total_steps(self) -> int:
@@ -253,13 +258,20 @@ def _load(path: Path, prof: EgoProfile, horizon_s: float, ds_m: float) -> Scenar
     segs = rg.outer_boundary_segments(network, rg.route_lanelet_set(network, list(lanelets)))
     d_left, d_right, filled = rg.corridor_offsets(ref.x, ref.y, ref.theta, segs, MAX_EDGE_OFFSET_M,
                                                   max(1.5, prof.width_m))
+    ref0, edges0 = ref, (d_left, d_right)
+
     def offsets(path: ReferencePath) -> tuple[np.ndarray, np.ndarray]:
-        if path is ref:
-            return d_left, d_right
+        """Lane-edge offsets (d_left, d_right) (n,) [m] measured from ``path``."""
+        if path is ref0:
+            return edges0
         return rg.corridor_offsets(path.x, path.y, path.theta, segs, MAX_EDGE_OFFSET_M, max(1.5, prof.width_m))[:2]
 
     ref, points, kappa_before = _limit_path_curvature(ref, points, offsets, prof, ds_m, (ego.x_m, ego.y_m))
-    if kappa_before is not None:  # the path moved: lane edges measured from the new one
+    ref, points, goal_fitted = _fit_goal_pose(ref, points, offsets, prof, ds_m, (ego.x_m, ego.y_m, ego.theta_rad),
+                                              problem,
+                                              kappa_limit=max(float(np.max(np.abs(ref.kappa))),
+                                                              KAPPA_BOUND_FRACTION * prof.kappa_max_per_m))
+    if ref is not ref0:  # the path moved: lane edges measured from the new one
         d_left, d_right, filled = rg.corridor_offsets(ref.x, ref.y, ref.theta, segs, MAX_EDGE_OFFSET_M,
                                                       max(1.5, prof.width_m))
     corridor = Corridor(ref, d_left, d_right)
@@ -283,7 +295,7 @@ def _load(path: Path, prof: EgoProfile, horizon_s: float, ds_m: float) -> Scenar
         obstacle_types=types, dropped_obstacles=dropped, goal_time_steps=goal["time"],
         has_position_goal=goal["center"] is not None, goal_center_xy=center, goal_s_m=goal_s,
         last_obstacle_step=last_obstacle_step,
-        centre_line_kappa_max_per_m=float(np.max(np.abs(ref.kappa))) if kappa_before is None else kappa_before,
+        centre_line_kappa_max_per_m=float(np.max(np.abs(ref0.kappa))), goal_pose_fitted=goal_fitted,
     )
 
 
@@ -331,6 +343,77 @@ def _limit_path_curvature(ref: ReferencePath, points: np.ndarray, offsets, prof:
     if best[1] is ref:
         return ref, points, None
     return best[1], best[2], k0
+
+
+def _wrap(angle: float) -> float:
+    return (angle + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def _fit_goal_pose(ref: ReferencePath, points: np.ndarray, offsets, prof: EgoProfile, ds_m: float,
+                   start_xy: tuple[float, float, float], problem, kappa_limit: float):
+    """(reference path, its points, fitted?): the path bent to cross the goal region with an accepted heading.
+
+    A goal with a position and an orientation interval is reachable along the path only if the path runs
+    through the region with its heading inside the interval somewhere. When it does not (USA_Lanker-1_8: the
+    recorded car cut a left turn; the goal rectangle lies 1.45 m inside the lane centre line and asks for
+    1.915-2.089 rad where the centre line heads 1.82 rad), ``route_geometry.fit_pose`` shifts the path
+    within the lanes (the ego's half width plus PATH_EDGE_CLEARANCE_M from the edges) to pass the region's
+    centre (clipped to that room) heading at the interval's middle, starting from the ego's pose
+    ``start_xy`` (x, y, heading); the result is kept only if it then does cross the region with an accepted heading and its
+    curvature stays within ``kappa_limit``.
+    """
+    state = next((gs for gs in problem.goal.state_list if getattr(gs, "position", None) is not None
+                  and getattr(gs, "orientation", None) is not None), None)
+    if state is None:
+        return ref, points, False
+    region, orient = state.position, state.orientation
+    lo_th, hi_th = float(getattr(orient, "start", orient)), float(getattr(orient, "end", orient))
+    if not hi_th - lo_th < 2.0 * math.pi - 1e-6:
+        return ref, points, False
+    mid = 0.5 * (lo_th + hi_th)
+    half = 0.5 * (hi_th - lo_th)
+
+    def accepted(path: ReferencePath) -> bool:
+        for i in range(path.s.size):
+            if abs(_wrap(float(path.theta[i]) - mid)) <= half and region.contains_point(
+                    np.array([path.x[i], path.y[i]])):
+                return True
+        return False
+
+    if accepted(ref):
+        return ref, points, False
+    center = _shape_center(region)
+    s_g, d_g = ref.project(float(center[0]), float(center[1]))
+    # Aim at a quarter into the region along the path, not its centre: the goal's time window is often
+    # short (1.1-1.5 s on USA_Lanker-1_8) and the ego should hold an accepted heading over most of it.
+    verts = np.asarray(getattr(region, "vertices", [center]), dtype=np.float64).reshape(-1, 2)
+    s_in = min(float(ref.project(float(v[0]), float(v[1]))[0]) for v in verts)
+    index = int(round((s_in + 0.5 * max(s_g - s_in, 0.0)) / ref.ds_m))
+    if not 1 <= index <= ref.s.size - 2:
+        return ref, points, False
+    d_left, d_right = offsets(ref)
+    keep = prof.half_width_m + PATH_EDGE_CLEARANCE_M
+    q_min, q_max = d_right + keep, d_left - keep
+    target = float(np.clip(d_g, min(q_min[index], 0.0), max(q_max[index], 0.0)))
+    # The path runs from the ego's start pose (where it is, heading as it heads) to the goal pose; the path
+    # more than START_POSE_BACK_M behind the ego's start stays put.
+    s_e, d_e = ref.project(*start_xy[:2])
+    i_e = int(round(s_e / ref.ds_m))
+    pinned = ref.s <= s_e - START_POSE_BACK_M
+    poses = [(index, target, _wrap(mid - float(ref.theta[index])))]
+    if 1 <= i_e < index - 2:
+        poses.insert(0, (i_e, float(d_e), _wrap(start_xy[2] - float(ref.theta[i_e]))))
+    q = rg.fit_pose(ref.x, ref.y, ref.theta, q_min, q_max, ref.ds_m, poses, pinned=pinned)
+    if not np.any(np.abs(q) > 1e-6):
+        return ref, points, False
+    new_points = np.column_stack((ref.x - q * np.sin(ref.theta), ref.y + q * np.cos(ref.theta)))
+    try:
+        new_ref = ReferencePath.from_points(new_points, ds_m=ds_m)
+    except ValueError:
+        return ref, points, False
+    if not accepted(new_ref) or float(np.max(np.abs(new_ref.kappa))) > kappa_limit + 1e-6:
+        return ref, points, False
+    return new_ref, new_points, True
 
 
 def _route(fname: str, scenario, problem, ego: EgoState, min_length_m: float):

@@ -284,7 +284,9 @@ def test_real_reference_paths_respect_the_curvature_bound_where_lanes_allow(real
             continue
         k = float(np.max(np.abs(w.reference_path.kappa)))
         raw = w.centre_line_kappa_max_per_m
-        if raw <= bound:
+        if w.goal_pose_fitted:  # bent towards the goal pose (test_goal_pose_is_reachable_along_the_path)
+            assert k <= max(raw, bound), name
+        elif raw <= bound:
             assert k == pytest.approx(raw), name  # untouched
         else:
             moved[name] = (raw, k)
@@ -298,3 +300,29 @@ def test_real_reference_paths_respect_the_curvature_bound_where_lanes_allow(real
     # the sharp first bend of USA_Peach-2_1 (0.28 1/m on the centre line) is within the bound now
     peach = real_worlds["USA_Peach-2_1_T-1"].reference_path
     assert np.max(np.abs(peach.kappa[peach.s < 40.0])) <= bound * 1.04
+
+
+def test_goal_pose_is_reachable_along_the_path(real_worlds):
+    """Where a goal fixes position and heading, the path crosses the region with an accepted heading."""
+    fitted = set()
+    for name, w in real_worlds.items():
+        if isinstance(w, ScenarioError):
+            continue
+        if w.goal_pose_fitted:
+            fitted.add(name)
+        for gs in w.planning_problem.goal.state_list:
+            if getattr(gs, "position", None) is None or getattr(gs, "orientation", None) is None:
+                continue
+            lo, hi = float(gs.orientation.start), float(gs.orientation.end)
+            if hi - lo >= 2 * math.pi - 1e-6:
+                continue
+            r = w.reference_path
+            dth = np.abs((r.theta - 0.5 * (lo + hi) + math.pi) % (2 * math.pi) - math.pi) <= 0.5 * (hi - lo)
+            inside = np.array([gs.position.contains_point(np.array([x, y])) for x, y in zip(r.x, r.y)])
+            assert np.any(dth & inside), name
+    # USA_Lanker-1_8: the centre line heads 1.75-1.85 rad through a goal asking 1.915-2.089 rad
+    assert fitted == {"USA_Lanker-1_8_T-1"}
+    w = real_worlds["USA_Lanker-1_8_T-1"]
+    s, d = w.reference_path.project(w.initial_state.x_m, w.initial_state.y_m)
+    assert abs(d) < 0.1  # the bent path starts at the ego (which starts 0.72 m left of the centre line)
+    assert np.max(np.abs(w.reference_path.kappa)) <= 0.9 * 0.2
