@@ -59,7 +59,7 @@ from mhhtof.runtime.kernels import refine as _rf
 from mhhtof.runtime.kernels.candidates import N_LON, N_LON_INFO
 from mhhtof.runtime.kernels.collision import ego_reach
 from mhhtof.runtime.kernels.cost_mto import MTO_V_DESIRED
-from mhhtof.runtime.kernels.feasibility import (LIM_A_MAX, LIM_HALF_WIDTH, LIM_J_MAX, LIM_KAPPA_MAX,
+from mhhtof.runtime.kernels.feasibility import (LIM_A_MAX, LIM_HALF_LENGTH, LIM_HALF_WIDTH, LIM_J_MAX, LIM_KAPPA_MAX,
                                                 LIM_LAT_TIME, LIM_TURN_V_MIN, LIM_V_MAX, LIM_YAW_MAX, N_LIMITS)
 from mhhtof.runtime.kernels.layout import FS_D_P, FS_D_PP, FS_S_D, FS_S_DD
 from mhhtof.runtime.kernels.layout import N_FIELDS, N_OBS_CACHE, N_PHI, N_REF_FIELDS
@@ -181,6 +181,7 @@ class Planner:
         self._limits[LIM_YAW_MAX] = prof.yaw_rate_max_radps
         self._limits[LIM_HALF_WIDTH] = prof.half_width_m
         self._limits[LIM_LAT_TIME] = 0.0          # set per cycle (_lateral_mode)
+        self._limits[LIM_HALF_LENGTH] = 0.0 if prof.disc else prof.half_length_m   # corridor footprint check
         self._limits[LIM_TURN_V_MIN] = config.low_speed_lateral_below_mps
         self._low_speed_lat = float(config.low_speed_lateral_below_mps) if prof.holonomic else 0.0
         self._prev_lat_time = False               # the previous plan's lateral derivatives are in time

@@ -24,8 +24,8 @@ import math
 import numpy as np
 
 from mhhtof.runtime.kernels._jit import JIT, njit
-from mhhtof.runtime.kernels.feasibility import (LIM_HALF_WIDTH, LIM_LAT_TIME, OK, corridor_ok, dynamics_ok,
-                                                low_speed_ok)
+from mhhtof.runtime.kernels.feasibility import (LIM_HALF_LENGTH, LIM_HALF_WIDTH, LIM_LAT_TIME, OK, V_FRAME,
+                                                corridor_footprint_ok, corridor_ok, dynamics_ok, low_speed_ok)
 from mhhtof.runtime.kernels.frenet import frame_at
 from mhhtof.runtime.kernels.layout import (
     F_A, F_COS_THETA, F_D, F_D_D, F_D_DD, F_D_DDD, F_D_LEFT, F_D_P, F_D_PP, F_D_PPP, F_D_RIGHT, F_JERK, F_KAPPA,
@@ -301,6 +301,15 @@ def generate_candidate(cand: np.ndarray, i: int, lon: np.ndarray, l: int, arc: f
         lat_jerk = 0.0
         has_lat = False
     hw = limits[LIM_HALF_WIDTH]
+    # rectangle footprint: the corridor check uses its lateral extent hl |sin dtheta| + hw cos dtheta
+    # (feasibility.corridor_footprint_ok); a disc (hl = 0) or a short limits vector: the half-width
+    hl = limits[LIM_HALF_LENGTH] if limits.shape[0] > LIM_HALF_LENGTH else 0.0
+    ext0 = hw
+    if hl > 0.0:
+        om0 = 1.0 - lon[l, 0, L_RKAPPA] * d0
+        t0 = start[FS_D_P] / om0 if om0 > 1e-9 else 0.0
+        c0 = 1.0 / math.sqrt(1.0 + t0 * t0)
+        ext0 = hl * abs(t0) * c0 + hw * c0
     a_prev = 0.0
     for k in range(n_steps):
         s = lon[l, k, L_S]
@@ -330,10 +339,8 @@ def generate_candidate(cand: np.ndarray, i: int, lon: np.ndarray, l: int, arc: f
         one_minus = 1.0 - rk * d
         d_left = lon[l, k, L_DLEFT]
         d_right = lon[l, k, L_DRIGHT]
-        if check and k > 0:
-            code = corridor_ok(d, d_left, d_right, one_minus, hw, d0)
-            if code != OK:
-                return code, lat_jerk
+        if check and k > 0 and not (one_minus > 0.0):
+            return V_FRAME, lat_jerk
         if abs(one_minus) < 1e-9:
             one_minus = 1e-9
         # Frenet -> Cartesian (SPEC §4, Werling / Apollo), dtheta = atan(d' / (1 - kappa_r d))
@@ -347,6 +354,13 @@ def generate_candidate(cand: np.ndarray, i: int, lon: np.ndarray, l: int, arc: f
         else:
             sec = math.sqrt(1.0 + tan_dt * tan_dt)
             cos_dt = 1.0 / sec
+        if check and k > 0:
+            ext = hw
+            if hl > 0.0:
+                ext = hl * abs(tan_dt) * cos_dt + hw * cos_dt
+            code = corridor_footprint_ok(d, ext, d_left, d_right, hw, d0, ext0)
+            if code != OK:
+                return code, lat_jerk
         cos2 = cos_dt * cos_dt
         krdp = lon[l, k, L_RDKAPPA] * d + rk * dp
         kappa = (((dpp + krdp * tan_dt) * cos2) * inv + rk) * cos_dt * inv
@@ -394,7 +408,13 @@ def generate_candidate(cand: np.ndarray, i: int, lon: np.ndarray, l: int, arc: f
     if n_steps == 1:
         cand[i, F_JERK, 0] = 0.0
     for k in range(n_steps):
-        cand[i, F_THETA, k] = lon[l, k, L_RTHETA] + atan_small(cand[i, F_THETA, k])
+        tan_k = cand[i, F_THETA, k]
+        # d' = 0 (after the lateral manoeuvre, or none): dtheta = atan(0) = 0, the heading is the path's
+        # exactly; skipping the series there is bit-for-bit the same and saves most steps of short-T profiles
+        if tan_k == 0.0:
+            cand[i, F_THETA, k] = lon[l, k, L_RTHETA]
+        else:
+            cand[i, F_THETA, k] = lon[l, k, L_RTHETA] + atan_small(tan_k)
     return OK, lat_jerk
 
 

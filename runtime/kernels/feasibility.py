@@ -1,8 +1,10 @@
 """Hard feasibility checks of a candidate (SPEC §5), with early exit.
 
 A state k >= 1 is feasible when 0 <= v <= v_max, |a| <= a_max, |jerk| <= j_max, |kappa| <= kappa_max,
-|yaw rate| <= omega_max, the ego stays inside the corridor (d_right + w/2 <= d <= d_left - w/2, the edges
-shrunk by the ego half-width, SPEC §2; widened to the start offset when the ego starts outside) and
+|yaw rate| <= omega_max, the ego's footprint stays inside the corridor (d_right <= d - ext, d + ext <= d_left
+with ext = half_length |sin dtheta| + half_width cos dtheta for the rectangle, the radius for the disc;
+for dtheta = 0 this is SPEC §2's d_right + w/2 <= d <= d_left - w/2; widened to the start footprint when the
+ego starts outside; ``corridor_footprint_ok``, used by generation and ``candidate_violation``) and
 1 - kappa_r d > 0 (the Frenet frame is regular). State 0 is the
 measured (or continued) start state: it is not the planner's choice, so it is not checked; otherwise an ego
 that is momentarily out of bounds (a hard braking, a metre out of its lane) would have no candidate at all.
@@ -20,10 +22,13 @@ LIM_TURN_V_MIN, lateral acceleration |d_ddot| <= a_max added).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from mhhtof.runtime.kernels._jit import JIT, njit
-from mhhtof.runtime.kernels.layout import (F_A, F_D, F_D_LEFT, F_D_RIGHT, F_JERK, F_KAPPA, F_V, F_YAW_RATE)
+from mhhtof.runtime.kernels.layout import (F_A, F_D, F_D_DD, F_D_LEFT, F_D_P, F_D_RIGHT, F_JERK, F_KAPPA, F_V,
+                                           F_YAW_RATE)
 
 LIM_V_MAX = 0        # [m/s]
 LIM_A_MAX = 1        # [m/s^2]
@@ -33,7 +38,8 @@ LIM_YAW_MAX = 4      # [rad/s]
 LIM_HALF_WIDTH = 5   # ego half-width [m], subtracted from the corridor edges
 LIM_LAT_TIME = 6     # 1.0: low-speed lateral mode this cycle (d(t), holonomic walker; candidates.py), 0.0: d(s)
 LIM_TURN_V_MIN = 7   # low-speed lateral mode: below this speed kappa and yaw rate are not limited [m/s]
-N_LIMITS = 8
+LIM_HALF_LENGTH = 8  # rectangle footprint half-length for the corridor check [m]; 0 = disc (radius = half-width)
+N_LIMITS = 9
 #: Entries a limits vector must have; shorter ones (the first six) mean the low-speed mode is off.
 N_LIMITS_BASE = 6
 
@@ -77,6 +83,40 @@ def corridor_ok(d: float, d_left: float, d_right: float, one_minus_kappa_d: floa
 
 
 @njit(inline="always", **JIT)
+def _lateral_extent(d_prime: float, one_minus_kappa_d: float, half_length: float, half_width: float) -> float:
+    """hl |sin dtheta| + hw cos dtheta with tan dtheta = d' / (1 - kappa_r d); hw when hl = 0 (disc)."""
+    if half_length <= 0.0 or not (one_minus_kappa_d > 1e-9):
+        return half_width
+    t = d_prime / one_minus_kappa_d
+    c = 1.0 / math.sqrt(1.0 + t * t)
+    return half_length * abs(t) * c + half_width * c
+
+
+@njit(inline="always", **JIT)
+def corridor_footprint_ok(d: float, ext: float, d_left: float, d_right: float, half_width: float,
+                          d_start: float, ext_start: float) -> int:
+    """Corridor condition of one state with the footprint's lateral extent (the frame check is separate).
+
+    ext: half the footprint's extent along the path normal at this state; for the rectangle profile
+    ext = half_length |sin dtheta| + half_width cos dtheta (dtheta = heading relative to the path), for the
+    disc the radius. The footprint [d - ext, d + ext] must lie within [d_right, d_left]: for dtheta = 0 this is
+    SPEC §2's "edges minus the ego half-width" exactly (d_right + w/2 <= d <= d_left - w/2). An ego whose
+    footprint starts beyond an edge (d_start +- ext_start) may stay as far out as it starts while it returns
+    (as ``corridor_ok``); a corridor narrower than the ego (d_left - d_right < 2 half_width) is not widened.
+    """
+    hi = d_left
+    lo = d_right
+    if d_left - d_right >= 2.0 * half_width:
+        if d_start + ext_start > hi:
+            hi = d_start + ext_start
+        if d_start - ext_start < lo:
+            lo = d_start - ext_start
+    if not (d + ext <= hi + EPS and d - ext >= lo - EPS):   # NaN fails too
+        return V_CORRIDOR
+    return OK
+
+
+@njit(inline="always", **JIT)
 def dynamics_ok(v: float, a: float, jerk: float, kappa: float, yaw_rate: float, limits: np.ndarray) -> int:
     """Violation code of the dynamic conditions of one state. NaN fails every comparison: V_NONFINITE."""
     if not (v >= -EPS and v <= limits[LIM_V_MAX] + EPS):
@@ -108,9 +148,13 @@ def candidate_violation(cand: np.ndarray, i: int, n_steps: int, one_minus: np.nd
     """
     hw = limits[LIM_HALF_WIDTH]
     lat_time = limits.shape[0] > LIM_LAT_TIME and limits[LIM_LAT_TIME] != 0.0
+    hl = limits[LIM_HALF_LENGTH] if limits.shape[0] > LIM_HALF_LENGTH else 0.0
+    ext0 = _lateral_extent(cand[i, F_D_P, 0], one_minus[0], hl, hw)
     for k in range(1, n_steps):
-        code = corridor_ok(cand[i, F_D, k], cand[i, F_D_LEFT, k], cand[i, F_D_RIGHT, k], one_minus[k], hw,
-                           cand[i, F_D, 0])
+        if not (one_minus[k] > 0.0):
+            return V_FRAME
+        code = corridor_footprint_ok(cand[i, F_D, k], _lateral_extent(cand[i, F_D_P, k], one_minus[k], hl, hw),
+                                     cand[i, F_D_LEFT, k], cand[i, F_D_RIGHT, k], hw, cand[i, F_D, 0], ext0)
         if code != OK:
             return code
         if lat_time:
@@ -147,6 +191,6 @@ def low_speed_ok(v: float, a: float, jerk: float, kappa: float, yaw_rate: float,
     return turn_jerk_ok(jerk, kappa, yaw_rate, limits)
 
 
-__all__ = ["corridor_ok", "dynamics_ok", "turn_jerk_ok", "low_speed_ok", "candidate_violation", "LIM_LAT_TIME",
+__all__ = ["corridor_ok", "corridor_footprint_ok", "LIM_HALF_LENGTH", "dynamics_ok", "turn_jerk_ok", "low_speed_ok", "candidate_violation", "LIM_LAT_TIME",
            "LIM_TURN_V_MIN", "N_LIMITS_BASE", "LIM_V_MAX", "LIM_A_MAX", "LIM_J_MAX",
            "LIM_KAPPA_MAX", "LIM_YAW_MAX", "LIM_HALF_WIDTH", "N_LIMITS", "EPS"]

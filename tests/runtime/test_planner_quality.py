@@ -93,3 +93,40 @@ def test_pedestrian_crossing_the_low_speed_threshold_stays_smooth():
         prev_a = tr[5]
         ego = EgoState(tr[1], tr[2], tr[3], tr[4], tr[5], tr[7])
     assert ego.v_mps > 0.9
+
+
+def test_corridor_check_uses_the_turned_rectangle_footprint():
+    # a lane change that ends exactly at the shrunk edge: the centre never crosses d_left - w/2, but while the
+    # car is turned its front corner does (extent hl |sin dtheta| + hw cos dtheta), so the footprint check fails
+    from mhhtof.runtime.kernels import candidates as ck
+    from mhhtof.runtime.kernels import layout as L
+    from mhhtof.runtime.kernels.feasibility import LIM_HALF_LENGTH, N_LIMITS, OK, V_CORRIDOR
+    from mhhtof.runtime.profiles import VEHICLE
+
+    path, cor = _straight(1.75, 200.0)
+    refa = cor.kernel_array()
+    n, dt = 31, 0.1
+    lon = np.zeros((1, n, ck.N_LON))
+    info = np.zeros((1, ck.N_LON_INFO))
+    cand = np.zeros((1, L.N_FIELDS, n))
+    start = np.array([10.0, 8.0, 0.0, 0.0, 0.0, 0.0])
+    ck.generate_lon(lon, info, 0, ck.KIND_VELOCITY, 3.0, 8.0, 0.0, start, refa, path.ds_m, dt, n, 0.1, 0.1, 1.0,
+                    8.0, np.zeros(L.N_REF_FIELDS))
+    limits = np.zeros(N_LIMITS)
+    limits[:6] = [100.0, 100.0, 1000.0, 100.0, 100.0, VEHICLE.half_width_m]
+    d_edge = 1.75 - VEHICLE.half_width_m
+    reference_point_only = ck.generate_candidate(cand, 0, lon, 0, info[0, ck.LI_ARC], d_edge, start, dt, n,
+                                                 limits, True)[0]
+    limits[LIM_HALF_LENGTH] = VEHICLE.half_length_m
+    footprint = ck.generate_candidate(cand, 0, lon, 0, info[0, ck.LI_ARC], d_edge, start, dt, n, limits, True)[0]
+    assert reference_point_only == OK and footprint == V_CORRIDOR
+    # a target 0.15 m inside leaves room for the corners of this manoeuvre
+    assert ck.generate_candidate(cand, 0, lon, 0, info[0, ck.LI_ARC], d_edge - 0.15, start, dt, n, limits,
+                                 True)[0] == OK
+    # the same rule through the re-check of a finished candidate
+    from mhhtof.runtime.kernels.feasibility import candidate_violation
+    one_minus = np.ones(n)
+    ck.generate_candidate(cand, 0, lon, 0, info[0, ck.LI_ARC], d_edge, start, dt, n, limits, False)
+    assert candidate_violation(cand, 0, n, one_minus, limits) == V_CORRIDOR
+    limits[LIM_HALF_LENGTH] = 0.0
+    assert candidate_violation(cand, 0, n, one_minus, limits) == OK
