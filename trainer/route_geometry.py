@@ -22,8 +22,14 @@ import math
 import numpy as np
 
 
-def route_lanelet_set(network, lanelet_ids: list[int]) -> list[int]:
-    """The route's lanelets plus every adjacent same-direction lanelet (transitively), in a stable order."""
+def route_lanelet_set(network, lanelet_ids: list[int], oncoming_for: set[int] | frozenset[int] = frozenset()
+                      ) -> list[int]:
+    """The route's lanelets plus every adjacent same-direction lanelet (transitively), in a stable order.
+
+    ``oncoming_for``: route lanelets that also take their opposite-direction neighbour on the left, where
+    they have no same-direction neighbour (a road with one lane each way, where passing a lane-blocking
+    obstacle needs the oncoming lane; on multi-lane roads the ego passes in its own direction's lanes).
+    """
     seen: dict[int, None] = {}
     stack = list(lanelet_ids)
     while stack:
@@ -38,6 +44,18 @@ def route_lanelet_set(network, lanelet_ids: list[int]) -> list[int]:
             stack.append(lanelet.adj_left)
         if lanelet.adj_right is not None and lanelet.adj_right_same_direction:
             stack.append(lanelet.adj_right)
+    if oncoming_for:
+        for lid in lanelet_ids:
+            if lid not in oncoming_for:
+                continue
+            lanelet = network.find_lanelet_by_id(lid)
+            if lanelet is None:
+                continue
+            single = not ((lanelet.adj_left is not None and lanelet.adj_left_same_direction)
+                          or (lanelet.adj_right is not None and lanelet.adj_right_same_direction))
+            if single and lanelet.adj_left is not None and lanelet.adj_left_same_direction is False \
+                    and network.find_lanelet_by_id(lanelet.adj_left) is not None:
+                seen.setdefault(lanelet.adj_left, None)
     return list(seen)
 
 
@@ -49,8 +67,8 @@ def outer_boundary_segments(network, lanelet_ids: list[int]) -> np.ndarray:
         lanelet = network.find_lanelet_by_id(lid)
         for vertices, adj, same in ((lanelet.left_vertices, lanelet.adj_left, lanelet.adj_left_same_direction),
                                     (lanelet.right_vertices, lanelet.adj_right, lanelet.adj_right_same_direction)):
-            if adj is not None and same and adj in members:
-                continue  # an inner bound between two lanes of the corridor
+            if adj is not None and adj in members:
+                continue  # an inner bound between two lanes of the corridor (either direction)
             v = np.asarray(vertices, dtype=np.float64)
             if v.shape[0] >= 2:
                 segs.append(np.column_stack((v[:-1], v[1:])))
@@ -365,3 +383,48 @@ def fit_pose(x: np.ndarray, y: np.ndarray, theta: np.ndarray, q_min: np.ndarray,
     lb, ub = lo[var], np.maximum(hi[var], lo[var] + 1e-9)
     q[var] = lsq_linear(a, b, bounds=(lb, ub), method="bvls").x
     return q
+
+
+def blocked_lanelets(network, lanelet_ids: list[int], states: np.ndarray, valid: np.ndarray,
+                     static: np.ndarray, eligible: np.ndarray, sizes_m: np.ndarray, dt_s: float, ref,
+                     d_left: np.ndarray,
+                     d_right: np.ndarray, s_ego_m: float, pass_width_m: float, min_stand_s: float = 2.0,
+                     stand_speed_mps: float = 0.3) -> set[int]:
+    """Route lanelets (of ``lanelet_ids``) that a lane-blocking obstacle stands on, ahead of the ego.
+
+    Lane-blocking: a static obstacle, or an ``eligible`` (K,) bool dynamic one (the adapter: pedestrians)
+    that comes to a stop (speed <= ``stand_speed_mps``) and stays stopped until its data end, for at least
+    ``min_stand_s`` [s] (a pedestrian standing in the lane; stopped cars are traffic to queue behind, not to
+    overtake through the oncoming lane), standing ahead of ``s_ego_m`` on
+    ``ref`` (a ReferencePath) such that neither side of it leaves ``pass_width_m`` [m] of the ego's lanes
+    (lane edges d_left, d_right (n,) along ref) — its footprint taken as a disc of radius
+    ``sizes_m`` (K,) / 2. states (K, T, 4) [x, y, theta, v], valid (K, T), static (K,).
+    """
+    route = set(lanelet_ids)
+    out: set[int] = set()
+    need = max(1, int(round(min_stand_s / dt_s)))
+    for k in range(states.shape[0]):
+        steps = np.flatnonzero(valid[k])
+        if steps.size == 0:
+            continue
+        if not static[k]:
+            if not eligible[k]:
+                continue
+            moving = np.flatnonzero(np.abs(states[k, steps, 3]) > stand_speed_mps)
+            stood = steps.size - (moving[-1] + 1 if moving.size else 0)
+            if stood < need:
+                continue
+        x, y = (float(v) for v in states[k, steps[-1], 0:2])
+        s_o, d_o = ref.project(x, y)
+        if s_o <= s_ego_m or s_o >= ref.length_m:
+            continue
+        left, right = float(np.interp(s_o, ref.s, d_left)), float(np.interp(s_o, ref.s, d_right))
+        r = 0.5 * float(sizes_m[k])
+        if d_o - r >= left or d_o + r <= right:
+            continue  # beside the lanes, not in them
+        if max(left - (d_o + r), (d_o - r) - right) >= pass_width_m:
+            continue  # the ego passes it within its own lanes
+        for lid in network.find_lanelet_by_position([np.array([x, y])])[0]:
+            if lid in route:
+                out.add(int(lid))
+    return out

@@ -21,8 +21,23 @@
   USA_Peach-2_1 0.309 -> 0.210 (its second bend lies in a 2.5 m lane with little room; its first, 0.28,
   drops to 0.18); the other 27 files stay below the bound and unchanged.
   ``centre_line_kappa_max_per_m`` keeps the value before.
+* Goal pose: a goal with a position and an orientation interval is reachable along the path only if the
+  path crosses the region with an accepted heading. USA_Lanker-1_8's does not (the recorded car cut a left
+  turn: its goal rectangle lies 1.45 m inside the centre line and asks for 1.915-2.089 rad where the centre
+  line heads 1.82 rad), so the path is bent within the lanes from the ego's start pose to pass the region
+  heading at the interval's middle (``_fit_goal_pose``, ``route_geometry.fit_pose``; ``goal_pose_fitted``).
+  It is the only one of the 32 files where this applies.
 * Corridor: lane-edge offsets from the lanelet bounds of the route and its same-direction neighbours
-  (``route_geometry.corridor_offsets``), measured from the final (possibly shifted) reference path.
+  (``route_geometry.corridor_offsets``), measured from the final (possibly shifted) reference path. With
+  ``corridor_include_oncoming`` (default on) a route lanelet of a road with one lane each way also takes
+  the oncoming lane on its left into the corridor when a lane-blocking obstacle stands on it ahead of the
+  ego — a static obstacle or a pedestrian that stops for good (>= 2 s until its data end), leaving neither
+  side of it the ego's width plus 2 x PATH_EDGE_CLEARANCE_M of the ego's own lanes
+  (``route_geometry.blocked_lanelets``). Stopped cars do not count (they are a queue to wait behind): a
+  blanket "oncoming lane on every two-lane road" rule cost 4 goals (DEU_Arnstadt-46_1, DEU_Memmingen-138_1,
+  DEU_Salzwedel-80_1, DEU_Schwetzingen-112_1). On the 32 files the rule widens only
+  OSC_PedestrianCollision-1_1 (a pedestrian stands in the lane from t = 5.6 s). The planner's collision
+  check, not this rule, keeps the ego clear of oncoming traffic.
 * Obstacles: each dynamic obstacle's trajectory (initial state + ``prediction.trajectory.state_list``) as
   arrays per scenario time step; static obstacles stand at every step. A dynamic obstacle whose first state is
   the ego's initial state (within 0.5 m, 0.2 rad, 1 m/s) is the ego recorded twice and is dropped (reported in
@@ -64,6 +79,10 @@ KAPPA_BOUND_FRACTION = 0.9
 #: Room the curvature-limited path leaves between the ego's side and the lane edge [m] (the environment's
 #: corridor margin, 0.25 m, plus 0.1 m).
 PATH_EDGE_CLEARANCE_M = 0.6
+#: Default of ``load_scenario(corridor_include_oncoming=...)``: the corridor spans the oncoming lane of a
+#: route lanelet with one lane each way that a lane-blocking obstacle stands on
+#: (``route_geometry.blocked_lanelets``; module docstring for the measured effect).
+CORRIDOR_INCLUDE_ONCOMING = True
 #: A path bent to reach a goal pose (``_fit_goal_pose``) stays put farther than this behind the ego [m].
 START_POSE_BACK_M = 5.0
 #: An obstacle this close to the ego's initial state (position [m], heading [rad], speed [m/s]) is the ego.
@@ -174,11 +193,14 @@ class ScenarioWorld:
 
 
 def load_scenario(path: str | Path, profile: str | EgoProfile = "vehicle", config=None, *,
-                  reference_ds_m: float = 0.5, use_cache: bool = True) -> ScenarioWorld:
+                  reference_ds_m: float = 0.5, use_cache: bool = True,
+                  corridor_include_oncoming: bool = CORRIDOR_INCLUDE_ONCOMING) -> ScenarioWorld:
     """Read a CommonRoad XML file into a :class:`ScenarioWorld` for ``profile``; ScenarioError if unusable.
 
     ``config`` (a ``PlannerConfig``) supplies the profile and horizon; without it the profile's defaults
-    and a 3 s horizon are used.
+    and a 3 s horizon are used. ``corridor_include_oncoming``: the corridor also spans the oncoming lane
+    of route lanelets with one lane each way that a lane-blocking obstacle stands on
+    (``route_geometry.blocked_lanelets``, ``route_lanelet_set``).
     """
     path = Path(path)
     if config is not None:
@@ -188,16 +210,19 @@ def load_scenario(path: str | Path, profile: str | EgoProfile = "vehicle", confi
     if not path.is_file():
         raise ScenarioError(f"{path}: scenario file does not exist")
     stat = path.stat()
-    key = (str(path.resolve()), stat.st_mtime_ns, stat.st_size, prof, horizon_s, float(reference_ds_m))
+    if not isinstance(corridor_include_oncoming, bool):
+        raise ValueError(f"corridor_include_oncoming must be a bool, got {corridor_include_oncoming!r}")
+    key = (str(path.resolve()), stat.st_mtime_ns, stat.st_size, prof, horizon_s, float(reference_ds_m),
+           corridor_include_oncoming)
     if use_cache:
         return _load_cached(*key)
-    return _load(path, prof, horizon_s, float(reference_ds_m))
+    return _load(path, prof, horizon_s, float(reference_ds_m), corridor_include_oncoming)
 
 
 @functools.lru_cache(maxsize=64)
 def _load_cached(path: str, _mtime: int, _size: int, prof: EgoProfile, horizon_s: float,
-                 ds_m: float) -> ScenarioWorld:
-    return _load(Path(path), prof, horizon_s, ds_m)
+                 ds_m: float, oncoming: bool) -> ScenarioWorld:
+    return _load(Path(path), prof, horizon_s, ds_m, oncoming)
 
 
 def _read(path: Path):
@@ -214,7 +239,7 @@ def _read(path: Path):
     return scenario, problem
 
 
-def _load(path: Path, prof: EgoProfile, horizon_s: float, ds_m: float) -> ScenarioWorld:
+def _load(path: Path, prof: EgoProfile, horizon_s: float, ds_m: float, oncoming: bool = False) -> ScenarioWorld:
     scenario, problem = _read(path)
     name = path.stem  # the file's name: some files carry another id inside (OSC_PedestrianCollision: ZAM_OpenDrive-1)
     dt = float(scenario.dt)
@@ -255,6 +280,8 @@ def _load(path: Path, prof: EgoProfile, horizon_s: float, ds_m: float) -> Scenar
             raise ScenarioError(f"{path.name}: no usable reference path along the route: {exc}") from exc
 
     network = scenario.lanelet_network
+    # The curvature limit and goal pose keep to the ego's own lanes; the corridor handed on may also span
+    # the oncoming lane (``corridor_include_oncoming``).
     segs = rg.outer_boundary_segments(network, rg.route_lanelet_set(network, list(lanelets)))
     d_left, d_right, filled = rg.corridor_offsets(ref.x, ref.y, ref.theta, segs, MAX_EDGE_OFFSET_M,
                                                   max(1.5, prof.width_m))
@@ -271,7 +298,16 @@ def _load(path: Path, prof: EgoProfile, horizon_s: float, ds_m: float) -> Scenar
                                               problem,
                                               kappa_limit=max(float(np.max(np.abs(ref.kappa))),
                                                               KAPPA_BOUND_FRACTION * prof.kappa_max_per_m))
-    if ref is not ref0:  # the path moved: lane edges measured from the new one
+    blocked: set[int] = set()
+    if oncoming:
+        own_left, own_right = offsets(ref)
+        blocked = rg.blocked_lanelets(network, list(lanelets), states, valid, static,
+                                      types == int(ObstacleType.PEDESTRIAN), np.maximum(lengths, widths),
+                                      dt, ref, own_left, own_right, ref.project(ego.x_m, ego.y_m)[0],
+                                      prof.width_m + 2.0 * PATH_EDGE_CLEARANCE_M)
+    if blocked:
+        segs = rg.outer_boundary_segments(network, rg.route_lanelet_set(network, list(lanelets), blocked))
+    if ref is not ref0 or blocked:  # lane edges measured from the final path
         d_left, d_right, filled = rg.corridor_offsets(ref.x, ref.y, ref.theta, segs, MAX_EDGE_OFFSET_M,
                                                       max(1.5, prof.width_m))
     corridor = Corridor(ref, d_left, d_right)

@@ -326,3 +326,25 @@ def test_goal_pose_is_reachable_along_the_path(real_worlds):
     s, d = w.reference_path.project(w.initial_state.x_m, w.initial_state.y_m)
     assert abs(d) < 0.1  # the bent path starts at the ego (which starts 0.72 m left of the centre line)
     assert np.max(np.abs(w.reference_path.kappa)) <= 0.9 * 0.2
+
+
+def test_oncoming_lane_joins_the_corridor_only_where_a_pedestrian_blocks_a_two_lane_road(scenarios_dir):
+    osc = scenarios_dir / "OSC_PedestrianCollision-1_1_T-1.xml"
+    narrow = load_scenario(osc, "vehicle", corridor_include_oncoming=False)
+    wide = load_scenario(osc, "vehicle")
+    assert np.array_equal(narrow.reference_path.x, wide.reference_path.x)
+    # the oncoming lane (lanelet 1, 3.5 m) is added on the left; the right edge stays
+    assert narrow.corridor.d_left_m.max() < 2.0 and wide.corridor.d_left_m.max() > 5.0
+    assert np.allclose(narrow.corridor.d_right_m, wide.corridor.d_right_m)
+    # where the pedestrian stands (s ~ 62 m) the corridor spans both lanes
+    s_ped = wide.reference_path.project(*wide.obstacle_states[0, -1, :2])[0]
+    assert wide.corridor.bounds_at(s_ped)[0] > 5.0
+    with pytest.raises(ValueError, match="corridor_include_oncoming"):
+        load_scenario(osc, "vehicle", corridor_include_oncoming="yes")
+
+
+def test_stopped_cars_do_not_open_the_oncoming_lane(real_worlds, scenarios_dir):
+    # DEU_Arnstadt-46_1: a car stops ahead of the ego in its lane (a queue, not a blockage)
+    path = scenarios_dir / "DEU_Arnstadt-46_1_T-1.xml"
+    narrow = load_scenario(path, "vehicle", corridor_include_oncoming=False)
+    assert np.array_equal(real_worlds["DEU_Arnstadt-46_1_T-1"].corridor.d_left_m, narrow.corridor.d_left_m)
