@@ -17,9 +17,10 @@
   a bounded least-squares minimum-curvature line around the bend, keeping the ego's half width plus
   PATH_EDGE_CLEARANCE_M from the lane edges, in passes re-linearised about the last path). Measured on
   the 32 usable files (vehicle): max |kappa| before -> after: BEL_Leuven-19_1 0.214 -> 0.177,
-  CHN_Qingdao-12_1 0.203 -> 0.160, ESP_Vigo-63_4 0.211 -> 0.175, FRA_Dijon-28_4 0.183 -> 0.154,
-  USA_Peach-2_1 0.309 -> 0.210 (its second bend lies in a 2.5 m lane with little room; its first, 0.28,
-  drops to 0.18); the other 27 files stay below the bound and unchanged.
+  CHN_Qingdao-12_1 0.203 -> 0.179, ESP_Vigo-63_4 0.211 -> 0.178, FRA_Dijon-28_4 0.183 -> 0.165,
+  USA_Peach-2_1 0.309 -> 0.209 (its second bend lies in a 2.5 m lane with little room; its first, 0.28,
+  drops to 0.18); the other 27 files stay below the bound (max 0.175) and are unchanged (USA_Lanker-1_8
+  is then bent for its goal pose: 0.097 -> 0.156). The path up to the ego's start does not move.
   ``centre_line_kappa_max_per_m`` keeps the value before.
 * Goal pose: a goal with a position and an orientation interval is reachable along the path only if the
   path crosses the region with an accepted heading. USA_Lanker-1_8's does not (the recorded car cut a left
