@@ -26,7 +26,7 @@
   path crosses the region with an accepted heading. USA_Lanker-1_8's does not (the recorded car cut a left
   turn: its goal rectangle lies 1.45 m inside the centre line and asks for 1.915-2.089 rad where the centre
   line heads 1.82 rad), so the path is bent within the lanes from the ego's start pose to pass the region
-  heading at the interval's middle (``_fit_goal_pose``, ``route_geometry.fit_pose``; ``goal_pose_fitted``).
+  heading at the interval's middle (``path_shaping.fit_goal_pose``, ``route_geometry.fit_pose``; ``goal_pose_fitted``).
   It is the only one of the 32 files where this applies.
 * Corridor: lane-edge offsets from the lanelet bounds of the route and its same-direction neighbours
   (``route_geometry.corridor_offsets``), measured from the final (possibly shifted) reference path. With
@@ -67,6 +67,8 @@ from mhhtof.runtime.profiles import EgoProfile, get_profile
 from mhhtof.runtime.recording import sample_tracks
 from mhhtof.runtime.world_model import Corridor, EgoState, ObstacleSet, ObstacleType, ReferencePath
 from mhhtof.trainer import route_geometry as rg
+from mhhtof.trainer.path_shaping import (KAPPA_BOUND_FRACTION, PATH_EDGE_CLEARANCE_M, fit_goal_pose,
+                                         limit_path_curvature)
 
 #: Path kept behind the ego's projection [m] (brief: the planner may project slightly behind it).
 BEHIND_EGO_M = 10.0
@@ -74,18 +76,10 @@ BEHIND_EGO_M = 10.0
 AHEAD_MARGIN_M = 10.0
 #: Rays from the reference path farther than this find no lane edge [m].
 MAX_EDGE_OFFSET_M = 15.0
-#: The reference path's |kappa| is kept below this share of the profile's kappa_max where the lanes allow it
-#: (``_limit_path_curvature``): a candidate at an offset inside a bend curves sharper than the path.
-KAPPA_BOUND_FRACTION = 0.9
-#: Room the curvature-limited path leaves between the ego's side and the lane edge [m] (the environment's
-#: corridor margin, 0.25 m, plus 0.1 m).
-PATH_EDGE_CLEARANCE_M = 0.6
 #: Default of ``load_scenario(corridor_include_oncoming=...)``: the corridor spans the oncoming lane of a
 #: route lanelet with one lane each way that a lane-blocking obstacle stands on
 #: (``route_geometry.blocked_lanelets``; module docstring for the measured effect).
 CORRIDOR_INCLUDE_ONCOMING = True
-#: A path bent to reach a goal pose (``_fit_goal_pose``) stays put farther than this behind the ego [m].
-START_POSE_BACK_M = 5.0
 #: An obstacle this close to the ego's initial state (position [m], heading [rad], speed [m/s]) is the ego.
 SELF_MATCH_TOLERANCE = (0.5, 0.2, 1.0)
 
@@ -166,7 +160,7 @@ class ScenarioWorld:
     reference path's when it did not have to move)."""
     goal_pose_fitted: bool = False
     """True when the path was bent to pass the goal region with a heading the goal accepts
-    (``_fit_goal_pose``)."""
+    (``path_shaping.fit_goal_pose``)."""
 
     @property
     def n_total_steps(self) -> int:
@@ -294,11 +288,17 @@ def _load(path: Path, prof: EgoProfile, horizon_s: float, ds_m: float, oncoming:
             return edges0
         return rg.corridor_offsets(path.x, path.y, path.theta, segs, MAX_EDGE_OFFSET_M, max(1.5, prof.width_m))[:2]
 
-    ref, points, kappa_before = _limit_path_curvature(ref, points, offsets, prof, ds_m, (ego.x_m, ego.y_m))
-    ref, points, goal_fitted = _fit_goal_pose(ref, points, offsets, prof, ds_m, (ego.x_m, ego.y_m, ego.theta_rad),
-                                              problem,
-                                              kappa_limit=max(float(np.max(np.abs(ref.kappa))),
-                                                              KAPPA_BOUND_FRACTION * prof.kappa_max_per_m))
+    ref, points, _ = limit_path_curvature(ref, points, offsets, prof, ds_m, (ego.x_m, ego.y_m))
+    goal_fitted = False
+    pose_goal = next((gs for gs in problem.goal.state_list if getattr(gs, "position", None) is not None
+                      and getattr(gs, "orientation", None) is not None), None)
+    if pose_goal is not None:
+        orient = pose_goal.orientation
+        ref, points, goal_fitted = fit_goal_pose(
+            ref, points, offsets, prof, ds_m, (ego.x_m, ego.y_m, ego.theta_rad), pose_goal.position,
+            _shape_center(pose_goal.position),
+            (float(getattr(orient, "start", orient)), float(getattr(orient, "end", orient))),
+            kappa_limit=max(float(np.max(np.abs(ref.kappa))), KAPPA_BOUND_FRACTION * prof.kappa_max_per_m))
     blocked: set[int] = set()
     if oncoming:
         own_left, own_right = offsets(ref)
@@ -334,123 +334,6 @@ def _load(path: Path, prof: EgoProfile, horizon_s: float, ds_m: float, oncoming:
         last_obstacle_step=last_obstacle_step,
         centre_line_kappa_max_per_m=float(np.max(np.abs(ref0.kappa))), goal_pose_fitted=goal_fitted,
     )
-
-
-def _limit_path_curvature(ref: ReferencePath, points: np.ndarray, offsets, prof: EgoProfile, ds_m: float,
-                          start_xy: tuple[float, float] | None = None, max_passes: int = 4):
-    """(reference path, its points, max |kappa| before or None when unchanged): the path with
-    |kappa| <= KAPPA_BOUND_FRACTION * kappa_max where the lanes leave room (``route_geometry.limit_curvature``).
-
-    Lane centre lines turn sharper than a car can at some junctions (USA_Peach-2_1: 0.31 1/m against the
-    vehicle's 0.2 1/m), and then no candidate through the bend is feasible. ``offsets(ref)`` gives the lane
-    edges (d_left (n,), d_right (n,)) [m] around a path; the ego keeps its half width plus
-    PATH_EDGE_CLEARANCE_M from them. The shift is linearised (moving to the inside of a bend tightens it by
-    1 / (1 - kappa q)), so it is applied in passes, each one re-linearised about the path from the last and
-    checked after ``ReferencePath.from_points`` (which resamples and smooths); the best pass is kept. The
-    path up to the projection of ``start_xy`` (the ego's start) does not move, so the ego starts on it.
-    """
-    bound = KAPPA_BOUND_FRACTION * prof.kappa_max_per_m
-    k0 = float(np.max(np.abs(ref.kappa)))
-    if k0 <= bound:
-        return ref, points, None
-    keep = prof.half_width_m + PATH_EDGE_CLEARANCE_M
-    best = (k0, ref, points)
-    current = ref
-    for _ in range(max_passes):
-        d_left, d_right = offsets(current)
-        pinned = None
-        if start_xy is not None:
-            pinned = current.s <= current.project(*start_xy)[0] + 0.5 * current.ds_m
-        q = rg.limit_curvature(current.x, current.y, current.theta, current.kappa, d_right + keep,
-                               d_left - keep, bound, current.ds_m, pinned=pinned)
-        if not np.any(q):
-            break
-        new_points = np.column_stack((current.x - q * np.sin(current.theta), current.y + q * np.cos(current.theta)))
-        try:
-            new_ref = ReferencePath.from_points(new_points, ds_m=ds_m)
-        except ValueError:  # a shifted path that overlaps itself: keep the last good one
-            break
-        k = float(np.max(np.abs(new_ref.kappa)))
-        if k >= best[0] - 1e-3:  # the lanes leave no more room
-            break
-        best = (k, new_ref, new_points)
-        current = new_ref
-        if k <= bound:
-            break
-    if best[1] is ref:
-        return ref, points, None
-    return best[1], best[2], k0
-
-
-def _wrap(angle: float) -> float:
-    return (angle + math.pi) % (2.0 * math.pi) - math.pi
-
-
-def _fit_goal_pose(ref: ReferencePath, points: np.ndarray, offsets, prof: EgoProfile, ds_m: float,
-                   start_xy: tuple[float, float, float], problem, kappa_limit: float):
-    """(reference path, its points, fitted?): the path bent to cross the goal region with an accepted heading.
-
-    A goal with a position and an orientation interval is reachable along the path only if the path runs
-    through the region with its heading inside the interval somewhere. When it does not (USA_Lanker-1_8: the
-    recorded car cut a left turn; the goal rectangle lies 1.45 m inside the lane centre line and asks for
-    1.915-2.089 rad where the centre line heads 1.82 rad), ``route_geometry.fit_pose`` shifts the path
-    within the lanes (the ego's half width plus PATH_EDGE_CLEARANCE_M from the edges) to pass the region's
-    centre (clipped to that room) heading at the interval's middle, starting from the ego's pose
-    ``start_xy`` (x, y, heading); the result is kept only if it then does cross the region with an accepted heading and its
-    curvature stays within ``kappa_limit``.
-    """
-    state = next((gs for gs in problem.goal.state_list if getattr(gs, "position", None) is not None
-                  and getattr(gs, "orientation", None) is not None), None)
-    if state is None:
-        return ref, points, False
-    region, orient = state.position, state.orientation
-    lo_th, hi_th = float(getattr(orient, "start", orient)), float(getattr(orient, "end", orient))
-    if not hi_th - lo_th < 2.0 * math.pi - 1e-6:
-        return ref, points, False
-    mid = 0.5 * (lo_th + hi_th)
-    half = 0.5 * (hi_th - lo_th)
-
-    def accepted(path: ReferencePath) -> bool:
-        for i in range(path.s.size):
-            if abs(_wrap(float(path.theta[i]) - mid)) <= half and region.contains_point(
-                    np.array([path.x[i], path.y[i]])):
-                return True
-        return False
-
-    if accepted(ref):
-        return ref, points, False
-    center = _shape_center(region)
-    s_g, d_g = ref.project(float(center[0]), float(center[1]))
-    # Aim at a quarter into the region along the path, not its centre: the goal's time window is often
-    # short (1.1-1.5 s on USA_Lanker-1_8) and the ego should hold an accepted heading over most of it.
-    verts = np.asarray(getattr(region, "vertices", [center]), dtype=np.float64).reshape(-1, 2)
-    s_in = min(float(ref.project(float(v[0]), float(v[1]))[0]) for v in verts)
-    index = int(round((s_in + 0.5 * max(s_g - s_in, 0.0)) / ref.ds_m))
-    if not 1 <= index <= ref.s.size - 2:
-        return ref, points, False
-    d_left, d_right = offsets(ref)
-    keep = prof.half_width_m + PATH_EDGE_CLEARANCE_M
-    q_min, q_max = d_right + keep, d_left - keep
-    target = float(np.clip(d_g, min(q_min[index], 0.0), max(q_max[index], 0.0)))
-    # The path runs from the ego's start pose (where it is, heading as it heads) to the goal pose; the path
-    # more than START_POSE_BACK_M behind the ego's start stays put.
-    s_e, d_e = ref.project(*start_xy[:2])
-    i_e = int(round(s_e / ref.ds_m))
-    pinned = ref.s <= s_e - START_POSE_BACK_M
-    poses = [(index, target, _wrap(mid - float(ref.theta[index])))]
-    if 1 <= i_e < index - 2:
-        poses.insert(0, (i_e, float(d_e), _wrap(start_xy[2] - float(ref.theta[i_e]))))
-    q = rg.fit_pose(ref.x, ref.y, ref.theta, q_min, q_max, ref.ds_m, poses, pinned=pinned)
-    if not np.any(np.abs(q) > 1e-6):
-        return ref, points, False
-    new_points = np.column_stack((ref.x - q * np.sin(ref.theta), ref.y + q * np.cos(ref.theta)))
-    try:
-        new_ref = ReferencePath.from_points(new_points, ds_m=ds_m)
-    except ValueError:
-        return ref, points, False
-    if not accepted(new_ref) or float(np.max(np.abs(new_ref.kappa))) > kappa_limit + 1e-6:
-        return ref, points, False
-    return new_ref, new_points, True
 
 
 def _route(fname: str, scenario, problem, ego: EgoState, min_length_m: float):
@@ -665,4 +548,5 @@ def _desired_speed(velocity: tuple[float, float] | None, prof: EgoProfile) -> fl
     return float(0.5 * (lo + hi))
 
 
-__all__ = ["ScenarioError", "ScenarioWorld", "load_scenario", "BEHIND_EGO_M", "SELF_MATCH_TOLERANCE"]
+__all__ = ["ScenarioError", "ScenarioWorld", "load_scenario", "BEHIND_EGO_M", "SELF_MATCH_TOLERANCE",
+           "CORRIDOR_INCLUDE_ONCOMING", "KAPPA_BOUND_FRACTION", "PATH_EDGE_CLEARANCE_M"]

@@ -246,7 +246,7 @@ def _arc_corner(radius_m: float, ds_m: float = 0.5):
 def test_sharp_corner_is_smoothed_within_the_corridor():
     from mhhtof.runtime.profiles import get_profile
     from mhhtof.trainer import route_geometry as rg
-    from mhhtof.trainer.scenario_adapter import KAPPA_BOUND_FRACTION, _limit_path_curvature
+    from mhhtof.trainer.path_shaping import KAPPA_BOUND_FRACTION, limit_path_curvature
     ref = _arc_corner(3.0)  # kappa 0.33 1/m in the bend
     assert np.max(np.abs(ref.kappa)) > 0.3
     # lane edges 3.5 m either side of the centre line, as boundary segments the corridor rays hit
@@ -259,7 +259,7 @@ def test_sharp_corner_is_smoothed_within_the_corridor():
         return rg.corridor_offsets(path.x, path.y, path.theta, segs, 15.0, 1.61)[:2]
 
     prof = get_profile("vehicle")
-    new, points, before = _limit_path_curvature(ref, np.column_stack((ref.x, ref.y)), offsets, prof, 0.5)
+    new, points, before = limit_path_curvature(ref, np.column_stack((ref.x, ref.y)), offsets, prof, 0.5)
     assert before == pytest.approx(np.max(np.abs(ref.kappa)))
     assert np.max(np.abs(new.kappa)) <= KAPPA_BOUND_FRACTION * prof.kappa_max_per_m * 1.02
     # the new path stays inside the lanes with the ego's half width to spare
@@ -270,7 +270,7 @@ def test_sharp_corner_is_smoothed_within_the_corridor():
         assert abs(new.project(x, y)[1]) < 1e-3
     # a bend within the bound is not touched; a lane with no room leaves the sharp bend as it was
     gentle = _arc_corner(8.0)
-    assert _limit_path_curvature(gentle, np.column_stack((gentle.x, gentle.y)), offsets, prof, 0.5)[2] is None
+    assert limit_path_curvature(gentle, np.column_stack((gentle.x, gentle.y)), offsets, prof, 0.5)[2] is None
     room = np.zeros(ref.s.size)
     assert np.abs(rg.limit_curvature(ref.x, ref.y, ref.theta, ref.kappa, room, room, 0.18, ref.ds_m)).max() < 1e-6
 
