@@ -130,3 +130,32 @@ def test_corridor_check_uses_the_turned_rectangle_footprint():
     assert candidate_violation(cand, 0, n, one_minus, limits) == V_CORRIDOR
     limits[LIM_HALF_LENGTH] = 0.0
     assert candidate_violation(cand, 0, n, one_minus, limits) == OK
+
+
+@pytest.mark.parametrize("ego_profile, obstacle", [("vehicle", "pedestrian"), ("pedestrian", "car")])
+def test_risk_is_asymmetric_between_a_car_and_a_pedestrian(ego_profile, obstacle):
+    # collision probability is symmetric, harm is not: in a car-pedestrian encounter the pedestrian's harm
+    # (lighter, vulnerable: larger velocity change on the VRU harm curve) dominates, whoever is the ego
+    cfg = PlannerConfig.for_profile(ego_profile)
+    v_ego = 8.0 if ego_profile == "vehicle" else 1.2
+    half = 1.75 if ego_profile == "vehicle" else 1.2
+    path, cor = _straight(half)
+    planner = Planner(cfg, path, cor)
+    res = planner.new_result()
+    n = cfg.n_steps
+    st = np.zeros((1, n, 4))
+    if obstacle == "pedestrian":      # a walker standing just beside the lane, 12 m ahead
+        st[0, :, :2] = [12.0, half + 0.6]
+        dims, typ = (0.6, 0.6), 6
+    else:                             # a car creeping along just beside the sidewalk, 4 m ahead
+        st[0, :, 0] = 4.0 + 2.0 * np.arange(n) * 0.1
+        st[0, :, 1] = half + 1.0
+        st[0, :, 3] = 2.0
+        dims, typ = (4.5, 1.8), 1
+    obs = ObstacleSet.from_arrays(st, [dims[0]], [dims[1]], [typ])
+    assert planner.plan(EgoState(0.0, 0.0, 0.0, v_ego), obs, cfg.lambda_default_array(), res) >= 0
+    assert res.ego_risk > 0.0 and res.obstacle_risk > 0.0
+    if ego_profile == "vehicle":
+        assert res.obstacle_risk > 2.0 * res.ego_risk
+    else:
+        assert res.ego_risk > 2.0 * res.obstacle_risk
