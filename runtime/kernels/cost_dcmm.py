@@ -111,7 +111,7 @@ def stage2_terms(cand: np.ndarray, i: int, n_steps: int, dt: float, t_end: float
     weights (N_PHI,) lambda: a zero weight leaves its phi at 0 without computing it.
     """
     _stage2(cand, i, n_steps, dt, t_end, v_desired, obs_state, obs_cov, obs_cov, False, obs_geom, obs_valid,
-            n_obs, circle_offsets, radius, weights, dcmm_params, phi_out)
+            n_obs, circle_offsets, radius, weights, dcmm_params, phi_out, circle_offsets, 0.0, False)
 
 
 @njit(inline="always", **JIT)   # called per candidate by the cycle kernels: inlined, no call overhead
@@ -124,15 +124,32 @@ def stage2_terms_cached(cand: np.ndarray, i: int, n_steps: int, dt: float, t_end
     The ego heading direction is read from cand's F_COS_THETA / F_SIN_THETA (generation fills them), not
     computed from F_THETA: both must describe the same heading."""
     _stage2(cand, i, n_steps, dt, t_end, v_desired, obs_state, obs_cache, obs_cache, True, obs_geom, obs_valid,
-            n_obs, circle_offsets, radius, weights, dcmm_params, phi_out)
+            n_obs, circle_offsets, radius, weights, dcmm_params, phi_out, circle_offsets, 0.0, False)
+
+
+@njit(inline="always", **JIT)
+def collide_stage2_cached(cand: np.ndarray, i: int, n_steps: int, dt: float, t_end: float, v_desired: float,
+                          obs_state: np.ndarray, obs_cache: np.ndarray, obs_geom: np.ndarray,
+                          obs_valid: np.ndarray, obs_bound: np.ndarray, n_obs: int, circle_offsets: np.ndarray,
+                          radius: float, reach: float, weights: np.ndarray, dcmm_params: np.ndarray,
+                          phi_out: np.ndarray) -> bool:
+    """``collision.candidate_collides`` and ``stage2_terms_cached`` in one pass over the (obstacle, step)
+    pairs, sharing each pair's offsets and square distance; True (phi_out then incomplete) when candidate i
+    touches an obstacle. The same collision test (bounding circles reach + obs_bound, then the exact
+    circle-box distance <= 0) and the same terms as the two kernels called one after the other."""
+    return _stage2(cand, i, n_steps, dt, t_end, v_desired, obs_state, obs_cache, obs_cache, True, obs_geom,
+                   obs_valid, n_obs, circle_offsets, radius, weights, dcmm_params, phi_out, obs_bound, reach, True)
 
 
 @njit(inline="always", **JIT)
 def _stage2(cand: np.ndarray, i: int, n_steps: int, dt: float, t_end: float, v_desired: float,
             obs_state: np.ndarray, obs_cov: np.ndarray, obs_cache: np.ndarray, use_cache: bool,
             obs_geom: np.ndarray, obs_valid: np.ndarray, n_obs: int, circle_offsets: np.ndarray, radius: float,
-            weights: np.ndarray, dcmm_params: np.ndarray, phi_out: np.ndarray) -> None:
-    """The stage-2 loop; per-pair Gaussian quantities from obs_cache (use_cache) or computed from obs_cov."""
+            weights: np.ndarray, dcmm_params: np.ndarray, phi_out: np.ndarray, obs_bound: np.ndarray,
+            coll_reach: float, check_collision: bool) -> bool:
+    """The stage-2 loop; per-pair Gaussian quantities from obs_cache (use_cache) or computed from obs_cov.
+    With check_collision (use_cache only) it also runs candidate_collides' test on each pair and returns True
+    at the first contact (obs_bound (K,) half-diagonals, coll_reach the ego's bounding radius)."""
     p = dcmm_params
     do_ae = weights[PHI_AE] != 0.0
     do_jm = weights[PHI_JM] != 0.0
@@ -141,6 +158,8 @@ def _stage2(cand: np.ndarray, i: int, n_steps: int, dt: float, t_end: float, v_d
     do_rfp = weights[PHI_RFP] != 0.0 and n_obs > 0
     do_sc = weights[PHI_SC] != 0.0 and n_obs > 0 and t_end > 0.0
     do_obs = do_opp or do_rfp or do_sc
+    do_pairs = do_obs or (check_collision and n_obs > 0)
+    n_c = circle_offsets.shape[0]
     reach = 0.0
     for c in range(circle_offsets.shape[0]):
         if abs(circle_offsets[c]) > reach:
@@ -174,7 +193,7 @@ def _stage2(cand: np.ndarray, i: int, n_steps: int, dt: float, t_end: float, v_d
             jm += w * j * j
         if do_vo:
             vo += w * abs(cand[i, F_V, k] - v_desired)
-        if not do_obs:
+        if not do_pairs:
             continue
         x = cand[i, F_X, k]
         y = cand[i, F_Y, k]
@@ -201,6 +220,27 @@ def _stage2(cand: np.ndarray, i: int, n_steps: int, dt: float, t_end: float, v_d
             dx = x - mx
             dy = y - my
             dist2 = dx * dx + dy * dy
+            if check_collision:
+                # collision.candidate_collides' test, term for term (heading vectors from cand and the cache)
+                lim_c = coll_reach + obs_bound[jo]
+                if dist2 <= lim_c * lim_c:
+                    c_o = obs_cache[jo, k, OC_COS]
+                    s_o = obs_cache[jo, k, OC_SIN]
+                    hl_o = obs_geom[jo, G_HALF_LENGTH]
+                    hw_o = obs_geom[jo, G_HALF_WIDTH]
+                    for q in range(n_c):
+                        off = circle_offsets[q]
+                        px = dx + off * hx
+                        py = dy + off * hy
+                        qx = abs(c_o * px + s_o * py) - hl_o
+                        qy = abs(-s_o * px + c_o * py) - hw_o
+                        ex = qx if qx > 0.0 else 0.0
+                        ey = qy if qy > 0.0 else 0.0
+                        inside = qx if qx > qy else qy
+                        if inside > 0.0:
+                            inside = 0.0
+                        if math.sqrt(ex * ex + ey * ey) + inside - radius <= 0.0:
+                            return True
             # cheap square-distance pre-filters first; every one is a superset of its exact test below
             if do_opp:
                 hl = obs_geom[jo, G_HALF_LENGTH]
@@ -288,7 +328,9 @@ def _stage2(cand: np.ndarray, i: int, n_steps: int, dt: float, t_end: float, v_d
     phi_out[PHI_OPP] = opp / (p[DCMM_REF_OPP] * horizon) if do_opp else 0.0
     phi_out[PHI_RFP] = rfp / (p[DCMM_REF_RFP] * horizon) if do_rfp else 0.0
     phi_out[PHI_SC] = sc / (p[DCMM_REF_SC] * horizon) if do_sc else 0.0
+    return False
 
 
-__all__ = ["stage2_terms", "stage2_terms_cached", "prepare_obstacles", "N_DCMM_PARAMS"] + [
+__all__ = ["stage2_terms", "stage2_terms_cached", "collide_stage2_cached", "prepare_obstacles",
+           "N_DCMM_PARAMS"] + [
     n for n in dir() if n.startswith("DCMM_")]

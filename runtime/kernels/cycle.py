@@ -26,8 +26,8 @@ import numpy as np
 from mhhtof.runtime.kernels._jit import JIT, njit
 from mhhtof.runtime.kernels.candidates import (L_S, L_S_D, L_S_DD, L_S_DDD, L_T_END, LI_ARC, LI_J_S, LI_S_END, LI_T,
                                                generate_candidate, store_frame)
-from mhhtof.runtime.kernels.collision import candidate_collides, candidate_min_clearance
-from mhhtof.runtime.kernels.cost_dcmm import stage2_terms_cached
+from mhhtof.runtime.kernels.collision import candidate_min_clearance
+from mhhtof.runtime.kernels.cost_dcmm import collide_stage2_cached, stage2_terms_cached
 from mhhtof.runtime.kernels.cost_mto import mto_cost_cs
 from mhhtof.runtime.kernels.cycle_state import *  # noqa: F401,F403  (re-exported: P_*, CI_*, FLAG_*, I_*, A_*)
 from mhhtof.runtime.kernels.cycle_state import (
@@ -111,14 +111,14 @@ def _stage2_visit(cand: np.ndarray, row: int, i: int, cand_info: np.ndarray, n_s
                   obs_bound: np.ndarray, obs_cache: np.ndarray, n_obs: int, circle_offsets: np.ndarray,
                   weights: np.ndarray, dcmm_params: np.ndarray, phi: np.ndarray, ist: np.ndarray,
                   acc: np.ndarray) -> bool:
-    """Collision check then stage-2 terms of candidate i (in cand[row]); True when it is the new best."""
+    """Collision check and stage-2 terms of candidate i (in cand[row]), one pass over the obstacle pairs
+    (cost_dcmm.collide_stage2_cached); True when it is the new best."""
     ist[I_N_EVAL] += 1
-    if candidate_collides(cand, row, n_steps, obs_state, obs_geom, obs_valid, obs_bound, obs_cache, n_obs,
-                          circle_offsets, prm[P_RADIUS], prm[P_REACH]):
+    if collide_stage2_cached(cand, row, n_steps, prm[P_DT], prm[P_HORIZON], prm[P_V_DESIRED], obs_state,
+                             obs_cache, obs_geom, obs_valid, obs_bound, n_obs, circle_offsets, prm[P_RADIUS],
+                             prm[P_REACH], weights, dcmm_params, phi):
         cand_info[i, CI_FLAG] = FLAG_COLLISION
         return False
-    stage2_terms_cached(cand, row, n_steps, prm[P_DT], prm[P_HORIZON], prm[P_V_DESIRED], obs_state, obs_cache,
-                        obs_geom, obs_valid, n_obs, circle_offsets, prm[P_RADIUS], weights, dcmm_params, phi)
     j2 = 0.0
     for f in range(N_PHI):
         if weights[f] != 0.0:

@@ -91,6 +91,44 @@ def test_prepare_obstacles_matches_numpy_and_the_cached_terms_match():
             np.testing.assert_allclose(cached, direct, rtol=1e-12, atol=1e-15)
 
 
+def test_fused_collision_and_terms_match_the_two_kernels():
+    """collide_stage2_cached (the cycle's one pass) = candidate_collides, then stage2_terms_cached."""
+    from mhhtof.runtime.kernels.collision import candidate_collides, ego_reach
+    from mhhtof.runtime.kernels.cost_dcmm import collide_stage2_cached
+    n_hits = n_free = 0
+    for seed in range(6):
+        sc = random_scene(np.random.default_rng(40 + seed), n_obs=6, spread_m=2.0 + 3.0 * seed,
+                          general_cov=seed % 2 == 1)
+        k_obs, n = sc["obs_state"].shape[:2]
+        cache = np.zeros((k_obs, n, L.N_OBS_CACHE))
+        prepare_obstacles(sc["obs_state"], sc["obs_cov"], sc["obs_geom"], sc["obs_valid"], k_obs, cache)
+        bound = np.hypot(sc["obs_geom"][:, L.G_HALF_LENGTH], sc["obs_geom"][:, L.G_HALF_WIDTH])
+        for profile in (VEHICLE, PEDESTRIAN):
+            cfg = CostConfig.for_profile(profile.name)
+            off = np.array(profile.circle_offsets_m)
+            r = profile.circle_radius_m
+            reach = ego_reach(off, r)
+            for i in range(sc["cand"].shape[0]):
+                for n_use in (k_obs, 0):
+                    want_hit = candidate_collides(sc["cand"], i, N, sc["obs_state"], sc["obs_geom"],
+                                                  sc["obs_valid"], bound, cache, n_use, off, r, reach)
+                    got = np.full(L.N_PHI, np.nan)
+                    hit = collide_stage2_cached(sc["cand"], i, N, DT, H, profile.v_desired_mps, sc["obs_state"],
+                                                cache, sc["obs_geom"], sc["obs_valid"], bound, n_use, off, r,
+                                                reach, np.ones(L.N_PHI), cfg.dcmm_params(profile), got)
+                    assert hit == want_hit
+                    if hit:
+                        n_hits += 1
+                        continue
+                    n_free += 1
+                    want = np.full(L.N_PHI, np.nan)
+                    stage2_terms_cached(sc["cand"], i, N, DT, H, profile.v_desired_mps, sc["obs_state"], cache,
+                                        sc["obs_geom"], sc["obs_valid"], n_use, off, r, np.ones(L.N_PHI),
+                                        cfg.dcmm_params(profile), want)
+                    np.testing.assert_array_equal(got, want)
+    assert n_hits > 0 and n_free > 0   # both outcomes took part
+
+
 def test_zero_weight_skips_its_term():
     sc = random_scene(np.random.default_rng(5), n_obs=5, spread_m=5.0)
     cfg = CostConfig()
