@@ -79,11 +79,18 @@ def _check_ok_result(res, planner, obstacles, profile):
     left = np.interp(s, cor.reference_path.s, cor.d_left_m)
     right = np.interp(s, cor.reference_path.s, cor.d_right_m)
     hw = profile.half_width_m
-    d0 = res.frenet[0, 3]                 # SPEC §5 corridor, widened to the start offset (feasibility.py)
-    room = left - hw >= right + hw
-    hi = np.where(room, np.maximum(left - hw, d0), left - hw)
-    lo = np.where(room, np.minimum(right + hw, d0), right + hw)
-    assert (d <= hi + 1e-6).all() and (d >= lo - 1e-6).all()
+    # SPEC §5 corridor with the footprint's lateral extent (feasibility.corridor_footprint_ok): rectangle
+    # hl |sin dtheta| + hw cos dtheta, disc its radius; widened to the start footprint
+    s_all = res.frenet[:, 0]
+    th_ref = np.interp(s_all, cor.reference_path.s, np.unwrap(cor.reference_path.theta))
+    dth = res.trajectory[:, 3] - th_ref
+    ext = np.full(dth.shape, hw) if profile.disc else (profile.half_length_m * np.abs(np.sin(dth))
+                                                         + hw * np.cos(dth))
+    d0 = res.frenet[0, 3]
+    room = left - right >= 2 * hw
+    hi = np.where(room, np.maximum(left, d0 + ext[0]), left)
+    lo = np.where(room, np.minimum(right, d0 - ext[0]), right)
+    assert (d + ext[1:] <= hi + 1e-6).all() and (d - ext[1:] >= lo - 1e-6).all()
     half = obstacles.geom[:, :2]
     assert not ref.trajectory_collides_vec(traj, obstacles.states, half, obstacles.valid,
                                            profile.circle_offsets_m, profile.circle_radius_m)
