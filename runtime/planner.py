@@ -11,8 +11,11 @@ budget stage 2 runs in chunks in J1 order and the clock is read between chunks (
 one chunk is always evaluated, so a feasible cluster yields a trajectory even under a tiny budget.
 
 Choices where SPEC §3-7 leaves room (each documented at its kernel):
-- state 0 of a candidate is the measured (or continued) state and is not feasibility-checked; the corridor is
-  widened to the start offset when the ego starts outside it (feasibility.py);
+- state 0 of a candidate is the measured (or continued) state and is not feasibility-checked; the corridor
+  check uses the footprint's lateral extent (rectangle: half_length |sin dtheta| + half_width cos dtheta,
+  dtheta = heading relative to the path; disc: the radius), which for dtheta = 0 is SPEC §2's "edges minus
+  the ego half-width"; it is widened to the start footprint when the ego starts outside
+  (feasibility.corridor_footprint_ok);
 - jerk is the backward difference of the tangential acceleration (candidates.py);
 - end offsets clipped onto the same value are generated once (n_candidates counts distinct candidates);
 - stopping candidates (quintic to a fixed s) are added per T for a caller's stop_s_m or a standing obstacle
