@@ -91,9 +91,12 @@ START_FADE_M = 30.0
 
 
 def scenario_files(scenarios: Path | str | Sequence[Path | str]) -> list[Path]:
-    """The XML files of a folder (sorted by name), or the given list (order kept, duplicates dropped)."""
+    """The XML files of a folder (sorted by name), or the given list (order kept, duplicates dropped).
+
+    Paths are made absolute, so a file named relatively and the loaded world's path compare equal.
+    """
     if isinstance(scenarios, (str, Path)):
-        root = Path(scenarios)
+        root = Path(scenarios).resolve()
         if root.is_dir():
             files = sorted(root.glob("*.xml"))
             if not files:
@@ -102,7 +105,7 @@ def scenario_files(scenarios: Path | str | Sequence[Path | str]) -> list[Path]:
         return [root]
     files: list[Path] = []
     for item in scenarios:
-        path = Path(item)
+        path = Path(item).resolve()
         if path.is_dir():
             files.extend(p for p in sorted(path.glob("*.xml")) if p not in files)
         elif path not in files:

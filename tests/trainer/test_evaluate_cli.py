@@ -52,3 +52,15 @@ def test_evaluate_rejects_a_checkpoint_policy(tmp_path):
                            "--policy", str(ckpt), "--out", str(tmp_path / "o")],
                           capture_output=True, text=True, cwd=REPO, timeout=300)
     assert proc.returncode == 2 and "checkpoint" in proc.stderr
+
+
+def test_evaluate_accepts_a_relative_scenario_path(tmp_path):
+    scenario = straight_scenario("ZAM_EvalRel-1_1_T-1")
+    write_scenario(tmp_path / "ZAM_EvalRel-1_1_T-1.xml", scenario, planning_problem(40.0, (0, 60)))
+    proc = subprocess.run(
+        [sys.executable, "-m", "mhhtof", "evaluate", "--scenarios", "ZAM_EvalRel-1_1_T-1.xml", "--policy", "fixed",
+         "--profile", "vehicle", "--out", "eval", "--json", "--no-plots", "--max-steps", "5"],
+        capture_output=True, text=True, cwd=tmp_path, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    (row,) = json.loads(proc.stdout)["scenarios"]
+    assert row["name"] == "ZAM_EvalRel-1_1_T-1" and row["status"] == "ok"
