@@ -13,7 +13,10 @@ slow ours:
 - first-call time of our kernels: a fresh interpreter with an empty ``NUMBA_CACHE_DIR`` (every kernel compiles),
   then a second one on the cache the first wrote (``cache=True`` loads instead of compiling).
 
-Timings are medians and 99th percentiles of per-cycle ``perf_counter_ns`` after warm-up. Targets (from the
+Timings are medians and 99th percentiles of per-cycle ``perf_counter_ns`` after warm-up. The whole set of
+processes runs ``rounds`` times (3 by default) and each planner's quietest round (lowest median) is reported, with
+every round's median beside it: the development machine is shared, and a neighbour's burst inside one process's
+timing window would otherwise decide a ratio. Targets (from the
 issue): >= 10x faster than frenetix at 800 candidates, >= 20x at 10,000; the full cycle at 800 candidates within
 0.3x frenetix's 800-candidate time; >= 100x faster than commonroad-reactive-planner.
 """
@@ -58,6 +61,8 @@ class BenchPlannerOptions:
     """Untimed cycles before timing (each planner, each grid)."""
     alloc_cycles: int = 20
     """Cycles of ours watched by the allocation check (0 = skip)."""
+    rounds: int = 3
+    """Rounds of (ours, frenetix, reactive planner) processes; each planner's quietest round is reported."""
     reactive: bool = True
     """Run the commonroad-reactive-planner anchor."""
     cold_compile: bool = True
@@ -72,7 +77,7 @@ class BenchPlannerOptions:
     """Free-form notes copied into the result (e.g. the command line)."""
 
     def __post_init__(self) -> None:
-        for name in ("ours_repeats_800", "frenetix_repeats_800", "reactive_repeats", "min_repeats"):
+        for name in ("ours_repeats_800", "frenetix_repeats_800", "reactive_repeats", "min_repeats", "rounds"):
             if int(getattr(self, name)) < 1:
                 raise ValueError(f"BenchPlannerOptions.{name} must be >= 1")
         if self.warmup < 0 or self.alloc_cycles < 0:
@@ -84,7 +89,7 @@ class BenchPlannerOptions:
     def quick(cls, **overrides: Any) -> "BenchPlannerOptions":
         """A smoke run: few repeats, no cold compile."""
         base: dict[str, Any] = dict(ours_repeats_800=30, frenetix_repeats_800=10, reactive_repeats=3,
-                                    min_repeats=3, warmup=3, alloc_cycles=5, cold_compile=False)
+                                    min_repeats=3, warmup=3, alloc_cycles=5, cold_compile=False, rounds=1)
         base.update(overrides)
         return cls(**base)
 
@@ -127,6 +132,30 @@ def _ratio(num: float | None, den: float | None) -> float | None:
     return num / den
 
 
+def _by_name(rounds: list[dict[str, Any]], name: str) -> list[dict[str, Any]]:
+    return [w for result in rounds for w in result["workloads"] if w["name"] == name]
+
+
+def _best_rounds(rounds: list[dict[str, Any]], labels: tuple[str, ...]) -> dict[str, Any]:
+    """Merge rounds: per workload and label, the fields of the round with the lowest median.
+
+    Each round is one uninterrupted process per planner; on a shared machine a neighbour's burst can slow one of
+    them, so the quietest round of each planner is reported (the medians of all rounds are kept beside it).
+    """
+    merged = json.loads(json.dumps(rounds[0]))
+    for w in merged["workloads"]:
+        candidates = _by_name(rounds, w["name"])
+        for label in labels:
+            key = f"{label}_ms_median"
+            if w.get(key) is None:
+                continue
+            best = min(candidates, key=lambda x: x[key])
+            for field_name, value in best.items():
+                if field_name.startswith(f"{label}_") and not field_name.endswith("_allocation"):
+                    w[field_name] = value
+    return merged
+
+
 def _allocation_summary(workloads: list[dict[str, Any]]) -> dict[str, Any]:
     """Steady-state allocation of ours across grids.
 
@@ -160,33 +189,47 @@ def run_benchmark(options: BenchPlannerOptions, progress: Any = None) -> dict[st
     core = [] if options.core is None else ["--core", str(options.core)]
     started = time.perf_counter_ns()
 
-    say("ours: like-for-like and full cycle")
-    ours = _run_json("mhhtof.benchmarks.ours", [
-        "run", "--grids", ",".join(names),
-        "--repeats", ",".join(str(options.repeats(options.ours_repeats_800, g)) for g in grids),
-        "--warmup", str(options.warmup), "--alloc-cycles", str(options.alloc_cycles), *core], options.timeout_s)
-
-    say("frenetix 0.4.0")
-    frenetix = _run_json("mhhtof.benchmarks.anchors.frenetix_anchor", [
-        "--grids", ",".join(names),
-        "--repeats", ",".join(str(options.repeats(options.frenetix_repeats_800, g)) for g in grids),
-        "--warmup", str(max(1, options.warmup // 2)), *core], options.timeout_s)
-
-    reactive: dict[str, Any] | None = None
+    reactive_path = scenario_dir(options) / "ZAM_Tjunction-1_119_T-1.xml"
     reactive_note = None
-    if options.reactive:
-        path = scenario_dir(options) / "ZAM_Tjunction-1_119_T-1.xml"
-        if path.is_file():
-            say("commonroad-reactive-planner")
-            reactive = _run_json("mhhtof.benchmarks.anchors.reactive_planner_anchor", [
-                "--scenario", str(path), "--repeats", str(options.reactive_repeats),
-                "--warmup", str(min(3, options.warmup)), *core], options.timeout_s)
-        else:
-            reactive_note = (f"scenario not found at {path}; point MHHTOF_SCENARIOS at a folder holding "
-                             "ZAM_Tjunction-1_119_T-1.xml, or run python -m "
-                             "mhhtof.benchmarks.anchors.reactive_planner_anchor --scenario <file>")
-    else:
+    if not options.reactive:
         reactive_note = "skipped (--no-reactive)"
+    elif not reactive_path.is_file():
+        reactive_note = (f"scenario not found at {reactive_path}; point MHHTOF_SCENARIOS at a folder holding "
+                         "ZAM_Tjunction-1_119_T-1.xml, or run python -m "
+                         "mhhtof.benchmarks.anchors.reactive_planner_anchor --scenario <file>")
+    ours_rounds: list[dict[str, Any]] = []
+    frenetix_rounds: list[dict[str, Any]] = []
+    reactive_rounds: list[dict[str, Any]] = []
+    for r in range(options.rounds):
+        tag = f" (round {r + 1}/{options.rounds})"
+        say("ours: like-for-like and full cycle" + tag)
+        ours_rounds.append(_run_json("mhhtof.benchmarks.ours", [
+            "run", "--grids", ",".join(names),
+            "--repeats", ",".join(str(options.repeats(options.ours_repeats_800, g)) for g in grids),
+            "--warmup", str(options.warmup), "--alloc-cycles", str(options.alloc_cycles if r == 0 else 0),
+            *core], options.timeout_s))
+        say("frenetix 0.4.0" + tag)
+        frenetix_rounds.append(_run_json("mhhtof.benchmarks.anchors.frenetix_anchor", [
+            "--grids", ",".join(names),
+            "--repeats", ",".join(str(options.repeats(options.frenetix_repeats_800, g)) for g in grids),
+            "--warmup", str(max(1, options.warmup // 2)), *core], options.timeout_s))
+        if reactive_note is None:
+            say("commonroad-reactive-planner" + tag)
+            reactive_rounds.append(_run_json("mhhtof.benchmarks.anchors.reactive_planner_anchor", [
+                "--scenario", str(reactive_path), "--repeats", str(options.reactive_repeats),
+                "--warmup", str(min(3, options.warmup)), *core], options.timeout_s))
+    ours = _best_rounds(ours_rounds, ("ours", "full_cycle"))
+    frenetix = _best_rounds(frenetix_rounds, ("frenetix",))
+    reactive = min(reactive_rounds, key=lambda x: x["reactive_planner_ms_median"]) if reactive_rounds else None
+    round_medians = {
+        "ours": {w["name"]: [x["ours_ms_median"] for x in _by_name(ours_rounds, w["name"])]
+                 for w in ours["workloads"]},
+        "full_cycle": {w["name"]: [x.get("full_cycle_ms_median") for x in _by_name(ours_rounds, w["name"])]
+                       for w in ours["workloads"]},
+        "frenetix": {w["name"]: [x["frenetix_ms_median"] for x in _by_name(frenetix_rounds, w["name"])]
+                     for w in frenetix["workloads"]},
+        "reactive_planner": [x["reactive_planner_ms_median"] for x in reactive_rounds],
+    }
 
     say("first call: warm Numba cache" + (" and cold compile" if options.cold_compile else ""))
     from mhhtof.benchmarks.ours import first_call_subprocess
@@ -279,6 +322,8 @@ def run_benchmark(options: BenchPlannerOptions, progress: Any = None) -> dict[st
         "ours_800_ms_median": ours_800,
         "ratios": ratios,
         "targets": targets,
+        "rounds": options.rounds,
+        "round_medians_ms": round_medians,
         "first_call": compile_info,
         "allocation": allocation,
         "machine": machine,

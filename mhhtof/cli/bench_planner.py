@@ -86,6 +86,9 @@ def bench_planner(
     repeats: Optional[int] = typer.Option(None, "--repeats", min=1,
                                           help="Timed cycles of ours and frenetix at 800 candidates "
                                                "(larger grids get proportionally fewer)."),
+    rounds: Optional[int] = typer.Option(None, "--rounds", min=1,
+                                         help="Rounds of all processes; each planner's quietest is reported "
+                                              "(default 3, 1 with --quick)."),
     no_reactive: bool = typer.Option(False, "--no-reactive", help="Skip commonroad-reactive-planner."),
     no_cold_compile: bool = typer.Option(False, "--no-cold-compile",
                                          help="Skip the first call with an empty Numba cache."),
@@ -102,6 +105,10 @@ def bench_planner(
                                  "extra": {"command": " ".join(["mhhtof bench planner", *flags])}}
     if no_cold_compile:
         overrides["cold_compile"] = False
+    if rounds is not None:
+        overrides["rounds"] = rounds
+        flags.append(f"--rounds {rounds}")
+        overrides["extra"]["command"] = " ".join(["mhhtof bench planner", *flags])
     if repeats is not None:
         overrides["ours_repeats_800"] = repeats
         overrides["frenetix_repeats_800"] = repeats
