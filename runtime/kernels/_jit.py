@@ -13,4 +13,12 @@ FASTMATH_FLAGS = frozenset({"nsz", "arcp", "contract", "afn", "reassoc"})
 #: Keyword arguments of every ``@njit`` in ``mhhtof.runtime.kernels``.
 JIT = dict(cache=True, fastmath=set(FASTMATH_FLAGS), nogil=True, error_model="numpy")
 
-__all__ = ["JIT", "FASTMATH_FLAGS", "njit"]
+#: ``JIT`` without Numba's reference counting (NRT) in the kernel itself, for the cycle kernels that create no
+#: array (every buffer is preallocated and owned by the caller, who holds it for the whole call). Helpers
+#: inlined at the IR level (inline="always") rebind each array argument, and every rebinding costs an atomic
+#: NRT_incref/NRT_decref pair that LLVM's refcount pruning cannot remove across the inlined branches: ~20
+#: pairs per candidate, 18 % of a 10,000-candidate cycle (perf). Such a kernel must not allocate or return an
+#: array; the helpers it calls without inlining keep their own reference counting.
+JIT_NO_NRT = dict(JIT, _nrt=False)
+
+__all__ = ["JIT", "JIT_NO_NRT", "FASTMATH_FLAGS", "njit"]

@@ -23,7 +23,7 @@ import math
 
 import numpy as np
 
-from mhhtof.runtime.kernels._jit import JIT, njit
+from mhhtof.runtime.kernels._jit import JIT, JIT_NO_NRT, njit
 from mhhtof.runtime.kernels.candidates import (L_S, L_S_D, L_S_DD, L_S_DDD, L_T_END, LI_ARC, LI_J_S, LI_S_END, LI_T,
                                                generate_candidate, store_frame)
 from mhhtof.runtime.kernels.collision import candidate_min_clearance
@@ -159,7 +159,7 @@ def _rank(cand: np.ndarray, row: int, i: int, l: int, d_end: float, lat_jerk: fl
     cand_info[i, CI_S_MTO] = s_mto
 
 
-@njit(**JIT)
+@njit(**JIT_NO_NRT)
 def fused_cycle(ref: np.ndarray, ds: float, start: np.ndarray, prm: np.ndarray, limits: np.ndarray,
                 lon: np.ndarray, lon_info: np.ndarray, cand: np.ndarray, cand_info: np.ndarray,
                 obs_state: np.ndarray, obs_cov: np.ndarray, obs_geom: np.ndarray, obs_valid: np.ndarray,
