@@ -201,7 +201,7 @@ def fused_cycle(ref: np.ndarray, ds: float, start: np.ndarray, prm: np.ndarray, 
     ist[I_N_TOTAL] = i
 
 
-@njit(**JIT)
+@njit(**JIT_NO_NRT)
 def stage1_all(ref: np.ndarray, ds: float, start: np.ndarray, prm: np.ndarray, limits: np.ndarray,
                lon: np.ndarray, lon_info: np.ndarray, cand: np.ndarray, cand_info: np.ndarray, order: np.ndarray,
                obs_state: np.ndarray, obs_cov: np.ndarray, obs_geom: np.ndarray, obs_valid: np.ndarray,
@@ -249,7 +249,7 @@ def stage1_all(ref: np.ndarray, ds: float, start: np.ndarray, prm: np.ndarray, l
     ist[I_HEAP_N] = n_heap
 
 
-@njit(**JIT)
+@njit(**JIT_NO_NRT)
 def stage2_chunk(max_visits: int, cand: np.ndarray, cand_info: np.ndarray, order: np.ndarray, prm: np.ndarray,
                  obs_state: np.ndarray, obs_geom: np.ndarray, obs_valid: np.ndarray,
                  obs_bound: np.ndarray, obs_cache: np.ndarray, n_obs: int, circle_offsets: np.ndarray,
