@@ -7,7 +7,8 @@ slow ours:
 - ours (``benchmarks/ours.py``): the like-for-like workload and the full MHHTOF cycle at each grid, plus a
   steady-state allocation check;
 - frenetix (``benchmarks/anchors/frenetix_anchor.py``): the same scene and end-condition grids, the work that
-  Frenetix-Motion-Planner does per step (its module docstring lists every function);
+  Frenetix-Motion-Planner does per step (its module docstring lists every function), and its matched variant
+  (our profile's comfort limits in frenetix's checks, costs on feasible trajectories only: ``frenetix_matched_*``);
 - commonroad-reactive-planner (``benchmarks/anchors/reactive_planner_anchor.py``): ZAM_Tjunction-1_119_T-1 at
   the candidate count closest to 800 that its sampling allows;
 - first-call time of our kernels: a fresh interpreter with an empty ``NUMBA_CACHE_DIR`` (every kernel compiles),
@@ -219,7 +220,9 @@ def run_benchmark(options: BenchPlannerOptions, progress: Any = None) -> dict[st
                 "--scenario", str(reactive_path), "--repeats", str(options.reactive_repeats),
                 "--warmup", str(min(3, options.warmup)), *core], options.timeout_s))
     ours = _best_rounds(ours_rounds, ("ours", "full_cycle"))
-    frenetix = _best_rounds(frenetix_rounds, ("frenetix",))
+    # "frenetix_matched" after "frenetix": the "frenetix_" prefix also takes the matched fields, which the second
+    # label then sets from the matched variant's own quietest round.
+    frenetix = _best_rounds(frenetix_rounds, ("frenetix", "frenetix_matched"))
     reactive = min(reactive_rounds, key=lambda x: x["reactive_planner_ms_median"]) if reactive_rounds else None
     round_medians = {
         "ours": {w["name"]: [x["ours_ms_median"] for x in _by_name(ours_rounds, w["name"])]
@@ -228,6 +231,9 @@ def run_benchmark(options: BenchPlannerOptions, progress: Any = None) -> dict[st
                        for w in ours["workloads"]},
         "frenetix": {w["name"]: [x["frenetix_ms_median"] for x in _by_name(frenetix_rounds, w["name"])]
                      for w in frenetix["workloads"]},
+        "frenetix_matched": {w["name"]: [x.get("frenetix_matched_ms_median")
+                                         for x in _by_name(frenetix_rounds, w["name"])]
+                             for w in frenetix["workloads"]},
         "reactive_planner": [x["reactive_planner_ms_median"] for x in reactive_rounds],
     }
 
@@ -259,6 +265,12 @@ def run_benchmark(options: BenchPlannerOptions, progress: Any = None) -> dict[st
             "frenetix_feasible_costs_only_ms_median": fx.get("frenetix_feasible_costs_only_ms_median"),
             "frenetix_feasible_costs_only_over_ours": _ratio(fx.get("frenetix_feasible_costs_only_ms_median"),
                                                              ours_w["ours_ms_median"]),
+            "frenetix_matched_ms_median": fx.get("frenetix_matched_ms_median"),
+            "frenetix_matched_ms_p99": fx.get("frenetix_matched_ms_p99"),
+            "frenetix_matched_feasible": fx.get("frenetix_matched_feasible"),
+            "frenetix_matched_over_ours": _ratio(fx.get("frenetix_matched_ms_median"), ours_w["ours_ms_median"]),
+            "frenetix_matched_repeats": fx.get("frenetix_matched_n"),
+            "frenetix_matched_limits": fx.get("frenetix_matched_limits"),
             "frenetix_phases": fx.get("frenetix_phases"),
             "ours_phases": ours_w.get("ours_phases"),
             "full_cycle_phases": ours_w.get("full_cycle_phases"),
@@ -286,6 +298,8 @@ def run_benchmark(options: BenchPlannerOptions, progress: Any = None) -> dict[st
         "reactive_over_full_cycle_800": _ratio(reactive_ms, w800["full_cycle_ms_median"] if w800 else None),
         "frenetix_feasible_costs_only_over_ours_800":
             w800["frenetix_feasible_costs_only_over_ours"] if w800 else None,
+        "frenetix_matched_over_ours_800": w800["frenetix_matched_over_ours"] if w800 else None,
+        "frenetix_matched_over_ours_10000": w10k["frenetix_matched_over_ours"] if w10k else None,
     }
     targets = {
         "frenetix_over_ours_800": {"target_min": TARGET_FRENETIX_OVER_OURS_800},

@@ -31,7 +31,7 @@ Planner does per planning step, minus its Python logging and its commonroad-driv
 5. ``sort()`` (C++: feasible first, then by total cost) - the selection.
 
 Also reported: the same cycle with ``calculateAllCosts=False`` (costs on feasible trajectories only, as our
-stage 2 does) and the median of each phase.
+stage 2 does), the median of each phase, and the matched variant (below).
 
 Not timed (one-time setup, also outside the planner's per-step loop or done once here): building the
 ``CoordinateSystemWrapper``, the handler and the function objects (Frenetix-Motion-Planner re-creates
@@ -53,6 +53,35 @@ physical ones (a <= 11.5 m/s^2, steering 1.066 rad, curvature rate 0.4 1/(m s)) 
 the feasible shares differ; frenetix computes every cost on every trajectory, ours only on the feasible ones in
 stage 2; its obstacle costs use the obstacle's current position (distance) and one predicted box (probability),
 ours the exact clearance to the footprint at every step and a risk field.
+
+Matched variant (``matched_vehicle``, reported as ``frenetix_matched_*``). The plain anchor keeps many more
+trajectories feasible than ours (602 vs 297 at 800 candidates) and then costs all of them, so part of its time
+is work ours never does. The matched variant removes both differences as far as frenetix's checks allow: it
+runs ``cycle_feasible_costs_only`` (``calculateAllCosts=False``: the six costs only on trajectories it found
+feasible, as our stage 2) with our ``vehicle`` profile's comfort limits (``runtime/profiles.py``) mapped onto
+its four checks. frenetix 0.4.0's checks, per state i of the 31 (from its C++ sources, confirmed by probing):
+
+- acceleration: -a_max <= a_i <= (a_max if v_i <= v_switch else a_max v_switch / v_i). Matched: a_max = our
+  a_max (3.0 m/s^2) and v_switch = 1e9 m/s, so the limit is a_max at every speed, as ours (|a| <= a_max);
+- curvature: |kappa_i| <= tan(delta_max) / wheelbase. Matched: delta_max = atan(kappa_max wheelbase) =
+  atan(0.2 * 2.579) = 0.476 rad, so the curvature limit is exactly our kappa_max = 0.2 1/m;
+- yaw rate: |theta_i - theta_{i-1}| / dt <= v_i tan(delta_yaw) / wheelbase, a limit proportional to speed,
+  where ours is a constant omega_max = sqrt(2 a_max kappa_max) = 1.095 rad/s. frenetix takes the yaw check's
+  delta separately, so matched: tan(delta_yaw) / wheelbase = min(kappa_max, omega_max / v_ref) with v_ref the
+  scene's ego speed 8 m/s (0.137 1/m, delta_yaw = 0.339 rad): the limit equals our omega_max at the speed the
+  candidates start from and around which they stay (6-10 m/s at T = 1.1 s); slower states get a tighter limit,
+  faster ones a looser one - the closest a speed-proportional check comes to a constant one;
+- curvature rate: |kappa_i - kappa_{i-1}| / dt <= 0.4 1/(m s), a constant built into frenetix 0.4.0 -
+  ``velocityDeltaMax`` is accepted and ignored (0.01, 0.4 and 100 rad/s give the same feasible count). It stays:
+  ours has no curvature-rate limit, and frenetix's is loose enough that it hardly binds here.
+
+What stays different, and why the feasible counts are still apart (579 matched vs 297 ours at 800 candidates,
+2356 vs 1404 at 1,600, 7511 vs 4,000-odd at 10,000 on the development machine): frenetix has no jerk check (ours
+|jerk| <= j_max = 6 m/s^3 is the limit most of the extra candidates break: recomputed on frenetix's own
+trajectories it alone rejects about 155 of the 800), no corridor/footprint check (ours keeps the footprint
+inside the road), no speed check, and its lateral quintic is in time where ours is in arc length, so the same
+end condition does not give the same path. The matched variant is therefore the closest like-for-like that
+frenetix's feasibility functions can express, not an identical filter; the benchmark reports both counts.
 
 Run: ``python -m mhhtof.benchmarks.anchors.frenetix_anchor --grids 8x10x10,8x20x20 --repeats 300`` prints JSON.
 """
@@ -106,11 +135,63 @@ class FrenetixVehicle:
     delta_max_rad: float = 1.066
     """Steering limit [rad]."""
     v_delta_max_radps: float = 0.4
-    """Steering-rate limit [rad/s]."""
+    """Steering-rate limit [rad/s] (frenetix 0.4.0's curvature-rate check ignores it: 0.4 is built in)."""
+    yaw_delta_max_rad: float | None = None
+    """Steering limit given to the yaw-rate check [rad]; None = ``delta_max_rad`` (as Frenetix-Motion-Planner)."""
+
+    def __post_init__(self) -> None:
+        for name in ("length_m", "width_m", "wb_front_axle_m", "wb_rear_axle_m", "a_max_mps2", "v_switch_mps",
+                     "delta_max_rad", "v_delta_max_radps"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value > 0):
+                raise ValueError(f"FrenetixVehicle.{name} must be finite and > 0, got {value!r}")
+        if self.yaw_delta_max_rad is not None and not (0 < self.yaw_delta_max_rad < np.pi / 2):
+            raise ValueError(f"FrenetixVehicle.yaw_delta_max_rad must lie in (0, pi/2), got {self.yaw_delta_max_rad!r}")
 
     @property
     def wheelbase_m(self) -> float:
         return self.wb_front_axle_m + self.wb_rear_axle_m
+
+    @property
+    def yaw_check_delta_rad(self) -> float:
+        return self.delta_max_rad if self.yaw_delta_max_rad is None else self.yaw_delta_max_rad
+
+    def limits(self) -> dict[str, float]:
+        """The limits frenetix's four checks apply with this vehicle (formulas: the module docstring)."""
+        wb = self.wheelbase_m
+        return {"a_max_mps2": self.a_max_mps2, "v_switch_mps": self.v_switch_mps,
+                "kappa_max_per_m": float(np.tan(self.delta_max_rad) / wb),
+                "yaw_rate_kappa_per_m": float(np.tan(self.yaw_check_delta_rad) / wb),
+                "kappa_dot_max_per_ms": FRENETIX_KAPPA_DOT_MAX}
+
+
+#: frenetix 0.4.0's CheckCurvatureRateConstraint counts |kappa_dot| > 0.4 1/(m s) whatever velocityDeltaMax is
+#: (probed: 0.01, 0.4 and 100 give the same feasible count; the source has the constant).
+FRENETIX_KAPPA_DOT_MAX = 0.4
+
+
+def matched_vehicle(profile: Any = None, v_ref_mps: float | None = None) -> FrenetixVehicle:
+    """Vehicle 2's body with our profile's comfort limits mapped onto frenetix's checks (module docstring).
+
+    ``profile``: an ``EgoProfile`` (default the ``vehicle`` profile); ``v_ref_mps``: the speed at which the
+    yaw-rate check's speed-proportional limit equals our omega_max (default the bench scene's ego speed).
+    """
+    from mhhtof.runtime.profiles import VEHICLE
+
+    prof = VEHICLE if profile is None else profile
+    v_ref = BenchScene().ego_v_mps if v_ref_mps is None else float(v_ref_mps)
+    if not (np.isfinite(v_ref) and v_ref > 0):
+        raise ValueError(f"v_ref_mps must be finite and > 0, got {v_ref_mps!r}")
+    base = FrenetixVehicle()
+    wb = base.wheelbase_m
+    kappa_yaw = min(prof.kappa_max_per_m, prof.yaw_rate_max_radps / v_ref)
+    return FrenetixVehicle(a_max_mps2=prof.a_max_mps2, v_switch_mps=MATCHED_V_SWITCH_MPS,
+                           delta_max_rad=float(np.arctan(prof.kappa_max_per_m * wb)),
+                           yaw_delta_max_rad=float(np.arctan(kappa_yaw * wb)))
+
+
+#: Switching velocity of the matched acceleration check: far above any speed, so a_max holds at every speed.
+MATCHED_V_SWITCH_MPS = 1.0e9
 
 
 #: Cost weights of Frenetix-Motion-Planner's default cost.yaml for the six functions (distance_to_obstacles is 0
@@ -152,7 +233,7 @@ class FrenetixAnchor:
             horizon=(scene.n_steps - 1 + 0.5) * scene.dt_s))
 
         self.handler.add_feasability_function(ff.CheckYawRateConstraint(
-            deltaMax=veh.delta_max_rad, wheelbase=veh.wheelbase_m, wholeTrajectory=False))
+            deltaMax=veh.yaw_check_delta_rad, wheelbase=veh.wheelbase_m, wholeTrajectory=False))
         self.handler.add_feasability_function(ff.CheckAccelerationConstraint(
             switchingVelocity=veh.v_switch_mps, maxAcceleration=veh.a_max_mps2, wholeTrajectory=False))
         self.handler.add_feasability_function(ff.CheckCurvatureConstraint(
@@ -310,6 +391,17 @@ def run(grids: list[tuple[int, int, int]], repeats: dict[str, int], warmup: int,
                                  "frenetix_phases": anchor.phase_breakdown(max(3, n // 5)),
                                  "threads_in_process": thread_count()})
         del anchor      # its Taskflow executor's idle worker threads go with it
+        # Matched: our profile's limits, costs on feasible trajectories only (see the module docstring).
+        matched = FrenetixAnchor(scene, scene.end_conditions(*grid), vehicle=matched_vehicle())
+        matched.cycle_feasible_costs_only()
+        matched_stats = summarise_ns(time_cycles(matched.cycle_feasible_costs_only, n, warmup))
+        out["workloads"][-1].update({
+            **{f"frenetix_matched_{k}": v for k, v in matched_stats.items()},
+            "frenetix_matched_feasible": int(matched.handler.get_feasible_count()),
+            "frenetix_matched_evaluated": int(matched.handler.get_feasible_count()
+                                              + matched.handler.get_infeasible_count()),
+            "frenetix_matched_limits": matched.vehicle.limits()})
+        del matched
     return out
 
 

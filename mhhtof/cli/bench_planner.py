@@ -25,18 +25,22 @@ def _print_table(result: dict[str, Any]) -> None:
     from rich.console import Console
     from rich.table import Table
 
-    console = Console(width=max(Console().width, 132))
+    console = Console(width=max(Console().width, 180))
     table = Table(title="Planner cycle time [ms], median and p99 — one core, one thread each")
     for column in ("grid", "candidates", "ours med", "ours p99", "frenetix med", "frenetix p99", "frenetix/ours",
-                   "full med", "full p99", "full/frenetix", "feasible ours | frenetix"):
+                   "matched med", "matched p99", "matched/ours", "full med", "full p99", "full/frenetix",
+                   "feasible ours | frenetix | matched"):
         table.add_column(column, justify="right")
     for w in result["workloads"]:
         table.add_row(
             w["name"], str(w["candidates"]), _ms(w["ours_ms_median"]), _ms(w["ours_ms_p99"]),
             _ms(w["frenetix_ms_median"]), _ms(w["frenetix_ms_p99"]), f"{_fmt(w['frenetix_over_ours'], 1)}x",
+            _ms(w.get("frenetix_matched_ms_median")), _ms(w.get("frenetix_matched_ms_p99")),
+            f"{_fmt(w.get('frenetix_matched_over_ours'), 1)}x",
             _ms(w["full_cycle_ms_median"]), _ms(w["full_cycle_ms_p99"]),
             f"{_fmt(w['full_cycle_over_frenetix'], 2)}x",
-            f"{w['ours_counts'].get('feasible')} | {w['frenetix_counts'].get('feasible')}")
+            f"{w['ours_counts'].get('feasible')} | {w['frenetix_counts'].get('feasible')} | "
+            f"{w.get('frenetix_matched_feasible')}")
     console.print(table)
 
     if result["reactive_planner_ms_median"] is not None:

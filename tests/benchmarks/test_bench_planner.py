@@ -59,6 +59,48 @@ def test_frenetix_anchor_evaluates_every_candidate_with_the_listed_functions(gri
     assert anchor.audit()["evaluated"] == n
 
 
+def test_frenetix_matched_variant_uses_our_limits_and_keeps_close_to_our_feasible_count():
+    from mhhtof.benchmarks.anchors.frenetix_anchor import (COST_NAMES, FEASIBILITY_NAMES, FrenetixAnchor,
+                                                           FrenetixVehicle, matched_vehicle)
+    from mhhtof.benchmarks.ours import OursWorkload
+    from mhhtof.runtime.profiles import VEHICLE
+
+    scene = BenchScene()
+    vehicle = matched_vehicle()
+    limits = vehicle.limits()
+    assert limits["a_max_mps2"] == VEHICLE.a_max_mps2
+    assert limits["v_switch_mps"] > 10 * VEHICLE.v_max_mps       # a_max at every reachable speed
+    assert limits["kappa_max_per_m"] == pytest.approx(VEHICLE.kappa_max_per_m, rel=1e-12)
+    # The yaw check's speed-proportional limit equals our omega_max at the scene's ego speed.
+    assert limits["yaw_rate_kappa_per_m"] * scene.ego_v_mps == pytest.approx(VEHICLE.yaw_rate_max_radps, rel=1e-12)
+    assert vehicle.wheelbase_m == FrenetixVehicle().wheelbase_m   # same body as the plain anchor
+
+    grid = (8, 10, 10)
+    physical = FrenetixAnchor(scene, scene.end_conditions(*grid))
+    physical.cycle()
+    matched = FrenetixAnchor(scene, scene.end_conditions(*grid), vehicle=vehicle)
+    matched.cycle_feasible_costs_only()
+    audit = matched.audit()
+    n = 800
+    assert audit["evaluated"] == n and audit["valid"] == n
+    assert audit["feasibility_functions"] == sorted(FEASIBILITY_NAMES)
+    # Costs only on the feasible trajectories: the feasible ones carry all six, the others none.
+    with_costs = [t for t in matched.handler.get_sorted_trajectories() if len(t.costMap) > 0]
+    assert len(with_costs) == audit["feasible"]
+    assert all(t.feasible and sorted(t.costMap) == sorted(COST_NAMES) for t in with_costs)
+    # Tighter limits, fewer feasible; a trajectory frenetix rejects with physical limits it rejects matched too.
+    feasible_physical = physical.audit()["feasible"]
+    assert 0 < audit["feasible"] < feasible_physical
+
+    ours = OursWorkload(scene, grid, full_cycle=False)
+    ours.cycle()
+    ours_feasible = ours.counts()["feasible"]
+    assert 0 < ours_feasible <= n
+    # frenetix has no jerk, speed or corridor check (module docstring), so the matched count stays above ours;
+    # the limits it can express are ours, so it keeps no more than the physical count and at least ours.
+    assert ours_feasible <= audit["feasible"]
+
+
 def test_frenetix_anchor_rejects_bad_end_conditions():
     from mhhtof.benchmarks.anchors.frenetix_anchor import FrenetixAnchor
 
