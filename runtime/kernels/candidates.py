@@ -24,8 +24,10 @@ import math
 import numpy as np
 
 from mhhtof.runtime.kernels._jit import JIT, njit
-from mhhtof.runtime.kernels.feasibility import (LIM_HALF_LENGTH, LIM_HALF_WIDTH, LIM_LAT_TIME, OK, V_FRAME,
-                                                corridor_footprint_ok, corridor_ok, dynamics_ok, low_speed_ok)
+from mhhtof.runtime.kernels.feasibility import (EPS, LIM_A_MAX, LIM_HALF_LENGTH, LIM_HALF_WIDTH, LIM_J_MAX,
+                                                LIM_KAPPA_MAX, LIM_LAT_TIME, LIM_V_MAX, LIM_YAW_MAX, OK, V_FRAME,
+                                                corridor_footprint_ok, corridor_ok, dynamics_ok_bounds,
+                                                low_speed_ok)
 from mhhtof.runtime.kernels.frenet import frame_at
 from mhhtof.runtime.kernels.layout import (
     F_A, F_COS_THETA, F_D, F_D_D, F_D_DD, F_D_DDD, F_D_LEFT, F_D_P, F_D_PP, F_D_PPP, F_D_RIGHT, F_JERK, F_KAPPA,
@@ -310,6 +312,12 @@ def generate_candidate(cand: np.ndarray, i: int, lon: np.ndarray, l: int, arc: f
         t0 = start[FS_D_P] / om0 if om0 > 1e-9 else 0.0
         c0 = 1.0 / math.sqrt(1.0 + t0 * t0)
         ext0 = hl * abs(t0) * c0 + hw * c0
+    # the dynamic bounds once per candidate (feasibility.dynamics_ok's limit + EPS)
+    v_hi = limits[LIM_V_MAX] + EPS
+    a_hi = limits[LIM_A_MAX] + EPS
+    j_hi = limits[LIM_J_MAX] + EPS
+    kappa_hi = limits[LIM_KAPPA_MAX] + EPS
+    yaw_hi = limits[LIM_YAW_MAX] + EPS
     a_prev = 0.0
     for k in range(n_steps):
         s = lon[l, k, L_S]
@@ -374,7 +382,7 @@ def generate_candidate(cand: np.ndarray, i: int, lon: np.ndarray, l: int, arc: f
             jerk = (a - a_prev) * (1.0 / dt)
         a_prev = a
         if check and k > 0:
-            code = dynamics_ok(v, a, jerk, kappa, yaw, limits)
+            code = dynamics_ok_bounds(v, a, jerk, kappa, yaw, v_hi, a_hi, j_hi, kappa_hi, yaw_hi)
             if code != OK:
                 return code, lat_jerk
         if k == 1:

@@ -119,11 +119,27 @@ def corridor_footprint_ok(d: float, ext: float, d_left: float, d_right: float, h
 @njit(inline="always", **JIT)
 def dynamics_ok(v: float, a: float, jerk: float, kappa: float, yaw_rate: float, limits: np.ndarray) -> int:
     """Violation code of the dynamic conditions of one state. NaN fails every comparison: V_NONFINITE."""
-    if not (v >= -EPS and v <= limits[LIM_V_MAX] + EPS):
+    return dynamics_ok_bounds(v, a, jerk, kappa, yaw_rate, limits[LIM_V_MAX] + EPS, limits[LIM_A_MAX] + EPS,
+                              limits[LIM_J_MAX] + EPS, limits[LIM_KAPPA_MAX] + EPS, limits[LIM_YAW_MAX] + EPS)
+
+
+@njit(inline="always", **JIT)
+def dynamics_ok_bounds(v: float, a: float, jerk: float, kappa: float, yaw_rate: float, v_hi: float, a_hi: float,
+                       j_hi: float, kappa_hi: float, yaw_hi: float) -> int:
+    """``dynamics_ok`` with the bounds given (each = limit + EPS), in ``turn_jerk_ok``'s order for the last
+    three: for a loop that hoists them (the limits vector is re-read after every store otherwise, since
+    LLVM cannot rule out that it aliases the candidate being written)."""
+    if not (v >= -EPS and v <= v_hi):
         return V_SPEED if v == v else V_NONFINITE
-    if not (abs(a) <= limits[LIM_A_MAX] + EPS):
+    if not (abs(a) <= a_hi):
         return V_ACCEL if a == a else V_NONFINITE
-    return turn_jerk_ok(jerk, kappa, yaw_rate, limits)
+    if not (abs(kappa) <= kappa_hi):
+        return V_KAPPA if kappa == kappa else V_NONFINITE
+    if not (abs(yaw_rate) <= yaw_hi):
+        return V_YAW if yaw_rate == yaw_rate else V_NONFINITE
+    if not (abs(jerk) <= j_hi):
+        return V_JERK if jerk == jerk else V_NONFINITE
+    return OK
 
 
 @njit(inline="always", **JIT)
@@ -191,6 +207,6 @@ def low_speed_ok(v: float, a: float, jerk: float, kappa: float, yaw_rate: float,
     return turn_jerk_ok(jerk, kappa, yaw_rate, limits)
 
 
-__all__ = ["corridor_ok", "corridor_footprint_ok", "LIM_HALF_LENGTH", "dynamics_ok", "turn_jerk_ok", "low_speed_ok", "candidate_violation", "LIM_LAT_TIME",
+__all__ = ["corridor_ok", "corridor_footprint_ok", "LIM_HALF_LENGTH", "dynamics_ok", "dynamics_ok_bounds", "turn_jerk_ok", "low_speed_ok", "candidate_violation", "LIM_LAT_TIME",
            "LIM_TURN_V_MIN", "N_LIMITS_BASE", "LIM_V_MAX", "LIM_A_MAX", "LIM_J_MAX",
            "LIM_KAPPA_MAX", "LIM_YAW_MAX", "LIM_HALF_WIDTH", "N_LIMITS", "EPS"]
