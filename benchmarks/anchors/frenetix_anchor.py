@@ -68,20 +68,24 @@ its four checks. frenetix 0.4.0's checks, per state i of the 31 (from its C++ so
 - yaw rate: |theta_i - theta_{i-1}| / dt <= v_i tan(delta_yaw) / wheelbase, a limit proportional to speed,
   where ours is a constant omega_max = sqrt(2 a_max kappa_max) = 1.095 rad/s. frenetix takes the yaw check's
   delta separately, so matched: tan(delta_yaw) / wheelbase = min(kappa_max, omega_max / v_ref) with v_ref the
-  scene's ego speed 8 m/s (0.137 1/m, delta_yaw = 0.339 rad): the limit equals our omega_max at the speed the
-  candidates start from and around which they stay (6-10 m/s at T = 1.1 s); slower states get a tighter limit,
-  faster ones a looser one - the closest a speed-proportional check comes to a constant one;
+  scene's ego speed 8 m/s (0.137 1/m, delta_yaw = 0.339 rad): the limit equals our omega_max at the speed every
+  candidate starts from (end speeds span 8 +- 3 T m/s, clipped to [0, 13.9]); slower states get a tighter
+  limit, faster ones a looser one - the closest a speed-proportional check comes to a constant one (the
+  curvature check still caps kappa at 0.2 1/m at every speed, as ours);
 - curvature rate: |kappa_i - kappa_{i-1}| / dt <= 0.4 1/(m s), a constant built into frenetix 0.4.0 -
   ``velocityDeltaMax`` is accepted and ignored (0.01, 0.4 and 100 rad/s give the same feasible count). It stays:
   ours has no curvature-rate limit, and frenetix's is loose enough that it hardly binds here.
 
 What stays different, and why the feasible counts are still apart (579 matched vs 297 ours at 800 candidates,
-2356 vs 1404 at 1,600, 7511 vs 4,000-odd at 10,000 on the development machine): frenetix has no jerk check (ours
+2356 vs 1404 at 3,200, 7511 vs 4490 at 10,000; physical limits: 602, 2458, 7823): frenetix has no jerk check (ours
 |jerk| <= j_max = 6 m/s^3 is the limit most of the extra candidates break: recomputed on frenetix's own
-trajectories it alone rejects about 155 of the 800), no corridor/footprint check (ours keeps the footprint
+trajectories it alone rejects about 150 of the 800), no corridor/footprint check (ours keeps the footprint
 inside the road), no speed check, and its lateral quintic is in time where ours is in arc length, so the same
 end condition does not give the same path. The matched variant is therefore the closest like-for-like that
 frenetix's feasibility functions can express, not an identical filter; the benchmark reports both counts.
+Measured (``mhhtof bench planner --json --no-cold-compile``, one core of the shared 2-core development machine):
+matched 6.26 ms vs plain 6.58 ms at 800 candidates, 97.2 vs 101.3 ms at 10,000 - the costs of the rejected
+trajectories are a small share; trajectory generation, FillCoordinates and the feasibility checks run on all.
 
 Run: ``python -m mhhtof.benchmarks.anchors.frenetix_anchor --grids 8x10x10,8x20x20 --repeats 300`` prints JSON.
 """

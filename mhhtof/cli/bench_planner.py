@@ -25,12 +25,14 @@ def _print_table(result: dict[str, Any]) -> None:
     from rich.console import Console
     from rich.table import Table
 
-    console = Console(width=max(Console().width, 180))
-    table = Table(title="Planner cycle time [ms], median and p99 — one core, one thread each")
-    for column in ("grid", "candidates", "ours med", "ours p99", "frenetix med", "frenetix p99", "frenetix/ours",
-                   "matched med", "matched p99", "matched/ours", "full med", "full p99", "full/frenetix",
-                   "feasible ours | frenetix | matched"):
-        table.add_column(column, justify="right")
+    console = Console(width=max(Console().width, 170))
+    # "\\[ms]": a bare "[ms]" is rich markup and would vanish from the title.
+    table = Table(title="Planner cycle time \\[ms], median and p99 — one core, one thread each",
+                  caption="fx = frenetix 0.4.0 (physical limits, costs on all); fxm = frenetix matched (our "
+                          "comfort limits, costs on feasible only); full = our full MHHTOF cycle")
+    for column in ("grid", "candidates", "ours med", "ours p99", "fx med", "fx p99", "fx/ours",
+                   "fxm med", "fxm p99", "fxm/ours", "full med", "full p99", "full/fx", "feasible ours|fx|fxm"):
+        table.add_column(column, justify="right", no_wrap=column.startswith("feasible"))
     for w in result["workloads"]:
         table.add_row(
             w["name"], str(w["candidates"]), _ms(w["ours_ms_median"]), _ms(w["ours_ms_p99"]),
@@ -39,7 +41,7 @@ def _print_table(result: dict[str, Any]) -> None:
             f"{_fmt(w.get('frenetix_matched_over_ours'), 1)}x",
             _ms(w["full_cycle_ms_median"]), _ms(w["full_cycle_ms_p99"]),
             f"{_fmt(w['full_cycle_over_frenetix'], 2)}x",
-            f"{w['ours_counts'].get('feasible')} | {w['frenetix_counts'].get('feasible')} | "
+            f"{w['ours_counts'].get('feasible')}|{w['frenetix_counts'].get('feasible')}|"
             f"{w.get('frenetix_matched_feasible')}")
     console.print(table)
 

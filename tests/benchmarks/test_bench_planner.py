@@ -144,6 +144,11 @@ def test_bench_planner_quick_json_runs_and_reports_every_key(scenarios_dir_or_no
         assert w["candidates"] == math.prod(parse_grid(w["name"]))
         assert w["frenetix_counts"]["evaluated"] == w["candidates"]
         assert w["ours_ms_p99"] >= w["ours_ms_median"]
+        for key in ("frenetix_matched_ms_median", "frenetix_matched_ms_p99", "frenetix_matched_over_ours"):
+            assert _positive_finite(w[key]), (w["name"], key, w[key])
+        assert 0 < w["frenetix_matched_feasible"] <= w["frenetix_counts"]["feasible"]
+    for key in ("frenetix_matched_over_ours_800", "frenetix_matched_over_ours_10000"):
+        assert _positive_finite(result["ratios"][key]), key
     assert result["ours_800_ms_median"] == result["workloads"][0]["ours_ms_median"]
     assert result["machine"]["cpu"]
     assert _positive_finite(result["first_call"]["warm_cache"]["first_plan_ms"])
