@@ -25,11 +25,13 @@ a_max / 2 removes before the aim; close to the aim it is raised to the goal's bo
 also gets stopping candidates at the goal centre when standing is allowed (``stop_s_m``). Goals without a
 position use the world's desired speed (the goal velocity's middle or the profile default).
 
-Corridor margin. The planner keeps the ego's centre line half a width inside the lane edges, whatever the
-heading; a 4.5 m car turned by 0.05 rad reaches 0.11 m further out with a corner, which commonroad's road
-boundary check reports as a collision. The env narrows the corridor it gives the planner by
-``corridor_margin_m`` on each side (default 0.25 m for rectangular egos, 0.1 m for the disc, whose edge
-offsets measured along the path normals miss an inner corner's vertex in tight turns) — the lane stays the
+Corridor margin. The planner checks the footprint's lateral extent against the corridor (a turned car's
+corners included), so the env only keeps a small tracking margin: it narrows the corridor it gives the planner
+by ``corridor_margin_m`` on each side (default 0.1 m for both footprints; for the disc, the lane-edge
+offsets measured along the path normals also miss an inner corner's vertex by a few centimetres in tight
+turns). With the earlier centre-line check the rectangle needed 0.25 m; kept together with the footprint check
+that margin counted twice and cost DEU_Salzwedel-80_1 its goal (28/33 goals at 0.1 m vs 27/33 at 0.25 m, same
+single collision) — the lane stays the
 one the reward and the observation measure against. Where the ego starts with part of its footprint beyond
 the lane edges (DEU_AAH1-2 starts 1.06 m left of its lane centre, 0.17 m over the edge), no candidate could
 start inside the corridor, so the planner's corridor bulges out to contain the ego's start and fades back to
@@ -76,7 +78,7 @@ _T, _X, _Y, _TH, _V, _A, _K, _W = range(8)
 
 SPLITS = ("train", "val", "all")
 #: Default narrowing of the planner's corridor on each side for rectangular egos [m] (module docstring).
-CORRIDOR_MARGIN_M = 0.25
+CORRIDOR_MARGIN_M = 0.1
 #: The same for a disc ego [m]: no heading overhang, but the lane-edge offsets are measured along normals of
 #: the reference path and miss an inner corner's vertex by a few centimetres in tight turns.
 DISC_CORRIDOR_MARGIN_M = 0.1
