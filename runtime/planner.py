@@ -49,6 +49,7 @@ Deviations from SPEC (documented):
 from __future__ import annotations
 
 import math
+import numbers
 import time
 from enum import IntEnum
 
@@ -322,6 +323,16 @@ class Planner:
             raise ValueError(f"ego must be an EgoState, got {type(ego).__name__}")
         if not isinstance(obstacles, ObstacleSet):
             raise ValueError(f"obstacles must be an ObstacleSet, got {type(obstacles).__name__}")
+        if not isinstance(result, PlanResult):
+            raise ValueError(f"result must be a PlanResult (Planner.new_result), got {type(result).__name__}")
+        if result.trajectory.shape != (self.n_steps, 8) or result.frenet.shape != (self.n_steps, 6):
+            # the kernels write n_steps rows without bounds checks: a smaller result would be overrun
+            raise ValueError(f"result must come from this planner's new_result (n_steps = {self.n_steps}), got "
+                             f"trajectory {result.trajectory.shape}")
+        for name, value in (("t_s", t_s), ("budget_ms", budget_ms), ("v_desired_mps", v_desired_mps),
+                            ("stop_s_m", stop_s_m)):
+            if value is not None and (isinstance(value, bool) or not isinstance(value, numbers.Real)):
+                raise ValueError(f"{name} must be a number or None, got {type(value).__name__}")
         if len(obstacles) and abs(obstacles.dt_s - cfg.dt_s) > 1e-9:
             raise ValueError(f"obstacles.dt_s ({obstacles.dt_s}) must equal the planner's dt_s ({cfg.dt_s}): "
                              "resample the predictions to the planner's steps")
@@ -333,7 +344,7 @@ class Planner:
         if w_in.shape != (N_PHI,):
             raise ValueError(f"weights must have shape (6,) [AE, JM, VO, OPP, RFP, SC], got {w_in.shape}")
         budget = cfg.budget_ms if budget_ms is None else budget_ms
-        if budget is not None and not (isinstance(budget, (int, float)) and math.isfinite(budget) and budget > 0):
+        if budget is not None and not (math.isfinite(budget) and budget > 0):
             return self._fail(result, PlanStatus.ERROR_BUDGET, t0)
         w[:] = w_in
         if not (np.isfinite(w).all() and (w >= 0.0).all()):
@@ -357,7 +368,7 @@ class Planner:
         prm = self._prm
         prm[_cy.P_V_DESIRED] = v_des
         self._mto_params[MTO_V_DESIRED] = v_des
-        prm[_cy.P_STOP_S] = math.nan if stop_s_m is None or not math.isfinite(stop_s_m) else float(stop_s_m)
+        prm[_cy.P_STOP_S] = math.nan if stop_s_m is None or not math.isfinite(float(stop_s_m)) else float(stop_s_m)
         if t_s is None:
             t_now = self._prev_t + cfg.dt_s if self._prev_ok else 0.0
         else:

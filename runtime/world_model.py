@@ -14,6 +14,7 @@ ReferencePath construction (documented choice, SPEC §2 "smooth enough that kapp
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass
 from enum import IntEnum
 
@@ -26,6 +27,18 @@ from mhhtof.runtime.kernels.layout import (C_XX, C_XY, C_YY, G_HALF_LENGTH, G_HA
 
 #: Points closer than this are one point [m].
 DUPLICATE_TOLERANCE_M = 1e-6
+#: Most samples of the fine (ds_m / 4) resampling: bounds memory and time for a tiny ds_m or a huge path.
+MAX_FINE_SAMPLES = 4_000_000
+#: Most element updates of the binomial smoothing (passes x samples): a huge smoothing_m would run for hours.
+MAX_SMOOTHING_WORK = 200_000_000
+#: Largest |value| accepted in obstacle states [m, rad, m/s]: beyond it squares and kinetic energies overflow
+#: (garbage costs); no real road user is 1e6 km away or faster than light.
+MAX_OBSTACLE_ABS = 1e9
+
+
+def _real(value) -> bool:
+    """A finite real number (numpy scalars included), not a bool."""
+    return isinstance(value, numbers.Real) and not isinstance(value, bool) and math.isfinite(value)
 
 
 def _segments_cross(p: np.ndarray) -> tuple[int, int] | None:
@@ -137,10 +150,12 @@ class ReferencePath:
         ValueError (naming ``xy``/``ds_m``) for NaN/inf, fewer than 2 distinct points, or a self-overlapping
         polyline (a segment touching or crossing a non-adjacent one). Repeated consecutive points are dropped.
         """
-        if not (isinstance(ds_m, (int, float)) and math.isfinite(ds_m) and ds_m > 0):
+        if not (_real(ds_m) and ds_m > 0):
             raise ValueError(f"ReferencePath ds_m must be a finite number > 0, got {ds_m!r}")
-        if not (isinstance(smoothing_m, (int, float)) and math.isfinite(smoothing_m) and smoothing_m >= 0):
+        if not (_real(smoothing_m) and smoothing_m >= 0):
             raise ValueError(f"ReferencePath smoothing_m must be finite and >= 0, got {smoothing_m!r}")
+        ds_m = float(ds_m)
+        smoothing_m = float(smoothing_m)
         try:
             p = np.array(xy, dtype=np.float64)
         except (TypeError, ValueError) as exc:
@@ -159,6 +174,16 @@ class ReferencePath:
         if crossing is not None:
             i, j = crossing
             raise ValueError(f"reference path xy is self-overlapping: segment {i} meets segment {j}")
+        length = float(np.hypot(np.diff(p[:, 0]), np.diff(p[:, 1])).sum())
+        n_fine = length / (ds_m / 4.0)
+        if not n_fine <= MAX_FINE_SAMPLES:
+            raise ValueError(f"reference path xy ({length:.6g} m) at ds_m = {ds_m!r} needs {n_fine:.3g} samples "
+                             f"(at most {MAX_FINE_SAMPLES} at ds_m / 4): use a larger ds_m")
+        sigma = smoothing_m / (ds_m / 4.0)
+        if 2.0 * sigma * sigma * n_fine > MAX_SMOOTHING_WORK:
+            raise ValueError(f"ReferencePath smoothing_m = {smoothing_m!r} is too large for ds_m = {ds_m!r} on a "
+                             f"{length:.6g} m path (the smoothing would take hours): use a smaller smoothing_m "
+                             "or a larger ds_m")
         fine = _resample(p, ds_m / 4.0)
         smooth = _smooth(fine, smoothing_m / (ds_m / 4.0))
         q = _resample(smooth, ds_m)
@@ -218,6 +243,7 @@ class ReferencePath:
         pts = np.ascontiguousarray(np.column_stack((xa.ravel(), ya.ravel())))
         out = np.empty_like(pts)
         _fk.project_points(self._ref(), self.ds_m, pts, out)
+        out[~np.isfinite(pts).all(axis=1)] = np.nan        # a non-finite point has no projection
         if xa.ndim == 0:
             return float(out[0, 0]), float(out[0, 1])
         return out[:, 0].reshape(xa.shape), out[:, 1].reshape(xa.shape)
@@ -255,6 +281,9 @@ class Corridor:
     """(n,) right edge offset [m] at each reference sample."""
 
     def __post_init__(self) -> None:
+        if not isinstance(self.reference_path, ReferencePath):
+            raise ValueError(f"Corridor.reference_path must be a ReferencePath, got "
+                             f"{type(self.reference_path).__name__}")
         n = self.reference_path.n_points
         for name in ("d_left_m", "d_right_m"):
             try:
@@ -385,26 +414,36 @@ class ObstacleSet:
         st[~val] = 0.0
         if not np.isfinite(st).all():
             raise ValueError("ObstacleSet states contain NaN or inf at valid steps")
+        if (np.abs(st) > MAX_OBSTACLE_ABS).any():
+            raise ValueError(f"ObstacleSet states must be within +-{MAX_OBSTACLE_ABS:g} [m, rad, m/s] at valid steps")
+        for name, value, low in (("dt_s", dt_s, None), ("sigma0_m", sigma0_m, 0.0),
+                                 ("sigma_rate_lon_mps", sigma_rate_lon_mps, 0.0),
+                                 ("sigma_rate_lat_mps", sigma_rate_lat_mps, 0.0)):
+            if not (_real(value) and (value > 0 if low is None else value >= low)):
+                raise ValueError(f"ObstacleSet {name} must be a finite number {'> 0' if low is None else '>= 0'}, "
+                                 f"got {value!r}")
         geom = np.empty((k, 3))
         for name, arr, col in (("length_m", length_m, G_HALF_LENGTH), ("width_m", width_m, G_HALF_WIDTH)):
-            a = np.asarray(arr, dtype=np.float64).reshape(-1) if np.ndim(arr) else np.full(k, float(arr))
+            try:
+                a = np.asarray(arr, dtype=np.float64).reshape(-1) if np.ndim(arr) else np.full(k, float(arr))
+            except (TypeError, ValueError):
+                raise ValueError(f"ObstacleSet {name} must be ({k},) numbers [m]") from None
             if a.shape != (k,):
                 raise ValueError(f"ObstacleSet {name} must have shape ({k},), got {a.shape}")
             if not (np.isfinite(a).all() and (a > 0).all()):
                 raise ValueError(f"ObstacleSet {name} must be finite and > 0")
             geom[:, col] = 0.5 * a
-        ty = np.asarray(types).reshape(-1) if np.ndim(types) else np.full(k, int(types))
+        ty = np.asarray(types).reshape(-1) if np.ndim(types) else np.asarray([types] * k)
         if ty.shape != (k,):
             raise ValueError(f"ObstacleSet types must have shape ({k},), got {ty.shape}")
-        try:
-            ty = ty.astype(np.int64, casting="safe") if ty.dtype.kind in "iub" else ty.astype(np.int64)
-        except (TypeError, ValueError):
-            raise ValueError("ObstacleSet types must be ObstacleType values") from None
+        if k and ty.dtype.kind not in "iub":
+            # floats only when integral (1.0 is CAR, 1.5 is nothing); strings, None, bools are not types
+            if ty.dtype.kind != "f" or not (np.isfinite(ty).all() and (ty == np.round(ty)).all()):
+                raise ValueError("ObstacleSet types must be ObstacleType values (integers)")
+        ty = ty.astype(np.int64)
         if ((ty < 0) | (ty >= len(ObstacleType))).any():
             raise ValueError(f"ObstacleSet types must be ObstacleType values 0..{len(ObstacleType) - 1}")
         geom[:, G_MASS] = _MASS_TABLE[ty]
-        if not (math.isfinite(dt_s) and dt_s > 0):
-            raise ValueError(f"ObstacleSet dt_s must be finite and > 0, got {dt_s!r}")
         cov = covariance_model(st, dt_s, sigma0_m, sigma_rate_lon_mps, sigma_rate_lat_mps)
         return cls(st, cov, geom, val, ty, float(dt_s))
 

@@ -278,3 +278,31 @@ def test_standing_profiles_give_one_candidate(straight):
     kept = still & (info[:n_total, cy.CI_FLAG] != cy.FLAG_DUPLICATE)
     assert kept.sum() == np.unique(info[:n_total][still, cy.CI_LON]).size
     assert np.allclose(info[:n_total][kept, cy.CI_D_END], 0.3)
+
+
+def test_wrong_result_and_scalar_types_raise_naming_the_field(straight):
+    cfg, path, cor = straight
+    planner = Planner(cfg, path, cor)
+    res = planner.new_result()
+    ego, obs = EgoState(5.0, 0.0, 0.0, 6.0), ObstacleSet.empty(31)
+    with pytest.raises(ValueError, match="result"):
+        planner.plan(ego, obs, np.ones(6), None)
+    other = Planner(PlannerConfig.for_profile("pedestrian"), path, cor).new_result()
+    assert other.trajectory.shape[0] != planner.n_steps
+    with pytest.raises(ValueError, match="n_steps"):        # the kernels would overrun a smaller result
+        planner.plan(ego, obs, np.ones(6), other)
+    for name in ("t_s", "budget_ms", "v_desired_mps", "stop_s_m"):
+        with pytest.raises(ValueError, match=name):
+            planner.plan(ego, obs, np.ones(6), res, **{name: "1"})
+    with pytest.raises(ValueError, match="budget_ms"):
+        planner.plan(ego, obs, np.ones(6), res, budget_ms=True)
+
+
+def test_numpy_scalar_budget_is_a_budget(straight):
+    cfg, path, cor = straight
+    planner = Planner(cfg, path, cor)
+    res = planner.new_result()
+    for budget in (np.float32(50.0), np.int64(50)):       # used to give ERROR_BUDGET
+        status = planner.plan(EgoState(5.0, 0.0, 0.0, 6.0), ObstacleSet.empty(31), np.ones(6), res,
+                              budget_ms=budget)
+        assert status in (PlanStatus.OK, PlanStatus.OK_DEADLINE) and np.isfinite(res.trajectory).all()

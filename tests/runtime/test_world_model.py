@@ -126,3 +126,55 @@ def test_ego_state_reports_finiteness():
     assert EgoState(0, 0, 0, 1).is_finite()
     assert not EgoState(0, math.nan, 0, 1).is_finite()
     assert EgoState(1, 2, 3, 4, 5, 6).as_array().tolist() == [1, 2, 3, 4, 5, 6]
+
+
+def test_path_size_limits_raise_instead_of_hanging():
+    # a tiny ds_m or a huge smoothing_m used to run for minutes (tens of millions of samples / passes)
+    with pytest.raises(ValueError, match="ds_m"):
+        ReferencePath.from_points([[0.0, 0.0], [10.0, 0.0]], ds_m=1e-6)
+    with pytest.raises(ValueError, match="smoothing_m"):
+        ReferencePath.from_points([[0.0, 0.0], [10.0, 0.0], [10.0, 10.0]], smoothing_m=1e3)
+    with pytest.raises(ValueError, match="ds_m"):
+        ReferencePath.from_points([[1e300, 0.0], [1.0000001e300, 0.0]])
+
+
+def test_numpy_scalar_parameters_are_numbers_and_bools_are_not():
+    a = ReferencePath.from_points([[0.0, 0.0], [10.0, 0.0]], ds_m=np.float32(0.5), smoothing_m=np.int64(1))
+    assert a.ds_m == pytest.approx(0.5)
+    with pytest.raises(ValueError, match="ds_m"):
+        ReferencePath.from_points([[0.0, 0.0], [10.0, 0.0]], ds_m=True)
+
+
+def test_projection_of_a_non_finite_point_is_nan():
+    path = ReferencePath.from_points([[0.0, 0.0], [10.0, 0.0]])
+    s, d = path.project(math.nan, 0.0)
+    assert math.isnan(s) and math.isnan(d)
+    s, d = path.project(np.array([1.0, np.inf]), np.array([0.5, 0.0]))
+    assert s[0] == pytest.approx(1.0) and d[0] == pytest.approx(0.5) and np.isnan(s[1]) and np.isnan(d[1])
+
+
+def test_corridor_needs_a_reference_path():
+    with pytest.raises(ValueError, match="reference_path"):
+        Corridor("path", 3.0, -3.0)
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(length_m=None), "length_m"), (dict(width_m=["a"]), "width_m"), (dict(types=None), "types"),
+    (dict(types=[1.5]), "types"), (dict(dt_s="0.1"), "dt_s"), (dict(sigma0_m=math.nan), "sigma0_m"),
+    (dict(sigma0_m=-1.0), "sigma0_m"), (dict(sigma_rate_lon_mps=math.inf), "sigma_rate_lon_mps"),
+    (dict(sigma_rate_lat_mps=-0.1), "sigma_rate_lat_mps"), (dict(v=1e200), "states"),
+])
+def test_obstacle_set_rejects_more_bad_input(kwargs, match):
+    # each of these used to raise TypeError, or build a set whose costs were NaN (NaN covariance, v^2 overflow)
+    states = np.zeros((1, 31, 4))
+    states[0, :, 0] = 12.0
+    states[0, :, 3] = kwargs.pop("v", 0.0)
+    args = dict(length_m=[4.5], width_m=[1.8], types=[1])
+    args.update(kwargs)
+    with pytest.raises(ValueError, match=match):
+        ObstacleSet.from_arrays(states, **args)
+
+
+def test_obstacle_types_accept_integral_floats():
+    obs = ObstacleSet.from_arrays(np.zeros((2, 5, 4)), [4.5, 0.6], [1.8, 0.6], np.array([1.0, 6.0]))
+    assert obs.types.tolist() == [ObstacleType.CAR, ObstacleType.PEDESTRIAN]
