@@ -49,9 +49,15 @@ class PlanningInput:
 
 
 def _number(value, name: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise ValueError(f"{name} must be a finite number, got {value!r}")
-    return float(value)
+    try:
+        number = float(value)               # a JSON integer may be too large for a float (OverflowError)
+    except OverflowError:
+        raise ValueError(f"{name} must be a finite number, got an integer of {len(str(value))} digits") from None
+    if not math.isfinite(number):
+        raise ValueError(f"{name} must be a finite number, got {value!r}")
+    return number
 
 
 def _type_of(value, name: str) -> int:
@@ -68,7 +74,10 @@ def _type_of(value, name: str) -> int:
 def _edges_on_path(values, raw_xy: np.ndarray, path: ReferencePath, name: str) -> np.ndarray:
     if isinstance(values, (int, float)) and not isinstance(values, bool):
         return np.full(path.n_points, _number(values, name))
-    arr = np.asarray(values, dtype=np.float64) if isinstance(values, list) else None
+    try:
+        arr = np.asarray(values, dtype=np.float64) if isinstance(values, list) else None
+    except (TypeError, ValueError, OverflowError):
+        arr = None
     if arr is None or arr.shape != (raw_xy.shape[0],) or not np.isfinite(arr).all():
         raise ValueError(f"{name} must be a number or a list of {raw_xy.shape[0]} finite numbers "
                          "(one per reference_path point)")
@@ -88,7 +97,7 @@ def parse_input(data: dict, profile: str | None = None) -> PlanningInput:
         raise ValueError("reference_path is required")
     try:
         raw = np.asarray(data["reference_path"], dtype=np.float64)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise ValueError("reference_path must be a list of [x, y] numbers") from None
     ds = _number(data.get("ds_m", 0.5), "ds_m")
     path = ReferencePath.from_points(raw, ds_m=ds)
@@ -121,7 +130,7 @@ def parse_input(data: dict, profile: str | None = None) -> PlanningInput:
         if "states" in o:
             try:
                 st = np.asarray(o["states"], dtype=np.float64)
-            except (TypeError, ValueError):
+            except (TypeError, ValueError, OverflowError):
                 raise ValueError(f"{field}.states must be a list of [x, y, theta, v]") from None
             if st.ndim != 2 or st.shape[1] != 4 or st.shape[0] < n or not np.isfinite(st).all():
                 raise ValueError(f"{field}.states must be >= {n} finite rows [x, y, theta, v]")
@@ -142,7 +151,10 @@ def parse_input(data: dict, profile: str | None = None) -> PlanningInput:
     obstacles = ObstacleSet.from_arrays(states, lengths, widths, types, dt_s=config.dt_s,
                                         sigma0_m=config.sigma0_m, sigma_rate_lon_mps=config.sigma_rate_lon_mps,
                                         sigma_rate_lat_mps=config.sigma_rate_lat_mps)
-    weights = np.asarray(data.get("weights", config.lambda_default), dtype=np.float64)
+    try:
+        weights = np.asarray(data.get("weights", config.lambda_default), dtype=np.float64)
+    except (TypeError, ValueError, OverflowError):
+        weights = np.zeros(0)
     if weights.shape != (6,) or not np.isfinite(weights).all() or (weights < 0).any():
         raise ValueError("weights must be 6 finite numbers >= 0 [AE, JM, VO, OPP, RFP, SC]")
     v_des = data.get("v_desired_mps")
@@ -155,7 +167,9 @@ def parse_input(data: dict, profile: str | None = None) -> PlanningInput:
 def load_input(path: str | Path, profile: str | None = None) -> PlanningInput:
     """Read and validate a planning-input JSON file."""
     try:
-        text = Path(path).read_text()
+        text = Path(path).read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise ValueError(f"input file {path} is not UTF-8 text (JSON): {exc}") from None
     except OSError as exc:
         raise ValueError(f"cannot read input file {path}: {exc}") from None
     try:

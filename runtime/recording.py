@@ -283,9 +283,9 @@ class Recording:
             raise
         except Exception as exc:  # zipfile/pickle/format errors all mean "not a recording"
             raise ValueError(f"{path}: not a recording (.npz) file: {exc}") from exc
+        if not hasattr(archive, "files"):      # a .npy file loads as a plain array (no context manager)
+            raise ValueError(f"{path}: not a recording: expected an .npz archive, got a single array")
         with archive:
-            if not hasattr(archive, "files"):
-                raise ValueError(f"{path}: not a recording: expected an .npz archive, got a single array")
             if "format_version" not in archive.files:
                 raise ValueError(f"{path}: not a recording: field 'format_version' is missing")
             try:

@@ -306,3 +306,26 @@ def test_numpy_scalar_budget_is_a_budget(straight):
         status = planner.plan(EgoState(5.0, 0.0, 0.0, 6.0), ObstacleSet.empty(31), np.ones(6), res,
                               budget_ms=budget)
         assert status in (PlanStatus.OK, PlanStatus.OK_DEADLINE) and np.isfinite(res.trajectory).all()
+
+
+@pytest.mark.parametrize("change, match", [
+    (lambda d: d["ego"].update(x_m=10 ** 400), "ego.x_m"),                   # was OverflowError
+    (lambda d: d.update(weights={"a": 1}), "weights"),                       # was TypeError
+    (lambda d: d.update(weights=["a"] * 6), "weights"),
+    (lambda d: d["corridor"].update(d_left_m=["a"] * len(d["reference_path"])), "corridor.d_left_m"),
+    (lambda d: d["reference_path"].__setitem__(3, [10 ** 400, 0.0]), "reference_path"),
+])
+def test_json_input_bad_values_name_the_field(change, match):
+    from mhhtof.runtime.plan_input import demo_input, parse_input
+    data = demo_input()
+    change(data)
+    with pytest.raises(ValueError, match=match):
+        parse_input(data)
+
+
+def test_json_input_file_not_utf8_is_a_value_error(tmp_path):
+    from mhhtof.runtime.plan_input import load_input
+    path = tmp_path / "input.json"
+    path.write_bytes(b"\xff\xfe\x00")
+    with pytest.raises(ValueError, match="input.json"):
+        load_input(path)

@@ -219,3 +219,11 @@ def test_planner_runs_on_the_demo_recording():
         x, y, th, v, a, w = (float(result.trajectory[1, i]) for i in (1, 2, 3, 4, 5, 7))
         ego = EgoState(x, y, th, v, a, w)
     assert ref.project(ego.x_m, ego.y_m)[0] > ref.project(*rec.initial_state[:2])[0]
+
+
+def test_load_of_a_single_npy_array_is_a_value_error(tmp_path):
+    # np.load returns a plain array for .npy: it used to fail with TypeError (no context manager)
+    path = tmp_path / "array.npy"
+    np.save(path, np.zeros(3))
+    with pytest.raises(ValueError, match="single array"):
+        Recording.load(path)
