@@ -158,6 +158,11 @@ def build_observation(
     The candidate statistics come from the planner's ``PlanResult`` of the previous cycle
     (``planner_features`` pulls them out); ``obstacle_clearance_m`` is ``inf`` when there is no obstacle.
     """
+    if out.shape != (config.obs_dim,) or out.dtype.kind != "f":
+        raise ValueError(f"build_observation out must be a float array of shape ({config.obs_dim},), got "
+                         f"{out.dtype} {out.shape}")
+    if config.include_weights and len(weights) != N_WEIGHTS:
+        raise ValueError(f"build_observation weights must have {N_WEIGHTS} entries, got {len(weights)}")
     # Ego motion, normalised by the profile's limits.
     out[0] = _finite(v_mps / config.v_max_mps)
     out[1] = _finite(a_mps2 / config.a_max_mps2)

@@ -87,7 +87,12 @@ class OnnxPolicy:
 
     def act(self, obs: np.ndarray) -> np.ndarray:
         """The deterministic action (6,) float64 in [-1, 1] for observation ``obs`` (obs_dim,)."""
-        self._obs[0, :] = obs
+        if np.shape(obs) != (self.obs_dim,):     # a scalar or a wrong length would broadcast or fail unnamed
+            raise ValueError(f"OnnxPolicy.act obs must have shape ({self.obs_dim},), got {np.shape(obs)}")
+        try:
+            self._obs[0, :] = obs
+        except (TypeError, ValueError):
+            raise ValueError(f"OnnxPolicy.act obs must be {self.obs_dim} numbers") from None
         action, h_out, c_out = self.session.run(self._outputs, self._feeds)
         self._h[...] = h_out
         self._c[...] = c_out

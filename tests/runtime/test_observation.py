@@ -106,3 +106,13 @@ def test_nearest_obstacle_clearance_matches_geometry():
     assert nearest_obstacle_clearance(0.0, 0.0, 0.0, offsets, r, states[:0], hl[:0], hw[:0], valid[:0]) == math.inf
     valid[2] = True
     assert nearest_obstacle_clearance(0.0, 0.0, 0.0, offsets, r, states, hl, hw, valid) < 0.0
+
+
+def test_wrong_out_or_weights_raise_naming_them():
+    # used to raise IndexError (short out / weights) or a numpy casting error (integer out)
+    config = ObservationConfig.for_planner(PlannerConfig.for_profile("vehicle"))
+    for out in (np.zeros(3), np.zeros(config.obs_dim, dtype=np.int64)):
+        with pytest.raises(ValueError, match="out"):
+            build_observation(config, out, **_inputs())
+    with pytest.raises(ValueError, match="weights"):
+        build_observation(config, np.zeros(config.obs_dim), **_inputs(weights=np.ones(3)))

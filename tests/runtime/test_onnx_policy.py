@@ -91,3 +91,11 @@ def test_rejects_mismatched_or_missing_files(tmp_path):
     broken.write_bytes(b"not an onnx graph")
     with pytest.raises(ValueError, match="cannot be loaded"):
         OnnxPolicy(broken)
+
+
+def test_act_rejects_a_wrong_shape_naming_obs(tmp_path):
+    # a scalar used to broadcast into all OBS_DIM entries; a wrong length failed with numpy's unnamed message
+    policy = OnnxPolicy(_tiny_policy(tmp_path / "p.onnx"))
+    for bad in (0.5, np.zeros(3), np.zeros(OBS_DIM + 1), None):
+        with pytest.raises(ValueError, match="obs"):
+            policy.act(bad)
