@@ -252,6 +252,11 @@ class Recording:
             raise ValueError("Recording.goal_polygon_vertices must be (P, 2) and goal_polygon_state < G")
         if self.goal_circles.size and (self.goal_circles.shape[1] != 4 or np.any(self.goal_circles[:, 3] >= g)):
             raise ValueError("Recording.goal_circles must be (C, 4) with goal state index < G")
+        if not (np.isfinite(self.goal_polygon_vertices).all() and np.isfinite(self.goal_circles).all()):
+            # NaN vertices / circles would make the goal silently unreachable (every test False)
+            raise ValueError("Recording.goal_polygon_vertices and goal_circles must be finite")
+        if self.goal_circles.size and np.any(self.goal_circles[:, 2] <= 0):
+            raise ValueError("Recording.goal_circles radii must be > 0")
         if self.goal_center_xy.shape != (2,):
             raise ValueError(f"Recording.goal_center_xy must have shape (2,), got {self.goal_center_xy.shape}")
         if self.dropped_ids.shape != self.dropped_reasons.shape:

@@ -227,3 +227,16 @@ def test_load_of_a_single_npy_array_is_a_value_error(tmp_path):
     np.save(path, np.zeros(3))
     with pytest.raises(ValueError, match="single array"):
         Recording.load(path)
+
+
+def test_non_finite_goal_region_is_rejected(tmp_path):
+    # NaN goal polygon vertices used to load and make the goal unreachable without a word
+    with np.load(demo_recording_path(), allow_pickle=False) as archive:
+        data = {name: archive[name] for name in archive.files}
+    if data["goal_polygon_vertices"].size == 0:
+        pytest.skip("the demo recording has no goal polygon")
+    data["goal_polygon_vertices"] = np.full_like(data["goal_polygon_vertices"], np.nan)
+    path = tmp_path / "nan_goal.npz"
+    np.savez(path, **data)
+    with pytest.raises(ValueError, match="goal_polygon_vertices"):
+        Recording.load(path)
