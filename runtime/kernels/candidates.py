@@ -290,6 +290,43 @@ def generate_candidate(cand: np.ndarray, i: int, lon: np.ndarray, l: int, arc: f
     (k >= 1) and returns its violation code; 0 = feasible (or not checked). Second return value: the
     exact integral of d'''(sigma)^2 over [0, arc] (J_d's jerk term).
     """
+    return generate_candidate_fields(cand, i, lon, l, arc, d_end, start, dt, n_steps, limits, check, True)
+
+
+#: The fields a lean row (``generate_candidate_fields`` with all_fields=False) leaves unwritten: plain copies of
+#: the longitudinal profile's step (and the time), which stages 1 and 2 without the MTO cost do not read;
+#: ``copy_lon_fields`` fills them in afterwards, bit for bit what the full generation writes.
+LON_COPY_FIELDS = (F_S, F_S_D, F_S_DD, F_S_DDD, F_T, F_D_LEFT, F_D_RIGHT)
+
+
+@njit(inline="always", **JIT)
+def copy_lon_fields(out: np.ndarray, lr: np.ndarray, k: int, dt: float) -> None:
+    """LON_COPY_FIELDS of state k into out (N_FIELDS, n_steps) from lr = lon[l, k] (N_LON,)."""
+    out[F_S, k] = lr[L_S]
+    out[F_S_D, k] = lr[L_S_D]
+    out[F_S_DD, k] = lr[L_S_DD]
+    out[F_S_DDD, k] = lr[L_S_DDD]
+    out[F_T, k] = k * dt
+    out[F_D_LEFT, k] = lr[L_DLEFT]
+    out[F_D_RIGHT, k] = lr[L_DRIGHT]
+
+
+@njit(**JIT)
+def fill_lon_fields(cand: np.ndarray, row: int, lon: np.ndarray, l: int, dt: float) -> None:
+    """Completes a lean row of profile l (LON_COPY_FIELDS of every state)."""
+    out = cand[row]
+    for k in range(cand.shape[2]):
+        copy_lon_fields(out, lon[l, k], k, dt)
+
+
+@njit(inline="always", **JIT)
+def generate_candidate_fields(cand: np.ndarray, i: int, lon: np.ndarray, l: int, arc: float, d_end: float,
+                              start: np.ndarray, dt: float, n_steps: int, limits: np.ndarray, check: bool,
+                              all_fields: bool):
+    """``generate_candidate``; all_fields=False leaves LON_COPY_FIELDS unwritten (a lean row: 7 of the 25
+    stores per state saved; the low-speed lateral mode always writes every field). The fused schedule
+    completes the chosen row with ``fill_lon_fields``.
+    """
     if limits.shape[0] > LIM_LAT_TIME and limits[LIM_LAT_TIME] != 0.0:
         return generate_candidate_time(cand, i, lon, l, d_end, start, dt, n_steps, limits, check)
     s0 = start[FS_S]
@@ -318,12 +355,26 @@ def generate_candidate(cand: np.ndarray, i: int, lon: np.ndarray, l: int, arc: f
     j_hi = limits[LIM_J_MAX] + EPS
     kappa_hi = limits[LIM_KAPPA_MAX] + EPS
     yaw_hi = limits[LIM_YAW_MAX] + EPS
+    # row views, and every field of lon's step k read into locals before the first store of the step: LLVM
+    # cannot rule out that cand aliases lon, so a lon read after a store to cand is a reload (and an index
+    # computation) each time; the values are the same, the results bit for bit too
+    out = cand[i]            # (N_FIELDS, n_steps)
+    lp = lon[l]              # (n_steps, N_LON)
     a_prev = 0.0
     for k in range(n_steps):
-        s = lon[l, k, L_S]
-        sd = lon[l, k, L_S_D]
-        sdd = lon[l, k, L_S_DD]
-        sddd = lon[l, k, L_S_DDD]
+        lr = lp[k]
+        s = lr[L_S]
+        sd = lr[L_S_D]
+        sdd = lr[L_S_DD]
+        sddd = lr[L_S_DDD]
+        rk = lr[L_RKAPPA]
+        rdk = lr[L_RDKAPPA]
+        d_left = lr[L_DLEFT]
+        d_right = lr[L_DRIGHT]
+        rx = lr[L_RX]
+        ry = lr[L_RY]
+        rsin = lr[L_RSIN]
+        rcos = lr[L_RCOS]
         if has_lat:
             sig = s - s0
             if sig >= arc - 1e-9:    # at (or, by rounding, just short of) the end: the end state exactly
@@ -343,10 +394,7 @@ def generate_candidate(cand: np.ndarray, i: int, lon: np.ndarray, l: int, arc: f
             dp = 0.0
             dpp = 0.0
             dppp = 0.0
-        rk = lon[l, k, L_RKAPPA]
         one_minus = 1.0 - rk * d
-        d_left = lon[l, k, L_DLEFT]
-        d_right = lon[l, k, L_DRIGHT]
         if check and k > 0 and not (one_minus > 0.0):
             return V_FRAME, lat_jerk
         if abs(one_minus) < 1e-9:
@@ -370,7 +418,7 @@ def generate_candidate(cand: np.ndarray, i: int, lon: np.ndarray, l: int, arc: f
             if code != OK:
                 return code, lat_jerk
         cos2 = cos_dt * cos_dt
-        krdp = lon[l, k, L_RDKAPPA] * d + rk * dp
+        krdp = rdk * d + rk * dp
         kappa = (((dpp + krdp * tan_dt) * cos2) * inv + rk) * cos_dt * inv
         v = sd * one_minus * sec
         dtheta_p = one_minus * sec * kappa - rk
@@ -386,46 +434,42 @@ def generate_candidate(cand: np.ndarray, i: int, lon: np.ndarray, l: int, arc: f
             if code != OK:
                 return code, lat_jerk
         if k == 1:
-            cand[i, F_JERK, 0] = jerk
-        cand[i, F_S, k] = s
-        cand[i, F_S_D, k] = sd
-        cand[i, F_S_DD, k] = sdd
-        cand[i, F_S_DDD, k] = sddd
-        cand[i, F_D, k] = d
-        cand[i, F_D_D, k] = dp * sd
-        cand[i, F_D_DD, k] = dpp * sd * sd + dp * sdd
-        cand[i, F_D_DDD, k] = dppp * sd * sd * sd + 3.0 * dpp * sd * sdd + dp * sddd
-        cand[i, F_D_P, k] = dp
-        cand[i, F_D_PP, k] = dpp
-        cand[i, F_D_PPP, k] = dppp
-        cand[i, F_X, k] = lon[l, k, L_RX] - lon[l, k, L_RSIN] * d
-        cand[i, F_Y, k] = lon[l, k, L_RY] + lon[l, k, L_RCOS] * d
-        cand[i, F_THETA, k] = tan_dt          # heading below, once the candidate is known to be feasible
+            out[F_JERK, 0] = jerk
+        out[F_D_D, k] = dp * sd
+        out[F_D_DD, k] = dpp * sd * sd + dp * sdd
+        out[F_D_DDD, k] = dppp * sd * sd * sd + 3.0 * dpp * sd * sdd + dp * sddd
+        out[F_X, k] = rx - rsin * d
+        out[F_Y, k] = ry + rcos * d
+        out[F_THETA, k] = tan_dt          # heading below, once the candidate is known to be feasible
         # heading direction = reference direction rotated by dtheta: cos(dtheta) = cos_dt, sin = tan cos
         sin_dt = tan_dt * cos_dt
-        cand[i, F_COS_THETA, k] = lon[l, k, L_RCOS] * cos_dt - lon[l, k, L_RSIN] * sin_dt
-        cand[i, F_SIN_THETA, k] = lon[l, k, L_RSIN] * cos_dt + lon[l, k, L_RCOS] * sin_dt
-        cand[i, F_V, k] = v
-        cand[i, F_A, k] = a
-        cand[i, F_KAPPA, k] = kappa
-        cand[i, F_YAW_RATE, k] = yaw
-        cand[i, F_JERK, k] = jerk
-        cand[i, F_T, k] = k * dt
-        cand[i, F_D_LEFT, k] = d_left
-        cand[i, F_D_RIGHT, k] = d_right
+        out[F_COS_THETA, k] = rcos * cos_dt - rsin * sin_dt
+        out[F_SIN_THETA, k] = rsin * cos_dt + rcos * sin_dt
+        out[F_V, k] = v
+        out[F_A, k] = a
+        out[F_JERK, k] = jerk
+        out[F_D, k] = d
+        out[F_D_P, k] = dp
+        out[F_D_PP, k] = dpp
+        out[F_D_PPP, k] = dppp
+        out[F_KAPPA, k] = kappa
+        out[F_YAW_RATE, k] = yaw
+        if all_fields:
+            copy_lon_fields(out, lr, k, dt)
     if n_steps == 1:
-        cand[i, F_JERK, 0] = 0.0
+        out[F_JERK, 0] = 0.0
     for k in range(n_steps):
-        tan_k = cand[i, F_THETA, k]
+        tan_k = out[F_THETA, k]
         # d' = 0 (after the lateral manoeuvre, or none): dtheta = atan(0) = 0, the heading is the path's
         # exactly; skipping the series there is bit-for-bit the same and saves most steps of short-T profiles
         if tan_k == 0.0:
-            cand[i, F_THETA, k] = lon[l, k, L_RTHETA]
+            out[F_THETA, k] = lp[k, L_RTHETA]
         else:
-            cand[i, F_THETA, k] = lon[l, k, L_RTHETA] + atan_small(tan_k)
+            out[F_THETA, k] = lp[k, L_RTHETA] + atan_small(tan_k)
     return OK, lat_jerk
 
 
 
-__all__ = ["atan_small", "generate_candidate_time", "store_frame", "generate_lon", "generate_candidate", "N_LON", "N_LON_INFO",
-           "KIND_VELOCITY", "KIND_STOP"] + [n for n in dir() if n.startswith(("L_", "LI_"))]
+__all__ = ["atan_small", "generate_candidate_time", "store_frame", "generate_lon", "generate_candidate",
+           "generate_candidate_fields", "LON_COPY_FIELDS", "copy_lon_fields", "fill_lon_fields", "N_LON",
+           "N_LON_INFO", "KIND_VELOCITY", "KIND_STOP"] + [n for n in dir() if n.startswith(("L_", "LI_"))]
