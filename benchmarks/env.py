@@ -22,20 +22,11 @@ from typing import Any
 
 import numpy as np
 
+from mhhtof.benchmarks.scenario_paths import shared_scenarios_dir
+
 TARGET_STEPS_PER_S = 300.0
 TJUNCTION = "ZAM_Tjunction-1_119_T-1.xml"
 ASSISTIVE = "ZAM_PedCrosswalk-1_1_T-1.xml"
-
-
-def shared_scenarios_dir() -> Path | None:
-    """The real CommonRoad scenarios (``MHHTOF_SCENARIOS`` or ``../shared/scenarios`` beside the checkout)."""
-    env = os.environ.get("MHHTOF_SCENARIOS")
-    candidates = [Path(env)] if env else []
-    candidates.append(Path(__file__).resolve().parents[1].parent / "shared" / "scenarios")
-    for path in candidates:
-        if path.is_dir() and any(path.glob("*.xml")):
-            return path
-    return None
 
 
 def pin_to_one_core() -> int | None:

@@ -25,7 +25,6 @@ issue): >= 10x faster than frenetix at 800 candidates, >= 20x at 10,000; the ful
 from __future__ import annotations
 
 import json
-import os
 import subprocess
 import sys
 import tempfile
@@ -36,6 +35,7 @@ from pathlib import Path
 from typing import Any
 
 from mhhtof.benchmarks.anchors.harness import GRIDS, grid_name, machine_description
+from mhhtof.benchmarks.scenario_paths import shared_scenarios_folder
 
 #: Targets of the issue.
 TARGET_FRENETIX_OVER_OURS_800 = 10.0
@@ -99,15 +99,10 @@ class BenchPlannerOptions:
         return max(min(self.min_repeats, base), int(round(base * 800 / n)))
 
 
-def _repo_root() -> Path:
-    return Path(__file__).resolve().parents[1]
-
-
 def scenario_dir(options: BenchPlannerOptions) -> Path:
     if options.scenarios_dir is not None:
         return Path(options.scenarios_dir)
-    env = os.environ.get("MHHTOF_SCENARIOS")
-    return Path(env) if env else (_repo_root().parent / "shared" / "scenarios").resolve()
+    return shared_scenarios_folder()
 
 
 def _run_json(module: str, args: list[str], timeout_s: float, env: dict[str, str] | None = None) -> dict[str, Any]:

@@ -60,10 +60,8 @@ class ReactiveSampling:
 
 def default_scenario_path() -> Path:
     """The shared scenario folder beside the checkout, or ``MHHTOF_SCENARIOS``."""
-    import os
-    env = os.environ.get("MHHTOF_SCENARIOS")
-    folder = Path(env) if env else Path(__file__).resolve().parents[2] / ".." / "shared" / "scenarios"
-    return (folder / f"{SCENARIO_NAME}.xml").resolve()
+    from mhhtof.benchmarks.scenario_paths import shared_scenarios_folder
+    return shared_scenarios_folder() / f"{SCENARIO_NAME}.xml"
 
 
 class ReactivePlannerAnchor:
