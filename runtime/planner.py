@@ -166,6 +166,7 @@ class Planner:
         self._meas = np.zeros(6)
         self._weights = np.zeros(N_PHI)
         self._phi = np.zeros(N_PHI)
+        self._s2 = _cd.stage2_scratch(n)                                 # stage-2 scratch lanes
         self._vbuf = np.zeros(max(config.n_v, 1))
         self._dbuf = np.zeros(config.n_d)
         self._rbuf = np.zeros(N_REF_FIELDS)
@@ -249,6 +250,7 @@ class Planner:
         self._obs_type = np.zeros(capacity, dtype=np.int64)
         self._obs_bound = np.zeros(capacity)
         self._obs_cache = np.zeros((capacity, n, N_OBS_CACHE))     # cost_dcmm.prepare_obstacles, per cycle
+        self._obs_lanes = _cd.obstacle_lanes(capacity, n)            # the same, padded lanes per obstacle
 
     def set_reference(self, reference_path: ReferencePath, corridor: Corridor) -> None:
         """Switch to a new reference path and corridor (forgets the previous trajectory)."""
@@ -383,7 +385,8 @@ class Planner:
                                    obstacles.types, m[0], m[1], cfg.obstacle_range_m, self.n_steps,
                                    self._obs_state, self._obs_cov, self._obs_geom, self._obs_valid,
                                    self._obs_type, self._obs_bound)
-        _cd.prepare_obstacles(self._obs_state, self._obs_cov, self._obs_geom, self._obs_valid, n_obs, self._obs_cache)
+        _cd.prepare_obstacles(self._obs_state, self._obs_cov, self._obs_geom, self._obs_valid, n_obs, self._obs_cache,
+                              self._obs_lanes)
         ist = self._ist
         acc = self._acc
         code = _pp.prepare(self._ref, self._ds, m, self._prev_fren, self._prev_xyv, self._prev_ok, elapsed,
@@ -398,8 +401,9 @@ class Planner:
             cand = self._cand_small
             _cy.fused_cycle(self._ref, self._ds, self._start, prm, self._limits, self._lon, self._lon_info, cand,
                             self._cand_info, self._obs_state, self._obs_cov, self._obs_geom, self._obs_valid,
-                            self._obs_bound, self._obs_cache, n_obs, self._circle_offsets, w, self._mto_params,
-                            self._dcmm_params, self._dbuf, self._rbuf, self._phi, ist, acc)
+                            self._obs_bound, self._obs_cache, self._obs_lanes, self._s2, n_obs,
+                            self._circle_offsets, w, self._mto_params, self._dcmm_params, self._dbuf, self._rbuf,
+                            self._phi, ist, acc)
             t2 = t3 = time.perf_counter_ns()
         else:
             deadline = t0 + int(budget * 1e6)
@@ -413,8 +417,9 @@ class Planner:
             chunk = cfg.stage2_chunk
             while True:
                 left = _cy.stage2_chunk(chunk, cand, self._cand_info, self._order, prm, self._obs_state,
-                                        self._obs_geom, self._obs_valid, self._obs_bound, self._obs_cache, n_obs,
-                                        self._circle_offsets, w, self._dcmm_params, self._phi, ist, acc)
+                                        self._obs_geom, self._obs_valid, self._obs_bound, self._obs_cache,
+                                        self._obs_lanes, self._s2, n_obs, self._circle_offsets, w,
+                                        self._dcmm_params, self._phi, ist, acc)
                 if left == 0:
                     break
                 if time.perf_counter_ns() >= deadline:
@@ -428,14 +433,15 @@ class Planner:
             refine_gain = _rf.refine(cfg.refine_steps, self._ref, self._ds, self._start, prm, self._limits,
                                      self._lon, self._lon_info, cand, self._cand_info, spare_a, spare_b,
                                      self._obs_state, self._obs_cov, self._obs_geom, self._obs_valid,
-                                     self._obs_bound, self._obs_cache, n_obs, self._circle_offsets, w,
+                                     self._obs_bound, self._obs_cache, self._obs_lanes, self._s2, n_obs,
+                                     self._circle_offsets, w,
                                      self._mto_params,
                                      self._dcmm_params, self._rbuf, self._phi, ist, acc, self._refine_scratch)
             t3 = time.perf_counter_ns()
         finite = _cy.finalize(self._ref, self._ds, self._start, prm, self._limits, self._lon, self._lon_info,
                               cand, cand.shape[0] - 1, self._obs_state, self._obs_cov, self._obs_cache,
-                              self._obs_geom, self._obs_valid, self._obs_type, n_obs, self._circle_offsets, w,
-                              self._dcmm_params,
+                              self._obs_lanes, self._s2, self._obs_geom, self._obs_valid, self._obs_type, n_obs,
+                              self._circle_offsets, w, self._dcmm_params,
                               self._risk_params, self._rbuf, self._phi, ist, acc, result.trajectory,
                               result.frenet, self._prev_fren, self._prev_xyv, self._scalars)
         sc = self._scalars

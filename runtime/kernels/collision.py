@@ -31,7 +31,7 @@ def ego_reach(circle_offsets: np.ndarray, radius: float) -> float:
     return reach + radius
 
 
-@njit(inline="always", **JIT)   # called per candidate by the cycle kernels: inlined
+@njit(inline="always", **JIT)
 def candidate_collides(cand: np.ndarray, i: int, n_steps: int, obs_state: np.ndarray, obs_geom: np.ndarray,
                        obs_valid: np.ndarray, obs_bound: np.ndarray, obs_cache: np.ndarray, n_obs: int,
                        circle_offsets: np.ndarray, radius: float, reach: float) -> bool:
@@ -40,8 +40,9 @@ def candidate_collides(cand: np.ndarray, i: int, n_steps: int, obs_state: np.nda
     The exact test is geometry.point_obb_signed_distance's box signed distance, written out here so that the
     trigonometry comes precomputed: the ego's heading direction from cand (F_COS_THETA, F_SIN_THETA, filled at
     generation) and the obstacle's from obs_cache (OC_COS, OC_SIN; cost_dcmm.prepare_obstacles, once per
-    cycle). A test
-    compares it with geometry.ego_obstacle_clearance.
+    cycle). A test compares it with geometry.ego_obstacle_clearance. The cycle kernels test collisions with
+    cost_dcmm.nearest_clearance (the same exact test without the early exit, vectorised, shared with OPP);
+    a test checks that both agree.
     """
     n_c = circle_offsets.shape[0]
     for k in range(n_steps):

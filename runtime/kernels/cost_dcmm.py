@@ -10,8 +10,9 @@ Stage 2, in PHI_* order (layout.py):
   OPP  int 1 / max(dx, floor)^2 dt      dx = min over obstacles of the exact clearance between the ego's
                                         covering circles and the obstacle rectangle (geometry.py). A step
                                         whose nearest clearance exceeds DCMM_OPP_CUTOFF adds 0 (instead of at
-                                        most 1/cutoff^2); obstacles that cannot be nearer than the current
-                                        nearest or the cut-off (centre-distance bound) are not evaluated.
+                                        most 1/cutoff^2). Every (obstacle, step) pair is evaluated, in a
+                                        branch-free pass that LLVM vectorises (``nearest_clearance``); the
+                                        collision test reuses it (clearance <= 0).
   RFP  int sum_j mass of N(mu_j, Sigma_j) over the ego footprint dt: the footprint rectangle (or disc)
                                         from dcmm_params, integrated by risk.gaussian_region_mass (slab boxes
                                         in Sigma_j's principal frame, DCMM_RFP_SLABS of them: an upper bound,
@@ -25,12 +26,16 @@ Stage 2, in PHI_* order (layout.py):
                                         prediction carries no velocity covariance: sigma_v is a config value).
                                         T = t_end (the planner passes the horizon H: every candidate is
                                         extended to H, SPEC §3). Obstacles beyond DCMM_SC_CUTOFF are skipped.
-A zero weight skips its term (phi = 0). Kernels allocate nothing.
+A zero weight skips its term (phi = 0). Kernels allocate nothing (``stage2_terms``, the one-off convenience
+for tests and inspection, is plain Python and allocates its buffers).
 
 Obstacle cache. Each (obstacle, step) pair's principal frame, inverse covariance and heading vector are the
 same for every candidate; ``prepare_obstacles`` computes them once per cycle into ``obs_cache`` (layout.py
-OC_*) and ``stage2_terms_cached`` reads them (same arguments as ``stage2_terms`` with obs_cov replaced by
-obs_cache). The eigen-decomposition alone is about half of an RFP evaluation.
+OC_*; the eigen-decomposition alone is about half of an RFP evaluation) and, for the vectorised clearance
+pass, into ``obs_lanes`` (OL_*: one contiguous row per quantity, padded to a whole number of SIMD vectors,
+with absent steps marked). ``stage2_terms_cached`` and ``collide_stage2_cached`` read both; ``s2`` is their
+scratch (S2_*). Measured on the 10,000-candidate benchmark (one obstacle): OPP 1.5 -> 0.05 ms, the whole
+like-for-like cycle 5.8 -> 4.3 ms.
 """
 
 from __future__ import annotations
@@ -40,11 +45,11 @@ import math
 import numpy as np
 
 from mhhtof.runtime.kernels._jit import JIT, njit
-from mhhtof.runtime.kernels.geometry import ego_obstacle_clearance_cs
 from mhhtof.runtime.kernels.layout import (
     C_XX, C_XY, C_YY, F_A, F_COS_THETA, F_JERK, F_SIN_THETA, F_THETA, F_V, F_X, F_Y, G_HALF_LENGTH, G_HALF_WIDTH,
-    O_THETA, O_V, O_X, O_Y, OC_AX_C, OC_AX_S, OC_COS, OC_ICXX, OC_ICXY, OC_ICYY, OC_K1, OC_K2, OC_SIN, OC_TRACE,
-    PHI_AE, PHI_JM, PHI_OPP, PHI_RFP, PHI_SC, PHI_VO,
+    N_OBS_CACHE, N_OBS_LANES, N_S2, O_THETA, O_V, O_X, O_Y, OC_AX_C, OC_AX_S, OC_COS, OC_ICXX, OC_ICXY,
+    OC_ICYY, OC_K1, OC_K2, OC_SIN, OC_TRACE, OL_COS, OL_SIN, OL_VALID, OL_X, OL_Y, PHI_AE, PHI_JM, PHI_OPP,
+    PHI_RFP, PHI_SC, PHI_VO, S2_E2, S2_HX, S2_HY, S2_IN, S2_NEAR, S2_X, S2_Y, lanes_for,
 )
 from mhhtof.runtime.kernels.risk import footprint_mass_in_frame, principal_axes
 
@@ -69,16 +74,44 @@ DCMM_RFP_SLABS = 16        # slabs of RFP's footprint-mass bound (risk.gaussian_
 N_DCMM_PARAMS = 17
 
 
+def obstacle_lanes(capacity: int, n_steps: int) -> np.ndarray:
+    """A zeroed ``obs_lanes`` buffer (capacity, N_OBS_LANES, lanes_for(n_steps)) for ``prepare_obstacles``."""
+    return np.zeros((capacity, N_OBS_LANES, lanes_for(n_steps)))
+
+
+def stage2_scratch(n_steps: int) -> np.ndarray:
+    """The ``s2`` scratch (N_S2, lanes_for(n_steps)) of the cached stage-2 kernels."""
+    return np.zeros((N_S2, lanes_for(n_steps)))
+
+
 @njit(**JIT)
 def prepare_obstacles(obs_state: np.ndarray, obs_cov: np.ndarray, obs_geom: np.ndarray, obs_valid: np.ndarray,
-                      n_obs: int, out_cache: np.ndarray) -> None:
-    """Per obstacle and step, the quantities every candidate's stage 2 needs (layout.py OC_*), once per cycle.
+                      n_obs: int, out_cache: np.ndarray, out_lanes: np.ndarray) -> None:
+    """Per obstacle and step, the quantities every candidate's stage 2 needs, once per cycle.
 
-    out_cache float64 (K, >= n_steps, N_OBS_CACHE); rows of invalid steps are filled too (never read).
+    out_cache float64 (K, >= n_steps, N_OBS_CACHE) (layout.py OC_*); rows of invalid steps are filled too
+    (never read). out_lanes float64 (K, N_OBS_LANES, n_lanes >= n_steps) (OL_*): position and heading
+    direction per step, zero with OL_VALID = 0 where the obstacle is absent and in the padding.
     obs_geom is part of the common obstacle call and unused here.
     """
     n_steps = min(out_cache.shape[1], obs_cov.shape[1])
+    n_lanes = out_lanes.shape[2]
     for j in range(n_obs):
+        lane = out_lanes[j]
+        for k in range(n_lanes):
+            live = k < n_steps and obs_valid[j, k] != 0
+            lane[OL_VALID, k] = 1.0 if live else 0.0
+            if live:
+                th = obs_state[j, k, O_THETA]
+                lane[OL_X, k] = obs_state[j, k, O_X]
+                lane[OL_Y, k] = obs_state[j, k, O_Y]
+                lane[OL_COS, k] = math.cos(th)
+                lane[OL_SIN, k] = math.sin(th)
+            else:
+                lane[OL_X, k] = 0.0
+                lane[OL_Y, k] = 0.0
+                lane[OL_COS, k] = 1.0
+                lane[OL_SIN, k] = 0.0
         for k in range(n_steps):
             sxx = obs_cov[j, k, C_XX]
             sxy = obs_cov[j, k, C_XY]
@@ -100,56 +133,162 @@ def prepare_obstacles(obs_state: np.ndarray, obs_cov: np.ndarray, obs_geom: np.n
             out_cache[j, k, OC_SIN] = math.sin(th)
 
 
-@njit(**JIT)
+@njit(inline="always", **JIT)
+def nearest_clearance(cand: np.ndarray, i: int, n_steps: int, obs_lanes: np.ndarray, obs_geom: np.ndarray,
+                      n_obs: int, circle_offsets: np.ndarray, radius: float, s2: np.ndarray) -> float:
+    """s2[S2_NEAR, k] = the nearest clearance at step k [m]: the minimum over the obstacles present at k of the
+    exact clearance between the ego's covering circles and the obstacle rectangle (geometry's
+    ``ego_obstacle_clearance_cs``); inf where none is present and in the padding. Returns its minimum over the
+    steps (<= 0: candidate i touches an obstacle, ``collision.candidate_collides``).
+
+    Every loop runs over all n_lanes = s2.shape[1] padded steps without a branch, so LLVM vectorises it: per
+    obstacle and circle the squared outside distance and the inside depth, kept as minima over the circles
+    (one square root per step: min over circles of sqrt(e2) + depth = sqrt(min e2) + min depth, because a
+    circle's e2 is 0 where its depth is negative and its depth 0 where e2 is positive).
+    """
+    n_l = s2.shape[1]
+    n_c = circle_offsets.shape[0]
+    ex = s2[S2_X]
+    ey = s2[S2_Y]
+    ehx = s2[S2_HX]
+    ehy = s2[S2_HY]
+    near = s2[S2_NEAR]
+    e2 = s2[S2_E2]
+    dep = s2[S2_IN]
+    cx = cand[i, F_X]
+    cy = cand[i, F_Y]
+    chx = cand[i, F_COS_THETA]
+    chy = cand[i, F_SIN_THETA]
+    for k in range(n_steps):
+        ex[k] = cx[k]
+        ey[k] = cy[k]
+        ehx[k] = chx[k]
+        ehy[k] = chy[k]
+    for k in range(n_steps, n_l):
+        ex[k] = cx[n_steps - 1]
+        ey[k] = cy[n_steps - 1]
+        ehx[k] = chx[n_steps - 1]
+        ehy[k] = chy[n_steps - 1]
+    for k in range(n_l):
+        near[k] = np.inf
+    for jo in range(n_obs):
+        lane = obs_lanes[jo]
+        ox = lane[OL_X]
+        oy = lane[OL_Y]
+        oc = lane[OL_COS]
+        os = lane[OL_SIN]
+        ov = lane[OL_VALID]
+        hl = obs_geom[jo, G_HALF_LENGTH]
+        hw = obs_geom[jo, G_HALF_WIDTH]
+        for q in range(n_c):
+            off = circle_offsets[q]
+            first = q == 0
+            for k in range(n_l):
+                dx = ex[k] + off * ehx[k] - ox[k]
+                dy = ey[k] + off * ehy[k] - oy[k]
+                # centre in the box frame, folded into the first quadrant (geometry.point_obb_signed_distance)
+                qx = abs(oc[k] * dx + os[k] * dy) - hl
+                qy = abs(os[k] * dx - oc[k] * dy) - hw
+                px = qx if qx > 0.0 else 0.0
+                py = qy if qy > 0.0 else 0.0
+                d2 = px * px + py * py
+                depth = qx if qx > qy else qy
+                depth = depth if depth < 0.0 else 0.0
+                if first:
+                    e2[k] = d2
+                    dep[k] = depth
+                else:
+                    e2[k] = d2 if d2 < e2[k] else e2[k]
+                    dep[k] = depth if depth < dep[k] else dep[k]
+        for k in range(n_l):
+            cl = math.sqrt(e2[k]) + dep[k] - radius
+            cl = cl if ov[k] != 0.0 else np.inf
+            near[k] = cl if cl < near[k] else near[k]
+    lowest = np.inf
+    for k in range(n_l):
+        lowest = near[k] if near[k] < lowest else lowest
+    return lowest
+
+
+@njit(inline="always", **JIT)
+def _opp_from_nearest(s2: np.ndarray, n_steps: int, dt: float, floor: float, cutoff: float) -> float:
+    """OPP's integral (unnormalised) from s2[S2_NEAR]: trapezoid over the steps of 1 / max(near, floor)^2,
+    0 where the nearest clearance exceeds the cut-off (and in the padding, where it is inf)."""
+    near = s2[S2_NEAR]
+    total = 0.0
+    for k in range(s2.shape[1]):
+        b = near[k]
+        cl = b if b > floor else floor
+        total += 1.0 / (cl * cl) if b <= cutoff else 0.0
+    ends = 0.0
+    for k in (0, n_steps - 1):
+        b = near[k]
+        cl = b if b > floor else floor
+        ends += 0.5 / (cl * cl) if b <= cutoff else 0.0
+    if n_steps == 1:
+        ends = 0.5 * ends
+    return dt * (total - ends)
+
+
 def stage2_terms(cand: np.ndarray, i: int, n_steps: int, dt: float, t_end: float, v_desired: float,
                  obs_state: np.ndarray, obs_cov: np.ndarray, obs_geom: np.ndarray, obs_valid: np.ndarray,
                  n_obs: int, circle_offsets: np.ndarray, radius: float, weights: np.ndarray,
                  dcmm_params: np.ndarray, phi_out: np.ndarray) -> None:
     """The six normalised stage-2 terms of candidate i into phi_out (N_PHI,), PHI_* order (module doc).
 
-    cand (n_cand, N_FIELDS, n_steps); obstacle arrays as layout.py; circle_offsets (n_circles,) sorted;
-    weights (N_PHI,) lambda: a zero weight leaves its phi at 0 without computing it.
+    cand (n_cand, N_FIELDS, n_steps), the heading from F_THETA; obstacle arrays as layout.py; circle_offsets
+    (n_circles,) sorted; weights (N_PHI,) lambda: a zero weight leaves its phi at 0 without computing it.
+    A convenience for one-off evaluations (tests, inspection): it copies the candidate with its heading
+    direction, allocates the obstacle cache, lanes and scratch, and calls ``prepare_obstacles`` and
+    ``stage2_terms_cached``, which the planner's kernels use with buffers prepared once per cycle.
     """
-    _stage2(cand, i, n_steps, dt, t_end, v_desired, obs_state, obs_cov, obs_cov, False, obs_geom, obs_valid,
-            n_obs, circle_offsets, radius, weights, dcmm_params, phi_out, circle_offsets, 0.0, False)
+    row = np.array(cand[i:i + 1], dtype=np.float64)
+    row[0, F_COS_THETA] = np.cos(row[0, F_THETA])
+    row[0, F_SIN_THETA] = np.sin(row[0, F_THETA])
+    obs_state = np.ascontiguousarray(obs_state, dtype=np.float64)
+    k_cap, n_obs_steps = obs_state.shape[0], obs_state.shape[1]
+    cache = np.zeros((k_cap, n_obs_steps, N_OBS_CACHE))
+    lanes = obstacle_lanes(k_cap, n_obs_steps)
+    prepare_obstacles(obs_state, obs_cov, obs_geom, obs_valid, n_obs, cache, lanes)
+    stage2_terms_cached(row, 0, n_steps, dt, t_end, v_desired, obs_state, cache, lanes, obs_geom, obs_valid,
+                        n_obs, circle_offsets, radius, weights, dcmm_params, phi_out, stage2_scratch(n_steps))
+
+
+@njit(**JIT)
+def stage2_terms_cached(cand: np.ndarray, i: int, n_steps: int, dt: float, t_end: float, v_desired: float,
+                        obs_state: np.ndarray, obs_cache: np.ndarray, obs_lanes: np.ndarray, obs_geom: np.ndarray,
+                        obs_valid: np.ndarray, n_obs: int, circle_offsets: np.ndarray, radius: float,
+                        weights: np.ndarray, dcmm_params: np.ndarray, phi_out: np.ndarray, s2: np.ndarray) -> None:
+    """The six stage-2 terms of candidate i with the cycle's ``prepare_obstacles`` buffers: obs_cache
+    (K, n, N_OBS_CACHE) and obs_lanes (K, N_OBS_LANES, n_lanes); s2 its scratch (``stage2_scratch``).
+    The ego heading direction is read from cand's F_COS_THETA / F_SIN_THETA (generation fills them)."""
+    _stage2(cand, i, n_steps, dt, t_end, v_desired, obs_state, obs_cache, obs_lanes, obs_geom, obs_valid, n_obs,
+            circle_offsets, radius, weights, dcmm_params, phi_out, s2, False)
 
 
 @njit(inline="always", **JIT)   # called per candidate by the cycle kernels: inlined, no call overhead
-def stage2_terms_cached(cand: np.ndarray, i: int, n_steps: int, dt: float, t_end: float, v_desired: float,
-                        obs_state: np.ndarray, obs_cache: np.ndarray, obs_geom: np.ndarray, obs_valid: np.ndarray,
-                        n_obs: int, circle_offsets: np.ndarray, radius: float, weights: np.ndarray,
-                        dcmm_params: np.ndarray, phi_out: np.ndarray) -> None:
-    """``stage2_terms`` with obs_cov replaced by the cycle's ``prepare_obstacles`` cache (K, n, N_OBS_CACHE):
-    the same numbers (to rounding), without the per-pair eigen-decomposition, inverse and trigonometry.
-    The ego heading direction is read from cand's F_COS_THETA / F_SIN_THETA (generation fills them), not
-    computed from F_THETA: both must describe the same heading."""
-    _stage2(cand, i, n_steps, dt, t_end, v_desired, obs_state, obs_cache, obs_cache, True, obs_geom, obs_valid,
-            n_obs, circle_offsets, radius, weights, dcmm_params, phi_out, circle_offsets, 0.0, False)
-
-
-@njit(inline="always", **JIT)
 def collide_stage2_cached(cand: np.ndarray, i: int, n_steps: int, dt: float, t_end: float, v_desired: float,
-                          obs_state: np.ndarray, obs_cache: np.ndarray, obs_geom: np.ndarray,
+                          obs_state: np.ndarray, obs_cache: np.ndarray, obs_lanes: np.ndarray, obs_geom: np.ndarray,
                           obs_valid: np.ndarray, obs_bound: np.ndarray, n_obs: int, circle_offsets: np.ndarray,
                           radius: float, reach: float, weights: np.ndarray, dcmm_params: np.ndarray,
-                          phi_out: np.ndarray) -> bool:
-    """``collision.candidate_collides`` and ``stage2_terms_cached`` in one pass over the (obstacle, step)
-    pairs, sharing each pair's offsets and square distance; True (phi_out then incomplete) when candidate i
-    touches an obstacle. The same collision test (bounding circles reach + obs_bound, then the exact
-    circle-box distance <= 0) and the same terms as the two kernels called one after the other."""
-    return _stage2(cand, i, n_steps, dt, t_end, v_desired, obs_state, obs_cache, obs_cache, True, obs_geom,
-                   obs_valid, n_obs, circle_offsets, radius, weights, dcmm_params, phi_out, obs_bound, reach, True)
+                          phi_out: np.ndarray, s2: np.ndarray) -> bool:
+    """``collision.candidate_collides`` and ``stage2_terms_cached`` in one evaluation; True (phi_out then
+    incomplete) when candidate i touches an obstacle. The collision test is the exact circle-box clearance
+    <= 0 of ``nearest_clearance``, which OPP reuses. obs_bound and reach (the bounding circles of
+    candidate_collides' pre-filter) are not needed: the clearance pass has no pre-filter."""
+    return _stage2(cand, i, n_steps, dt, t_end, v_desired, obs_state, obs_cache, obs_lanes, obs_geom, obs_valid,
+                   n_obs, circle_offsets, radius, weights, dcmm_params, phi_out, s2, True)
 
 
 @njit(inline="always", **JIT)
 def _stage2(cand: np.ndarray, i: int, n_steps: int, dt: float, t_end: float, v_desired: float,
-            obs_state: np.ndarray, obs_cov: np.ndarray, obs_cache: np.ndarray, use_cache: bool,
-            obs_geom: np.ndarray, obs_valid: np.ndarray, n_obs: int, circle_offsets: np.ndarray, radius: float,
-            weights: np.ndarray, dcmm_params: np.ndarray, phi_out: np.ndarray, obs_bound: np.ndarray,
-            coll_reach: float, check_collision: bool) -> bool:
-    """The stage-2 loop; per-pair Gaussian quantities from obs_cache (use_cache) or computed from obs_cov.
-    With check_collision (use_cache only) it also runs candidate_collides' test on each pair and returns True
-    at the first contact (obs_bound (K,) half-diagonals, coll_reach the ego's bounding radius)."""
+            obs_state: np.ndarray, obs_cache: np.ndarray, obs_lanes: np.ndarray, obs_geom: np.ndarray,
+            obs_valid: np.ndarray, n_obs: int, circle_offsets: np.ndarray, radius: float, weights: np.ndarray,
+            dcmm_params: np.ndarray, phi_out: np.ndarray, s2: np.ndarray, check_collision: bool) -> bool:
+    """The stage-2 terms in three passes: the nearest clearance per step (vectorised; OPP and, with
+    check_collision, the collision test: True at a contact), the per-step terms AE, JM, VO, and per obstacle
+    RFP and SC over the steps (each pair behind a cheap square-distance pre-filter, a superset of its exact
+    test)."""
     p = dcmm_params
     do_ae = weights[PHI_AE] != 0.0
     do_jm = weights[PHI_JM] != 0.0
@@ -157,32 +296,19 @@ def _stage2(cand: np.ndarray, i: int, n_steps: int, dt: float, t_end: float, v_d
     do_opp = weights[PHI_OPP] != 0.0 and n_obs > 0
     do_rfp = weights[PHI_RFP] != 0.0 and n_obs > 0
     do_sc = weights[PHI_SC] != 0.0 and n_obs > 0 and t_end > 0.0
-    do_obs = do_opp or do_rfp or do_sc
-    do_pairs = do_obs or (check_collision and n_obs > 0)
-    n_c = circle_offsets.shape[0]
-    reach = 0.0
-    for c in range(circle_offsets.shape[0]):
-        if abs(circle_offsets[c]) > reach:
-            reach = abs(circle_offsets[c])
-    opp_floor = p[DCMM_OPP_FLOOR]
-    opp_cut = p[DCMM_OPP_CUTOFF]
-    sc_cut2 = p[DCMM_SC_CUTOFF] * p[DCMM_SC_CUTOFF]
-    inv_sv2 = 1.0 / (p[DCMM_SC_SIGMA_V] * p[DCMM_SC_SIGMA_V])
-    sc_floor = p[DCMM_SC_FLOOR]
-    g_cut2 = p[DCMM_GAUSS_CUTOFF] * p[DCMM_GAUSS_CUTOFF]
-    e_hl = p[DCMM_EGO_HALF_LENGTH]
-    e_hw = p[DCMM_EGO_HALF_WIDTH]
-    disc = p[DCMM_EGO_DISC] != 0.0
-    rfp_slabs = int(p[DCMM_RFP_SLABS])
-    rfp_reach = e_hl if disc else math.sqrt(e_hl * e_hl + e_hw * e_hw)   # farthest footprint point
-    rfp_reach2 = rfp_reach * rfp_reach
+    last = n_steps - 1
     ae = 0.0
     jm = 0.0
     vo = 0.0
     opp = 0.0
     rfp = 0.0
     sc = 0.0
-    last = n_steps - 1
+    if n_obs > 0 and (do_opp or check_collision):
+        nearest = nearest_clearance(cand, i, n_steps, obs_lanes, obs_geom, n_obs, circle_offsets, radius, s2)
+        if check_collision and nearest <= 0.0:
+            return True
+        if do_opp:
+            opp = _opp_from_nearest(s2, n_steps, dt, p[DCMM_OPP_FLOOR], p[DCMM_OPP_CUTOFF])
     for k in range(n_steps):
         w = 0.5 * dt if (k == 0 or k == last) else dt
         if do_ae:
@@ -193,129 +319,64 @@ def _stage2(cand: np.ndarray, i: int, n_steps: int, dt: float, t_end: float, v_d
             jm += w * j * j
         if do_vo:
             vo += w * abs(cand[i, F_V, k] - v_desired)
-        if not do_pairs:
-            continue
-        x = cand[i, F_X, k]
-        y = cand[i, F_Y, k]
-        theta = cand[i, F_THETA, k]
-        if use_cache:
-            # the cycle's candidates carry their heading direction (generation fills it without trigonometry)
-            hx = cand[i, F_COS_THETA, k]
-            hy = cand[i, F_SIN_THETA, k]
-            have_heading = True
-        else:
-            hx = 0.0   # heading vector, computed on first need (trigonometry is most of the per-step cost)
-            hy = 0.0
-            have_heading = False
-        v = cand[i, F_V, k]
-        sc_w = 1.0 - k * dt / t_end if do_sc else 0.0
-        best = np.inf   # OPP: nearest clearance at this step
-        rfp_k = 0.0
-        sc_k = 0.0
+    if do_rfp:
+        g_cut2 = p[DCMM_GAUSS_CUTOFF] * p[DCMM_GAUSS_CUTOFF]
+        e_hl = p[DCMM_EGO_HALF_LENGTH]
+        e_hw = p[DCMM_EGO_HALF_WIDTH]
+        disc = p[DCMM_EGO_DISC] != 0.0
+        rfp_slabs = int(p[DCMM_RFP_SLABS])
+        rfp_reach = e_hl if disc else math.sqrt(e_hl * e_hl + e_hw * e_hw)   # farthest footprint point
+        rfp_reach2 = rfp_reach * rfp_reach
         for jo in range(n_obs):
-            if obs_valid[jo, k] == 0:
-                continue
-            mx = obs_state[jo, k, O_X]
-            my = obs_state[jo, k, O_Y]
-            dx = x - mx
-            dy = y - my
-            dist2 = dx * dx + dy * dy
-            if check_collision:
-                # collision.candidate_collides' test, term for term (heading vectors from cand and the cache)
-                lim_c = coll_reach + obs_bound[jo]
-                if dist2 <= lim_c * lim_c:
-                    c_o = obs_cache[jo, k, OC_COS]
-                    s_o = obs_cache[jo, k, OC_SIN]
-                    hl_o = obs_geom[jo, G_HALF_LENGTH]
-                    hw_o = obs_geom[jo, G_HALF_WIDTH]
-                    for q in range(n_c):
-                        off = circle_offsets[q]
-                        px = dx + off * hx
-                        py = dy + off * hy
-                        qx = abs(c_o * px + s_o * py) - hl_o
-                        qy = abs(-s_o * px + c_o * py) - hw_o
-                        ex = qx if qx > 0.0 else 0.0
-                        ey = qy if qy > 0.0 else 0.0
-                        inside = qx if qx > qy else qy
-                        if inside > 0.0:
-                            inside = 0.0
-                        if math.sqrt(ex * ex + ey * ey) + inside - radius <= 0.0:
-                            return True
-            # cheap square-distance pre-filters first; every one is a superset of its exact test below
-            if do_opp:
-                hl = obs_geom[jo, G_HALF_LENGTH]
-                hw = obs_geom[jo, G_HALF_WIDTH]
-                # clearance >= dist - (reach + r + hl + hw): evaluate only if it can beat min(best, cut-off)
-                lim = (best if best < opp_cut else opp_cut) + reach + radius + hl + hw
-                if lim > 0.0 and dist2 <= lim * lim:
-                    if not have_heading:
-                        hx = math.cos(theta)
-                        hy = math.sin(theta)
-                        have_heading = True
-                    if use_cache:
-                        oc = obs_cache[jo, k, OC_COS]
-                        os = obs_cache[jo, k, OC_SIN]
-                    else:
-                        th_o = obs_state[jo, k, O_THETA]
-                        oc = math.cos(th_o)
-                        os = math.sin(th_o)
-                    cl = ego_obstacle_clearance_cs(x, y, hx, hy, circle_offsets, radius, mx, my, oc, os, hl, hw)
-                    if cl < best:
-                        best = cl
-            if do_rfp:
-                tr = obs_cache[jo, k, OC_TRACE] if use_cache else obs_cov[jo, k, C_XX] + obs_cov[jo, k, C_YY]
+            for k in range(n_steps):
+                if obs_valid[jo, k] == 0:
+                    continue
+                x = cand[i, F_X, k]
+                y = cand[i, F_Y, k]
+                mx = obs_state[jo, k, O_X]
+                my = obs_state[jo, k, O_Y]
+                dx = x - mx
+                dy = y - my
+                dist2 = dx * dx + dy * dy
+                tr = obs_cache[jo, k, OC_TRACE]
                 # (a + b)^2 <= 2 a^2 + 2 b^2: superset of dist <= reach + cut * sqrt(tr) without a sqrt
-                if dist2 <= 2.0 * (rfp_reach2 + g_cut2 * tr):
-                    gap = math.sqrt(dist2) - rfp_reach
-                    if gap <= 0.0 or gap * gap <= g_cut2 * tr:
-                        if not have_heading:
-                            hx = math.cos(theta)
-                            hy = math.sin(theta)
-                            have_heading = True
-                        if use_cache:
-                            c = obs_cache[jo, k, OC_AX_C]
-                            s = obs_cache[jo, k, OC_AX_S]
-                            k1 = obs_cache[jo, k, OC_K1]
-                            k2 = obs_cache[jo, k, OC_K2]
-                        else:
-                            c, s, k1, k2 = principal_axes(obs_cov[jo, k, C_XX], obs_cov[jo, k, C_XY],
-                                                          obs_cov[jo, k, C_YY])
-                        rfp_k += footprint_mass_in_frame(x, y, hx, hy, mx, my, c, s, k1, k2, e_hl, e_hw, disc,
-                                                         0.0, 0.0, rfp_slabs)
-            if sc_w > 0.0 and dist2 <= sc_cut2:
-                if use_cache:
-                    ixx = obs_cache[jo, k, OC_ICXX]
-                    ixy = obs_cache[jo, k, OC_ICXY]
-                    iyy = obs_cache[jo, k, OC_ICYY]
-                else:
-                    sxx = obs_cov[jo, k, C_XX]
-                    sxy = obs_cov[jo, k, C_XY]
-                    syy = obs_cov[jo, k, C_YY]
-                    det = sxx * syy - sxy * sxy
-                    if det < 1e-24:
-                        det = 1e-24
-                    ixx = syy / det
-                    ixy = -sxy / det
-                    iyy = sxx / det
+                if dist2 > 2.0 * (rfp_reach2 + g_cut2 * tr):
+                    continue
+                gap = math.sqrt(dist2) - rfp_reach
+                if gap <= 0.0 or gap * gap <= g_cut2 * tr:
+                    w = 0.5 * dt if (k == 0 or k == last) else dt
+                    rfp += w * footprint_mass_in_frame(x, y, cand[i, F_COS_THETA, k], cand[i, F_SIN_THETA, k], mx,
+                                                       my, obs_cache[jo, k, OC_AX_C], obs_cache[jo, k, OC_AX_S],
+                                                       obs_cache[jo, k, OC_K1], obs_cache[jo, k, OC_K2], e_hl,
+                                                       e_hw, disc, 0.0, 0.0, rfp_slabs)
+    if do_sc:
+        sc_cut2 = p[DCMM_SC_CUTOFF] * p[DCMM_SC_CUTOFF]
+        inv_sv2 = 1.0 / (p[DCMM_SC_SIGMA_V] * p[DCMM_SC_SIGMA_V])
+        sc_floor = p[DCMM_SC_FLOOR]
+        for jo in range(n_obs):
+            for k in range(n_steps):
+                sc_w = 1.0 - k * dt / t_end
+                if sc_w <= 0.0 or obs_valid[jo, k] == 0:
+                    continue
+                dx = cand[i, F_X, k] - obs_state[jo, k, O_X]
+                dy = cand[i, F_Y, k] - obs_state[jo, k, O_Y]
+                if dx * dx + dy * dy > sc_cut2:
+                    continue
+                v = cand[i, F_V, k]
                 v_j = obs_state[jo, k, O_V]
-                # |v_ego - v_j|^2 by the law of cosines; cos(theta - theta_j) from the heading vectors when cached
-                if use_cache:
-                    cos_rel = hx * obs_cache[jo, k, OC_COS] + hy * obs_cache[jo, k, OC_SIN]
-                else:
-                    cos_rel = math.cos(theta - obs_state[jo, k, O_THETA])
+                # |v_ego - v_j|^2 by the law of cosines, cos(theta - theta_j) from the heading vectors
+                cos_rel = cand[i, F_COS_THETA, k] * obs_cache[jo, k, OC_COS] + \
+                    cand[i, F_SIN_THETA, k] * obs_cache[jo, k, OC_SIN]
                 dv2 = v * v + v_j * v_j - 2.0 * v * v_j * cos_rel
                 if dv2 < 0.0:
                     dv2 = 0.0
-                dm2 = ixx * dx * dx + 2.0 * ixy * dx * dy + iyy * dy * dy + dv2 * inv_sv2
+                dm2 = (obs_cache[jo, k, OC_ICXX] * dx * dx + 2.0 * obs_cache[jo, k, OC_ICXY] * dx * dy
+                       + obs_cache[jo, k, OC_ICYY] * dy * dy + dv2 * inv_sv2)
                 d_m = math.sqrt(dm2) if dm2 > 0.0 else 0.0
                 if d_m < sc_floor:
                     d_m = sc_floor
-                sc_k += 1.0 / d_m
-        if do_opp and best <= opp_cut:   # a step whose nearest obstacle is beyond the cut-off adds 0
-            cl = best if best > opp_floor else opp_floor
-            opp += w / (cl * cl)
-        rfp += w * rfp_k
-        sc += w * sc_w * sc_k
+                w = 0.5 * dt if (k == 0 or k == last) else dt
+                sc += w * sc_w / d_m
     horizon = last * dt
     phi_out[PHI_AE] = ae / (p[DCMM_REF_AE] * horizon) if do_ae else 0.0
     phi_out[PHI_JM] = jm / (p[DCMM_REF_JM] * horizon) if do_jm else 0.0

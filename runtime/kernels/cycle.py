@@ -109,15 +109,15 @@ def _better(j2: float, j1: float, i: int, acc: np.ndarray, ist: np.ndarray) -> b
 @njit(inline="always", **JIT)
 def _stage2_visit(cand: np.ndarray, row: int, i: int, cand_info: np.ndarray, n_steps: int, prm: np.ndarray,
                   obs_state: np.ndarray, obs_geom: np.ndarray, obs_valid: np.ndarray,
-                  obs_bound: np.ndarray, obs_cache: np.ndarray, n_obs: int, circle_offsets: np.ndarray,
-                  weights: np.ndarray, dcmm_params: np.ndarray, phi: np.ndarray, ist: np.ndarray,
-                  acc: np.ndarray) -> bool:
-    """Collision check and stage-2 terms of candidate i (in cand[row]), one pass over the obstacle pairs
+                  obs_bound: np.ndarray, obs_cache: np.ndarray, obs_lanes: np.ndarray, s2: np.ndarray, n_obs: int,
+                  circle_offsets: np.ndarray, weights: np.ndarray, dcmm_params: np.ndarray, phi: np.ndarray,
+                  ist: np.ndarray, acc: np.ndarray) -> bool:
+    """Collision check and stage-2 terms of candidate i (in cand[row]) in one evaluation
     (cost_dcmm.collide_stage2_cached); True when it is the new best."""
     ist[I_N_EVAL] += 1
     if collide_stage2_cached(cand, row, n_steps, prm[P_DT], prm[P_HORIZON], prm[P_V_DESIRED], obs_state,
-                             obs_cache, obs_geom, obs_valid, obs_bound, n_obs, circle_offsets, prm[P_RADIUS],
-                             prm[P_REACH], weights, dcmm_params, phi):
+                             obs_cache, obs_lanes, obs_geom, obs_valid, obs_bound, n_obs, circle_offsets,
+                             prm[P_RADIUS], prm[P_REACH], weights, dcmm_params, phi, s2):
         cand_info[i, CI_FLAG] = FLAG_COLLISION
         return False
     j2 = 0.0
@@ -164,9 +164,9 @@ def _rank(cand: np.ndarray, row: int, i: int, l: int, d_end: float, lat_jerk: fl
 def fused_cycle(ref: np.ndarray, ds: float, start: np.ndarray, prm: np.ndarray, limits: np.ndarray,
                 lon: np.ndarray, lon_info: np.ndarray, cand: np.ndarray, cand_info: np.ndarray,
                 obs_state: np.ndarray, obs_cov: np.ndarray, obs_geom: np.ndarray, obs_valid: np.ndarray,
-                obs_bound: np.ndarray, obs_cache: np.ndarray, n_obs: int, circle_offsets: np.ndarray,
-                weights: np.ndarray, mto_params: np.ndarray, dcmm_params: np.ndarray, dbuf: np.ndarray,
-                rbuf: np.ndarray, phi: np.ndarray, ist: np.ndarray, acc: np.ndarray) -> None:
+                obs_bound: np.ndarray, obs_cache: np.ndarray, obs_lanes: np.ndarray, s2: np.ndarray, n_obs: int,
+                circle_offsets: np.ndarray, weights: np.ndarray, mto_params: np.ndarray, dcmm_params: np.ndarray,
+                dbuf: np.ndarray, rbuf: np.ndarray, phi: np.ndarray, ist: np.ndarray, acc: np.ndarray) -> None:
     """Every candidate generated, ranked and evaluated in one pass (no deadline); rows 0 and 1 of cand."""
     n_steps = cand.shape[2]
     n_d = int(prm[P_N_D])
@@ -200,7 +200,8 @@ def fused_cycle(ref: np.ndarray, ds: float, start: np.ndarray, prm: np.ndarray, 
             _rank(cand, work, i, l, d_end, lat_jerk, lon_info, cand_info, n_steps, prm, obs_state, obs_cov,
                   obs_geom, obs_valid, n_obs, mto_params)
             if _stage2_visit(cand, work, i, cand_info, n_steps, prm, obs_state, obs_geom, obs_valid,
-                             obs_bound, obs_cache, n_obs, circle_offsets, weights, dcmm_params, phi, ist, acc):
+                             obs_bound, obs_cache, obs_lanes, s2, n_obs, circle_offsets, weights, dcmm_params,
+                             phi, ist, acc):
                 work = 1 - work
             i += 1
     ist[I_N_TOTAL] = i
@@ -259,9 +260,9 @@ def stage1_all(ref: np.ndarray, ds: float, start: np.ndarray, prm: np.ndarray, l
 @njit(**JIT_NO_NRT)
 def stage2_chunk(max_visits: int, cand: np.ndarray, cand_info: np.ndarray, order: np.ndarray, prm: np.ndarray,
                  obs_state: np.ndarray, obs_geom: np.ndarray, obs_valid: np.ndarray,
-                 obs_bound: np.ndarray, obs_cache: np.ndarray, n_obs: int, circle_offsets: np.ndarray,
-                 weights: np.ndarray, dcmm_params: np.ndarray, phi: np.ndarray, ist: np.ndarray,
-                 acc: np.ndarray) -> int:
+                 obs_bound: np.ndarray, obs_cache: np.ndarray, obs_lanes: np.ndarray, s2: np.ndarray, n_obs: int,
+                 circle_offsets: np.ndarray, weights: np.ndarray, dcmm_params: np.ndarray, phi: np.ndarray,
+                 ist: np.ndarray, acc: np.ndarray) -> int:
     """Anytime schedule, part 2: visit up to max_visits candidates in J1 order; returns how many are left."""
     n_steps = cand.shape[2]
     for _ in range(max_visits):
@@ -275,7 +276,7 @@ def stage2_chunk(max_visits: int, cand: np.ndarray, cand_info: np.ndarray, order
         if n_heap > 1:
             _heap_sift_down(order, cand_info, n_heap, 0)
         _stage2_visit(cand, i, i, cand_info, n_steps, prm, obs_state, obs_geom, obs_valid, obs_bound,
-                      obs_cache, n_obs, circle_offsets, weights, dcmm_params, phi, ist, acc)
+                      obs_cache, obs_lanes, s2, n_obs, circle_offsets, weights, dcmm_params, phi, ist, acc)
     return ist[I_HEAP_N]
 
 
@@ -361,7 +362,8 @@ def brake_lon(lon: np.ndarray, lon_info: np.ndarray, l: int, start: np.ndarray, 
 @njit(**JIT)
 def finalize(ref: np.ndarray, ds: float, start: np.ndarray, prm: np.ndarray, limits: np.ndarray,
              lon: np.ndarray, lon_info: np.ndarray, cand: np.ndarray, emergency_row: int,
-             obs_state: np.ndarray, obs_cov: np.ndarray, obs_cache: np.ndarray, obs_geom: np.ndarray,
+             obs_state: np.ndarray, obs_cov: np.ndarray, obs_cache: np.ndarray, obs_lanes: np.ndarray,
+             s2: np.ndarray, obs_geom: np.ndarray,
              obs_valid: np.ndarray, obs_type: np.ndarray, n_obs: int, circle_offsets: np.ndarray,
              weights: np.ndarray, dcmm_params: np.ndarray, risk_params: np.ndarray, rbuf: np.ndarray, phi: np.ndarray,
              ist: np.ndarray, acc: np.ndarray, traj: np.ndarray, fren: np.ndarray, prev_fren: np.ndarray,
@@ -385,7 +387,8 @@ def finalize(ref: np.ndarray, ds: float, start: np.ndarray, prm: np.ndarray, lim
             d_em += 0.5 * start[FS_D_P] * lon[l, 0, L_T_END]
         generate_candidate(cand, row, lon, l, 0.0, d_em, start, dt, n_steps, limits, False)
         stage2_terms_cached(cand, row, n_steps, dt, prm[P_HORIZON], prm[P_V_DESIRED], obs_state, obs_cache,
-                            obs_geom, obs_valid, n_obs, circle_offsets, prm[P_RADIUS], weights, dcmm_params, phi)
+                            obs_lanes, obs_geom, obs_valid, n_obs, circle_offsets, prm[P_RADIUS], weights,
+                            dcmm_params, phi, s2)
         j2 = 0.0
         for f in range(N_PHI):
             acc[A_PHI + f] = phi[f]

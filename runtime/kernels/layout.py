@@ -103,3 +103,31 @@ OC_ICYY = 7        # (Sigma^-1)_yy [1/m^2]
 OC_COS = 8         # cos(obstacle heading)
 OC_SIN = 9         # sin(obstacle heading)
 N_OBS_CACHE = 10
+
+# --- obstacle lanes (cost_dcmm.prepare_obstacles fills ``obs_lanes``: float64 (K, N_OBS_LANES, n_lanes) once per
+# cycle): one row per quantity, contiguous over the steps and padded to n_lanes = lanes_for(n_steps), so the
+# stage-2 clearance loops run branch-free over whole SIMD vectors (cost_dcmm.nearest_clearance) ---------------
+OL_X = 0           # obstacle centre x [m] (0 where absent)
+OL_Y = 1           # obstacle centre y [m] (0 where absent)
+OL_COS = 2         # cos(obstacle heading)
+OL_SIN = 3         # sin(obstacle heading)
+OL_VALID = 4       # 1.0 where the obstacle exists at the step, 0.0 where not and in the padding
+N_OBS_LANES = 5
+
+# --- stage-2 scratch ``s2``: float64 (N_S2, n_lanes), owned by the caller, rewritten by every evaluation --------
+S2_X = 0           # the candidate's reference point x [m] (padding: its last state)
+S2_Y = 1           # y [m]
+S2_HX = 2          # heading direction cos(theta)
+S2_HY = 3          # sin(theta)
+S2_NEAR = 4        # nearest clearance over the obstacles at the step [m] (inf where none; padding inf)
+S2_E2 = 5          # per obstacle: min over the circles of the squared outside distance [m^2]
+S2_IN = 6          # per obstacle: min over the circles of the (non-positive) inside depth [m]
+N_S2 = 7
+
+#: SIMD width the lanes are padded to (8 doubles: one AVX-512 vector, two AVX2 vectors).
+LANE_WIDTH = 8
+
+
+def lanes_for(n_steps: int) -> int:
+    """Padded length of a lane row for n_steps states (a multiple of LANE_WIDTH)."""
+    return -(-int(n_steps) // LANE_WIDTH) * LANE_WIDTH

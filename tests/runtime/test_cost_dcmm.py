@@ -59,11 +59,13 @@ def test_stage2_terms_match_reference(profile, seed):
     assert all(np.any([_phi(sc, i, profile, cfg)[t] > 0 for i in range(3)]) for t in (L.PHI_OPP, L.PHI_RFP, L.PHI_SC))
 
 
-def test_prepare_obstacles_matches_numpy_and_the_cached_terms_match():
+def test_prepare_obstacles_matches_numpy():
     sc = random_scene(np.random.default_rng(15), n_obs=7, spread_m=5.0, general_cov=True)
     k_obs, n = sc["obs_state"].shape[:2]
+    sc["obs_valid"][2, 20:] = 0          # an obstacle whose prediction ends early
     cache = np.full((k_obs, n, L.N_OBS_CACHE), np.nan)
-    prepare_obstacles(sc["obs_state"], sc["obs_cov"], sc["obs_geom"], sc["obs_valid"], k_obs, cache)
+    lanes = np.full((k_obs, L.N_OBS_LANES, L.lanes_for(n)), np.nan)
+    prepare_obstacles(sc["obs_state"], sc["obs_cov"], sc["obs_geom"], sc["obs_valid"], k_obs, cache, lanes)
     for j in range(k_obs):
         for k in (0, 13, n - 1):
             cov = np.array([[sc["obs_cov"][j, k, 0], sc["obs_cov"][j, k, 1]],
@@ -80,28 +82,63 @@ def test_prepare_obstacles_matches_numpy_and_the_cached_terms_match():
                                        [inv[0, 0], inv[0, 1], inv[1, 1]], rtol=1e-9)
             th = sc["obs_state"][j, k, L.O_THETA]
             assert (cache[j, k, L.OC_COS], cache[j, k, L.OC_SIN]) == pytest.approx((math.cos(th), math.sin(th)))
-    for profile in (VEHICLE, PEDESTRIAN):
-        cfg = CostConfig.for_profile(profile.name)
-        for i in range(3):
-            direct = _phi(sc, i, profile, cfg)
-            cached = np.full(L.N_PHI, np.nan)
-            stage2_terms_cached(sc["cand"], i, N, DT, H, profile.v_desired_mps, sc["obs_state"], cache,
-                                sc["obs_geom"], sc["obs_valid"], k_obs, np.array(profile.circle_offsets_m),
-                                profile.circle_radius_m, np.ones(L.N_PHI), cfg.dcmm_params(profile), cached)
-            np.testing.assert_allclose(cached, direct, rtol=1e-12, atol=1e-15)
+    # lanes: the live steps' position and heading direction; zero, invalid, in absent steps and the padding
+    live = sc["obs_valid"][:k_obs].astype(bool)
+    st = sc["obs_state"]
+    np.testing.assert_array_equal(lanes[:, L.OL_VALID, :n], live.astype(float))
+    np.testing.assert_array_equal(lanes[:, L.OL_X, :n][live], st[:, :, L.O_X][live])
+    np.testing.assert_array_equal(lanes[:, L.OL_Y, :n][live], st[:, :, L.O_Y][live])
+    np.testing.assert_allclose(lanes[:, L.OL_COS, :n][live], np.cos(st[:, :, L.O_THETA][live]), rtol=1e-15)
+    np.testing.assert_allclose(lanes[:, L.OL_SIN, :n][live], np.sin(st[:, :, L.O_THETA][live]), atol=1e-15)
+    assert not lanes[:, L.OL_VALID, n:].any() and not lanes[2, L.OL_VALID, 20:].any()
+    assert np.isfinite(lanes).all()
+
+
+def test_nearest_clearance_matches_the_reference_per_step():
+    """nearest_clearance's vectorised pass = min over live obstacles of the exact circle-box clearance."""
+    from reference.ref_costs import ref_ego_obstacle_clearance
+    from mhhtof.runtime.kernels.cost_dcmm import nearest_clearance, obstacle_lanes, stage2_scratch
+    for seed in range(4):
+        sc = random_scene(np.random.default_rng(70 + seed), n_obs=5, spread_m=1.5 + 2.0 * seed)
+        k_obs, n = sc["obs_state"].shape[:2]
+        sc["obs_valid"][1, 25:] = 0
+        sc["obs_valid"][3, :4] = 0
+        cache = np.zeros((k_obs, n, L.N_OBS_CACHE))
+        lanes = obstacle_lanes(k_obs, n)
+        prepare_obstacles(sc["obs_state"], sc["obs_cov"], sc["obs_geom"], sc["obs_valid"], k_obs, cache, lanes)
+        for profile in (VEHICLE, PEDESTRIAN):
+            off = np.array(profile.circle_offsets_m)
+            r = profile.circle_radius_m
+            for i in range(sc["cand"].shape[0]):
+                s2 = stage2_scratch(n)
+                lowest = nearest_clearance(sc["cand"], i, n, lanes, sc["obs_geom"], k_obs, off, r, s2)
+                c = sc["cand"][i]
+                want = np.full(n, np.inf)
+                for k in range(n):
+                    for j in range(k_obs):
+                        if sc["obs_valid"][j, k]:
+                            o = sc["obs_state"][j, k]
+                            want[k] = min(want[k], ref_ego_obstacle_clearance(
+                                c[L.F_X, k], c[L.F_Y, k], c[L.F_THETA, k], off, r, o[L.O_X], o[L.O_Y],
+                                o[L.O_THETA], sc["obs_geom"][j, L.G_HALF_LENGTH], sc["obs_geom"][j, L.G_HALF_WIDTH]))
+                np.testing.assert_allclose(s2[L.S2_NEAR, :n], want, rtol=1e-12, atol=1e-12)
+                assert np.isinf(s2[L.S2_NEAR, n:]).all()
+                assert lowest == s2[L.S2_NEAR].min()
 
 
 def test_fused_collision_and_terms_match_the_two_kernels():
     """collide_stage2_cached (the cycle's one pass) = candidate_collides, then stage2_terms_cached."""
     from mhhtof.runtime.kernels.collision import candidate_collides, ego_reach
-    from mhhtof.runtime.kernels.cost_dcmm import collide_stage2_cached
+    from mhhtof.runtime.kernels.cost_dcmm import collide_stage2_cached, obstacle_lanes, stage2_scratch
     n_hits = n_free = 0
     for seed in range(6):
         sc = random_scene(np.random.default_rng(40 + seed), n_obs=6, spread_m=2.0 + 3.0 * seed,
                           general_cov=seed % 2 == 1)
         k_obs, n = sc["obs_state"].shape[:2]
         cache = np.zeros((k_obs, n, L.N_OBS_CACHE))
-        prepare_obstacles(sc["obs_state"], sc["obs_cov"], sc["obs_geom"], sc["obs_valid"], k_obs, cache)
+        lanes = obstacle_lanes(k_obs, n)
+        s2 = stage2_scratch(n)
+        prepare_obstacles(sc["obs_state"], sc["obs_cov"], sc["obs_geom"], sc["obs_valid"], k_obs, cache, lanes)
         bound = np.hypot(sc["obs_geom"][:, L.G_HALF_LENGTH], sc["obs_geom"][:, L.G_HALF_WIDTH])
         for profile in (VEHICLE, PEDESTRIAN):
             cfg = CostConfig.for_profile(profile.name)
@@ -114,8 +151,8 @@ def test_fused_collision_and_terms_match_the_two_kernels():
                                                   sc["obs_valid"], bound, cache, n_use, off, r, reach)
                     got = np.full(L.N_PHI, np.nan)
                     hit = collide_stage2_cached(sc["cand"], i, N, DT, H, profile.v_desired_mps, sc["obs_state"],
-                                                cache, sc["obs_geom"], sc["obs_valid"], bound, n_use, off, r,
-                                                reach, np.ones(L.N_PHI), cfg.dcmm_params(profile), got)
+                                                cache, lanes, sc["obs_geom"], sc["obs_valid"], bound, n_use, off,
+                                                r, reach, np.ones(L.N_PHI), cfg.dcmm_params(profile), got, s2)
                     assert hit == want_hit
                     if hit:
                         n_hits += 1
@@ -123,8 +160,8 @@ def test_fused_collision_and_terms_match_the_two_kernels():
                     n_free += 1
                     want = np.full(L.N_PHI, np.nan)
                     stage2_terms_cached(sc["cand"], i, N, DT, H, profile.v_desired_mps, sc["obs_state"], cache,
-                                        sc["obs_geom"], sc["obs_valid"], n_use, off, r, np.ones(L.N_PHI),
-                                        cfg.dcmm_params(profile), want)
+                                        lanes, sc["obs_geom"], sc["obs_valid"], n_use, off, r, np.ones(L.N_PHI),
+                                        cfg.dcmm_params(profile), want, s2)
                     np.testing.assert_array_equal(got, want)
     assert n_hits > 0 and n_free > 0   # both outcomes took part
 
@@ -242,7 +279,9 @@ sys.path.insert(0, sys.argv[1])
 from reference.ref_costs import (random_scene, ref_ego_obstacle_clearance, ref_mto_cost, ref_stage2_terms,
                                  ref_trajectory_risk)
 from mhhtof.runtime.cost_config import CostConfig
-from mhhtof.runtime.kernels.cost_dcmm import prepare_obstacles, stage2_terms, stage2_terms_cached
+from mhhtof.runtime.kernels.collision import candidate_collides, ego_reach
+from mhhtof.runtime.kernels.cost_dcmm import (collide_stage2_cached, obstacle_lanes, prepare_obstacles,
+                                             stage2_scratch, stage2_terms, stage2_terms_cached)
 from mhhtof.runtime.kernels.cost_mto import mto_cost
 from mhhtof.runtime.kernels.geometry import ego_obstacle_clearance
 from mhhtof.runtime.kernels.risk import trajectory_risk
@@ -257,10 +296,17 @@ stage2_terms(sc["cand"], 0, 31, 0.1, 3.0, 8.0, *args, 4, off, r, np.ones(6), cfg
 np.testing.assert_allclose(phi, ref_stage2_terms(sc["cand"][0], 0.1, 3.0, 8.0, *args, off, r, np.ones(6), cfg,
                                                  VEHICLE), rtol=1e-6, atol=1e-9)
 cache = np.zeros((4, 31, 10))
-prepare_obstacles(*args, 4, cache)
+lanes = obstacle_lanes(4, 31)
+prepare_obstacles(*args, 4, cache, lanes)
 phi2 = np.zeros(6)
-stage2_terms_cached(sc["cand"], 0, 31, 0.1, 3.0, 8.0, sc["obs_state"], cache, sc["obs_geom"], sc["obs_valid"], 4,
-                    off, r, np.ones(6), cfg.dcmm_params(VEHICLE), phi2)
+bound = np.hypot(sc["obs_geom"][:, 0], sc["obs_geom"][:, 1])
+hit = collide_stage2_cached(sc["cand"], 0, 31, 0.1, 3.0, 8.0, sc["obs_state"], cache, lanes, sc["obs_geom"],
+                            sc["obs_valid"], bound, 4, off, r, 3.0, np.ones(6), cfg.dcmm_params(VEHICLE), phi2,
+                            stage2_scratch(31))
+assert hit == candidate_collides(sc["cand"], 0, 31, sc["obs_state"], sc["obs_geom"], sc["obs_valid"], bound, cache,
+                                 4, off, r, ego_reach(off, r))
+stage2_terms_cached(sc["cand"], 0, 31, 0.1, 3.0, 8.0, sc["obs_state"], cache, lanes, sc["obs_geom"],
+                    sc["obs_valid"], 4, off, r, np.ones(6), cfg.dcmm_params(VEHICLE), phi2, stage2_scratch(31))
 np.testing.assert_allclose(phi2, phi, rtol=1e-12, atol=1e-15)
 s = mto_cost(sc["cand"], 0, 31, 0.1, *args, 4, cfg.mto_params(VEHICLE))
 np.testing.assert_allclose(s, ref_mto_cost(sc["cand"][0], 0.1, *args, cfg, VEHICLE), rtol=1e-9)
