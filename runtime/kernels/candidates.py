@@ -293,15 +293,17 @@ def generate_candidate(cand: np.ndarray, i: int, lon: np.ndarray, l: int, arc: f
     return generate_candidate_fields(cand, i, lon, l, arc, d_end, start, dt, n_steps, limits, check, True)
 
 
-#: The fields a lean row (``generate_candidate_fields`` with all_fields=False) leaves unwritten: plain copies of
-#: the longitudinal profile's step (and the time), which stages 1 and 2 without the MTO cost do not read;
-#: ``copy_lon_fields`` fills them in afterwards, bit for bit what the full generation writes.
-LON_COPY_FIELDS = (F_S, F_S_D, F_S_DD, F_S_DDD, F_T, F_D_LEFT, F_D_RIGHT)
+#: The fields a lean row (``generate_candidate_fields`` with all_fields=False) writes: what stage 2 reads (the
+#: clearance, RFP and SC need the position and heading direction; VO, SC the speed; AE the acceleration; JM the
+#: jerk) and stage 1 without the MTO cost does not read a row at all. The fused schedule regenerates the chosen
+#: candidate with every field.
+LEAN_FIELDS = (F_X, F_Y, F_COS_THETA, F_SIN_THETA, F_V, F_A, F_JERK)
 
 
 @njit(inline="always", **JIT)
 def copy_lon_fields(out: np.ndarray, lr: np.ndarray, k: int, dt: float) -> None:
-    """LON_COPY_FIELDS of state k into out (N_FIELDS, n_steps) from lr = lon[l, k] (N_LON,)."""
+    """The fields of state k that copy the longitudinal profile (s and its derivatives, t, the corridor edges)
+    into out (N_FIELDS, n_steps) from lr = lon[l, k] (N_LON,)."""
     out[F_S, k] = lr[L_S]
     out[F_S_D, k] = lr[L_S_D]
     out[F_S_DD, k] = lr[L_S_DD]
@@ -311,21 +313,12 @@ def copy_lon_fields(out: np.ndarray, lr: np.ndarray, k: int, dt: float) -> None:
     out[F_D_RIGHT, k] = lr[L_DRIGHT]
 
 
-@njit(**JIT)
-def fill_lon_fields(cand: np.ndarray, row: int, lon: np.ndarray, l: int, dt: float) -> None:
-    """Completes a lean row of profile l (LON_COPY_FIELDS of every state)."""
-    out = cand[row]
-    for k in range(cand.shape[2]):
-        copy_lon_fields(out, lon[l, k], k, dt)
-
-
 @njit(inline="always", **JIT)
 def generate_candidate_fields(cand: np.ndarray, i: int, lon: np.ndarray, l: int, arc: float, d_end: float,
                               start: np.ndarray, dt: float, n_steps: int, limits: np.ndarray, check: bool,
                               all_fields: bool):
-    """``generate_candidate``; all_fields=False leaves LON_COPY_FIELDS unwritten (a lean row: 7 of the 25
-    stores per state saved; the low-speed lateral mode always writes every field). The fused schedule
-    completes the chosen row with ``fill_lon_fields``.
+    """``generate_candidate``; all_fields=False writes only LEAN_FIELDS (a lean row: 7 of the 24 fields, and no
+    heading pass; the low-speed lateral mode always writes every field). The feasibility checks are the same.
     """
     if limits.shape[0] > LIM_LAT_TIME and limits[LIM_LAT_TIME] != 0.0:
         return generate_candidate_time(cand, i, lon, l, d_end, start, dt, n_steps, limits, check)
@@ -435,12 +428,8 @@ def generate_candidate_fields(cand: np.ndarray, i: int, lon: np.ndarray, l: int,
                 return code, lat_jerk
         if k == 1:
             out[F_JERK, 0] = jerk
-        out[F_D_D, k] = dp * sd
-        out[F_D_DD, k] = dpp * sd * sd + dp * sdd
-        out[F_D_DDD, k] = dppp * sd * sd * sd + 3.0 * dpp * sd * sdd + dp * sddd
         out[F_X, k] = rx - rsin * d
         out[F_Y, k] = ry + rcos * d
-        out[F_THETA, k] = tan_dt          # heading below, once the candidate is known to be feasible
         # heading direction = reference direction rotated by dtheta: cos(dtheta) = cos_dt, sin = tan cos
         sin_dt = tan_dt * cos_dt
         out[F_COS_THETA, k] = rcos * cos_dt - rsin * sin_dt
@@ -448,16 +437,22 @@ def generate_candidate_fields(cand: np.ndarray, i: int, lon: np.ndarray, l: int,
         out[F_V, k] = v
         out[F_A, k] = a
         out[F_JERK, k] = jerk
-        out[F_D, k] = d
-        out[F_D_P, k] = dp
-        out[F_D_PP, k] = dpp
-        out[F_D_PPP, k] = dppp
-        out[F_KAPPA, k] = kappa
-        out[F_YAW_RATE, k] = yaw
         if all_fields:
+            out[F_D_D, k] = dp * sd
+            out[F_D_DD, k] = dpp * sd * sd + dp * sdd
+            out[F_D_DDD, k] = dppp * sd * sd * sd + 3.0 * dpp * sd * sdd + dp * sddd
+            out[F_THETA, k] = tan_dt          # heading below, once the candidate is known to be feasible
+            out[F_D, k] = d
+            out[F_D_P, k] = dp
+            out[F_D_PP, k] = dpp
+            out[F_D_PPP, k] = dppp
+            out[F_KAPPA, k] = kappa
+            out[F_YAW_RATE, k] = yaw
             copy_lon_fields(out, lr, k, dt)
     if n_steps == 1:
         out[F_JERK, 0] = 0.0
+    if not all_fields:
+        return OK, lat_jerk
     for k in range(n_steps):
         tan_k = out[F_THETA, k]
         # d' = 0 (after the lateral manoeuvre, or none): dtheta = atan(0) = 0, the heading is the path's
@@ -471,5 +466,5 @@ def generate_candidate_fields(cand: np.ndarray, i: int, lon: np.ndarray, l: int,
 
 
 __all__ = ["atan_small", "generate_candidate_time", "store_frame", "generate_lon", "generate_candidate",
-           "generate_candidate_fields", "LON_COPY_FIELDS", "copy_lon_fields", "fill_lon_fields", "N_LON",
+           "generate_candidate_fields", "LEAN_FIELDS", "copy_lon_fields", "N_LON",
            "N_LON_INFO", "KIND_VELOCITY", "KIND_STOP"] + [n for n in dir() if n.startswith(("L_", "LI_"))]

@@ -25,7 +25,7 @@ import numpy as np
 
 from mhhtof.runtime.kernels._jit import JIT, JIT_NO_NRT, njit
 from mhhtof.runtime.kernels.candidates import (L_S, L_S_D, L_S_DD, L_S_DDD, L_T_END, LI_ARC, LI_J_S, LI_S_END, LI_T,
-                                               fill_lon_fields, generate_candidate, generate_candidate_fields,
+                                               generate_candidate, generate_candidate_fields,
                                                store_frame)
 from mhhtof.runtime.kernels.collision import candidate_min_clearance
 from mhhtof.runtime.kernels.cost_dcmm import collide_stage2_cached, stage2_terms_cached
@@ -173,8 +173,8 @@ def fused_cycle(ref: np.ndarray, ds: float, start: np.ndarray, prm: np.ndarray, 
     dt = prm[P_DT]
     work = 0
     i = 0
-    # without the MTO cost stages 1 and 2 do not read candidates.LON_COPY_FIELDS: lean rows, and the chosen
-    # one is completed at the end by copying (bit for bit what full generation writes)
+    # without the MTO cost stages 1 and 2 read only candidates.LEAN_FIELDS: lean rows, and the chosen one is
+    # regenerated with every field at the end
     all_fields = prm[P_USE_MTO] != 0.0
     for l in range(ist[I_N_LON]):
         _d_grid(ref, ds, lon_info, l, prm, acc[A_ALPHA], start[FS_D], rbuf, dbuf)
@@ -205,8 +205,11 @@ def fused_cycle(ref: np.ndarray, ds: float, start: np.ndarray, prm: np.ndarray, 
                 work = 1 - work
             i += 1
     ist[I_N_TOTAL] = i
-    if not all_fields and ist[I_BEST] >= 0:
-        fill_lon_fields(cand, ist[I_BEST_ROW], lon, int(cand_info[ist[I_BEST], CI_LON]), dt)
+    best = ist[I_BEST]
+    if not all_fields and best >= 0:
+        l = int(cand_info[best, CI_LON])
+        generate_candidate(cand, ist[I_BEST_ROW], lon, l, lon_info[l, LI_ARC], cand_info[best, CI_D_END], start, dt,
+                           n_steps, limits, False)
 
 
 @njit(**JIT_NO_NRT)

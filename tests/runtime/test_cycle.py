@@ -101,6 +101,44 @@ def test_feasibility_codes_agree_with_reference():
     assert OK in seen and len(seen) >= 3
 
 
+def test_lean_rows_have_the_checks_and_fields_of_full_ones():
+    """generate_candidate_fields(all_fields=False) (the fused cycle without MTO): the same feasibility code and
+    the same LEAN_FIELDS values as the full generation."""
+    rng = np.random.default_rng(7)
+    cfg = PlannerConfig.for_profile("vehicle")
+    lim = ref.limits_of(cfg.profile)
+    limits = np.array([lim["v_max"], lim["a_max"], lim["j_max"], lim["kappa_max"], lim["yaw_max"],
+                       lim["half_width"]])
+    n, dt = 31, 0.1
+    lon = np.zeros((1, n, ck.N_LON))
+    info = np.zeros((1, ck.N_LON_INFO))
+    full = np.zeros((1, L.N_FIELDS, n))
+    lean = np.zeros((1, L.N_FIELDS, n))
+    rbuf = np.zeros(L.N_REF_FIELDS)
+    codes = set()
+    for trial in range(300):
+        path = _random_path(rng) if trial % 50 == 0 else path
+        refa = Corridor.constant(path, 3.0, -2.5).kernel_array()
+        start = np.array([rng.uniform(5, 20), rng.uniform(0, 12), rng.normal(0, 1), rng.uniform(-1.5, 1.5),
+                          rng.normal(0, 0.05), 0.0])
+        T, v_end, d_end = rng.uniform(1.1, 3.0), rng.uniform(0, 14), rng.uniform(-2.5, 3)
+        ck.generate_lon(lon, info, 0, ck.KIND_VELOCITY, T, v_end, 0.0, start, refa, path.ds_m, dt, n,
+                        0.1, 0.1, 1.0, 8.0, rbuf)
+        arc = info[0, ck.LI_ARC]
+        for check in (True, False):
+            lean[:] = np.nan
+            c_full, j_full = ck.generate_candidate_fields(full, 0, lon, 0, arc, d_end, start, dt, n, limits, check,
+                                                          True)
+            c_lean, j_lean = ck.generate_candidate_fields(lean, 0, lon, 0, arc, d_end, start, dt, n, limits, check,
+                                                          False)
+            assert (c_lean, j_lean) == (c_full, j_full)
+            codes.add(c_full)
+            if c_full == OK:
+                for f in ck.LEAN_FIELDS:
+                    np.testing.assert_allclose(lean[0, f], full[0, f], rtol=1e-12, atol=1e-12, err_msg=str(f))
+    assert OK in codes and len(codes) >= 3
+
+
 def _scene(profile="vehicle", n_obs=6, seed=0, **overrides):
     rng = np.random.default_rng(seed)
     cfg = PlannerConfig.for_profile(profile, **overrides)
@@ -126,9 +164,10 @@ def _scene(profile="vehicle", n_obs=6, seed=0, **overrides):
     return cfg, path, corridor, obs, EgoState(0.0, 0.0, 0.0, v0)
 
 
+@pytest.mark.parametrize("use_mto", [True, False], ids=["mto", "lean-rows"])
 @pytest.mark.parametrize("profile", ["vehicle", "pedestrian"])
-def test_fused_and_anytime_schedules_choose_the_same(profile):
-    cfg, path, corridor, obs, ego = _scene(profile)
+def test_fused_and_anytime_schedules_choose_the_same(profile, use_mto):
+    cfg, path, corridor, obs, ego = _scene(profile, use_mto=use_mto)
     planner = Planner(cfg, path, corridor)
     a, b = planner.new_result(), planner.new_result()
     w = np.array([0.5, 1.0, 1.0, 2.0, 1.0, 0.5])
@@ -137,6 +176,7 @@ def test_fused_and_anytime_schedules_choose_the_same(profile):
     s2 = planner.plan(ego, obs, w, b, budget_ms=1e6)
     assert s1 == s2 == PlanStatus.OK
     np.testing.assert_allclose(a.trajectory, b.trajectory, atol=1e-12)
+    np.testing.assert_allclose(a.frenet, b.frenet, atol=1e-12)   # (without MTO the fused row is regenerated)
     assert a.j2 == pytest.approx(b.j2) and a.j1 == pytest.approx(b.j1)
     assert (a.n_candidates, a.n_feasible, a.n_collision_free) == (b.n_candidates, b.n_feasible, b.n_collision_free)
 
