@@ -74,26 +74,32 @@ def test_generated_candidates_match_reference(seed):
             np.testing.assert_allclose(lat_jerk, ref.jerk_integral(b, expect["arc"]), rtol=1e-7)
 
 
-def test_feasibility_codes_agree_with_reference():
-    rng = np.random.default_rng(42)
-    cfg = PlannerConfig.for_profile("vehicle")
-    lim = ref.limits_of(cfg.profile)
+def _vehicle_cases(seed: int, trials: int = 300):
+    """Random vehicle candidates on random curved paths: yields (limits, reference limits dict, refa, path, start,
+    T, v_end, d_end, lon, info) with lon row 0 generated for (T, v_end)."""
+    rng = np.random.default_rng(seed)
+    lim = ref.limits_of(PlannerConfig.for_profile("vehicle").profile)
     limits = np.array([lim["v_max"], lim["a_max"], lim["j_max"], lim["kappa_max"], lim["yaw_max"],
                        lim["half_width"]])
-    n, dt = 31, 0.1
-    lon = np.zeros((1, n, ck.N_LON))
+    lon = np.zeros((1, 31, ck.N_LON))
     info = np.zeros((1, ck.N_LON_INFO))
-    cand = np.zeros((1, L.N_FIELDS, n))
     rbuf = np.zeros(L.N_REF_FIELDS)
-    seen = set()
-    for trial in range(300):
+    for trial in range(trials):
         path = _random_path(rng) if trial % 50 == 0 else path
         refa = Corridor.constant(path, 3.0, -2.5).kernel_array()
         start = np.array([rng.uniform(5, 20), rng.uniform(0, 12), rng.normal(0, 1), rng.uniform(-1.5, 1.5),
                           rng.normal(0, 0.05), 0.0])
         T, v_end, d_end = rng.uniform(1.1, 3.0), rng.uniform(0, 14), rng.uniform(-2.5, 3)
-        ck.generate_lon(lon, info, 0, ck.KIND_VELOCITY, T, v_end, 0.0, start, refa, path.ds_m, dt, n,
+        ck.generate_lon(lon, info, 0, ck.KIND_VELOCITY, T, v_end, 0.0, start, refa, path.ds_m, 0.1, 31,
                         0.1, 0.1, 1.0, 8.0, rbuf)
+        yield limits, lim, refa, path, start, T, v_end, d_end, lon, info
+
+
+def test_feasibility_codes_agree_with_reference():
+    n, dt = 31, 0.1
+    cand = np.zeros((1, L.N_FIELDS, n))
+    seen = set()
+    for limits, lim, refa, path, start, T, v_end, d_end, lon, info in _vehicle_cases(42):
         code, _ = ck.generate_candidate(cand, 0, lon, 0, info[0, ck.LI_ARC], d_end, start, dt, n, limits, True)
         broken = ref.violations(ref.candidate(refa, path.ds_m, start, T, v_end, d_end, dt, n), lim, tol=1e-7)
         seen.add(code)
@@ -104,26 +110,11 @@ def test_feasibility_codes_agree_with_reference():
 def test_lean_rows_have_the_checks_and_fields_of_full_ones():
     """generate_candidate_fields(all_fields=False) (the fused cycle without MTO): the same feasibility code and
     the same LEAN_FIELDS values as the full generation."""
-    rng = np.random.default_rng(7)
-    cfg = PlannerConfig.for_profile("vehicle")
-    lim = ref.limits_of(cfg.profile)
-    limits = np.array([lim["v_max"], lim["a_max"], lim["j_max"], lim["kappa_max"], lim["yaw_max"],
-                       lim["half_width"]])
     n, dt = 31, 0.1
-    lon = np.zeros((1, n, ck.N_LON))
-    info = np.zeros((1, ck.N_LON_INFO))
     full = np.zeros((1, L.N_FIELDS, n))
     lean = np.zeros((1, L.N_FIELDS, n))
-    rbuf = np.zeros(L.N_REF_FIELDS)
     codes = set()
-    for trial in range(300):
-        path = _random_path(rng) if trial % 50 == 0 else path
-        refa = Corridor.constant(path, 3.0, -2.5).kernel_array()
-        start = np.array([rng.uniform(5, 20), rng.uniform(0, 12), rng.normal(0, 1), rng.uniform(-1.5, 1.5),
-                          rng.normal(0, 0.05), 0.0])
-        T, v_end, d_end = rng.uniform(1.1, 3.0), rng.uniform(0, 14), rng.uniform(-2.5, 3)
-        ck.generate_lon(lon, info, 0, ck.KIND_VELOCITY, T, v_end, 0.0, start, refa, path.ds_m, dt, n,
-                        0.1, 0.1, 1.0, 8.0, rbuf)
+    for limits, _, _, _, start, _, _, d_end, lon, info in _vehicle_cases(7):
         arc = info[0, ck.LI_ARC]
         for check in (True, False):
             lean[:] = np.nan
