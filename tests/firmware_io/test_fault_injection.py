@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from mhhtof.firmware_io.device_sim import FaultConfig
@@ -21,6 +21,8 @@ def _stream(n: int, lead: bool = False) -> tuple[bytes, set[bytes]]:
 @given(st.floats(0.0, 0.2), st.floats(0.0, 0.1), st.integers(0, 2**31), st.lists(st.integers(1, 97), max_size=8),
        st.booleans())
 @settings(max_examples=150, deadline=None)
+# a corner case hypothesis found (see fault_injection.py): must always run
+@example(corrupt=0.0625, drop=0.09375, seed=2977, chunk_sizes=[68, 1, 1, 12, 16, 32, 40, 39], lead=True)
 def test_untainted_spans_are_intact_and_faults_are_counted(corrupt: float, drop: float, seed: int,
                                                             chunk_sizes: list[int], lead: bool) -> None:
     data, originals = _stream(60, lead)
