@@ -13,8 +13,9 @@ descriptor fails for real (EIO) and its reconnect logic reopens the path once th
 re-pointed it at a fresh pty.
 
 Corruption is tracked as ground truth (``fault_injection.py``): every decoded frame span is marked
-*tainted* when a fault touched it, so the simulator counts corrupted frames that were rejected and the
-ones that slipped through the CRC (``DeviceStats``).
+*tainted* when the bytes the decoder receives for it are not one frame as it was sent (a fault that leaves
+the frame intact, such as a lost idle 0x00, taints nothing), so the simulator counts corrupted frames that
+were rejected and the ones that slipped through the CRC (``DeviceStats``).
 """
 
 from __future__ import annotations
