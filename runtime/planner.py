@@ -401,7 +401,7 @@ class Planner:
             cand = self._cand_small
             _cy.fused_cycle(self._ref, self._ds, self._start, prm, self._limits, self._lon, self._lon_info, cand,
                             self._cand_info, self._obs_state, self._obs_cov, self._obs_geom, self._obs_valid,
-                            self._obs_bound, self._obs_cache, self._obs_lanes, self._s2, n_obs,
+                            self._obs_cache, self._obs_lanes, self._s2, n_obs,
                             self._circle_offsets, w, self._mto_params, self._dcmm_params, self._dbuf, self._rbuf,
                             self._phi, ist, acc)
             t2 = t3 = time.perf_counter_ns()
@@ -417,7 +417,7 @@ class Planner:
             chunk = cfg.stage2_chunk
             while True:
                 left = _cy.stage2_chunk(chunk, cand, self._cand_info, self._order, prm, self._obs_state,
-                                        self._obs_geom, self._obs_valid, self._obs_bound, self._obs_cache,
+                                        self._obs_geom, self._obs_valid, self._obs_cache,
                                         self._obs_lanes, self._s2, n_obs, self._circle_offsets, w,
                                         self._dcmm_params, self._phi, ist, acc)
                 if left == 0:
@@ -433,7 +433,7 @@ class Planner:
             refine_gain = _rf.refine(cfg.refine_steps, self._ref, self._ds, self._start, prm, self._limits,
                                      self._lon, self._lon_info, cand, self._cand_info, spare_a, spare_b,
                                      self._obs_state, self._obs_cov, self._obs_geom, self._obs_valid,
-                                     self._obs_bound, self._obs_cache, self._obs_lanes, self._s2, n_obs,
+                                     self._obs_cache, self._obs_lanes, self._s2, n_obs,
                                      self._circle_offsets, w,
                                      self._mto_params,
                                      self._dcmm_params, self._rbuf, self._phi, ist, acc, self._refine_scratch)

@@ -31,7 +31,7 @@ def ego_reach(circle_offsets: np.ndarray, radius: float) -> float:
     return reach + radius
 
 
-@njit(inline="always", **JIT)
+@njit(**JIT)
 def candidate_collides(cand: np.ndarray, i: int, n_steps: int, obs_state: np.ndarray, obs_geom: np.ndarray,
                        obs_valid: np.ndarray, obs_bound: np.ndarray, obs_cache: np.ndarray, n_obs: int,
                        circle_offsets: np.ndarray, radius: float, reach: float) -> bool:

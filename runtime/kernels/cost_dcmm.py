@@ -47,7 +47,7 @@ import numpy as np
 from mhhtof.runtime.kernels._jit import JIT, njit
 from mhhtof.runtime.kernels.layout import (
     C_XX, C_XY, C_YY, F_A, F_COS_THETA, F_JERK, F_SIN_THETA, F_THETA, F_V, F_X, F_Y, G_HALF_LENGTH, G_HALF_WIDTH,
-    N_OBS_CACHE, N_OBS_LANES, N_S2, O_THETA, O_V, O_X, O_Y, OC_AX_C, OC_AX_S, OC_COS, OC_ICXX, OC_ICXY,
+    LANE_WIDTH, N_OBS_CACHE, N_OBS_LANES, N_S2, O_THETA, O_V, O_X, O_Y, OC_AX_C, OC_AX_S, OC_COS, OC_ICXX, OC_ICXY,
     OC_ICYY, OC_K1, OC_K2, OC_SIN, OC_TRACE, OL_COS, OL_SIN, OL_VALID, OL_X, OL_Y, PHI_AE, PHI_JM, PHI_OPP,
     PHI_RFP, PHI_SC, PHI_VO, S2_E2, S2_HX, S2_HY, S2_IN, S2_NEAR, S2_X, S2_Y, lanes_for,
 )
@@ -90,8 +90,9 @@ def prepare_obstacles(obs_state: np.ndarray, obs_cov: np.ndarray, obs_geom: np.n
     """Per obstacle and step, the quantities every candidate's stage 2 needs, once per cycle.
 
     out_cache float64 (K, >= n_steps, N_OBS_CACHE) (layout.py OC_*); rows of invalid steps are filled too
-    (never read). out_lanes float64 (K, N_OBS_LANES, n_lanes >= n_steps) (OL_*): position and heading
-    direction per step, zero with OL_VALID = 0 where the obstacle is absent and in the padding.
+    (never read). out_lanes float64 (K, N_OBS_LANES, n_lanes >= lanes_for(n_steps)) (OL_*): position and
+    heading direction per step; where the obstacle is absent and in the padding (x, y) = 0, heading (1, 0) and
+    OL_VALID = 0.
     obs_geom is part of the common obstacle call and unused here.
     """
     n_steps = min(out_cache.shape[1], obs_cov.shape[1])
@@ -141,12 +142,15 @@ def nearest_clearance(cand: np.ndarray, i: int, n_steps: int, obs_lanes: np.ndar
     ``ego_obstacle_clearance_cs``); inf where none is present and in the padding. Returns its minimum over the
     steps (<= 0: candidate i touches an obstacle, ``collision.candidate_collides``).
 
-    Every loop runs over all n_lanes = s2.shape[1] padded steps without a branch, so LLVM vectorises it: per
+    obs_lanes (``prepare_obstacles``) and s2 (``stage2_scratch``) must hold at least n_l = lanes_for(n_steps)
+    lanes (not checked, as every kernel's shapes); lanes beyond n_steps are not used even when the obstacle
+    data goes on (they are reset to inf). Every loop runs over the n_l padded steps without a branch, so LLVM
+    vectorises it: per
     obstacle and circle the squared outside distance and the inside depth, kept as minima over the circles
     (one square root per step: min over circles of sqrt(e2) + depth = sqrt(min e2) + min depth, because a
     circle's e2 is 0 where its depth is negative and its depth 0 where e2 is positive).
     """
-    n_l = s2.shape[1]
+    n_l = (n_steps + LANE_WIDTH - 1) // LANE_WIDTH * LANE_WIDTH
     n_c = circle_offsets.shape[0]
     ex = s2[S2_X]
     ey = s2[S2_Y]
@@ -204,6 +208,8 @@ def nearest_clearance(cand: np.ndarray, i: int, n_steps: int, obs_lanes: np.ndar
             cl = math.sqrt(e2[k]) + dep[k] - radius
             cl = cl if ov[k] != 0.0 else np.inf
             near[k] = cl if cl < near[k] else near[k]
+    for k in range(n_steps, n_l):     # the padding: obstacle data past the horizon must not count
+        near[k] = np.inf
     lowest = np.inf
     for k in range(n_l):
         lowest = near[k] if near[k] < lowest else lowest
@@ -216,7 +222,7 @@ def _opp_from_nearest(s2: np.ndarray, n_steps: int, dt: float, floor: float, cut
     0 where the nearest clearance exceeds the cut-off (and in the padding, where it is inf)."""
     near = s2[S2_NEAR]
     total = 0.0
-    for k in range(s2.shape[1]):
+    for k in range((n_steps + LANE_WIDTH - 1) // LANE_WIDTH * LANE_WIDTH):
         b = near[k]
         cl = b if b > floor else floor
         total += 1.0 / (cl * cl) if b <= cutoff else 0.0
@@ -242,13 +248,16 @@ def stage2_terms(cand: np.ndarray, i: int, n_steps: int, dt: float, t_end: float
     direction, allocates the obstacle cache, lanes and scratch, and calls ``prepare_obstacles`` and
     ``stage2_terms_cached``, which the planner's kernels use with buffers prepared once per cycle.
     """
-    row = np.array(cand[i:i + 1], dtype=np.float64)
+    if obs_state.shape[1] < n_steps or obs_cov.shape[1] < n_steps or obs_valid.shape[1] < n_steps:
+        raise ValueError(f"the obstacle arrays must cover n_steps = {n_steps} steps, got {obs_state.shape[1]}")
+    row = np.array(cand[i:i + 1, :, :n_steps], dtype=np.float64)
     row[0, F_COS_THETA] = np.cos(row[0, F_THETA])
     row[0, F_SIN_THETA] = np.sin(row[0, F_THETA])
-    obs_state = np.ascontiguousarray(obs_state, dtype=np.float64)
-    k_cap, n_obs_steps = obs_state.shape[0], obs_state.shape[1]
-    cache = np.zeros((k_cap, n_obs_steps, N_OBS_CACHE))
-    lanes = obstacle_lanes(k_cap, n_obs_steps)
+    obs_state = np.ascontiguousarray(obs_state[:, :n_steps], dtype=np.float64)
+    obs_cov = np.ascontiguousarray(obs_cov[:, :n_steps], dtype=np.float64)
+    obs_valid = np.ascontiguousarray(obs_valid[:, :n_steps])
+    cache = np.zeros((obs_state.shape[0], n_steps, N_OBS_CACHE))
+    lanes = obstacle_lanes(obs_state.shape[0], n_steps)
     prepare_obstacles(obs_state, obs_cov, obs_geom, obs_valid, n_obs, cache, lanes)
     stage2_terms_cached(row, 0, n_steps, dt, t_end, v_desired, obs_state, cache, lanes, obs_geom, obs_valid,
                         n_obs, circle_offsets, radius, weights, dcmm_params, phi_out, stage2_scratch(n_steps))
@@ -269,13 +278,12 @@ def stage2_terms_cached(cand: np.ndarray, i: int, n_steps: int, dt: float, t_end
 @njit(inline="always", **JIT)   # called per candidate by the cycle kernels: inlined, no call overhead
 def collide_stage2_cached(cand: np.ndarray, i: int, n_steps: int, dt: float, t_end: float, v_desired: float,
                           obs_state: np.ndarray, obs_cache: np.ndarray, obs_lanes: np.ndarray, obs_geom: np.ndarray,
-                          obs_valid: np.ndarray, obs_bound: np.ndarray, n_obs: int, circle_offsets: np.ndarray,
-                          radius: float, reach: float, weights: np.ndarray, dcmm_params: np.ndarray,
-                          phi_out: np.ndarray, s2: np.ndarray) -> bool:
+                          obs_valid: np.ndarray, n_obs: int, circle_offsets: np.ndarray, radius: float,
+                          weights: np.ndarray, dcmm_params: np.ndarray, phi_out: np.ndarray, s2: np.ndarray) -> bool:
     """``collision.candidate_collides`` and ``stage2_terms_cached`` in one evaluation; True (phi_out then
     incomplete) when candidate i touches an obstacle. The collision test is the exact circle-box clearance
-    <= 0 of ``nearest_clearance``, which OPP reuses. obs_bound and reach (the bounding circles of
-    candidate_collides' pre-filter) are not needed: the clearance pass has no pre-filter."""
+    <= 0 of ``nearest_clearance``, which OPP reuses (no bounding-circle pre-filter: one pass over every
+    pair, vectorised, costs less than a branch per pair)."""
     return _stage2(cand, i, n_steps, dt, t_end, v_desired, obs_state, obs_cache, obs_lanes, obs_geom, obs_valid,
                    n_obs, circle_offsets, radius, weights, dcmm_params, phi_out, s2, True)
 

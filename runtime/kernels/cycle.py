@@ -35,7 +35,7 @@ from mhhtof.runtime.kernels.cycle_state import (
     A_ALPHA, A_BEST_J1, A_BEST_J2, A_BEST_S_MTO, A_PHI, A_SUM_J2, A_SUM_J2SQ, CI_D_END, CI_FLAG, CI_J1, CI_J2,
     CI_LON, CI_S_MTO, FLAG_COLLISION, FLAG_DUPLICATE, FLAG_EVALUATED, FLAG_FEASIBLE, FLAG_INFEASIBLE, I_BEST,
     I_BEST_ROW, I_HEAP_N, I_N_CAND, I_N_EVAL, I_N_FEAS, I_N_FREE, I_N_LON, I_N_TOTAL, P_BRAKE_DECEL, P_DELTA0,
-    P_DT, P_HALF_WIDTH, P_HORIZON, P_J_MAX, P_K_D, P_K_J, P_K_S, P_K_T, P_LAT_TIME, P_N_D, P_RADIUS, P_REACH,
+    P_DT, P_HALF_WIDTH, P_HORIZON, P_J_MAX, P_K_D, P_K_J, P_K_S, P_K_T, P_LAT_TIME, P_N_D, P_RADIUS,
     P_USE_MTO, P_V_DESIRED, P_W_MTO,
 )
 from mhhtof.runtime.kernels.frenet import ref_lookup
@@ -109,15 +109,15 @@ def _better(j2: float, j1: float, i: int, acc: np.ndarray, ist: np.ndarray) -> b
 @njit(inline="always", **JIT)
 def _stage2_visit(cand: np.ndarray, row: int, i: int, cand_info: np.ndarray, n_steps: int, prm: np.ndarray,
                   obs_state: np.ndarray, obs_geom: np.ndarray, obs_valid: np.ndarray,
-                  obs_bound: np.ndarray, obs_cache: np.ndarray, obs_lanes: np.ndarray, s2: np.ndarray, n_obs: int,
+                  obs_cache: np.ndarray, obs_lanes: np.ndarray, s2: np.ndarray, n_obs: int,
                   circle_offsets: np.ndarray, weights: np.ndarray, dcmm_params: np.ndarray, phi: np.ndarray,
                   ist: np.ndarray, acc: np.ndarray) -> bool:
     """Collision check and stage-2 terms of candidate i (in cand[row]) in one evaluation
     (cost_dcmm.collide_stage2_cached); True when it is the new best."""
     ist[I_N_EVAL] += 1
     if collide_stage2_cached(cand, row, n_steps, prm[P_DT], prm[P_HORIZON], prm[P_V_DESIRED], obs_state,
-                             obs_cache, obs_lanes, obs_geom, obs_valid, obs_bound, n_obs, circle_offsets,
-                             prm[P_RADIUS], prm[P_REACH], weights, dcmm_params, phi, s2):
+                             obs_cache, obs_lanes, obs_geom, obs_valid, n_obs, circle_offsets, prm[P_RADIUS],
+                             weights, dcmm_params, phi, s2):
         cand_info[i, CI_FLAG] = FLAG_COLLISION
         return False
     j2 = 0.0
@@ -164,7 +164,7 @@ def _rank(cand: np.ndarray, row: int, i: int, l: int, d_end: float, lat_jerk: fl
 def fused_cycle(ref: np.ndarray, ds: float, start: np.ndarray, prm: np.ndarray, limits: np.ndarray,
                 lon: np.ndarray, lon_info: np.ndarray, cand: np.ndarray, cand_info: np.ndarray,
                 obs_state: np.ndarray, obs_cov: np.ndarray, obs_geom: np.ndarray, obs_valid: np.ndarray,
-                obs_bound: np.ndarray, obs_cache: np.ndarray, obs_lanes: np.ndarray, s2: np.ndarray, n_obs: int,
+                obs_cache: np.ndarray, obs_lanes: np.ndarray, s2: np.ndarray, n_obs: int,
                 circle_offsets: np.ndarray, weights: np.ndarray, mto_params: np.ndarray, dcmm_params: np.ndarray,
                 dbuf: np.ndarray, rbuf: np.ndarray, phi: np.ndarray, ist: np.ndarray, acc: np.ndarray) -> None:
     """Every candidate generated, ranked and evaluated in one pass (no deadline); rows 0 and 1 of cand."""
@@ -200,7 +200,7 @@ def fused_cycle(ref: np.ndarray, ds: float, start: np.ndarray, prm: np.ndarray, 
             _rank(cand, work, i, l, d_end, lat_jerk, lon_info, cand_info, n_steps, prm, obs_state, obs_cov,
                   obs_geom, obs_valid, n_obs, mto_params)
             if _stage2_visit(cand, work, i, cand_info, n_steps, prm, obs_state, obs_geom, obs_valid,
-                             obs_bound, obs_cache, obs_lanes, s2, n_obs, circle_offsets, weights, dcmm_params,
+                             obs_cache, obs_lanes, s2, n_obs, circle_offsets, weights, dcmm_params,
                              phi, ist, acc):
                 work = 1 - work
             i += 1
@@ -263,7 +263,7 @@ def stage1_all(ref: np.ndarray, ds: float, start: np.ndarray, prm: np.ndarray, l
 @njit(**JIT_NO_NRT)
 def stage2_chunk(max_visits: int, cand: np.ndarray, cand_info: np.ndarray, order: np.ndarray, prm: np.ndarray,
                  obs_state: np.ndarray, obs_geom: np.ndarray, obs_valid: np.ndarray,
-                 obs_bound: np.ndarray, obs_cache: np.ndarray, obs_lanes: np.ndarray, s2: np.ndarray, n_obs: int,
+                 obs_cache: np.ndarray, obs_lanes: np.ndarray, s2: np.ndarray, n_obs: int,
                  circle_offsets: np.ndarray, weights: np.ndarray, dcmm_params: np.ndarray, phi: np.ndarray,
                  ist: np.ndarray, acc: np.ndarray) -> int:
     """Anytime schedule, part 2: visit up to max_visits candidates in J1 order; returns how many are left."""
@@ -278,7 +278,7 @@ def stage2_chunk(max_visits: int, cand: np.ndarray, cand_info: np.ndarray, order
         ist[I_HEAP_N] = n_heap
         if n_heap > 1:
             _heap_sift_down(order, cand_info, n_heap, 0)
-        _stage2_visit(cand, i, i, cand_info, n_steps, prm, obs_state, obs_geom, obs_valid, obs_bound,
+        _stage2_visit(cand, i, i, cand_info, n_steps, prm, obs_state, obs_geom, obs_valid,
                       obs_cache, obs_lanes, s2, n_obs, circle_offsets, weights, dcmm_params, phi, ist, acc)
     return ist[I_HEAP_N]
 

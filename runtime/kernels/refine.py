@@ -25,7 +25,7 @@ from mhhtof.runtime.kernels.cost_dcmm import collide_stage2_cached
 from mhhtof.runtime.kernels.cost_mto import mto_cost
 from mhhtof.runtime.kernels.cycle import (A_BEST_J1, A_BEST_J2, A_BEST_S_MTO, A_PHI, CI_D_END, CI_LON, I_BEST,
                                           I_BEST_ROW, P_A_MAX, P_DT, P_HALF_WIDTH, P_HORIZON, P_K_D, P_K_J, P_K_S,
-                                          P_K_T, P_K_V, P_RADIUS, P_REACH, P_T_MIN, P_USE_MTO, P_V_DESIRED,
+                                          P_K_T, P_K_V, P_RADIUS, P_T_MIN, P_USE_MTO, P_V_DESIRED,
                                           P_V_MAX, P_W_MTO)
 from mhhtof.runtime.kernels.frenet import frame_at
 from mhhtof.runtime.kernels.layout import N_PHI
@@ -37,7 +37,7 @@ FD_STEPS = (0.05, 0.1, 0.05)   # T [s], s_dot_T [m/s], d_T [m]
 def _evaluate(T: float, v_end: float, d_end: float, ref: np.ndarray, ds: float, start: np.ndarray,
               prm: np.ndarray, limits: np.ndarray, lon: np.ndarray, lon_info: np.ndarray, cand: np.ndarray,
               row: int, obs_state: np.ndarray, obs_cov: np.ndarray, obs_geom: np.ndarray, obs_valid: np.ndarray,
-              obs_bound: np.ndarray, obs_cache: np.ndarray, obs_lanes: np.ndarray, s2: np.ndarray, n_obs: int,
+              obs_cache: np.ndarray, obs_lanes: np.ndarray, s2: np.ndarray, n_obs: int,
               circle_offsets: np.ndarray, weights: np.ndarray,
               mto_params: np.ndarray, dcmm_params: np.ndarray, rbuf: np.ndarray, phi: np.ndarray):
     """J2 (inf when infeasible or colliding) and J1 of the candidate (T, v_end, d_end) written to cand[row]."""
@@ -51,8 +51,8 @@ def _evaluate(T: float, v_end: float, d_end: float, ref: np.ndarray, ds: float, 
     if code != 0:
         return np.inf, np.inf, 0.0
     if collide_stage2_cached(cand, row, n_steps, dt, prm[P_HORIZON], prm[P_V_DESIRED], obs_state, obs_cache,
-                             obs_lanes, obs_geom, obs_valid, obs_bound, n_obs, circle_offsets, prm[P_RADIUS],
-                             prm[P_REACH], weights, dcmm_params, phi, s2):
+                             obs_lanes, obs_geom, obs_valid, n_obs, circle_offsets, prm[P_RADIUS], weights,
+                             dcmm_params, phi, s2):
         return np.inf, np.inf, 0.0
     j2 = 0.0
     for f in range(N_PHI):
@@ -86,7 +86,7 @@ def _clip(p0: float, p1: float, p2: float, ref: np.ndarray, ds: float, start: np
 def refine(steps: int, ref: np.ndarray, ds: float, start: np.ndarray, prm: np.ndarray, limits: np.ndarray,
            lon: np.ndarray, lon_info: np.ndarray, cand: np.ndarray, cand_info: np.ndarray, spare_a: int,
            spare_b: int, obs_state: np.ndarray, obs_cov: np.ndarray, obs_geom: np.ndarray, obs_valid: np.ndarray,
-           obs_bound: np.ndarray, obs_cache: np.ndarray, obs_lanes: np.ndarray, s2: np.ndarray, n_obs: int,
+           obs_cache: np.ndarray, obs_lanes: np.ndarray, s2: np.ndarray, n_obs: int,
            circle_offsets: np.ndarray, weights: np.ndarray,
            mto_params: np.ndarray, dcmm_params: np.ndarray, rbuf: np.ndarray, phi: np.ndarray,
            ist: np.ndarray, acc: np.ndarray, scratch: np.ndarray) -> float:
@@ -117,12 +117,12 @@ def refine(steps: int, ref: np.ndarray, ds: float, start: np.ndarray, prm: np.nd
             p[q] += h
             a0, a1, a2 = _clip(p[0], p[1], p[2], ref, ds, start, prm)
             jp = _evaluate(a0, a1, a2, ref, ds, start, prm, limits, lon, lon_info, cand, trial, obs_state, obs_cov,
-                           obs_geom, obs_valid, obs_bound, obs_cache, obs_lanes, s2, n_obs, circle_offsets, weights,
+                           obs_geom, obs_valid, obs_cache, obs_lanes, s2, n_obs, circle_offsets, weights,
                            mto_params, dcmm_params, rbuf, phi)[0]
             p[q] -= 2.0 * h
             a0, a1, a2 = _clip(p[0], p[1], p[2], ref, ds, start, prm)
             jm = _evaluate(a0, a1, a2, ref, ds, start, prm, limits, lon, lon_info, cand, trial, obs_state, obs_cov,
-                           obs_geom, obs_valid, obs_bound, obs_cache, obs_lanes, s2, n_obs, circle_offsets, weights,
+                           obs_geom, obs_valid, obs_cache, obs_lanes, s2, n_obs, circle_offsets, weights,
                            mto_params, dcmm_params, rbuf, phi)[0]
             p[q] += h
             if not (math.isfinite(jp) and math.isfinite(jm)):
@@ -140,7 +140,7 @@ def refine(steps: int, ref: np.ndarray, ds: float, start: np.ndarray, prm: np.nd
             t2 = p[2] - alpha * FD_STEPS[2] * g[2] / norm
             t0, t1, t2 = _clip(t0, t1, t2, ref, ds, start, prm)
             j2, j1, s_mto = _evaluate(t0, t1, t2, ref, ds, start, prm, limits, lon, lon_info, cand, trial,
-                                      obs_state, obs_cov, obs_geom, obs_valid, obs_bound, obs_cache, obs_lanes, s2,
+                                      obs_state, obs_cov, obs_geom, obs_valid, obs_cache, obs_lanes, s2,
                                       n_obs, circle_offsets, weights, mto_params, dcmm_params, rbuf, phi)
             if j2 < j_best:
                 old = ist[I_BEST_ROW]

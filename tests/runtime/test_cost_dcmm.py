@@ -18,7 +18,7 @@ from reference.ref_costs import random_scene, ref_stage2_terms  # noqa: E402
 from mhhtof.runtime.cost_config import CostConfig  # noqa: E402
 from mhhtof.runtime.kernels import layout as L  # noqa: E402
 from mhhtof.runtime.kernels.cost_dcmm import (  # noqa: E402
-    N_DCMM_PARAMS, prepare_obstacles, stage2_terms, stage2_terms_cached,
+    N_DCMM_PARAMS, prepare_obstacles, stage2_terms,
 )
 from mhhtof.runtime.kernels.risk import footprint_gaussian_mass  # noqa: E402
 from mhhtof.runtime.profiles import PEDESTRIAN, VEHICLE  # noqa: E402
@@ -39,6 +39,16 @@ def _phi(sc, i, profile, cfg, weights=None, t_end=H, v_des=None, n_obs=None):
     return phi
 
 
+def _assert_terms_close(got, want, near=False):
+    """Kernel terms vs ref_stage2_terms: AE, JM, VO, OPP, SC to rounding; RFP within the kernel's erfc
+    approximation (relative error 1.2e-7) against scipy's exact ndtr. near: obstacles within a few metres, where
+    the kernel's 5-sigma cut-off (neglected mass < 2.9e-7 per pair; the reference has none) shows too."""
+    exact = [L.PHI_AE, L.PHI_JM, L.PHI_VO, L.PHI_OPP, L.PHI_SC]
+    np.testing.assert_allclose(got[exact], want[exact], rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(got[L.PHI_RFP], want[L.PHI_RFP], rtol=1e-5 if near else 1e-6,
+                               atol=1e-7 if near else 1e-9)
+
+
 @pytest.mark.parametrize("profile", [VEHICLE, PEDESTRIAN], ids=["vehicle", "pedestrian"])
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_stage2_terms_match_reference(profile, seed):
@@ -51,10 +61,7 @@ def test_stage2_terms_match_reference(profile, seed):
         want = ref_stage2_terms(sc["cand"][i], DT, t_end, profile.v_desired_mps, sc["obs_state"], sc["obs_cov"],
                                 sc["obs_geom"], sc["obs_valid"], np.array(profile.circle_offsets_m),
                                 profile.circle_radius_m, np.ones(6), cfg, profile)
-        exact = [L.PHI_AE, L.PHI_JM, L.PHI_VO, L.PHI_OPP, L.PHI_SC]
-        np.testing.assert_allclose(got[exact], want[exact], rtol=1e-9, atol=1e-12)
-        # RFP: the kernel's erfc approximation (relative error 1.2e-7) against scipy's exact ndtr
-        np.testing.assert_allclose(got[L.PHI_RFP], want[L.PHI_RFP], rtol=1e-6, atol=1e-9)
+        _assert_terms_close(got, want)
     # the scenes exercise every obstacle term
     assert all(np.any([_phi(sc, i, profile, cfg)[t] > 0 for i in range(3)]) for t in (L.PHI_OPP, L.PHI_RFP, L.PHI_SC))
 
@@ -126,8 +133,9 @@ def test_nearest_clearance_matches_the_reference_per_step():
                 assert lowest == s2[L.S2_NEAR].min()
 
 
-def test_fused_collision_and_terms_match_the_two_kernels():
-    """collide_stage2_cached (the cycle's one pass) = candidate_collides, then stage2_terms_cached."""
+def test_fused_collision_and_terms_match_candidate_collides_and_the_reference():
+    """collide_stage2_cached (the cycle's one pass): the collision verdict of candidate_collides (bounding
+    circles, then the exact test per pair) and, when free, the NumPy reference's terms."""
     from mhhtof.runtime.kernels.collision import candidate_collides, ego_reach
     from mhhtof.runtime.kernels.cost_dcmm import collide_stage2_cached, obstacle_lanes, stage2_scratch
     n_hits = n_free = 0
@@ -151,19 +159,53 @@ def test_fused_collision_and_terms_match_the_two_kernels():
                                                   sc["obs_valid"], bound, cache, n_use, off, r, reach)
                     got = np.full(L.N_PHI, np.nan)
                     hit = collide_stage2_cached(sc["cand"], i, N, DT, H, profile.v_desired_mps, sc["obs_state"],
-                                                cache, lanes, sc["obs_geom"], sc["obs_valid"], bound, n_use, off,
-                                                r, reach, np.ones(L.N_PHI), cfg.dcmm_params(profile), got, s2)
+                                                cache, lanes, sc["obs_geom"], sc["obs_valid"], n_use, off, r,
+                                                np.ones(L.N_PHI), cfg.dcmm_params(profile), got, s2)
                     assert hit == want_hit
                     if hit:
                         n_hits += 1
                         continue
                     n_free += 1
-                    want = np.full(L.N_PHI, np.nan)
-                    stage2_terms_cached(sc["cand"], i, N, DT, H, profile.v_desired_mps, sc["obs_state"], cache,
-                                        lanes, sc["obs_geom"], sc["obs_valid"], n_use, off, r, np.ones(L.N_PHI),
-                                        cfg.dcmm_params(profile), want, s2)
-                    np.testing.assert_array_equal(got, want)
+                    want = ref_stage2_terms(sc["cand"][i], DT, H, profile.v_desired_mps, sc["obs_state"][:n_use],
+                                            sc["obs_cov"][:n_use], sc["obs_geom"][:n_use], sc["obs_valid"][:n_use],
+                                            off, r, np.ones(6), cfg, profile)
+                    _assert_terms_close(got, want, near=True)
     assert n_hits > 0 and n_free > 0   # both outcomes took part
+
+
+def test_obstacle_data_past_the_horizon_does_not_count():
+    """Obstacle arrays longer than n_steps (lanes padded past the horizon): nearest_clearance and the terms see
+    only the first n_steps steps."""
+    from mhhtof.runtime.kernels.cost_dcmm import nearest_clearance, obstacle_lanes, stage2_scratch
+    n_short = 20
+    cfg = CostConfig()
+    off = np.array(VEHICLE.circle_offsets_m)
+    r = VEHICLE.circle_radius_m
+    checked = 0
+    for seed in range(20):
+        sc = random_scene(np.random.default_rng(300 + seed), n_obs=4, spread_m=4.0)
+        k_obs, n = sc["obs_state"].shape[:2]
+        assert n > L.lanes_for(n_short)      # real obstacle data in the padded lanes 20..23
+        got = np.full(L.N_PHI, np.nan)
+        stage2_terms(sc["cand"], 0, n_short, DT, 1.9, 8.0, sc["obs_state"], sc["obs_cov"], sc["obs_geom"],
+                     sc["obs_valid"], k_obs, off, r, np.ones(6), cfg.dcmm_params(VEHICLE), got)
+        want = ref_stage2_terms(sc["cand"][0, :, :n_short], DT, 1.9, 8.0, sc["obs_state"][:, :n_short],
+                                sc["obs_cov"][:, :n_short], sc["obs_geom"], sc["obs_valid"][:, :n_short], off, r,
+                                np.ones(6), cfg, VEHICLE)
+        _assert_terms_close(got, want, near=True)
+        # the kernel itself with lanes of the full length: padding inf, the minimum over the first 20 steps
+        cache = np.zeros((k_obs, n, L.N_OBS_CACHE))
+        lanes = obstacle_lanes(k_obs, n)
+        prepare_obstacles(sc["obs_state"], sc["obs_cov"], sc["obs_geom"], sc["obs_valid"], k_obs, cache, lanes)
+        s2 = stage2_scratch(n)
+        lowest = nearest_clearance(sc["cand"], 0, n_short, lanes, sc["obs_geom"], k_obs, off, r, s2)
+        assert np.isinf(s2[L.S2_NEAR, n_short:L.lanes_for(n_short)]).all()
+        assert lowest == s2[L.S2_NEAR, :n_short].min()
+        checked += 1
+    assert checked == 20
+    with pytest.raises(ValueError, match="n_steps"):
+        stage2_terms(sc["cand"], 0, n + 1, DT, 1.9, 8.0, sc["obs_state"], sc["obs_cov"], sc["obs_geom"],
+                     sc["obs_valid"], k_obs, off, r, np.ones(6), cfg.dcmm_params(VEHICLE), got)
 
 
 def test_zero_weight_skips_its_term():
@@ -301,13 +343,14 @@ prepare_obstacles(*args, 4, cache, lanes)
 phi2 = np.zeros(6)
 bound = np.hypot(sc["obs_geom"][:, 0], sc["obs_geom"][:, 1])
 hit = collide_stage2_cached(sc["cand"], 0, 31, 0.1, 3.0, 8.0, sc["obs_state"], cache, lanes, sc["obs_geom"],
-                            sc["obs_valid"], bound, 4, off, r, 3.0, np.ones(6), cfg.dcmm_params(VEHICLE), phi2,
+                            sc["obs_valid"], 4, off, r, np.ones(6), cfg.dcmm_params(VEHICLE), phi2,
                             stage2_scratch(31))
 assert hit == candidate_collides(sc["cand"], 0, 31, sc["obs_state"], sc["obs_geom"], sc["obs_valid"], bound, cache,
                                  4, off, r, ego_reach(off, r))
 stage2_terms_cached(sc["cand"], 0, 31, 0.1, 3.0, 8.0, sc["obs_state"], cache, lanes, sc["obs_geom"],
                     sc["obs_valid"], 4, off, r, np.ones(6), cfg.dcmm_params(VEHICLE), phi2, stage2_scratch(31))
-np.testing.assert_allclose(phi2, phi, rtol=1e-12, atol=1e-15)
+np.testing.assert_allclose(phi2, ref_stage2_terms(sc["cand"][0], 0.1, 3.0, 8.0, *args, off, r, np.ones(6), cfg,
+                                                  VEHICLE), rtol=1e-6, atol=1e-9)
 s = mto_cost(sc["cand"], 0, 31, 0.1, *args, 4, cfg.mto_params(VEHICLE))
 np.testing.assert_allclose(s, ref_mto_cost(sc["cand"][0], 0.1, *args, cfg, VEHICLE), rtol=1e-9)
 trajectory_risk(sc["cand"], 0, 31, *args, sc["obs_type"], 4, off, r, cfg.risk_params(VEHICLE), out)
