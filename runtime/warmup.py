@@ -4,9 +4,9 @@
 obstacles, the emergency trajectory, the off-path exit, projection and conversion). Kernels are compiled
 with ``cache=True``, so after the first run in an environment this mostly loads the cache.
 
-Numba's cache is keyed on the source file of each kernel only, not on the kernels it calls: after editing a
-kernel module, ``clear_cache()`` (``mhhtof warmup --clear-cache``) drops every cached planner kernel so that
-callers in other modules are recompiled too.
+Numba's cache is keyed on the source file of each kernel only, not on the kernels it calls; importing
+``mhhtof.runtime.kernels`` drops the cached kernels when any kernel source changed (``drop_stale_cache``).
+``clear_cache()`` (``mhhtof warmup --clear-cache``) drops them unconditionally (a cold start).
 """
 
 from __future__ import annotations
@@ -18,12 +18,10 @@ import numpy as np
 
 def clear_cache() -> int:
     """Delete the Numba cache files (*.nbi, *.nbc) of mhhtof.runtime.kernels; returns how many."""
-    from pathlib import Path
-
     import mhhtof.runtime.kernels as kernels
 
     removed = 0
-    for folder in {Path(p) / "__pycache__" for p in kernels.__path__}:
+    for folder in kernels.cache_dirs():
         for pattern in ("*.nbi", "*.nbc"):
             for f in folder.glob(pattern):
                 f.unlink(missing_ok=True)
