@@ -20,13 +20,7 @@ def clear_cache() -> int:
     """Delete the Numba cache files (*.nbi, *.nbc) of mhhtof.runtime.kernels; returns how many."""
     import mhhtof.runtime.kernels as kernels
 
-    removed = 0
-    for folder in kernels.cache_dirs():
-        for pattern in ("*.nbi", "*.nbc"):
-            for f in folder.glob(pattern):
-                f.unlink(missing_ok=True)
-                removed += 1
-    return removed
+    return sum(kernels.remove_cached_kernels(folder) for folder in kernels.cache_dirs())
 
 
 def warmup(profiles: tuple[str, ...] = ("vehicle",)) -> float:

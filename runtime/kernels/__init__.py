@@ -43,13 +43,20 @@ def drop_stale_cache(source_dir: Path, cache_dir: Path) -> int:
     removed = 0
     try:
         cache_dir.mkdir(parents=True, exist_ok=True)
-        for pattern in ("*.nbi", "*.nbc"):
-            for f in cache_dir.glob(pattern):
-                f.unlink(missing_ok=True)
-                removed += 1
+        removed = remove_cached_kernels(cache_dir)
         stamp.write_text(fingerprint)
     except OSError:
         pass
+    return removed
+
+
+def remove_cached_kernels(cache_dir: Path) -> int:
+    """Delete the Numba cache files (*.nbi index, *.nbc code) in cache_dir; returns how many."""
+    removed = 0
+    for pattern in ("*.nbi", "*.nbc"):
+        for f in cache_dir.glob(pattern):
+            f.unlink(missing_ok=True)
+            removed += 1
     return removed
 
 
@@ -72,4 +79,4 @@ for _dir in cache_dirs():
     drop_stale_cache(Path(__file__).resolve().parent, _dir)
 del _dir
 
-__all__ = ["FINGERPRINT_FILE", "cache_dirs", "drop_stale_cache", "source_fingerprint"]
+__all__ = ["FINGERPRINT_FILE", "cache_dirs", "drop_stale_cache", "remove_cached_kernels", "source_fingerprint"]

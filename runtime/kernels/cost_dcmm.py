@@ -98,21 +98,6 @@ def prepare_obstacles(obs_state: np.ndarray, obs_cov: np.ndarray, obs_geom: np.n
     n_steps = min(out_cache.shape[1], obs_cov.shape[1])
     n_lanes = out_lanes.shape[2]
     for j in range(n_obs):
-        lane = out_lanes[j]
-        for k in range(n_lanes):
-            live = k < n_steps and obs_valid[j, k] != 0
-            lane[OL_VALID, k] = 1.0 if live else 0.0
-            if live:
-                th = obs_state[j, k, O_THETA]
-                lane[OL_X, k] = obs_state[j, k, O_X]
-                lane[OL_Y, k] = obs_state[j, k, O_Y]
-                lane[OL_COS, k] = math.cos(th)
-                lane[OL_SIN, k] = math.sin(th)
-            else:
-                lane[OL_X, k] = 0.0
-                lane[OL_Y, k] = 0.0
-                lane[OL_COS, k] = 1.0
-                lane[OL_SIN, k] = 0.0
         for k in range(n_steps):
             sxx = obs_cov[j, k, C_XX]
             sxy = obs_cov[j, k, C_XY]
@@ -132,6 +117,20 @@ def prepare_obstacles(obs_state: np.ndarray, obs_cov: np.ndarray, obs_geom: np.n
             th = obs_state[j, k, O_THETA]
             out_cache[j, k, OC_COS] = math.cos(th)
             out_cache[j, k, OC_SIN] = math.sin(th)
+        lane = out_lanes[j]
+        for k in range(n_lanes):
+            live = k < n_steps and obs_valid[j, k] != 0
+            lane[OL_VALID, k] = 1.0 if live else 0.0
+            lane[OL_X, k] = obs_state[j, k, O_X] if live else 0.0
+            lane[OL_Y, k] = obs_state[j, k, O_Y] if live else 0.0
+            lane[OL_COS, k] = out_cache[j, k, OC_COS] if live else 1.0   # the heading direction just computed
+            lane[OL_SIN, k] = out_cache[j, k, OC_SIN] if live else 0.0
+
+
+@njit(inline="always", **JIT)
+def _lane_count(n_steps: int) -> int:
+    """layout.lanes_for inside the kernels: n_steps rounded up to a multiple of LANE_WIDTH."""
+    return (n_steps + LANE_WIDTH - 1) // LANE_WIDTH * LANE_WIDTH
 
 
 @njit(inline="always", **JIT)
@@ -150,7 +149,7 @@ def nearest_clearance(cand: np.ndarray, i: int, n_steps: int, obs_lanes: np.ndar
     (one square root per step: min over circles of sqrt(e2) + depth = sqrt(min e2) + min depth, because a
     circle's e2 is 0 where its depth is negative and its depth 0 where e2 is positive).
     """
-    n_l = (n_steps + LANE_WIDTH - 1) // LANE_WIDTH * LANE_WIDTH
+    n_l = _lane_count(n_steps)
     n_c = circle_offsets.shape[0]
     ex = s2[S2_X]
     ey = s2[S2_Y]
@@ -222,7 +221,7 @@ def _opp_from_nearest(s2: np.ndarray, n_steps: int, dt: float, floor: float, cut
     0 where the nearest clearance exceeds the cut-off (and in the padding, where it is inf)."""
     near = s2[S2_NEAR]
     total = 0.0
-    for k in range((n_steps + LANE_WIDTH - 1) // LANE_WIDTH * LANE_WIDTH):
+    for k in range(_lane_count(n_steps)):
         b = near[k]
         cl = b if b > floor else floor
         total += 1.0 / (cl * cl) if b <= cutoff else 0.0
