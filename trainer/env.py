@@ -10,6 +10,13 @@ One step is one planning cycle:
 4. termination / truncation (``trainer/termination.py``), reward (``trainer/reward.py``), observation
    (``runtime/observation.py``).
 
+Episode end. An episode ends at the goal, a collision, off-road, no feasible trajectory for 5 cycles or the
+timeout (past the goal's last time step), or is truncated at ``max_episode_steps`` (reason "step_limit"). The
+end of the obstacle data is no end (SPEC §9 as amended for issue 8; episodes used to be truncated there with
+reason "end_of_data"): an obstacle is absent after its last state, so from there on the planner, the
+observation and the collision check see only the static obstacles and the obstacles whose data goes on. A
+time-only goal ("be at step 33") is survived to its step even when the data ends before.
+
 Target speed (the env's goal handling). Most position goals here are time windows at the scenario's end
 (e.g. steps 146–147 of a T-junction whose goal lanelets start 30 m ahead): arriving early is as much a
 failure as arriving late. The planner is given the speed that puts the ego at an aim point of the goal's
@@ -206,7 +213,6 @@ class MhhtofEnv(gym.Env):
         self.s_m = 0.0
         self.d_m = 0.0
         self.target_speed_mps = 0.0
-        self._data_end_step = 0
         self._done = True
         #: Clearance [m] of the ego to the nearest obstacle footprint at the current step (inf: none).
         self.current_clearance_m = math.inf
@@ -234,7 +240,7 @@ class MhhtofEnv(gym.Env):
             world = self.worlds[index]
             checker = EpisodeChecker(
                 world.scenario, self.profile, world.goal_reached, world.goal_time_steps,
-                self._data_end(world), exclude_obstacle_ids=[i for i, _ in world.dropped_obstacles],
+                exclude_obstacle_ids=[i for i, _ in world.dropped_obstacles],
                 no_feasible_cycles=self.reward_config.no_feasible_cycles,
                 goal_circles=goal_bounding_circles(world.planning_problem))
             self._checkers[index] = checker
@@ -289,13 +295,6 @@ class MhhtofEnv(gym.Env):
             self._corridors[index] = corridor
         return corridor
 
-    @staticmethod
-    def _data_end(world: ScenarioWorld) -> int:
-        """Last step with obstacle data; without dynamic obstacles the data never ends before the goal."""
-        if np.any(~world.obstacle_static):
-            return int(world.last_obstacle_step)
-        return int(world.goal_time_steps[1]) + 1
-
     def _scenario_index(self, options: dict[str, Any] | None) -> int:
         choice = None if options is None else options.get("scenario")
         if choice is None:
@@ -326,7 +325,6 @@ class MhhtofEnv(gym.Env):
         self.checker = self._checker_for(index)
         self._recording = self._recording_for(index)
         self.checker.reset()
-        self._data_end_step = self._data_end(world)
         corridor = self._planner_corridor(index)
         if self._planner is None:
             self._planner = Planner(self.config, world.reference_path, corridor)
@@ -501,11 +499,12 @@ class MhhtofEnv(gym.Env):
         s, d = self.s_m, self.d_m
         heading_ref = float(np.interp(s, ref.s, ref.theta))
         d_left, d_right = world.corridor.bounds_at(s)
+        # Past the obstacle data only the static obstacles remain (they hold their state at every index).
         k = min(self.time_step, world.n_total_steps - 1)
+        present = world.obstacle_valid[:, k] if self.time_step < world.n_total_steps else world.obstacle_static
         clearance = nearest_obstacle_clearance(
             ego.x_m, ego.y_m, ego.theta_rad, np.asarray(prof.circle_offsets_m), prof.circle_radius_m,
-            world.obstacle_states[:, k], 0.5 * world.obstacle_length_m, 0.5 * world.obstacle_width_m,
-            world.obstacle_valid[:, k] if self.time_step < world.n_total_steps else world.obstacle_static)
+            world.obstacle_states[:, k], 0.5 * world.obstacle_length_m, 0.5 * world.obstacle_width_m, present)
         self.current_clearance_m = clearance
         goal_distance = (world.goal_s_m - s) if (world.has_position_goal and world.goal_s_m is not None) else 0.0
         build_observation(

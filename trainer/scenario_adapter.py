@@ -9,8 +9,9 @@
   (``route_source`` says which was used). The centre line is cut to [s_ego - 10 m, far enough], continued
   along successor lanelets and then straight when it is too short (``route_geometry.fit_path_window``): "far
   enough" is the farther of the goal and the distance reachable at v_max until the episode must end (the
-  goal window's end or the end of the obstacle data, whichever is first), plus one planning horizon at v_max
-  and 10 m.
+  goal window's end; the end of the obstacle data is no end, SPEC §9), plus one planning horizon at v_max
+  and 10 m. Where the goal window is long that is a long path (DEU_AachenBendplatz-1's window of 460 s gives
+  6.5 km, mostly a straight extension; it loads in 0.2 s).
 * Curvature limit: where the lane centre line bends sharper than KAPPA_BOUND_FRACTION (0.9) of the
   profile's kappa_max (USA_Peach-2_1: 0.31 1/m against the vehicle's 0.2 1/m, so no candidate through the
   bend was feasible), the path is shifted sideways within the lanes (``route_geometry.limit_curvature``:
@@ -154,7 +155,8 @@ class ScenarioWorld:
     goal_s_m: float | None
     """Goal centre projected on ``reference_path`` [m], or None."""
     last_obstacle_step: int
-    """Last scenario time step with obstacle data (0 when there are no dynamic obstacles)."""
+    """Last scenario time step with obstacle data (0 when there are no dynamic obstacles). Past it only the
+    static obstacles remain; the episode goes on."""
     centre_line_kappa_max_per_m: float = 0.0
     """max |kappa| [1/m] of the path along the lane centre lines, before the curvature limit (equal to the
     reference path's when it did not have to move)."""
@@ -174,7 +176,8 @@ class ScenarioWorld:
 
     def obstacles_at(self, time_step: float, n_steps: int, dt_s: float = 0.1, **obstacle_set_kwargs) -> ObstacleSet:
         """Predictions for the planner at scenario step ``time_step`` (fractional allowed), resampled to the
-        planner's ``dt_s`` when it differs from the scenario's; steps beyond the data are invalid."""
+        planner's ``dt_s`` when it differs from the scenario's; a dynamic obstacle is invalid (absent) beyond its
+        last state, a static one present at every time."""
         states, valid = self.obstacle_arrays(time_step, n_steps, dt_s)
         return ObstacleSet.from_arrays(states, self.obstacle_length_m, self.obstacle_width_m, self.obstacle_types,
                                        valid, dt_s=dt_s, **obstacle_set_kwargs)
@@ -250,11 +253,8 @@ def _load(path: Path, prof: EgoProfile, horizon_s: float, ds_m: float, oncoming:
 
     goal = _goal_info(problem)
     # How far the ego can get before the episode must end: at the goal window's end (an ego that misses a
-    # position goal's region, speed or heading goes on until then) or when the obstacle data ends.
-    reach_steps = goal["time"][1]
-    if np.any(~static):
-        reach_steps = min(reach_steps, last_obstacle_step)
-    reach_m = prof.v_max_mps * max(reach_steps, 0) * dt
+    # position goal's region, speed or heading goes on until then; the end of the obstacle data is no end).
+    reach_m = prof.v_max_mps * max(goal["time"][1], 0) * dt
     horizon_m = prof.v_max_mps * horizon_s
 
     lanelets, centre, source = _route(path.name, scenario, problem, ego, reach_m + horizon_m)

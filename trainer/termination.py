@@ -17,11 +17,17 @@ Per step, at the ego's new state at scenario time step t, in this order:
 4. goal reached — the planning problem's own goal check (time included);
 5. no feasible trajectory for ``no_feasible_cycles`` consecutive planning cycles;
 6. timeout — t has reached the goal's last time step without reaching the goal: no later state can reach it,
-   so the episode ends now (an arrival with everything but the time right counts as a late arrival);
-7. truncated — the scenario's obstacle data ends at t (nothing left to simulate against).
+   so the episode ends now (an arrival with everything but the time right counts as a late arrival).
 
-1–6 set ``terminated``; 7 sets ``truncated`` and only when nothing terminated the episode, so a value
-bootstrap sees the difference gymnasium asks for.
+Each sets ``terminated``; the checker never truncates (``EpisodeStatus.truncated`` is always False): the
+environment's own step limit is the only truncation (``env.py``, reason "step_limit"), so a value bootstrap
+sees the difference gymnasium asks for.
+
+The end of the obstacle data is no reason to stop (SPEC §9 as amended for issue 8; it used to truncate the
+episode with reason "end_of_data"): CommonRoad defines an obstacle as absent after its last state, and
+commonroad-drivability-checker's time-variant objects collide with nothing after their last step, so past the
+data only the static obstacles and the road remain to check against, until the goal, a collision, off-road,
+no feasible trajectory or the timeout ends the episode.
 
 The ego footprint: the profile's rectangle (``pycrcc.RectOBB`` at the vehicle centre, CommonRoad's state
 convention) or, for a disc profile, a ``pycrcc.Circle``.
@@ -127,7 +133,7 @@ class EpisodeStatus(NamedTuple):
     truncated: bool
     reason: str
     """"" while running; else one of collision, road_boundary, off_road, goal_reached, no_feasible, timeout,
-    late_arrival, end_of_data."""
+    late_arrival."""
     goal_reached: bool
     collision: bool
     """Obstacle or road-boundary collision."""
@@ -141,9 +147,8 @@ class EpisodeChecker:
     """Termination checks for one scenario; build once per scenario (construction costs a few ms)."""
 
     def __init__(self, scenario: object, profile: EgoProfile, goal_check: GoalCheck,
-                 goal_time_steps: tuple[int, int], last_obstacle_step: int,
-                 exclude_obstacle_ids: Iterable[int] = (), no_feasible_cycles: int = 5,
-                 check_road_boundary: bool = True,
+                 goal_time_steps: tuple[int, int], *, exclude_obstacle_ids: Iterable[int] = (),
+                 no_feasible_cycles: int = 5, check_road_boundary: bool = True,
                  goal_circles: list[tuple[float, float, float]] | None = None) -> None:
         import commonroad_dc.pycrcc as pycrcc
 
@@ -157,7 +162,6 @@ class EpisodeChecker:
         self.profile = profile
         self.goal_check = goal_check
         self.goal_start_step, self.goal_end_step = start, end
-        self.last_obstacle_step = int(last_obstacle_step)
         self.no_feasible_cycles = no_feasible_cycles
         self.obstacle_checker = create_obstacle_collision_checker(scenario, exclude_obstacle_ids)
         self.road_boundary = create_road_boundary(scenario) if check_road_boundary else None
@@ -260,8 +264,6 @@ class EpisodeChecker:
             late = self.goal_met_except_time(x, y, theta, v)
             return EpisodeStatus(True, False, "late_arrival" if late else "timeout", False, False, False, True,
                                  late, False)
-        if time_step >= self.last_obstacle_step:
-            return EpisodeStatus(False, True, "end_of_data", False, False, False, False, False, False)
         return EpisodeStatus(False, False, "", False, False, False, False, False, False)
 
 

@@ -32,7 +32,8 @@ def crafted(tmp_path_factory) -> dict[str, Path]:
         "rear_end": _write(folder, "ZAM_RearEnd-1_1_T-1", 150.0, (80, 90), moving=[(0.0, 25.0, 100)]),
         "goal_now": _write(folder, "ZAM_GoalNow-1_1_T-1", 12.0, (0, 50), moving=[(120.0, 3.0, 100)]),
         "timeout": _write(folder, "ZAM_Timeout-1_1_T-1", 190.0, (0, 3), moving=[(120.0, 3.0, 100)]),
-        "data_end": _write(folder, "ZAM_DataEnd-1_1_T-1", 190.0, (0, 100), moving=[(120.0, 3.0, 5)]),
+        "data_end": _write(folder, "ZAM_DataEnd-1_1_T-1", 100.0, (0, 100), moving=[(120.0, 3.0, 5)]),
+        "survive": _write(folder, "ZAM_SurviveDataEnd-1_1_T-1", None, (33, 33), moving=[(120.0, 3.0, 5)]),
         "late_window": _write(folder, "ZAM_LateWindow-1_1_T-1", 100.0, (100, 101), moving=[(190.0, 1.0, 120)]),
         "wait": _write(folder, "ZAM_Wait-1_1_T-1", 40.0, (60, 70), moving=[(190.0, 1.0, 120)]),
     }
@@ -156,9 +157,23 @@ def test_timeout_terminates(env):
     assert reward < -7000.0
 
 
-def test_end_of_obstacle_data_truncates(env):
-    terminated, truncated, info, _ = _run(env, "ZAM_DataEnd-1_1_T-1")
-    assert truncated and not terminated and info["reason"] == "end_of_data"
+def test_episode_goes_on_past_the_obstacle_data(env):
+    """The car's data ends at step 5 (CommonRoad: it is absent from then on): no truncation there, the episode
+    runs on to the goal 90 m ahead (SPEC §9, issue 8)."""
+    terminated, truncated, info, _ = _run(env, "ZAM_DataEnd-1_1_T-1", limit=120)
+    assert terminated and not truncated and info["reason"] == "goal_reached" and info["time_step"] > 5
+
+
+def test_time_only_goal_is_survived_past_the_data_end(env):
+    """'Be at step 33' with obstacle data to step 5 only: reached at step 33, not cut off at step 5."""
+    terminated, truncated, info, _ = _run(env, "ZAM_SurviveDataEnd-1_1_T-1", limit=60)
+    assert terminated and not truncated and info["goal_reached"] and info["time_step"] == 33
+
+
+def test_step_limit_truncates(crafted):
+    env = MhhtofEnv([crafted["survive"]], split="all", seed=0, max_episode_steps=10)
+    terminated, truncated, info, _ = _run(env, "ZAM_SurviveDataEnd-1_1_T-1", limit=60)
+    assert truncated and not terminated and info["reason"] == "step_limit" and info["time_step"] == 10
 
 
 def test_goal_window_far_ahead_is_met_on_time(env):

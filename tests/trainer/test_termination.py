@@ -1,5 +1,5 @@
-"""Termination (SPEC §9) on tiny constructed scenarios: collision, road boundary, off-road, goal, timeout,
-end of data — each ends the episode with the right terminated/truncated flag."""
+"""Termination (SPEC §9) on tiny constructed scenarios: collision, road boundary, off-road, goal, timeout — each
+ends the episode with the right terminated/truncated flag; the end of the obstacle data ends nothing."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ from mhhtof.runtime.profiles import PEDESTRIAN, VEHICLE
 from mhhtof.trainer.termination import EpisodeChecker
 
 
-def _checker(scenario, problems, profile=VEHICLE, last_obstacle_step=100, exclude=()):
+def _checker(scenario, problems, profile=VEHICLE, exclude=()):
     problem = next(iter(problems.planning_problem_dict.values()))
 
     def goal_check(x, y, theta, v, t):
@@ -20,8 +20,7 @@ def _checker(scenario, problems, profile=VEHICLE, last_obstacle_step=100, exclud
         return problem.goal.is_reached(state)
 
     interval = problem.goal.state_list[0].time_step
-    return EpisodeChecker(scenario, profile, goal_check, (interval.start, interval.end), last_obstacle_step,
-                          exclude_obstacle_ids=exclude)
+    return EpisodeChecker(scenario, profile, goal_check, (interval.start, interval.end), exclude_obstacle_ids=exclude)
 
 
 def test_free_road_keeps_running():
@@ -84,11 +83,21 @@ def test_timeout_terminates_and_late_arrival_is_told_apart():
     assert status.terminated and status.timeout and status.late_arrival and not status.goal_reached
 
 
-def test_end_of_obstacle_data_truncates():
-    checker = _checker(straight_scenario(), planning_problem(150.0, (0, 500)), last_obstacle_step=30)
-    assert not checker.check(20.0, 0.0, 0.0, 5.0, 29).truncated
-    status = checker.check(20.0, 0.0, 0.0, 5.0, 30)
-    assert status.truncated and not status.terminated and status.reason == "end_of_data"
+def test_end_of_obstacle_data_ends_nothing():
+    """An obstacle is absent after its last state (CommonRoad): past the data only static obstacles collide,
+    and the episode runs on until the goal or the timeout (SPEC §9, issue 8)."""
+    scenario = straight_scenario()
+    add_moving_car(scenario, 30.0, 10.0, 30)  # x = 30 + k m at step k, last state at step 30 (x = 60)
+    add_static_car(scenario, 120.0, obstacle_id=201)
+    checker = _checker(scenario, planning_problem(150.0, (0, 500)))
+    assert checker.check(60.0, 0.0, 0.0, 5.0, 30).collision  # on its last state
+    for step in (31, 40, 499):  # past its data: no car there, nothing truncates
+        status = checker.check(60.0, 0.0, 0.0, 5.0, step)
+        assert not status.terminated and not status.truncated and status.reason == "", step
+    assert checker.check(118.0, 0.0, 0.0, 5.0, 200).collision  # the static car stays
+    assert checker.check(150.0, 0.0, 0.0, 5.0, 300).goal_reached
+    status = checker.check(100.0, 0.0, 0.0, 5.0, 500)
+    assert status.terminated and not status.truncated and status.timeout
 
 
 def test_no_feasible_cycles_terminate():
@@ -119,9 +128,11 @@ def test_non_finite_state_ends_the_episode():
 def test_rejects_bad_arguments():
     scenario, problems = straight_scenario(), planning_problem(150.0, (40, 50))
     with pytest.raises(ValueError, match="goal_time_steps"):
-        EpisodeChecker(scenario, VEHICLE, lambda *a: False, (10, 5), 50)
+        EpisodeChecker(scenario, VEHICLE, lambda *a: False, (10, 5))
     with pytest.raises(ValueError, match="no_feasible_cycles"):
-        EpisodeChecker(scenario, VEHICLE, lambda *a: False, (0, 5), 50, no_feasible_cycles=0)
+        EpisodeChecker(scenario, VEHICLE, lambda *a: False, (0, 5), no_feasible_cycles=0)
+    with pytest.raises(TypeError):  # the former last_obstacle_step argument is gone, not read as exclusions
+        EpisodeChecker(scenario, VEHICLE, lambda *a: False, (0, 5), 50)
 
 
 def test_goal_bounding_circles_cover_the_region():
