@@ -40,10 +40,16 @@
   DEU_Salzwedel-80_1, DEU_Schwetzingen-112_1). On the 32 files the rule widens only
   OSC_PedestrianCollision-1_1 (a pedestrian stands in the lane from t = 5.6 s). The planner's collision
   check, not this rule, keeps the ego clear of oncoming traffic.
-* Obstacles: each dynamic obstacle's trajectory (initial state + ``prediction.trajectory.state_list``) as
-  arrays per scenario time step; static obstacles stand at every step. A dynamic obstacle whose first state is
+* Obstacles (``obstacle_tracks``): each dynamic obstacle's trajectory (initial state +
+  ``prediction.trajectory.state_list``), or the centres of its set-based prediction's occupancies, as arrays
+  per scenario time step; static obstacles stand at every step. An obstacle is absent after its last state.
+  Trajectories whose time steps have gaps are interpolated across a plausible gap or, past an implausible one,
+  extrapolated at constant velocity to the scenario's end (the Pedestrian Simulator files); what was done is
+  reported per obstacle in ``track_repairs``, and the repaired trajectory replaces the file's in ``scenario``,
+  so the collision checker and the plots see what the planner sees. A dynamic obstacle whose first state is
   the ego's initial state (within 0.5 m, 0.2 rad, 1 m/s) is the ego recorded twice and is dropped (reported in
-  ``dropped_obstacles``): OSC_PedestrianCollision-1_1 (obstacle 34) and DEU_AAH1-2_76900 (obstacle 10066).
+  ``dropped_obstacles``): OSC_PedestrianCollision-1_1 (obstacle 34), DEU_AAH1-2_76900 (obstacle 10066) and
+  the inD files DEU_AAH1-2_7900, DEU_AachenAseag-1, DEU_AachenBendplatz-1, DEU_AachenFrankenburg-1.
 * Goal: its time interval, whether it has a position, the region's centre and its projection on the path; the
   desired speed is the middle of the goal's velocity interval clipped to [0, v_max] when there is one, else
   the profile's default. ``goal_reached`` asks commonroad's own ``GoalRegion.is_reached``.
@@ -58,7 +64,7 @@ from __future__ import annotations
 import functools
 import logging
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -68,6 +74,7 @@ from mhhtof.runtime.profiles import EgoProfile, get_profile
 from mhhtof.runtime.recording import sample_tracks
 from mhhtof.runtime.world_model import Corridor, EgoState, ObstacleSet, ObstacleType, ReferencePath
 from mhhtof.trainer import route_geometry as rg
+from mhhtof.trainer.obstacle_tracks import SELF_MATCH_TOLERANCE, obstacle_tracks
 from mhhtof.trainer.path_shaping import (KAPPA_BOUND_FRACTION, PATH_EDGE_CLEARANCE_M, fit_goal_pose,
                                          limit_path_curvature)
 
@@ -81,17 +88,6 @@ MAX_EDGE_OFFSET_M = 15.0
 #: route lanelet with one lane each way that a lane-blocking obstacle stands on
 #: (``route_geometry.blocked_lanelets``; module docstring for the measured effect).
 CORRIDOR_INCLUDE_ONCOMING = True
-#: An obstacle this close to the ego's initial state (position [m], heading [rad], speed [m/s]) is the ego.
-SELF_MATCH_TOLERANCE = (0.5, 0.2, 1.0)
-
-_TYPE_MAP = {
-    "CAR": ObstacleType.CAR, "TAXI": ObstacleType.CAR, "PRIORITY_VEHICLE": ObstacleType.CAR,
-    "PARKED_VEHICLE": ObstacleType.CAR, "TRUCK": ObstacleType.TRUCK, "TRAIN": ObstacleType.TRUCK,
-    "BUS": ObstacleType.BUS, "MOTORCYCLE": ObstacleType.MOTORCYCLE, "BICYCLE": ObstacleType.BICYCLE,
-    "PEDESTRIAN": ObstacleType.PEDESTRIAN,
-}
-
-
 class ScenarioError(ValueError):
     """A scenario file the environment cannot use (the message names the file and why)."""
 
@@ -107,9 +103,10 @@ class ScenarioWorld:
     profile: str
     """Ego profile the world was built for."""
     dt_s: float
-    """Scenario time step [s] (0.1, or 0.04 for DEU_AAH1-2)."""
+    """Scenario time step [s] (mostly 0.1; 0.04 in DEU_AAH1-2, 0.2 in the inD files, 0.25 in ZAM_Urban-4_1)."""
     scenario: Any
-    """The commonroad-io ``Scenario`` (for collision checks and rendering)."""
+    """The commonroad-io ``Scenario`` (for collision checks and rendering), as read except that the obstacles in
+    ``track_repairs`` whose gaps were repaired carry the repaired trajectory."""
     planning_problem: Any
     """The commonroad-io ``PlanningProblem``."""
     reference_path: ReferencePath
@@ -137,7 +134,7 @@ class ScenarioWorld:
     obstacle_valid: np.ndarray
     """(K, n_total_steps) bool."""
     obstacle_static: np.ndarray
-    """(K,) bool: a static obstacle, present at every step (also beyond the data)."""
+    """(K,) bool: a static obstacle, present at every step (also beyond the arrays' last step)."""
     obstacle_length_m: np.ndarray
     """(K,) footprint length [m] (circles: the diameter)."""
     obstacle_width_m: np.ndarray
@@ -155,14 +152,18 @@ class ScenarioWorld:
     goal_s_m: float | None
     """Goal centre projected on ``reference_path`` [m], or None."""
     last_obstacle_step: int
-    """Last scenario time step with obstacle data (0 when there are no dynamic obstacles). Past it only the
-    static obstacles remain; the episode goes on."""
+    """Last scenario time step of the obstacle arrays (recorded or extrapolated; 0 when there are no dynamic
+    obstacles). Past it only the static obstacles remain; the episode goes on."""
     centre_line_kappa_max_per_m: float = 0.0
     """max |kappa| [1/m] of the path along the lane centre lines, before the curvature limit (equal to the
     reference path's when it did not have to move)."""
     goal_pose_fitted: bool = False
     """True when the path was bent to pass the goal region with a heading the goal accepts
     (``path_shaping.fit_goal_pose``)."""
+    track_repairs: list[tuple[int, str]] = field(default_factory=list)
+    """(id, what was done) of obstacles whose track is not a plain reading of the file: gaps in its time steps
+    interpolated or cut and extrapolated, a set-based prediction as the track of its occupancies
+    (``obstacle_tracks``)."""
 
     @property
     def n_total_steps(self) -> int:
@@ -248,10 +249,15 @@ def _load(path: Path, prof: EgoProfile, horizon_s: float, ds_m: float, oncoming:
     if not ego.is_finite():
         raise ScenarioError(f"{path.name}: the ego's initial state is not finite: {ego}")
 
-    ids, states, valid, static, lengths, widths, types, dropped = _obstacle_tracks(scenario, ego)
+    goal = _goal_info(problem)
+    tracks = obstacle_tracks(scenario, ego, goal["time"][1])
+    ids, states, valid, static = tracks.ids, tracks.states, tracks.valid, tracks.static
+    lengths, widths, types = tracks.length_m, tracks.width_m, tracks.types
+    for oid, prediction in tracks.corrected_predictions.items():
+        # the collision checker and the plots read the scenario: give them the repaired trajectory
+        scenario.obstacle_by_id(oid).prediction = prediction
     last_obstacle_step = max(0, states.shape[1] - 1) if np.any(~static) else 0
 
-    goal = _goal_info(problem)
     # How far the ego can get before the episode must end: at the goal window's end (an ego that misses a
     # position goal's region, speed or heading goes on until then; the end of the obstacle data is no end).
     reach_m = prof.v_max_mps * max(goal["time"][1], 0) * dt
@@ -329,7 +335,8 @@ def _load(path: Path, prof: EgoProfile, horizon_s: float, ds_m: float, oncoming:
         corridor_filled_share=filled, route_source=source, route_lanelet_ids=tuple(int(i) for i in lanelets),
         initial_state=ego, v_desired_mps=v_desired, obstacle_ids=ids, obstacle_states=states,
         obstacle_valid=valid, obstacle_static=static, obstacle_length_m=lengths, obstacle_width_m=widths,
-        obstacle_types=types, dropped_obstacles=dropped, goal_time_steps=goal["time"],
+        obstacle_types=types, dropped_obstacles=tracks.dropped, track_repairs=tracks.repairs,
+        goal_time_steps=goal["time"],
         has_position_goal=goal["center"] is not None, goal_center_xy=center, goal_s_m=goal_s,
         last_obstacle_step=last_obstacle_step,
         centre_line_kappa_max_per_m=float(np.max(np.abs(ref0.kappa))), goal_pose_fitted=goal_fitted,
@@ -397,120 +404,6 @@ def _extend_along_successors(network, lanelets: list[int], centre: np.ndarray, s
 def _shapely_point(x: float, y: float):
     import shapely.geometry
     return shapely.geometry.Point(x, y)
-
-
-def _shape_dims(shape) -> tuple[float, float, np.ndarray]:
-    """(length, width, centre offset (2,) in the obstacle frame) of a commonroad shape [m]."""
-    from commonroad.geometry.shape import Circle, Polygon, Rectangle, ShapeGroup
-    if isinstance(shape, Rectangle):
-        return float(shape.length), float(shape.width), np.asarray(shape.center, dtype=np.float64)
-    if isinstance(shape, Circle):
-        return 2.0 * float(shape.radius), 2.0 * float(shape.radius), np.asarray(shape.center, dtype=np.float64)
-    if isinstance(shape, (Polygon, ShapeGroup)):
-        verts = (np.asarray(shape.vertices) if isinstance(shape, Polygon)
-                 else np.vstack([np.asarray(getattr(s, "vertices", [s.center])) for s in shape.shapes]))
-        lo, hi = verts.min(axis=0), verts.max(axis=0)
-        return float(hi[0] - lo[0]), float(hi[1] - lo[1]), 0.5 * (lo + hi)
-    raise TypeError(f"unsupported obstacle shape {type(shape).__name__}")
-
-
-def _obstacle_tracks(scenario, ego: EgoState):
-    """Kept obstacles as arrays (see ScenarioWorld) and the dropped ones with their reasons."""
-    dynamic = sorted(scenario.dynamic_obstacles, key=lambda o: o.obstacle_id)
-    stat_obs = sorted(scenario.static_obstacles, key=lambda o: o.obstacle_id)
-    tracks = []
-    for obs in dynamic:
-        st = [obs.initial_state]
-        pred = obs.prediction
-        traj = getattr(pred, "trajectory", None)
-        if traj is not None:
-            st = st + [s for s in traj.state_list if s.time_step > obs.initial_state.time_step]
-        tracks.append((obs, st))
-    n_total = max([int(st[-1].time_step) + 1 for _, st in tracks] + [1])
-    ids, rows, valid_rows, static, lengths, widths, types, dropped = [], [], [], [], [], [], [], []
-    pos_tol, ang_tol, v_tol = SELF_MATCH_TOLERANCE
-    for obs, st in tracks:
-        # The ego's own recording: an obstacle whose first state IS the ego's initial state (at step 0 it
-        # collides with the ego at once; appearing later it is the ego's logged trajectory, time-shifted).
-        s0 = st[0]
-        d = math.hypot(float(s0.position[0]) - ego.x_m, float(s0.position[1]) - ego.y_m)
-        dth = abs((float(getattr(s0, "orientation", ego.theta_rad) or 0.0) - ego.theta_rad + math.pi)
-                  % (2 * math.pi) - math.pi)
-        dv = abs(float(getattr(s0, "velocity", ego.v_mps) or 0.0) - ego.v_mps)
-        if d <= pos_tol and dth <= ang_tol and dv <= v_tol:
-            dropped.append((int(obs.obstacle_id),
-                            f"its state at time step {int(s0.time_step)} is the ego's initial state ({d:.2f} m, "
-                            f"{dth:.2f} rad, {dv:.2f} m/s apart): the ego recorded as an obstacle"))
-            continue
-        try:
-            length, width, offset = _shape_dims(obs.obstacle_shape)
-        except TypeError as exc:
-            dropped.append((int(obs.obstacle_id), str(exc)))
-            continue
-        arr = np.zeros((n_total, 4))
-        val = np.zeros(n_total, dtype=bool)
-        steps = np.array([int(s.time_step) for s in st])
-        xy = np.array([np.asarray(s.position, dtype=np.float64)[:2] for s in st])
-        theta = np.array([float(getattr(s, "orientation", np.nan) if getattr(s, "orientation", None) is not None
-                                else np.nan) for s in st])
-        vel = np.array([float(s.velocity) if getattr(s, "velocity", None) is not None else np.nan for s in st])
-        _fill_missing_kinematics(xy, theta, vel, steps, float(scenario.dt))
-        if np.any(offset != 0.0):  # shape centre offset from the state's position, in the obstacle frame
-            c, s_ = np.cos(theta), np.sin(theta)
-            xy = xy + np.column_stack((c * offset[0] - s_ * offset[1], s_ * offset[0] + c * offset[1]))
-        ok = (steps >= 0) & (steps < n_total) & np.isfinite(xy).all(axis=1)
-        arr[steps[ok], 0:2] = xy[ok]
-        arr[steps[ok], 2] = theta[ok]
-        arr[steps[ok], 3] = vel[ok]
-        val[steps[ok]] = True
-        ids.append(int(obs.obstacle_id))
-        rows.append(arr)
-        valid_rows.append(val)
-        static.append(False)
-        lengths.append(length)
-        widths.append(width)
-        types.append(int(_TYPE_MAP.get(obs.obstacle_type.name, ObstacleType.UNKNOWN)))
-    for obs in stat_obs:
-        try:
-            length, width, offset = _shape_dims(obs.obstacle_shape)
-        except TypeError as exc:
-            dropped.append((int(obs.obstacle_id), str(exc)))
-            continue
-        s0 = obs.initial_state
-        th = float(getattr(s0, "orientation", 0.0) or 0.0)
-        c, s_ = math.cos(th), math.sin(th)
-        x = float(s0.position[0]) + c * offset[0] - s_ * offset[1]
-        y = float(s0.position[1]) + s_ * offset[0] + c * offset[1]
-        arr = np.zeros((n_total, 4))
-        arr[:] = (x, y, th, 0.0)
-        ids.append(int(obs.obstacle_id))
-        rows.append(arr)
-        valid_rows.append(np.ones(n_total, dtype=bool))
-        static.append(True)
-        lengths.append(length)
-        widths.append(width)
-        types.append(int(ObstacleType.STATIC))
-    k = len(ids)
-    states = np.array(rows).reshape(k, n_total, 4) if k else np.zeros((0, n_total, 4))
-    valid = np.array(valid_rows).reshape(k, n_total) if k else np.zeros((0, n_total), dtype=bool)
-    np.nan_to_num(states, copy=False)
-    valid &= np.isfinite(states).all(axis=2)
-    return (ids, states, valid, np.array(static, dtype=bool), np.array(lengths, dtype=np.float64),
-            np.array(widths, dtype=np.float64), np.array(types, dtype=np.int64), dropped)
-
-
-def _fill_missing_kinematics(xy: np.ndarray, theta: np.ndarray, vel: np.ndarray, steps: np.ndarray,
-                             dt: float) -> None:
-    """Heading and speed from finite differences of the positions where the file leaves them out (in place)."""
-    if np.isnan(theta).any() or np.isnan(vel).any():
-        if xy.shape[0] >= 2:
-            t = steps * dt
-            vx = np.gradient(xy[:, 0], t)
-            vy = np.gradient(xy[:, 1], t)
-        else:
-            vx = vy = np.zeros(xy.shape[0])
-        theta[np.isnan(theta)] = np.arctan2(vy, vx)[np.isnan(theta)]
-        vel[np.isnan(vel)] = np.hypot(vx, vy)[np.isnan(vel)]
 
 
 def _shape_center(shape) -> np.ndarray:

@@ -15,7 +15,8 @@ from commonroad.common.util import Interval
 from commonroad.geometry.shape import Rectangle
 from commonroad.planning.goal import GoalRegion
 from commonroad.planning.planning_problem import PlanningProblem, PlanningProblemSet
-from commonroad.prediction.prediction import TrajectoryPrediction
+from commonroad.geometry.shape import Circle
+from commonroad.prediction.prediction import Occupancy, SetBasedPrediction, TrajectoryPrediction
 from commonroad.scenario.lanelet import Lanelet, LaneletNetwork, LaneletType
 from commonroad.scenario.obstacle import DynamicObstacle, ObstacleType, StaticObstacle
 from commonroad.scenario.scenario import Scenario, ScenarioID
@@ -27,9 +28,10 @@ LANE_HALF_WIDTH_M = 2.0
 EGO_X_M = 10.0
 
 
-def straight_scenario(name: str = "ZAM_Crafted-1_1_T-1") -> Scenario:
-    """A scenario with one straight lanelet from x=0 to x=200 m, y in [-2, 2] m; an empty obstacle list."""
-    scenario = Scenario(dt=0.1, scenario_id=ScenarioID.from_benchmark_id(name, "2020a"))
+def straight_scenario(name: str = "ZAM_Crafted-1_1_T-1", dt_s: float = 0.1) -> Scenario:
+    """A scenario with one straight lanelet from x=0 to x=200 m, y in [-2, 2] m; an empty obstacle list; time
+    step ``dt_s`` [s]."""
+    scenario = Scenario(dt=dt_s, scenario_id=ScenarioID.from_benchmark_id(name, "2020a"))
     xs = np.linspace(0.0, LANE_LENGTH_M, 41)
     lanelet = Lanelet(left_vertices=np.column_stack((xs, np.full_like(xs, LANE_HALF_WIDTH_M))),
                       center_vertices=np.column_stack((xs, np.zeros_like(xs))),
@@ -48,8 +50,8 @@ def add_static_car(scenario: Scenario, x_m: float, y_m: float = 0.0, obstacle_id
 
 def add_moving_car(scenario: Scenario, x0_m: float, v_mps: float, n_steps: int, obstacle_id: int = 300,
                    y_m: float = 0.0) -> None:
-    """A car driving along +x at constant speed for ``n_steps`` steps (its data ends there)."""
-    states = [KSState(time_step=k, position=np.array([x0_m + v_mps * 0.1 * k, y_m]), orientation=0.0,
+    """A car driving along +x at constant speed for ``n_steps`` steps of the scenario's dt (its data ends there)."""
+    states = [KSState(time_step=k, position=np.array([x0_m + v_mps * scenario.dt * k, y_m]), orientation=0.0,
                       velocity=v_mps, steering_angle=0.0) for k in range(1, n_steps + 1)]
     init = InitialState(time_step=0, position=np.array([x0_m, y_m]), orientation=0.0, velocity=v_mps,
                         acceleration=0.0, yaw_rate=0.0, slip_angle=0.0)
@@ -93,3 +95,47 @@ def two_lanes_with_gap(gap_m: float = 0.05, name: str = "ZAM_Gap-1_1_T-1") -> Sc
                                 lanelet_id=100 + k, lanelet_type={LaneletType.URBAN}))
     scenario.add_objects(LaneletNetwork.create_from_lanelet_list(lanelets))
     return scenario
+
+
+def add_pedestrian_track(scenario: Scenario, steps, positions, obstacle_id: int = 400, v_mps: float | None = 1.2,
+                         orientation_rad: float | None = None) -> DynamicObstacle:
+    """A pedestrian (0.5 x 1.0 m) with states at the given time steps (gaps allowed: the Pedestrian Simulator
+    files give steps 0, 1 and 20); the first is the initial state. ``v_mps`` / ``orientation_rad`` None: the
+    states carry no velocity / heading (the initial state's heading is the first leg's direction; without a
+    velocity the scenario can be used in memory only: the XML format requires the initial velocity)."""
+    positions = np.asarray(positions, dtype=np.float64)
+    leg = positions[1] - positions[0]
+    heading = float(np.arctan2(leg[1], leg[0])) if orientation_rad is None else orientation_rad
+    init = (InitialState(time_step=int(steps[0]), position=positions[0].copy(), orientation=heading)
+            if v_mps is None else
+            InitialState(time_step=int(steps[0]), position=positions[0].copy(), orientation=heading, velocity=v_mps,
+                         acceleration=0.0, yaw_rate=0.0, slip_angle=0.0))
+    states = []
+    for k, p in zip(steps[1:], positions[1:]):
+        attrs = {"time_step": int(k), "position": p.copy()}
+        if v_mps is not None:
+            attrs["velocity"] = v_mps
+        if orientation_rad is not None:
+            attrs["orientation"] = orientation_rad
+        states.append(CustomState(**attrs))
+    shape = Rectangle(0.5, 1.0)
+    obstacle = DynamicObstacle(obstacle_id, ObstacleType.PEDESTRIAN, shape, init,
+                               TrajectoryPrediction(Trajectory(int(steps[1]), states), shape))
+    scenario.add_objects(obstacle)
+    return obstacle
+
+
+def add_set_based_pedestrian(scenario: Scenario, x0_m: float, y0_m: float, vy_mps: float, n_steps: int,
+                             obstacle_id: int = 500, radius_m: float = 0.35,
+                             growth_mps: float = 0.2) -> DynamicObstacle:
+    """A pedestrian walking along +y at ``vy_mps``, given as a set-based prediction: at step k a circle about
+    (x0, y0 + vy k dt) whose radius grows by ``growth_mps`` per second (like ZAM_Urban-4_1_S-1's)."""
+    dt = scenario.dt
+    init = InitialState(time_step=0, position=np.array([x0_m, y0_m]), orientation=np.pi / 2, velocity=vy_mps,
+                        acceleration=0.0, yaw_rate=0.0, slip_angle=0.0)
+    occupancies = [Occupancy(k, Circle(radius_m + growth_mps * k * dt, np.array([x0_m, y0_m + vy_mps * k * dt])))
+                   for k in range(1, n_steps + 1)]
+    obstacle = DynamicObstacle(obstacle_id, ObstacleType.PEDESTRIAN, Circle(radius_m), init,
+                               SetBasedPrediction(1, occupancies))
+    scenario.add_objects(obstacle)
+    return obstacle
