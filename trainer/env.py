@@ -6,7 +6,8 @@ One step is one planning cycle:
 2. plan with the obstacles predicted from the current scenario step (``ScenarioWorld.obstacles_at``) and the
    target speed (see below);
 3. the ego moves along the chosen trajectory by one scenario time step (the trajectory is sampled at the
-   planner's dt; when the scenario's dt differs — DEU_AAH1-2 has 0.04 s — the state is interpolated);
+   planner's dt; when the scenario's dt is no multiple of it — DEU_AAH1-2 has 0.04 s — the state is
+   interpolated between the two neighbouring samples, the heading along the shorter arc);
 4. termination / truncation (``trainer/termination.py``), reward (``trainer/reward.py``), observation
    (``runtime/observation.py``).
 
@@ -16,6 +17,13 @@ end of the obstacle data is no end (SPEC §9 as amended for issue 8; episodes us
 reason "end_of_data"): an obstacle is absent after its last state, so from there on the planner, the
 observation and the collision check see only the static obstacles and the obstacles whose data goes on. A
 time-only goal ("be at step 33") is survived to its step even when the data ends before.
+
+Scenario time steps. One cycle is one scenario step, whatever its size (0.04 s in DEU_AAH1-2, 0.2 s in the inD
+files, 0.25 s in ZAM_Urban-4_1_S-1; the planner's own dt is 0.1 s): the planner is told the scenario time
+(``t_s``) so that its start-state continuity reads the previous plan at the elapsed time, the obstacle tracks
+are resampled to the planner's dt (``ScenarioWorld.obstacles_at``), the ego is moved by the scenario's dt along
+the chosen trajectory, and the checks and the observation use the scenario step. A scenario step longer than
+the planner's horizon leaves nothing to follow and is refused at load time.
 
 Target speed (the env's goal handling). Most position goals here are time windows at the scenario's end
 (e.g. steps 146–147 of a T-junction whose goal lanelets start 30 m ahead): arriving early is as much a
@@ -183,7 +191,11 @@ class MhhtofEnv(gym.Env):
         self.load_errors: list[tuple[Path, str]] = []
         for path in files:
             try:
-                self.worlds.append(load_scenario(path, self.profile.name, self.config))
+                world = load_scenario(path, self.profile.name, self.config)
+                if not world.dt_s <= self.config.horizon_s:
+                    raise ScenarioError(f"{path.name}: its time step ({world.dt_s} s) is longer than the planner's "
+                                        f"horizon ({self.config.horizon_s} s): no plan reaches the next step")
+                self.worlds.append(world)
             except ScenarioError as error:
                 self.load_errors.append((path, str(error)))
                 warnings.warn(f"skipping scenario: {error}", RuntimeWarning, stacklevel=2)
@@ -464,10 +476,13 @@ class MhhtofEnv(gym.Env):
         traj = self._result.trajectory
         if status >= PlanStatus.NO_FEASIBLE and np.isfinite(traj[:2]).all():
             pos = dt / self.config.dt_s  # fractional row of the trajectory one scenario step ahead
-            i = min(int(pos), traj.shape[0] - 2)
-            w = pos - i
+            i = min(int(pos + 1e-9), traj.shape[0] - 2)  # 0.3 / 0.1 is 2.9999999999999996
+            w = min(max(pos - i, 0.0), 1.0)
             row = (1.0 - w) * traj[i] + w * traj[i + 1]
-            return EgoState(float(row[_X]), float(row[_Y]), float(row[_TH]), max(float(row[_V]), 0.0),
+            # heading along the shorter arc: a blend of +pi and -pi would point the other way
+            dtheta = math.remainder(float(traj[i + 1, _TH] - traj[i, _TH]), 2.0 * math.pi)
+            theta = math.remainder(float(traj[i, _TH]) + w * dtheta, 2.0 * math.pi)
+            return EgoState(float(row[_X]), float(row[_Y]), theta, max(float(row[_V]), 0.0),
                             float(row[_A]), float(row[_W]))
         ego = self.ego
         a = -self.profile.a_max_mps2

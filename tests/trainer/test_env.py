@@ -3,6 +3,7 @@ through the whole loop (adapter -> planner -> ego motion -> drivability checker)
 
 from __future__ import annotations
 
+import math
 import warnings
 from pathlib import Path
 
@@ -14,8 +15,8 @@ from crafted_scenarios import (add_moving_car, add_static_car, planning_problem,
 from mhhtof.trainer.env import MhhtofEnv, select_split, split_of
 
 
-def _write(folder: Path, name: str, goal_x, goal_steps, cars=(), v0=5.0, moving=()) -> Path:
-    scenario = straight_scenario(name)
+def _write(folder: Path, name: str, goal_x, goal_steps, cars=(), v0=5.0, moving=(), dt_s=0.1) -> Path:
+    scenario = straight_scenario(name, dt_s=dt_s)
     for k, x in enumerate(cars):
         add_static_car(scenario, x, obstacle_id=200 + k)
     for k, (x0, v, n) in enumerate(moving):
@@ -174,6 +175,52 @@ def test_step_limit_truncates(crafted):
     env = MhhtofEnv([crafted["survive"]], split="all", seed=0, max_episode_steps=10)
     terminated, truncated, info, _ = _run(env, "ZAM_SurviveDataEnd-1_1_T-1", limit=60)
     assert truncated and not terminated and info["reason"] == "step_limit" and info["time_step"] == 10
+
+
+@pytest.mark.parametrize("dt_s", [0.2, 0.25, 0.04])
+def test_scenario_time_step_other_than_the_planners(tmp_path, dt_s):
+    """A straight lane in a scenario of dt_s (the inD files use 0.2 s, ZAM_Urban-4_1_S-1 0.25 s, DEU_AAH1-2
+    0.04 s; the planner 0.1 s): the ego drives down the lane to the goal without leaving it, and each step moves
+    it by the scenario's dt (distance and speed change consistent with dt, not with the planner's)."""
+    n_goal = int(round(12.0 / dt_s))
+    path = _write(tmp_path, "ZAM_StepSize-1_1_T-1", 120.0, (0, n_goal), moving=[(195.0, 0.5, n_goal)], dt_s=dt_s)
+    env = MhhtofEnv([path], split="all", seed=0)
+    assert env.worlds[0].dt_s == pytest.approx(dt_s)
+    obs, info = env.reset(options={"scenario": 0})
+    trace = [(info["s"], info["d"], info["theta"], info["v"])]
+    for _ in range(n_goal + 1):
+        obs, reward, terminated, truncated, info = env.step(np.zeros(6, dtype=np.float32))
+        trace.append((info["s"], info["d"], info["theta"], info["v"]))
+        assert not info["collision"] and not info["off_road"], info["reason"]
+        if terminated or truncated:
+            break
+    assert info["reason"] == "goal_reached"
+    s, d, theta, v = np.array(trace).T
+    assert np.abs(d).max() < 0.5 and np.abs(theta).max() < 0.05  # the lane leaves 1.1 m of room either side
+    a_max = env.profile.a_max_mps2
+    assert np.abs(np.diff(v)).max() <= a_max * dt_s * 1.5 + 1e-6
+    np.testing.assert_allclose(np.diff(s), 0.5 * (v[1:] + v[:-1]) * dt_s, atol=0.05 * max(v.max(), 1.0) * dt_s)
+
+
+def test_scenario_step_longer_than_the_horizon_is_refused(crafted, tmp_path):
+    slow = _write(tmp_path, "ZAM_SlowSteps-1_1_T-1", 100.0, (0, 10), dt_s=5.0)
+    with pytest.warns(RuntimeWarning, match="longer than the planner's horizon"):
+        env = MhhtofEnv([crafted["free"], slow], split="all")
+    assert env.scenario_names == ["ZAM_Free-1_1_T-1"] and env.load_errors[0][0] == slow
+
+
+def test_interpolated_step_keeps_the_heading_across_pi(tmp_path):
+    """With a 0.04 s scenario the ego's next state lies between two trajectory samples: a heading going from
+    +3.13 to -3.13 rad (across pi) is blended along the shorter arc, not through 0."""
+    from mhhtof.runtime.planner import PlanStatus
+
+    path = _write(tmp_path, "ZAM_Wrap-1_1_T-1", 100.0, (0, 300), dt_s=0.04)
+    env = MhhtofEnv([path], split="all", seed=0)
+    env.reset(options={"scenario": 0})
+    traj = env.last_result.trajectory
+    traj[0, 3], traj[1, 3] = 3.13, -3.13  # columns [t, x, y, theta, ...]
+    ego = env._advance(int(PlanStatus.OK))
+    assert abs(abs(ego.theta_rad) - math.pi) < 0.02
 
 
 def test_goal_window_far_ahead_is_met_on_time(env):
