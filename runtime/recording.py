@@ -37,7 +37,9 @@ def sample_tracks(states: np.ndarray, valid: np.ndarray, static: np.ndarray, tra
     static: (K,) bool, a static obstacle stands at its index-0 state at every time, also beyond the data.
     Times between two scenario steps are interpolated linearly (theta along the shorter arc) and valid only
     when both neighbours are; times on a step (within 1e-6 of a step) use it exactly; times before 0 or past
-    the last step are invalid. Invalid entries hold finite values (the nearest stored state, or zeros).
+    the last step are invalid for a dynamic obstacle (CommonRoad: absent after its last state), so past the
+    data only the static obstacles remain; no index ever reaches past T - 1. Invalid entries hold finite values
+    (the nearest stored state, or zeros).
     Returns (states (K, n_steps, 4) float64, valid (K, n_steps) bool), freshly allocated.
     """
     if states.ndim != 3 or states.shape[2] != 4:
@@ -326,7 +328,8 @@ class Recording:
 
     @property
     def last_obstacle_step(self) -> int:
-        """Last scenario time step with obstacle data (T - 1)."""
+        """Last scenario time step with obstacle data (T - 1). Past it only the static obstacles remain
+        (:func:`sample_tracks`); it is no end of the scenario, whose end is the goal's last time step."""
         return self.n_track_steps - 1
 
     def reference_path(self):
@@ -363,7 +366,7 @@ class Recording:
         from mhhtof.runtime.world_model import ObstacleSet
         states, valid = self.obstacle_arrays(time_step, n_steps, dt_s)
         return ObstacleSet.from_arrays(states, np.array(self.obstacle_length_m), np.array(self.obstacle_width_m),
-                                       np.array(self.obstacle_types), valid, **obstacle_set_kwargs)
+                                       np.array(self.obstacle_types), valid, dt_s=dt_s, **obstacle_set_kwargs)
 
     def goal_reached(self, x: float, y: float, theta: float, v: float, time_step: int) -> bool:
         """Whether the state satisfies some goal state (see the module docstring)."""

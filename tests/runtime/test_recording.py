@@ -63,6 +63,16 @@ def test_save_load_round_trip(tmp_path):
     assert back.ego_state().x_m == 1.0
 
 
+def test_obstacles_follow_the_planners_dt_and_past_the_data_only_static_ones_remain():
+    rec = _synthetic()  # tracks of 12 steps of 0.1 s; obstacle 2 static
+    obs = rec.obstacles_at(4, 16, 0.2)  # a planner at 0.2 s: was handed dt_s 0.1 (its check refused the set)
+    assert obs.dt_s == pytest.approx(0.2) and obs.n_steps == 16
+    states, valid = rec.obstacle_arrays(20, 31, 0.1)  # step 20: past the last step (11)
+    assert not valid[:2].any() and valid[2].all() and np.isfinite(states).all()
+    assert np.allclose(states[2, :, :2], (12.0, 1.0))
+    assert rec.last_obstacle_step == 11
+
+
 def test_save_keeps_the_given_file_name(tmp_path):
     path = _synthetic().save(tmp_path / "demo.rec")
     assert path.exists() and not (tmp_path / "demo.rec.npz").exists()
