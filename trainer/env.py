@@ -559,6 +559,8 @@ class MhhtofEnv(gym.Env):
 def _goal_span(world: ScenarioWorld) -> tuple[float, float, float, float] | None:
     """(s_entry, s_exit, d_min, d_max) [m]: the stretch of the reference path the goal region covers and its
     lateral extent (its shapes' vertices within 10 m of the path, projected), or None without a position goal."""
+    from commonroad.geometry.shape import Circle
+
     if not world.has_position_goal:
         return None
     ref = world.reference_path
@@ -566,6 +568,10 @@ def _goal_span(world: ScenarioWorld) -> tuple[float, float, float, float] | None
     for state in world.planning_problem.goal.state_list:
         shape = getattr(state, "position", None)
         for part in (getattr(shape, "shapes", None) or ([shape] if shape is not None else [])):
+            if isinstance(part, Circle):  # its shapely_object has half the radius (commonroad-io 2024.3)
+                phi = np.linspace(0.0, 2.0 * math.pi, 32, endpoint=False)
+                points.append(np.asarray(part.center) + part.radius * np.column_stack((np.cos(phi), np.sin(phi))))
+                continue
             points.append(np.asarray(part.shapely_object.exterior.coords, dtype=np.float64))
     if not points:
         return None

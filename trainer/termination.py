@@ -76,12 +76,23 @@ def goal_bounding_circles(planning_problem: object) -> list[tuple[float, float, 
         if shape is None:
             return None
         parts = getattr(shape, "shapes", None) or [shape]  # a ShapeGroup holds several shapes
-        bounds = np.array([part.shapely_object.bounds for part in parts])  # (n, 4) min_x, min_y, max_x, max_y
+        bounds = np.array([_shape_bounds(part) for part in parts])  # (n, 4) min_x, min_y, max_x, max_y
         lo_x, lo_y = bounds[:, 0].min(), bounds[:, 1].min()
         hi_x, hi_y = bounds[:, 2].max(), bounds[:, 3].max()
         cx, cy = 0.5 * (lo_x + hi_x), 0.5 * (lo_y + hi_y)
         circles.append((cx, cy, 0.5 * float(np.hypot(hi_x - lo_x, hi_y - lo_y)) + 1e-6))
     return circles
+
+
+def _shape_bounds(shape: object) -> tuple[float, float, float, float]:
+    """(min_x, min_y, max_x, max_y) [m] of a commonroad shape; a circle's from its radius (commonroad-io 2024.3's
+    ``Circle.shapely_object`` is a disc of half the radius)."""
+    from commonroad.geometry.shape import Circle
+
+    if isinstance(shape, Circle):
+        (x, y), r = np.asarray(shape.center, dtype=np.float64), float(shape.radius)
+        return x - r, y - r, x + r, y + r
+    return tuple(shape.shapely_object.bounds)  # type: ignore[attr-defined]
 
 
 def create_obstacle_collision_checker(scenario: object, exclude_ids: Iterable[int] = ()) -> object:

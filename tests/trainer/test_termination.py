@@ -160,3 +160,28 @@ def test_gap_between_lanelets_is_no_road_edge():
     assert not checker.check(30.0, 2.02, 0.0, 5.0, 2).terminated  # centre inside the gap: still on the road
     status = checker.check(30.0, 5.6, 0.0, 5.0, 3)  # over the outer edge at y = 6.05
     assert status.terminated and status.reason == "road_boundary"
+
+
+def test_circular_goal_is_bounded_by_its_radius():
+    """commonroad-io 2024.3's Circle.shapely_object is a disc of half the radius: the bounding circle (and with it
+    the late-arrival check) must come from the radius itself."""
+    from commonroad.common.util import Interval
+    from commonroad.geometry.shape import Circle
+    from commonroad.planning.goal import GoalRegion
+    from commonroad.planning.planning_problem import PlanningProblem, PlanningProblemSet
+    from commonroad.scenario.state import InitialState
+
+    from mhhtof.trainer.termination import goal_bounding_circles
+
+    init = InitialState(time_step=0, position=np.array([10.0, 0.0]), orientation=0.0, velocity=5.0,
+                        acceleration=0.0, yaw_rate=0.0, slip_angle=0.0)
+    goal = GoalRegion([CustomState(time_step=Interval(0, 5), position=Circle(4.0, np.array([50.0, 0.0])))])
+    problems = PlanningProblemSet([PlanningProblem(1, init, goal)])
+    problem = next(iter(problems.planning_problem_dict.values()))
+    (cx, cy, r), = goal_bounding_circles(problem)
+    assert (cx, cy) == pytest.approx((50.0, 0.0)) and r == pytest.approx(4.0 * np.sqrt(2.0), abs=1e-5)
+    checker = _checker(straight_scenario(), problems)
+    checker.goal_circles = goal_bounding_circles(problem)
+    assert checker.goal_met_except_time(53.5, 0.0, 0.0, 5.0)  # 3.5 m from the centre: inside the 4 m circle
+    status = checker.check(53.5, 0.0, 0.0, 5.0, 6)
+    assert status.timeout and status.late_arrival
