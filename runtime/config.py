@@ -61,14 +61,20 @@ class PlannerConfig:
     """Length of path ahead scanned for max |kappa| [m]."""
     budget_ms: float | None = None
     """Default stage-2 time budget per cycle [ms]; None = no deadline (all candidates evaluated)."""
+    stage1_budget_share: float = 0.5
+    """Under a budget: the share of the time left after the set-up (less the copy-out's reserve) that stage 1
+    may take; it stops generating profiles then (the cluster shrinks) and stage 2 gets the rest [-]."""
     use_mto: bool = True
     """Include the MTO cost S_mto in stage 1 (SPEC §6)."""
     stage2_chunk: int = 64
     """Stage-2 candidates per kernel call between deadline checks (anytime, SPEC §7)."""
     max_obstacles: int = 32
     """Initial capacity of the obstacle buffers (grows when a cycle brings more) [-]."""
-    obstacle_range_m: float = 60.0
-    """Obstacles whose predicted footprint is farther than this from the ego everywhere are dropped [m]."""
+    obstacle_interaction_m: float = 30.0
+    """Obstacles whose predicted footprint never comes within this distance of where the ego can be (its start
+    plus the farthest it can travel by each step at the physical acceleration) are dropped [m]. The default is
+    the costs' largest cut-off (MTO influence, OPP and SC: 30 m), which also covers the following speed cap's
+    look-ahead at the vehicle's speeds (prepare.load_obstacles)."""
     continuity_pos_m: float = 0.3
     """Start-state continuity: max position error to start from the previous trajectory [m] (SPEC §3)."""
     continuity_vel_mps: float = 0.5
@@ -77,6 +83,28 @@ class PlannerConfig:
     """|d| of the ego beyond which the planner answers ERROR_OFF_PATH [m]."""
     emergency_decel_mps2: float | None = None
     """Deceleration of the emergency braking trajectory [m/s^2]; None = the profile's a_max."""
+    emergency_answers: bool = True
+    """When no comfort candidate is collision-free, try candidates within the profile's physical limits, then the
+    least harmful one, before answering NO_FEASIBLE (planner.py, kernels/emergency.py)."""
+    follow_speed_cap: bool = True
+    """Lower the desired speed so that the ego can still stop behind the road user ahead with comfort braking
+    (prepare.follow_speed_cap): closing on slower traffic ends in following."""
+    curve_speed_share: float = 0.9
+    """Bend speed cap (prepare.curve_speed_cap): the share of the comfort lateral acceleration a_lat_max the
+    desired speed plans the path's bends with (the rest is room for offsets from the path and tracking); 0 = no
+    cap [-]."""
+    follow_reaction_s: float = 0.3
+    """Following: time the speed caps allow before the ego brakes (replanning latency and tracking), on top of
+    the jerk-limited ramp to the braking, a_max / (2 j_max) [s]."""
+    follow_decel_share: float = 0.8
+    """Following and bends: the share of the comfort a_max the speed caps plan the braking with (the rest is the
+    planner's speed-tracking lag) [-]."""
+    follow_lead_decel_mps2: float | None = None
+    """Following: braking assumed of the road user ahead [m/s^2]; None = the profile's physical a_max (it may
+    brake as hard as we can)."""
+    follow_pass_room_m: float | None = None
+    """Following: lateral room in the corridor beside a road user ahead that lets the ego pass it instead of
+    following [m]; None = the ego's width + 0.4 m."""
     stop_margin_m: float = 2.0
     """Gap the stopping candidates keep to a standing obstacle ahead (bounding circle to ego front) [m]."""
     low_speed_lateral_below_mps: float = 0.0
@@ -106,7 +134,7 @@ class PlannerConfig:
             raise ValueError(f"PlannerConfig.costs must be a CostConfig, got {type(self.costs).__name__}")
         positive = ("dt_s", "horizon_s", "t_min_s", "lateral_spacing_m", "complexity_radius_m",
                     "complexity_obstacles_norm", "complexity_kappa_norm_per_m", "complexity_lookahead_m",
-                    "obstacle_range_m", "continuity_pos_m", "continuity_vel_mps", "off_path_max_m", "stop_margin_m")
+                    "obstacle_interaction_m", "continuity_pos_m", "continuity_vel_mps", "off_path_max_m", "stop_margin_m")
         for name in positive:
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
@@ -143,6 +171,24 @@ class PlannerConfig:
             raise ValueError(f"PlannerConfig.refine_steps must be an int in [0, 50], got {self.refine_steps!r}")
         if self.budget_ms is not None and not (math.isfinite(self.budget_ms) and self.budget_ms > 0):
             raise ValueError(f"PlannerConfig.budget_ms must be None or a finite number > 0, got {self.budget_ms!r}")
+        if not (isinstance(self.stage1_budget_share, (int, float)) and not isinstance(self.stage1_budget_share, bool)
+                and 0.0 < self.stage1_budget_share < 1.0):
+            raise ValueError(f"PlannerConfig.stage1_budget_share must lie in (0, 1), got {self.stage1_budget_share!r}")
+        for name in ("follow_reaction_s", "curve_speed_share", "follow_decel_share"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+                    and value >= 0):
+                raise ValueError(f"PlannerConfig.{name} must be finite and >= 0, got {value!r}")
+        for name in ("follow_lead_decel_mps2", "follow_pass_room_m"):
+            value = getattr(self, name)
+            if value is not None and not (isinstance(value, (int, float)) and not isinstance(value, bool)
+                                          and math.isfinite(value) and value > 0):
+                raise ValueError(f"PlannerConfig.{name} must be None or a finite number > 0, got {value!r}")
+        for name in ("curve_speed_share", "follow_decel_share"):
+            if getattr(self, name) > 1.0:
+                raise ValueError(f"PlannerConfig.{name} must lie in [0, 1], got {getattr(self, name)!r}")
+        object.__setattr__(self, "emergency_answers", bool(self.emergency_answers))
+        object.__setattr__(self, "follow_speed_cap", bool(self.follow_speed_cap))
         if self.emergency_decel_mps2 is not None and not (math.isfinite(self.emergency_decel_mps2)
                                                           and self.emergency_decel_mps2 > 0):
             raise ValueError("PlannerConfig.emergency_decel_mps2 must be None or finite and > 0")
@@ -172,7 +218,7 @@ class PlannerConfig:
             # to wait before a narrow passage (ZAM_PedNarrowPassage-1: goal with 5 s, no feasible plan with 3 s).
             # The low-speed lateral mode lets a walker at rest step aside (planner.py).
             defaults.update(lateral_spacing_m=0.2, off_path_max_m=5.0, complexity_obstacles_norm=8.0,
-                            complexity_kappa_norm_per_m=1.0, complexity_lookahead_m=6.0, obstacle_range_m=25.0,
+                            complexity_kappa_norm_per_m=1.0, complexity_lookahead_m=6.0, obstacle_interaction_m=15.0,
                             stop_margin_m=0.5, low_speed_lateral_below_mps=0.5, horizon_s=5.0)
         defaults.update(overrides)
         return cls(**defaults)
@@ -195,6 +241,17 @@ class PlannerConfig:
     def emergency_decel(self) -> float:
         """Deceleration of the emergency braking trajectory [m/s^2]."""
         return self.profile.a_max_mps2 if self.emergency_decel_mps2 is None else float(self.emergency_decel_mps2)
+
+    @property
+    def follow_lead_decel(self) -> float:
+        """Braking assumed of the road user ahead by the following speed cap [m/s^2]."""
+        return (self.profile.a_max_phys_mps2 if self.follow_lead_decel_mps2 is None
+                else float(self.follow_lead_decel_mps2))
+
+    @property
+    def follow_pass_room(self) -> float:
+        """Lateral room beside a road user ahead that counts as passable [m]."""
+        return self.profile.width_m + 0.4 if self.follow_pass_room_m is None else float(self.follow_pass_room_m)
 
     def lambda_default_array(self) -> np.ndarray:
         """float64 (6,) copy of lambda_default."""

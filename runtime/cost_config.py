@@ -246,6 +246,8 @@ class CostConfig:
         p[k.DCMM_GAUSS_CUTOFF] = self.rfp_cutoff_sigmas
         _pack_footprint(profile, p, k.DCMM_EGO_HALF_LENGTH, k.DCMM_EGO_HALF_WIDTH, k.DCMM_EGO_DISC)
         p[k.DCMM_RFP_SLABS] = self.rfp_slabs
+        # AE weighs each acceleration by its comfort limit: a^2 + (a_max / a_lat_max)^2 a_lat^2
+        p[k.DCMM_AE_LAT_WEIGHT] = (float(profile.a_max_mps2) / float(profile.a_lat_max_mps2)) ** 2
         return p
 
     def risk_params(self, profile: Any) -> np.ndarray:

@@ -58,16 +58,25 @@ import numpy as np
 from mhhtof.runtime.config import PlannerConfig
 from mhhtof.runtime.kernels import cost_dcmm as _cd
 from mhhtof.runtime.kernels import cycle as _cy
+from mhhtof.runtime.kernels import emergency as _em
 from mhhtof.runtime.kernels import prepare as _pp
 from mhhtof.runtime.kernels import refine as _rf
 from mhhtof.runtime.kernels.candidates import N_LON, N_LON_INFO
 from mhhtof.runtime.kernels.collision import ego_reach
 from mhhtof.runtime.kernels.cost_mto import MTO_V_DESIRED
-from mhhtof.runtime.kernels.feasibility import (LIM_A_MAX, LIM_HALF_LENGTH, LIM_HALF_WIDTH, LIM_J_MAX, LIM_KAPPA_MAX,
-                                                LIM_LAT_TIME, LIM_TURN_V_MIN, LIM_V_MAX, LIM_YAW_MAX, N_LIMITS)
-from mhhtof.runtime.kernels.layout import FS_D_P, FS_D_PP, FS_S_D, FS_S_DD
+from mhhtof.runtime.kernels.feasibility import (LIM_A_LAT_MAX, LIM_A_MAX, LIM_J_MAX, LIM_LAT_TIME, LIM_V_MAX,
+                                                LIM_YAW_MAX, limits_vector)
+from mhhtof.runtime.kernels.layout import FS_D, FS_D_P, FS_D_PP, FS_S_D, FS_S_DD
 from mhhtof.runtime.kernels.layout import N_FIELDS, N_OBS_CACHE, N_PHI, N_REF_FIELDS
 from mhhtof.runtime.world_model import Corridor, EgoState, ObstacleSet, ReferencePath
+
+
+#: Longest stage-1 chunk [profiles] between two clock reads (anytime schedule).
+_STAGE1_CHUNK_MAX = 32
+#: Stage-2 visits of the first chunk of a planner that has not measured its cost yet.
+_STAGE2_FIRST_CHUNK = 8
+#: The normal cycle's counters, kept while the emergency pass runs.
+_COMFORT_COUNTS = (_cy.I_N_CAND, _cy.I_N_FEAS, _cy.I_N_FREE, _cy.I_N_EVAL)
 
 
 class PlanStatus(IntEnum):
@@ -75,7 +84,11 @@ class PlanStatus(IntEnum):
 
     OK = 0
     OK_DEADLINE = 1     # the deadline stopped stage 2; the best candidate visited so far is returned
-    NO_FEASIBLE = -1    # no feasible, collision-free candidate: the emergency braking trajectory is returned
+    EMERGENCY_BRAKE = 2    # no comfort candidate was collision-free; a braking one within the physical limits is
+    EMERGENCY_EVASIVE = 3  # the same, but it swerves (or speeds up to get away from traffic behind)
+    LEAST_HARM = 4      # every candidate within the physical limits touches an obstacle: the latest, least
+    #                     harmful contact (kernels/emergency.py)
+    NO_FEASIBLE = -1    # not even a physical-limit candidate is feasible: the braking trajectory is returned
     ERROR_INPUT = -2    # non-finite ego state, weights or desired speed
     ERROR_OFF_PATH = -3  # the ego is farther than off_path_max_m from the reference path (or past its ends)
     ERROR_BUDGET = -4   # budget_ms <= 0 or not finite
@@ -117,6 +130,12 @@ class PlanResult:
         """Stop position of this cycle's stopping candidates (goal end or behind a standing obstacle) [m]."""
         self.replanned = True
         self.emergency = False
+        """True when the trajectory is not a comfort one: an emergency answer or the NO_FEASIBLE braking."""
+        self.v_cap_mps = math.inf
+        """Following speed cap of this cycle [m/s] (inf: none limited the desired speed)."""
+        self.n_emergency_candidates = 0
+        """Candidates of the physical-limit cluster (0 when it was not needed)."""
+        self.n_emergency_feasible = 0
         self.refine_gain = 0.0
         """J2 drop from the Euler-Lagrange backtracking refinement (0 when off or not accepted)."""
         self.time_ms_total = 0.0
@@ -127,7 +146,12 @@ class PlanResult:
 
     @property
     def ok(self) -> bool:
-        """True for OK and OK_DEADLINE."""
+        """True for OK and OK_DEADLINE: a comfort trajectory that touches no obstacle."""
+        return self.status == PlanStatus.OK or self.status == PlanStatus.OK_DEADLINE
+
+    @property
+    def has_answer(self) -> bool:
+        """True when the planner returned a trajectory it chose (OK, OK_DEADLINE or an emergency answer)."""
         return self.status >= 0
 
     def cost_breakdown(self) -> dict:
@@ -158,7 +182,7 @@ class Planner:
         self._lon_info = np.zeros((self.n_lon_grid + 1, N_LON_INFO))
         self._cand_small = np.zeros((3, N_FIELDS, n))                     # fused: rows 0/1, emergency 2
         self._cand_full: np.ndarray | None = None                        # anytime: allocated on first use
-        self._cand_info = np.zeros((self.n_cap, _cy.N_CI))
+        self._cand_info = np.zeros((self.n_cap + config.n_d, _cy.N_CI))      # + the emergency braking profile
         self._order = np.zeros(self.n_cap, dtype=np.int64)
         self._ist = np.zeros(_cy.N_IST, dtype=np.int64)
         self._acc = np.zeros(_cy.N_ACC)
@@ -178,23 +202,37 @@ class Planner:
         self._prev_t = 0.0
         self._circle_offsets = np.array(prof.circle_offsets_m, dtype=np.float64)
         self._radius = float(prof.circle_radius_m)
-        self._limits = np.zeros(N_LIMITS)
-        self._limits[LIM_V_MAX] = prof.v_max_mps
-        self._limits[LIM_A_MAX] = prof.a_max_mps2
-        self._limits[LIM_J_MAX] = prof.j_max_mps3
-        self._limits[LIM_KAPPA_MAX] = prof.kappa_max_per_m
-        self._limits[LIM_YAW_MAX] = prof.yaw_rate_max_radps
-        self._limits[LIM_HALF_WIDTH] = prof.half_width_m
-        self._limits[LIM_LAT_TIME] = 0.0          # set per cycle (_lateral_mode)
-        self._limits[LIM_HALF_LENGTH] = 0.0 if prof.disc else prof.half_length_m   # corridor footprint check
-        self._limits[LIM_TURN_V_MIN] = config.low_speed_lateral_below_mps
+        self._limits = limits_vector(prof.v_max_mps, prof.a_max_mps2, prof.j_max_mps3, prof.kappa_max_per_m,
+                                     prof.yaw_rate_max_radps, prof.half_width_m, a_lat_max=prof.a_lat_max_mps2,
+                                     half_length=0.0 if prof.disc else prof.half_length_m,
+                                     turn_v_min=config.low_speed_lateral_below_mps)   # LIM_LAT_TIME per cycle
+        # the physical limits of the emergency answers (profiles.py), per cycle the same start relaxation
+        self._limits_phys = self._limits.copy()
+        self._limits_phys[LIM_A_MAX] = prof.a_max_phys_mps2
+        self._limits_phys[LIM_J_MAX] = prof.j_max_phys_mps3
+        self._limits_phys[LIM_YAW_MAX] = prof.yaw_rate_max_phys_radps
+        self._limits_phys[LIM_A_LAT_MAX] = prof.a_lat_max_phys_mps2
         self._low_speed_lat = float(config.low_speed_lateral_below_mps) if prof.holonomic else 0.0
         self._prev_lat_time = False               # the previous plan's lateral derivatives are in time
+        # the budget's cost model (anytime schedule): running averages of this planner's measured costs [ns]
+        self._est_profile_ns = 0.0                # stage 1, per profile
+        self._est_visit_ns = 0.0                  # stage 2, per visit
+        self._est_finalize_ns = 100_000.0         # the copy-out
+        self._orders: dict[int, np.ndarray] = {}
+        self._n_profiles_used = 0
+        self._n_emergency = (0, 0)
+        self._v_des = 0.0
+        self._stop_s = math.nan
+        self._elapsed = 0.0
         costs = config.costs
         self._mto_params = costs.mto_params(prof)
         self._dcmm_params = costs.dcmm_params(prof)
         self._risk_params = costs.risk_params(prof)
         self._prm = self._pack_params()
+        self._prm_phys = self._prm.copy()
+        self._prm_phys[_cy.P_A_MAX] = prof.a_max_phys_mps2
+        self._prm_phys[_cy.P_J_MAX] = prof.j_max_phys_mps3
+        self._prm_phys[_cy.P_BRAKE_DECEL] = prof.a_max_phys_mps2
         self._alloc_obstacles(config.max_obstacles)
         self.set_reference(reference_path, corridor)
 
@@ -239,6 +277,17 @@ class Planner:
         p[_cy.P_STOP_MARGIN] = c.stop_margin_m
         p[_cy.P_LAT_TIME] = 0.0
         p[_cy.P_J_MAX] = prof.j_max_mps3
+        # the speed caps plan with a share of the comfort braking and count the jerk-limited ramp to it (a / 2j)
+        # as reaction time, so a comfort candidate can still follow them
+        p[_cy.P_FOLLOW_DECEL] = c.follow_decel_share * prof.a_max_mps2 if c.follow_speed_cap else 0.0
+        p[_cy.P_FOLLOW_LEAD_DECEL] = c.follow_lead_decel
+        p[_cy.P_FOLLOW_REACTION] = c.follow_reaction_s + prof.a_max_mps2 / (2.0 * prof.j_max_mps3)
+        p[_cy.P_FOLLOW_PASS_ROOM] = c.follow_pass_room
+        p[_cy.P_A_PHYS] = prof.a_max_phys_mps2
+        p[_cy.P_OBS_INTERACTION] = c.obstacle_interaction_m
+        p[_cy.P_CURVE_A_LAT] = c.curve_speed_share * prof.a_lat_max_mps2
+        p[_cy.P_V_TOP] = prof.v_max_mps
+        p[_cy.P_V_FOLLOW_TOP] = math.inf
         return p
 
     def _alloc_obstacles(self, capacity: int) -> None:
@@ -248,7 +297,6 @@ class Planner:
         self._obs_geom = np.zeros((capacity, 3))
         self._obs_valid = np.zeros((capacity, n), dtype=np.uint8)
         self._obs_type = np.zeros(capacity, dtype=np.int64)
-        self._obs_bound = np.zeros(capacity)
         self._obs_cache = np.zeros((capacity, n, N_OBS_CACHE))     # cost_dcmm.prepare_obstacles, per cycle
         self._obs_lanes = _cd.obstacle_lanes(capacity, n)            # the same, padded lanes per obstacle
 
@@ -315,11 +363,45 @@ class Planner:
 
         ego: measured state; obstacles: predictions (n_steps >= config.n_steps; missing steps are absent);
         weights: (6,) lambda [AE, JM, VO, OPP, RFP, SC] (>= 0; a zero skips the term); t_s: time of this
-        cycle [s] for start-state continuity (None = previous cycle + dt); budget_ms: stage-2 budget
-        (None = config.budget_ms; None there = evaluate all); v_desired_mps: None = profile default;
-        stop_s_m: a fixed stop position on the path (e.g. the goal's end) that adds stopping candidates.
+        cycle [s] for start-state continuity (None = previous cycle + dt); budget_ms: the time budget of the
+        whole call, from its entry to its return (None = config.budget_ms; None there = no deadline, every
+        candidate evaluated); v_desired_mps: None = profile default; stop_s_m: a fixed stop position on the
+        path (e.g. the goal's end) that adds stopping candidates.
+
+        The budget bounds everything ``plan`` does: input checks, obstacle copy and set-up, stage 1 (in chunks
+        of profiles, in a spread order, until its share of the budget, config.stage1_budget_share, is spent:
+        the cluster shrinks), stage 2 (in chunks in J1 order), the emergency answers, the refinement and the
+        copy-out. The chunks are sized from this planner's measured costs so the last one ends before the
+        deadline less the time the copy-out is expected to take. The minimum work is one profile of stage 1
+        and one stage-2 visit (and, when nothing is collision-free, the emergency braking profile): a budget
+        smaller than that is overrun by it.
         """
         t0 = time.perf_counter_ns()
+        status, budget, t_now = self._validate(ego, obstacles, weights, result, t_s, budget_ms, v_desired_mps,
+                                               stop_s_m)
+        if status is not None:
+            return self._fail(result, status, t0)
+        n_obs = self._load(obstacles)
+        if n_obs < 0:
+            return self._fail(result, PlanStatus.ERROR_OFF_PATH, t0)
+        t1 = time.perf_counter_ns()
+        deadline = None if budget is None else t0 + int(budget * 1e6)
+        cand, deadline_hit, kind, refine_gain, t2 = self._schedule(n_obs, deadline, t1)
+        t3 = time.perf_counter_ns()
+        status = self._copy_out(result, cand, n_obs, deadline_hit, kind, refine_gain, t_now)
+        t4 = time.perf_counter_ns()
+        self._est_finalize_ns = 0.7 * self._est_finalize_ns + 0.3 * (t4 - t3)
+        result.time_ms_generate = (t1 - t0) * 1e-6
+        result.time_ms_stage1 = (t2 - t1) * 1e-6
+        result.time_ms_stage2 = (t3 - t2) * 1e-6
+        result.time_ms_total = (t4 - t0) * 1e-6
+        return status
+
+    def _validate(self, ego, obstacles, weights, result, t_s, budget_ms, v_desired_mps, stop_s_m):
+        """Check the inputs (ValueError for the wrong kinds of argument) and copy them into the cycle's buffers.
+
+        Returns (status, budget_ms, t_now): status None when the cycle can go on, else the error status.
+        """
         cfg = self.config
         if not isinstance(ego, EgoState):
             raise ValueError(f"ego must be an EgoState, got {type(ego).__name__}")
@@ -347,10 +429,10 @@ class Planner:
             raise ValueError(f"weights must have shape (6,) [AE, JM, VO, OPP, RFP, SC], got {w_in.shape}")
         budget = cfg.budget_ms if budget_ms is None else budget_ms
         if budget is not None and not (math.isfinite(budget) and budget > 0):
-            return self._fail(result, PlanStatus.ERROR_BUDGET, t0)
+            return PlanStatus.ERROR_BUDGET, None, 0.0
         w[:] = w_in
         if not (np.isfinite(w).all() and (w >= 0.0).all()):
-            return self._fail(result, PlanStatus.ERROR_INPUT, t0)
+            return PlanStatus.ERROR_INPUT, None, 0.0
         m = self._meas
         try:
             m[0] = ego.x_m
@@ -360,98 +442,250 @@ class Planner:
             m[4] = ego.a_mps2
             m[5] = ego.yaw_rate_radps
         except (TypeError, ValueError):
-            return self._fail(result, PlanStatus.ERROR_INPUT, t0)
+            return PlanStatus.ERROR_INPUT, None, 0.0
         if not np.isfinite(m).all():
-            return self._fail(result, PlanStatus.ERROR_INPUT, t0)
+            return PlanStatus.ERROR_INPUT, None, 0.0
         v_des = cfg.profile.v_desired_mps if v_desired_mps is None else float(v_desired_mps)
         if not math.isfinite(v_des):
-            return self._fail(result, PlanStatus.ERROR_INPUT, t0)
-        v_des = min(max(v_des, 0.0), cfg.profile.v_max_mps)
-        prm = self._prm
-        prm[_cy.P_V_DESIRED] = v_des
-        self._mto_params[MTO_V_DESIRED] = v_des
-        prm[_cy.P_STOP_S] = math.nan if stop_s_m is None or not math.isfinite(float(stop_s_m)) else float(stop_s_m)
+            return PlanStatus.ERROR_INPUT, None, 0.0
+        self._v_des = min(max(v_des, 0.0), cfg.profile.v_max_mps)
+        self._stop_s = math.nan if stop_s_m is None or not math.isfinite(float(stop_s_m)) else float(stop_s_m)
         if t_s is None:
             t_now = self._prev_t + cfg.dt_s if self._prev_ok else 0.0
         else:
             t_now = float(t_s)
             if not math.isfinite(t_now):
-                return self._fail(result, PlanStatus.ERROR_INPUT, t0)
-        elapsed = (t_now - self._prev_t) / cfg.dt_s
+                return PlanStatus.ERROR_INPUT, None, 0.0
+        self._elapsed = (t_now - self._prev_t) / cfg.dt_s
+        return None, budget, t_now
 
+    def _load(self, obstacles: ObstacleSet) -> int:
+        """Obstacles into the buffers, start state, set-up of the cycle (prepare), lateral mode and this
+        cycle's limits; returns n_obs, or -1 when the ego is off the path."""
+        prm = self._prm
+        m = self._meas
+        prm[_cy.P_V_DESIRED] = self._v_des
+        prm[_cy.P_STOP_S] = self._stop_s
         if len(obstacles) > self._obs_state.shape[0]:
             self._alloc_obstacles(max(len(obstacles), 2 * self._obs_state.shape[0]))
         n_obs = _pp.load_obstacles(obstacles.states, obstacles.cov, obstacles.geom, obstacles.valid,
-                                   obstacles.types, m[0], m[1], cfg.obstacle_range_m, self.n_steps,
-                                   self._obs_state, self._obs_cov, self._obs_geom, self._obs_valid,
-                                   self._obs_type, self._obs_bound)
+                                   obstacles.types, m, prm, self.n_steps, self._obs_state, self._obs_cov,
+                                   self._obs_geom, self._obs_valid, self._obs_type)
         _cd.prepare_obstacles(self._obs_state, self._obs_cov, self._obs_geom, self._obs_valid, n_obs, self._obs_cache,
                               self._obs_lanes)
+        code = _pp.prepare(self._ref, self._ds, m, self._prev_fren, self._prev_xyv, self._prev_ok, self._elapsed,
+                           self._obs_state, self._obs_valid, self._obs_geom, n_obs, prm, self._start, self._lon,
+                           self._lon_info, self._vbuf, self._rbuf, self._ist, self._acc)
+        if code != _cy.STATUS_OK:
+            return -1
+        # prepare may have lowered the desired speed (the following cap): the MTO terrain force reads it too
+        self._mto_params[MTO_V_DESIRED] = prm[_cy.P_V_DESIRED]
+        self._lateral_mode()
+        # an ego that starts beyond the speed or acceleration limit may stay as far beyond it as it starts while
+        # it returns (feasibility.py); the physical set shares the cycle's mode and the relaxation
+        prof = self.config.profile
+        st = self._start
+        v0 = max(float(m[3]), float(st[FS_S_D]))
+        a0 = max(abs(float(m[4])), abs(float(st[FS_S_DD])))
+        lim = self._limits
+        phys = self._limits_phys
+        lim[LIM_V_MAX] = phys[LIM_V_MAX] = max(prof.v_max_mps, v0)
+        lim[LIM_A_MAX] = max(prof.a_max_mps2, a0)
+        phys[LIM_A_MAX] = max(prof.a_max_phys_mps2, a0)
+        phys[LIM_LAT_TIME] = lim[LIM_LAT_TIME]
+        return n_obs
+
+    def _schedule(self, n_obs: int, deadline: int | None, t1: int):
+        """Run the cycle: fused (no deadline) or anytime stage 1 + stage 2 in chunks against the deadline, then
+        the emergency answers when nothing was collision-free, then the refinement.
+
+        Returns (cand buffer of the chosen row, deadline_hit, emergency kind, refine gain, t2 = end of stage 1).
+        """
+        cfg = self.config
+        prm = self._prm
         ist = self._ist
         acc = self._acc
-        code = _pp.prepare(self._ref, self._ds, m, self._prev_fren, self._prev_xyv, self._prev_ok, elapsed,
-                           self._obs_state, self._obs_valid, self._obs_geom, n_obs, prm, self._start, self._lon,
-                           self._lon_info, self._vbuf, self._rbuf, ist, acc)
-        if code != _cy.STATUS_OK:
-            return self._fail(result, PlanStatus.ERROR_OFF_PATH, t0)
-        self._lateral_mode()
-        t1 = time.perf_counter_ns()
+        w = self._weights
         deadline_hit = False
-        if budget is None:
+        if deadline is None:
             cand = self._cand_small
             _cy.fused_cycle(self._ref, self._ds, self._start, prm, self._limits, self._lon, self._lon_info, cand,
                             self._cand_info, self._obs_state, self._obs_cov, self._obs_geom, self._obs_valid,
                             self._obs_cache, self._obs_lanes, self._s2, n_obs,
                             self._circle_offsets, w, self._mto_params, self._dcmm_params, self._dbuf, self._rbuf,
                             self._phi, ist, acc)
-            t2 = t3 = time.perf_counter_ns()
+            t2 = time.perf_counter_ns()
         else:
-            deadline = t0 + int(budget * 1e6)
             cand = self._cand_full
             if cand is None:
                 cand = self._cand_full = np.zeros((self.n_cap + 1, N_FIELDS, self.n_steps))
-            _cy.stage1_all(self._ref, self._ds, self._start, prm, self._limits, self._lon, self._lon_info, cand,
-                           self._cand_info, self._order, self._obs_state, self._obs_cov, self._obs_geom,
-                           self._obs_valid, n_obs, self._mto_params, self._dbuf, self._rbuf, ist, acc, True)
+            deadline_hit = self._stage1_anytime(cand, n_obs, deadline, t1)
             t2 = time.perf_counter_ns()
-            chunk = cfg.stage2_chunk
-            while True:
-                left = _cy.stage2_chunk(chunk, cand, self._cand_info, self._order, prm, self._obs_state,
-                                        self._obs_geom, self._obs_valid, self._obs_cache,
-                                        self._obs_lanes, self._s2, n_obs, self._circle_offsets, w,
-                                        self._dcmm_params, self._phi, ist, acc)
-                if left == 0:
-                    break
-                if time.perf_counter_ns() >= deadline:
-                    deadline_hit = True
-                    break
-            t3 = time.perf_counter_ns()
+            deadline_hit |= self._stage2_anytime(cand, n_obs, deadline)
+        kind = _em.KIND_FREE if ist[_cy.I_BEST] >= 0 else _em.KIND_NONE
+        emergency_kind = -1                        # -1: the emergency pass did not run
+        if kind == _em.KIND_NONE and cfg.emergency_answers:
+            emergency_kind = self._emergency(n_obs, deadline)
+            cand = self._cand_small
         refine_gain = 0.0
-        if cfg.refine_steps > 0 and ist[_cy.I_BEST] >= 0:
+        if cfg.refine_steps > 0 and ist[_cy.I_BEST] >= 0 and emergency_kind < 0 and self._refine_fits(deadline):
             best_row = int(ist[_cy.I_BEST_ROW])
-            spare_a, spare_b = (0, 1) if budget is None else (cand.shape[0] - 1, best_row)
+            spare_a, spare_b = (0, 1) if deadline is None else (cand.shape[0] - 1, best_row)
             refine_gain = _rf.refine(cfg.refine_steps, self._ref, self._ds, self._start, prm, self._limits,
                                      self._lon, self._lon_info, cand, self._cand_info, spare_a, spare_b,
                                      self._obs_state, self._obs_cov, self._obs_geom, self._obs_valid,
-                                     self._obs_cache, self._obs_lanes, self._s2, n_obs,
-                                     self._circle_offsets, w,
-                                     self._mto_params,
-                                     self._dcmm_params, self._rbuf, self._phi, ist, acc, self._refine_scratch)
-            t3 = time.perf_counter_ns()
-        finite = _cy.finalize(self._ref, self._ds, self._start, prm, self._limits, self._lon, self._lon_info,
+                                     self._obs_cache, self._obs_lanes, self._s2, n_obs, self._circle_offsets, w,
+                                     self._mto_params, self._dcmm_params, self._rbuf, self._phi, ist, acc,
+                                     self._refine_scratch)
+        return cand, deadline_hit, emergency_kind, refine_gain, t2
+
+    def _stage1_anytime(self, cand: np.ndarray, n_obs: int, deadline: int, t1: int) -> bool:
+        """Stage 1 in chunks of profiles (spread order) until config.stage1_budget_share of the time left after
+        the set-up is spent; True when it stopped before the last profile (a shrunk cluster)."""
+        ist = self._ist
+        n_lon = int(ist[_cy.I_N_LON])
+        order = self._profile_order(n_lon)
+        ist[_cy.I_HEAP_N] = 0
+        self._cand_info[:n_lon * self.config.n_d, _cy.CI_FLAG] = _cy.FLAG_NOT_GENERATED   # no stale slots
+        stop_at = t1 + int(self.config.stage1_budget_share * max(deadline - t1 - self._reserve_ns(), 0))
+        per_profile = self._est_profile_ns
+        q = 0
+        cut = False
+        while q < n_lon:
+            now = time.perf_counter_ns()
+            if q > 0:
+                per_profile = (now - t1) / q                 # this cycle's own cost so far
+                if now + per_profile > stop_at:
+                    cut = True
+                    break
+            m = 1 if per_profile <= 0.0 else int(max(stop_at - now, 0) // per_profile)
+            m = min(max(m, 1), n_lon - q, _STAGE1_CHUNK_MAX)
+            _cy.stage1_profiles(order, q, q + m, self._ref, self._ds, self._start, self._prm, self._limits, self._lon,
+                                self._lon_info, cand, self._cand_info, self._order, self._obs_state, self._obs_cov,
+                                self._obs_geom, self._obs_valid, n_obs, self._mto_params, self._dbuf, self._rbuf,
+                                ist, self._acc)
+            q += m
+        if q > 0:
+            measured = (time.perf_counter_ns() - t1) / q
+            self._est_profile_ns = measured if self._est_profile_ns <= 0.0 else \
+                0.7 * self._est_profile_ns + 0.3 * measured
+        self._n_profiles_used = q
+        _cy.heap_build(self._order, self._cand_info, ist)
+        return cut
+
+    def _stage2_anytime(self, cand: np.ndarray, n_obs: int, deadline: int) -> bool:
+        """Stage 2 in J1 order, in chunks sized to end before the deadline less the copy-out's reserve; True when
+        the deadline stopped it."""
+        ist = self._ist
+        stop_at = deadline - self._reserve_ns()
+        per_visit = self._est_visit_ns
+        t_start = time.perf_counter_ns()
+        visited = 0
+        hit = False
+        while True:
+            now = time.perf_counter_ns()
+            if visited > 0:
+                per_visit = (now - t_start) / visited
+                if now + per_visit > stop_at:
+                    hit = True
+                    break
+            m = _STAGE2_FIRST_CHUNK if per_visit <= 0.0 else int(max(stop_at - now, 0) // per_visit)
+            m = min(max(m, 1), self.config.stage2_chunk)
+            left = _cy.stage2_chunk(m, cand, self._cand_info, self._order, self._prm, self._obs_state,
+                                    self._obs_geom, self._obs_valid, self._obs_cache, self._obs_lanes, self._s2,
+                                    n_obs, self._circle_offsets, self._weights, self._dcmm_params, self._phi, ist,
+                                    self._acc)
+            visited += m
+            if left == 0:
+                break
+        if visited > 0 and ist[_cy.I_N_EVAL] > 0:
+            measured = (time.perf_counter_ns() - t_start) / max(int(ist[_cy.I_N_EVAL]), 1)
+            self._est_visit_ns = measured if self._est_visit_ns <= 0.0 else \
+                0.7 * self._est_visit_ns + 0.3 * measured
+        return hit
+
+    def _emergency(self, n_obs: int, deadline: int | None) -> int:
+        """The emergency answers (kernels/emergency.py) within what is left of the budget; returns their kind.
+        The normal cycle's counters are kept in ist / acc; the emergency cluster's go to their own fields."""
+        ist = self._ist
+        acc = self._acc
+        saved_i = [int(ist[k]) for k in _COMFORT_COUNTS]
+        saved_a = (float(acc[_cy.A_SUM_J2]), float(acc[_cy.A_SUM_J2SQ]))
+        max_profiles = 1 << 30
+        if deadline is not None:
+            per_profile = self._est_profile_ns + self.config.n_d * self._est_visit_ns
+            left = deadline - self._reserve_ns() - time.perf_counter_ns()
+            max_profiles = 1 if per_profile <= 0.0 else max(1, int(left // per_profile))
+        pp = self._prm_phys
+        pp[_cy.P_V_DESIRED] = self._prm[_cy.P_V_DESIRED]
+        pp[_cy.P_STOP_S] = self._prm[_cy.P_STOP_S]
+        pp[_cy.P_LAT_TIME] = self._prm[_cy.P_LAT_TIME]
+        pp[_cy.P_V_TOP] = pp[_cy.P_V_MAX]            # the emergency grid may speed up (away from traffic behind)
+        pp[_cy.P_V_FOLLOW_TOP] = math.inf
+        kind = _em.emergency_cycle(self._ref, self._ds, self._start, pp, self._limits_phys, self._lon,
+                                   self._lon_info, self._cand_small, self._cand_info, self._obs_state, self._obs_cov,
+                                   self._obs_geom, self._obs_valid, self._obs_type, self._obs_cache, self._obs_lanes,
+                                   self._s2, n_obs, self._circle_offsets, self._weights, self._mto_params,
+                                   self._dcmm_params, self._risk_params, self._vbuf, self._dbuf, self._rbuf,
+                                   self._phi, ist, acc, max_profiles)
+        self._n_emergency = (int(ist[_cy.I_N_CAND]), int(ist[_cy.I_N_FEAS]))
+        for k, v in zip(_COMFORT_COUNTS, saved_i):
+            ist[k] = v
+        acc[_cy.A_SUM_J2], acc[_cy.A_SUM_J2SQ] = saved_a
+        return int(kind)
+
+    def _refine_fits(self, deadline: int | None) -> bool:
+        """The refinement runs when there is no deadline or its expected cost fits what is left."""
+        if deadline is None:
+            return True
+        per_eval = self._est_profile_ns / max(self.config.n_d, 1) + self._est_visit_ns
+        cost = self.config.refine_steps * 10 * per_eval      # 6 finite-difference probes + up to 3 trials + 1
+        return time.perf_counter_ns() + cost + self._reserve_ns() <= deadline
+
+    def _reserve_ns(self) -> float:
+        """Time kept back for the copy-out (finalize: risk, clearance, outputs): 1.5 x its running average."""
+        return 1.5 * self._est_finalize_ns + 20_000.0
+
+    def _profile_order(self, n_lon: int) -> np.ndarray:
+        """Stage 1's profile order: bit-reversed (spread over every end time and speed), shifted so that it starts
+        at the middle end time and the middle end speed (a cut cluster keeps the moderate profiles first)."""
+        order = self._orders.get(n_lon)
+        if order is None:
+            n_t = self.config.n_t
+            stride = max(n_lon // n_t, 1)                   # profiles per end time (n_v, + 1 with a stop)
+            shift = (n_t // 2) * stride + stride // 2
+            order = self._orders[n_lon] = (_cy.spread_order(n_lon) + shift) % n_lon
+        return order
+
+    def _copy_out(self, result: PlanResult, cand: np.ndarray, n_obs: int, deadline_hit: bool, emergency_kind: int,
+                  refine_gain: float, t_now: float) -> PlanStatus:
+        """finalize (the chosen row, or the braking trajectory) into the result; the status of the cycle."""
+        ist = self._ist
+        acc = self._acc
+        finite = _cy.finalize(self._ref, self._ds, self._start, self._prm, self._limits, self._lon, self._lon_info,
                               cand, cand.shape[0] - 1, self._obs_state, self._obs_cov, self._obs_cache,
                               self._obs_lanes, self._s2, self._obs_geom, self._obs_valid, self._obs_type, n_obs,
-                              self._circle_offsets, w, self._dcmm_params,
-                              self._risk_params, self._rbuf, self._phi, ist, acc, result.trajectory,
-                              result.frenet, self._prev_fren, self._prev_xyv, self._scalars)
-        sc = self._scalars
-        emergency = sc[7] != 0.0
+                              self._circle_offsets, self._weights, self._dcmm_params, self._risk_params, self._rbuf,
+                              self._phi, ist, acc, result.trajectory, result.frenet, self._prev_fren,
+                              self._prev_xyv, self._scalars)
         if not finite:
-            return self._fail(result, PlanStatus.ERROR_INPUT, t0)
-        if emergency:
+            return self._fail(result, PlanStatus.ERROR_INPUT, time.perf_counter_ns())
+        sc = self._scalars
+        if sc[7] != 0.0:                 # finalize had no chosen row: the braking trajectory
             status = PlanStatus.NO_FEASIBLE
-        else:
+        elif emergency_kind < 0:
             status = PlanStatus.OK_DEADLINE if deadline_hit else PlanStatus.OK
+        elif emergency_kind == _em.KIND_FREE:
+            best = int(ist[_cy.I_BEST])
+            d_end = float(self._cand_info[best, _cy.CI_D_END])
+            speeding_up = result.trajectory[-1, 4] > result.trajectory[0, 4] + 0.1
+            evasive = abs(d_end - float(self._start[FS_D])) > _em.EVASIVE_OFFSET_M or speeding_up
+            status = PlanStatus.EMERGENCY_EVASIVE if evasive else PlanStatus.EMERGENCY_BRAKE
+        elif emergency_kind == _em.KIND_LEAST_HARM:
+            status = PlanStatus.LEAST_HARM
+        else:
+            status = PlanStatus.NO_FEASIBLE
+        emergency = sc[7] != 0.0 or emergency_kind >= 0
         self._prev_ok = True
         self._prev_t = t_now
         lat_time = self._prm[_cy.P_LAT_TIME] != 0.0
@@ -474,6 +708,8 @@ class Planner:
         result.n_collision_free = int(ist[_cy.I_N_FREE])
         result.n_evaluated = int(ist[_cy.I_N_EVAL])
         result.n_obstacles = int(n_obs)
+        result.n_emergency_candidates, result.n_emergency_feasible = \
+            self._n_emergency if emergency_kind >= 0 else (0, 0)
         nf = result.n_collision_free
         if nf > 0:
             mean = acc[_cy.A_SUM_J2] / nf
@@ -485,12 +721,8 @@ class Planner:
         result.complexity = float(acc[_cy.A_COMPLEXITY])
         result.alpha_p = float(acc[_cy.A_ALPHA])
         result.stop_s_m = float(acc[_cy.A_STOP_S])
+        result.v_cap_mps = float(acc[_cy.A_V_CAP])
         result.replanned = bool(ist[_cy.I_REPLANNED])
-        t4 = time.perf_counter_ns()
-        result.time_ms_generate = (t1 - t0) * 1e-6
-        result.time_ms_stage1 = (t2 - t1) * 1e-6
-        result.time_ms_stage2 = (t3 - t2) * 1e-6
-        result.time_ms_total = (t4 - t0) * 1e-6
         result.status = status
         return status
 
@@ -510,6 +742,8 @@ class Planner:
         result.emergency = False
         result.refine_gain = 0.0
         result.stop_s_m = math.nan
+        result.v_cap_mps = math.inf
+        result.n_emergency_candidates = result.n_emergency_feasible = 0
         result.time_ms_generate = result.time_ms_stage1 = result.time_ms_stage2 = 0.0
         result.time_ms_total = (time.perf_counter_ns() - t0) * 1e-6
         result.status = status

@@ -10,10 +10,29 @@ rectangle (every point of a slice is at most r from that slice's centre), so a c
 circles is conservative. Offsets are measured from the footprint centre, which is the ego reference point
 (CommonRoad's convention for the state position).
 
+Two sets of bounds (SPEC §5 gives the comfort ones; issue 8 adds the physical ones):
+
+| bound | vehicle | pedestrian | what it limits |
+|---|---|---|---|
+| ``a_max_mps2`` | 3.0 | 0.8 | comfort tangential acceleration and braking |
+| ``a_lat_max_mps2`` | 4.0 | 1.6 | comfort lateral acceleration v^2 kappa (a car: ~0.4 g, the upper end of comfortable urban cornering; a walker: twice its a_max, the value the yaw-rate limit was derived with before) |
+| ``j_max_mps3`` | 6.0 | 1.5 | comfort jerk |
+| ``yaw_rate_max_radps`` | 0.894 | 1.789 | comfort yaw rate, derived (below) |
+| ``a_max_phys_mps2`` | 8.0 | 3.0 | physical braking / acceleration (tyre-road friction ~0.8 g; a walker's hard stop) |
+| ``a_lat_max_phys_mps2`` | 8.0 | 3.0 | physical lateral acceleration (the same friction circle) |
+| ``j_max_phys_mps3`` | 25.0 | 10.0 | physical jerk (full braking within ~0.3 s) |
+| ``kappa_max_per_m`` | 0.2 | 2.0 | curvature (the steering geometry: the same for both sets) |
+
+The comfort set is what the planner's normal cluster must satisfy (feasibility.py). The physical set is used only
+when no comfort candidate is collision-free: the planner then tries braking and evasive candidates up to these
+limits before it gives up (planner.py, "emergency answers").
+
 Yaw-rate limit. SPEC §5 asks for |yaw rate| <= omega_max but §1 gives no value. We derive it from the two
 limits that are given: a yaw rate omega = v * kappa at lateral acceleration a_lat = v^2 * kappa is largest,
-for kappa <= kappa_max and a_lat <= a_lat_max, at omega_max = sqrt(a_lat_max * kappa_max). With the
-comfort lateral limit a_lat_max = 2 * a_max this gives 1.10 rad/s (vehicle) and 1.79 rad/s (pedestrian).
+for kappa <= kappa_max and a_lat <= a_lat_max, at omega_max = sqrt(a_lat_max * kappa_max): 0.894 rad/s for
+the vehicle, 1.789 rad/s for the pedestrian (comfort), 1.26 and 2.45 rad/s (physical). The lateral
+acceleration itself is checked too (|v * omega| <= a_lat_max): the yaw-rate bound alone lets a car turn at
+v * omega = 7.2 m/s^2 at 8 m/s.
 """
 
 from __future__ import annotations
@@ -21,13 +40,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-#: Lateral comfort acceleration used to derive omega_max, as a multiple of the longitudinal a_max.
-LATERAL_ACCEL_FACTOR = 2.0
-
-
-def derived_yaw_rate_max(a_max_mps2: float, kappa_max_per_m: float) -> float:
-    """omega_max = sqrt(a_lat_max * kappa_max) with a_lat_max = LATERAL_ACCEL_FACTOR * a_max [rad/s]."""
-    return math.sqrt(LATERAL_ACCEL_FACTOR * a_max_mps2 * kappa_max_per_m)
+def derived_yaw_rate_max(a_lat_max_mps2: float, kappa_max_per_m: float) -> float:
+    """omega_max = sqrt(a_lat_max * kappa_max) [rad/s] (module docstring)."""
+    return math.sqrt(a_lat_max_mps2 * kappa_max_per_m)
 
 
 @dataclass(frozen=True)
@@ -56,6 +71,14 @@ class EgoProfile:
     """Curvature limit |kappa| [1/m]."""
     yaw_rate_max_radps: float
     """Yaw-rate limit |omega| [rad/s] (see the module docstring for the derivation of the defaults)."""
+    a_lat_max_mps2: float
+    """Comfort lateral acceleration limit |v^2 kappa| = |v omega| [m/s^2]."""
+    a_max_phys_mps2: float
+    """Physical acceleration limit |a| of the emergency answers [m/s^2] (>= a_max_mps2)."""
+    a_lat_max_phys_mps2: float
+    """Physical lateral acceleration limit of the emergency answers [m/s^2] (>= a_lat_max_mps2)."""
+    j_max_phys_mps3: float
+    """Physical jerk limit of the emergency answers [m/s^3] (>= j_max_mps3)."""
     disc: bool = False
     """True: the footprint is a disc of diameter ``width_m`` (one circle of radius width/2, offset 0)."""
     holonomic: bool = False
@@ -64,7 +87,8 @@ class EgoProfile:
 
     def __post_init__(self) -> None:
         for name in ("length_m", "width_m", "mass_kg", "v_max_mps", "a_max_mps2", "j_max_mps3",
-                     "kappa_max_per_m", "yaw_rate_max_radps"):
+                     "kappa_max_per_m", "yaw_rate_max_radps", "a_lat_max_mps2", "a_max_phys_mps2",
+                     "a_lat_max_phys_mps2", "j_max_phys_mps3"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise ValueError(f"EgoProfile.{name} must be a finite number > 0, got {value!r}")
@@ -74,6 +98,15 @@ class EgoProfile:
             raise ValueError(f"EgoProfile.n_circles must be an int in [1, 8], got {self.n_circles!r}")
         if self.disc and self.n_circles != 1:
             raise ValueError("EgoProfile.n_circles must be 1 for a disc footprint")
+        for phys, comfort in (("a_max_phys_mps2", "a_max_mps2"), ("a_lat_max_phys_mps2", "a_lat_max_mps2"),
+                              ("j_max_phys_mps3", "j_max_mps3")):
+            if getattr(self, phys) < getattr(self, comfort):
+                raise ValueError(f"EgoProfile.{phys} must be >= {comfort} (physical limits contain the comfort ones)")
+
+    @property
+    def yaw_rate_max_phys_radps(self) -> float:
+        """Physical yaw-rate limit sqrt(a_lat_max_phys * kappa_max) [rad/s] (module docstring)."""
+        return derived_yaw_rate_max(self.a_lat_max_phys_mps2, self.kappa_max_per_m)
 
     @property
     def half_width_m(self) -> float:
@@ -105,13 +138,15 @@ class EgoProfile:
 VEHICLE = EgoProfile(
     name="vehicle", length_m=4.508, width_m=1.61, n_circles=3, mass_kg=1500.0,
     v_max_mps=13.9, v_desired_mps=8.0, a_max_mps2=3.0, j_max_mps3=6.0, kappa_max_per_m=0.2,
-    yaw_rate_max_radps=derived_yaw_rate_max(3.0, 0.2),
+    yaw_rate_max_radps=derived_yaw_rate_max(4.0, 0.2), a_lat_max_mps2=4.0,
+    a_max_phys_mps2=8.0, a_lat_max_phys_mps2=8.0, j_max_phys_mps3=25.0,
 )
 
 PEDESTRIAN = EgoProfile(
     name="pedestrian", length_m=0.7, width_m=0.7, n_circles=1, mass_kg=80.0,
     v_max_mps=1.8, v_desired_mps=1.2, a_max_mps2=0.8, j_max_mps3=1.5, kappa_max_per_m=2.0,
-    yaw_rate_max_radps=derived_yaw_rate_max(0.8, 2.0), disc=True, holonomic=True,
+    yaw_rate_max_radps=derived_yaw_rate_max(1.6, 2.0), a_lat_max_mps2=1.6,
+    a_max_phys_mps2=3.0, a_lat_max_phys_mps2=3.0, j_max_phys_mps3=10.0, disc=True, holonomic=True,
 )
 
 PROFILES: dict[str, EgoProfile] = {"vehicle": VEHICLE, "pedestrian": PEDESTRIAN}

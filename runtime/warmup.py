@@ -1,7 +1,8 @@
 """Compile every planner kernel ahead of the first deadline (STYLE: warm every kernel).
 
 ``warmup()`` plans a tiny problem through every code path (fused and anytime schedules, with and without
-obstacles, the emergency trajectory, the off-path exit, projection and conversion). Kernels are compiled
+obstacles, a tight budget, the emergency answers and the braking trajectory, the refinement, the off-path exit,
+projection and conversion). Kernels are compiled
 with ``cache=True``, so after the first run in an environment this mostly loads the cache.
 
 Numba's cache is keyed on the source file of each kernel only, not on the kernels it calls; importing
@@ -49,7 +50,11 @@ def warmup(profiles: tuple[str, ...] = ("vehicle",)) -> float:
         planner.plan(ego, ObstacleSet.empty(n), weights, result, stop_s_m=15.0)
         blocked = np.zeros((1, n, 4))
         planner.plan(ego, ObstacleSet.from_arrays(blocked, [3.0], [3.0], [7]), weights, result)
+        planner.plan(ego, ObstacleSet.from_arrays(blocked, [3.0], [3.0], [7]), weights, result, budget_ms=0.05)
         planner.plan(EgoState(0.0, 50.0, 0.0, 1.0), obstacles, weights, result)
+        refining = Planner(config.with_overrides(refine_steps=1), path, corridor)
+        refining.plan(ego, obstacles, weights, refining.new_result())
+        refining.plan(ego, obstacles, weights, refining.new_result(), budget_ms=50.0)
     return (time.perf_counter_ns() - t0) * 1e-9
 
 

@@ -24,13 +24,14 @@ import math
 import numpy as np
 
 from mhhtof.runtime.kernels._jit import JIT, njit
-from mhhtof.runtime.kernels.feasibility import (EPS, LIM_A_MAX, LIM_HALF_LENGTH, LIM_HALF_WIDTH, LIM_J_MAX,
+from mhhtof.runtime.kernels.feasibility import (EPS, LIM_A_LAT_MAX, LIM_A_MAX, LIM_HALF_LENGTH, LIM_HALF_WIDTH, LIM_J_MAX,
                                                 LIM_KAPPA_MAX, LIM_LAT_TIME, LIM_V_MAX, LIM_YAW_MAX, OK, V_FRAME,
-                                                corridor_footprint_ok, corridor_ok, dynamics_ok_bounds,
+                                                corridor_footprint_ok, corridor_ok, dynamics_ok_bounds, extents_at,
+                                                footprint_extents,
                                                 low_speed_ok)
 from mhhtof.runtime.kernels.frenet import frame_at
 from mhhtof.runtime.kernels.layout import (
-    F_A, F_COS_THETA, F_D, F_D_D, F_D_DD, F_D_DDD, F_D_LEFT, F_D_P, F_D_PP, F_D_PPP, F_D_RIGHT, F_JERK, F_KAPPA,
+    F_A, F_A_LAT, F_COS_THETA, F_D, F_D_D, F_D_DD, F_D_DDD, F_D_LEFT, F_D_P, F_D_PP, F_D_PPP, F_D_RIGHT, F_JERK, F_KAPPA,
     F_S, F_S_D, F_S_DD, F_S_DDD, F_SIN_THETA, F_T, F_THETA, F_V, F_X, F_Y, F_YAW_RATE, FS_D, FS_D_P, FS_D_PP,
     FS_S, FS_S_D, FS_S_DD,
 )
@@ -265,6 +266,7 @@ def generate_candidate_time(cand: np.ndarray, i: int, lon: np.ndarray, l: int, d
         cand[i, F_A, k] = a
         cand[i, F_KAPPA, k] = kappa
         cand[i, F_YAW_RATE, k] = yaw
+        cand[i, F_A_LAT, k] = v * yaw
         cand[i, F_JERK, k] = jerk
         cand[i, F_T, k] = t
         cand[i, F_D_LEFT, k] = d_left
@@ -297,7 +299,7 @@ def generate_candidate(cand: np.ndarray, i: int, lon: np.ndarray, l: int, arc: f
 #: clearance, RFP and SC need the position and heading direction; VO, SC the speed; AE the acceleration; JM the
 #: jerk) and stage 1 without the MTO cost does not read a row at all. The fused schedule regenerates the chosen
 #: candidate with every field.
-LEAN_FIELDS = (F_X, F_Y, F_COS_THETA, F_SIN_THETA, F_V, F_A, F_JERK)
+LEAN_FIELDS = (F_X, F_Y, F_COS_THETA, F_SIN_THETA, F_V, F_A, F_A_LAT, F_JERK)
 
 
 @njit(inline="always", **JIT)
@@ -317,10 +319,10 @@ def copy_lon_fields(out: np.ndarray, lr: np.ndarray, k: int, dt: float) -> None:
 def generate_candidate_fields(cand: np.ndarray, i: int, lon: np.ndarray, l: int, arc: float, d_end: float,
                               start: np.ndarray, dt: float, n_steps: int, limits: np.ndarray, check: bool,
                               all_fields: bool):
-    """``generate_candidate``; all_fields=False writes only LEAN_FIELDS (a lean row: 7 of the 24 fields, and no
+    """``generate_candidate``; all_fields=False writes only LEAN_FIELDS (a lean row: 8 of the 25 fields, and no
     heading pass; the low-speed lateral mode always writes every field). The feasibility checks are the same.
     """
-    if limits.shape[0] > LIM_LAT_TIME and limits[LIM_LAT_TIME] != 0.0:
+    if limits[LIM_LAT_TIME] != 0.0:
         return generate_candidate_time(cand, i, lon, l, d_end, start, dt, n_steps, limits, check)
     s0 = start[FS_S]
     d0 = start[FS_D]
@@ -333,21 +335,18 @@ def generate_candidate_fields(cand: np.ndarray, i: int, lon: np.ndarray, l: int,
         lat_jerk = 0.0
         has_lat = False
     hw = limits[LIM_HALF_WIDTH]
-    # rectangle footprint: the corridor check uses its lateral extent hl |sin dtheta| + hw cos dtheta
-    # (feasibility.corridor_footprint_ok); a disc (hl = 0) or a short limits vector: the half-width
-    hl = limits[LIM_HALF_LENGTH] if limits.shape[0] > LIM_HALF_LENGTH else 0.0
-    ext0 = hw
-    if hl > 0.0:
-        om0 = 1.0 - lon[l, 0, L_RKAPPA] * d0
-        t0 = start[FS_D_P] / om0 if om0 > 1e-9 else 0.0
-        c0 = 1.0 / math.sqrt(1.0 + t0 * t0)
-        ext0 = hl * abs(t0) * c0 + hw * c0
+    # rectangle footprint: the corridor check uses its lateral extents (feasibility.footprint_extents: heading
+    # offset and the bend under the footprint); a disc (hl = 0): the radius
+    hl = limits[LIM_HALF_LENGTH]
+    rk0 = lon[l, 0, L_RKAPPA]
+    el0, er0 = extents_at(start[FS_D_P], 1.0 - rk0 * d0, rk0, hl, hw)
     # the dynamic bounds once per candidate (feasibility.dynamics_ok's limit + EPS)
     v_hi = limits[LIM_V_MAX] + EPS
     a_hi = limits[LIM_A_MAX] + EPS
     j_hi = limits[LIM_J_MAX] + EPS
     kappa_hi = limits[LIM_KAPPA_MAX] + EPS
     yaw_hi = limits[LIM_YAW_MAX] + EPS
+    a_lat_hi = limits[LIM_A_LAT_MAX] + EPS
     # row views, and every field of lon's step k read into locals before the first store of the step: LLVM
     # cannot rule out that cand aliases lon, so a lon read after a store to cand is a reload (and an index
     # computation) each time; the values are the same, the results bit for bit too
@@ -404,10 +403,8 @@ def generate_candidate_fields(cand: np.ndarray, i: int, lon: np.ndarray, l: int,
             sec = math.sqrt(1.0 + tan_dt * tan_dt)
             cos_dt = 1.0 / sec
         if check and k > 0:
-            ext = hw
-            if hl > 0.0:
-                ext = hl * abs(tan_dt) * cos_dt + hw * cos_dt
-            code = corridor_footprint_ok(d, ext, d_left, d_right, hw, d0, ext0)
+            el, er = footprint_extents(tan_dt, cos_dt, inv, rk, hl, hw)
+            code = corridor_footprint_ok(d, el, er, d_left, d_right, hw, d0, el0, er0)
             if code != OK:
                 return code, lat_jerk
         cos2 = cos_dt * cos_dt
@@ -423,7 +420,7 @@ def generate_candidate_fields(cand: np.ndarray, i: int, lon: np.ndarray, l: int,
             jerk = (a - a_prev) * (1.0 / dt)
         a_prev = a
         if check and k > 0:
-            code = dynamics_ok_bounds(v, a, jerk, kappa, yaw, v_hi, a_hi, j_hi, kappa_hi, yaw_hi)
+            code = dynamics_ok_bounds(v, a, jerk, kappa, yaw, v_hi, a_hi, j_hi, kappa_hi, yaw_hi, a_lat_hi)
             if code != OK:
                 return code, lat_jerk
         if k == 1:
@@ -436,6 +433,7 @@ def generate_candidate_fields(cand: np.ndarray, i: int, lon: np.ndarray, l: int,
         out[F_SIN_THETA, k] = rsin * cos_dt + rcos * sin_dt
         out[F_V, k] = v
         out[F_A, k] = a
+        out[F_A_LAT, k] = yaw * v
         out[F_JERK, k] = jerk
         if all_fields:
             out[F_D_D, k] = dp * sd

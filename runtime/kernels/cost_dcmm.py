@@ -4,7 +4,9 @@ Integrals over the horizon use the trapezoid rule on the n_steps samples (step k
 is divided by its fixed reference scale (CostConfig; rates are multiplied by H = (n_steps - 1) dt here).
 
 Stage 2, in PHI_* order (layout.py):
-  AE   int a^2 dt                       a = tangential acceleration (F_A)
+  AE   int (a^2 + w a_lat^2) dt         a = tangential (F_A), a_lat = lateral acceleration v^2 kappa (F_A_LAT;
+                                        issue 8: the tangential part alone let sharp turns look smooth),
+                                        w = (a_max / a_lat_max)^2 so each counts relative to its comfort limit
   JM   int j^2 dt                       j = tangential jerk (F_JERK)
   VO   int |v - v_des| dt + (v_T - v_des)^2      v_T = speed at the last step (constant after T, SPEC §3)
   OPP  int 1 / max(dx, floor)^2 dt      dx = min over obstacles of the exact clearance between the ego's
@@ -46,7 +48,7 @@ import numpy as np
 
 from mhhtof.runtime.kernels._jit import JIT, njit
 from mhhtof.runtime.kernels.layout import (
-    C_XX, C_XY, C_YY, F_A, F_COS_THETA, F_JERK, F_SIN_THETA, F_THETA, F_V, F_X, F_Y, G_HALF_LENGTH, G_HALF_WIDTH,
+    C_XX, C_XY, C_YY, F_A, F_A_LAT, F_COS_THETA, F_JERK, F_SIN_THETA, F_THETA, F_V, F_YAW_RATE, F_X, F_Y, G_HALF_LENGTH, G_HALF_WIDTH,
     LANE_WIDTH, N_OBS_CACHE, N_OBS_LANES, N_S2, O_THETA, O_V, O_X, O_Y, OC_AX_C, OC_AX_S, OC_COS, OC_ICXX, OC_ICXY,
     OC_ICYY, OC_K1, OC_K2, OC_SIN, OC_TRACE, OL_COS, OL_SIN, OL_VALID, OL_X, OL_Y, PHI_AE, PHI_JM, PHI_OPP,
     PHI_RFP, PHI_SC, PHI_VO, S2_E2, S2_HX, S2_HY, S2_IN, S2_NEAR, S2_X, S2_Y, lanes_for,
@@ -71,7 +73,8 @@ DCMM_EGO_HALF_LENGTH = 13  # RFP footprint half length [m] (disc: radius)
 DCMM_EGO_HALF_WIDTH = 14   # RFP footprint half width [m] (disc: radius)
 DCMM_EGO_DISC = 15         # 1.0: disc footprint (pedestrian profile), 0.0: rectangle
 DCMM_RFP_SLABS = 16        # slabs of RFP's footprint-mass bound (risk.gaussian_region_mass), integer-valued
-N_DCMM_PARAMS = 17
+DCMM_AE_LAT_WEIGHT = 17    # weight of a_lat^2 in AE, (a_max / a_lat_max)^2: each acceleration by its comfort limit
+N_DCMM_PARAMS = 18
 
 
 def obstacle_lanes(capacity: int, n_steps: int) -> np.ndarray:
@@ -252,6 +255,7 @@ def stage2_terms(cand: np.ndarray, i: int, n_steps: int, dt: float, t_end: float
     row = np.array(cand[i:i + 1, :, :n_steps], dtype=np.float64)
     row[0, F_COS_THETA] = np.cos(row[0, F_THETA])
     row[0, F_SIN_THETA] = np.sin(row[0, F_THETA])
+    row[0, F_A_LAT] = row[0, F_V] * row[0, F_YAW_RATE]
     obs_state = np.ascontiguousarray(obs_state[:, :n_steps], dtype=np.float64)
     obs_cov = np.ascontiguousarray(obs_cov[:, :n_steps], dtype=np.float64)
     obs_valid = np.ascontiguousarray(obs_valid[:, :n_steps])
@@ -298,6 +302,7 @@ def _stage2(cand: np.ndarray, i: int, n_steps: int, dt: float, t_end: float, v_d
     test)."""
     p = dcmm_params
     do_ae = weights[PHI_AE] != 0.0
+    w_lat = p[DCMM_AE_LAT_WEIGHT]
     do_jm = weights[PHI_JM] != 0.0
     do_vo = weights[PHI_VO] != 0.0
     do_opp = weights[PHI_OPP] != 0.0 and n_obs > 0
@@ -320,7 +325,8 @@ def _stage2(cand: np.ndarray, i: int, n_steps: int, dt: float, t_end: float, v_d
         w = 0.5 * dt if (k == 0 or k == last) else dt
         if do_ae:
             a = cand[i, F_A, k]
-            ae += w * a * a
+            a_lat = cand[i, F_A_LAT, k]
+            ae += w * (a * a + w_lat * a_lat * a_lat)
         if do_jm:
             j = cand[i, F_JERK, k]
             jm += w * j * j

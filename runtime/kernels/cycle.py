@@ -5,9 +5,10 @@ then smaller index):
 - ``fused_cycle`` (no deadline): each candidate is generated, checked, ranked (J1) and evaluated (collision,
   stage-2 terms) in one pass while its states are in L1; only two candidate rows are used (the one being
   written and the best so far, swapped by index), so 10,000 candidates never leave the cache.
-- anytime (a deadline): ``stage1_all`` writes every candidate into its own row and builds a min-heap of the
-  feasible ones by J1; ``stage2_chunk`` pops up to ``max_visits`` in J1 order and evaluates them; Python
-  checks the clock between chunks (cache=True kernels cannot read a clock).
+- anytime (a deadline): ``stage1_profiles`` writes the candidates of a chunk of profiles into their own rows,
+  ``heap_build`` makes a min-heap of the feasible ones by J1; ``stage2_chunk`` pops up to ``max_visits`` in J1
+  order and evaluates them; Python checks the clock between the chunks of both stages (cache=True kernels
+  cannot read a clock), so the budget bounds the whole plan (planner.py).
 ``finalize`` fills the outputs from the best candidate, or from the emergency braking trajectory (jerk-limited
 from the current acceleration, ``brake_lon``). The set-up
 (start state, complexity, profiles) is ``prepare.prepare``; the index constants live in ``cycle_state``.
@@ -213,51 +214,66 @@ def fused_cycle(ref: np.ndarray, ds: float, start: np.ndarray, prm: np.ndarray, 
 
 
 @njit(**JIT_NO_NRT)
-def stage1_all(ref: np.ndarray, ds: float, start: np.ndarray, prm: np.ndarray, limits: np.ndarray,
-               lon: np.ndarray, lon_info: np.ndarray, cand: np.ndarray, cand_info: np.ndarray, order: np.ndarray,
-               obs_state: np.ndarray, obs_cov: np.ndarray, obs_geom: np.ndarray, obs_valid: np.ndarray,
-               n_obs: int, mto_params: np.ndarray, dbuf: np.ndarray, rbuf: np.ndarray, ist: np.ndarray,
-               acc: np.ndarray, check: bool) -> None:
-    """Anytime schedule, part 1: every candidate into its row, feasibility, J1, and the J1 min-heap.
+def stage1_profiles(profile_order: np.ndarray, q_begin: int, q_end: int, ref: np.ndarray, ds: float,
+                    start: np.ndarray, prm: np.ndarray, limits: np.ndarray, lon: np.ndarray, lon_info: np.ndarray,
+                    cand: np.ndarray, cand_info: np.ndarray, heap: np.ndarray, obs_state: np.ndarray,
+                    obs_cov: np.ndarray, obs_geom: np.ndarray, obs_valid: np.ndarray, n_obs: int,
+                    mto_params: np.ndarray, dbuf: np.ndarray, rbuf: np.ndarray, ist: np.ndarray,
+                    acc: np.ndarray) -> None:
+    """Anytime schedule, part 1, for the profiles profile_order[q_begin:q_end]: every candidate of them into its
+    own row (slot l * n_d + j, the fused schedule's numbering, so ties break the same way), feasibility, J1,
+    and the feasible ones appended to ``heap`` (a min-heap only after ``heap_build``).
 
-    check=False generates the whole cluster without feasibility checks (every candidate counts as feasible;
-    for inspection). Note: this kernel deliberately does not take exactly 20 arguments: numba 0.68's
-    dispatcher leaks two small objects per call of a 20-argument function.
+    The Planner calls it in chunks and reads the clock between them, so stage 1 stops when its share of the
+    budget is spent; profile_order spreads the profiles (``spread_order``) so that a cut cluster still covers
+    every end time and speed. ist[I_N_TOTAL] = the number of slots (n_lon * n_d).
     """
     n_steps = cand.shape[2]
     n_d = int(prm[P_N_D])
     dt = prm[P_DT]
-    i = 0
-    n_heap = 0
-    for l in range(ist[I_N_LON]):
+    n_heap = ist[I_HEAP_N]
+    for q in range(q_begin, q_end):
+        l = profile_order[q]
         _d_grid(ref, ds, lon_info, l, prm, acc[A_ALPHA], start[FS_D], rbuf, dbuf)
         arc = lon_info[l, LI_ARC]
         for j in range(n_d):
+            i = l * n_d + j
             d_end = dbuf[j]
             cand_info[i, CI_LON] = l
             cand_info[i, CI_D_END] = d_end
             cand_info[i, CI_J2] = np.nan
             if j > 0 and d_end == dbuf[j - 1]:
                 cand_info[i, CI_FLAG] = FLAG_DUPLICATE
-                i += 1
                 continue
             ist[I_N_CAND] += 1
-            code, lat_jerk = generate_candidate(cand, i, lon, l, arc, d_end, start, dt, n_steps, limits, check)
+            code, lat_jerk = generate_candidate(cand, i, lon, l, arc, d_end, start, dt, n_steps, limits, True)
             if code != 0:
                 cand_info[i, CI_FLAG] = FLAG_INFEASIBLE
-                i += 1
                 continue
             ist[I_N_FEAS] += 1
             cand_info[i, CI_FLAG] = FLAG_FEASIBLE
             _rank(cand, i, i, l, d_end, lat_jerk, lon_info, cand_info, n_steps, prm, obs_state, obs_cov,
                   obs_geom, obs_valid, n_obs, mto_params)
-            order[n_heap] = i
+            heap[n_heap] = i
             n_heap += 1
-            i += 1
-    ist[I_N_TOTAL] = i
-    for pos in range(n_heap // 2 - 1, -1, -1):
-        _heap_sift_down(order, cand_info, n_heap, pos)
     ist[I_HEAP_N] = n_heap
+    ist[I_N_TOTAL] = ist[I_N_LON] * n_d
+
+
+@njit(**JIT_NO_NRT)
+def heap_build(heap: np.ndarray, cand_info: np.ndarray, ist: np.ndarray) -> None:
+    """Turn the feasible candidates ``stage1_profiles`` appended into the J1 min-heap (ties: smaller slot)."""
+    n_heap = ist[I_HEAP_N]
+    for pos in range(n_heap // 2 - 1, -1, -1):
+        _heap_sift_down(heap, cand_info, n_heap, pos)
+
+
+def spread_order(n: int) -> np.ndarray:
+    """0 .. n-1 in van der Corput (bit-reversed) order: every prefix is spread over the whole range, so the
+    profiles of a stage 1 cut short by the budget still cover every end time and end speed. int64 (n,)."""
+    bits = max(1, (max(n, 1) - 1).bit_length())
+    out = [r for r in (int(format(i, f"0{bits}b")[::-1], 2) for i in range(1 << bits)) if r < n]
+    return np.array(out, dtype=np.int64)
 
 
 @njit(**JIT_NO_NRT)
@@ -447,4 +463,4 @@ def finalize(ref: np.ndarray, ds: float, start: np.ndarray, prm: np.ndarray, lim
     return finite
 
 
-__all__ = ["fused_cycle", "stage1_all", "stage2_chunk", "finalize", "brake_lon"]
+__all__ = ["fused_cycle", "stage1_profiles", "heap_build", "spread_order", "stage2_chunk", "finalize", "brake_lon"]

@@ -40,12 +40,22 @@ P_CONT_VEL = 26
 P_OFF_PATH = 27
 P_HALF_WIDTH = 28
 P_RADIUS = 29          # covering-circle radius [m]
-P_REACH = 30           # ego_reach [m]
+P_REACH = 30           # ego_reach [m] (the obstacle filter's ego radius)
 P_HALF_LENGTH = 31
 P_STOP_MARGIN = 32     # gap kept to a standing obstacle by the stopping candidates [m]
 P_LAT_TIME = 33        # 1.0: low-speed lateral mode this cycle (d(t); every profile gets the full d grid)
-P_J_MAX = 34           # comfort jerk limit [m/s^3] (the emergency trajectory's ramp)
-N_PRM = 35
+P_J_MAX = 34           # jerk limit [m/s^3] (the braking trajectory's ramp)
+P_FOLLOW_DECEL = 35    # following: the ego's braking the speed cap leaves room for [m/s^2] (0 = no cap)
+P_FOLLOW_LEAD_DECEL = 36  # following: the braking assumed of the road user ahead [m/s^2]
+P_FOLLOW_REACTION = 37    # following: time before the ego brakes [s]
+P_FOLLOW_PASS_ROOM = 38   # following: lateral room beside the road user that counts as passable [m]
+P_A_PHYS = 39          # physical acceleration limit [m/s^2] (the obstacle filter's ego reach)
+P_OBS_INTERACTION = 40  # obstacles farther than this from where the ego can be are dropped [m]
+P_CURVE_A_LAT = 41     # curve speed cap: the lateral acceleration it plans bends with [m/s^2] (0 = no cap)
+P_V_TOP = 42           # highest end speed of the grid this cycle [m/s] (v_max, or the bend cap; prepare)
+P_V_FOLLOW_TOP = 43    # the following cap of this cycle [m/s] (inf = none; prepare)
+P_V_LEAD = 44          # the speed along the path of the road user that sets it [m/s]
+N_PRM = 45
 
 # --- cand_info columns ----------------------------------------------------------------------------------
 CI_LON = 0
@@ -60,6 +70,7 @@ FLAG_FEASIBLE = 1
 FLAG_COLLISION = 2
 FLAG_EVALUATED = 3
 FLAG_DUPLICATE = 4
+FLAG_NOT_GENERATED = 5   # anytime schedule: the slot's profile was not reached before stage 1's share ran out
 
 # --- ist: integer counters -----------------------------------------------------------------------------
 I_N_CAND = 0
@@ -84,7 +95,8 @@ A_ALPHA = 5
 A_BEST_S_MTO = 6
 A_PHI = 7          # 6 entries: the best candidate's phi
 A_STOP_S = A_PHI + N_PHI   # stop position of the stopping candidates this cycle [m]; NaN = none
-N_ACC = A_STOP_S + 1
+A_V_CAP = A_STOP_S + 1     # following speed cap of this cycle [m/s]; inf = none (prepare.follow_speed_cap)
+N_ACC = A_V_CAP + 1
 
 STATUS_OK = 0
 STATUS_OFF_PATH = -3

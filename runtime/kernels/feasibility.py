@@ -1,23 +1,31 @@
 """Hard feasibility checks of a candidate (SPEC §5), with early exit.
 
 A state k >= 1 is feasible when 0 <= v <= v_max, |a| <= a_max, |jerk| <= j_max, |kappa| <= kappa_max,
-|yaw rate| <= omega_max, the ego's footprint stays inside the corridor (d_right <= d - ext, d + ext <= d_left
-with ext = half_length |sin dtheta| + half_width cos dtheta for the rectangle, the radius for the disc;
-for dtheta = 0 this is SPEC §2's d_right + w/2 <= d <= d_left - w/2; widened to the start footprint when the
-ego starts outside; ``corridor_footprint_ok``, used by generation and ``candidate_violation``) and
+|yaw rate| <= omega_max, |v * yaw rate| <= a_lat_max (the lateral acceleration v^2 kappa; issue 8: the
+yaw-rate bound alone let a car corner at 7-9 m/s^2), the ego's footprint stays inside the corridor
+(d_right <= d - ext_right, d + ext_left <= d_left with the extents of ``footprint_extents``: for the rectangle
+half_length |sin dtheta| + half_width cos dtheta, plus the path's bend under the footprint on the outer side;
+the radius for the disc; for dtheta = 0 on a straight path this is SPEC §2's d_right + w/2 <= d <= d_left - w/2;
+widened to the start footprint when the ego starts outside; ``corridor_footprint_ok``, used by generation and
+``candidate_violation``) and
 1 - kappa_r d > 0 (the Frenet frame is regular). State 0 is the
 measured (or continued) start state: it is not the planner's choice, so it is not checked; otherwise an ego
 that is momentarily out of bounds (a hard braking, a metre out of its lane) would have no candidate at all.
 
-Generation calls ``corridor_ok`` and ``dynamics_ok`` per state while it writes the candidate and stops at the
+One checker of the dynamic conditions, ``dynamics_ok_bounds`` (bounds hoisted by the caller); ``dynamics_ok``
+reads them from a limits vector and ``low_speed_ok`` adds the low-speed mode's rules in front of it.
+Generation calls ``corridor_ok`` and ``dynamics_ok_bounds`` per state while it writes the candidate and stops at the
 first violation; ``candidate_violation`` re-checks a finished candidate (tests, refinement).
 
-Limits vector ``limits`` float64 (N_LIMITS,), indices ``LIM_*`` (a vector of only the first N_LIMITS_BASE
-entries is accepted: low-speed lateral mode off).
+Limits vector ``limits`` float64 (N_LIMITS,), indices ``LIM_*``. The Planner keeps two: the comfort limits of
+the normal cluster and the physical ones of the emergency answers (profiles.py). An ego that starts beyond the
+speed or acceleration limit (a scenario's initial speed above v_max, a measured hard braking) may stay as far
+beyond it as it starts while it returns: the Planner raises LIM_V_MAX / LIM_A_MAX to the start's values for
+that cycle, as the corridor is widened to the start offset.
 
 Low-speed lateral mode (holonomic walker, a documented deviation from SPEC §3/§5, see planner.py): the
 lateral quintic is in time and ``low_speed_ok`` replaces ``dynamics_ok`` (kappa and yaw rate unlimited below
-LIM_TURN_V_MIN, lateral acceleration |d_ddot| <= a_max added).
+LIM_TURN_V_MIN, lateral acceleration |d_ddot| <= a_lat_max added).
 """
 
 from __future__ import annotations
@@ -39,9 +47,33 @@ LIM_HALF_WIDTH = 5   # ego half-width [m], subtracted from the corridor edges
 LIM_LAT_TIME = 6     # 1.0: low-speed lateral mode this cycle (d(t), holonomic walker; candidates.py), 0.0: d(s)
 LIM_TURN_V_MIN = 7   # low-speed lateral mode: below this speed kappa and yaw rate are not limited [m/s]
 LIM_HALF_LENGTH = 8  # rectangle footprint half-length for the corridor check [m]; 0 = disc (radius = half-width)
-N_LIMITS = 9
-#: Entries a limits vector must have; shorter ones (the first six) mean the low-speed mode is off.
-N_LIMITS_BASE = 6
+LIM_A_LAT_MAX = 9    # lateral acceleration |v * yaw rate| [m/s^2]
+N_LIMITS = 10
+
+
+
+def limits_vector(v_max: float, a_max: float, j_max: float, kappa_max: float, yaw_rate_max: float,
+                  half_width: float, a_lat_max: float = math.inf, half_length: float = 0.0,
+                  turn_v_min: float = 0.0, lat_time: bool = False) -> np.ndarray:
+    """A limits vector float64 (N_LIMITS,) (the one constructor: the Planner and the tests use it).
+
+    half_length = 0 makes the corridor check a disc of radius half_width; lat_time switches on the low-speed
+    lateral mode's rules (``low_speed_ok``), turn_v_min is that mode's speed below which kappa and yaw rate are
+    not limited.
+    """
+    out = np.zeros(N_LIMITS)
+    out[LIM_V_MAX] = v_max
+    out[LIM_A_MAX] = a_max
+    out[LIM_J_MAX] = j_max
+    out[LIM_KAPPA_MAX] = kappa_max
+    out[LIM_YAW_MAX] = yaw_rate_max
+    out[LIM_HALF_WIDTH] = half_width
+    out[LIM_LAT_TIME] = 1.0 if lat_time else 0.0
+    out[LIM_TURN_V_MIN] = turn_v_min
+    out[LIM_HALF_LENGTH] = half_length
+    out[LIM_A_LAT_MAX] = a_lat_max
+    return out
+
 
 #: Rounding slack of the checks (a quartic ending at v = 0 may dip to -1e-15 m/s).
 EPS = 1e-9
@@ -56,6 +88,7 @@ V_YAW = 5
 V_CORRIDOR = 6
 V_FRAME = 7
 V_NONFINITE = 8
+V_LATERAL = 9
 
 
 @njit(inline="always", **JIT)   # called per state in generation: inlined, no call overhead
@@ -83,52 +116,81 @@ def corridor_ok(d: float, d_left: float, d_right: float, one_minus_kappa_d: floa
 
 
 @njit(inline="always", **JIT)
-def _lateral_extent(d_prime: float, one_minus_kappa_d: float, half_length: float, half_width: float) -> float:
-    """hl |sin dtheta| + hw cos dtheta with tan dtheta = d' / (1 - kappa_r d); hw when hl = 0 (disc)."""
-    if half_length <= 0.0 or not (one_minus_kappa_d > 1e-9):
-        return half_width
-    t = d_prime / one_minus_kappa_d
-    c = 1.0 / math.sqrt(1.0 + t * t)
-    return half_length * abs(t) * c + half_width * c
+def footprint_extents(tan_dtheta: float, cos_dtheta: float, inv_one_minus: float, kappa_r: float,
+                      half_length: float, half_width: float) -> tuple[float, float]:
+    """(left, right) extents of the footprint beyond its reference point along the path normal [m].
+
+    Rectangle (half_length > 0): e = hl |sin dtheta| + hw cos dtheta on both sides (tan dtheta = d' / (1 -
+    kappa_r d)), and on the OUTER side of a bend the path's curvature under the footprint as well: the path
+    at offset d bends with kappa = kappa_r / (1 - kappa_r d), so a corner hl along the heading lies about
+    hl^2 kappa / (2 (1 + hw kappa)) farther out than the straight-path extent says (0.32 m for the vehicle in a
+    bend of radius 7 m; without it a car turning tightly at the lane's outer edge put a corner over the road
+    boundary). The
+    inner side is bounded by the middle of the footprint's inner edge, which the straight-path extent covers.
+    Disc (half_length = 0): the radius (hw) on both sides. cos_dtheta = 1 / sqrt(1 + tan^2) and inv_one_minus =
+    1 / (1 - kappa_r d) come from the caller (generation has them).
+    """
+    if half_length <= 0.0:
+        return half_width, half_width
+    e = half_length * abs(tan_dtheta) * cos_dtheta + half_width * cos_dtheta
+    # outer corners of a footprint aligned with a bend of radius R = (1 - kappa_r d) / |kappa_r| lie at radius
+    # sqrt((R + hw)^2 + hl^2) <= R + hw + hl^2 / (2 (R + hw)): the bulge hl^2 kappa / (2 (1 + hw kappa))
+    k = abs(kappa_r) * inv_one_minus
+    bulge = 0.5 * half_length * half_length * k / (1.0 + half_width * k)
+    if kappa_r > 0.0:          # a left bend: the right side is the outer one
+        return e, e + bulge
+    return e + bulge, e
 
 
 @njit(inline="always", **JIT)
-def corridor_footprint_ok(d: float, ext: float, d_left: float, d_right: float, half_width: float,
-                          d_start: float, ext_start: float) -> int:
-    """Corridor condition of one state with the footprint's lateral extent (the frame check is separate).
+def extents_at(d_prime: float, one_minus: float, kappa_r: float, hl: float, hw: float) -> tuple[float, float]:
+    """``footprint_extents`` from d' and 1 - kappa_r d (a start state, or a re-check)."""
+    if not (one_minus > 1e-9):
+        return hw, hw
+    t = d_prime / one_minus
+    return footprint_extents(t, 1.0 / math.sqrt(1.0 + t * t), 1.0 / one_minus, kappa_r, hl, hw)
 
-    ext: half the footprint's extent along the path normal at this state; for the rectangle profile
-    ext = half_length |sin dtheta| + half_width cos dtheta (dtheta = heading relative to the path), for the
-    disc the radius. The footprint [d - ext, d + ext] must lie within [d_right, d_left]: for dtheta = 0 this is
-    SPEC §2's "edges minus the ego half-width" exactly (d_right + w/2 <= d <= d_left - w/2). An ego whose
-    footprint starts beyond an edge (d_start +- ext_start) may stay as far out as it starts while it returns
-    (as ``corridor_ok``); a corridor narrower than the ego (d_left - d_right < 2 half_width) is not widened.
+
+@njit(inline="always", **JIT)
+def corridor_footprint_ok(d: float, ext_left: float, ext_right: float, d_left: float, d_right: float,
+                          half_width: float, d_start: float, ext_left_start: float, ext_right_start: float) -> int:
+    """Corridor condition of one state with the footprint's lateral extents (the frame check is separate).
+
+    ext_left / ext_right: the footprint's extent beyond d along the path normal on each side
+    (``footprint_extents``). The footprint [d - ext_right, d + ext_left] must lie within [d_right, d_left]: for
+    a rectangle aligned with a straight path this is SPEC §2's "edges minus the ego half-width" exactly
+    (d_right + w/2 <= d <= d_left - w/2). An ego whose footprint starts beyond an edge may stay as far out as it
+    starts while it returns (as ``corridor_ok``); a corridor narrower than the ego (d_left - d_right < 2
+    half_width) is not widened.
     """
     hi = d_left
     lo = d_right
     if d_left - d_right >= 2.0 * half_width:
-        if d_start + ext_start > hi:
-            hi = d_start + ext_start
-        if d_start - ext_start < lo:
-            lo = d_start - ext_start
-    if not (d + ext <= hi + EPS and d - ext >= lo - EPS):   # NaN fails too
+        if d_start + ext_left_start > hi:
+            hi = d_start + ext_left_start
+        if d_start - ext_right_start < lo:
+            lo = d_start - ext_right_start
+    if not (d + ext_left <= hi + EPS and d - ext_right >= lo - EPS):   # NaN fails too
         return V_CORRIDOR
     return OK
 
 
 @njit(inline="always", **JIT)
 def dynamics_ok(v: float, a: float, jerk: float, kappa: float, yaw_rate: float, limits: np.ndarray) -> int:
-    """Violation code of the dynamic conditions of one state. NaN fails every comparison: V_NONFINITE."""
+    """Violation code of the dynamic conditions of one state (``dynamics_ok_bounds`` with the bounds of a limits
+    vector). NaN fails every comparison: V_NONFINITE."""
     return dynamics_ok_bounds(v, a, jerk, kappa, yaw_rate, limits[LIM_V_MAX] + EPS, limits[LIM_A_MAX] + EPS,
-                              limits[LIM_J_MAX] + EPS, limits[LIM_KAPPA_MAX] + EPS, limits[LIM_YAW_MAX] + EPS)
+                              limits[LIM_J_MAX] + EPS, limits[LIM_KAPPA_MAX] + EPS, limits[LIM_YAW_MAX] + EPS,
+                              limits[LIM_A_LAT_MAX] + EPS)
 
 
 @njit(inline="always", **JIT)
 def dynamics_ok_bounds(v: float, a: float, jerk: float, kappa: float, yaw_rate: float, v_hi: float, a_hi: float,
-                       j_hi: float, kappa_hi: float, yaw_hi: float) -> int:
-    """``dynamics_ok`` with the bounds given (each = limit + EPS), in ``turn_jerk_ok``'s order for the last
-    three: for a loop that hoists them (the limits vector is re-read after every store otherwise, since
-    LLVM cannot rule out that it aliases the candidate being written)."""
+                       j_hi: float, kappa_hi: float, yaw_hi: float, a_lat_hi: float) -> int:
+    """The one checker of the dynamic conditions, with the bounds given (each = limit + EPS): for a loop that
+    hoists them (the limits vector is re-read after every store otherwise, since LLVM cannot rule out that it
+    aliases the candidate being written). The first violated condition is reported, in this order: speed,
+    acceleration, curvature, yaw rate, lateral acceleration, jerk."""
     if not (v >= -EPS and v <= v_hi):
         return V_SPEED if v == v else V_NONFINITE
     if not (abs(a) <= a_hi):
@@ -137,40 +199,32 @@ def dynamics_ok_bounds(v: float, a: float, jerk: float, kappa: float, yaw_rate: 
         return V_KAPPA if kappa == kappa else V_NONFINITE
     if not (abs(yaw_rate) <= yaw_hi):
         return V_YAW if yaw_rate == yaw_rate else V_NONFINITE
+    if not (abs(v * yaw_rate) <= a_lat_hi):
+        return V_LATERAL
     if not (abs(jerk) <= j_hi):
         return V_JERK if jerk == jerk else V_NONFINITE
     return OK
 
 
-@njit(inline="always", **JIT)
-def turn_jerk_ok(jerk: float, kappa: float, yaw_rate: float, limits: np.ndarray) -> int:
-    """Violation code of the curvature, yaw-rate and jerk conditions of one state."""
-    if not (abs(kappa) <= limits[LIM_KAPPA_MAX] + EPS):
-        return V_KAPPA if kappa == kappa else V_NONFINITE
-    if not (abs(yaw_rate) <= limits[LIM_YAW_MAX] + EPS):
-        return V_YAW if yaw_rate == yaw_rate else V_NONFINITE
-    if not (abs(jerk) <= limits[LIM_J_MAX] + EPS):
-        return V_JERK if jerk == jerk else V_NONFINITE
-    return OK
-
-
 @njit(**JIT)
-def candidate_violation(cand: np.ndarray, i: int, n_steps: int, one_minus: np.ndarray, limits: np.ndarray) -> int:
+def candidate_violation(cand: np.ndarray, i: int, n_steps: int, kappa_r: np.ndarray, limits: np.ndarray) -> int:
     """First violation code over states 1..n_steps-1 of a finished candidate i (0 = feasible); the corridor is
     widened to the candidate's start offset (corridor_ok). In the low-speed lateral mode (limits[LIM_LAT_TIME])
     the rules of ``low_speed_ok`` apply.
 
-    one_minus (n_steps,): 1 - kappa_r(s(t)) d(t) for that candidate (the caller knows kappa_r).
+    kappa_r (n_steps,): the reference path's curvature at s(t) of that candidate (the caller knows the path).
     """
     hw = limits[LIM_HALF_WIDTH]
-    lat_time = limits.shape[0] > LIM_LAT_TIME and limits[LIM_LAT_TIME] != 0.0
-    hl = limits[LIM_HALF_LENGTH] if limits.shape[0] > LIM_HALF_LENGTH else 0.0
-    ext0 = _lateral_extent(cand[i, F_D_P, 0], one_minus[0], hl, hw)
+    lat_time = limits[LIM_LAT_TIME] != 0.0
+    hl = limits[LIM_HALF_LENGTH]
+    el0, er0 = extents_at(cand[i, F_D_P, 0], 1.0 - kappa_r[0] * cand[i, F_D, 0], kappa_r[0], hl, hw)
     for k in range(1, n_steps):
-        if not (one_minus[k] > 0.0):
+        om = 1.0 - kappa_r[k] * cand[i, F_D, k]
+        if not (om > 0.0):
             return V_FRAME
-        code = corridor_footprint_ok(cand[i, F_D, k], _lateral_extent(cand[i, F_D_P, k], one_minus[k], hl, hw),
-                                     cand[i, F_D_LEFT, k], cand[i, F_D_RIGHT, k], hw, cand[i, F_D, 0], ext0)
+        el, er = extents_at(cand[i, F_D_P, k], om, kappa_r[k], hl, hw)
+        code = corridor_footprint_ok(cand[i, F_D, k], el, er, cand[i, F_D_LEFT, k], cand[i, F_D_RIGHT, k], hw,
+                                     cand[i, F_D, 0], el0, er0)
         if code != OK:
             return code
         if lat_time:
@@ -189,24 +243,19 @@ def low_speed_ok(v: float, a: float, jerk: float, kappa: float, yaw_rate: float,
                  limits: np.ndarray) -> int:
     """Dynamic conditions in the low-speed lateral mode (a holonomic walker, lateral quintic in time).
 
-    Speed, tangential acceleration and jerk as ``dynamics_ok``; in addition the lateral acceleration
-    |d_ddot| <= a_max (a sidestep is an acceleration the tangential a does not see when the walker also moves
-    forward). Curvature and yaw rate are limited only at v >= limits[LIM_TURN_V_MIN]: at walking pace and
-    below, the direction of motion may turn on the spot (kappa = omega / v is unbounded as v -> 0 and means
-    nothing for a walker that steps sideways).
+    First the lateral acceleration in the path frame |d_ddot| <= a_lat_max (a sidestep is an acceleration
+    the tangential a does not see when the walker also moves forward), then ``dynamics_ok`` with curvature
+    and yaw rate (and so v * yaw rate) limited only at v >= limits[LIM_TURN_V_MIN]: at walking pace and below,
+    the direction of motion may turn on the spot (kappa = omega / v is unbounded as v -> 0 and means nothing
+    for a walker that steps sideways).
     """
-    if not (v >= -EPS and v <= limits[LIM_V_MAX] + EPS):
-        return V_SPEED if v == v else V_NONFINITE
-    if not (abs(a) <= limits[LIM_A_MAX] + EPS):
-        return V_ACCEL if a == a else V_NONFINITE
-    if not (abs(d_ddot) <= limits[LIM_A_MAX] + EPS):
-        return V_ACCEL if d_ddot == d_ddot else V_NONFINITE
+    if not (abs(d_ddot) <= limits[LIM_A_LAT_MAX] + EPS):
+        return V_LATERAL if d_ddot == d_ddot else V_NONFINITE
     if v < limits[LIM_TURN_V_MIN]:
         kappa = 0.0
         yaw_rate = 0.0
-    return turn_jerk_ok(jerk, kappa, yaw_rate, limits)
+    return dynamics_ok(v, a, jerk, kappa, yaw_rate, limits)
 
 
-__all__ = ["corridor_ok", "corridor_footprint_ok", "LIM_HALF_LENGTH", "dynamics_ok", "dynamics_ok_bounds", "turn_jerk_ok", "low_speed_ok", "candidate_violation", "LIM_LAT_TIME",
-           "LIM_TURN_V_MIN", "N_LIMITS_BASE", "LIM_V_MAX", "LIM_A_MAX", "LIM_J_MAX",
-           "LIM_KAPPA_MAX", "LIM_YAW_MAX", "LIM_HALF_WIDTH", "N_LIMITS", "EPS"]
+__all__ = ["corridor_ok", "corridor_footprint_ok", "footprint_extents", "extents_at", "limits_vector", "dynamics_ok", "dynamics_ok_bounds", "low_speed_ok",
+           "candidate_violation", "EPS", "N_LIMITS"] + [n for n in dir() if n.startswith(("LIM_", "V_"))] + ["OK"]

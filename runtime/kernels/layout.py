@@ -38,7 +38,9 @@ F_D_RIGHT = 21  # right corridor edge at s(t) [m] (negative)
 # --- heading direction, filled during generation without trigonometry (cos/sin of F_THETA) ---------
 F_COS_THETA = 22  # cos(heading) [-]
 F_SIN_THETA = 23  # sin(heading) [-]
-N_FIELDS = 24
+# --- lateral acceleration, filled during generation (stage 2's AE and the feasibility check read it) ----------
+F_A_LAT = 24   # lateral (normal) acceleration v^2 kappa = v * yaw rate [m/s^2]
+N_FIELDS = 25
 
 # --- obstacle arrays (ObstacleSet.as_kernel_arrays) ------------------------------------------------
 # obs_state: float64 (K, n_steps, 4), step k at t0 + k*dt
@@ -59,7 +61,7 @@ G_MASS = 2
 # obs_type: int64 (K,): ObstacleType value
 
 # --- stage-2 (DCMM Cartesian) terms, the order of the six policy weights lambda -----------------
-PHI_AE = 0     # acceleration energy  int a^2 dt
+PHI_AE = 0     # acceleration energy  int (a^2 + (a_max / a_lat_max)^2 a_lat^2) dt
 PHI_JM = 1     # jerk minimisation    int j^2 dt
 PHI_VO = 2     # velocity optimality  int |v - v_des| dt + (v_T - v_des)^2
 PHI_OPP = 3    # obstacle proximity   int 1 / max(clearance, 0.1)^2 dt

@@ -10,7 +10,9 @@ import numpy as np
 
 from mhhtof.runtime.kernels._jit import JIT, njit
 from mhhtof.runtime.kernels.candidates import KIND_STOP, KIND_VELOCITY, generate_lon
-from mhhtof.runtime.kernels.cycle_state import (A_ALPHA, A_BEST_J1, A_BEST_J2, A_COMPLEXITY, A_STOP_S, I_BEST,
+from mhhtof.runtime.kernels.cycle_state import (A_ALPHA, A_BEST_J1, A_BEST_J2, A_COMPLEXITY, A_STOP_S, A_V_CAP,
+                                                I_BEST, P_FOLLOW_DECEL, P_FOLLOW_LEAD_DECEL, P_FOLLOW_PASS_ROOM,
+                                                P_FOLLOW_REACTION, P_A_PHYS, P_OBS_INTERACTION, P_REACH, P_CURVE_A_LAT, P_V_TOP, P_V_FOLLOW_TOP, P_V_LEAD,
                                                 I_BEST_ROW,
                                                 I_N_LON, I_REPLANNED, P_A_MAX, P_ALPHA_MAX, P_ALPHA_SLOPE,
                                                 P_CONT_POS, P_CONT_VEL, P_CPLX_KAPPA_NORM, P_CPLX_LOOKAHEAD,
@@ -27,25 +29,45 @@ from mhhtof.runtime.kernels.polynomials import speed_grid
 
 @njit(**JIT)
 def load_obstacles(src_state: np.ndarray, src_cov: np.ndarray, src_geom: np.ndarray, src_valid: np.ndarray,
-                   src_types: np.ndarray, ex: float, ey: float, range_m: float, n_steps: int,
+                   src_types: np.ndarray, meas: np.ndarray, prm: np.ndarray, n_steps: int,
                    obs_state: np.ndarray, obs_cov: np.ndarray, obs_geom: np.ndarray, obs_valid: np.ndarray,
-                   obs_type: np.ndarray, obs_bound: np.ndarray) -> int:
-    """Copy the obstacles that come within range_m of the ego start (x, y) at some valid step into the
-    planner's buffers; steps beyond the source's are invalid. Returns the number copied (n_obs)."""
+                   obs_type: np.ndarray) -> int:
+    """Copy the obstacles that can matter this cycle into the planner's buffers; steps beyond the source's are
+    invalid. Returns the number copied (n_obs).
+
+    Obstacle j matters when at some valid step k its footprint comes within P_OBS_INTERACTION of where the ego
+    can be at t_k: |p_j(k) - p_ego(0)| - r_j <= travel(t_k) + P_REACH + P_OBS_INTERACTION, with r_j the
+    obstacle's bounding radius, travel(t) = min(v0 t + a_phys t^2 / 2, max(v0, v_max) t) the farthest the ego
+    can get (physical acceleration, P_A_PHYS) and P_REACH the ego's own radius about its reference point. The
+    obstacle's own motion is its prediction, checked at every step. P_OBS_INTERACTION is the largest distance at
+    which a cost term still sees an obstacle (CostConfig's cut-offs) or the following speed cap looks ahead.
+    """
     n_src = src_state.shape[0]
     m_src = src_state.shape[1]
     cap = obs_state.shape[0]
+    ex = meas[0]
+    ey = meas[1]
+    v0 = meas[3] if meas[3] > 0.0 else 0.0
+    v_top = prm[P_V_MAX] if prm[P_V_MAX] > v0 else v0
+    a_phys = prm[P_A_PHYS]
+    dt = prm[P_DT]
+    base = prm[P_REACH] + prm[P_OBS_INTERACTION]
     n = 0
-    r2 = range_m * range_m
     for j in range(n_src):
         if n >= cap:
             break
+        bound = math.sqrt(src_geom[j, 0] ** 2 + src_geom[j, 1] ** 2)
         near = False
         for k in range(min(n_steps, m_src)):
             if src_valid[j, k]:
+                t = k * dt
+                travel = v0 * t + 0.5 * a_phys * t * t
+                if travel > v_top * t:
+                    travel = v_top * t
+                lim = travel + base + bound
                 dx = src_state[j, k, 0] - ex
                 dy = src_state[j, k, 1] - ey
-                if dx * dx + dy * dy <= r2:
+                if dx * dx + dy * dy <= lim * lim:
                     near = True
                     break
         if not near:
@@ -66,7 +88,6 @@ def load_obstacles(src_state: np.ndarray, src_cov: np.ndarray, src_geom: np.ndar
         for f in range(3):
             obs_geom[n, f] = src_geom[j, f]
         obs_type[n] = src_types[j]
-        obs_bound[n] = math.sqrt(src_geom[j, 0] ** 2 + src_geom[j, 1] ** 2)
         n += 1
     return n
 
@@ -198,6 +219,116 @@ def stop_target(ref: np.ndarray, ds: float, start: np.ndarray, obs_state: np.nda
 
 
 @njit(**JIT)
+def follow_speed_cap(ref: np.ndarray, ds: float, start: np.ndarray, obs_state: np.ndarray, obs_valid: np.ndarray,
+                     obs_geom: np.ndarray, n_obs: int, prm: np.ndarray, rbuf: np.ndarray) -> tuple[float, float]:
+    """Anticipation (issue 8): (cap, u) - the highest speed [m/s] from which the ego can still stop behind the
+    road user ahead (inf when none limits it), and that road user's speed along the path [m/s].
+
+    A road user ahead counts when, at t0, it is ahead on the path (s > s0), its footprint projected on the path
+    normal overlaps the ego's lateral band at d0 (as ``stop_target``), it stands (<= 0.3 m/s) or moves along the
+    path (cos of its heading to the path's > 0.5: oncoming and crossing traffic are the collision test's), and
+    the corridor leaves no room of P_FOLLOW_PASS_ROOM beside it to pass. With the gap g to it (bumper to bumper
+    less P_STOP_MARGIN) and its speed u along the path, the ego at speed v can stop behind it after reacting for
+    t_r and braking at b while it brakes at b_lead when v t_r + v^2 / (2 b) <= g + u^2 / (2 b_lead):
+    v_cap = -b t_r + sqrt((b t_r)^2 + 2 b (g + u^2 / (2 b_lead))) (0 when the right side is <= 0). The planner
+    lowers its desired speed to the smallest cap, so closing on slower traffic ends in following while a
+    comfort braking candidate still exists, not in NO_FEASIBLE. P_FOLLOW_DECEL = 0 switches it off.
+    """
+    b = prm[P_FOLLOW_DECEL]
+    if not (b > 0.0):
+        return np.inf, 0.0
+    b_lead = prm[P_FOLLOW_LEAD_DECEL]
+    t_r = prm[P_FOLLOW_REACTION]
+    s0 = start[FS_S]
+    d0 = start[FS_D]
+    reach = prm[P_V_MAX] * prm[P_HORIZON] + 20.0
+    cap = np.inf
+    cap_u = 0.0
+    for j in range(n_obs):
+        if obs_valid[j, 0] == 0:
+            continue
+        project_point_window(ref, ds, obs_state[j, 0, O_X], obs_state[j, 0, O_Y], s0 - 5.0, s0 + reach, rbuf)
+        so = rbuf[0]
+        do = rbuf[1]
+        if so <= s0 or so > s0 + reach:
+            continue
+        x, y, th, sn, c, kap, dkap, d_left, d_right = frame_at(ref, ds, so)
+        rel = obs_state[j, 0, O_THETA] - th
+        cr = math.cos(rel)
+        v_o = obs_state[j, 0, O_V]
+        standing = v_o <= 0.3
+        if not standing and cr <= 0.5:
+            continue
+        ac = abs(cr)
+        asn = abs(math.sin(rel))
+        hl = obs_geom[j, G_HALF_LENGTH]
+        hw = obs_geom[j, G_HALF_WIDTH]
+        lat = hl * asn + hw * ac
+        lon_ext = hl * ac + hw * asn
+        if abs(do - d0) > lat + prm[P_HALF_WIDTH] + 0.1:
+            continue
+        room = d_left - (do + lat)
+        right = (do - lat) - d_right
+        if right > room:
+            room = right
+        if room >= prm[P_FOLLOW_PASS_ROOM]:
+            continue
+        gap = so - s0 - lon_ext - prm[P_HALF_LENGTH] - prm[P_STOP_MARGIN]
+        u = 0.0 if standing else v_o * cr
+        budget = gap + u * u / (2.0 * b_lead)
+        if budget <= 0.0:
+            v = 0.0
+        else:
+            v = -b * t_r + math.sqrt(b * t_r * b * t_r + 2.0 * b * budget)
+        if v < cap:
+            cap = v
+            cap_u = u
+    return cap, cap_u
+
+
+@njit(**JIT)
+def curve_speed_cap(ref: np.ndarray, ds: float, start: np.ndarray, prm: np.ndarray) -> float:
+    """Anticipation of bends (issue 8): the highest speed [m/s] from which the ego can still slow to every
+    bend's speed ahead, inf when no bend limits it.
+
+    A bend of path curvature kappa at s is taken at v_c = sqrt(P_CURVE_A_LAT / |kappa|) (P_CURVE_A_LAT: a share
+    of the comfort lateral acceleration, so the lateral feasibility check keeps room for offsets and
+    tracking). Reacting for t_r and braking at b (P_FOLLOW_REACTION, P_FOLLOW_DECEL), the ego at v reaches it
+    slow enough when v t_r + (v^2 - v_c^2) / (2 b) <= s - s0, i.e. v <= -b t_r + sqrt((b t_r)^2 + v_c^2 +
+    2 b (s - s0)). The path samples from s0 to the braking reach at v_max are scanned; P_CURVE_A_LAT = 0 or
+    P_FOLLOW_DECEL = 0 switches it off. Without it a car reached a bend too fast for any comfort candidate
+    (the horizon sees only ~3 s ahead) and answered NO_FEASIBLE or left its lane.
+    """
+    a_lat = prm[P_CURVE_A_LAT]
+    b = prm[P_FOLLOW_DECEL]
+    if not (a_lat > 0.0 and b > 0.0):
+        return np.inf
+    t_r = prm[P_FOLLOW_REACTION]
+    v_max = prm[P_V_MAX]
+    s0 = start[FS_S]
+    reach = v_max * t_r + v_max * v_max / (2.0 * b) + 5.0
+    n = ref.shape[1]
+    i0 = int(max(s0, 0.0) / ds)
+    i1 = int((max(s0, 0.0) + reach) / ds) + 1
+    if i1 > n - 1:
+        i1 = n - 1
+    kappa_floor = a_lat / (v_max * v_max)        # flatter bends allow more than v_max anyway
+    cap = np.inf
+    bt = b * t_r
+    for i in range(i0, i1 + 1):
+        k = abs(ref[R_KAPPA, i])
+        if k <= kappa_floor:
+            continue
+        gap = i * ds - s0
+        if gap < 0.0:
+            gap = 0.0
+        v = -bt + math.sqrt(bt * bt + a_lat / k + 2.0 * b * gap)
+        if v < cap:
+            cap = v
+    return cap
+
+
+@njit(**JIT)
 def build_profiles(ref: np.ndarray, ds: float, start: np.ndarray, prm: np.ndarray, lon: np.ndarray,
                    lon_info: np.ndarray, vbuf: np.ndarray, rbuf: np.ndarray, n_steps: int, stop_s: float) -> int:
     """All longitudinal profiles of the grid (n_T x (n_v [+ 1 stop at stop_s, unless NaN])); returns their
@@ -210,7 +341,16 @@ def build_profiles(ref: np.ndarray, ds: float, start: np.ndarray, prm: np.ndarra
     n = 0
     for a in range(n_t):
         T = horizon if n_t == 1 else t_min + a * (horizon - t_min) / (n_t - 1)
-        speed_grid(start[FS_S_D], prm[P_A_MAX], prm[P_V_MAX], T, n_v, prm[P_V_DESIRED], vbuf)
+        v_hi = prm[P_V_TOP]
+        if prm[P_V_FOLLOW_TOP] < v_hi:
+            # the following cap holds at the end of the profile too: by T the ego has come closer and the cap has
+            # fallen by about the braking it plans with, b T, but not below the lead's own speed
+            v_f = prm[P_V_FOLLOW_TOP] - prm[P_FOLLOW_DECEL] * T
+            if v_f < prm[P_V_LEAD]:
+                v_f = prm[P_V_LEAD]
+            if v_f < v_hi:
+                v_hi = v_f
+        speed_grid(start[FS_S_D], prm[P_A_MAX], v_hi, T, n_v, prm[P_V_DESIRED], vbuf)
         for b in range(n_v):
             generate_lon(lon, lon_info, n, KIND_VELOCITY, T, vbuf[b], 0.0, start, ref, ds, prm[P_DT], n_steps,
                          prm[P_K_J], prm[P_K_T], prm[P_K_V], prm[P_V_DESIRED], rbuf)
@@ -227,7 +367,8 @@ def prepare(ref: np.ndarray, ds: float, meas: np.ndarray, prev_fren: np.ndarray,
             prev_ok: bool, elapsed_steps: float, obs_state: np.ndarray, obs_valid: np.ndarray,
             obs_geom: np.ndarray, n_obs: int, prm: np.ndarray, start: np.ndarray, lon: np.ndarray,
             lon_info: np.ndarray, vbuf: np.ndarray, rbuf: np.ndarray, ist: np.ndarray, acc: np.ndarray) -> int:
-    """Start state, complexity -> alpha_p, longitudinal profiles. Resets the counters. Returns a status."""
+    """Start state, complexity -> alpha_p, stop target, following and bend speed caps (lower prm[P_V_DESIRED]),
+    longitudinal profiles. Resets the counters. Returns a status."""
     for f in range(ist.shape[0]):
         ist[f] = 0
     for f in range(acc.shape[0]):
@@ -245,6 +386,17 @@ def prepare(ref: np.ndarray, ds: float, meas: np.ndarray, prev_fren: np.ndarray,
     acc[A_ALPHA] = prm[P_ALPHA_MAX] - prm[P_ALPHA_SLOPE] * c
     stop_s = stop_target(ref, ds, start, obs_state, obs_valid, obs_geom, n_obs, prm, rbuf)
     acc[A_STOP_S] = stop_s
+    follow, lead_u = follow_speed_cap(ref, ds, start, obs_state, obs_valid, obs_geom, n_obs, prm, rbuf)
+    bend = curve_speed_cap(ref, ds, start, prm)
+    cap = follow if follow < bend else bend
+    acc[A_V_CAP] = cap
+    if cap < prm[P_V_DESIRED]:
+        prm[P_V_DESIRED] = cap
+    # the caps also bound the grid's end speeds (build_profiles), so the ego does not wait for a collision to
+    # brake: the bend cap as it is, the following cap falling by b T towards the lead's speed by the end time
+    prm[P_V_TOP] = bend if bend < prm[P_V_MAX] else prm[P_V_MAX]
+    prm[P_V_FOLLOW_TOP] = follow
+    prm[P_V_LEAD] = lead_u
     ist[I_N_LON] = build_profiles(ref, ds, start, prm, lon, lon_info, vbuf, rbuf, n_steps, stop_s)
     return STATUS_OK
 

@@ -158,6 +158,8 @@ def violations(c, limits_dict, tol=1e-6):
         out.append("kappa")
     if (np.abs(c["yaw_rate"][k]) > L["yaw_max"] + tol).any():
         out.append("yaw")
+    if (np.abs(c["v"][k] * c["yaw_rate"][k]) > L["a_lat_max"] + tol).any():
+        out.append("lateral")
     hw = L["half_width"]
     d0 = c["d"][0]                      # a start outside the shrunk corridor widens it to the start offset
     hi0, lo0 = c["d_left"][k] - hw, c["d_right"][k] + hw
@@ -220,13 +222,20 @@ def trajectory_feasible(traj, limits_dict, dt, tol=1e-6, turn_free_below_mps=0.0
         out.append("kappa")
     if (np.abs(yaw) > L["yaw_max"] + tol).any():
         out.append("yaw")
+    if (np.abs(v * yaw) > L["a_lat_max"] + tol).any():
+        out.append("lateral")
     return out
 
 
-def limits_of(profile) -> dict:
+def limits_of(profile, physical: bool = False) -> dict:
+    """The comfort limits of a profile (SPEC §5), or with physical=True those of its emergency answers."""
+    if physical:
+        return dict(v_max=profile.v_max_mps, a_max=profile.a_max_phys_mps2, j_max=profile.j_max_phys_mps3,
+                    kappa_max=profile.kappa_max_per_m, yaw_max=profile.yaw_rate_max_phys_radps,
+                    half_width=profile.half_width_m, a_lat_max=profile.a_lat_max_phys_mps2)
     return dict(v_max=profile.v_max_mps, a_max=profile.a_max_mps2, j_max=profile.j_max_mps3,
                 kappa_max=profile.kappa_max_per_m, yaw_max=profile.yaw_rate_max_radps,
-                half_width=profile.half_width_m)
+                half_width=profile.half_width_m, a_lat_max=profile.a_lat_max_mps2)
 
 
 def trajectory_collides_vec(traj, obs_states, obs_half, obs_valid, offsets, radius):

@@ -17,7 +17,7 @@ from reference import ref_planner as ref  # noqa: E402
 from mhhtof.runtime.config import PlannerConfig  # noqa: E402
 from mhhtof.runtime.kernels import candidates as ck  # noqa: E402
 from mhhtof.runtime.kernels import cycle as cy  # noqa: E402
-from mhhtof.runtime.kernels.feasibility import OK  # noqa: E402
+from mhhtof.runtime.kernels.feasibility import OK, limits_vector  # noqa: E402
 from mhhtof.runtime.planner import Planner, PlanStatus  # noqa: E402
 from mhhtof.runtime.world_model import Corridor, EgoState, ObstacleSet, ReferencePath  # noqa: E402
 
@@ -50,7 +50,7 @@ def test_generated_candidates_match_reference(seed):
     info = np.zeros((1, ck.N_LON_INFO))
     cand = np.zeros((1, L.N_FIELDS, n))
     rbuf = np.zeros(L.N_REF_FIELDS)
-    limits = np.array([100.0, 100.0, 1000.0, 100.0, 100.0, 0.5])
+    limits = limits_vector(100.0, 100.0, 1000.0, 100.0, 100.0, 0.5)
     for _ in range(25):
         start = np.array([rng.uniform(5, 20), rng.uniform(0, 10), rng.normal(0, 1), rng.uniform(-1.5, 1.5),
                           rng.normal(0, 0.1), rng.normal(0, 0.01)])
@@ -79,8 +79,8 @@ def _vehicle_cases(seed: int, trials: int = 300):
     T, v_end, d_end, lon, info) with lon row 0 generated for (T, v_end)."""
     rng = np.random.default_rng(seed)
     lim = ref.limits_of(PlannerConfig.for_profile("vehicle").profile)
-    limits = np.array([lim["v_max"], lim["a_max"], lim["j_max"], lim["kappa_max"], lim["yaw_max"],
-                       lim["half_width"]])
+    limits = limits_vector(lim["v_max"], lim["a_max"], lim["j_max"], lim["kappa_max"], lim["yaw_max"],
+                           lim["half_width"], a_lat_max=lim["a_lat_max"])
     lon = np.zeros((1, 31, ck.N_LON))
     info = np.zeros((1, ck.N_LON_INFO))
     rbuf = np.zeros(L.N_REF_FIELDS)

@@ -106,16 +106,39 @@ def test_complexity_and_alpha():
     assert cfg.alpha_p_max - cfg.alpha_p_slope * 1.0 == pytest.approx(0.8)
 
 
+def _filter_prm(v_max=13.9, a_phys=8.0, reach=2.7, interaction=30.0, dt=0.1):
+    prm = np.zeros(cy.N_PRM)
+    prm[cy.P_V_MAX], prm[cy.P_A_PHYS], prm[cy.P_REACH], prm[cy.P_OBS_INTERACTION], prm[cy.P_DT] = \
+        v_max, a_phys, reach, interaction, dt
+    return prm
+
+
 def test_load_obstacles_copies_and_pads():
     n = 31
     src = ObstacleSet.from_arrays(np.ones((3, 10, 4)) * [[[1.0]], [[100.0]], [[2.0]]], [2, 2, 2], [1, 1, 1], [1, 2, 6])
     dst = [np.full((4, n, 4), 7.0), np.full((4, n, 3), 7.0), np.zeros((4, 3)), np.ones((4, n), np.uint8),
-           np.zeros(4, np.int64), np.zeros(4)]
-    k = pp.load_obstacles(src.states, src.cov, src.geom, src.valid, src.types, 0.0, 0.0, 50.0, n, *dst)
-    assert k == 2                                               # the one at (100, 100) is out of range
+           np.zeros(4, np.int64)]
+    meas = np.zeros(6)                                          # the ego at the origin, standing
+    k = pp.load_obstacles(src.states, src.cov, src.geom, src.valid, src.types, meas, _filter_prm(), n, *dst)
+    assert k == 2                                               # the one at (100, 100) is out of reach
     assert dst[4][:2].tolist() == [1, 6] and dst[3][:2, :10].all() and not dst[3][:2, 10:].any()
     assert (dst[0][:2, 10:] == 0).all() and dst[0][1, 0, 0] == 2.0
-    assert dst[5][0] == pytest.approx(np.hypot(1.0, 0.5))
+
+
+@pytest.mark.parametrize("v0, kept", [(0.0, False), (13.9, True)])
+def test_load_obstacles_keeps_what_the_ego_can_reach(v0, kept):
+    # an obstacle standing 45 m ahead: out of reach of a standing ego within 1 s (travel 4 m at 8 m/s^2, + 2.7 m
+    # + 30 m + its radius 2.2 m = 38.9 m), within reach of one at 13.9 m/s (13.9 m by step 10: 48.8 m) - the
+    # reach, not a fixed range
+    n = 11
+    states = np.zeros((1, n, 4))
+    states[0, :, 0] = 45.0
+    src = ObstacleSet.from_arrays(states, [4.0], [2.0], [1])
+    dst = [np.zeros((1, n, 4)), np.zeros((1, n, 3)), np.zeros((1, 3)), np.zeros((1, n), np.uint8),
+           np.zeros(1, np.int64)]
+    meas = np.array([0.0, 0.0, 0.0, v0, 0.0, 0.0])
+    k = pp.load_obstacles(src.states, src.cov, src.geom, src.valid, src.types, meas, _filter_prm(), n, *dst)
+    assert k == (1 if kept else 0)
 
 
 def _brake(start, decel=3.0, j_max=6.0):

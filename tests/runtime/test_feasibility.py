@@ -9,12 +9,13 @@ import pytest
 
 from mhhtof.runtime.kernels import feasibility as fz
 
-LIMITS = np.array([10.0, 3.0, 6.0, 0.2, 1.0, 0.8])
+LIMITS = fz.limits_vector(10.0, 3.0, 6.0, 0.2, 1.0, 0.8, a_lat_max=8.0)
 
 
 @pytest.mark.parametrize("state, code", [
     ((5.0, 1.0, 1.0, 0.05, 0.25), fz.OK),
-    ((10.0, 3.0, 6.0, 0.2, 1.0), fz.OK),                 # on every limit
+    ((8.0, 3.0, 6.0, 0.2, 1.0), fz.OK),                  # on every limit (v * yaw rate = a_lat_max)
+    ((10.0, 3.0, 6.0, 0.1, 1.0), fz.V_LATERAL),          # v and yaw rate within their limits, v * yaw not
     ((-0.1, 0.0, 0.0, 0.0, 0.0), fz.V_SPEED),
     ((10.1, 0.0, 0.0, 0.0, 0.0), fz.V_SPEED),
     ((5.0, -3.1, 0.0, 0.0, 0.0), fz.V_ACCEL),
@@ -24,6 +25,7 @@ LIMITS = np.array([10.0, 3.0, 6.0, 0.2, 1.0, 0.8])
     ((math.nan, 0.0, 0.0, 0.0, 0.0), fz.V_NONFINITE),
     ((5.0, math.nan, 0.0, 0.0, 0.0), fz.V_NONFINITE),
     ((5.0, 0.0, 0.0, 0.0, math.inf), fz.V_YAW),
+    ((8.01, 0.0, 0.0, 0.125, 1.0), fz.V_LATERAL),       # just over the lateral limit
 ])
 def test_dynamics(state, code):
     assert fz.dynamics_ok(*state, LIMITS) == code

@@ -61,9 +61,24 @@ def test_continuity_uses_previous_trajectory(straight):
     assert res.replanned
 
 
-def test_obstacle_overlapping_ego_gives_emergency_braking(straight):
+def test_obstacle_overlapping_ego_gives_least_harm(straight):
+    # the ego already touches an obstacle: every candidate, comfort or physical, collides at step 0; the
+    # emergency pass returns the least harmful one (contact at the same step: the lowest impact speed)
     cfg, path, cor = straight
     planner = Planner(cfg, path, cor)
+    res = planner.new_result()
+    status = planner.plan(EgoState(10.0, 0.0, 0.0, 6.0), _obstacle_at(11.0, 0.0), np.ones(6), res)
+    assert status == PlanStatus.LEAST_HARM and res.emergency and res.has_answer and not res.ok
+    assert res.n_collision_free == 0 and res.n_feasible > 0 and res.n_emergency_feasible > 0
+    assert np.isfinite(res.trajectory).all() and res.min_clearance_m <= 0.0
+    v = res.trajectory[:, 4]
+    assert v[1] < v[0]                                  # the least harmful contact brakes: lower impact speed
+    assert np.abs(res.trajectory[1:, 5]).max() <= cfg.profile.a_max_phys_mps2 + 1e-9
+
+
+def test_without_emergency_answers_an_overlap_gives_comfort_braking(straight):
+    cfg, path, cor = straight
+    planner = Planner(cfg.with_overrides(emergency_answers=False), path, cor)
     res = planner.new_result()
     status = planner.plan(EgoState(10.0, 0.0, 0.0, 6.0), _obstacle_at(11.0, 0.0), np.ones(6), res)
     assert status == PlanStatus.NO_FEASIBLE and res.emergency
@@ -127,8 +142,11 @@ def test_tiny_budget_returns_best_so_far(straight):
     planner = Planner(cfg.with_overrides(stage2_chunk=8), path, cor)
     res = planner.new_result()
     status = planner.plan(EgoState(0, 0, 0, 5), _obstacle_at(40.0, 0.0, 2.0), np.ones(6), res, budget_ms=1e-6)
+    # the budget bounds the whole plan: stage 1 stopped after its first chunk of profiles (a shrunk cluster) and
+    # stage 2 after its first chunk; the best visited candidate comes back
     assert status == PlanStatus.OK_DEADLINE
-    assert 0 < res.n_evaluated < res.n_feasible and np.isfinite(res.trajectory).all()
+    assert 0 < res.n_evaluated <= res.n_feasible and res.n_candidates < cfg.n_candidates
+    assert np.isfinite(res.trajectory).all() and not res.emergency
 
 
 def test_stop_target_adds_stopping_candidates(straight):
@@ -228,13 +246,21 @@ def test_more_obstacles_than_capacity_and_far_ones_dropped(straight):
     res = planner.new_result()
     n, k = 31, 40
     st = np.zeros((k, n, 4))
-    st[:, :, 0] = np.linspace(20.0, 180.0, k)[:, None]      # a row of parked cars beside the lane
+    xs = np.linspace(20.0, 180.0, k)
+    st[:, :, 0] = xs[:, None]                               # a row of parked cars beside the lane
     st[:, :, 1] = 5.0
     obs = ObstacleSet.from_arrays(st, np.full(k, 4.0), np.full(k, 1.8), np.full(k, int(ObstacleType.STATIC)))
     assert planner.plan(EgoState(0, 0, 0, 5), obs, np.ones(6), res) == PlanStatus.OK
-    # the buffers grew; only obstacles within obstacle_range_m (60 m) of the ego are kept
+    # the buffers grew; only the obstacles within obstacle_interaction_m of where the ego can be by the horizon
+    # are kept: travel min(v0 H + a_phys H^2 / 2, v_max H), plus the ego's and the obstacle's radii
     assert planner._obs_state.shape[0] >= k
-    assert res.n_obstacles == int((np.hypot(np.linspace(20.0, 180.0, k), 5.0) <= cfg.obstacle_range_m).sum())
+    prof = cfg.profile
+    horizon = (cfg.n_steps - 1) * cfg.dt_s
+    travel = min(5.0 * horizon + 0.5 * prof.a_max_phys_mps2 * horizon ** 2, prof.v_max_mps * horizon)
+    ego_reach = max(abs(o) for o in prof.circle_offsets_m) + prof.circle_radius_m
+    reach = travel + ego_reach + cfg.obstacle_interaction_m + float(np.hypot(2.0, 0.9))
+    expected = int((np.hypot(xs, 5.0) <= reach).sum())
+    assert 0 < expected < k and res.n_obstacles == expected
 
 
 def test_standing_obstacle_ahead_gets_stopping_candidates():

@@ -61,10 +61,13 @@ def test_pedestrian_at_rest_sidesteps_an_oncoming_walker():
 
 
 def test_pedestrian_without_low_speed_mode_cannot_sidestep():
-    # SPEC §3's d(s) alone: at rest a candidate keeps d, so the walker walks into the ego (the motivating bug)
+    # SPEC §3's d(s) alone: at rest a comfort candidate keeps d, so no comfort answer avoids the walker (the
+    # motivating bug); only the emergency answers (physical limits) get out of its way, too close for comfort
     cfg = PlannerConfig.for_profile("pedestrian", low_speed_lateral_below_mps=0.0)
     min_gap, statuses, _ = _walk_to_meet(cfg, 4.5)
-    assert min_gap < 0.0 and PlanStatus.NO_FEASIBLE in statuses
+    emergency = {PlanStatus.EMERGENCY_BRAKE, PlanStatus.EMERGENCY_EVASIVE, PlanStatus.LEAST_HARM,
+                 PlanStatus.NO_FEASIBLE}
+    assert min_gap < 0.3 and emergency & set(statuses)
 
 
 def test_low_speed_lateral_mode_needs_a_holonomic_profile():
@@ -100,7 +103,7 @@ def test_corridor_check_uses_the_turned_rectangle_footprint():
     # car is turned its front corner does (extent hl |sin dtheta| + hw cos dtheta), so the footprint check fails
     from mhhtof.runtime.kernels import candidates as ck
     from mhhtof.runtime.kernels import layout as L
-    from mhhtof.runtime.kernels.feasibility import LIM_HALF_LENGTH, N_LIMITS, OK, V_CORRIDOR
+    from mhhtof.runtime.kernels.feasibility import LIM_HALF_LENGTH, OK, V_CORRIDOR, limits_vector
     from mhhtof.runtime.profiles import VEHICLE
 
     path, cor = _straight(1.75, 200.0)
@@ -112,8 +115,7 @@ def test_corridor_check_uses_the_turned_rectangle_footprint():
     start = np.array([10.0, 8.0, 0.0, 0.0, 0.0, 0.0])
     ck.generate_lon(lon, info, 0, ck.KIND_VELOCITY, 3.0, 8.0, 0.0, start, refa, path.ds_m, dt, n, 0.1, 0.1, 1.0,
                     8.0, np.zeros(L.N_REF_FIELDS))
-    limits = np.zeros(N_LIMITS)
-    limits[:6] = [100.0, 100.0, 1000.0, 100.0, 100.0, VEHICLE.half_width_m]
+    limits = limits_vector(100.0, 100.0, 1000.0, 100.0, 100.0, VEHICLE.half_width_m)
     d_edge = 1.75 - VEHICLE.half_width_m
     reference_point_only = ck.generate_candidate(cand, 0, lon, 0, info[0, ck.LI_ARC], d_edge, start, dt, n,
                                                  limits, True)[0]
@@ -125,11 +127,11 @@ def test_corridor_check_uses_the_turned_rectangle_footprint():
                                  True)[0] == OK
     # the same rule through the re-check of a finished candidate
     from mhhtof.runtime.kernels.feasibility import candidate_violation
-    one_minus = np.ones(n)
+    kappa_r = np.zeros(n)                  # the straight path of this case
     ck.generate_candidate(cand, 0, lon, 0, info[0, ck.LI_ARC], d_edge, start, dt, n, limits, False)
-    assert candidate_violation(cand, 0, n, one_minus, limits) == V_CORRIDOR
+    assert candidate_violation(cand, 0, n, kappa_r, limits) == V_CORRIDOR
     limits[LIM_HALF_LENGTH] = 0.0
-    assert candidate_violation(cand, 0, n, one_minus, limits) == OK
+    assert candidate_violation(cand, 0, n, kappa_r, limits) == OK
 
 
 @pytest.mark.parametrize("ego_profile, obstacle", [("vehicle", "pedestrian"), ("pedestrian", "car")])

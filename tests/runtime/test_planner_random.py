@@ -68,9 +68,13 @@ def _obstacles(rng, path, profile, n_steps, dt):
     return ObstacleSet.from_arrays(st, length, width, types, valid, dt_s=dt)
 
 
-def _check_ok_result(res, planner, obstacles, profile):
+def _check_ok_result(res, planner, obstacles, profile, physical=False, collision_free=True):
+    """The chosen trajectory within the limits (comfort, or physical for an emergency answer; the speed and
+    acceleration bounds as far beyond as the start was), inside the corridor, and (unless LEAST_HARM) free."""
     traj = res.trajectory
-    lim = ref.limits_of(profile)
+    lim = dict(ref.limits_of(profile, physical=physical))
+    lim["v_max"] = max(lim["v_max"], traj[0, 4], res.frenet[0, 1])
+    lim["a_max"] = max(lim["a_max"], abs(traj[0, 5]), abs(res.frenet[0, 2]))
     broken = ref.trajectory_feasible(traj, lim, planner.config.dt_s, tol=1e-6,
                                      turn_free_below_mps=planner.config.low_speed_lateral_below_mps)
     assert not broken, broken
@@ -79,21 +83,33 @@ def _check_ok_result(res, planner, obstacles, profile):
     left = np.interp(s, cor.reference_path.s, cor.d_left_m)
     right = np.interp(s, cor.reference_path.s, cor.d_right_m)
     hw = profile.half_width_m
-    # SPEC §5 corridor with the footprint's lateral extent (feasibility.corridor_footprint_ok): rectangle
-    # hl |sin dtheta| + hw cos dtheta, disc its radius; widened to the start footprint
+    # SPEC §5 corridor with the footprint's lateral extents (feasibility.footprint_extents): rectangle
+    # hl |sin dtheta| + hw cos dtheta, plus the bend under it on the outer side, hl^2 k / (2 (1 + hw k)) with
+    # k = |kappa_r| / (1 - kappa_r d); disc its radius; widened to the start footprint
     s_all = res.frenet[:, 0]
+    d_all = res.frenet[:, 3]
     th_ref = np.interp(s_all, cor.reference_path.s, np.unwrap(cor.reference_path.theta))
+    kap = np.interp(s_all, cor.reference_path.s, cor.reference_path.kappa)
     dth = res.trajectory[:, 3] - th_ref
-    ext = np.full(dth.shape, hw) if profile.disc else (profile.half_length_m * np.abs(np.sin(dth))
-                                                         + hw * np.cos(dth))
+    if profile.disc:
+        ext_l = ext_r = np.full(dth.shape, hw)
+    else:
+        hl = profile.half_length_m
+        ext = hl * np.abs(np.sin(dth)) + hw * np.cos(dth)
+        k = np.abs(kap) / (1.0 - kap * d_all)
+        bulge = 0.5 * hl * hl * k / (1.0 + hw * k)
+        ext_l = ext + np.where(kap > 0, 0.0, bulge)
+        ext_r = ext + np.where(kap > 0, bulge, 0.0)
     d0 = res.frenet[0, 3]
     room = left - right >= 2 * hw
-    hi = np.where(room, np.maximum(left, d0 + ext[0]), left)
-    lo = np.where(room, np.minimum(right, d0 - ext[0]), right)
-    assert (d + ext[1:] <= hi + 1e-6).all() and (d - ext[1:] >= lo - 1e-6).all()
-    half = obstacles.geom[:, :2]
-    assert not ref.trajectory_collides_vec(traj, obstacles.states, half, obstacles.valid,
-                                           profile.circle_offsets_m, profile.circle_radius_m)
+    hi = np.where(room, np.maximum(left, d0 + ext_l[0]), left)
+    lo = np.where(room, np.minimum(right, d0 - ext_r[0]), right)
+    # the kernel samples the path's curvature per 0.5 m sample, the check here interpolates it: 1e-3 m
+    assert (d + ext_l[1:] <= hi + 1e-3).all() and (d - ext_r[1:] >= lo - 1e-3).all()
+    if collision_free:
+        half = obstacles.geom[:, :2]
+        assert not ref.trajectory_collides_vec(traj, obstacles.states, half, obstacles.valid,
+                                               profile.circle_offsets_m, profile.circle_radius_m)
 
 
 def test_mass_random_planning_inputs():
@@ -129,14 +145,21 @@ def test_mass_random_planning_inputs():
         status = planner.plan(ego, obs, w, res, budget_ms=budget, v_desired_mps=rng.uniform(0, prof.v_max_mps))
         assert status in VALID and status == res.status
         counts[status] += 1
-        if status in (PlanStatus.OK, PlanStatus.OK_DEADLINE, PlanStatus.NO_FEASIBLE):
+        if status >= 0 or status == PlanStatus.NO_FEASIBLE:
             assert np.isfinite(res.trajectory).all() and np.isfinite(res.frenet).all()
             assert np.isfinite(res.phi).all() and math.isfinite(res.j2)
         if status in (PlanStatus.OK, PlanStatus.OK_DEADLINE):
-            assert math.isfinite(res.j1) and res.n_collision_free >= 1
+            assert math.isfinite(res.j1) and res.n_collision_free >= 1 and not res.emergency
             _check_ok_result(res, planner, obs, prof)
+        elif status in (PlanStatus.EMERGENCY_BRAKE, PlanStatus.EMERGENCY_EVASIVE, PlanStatus.LEAST_HARM):
+            # an emergency answer: no comfort candidate was collision-free; within the physical limits
+            assert res.emergency and res.n_collision_free == 0 and res.n_emergency_feasible >= 1
+            _check_ok_result(res, planner, obs, prof, physical=True,
+                             collision_free=status != PlanStatus.LEAST_HARM)
     # every outcome of a valid input occurs (the deadline one needs the anytime schedule to run out of time)
     assert counts[PlanStatus.OK] > N_INPUTS // 4, counts
     assert min(counts[PlanStatus.NO_FEASIBLE], counts[PlanStatus.ERROR_OFF_PATH]) > 0, counts
+    assert counts[PlanStatus.LEAST_HARM] > 0 and counts[PlanStatus.EMERGENCY_BRAKE] + \
+        counts[PlanStatus.EMERGENCY_EVASIVE] > 0, counts
     assert counts[PlanStatus.ERROR_INPUT] == counts[PlanStatus.ERROR_BUDGET] == 0, counts
     print(counts)

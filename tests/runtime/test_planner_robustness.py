@@ -1,0 +1,184 @@
+"""The planner on roads it has never seen (issue 8): lateral acceleration, following, emergency answers, the
+anytime choice under a real deadline, the terminal manifold's end offsets."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from mhhtof.runtime.config import PlannerConfig
+from mhhtof.runtime.kernels import candidates as ck
+from mhhtof.runtime.kernels import cycle as cy
+from mhhtof.runtime.kernels import layout as L
+from mhhtof.runtime.kernels.feasibility import OK, V_LATERAL, limits_vector
+from mhhtof.runtime.planner import Planner, PlanStatus
+from mhhtof.runtime.profiles import VEHICLE
+from mhhtof.runtime.world_model import Corridor, EgoState, ObstacleSet, ObstacleType, ReferencePath
+
+
+def _lane(half_width_m: float = 1.75, length_m: float = 400.0):
+    path = ReferencePath.from_points([[0.0, 0.0], [length_m, 0.0]])
+    return path, Corridor.constant(path, half_width_m, -half_width_m)
+
+
+def _standing_car(x: float, n: int = 31) -> ObstacleSet:
+    st = np.zeros((1, n, 4))
+    st[0, :, 0] = x
+    return ObstacleSet.from_arrays(st, [4.5], [1.8], [int(ObstacleType.CAR)])
+
+
+def test_lane_change_at_8_mps_with_too_much_lateral_acceleration_is_rejected():
+    # a 3.5 m lane change over the arc of 1.1 s at 8 m/s: yaw rate and curvature stay within their limits, the
+    # lateral acceleration v * yaw rate does not (the yaw-rate bound alone let such a candidate through)
+    path, cor = _lane(6.0)
+    refa = cor.kernel_array()
+    n, dt = 31, 0.1
+    lon = np.zeros((1, n, ck.N_LON))
+    info = np.zeros((1, ck.N_LON_INFO))
+    cand = np.zeros((1, L.N_FIELDS, n))
+    start = np.array([10.0, 8.0, 0.0, 0.0, 0.0, 0.0])
+    ck.generate_lon(lon, info, 0, ck.KIND_VELOCITY, 1.1, 8.0, 0.0, start, refa, path.ds_m, dt, n, 0.1, 0.1, 1.0, 8.0,
+                    np.zeros(L.N_REF_FIELDS))
+    p = VEHICLE
+    lax = limits_vector(p.v_max_mps, 100.0, 1000.0, 1.0, 100.0, p.half_width_m)           # no lateral limit
+    code, _ = ck.generate_candidate(cand, 0, lon, 0, info[0, ck.LI_ARC], 3.5, start, dt, n, lax, True)
+    assert code == OK
+    a_lat = np.abs(cand[0, L.F_V] * cand[0, L.F_YAW_RATE])
+    assert a_lat.max() > p.a_lat_max_mps2 and np.allclose(cand[0, L.F_A_LAT], cand[0, L.F_V] * cand[0, L.F_YAW_RATE])
+    strict = lax.copy()
+    strict[:] = limits_vector(p.v_max_mps, 100.0, 1000.0, 1.0, 100.0, p.half_width_m, a_lat_max=p.a_lat_max_mps2)
+    code, _ = ck.generate_candidate(cand, 0, lon, 0, info[0, ck.LI_ARC], 3.5, start, dt, n, strict, True)
+    assert code == V_LATERAL
+    # and the planner never returns one: its chosen trajectories stay within a_lat_max
+    planner = Planner(PlannerConfig.for_profile("vehicle"), path, cor)
+    res = planner.new_result()
+    assert planner.plan(EgoState(10.0, 0.0, 0.0, 8.0), ObstacleSet.empty(31), np.ones(6), res) == PlanStatus.OK
+    assert np.abs(res.trajectory[:, 4] * res.trajectory[:, 7]).max() <= p.a_lat_max_mps2 + 1e-9
+
+
+def test_a_stopped_car_ahead_is_followed_to_a_stop():
+    # closed loop on a single lane (no room to pass): 12 m/s, a car standing 70 m ahead. The following speed cap
+    # slows the ego early enough that a comfort candidate always exists: it stops behind the car, never hits it
+    # and never needs an emergency answer
+    path, cor = _lane(1.75)
+    cfg = PlannerConfig.for_profile("vehicle")
+    planner = Planner(cfg, path, cor)
+    res = planner.new_result()
+    ego = EgoState(10.0, 0.0, 0.0, 12.0)
+    car_x = 80.0
+    statuses = []
+    for _ in range(150):
+        statuses.append(planner.plan(ego, _standing_car(car_x), np.ones(6), res, v_desired_mps=12.0))
+        tr = res.trajectory[1]
+        ego = EgoState(tr[1], tr[2], tr[3], tr[4], tr[5], tr[7])
+        gap = car_x - 2.25 - (ego.x_m + 2.254)
+        assert gap > 0.0
+    assert set(statuses) <= {PlanStatus.OK}, set(statuses)
+    assert ego.v_mps < 0.2 and 0.0 < car_x - 2.25 - (ego.x_m + 2.254) < 6.0     # stopped close behind it
+
+
+def test_emergency_brake_when_every_comfort_candidate_collides():
+    # 12 m/s and a car standing 20 m ahead in a single lane: comfort braking (3 m/s^2) needs 24 m, braking at the
+    # physical limit (8 m/s^2) about 10 m: no comfort candidate is collision-free, a physical one is
+    path, cor = _lane(1.75)
+    cfg = PlannerConfig.for_profile("vehicle")
+    planner = Planner(cfg, path, cor)
+    res = planner.new_result()
+    status = planner.plan(EgoState(10.0, 0.0, 0.0, 12.0), _standing_car(10.0 + 2.254 + 20.0 + 2.25), np.ones(6),
+                          res)
+    assert status == PlanStatus.EMERGENCY_BRAKE and res.emergency and res.has_answer and not res.ok
+    assert res.n_collision_free == 0 and res.n_emergency_feasible > 0
+    assert res.min_clearance_m > 0.0
+    a = res.trajectory[1:, 5]
+    assert a.min() < -cfg.profile.a_max_mps2 and a.min() >= -cfg.profile.a_max_phys_mps2 - 1e-9
+    assert abs(res.trajectory[:, 2]).max() < 0.5                                 # it stays in its lane
+    # without the emergency answers the same cycle has nothing collision-free to offer
+    plain = Planner(cfg.with_overrides(emergency_answers=False), path, cor)
+    res2 = plain.new_result()
+    assert plain.plan(EgoState(10.0, 0.0, 0.0, 12.0), _standing_car(10.0 + 2.254 + 20.0 + 2.25), np.ones(6),
+                      res2) == PlanStatus.NO_FEASIBLE
+
+
+def test_least_harm_for_traffic_closing_from_behind():
+    # a car closes from behind at 15 m/s on a single lane while a car stands 30 m ahead: every candidate is hit
+    # (from behind or on the car ahead); the answer is the latest, least harmful contact
+    path, cor = _lane(1.75)
+    cfg = PlannerConfig.for_profile("vehicle")
+    planner = Planner(cfg, path, cor)
+    res = planner.new_result()
+    n = cfg.n_steps
+    st = np.zeros((2, n, 4))
+    t = np.arange(n) * cfg.dt_s
+    st[0, :, 0] = 100.0 - 8.0 + 15.0 * t      # behind the ego (at 100 m), closing at 15 m/s
+    st[0, :, 3] = 15.0
+    st[1, :, 0] = 100.0 + 30.0                 # standing ahead
+    obs = ObstacleSet.from_arrays(st, [4.5, 4.5], [1.8, 1.8], [int(ObstacleType.CAR)] * 2)
+    status = planner.plan(EgoState(100.0, 0.0, 0.0, 3.0), obs, np.ones(6), res)
+    assert status == PlanStatus.LEAST_HARM and res.emergency and res.min_clearance_m <= 0.0
+    # it speeds up to delay the rear contact and lower the impact speed (the car ahead leaves room for it)
+    assert res.trajectory[-1, 4] > 3.0
+
+
+def test_under_a_real_deadline_the_choice_is_the_j2_minimum_of_the_visited_j1_prefix():
+    path, cor = _lane(3.5)
+    cfg = PlannerConfig.for_profile("vehicle", n_t=16, n_v=25, n_d=25, stage2_chunk=8)
+    planner = Planner(cfg, path, cor)
+    res = planner.new_result()
+    st = np.zeros((30, cfg.n_steps, 4))
+    st[:, :, 0] = np.linspace(30.0, 120.0, 30)[:, None]
+    st[:, :, 1] = np.tile([-2.5, 2.5], 15)[:, None]
+    obs = ObstacleSet.from_arrays(st, np.full(30, 4.0), np.full(30, 1.8), np.full(30, int(ObstacleType.CAR)))
+    ego = EgoState(10.0, 0.0, 0.0, 8.0)
+    for _ in range(3):                 # the first cycles teach the planner its costs
+        planner.reset()
+        planner.plan(ego, obs, np.ones(6), res, budget_ms=2.0)
+    planner.reset()
+    status = planner.plan(ego, obs, np.ones(6), res, budget_ms=2.0)
+    assert status == PlanStatus.OK_DEADLINE
+    info = planner._cand_info
+    flags = info[:, cy.CI_FLAG]
+    visited = (flags == cy.FLAG_EVALUATED) | (flags == cy.FLAG_COLLISION)
+    waiting = flags == cy.FLAG_FEASIBLE                       # feasible, still in the heap
+    assert visited.any() and waiting.any()
+    assert info[visited, cy.CI_J1].max() <= info[waiting, cy.CI_J1].min()     # the visited set is a J1 prefix
+    evaluated = flags == cy.FLAG_EVALUATED
+    best = int(planner._ist[cy.I_BEST])
+    assert info[best, cy.CI_J2] == info[evaluated, cy.CI_J2].min() and res.j2 == pytest.approx(info[best, cy.CI_J2])
+
+
+def test_end_offsets_of_a_real_cycle_are_alpha_p_delta0_apart():
+    # SPEC §3's terminal manifold: adjacent end offsets of a profile are alpha_p * Delta_0 apart (inside the
+    # corridor; the clipped ones are generated once)
+    path, cor = _lane(6.0)
+    cfg = PlannerConfig.for_profile("vehicle")
+    planner = Planner(cfg, path, cor)
+    res = planner.new_result()
+    planner.plan(EgoState(10.0, 0.0, 0.0, 8.0), _standing_car(60.0), np.ones(6), res)
+    spacing = res.alpha_p * cfg.lateral_spacing_m
+    assert 0.8 <= res.alpha_p <= 1.2
+    info = planner._cand_info
+    checked = 0
+    for l in range(int(planner._ist[cy.I_N_LON])):
+        rows = info[l * cfg.n_d:(l + 1) * cfg.n_d]
+        live = rows[rows[:, cy.CI_FLAG] != cy.FLAG_DUPLICATE]
+        d_end = np.sort(live[:, cy.CI_D_END])
+        if len(d_end) == cfg.n_d:
+            np.testing.assert_allclose(np.diff(d_end), spacing, rtol=1e-12, atol=1e-12)
+            checked += 1
+    assert checked > 0
+
+
+def test_a_start_above_v_max_is_planned_down_not_refused():
+    # a scenario's initial speed above the profile's v_max (C-DEU_B471 starts at 17 m/s): the ego may stay as far
+    # beyond the limit as it starts while it slows down, so comfort candidates exist
+    path, cor = _lane(1.75)
+    cfg = PlannerConfig.for_profile("vehicle")
+    planner = Planner(cfg, path, cor)
+    res = planner.new_result()
+    v0 = cfg.profile.v_max_mps + 3.0
+    assert planner.plan(EgoState(10.0, 0.0, 0.0, v0), ObstacleSet.empty(31), np.ones(6), res) == PlanStatus.OK
+    v = res.trajectory[:, 4]
+    assert v[1:].max() <= v0 + 1e-9 and v[-1] < v0
+    assert math.isfinite(res.j2)
