@@ -212,6 +212,56 @@ def run(grids: list[tuple[int, int, int]], repeats: dict[str, int], warmup: int,
     return out
 
 
+#: The whole-plan budget cases of issue 8: (grid, obstacles, budget_ms).
+BUDGET_CASES: tuple[tuple[tuple[int, int, int], int, float], ...] = tuple(
+    (grid, n_obs, budget) for grid in ((8, 10, 10), (16, 25, 25)) for n_obs in (10, 30) for budget in (2.0, 10.0))
+
+
+def budget_obstacles(scene: BenchScene, n_obs: int, n_steps: int) -> Any:
+    """The scene's obstacles, repeated along the road (shifted 12 m per copy) up to n_obs of them."""
+    import dataclasses
+    base = (scene.obstacle_ahead,) + tuple(scene.extra_obstacles)
+    specs = [dataclasses.replace(base[i % len(base)], x_m=base[i % len(base)].x_m + 12.0 * (i // len(base)))
+             for i in range(n_obs)]
+    return build_obstacles(scene, tuple(specs), n_steps)
+
+
+def budgets(repeats: int, warmup: int, core: int | None,
+            cases: tuple[tuple[tuple[int, int, int], int, float], ...] = BUDGET_CASES) -> dict[str, Any]:
+    """The full MHHTOF cycle under a budget of the whole plan (issue 8): per case the time of the whole
+    ``Planner.plan`` call (perf_counter_ns around it) p50 / p99 / max, and how often the deadline cut it."""
+    single_thread_env()
+    pin_to_core(core)
+    import numba
+    numba.set_num_threads(1)
+    from mhhtof.runtime.planner import PlanStatus
+    scene = BenchScene()
+    rows = []
+    for grid, n_obs, budget in cases:
+        workload = OursWorkload(scene, grid, True)
+        workload.obstacles = budget_obstacles(scene, n_obs, workload.config.n_steps)
+        planner, result = workload.planner, workload.result
+        samples = np.zeros(repeats, dtype=np.int64)
+        cut = 0
+        for i in range(warmup + repeats):
+            t0 = time.perf_counter_ns()
+            status = planner.plan(workload.ego, workload.obstacles, workload.weights, result, t_s=0.0,
+                                  budget_ms=budget)
+            dt_ns = time.perf_counter_ns() - t0
+            if i >= warmup:
+                samples[i - warmup] = dt_ns
+                cut += status == PlanStatus.OK_DEADLINE
+        ms = samples / 1e6
+        rows.append({"candidates": grid[0] * grid[1] * grid[2], "grid": grid_name(grid), "obstacles": n_obs,
+                     "budget_ms": budget, "plan_ms_p50": float(np.percentile(ms, 50)),
+                     "plan_ms_p99": float(np.percentile(ms, 99)), "plan_ms_max": float(ms.max()),
+                     "deadline_share": cut / repeats, "n_obstacles_used": int(result.n_obstacles),
+                     "candidates_generated": int(result.n_candidates), "evaluated": int(result.n_evaluated),
+                     "repeats": repeats})
+        del workload
+    return {"budgets": rows}
+
+
 def first_call(grid: tuple[int, int, int]) -> dict[str, Any]:
     """Import, construct and run one full cycle from a fresh interpreter, then ``runtime.warmup`` for the code
     paths that cycle did not take; times each step (ms)."""
@@ -261,9 +311,15 @@ def main(argv: list[str] | None = None) -> int:
     p_run.add_argument("--alloc-cycles", type=int, default=20)
     p_first = sub.add_parser("first-call")
     p_first.add_argument("--grid", default="8x10x10")
+    p_budget = sub.add_parser("budgets")
+    p_budget.add_argument("--repeats", type=int, default=200)
+    p_budget.add_argument("--warmup", type=int, default=10)
+    p_budget.add_argument("--core", type=int, default=None)
     args = parser.parse_args(argv)
     if args.command == "first-call":
         result = first_call(parse_grid(args.grid))
+    elif args.command == "budgets":
+        result = budgets(args.repeats, args.warmup, args.core)
     else:
         grids = [parse_grid(g) for g in args.grids.split(",") if g]
         counts = [int(r) for r in args.repeats.split(",")]

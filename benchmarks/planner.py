@@ -42,6 +42,8 @@ TARGET_FRENETIX_OVER_OURS_800 = 10.0
 TARGET_FRENETIX_OVER_OURS_10000 = 20.0
 TARGET_FULL_800_OVER_FRENETIX_800_MAX = 0.3
 TARGET_REACTIVE_OVER_OURS_800 = 100.0
+#: Issue 8: the p99 of a whole plan under a budget stays within this of the budget [ms].
+TARGET_BUDGET_OVERRUN_MS = 0.2
 
 
 @dataclass(frozen=True)
@@ -232,6 +234,11 @@ def run_benchmark(options: BenchPlannerOptions, progress: Any = None) -> dict[st
         "reactive_planner": [x["reactive_planner_ms_median"] for x in reactive_rounds],
     }
 
+    say("ours: whole-plan budgets (800 and 10,000 candidates, 10 and 30 obstacles, 2 and 10 ms)")
+    budget_rows = _run_json("mhhtof.benchmarks.ours", [
+        "budgets", "--repeats", str(max(options.min_repeats, options.ours_repeats_800 // 10)),
+        "--warmup", str(options.warmup), *core], options.timeout_s)["budgets"]
+
     say("first call: warm Numba cache" + (" and cold compile" if options.cold_compile else ""))
     from mhhtof.benchmarks.ours import first_call_subprocess
     compile_info: dict[str, Any] = {}
@@ -331,6 +338,9 @@ def run_benchmark(options: BenchPlannerOptions, progress: Any = None) -> dict[st
         "ours_800_ms_median": ours_800,
         "ratios": ratios,
         "targets": targets,
+        "budgets": budget_rows,
+        "budget_overrun_target_ms": TARGET_BUDGET_OVERRUN_MS,
+        "budget_overrun_met": all(r["plan_ms_p99"] <= r["budget_ms"] + TARGET_BUDGET_OVERRUN_MS for r in budget_rows),
         "rounds": options.rounds,
         "round_medians_ms": round_medians,
         "first_call": compile_info,
