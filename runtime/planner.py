@@ -616,6 +616,7 @@ class Planner:
             per_profile = self._est_profile_ns + self.config.n_d * self._est_visit_ns
             left = deadline - self._reserve_ns() - time.perf_counter_ns()
             max_profiles = 1 if per_profile <= 0.0 else max(1, int(left // per_profile))
+        order = self._profile_order(int(ist[_cy.I_N_LON]))     # the physical grid has the comfort grid's size
         pp = self._prm_phys
         pp[_cy.P_V_DESIRED] = self._prm[_cy.P_V_DESIRED]
         pp[_cy.P_STOP_S] = self._prm[_cy.P_STOP_S]
@@ -627,7 +628,7 @@ class Planner:
                                    self._obs_geom, self._obs_valid, self._obs_type, self._obs_cache, self._obs_lanes,
                                    self._s2, n_obs, self._circle_offsets, self._weights, self._mto_params,
                                    self._dcmm_params, self._risk_params, self._vbuf, self._dbuf, self._rbuf,
-                                   self._phi, ist, acc, max_profiles)
+                                   self._phi, ist, acc, order, max_profiles)
         self._n_emergency = (int(ist[_cy.I_N_CAND]), int(ist[_cy.I_N_FEAS]))
         for k, v in zip(_COMFORT_COUNTS, saved_i):
             ist[k] = v

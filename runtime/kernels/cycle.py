@@ -161,6 +161,36 @@ def _rank(cand: np.ndarray, row: int, i: int, l: int, d_end: float, lat_jerk: fl
     cand_info[i, CI_S_MTO] = s_mto
 
 
+@njit(inline="always", **JIT)
+def _generate_ranked(cand: np.ndarray, row: int, l: int, j: int, dbuf: np.ndarray, arc: float, lon: np.ndarray,
+                     lon_info: np.ndarray, cand_info: np.ndarray, start: np.ndarray, dt: float, n_steps: int,
+                     limits: np.ndarray, all_fields: bool, prm: np.ndarray, obs_state: np.ndarray,
+                     obs_cov: np.ndarray, obs_geom: np.ndarray, obs_valid: np.ndarray, n_obs: int,
+                     mto_params: np.ndarray, ist: np.ndarray) -> bool:
+    """Candidate slot i = l * n_d + j (profile l, end offset dbuf[j]) into cand[row]: its cand_info entries, the
+    duplicate test, generation with the feasibility checks, and stage 1 (J1); True when it is feasible. The one
+    per-candidate front end of every schedule (fused, anytime stage 1, emergency)."""
+    i = l * int(prm[P_N_D]) + j
+    d_end = dbuf[j]
+    cand_info[i, CI_LON] = l
+    cand_info[i, CI_D_END] = d_end
+    cand_info[i, CI_J2] = np.nan
+    if j > 0 and d_end == dbuf[j - 1]:
+        cand_info[i, CI_FLAG] = FLAG_DUPLICATE
+        return False
+    ist[I_N_CAND] += 1
+    code, lat_jerk = generate_candidate_fields(cand, row, lon, l, arc, d_end, start, dt, n_steps, limits, True,
+                                               all_fields)
+    if code != 0:
+        cand_info[i, CI_FLAG] = FLAG_INFEASIBLE
+        return False
+    ist[I_N_FEAS] += 1
+    cand_info[i, CI_FLAG] = FLAG_FEASIBLE
+    _rank(cand, row, i, l, d_end, lat_jerk, lon_info, cand_info, n_steps, prm, obs_state, obs_cov, obs_geom,
+          obs_valid, n_obs, mto_params)
+    return True
+
+
 @njit(**JIT_NO_NRT)
 def fused_cycle(ref: np.ndarray, ds: float, start: np.ndarray, prm: np.ndarray, limits: np.ndarray,
                 lon: np.ndarray, lon_info: np.ndarray, cand: np.ndarray, cand_info: np.ndarray,
@@ -181,29 +211,12 @@ def fused_cycle(ref: np.ndarray, ds: float, start: np.ndarray, prm: np.ndarray, 
         _d_grid(ref, ds, lon_info, l, prm, acc[A_ALPHA], start[FS_D], rbuf, dbuf)
         arc = lon_info[l, LI_ARC]
         for j in range(n_d):
-            d_end = dbuf[j]
-            cand_info[i, CI_LON] = l
-            cand_info[i, CI_D_END] = d_end
-            cand_info[i, CI_J2] = np.nan
-            if j > 0 and d_end == dbuf[j - 1]:
-                cand_info[i, CI_FLAG] = FLAG_DUPLICATE
-                i += 1
-                continue
-            ist[I_N_CAND] += 1
-            code, lat_jerk = generate_candidate_fields(cand, work, lon, l, arc, d_end, start, dt, n_steps, limits,
-                                                       True, all_fields)
-            if code != 0:
-                cand_info[i, CI_FLAG] = FLAG_INFEASIBLE
-                i += 1
-                continue
-            ist[I_N_FEAS] += 1
-            cand_info[i, CI_FLAG] = FLAG_FEASIBLE
-            _rank(cand, work, i, l, d_end, lat_jerk, lon_info, cand_info, n_steps, prm, obs_state, obs_cov,
-                  obs_geom, obs_valid, n_obs, mto_params)
-            if _stage2_visit(cand, work, i, cand_info, n_steps, prm, obs_state, obs_geom, obs_valid,
-                             obs_cache, obs_lanes, s2, n_obs, circle_offsets, weights, dcmm_params,
-                             phi, ist, acc):
-                work = 1 - work
+            if _generate_ranked(cand, work, l, j, dbuf, arc, lon, lon_info, cand_info, start, dt, n_steps, limits,
+                                all_fields, prm, obs_state, obs_cov, obs_geom, obs_valid, n_obs, mto_params, ist):
+                if _stage2_visit(cand, work, i, cand_info, n_steps, prm, obs_state, obs_geom, obs_valid,
+                                 obs_cache, obs_lanes, s2, n_obs, circle_offsets, weights, dcmm_params,
+                                 phi, ist, acc):
+                    work = 1 - work
             i += 1
     ist[I_N_TOTAL] = i
     best = ist[I_BEST]
@@ -238,24 +251,10 @@ def stage1_profiles(profile_order: np.ndarray, q_begin: int, q_end: int, ref: np
         arc = lon_info[l, LI_ARC]
         for j in range(n_d):
             i = l * n_d + j
-            d_end = dbuf[j]
-            cand_info[i, CI_LON] = l
-            cand_info[i, CI_D_END] = d_end
-            cand_info[i, CI_J2] = np.nan
-            if j > 0 and d_end == dbuf[j - 1]:
-                cand_info[i, CI_FLAG] = FLAG_DUPLICATE
-                continue
-            ist[I_N_CAND] += 1
-            code, lat_jerk = generate_candidate(cand, i, lon, l, arc, d_end, start, dt, n_steps, limits, True)
-            if code != 0:
-                cand_info[i, CI_FLAG] = FLAG_INFEASIBLE
-                continue
-            ist[I_N_FEAS] += 1
-            cand_info[i, CI_FLAG] = FLAG_FEASIBLE
-            _rank(cand, i, i, l, d_end, lat_jerk, lon_info, cand_info, n_steps, prm, obs_state, obs_cov,
-                  obs_geom, obs_valid, n_obs, mto_params)
-            heap[n_heap] = i
-            n_heap += 1
+            if _generate_ranked(cand, i, l, j, dbuf, arc, lon, lon_info, cand_info, start, dt, n_steps, limits,
+                                True, prm, obs_state, obs_cov, obs_geom, obs_valid, n_obs, mto_params, ist):
+                heap[n_heap] = i
+                n_heap += 1
     ist[I_HEAP_N] = n_heap
     ist[I_N_TOTAL] = ist[I_N_LON] * n_d
 

@@ -30,12 +30,12 @@ import math
 import numpy as np
 
 from mhhtof.runtime.kernels._jit import JIT_NO_NRT, njit
-from mhhtof.runtime.kernels.candidates import LI_ARC, LI_S_END, generate_candidate, generate_candidate_fields
+from mhhtof.runtime.kernels.candidates import LI_ARC, LI_S_END, generate_candidate
 from mhhtof.runtime.kernels.cost_dcmm import stage2_terms_cached
-from mhhtof.runtime.kernels.cycle import _d_grid, _rank, _stage2_visit, brake_lon
+from mhhtof.runtime.kernels.cycle import _d_grid, _generate_ranked, _stage2_visit, brake_lon
 from mhhtof.runtime.kernels.cycle_state import (A_ALPHA, A_BEST_J1, A_BEST_J2, A_BEST_S_MTO, A_PHI, A_STOP_S,
-                                                CI_D_END, CI_FLAG, CI_J1, CI_J2, CI_LON, CI_S_MTO, FLAG_COLLISION,
-                                                FLAG_DUPLICATE, FLAG_FEASIBLE, FLAG_INFEASIBLE, I_BEST, I_BEST_ROW,
+                                                CI_D_END, CI_FLAG, CI_J1, CI_LON, CI_S_MTO, FLAG_COLLISION,
+                                                I_BEST, I_BEST_ROW,
                                                 I_N_CAND, I_N_FEAS, I_N_LON, I_N_TOTAL, P_BRAKE_DECEL,
                                                 P_DT, P_HORIZON, P_J_MAX, P_N_D, P_RADIUS, P_USE_MTO,
                                                 P_V_DESIRED)
@@ -44,9 +44,7 @@ from mhhtof.runtime.kernels.layout import (F_COS_THETA, F_SIN_THETA, F_V, F_X, F
                                            G_HALF_WIDTH, G_MASS, N_PHI, O_V, OL_COS, OL_SIN, OL_VALID, OL_X, OL_Y,
                                            S2_NEAR)
 from mhhtof.runtime.kernels.prepare import build_profiles
-from mhhtof.runtime.kernels.risk import (RISK_EGO_V50, RISK_EGO_WIDTH, RISK_M_EGO, RISK_OCC_V50, RISK_OCC_WIDTH,
-                                         RISK_VRU_V50, RISK_VRU_WIDTH, TYPE_BICYCLE, TYPE_MOTORCYCLE,
-                                         TYPE_PEDESTRIAN, harm_logistic)
+from mhhtof.runtime.kernels.risk import RISK_M_EGO, pair_harm
 
 KIND_NONE = 0        # not even a physical-limit candidate is feasible
 KIND_FREE = 1        # a collision-free candidate within the physical limits
@@ -82,14 +80,8 @@ def contact_harm(cand: np.ndarray, row: int, k: int, obs_state: np.ndarray, obs_
         v_j = obs_state[j, k, O_V]
         dvx = v * hx - v_j * oc
         dvy = v * hy - v_j * os
-        v_rel = math.sqrt(dvx * dvx + dvy * dvy)
-        m_j = obs_geom[j, G_MASS]
-        harm += harm_logistic(m_j / (m_e + m_j) * v_rel, risk_params[RISK_EGO_V50], risk_params[RISK_EGO_WIDTH])
-        typ = obs_type[j]
-        if typ == TYPE_MOTORCYCLE or typ == TYPE_BICYCLE or typ == TYPE_PEDESTRIAN:
-            harm += harm_logistic(m_e / (m_e + m_j) * v_rel, risk_params[RISK_VRU_V50], risk_params[RISK_VRU_WIDTH])
-        else:
-            harm += harm_logistic(m_e / (m_e + m_j) * v_rel, risk_params[RISK_OCC_V50], risk_params[RISK_OCC_WIDTH])
+        h_e, h_o = pair_harm(math.sqrt(dvx * dvx + dvy * dvy), m_e, obs_geom[j, G_MASS], obs_type[j], risk_params)
+        harm += h_e + h_o
     return harm
 
 
@@ -100,13 +92,15 @@ def emergency_cycle(ref: np.ndarray, ds: float, start: np.ndarray, prm: np.ndarr
                     obs_type: np.ndarray, obs_cache: np.ndarray, obs_lanes: np.ndarray, s2: np.ndarray, n_obs: int,
                     circle_offsets: np.ndarray, weights: np.ndarray, mto_params: np.ndarray,
                     dcmm_params: np.ndarray, risk_params: np.ndarray, vbuf: np.ndarray, dbuf: np.ndarray,
-                    rbuf: np.ndarray, phi: np.ndarray, ist: np.ndarray, acc: np.ndarray, max_profiles: int) -> int:
+                    rbuf: np.ndarray, phi: np.ndarray, ist: np.ndarray, acc: np.ndarray, profile_order: np.ndarray,
+                    max_profiles: int) -> int:
     """The emergency cluster within the physical limits (module docstring); returns KIND_*.
 
     prm / limits: the cycle's parameters and limits with the physical acceleration, jerk and lateral bounds
     (the Planner keeps a second pair). The counters in ist / acc restart; the caller keeps the normal cycle's.
     max_profiles bounds the work (the Planner's budget): the braking profile first, then the grid's profiles in
-    bit-reversed order (spread over every end time and speed) until max_profiles of them were generated.
+    profile_order (the anytime schedule's spread order, ``cycle.spread_order``; entries beyond this grid are
+    skipped) until max_profiles of them were generated.
     Candidate slots are numbered l * n_d + j as in the normal cycle.
     """
     n_steps = cand.shape[2]
@@ -130,22 +124,13 @@ def emergency_cycle(ref: np.ndarray, ds: float, start: np.ndarray, prm: np.ndarr
     harm_k = -1
     harm_val = np.inf
     harm_j1 = np.inf
-    bits = 1
-    while (1 << bits) < n_grid:
-        bits += 1
     done = 0
-    for q in range(-1, 1 << bits):
+    for q in range(-1, profile_order.shape[0]):
         if done >= max_profiles:
             break
-        if q < 0:
-            l = n_grid
-        else:
-            l = 0
-            for b in range(bits):           # bit-reversed q: a spread order over the grid
-                if q & (1 << b):
-                    l |= 1 << (bits - 1 - b)
-            if l >= n_grid:
-                continue
+        l = n_grid if q < 0 else profile_order[q]
+        if l >= n_grid and q >= 0:
+            continue
         done += 1
         _d_grid(ref, ds, lon_info, l, prm, acc[A_ALPHA], start[FS_D], rbuf, dbuf)
         if l == n_grid:
@@ -153,23 +138,10 @@ def emergency_cycle(ref: np.ndarray, ds: float, start: np.ndarray, prm: np.ndarr
         arc = lon_info[l, LI_ARC]
         for j in range(n_d):
             i = l * n_d + j
-            d_end = dbuf[j]
-            cand_info[i, CI_LON] = l
-            cand_info[i, CI_D_END] = d_end
-            cand_info[i, CI_J2] = np.nan
-            if j > 0 and d_end == dbuf[j - 1]:
-                cand_info[i, CI_FLAG] = FLAG_DUPLICATE
+            if not _generate_ranked(cand, work, l, j, dbuf, arc, lon, lon_info, cand_info, start, dt, n_steps,
+                                    limits, all_fields, prm, obs_state, obs_cov, obs_geom, obs_valid, n_obs,
+                                    mto_params, ist):
                 continue
-            ist[I_N_CAND] += 1
-            code, lat_jerk = generate_candidate_fields(cand, work, lon, l, arc, d_end, start, dt, n_steps, limits,
-                                                       True, all_fields)
-            if code != 0:
-                cand_info[i, CI_FLAG] = FLAG_INFEASIBLE
-                continue
-            ist[I_N_FEAS] += 1
-            cand_info[i, CI_FLAG] = FLAG_FEASIBLE
-            _rank(cand, work, i, l, d_end, lat_jerk, lon_info, cand_info, n_steps, prm, obs_state, obs_cov,
-                  obs_geom, obs_valid, n_obs, mto_params)
             if _stage2_visit(cand, work, i, cand_info, n_steps, prm, obs_state, obs_geom, obs_valid,
                              obs_cache, obs_lanes, s2, n_obs, circle_offsets, weights, dcmm_params,
                              phi, ist, acc):

@@ -181,6 +181,27 @@ def complexity(ref: np.ndarray, ds: float, s0: float, ex: float, ey: float, obs_
     return c
 
 
+@njit(inline="always", **JIT)
+def _road_user_on_path(ref: np.ndarray, ds: float, obs_state: np.ndarray, obs_geom: np.ndarray, j: int, s0: float,
+                       reach: float, rbuf: np.ndarray):
+    """Obstacle j at t0 seen from the path: (ahead, s, d, cos of its heading to the path's, its half-extents along
+    the path normal and tangent, the corridor edges at s). ahead is False (the rest unset) unless s0 < s <= s0 +
+    reach. The rectangle's extents: normal hl |sin rel| + hw |cos rel|, tangent hl |cos rel| + hw |sin rel|."""
+    project_point_window(ref, ds, obs_state[j, 0, O_X], obs_state[j, 0, O_Y], s0 - 5.0, s0 + reach, rbuf)
+    so = rbuf[0]
+    do = rbuf[1]
+    if so <= s0 or so > s0 + reach:
+        return False, so, do, 0.0, 0.0, 0.0, 0.0, 0.0
+    x, y, th, sn, c, kap, dkap, d_left, d_right = frame_at(ref, ds, so)
+    rel = obs_state[j, 0, O_THETA] - th
+    cr = math.cos(rel)
+    ac = abs(cr)
+    asn = abs(math.sin(rel))
+    hl = obs_geom[j, G_HALF_LENGTH]
+    hw = obs_geom[j, G_HALF_WIDTH]
+    return True, so, do, cr, hl * asn + hw * ac, hl * ac + hw * asn, d_left, d_right
+
+
 @njit(**JIT)
 def stop_target(ref: np.ndarray, ds: float, start: np.ndarray, obs_state: np.ndarray, obs_valid: np.ndarray,
                 obs_geom: np.ndarray, n_obs: int, prm: np.ndarray, rbuf: np.ndarray) -> float:
@@ -198,18 +219,10 @@ def stop_target(ref: np.ndarray, ds: float, start: np.ndarray, obs_state: np.nda
     for j in range(n_obs):
         if obs_valid[j, 0] == 0 or obs_state[j, 0, O_V] > 0.3:
             continue
-        project_point_window(ref, ds, obs_state[j, 0, O_X], obs_state[j, 0, O_Y], s0 - 5.0, s0 + reach, rbuf)
-        so = rbuf[0]
-        do = rbuf[1]
-        if so <= s0 or so > s0 + reach:
+        ahead, so, do, cr, lat, lon_ext, d_left, d_right = _road_user_on_path(ref, ds, obs_state, obs_geom, j, s0,
+                                                                              reach, rbuf)
+        if not ahead:
             continue
-        rel = obs_state[j, 0, O_THETA] - frame_at(ref, ds, so)[2]
-        c = abs(math.cos(rel))
-        sn = abs(math.sin(rel))
-        hl = obs_geom[j, G_HALF_LENGTH]
-        hw = obs_geom[j, G_HALF_WIDTH]
-        lat = hl * sn + hw * c          # half-extents of the rectangle along the path normal / tangent
-        lon_ext = hl * c + hw * sn
         if abs(do - d0) > lat + prm[P_HALF_WIDTH] + 0.1:
             continue
         target = so - lon_ext - prm[P_HALF_LENGTH] - prm[P_STOP_MARGIN]
@@ -247,24 +260,14 @@ def follow_speed_cap(ref: np.ndarray, ds: float, start: np.ndarray, obs_state: n
     for j in range(n_obs):
         if obs_valid[j, 0] == 0:
             continue
-        project_point_window(ref, ds, obs_state[j, 0, O_X], obs_state[j, 0, O_Y], s0 - 5.0, s0 + reach, rbuf)
-        so = rbuf[0]
-        do = rbuf[1]
-        if so <= s0 or so > s0 + reach:
+        ahead, so, do, cr, lat, lon_ext, d_left, d_right = _road_user_on_path(ref, ds, obs_state, obs_geom, j, s0,
+                                                                              reach, rbuf)
+        if not ahead:
             continue
-        x, y, th, sn, c, kap, dkap, d_left, d_right = frame_at(ref, ds, so)
-        rel = obs_state[j, 0, O_THETA] - th
-        cr = math.cos(rel)
         v_o = obs_state[j, 0, O_V]
         standing = v_o <= 0.3
         if not standing and cr <= 0.5:
             continue
-        ac = abs(cr)
-        asn = abs(math.sin(rel))
-        hl = obs_geom[j, G_HALF_LENGTH]
-        hw = obs_geom[j, G_HALF_WIDTH]
-        lat = hl * asn + hw * ac
-        lon_ext = hl * ac + hw * asn
         if abs(do - d0) > lat + prm[P_HALF_WIDTH] + 0.1:
             continue
         room = d_left - (do + lat)

@@ -249,6 +249,18 @@ def harm_logistic(dv: float, v50: float, width: float) -> float:
     return 1.0 / (1.0 + math.exp(-(dv - v50) / width))
 
 
+@njit(inline="always", **JIT)
+def pair_harm(v_rel: float, m_e: float, m_j: float, typ: int, risk_params: np.ndarray) -> tuple[float, float]:
+    """(ego harm, obstacle harm) of a plastic collision at relative speed v_rel (module docstring): the velocity
+    changes m_j / (m_e + m_j) v_rel and m_e / (m_e + m_j) v_rel on the harm logistics; the obstacle's on the VRU
+    curve for motorcycles, bicycles and pedestrians."""
+    h_ego = harm_logistic(m_j / (m_e + m_j) * v_rel, risk_params[RISK_EGO_V50], risk_params[RISK_EGO_WIDTH])
+    dv_obs = m_e / (m_e + m_j) * v_rel
+    if typ == TYPE_MOTORCYCLE or typ == TYPE_BICYCLE or typ == TYPE_PEDESTRIAN:
+        return h_ego, harm_logistic(dv_obs, risk_params[RISK_VRU_V50], risk_params[RISK_VRU_WIDTH])
+    return h_ego, harm_logistic(dv_obs, risk_params[RISK_OCC_V50], risk_params[RISK_OCC_WIDTH])
+
+
 @njit(**JIT)
 def trajectory_risk(cand: np.ndarray, i: int, n_steps: int, obs_state: np.ndarray, obs_cov: np.ndarray,
                     obs_geom: np.ndarray, obs_valid: np.ndarray, obs_type: np.ndarray, n_obs: int,
@@ -304,15 +316,8 @@ def trajectory_risk(cand: np.ndarray, i: int, n_steps: int, obs_state: np.ndarra
             v_e = cand[i, F_V, t]
             dv2 = v_e * v_e + v_j * v_j - 2.0 * v_e * v_j * math.cos(theta - th_o)   # law of cosines
             v_rel = math.sqrt(dv2) if dv2 > 0.0 else 0.0
-            m_j = obs_geom[j, G_MASS]
-            dv_ego = m_j / (m_e + m_j) * v_rel
-            dv_obs = m_e / (m_e + m_j) * v_rel
-            sum_ego += p * harm_logistic(dv_ego, risk_params[RISK_EGO_V50], risk_params[RISK_EGO_WIDTH])
-            typ = obs_type[j]
-            if typ == TYPE_MOTORCYCLE or typ == TYPE_BICYCLE or typ == TYPE_PEDESTRIAN:
-                h_o = harm_logistic(dv_obs, risk_params[RISK_VRU_V50], risk_params[RISK_VRU_WIDTH])
-            else:
-                h_o = harm_logistic(dv_obs, risk_params[RISK_OCC_V50], risk_params[RISK_OCC_WIDTH])
+            h_e, h_o = pair_harm(v_rel, m_e, obs_geom[j, G_MASS], obs_type[j], risk_params)
+            sum_ego += p * h_e
             sum_obs += p * h_o
         if sum_ego > ego_risk:
             ego_risk = sum_ego
@@ -322,6 +327,6 @@ def trajectory_risk(cand: np.ndarray, i: int, n_steps: int, obs_state: np.ndarra
     out2[1] = obs_risk
 
 
-__all__ = ["trajectory_risk", "principal_axes", "gaussian_region_mass", "footprint_gaussian_mass",
+__all__ = ["trajectory_risk", "pair_harm", "principal_axes", "gaussian_region_mass", "footprint_gaussian_mass",
            "footprint_mass_in_frame", "erfc_nonneg", "harm_logistic", "N_RISK_PARAMS"] + [
     n for n in dir() if n.startswith("RISK_")]

@@ -47,8 +47,7 @@ def test_lane_change_at_8_mps_with_too_much_lateral_acceleration_is_rejected():
     assert code == OK
     a_lat = np.abs(cand[0, L.F_V] * cand[0, L.F_YAW_RATE])
     assert a_lat.max() > p.a_lat_max_mps2 and np.allclose(cand[0, L.F_A_LAT], cand[0, L.F_V] * cand[0, L.F_YAW_RATE])
-    strict = lax.copy()
-    strict[:] = limits_vector(p.v_max_mps, 100.0, 1000.0, 1.0, 100.0, p.half_width_m, a_lat_max=p.a_lat_max_mps2)
+    strict = limits_vector(p.v_max_mps, 100.0, 1000.0, 1.0, 100.0, p.half_width_m, a_lat_max=p.a_lat_max_mps2)
     code, _ = ck.generate_candidate(cand, 0, lon, 0, info[0, ck.LI_ARC], 3.5, start, dt, n, strict, True)
     assert code == V_LATERAL
     # and the planner never returns one: its chosen trajectories stay within a_lat_max
