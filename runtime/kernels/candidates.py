@@ -35,8 +35,8 @@ from mhhtof.runtime.kernels.layout import (
     F_S, F_S_D, F_S_DD, F_S_DDD, F_SIN_THETA, F_T, F_THETA, F_V, F_X, F_Y, F_YAW_RATE, FS_D, FS_D_P, FS_D_PP,
     FS_S, FS_S_D, FS_S_DD,
 )
-from mhhtof.runtime.kernels.polynomials import (MIN_LATERAL_ARC_M, jerk_squared_integral_tuple, quartic_tuple,
-                                                quintic_tuple)
+from mhhtof.runtime.kernels.polynomials import (jerk_squared_integral_tuple, lateral_tuple, poly_eval_tuple,
+                                                quartic_tuple, quintic_tuple)
 
 # --- longitudinal profile fields: lon float64 (n_lon, n_steps, N_LON), one step's fields contiguous --------
 L_S = 0
@@ -124,20 +124,18 @@ def generate_lon(lon: np.ndarray, lon_info: np.ndarray, l: int, kind: int, T: fl
         c0, c1, c2, c3, c4, c5 = quintic_tuple(s0, start[FS_S_D], start[FS_S_DD], s_stop, 0.0, 0.0, T)
     else:
         c0, c1, c2, c3, c4, c5 = quartic_tuple(s0, start[FS_S_D], start[FS_S_DD], v_end, 0.0, T)
-    s_end = c0 + T * (c1 + T * (c2 + T * (c3 + T * (c4 + T * c5))))
+    s_end = poly_eval_tuple(c0, c1, c2, c3, c4, c5, T)[0]
     for k in range(n_steps):
         t = k * dt
         if t <= T:
-            s = c0 + t * (c1 + t * (c2 + t * (c3 + t * (c4 + t * c5))))
-            sd = c1 + t * (2.0 * c2 + t * (3.0 * c3 + t * (4.0 * c4 + t * 5.0 * c5)))
-            sdd = 2.0 * c2 + t * (6.0 * c3 + t * (12.0 * c4 + t * 20.0 * c5))
-            sddd = 6.0 * c3 + t * (24.0 * c4 + t * 60.0 * c5)
+            s, sd, sdd, sddd = poly_eval_tuple(c0, c1, c2, c3, c4, c5, t)
         else:
             s = s_end + v_end * (t - T)
             sd = v_end
             sdd = 0.0
             sddd = 0.0
-        # the frame at s(t), written here rather than through a helper call (measured 2.5x faster)
+        # the frame at s(t), written here rather than through store_frame (measured: 2.5x faster than a call,
+        # and still 3 % of the 800-candidate cycle faster than store_frame inlined)
         x, y, th, sn, c, kap, dkap, dl, dr = frame_at(ref, ds, s)
         row = lon[l, k]
         row[L_S] = s
@@ -201,10 +199,7 @@ def generate_candidate_time(cand: np.ndarray, i: int, lon: np.ndarray, l: int, d
         sdd = lon[l, k, L_S_DD]
         sddd = lon[l, k, L_S_DDD]
         if t < T:
-            d = b0 + t * (b1 + t * (b2 + t * (b3 + t * (b4 + t * b5))))
-            dd = b1 + t * (2.0 * b2 + t * (3.0 * b3 + t * (4.0 * b4 + t * 5.0 * b5)))
-            ddd = 2.0 * b2 + t * (6.0 * b3 + t * (12.0 * b4 + t * 20.0 * b5))
-            dddd = 6.0 * b3 + t * (24.0 * b4 + t * 60.0 * b5)
+            d, dd, ddd, dddd = poly_eval_tuple(b0, b1, b2, b3, b4, b5, t)
         else:
             d = d_end
             dd = 0.0
@@ -326,14 +321,8 @@ def generate_candidate_fields(cand: np.ndarray, i: int, lon: np.ndarray, l: int,
         return generate_candidate_time(cand, i, lon, l, d_end, start, dt, n_steps, limits, check)
     s0 = start[FS_S]
     d0 = start[FS_D]
-    if arc >= MIN_LATERAL_ARC_M:
-        b0, b1, b2, b3, b4, b5 = quintic_tuple(d0, start[FS_D_P], start[FS_D_PP], d_end, 0.0, 0.0, arc)
-        lat_jerk = jerk_squared_integral_tuple(b3, b4, b5, arc)
-        has_lat = True
-    else:
-        b0, b1, b2, b3, b4, b5 = d0, 0.0, 0.0, 0.0, 0.0, 0.0
-        lat_jerk = 0.0
-        has_lat = False
+    has_lat, b0, b1, b2, b3, b4, b5 = lateral_tuple(d0, start[FS_D_P], start[FS_D_PP], d_end, arc)
+    lat_jerk = jerk_squared_integral_tuple(b3, b4, b5, arc) if has_lat else 0.0
     hw = limits[LIM_HALF_WIDTH]
     # rectangle footprint: the corridor check uses its lateral extents (feasibility.footprint_extents: heading
     # offset and the bend under the footprint); a disc (hl = 0): the radius
@@ -377,10 +366,7 @@ def generate_candidate_fields(cand: np.ndarray, i: int, lon: np.ndarray, l: int,
             else:
                 if sig < 0.0:
                     sig = 0.0
-                d = b0 + sig * (b1 + sig * (b2 + sig * (b3 + sig * (b4 + sig * b5))))
-                dp = b1 + sig * (2.0 * b2 + sig * (3.0 * b3 + sig * (4.0 * b4 + sig * 5.0 * b5)))
-                dpp = 2.0 * b2 + sig * (6.0 * b3 + sig * (12.0 * b4 + sig * 20.0 * b5))
-                dppp = 6.0 * b3 + sig * (24.0 * b4 + sig * 60.0 * b5)
+                d, dp, dpp, dppp = poly_eval_tuple(b0, b1, b2, b3, b4, b5, sig)
         else:
             d = d0
             dp = 0.0

@@ -79,53 +79,29 @@ def jerk_squared_integral_tuple(c3: float, c4: float, c5: float, T: float) -> fl
             + q1 * q2 * T2 * T2 / 2.0 + q2 * q2 * T3 * T2 / 5.0)
 
 
-@njit(**JIT)
-def quintic_coefficients(x0: float, v0: float, acc0: float, x1: float, v1: float, acc1: float, T: float,
-                         out: np.ndarray) -> None:
-    """``quintic_tuple`` into out (6,)."""
-    c = quintic_tuple(x0, v0, acc0, x1, v1, acc1, T)
-    for k in range(6):
-        out[k] = c[k]
+@njit(inline="always", **JIT)
+def poly_eval_tuple(c0: float, c1: float, c2: float, c3: float, c4: float, c5: float, t: float):
+    """Value and first three derivatives of the quintic (c0, ..., c5) at t (Horner): (x, x', x'', x''').
+
+    The one evaluation of the profile polynomials (candidates.py: s(t), d(sigma), d(t)); inlined."""
+    x = c0 + t * (c1 + t * (c2 + t * (c3 + t * (c4 + t * c5))))
+    xd = c1 + t * (2.0 * c2 + t * (3.0 * c3 + t * (4.0 * c4 + t * 5.0 * c5)))
+    xdd = 2.0 * c2 + t * (6.0 * c3 + t * (12.0 * c4 + t * 20.0 * c5))
+    xddd = 6.0 * c3 + t * (24.0 * c4 + t * 60.0 * c5)
+    return x, xd, xdd, xddd
 
 
-@njit(**JIT)
-def quartic_coefficients(x0: float, v0: float, acc0: float, v1: float, acc1: float, T: float,
-                         out: np.ndarray) -> None:
-    """``quartic_tuple`` into out (6,), out[5] = 0."""
-    c = quartic_tuple(x0, v0, acc0, v1, acc1, T)
-    for k in range(6):
-        out[k] = c[k]
+@njit(inline="always", **JIT)
+def lateral_tuple(d0: float, dp0: float, dpp0: float, d_end: float, arc: float):
+    """Lateral quintic d(sigma) over arc length [0, arc] from (d0, d'0, d''0) to (d_end, 0, 0) (paper A2/B2):
+    (has_lateral, b0, ..., b5).
 
-
-@njit(**JIT)
-def poly_eval(c: np.ndarray, t: float, out: np.ndarray) -> None:
-    """Value and first three derivatives of the quintic c (6,) at t into out (4,) (Horner)."""
-    out[0] = c[0] + t * (c[1] + t * (c[2] + t * (c[3] + t * (c[4] + t * c[5]))))
-    out[1] = c[1] + t * (2.0 * c[2] + t * (3.0 * c[3] + t * (4.0 * c[4] + t * 5.0 * c[5])))
-    out[2] = 2.0 * c[2] + t * (6.0 * c[3] + t * (12.0 * c[4] + t * 20.0 * c[5]))
-    out[3] = 6.0 * c[3] + t * (24.0 * c[4] + t * 60.0 * c[5])
-
-
-@njit(**JIT)
-def jerk_squared_integral(c: np.ndarray, T: float) -> float:
-    """Exact integral over [0, T] of (third derivative of the quintic c (6,))^2."""
-    return jerk_squared_integral_tuple(c[3], c[4], c[5], T)
-
-
-@njit(**JIT)
-def lateral_coefficients(d0: float, dp0: float, dpp0: float, d_end: float, arc: float,
-                         out: np.ndarray) -> bool:
-    """Lateral quintic d(sigma) over arc length [0, arc] to (d_end, 0, 0) into out (6,) (paper A2/B2).
-
-    Returns False, and a constant d = d0 in out, when arc < MIN_LATERAL_ARC_M (SPEC §3: keep d constant).
-    """
-    if arc < MIN_LATERAL_ARC_M:
-        out[0] = d0
-        for k in range(1, 6):
-            out[k] = 0.0
-        return False
-    quintic_coefficients(d0, dp0, dpp0, d_end, 0.0, 0.0, arc, out)
-    return True
+    has_lateral False, with the constant d = d0, when arc < MIN_LATERAL_ARC_M (SPEC §3: keep d constant).
+    The lateral boundary-value solve of generation (candidates.generate_candidate_fields); inlined."""
+    if arc >= MIN_LATERAL_ARC_M:
+        b0, b1, b2, b3, b4, b5 = quintic_tuple(d0, dp0, dpp0, d_end, 0.0, 0.0, arc)
+        return True, b0, b1, b2, b3, b4, b5
+    return False, d0, 0.0, 0.0, 0.0, 0.0, 0.0
 
 
 @njit(**JIT)
@@ -176,6 +152,5 @@ def speed_grid(v0: float, a_max: float, v_max: float, T: float, n_v: int, v_desi
         out[j] = lo + j * step
 
 
-__all__ = ["quintic_tuple", "quartic_tuple", "jerk_squared_integral_tuple", "quintic_coefficients",
-           "quartic_coefficients", "poly_eval", "jerk_squared_integral", "lateral_coefficients", "end_offsets",
-           "speed_grid", "MIN_LATERAL_ARC_M"]
+__all__ = ["quintic_tuple", "quartic_tuple", "jerk_squared_integral_tuple", "poly_eval_tuple", "lateral_tuple",
+           "end_offsets", "speed_grid", "MIN_LATERAL_ARC_M"]

@@ -15,22 +15,19 @@ from reference import ref_planner as ref  # noqa: E402
 from mhhtof.runtime.kernels import polynomials as poly  # noqa: E402
 
 
-def _bc_values(c, T):
-    out = np.empty(4)
-    poly.poly_eval(c, T, out)
-    return out
+def _bc_values(c, t):
+    """(x, x', x'', x''') of the quintic c (6,) at t, by generation's own evaluation (poly_eval_tuple)."""
+    return np.array(poly.poly_eval_tuple(*c, t))
 
 
 @pytest.mark.parametrize("seed", range(5))
 def test_quintic_boundary_conditions_hold(seed):
     rng = np.random.default_rng(seed)
-    c = np.empty(6)
-    start = np.empty(4)
     for _ in range(200):
         x0, v0, a0, x1, v1, a1 = rng.normal(0, 5, 6)
         T = rng.uniform(0.05, 6.0)
-        poly.quintic_coefficients(x0, v0, a0, x1, v1, a1, T, c)
-        poly.poly_eval(c, 0.0, start)
+        c = np.array(poly.quintic_tuple(x0, v0, a0, x1, v1, a1, T))
+        start = _bc_values(c, 0.0)
         end = _bc_values(c, T)
         scale = 1 + np.abs([x0, v0, a0, x1, v1, a1]).max()
         np.testing.assert_allclose(start[:3], [x0, v0, a0], atol=1e-9 * scale)
@@ -40,33 +37,41 @@ def test_quintic_boundary_conditions_hold(seed):
 
 def test_quartic_boundary_conditions_hold():
     rng = np.random.default_rng(7)
-    c = np.empty(6)
     for _ in range(500):
         x0, v0, a0, v1, a1 = rng.normal(0, 5, 5)
         T = rng.uniform(0.1, 6.0)
-        poly.quartic_coefficients(x0, v0, a0, v1, a1, T, c)
+        c = np.array(poly.quartic_tuple(x0, v0, a0, v1, a1, T))
         end = _bc_values(c, T)
         assert c[0] == x0 and c[1] == v0 and c[2] == 0.5 * a0 and c[5] == 0.0
         assert abs(end[1] - v1) < 1e-9 * (1 + abs(v1) + abs(v0)) and abs(end[2] - a1) < 1e-9 * (1 + abs(a0) + abs(a1))
         np.testing.assert_allclose(c, ref.quartic(x0, v0, a0, v1, a1, T), rtol=1e-8, atol=1e-9)
 
 
+def test_evaluation_matches_numpy_polynomial():
+    rng = np.random.default_rng(4)
+    for _ in range(200):
+        c = rng.normal(0, 3, 6)
+        t = rng.uniform(-1.0, 6.0)
+        want = [float(v) for v in ref.poly_derivs(c, t)]
+        np.testing.assert_allclose(_bc_values(c, t), want, rtol=1e-12, atol=1e-9)
+
+
 def test_jerk_integral_is_exact():
     rng = np.random.default_rng(3)
-    c = np.empty(6)
     for _ in range(50):
         T = rng.uniform(0.5, 5.0)
-        poly.quintic_coefficients(*rng.normal(0, 3, 6), T, c)
-        np.testing.assert_allclose(poly.jerk_squared_integral(c, T), ref.jerk_integral(c, T), rtol=1e-9)
+        c = np.array(poly.quintic_tuple(*rng.normal(0, 3, 6), T))
+        np.testing.assert_allclose(poly.jerk_squared_integral_tuple(c[3], c[4], c[5], T), ref.jerk_integral(c, T),
+                                   rtol=1e-9)
 
 
 def test_lateral_keeps_d_constant_below_min_arc():
-    c = np.empty(6)
-    assert not poly.lateral_coefficients(0.3, 0.2, 0.1, 1.0, 0.04, c)
-    assert c[0] == 0.3 and not c[1:].any()
-    assert poly.lateral_coefficients(0.3, 0.2, 0.1, 1.0, 0.06, c)
-    end = _bc_values(c, 0.06)
-    np.testing.assert_allclose(end[:3], [1.0, 0.0, 0.0], atol=1e-9)
+    has_lat, *c = poly.lateral_tuple(0.3, 0.2, 0.1, 1.0, 0.04)
+    assert not has_lat and c[0] == 0.3 and not any(c[1:])
+    has_lat, *c = poly.lateral_tuple(0.3, 0.2, 0.1, 1.0, 0.06)
+    assert has_lat
+    np.testing.assert_allclose(_bc_values(c, 0.0)[:3], [0.3, 0.2, 0.1], atol=1e-12)
+    np.testing.assert_allclose(_bc_values(c, 0.06)[:3], [1.0, 0.0, 0.0], atol=1e-9)
 
 
 def test_end_offsets_spacing_and_clipping():
