@@ -7,7 +7,11 @@ so that candidates running past the end of the path still have a defined geometr
 
 Conversion formulas: Werling et al. 2010 ("Optimal trajectory generation for dynamic street scenarios in a
 Frenet frame"), in the form of Apollo's CartesianFrenetConverter, with lateral derivatives taken with respect
-to arc length: d' = dd/ds, d'' = d^2 d/ds^2.
+to arc length: d' = dd/ds, d'' = d^2 d/ds^2. Here: Cartesian -> Frenet of the measured start state
+(``cartesian_to_frenet``, prepare.start_state) and positions r(s) + d n(s). The forward conversion of a
+candidate's states, Frenet -> Cartesian (SPEC §4), has one implementation, fused with the feasibility checks
+in ``candidates.generate_candidate_fields`` (and the low-speed lateral mode's ``generate_candidate_time``); the
+tests check it there, on the candidates the planner generates.
 """
 
 from __future__ import annotations
@@ -111,39 +115,11 @@ def frame_at(ref: np.ndarray, ds: float, s: float):
 
 
 @njit(**JIT)
-def frenet_to_cartesian(rx: float, ry: float, rtheta: float, rkappa: float, rdkappa: float,
-                        s_d: float, s_dd: float, d: float, d_p: float, d_pp: float, out: np.ndarray) -> None:
-    """Cartesian state from the Frenet state at one reference point (SPEC §4, Werling / Apollo).
-
-    out (6,) = [x, y, theta, kappa, v, a]. 1 - kappa_r d must be > 0 (feasibility checks it); when it is
-    not, the formulas are evaluated anyway with its absolute value floored at 1e-9 and the caller rejects the
-    candidate.
-    """
-    sin_r = math.sin(rtheta)
-    cos_r = math.cos(rtheta)
-    out[0] = rx - sin_r * d
-    out[1] = ry + cos_r * d
-    one_minus = 1.0 - rkappa * d
-    if abs(one_minus) < 1e-9:
-        one_minus = 1e-9
-    tan_dt = d_p / one_minus
-    delta_theta = math.atan2(d_p, one_minus)
-    cos_dt = math.cos(delta_theta)
-    out[2] = delta_theta + rtheta
-    kappa_r_d_prime = rdkappa * d + rkappa * d_p
-    kappa = (((d_pp + kappa_r_d_prime * tan_dt) * cos_dt * cos_dt) / one_minus + rkappa) * cos_dt / one_minus
-    out[3] = kappa
-    d_dot = d_p * s_d
-    out[4] = math.sqrt(one_minus * one_minus * s_d * s_d + d_dot * d_dot)
-    delta_theta_prime = one_minus / cos_dt * kappa - rkappa
-    out[5] = s_dd * one_minus / cos_dt + s_d * s_d / cos_dt * (d_p * delta_theta_prime - kappa_r_d_prime)
-
-
-@njit(**JIT)
 def cartesian_to_frenet(rs: float, rx: float, ry: float, rtheta: float, rkappa: float, rdkappa: float,
                         x: float, y: float, theta: float, kappa: float, v: float, a: float,
                         out: np.ndarray) -> None:
-    """Frenet state [s, s_d, s_dd, d, d', d''] into out (6,) of a Cartesian state (inverse of the above).
+    """Frenet state [s, s_d, s_dd, d, d', d''] into out (6,) of a Cartesian state (inverse of SPEC §4's
+    conversion, candidates.generate_candidate_fields).
 
     (rs, rx, ry, ...) is the reference point the state projects onto. kappa is the ego's path curvature
     (yaw rate / v; the caller passes 0 at very low speed where that quotient is meaningless).
@@ -250,5 +226,5 @@ def to_cartesian_points(ref: np.ndarray, ds: float, sd: np.ndarray, out: np.ndar
         out[k, 1] = r[R_Y] + math.cos(r[R_THETA]) * sd[k, 1]
 
 
-__all__ = ["frame_at", "ref_lookup", "frenet_to_cartesian", "cartesian_to_frenet", "project_point_window",
+__all__ = ["frame_at", "ref_lookup", "cartesian_to_frenet", "project_point_window",
            "project_point", "project_points", "to_cartesian_points"]
