@@ -53,6 +53,7 @@ from mhhtof.runtime.kernels.layout import (
     OC_ICYY, OC_K1, OC_K2, OC_SIN, OC_TRACE, OL_COS, OL_SIN, OL_VALID, OL_X, OL_Y, PHI_AE, PHI_JM, PHI_OPP,
     PHI_RFP, PHI_SC, PHI_VO, S2_E2, S2_HX, S2_HY, S2_IN, S2_NEAR, S2_X, S2_Y, lanes_for,
 )
+from mhhtof.runtime.kernels.geometry import box_distance_parts
 from mhhtof.runtime.kernels.risk import footprint_mass_in_frame, principal_axes
 
 # --- dcmm_params vector (CostConfig.dcmm_params) ------------------------------------------------------
@@ -141,8 +142,9 @@ def nearest_clearance(cand: np.ndarray, i: int, n_steps: int, obs_lanes: np.ndar
                       n_obs: int, circle_offsets: np.ndarray, radius: float, s2: np.ndarray) -> float:
     """s2[S2_NEAR, k] = the nearest clearance at step k [m]: the minimum over the obstacles present at k of the
     exact clearance between the ego's covering circles and the obstacle rectangle (geometry's
-    ``ego_obstacle_clearance_cs``); inf where none is present and in the padding. Returns its minimum over the
-    steps (<= 0: candidate i touches an obstacle, ``collision.candidate_collides``).
+    ``ego_obstacle_clearance_cs``, from the same ``box_distance_parts``); inf where none is present and in the
+    padding. Returns its minimum over the steps (<= 0: candidate i touches an obstacle; this is the planner's
+    collision test, SPEC §5).
 
     obs_lanes (``prepare_obstacles``) and s2 (``stage2_scratch``) must hold at least n_l = lanes_for(n_steps)
     lanes (not checked, as every kernel's shapes); lanes beyond n_steps are not used even when the obstacle
@@ -190,16 +192,8 @@ def nearest_clearance(cand: np.ndarray, i: int, n_steps: int, obs_lanes: np.ndar
             off = circle_offsets[q]
             first = q == 0
             for k in range(n_l):
-                dx = ex[k] + off * ehx[k] - ox[k]
-                dy = ey[k] + off * ehy[k] - oy[k]
-                # centre in the box frame, folded into the first quadrant (geometry.point_obb_signed_distance)
-                qx = abs(oc[k] * dx + os[k] * dy) - hl
-                qy = abs(os[k] * dx - oc[k] * dy) - hw
-                px = qx if qx > 0.0 else 0.0
-                py = qy if qy > 0.0 else 0.0
-                d2 = px * px + py * py
-                depth = qx if qx > qy else qy
-                depth = depth if depth < 0.0 else 0.0
+                d2, depth = box_distance_parts(ex[k] + off * ehx[k] - ox[k], ey[k] + off * ehy[k] - oy[k], oc[k],
+                                               os[k], hl, hw)
                 if first:
                     e2[k] = d2
                     dep[k] = depth
@@ -283,10 +277,10 @@ def collide_stage2_cached(cand: np.ndarray, i: int, n_steps: int, dt: float, t_e
                           obs_state: np.ndarray, obs_cache: np.ndarray, obs_lanes: np.ndarray, obs_geom: np.ndarray,
                           obs_valid: np.ndarray, n_obs: int, circle_offsets: np.ndarray, radius: float,
                           weights: np.ndarray, dcmm_params: np.ndarray, phi_out: np.ndarray, s2: np.ndarray) -> bool:
-    """``collision.candidate_collides`` and ``stage2_terms_cached`` in one evaluation; True (phi_out then
-    incomplete) when candidate i touches an obstacle. The collision test is the exact circle-box clearance
-    <= 0 of ``nearest_clearance``, which OPP reuses (no bounding-circle pre-filter: one pass over every
-    pair, vectorised, costs less than a branch per pair)."""
+    """The collision test and ``stage2_terms_cached`` in one evaluation; True (phi_out then incomplete) when
+    candidate i touches an obstacle at some step. The collision test is the exact circle-box clearance <= 0
+    of ``nearest_clearance``, which OPP reuses (no bounding-circle pre-filter: one pass over every pair,
+    vectorised, costs less than a branch per pair)."""
     return _stage2(cand, i, n_steps, dt, t_end, v_desired, obs_state, obs_cache, obs_lanes, obs_geom, obs_valid,
                    n_obs, circle_offsets, radius, weights, dcmm_params, phi_out, s2, True)
 

@@ -3,7 +3,8 @@
 The ego footprint is covered by circles (centres on the heading axis, see ``EgoProfile.circle_offsets_m``);
 obstacles are oriented rectangles (OBB). The circle–OBB signed distance below is exact, so a check
 "clearance <= 0" built on covering circles is conservative: the circles contain the ego rectangle, hence
-every overlap of the ego rectangle with an obstacle rectangle is also an overlap of some circle with it.
+every overlap of the ego rectangle with an obstacle rectangle is also an overlap of some circle with it. A
+single circle at offset 0 gives the plain circle–OBB distance.
 
 All functions are Numba kernels over scalars and contiguous float64 arrays; they allocate nothing.
 """
@@ -17,39 +18,25 @@ import numpy as np
 from mhhtof.runtime.kernels._jit import JIT, njit
 
 
-@njit(**JIT)
-def point_obb_signed_distance(px: float, py: float, ox: float, oy: float, otheta: float,
-                              half_length: float, half_width: float) -> float:
-    """Signed distance [m] from point (px, py) to the rectangle centred at (ox, oy) with heading otheta.
+@njit(inline="always", **JIT)
+def box_distance_parts(dx: float, dy: float, oc: float, os: float, half_length: float,
+                       half_width: float) -> tuple[float, float]:
+    """The box signed distance of a point in two parts: (squared distance outside, depth inside <= 0).
 
-    Positive outside (Euclidean distance to the boundary), negative inside (minus the depth to the
-    nearest edge), zero on the boundary. Standard box signed-distance function in the box frame.
+    (dx, dy) = point - box centre, (oc, os) = the box heading's (cos, sin). The point is turned into the box
+    frame and folded into the first quadrant (the box is symmetric): q = |R^T (dx, dy)| - (hl, hw). Outside,
+    the distance to the boundary is |max(q, 0)| and the depth 0; inside, the distance is 0 and the depth
+    max(qx, qy) (minus the distance to the nearest edge). The signed distance is sqrt(outside^2) + depth.
+    The one statement of this formula: ``ego_obstacle_clearance_cs`` and the cycle's vectorised clearance pass
+    (cost_dcmm.nearest_clearance, which keeps the parts apart to take one square root per step) inline it.
     """
-    c = math.cos(otheta)
-    s = math.sin(otheta)
-    dx = px - ox
-    dy = py - oy
-    # centre in the box frame, folded into the first quadrant (the box is symmetric)
-    qx = abs(c * dx + s * dy) - half_length
-    qy = abs(-s * dx + c * dy) - half_width
+    qx = abs(oc * dx + os * dy) - half_length
+    qy = abs(-os * dx + oc * dy) - half_width
     ex = qx if qx > 0.0 else 0.0
     ey = qy if qy > 0.0 else 0.0
-    outside = math.sqrt(ex * ex + ey * ey)
-    inside = qx if qx > qy else qy
-    if inside > 0.0:
-        inside = 0.0
-    return outside + inside
-
-
-@njit(**JIT)
-def circle_obb_distance(cx: float, cy: float, r: float, ox: float, oy: float, otheta: float,
-                        half_length: float, half_width: float) -> float:
-    """Signed distance [m] from a circle (centre cx, cy; radius r) to an oriented rectangle.
-
-    Distance from the centre to the rectangle minus r: negative when the two overlap. A centre inside the
-    rectangle gives minus (penetration depth + r).
-    """
-    return point_obb_signed_distance(cx, cy, ox, oy, otheta, half_length, half_width) - r
+    depth = qx if qx > qy else qy
+    depth = depth if depth < 0.0 else 0.0
+    return ex * ex + ey * ey, depth
 
 
 @njit(**JIT)
@@ -63,17 +50,8 @@ def ego_obstacle_clearance_cs(x: float, y: float, hx: float, hy: float, circle_o
     best = np.inf
     for k in range(circle_offsets.shape[0]):
         off = circle_offsets[k]
-        dx = x + off * hx - ox
-        dy = y + off * hy - oy
-        # centre in the box frame, folded into the first quadrant (as point_obb_signed_distance)
-        qx = abs(oc * dx + os * dy) - hl
-        qy = abs(-os * dx + oc * dy) - hw
-        ex = qx if qx > 0.0 else 0.0
-        ey = qy if qy > 0.0 else 0.0
-        inside = qx if qx > qy else qy
-        if inside > 0.0:
-            inside = 0.0
-        dist = math.sqrt(ex * ex + ey * ey) + inside - radius
+        outside2, depth = box_distance_parts(x + off * hx - ox, y + off * hy - oy, oc, os, hl, hw)
+        dist = math.sqrt(outside2) + depth - radius
         if dist < best:
             best = dist
     return best
@@ -91,5 +69,4 @@ def ego_obstacle_clearance(x: float, y: float, theta: float, circle_offsets: np.
                                      math.cos(otheta), math.sin(otheta), hl, hw)
 
 
-__all__ = ["point_obb_signed_distance", "circle_obb_distance", "ego_obstacle_clearance",
-           "ego_obstacle_clearance_cs"]
+__all__ = ["box_distance_parts", "ego_obstacle_clearance", "ego_obstacle_clearance_cs"]

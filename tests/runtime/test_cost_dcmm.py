@@ -133,10 +133,18 @@ def test_nearest_clearance_matches_the_reference_per_step():
                 assert lowest == s2[L.S2_NEAR].min()
 
 
-def test_fused_collision_and_terms_match_candidate_collides_and_the_reference():
-    """collide_stage2_cached (the cycle's one pass): the collision verdict of candidate_collides (bounding
-    circles, then the exact test per pair) and, when free, the NumPy reference's terms."""
-    from mhhtof.runtime.kernels.collision import candidate_collides, ego_reach
+def _collides_reference(c, sc, n_use, off, r):
+    """The NumPy reference's collision verdict (every circle, step and live obstacle) for candidate row c."""
+    from reference.ref_planner import trajectory_collides_vec
+    traj = np.zeros((c.shape[1], 8))
+    traj[:, 1], traj[:, 2], traj[:, 3] = c[L.F_X], c[L.F_Y], c[L.F_THETA]
+    return trajectory_collides_vec(traj, sc["obs_state"][:n_use], sc["obs_geom"][:n_use, :2],
+                                   sc["obs_valid"][:n_use], off, r)
+
+
+def test_fused_collision_and_terms_match_the_reference():
+    """collide_stage2_cached (the cycle's one pass): the collision verdict of the NumPy reference (exact
+    circle-box test of every pair) and, when free, the NumPy reference's terms."""
     from mhhtof.runtime.kernels.cost_dcmm import collide_stage2_cached, obstacle_lanes, stage2_scratch
     n_hits = n_free = 0
     for seed in range(6):
@@ -147,16 +155,13 @@ def test_fused_collision_and_terms_match_candidate_collides_and_the_reference():
         lanes = obstacle_lanes(k_obs, n)
         s2 = stage2_scratch(n)
         prepare_obstacles(sc["obs_state"], sc["obs_cov"], sc["obs_geom"], sc["obs_valid"], k_obs, cache, lanes)
-        bound = np.hypot(sc["obs_geom"][:, L.G_HALF_LENGTH], sc["obs_geom"][:, L.G_HALF_WIDTH])
         for profile in (VEHICLE, PEDESTRIAN):
             cfg = CostConfig.for_profile(profile.name)
             off = np.array(profile.circle_offsets_m)
             r = profile.circle_radius_m
-            reach = ego_reach(off, r)
             for i in range(sc["cand"].shape[0]):
                 for n_use in (k_obs, 0):
-                    want_hit = candidate_collides(sc["cand"], i, N, sc["obs_state"], sc["obs_geom"],
-                                                  sc["obs_valid"], bound, cache, n_use, off, r, reach)
+                    want_hit = _collides_reference(sc["cand"][i], sc, n_use, off, r)
                     got = np.full(L.N_PHI, np.nan)
                     hit = collide_stage2_cached(sc["cand"], i, N, DT, H, profile.v_desired_mps, sc["obs_state"],
                                                 cache, lanes, sc["obs_geom"], sc["obs_valid"], n_use, off, r,
@@ -320,8 +325,9 @@ import numpy as np
 sys.path.insert(0, sys.argv[1])
 from reference.ref_costs import (random_scene, ref_ego_obstacle_clearance, ref_mto_cost, ref_stage2_terms,
                                  ref_trajectory_risk)
+from reference.ref_planner import trajectory_collides_vec
 from mhhtof.runtime.cost_config import CostConfig
-from mhhtof.runtime.kernels.collision import candidate_collides, ego_reach
+from mhhtof.runtime.kernels import layout as L
 from mhhtof.runtime.kernels.cost_dcmm import (collide_stage2_cached, obstacle_lanes, prepare_obstacles,
                                              stage2_scratch, stage2_terms, stage2_terms_cached)
 from mhhtof.runtime.kernels.cost_mto import mto_cost
@@ -341,12 +347,12 @@ cache = np.zeros((4, 31, 10))
 lanes = obstacle_lanes(4, 31)
 prepare_obstacles(*args, 4, cache, lanes)
 phi2 = np.zeros(6)
-bound = np.hypot(sc["obs_geom"][:, 0], sc["obs_geom"][:, 1])
 hit = collide_stage2_cached(sc["cand"], 0, 31, 0.1, 3.0, 8.0, sc["obs_state"], cache, lanes, sc["obs_geom"],
                             sc["obs_valid"], 4, off, r, np.ones(6), cfg.dcmm_params(VEHICLE), phi2,
                             stage2_scratch(31))
-assert hit == candidate_collides(sc["cand"], 0, 31, sc["obs_state"], sc["obs_geom"], sc["obs_valid"], bound, cache,
-                                 4, off, r, ego_reach(off, r))
+traj = np.zeros((31, 8))
+traj[:, 1:4] = sc["cand"][0, [L.F_X, L.F_Y, L.F_THETA]].T
+assert hit == trajectory_collides_vec(traj, sc["obs_state"], sc["obs_geom"][:, :2], sc["obs_valid"], off, r)
 stage2_terms_cached(sc["cand"], 0, 31, 0.1, 3.0, 8.0, sc["obs_state"], cache, lanes, sc["obs_geom"],
                     sc["obs_valid"], 4, off, r, np.ones(6), cfg.dcmm_params(VEHICLE), phi2, stage2_scratch(31))
 np.testing.assert_allclose(phi2, ref_stage2_terms(sc["cand"][0], 0.1, 3.0, 8.0, *args, off, r, np.ones(6), cfg,

@@ -24,11 +24,18 @@ from mhhtof.runtime.world_model import Corridor, ObstacleSet, ReferencePath  # n
 
 @pytest.mark.parametrize("profile", [VEHICLE, PEDESTRIAN])
 def test_collision_and_clearance_match_reference(profile):
+    """The cycle's collision verdict (cost_dcmm.collide_stage2_cached, as _stage2_visit calls it) and the
+    reported clearance (collision.candidate_min_clearance) against the NumPy reference."""
+    from mhhtof.runtime.cost_config import CostConfig
+    from mhhtof.runtime.kernels.cost_dcmm import (collide_stage2_cached, obstacle_lanes, prepare_obstacles,
+                                                 stage2_scratch)
     rng = np.random.default_rng(17)
     n = 31
     offsets = np.array(profile.circle_offsets_m)
     radius = profile.circle_radius_m
-    reach = col.ego_reach(offsets, radius)
+    dcmm = CostConfig.for_profile(profile.name).dcmm_params(profile)
+    phi = np.zeros(L.N_PHI)
+    s2 = stage2_scratch(n)
     cand = np.zeros((1, L.N_FIELDS, n))
     hits = 0
     for _ in range(300):
@@ -44,14 +51,16 @@ def test_collision_and_clearance_match_reference(profile):
         st[:, :, 2] = rng.uniform(-np.pi, np.pi, (k, 1))
         geom = np.column_stack((rng.uniform(0.2, 3, k), rng.uniform(0.2, 1.5, k), np.ones(k)))
         valid = (rng.random((k, n)) > 0.1).astype(np.uint8)
-        bound = np.hypot(geom[:, 0], geom[:, 1])
+        cov = np.zeros((k, n, 3))
+        cov[:, :, 0] = cov[:, :, 2] = 0.04
         cache = np.zeros((k, n, L.N_OBS_CACHE))
-        cache[:, :, L.OC_COS] = np.cos(st[:, :, 2])
-        cache[:, :, L.OC_SIN] = np.sin(st[:, :, 2])
+        lanes = obstacle_lanes(k, n)
+        prepare_obstacles(st, cov, geom, valid, k, cache, lanes)
         traj = np.zeros((n, 8))
         traj[:, 1], traj[:, 2], traj[:, 3] = cand[0, L.F_X], cand[0, L.F_Y], cand[0, L.F_THETA]
         expect = ref.trajectory_collides(traj, st, geom[:, :2], valid, offsets, radius)
-        got = col.candidate_collides(cand, 0, n, st, geom, valid, bound, cache, k, offsets, radius, reach)
+        got = collide_stage2_cached(cand, 0, n, 0.1, 3.0, 8.0, st, cache, lanes, geom, valid, k, offsets, radius,
+                                    np.ones(L.N_PHI), dcmm, phi, s2)
         assert got == expect
         hits += got
         clear = col.candidate_min_clearance(cand, 0, n, st, geom, valid, k, offsets, radius)

@@ -1,5 +1,7 @@
 """Circle-OBB geometry kernels (SPEC §5): reference agreement, analytic cases, and conservativeness against
-commonroad-drivability-checker on random pose pairs."""
+commonroad-drivability-checker on random pose pairs. ``ego_obstacle_clearance`` evaluates the box distance of
+``box_distance_parts``, the one the planner's collision pass (cost_dcmm.nearest_clearance) inlines; a single
+circle at offset 0 is the plain circle-box distance."""
 
 from __future__ import annotations
 
@@ -13,10 +15,16 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from reference.ref_costs import ref_circle_obb_distance, ref_ego_obstacle_clearance  # noqa: E402
 
-from mhhtof.runtime.kernels.geometry import (  # noqa: E402
-    circle_obb_distance, ego_obstacle_clearance, point_obb_signed_distance,
-)
+from mhhtof.runtime.kernels.geometry import ego_obstacle_clearance  # noqa: E402
 from mhhtof.runtime.profiles import PEDESTRIAN, VEHICLE  # noqa: E402
+
+
+_CENTRE = np.array([0.0])   # one circle at the ego reference point
+
+
+def circle_obb_distance(cx, cy, r, ox, oy, otheta, hl, hw):
+    """The circle-box signed distance as the kernels compute it: one circle, any ego heading."""
+    return ego_obstacle_clearance(cx, cy, 0.7, _CENTRE, r, ox, oy, otheta, hl, hw)
 
 
 def test_circle_obb_distance_matches_reference_on_random_inputs():
@@ -39,7 +47,7 @@ def test_circle_obb_distance_analytic_cases():
     # centre inside, 0.25 m from the nearest (long) side: minus the penetration depth minus r
     assert circle_obb_distance(0.0, 0.75, 0.1, 0.0, 0.0, 0.0, 2.0, 1.0) == pytest.approx(-0.35)
     # rotated box: a box along the y axis (theta = pi/2), point at (0, 3) -> 1 m from the end face
-    assert point_obb_signed_distance(0.0, 3.0, 0.0, 0.0, math.pi / 2, 2.0, 1.0) == pytest.approx(1.0)
+    assert circle_obb_distance(0.0, 3.0, 0.0, 0.0, 0.0, math.pi / 2, 2.0, 1.0) == pytest.approx(1.0)
     # touching is distance 0
     assert circle_obb_distance(3.0, 0.0, 1.0, 0.0, 0.0, 0.0, 2.0, 1.0) == pytest.approx(0.0, abs=1e-15)
 
