@@ -6,16 +6,16 @@ yaw-rate bound alone let a car corner at 7-9 m/s^2), the ego's footprint stays i
 (d_right <= d - ext_right, d + ext_left <= d_left with the extents of ``footprint_extents``: for the rectangle
 half_length |sin dtheta| + half_width cos dtheta, plus the path's bend under the footprint on the outer side;
 the radius for the disc; for dtheta = 0 on a straight path this is SPEC §2's d_right + w/2 <= d <= d_left - w/2;
-widened to the start footprint when the ego starts outside; ``corridor_footprint_ok``, used by generation and
-``candidate_violation``) and
+widened to the start footprint when the ego starts outside; ``corridor_footprint_ok``, used by generation) and
 1 - kappa_r d > 0 (the Frenet frame is regular). State 0 is the
 measured (or continued) start state: it is not the planner's choice, so it is not checked; otherwise an ego
 that is momentarily out of bounds (a hard braking, a metre out of its lane) would have no candidate at all.
 
 One checker of the dynamic conditions, ``dynamics_ok_bounds`` (bounds hoisted by the caller); ``dynamics_ok``
 reads them from a limits vector and ``low_speed_ok`` adds the low-speed mode's rules in front of it.
-Generation calls ``corridor_ok`` and ``dynamics_ok_bounds`` per state while it writes the candidate and stops at the
-first violation; ``candidate_violation`` re-checks a finished candidate (tests, refinement).
+Generation (candidates.py) calls these per state while it writes the candidate and stops at the first violation:
+the one place where a candidate is checked (the refinement regenerates its trials; tests compare generation's
+codes with the NumPy reference).
 
 Limits vector ``limits`` float64 (N_LIMITS,), indices ``LIM_*``. The Planner keeps two: the comfort limits of
 the normal cluster and the physical ones of the emergency answers (profiles.py). An ego that starts beyond the
@@ -35,8 +35,6 @@ import math
 import numpy as np
 
 from mhhtof.runtime.kernels._jit import JIT, njit
-from mhhtof.runtime.kernels.layout import (F_A, F_D, F_D_DD, F_D_LEFT, F_D_P, F_D_RIGHT, F_JERK, F_KAPPA, F_V,
-                                           F_YAW_RATE)
 
 LIM_V_MAX = 0        # [m/s]
 LIM_A_MAX = 1        # [m/s^2]
@@ -206,38 +204,6 @@ def dynamics_ok_bounds(v: float, a: float, jerk: float, kappa: float, yaw_rate: 
     return OK
 
 
-@njit(**JIT)
-def candidate_violation(cand: np.ndarray, i: int, n_steps: int, kappa_r: np.ndarray, limits: np.ndarray) -> int:
-    """First violation code over states 1..n_steps-1 of a finished candidate i (0 = feasible); the corridor is
-    widened to the candidate's start offset (corridor_ok). In the low-speed lateral mode (limits[LIM_LAT_TIME])
-    the rules of ``low_speed_ok`` apply.
-
-    kappa_r (n_steps,): the reference path's curvature at s(t) of that candidate (the caller knows the path).
-    """
-    hw = limits[LIM_HALF_WIDTH]
-    lat_time = limits[LIM_LAT_TIME] != 0.0
-    hl = limits[LIM_HALF_LENGTH]
-    el0, er0 = extents_at(cand[i, F_D_P, 0], 1.0 - kappa_r[0] * cand[i, F_D, 0], kappa_r[0], hl, hw)
-    for k in range(1, n_steps):
-        om = 1.0 - kappa_r[k] * cand[i, F_D, k]
-        if not (om > 0.0):
-            return V_FRAME
-        el, er = extents_at(cand[i, F_D_P, k], om, kappa_r[k], hl, hw)
-        code = corridor_footprint_ok(cand[i, F_D, k], el, er, cand[i, F_D_LEFT, k], cand[i, F_D_RIGHT, k], hw,
-                                     cand[i, F_D, 0], el0, er0)
-        if code != OK:
-            return code
-        if lat_time:
-            code = low_speed_ok(cand[i, F_V, k], cand[i, F_A, k], cand[i, F_JERK, k], cand[i, F_KAPPA, k],
-                                cand[i, F_YAW_RATE, k], cand[i, F_D_DD, k], limits)
-        else:
-            code = dynamics_ok(cand[i, F_V, k], cand[i, F_A, k], cand[i, F_JERK, k], cand[i, F_KAPPA, k],
-                               cand[i, F_YAW_RATE, k], limits)
-        if code != OK:
-            return code
-    return OK
-
-
 @njit(inline="always", **JIT)
 def low_speed_ok(v: float, a: float, jerk: float, kappa: float, yaw_rate: float, d_ddot: float,
                  limits: np.ndarray) -> int:
@@ -258,4 +224,4 @@ def low_speed_ok(v: float, a: float, jerk: float, kappa: float, yaw_rate: float,
 
 
 __all__ = ["corridor_ok", "corridor_footprint_ok", "footprint_extents", "extents_at", "limits_vector", "dynamics_ok", "dynamics_ok_bounds", "low_speed_ok",
-           "candidate_violation", "EPS", "N_LIMITS"] + [n for n in dir() if n.startswith(("LIM_", "V_"))] + ["OK"]
+           "EPS", "N_LIMITS"] + [n for n in dir() if n.startswith(("LIM_", "V_"))] + ["OK"]

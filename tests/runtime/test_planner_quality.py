@@ -125,13 +125,6 @@ def test_corridor_check_uses_the_turned_rectangle_footprint():
     # a target 0.15 m inside leaves room for the corners of this manoeuvre
     assert ck.generate_candidate(cand, 0, lon, 0, info[0, ck.LI_ARC], d_edge - 0.15, start, dt, n, limits,
                                  True)[0] == OK
-    # the same rule through the re-check of a finished candidate
-    from mhhtof.runtime.kernels.feasibility import candidate_violation
-    kappa_r = np.zeros(n)                  # the straight path of this case
-    ck.generate_candidate(cand, 0, lon, 0, info[0, ck.LI_ARC], d_edge, start, dt, n, limits, False)
-    assert candidate_violation(cand, 0, n, kappa_r, limits) == V_CORRIDOR
-    limits[LIM_HALF_LENGTH] = 0.0
-    assert candidate_violation(cand, 0, n, kappa_r, limits) == OK
 
 
 @pytest.mark.parametrize("ego_profile, obstacle", [("vehicle", "pedestrian"), ("pedestrian", "car")])
