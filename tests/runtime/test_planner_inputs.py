@@ -1,17 +1,22 @@
-"""Planner.plan on defined and bad inputs (SPEC §3, §7): statuses, continuity, deadline, emergency braking,
-no allocation in steady state."""
+"""Planner.plan on defined and bad inputs (SPEC §3, §7): statuses, the candidate count, continuity, deadline,
+emergency braking, obstacle data that ends before the horizon, the refinement, no allocation in steady state."""
 
 from __future__ import annotations
 
 import math
+import sys
 import tracemalloc
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-from mhhtof.runtime.config import PlannerConfig
-from mhhtof.runtime.planner import Planner, PlanStatus
-from mhhtof.runtime.world_model import Corridor, EgoState, ObstacleSet, ObstacleType, ReferencePath
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from reference import ref_planner as ref  # noqa: E402
+
+from mhhtof.runtime.config import PlannerConfig  # noqa: E402
+from mhhtof.runtime.planner import Planner, PlanStatus  # noqa: E402
+from mhhtof.runtime.world_model import Corridor, EgoState, ObstacleSet, ObstacleType, ReferencePath  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -38,9 +43,52 @@ def test_open_road_plan_is_ok_and_starts_at_the_ego(straight):
     assert res.trajectory[0, 1:3] == pytest.approx([5.0, 0.5], abs=1e-9)
     assert res.trajectory[0, 4] == pytest.approx(6.0, abs=1e-6)
     assert np.isfinite(res.trajectory).all() and res.replanned
-    assert res.n_candidates == 800 - 0 or res.n_candidates <= 800
+    assert res.n_candidates == cfg.n_candidates == 800      # 7 m wide: every offset fits, no duplicates
     assert 0 < res.n_feasible <= res.n_candidates and res.n_collision_free == res.n_evaluated == res.n_feasible
     assert np.allclose(np.diff(res.trajectory[:, 0]), cfg.dt_s)
+
+
+def _expected_candidate_count(cfg, v0, half_width_m, stop=False):
+    """The grid formula n_T x (n_v [+ 1 stop]) x n_d less the duplicates, restated from SPEC §3 for an ego at
+    s = 0, d = 0, a = 0 on a straight path with a constant corridor +-half_width_m and no obstacles (complexity
+    0: alpha_p = alpha_p_max): T in linspace(t_min, H, n_T); s_dot_T in linspace(max(0, v0 - a_max T),
+    min(v_max, v0 + a_max T), n_v); d_T spaced alpha_p Delta_0 about the centre, clipped to the shrunk corridor, so
+    offsets clipped onto the same edge are one candidate; a profile that travels less than 0.05 m keeps d
+    constant: one candidate."""
+    prof = cfg.profile
+    horizon = (cfg.n_steps - 1) * cfg.dt_s
+    ends = [horizon] if cfg.n_t == 1 else np.linspace(cfg.t_min_s, horizon, cfg.n_t)
+    edge = half_width_m - prof.half_width_m
+    offsets = np.clip((np.arange(cfg.n_d) - (cfg.n_d - 1) / 2) * cfg.alpha_p_max * cfg.lateral_spacing_m, -edge, edge)
+    n_lateral = np.unique(offsets).size
+    total = 0
+    for T in ends:
+        speeds = np.linspace(max(0.0, v0 - prof.a_max_mps2 * T), min(prof.v_max_mps, v0 + prof.a_max_mps2 * T), cfg.n_v)
+        for v in speeds:
+            arc = ref.poly_derivs(ref.quartic(0.0, v0, 0.0, v, 0.0, T), np.array([T]))[0][0]
+            total += 1 if arc < 0.05 else n_lateral
+        total += n_lateral if stop else 0
+    return total
+
+
+@pytest.mark.parametrize("half_width_m, v0, stop_s", [
+    (3.5, 6.0, None),     # every offset fits: the full 8 x 10 x 10
+    (2.0, 6.0, None),     # 2 x 2 offsets clipped onto each shrunk edge: 6 distinct per profile
+    (2.0, 0.0, None),     # at rest: the profiles that end at 0 m/s do not move, one candidate each
+    (2.0, 3.0, 12.0),     # a stop position: n_T stopping profiles more
+    (1.75, 0.0, 12.0),
+])
+def test_candidate_count_is_the_grid_less_duplicates(half_width_m, v0, stop_s):
+    cfg = PlannerConfig.for_profile("vehicle", follow_speed_cap=False)   # the grid's speeds as SPEC §3 gives them
+    path = ReferencePath.from_points([[0.0, 0.0], [200.0, 0.0]])
+    planner = Planner(cfg, path, Corridor.constant(path, half_width_m, -half_width_m))
+    res = planner.new_result()
+    kwargs = {} if stop_s is None else {"stop_s_m": stop_s}
+    assert planner.plan(EgoState(0.0, 0.0, 0.0, v0), ObstacleSet.empty(31), np.ones(6), res, **kwargs) == PlanStatus.OK
+    assert res.alpha_p == cfg.alpha_p_max and (stop_s is None) == math.isnan(res.stop_s_m)
+    expected = _expected_candidate_count(cfg, v0, half_width_m, stop=stop_s is not None)
+    assert res.n_candidates == expected
+    assert (expected == cfg.n_candidates) == (half_width_m == 3.5)     # the cases do exercise the duplicates
 
 
 def test_continuity_uses_previous_trajectory(straight):
@@ -182,11 +230,55 @@ def test_wrong_types_raise(straight):
 
 
 def test_short_obstacle_predictions_are_absent_beyond_their_end(straight):
+    """An obstacle whose data ends before the horizon is absent after its last state (CommonRoad): a car that
+    crosses the road 20 m ahead, its data ending after m = 8 steps while it is still beside the lane. Compared
+    with the same car whose data goes on across the ego's path, and with the same data moved 1 km away after
+    step m: the short one gives every candidate the collision flag, J1 and J2 of the one moved away (after its
+    end it adds nothing), but not those of no obstacle at all (before its end it counts), while the car that
+    goes on collides with most candidates."""
+    from mhhtof.runtime.kernels import cycle as cy
+
     cfg, path, cor = straight
-    planner = Planner(cfg, path, cor)
-    res = planner.new_result()
-    short = _obstacle_at(30.0, 0.0, n=5)
-    assert planner.plan(EgoState(0, 0, 0, 5), short, np.ones(6), res) == PlanStatus.OK
+    n, m = cfg.n_steps, 8
+    k = np.arange(n)
+    st = np.zeros((1, n, 4))
+    st[0, :, 0] = 20.0
+    st[0, :, 1] = 4.0 - 0.2 * k                        # 2 m/s across the road, at y = 0 by step 20
+    st[0, :, 2] = -math.pi / 2
+    st[0, :, 3] = 2.0
+    away = st.copy()
+    away[0, m:, 1] = 1000.0
+    cases = {"goes on": ObstacleSet.from_arrays(st, [4.5], [1.8], [ObstacleType.CAR]),
+             "ends": ObstacleSet.from_arrays(st[:, :m], [4.5], [1.8], [ObstacleType.CAR]),
+             "moved away": ObstacleSet.from_arrays(away, [4.5], [1.8], [ObstacleType.CAR]),
+             "none": ObstacleSet.empty(n)}
+    seen = {}
+    for name, obs in cases.items():
+        planner = Planner(cfg, path, cor)
+        res = planner.new_result()
+        assert planner.plan(EgoState(0.0, 0.0, 0.0, 8.0), obs, np.ones(6), res) == PlanStatus.OK
+        info = planner._cand_info[:int(planner._ist[cy.I_N_TOTAL])].copy()
+        seen[name] = (info, res, planner._obs_valid[:res.n_obstacles].copy())
+    ends, ends_res, ends_valid = seen["ends"]
+    # loaded as present for its m steps, absent after
+    assert ends_res.n_obstacles == 1 and ends_valid[0, :m].all() and not ends_valid[0, m:].any()
+    # after its end it adds nothing: flags, J1 and J2 of every candidate as with the data moved 1 km away
+    away_info, away_res, _ = seen["moved away"]
+    np.testing.assert_array_equal(ends[:, cy.CI_FLAG], away_info[:, cy.CI_FLAG])
+    np.testing.assert_allclose(ends[:, [cy.CI_J1, cy.CI_J2]], away_info[:, [cy.CI_J1, cy.CI_J2]], rtol=1e-12)
+    np.testing.assert_array_equal(ends_res.trajectory, away_res.trajectory)
+    assert ends_res.ego_risk == away_res.ego_risk and ends_res.min_clearance_m == away_res.min_clearance_m
+    # no candidate collides with it, as without it; but while it exists it counts in the costs
+    none_info, none_res, _ = seen["none"]
+    np.testing.assert_array_equal(ends[:, cy.CI_FLAG], none_info[:, cy.CI_FLAG])
+    assert ends_res.n_collision_free == ends_res.n_feasible == none_res.n_feasible
+    free = ends[:, cy.CI_FLAG] == cy.FLAG_EVALUATED
+    assert (np.abs(ends[free, cy.CI_J2] - none_info[free, cy.CI_J2]) > 1e-6).any()
+    assert math.isfinite(ends_res.min_clearance_m) and math.isinf(none_res.min_clearance_m)
+    # the same data continued crosses the ego's path: most candidates collide
+    on_info, on_res, _ = seen["goes on"]
+    assert on_res.n_feasible == ends_res.n_feasible and on_res.n_collision_free < 0.5 * on_res.n_feasible
+    assert (on_info[:, cy.CI_FLAG] == cy.FLAG_COLLISION).sum() == on_res.n_feasible - on_res.n_collision_free
 
 
 @pytest.mark.parametrize("budget", [None, 50.0])
@@ -216,12 +308,6 @@ def test_steady_state_cycles_allocate_no_arrays(straight, budget):
 
 @pytest.mark.parametrize("budget", [None, 50.0])
 def test_refinement_never_raises_cost_and_stays_valid(budget):
-    import sys
-    from pathlib import Path
-
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-    from reference import ref_planner as ref
-
     from mhhtof.runtime.plan_input import demo_input, parse_input
 
     inp = parse_input(demo_input("vehicle"))
@@ -238,6 +324,66 @@ def test_refinement_never_raises_cost_and_stays_valid(budget):
     assert not ref.trajectory_feasible(refined.trajectory, ref.limits_of(prof), inp.config.dt_s)
     assert not ref.trajectory_collides_vec(refined.trajectory, inp.obstacles.states, inp.obstacles.geom[:, :2],
                                            inp.obstacles.valid, prof.circle_offsets_m, prof.circle_radius_m)
+
+
+@pytest.mark.parametrize("budget", [None, 1000.0])
+def test_refinement_lowers_the_cost_where_the_grid_misses_the_optimum(budget):
+    """The Euler-Lagrange refinement (refine.py, PlannerConfig.refine_steps, off by default) on a case built for
+    it: an open straight road, the ego at its desired 8 m/s, no obstacles, and a grid of four end speeds per end
+    time none of which is 8 m/s (T = 1.1 s: 4.7, 6.9, 9.1, 11.3; T = 3 s: 0, 4.6, 9.3, 13.9 m/s). The grid's
+    best candidate changes speed needlessly; the continuous optimum, keep 8 m/s (J2 = 0: no acceleration, no
+    jerk, no speed offset), lies between two grid speeds. The refined J2 must fall well below the grid's best,
+    the refined trajectory stay feasible and in the corridor, and the reported J2 be that of the trajectory
+    returned."""
+    from reference.ref_costs import ref_stage2_terms
+
+    from mhhtof.runtime.cost_config import CostConfig
+    from mhhtof.runtime.kernels import cycle as cy
+    from mhhtof.runtime.kernels import layout as L
+    from mhhtof.runtime.kernels.candidates import LI_V_END
+
+    assert PlannerConfig.for_profile("vehicle").refine_steps == 0                # off by default
+    path = ReferencePath.from_points([[0.0, 0.0], [300.0, 0.0]])
+    cor = Corridor.constant(path, 3.5, -3.5)
+    v_des = 8.0
+    ego = EgoState(0.0, 0.0, 0.0, v_des)
+    w = np.ones(6)
+    results = []
+    for steps in (0, 20):
+        cfg = PlannerConfig.for_profile("vehicle", n_t=2, n_v=4, n_d=3, refine_steps=steps)
+        planner = Planner(cfg, path, cor)
+        res = planner.new_result()
+        assert planner.plan(ego, ObstacleSet.empty(cfg.n_steps), w, res, budget_ms=budget,
+                            v_desired_mps=v_des) == PlanStatus.OK
+        results.append(res)
+        if steps == 0:
+            grid_speeds = planner._lon_info[:cfg.n_t * cfg.n_v, LI_V_END]
+            info = planner._cand_info[:int(planner._ist[cy.I_N_TOTAL])]
+            grid_best = np.nanmin(np.where(info[:, cy.CI_FLAG] == cy.FLAG_EVALUATED, info[:, cy.CI_J2], np.nan))
+    plain, refined = results
+    # the case: v_des is no grid speed, and the grid's best (the plain plan) is clearly off the optimum
+    assert np.abs(grid_speeds - v_des).min() > 0.5
+    assert plain.refine_gain == 0.0 and plain.j2 == pytest.approx(grid_best, rel=1e-12) and plain.j2 > 0.1
+    # the refinement: a much lower J2, and an end speed nearer v_des than any grid speed
+    assert refined.j2 < 0.1 * plain.j2
+    assert refined.refine_gain == pytest.approx(plain.j2 - refined.j2, abs=1e-12)
+    assert abs(refined.trajectory[-1, 4] - v_des) < 0.5 * np.abs(grid_speeds - v_des).min()
+    # feasible (SPEC §5 limits) and inside the corridor
+    prof = cfg.profile
+    assert not ref.trajectory_feasible(refined.trajectory, ref.limits_of(prof), cfg.dt_s)
+    assert np.abs(refined.frenet[:, 3]).max() + prof.half_width_m <= 3.5 + 1e-9
+    # the J2 reported is that of the trajectory returned (NumPy reference of stage 2 on its states)
+    cost = CostConfig.for_profile("vehicle")
+    for res in (plain, refined):
+        row = np.zeros((L.N_FIELDS, cfg.n_steps))
+        row[L.F_X], row[L.F_Y], row[L.F_THETA], row[L.F_V], row[L.F_A] = res.trajectory[:, 1:6].T
+        row[L.F_JERK, 1:] = np.diff(res.trajectory[:, 5]) / cfg.dt_s
+        row[L.F_JERK, 0] = row[L.F_JERK, 1]
+        none = np.zeros((0, cfg.n_steps, 4))
+        phi = ref_stage2_terms(row, cfg.dt_s, (cfg.n_steps - 1) * cfg.dt_s, v_des, none, np.zeros((0, cfg.n_steps, 3)),
+                               np.zeros((0, 3)), np.zeros((0, cfg.n_steps), np.uint8), prof.circle_offsets_m,
+                               prof.circle_radius_m, w, cost, prof)
+        assert float(w @ phi) == pytest.approx(res.j2, rel=1e-9, abs=1e-12)
 
 
 def test_more_obstacles_than_capacity_and_far_ones_dropped(straight):
