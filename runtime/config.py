@@ -75,6 +75,12 @@ class PlannerConfig:
     plus the farthest it can travel by each step at the physical acceleration) are dropped [m]. The default is
     the costs' largest cut-off (MTO influence, OPP and SC: 30 m), which also covers the following speed cap's
     look-ahead at the vehicle's speeds (prepare.load_obstacles)."""
+    person_clearance_m: float = 0.0
+    """Personal space [m] kept to persons (obstacles of type PEDESTRIAN or BICYCLE): their footprint is grown
+    by this much on every side when the obstacles are loaded, so the collision test (and the clearance terms)
+    treat passing closer as a contact. The pedestrian profile keeps 0.35 m (guiding a user past a person closer
+    than about 0.3 m is a failure even without contact, plus 0.05 m for tracking); a car's 0 leaves it to the
+    costs. The planner's reported min_clearance_m is measured to the grown footprints."""
     continuity_pos_m: float = 0.3
     """Start-state continuity: max position error to start from the previous trajectory [m] (SPEC §3)."""
     continuity_vel_mps: float = 0.5
@@ -140,7 +146,8 @@ class PlannerConfig:
             if not (isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
                     and value > 0):
                 raise ValueError(f"PlannerConfig.{name} must be a finite number > 0, got {value!r}")
-        for name in ("alpha_p_max", "alpha_p_slope", "sigma0_m", "sigma_rate_lon_mps", "sigma_rate_lat_mps"):
+        for name in ("alpha_p_max", "alpha_p_slope", "sigma0_m", "sigma_rate_lon_mps", "sigma_rate_lat_mps",
+                     "person_clearance_m"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
                 raise ValueError(f"PlannerConfig.{name} must be finite and >= 0, got {value!r}")
@@ -219,7 +226,8 @@ class PlannerConfig:
             # The low-speed lateral mode lets a walker at rest step aside (planner.py).
             defaults.update(lateral_spacing_m=0.2, off_path_max_m=5.0, complexity_obstacles_norm=8.0,
                             complexity_kappa_norm_per_m=1.0, complexity_lookahead_m=6.0, obstacle_interaction_m=15.0,
-                            stop_margin_m=0.5, low_speed_lateral_below_mps=0.5, horizon_s=5.0)
+                            stop_margin_m=0.5, low_speed_lateral_below_mps=0.5, horizon_s=5.0,
+                            person_clearance_m=0.35)
         defaults.update(overrides)
         return cls(**defaults)
 

@@ -285,6 +285,7 @@ class Planner:
         p[_cy.P_FOLLOW_PASS_ROOM] = c.follow_pass_room
         p[_cy.P_A_PHYS] = prof.a_max_phys_mps2
         p[_cy.P_OBS_INTERACTION] = c.obstacle_interaction_m
+        p[_cy.P_PERSON_MARGIN] = c.person_clearance_m
         p[_cy.P_CURVE_A_LAT] = c.curve_speed_share * prof.a_lat_max_mps2
         p[_cy.P_V_TOP] = prof.v_max_mps
         p[_cy.P_V_FOLLOW_TOP] = math.inf
@@ -365,8 +366,9 @@ class Planner:
         weights: (6,) lambda [AE, JM, VO, OPP, RFP, SC] (>= 0; a zero skips the term); t_s: time of this
         cycle [s] for start-state continuity (None = previous cycle + dt); budget_ms: the time budget of the
         whole call, from its entry to its return (None = config.budget_ms; None there = no deadline, every
-        candidate evaluated); v_desired_mps: None = profile default; stop_s_m: a fixed stop position on the
-        path (e.g. the goal's end) that adds stopping candidates.
+        candidate evaluated); v_desired_mps: None = profile default; stop_s_m: a stop position on the path [m]
+        (e.g. where to wait in the goal region): it adds stopping candidates and caps the speed as a standing
+        car there would (prepare.follow_speed_cap); None = none.
 
         The budget bounds everything ``plan`` does: input checks, obstacle copy and set-up, stage 1 (in chunks
         of profiles, in a spread order, until its share of the budget, config.stage1_budget_share, is spent:

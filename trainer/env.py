@@ -27,17 +27,10 @@ the planner's horizon leaves nothing to follow and is refused at load time.
 
 Target speed (the env's goal handling). Most position goals here are time windows at the scenario's end
 (e.g. steps 146–147 of a T-junction whose goal lanelets start 30 m ahead): arriving early is as much a
-failure as arriving late. The planner is given the speed that puts the ego at an aim point of the goal's
-stretch of path [s_entry, s_exit] (the goal region projected on the path) at the goal time t_aim. t_aim is
-the window's middle when the window is under 2 s, else the time cruising at the profile's desired speed
-would arrive, kept 1 s inside the window. The aim is the goal centre (kept AIM_INSET_M inside the stretch),
-or, when cruising cannot get there by t_aim, as far as cruising gets (but inside the stretch); with a goal
-speed interval, cruising is no faster than its top less 0.5 m/s (the planner tracks speed with a lag).
-v = (s_aim - s) / (t_aim - t), capped by v_max, by the braking speed that can stop at the aim
-(sqrt(a_max (s_aim - s)), when the goal allows standing still and the current speed would arrive before
-the window opens) and by that top speed plus what braking at
-a_max / 2 removes before the aim; close to the aim it is raised to the goal's bottom speed. The planner
-also gets stopping candidates at the goal centre when standing is allowed (``stop_s_m``). Goals without a
+failure as arriving late. Each cycle the goal approach (``runtime/goal_approach.py``, shared with the device)
+chooses the planner's target speed and stop position from a bend-aware travel-time estimate: late → hurry
+(v_max); early with standing allowed → drive to the goal centre, stop there and wait; early with a positive
+speed floor → a slower cruise that reaches the goal when its window opens; on time → cruise. Goals without a
 position use the world's desired speed (the goal velocity's middle or the profile default).
 
 Corridor margin. The planner checks the footprint's lateral extent against the corridor (a turned car's
@@ -78,6 +71,7 @@ import gymnasium as gym
 import numpy as np
 
 from mhhtof.runtime.config import PlannerConfig
+from mhhtof.runtime.goal_approach import GoalApproach, GoalWindow
 from mhhtof.runtime.observation import (OBS_BOUND, ObservationConfig, build_observation,
                                         nearest_obstacle_clearance, planner_features)
 from mhhtof.runtime.planner import Planner, PlanStatus
@@ -97,8 +91,6 @@ CORRIDOR_MARGIN_M = 0.1
 #: The same for a disc ego [m]: no heading overhang, but the lane-edge offsets are measured along normals of
 #: the reference path and miss an inner corner's vertex by a few centimetres in tight turns.
 DISC_CORRIDOR_MARGIN_M = 0.1
-#: The arrival aim stays this far inside the goal's stretch of path (or a quarter of it when shorter) [m].
-AIM_INSET_M = 3.0
 #: Goal narrowing tapers in over this distance before the goal's stretch of path [m].
 GOAL_TAPER_M = 20.0
 #: Start widening: full width within this distance of the ego's start [m], then a linear fade over
@@ -206,6 +198,14 @@ class MhhtofEnv(gym.Env):
         self._goal_span: tuple[float, float] | None = None
         self._goal_v: tuple[float, float] | None = None
         self._stop_s: float | None = None
+        self._goal_window: GoalWindow | None = None
+        self.goal_case = ""
+        #: The goal approach (runtime/goal_approach.py): target speed and stop point per cycle.
+        prof = self.profile
+        self._approach = GoalApproach(v_max_mps=prof.v_max_mps, v_cruise_mps=prof.v_desired_mps,
+                                      a_max_mps2=prof.a_max_mps2,
+                                      a_lat_mps2=self.config.curve_speed_share * prof.a_lat_max_mps2,
+                                      length_m=prof.length_m)
         self._checkers: dict[int, EpisodeChecker] = {}
         self._recordings: dict = {}
 
@@ -331,9 +331,9 @@ class MhhtofEnv(gym.Env):
         self.world = world
         self._goal_v = self._goal_velocities[index]
         self._goal_span = self._goal_spans[index]
-        # Stopping candidates at the goal centre, where the goal allows standing (no positive speed floor).
-        may_stop = self._goal_v is None or self._goal_v[0] <= 0.0
-        self._stop_s = world.goal_s_m if (world.has_position_goal and may_stop) else None
+        self._goal_window = _goal_window(world, self._goal_span, self._goal_v)
+        self._stop_s = None          # set each cycle by the goal approach (_target_speed)
+        self.goal_case = ""
         self.checker = self._checker_for(index)
         self._recording = self._recording_for(index)
         self.checker.reset()
@@ -410,50 +410,17 @@ class MhhtofEnv(gym.Env):
 
     # ----------------------------------------------------------------------------------------------
     def _target_speed(self) -> float:
-        """The speed handed to the planner (module docstring: target speed)."""
+        """The speed handed to the planner; also sets the stop position (module docstring: target speed)."""
         world = self.world
-        prof = self.profile
-        goal_v = self._goal_v
-        span = self._goal_span
-        if not world.has_position_goal or span is None:
-            v_cap = prof.v_max_mps if goal_v is None else min(prof.v_max_mps, max(goal_v[1], 0.0))
-            return float(min(world.v_desired_mps, v_cap))
-        dt = world.dt_s
-        now = self.time_step * dt
-        entry, exit_ = span[0], span[1]
-        # The aim: the goal centre, kept inside the goal's stretch of path, or — when cruising at the
-        # profile's desired speed cannot get there by the goal time — as far as cruising gets (but inside).
-        inset = min(AIM_INSET_M, 0.25 * (exit_ - entry))
-        lo, hi = entry + inset, exit_ - inset
-        centre = min(max(world.goal_s_m if world.goal_s_m is not None else lo, lo), hi)
-        start_s, end_s = (step * dt for step in world.goal_time_steps)
-        t_mid = 0.5 * (start_s + end_s)
-        earliest, latest = min(t_mid, start_s + 1.0), max(t_mid, end_s - 1.0)
-        v_cruise = prof.v_desired_mps
-        v_top = prof.v_max_mps
-        if goal_v is not None:
-            # The goal's top speed less a little for the planner's speed-tracking lag (0.5 m/s, or half the
-            # interval when it is narrow); cruising above it would only have to brake before the aim.
-            v_top = max(goal_v[1] - 0.5, 0.5 * (max(goal_v[0], 0.0) + goal_v[1]), 0.0)
-            v_cruise = min(v_cruise, v_top)
-        s_now = self.s_m
-        t_aim = min(max(now + max(centre - s_now, 0.0) / max(v_cruise, 0.1), earliest), latest)
-        horizon_s = max(t_aim - now, dt)
-        aim = max(min(centre, s_now + v_cruise * horizon_s), lo)
-        remaining_m = aim - s_now
-        if remaining_m <= 0.0:  # at or past the aim point early: wait there
-            return float(max(goal_v[0], 0.0)) if goal_v is not None else 0.0
-        v = min(remaining_m / horizon_s, prof.v_max_mps)
-        early = now + remaining_m / max(self.ego.v_mps, 0.5) < start_s  # at this speed it would be early
-        if early and (goal_v is None or goal_v[0] <= 0.0):  # the goal lets it stand: able to stop at the aim
-            v = min(v, math.sqrt(prof.a_max_mps2 * remaining_m))
-        if goal_v is not None:
-            # The goal's speed interval holds on arrival: below its top by the aim (braking at a_max / 2
-            # until there) and, close to the aim, above its bottom.
-            v = min(v, math.sqrt(v_top ** 2 + prof.a_max_mps2 * remaining_m))
-            if remaining_m < 2.0 * prof.length_m + v * 1.0:
-                v = max(v, min(max(goal_v[0], 0.0), prof.v_max_mps))
-        return float(v)
+        ref = world.reference_path
+        ego = self.ego
+        v_default = world.v_desired_mps
+        if self._goal_v is not None:
+            v_default = min(v_default, max(self._goal_v[1], 0.0))
+        v, stop, self.goal_case = self._approach.command(self._goal_window, ref.s, ref.kappa, self.s_m, ego.v_mps,
+                                                         self.time_step * world.dt_s, v_default)
+        self._stop_s = stop
+        return v
 
     def _plan(self) -> int:
         world = self.world
@@ -584,6 +551,19 @@ def _goal_span(world: ScenarioWorld) -> tuple[float, float, float, float] | None
     if world.goal_s_m is not None and not lo <= world.goal_s_m <= hi:
         lo, hi = min(lo, world.goal_s_m), max(hi, world.goal_s_m)
     return lo, hi, float(d.min()), float(d.max())
+
+
+def _goal_window(world: ScenarioWorld, span: tuple[float, float, float, float] | None,
+                 velocity: tuple[float, float] | None) -> GoalWindow | None:
+    """The goal as the approach sees it (runtime/goal_approach.py), None without a position goal."""
+    if not world.has_position_goal or span is None:
+        return None
+    entry, exit_ = span[0], span[1]
+    centre = world.goal_s_m if world.goal_s_m is not None else 0.5 * (entry + exit_)
+    t0, t1 = (step * world.dt_s for step in world.goal_time_steps)
+    return GoalWindow(entry_m=entry, exit_m=exit_, centre_m=centre, t_start_s=t0, t_end_s=t1,
+                      v_lo_mps=None if velocity is None else velocity[0],
+                      v_hi_mps=None if velocity is None else velocity[1])
 
 
 def _goal_velocity(world: ScenarioWorld) -> tuple[float, float] | None:

@@ -55,7 +55,8 @@ P_CURVE_A_LAT = 41     # curve speed cap: the lateral acceleration it plans bend
 P_V_TOP = 42           # highest end speed of the grid this cycle [m/s] (v_max, or the bend cap; prepare)
 P_V_FOLLOW_TOP = 43    # the following cap of this cycle [m/s] (inf = none; prepare)
 P_V_LEAD = 44          # the speed along the path of the road user that sets it [m/s]
-N_PRM = 45
+P_PERSON_MARGIN = 45   # personal space added around persons (pedestrians, cyclists) in the collision test [m]
+N_PRM = 46
 
 # --- cand_info columns ----------------------------------------------------------------------------------
 CI_LON = 0

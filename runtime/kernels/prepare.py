@@ -12,7 +12,7 @@ from mhhtof.runtime.kernels._jit import JIT, njit
 from mhhtof.runtime.kernels.candidates import KIND_STOP, KIND_VELOCITY, generate_lon
 from mhhtof.runtime.kernels.cycle_state import (A_ALPHA, A_BEST_J1, A_BEST_J2, A_COMPLEXITY, A_STOP_S, A_V_CAP,
                                                 I_BEST, P_FOLLOW_DECEL, P_FOLLOW_LEAD_DECEL, P_FOLLOW_PASS_ROOM,
-                                                P_FOLLOW_REACTION, P_A_PHYS, P_OBS_INTERACTION, P_REACH, P_CURVE_A_LAT, P_V_TOP, P_V_FOLLOW_TOP, P_V_LEAD,
+                                                P_FOLLOW_REACTION, P_A_PHYS, P_OBS_INTERACTION, P_REACH, P_CURVE_A_LAT, P_V_TOP, P_V_FOLLOW_TOP, P_V_LEAD, P_PERSON_MARGIN,
                                                 I_BEST_ROW,
                                                 I_N_LON, I_REPLANNED, P_A_MAX, P_ALPHA_MAX, P_ALPHA_SLOPE,
                                                 P_CONT_POS, P_CONT_VEL, P_CPLX_KAPPA_NORM, P_CPLX_LOOKAHEAD,
@@ -25,6 +25,7 @@ from mhhtof.runtime.kernels.frenet import (cartesian_to_frenet, frame_at, projec
 from mhhtof.runtime.kernels.layout import (FS_D, FS_S, FS_S_D, G_HALF_LENGTH, G_HALF_WIDTH, O_THETA, O_V, O_X,
                                            O_Y, R_DKAPPA, R_KAPPA, R_THETA, R_X, R_Y)
 from mhhtof.runtime.kernels.polynomials import speed_grid
+from mhhtof.runtime.kernels.risk import TYPE_BICYCLE, TYPE_PEDESTRIAN
 
 
 @njit(**JIT)
@@ -87,6 +88,9 @@ def load_obstacles(src_state: np.ndarray, src_cov: np.ndarray, src_geom: np.ndar
                     obs_cov[n, k, f] = 0.0
         for f in range(3):
             obs_geom[n, f] = src_geom[j, f]
+        if src_types[j] == TYPE_PEDESTRIAN or src_types[j] == TYPE_BICYCLE:   # a person's personal space
+            obs_geom[n, G_HALF_LENGTH] += prm[P_PERSON_MARGIN]
+            obs_geom[n, G_HALF_WIDTH] += prm[P_PERSON_MARGIN]
         obs_type[n] = src_types[j]
         n += 1
     return n
@@ -245,7 +249,10 @@ def follow_speed_cap(ref: np.ndarray, ds: float, start: np.ndarray, obs_state: n
     t_r and braking at b while it brakes at b_lead when v t_r + v^2 / (2 b) <= g + u^2 / (2 b_lead):
     v_cap = -b t_r + sqrt((b t_r)^2 + 2 b (g + u^2 / (2 b_lead))) (0 when the right side is <= 0). The planner
     lowers its desired speed to the smallest cap, so closing on slower traffic ends in following while a
-    comfort braking candidate still exists, not in NO_FEASIBLE. P_FOLLOW_DECEL = 0 switches it off.
+    comfort braking candidate still exists, not in NO_FEASIBLE. The caller's stop position (P_STOP_S, ahead of
+    s0) counts as a standing road user whose gap is stop - s0: the ego brakes for it as for a stopped car, so
+    it stops there instead of rolling through while its target speed falls (the goal approach's "stop and
+    wait", DEU_Schwetzingen-112_1). P_FOLLOW_DECEL = 0 switches it off.
     """
     b = prm[P_FOLLOW_DECEL]
     if not (b > 0.0):
@@ -257,6 +264,9 @@ def follow_speed_cap(ref: np.ndarray, ds: float, start: np.ndarray, obs_state: n
     reach = prm[P_V_MAX] * prm[P_HORIZON] + 20.0
     cap = np.inf
     cap_u = 0.0
+    stop = prm[P_STOP_S]
+    if stop == stop and stop > s0:       # the caller's stop position: a standing lead with its rear at stop
+        cap = -b * t_r + math.sqrt(b * t_r * b * t_r + 2.0 * b * (stop - s0))
     for j in range(n_obs):
         if obs_valid[j, 0] == 0:
             continue
@@ -298,7 +308,8 @@ def curve_speed_cap(ref: np.ndarray, ds: float, start: np.ndarray, prm: np.ndarr
     of the comfort lateral acceleration, so the lateral feasibility check keeps room for offsets and
     tracking). Reacting for t_r and braking at b (P_FOLLOW_REACTION, P_FOLLOW_DECEL), the ego at v reaches it
     slow enough when v t_r + (v^2 - v_c^2) / (2 b) <= s - s0, i.e. v <= -b t_r + sqrt((b t_r)^2 + v_c^2 +
-    2 b (s - s0)). The path samples from s0 to the braking reach at v_max are scanned; P_CURVE_A_LAT = 0 or
+    2 b (s - s0)), and never below v_c itself (an ego no faster than the bend allows has nothing to react to;
+    without that floor the reaction term held it below v_c inside the bend itself). The path samples from s0 to the braking reach at v_max are scanned; P_CURVE_A_LAT = 0 or
     P_FOLLOW_DECEL = 0 switches it off. Without it a car reached a bend too fast for any comfort candidate
     (the horizon sees only ~3 s ahead) and answered NO_FEASIBLE or left its lane.
     """
@@ -325,7 +336,11 @@ def curve_speed_cap(ref: np.ndarray, ds: float, start: np.ndarray, prm: np.ndarr
         gap = i * ds - s0
         if gap < 0.0:
             gap = 0.0
-        v = -bt + math.sqrt(bt * bt + a_lat / k + 2.0 * b * gap)
+        v_c2 = a_lat / k
+        v = -bt + math.sqrt(bt * bt + v_c2 + 2.0 * b * gap)
+        v_c = math.sqrt(v_c2)
+        if v < v_c:  # already no faster than the bend allows: nothing to react to
+            v = v_c
         if v < cap:
             cap = v
     return cap

@@ -181,3 +181,53 @@ def test_a_start_above_v_max_is_planned_down_not_refused():
     v = res.trajectory[:, 4]
     assert v[1:].max() <= v0 + 1e-9 and v[-1] < v0
     assert math.isfinite(res.j2)
+
+
+def test_the_bend_cap_is_never_below_the_bend_speed_itself():
+    # a straight 50 m, then a bend of radius 10 m: sqrt(a_lat / kappa) there; far ahead the cap is higher, and
+    # inside the bend (nothing left to react to) it is the bend speed, not less
+    from mhhtof.runtime.kernels.prepare import curve_speed_cap
+
+    phi = np.linspace(0.0, 0.5 * math.pi, 60)
+    pts = np.vstack([np.column_stack([np.linspace(0.0, 50.0, 51), np.zeros(51)])[:-1],
+                     np.column_stack([50.0 + 10.0 * np.sin(phi), 10.0 - 10.0 * np.cos(phi)])])
+    path = ReferencePath.from_points(pts)
+    cor = Corridor.constant(path, 3.0, -3.0)
+    planner = Planner(PlannerConfig.for_profile("vehicle"), path, cor)
+    ref, prm = cor.kernel_array(), planner._prm.copy()
+    a_lat = PlannerConfig.for_profile("vehicle").curve_speed_share * VEHICLE.a_lat_max_mps2
+    kappa_in = float(np.abs(path.kappa[(path.s > 55.0) & (path.s < 62.0)]).max())
+    caps = [curve_speed_cap(ref, path.ds_m, np.array([s0, 0, 0, 0, 0, 0.0]), prm) for s0 in (5.0, 30.0, 45.0, 58.0)]
+    assert caps[0] > caps[1] > caps[2] >= caps[3]
+    assert caps[3] == pytest.approx(math.sqrt(a_lat / kappa_in), rel=0.05)
+
+
+def test_a_walker_is_not_guided_past_a_person_closer_than_0_3_m():
+    # a person (0.5 m x 0.5 m) stands 0.85 m left of the path 3 m ahead, and the walkway's right edge is 0.35 m
+    # right of it: the walker's disc (r = 0.35 m) can pass at no more than 0.6 - 0.35 = 0.25 m. With the
+    # pedestrian profile's personal space the planner does not pass (it waits: >= 0.3 m); without it, it does.
+    path = ReferencePath.from_points([[0.0, 0.0], [200.0, 0.0]])
+    cor = Corridor.constant(path, 1.5, -0.35)
+    cfg = PlannerConfig.for_profile("pedestrian")
+    n = cfg.n_steps
+    st = np.zeros((1, n, 4))
+    st[0, :, 0], st[0, :, 1] = 13.0, 0.85
+    person = ObstacleSet.from_arrays(st, [0.5], [0.5], [int(ObstacleType.PEDESTRIAN)])
+
+    def closest(config):
+        planner = Planner(config, path, cor)
+        res = planner.new_result()
+        ego = EgoState(10.0, 0.0, 0.0, 1.2)
+        gaps = []
+        for _ in range(40):                                    # 4 s closed loop at 0.1 s
+            assert planner.plan(ego, person, np.ones(6), res) >= 0
+            x, y, th, v = res.trajectory[1, 1:5]
+            ego = EgoState(float(x), float(y), float(th), float(v))
+            dx, dy = max(abs(x - 13.0) - 0.25, 0.0), max(abs(y - 0.85) - 0.25, 0.0)
+            gaps.append(math.hypot(dx, dy) - 0.35)
+        return min(gaps), ego.x_m
+
+    gap, x_end = closest(cfg)
+    assert gap >= 0.3 and x_end < 13.0 and cfg.person_clearance_m >= 0.3
+    gap0, x_end0 = closest(cfg.with_overrides(person_clearance_m=0.0))
+    assert gap0 < 0.3 and x_end0 > 13.0                         # the case does test the margin: it passes

@@ -37,6 +37,7 @@ def crafted(tmp_path_factory) -> dict[str, Path]:
         "survive": _write(folder, "ZAM_SurviveDataEnd-1_1_T-1", None, (33, 33), moving=[(120.0, 3.0, 5)]),
         "late_window": _write(folder, "ZAM_LateWindow-1_1_T-1", 100.0, (100, 101), moving=[(190.0, 1.0, 120)]),
         "wait": _write(folder, "ZAM_Wait-1_1_T-1", 40.0, (60, 70), moving=[(190.0, 1.0, 120)]),
+        "long_wait": _write(folder, "ZAM_LongWait-1_1_T-1", 40.0, (150, 160), moving=[(290.0, 1.0, 200)]),
     }
 
 
@@ -233,6 +234,22 @@ def test_early_arrival_waits_in_the_goal(env):
     """The goal region is 30 m ahead but opens at step 60: stop inside it and wait."""
     terminated, truncated, info, _ = _run(env, "ZAM_Wait-1_1_T-1", limit=80)
     assert terminated and info["goal_reached"] and info["time_step"] == 60
+
+
+def test_an_early_ego_stops_inside_the_goal_region_and_waits(env):
+    """The goal region (35-45 m) is 30 m ahead but its window opens only at step 150: the ego drives there,
+    stands inside the region (not creeping, not rolling through) and is in it when the window opens."""
+    env.reset(options={"scenario": "ZAM_LongWait-1_1_T-1"})
+    trace = []
+    for _ in range(170):
+        _, _, terminated, truncated, info = env.step(np.zeros(6, dtype=np.float32))
+        trace.append((info["time_step"], info["x"], info["v"]))
+        if terminated or truncated:
+            break
+    assert terminated and info["goal_reached"] and info["time_step"] == 150
+    waiting = [(x, v) for t, x, v in trace if t >= 100]           # the last 5 s before the window opens
+    assert all(35.0 <= x <= 45.0 and v < 1.0 for x, v in waiting)
+    assert min(v for _, v in waiting) < 0.05                     # at rest (it may close up to the centre)
 
 
 def test_parked_car_is_passed_or_waited_for_without_collision(env):

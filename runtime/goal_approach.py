@@ -1,0 +1,185 @@
+"""Goal time windows: the speed and stop point that put the ego inside the goal region while its window is open.
+
+numpy only (the device runs it, the environment calls it). A CommonRoad position goal is a region *and* a time
+window (and sometimes a speed interval): passing through the region before the window opens, or reaching it
+after it closed, is a miss. The planner tracks a target speed and may be given a stop position; this module
+chooses both each cycle from where the ego is, how fast it goes and what the path ahead allows.
+
+Travel time. ``travel_time`` estimates how long the ego needs to the region along the reference path at a
+cruise speed: the speed profile is the cruise speed, lowered in bends to sqrt(a_lat / |kappa|) (a_lat: the
+share of the comfort lateral acceleration that the planner's bend cap uses, PlannerConfig.curve_speed_share)
+and joined by accelerating and braking at half the comfort a_max (a forward and a backward pass, both
+vectorised as running minima of v^2 -/+ 2 a s). Without the bends an ego that slows for a turn arrived late
+(USA_Lanker-1_2, USA_Peach-4_8).
+
+Strategy per cycle (``GoalApproach.command``). The stretch is [entry + inset, exit - inset] of the goal's
+projection on the path (inset: AIM_INSET_M or a quarter of the stretch); v_need is the lowest cruise speed (up
+to v_max) whose travel time reaches it by the window's end less a slack (1 s or half the window):
+
+* **inside while the window is open**: cruise (the goal check decides).
+* **late** (v_need above the desired cruise speed): hurry, at the speed that arrives by the window's end less
+  twice the slack (but not before its start plus the slack; v_max when even that is late); the planner's bend
+  and following caps still apply. A window that is open already is late only when cruising would miss its end.
+* **moving goal** (speed bottom > 0), not late: the lowest speed (up to cruise, at least v_need) that reaches
+  the aim (the goal centre kept inside the stretch) as the window opens, so the ego is inside from before the
+  window until well after its start: early and late by the same margins; close to the aim the target is
+  raised to the speed bottom. (Timing the stretch's entry instead left no margin for a delay:
+  OSC_PedestrianCollision-1_1 was held up by a pedestrian and missed its window by 0.3 m.)
+* **early, standing allowed** (cruising would arrive before the window opens; no speed interval, or one whose
+  bottom is <= 0): drive at cruise speed and stop at the aim (the goal centre kept inside the stretch): target
+  min(cruise, sqrt(a_max (s_aim - s))) and stop position s_aim, which the planner treats as a standing car
+  (its following cap brakes for it, prepare.follow_speed_cap); once at or past the aim, stop as soon as
+  comfortable braking allows (s + v^2 / a_max) and wait there. Creeping to arrive just in time (the rule
+  before) crept past the goal at a slow speed it did not hold (DEU_Schwetzingen-112_1).
+* otherwise (on time): cruise.
+
+With a speed interval, cruise is no faster than its top less 0.5 m/s (the planner tracks speed with a lag),
+and the target is capped by the speed from which braking at a_max / 2 reaches that top by the aim. Goals
+without a position use ``v_default`` capped by the speed interval's top.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+#: The aim stays this far inside the goal's stretch of path (or a quarter of it when shorter) [m].
+AIM_INSET_M = 3.0
+#: Share of the comfort a_max used for the travel-time estimate's speed changes and the approach braking.
+APPROACH_ACCEL_SHARE = 0.5
+
+
+def travel_time(path_s: np.ndarray, path_kappa: np.ndarray, s0: float, s1: float, v0: float, v_cruise: float,
+                a_lat: float, a: float) -> float:
+    """Time [s] to go from s0 to s1 [m] along the path at v_cruise, slower in bends (module docstring).
+
+    path_s, path_kappa (n,): the path's samples. v0: the current speed [m/s]. a_lat: lateral acceleration for
+    the bend speeds (<= 0: bends ignored) [m/s^2]; a: acceleration and braking [m/s^2]. inf when v_cruise <= 0
+    and s1 > s0; 0 when s1 <= s0.
+    """
+    if not s1 > s0:
+        return 0.0
+    if not v_cruise > 0.0:
+        return math.inf
+    i0 = int(np.searchsorted(path_s, s0, side="right"))
+    i1 = int(np.searchsorted(path_s, s1, side="left"))
+    s = np.concatenate(([s0], path_s[i0:i1], [s1]))
+    k = np.abs(np.interp(s, path_s, path_kappa))
+    cap2 = np.full(s.shape, v_cruise * v_cruise)
+    if a_lat > 0.0:
+        cap2 = np.minimum(cap2, a_lat / np.maximum(k, 1e-9))
+    a = max(a, 1e-3)
+    # forward: v_i^2 <= min(v0^2 + 2 a (s_i - s0), min_{j <= i} cap_j^2 + 2 a (s_i - s_j))
+    fwd = np.minimum(np.minimum.accumulate(cap2 - 2.0 * a * s) + 2.0 * a * s, v0 * v0 + 2.0 * a * (s - s0))
+    # backward: v_i^2 <= min_{j >= i} cap_j^2 + 2 a (s_j - s_i)  (braking into the next bend)
+    bwd = np.minimum.accumulate((cap2 + 2.0 * a * s)[::-1])[::-1] - 2.0 * a * s
+    v = np.sqrt(np.maximum(np.minimum(fwd, bwd), 0.0))
+    seg = np.diff(s)
+    v_mid = 0.5 * (v[1:] + v[:-1])
+    return float(np.sum(seg / np.maximum(v_mid, 1e-3)))
+
+
+@dataclass(frozen=True)
+class GoalWindow:
+    """A position goal as the approach sees it: its stretch of path, its time window, its speed interval."""
+
+    entry_m: float
+    """Where the goal region starts along the path [m]."""
+    exit_m: float
+    """Where it ends [m]."""
+    centre_m: float
+    """The goal centre's projection on the path [m] (the aim when standing is allowed)."""
+    t_start_s: float
+    """The window's first moment [s] (scenario time)."""
+    t_end_s: float
+    """Its last moment [s]."""
+    v_lo_mps: float | None = None
+    """The speed interval's bottom [m/s], None without one."""
+    v_hi_mps: float | None = None
+    """Its top [m/s], None without one."""
+
+    @property
+    def may_stand(self) -> bool:
+        return self.v_lo_mps is None or self.v_lo_mps <= 0.0
+
+
+@dataclass(frozen=True)
+class GoalApproach:
+    """The target speed and stop point of each cycle for one goal (module docstring)."""
+
+    v_max_mps: float
+    v_cruise_mps: float
+    a_max_mps2: float
+    a_lat_mps2: float
+    """Lateral acceleration for the bend speeds of the travel-time estimate (0 = ignore bends) [m/s^2]."""
+    length_m: float
+
+    def command(self, goal: GoalWindow | None, path_s: np.ndarray, path_kappa: np.ndarray, s: float, v: float,
+                t: float, v_default: float) -> tuple[float, float | None, str]:
+        """(target speed [m/s], stop position [m] or None, the case: "free", "late", "stand", "timed", "cruise").
+
+        goal None: no position goal (v_default, capped by nothing else).
+        """
+        if goal is None:
+            return float(min(v_default, self.v_max_mps)), None, "free"
+        inset = min(AIM_INSET_M, 0.25 * (goal.exit_m - goal.entry_m))
+        lo, hi = goal.entry_m + inset, goal.exit_m - inset
+        aim = min(max(goal.centre_m, lo), hi)
+        v_cruise = self.v_cruise_mps
+        v_top = self.v_max_mps
+        if goal.v_hi_mps is not None:
+            v_lo = max(goal.v_lo_mps or 0.0, 0.0)
+            v_top = max(min(goal.v_hi_mps - 0.5, self.v_max_mps), 0.5 * (v_lo + min(goal.v_hi_mps, self.v_max_mps)),
+                        0.0)
+            v_cruise = min(v_cruise, v_top)
+        a = APPROACH_ACCEL_SHARE * self.a_max_mps2
+        slack = min(1.0, 0.5 * (goal.t_end_s - goal.t_start_s))
+        # the lowest cruise speed (up to the top) that still reaches the stretch by the window's end less the slack
+        v_need = self._speed_for(goal.t_end_s - slack, 0.0, v_top, path_s, path_kappa, s, lo, v, t, a)
+        stop = None
+        if s >= lo and goal.t_start_s - 1e-9 <= t <= goal.t_end_s + 1e-9:
+            case, target = "cruise", v_cruise  # inside while the window is open: the goal check decides
+        elif v_need > v_cruise:                # hurry, no faster than needed (the planner's caps still apply),
+            t_want = max(goal.t_start_s + slack, goal.t_end_s - 2.0 * slack)   # keeping a margin for delays
+            case, target = "late", max(v_need, self._speed_for(t_want, 0.0, v_top, path_s, path_kappa, s, lo, v,
+                                                                t, a))
+        elif not goal.may_stand:             # a moving goal: at the aim as the window opens, never late
+            v_aim = self._speed_for(goal.t_start_s + slack, 0.0, v_cruise, path_s, path_kappa, s, aim, v, t, a)
+            case, target = "timed", max(v_need, v_aim)
+        elif t + travel_time(path_s, path_kappa, s, lo, v, v_cruise, self.a_lat_mps2, a) < goal.t_start_s:
+            case = "stand"                     # early: drive there, stop at the aim and wait
+            remaining = aim - s
+            if remaining > 0.5:
+                target = min(v_cruise, math.sqrt(2.0 * a * remaining))
+                stop = aim
+            else:                              # at or past the aim: stop as soon as comfortable
+                target = 0.0
+                stop = max(s + v * v / (2.0 * a), s + 0.05)
+        else:
+            case, target = "cruise", v_cruise
+        if goal.v_hi_mps is not None and case != "stand":
+            remaining = max(aim - s, 0.0)
+            target = min(target, math.sqrt(v_top * v_top + 2.0 * a * remaining))
+            if goal.v_lo_mps is not None and goal.v_lo_mps > 0.0 and remaining < 2.0 * self.length_m + target:
+                target = max(target, min(goal.v_lo_mps, self.v_max_mps))
+        return float(min(max(target, 0.0), self.v_max_mps)), stop, case
+
+    def _speed_for(self, t_want: float, v_lo: float, v_hi: float, path_s: np.ndarray, path_kappa: np.ndarray,
+                   s: float, s_in: float, v: float, t: float, a: float) -> float:
+        """The lowest cruise speed in [v_lo, v_hi] that reaches s_in by t_want (v_hi when none does); bisection
+        (the travel time falls as the cruise speed rises)."""
+        slow, fast = v_lo, v_hi
+        if t + travel_time(path_s, path_kappa, s, s_in, v, fast, self.a_lat_mps2, a) > t_want:
+            return v_hi
+        for _ in range(12):
+            mid = 0.5 * (slow + fast)
+            if t + travel_time(path_s, path_kappa, s, s_in, v, mid, self.a_lat_mps2, a) > t_want:
+                slow = mid
+            else:
+                fast = mid
+        return fast
+
+
+__all__ = ["GoalApproach", "GoalWindow", "travel_time", "AIM_INSET_M", "APPROACH_ACCEL_SHARE"]

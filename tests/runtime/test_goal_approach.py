@@ -1,0 +1,94 @@
+"""The goal approach (runtime/goal_approach.py): bend-aware travel time and the per-cycle target speed and stop
+point that put the ego inside a goal region while its time window is open (issue 8, goal time windows)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from mhhtof.runtime.goal_approach import GoalApproach, GoalWindow, travel_time
+from mhhtof.runtime.profiles import VEHICLE
+
+S = np.arange(0.0, 400.0, 0.5)
+STRAIGHT = np.zeros_like(S)
+A_LAT = 0.9 * VEHICLE.a_lat_max_mps2
+APPROACH = GoalApproach(v_max_mps=VEHICLE.v_max_mps, v_cruise_mps=VEHICLE.v_desired_mps, a_max_mps2=VEHICLE.a_max_mps2,
+                        a_lat_mps2=A_LAT, length_m=VEHICLE.length_m)
+
+
+def test_travel_time_on_a_straight_at_cruise_speed_is_distance_over_speed():
+    assert travel_time(S, STRAIGHT, 10.0, 110.0, 8.0, 8.0, A_LAT, 1.5) == pytest.approx(100.0 / 8.0, rel=1e-3)
+    # from rest: accelerating at a to v costs v / (2 a) more than cruising all the way
+    assert travel_time(S, STRAIGHT, 10.0, 110.0, 0.0, 8.0, A_LAT, 1.5) == pytest.approx(100.0 / 8.0 + 8.0 / 3.0, rel=2e-2)
+    assert travel_time(S, STRAIGHT, 50.0, 40.0, 8.0, 8.0, A_LAT, 1.5) == 0.0
+    assert travel_time(S, STRAIGHT, 10.0, 20.0, 0.0, 0.0, A_LAT, 1.5) == math.inf
+
+
+def test_a_bend_ahead_lengthens_the_travel_time_by_its_slower_speed():
+    kappa = np.where((S > 50.0) & (S < 80.0), 0.1, 0.0)          # 30 m of bend at sqrt(3.6 / 0.1) = 6 m/s
+    t_bend = travel_time(S, kappa, 10.0, 110.0, 8.0, 8.0, A_LAT, 1.5)
+    v_c = math.sqrt(A_LAT / 0.1)
+    # at least the 30 m at v_c instead of 8 m/s, plus the braking into and out of it
+    assert t_bend > 100.0 / 8.0 + 30.0 / v_c - 30.0 / 8.0
+    assert travel_time(S, kappa, 10.0, 110.0, 8.0, 8.0, 0.0, 1.5) == pytest.approx(100.0 / 8.0, rel=1e-3)
+
+
+def _goal(entry, exit_, t0, t1, v_lo=None, v_hi=None):
+    return GoalWindow(entry_m=entry, exit_m=exit_, centre_m=0.5 * (entry + exit_), t_start_s=t0, t_end_s=t1,
+                      v_lo_mps=v_lo, v_hi_mps=v_hi)
+
+
+def test_an_early_ego_drives_to_the_goal_centre_and_stops_there():
+    goal = _goal(35.0, 45.0, 20.0, 25.0)
+    v, stop, case = APPROACH.command(goal, S, STRAIGHT, 10.0, 5.0, 0.0, 8.0)
+    assert case == "stand" and stop == pytest.approx(40.0) and 0.0 < v <= VEHICLE.v_desired_mps
+    # close to the centre the target falls with the braking distance
+    v_near, stop_near, _ = APPROACH.command(goal, S, STRAIGHT, 38.0, 2.0, 5.0, 8.0)
+    assert stop_near == pytest.approx(40.0) and v_near == pytest.approx(math.sqrt(2.0 * 1.5 * 2.0))
+    # at or past the centre: stop as soon as comfortable braking allows, a little ahead
+    v_past, stop_past, _ = APPROACH.command(goal, S, STRAIGHT, 40.2, 1.5, 6.0, 8.0)
+    assert v_past == 0.0 and stop_past == pytest.approx(40.2 + 1.5 ** 2 / 3.0)
+
+
+def test_a_late_ego_hurries_no_faster_than_needed():
+    goal = _goal(95.0, 105.0, 10.0, 10.1)                        # 88 m to the stretch in 10 s: more than cruise
+    v, stop, case = APPROACH.command(goal, S, STRAIGHT, 10.0, 5.0, 0.0, 8.0)
+    assert case == "late" and stop is None and VEHICLE.v_desired_mps < v < VEHICLE.v_max_mps
+    t = travel_time(S, STRAIGHT, 10.0, 97.5, 5.0, v, A_LAT, 1.5)    # entry + the inset (a quarter of 10 m)
+    assert t == pytest.approx(10.05, abs=0.05)
+    # hopelessly late: v_max
+    v_far, _, _ = APPROACH.command(_goal(300.0, 310.0, 5.0, 5.1), S, STRAIGHT, 10.0, 5.0, 0.0, 8.0)
+    assert v_far == VEHICLE.v_max_mps
+
+
+def test_a_moving_goal_is_reached_as_its_window_opens_not_before():
+    goal = _goal(60.0, 100.0, 12.0, 13.0, v_lo=3.0, v_hi=12.0)   # 70 m to the centre in 12.5 s
+    v, stop, case = APPROACH.command(goal, S, STRAIGHT, 10.0, 8.0, 0.0, 8.0)
+    assert case == "timed" and stop is None and v < VEHICLE.v_desired_mps
+    assert travel_time(S, STRAIGHT, 10.0, 80.0, 8.0, v, A_LAT, 1.5) == pytest.approx(12.5, abs=0.05)
+    # near the aim the speed floor holds
+    v_in, _, _ = APPROACH.command(goal, S, STRAIGHT, 76.0, 3.5, 12.0, 8.0)
+    assert v_in >= 3.0
+
+
+def test_a_goal_speed_top_caps_the_approach():
+    goal = _goal(200.0, 240.0, 20.0, 21.0, v_lo=0.0, v_hi=5.0)
+    v, _, _ = APPROACH.command(goal, S, STRAIGHT, 10.0, 8.0, 0.0, 8.0)
+    assert v <= math.sqrt(4.5 ** 2 + 2.0 * 1.5 * 207.0) + 1e-9
+    v_near, _, _ = APPROACH.command(goal, S, STRAIGHT, 218.0, 5.0, 19.0, 8.0)
+    assert v_near <= 4.5 + 1e-9
+
+
+def test_without_a_position_goal_the_default_speed_is_kept():
+    assert APPROACH.command(None, S, STRAIGHT, 10.0, 3.0, 0.0, 7.0) == (7.0, None, "free")
+    assert APPROACH.command(None, S, STRAIGHT, 10.0, 3.0, 0.0, 70.0)[0] == VEHICLE.v_max_mps
+
+
+def test_a_window_open_already_is_not_late_while_cruising_makes_its_end():
+    goal = _goal(100.0, 110.0, 0.0, 20.0)                       # 93 m at 8 m/s: 11.6 s of 20
+    v, stop, case = APPROACH.command(goal, S, STRAIGHT, 10.0, 8.0, 1.0, 8.0)
+    assert case == "cruise" and v == VEHICLE.v_desired_mps and stop is None
+    v_late, _, case_late = APPROACH.command(goal, S, STRAIGHT, 10.0, 8.0, 9.0, 8.0)   # 8 s later: 11 s needed
+    assert case_late == "late" and v_late > VEHICLE.v_desired_mps
