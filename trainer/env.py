@@ -35,17 +35,18 @@ position use the world's desired speed (the goal velocity's middle or the profil
 
 Corridor margin. The planner checks the footprint's lateral extent against the corridor (a turned car's
 corners included), so the env only keeps a small tracking margin: it narrows the corridor it gives the planner
-by ``corridor_margin_m`` on each side (default 0.1 m for both footprints; for the disc, the lane-edge
-offsets measured along the path normals also miss an inner corner's vertex by a few centimetres in tight
-turns). With the earlier centre-line check the rectangle needed 0.25 m; kept together with the footprint check
-that margin counted twice and cost DEU_Salzwedel-80_1 its goal (28/33 goals at 0.1 m vs 27/33 at 0.25 m, same
-single collision) — the lane stays the
-one the reward and the observation measure against. Where the ego starts with part of its footprint beyond
-the lane edges (DEU_AAH1-2 starts 1.06 m left of its lane centre, 0.17 m over the edge), no candidate could
-start inside the corridor, so the planner's corridor bulges out to contain the ego's start and fades back to
-the lane over 30 m; commonroad's road boundary stays the judge of what is drivable. Over the goal's stretch of
-path the corridor is narrowed (tapering in over 20 m) to keep the ego's centre within the goal region's
-lateral extent where that is narrower than the lanes (a goal rectangle in one lane of a multi-lane road).
+by ``EnvConfig.corridor_margin_m`` (``disc_corridor_margin_m`` for a disc) on each side (default 0.1 m for
+both footprints; for the disc, the lane-edge offsets measured along the path normals also miss an inner
+corner's vertex by a few centimetres in tight turns). With the earlier centre-line check the rectangle needed
+0.25 m; kept together with the footprint check that margin counted twice and cost DEU_Salzwedel-80_1 its goal
+(28/33 goals at 0.1 m vs 27/33 at 0.25 m, same single collision) — the lane stays the one the reward and the
+observation measure against. Where the ego starts with part of its footprint beyond the lane edges (DEU_AAH1-2
+starts 1.06 m left of its lane centre, 0.17 m over the edge), no candidate could start inside the corridor, so
+the planner's corridor bulges out to contain the ego's start and fades back to the lane over 30 m
+(``EnvConfig.start_hold_m``, ``start_fade_m``); commonroad's road boundary stays the judge of what is
+drivable. Over the goal's stretch of path the corridor is narrowed (tapering in over 20 m,
+``EnvConfig.goal_taper_m``) to keep the ego's centre within the goal region's lateral extent where that is
+narrower than the lanes (a goal rectangle in one lane of a multi-lane road).
 
 Info (reset and step): scenario, time_step, status (PlanStatus of the cycle; None at reset), phi (6,), j2,
 ego_risk, obstacle_risk, min_clearance_m, max_abs_jerk (of the chosen trajectory), n_feasible,
@@ -77,8 +78,9 @@ from mhhtof.runtime.observation import (OBS_BOUND, ObservationConfig, build_obse
 from mhhtof.runtime.planner import Planner, PlanStatus
 from mhhtof.runtime.weights import WeightSchedule
 from mhhtof.runtime.world_model import Corridor, EgoState
+from mhhtof.trainer.env_config import EnvConfig
 from mhhtof.trainer.recording_writer import recording_from_world
-from mhhtof.trainer.reward import RewardConfig, StepOutcome, compute_reward
+from mhhtof.trainer.reward import StepOutcome, compute_reward
 from mhhtof.trainer.scenario_adapter import ScenarioError, ScenarioWorld, load_scenario
 from mhhtof.trainer.termination import EpisodeChecker, goal_bounding_circles
 
@@ -86,17 +88,6 @@ from mhhtof.trainer.termination import EpisodeChecker, goal_bounding_circles
 _T, _X, _Y, _TH, _V, _A, _K, _W = range(8)
 
 SPLITS = ("train", "val", "all")
-#: Default narrowing of the planner's corridor on each side for rectangular egos [m] (module docstring).
-CORRIDOR_MARGIN_M = 0.1
-#: The same for a disc ego [m]: no heading overhang, but the lane-edge offsets are measured along normals of
-#: the reference path and miss an inner corner's vertex by a few centimetres in tight turns.
-DISC_CORRIDOR_MARGIN_M = 0.1
-#: Goal narrowing tapers in over this distance before the goal's stretch of path [m].
-GOAL_TAPER_M = 20.0
-#: Start widening: full width within this distance of the ego's start [m], then a linear fade over
-#: START_FADE_M [m] ahead.
-START_HOLD_M = 10.0
-START_FADE_M = 30.0
 
 
 def scenario_files(scenarios: Path | str | Sequence[Path | str]) -> list[Path]:
@@ -148,31 +139,31 @@ class MhhtofEnv(gym.Env):
     ``scenarios``: a folder of CommonRoad XML files or a list of files; ``split`` picks the train or the
     validation part by a hash of the file name (``val_fraction`` of them are validation), or "all".
     Scenarios that cannot be loaded are skipped with a warning (``load_errors`` lists them); none usable
-    raises ValueError. ``max_episode_steps`` truncates longer episodes (None: the scenario decides).
+    raises ValueError. ``config`` is the planner's (default: the profile's), ``env_config`` the
+    environment's tuning values (default ``EnvConfig()``: corridor shaping, step limit, observation layout,
+    reward).
     """
 
     metadata = {"render_modes": []}
 
     def __init__(self, scenarios: Path | str | Sequence[Path | str], profile: str = "vehicle",
-                 config: PlannerConfig | None = None, reward_config: RewardConfig | None = None,
-                 split: str = "train", val_fraction: float = 0.2, seed: int | None = None,
-                 paper_obs: bool = False, max_episode_steps: int | None = None,
-                 corridor_margin_m: float | None = None) -> None:
+                 config: PlannerConfig | None = None, env_config: EnvConfig | None = None,
+                 split: str = "train", val_fraction: float = 0.2, seed: int | None = None) -> None:
         super().__init__()
         # A given config wins over ``profile`` (its profile is the one simulated).
         self.config = config if config is not None else PlannerConfig.for_profile(profile)
         self.profile = self.config.profile
-        self.reward_config = reward_config if reward_config is not None else RewardConfig()
-        if max_episode_steps is not None and not (isinstance(max_episode_steps, int) and max_episode_steps >= 1):
-            raise ValueError(f"max_episode_steps must be None or an int >= 1, got {max_episode_steps!r}")
-        self.max_episode_steps = max_episode_steps
-        if corridor_margin_m is None:
-            corridor_margin_m = DISC_CORRIDOR_MARGIN_M if self.profile.disc else CORRIDOR_MARGIN_M
-        if not (isinstance(corridor_margin_m, (int, float)) and 0.0 <= corridor_margin_m < 5.0):
-            raise ValueError(f"corridor_margin_m must be a number in [0, 5), got {corridor_margin_m!r}")
-        self.corridor_margin_m = float(corridor_margin_m)
+        if env_config is None:
+            env_config = EnvConfig()
+        if not isinstance(env_config, EnvConfig):
+            raise ValueError(f"env_config must be an EnvConfig, got {type(env_config).__name__}")
+        #: The environment's tuning values (trainer/env_config.py); a run folder saves them.
+        self.env_config = env_config
+        self.reward_config = env_config.reward
+        self.max_episode_steps = env_config.max_episode_steps
+        self.corridor_margin_m = env_config.corridor_margin_for(self.profile)
         self._corridors: dict[int, Corridor] = {}
-        self.obs_config = ObservationConfig.for_planner(self.config, include_weights=not paper_obs)
+        self.obs_config = ObservationConfig.for_planner(self.config, include_weights=not env_config.paper_obs)
         self.observation_space = gym.spaces.Box(-OBS_BOUND, OBS_BOUND, (self.obs_config.obs_dim,), np.float32)
         self.action_space = gym.spaces.Box(-1.0, 1.0, (6,), np.float32)
 
@@ -273,14 +264,15 @@ class MhhtofEnv(gym.Env):
             left = np.array(world.corridor.d_left_m, dtype=np.float64)
             right = np.array(world.corridor.d_right_m, dtype=np.float64)
             margin_m = self.corridor_margin_m
-            # Goal narrowing: over the goal's stretch of path (tapering in over GOAL_TAPER_M before it) the
+            env_cfg = self.env_config
+            # Goal narrowing: over the goal's stretch of path (tapering in over goal_taper_m before it) the
             # corridor keeps the ego's centre inside the goal region's lateral extent, where that is narrower
             # than the lane (a goal rectangle in one lane of a multi-lane road, USA_Lanker-1_3).
             span = self._goal_spans[index]
             if span is not None:
                 entry, exit_, g_lo, g_hi = span
                 reach_goal = self.profile.half_width_m + margin_m
-                weight = np.clip(1.0 - (entry - ref.s) / GOAL_TAPER_M, 0.0, 1.0)
+                weight = np.clip(1.0 - (entry - ref.s) / env_cfg.goal_taper_m, 0.0, 1.0)
                 weight[ref.s > exit_] = 0.0
                 new_left = np.minimum(left, g_hi + reach_goal)
                 new_right = np.maximum(right, g_lo - reach_goal)
@@ -289,12 +281,12 @@ class MhhtofEnv(gym.Env):
                 left = (1.0 - weight) * left + weight * new_left
                 right = (1.0 - weight) * right + weight * new_right
             # Start widening: an ego that starts across a lane edge must still have candidates that start
-            # where it is; the corridor bulges out around the start and fades back over START_FADE_M.
+            # where it is; the corridor bulges out around the start and fades back over start_fade_m.
             ego = world.initial_state
             s0, d0 = ref.project(ego.x_m, ego.y_m)
             reach = self.profile.half_width_m + margin_m + 0.05
-            fade = np.clip(1.0 - (ref.s - (s0 + START_HOLD_M)) / START_FADE_M, 0.0, 1.0)
-            fade[ref.s < s0 - START_HOLD_M] = 0.0
+            fade = np.clip(1.0 - (ref.s - (s0 + env_cfg.start_hold_m)) / env_cfg.start_fade_m, 0.0, 1.0)
+            fade[ref.s < s0 - env_cfg.start_hold_m] = 0.0
             left0, right0 = np.interp(s0, ref.s, left), np.interp(s0, ref.s, right)
             if d0 + reach > left0:  # only a side the ego's start actually sticks out of
                 left = np.maximum(left, (1.0 - fade) * left + fade * (d0 + reach))
@@ -575,4 +567,4 @@ def _goal_velocity(world: ScenarioWorld) -> tuple[float, float] | None:
     return None
 
 
-__all__ = ["MhhtofEnv", "scenario_files", "split_of", "select_split", "SPLITS"]
+__all__ = ["MhhtofEnv", "EnvConfig", "scenario_files", "split_of", "select_split", "SPLITS"]

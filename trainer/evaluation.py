@@ -254,8 +254,10 @@ def write_markdown(report: EvaluationReport, path: Path) -> Path:
 
 def evaluate(scenarios: Sequence[Path], policy_spec: str, profile: str, out_dir: Path | None = None,
              plots: bool = True, max_steps: int | None = None, progress: Callable | None = None,
-             config=None) -> EvaluationReport:
+             config=None, env_config=None) -> EvaluationReport:
     """Run one episode per scenario; write ``out_dir/metrics.csv``, ``metrics.md`` and per-scenario plots.
+
+    ``config``: the PlannerConfig (default: the profile's); ``env_config``: the EnvConfig (default ``EnvConfig()``).
 
     ``progress(name)`` is called after each scenario (for a progress bar).
     """
@@ -277,7 +279,7 @@ def evaluate(scenarios: Sequence[Path], policy_spec: str, profile: str, out_dir:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)  # load errors become rows below
         try:
-            env = MhhtofEnv(files, profile=profile, config=planner_config, split="all")
+            env = MhhtofEnv(files, profile=profile, config=planner_config, env_config=env_config, split="all")
         except ValueError as error:  # not a single usable scenario
             for path in files:
                 rows[path] = ScenarioMetrics(name=path.stem, status="error", error=str(error))

@@ -13,6 +13,7 @@ import pytest
 from crafted_scenarios import (add_moving_car, add_static_car, planning_problem, straight_scenario,
                                write_scenario)
 from mhhtof.trainer.env import MhhtofEnv, select_split, split_of
+from mhhtof.trainer.env_config import EnvConfig
 
 
 def _write(folder: Path, name: str, goal_x, goal_steps, cars=(), v0=5.0, moving=(), dt_s=0.1) -> Path:
@@ -63,7 +64,7 @@ def test_spaces(env):
 
 
 def test_paper_obs_flag(crafted):
-    env = MhhtofEnv([crafted["free"]], split="all", paper_obs=True)
+    env = MhhtofEnv([crafted["free"]], split="all", env_config=EnvConfig(paper_obs=True))
     assert env.observation_space.shape == (15,)
     assert env.reset(seed=0)[0].shape == (15,)
 
@@ -71,7 +72,8 @@ def test_paper_obs_flag(crafted):
 def test_check_env_passes(crafted):
     from gymnasium.utils.env_checker import check_env
 
-    env = MhhtofEnv([crafted["free"], crafted["parked"]], split="all", seed=0, max_episode_steps=8)
+    env = MhhtofEnv([crafted["free"], crafted["parked"]], split="all", seed=0,
+                    env_config=EnvConfig(max_episode_steps=8))
     with warnings.catch_warnings():
         warnings.simplefilter("error", UserWarning)  # gymnasium reports problems as warnings
         check_env(env, skip_render_check=True)
@@ -81,7 +83,7 @@ def test_deterministic_under_a_seed(crafted):
     files = [crafted["free"], crafted["parked"], crafted["rear_end"]]
     runs = []
     for _ in range(2):
-        env = MhhtofEnv(files, split="all", max_episode_steps=15)
+        env = MhhtofEnv(files, split="all", env_config=EnvConfig(max_episode_steps=15))
         rng = np.random.default_rng(7)
         trace = []
         obs, info = env.reset(seed=123)
@@ -173,7 +175,7 @@ def test_time_only_goal_is_survived_past_the_data_end(env):
 
 
 def test_step_limit_truncates(crafted):
-    env = MhhtofEnv([crafted["survive"]], split="all", seed=0, max_episode_steps=10)
+    env = MhhtofEnv([crafted["survive"]], split="all", seed=0, env_config=EnvConfig(max_episode_steps=10))
     terminated, truncated, info, _ = _run(env, "ZAM_SurviveDataEnd-1_1_T-1", limit=60)
     assert truncated and not terminated and info["reason"] == "step_limit" and info["time_step"] == 10
 
