@@ -11,12 +11,13 @@ One step is one planning cycle:
 4. termination / truncation (``trainer/termination.py``), reward (``trainer/reward.py``), observation
    (``runtime/observation.py``).
 
-Episode end. An episode ends at the goal, a collision, off-road, no feasible trajectory for 5 cycles or the
-timeout (past the goal's last time step), or is truncated at ``max_episode_steps`` (reason "step_limit"). The
-end of the obstacle data is no end (SPEC §9 as amended for issue 8; episodes used to be truncated there with
-reason "end_of_data"): an obstacle is absent after its last state, so from there on the planner, the
-observation and the collision check see only the static obstacles and the obstacles whose data goes on. A
-time-only goal ("be at step 33") is survived to its step even when the data ends before.
+Episode end. An episode ends at the goal, a collision, off-road, no feasible trajectory for 5 cycles, a late
+arrival (the goal's region reached within ``EnvConfig.late_arrival_grace_s``, default 2 s, after its window's
+last step) or the timeout (that grace period over), or is truncated at ``EnvConfig.max_episode_steps`` (reason
+"step_limit"). The end of the obstacle data is no end (SPEC §9 as amended for issue 8; episodes used to be
+truncated there with reason "end_of_data"): an obstacle is absent after its last state, so from there on the
+planner, the observation and the collision check see only the static obstacles and the obstacles whose data
+goes on. A time-only goal ("be at step 33") is survived to its step even when the data ends before.
 
 Scenario time steps. One cycle is one scenario step, whatever its size (0.04 s in DEU_AAH1-2, 0.2 s in the inD
 files, 0.25 s in ZAM_Urban-4_1_S-1; the planner's own dt is 0.1 s): the planner is told the scenario time
@@ -245,7 +246,8 @@ class MhhtofEnv(gym.Env):
                 world.scenario, self.profile, world.goal_reached, world.goal_time_steps,
                 exclude_obstacle_ids=[i for i, _ in world.dropped_obstacles],
                 no_feasible_cycles=self.reward_config.no_feasible_cycles,
-                goal_circles=goal_bounding_circles(world.planning_problem))
+                goal_circles=goal_bounding_circles(world.planning_problem),
+                late_grace_steps=self.env_config.late_grace_steps(world.dt_s))
             self._checkers[index] = checker
         return checker
 

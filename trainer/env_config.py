@@ -44,6 +44,12 @@ class EnvConfig:
     start [m] ..."""
     start_fade_m: float = 30.0
     """... then a linear fade back to the lane over this distance ahead [m]."""
+    late_arrival_grace_s: float = 2.0
+    """Grace period after the goal's time window [s]: reaching the goal (every condition but the time) within
+    it ends the episode as a late arrival (reward -300), after it the episode times out (-8000). Counted in
+    scenario steps, ceil(grace / dt) (20 at 0.1 s). 0: no grace, a late arrival cannot happen. 2 s, not the
+    window's length: most windows here are one or two steps (0.1-0.2 s), too short to be late in; 2 s is
+    about 28 m at the vehicle's v_max (3.6 m at the pedestrian's), a near miss of the window, not a detour."""
     max_episode_steps: int | None = None
     """Truncate an episode after this many steps (reason "step_limit"); None: the scenario decides (goal,
     failure or timeout always end it)."""
@@ -63,6 +69,9 @@ class EnvConfig:
                 raise ValueError(f"EnvConfig.{name} must be a number in (0, 1e4) [m], got {value!r}")
         if not (_is_number(self.start_hold_m) and 0.0 <= self.start_hold_m < 1e4):
             raise ValueError(f"EnvConfig.start_hold_m must be a number in [0, 1e4) [m], got {self.start_hold_m!r}")
+        if not (_is_number(self.late_arrival_grace_s) and 0.0 <= self.late_arrival_grace_s <= 600.0):
+            raise ValueError(f"EnvConfig.late_arrival_grace_s must be a number in [0, 600] [s], "
+                             f"got {self.late_arrival_grace_s!r}")
         steps = self.max_episode_steps
         if steps is not None and not (isinstance(steps, int) and not isinstance(steps, bool) and steps >= 1):
             raise ValueError(f"EnvConfig.max_episode_steps must be None or an int >= 1, got {steps!r}")
@@ -70,6 +79,12 @@ class EnvConfig:
             raise ValueError(f"EnvConfig.paper_obs must be a bool, got {self.paper_obs!r}")
         if not isinstance(self.reward, RewardConfig):
             raise ValueError(f"EnvConfig.reward must be a RewardConfig, got {type(self.reward).__name__}")
+
+    def late_grace_steps(self, dt_s: float) -> int:
+        """The grace period in scenario steps of ``dt_s`` [s]: ceil(late_arrival_grace_s / dt_s)."""
+        if not (_is_number(dt_s) and dt_s > 0.0):
+            raise ValueError(f"dt_s must be a positive number [s], got {dt_s!r}")
+        return int(math.ceil(self.late_arrival_grace_s / dt_s - 1e-9))  # 2.0 / 0.1 is 20.000000000000004
 
     def corridor_margin_for(self, profile: EgoProfile) -> float:
         """The corridor margin [m] for ``profile`` (a disc or a rectangle)."""

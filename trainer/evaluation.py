@@ -7,6 +7,7 @@ Per scenario (paper Tables 8 and 10):
     avg_obstacle_risk mean over cycles of the chosen trajectory's obstacle risk
     avg_cost          mean over cycles of the chosen trajectory's J2, and var_cost its variance
     collision         1 for a collision with an obstacle or the road boundary
+    late_arrival      1 when the goal region was reached only in the grace period after the goal's window
     min_clearance_m   smallest clearance between the ego (as driven) and any obstacle footprint
     max_abs_jerk      largest |jerk| of the ego as driven, from its acceleration step to step [m/s^3]
 plus the episode's end (reason), its return, the planner's mean cycle time, how far the ego still was from
@@ -79,6 +80,8 @@ class ScenarioMetrics:
     collision: bool = False
     off_road: bool = False
     timeout: bool = False
+    late_arrival: bool = False
+    """The goal region reached within the grace period after its window (EnvConfig.late_arrival_grace_s)."""
     reason: str = ""
     has_position_goal: bool = False
     clusters: int = 0
@@ -152,7 +155,8 @@ def _metrics(log: EpisodeLog, info: dict, world, episode_return: float) -> Scena
     clearance = clearance[np.isfinite(clearance)]
     return ScenarioMetrics(
         name=log.name, status="ok", goal_reached=bool(info["goal_reached"]), collision=bool(info["collision"]),
-        off_road=bool(info["off_road"]), timeout=bool(info["timeout"]), reason=log.reason,
+        off_road=bool(info["off_road"]), timeout=bool(info["timeout"]), late_arrival=bool(info["late_arrival"]),
+        reason=log.reason,
         has_position_goal=bool(world.has_position_goal), clusters=len(log.j2),
         avg_cost=float(j2.mean()) if j2.size else math.nan, var_cost=float(j2.var()) if j2.size else math.nan,
         avg_ego_risk=_finite_mean(log.ego_risk), avg_obstacle_risk=_finite_mean(log.obstacle_risk),

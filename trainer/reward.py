@@ -5,10 +5,12 @@
 Task layer (sparse, on the step that ends the episode):
     success          +1000 when the planning problem's goal is reached
     early bonus      up to +300, times the share of the goal's time window still left when it is reached
-    late arrival     -300 when the episode times out with every goal condition but the time met (the ego got
-                     there, but after the goal's last time step) — this replaces the timeout penalty
+    late arrival     -300 when every goal condition but the time is met within the grace period after the
+                     goal's window (the ego got there, but late; ``termination.py``) — instead of the
+                     timeout's failure penalty, which an ego that never gets there receives
     collision        -10000 (obstacle or road boundary)
-    failure          -8000 for off-road, timeout, or no feasible trajectory for ``no_feasible_cycles`` cycles
+    failure          -8000 for off-road, timeout (the grace period over without reaching the goal), or no
+                     feasible trajectory for ``no_feasible_cycles`` cycles
 Behaviour layer (dense, every step):
     lateral          -0.5 |d| / d_max         d: offset from the reference path, d_max: half the corridor width
     speed            -0.12 |v - v_target|     [per m/s]
@@ -44,7 +46,7 @@ class RewardConfig:
     early_bonus_max: float = 300.0
     """Bonus for reaching the goal, times the share of the goal's time window left [reward]."""
     late_arrival: float = -300.0
-    """Timeout with every goal condition but the time met [reward]."""
+    """Every goal condition but the time met within the grace period after the goal's window [reward]."""
     collision: float = -10000.0
     """Collision with an obstacle or the road boundary [reward]."""
     failure: float = -8000.0
@@ -95,9 +97,9 @@ class StepOutcome(NamedTuple):
     off_road: bool
     """The ego left the road."""
     timeout: bool
-    """The goal's last time step has passed without reaching it."""
+    """The grace period after the goal's window is over without reaching the goal."""
     late_arrival: bool
-    """Timeout, but every goal condition except the time holds (arrived too late)."""
+    """Every goal condition except the time holds within the grace period after the window (arrived late)."""
     no_feasible_limit: bool
     """No feasible trajectory for RewardConfig.no_feasible_cycles consecutive cycles."""
     time_left_share: float
@@ -148,11 +150,10 @@ def compute_reward(config: RewardConfig, outcome: StepOutcome) -> tuple[float, d
         terms["task/early_bonus"] = config.early_bonus_max * share
     elif outcome.off_road or outcome.no_feasible_limit:
         terms["task/failure"] = config.failure
+    elif outcome.late_arrival:
+        terms["task/late_arrival"] = config.late_arrival
     elif outcome.timeout:
-        if outcome.late_arrival:
-            terms["task/late_arrival"] = config.late_arrival
-        else:
-            terms["task/failure"] = config.failure
+        terms["task/failure"] = config.failure
     # --- behaviour layer -----------------------------------------------------------------------------
     d_max = outcome.half_corridor_width_m
     if math.isfinite(d_max) and d_max > 0:

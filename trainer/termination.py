@@ -16,8 +16,17 @@ Per step, at the ego's new state at scenario time step t, in this order:
    between lanelets, which catches an ego that is already entirely off the road (the boundary check does not);
 4. goal reached — the planning problem's own goal check (time included);
 5. no feasible trajectory for ``no_feasible_cycles`` consecutive planning cycles;
-6. timeout — t has reached the goal's last time step without reaching the goal: no later state can reach it,
-   so the episode ends now (an arrival with everything but the time right counts as a late arrival).
+6. late arrival — within the grace period after the goal's window (``late_grace_steps`` steps after its last
+   step, from ``EnvConfig.late_arrival_grace_s``, default 2 s) every goal condition but the time holds
+   (``goal_met_except_time``: position, heading, speed): the ego got there, but late;
+7. timeout — the grace period is over (t >= last goal step + ``late_grace_steps``) without reaching the goal.
+
+Late arrival needs the grace period: the goal check (4) already tests every condition inside the window, so at
+the window's last step "all but the time" is the same test and cannot pass where (4) failed; an ego that
+arrives a little late has to be allowed to go on. Without a grace (``late_grace_steps=0``) an episode times
+out at the window's last step and late arrival cannot happen. The reference path needs no extension for it:
+it runs one horizon at v_max plus 10 m beyond the farthest point reachable by the window's end
+(``scenario_adapter``), and past its end the planner continues it straight (``kernels/frenet.py``).
 
 Each sets ``terminated``; the checker never truncates (``EpisodeStatus.truncated`` is always False): the
 environment's own step limit is the only truncation (``env.py``, reason "step_limit"), so a value bootstrap
@@ -143,14 +152,16 @@ class EpisodeStatus(NamedTuple):
     terminated: bool
     truncated: bool
     reason: str
-    """"" while running; else one of collision, road_boundary, off_road, goal_reached, no_feasible, timeout,
-    late_arrival."""
+    """"" while running; else one of collision, road_boundary, off_road, goal_reached, no_feasible,
+    late_arrival, timeout."""
     goal_reached: bool
     collision: bool
     """Obstacle or road-boundary collision."""
     off_road: bool
     timeout: bool
+    """The grace period after the goal's window is over without reaching the goal."""
     late_arrival: bool
+    """Every goal condition but the time met within the grace period after the window (not a timeout)."""
     no_feasible_limit: bool
 
 
@@ -160,11 +171,14 @@ class EpisodeChecker:
     def __init__(self, scenario: object, profile: EgoProfile, goal_check: GoalCheck,
                  goal_time_steps: tuple[int, int], *, exclude_obstacle_ids: Iterable[int] = (),
                  no_feasible_cycles: int = 5, check_road_boundary: bool = True,
-                 goal_circles: list[tuple[float, float, float]] | None = None) -> None:
+                 goal_circles: list[tuple[float, float, float]] | None = None, late_grace_steps: int = 0) -> None:
         import commonroad_dc.pycrcc as pycrcc
 
         if not (isinstance(no_feasible_cycles, int) and no_feasible_cycles >= 1):
             raise ValueError(f"no_feasible_cycles must be an int >= 1, got {no_feasible_cycles!r}")
+        if not (isinstance(late_grace_steps, int) and not isinstance(late_grace_steps, bool)
+                and late_grace_steps >= 0):
+            raise ValueError(f"late_grace_steps must be an int >= 0, got {late_grace_steps!r}")
         start, end = (int(goal_time_steps[0]), int(goal_time_steps[1]))
         if end < start:
             raise ValueError(f"goal_time_steps must be (start, end) with end >= start, got {goal_time_steps!r}")
@@ -174,6 +188,8 @@ class EpisodeChecker:
         self.goal_check = goal_check
         self.goal_start_step, self.goal_end_step = start, end
         self.no_feasible_cycles = no_feasible_cycles
+        #: Steps after the goal's last step during which reaching the goal counts as a late arrival.
+        self.late_grace_steps = late_grace_steps
         self.obstacle_checker = create_obstacle_collision_checker(scenario, exclude_obstacle_ids)
         self.road_boundary = create_road_boundary(scenario) if check_road_boundary else None
         self.lanelet_network = scenario.lanelet_network  # type: ignore[attr-defined]
@@ -271,10 +287,10 @@ class EpisodeChecker:
             return EpisodeStatus(True, False, "goal_reached", True, False, False, False, False, False)
         if self.no_feasible_count >= self.no_feasible_cycles:
             return EpisodeStatus(True, False, "no_feasible", False, False, False, False, False, True)
-        if time_step >= self.goal_end_step:
-            late = self.goal_met_except_time(x, y, theta, v)
-            return EpisodeStatus(True, False, "late_arrival" if late else "timeout", False, False, False, True,
-                                 late, False)
+        if time_step > self.goal_end_step and self.goal_met_except_time(x, y, theta, v):
+            return EpisodeStatus(True, False, "late_arrival", False, False, False, False, True, False)
+        if time_step >= self.goal_end_step + self.late_grace_steps:
+            return EpisodeStatus(True, False, "timeout", False, False, False, True, False, False)
         return EpisodeStatus(False, False, "", False, False, False, False, False, False)
 
 

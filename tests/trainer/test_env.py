@@ -39,6 +39,9 @@ def crafted(tmp_path_factory) -> dict[str, Path]:
         "late_window": _write(folder, "ZAM_LateWindow-1_1_T-1", 100.0, (100, 101), moving=[(190.0, 1.0, 120)]),
         "wait": _write(folder, "ZAM_Wait-1_1_T-1", 40.0, (60, 70), moving=[(190.0, 1.0, 120)]),
         "long_wait": _write(folder, "ZAM_LongWait-1_1_T-1", 40.0, (150, 160), moving=[(290.0, 1.0, 200)]),
+        # 55 m to the goal region (60-70 m) from 5 m/s with a window closing at step 45: out of reach in time
+        # (about 46 m by then), reached about 1.3 s into the 2 s grace period
+        "late": _write(folder, "ZAM_Late-1_1_T-1", 65.0, (0, 45), moving=[(195.0, 0.5, 100)]),
     }
 
 
@@ -156,9 +159,30 @@ def test_goal_terminates(env):
 
 
 def test_timeout_terminates(env):
+    """180 m to a goal whose window ends at step 3: the episode times out when the 2 s (20-step) grace period
+    after the window is over."""
     terminated, truncated, info, reward = _run(env, "ZAM_Timeout-1_1_T-1")
-    assert terminated and not truncated and info["timeout"] and info["time_step"] == 3
-    assert reward < -7000.0
+    assert terminated and not truncated and info["timeout"] and not info["late_arrival"]
+    assert info["time_step"] == 3 + 20 and info["reason"] == "timeout"
+    assert reward < -7000.0 and info["reward_terms"]["task/failure"] == -8000.0
+
+
+def test_late_arrival_is_reached_through_step(env):
+    """Issue 9: the goal region is reached after its window's last step (45) but within the grace period: the
+    episode ends there as a late arrival (-300), not as a timeout (-8000) and not as a goal."""
+    terminated, truncated, info, reward = _run(env, "ZAM_Late-1_1_T-1", limit=80)
+    assert terminated and not truncated and info["reason"] == "late_arrival"
+    assert info["late_arrival"] and not info["timeout"] and not info["goal_reached"]
+    assert 45 < info["time_step"] <= 45 + 20 and 60.0 <= info["x"] <= 70.0
+    terms = info["reward_terms"]
+    assert terms["task/late_arrival"] == -300.0 and terms["task/failure"] == 0.0 and terms["task/success"] == 0.0
+    assert -310.0 < reward < -290.0
+
+
+def test_without_grace_a_late_ego_times_out_at_the_windows_end(crafted):
+    env = MhhtofEnv([crafted["late"]], split="all", seed=0, env_config=EnvConfig(late_arrival_grace_s=0.0))
+    terminated, truncated, info, reward = _run(env, "ZAM_Late-1_1_T-1", limit=80)
+    assert terminated and info["reason"] == "timeout" and info["time_step"] == 45 and reward < -7000.0
 
 
 def test_episode_goes_on_past_the_obstacle_data(env):

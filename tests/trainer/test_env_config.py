@@ -21,6 +21,7 @@ def test_defaults_are_the_environment_before_the_config():
     assert (cfg.corridor_margin_m, cfg.disc_corridor_margin_m) == (0.1, 0.1)
     assert (cfg.goal_taper_m, cfg.start_hold_m, cfg.start_fade_m) == (20.0, 10.0, 30.0)
     assert cfg.max_episode_steps is None and cfg.paper_obs is False and cfg.reward == RewardConfig()
+    assert cfg.late_arrival_grace_s == 2.0
     assert cfg.corridor_margin_for(get_profile("vehicle")) == 0.1
     assert cfg.corridor_margin_for(get_profile("pedestrian")) == 0.1
 
@@ -39,11 +40,21 @@ def test_frozen_and_documented():
     ("corridor_margin_m", -0.1), ("corridor_margin_m", 5.0), ("corridor_margin_m", float("nan")),
     ("disc_corridor_margin_m", "0.1"), ("goal_taper_m", 0.0), ("start_fade_m", -1.0), ("start_hold_m", -1.0),
     ("start_hold_m", True), ("max_episode_steps", 0), ("max_episode_steps", 2.0), ("max_episode_steps", True),
-    ("paper_obs", 1), ("reward", {"success": 1.0}),
+    ("paper_obs", 1), ("reward", {"success": 1.0}), ("late_arrival_grace_s", -0.1),
+    ("late_arrival_grace_s", float("inf")),
 ])
 def test_validation(field, value):
     with pytest.raises(ValueError, match=field):
         EnvConfig(**{field: value})
+
+
+def test_late_grace_steps():
+    """ceil(grace / dt) scenario steps, robust to 2.0 / 0.1 = 20.000000000000004."""
+    cfg = EnvConfig()
+    assert [cfg.late_grace_steps(dt) for dt in (0.1, 0.2, 0.25, 0.04, 0.3)] == [20, 10, 8, 50, 7]
+    assert EnvConfig(late_arrival_grace_s=0.0).late_grace_steps(0.1) == 0
+    with pytest.raises(ValueError, match="dt_s"):
+        cfg.late_grace_steps(0.0)
 
 
 def test_json_round_trip(tmp_path):

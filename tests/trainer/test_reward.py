@@ -49,7 +49,9 @@ def test_failures(flag):
 
 
 def test_late_arrival_replaces_timeout_penalty():
-    total, terms = compute_reward(CFG, _outcome(timeout=True, late_arrival=True))
+    total, terms = compute_reward(CFG, _outcome(late_arrival=True))
+    assert terms["task/late_arrival"] == -300.0 and terms["task/failure"] == 0.0 and total == -300.0
+    total, terms = compute_reward(CFG, _outcome(timeout=True, late_arrival=True))  # either way: the late arrival
     assert terms["task/late_arrival"] == -300.0 and terms["task/failure"] == 0.0 and total == -300.0
 
 

@@ -12,7 +12,7 @@ from mhhtof.runtime.profiles import PEDESTRIAN, VEHICLE
 from mhhtof.trainer.termination import EpisodeChecker
 
 
-def _checker(scenario, problems, profile=VEHICLE, exclude=()):
+def _checker(scenario, problems, profile=VEHICLE, exclude=(), late_grace_steps=0):
     problem = next(iter(problems.planning_problem_dict.values()))
 
     def goal_check(x, y, theta, v, t):
@@ -20,7 +20,8 @@ def _checker(scenario, problems, profile=VEHICLE, exclude=()):
         return problem.goal.is_reached(state)
 
     interval = problem.goal.state_list[0].time_step
-    return EpisodeChecker(scenario, profile, goal_check, (interval.start, interval.end), exclude_obstacle_ids=exclude)
+    return EpisodeChecker(scenario, profile, goal_check, (interval.start, interval.end), exclude_obstacle_ids=exclude,
+                          late_grace_steps=late_grace_steps)
 
 
 def test_free_road_keeps_running():
@@ -76,11 +77,29 @@ def test_goal_position_before_its_window_does_not_count():
 
 def test_timeout_terminates_and_late_arrival_is_told_apart():
     checker = _checker(straight_scenario(), planning_problem(100.0, (0, 5)))
-    status = checker.check(20.0, 0.0, 0.0, 5.0, 5)  # last goal step reached far from the goal
+    status = checker.check(20.0, 0.0, 0.0, 5.0, 5)  # last goal step reached far from the goal, no grace period
     assert status.terminated and not status.truncated and status.timeout and not status.late_arrival
     late = _checker(straight_scenario(), planning_problem(22.0, (0, 5)))
     status = late.check(22.0, 0.0, 0.0, 5.0, 6)  # at the goal, one step too late
-    assert status.terminated and status.timeout and status.late_arrival and not status.goal_reached
+    assert status.terminated and status.late_arrival and not status.timeout and not status.goal_reached
+    assert status.reason == "late_arrival"
+
+
+def test_late_arrival_grace_period():
+    """Issue 9: with a grace period of g steps the episode goes on after the window's last step; reaching the goal
+    region within it is a late arrival, after it (or never) a timeout."""
+    checker = _checker(straight_scenario(), planning_problem(100.0, (0, 5)), late_grace_steps=20)
+    for step in (5, 6, 24):  # at the window's end and in the grace period, short of the goal: running
+        status = checker.check(60.0, 0.0, 0.0, 5.0, step)
+        assert not status.terminated and not status.truncated and status.reason == "", step
+    status = checker.check(100.0, 0.0, 0.0, 5.0, 25)  # the grace period's last step, in the goal region
+    assert status.terminated and status.late_arrival and not status.timeout and status.reason == "late_arrival"
+    status = checker.check(60.0, 0.0, 0.0, 5.0, 25)  # ... still short of it
+    assert status.terminated and status.timeout and not status.late_arrival and status.reason == "timeout"
+    # inside the window the goal check wins: a goal, not a late arrival
+    assert checker.check(100.0, 0.0, 0.0, 5.0, 5).goal_reached
+    with pytest.raises(ValueError, match="late_grace_steps"):
+        _checker(straight_scenario(), planning_problem(100.0, (0, 5)), late_grace_steps=-1)
 
 
 def test_end_of_obstacle_data_ends_nothing():
@@ -184,4 +203,4 @@ def test_circular_goal_is_bounded_by_its_radius():
     checker.goal_circles = goal_bounding_circles(problem)
     assert checker.goal_met_except_time(53.5, 0.0, 0.0, 5.0)  # 3.5 m from the centre: inside the 4 m circle
     status = checker.check(53.5, 0.0, 0.0, 5.0, 6)
-    assert status.timeout and status.late_arrival
+    assert status.late_arrival and not status.timeout
