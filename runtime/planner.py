@@ -75,6 +75,10 @@ from mhhtof.runtime.world_model import Corridor, EgoState, ObstacleSet, Referenc
 _STAGE1_CHUNK_MAX = 32
 #: Stage-2 visits of the first chunk of a planner that has not measured its cost yet.
 _STAGE2_FIRST_CHUNK = 8
+#: Longest emergency chunk [profiles] between two clock reads: a profile is n_d candidates, each collision-checked
+#: and, while none is collision-free, scored for the harm of its contacts (up to ~0.5 ms at 25 offsets and 30
+#: obstacles).
+_EMERGENCY_CHUNK_MAX = 4
 #: The normal cycle's counters, kept while the emergency pass runs.
 _COMFORT_COUNTS = (_cy.I_N_CAND, _cy.I_N_FEAS, _cy.I_N_FREE, _cy.I_N_EVAL)
 
@@ -99,8 +103,9 @@ class PlanResult:
 
     Timings [ms]: time_ms_generate = set-up (obstacle copy, start state, complexity, longitudinal profiles);
     anytime schedule (a budget): time_ms_stage1 = candidates + feasibility + J1 + heap, time_ms_stage2 = the
-    stage-2 chunks (and the refinement); fused schedule (no budget): candidates, stage 1 and stage 2 run
-    interleaved in one pass, all of it in time_ms_stage1, time_ms_stage2 = 0 (plus the refinement if on).
+    stage-2 chunks (and the emergency pass and the refinement when they run); fused schedule (no budget):
+    candidates, stage 1 and stage 2 run interleaved in one pass, all of it in time_ms_stage1, time_ms_stage2 = 0
+    (plus the emergency pass and the refinement when they run).
     """
 
     def __init__(self, n_steps: int) -> None:
@@ -131,6 +136,9 @@ class PlanResult:
         self.replanned = True
         self.emergency = False
         """True when the trajectory is not a comfort one: an emergency answer or the NO_FEASIBLE braking."""
+        self.deadline_hit = False
+        """True when the budget cut stage 1, stage 2 or the emergency pass short (OK_DEADLINE is the comfort
+        case of it; an emergency answer keeps its own status)."""
         self.v_cap_mps = math.inf
         """Following speed cap of this cycle [m/s] (inf: none limited the desired speed)."""
         self.n_emergency_candidates = 0
@@ -162,6 +170,18 @@ class PlanResult:
                 "max_abs_jerk": _num(self.max_abs_jerk)}
 
 
+def _running_average(average: float, measured: float) -> float:
+    """The budget's cost model: 0.7 average + 0.3 measured, the measurement capped at twice the average, so that one
+    cycle the OS preempted raises an estimate by 30 % at most; uncapped, one 5 ms preemption of the copy-out had
+    the next cycles keep back 1.5 x 1.5 ms for theirs, a 2 ms budget's whole stage 1 and 2. A machine that really
+    became slower is followed at x1.3 per cycle. The first measurement (average <= 0: never measured) is taken as
+    it is, and so is one below a quarter of the average: the average held an outlier (a first call that loaded
+    or compiled a kernel measures seconds, and decaying at 0.7 per cycle that took ~25 cycles to leave)."""
+    if average <= 0.0 or measured < 0.25 * average:
+        return float(measured)
+    return 0.7 * average + 0.3 * min(float(measured), 2.0 * average)
+
+
 def _num(v: float) -> float | None:
     v = float(v)
     return v if math.isfinite(v) else None
@@ -181,7 +201,7 @@ class Planner:
         self._lon = np.zeros((self.n_lon_grid + 1, n, N_LON))             # + 1 row: emergency
         self._lon_info = np.zeros((self.n_lon_grid + 1, N_LON_INFO))
         self._cand_small = np.zeros((3, N_FIELDS, n))                     # fused: rows 0/1, emergency 2
-        self._cand_full: np.ndarray | None = None                        # anytime: allocated on first use
+        self._cand_full: np.ndarray | None = None                        # anytime: see _anytime_rows
         self._cand_info = np.zeros((self.n_cap + config.n_d, _cy.N_CI))      # + the emergency braking profile
         self._order = np.zeros(self.n_cap, dtype=np.int64)
         self._ist = np.zeros(_cy.N_IST, dtype=np.int64)
@@ -218,6 +238,10 @@ class Planner:
         self._est_profile_ns = 0.0                # stage 1, per profile
         self._est_visit_ns = 0.0                  # stage 2, per visit
         self._est_finalize_ns = 100_000.0         # the copy-out
+        self._est_emergency_ns = 0.0              # the emergency pass's minimum (set-up, braking profile, answer)
+        self._est_emergency_profile_ns = 0.0      # the emergency pass, per grid profile
+        self._setup_ns = 0.0                      # this cycle's checks and set-up (plan's entry to stage 1)
+        self._em_state = np.zeros(_em.N_EM)       # the emergency pass's state between its chunks
         self._orders: dict[int, np.ndarray] = {}
         self._n_profiles_used = 0
         self._n_emergency = (0, 0)
@@ -234,6 +258,8 @@ class Planner:
         self._prm_phys[_cy.P_J_MAX] = prof.j_max_phys_mps3
         self._prm_phys[_cy.P_BRAKE_DECEL] = prof.a_max_phys_mps2
         self._alloc_obstacles(config.max_obstacles)
+        if config.budget_ms is not None:
+            self._cand_full = self._anytime_rows()
         self.set_reference(reference_path, corridor)
 
     # ---- setup ---------------------------------------------------------------------------------------
@@ -290,6 +316,17 @@ class Planner:
         p[_cy.P_V_TOP] = prof.v_max_mps
         p[_cy.P_V_FOLLOW_TOP] = math.inf
         return p
+
+    def _anytime_rows(self) -> np.ndarray:
+        """The anytime schedule's candidate rows, (n_cap + 1, N_FIELDS, n_steps) float64 (64 MB at 10,000
+        candidates), every page written once here. A zeroed array is only mapped on first touch, and NumPy asks
+        for transparent huge pages for large arrays: a stage 1 cut by the budget reaches new rows now and then,
+        and each first touch zeroed (and could compact memory for) a 2 MB page inside a budgeted cycle, up to
+        30 ms (issue 8: 10,000 candidates under 2 ms, p99 17 ms). Allocated in the constructor when the config
+        has a budget, else by the first budgeted plan (that one call is not bounded)."""
+        rows = np.empty((self.n_cap + 1, N_FIELDS, self.n_steps))
+        rows.fill(0.0)
+        return rows
 
     def _alloc_obstacles(self, capacity: int) -> None:
         n = self.n_steps
@@ -374,9 +411,13 @@ class Planner:
         of profiles, in a spread order, until its share of the budget, config.stage1_budget_share, is spent:
         the cluster shrinks), stage 2 (in chunks in J1 order), the emergency answers, the refinement and the
         copy-out. The chunks are sized from this planner's measured costs so the last one ends before the
-        deadline less the time the copy-out is expected to take. The minimum work is one profile of stage 1
-        and one stage-2 visit (and, when nothing is collision-free, the emergency braking profile): a budget
-        smaller than that is overrun by it.
+        deadline less the time the copy-out is expected to take; while nothing is collision-free, stage 2 also
+        keeps back the emergency pass's minimum (its set-up and braking profile), and the emergency pass runs in
+        chunks of profiles against the same deadline. The minimum work is one profile of stage 1 and one
+        stage-2 visit (and, when nothing is collision-free, the emergency braking profile): a budget smaller
+        than that is overrun by it. result.deadline_hit says whether the deadline cut any stage short. A
+        planner whose config has no budget_ms allocates the anytime rows on its first budgeted call, which is
+        not bounded (``_anytime_rows``; ``runtime.warmup`` makes such a call).
         """
         t0 = time.perf_counter_ns()
         status, budget, t_now = self._validate(ego, obstacles, weights, result, t_s, budget_ms, v_desired_mps,
@@ -387,12 +428,13 @@ class Planner:
         if n_obs < 0:
             return self._fail(result, PlanStatus.ERROR_OFF_PATH, t0)
         t1 = time.perf_counter_ns()
+        self._setup_ns = float(t1 - t0)
         deadline = None if budget is None else t0 + int(budget * 1e6)
         cand, deadline_hit, kind, refine_gain, t2 = self._schedule(n_obs, deadline, t1)
         t3 = time.perf_counter_ns()
         status = self._copy_out(result, cand, n_obs, deadline_hit, kind, refine_gain, t_now)
         t4 = time.perf_counter_ns()
-        self._est_finalize_ns = 0.7 * self._est_finalize_ns + 0.3 * (t4 - t3)
+        self._est_finalize_ns = _running_average(self._est_finalize_ns, t4 - t3)
         result.time_ms_generate = (t1 - t0) * 1e-6
         result.time_ms_stage1 = (t2 - t1) * 1e-6
         result.time_ms_stage2 = (t3 - t2) * 1e-6
@@ -520,14 +562,15 @@ class Planner:
         else:
             cand = self._cand_full
             if cand is None:
-                cand = self._cand_full = np.zeros((self.n_cap + 1, N_FIELDS, self.n_steps))
+                cand = self._cand_full = self._anytime_rows()
             deadline_hit = self._stage1_anytime(cand, n_obs, deadline, t1)
             t2 = time.perf_counter_ns()
             deadline_hit |= self._stage2_anytime(cand, n_obs, deadline)
         kind = _em.KIND_FREE if ist[_cy.I_BEST] >= 0 else _em.KIND_NONE
         emergency_kind = -1                        # -1: the emergency pass did not run
         if kind == _em.KIND_NONE and cfg.emergency_answers:
-            emergency_kind = self._emergency(n_obs, deadline)
+            emergency_kind, emergency_cut = self._emergency(n_obs, deadline)
+            deadline_hit |= emergency_cut
             cand = self._cand_small
         refine_gain = 0.0
         if cfg.refine_steps > 0 and ist[_cy.I_BEST] >= 0 and emergency_kind < 0 and self._refine_fits(deadline):
@@ -569,23 +612,25 @@ class Planner:
             q += m
         if q > 0:
             measured = (time.perf_counter_ns() - t1) / q
-            self._est_profile_ns = measured if self._est_profile_ns <= 0.0 else \
-                0.7 * self._est_profile_ns + 0.3 * measured
+            self._est_profile_ns = _running_average(self._est_profile_ns, measured)
         self._n_profiles_used = q
         _cy.heap_build(self._order, self._cand_info, ist)
         return cut
 
     def _stage2_anytime(self, cand: np.ndarray, n_obs: int, deadline: int) -> bool:
-        """Stage 2 in J1 order, in chunks sized to end before the deadline less the copy-out's reserve; True when
-        the deadline stopped it."""
+        """Stage 2 in J1 order, in chunks sized to end before the deadline less the copy-out's reserve and, while
+        nothing is collision-free, less the emergency pass's minimum (it will have to run); True when the
+        deadline stopped it."""
         ist = self._ist
-        stop_at = deadline - self._reserve_ns()
+        end = deadline - self._reserve_ns()
+        end_no_free = end - (self._emergency_reserve_ns() if self.config.emergency_answers else 0.0)
         per_visit = self._est_visit_ns
         t_start = time.perf_counter_ns()
         visited = 0
         hit = False
         while True:
             now = time.perf_counter_ns()
+            stop_at = end if ist[_cy.I_BEST] >= 0 else end_no_free
             if visited > 0:
                 per_visit = (now - t_start) / visited
                 if now + per_visit > stop_at:
@@ -602,22 +647,26 @@ class Planner:
                 break
         if visited > 0 and ist[_cy.I_N_EVAL] > 0:
             measured = (time.perf_counter_ns() - t_start) / max(int(ist[_cy.I_N_EVAL]), 1)
-            self._est_visit_ns = measured if self._est_visit_ns <= 0.0 else \
-                0.7 * self._est_visit_ns + 0.3 * measured
+            self._est_visit_ns = _running_average(self._est_visit_ns, measured)
         return hit
 
-    def _emergency(self, n_obs: int, deadline: int | None) -> int:
-        """The emergency answers (kernels/emergency.py) within what is left of the budget; returns their kind.
-        The normal cycle's counters are kept in ist / acc; the emergency cluster's go to their own fields."""
+    def _emergency(self, n_obs: int, deadline: int | None) -> tuple[int, bool]:
+        """The emergency answers (kernels/emergency.py) within what is left of the budget; returns their kind and
+        whether the deadline cut the pass short. The normal cycle's counters are kept in ist / acc; the emergency
+        cluster's go to their own fields.
+
+        Under a deadline the pass runs in chunks: the braking profile first (always), then grid profiles until
+        the next one would end past the deadline less the copy-out's reserve. A grid profile costs 3-15 x the
+        braking one (whose candidates mostly stop at an early contact; 0.03 vs 0.5 ms at 25 offsets and 30
+        obstacles), so the grid's cost has its own estimate: this planner's running average until this cycle
+        has measured its own, and the chunks double from one profile, never larger than the profiles measured
+        so far in this cycle."""
+        t_in = time.perf_counter_ns()
         ist = self._ist
         acc = self._acc
+        em = self._em_state
         saved_i = [int(ist[k]) for k in _COMFORT_COUNTS]
         saved_a = (float(acc[_cy.A_SUM_J2]), float(acc[_cy.A_SUM_J2SQ]))
-        max_profiles = 1 << 30
-        if deadline is not None:
-            per_profile = self._est_profile_ns + self.config.n_d * self._est_visit_ns
-            left = deadline - self._reserve_ns() - time.perf_counter_ns()
-            max_profiles = 1 if per_profile <= 0.0 else max(1, int(left // per_profile))
         order = self._profile_order(int(ist[_cy.I_N_LON]))     # the physical grid has the comfort grid's size
         pp = self._prm_phys
         pp[_cy.P_V_DESIRED] = self._prm[_cy.P_V_DESIRED]
@@ -625,17 +674,65 @@ class Planner:
         pp[_cy.P_LAT_TIME] = self._prm[_cy.P_LAT_TIME]
         pp[_cy.P_V_TOP] = pp[_cy.P_V_MAX]            # the emergency grid may speed up (away from traffic behind)
         pp[_cy.P_V_FOLLOW_TOP] = math.inf
-        kind = _em.emergency_cycle(self._ref, self._ds, self._start, pp, self._limits_phys, self._lon,
-                                   self._lon_info, self._cand_small, self._cand_info, self._obs_state, self._obs_cov,
-                                   self._obs_geom, self._obs_valid, self._obs_type, self._obs_cache, self._obs_lanes,
-                                   self._s2, n_obs, self._circle_offsets, self._weights, self._mto_params,
-                                   self._dcmm_params, self._risk_params, self._vbuf, self._dbuf, self._rbuf,
-                                   self._phi, ist, acc, order, max_profiles)
+        lim = self._limits_phys
+        cand = self._cand_small
+        cut = False
+        if deadline is None:
+            kind = _em.emergency_cycle(self._ref, self._ds, self._start, pp, lim, self._lon, self._lon_info, cand,
+                                       self._cand_info, self._obs_state, self._obs_cov, self._obs_geom,
+                                       self._obs_valid, self._obs_type, self._obs_cache, self._obs_lanes, self._s2,
+                                       n_obs, self._circle_offsets, self._weights, self._mto_params,
+                                       self._dcmm_params, self._risk_params, self._vbuf, self._dbuf, self._rbuf,
+                                       self._phi, ist, acc, order, em)
+        else:
+            _em.emergency_begin(self._ref, self._ds, self._start, pp, self._lon, self._lon_info, self._vbuf,
+                                self._rbuf, ist, acc, em)
+            stop_at = deadline - self._reserve_ns()
+            n_pos = order.shape[0] + 1                   # position 0: the braking profile
+            args = (self._ref, self._ds, self._start, pp, lim, self._lon, self._lon_info, cand, self._cand_info,
+                    self._obs_state, self._obs_cov, self._obs_geom, self._obs_valid, self._obs_type, self._obs_cache,
+                    self._obs_lanes, self._s2, n_obs, self._circle_offsets, self._weights, self._mto_params,
+                    self._dcmm_params, self._risk_params, self._dbuf, self._rbuf, self._phi, ist, acc, order, em)
+            _em.emergency_profiles(0, 1, *args)
+            t_grid = time.perf_counter_ns()
+            per_profile = self._est_emergency_profile_ns
+            if per_profile <= 0.0:                      # never measured: both stages' cost, twice (the harm)
+                per_profile = 2.0 * (self._est_profile_ns + self.config.n_d * self._est_visit_ns)
+            p = 1
+            done = 0
+            while p < n_pos:
+                now = time.perf_counter_ns()
+                if done > 0:
+                    per_profile = (now - t_grid) / done
+                if now + per_profile > stop_at:
+                    cut = True
+                    break
+                m = max(min(int((stop_at - now) // per_profile), done, _EMERGENCY_CHUNK_MAX, n_pos - p), 1)
+                done += _em.emergency_profiles(p, p + m, *args)
+                p += m
+            t_finish = time.perf_counter_ns()
+            kind = _em.emergency_finish(self._start, pp, lim, self._lon, self._lon_info, cand, self._cand_info,
+                                        self._obs_state, self._obs_geom, self._obs_valid, self._obs_cache,
+                                        self._obs_lanes, self._s2, n_obs, self._circle_offsets, self._weights,
+                                        self._dcmm_params, self._phi, ist, acc, em)
+            minimum = (t_grid - t_in) + (time.perf_counter_ns() - t_finish)
+            self._est_emergency_ns = _running_average(self._est_emergency_ns, minimum)
+            if done > 0:
+                measured = (t_finish - t_grid) / done
+                self._est_emergency_profile_ns = _running_average(self._est_emergency_profile_ns, measured)
         self._n_emergency = (int(ist[_cy.I_N_CAND]), int(ist[_cy.I_N_FEAS]))
         for k, v in zip(_COMFORT_COUNTS, saved_i):
             ist[k] = v
         acc[_cy.A_SUM_J2], acc[_cy.A_SUM_J2SQ] = saved_a
-        return int(kind)
+        return int(kind), cut
+
+    def _emergency_reserve_ns(self) -> float:
+        """Time stage 2 keeps back while nothing is collision-free: 1.5 x the emergency pass's measured minimum
+        (set-up of the physical grid, the braking profile, the answer); before the pass first ran, this cycle's
+        set-up (whose profile grid costs what the physical one does) and one profile of both stages."""
+        if self._est_emergency_ns > 0.0:
+            return 1.5 * self._est_emergency_ns
+        return self._setup_ns + self._est_profile_ns + self.config.n_d * self._est_visit_ns
 
     def _refine_fits(self, deadline: int | None) -> bool:
         """The refinement runs when there is no deadline or its expected cost fits what is left."""
@@ -705,6 +802,7 @@ class Planner:
         result.min_clearance_m = float(sc[5])
         result.max_abs_jerk = float(sc[6])
         result.emergency = emergency
+        result.deadline_hit = bool(deadline_hit)
         result.refine_gain = float(refine_gain)
         result.n_candidates = int(ist[_cy.I_N_CAND])
         result.n_feasible = int(ist[_cy.I_N_FEAS])
@@ -743,6 +841,7 @@ class Planner:
         result.j2_mean = result.j2_std = math.nan
         result.replanned = True
         result.emergency = False
+        result.deadline_hit = False
         result.refine_gain = 0.0
         result.stop_s_m = math.nan
         result.v_cap_mps = math.inf

@@ -1,7 +1,7 @@
 """Emergency answers (issue 8): what the planner tries when no comfort candidate is collision-free.
 
 The normal cluster (cycle.py) must satisfy the comfort limits of SPEC §5. When none of its candidates is
-feasible and collision-free, ``emergency_cycle`` rebuilds the cluster within the PHYSICAL limits of the profile
+feasible and collision-free, the emergency pass rebuilds the cluster within the PHYSICAL limits of the profile
 (profiles.py: harder braking and acceleration, sharper turns, higher jerk) and adds one braking profile at
 the physical deceleration, whose lateral offset may still change (a swerve while braking). In this order:
 
@@ -18,9 +18,13 @@ the physical deceleration, whose lateral offset may still change (a swerve while
 Only when not even a physical-limit candidate is feasible does the Planner answer NO_FEASIBLE (the braking
 trajectory of ``cycle.brake_lon``).
 
-Arrays as cycle.py; ``cand`` needs 3 rows (0/1 working and best, swapped by index; row 2 spare). ``lon`` must
-hold the grid's profiles plus one (the braking profile) plus the finalize row. Returns the kind of answer
-(``KIND_*``); ist[I_BEST], ist[I_BEST_ROW] and acc's best fields point at it as after a normal cycle.
+The pass runs in three kernels so that a budget can bound it (issue 8): ``emergency_begin`` (the physical grid's
+profiles and the braking profile), ``emergency_profiles`` for a chunk of positions (the braking profile first,
+then the grid in the anytime schedule's spread order; the Planner reads the clock between chunks, the state
+between them lives in ``em``), ``emergency_finish`` (the answer); ``emergency_cycle`` runs all three without a
+deadline. Arrays as cycle.py; ``cand`` needs 3 rows (0/1 working and best, swapped by index; row 2 spare).
+``lon`` must hold the grid's profiles plus one (the braking profile) plus the finalize row. The answer's kind
+is a ``KIND_*``; ist[I_BEST], ist[I_BEST_ROW] and acc's best fields point at it as after a normal cycle.
 """
 
 from __future__ import annotations
@@ -85,28 +89,29 @@ def contact_harm(cand: np.ndarray, row: int, k: int, obs_state: np.ndarray, obs_
     return harm
 
 
-@njit(**JIT_NO_NRT)
-def emergency_cycle(ref: np.ndarray, ds: float, start: np.ndarray, prm: np.ndarray, limits: np.ndarray,
-                    lon: np.ndarray, lon_info: np.ndarray, cand: np.ndarray, cand_info: np.ndarray,
-                    obs_state: np.ndarray, obs_cov: np.ndarray, obs_geom: np.ndarray, obs_valid: np.ndarray,
-                    obs_type: np.ndarray, obs_cache: np.ndarray, obs_lanes: np.ndarray, s2: np.ndarray, n_obs: int,
-                    circle_offsets: np.ndarray, weights: np.ndarray, mto_params: np.ndarray,
-                    dcmm_params: np.ndarray, risk_params: np.ndarray, vbuf: np.ndarray, dbuf: np.ndarray,
-                    rbuf: np.ndarray, phi: np.ndarray, ist: np.ndarray, acc: np.ndarray, profile_order: np.ndarray,
-                    max_profiles: int) -> int:
-    """The emergency cluster within the physical limits (module docstring); returns KIND_*.
+#: The emergency pass's state between two of its chunks (float64 (N_EM,), owned by the caller): the working row
+#: (0/1, the other holds the best so far), the least-harm candidate so far (slot, -1 none), its first contact
+#: step, harm and J1, and the number of profiles of the physical grid.
+EM_WORK = 0
+EM_HARM_BEST = 1
+EM_HARM_K = 2
+EM_HARM_VAL = 3
+EM_HARM_J1 = 4
+EM_N_GRID = 5
+N_EM = 6
 
-    prm / limits: the cycle's parameters and limits with the physical acceleration, jerk and lateral bounds
-    (the Planner keeps a second pair). The counters in ist / acc restart; the caller keeps the normal cycle's.
-    max_profiles bounds the work (the Planner's budget): the braking profile first, then the grid's profiles in
-    profile_order (the anytime schedule's spread order, ``cycle.spread_order``; entries beyond this grid are
-    skipped) until max_profiles of them were generated.
-    Candidate slots are numbered l * n_d + j as in the normal cycle.
-    """
-    n_steps = cand.shape[2]
-    n_d = int(prm[P_N_D])
-    dt = prm[P_DT]
-    radius = prm[P_RADIUS]
+
+@njit(**JIT_NO_NRT)
+def emergency_begin(ref: np.ndarray, ds: float, start: np.ndarray, prm: np.ndarray, lon: np.ndarray,
+                    lon_info: np.ndarray, vbuf: np.ndarray, rbuf: np.ndarray, ist: np.ndarray, acc: np.ndarray,
+                    em: np.ndarray) -> int:
+    """Set-up of the emergency pass: the counters restart (the caller keeps the normal cycle's), the physical
+    grid's profiles and the braking profile at the physical deceleration (its offset may change on the way: a
+    swerve while braking) into lon; em is initialised. Returns the number of grid profiles.
+
+    prm: the cycle's parameters with the physical acceleration, jerk and braking deceleration (the Planner keeps
+    a second set)."""
+    n_steps = lon.shape[1]
     ist[I_BEST] = -1
     ist[I_BEST_ROW] = -1
     ist[I_N_CAND] = 0
@@ -114,22 +119,54 @@ def emergency_cycle(ref: np.ndarray, ds: float, start: np.ndarray, prm: np.ndarr
     acc[A_BEST_J2] = np.inf
     acc[A_BEST_J1] = np.inf
     n_grid = build_profiles(ref, ds, start, prm, lon, lon_info, vbuf, rbuf, n_steps, acc[A_STOP_S])
-    # the braking profile at the physical deceleration; its offset may change on the way (a swerve)
-    brake_lon(lon, lon_info, n_grid, start, ref, ds, dt, prm[P_BRAKE_DECEL], prm[P_J_MAX], rbuf)
+    brake_lon(lon, lon_info, n_grid, start, ref, ds, prm[P_DT], prm[P_BRAKE_DECEL], prm[P_J_MAX], rbuf)
     lon_info[n_grid, LI_ARC] = lon_info[n_grid, LI_S_END] - start[FS_S]
     ist[I_N_LON] = n_grid + 1
+    ist[I_N_TOTAL] = (n_grid + 1) * int(prm[P_N_D])
+    em[EM_WORK] = 0.0
+    em[EM_HARM_BEST] = -1.0
+    em[EM_HARM_K] = -1.0
+    em[EM_HARM_VAL] = np.inf
+    em[EM_HARM_J1] = np.inf
+    em[EM_N_GRID] = n_grid
+    return n_grid
+
+
+@njit(**JIT_NO_NRT)
+def emergency_profiles(p_begin: int, p_end: int, ref: np.ndarray, ds: float, start: np.ndarray, prm: np.ndarray,
+                       limits: np.ndarray, lon: np.ndarray, lon_info: np.ndarray, cand: np.ndarray,
+                       cand_info: np.ndarray, obs_state: np.ndarray, obs_cov: np.ndarray, obs_geom: np.ndarray,
+                       obs_valid: np.ndarray, obs_type: np.ndarray, obs_cache: np.ndarray, obs_lanes: np.ndarray,
+                       s2: np.ndarray, n_obs: int, circle_offsets: np.ndarray, weights: np.ndarray,
+                       mto_params: np.ndarray, dcmm_params: np.ndarray, risk_params: np.ndarray, dbuf: np.ndarray,
+                       rbuf: np.ndarray, phi: np.ndarray, ist: np.ndarray, acc: np.ndarray,
+                       profile_order: np.ndarray, em: np.ndarray) -> int:
+    """Positions p_begin .. p_end - 1 of the emergency pass (after ``emergency_begin``): position 0 is the braking
+    profile, position p >= 1 the grid profile profile_order[p - 1] (the anytime schedule's spread order,
+    ``cycle.spread_order``; entries beyond this grid are skipped). Every candidate of a profile is generated
+    within the physical limits, ranked, collision-checked and evaluated; while none is collision-free, the
+    least-harm one so far is tracked in em. Returns how many profiles it generated.
+
+    The Planner calls it in chunks and reads the clock between them (the budget bounds the pass); the choice
+    after the last position is the same as in one call. Candidate slots are numbered l * n_d + j as in the
+    normal cycle; cand rows 0/1 (working and best, swapped by index).
+    """
+    n_steps = cand.shape[2]
+    n_d = int(prm[P_N_D])
+    dt = prm[P_DT]
+    radius = prm[P_RADIUS]
+    n_grid = int(em[EM_N_GRID])
     all_fields = prm[P_USE_MTO] != 0.0
-    work = 0
-    harm_best = -1
-    harm_k = -1
-    harm_val = np.inf
-    harm_j1 = np.inf
+    work = int(em[EM_WORK])
+    harm_best = int(em[EM_HARM_BEST])
+    harm_k = int(em[EM_HARM_K])
+    harm_val = em[EM_HARM_VAL]
+    harm_j1 = em[EM_HARM_J1]
     done = 0
-    for q in range(-1, profile_order.shape[0]):
-        if done >= max_profiles:
-            break
-        l = n_grid if q < 0 else profile_order[q]
-        if l >= n_grid and q >= 0:
+    p_stop = min(p_end, profile_order.shape[0] + 1)
+    for p in range(p_begin, p_stop):
+        l = n_grid if p == 0 else profile_order[p - 1]
+        if l >= n_grid and p > 0:
             continue
         done += 1
         _d_grid(ref, ds, lon_info, l, prm, acc[A_ALPHA], start[FS_D], rbuf, dbuf)
@@ -166,14 +203,32 @@ def emergency_cycle(ref: np.ndarray, ds: float, start: np.ndarray, prm: np.ndarr
                         harm_k = kc
                         harm_val = h
                         harm_j1 = j1
-    ist[I_N_TOTAL] = (n_grid + 1) * n_d
+    em[EM_WORK] = work
+    em[EM_HARM_BEST] = harm_best
+    em[EM_HARM_K] = harm_k
+    em[EM_HARM_VAL] = harm_val
+    em[EM_HARM_J1] = harm_j1
+    return done
+
+
+@njit(**JIT_NO_NRT)
+def emergency_finish(start: np.ndarray, prm: np.ndarray, limits: np.ndarray, lon: np.ndarray, lon_info: np.ndarray,
+                     cand: np.ndarray, cand_info: np.ndarray, obs_state: np.ndarray, obs_geom: np.ndarray,
+                     obs_valid: np.ndarray, obs_cache: np.ndarray, obs_lanes: np.ndarray, s2: np.ndarray,
+                     n_obs: int, circle_offsets: np.ndarray, weights: np.ndarray, dcmm_params: np.ndarray,
+                     phi: np.ndarray, ist: np.ndarray, acc: np.ndarray, em: np.ndarray) -> int:
+    """The answer of the positions visited (module docstring); returns KIND_*. ist[I_BEST], ist[I_BEST_ROW] and
+    acc's best fields point at it as after a normal cycle (the least-harm one is regenerated into row 0)."""
+    n_steps = cand.shape[2]
+    dt = prm[P_DT]
     best = ist[I_BEST]
     if best >= 0:
-        if not all_fields:
+        if prm[P_USE_MTO] == 0.0:          # lean rows: the chosen one with every field
             l = int(cand_info[best, CI_LON])
             generate_candidate(cand, ist[I_BEST_ROW], lon, l, lon_info[l, LI_ARC], cand_info[best, CI_D_END],
                                start, dt, n_steps, limits, False)
         return KIND_FREE
+    harm_best = int(em[EM_HARM_BEST])
     if harm_best < 0:
         return KIND_NONE
     # the least-bad candidate: regenerated with every field into row 0, its stage-2 terms without the test
@@ -181,7 +236,7 @@ def emergency_cycle(ref: np.ndarray, ds: float, start: np.ndarray, prm: np.ndarr
     generate_candidate(cand, 0, lon, l, lon_info[l, LI_ARC], cand_info[harm_best, CI_D_END], start, dt, n_steps,
                        limits, False)
     stage2_terms_cached(cand, 0, n_steps, dt, prm[P_HORIZON], prm[P_V_DESIRED], obs_state, obs_cache, obs_lanes,
-                        obs_geom, obs_valid, n_obs, circle_offsets, radius, weights, dcmm_params, phi, s2)
+                        obs_geom, obs_valid, n_obs, circle_offsets, prm[P_RADIUS], weights, dcmm_params, phi, s2)
     j2 = 0.0
     for f in range(N_PHI):
         acc[A_PHI + f] = phi[f]
@@ -195,4 +250,26 @@ def emergency_cycle(ref: np.ndarray, ds: float, start: np.ndarray, prm: np.ndarr
     return KIND_LEAST_HARM
 
 
-__all__ = ["emergency_cycle", "contact_harm", "KIND_NONE", "KIND_FREE", "KIND_LEAST_HARM", "EVASIVE_OFFSET_M"]
+@njit(**JIT_NO_NRT)
+def emergency_cycle(ref: np.ndarray, ds: float, start: np.ndarray, prm: np.ndarray, limits: np.ndarray,
+                    lon: np.ndarray, lon_info: np.ndarray, cand: np.ndarray, cand_info: np.ndarray,
+                    obs_state: np.ndarray, obs_cov: np.ndarray, obs_geom: np.ndarray, obs_valid: np.ndarray,
+                    obs_type: np.ndarray, obs_cache: np.ndarray, obs_lanes: np.ndarray, s2: np.ndarray, n_obs: int,
+                    circle_offsets: np.ndarray, weights: np.ndarray, mto_params: np.ndarray,
+                    dcmm_params: np.ndarray, risk_params: np.ndarray, vbuf: np.ndarray, dbuf: np.ndarray,
+                    rbuf: np.ndarray, phi: np.ndarray, ist: np.ndarray, acc: np.ndarray, profile_order: np.ndarray,
+                    em: np.ndarray) -> int:
+    """The whole emergency pass in one call (no deadline): ``emergency_begin``, every position of
+    ``emergency_profiles``, ``emergency_finish``; returns KIND_*. em: (N_EM,) scratch."""
+    emergency_begin(ref, ds, start, prm, lon, lon_info, vbuf, rbuf, ist, acc, em)
+    emergency_profiles(0, profile_order.shape[0] + 1, ref, ds, start, prm, limits, lon, lon_info, cand, cand_info,
+                       obs_state, obs_cov, obs_geom, obs_valid, obs_type, obs_cache, obs_lanes, s2, n_obs,
+                       circle_offsets, weights, mto_params, dcmm_params, risk_params, dbuf, rbuf, phi, ist, acc,
+                       profile_order, em)
+    return emergency_finish(start, prm, limits, lon, lon_info, cand, cand_info, obs_state, obs_geom, obs_valid,
+                            obs_cache, obs_lanes, s2, n_obs, circle_offsets, weights, dcmm_params, phi, ist, acc, em)
+
+
+__all__ = ["emergency_begin", "emergency_profiles", "emergency_finish", "emergency_cycle", "contact_harm",
+           "KIND_NONE", "KIND_FREE", "KIND_LEAST_HARM", "EVASIVE_OFFSET_M", "N_EM", "EM_WORK", "EM_HARM_BEST",
+           "EM_HARM_K", "EM_HARM_VAL", "EM_HARM_J1", "EM_N_GRID"]
