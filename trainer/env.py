@@ -81,7 +81,7 @@ from mhhtof.runtime.weights import WeightSchedule
 from mhhtof.runtime.world_model import Corridor, EgoState
 from mhhtof.trainer.env_config import EnvConfig
 from mhhtof.trainer.recording_writer import recording_from_world
-from mhhtof.trainer.reward import StepOutcome, compute_reward
+from mhhtof.trainer.reward import StepOutcome, compute_reward, time_left_share
 from mhhtof.trainer.scenario_adapter import ScenarioError, ScenarioWorld, load_scenario
 from mhhtof.trainer.termination import EpisodeChecker, goal_bounding_circles
 
@@ -190,6 +190,7 @@ class MhhtofEnv(gym.Env):
         self._goal_span: tuple[float, float] | None = None
         self._goal_v: tuple[float, float] | None = None
         self._stop_s: float | None = None
+        self._v_limit: float | None = None
         self._goal_window: GoalWindow | None = None
         self.goal_case = ""
         #: The goal approach (runtime/goal_approach.py): target speed and stop point per cycle.
@@ -375,7 +376,7 @@ class MhhtofEnv(gym.Env):
             truncated = True
 
         result = self._result
-        goal_end = world.goal_time_steps[1]
+        goal_start, goal_end = world.goal_time_steps
         progress = self.s_m - s_old
         if world.goal_s_m is not None:  # no reward for running past the goal centre
             progress = min(self.s_m, world.goal_s_m) - min(s_old, world.goal_s_m)
@@ -385,7 +386,7 @@ class MhhtofEnv(gym.Env):
             goal_reached=outcome.goal_reached, collision=outcome.collision, off_road=outcome.off_road,
             timeout=outcome.timeout, late_arrival=outcome.late_arrival,
             no_feasible_limit=outcome.no_feasible_limit,
-            time_left_share=max(goal_end - self.time_step, 0) / max(goal_end, 1),
+            time_left_share=time_left_share(self.time_step, goal_start, goal_end),
             lateral_offset_m=self.d_m, half_corridor_width_m=d_left if self.d_m >= 0 else -d_right,
             speed_mps=ego.v_mps, target_speed_mps=self.target_speed_mps, speed_limit_mps=self.profile.v_max_mps,
             progress_m=progress, cost_ego=cost_ego, cost_min=cost_min, ego_risk=float(result.ego_risk),
@@ -414,6 +415,7 @@ class MhhtofEnv(gym.Env):
         v, stop, self.goal_case = self._approach.command(self._goal_window, ref.s, ref.kappa, self.s_m, ego.v_mps,
                                                          self.time_step * world.dt_s, v_default)
         self._stop_s = stop
+        self._v_limit = self._approach.speed_limit(self._goal_window, self.s_m)
         return v
 
     def _plan(self) -> int:
@@ -426,7 +428,7 @@ class MhhtofEnv(gym.Env):
         t0 = time.perf_counter_ns()
         status = self._planner.plan(self.ego, obstacles, self.weights.weights, self._result,
                                     t_s=self.time_step * world.dt_s, v_desired_mps=self.target_speed_mps,
-                                    stop_s_m=self._stop_s)
+                                    stop_s_m=self._stop_s, v_limit_mps=self._v_limit)
         self.time_ns["plan"] += time.perf_counter_ns() - t0
         return int(status)
 

@@ -4,7 +4,9 @@
 
 Task layer (sparse, on the step that ends the episode):
     success          +1000 when the planning problem's goal is reached
-    early bonus      up to +300, times the share of the goal's time window still left when it is reached
+    early bonus      up to +300, times the share of the goal's time window still left when it is reached:
+                     (t_end - t) / (t_end - t_start) in goal steps (``time_left_share``; 1 for a window of one
+                     step, where the only admissible arrival is the earliest)
     late arrival     -300 when every goal condition but the time is met within the grace period after the
                      goal's window (the ego got there, but late; ``termination.py``) — instead of the
                      timeout's failure penalty, which an ego that never gets there receives
@@ -22,6 +24,13 @@ Risk layer (dense):
     over speed       -1 per m/s above the speed limit
 
 The paper's "late arrival" and "early completion" are not defined precisely; the definitions above are ours.
+Early completion (issue 9): SPEC §9 says "share of time left", the paper (Table 4) "reward early task
+completion". The share was computed as (t_end - t) / t_end, the share of the whole episode's time left, while
+this docstring said "of the goal's time window". The window is what is meant: a CommonRoad goal can only be
+reached inside its window, so "early" can only mean early within it. With the episode share the bonus was dead
+in the files here: 54 of the 63 vehicle files have a window at the scenario's end (146-147, 149-150, 33-33,
+...), where even an arrival at the window's opening earned at most 0.27 of the bonus, mostly < 0.01 (2 of
+300); the two shares agree where the window starts at step 0 (the other 9 files).
 """
 
 from __future__ import annotations
@@ -44,7 +53,8 @@ class RewardConfig:
     success: float = 1000.0
     """Reward for reaching the goal [reward]."""
     early_bonus_max: float = 300.0
-    """Bonus for reaching the goal, times the share of the goal's time window left [reward]."""
+    """Bonus for reaching the goal, times the share of the goal's time window left (``time_left_share``)
+    [reward]."""
     late_arrival: float = -300.0
     """Every goal condition but the time met within the grace period after the goal's window [reward]."""
     collision: float = -10000.0
@@ -103,7 +113,7 @@ class StepOutcome(NamedTuple):
     no_feasible_limit: bool
     """No feasible trajectory for RewardConfig.no_feasible_cycles consecutive cycles."""
     time_left_share: float
-    """Share of the goal's time window still left, in [0, 1] (for the early bonus)."""
+    """Share of the goal's time window still left, in [0, 1] (for the early bonus; ``time_left_share``)."""
     lateral_offset_m: float
     """Ego offset d from the reference path [m]."""
     half_corridor_width_m: float
@@ -132,6 +142,16 @@ TERMS: tuple[str, ...] = (
     "behaviour/lateral", "behaviour/speed", "behaviour/progress", "behaviour/cost",
     "risk/ego", "risk/obstacle", "risk/overspeed",
 )
+
+
+def time_left_share(time_step: int, goal_start_step: int, goal_end_step: int) -> float:
+    """(t_end - t) / (t_end - t_start) clipped to [0, 1]: the share of the goal's time window still left at
+    scenario step t (1 at the window's first step, 0 at its last); 1 for a window of one step (t_start ==
+    t_end), where the only admissible arrival is the earliest one (module docstring)."""
+    window = goal_end_step - goal_start_step
+    if window <= 0:
+        return 1.0
+    return min(max((goal_end_step - time_step) / window, 0.0), 1.0)
 
 
 def _finite(value: float) -> float:
@@ -178,4 +198,4 @@ def compute_reward(config: RewardConfig, outcome: StepOutcome) -> tuple[float, d
     return float(total), terms
 
 
-__all__ = ["RewardConfig", "StepOutcome", "compute_reward", "TERMS"]
+__all__ = ["RewardConfig", "StepOutcome", "compute_reward", "time_left_share", "TERMS"]

@@ -260,6 +260,8 @@ def test_early_arrival_waits_in_the_goal(env):
     """The goal region is 30 m ahead but opens at step 60: stop inside it and wait."""
     terminated, truncated, info, _ = _run(env, "ZAM_Wait-1_1_T-1", limit=80)
     assert terminated and info["goal_reached"] and info["time_step"] == 60
+    # reached at the window's opening (steps 60-70): the whole early bonus (issue 9; the episode share gave 43)
+    assert info["reward_terms"]["task/early_bonus"] == 300.0 and info["reward_terms"]["task/success"] == 1000.0
 
 
 def test_an_early_ego_stops_inside_the_goal_region_and_waits(env):

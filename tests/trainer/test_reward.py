@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from mhhtof.trainer.reward import TERMS, RewardConfig, StepOutcome, compute_reward
+from mhhtof.trainer.reward import TERMS, RewardConfig, StepOutcome, compute_reward, time_left_share
 
 
 def _outcome(**overrides) -> StepOutcome:
@@ -35,6 +35,16 @@ def test_success_with_early_bonus():
 def test_early_bonus_share_is_clamped():
     _, terms = compute_reward(CFG, _outcome(goal_reached=True, time_left_share=3.0))
     assert terms["task/early_bonus"] == 300.0
+
+
+def test_time_left_share_is_of_the_goal_window():
+    """Issue 9: the share of the goal's time window left, (t_end - t) / (t_end - t_start), not of the episode
+    (t_end - t) / t_end: a window at the scenario's end (steps 146-147) gives the full bonus at its opening."""
+    assert time_left_share(146, 146, 147) == 1.0 and time_left_share(147, 146, 147) == 0.0
+    assert time_left_share(60, 60, 70) == 1.0 and time_left_share(65, 60, 70) == 0.5
+    assert time_left_share(25, 0, 100) == 0.75  # a window from step 0: the same as the episode's share
+    assert time_left_share(33, 33, 33) == 1.0  # one admissible step: the earliest arrival
+    assert time_left_share(10, 60, 70) == 1.0 and time_left_share(90, 60, 70) == 0.0  # clipped
 
 
 def test_collision_wins_over_goal():
