@@ -34,7 +34,8 @@ to v_max) whose travel time reaches it by the window's end less a slack (1 s or 
 * otherwise (on time): cruise.
 
 With a speed interval, cruise is no faster than its top less 0.5 m/s (the planner tracks speed with a lag),
-and the target is capped by the speed from which braking at a_max / 2 reaches that top by the aim. Goals
+and the target is capped by the speed from which braking at a_max / 2 reaches that top by the aim; the
+planner also gets a speed limit (``speed_limit``) that keeps its end speeds below the top. Goals
 without a position use ``v_default`` capped by the speed interval's top.
 """
 
@@ -49,6 +50,8 @@ import numpy as np
 AIM_INSET_M = 3.0
 #: Share of the comfort a_max used for the travel-time estimate's speed changes and the approach braking.
 APPROACH_ACCEL_SHARE = 0.5
+#: The speed limit handed to the planner stays this far below a goal's speed top [m/s] (speed_limit).
+SPEED_TOP_MARGIN_MPS = 0.2
 
 
 def travel_time(path_s: np.ndarray, path_kappa: np.ndarray, s0: float, s1: float, v0: float, v_cruise: float,
@@ -166,6 +169,17 @@ class GoalApproach:
                 target = max(target, min(goal.v_lo_mps, self.v_max_mps))
         return float(min(max(target, 0.0), self.v_max_mps)), stop, case
 
+    def speed_limit(self, goal: GoalWindow | None, s: float) -> float | None:
+        """The speed limit [m/s] that keeps a goal's speed top (None without one): its top less
+        SPEED_TOP_MARGIN_MPS in and after the stretch, before it the speed from which braking at a_max / 2
+        gets there. The planner's grid end speeds stay below it (Planner.plan's v_limit_mps): the target speed
+        alone overshot the top by a grid step (ZAM_Tjunction-1_100: 7.55 m/s in a goal whose top is 7.48)."""
+        if goal is None or goal.v_hi_mps is None:
+            return None
+        top = max(goal.v_hi_mps - SPEED_TOP_MARGIN_MPS, 0.0)
+        remaining = max(goal.entry_m - s, 0.0)
+        return float(math.sqrt(top * top + 2.0 * APPROACH_ACCEL_SHARE * self.a_max_mps2 * remaining))
+
     def _speed_for(self, t_want: float, v_lo: float, v_hi: float, path_s: np.ndarray, path_kappa: np.ndarray,
                    s: float, s_in: float, v: float, t: float, a: float) -> float:
         """The lowest cruise speed in [v_lo, v_hi] that reaches s_in by t_want (v_hi when none does); bisection
@@ -182,4 +196,5 @@ class GoalApproach:
         return fast
 
 
-__all__ = ["GoalApproach", "GoalWindow", "travel_time", "AIM_INSET_M", "APPROACH_ACCEL_SHARE"]
+__all__ = ["GoalApproach", "GoalWindow", "travel_time", "AIM_INSET_M", "APPROACH_ACCEL_SHARE",
+           "SPEED_TOP_MARGIN_MPS"]

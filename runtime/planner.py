@@ -247,6 +247,7 @@ class Planner:
         self._n_emergency = (0, 0)
         self._v_des = 0.0
         self._stop_s = math.nan
+        self._v_limit = config.profile.v_max_mps
         self._elapsed = 0.0
         costs = config.costs
         self._mto_params = costs.mto_params(prof)
@@ -314,6 +315,7 @@ class Planner:
         p[_cy.P_PERSON_MARGIN] = c.person_clearance_m
         p[_cy.P_CURVE_A_LAT] = c.curve_speed_share * prof.a_lat_max_mps2
         p[_cy.P_V_TOP] = prof.v_max_mps
+        p[_cy.P_V_LIMIT] = prof.v_max_mps
         p[_cy.P_V_FOLLOW_TOP] = math.inf
         return p
 
@@ -396,7 +398,7 @@ class Planner:
     # ---- the cycle -------------------------------------------------------------------------------------
     def plan(self, ego: EgoState, obstacles: ObstacleSet, weights: np.ndarray, result: PlanResult,
              t_s: float | None = None, budget_ms: float | None = None, v_desired_mps: float | None = None,
-             stop_s_m: float | None = None) -> PlanStatus:
+             stop_s_m: float | None = None, v_limit_mps: float | None = None) -> PlanStatus:
         """Plan one cycle into ``result``; returns (and stores in result.status) the PlanStatus.
 
         ego: measured state; obstacles: predictions (n_steps >= config.n_steps; missing steps are absent);
@@ -405,7 +407,9 @@ class Planner:
         whole call, from its entry to its return (None = config.budget_ms; None there = no deadline, every
         candidate evaluated); v_desired_mps: None = profile default; stop_s_m: a stop position on the path [m]
         (e.g. where to wait in the goal region): it adds stopping candidates and caps the speed as a standing
-        car there would (prepare.follow_speed_cap); None = none.
+        car there would (prepare.follow_speed_cap); None = none; v_limit_mps: a speed limit of this cycle [m/s]
+        (a goal's speed top, a lanelet's limit): the grid's end speeds and the desired speed stay at or below it
+        (the feasibility limit stays v_max; a faster start brakes towards it); None = v_max.
 
         The budget bounds everything ``plan`` does: input checks, obstacle copy and set-up, stage 1 (in chunks
         of profiles, in a spread order, until its share of the budget, config.stage1_budget_share, is spent:
@@ -421,7 +425,7 @@ class Planner:
         """
         t0 = time.perf_counter_ns()
         status, budget, t_now = self._validate(ego, obstacles, weights, result, t_s, budget_ms, v_desired_mps,
-                                               stop_s_m)
+                                               stop_s_m, v_limit_mps)
         if status is not None:
             return self._fail(result, status, t0)
         n_obs = self._load(obstacles)
@@ -441,7 +445,7 @@ class Planner:
         result.time_ms_total = (t4 - t0) * 1e-6
         return status
 
-    def _validate(self, ego, obstacles, weights, result, t_s, budget_ms, v_desired_mps, stop_s_m):
+    def _validate(self, ego, obstacles, weights, result, t_s, budget_ms, v_desired_mps, stop_s_m, v_limit_mps):
         """Check the inputs (ValueError for the wrong kinds of argument) and copy them into the cycle's buffers.
 
         Returns (status, budget_ms, t_now): status None when the cycle can go on, else the error status.
@@ -458,7 +462,7 @@ class Planner:
             raise ValueError(f"result must come from this planner's new_result (n_steps = {self.n_steps}), got "
                              f"trajectory {result.trajectory.shape}")
         for name, value in (("t_s", t_s), ("budget_ms", budget_ms), ("v_desired_mps", v_desired_mps),
-                            ("stop_s_m", stop_s_m)):
+                            ("stop_s_m", stop_s_m), ("v_limit_mps", v_limit_mps)):
             if value is not None and (isinstance(value, bool) or not isinstance(value, numbers.Real)):
                 raise ValueError(f"{name} must be a number or None, got {type(value).__name__}")
         if len(obstacles) and abs(obstacles.dt_s - cfg.dt_s) > 1e-9:
@@ -492,7 +496,11 @@ class Planner:
         v_des = cfg.profile.v_desired_mps if v_desired_mps is None else float(v_desired_mps)
         if not math.isfinite(v_des):
             return PlanStatus.ERROR_INPUT, None, 0.0
-        self._v_des = min(max(v_des, 0.0), cfg.profile.v_max_mps)
+        v_lim = cfg.profile.v_max_mps if v_limit_mps is None else float(v_limit_mps)
+        if not (v_lim >= 0.0):                                   # NaN or negative
+            return PlanStatus.ERROR_INPUT, None, 0.0
+        self._v_limit = min(v_lim, cfg.profile.v_max_mps)
+        self._v_des = min(max(v_des, 0.0), self._v_limit)
         self._stop_s = math.nan if stop_s_m is None or not math.isfinite(float(stop_s_m)) else float(stop_s_m)
         if t_s is None:
             t_now = self._prev_t + cfg.dt_s if self._prev_ok else 0.0
@@ -510,6 +518,7 @@ class Planner:
         m = self._meas
         prm[_cy.P_V_DESIRED] = self._v_des
         prm[_cy.P_STOP_S] = self._stop_s
+        prm[_cy.P_V_LIMIT] = self._v_limit
         if len(obstacles) > self._obs_state.shape[0]:
             self._alloc_obstacles(max(len(obstacles), 2 * self._obs_state.shape[0]))
         n_obs = _pp.load_obstacles(obstacles.states, obstacles.cov, obstacles.geom, obstacles.valid,

@@ -56,7 +56,8 @@ P_V_TOP = 42           # highest end speed of the grid this cycle [m/s] (v_max, 
 P_V_FOLLOW_TOP = 43    # the following cap of this cycle [m/s] (inf = none; prepare)
 P_V_LEAD = 44          # the speed along the path of the road user that sets it [m/s]
 P_PERSON_MARGIN = 45   # personal space added around persons (pedestrians, cyclists) in the collision test [m]
-N_PRM = 46
+P_V_LIMIT = 46         # the caller's speed limit of this cycle [m/s] (v_max when none); bounds P_V_TOP
+N_PRM = 47
 
 # --- cand_info columns ----------------------------------------------------------------------------------
 CI_LON = 0

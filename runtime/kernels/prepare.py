@@ -12,7 +12,7 @@ from mhhtof.runtime.kernels._jit import JIT, njit
 from mhhtof.runtime.kernels.candidates import KIND_STOP, KIND_VELOCITY, generate_lon
 from mhhtof.runtime.kernels.cycle_state import (A_ALPHA, A_BEST_J1, A_BEST_J2, A_COMPLEXITY, A_STOP_S, A_V_CAP,
                                                 I_BEST, P_FOLLOW_DECEL, P_FOLLOW_LEAD_DECEL, P_FOLLOW_PASS_ROOM,
-                                                P_FOLLOW_REACTION, P_A_PHYS, P_OBS_INTERACTION, P_REACH, P_CURVE_A_LAT, P_V_TOP, P_V_FOLLOW_TOP, P_V_LEAD, P_PERSON_MARGIN,
+                                                P_FOLLOW_REACTION, P_A_PHYS, P_OBS_INTERACTION, P_REACH, P_CURVE_A_LAT, P_V_TOP, P_V_FOLLOW_TOP, P_V_LEAD, P_PERSON_MARGIN, P_V_LIMIT,
                                                 I_BEST_ROW,
                                                 I_N_LON, I_REPLANNED, P_A_MAX, P_ALPHA_MAX, P_ALPHA_SLOPE,
                                                 P_CONT_POS, P_CONT_VEL, P_CPLX_KAPPA_NORM, P_CPLX_LOOKAHEAD,
@@ -413,6 +413,8 @@ def prepare(ref: np.ndarray, ds: float, meas: np.ndarray, prev_fren: np.ndarray,
     # the caps also bound the grid's end speeds (build_profiles), so the ego does not wait for a collision to
     # brake: the bend cap as it is, the following cap falling by b T towards the lead's speed by the end time
     prm[P_V_TOP] = bend if bend < prm[P_V_MAX] else prm[P_V_MAX]
+    if prm[P_V_LIMIT] < prm[P_V_TOP]:                 # the caller's speed limit (a goal's top, a lanelet's)
+        prm[P_V_TOP] = prm[P_V_LIMIT]
     prm[P_V_FOLLOW_TOP] = follow
     prm[P_V_LEAD] = lead_u
     ist[I_N_LON] = build_profiles(ref, ds, start, prm, lon, lon_info, vbuf, rbuf, n_steps, stop_s)

@@ -92,3 +92,12 @@ def test_a_window_open_already_is_not_late_while_cruising_makes_its_end():
     assert case == "cruise" and v == VEHICLE.v_desired_mps and stop is None
     v_late, _, case_late = APPROACH.command(goal, S, STRAIGHT, 10.0, 8.0, 9.0, 8.0)   # 8 s later: 11 s needed
     assert case_late == "late" and v_late > VEHICLE.v_desired_mps
+
+
+def test_the_speed_limit_keeps_a_goal_speed_top_with_room_to_brake_before_it():
+    goal = _goal(100.0, 120.0, 5.0, 6.0, v_lo=0.0, v_hi=6.0)
+    assert APPROACH.speed_limit(goal, 110.0) == pytest.approx(5.8)
+    assert APPROACH.speed_limit(goal, 130.0) == pytest.approx(5.8)
+    assert APPROACH.speed_limit(goal, 50.0) == pytest.approx(math.sqrt(5.8 ** 2 + 2.0 * 1.5 * 50.0))
+    assert APPROACH.speed_limit(_goal(100.0, 120.0, 5.0, 6.0), 50.0) is None
+    assert APPROACH.speed_limit(None, 50.0) is None

@@ -231,3 +231,19 @@ def test_a_walker_is_not_guided_past_a_person_closer_than_0_3_m():
     assert gap >= 0.3 and x_end < 13.0 and cfg.person_clearance_m >= 0.3
     gap0, x_end0 = closest(cfg.with_overrides(person_clearance_m=0.0))
     assert gap0 < 0.3 and x_end0 > 13.0                         # the case does test the margin: it passes
+
+
+def test_a_speed_limit_bounds_the_chosen_end_speed():
+    path, cor = _lane()
+    planner = Planner(PlannerConfig.for_profile("vehicle"), path, cor)
+    res = planner.new_result()
+    ego = EgoState(10.0, 0.0, 0.0, 8.0)
+    assert planner.plan(ego, ObstacleSet.empty(31), np.ones(6), res, v_desired_mps=13.0) == PlanStatus.OK
+    assert res.trajectory[-1, 4] > 8.5                                   # free: it speeds up
+    assert planner.plan(ego, ObstacleSet.empty(31), np.ones(6), res, v_desired_mps=13.0,
+                        v_limit_mps=6.0) == PlanStatus.OK
+    assert res.trajectory[-1, 4] <= 6.0 + 1e-6 and np.all(np.diff(res.trajectory[:, 4]) <= 1e-6)
+    for bad in (math.nan, -1.0):
+        assert planner.plan(ego, ObstacleSet.empty(31), np.ones(6), res, v_limit_mps=bad) == PlanStatus.ERROR_INPUT
+    with pytest.raises(ValueError, match="v_limit_mps"):
+        planner.plan(ego, ObstacleSet.empty(31), np.ones(6), res, v_limit_mps="5")
