@@ -190,6 +190,7 @@ class MhhtofEnv(gym.Env):
         self._goal_span: tuple[float, float] | None = None
         self._goal_v: tuple[float, float] | None = None
         self._stop_s: float | None = None
+        self._v_limit: float | None = None
         self._goal_window: GoalWindow | None = None
         self.goal_case = ""
         #: The goal approach (runtime/goal_approach.py): target speed and stop point per cycle.
@@ -414,6 +415,7 @@ class MhhtofEnv(gym.Env):
         v, stop, self.goal_case = self._approach.command(self._goal_window, ref.s, ref.kappa, self.s_m, ego.v_mps,
                                                          self.time_step * world.dt_s, v_default)
         self._stop_s = stop
+        self._v_limit = self._approach.speed_limit(self._goal_window, self.s_m)
         return v
 
     def _plan(self) -> int:
@@ -426,7 +428,7 @@ class MhhtofEnv(gym.Env):
         t0 = time.perf_counter_ns()
         status = self._planner.plan(self.ego, obstacles, self.weights.weights, self._result,
                                     t_s=self.time_step * world.dt_s, v_desired_mps=self.target_speed_mps,
-                                    stop_s_m=self._stop_s)
+                                    stop_s_m=self._stop_s, v_limit_mps=self._v_limit)
         self.time_ns["plan"] += time.perf_counter_ns() - t0
         return int(status)
 
