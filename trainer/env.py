@@ -388,7 +388,8 @@ class MhhtofEnv(gym.Env):
             no_feasible_limit=outcome.no_feasible_limit,
             time_left_share=time_left_share(self.time_step, goal_start, goal_end),
             lateral_offset_m=self.d_m, half_corridor_width_m=d_left if self.d_m >= 0 else -d_right,
-            speed_mps=ego.v_mps, target_speed_mps=self.target_speed_mps, speed_limit_mps=self.profile.v_max_mps,
+            speed_mps=ego.v_mps, target_speed_mps=self.target_speed_mps,
+            speed_limit_mps=world.speed_limit_at(self.s_m),  # a MAX_SPEED sign's, else the comfort speed
             progress_m=progress, cost_ego=cost_ego, cost_min=cost_min, ego_risk=float(result.ego_risk),
             obstacle_risk=float(result.obstacle_risk))
         reward, terms = compute_reward(self.reward_config, step_outcome)

@@ -21,7 +21,9 @@ Behaviour layer (dense, every step):
 Risk layer (dense):
     ego risk         -3000 x ego risk of the chosen trajectory (SPEC §8)
     obstacle risk    -3000 x obstacle risk of the chosen trajectory
-    over speed       -1 per m/s above the speed limit
+    over speed       -1 per m/s above the speed limit at the ego: the MAX_SPEED traffic sign of the route lanelet,
+                     else the profile's comfort speed v_desired (``ScenarioWorld.speed_limit_mps``; issue 9:
+                     it was the profile's v_max, which feasibility already keeps, so the term never fired)
 
 The paper's "late arrival" and "early completion" are not defined precisely; the definitions above are ours.
 Early completion (issue 9): SPEC §9 says "share of time left", the paper (Table 4) "reward early task
@@ -123,7 +125,7 @@ class StepOutcome(NamedTuple):
     target_speed_mps: float
     """v_target [m/s]."""
     speed_limit_mps: float
-    """Speed limit [m/s]."""
+    """Speed limit at the ego [m/s] (a traffic sign's, else the comfort speed; ScenarioWorld.speed_limit_at)."""
     progress_m: float
     """Arc length gained along the path toward the goal this step [m] (negative when going back)."""
     cost_ego: float

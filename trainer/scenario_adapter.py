@@ -50,6 +50,9 @@
   the ego's initial state (within 0.5 m, 0.2 rad, 1 m/s) is the ego recorded twice and is dropped (reported in
   ``dropped_obstacles``): OSC_PedestrianCollision-1_1 (obstacle 34), DEU_AAH1-2_76900 (obstacle 10066) and
   the inD files DEU_AAH1-2_7900, DEU_AachenAseag-1, DEU_AachenBendplatz-1, DEU_AachenFrankenburg-1.
+* Speed limit (``speed_limit_mps`` along the path, for the reward's over-speed term): the MAX_SPEED traffic
+  signs of the route lanelet each path sample lies on (``speed_limits``), else the profile's comfort speed
+  (``v_desired_mps``: 8 m/s for the vehicle, 1.2 m/s for the pedestrian); ``speed_limit_from_sign`` says which.
 * Goal: its time interval, whether it has a position, the region's centre and its projection on the path; the
   desired speed is the middle of the goal's velocity interval clipped to [0, v_max] when there is one, else
   the profile's default. ``goal_reached`` asks commonroad's own ``GoalRegion.is_reached``.
@@ -77,6 +80,7 @@ from mhhtof.trainer import route_geometry as rg
 from mhhtof.trainer.obstacle_tracks import SELF_MATCH_TOLERANCE, obstacle_tracks
 from mhhtof.trainer.path_shaping import (KAPPA_BOUND_FRACTION, PATH_EDGE_CLEARANCE_M, fit_goal_pose,
                                          limit_path_curvature)
+from mhhtof.trainer.speed_limits import path_sign_speed_limits
 
 #: Path kept behind the ego's projection [m] (brief: the planner may project slightly behind it).
 BEHIND_EGO_M = 10.0
@@ -164,6 +168,12 @@ class ScenarioWorld:
     """(id, what was done) of obstacles whose track is not a plain reading of the file: gaps in its time steps
     interpolated or cut and extrapolated, a set-based prediction as the track of its occupancies
     (``obstacle_tracks``)."""
+    speed_limit_mps: np.ndarray | None = None
+    """(n,) [m/s] speed limit at each sample of ``reference_path.s``: the smallest MAX_SPEED traffic sign of the
+    route lanelet the sample lies on, else the profile's comfort speed (``speed_limits``; module docstring).
+    None: built without one (``speed_limit_at`` then answers ``v_desired_mps``)."""
+    speed_limit_from_sign: np.ndarray | None = None
+    """(n,) bool: ``speed_limit_mps`` comes from a traffic sign there (False: the comfort-speed fallback)."""
 
     @property
     def n_total_steps(self) -> int:
@@ -182,6 +192,16 @@ class ScenarioWorld:
         states, valid = self.obstacle_arrays(time_step, n_steps, dt_s)
         return ObstacleSet.from_arrays(states, self.obstacle_length_m, self.obstacle_width_m, self.obstacle_types,
                                        valid, dt_s=dt_s, **obstacle_set_kwargs)
+
+    def speed_limit_at(self, s_m: float) -> float:
+        """The speed limit [m/s] at arc length ``s_m``: the value of the sample at or before it (a limit is
+        piecewise constant: no interpolation across a sign), the end values beyond the path's ends."""
+        limits = self.speed_limit_mps
+        if limits is None:
+            return float(self.v_desired_mps)
+        s = self.reference_path.s
+        i = int(np.searchsorted(s, float(s_m), side="right")) - 1
+        return float(limits[min(max(i, 0), limits.shape[0] - 1)])
 
     def goal_reached(self, x: float, y: float, theta: float, v: float, time_step: int) -> bool:
         """commonroad's ``planning_problem.goal.is_reached`` for the ego at (x, y, theta, v, time_step)."""
@@ -323,8 +343,11 @@ def _load(path: Path, prof: EgoProfile, horizon_s: float, ds_m: float, oncoming:
     if goal["center"] is not None:
         goal_s = float(ref.project(*goal["center"])[0])
     v_desired = _desired_speed(goal["velocity"], prof)
+    sign_limits = path_sign_speed_limits(network, lanelets, ref.x, ref.y)
+    from_sign = np.isfinite(sign_limits)
+    speed_limits = np.where(from_sign, sign_limits, float(prof.v_desired_mps))
 
-    for arr in (points, states, valid, static, lengths, widths, types):
+    for arr in (points, states, valid, static, lengths, widths, types, speed_limits, from_sign):
         arr.setflags(write=False)
     center = None if goal["center"] is None else np.array(goal["center"], dtype=np.float64)
     if center is not None:
@@ -340,6 +363,7 @@ def _load(path: Path, prof: EgoProfile, horizon_s: float, ds_m: float, oncoming:
         has_position_goal=goal["center"] is not None, goal_center_xy=center, goal_s_m=goal_s,
         last_obstacle_step=last_obstacle_step,
         centre_line_kappa_max_per_m=float(np.max(np.abs(ref0.kappa))), goal_pose_fitted=goal_fitted,
+        speed_limit_mps=speed_limits, speed_limit_from_sign=from_sign,
     )
 
 

@@ -21,6 +21,7 @@ from commonroad.scenario.lanelet import Lanelet, LaneletNetwork, LaneletType
 from commonroad.scenario.obstacle import DynamicObstacle, ObstacleType, StaticObstacle
 from commonroad.scenario.scenario import Scenario, ScenarioID
 from commonroad.scenario.state import CustomState, InitialState, KSState
+from commonroad.scenario.traffic_sign import TrafficSign, TrafficSignElement, TrafficSignIDZamunda
 from commonroad.scenario.trajectory import Trajectory
 
 LANE_LENGTH_M = 200.0
@@ -39,6 +40,34 @@ def straight_scenario(name: str = "ZAM_Crafted-1_1_T-1", dt_s: float = 0.1) -> S
                       lanelet_id=100, lanelet_type={LaneletType.URBAN})
     scenario.add_objects(LaneletNetwork.create_from_lanelet_list([lanelet]))
     return scenario
+
+
+def split_straight_scenario(name: str = "ZAM_Split-1_1_T-1", split_x_m: float = 100.0) -> Scenario:
+    """The straight lane of ``straight_scenario`` as two lanelets joined at x = split_x: 100 (x in [0, split])
+    and its successor 101 (x in [split, 200])."""
+    scenario = Scenario(dt=0.1, scenario_id=ScenarioID.from_benchmark_id(name, "2020a"))
+    lanelets = []
+    for k, (x0, x1) in enumerate(((0.0, split_x_m), (split_x_m, LANE_LENGTH_M))):
+        xs = np.linspace(x0, x1, 21)
+        lanelets.append(Lanelet(left_vertices=np.column_stack((xs, np.full_like(xs, LANE_HALF_WIDTH_M))),
+                                center_vertices=np.column_stack((xs, np.zeros_like(xs))),
+                                right_vertices=np.column_stack((xs, np.full_like(xs, -LANE_HALF_WIDTH_M))),
+                                lanelet_id=100 + k, lanelet_type={LaneletType.URBAN},
+                                successor=[101] if k == 0 else None, predecessor=[100] if k == 1 else None))
+    scenario.add_objects(LaneletNetwork.create_from_lanelet_list(lanelets))
+    return scenario
+
+
+def add_speed_limit_sign(scenario: Scenario, v_mps: float, lanelet_ids=(100,), sign_id: int = 900,
+                         x_m: float | None = None) -> TrafficSign:
+    """A MAX_SPEED traffic sign of ``v_mps`` [m/s] (CommonRoad stores m/s) referenced by ``lanelet_ids``, placed
+    beside the first of them (at x = x_m, default its start)."""
+    first = scenario.lanelet_network.find_lanelet_by_id(int(lanelet_ids[0]))
+    x = float(first.center_vertices[0, 0]) if x_m is None else x_m
+    sign = TrafficSign(sign_id, [TrafficSignElement(TrafficSignIDZamunda.MAX_SPEED, [str(float(v_mps))])],
+                       {int(lanelet_ids[0])}, np.array([x, -LANE_HALF_WIDTH_M - 0.5]))
+    scenario.lanelet_network.add_traffic_sign(sign, {int(i) for i in lanelet_ids})
+    return sign
 
 
 def add_static_car(scenario: Scenario, x_m: float, y_m: float = 0.0, obstacle_id: int = 200) -> None:
