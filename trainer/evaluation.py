@@ -5,7 +5,12 @@ Per scenario (paper Tables 8 and 10):
     clusters          planning cycles (trajectory clusters) until the episode ended
     avg_ego_risk      mean over cycles of the chosen trajectory's ego risk (SPEC §8)
     avg_obstacle_risk mean over cycles of the chosen trajectory's obstacle risk
-    avg_cost          mean over cycles of the chosen trajectory's J2, and var_cost its variance
+    avg_cost          mean over the planned cycles of the chosen trajectory's stage-2 cost at the DEFAULT weights,
+                      lambda_0 . phi (phi: its six normalised terms), and var_cost its variance: the comparable
+                      figure (issue 9; a policy could lower the cost under its own weights by shrinking them)
+    avg_cost_current_weights  the same for J2 under the weights the policy set (= avg_cost for `fixed`)
+    no_feasible_cycles  cycles with no plan: status NO_FEASIBLE (the braking fallback) or an error; their cost is
+                      left out of both averages and counted here
     collision         1 for a collision with an obstacle or the road boundary
     late_arrival      1 when the goal region was reached only in the grace period after the goal's window
     min_clearance_m   smallest clearance between the ego (as driven) and any obstacle footprint
@@ -14,6 +19,13 @@ plus the episode's end (reason), its return, the planner's mean cycle time, how 
 the goal's stretch of path and its speed when the episode ended (for the failure analysis). A scenario that cannot be
 used (or whose episode raises) gives a row with status "error" and the message; the others still run.
 Rates count error rows as failures: an unusable scenario is not a reached goal.
+
+Over the scenarios (``EvaluationReport.aggregates``, in summary.json's "aggregates" and metrics.md): the means
+over the usable rows of avg_cost, avg_cost_current_weights, avg_ego_risk, avg_obstacle_risk and
+min_clearance_m (rows with no obstacle, clearance inf, left out), and the totals of cycles and of no-feasible
+cycles. One evaluation is deterministic (a fixed or exported policy, the env has no randomness once the scenario
+is chosen), so a spread comes from several policies — one per training seed: ``evaluate`` takes several and
+``over_runs`` gives mean ± std (sample std, n - 1) of the rates and aggregates over them.
 """
 
 from __future__ import annotations
@@ -47,6 +59,9 @@ class EpisodeLog:
     clearance_m: list[float] = field(default_factory=list)
     # per planning cycle (one per step)
     j2: list[float] = field(default_factory=list)
+    """J2 of the chosen trajectory under the weights of the cycle."""
+    cost_default: list[float] = field(default_factory=list)
+    """lambda_0 . phi of the chosen trajectory: its J2 at the default weights (NaN without a plan)."""
     ego_risk: list[float] = field(default_factory=list)
     obstacle_risk: list[float] = field(default_factory=list)
     status: list[int] = field(default_factory=list)
@@ -86,7 +101,11 @@ class ScenarioMetrics:
     has_position_goal: bool = False
     clusters: int = 0
     avg_cost: float = math.nan
+    """Mean over the planned cycles of lambda_0 . phi, the chosen trajectory's J2 at the default weights."""
     var_cost: float = math.nan
+    """Its variance over the planned cycles."""
+    avg_cost_current_weights: float = math.nan
+    """Mean over the planned cycles of J2 under the policy's weights of the cycle."""
     avg_ego_risk: float = math.nan
     avg_obstacle_risk: float = math.nan
     min_clearance_m: float = math.nan
@@ -94,6 +113,7 @@ class ScenarioMetrics:
     episode_return: float = math.nan
     mean_plan_ms: float = math.nan
     no_feasible_cycles: int = 0
+    """Cycles with status NO_FEASIBLE or an error (no plan): left out of the cost averages."""
     end_short_of_goal_m: float = math.nan
     """Arc length still to go to the goal's stretch of path when the episode ended (0 inside it or past)."""
     end_speed_mps: float = math.nan
@@ -112,6 +132,7 @@ def run_episode(env, scenario: int | str, policy: Policy, max_steps: int | None 
     log = EpisodeLog(name=world.name, dt_s=world.dt_s)
     log.record_state(info, env.current_clearance_m)
     policy.reset()
+    lambda_default = env.config.lambda_default_array()
     total = 0.0
     while True:
         action = np.array(policy.act(obs), dtype=np.float64)
@@ -119,6 +140,7 @@ def run_episode(env, scenario: int | str, policy: Policy, max_steps: int | None 
         result = env.last_result
         log.record_state(info, env.current_clearance_m)
         log.j2.append(float(result.j2))
+        log.cost_default.append(float(np.dot(lambda_default, info["phi"])) if info["status"] >= 0 else math.nan)
         log.ego_risk.append(float(result.ego_risk))
         log.obstacle_risk.append(float(result.obstacle_risk))
         log.status.append(int(info["status"]))
@@ -147,7 +169,10 @@ def _finite_mean(values: Sequence[float]) -> float:
 
 
 def _metrics(log: EpisodeLog, info: dict, world, episode_return: float) -> ScenarioMetrics:
-    j2 = np.asarray(log.j2, dtype=np.float64)
+    planned = np.asarray(log.status, dtype=np.int64) >= 0  # NO_FEASIBLE and errors: counted, not averaged
+    cost = np.asarray(log.cost_default, dtype=np.float64)[planned]
+    cost = cost[np.isfinite(cost)]
+    j2 = np.asarray(log.j2, dtype=np.float64)[planned]
     j2 = j2[np.isfinite(j2)]
     a = np.asarray(log.a, dtype=np.float64)
     jerk = np.abs(np.diff(a)) / log.dt_s if a.size > 1 else np.zeros(0)
@@ -158,7 +183,8 @@ def _metrics(log: EpisodeLog, info: dict, world, episode_return: float) -> Scena
         off_road=bool(info["off_road"]), timeout=bool(info["timeout"]), late_arrival=bool(info["late_arrival"]),
         reason=log.reason,
         has_position_goal=bool(world.has_position_goal), clusters=len(log.j2),
-        avg_cost=float(j2.mean()) if j2.size else math.nan, var_cost=float(j2.var()) if j2.size else math.nan,
+        avg_cost=float(cost.mean()) if cost.size else math.nan, var_cost=float(cost.var()) if cost.size else math.nan,
+        avg_cost_current_weights=float(j2.mean()) if j2.size else math.nan,
         avg_ego_risk=_finite_mean(log.ego_risk), avg_obstacle_risk=_finite_mean(log.obstacle_risk),
         min_clearance_m=float(clearance.min()) if clearance.size else math.inf,
         max_abs_jerk=float(jerk.max()) if jerk.size else 0.0, episode_return=float(episode_return),
@@ -194,16 +220,63 @@ class EvaluationReport:
     def n_errors(self) -> int:
         return sum(1 for r in self.rows if r.status == "error")
 
-    def as_json(self) -> dict:
-        def clean(value):
-            return None if isinstance(value, float) and not math.isfinite(value) else value
+    def aggregates(self) -> dict[str, float | int]:
+        """Means over the usable rows (module docstring); NaN where no row has the value."""
+        ok = [r for r in self.rows if r.status == "ok"]
+
+        def mean(name: str) -> float:
+            values = np.array([getattr(r, name) for r in ok], dtype=np.float64)
+            values = values[np.isfinite(values)]
+            return float(values.mean()) if values.size else math.nan
+
         return {
-            "scenarios": [{k: clean(v) for k, v in asdict(r).items()} for r in self.rows],
-            "goal_rate": clean(self.goal_rate), "collision_rate": clean(self.collision_rate),
-            "goal_rate_position": clean(self.goal_rate_position), "n_scenarios": len(self.rows),
-            "n_errors": self.n_errors, "policy": self.policy, "profile": self.profile,
-            "wall_s": round(self.wall_s, 2),
+            "mean_avg_cost": mean("avg_cost"), "mean_avg_cost_current_weights": mean("avg_cost_current_weights"),
+            "mean_avg_ego_risk": mean("avg_ego_risk"), "mean_avg_obstacle_risk": mean("avg_obstacle_risk"),
+            "mean_min_clearance_m": mean("min_clearance_m"),
+            "n_ok": len(ok), "n_cycles": int(sum(r.clusters for r in ok)),
+            "n_no_feasible_cycles": int(sum(r.no_feasible_cycles for r in ok)),
+            "n_late_arrivals": int(sum(1 for r in ok if r.late_arrival)),
         }
+
+    def rates(self) -> dict[str, float]:
+        return {"goal_rate": self.goal_rate, "collision_rate": self.collision_rate,
+                "goal_rate_position": self.goal_rate_position}
+
+    def as_json(self) -> dict:
+        return {
+            "scenarios": [{k: _clean(v) for k, v in asdict(r).items()} for r in self.rows],
+            **{k: _clean(v) for k, v in self.rates().items()},
+            "aggregates": {k: _clean(v) for k, v in self.aggregates().items()},
+            "n_scenarios": len(self.rows), "n_errors": self.n_errors, "policy": self.policy,
+            "profile": self.profile, "wall_s": round(self.wall_s, 2),
+        }
+
+
+def _clean(value):
+    """JSON has no NaN or inf: None."""
+    return None if isinstance(value, float) and not math.isfinite(value) else value
+
+
+#: The figures ``over_runs`` summarises: the rates and the aggregates that are means.
+RUN_FIGURES = ("goal_rate", "collision_rate", "goal_rate_position", "mean_avg_cost", "mean_avg_cost_current_weights",
+               "mean_avg_ego_risk", "mean_avg_obstacle_risk", "mean_min_clearance_m", "n_no_feasible_cycles")
+
+
+def over_runs(reports: Sequence[EvaluationReport]) -> dict[str, dict[str, float | int | None]]:
+    """Mean ± std over several evaluations (one per policy, e.g. per training seed) of each of RUN_FIGURES:
+    {figure: {"mean", "std", "n"}}; std is the sample std (n - 1), None for a single run; runs where a figure
+    is NaN are left out of it."""
+    out: dict[str, dict[str, float | int | None]] = {}
+    for name in RUN_FIGURES:
+        values = []
+        for report in reports:
+            value = report.rates().get(name, report.aggregates().get(name))
+            values.append(math.nan if value is None else float(value))
+        arr = np.array(values, dtype=np.float64)
+        arr = arr[np.isfinite(arr)]
+        out[name] = {"mean": _clean(float(arr.mean())) if arr.size else None,
+                     "std": _clean(float(arr.std(ddof=1))) if arr.size > 1 else None, "n": int(arr.size)}
+    return out
 
 
 def _fmt(value) -> str:
@@ -228,8 +301,17 @@ def write_csv(report: EvaluationReport, path: Path) -> Path:
     return path
 
 
-MARKDOWN_COLUMNS = ("name", "status", "goal_reached", "collision", "reason", "clusters", "avg_cost", "var_cost",
-                    "avg_ego_risk", "avg_obstacle_risk", "min_clearance_m", "max_abs_jerk")
+MARKDOWN_COLUMNS = ("name", "status", "goal_reached", "collision", "reason", "clusters", "no_feasible_cycles",
+                    "avg_cost", "var_cost", "avg_cost_current_weights", "avg_ego_risk", "avg_obstacle_risk",
+                    "min_clearance_m", "max_abs_jerk")
+
+
+def _aggregates_line(agg: dict) -> str:
+    return (f"Means over the usable scenarios: cost at the default weights {_fmt(agg['mean_avg_cost'])} (under the "
+            f"policy's weights {_fmt(agg['mean_avg_cost_current_weights'])}), ego risk "
+            f"{_fmt(agg['mean_avg_ego_risk'])}, obstacle risk {_fmt(agg['mean_avg_obstacle_risk'])}, min clearance "
+            f"{_fmt(agg['mean_min_clearance_m'])} m; {agg['n_no_feasible_cycles']} of {agg['n_cycles']} cycles "
+            f"without a plan (NO_FEASIBLE or error), {agg['n_late_arrivals']} late arrivals.")
 
 
 def write_markdown(report: EvaluationReport, path: Path) -> Path:
@@ -245,6 +327,7 @@ def write_markdown(report: EvaluationReport, path: Path) -> Path:
              f"Goal reached: {share(reached, len(rows))} of the scenarios; on the position goals "
              f"{share(sum(1 for r in position if r.goal_reached), len(position))}. Collisions: "
              f"{share(collided, len(rows))}. Unusable scenarios (errors): {report.n_errors}.", "",
+             _aggregates_line(report.aggregates()), "",
              "| " + " | ".join(MARKDOWN_COLUMNS) + " |", "|" + "---|" * len(MARKDOWN_COLUMNS)]
     for row in report.rows:
         cells = [_fmt(getattr(row, c)) for c in MARKDOWN_COLUMNS]
@@ -254,6 +337,36 @@ def write_markdown(report: EvaluationReport, path: Path) -> Path:
         lines += ["", "## Errors", ""] + [f"- `{r.name}`: {r.error}" for r in errors]
     path.write_text("\n".join(lines) + "\n")
     return path
+
+
+def write_runs_summary(reports: Sequence[EvaluationReport], folders: Sequence[Path], out_dir: Path) -> dict:
+    """Several evaluations of the same scenarios (one per policy, e.g. per training seed): ``out_dir/summary.json``
+    with each run's rates and aggregates and ``over_runs``, and ``out_dir/runs.md`` (mean ± std); returns the
+    summary."""
+    summary = {
+        "runs": [{"policy": r.policy, "folder": str(folder), "n_scenarios": len(r.rows), "n_errors": r.n_errors,
+                  **{k: _clean(v) for k, v in r.rates().items()},
+                  "aggregates": {k: _clean(v) for k, v in r.aggregates().items()}}
+                 for r, folder in zip(reports, folders)],
+        "over_runs": over_runs(reports),
+        "profile": reports[0].profile if reports else "", "n_runs": len(reports),
+    }
+    out_dir.mkdir(parents=True, exist_ok=True)
+    (out_dir / "summary.json").write_text(json.dumps(summary, indent=2))
+
+    def cell(stats: dict) -> str:
+        if stats["mean"] is None:
+            return "—"
+        return _fmt(stats["mean"]) + ("" if stats["std"] is None else f" ± {_fmt(stats['std'])}")
+
+    lines = [f"# Evaluation over {len(reports)} runs, profile `{summary['profile']}`", "",
+             "Mean ± sample std over the runs (one per policy).", "", "| figure | mean ± std | runs |", "|---|---|---|"]
+    lines += [f"| {name} | {cell(stats)} | {stats['n']} |" for name, stats in summary["over_runs"].items()]
+    lines += ["", "| run | policy | goal_rate | collision_rate | mean_avg_cost |", "|---|---|---|---|---|"]
+    lines += [f"| {k} | `{r.policy}` | {_fmt(r.goal_rate)} | {_fmt(r.collision_rate)} | "
+              f"{_fmt(r.aggregates()['mean_avg_cost'])} |" for k, r in enumerate(reports)]
+    (out_dir / "runs.md").write_text("\n".join(lines) + "\n")
+    return summary
 
 
 def evaluate(scenarios: Sequence[Path], policy_spec: str, profile: str, out_dir: Path | None = None,
@@ -323,5 +436,5 @@ def evaluate(scenarios: Sequence[Path], policy_spec: str, profile: str, out_dir:
     return report
 
 
-__all__ = ["EpisodeLog", "ScenarioMetrics", "EvaluationReport", "run_episode", "evaluate", "write_csv",
-           "write_markdown", "COLUMNS"]
+__all__ = ["EpisodeLog", "ScenarioMetrics", "EvaluationReport", "run_episode", "evaluate", "over_runs", "write_csv",
+           "write_markdown", "write_runs_summary", "COLUMNS", "RUN_FIGURES"]

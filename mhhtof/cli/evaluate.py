@@ -34,8 +34,9 @@ def evaluate(
                                          "may follow one --scenarios). Default: the bundled assistive "
                                          "scenarios."),
     more: list[Path] = typer.Argument(None, hidden=True, help="Further scenario paths after --scenarios."),
-    policy: str = typer.Option("fixed", "--policy", help="'fixed' (the fixed-weight planner) or an exported "
-                               ".onnx policy."),
+    policy: list[str] = typer.Option(["fixed"], "--policy", help="'fixed' (the fixed-weight planner) or an "
+                                     "exported .onnx policy; repeat it (e.g. one model per training seed) to get "
+                                     "each run in OUT/run-K and their mean ± std in OUT/summary.json, OUT/runs.md."),
     profile: str = typer.Option(None, "--profile", help="vehicle or pedestrian (default: pedestrian for the "
                                 "bundled scenarios, vehicle otherwise)."),
     out: Path = typer.Option(Path("mhhtof-eval"), "--out", file_okay=False, help="Output folder."),
@@ -45,13 +46,17 @@ def evaluate(
 ) -> None:
     """Run POLICY on every scenario; write OUT/metrics.csv, OUT/metrics.md and OUT/<scenario>/*.png.
 
-    The exit status is 1 when some scenario could not be evaluated (its row says why), 0 otherwise.
+    avg_cost is the chosen trajectories' cost at the default weights (comparable across policies),
+    avg_cost_current_weights the cost under the policy's own weights. With several --policy values each run goes
+    to OUT/run-K/ and OUT/summary.json holds the runs and their mean ± std. The exit status is 1 when some
+    scenario could not be evaluated (its row says why), 0 otherwise.
     """
     silence_native_leak_report()
     from tqdm import tqdm
 
     from mhhtof.trainer.env import scenario_files
     from mhhtof.trainer.evaluation import evaluate as run_evaluation
+    from mhhtof.trainer.evaluation import write_runs_summary
 
     paths = list(scenarios or []) + list(more or [])
     if not paths:
@@ -66,25 +71,36 @@ def evaluate(
     except ValueError as error:
         raise typer.BadParameter(str(error), param_hint="--scenarios") from None
 
-    bar = tqdm(total=len(files), desc="evaluate", unit="scenario", file=sys.stderr, disable=None)
+    policies = list(policy or ["fixed"])
+    folders = [out] if len(policies) == 1 else [out / f"run-{k}" for k in range(len(policies))]
+    bar = tqdm(total=len(files) * len(policies), desc="evaluate", unit="scenario", file=sys.stderr, disable=None)
 
     def progress(name: str) -> None:
         bar.set_postfix_str(name[:40])
         bar.update(1)
 
-    try:
-        report = run_evaluation(files, policy, profile, out_dir=out, plots=plots, max_steps=max_steps,
-                                progress=progress)
-    except ValueError as error:  # an unusable policy: nothing was evaluated
-        bar.close()
-        typer.echo(f"error: {error}", err=True)
-        raise typer.Exit(2) from None
+    reports = []
+    for spec, folder in zip(policies, folders):
+        try:
+            reports.append(run_evaluation(files, spec, profile, out_dir=folder, plots=plots, max_steps=max_steps,
+                                          progress=progress))
+        except ValueError as error:  # an unusable policy: nothing was evaluated
+            bar.close()
+            typer.echo(f"error: {spec}: {error}", err=True)
+            raise typer.Exit(2) from None
     bar.close()
-    summary = report.as_json()
+    if len(reports) == 1:
+        summary = reports[0].as_json()
+        text = (out / "metrics.md").read_text()
+        wrote = f"wrote {out / 'metrics.csv'}, {out / 'metrics.md'} and the per-scenario plots"
+    else:
+        summary = write_runs_summary(reports, folders, out)
+        text = (out / "runs.md").read_text()
+        wrote = f"wrote {out / 'summary.json'}, {out / 'runs.md'} and one folder per run ({folders[0].name}, ...)"
     if as_json:
         typer.echo(json.dumps(summary, indent=2))
     else:
-        typer.echo((out / "metrics.md").read_text())
-        typer.echo(f"wrote {out / 'metrics.csv'}, {out / 'metrics.md'} and the per-scenario plots")
-    if report.n_errors:
+        typer.echo(text)
+        typer.echo(wrote)
+    if any(r.n_errors for r in reports):
         raise typer.Exit(1)

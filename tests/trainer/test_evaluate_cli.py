@@ -37,6 +37,8 @@ def test_evaluate_json_with_a_broken_scenario(tmp_path):
     assert bad["status"] == "error" and "unreadable" in bad["error"]
     assert ok["status"] == "ok" and ok["goal_reached"] and not ok["collision"] and ok["clusters"] > 0
     assert summary["goal_rate"] == 0.5 and summary["collision_rate"] == 0.0
+    assert summary["aggregates"]["n_ok"] == 1 and summary["aggregates"]["mean_avg_cost"] == ok["avg_cost"]
+    assert "Means over the usable scenarios" in (out / "metrics.md").read_text()
     with open(out / "metrics.csv") as handle:
         table = list(csv.DictReader(handle))
     assert [r["name"] for r in table] == list(rows)
@@ -64,3 +66,31 @@ def test_evaluate_accepts_a_relative_scenario_path(tmp_path):
     assert proc.returncode == 0, proc.stderr[-2000:]
     (row,) = json.loads(proc.stdout)["scenarios"]
     assert row["name"] == "ZAM_EvalRel-1_1_T-1" and row["status"] == "ok"
+
+
+def test_evaluate_several_policies_gives_mean_and_std(tmp_path):
+    """One --policy per training seed: each run in OUT/run-K, their mean ± std in OUT/summary.json (issue 9); the
+    per-run summary carries the aggregates, avg_cost at the default weights and the no-feasible count."""
+    scenario = straight_scenario("ZAM_EvalRuns-1_1_T-1")
+    add_moving_car(scenario, 120.0, 3.0, 100)
+    good = write_scenario(tmp_path / "ZAM_EvalRuns-1_1_T-1.xml", scenario, planning_problem(40.0, (0, 60)))
+    out = tmp_path / "eval"
+    proc = subprocess.run(
+        [sys.executable, "-m", "mhhtof", "evaluate", "--scenarios", str(good), "--policy", "fixed", "--policy",
+         "fixed", "--profile", "vehicle", "--out", str(out), "--json", "--no-plots", "--max-steps", "20"],
+        capture_output=True, text=True, cwd=REPO, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    summary = json.loads(proc.stdout)
+    assert summary["n_runs"] == 2 and [r["folder"] for r in summary["runs"]] == [str(out / "run-0"),
+                                                                                 str(out / "run-1")]
+    cost = summary["over_runs"]["mean_avg_cost"]
+    assert cost["n"] == 2 and cost["std"] == 0.0 and cost["mean"] > 0  # the same deterministic run twice
+    agg = summary["runs"][0]["aggregates"]
+    assert set(agg) >= {"mean_avg_cost", "mean_avg_cost_current_weights", "mean_avg_ego_risk",
+                        "mean_min_clearance_m", "n_no_feasible_cycles"}
+    assert agg["mean_avg_cost"] == agg["mean_avg_cost_current_weights"]  # fixed weights
+    for k in (0, 1):
+        with open(out / f"run-{k}" / "metrics.csv") as handle:
+            (row,) = list(csv.DictReader(handle))
+        assert {"avg_cost", "avg_cost_current_weights", "no_feasible_cycles", "late_arrival"} <= set(row)
+    assert "mean ± std" in (out / "runs.md").read_text()

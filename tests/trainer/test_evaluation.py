@@ -1,0 +1,110 @@
+"""Evaluation metrics (SPEC §12, issue 9): the cost at the default weights as the comparable figure, the cost under
+the policy's weights beside it, cycles without a plan counted (not silently dropped), aggregates over scenarios and
+mean ± std over runs."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from crafted_scenarios import add_moving_car, planning_problem, straight_scenario, write_scenario
+from mhhtof.trainer.env import MhhtofEnv
+from mhhtof.trainer.evaluation import (EpisodeLog, EvaluationReport, ScenarioMetrics, _metrics, over_runs,
+                                       run_episode, write_runs_summary)
+from mhhtof.trainer.policies import FixedWeightPolicy
+
+
+class ShrinkingPolicy:
+    """Lowers every weight each step (action -1): J2 under its own weights falls, the default-weight cost does not."""
+
+    def reset(self) -> None:
+        pass
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        return -np.ones(6)
+
+
+@pytest.fixture(scope="module")
+def env(tmp_path_factory) -> MhhtofEnv:
+    folder = tmp_path_factory.mktemp("evaluation")
+    scenario = straight_scenario("ZAM_EvalCost-1_1_T-1")
+    add_moving_car(scenario, 120.0, 3.0, 100)
+    path = write_scenario(folder / "ZAM_EvalCost-1_1_T-1.xml", scenario, planning_problem(150.0, (80, 90)))
+    return MhhtofEnv([path], split="all", seed=0)
+
+
+def test_cost_at_default_weights_is_what_a_policy_cannot_shrink(env):
+    lambda0 = env.config.lambda_default_array()
+    log, fixed = run_episode(env, 0, FixedWeightPolicy(), max_steps=30, keep_trajectories=False)
+    assert fixed.avg_cost == pytest.approx(fixed.avg_cost_current_weights)  # fixed weights: the same figure
+    log, shrunk = run_episode(env, 0, ShrinkingPolicy(), max_steps=30, keep_trajectories=False)
+    weights = np.array(log.weights)
+    assert np.all(weights[-1] < lambda0)
+    # the policy's own J2 falls with its weights; the comparable cost is lambda_0 . phi of the same trajectories
+    assert shrunk.avg_cost_current_weights < 0.8 * shrunk.avg_cost
+    planned = np.array(log.status) >= 0
+    assert shrunk.avg_cost == pytest.approx(np.mean(np.array(log.cost_default)[planned]))
+    assert shrunk.avg_cost_current_weights == pytest.approx(np.mean(np.array(log.j2)[planned]))
+
+
+class _World:
+    has_position_goal = True
+
+
+def _log(status, j2, cost) -> EpisodeLog:
+    log = EpisodeLog(name="X", dt_s=0.1, status=list(status), j2=list(j2), cost_default=list(cost),
+                     ego_risk=[0.0] * len(status), obstacle_risk=[0.0] * len(status), plan_ms=[1.0] * len(status))
+    log.a = [0.0] * (len(status) + 1)
+    log.clearance_m = [5.0, 4.0, math.inf, 3.0, 6.0][: len(status) + 1]
+    return log
+
+
+def test_cycles_without_a_plan_are_counted_not_averaged():
+    """NO_FEASIBLE (-1) brings the braking fallback's J2 (finite), an error (-2) NaN: both counted in
+    no_feasible_cycles and left out of both cost averages."""
+    info = {"goal_reached": False, "collision": False, "off_road": False, "timeout": True, "late_arrival": False}
+    log = _log(status=[0, -1, 2, -2], j2=[1.0, 50.0, 3.0, math.nan], cost=[2.0, math.nan, 4.0, math.nan])
+    row = _metrics(log, info, _World(), -8000.0)
+    assert row.clusters == 4 and row.no_feasible_cycles == 2
+    assert row.avg_cost == 3.0 and row.var_cost == 1.0 and row.avg_cost_current_weights == 2.0
+    assert row.min_clearance_m == 3.0
+    nothing = _metrics(_log([-1, -1], [5.0, 5.0], [math.nan, math.nan]), info, _World(), 0.0)
+    assert math.isnan(nothing.avg_cost) and math.isnan(nothing.avg_cost_current_weights)
+    assert nothing.no_feasible_cycles == 2
+
+
+def _report(policy: str, goals: list[bool], costs: list[float], clearance: list[float]) -> EvaluationReport:
+    rows = [ScenarioMetrics(name=f"S{k}", status="ok", goal_reached=g, avg_cost=c, avg_cost_current_weights=c / 2,
+                            avg_ego_risk=0.1 * k, avg_obstacle_risk=0.0, min_clearance_m=m, clusters=10,
+                            no_feasible_cycles=k, has_position_goal=True)
+            for k, (g, c, m) in enumerate(zip(goals, costs, clearance))]
+    rows.append(ScenarioMetrics(name="broken", status="error", error="unreadable"))
+    return EvaluationReport(rows, policy=policy, profile="vehicle")
+
+
+def test_aggregates_over_scenarios():
+    report = _report("fixed", [True, False, True], [2.0, 4.0, math.nan], [1.0, math.inf, 3.0])
+    agg = report.aggregates()
+    assert agg["mean_avg_cost"] == 3.0 and agg["mean_avg_cost_current_weights"] == 1.5  # NaN row left out
+    assert agg["mean_min_clearance_m"] == 2.0  # no obstacle (inf) left out
+    assert agg["mean_avg_ego_risk"] == pytest.approx(0.1)
+    assert (agg["n_ok"], agg["n_cycles"], agg["n_no_feasible_cycles"]) == (3, 30, 3)
+    summary = report.as_json()
+    assert summary["aggregates"]["mean_avg_cost"] == 3.0 and summary["goal_rate"] == 0.5  # the error row: a miss
+
+
+def test_mean_and_std_over_runs(tmp_path):
+    runs = [_report("a.onnx", [True, True, True], [1.0, 1.0, 1.0], [2.0, 2.0, 2.0]),
+            _report("b.onnx", [True, False, True], [3.0, 3.0, 3.0], [2.0, 2.0, 2.0]),
+            _report("c.onnx", [False, False, True], [5.0, 5.0, 5.0], [2.0, 2.0, 2.0])]
+    stats = over_runs(runs)
+    assert stats["mean_avg_cost"] == {"mean": 3.0, "std": 2.0, "n": 3}
+    assert stats["goal_rate"]["mean"] == pytest.approx(0.5) and stats["goal_rate"]["std"] == pytest.approx(0.25)
+    assert stats["mean_min_clearance_m"] == {"mean": 2.0, "std": 0.0, "n": 3}
+    assert over_runs(runs[:1])["mean_avg_cost"] == {"mean": 1.0, "std": None, "n": 1}
+    summary = write_runs_summary(runs, [tmp_path / f"run-{k}" for k in range(3)], tmp_path)
+    assert summary["n_runs"] == 3 and [r["policy"] for r in summary["runs"]] == ["a.onnx", "b.onnx", "c.onnx"]
+    assert "| mean_avg_cost | 3 ± 2 | 3 |" in (tmp_path / "runs.md").read_text()
+    assert (tmp_path / "summary.json").is_file()
