@@ -33,6 +33,9 @@ _COMMAND_MODULES: tuple[str, ...] = (
     "generate",
     "evaluate",
     "bench_env",
+    "bench_train",
+    "train",
+    "curves",
     "plan",
     "warmup",
 )

@@ -1,0 +1,138 @@
+"""Training throughput: environment steps per second of ``mhhtof train`` including the PPO updates.
+
+Workloads: the LSTM-ResB variant with the Table 5 settings (2352 steps per update, 5 epochs of one full batch)
+on ZAM_Tjunction-1_119_T-1 (vehicle; the real scenario beside the repository, or ``MHHTOF_SCENARIOS``) and a
+bundled assistive scenario (pedestrian), with 1 environment (in this process, DummyVecEnv) and 2 (one process
+each, SubprocVecEnv, as ``mhhtof train`` runs by default); VecNormalize as in training. Each workload first
+learns one rollout (environment start-up in the workers, Numba cache loads, the first update), then ``steps``
+more steps are timed: wall time of ``learn`` from the first to the last step, so the episode resets and the
+updates are in it. ``update_share`` is the part of that time spent in the updates (between a rollout's end and
+the next rollout's start). No evaluation and no checkpoints are run (they are periodic extras of a run).
+
+Target (issue 9): >= 800 steps/s with 2 environments on the vehicle T-junction (1M steps in under 25 minutes).
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+import tempfile
+import time
+import warnings
+from pathlib import Path
+from typing import Any
+
+from mhhtof.benchmarks.scenario_paths import shared_scenarios_dir
+
+TARGET_STEPS_PER_S = 800.0
+TJUNCTION = "ZAM_Tjunction-1_119_T-1.xml"
+ASSISTIVE = "ZAM_PedCrosswalk-1_1_T-1.xml"
+VARIANT = "lstm-resb"
+
+
+def _scenarios() -> list[tuple[str, Path | None, str]]:
+    """(profile, path or None, note)."""
+    from mhhtof.trainer.bundled import bundled_scenarios
+
+    shared = shared_scenarios_dir()
+    tj = shared / TJUNCTION if shared is not None and (shared / TJUNCTION).is_file() else None
+    bundled = {p.name: p for p in bundled_scenarios()}
+    ped = bundled.get(ASSISTIVE) or (sorted(bundled.values())[0] if bundled else None)
+    return [("vehicle", tj, "" if tj else "real scenarios not found (set MHHTOF_SCENARIOS)"),
+            ("pedestrian", ped, "" if ped else "no bundled scenario")]
+
+
+def bench_workload(path: Path, profile: str, n_envs: int, steps: int, variant: str = VARIANT,
+                   ppo: Any = None) -> dict[str, Any]:
+    """Steps/s of learning ``steps`` steps on ``path`` with ``n_envs`` environments (module docstring)."""
+    import torch as th
+    from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from mhhtof.trainer.env_config import EnvConfig
+    from mhhtof.trainer.train import make_vec_env
+    from mhhtof.trainer.train_config import PPOConfig, TrainConfig
+    from mhhtof.trainer.training_data import ScenarioSets
+    from mhhtof.trainer.variants import build_model, get_variant
+
+    class UpdateClock(BaseCallback):
+        """Seconds between a rollout's end and the next rollout's start (the PPO update)."""
+
+        def __init__(self) -> None:
+            super().__init__()
+            self.update_s = 0.0
+            self._end: float | None = None
+
+        def _on_rollout_end(self) -> None:
+            self._end = time.perf_counter()
+
+        def _on_rollout_start(self) -> None:
+            if self._end is not None:
+                self.update_s += time.perf_counter() - self._end
+                self._end = None
+
+        def _on_training_end(self) -> None:
+            self._on_rollout_start()
+
+        def _on_step(self) -> bool:
+            return True
+
+    ppo = ppo or PPOConfig()
+    config = TrainConfig(variant=variant, profile=profile, n_envs=n_envs,
+                         vec_env="subproc" if n_envs > 1 else "dummy", shard_train_scenarios=False)
+    th.set_num_threads(config.torch_threads)
+    sets = ScenarioSets((path,), (path,), "bench")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        venv, _ = make_vec_env(config, EnvConfig(), sets, seed=0)
+    vec_env = VecNormalize(venv, norm_obs=True, norm_reward=True, clip_reward=config.reward_clip, gamma=ppo.gamma)
+    try:
+        model = build_model(get_variant(variant), vec_env, ppo, seed=0, n_envs=n_envs)
+        with tempfile.TemporaryDirectory() as tmp:
+            from stable_baselines3.common.logger import configure
+            model.set_logger(configure(tmp, []))
+            rollout = model.n_steps * n_envs
+            model.learn(total_timesteps=rollout)  # warm-up: workers, caches, first update
+            clock = UpdateClock()
+            start_steps = model.num_timesteps
+            t0 = time.perf_counter()
+            model.learn(total_timesteps=steps, reset_num_timesteps=False, callback=clock)
+            seconds = time.perf_counter() - t0
+            done = model.num_timesteps - start_steps
+    finally:
+        vec_env.close()
+    return {"steps": int(done), "seconds": seconds, "steps_per_s": done / seconds if seconds > 0 else None,
+            "update_share": clock.update_s / seconds if seconds > 0 else None, "rollout_steps": int(rollout),
+            "updates": int(done // rollout)}
+
+
+def run(steps: int = 4704, n_envs_list: tuple[int, ...] = (1, 2),
+        profiles: tuple[str, ...] = ("vehicle", "pedestrian"), ppo: Any = None) -> dict[str, Any]:
+    """Every (profile, n_envs) workload; see the module docstring. ``steps`` = 2 updates by default; ``ppo``:
+    PPOConfig() (Table 5) by default."""
+    rows = []
+    for profile, path, note in _scenarios():
+        if profile not in profiles:
+            continue
+        for n_envs in n_envs_list:
+            row: dict[str, Any] = {"profile": profile, "n_envs": n_envs, "variant": VARIANT,
+                                   "scenario": path.stem if path else None}
+            if path is None:
+                row.update(skipped=True, note=note, steps_per_s=None)
+            else:
+                row.update(skipped=False, note=note, **bench_workload(path, profile, n_envs, steps, ppo=ppo))
+            rows.append(row)
+    target = next((r for r in rows if r["profile"] == "vehicle" and r["n_envs"] == 2), None)
+    value = None if target is None else target.get("steps_per_s")
+    return {
+        "workloads": rows,
+        "target": {"steps_per_s_min": TARGET_STEPS_PER_S, "profile": "vehicle", "n_envs": 2,
+                   "scenario": TJUNCTION[:-4], "value": value,
+                   "met": None if value is None else bool(value >= TARGET_STEPS_PER_S)},
+        "machine": {"cpu": platform.processor() or platform.machine(), "logical_cores": os.cpu_count(),
+                    "load_avg_1min_at_start": os.getloadavg()[0] if hasattr(os, "getloadavg") else None,
+                    "python": platform.python_version()},
+    }
+
+
+__all__ = ["run", "bench_workload", "TARGET_STEPS_PER_S"]
