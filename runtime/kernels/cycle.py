@@ -121,6 +121,14 @@ def _stage2_visit(cand: np.ndarray, row: int, i: int, cand_info: np.ndarray, n_s
                              weights, dcmm_params, phi, s2):
         cand_info[i, CI_FLAG] = FLAG_COLLISION
         return False
+    return _record_free(row, i, cand_info, weights, phi, ist, acc)
+
+
+@njit(inline="always", **JIT)
+def _record_free(row: int, i: int, cand_info: np.ndarray, weights: np.ndarray, phi: np.ndarray, ist: np.ndarray,
+                 acc: np.ndarray) -> bool:
+    """Book a collision-free candidate i (in cand[row]) with its stage-2 terms phi: J2, the counters and the
+    best so far; True when it is the new best (a non-finite J2 counts as a collision)."""
     j2 = 0.0
     for f in range(N_PHI):
         if weights[f] != 0.0:

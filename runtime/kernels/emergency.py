@@ -5,7 +5,9 @@ feasible and collision-free, the emergency pass rebuilds the cluster within the 
 (profiles.py: harder braking and acceleration, sharper turns, higher jerk) and adds one braking profile at
 the physical deceleration, whose lateral offset may still change (a swerve while braking). In this order:
 
-1. the J2-minimum of its feasible, collision-free candidates (the same stage-2 choice as the normal cycle);
+1. the J2-minimum of its feasible, collision-free candidates (the same stage-2 choice as the normal cycle;
+   a candidate whose covering circles touch an obstacle is re-checked with the exact rectangles,
+   ``footprint_free``, so a stop that ends just short of an obstacle counts as collision-free);
    the Planner calls it EMERGENCY_BRAKE when it neither speeds up nor leaves its lateral offset by more than
    ``EVASIVE_OFFSET_M``, else EMERGENCY_EVASIVE;
 2. when every one of them touches an obstacle: the least-bad one (LEAST_HARM) - the latest first contact,
@@ -36,16 +38,17 @@ import numpy as np
 from mhhtof.runtime.kernels._jit import JIT_NO_NRT, njit
 from mhhtof.runtime.kernels.candidates import LI_ARC, LI_S_END, generate_candidate
 from mhhtof.runtime.kernels.cost_dcmm import stage2_terms_cached
-from mhhtof.runtime.kernels.cycle import _d_grid, _generate_ranked, _stage2_visit, brake_lon
+from mhhtof.runtime.kernels.cycle import _d_grid, _generate_ranked, _record_free, _stage2_visit, brake_lon
 from mhhtof.runtime.kernels.cycle_state import (A_ALPHA, A_BEST_J1, A_BEST_J2, A_BEST_S_MTO, A_PHI, A_STOP_S,
                                                 CI_D_END, CI_FLAG, CI_J1, CI_LON, CI_S_MTO, FLAG_COLLISION,
                                                 I_BEST, I_BEST_ROW,
                                                 I_N_CAND, I_N_FEAS, I_N_LON, I_N_TOTAL, P_BRAKE_DECEL,
-                                                P_DT, P_HORIZON, P_J_MAX, P_N_D, P_RADIUS, P_USE_MTO,
-                                                P_V_DESIRED)
-from mhhtof.runtime.kernels.geometry import ego_obstacle_clearance_cs
-from mhhtof.runtime.kernels.layout import (F_COS_THETA, F_SIN_THETA, F_V, F_X, F_Y, FS_D, FS_S, G_HALF_LENGTH,
-                                           G_HALF_WIDTH, G_MASS, N_PHI, O_V, OL_COS, OL_SIN, OL_VALID, OL_X, OL_Y,
+                                                P_DT, P_HALF_LENGTH, P_HALF_WIDTH, P_HORIZON, P_J_MAX, P_N_D,
+                                                P_RADIUS, P_USE_MTO, P_V_DESIRED)
+from mhhtof.runtime.kernels.geometry import boxes_overlap, ego_obstacle_clearance_cs
+from mhhtof.runtime.kernels.layout import (F_COS_THETA, F_SIN_THETA, F_V, F_X, F_Y, FS_D, FS_S, FS_S_D,
+                                           G_HALF_LENGTH, R_KAPPA,
+                                           G_HALF_WIDTH, G_MASS, N_PHI, O_THETA, O_V, O_X, O_Y, OL_COS, OL_SIN, OL_VALID, OL_X, OL_Y,
                                            S2_NEAR)
 from mhhtof.runtime.kernels.prepare import build_profiles
 from mhhtof.runtime.kernels.risk import RISK_M_EGO, pair_harm
@@ -57,6 +60,28 @@ KIND_LEAST_HARM = 2  # every one touches an obstacle: the latest, least harmful 
 #: A collision-free emergency candidate that ends farther than this from the start's lateral offset, or
 #: faster than it started, is an evasive answer rather than a braking one [m].
 EVASIVE_OFFSET_M = 0.5
+
+
+@njit(**JIT_NO_NRT)
+def footprint_free(cand: np.ndarray, row: int, n_steps: int, obs_state: np.ndarray, obs_geom: np.ndarray,
+                   obs_valid: np.ndarray, n_obs: int, hl: float, hw: float) -> bool:
+    """Whether the ego's rectangle (half sizes hl, hw) along candidate cand[row] stays clear of every obstacle
+    rectangle at every step (geometry.boxes_overlap). The emergency pass re-checks the candidates the covering
+    circles flag: they overstate a car by ~0.35 m at each end, and an emergency stop that ends 0.4 m short of
+    a standing obstacle was taken for a contact (C-DEU_B471-1_3: 17 m/s, 26 m to a parked truck)."""
+    for k in range(n_steps):
+        x = cand[row, F_X, k]
+        y = cand[row, F_Y, k]
+        c = cand[row, F_COS_THETA, k]
+        s = cand[row, F_SIN_THETA, k]
+        for j in range(n_obs):
+            if obs_valid[j, k] == 0:
+                continue
+            th = obs_state[j, k, O_THETA]
+            if boxes_overlap(obs_state[j, k, O_X] - x, obs_state[j, k, O_Y] - y, c, s, hl, hw, math.cos(th),
+                             math.sin(th), obs_geom[j, G_HALF_LENGTH], obs_geom[j, G_HALF_WIDTH]):
+                return False
+    return True
 
 
 @njit(**JIT_NO_NRT)
@@ -119,7 +144,21 @@ def emergency_begin(ref: np.ndarray, ds: float, start: np.ndarray, prm: np.ndarr
     acc[A_BEST_J2] = np.inf
     acc[A_BEST_J1] = np.inf
     n_grid = build_profiles(ref, ds, start, prm, lon, lon_info, vbuf, rbuf, n_steps, acc[A_STOP_S])
-    brake_lon(lon, lon_info, n_grid, start, ref, ds, prm[P_DT], prm[P_BRAKE_DECEL], prm[P_J_MAX], rbuf)
+    # The profile is in s; on an offset d the Cartesian acceleration and jerk are about (1 - kappa d) times
+    # the path's, and the lateral motion adds a little: a profile at exactly the physical limits failed their
+    # check by a hair (jerk 25.08 > 25 m/s^3 at d = -0.16 m, C-DEU_B471-1_3), so it is scaled down by the
+    # largest 1 + |kappa d0| on its way and 1 % more.
+    decel = prm[P_BRAKE_DECEL]
+    scale = 1.0
+    reach = start[FS_S_D] * start[FS_S_D] / (2.0 * decel) + start[FS_S_D] * decel / prm[P_J_MAX] + 5.0
+    i0 = int(max(start[FS_S], 0.0) / ds)
+    i1 = min(int((max(start[FS_S], 0.0) + reach) / ds) + 1, ref.shape[1] - 1)
+    for i in range(i0, i1 + 1):
+        f = 1.0 + abs(ref[R_KAPPA, i] * start[FS_D])
+        if f > scale:
+            scale = f
+    scale *= 1.01
+    brake_lon(lon, lon_info, n_grid, start, ref, ds, prm[P_DT], decel / scale, prm[P_J_MAX] / scale, rbuf)
     lon_info[n_grid, LI_ARC] = lon_info[n_grid, LI_S_END] - start[FS_S]
     ist[I_N_LON] = n_grid + 1
     ist[I_N_TOTAL] = (n_grid + 1) * int(prm[P_N_D])
@@ -162,6 +201,9 @@ def emergency_profiles(p_begin: int, p_end: int, ref: np.ndarray, ds: float, sta
     harm_k = int(em[EM_HARM_K])
     harm_val = em[EM_HARM_VAL]
     harm_j1 = em[EM_HARM_J1]
+    hl = prm[P_HALF_LENGTH]
+    hw = prm[P_HALF_WIDTH]
+    exact = circle_offsets.shape[0] > 1        # a disc's circle test is exact already
     done = 0
     p_stop = min(p_end, profile_order.shape[0] + 1)
     for p in range(p_begin, p_stop):
@@ -183,6 +225,14 @@ def emergency_profiles(p_begin: int, p_end: int, ref: np.ndarray, ds: float, sta
                              obs_cache, obs_lanes, s2, n_obs, circle_offsets, weights, dcmm_params,
                              phi, ist, acc):
                 work = 1 - work
+            elif (exact and cand_info[i, CI_FLAG] == FLAG_COLLISION
+                  and footprint_free(cand, work, n_steps, obs_state, obs_geom, obs_valid, n_obs, hl, hw)):
+                # the covering circles touch, the footprint itself does not: collision-free after all
+                stage2_terms_cached(cand, work, n_steps, dt, prm[P_HORIZON], prm[P_V_DESIRED], obs_state,
+                                    obs_cache, obs_lanes, obs_geom, obs_valid, n_obs, circle_offsets, radius,
+                                    weights, dcmm_params, phi, s2)
+                if _record_free(work, i, cand_info, weights, phi, ist, acc):
+                    work = 1 - work
             elif ist[I_BEST] < 0 and cand_info[i, CI_FLAG] == FLAG_COLLISION:
                 # first contact from the clearance pass the collision test just ran (s2[S2_NEAR], every step)
                 kc = 0

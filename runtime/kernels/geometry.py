@@ -69,4 +69,28 @@ def ego_obstacle_clearance(x: float, y: float, theta: float, circle_offsets: np.
                                      math.cos(otheta), math.sin(otheta), hl, hw)
 
 
-__all__ = ["box_distance_parts", "ego_obstacle_clearance", "ego_obstacle_clearance_cs"]
+@njit(inline="always", **JIT)
+def boxes_overlap(dx: float, dy: float, c1: float, s1: float, hl1: float, hw1: float, c2: float, s2: float,
+                  hl2: float, hw2: float) -> bool:
+    """Whether two oriented rectangles overlap (touching counts), by the separating-axis test on their four
+    edge normals. (dx, dy) = centre 2 - centre 1, (c, s) each heading's (cos, sin), hl/hw the half sizes.
+    Exact: the covering circles overstate a car's footprint by ~0.35 m at each end, which matters when an
+    emergency stop ends just short of an obstacle (emergency.py)."""
+    for axis in range(4):
+        if axis == 0:
+            ax, ay = c1, s1
+        elif axis == 1:
+            ax, ay = -s1, c1
+        elif axis == 2:
+            ax, ay = c2, s2
+        else:
+            ax, ay = -s2, c2
+        d = abs(dx * ax + dy * ay)
+        r1 = hl1 * abs(c1 * ax + s1 * ay) + hw1 * abs(-s1 * ax + c1 * ay)
+        r2 = hl2 * abs(c2 * ax + s2 * ay) + hw2 * abs(-s2 * ax + c2 * ay)
+        if d > r1 + r2:
+            return False
+    return True
+
+
+__all__ = ["box_distance_parts", "ego_obstacle_clearance", "ego_obstacle_clearance_cs", "boxes_overlap"]

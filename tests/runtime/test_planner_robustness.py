@@ -247,3 +247,21 @@ def test_a_speed_limit_bounds_the_chosen_end_speed():
         assert planner.plan(ego, ObstacleSet.empty(31), np.ones(6), res, v_limit_mps=bad) == PlanStatus.ERROR_INPUT
     with pytest.raises(ValueError, match="v_limit_mps"):
         planner.plan(ego, ObstacleSet.empty(31), np.ones(6), res, v_limit_mps="5")
+
+
+def test_an_emergency_stop_just_short_of_a_truck_is_taken_not_counted_as_contact():
+    # 17 m/s, a parked truck (6 m x 3 m) whose rear is 0.2 m beyond where a full physical stop puts the ego's
+    # front bumper (the stop takes 20.96 m): the covering circles (2.6 m ahead of the centre instead of 2.25)
+    # touch it, the rectangle does not. The planner must brake (EMERGENCY_BRAKE), not pick a least-harm contact (C-DEU_B471-1_3).
+    path, cor = _lane()
+    planner = Planner(PlannerConfig.for_profile("vehicle"), path, cor)
+    res = planner.new_result()
+    n = planner.n_steps
+    st = np.zeros((1, n, 4))
+    st[0, :, 0] = 10.0 + 20.96 + VEHICLE.half_length_m + 0.2 + 3.0
+    truck = ObstacleSet.from_arrays(st, [6.0], [3.0], [int(ObstacleType.STATIC)])
+    status = planner.plan(EgoState(10.0, 0.0, 0.0, 17.0), truck, np.ones(6), res)
+    assert status == PlanStatus.EMERGENCY_BRAKE, status
+    x_end = res.trajectory[-1, 1]
+    assert res.trajectory[-1, 4] < 1e-6 and x_end + VEHICLE.half_length_m < st[0, 0, 0] - 3.0
+    assert x_end + 1.503 + 1.1 > st[0, 0, 0] - 3.0      # its front covering circle does reach into the truck
