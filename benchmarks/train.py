@@ -7,7 +7,11 @@ each, SubprocVecEnv, as ``mhhtof train`` runs by default); VecNormalize as in tr
 learns one rollout (environment start-up in the workers, Numba cache loads, the first update), then ``steps``
 more steps are timed: wall time of ``learn`` from the first to the last step, so the episode resets and the
 updates are in it. ``update_share`` is the part of that time spent in the updates (between a rollout's end and
-the next rollout's start). No evaluation and no checkpoints are run (they are periodic extras of a run).
+the next rollout's start). ``learner_cpu_s`` is the CPU time of this process over the timed part (with 1
+environment that includes the environment; with 2 it is the learner alone: SB3's policy calls, VecNormalize, the
+updates), and ``steps_per_learner_cpu_s`` the throughput this process alone would allow on an idle core — a
+figure that a loaded machine distorts less than wall time. No evaluation and no checkpoints are run (they are
+periodic extras of a run).
 
 Target (issue 9): >= 800 steps/s with 2 environments on the vehicle T-junction (1M steps in under 25 minutes).
 """
@@ -95,15 +99,17 @@ def bench_workload(path: Path, profile: str, n_envs: int, steps: int, variant: s
             model.learn(total_timesteps=rollout)  # warm-up: workers, caches, first update
             clock = UpdateClock()
             start_steps = model.num_timesteps
-            t0 = time.perf_counter()
+            cpu0, t0 = time.process_time(), time.perf_counter()
             model.learn(total_timesteps=steps, reset_num_timesteps=False, callback=clock)
             seconds = time.perf_counter() - t0
+            learner_cpu_s = time.process_time() - cpu0
             done = model.num_timesteps - start_steps
     finally:
         vec_env.close()
     return {"steps": int(done), "seconds": seconds, "steps_per_s": done / seconds if seconds > 0 else None,
             "update_share": clock.update_s / seconds if seconds > 0 else None, "rollout_steps": int(rollout),
-            "updates": int(done // rollout)}
+            "updates": int(done // rollout), "learner_cpu_s": learner_cpu_s,
+            "steps_per_learner_cpu_s": done / learner_cpu_s if learner_cpu_s > 0 else None}
 
 
 def run(steps: int = 4704, n_envs_list: tuple[int, ...] = (1, 2),

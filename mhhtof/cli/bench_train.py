@@ -37,14 +37,16 @@ def bench_train(
 
     console = Console(width=max(Console().width, 110))
     table = Table(title="mhhtof train throughput: env steps/s including PPO updates (LSTM-ResB, Table 5 settings)")
-    for column in ("profile", "scenario", "envs", "steps", "seconds", "steps/s", "updates", "update share"):
+    for column in ("profile", "scenario", "envs", "steps", "seconds", "steps/s", "updates", "update share",
+                   "steps per learner CPU s"):
         table.add_column(column, justify="right")
     for w in result["workloads"]:
         if w["skipped"]:
-            table.add_row(w["profile"], "—", str(w["n_envs"]), "—", "—", "—", "—", w["note"])
+            table.add_row(w["profile"], "—", str(w["n_envs"]), "—", "—", "—", "—", "—", w["note"])
             continue
         table.add_row(w["profile"], w["scenario"], str(w["n_envs"]), str(w["steps"]), f"{w['seconds']:.1f}",
-                      f"{w['steps_per_s']:.0f}", str(w["updates"]), f"{100 * w['update_share']:.0f} %")
+                      f"{w['steps_per_s']:.0f}", str(w["updates"]), f"{100 * w['update_share']:.0f} %",
+                      f"{w['steps_per_learner_cpu_s']:.0f}")
     console.print(table)
     t = result["target"]
     met = "—" if t["met"] is None else ("yes" if t["met"] else "NO")

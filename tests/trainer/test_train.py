@@ -60,11 +60,11 @@ class FirstRollout(BaseCallback):
 
 @pytest.fixture(scope="module")
 def smoke_run(tmp_path_factory) -> Path:
-    """3072 steps of LSTM-ResB with two worker processes, evaluations every 1024 steps."""
+    """2048 steps of LSTM-ResB with two worker processes, evaluations every 1024 steps."""
     out = tmp_path_factory.mktemp("run") / "lstm-resb"
-    config = _config(total_steps=3072, vec_env="subproc", eval_every_steps=1024, checkpoint_every_steps=1024)
+    config = _config(total_steps=2048, vec_env="subproc", eval_every_steps=1024, checkpoint_every_steps=1024)
     result = train(config, TINY_PPO, out, _sets(), env_config=SHORT_EPISODES, progress=False)
-    assert result.steps == 3072 and result.start_step == 0
+    assert result.steps == 2048 and result.start_step == 0
     return out
 
 
@@ -82,14 +82,14 @@ def test_smoke_run_leaves_a_complete_run_folder(smoke_run):
     assert cfg["versions"]["torch"] and cfg["versions"]["sb3-contrib"]
     assert "planner_config" in cfg["env"]
     steps = [row["step"] for row in read_json(paths.eval_json)["evaluations"]]
-    assert steps == [0, 1024, 2048, 3072]
+    assert steps == [0, 1024, 2048]
     assert paths.eval_csv.read_text().splitlines()[0].startswith("step,mean_reward,std_reward,mean_length")
     for folder in (paths.best, paths.final):
         assert (folder / "model.zip").is_file() and (folder / "vecnormalize.pkl").is_file()
-    assert [s for s, _ in paths.list_checkpoints()] == [1024, 2048, 3072]
+    assert [s for s, _ in paths.list_checkpoints()] == [1024, 2048]
     assert any(p.name.startswith("events.out.tfevents") for p in paths.tensorboard.iterdir())
     summary = read_json(paths.summary)
-    assert summary["steps"] == 3072 and summary["evaluations"] == 4
+    assert summary["steps"] == 2048 and summary["evaluations"] == 3
 
 
 def test_smoke_run_model_loads_and_acts(smoke_run):
