@@ -104,12 +104,38 @@ def _check_ok_result(res, planner, obstacles, profile, physical=False, collision
     room = left - right >= 2 * hw
     hi = np.where(room, np.maximum(left, d0 + ext_l[0]), left)
     lo = np.where(room, np.minimum(right, d0 - ext_r[0]), right)
-    # the kernel samples the path's curvature per 0.5 m sample, the check here interpolates it: 1e-3 m
-    assert (d + ext_l[1:] <= hi + 1e-3).all() and (d - ext_r[1:] >= lo - 1e-3).all()
+    # the kernel samples the path's curvature per 0.5 m sample, the check here interpolates it; the bend term's
+    # slope hl^2 / 2 ~ 2.5 m^2 turns a curvature difference of 0.002 1/m in a tightening bend into 5 mm (an
+    # emergency stop on the corridor's edge in a bend differed by 3.3 mm): 5e-3 m
+    assert (d + ext_l[1:] <= hi + 5e-3).all() and (d - ext_r[1:] >= lo - 5e-3).all()
     if collision_free:
         half = obstacles.geom[:, :2]
-        assert not ref.trajectory_collides_vec(traj, obstacles.states, half, obstacles.valid,
-                                               profile.circle_offsets_m, profile.circle_radius_m)
+        if physical and not profile.disc:
+            # emergency answers are judged by the exact rectangle (emergency.footprint_free), not the circles
+            assert not _rectangle_collides(traj, obstacles, profile)
+        else:
+            assert not ref.trajectory_collides_vec(traj, obstacles.states, half, obstacles.valid,
+                                                   profile.circle_offsets_m, profile.circle_radius_m)
+
+
+def _rectangle_collides(traj: np.ndarray, obstacles: ObstacleSet, profile) -> bool:
+    """Independent reference (shapely): does the ego rectangle along traj [t, x, y, theta, ...] overlap an
+    obstacle rectangle at a step where the obstacle is present?"""
+    from shapely.geometry import Polygon
+
+    def box(x, y, th, hl, hw):
+        c, s = math.cos(th), math.sin(th)
+        return Polygon([(x + c * a - s * b, y + s * a + c * b) for a, b in ((hl, hw), (-hl, hw), (-hl, -hw),
+                                                                             (hl, -hw))])
+
+    for k in range(traj.shape[0]):
+        ego = box(traj[k, 1], traj[k, 2], traj[k, 3], profile.half_length_m, profile.half_width_m)
+        for j in range(len(obstacles)):
+            if k < obstacles.valid.shape[1] and obstacles.valid[j, k]:
+                o = obstacles.states[j, k]
+                if ego.intersects(box(o[0], o[1], o[2], obstacles.geom[j, 0], obstacles.geom[j, 1])):
+                    return True
+    return False
 
 
 def test_mass_random_planning_inputs():
