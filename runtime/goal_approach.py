@@ -50,6 +50,8 @@ import numpy as np
 AIM_INSET_M = 3.0
 #: Share of the comfort a_max used for the travel-time estimate's speed changes and the approach braking.
 APPROACH_ACCEL_SHARE = 0.5
+#: Cruise speeds evaluated at once when searching the speed that arrives in time (GoalApproach._speed_for).
+SPEED_GRID = 17
 #: The speed limit handed to the planner stays this far below a goal's speed top [m/s] (speed_limit).
 SPEED_TOP_MARGIN_MPS = 0.2
 
@@ -62,26 +64,34 @@ def travel_time(path_s: np.ndarray, path_kappa: np.ndarray, s0: float, s1: float
     the bend speeds (<= 0: bends ignored) [m/s^2]; a: acceleration and braking [m/s^2]. inf when v_cruise <= 0
     and s1 > s0; 0 when s1 <= s0.
     """
+    return float(travel_times(path_s, path_kappa, s0, s1, v0, np.array([v_cruise], dtype=np.float64), a_lat, a)[0])
+
+
+def travel_times(path_s: np.ndarray, path_kappa: np.ndarray, s0: float, s1: float, v0: float,
+                 v_cruise: np.ndarray, a_lat: float, a: float) -> np.ndarray:
+    """``travel_time`` for several cruise speeds v_cruise (m,) at once (one pass over the path, (m, n))."""
+    v_cruise = np.asarray(v_cruise, dtype=np.float64)
     if not s1 > s0:
-        return 0.0
-    if not v_cruise > 0.0:
-        return math.inf
+        return np.zeros(v_cruise.shape)
     i0 = int(np.searchsorted(path_s, s0, side="right"))
     i1 = int(np.searchsorted(path_s, s1, side="left"))
     s = np.concatenate(([s0], path_s[i0:i1], [s1]))
     k = np.abs(np.interp(s, path_s, path_kappa))
-    cap2 = np.full(s.shape, v_cruise * v_cruise)
+    cap2 = np.broadcast_to((v_cruise * v_cruise)[:, None], (v_cruise.shape[0], s.shape[0]))
     if a_lat > 0.0:
-        cap2 = np.minimum(cap2, a_lat / np.maximum(k, 1e-9))
+        cap2 = np.minimum(cap2, (a_lat / np.maximum(k, 1e-9))[None, :])
     a = max(a, 1e-3)
     # forward: v_i^2 <= min(v0^2 + 2 a (s_i - s0), min_{j <= i} cap_j^2 + 2 a (s_i - s_j))
-    fwd = np.minimum(np.minimum.accumulate(cap2 - 2.0 * a * s) + 2.0 * a * s, v0 * v0 + 2.0 * a * (s - s0))
+    fwd = np.minimum(np.minimum.accumulate(cap2 - 2.0 * a * s, axis=1) + 2.0 * a * s,
+                     v0 * v0 + 2.0 * a * (s - s0))
     # backward: v_i^2 <= min_{j >= i} cap_j^2 + 2 a (s_j - s_i)  (braking into the next bend)
-    bwd = np.minimum.accumulate((cap2 + 2.0 * a * s)[::-1])[::-1] - 2.0 * a * s
+    bwd = np.minimum.accumulate((cap2 + 2.0 * a * s)[:, ::-1], axis=1)[:, ::-1] - 2.0 * a * s
     v = np.sqrt(np.maximum(np.minimum(fwd, bwd), 0.0))
     seg = np.diff(s)
-    v_mid = 0.5 * (v[1:] + v[:-1])
-    return float(np.sum(seg / np.maximum(v_mid, 1e-3)))
+    v_mid = 0.5 * (v[:, 1:] + v[:, :-1])
+    out = np.sum(seg / np.maximum(v_mid, 1e-3), axis=1)
+    out[~(v_cruise > 0.0)] = np.inf
+    return out
 
 
 @dataclass(frozen=True)
@@ -182,19 +192,22 @@ class GoalApproach:
 
     def _speed_for(self, t_want: float, v_lo: float, v_hi: float, path_s: np.ndarray, path_kappa: np.ndarray,
                    s: float, s_in: float, v: float, t: float, a: float) -> float:
-        """The lowest cruise speed in [v_lo, v_hi] that reaches s_in by t_want (v_hi when none does); bisection
-        (the travel time falls as the cruise speed rises)."""
-        slow, fast = v_lo, v_hi
-        if t + travel_time(path_s, path_kappa, s, s_in, v, fast, self.a_lat_mps2, a) > t_want:
-            return v_hi
-        for _ in range(12):
-            mid = 0.5 * (slow + fast)
-            if t + travel_time(path_s, path_kappa, s, s_in, v, mid, self.a_lat_mps2, a) > t_want:
-                slow = mid
-            else:
-                fast = mid
-        return fast
+        """The lowest cruise speed in [v_lo, v_hi] that reaches s_in by t_want (v_hi when none does): the travel
+        times of SPEED_GRID speeds in one pass (they fall as the speed rises), interpolated between the two
+        speeds that bracket t_want."""
+        if t + travel_time(path_s, path_kappa, s, s_in, v, v_hi, self.a_lat_mps2, a) > t_want:
+            return float(v_hi)                 # even the top speed is late
+        speeds = np.linspace(v_lo, v_hi, SPEED_GRID)
+        times = t + travel_times(path_s, path_kappa, s, s_in, v, speeds, self.a_lat_mps2, a)
+        ok = np.nonzero(times <= t_want)[0]
+        if ok.size == 0:
+            return float(v_hi)
+        i = int(ok[0])
+        if i == 0 or not math.isfinite(times[i - 1]):
+            return float(speeds[i])
+        share = (times[i - 1] - t_want) / max(times[i - 1] - times[i], 1e-12)   # time ~ linear over a bracket
+        return float(speeds[i - 1] + share * (speeds[i] - speeds[i - 1]))
 
 
-__all__ = ["GoalApproach", "GoalWindow", "travel_time", "AIM_INSET_M", "APPROACH_ACCEL_SHARE",
+__all__ = ["GoalApproach", "GoalWindow", "travel_time", "travel_times", "SPEED_GRID", "AIM_INSET_M", "APPROACH_ACCEL_SHARE",
            "SPEED_TOP_MARGIN_MPS"]
