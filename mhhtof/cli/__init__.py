@@ -14,7 +14,8 @@ import typer
 
 app = typer.Typer(
     name="mhhtof",
-    help="Assistive trajectory planner (MHHTOF): plan, run the real-time loop, benchmark, train, export.",
+    help="Assistive trajectory planner (MHHTOF): plan, evaluate, train, benchmark; the serial link and its device "
+         "simulator (the real-time loop `run` and `export` are not built yet).",
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
