@@ -149,10 +149,12 @@ class GoalApproach:
             v_cruise = min(v_cruise, v_top)
         a = APPROACH_ACCEL_SHARE * self.a_max_mps2
         slack = min(1.0, 0.5 * (goal.t_end_s - goal.t_start_s))
-        # the lowest cruise speed (up to the top) that still reaches the stretch by the window's end less the slack
-        v_need = self._speed_for(goal.t_end_s - slack, 0.0, v_top, path_s, path_kappa, s, lo, v, t, a)
         stop = None
-        if s >= lo and goal.t_start_s - 1e-9 <= t <= goal.t_end_s + 1e-9:
+        inside_open = s >= lo and goal.t_start_s - 1e-9 <= t <= goal.t_end_s + 1e-9
+        # the lowest cruise speed (up to the top) that still reaches the stretch by the window's end less the slack
+        v_need = 0.0 if inside_open else self._speed_for(goal.t_end_s - slack, 0.0, v_top, path_s, path_kappa, s,
+                                                          lo, v, t, a)
+        if inside_open:
             case, target = "cruise", v_cruise  # inside while the window is open: the goal check decides
         elif v_need > v_cruise:                # hurry, no faster than needed (the planner's caps still apply),
             t_want = max(goal.t_start_s + slack, goal.t_end_s - 2.0 * slack)   # keeping a margin for delays

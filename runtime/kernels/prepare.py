@@ -235,6 +235,16 @@ def stop_target(ref: np.ndarray, ds: float, start: np.ndarray, obs_state: np.nda
     return best
 
 
+@njit(inline="always", **JIT)
+def _braking_speed(b: float, t_r: float, room: float) -> float:
+    """The highest speed [m/s] from which reacting for t_r and braking at b ends within room [m]: the root of
+    v t_r + v^2 / (2 b) = room, 0 when room <= 0 (the following, stop and bend caps)."""
+    if room <= 0.0:
+        return 0.0
+    bt = b * t_r
+    return -bt + math.sqrt(bt * bt + 2.0 * b * room)
+
+
 @njit(**JIT)
 def follow_speed_cap(ref: np.ndarray, ds: float, start: np.ndarray, obs_state: np.ndarray, obs_valid: np.ndarray,
                      obs_geom: np.ndarray, n_obs: int, prm: np.ndarray, rbuf: np.ndarray) -> tuple[float, float]:
@@ -266,7 +276,7 @@ def follow_speed_cap(ref: np.ndarray, ds: float, start: np.ndarray, obs_state: n
     cap_u = 0.0
     stop = prm[P_STOP_S]
     if stop == stop and stop > s0:       # the caller's stop position: a standing lead with its rear at stop
-        cap = -b * t_r + math.sqrt(b * t_r * b * t_r + 2.0 * b * (stop - s0))
+        cap = _braking_speed(b, t_r, stop - s0)
     for j in range(n_obs):
         if obs_valid[j, 0] == 0:
             continue
@@ -288,11 +298,7 @@ def follow_speed_cap(ref: np.ndarray, ds: float, start: np.ndarray, obs_state: n
             continue
         gap = so - s0 - lon_ext - prm[P_HALF_LENGTH] - prm[P_STOP_MARGIN]
         u = 0.0 if standing else v_o * cr
-        budget = gap + u * u / (2.0 * b_lead)
-        if budget <= 0.0:
-            v = 0.0
-        else:
-            v = -b * t_r + math.sqrt(b * t_r * b * t_r + 2.0 * b * budget)
+        v = _braking_speed(b, t_r, gap + u * u / (2.0 * b_lead))
         if v < cap:
             cap = v
             cap_u = u
@@ -328,7 +334,6 @@ def curve_speed_cap(ref: np.ndarray, ds: float, start: np.ndarray, prm: np.ndarr
         i1 = n - 1
     kappa_floor = a_lat / (v_max * v_max)        # flatter bends allow more than v_max anyway
     cap = np.inf
-    bt = b * t_r
     for i in range(i0, i1 + 1):
         k = abs(ref[R_KAPPA, i])
         if k <= kappa_floor:
@@ -337,7 +342,7 @@ def curve_speed_cap(ref: np.ndarray, ds: float, start: np.ndarray, prm: np.ndarr
         if gap < 0.0:
             gap = 0.0
         v_c2 = a_lat / k
-        v = -bt + math.sqrt(bt * bt + v_c2 + 2.0 * b * gap)
+        v = _braking_speed(b, t_r, gap + v_c2 / (2.0 * b))
         v_c = math.sqrt(v_c2)
         if v < v_c:  # already no faster than the bend allows: nothing to react to
             v = v_c
