@@ -12,10 +12,12 @@ one chunk is always evaluated, so a feasible cluster yields a trajectory even un
 
 Choices where SPEC §3-7 leaves room (each documented at its kernel):
 - state 0 of a candidate is the measured (or continued) state and is not feasibility-checked; the corridor
-  check uses the footprint's lateral extent (rectangle: half_length |sin dtheta| + half_width cos dtheta,
-  dtheta = heading relative to the path; disc: the radius), which for dtheta = 0 is SPEC §2's "edges minus
-  the ego half-width"; it is widened to the start footprint when the ego starts outside
-  (feasibility.corridor_footprint_ok);
+  check places the footprint's corners (rectangle: +-half_length along the heading, +-half_width across,
+  dtheta = heading relative to the path, plus the bend's bulge on the outer side; disc: the radius) and checks
+  each against the edge at its own arc length (front corners: the edge half a length ahead, rear: behind,
+  side middles: at the reference point), which for dtheta = 0 and constant edges is SPEC §2's "edges minus the
+  ego half-width"; it is widened to the start footprint when the ego starts outside
+  (feasibility.corridor_corners_ok);
 - jerk is the backward difference of the tangential acceleration (candidates.py);
 - end offsets clipped onto the same value are generated once (n_candidates counts distinct candidates);
 - stopping candidates (quintic to a fixed s) are added per T for a caller's stop_s_m or a standing obstacle
@@ -353,7 +355,10 @@ class Planner:
             raise ValueError("corridor must be defined on the same reference_path")
         self.reference_path = reference_path
         self.corridor = corridor
-        self._ref = np.ascontiguousarray(corridor.kernel_array())
+        # the edges the footprint's front and rear corners see, half a length ahead and behind (R_D_*_AHEAD,
+        # feasibility.corridor_corners_ok); a disc has no corners
+        reach = 0.0 if self.config.profile.disc else self.config.profile.half_length_m
+        self._ref = np.ascontiguousarray(corridor.kernel_array(reach_m=reach))
         self._ds = float(reference_path.ds_m)
         self.reset()
 

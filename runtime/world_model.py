@@ -22,7 +22,8 @@ import numpy as np
 
 from mhhtof.runtime.kernels import frenet as _fk
 from mhhtof.runtime.kernels.layout import (C_XX, C_XY, C_YY, G_HALF_LENGTH, G_HALF_WIDTH, G_MASS,
-                                           N_REF_FIELDS, R_COS, R_D_LEFT, R_D_RIGHT, R_DKAPPA, R_KAPPA,
+                                           N_REF_FIELDS, R_COS, R_D_LEFT, R_D_LEFT_AHEAD, R_D_LEFT_BEHIND, R_D_RIGHT,
+                                           R_D_RIGHT_AHEAD, R_D_RIGHT_BEHIND, R_DKAPPA, R_KAPPA,
                                            R_SIN, R_THETA, R_X, R_Y)
 
 #: Points closer than this are one point [m].
@@ -220,9 +221,22 @@ class ReferencePath:
     def n_points(self) -> int:
         return int(self.s.shape[0])
 
-    def kernel_array(self, d_left_m: np.ndarray | float = 0.0, d_right_m: np.ndarray | float = 0.0) -> np.ndarray:
-        """The kernels' ``ref`` array, float64 (N_REF_FIELDS, n), with the corridor edges filled in."""
+    def kernel_array(self, d_left_m: np.ndarray | float = 0.0, d_right_m: np.ndarray | float = 0.0,
+                     reach_m: float = 0.0) -> np.ndarray:
+        """The kernels' ``ref`` array, float64 (N_REF_FIELDS, n), with the corridor edges filled in.
+
+        reach_m [m]: the rows R_D_*_AHEAD / R_D_*_BEHIND hold the edges at s + reach_m and s - reach_m (end
+        values beyond the ends), where a footprint reaching that far ahead of and behind its reference point
+        has its front and rear corners (the planner passes half the ego's length; 0 for a disc).
+        """
         ref = np.zeros((N_REF_FIELDS, self.n_points))
+        left = np.broadcast_to(np.asarray(d_left_m, dtype=np.float64), (self.n_points,))
+        right = np.broadcast_to(np.asarray(d_right_m, dtype=np.float64), (self.n_points,))
+        ahead, behind = self.s + float(reach_m), self.s - float(reach_m)
+        ref[R_D_LEFT_AHEAD] = np.interp(ahead, self.s, left)
+        ref[R_D_LEFT_BEHIND] = np.interp(behind, self.s, left)
+        ref[R_D_RIGHT_AHEAD] = np.interp(ahead, self.s, right)
+        ref[R_D_RIGHT_BEHIND] = np.interp(behind, self.s, right)
         ref[R_X] = self.x
         ref[R_Y] = self.y
         ref[R_THETA] = self.theta
@@ -313,9 +327,10 @@ class Corridor:
         return (float(np.interp(s, self.reference_path.s, self.d_left_m)),
                 float(np.interp(s, self.reference_path.s, self.d_right_m)))
 
-    def kernel_array(self) -> np.ndarray:
-        """The kernels' ``ref`` array with this corridor's edges (N_REF_FIELDS, n)."""
-        return self.reference_path.kernel_array(self.d_left_m, self.d_right_m)
+    def kernel_array(self, reach_m: float = 0.0) -> np.ndarray:
+        """The kernels' ``ref`` array with this corridor's edges (N_REF_FIELDS, n); reach_m as
+        ``ReferencePath.kernel_array``."""
+        return self.reference_path.kernel_array(self.d_left_m, self.d_right_m, reach_m)
 
 
 class ObstacleType(IntEnum):

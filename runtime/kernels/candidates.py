@@ -26,10 +26,9 @@ import numpy as np
 from mhhtof.runtime.kernels._jit import JIT, njit
 from mhhtof.runtime.kernels.feasibility import (EPS, LIM_A_LAT_MAX, LIM_A_MAX, LIM_HALF_LENGTH, LIM_HALF_WIDTH, LIM_J_MAX,
                                                 LIM_KAPPA_MAX, LIM_LAT_TIME, LIM_V_MAX, LIM_YAW_MAX, OK, V_FRAME,
-                                                corridor_footprint_ok, corridor_ok, dynamics_ok_bounds, extents_at,
-                                                footprint_extents,
+                                                corner_offsets, corridor_corners_ok, corridor_ok, dynamics_ok_bounds, start_excess,
                                                 low_speed_ok)
-from mhhtof.runtime.kernels.frenet import frame_at
+from mhhtof.runtime.kernels.frenet import corner_edges_at, frame_at
 from mhhtof.runtime.kernels.layout import (
     F_A, F_A_LAT, F_COS_THETA, F_D, F_D_D, F_D_DD, F_D_DDD, F_D_LEFT, F_D_P, F_D_PP, F_D_PPP, F_D_RIGHT, F_JERK, F_KAPPA,
     F_S, F_S_D, F_S_DD, F_S_DDD, F_SIN_THETA, F_T, F_THETA, F_V, F_X, F_Y, F_YAW_RATE, FS_D, FS_D_P, FS_D_PP,
@@ -53,7 +52,11 @@ L_RDKAPPA = 10
 L_DLEFT = 11  # corridor edges at s(t)
 L_DRIGHT = 12
 L_T_END = 13  # the profile's end time T [s] (step 0 only; the low-speed lateral mode's d(t) ends at T)
-N_LON = 14
+L_DLEFT_AHEAD = 14    # corridor edges the footprint's front / rear corners see at s(t) (frenet.corner_edges_at)
+L_DLEFT_BEHIND = 15
+L_DRIGHT_AHEAD = 16
+L_DRIGHT_BEHIND = 17
+N_LON = 18
 
 # --- per-profile scalars: lon_info float64 (n_lon, N_LON_INFO) -----------------------------------
 LI_T = 0        # end time T [s]
@@ -108,6 +111,7 @@ def store_frame(lon: np.ndarray, l: int, k: int, ref: np.ndarray, ds: float, s: 
     row[L_RDKAPPA] = dkap
     row[L_DLEFT] = dl
     row[L_DRIGHT] = dr
+    row[L_DLEFT_AHEAD], row[L_DLEFT_BEHIND], row[L_DRIGHT_AHEAD], row[L_DRIGHT_BEHIND] = corner_edges_at(ref, ds, s)
 
 
 @njit(**JIT)
@@ -151,6 +155,8 @@ def generate_lon(lon: np.ndarray, lon_info: np.ndarray, l: int, kind: int, T: fl
         row[L_RDKAPPA] = dkap
         row[L_DLEFT] = dl
         row[L_DRIGHT] = dr
+        row[L_DLEFT_AHEAD], row[L_DLEFT_BEHIND], row[L_DRIGHT_AHEAD], row[L_DRIGHT_BEHIND] = corner_edges_at(
+            ref, ds, s)
     lon[l, 0, L_T_END] = T
     dv = v_end - v_desired
     lon_info[l, LI_T] = T
@@ -324,11 +330,23 @@ def generate_candidate_fields(cand: np.ndarray, i: int, lon: np.ndarray, l: int,
     has_lat, b0, b1, b2, b3, b4, b5 = lateral_tuple(d0, start[FS_D_P], start[FS_D_PP], d_end, arc)
     lat_jerk = jerk_squared_integral_tuple(b3, b4, b5, arc) if has_lat else 0.0
     hw = limits[LIM_HALF_WIDTH]
-    # rectangle footprint: the corridor check uses its lateral extents (feasibility.footprint_extents: heading
-    # offset and the bend under the footprint); a disc (hl = 0): the radius
+    # rectangle footprint: the corridor check places its corners (feasibility.corner_offsets: heading offset and
+    # the bend under the footprint) against the edges at their own arc length; a disc (hl = 0): the radius
     hl = limits[LIM_HALF_LENGTH]
     rk0 = lon[l, 0, L_RKAPPA]
-    el0, er0 = extents_at(start[FS_D_P], 1.0 - rk0 * d0, rk0, hl, hw)
+    om0 = 1.0 - rk0 * d0
+    if not (om0 > 1e-9):
+        om0 = 1e-9
+    t0 = start[FS_D_P] / om0
+    fl0, rl0, ml0, fr0, rr0, mr0 = corner_offsets(t0, 1.0 / math.sqrt(1.0 + t0 * t0), 1.0 / om0, rk0, hl, hw)
+    # the points of the start footprint that are beyond their edges already (feasibility.start_excess)
+    l0 = lon[l, 0]
+    fl_out = start_excess(d0, fl0, l0[L_DLEFT_AHEAD], True)
+    rl_out = start_excess(d0, rl0, l0[L_DLEFT_BEHIND], True)
+    ml_out = start_excess(d0, ml0, l0[L_DLEFT], True)
+    fr_out = start_excess(d0, fr0, l0[L_DRIGHT_AHEAD], False)
+    rr_out = start_excess(d0, rr0, l0[L_DRIGHT_BEHIND], False)
+    mr_out = start_excess(d0, mr0, l0[L_DRIGHT], False)
     # the dynamic bounds once per candidate (feasibility.dynamics_ok's limit + EPS)
     v_hi = limits[LIM_V_MAX] + EPS
     a_hi = limits[LIM_A_MAX] + EPS
@@ -389,8 +407,10 @@ def generate_candidate_fields(cand: np.ndarray, i: int, lon: np.ndarray, l: int,
             sec = math.sqrt(1.0 + tan_dt * tan_dt)
             cos_dt = 1.0 / sec
         if check and k > 0:
-            el, er = footprint_extents(tan_dt, cos_dt, inv, rk, hl, hw)
-            code = corridor_footprint_ok(d, el, er, d_left, d_right, hw, d0, el0, er0)
+            fl, rl, ml, fr, rr, mr = corner_offsets(tan_dt, cos_dt, inv, rk, hl, hw)
+            code = corridor_corners_ok(d, fl, rl, ml, fr, rr, mr, d_left, lr[L_DLEFT_AHEAD], lr[L_DLEFT_BEHIND],
+                                       d_right, lr[L_DRIGHT_AHEAD], lr[L_DRIGHT_BEHIND], hw,
+                                       fl_out, rl_out, ml_out, fr_out, rr_out, mr_out)
             if code != OK:
                 return code, lat_jerk
         cos2 = cos_dt * cos_dt

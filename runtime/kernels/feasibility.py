@@ -3,10 +3,10 @@
 A state k >= 1 is feasible when 0 <= v <= v_max, |a| <= a_max, |jerk| <= j_max, |kappa| <= kappa_max,
 |yaw rate| <= omega_max, |v * yaw rate| <= a_lat_max (the lateral acceleration v^2 kappa; issue 8: the
 yaw-rate bound alone let a car corner at 7-9 m/s^2), the ego's footprint stays inside the corridor
-(d_right <= d - ext_right, d + ext_left <= d_left with the extents of ``footprint_extents``: for the rectangle
-half_length |sin dtheta| + half_width cos dtheta, plus the path's bend under the footprint on the outer side;
-the radius for the disc; for dtheta = 0 on a straight path this is SPEC §2's d_right + w/2 <= d <= d_left - w/2;
-widened to the start footprint when the ego starts outside; ``corridor_footprint_ok``, used by generation) and
+(each corner of the rectangle, and the middle of each side, inside the edges at its own arc length:
+``corner_offsets`` and ``corridor_corners_ok``; the disc by its radius; for dtheta = 0 on a straight path with
+constant edges this is SPEC §2's d_right + w/2 <= d <= d_left - w/2; widened to the start footprint when the
+ego starts outside) and
 1 - kappa_r d > 0 (the Frenet frame is regular). State 0 is the
 measured (or continued) start state: it is not the planner's choice, so it is not checked; otherwise an ego
 that is momentarily out of bounds (a hard braking, a metre out of its lane) would have no candidate at all.
@@ -114,61 +114,89 @@ def corridor_ok(d: float, d_left: float, d_right: float, one_minus_kappa_d: floa
 
 
 @njit(inline="always", **JIT)
-def footprint_extents(tan_dtheta: float, cos_dtheta: float, inv_one_minus: float, kappa_r: float,
-                      half_length: float, half_width: float) -> tuple[float, float]:
-    """(left, right) extents of the footprint beyond its reference point along the path normal [m].
+def corner_offsets(tan_dtheta: float, cos_dtheta: float, inv_one_minus: float, kappa_r: float, half_length: float,
+                   half_width: float):
+    """Lateral offsets [m] from the reference point of the footprint's corners and side middles:
+    (front left, rear left, middle left, front right, rear right, middle right), left positive, right as
+    distances (positive to the right).
 
-    Rectangle (half_length > 0): e = hl |sin dtheta| + hw cos dtheta on both sides (tan dtheta = d' / (1 -
-    kappa_r d)), and on the OUTER side of a bend the path's curvature under the footprint as well: the path
-    at offset d bends with kappa = kappa_r / (1 - kappa_r d), so a corner hl along the heading lies about
-    hl^2 kappa / (2 (1 + hw kappa)) farther out than the straight-path extent says (0.32 m for the vehicle in a
-    bend of radius 7 m; without it a car turning tightly at the lane's outer edge put a corner over the road
-    boundary). The
-    inner side is bounded by the middle of the footprint's inner edge, which the straight-path extent covers.
-    Disc (half_length = 0): the radius (hw) on both sides. cos_dtheta = 1 / sqrt(1 + tan^2) and inv_one_minus =
-    1 / (1 - kappa_r d) come from the caller (generation has them).
+    The rectangle, rotated by dtheta (tan dtheta = d' / (1 - kappa_r d)) against the path: a front corner
+    hl sin dtheta + hw cos dtheta to the left, a rear corner -hl sin dtheta + hw cos dtheta; the middle of a
+    side hw cos dtheta. On the OUTER side of a bend the corners lie farther out as well: the path at offset d
+    bends with kappa = kappa_r / (1 - kappa_r d), and the outer corners of a footprint aligned with a bend of
+    radius R = 1 / kappa lie at radius sqrt((R + hw)^2 + hl^2) <= R + hw + hl^2 / (2 (R + hw)): the bulge
+    hl^2 kappa / (2 (1 + hw kappa)) (0.32 m for the vehicle in a bend of radius 7 m; without it a car turning
+    tightly at the lane's outer edge put a corner over the road boundary). The inner side is bounded by the
+    middle of its edge, which the side-middle offset covers. A disc (half_length = 0): its radius
+    (half_width) for all six. cos_dtheta = 1 / sqrt(1 + tan^2) and inv_one_minus = 1 / (1 - kappa_r d) come
+    from the caller (generation has them).
     """
-    if half_length <= 0.0:
-        return half_width, half_width
-    e = half_length * abs(tan_dtheta) * cos_dtheta + half_width * cos_dtheta
-    # outer corners of a footprint aligned with a bend of radius R = (1 - kappa_r d) / |kappa_r| lie at radius
-    # sqrt((R + hw)^2 + hl^2) <= R + hw + hl^2 / (2 (R + hw)): the bulge hl^2 kappa / (2 (1 + hw kappa))
+    if half_length <= 0.0:     # a disc: its radius all round
+        return half_width, half_width, half_width, half_width, half_width, half_width
+    sin_dt = tan_dtheta * cos_dtheta
+    along = half_length * sin_dt
+    across = half_width * cos_dtheta
     k = abs(kappa_r) * inv_one_minus
     bulge = 0.5 * half_length * half_length * k / (1.0 + half_width * k)
+    bl = 0.0
+    br = 0.0
     if kappa_r > 0.0:          # a left bend: the right side is the outer one
-        return e, e + bulge
-    return e + bulge, e
+        br = bulge
+    else:
+        bl = bulge
+    return (across + along + bl, across - along + bl, across,
+            across - along + br, across + along + br, across)
 
 
 @njit(inline="always", **JIT)
-def extents_at(d_prime: float, one_minus: float, kappa_r: float, hl: float, hw: float) -> tuple[float, float]:
-    """``footprint_extents`` from d' and 1 - kappa_r d (a start state, or a re-check)."""
-    if not (one_minus > 1e-9):
-        return hw, hw
-    t = d_prime / one_minus
-    return footprint_extents(t, 1.0 / math.sqrt(1.0 + t * t), 1.0 / one_minus, kappa_r, hl, hw)
+def start_excess(d0: float, offset0: float, edge0: float, left: bool) -> float:
+    """The bound a point of the start footprint allows on its side: d0 + offset0 (left) or d0 - offset0 (right)
+    when the point starts beyond its edge edge0 (the ego may keep it that far out while it returns), else
+    -inf (left) / +inf (right), which widens nothing (``corridor_corners_ok``)."""
+    if left:
+        p = d0 + offset0
+        return p if p > edge0 + EPS else -math.inf
+    p = d0 - offset0
+    return p if p < edge0 - EPS else math.inf
 
 
 @njit(inline="always", **JIT)
-def corridor_footprint_ok(d: float, ext_left: float, ext_right: float, d_left: float, d_right: float,
-                          half_width: float, d_start: float, ext_left_start: float, ext_right_start: float) -> int:
-    """Corridor condition of one state with the footprint's lateral extents (the frame check is separate).
+def corridor_corners_ok(d: float, fl: float, rl: float, ml: float, fr: float, rr: float, mr: float,
+                        d_left: float, d_left_ahead: float, d_left_behind: float, d_right: float,
+                        d_right_ahead: float, d_right_behind: float, half_width: float,
+                        fl_out: float, rl_out: float, ml_out: float, fr_out: float, rr_out: float,
+                        mr_out: float) -> int:
+    """Corridor condition of one state, each corner against the edge at its own arc length.
 
-    ext_left / ext_right: the footprint's extent beyond d along the path normal on each side
-    (``footprint_extents``). The footprint [d - ext_right, d + ext_left] must lie within [d_right, d_left]: for
-    a rectangle aligned with a straight path this is SPEC §2's "edges minus the ego half-width" exactly
-    (d_right + w/2 <= d <= d_left - w/2). An ego whose footprint starts beyond an edge may stay as far out as it
-    starts while it returns (as ``corridor_ok``); a corridor narrower than the ego (d_left - d_right < 2
-    half_width) is not widened.
+    (fl .. mr): ``corner_offsets`` of the state; the front corners are checked against the edges half a
+    length ahead (rows R_D_*_AHEAD), the rear ones against the edges behind, the side middles against the
+    edges at the reference point. A corridor whose edges move in ahead of the car (a road narrowing after a
+    turn) then catches the front corner the middle's edge missed (BEL_Leuven-19_1), and a car steering back
+    from an edge that converges behind it is not blamed for a rear corner that is still where the corridor
+    is wide. With constant edges this is the footprint's largest lateral extent on each side against the
+    edges at the reference point, the check before the corners were placed.
+
+    (fl_out .. mr_out): ``start_excess`` of the same points of the start footprint: a point that STARTS beyond
+    its edge may stay as far out as it starts while it returns, unless the corridor is narrower than the ego.
+    A point that starts inside gets no widening, so an edge that moves in ahead is kept even where it passes
+    the ego's start offset (before, every state was widened to the start footprint, which let a car hold its
+    offset into a narrowing and graze the road boundary).
     """
-    hi = d_left
-    lo = d_right
+    fl_hi = d_left_ahead
+    rl_hi = d_left_behind
+    ml_hi = d_left
+    fr_lo = d_right_ahead
+    rr_lo = d_right_behind
+    mr_lo = d_right
     if d_left - d_right >= 2.0 * half_width:
-        if d_start + ext_left_start > hi:
-            hi = d_start + ext_left_start
-        if d_start - ext_right_start < lo:
-            lo = d_start - ext_right_start
-    if not (d + ext_left <= hi + EPS and d - ext_right >= lo - EPS):   # NaN fails too
+        fl_hi = max(fl_hi, fl_out)
+        rl_hi = max(rl_hi, rl_out)
+        ml_hi = max(ml_hi, ml_out)
+        fr_lo = min(fr_lo, fr_out)
+        rr_lo = min(rr_lo, rr_out)
+        mr_lo = min(mr_lo, mr_out)
+    if not (d + fl <= fl_hi + EPS and d + rl <= rl_hi + EPS and d + ml <= ml_hi + EPS   # NaN fails too
+            and d - fr >= fr_lo - EPS and d - rr >= rr_lo - EPS and d - mr >= mr_lo - EPS):
         return V_CORRIDOR
     return OK
 
@@ -223,5 +251,5 @@ def low_speed_ok(v: float, a: float, jerk: float, kappa: float, yaw_rate: float,
     return dynamics_ok(v, a, jerk, kappa, yaw_rate, limits)
 
 
-__all__ = ["corridor_ok", "corridor_footprint_ok", "footprint_extents", "extents_at", "limits_vector", "dynamics_ok", "dynamics_ok_bounds", "low_speed_ok",
+__all__ = ["corridor_ok", "corner_offsets", "corridor_corners_ok", "start_excess", "limits_vector", "dynamics_ok", "dynamics_ok_bounds", "low_speed_ok",
            "EPS", "N_LIMITS"] + [n for n in dir() if n.startswith(("LIM_", "V_"))] + ["OK"]

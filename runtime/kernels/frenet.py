@@ -21,7 +21,8 @@ import math
 import numpy as np
 
 from mhhtof.runtime.kernels._jit import JIT, njit
-from mhhtof.runtime.kernels.layout import (R_COS, R_D_LEFT, R_D_RIGHT, R_DKAPPA, R_KAPPA, R_SIN, R_THETA, R_X,
+from mhhtof.runtime.kernels.layout import (R_COS, R_D_LEFT, R_D_LEFT_AHEAD, R_D_LEFT_BEHIND, R_D_RIGHT,
+                                           R_D_RIGHT_AHEAD, R_D_RIGHT_BEHIND, R_DKAPPA, R_KAPPA, R_SIN, R_THETA, R_X,
                                            R_Y)
 
 
@@ -43,6 +44,10 @@ def ref_lookup(ref: np.ndarray, ds: float, s: float, out: np.ndarray) -> None:
         out[R_DKAPPA] = 0.0 if s < 0.0 else ref[R_DKAPPA, 0]
         out[R_D_LEFT] = ref[R_D_LEFT, 0]
         out[R_D_RIGHT] = ref[R_D_RIGHT, 0]
+        out[R_D_LEFT_AHEAD] = ref[R_D_LEFT_AHEAD, 0]
+        out[R_D_LEFT_BEHIND] = ref[R_D_LEFT_BEHIND, 0]
+        out[R_D_RIGHT_AHEAD] = ref[R_D_RIGHT_AHEAD, 0]
+        out[R_D_RIGHT_BEHIND] = ref[R_D_RIGHT_BEHIND, 0]
         out[R_COS] = ref[R_COS, 0]
         out[R_SIN] = ref[R_SIN, 0]
         return
@@ -56,6 +61,10 @@ def ref_lookup(ref: np.ndarray, ds: float, s: float, out: np.ndarray) -> None:
         out[R_DKAPPA] = 0.0 if e > 0.0 else ref[R_DKAPPA, n - 1]
         out[R_D_LEFT] = ref[R_D_LEFT, n - 1]
         out[R_D_RIGHT] = ref[R_D_RIGHT, n - 1]
+        out[R_D_LEFT_AHEAD] = ref[R_D_LEFT_AHEAD, n - 1]
+        out[R_D_LEFT_BEHIND] = ref[R_D_LEFT_BEHIND, n - 1]
+        out[R_D_RIGHT_AHEAD] = ref[R_D_RIGHT_AHEAD, n - 1]
+        out[R_D_RIGHT_BEHIND] = ref[R_D_RIGHT_BEHIND, n - 1]
         out[R_COS] = ref[R_COS, n - 1]
         out[R_SIN] = ref[R_SIN, n - 1]
         return
@@ -112,6 +121,26 @@ def frame_at(ref: np.ndarray, ds: float, s: float):
     dl = ref[R_D_LEFT, i] + w * (ref[R_D_LEFT, i + 1] - ref[R_D_LEFT, i])
     dr = ref[R_D_RIGHT, i] + w * (ref[R_D_RIGHT, i + 1] - ref[R_D_RIGHT, i])
     return x, y, th0 + delta, s0 * cd + c0 * sd, c0 * cd - s0 * sd, k, dk, dl, dr
+
+
+@njit(inline="always", **JIT)
+def corner_edges_at(ref: np.ndarray, ds: float, s: float):
+    """The corridor edges the footprint's corners see at arc length s: (left ahead, left behind, right ahead,
+    right behind) [m] (rows R_D_*_AHEAD / R_D_*_BEHIND, linear interpolation, end values beyond the ends)."""
+    n = ref.shape[1]
+    if s <= 0.0 or s >= (n - 1) * ds:
+        j = 0 if s <= 0.0 else n - 1
+        return (ref[R_D_LEFT_AHEAD, j], ref[R_D_LEFT_BEHIND, j], ref[R_D_RIGHT_AHEAD, j],
+                ref[R_D_RIGHT_BEHIND, j])
+    u = s / ds
+    i = int(u)
+    if i > n - 2:
+        i = n - 2
+    w = u - i
+    return (ref[R_D_LEFT_AHEAD, i] + w * (ref[R_D_LEFT_AHEAD, i + 1] - ref[R_D_LEFT_AHEAD, i]),
+            ref[R_D_LEFT_BEHIND, i] + w * (ref[R_D_LEFT_BEHIND, i + 1] - ref[R_D_LEFT_BEHIND, i]),
+            ref[R_D_RIGHT_AHEAD, i] + w * (ref[R_D_RIGHT_AHEAD, i + 1] - ref[R_D_RIGHT_AHEAD, i]),
+            ref[R_D_RIGHT_BEHIND, i] + w * (ref[R_D_RIGHT_BEHIND, i + 1] - ref[R_D_RIGHT_BEHIND, i]))
 
 
 @njit(**JIT)
@@ -226,5 +255,5 @@ def to_cartesian_points(ref: np.ndarray, ds: float, sd: np.ndarray, out: np.ndar
         out[k, 1] = r[R_Y] + math.cos(r[R_THETA]) * sd[k, 1]
 
 
-__all__ = ["frame_at", "ref_lookup", "cartesian_to_frenet", "project_point_window",
+__all__ = ["frame_at", "corner_edges_at", "ref_lookup", "cartesian_to_frenet", "project_point_window",
            "project_point", "project_points", "to_cartesian_points"]

@@ -80,7 +80,13 @@ R_D_LEFT = 5   # left corridor edge [m] (lane edge, before the ego half-width)
 R_D_RIGHT = 6  # right corridor edge [m]
 R_COS = 7      # cos(theta) at the sample (look-ups rotate it exactly, not by interpolation)
 R_SIN = 8      # sin(theta) at the sample
-N_REF_FIELDS = 9
+# the corridor edges as the footprint's front and rear corners see them: the edge at s + reach and s - reach,
+# reach = half the ego's length (Corridor.kernel_array; equal to R_D_LEFT / R_D_RIGHT for reach 0 and for a disc)
+R_D_LEFT_AHEAD = 9
+R_D_LEFT_BEHIND = 10
+R_D_RIGHT_AHEAD = 11
+R_D_RIGHT_BEHIND = 12
+N_REF_FIELDS = 13
 
 # --- Frenet start / sampled state (planner-core; float64 (N_FRENET,)) ----------------------------
 # [s, s_d, s_dd, d, d_prime, d_pprime]: lateral derivatives with respect to arc length (SPEC §3)

@@ -34,8 +34,8 @@ def _circle_ref(radius=20.0, ds=0.05, n=1500, half_width=6.0):
     ref_arr[R_KAPPA] = 1.0 / radius
     ref_arr[L.R_COS] = np.cos(ref_arr[R_THETA])
     ref_arr[L.R_SIN] = np.sin(ref_arr[R_THETA])
-    ref_arr[L.R_D_LEFT] = half_width
-    ref_arr[L.R_D_RIGHT] = -half_width
+    ref_arr[[L.R_D_LEFT, L.R_D_LEFT_AHEAD, L.R_D_LEFT_BEHIND]] = half_width
+    ref_arr[[L.R_D_RIGHT, L.R_D_RIGHT_AHEAD, L.R_D_RIGHT_BEHIND]] = -half_width
     return ref_arr
 
 
@@ -44,8 +44,8 @@ def _straight_ref(ds=0.5, n=400, half_width=6.0):
     ref_arr = np.zeros((N_REF_FIELDS, n))
     ref_arr[R_X] = np.arange(n) * ds
     ref_arr[L.R_COS] = 1.0
-    ref_arr[L.R_D_LEFT] = half_width
-    ref_arr[L.R_D_RIGHT] = -half_width
+    ref_arr[[L.R_D_LEFT, L.R_D_LEFT_AHEAD, L.R_D_LEFT_BEHIND]] = half_width
+    ref_arr[[L.R_D_RIGHT, L.R_D_RIGHT_AHEAD, L.R_D_RIGHT_BEHIND]] = -half_width
     return ref_arr
 
 

@@ -83,7 +83,8 @@ def _check_ok_result(res, planner, obstacles, profile, physical=False, collision
     left = np.interp(s, cor.reference_path.s, cor.d_left_m)
     right = np.interp(s, cor.reference_path.s, cor.d_right_m)
     hw = profile.half_width_m
-    # SPEC §5 corridor with the footprint's lateral extents (feasibility.footprint_extents): rectangle
+    # SPEC §5 corridor with the footprint's lateral extents (feasibility.corner_offsets; the corridors here are
+    # constant, so where along the path each corner is does not matter): rectangle
     # hl |sin dtheta| + hw cos dtheta, plus the bend under it on the outer side, hl^2 k / (2 (1 + hw k)) with
     # k = |kappa_r| / (1 - kappa_r d); disc its radius; widened to the start footprint
     s_all = res.frenet[:, 0]
