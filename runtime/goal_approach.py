@@ -94,6 +94,35 @@ def travel_times(path_s: np.ndarray, path_kappa: np.ndarray, s0: float, s1: floa
     return out
 
 
+def reach_within_limits(path_s: np.ndarray, path_kappa: np.ndarray, s0: float, entry: float, exit_: float,
+                        v0: float, v_max: float, a_lat: float, a: float) -> tuple[float, float]:
+    """What the ego can do at best along the path: (earliest time [s] to the goal's entry, the highest speed
+    [m/s] it can have anywhere in [entry, exit]).
+
+    The best case within the given limits (v_max, lateral acceleration a_lat in bends, a for speeding up and
+    braking into bends), from s0 at v0: ``travel_time`` at v_max for the time, the forward pass alone (full
+    acceleration, the bend speeds as caps) for the speed. A goal whose window closes before the earliest time,
+    or whose speed interval starts above the highest speed, cannot be reached by any trajectory within those
+    limits along this path: ``mhhtof evaluate`` reports it as out of reach (its evidence, not a planner
+    failure). Heading intervals are not checked here.
+    """
+    t_min = travel_time(path_s, path_kappa, s0, entry, v0, v_max, a_lat, a)
+    if not exit_ > s0:
+        return t_min, v0
+    i0 = int(np.searchsorted(path_s, s0, side="right"))
+    i1 = int(np.searchsorted(path_s, exit_, side="left"))
+    s = np.concatenate(([s0], path_s[i0:i1], [exit_]))
+    k = np.abs(np.interp(s, path_s, path_kappa))
+    cap2 = np.full(s.shape, v_max * v_max)
+    if a_lat > 0.0:
+        cap2 = np.minimum(cap2, a_lat / np.maximum(k, 1e-9))
+    a = max(a, 1e-3)
+    fwd = np.minimum(np.minimum.accumulate(cap2 - 2.0 * a * s) + 2.0 * a * s, v0 * v0 + 2.0 * a * (s - s0))
+    inside = s >= entry
+    v_top = float(np.sqrt(max(float(fwd[inside].max()), 0.0))) if inside.any() else v0
+    return t_min, v_top
+
+
 @dataclass(frozen=True)
 class GoalWindow:
     """A position goal as the approach sees it: its stretch of path, its time window, its speed interval."""

@@ -117,6 +117,15 @@ class ScenarioMetrics:
     end_short_of_goal_m: float = math.nan
     """Arc length still to go to the goal's stretch of path when the episode ended (0 inside it or past)."""
     end_speed_mps: float = math.nan
+    goal_earliest_s: float = math.nan
+    """The earliest time [s] any trajectory within the profile's comfort limits (v_max, a_max, lateral a_max in
+    bends) reaches the goal's stretch of path from the start (goal_approach.reach_within_limits)."""
+    goal_window_end_s: float = math.nan
+    """The goal's time window's end [s]."""
+    out_of_reach: str = ""
+    """Why no trajectory within those limits reaches the goal in time along the path: "time" (the window
+    closes before goal_earliest_s), "speed" (the goal's speed interval starts above the highest speed the
+    ego can have in the region), "" where it can. Heading intervals are not checked."""
     error: str = ""
 
 
@@ -129,6 +138,7 @@ def run_episode(env, scenario: int | str, policy: Policy, max_steps: int | None 
     """One deterministic episode of ``policy`` on ``scenario`` (index or name) of ``env`` (an MhhtofEnv)."""
     obs, info = env.reset(options={"scenario": scenario})
     world = env.world
+    reach = _reach_within_limits(env, info)
     log = EpisodeLog(name=world.name, dt_s=world.dt_s)
     log.record_state(info, env.current_clearance_m)
     policy.reset()
@@ -159,7 +169,30 @@ def run_episode(env, scenario: int | str, policy: Policy, max_steps: int | None 
     if span is not None:
         metrics.end_short_of_goal_m = float(max(span[0] - log.s[-1], 0.0))
     metrics.end_speed_mps = float(log.v[-1])
+    metrics.goal_earliest_s, metrics.goal_window_end_s, metrics.out_of_reach = reach
     return log, metrics
+
+
+def _reach_within_limits(env, info: dict) -> tuple[float, float, str]:
+    """(earliest arrival [s], window end [s], out-of-reach reason) of the episode's position goal from its
+    start state (ScenarioMetrics.goal_earliest_s); (nan, nan, "") without a position goal."""
+    from mhhtof.runtime.goal_approach import reach_within_limits
+
+    goal = getattr(env, "_goal_window", None)
+    if goal is None:
+        return math.nan, math.nan, ""
+    ref = env.world.reference_path
+    prof = env.profile
+    t0 = float(info.get("time_step", 0)) * env.world.dt_s
+    t_min, v_top = reach_within_limits(ref.s, ref.kappa, float(info["s"]), goal.entry_m, goal.exit_m,
+                                       float(info["v"]), prof.v_max_mps, prof.a_lat_max_mps2, prof.a_max_mps2)
+    earliest = t0 + t_min
+    reason = ""
+    if earliest > goal.t_end_s + 1e-9:
+        reason = "time"
+    elif goal.v_lo_mps is not None and goal.v_lo_mps > v_top + 1e-9:
+        reason = "speed"
+    return earliest, goal.t_end_s, reason
 
 
 def _finite_mean(values: Sequence[float]) -> float:
@@ -217,6 +250,13 @@ class EvaluationReport:
         return self._rate(lambda r: r.goal_reached, lambda r: r.status == "ok" and r.has_position_goal)
 
     @property
+    def goal_rate_position_in_reach(self) -> float:
+        """Goal rate on the position goals that some trajectory within the profile's limits can reach in time
+        (ScenarioMetrics.out_of_reach empty)."""
+        return self._rate(lambda r: r.goal_reached,
+                          lambda r: r.status == "ok" and r.has_position_goal and not r.out_of_reach)
+
+    @property
     def n_errors(self) -> int:
         return sum(1 for r in self.rows if r.status == "error")
 
@@ -236,11 +276,13 @@ class EvaluationReport:
             "n_ok": len(ok), "n_cycles": int(sum(r.clusters for r in ok)),
             "n_no_feasible_cycles": int(sum(r.no_feasible_cycles for r in ok)),
             "n_late_arrivals": int(sum(1 for r in ok if r.late_arrival)),
+            "n_out_of_reach": int(sum(1 for r in ok if r.out_of_reach)),
         }
 
     def rates(self) -> dict[str, float]:
         return {"goal_rate": self.goal_rate, "collision_rate": self.collision_rate,
-                "goal_rate_position": self.goal_rate_position}
+                "goal_rate_position": self.goal_rate_position,
+                "goal_rate_position_in_reach": self.goal_rate_position_in_reach}
 
     def as_json(self) -> dict:
         return {
@@ -301,7 +343,8 @@ def write_csv(report: EvaluationReport, path: Path) -> Path:
     return path
 
 
-MARKDOWN_COLUMNS = ("name", "status", "goal_reached", "collision", "reason", "clusters", "no_feasible_cycles",
+MARKDOWN_COLUMNS = ("name", "status", "goal_reached", "collision", "reason", "out_of_reach", "clusters",
+                    "no_feasible_cycles",
                     "avg_cost", "var_cost", "avg_cost_current_weights", "avg_ego_risk", "avg_obstacle_risk",
                     "min_clearance_m", "max_abs_jerk")
 
@@ -319,6 +362,8 @@ def write_markdown(report: EvaluationReport, path: Path) -> Path:
     reached = sum(1 for r in rows if r.goal_reached)
     position = [r for r in rows if r.status == "ok" and r.has_position_goal]
     collided = sum(1 for r in rows if r.collision)
+    unreachable = [r for r in position if r.out_of_reach]
+    in_reach = [r for r in position if not r.out_of_reach]
 
     def share(k: int, n: int) -> str:
         return f"{k}/{n} ({100.0 * k / n:.1f} %)" if n else "—"
@@ -327,6 +372,11 @@ def write_markdown(report: EvaluationReport, path: Path) -> Path:
              f"Goal reached: {share(reached, len(rows))} of the scenarios; on the position goals "
              f"{share(sum(1 for r in position if r.goal_reached), len(position))}. Collisions: "
              f"{share(collided, len(rows))}. Unusable scenarios (errors): {report.n_errors}.", "",
+             f"Out of reach within the profile's comfort limits along the path (no trajectory reaches the goal "
+             f"in its window: `out_of_reach`): {len(unreachable)}"
+             + (f" ({', '.join(f'`{r.name}` ({r.out_of_reach})' for r in unreachable)})" if unreachable else "")
+             + f"; the position goals in reach: {share(sum(1 for r in in_reach if r.goal_reached), len(in_reach))}.",
+             "",
              _aggregates_line(report.aggregates()), "",
              "| " + " | ".join(MARKDOWN_COLUMNS) + " |", "|" + "---|" * len(MARKDOWN_COLUMNS)]
     for row in report.rows:

@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from mhhtof.runtime.goal_approach import GoalApproach, GoalWindow, travel_time
+from mhhtof.runtime.goal_approach import GoalApproach, GoalWindow, reach_within_limits, travel_time
 from mhhtof.runtime.profiles import VEHICLE
 
 S = np.arange(0.0, 400.0, 0.5)
@@ -101,3 +101,21 @@ def test_the_speed_limit_keeps_a_goal_speed_top_with_room_to_brake_before_it():
     assert APPROACH.speed_limit(goal, 50.0) == pytest.approx(math.sqrt(5.8 ** 2 + 2.0 * 1.5 * 50.0))
     assert APPROACH.speed_limit(_goal(100.0, 120.0, 5.0, 6.0), 50.0) is None
     assert APPROACH.speed_limit(None, 50.0) is None
+
+
+def test_reach_within_limits_is_the_best_case_along_the_path():
+    # straight: 10 -> 13.9 m/s at 3 m/s^2 (1.3 s, 15.5 m), then the rest of 100 m at 13.9 m/s
+    t, v_top = reach_within_limits(S, STRAIGHT, 0.0, 100.0, 120.0, 10.0, 13.9, 4.0, 3.0)
+    accel_m = (13.9 ** 2 - 10.0 ** 2) / 6.0
+    assert t == pytest.approx(1.3 + (100.0 - accel_m) / 13.9, rel=2e-3)
+    assert v_top == pytest.approx(13.9)
+    # a bend of radius 4 m (kappa 0.25) just before the region caps the speed at its bend speed, from which
+    # the region's 20 m allow only sqrt(v_bend^2 + 2 a 20)
+    kappa = np.where((S > 90.0) & (S < 100.0), 0.25, 0.0)
+    _, v_top_bend = reach_within_limits(S, kappa, 0.0, 100.0, 110.0, 10.0, 13.9, 4.0, 3.0)
+    v_bend2 = 4.0 / 0.25
+    assert v_top_bend == pytest.approx(math.sqrt(v_bend2 + 2.0 * 3.0 * (110.0 - 99.75)), rel=2e-2)
+    assert v_top_bend < 13.9
+    # the earliest time is no later than any cruise speed's travel time
+    for v in (8.0, 11.0, 13.9):
+        assert t <= travel_time(S, STRAIGHT, 0.0, 100.0, 10.0, v, 4.0, 3.0) + 1e-9

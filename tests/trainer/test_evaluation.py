@@ -108,3 +108,24 @@ def test_mean_and_std_over_runs(tmp_path):
     assert summary["n_runs"] == 3 and [r["policy"] for r in summary["runs"]] == ["a.onnx", "b.onnx", "c.onnx"]
     assert "| mean_avg_cost | 3 ± 2 | 3 |" in (tmp_path / "runs.md").read_text()
     assert (tmp_path / "summary.json").is_file()
+
+
+def test_a_goal_no_trajectory_can_reach_in_time_is_reported_out_of_reach(tmp_path):
+    # the goal 290 m ahead with a window closing at 10 s: even at v_max (13.9 m/s) from 5 m/s the ego needs
+    # 21+ s, so the miss is the scenario's, not the planner's; a goal 100 m ahead with 20 s is in reach
+    far = write_scenario(tmp_path / "ZAM_Far-1_1_T-1.xml", straight_scenario("ZAM_Far-1_1_T-1"),
+                         planning_problem(300.0, (90, 100)))
+    near = write_scenario(tmp_path / "ZAM_Near-1_1_T-1.xml", straight_scenario("ZAM_Near-1_1_T-1"),
+                          planning_problem(110.0, (150, 200)))
+    env = MhhtofEnv([far, near], split="all", seed=0)
+    rows = {}
+    for name in ("ZAM_Far-1_1_T-1", "ZAM_Near-1_1_T-1"):
+        _, rows[name] = run_episode(env, name, FixedWeightPolicy(), max_steps=5, keep_trajectories=False)
+    far_row, near_row = rows["ZAM_Far-1_1_T-1"], rows["ZAM_Near-1_1_T-1"]
+    assert far_row.out_of_reach == "time" and far_row.goal_window_end_s == pytest.approx(10.0)
+    assert far_row.goal_earliest_s > 20.0
+    assert near_row.out_of_reach == "" and near_row.goal_earliest_s < near_row.goal_window_end_s
+    report = EvaluationReport([far_row, near_row], "fixed", "vehicle")
+    assert report.aggregates()["n_out_of_reach"] == 1
+    near_row.goal_reached = True           # the in-reach rate counts the near goal only
+    assert report.goal_rate_position_in_reach == 1.0 and report.goal_rate_position == 0.5
