@@ -178,7 +178,8 @@ def _reach_within_limits(env, info: dict) -> tuple[float, float, str]:
     start state (ScenarioMetrics.goal_earliest_s); (nan, nan, "") without a position goal."""
     from mhhtof.runtime.goal_approach import reach_within_limits
 
-    goal = getattr(env, "_goal_window", None)
+    context = getattr(env, "context", None)  # the env's PlanningContext (runtime/planning_context.py)
+    goal = None if context is None else context.goal_window
     if goal is None:
         return math.nan, math.nan, ""
     ref = env.world.reference_path
