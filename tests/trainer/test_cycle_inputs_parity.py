@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 
 from mhhtof.runtime.cycle_inputs import CycleInputs
+from mhhtof.runtime.planner import Planner
 from mhhtof.runtime.recording import Recording
 from mhhtof.trainer.env import MhhtofEnv
 from mhhtof.trainer.recording_writer import recording_from_world
@@ -66,8 +67,11 @@ def _run_and_compare(path, profile: str, tmp_path) -> dict:
     rec_path = recording_from_world(env.world, env.env_config).save(tmp_path / "rec.npz")
     context = Recording.load(rec_path).context()
     _same_context(context, env.context)
-    # what the env's planner holds is the recording's path and planner corridor
+    # what the env's planner holds is the recording's path and planner corridor: its kernels' ref array (edges
+    # at the footprint's corners included) is the one a planner built from the recording holds
     assert _bytes(env._planner.corridor.kernel_array()) == _bytes(context.planner_corridor.kernel_array())
+    replay_planner = Planner(env.config, context.reference_path, context.planner_corridor)
+    assert _bytes(env._planner._ref) == _bytes(replay_planner._ref)
     cycle = CycleInputs(context, env.config, env.obs_config)
 
     def check_observation(obs):
