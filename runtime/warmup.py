@@ -24,15 +24,20 @@ def clear_cache() -> int:
     return sum(kernels.remove_cached_kernels(folder) for folder in kernels.cache_dirs())
 
 
-def warmup(profiles: tuple[str, ...] = ("vehicle",)) -> float:
-    """Compile (or load) every kernel; returns the seconds it took."""
+def warmup(profiles: tuple[str, ...] = ("vehicle",), *, anytime_only: bool = False) -> float:
+    """Compile (or load) every kernel; returns the seconds it took.
+
+    ``anytime_only``: only the paths of a planner that always plans under a budget (the runtime loop): the
+    anytime schedule with and without obstacles, a stop, the emergency answers and the braking trajectory,
+    a tight budget, the off-path exit; not the fused schedule (no budget) nor the refinement (off by default).
+    """
     t0 = time.perf_counter_ns()
     from mhhtof.runtime.config import PlannerConfig
     from mhhtof.runtime.planner import Planner
     from mhhtof.runtime.world_model import Corridor, EgoState, ObstacleSet, ReferencePath
 
     for name in profiles:
-        config = PlannerConfig.for_profile(name, n_t=2, n_v=2, n_d=2)
+        config = PlannerConfig.for_profile(name, n_t=2, n_v=2, n_d=2, budget_ms=50.0 if anytime_only else None)
         path = ReferencePath.from_points(np.array([[0.0, 0.0], [20.0, 0.0], [40.0, 5.0]]))
         path.project(1.0, 0.5)
         path.to_cartesian(np.array([1.0, 2.0]), np.array([0.0, 0.1]))
@@ -46,12 +51,15 @@ def warmup(profiles: tuple[str, ...] = ("vehicle",)) -> float:
         ego = EgoState(0.0, 0.0, 0.0, 1.0)
         weights = np.ones(6)
         planner.plan(ego, obstacles, weights, result)
-        planner.plan(ego, obstacles, weights, result, budget_ms=50.0)
+        if not anytime_only:
+            planner.plan(ego, obstacles, weights, result, budget_ms=50.0)
         planner.plan(ego, ObstacleSet.empty(n), weights, result, stop_s_m=15.0)
         blocked = np.zeros((1, n, 4))
         planner.plan(ego, ObstacleSet.from_arrays(blocked, [3.0], [3.0], [7]), weights, result)
         planner.plan(ego, ObstacleSet.from_arrays(blocked, [3.0], [3.0], [7]), weights, result, budget_ms=0.05)
         planner.plan(EgoState(0.0, 50.0, 0.0, 1.0), obstacles, weights, result)
+        if anytime_only:
+            continue
         refining = Planner(config.with_overrides(refine_steps=1), path, corridor)
         refining.plan(ego, obstacles, weights, refining.new_result())
         refining.plan(ego, obstacles, weights, refining.new_result(), budget_ms=50.0)

@@ -178,7 +178,7 @@ class RuntimeLoop:
         self.last_status: int | None = None
         self.last_answer = Answer.STOP
         self.first_cue_ns: int | None = None
-        """perf_counter_ns when the first command went to the link (start-to-first-cue)."""
+        """perf_counter_ns when the first command was handed to the link (start-to-first-cue)."""
         self.start_ns: int | None = None
         """perf_counter_ns when :meth:`run` began (before the kernels were warmed)."""
         self.wall_s = 0.0
@@ -191,10 +191,11 @@ class RuntimeLoop:
         why = snapshot_fault(snapshot, self._n_steps, self._dt_s)
         if why:
             raise ValueError(f"the first snapshot is unusable: {why}")
-        if self.warm_kernels:
+        if self.warm_kernels and self.planner_config.profile.name in ("vehicle", "pedestrian"):
             from mhhtof.runtime.warmup import warmup
-            self.warmup_s = warmup((self.planner_config.profile.name,)) if \
-                self.planner_config.profile.name in ("vehicle", "pedestrian") else 0.0
+            # the loop always plans under a budget: the anytime paths (and the refinement only when it is on)
+            self.warmup_s = warmup((self.planner_config.profile.name,),
+                                   anytime_only=self.planner_config.refine_steps == 0)
         self._switch_reference(snapshot)
         assert self.planner is not None and self.result is not None
         self.planner.plan(snapshot.ego, snapshot.obstacles, self._fixed, self.result, t_s=snapshot.t_s,
@@ -381,6 +382,8 @@ class RuntimeLoop:
         link_code = -1
         self._command_counter += 1
         counter = self._command_counter
+        if self.first_cue_ns is None:
+            self.first_cue_ns = clock()
         if link is not None:
             state = link.state
             link_code = LINK_STATE_CODES.get(getattr(state, "value", ""), -1)
@@ -393,8 +396,6 @@ class RuntimeLoop:
             except Exception:  # noqa: BLE001 - the link refused the frame: counted, the next cycle sends again
                 faults |= Fault.SEND_ERROR
         c.cues_sent += 1
-        if self.first_cue_ns is None:
-            self.first_cue_ns = clock()
         ts[7] = clock()
 
         # --- telemetry ------------------------------------------------------------------------------------

@@ -130,14 +130,18 @@ class StageStats:
         self._cols = [(self.hist[s], STAGE_COL0 + i) for i, s in enumerate(STAGES)]
         self._cols.append((self.hist["cycle"], COL["cycle_ms"]))
         self._cols.append((self.hist["lateness"], COL["lateness_ms"]))
+        self._sums = {name: 0.0 for name in self.names}   # for the mean (hdrh's iterates every bucket in Python)
+        self._cols = [(name, hist, col) for (hist, col), name in zip(self._cols, self.names)]
         self.count = 0
 
     def __call__(self, row: np.ndarray) -> None:
         self.count += 1
-        for hist, col in self._cols:
+        sums = self._sums
+        for name, hist, col in self._cols:
             value = row[col]
             if value == value:                       # not NaN (a stage that did not run)
                 hist.record_value(max(int(value * 1000.0 + 0.5), 1))
+                sums[name] += value
 
     def summary(self, name: str) -> dict[str, float | int]:
         """p50, p99, p99.9, max and mean [ms] and the count of one histogram."""
@@ -147,7 +151,7 @@ class StageStats:
             return {"p50": None, "p99": None, "p999": None, "max": None, "mean": None, "n": 0}  # type: ignore[dict-item]
         return {"p50": h.get_value_at_percentile(50.0) / 1000.0, "p99": h.get_value_at_percentile(99.0) / 1000.0,
                 "p999": h.get_value_at_percentile(99.9) / 1000.0, "max": h.get_max_value() / 1000.0,
-                "mean": round(h.get_mean_value() / 1000.0, 4), "n": int(n)}
+                "mean": round(float(self._sums[name]) / n, 4), "n": int(n)}
 
     def summaries(self) -> dict[str, dict[str, float | int]]:
         return {name: self.summary(name) for name in self.names}
