@@ -24,7 +24,8 @@ cycle (HdrHistogram, from the loop's telemetry), deadline misses, the release la
 cycles at the first workload, resident memory after a warm-up (2,000 cycles, or a quarter of a shorter soak) and at the end. And the time from
 start to the first cue in a fresh interpreter with the Numba cache warm (``first-cue``: imports, kernel warm-up,
 device simulator, link, the demo recording's first cycle; measured from before the interpreter is spawned).
-``torch_loaded`` says whether torch is in the measuring process (it must not be).
+``allocation`` is the Python-heap allocation per cycle (tracemalloc). ``torch_loaded`` says whether torch is in the
+measuring process (it must not be).
 """
 
 from __future__ import annotations
@@ -279,6 +280,33 @@ def _run_entry(summary: dict, wall_s: float, cpu_s: float) -> dict[str, Any]:
     return entry
 
 
+def allocation_check(loop, source, cycles: int = 200) -> dict[str, Any]:
+    """Python-heap allocation per cycle (tracemalloc): the largest rise within one ``RuntimeLoop.cycle`` above
+    its start, and what stays allocated per cycle. The GUIDANCE tuple, its frame and the link's bookkeeping are
+    expected (a few hundred bytes); an array of the candidates would be kilobytes."""
+    import tracemalloc
+
+    for k in range(5):
+        loop.cycle(source.snapshot(k, 0.1 * k))
+    peaks = np.zeros(cycles, dtype=np.int64)
+    tracemalloc.start()
+    try:
+        start = tracemalloc.get_traced_memory()[0]
+        for i in range(cycles):
+            snap = source.snapshot(i, 0.1 * i)
+            before = tracemalloc.get_traced_memory()[0]
+            tracemalloc.reset_peak()
+            loop.cycle(snap)
+            peaks[i] = tracemalloc.get_traced_memory()[1] - before
+            loop.ring.drain(loop.sinks)
+        end = tracemalloc.get_traced_memory()[0]
+    finally:
+        tracemalloc.stop()
+    return {"tracemalloc_peak_bytes_per_cycle": int(peaks.max()),
+            "tracemalloc_peak_bytes_per_cycle_median": int(np.median(peaks)),
+            "tracemalloc_retained_bytes_per_cycle": round((end - start) / cycles, 1), "cycles": cycles}
+
+
 def run(bench: LoopBenchConfig) -> dict[str, Any]:
     """The measurement, in this process (``mhhtof bench loop`` runs it in a fresh one)."""
     from mhhtof.benchmarks.anchors.harness import machine_description, single_thread_env
@@ -327,6 +355,7 @@ def run(bench: LoopBenchConfig) -> dict[str, Any]:
             entry["candidates_generated"] = int(loop.result.n_candidates)
             summary, wall, cpu = _timed_run(loop, source, bench.fast_cycles, True, bench.rate_hz, bench.budget_ms)
             entry["fast"] = _run_entry(summary, wall, cpu)
+            entry["allocation"] = allocation_check(loop, source)
             # the headline keys of the workload: the 10 Hz run's
             for key in ("cycles", "deadline_misses", "cycle_ms_p50", "cycle_ms_p99", "cycle_ms_p999", "cycle_ms_max"):
                 entry[key] = entry["timed"][key]

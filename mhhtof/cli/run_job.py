@@ -164,16 +164,21 @@ def _cue_text(tactor: float, intensity: float, speed: float, hazard: float) -> s
     t = int(tactor) if math.isfinite(tactor) else 255
     where = "·" if t == 255 else (arrows[t] if t < 8 else str(t))
     name = _SPEED_NAMES[int(speed)] if math.isfinite(speed) and 0 <= int(speed) < 4 else "?"
-    return f"{where}{int(intensity) if math.isfinite(intensity) else 0} {name:4s} hazard {int(hazard) if math.isfinite(hazard) else 0}"
+    level = int(intensity) if math.isfinite(intensity) else 0
+    return f"{where}{level} {name:4s} h{int(hazard) if math.isfinite(hazard) else 0}"
 
 
-def _status_text(loop, row: np.ndarray) -> str:
+def _status_text(loop, row: np.ndarray):
+    """One line (under 80 columns): cycle, time, cycle and plan ms, the cue (tactor arrow + intensity, speed
+    cue, hazard), deadline misses and fallbacks."""
+    from rich.text import Text
+
     c = loop.counters
     plan = row[COL["plan_ms"]]
-    return (f"cycle {int(row[COL['cycle']]):5d}  t {row[COL['t_s']]:6.1f} s  "
-            f"cycle {row[COL['cycle_ms']]:5.2f} ms (plan {plan if math.isfinite(plan) else 0.0:5.2f})  "
-            f"cue {_cue_text(row[COL['tactor']], row[COL['intensity']], row[COL['speed_cue']], row[COL['hazard']])}"
-            f"  misses {c.deadline_misses}  fallbacks {c.fallbacks}")
+    return Text(f"#{int(row[COL['cycle']]):<5d} t {row[COL['t_s']]:5.1f} s  {row[COL['cycle_ms']]:5.2f} ms "
+                f"(plan {plan if math.isfinite(plan) else 0.0:5.2f})  "
+                f"{_cue_text(row[COL['tactor']], row[COL['intensity']], row[COL['speed_cue']], row[COL['hazard']])}"
+                f"  miss {c.deadline_misses} fb {c.fallbacks}")
 
 
 def check_cues(sent: np.ndarray, received: list) -> dict:
@@ -290,8 +295,9 @@ def run_job(options: RunOptions, echo: Callable[[str], None] | None = print) -> 
         if sim is not None:
             sim.stop()
         jsonl.close()
+    import sys
     summary.update({"policy_note": policy_note, "recording": rec.name, "interrupted": interrupted,
-                    "port": options.port or "simulator", "out": str(out)})
+                    "port": options.port or "simulator", "out": str(out), "torch_loaded": "torch" in sys.modules})
     cues = track.array()
     _write_cues(out / "cues.csv", cues)
     plot_note = None

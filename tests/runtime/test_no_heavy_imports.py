@@ -15,6 +15,7 @@ def test_runtime_import_leaves_heavy_packages_out():
         "import json, sys\n"
         "import mhhtof.runtime, mhhtof.runtime.planner, mhhtof.runtime.warmup, mhhtof.runtime.plan_input\n"
         "import mhhtof.runtime.world_model, mhhtof.runtime.config, mhhtof.runtime.profiles\n"
+        "import mhhtof.runtime.loop, mhhtof.runtime.guidance, mhhtof.runtime.loop.replay\n"
         "from mhhtof.runtime.kernels import cycle, candidates, frenet, polynomials, feasibility, collision\n"
         "print(json.dumps(sorted({m.split('.')[0] for m in sys.modules})))\n"
     )

@@ -61,6 +61,7 @@ def test_run_command_prints_one_json_summary(tmp_path):
     summary = json.loads(proc.stdout.strip().splitlines()[-1])
     assert SUMMARY_KEYS <= set(summary) and summary["cycles"] == 30
     assert summary["policy_note"].startswith("fixed weights") and summary["cues_mismatched"] == 0
+    assert summary["torch_loaded"] is False
 
 
 def test_bad_inputs_get_one_line(tmp_path):
