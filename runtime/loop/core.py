@@ -313,14 +313,16 @@ class RuntimeLoop:
         if policy is None:
             weights = self._fixed
             weights_source = WEIGHTS_FIXED
+        elif not state_ok:                       # no plan this cycle: the weights stay as they are
+            weights = self.weights.weights
+            weights_source = WEIGHTS_POLICY
         elif action is not None:
             weights = self.weights.update(action)
             weights_source = WEIGHTS_POLICY
         else:
             weights = self.weights.reset()       # lambda_0 this cycle, and the schedule restarts from it
             weights_source = WEIGHTS_FALLBACK
-            if state_ok:
-                policy.reset()
+            policy.reset()
         ts[4] = clock()
 
         # --- plan -----------------------------------------------------------------------------------------
