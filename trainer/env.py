@@ -3,8 +3,8 @@
 One step is one planning cycle:
 
 1. lambda update from the action (``runtime/weights.py``);
-2. plan with the obstacles predicted from the current scenario step (``ScenarioWorld.obstacles_at``) and the
-   target speed (see below);
+2. plan with the obstacles predicted from the current scenario step (``ObstacleTracks.obstacle_set``) and the
+   target speed (see below; both from ``CycleInputs.planner_inputs``);
 3. the ego moves along the chosen trajectory by one scenario time step (the trajectory is sampled at the
    planner's dt; when the scenario's dt is no multiple of it — DEU_AAH1-2 has 0.04 s — the state is
    interpolated between the two neighbouring samples, the heading along the shorter arc);
@@ -22,11 +22,19 @@ goes on. A time-only goal ("be at step 33") is survived to its step even when th
 Scenario time steps. One cycle is one scenario step, whatever its size (0.04 s in DEU_AAH1-2, 0.2 s in the inD
 files, 0.25 s in ZAM_Urban-4_1_S-1; the planner's own dt is 0.1 s): the planner is told the scenario time
 (``t_s``) so that its start-state continuity reads the previous plan at the elapsed time, the obstacle tracks
-are resampled to the planner's dt (``ScenarioWorld.obstacles_at``), the ego is moved by the scenario's dt along
+are resampled to the planner's dt (``runtime/scenario_tracks.py``), the ego is moved by the scenario's dt along
 the chosen trajectory, and the checks and the observation use the scenario step. A scenario step longer than
 the planner's horizon leaves nothing to follow and is refused at load time.
 
-Target speed (the env's goal handling). Most position goals here are time windows at the scenario's end
+The planner's inputs (issue 11). What the planner and the policy get each cycle is computed by the runtime's
+numpy modules, the same code the device's loop runs on a recording: ``trainer/planning_context.py`` turns the
+loaded world into a ``PlanningContext`` once per scenario (``runtime/planning_context.py``: the planner
+corridor, the goal's span and window, the speed limits), and ``runtime/cycle_inputs.py`` (``CycleInputs``)
+gives, per cycle, the obstacle predictions, the target speed, the stop position and the speed limit
+(``planner_inputs``) and the observation (``observation_inputs``, ``fill_observation``). The environment
+itself only moves the ego, checks the episode's end (commonroad-drivability-checker) and computes the reward.
+
+Target speed (the goal handling). Most position goals here are time windows at the scenario's end
 (e.g. steps 146–147 of a T-junction whose goal lanelets start 30 m ahead): arriving early is as much a
 failure as arriving late. Each cycle the goal approach (``runtime/goal_approach.py``, shared with the device)
 chooses the planner's target speed and stop position from a bend-aware travel-time estimate: late → hurry
@@ -47,7 +55,8 @@ the planner's corridor bulges out to contain the ego's start and fades back to t
 (``EnvConfig.start_hold_m``, ``start_fade_m``); commonroad's road boundary stays the judge of what is
 drivable. Over the goal's stretch of path the corridor is narrowed (tapering in over 20 m,
 ``EnvConfig.goal_taper_m``) to keep the ego's centre within the goal region's lateral extent where that is
-narrower than the lanes (a goal rectangle in one lane of a multi-lane road).
+narrower than the lanes (a goal rectangle in one lane of a multi-lane road). The shaping itself is
+``runtime/planning_context.shape_planner_corridor``.
 
 Info (reset and step): scenario, time_step, status (PlanStatus of the cycle; None at reset), phi (6,), j2,
 ego_risk, obstacle_risk, min_clearance_m, max_abs_jerk (of the chosen trajectory), n_feasible,
@@ -73,17 +82,17 @@ import gymnasium as gym
 import numpy as np
 
 from mhhtof.runtime.config import PlannerConfig
-from mhhtof.runtime.goal_approach import GoalApproach, GoalWindow
-from mhhtof.runtime.observation import (OBS_BOUND, ObservationConfig, build_observation,
-                                        nearest_obstacle_clearance, planner_features)
+from mhhtof.runtime.cycle_inputs import CycleInputs, ObservationInputs
+from mhhtof.runtime.observation import OBS_BOUND, ObservationConfig
 from mhhtof.runtime.planner import Planner, PlanStatus
+from mhhtof.runtime.planning_context import PlanningContext
 from mhhtof.runtime.weights import WeightSchedule
 from mhhtof.runtime.world_model import Corridor, EgoState
 from mhhtof.trainer.env_config import EnvConfig
-from mhhtof.trainer.recording_writer import recording_from_world
+from mhhtof.trainer.planning_context import context_from_world
 from mhhtof.trainer.reward import StepOutcome, compute_reward, time_left_share
 from mhhtof.trainer.scenario_adapter import ScenarioError, ScenarioWorld, load_scenario
-from mhhtof.trainer.termination import EpisodeChecker, goal_bounding_circles
+from mhhtof.trainer.termination import EpisodeChecker
 
 # Trajectory columns of PlanResult.trajectory (runtime/planner.py): [t, x, y, theta, v, a, kappa, yaw_rate].
 _T, _X, _Y, _TH, _V, _A, _K, _W = range(8)
@@ -163,7 +172,6 @@ class MhhtofEnv(gym.Env):
         self.reward_config = env_config.reward
         self.max_episode_steps = env_config.max_episode_steps
         self.corridor_margin_m = env_config.corridor_margin_for(self.profile)
-        self._corridors: dict[int, Corridor] = {}
         self.obs_config = ObservationConfig.for_planner(self.config, include_weights=not env_config.paper_obs)
         self.observation_space = gym.spaces.Box(-OBS_BOUND, OBS_BOUND, (self.obs_config.obs_dim,), np.float32)
         self.action_space = gym.spaces.Box(-1.0, 1.0, (6,), np.float32)
@@ -185,22 +193,11 @@ class MhhtofEnv(gym.Env):
                 warnings.warn(f"skipping scenario: {error}", RuntimeWarning, stacklevel=2)
         if not self.worlds:
             raise ValueError("no usable scenario: " + "; ".join(msg for _, msg in self.load_errors))
-        self._goal_velocities = [_goal_velocity(w) for w in self.worlds]
-        self._goal_spans = [_goal_span(w) for w in self.worlds]
-        self._goal_span: tuple[float, float] | None = None
-        self._goal_v: tuple[float, float] | None = None
-        self._stop_s: float | None = None
-        self._v_limit: float | None = None
-        self._goal_window: GoalWindow | None = None
         self.goal_case = ""
-        #: The goal approach (runtime/goal_approach.py): target speed and stop point per cycle.
-        prof = self.profile
-        self._approach = GoalApproach(v_max_mps=prof.v_max_mps, v_cruise_mps=prof.v_desired_mps,
-                                      a_max_mps2=prof.a_max_mps2,
-                                      a_lat_mps2=self.config.curve_speed_share * prof.a_lat_max_mps2,
-                                      length_m=prof.length_m)
+        #: Per scenario index: its planning context and per-cycle inputs (runtime/cycle_inputs.py), built once.
+        self._cycles: dict[int, CycleInputs] = {}
+        self._cycle: CycleInputs | None = None
         self._checkers: dict[int, EpisodeChecker] = {}
-        self._recordings: dict = {}
 
         self.weights = WeightSchedule.from_config(self.config)
         self._lambda_default = self.config.lambda_default_array()
@@ -232,7 +229,16 @@ class MhhtofEnv(gym.Env):
     @property
     def goal_span(self) -> tuple[float, float, float, float] | None:
         """(s_entry, s_exit, d_min, d_max) [m] of the current scenario's goal region on the path, or None."""
-        return self._goal_span
+        return None if self._cycle is None else self._cycle.context.goal_span
+
+    @property
+    def context(self) -> PlanningContext | None:
+        """The current scenario's planning context (None before the first reset)."""
+        return None if self._cycle is None else self._cycle.context
+
+    def context_for(self, index: int) -> PlanningContext:
+        """The planning context of scenario ``index`` (built on first use): what a recording of it stores."""
+        return self._cycle_for(index).context
 
     @property
     def last_result(self):
@@ -247,60 +253,21 @@ class MhhtofEnv(gym.Env):
                 world.scenario, self.profile, world.goal_reached, world.goal_time_steps,
                 exclude_obstacle_ids=[i for i, _ in world.dropped_obstacles],
                 no_feasible_cycles=self.reward_config.no_feasible_cycles,
-                goal_circles=goal_bounding_circles(world.planning_problem),
+                goal_circles=world.goal.bounding_circles(),
                 late_grace_steps=self.env_config.late_grace_steps(world.dt_s))
             self._checkers[index] = checker
         return checker
 
-    def _recording_for(self, index: int):
-        recording = self._recordings.get(index)
-        if recording is None:
-            recording = self._recordings[index] = recording_from_world(self.worlds[index])
-        return recording
+    def _cycle_for(self, index: int) -> CycleInputs:
+        cycle = self._cycles.get(index)
+        if cycle is None:
+            context = context_from_world(self.worlds[index], self.env_config, self.profile)
+            cycle = self._cycles[index] = CycleInputs(context, self.config, self.obs_config)
+        return cycle
 
     def _planner_corridor(self, index: int) -> Corridor:
         """The corridor handed to the planner (module docstring: goal narrowing, start widening, margin)."""
-        corridor = self._corridors.get(index)
-        if corridor is None:
-            world = self.worlds[index]
-            ref = world.reference_path
-            left = np.array(world.corridor.d_left_m, dtype=np.float64)
-            right = np.array(world.corridor.d_right_m, dtype=np.float64)
-            margin_m = self.corridor_margin_m
-            env_cfg = self.env_config
-            # Goal narrowing: over the goal's stretch of path (tapering in over goal_taper_m before it) the
-            # corridor keeps the ego's centre inside the goal region's lateral extent, where that is narrower
-            # than the lane (a goal rectangle in one lane of a multi-lane road, USA_Lanker-1_3).
-            span = self._goal_spans[index]
-            if span is not None:
-                entry, exit_, g_lo, g_hi = span
-                reach_goal = self.profile.half_width_m + margin_m
-                weight = np.clip(1.0 - (entry - ref.s) / env_cfg.goal_taper_m, 0.0, 1.0)
-                weight[ref.s > exit_] = 0.0
-                new_left = np.minimum(left, g_hi + reach_goal)
-                new_right = np.maximum(right, g_lo - reach_goal)
-                ok = new_left - new_right >= self.profile.width_m + 2.0 * margin_m + 0.1
-                weight[~ok] = 0.0
-                left = (1.0 - weight) * left + weight * new_left
-                right = (1.0 - weight) * right + weight * new_right
-            # Start widening: an ego that starts across a lane edge must still have candidates that start
-            # where it is; the corridor bulges out around the start and fades back over start_fade_m.
-            ego = world.initial_state
-            s0, d0 = ref.project(ego.x_m, ego.y_m)
-            reach = self.profile.half_width_m + margin_m + 0.05
-            fade = np.clip(1.0 - (ref.s - (s0 + env_cfg.start_hold_m)) / env_cfg.start_fade_m, 0.0, 1.0)
-            fade[ref.s < s0 - env_cfg.start_hold_m] = 0.0
-            left0, right0 = np.interp(s0, ref.s, left), np.interp(s0, ref.s, right)
-            if d0 + reach > left0:  # only a side the ego's start actually sticks out of
-                left = np.maximum(left, (1.0 - fade) * left + fade * (d0 + reach))
-            if d0 - reach < right0:
-                right = np.minimum(right, (1.0 - fade) * right + fade * (d0 - reach))
-            # Margin, keeping at least the ego's width plus 0.1 m where the lane is narrow.
-            room = np.maximum(0.5 * ((left - right) - (self.profile.width_m + 0.1)), 0.0)  # spare per side
-            margin = np.minimum(margin_m, room)
-            corridor = Corridor(ref, left - margin, right + margin)
-            self._corridors[index] = corridor
-        return corridor
+        return self._cycle_for(index).context.planner_corridor
 
     def _scenario_index(self, options: dict[str, Any] | None) -> int:
         choice = None if options is None else options.get("scenario")
@@ -324,20 +291,16 @@ class MhhtofEnv(gym.Env):
         index = self._scenario_index(options)
         world = self.worlds[index]
         self.world = world
-        self._goal_v = self._goal_velocities[index]
-        self._goal_span = self._goal_spans[index]
-        self._goal_window = _goal_window(world, self._goal_span, self._goal_v)
-        self._stop_s = None          # set each cycle by the goal approach (_target_speed)
+        self._cycle = self._cycle_for(index)
+        context = self._cycle.context
         self.goal_case = ""
         self.checker = self._checker_for(index)
-        self._recording = self._recording_for(index)
         self.checker.reset()
-        corridor = self._planner_corridor(index)
         if self._planner is None:
-            self._planner = Planner(self.config, world.reference_path, corridor)
+            self._planner = Planner(self.config, context.reference_path, context.planner_corridor)
             self._result = self._planner.new_result()
         else:
-            self._planner.set_reference(world.reference_path, corridor)
+            self._planner.set_reference(context.reference_path, context.planner_corridor)
         self._planner.reset()
         self.weights.reset()
         self.ego = world.initial_state
@@ -345,7 +308,7 @@ class MhhtofEnv(gym.Env):
         self.episode_steps = 0
         self._done = False
         self.time_ns = {"plan": 0, "check": 0, "step": 0}
-        self.s_m, self.d_m = world.reference_path.project(self.ego.x_m, self.ego.y_m)
+        self.s_m, self.d_m = self._cycle.locate(self.ego)
         self._plan()  # a first plan with the default weights: the first observation sees a real cluster
         # ... but the first step plans afresh from the measured state: continuing this plan would carry an
         # emergency trajectory (NO_FEASIBLE at the start) into the first executed step.
@@ -365,7 +328,7 @@ class MhhtofEnv(gym.Env):
         self.time_step += 1
         self.episode_steps += 1
         ego = self.ego
-        self.s_m, self.d_m = world.reference_path.project(ego.x_m, ego.y_m)
+        self.s_m, self.d_m = self._cycle.locate(ego)
         t0 = time.perf_counter_ns()
         outcome = self.checker.check(ego.x_m, ego.y_m, ego.theta_rad, ego.v_mps, self.time_step,
                                      plan_feasible=status >= 0)
@@ -380,7 +343,8 @@ class MhhtofEnv(gym.Env):
         progress = self.s_m - s_old
         if world.goal_s_m is not None:  # no reward for running past the goal centre
             progress = min(self.s_m, world.goal_s_m) - min(s_old, world.goal_s_m)
-        d_left, d_right = world.corridor.bounds_at(self.s_m)
+        obs_inputs = self._cycle.observation_inputs(ego, self.time_step, s_m=self.s_m, d_m=self.d_m)
+        d_left, d_right = obs_inputs.lane_left_m, obs_inputs.lane_right_m  # the lane corridor's edges
         cost_ego, cost_min = self._cost_gap()
         step_outcome = StepOutcome(
             goal_reached=outcome.goal_reached, collision=outcome.collision, off_road=outcome.off_road,
@@ -389,11 +353,11 @@ class MhhtofEnv(gym.Env):
             time_left_share=time_left_share(self.time_step, goal_start, goal_end),
             lateral_offset_m=self.d_m, half_corridor_width_m=d_left if self.d_m >= 0 else -d_right,
             speed_mps=ego.v_mps, target_speed_mps=self.target_speed_mps,
-            speed_limit_mps=world.speed_limit_at(self.s_m),  # a MAX_SPEED sign's, else the comfort speed
+            speed_limit_mps=self._cycle.context.speed_limit_at(self.s_m),  # a MAX_SPEED sign's, else comfort
             progress_m=progress, cost_ego=cost_ego, cost_min=cost_min, ego_risk=float(result.ego_risk),
             obstacle_risk=float(result.obstacle_risk))
         reward, terms = compute_reward(self.reward_config, step_outcome)
-        self._build_obs()
+        self._build_obs(obs_inputs)
         self._done = terminated or truncated
         info = self._info(status=status, terms=terms)
         info.update(reason=outcome.reason if (outcome.terminated or outcome.truncated)
@@ -405,31 +369,15 @@ class MhhtofEnv(gym.Env):
         return self._obs.copy(), float(reward), bool(terminated), bool(truncated), info
 
     # ----------------------------------------------------------------------------------------------
-    def _target_speed(self) -> float:
-        """The speed handed to the planner; also sets the stop position (module docstring: target speed)."""
-        world = self.world
-        ref = world.reference_path
-        ego = self.ego
-        v_default = world.v_desired_mps
-        if self._goal_v is not None:
-            v_default = min(v_default, max(self._goal_v[1], 0.0))
-        v, stop, self.goal_case = self._approach.command(self._goal_window, ref.s, ref.kappa, self.s_m, ego.v_mps,
-                                                         self.time_step * world.dt_s, v_default)
-        self._stop_s = stop
-        self._v_limit = self._approach.speed_limit(self._goal_window, self.s_m)
-        return v
-
     def _plan(self) -> int:
-        world = self.world
-        cfg = self.config
-        obstacles = world.obstacles_at(self.time_step, cfg.n_steps, cfg.dt_s, sigma0_m=cfg.sigma0_m,
-                                       sigma_rate_lon_mps=cfg.sigma_rate_lon_mps,
-                                       sigma_rate_lat_mps=cfg.sigma_rate_lat_mps)
-        self.target_speed_mps = self._target_speed()
+        """Plan one cycle at the current state with the current weights (inputs: ``CycleInputs.planner_inputs``)."""
+        inputs = self._cycle.planner_inputs(self.ego, self.time_step, s_m=self.s_m)
+        self.target_speed_mps = inputs.v_desired_mps
+        self.goal_case = inputs.goal_case
         t0 = time.perf_counter_ns()
-        status = self._planner.plan(self.ego, obstacles, self.weights.weights, self._result,
-                                    t_s=self.time_step * world.dt_s, v_desired_mps=self.target_speed_mps,
-                                    stop_s_m=self._stop_s, v_limit_mps=self._v_limit)
+        status = self._planner.plan(self.ego, inputs.obstacles, self.weights.weights, self._result,
+                                    t_s=inputs.t_s, v_desired_mps=inputs.v_desired_mps, stop_s_m=inputs.stop_s_m,
+                                    v_limit_mps=inputs.v_limit_mps)
         self.time_ns["plan"] += time.perf_counter_ns() - t0
         return int(status)
 
@@ -470,39 +418,13 @@ class MhhtofEnv(gym.Env):
             return 0.0, 0.0
         return c_ego, 0.0
 
-    def _build_obs(self) -> None:
-        world = self.world
-        ego = self.ego
-        ref = world.reference_path
-        prof = self.profile
-        s, d = self.s_m, self.d_m
-        heading_ref = float(np.interp(s, ref.s, ref.theta))
-        d_left, d_right = world.corridor.bounds_at(s)
-        # Past the obstacle data only the static obstacles remain (they hold their state at every index).
-        k = min(self.time_step, world.n_total_steps - 1)
-        present = world.obstacle_valid[:, k] if self.time_step < world.n_total_steps else world.obstacle_static
-        clearance = nearest_obstacle_clearance(
-            ego.x_m, ego.y_m, ego.theta_rad, np.asarray(prof.circle_offsets_m), prof.circle_radius_m,
-            world.obstacle_states[:, k], 0.5 * world.obstacle_length_m, 0.5 * world.obstacle_width_m, present)
-        self.current_clearance_m = clearance
-        goal_distance = (world.goal_s_m - s) if (world.has_position_goal and world.goal_s_m is not None) else 0.0
-        build_observation(
-            self.obs_config, self._obs, v_mps=ego.v_mps, a_mps2=ego.a_mps2, yaw_rate_radps=ego.yaw_rate_radps,
-            heading_error_rad=ego.theta_rad - heading_ref, goal_distance_m=goal_distance,
-            time_remaining_s=(world.goal_time_steps[1] - self.time_step) * world.dt_s,
-            goal_flag=self._goal_flag(ego),
-            clearance_left_m=d_left - d - prof.half_width_m, clearance_right_m=d - d_right - prof.half_width_m,
-            obstacle_clearance_m=clearance, weights=self.weights.weights, **planner_features(self._result))
-
-    def _goal_flag(self, ego: EgoState) -> bool:
-        """Every goal condition but the time holds: the runtime's numpy goal check (``Recording``), the one the
-        runtime loop builds its observation with, behind the checker's bounding-circle prefilter."""
-        circles = self.checker.goal_circles
-        if circles is not None and not any((ego.x_m - cx) ** 2 + (ego.y_m - cy) ** 2 <= r * r
-                                           for cx, cy, r in circles):
-            return False
-        return bool(self._recording.goal_reached(ego.x_m, ego.y_m, ego.theta_rad, ego.v_mps,
-                                                 self.world.goal_time_steps[1]))
+    def _build_obs(self, inputs: ObservationInputs | None = None) -> None:
+        """The observation of the current state (``CycleInputs``: the same code as the runtime loop's);
+        ``inputs``: its ``observation_inputs`` when already computed."""
+        if inputs is None:
+            inputs = self._cycle.observation_inputs(self.ego, self.time_step, s_m=self.s_m, d_m=self.d_m)
+        self.current_clearance_m = inputs.obstacle_clearance_m
+        self._cycle.fill_observation(self._obs, self.ego, inputs, self._result, self.weights.weights)
 
     def _info(self, status: int | None, terms: dict[str, float] | None) -> dict[str, Any]:
         result = self._result
@@ -518,58 +440,6 @@ class MhhtofEnv(gym.Env):
             "collision": False, "off_road": False, "timeout": False, "late_arrival": False, "no_feasible": False,
             "reason": "",
         }
-
-
-def _goal_span(world: ScenarioWorld) -> tuple[float, float, float, float] | None:
-    """(s_entry, s_exit, d_min, d_max) [m]: the stretch of the reference path the goal region covers and its
-    lateral extent (its shapes' vertices within 10 m of the path, projected), or None without a position goal."""
-    from commonroad.geometry.shape import Circle
-
-    if not world.has_position_goal:
-        return None
-    ref = world.reference_path
-    points = []
-    for state in world.planning_problem.goal.state_list:
-        shape = getattr(state, "position", None)
-        for part in (getattr(shape, "shapes", None) or ([shape] if shape is not None else [])):
-            if isinstance(part, Circle):  # its shapely_object has half the radius (commonroad-io 2024.3)
-                phi = np.linspace(0.0, 2.0 * math.pi, 32, endpoint=False)
-                points.append(np.asarray(part.center) + part.radius * np.column_stack((np.cos(phi), np.sin(phi))))
-                continue
-            points.append(np.asarray(part.shapely_object.exterior.coords, dtype=np.float64))
-    if not points:
-        return None
-    xy = np.vstack(points)
-    s, d = ref.project(xy[:, 0], xy[:, 1])
-    near = np.abs(d) < 10.0
-    if near.any():
-        s, d = s[near], d[near]
-    lo, hi = float(s.min()), float(s.max())
-    if world.goal_s_m is not None and not lo <= world.goal_s_m <= hi:
-        lo, hi = min(lo, world.goal_s_m), max(hi, world.goal_s_m)
-    return lo, hi, float(d.min()), float(d.max())
-
-
-def _goal_window(world: ScenarioWorld, span: tuple[float, float, float, float] | None,
-                 velocity: tuple[float, float] | None) -> GoalWindow | None:
-    """The goal as the approach sees it (runtime/goal_approach.py), None without a position goal."""
-    if not world.has_position_goal or span is None:
-        return None
-    entry, exit_ = span[0], span[1]
-    centre = world.goal_s_m if world.goal_s_m is not None else 0.5 * (entry + exit_)
-    t0, t1 = (step * world.dt_s for step in world.goal_time_steps)
-    return GoalWindow(entry_m=entry, exit_m=exit_, centre_m=centre, t_start_s=t0, t_end_s=t1,
-                      v_lo_mps=None if velocity is None else velocity[0],
-                      v_hi_mps=None if velocity is None else velocity[1])
-
-
-def _goal_velocity(world: ScenarioWorld) -> tuple[float, float] | None:
-    """(lo, hi) of the goal's velocity interval [m/s], or None."""
-    for state in world.planning_problem.goal.state_list:
-        v = getattr(state, "velocity", None)
-        if v is not None:
-            return float(getattr(v, "start", v)), float(getattr(v, "end", v))
-    return None
 
 
 __all__ = ["MhhtofEnv", "EnvConfig", "scenario_files", "split_of", "select_split", "SPLITS"]

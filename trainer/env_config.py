@@ -19,6 +19,7 @@ from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
+from mhhtof.runtime.planning_context import CorridorShaping
 from mhhtof.runtime.profiles import EgoProfile
 from mhhtof.trainer.reward import RewardConfig
 
@@ -89,6 +90,12 @@ class EnvConfig:
     def corridor_margin_for(self, profile: EgoProfile) -> float:
         """The corridor margin [m] for ``profile`` (a disc or a rectangle)."""
         return float(self.disc_corridor_margin_m if profile.disc else self.corridor_margin_m)
+
+    def corridor_shaping(self, profile: EgoProfile) -> CorridorShaping:
+        """The planner corridor's shaping for ``profile`` (``runtime/planning_context.py``): its margin, the goal
+        taper, the start hold and fade."""
+        return CorridorShaping(margin_m=self.corridor_margin_for(profile), goal_taper_m=float(self.goal_taper_m),
+                               start_hold_m=float(self.start_hold_m), start_fade_m=float(self.start_fade_m))
 
     # --- persistence ------------------------------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:

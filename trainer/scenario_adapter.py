@@ -73,10 +73,13 @@ from typing import Any
 
 import numpy as np
 
+from mhhtof.runtime.goal_region import GoalRegion
+from mhhtof.runtime.planning_context import piecewise_constant_at
 from mhhtof.runtime.profiles import EgoProfile, get_profile
-from mhhtof.runtime.recording import sample_tracks
+from mhhtof.runtime.scenario_tracks import sample_tracks
 from mhhtof.runtime.world_model import Corridor, EgoState, ObstacleSet, ObstacleType, ReferencePath
 from mhhtof.trainer import route_geometry as rg
+from mhhtof.trainer.goal_parser import parse_goal, shape_center
 from mhhtof.trainer.obstacle_tracks import SELF_MATCH_TOLERANCE, obstacle_tracks
 from mhhtof.trainer.path_shaping import (KAPPA_BOUND_FRACTION, PATH_EDGE_CLEARANCE_M, fit_goal_pose,
                                          limit_path_curvature)
@@ -158,6 +161,10 @@ class ScenarioWorld:
     last_obstacle_step: int
     """Last scenario time step of the obstacle arrays (recorded or extrapolated; 0 when there are no dynamic
     obstacles). Past it only the static obstacles remain; the episode goes on."""
+    goal: GoalRegion
+    """The planning problem's goal as arrays, parsed once (``goal_parser.parse_goal``): ``goal_time_steps``,
+    ``has_position_goal`` and ``goal_center_xy`` are read from it, and so are the environment's goal span and
+    goal flag, the termination's bounding circles and the recording's goal."""
     centre_line_kappa_max_per_m: float = 0.0
     """max |kappa| [1/m] of the path along the lane centre lines, before the curvature limit (equal to the
     reference path's when it did not have to move)."""
@@ -199,9 +206,7 @@ class ScenarioWorld:
         limits = self.speed_limit_mps
         if limits is None:
             return float(self.v_desired_mps)
-        s = self.reference_path.s
-        i = int(np.searchsorted(s, float(s_m), side="right")) - 1
-        return float(limits[min(max(i, 0), limits.shape[0] - 1)])
+        return piecewise_constant_at(self.reference_path.s, limits, s_m)
 
     def goal_reached(self, x: float, y: float, theta: float, v: float, time_step: int) -> bool:
         """commonroad's ``planning_problem.goal.is_reached`` for the ego at (x, y, theta, v, time_step)."""
@@ -269,7 +274,12 @@ def _load(path: Path, prof: EgoProfile, horizon_s: float, ds_m: float, oncoming:
     if not ego.is_finite():
         raise ScenarioError(f"{path.name}: the ego's initial state is not finite: {ego}")
 
-    goal = _goal_info(problem)
+    try:
+        goal_region = parse_goal(problem)
+    except ValueError as exc:
+        raise ScenarioError(f"{path.name}: unusable goal: {exc}") from exc
+    goal = {"time": goal_region.time_window, "center": goal_region.center,
+            "velocity": goal_region.velocity_interval}
     tracks = obstacle_tracks(scenario, ego, goal["time"][1])
     ids, states, valid, static = tracks.ids, tracks.states, tracks.valid, tracks.static
     lengths, widths, types = tracks.length_m, tracks.width_m, tracks.types
@@ -316,14 +326,13 @@ def _load(path: Path, prof: EgoProfile, horizon_s: float, ds_m: float, oncoming:
 
     ref, points, _ = limit_path_curvature(ref, points, offsets, prof, ds_m, (ego.x_m, ego.y_m))
     goal_fitted = False
-    pose_goal = next((gs for gs in problem.goal.state_list if getattr(gs, "position", None) is not None
-                      and getattr(gs, "orientation", None) is not None), None)
-    if pose_goal is not None:
-        orient = pose_goal.orientation
+    pose_state = goal_region.pose_state()
+    if pose_state is not None:
+        # fit_goal_pose tests path points against the commonroad shape itself (contains_point)
+        region = problem.goal.state_list[pose_state].position
         ref, points, goal_fitted = fit_goal_pose(
-            ref, points, offsets, prof, ds_m, (ego.x_m, ego.y_m, ego.theta_rad), pose_goal.position,
-            _shape_center(pose_goal.position),
-            (float(getattr(orient, "start", orient)), float(getattr(orient, "end", orient))),
+            ref, points, offsets, prof, ds_m, (ego.x_m, ego.y_m, ego.theta_rad), region, shape_center(region),
+            tuple(float(v) for v in goal_region.orientation_rad[pose_state]),
             kappa_limit=max(float(np.max(np.abs(ref.kappa))), KAPPA_BOUND_FRACTION * prof.kappa_max_per_m))
     blocked: set[int] = set()
     if oncoming:
@@ -361,7 +370,7 @@ def _load(path: Path, prof: EgoProfile, horizon_s: float, ds_m: float, oncoming:
         obstacle_types=types, dropped_obstacles=tracks.dropped, track_repairs=tracks.repairs,
         goal_time_steps=goal["time"],
         has_position_goal=goal["center"] is not None, goal_center_xy=center, goal_s_m=goal_s,
-        last_obstacle_step=last_obstacle_step,
+        last_obstacle_step=last_obstacle_step, goal=goal_region,
         centre_line_kappa_max_per_m=float(np.max(np.abs(ref0.kappa))), goal_pose_fitted=goal_fitted,
         speed_limit_mps=speed_limits, speed_limit_from_sign=from_sign,
     )
@@ -428,32 +437,6 @@ def _extend_along_successors(network, lanelets: list[int], centre: np.ndarray, s
 def _shapely_point(x: float, y: float):
     import shapely.geometry
     return shapely.geometry.Point(x, y)
-
-
-def _shape_center(shape) -> np.ndarray:
-    from commonroad.geometry.shape import ShapeGroup
-    if isinstance(shape, ShapeGroup):
-        return np.mean([np.asarray(s.center, dtype=np.float64) for s in shape.shapes], axis=0)
-    return np.asarray(shape.center, dtype=np.float64)
-
-
-def _goal_info(problem) -> dict:
-    """time (start, end) union over goal states; center (x, y) of the first positional state or None;
-    velocity (lo, hi) of the first state that has one or None."""
-    states = problem.goal.state_list
-    starts, ends, center, velocity = [], [], None, None
-    for gs in states:
-        ts = getattr(gs, "time_step", None)
-        if ts is not None:
-            starts.append(int(math.floor(getattr(ts, "start", ts))))
-            ends.append(int(math.ceil(getattr(ts, "end", ts))))
-        if center is None and getattr(gs, "position", None) is not None:
-            center = tuple(float(c) for c in _shape_center(gs.position))
-        if velocity is None and getattr(gs, "velocity", None) is not None:
-            v = gs.velocity
-            velocity = (float(getattr(v, "start", v)), float(getattr(v, "end", v)))
-    time = (min(starts), max(ends)) if starts else (0, 0)
-    return {"time": time, "center": center, "velocity": velocity}
 
 
 def _desired_speed(velocity: tuple[float, float] | None, prof: EgoProfile) -> float:

@@ -77,31 +77,12 @@ def goal_bounding_circles(planning_problem: object) -> list[tuple[float, float, 
     """(x, y, radius) [m] of circles around every goal region, or None when some goal state has no position.
 
     Lets the "every goal condition but the time" test skip commonroad's goal check (~20-90 us, shapely)
-    while the ego is clearly outside every region; the check itself stays the exact one.
+    while the ego is clearly outside every region; the check itself stays the exact one. The circles are the
+    parsed goal's (``goal_parser.parse_goal``, ``GoalRegion.bounding_circles``); a loaded world has them in
+    ``world.goal``.
     """
-    circles: list[tuple[float, float, float]] = []
-    for state in planning_problem.goal.state_list:  # type: ignore[attr-defined]
-        shape = getattr(state, "position", None)
-        if shape is None:
-            return None
-        parts = getattr(shape, "shapes", None) or [shape]  # a ShapeGroup holds several shapes
-        bounds = np.array([_shape_bounds(part) for part in parts])  # (n, 4) min_x, min_y, max_x, max_y
-        lo_x, lo_y = bounds[:, 0].min(), bounds[:, 1].min()
-        hi_x, hi_y = bounds[:, 2].max(), bounds[:, 3].max()
-        cx, cy = 0.5 * (lo_x + hi_x), 0.5 * (lo_y + hi_y)
-        circles.append((cx, cy, 0.5 * float(np.hypot(hi_x - lo_x, hi_y - lo_y)) + 1e-6))
-    return circles
-
-
-def _shape_bounds(shape: object) -> tuple[float, float, float, float]:
-    """(min_x, min_y, max_x, max_y) [m] of a commonroad shape; a circle's from its radius (commonroad-io 2024.3's
-    ``Circle.shapely_object`` is a disc of half the radius)."""
-    from commonroad.geometry.shape import Circle
-
-    if isinstance(shape, Circle):
-        (x, y), r = np.asarray(shape.center, dtype=np.float64), float(shape.radius)
-        return x - r, y - r, x + r, y + r
-    return tuple(shape.shapely_object.bounds)  # type: ignore[attr-defined]
+    from mhhtof.trainer.goal_parser import parse_goal
+    return parse_goal(planning_problem).bounding_circles()
 
 
 def create_obstacle_collision_checker(scenario: object, exclude_ids: Iterable[int] = ()) -> object:
