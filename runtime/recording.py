@@ -1,18 +1,23 @@
-"""A compact recording of a scenario that the runtime replays without commonroad-io.
+"""A recording of a scenario: everything the runtime loop plans with, replayed without commonroad-io.
 
-``mhhtof record SCENARIO.xml -o FILE`` (trainer side, ``mhhtof.trainer.recording_writer``) turns a CommonRoad
-scenario into a :class:`Recording`: the reference-path points, the corridor (lane-edge offsets), the other
-road users' tracks per scenario time step, the goal and the time step. The file is a ``.npz`` of plain numeric
-and fixed-width string arrays, read with ``allow_pickle=False``: nothing here unpickles anything.
+``mhhtof record SCENARIO.xml -o FILE`` (trainer side, ``mhhtof.trainer.recording_writer``) builds the
+scenario's :class:`~mhhtof.runtime.planning_context.PlanningContext` exactly as the training environment does
+and stores every array of it: the resampled reference path (its s, x, y, theta, kappa, dkappa samples, so the
+device does not rebuild and re-smooth it), the lane corridor, the PLANNER corridor (shaped: goal narrowing,
+start widening, margin; and the shaping values it was made with), the speed limits along the path, the goal
+(its states' time, speed and heading intervals and regions), its span on the path and its window as the goal
+approach sees it, the desired speed, the other road users' tracks per scenario step, the ego's initial state
+and the time step. :meth:`Recording.context` gives the context back, bit for bit, and
+``runtime/cycle_inputs.py`` turns it into the planner's inputs and the observation of each cycle, the same code
+as in training.
 
-The obstacle tracks are sampled for the planner by :func:`sample_tracks`, the ONE implementation shared with the
-trainer's scenario adapter (``mhhtof.trainer.scenario_adapter.ScenarioWorld.obstacles_at``), so a recording and
-the live scenario hand the planner the same predictions.
+The file is a ``.npz`` of plain numeric and fixed-width string arrays, read with ``allow_pickle=False``:
+nothing here unpickles anything. :data:`FORMAT_VERSION` is 2 (issue 11). A version-1 file (it stored the lane
+corridor only, no planner corridor, goal span or speed limits) is refused with a one-line error: it cannot be
+upgraded in place, because the speed limits come from the CommonRoad file's traffic signs; record it again.
 
-Goal check. :meth:`Recording.goal_reached` mirrors commonroad-io's ``GoalRegion.is_reached``: the goal is
-reached when, for ANY of its goal states, the time step lies in the state's interval and the position (if the
-state has one), velocity and orientation (wrapped like commonroad's ``AngleInterval``) do too. Rectangles and
-polygons are stored as polygons (exact), circles as centre and radius (exact).
+Goal check: :meth:`Recording.goal_reached` is ``GoalRegion.reached`` (``runtime/goal_region.py``), which mirrors
+commonroad-io's ``GoalRegion.is_reached``.
 """
 
 from __future__ import annotations
@@ -23,126 +28,59 @@ from pathlib import Path
 
 import numpy as np
 
+from mhhtof.runtime.goal_approach import GoalWindow
+from mhhtof.runtime.goal_region import GoalRegion, point_in_polygon
+from mhhtof.runtime.planning_context import CorridorShaping, GoalSpan, PlanningContext
+from mhhtof.runtime.scenario_tracks import ObstacleTracks, sample_tracks
+from mhhtof.runtime.world_model import Corridor, EgoState, ObstacleSet, ReferencePath
+
 #: Version of the file layout written by :meth:`Recording.save`; :meth:`Recording.load` refuses others.
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
 
-_TWO_PI = 2.0 * math.pi
-
-
-def sample_tracks(states: np.ndarray, valid: np.ndarray, static: np.ndarray, track_dt_s: float,
-                  t0_s: float, n_steps: int, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
-    """Sample obstacle tracks at the planner's times t_k = t0_s + k * dt_s, k = 0 .. n_steps - 1.
-
-    states: (K, T, 4) float64 [x, y, theta, v] at scenario times i * track_dt_s; valid: (K, T) bool;
-    static: (K,) bool, a static obstacle stands at its index-0 state at every time, also beyond the data.
-    Times between two scenario steps are interpolated linearly (theta along the shorter arc) and valid only
-    when both neighbours are; times on a step (within 1e-6 of a step) use it exactly; times before 0 or past
-    the last step are invalid for a dynamic obstacle (CommonRoad: absent after its last state), so past the
-    data only the static obstacles remain; no index ever reaches past T - 1. Invalid entries hold finite values
-    (the nearest stored state, or zeros).
-    Returns (states (K, n_steps, 4) float64, valid (K, n_steps) bool), freshly allocated.
-    """
-    if states.ndim != 3 or states.shape[2] != 4:
-        raise ValueError(f"states must have shape (K, T, 4), got {states.shape}")
-    n_obs, n_track = states.shape[0], states.shape[1]
-    if valid.shape != (n_obs, n_track):
-        raise ValueError(f"valid must have shape {(n_obs, n_track)}, got {valid.shape}")
-    if static.shape != (n_obs,):
-        raise ValueError(f"static must have shape ({n_obs},), got {static.shape}")
-    if not (math.isfinite(track_dt_s) and track_dt_s > 0 and math.isfinite(dt_s) and dt_s > 0):
-        raise ValueError(f"track_dt_s and dt_s must be finite and > 0, got {track_dt_s!r}, {dt_s!r}")
-    if not math.isfinite(t0_s):
-        raise ValueError(f"t0_s must be finite, got {t0_s!r}")
-    if not (isinstance(n_steps, (int, np.integer)) and n_steps >= 1):
-        raise ValueError(f"n_steps must be an int >= 1, got {n_steps!r}")
-    out_states = np.zeros((n_obs, n_steps, 4))
-    out_valid = np.zeros((n_obs, n_steps), dtype=bool)
-    if n_obs == 0 or n_track == 0:
-        return out_states, out_valid
-    # Fractional scenario index of each planner time, shape (n_steps,).
-    f = (t0_s + dt_s * np.arange(n_steps)) / track_dt_s
-    f_round = np.rint(f)
-    on_step = np.abs(f - f_round) < 1e-6
-    f = np.where(on_step, f_round, f)
-    i0 = np.floor(f).astype(np.int64)
-    w = f - i0  # 0 on a step
-    if on_step.all() and n_steps > 1 and np.all(np.diff(i0) == 1):
-        # Fast path (planner dt = scenario dt): a contiguous slice of the tracks, no interpolation.
-        lo, hi = int(i0[0]), int(i0[-1]) + 1
-        a, b = max(lo, 0), min(hi, n_track)
-        if a < b:
-            out_states[:, a - lo:b - lo] = states[:, a:b]
-            out_valid[:, a - lo:b - lo] = valid[:, a:b]
-        if np.any(static):
-            out_states[static] = states[static, 0, :][:, None, :]
-            out_valid[static] = True
-        np.nan_to_num(out_states, copy=False, nan=0.0, posinf=0.0, neginf=0.0)
-        return out_states, out_valid
-    inside = (i0 >= 0) & (i0 <= n_track - 1) & (on_step | (i0 + 1 <= n_track - 1))
-    i0c = np.clip(i0, 0, n_track - 1)
-    i1c = np.clip(i0 + 1, 0, n_track - 1)
-    a = states[:, i0c, :]  # (K, n_steps, 4)
-    b = states[:, i1c, :]
-    wk = w[None, :, None]
-    out_states[:] = a + wk * (b - a)
-    # theta along the shorter arc between the two neighbours, wrapped to (-pi, pi].
-    dtheta = np.remainder(b[:, :, 2] - a[:, :, 2] + math.pi, _TWO_PI) - math.pi
-    out_states[:, :, 2] = a[:, :, 2] + w[None, :] * dtheta
-    out_states[:, :, 2] = np.remainder(out_states[:, :, 2] + math.pi, _TWO_PI) - math.pi
-    both = valid[:, i0c] & (on_step[None, :] | valid[:, i1c])
-    out_valid[:] = both & inside[None, :]
-    if np.any(static):
-        out_states[static] = states[static, 0, :][:, None, :]
-        out_valid[static] = True
-    # Keep invalid entries finite (a track's NaN never leaks into the planner).
-    np.nan_to_num(out_states, copy=False, nan=0.0, posinf=0.0, neginf=0.0)
-    return out_states, out_valid
-
-
-def point_in_polygon(x: float, y: float, vertices: np.ndarray) -> bool:
-    """Even-odd test of (x, y) against a closed polygon (V, 2); points on an edge count as inside."""
-    px, py = vertices[:, 0], vertices[:, 1]
-    qx, qy = np.roll(px, -1), np.roll(py, -1)
-    # On an edge: collinear and within the segment's box (commonroad's shapely `intersects` counts it).
-    cross = (qx - px) * (y - py) - (qy - py) * (x - px)
-    seg_len = np.hypot(qx - px, qy - py)
-    on_edge = (np.abs(cross) <= 1e-9 * np.maximum(seg_len, 1.0)) & \
-        (np.minimum(px, qx) - 1e-9 <= x) & (x <= np.maximum(px, qx) + 1e-9) & \
-        (np.minimum(py, qy) - 1e-9 <= y) & (y <= np.maximum(py, qy) + 1e-9)
-    if np.any(on_edge):
-        return True
-    crosses = (py > y) != (qy > y)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        x_at = px + (y - py) * (qx - px) / (qy - py)
-    return bool(np.count_nonzero(crosses & (x < x_at)) % 2 == 1)
-
-
-def _angle_in_interval(value: float, lo: float, hi: float) -> bool:
-    """commonroad's AngleInterval.contains: (value - lo) wrapped to [0, 2 pi) lies within hi - lo."""
-    if hi - lo >= _TWO_PI:
-        return True
-    return float(np.remainder(value - lo, _TWO_PI)) <= hi - lo + 1e-12
-
+#: What each earlier version lacked (the load error says it).
+_OLD_VERSIONS = {1: "it has the lane corridor only: no planner corridor, goal span or window, speed limits or "
+                    "reference-path samples"}
 
 # Array fields of the file: name -> (dtype kind(s), number of dimensions).
 _ARRAY_FIELDS: dict[str, tuple[str, int]] = {
-    "reference_points": ("f", 2), "corridor_s_m": ("f", 1), "corridor_d_left_m": ("f", 1),
-    "corridor_d_right_m": ("f", 1), "obstacle_ids": ("iu", 1), "obstacle_states": ("f", 3),
-    "obstacle_valid": ("b", 2), "obstacle_static": ("b", 1), "obstacle_length_m": ("f", 1),
-    "obstacle_width_m": ("f", 1), "obstacle_types": ("iu", 1), "initial_state": ("f", 1),
+    "reference_points": ("f", 2),
+    "path_s_m": ("f", 1), "path_x_m": ("f", 1), "path_y_m": ("f", 1), "path_theta_rad": ("f", 1),
+    "path_kappa_per_m": ("f", 1), "path_dkappa_per_m2": ("f", 1),
+    "lane_d_left_m": ("f", 1), "lane_d_right_m": ("f", 1),
+    "planner_d_left_m": ("f", 1), "planner_d_right_m": ("f", 1),
+    "speed_limit_mps": ("f", 1), "speed_limit_from_sign": ("b", 1),
+    "obstacle_ids": ("iu", 1), "obstacle_states": ("f", 3), "obstacle_valid": ("b", 2), "obstacle_static": ("b", 1),
+    "obstacle_length_m": ("f", 1), "obstacle_width_m": ("f", 1), "obstacle_types": ("iu", 1),
+    "initial_state": ("f", 1),
     "goal_time_steps": ("iu", 2), "goal_velocity_mps": ("f", 2), "goal_orientation_rad": ("f", 2),
     "goal_polygon_vertices": ("f", 2), "goal_polygon_offsets": ("iu", 1), "goal_polygon_state": ("iu", 1),
-    "goal_circles": ("f", 2), "goal_center_xy": ("f", 1), "dropped_ids": ("iu", 1), "dropped_reasons": ("U", 1),
+    "goal_circles": ("f", 2), "goal_center_xy": ("f", 1), "goal_span_m": ("f", 1), "goal_window": ("f", 1),
+    "dropped_ids": ("iu", 1), "dropped_reasons": ("U", 1),
 }
 _SCALAR_FIELDS: dict[str, str] = {
-    "name": "U", "profile": "U", "dt_s": "f", "reference_ds_m": "f", "has_position_goal": "b",
-    "goal_s_m": "f", "v_desired_mps": "f",
+    "name": "U", "profile": "U", "dt_s": "f", "reference_ds_m": "f", "path_ds_m": "f", "goal_s_m": "f",
+    "v_desired_mps": "f", "corridor_margin_m": "f", "goal_taper_m": "f", "start_hold_m": "f", "start_fade_m": "f",
 }
+_PATH_FIELDS = ("path_s_m", "path_x_m", "path_y_m", "path_theta_rad", "path_kappa_per_m", "path_dkappa_per_m2")
+_ALONG_PATH = _PATH_FIELDS + ("lane_d_left_m", "lane_d_right_m", "planner_d_left_m", "planner_d_right_m",
+                              "speed_limit_mps", "speed_limit_from_sign")
+
+
+def _none_if_nan(value: float) -> float | None:
+    return None if math.isnan(value) else float(value)
+
+
+def _nan_if_none(value: float | None) -> float:
+    return math.nan if value is None else float(value)
 
 
 @dataclass(frozen=True, eq=False)
 class Recording:
-    """A scenario as plain arrays (SI units); see the module docstring. Arrays are made read-only."""
+    """A scenario's planning context and tracks as plain arrays (SI units); see the module docstring.
+
+    The constructor validates every field (ValueError naming it) and makes the arrays read-only. Make one with
+    :meth:`from_context` (the trainer's ``recording_from_world``) or :meth:`load`.
+    """
 
     name: str
     """Scenario id."""
@@ -151,15 +89,36 @@ class Recording:
     dt_s: float
     """Scenario time step [s] of the obstacle tracks and the goal's time steps."""
     reference_points: np.ndarray
-    """(N, 2) [m] points given to ``ReferencePath.from_points`` (rebuilt identically by :meth:`reference_path`)."""
+    """(N, 2) [m] points the reference path was built from (``ReferencePath.from_points``; for information:
+    the path itself is stored as samples, ``path_*``)."""
     reference_ds_m: float
-    """Resampling step [m] passed to ``ReferencePath.from_points``."""
-    corridor_s_m: np.ndarray
-    """(M,) arc length [m] of the corridor samples."""
-    corridor_d_left_m: np.ndarray
-    """(M,) left lane-edge offset [m] (> right)."""
-    corridor_d_right_m: np.ndarray
-    """(M,) right lane-edge offset [m]."""
+    """Resampling step [m] the path was built with (``ReferencePath.from_points``)."""
+    path_s_m: np.ndarray
+    """(n,) arc length [m] of the reference path's samples (uniform, from 0)."""
+    path_x_m: np.ndarray
+    """(n,) x [m]."""
+    path_y_m: np.ndarray
+    """(n,) y [m]."""
+    path_theta_rad: np.ndarray
+    """(n,) heading [rad], unwrapped."""
+    path_kappa_per_m: np.ndarray
+    """(n,) curvature [1/m]."""
+    path_dkappa_per_m2: np.ndarray
+    """(n,) d kappa / ds [1/m^2]."""
+    path_ds_m: float
+    """Sample spacing of the path [m] (``ReferencePath.ds_m``)."""
+    lane_d_left_m: np.ndarray
+    """(n,) left lane-edge offset [m] (> right): the lane corridor (observation, reward)."""
+    lane_d_right_m: np.ndarray
+    """(n,) right lane-edge offset [m]."""
+    planner_d_left_m: np.ndarray
+    """(n,) left edge of the planner corridor [m] (``planning_context.shape_planner_corridor``)."""
+    planner_d_right_m: np.ndarray
+    """(n,) right edge of the planner corridor [m]."""
+    speed_limit_mps: np.ndarray
+    """(n,) speed limit [m/s] at each path sample (MAX_SPEED signs, else the profile's comfort speed)."""
+    speed_limit_from_sign: np.ndarray
+    """(n,) bool: the limit there comes from a traffic sign."""
     obstacle_ids: np.ndarray
     """(K,) CommonRoad obstacle ids."""
     obstacle_states: np.ndarray
@@ -190,14 +149,25 @@ class Recording:
     """(Q,) index of the goal state each polygon belongs to."""
     goal_circles: np.ndarray
     """(C, 4) [x m, y m, radius m, goal state index] of circular goal regions."""
-    has_position_goal: bool
-    """True when some goal state has a position."""
     goal_center_xy: np.ndarray
     """(2,) centre of the goal region [m], NaN when there is none."""
     goal_s_m: float
     """Goal centre projected on the reference path [m], NaN when there is none."""
+    goal_span_m: np.ndarray
+    """(4,) [entry, exit, d_min, d_max] [m] of the goal region on the path (``GoalSpan``), NaN: none."""
+    goal_window: np.ndarray
+    """(7,) [entry m, exit m, centre m, t_start s, t_end s, v_lo m/s, v_hi m/s] (``GoalWindow``), all NaN:
+    none; v_lo, v_hi NaN: no speed interval."""
     v_desired_mps: float
     """Desired speed [m/s]."""
+    corridor_margin_m: float
+    """``CorridorShaping.margin_m`` the planner corridor was made with [m]."""
+    goal_taper_m: float
+    """``CorridorShaping.goal_taper_m`` [m]."""
+    start_hold_m: float
+    """``CorridorShaping.start_hold_m`` [m]."""
+    start_fade_m: float
+    """``CorridorShaping.start_fade_m`` [m]."""
     dropped_ids: np.ndarray
     """(D,) ids of obstacles left out of the tracks."""
     dropped_reasons: np.ndarray
@@ -211,62 +181,131 @@ class Recording:
             if value.ndim != ndim or (value.dtype.kind not in kinds and value.size > 0):
                 raise ValueError(f"Recording.{name} must be {ndim}-D of kind {kinds!r}, "
                                  f"got shape {value.shape} dtype {value.dtype}")
-        for name in ("dt_s", "reference_ds_m", "v_desired_mps"):
+        for name, kind in _SCALAR_FIELDS.items():
             value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0 or (name == "v_desired_mps" and value == 0)):
+            ok = isinstance(value, str) if kind == "U" else \
+                isinstance(value, (int, float, np.floating, np.integer)) and not isinstance(value, bool)
+            if not ok:
+                raise ValueError(f"Recording.{name} must be a {'string' if kind == 'U' else 'number'}, "
+                                 f"got {value!r}")
+        for name in ("dt_s", "reference_ds_m", "path_ds_m"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"Recording.{name} must be finite and > 0, got {value!r}")
         n_ref = self.reference_points.shape[0]
         if self.reference_points.shape != (n_ref, 2) or n_ref < 2 or not np.all(np.isfinite(self.reference_points)):
             raise ValueError(f"Recording.reference_points must be (N >= 2, 2) finite, got {self.reference_points.shape}")
-        m = self.corridor_s_m.shape[0]
-        if m < 2 or self.corridor_d_left_m.shape != (m,) or self.corridor_d_right_m.shape != (m,):
-            raise ValueError("Recording.corridor_s_m/d_left_m/d_right_m must be (M >= 2,) arrays of one length")
-        if not (np.all(np.isfinite(self.corridor_s_m)) and np.all(np.diff(self.corridor_s_m) > 0)):
-            raise ValueError("Recording.corridor_s_m must be finite and strictly increasing")
-        if not (np.all(np.isfinite(self.corridor_d_left_m)) and np.all(np.isfinite(self.corridor_d_right_m))
-                and np.all(self.corridor_d_left_m > self.corridor_d_right_m)):
-            raise ValueError("Recording.corridor_d_left_m must be finite and > corridor_d_right_m everywhere")
-        k, t = self.obstacle_states.shape[:2]
-        if self.obstacle_states.shape != (k, t, 4) or not np.all(np.isfinite(self.obstacle_states)):
-            raise ValueError(f"Recording.obstacle_states must be (K, T, 4) finite, got {self.obstacle_states.shape}")
-        if self.obstacle_valid.shape != (k, t):
-            raise ValueError(f"Recording.obstacle_valid must be {(k, t)}, got {self.obstacle_valid.shape}")
-        for name in ("obstacle_ids", "obstacle_static", "obstacle_length_m", "obstacle_width_m", "obstacle_types"):
-            if getattr(self, name).shape != (k,):
-                raise ValueError(f"Recording.{name} must have shape ({k},), got {getattr(self, name).shape}")
-        if not (np.all(self.obstacle_length_m > 0) and np.all(self.obstacle_width_m > 0)):
-            raise ValueError("Recording.obstacle_length_m and obstacle_width_m must be > 0")
+        n = self.path_s_m.shape[0]
+        for name in _ALONG_PATH:
+            if getattr(self, name).shape != (n,):
+                raise ValueError(f"Recording.{name} must have shape ({n},) like path_s_m, got "
+                                 f"{getattr(self, name).shape}")
+        s = self.path_s_m
+        if n < 2 or not all(np.isfinite(getattr(self, f)).all() for f in _PATH_FIELDS) or s[0] != 0.0 \
+                or not np.all(np.abs(np.diff(s) - self.path_ds_m) <= 1e-9 * max(1.0, self.path_ds_m)):
+            raise ValueError("Recording.path_* must be >= 2 finite samples, path_s_m from 0 in steps of path_ds_m")
+        if self.goal_span_m.shape != (4,) or self.goal_window.shape != (7,):
+            raise ValueError("Recording.goal_span_m must have shape (4,) and goal_window shape (7,)")
         if self.initial_state.shape != (6,) or not np.all(np.isfinite(self.initial_state)):
             raise ValueError(f"Recording.initial_state must be (6,) finite, got {self.initial_state.shape}")
-        g = self.goal_time_steps.shape[0]
-        if g < 1 or self.goal_time_steps.shape != (g, 2) or np.any(self.goal_time_steps[:, 1] < self.goal_time_steps[:, 0]):
-            raise ValueError("Recording.goal_time_steps must be (G >= 1, 2) intervals with end >= start")
-        for name in ("goal_velocity_mps", "goal_orientation_rad"):
-            if getattr(self, name).shape != (g, 2):
-                raise ValueError(f"Recording.{name} must have shape ({g}, 2), got {getattr(self, name).shape}")
-        q = self.goal_polygon_state.shape[0]
-        offs = self.goal_polygon_offsets
-        if offs.shape != (q + 1,) or offs[0] != 0 or offs[-1] != self.goal_polygon_vertices.shape[0] \
-                or np.any(np.diff(offs) < 3):
-            raise ValueError("Recording.goal_polygon_offsets must start at 0, end at the vertex count and give "
-                             "each polygon >= 3 vertices")
-        if q and (self.goal_polygon_vertices.shape[1] != 2 or np.any(self.goal_polygon_state >= g)):
-            raise ValueError("Recording.goal_polygon_vertices must be (P, 2) and goal_polygon_state < G")
-        if self.goal_circles.size and (self.goal_circles.shape[1] != 4 or np.any(self.goal_circles[:, 3] >= g)):
-            raise ValueError("Recording.goal_circles must be (C, 4) with goal state index < G")
-        if not (np.isfinite(self.goal_polygon_vertices).all() and np.isfinite(self.goal_circles).all()):
-            # NaN vertices / circles would make the goal silently unreachable (every test False)
-            raise ValueError("Recording.goal_polygon_vertices and goal_circles must be finite")
-        if self.goal_circles.size and np.any(self.goal_circles[:, 2] <= 0):
-            raise ValueError("Recording.goal_circles radii must be > 0")
-        if self.goal_center_xy.shape != (2,):
-            raise ValueError(f"Recording.goal_center_xy must have shape (2,), got {self.goal_center_xy.shape}")
+        if self.obstacle_ids.shape != self.obstacle_static.shape:
+            raise ValueError(f"Recording.obstacle_ids must have shape {self.obstacle_static.shape}, "
+                             f"got {self.obstacle_ids.shape}")
         if self.dropped_ids.shape != self.dropped_reasons.shape:
             raise ValueError("Recording.dropped_ids and dropped_reasons must have one length")
         for f in fields(self):
             value = getattr(self, f.name)
             if isinstance(value, np.ndarray):
                 value.flags.writeable = False
+        self.context()  # the context's own checks: corridors, goal, tracks, span and window (cached)
+
+    # ------------------------------------------------------------------ context
+    @classmethod
+    def from_context(cls, context: PlanningContext, *, reference_points: np.ndarray, reference_ds_m: float,
+                     obstacle_ids: np.ndarray, dropped_ids: np.ndarray | None = None,
+                     dropped_reasons: np.ndarray | None = None) -> "Recording":
+        """The recording of ``context`` (its arrays copied), with the provenance the context does not hold: the
+        points the path was built from, the obstacles' ids, the obstacles left out and why."""
+        ref = context.reference_path
+        goal = context.goal
+        tracks = context.tracks
+        span = context.goal_span
+        window = context.goal_window
+        shaping = context.shaping
+        c = np.array  # copies: the recording owns its arrays
+        return cls(
+            name=context.name, profile=context.profile, dt_s=float(context.dt_s),
+            reference_points=c(reference_points, dtype=np.float64), reference_ds_m=float(reference_ds_m),
+            path_s_m=c(ref.s), path_x_m=c(ref.x), path_y_m=c(ref.y), path_theta_rad=c(ref.theta),
+            path_kappa_per_m=c(ref.kappa), path_dkappa_per_m2=c(ref.dkappa), path_ds_m=float(ref.ds_m),
+            lane_d_left_m=c(context.lane_corridor.d_left_m), lane_d_right_m=c(context.lane_corridor.d_right_m),
+            planner_d_left_m=c(context.planner_corridor.d_left_m),
+            planner_d_right_m=c(context.planner_corridor.d_right_m),
+            speed_limit_mps=c(context.speed_limit_mps, dtype=np.float64),
+            speed_limit_from_sign=c(context.speed_limit_from_sign, dtype=bool),
+            obstacle_ids=c(obstacle_ids, dtype=np.int64), obstacle_states=c(tracks.states, dtype=np.float64),
+            obstacle_valid=c(tracks.valid, dtype=bool), obstacle_static=c(tracks.static, dtype=bool),
+            obstacle_length_m=c(tracks.length_m, dtype=np.float64), obstacle_width_m=c(tracks.width_m, dtype=np.float64),
+            obstacle_types=c(tracks.types, dtype=np.int64), initial_state=context.initial_state.as_array(),
+            goal_time_steps=c(goal.time_steps), goal_velocity_mps=c(goal.velocity_mps),
+            goal_orientation_rad=c(goal.orientation_rad), goal_polygon_vertices=c(goal.polygon_vertices),
+            goal_polygon_offsets=c(goal.polygon_offsets), goal_polygon_state=c(goal.polygon_state),
+            goal_circles=c(goal.circles), goal_center_xy=c(goal.center_xy),
+            goal_s_m=_nan_if_none(context.goal_s_m),
+            goal_span_m=c(span, dtype=np.float64) if span is not None else np.full(4, math.nan),
+            goal_window=(np.array([window.entry_m, window.exit_m, window.centre_m, window.t_start_s, window.t_end_s,
+                                   _nan_if_none(window.v_lo_mps), _nan_if_none(window.v_hi_mps)])
+                         if window is not None else np.full(7, math.nan)),
+            v_desired_mps=float(context.v_desired_mps), corridor_margin_m=shaping.margin_m,
+            goal_taper_m=shaping.goal_taper_m, start_hold_m=shaping.start_hold_m, start_fade_m=shaping.start_fade_m,
+            dropped_ids=c(dropped_ids if dropped_ids is not None else [], dtype=np.int64),
+            dropped_reasons=c(dropped_reasons if dropped_reasons is not None else [], dtype=str),
+        )
+
+    def context(self) -> PlanningContext:
+        """The scenario's ``PlanningContext`` as recorded (built once, then cached): what ``CycleInputs`` plans
+        with. ValueError naming the problem when the arrays do not fit together."""
+        cached = self.__dict__.get("_context")
+        if cached is not None:
+            return cached
+        try:
+            arrays = [np.ascontiguousarray(getattr(self, f), dtype=np.float64) for f in _PATH_FIELDS]
+            ref = ReferencePath(*arrays, ds_m=float(self.path_ds_m))
+            goal = GoalRegion(time_steps=self.goal_time_steps, velocity_mps=self.goal_velocity_mps,
+                              orientation_rad=self.goal_orientation_rad, polygon_vertices=self.goal_polygon_vertices,
+                              polygon_offsets=self.goal_polygon_offsets, polygon_state=self.goal_polygon_state,
+                              circles=self.goal_circles, center_xy=self.goal_center_xy)
+            tracks = ObstacleTracks(states=self.obstacle_states, valid=self.obstacle_valid, static=self.obstacle_static,
+                                    length_m=self.obstacle_length_m, width_m=self.obstacle_width_m,
+                                    types=self.obstacle_types, dt_s=float(self.dt_s))
+            span_ok = np.isfinite(self.goal_span_m)
+            if span_ok.any() and not span_ok.all():
+                raise ValueError("goal_span_m must be all finite or all NaN")
+            span = GoalSpan(*(float(v) for v in self.goal_span_m)) if span_ok.all() else None
+            w = self.goal_window
+            if np.isnan(w[:5]).all():
+                window = None
+            elif np.isfinite(w[:5]).all():
+                window = GoalWindow(entry_m=float(w[0]), exit_m=float(w[1]), centre_m=float(w[2]),
+                                    t_start_s=float(w[3]), t_end_s=float(w[4]), v_lo_mps=_none_if_nan(w[5]),
+                                    v_hi_mps=_none_if_nan(w[6]))
+            else:
+                raise ValueError("goal_window must have its first five entries all finite or all NaN")
+            x, y, theta, v, a, yaw_rate = (float(value) for value in self.initial_state)
+            context = PlanningContext(
+                name=self.name, profile=self.profile, dt_s=float(self.dt_s), reference_path=ref,
+                lane_corridor=Corridor(ref, self.lane_d_left_m, self.lane_d_right_m),
+                planner_corridor=Corridor(ref, self.planner_d_left_m, self.planner_d_right_m),
+                goal=goal, goal_s_m=_none_if_nan(self.goal_s_m), goal_span=span, goal_window=window,
+                v_desired_mps=float(self.v_desired_mps), speed_limit_mps=self.speed_limit_mps,
+                speed_limit_from_sign=self.speed_limit_from_sign, tracks=tracks,
+                initial_state=EgoState(x, y, theta, v, a, yaw_rate),
+                shaping=CorridorShaping(margin_m=float(self.corridor_margin_m), goal_taper_m=float(self.goal_taper_m),
+                                        start_hold_m=float(self.start_hold_m), start_fade_m=float(self.start_fade_m)))
+        except ValueError as exc:
+            raise ValueError(f"Recording {self.name!r}: {exc}") from None
+        object.__setattr__(self, "_context", context)
+        return context
 
     # ------------------------------------------------------------------ file
     def save(self, path: str | Path) -> Path:
@@ -282,7 +321,7 @@ class Recording:
 
     @classmethod
     def load(cls, path: str | Path) -> "Recording":
-        """Read a file written by :meth:`save`; ValueError naming the problem for anything else."""
+        """Read a file written by :meth:`save`; ValueError (one line, naming the problem) for anything else."""
         path = Path(path)
         try:
             archive = np.load(path, allow_pickle=False)
@@ -299,6 +338,10 @@ class Recording:
                 version = int(archive["format_version"])
             except Exception as exc:
                 raise ValueError(f"{path}: field 'format_version' is unreadable: {exc}") from exc
+            if version in _OLD_VERSIONS:
+                raise ValueError(f"{path}: recording format version {version} ({_OLD_VERSIONS[version]}); this code "
+                                 f"reads version {FORMAT_VERSION}: record it again with `mhhtof record SCENARIO.xml "
+                                 f"-o {path.name}`")
             if version != FORMAT_VERSION:
                 raise ValueError(f"{path}: recording format version {version}, this code reads {FORMAT_VERSION}")
             kwargs = {}
@@ -322,6 +365,11 @@ class Recording:
 
     # ------------------------------------------------------------------ world
     @property
+    def has_position_goal(self) -> bool:
+        """True when some goal state has a position."""
+        return self.context().goal.has_position
+
+    @property
     def n_track_steps(self) -> int:
         """Number of scenario time steps with obstacle data (T)."""
         return int(self.obstacle_states.shape[1])
@@ -332,66 +380,38 @@ class Recording:
         (:func:`sample_tracks`); it is no end of the scenario, whose end is the goal's last time step."""
         return self.n_track_steps - 1
 
-    def reference_path(self):
-        """The planner's ``ReferencePath`` rebuilt from the stored points."""
-        from mhhtof.runtime.world_model import ReferencePath
-        return ReferencePath.from_points(np.array(self.reference_points), ds_m=self.reference_ds_m)
+    def reference_path(self) -> ReferencePath:
+        """The planner's ``ReferencePath`` (the stored samples)."""
+        return self.context().reference_path
 
-    def corridor(self, reference_path=None):
-        """The ``Corridor`` on ``reference_path`` (rebuilt when None), offsets interpolated onto its s."""
-        from mhhtof.runtime.world_model import Corridor
-        ref = self.reference_path() if reference_path is None else reference_path
-        d_left = np.interp(ref.s, self.corridor_s_m, self.corridor_d_left_m)
-        d_right = np.interp(ref.s, self.corridor_s_m, self.corridor_d_right_m)
-        return Corridor(ref, d_left, d_right)
+    def lane_corridor(self) -> Corridor:
+        """The lane corridor (lane edges) on :meth:`reference_path`."""
+        return self.context().lane_corridor
 
-    def ego_state(self):
+    def planner_corridor(self) -> Corridor:
+        """The corridor the planner is given, on :meth:`reference_path`."""
+        return self.context().planner_corridor
+
+    def ego_state(self) -> EgoState:
         """The ego's initial ``EgoState``."""
-        from mhhtof.runtime.world_model import EgoState
-        x, y, theta, v, a, w = (float(c) for c in self.initial_state)
-        return EgoState(x, y, theta, v, a, w)
+        return self.context().initial_state
 
-    def to_world(self):
-        """(ReferencePath, Corridor, EgoState): what a ``Planner`` needs besides the obstacles."""
-        ref = self.reference_path()
-        return ref, self.corridor(ref), self.ego_state()
+    def to_world(self) -> tuple[ReferencePath, Corridor, EgoState]:
+        """(ReferencePath, planner Corridor, EgoState): what a ``Planner`` needs besides the obstacles."""
+        ctx = self.context()
+        return ctx.reference_path, ctx.planner_corridor, ctx.initial_state
 
     def obstacle_arrays(self, time_step: float, n_steps: int, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
         """Tracks sampled for the planner from scenario step ``time_step`` (see :func:`sample_tracks`)."""
-        return sample_tracks(self.obstacle_states, self.obstacle_valid, self.obstacle_static, self.dt_s,
-                             float(time_step) * self.dt_s, n_steps, dt_s)
+        return self.context().tracks.predictions(time_step, n_steps, dt_s)
 
-    def obstacles_at(self, time_step: float, n_steps: int, dt_s: float = 0.1, **obstacle_set_kwargs):
+    def obstacles_at(self, time_step: float, n_steps: int, dt_s: float = 0.1, **obstacle_set_kwargs) -> ObstacleSet:
         """``ObstacleSet`` of the predictions at scenario step ``time_step`` for ``n_steps`` planner steps."""
-        from mhhtof.runtime.world_model import ObstacleSet
-        states, valid = self.obstacle_arrays(time_step, n_steps, dt_s)
-        return ObstacleSet.from_arrays(states, np.array(self.obstacle_length_m), np.array(self.obstacle_width_m),
-                                       np.array(self.obstacle_types), valid, dt_s=dt_s, **obstacle_set_kwargs)
+        return self.context().tracks.obstacle_set(time_step, n_steps, dt_s, **obstacle_set_kwargs)
 
     def goal_reached(self, x: float, y: float, theta: float, v: float, time_step: int) -> bool:
-        """Whether the state satisfies some goal state (see the module docstring)."""
-        for gi in range(self.goal_time_steps.shape[0]):
-            lo, hi = self.goal_time_steps[gi]
-            if not lo <= time_step <= hi:
-                continue
-            vlo, vhi = self.goal_velocity_mps[gi]
-            if not math.isnan(vlo) and not vlo <= v <= vhi:
-                continue
-            olo, ohi = self.goal_orientation_rad[gi]
-            if not math.isnan(olo) and not _angle_in_interval(theta, olo, ohi):
-                continue
-            polys = np.flatnonzero(self.goal_polygon_state == gi)
-            circles = self.goal_circles[self.goal_circles[:, 3] == gi] if self.goal_circles.size else self.goal_circles
-            if polys.size == 0 and circles.shape[0] == 0:
-                return True
-            for q in polys:
-                verts = self.goal_polygon_vertices[self.goal_polygon_offsets[q]:self.goal_polygon_offsets[q + 1]]
-                if point_in_polygon(x, y, verts):
-                    return True
-            for cx, cy, r, _ in circles:
-                if math.hypot(x - cx, y - cy) <= r:
-                    return True
-        return False
+        """Whether the state satisfies some goal state (``GoalRegion.reached``)."""
+        return self.context().goal.reached(x, y, theta, v, time_step)
 
 
 def demo_recording_path() -> Path:
@@ -404,3 +424,7 @@ def demo_recording_path() -> Path:
 def demo_recording() -> Recording:
     """The bundled demo :class:`Recording`."""
     return Recording.load(demo_recording_path())
+
+
+__all__ = ["Recording", "FORMAT_VERSION", "demo_recording", "demo_recording_path", "sample_tracks",
+           "point_in_polygon"]

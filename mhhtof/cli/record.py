@@ -15,7 +15,8 @@ def record(
     output: Path = typer.Option(..., "-o", "--output", dir_okay=False, help="Recording to write (.npz)."),
     profile: str = typer.Option("pedestrian", help="Ego profile: pedestrian or vehicle."),
 ) -> None:
-    """Reference path, corridor, obstacle tracks, goal and time step of SCENARIO, as one .npz file."""
+    """The planning context of SCENARIO (reference path, lane and planner corridors, speed limits, goal, its span
+    and window, desired speed), its obstacle tracks and time step, as one .npz file (the environment's defaults)."""
     from mhhtof.trainer.recording_writer import recording_from_world
     from mhhtof.trainer.scenario_adapter import ScenarioError, load_scenario
 

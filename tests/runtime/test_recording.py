@@ -8,8 +8,12 @@ import zipfile
 import numpy as np
 import pytest
 
-from mhhtof.runtime.recording import (FORMAT_VERSION, Recording, demo_recording, demo_recording_path,
-                                      point_in_polygon, sample_tracks)
+from mhhtof.runtime.goal_region import GoalRegion, point_in_polygon
+from mhhtof.runtime.planning_context import CorridorShaping, PlanningContext
+from mhhtof.runtime.profiles import get_profile
+from mhhtof.runtime.recording import FORMAT_VERSION, Recording, demo_recording, demo_recording_path
+from mhhtof.runtime.scenario_tracks import ObstacleTracks, sample_tracks
+from mhhtof.runtime.world_model import Corridor, EgoState, ReferencePath
 
 
 def _synthetic(k: int = 2, t: int = 12) -> Recording:
@@ -24,23 +28,28 @@ def _synthetic(k: int = 2, t: int = 12) -> Recording:
         valid[j, j:] = True  # obstacle j appears at step j
     states[k, :, :2] = (12.0, 1.0)
     valid[k] = True
-    s = np.linspace(0.0, 30.0, 61)
-    return Recording(
-        name="synthetic", profile="pedestrian", dt_s=0.1,
-        reference_points=np.column_stack((np.linspace(0, 30, 7), np.zeros(7))), reference_ds_m=0.5,
-        corridor_s_m=s, corridor_d_left_m=np.full(61, 1.5), corridor_d_right_m=np.full(61, -1.5),
-        obstacle_ids=np.arange(k + 1, dtype=np.int64), obstacle_states=states, obstacle_valid=valid,
-        obstacle_static=np.array([False] * k + [True]), obstacle_length_m=np.full(k + 1, 0.6),
-        obstacle_width_m=np.full(k + 1, 0.6), obstacle_types=np.array([6] * k + [7], dtype=np.int64),
-        initial_state=np.array([1.0, 0.0, 0.0, 1.0, 0.0, 0.0]),
-        goal_time_steps=np.array([[0, 300]], dtype=np.int64),
-        goal_velocity_mps=np.full((1, 2), math.nan), goal_orientation_rad=np.full((1, 2), math.nan),
-        goal_polygon_vertices=np.array([[27.0, -1.5], [29.0, -1.5], [29.0, 1.5], [27.0, 1.5]]),
-        goal_polygon_offsets=np.array([0, 4], dtype=np.int64), goal_polygon_state=np.array([0], dtype=np.int64),
-        goal_circles=np.zeros((0, 4)), has_position_goal=True, goal_center_xy=np.array([28.0, 0.0]),
-        goal_s_m=28.0, v_desired_mps=1.2, dropped_ids=np.array([9], dtype=np.int64),
-        dropped_reasons=np.array(["the ego recorded as an obstacle"]),
-    )
+    points = np.column_stack((np.linspace(0, 30, 7), np.zeros(7)))
+    ref = ReferencePath.from_points(points, ds_m=0.5)
+    goal = GoalRegion(time_steps=np.array([[0, 300]], dtype=np.int64), velocity_mps=np.full((1, 2), math.nan),
+                      orientation_rad=np.full((1, 2), math.nan),
+                      polygon_vertices=np.array([[27.0, -1.5], [29.0, -1.5], [29.0, 1.5], [27.0, 1.5]]),
+                      polygon_offsets=np.array([0, 4], dtype=np.int64), polygon_state=np.array([0], dtype=np.int64),
+                      circles=np.zeros((0, 4)), center_xy=np.array([28.0, 0.0]))
+    tracks = ObstacleTracks(states=states, valid=valid, static=np.array([False] * k + [True]),
+                            length_m=np.full(k + 1, 0.6), width_m=np.full(k + 1, 0.6),
+                            types=np.array([6] * k + [7], dtype=np.int64), dt_s=0.1)
+    context = PlanningContext.build(
+        name="synthetic", profile=get_profile("pedestrian"), dt_s=0.1, reference_path=ref,
+        lane_corridor=Corridor.constant(ref, 1.5, -1.5), goal=goal, goal_s_m=28.0, v_desired_mps=1.2,
+        tracks=tracks, initial_state=EgoState(1.0, 0.0, 0.0, 1.0), shaping=CorridorShaping())
+    return Recording.from_context(context, reference_points=points, reference_ds_m=0.5,
+                                  obstacle_ids=np.arange(k + 1, dtype=np.int64),
+                                  dropped_ids=np.array([9], dtype=np.int64),
+                                  dropped_reasons=np.array(["the ego recorded as an obstacle"]))
+
+
+def _bytes(a) -> bytes:
+    return np.ascontiguousarray(a).tobytes()
 
 
 def test_save_load_round_trip(tmp_path):
@@ -53,14 +62,23 @@ def test_save_load_round_trip(tmp_path):
             assert a.dtype.kind == b.dtype.kind and np.array_equal(a, b, equal_nan=a.dtype.kind == "f"), name
         else:
             assert a == b or (isinstance(a, float) and math.isnan(a) and math.isnan(b)), name
-    # the rebuilt world is the same as the original's
-    ref = back.reference_path()
-    assert ref.length_m == pytest.approx(30.0)
-    corridor = back.corridor(ref)
-    assert np.allclose(corridor.d_left_m, 1.5) and np.allclose(corridor.d_right_m, -1.5)
+    # the reloaded context is the original's, bit for bit
+    a, b = rec.context(), back.context()
+    for name in ("s", "x", "y", "theta", "kappa", "dkappa"):
+        assert _bytes(getattr(a.reference_path, name)) == _bytes(getattr(b.reference_path, name)), name
+    assert b.reference_path.ds_m == a.reference_path.ds_m and b.reference_path.length_m == pytest.approx(30.0)
+    for name in ("lane_corridor", "planner_corridor"):
+        assert _bytes(getattr(a, name).kernel_array()) == _bytes(getattr(b, name).kernel_array()), name
+    assert np.allclose(b.lane_corridor.d_left_m, 1.5) and np.allclose(b.lane_corridor.d_right_m, -1.5)
+    assert b.goal_span == a.goal_span and b.goal_window == a.goal_window and b.goal_s_m == 28.0
+    assert b.shaping == a.shaping and b.initial_state == a.initial_state and b.v_desired_mps == 1.2
+    assert _bytes(b.speed_limit_mps) == _bytes(a.speed_limit_mps)
+    ref, corridor, ego = back.to_world()
+    assert corridor is b.planner_corridor and ego.x_m == 1.0
+    # the planner corridor is the lane's less the 0.1 m margin (the straight lane leaves room for it)
+    assert np.allclose(corridor.d_left_m[ref.s < 20.0], 1.4)
     obs = back.obstacles_at(0, 31, 0.1)
     assert len(obs) == 3 and obs.n_steps == 31
-    assert back.ego_state().x_m == 1.0
 
 
 def test_obstacles_follow_the_planners_dt_and_past_the_data_only_static_ones_remain():
@@ -95,11 +113,11 @@ def test_garbage_file_is_a_value_error(tmp_path, content):
 
 def test_missing_field_is_named(tmp_path):
     rec = _synthetic()
-    data = {name: getattr(rec, name) for name in ("reference_points", "corridor_s_m")}
+    data = {name: getattr(rec, name) for name in ("reference_points", "path_s_m")}
     path = tmp_path / "partial.npz"
     with open(path, "wb") as fh:
         np.savez(fh, format_version=np.asarray(FORMAT_VERSION), **data)
-    with pytest.raises(ValueError, match="corridor_d_left_m|is missing"):
+    with pytest.raises(ValueError, match="is missing"):
         Recording.load(path)
 
 
@@ -125,12 +143,20 @@ def test_inconsistent_arrays_are_refused(tmp_path):
         data = {name: archive[name] for name in archive.files}
     bad = tmp_path / "bad.npz"
     with open(bad, "wb") as fh:
-        np.savez(fh, **{**data, "corridor_d_left_m": -data["corridor_d_left_m"]})
-    with pytest.raises(ValueError, match="corridor_d_left_m"):
+        np.savez(fh, **{**data, "lane_d_left_m": -data["lane_d_left_m"]})
+    with pytest.raises(ValueError, match="d_left_m"):
+        Recording.load(bad)
+    with open(bad, "wb") as fh:
+        np.savez(fh, **{**data, "planner_d_right_m": data["planner_d_right_m"][:-1]})
+    with pytest.raises(ValueError, match="planner_d_right_m"):
         Recording.load(bad)
     with open(bad, "wb") as fh:
         np.savez(fh, **{**data, "obstacle_valid": data["obstacle_valid"][:, :-1]})
-    with pytest.raises(ValueError, match="obstacle_valid"):
+    with pytest.raises(ValueError, match="valid"):
+        Recording.load(bad)
+    with open(bad, "wb") as fh:
+        np.savez(fh, **{**data, "goal_window": np.r_[data["goal_window"][:4], np.nan, data["goal_window"][5:]]})
+    with pytest.raises(ValueError, match="goal_window"):
         Recording.load(bad)
     assert zipfile.is_zipfile(bad)
 
@@ -176,6 +202,17 @@ def test_sample_tracks_rejects_bad_shapes():
         sample_tracks(np.zeros((2, 3, 4)), np.zeros((2, 3), bool), np.zeros(2, bool), 0.0, 0.0, 3, 0.1)
 
 
+def test_version_1_is_refused_with_one_line(tmp_path):
+    path = _synthetic().save(tmp_path / "old.npz")
+    with np.load(path) as archive:
+        data = {name: archive[name] for name in archive.files}
+    with open(path, "wb") as fh:
+        np.savez(fh, **{**data, "format_version": np.asarray(1)})
+    with pytest.raises(ValueError, match="format version 1 .* record it again") as info:
+        Recording.load(path)
+    assert "\n" not in str(info.value)
+
+
 def test_goal_reached_checks_region_and_time():
     rec = _synthetic()
     assert rec.goal_reached(28.0, 0.0, 0.0, 1.0, 10)
@@ -197,9 +234,14 @@ def test_demo_recording_loads_and_builds_a_world():
     s, d = ref.project(ego.x_m, ego.y_m)
     lo, hi = corridor.bounds_at(s)
     assert hi < d < lo
+    # the planner corridor is the shaped one, not the lane's: narrower by the margin at the start
+    lane_lo, lane_hi = rec.lane_corridor().bounds_at(s)
+    assert lo == pytest.approx(lane_lo - rec.corridor_margin_m) and hi == pytest.approx(lane_hi + rec.corridor_margin_m)
     obs = rec.obstacles_at(0, 31, 0.1)
     assert len(obs) == rec.obstacle_ids.size
     assert rec.has_position_goal and not rec.goal_reached(ego.x_m, ego.y_m, ego.theta_rad, ego.v_mps, 0)
+    context = rec.context()
+    assert context.goal_span is not None and context.goal_window is not None and context.profile == "pedestrian"
 
 
 def test_recording_module_imports_no_commonroad():
@@ -214,17 +256,17 @@ def test_recording_module_imports_no_commonroad():
 def test_planner_runs_on_the_demo_recording():
     """The runtime can plan from a recording alone (no commonroad): a few closed-loop cycles."""
     from mhhtof.runtime.config import PlannerConfig
+    from mhhtof.runtime.cycle_inputs import CycleInputs
     from mhhtof.runtime.planner import Planner, PlanStatus
-    from mhhtof.runtime.world_model import EgoState
     rec = demo_recording()
     ref, corridor, ego = rec.to_world()
     cfg = PlannerConfig.for_profile(rec.profile)
+    cycle = CycleInputs(rec.context(), cfg)
     planner = Planner(cfg, ref, corridor)
     result = planner.new_result()
     weights = np.array(cfg.lambda_default, dtype=np.float64)
     for k in range(10):
-        status = planner.plan(ego, rec.obstacles_at(k, cfg.n_steps, cfg.dt_s), weights, result,
-                              t_s=k * cfg.dt_s, v_desired_mps=rec.v_desired_mps)
+        status = planner.plan(weights=weights, result=result, **cycle.planner_inputs(ego, k).plan_kwargs())
         assert status in (PlanStatus.OK, PlanStatus.OK_DEADLINE, PlanStatus.NO_FEASIBLE)
         x, y, th, v, a, w = (float(result.trajectory[1, i]) for i in (1, 2, 3, 4, 5, 7))
         ego = EgoState(x, y, th, v, a, w)
@@ -248,5 +290,5 @@ def test_non_finite_goal_region_is_rejected(tmp_path):
     data["goal_polygon_vertices"] = np.full_like(data["goal_polygon_vertices"], np.nan)
     path = tmp_path / "nan_goal.npz"
     np.savez(path, **data)
-    with pytest.raises(ValueError, match="goal_polygon_vertices"):
+    with pytest.raises(ValueError, match="polygon_vertices"):
         Recording.load(path)
