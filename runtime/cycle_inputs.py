@@ -26,6 +26,14 @@ One cycle at scenario step ``time_step`` (the scenario time is ``time_step * con
 The order of a cycle (SPEC §14; the environment does the same, one step = one cycle): the state arrives ->
 ``observation_inputs`` + ``fill_observation`` with the PREVIOUS cycle's ``PlanResult`` -> policy -> weights ->
 ``planner_inputs`` -> ``Planner.plan``. :meth:`CycleInputs.at` computes both input sets of one state at once.
+The environment's first observation of an episode carries the statistics of a plan made at the initial state
+with the default weights, after which it calls ``Planner.reset()`` (so the first executed cycle plans afresh);
+a loop that wants the training's first observation does the same.
+
+Time. ``time_step`` counts scenario steps (``context.dt_s``); the environment passes whole steps, one per cycle.
+A replay at another rate may pass fractional steps (the tracks are interpolated); a whole step computed in
+floats (0.3 / 0.1) counts as that step, but only a whole number keeps ``t_s = time_step * dt_s`` bit-identical
+to the environment's.
 
 Allocation: the cycle allocates small arrays (the obstacle predictions, the covariance model); the
 observation is written into a preallocated array.

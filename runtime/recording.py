@@ -384,6 +384,16 @@ class Recording:
         """The planner's ``ReferencePath`` (the stored samples)."""
         return self.context().reference_path
 
+    def corridor(self, reference_path: ReferencePath | None = None) -> Corridor:
+        """The LANE corridor (format 1's only corridor, kept for its callers), on ``reference_path`` (default:
+        :meth:`reference_path`; another path gets the offsets interpolated onto its samples). The planner's
+        corridor is :meth:`planner_corridor`."""
+        lane = self.context().lane_corridor
+        if reference_path is None or reference_path is lane.reference_path:
+            return lane
+        return Corridor(reference_path, np.interp(reference_path.s, self.path_s_m, self.lane_d_left_m),
+                        np.interp(reference_path.s, self.path_s_m, self.lane_d_right_m))
+
     def lane_corridor(self) -> Corridor:
         """The lane corridor (lane edges) on :meth:`reference_path`."""
         return self.context().lane_corridor

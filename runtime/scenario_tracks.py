@@ -170,8 +170,9 @@ class ObstacleTracks:
     def current(self, time_step: float) -> tuple[np.ndarray, np.ndarray]:
         """(states (K, 4) [x, y, theta, v], present (K,) bool) at scenario step ``time_step`` (>= 0).
 
-        On a whole step: the stored state of that step (a view; past the data the last step's, with only the
-        static obstacles present). Between steps: ``sample_tracks`` at that time.
+        On a whole step (within 1e-6, as ``sample_tracks`` counts it): the stored state of that step (a view;
+        past the data the last step's, with only the static obstacles present). Between steps:
+        ``sample_tracks`` at that time.
         """
         t = float(time_step)
         if not (math.isfinite(t) and t >= 0.0):
@@ -179,8 +180,8 @@ class ObstacleTracks:
         n_track = self.n_track_steps
         if n_track == 0:
             return np.zeros((len(self), 4)), np.zeros(len(self), dtype=bool)
-        if t.is_integer():
-            step = int(t)
+        if abs(t - round(t)) < 1e-6:
+            step = int(round(t))
             k = min(step, n_track - 1)
             present = self.valid[:, k] if step < n_track else self.static
             return self.states[:, k], present

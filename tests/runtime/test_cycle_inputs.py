@@ -92,6 +92,9 @@ def test_observation_inputs_match_the_geometry():
     assert obs.obstacle_clearance_m == pytest.approx(math.hypot(4.0 - 0.3, max(0.6 - 0.3, 0.0)) - 0.35)
     assert not obs.goal_flag
     assert cycle.observation_inputs(EgoState(28.0, 0.0, 2.0, 3.0), 7).goal_flag  # the time is not asked
+    # a step counted in floats (2.9999999999999996) is the step; between steps the tracks are interpolated
+    assert cycle.observation_inputs(ego, 0.3 / 0.1) == cycle.observation_inputs(ego, 3)
+    assert ctx.tracks.current(3.5)[1].all()
     # past the track's end the pedestrian is gone
     assert cycle.observation_inputs(ego, 40).obstacle_clearance_m == math.inf
     # a perception stack's predictions: their first step is "now"

@@ -75,6 +75,7 @@ def test_save_load_round_trip(tmp_path):
     assert _bytes(b.speed_limit_mps) == _bytes(a.speed_limit_mps)
     ref, corridor, ego = back.to_world()
     assert corridor is b.planner_corridor and ego.x_m == 1.0
+    assert back.corridor() is b.lane_corridor and back.lane_corridor() is b.lane_corridor
     # the planner corridor is the lane's less the 0.1 m margin (the straight lane leaves room for it)
     assert np.allclose(corridor.d_left_m[ref.s < 20.0], 1.4)
     obs = back.obstacles_at(0, 31, 0.1)
