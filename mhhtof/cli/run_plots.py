@@ -37,22 +37,23 @@ def write_plots(out: Path, source, cues: np.ndarray, recording) -> str | None:
 
 def _trajectory_plot(plt, path: Path, source, cues: np.ndarray, col: dict, rec) -> None:
     fig, ax = plt.subplots(figsize=(9, 7))
-    ref = source.inputs.reference_path
-    lane = source.inputs.lane_corridor
+    ctx = source.context
+    ref = ctx.reference_path
+    lane = ctx.lane_corridor
     ax.plot(ref.x, ref.y, color="0.6", lw=1, ls="--", label="reference path")
     for edge in (lane.d_left_m, lane.d_right_m):
         ex = ref.x - edge * np.sin(ref.theta)
         ey = ref.y + edge * np.cos(ref.theta)
         ax.plot(ex, ey, color="0.75", lw=0.8)
-    offsets = rec.goal_polygon_offsets
-    for q in range(len(offsets) - 1):
-        verts = rec.goal_polygon_vertices[offsets[q]:offsets[q + 1]]
+    goal = ctx.goal
+    for q, verts in enumerate(goal.polygons()):
         ax.fill(verts[:, 0], verts[:, 1], color="tab:green", alpha=0.15, label="goal" if q == 0 else None)
-    for cx, cy, r, _ in rec.goal_circles:
+    for cx, cy, r, _ in goal.circles:
         ax.add_patch(plt.Circle((cx, cy), r, color="tab:green", alpha=0.15))
-    for j in range(rec.obstacle_states.shape[0]):
-        valid = rec.obstacle_valid[j]
-        xy = rec.obstacle_states[j, valid, :2]
+    tracks = ctx.tracks
+    for j in range(tracks.states.shape[0]):
+        valid = tracks.valid[j]
+        xy = tracks.states[j, valid, :2]
         if xy.shape[0]:
             ax.plot(xy[:, 0], xy[:, 1], color="tab:purple", lw=0.7, alpha=0.5,
                     label="other road users" if j == 0 else None)
@@ -80,8 +81,9 @@ def _trajectory_plot(plt, path: Path, source, cues: np.ndarray, col: dict, rec) 
             ax.plot([], [], color=SPEED_COLOURS[i], lw=3, label=f"cue {name}")
     # the ego's surroundings: its path and the goal, with room around them (the recorded tracks run far beyond)
     box = [track[:, 1:3]]
-    if rec.goal_polygon_vertices.size:
-        box.append(rec.goal_polygon_vertices)
+    outline = goal.outline_points()
+    if outline.size:
+        box.append(outline)
     pts = np.vstack(box)
     lo, hi = pts.min(axis=0) - 6.0, pts.max(axis=0) + 6.0
     ax.set_xlim(lo[0], hi[0])

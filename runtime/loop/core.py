@@ -48,7 +48,9 @@ from mhhtof.runtime.loop.config import LoopConfig
 from mhhtof.runtime.loop.faults import FAULT_COUNTERS, Answer, Fault
 from mhhtof.runtime.loop.snapshot import SnapshotSource, WorldSnapshot, ego_fault, snapshot_fault
 from mhhtof.runtime.loop.telemetry import (COL, LINK_STATE_CODES, STAGE_COL0, STAGES, StageStats, TelemetryRing)
-from mhhtof.runtime.observation import ObservationConfig, build_observation, nearest_obstacle_clearance
+from mhhtof.runtime.cycle_inputs import ObservationInputs
+from mhhtof.runtime.observation import (ObservationConfig, build_observation, nearest_obstacle_clearance,
+                                        planner_features)
 from mhhtof.runtime.planner import Planner, PlanResult, PlanStatus
 from mhhtof.runtime.weights import WeightSchedule
 
@@ -102,7 +104,7 @@ class LoopCounters:
     """Cycles with a fault answer: HOLD, a fault STOP, an emergency STOP, or the fixed weights after a policy
     error."""
     cues_sent: int = 0
-    """GUIDANCE commands handed to the link."""
+    """GUIDANCE commands handed to the link (made, without a link)."""
     link_dropped: int = 0
     """Commands with which the link displaced an older queued one (it was not writing)."""
 
@@ -185,9 +187,9 @@ class RuntimeLoop:
 
     # ------------------------------------------------------------------------------------------ set-up
     def prepare(self, snapshot: WorldSnapshot) -> None:
-        """Build the planner on the snapshot's path and corridor, warm the kernels (``warm_kernels``) and plan
-        once on the snapshot (discarded), so the first real cycle runs warm. Raises ValueError for a snapshot
-        that cannot start a run."""
+        """Build the planner on the snapshot's path and corridor, warm the kernels (``warm_kernels``) and run
+        the policy once (onnxruntime allocates its arenas on the first run), then :meth:`begin` on the snapshot,
+        so the first real cycle runs warm. Raises ValueError for a snapshot that cannot start a run."""
         why = snapshot_fault(snapshot, self._n_steps, self._dt_s)
         if why:
             raise ValueError(f"the first snapshot is unusable: {why}")
@@ -197,19 +199,19 @@ class RuntimeLoop:
             self.warmup_s = warmup((self.planner_config.profile.name,),
                                    anytime_only=self.planner_config.refine_steps == 0)
         self._switch_reference(snapshot)
-        assert self.planner is not None and self.result is not None
-        self.planner.plan(snapshot.ego, snapshot.obstacles, self._fixed, self.result, t_s=snapshot.t_s,
-                          v_desired_mps=snapshot.v_desired_mps, stop_s_m=snapshot.stop_s_m,
-                          v_limit_mps=snapshot.v_limit_mps)
         if self.policy is not None:
+            self._has_result = False
             self._observe(snapshot)
             self.policy.reset()
-            self.policy.act(self._obs)          # the first session run allocates onnxruntime's arenas
-        self.begin()
+            self.policy.act(self._obs)
+        self.begin(snapshot)
 
-    def begin(self) -> None:
+    def begin(self, snapshot: WorldSnapshot | None = None) -> None:
         """A new run: counters, stage statistics, weights, policy state, guidance dwell and the planner's
-        continuity restart (undrained telemetry rows of an earlier run are dropped)."""
+        continuity restart (undrained telemetry rows of an earlier run are dropped). With a (usable) first
+        ``snapshot``, as the training environment's reset does: one plan there with the default weights, whose
+        candidate statistics the first observation carries, then the planner forgets it (the first cycle plans
+        afresh from the measured state)."""
         self.counters = LoopCounters()
         self.stats = StageStats()
         self.sinks = [self.stats, *self._user_sinks]
@@ -218,9 +220,20 @@ class RuntimeLoop:
         if self.policy is not None:
             self.policy.reset()
         self.mapper.reset()
-        if self.planner is not None:
-            self.planner.reset()
         self._has_result = False
+        if self.planner is not None:
+            if snapshot is not None and not snapshot_fault(snapshot, self._n_steps, self._dt_s) and \
+                    not ego_fault(snapshot.ego, None, 0.0, self._v_max, self._a_phys, self._w_phys,
+                                  self.config.max_speed_factor, self.config.max_accel_factor,
+                                  self.config.max_jump_speed_factor):
+                if snapshot.reference_path is not self._ref or snapshot.corridor is not self._corridor:
+                    self._switch_reference(snapshot)
+                self.planner.reset()
+                self.planner.plan(snapshot.ego, snapshot.obstacles, self.weights.weights, self.result,
+                                  t_s=snapshot.t_s, v_desired_mps=snapshot.v_desired_mps,
+                                  stop_s_m=snapshot.stop_s_m, v_limit_mps=snapshot.v_limit_mps)
+                self._has_result = True
+            self.planner.reset()
         self._last_ego = None
         self._last_t_s = math.nan
         self.first_cue_ns = None
@@ -395,9 +408,11 @@ class RuntimeLoop:
                 if not link.send_guidance(guidance_message(cue, counter, (now - self._t0_ns) // 1_000_000)):
                     displaced = 1
                     c.link_dropped += 1
+                c.cues_sent += 1
             except Exception:  # noqa: BLE001 - the link refused the frame: counted, the next cycle sends again
                 faults |= Fault.SEND_ERROR
-        c.cues_sent += 1
+        else:
+            c.cues_sent += 1
         ts[7] = clock()
 
         # --- telemetry ------------------------------------------------------------------------------------
@@ -463,7 +478,23 @@ class RuntimeLoop:
         return answer
 
     def _observe(self, snap: WorldSnapshot) -> None:
-        """o_cog of the snapshot and the previous cycle's plan into self._obs (runtime/observation.py)."""
+        """o_cog of the snapshot and the previous cycle's plan into self._obs: ``build_observation`` called as
+        ``CycleInputs.fill_observation`` calls it in training, on the snapshot's ``observation`` features (a
+        replayed recording's come from ``CycleInputs``) or, without them, on features computed here the same way
+        (``CycleInputs.observation_inputs``) from the snapshot's path, lane corridor, obstacles and goal fields."""
+        ego = snap.ego
+        inputs = snap.observation
+        if inputs is None:
+            inputs = self._observation_inputs(snap)
+        r = self.result if self._has_result else None
+        build_observation(
+            self.obs_config, self._obs, v_mps=ego.v_mps, a_mps2=ego.a_mps2, yaw_rate_radps=ego.yaw_rate_radps,
+            heading_error_rad=inputs.heading_error_rad, goal_distance_m=inputs.goal_distance_m,
+            time_remaining_s=inputs.time_remaining_s, goal_flag=inputs.goal_flag,
+            clearance_left_m=inputs.clearance_left_m, clearance_right_m=inputs.clearance_right_m,
+            obstacle_clearance_m=inputs.obstacle_clearance_m, weights=self.weights.weights, **planner_features(r))
+
+    def _observation_inputs(self, snap: WorldSnapshot) -> ObservationInputs:
         ego = snap.ego
         ref = snap.reference_path
         s, d = ref.project(ego.x_m, ego.y_m)
@@ -471,23 +502,16 @@ class RuntimeLoop:
         lane = snap.lane_corridor if snap.lane_corridor is not None else snap.corridor
         d_left, d_right = lane.bounds_at(s)
         obs = snap.obstacles
+        clearance = math.inf
         if len(obs):
             clearance = nearest_obstacle_clearance(ego.x_m, ego.y_m, ego.theta_rad, self._circles, self._radius,
                                                    obs.states[:, 0], obs.geom[:, 0], obs.geom[:, 1],
                                                    obs.valid[:, 0])
-        else:
-            clearance = math.inf
-        r = self.result if self._has_result else None
-        build_observation(
-            self.obs_config, self._obs, v_mps=ego.v_mps, a_mps2=ego.a_mps2, yaw_rate_radps=ego.yaw_rate_radps,
-            heading_error_rad=ego.theta_rad - heading_ref, goal_distance_m=snap.goal_distance_m,
-            time_remaining_s=snap.time_remaining_s, goal_flag=bool(snap.goal_flag),
-            clearance_left_m=d_left - d - self._half_width, clearance_right_m=d - d_right - self._half_width,
-            obstacle_clearance_m=clearance, weights=self.weights.weights,
-            n_candidates=0 if r is None else r.n_candidates, n_feasible=0 if r is None else r.n_feasible,
-            n_collision_free=0 if r is None else r.n_collision_free,
-            j2_mean=0.0 if r is None else r.j2_mean, j2_std=0.0 if r is None else r.j2_std,
-            ego_risk=0.0 if r is None else r.ego_risk)
+        return ObservationInputs(
+            s_m=s, d_m=d, heading_error_rad=ego.theta_rad - heading_ref, goal_distance_m=snap.goal_distance_m,
+            time_remaining_s=snap.time_remaining_s, goal_flag=bool(snap.goal_flag), lane_left_m=d_left,
+            lane_right_m=d_right, clearance_left_m=d_left - d - self._half_width,
+            clearance_right_m=d - d_right - self._half_width, obstacle_clearance_m=clearance)
 
     # ------------------------------------------------------------------------------------------ the run
     def run(self, source: SnapshotSource) -> dict:
@@ -497,11 +521,11 @@ class RuntimeLoop:
         period = cfg.period_ns
         period_s = cfg.period_s
         self.start_ns = time.perf_counter_ns()
+        first = source.snapshot(0, 0.0)
         if self.planner is None:
-            first = source.snapshot(0, 0.0)
             self.prepare(first)            # raises ValueError for an unusable first snapshot
         else:
-            self.begin()
+            self.begin(first)
         max_cycles = cfg.max_cycles
         max_k = None if cfg.duration_s is None else int(math.floor(cfg.duration_s / period_s + 1e-9))
         gc.collect()

@@ -30,6 +30,7 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from mhhtof.runtime.cycle_inputs import ObservationInputs
 from mhhtof.runtime.world_model import Corridor, EgoState, ObstacleSet, ReferencePath
 
 
@@ -61,6 +62,11 @@ class WorldSnapshot:
     """Time left until the goal's last moment [s]: an observation feature."""
     goal_flag: bool = False
     """Every goal condition except the time holds now: an observation feature."""
+    observation: ObservationInputs | None = None
+    """The observation's geometric features as ``runtime.cycle_inputs.CycleInputs.observation_inputs`` computes
+    them (the replay of a recording gives them, so the policy sees what it saw in training); None: the loop
+    computes them from this snapshot (heading to the path, lane clearances, nearest obstacle, the goal fields
+    above)."""
 
 
 @runtime_checkable

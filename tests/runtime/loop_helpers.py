@@ -83,9 +83,28 @@ def nan_ego(snap: WorldSnapshot) -> WorldSnapshot:
     return replace(snap, ego=EgoState(math.nan, snap.ego.y_m, snap.ego.theta_rad, snap.ego.v_mps))
 
 
-def tiny_policy(path: Path, obs_dim: int = 21, hidden: int = 8) -> Path:
-    """An ONNX graph of the SPEC §13 interface: action = tanh(obs W), h_out = h + 1 (masked by episode_start),
-    c_out = c."""
+def policy_props(config: PlannerConfig, obs_dim: int = 21, hidden: int = 8) -> dict[str, str]:
+    """The SPEC §13 metadata an exported policy carries (the keys ``mhhtof export`` writes) for a planner config."""
+    import json
+
+    from mhhtof.runtime.observation import COG_FEATURES, WEIGHT_FEATURES
+
+    lo, hi = np.asarray(config.lambda_min, dtype=float), np.asarray(config.lambda_max, dtype=float)
+    props = {"schema_version": "1", "profile": config.profile.name, "obs_dim": str(obs_dim),
+             "obs_layout": json.dumps(list(COG_FEATURES + (WEIGHT_FEATURES if obs_dim > 15 else ()))),
+             "obs_bound": "5.0", "obs_normalization": "none", "action_dim": "6",
+             "action_layout": json.dumps([w.replace("lambda_", "") for w in WEIGHT_FEATURES]),
+             "action_low": "-1.0", "action_high": "1.0", "lambda_min": json.dumps(lo.tolist()),
+             "lambda_max": json.dumps(hi.tolist()), "lambda_default": json.dumps(list(config.lambda_default)),
+             "lambda_delta": json.dumps((0.1 * (hi - lo)).tolist()), "hidden_size": str(hidden), "recurrent": "true",
+             "variant": "test-tiny", "algorithm": "none", "training_steps": "0", "seed": "0",
+             "source_run": "tests/runtime/loop_helpers.py", "source_model": "tiny_policy"}
+    return {"mhhtof." + k: v for k, v in props.items()}
+
+
+def tiny_policy(path: Path, obs_dim: int = 21, hidden: int = 8, profile: str = "pedestrian") -> Path:
+    """An ONNX graph of the SPEC §13 interface and metadata: action = tanh(obs W) with fixed random W,
+    h_out = h + 1 (masked by episode_start), c_out = c."""
     import onnx
     from onnx import TensorProto, helper, numpy_helper
 
@@ -113,6 +132,7 @@ def tiny_policy(path: Path, obs_dim: int = 21, hidden: int = 8) -> Path:
         inits)
     model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)])
     model.ir_version = 8
+    helper.set_model_props(model, policy_props(PlannerConfig.for_profile(profile), obs_dim, hidden))
     onnx.checker.check_model(model)
     onnx.save(model, str(path))
     return path
