@@ -28,6 +28,8 @@ def run_command(
     scenario: Optional[Path] = typer.Option(None, "--scenario", exists=True, dir_okay=False,
                                             help="A CommonRoad scenario (.xml) to record and replay (needs the "
                                                  "train extra)."),
+    profile: str = typer.Option("pedestrian", "--profile", help="Ego profile of a --scenario (pedestrian or "
+                                                                "vehicle); a recording carries its own."),
     model: Optional[Path] = typer.Option(None, "--model", dir_okay=False,
                                          help="ONNX weight policy (SPEC §13; default: the bundled model of the "
                                               "profile, else the fixed weights)."),
@@ -48,8 +50,11 @@ def run_command(
         raise typer.BadParameter("give --recording or --scenario, not both")
     if model is not None and fixed:
         raise typer.BadParameter("give --model or --fixed, not both")
-    options = RunOptions(port=port, recording=recording, scenario=scenario, model=model, fixed=fixed, rate_hz=rate,
-                         budget_ms=budget, duration_s=duration, out=out, live=not (quiet or as_json))
+    if profile not in ("pedestrian", "vehicle"):
+        raise typer.BadParameter("profile must be 'pedestrian' or 'vehicle'", param_hint="--profile")
+    options = RunOptions(port=port, recording=recording, scenario=scenario, profile=profile, model=model,
+                         fixed=fixed, rate_hz=rate, budget_ms=budget, duration_s=duration, out=out,
+                         live=not (quiet or as_json))
     try:
         summary = run_job(options, echo=None if as_json else typer.echo)
     except RunError as error:

@@ -46,6 +46,8 @@ class RunOptions:
     port: str | None = None
     recording: Path | None = None
     scenario: Path | None = None
+    profile: str = "pedestrian"
+    """Ego profile a ``scenario`` is recorded for (a recording carries its own)."""
     model: Path | None = None
     fixed: bool = False
     rate_hz: float = 10.0
@@ -84,7 +86,7 @@ def load_recording(options: RunOptions):
         from mhhtof.trainer.recording_writer import recording_from_world
         from mhhtof.trainer.scenario_adapter import ScenarioError, load_scenario
         try:
-            return recording_from_world(load_scenario(options.scenario, "pedestrian"))
+            return recording_from_world(load_scenario(options.scenario, options.profile))
         except (ScenarioError, ValueError) as error:
             raise RunError(str(error)) from None
     if options.recording is not None:
