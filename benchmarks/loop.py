@@ -24,7 +24,9 @@ cycle (HdrHistogram, from the loop's telemetry), deadline misses, the release la
 cycles at the first workload, resident memory after a warm-up (2,000 cycles, or a quarter of a shorter soak) and at the end. And the time from
 start to the first cue in a fresh interpreter with the Numba cache warm (``first-cue``: imports, kernel warm-up,
 device simulator, link, the demo recording's first cycle; measured from before the interpreter is spawned).
-``allocation`` is the Python-heap allocation per cycle (tracemalloc). ``torch_loaded`` says whether torch is in the
+``memory`` splits the resident memory into reclaimable library code and anonymous memory, and
+``numba_floor_rss_mb`` is what a fresh interpreter holds after one trivial Numba function (the floor under any
+Numba runtime). ``allocation`` is the Python-heap allocation per cycle (tracemalloc). ``torch_loaded`` says whether torch is in the
 measuring process (it must not be).
 """
 
@@ -214,6 +216,39 @@ def rss_mb() -> float:
         return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e3
 
 
+def memory_breakdown() -> dict[str, float]:
+    """This process's resident memory by kind [MB] (/proc/self/smaps_rollup): file-backed pages no one else maps
+    (``private_clean_mb``: mostly the code of the shared libraries, LLVM's above all; reclaimable) and anonymous
+    memory (``anonymous_mb``: the heap, Python objects, Numba's and LLVM's data)."""
+    out: dict[str, float] = {}
+    try:
+        with open("/proc/self/smaps_rollup", encoding="ascii") as fh:
+            for line in fh:
+                parts = line.split()
+                if len(parts) >= 3 and parts[2] == "kB":
+                    out[parts[0].rstrip(":")] = int(parts[1]) / 1e3
+    except OSError:
+        return {}
+    return {"rss_mb": round(out.get("Rss", math.nan), 1), "pss_mb": round(out.get("Pss", math.nan), 1),
+            "private_clean_mb": round(out.get("Private_Clean", math.nan), 1),
+            "anonymous_mb": round(out.get("Anonymous", math.nan), 1)}
+
+
+_FLOOR_CODE = ("import numpy, numba\n"
+               "f = numba.njit(lambda x: x + 1)\n"
+               "f(1)\n"
+               "print(int(open('/proc/self/statm').read().split()[1]) * __import__('os').sysconf('SC_PAGE_SIZE'))\n")
+
+
+def numba_floor_mb() -> float | None:
+    """Resident memory [MB] of a fresh interpreter that imported NumPy and Numba and ran one trivial jitted
+    function: the floor of any process that runs Numba code (LLVM and Numba's typing machinery loaded)."""
+    proc = subprocess.run([sys.executable, "-c", _FLOOR_CODE], capture_output=True, text=True, timeout=300)
+    if proc.returncode != 0:
+        return None
+    return round(int(proc.stdout.strip().splitlines()[-1]) / 1e6, 1)
+
+
 def _cpu_s() -> float:
     t = os.times()
     return t.user + t.system
@@ -385,6 +420,8 @@ def run(bench: LoopBenchConfig) -> dict[str, Any]:
             busy.wait(timeout=3.0)
     out["rss_mb"] = round(rss_mb(), 1)
     out["rss_peak_mb"] = round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e3, 1)
+    out["memory"] = memory_breakdown()
+    out["numba_floor_rss_mb"] = numba_floor_mb()
     out["torch_loaded"] = "torch" in sys.modules
     first = out["workloads"][0] if out["workloads"] else {}
     out["cycles"] = first.get("cycles")
