@@ -205,7 +205,8 @@ def test_left_corner_with_the_real_planner_gives_a_left_tactor():
 
     cfg = PlannerConfig.for_profile("pedestrian")
     ref, corridor = _corner_world()
-    loop = RuntimeLoop(cfg, config=LoopConfig(fast=True), warm_kernels=False)
+    # a budget that never cuts the plan short: the cues then depend on the world only, not on the machine's load
+    loop = RuntimeLoop(cfg, config=LoopConfig(fast=True, budget_ms=500.0, deadline_ms=5000.0), warm_kernels=False)
     snap = WorldSnapshot(0.0, EgoState(1.6, 0.0, 0.0, 0.0), ObstacleSet.empty(cfg.n_steps), ref, corridor)
     loop.prepare(snap)
     loop.cycle(snap)
@@ -227,7 +228,8 @@ def test_standing_obstacle_ahead_gives_slow_then_stop():
     states = np.zeros((1, cfg.n_steps, 4))
     states[0, :, 0] = 10.0
     box = ObstacleSet.from_arrays(states, [0.6], [3.4], [int(ObstacleType.STATIC)], dt_s=cfg.dt_s)
-    loop = RuntimeLoop(cfg, config=LoopConfig(fast=True), warm_kernels=False)
+    # a budget that never cuts the plan short: the cues then depend on the world only, not on the machine's load
+    loop = RuntimeLoop(cfg, config=LoopConfig(fast=True, budget_ms=500.0, deadline_ms=5000.0), warm_kernels=False)
     ego = EgoState(0.0, 0.0, 0.0, 1.2)
     loop.prepare(WorldSnapshot(0.0, ego, box, ref, corridor))
     cues = []

@@ -109,7 +109,8 @@ def test_replay_of_the_bundled_recording_reaches_its_goal_closed_loop(config):
 
     rec = demo_recording()
     source = ReplaySource(rec, PlannerConfig.for_profile(rec.profile))
-    loop = RuntimeLoop(PlannerConfig.for_profile(rec.profile), config=LoopConfig(fast=True), warm_kernels=False)
+    loop = RuntimeLoop(PlannerConfig.for_profile(rec.profile),
+                       config=LoopConfig(fast=True, budget_ms=500.0, deadline_ms=5000.0), warm_kernels=False)
     summary = loop.run(source)
     assert summary["goal_reached"] and summary["end_reason"] == "goal_reached"
     assert summary["collision_cycles"] == 0 and summary["fallbacks"] == 0

@@ -21,6 +21,9 @@ from mhhtof.runtime.planner import PlanStatus
 from mhhtof.runtime.world_model import EgoState, ObstacleSet, ObstacleType
 
 STOP = int(SpeedCue.STOP)
+#: A budget and deadline that never cut a plan short: the planner's answer depends on the world only, not on
+#: the machine's load (for the tests of the planner-status answers).
+EXACT = {"budget_ms": 500.0, "deadline_ms": 5000.0}
 
 
 @pytest.fixture(scope="module")
@@ -153,7 +156,7 @@ def test_policy_error_plans_with_the_fixed_weights(config, tmp_path):
 
 def test_no_feasible_answers_stop(config):
     cfg = config.with_overrides(emergency_answers=False)
-    loop = _loop(cfg)
+    loop = _loop(cfg, loop=EXACT)
     box = standing_box(cfg, 0.3, length_m=1.0)         # the ego stands inside it: nothing is collision-free
     snap = _snap(cfg, ego=EgoState(0.0, 0.0, 0.0, 0.5), obstacles=box)
     loop.prepare(snap)
@@ -164,7 +167,7 @@ def test_no_feasible_answers_stop(config):
 
 
 def test_emergency_status_answers_stop_and_hazard_at_once(config):
-    loop = _loop(config)
+    loop = _loop(config, loop=EXACT)
     world = sidewalk()
     clear = _snap(config, ego=EgoState(0.0, 0.0, 0.0, 1.2), world=world)
     loop.prepare(clear)
@@ -177,16 +180,15 @@ def test_emergency_status_answers_stop_and_hazard_at_once(config):
     states[0, :, 2] = math.pi / 2
     states[0, :, 3] = 3.0
     cyclist = ObstacleSet.from_arrays(states, [1.8], [0.6], [int(ObstacleType.BICYCLE)], dt_s=config.dt_s)
-    # (a generous deadline: the emergency kernels may load from the Numba cache in this very call)
     answer = loop.cycle(_snap(config, ego=EgoState(0.12, 0.0, 0.0, 1.2), obstacles=cyclist, t_s=0.1,
-                              world=world), deadline_ns=time.perf_counter_ns() + 60_000_000_000)
+                              world=world))
     assert loop.last_status in (PlanStatus.EMERGENCY_BRAKE, PlanStatus.EMERGENCY_EVASIVE, PlanStatus.LEAST_HARM)
     assert answer == Answer.EMERGENCY_STOP and loop.counters.emergencies == 1
     assert loop.mapper.speed_cue == STOP and loop.mapper.hazard == 3      # within 0.1 s of a KEEP/GO: no dwell
 
 
 def test_planner_error_status_answers_stop(config):
-    loop = _loop(config)
+    loop = _loop(config, loop=EXACT)
     world = sidewalk()
     loop.prepare(_snap(config, world=world))
     off = _snap(config, ego=EgoState(10.0, 25.0, 0.0, 1.0), world=world)   # 25 m beside the path
@@ -262,3 +264,4 @@ def test_a_link_that_refuses_frames_is_counted_and_the_loop_goes_on(config):
     loop = _loop(config, link=RefusingLink(), loop={"fast": True})
     summary = loop.run(ScriptedSource(config, 4))
     assert summary["cycles"] == 4 and summary["send_errors"] == 4 and summary["link_down_cycles"] == 4
+    assert summary["cues_sent"] == 0
