@@ -21,3 +21,11 @@ def test_example_02_replay_recording_runs():
     assert out.returncode == 0, out.stderr
     lines = out.stdout.splitlines()
     assert len(lines) == 6 and lines[0].startswith("step  0") and all(" OK" in line for line in lines)
+
+
+def test_example_03_perception_loop_runs():
+    example = EXAMPLE.parent / "03_perception_loop.py"
+    out = subprocess.run([sys.executable, str(example)], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    lines = out.stdout.splitlines()
+    assert lines[0].startswith("cycles 40  deadline misses") and lines[1].startswith("last cue: tactor")
