@@ -246,30 +246,29 @@ class TimeToCollision:
     The ego's covering circles (offsets along its heading, one radius) move at constant velocity; each obstacle
     is its rectangle at its predicted pose. The answer is the first predicted step k (t = k dt) at which some
     circle overlaps some obstacle (exact circle-to-rectangle distance), inf when none does within the
-    predictions. Scratch arrays (K, n) are preallocated and grow once when more obstacles come.
+    predictions. All circles, obstacles and steps at once: scratch arrays (C, K, n) are preallocated and grow
+    once when more obstacles or steps come.
     """
 
     def __init__(self, circle_offsets_m: tuple[float, ...], radius_m: float, capacity: int = 16,
                  n_steps: int = 31) -> None:
-        self.offsets = np.asarray(circle_offsets_m, dtype=np.float64)
+        self.offsets = np.asarray(circle_offsets_m, dtype=np.float64).reshape(-1, 1, 1)   # (C, 1, 1)
         self.radius_m = float(radius_m)
         self._alloc(capacity, n_steps)
 
     def _alloc(self, capacity: int, n_steps: int) -> None:
-        shape = (capacity, n_steps)
+        n_c = self.offsets.shape[0]
+        shape = (n_c, capacity, n_steps)
         self._dx = np.zeros(shape)
         self._dy = np.zeros(shape)
-        self._c = np.zeros(shape)
-        self._s = np.zeros(shape)
         self._qx = np.zeros(shape)
         self._qy = np.zeros(shape)
         self._tmp = np.zeros(shape)
         self._hit = np.zeros(shape, dtype=bool)
+        self._c = np.zeros((capacity, n_steps))
+        self._s = np.zeros((capacity, n_steps))
+        self._along = np.zeros((n_c, 1, n_steps))
         self._any = np.zeros(n_steps, dtype=bool)
-        self._row = np.zeros(n_steps, dtype=bool)
-        self._t = np.zeros(n_steps)
-        self._ex = np.zeros(n_steps)
-        self._ey = np.zeros(n_steps)
         self._step_index = np.arange(n_steps, dtype=np.float64)
 
     def __call__(self, x: float, y: float, theta: float, v: float, states: np.ndarray, half_length: np.ndarray,
@@ -278,49 +277,48 @@ class TimeToCollision:
         k_obs, n = int(states.shape[0]), int(states.shape[1])
         if k_obs == 0:
             return math.inf
-        if k_obs > self._dx.shape[0] or n > self._dx.shape[1]:
-            self._alloc(max(k_obs, 2 * self._dx.shape[0]), max(n, self._dx.shape[1]))
-        dx, dy, c, s = self._dx[:k_obs, :n], self._dy[:k_obs, :n], self._c[:k_obs, :n], self._s[:k_obs, :n]
-        qx, qy, tmp, hit = self._qx[:k_obs, :n], self._qy[:k_obs, :n], self._tmp[:k_obs, :n], self._hit[:k_obs, :n]
-        any_hit = self._any[:n]
-        row = self._row[:n]
-        t = self._t[:n]
-        ex, ey = self._ex[:n], self._ey[:n]
-        np.multiply(self._step_index[:n], dt_s, out=t)
+        if k_obs > self._c.shape[0] or n > self._c.shape[1]:
+            self._alloc(max(k_obs, 2 * self._c.shape[0]), max(n, self._c.shape[1]))
+        dx, dy = self._dx[:, :k_obs, :n], self._dy[:, :k_obs, :n]
+        qx, qy, tmp, hit = self._qx[:, :k_obs, :n], self._qy[:, :k_obs, :n], self._tmp[:, :k_obs, :n], \
+            self._hit[:, :k_obs, :n]
+        c, s = self._c[:k_obs, :n], self._s[:k_obs, :n]
+        along = self._along[:, :, :n]
+        cos_e, sin_e = math.cos(theta), math.sin(theta)
+        # distance of each circle centre along the heading at each step: off + v t, (C, 1, n)
+        np.multiply(self._step_index[:n], v * dt_s, out=along[:, 0, :])
+        along += self.offsets
+        # circle centre minus obstacle centre, (C, K, n)
+        np.multiply(along, cos_e, out=dx)
+        dx += x
+        dx -= states[:, :, 0]
+        np.multiply(along, sin_e, out=dy)
+        dy += y
+        dy -= states[:, :, 1]
         np.cos(states[:, :, 2], out=c)
         np.sin(states[:, :, 2], out=s)
-        cos_e, sin_e = math.cos(theta), math.sin(theta)
-        any_hit[:] = False
-        for off in self.offsets:
-            # ego circle centre at each step: (x, y) + off (cos, sin) + v t (cos, sin)
-            np.multiply(t, v * cos_e, out=ex)
-            ex += x + off * cos_e
-            np.multiply(t, v * sin_e, out=ey)
-            ey += y + off * sin_e
-            np.subtract(ex[None, :], states[:, :, 0], out=dx)
-            np.subtract(ey[None, :], states[:, :, 1], out=dy)
-            # into each obstacle's frame: |c dx + s dy| - hl, |-s dx + c dy| - hw
-            np.multiply(c, dx, out=qx)
-            np.multiply(s, dy, out=tmp)
-            qx += tmp
-            np.abs(qx, out=qx)
-            qx -= half_length[:, None]
-            np.multiply(c, dy, out=qy)
-            np.multiply(s, dx, out=tmp)
-            qy -= tmp
-            np.abs(qy, out=qy)
-            qy -= half_width[:, None]
-            # signed distance box -> point: |max(q, 0)| + min(max(qx, qy), 0); contact when <= radius
-            np.maximum(qx, qy, out=tmp)
-            np.minimum(tmp, 0.0, out=tmp)
-            np.maximum(qx, 0.0, out=qx)
-            np.maximum(qy, 0.0, out=qy)
-            np.hypot(qx, qy, out=qx)
-            qx += tmp
-            np.less_equal(qx, self.radius_m, out=hit)
-            hit &= valid
-            np.any(hit, axis=0, out=row)
-            any_hit |= row
+        # into each obstacle's frame: |c dx + s dy| - hl, |-s dx + c dy| - hw
+        np.multiply(c, dx, out=qx)
+        np.multiply(s, dy, out=tmp)
+        qx += tmp
+        np.abs(qx, out=qx)
+        qx -= half_length[:, None]
+        np.multiply(c, dy, out=qy)
+        np.multiply(s, dx, out=tmp)
+        qy -= tmp
+        np.abs(qy, out=qy)
+        qy -= half_width[:, None]
+        # signed distance box -> point: |max(q, 0)| + min(max(qx, qy), 0); contact when <= radius
+        np.maximum(qx, qy, out=tmp)
+        np.minimum(tmp, 0.0, out=tmp)
+        np.maximum(qx, 0.0, out=qx)
+        np.maximum(qy, 0.0, out=qy)
+        np.hypot(qx, qy, out=qx)
+        qx += tmp
+        np.less_equal(qx, self.radius_m, out=hit)
+        hit &= valid
+        any_hit = self._any[:n]
+        np.any(hit, axis=(0, 1), out=any_hit)
         first = int(np.argmax(any_hit))
         if not any_hit[first]:
             return math.inf
