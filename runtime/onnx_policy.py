@@ -1,83 +1,204 @@
-"""Run an exported recurrent policy with onnxruntime (the SPEC §13 export contract).
+"""Run an exported policy with onnxruntime on a small CPU device (the SPEC §13 export contract).
 
-Graph, batch 1:
-    inputs   obs [1, obs_dim] float32, h [1, 1, H] float32, c [1, 1, H] float32, episode_start [1] float32
-    outputs  action [1, 6] (deterministic, already in [-1, 1]), h_out [1, 1, H], c_out [1, 1, H]
-The runner keeps the recurrent state between calls and feeds episode_start = 1 on the first call after
-``reset`` (the graph zeroes the state itself then, as the recurrent policy does in training).
+Graph, batch 1 (written by `mhhtof export`, export/onnx_export.py):
+    inputs   obs [1, obs_dim] f32 (the RAW observation of runtime/observation.py), h [1, 1, H] f32,
+             c [1, 1, H] f32, episode_start [1] f32 (1.0 on the first cycle of an episode, else 0.0)
+    outputs  action [1, 6] f32 (deterministic, clamped to [-1, 1]), h_out [1, 1, H], c_out [1, 1, H]
+The graph normalises the observation itself (the run's VecNormalize statistics) and multiplies the incoming
+state by (1 - episode_start), as the recurrent policy does in training; non-recurrent variants pass h and c
+through (masked the same way), so every model has this interface.
 
-Inputs are preallocated at load; ``act`` copies the observation in, runs the session and returns a view of the
-action (valid until the next call). The session runs on one thread so a cycle's latency does not depend on a
-thread pool waking up.
+Loading is strict (``OnnxPolicy.__init__``), each failure a one-line ``PolicyLoadError`` (a ValueError):
+    1. the file exists, is a regular file and at most ``PolicyConfig.max_model_bytes``; its bytes are read once;
+    2. when ``<stem>.manifest.json`` is beside it (runtime/model_manifest.py), the bytes must hash to its SHA-256
+       (``require_manifest`` makes the manifest mandatory);
+    3. onnxruntime builds the session from those bytes (a truncated file or random bytes fail here);
+    4. the graph has the inputs and outputs above, float32, with static sizes;
+    5. the metadata (runtime/policy_metadata.py) is present, of this runtime's schema version, consistent with
+       the graph (obs size, hidden size, action size) and with what the caller expects (profile, obs size,
+       weight bounds).
+Nothing is ever unpickled; onnxruntime parses a protobuf.
+
+The session is set up for a 2-core device that also plans: one intra-op and one inter-op thread, sequential
+execution, no spinning threads (``session.intra_op.allow_spinning`` / ``session.inter_op.allow_spinning`` = 0),
+all graph optimisations. Inputs and outputs are numpy arrays allocated at load and bound once
+(``IOBinding``); ``act`` copies the observation in, runs, copies h_out/c_out back into h/c and returns a view
+of the action (valid until the next call). It allocates no arrays of its own.
 """
 
 from __future__ import annotations
 
+import math
+import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from mhhtof.runtime.model_manifest import ManifestError, manifest_path, read_manifest, verify
+from mhhtof.runtime.policy_metadata import (ACTION_DIM, PolicyMetadata, PolicyMetadataError, check_expected,
+                                            parse)
+
 INPUT_NAMES = ("obs", "h", "c", "episode_start")
 OUTPUT_NAMES = ("action", "h_out", "c_out")
-ACTION_DIM = 6
 
 
-def _static_dim(shape: list, index: int, what: str) -> int | None:
-    """A fixed dimension of an ONNX value's shape, or None when it is symbolic."""
-    if len(shape) <= index:
-        raise ValueError(f"ONNX policy {what} has rank {len(shape)}, expected more than {index}")
-    dim = shape[index]
-    return dim if isinstance(dim, int) else None
+class PolicyLoadError(ValueError):
+    """A policy file that cannot be used: missing, unreadable, not ours, or not matching the run (one line)."""
+
+
+@dataclass(frozen=True)
+class PolicyConfig:
+    """How the runtime runs a policy (the defaults are the device's)."""
+
+    intra_op_threads: int = 1
+    """onnxruntime intra-op threads [-] (1: the other core plans)."""
+    inter_op_threads: int = 1
+    """onnxruntime inter-op threads [-]."""
+    allow_spinning: bool = False
+    """Let onnxruntime's threads busy-wait between runs (off: a 10 Hz cycle must not burn a core)."""
+    max_model_bytes: int = 64 << 20
+    """Refuse larger files without reading them [bytes] (ours are well under 2 MB)."""
+    require_manifest: bool = False
+    """Refuse a model without its manifest (the bundled models always have one)."""
+
+    def __post_init__(self) -> None:
+        for name in ("intra_op_threads", "inter_op_threads", "max_model_bytes"):
+            value = getattr(self, name)
+            if not (isinstance(value, int) and not isinstance(value, bool) and value >= 1):
+                raise ValueError(f"PolicyConfig.{name} must be an int >= 1, got {value!r}")
+
+
+def _one_line(error: BaseException, limit: int = 160) -> str:
+    text = " ".join(str(error).split())
+    return text if len(text) <= limit else text[:limit] + "..."
+
+
+def _read_model(path: Path, config: PolicyConfig) -> bytes:
+    if not path.exists():
+        raise PolicyLoadError(f"ONNX policy file not found: {path}")
+    if not path.is_file():
+        raise PolicyLoadError(f"ONNX policy {path} is not a regular file")
+    try:
+        size = path.stat().st_size
+        if size > config.max_model_bytes:
+            raise PolicyLoadError(f"ONNX policy {path} is {size} bytes, over the {config.max_model_bytes}-byte limit")
+        data = path.read_bytes()
+    except OSError as error:
+        raise PolicyLoadError(f"ONNX policy {path} cannot be read: {_one_line(error)}") from None
+    if not data:
+        raise PolicyLoadError(f"ONNX policy {path} is empty")
+    return data
+
+
+def _static_shape(value, name: str, rank: int, where: str) -> tuple[int, ...]:
+    shape = list(value.shape)
+    if len(shape) != rank or not all(isinstance(d, int) and d >= 1 for d in shape):
+        raise PolicyLoadError(f"{where}: {name} has shape {shape}, expected {rank} fixed sizes")
+    if value.type != "tensor(float)":
+        raise PolicyLoadError(f"{where}: {name} is {value.type}, expected tensor(float)")
+    return tuple(shape)
 
 
 class OnnxPolicy:
-    """A recurrent policy from an ONNX file: ``reset()`` at an episode start, ``act(obs)`` every cycle."""
+    """An exported policy: ``reset()`` at an episode start, ``act(obs)`` every cycle (module docstring).
 
-    def __init__(self, path: str | Path, obs_dim: int | None = None, intra_op_threads: int = 1) -> None:
+    ``obs_dim``, ``profile``, ``lambda_min``/``lambda_max``/``lambda_default``: what this run needs; the model's
+    metadata must agree with each one given (None: not checked). ``model_bytes``: the graph itself when it is
+    not (yet) in a file (the export checks it before writing it); ``path`` then only names it in messages.
+    ``load_time_s``: reading, checking and building the session [s].
+    """
+
+    def __init__(self, path: str | Path, obs_dim: int | None = None, *, profile: str | None = None,
+                 lambda_min=None, lambda_max=None, lambda_default=None,
+                 config: PolicyConfig | None = None, model_bytes: bytes | None = None) -> None:
         import onnxruntime as ort  # imported here: `mhhtof --help` must not load it
 
+        started = time.perf_counter()
+        self.config = config or PolicyConfig()
         self.path = Path(path)
-        if not self.path.is_file():
-            raise ValueError(f"ONNX policy file not found: {self.path}")
+        where = f"ONNX policy {self.path.name}"
+        data = _read_model(self.path, self.config) if model_bytes is None else bytes(model_bytes)
+
+        manifest_file = manifest_path(self.path)
+        self.manifest: dict | None = None
+        if model_bytes is not None:
+            pass  # a graph not (yet) in a file: the export's own check; no manifest to compare with
+        elif manifest_file.is_file():
+            try:
+                self.manifest = read_manifest(manifest_file)
+                verify(self.path, data, self.manifest, where)
+            except ManifestError as error:
+                raise PolicyLoadError(str(error)) from None
+        elif self.config.require_manifest:
+            raise PolicyLoadError(f"{where}: no manifest {manifest_file.name} beside it (required here)")
+
         options = ort.SessionOptions()
-        options.intra_op_num_threads = int(intra_op_threads)
-        options.inter_op_num_threads = 1
+        options.intra_op_num_threads = self.config.intra_op_threads
+        options.inter_op_num_threads = self.config.inter_op_threads
+        options.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
+        options.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
+        spinning = "1" if self.config.allow_spinning else "0"
+        options.add_session_config_entry("session.intra_op.allow_spinning", spinning)
+        options.add_session_config_entry("session.inter_op.allow_spinning", spinning)
+        options.log_severity_level = 3  # errors only: a refused file is reported by us, in one line
         try:
-            self.session = ort.InferenceSession(str(self.path), sess_options=options,
-                                                providers=["CPUExecutionProvider"])
+            self.session = ort.InferenceSession(data, sess_options=options, providers=["CPUExecutionProvider"])
         except Exception as error:  # onnxruntime raises its own exception types for unreadable graphs
-            raise ValueError(f"ONNX policy {self.path} cannot be loaded: {error}") from None
+            raise PolicyLoadError(f"{where} cannot be loaded (not a valid ONNX model): {_one_line(error)}") from None
+
         inputs = {i.name: i for i in self.session.get_inputs()}
-        outputs = [o.name for o in self.session.get_outputs()]
+        outputs = {o.name: o for o in self.session.get_outputs()}
         missing = [n for n in INPUT_NAMES if n not in inputs]
         if missing:
-            raise ValueError(f"ONNX policy {self.path.name} lacks input(s) {missing}; has {sorted(inputs)}")
+            raise PolicyLoadError(f"{where} lacks input(s) {missing}; has {sorted(inputs)}")
         missing = [n for n in OUTPUT_NAMES if n not in outputs]
         if missing:
-            raise ValueError(f"ONNX policy {self.path.name} lacks output(s) {missing}; has {outputs}")
-        action_dim = _static_dim(self.session.get_outputs()[outputs.index("action")].shape, 1, "output 'action'")
-        if action_dim is not None and action_dim != ACTION_DIM:
-            raise ValueError(f"ONNX policy {self.path.name} outputs {action_dim} actions, expected {ACTION_DIM}")
-        graph_obs_dim = _static_dim(inputs["obs"].shape, 1, "input 'obs'")
-        if obs_dim is not None and graph_obs_dim is not None and graph_obs_dim != obs_dim:
-            raise ValueError(f"ONNX policy {self.path.name} expects obs_dim {graph_obs_dim}, "
-                             f"the environment gives {obs_dim}")
-        self.obs_dim = graph_obs_dim if graph_obs_dim is not None else obs_dim
-        if self.obs_dim is None:
-            raise ValueError(f"ONNX policy {self.path.name} has a symbolic obs dimension: pass obs_dim")
-        hidden = _static_dim(inputs["h"].shape, 2, "input 'h'")
-        if hidden is None:
-            raise ValueError(f"ONNX policy {self.path.name} has a symbolic hidden size in input 'h'")
-        self.hidden_size = hidden
+            raise PolicyLoadError(f"{where} lacks output(s) {missing}; has {sorted(outputs)}")
+        _, graph_obs_dim = _static_shape(inputs["obs"], "input 'obs'", 2, where)
+        _, _, hidden = _static_shape(inputs["h"], "input 'h'", 3, where)
+        if _static_shape(inputs["c"], "input 'c'", 3, where) != (1, 1, hidden):
+            raise PolicyLoadError(f"{where}: input 'c' has shape {inputs['c'].shape}, expected [1, 1, {hidden}]")
+        _static_shape(inputs["episode_start"], "input 'episode_start'", 1, where)
+        _, graph_action_dim = _static_shape(outputs["action"], "output 'action'", 2, where)
+        if graph_action_dim != ACTION_DIM:
+            raise PolicyLoadError(f"{where} outputs {graph_action_dim} actions, the planner takes {ACTION_DIM}")
+
         self.metadata: dict[str, str] = dict(self.session.get_modelmeta().custom_metadata_map)
-        # Preallocated feeds (SPEC §14: no allocation in the cycle beyond what onnxruntime does itself).
+        try:
+            self.meta: PolicyMetadata = parse(self.metadata, where)
+            if self.meta.obs_dim != graph_obs_dim:
+                raise PolicyMetadataError(f"{where}: metadata obs size {self.meta.obs_dim} but the graph's obs "
+                                          f"input has {graph_obs_dim}")
+            if self.meta.hidden_size != hidden:
+                raise PolicyMetadataError(f"{where}: metadata hidden_size {self.meta.hidden_size} but the graph's "
+                                          f"h input has {hidden}")
+            check_expected(self.meta, where, profile=profile, obs_dim=obs_dim, lambda_min=lambda_min,
+                           lambda_max=lambda_max, lambda_default=lambda_default)
+        except PolicyMetadataError as error:
+            raise PolicyLoadError(str(error)) from None
+        self.obs_dim = graph_obs_dim
+        self.hidden_size = hidden
+
+        # Preallocated inputs and outputs, bound once (SPEC §14: no allocation in the cycle).
         self._obs = np.zeros((1, self.obs_dim), dtype=np.float32)
         self._h = np.zeros((1, 1, hidden), dtype=np.float32)
         self._c = np.zeros((1, 1, hidden), dtype=np.float32)
         self._start = np.ones(1, dtype=np.float32)
-        self._feeds = {"obs": self._obs, "h": self._h, "c": self._c, "episode_start": self._start}
-        self._outputs = list(OUTPUT_NAMES)
+        self._action_out = np.zeros((1, ACTION_DIM), dtype=np.float32)
+        self._h_out = np.zeros((1, 1, hidden), dtype=np.float32)
+        self._c_out = np.zeros((1, 1, hidden), dtype=np.float32)
+        self._binding = self.session.io_binding()
+        for name, array in zip(INPUT_NAMES, (self._obs, self._h, self._c, self._start)):
+            self._binding.bind_cpu_input(name, array)
+        # OrtValues over the numpy buffers: onnxruntime writes the outputs into them in place.
+        self._out_values = [ort.OrtValue.ortvalue_from_numpy(a) for a in (self._action_out, self._h_out, self._c_out)]
+        for name, value in zip(OUTPUT_NAMES, self._out_values):
+            self._binding.bind_ortvalue_output(name, value)
+        self._run = self.session.run_with_iobinding
+        self._action_row = self._action_out[0]
         self._action = np.zeros(ACTION_DIM, dtype=np.float64)
+        self.load_time_s = time.perf_counter() - started
 
     def reset(self) -> None:
         """A new episode: zero the recurrent state and flag the next call as an episode start."""
@@ -86,21 +207,24 @@ class OnnxPolicy:
         self._start[0] = 1.0
 
     def act(self, obs: np.ndarray) -> np.ndarray:
-        """The deterministic action (6,) float64 in [-1, 1] for observation ``obs`` (obs_dim,)."""
+        """The deterministic action (6,) float64 in [-1, 1] for the raw observation ``obs`` (obs_dim,)."""
         if np.shape(obs) != (self.obs_dim,):     # a scalar or a wrong length would broadcast or fail unnamed
             raise ValueError(f"OnnxPolicy.act obs must have shape ({self.obs_dim},), got {np.shape(obs)}")
         try:
             self._obs[0, :] = obs
         except (TypeError, ValueError):
             raise ValueError(f"OnnxPolicy.act obs must be {self.obs_dim} numbers") from None
-        action, h_out, c_out = self.session.run(self._outputs, self._feeds)
-        self._h[...] = h_out
-        self._c[...] = c_out
+        self._run(self._binding)
+        self._h[...] = self._h_out
+        self._c[...] = self._c_out
         self._start[0] = 0.0
-        np.clip(action.reshape(-1)[:ACTION_DIM], -1.0, 1.0, out=self._action)
-        # A NaN from a broken graph must not reach the weights: it means "keep the weights" there.
-        np.nan_to_num(self._action, copy=False, nan=0.0)
-        return self._action
+        action = self._action
+        # Our graphs clamp already; the clamp here keeps the contract for any graph (two ufuncs, no temporaries).
+        np.minimum(self._action_row, 1.0, out=action)
+        np.maximum(action, -1.0, out=action)
+        if not math.isfinite(np.add.reduce(action)):  # NaN (from a NaN observation): "keep the weights"
+            np.nan_to_num(action, copy=False, nan=0.0)
+        return action
 
 
-__all__ = ["OnnxPolicy", "INPUT_NAMES", "OUTPUT_NAMES"]
+__all__ = ["OnnxPolicy", "PolicyConfig", "PolicyLoadError", "INPUT_NAMES", "OUTPUT_NAMES"]

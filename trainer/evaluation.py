@@ -424,7 +424,9 @@ def evaluate(scenarios: Sequence[Path], policy_spec: str, profile: str, out_dir:
              config=None, env_config=None) -> EvaluationReport:
     """Run one episode per scenario; write ``out_dir/metrics.csv``, ``metrics.md`` and per-scenario plots.
 
-    ``config``: the PlannerConfig (default: the profile's); ``env_config``: the EnvConfig (default ``EnvConfig()``).
+    ``config``: the PlannerConfig (default: the profile's); ``env_config``: the EnvConfig (default ``EnvConfig()``,
+    with ``paper_obs`` set to the policy's observation size: 15 features or 21). ``policy_spec``: see
+    ``trainer.policies.load_policy`` (fixed, bundled, MODEL.onnx, a run folder or checkpoint).
 
     ``progress(name)`` is called after each scenario (for a progress bar).
     """
@@ -434,12 +436,18 @@ def evaluate(scenarios: Sequence[Path], policy_spec: str, profile: str, out_dir:
     from mhhtof.trainer.policies import load_policy
 
     from mhhtof.runtime.config import PlannerConfig
-    from mhhtof.runtime.observation import ObservationConfig
+    from mhhtof.runtime.observation import N_COG, ObservationConfig
+    from mhhtof.trainer.env_config import EnvConfig
 
     started = time.perf_counter()
     planner_config = config if config is not None else PlannerConfig.for_profile(profile)
-    # The policy first: an unusable one fails before any scenario is loaded.
-    policy = load_policy(policy_spec, obs_dim=ObservationConfig.for_planner(planner_config).obs_dim)
+    # The policy first: an unusable one fails before any scenario is loaded. Its own observation size (ONNX
+    # metadata, or the run's model) decides the environment's observation: 21 features, or the paper's 15.
+    expected_obs = None if env_config is None else \
+        ObservationConfig.for_planner(planner_config, include_weights=not env_config.paper_obs).obs_dim
+    policy = load_policy(policy_spec, obs_dim=expected_obs, profile=profile, planner_config=planner_config)
+    if env_config is None and policy.obs_dim is not None:
+        env_config = EnvConfig(paper_obs=policy.obs_dim == N_COG)
     files = scenario_files(list(scenarios))
     rows: dict[Path, ScenarioMetrics] = {}
     env = None

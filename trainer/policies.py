@@ -1,8 +1,23 @@
-"""Policies the evaluation can run: the fixed-weight planner, or an exported (ONNX) learned policy.
+"""Policies the evaluation can run: the fixed-weight planner, an exported (ONNX) policy, a bundled default model,
+or a training run's model through the trainer's torch policy.
 
 A policy maps the observation o_cog to an action in [-1, 1]^6, the change of the six stage-2 weights
 (SPEC §9). ``FixedWeightPolicy`` always answers 0, so lambda stays at its defaults: the fixed-weight planner,
 the baseline every learned variant must beat (SPEC §10).
+
+``load_policy(spec, profile=..., planner_config=...)`` takes
+
+    "fixed"                    the fixed-weight planner (any observation size)
+    "bundled"                  the package-data model of ``profile`` (runtime/bundled_models.py; its manifest
+                               is required and verified); a one-line error when this build has none
+    MODEL.onnx                 an exported policy, run by the device's runner (runtime/onnx_policy.py)
+    RUN_DIR | CHECKPOINT       a run folder of `mhhtof train` (its best model), a model folder in one (best/,
+                               final/, checkpoints/step_N/) or its model.zip: the trainer's torch policy
+                               (trainer/trained_policy.py), with its VecNormalize statistics
+
+Each policy has ``obs_dim``: the observation size it takes (from the ONNX metadata, or the run's model; None
+for ``fixed``), so the evaluation builds the environment's observation to match (15 or 21 features) instead of
+assuming 21. A model for another profile, or trained with other weight bounds than the planner's, is refused.
 """
 
 from __future__ import annotations
@@ -17,6 +32,7 @@ ACTION_DIM = 6
 
 class Policy(Protocol):
     name: str
+    obs_dim: int | None
 
     def reset(self) -> None:
         """Start of an episode."""
@@ -29,6 +45,7 @@ class FixedWeightPolicy:
     """The zero action: lambda keeps its defaults (the fixed-weight planner)."""
 
     name = "fixed"
+    obs_dim = None
 
     def __init__(self) -> None:
         self._action = np.zeros(ACTION_DIM, dtype=np.float64)
@@ -44,11 +61,17 @@ class FixedWeightPolicy:
 class ExportedPolicy:
     """A learned policy exported to ONNX (SPEC §13), run by the runtime's onnxruntime runner."""
 
-    def __init__(self, path: str | Path, obs_dim: int) -> None:
-        from mhhtof.runtime.onnx_policy import OnnxPolicy
+    def __init__(self, path: str | Path, obs_dim: int | None = None, profile: str | None = None,
+                 planner_config=None, require_manifest: bool = False, name: str | None = None) -> None:
+        from mhhtof.runtime.onnx_policy import OnnxPolicy, PolicyConfig
 
-        self._runner = OnnxPolicy(path, obs_dim=obs_dim)
-        self.name = Path(path).stem
+        bounds = {} if planner_config is None else {
+            "lambda_min": planner_config.lambda_min, "lambda_max": planner_config.lambda_max,
+            "lambda_default": planner_config.lambda_default}
+        self._runner = OnnxPolicy(path, obs_dim=obs_dim, profile=profile,
+                                  config=PolicyConfig(require_manifest=require_manifest), **bounds)
+        self.name = name or Path(path).stem
+        self.obs_dim = self._runner.obs_dim
 
     @property
     def metadata(self) -> dict[str, str]:
@@ -61,23 +84,75 @@ class ExportedPolicy:
         return self._runner.act(obs)
 
 
+def _trained_policy(path: Path, profile: str | None, planner_config):
+    """A run's model as the trainer's torch policy, checked against the evaluation's profile and weights."""
+    import importlib.util
+
+    missing = [dist for module, dist in (("torch", "torch"), ("stable_baselines3", "stable-baselines3"),
+                                         ("sb3_contrib", "sb3-contrib")) if importlib.util.find_spec(module) is None]
+    if missing:
+        raise ValueError(f"evaluating a training run needs the train extra ({', '.join(missing)} missing): "
+                         "pip install 'mhhtof[train]', or export it to ONNX")
+    import torch as th
+
+    from mhhtof.trainer.run_folder import RunPaths, read_json
+    from mhhtof.trainer.trained_policy import TrainedPolicy
+
+    try:
+        policy = TrainedPolicy.load(path)
+    except ValueError:
+        raise
+    except Exception as error:  # a damaged model.zip: SB3 raises whatever its zip/torch loading raises
+        raise ValueError(f"the model cannot be loaded: {type(error).__name__}: {error}") from None
+    th.set_num_threads(1)  # a tiny network: one thread is the fastest (and the env has the other core)
+    record = read_json(RunPaths(policy.run_dir).config)
+    if profile is not None and record.get("profile") != profile:
+        raise ValueError(f"profile differs: the run is {record.get('profile')!r}, this evaluation is {profile!r}")
+    recorded = (record.get("env") or {}).get("planner_config") or {}
+    if planner_config is not None:
+        for key in ("lambda_min", "lambda_max", "lambda_default"):
+            if key in recorded and tuple(map(float, recorded[key])) != tuple(map(float, getattr(planner_config, key))):
+                raise ValueError(f"{key} differs: the run trained with {recorded[key]}, this planner uses "
+                                 f"{list(getattr(planner_config, key))}")
+    return policy
+
+
 #: File suffixes of training checkpoints (stable-baselines3 saves zip archives).
-CHECKPOINT_SUFFIXES = (".zip", ".pt", ".pth", ".ckpt")
+CHECKPOINT_SUFFIXES = (".zip",)
 
 
-def load_policy(spec: str, obs_dim: int) -> Policy:
-    """``"fixed"`` or the path of an exported ``.onnx`` policy; ValueError with the reason otherwise."""
+def load_policy(spec: str, obs_dim: int | None = None, profile: str | None = None, planner_config=None) -> Policy:
+    """The policy named by ``spec`` (module docstring); ValueError with the reason otherwise. ``obs_dim``,
+    ``profile``, ``planner_config``: what the evaluation runs; a model that disagrees is refused (None: not
+    checked, the model's own sizes are used)."""
     if spec == "fixed":
         return FixedWeightPolicy()
+    if spec == "bundled":
+        from mhhtof.runtime.bundled_models import bundled_model_path
+
+        if profile is None:
+            raise ValueError("policy 'bundled' needs the profile to choose the model")
+        path = bundled_model_path(profile)
+        return ExportedPolicy(path, obs_dim=obs_dim, profile=profile, planner_config=planner_config,
+                              require_manifest=True, name=f"bundled-{profile}")
     path = Path(spec)
-    if path.suffix.lower() in CHECKPOINT_SUFFIXES:
-        raise ValueError(f"policy {spec}: evaluating a training checkpoint needs the trainer, which is not part "
-                         "of this build yet; export the checkpoint to ONNX and pass the .onnx file")
     if not path.exists():
-        raise ValueError(f"policy {spec!r} is neither 'fixed' nor an existing file")
+        raise ValueError(f"policy {spec!r} not found: expected 'fixed', 'bundled', an .onnx file or a training run "
+                         "folder / checkpoint")
+    if path.is_dir() or path.suffix.lower() in CHECKPOINT_SUFFIXES:
+        try:
+            policy = _trained_policy(path, profile, planner_config)
+        except ValueError as error:
+            message = str(error)  # the trainer's own messages start with the path already
+            raise ValueError(message if message.startswith(str(path)) else f"policy {spec}: {message}") from None
+        if obs_dim is not None and policy.obs_dim != obs_dim:
+            raise ValueError(f"policy {spec}: obs size differs: the model takes {policy.obs_dim}, this run gives "
+                             f"{obs_dim}")
+        return policy
     if path.suffix.lower() != ".onnx":
-        raise ValueError(f"policy {spec}: expected 'fixed' or an .onnx file, got a {path.suffix or 'suffix-less'} file")
-    return ExportedPolicy(path, obs_dim)
+        raise ValueError(f"policy {spec}: expected 'fixed', 'bundled', an .onnx file or a training run, got a "
+                         f"{path.suffix or 'suffix-less'} file")
+    return ExportedPolicy(path, obs_dim=obs_dim, profile=profile, planner_config=planner_config)
 
 
 __all__ = ["Policy", "FixedWeightPolicy", "ExportedPolicy", "load_policy"]

@@ -21,11 +21,16 @@ from mhhtof.trainer.variants import algorithm_class, get_variant
 class TrainedPolicy:
     """A trained SB3 model with its observation normalisation (module docstring)."""
 
-    def __init__(self, model: Any, vec_normalize: Any | None, name: str, variant: str) -> None:
+    def __init__(self, model: Any, vec_normalize: Any | None, name: str, variant: str,
+                 run_dir: Path | None = None, model_dir: Path | None = None) -> None:
         self.model = model
         self.vec_normalize = vec_normalize
         self.name = name
         self.variant = variant
+        self.run_dir = run_dir
+        """The run folder it came from (None for a model built in memory)."""
+        self.model_dir = model_dir
+        """The folder of its model.zip inside the run (best/, final/, checkpoints/step_N/)."""
         self._state = None
         self._start = np.ones(1, dtype=bool)
 
@@ -50,7 +55,13 @@ class TrainedPolicy:
         if vn_file.is_file():
             with vn_file.open("rb") as fh:
                 vec_normalize = pickle.load(fh)  # a VecNormalize without its venv: only the statistics
-        return cls(model, vec_normalize, name=f"{run.name}/{folder.name}", variant=variant.name)
+        return cls(model, vec_normalize, name=f"{run.name}/{folder.name}", variant=variant.name, run_dir=run,
+                   model_dir=folder)
+
+    @property
+    def obs_dim(self) -> int:
+        """Size of the observation the model takes (21, or 15 for a run with paper_obs)."""
+        return int(self.model.observation_space.shape[0])
 
     @property
     def obs_mean(self) -> np.ndarray | None:

@@ -34,9 +34,11 @@ def evaluate(
                                          "may follow one --scenarios). Default: the bundled assistive "
                                          "scenarios."),
     more: list[Path] = typer.Argument(None, hidden=True, help="Further scenario paths after --scenarios."),
-    policy: list[str] = typer.Option(["fixed"], "--policy", help="'fixed' (the fixed-weight planner) or an "
-                                     "exported .onnx policy; repeat it (e.g. one model per training seed) to get "
-                                     "each run in OUT/run-K and their mean ± std in OUT/summary.json, OUT/runs.md."),
+    policy: list[str] = typer.Option(["fixed"], "--policy", help="'fixed' (the fixed-weight planner), 'bundled' "
+                                     "(this build's default model of the profile), an exported .onnx policy, or a "
+                                     "training run folder / checkpoint (run by the trainer's torch policy); repeat "
+                                     "it (e.g. one model per training seed) to get each run in OUT/run-K and their "
+                                     "mean ± std in OUT/summary.json, OUT/runs.md."),
     profile: str = typer.Option(None, "--profile", help="vehicle or pedestrian (default: pedestrian for the "
                                 "bundled scenarios, vehicle otherwise)."),
     out: Path = typer.Option(Path("mhhtof-eval"), "--out", file_okay=False, help="Output folder."),
@@ -84,9 +86,9 @@ def evaluate(
         try:
             reports.append(run_evaluation(files, spec, profile, out_dir=folder, plots=plots, max_steps=max_steps,
                                           progress=progress))
-        except ValueError as error:  # an unusable policy: nothing was evaluated
+        except ValueError as error:  # an unusable policy (the message names it): nothing was evaluated
             bar.close()
-            typer.echo(f"error: {spec}: {error}", err=True)
+            typer.echo(f"error: {error}", err=True)
             raise typer.Exit(2) from None
     bar.close()
     if len(reports) == 1:

@@ -47,13 +47,13 @@ def test_evaluate_json_with_a_broken_scenario(tmp_path):
         assert (out / "ZAM_EvalOk-1_1_T-1" / f"{figure}.png").stat().st_size > 1000
 
 
-def test_evaluate_rejects_a_checkpoint_policy(tmp_path):
+def test_evaluate_rejects_a_checkpoint_outside_a_run_folder(tmp_path):
     ckpt = tmp_path / "model.zip"
     ckpt.write_bytes(b"PK")
     proc = subprocess.run([sys.executable, "-m", "mhhtof", "evaluate", "--scenarios", str(tmp_path / "x.xml"),
                            "--policy", str(ckpt), "--out", str(tmp_path / "o")],
                           capture_output=True, text=True, cwd=REPO, timeout=300)
-    assert proc.returncode == 2 and "checkpoint" in proc.stderr
+    assert proc.returncode == 2 and "not inside a run folder" in proc.stderr and "Traceback" not in proc.stderr
 
 
 def test_evaluate_accepts_a_relative_scenario_path(tmp_path):
