@@ -14,8 +14,8 @@ import typer
 
 app = typer.Typer(
     name="mhhtof",
-    help="Assistive trajectory planner (MHHTOF): plan, evaluate, train, benchmark; the serial link and its device "
-         "simulator (the real-time loop `run` and `export` are not built yet).",
+    help="Assistive trajectory planner (MHHTOF): plan, evaluate, train, export, benchmark; the serial link and its "
+         "device simulator (the real-time loop `run` is not built yet).",
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
@@ -37,6 +37,7 @@ _COMMAND_MODULES: tuple[str, ...] = (
     "bench_train",
     "train",
     "curves",
+    "export",
     "plan",
     "warmup",
 )
