@@ -38,6 +38,7 @@ _COMMAND_MODULES: tuple[str, ...] = (
     "train",
     "curves",
     "export",
+    "bench_policy",
     "plan",
     "warmup",
 )

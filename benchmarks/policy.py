@@ -1,0 +1,233 @@
+"""Per-step latency of the weight policy: the onnxruntime runner, the torch module in eager mode and SB3's
+``predict``, side by side in one process (``mhhtof bench policy [--json]``).
+
+The model: a run folder's best model (``run_dir``) or, without one, a freshly initialised LSTM-ResB (SB3's
+initialisation, seed 0) with non-trivial observation statistics; latency does not depend on the weights'
+values. The same model is measured three ways, each on the same sequence of raw observations cut into episodes
+(export/parity.py's generator, resets included):
+
+    ort     runtime/onnx_policy.py ``OnnxPolicy.act``: what the device runs (copy in, onnxruntime with IO
+            binding, state copy, action view); the graph is the export's, written to a temporary file first
+    torch   export/actor_graph.py's ``ActorGraph`` called eagerly under ``torch.inference_mode`` on one thread:
+            the same computation as the graph (normalisation, extractor, LSTM, head, clamp) in torch, with the
+            numpy -> tensor conversion of the observation and the state carried as tensors
+    sb3     the trainer's policy (trainer/trained_policy.py): VecNormalize.normalize_obs, then SB3's
+            ``predict(deterministic=True)`` with the state and episode_start, as the evaluation runs it
+
+One step = one call for one observation, timed with ``perf_counter_ns``; ``reset()`` at an episode start is
+outside the timed call (it is not part of a cycle's policy step). The process is pinned to one core
+(``os.sched_setaffinity``, restored at the end) and torch runs on one thread. The three are measured in ``rounds`` interleaved
+rounds (ort, torch, sb3, ort, ...) after a warm-up of each; the headline figures are each runner's quietest
+round (lowest p50) and every round is in the JSON. Load times: ``OnnxPolicy`` from the file (read, manifest
+hash, session), and SB3's ``load`` of the model.zip.
+
+Targets (issue 10): ort p99 <= 25 µs per step on one core, and ort at least 5x faster than torch eager (p50).
+The machine is shared: compare the ratios, which one run measures under the same load.
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+TARGET_ORT_P99_US = 25.0
+TARGET_SPEEDUP_VS_TORCH = 5.0
+
+
+def pin_to_core(core: int | None = None) -> int | None:
+    """Pin this process to ``core`` (default: the highest allowed one); None where the OS has no affinity call."""
+    if not hasattr(os, "sched_setaffinity"):
+        return None
+    allowed = sorted(os.sched_getaffinity(0))
+    chosen = allowed[-1] if core is None else int(core)
+    if chosen not in allowed:
+        raise ValueError(f"core {chosen} is not one this process may run on ({allowed})")
+    os.sched_setaffinity(0, {chosen})
+    return chosen
+
+
+def _stats_us(ns: np.ndarray) -> dict[str, float]:
+    us = np.asarray(ns, dtype=np.float64) / 1000.0
+    return {"p50": round(float(np.percentile(us, 50)), 2), "p99": round(float(np.percentile(us, 99)), 2),
+            "max": round(float(us.max()), 2), "mean": round(float(us.mean()), 2), "n": int(us.size)}
+
+
+def _time_ort(policy, obs: np.ndarray, starts: np.ndarray) -> np.ndarray:
+    out = np.empty(len(obs), dtype=np.int64)
+    clock = time.perf_counter_ns
+    act = policy.act
+    for k in range(len(obs)):
+        if starts[k]:
+            policy.reset()
+        x = obs[k]
+        t0 = clock()
+        act(x)
+        out[k] = clock() - t0
+    return out
+
+
+def _time_torch(actor, obs: np.ndarray, starts: np.ndarray) -> np.ndarray:
+    import torch as th
+
+    out = np.empty(len(obs), dtype=np.int64)
+    clock = time.perf_counter_ns
+    hidden = actor.hidden_size
+    h = th.zeros(1, 1, hidden)
+    c = th.zeros(1, 1, hidden)
+    start = th.zeros(1)
+    with th.inference_mode():
+        for k in range(len(obs)):
+            if starts[k]:
+                start.fill_(1.0)
+            x = obs[k]
+            t0 = clock()
+            action, h, c = actor(th.from_numpy(x).reshape(1, -1), h, c, start)
+            action.numpy()
+            out[k] = clock() - t0
+            start.fill_(0.0)
+    return out
+
+
+def _time_sb3(policy, obs: np.ndarray, starts: np.ndarray) -> np.ndarray:
+    out = np.empty(len(obs), dtype=np.int64)
+    clock = time.perf_counter_ns
+    for k in range(len(obs)):
+        if starts[k]:
+            policy.reset()
+        x = obs[k]
+        t0 = clock()
+        policy.act(x)
+        out[k] = clock() - t0
+    return out
+
+
+def run(run_dir: Path | None = None, variant: str = "lstm-resb", ort_steps: int = 20_000,
+        torch_steps: int = 5_000, sb3_steps: int = 2_000, rounds: int = 3, warmup: int = 200,
+        core: int | None = None, seed: int = 0) -> dict[str, Any]:
+    """The benchmark of the module docstring; a JSON-able dict."""
+    import torch as th
+
+    from mhhtof.export.actor_graph import ActorGraph, ObsNormalization
+    from mhhtof.export.onnx_export import PASS_THROUGH_HIDDEN, build
+    from mhhtof.export.parity import episode_starts, observation_sequence
+    from mhhtof.export.source import fresh_source, load_source
+    from mhhtof.runtime.model_manifest import build_manifest, manifest_path, write_manifest
+    from mhhtof.runtime.observation import OBS_BOUND
+    from mhhtof.runtime.onnx_policy import OnnxPolicy
+    from mhhtof.trainer.variants import algorithm_class, get_variant
+
+    for name, value in (("ort_steps", ort_steps), ("torch_steps", torch_steps), ("sb3_steps", sb3_steps),
+                        ("rounds", rounds)):
+        if value < 1:
+            raise ValueError(f"{name} must be >= 1, got {value}")
+    affinity = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else None
+    pinned = pin_to_core(core)
+    threads = th.get_num_threads()
+    th.set_num_threads(1)
+    try:
+        if run_dir is not None:
+            source = load_source(run_dir)
+            model_label = f"{source.source_run}/{source.source_model}"
+        else:
+            rng = np.random.default_rng(seed)
+            source = fresh_source(variant, obs_mean=rng.normal(0.0, 0.5, 21), obs_var=rng.uniform(0.2, 2.0, 21),
+                                  seed=seed)
+            model_label = source.source_model
+        data, props = build(source)
+        with tempfile.TemporaryDirectory(prefix="mhhtof-bench-policy-") as tmp:
+            path = Path(tmp) / "policy.onnx"
+            path.write_bytes(data)
+            write_manifest(manifest_path(path), build_manifest(data, path.name, props, {}))
+            t0 = time.perf_counter()
+            ort_policy = OnnxPolicy(path, profile=source.profile, obs_dim=source.obs_dim)
+            ort_load_s = time.perf_counter() - t0
+            zip_path = Path(tmp) / "model.zip"
+            source.model.save(zip_path)
+            t0 = time.perf_counter()
+            algorithm_class(get_variant(source.variant)).load(zip_path, device="cpu")
+            sb3_load_s = time.perf_counter() - t0
+        actor = ActorGraph(source.model.policy, ObsNormalization.from_vec_normalize(source.vec_normalize),
+                           pass_through_hidden=PASS_THROUGH_HIDDEN).eval()
+        sb3_policy = source.trained_policy()
+
+        n = max(ort_steps, torch_steps, sb3_steps) + warmup
+        obs = observation_sequence(source.obs_dim, n, seed, None, None, OBS_BOUND)
+        starts = episode_starts(n, seed, 120)
+        agreement = _agreement(ort_policy, actor, sb3_policy, obs[:300], starts[:300])
+        _time_ort(ort_policy, obs[:warmup], starts[:warmup])
+        _time_torch(actor, obs[:warmup], starts[:warmup])
+        _time_sb3(sb3_policy, obs[:warmup], starts[:warmup])
+        per_round: dict[str, list[dict[str, float]]] = {"ort": [], "torch": [], "sb3": []}
+        for _ in range(rounds):
+            per_round["ort"].append(_stats_us(_time_ort(ort_policy, obs[warmup:warmup + ort_steps],
+                                                        starts[warmup:warmup + ort_steps])))
+            per_round["torch"].append(_stats_us(_time_torch(actor, obs[warmup:warmup + torch_steps],
+                                                            starts[warmup:warmup + torch_steps])))
+            per_round["sb3"].append(_stats_us(_time_sb3(sb3_policy, obs[warmup:warmup + sb3_steps],
+                                                        starts[warmup:warmup + sb3_steps])))
+    finally:
+        th.set_num_threads(threads)
+        if affinity is not None:
+            os.sched_setaffinity(0, affinity)
+    best = {name: min(rows, key=lambda r: r["p50"]) for name, rows in per_round.items()}
+    result: dict[str, Any] = {}
+    for name in ("ort", "torch", "sb3"):
+        for key in ("p50", "p99", "max"):
+            result[f"{name}_us_{key}"] = best[name][key]
+    result.update({
+        "torch_over_ort_p50": round(best["torch"]["p50"] / best["ort"]["p50"], 2),
+        "torch_over_ort_p99": round(best["torch"]["p99"] / best["ort"]["p99"], 2),
+        "sb3_over_ort_p50": round(best["sb3"]["p50"] / best["ort"]["p50"], 2),
+        "sb3_over_ort_p99": round(best["sb3"]["p99"] / best["ort"]["p99"], 2),
+        "ort_load_ms": round(1000 * ort_load_s, 2), "sb3_load_ms": round(1000 * sb3_load_s, 2),
+        "model": {"label": model_label, "variant": source.variant, "profile": source.profile,
+                  "obs_dim": source.obs_dim, "hidden_size": ort_policy.hidden_size, "onnx_bytes": len(data)},
+        "agreement_max_abs_action_diff": agreement,
+        "rounds": per_round,
+        "targets": {
+            "ort_us_p99_max": TARGET_ORT_P99_US, "ort_p99_met": bool(best["ort"]["p99"] <= TARGET_ORT_P99_US),
+            "speedup_vs_torch_min": TARGET_SPEEDUP_VS_TORCH,
+            "speedup_met": bool(best["torch"]["p50"] / best["ort"]["p50"] >= TARGET_SPEEDUP_VS_TORCH)},
+        "machine": {"cpu": platform.processor() or platform.machine(), "logical_cores": os.cpu_count(),
+                    "pinned_core": pinned, "torch_threads": 1,
+                    "load_avg_1min_at_start": os.getloadavg()[0] if hasattr(os, "getloadavg") else None,
+                    "python": platform.python_version(), "torch": th.__version__, "onnxruntime": _ort_version()},
+        "settings": {"ort_steps": ort_steps, "torch_steps": torch_steps, "sb3_steps": sb3_steps, "rounds": rounds,
+                     "warmup": warmup, "seed": seed},
+    })
+    return result
+
+
+def _ort_version() -> str:
+    import onnxruntime as ort
+
+    return ort.__version__
+
+
+def _agreement(ort_policy, actor, sb3_policy, obs: np.ndarray, starts: np.ndarray) -> float:
+    """max |action| difference between the three runners over a short sequence (they compute one function)."""
+    import torch as th
+
+    worst = 0.0
+    h = th.zeros(1, 1, actor.hidden_size)
+    c = th.zeros(1, 1, actor.hidden_size)
+    with th.inference_mode():
+        for k in range(len(obs)):
+            if starts[k]:
+                ort_policy.reset()
+                sb3_policy.reset()
+            a_ort = ort_policy.act(obs[k]).copy()
+            a_sb3 = sb3_policy.act(obs[k])
+            a_torch, h, c = actor(th.from_numpy(obs[k]).reshape(1, -1), h, c, th.tensor([float(starts[k])]))
+            worst = max(worst, float(np.max(np.abs(a_ort - a_sb3))),
+                        float(np.max(np.abs(a_ort - a_torch.numpy().reshape(-1)))))
+    return worst
+
+
+__all__ = ["run", "pin_to_core", "TARGET_ORT_P99_US", "TARGET_SPEEDUP_VS_TORCH"]

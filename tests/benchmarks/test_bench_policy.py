@@ -1,0 +1,25 @@
+"""``benchmarks/policy.py`` runs and reports the JSON shape of `mhhtof bench policy --json` (a smoke test: it never
+checks speed)."""
+
+from __future__ import annotations
+
+import os
+
+from mhhtof.benchmarks.policy import run
+
+KEYS = {"ort_us_p50", "ort_us_p99", "ort_us_max", "torch_us_p50", "torch_us_p99", "torch_us_max", "sb3_us_p50",
+        "sb3_us_p99", "sb3_us_max", "torch_over_ort_p50", "sb3_over_ort_p50", "ort_load_ms", "sb3_load_ms"}
+
+
+def test_bench_policy_reports_the_three_runners_side_by_side():
+    affinity = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else None
+    result = run(ort_steps=300, torch_steps=200, sb3_steps=100, rounds=2, warmup=20)
+    if affinity is not None:
+        assert os.sched_getaffinity(0) == affinity  # pinned for the measurement only
+    assert KEYS <= set(result)
+    for name in ("ort", "torch", "sb3"):
+        assert 0 < result[f"{name}_us_p50"] <= result[f"{name}_us_p99"] <= result[f"{name}_us_max"]
+        assert len(result["rounds"][name]) == 2
+    assert result["agreement_max_abs_action_diff"] <= 1e-5  # one function, three runners
+    assert result["model"]["variant"] == "lstm-resb" and result["model"]["hidden_size"] == 8
+    assert set(result["targets"]) >= {"ort_p99_met", "speedup_met"}
