@@ -16,7 +16,10 @@ exported graph would ignore ``episode_start`` (or drop the input altogether). He
 unconditional and the graph computes exactly what the recurrent policy computes in both branches (the
 multiply by 1 is exact). The critic, the value head and the action distribution's log std are not exported.
 
-The modules are the policy's own (not copies), so the export traces the trained weights themselves.
+The modules are the policy's own (not copies), so the export traces the trained weights themselves. The
+only observation normalisation these policies see is VecNormalize's: SB3's ``preprocess_obs`` of a Box is a
+float cast (``normalize_images`` acts on image spaces only), and the features extractors have no
+normalisation layer.
 """
 
 from __future__ import annotations
@@ -52,16 +55,18 @@ class ObsNormalization:
 
 
 class _Normalize(nn.Module):
+    """In float64, then cast to float32, as VecNormalize (float64) and the policy's tensor conversion do: a
+    feature whose variance is tiny (std near sqrt(epsilon)) would otherwise amplify float32 rounding of
+    obs - mean by 1/std into the network's input."""
+
     def __init__(self, stats: ObsNormalization) -> None:
         super().__init__()
-        # VecNormalize works in float64 and the policy casts the result to float32; dividing by the float32
-        # std in the graph agrees with that to a few ulp.
-        self.register_buffer("mean", th.tensor(stats.mean, dtype=th.float32).reshape(1, -1))
-        self.register_buffer("std", th.tensor(np.sqrt(stats.var + stats.epsilon), dtype=th.float32).reshape(1, -1))
+        self.register_buffer("mean", th.tensor(stats.mean, dtype=th.float64).reshape(1, -1))
+        self.register_buffer("std", th.tensor(np.sqrt(stats.var + stats.epsilon), dtype=th.float64).reshape(1, -1))
         self.clip = float(stats.clip_obs)
 
     def forward(self, obs: th.Tensor) -> th.Tensor:
-        return th.clamp((obs - self.mean) / self.std, -self.clip, self.clip)
+        return th.clamp((obs.double() - self.mean) / self.std, -self.clip, self.clip).float()
 
 
 class ActorGraph(nn.Module):

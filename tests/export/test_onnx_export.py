@@ -179,3 +179,20 @@ def test_trace_keeps_every_input():
         source = _source(variant)
         actor = ActorGraph(source.model.policy, ObsNormalization.from_vec_normalize(source.vec_normalize)).eval()
         assert [i.name for i in trace(actor).graph.input] == ["obs", "h", "c", "episode_start"]
+
+
+def test_normalisation_edge_cases_keep_parity(tmp_path):
+    """Features of (near) zero variance (a constant flag; std = sqrt(epsilon)) are normalised in float64 as
+    VecNormalize does; a run without observation normalisation exports without it."""
+    rng = np.random.default_rng(11)
+    mean, var = rng.normal(size=21), rng.uniform(0.1, 2.0, 21)
+    var[3], var[9], (mean[6], var[6]) = 1e-7, 1e-5, (0.0, 0.0)
+    source = fresh_source("lstm8", obs_mean=mean, obs_var=var)
+    data, props = build(source)
+    assert props["mhhtof.obs_normalization"] == "vecnormalize"
+    report = check_parity(data, source)
+    assert report.passed, report.as_record()
+    plain = _source("ppo-mlp", seed=12)
+    plain.vec_normalize.norm_obs = False
+    result = export_policy(plain, tmp_path / "plain.onnx")
+    assert result.metadata["mhhtof.obs_normalization"] == "none" and result.parity.passed
