@@ -14,8 +14,10 @@ values. The same model is measured three ways, each on the same sequence of raw 
     sb3     the trainer's policy (trainer/trained_policy.py): VecNormalize.normalize_obs, then SB3's
             ``predict(deterministic=True)`` with the state and episode_start, as the evaluation runs it
 
-One step = one call for one observation, timed with ``perf_counter_ns``; ``reset()`` at an episode start is
-outside the timed call (it is not part of a cycle's policy step). The process is pinned to one core
+One step = one call for one observation, timed with ``perf_counter_ns`` (wall: ``<name>_us_*``) and with the
+thread's CPU clock (``<name>_cpu_us_*``: what the step costs when nothing preempts it; on a shared machine the
+wall p99 is mostly other processes' time slices); ``reset()`` at an episode start is outside the timed call (it
+is not part of a cycle's policy step). The process is pinned to one core
 (``os.sched_setaffinity``, restored at the end) and torch runs on one thread. The three are measured in ``rounds`` interleaved
 rounds (ort, torch, sb3, ort, ...) after a warm-up of each; the headline figures are each runner's quietest
 round (lowest p50) and every round is in the JSON. Load times: ``OnnxPolicy`` from the file (read, manifest
@@ -58,53 +60,52 @@ def _stats_us(ns: np.ndarray) -> dict[str, float]:
             "max": round(float(us.max()), 2), "mean": round(float(us.mean()), 2), "n": int(us.size)}
 
 
-def _time_ort(policy, obs: np.ndarray, starts: np.ndarray) -> np.ndarray:
-    out = np.empty(len(obs), dtype=np.int64)
+def _timed_loop(step, reset, obs: np.ndarray, starts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(wall ns, thread CPU ns) of ``step(obs[k])`` for every k; ``reset()`` before a start, untimed."""
+    n = len(obs)
+    wall = np.empty(n, dtype=np.int64)
+    cpu = np.empty(n, dtype=np.int64)
     clock = time.perf_counter_ns
-    act = policy.act
-    for k in range(len(obs)):
+    cpu_clock = time.thread_time_ns
+    for k in range(n):
         if starts[k]:
-            policy.reset()
+            reset()
         x = obs[k]
+        c0 = cpu_clock()
         t0 = clock()
-        act(x)
-        out[k] = clock() - t0
-    return out
+        step(x)
+        t1 = clock()
+        c1 = cpu_clock()
+        wall[k] = t1 - t0
+        cpu[k] = c1 - c0
+    return wall, cpu
 
 
-def _time_torch(actor, obs: np.ndarray, starts: np.ndarray) -> np.ndarray:
+def _time_ort(policy, obs: np.ndarray, starts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    return _timed_loop(policy.act, policy.reset, obs, starts)
+
+
+def _time_torch(actor, obs: np.ndarray, starts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     import torch as th
 
-    out = np.empty(len(obs), dtype=np.int64)
-    clock = time.perf_counter_ns
     hidden = actor.hidden_size
-    h = th.zeros(1, 1, hidden)
-    c = th.zeros(1, 1, hidden)
+    state = {"h": th.zeros(1, 1, hidden), "c": th.zeros(1, 1, hidden)}
     start = th.zeros(1)
+
+    def reset() -> None:
+        start.fill_(1.0)
+
+    def step(x: np.ndarray) -> None:
+        action, state["h"], state["c"] = actor(th.from_numpy(x).reshape(1, -1), state["h"], state["c"], start)
+        action.numpy()
+        start.fill_(0.0)
+
     with th.inference_mode():
-        for k in range(len(obs)):
-            if starts[k]:
-                start.fill_(1.0)
-            x = obs[k]
-            t0 = clock()
-            action, h, c = actor(th.from_numpy(x).reshape(1, -1), h, c, start)
-            action.numpy()
-            out[k] = clock() - t0
-            start.fill_(0.0)
-    return out
+        return _timed_loop(step, reset, obs, starts)
 
 
-def _time_sb3(policy, obs: np.ndarray, starts: np.ndarray) -> np.ndarray:
-    out = np.empty(len(obs), dtype=np.int64)
-    clock = time.perf_counter_ns
-    for k in range(len(obs)):
-        if starts[k]:
-            policy.reset()
-        x = obs[k]
-        t0 = clock()
-        policy.act(x)
-        out[k] = clock() - t0
-    return out
+def _time_sb3(policy, obs: np.ndarray, starts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    return _timed_loop(policy.act, policy.reset, obs, starts)
 
 
 def run(run_dir: Path | None = None, variant: str = "lstm-resb", ort_steps: int = 20_000,
@@ -164,13 +165,12 @@ def run(run_dir: Path | None = None, variant: str = "lstm-resb", ort_steps: int 
         _time_torch(actor, obs[:warmup], starts[:warmup])
         _time_sb3(sb3_policy, obs[:warmup], starts[:warmup])
         per_round: dict[str, list[dict[str, float]]] = {"ort": [], "torch": [], "sb3": []}
+        timers = {"ort": (_time_ort, ort_policy, ort_steps), "torch": (_time_torch, actor, torch_steps),
+                  "sb3": (_time_sb3, sb3_policy, sb3_steps)}
         for _ in range(rounds):
-            per_round["ort"].append(_stats_us(_time_ort(ort_policy, obs[warmup:warmup + ort_steps],
-                                                        starts[warmup:warmup + ort_steps])))
-            per_round["torch"].append(_stats_us(_time_torch(actor, obs[warmup:warmup + torch_steps],
-                                                            starts[warmup:warmup + torch_steps])))
-            per_round["sb3"].append(_stats_us(_time_sb3(sb3_policy, obs[warmup:warmup + sb3_steps],
-                                                        starts[warmup:warmup + sb3_steps])))
+            for name, (timer, runner, steps) in timers.items():
+                wall, cpu = timer(runner, obs[warmup:warmup + steps], starts[warmup:warmup + steps])
+                per_round[name].append({**_stats_us(wall), "cpu": _stats_us(cpu)})
     finally:
         th.set_num_threads(threads)
         if affinity is not None:
@@ -180,6 +180,8 @@ def run(run_dir: Path | None = None, variant: str = "lstm-resb", ort_steps: int 
     for name in ("ort", "torch", "sb3"):
         for key in ("p50", "p99", "max"):
             result[f"{name}_us_{key}"] = best[name][key]
+        for key in ("p50", "p99"):
+            result[f"{name}_cpu_us_{key}"] = best[name]["cpu"][key]
     result.update({
         "torch_over_ort_p50": round(best["torch"]["p50"] / best["ort"]["p50"], 2),
         "torch_over_ort_p99": round(best["torch"]["p99"] / best["ort"]["p99"], 2),

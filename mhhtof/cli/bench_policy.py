@@ -46,15 +46,16 @@ def bench_policy(
     m = result["model"]
     table = Table(title=f"policy step latency, one core: {m['variant']} ({m['label']}), obs {m['obs_dim']}, "
                         f"H {m['hidden_size']}")
-    for column in ("runner", "p50 µs", "p99 µs", "max µs", "p50 ÷ ort", "p99 ÷ ort", "load ms"):
+    for column in ("runner", "p50 µs", "p99 µs", "max µs", "CPU p50 / p99 µs", "p50 ÷ ort", "p99 ÷ ort", "load ms"):
         table.add_column(column, justify="right")
     r = result
-    table.add_row("onnxruntime (device)", f"{r['ort_us_p50']:.1f}", f"{r['ort_us_p99']:.1f}", f"{r['ort_us_max']:.0f}",
-                  "1.0", "1.0", f"{r['ort_load_ms']:.1f}")
-    table.add_row("torch eager", f"{r['torch_us_p50']:.1f}", f"{r['torch_us_p99']:.1f}", f"{r['torch_us_max']:.0f}",
-                  f"{r['torch_over_ort_p50']:.1f}", f"{r['torch_over_ort_p99']:.1f}", "—")
-    table.add_row("SB3 predict", f"{r['sb3_us_p50']:.1f}", f"{r['sb3_us_p99']:.1f}", f"{r['sb3_us_max']:.0f}",
-                  f"{r['sb3_over_ort_p50']:.1f}", f"{r['sb3_over_ort_p99']:.1f}", f"{r['sb3_load_ms']:.1f}")
+    rows = (("onnxruntime (device)", "ort", "1.0", "1.0", f"{r['ort_load_ms']:.1f}"),
+            ("torch eager", "torch", f"{r['torch_over_ort_p50']:.1f}", f"{r['torch_over_ort_p99']:.1f}", "—"),
+            ("SB3 predict", "sb3", f"{r['sb3_over_ort_p50']:.1f}", f"{r['sb3_over_ort_p99']:.1f}",
+             f"{r['sb3_load_ms']:.1f}"))
+    for label, key, ratio50, ratio99, load in rows:
+        table.add_row(label, f"{r[key + '_us_p50']:.1f}", f"{r[key + '_us_p99']:.1f}", f"{r[key + '_us_max']:.0f}",
+                      f"{r[key + '_cpu_us_p50']:.1f} / {r[key + '_cpu_us_p99']:.1f}", ratio50, ratio99, load)
     console.print(table)
     t = r["targets"]
     console.print(f"targets: ort p99 <= {t['ort_us_p99_max']:.0f} µs — {'met' if t['ort_p99_met'] else 'NOT met'}; "
