@@ -155,14 +155,19 @@ class OnnxPolicy:
         missing = [n for n in OUTPUT_NAMES if n not in outputs]
         if missing:
             raise PolicyLoadError(f"{where} lacks output(s) {missing}; has {sorted(outputs)}")
-        _, graph_obs_dim = _static_shape(inputs["obs"], "input 'obs'", 2, where)
-        _, _, hidden = _static_shape(inputs["h"], "input 'h'", 3, where)
+        batch_obs, graph_obs_dim = _static_shape(inputs["obs"], "input 'obs'", 2, where)
+        batch_h, seq_h, hidden = _static_shape(inputs["h"], "input 'h'", 3, where)
+        if (batch_obs, batch_h, seq_h) != (1, 1, 1):
+            raise PolicyLoadError(f"{where}: the graph is not batch 1 (obs {inputs['obs'].shape}, h {inputs['h'].shape})")
         if _static_shape(inputs["c"], "input 'c'", 3, where) != (1, 1, hidden):
             raise PolicyLoadError(f"{where}: input 'c' has shape {inputs['c'].shape}, expected [1, 1, {hidden}]")
-        _static_shape(inputs["episode_start"], "input 'episode_start'", 1, where)
-        _, graph_action_dim = _static_shape(outputs["action"], "output 'action'", 2, where)
-        if graph_action_dim != ACTION_DIM:
-            raise PolicyLoadError(f"{where} outputs {graph_action_dim} actions, the planner takes {ACTION_DIM}")
+        if _static_shape(inputs["episode_start"], "input 'episode_start'", 1, where) != (1,):
+            raise PolicyLoadError(f"{where}: input 'episode_start' has shape {inputs['episode_start'].shape}, "
+                                  "expected [1]")
+        batch_action, graph_action_dim = _static_shape(outputs["action"], "output 'action'", 2, where)
+        if batch_action != 1 or graph_action_dim != ACTION_DIM:
+            raise PolicyLoadError(f"{where} outputs {outputs['action'].shape} actions, the planner takes "
+                                  f"[1, {ACTION_DIM}]")
 
         self.metadata: dict[str, str] = dict(self.session.get_modelmeta().custom_metadata_map)
         try:

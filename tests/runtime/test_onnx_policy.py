@@ -99,7 +99,7 @@ def test_refuses_inconsistent_metadata(tmp_path, change, message):
 
 
 def test_refuses_wrong_sizes_and_missing_metadata(tmp_path):
-    with pytest.raises(PolicyLoadError, match="outputs 4 actions"):
+    with pytest.raises(PolicyLoadError, match=r"outputs \[1, 4\] actions, the planner takes \[1, 6\]"):
         OnnxPolicy(counting_policy(tmp_path / "q.onnx", action_dim=4))
     # a graph of 17 observations is no layout of this runtime, whatever its metadata says
     with pytest.raises(PolicyLoadError, match="obs size 17 is not one this runtime builds"):
