@@ -14,8 +14,8 @@ import typer
 
 app = typer.Typer(
     name="mhhtof",
-    help="Assistive trajectory planner (MHHTOF): run the device loop, plan, evaluate, train, benchmark; the serial "
-         "link and its device simulator (`export` is not built yet).",
+    help="Assistive trajectory planner (MHHTOF): run the device loop, plan, evaluate, train, export, benchmark; "
+         "the serial link and its device simulator.",
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
@@ -37,6 +37,8 @@ _COMMAND_MODULES: tuple[str, ...] = (
     "bench_train",
     "train",
     "curves",
+    "export",
+    "bench_policy",
     "plan",
     "warmup",
     "run",
