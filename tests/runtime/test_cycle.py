@@ -199,7 +199,8 @@ def test_kernels_run_without_jit(tmp_path):
         "o = ObstacleSet.from_arrays(st, [4.0], [2.0], [1])\n"
         "pl = Planner(cfg, p, Corridor.constant(p, 3.5, -3.5)); r = pl.new_result()\n"
         "out = []\n"
-        "for b in (None, 100.0):\n"
+        "for b in (None, 60000.0):\n"   # the anytime path with a budget pure Python never runs out of (100 ms did,
+                                          # under load, and counted fewer feasible candidates than the JIT build)
         "    pl.reset(); s = pl.plan(EgoState(0.0, 0.3, 0.0, 5.0), o, np.ones(6), r, budget_ms=b)\n"
         "    out.append((int(s), r.n_feasible, round(float(r.j2), 9)))\n"
         "print(out)\n"
