@@ -53,6 +53,9 @@ def evaluate(
     to OUT/run-K/ and OUT/summary.json holds the runs and their mean ± std. The exit status is 1 when some
     scenario could not be evaluated (its row says why), 0 otherwise.
     """
+    from mhhtof.cli.extras import SCENARIO_MODULES, require_train_extra
+
+    require_train_extra("mhhtof evaluate", modules=SCENARIO_MODULES)
     silence_native_leak_report()
     from tqdm import tqdm
 

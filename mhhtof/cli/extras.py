@@ -22,6 +22,16 @@ TRAIN_MODULES: tuple[tuple[str, str], ...] = (
 )
 
 
+#: What the CommonRoad side of the trainer needs (scenarios, the environment, evaluation, recordings): no torch.
+SCENARIO_MODULES: tuple[tuple[str, str], ...] = (
+    ("gymnasium", "gymnasium"),
+    ("commonroad", "commonroad-io"),
+    ("commonroad_dc", "commonroad-drivability-checker"),
+    ("commonroad_route_planner", "commonroad-route-planner"),
+    ("tqdm", "tqdm"),
+)
+
+
 def missing_modules(modules: tuple[tuple[str, str], ...] = TRAIN_MODULES) -> list[str]:
     """Distributions of ``modules`` that cannot be imported here."""
     missing = []
@@ -44,4 +54,4 @@ def require_train_extra(command: str, modules: tuple[tuple[str, str], ...] = TRA
         raise typer.Exit(2)
 
 
-__all__ = ["require_train_extra", "missing_modules", "TRAIN_MODULES"]
+__all__ = ["require_train_extra", "missing_modules", "TRAIN_MODULES", "SCENARIO_MODULES"]

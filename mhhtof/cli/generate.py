@@ -17,6 +17,9 @@ def generate_scenarios(
     out: Path = typer.Option(Path("."), "--out", file_okay=False, help="Output folder."),
 ) -> None:
     """Write one CommonRoad XML file per family and seed into OUT."""
+    from mhhtof.cli.extras import SCENARIO_MODULES, require_train_extra
+
+    require_train_extra("mhhtof generate-scenarios", modules=SCENARIO_MODULES)
     from mhhtof.trainer.scenario_generator import FAMILIES, write_scenario
 
     families = family or list(FAMILIES)

@@ -17,6 +17,9 @@ def record(
 ) -> None:
     """The planning context of SCENARIO (reference path, lane and planner corridors, speed limits, goal, its span
     and window, desired speed), its obstacle tracks and time step, as one .npz file (the environment's defaults)."""
+    from mhhtof.cli.extras import SCENARIO_MODULES, require_train_extra
+
+    require_train_extra("mhhtof record", modules=SCENARIO_MODULES)
     from mhhtof.trainer.recording_writer import recording_from_world
     from mhhtof.trainer.scenario_adapter import ScenarioError, load_scenario
 

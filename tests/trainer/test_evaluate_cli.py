@@ -94,3 +94,23 @@ def test_evaluate_several_policies_gives_mean_and_std(tmp_path):
             (row,) = list(csv.DictReader(handle))
         assert {"avg_cost", "avg_cost_current_weights", "no_feasible_cycles", "late_arrival"} <= set(row)
     assert "mean ± std" in (out / "runs.md").read_text()
+
+
+def test_scenario_commands_without_the_train_extra_say_so_in_one_line(tmp_path):
+    # the base install has no commonroad, gymnasium or tqdm: evaluate, record and generate-scenarios answer with
+    # one line naming the extra (before, evaluate died with a ModuleNotFoundError traceback)
+    code = ("import sys\n"
+            "for m in ('tqdm', 'commonroad', 'gymnasium'):\n"
+            "    sys.modules[m] = None\n"
+            "from mhhtof.cli import main\n"
+            "sys.argv = ['mhhtof'] + sys.argv[1:]\n"
+            "main()\n")
+    for args in (["evaluate", "--out", str(tmp_path / "e")], ["record", str(REPO / "pyproject.toml"), "-o",
+                                                             str(tmp_path / "r.npz")],
+                 ["generate-scenarios", "--out", str(tmp_path / "g")]):
+        proc = subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True, cwd=REPO,
+                              timeout=120)
+        assert proc.returncode == 2, (args, proc.stderr[-1500:])
+        lines = proc.stderr.strip().splitlines()
+        assert len(lines) == 1 and "needs the train extra" in lines[0] and "Traceback" not in proc.stderr, lines
+        assert "tqdm" in lines[0] and "commonroad-io" in lines[0] and "mhhtof[train]" in lines[0]
