@@ -36,8 +36,8 @@ real time). The validity runs on the wall clock ``wall_ns`` (``perf_counter_ns``
 real time); it defaults to ``now_ns`` where a caller has one clock.
 
 Hot path: :meth:`GuidanceMapper.update` reads the trajectory and the obstacle arrays and writes the cue into
-preallocated fields and scratch arrays (the obstacle scratch grows once when a cycle brings more obstacles
-than ever before); nothing else is allocated.
+preallocated fields; the time to collision is a Numba kernel of this module (cached like the planner's; it
+calls no other kernel, so its cache entry depends on this file alone). Nothing is allocated but the Cue tuple.
 """
 
 from __future__ import annotations
@@ -49,6 +49,7 @@ from typing import NamedTuple
 import numpy as np
 
 from mhhtof.firmware_io.messages_generated import Guidance, SpeedCue
+from mhhtof.runtime.kernels._jit import JIT, njit
 
 #: Tactor index meaning "no tactor" (the protocol's 255; firmware_io.device_model.NO_TACTOR).
 NO_TACTOR = 255
@@ -240,89 +241,57 @@ def speed_cue_for(trajectory: np.ndarray, config: GuidanceConfig) -> int:
     return int(SpeedCue.KEEP)
 
 
+@njit(**JIT)
+def _first_contact_step(x: float, y: float, cos_e: float, sin_e: float, v: float, dt_s: float,
+                        offsets: np.ndarray, radius: float, states: np.ndarray, half_length: np.ndarray,
+                        half_width: np.ndarray, valid: np.ndarray) -> int:
+    """The first step k at which a covering circle (centre x + (off + v k dt)(cos_e, sin_e), radius) overlaps an
+    obstacle's rectangle (states[j, k] = [x, y, theta, ...], half sizes), -1 when none does. Exact
+    circle-to-rectangle distance in the obstacle's frame; stops at the first contact."""
+    n_obs = states.shape[0]
+    n = states.shape[1]
+    for k in range(n):
+        travelled = v * k * dt_s
+        for j in range(n_obs):
+            if not valid[j, k]:
+                continue
+            ox = states[j, k, 0]
+            oy = states[j, k, 1]
+            co = np.cos(states[j, k, 2])
+            so = np.sin(states[j, k, 2])
+            for i in range(offsets.shape[0]):
+                along = offsets[i] + travelled
+                dx = x + along * cos_e - ox
+                dy = y + along * sin_e - oy
+                qx = abs(co * dx + so * dy) - half_length[j]
+                qy = abs(-so * dx + co * dy) - half_width[j]
+                outside = np.sqrt(max(qx, 0.0) ** 2 + max(qy, 0.0) ** 2)
+                if outside + min(max(qx, qy), 0.0) <= radius:
+                    return k
+    return -1
+
+
 class TimeToCollision:
     """Time to collision [s] of the ego going on at its current speed and heading, against obstacle predictions.
 
     The ego's covering circles (offsets along its heading, one radius) move at constant velocity; each obstacle
     is its rectangle at its predicted pose. The answer is the first predicted step k (t = k dt) at which some
     circle overlaps some obstacle (exact circle-to-rectangle distance), inf when none does within the
-    predictions. All circles, obstacles and steps at once: scratch arrays (C, K, n) are preallocated and grow
-    once when more obstacles or steps come.
+    predictions. A Numba kernel (``_first_contact_step``; no allocation, stops at the first contact).
     """
 
-    def __init__(self, circle_offsets_m: tuple[float, ...], radius_m: float, capacity: int = 16,
-                 n_steps: int = 31) -> None:
-        self.offsets = np.asarray(circle_offsets_m, dtype=np.float64).reshape(-1, 1, 1)   # (C, 1, 1)
+    def __init__(self, circle_offsets_m: tuple[float, ...], radius_m: float) -> None:
+        self.offsets = np.ascontiguousarray(circle_offsets_m, dtype=np.float64)
         self.radius_m = float(radius_m)
-        self._alloc(capacity, n_steps)
-
-    def _alloc(self, capacity: int, n_steps: int) -> None:
-        n_c = self.offsets.shape[0]
-        shape = (n_c, capacity, n_steps)
-        self._dx = np.zeros(shape)
-        self._dy = np.zeros(shape)
-        self._qx = np.zeros(shape)
-        self._qy = np.zeros(shape)
-        self._tmp = np.zeros(shape)
-        self._hit = np.zeros(shape, dtype=bool)
-        self._c = np.zeros((capacity, n_steps))
-        self._s = np.zeros((capacity, n_steps))
-        self._along = np.zeros((n_c, 1, n_steps))
-        self._any = np.zeros(n_steps, dtype=bool)
-        self._step_index = np.arange(n_steps, dtype=np.float64)
 
     def __call__(self, x: float, y: float, theta: float, v: float, states: np.ndarray, half_length: np.ndarray,
                  half_width: np.ndarray, valid: np.ndarray, dt_s: float) -> float:
-        """states (K, n, >=3) [x, y, theta, ...] at t = k dt_s; half sizes (K,); valid (K, n) bool."""
-        k_obs, n = int(states.shape[0]), int(states.shape[1])
-        if k_obs == 0:
+        """states (K, n, >=3) float64 [x, y, theta, ...] at t = k dt_s; half sizes (K,); valid (K, n) bool."""
+        if states.shape[0] == 0:
             return math.inf
-        if k_obs > self._c.shape[0] or n > self._c.shape[1]:
-            self._alloc(max(k_obs, 2 * self._c.shape[0]), max(n, self._c.shape[1]))
-        dx, dy = self._dx[:, :k_obs, :n], self._dy[:, :k_obs, :n]
-        qx, qy, tmp, hit = self._qx[:, :k_obs, :n], self._qy[:, :k_obs, :n], self._tmp[:, :k_obs, :n], \
-            self._hit[:, :k_obs, :n]
-        c, s = self._c[:k_obs, :n], self._s[:k_obs, :n]
-        along = self._along[:, :, :n]
-        cos_e, sin_e = math.cos(theta), math.sin(theta)
-        # distance of each circle centre along the heading at each step: off + v t, (C, 1, n)
-        np.multiply(self._step_index[:n], v * dt_s, out=along[:, 0, :])
-        along += self.offsets
-        # circle centre minus obstacle centre, (C, K, n)
-        np.multiply(along, cos_e, out=dx)
-        dx += x
-        dx -= states[:, :, 0]
-        np.multiply(along, sin_e, out=dy)
-        dy += y
-        dy -= states[:, :, 1]
-        np.cos(states[:, :, 2], out=c)
-        np.sin(states[:, :, 2], out=s)
-        # into each obstacle's frame: |c dx + s dy| - hl, |-s dx + c dy| - hw
-        np.multiply(c, dx, out=qx)
-        np.multiply(s, dy, out=tmp)
-        qx += tmp
-        np.abs(qx, out=qx)
-        qx -= half_length[:, None]
-        np.multiply(c, dy, out=qy)
-        np.multiply(s, dx, out=tmp)
-        qy -= tmp
-        np.abs(qy, out=qy)
-        qy -= half_width[:, None]
-        # signed distance box -> point: |max(q, 0)| + min(max(qx, qy), 0); contact when <= radius
-        np.maximum(qx, qy, out=tmp)
-        np.minimum(tmp, 0.0, out=tmp)
-        np.maximum(qx, 0.0, out=qx)
-        np.maximum(qy, 0.0, out=qy)
-        np.hypot(qx, qy, out=qx)
-        qx += tmp
-        np.less_equal(qx, self.radius_m, out=hit)
-        hit &= valid
-        any_hit = self._any[:n]
-        np.any(hit, axis=(0, 1), out=any_hit)
-        first = int(np.argmax(any_hit))
-        if not any_hit[first]:
-            return math.inf
-        return first * dt_s
+        k = _first_contact_step(float(x), float(y), math.cos(theta), math.sin(theta), float(v), float(dt_s),
+                                self.offsets, self.radius_m, states, half_length, half_width, valid)
+        return math.inf if k < 0 else k * dt_s
 
 
 # ------------------------------------------------------------------------------------------ the mapper

@@ -199,6 +199,9 @@ class RuntimeLoop:
             self.warmup_s = warmup((self.planner_config.profile.name,),
                                    anytime_only=self.planner_config.refine_steps == 0)
         self._switch_reference(snapshot)
+        obs = snapshot.obstacles           # the guidance's time-to-collision kernel: load it now, not in a cycle
+        self.mapper.propose(self.result.trajectory, snapshot.ego.theta_rad, 0.0, False, obs.states, obs.geom[:, 0],
+                            obs.geom[:, 1], obs.valid, obs.dt_s)
         if self.policy is not None:
             self._has_result = False
             self._observe(snapshot)

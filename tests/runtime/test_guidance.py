@@ -94,7 +94,7 @@ def test_speed_cues_from_the_planned_speeds():
 
 
 def test_time_to_collision_of_going_on():
-    ttc = TimeToCollision((0.0,), 0.35, capacity=1, n_steps=51)
+    ttc = TimeToCollision((0.0,), 0.35)
     n = 51
     states = np.zeros((2, n, 4))
     states[0, :, 0] = 4.0                  # a box standing 4 m ahead: contact when the ego centre is 3.4 m on
