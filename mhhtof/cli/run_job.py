@@ -4,9 +4,9 @@
 
 1. the recording: ``--recording FILE``, ``--scenario XML`` (recorded first; needs the train extra), or the
    bundled ``runtime/data/demo_recording.npz``;
-2. the policy: ``--model FILE``, else the bundled model of the recording's profile
-   (``runtime/data/models/<profile>.onnx``) when the build has one, else the fixed weights (and the summary says
-   so); ``--fixed`` forces the fixed weights;
+2. the policy: ``--model FILE``, else the bundled model of the recording's profile (``runtime.bundled_models``:
+   ``runtime/data/models/<profile>.onnx`` with its manifest) when the build has one, else the fixed weights (and
+   the summary says so, with the command that makes a model); ``--fixed`` forces the fixed weights;
 3. the device: a real port (``--port``), or the device simulator on a pseudo-terminal; the link sends CONFIG
    (tactor count, watchdog) and waits for the ACK;
 4. the loop (runtime/loop) on a :class:`~mhhtof.runtime.loop.replay.ReplaySource`, with a live status line;
@@ -99,28 +99,30 @@ def load_recording(options: RunOptions):
     return demo_recording()
 
 
-def bundled_model_path(profile: str) -> Path:
-    """Where this build keeps the bundled model of ``profile`` (it may not exist)."""
-    from importlib import resources
-    return Path(str(resources.files("mhhtof.runtime") / "data" / "models" / f"{profile}.onnx"))
-
-
-def load_policy(options: RunOptions, profile: str):
-    """(policy or None, a note for the summary)."""
+def load_policy(options: RunOptions, config) -> tuple[object | None, str]:
+    """(policy or None, a note for the summary). ``--model``, else the build's bundled model of the profile
+    (``runtime.bundled_models``: with its manifest, checked), else the fixed weights. The model's metadata must
+    match the run (profile, weight bounds and defaults of ``config``): ``OnnxPolicy`` refuses it otherwise."""
     if options.fixed:
         return None, "fixed weights (--fixed)"
-    from mhhtof.runtime.onnx_policy import OnnxPolicy
+    from mhhtof.runtime.bundled_models import BundledModelMissing, bundled_model_path
+    from mhhtof.runtime.onnx_policy import OnnxPolicy, PolicyConfig
+
+    profile = config.profile.name
+    required = False
     path = options.model
     if path is None:
-        bundled = bundled_model_path(profile)
-        if not bundled.is_file():
-            return None, (f"fixed weights: this build has no bundled {profile} model "
-                          f"(runtime/data/models/{profile}.onnx)")
-        path = bundled
+        try:
+            path = bundled_model_path(profile)
+        except BundledModelMissing as missing:
+            return None, f"fixed weights: {missing}"
+        required = True
     try:
-        return OnnxPolicy(path), f"ONNX policy {path}"
+        policy = OnnxPolicy(path, profile=profile, lambda_min=config.lambda_min, lambda_max=config.lambda_max,
+                            lambda_default=config.lambda_default, config=PolicyConfig(require_manifest=required))
     except ValueError as error:
         raise RunError(str(error)) from None
+    return policy, f"ONNX policy {path}"
 
 
 class StatusLine:
@@ -225,7 +227,7 @@ def run_job(options: RunOptions, echo: Callable[[str], None] | None = print) -> 
         raise RunError(str(error)) from None
     rec = load_recording(options)
     config = PlannerConfig.for_profile(rec.profile)
-    policy, policy_note = load_policy(options, rec.profile)
+    policy, policy_note = load_policy(options, config)
     out = Path(options.out)
     try:
         out.mkdir(parents=True, exist_ok=True)

@@ -1,4 +1,4 @@
-"""The plots of ``mhhtof run`` (matplotlib, from the train extra; the base install skips them with one line).
+"""The plots of ``mhhtof run`` (matplotlib: the ``plots`` or ``train`` extra; the base install skips them, one line).
 
 - ``trajectory.png``: the reference path, the lane edges, the goal region, the other road users' recorded tracks
   and the ego's path, with the cue of every cycle whose cue changed drawn where the ego was: an arrow in the
@@ -25,8 +25,7 @@ def write_plots(out: Path, source, cues: np.ndarray, recording) -> str | None:
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
     except ImportError:
-        return ("plots skipped: matplotlib is not installed (it comes with the train extra: "
-                "pip install 'mhhtof[train]')")
+        return "plots skipped: matplotlib is not installed (pip install 'mhhtof[plots]')"
     from mhhtof.cli.run_job import CUE_COLUMNS
 
     col = {name: i for i, name in enumerate(CUE_COLUMNS)}

@@ -64,6 +64,19 @@ def test_run_command_prints_one_json_summary(tmp_path):
     assert summary["torch_loaded"] is False
 
 
+def test_a_model_of_the_contract_runs_and_one_of_another_profile_is_refused(tmp_path):
+    from loop_helpers import tiny_policy
+
+    model = tiny_policy(tmp_path / "ped.onnx", profile="pedestrian")
+    summary = run_job(RunOptions(model=model, rate_hz=20.0, duration_s=0.5, out=tmp_path / "m", live=False,
+                                 plots=False), echo=None)
+    assert summary["policy"] == "onnx" and summary["cycles"] == 10 and summary["policy_errors"] == 0
+    assert summary["cues_mismatched"] == 0
+    wrong = tiny_policy(tmp_path / "veh.onnx", profile="vehicle")
+    with pytest.raises(RunError, match="profile"):
+        run_job(RunOptions(model=wrong, out=tmp_path / "w"), echo=None)
+
+
 def test_bad_inputs_get_one_line(tmp_path):
     with pytest.raises(RunError, match="recording not found"):
         run_job(RunOptions(recording=tmp_path / "missing.npz", out=tmp_path / "o"), echo=None)
