@@ -259,8 +259,9 @@ def run_job(options: RunOptions, echo: Callable[[str], None] | None = print) -> 
             result = link.send_config(Config(1, guidance.tactor_count, (0, 90, 170, 255), 1000), timeout_s=1.0)
             config_ok = bool(result.ok)
         else:
-            say(f"warning: no device heartbeat on {port} within {options.link_connect_timeout_s:g} s; "
-                "running anyway (the link keeps reconnecting)")
+            import sys
+            print(f"warning: no device heartbeat on {port} within {options.link_connect_timeout_s:g} s; running "
+                  "anyway (the link keeps reconnecting)", file=sys.stderr)
         status = StatusLine() if options.live else None
         loop = RuntimeLoop(config, link=link, policy=policy, config=loop_config, guidance=guidance,
                            sinks=(jsonl, track), on_idle=status)
