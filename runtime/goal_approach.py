@@ -67,23 +67,36 @@ def travel_time(path_s: np.ndarray, path_kappa: np.ndarray, s0: float, s1: float
     return float(travel_times(path_s, path_kappa, s0, s1, v0, np.array([v_cruise], dtype=np.float64), a_lat, a)[0])
 
 
+def _speed_caps(path_s: np.ndarray, path_kappa: np.ndarray, s0: float, s1: float, v_cruise: np.ndarray,
+                a_lat: float) -> tuple[np.ndarray, np.ndarray]:
+    """The stretch [s0, s1] as samples s (n,) (its ends and the path's samples between) and the squared speed
+    caps (m, n): each cruise speed, lowered in bends to a_lat / |kappa| (a_lat <= 0: bends ignored)."""
+    i0 = int(np.searchsorted(path_s, s0, side="right"))
+    i1 = int(np.searchsorted(path_s, s1, side="left"))
+    s = np.concatenate(([s0], path_s[i0:i1], [s1]))
+    cap2 = np.broadcast_to((v_cruise * v_cruise)[:, None], (v_cruise.shape[0], s.shape[0]))
+    if a_lat > 0.0:
+        k = np.abs(np.interp(s, path_s, path_kappa))
+        cap2 = np.minimum(cap2, (a_lat / np.maximum(k, 1e-9))[None, :])
+    return s, cap2
+
+
+def _forward_bound(s: np.ndarray, cap2: np.ndarray, v0: float, a: float) -> np.ndarray:
+    """Squared speeds (m, n) reachable from v0 at s[0] accelerating at a under the caps:
+    v_i^2 <= min(v0^2 + 2 a (s_i - s0), min_{j <= i} cap_j^2 + 2 a (s_i - s_j))."""
+    return np.minimum(np.minimum.accumulate(cap2 - 2.0 * a * s, axis=1) + 2.0 * a * s,
+                      v0 * v0 + 2.0 * a * (s - s[0]))
+
+
 def travel_times(path_s: np.ndarray, path_kappa: np.ndarray, s0: float, s1: float, v0: float,
                  v_cruise: np.ndarray, a_lat: float, a: float) -> np.ndarray:
     """``travel_time`` for several cruise speeds v_cruise (m,) at once (one pass over the path, (m, n))."""
     v_cruise = np.asarray(v_cruise, dtype=np.float64)
     if not s1 > s0:
         return np.zeros(v_cruise.shape)
-    i0 = int(np.searchsorted(path_s, s0, side="right"))
-    i1 = int(np.searchsorted(path_s, s1, side="left"))
-    s = np.concatenate(([s0], path_s[i0:i1], [s1]))
-    k = np.abs(np.interp(s, path_s, path_kappa))
-    cap2 = np.broadcast_to((v_cruise * v_cruise)[:, None], (v_cruise.shape[0], s.shape[0]))
-    if a_lat > 0.0:
-        cap2 = np.minimum(cap2, (a_lat / np.maximum(k, 1e-9))[None, :])
+    s, cap2 = _speed_caps(path_s, path_kappa, s0, s1, v_cruise, a_lat)
     a = max(a, 1e-3)
-    # forward: v_i^2 <= min(v0^2 + 2 a (s_i - s0), min_{j <= i} cap_j^2 + 2 a (s_i - s_j))
-    fwd = np.minimum(np.minimum.accumulate(cap2 - 2.0 * a * s, axis=1) + 2.0 * a * s,
-                     v0 * v0 + 2.0 * a * (s - s0))
+    fwd = _forward_bound(s, cap2, v0, a)
     # backward: v_i^2 <= min_{j >= i} cap_j^2 + 2 a (s_j - s_i)  (braking into the next bend)
     bwd = np.minimum.accumulate((cap2 + 2.0 * a * s)[:, ::-1], axis=1)[:, ::-1] - 2.0 * a * s
     v = np.sqrt(np.maximum(np.minimum(fwd, bwd), 0.0))
@@ -109,15 +122,8 @@ def reach_within_limits(path_s: np.ndarray, path_kappa: np.ndarray, s0: float, e
     t_min = travel_time(path_s, path_kappa, s0, entry, v0, v_max, a_lat, a)
     if not exit_ > s0:
         return t_min, v0
-    i0 = int(np.searchsorted(path_s, s0, side="right"))
-    i1 = int(np.searchsorted(path_s, exit_, side="left"))
-    s = np.concatenate(([s0], path_s[i0:i1], [exit_]))
-    k = np.abs(np.interp(s, path_s, path_kappa))
-    cap2 = np.full(s.shape, v_max * v_max)
-    if a_lat > 0.0:
-        cap2 = np.minimum(cap2, a_lat / np.maximum(k, 1e-9))
-    a = max(a, 1e-3)
-    fwd = np.minimum(np.minimum.accumulate(cap2 - 2.0 * a * s) + 2.0 * a * s, v0 * v0 + 2.0 * a * (s - s0))
+    s, cap2 = _speed_caps(path_s, path_kappa, s0, exit_, np.array([float(v_max)]), a_lat)
+    fwd = _forward_bound(s, cap2, v0, max(a, 1e-3))[0]
     inside = s >= entry
     v_top = float(np.sqrt(max(float(fwd[inside].max()), 0.0))) if inside.any() else v0
     return t_min, v_top
