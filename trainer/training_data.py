@@ -2,7 +2,9 @@
 
 Vehicle: the CommonRoad files of ``../shared/scenarios/`` (or ``MHHTOF_SCENARIOS``), split by ``env.split_of``:
 a SHA-256 of the file name decides, ``val_fraction`` (0.2) of the files are validation. Stable across machines
-and folder moves, and a new file never moves an old one to the other side.
+and folder moves, and a new file never moves an old one to the other side. The paper's per-scenario scenarios
+(Table 10: ``REPORT_SCENARIOS``) are held out of both: no default vehicle model trains or is selected on them, so
+the reproduction report (issue 12) evaluates learned policies on them as unseen scenarios.
 
 Pedestrian: the scenario generator (``trainer/scenario_generator.py``), by seed. Validation = seeds
 0 .. ``pedestrian_val_seeds``-1 of every family (seeds 0 and 1 are the bundled scenarios, the main job's
@@ -40,6 +42,11 @@ class ScenarioSets:
 
     def as_record(self) -> dict:
         return {"source": self.source, "train": [str(p) for p in self.train], "val": [str(p) for p in self.val]}
+
+
+#: The paper's Table 10 scenarios (DEU_Salzwedel-80_1_T-2 stands in for DEU_Lengede-21_1_T-15, which is not
+#: available), held out of the default vehicle training and validation sets.
+REPORT_SCENARIOS: tuple[str, ...] = ("ZAM_Tjunction-1_119_T-1", "USA_Lanker-1_7_T-1", "DEU_Salzwedel-80_1_T-2")
 
 
 class NoScenariosError(RuntimeError):
@@ -121,13 +128,14 @@ def vehicle_sets(config: TrainConfig, folder: Path | None = None) -> ScenarioSet
     if root is None or not Path(root).is_dir():
         raise NoScenariosError(f"no vehicle scenarios: {shared_scenarios_folder()} does not exist or holds no "
                                "*.xml (set MHHTOF_SCENARIOS, or pass --scenarios)")
-    files = scenario_files(Path(root))
+    files = [p for p in scenario_files(Path(root)) if p.stem not in REPORT_SCENARIOS]
     train = select_split(files, "train", config.val_fraction)
     val = select_split(files, "val", config.val_fraction)
     if not train or not val:
         raise NoScenariosError(f"{root}: the split leaves {len(train)} training and {len(val)} validation files")
     return ScenarioSets(tuple(train), tuple(val),
-                        f"{Path(root).resolve()}: split_of(name, val_fraction={config.val_fraction})")
+                        f"{Path(root).resolve()}: split_of(name, val_fraction={config.val_fraction}); held out: "
+                        + ", ".join(REPORT_SCENARIOS))
 
 
 def explicit_sets(train: Sequence[Path], val: Sequence[Path] | None, config: TrainConfig) -> ScenarioSets:
@@ -171,6 +179,6 @@ def clear_cache(cache_dir: Path | None = None) -> None:
     shutil.rmtree(Path(cache_dir or default_cache_dir()), ignore_errors=True)
 
 
-__all__ = ["ScenarioSets", "NoScenariosError", "default_sets", "vehicle_sets", "pedestrian_sets", "explicit_sets",
+__all__ = ["ScenarioSets", "NoScenariosError", "REPORT_SCENARIOS", "default_sets", "vehicle_sets", "pedestrian_sets", "explicit_sets",
            "pedestrian_pairs", "generated_scenarios", "default_cache_dir", "generator_fingerprint", "shards",
            "clear_cache"]

@@ -11,7 +11,7 @@ from mhhtof.trainer.env import split_of
 from mhhtof.trainer.scenario_generator import FAMILIES
 from mhhtof.trainer.train_config import TrainConfig
 from mhhtof.trainer.training_data import (NoScenariosError, explicit_sets, pedestrian_pairs, pedestrian_sets,
-                                          shards, vehicle_sets)
+                                          shards, vehicle_sets, REPORT_SCENARIOS)
 
 
 def test_default_pedestrian_pairs_are_400_training_seeds_disjoint_from_validation():
@@ -43,6 +43,11 @@ def test_vehicle_sets_follow_the_file_name_hash(scenarios_dir):
     assert sets.train and sets.val and not set(sets.train) & set(sets.val)
     assert all(split_of(p, 0.2) == "val" for p in sets.val)
     assert all(split_of(p, 0.2) == "train" for p in sets.train)
+    # the paper's Table 10 scenarios are in neither set, and every other file is in one of them
+    used = {p.stem for p in sets.train + sets.val}
+    assert not used & set(REPORT_SCENARIOS)
+    present = {p.stem for p in scenarios_dir.glob("*.xml")}
+    assert used == present - set(REPORT_SCENARIOS)
 
 
 def test_vehicle_sets_without_scenarios_say_where_they_looked(tmp_path):
