@@ -88,7 +88,7 @@ def bench_workload(path: Path, profile: str, n_envs: int, steps: int, variant: s
     sets = ScenarioSets((path,), (path,), "bench")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
-        venv, _ = make_vec_env(config, EnvConfig(), sets, seed=0)
+        venv, _ = make_vec_env(config, EnvConfig.for_profile(profile), sets, seed=0)
     vec_env = VecNormalize(venv, norm_obs=True, norm_reward=True, clip_reward=config.reward_clip, gamma=ppo.gamma)
     try:
         model = build_model(get_variant(variant), vec_env, ppo, seed=0, n_envs=n_envs)

@@ -150,7 +150,7 @@ class MhhtofEnv(gym.Env):
     validation part by a hash of the file name (``val_fraction`` of them are validation), or "all".
     Scenarios that cannot be loaded are skipped with a warning (``load_errors`` lists them); none usable
     raises ValueError. ``config`` is the planner's (default: the profile's), ``env_config`` the
-    environment's tuning values (default ``EnvConfig()``: corridor shaping, step limit, observation layout,
+    environment's tuning values (default ``EnvConfig.for_profile(profile)``: corridor shaping, step limit, observation layout,
     reward).
     """
 
@@ -164,7 +164,7 @@ class MhhtofEnv(gym.Env):
         self.config = config if config is not None else PlannerConfig.for_profile(profile)
         self.profile = self.config.profile
         if env_config is None:
-            env_config = EnvConfig()
+            env_config = EnvConfig.for_profile(self.profile.name)
         if not isinstance(env_config, EnvConfig):
             raise ValueError(f"env_config must be an EnvConfig, got {type(env_config).__name__}")
         #: The environment's tuning values (trainer/env_config.py); a run folder saves them.

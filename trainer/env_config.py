@@ -81,6 +81,15 @@ class EnvConfig:
         if not isinstance(self.reward, RewardConfig):
             raise ValueError(f"EnvConfig.reward must be a RewardConfig, got {type(self.reward).__name__}")
 
+    @classmethod
+    def for_profile(cls, profile: str, **changes: Any) -> EnvConfig:
+        """The default environment of ego profile ``profile`` (a name): ``EnvConfig()`` with the profile's
+        reward (``RewardConfig.for_profile``: lambda_risk 0.01 for the pedestrian, reward.py docstring), then
+        ``changes`` applied."""
+        values: dict[str, Any] = {"reward": RewardConfig.for_profile(profile)}
+        values.update(changes)
+        return cls(**values)
+
     def late_grace_steps(self, dt_s: float) -> int:
         """The grace period in scenario steps of ``dt_s`` [s]: ceil(late_arrival_grace_s / dt_s)."""
         if not (_is_number(dt_s) and dt_s > 0.0):

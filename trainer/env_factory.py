@@ -27,7 +27,7 @@ class EnvFactory:
     seed: int | None = None
     """Seed of the environment's first reset (scenario choice)."""
     env_config: EnvConfig | None = None
-    """The environment's tuning values (None: EnvConfig())."""
+    """The environment's tuning values (None: EnvConfig.for_profile(profile))."""
     monitor: bool = True
     """Wrap in SB3's Monitor (episode statistics for the logs)."""
 

@@ -425,7 +425,7 @@ def evaluate(scenarios: Sequence[Path], policy_spec: str, profile: str, out_dir:
              config=None, env_config=None) -> EvaluationReport:
     """Run one episode per scenario; write ``out_dir/metrics.csv``, ``metrics.md`` and per-scenario plots.
 
-    ``config``: the PlannerConfig (default: the profile's); ``env_config``: the EnvConfig (default ``EnvConfig()``,
+    ``config``: the PlannerConfig (default: the profile's); ``env_config``: the EnvConfig (default ``EnvConfig.for_profile``,
     with ``paper_obs`` set to the policy's observation size: 15 features or 21). ``policy_spec``: see
     ``trainer.policies.load_policy`` (fixed, bundled, MODEL.onnx, a run folder or checkpoint).
 
@@ -448,7 +448,7 @@ def evaluate(scenarios: Sequence[Path], policy_spec: str, profile: str, out_dir:
         ObservationConfig.for_planner(planner_config, include_weights=not env_config.paper_obs).obs_dim
     policy = load_policy(policy_spec, obs_dim=expected_obs, profile=profile, planner_config=planner_config)
     if env_config is None and policy.obs_dim is not None:
-        env_config = EnvConfig(paper_obs=policy.obs_dim == N_COG)
+        env_config = EnvConfig.for_profile(planner_config.profile.name, paper_obs=policy.obs_dim == N_COG)
     files = scenario_files(list(scenarios))
     rows: dict[Path, ScenarioMetrics] = {}
     env = None

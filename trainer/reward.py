@@ -25,6 +25,19 @@ Risk layer (dense):
                      else the profile's comfort speed v_desired (``ScenarioWorld.speed_limit_mps``; issue 9:
                      it was the profile's v_max, which feasibility already keeps, so the term never fired)
 
+Risk layer weight per profile (``RewardConfig.for_profile``): lambda_risk = 1 for the vehicle, 0.01 for the
+pedestrian. The -3000 weights are the paper's, for vehicle scenes where the chosen trajectory's risk is ~1e-4
+per step (paper Table 8: 4.85e-4 ego risk for its baseline; the fixed-weight planner here: 3e-5 to 3e-4 on
+the ZAM T-junctions, a few 1e-3 in dense urban traffic). A walker passes people at a metre or two, and the
+VRU harm curve gives walker-walker contacts a few per cent harm even at walking speed, so the same planner's
+risk on the generated pedestrian TRAINING scenarios is 1e-2 to 4e-2 per step: with lambda_risk = 1 the risk
+layer summed to -5,600 .. -43,000 over an episode that reaches the goal (measured on seeds 1003/1007 of the
+sidewalk and narrow-passage families), worse than a collision (-10,000), and a policy trained on it learned to
+trade goals for distance (validation goal rate 80 % -> 55 % in 40,000 steps). 0.01 brings the pedestrian's
+per-step risk penalty to the vehicle's scale (ratio of the typical per-step risks, ~100), so reaching the goal
+is worth more than any failure again while lower risk still pays. The paper leaves lambda_l to "user-specific
+preferences or environmental context"; this is that choice for the walking user.
+
 The paper's "late arrival" and "early completion" are not defined precisely; the definitions above are ours.
 Early completion (issue 9): SPEC §9 says "share of time left", the paper (Table 4) "reward early task
 completion". The share was computed as (t_end - t) / t_end, the share of the whole episode's time left, while
@@ -40,6 +53,10 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass
 from typing import NamedTuple
+
+
+#: lambda_risk by ego profile (module docstring: the pedestrian's risk per step is ~100x the vehicle's).
+LAYER_RISK_BY_PROFILE: dict[str, float] = {"vehicle": 1.0, "pedestrian": 0.01}
 
 
 @dataclass(frozen=True)
@@ -83,6 +100,14 @@ class RewardConfig:
     """Per unit of obstacle risk [reward per step]."""
     overspeed_per_mps: float = -1.0
     """Per m/s above the speed limit [reward per step]."""
+
+    @classmethod
+    def for_profile(cls, profile: str, **changes: float) -> "RewardConfig":
+        """The default reward of ego profile ``profile`` (lambda_risk from ``LAYER_RISK_BY_PROFILE``, 1 for a
+        profile not listed there), with ``changes`` applied."""
+        values = {"layer_risk": LAYER_RISK_BY_PROFILE.get(profile, 1.0)}
+        values.update(changes)
+        return cls(**values)
 
     def __post_init__(self) -> None:
         for name, value in asdict(self).items():

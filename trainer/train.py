@@ -95,7 +95,7 @@ def train(config: TrainConfig, ppo: PPOConfig, out_dir: Path | str, sets: Scenar
           env_config: EnvConfig | None = None, progress: bool = True, extra_callbacks: Sequence[Any] = (),
           cache_dir: Path | None = None, log: Callable[[str], None] | None = None) -> TrainResult:
     """A fresh run into ``out_dir`` (which must not hold a run yet). ``sets``: default_sets(config) if None;
-    ``env_config``: EnvConfig() if None."""
+    ``env_config``: EnvConfig.for_profile(config.profile) if None."""
     log = log or _stderr
     paths = RunPaths(out_dir)
     if paths.config.exists():
@@ -105,7 +105,7 @@ def train(config: TrainConfig, ppo: PPOConfig, out_dir: Path | str, sets: Scenar
     if sets is None:
         sets = default_sets(config, cache_dir, _generation_progress(log))
     paths.root.mkdir(parents=True, exist_ok=True)
-    return _run(config, ppo, env_config or EnvConfig(), paths, sets, variant, resume_from=None, progress=progress,
+    return _run(config, ppo, env_config or EnvConfig.for_profile(config.profile), paths, sets, variant, resume_from=None, progress=progress,
                 extra_callbacks=extra_callbacks, log=log)
 
 

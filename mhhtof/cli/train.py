@@ -106,7 +106,8 @@ def _configs(variant, profile, steps, seed, n_envs, vec_env, eval_every, checkpo
              "early_stop_patience_evals": patience}
     config = TrainConfig(**{k: v for k, v in given.items() if v is not None})
     config = with_overrides(config, list(train_set or []))
-    return config, with_overrides(PPOConfig(), list(ppo or [])), with_overrides(EnvConfig(), list(env_set or []))
+    return config, with_overrides(PPOConfig(), list(ppo or [])), with_overrides(EnvConfig.for_profile(config.profile),
+                                                                                list(env_set or []))
 
 
 def _refuse_changes_on_resume(out: Path, **given) -> None:

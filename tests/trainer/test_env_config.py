@@ -99,3 +99,30 @@ def test_env_takes_the_config(tmp_path):
     assert truncated and not terminated and info["reason"] == "step_limit"
     with pytest.raises(ValueError, match="EnvConfig"):
         MhhtofEnv([path], split="all", env_config={"paper_obs": True})  # type: ignore[arg-type]
+
+
+def test_the_pedestrian_reward_weights_risk_at_the_walkers_scale():
+    assert EnvConfig.for_profile("vehicle") == EnvConfig()
+    ped = EnvConfig.for_profile("pedestrian")
+    assert ped.reward == RewardConfig(layer_risk=0.01) and ped.reward == RewardConfig.for_profile("pedestrian")
+    assert EnvConfig.for_profile("pedestrian", paper_obs=True).paper_obs
+    assert RewardConfig.for_profile("custom").layer_risk == 1.0
+
+
+def test_a_walk_that_reaches_the_goal_is_worth_more_than_any_failure():
+    """The bundled sidewalk walk past oncoming people: the fixed-weight planner reaches the goal, and the
+    episode's return must beat a collision or a failure at any step (with lambda_risk = 1 it summed to about
+    -18,000: the risk of walking past people outweighed the goal, reward.py)."""
+    from mhhtof.trainer.scenario_generator import BUNDLE_DIR
+
+    env = MhhtofEnv(BUNDLE_DIR / "ZAM_PedSidewalk-1_1_T-1.xml", profile="pedestrian", split="all")
+    assert env.env_config == EnvConfig.for_profile("pedestrian")
+    env.reset(seed=0)
+    total, info, done = 0.0, {}, False
+    while not done:
+        _, reward, terminated, truncated, info = env.step(np.zeros(6, np.float32))
+        total += reward
+        done = terminated or truncated
+    assert info["goal_reached"]
+    cfg = env.reward_config
+    assert total > max(cfg.collision, cfg.failure) + 0.5 * cfg.success
