@@ -21,7 +21,7 @@ used (or whose episode raises) gives a row with status "error" and the message; 
 Rates count error rows as failures: an unusable scenario is not a reached goal.
 
 Over the scenarios (``EvaluationReport.aggregates``, in summary.json's "aggregates" and metrics.md): the means
-over the usable rows of avg_cost, avg_cost_current_weights, avg_ego_risk, avg_obstacle_risk and
+over the usable rows of avg_cost, var_cost, avg_cost_current_weights, avg_ego_risk, avg_obstacle_risk and
 min_clearance_m (rows with no obstacle, clearance inf, left out), and the totals of cycles and of no-feasible
 cycles. One evaluation is deterministic (a fixed or exported policy, the env has no randomness once the scenario
 is chosen), so a spread comes from several policies — one per training seed: ``evaluate`` takes several and
@@ -72,6 +72,34 @@ class EpisodeLog:
     chosen_xy: list[np.ndarray] = field(default_factory=list)
     """Chosen trajectory of each cycle, (n_steps, 2) [m]."""
     reason: str = ""
+
+    #: Fields ``to_record`` leaves out: the chosen trajectories (31 x 2 floats a cycle) are for plots only.
+    UNRECORDED = ("chosen_xy",)
+
+    def to_record(self) -> dict:
+        """The log as JSON-able lists (non-finite floats as None), without the chosen trajectories."""
+        out: dict = {}
+        for name in self.__dataclass_fields__:
+            if name in self.UNRECORDED:
+                continue
+            value = getattr(self, name)
+            if isinstance(value, list):
+                value = [np.asarray(v, dtype=np.float64).tolist() if isinstance(v, np.ndarray) else v for v in value]
+                value = [[_clean(x) for x in v] if isinstance(v, list) else _clean(v) for v in value]
+            out[name] = value
+        return out
+
+    @classmethod
+    def from_record(cls, record: dict) -> "EpisodeLog":
+        """The inverse of ``to_record`` (None back to NaN; actions and weights as arrays)."""
+        data = {k: v for k, v in record.items() if k in cls.__dataclass_fields__ and k not in cls.UNRECORDED}
+        for name in ("x", "y", "theta", "v", "a", "s", "clearance_m", "j2", "cost_default", "ego_risk",
+                     "obstacle_risk", "reward", "plan_ms"):
+            data[name] = [math.nan if v is None else float(v) for v in data.get(name, [])]
+        for name in ("action", "weights"):
+            data[name] = [np.array([math.nan if x is None else x for x in v], dtype=np.float64)
+                          for v in data.get(name, [])]
+        return cls(**data)
 
     def record_state(self, info: dict, clearance_m: float) -> None:
         self.time_step.append(int(info["time_step"]))
@@ -271,7 +299,8 @@ class EvaluationReport:
             return float(values.mean()) if values.size else math.nan
 
         return {
-            "mean_avg_cost": mean("avg_cost"), "mean_avg_cost_current_weights": mean("avg_cost_current_weights"),
+            "mean_avg_cost": mean("avg_cost"), "mean_var_cost": mean("var_cost"),
+            "mean_avg_cost_current_weights": mean("avg_cost_current_weights"),
             "mean_avg_ego_risk": mean("avg_ego_risk"), "mean_avg_obstacle_risk": mean("avg_obstacle_risk"),
             "mean_min_clearance_m": mean("min_clearance_m"),
             "n_ok": len(ok), "n_cycles": int(sum(r.clusters for r in ok)),
@@ -301,7 +330,8 @@ def _clean(value):
 
 
 #: The figures ``over_runs`` summarises: the rates and the aggregates that are means.
-RUN_FIGURES = ("goal_rate", "collision_rate", "goal_rate_position", "mean_avg_cost", "mean_avg_cost_current_weights",
+RUN_FIGURES = ("goal_rate", "collision_rate", "goal_rate_position", "mean_avg_cost", "mean_var_cost",
+               "mean_avg_cost_current_weights",
                "mean_avg_ego_risk", "mean_avg_obstacle_risk", "mean_min_clearance_m", "n_no_feasible_cycles")
 
 
@@ -422,14 +452,16 @@ def write_runs_summary(reports: Sequence[EvaluationReport], folders: Sequence[Pa
 
 def evaluate(scenarios: Sequence[Path], policy_spec: str, profile: str, out_dir: Path | None = None,
              plots: bool = True, max_steps: int | None = None, progress: Callable | None = None,
-             config=None, env_config=None) -> EvaluationReport:
+             config=None, env_config=None,
+             on_episode: Callable[[EpisodeLog, object, ScenarioMetrics], None] | None = None) -> EvaluationReport:
     """Run one episode per scenario; write ``out_dir/metrics.csv``, ``metrics.md`` and per-scenario plots.
 
     ``config``: the PlannerConfig (default: the profile's); ``env_config``: the EnvConfig (default ``EnvConfig.for_profile``,
     with ``paper_obs`` set to the policy's observation size: 15 features or 21). ``policy_spec``: see
     ``trainer.policies.load_policy`` (fixed, bundled, MODEL.onnx, a run folder or checkpoint).
 
-    ``progress(name)`` is called after each scenario (for a progress bar).
+    ``progress(name)`` is called after each scenario (for a progress bar); ``on_episode(log, world, metrics)``
+    after each episode that ran (its EpisodeLog, the scenario's world, its row), e.g. to keep the logs.
     """
     import warnings
 
@@ -478,6 +510,8 @@ def evaluate(scenarios: Sequence[Path], policy_spec: str, profile: str, out_dir:
             rows[path] = ScenarioMetrics(name=name, status="error", error=f"{type(error).__name__}: {error}")
         else:
             rows[path] = metrics
+            if on_episode is not None:
+                on_episode(log, env.worlds[index], metrics)
             if plots and out_dir is not None:
                 from mhhtof.trainer.plots import plot_episode
                 try:
