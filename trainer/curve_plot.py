@@ -63,4 +63,47 @@ def plot_curves(groups: dict[str, list[RunCurves]], out_path: Path | str, title:
     return out
 
 
-__all__ = ["plot_curves", "mean_band"]
+
+def plot_series_panels(groups: dict[str, list[RunCurves]], series: str, out_path: Path | str,
+                       converged: set[str], reference: float | None = None,
+                       reference_label: str = "fixed-weight planner", title: str = "") -> Path:
+    """One series ("reward" or "length") in the paper's Figs. 7/8 layout: (a) every group, (b) the groups in
+    ``converged``, (c) the others; each group's mean over seeds with the ±1 std band, and ``reference`` (the
+    fixed-weight planner's level on the same validation episodes) as a dashed line in every panel."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = list(groups)
+    colours = {name: f"C{k % 10}" for k, name in enumerate(names)}
+    panels = (("(a) all", names), ("(b) converged", [n for n in names if n in converged]),
+              ("(c) not converged", [n for n in names if n not in converged]))
+    fig, axes = plt.subplots(1, 3, figsize=(16, 4.5), constrained_layout=True, sharey=True)
+    for ax, (label, chosen) in zip(axes, panels):
+        for name in chosen:
+            runs = groups[name]
+            x, mean, std, _ = mean_band(runs, series)
+            ax.plot(x, mean, lw=1.6, color=colours[name], label=f"{name}, {len(runs)} seed{'s' if len(runs) > 1 else ''}")
+            if len(runs) > 1:
+                ax.fill_between(x, mean - std, mean + std, color=colours[name], alpha=0.2, lw=0)
+        if reference is not None and np.isfinite(reference):
+            ax.axhline(reference, color="black", ls="--", lw=1.0, label=reference_label)
+        if not chosen:
+            ax.text(0.5, 0.5, "none", transform=ax.transAxes, ha="center", va="center", color="gray")
+        ax.set_title(label, fontsize=10)
+        ax.set_xlabel("training steps")
+        ax.grid(alpha=0.3)
+        ax.ticklabel_format(axis="x", style="sci", scilimits=(0, 3))
+        ax.legend(fontsize=7)
+    axes[0].set_ylabel("mean reward" if series == "reward" else "mean episode length")
+    fig.suptitle(title or f"mean {'reward' if series == 'reward' else 'episode length'} on the validation scenarios "
+                 f"(smoothed over {SMOOTH_WINDOW} evaluations, mean ± std over seeds)", fontsize=10)
+    out = Path(out_path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
+__all__ = ["plot_curves", "plot_series_panels", "mean_band"]

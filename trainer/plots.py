@@ -7,6 +7,9 @@
 * ``cumulative_cost.png`` — cumulative J2 of the chosen trajectories against s (Figs. 11c, 13c);
 * ``cumulative_action.png`` — cumulative change of the policy's action, sum_k |a_k - a_{k-1}| per weight and
   in total, against s (Figs. 12, 14). The fixed-weight policy's is flat at zero by construction.
+
+Several policies on one scenario (the reproduction report, issue 12): ``plot_driven_paths`` (Fig. 10),
+``plot_profiles`` (speed, acceleration and cumulative cost, Figs. 11/13), ``plot_action_panels`` (Figs. 12/14).
 """
 
 from __future__ import annotations
@@ -56,9 +59,7 @@ def plot_episode(log, world, out_dir: Path, trajectory_every: int = 5) -> list[P
     written.append(_save(plt, fig, out_dir / "cumulative_cost.png"))
 
     fig, ax = plt.subplots(figsize=(7, 3.5))
-    actions = np.asarray(log.action, dtype=np.float64).reshape(-1, 6)
-    change = np.abs(np.diff(np.vstack((np.zeros((1, 6)), actions)), axis=0))  # |a_k - a_{k-1}|, a_{-1} = 0
-    cumulative = np.cumsum(change, axis=0)
+    cumulative = cumulative_action(log.action)
     for k in range(6):
         ax.plot(s_cycles, cumulative[:, k], lw=1.0, label=WEIGHT_LABELS[k])
     ax.plot(s_cycles, cumulative.sum(axis=1), color="black", lw=1.8, label="total")
@@ -71,12 +72,19 @@ def plot_episode(log, world, out_dir: Path, trajectory_every: int = 5) -> list[P
     return written
 
 
-def _trajectory(plt, log, world, path: Path, every: int) -> Path:
+def cumulative_action(actions) -> np.ndarray:
+    """(n, 6) cumulative change of the action, sum_k |a_k - a_{k-1}| with a_{-1} = 0 (Figs. 12, 14)."""
+    a = np.asarray(actions, dtype=np.float64).reshape(-1, 6)
+    return np.cumsum(np.abs(np.diff(np.vstack((np.zeros((1, 6)), a)), axis=0)), axis=0)
+
+
+def _scenario_axes(plt, world, paths_xy, time_step: int):
+    """A figure with ``world`` drawn by commonroad-io's MPRenderer at ``time_step``, framed around the
+    (n, 2) arrays of ``paths_xy`` and the goal with a 25 m margin."""
     from commonroad.visualization.mp_renderer import MPRenderer
 
-    xs, ys = np.asarray(log.x), np.asarray(log.y)
     margin = 25.0
-    points = [np.column_stack((xs, ys))]
+    points = [np.asarray(p).reshape(-1, 2) for p in paths_xy]
     if world.goal_center_xy is not None:
         points.append(np.asarray(world.goal_center_xy).reshape(1, 2))
     allp = np.vstack(points)
@@ -84,7 +92,7 @@ def _trajectory(plt, log, world, path: Path, every: int) -> Path:
     fig, ax = plt.subplots(figsize=(9, 7))
     renderer = MPRenderer(ax=ax, plot_limits=[float(lo[0]), float(hi[0]), float(lo[1]), float(hi[1])])
     params = renderer.draw_params
-    params.time_begin = int(log.time_step[-1]) if log.time_step else 0
+    params.time_begin = int(time_step)
     # Traffic lights and signs are drawn with text boxes that fail under current matplotlib (commonroad-io
     # 2024.3 traffic_sign.get_bbox); they carry nothing these plots need.
     for group in (params, params.lanelet_network):
@@ -96,6 +104,12 @@ def _trajectory(plt, log, world, path: Path, every: int) -> Path:
         world.scenario.draw(renderer)
         world.planning_problem.draw(renderer)
         renderer.render()
+    return fig, ax
+
+
+def _trajectory(plt, log, world, path: Path, every: int) -> Path:
+    xs, ys = np.asarray(log.x), np.asarray(log.y)
+    fig, ax = _scenario_axes(plt, world, [np.column_stack((xs, ys))], log.time_step[-1] if log.time_step else 0)
     for k, xy in enumerate(log.chosen_xy):
         if k % every == 0:
             ax.plot(xy[:, 0], xy[:, 1], color="tab:red", lw=0.7, alpha=0.5, zorder=60)
@@ -119,6 +133,73 @@ def _trajectory(plt, log, world, path: Path, every: int) -> Path:
     return _save(plt, fig, path)
 
 
+def _policy_style(k: int) -> dict:
+    """Line style of the k-th policy of a comparison: the first (the reference, e.g. the fixed-weight planner)
+    black, dashed and on top, the others in the colour cycle."""
+    if k == 0:
+        return {"color": "black", "ls": "--", "zorder": 90}
+    return {"color": f"C{(k - 1) % 10}", "ls": "-", "zorder": 61 + k}
+
+
+def plot_driven_paths(world, logs: dict[str, list], path: Path) -> Path:
+    """The paths driven by several policies on one scenario (Fig. 10): ``logs`` maps a label to its episode
+    logs (one per seed), drawn in one colour per label over the scenario at its first step (the first label
+    black and dashed, on top)."""
+    plt = _pyplot()
+    every = [np.column_stack((np.asarray(lg.x), np.asarray(lg.y))) for group in logs.values() for lg in group]
+    fig, ax = _scenario_axes(plt, world, every or [np.zeros((1, 2))], 0)
+    for k, (label, group) in enumerate(logs.items()):
+        style = _policy_style(k)
+        for j, lg in enumerate(group):
+            ax.plot(lg.x, lg.y, lw=1.8, alpha=0.85, label=f"{label} ({len(group)})" if j == 0 else None, **style)
+            ax.plot(lg.x[-1:], lg.y[-1:], "o", color=style["color"], ms=4, zorder=style["zorder"])
+    ax.legend(loc="upper right", fontsize=8).set_zorder(100)
+    ax.set_title(f"{world.name}: driven paths (the number of episodes per policy in brackets)")
+    return _save(plt, fig, path)
+
+
+def plot_profiles(logs: dict[str, list], path: Path, title: str = "") -> Path:
+    """Speed, acceleration and the cumulative weighted cost ΣJ2 against s for several policies on one scenario
+    (Figs. 11, 13): one colour per label (the first black and dashed, on top), one line per episode."""
+    plt = _pyplot()
+    fig, (ax_v, ax_a, ax_c) = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
+    for k, (label, group) in enumerate(logs.items()):
+        for j, lg in enumerate(group):
+            style = dict(lw=1.3, alpha=0.85, label=label if j == 0 else None, **_policy_style(k))
+            s = np.asarray(lg.s)
+            ax_v.plot(s, lg.v, **style)
+            ax_a.plot(s, lg.a, **style)
+            j2 = np.nan_to_num(np.asarray(lg.j2, dtype=np.float64), nan=0.0, posinf=0.0)
+            ax_c.plot(s[1:], np.cumsum(j2), **style)
+    ax_v.set_ylabel("speed [m/s]")
+    ax_a.set_ylabel("acceleration [m/s²]")
+    ax_c.set_ylabel("cumulative weighted cost ΣJ2")
+    ax_c.set_xlabel("s along the reference path [m]")
+    for ax in (ax_v, ax_a, ax_c):
+        ax.grid(alpha=0.3)
+    ax_v.legend(fontsize=8)
+    ax_v.set_title(title)
+    return _save(plt, fig, path)
+
+
+def plot_action_panels(logs: dict[str, list], path: Path, title: str = "") -> Path:
+    """The cumulative change of the predicted action against s, one panel per label, the total of each episode
+    (Figs. 12, 14); the fixed-weight planner's stays at zero."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(1, max(len(logs), 1), figsize=(5 * max(len(logs), 1), 3.8), squeeze=False,
+                             sharey=True)
+    for ax, (label, group) in zip(axes[0], logs.items()):
+        for lg in group:
+            if lg.action:
+                ax.plot(np.asarray(lg.s)[1:], cumulative_action(lg.action).sum(axis=1), lw=1.3)
+        ax.set_title(label, fontsize=9)
+        ax.set_xlabel("s along the reference path [m]")
+        ax.grid(alpha=0.3)
+    axes[0][0].set_ylabel("cumulative Σ|Δa| (all six weights)")
+    fig.suptitle(title, fontsize=10)
+    return _save(plt, fig, path)
+
+
 def _profile_of(world):
     from mhhtof.runtime.profiles import get_profile
     return get_profile(world.profile)
@@ -131,4 +212,4 @@ def _save(plt, fig, path: Path) -> Path:
     return path
 
 
-__all__ = ["plot_episode"]
+__all__ = ["plot_episode", "plot_driven_paths", "plot_profiles", "plot_action_panels", "cumulative_action"]
