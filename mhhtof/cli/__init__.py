@@ -37,6 +37,7 @@ _COMMAND_MODULES: tuple[str, ...] = (
     "bench_train",
     "train",
     "curves",
+    "reproduce",
     "export",
     "bench_policy",
     "plan",
