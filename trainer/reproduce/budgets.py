@@ -53,7 +53,7 @@ class Budget:
     ppo_settings: dict[str, Any] = field(default_factory=dict)
     """PPOConfig fields that differ from Table 5."""
     env_settings: dict[str, Any] = field(default_factory=dict)
-    """EnvConfig fields that differ from the defaults."""
+    """EnvConfig fields that differ from the profile's defaults (``EnvConfig.for_profile``)."""
     max_train_scenarios: int | None = None
     """Use only the first this many default training scenarios of a profile (None: all) [-]."""
     max_val_scenarios: int | None = None

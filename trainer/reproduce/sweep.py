@@ -127,7 +127,7 @@ def budget_configs(budget: Budget, spec: RunSpec):
     config = TrainConfig(variant=spec.variant, profile=spec.profile, seed=spec.seed, total_steps=budget.steps,
                          eval_every_steps=budget.eval_every_steps)
     return (replace(config, **budget.train_settings), replace(PPOConfig(), **budget.ppo_settings),
-            replace(EnvConfig(), **budget.env_settings))
+            EnvConfig.for_profile(spec.profile, **budget.env_settings))
 
 
 def budget_sets(budget: Budget, config, cache_dir: Path | None = None):
