@@ -38,7 +38,7 @@ from pathlib import Path
 
 from mhhtof.export.actor_graph import ActorGraph, ObsNormalization
 from mhhtof.export.parity import PARITY_STEPS, PARITY_TOLERANCE, ParityReport, check_parity
-from mhhtof.export.source import ExportSource
+from mhhtof.export.source import ExportSource, run_provenance
 from mhhtof.runtime.model_manifest import build_manifest, manifest_path, write_manifest
 from mhhtof.runtime.observation import OBS_BOUND
 from mhhtof.runtime.policy_metadata import ACTION_LAYOUT, SCHEMA_VERSION, PolicyMetadata, obs_layout
@@ -179,6 +179,9 @@ def export_policy(source: ExportSource, out_path: Path | str, *, parity_steps: i
                           f"mask {parity.mask_max_abs_diff:.3g} over {parity.steps} steps; tolerance "
                           f"{parity.tolerance:g}; nothing written")
     manifest = build_manifest(data, out_path.name, props, {"onnx_checker": "passed", "parity": parity.as_record()})
+    provenance = run_provenance(source)
+    if provenance:
+        manifest["provenance"] = provenance
     out_path.parent.mkdir(parents=True, exist_ok=True)
     tmp = out_path.with_name(out_path.name + ".tmp")
     tmp.write_bytes(data)

@@ -155,3 +155,36 @@ def fresh_source(variant: str, profile: str = "pedestrian", obs_dim: int = 21, s
 
 
 __all__ = ["ExportSource", "load_source", "fresh_source"]
+
+
+def run_provenance(source: ExportSource) -> dict[str, Any]:
+    """What a bundled model's manifest records of the run it came from (issue 9: command, seed, steps, scenario
+    lists, evaluation figures): the run's command line, git commit, PPO settings, the scenario files by name
+    (training and validation), and its evaluation series (step, mean reward, goal and collision rates, cost at
+    the default weights). Empty for an in-memory model or a run folder without its records."""
+    from mhhtof.trainer.run_folder import RunPaths, read_json
+
+    if not source.source_run:
+        return {}
+    paths = RunPaths(Path(source.source_run))
+    try:
+        record = read_json(paths.config)
+    except (OSError, ValueError):
+        return {}
+    sets = record.get("scenarios") or {}
+    provenance: dict[str, Any] = {
+        "command": record.get("command"), "seed": record.get("seed"), "variant": record.get("variant"),
+        "profile": record.get("profile"), "git": record.get("git"), "ppo": record.get("ppo"),
+        "scenario_rule": sets.get("source"),
+        "train_scenarios": [Path(p).name for p in sets.get("train", [])],
+        "val_scenarios": [Path(p).name for p in sets.get("val", [])],
+        "model": source.source_model, "training_steps": source.training_steps,
+    }
+    eval_path = paths.root / "eval.json"
+    try:
+        series = read_json(eval_path).get("evaluations", [])
+    except (OSError, ValueError, AttributeError):
+        series = []
+    keys = ("step", "mean_reward", "goal_rate", "collision_rate", "mean_cost_default", "episodes")
+    provenance["evaluations"] = [{k: e.get(k) for k in keys} for e in series if isinstance(e, dict)]
+    return provenance
