@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from mhhtof.trainer import bundled_scenarios
-from mhhtof.trainer.scenario_generator import BUNDLED_SEEDS, FAMILIES, scenario_name, write_scenario
+from mhhtof.trainer.scenario_generator import BUNDLED_FAMILIES, BUNDLED_SEEDS, scenario_name, write_scenario
 
 #: The writer rounds to 4 decimals; values are compared with a tolerance above that, so only real drift fails.
 ATOL = 1e-3
@@ -40,7 +40,7 @@ def _summary(path) -> dict[str, np.ndarray | str | float]:
 
 def test_bundled_scenarios_are_what_the_generator_makes(tmp_path):
     bundled = {p.stem: p for p in bundled_scenarios()}
-    expected = {scenario_name(f, s): (f, s) for f in FAMILIES for s in BUNDLED_SEEDS}
+    expected = {scenario_name(f, s): (f, s) for f in BUNDLED_FAMILIES for s in BUNDLED_SEEDS}
     assert set(bundled) == set(expected)
     for stem, (family, seed) in expected.items():
         fresh = write_scenario(family, seed, tmp_path)
@@ -71,7 +71,7 @@ def test_demo_recording_is_the_bundled_crosswalk():
             assert a == b or a != a and b != b, name
 
 
-@pytest.mark.parametrize("family", FAMILIES)
-def test_bundled_defaults_cover_every_family(family):
+@pytest.mark.parametrize("family", BUNDLED_FAMILIES)
+def test_bundled_defaults_cover_every_bundled_family(family):
     names = {p.stem for p in bundled_scenarios()}
     assert all(scenario_name(family, s) in names for s in BUNDLED_SEEDS)

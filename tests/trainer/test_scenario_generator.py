@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from mhhtof.trainer.scenario_adapter import load_scenario
-from mhhtof.trainer.scenario_generator import FAMILIES, generate_scenario, scenario_name, write_scenario
+from mhhtof.trainer.scenario_generator import (FAMILIES, ORIGINAL_FAMILIES, generate_scenario, scenario_name,
+                                               write_scenario)
 
 SEEDS = (0, 5)
 
@@ -31,8 +32,11 @@ def test_every_family_yields_a_valid_scenario(generated):
         # the sidewalk is at least 2.2 m wide along the route up to the goal
         on_route = (w.reference_path.s > s) & (w.reference_path.s < w.goal_s_m)
         assert np.all(w.corridor.d_left_m[on_route] - w.corridor.d_right_m[on_route] > 1.1), (family, seed)
-        # obstacle data covers the goal's whole window, nobody stands on the ego at the start
-        assert w.last_obstacle_step >= w.goal_time_steps[1]
+        # the original families' obstacle data covers the goal's whole window (every agent walks on beyond the
+        # map; the everyday families' walkers leave through exits and end there, CommonRoad's absence); nobody
+        # stands on the ego at the start
+        if family in ORIGINAL_FAMILIES:
+            assert w.last_obstacle_step >= w.goal_time_steps[1]
         states, valid = w.obstacle_arrays(0, 1, w.dt_s)
         dist = np.hypot(states[:, 0, 0] - e.x_m, states[:, 0, 1] - e.y_m)
         assert np.all(dist[valid[:, 0]] > 2.0), (family, seed)
@@ -56,9 +60,19 @@ def test_families_have_their_agents(generated):
             assert T.STATIC in types and T.PEDESTRIAN in types
             k = int(np.flatnonzero(w.obstacle_static)[0])
             assert w.obstacle_valid[k].all()
-        else:
+        elif family == "t_junction":
             assert T.BICYCLE in types and T.PEDESTRIAN in types
             assert len(w.route_lanelet_ids) >= 3  # around the corner
+        elif family == "crowd":
+            assert types == {T.PEDESTRIAN} and len(w.obstacle_ids) >= 10
+        elif family == "shared_path":
+            assert T.BICYCLE in types
+        elif family == "parked_obstacles":
+            assert T.STATIC in types
+        elif family == "turning_cars":
+            assert T.CAR in types
+        else:
+            assert family == "bus_stop" and T.BUS in types and T.PEDESTRIAN in types
 
 
 def test_narrow_passage_has_a_free_waiting_spot(generated):
