@@ -132,12 +132,14 @@ class TrainConfig:
     """Clip of the normalised reward [std] (high on purpose: module docstring)."""
     val_fraction: float = 0.2
     """Share of ``../shared/scenarios`` files that are validation (env.split_of, by file-name hash) [-]."""
-    pedestrian_train_scenarios: int = 400
-    """Generated pedestrian training scenarios, spread evenly over the generator's families [-]."""
+    pedestrian_train_scenarios: int = 450
+    """Generated pedestrian training scenarios, spread evenly over the generator's families (450: 50 for each
+    of the nine) [-]."""
     pedestrian_train_seed_start: int = 1000
     """First generator seed of the pedestrian training set (validation uses seeds below it) [-]."""
     pedestrian_val_seeds: int = 5
-    """Generator seeds 0 .. n-1 of every family are the pedestrian validation set (0 and 1 are bundled) [-]."""
+    """Generator seeds 0 .. n-1 of every family are the pedestrian validation set (0 and 1 of the original four
+    families are bundled) [-]."""
     shard_train_scenarios: bool = True
     """Give each training environment its own slice of the training files (each loads fewer worlds)."""
     torch_threads: int = 1

@@ -6,15 +6,20 @@ and folder moves, and a new file never moves an old one to the other side. The p
 (Table 10: ``REPORT_SCENARIOS``) are held out of both: no default vehicle model trains or is selected on them, so
 the reproduction report (issue 12) evaluates learned policies on them as unseen scenarios.
 
-Pedestrian: the scenario generator (``trainer/scenario_generator.py``), by seed. Validation = seeds
-0 .. ``pedestrian_val_seeds``-1 of every family (seeds 0 and 1 are the bundled scenarios, the main job's
-evaluation set, so the default models never train on them); training = ``pedestrian_train_scenarios`` scenarios
-(400 by default), spread evenly over the families, from seed ``pedestrian_train_seed_start`` (1000) upward.
-The two seed ranges are disjoint by construction, and the family set is the generator's ``FAMILIES``, so
-families added to the generator join both sets. Generated files are cached outside the repository
-(``--scenario-cache``, else ``$MHHTOF_CACHE/scenarios``, else ``$XDG_CACHE_HOME/mhhtof/scenarios``, else
-``~/.cache/mhhtof/scenarios``), in a folder named by a hash of the generator's source, so a changed generator
-never serves stale files; a missing file is generated (about 0.1 s each).
+Pedestrian: the scenario generator (``trainer/scenario_generator.py``), by seed, all nine families (the
+original four and the five everyday ones of ``trainer/scenario_families/``). Validation = seeds
+0 .. ``pedestrian_val_seeds``-1 of every family (45 scenarios; seeds 0 and 1 of the original four are the bundled
+scenarios, the main job's evaluation set, so the default models never train on them; the everyday families are
+not bundled, their validation files are generated like the training files); training =
+``pedestrian_train_scenarios`` scenarios (450 by default: 50 per family), spread evenly over the families, from
+seed ``pedestrian_train_seed_start`` (1000) upward. A seed's difficulty level is ``seed % 3`` in the everyday
+families, so both sets hold every level. The two seed ranges are disjoint by construction, and the family set
+is the generator's ``FAMILIES``, so families added to the generator join both sets. Generated files are cached
+outside the repository (``--scenario-cache``, else ``$MHHTOF_CACHE/scenarios``, else
+``$XDG_CACHE_HOME/mhhtof/scenarios``, else ``~/.cache/mhhtof/scenarios``), in a folder named by a hash of the
+generator's source (``generator_fingerprint``: the generator, the family modules and jupedsim's version), so a
+changed generator never serves stale files; a missing file is generated (0.05-0.3 s for the original families,
+up to about 2 s for a 40-walker crowd on this loaded machine).
 """
 
 from __future__ import annotations
@@ -62,9 +67,21 @@ def default_cache_dir() -> Path:
 
 
 def generator_fingerprint() -> str:
-    """First 12 hex digits of the SHA-256 of the generator's source (the cache key)."""
+    """First 12 hex digits of the SHA-256 of the generator's source (the cache key): ``scenario_generator.py``,
+    every module of ``scenario_families/`` (the everyday families), and the installed jupedsim's version (its
+    simulation moves the crowds)."""
+    from importlib import metadata
+
     from mhhtof.trainer import scenario_generator
-    return hashlib.sha256(Path(scenario_generator.__file__).read_bytes()).hexdigest()[:12]
+    generator = Path(scenario_generator.__file__)
+    digest = hashlib.sha256(generator.read_bytes())
+    for module in sorted((generator.parent / "scenario_families").glob("*.py")):
+        digest.update(module.name.encode() + b"\0" + module.read_bytes())
+    try:
+        digest.update(b"jupedsim " + metadata.version("jupedsim").encode())
+    except metadata.PackageNotFoundError:
+        digest.update(b"jupedsim none")
+    return digest.hexdigest()[:12]
 
 
 def generated_scenarios(pairs: Sequence[tuple[str, int]], cache_dir: Path | None = None,
@@ -115,7 +132,7 @@ def pedestrian_sets(config: TrainConfig, cache_dir: Path | None = None,
     train = [generated[pair] for pair in train_pairs]
     source = (f"scenario_generator {generator_fingerprint()}: train {len(train)} scenarios, seeds "
               f"{config.pedestrian_train_seed_start}+ of each family; val seeds 0..{config.pedestrian_val_seeds - 1}"
-              " of each family (0 and 1 bundled)")
+              " of each family (0 and 1 of the bundled families bundled)")
     return ScenarioSets(tuple(train), tuple(val), source)
 
 

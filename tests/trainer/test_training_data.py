@@ -8,16 +8,18 @@ import pytest
 
 from mhhtof.trainer.bundled import bundled_scenarios
 from mhhtof.trainer.env import split_of
-from mhhtof.trainer.scenario_generator import FAMILIES
+from mhhtof.trainer.scenario_generator import BUNDLED_FAMILIES, FAMILIES
 from mhhtof.trainer.train_config import TrainConfig
 from mhhtof.trainer.training_data import (NoScenariosError, explicit_sets, pedestrian_pairs, pedestrian_sets,
                                           shards, vehicle_sets, REPORT_SCENARIOS)
 
 
-def test_default_pedestrian_pairs_are_400_training_seeds_disjoint_from_validation():
+def test_default_pedestrian_pairs_are_450_training_seeds_disjoint_from_validation():
     train, val = pedestrian_pairs(TrainConfig(profile="pedestrian"))
-    assert len(train) == 400 and len(set(train)) == 400
+    assert len(train) == 450 and len(set(train)) == 450
     assert {f for f, _ in train} == set(FAMILIES) == {f for f, _ in val}
+    assert all(sum(f == g for g, _ in train) == 50 for f in FAMILIES)  # 50 of each of the nine families
+    assert {s % 3 for f, s in train if f == "crowd"} == {0, 1, 2}  # every difficulty level
     assert min(s for _, s in train) >= 1000 and max(s for _, s in val) < 1000
     assert sorted({s for _, s in val}) == [0, 1, 2, 3, 4]
 
@@ -30,9 +32,11 @@ def test_pedestrian_sets_generate_into_the_cache_once(tmp_path):
     assert all(p.is_file() and p.is_relative_to(tmp_path) for p in sets.train)
     bundled = {p.resolve() for p in bundled_scenarios()}
     val_bundled = [p for p in sets.val if p.resolve() in bundled]
-    assert len(val_bundled) == 2 * len(FAMILIES)  # seeds 0 and 1 are the bundled files
+    assert len(val_bundled) == 2 * len(BUNDLED_FAMILIES)  # seeds 0 and 1 of the bundled families
     assert not {p.name for p in sets.train} & {p.name for p in sets.val}
-    assert calls[-1] == (5 + len(FAMILIES), 5 + len(FAMILIES))  # train + the val seed 2 of each family
+    # train + the validation seeds that are not bundled: seed 2 of the bundled families, 0-2 of the others
+    generated = 5 + 3 * len(FAMILIES) - 2 * len(BUNDLED_FAMILIES)
+    assert calls[-1] == (generated, generated)
     calls.clear()
     assert pedestrian_sets(config, cache_dir=tmp_path, progress=lambda d, t: calls.append((d, t))) == sets
     assert calls == []  # all cached
