@@ -80,8 +80,7 @@ def simulate_walkers(area, walkers: Sequence[Walker], n_steps: int, courtesy: Wa
                                   "families need it (pip install 'mhhtof[train]')") from None
     import shapely
 
-    sim = jps.Simulation(model=jps.CollisionFreeSpeedModelV2(), geometry=area.simplify(GEOMETRY_TOLERANCE_M),
-                         dt=SIM_DT_S)
+    sim = jps.Simulation(model=jps.CollisionFreeSpeedModelV2(), geometry=walkable_geometry(area), dt=SIM_DT_S)
     per_step = int(round(DT_S / SIM_DT_S))
     everyone = list(walkers) + ([courtesy] if courtesy is not None else [])
     radii = [w.radius_m for w in walkers] + ([courtesy_radius_m] if courtesy is not None else [])
@@ -129,6 +128,18 @@ def simulate_walkers(area, walkers: Sequence[Walker], n_steps: int, courtesy: Wa
         else:
             tracks.append(WalkerTrack(first[i], np.asarray(xy[i], dtype=np.float64)))
     return tracks
+
+
+def walkable_geometry(area):
+    """``area`` as jupedsim takes it: slivers and spikes where the pieces of the walkable area meet removed
+    (a 1 cm morphological closing and opening), then simplified to ``GEOMETRY_TOLERANCE_M``. jupedsim refuses a
+    polygon whose boundary touches itself, which a simplified union can do where a spike doubles back."""
+    import shapely
+    clean = area.buffer(0.01, join_style="mitre").buffer(-0.02, join_style="mitre").buffer(0.01, join_style="mitre")
+    simple = clean.simplify(GEOMETRY_TOLERANCE_M).buffer(0)
+    if not isinstance(simple, shapely.Polygon):
+        simple = max(simple.geoms, key=lambda g: g.area)
+    return simple
 
 
 def trim_to(tracks: Sequence[WalkerTrack], area) -> list[WalkerTrack]:
