@@ -59,6 +59,7 @@ def _bus_track(n: int, s_stop: float, t_stop: float | None, t_leave: float, v_ap
 
 
 def build(seed: int, level: int, rng: np.random.Generator) -> FamilyDraw:
+    """One draw of the bus stop at ``level`` from ``rng`` (module docstring)."""
     import shapely
     from shapely.ops import unary_union
 

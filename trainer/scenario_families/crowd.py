@@ -40,6 +40,8 @@ SIDE_WIDTH_M = 3.0
 
 
 def build(seed: int, level: int, rng: np.random.Generator) -> FamilyDraw | None:
+    """One draw of the crowd at ``level`` from ``rng`` (module docstring); None when fewer walkers than the
+    level's minimum found room to enter (the caller draws again)."""
     import shapely
     from shapely.ops import unary_union
 

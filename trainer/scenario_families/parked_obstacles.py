@@ -63,6 +63,7 @@ def _free_width(items: list[_Item], width: float, item: _Item) -> float:
 
 
 def build(seed: int, level: int, rng: np.random.Generator) -> FamilyDraw:
+    """One draw of the narrowed sidewalk at ``level`` from ``rng`` (module docstring)."""
     import shapely
     from shapely.ops import unary_union
 

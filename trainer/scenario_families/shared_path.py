@@ -43,6 +43,7 @@ MARGIN_M = 6.0
 
 
 def build(seed: int, level: int, rng: np.random.Generator) -> FamilyDraw:
+    """One draw of the shared path at ``level`` from ``rng`` (module docstring)."""
     length = rng.uniform(24.0, 30.0)
     width = rng.uniform(3.0, 4.0)
     path = _curved(length, rng.uniform(-0.3, 0.3), heading=rng.uniform(-math.pi, math.pi))

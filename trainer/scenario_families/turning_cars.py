@@ -55,6 +55,7 @@ def _car_path(lane_w: float, right_turn: bool, radius: float, north_end: float) 
 
 
 def build(seed: int, level: int, rng: np.random.Generator) -> FamilyDraw:
+    """One draw of the side-street crossing at ``level`` from ``rng`` (module docstring)."""
     lane_w = rng.uniform(3.0, 3.5)
     walk_w = rng.uniform(2.4, 3.0)
     r_right, r_left = rng.uniform(5.0, 7.0), rng.uniform(4.5, 6.5)
