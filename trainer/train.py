@@ -143,14 +143,14 @@ def resume_run(out_dir: Path | str, total_steps: int | None = None, *, progress:
 def _run(config: TrainConfig, ppo: PPOConfig, env_config: EnvConfig, paths: RunPaths, sets: ScenarioSets, variant, *,
          resume_from: tuple[int, Path] | None, progress: bool, extra_callbacks: Sequence[Any],
          log: Callable[[str], None]) -> TrainResult:
-    import torch as th
     from stable_baselines3.common.callbacks import CallbackList
     from stable_baselines3.common.vec_env import VecNormalize
 
     from mhhtof.trainer.callbacks import ProgressCallback, RunCallback, RunState
+    from mhhtof.trainer.rollout import configure_learner_torch
     from mhhtof.trainer.validation import Validator
 
-    th.set_num_threads(config.torch_threads)
+    configure_learner_torch(config.torch_threads)
     start_step = 0 if resume_from is None else resume_from[0]
     seed = config.seed + start_step
     venv, factories = make_vec_env(config, env_config, sets, seed)

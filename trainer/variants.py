@@ -16,6 +16,10 @@ Actor and critic have independent parameters in every variant: their own feature
 same PPO settings (Table 5), so the comparison isolates the network; Frenetix-RL's own ppo2.yml differs
 (gamma 0.97, GAE 0.99, n_steps 147 with 4 environments) and is not used.
 
+The recurrent variants train with ``LeanRecurrentPPO`` (trainer/rollout.py): RecurrentPPO with the rollout's
+per-step policy call fused into one Numba pass for LSTM-ResB and lstm8 (frenetix-rl keeps sb3-contrib's loop);
+the same update, the same saved model (a stock ``MlpLstmPolicy`` that ``RecurrentPPO.load`` reads).
+
 ``gru-resb`` and ``rnn-resb`` are not provided: sb3-contrib's RecurrentActorCriticPolicy builds ``nn.LSTM``
 itself and its rollout buffer and ``predict`` carry (h, c) pairs; there is no option for another cell. They are
 listed in ``UNAVAILABLE_VARIANTS`` with that reason.
@@ -129,22 +133,24 @@ def get_variant(name: str) -> VariantSpec:
     raise ValueError(f"unknown variant {name!r}; choose one of {', '.join(VARIANTS)}")
 
 
-def build_model(variant: VariantSpec, env: Any, ppo: PPOConfig, seed: int, n_envs: int, device: str = "cpu"):
-    """A fresh SB3 model of ``variant`` on the vectorised ``env`` with the PPO settings ``ppo``."""
+def build_model(variant: VariantSpec, env: Any, ppo: PPOConfig, seed: int, n_envs: int, device: str = "cpu",
+                algorithm: type | None = None):
+    """A fresh SB3 model of ``variant`` on the vectorised ``env`` with the PPO settings ``ppo``; ``algorithm``:
+    the class to build (default ``algorithm_class(variant)``; e.g. sb3-contrib's own RecurrentPPO to compare)."""
     kwargs = dict(
         learning_rate=ppo.learning_rate, n_steps=ppo.n_steps(n_envs), batch_size=ppo.minibatch_size(n_envs),
         n_epochs=ppo.n_epochs, gamma=ppo.gamma, gae_lambda=ppo.gae_lambda, clip_range=ppo.clip_range,
         normalize_advantage=ppo.normalize_advantage, ent_coef=ppo.ent_coef, vf_coef=ppo.vf_coef,
         max_grad_norm=ppo.max_grad_norm, target_kl=ppo.target_kl, policy_kwargs=variant.policy_kwargs(ppo),
         verbose=0, seed=seed, device=device)
-    return algorithm_class(variant)(variant.policy_name, env, **kwargs)
+    return (algorithm or algorithm_class(variant))(variant.policy_name, env, **kwargs)
 
 
 def algorithm_class(variant: VariantSpec) -> type:
-    """RecurrentPPO or PPO."""
+    """RecurrentPPO (as ``LeanRecurrentPPO``: its rollout's policy step fused, trainer/rollout.py) or PPO."""
     if variant.recurrent:
-        from sb3_contrib import RecurrentPPO
-        return RecurrentPPO
+        from mhhtof.trainer.rollout import LeanRecurrentPPO
+        return LeanRecurrentPPO
     from stable_baselines3 import PPO
     return PPO
 

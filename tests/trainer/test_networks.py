@@ -7,6 +7,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import torch as th
+from sb3_contrib import RecurrentPPO
 from sb3_contrib.common.recurrent.type_aliases import RNNStates
 from stable_baselines3.common.vec_env import DummyVecEnv
 
@@ -110,7 +111,7 @@ def test_ablation_variants():
     assert [m.out_features for m in mlp.policy.mlp_extractor.value_net if isinstance(m, th.nn.Linear)] == [64, 64]
 
     frenetix = _model("frenetix-rl")
-    assert type(frenetix).__name__ == "RecurrentPPO"
+    assert isinstance(frenetix, RecurrentPPO)  # LeanRecurrentPPO (trainer/rollout.py)
     assert frenetix.policy.lstm_actor.hidden_size == 256 and frenetix.policy.lstm_critic.hidden_size == 256
     assert frenetix.policy.lstm_actor.input_size == OBS_DIM  # FlattenExtractor: the LSTM sees the observation
 
