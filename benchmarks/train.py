@@ -46,14 +46,21 @@ def _scenarios() -> list[tuple[str, Path | None, str]]:
             ("pedestrian", ped, "" if ped else "no bundled scenario")]
 
 
+#: ``rollout`` choices: the fused rollout step that ``mhhtof train`` uses, or sb3-contrib's own loop.
+ROLLOUTS = ("lean", "stock")
+
+
 def bench_workload(path: Path, profile: str, n_envs: int, steps: int, variant: str = VARIANT,
-                   ppo: Any = None) -> dict[str, Any]:
-    """Steps/s of learning ``steps`` steps on ``path`` with ``n_envs`` environments (module docstring)."""
-    import torch as th
+                   ppo: Any = None, rollout: str = "lean") -> dict[str, Any]:
+    """Steps/s of learning ``steps`` steps on ``path`` with ``n_envs`` environments (module docstring);
+    ``rollout``: "lean" (LeanRecurrentPPO, as ``mhhtof train``) or "stock" (sb3-contrib's RecurrentPPO)."""
+    if rollout not in ROLLOUTS:
+        raise ValueError(f"rollout must be one of {ROLLOUTS}, got {rollout!r}")
     from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.vec_env import VecNormalize
 
     from mhhtof.trainer.env_config import EnvConfig
+    from mhhtof.trainer.rollout import configure_learner_torch
     from mhhtof.trainer.train import make_vec_env
     from mhhtof.trainer.train_config import PPOConfig, TrainConfig
     from mhhtof.trainer.training_data import ScenarioSets
@@ -84,14 +91,19 @@ def bench_workload(path: Path, profile: str, n_envs: int, steps: int, variant: s
     ppo = ppo or PPOConfig()
     config = TrainConfig(variant=variant, profile=profile, n_envs=n_envs,
                          vec_env="subproc" if n_envs > 1 else "dummy", shard_train_scenarios=False)
-    th.set_num_threads(config.torch_threads)
+    configure_learner_torch(config.torch_threads)  # as mhhtof train
     sets = ScenarioSets((path,), (path,), "bench")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         venv, _ = make_vec_env(config, EnvConfig.for_profile(profile), sets, seed=0)
     vec_env = VecNormalize(venv, norm_obs=True, norm_reward=True, clip_reward=config.reward_clip, gamma=ppo.gamma)
     try:
-        model = build_model(get_variant(variant), vec_env, ppo, seed=0, n_envs=n_envs)
+        spec = get_variant(variant)
+        algorithm = None
+        if rollout == "stock" and spec.recurrent:
+            from sb3_contrib import RecurrentPPO
+            algorithm = RecurrentPPO
+        model = build_model(spec, vec_env, ppo, seed=0, n_envs=n_envs, algorithm=algorithm)
         with tempfile.TemporaryDirectory() as tmp:
             from stable_baselines3.common.logger import configure
             model.set_logger(configure(tmp, []))
@@ -113,20 +125,23 @@ def bench_workload(path: Path, profile: str, n_envs: int, steps: int, variant: s
 
 
 def run(steps: int = 4704, n_envs_list: tuple[int, ...] = (1, 2),
-        profiles: tuple[str, ...] = ("vehicle", "pedestrian"), ppo: Any = None) -> dict[str, Any]:
+        profiles: tuple[str, ...] = ("vehicle", "pedestrian"), ppo: Any = None, rollout: str = "lean") -> dict[str, Any]:
     """Every (profile, n_envs) workload; see the module docstring. ``steps`` = 2 updates by default; ``ppo``:
-    PPOConfig() (Table 5) by default."""
+    PPOConfig() (Table 5) by default; ``rollout``: see ``bench_workload``."""
+    if rollout not in ROLLOUTS:
+        raise ValueError(f"rollout must be one of {ROLLOUTS}, got {rollout!r}")
     rows = []
     for profile, path, note in _scenarios():
         if profile not in profiles:
             continue
         for n_envs in n_envs_list:
-            row: dict[str, Any] = {"profile": profile, "n_envs": n_envs, "variant": VARIANT,
+            row: dict[str, Any] = {"profile": profile, "n_envs": n_envs, "variant": VARIANT, "rollout": rollout,
                                    "scenario": path.stem if path else None}
             if path is None:
                 row.update(skipped=True, note=note, steps_per_s=None)
             else:
-                row.update(skipped=False, note=note, **bench_workload(path, profile, n_envs, steps, ppo=ppo))
+                row.update(skipped=False, note=note,
+                           **bench_workload(path, profile, n_envs, steps, ppo=ppo, rollout=rollout))
             rows.append(row)
     target = next((r for r in rows if r["profile"] == "vehicle" and r["n_envs"] == 2), None)
     value = None if target is None else target.get("steps_per_s")
@@ -141,4 +156,4 @@ def run(steps: int = 4704, n_envs_list: tuple[int, ...] = (1, 2),
     }
 
 
-__all__ = ["run", "bench_workload", "TARGET_STEPS_PER_S"]
+__all__ = ["run", "bench_workload", "TARGET_STEPS_PER_S", "ROLLOUTS"]

@@ -16,6 +16,8 @@ def bench_train(
                               "rollout); the default is two 2352-step updates."),
     n_envs: list[int] = typer.Option([1, 2], "--n-envs", min=1, help="Environment counts (repeatable)."),
     profile: list[str] = typer.Option(["vehicle", "pedestrian"], "--profile", help="Profiles (repeatable)."),
+    rollout: str = typer.Option("lean", "--rollout", help="lean: the fused rollout step mhhtof train uses; "
+                                "stock: sb3-contrib's own RecurrentPPO loop (to compare)."),
 ) -> None:
     """LSTM-ResB learning on ZAM_Tjunction-1_119_T-1 (vehicle) and a bundled assistive scenario (pedestrian)."""
     from mhhtof.cli.extras import require_train_extra
@@ -27,8 +29,10 @@ def bench_train(
     for name in profile:
         if name not in ("vehicle", "pedestrian"):
             raise typer.BadParameter(f"unknown profile {name!r}; choose vehicle or pedestrian", param_hint="--profile")
+    if rollout not in ("lean", "stock"):
+        raise typer.BadParameter(f"unknown rollout {rollout!r}; choose lean or stock", param_hint="--rollout")
     silence_native_leak_report()
-    result = run(steps=steps, n_envs_list=tuple(n_envs), profiles=tuple(profile))
+    result = run(steps=steps, n_envs_list=tuple(n_envs), profiles=tuple(profile), rollout=rollout)
     if json_output:
         typer.echo(json.dumps(result, indent=2))
         return
@@ -36,7 +40,8 @@ def bench_train(
     from rich.table import Table
 
     console = Console(width=max(Console().width, 110))
-    table = Table(title="mhhtof train throughput: env steps/s including PPO updates (LSTM-ResB, Table 5 settings)")
+    table = Table(title="mhhtof train throughput: env steps/s including PPO updates (LSTM-ResB, Table 5 settings, "
+                        f"{rollout} rollout)")
     for column in ("profile", "scenario", "envs", "steps", "seconds", "steps/s", "updates", "update share",
                    "steps per learner CPU s"):
         table.add_column(column, justify="right")
