@@ -50,6 +50,7 @@ from mhhtof.runtime.goal_approach import GoalApproach
 from mhhtof.runtime.kernels.layout import G_HALF_LENGTH, G_HALF_WIDTH
 from mhhtof.runtime.observation import ObservationConfig, build_observation, nearest_obstacle_clearance, planner_features
 from mhhtof.runtime.planning_context import PlanningContext
+from mhhtof.runtime.scenario_tracks import TrackPredictor
 from mhhtof.runtime.world_model import EgoState, ObstacleSet
 
 
@@ -143,6 +144,10 @@ class CycleInputs:
         tracks = context.tracks
         self._half_length = 0.5 * tracks.length_m
         self._half_width = 0.5 * tracks.width_m
+        #: The tracks' predictions at the planner's steps (``tracks.obstacle_set``, its per-step work prepared).
+        self.predictor = TrackPredictor(tracks, config.n_steps, config.dt_s, sigma0_m=config.sigma0_m,
+                                        sigma_rate_lon_mps=config.sigma_rate_lon_mps,
+                                        sigma_rate_lat_mps=config.sigma_rate_lat_mps)
 
     # ------------------------------------------------------------------ pieces
     def locate(self, ego: EgoState) -> tuple[float, float]:
@@ -166,14 +171,11 @@ class CycleInputs:
         (None: the context's tracks sampled at the planner's dt from this step).
         """
         ctx = self.context
-        cfg = self.config
         if s_m is None:
             s_m = self.locate(ego)[0]
         t_s = time_step * ctx.dt_s
         if obstacles is None:
-            obstacles = ctx.tracks.obstacle_set(time_step, cfg.n_steps, cfg.dt_s, sigma0_m=cfg.sigma0_m,
-                                                sigma_rate_lon_mps=cfg.sigma_rate_lon_mps,
-                                                sigma_rate_lat_mps=cfg.sigma_rate_lat_mps)
+            obstacles = self.predictor.obstacle_set(time_step)
         v, stop, v_limit, case = self.speeds(s_m, ego.v_mps, t_s)
         return PlannerInputs(ego, obstacles, t_s, v, stop, v_limit, case, s_m)
 

@@ -17,9 +17,11 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from mhhtof.runtime.world_model import ObstacleSet
+from mhhtof.runtime.world_model import MAX_OBSTACLE_ABS, ObstacleSet, covariance_model
 
 _TWO_PI = 2.0 * math.pi
+#: Whole time steps whose fast-path test ``TrackPredictor`` remembers (then it starts over).
+_WINDOW_MEMO_MAX = 4096
 
 
 def sample_tracks(states: np.ndarray, valid: np.ndarray, static: np.ndarray, track_dt_s: float,
@@ -189,4 +191,91 @@ class ObstacleTracks:
         return states[:, 0], valid[:, 0]
 
 
-__all__ = ["ObstacleTracks", "sample_tracks"]
+class TrackPredictor:
+    """``tracks.obstacle_set(time_step, n_steps, dt_s, ...)`` for one planner set-up, bit for bit, with the
+    per-step work of its common case done once per scenario (the environment asks for it every cycle).
+
+    The common case is ``sample_tracks``' own fast path: the planner's times fall on consecutive scenario steps
+    (planner dt = scenario dt, a whole ``time_step``). There the predictions are a window of the tracks: the
+    states (zeros where an obstacle is absent; a static obstacle at its step-0 state throughout) and the
+    validity are prepared once, padded past the data, and each call copies a window and computes the
+    covariance with ``covariance_model`` on the same arrays as ``ObstacleSet.from_arrays`` would; the
+    geometry and the types, which ``from_arrays`` derives from per-scenario constants, are those of the first
+    call. Every other case (fractional steps, another dt, no obstacles, tracks outside the planner's value
+    range) is ``tracks.obstacle_set`` itself. ``tests/runtime/test_scenario_tracks.py`` checks the identity
+    field by field on the real scenarios.
+    """
+
+    def __init__(self, tracks: ObstacleTracks, n_steps: int, dt_s: float, sigma0_m: float = 0.2,
+                 sigma_rate_lon_mps: float = 0.3, sigma_rate_lat_mps: float = 0.1) -> None:
+        self.tracks = tracks
+        self.n_steps = n_steps
+        self.dt_s = dt_s
+        self._sigmas = dict(sigma0_m=sigma0_m, sigma_rate_lon_mps=sigma_rate_lon_mps,
+                            sigma_rate_lat_mps=sigma_rate_lat_mps)
+        #: whole time_step -> first scenario step of the window (None: not the fast path), as sample_tracks
+        #: decides.
+        self._window_start: dict[float, int | None] = {}
+        self._padded: tuple[np.ndarray, np.ndarray] | None = None
+        self._constants: tuple[np.ndarray, np.ndarray] | None = None  # (geom, types) of from_arrays
+        k = len(tracks)
+        valid_states = tracks.states[tracks.valid | tracks.static[:, None]] if k else np.zeros((0, 4))
+        # from_arrays refuses values beyond MAX_OBSTACLE_ABS at valid steps: leave those tracks to it
+        self._windowed = k > 0 and tracks.n_track_steps > 0 and isinstance(n_steps, (int, np.integer)) \
+            and n_steps > 1 and not (np.abs(valid_states) > MAX_OBSTACLE_ABS).any()
+
+    def obstacle_set(self, time_step: float) -> ObstacleSet:
+        """The planner's ``ObstacleSet`` at scenario step ``time_step`` (``ObstacleTracks.obstacle_set``)."""
+        start = None
+        if self._windowed and isinstance(time_step, (int, float, np.integer, np.floating)) \
+                and float(time_step).is_integer():
+            start = self._window_start.get(time_step, -1)
+            if start == -1:
+                if len(self._window_start) >= _WINDOW_MEMO_MAX:  # a long replay: keep the memo bounded
+                    self._window_start.clear()
+                start = self._window_start[time_step] = self._fast_path_start(float(time_step))
+        if start is None or self._constants is None:
+            obstacles = self.tracks.obstacle_set(time_step, self.n_steps, self.dt_s, **self._sigmas)
+            if start is not None:  # per-scenario constants of from_arrays, validated by that call
+                self._constants = (obstacles.geom, obstacles.types)
+            return obstacles
+        if self._padded is None:
+            self._padded = self._pad()
+        states_pad, valid_pad = self._padded
+        start = min(start, self.tracks.n_track_steps)  # past the data every window is the same
+        states = states_pad[:, start:start + self.n_steps].copy()
+        valid = valid_pad[:, start:start + self.n_steps].copy()
+        cov = covariance_model(states, self.dt_s, **self._sigmas)
+        geom, types = self._constants
+        return ObstacleSet(states, cov, geom.copy(), valid, types.copy(), float(self.dt_s))
+
+    def _fast_path_start(self, time_step: float) -> int | None:
+        """The window's first scenario step when ``sample_tracks`` takes its slice path at ``time_step``
+        (its own test, on its own arithmetic), else None."""
+        t0 = time_step * self.tracks.dt_s
+        if not (math.isfinite(t0) and math.isfinite(self.dt_s) and self.dt_s > 0):
+            return None
+        f = (t0 + self.dt_s * np.arange(self.n_steps)) / self.tracks.dt_s
+        f_round = np.rint(f)
+        on_step = np.abs(f - f_round) < 1e-6
+        i0 = np.floor(np.where(on_step, f_round, f)).astype(np.int64)
+        if not (on_step.all() and np.all(np.diff(i0) == 1)) or i0[0] < 0:
+            return None
+        return int(i0[0])
+
+    def _pad(self) -> tuple[np.ndarray, np.ndarray]:
+        """States (K, T + n_steps, 4) and validity (K, T + n_steps) as the windows read them: the tracks, zeros
+        past the data and where absent, the static obstacles at their step-0 state everywhere."""
+        tr = self.tracks
+        k, t = len(tr), tr.n_track_steps
+        states = np.zeros((k, t + self.n_steps, 4))
+        valid = np.zeros((k, t + self.n_steps), dtype=bool)
+        states[:, :t] = tr.states
+        valid[:, :t] = tr.valid
+        states[tr.static] = tr.states[tr.static, 0, :][:, None, :]
+        valid[tr.static] = True
+        states[~valid] = 0.0
+        return states, valid
+
+
+__all__ = ["ObstacleTracks", "TrackPredictor", "sample_tracks"]

@@ -185,3 +185,31 @@ def test_real_set_based_file(scenarios_dir):
         assert checker.collides_with_obstacle(checker.footprint(*centre, 0.0), k)
     assert 1.4 < world.obstacle_states[0, 5, 3] < 1.6  # it walks 1.5 m/s at first
     assert not checker.collides_with_obstacle(checker.footprint(*world.obstacle_states[0, 10, :2], 0.0), 21)
+
+
+@pytest.mark.parametrize("name", ["ZAM_Tjunction-1_119_T-1", "ZAM_Tjunction-1_315_P--4312", "DEU_Ffb-1_44_P--4415",
+                                  "DEU_AAH1-2_7900_T-1049", "DEU_AachenFrankenburg-1_2120_T-39",
+                                  "ZAM_Urban-4_1_S-1", "C-DEU_B471-1_3_T-1"])
+def test_track_predictor_is_obstacle_set_on_real_scenarios(scenarios_dir, name):
+    """Every whole step of the episode and beyond the data: the environment's predictions (TrackPredictor's
+    windows, or obstacle_set itself where the time grids differ) equal ObstacleTracks.obstacle_set bit for bit."""
+    from mhhtof.runtime.config import PlannerConfig
+    from mhhtof.runtime.scenario_tracks import TrackPredictor
+    from mhhtof.trainer.env_config import EnvConfig
+    from mhhtof.trainer.planning_context import context_from_world
+
+    cfg = PlannerConfig.for_profile("vehicle")
+    world = load_scenario(scenarios_dir / f"{name}.xml", "vehicle", cfg)
+    tracks = context_from_world(world, EnvConfig(), cfg.profile).tracks
+    sigmas = dict(sigma0_m=cfg.sigma0_m, sigma_rate_lon_mps=cfg.sigma_rate_lon_mps,
+                  sigma_rate_lat_mps=cfg.sigma_rate_lat_mps)
+    predictor = TrackPredictor(tracks, cfg.n_steps, cfg.dt_s, **sigmas)
+    last = min(max(tracks.n_track_steps, world.goal_time_steps[1]) + 40, 400)
+    for step in range(last):
+        got = predictor.obstacle_set(step)
+        want = tracks.obstacle_set(step, cfg.n_steps, cfg.dt_s, **sigmas)
+        for field in ("states", "cov", "geom", "valid", "types"):
+            assert getattr(got, field).tobytes() == getattr(want, field).tobytes(), (step, field)
+            assert getattr(got, field).dtype == getattr(want, field).dtype
+        assert got.dt_s == want.dt_s
+    assert (predictor._padded is not None) == (world.dt_s == cfg.dt_s)
