@@ -13,7 +13,11 @@ Per step, at the ego's new state at scenario time step t, in this order:
    of the lanelets with gaps narrower than 2 * ``GAP_CLOSING_M`` closed (a morphological closing);
    ``overruled_boundary_hits`` counts the hits that were not confirmed;
 3. off-road — the ego's reference point lies in no lanelet (``find_lanelet_by_position``) nor in a closed gap
-   between lanelets, which catches an ego that is already entirely off the road (the boundary check does not);
+   between lanelets, which catches an ego that is already entirely off the road (the boundary check does not).
+   A point strictly inside one of the lanelet polygons that ``find_lanelet_by_position`` searches is on a lanelet
+   whatever that search's 1e-15 m tolerance: that common case is answered by one vectorised, prepared
+   point-in-polygon test on copies of those polygons (``shapely.contains_xy``), every other point by
+   ``find_lanelet_by_position`` itself, so the verdict is the same (for speed only);
 4. goal reached — the planning problem's own goal check (time included);
 5. no feasible trajectory for ``no_feasible_cycles`` consecutive planning cycles;
 6. late arrival — within the grace period after the goal's window (``late_grace_steps`` steps after its last
@@ -174,6 +178,7 @@ class EpisodeChecker:
         self.obstacle_checker = create_obstacle_collision_checker(scenario, exclude_obstacle_ids)
         self.road_boundary = create_road_boundary(scenario) if check_road_boundary else None
         self.lanelet_network = scenario.lanelet_network  # type: ignore[attr-defined]
+        self._lanelet_interiors = _prepared_lanelet_polygons(self.lanelet_network)
         self.goal_circles = goal_circles
         self._closed_road = None  # built on the first road-boundary hit (tens of ms)
         #: Road-boundary hits not confirmed by the closed road polygon since the last reset.
@@ -221,13 +226,23 @@ class EpisodeChecker:
 
     def is_off_road(self, x: float, y: float) -> bool:
         """The reference point lies on no lanelet — nor in a gap between lanelets the closing fills."""
-        if self.lanelet_network.find_lanelet_by_position([np.array([x, y])])[0]:
+        if self.on_lanelet(x, y):
             return False
         closed = self._closed_road_or_false()
         if closed is False:
             return True
         import shapely
         return not closed.contains(shapely.Point(x, y))
+
+    def on_lanelet(self, x: float, y: float) -> bool:
+        """commonroad's ``find_lanelet_by_position`` finds a lanelet at (x, y) (the strict-interior shortcut of
+        the module docstring first)."""
+        interiors = self._lanelet_interiors
+        if interiors is not None:
+            import shapely
+            if shapely.contains_xy(interiors, x, y).any():
+                return True
+        return bool(self.lanelet_network.find_lanelet_by_position([np.array([x, y])])[0])
 
     def _closed_road_or_false(self) -> object:
         if self._closed_road is None:
@@ -273,6 +288,24 @@ class EpisodeChecker:
         if time_step >= self.goal_end_step + self.late_grace_steps:
             return EpisodeStatus(True, False, "timeout", False, False, False, True, False, False)
         return EpisodeStatus(False, False, "", False, False, False, False, False, False)
+
+
+def _prepared_lanelet_polygons(lanelet_network: object) -> np.ndarray | None:
+    """Prepared copies (bit-identical coordinates) of the polygons ``find_lanelet_by_position`` searches: the
+    geometries of the lanelet network's spatial index; None when it has none (every point then takes the
+    search)."""
+    import shapely
+
+    tree = getattr(lanelet_network, "_strtee", None)
+    geometries = getattr(tree, "geometries", None)
+    if geometries is None or len(geometries) == 0:
+        return None
+    polygons = np.asarray([g for g in geometries if isinstance(g, shapely.Polygon)], dtype=object)
+    if polygons.size == 0:
+        return None
+    copies = shapely.from_wkb(shapely.to_wkb(polygons))
+    shapely.prepare(copies)
+    return copies
 
 
 __all__ = ["EpisodeChecker", "EpisodeStatus", "goal_bounding_circles", "closed_road_polygon", "GAP_CLOSING_M", "create_obstacle_collision_checker", "create_road_boundary"]

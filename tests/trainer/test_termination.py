@@ -204,3 +204,50 @@ def test_circular_goal_is_bounded_by_its_radius():
     assert checker.goal_met_except_time(53.5, 0.0, 0.0, 5.0)  # 3.5 m from the centre: inside the 4 m circle
     status = checker.check(53.5, 0.0, 0.0, 5.0, 6)
     assert status.late_arrival and not status.timeout
+
+
+def _on_lanelet_cases(checker, rng, n_random: int) -> list[tuple[float, float]]:
+    """Random points over the road's bounding box and beyond, every polygon vertex and edge midpoint (the
+    points where a tolerance could matter), and points a hair inside and outside the edges."""
+    network = checker.lanelet_network
+    polys = [lanelet.polygon.shapely_object for lanelet in network.lanelets]
+    bounds = np.array([p.bounds for p in polys])
+    lo, hi = bounds[:, :2].min(axis=0) - 5.0, bounds[:, 2:].max(axis=0) + 5.0
+    points = [tuple(p) for p in rng.uniform(lo, hi, (n_random, 2))]
+    for poly in polys:
+        ring = np.asarray(poly.exterior.coords)
+        mids = 0.5 * (ring[1:] + ring[:-1])
+        points.extend(map(tuple, ring))
+        points.extend(map(tuple, mids))
+        centre = np.asarray(poly.centroid.coords[0])
+        for eps in (1e-15, 1e-12, 1e-9):
+            points.extend(map(tuple, mids + eps * (centre - mids)))
+            points.extend(map(tuple, mids - eps * (centre - mids)))
+    return points
+
+
+def test_on_lanelet_shortcut_is_find_lanelet_by_position():
+    from crafted_scenarios import two_lanes_with_gap
+
+    checker = _checker(two_lanes_with_gap(0.05), planning_problem(150.0, (40, 50)))
+    assert checker._lanelet_interiors is not None
+    rng = np.random.default_rng(0)
+    for x, y in _on_lanelet_cases(checker, rng, 3000):
+        assert checker.on_lanelet(x, y) == bool(checker.lanelet_network.find_lanelet_by_position(
+            [np.array([x, y])])[0]), (x, y)
+
+
+@pytest.mark.parametrize("name", ["ZAM_Tjunction-1_119_T-1", "USA_Lanker-1_2_T-1", "DEU_Flensburg-22_1_T-1",
+                                  "GRC_NeaSmyrni-98_1_T-1"])
+def test_on_lanelet_shortcut_on_real_roads(scenarios_dir, name):
+    from mhhtof.trainer.scenario_adapter import load_scenario
+
+    world = load_scenario(scenarios_dir / f"{name}.xml", "vehicle")
+    checker = EpisodeChecker(world.scenario, VEHICLE, world.goal_reached, world.goal_time_steps)
+    rng = np.random.default_rng(1)
+    hits = 0
+    for x, y in _on_lanelet_cases(checker, rng, 2000):
+        found = bool(checker.lanelet_network.find_lanelet_by_position([np.array([x, y])])[0])
+        assert checker.on_lanelet(x, y) == found, (name, x, y)
+        hits += found
+    assert hits > 100  # the cases include points on the road
