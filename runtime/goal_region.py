@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
+from typing import NamedTuple
 
 import numpy as np
 
@@ -38,21 +39,48 @@ _TWO_PI = 2.0 * math.pi
 CIRCLE_OUTLINE_POINTS = 32
 
 
-def point_in_polygon(x: float, y: float, vertices: np.ndarray) -> bool:
-    """Even-odd test of (x, y) against a closed polygon (V, 2); points on an edge count as inside."""
+class PolygonEdges(NamedTuple):
+    """A polygon's edges prepared for ``point_in_polygon`` (each (V,); edge k runs from vertex k to k + 1)."""
+
+    px: np.ndarray
+    py: np.ndarray
+    qx: np.ndarray
+    qy: np.ndarray
+    ex: np.ndarray
+    """qx - px."""
+    ey: np.ndarray
+    """qy - py."""
+    tol: np.ndarray
+    """The on-edge tolerance 1e-9 * max(edge length, 1)."""
+    x_lo: np.ndarray
+    x_hi: np.ndarray
+    y_lo: np.ndarray
+    y_hi: np.ndarray
+    """The edge's box grown by 1e-9."""
+
+
+def polygon_edges(vertices: np.ndarray) -> PolygonEdges:
+    """The edges of a closed polygon (V, 2) for ``point_in_polygon`` (prepare once, test many points)."""
     px, py = vertices[:, 0], vertices[:, 1]
     qx, qy = np.roll(px, -1), np.roll(py, -1)
+    ex, ey = qx - px, qy - py
+    return PolygonEdges(px, py, qx, qy, ex, ey, 1e-9 * np.maximum(np.hypot(ex, ey), 1.0),
+                        np.minimum(px, qx) - 1e-9, np.maximum(px, qx) + 1e-9, np.minimum(py, qy) - 1e-9,
+                        np.maximum(py, qy) + 1e-9)
+
+
+def point_in_polygon(x: float, y: float, vertices: np.ndarray | PolygonEdges) -> bool:
+    """Even-odd test of (x, y) against a closed polygon (V, 2) (or its ``polygon_edges``); points on an edge
+    count as inside."""
+    e = vertices if isinstance(vertices, PolygonEdges) else polygon_edges(vertices)
     # On an edge: collinear and within the segment's box (commonroad's shapely `intersects` counts it).
-    cross = (qx - px) * (y - py) - (qy - py) * (x - px)
-    seg_len = np.hypot(qx - px, qy - py)
-    on_edge = (np.abs(cross) <= 1e-9 * np.maximum(seg_len, 1.0)) & \
-        (np.minimum(px, qx) - 1e-9 <= x) & (x <= np.maximum(px, qx) + 1e-9) & \
-        (np.minimum(py, qy) - 1e-9 <= y) & (y <= np.maximum(py, qy) + 1e-9)
+    cross = e.ex * (y - e.py) - e.ey * (x - e.px)
+    on_edge = (np.abs(cross) <= e.tol) & (e.x_lo <= x) & (x <= e.x_hi) & (e.y_lo <= y) & (y <= e.y_hi)
     if np.any(on_edge):
         return True
-    crosses = (py > y) != (qy > y)
+    crosses = (e.py > y) != (e.qy > y)
     with np.errstate(divide="ignore", invalid="ignore"):
-        x_at = px + (y - py) * (qx - px) / (qy - py)
+        x_at = e.px + (y - e.py) * e.ex / e.ey
     return bool(np.count_nonzero(crosses & (x < x_at)) % 2 == 1)
 
 
@@ -138,6 +166,12 @@ class GoalRegion:
             value = getattr(self, f.name)
             if isinstance(value, np.ndarray):
                 value.flags.writeable = False
+        # per goal state: its polygons' prepared edges and its circles (the checks run every cycle)
+        edges = [polygon_edges(poly) for poly in self.polygons()]
+        object.__setattr__(self, "_state_shapes", tuple(
+            ([edges[q] for q in np.flatnonzero(self.polygon_state == gi)],
+             self.circles[self.circles[:, 3] == gi] if self.circles.size else self.circles)
+            for gi in range(g)))
 
     # ------------------------------------------------------------------ derived
     @property
@@ -229,12 +263,11 @@ class GoalRegion:
             olo, ohi = self.orientation_rad[gi]
             if not math.isnan(olo) and not angle_in_interval(theta, olo, ohi):
                 continue
-            polys = np.flatnonzero(self.polygon_state == gi)
-            circles = self.circles[self.circles[:, 3] == gi] if self.circles.size else self.circles
-            if polys.size == 0 and circles.shape[0] == 0:
+            polys, circles = self._state_shapes[gi]  # type: ignore[attr-defined]
+            if not polys and circles.shape[0] == 0:
                 return True
-            for q in polys:
-                if point_in_polygon(x, y, self.polygon_vertices[self.polygon_offsets[q]:self.polygon_offsets[q + 1]]):
+            for edges in polys:
+                if point_in_polygon(x, y, edges):
                     return True
             for cx, cy, r, _ in circles:
                 if math.hypot(x - cx, y - cy) <= r:
@@ -252,4 +285,5 @@ class GoalRegion:
         return self.reached(x, y, theta, v, self.time_window[1])
 
 
-__all__ = ["GoalRegion", "point_in_polygon", "angle_in_interval", "CIRCLE_OUTLINE_POINTS"]
+__all__ = ["GoalRegion", "PolygonEdges", "polygon_edges", "point_in_polygon", "angle_in_interval",
+           "CIRCLE_OUTLINE_POINTS"]

@@ -7,10 +7,12 @@ step than one delta) and lambda_0 = the defaults. The order of the six weights i
 terms, ``runtime/kernels/layout.py`` PHI_AE ... PHI_SC.
 
 Used by the training environment and by the runtime loop alike; ``update`` fills the weight vector in place
-and allocates nothing, so it can run every cycle.
+and allocates no array, so it can run every cycle.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 
@@ -45,7 +47,7 @@ class WeightSchedule:
             raise ValueError("lambda_default must lie in [lambda_min, lambda_max] entry by entry")
         self.delta = DELTA_FRACTION * (self.lambda_max - self.lambda_min)  # (6,)
         self.weights = self.lambda_default.copy()  # (6,), the current lambda_t
-        self._step = np.empty(N_WEIGHTS, dtype=np.float64)  # scratch, so update() allocates nothing
+        self._step = np.empty(N_WEIGHTS, dtype=np.float64)  # scratch: the action as float64
 
     @classmethod
     def from_config(cls, config: object) -> "WeightSchedule":
@@ -65,11 +67,11 @@ class WeightSchedule:
         """
         step = self._step
         step[:] = action
-        np.nan_to_num(step, copy=False, nan=0.0, posinf=0.0, neginf=0.0)
-        np.clip(step, -1.0, 1.0, out=step)
-        step *= self.delta
-        self.weights += step
-        np.clip(self.weights, self.lambda_min, self.lambda_max, out=self.weights)
+        # per entry, in Python floats (six of them: cheaper than five NumPy calls; the same IEEE operations)
+        w, lo, hi, delta = self.weights, self.lambda_min.tolist(), self.lambda_max.tolist(), self.delta.tolist()
+        for k, a in enumerate(step.tolist()):
+            a = min(max(a, -1.0), 1.0) if math.isfinite(a) else 0.0
+            w[k] = min(max(w[k] + a * delta[k], lo[k]), hi[k])
         return self.weights
 
 

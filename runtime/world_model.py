@@ -253,6 +253,13 @@ class ReferencePath:
 
         Scalars give floats, arrays give arrays of the broadcast shape.
         """
+        if isinstance(x, (float, int)) and isinstance(y, (float, int)):  # one point (each cycle): no broadcasting
+            pts = np.array([[x, y]], dtype=np.float64)
+            out = np.empty((1, 2))
+            _fk.project_points(self._ref(), self.ds_m, pts, out)
+            if not (math.isfinite(pts[0, 0]) and math.isfinite(pts[0, 1])):
+                return math.nan, math.nan                 # a non-finite point has no projection
+            return float(out[0, 0]), float(out[0, 1])
         xa, ya = np.broadcast_arrays(np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64))
         pts = np.ascontiguousarray(np.column_stack((xa.ravel(), ya.ravel())))
         out = np.empty_like(pts)

@@ -390,12 +390,13 @@ class MhhtofEnv(gym.Env):
             pos = dt / self.config.dt_s  # fractional row of the trajectory one scenario step ahead
             i = min(int(pos + 1e-9), traj.shape[0] - 2)  # 0.3 / 0.1 is 2.9999999999999996
             w = min(max(pos - i, 0.0), 1.0)
-            row = (1.0 - w) * traj[i] + w * traj[i + 1]
+            a, b = traj[i].tolist(), traj[i + 1].tolist()  # the two rows as Python floats (same arithmetic)
+            u = 1.0 - w
             # heading along the shorter arc: a blend of +pi and -pi would point the other way
-            dtheta = math.remainder(float(traj[i + 1, _TH] - traj[i, _TH]), 2.0 * math.pi)
-            theta = math.remainder(float(traj[i, _TH]) + w * dtheta, 2.0 * math.pi)
-            return EgoState(float(row[_X]), float(row[_Y]), theta, max(float(row[_V]), 0.0),
-                            float(row[_A]), float(row[_W]))
+            dtheta = math.remainder(b[_TH] - a[_TH], 2.0 * math.pi)
+            theta = math.remainder(a[_TH] + w * dtheta, 2.0 * math.pi)
+            return EgoState(u * a[_X] + w * b[_X], u * a[_Y] + w * b[_Y], theta, max(u * a[_V] + w * b[_V], 0.0),
+                            u * a[_A] + w * b[_A], u * a[_W] + w * b[_W])
         ego = self.ego
         a = -self.profile.a_max_mps2
         v_new = max(ego.v_mps + a * dt, 0.0)

@@ -56,3 +56,21 @@ def test_policy_interface_modules_import_no_trainer_stack():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == ""
+
+
+def test_update_is_the_vectorised_formula_bit_for_bit():
+    """lambda_t = clip(lambda_{t-1} + clip(nan_to_num(a), -1, 1) * delta, min, max), written with NumPy here,
+    over random actions with out-of-range, NaN and infinite entries."""
+    cfg = PlannerConfig.for_profile("vehicle")
+    sched = WeightSchedule.from_config(cfg)
+    ref = sched.weights.copy()
+    rng = np.random.default_rng(7)
+    for _ in range(2000):
+        action = rng.normal(0.0, 1.5, 6).astype(np.float32)
+        action[rng.random(6) < 0.05] = np.nan
+        action[rng.random(6) < 0.03] = np.inf
+        action[rng.random(6) < 0.03] = -np.inf
+        step = np.clip(np.nan_to_num(action.astype(np.float64), nan=0.0, posinf=0.0, neginf=0.0), -1.0, 1.0)
+        ref = np.clip(ref + step * sched.delta, sched.lambda_min, sched.lambda_max)
+        got = sched.update(action)
+        assert got is sched.weights and got.tobytes() == ref.tobytes()

@@ -153,6 +153,23 @@ def test_projection_of_a_non_finite_point_is_nan():
     assert s[0] == pytest.approx(1.0) and d[0] == pytest.approx(0.5) and np.isnan(s[1]) and np.isnan(d[1])
 
 
+def test_projection_of_one_point_is_the_array_projection_bit_for_bit():
+    """The scalar shortcut of ReferencePath.project gives what the array path gives for the same points."""
+    t = np.linspace(0.0, 3.0, 40)
+    path = ReferencePath.from_points(np.column_stack((20.0 * np.cos(t), 15.0 * np.sin(t))))
+    rng = np.random.default_rng(3)
+    xs, ys = rng.uniform(-30.0, 30.0, 500), rng.uniform(-30.0, 30.0, 500)
+    s_arr, d_arr = path.project(xs, ys)
+    for x, y, s_ref, d_ref in zip(xs.tolist(), ys.tolist(), s_arr.tolist(), d_arr.tolist()):
+        s, d = path.project(x, y)
+        assert type(s) is float and (s, d) == (s_ref, d_ref)
+    s, d = path.project(np.float64(xs[0]), 3)
+    assert (s, d) == tuple(float(v[0]) for v in path.project(xs[:1], np.array([3.0])))
+    for bad in ((math.inf, 0.0), (0.0, -math.inf), (math.nan, math.nan)):
+        s, d = path.project(*bad)
+        assert math.isnan(s) and math.isnan(d)
+
+
 def test_corridor_needs_a_reference_path():
     with pytest.raises(ValueError, match="reference_path"):
         Corridor("path", 3.0, -3.0)
