@@ -1,25 +1,33 @@
-"""A leaner rollout for the recurrent variants: the same PPO, one fused policy step per vectorised step.
+"""A leaner RecurrentPPO for the recurrent variants: the same PPO, one fused policy step per vectorised step and
+one LSTM call per update batch.
 
 sb3-contrib's ``RecurrentPPO.collect_rollouts`` calls the whole policy module once per vectorised step: two
 features extractors, two ``nn.LSTM`` calls through ``_process_sequence``, a ``torch.distributions.Normal`` with
 its argument checks, then a log-probability. For LSTM-ResB's tiny networks that is dozens of PyTorch operator
 calls of a few microseconds each, about 1 ms of the learner's CPU per vectorised step, which is more than the
-arithmetic. :class:`LeanRecurrentPPO` is ``RecurrentPPO`` with only that loop replaced: the policy step is one
-Numba call (:class:`RolloutForward`, ``trainer/rollout_kernels.py``) on the policy's own parameters, and the rest
-of the step (clipping, ``env.step``, callbacks, the truncation bootstrap, the rollout buffer, the last values)
-is what sb3-contrib does, in its order.
+arithmetic. Its update steps the LSTM through each batch one time step at a time (``process_sequence``).
+:class:`LeanRecurrentPPO` is ``RecurrentPPO`` with those two things replaced: the rollout's policy step is one
+Numba call (:class:`RolloutForward`, ``trainer/rollout_kernels.py``) on the policy's own parameters, with the
+rest of the step (clipping, ``env.step``, callbacks, the truncation bootstrap, the rollout buffer, the last
+values) as sb3-contrib does it, in its order; the update's LSTM runs once over the padded batch.
 
-What is computed does not change:
+What is computed does not change, up to float32 rounding:
 
 * the actions are mean + std * noise with the noise drawn from torch's default generator exactly as
   ``torch.distributions.Normal.rsample`` draws it (one ``randn`` of shape (n_envs, action_dim) per step), so
   the same seed gives the same random stream; actions, values, log-probabilities and LSTM states agree with
-  sb3-contrib's forward to float32 rounding (``tests/trainer/test_rollout.py``: 1e-6);
-* the update (``RecurrentPPO.train``), the saved files and the policy class are sb3-contrib's: a model trained
-  by ``LeanRecurrentPPO`` is a ``MlpLstmPolicy`` in its zip and loads with ``sb3_contrib.RecurrentPPO.load``,
-  ``TrainedPolicy`` and the export;
+  sb3-contrib's forward to its float32 rounding (the kernel computes in float64: within a float32 ulp of the
+  exact step); ``tests/trainer/test_rollout.py`` compares both and the whole rollout buffer;
+* the update is RecurrentPPO's (``train``: batches, loss, clipping, optimiser); its values and log-probabilities
+  agree with sb3-contrib's to float32 rounding and its gradients to float32 summation order. A run is therefore
+  not bit for bit an sb3-contrib run: Adam turns rounding-level differences of near-zero gradient components
+  into steps of up to the learning rate, as any change of BLAS or thread count does;
+* the saved files and the policy class are sb3-contrib's: a model trained by ``LeanRecurrentPPO`` is a
+  ``MlpLstmPolicy`` in its zip and loads with ``sb3_contrib.RecurrentPPO.load``, ``TrainedPolicy`` and the
+  export;
 * policies of another structure (``frenetix-rl``'s MLP heads and FlattenExtractor, gSDE, a GPU device, dict
-  observations) take sb3-contrib's own loop (``RolloutForward.unsupported`` says why).
+  observations) take sb3-contrib's rollout loop (``RolloutForward.unsupported`` says why); their update uses
+  ``process_sequence`` too.
 
 Non-finite actions (a diverged policy) stop the rollout with a ValueError naming them, where PyTorch's argument
 checks would have raised in ``Normal`` (the learner turns those checks off: ``configure_learner_torch``).
@@ -34,6 +42,7 @@ import torch as th
 from gymnasium import spaces
 from sb3_contrib import RecurrentPPO
 from sb3_contrib.common.recurrent.buffers import RecurrentRolloutBuffer
+from sb3_contrib.common.recurrent.policies import RecurrentActorCriticPolicy
 from sb3_contrib.common.recurrent.type_aliases import RNNStates
 from stable_baselines3.common.distributions import DiagGaussianDistribution
 from stable_baselines3.common.utils import obs_as_tensor
@@ -41,6 +50,9 @@ from torch import nn
 
 from mhhtof.trainer.networks import ResBlock, ResidualExtractor
 from mhhtof.trainer.rollout_kernels import policy_step
+
+
+_STOCK_PROCESS_SEQUENCE = RecurrentActorCriticPolicy._process_sequence
 
 
 def configure_learner_torch(threads: int) -> None:
@@ -118,8 +130,6 @@ class RolloutForward:
     @staticmethod
     def unsupported(policy: Any) -> str:
         """Why this policy cannot take the fused step ("" when it can)."""
-        from sb3_contrib.common.recurrent.policies import RecurrentActorCriticPolicy
-
         if not isinstance(policy, RecurrentActorCriticPolicy):
             return f"not a recurrent actor-critic policy ({type(policy).__name__})"
         if str(policy.device) != "cpu":
@@ -196,11 +206,38 @@ class RolloutForward:
         self._states, self._next = self._next, self._states
 
 
+def process_sequence(features: th.Tensor, lstm_states: tuple[th.Tensor, th.Tensor], episode_starts: th.Tensor,
+                     lstm: nn.LSTM) -> tuple[th.Tensor, tuple[th.Tensor, th.Tensor]]:
+    """``RecurrentActorCriticPolicy._process_sequence`` with one LSTM call per batch of sequences.
+
+    sb3-contrib steps the LSTM through a batch one time step at a time (a call of its own per step, each
+    masking the states by 1 - episode_start) as soon as any sequence of the batch starts an episode, which the
+    update's batches always do. Its recurrent buffer starts a new sequence at every episode start, so a start
+    can only be a sequence's first step: masking the initial states once and running the whole padded batch
+    through one call is the same computation (the forward gives the same values bit for bit; the backward sums
+    the same gradient terms in another order, ``tests/trainer/test_rollout.py``). A batch with a start later
+    in a sequence is handed to sb3-contrib's own loop.
+    """
+    n_seq = lstm_states[0].shape[1]
+    starts = episode_starts.reshape((n_seq, -1)).swapaxes(0, 1)  # (max length, n_seq)
+    if starts.shape[0] > 1 and bool((starts[1:] != 0.0).any()):
+        return _STOCK_PROCESS_SEQUENCE(features, lstm_states, episode_starts, lstm)
+    sequence = features.reshape((n_seq, -1, lstm.input_size)).swapaxes(0, 1)  # (max length, n_seq, features)
+    keep = (1.0 - starts[0]).view(1, n_seq, 1)
+    output, states = lstm(sequence, (keep * lstm_states[0], keep * lstm_states[1]))
+    return th.flatten(output.transpose(0, 1), start_dim=0, end_dim=1), states
+
+
 class LeanRecurrentPPO(RecurrentPPO):
-    """sb3-contrib's RecurrentPPO with the rollout's policy step fused (module docstring); everything else,
-    the update and the saved model included, is RecurrentPPO's."""
+    """sb3-contrib's RecurrentPPO with the rollout's policy step fused and the update's LSTM run once per batch
+    (module docstring, ``process_sequence``); the loss, the optimiser and the saved model are RecurrentPPO's."""
 
     _rollout_forward: RolloutForward | None = None
+
+    def _setup_model(self) -> None:
+        super()._setup_model()
+        # an instance attribute, so the policy's class (and what a saved zip records) stays sb3-contrib's
+        self.policy._process_sequence = process_sequence
 
     def _excluded_save_params(self) -> list[str]:
         # the fused step's parameter copies and buffers are rebuilt on demand, never saved: the zip stays

@@ -17,8 +17,9 @@ same PPO settings (Table 5), so the comparison isolates the network; Frenetix-RL
 (gamma 0.97, GAE 0.99, n_steps 147 with 4 environments) and is not used.
 
 The recurrent variants train with ``LeanRecurrentPPO`` (trainer/rollout.py): RecurrentPPO with the rollout's
-per-step policy call fused into one Numba pass for LSTM-ResB and lstm8 (frenetix-rl keeps sb3-contrib's loop);
-the same update, the same saved model (a stock ``MlpLstmPolicy`` that ``RecurrentPPO.load`` reads).
+per-step policy call fused into one Numba pass for LSTM-ResB and lstm8 (frenetix-rl keeps sb3-contrib's loop)
+and the update's LSTM run once per batch; the same loss and optimiser, the same saved model (a stock
+``MlpLstmPolicy`` that ``RecurrentPPO.load`` reads).
 
 ``gru-resb`` and ``rnn-resb`` are not provided: sb3-contrib's RecurrentActorCriticPolicy builds ``nn.LSTM``
 itself and its rollout buffer and ``predict`` carry (h, c) pairs; there is no option for another cell. They are

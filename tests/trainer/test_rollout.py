@@ -25,7 +25,7 @@ from sb3_contrib import RecurrentPPO
 from sb3_contrib.common.recurrent.type_aliases import RNNStates
 from stable_baselines3.common.vec_env import DummyVecEnv
 
-from mhhtof.trainer.rollout import LeanRecurrentPPO, RolloutForward
+from mhhtof.trainer.rollout import LeanRecurrentPPO, RolloutForward, process_sequence
 from mhhtof.trainer.train_config import PPOConfig
 from mhhtof.trainer.variants import build_model, get_variant
 
@@ -84,8 +84,9 @@ def _randomise(policy, seed: int, scale: float = 0.05) -> None:
 @pytest.mark.parametrize("variant", ["lstm-resb", "lstm8"])
 def test_fused_step_matches_sb3_contrib_forward(variant):
     n = 5
-    model = build_model(get_variant(variant), _venv(n), PPOConfig(), seed=0, n_envs=n)
-    policy = model.policy
+    model = build_model(get_variant(variant), _venv(n), PPOConfig(), seed=0, n_envs=n, algorithm=RecurrentPPO)
+    policy = model.policy  # sb3-contrib's, untouched
+    assert "_process_sequence" not in vars(policy)
     policy.set_training_mode(False)
     _randomise(policy, 1)
     fwd = RolloutForward(policy, n)
@@ -150,7 +151,10 @@ def test_fused_step_matches_the_float64_reference(variant):
 
 
 def _first_rollouts(cls, n_envs: int, n_steps: int, rollouts: int):
-    ppo = PPOConfig(rollout_steps=n_envs * n_steps, batch_size=n_envs * n_steps, n_epochs=1)
+    # a learning rate of 1e-30: the updates run (and draw from the RNG) but leave the parameters as they are
+    # (to float32), so every rollout can be compared, not only the first (an update's gradients:
+    # test_update_gradients_match_sb3_contribs_step_by_step_lstm)
+    ppo = PPOConfig(rollout_steps=n_envs * n_steps, batch_size=n_envs * n_steps, n_epochs=1, learning_rate=1e-30)
     venv = _venv(n_envs)
     model = build_model(get_variant("lstm-resb"), venv, ppo, seed=4, n_envs=n_envs, algorithm=cls)
     assert type(model) is cls
@@ -189,10 +193,67 @@ def test_lean_rollouts_fill_the_buffer_recurrent_ppo_fills():
     assert th.equal(stock_after, lean_after)  # the random stream continues identically after the updates
 
 
+class LongWalk(RandomWalk):
+    """RandomWalk with episodes of about the T-junction's length (a rollout holds sequences of ~150 steps)."""
+
+    def __init__(self, seed: int) -> None:
+        super().__init__(seed)
+        self._length = 60 + 23 * seed
+
+
+def test_update_gradients_match_sb3_contribs_step_by_step_lstm():
+    """One minibatch of a real rollout buffer (episode starts inside it): the update's values, log-probabilities
+    and gradients are sb3-contrib's to float32 rounding (the LSTM kernels sum in another order)."""
+    n = 3
+    ppo = PPOConfig(rollout_steps=n * 200, batch_size=n * 200, n_epochs=1)
+    model = build_model(get_variant("lstm-resb"), DummyVecEnv([lambda k=k: LongWalk(k) for k in range(n)]), ppo,
+                        seed=2, n_envs=n)
+    _randomise(model.policy, 4)
+    model.learn(total_timesteps=n * 200)
+    np.random.seed(0)
+    batch = next(iter(model.rollout_buffer.get(n * 200)))
+    assert batch.episode_starts.sum() >= 3
+    results = []
+    for fused in (True, False):
+        if fused:
+            model.policy._process_sequence = process_sequence
+        else:
+            del model.policy._process_sequence  # sb3-contrib's own (the class's static method)
+        model.policy.zero_grad()
+        values, log_prob, entropy = model.policy.evaluate_actions(batch.observations, batch.actions,
+                                                                  batch.lstm_states, batch.episode_starts)
+        mask = batch.mask > 1e-8
+        loss = -(log_prob[mask] * batch.advantages[mask]).mean() + \
+            ((values.flatten() - batch.returns)[mask] ** 2).mean()
+        loss.backward()
+        results.append((values.detach(), log_prob.detach(),
+                        {k: p.grad.clone() for k, p in model.policy.named_parameters() if p.grad is not None}))
+    (v1, l1, g1), (v2, l2, g2) = results
+    np.testing.assert_allclose(v1.numpy(), v2.numpy(), **TOL)
+    np.testing.assert_allclose(l1.numpy(), l2.numpy(), **TOL)
+    assert set(g1) == set(g2) and any(k.startswith("lstm_actor") for k in g1)
+    for key in g1:
+        scale = float(g2[key].abs().max())
+        assert float((g1[key] - g2[key]).abs().max()) <= 1e-5 * scale + 1e-9, key
+
+
+def test_process_sequence_hands_a_start_inside_a_sequence_to_sb3_contrib():
+    from sb3_contrib.common.recurrent.policies import RecurrentActorCriticPolicy
+
+    lstm = th.nn.LSTM(5, 4)
+    features, states = th.randn(2 * 6, 5), (th.randn(1, 2, 4), th.randn(1, 2, 4))
+    starts = th.zeros(12)
+    starts[3] = 1.0  # the first sequence starts an episode at its fourth step
+    with th.no_grad():
+        mine = process_sequence(features, states, starts, lstm)
+        theirs = RecurrentActorCriticPolicy._process_sequence(features, states, starts, lstm)
+    assert th.equal(mine[0], theirs[0]) and th.equal(mine[1][0], theirs[1][0])
+
+
 def test_lean_model_saves_as_a_stock_recurrent_ppo(tmp_path):
     model = build_model(get_variant("lstm-resb"), _venv(2), PPOConfig(rollout_steps=32, batch_size=32, n_epochs=1),
                         seed=0, n_envs=2)
-    assert isinstance(model, LeanRecurrentPPO)
+    assert isinstance(model, LeanRecurrentPPO) and vars(model.policy)["_process_sequence"] is process_sequence
     model.learn(total_timesteps=64)
     assert model._rollout_forward is not None
     model.save(tmp_path / "model.zip")
