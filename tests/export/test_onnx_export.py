@@ -90,6 +90,7 @@ def test_a_naive_trace_that_drops_the_mask_fails_the_mask_check():
     import warnings
 
     import torch as th
+    from sb3_contrib.common.recurrent.policies import RecurrentActorCriticPolicy
     from stable_baselines3.common.policies import ActorCriticPolicy
 
     policy = _source("lstm-resb", seed=4).model.policy
@@ -100,10 +101,11 @@ def test_a_naive_trace_that_drops_the_mask_fails_the_mask_check():
             self.policy = policy
 
         def forward(self, obs, h, c, episode_start):
-            # as sb3-contrib's get_distribution does it
+            # as sb3-contrib's get_distribution does it (its own _process_sequence: the trainer's policies carry
+            # LeanRecurrentPPO's, which masks without a branch)
             features = super(ActorCriticPolicy, self.policy).extract_features(obs, self.policy.pi_features_extractor)
-            latent, (h_out, c_out) = self.policy._process_sequence(features, (h, c), episode_start,
-                                                                   self.policy.lstm_actor)
+            latent, (h_out, c_out) = RecurrentActorCriticPolicy._process_sequence(features, (h, c), episode_start,
+                                                                                  self.policy.lstm_actor)
             return self.policy.action_net(self.policy.mlp_extractor.forward_actor(latent)), h_out, c_out
 
     buffer = io.BytesIO()
