@@ -8,12 +8,25 @@ learns one rollout (environment start-up in the workers, Numba cache loads, the 
 more steps are timed: wall time of ``learn`` from the first to the last step, so the episode resets and the
 updates are in it. ``update_share`` is the part of that time spent in the updates (between a rollout's end and
 the next rollout's start). ``learner_cpu_s`` is the CPU time of this process over the timed part (with 1
-environment that includes the environment; with 2 it is the learner alone: SB3's policy calls, VecNormalize, the
-updates), and ``steps_per_learner_cpu_s`` the throughput this process alone would allow on an idle core — a
-figure that a loaded machine distorts less than wall time. No evaluation and no checkpoints are run (they are
-periodic extras of a run).
+environment that includes the environment; with 2 it is the learner alone: the policy steps, VecNormalize, the
+pipes to the workers, the rollout buffer, the updates), and ``steps_per_learner_cpu_s`` the throughput this
+process alone would allow on an idle core — a figure that a loaded machine distorts less than wall time. No
+evaluation and no checkpoints are run (they are periodic extras of a run).
 
-Target (issue 9): >= 800 steps/s with 2 environments on the vehicle T-junction (1M steps in under 25 minutes).
+``rollout``: "lean" is what ``mhhtof train`` runs (``LeanRecurrentPPO``, trainer/rollout.py: the rollout's
+policy step fused into one Numba call, the update's LSTM once per batch); "stock" is sb3-contrib's own
+RecurrentPPO on the same environments, to compare the learner alone in one sitting.
+
+Target (issue 9): >= 800 steps/s with 2 environments on the vehicle T-junction (1M steps in under 25 minutes):
+not met on the shared 2-core development machine. Measured there at a load of 6-8 (other engineers' training
+runs), alternating with the branch point before this work (sb3-contrib's loop, the environment before its
+speed-ups), ``--profile vehicle --n-envs 2 --steps 2352``, 3 rounds each: 77 / 209 / 153 steps/s against
+48 / 60 / 50; the learner's own CPU 0.79-0.92 ms per environment step (1,090-1,260 steps per learner CPU-s)
+against 2.89-3.14 ms (320-350); update share 1-3 % against 5-6 %. The full table (``--json``, 4,704 steps):
+vehicle 1 environment 280 against 115 steps/s (3.3 against 5.9 CPU-ms per step, environment included),
+2 environments 148 against 105. With 2 environments the learner now uses about a third of an environment step's
+CPU (``mhhtof bench env``: 2.3-3.6 ms per vehicle step under that load, the planner 56-59 % of it): the
+workers' environment steps, which run in lockstep with the learner, bound the throughput.
 """
 
 from __future__ import annotations
@@ -125,7 +138,8 @@ def bench_workload(path: Path, profile: str, n_envs: int, steps: int, variant: s
 
 
 def run(steps: int = 4704, n_envs_list: tuple[int, ...] = (1, 2),
-        profiles: tuple[str, ...] = ("vehicle", "pedestrian"), ppo: Any = None, rollout: str = "lean") -> dict[str, Any]:
+        profiles: tuple[str, ...] = ("vehicle", "pedestrian"), ppo: Any = None,
+        rollout: str = "lean") -> dict[str, Any]:
     """Every (profile, n_envs) workload; see the module docstring. ``steps`` = 2 updates by default; ``ppo``:
     PPOConfig() (Table 5) by default; ``rollout``: see ``bench_workload``."""
     if rollout not in ROLLOUTS:
