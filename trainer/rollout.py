@@ -214,9 +214,9 @@ def process_sequence(features: th.Tensor, lstm_states: tuple[th.Tensor, th.Tenso
     masking the states by 1 - episode_start) as soon as any sequence of the batch starts an episode, which the
     update's batches always do. Its recurrent buffer starts a new sequence at every episode start, so a start
     can only be a sequence's first step: masking the initial states once and running the whole padded batch
-    through one call is the same computation (the forward gives the same values bit for bit; the backward sums
-    the same gradient terms in another order, ``tests/trainer/test_rollout.py``). A batch with a start later
-    in a sequence is handed to sb3-contrib's own loop.
+    through one call is the same computation (values and gradients agree to float32 rounding: the LSTM
+    kernel sums in another order, ``tests/trainer/test_rollout.py``). A batch with a start later in a sequence
+    is handed to sb3-contrib's own loop.
     """
     n_seq = lstm_states[0].shape[1]
     starts = episode_starts.reshape((n_seq, -1)).swapaxes(0, 1)  # (max length, n_seq)
