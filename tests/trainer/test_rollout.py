@@ -33,9 +33,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from reference.ref_rollout import ref_policy_step  # noqa: E402
 
 OBS_DIM = 21
-#: sb3-contrib's float32 rounding through 64-wide layers and the LSTM (the kernel computes in float64 and is
-#: within a float32 ulp of the float64 reference, below).
-TOL = dict(rtol=1e-6, atol=2e-6)
+#: sb3-contrib's float32 rounding through 64-wide layers and the LSTM: up to a few 1e-6 on the LSTM states,
+#: depending on the thread count (MKL's kernels). The kernel computes in float64 and stays within a float32 ulp
+#: of the float64 reference (below), so every difference to sb3-contrib is sb3-contrib's own rounding.
+TOL = dict(rtol=1e-6, atol=5e-6)
 
 
 class RandomWalk(gym.Env):
@@ -106,12 +107,18 @@ def test_fused_step_matches_sb3_contrib_forward(variant):
         fwd.step(obs, starts, th.randn((n, 6), dtype=th.float32).numpy())
         after_fused = th.rand(3)
         assert th.equal(after_stock, after_fused)  # the same draws from the same generator
-        np.testing.assert_allclose(fwd.actions, actions.numpy(), **TOL)
-        np.testing.assert_allclose(fwd.values, values.numpy(), **TOL)
-        np.testing.assert_allclose(fwd.log_probs, log_probs.numpy(), **TOL)
+        th.manual_seed(100 + trial)
+        exact = ref_policy_step(policy, obs, [x[0] for x in states], starts, th.randn((n, 6)).numpy())
         got = fwd.next_states()
-        for mine, theirs in zip((*got.pi, *got.vf), (*new.pi, *new.vf)):
-            np.testing.assert_allclose(mine.numpy(), theirs.numpy(), **TOL)
+        for key, mine, theirs in (("actions", fwd.actions, actions), ("values", fwd.values[:, 0], values[:, 0]),
+                                  ("log_probs", fwd.log_probs, log_probs), ("h_pi", got.pi[0][0], new.pi[0][0]),
+                                  ("c_pi", got.pi[1][0], new.pi[1][0]), ("h_vf", got.vf[0][0], new.vf[0][0]),
+                                  ("c_vf", got.vf[1][0], new.vf[1][0])):
+            mine, theirs = np.asarray(mine, dtype=np.float64), np.asarray(theirs, dtype=np.float64)
+            np.testing.assert_allclose(mine, theirs, err_msg=key, **TOL)
+            # closer to the exact step than sb3-contrib's float32 forward is, but for a float32 ulp
+            ulp = 2.0 ** -23 * np.maximum(np.abs(exact[key]), 2.0 ** -3)
+            assert np.all(np.abs(mine - theirs) <= np.abs(theirs - exact[key]) + 2.0 * ulp), key
         # a row that starts an episode ignores its incoming states
         if starts.any():
             fwd.load_states(RNNStates(*(tuple(th.full_like(t, 7.0) for t in pair) for pair in (rnn.pi, rnn.vf))))
