@@ -23,9 +23,9 @@ import math
 import numpy as np
 
 from mhhtof.trainer.scenario_families.crowd_sim import Walker, simulate_walkers, trim_to
-from mhhtof.trainer.scenario_families.parts import (BUS_M, PEDESTRIAN_IDS, STATIC_IDS, VEHICLE_IDS,
-                                                    WALKER_RADIUS_M, FamilyDraw, band_polygon, circle,
-                                                    rectangle, static_obstacle, track_obstacle)
+from mhhtof.trainer.scenario_families.parts import (BUS_M, STATIC_IDS, VEHICLE_IDS, WALKER_RADIUS_M, FamilyDraw,
+                                                    band_polygon, rectangle, static_obstacle, track_obstacle,
+                                                    walker_obstacles)
 from mhhtof.trainer.scenario_generator import DT_S, _at, _curved, _goal_end_step, _lanelet, _problem
 
 ALIGHT = ((2, 4), (2, 5), (4, 8))
@@ -160,9 +160,6 @@ def build(seed: int, level: int, rng: np.random.Generator) -> FamilyDraw:
     obstacles.append(track_obstacle(VEHICLE_IDS, "BUS", rectangle(*BUS_M), _at(path, s_bus[idx], d_bus),
                                     int(idx[0]), initial_heading=math.atan2(along[1], along[0])))
     tracks = trim_to(tracks, unary_union([band_polygon(path, 0.0, length, -half, half), *door_areas]).buffer(1.0))
-    for j, (walker, track) in enumerate(zip(walkers, tracks)):
-        if track.xy is not None:
-            obstacles.append(track_obstacle(PEDESTRIAN_IDS + j, "PEDESTRIAN", circle(walker.radius_m), track.xy,
-                                            track.start_step))
+    obstacles.extend(walker_obstacles(walkers, tracks))
     problem = _problem(path, ego_s, ego_d, rng.uniform(0.6, 1.2), goal_s, 2.0, width, goal_s - ego_s)
     return FamilyDraw(lanelets, obstacles, problem, (100, 101))

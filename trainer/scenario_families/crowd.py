@@ -22,8 +22,7 @@ import math
 import numpy as np
 
 from mhhtof.trainer.scenario_families.crowd_sim import Walker, simulate_walkers, trim_to
-from mhhtof.trainer.scenario_families.parts import (PEDESTRIAN_IDS, WALKER_RADIUS_M, FamilyDraw, band_polygon,
-                                                    circle, track_obstacle)
+from mhhtof.trainer.scenario_families.parts import (WALKER_RADIUS_M, FamilyDraw, band_polygon, walker_obstacles)
 from mhhtof.trainer.scenario_generator import DT_S, _at, _curved, _goal_end_step, _lanelet, _problem
 
 COUNT = ((10, 16), (17, 28), (29, 40))
@@ -129,12 +128,7 @@ def build(seed: int, level: int, rng: np.random.Generator) -> FamilyDraw | None:
     tracks = simulate_walkers(area, walkers, n, courtesy=shadow, courtesy_radius_m=SHADOW_RADIUS_M[level])
     on_map = unary_union([band_polygon(path, 0.0, length, -half, half), *sides]).buffer(1.0)
     tracks = trim_to(tracks, on_map)
-    obstacles = []
-    for j, (walker, track) in enumerate(zip(walkers, tracks)):
-        if track.xy is None:
-            continue
-        obstacles.append(track_obstacle(PEDESTRIAN_IDS + j, "PEDESTRIAN", circle(walker.radius_m), track.xy,
-                                        track.start_step))
+    obstacles = walker_obstacles(walkers, tracks)
     problem = _problem(path, ego_s, ego_d, rng.uniform(0.6, 1.2), goal_s, 2.0, width, goal_s - ego_s)
     if len(obstacles) < COUNT[level][0]:  # some walkers never found room to enter: not this level's crowd
         return None

@@ -26,9 +26,8 @@ import math
 import numpy as np
 
 from mhhtof.trainer.scenario_families.crowd_sim import Walker, simulate_walkers, trim_to
-from mhhtof.trainer.scenario_families.parts import (PEDESTRIAN_IDS, STATIC_IDS, WALKER_RADIUS_M, FamilyDraw,
-                                                    band_polygon, circle, rectangle, static_obstacle,
-                                                    track_obstacle)
+from mhhtof.trainer.scenario_families.parts import (STATIC_IDS, WALKER_RADIUS_M, FamilyDraw, band_polygon, circle,
+                                                    rectangle, static_obstacle, walker_obstacles)
 from mhhtof.trainer.scenario_generator import DT_S, _at, _curved, _goal_end_step, _lanelet, _problem
 
 WIDTH_M = ((2.8, 3.4), (2.6, 3.2), (2.4, 3.0))
@@ -157,9 +156,6 @@ def build(seed: int, level: int, rng: np.random.Generator) -> FamilyDraw:
                     1.2, 0.3)
     tracks = trim_to(simulate_walkers(area, walkers, n, courtesy=shadow, courtesy_radius_m=SHADOW_RADIUS_M[level]),
                      band_polygon(path, 0.0, length, -half, half).buffer(1.0))
-    for j, (walker, track) in enumerate(zip(walkers, tracks)):
-        if track.xy is not None:
-            obstacles.append(track_obstacle(PEDESTRIAN_IDS + j, "PEDESTRIAN", circle(walker.radius_m), track.xy,
-                                            track.start_step))
+    obstacles.extend(walker_obstacles(walkers, tracks))
     problem = _problem(path, ego_s, ego_d, rng.uniform(0.6, 1.2), goal_s, 2.0, width, goal_s - ego_s)
     return FamilyDraw(lanelets, obstacles, problem, (100, 101))

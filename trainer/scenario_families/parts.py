@@ -130,6 +130,13 @@ def rectangle(length_m: float, width_m: float):
     return Rectangle(float(length_m), float(width_m))
 
 
+def walker_obstacles(walkers, tracks) -> list:
+    """The simulated walkers that are on the map, as CommonRoad pedestrians (ids PEDESTRIAN_IDS + index, a
+    circle of each walker's radius); a walker whose trimmed track is empty (``xy`` None) is left out."""
+    return [track_obstacle(PEDESTRIAN_IDS + j, "PEDESTRIAN", circle(walker.radius_m), track.xy, track.start_step)
+            for j, (walker, track) in enumerate(zip(walkers, tracks)) if track.xy is not None]
+
+
 def circle(radius_m: float):
     from commonroad.geometry.shape import Circle
     return Circle(float(radius_m))
