@@ -269,3 +269,19 @@ def test_report_only_rebuilds_the_report_without_training(smoke, tmp_path):
     assert not (out / "runs").exists()
     text = (out / "REPORT.md").read_text()
     assert "no training (report only)" in text and f"run folders in `{smoke / 'runs'}`" in text
+
+
+def test_runs_trained_with_other_settings_than_the_budget_are_named_in_the_report(tmp_path):
+    from mhhtof.trainer.reproduce.report import run_deviations
+    from mhhtof.trainer.reproduce.results import collect_runs
+
+    budget = get_budget("small")
+    specs = plan_runs(budget)[:2]
+    same, other = (tmp_path / s.name for s in specs)
+    for folder, steps, gamma in ((same, budget.steps, 0.99), (other, 100_000, 0.8)):
+        folder.mkdir()
+        write_json(folder / "config.json", {"train": {"total_steps": steps}, "ppo": {"gamma": gamma}})
+    deviations = dict(run_deviations(budget, collect_runs(specs, tmp_path)))
+    assert list(deviations) == [specs[1].name]
+    assert "total_steps=100,000 (budget 150,000)" in deviations[specs[1].name]
+    assert "gamma=0.8 (budget 0.99)" in deviations[specs[1].name]

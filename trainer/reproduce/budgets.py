@@ -3,16 +3,20 @@ profiles and how many seeds a sweep has, and what the smoke budget shrinks to fi
 
     budget  steps/run   eval every  variants                                   seeds  profiles          runs
     smoke         512          256  lstm-resb, ppo-mlp                             3  vehicle, pedestrian  12
-    small     100,000       20,000  lstm-resb, ppo-mlp, frenetix-rl                3  vehicle, pedestrian  18
+    small     150,000       20,000  lstm-resb, ppo-mlp, frenetix-rl                3  vehicle, pedestrian  18
     full    2,000,000       20,000  lstm-resb, lstm8, resb, ppo-mlp, frenetix-rl   3  vehicle, pedestrian  30
 
 * ``smoke`` is a test of the pipeline, not of learning: 512 steps in 128-step rollouts (4 updates of 2
   epochs, 64-step minibatches), episodes capped at 30 cycles, the first 4 training and 2 validation scenarios
   of each profile, the environments in the learner's process (no worker processes to start), 8 generated
   pedestrian training scenarios. Its numbers mean nothing; it runs end to end in a few minutes on 2 cores.
-* ``small`` fits a working day on the 2-core development machine: 18 runs x 100,000 steps = 1.8 M steps at the
-  ~75-140 steps/s `mhhtof bench train` measured there with 2 environments (README, Results) is 3.6-6.7 h, plus
-  6 validation evaluations per run (~20-60 s each) and the final evaluation of 19 policies. The paper's
+* ``small`` fits two working days on the 2-core development machine: 18 runs x 150,000 steps = 2.7 M steps at
+  the ~100-150 steps/s `mhhtof bench train` measured there with 2 environments (README, Results) is 5-7.5 h of
+  vehicle runs; a pedestrian run takes about twice as long (its validation evaluation of 45 generated scenes
+  alone is 2-5 min, 8 of them per run). It trains with gamma 0.99 instead of Table 5's 0.80: with 0.80 the
+  return's horizon is ~5 cycles, the goal (+) and timeout (-8000) rewards come 100-300 cycles later, and a
+  vehicle policy trained so drifted lambda_AE and lambda_VO to 0 and fell from 50 % to 30 % validation goals in
+  60,000 steps (README, "What the first training runs showed"). ``full`` keeps Table 5 as the paper ran it. The paper's
   LSTM-ResB against its PPO baseline, and the Frenetix-RL baseline; lstm8 and resb (the ablation) are left to
   ``full`` or ``--variants``.
 * ``full`` is the paper's: every variant of SPEC §10, 2 M steps per run (the paper trains "more than 10^6
@@ -102,9 +106,11 @@ BUDGETS: dict[str, Budget] = {b.name: b for b in (
                            "pedestrian_train_scenarios": 8},
            ppo_settings={"rollout_steps": 128, "batch_size": 64, "n_epochs": 2},
            env_settings={"max_episode_steps": 30}, max_train_scenarios=4, max_val_scenarios=2),
-    Budget("small", steps=100_000, eval_every_steps=20_000, variants=("lstm-resb", "ppo-mlp", "frenetix-rl"),
-           seeds=3, description="a working day on 2 cores: the paper's LSTM-ResB against its PPO baseline and "
-                                "the Frenetix-RL baseline, 100,000 steps each"),
+    Budget("small", steps=150_000, eval_every_steps=20_000, variants=("lstm-resb", "ppo-mlp", "frenetix-rl"),
+           seeds=3, description="two working days on 2 cores: the paper's LSTM-ResB against its PPO baseline and "
+                                "the Frenetix-RL baseline, 150,000 steps each, gamma 0.99 (Table 5's 0.80 cannot "
+                                "see the goal; budgets.py)",
+           ppo_settings={"gamma": 0.99}),
     Budget("full", steps=2_000_000, eval_every_steps=20_000,
            variants=("lstm-resb", "lstm8", "resb", "ppo-mlp", "frenetix-rl"), seeds=3,
            description="the paper's budget: every SPEC §10 variant, 2 M steps each (a cluster job)"),

@@ -149,6 +149,31 @@ def _curve_section(t6: Table, t7: Table, figs: Sequence[Path], profile: str, out
     return lines
 
 
+def run_deviations(budget: Budget, runs: Sequence[RunRecord]) -> list[tuple[str, str]]:
+    """(run name, what differs) for every run folder whose saved settings are not the budget's: the total
+    steps, and the PPO settings the budget names (a run folder trained by hand, or under an older budget, is
+    reported as it is, never silently counted as the budget's)."""
+    from mhhtof.trainer.run_folder import RunPaths, read_json
+
+    out = []
+    for r in runs:
+        paths = RunPaths(r.run_dir)
+        if not paths.config.is_file():
+            continue
+        config = read_json(paths.config)
+        diffs = []
+        total = int(config["train"]["total_steps"])
+        if total != budget.steps:
+            diffs.append(f"total_steps={total:,} (budget {budget.steps:,})")
+        ppo = config.get("ppo") or {}
+        for key, want in budget.ppo_settings.items():
+            if key in ppo and ppo[key] != want:
+                diffs.append(f"{key}={ppo[key]} (budget {want})")
+        if diffs:
+            out.append((r.spec.name, ", ".join(diffs)))
+    return out
+
+
 def _header(budget: Budget, runs: Sequence[RunRecord], held: dict[str, HeldOut], prov: Provenance) -> list[str]:
     git = git_state()
     v = versions()
@@ -174,6 +199,7 @@ def _header(budget: Budget, runs: Sequence[RunRecord], held: dict[str, HeldOut],
     if overrides:
         lines.append("- Settings that differ from the trainer's defaults: "
                      + ", ".join(f"`{k}={val}`" for k, val in overrides.items()))
+    lines += [f"- Run `{name}` differs from the budget: {diff}" for name, diff in run_deviations(budget, runs)]
     lines += ["", "## The split: learned policies are evaluated only on scenarios they did not train on", ""]
     for profile, h in held.items():
         lines.append(f"- {profile}: trained on {h.n_train} files; evaluated on {len(h.files)} held-out files = "
