@@ -41,6 +41,7 @@ observation is written into a preallocated array.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import NamedTuple
 
 import numpy as np
@@ -209,6 +210,18 @@ class CycleInputs:
             time_remaining_s=(ctx.goal_time_steps[1] - time_step) * ctx.dt_s, goal_flag=goal_flag,
             lane_left_m=d_left, lane_right_m=d_right, clearance_left_m=d_left - d - prof.half_width_m,
             clearance_right_m=d - d_right - prof.half_width_m, obstacle_clearance_m=clearance)
+
+    def clearance_to_types_m(self, ego: EgoState, time_step: float, types: Sequence[int]) -> float:
+        """Clearance [m] between the ego's covering circles and the nearest obstacle of one of ``types``
+        (``ObstacleType`` values) present at scenario step ``time_step``; inf if none (the same exact
+        circle-to-box distance as the observation's ``obstacle_clearance_m``). For evaluation: how close the
+        ego came to a person (trainer/evaluation.py), not a planner input."""
+        tracks = self.context.tracks
+        now, present = tracks.current(time_step)
+        wanted = present & np.isin(tracks.types, np.asarray(list(types), dtype=np.int64))
+        return nearest_obstacle_clearance(ego.x_m, ego.y_m, ego.theta_rad, self._circle_offsets,
+                                          self.config.profile.circle_radius_m, now, self._half_length,
+                                          self._half_width, wanted)
 
     def at(self, ego: EgoState, time_step: float, obstacles: ObstacleSet | None = None) -> CycleFrame:
         """Both input sets of the state ``ego`` at scenario step ``time_step`` (one projection)."""

@@ -404,6 +404,12 @@ class MhhtofEnv(gym.Env):
         return EgoState(ego.x_m + dist * math.cos(ego.theta_rad), ego.y_m + dist * math.sin(ego.theta_rad),
                         ego.theta_rad, v_new, a if ego.v_mps > 0 else 0.0, 0.0)
 
+    def clearance_to_m(self, types) -> float:
+        """Clearance [m] of the ego now to the nearest present obstacle of one of ``types`` (ObstacleType
+        values; inf if none): what evaluation reports as the distance to people. Not an input of the
+        observation or the reward."""
+        return self._cycle.clearance_to_types_m(self.ego, self.time_step, types)
+
     def _cost_gap(self) -> tuple[float, float]:
         """(C_ego, C_min) for the reward's cost term.
 

@@ -14,11 +14,15 @@ Per scenario (paper Tables 8 and 10):
     collision         1 for a collision with an obstacle or the road boundary
     late_arrival      1 when the goal region was reached only in the grace period after the goal's window
     min_clearance_m   smallest clearance between the ego (as driven) and any obstacle footprint
+    min_person_clearance_m  the same to the nearest person (a pedestrian or a cyclist; inf when none is there)
+    close_pass        1 for the pedestrian profile when min_person_clearance_m < CLOSE_PASS_M (0.3 m): guiding a
+                      blind walker past a person that close is a failure even without contact
     max_abs_jerk      largest |jerk| of the ego as driven, from its acceleration step to step [m/s^3]
 plus the episode's end (reason), its return, the planner's mean cycle time, how far the ego still was from
 the goal's stretch of path and its speed when the episode ended (for the failure analysis). A scenario that cannot be
 used (or whose episode raises) gives a row with status "error" and the message; the others still run.
-Rates count error rows as failures: an unusable scenario is not a reached goal.
+Rates count error rows as failures: an unusable scenario is not a reached goal. ``success_rate`` is the share
+of goals reached without a collision and without a close pass.
 
 Over the scenarios (``EvaluationReport.aggregates``, in summary.json's "aggregates" and metrics.md): the means
 over the usable rows of avg_cost, var_cost, avg_cost_current_weights, avg_ego_risk, avg_obstacle_risk and
@@ -40,7 +44,14 @@ from pathlib import Path
 
 import numpy as np
 
+from mhhtof.runtime.world_model import ObstacleType
 from mhhtof.trainer.policies import Policy
+
+#: Obstacle types that are people: the walkers and the riders the guidance must keep its distance from.
+PERSON_TYPES = (int(ObstacleType.PEDESTRIAN), int(ObstacleType.BICYCLE))
+#: Per profile: a clearance to a person below this is a failure even without contact [m] (the pedestrian
+#: profile: a blind walker guided within about 0.3 m of someone brushes past them; the vehicle profile has none).
+CLOSE_PASS_M = {"pedestrian": 0.3}
 
 
 @dataclass
@@ -57,6 +68,8 @@ class EpisodeLog:
     a: list[float] = field(default_factory=list)
     s: list[float] = field(default_factory=list)
     clearance_m: list[float] = field(default_factory=list)
+    person_clearance_m: list[float] = field(default_factory=list)
+    """Clearance to the nearest person (PERSON_TYPES) [m]; inf when none is present."""
     # per planning cycle (one per step)
     j2: list[float] = field(default_factory=list)
     """J2 of the chosen trajectory under the weights of the cycle."""
@@ -93,7 +106,7 @@ class EpisodeLog:
     def from_record(cls, record: dict) -> "EpisodeLog":
         """The inverse of ``to_record`` (None back to NaN; actions and weights as arrays)."""
         data = {k: v for k, v in record.items() if k in cls.__dataclass_fields__ and k not in cls.UNRECORDED}
-        for name in ("x", "y", "theta", "v", "a", "s", "clearance_m", "j2", "cost_default", "ego_risk",
+        for name in ("x", "y", "theta", "v", "a", "s", "clearance_m", "person_clearance_m", "j2", "cost_default", "ego_risk",
                      "obstacle_risk", "reward", "plan_ms"):
             data[name] = [math.nan if v is None else float(v) for v in data.get(name, [])]
         for name in ("action", "weights"):
@@ -101,7 +114,7 @@ class EpisodeLog:
                           for v in data.get(name, [])]
         return cls(**data)
 
-    def record_state(self, info: dict, clearance_m: float) -> None:
+    def record_state(self, info: dict, clearance_m: float, person_clearance_m: float = math.inf) -> None:
         self.time_step.append(int(info["time_step"]))
         self.x.append(float(info["x"]))
         self.y.append(float(info["y"]))
@@ -110,6 +123,7 @@ class EpisodeLog:
         self.a.append(float(info["a"]))
         self.s.append(float(info["s"]))
         self.clearance_m.append(float(clearance_m))
+        self.person_clearance_m.append(float(person_clearance_m))
 
 
 @dataclass
@@ -137,6 +151,10 @@ class ScenarioMetrics:
     avg_ego_risk: float = math.nan
     avg_obstacle_risk: float = math.nan
     min_clearance_m: float = math.nan
+    min_person_clearance_m: float = math.inf
+    """Smallest clearance to a person (PERSON_TYPES) over the episode [m]; inf when none was there."""
+    close_pass: bool = False
+    """The profile has a CLOSE_PASS_M and min_person_clearance_m fell below it (a failure even without contact)."""
     max_abs_jerk: float = math.nan
     episode_return: float = math.nan
     mean_plan_ms: float = math.nan
@@ -168,7 +186,7 @@ def run_episode(env, scenario: int | str, policy: Policy, max_steps: int | None 
     world = env.world
     reach = _reach_within_limits(env, info)
     log = EpisodeLog(name=world.name, dt_s=world.dt_s)
-    log.record_state(info, env.current_clearance_m)
+    log.record_state(info, env.current_clearance_m, env.clearance_to_m(PERSON_TYPES))
     policy.reset()
     lambda_default = env.config.lambda_default_array()
     total = 0.0
@@ -176,7 +194,7 @@ def run_episode(env, scenario: int | str, policy: Policy, max_steps: int | None 
         action = np.array(policy.act(obs), dtype=np.float64)
         obs, reward, terminated, truncated, info = env.step(action.astype(np.float32))
         result = env.last_result
-        log.record_state(info, env.current_clearance_m)
+        log.record_state(info, env.current_clearance_m, env.clearance_to_m(PERSON_TYPES))
         log.j2.append(float(result.j2))
         log.cost_default.append(float(np.dot(lambda_default, info["phi"])) if info["status"] >= 0 else math.nan)
         log.ego_risk.append(float(result.ego_risk))
@@ -192,7 +210,7 @@ def run_episode(env, scenario: int | str, policy: Policy, max_steps: int | None 
         if terminated or truncated or (max_steps is not None and len(log.j2) >= max_steps):
             log.reason = info["reason"] if (terminated or truncated) else "step_limit"
             break
-    metrics = _metrics(log, info, world, total)
+    metrics = _metrics(log, info, world, total, env.profile.name)
     span = getattr(env, "goal_span", None)
     if span is not None:
         metrics.end_short_of_goal_m = float(max(span[0] - log.s[-1], 0.0))
@@ -230,7 +248,7 @@ def _finite_mean(values: Sequence[float]) -> float:
     return float(arr.mean()) if arr.size else math.nan
 
 
-def _metrics(log: EpisodeLog, info: dict, world, episode_return: float) -> ScenarioMetrics:
+def _metrics(log: EpisodeLog, info: dict, world, episode_return: float, profile: str = "") -> ScenarioMetrics:
     planned = np.asarray(log.status, dtype=np.int64) >= 0  # NO_FEASIBLE and errors: counted, not averaged
     cost = np.asarray(log.cost_default, dtype=np.float64)[planned]
     cost = cost[np.isfinite(cost)]
@@ -240,6 +258,10 @@ def _metrics(log: EpisodeLog, info: dict, world, episode_return: float) -> Scena
     jerk = np.abs(np.diff(a)) / log.dt_s if a.size > 1 else np.zeros(0)
     clearance = np.asarray(log.clearance_m, dtype=np.float64)
     clearance = clearance[np.isfinite(clearance)]
+    person = np.asarray(log.person_clearance_m, dtype=np.float64)
+    person = person[~np.isnan(person)]
+    min_person = float(person.min()) if person.size else math.inf
+    close_pass = profile in CLOSE_PASS_M and min_person < CLOSE_PASS_M[profile]
     return ScenarioMetrics(
         name=log.name, status="ok", goal_reached=bool(info["goal_reached"]), collision=bool(info["collision"]),
         off_road=bool(info["off_road"]), timeout=bool(info["timeout"]), late_arrival=bool(info["late_arrival"]),
@@ -249,6 +271,7 @@ def _metrics(log: EpisodeLog, info: dict, world, episode_return: float) -> Scena
         avg_cost_current_weights=float(j2.mean()) if j2.size else math.nan,
         avg_ego_risk=_finite_mean(log.ego_risk), avg_obstacle_risk=_finite_mean(log.obstacle_risk),
         min_clearance_m=float(clearance.min()) if clearance.size else math.inf,
+        min_person_clearance_m=min_person, close_pass=bool(close_pass),
         max_abs_jerk=float(jerk.max()) if jerk.size else 0.0, episode_return=float(episode_return),
         mean_plan_ms=_finite_mean(log.plan_ms), no_feasible_cycles=int(sum(1 for s in log.status if s < 0)),
     )
@@ -272,6 +295,16 @@ class EvaluationReport:
     @property
     def collision_rate(self) -> float:
         return self._rate(lambda r: r.collision, lambda r: True)
+
+    @property
+    def close_pass_rate(self) -> float:
+        """Share of the scenarios in which the ego came closer to a person than CLOSE_PASS_M (its profile's)."""
+        return self._rate(lambda r: r.close_pass, lambda r: True)
+
+    @property
+    def success_rate(self) -> float:
+        """Share of the scenarios whose goal was reached without a collision and without a close pass."""
+        return self._rate(lambda r: r.goal_reached and not r.collision and not r.close_pass, lambda r: True)
 
     @property
     def goal_rate_position(self) -> float:
@@ -303,6 +336,7 @@ class EvaluationReport:
             "mean_avg_cost_current_weights": mean("avg_cost_current_weights"),
             "mean_avg_ego_risk": mean("avg_ego_risk"), "mean_avg_obstacle_risk": mean("avg_obstacle_risk"),
             "mean_min_clearance_m": mean("min_clearance_m"),
+            "mean_min_person_clearance_m": mean("min_person_clearance_m"),
             "n_ok": len(ok), "n_cycles": int(sum(r.clusters for r in ok)),
             "n_no_feasible_cycles": int(sum(r.no_feasible_cycles for r in ok)),
             "n_late_arrivals": int(sum(1 for r in ok if r.late_arrival)),
@@ -311,6 +345,7 @@ class EvaluationReport:
 
     def rates(self) -> dict[str, float]:
         return {"goal_rate": self.goal_rate, "collision_rate": self.collision_rate,
+                "close_pass_rate": self.close_pass_rate, "success_rate": self.success_rate,
                 "goal_rate_position": self.goal_rate_position,
                 "goal_rate_position_in_reach": self.goal_rate_position_in_reach}
 
@@ -330,9 +365,10 @@ def _clean(value):
 
 
 #: The figures ``over_runs`` summarises: the rates and the aggregates that are means.
-RUN_FIGURES = ("goal_rate", "collision_rate", "goal_rate_position", "mean_avg_cost", "mean_var_cost",
+RUN_FIGURES = ("goal_rate", "collision_rate", "close_pass_rate", "success_rate", "goal_rate_position", "mean_avg_cost", "mean_var_cost",
                "mean_avg_cost_current_weights",
-               "mean_avg_ego_risk", "mean_avg_obstacle_risk", "mean_min_clearance_m", "n_no_feasible_cycles")
+               "mean_avg_ego_risk", "mean_avg_obstacle_risk", "mean_min_clearance_m", "mean_min_person_clearance_m",
+               "n_no_feasible_cycles")
 
 
 def over_runs(reports: Sequence[EvaluationReport]) -> dict[str, dict[str, float | int | None]]:
@@ -374,10 +410,10 @@ def write_csv(report: EvaluationReport, path: Path) -> Path:
     return path
 
 
-MARKDOWN_COLUMNS = ("name", "status", "goal_reached", "collision", "reason", "out_of_reach", "clusters",
+MARKDOWN_COLUMNS = ("name", "status", "goal_reached", "collision", "close_pass", "reason", "out_of_reach", "clusters",
                     "no_feasible_cycles",
                     "avg_cost", "var_cost", "avg_cost_current_weights", "avg_ego_risk", "avg_obstacle_risk",
-                    "min_clearance_m", "max_abs_jerk")
+                    "min_clearance_m", "min_person_clearance_m", "max_abs_jerk")
 
 
 def _aggregates_line(agg: dict) -> str:
@@ -393,6 +429,8 @@ def write_markdown(report: EvaluationReport, path: Path) -> Path:
     reached = sum(1 for r in rows if r.goal_reached)
     position = [r for r in rows if r.status == "ok" and r.has_position_goal]
     collided = sum(1 for r in rows if r.collision)
+    close = sum(1 for r in rows if r.close_pass)
+    succeeded = sum(1 for r in rows if r.goal_reached and not r.collision and not r.close_pass)
     unreachable = [r for r in position if r.out_of_reach]
     in_reach = [r for r in position if not r.out_of_reach]
 
@@ -402,7 +440,12 @@ def write_markdown(report: EvaluationReport, path: Path) -> Path:
     lines = [f"# Evaluation: policy `{report.policy}`, profile `{report.profile}`", "",
              f"Goal reached: {share(reached, len(rows))} of the scenarios; on the position goals "
              f"{share(sum(1 for r in position if r.goal_reached), len(position))}. Collisions: "
-             f"{share(collided, len(rows))}. Unusable scenarios (errors): {report.n_errors}.", "",
+             f"{share(collided, len(rows))}."
+             + (f" Closer than {CLOSE_PASS_M[report.profile]} m to a person (a failure even without contact): "
+                f"{share(close, len(rows))}." if report.profile in CLOSE_PASS_M else "")
+             + f" Goal reached safely (no collision"
+             + (", no close pass" if report.profile in CLOSE_PASS_M else "")
+             + f"): {share(succeeded, len(rows))}. Unusable scenarios (errors): {report.n_errors}.", "",
              f"Out of reach within the profile's comfort limits along the path (no trajectory reaches the goal "
              f"in its window: `out_of_reach`): {len(unreachable)}"
              + (f" ({', '.join(f'`{r.name}` ({r.out_of_reach})' for r in unreachable)})" if unreachable else "")

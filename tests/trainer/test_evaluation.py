@@ -129,3 +129,36 @@ def test_a_goal_no_trajectory_can_reach_in_time_is_reported_out_of_reach(tmp_pat
     assert report.aggregates()["n_out_of_reach"] == 1
     near_row.goal_reached = True           # the in-reach rate counts the near goal only
     assert report.goal_rate_position_in_reach == 1.0 and report.goal_rate_position == 0.5
+
+
+# ----------------------------------------------------------------------------------------------- people
+def test_person_clearance_counts_people_only_and_a_close_pass_fails_the_pedestrian_profile(tmp_path):
+    from crafted_scenarios import add_pedestrian_track, add_static_car
+
+    from mhhtof.trainer.evaluation import CLOSE_PASS_M
+
+    with_person = straight_scenario("ZAM_EvalPerson-1_1_T-1")
+    add_pedestrian_track(with_person, list(range(0, 101)), [(40.0, 1.8)] * 101, v_mps=0.0, orientation_rad=0.0)
+    with_car = straight_scenario("ZAM_EvalPerson-2_1_T-1")
+    add_static_car(with_car, 40.0, 1.8)
+    paths = [write_scenario(tmp_path / f"{s.scenario_id}.xml", s, planning_problem(150.0, (80, 100)))
+             for s in (with_person, with_car)]
+    env = MhhtofEnv(paths, profile="vehicle", split="all", seed=0)
+    log, row = run_episode(env, "ZAM_EvalPerson-1_1_T-1", FixedWeightPolicy(), max_steps=40, keep_trajectories=False)
+    # the person is the only obstacle: its clearance is the nearest-obstacle clearance of every step
+    assert np.allclose(log.person_clearance_m, log.clearance_m)
+    assert math.isfinite(row.min_person_clearance_m) and not row.close_pass  # the vehicle profile has no threshold
+    log, row = run_episode(env, "ZAM_EvalPerson-2_1_T-1", FixedWeightPolicy(), max_steps=40, keep_trajectories=False)
+    assert all(math.isfinite(c) for c in log.clearance_m) and all(c == math.inf for c in log.person_clearance_m)
+    assert row.min_person_clearance_m == math.inf
+
+    info = {"goal_reached": True, "collision": False, "off_road": False, "timeout": False, "late_arrival": False}
+    near = _log(status=[0, 0], j2=[1.0, 1.0], cost=[1.0, 1.0])
+    near.person_clearance_m = [1.0, CLOSE_PASS_M["pedestrian"] - 0.05, math.inf]
+    far = _log(status=[0, 0], j2=[1.0, 1.0], cost=[1.0, 1.0])
+    far.person_clearance_m = [1.0, CLOSE_PASS_M["pedestrian"] + 0.05, math.inf]
+    rows = [_metrics(near, info, _World(), 0.0, "pedestrian"), _metrics(far, info, _World(), 0.0, "pedestrian"),
+            _metrics(near, info, _World(), 0.0, "vehicle")]
+    assert [r.close_pass for r in rows] == [True, False, False]
+    report = EvaluationReport(rows=rows[:2], policy="fixed", profile="pedestrian")
+    assert report.goal_rate == 1.0 and report.close_pass_rate == 0.5 and report.success_rate == 0.5

@@ -167,32 +167,36 @@ def goals(table10: Table) -> str:
 
 
 def against_fixed(profile: str, table8: Table) -> list[str]:
-    """Issue 9's criterion for every learned variant of ``profile``."""
+    """Issue 9's criterion for every learned variant of ``profile``: a goal counts when it was reached safely
+    (no collision, and for the pedestrian profile no pass closer than 0.3 m to a person: a failure even without
+    contact), and the learned policy must have no more collisions and no more close passes."""
     fixed = _row(table8, FIXED)
     if fixed is None:
         return [f"{profile}: no fixed-weight evaluation to compare with."]
+    keys = ("success_rate", "mean_avg_cost", "collision_rate", "close_pass_rate")
     out = []
-    fg, fc, fk = (_mean(fixed, k) for k in ("goal_rate", "mean_avg_cost", "collision_rate"))
+    fg, fc, fk, fp = (_mean(fixed, k) for k in keys)
     for row in table8.rows:
         if row["source"] != "ours" or row["algorithm"] == FIXED:
             continue
-        g, c, k = (_mean(row, key) for key in ("goal_rate", "mean_avg_cost", "collision_rate"))
-        if None in (g, c, k, fg, fc, fk):
+        g, c, k, p = (_mean(row, key) for key in keys)
+        if None in (g, c, k, p, fg, fc, fk, fp):
             out.append(f"{profile}, {row['algorithm']}: not compared (a figure is missing).")
             continue
         tol = 1e-9
-        if g > fg + tol and k <= fk + tol:
-            verdict = "beats it (a higher goal rate, no more collisions)"
-        elif abs(g - fg) <= tol and c < fc - _std(row, "mean_avg_cost") and k <= fk + tol:
-            verdict = "beats it (the same goal rate at a lower cost, no more collisions)"
-        elif abs(g - fg) <= tol and c < fc and k <= fk + tol:
-            verdict = (f"does not beat it: the same goal rate, and its lower cost is within the spread over seeds "
-                       f"({_std(row, 'mean_avg_cost'):.3g})")
+        no_worse = k <= fk + tol and p <= fp + tol
+        if g > fg + tol and no_worse:
+            verdict = "beats it (a higher safe goal rate, no more collisions or close passes)"
+        elif abs(g - fg) <= tol and c < fc - _std(row, "mean_avg_cost") and no_worse:
+            verdict = "beats it (the same safe goal rate at a lower cost, no more collisions or close passes)"
+        elif abs(g - fg) <= tol and c < fc and no_worse:
+            verdict = (f"does not beat it: the same safe goal rate, and its lower cost is within the spread over "
+                       f"seeds ({_std(row, 'mean_avg_cost'):.3g})")
         else:
             verdict = "does not beat it"
-        out.append(f"{profile}, {row['algorithm']} ({row['seeds']} seeds) against the fixed-weight planner: goal "
-                   f"rate {g:.3f} vs {fg:.3f}, cost {c:.4g} vs {fc:.4g}, collision rate {k:.3f} vs {fk:.3f}: "
-                   f"{verdict}.")
+        out.append(f"{profile}, {row['algorithm']} ({row['seeds']} seeds) against the fixed-weight planner: safe "
+                   f"goal rate {g:.3f} vs {fg:.3f}, cost {c:.4g} vs {fc:.4g}, collision rate {k:.3f} vs {fk:.3f}, "
+                   f"close-pass rate {p:.3f} vs {fp:.3f}: {verdict}.")
     return out
 
 

@@ -34,9 +34,10 @@ from mhhtof.trainer.variants import UNAVAILABLE_VARIANTS
 
 CURVE_KEYS = KEYS  # CS, FP, CP, PR, MR, NF
 TABLE8_KEYS = ("mean_avg_cost", "mean_var_cost", "mean_avg_ego_risk", "mean_avg_obstacle_risk", "goal_rate",
-               "collision_rate")
+               "collision_rate", "close_pass_rate", "success_rate")
 TABLE8_HEADERS = ("avg cost (mean)", "avg cost (variance)", "avg ego risk", "avg obstacle risk", "goal rate",
-                  "collision rate")
+                  "collision rate", "close-pass rate (pedestrian: < 0.3 m to a person)",
+                  "safe goal rate (no collision, no close pass)")
 TABLE10_KEYS = ("goal_reached", "clusters", "avg_ego_risk", "avg_cost", "weight_shift")
 TABLE10_HEADERS = ("goal reached", "trajectory clusters", "avg ego risk", "avg cost", "weight shift")
 
