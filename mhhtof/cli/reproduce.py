@@ -24,6 +24,9 @@ def reproduce_command(
                                         "one changed in the last 10 minutes is left alone as in training)."),
     report_only: bool = typer.Option(False, "--report-only", help="Train nothing: evaluate and report the run "
                                      "folders as they are."),
+    include_unfinished: bool = typer.Option(False, "--include-unfinished", help="Report the best model so far of "
+                                            "runs that have not finished too (default: the tables use finished "
+                                            "runs only; the Runs table lists all)."),
     ray_address: Optional[str] = typer.Option(None, "--ray-address", help="Run the tasks as Ray remote tasks on "
                                               "this cluster ('auto', 'ray://HOST:10001', ...; 'local' starts one "
                                               "here). Needs the ray extra."),
@@ -60,7 +63,7 @@ def reproduce_command(
         typer.echo(f"error: --runs {runs}: not a folder", err=True)
         raise typer.Exit(2)
     command = _command_line(budget, out, runs, report_only, ray_address, workers, variants, profiles, seeds,
-                            scenario_cache)
+                            scenario_cache, include_unfinished)
     try:
         executor = make_executor(workers, ray_address)
     except RuntimeError as error:  # ray missing, or the cluster cannot be reached
@@ -71,7 +74,7 @@ def reproduce_command(
         raise typer.Exit(2) from None
     try:
         result = reproduce(chosen, out, executor, runs_root=runs, report_only=report_only,
-                           scenario_cache=scenario_cache, command=command)
+                           scenario_cache=scenario_cache, command=command, include_unfinished=include_unfinished)
     except NoScenariosError as error:
         typer.echo(f"error: {error}", err=True)
         raise typer.Exit(2) from None
@@ -85,13 +88,15 @@ def reproduce_command(
 
 
 def _command_line(budget, out, runs, report_only, ray_address, workers, variants, profiles, seeds,
-                  scenario_cache) -> str:
+                  scenario_cache, include_unfinished=False) -> str:
     """The invocation as one shell line (for the report), from the parsed options."""
     parts = ["mhhtof", "reproduce", "--budget", budget, "--out", str(out)]
     if runs is not None:
         parts += ["--runs", str(runs)]
     if report_only:
         parts.append("--report-only")
+    if include_unfinished:
+        parts.append("--include-unfinished")
     if ray_address:
         parts += ["--ray-address", ray_address]
     if workers != 1:

@@ -285,3 +285,26 @@ def test_runs_trained_with_other_settings_than_the_budget_are_named_in_the_repor
     assert list(deviations) == [specs[1].name]
     assert "total_steps=100,000 (budget 150,000)" in deviations[specs[1].name]
     assert "gamma=0.8 (budget 0.99)" in deviations[specs[1].name]
+
+
+def test_unfinished_runs_stay_out_of_the_tables_unless_asked_for(smoke, tmp_path):
+    runs = tmp_path / "runs"
+    shutil.copytree(smoke / "runs", runs)
+    unfinished = RunPaths(runs / "pedestrian-lstm-resb-s1")
+    unfinished.summary.unlink()  # its best model exists, but the run is not finished
+    assert run_state(unfinished.root)[0] != FINISHED
+    out = tmp_path / "report"
+    args = ("--budget", "smoke", "--runs", str(runs), "--report-only", "--profiles", "pedestrian",
+            "--variants", "lstm-resb")
+    result = _cli(*args, "--out", str(out))
+    assert result.exit_code == 0, result.output
+    labels = {r["label"] for r in read_json(out / "sweep.json")["invocations"][-1]["evaluations"]}
+    assert "pedestrian-lstm-resb-s1" not in labels and "pedestrian-lstm-resb-s0" in labels
+    text = (out / "REPORT.md").read_text()
+    assert "Not in the tables: `pedestrian-lstm-resb-s1`, not finished" in text
+    rows = list(csv.DictReader(open(out / "table8_cost_risk_pedestrian.csv")))
+    assert {r["seeds"] for r in rows if r["algorithm"] == "lstm-resb"} == {"2"}
+    result = _cli(*args, "--out", str(tmp_path / "all"), "--include-unfinished")
+    assert result.exit_code == 0, result.output
+    labels = {r["label"] for r in read_json(tmp_path / "all" / "sweep.json")["invocations"][-1]["evaluations"]}
+    assert "pedestrian-lstm-resb-s1" in labels

@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from mhhtof.trainer.reproduce.budgets import Budget
-from mhhtof.trainer.reproduce.sweep import (BUSY_AFTER_S, HeldOut, TrainTask, eval_tasks, execute_eval,
+from mhhtof.trainer.reproduce.sweep import (BUSY_AFTER_S, FINISHED, HeldOut, TrainTask, eval_tasks, execute_eval,
                                             execute_train, held_out, plan_runs)
 
 
@@ -47,11 +47,13 @@ def _train_cpus(task: TrainTask) -> int:
 
 
 def reproduce(budget: Budget, out: Path, executor, *, runs_root: Path | None = None, report_only: bool = False,
-              scenario_cache: Path | None = None, command: str = "mhhtof reproduce",
+              scenario_cache: Path | None = None, command: str = "mhhtof reproduce", include_unfinished: bool = False,
               log: Callable[[str], None] = _stderr) -> SweepResult:
     """The sweep of ``budget`` into ``out`` (module docstring). ``runs_root``: a folder of run folders made
     elsewhere (default ``out/runs``): its runs are resumed or skipped like the sweep's own, but a folder that
-    changed in the last ``BUSY_AFTER_S`` seconds is taken to be in training and left alone."""
+    changed in the last ``BUSY_AFTER_S`` seconds is taken to be in training and left alone. The tables, figures
+    and findings use the finished runs only (an unfinished run's best model so far is no result; the Runs table
+    lists every run); ``include_unfinished`` reports the others' best models too."""
     from mhhtof.trainer.reproduce.report import Provenance, write_report
     from mhhtof.trainer.reproduce.results import collect_evaluations, collect_runs
     from mhhtof.trainer.run_folder import write_json
@@ -78,13 +80,14 @@ def reproduce(budget: Budget, out: Path, executor, *, runs_root: Path | None = N
         result.train_wall_s = time.perf_counter() - started
 
     runs = collect_runs(specs, runs_root, busy_after_s=busy_after)
+    reported = [r for r in runs if include_unfinished or r.state == FINISHED]
     started = time.perf_counter()
     held: dict[str, HeldOut] = {}
     tasks = []
     for profile in budget.profiles:
         dirs = [r.run_dir for r in runs if r.spec.profile == profile and (r.run_dir / "config.json").is_file()]
         held[profile] = held_out(profile, dirs, budget, scenario_cache)
-        tasks += eval_tasks(held[profile], [r.run_dir for r in runs if r.spec.profile == profile and r.has_model],
+        tasks += eval_tasks(held[profile], [r.run_dir for r in reported if r.spec.profile == profile and r.has_model],
                             out / "eval")
     for k, (task, record) in enumerate(executor.map(execute_eval, tasks), start=1):
         record.setdefault("label", task.label)
@@ -93,9 +96,9 @@ def reproduce(budget: Budget, out: Path, executor, *, runs_root: Path | None = N
             + (f": {record['error']}" if record.get("error") else ""))
     result.eval_wall_s = time.perf_counter() - started
 
-    evals = collect_evaluations(out / "eval", runs, budget.profiles)
+    evals = collect_evaluations(out / "eval", reported, budget.profiles)
     provenance = Provenance(command, executor.description, result.train_wall_s, result.eval_wall_s, runs_root)
-    result.report = write_report(out, budget, runs, evals, held, provenance, log)
+    result.report = write_report(out, budget, runs, evals, held, provenance, log, reported=reported)
     _append_record(out / "sweep.json", {"command": command, "budget": budget.as_record(), "runs_root": str(runs_root),
                                         "executor": executor.description, "train": result.train,
                                         "evaluations": result.evaluations, "train_wall_s": result.train_wall_s,

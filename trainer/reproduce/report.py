@@ -58,8 +58,9 @@ def machine() -> str:
 
 def write_report(out: Path, budget: Budget, runs: Sequence[RunRecord], evals: Sequence[EvalRecord],
                  held: dict[str, HeldOut], provenance: Provenance,
-                 log: Callable[[str], None] = lambda m: None) -> Path:
-    """Tables, CSV files, figures and REPORT.md into ``out``; returns the report's path."""
+                 log: Callable[[str], None] = lambda m: None, reported: Sequence[RunRecord] | None = None) -> Path:
+    """Tables, CSV files, figures and REPORT.md into ``out``; returns the report's path. ``reported``: the runs
+    the tables, figures and findings use (default: all of ``runs``); the Runs table lists all of ``runs``."""
     from mhhtof.runtime.config import PlannerConfig
 
     figures_dir = out / "figures"
@@ -67,8 +68,9 @@ def write_report(out: Path, budget: Budget, runs: Sequence[RunRecord], evals: Se
     tables: list[Table] = []
     body: list[str] = []
     found: list[str] = []
+    reported = list(runs) if reported is None else list(reported)
     for profile in budget.profiles:
-        mine = [r for r in runs if r.spec.profile == profile]
+        mine = [r for r in reported if r.spec.profile == profile]
         mine_evals = [e for e in evals if e.profile == profile]
         fixed = next((e for e in mine_evals if e.variant == FIXED), None)
         h = held.get(profile)
@@ -116,6 +118,10 @@ def write_report(out: Path, budget: Budget, runs: Sequence[RunRecord], evals: Se
     for table in tables:
         table.write_csv(out)
     lines = _header(budget, runs, held, provenance)
+    left_out = [r.spec.name for r in runs if r not in reported and r.state != "missing"]
+    if left_out:
+        lines += [f"- Not in the tables: {', '.join(f'`{n}`' for n in left_out)}, not finished (see Runs; "
+                  "`--include-unfinished` reports their best model so far).", ""]
     lines += ["## Where our results differ from the paper's", "",
               "Generated from the tables below (paper: `../shared/paper/MHHTOF-paper.tex`).", ""]
     lines += [f"- {sentence}" for sentence in found] + [""]
