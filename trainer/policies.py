@@ -8,6 +8,10 @@ the baseline every learned variant must beat (SPEC §10).
 ``load_policy(spec, profile=..., planner_config=...)`` takes
 
     "fixed"                    the fixed-weight planner (any observation size)
+    "weights=a,b,c,d,e,f"      constant weights: the six stage-2 weights (AE, JM, VO, OPP, RFP, SC) driven from
+                               lambda_0 to these values as fast as the action allows (one delta per cycle, at
+                               most 10 cycles) and held there; "what the weights can change at all" without a
+                               model (within the planner's lambda bounds)
     "bundled"                  the package-data model of ``profile`` (runtime/bundled_models.py; its manifest
                                is required and verified); a one-line error when this build has none
     MODEL.onnx                 an exported policy, run by the device's runner (runtime/onnx_policy.py)
@@ -121,12 +125,63 @@ def _trained_policy(path: Path, profile: str | None, planner_config):
 CHECKPOINT_SUFFIXES = (".zip",)
 
 
+class ConstantWeightPolicy:
+    """Drives lambda to ``target`` (6,) in steps of at most one delta (the action's bound) and holds it: the
+    action is clip((target - lambda) / delta, -1, 1) with lambda tracked by the same ``WeightSchedule`` update the
+    environment applies (runtime/weights.py), so the environment's weights follow it exactly."""
+
+    obs_dim = None
+
+    def __init__(self, target, planner_config) -> None:
+        from mhhtof.runtime.weights import WeightSchedule
+
+        self._schedule = WeightSchedule.from_config(planner_config)
+        target = np.asarray(target, dtype=np.float64).reshape(-1)
+        lo, hi = self._schedule.lambda_min, self._schedule.lambda_max
+        if target.shape != (ACTION_DIM,) or not np.all(np.isfinite(target)):
+            raise ValueError(f"weights= needs {ACTION_DIM} finite numbers, got {target.tolist()}")
+        if np.any(target < lo) or np.any(target > hi):
+            raise ValueError(f"weights={','.join(f'{v:g}' for v in target)}: outside the planner's bounds "
+                             f"[{', '.join(f'{v:g}' for v in lo)}] .. [{', '.join(f'{v:g}' for v in hi)}]")
+        self.target = target
+        self.name = "weights=" + ",".join(f"{v:g}" for v in target)
+        self._action = np.zeros(ACTION_DIM, dtype=np.float64)
+
+    def reset(self) -> None:
+        self._schedule.reset()
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        weights, delta = self._schedule.weights, self._schedule.delta
+        step = np.divide(self.target - weights, delta, out=np.zeros(ACTION_DIM), where=delta > 0)
+        np.clip(step, -1.0, 1.0, out=self._action)
+        self._schedule.update(self._action)
+        return self._action
+
+
+def _constant_weights(spec: str, planner_config, profile: str | None) -> ConstantWeightPolicy:
+    from mhhtof.runtime.config import PlannerConfig
+
+    text = spec.split("=", 1)[1]
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise ValueError(f"policy {spec!r}: weights= needs {ACTION_DIM} comma-separated numbers "
+                         "(AE, JM, VO, OPP, RFP, SC)") from None
+    if len(values) != ACTION_DIM:
+        raise ValueError(f"policy {spec!r}: weights= needs {ACTION_DIM} numbers (AE, JM, VO, OPP, RFP, SC), got "
+                         f"{len(values)}")
+    config = planner_config if planner_config is not None else PlannerConfig.for_profile(profile or "vehicle")
+    return ConstantWeightPolicy(values, config)
+
+
 def load_policy(spec: str, obs_dim: int | None = None, profile: str | None = None, planner_config=None) -> Policy:
     """The policy named by ``spec`` (module docstring); ValueError with the reason otherwise. ``obs_dim``,
     ``profile``, ``planner_config``: what the evaluation runs; a model that disagrees is refused (None: not
     checked, the model's own sizes are used)."""
     if spec == "fixed":
         return FixedWeightPolicy()
+    if spec.startswith("weights="):
+        return _constant_weights(spec, planner_config, profile)
     if spec == "bundled":
         from mhhtof.runtime.bundled_models import bundled_model_path
 
@@ -155,4 +210,4 @@ def load_policy(spec: str, obs_dim: int | None = None, profile: str | None = Non
     return ExportedPolicy(path, obs_dim=obs_dim, profile=profile, planner_config=planner_config)
 
 
-__all__ = ["Policy", "FixedWeightPolicy", "ExportedPolicy", "load_policy"]
+__all__ = ["Policy", "FixedWeightPolicy", "ConstantWeightPolicy", "ExportedPolicy", "load_policy"]

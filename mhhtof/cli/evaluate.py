@@ -35,7 +35,8 @@ def evaluate(
                                          "scenarios."),
     more: list[Path] = typer.Argument(None, hidden=True, help="Further scenario paths after --scenarios."),
     policy: list[str] = typer.Option(["fixed"], "--policy", help="'fixed' (the fixed-weight planner), 'bundled' "
-                                     "(this build's default model of the profile), an exported .onnx policy, or a "
+                                     "(this build's default model of the profile), 'weights=AE,JM,VO,OPP,RFP,SC' "
+                                     "(constant weights, e.g. weights=1,1,5,1,1,1), an exported .onnx policy, or a "
                                      "training run folder / checkpoint (run by the trainer's torch policy); repeat "
                                      "it (e.g. one model per training seed) to get each run in OUT/run-K and their "
                                      "mean ± std in OUT/summary.json, OUT/runs.md."),

@@ -162,3 +162,20 @@ def test_person_clearance_counts_people_only_and_a_close_pass_fails_the_pedestri
     assert [r.close_pass for r in rows] == [True, False, False]
     report = EvaluationReport(rows=rows[:2], policy="fixed", profile="pedestrian")
     assert report.goal_rate == 1.0 and report.close_pass_rate == 0.5 and report.success_rate == 0.5
+
+
+def test_constant_weights_drive_lambda_to_the_target_and_hold_it(env):
+    from mhhtof.trainer.policies import ConstantWeightPolicy, load_policy
+
+    policy = load_policy("weights=1,1,5,0,1,2.5", profile="vehicle", planner_config=env.config)
+    assert isinstance(policy, ConstantWeightPolicy) and policy.name == "weights=1,1,5,0,1,2.5"
+    log, _ = run_episode(env, 0, policy, max_steps=20, keep_trajectories=False)
+    weights = np.array(log.weights)
+    target = np.array([1.0, 1.0, 5.0, 0.0, 1.0, 2.5])
+    # one delta (0.5) per cycle: lambda_VO needs 8 cycles from 1 to 5, then every cycle holds the target
+    assert np.allclose(weights[7:], target, atol=1e-12) and not np.allclose(weights[6], target)
+    assert np.all(np.abs(np.array(log.action)) <= 1.0)
+    for bad, message in (("weights=1,1,1", "6 numbers"), ("weights=1,1,1,1,1,x", "comma-separated"),
+                         ("weights=1,1,9,1,1,1", "outside the planner's bounds")):
+        with pytest.raises(ValueError, match=message):
+            load_policy(bad, profile="vehicle", planner_config=env.config)
