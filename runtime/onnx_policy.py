@@ -21,20 +21,25 @@ Nothing is ever unpickled; onnxruntime parses a protobuf.
 
 The session is set up for a 2-core device that also plans: one intra-op and one inter-op thread, sequential
 execution, no spinning threads (``session.intra_op.allow_spinning`` / ``session.inter_op.allow_spinning`` = 0),
-all graph optimisations. Inputs and outputs are numpy arrays allocated at load and bound once
-(``IOBinding``); ``act`` copies the observation in, runs, copies h_out/c_out back into h/c and returns a view
-of the action (valid until the next call). It allocates no arrays of its own.
+all graph optimisations, no CPU memory arena (the few intermediate buffers of a run come from one
+memory-pattern block; the arena's bookkeeping cost more than it saved, ~1.5 µs of a ~17 µs run). Inputs and
+outputs are numpy arrays allocated at load and bound once (``IOBinding``), in two bindings that swap the state
+buffers: binding 0 reads (h0, c0) and writes (h1, c1), binding 1 the other way round, so the state never
+needs copying back. ``act`` copies the observation in, runs with a ``RunOptions`` made once (passing None
+makes onnxruntime build one per call, ~2.5 µs), and writes the float64 action (clamped to [-1, 1], NaN read
+as 0) with one small Numba kernel: numpy's ufuncs, each cheap in isolation, cost 4-8 µs apiece right after a
+run (they were half of the step). It returns that buffer (valid until the next call) and allocates nothing.
 """
 
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from mhhtof.runtime.kernels._jit import JIT, njit
 from mhhtof.runtime.model_manifest import ManifestError, manifest_path, read_manifest, verify
 from mhhtof.runtime.policy_metadata import (ACTION_DIM, PolicyMetadata, PolicyMetadataError, check_expected,
                                             parse)
@@ -91,6 +96,22 @@ def _read_model(path: Path, config: PolicyConfig) -> bytes:
     return data
 
 
+@njit(**JIT)
+def _finish_action(raw: np.ndarray, out: np.ndarray, low: float, high: float) -> None:
+    """out[i] = raw[i] clamped to [low, high], 0.0 where raw[i] is NaN ("keep the weights"); raw (n,) float32,
+    out (n,) float64 (the caller's buffer). The graph clamps already; this keeps the contract for any graph."""
+    for i in range(out.shape[0]):
+        value = raw[i]
+        if value != value:
+            out[i] = 0.0
+        elif value > high:
+            out[i] = high
+        elif value < low:
+            out[i] = low
+        else:
+            out[i] = value
+
+
 def _static_shape(value, name: str, rank: int, where: str) -> tuple[int, ...]:
     shape = list(value.shape)
     if len(shape) != rank or not all(isinstance(d, int) and d >= 1 for d in shape):
@@ -138,6 +159,7 @@ class OnnxPolicy:
         options.inter_op_num_threads = self.config.inter_op_threads
         options.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
         options.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
+        options.enable_cpu_mem_arena = False  # module docstring
         spinning = "1" if self.config.allow_spinning else "0"
         options.add_session_config_entry("session.intra_op.allow_spinning", spinning)
         options.add_session_config_entry("session.inter_op.allow_spinning", spinning)
@@ -185,30 +207,44 @@ class OnnxPolicy:
         self.obs_dim = graph_obs_dim
         self.hidden_size = hidden
 
-        # Preallocated inputs and outputs, bound once (SPEC §14: no allocation in the cycle).
+        # Preallocated inputs and outputs, bound once (SPEC §14: no allocation in the cycle); the state lives in
+        # two buffer pairs, binding k reads pair k and writes pair 1 - k (module docstring).
         self._obs = np.zeros((1, self.obs_dim), dtype=np.float32)
-        self._h = np.zeros((1, 1, hidden), dtype=np.float32)
-        self._c = np.zeros((1, 1, hidden), dtype=np.float32)
         self._start = np.ones(1, dtype=np.float32)
         self._action_out = np.zeros((1, ACTION_DIM), dtype=np.float32)
-        self._h_out = np.zeros((1, 1, hidden), dtype=np.float32)
-        self._c_out = np.zeros((1, 1, hidden), dtype=np.float32)
-        self._binding = self.session.io_binding()
-        for name, array in zip(INPUT_NAMES, (self._obs, self._h, self._c, self._start)):
-            self._binding.bind_cpu_input(name, array)
+        self._states = tuple((np.zeros((1, 1, hidden), dtype=np.float32), np.zeros((1, 1, hidden), dtype=np.float32))
+                             for _ in range(2))
         # OrtValues over the numpy buffers: onnxruntime writes the outputs into them in place.
-        self._out_values = [ort.OrtValue.ortvalue_from_numpy(a) for a in (self._action_out, self._h_out, self._c_out)]
-        for name, value in zip(OUTPUT_NAMES, self._out_values):
-            self._binding.bind_ortvalue_output(name, value)
+        action_value = ort.OrtValue.ortvalue_from_numpy(self._action_out)
+        state_values = tuple(tuple(ort.OrtValue.ortvalue_from_numpy(a) for a in pair) for pair in self._states)
+        self._bindings = []
+        for k in range(2):
+            binding = self.session.io_binding()
+            for name, array in zip(INPUT_NAMES, (self._obs, *self._states[k], self._start)):
+                binding.bind_cpu_input(name, array)
+            for name, value in zip(OUTPUT_NAMES, (action_value, *state_values[1 - k])):
+                binding.bind_ortvalue_output(name, value)
+            self._bindings.append(binding)
+        self._out_values = (action_value, state_values)  # kept alive with the bindings
+        self._turn = 0
+        """The binding of the next run (its input pair holds the current state)."""
+        self._run_options = ort.RunOptions()
         self._run = self.session.run_with_iobinding
         self._action_row = self._action_out[0]
         self._action = np.zeros(ACTION_DIM, dtype=np.float64)
+        _finish_action(self._action_row, self._action, -1.0, 1.0)  # compiled (or loaded) before the first cycle
         self.load_time_s = time.perf_counter() - started
+
+    @property
+    def state(self) -> tuple[np.ndarray, np.ndarray]:
+        """The recurrent state (h, c) [1, 1, H] the next ``act`` starts from (views; zero after ``reset``)."""
+        return self._states[self._turn]
 
     def reset(self) -> None:
         """A new episode: zero the recurrent state and flag the next call as an episode start."""
-        self._h[...] = 0.0
-        self._c[...] = 0.0
+        h, c = self._states[self._turn]
+        h[...] = 0.0
+        c[...] = 0.0
         self._start[0] = 1.0
 
     def act(self, obs: np.ndarray) -> np.ndarray:
@@ -219,17 +255,11 @@ class OnnxPolicy:
             self._obs[0, :] = obs
         except (TypeError, ValueError):
             raise ValueError(f"OnnxPolicy.act obs must be {self.obs_dim} numbers") from None
-        self._run(self._binding)
-        self._h[...] = self._h_out
-        self._c[...] = self._c_out
+        self._run(self._bindings[self._turn], self._run_options)
+        self._turn ^= 1  # the new state is in the other pair, the input of the other binding
         self._start[0] = 0.0
-        action = self._action
-        # Our graphs clamp already; the clamp here keeps the contract for any graph (two ufuncs, no temporaries).
-        np.minimum(self._action_row, 1.0, out=action)
-        np.maximum(action, -1.0, out=action)
-        if not math.isfinite(np.add.reduce(action)):  # NaN (from a NaN observation): "keep the weights"
-            np.nan_to_num(action, copy=False, nan=0.0)
-        return action
+        _finish_action(self._action_row, self._action, -1.0, 1.0)  # NaN (a NaN observation) -> 0: keep the weights
+        return self._action
 
 
 __all__ = ["OnnxPolicy", "PolicyConfig", "PolicyLoadError", "INPUT_NAMES", "OUTPUT_NAMES"]

@@ -42,6 +42,24 @@ def test_runs_and_carries_the_recurrent_state(tmp_path):
     np.testing.assert_allclose(policy.act(obs), first, atol=1e-6)
 
 
+def test_state_swaps_between_two_bound_buffer_pairs(tmp_path):
+    """act writes the new state into the other pair (no copy back); reset zeroes the pair the next act reads."""
+    policy = OnnxPolicy(counting_policy(tmp_path / "p.onnx"), obs_dim=OBS_DIM)
+    policy.reset()
+    seen = set()
+    for count in range(1, 6):  # h counts the calls since the start (counting_policy)
+        policy.act(np.zeros(OBS_DIM))
+        h, c = policy.state
+        np.testing.assert_array_equal(h, count)
+        np.testing.assert_array_equal(c, 0.0)
+        seen.add(h.ctypes.data)
+    assert len(seen) == 2  # two buffers, alternating
+    policy.reset()
+    np.testing.assert_array_equal(policy.state[0], 0.0)
+    policy.act(np.zeros(OBS_DIM))
+    np.testing.assert_array_equal(policy.state[0], 1.0)
+
+
 def test_session_is_set_up_for_the_device(tmp_path):
     policy = OnnxPolicy(counting_policy(tmp_path / "p.onnx"))
     options = policy.session.get_session_options()
@@ -51,6 +69,7 @@ def test_session_is_set_up_for_the_device(tmp_path):
     assert options.execution_mode == ort.ExecutionMode.ORT_SEQUENTIAL
     assert options.get_session_config_entry("session.intra_op.allow_spinning") == "0"
     assert options.get_session_config_entry("session.inter_op.allow_spinning") == "0"
+    assert options.enable_cpu_mem_arena is False
     assert policy.session.get_providers() == ["CPUExecutionProvider"]
 
 
