@@ -89,6 +89,7 @@ class ActorGraph(nn.Module):
         if not (np.all(low == low[0]) and np.all(high == high[0])):
             raise ValueError("the action bounds must be one interval for every entry")
         self.low, self.high = float(low[0]), float(high[0])
+        self.normalization = normalization
         self.normalize = _Normalize(normalization) if normalization is not None else nn.Identity()
         self.extractor = policy.pi_features_extractor
         self.policy_net = policy.mlp_extractor.policy_net

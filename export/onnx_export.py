@@ -21,9 +21,18 @@ the graph (metadata and shapes); and the parity check (export/parity.py) passes:
 raises ``ExportError`` and leaves the destination untouched. The file and its manifest are written to
 temporary names and renamed into place, the model first.
 
-The graph is traced with torch's TorchScript exporter (``dynamo=False``): it needs no extra package, handles
-``nn.LSTM`` as one ONNX LSTM node, and the parity check verifies what it produced. Its deprecation and
-tracer warnings (the LSTM's parameter checks, fixed batch 1) are expected and silenced.
+Two ways to write the graph, both of the same function and interface (``graph``, ``mhhtof export --graph``):
+
+    lean      (the default) export/lean_graph.py writes the graph node by node from the policy's weights:
+              float32 throughout, the observation statistics and every bias folded into the linear layers,
+              static shapes, one ONNX LSTM node: 16 onnxruntime kernels for LSTM-ResB instead of 23, ~3 µs
+              less per step (README, "Policy step latency")
+    traced    torch's TorchScript exporter (``dynamo=False``) traces export/actor_graph.py's ``ActorGraph``:
+              any torch module, float64 normalisation and Cast nodes, the tracer's Unsqueeze/Squeeze; kept for
+              a policy the lean writer does not know, and as the A/B reference. Its deprecation and tracer
+              warnings (the LSTM's parameter checks, fixed batch 1) are expected and silenced.
+
+The parity check verifies either one against the trainer's policy; the form is recorded as ``mhhtof.graph``.
 """
 
 from __future__ import annotations
@@ -46,6 +55,9 @@ from mhhtof.runtime.policy_metadata import ACTION_LAYOUT, SCHEMA_VERSION, Policy
 OPSET = 17
 #: Hidden size of the pass-through state of the non-recurrent variants (SPEC §13's h [1, 1, 8]).
 PASS_THROUGH_HIDDEN = 8
+#: The graph forms (module docstring); the first is the default.
+GRAPHS = ("lean", "traced")
+DEFAULT_GRAPH = GRAPHS[0]
 #: A bundled default model must stay under this [bytes] (issue 10: "well under 2 MB").
 BUNDLED_MAX_BYTES = 2_000_000
 
@@ -84,13 +96,13 @@ def _versions() -> dict[str, str | None]:
     return out
 
 
-def policy_metadata(source: ExportSource, actor: ActorGraph) -> PolicyMetadata:
-    """The mhhtof.* metadata of ``source`` exported as ``actor``."""
+def policy_metadata(source: ExportSource, actor: ActorGraph, graph: str = DEFAULT_GRAPH) -> PolicyMetadata:
+    """The mhhtof.* metadata of ``source`` exported as ``actor`` in the form ``graph``."""
     from mhhtof.trainer.variants import get_variant
 
     normalization = ObsNormalization.from_vec_normalize(source.vec_normalize)
     extra = {"git_commit": source.git_commit, "exported": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
-             "exporter": json.dumps(_versions(), sort_keys=True), "opset": str(OPSET)}
+             "exporter": json.dumps(_versions(), sort_keys=True), "opset": str(OPSET), "graph": graph}
     if normalization is not None:
         extra["normalization"] = json.dumps({"epsilon": normalization.epsilon, "clip_obs": normalization.clip_obs})
     extra.update(source.extra)
@@ -121,11 +133,16 @@ def trace(actor: ActorGraph):
     return onnx.load_from_string(buffer.getvalue())
 
 
-def build(source: ExportSource) -> tuple[bytes, dict[str, str]]:
-    """The checked graph of ``source`` as bytes, and its metadata props (onnx.checker passed; not yet parity)."""
+def build(source: ExportSource, graph: str = DEFAULT_GRAPH) -> tuple[bytes, dict[str, str]]:
+    """The checked graph of ``source`` in the form ``graph`` (module docstring) as bytes, and its metadata props
+    (onnx.checker passed; not yet parity)."""
     import onnx
     from onnx.external_data_helper import uses_external_data
 
+    from mhhtof.export.lean_graph import LeanGraphError, build_lean_graph
+
+    if graph not in GRAPHS:
+        raise ExportError(f"unknown graph form {graph!r}; choose one of {', '.join(GRAPHS)}")
     if source.profile not in ("vehicle", "pedestrian"):
         raise ExportError(f"unknown profile {source.profile!r}")
     try:
@@ -133,8 +150,14 @@ def build(source: ExportSource) -> tuple[bytes, dict[str, str]]:
                            pass_through_hidden=PASS_THROUGH_HIDDEN).eval()
     except ValueError as error:
         raise ExportError(f"{source.source_model}: {error}") from None
-    meta = policy_metadata(source, actor)
-    model = trace(actor)
+    meta = policy_metadata(source, actor, graph)
+    if graph == "lean":
+        try:
+            model = build_lean_graph(actor)
+        except LeanGraphError as error:
+            raise ExportError(f"{source.source_model}: {error}; `--graph traced` exports any torch module") from None
+    else:
+        model = trace(actor)
     if any(uses_external_data(t) for t in model.graph.initializer):
         raise ExportError("the traced graph stores weights outside the file; the contract wants one file")
     names_in = [i.name for i in model.graph.input]
@@ -153,9 +176,10 @@ def build(source: ExportSource) -> tuple[bytes, dict[str, str]]:
 
 
 def export_policy(source: ExportSource, out_path: Path | str, *, parity_steps: int = PARITY_STEPS,
-                  parity_seed: int = 0, max_bytes: int | None = None) -> ExportResult:
+                  parity_seed: int = 0, max_bytes: int | None = None, graph: str = DEFAULT_GRAPH) -> ExportResult:
     """Export ``source`` to ``out_path`` (+ its manifest) after every check of the module docstring passed;
-    ExportError, with nothing written, otherwise. ``max_bytes``: refuse a larger graph (the bundled limit)."""
+    ExportError, with nothing written, otherwise. ``max_bytes``: refuse a larger graph (the bundled limit);
+    ``graph``: the form of the graph (module docstring)."""
     from mhhtof.runtime.onnx_policy import OnnxPolicy, PolicyLoadError
 
     started = time.perf_counter()
@@ -164,7 +188,7 @@ def export_policy(source: ExportSource, out_path: Path | str, *, parity_steps: i
         raise ExportError(f"{out_path}: the output must be an .onnx file")
     if out_path.exists() and not out_path.is_file():
         raise ExportError(f"{out_path} exists and is not a file")
-    data, props = build(source)
+    data, props = build(source, graph)
     if max_bytes is not None and len(data) > max_bytes:
         raise ExportError(f"the graph is {len(data)} bytes, over the {max_bytes}-byte limit")
     try:  # the device's loader must accept it: shapes, metadata, profile, obs size, weight bounds
@@ -203,4 +227,4 @@ def install_bundled(source: ExportSource, folder: Path | None = None, **kwargs) 
 
 
 __all__ = ["export_policy", "install_bundled", "build", "trace", "policy_metadata", "ExportError", "ExportResult",
-           "OPSET", "PASS_THROUGH_HIDDEN", "BUNDLED_MAX_BYTES"]
+           "OPSET", "PASS_THROUGH_HIDDEN", "BUNDLED_MAX_BYTES", "GRAPHS", "DEFAULT_GRAPH"]

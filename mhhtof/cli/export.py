@@ -23,6 +23,8 @@ def export(
                                 "always comes from the run)."),
     parity_steps: int = typer.Option(1000, "--parity-steps", min=1000, help="Steps of the parity check (SPEC §13: "
                                      "at least 1000, with episode resets)."),
+    graph: str = typer.Option("lean", "--graph", help="The graph's form: lean (written node by node from the "
+                              "weights, the fast default) or traced (torch's exporter; any module)."),
     as_json: bool = typer.Option(False, "--json", help="Print the result as JSON."),
 ) -> None:
     """Export SOURCE's actor to ONNX after onnx.checker and the torch-vs-onnxruntime parity check passed.
@@ -40,7 +42,11 @@ def export(
     if profile is not None and profile not in ("vehicle", "pedestrian"):
         typer.echo(f"error: unknown profile {profile!r}; choose vehicle or pedestrian", err=True)
         raise typer.Exit(2)
-    from mhhtof.export.onnx_export import ExportError, export_policy, install_bundled as install
+    from mhhtof.export.onnx_export import GRAPHS, ExportError, export_policy, install_bundled as install
+
+    if graph not in GRAPHS:
+        typer.echo(f"error: unknown graph form {graph!r}; choose one of {', '.join(GRAPHS)}", err=True)
+        raise typer.Exit(2)
     from mhhtof.export.source import load_source
 
     try:
@@ -53,9 +59,9 @@ def export(
         raise typer.Exit(2)
     try:
         if install_bundled:
-            result = install(src, parity_steps=parity_steps)
+            result = install(src, parity_steps=parity_steps, graph=graph)
         else:
-            result = export_policy(src, out, parity_steps=parity_steps)
+            result = export_policy(src, out, parity_steps=parity_steps, graph=graph)
     except ExportError as error:
         typer.echo(f"error: export refused: {error}", err=True)
         raise typer.Exit(1) from None
@@ -65,8 +71,8 @@ def export(
     p = result.parity
     typer.echo(f"wrote {result.path} ({result.size_bytes} bytes, sha256 {result.sha256[:16]}...) and "
                f"{result.manifest_path.name}")
-    typer.echo(f"  {src.variant}, {src.profile}, obs {src.obs_dim}, {src.training_steps} training steps, "
-               f"from {src.source_run}/{src.source_model}")
+    typer.echo(f"  {src.variant}, {src.profile}, obs {src.obs_dim}, {graph} graph, {src.training_steps} training "
+               f"steps, from {src.source_run}/{src.source_model}")
     typer.echo(f"  onnx.checker passed; parity over {p.steps} steps with {p.episode_starts} episode starts: "
                f"max |Δaction| {p.max_abs_action_diff:.2e} (runtime runner {p.max_abs_action_diff_runtime:.2e}), "
                f"tolerance {p.tolerance:g}")

@@ -72,12 +72,14 @@ def test_evaluate_refuses_a_bad_model_in_one_line(tmp_path, case):
     assert not (tmp_path / "out" / "metrics.csv").exists()  # nothing was evaluated
 
 
-@pytest.mark.parametrize("case", ["no_such_run", "not_a_run", "no_output"])
+@pytest.mark.parametrize("case", ["no_such_run", "not_a_run", "no_output", "unknown_graph"])
 def test_export_refuses_unusable_sources(tmp_path, case):
     args, message = {
         "no_such_run": ([str(tmp_path / "no-such-run"), "-o", str(tmp_path / "m.onnx")], "no such run folder"),
         "not_a_run": ([str(tmp_path), "-o", str(tmp_path / "m.onnx")], "no trained model"),
         "no_output": ([str(tmp_path)], "give exactly one of -o FILE.onnx and --install-bundled"),
+        "unknown_graph": ([str(tmp_path), "-o", str(tmp_path / "m.onnx"), "--graph", "fused"],
+                          "unknown graph form 'fused'; choose one of lean, traced"),
     }[case]
     proc = subprocess.run([sys.executable, "-m", "mhhtof", "export", *args], capture_output=True, text=True,
                           cwd=REPO, timeout=120)

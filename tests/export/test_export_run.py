@@ -48,6 +48,7 @@ def test_export_cli_on_a_run_folder(tiny_run, tmp_path):
     assert meta["mhhtof.training_steps"] == "128" and meta["mhhtof.seed"] == "2"
     assert meta["mhhtof.source_run"] == str(tiny_run.resolve()) and meta["mhhtof.source_model"] == "final"
     assert meta["mhhtof.profile"] == "pedestrian" and meta["mhhtof.variant"] == "lstm-resb"
+    assert meta["mhhtof.graph"] == "lean"  # the command's default form (export/lean_graph.py)
     assert out.is_file() and (tmp_path / "ped.manifest.json").is_file()
     refused = CliRunner().invoke(app, ["export", str(tiny_run), "-o", str(tmp_path / "v.onnx"), "--profile",
                                        "vehicle"])

@@ -145,7 +145,7 @@ def test_nothing_is_written_when_parity_fails(tmp_path, monkeypatch):
     _, props = build(source)
     report = check_parity(other, source, steps=1000)
     assert not report.passed and report.max_abs_action_diff > PARITY_TOLERANCE
-    monkeypatch.setattr(onnx_export, "build", lambda src: (other, props))
+    monkeypatch.setattr(onnx_export, "build", lambda src, graph="lean": (other, props))
     out = tmp_path / "refused.onnx"
     with pytest.raises(ExportError, match="parity check failed"):
         export_policy(source, out)
