@@ -7,7 +7,10 @@ values. The same model is measured three ways, each on the same sequence of raw 
 (export/parity.py's generator, resets included):
 
     ort     runtime/onnx_policy.py ``OnnxPolicy.act``: what the device runs (copy in, onnxruntime with IO
-            binding, state copy, action view); the graph is the export's, written to a temporary file first
+            binding, state swap, action kernel); the graph is the export's default (export/lean_graph.py),
+            written to a temporary file with its manifest first
+    ort_traced  the same runner on the traced graph of the same model (``mhhtof export --graph traced``, the
+            export before the lean graph): the A/B of the two graphs in one run
     torch   export/actor_graph.py's ``ActorGraph`` called eagerly under ``torch.inference_mode`` on one thread:
             the same computation as the graph (normalisation, extractor, LSTM, head, clamp) in torch, with the
             numpy -> tensor conversion of the observation and the state carried as tensors
@@ -19,9 +22,11 @@ thread's CPU clock (``<name>_cpu_us_*``: what the step costs when nothing preemp
 wall p99 is mostly other processes' time slices); ``reset()`` at an episode start is outside the timed call (it
 is not part of a cycle's policy step). The process is pinned to one core
 (``os.sched_setaffinity``, restored at the end) and torch runs on one thread. The three are measured in ``rounds`` interleaved
-rounds (ort, torch, sb3, ort, ...) after a warm-up of each; the headline figures are each runner's quietest
+rounds (ort, ort_traced, torch, sb3, ort, ...) after a warm-up of each; the headline figures are each runner's quietest
 round (lowest p50) and every round is in the JSON. Load times: ``OnnxPolicy`` from the file (read, manifest
-hash, session), and SB3's ``load`` of the model.zip.
+hash, session, its action kernel from Numba's cache; Numba's one-off initialisation in the process, which the
+device's planner pays at its warm-up anyway, is done before and reported as ``numba_init_ms``), and SB3's
+``load`` of the model.zip.
 
 Targets (issue 10): ort p99 <= 25 µs per step on one core, and ort at least 5x faster than torch eager (p50).
 The machine is shared: compare the ratios, which one run measures under the same load.
@@ -120,7 +125,7 @@ def run(run_dir: Path | None = None, variant: str = "lstm-resb", ort_steps: int 
     from mhhtof.export.source import fresh_source, load_source
     from mhhtof.runtime.model_manifest import build_manifest, manifest_path, write_manifest
     from mhhtof.runtime.observation import OBS_BOUND
-    from mhhtof.runtime.onnx_policy import OnnxPolicy
+    from mhhtof.runtime.onnx_policy import OnnxPolicy, warm_kernel
     from mhhtof.trainer.variants import algorithm_class, get_variant
 
     for name, value in (("ort_steps", ort_steps), ("torch_steps", torch_steps), ("sb3_steps", sb3_steps),
@@ -141,13 +146,18 @@ def run(run_dir: Path | None = None, variant: str = "lstm-resb", ort_steps: int 
                                   seed=seed)
             model_label = source.source_model
         data, props = build(source)
+        data_traced, props_traced = build(source, graph="traced")
+        numba_init_s = warm_kernel()
         with tempfile.TemporaryDirectory(prefix="mhhtof-bench-policy-") as tmp:
-            path = Path(tmp) / "policy.onnx"
-            path.write_bytes(data)
-            write_manifest(manifest_path(path), build_manifest(data, path.name, props, {}))
-            t0 = time.perf_counter()
-            ort_policy = OnnxPolicy(path, profile=source.profile, obs_dim=source.obs_dim)
-            ort_load_s = time.perf_counter() - t0
+            loaded = {}
+            for name, graph, graph_props in (("ort", data, props), ("ort_traced", data_traced, props_traced)):
+                path = Path(tmp) / f"{name}.onnx"
+                path.write_bytes(graph)
+                write_manifest(manifest_path(path), build_manifest(graph, path.name, graph_props, {}))
+                t0 = time.perf_counter()
+                loaded[name] = (OnnxPolicy(path, profile=source.profile, obs_dim=source.obs_dim),
+                                time.perf_counter() - t0)
+            (ort_policy, ort_load_s), (traced_policy, traced_load_s) = loaded["ort"], loaded["ort_traced"]
             zip_path = Path(tmp) / "model.zip"
             source.model.save(zip_path)
             t0 = time.perf_counter()
@@ -160,13 +170,15 @@ def run(run_dir: Path | None = None, variant: str = "lstm-resb", ort_steps: int 
         n = max(ort_steps, torch_steps, sb3_steps) + warmup
         obs = observation_sequence(source.obs_dim, n, seed, None, None, OBS_BOUND)
         starts = episode_starts(n, seed, 120)
-        agreement = _agreement(ort_policy, actor, sb3_policy, obs[:300], starts[:300])
+        agreement = max(_agreement(ort_policy, actor, sb3_policy, obs[:300], starts[:300]),
+                        _agreement(traced_policy, actor, sb3_policy, obs[:300], starts[:300]))
         _time_ort(ort_policy, obs[:warmup], starts[:warmup])
+        _time_ort(traced_policy, obs[:warmup], starts[:warmup])
         _time_torch(actor, obs[:warmup], starts[:warmup])
         _time_sb3(sb3_policy, obs[:warmup], starts[:warmup])
-        per_round: dict[str, list[dict[str, float]]] = {"ort": [], "torch": [], "sb3": []}
-        timers = {"ort": (_time_ort, ort_policy, ort_steps), "torch": (_time_torch, actor, torch_steps),
-                  "sb3": (_time_sb3, sb3_policy, sb3_steps)}
+        per_round: dict[str, list[dict[str, float]]] = {"ort": [], "ort_traced": [], "torch": [], "sb3": []}
+        timers = {"ort": (_time_ort, ort_policy, ort_steps), "ort_traced": (_time_ort, traced_policy, ort_steps),
+                  "torch": (_time_torch, actor, torch_steps), "sb3": (_time_sb3, sb3_policy, sb3_steps)}
         for _ in range(rounds):
             for name, (timer, runner, steps) in timers.items():
                 wall, cpu = timer(runner, obs[warmup:warmup + steps], starts[warmup:warmup + steps])
@@ -177,7 +189,7 @@ def run(run_dir: Path | None = None, variant: str = "lstm-resb", ort_steps: int 
             os.sched_setaffinity(0, affinity)
     best = {name: min(rows, key=lambda r: r["p50"]) for name, rows in per_round.items()}
     result: dict[str, Any] = {}
-    for name in ("ort", "torch", "sb3"):
+    for name in ("ort", "ort_traced", "torch", "sb3"):
         for key in ("p50", "p99", "max"):
             result[f"{name}_us_{key}"] = best[name][key]
         for key in ("p50", "p99"):
@@ -187,9 +199,14 @@ def run(run_dir: Path | None = None, variant: str = "lstm-resb", ort_steps: int 
         "torch_over_ort_p99": round(best["torch"]["p99"] / best["ort"]["p99"], 2),
         "sb3_over_ort_p50": round(best["sb3"]["p50"] / best["ort"]["p50"], 2),
         "sb3_over_ort_p99": round(best["sb3"]["p99"] / best["ort"]["p99"], 2),
-        "ort_load_ms": round(1000 * ort_load_s, 2), "sb3_load_ms": round(1000 * sb3_load_s, 2),
+        "traced_over_ort_p50": round(best["ort_traced"]["p50"] / best["ort"]["p50"], 2),
+        "traced_over_ort_cpu_p50": round(best["ort_traced"]["cpu"]["p50"] / best["ort"]["cpu"]["p50"], 2),
+        "ort_load_ms": round(1000 * ort_load_s, 2), "ort_traced_load_ms": round(1000 * traced_load_s, 2),
+        "sb3_load_ms": round(1000 * sb3_load_s, 2), "numba_init_ms": round(1000 * numba_init_s, 2),
         "model": {"label": model_label, "variant": source.variant, "profile": source.profile,
-                  "obs_dim": source.obs_dim, "hidden_size": ort_policy.hidden_size, "onnx_bytes": len(data)},
+                  "obs_dim": source.obs_dim, "hidden_size": ort_policy.hidden_size, "onnx_bytes": len(data),
+                  "onnx_traced_bytes": len(data_traced), "graph_nodes": _node_count(data),
+                  "graph_traced_nodes": _node_count(data_traced)},
         "agreement_max_abs_action_diff": agreement,
         "rounds": per_round,
         "targets": {
@@ -204,6 +221,12 @@ def run(run_dir: Path | None = None, variant: str = "lstm-resb", ort_steps: int 
                      "warmup": warmup, "seed": seed},
     })
     return result
+
+
+def _node_count(data: bytes) -> int:
+    import onnx
+
+    return len(onnx.load_from_string(data).graph.node)
 
 
 def _ort_version() -> str:

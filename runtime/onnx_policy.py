@@ -112,6 +112,15 @@ def _finish_action(raw: np.ndarray, out: np.ndarray, low: float, high: float) ->
             out[i] = value
 
 
+def warm_kernel() -> float:
+    """Compile (or load from Numba's cache) the action kernel; returns the seconds it took. The first Numba
+    kernel of a process also initialises Numba itself (~1-2 s on a loaded 2-core machine), which the device's
+    planner pays at its own warm-up anyway; ``OnnxPolicy`` calls this at load."""
+    started = time.perf_counter()
+    _finish_action(np.zeros(ACTION_DIM, dtype=np.float32), np.zeros(ACTION_DIM), -1.0, 1.0)
+    return time.perf_counter() - started
+
+
 def _static_shape(value, name: str, rank: int, where: str) -> tuple[int, ...]:
     shape = list(value.shape)
     if len(shape) != rank or not all(isinstance(d, int) and d >= 1 for d in shape):
@@ -232,7 +241,7 @@ class OnnxPolicy:
         self._run = self.session.run_with_iobinding
         self._action_row = self._action_out[0]
         self._action = np.zeros(ACTION_DIM, dtype=np.float64)
-        _finish_action(self._action_row, self._action, -1.0, 1.0)  # compiled (or loaded) before the first cycle
+        warm_kernel()  # compiled (or loaded) before the first cycle
         self.load_time_s = time.perf_counter() - started
 
     @property
@@ -262,4 +271,4 @@ class OnnxPolicy:
         return self._action
 
 
-__all__ = ["OnnxPolicy", "PolicyConfig", "PolicyLoadError", "INPUT_NAMES", "OUTPUT_NAMES"]
+__all__ = ["OnnxPolicy", "PolicyConfig", "PolicyLoadError", "INPUT_NAMES", "OUTPUT_NAMES", "warm_kernel"]

@@ -22,7 +22,8 @@ def bench_policy(
     rounds: int = typer.Option(3, "--rounds", min=1, help="Interleaved rounds; each runner's quietest is reported."),
     core: int = typer.Option(None, "--core", help="CPU core to pin to (default: the highest allowed)."),
 ) -> None:
-    """Latency per policy step (p50, p99, max in µs) of the three runners of one model, their ratios and load times."""
+    """Latency per policy step (p50, p99, max in µs) of the runners of one model (onnxruntime on the export's graph
+    and on the traced graph, torch eager, SB3), their ratios and load times."""
     from mhhtof.cli.extras import require_train_extra
 
     require_train_extra("mhhtof bench policy", modules=(("torch", "torch"), ("stable_baselines3", "stable-baselines3"),
@@ -50,6 +51,8 @@ def bench_policy(
         table.add_column(column, justify="right")
     r = result
     rows = (("onnxruntime (device)", "ort", "1.0", "1.0", f"{r['ort_load_ms']:.1f}"),
+            ("onnxruntime, traced graph", "ort_traced", f"{r['traced_over_ort_p50']:.2f}",
+             f"{r['ort_traced_us_p99'] / r['ort_us_p99']:.2f}", f"{r['ort_traced_load_ms']:.1f}"),
             ("torch eager", "torch", f"{r['torch_over_ort_p50']:.1f}", f"{r['torch_over_ort_p99']:.1f}", "—"),
             ("SB3 predict", "sb3", f"{r['sb3_over_ort_p50']:.1f}", f"{r['sb3_over_ort_p99']:.1f}",
              f"{r['sb3_load_ms']:.1f}"))
