@@ -50,10 +50,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-#: The ONNX opset of the lean graph (the traced graph's, export/onnx_export.py).
-LEAN_OPSET = 17
-
-
 class LeanGraphError(ValueError):
     """The policy has a module the lean graph does not know (one line)."""
 
@@ -197,6 +193,8 @@ def build_lean_graph(actor):
     import onnx
     from onnx import TensorProto, helper
 
+    from mhhtof.export.onnx_export import OPSET  # the traced graph's, recorded as mhhtof.opset
+
     g = _Graph()
     layers = _layers_of(actor.extractor)
     head = _layers_of(actor.policy_net)
@@ -257,9 +255,9 @@ def build_lean_graph(actor):
                helper.make_tensor_value_info("h_out", f32, [1, 1, hidden]),
                helper.make_tensor_value_info("c_out", f32, [1, 1, hidden])]
     graph = helper.make_graph(g.nodes, "mhhtof_actor", inputs, outputs, g.initializers)
-    model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", LEAN_OPSET)])
+    model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", OPSET)])
     model.ir_version = 8
     return onnx.shape_inference.infer_shapes(model, strict_mode=True)
 
 
-__all__ = ["build_lean_graph", "LeanGraphError", "LEAN_OPSET"]
+__all__ = ["build_lean_graph", "LeanGraphError"]
