@@ -308,3 +308,26 @@ def test_unfinished_runs_stay_out_of_the_tables_unless_asked_for(smoke, tmp_path
     assert result.exit_code == 0, result.output
     labels = {r["label"] for r in read_json(tmp_path / "all" / "sweep.json")["invocations"][-1]["evaluations"]}
     assert "pedestrian-lstm-resb-s1" in labels
+
+
+def test_validation_files_of_runs_in_two_scenario_caches_are_matched_by_name(tmp_path):
+    from mhhtof.trainer.reproduce.sweep import held_out
+
+    names = [f"ZAM_PedSharedPath-{k}_1_T-1.xml" for k in (1, 2, 3)]
+    runs = []
+    for k, cache in enumerate(("pedestrian-aaaa", "pedestrian-bbbb")):
+        run = tmp_path / f"pedestrian-lstm-resb-s{k}"
+        run.mkdir()
+        val = [str(tmp_path / cache / n) for n in (names if k == 0 else names[:2])]
+        write_json(run / "config.json", {"scenarios": {"val": val, "train": [str(tmp_path / cache / "X-1000.xml")]},
+                                         "env_config": {}})
+        runs.append(run)
+    same = held_out("pedestrian", runs[:1] + [runs[0]], get_budget("small"))
+    assert [p.name for p in same.val] == names and not same.notes
+    moved = tmp_path / "pedestrian-lstm-resb-s9"
+    moved.mkdir()
+    write_json(moved / "config.json", {"scenarios": {"val": [str(tmp_path / "pedestrian-cccc" / n) for n in names],
+                                                     "train": []}, "env_config": {}})
+    assert [p.name for p in held_out("pedestrian", [runs[0], moved], get_budget("small")).val] == names
+    fewer = held_out("pedestrian", runs, get_budget("small"))
+    assert [p.name for p in fewer.val] == names[:2] and "differ" in fewer.notes[0]

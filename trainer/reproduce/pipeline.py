@@ -85,7 +85,7 @@ def reproduce(budget: Budget, out: Path, executor, *, runs_root: Path | None = N
     held: dict[str, HeldOut] = {}
     tasks = []
     for profile in budget.profiles:
-        dirs = [r.run_dir for r in runs if r.spec.profile == profile and (r.run_dir / "config.json").is_file()]
+        dirs = [r.run_dir for r in reported if r.spec.profile == profile and (r.run_dir / "config.json").is_file()]
         held[profile] = held_out(profile, dirs, budget, scenario_cache)
         tasks += eval_tasks(held[profile], [r.run_dir for r in reported if r.spec.profile == profile and r.has_model],
                             out / "eval")

@@ -338,9 +338,12 @@ def held_out(profile: str, run_dirs: Sequence[Path], budget: Budget, cache_dir: 
     if records:
         vals = [tuple(Path(p) for p in r["scenarios"]["val"]) for r in records]
         val = vals[0]
-        if any(v != val for v in vals[1:]):
-            common = set.intersection(*(set(v) for v in vals))
-            val = tuple(p for p in val if p in common)
+        # by file name: the generated scenarios of two runs may sit in two caches (one per generator version),
+        # and a name (family and seed) is what decides whether a run trained on it
+        names = [tuple(p.name for p in v) for v in vals]
+        if any(n != names[0] for n in names[1:]):
+            common = set.intersection(*(set(n) for n in names))
+            val = tuple(p for p in val if p.name in common)
             notes.append(f"the runs' validation lists differ; the {len(val)} files all of them share are used")
         envs = [r["env_config"] for r in records]
         env_config = envs[0]
