@@ -75,8 +75,15 @@ def cache_dirs() -> list[Path]:
     return dirs
 
 
-for _dir in cache_dirs():
-    drop_stale_cache(Path(__file__).resolve().parent, _dir)
-del _dir
+def _drop_stale_jit_cache() -> None:
+    from mhhtof.runtime import kernel_backend
+
+    if kernel_backend.active() == "aot":          # no JIT (and no numba import) in this process
+        return
+    for folder in cache_dirs():
+        drop_stale_cache(Path(__file__).resolve().parent, folder)
+
+
+_drop_stale_jit_cache()
 
 __all__ = ["FINGERPRINT_FILE", "cache_dirs", "drop_stale_cache", "remove_cached_kernels", "source_fingerprint"]

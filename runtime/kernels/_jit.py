@@ -1,12 +1,22 @@
 """The one source of Numba JIT flags for every planner kernel (STYLE: hot path apart from glue).
 
+``njit`` is Numba's, or in a process that runs on the ahead-of-time extension (``runtime/kernel_backend.py``)
+the decorator that puts the extension's compiled kernels in place of the Python functions.
+
 fastmath is on without ``nnan``/``ninf``: the planner checks its inputs and outputs for NaN and inf,
 and those flags would let LLVM delete the checks.
 """
 
 from __future__ import annotations
 
-from numba import njit
+from mhhtof.runtime import kernel_backend as _backend
+
+if _backend.active() == "aot":
+    # the ahead-of-time extension (runtime/kernel_backend.py): numba is not imported; the same flags below are
+    # the ones runtime/aot_build.py compiled each kernel with
+    njit = _backend.aot_njit
+else:
+    from numba import njit
 
 FASTMATH_FLAGS = frozenset({"nsz", "arcp", "contract", "afn", "reassoc"})
 
