@@ -24,6 +24,8 @@ cycle (HdrHistogram, from the loop's telemetry), deadline misses, the release la
 cycles at the first workload, resident memory after a warm-up (2,000 cycles, or a quarter of a shorter soak) and at the end. And the time from
 start to the first cue in a fresh interpreter with the Numba cache warm (``first-cue``: imports, kernel warm-up,
 device simulator, link, the demo recording's first cycle; measured from before the interpreter is spawned).
+``kernels`` says which planner kernels ran (``--kernels``: "aot", the ahead-of-time extension, runtime/
+kernel_backend.py, in a process that never imports numba: ``numba_loaded`` false; or "jit").
 ``memory`` splits the resident memory into reclaimable library code and anonymous memory, and
 ``numba_floor_rss_mb`` is what a fresh interpreter holds after one trivial Numba function (the floor under any
 Numba runtime). ``allocation`` is the Python-heap allocation per cycle (tracemalloc). ``torch_loaded`` says whether torch is in the
@@ -78,6 +80,9 @@ class LoopBenchConfig:
     """The scene restarts after this long [s] (None: 3 s for the vehicle scene, 5 s for the sidewalk)."""
     workloads: tuple[str, ...] = field(default_factory=tuple)
     """Names of :data:`WORKLOADS` to run (empty: all of the profile's)."""
+    kernels: str = "auto"
+    """Planner kernels: "auto" (the ahead-of-time extension when a fresh one is built, else the JIT), "jit",
+    "aot" (runtime/kernel_backend.py; $MHHTOF_KERNELS overrides)."""
 
     def __post_init__(self) -> None:
         if self.cycles < 1 or self.fast_cycles < 1 or self.soak_cycles < 0:
@@ -86,6 +91,8 @@ class LoopBenchConfig:
             raise ValueError(f"profile must be one of {sorted(WORKLOADS)}, got {self.profile!r}")
         if not (math.isfinite(self.rate_hz) and self.rate_hz > 0):
             raise ValueError("rate_hz must be > 0")
+        if self.kernels not in ("auto", "jit", "aot"):
+            raise ValueError(f"kernels must be auto, jit or aot, got {self.kernels!r}")
         known = {w[0] for w in WORKLOADS[self.profile]}
         if any(w not in known for w in self.workloads):
             raise ValueError(f"workloads must be among {sorted(known)}, got {list(self.workloads)}")
@@ -345,9 +352,12 @@ def allocation_check(loop, source, cycles: int = 200) -> dict[str, Any]:
 def run(bench: LoopBenchConfig) -> dict[str, Any]:
     """The measurement, in this process (``mhhtof bench loop`` runs it in a fresh one)."""
     from mhhtof.benchmarks.anchors.harness import machine_description, single_thread_env
+    from mhhtof.runtime import kernel_backend
     single_thread_env()
-    import numba
-    numba.set_num_threads(1)
+    kernels = kernel_backend.select(bench.kernels)
+    if kernels == "jit":
+        import numba
+        numba.set_num_threads(1)
 
     from mhhtof.firmware_io.link import Link, LinkConfig, LinkState
     from mhhtof.runtime.loop import LoopConfig, RuntimeLoop
@@ -365,7 +375,8 @@ def run(bench: LoopBenchConfig) -> dict[str, Any]:
         policy = OnnxPolicy(bench.model)
     out: dict[str, Any] = {"machine": machine_description(), "cpus": cpus, "loop_cpu": loop_cpu,
                            "busy_cpu": other_cpu if busy is not None else None, "profile": bench.profile,
-                           "policy": "fixed" if policy is None else f"onnx {bench.model}", "workloads": []}
+                           "policy": "fixed" if policy is None else f"onnx {bench.model}", "kernels": kernels,
+                           "kernels_source": kernel_backend.reason(), "workloads": []}
     link = Link(LinkConfig(port)).start()
     try:
         out["link_connected"] = link.wait_for_state(LinkState.CONNECTED, 5.0)
@@ -423,6 +434,7 @@ def run(bench: LoopBenchConfig) -> dict[str, Any]:
     out["memory"] = memory_breakdown()
     out["numba_floor_rss_mb"] = numba_floor_mb()
     out["torch_loaded"] = "torch" in sys.modules
+    out["numba_loaded"] = "numba" in sys.modules or "llvmlite" in sys.modules
     first = out["workloads"][0] if out["workloads"] else {}
     out["cycles"] = first.get("cycles")
     out["deadline_misses"] = sum(w["timed"]["deadline_misses"] for w in out["workloads"])
@@ -439,6 +451,8 @@ def first_cue() -> dict[str, Any]:
     on the bundled recording and run one cycle; perf_counter_ns of each step (CLOCK_MONOTONIC, comparable with
     the parent's)."""
     t_import = time.perf_counter_ns()
+    from mhhtof.runtime import kernel_backend
+    kernel_backend.select("auto")                       # $MHHTOF_KERNELS (set by the parent) decides
     from mhhtof.firmware_io.device_sim import DeviceSim
     from mhhtof.firmware_io.link import Link, LinkConfig, LinkState
     from mhhtof.runtime.config import PlannerConfig
@@ -464,7 +478,7 @@ def first_cue() -> dict[str, Any]:
         sim.stop()
     return {"import_start_ns": t_import, "imported_ns": t_imported, "link_connected_ns": t_link,
             "first_cue_sent_ns": loop.first_cue_ns, "first_cue_received_ns": received[0] if received else None,
-            "warmup_s": loop.warmup_s}
+            "warmup_s": loop.warmup_s, "kernels": kernel_backend.active()}
 
 
 def first_cue_subprocess(timeout_s: float = 300.0) -> dict[str, Any]:
@@ -481,7 +495,7 @@ def first_cue_subprocess(timeout_s: float = 300.0) -> dict[str, Any]:
 
     return {"interpreter_and_imports_s": since("imported_ns"), "link_connected_s": since("link_connected_ns"),
             "first_cue_sent_s": since("first_cue_sent_ns"), "first_cue_received_s": since("first_cue_received_ns"),
-            "kernel_warmup_s": round(r["warmup_s"], 4)}
+            "kernel_warmup_s": round(r["warmup_s"], 4), "kernels": r["kernels"]}
 
 
 # ---------------------------------------------------------------------------------------------------- entry
@@ -514,6 +528,7 @@ def main(argv: list[str] | None = None) -> int:
         fields_ = json.loads(args.config)
         fields_["workloads"] = tuple(fields_.get("workloads", ()))
         bench = LoopBenchConfig(**fields_)
+        os.environ.setdefault("MHHTOF_KERNELS", bench.kernels)      # the first-cue interpreter runs the same
         result = run(bench)
         if bench.first_cue:
             result["start_to_first_cue"] = first_cue_subprocess()

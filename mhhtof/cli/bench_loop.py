@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 from typing import Optional
 
@@ -23,15 +24,24 @@ def bench_loop(
                                          help="ONNX weight policy to run in the cycle (default: fixed weights)."),
     no_busy: bool = typer.Option(False, "--no-busy", help="Leave the second CPU idle."),
     no_first_cue: bool = typer.Option(False, "--no-first-cue", help="Skip the start-to-first-cue measurement."),
+    kernels: str = typer.Option("auto", "--kernels",
+                                help="Planner kernels: auto (the ahead-of-time build when fresh, else the JIT), "
+                                     "jit, aot."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
 ) -> None:
     """p50 / p99 / p99.9 / max per stage, deadline misses, memory, CPU share, soak, start to first cue."""
     from mhhtof.benchmarks.loop import LoopBenchConfig, run_subprocess
+    from mhhtof.runtime import kernel_backend
+
+    want = os.environ.get(kernel_backend.ENV) or kernels
+    if want == "aot" and kernel_backend.find_build()[0] is None:
+        typer.echo(f"error: kernels: aot requested but {kernel_backend.find_build()[1]}", err=True)
+        raise typer.Exit(2)
 
     try:
         bench = LoopBenchConfig(cycles=cycles, fast_cycles=fast_cycles, soak_cycles=soak_cycles, profile=profile,
                                 busy_cpu=not no_busy, model=None if model is None else str(model),
-                                first_cue=not no_first_cue, workloads=tuple(workload))
+                                first_cue=not no_first_cue, workloads=tuple(workload), kernels=kernels)
     except ValueError as exc:
         raise typer.BadParameter(str(exc)) from None
     result = run_subprocess(bench)
@@ -39,7 +49,8 @@ def bench_loop(
         typer.echo(json.dumps(result))
         return
     typer.echo(f"cpus {result['cpus']} (loop on {result['loop_cpu']}, busy {result['busy_cpu']}), "
-               f"policy {result['policy']}, torch loaded {result['torch_loaded']}, rss {result['rss_mb']} MB "
+               f"policy {result['policy']}, kernels {result['kernels_source']}, torch loaded "
+               f"{result['torch_loaded']}, rss {result['rss_mb']} MB "
                f"(peak {result['rss_peak_mb']} MB)")
     for w in result["workloads"]:
         for label in ("timed", "fast"):

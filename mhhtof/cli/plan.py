@@ -28,6 +28,9 @@ def plan_command(
     """Plan once and print the chosen trajectory, its costs, counts and timings."""
     import numpy as np
 
+    from mhhtof.runtime import kernel_backend
+
+    kernel_backend.select("auto")             # the ahead-of-time kernels when built and fresh, else the JIT
     from mhhtof.runtime.plan_input import demo_input, load_input, parse_input
     from mhhtof.runtime.planner import Planner
     from mhhtof.runtime.warmup import warmup
@@ -60,7 +63,7 @@ def plan_command(
               "n_obstacles": result.n_obstacles}
     timings = {"total_ms": result.time_ms_total, "generate_ms": result.time_ms_generate,
                "stage1_ms": result.time_ms_stage1, "stage2_ms": result.time_ms_stage2,
-               "warmup_s": compile_s}
+               "warmup_s": compile_s, "kernels": kernel_backend.active()}
     if as_json:
         payload = {"status": status.name, "status_code": int(status), "profile": inp.config.profile.name,
                    "replanned": result.replanned, "complexity": result.complexity, "alpha_p": result.alpha_p,

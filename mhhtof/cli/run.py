@@ -42,8 +42,18 @@ def run_command(
     out: Path = typer.Option(Path("mhhtof-run"), "--out", file_okay=False, help="Output folder."),
     as_json: bool = typer.Option(False, "--json", help="Print the summary as one JSON object."),
     quiet: bool = typer.Option(False, "--quiet", help="No live status line."),
+    kernels: str = typer.Option("auto", "--kernels",
+                                help="Planner kernels: auto (the ahead-of-time build of `mhhtof warmup --aot` "
+                                     "when it is fresh, else the Numba JIT), jit, aot. $MHHTOF_KERNELS overrides."),
 ) -> None:
     """Run the device loop: plan, guide and send cues in real time on a replayed recording."""
+    from mhhtof.runtime import kernel_backend
+
+    try:                                      # before anything imports the kernels
+        kernel_backend.select(kernels)
+    except (kernel_backend.AotUnavailable, ValueError) as error:
+        typer.echo(f"error: {error}", err=True)
+        raise typer.Exit(2) from None
     from mhhtof.cli.run_job import RunError, RunOptions, run_job
 
     if recording is not None and scenario is not None:

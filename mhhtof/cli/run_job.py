@@ -280,6 +280,9 @@ def run_job(options: RunOptions, echo: Callable[[str], None] | None = print) -> 
             summary = loop.summary(source)
         summary["start_to_first_cue_s"] = (None if loop.first_cue_ns is None
                                            else round((loop.first_cue_ns - t_start) * 1e-9, 4))
+        from mhhtof.runtime import kernel_backend
+        summary["kernels"] = kernel_backend.active()
+        summary["kernels_source"] = kernel_backend.reason()
         # what the device got: let the link hand over what it holds, then the simulator decode it
         link.flush(1.0)
         cues = track.array()
@@ -355,7 +358,7 @@ def _print_summary(summary: dict, echo: Callable[[str], None]) -> None:
         echo(f"{name:12s} {_fmt(s['p50']):>8s} {_fmt(s['p99']):>8s} {_fmt(s['max']):>8s}")
     echo(f"{'cycle':12s} {_fmt(summary['cycle_ms_p50']):>8s} {_fmt(summary['cycle_ms_p99']):>8s} "
          f"{_fmt(summary['cycle_ms_max']):>8s}")
-    echo(f"{summary['policy_note']}; output in {summary['out']}/")
+    echo(f"{summary['policy_note']}; kernels: {summary.get('kernels_source')}; output in {summary['out']}/")
 
 
 __all__ = ["run_job", "RunOptions", "RunError", "CueTrack", "check_cues", "load_recording", "load_policy",
