@@ -22,6 +22,9 @@ def test_bench_loop_json_short_run():
                 "workloads", "torch_loaded"):
         assert key in result, key
     assert result["torch_loaded"] is False
+    assert result["kernels"] in ("aot", "jit")
+    assert result["numba_loaded"] is (result["kernels"] == "jit")      # the extension runs without numba
+    assert result["start_to_first_cue"]["kernels"] == result["kernels"]
     assert result["cycles"] == 10 and result["candidates"] == 800 and len(result["workloads"]) == 1
     w = result["workloads"][0]
     assert w["fast"]["cycles"] == 50 and w["obstacles"] == 10 and w["candidates_generated"] == 800
