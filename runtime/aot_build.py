@@ -44,7 +44,8 @@ import numpy as np
 
 from mhhtof.runtime import kernel_backend
 
-#: (module, function) of every kernel the runtime calls from Python (planner.py, world_model.py, guidance.py).
+#: (module, function) of every kernel the runtime calls from Python (planner.py, world_model.py, guidance.py,
+#: onnx_policy.py).
 ENTRY_POINTS: tuple[tuple[str, str], ...] = (
     ("mhhtof.runtime.kernels.prepare", "load_obstacles"),
     ("mhhtof.runtime.kernels.prepare", "prepare"),
@@ -63,6 +64,7 @@ ENTRY_POINTS: tuple[tuple[str, str], ...] = (
     ("mhhtof.runtime.kernels.frenet", "project_points"),
     ("mhhtof.runtime.kernels.frenet", "to_cartesian_points"),
     ("mhhtof.runtime.guidance", "_first_contact_step"),
+    ("mhhtof.runtime.onnx_policy", "_finish_action"),
 )
 
 #: Arguments (by position) that carry a caller's arrays, checked on every call (kernel_backend._make_entry): the
@@ -87,8 +89,10 @@ def c_compiler() -> str | None:
 def _exercise() -> None:
     """Call every entry point from Python with the runtime's types (JIT)."""
     from mhhtof.runtime.guidance import TimeToCollision
+    from mhhtof.runtime.onnx_policy import warm_kernel
     from mhhtof.runtime.warmup import warmup
 
+    warm_kernel()                  # the policy's action kernel (float32 graph output -> float64 action)
     warmup(("vehicle", "pedestrian"))
     warmup(("vehicle", "pedestrian"), anytime_only=True)
     for k in (1, 2):               # the loop passes geom[:, 0]: contiguous for one obstacle, strided for more

@@ -1,6 +1,7 @@
 """Which code runs the planner kernels: Numba's JIT or the ahead-of-time extension (issue 11, resident memory).
 
-The kernels (``mhhtof.runtime.kernels``, ``guidance._first_contact_step``) are Numba functions. Importing Numba
+The kernels (``mhhtof.runtime.kernels``, ``guidance._first_contact_step``, ``onnx_policy._finish_action``) are
+Numba functions. Importing Numba
 and running one jitted function costs a process ~130 MB of resident memory (LLVM, the typing machinery), most of
 the device loop's 150 MB. ``mhhtof warmup --aot`` (``runtime/aot_build.py``) compiles the kernels the runtime
 calls from Python, from the same source with the same flags, into one CPython extension (numba.pycc); a process
@@ -62,10 +63,10 @@ class AotUnavailable(RuntimeError):
 
 # ---- identity of a build -------------------------------------------------------------------------------------
 def _sources() -> list[Path]:
-    """The files whose contents decide the compiled code: every kernel module, guidance.py (one kernel), the
-    build script (the exports and their flags) and this module (the calling convention)."""
-    return sorted((_RUNTIME / "kernels").glob("*.py")) + [_RUNTIME / "guidance.py", _RUNTIME / "aot_build.py",
-                                                          Path(__file__).resolve()]
+    """The files whose contents decide the compiled code: every kernel module, guidance.py and onnx_policy.py
+    (one kernel each), the build script (the exports and their flags) and this module (the calling convention)."""
+    return sorted((_RUNTIME / "kernels").glob("*.py")) + [_RUNTIME / "guidance.py", _RUNTIME / "onnx_policy.py",
+                                                          _RUNTIME / "aot_build.py", Path(__file__).resolve()]
 
 
 def cpu_id() -> str:
