@@ -253,10 +253,37 @@ def plan_outputs(seed: int = 2024, count: int = 60) -> dict[str, np.ndarray]:
     return out
 
 
-def compare(a: dict[str, np.ndarray], b: dict[str, np.ndarray]) -> list[str]:
-    """Names whose arrays differ in any bit (or are missing on one side)."""
-    bad = [k for k in a if k not in b or a[k].shape != b[k].shape or a[k].dtype != b[k].dtype
-           or a[k].tobytes() != b[k].tobytes()]
+#: Largest difference in units in the last place a floating output of the extension may have from the JIT's [-].
+#: Two JIT compilations of the same kernel source differ by that much when their compile histories differ (a
+#: kernel binds to the callee specializations that exist when it compiles; with fastmath's reassoc the sums then
+#: round differently): a JIT cache rebuilt after a merge gave one stage-2 term (phi) of one of 40 seeded problems
+#: 1 ulp away from the extension built beside the earlier cache. Everything discrete (statuses, chosen
+#: candidates, counts, flags) and every NaN must still match exactly; a miscompiled kernel is off by far more.
+MAX_ULP = 4
+
+
+def _ulp_distance(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """|x - y| in units in the last place of float64 (ordered integer view; equal NaNs are 0)."""
+    xi = x.astype(np.float64).view(np.int64)
+    yi = y.astype(np.float64).view(np.int64)
+    xi = np.where(xi < 0, np.int64(-0x8000000000000000) - xi, xi)
+    yi = np.where(yi < 0, np.int64(-0x8000000000000000) - yi, yi)
+    dist = np.abs(xi.astype(np.float64) - yi.astype(np.float64))
+    both_nan = np.isnan(x) & np.isnan(y)
+    return np.where(both_nan, 0.0, dist)
+
+
+def compare(a: dict[str, np.ndarray], b: dict[str, np.ndarray], max_ulp: int = MAX_ULP) -> list[str]:
+    """Names whose arrays differ (or are missing on one side): discrete arrays in any bit, floating ones by more
+    than ``max_ulp`` units in the last place or in where they are NaN (0: every bit)."""
+    bad = []
+    for k in a:
+        if k not in b or a[k].shape != b[k].shape or a[k].dtype != b[k].dtype:
+            bad.append(k)
+        elif a[k].tobytes() != b[k].tobytes():
+            if max_ulp <= 0 or a[k].dtype.kind != "f" or not np.array_equal(np.isnan(a[k]), np.isnan(b[k])) \
+                    or float(_ulp_distance(a[k], b[k]).max(initial=0.0)) > max_ulp:
+                bad.append(k)
     return bad + [k for k in b if k not in a]
 
 
@@ -279,7 +306,8 @@ def _outputs_subprocess(kernels: str, folder: Path | None, seed: int, count: int
 
 def check_identical(folder: Path, seed: int = 2024, count: int = 60) -> list[str]:
     """Plan the seeded inputs with the JIT (this process) and with the extension in folder (a fresh
-    interpreter); the output names that differ in any bit."""
+    interpreter); the output names that differ (``compare``: discrete outputs in any bit, floating ones by more
+    than MAX_ULP)."""
     jit = plan_outputs(seed, count)
     aot = _outputs_subprocess("aot", folder, seed, count)
     return compare(jit, aot)
@@ -323,8 +351,9 @@ def _build_main(out: Path | None) -> int:
         for other in final.parent.iterdir():
             if other.is_dir() and other != final and not other.name.startswith("."):
                 shutil.rmtree(other, ignore_errors=True)
-    print(f"ahead-of-time kernels built in {time.perf_counter() - t0:.0f} s, bit-identical to the JIT on "
-          f"{60} seeded inputs x 3 cycles: {kernel_backend.extension_path(final)}")
+    print(f"ahead-of-time kernels built in {time.perf_counter() - t0:.0f} s, equal to the JIT on {60} seeded "
+          f"inputs x 3 cycles (discrete outputs in every bit, floats within {MAX_ULP} ulp): "
+          f"{kernel_backend.extension_path(final)}")
     return 0
 
 

@@ -101,11 +101,32 @@ def test_the_fingerprint_follows_every_kernel_source():
     assert len(kernel_backend.fingerprint()) == 24
 
 
+def test_compare_takes_discrete_outputs_exactly_and_floats_to_a_few_ulp():
+    import numpy as np
+
+    x = np.array([1.0, -2.5, 0.0, np.nan])
+    near = x.copy()
+    near[0] = np.nextafter(np.nextafter(1.0, 2.0), 2.0)               # 2 ulp
+    near[2] = -0.0
+    far = x.copy()
+    far[1] = -2.5 * (1 + 1e-12)                                        # thousands of ulp
+    nan_moved = x.copy()
+    nan_moved[3] = 0.0
+    ints = {"s": np.array([1, 2, 3])}
+    assert aot_build.compare({"a": x, **ints}, {"a": near, **ints}) == []
+    assert aot_build.compare({"a": x}, {"a": near}, max_ulp=0) == ["a"]
+    assert aot_build.compare({"a": x}, {"a": far}) == ["a"]
+    assert aot_build.compare({"a": x}, {"a": nan_moved}) == ["a"]
+    assert aot_build.compare(ints, {"s": np.array([1, 2, 4])}) == ["s"]
+    assert aot_build.compare(ints, {}) == ["s"] and aot_build.compare({}, ints) == ["s"]
+
+
 # ---- with the build --------------------------------------------------------------------------------------------
 @pytest.mark.timeout(3600)
 def test_aot_plans_bit_identical_to_the_jit(aot_folder):
     """Seeded problems of both profiles (other seeds than the build's own check), fused and anytime schedules,
-    3 cycles each: every output array and scalar of PlanResult and the status, equal in every bit."""
+    3 cycles each: every output array and scalar of PlanResult and the status; discrete ones equal in every bit,
+    floating ones within aot_build.MAX_ULP (two JIT compile histories differ that much; see there)."""
     bad = aot_build.check_identical(aot_folder, seed=7, count=40)
     assert bad == [], f"{len(bad)} outputs differ, first {bad[:5]}"
 
