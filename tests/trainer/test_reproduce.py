@@ -331,3 +331,21 @@ def test_validation_files_of_runs_in_two_scenario_caches_are_matched_by_name(tmp
     assert [p.name for p in held_out("pedestrian", [runs[0], moved], get_budget("small")).val] == names
     fewer = held_out("pedestrian", runs, get_budget("small"))
     assert [p.name for p in fewer.val] == names[:2] and "differ" in fewer.notes[0]
+
+
+def test_a_variant_with_fewer_than_three_seeds_is_not_judged_against_the_fixed_weights():
+    from mhhtof.trainer.reproduce.findings import against_fixed
+    from mhhtof.trainer.reproduce.tables import Table
+
+    def row(algorithm, seeds, goal, cost, std):
+        return {"algorithm": algorithm, "source": "ours", "seeds": seeds, "success_rate_mean": goal,
+                "mean_avg_cost_mean": cost, "mean_avg_cost_std": std, "collision_rate_mean": 0.0,
+                "close_pass_rate_mean": 0.0}
+
+    table = Table("table8_cost_risk_vehicle", "t", [])
+    table.rows = [row("fixed", 1, 0.6, 5.0, None), row("frenetix-rl", 1, 0.6, 4.0, None),
+                  row("lstm-resb", 3, 0.6, 3.0, 0.5), row("ppo-mlp", 3, 0.6, 4.8, 0.5)]
+    lines = against_fixed("vehicle", table)
+    assert "not judged: 1 seed(s), fewer than 3" in lines[0]
+    assert "beats it (the same safe goal rate at a lower cost" in lines[1]
+    assert "does not beat it: the same safe goal rate, and its lower cost is within the spread" in lines[2]

@@ -166,6 +166,10 @@ def goals(table10: Table) -> str:
     return text
 
 
+#: Seeds a learned variant needs before ``against_fixed`` judges it (issue 9: at least 3) [-].
+MIN_SEEDS = 3
+
+
 def against_fixed(profile: str, table8: Table) -> list[str]:
     """Issue 9's criterion for every learned variant of ``profile``: a goal counts when it was reached safely
     (no collision, and for the pedestrian profile no pass closer than 0.3 m to a person: a failure even without
@@ -185,7 +189,11 @@ def against_fixed(profile: str, table8: Table) -> list[str]:
             continue
         tol = 1e-9
         no_worse = k <= fk + tol and p <= fp + tol
-        if g > fg + tol and no_worse:
+        seeds = int(row.get("seeds") or 0)
+        if seeds < MIN_SEEDS:
+            verdict = (f"not judged: {seeds} seed(s), fewer than {MIN_SEEDS} (no spread to compare the difference "
+                       "with)")
+        elif g > fg + tol and no_worse:
             verdict = "beats it (a higher safe goal rate, no more collisions or close passes)"
         elif abs(g - fg) <= tol and c < fc - _std(row, "mean_avg_cost") and no_worse:
             verdict = "beats it (the same safe goal rate at a lower cost, no more collisions or close passes)"
