@@ -306,8 +306,10 @@ def test_steady_state_cycles_allocate_no_arrays(straight, budget):
     assert grown < 20_000                                                         # a few caches, not 200 x arrays
 
 
-@pytest.mark.parametrize("budget", [None, 50.0])
+@pytest.mark.parametrize("budget", [None, 1000.0])
 def test_refinement_never_raises_cost_and_stays_valid(budget):
+    """Both schedules (fused; anytime under a budget that a plan does not reach even on a loaded machine: a
+    deadline would cut the two plans at different places and make their costs incomparable)."""
     from mhhtof.runtime.plan_input import demo_input, parse_input
 
     inp = parse_input(demo_input("vehicle"))

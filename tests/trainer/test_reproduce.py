@@ -349,3 +349,20 @@ def test_a_variant_with_fewer_than_three_seeds_is_not_judged_against_the_fixed_w
     assert "not judged: 1 seed(s), fewer than 3" in lines[0]
     assert "beats it (the same safe goal rate at a lower cost" in lines[1]
     assert "does not beat it: the same safe goal rate, and its lower cost is within the spread" in lines[2]
+
+
+def test_the_evaluation_cache_is_keyed_by_the_code_that_computes_the_numbers():
+    """The cached evaluations' code key is a hash of the package's sources (no git commit: a README or test
+    commit keeps hours of evaluation); the modules it leaves out exist and only lay out results."""
+    from mhhtof.trainer.reproduce import sweep
+
+    key = sweep.code_fingerprint()
+    assert re.fullmatch(r"[0-9a-f]{24}", key) and sweep.code_fingerprint() == key
+    root = Path(sweep.__file__).resolve().parents[2]
+    for rel in sweep.REPORT_ONLY_MODULES:
+        module = root / rel
+        assert module.is_file(), rel
+        assert "def execute_eval" not in module.read_text() and "evaluate(" not in module.read_text(), rel
+    task = sweep.EvalTask(label="fixed", policy=sweep.FIXED, profile="vehicle", scenarios=(), env_config={},
+                          out_dir="unused")
+    assert sweep.fingerprint(task)["code"] == {"sources": key}

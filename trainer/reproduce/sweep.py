@@ -16,9 +16,12 @@ of a folder decides what its training task does, so an interrupted sweep goes on
 
 Evaluations are cached in ``OUT/eval/<profile>/<label>/`` beside a ``fingerprint.json``: the policy's model
 files (SHA-256 of best/model.zip and vecnormalize.pkl), the scenario files (name and SHA-256), the EnvConfig,
-the episode cap and the code's git commit. A cached evaluation whose fingerprint matches is not run again; a
-run that was trained further (a new best model) or a changed scenario is evaluated again. The fingerprint is
-written last, so an evaluation interrupted half-way runs again.
+the episode cap and the code that computes the numbers (``code_fingerprint``: SHA-256 of the package's Python
+sources, the report's own writers excepted, so that a commit to the README, the tests or the report's layout
+does not throw away hours of evaluation, and any change to the planner, environment or policy code does). A
+cached evaluation whose fingerprint matches is not run again; a run that was trained further (a new best model)
+or a changed scenario is evaluated again. The fingerprint is written last, so an evaluation interrupted half-way
+runs again.
 
 Both tasks are top-level functions of picklable dataclasses, so a process pool and Ray run the same code with the
 same seeds and give the same results.
@@ -236,20 +239,45 @@ class EvalTask:
     extra: dict[str, Any] = field(default_factory=dict)
 
 
+#: Modules of this package that only lay out results (tables, sentences, figures, the report, the budgets'
+#: table): editing them cannot change an evaluation, so they stay out of ``code_fingerprint``.
+REPORT_ONLY_MODULES = ("trainer/reproduce/report.py", "trainer/reproduce/tables.py",
+                       "trainer/reproduce/findings.py", "trainer/reproduce/figures.py",
+                       "trainer/reproduce/paper.py", "trainer/reproduce/results.py")
+
+
+def code_fingerprint() -> str:
+    """SHA-256 over the Python sources of mhhtof.{runtime,trainer,export} (relative path and bytes, sorted),
+    without ``REPORT_ONLY_MODULES``: the code an evaluation's numbers come from."""
+    import mhhtof.export
+    import mhhtof.runtime
+    import mhhtof.trainer
+
+    digest = hashlib.sha256()
+    for package in (mhhtof.runtime, mhhtof.trainer, mhhtof.export):
+        root = Path(package.__file__).resolve().parent
+        for path in sorted(root.rglob("*.py")):
+            rel = f"{root.name}/{path.relative_to(root).as_posix()}"
+            if rel in REPORT_ONLY_MODULES or "__pycache__" in path.parts:
+                continue
+            digest.update(rel.encode())
+            digest.update(path.read_bytes())
+    return digest.hexdigest()[:24]
+
+
 def fingerprint(task: EvalTask) -> dict[str, Any]:
     """What an evaluation's result depends on (module docstring)."""
-    from mhhtof.trainer.run_folder import MODEL_FILE, VECNORM_FILE, RunPaths, git_state
+    from mhhtof.trainer.run_folder import MODEL_FILE, VECNORM_FILE, RunPaths
 
     if task.policy == FIXED:
         model: dict[str, str | None] = {"policy": FIXED}
     else:
         best = RunPaths(task.policy).best
         model = {name: _sha256(best / name) for name in (MODEL_FILE, VECNORM_FILE)}
-    git = git_state()
     return {"label": task.label, "profile": task.profile, "model": model,
             "scenarios": [[Path(p).name, _sha256(Path(p))] for p in task.scenarios],
             "env_config": task.env_config, "max_steps": task.max_steps, "log_scenarios": list(task.log_scenarios),
-            "code": {"commit": git["commit"], "dirty": git["dirty"]}}
+            "code": {"sources": code_fingerprint()}}
 
 
 def cached_evaluation(task: EvalTask) -> bool:
@@ -392,5 +420,6 @@ def eval_tasks(held: HeldOut, run_dirs: Sequence[Path], eval_root: Path) -> list
 
 
 __all__ = ["RunSpec", "plan_runs", "run_state", "TrainTask", "execute_train", "budget_configs", "budget_sets",
-           "EvalTask", "execute_eval", "fingerprint", "cached_evaluation", "HeldOut", "held_out", "eval_tasks",
+           "EvalTask", "execute_eval", "fingerprint", "code_fingerprint", "REPORT_ONLY_MODULES", "cached_evaluation",
+           "HeldOut", "held_out", "eval_tasks",
            "MISSING", "FINISHED", "RESUMABLE", "NO_CHECKPOINT", "BUSY", "FIXED", "BUSY_AFTER_S"]
