@@ -31,3 +31,15 @@ def scenarios_dir() -> Path:
     if path is None:
         pytest.skip("real CommonRoad scenarios not found (set MHHTOF_SCENARIOS or provide ../shared/scenarios)")
     return path
+
+
+@pytest.fixture(scope="session")
+def warm_planner_kernels() -> None:
+    """Compile (or load from the cache) the kernels the real-time loop calls, once per test process, for the tests
+    that build a loop with ``warm_kernels=False`` and check what a cycle answers within its deadline: a cold cache
+    would otherwise put a kernel's first compilation (seconds, more on a loaded machine) inside a timed cycle and
+    turn its answer into a deadline miss. With the tests spread over several worker processes, which test of a
+    process runs first is not fixed, so no test may rely on an earlier one having compiled them."""
+    from mhhtof.runtime.warmup import warmup
+
+    warmup(("vehicle", "pedestrian"), anytime_only=True)

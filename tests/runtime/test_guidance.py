@@ -13,6 +13,8 @@ from mhhtof.firmware_io.messages_generated import SpeedCue
 from mhhtof.runtime.guidance import (EARCON_HAZARD, EARCON_NONE, EARCON_STOP, NO_TACTOR, GuidanceConfig,
                                      GuidanceMapper, TimeToCollision, guidance_message, speed_cue_for, tactor_for)
 
+pytestmark = pytest.mark.usefixtures("warm_planner_kernels")   # conftest.py: no compilation in a timed cycle
+
 MS = 1_000_000
 GO, KEEP, SLOW, STOP = (int(c) for c in (SpeedCue.GO, SpeedCue.KEEP, SpeedCue.SLOW, SpeedCue.STOP))
 LEFT_TACTORS = {1, 2, 3}      # 8 tactors, 0 at the front, counter-clockwise

@@ -16,6 +16,8 @@ from mhhtof.runtime.loop import (JsonlSink, LoopConfig, ReplaySource, RuntimeLoo
 from mhhtof.runtime.loop.telemetry import COL, COLUMNS, STAGE_COL0, STAGES
 from mhhtof.runtime.world_model import EgoState, ObstacleSet
 
+pytestmark = pytest.mark.usefixtures("warm_planner_kernels")   # conftest.py: no compilation in a timed cycle
+
 
 @pytest.fixture(scope="module")
 def config() -> PlannerConfig:

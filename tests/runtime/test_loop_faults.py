@@ -20,6 +20,8 @@ from mhhtof.runtime.loop.telemetry import COL
 from mhhtof.runtime.planner import PlanStatus
 from mhhtof.runtime.world_model import EgoState, ObstacleSet, ObstacleType
 
+pytestmark = pytest.mark.usefixtures("warm_planner_kernels")   # conftest.py: no compilation in a timed cycle
+
 STOP = int(SpeedCue.STOP)
 #: A budget and deadline that never cut a plan short: the planner's answer depends on the world only, not on
 #: the machine's load (for the tests of the planner-status answers).

@@ -8,6 +8,7 @@ from __future__ import annotations
 from types import SimpleNamespace
 
 import numpy as np
+import pytest
 from loop_helpers import tiny_policy
 
 from mhhtof.runtime.config import PlannerConfig
@@ -16,6 +17,8 @@ from mhhtof.runtime.loop import LoopConfig, ReplaySource, RuntimeLoop
 from mhhtof.runtime.observation import planner_features
 from mhhtof.runtime.onnx_policy import OnnxPolicy
 from mhhtof.runtime.recording import demo_recording
+
+pytestmark = pytest.mark.usefixtures("warm_planner_kernels")   # conftest.py: no compilation in a timed cycle
 
 
 class Recorded(ReplaySource):
