@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import os
 import platform
+import subprocess
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -18,7 +19,7 @@ from mhhtof.trainer.reproduce import findings, paper
 from mhhtof.trainer.reproduce.budgets import Budget
 from mhhtof.trainer.reproduce.figures import box_figure, curve_figures, scenario_figures
 from mhhtof.trainer.reproduce.results import EvalRecord, RunRecord
-from mhhtof.trainer.reproduce.sweep import FIXED, HeldOut
+from mhhtof.trainer.reproduce.sweep import FIXED, HeldOut, code_fingerprint
 from mhhtof.trainer.reproduce.tables import Table, cost_risk_table, curve_table, runs_table, scenario_table
 from mhhtof.trainer.run_folder import git_state, now_iso, versions
 
@@ -117,7 +118,7 @@ def write_report(out: Path, budget: Budget, runs: Sequence[RunRecord], evals: Se
     tables.append(runs_tab)
     for table in tables:
         table.write_csv(out)
-    lines = _header(budget, runs, held, provenance)
+    lines = _header(budget, runs, held, provenance, out)
     left_out = [r.spec.name for r in runs if r not in reported and r.state != "missing"]
     if left_out:
         lines += [f"- Not in the tables: {', '.join(f'`{n}`' for n in left_out)}, not finished (see Runs; "
@@ -180,16 +181,43 @@ def run_deviations(budget: Budget, runs: Sequence[RunRecord]) -> list[tuple[str,
     return out
 
 
-def _header(budget: Budget, runs: Sequence[RunRecord], held: dict[str, HeldOut], prov: Provenance) -> list[str]:
+def _changed_outside(out: Path) -> list[str] | None:
+    """Tracked files with uncommitted changes outside the report's own folder (which a rebuild rewrites), or
+    None outside a git checkout."""
+    try:
+        root = subprocess.run(["git", "rev-parse", "--show-toplevel"], capture_output=True, text=True, timeout=10,
+                              cwd=Path(__file__).resolve().parent)
+        if root.returncode != 0:
+            return None
+        top = Path(root.stdout.strip())
+        done = subprocess.run(["git", "-C", str(top), "status", "--porcelain", "--untracked-files=no"],
+                              capture_output=True, text=True, timeout=10)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    if done.returncode != 0:
+        return None
+    mine = Path(os.path.abspath(out))
+    changed = []
+    for line in done.stdout.splitlines():
+        path = Path(os.path.abspath(top / line[3:].split(" -> ")[-1]))
+        if path != mine and mine not in path.parents:
+            changed.append(line[3:])
+    return changed
+
+
+def _header(budget: Budget, runs: Sequence[RunRecord], held: dict[str, HeldOut], prov: Provenance,
+            out: Path) -> list[str]:
     git = git_state()
+    changed = _changed_outside(out)
     v = versions()
     commits = sorted({(r.commit or "")[:12] for r in runs if r.commit})
     lines = [f"# Reproducing the paper's results: budget `{budget.name}`", "",
              "Written by `mhhtof reproduce`; every figure and sentence comes from the run folders and evaluations "
              "beside this file (rebuild it with `--report-only`).", "",
              f"- Command: `{prov.command}`",
-             f"- Code (evaluation, tables): git commit `{git['commit']}`" + (" (uncommitted changes)" if git["dirty"]
-                                                                            else ""),
+             f"- Code (evaluation, tables): git commit `{git['commit']}`"
+             + (f" (uncommitted changes: {', '.join(changed[:5])})" if changed else "")
+             + f"; evaluated sources `{code_fingerprint()}` (the evaluation cache's key)",
              f"- Runs trained at commit(s): {', '.join(f'`{c}`' for c in commits) or '—'}; run folders in "
              f"`{prov.runs_root}`",
              f"- Machine: {machine()}; Python {v['python']}, torch {v['torch']}, stable-baselines3 "
