@@ -184,25 +184,17 @@ def run_deviations(budget: Budget, runs: Sequence[RunRecord]) -> list[tuple[str,
 def _changed_outside(out: Path) -> list[str] | None:
     """Tracked files with uncommitted changes outside the report's own folder (which a rebuild rewrites), or
     None outside a git checkout."""
-    try:
-        root = subprocess.run(["git", "rev-parse", "--show-toplevel"], capture_output=True, text=True, timeout=10,
-                              cwd=Path(__file__).resolve().parent)
-        if root.returncode != 0:
+    def status(*pathspec: str) -> list[str] | None:
+        try:
+            done = subprocess.run(["git", "-C", str(Path(__file__).resolve().parent), "status", "--porcelain",
+                                   "--untracked-files=no", "--", ":(top)", *pathspec],
+                                  capture_output=True, text=True, timeout=10)
+        except (OSError, subprocess.SubprocessError):
             return None
-        top = Path(root.stdout.strip())
-        done = subprocess.run(["git", "-C", str(top), "status", "--porcelain", "--untracked-files=no"],
-                              capture_output=True, text=True, timeout=10)
-    except (OSError, subprocess.SubprocessError):
-        return None
-    if done.returncode != 0:
-        return None
-    mine = Path(os.path.abspath(out))
-    changed = []
-    for line in done.stdout.splitlines():
-        path = Path(os.path.abspath(top / line[3:].split(" -> ")[-1]))
-        if path != mine and mine not in path.parents:
-            changed.append(line[3:])
-    return changed
+        return [line[3:] for line in done.stdout.splitlines()] if done.returncode == 0 else None
+
+    changed = status(f":(exclude){Path(out).resolve()}")
+    return status() if changed is None else changed      # None: the folder is outside the checkout (or no git)
 
 
 def _header(budget: Budget, runs: Sequence[RunRecord], held: dict[str, HeldOut], prov: Provenance,
