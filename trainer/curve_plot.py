@@ -1,7 +1,7 @@
 """Learning curves like the paper's Figs. 7–8: mean reward and mean episode length over training steps, one
 line per variant (the mean over its seeds) with a ±1 std band, each seed's series smoothed as the metrics
 read it (trainer/curves.py). Seeds whose evaluation steps differ are interpolated onto the union of the
-steps, each only within its own range."""
+steps, each only within its own range, and the line and band are drawn only where every seed has data."""
 
 from __future__ import annotations
 
@@ -15,19 +15,25 @@ from mhhtof.trainer.curves import SMOOTH_WINDOW, RunCurves, smooth
 
 def mean_band(runs: list[RunCurves], series: str, window: int = SMOOTH_WINDOW
               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """(steps, mean, std, count) over the runs' smoothed ``series`` on the union of their steps."""
+    """(steps, mean, std, count) over the runs' smoothed ``series``, on the union of their steps where every run
+    with data in ``series`` covers the step: beyond the shortest run's last evaluation the "mean" would be the
+    longer runs' alone, and the curve would jump to one seed's level at its end."""
     grid = np.unique(np.concatenate([r.steps for r in runs]))
     stack = np.full((len(runs), grid.size), np.nan)
+    with_data = 0
     for i, run in enumerate(runs):
         values = getattr(run, series)
         ok = np.isfinite(values)
         if not ok.any():
             continue
+        with_data += 1
         x, y = run.steps[ok], smooth(values[ok], window)
         inside = (grid >= x[0]) & (grid <= x[-1])
         stack[i, inside] = np.interp(grid[inside], x, y)
     count = np.isfinite(stack).sum(axis=0)
-    with warnings.catch_warnings():  # an all-NaN column (no run covers the step) is NaN, quietly
+    keep = (count == with_data) & (count > 0)
+    grid, stack, count = grid[keep], stack[:, keep], count[keep]
+    with warnings.catch_warnings():  # the runs without data are NaN rows, left out quietly
         warnings.simplefilter("ignore", RuntimeWarning)
         mean = np.nanmean(stack, axis=0)
         std = np.nanstd(stack, axis=0, ddof=1)  # sample std, as the tables (curves.aggregate)

@@ -12,7 +12,8 @@ original four and the five everyday ones of ``trainer/scenario_families/``). Val
 scenarios, the main job's evaluation set, so the default models never train on them; the everyday families are
 not bundled, their validation files are generated like the training files); training =
 ``pedestrian_train_scenarios`` scenarios (450 by default: 50 per family), spread evenly over the families, from
-seed ``pedestrian_train_seed_start`` (1000) upward. A seed's difficulty level is ``seed % 3`` in the everyday
+seed ``pedestrian_train_seed_start`` (1000) upward; the seeds between the two (5 .. 9 of every family) are the
+test set of the reproduction report (``pedestrian_test_pairs``). A seed's difficulty level is ``seed % 3`` in the everyday
 families, so both sets hold every level. The two seed ranges are disjoint by construction, and the family set
 is the generator's ``FAMILIES``, so families added to the generator join both sets. Generated files are cached
 outside the repository (``--scenario-cache``, else ``$MHHTOF_CACHE/scenarios``, else
@@ -118,6 +119,25 @@ def pedestrian_pairs(config: TrainConfig) -> tuple[list[tuple[str, int]], list[t
     return train, val
 
 
+#: Generator seeds per family of the pedestrian test set (``pedestrian_test_pairs``) [-].
+PEDESTRIAN_TEST_SEEDS = 5
+
+
+def pedestrian_test_pairs(config: TrainConfig, n_seeds: int = PEDESTRIAN_TEST_SEEDS) -> list[tuple[str, int]]:
+    """(family, seed) pairs of the pedestrian test set: seeds ``pedestrian_val_seeds`` .. ``pedestrian_val_seeds``
+    + ``n_seeds`` - 1 of every family (5..9 by default, 45 scenarios). No run trains on them (training starts at
+    ``pedestrian_train_seed_start``) and none chooses its best model or its early stop on them (validation is
+    seeds 0 .. ``pedestrian_val_seeds`` - 1), so a policy's figures on them carry no selection bias: the
+    reproduction report judges the pedestrian policies there."""
+    from mhhtof.trainer.scenario_generator import FAMILIES
+
+    first = config.pedestrian_val_seeds
+    if n_seeds < 1 or first + n_seeds > config.pedestrian_train_seed_start:
+        raise ValueError(f"pedestrian test seeds {first}..{first + n_seeds - 1} must be at least one and stay below "
+                         f"pedestrian_train_seed_start ({config.pedestrian_train_seed_start})")
+    return [(f, k) for f in FAMILIES for k in range(first, first + n_seeds)]
+
+
 def pedestrian_sets(config: TrainConfig, cache_dir: Path | None = None,
                     progress: Callable[[int, int], None] | None = None) -> ScenarioSets:
     """The generated pedestrian sets; the validation files of bundled seeds are the bundled files."""
@@ -197,5 +217,5 @@ def clear_cache(cache_dir: Path | None = None) -> None:
 
 
 __all__ = ["ScenarioSets", "NoScenariosError", "REPORT_SCENARIOS", "default_sets", "vehicle_sets", "pedestrian_sets", "explicit_sets",
-           "pedestrian_pairs", "generated_scenarios", "default_cache_dir", "generator_fingerprint", "shards",
+           "pedestrian_pairs", "pedestrian_test_pairs", "PEDESTRIAN_TEST_SEEDS", "generated_scenarios", "default_cache_dir", "generator_fingerprint", "shards",
            "clear_cache"]

@@ -82,6 +82,30 @@ def _fake_run(root, name: str, variant: str, seed: int, rewards, lengths):
     return paths.root
 
 
+def test_mean_band_stops_where_the_shortest_seed_stops():
+    from pathlib import Path
+
+    from mhhtof.trainer.curve_plot import mean_band
+    from mhhtof.trainer.curves import RunCurves
+
+    def run(steps, reward):
+        steps = np.asarray(steps, float)
+        return RunCurves(Path("r"), "v", "vehicle", 0, steps, np.asarray(reward, float), np.zeros(steps.size))
+
+    # seed a ends at 3000, seed b has one more evaluation at 3500 far above: the mean must not jump to b alone
+    a = run([0, 1000, 2000, 3000], [0, 0, 0, 0])
+    b = run([0, 1000, 2000, 3000, 3500], [10, 10, 10, 10, 1000])
+    empty = run([0, 1000], [np.nan, np.nan])  # a run without this series is left out, not a reason to stop
+    x, mean, std, count = mean_band([a, b, empty], "reward", window=1)
+    np.testing.assert_array_equal(x, [0, 1000, 2000, 3000])
+    np.testing.assert_allclose(mean, 5.0)
+    np.testing.assert_allclose(std, np.std([0, 10], ddof=1))
+    np.testing.assert_array_equal(count, 2)
+    x1, mean1, std1, _ = mean_band([b], "reward", window=1)  # one seed: its whole range, no band
+    np.testing.assert_array_equal(x1, [0, 1000, 2000, 3000, 3500])
+    np.testing.assert_array_equal(std1, 0.0)
+
+
 def test_curves_tables_and_plot(tmp_path):
     from mhhtof.cli import _register, app
 

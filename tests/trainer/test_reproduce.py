@@ -112,7 +112,8 @@ def test_report_has_every_table_figure_and_the_provenance(smoke):
                    "DEU_Salzwedel-80_1_T-2 stands in for DEU_Lengede-21_1_T-15", "## Where our results differ"):
         assert needle in text
     for name in ("table6_reward_vehicle", "table7_length_vehicle", "table8_cost_risk_vehicle", "table10_scenarios",
-                 "table6_reward_pedestrian", "table7_length_pedestrian", "table8_cost_risk_pedestrian", "runs"):
+                 "table6_reward_pedestrian", "table7_length_pedestrian", "table8_cost_risk_pedestrian",
+                 "table8_cost_risk_pedestrian_test", "runs"):
         assert (smoke / f"{name}.csv").is_file(), name
     figures = {p.name for p in (smoke / "figures").glob("*.png")}
     for profile in ("vehicle", "pedestrian"):
@@ -161,9 +162,9 @@ def test_report_tables_match_their_csv_files(smoke):
 
 
 def _csv_name(title: str) -> str:
-    number, profile = re.match(r"Table (\d+) \((\w+)\)", title).groups()
-    return {"6": f"table6_reward_{profile}", "7": f"table7_length_{profile}", "8": f"table8_cost_risk_{profile}",
-            "10": "table10_scenarios"}[number]
+    number, profile, suffix = re.match(r"Table (\d+) \((\w+)(?:, (\w+))?\)", title).groups()
+    return {"6": f"table6_reward_{profile}", "7": f"table7_length_{profile}",
+            "8": f"table8_cost_risk_{profile}" + (f"_{suffix}" if suffix else ""), "10": "table10_scenarios"}[number]
 
 
 def _csv_keys(name: str) -> tuple[str, ...]:
@@ -310,9 +311,47 @@ def test_unfinished_runs_stay_out_of_the_tables_unless_asked_for(smoke, tmp_path
     assert "pedestrian-lstm-resb-s1" in labels
 
 
+def test_pedestrian_verdict_comes_from_the_test_scenes_no_run_chose_a_model_on(smoke):
+    text = (smoke / "REPORT.md").read_text()
+    assert "2 test files never seen at all, generated with seeds no run trained on or chose a model on" in text
+    verdicts = [line for line in text.splitlines() if line.startswith("- pedestrian, ") and "fixed-weight" in line]
+    assert verdicts and all("on the test scenarios" in line for line in verdicts), verdicts
+    test_rows = _read_csv(smoke / "table8_cost_risk_pedestrian_test.csv")
+    assert {r["algorithm"] for r in test_rows} >= {"fixed", "lstm-resb", "ppo-mlp"}
+
+
+def test_pedestrian_test_set_is_disjoint_from_training_and_validation(tmp_path):
+    from dataclasses import replace
+
+    from mhhtof.trainer.reproduce.sweep import held_out
+    from mhhtof.trainer.scenario_generator import FAMILIES, scenario_name
+    from mhhtof.trainer.train_config import TrainConfig
+    from mhhtof.trainer.training_data import pedestrian_pairs, pedestrian_test_pairs
+
+    config = TrainConfig(profile="pedestrian")
+    train, val = pedestrian_pairs(config)
+    test = pedestrian_test_pairs(config)
+    assert len(test) == 5 * len(FAMILIES) and {s for _, s in test} == set(range(5, 10))
+    assert not {scenario_name(*p) for p in test} & {scenario_name(*p) for p in train + val}
+    with pytest.raises(ValueError, match="below pedestrian_train_seed_start"):
+        pedestrian_test_pairs(TrainConfig(profile="pedestrian", pedestrian_train_seed_start=8))
+    run = tmp_path / "pedestrian-lstm-resb-s0"
+    run.mkdir()
+    val_files = [str(tmp_path / "c" / f"{scenario_name(*p)}.xml") for p in val]
+    write_json(run / "config.json", {"scenarios": {"val": val_files, "train": []}, "env_config": {},
+                                     "train": {"pedestrian_val_seeds": 6}})
+    held = held_out("pedestrian", [run], replace(get_budget("small"), max_test_scenarios=2), tmp_path / "cache")
+    # the run's own validation seeds decide where the test seeds start
+    assert [p.stem for p in held.test] == [scenario_name(FAMILIES[0], s) for s in (6, 7)]
+    assert all(p.is_file() for p in held.test) and held.files[-2:] == held.test
+
+
 def test_validation_files_of_runs_in_two_scenario_caches_are_matched_by_name(tmp_path):
+    from dataclasses import replace
+
     from mhhtof.trainer.reproduce.sweep import held_out
 
+    small = replace(get_budget("small"), max_test_scenarios=1)
     names = [f"ZAM_PedSharedPath-{k}_1_T-1.xml" for k in (1, 2, 3)]
     runs = []
     for k, cache in enumerate(("pedestrian-aaaa", "pedestrian-bbbb")):
@@ -322,14 +361,14 @@ def test_validation_files_of_runs_in_two_scenario_caches_are_matched_by_name(tmp
         write_json(run / "config.json", {"scenarios": {"val": val, "train": [str(tmp_path / cache / "X-1000.xml")]},
                                          "env_config": {}})
         runs.append(run)
-    same = held_out("pedestrian", runs[:1] + [runs[0]], get_budget("small"))
+    same = held_out("pedestrian", runs[:1] + [runs[0]], small, tmp_path / "cache")
     assert [p.name for p in same.val] == names and not same.notes
     moved = tmp_path / "pedestrian-lstm-resb-s9"
     moved.mkdir()
     write_json(moved / "config.json", {"scenarios": {"val": [str(tmp_path / "pedestrian-cccc" / n) for n in names],
                                                      "train": []}, "env_config": {}})
-    assert [p.name for p in held_out("pedestrian", [runs[0], moved], get_budget("small")).val] == names
-    fewer = held_out("pedestrian", runs, get_budget("small"))
+    assert [p.name for p in held_out("pedestrian", [runs[0], moved], small, tmp_path / "cache").val] == names
+    fewer = held_out("pedestrian", runs, small, tmp_path / "cache")
     assert [p.name for p in fewer.val] == names[:2] and "differ" in fewer.notes[0]
 
 

@@ -62,6 +62,8 @@ class Budget:
     """Use only the first this many default training scenarios of a profile (None: all) [-]."""
     max_val_scenarios: int | None = None
     """Use only the first this many default validation scenarios of a profile (None: all) [-]."""
+    max_test_scenarios: int | None = None
+    """Use only the first this many pedestrian test scenarios (``sweep.held_out``; None: all 45) [-]."""
 
     def __post_init__(self) -> None:
         if self.steps < 1 or self.eval_every_steps < 1:
@@ -73,7 +75,7 @@ class Budget:
         unknown = [p for p in self.profiles if p not in PROFILES]
         if unknown or not self.profiles:
             raise ValueError(f"Budget {self.name}: profiles must be some of {PROFILES}, got {self.profiles}")
-        for name in ("max_train_scenarios", "max_val_scenarios"):
+        for name in ("max_train_scenarios", "max_val_scenarios", "max_test_scenarios"):
             value = getattr(self, name)
             if value is not None and value < 1:
                 raise ValueError(f"Budget {self.name}: {name} must be None or >= 1, got {value}")
@@ -95,17 +97,19 @@ class Budget:
                 "variants": list(self.variants), "seeds": self.seeds, "profiles": list(self.profiles),
                 "train_settings": dict(self.train_settings), "ppo_settings": dict(self.ppo_settings),
                 "env_settings": dict(self.env_settings), "max_train_scenarios": self.max_train_scenarios,
-                "max_val_scenarios": self.max_val_scenarios, "description": self.description}
+                "max_val_scenarios": self.max_val_scenarios, "max_test_scenarios": self.max_test_scenarios,
+                "description": self.description}
 
 
 BUDGETS: dict[str, Budget] = {b.name: b for b in (
     Budget("smoke", steps=512, eval_every_steps=256, variants=("lstm-resb", "ppo-mlp"), seeds=3,
            description="pipeline test: tiny rollouts, 30-cycle episodes, 4 training / 2 validation scenarios "
-                       "per profile; the numbers mean nothing",
+                       "per profile, 2 pedestrian test scenarios; the numbers mean nothing",
            train_settings={"vec_env": "dummy", "checkpoint_every_steps": 256, "early_stop_patience_evals": 0,
                            "pedestrian_train_scenarios": 8},
            ppo_settings={"rollout_steps": 128, "batch_size": 64, "n_epochs": 2},
-           env_settings={"max_episode_steps": 30}, max_train_scenarios=4, max_val_scenarios=2),
+           env_settings={"max_episode_steps": 30}, max_train_scenarios=4, max_val_scenarios=2,
+           max_test_scenarios=2),
     Budget("small", steps=150_000, eval_every_steps=20_000, variants=("lstm-resb", "ppo-mlp", "frenetix-rl"),
            seeds=3, description="two working days on 2 cores: the paper's LSTM-ResB against its PPO baseline and "
                                 "the Frenetix-RL baseline, 150,000 steps each, gamma 0.99 (Table 5's 0.80 cannot "

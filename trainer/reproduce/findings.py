@@ -170,10 +170,11 @@ def goals(table10: Table) -> str:
 MIN_SEEDS = 3
 
 
-def against_fixed(profile: str, table8: Table) -> list[str]:
+def against_fixed(profile: str, table8: Table, which: str = "") -> list[str]:
     """Issue 9's criterion for every learned variant of ``profile``: a goal counts when it was reached safely
     (no collision, and for the pedestrian profile no pass closer than 0.3 m to a person: a failure even without
-    contact), and the learned policy must have no more collisions and no more close passes."""
+    contact), and the learned policy must have no more collisions and no more close passes. ``which`` names the
+    scenario set ``table8`` holds (said in every sentence)."""
     fixed = _row(table8, FIXED)
     if fixed is None:
         return [f"{profile}: no fixed-weight evaluation to compare with."]
@@ -202,7 +203,8 @@ def against_fixed(profile: str, table8: Table) -> list[str]:
                        f"seeds ({_std(row, 'mean_avg_cost'):.3g})")
         else:
             verdict = "does not beat it"
-        out.append(f"{profile}, {row['algorithm']} ({row['seeds']} seeds) against the fixed-weight planner: safe "
+        out.append(f"{profile}, {row['algorithm']} ({row['seeds']} seeds) against the fixed-weight planner"
+                   + (f" on the {which} scenarios" if which else "") + ": safe "
                    f"goal rate {g:.3f} vs {fg:.3f}, cost {c:.4g} vs {fc:.4g}, collision rate {k:.3f} vs {fk:.3f}, "
                    f"close-pass rate {p:.3f} vs {fp:.3f}: {verdict}.")
     return out

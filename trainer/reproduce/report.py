@@ -12,7 +12,7 @@ import os
 import platform
 import subprocess
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from mhhtof.trainer.reproduce import findings, paper
@@ -78,14 +78,28 @@ def write_report(out: Path, budget: Budget, runs: Sequence[RunRecord], evals: Se
         val_names = {p.stem for p in h.val} if h else set()
         t6 = curve_table("reward", profile, mine, fixed, val_names)
         t7 = curve_table("length", profile, mine, fixed, val_names)
-        t8 = cost_risk_table(profile, mine_evals, len(h.files) if h else 0)
+        # Table 8 on the validation (+ Table 10) files; where the profile has a test set (pedestrian), a second
+        # Table 8 on it, and the verdict against the fixed weights comes from that one: the validation files
+        # chose each run's best model, so a policy's lead there is partly selection
+        heldout = {p.stem for p in (*h.val, *h.report)} if h else set()
+        test = {p.stem for p in h.test} if h else set()
+        val_evals = [replace(e, report=e.rows_of(heldout)) for e in mine_evals] if test else mine_evals
+        t8 = cost_risk_table(profile, val_evals, len(heldout) if h else 0)
         tables += [t6, t7, t8]
+        t8_test = None
+        if test:
+            t8_test = cost_risk_table(profile, [replace(e, report=e.rows_of(test)) for e in mine_evals], len(test),
+                                      which="test (generator seeds no run trained on or chose a model on)",
+                                      suffix="test")
+            tables.append(t8_test)
         log(f"figures: {profile} learning curves and box plots")
         figs = curve_figures(profile, mine, fixed, val_names, figures_dir)
-        box = box_figure(profile, mine_evals, figures_dir)
+        box = box_figure(profile, val_evals, figures_dir)
         body += [f"## {profile.capitalize()} profile", ""]
         body += _curve_section(t6, t7, figs, profile, out)
         body += [*t8.markdown, ""]
+        if t8_test is not None:
+            body += [*t8_test.markdown, ""]
         if box is not None:
             body += [f"![Fig. 9, {profile}]({box.relative_to(out)})", ""]
         t10 = None
@@ -113,7 +127,8 @@ def write_report(out: Path, budget: Budget, runs: Sequence[RunRecord], evals: Se
         scale = findings.reward_scale(t6, profile)
         if scale:
             found.append(scale)
-        found += findings.against_fixed(profile, t8)
+        found += findings.against_fixed(profile, t8 if t8_test is None else t8_test,
+                                        "test" if t8_test is not None else "validation (+ Table 10)")
     runs_tab = runs_table(runs)
     tables.append(runs_tab)
     for table in tables:
@@ -233,11 +248,22 @@ def _header(budget: Budget, runs: Sequence[RunRecord], held: dict[str, HeldOut],
                      f"trained on: {', '.join(p.stem for p in h.val) or '—'})"
                      + (f" + {len(h.report)} Table 10 scenarios never seen at all ({', '.join(p.stem for p in h.report)}"
                         f"; {', '.join(f'{a} stands in for {b}' for a, b in paper.SUBSTITUTES.items())})"
-                        if h.report else ""))
+                        if h.report else "")
+                     + (f" + {len(h.test)} test files never seen at all, generated with seeds no run trained on or "
+                        f"chose a model on ({_seed_span(h.test)}); the verdict against the fixed weights is theirs"
+                        if h.test else ""))
         lines += [f"  - note: {n}" for n in h.notes]
     lines += ["- The fixed-weight planner (λ = λ₀, no policy) is evaluated on the same files and is a row of every "
               "table; it is deterministic, so its rows have no spread.", ""]
     return lines
+
+
+def _seed_span(files: Sequence[Path]) -> str:
+    """'seeds A–B of every family' from generated file names (``ZAM_PedCrowd-7_1_T-1``)."""
+    import re
+
+    seeds = sorted({int(m.group(1)) for p in files if (m := re.search(r"-(\d+)_\d+_T-\d+$", p.stem))})
+    return f"seeds {seeds[0]}–{seeds[-1]} of every family" if seeds else "generated files"
 
 
 __all__ = ["write_report", "Provenance", "machine", "REPORT_FILE"]

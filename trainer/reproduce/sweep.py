@@ -35,7 +35,7 @@ import json
 import os
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
@@ -338,8 +338,10 @@ def _sha256(path: Path) -> str | None:
 # ------------------------------------------------------------------------------------------------ held out
 @dataclass(frozen=True)
 class HeldOut:
-    """The scenarios of one profile that the evaluation runs on: the runs' validation files and (vehicle) the
-    paper's Table 10 scenarios, none of them in any run's training files."""
+    """The scenarios of one profile that the evaluation runs on, none of them in any run's training files: the
+    runs' validation files (they chose each run's best model), (vehicle) the paper's Table 10 scenarios, and
+    (pedestrian) a test set of generated scenarios that no run trained on or chose a model on
+    (``training_data.pedestrian_test_pairs``)."""
 
     profile: str
     val: tuple[Path, ...]
@@ -348,18 +350,21 @@ class HeldOut:
     notes: tuple[str, ...] = ()
     n_train: int = 0
     """Training files of the runs (the largest count among them) [-]."""
+    test: tuple[Path, ...] = ()
 
     @property
     def files(self) -> tuple[Path, ...]:
-        return self.val + self.report
+        return self.val + self.report + self.test
 
 
 def held_out(profile: str, run_dirs: Sequence[Path], budget: Budget, cache_dir: Path | None = None) -> HeldOut:
     """The held-out set of ``profile`` from the recorded scenario lists of its runs (config.json); the budget's
-    default sets where no run has a config yet. Scenarios some run trained on are dropped, with a note."""
+    default sets where no run has a config yet. Scenarios some run trained on are dropped, with a note. The
+    pedestrian test set follows the first run's validation seeds (generated into ``cache_dir`` when missing)."""
     from mhhtof.benchmarks.scenario_paths import shared_scenarios_dir
     from mhhtof.trainer.run_folder import RunPaths, read_json
-    from mhhtof.trainer.training_data import REPORT_SCENARIOS
+    from mhhtof.trainer.train_config import TrainConfig
+    from mhhtof.trainer.training_data import REPORT_SCENARIOS, generated_scenarios, pedestrian_test_pairs
 
     notes: list[str] = []
     records = [read_json(RunPaths(d).config) for d in run_dirs if RunPaths(d).config.is_file()]
@@ -380,11 +385,17 @@ def held_out(profile: str, run_dirs: Sequence[Path], budget: Budget, cache_dir: 
                          "with the first run's")
         trained = {Path(p).name for r in records for p in r["scenarios"]["train"]}
         n_train = max(len(r["scenarios"]["train"]) for r in records)
+        known = {f.name for f in fields(TrainConfig)}
+        config = TrainConfig(**{k: v for k, v in records[0].get("train", {}).items() if k in known})
     else:
         spec = RunSpec(profile, budget.variants[0], 0)
         config, _, env = budget_configs(budget, spec)
         sets = budget_sets(budget, config, cache_dir)
         val, env_config, trained, n_train = sets.val, env.to_dict(), {p.name for p in sets.train}, len(sets.train)
+    test: tuple[Path, ...] = ()
+    if profile == "pedestrian":
+        pairs = pedestrian_test_pairs(config)[:budget.max_test_scenarios]
+        test = tuple(p for p in generated_scenarios(pairs, cache_dir) if p.name not in {v.name for v in val})
     report: tuple[Path, ...] = ()
     if profile == "vehicle":
         root = shared_scenarios_dir()
@@ -393,12 +404,13 @@ def held_out(profile: str, run_dirs: Sequence[Path], budget: Budget, cache_dir: 
         missing = [n for n in REPORT_SCENARIOS if n not in {p.stem for p in report}]
         if missing:
             notes.append("Table 10 scenarios not found: " + ", ".join(missing))
-    leaked = sorted(p.name for p in (*val, *report) if p.name in trained)
+    leaked = sorted(p.name for p in (*val, *report, *test) if p.name in trained)
     if leaked:
         notes.append("dropped from the held-out set because a run trained on them: " + ", ".join(leaked))
         val = tuple(p for p in val if p.name not in trained)
         report = tuple(p for p in report if p.name not in trained)
-    return HeldOut(profile, tuple(val), report, env_config, tuple(notes), n_train)
+        test = tuple(p for p in test if p.name not in trained)
+    return HeldOut(profile, tuple(val), report, env_config, tuple(notes), n_train, test)
 
 
 def eval_tasks(held: HeldOut, run_dirs: Sequence[Path], eval_root: Path) -> list[EvalTask]:

@@ -209,11 +209,14 @@ def _figure(report, key: str) -> float:
     return math.nan if value is None else float(value)
 
 
-def cost_risk_table(profile: str, evals: Sequence[EvalRecord], n_scenarios: int) -> Table:
-    """Table 8 of one profile (module docstring)."""
-    title = (f"Table 8 ({profile}): cost and risk of the best models on the {n_scenarios} held-out scenarios "
-             "(means over the scenarios; mean ± std over seeds)")
-    table = Table(f"table8_cost_risk_{profile}", title, ["profile", "algorithm", "source", "seeds"]
+def cost_risk_table(profile: str, evals: Sequence[EvalRecord], n_scenarios: int, which: str = "held-out",
+                    suffix: str = "") -> Table:
+    """Table 8 of one profile (module docstring); ``which`` names the scenario set in the title, ``suffix``
+    tells the CSV files of two sets apart."""
+    title = (f"Table 8 ({profile}{', ' + suffix if suffix else ''}): cost and risk of the best models on the "
+             f"{n_scenarios} {which} scenarios (means over the scenarios; mean ± std over seeds)")
+    table = Table(f"table8_cost_risk_{profile}{'_' + suffix if suffix else ''}", title,
+                  ["profile", "algorithm", "source", "seeds"]
                   + _stat_columns(TABLE8_KEYS))
     with_paper = profile == "vehicle"
     header = ["algorithm", "seeds", *TABLE8_HEADERS]
