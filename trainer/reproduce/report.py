@@ -84,13 +84,15 @@ def write_report(out: Path, budget: Budget, runs: Sequence[RunRecord], evals: Se
         heldout = {p.stem for p in (*h.val, *h.report)} if h else set()
         test = {p.stem for p in h.test} if h else set()
         val_evals = [replace(e, report=e.rows_of(heldout)) for e in mine_evals] if test else mine_evals
-        t8 = cost_risk_table(profile, val_evals, len(heldout) if h else 0)
+        t8 = cost_risk_table(profile, val_evals, len(heldout) if h else 0,
+                             which="validation" if test else "held-out",
+                             note="they chose each run's best model" if test else "")
         tables += [t6, t7, t8]
         t8_test = None
         if test:
             t8_test = cost_risk_table(profile, [replace(e, report=e.rows_of(test)) for e in mine_evals], len(test),
-                                      which="test (generator seeds no run trained on or chose a model on)",
-                                      suffix="test")
+                                      which="test", suffix="test",
+                                      note="generator seeds no run trained on or chose a model on")
             tables.append(t8_test)
         log(f"figures: {profile} learning curves and box plots")
         figs = curve_figures(profile, mine, fixed, val_names, figures_dir)

@@ -210,11 +210,12 @@ def _figure(report, key: str) -> float:
 
 
 def cost_risk_table(profile: str, evals: Sequence[EvalRecord], n_scenarios: int, which: str = "held-out",
-                    suffix: str = "") -> Table:
-    """Table 8 of one profile (module docstring); ``which`` names the scenario set in the title, ``suffix``
-    tells the CSV files of two sets apart."""
+                    suffix: str = "", note: str = "") -> Table:
+    """Table 8 of one profile (module docstring); ``which`` (and ``note``) name the scenario set in the title,
+    ``suffix`` tells the CSV files of two sets apart."""
     title = (f"Table 8 ({profile}{', ' + suffix if suffix else ''}): cost and risk of the best models on the "
-             f"{n_scenarios} {which} scenarios (means over the scenarios; mean ± std over seeds)")
+             f"{n_scenarios} {which} scenarios{' (' + note + ')' if note else ''} (means over the scenarios; "
+             "mean ± std over seeds)")
     table = Table(f"table8_cost_risk_{profile}{'_' + suffix if suffix else ''}", title,
                   ["profile", "algorithm", "source", "seeds"]
                   + _stat_columns(TABLE8_KEYS))
