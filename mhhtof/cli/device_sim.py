@@ -39,6 +39,10 @@ def device_sim(
         raise KeyboardInterrupt
 
     signal.signal(signal.SIGTERM, _terminate)  # `kill` stops it as cleanly as Ctrl-C
+    # and Ctrl-C stops it even when the process was started with SIGINT ignored (a disposition children
+    # inherit: pytest-xdist's workers and a shell's background jobs have it, and the simulator then ran on
+    # after Ctrl-C until it was killed)
+    signal.signal(signal.SIGINT, _terminate)
     sim = DeviceSim(config, faults)
     try:
         sim.start()

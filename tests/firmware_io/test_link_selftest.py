@@ -60,10 +60,17 @@ def test_cli_bench_link_runs() -> None:
         assert out[key]["n"] > 0 and out[key]["p50"] <= out[key]["p99"]
 
 
-def test_cli_device_sim_prints_its_port_logs_cues_and_stops_on_interrupt(tmp_path) -> None:
+@pytest.mark.parametrize("sigint_ignored", [False, True], ids=["default", "sigint-ignored"])
+def test_cli_device_sim_prints_its_port_logs_cues_and_stops_on_interrupt(tmp_path, sigint_ignored) -> None:
+    # sigint-ignored: started the way pytest-xdist's workers and a shell's background jobs start children, with
+    # SIGINT ignored (inherited across exec); Ctrl-C must stop it all the same
+    import signal
+
     log = tmp_path / "cues.jsonl"
+    ignore = (lambda: signal.signal(signal.SIGINT, signal.SIG_IGN)) if sigint_ignored else None
     proc = subprocess.Popen([sys.executable, "-c", "from mhhtof.cli import main; main()", "device-sim", "--quiet",
-                             "--log", str(log)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                             "--log", str(log)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=ignore)
     try:
         port = proc.stdout.readline().strip()
         assert port.endswith("/tty")
