@@ -528,9 +528,12 @@ def main(argv: list[str] | None = None) -> int:
         fields_ = json.loads(args.config)
         fields_["workloads"] = tuple(fields_.get("workloads", ()))
         bench = LoopBenchConfig(**fields_)
-        os.environ.setdefault("MHHTOF_KERNELS", bench.kernels)      # the first-cue interpreter runs the same
+        os.environ.setdefault("MHHTOF_KERNELS", bench.kernels)
         result = run(bench)
         if bench.first_cue:
+            # the first-cue interpreter runs the backend this one ran, not its own "auto" choice: an extension
+            # built in the meantime (by a test on another worker) made the two differ
+            os.environ["MHHTOF_KERNELS"] = result["kernels"]
             result["start_to_first_cue"] = first_cue_subprocess()
     json.dump(result, sys.stdout)
     sys.stdout.write("\n")
