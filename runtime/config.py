@@ -81,6 +81,13 @@ class PlannerConfig:
     treat passing closer as a contact. The pedestrian profile keeps 0.35 m (guiding a user past a person closer
     than about 0.3 m is a failure even without contact, plus 0.05 m for tracking); a car's 0 leaves it to the
     costs. The planner's reported min_clearance_m is measured to the grown footprints."""
+    back_step_mps: float = 0.0
+    """A holonomic walker in the low-speed lateral mode (planner.py) may walk back at this speed [m/s] as an
+    emergency answer, when no forward candidate within the physical limits keeps clear (kernels/emergency.py): a
+    walker who stopped at the mouth of a passage that a person walks out of steps back and aside instead of
+    standing in the way. 0 = off (the vehicle does not reverse); the pedestrian 0.45 m/s, below
+    ``low_speed_lateral_below_mps`` (0.5), where a walker may turn on the spot (feasibility.low_speed_ok: above
+    it the turn from facing forward to walking back fails the curvature limit)."""
     continuity_pos_m: float = 0.3
     """Start-state continuity: max position error to start from the previous trajectory [m] (SPEC §3)."""
     continuity_vel_mps: float = 0.5
@@ -147,7 +154,7 @@ class PlannerConfig:
                     and value > 0):
                 raise ValueError(f"PlannerConfig.{name} must be a finite number > 0, got {value!r}")
         for name in ("alpha_p_max", "alpha_p_slope", "sigma0_m", "sigma_rate_lon_mps", "sigma_rate_lat_mps",
-                     "person_clearance_m"):
+                     "person_clearance_m", "back_step_mps"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
                 raise ValueError(f"PlannerConfig.{name} must be finite and >= 0, got {value!r}")
@@ -227,7 +234,7 @@ class PlannerConfig:
             defaults.update(lateral_spacing_m=0.2, off_path_max_m=5.0, complexity_obstacles_norm=8.0,
                             complexity_kappa_norm_per_m=1.0, complexity_lookahead_m=6.0, obstacle_interaction_m=15.0,
                             stop_margin_m=0.5, low_speed_lateral_below_mps=0.5, horizon_s=5.0,
-                            person_clearance_m=0.35)
+                            person_clearance_m=0.35, back_step_mps=0.45)
         defaults.update(overrides)
         return cls(**defaults)
 

@@ -46,6 +46,12 @@ Deviations from SPEC (documented):
   d_ddot = d'' s_dot^2 + d' s_ddot).
 - The pedestrian's default horizon is 5 s, not 3 s (config.for_profile: at walking pace 3 s sees an
   oncoming walker too late to wait before a narrow passage).
+- A walker may walk back (config.back_step_mps, the pedestrian 0.45 m/s; SPEC §3 samples forward motion only):
+  its start keeps a negative s_dot (prepare.start_state clamps it to 0 for every other profile), and when no
+  forward candidate within the physical limits keeps clear the emergency pass tries a back-step profile
+  (kernels/emergency.py). With a personal space (config.person_clearance_m > 0) the least-harm answer prefers
+  candidates that only enter the personal space to those that touch anything, the farthest first
+  (kernels/emergency.py).
 """
 
 from __future__ import annotations
@@ -63,7 +69,7 @@ from mhhtof.runtime.kernels import cycle as _cy
 from mhhtof.runtime.kernels import emergency as _em
 from mhhtof.runtime.kernels import prepare as _pp
 from mhhtof.runtime.kernels import refine as _rf
-from mhhtof.runtime.kernels.candidates import N_LON, N_LON_INFO
+from mhhtof.runtime.kernels.candidates import LI_ARC, N_LON, N_LON_INFO
 from mhhtof.runtime.kernels.collision import ego_reach
 from mhhtof.runtime.kernels.cost_mto import MTO_V_DESIRED
 from mhhtof.runtime.kernels.feasibility import (LIM_A_LAT_MAX, LIM_A_MAX, LIM_J_MAX, LIM_LAT_TIME, LIM_V_MAX,
@@ -200,11 +206,13 @@ class Planner:
         self.n_steps = n = config.n_steps
         self.n_lon_grid = config.n_t * (config.n_v + 1)                  # + 1 stop profile per T
         self.n_cap = self.n_lon_grid * config.n_d
-        self._lon = np.zeros((self.n_lon_grid + 1, n, N_LON))             # + 1 row: emergency
-        self._lon_info = np.zeros((self.n_lon_grid + 1, N_LON_INFO))
+        # + 3 rows: the emergency braking and back-step profiles (kernels/emergency.py), and the last row, the
+        # scratch row of finalize and the refinement
+        self._lon = np.zeros((self.n_lon_grid + 3, n, N_LON))
+        self._lon_info = np.zeros((self.n_lon_grid + 3, N_LON_INFO))
         self._cand_small = np.zeros((3, N_FIELDS, n))                     # fused: rows 0/1, emergency 2
         self._cand_full: np.ndarray | None = None                        # anytime: see _anytime_rows
-        self._cand_info = np.zeros((self.n_cap + config.n_d, _cy.N_CI))      # + the emergency braking profile
+        self._cand_info = np.zeros((self.n_cap + 2 * config.n_d, _cy.N_CI))  # + the braking and back-step profiles
         self._order = np.zeros(self.n_cap, dtype=np.int64)
         self._ist = np.zeros(_cy.N_IST, dtype=np.int64)
         self._acc = np.zeros(_cy.N_ACC)
@@ -315,6 +323,7 @@ class Planner:
         p[_cy.P_A_PHYS] = prof.a_max_phys_mps2
         p[_cy.P_OBS_INTERACTION] = c.obstacle_interaction_m
         p[_cy.P_PERSON_MARGIN] = c.person_clearance_m
+        p[_cy.P_BACK_STEP] = c.back_step_mps if prof.holonomic else 0.0
         p[_cy.P_CURVE_A_LAT] = c.curve_speed_share * prof.a_lat_max_mps2
         p[_cy.P_V_TOP] = prof.v_max_mps
         p[_cy.P_V_LIMIT] = prof.v_max_mps
@@ -702,7 +711,7 @@ class Planner:
             _em.emergency_begin(self._ref, self._ds, self._start, pp, self._lon, self._lon_info, self._vbuf,
                                 self._rbuf, ist, acc, em)
             stop_at = deadline - self._reserve_ns()
-            n_pos = order.shape[0] + 1                   # position 0: the braking profile
+            n_pos = order.shape[0] + 2                   # position 0: the braking profile; the last: the back-step
             args = (self._ref, self._ds, self._start, pp, lim, self._lon, self._lon_info, cand, self._cand_info,
                     self._obs_state, self._obs_cov, self._obs_geom, self._obs_valid, self._obs_type, self._obs_cache,
                     self._obs_lanes, self._s2, n_obs, self._circle_offsets, self._weights, self._mto_params,
@@ -793,7 +802,8 @@ class Planner:
             best = int(ist[_cy.I_BEST])
             d_end = float(self._cand_info[best, _cy.CI_D_END])
             speeding_up = result.trajectory[-1, 4] > result.trajectory[0, 4] + 0.1
-            evasive = abs(d_end - float(self._start[FS_D])) > _em.EVASIVE_OFFSET_M or speeding_up
+            backing = float(self._lon_info[int(self._cand_info[best, _cy.CI_LON]), LI_ARC]) < 0.0
+            evasive = abs(d_end - float(self._start[FS_D])) > _em.EVASIVE_OFFSET_M or speeding_up or backing
             status = PlanStatus.EMERGENCY_EVASIVE if evasive else PlanStatus.EMERGENCY_BRAKE
         elif emergency_kind == _em.KIND_LEAST_HARM:
             status = PlanStatus.LEAST_HARM

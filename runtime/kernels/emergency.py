@@ -16,17 +16,38 @@ the physical deceleration, whose lateral offset may still change (a swerve while
    first contact on), then the lower J1.
    This is the answer to traffic that closes from behind, or to a contact that nothing within the physical
    limits avoids: the later the contact, the more time the other road user has to react.
+   With a personal space around persons (config.person_clearance_m > 0, the pedestrian profile), "touching"
+   a person means coming inside the personal space, which on a sidewalk narrower than a walker's personal-
+   space band, or in a crowd, no candidate can avoid. There the latest-contact rule chose to stand or creep
+   where the walker's path runs (a standing ego has the lowest impact speed), and a walker who does not yield
+   walked into it (6 of 81 generated training scenes). So candidates that keep clear of every obstacle's own
+   footprint (``physical_clearance`` > 0: they enter only the personal space) come first, and among them the
+   one with the largest smallest clearance over the horizon (``PHYSICAL_TIE_M`` apart; within it the later
+   first entry, then the lower J1): step to the edge and let the walker pass, as a person would. Only when
+   every candidate makes physical contact does the latest-contact rule above decide, with the first physical
+   contact as "the contact" (else a candidate that hit a parked box at 0.4 s outranked one that would enter a
+   walker's personal space at 0.3 s).
+
+A walker in the low-speed lateral mode (config.back_step_mps > 0, the pedestrian) has one more profile, tried
+last and only while no candidate of the grid or the braking profile is collision-free: walking back, a quartic in s
+to the speed -back_step_mps within ``BACK_STEP_T_S`` and on at that speed to the horizon, with every end offset of
+the grid (a quintic to a point 1 m behind, replanned every cycle, kept receding and crept back at 0.05 m/s). A
+walker who came to a stop at the mouth of a passage, with an obstacle beside it and a person walking out of
+the passage towards it, has no forward candidate that keeps clear (the Frenet grid never moves back), so it
+stood in the way and was walked into (ZAM_PedNarrowPassage training scenes); stepping back and aside is what a
+person would do. The Planner calls a collision-free back-step EMERGENCY_EVASIVE.
 
 Only when not even a physical-limit candidate is feasible does the Planner answer NO_FEASIBLE (the braking
 trajectory of ``cycle.brake_lon``).
 
 The pass runs in three kernels so that a budget can bound it (issue 8): ``emergency_begin`` (the physical grid's
-profiles and the braking profile), ``emergency_profiles`` for a chunk of positions (the braking profile first,
-then the grid in the anytime schedule's spread order; the Planner reads the clock between chunks, the state
-between them lives in ``em``), ``emergency_finish`` (the answer); ``emergency_cycle`` runs all three without a
-deadline. Arrays as cycle.py; ``cand`` needs 3 rows (0/1 working and best, swapped by index; row 2 spare).
-``lon`` must hold the grid's profiles plus one (the braking profile) plus the finalize row. The answer's kind
-is a ``KIND_*``; ist[I_BEST], ist[I_BEST_ROW] and acc's best fields point at it as after a normal cycle.
+profiles, the braking and the back-step profile), ``emergency_profiles`` for a chunk of positions (the braking
+profile first, then the grid in the anytime schedule's spread order, the back-step last; the Planner reads the
+clock between chunks, the state between them lives in ``em``), ``emergency_finish`` (the answer);
+``emergency_cycle`` runs all three without a deadline. Arrays as cycle.py; ``cand`` needs 3 rows (0/1 working and
+best, swapped by index; row 2 spare). ``lon`` must hold the grid's profiles plus two (the braking and the
+back-step profile) plus the finalize row, ``cand_info`` their slots. The answer's kind is a ``KIND_*``;
+ist[I_BEST], ist[I_BEST_ROW] and acc's best fields point at it as after a normal cycle.
 """
 
 from __future__ import annotations
@@ -36,7 +57,7 @@ import math
 import numpy as np
 
 from mhhtof.runtime.kernels._jit import JIT_NO_NRT, njit
-from mhhtof.runtime.kernels.candidates import LI_ARC, LI_S_END, generate_candidate
+from mhhtof.runtime.kernels.candidates import KIND_VELOCITY, LI_ARC, LI_S_END, generate_candidate, generate_lon
 from mhhtof.runtime.kernels.cost_dcmm import stage2_terms_cached
 from mhhtof.runtime.kernels.cycle import _d_grid, _generate_ranked, _record_free, _stage2_visit, brake_lon
 from mhhtof.runtime.kernels.cycle_state import (A_ALPHA, A_BEST_J1, A_BEST_J2, A_BEST_S_MTO, A_PHI, A_STOP_S,
@@ -44,14 +65,23 @@ from mhhtof.runtime.kernels.cycle_state import (A_ALPHA, A_BEST_J1, A_BEST_J2, A
                                                 I_BEST, I_BEST_ROW,
                                                 I_N_CAND, I_N_FEAS, I_N_LON, I_N_TOTAL, P_BRAKE_DECEL,
                                                 P_DT, P_HALF_LENGTH, P_HALF_WIDTH, P_HORIZON, P_J_MAX, P_N_D,
-                                                P_RADIUS, P_USE_MTO, P_V_DESIRED)
+                                                P_BACK_STEP, P_K_J, P_K_T, P_K_V,
+                                                P_LAT_TIME, P_PERSON_MARGIN, P_RADIUS, P_USE_MTO, P_V_DESIRED)
 from mhhtof.runtime.kernels.geometry import boxes_overlap, ego_obstacle_clearance_cs
 from mhhtof.runtime.kernels.layout import (F_COS_THETA, F_SIN_THETA, F_V, F_X, F_Y, FS_D, FS_S, FS_S_D,
                                            G_HALF_LENGTH, R_KAPPA,
                                            G_HALF_WIDTH, G_MASS, N_PHI, O_THETA, O_V, O_X, O_Y, OL_COS, OL_SIN, OL_VALID, OL_X, OL_Y,
                                            S2_NEAR)
 from mhhtof.runtime.kernels.prepare import build_profiles
-from mhhtof.runtime.kernels.risk import RISK_M_EGO, pair_harm
+from mhhtof.runtime.kernels.risk import RISK_M_EGO, TYPE_BICYCLE, TYPE_PEDESTRIAN, pair_harm
+
+#: Time the back-step profile takes to reach its speed [s].
+BACK_STEP_T_S = 1.0
+#: The back-step profile ends at least this far from the start of the path [m] (else it is not tried).
+BACK_STEP_S_MIN_M = 0.5
+
+#: Two least-harm candidates whose smallest physical clearance is within this of each other tie on it [m].
+PHYSICAL_TIE_M = 0.02
 
 KIND_NONE = 0        # not even a physical-limit candidate is feasible
 KIND_FREE = 1        # a collision-free candidate within the physical limits
@@ -114,16 +144,54 @@ def contact_harm(cand: np.ndarray, row: int, k: int, obs_state: np.ndarray, obs_
     return harm
 
 
+@njit(**JIT_NO_NRT)
+def physical_clearance(cand: np.ndarray, row: int, n_steps: int, obs_geom: np.ndarray, obs_type: np.ndarray,
+                       obs_lanes: np.ndarray, n_obs: int, circle_offsets: np.ndarray, radius: float, margin: float,
+                       floor: float) -> tuple[float, int]:
+    """(the smallest clearance [m] over steps 1 .. n_steps - 1 of candidate cand[row] to the persons' own
+    footprints, without the personal space ``margin`` that prepare.load_obstacles added (obs_geom holds the
+    grown sizes), and to every other obstacle as it is; the step where it first fell to ``floor`` or below,
+    n_steps if never).
+    Step 0, the start, is the same for every candidate. Stops at that step (the caller only needs to know the
+    candidate cannot win, or, with floor 0, when its first physical contact is)."""
+    best = np.inf
+    for k in range(1, n_steps):
+        x = cand[row, F_X, k]
+        y = cand[row, F_Y, k]
+        hx = cand[row, F_COS_THETA, k]
+        hy = cand[row, F_SIN_THETA, k]
+        for j in range(n_obs):
+            lane = obs_lanes[j]
+            if lane[OL_VALID, k] == 0.0:
+                continue
+            hl = obs_geom[j, G_HALF_LENGTH]
+            hw = obs_geom[j, G_HALF_WIDTH]
+            if obs_type[j] == TYPE_PEDESTRIAN or obs_type[j] == TYPE_BICYCLE:
+                hl -= margin
+                hw -= margin
+            c = ego_obstacle_clearance_cs(x, y, hx, hy, circle_offsets, radius, lane[OL_X, k], lane[OL_Y, k],
+                                          lane[OL_COS, k], lane[OL_SIN, k], hl, hw)
+            if c < best:
+                best = c
+                if best <= floor:
+                    return best, k
+    return best, n_steps
+
+
 #: The emergency pass's state between two of its chunks (float64 (N_EM,), owned by the caller): the working row
 #: (0/1, the other holds the best so far), the least-harm candidate so far (slot, -1 none), its first contact
-#: step, harm and J1, and the number of profiles of the physical grid.
+#: step, harm and J1, the number of profiles of the physical grid, the least-harm candidate's smallest
+#: physical clearance (``physical_clearance``; -inf while it makes physical contact or none is chosen), and
+#: whether this cycle has a back-step profile (1) or not (0).
 EM_WORK = 0
 EM_HARM_BEST = 1
 EM_HARM_K = 2
 EM_HARM_VAL = 3
 EM_HARM_J1 = 4
 EM_N_GRID = 5
-N_EM = 6
+EM_HARM_PHYS = 6
+EM_BACK = 7
+N_EM = 8
 
 
 @njit(**JIT_NO_NRT)
@@ -168,6 +236,15 @@ def emergency_begin(ref: np.ndarray, ds: float, start: np.ndarray, prm: np.ndarr
     em[EM_HARM_VAL] = np.inf
     em[EM_HARM_J1] = np.inf
     em[EM_N_GRID] = n_grid
+    em[EM_HARM_PHYS] = -np.inf
+    em[EM_BACK] = 0.0
+    back = prm[P_BACK_STEP]
+    if back > 0.0 and prm[P_LAT_TIME] != 0.0 and start[FS_S] - back * prm[P_HORIZON] >= BACK_STEP_S_MIN_M:
+        l = n_grid + 1
+        T = min(BACK_STEP_T_S, prm[P_HORIZON])
+        generate_lon(lon, lon_info, l, KIND_VELOCITY, T, -back, 0.0, start, ref, ds, prm[P_DT], n_steps,
+                     prm[P_K_J], prm[P_K_T], prm[P_K_V], prm[P_V_DESIRED], rbuf)
+        em[EM_BACK] = 1.0
     return n_grid
 
 
@@ -182,7 +259,8 @@ def emergency_profiles(p_begin: int, p_end: int, ref: np.ndarray, ds: float, sta
                        profile_order: np.ndarray, em: np.ndarray) -> int:
     """Positions p_begin .. p_end - 1 of the emergency pass (after ``emergency_begin``): position 0 is the braking
     profile, position p >= 1 the grid profile profile_order[p - 1] (the anytime schedule's spread order,
-    ``cycle.spread_order``; entries beyond this grid are skipped). Every candidate of a profile is generated
+    ``cycle.spread_order``; entries beyond this grid are skipped), position profile_order.shape[0] + 1 the
+    back-step profile (only when the cycle has one and nothing so far is collision-free). Every candidate of a profile is generated
     within the physical limits, ranked, collision-checked and evaluated; while none is collision-free, the
     least-harm one so far is tracked in em. Returns how many profiles it generated.
 
@@ -201,19 +279,27 @@ def emergency_profiles(p_begin: int, p_end: int, ref: np.ndarray, ds: float, sta
     harm_k = int(em[EM_HARM_K])
     harm_val = em[EM_HARM_VAL]
     harm_j1 = em[EM_HARM_J1]
+    harm_phys = em[EM_HARM_PHYS]
+    margin = prm[P_PERSON_MARGIN]
     hl = prm[P_HALF_LENGTH]
     hw = prm[P_HALF_WIDTH]
     exact = circle_offsets.shape[0] > 1        # a disc's circle test is exact already
     done = 0
-    p_stop = min(p_end, profile_order.shape[0] + 1)
+    p_back = profile_order.shape[0] + 1
+    p_stop = min(p_end, p_back + 1)
     for p in range(p_begin, p_stop):
-        l = n_grid if p == 0 else profile_order[p - 1]
-        if l >= n_grid and p > 0:
-            continue
+        if p == p_back:
+            if em[EM_BACK] == 0.0 or ist[I_BEST] >= 0:
+                continue
+            l = n_grid + 1
+        else:
+            l = n_grid if p == 0 else profile_order[p - 1]
+            if l >= n_grid and p > 0:
+                continue
         done += 1
         _d_grid(ref, ds, lon_info, l, prm, acc[A_ALPHA], start[FS_D], rbuf, dbuf)
-        if l == n_grid:
-            dbuf[0] = start[FS_D]          # the braking profile keeps the current offset first (straight braking)
+        if l >= n_grid:
+            dbuf[0] = start[FS_D]          # braking and back-step keep the current offset first (straight)
         arc = lon_info[l, LI_ARC]
         for j in range(n_d):
             i = l * n_d + j
@@ -238,6 +324,27 @@ def emergency_profiles(p_begin: int, p_end: int, ref: np.ndarray, ds: float, sta
                 kc = 0
                 while kc < n_steps and s2[S2_NEAR, kc] > 0.0:
                     kc += 1
+                j1 = cand_info[i, CI_J1]
+                if margin > 0.0:
+                    # persons have a personal space: a candidate that only enters it beats any that touches
+                    # something, the larger smallest clearance first (module docstring)
+                    floor = harm_phys - PHYSICAL_TIE_M if harm_phys > 0.0 else 0.0
+                    ph, k_hit = physical_clearance(cand, work, n_steps, obs_geom, obs_type, obs_lanes, n_obs,
+                                                   circle_offsets, radius, margin, floor)
+                    if ph > floor:
+                        if (harm_phys <= 0.0 or ph > harm_phys + PHYSICAL_TIE_M or kc > harm_k
+                                or (kc == harm_k and j1 < harm_j1)):
+                            harm_best = i
+                            harm_k = kc
+                            harm_val = 0.0
+                            harm_j1 = j1
+                            harm_phys = ph
+                        continue
+                    if harm_phys > 0.0:
+                        continue
+                    # every candidate so far touches something: the latest PHYSICAL contact decides (entering a
+                    # person's personal space early must not outrank running into a parked box a little later)
+                    kc = k_hit
                 if kc >= harm_k:
                     # the harm of the worst contact from the first one on (a braking candidate that already
                     # touches at step 0 still lowers the impact speed of the steps after it)
@@ -247,7 +354,6 @@ def emergency_profiles(p_begin: int, p_end: int, ref: np.ndarray, ds: float, sta
                             hk = contact_harm(cand, work, k, obs_state, obs_lanes, obs_geom, obs_type, n_obs,
                                               circle_offsets, radius, risk_params)
                             h = hk if hk > h else h
-                    j1 = cand_info[i, CI_J1]
                     if kc > harm_k or h < harm_val or (h == harm_val and j1 < harm_j1):
                         harm_best = i
                         harm_k = kc
@@ -258,6 +364,7 @@ def emergency_profiles(p_begin: int, p_end: int, ref: np.ndarray, ds: float, sta
     em[EM_HARM_K] = harm_k
     em[EM_HARM_VAL] = harm_val
     em[EM_HARM_J1] = harm_j1
+    em[EM_HARM_PHYS] = harm_phys
     return done
 
 
@@ -312,7 +419,7 @@ def emergency_cycle(ref: np.ndarray, ds: float, start: np.ndarray, prm: np.ndarr
     """The whole emergency pass in one call (no deadline): ``emergency_begin``, every position of
     ``emergency_profiles``, ``emergency_finish``; returns KIND_*. em: (N_EM,) scratch."""
     emergency_begin(ref, ds, start, prm, lon, lon_info, vbuf, rbuf, ist, acc, em)
-    emergency_profiles(0, profile_order.shape[0] + 1, ref, ds, start, prm, limits, lon, lon_info, cand, cand_info,
+    emergency_profiles(0, profile_order.shape[0] + 2, ref, ds, start, prm, limits, lon, lon_info, cand, cand_info,
                        obs_state, obs_cov, obs_geom, obs_valid, obs_type, obs_cache, obs_lanes, s2, n_obs,
                        circle_offsets, weights, mto_params, dcmm_params, risk_params, dbuf, rbuf, phi, ist, acc,
                        profile_order, em)
@@ -322,4 +429,5 @@ def emergency_cycle(ref: np.ndarray, ds: float, start: np.ndarray, prm: np.ndarr
 
 __all__ = ["emergency_begin", "emergency_profiles", "emergency_finish", "emergency_cycle", "contact_harm",
            "KIND_NONE", "KIND_FREE", "KIND_LEAST_HARM", "EVASIVE_OFFSET_M", "N_EM", "EM_WORK", "EM_HARM_BEST",
-           "EM_HARM_K", "EM_HARM_VAL", "EM_HARM_J1", "EM_N_GRID"]
+           "EM_HARM_K", "EM_HARM_VAL", "EM_HARM_J1", "EM_N_GRID", "EM_HARM_PHYS", "EM_BACK", "physical_clearance", "PHYSICAL_TIE_M",
+           "BACK_STEP_T_S", "BACK_STEP_S_MIN_M"]

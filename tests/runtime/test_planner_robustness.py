@@ -233,6 +233,81 @@ def test_a_walker_is_not_guided_past_a_person_closer_than_0_3_m():
     assert gap0 < 0.3 and x_end0 > 13.0                         # the case does test the margin: it passes
 
 
+def _walker_head_on(n: int, dt: float, x0: float, y: float, v: float, steps: int) -> list[ObstacleSet]:
+    """Per cycle, the constant-velocity prediction of a walker (0.5 m x 0.5 m) walking in -x at ``y`` who does
+    not yield: cycle c sees it at x0 - v c dt."""
+    sets = []
+    for c in range(steps):
+        st = np.zeros((1, n, 4))
+        st[0, :, 0] = x0 - v * (c + np.arange(n)) * dt
+        st[0, :, 1] = y
+        st[0, :, 2] = math.pi
+        st[0, :, 3] = v
+        sets.append(ObstacleSet.from_arrays(st, [0.5], [0.5], [int(ObstacleType.PEDESTRIAN)]))
+    return sets
+
+
+def test_a_walker_who_does_not_yield_on_a_narrow_sidewalk_is_let_past_at_the_edge():
+    # a 2.4 m sidewalk, the user at rest on the centre line, a walker 6 m ahead walking straight at the user at
+    # 1.2 m/s (every candidate enters the walker's personal space: its band is 2 x (0.25 + 0.35 + 0.35) = 1.9 m
+    # of 2.4 m). The least-harm answer steps to the edge and lets the walker pass without contact; it used to
+    # stand on the centre line (the latest, softest contact) and was walked into.
+    path = ReferencePath.from_points([[0.0, 0.0], [200.0, 0.0]])
+    cor = Corridor.constant(path, 1.2, -1.2)
+    cfg = PlannerConfig.for_profile("pedestrian")
+    n, dt = cfg.n_steps, cfg.dt_s
+    planner = Planner(cfg, path, cor)
+    res = planner.new_result()
+    ego = EgoState(10.0, 0.0, 0.0, 0.0)
+    gaps, statuses = [], []
+    for c, walker in enumerate(_walker_head_on(n, dt, 16.0, 0.0, 1.2, 80)):    # 8 s: the walker passes
+        statuses.append(planner.plan(ego, walker, np.ones(6), res))
+        assert statuses[-1] >= 0
+        x, y, th, v = res.trajectory[1, 1:5]
+        ego = EgoState(float(x), float(y), float(th), float(v))
+        wx = 16.0 - 1.2 * (c + 1) * dt
+        dx, dy = max(abs(x - wx) - 0.25, 0.0), max(abs(y) - 0.25, 0.0)
+        gaps.append(math.hypot(dx, dy) - 0.35)
+    assert PlanStatus.LEAST_HARM in statuses                   # the case needs the least-harm answer
+    assert min(gaps) > 0.1                                     # no contact: it stepped aside
+    assert abs(ego.y_m) <= 1.2 - 0.35 + 1e-6                   # within the sidewalk
+
+
+def test_a_walker_at_the_mouth_of_a_passage_steps_back_out_of_a_person_s_way():
+    # a 1.0 m passage from s = 10 m on (a 3 m sidewalk before it), the user at rest 0.4 m inside it, a walker in
+    # the passage walking straight at the user at 1.2 m/s and on along the centre line. Inside the passage no
+    # forward candidate keeps clear (0.15 m of room either side) and the Frenet grid never moves back, so the user
+    # stood there and was walked into; the back-step profile (config.back_step_mps) walks back into the wide
+    # part and aside.
+    path = ReferencePath.from_points([[0.0, 0.0], [200.0, 0.0]])
+    s = path.s
+    half = np.where(s >= 10.0, 0.5, 1.5)
+    cor = Corridor(path, half, -half)
+    cfg = PlannerConfig.for_profile("pedestrian")
+    n, dt = cfg.n_steps, cfg.dt_s
+
+    def run(config):
+        planner = Planner(config, path, cor)
+        res = planner.new_result()
+        ego = EgoState(10.4, 0.0, 0.0, 0.0)
+        gaps, statuses, xs = [], [], []
+        for c, walker in enumerate(_walker_head_on(n, dt, 15.0, 0.0, 1.2, 70)):
+            statuses.append(planner.plan(ego, walker, np.ones(6), res))
+            x, y, th, v, a = res.trajectory[1, 1:6]
+            ego = EgoState(float(x), float(y), float(th), float(v), float(a), float(res.trajectory[1, 7]))
+            wx = 15.0 - 1.2 * (c + 1) * dt
+            dx, dy = max(abs(x - wx) - 0.25, 0.0), max(abs(y) - 0.25, 0.0)
+            gaps.append(math.hypot(dx, dy) - 0.35)
+            xs.append(x)
+        return min(gaps), min(xs), statuses
+
+    gap, x_min, statuses = run(cfg)
+    assert gap > 0.0 and x_min < 10.0 - 0.35                   # no contact: it left the passage backwards
+    assert statuses[0] in (PlanStatus.EMERGENCY_EVASIVE, PlanStatus.LEAST_HARM)   # the back-step began it
+    gap0, x_min0, _ = run(cfg.with_overrides(back_step_mps=0.0))
+    assert gap0 <= 0.0 and x_min0 >= 10.4 - 1e-6                # the case needs the back-step: without, contact
+
+
 def test_a_speed_limit_bounds_the_chosen_end_speed():
     path, cor = _lane()
     planner = Planner(PlannerConfig.for_profile("vehicle"), path, cor)
