@@ -376,6 +376,7 @@ class Planner:
         self._prev_ok = False
         self._prev_t = 0.0
         self._prev_lat_time = False
+        self._backing = False    # the chosen plans walk back (a back-step answer and the plans that carry it on)
 
     def _lateral_mode(self) -> None:
         """Choose this cycle's lateral mode and express the start's lateral derivatives in it.
@@ -540,6 +541,7 @@ class Planner:
                                    self._obs_geom, self._obs_valid, self._obs_type)
         _cd.prepare_obstacles(self._obs_state, self._obs_cov, self._obs_geom, self._obs_valid, n_obs, self._obs_cache,
                               self._obs_lanes)
+        prm[_cy.P_KEEP_BACK] = 1.0 if self._backing else 0.0
         code = _pp.prepare(self._ref, self._ds, m, self._prev_fren, self._prev_xyv, self._prev_ok, self._elapsed,
                            self._obs_state, self._obs_valid, self._obs_geom, n_obs, prm, self._start, self._lon,
                            self._lon_info, self._vbuf, self._rbuf, self._ist, self._acc)
@@ -810,6 +812,11 @@ class Planner:
         else:
             status = PlanStatus.NO_FEASIBLE
         emergency = sc[7] != 0.0 or emergency_kind >= 0
+        best = int(ist[_cy.I_BEST])
+        backed = (sc[7] == 0.0 and best >= 0
+                  and float(self._lon_info[int(self._cand_info[best, _cy.CI_LON]), LI_ARC]) < 0.0)
+        self._backing = bool(self._prm[_cy.P_BACK_STEP] > 0.0
+                             and (backed or (self._backing and float(result.frenet[1, 1]) < 0.0)))
         self._prev_ok = True
         self._prev_t = t_now
         lat_time = self._prm[_cy.P_LAT_TIME] != 0.0

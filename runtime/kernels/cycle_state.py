@@ -58,7 +58,8 @@ P_V_LEAD = 44          # the speed along the path of the road user that sets it 
 P_PERSON_MARGIN = 45   # personal space added around persons (pedestrians, cyclists) in the collision test [m]
 P_V_LIMIT = 46         # the caller's speed limit of this cycle [m/s] (v_max when none); bounds P_V_TOP
 P_BACK_STEP = 47       # speed at which a walker at low speed may walk back as an emergency answer [m/s] (0 = off)
-N_PRM = 48
+P_KEEP_BACK = 48       # 1.0: the start keeps a negative path speed (the previous plans walk back; Planner)
+N_PRM = 49
 
 # --- cand_info columns ----------------------------------------------------------------------------------
 CI_LON = 0

@@ -12,7 +12,7 @@ from mhhtof.runtime.kernels._jit import JIT, njit
 from mhhtof.runtime.kernels.candidates import KIND_STOP, KIND_VELOCITY, generate_lon
 from mhhtof.runtime.kernels.cycle_state import (A_ALPHA, A_BEST_J1, A_BEST_J2, A_COMPLEXITY, A_STOP_S, A_V_CAP,
                                                 I_BEST, P_FOLLOW_DECEL, P_FOLLOW_LEAD_DECEL, P_FOLLOW_PASS_ROOM,
-                                                P_FOLLOW_REACTION, P_A_PHYS, P_OBS_INTERACTION, P_REACH, P_CURVE_A_LAT, P_V_TOP, P_V_FOLLOW_TOP, P_V_LEAD, P_PERSON_MARGIN, P_V_LIMIT, P_BACK_STEP,
+                                                P_FOLLOW_REACTION, P_A_PHYS, P_OBS_INTERACTION, P_REACH, P_CURVE_A_LAT, P_V_TOP, P_V_FOLLOW_TOP, P_V_LEAD, P_PERSON_MARGIN, P_V_LIMIT, P_KEEP_BACK,
                                                 I_BEST_ROW,
                                                 I_N_LON, I_REPLANNED, P_A_MAX, P_ALPHA_MAX, P_ALPHA_SLOPE,
                                                 P_CONT_POS, P_CONT_VEL, P_CPLX_KAPPA_NORM, P_CPLX_LOOKAHEAD,
@@ -144,8 +144,10 @@ def start_state(ref: np.ndarray, ds: float, meas: np.ndarray, prev_fren: np.ndar
         kappa = meas[5] / v if abs(v) > 0.1 else 0.0
         cartesian_to_frenet(s, rbuf[R_X], rbuf[R_Y], rbuf[R_THETA], rbuf[R_KAPPA], rbuf[R_DKAPPA],
                             x, y, meas[2], kappa, v, meas[4], start)
-    if start[FS_S_D] < 0.0 and prm[P_BACK_STEP] == 0.0:
-        start[FS_S_D] = 0.0        # a planner that never moves back starts no faster than at rest backwards
+    if start[FS_S_D] < 0.0 and prm[P_KEEP_BACK] == 0.0:
+        # the Frenet grid moves forward: a start that drifts back (a stop profile's undershoot, a walker turned
+        # on the spot) starts at rest; only a walk back the emergency pass chose goes on (Planner._backing)
+        start[FS_S_D] = 0.0
     s_end = (ref.shape[1] - 1) * ds
     off = prm[P_OFF_PATH]
     if not (abs(start[FS_D]) <= off and start[FS_S] >= -off and start[FS_S] <= s_end + off):
