@@ -353,6 +353,10 @@ class ObstacleType(IntEnum):
     STATIC = 7
 
 
+#: The obstacle types that are people: the walkers and the riders a walking user must keep a personal space to
+#: (the planner's ``PlannerConfig.person_clearance_m``, the evaluation's close passes, the reward's).
+PERSON_TYPES: tuple[int, ...] = (int(ObstacleType.PEDESTRIAN), int(ObstacleType.BICYCLE))
+
 #: Mass m_j by type [kg] (MTO's obstacle force, SPEC §6). Typical values: a mid-size car, a 2-axle truck,
 #: a city bus, a motorcycle with rider, a bicycle with rider, an adult. UNKNOWN is treated as a car. STATIC
 #: obstacles do not move, so their kinetic energy (the force's scale) is zero whatever the mass.
@@ -491,5 +495,5 @@ class EgoState:
                                                        self.a_mps2, self.yaw_rate_radps))
 
 
-__all__ = ["ReferencePath", "Corridor", "ObstacleSet", "ObstacleType", "EgoState", "OBSTACLE_MASS_KG",
+__all__ = ["ReferencePath", "Corridor", "ObstacleSet", "ObstacleType", "PERSON_TYPES", "EgoState", "OBSTACLE_MASS_KG",
            "covariance_model", "DUPLICATE_TOLERANCE_M"]

@@ -87,7 +87,7 @@ from mhhtof.runtime.observation import OBS_BOUND, ObservationConfig
 from mhhtof.runtime.planner import Planner, PlanStatus
 from mhhtof.runtime.planning_context import PlanningContext
 from mhhtof.runtime.weights import WeightSchedule
-from mhhtof.runtime.world_model import Corridor, EgoState
+from mhhtof.runtime.world_model import PERSON_TYPES, Corridor, EgoState
 from mhhtof.trainer.env_config import EnvConfig
 from mhhtof.trainer.planning_context import context_from_world
 from mhhtof.trainer.reward import StepOutcome, compute_reward, time_left_share
@@ -307,6 +307,7 @@ class MhhtofEnv(gym.Env):
         self.time_step = 0
         self.episode_steps = 0
         self._done = False
+        self._close_passed = False   # the episode came closer than reward.close_pass_m to a person (reward.py)
         self.time_ns = {"plan": 0, "check": 0, "step": 0}
         self.s_m, self.d_m = self._cycle.locate(self.ego)
         self._plan()  # a first plan with the default weights: the first observation sees a real cluster
@@ -346,6 +347,11 @@ class MhhtofEnv(gym.Env):
         obs_inputs = self._cycle.observation_inputs(ego, self.time_step, s_m=self.s_m, d_m=self.d_m)
         d_left, d_right = obs_inputs.lane_left_m, obs_inputs.lane_right_m  # the lane corridor's edges
         cost_ego, cost_min = self._cost_gap()
+        person_clearance, first_close = math.inf, False
+        if self.reward_config.close_pass_m > 0.0:
+            person_clearance = self.clearance_to_m(PERSON_TYPES)
+            if person_clearance < self.reward_config.close_pass_m and not self._close_passed:
+                self._close_passed = first_close = True
         step_outcome = StepOutcome(
             goal_reached=outcome.goal_reached, collision=outcome.collision, off_road=outcome.off_road,
             timeout=outcome.timeout, late_arrival=outcome.late_arrival,
@@ -355,7 +361,8 @@ class MhhtofEnv(gym.Env):
             speed_mps=ego.v_mps, target_speed_mps=self.target_speed_mps,
             speed_limit_mps=self._cycle.context.speed_limit_at(self.s_m),  # a MAX_SPEED sign's, else comfort
             progress_m=progress, cost_ego=cost_ego, cost_min=cost_min, ego_risk=float(result.ego_risk),
-            obstacle_risk=float(result.obstacle_risk))
+            obstacle_risk=float(result.obstacle_risk), person_clearance_m=person_clearance,
+            first_close_pass=first_close)
         reward, terms = compute_reward(self.reward_config, step_outcome)
         self._build_obs(obs_inputs)
         self._done = terminated or truncated
@@ -406,8 +413,8 @@ class MhhtofEnv(gym.Env):
 
     def clearance_to_m(self, types) -> float:
         """Clearance [m] of the ego now to the nearest present obstacle of one of ``types`` (ObstacleType
-        values; inf if none): what evaluation reports as the distance to people. Not an input of the
-        observation or the reward."""
+        values; inf if none): what evaluation reports as the distance to people, and what the reward's
+        close-pass terms use (``RewardConfig.close_pass_m``). Not an input of the observation."""
         return self._cycle.clearance_to_types_m(self.ego, self.time_step, types)
 
     def _cost_gap(self) -> tuple[float, float]:

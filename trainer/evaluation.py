@@ -44,14 +44,13 @@ from pathlib import Path
 
 import numpy as np
 
-from mhhtof.runtime.world_model import ObstacleType
+from mhhtof.runtime.world_model import PERSON_TYPES
 from mhhtof.trainer.policies import Policy
+from mhhtof.trainer.reward import CLOSE_PASS_M_BY_PROFILE
 
-#: Obstacle types that are people: the walkers and the riders the guidance must keep its distance from.
-PERSON_TYPES = (int(ObstacleType.PEDESTRIAN), int(ObstacleType.BICYCLE))
-#: Per profile: a clearance to a person below this is a failure even without contact [m] (the pedestrian
-#: profile: a blind walker guided within about 0.3 m of someone brushes past them; the vehicle profile has none).
-CLOSE_PASS_M = {"pedestrian": 0.3}
+#: Per profile: a clearance to a person below this is a failure even without contact [m] (reward.py's table,
+#: which the reward's close-pass terms use too).
+CLOSE_PASS_M = CLOSE_PASS_M_BY_PROFILE
 
 
 @dataclass

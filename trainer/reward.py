@@ -13,11 +13,15 @@ Task layer (sparse, on the step that ends the episode):
     collision        -10000 (obstacle or road boundary)
     failure          -8000 for off-road, timeout (the grace period over without reaching the goal), or no
                      feasible trajectory for ``no_feasible_cycles`` cycles
+    close pass       -3000 once per episode, on the first step the ego is closer than ``close_pass_m`` to a
+                     person (pedestrian profile: 0.3 m, the evaluation's CLOSE_PASS_M; off for the vehicle)
 Behaviour layer (dense, every step):
     lateral          -0.5 |d| / d_max         d: offset from the reference path, d_max: half the corridor width
     speed            -0.12 |v - v_target|     [per m/s]
     progress         +1.0 per metre of arc length gained along the path toward the goal this step
     cost             -0.1 (C_ego - C_min) / cost_scale   (paper's Delta C^cog = C_min - C_ego, so <= 0)
+    personal space   -20 (1 - c / close_pass_m) on every step with a clearance c to a person below close_pass_m
+                     (pedestrian only)
 Risk layer (dense):
     ego risk         -3000 x ego risk of the chosen trajectory (SPEC §8)
     obstacle risk    -3000 x obstacle risk of the chosen trajectory
@@ -38,6 +42,15 @@ per-step risk penalty to the vehicle's scale (ratio of the typical per-step risk
 is worth more than any failure again while lower risk still pays. The paper leaves lambda_l to "user-specific
 preferences or environmental context"; this is that choice for the walking user.
 
+Close passes (issue 9; pedestrian only, ``CLOSE_PASS_M_BY_PROFILE``). Guiding a blind walker past a person
+closer than about 0.3 m is a failure even without contact, and the evaluation counts it as one (its
+``close_pass``), but the paper's reward only sees contacts and risk: a policy could reach the goal past people at
+0.1 m and be paid +1000 for it. The one-off -3000 makes such an arrival (+1000 - 3000) worse than a late one
+(-300) and better than giving up (-8000) or touching (-10000); the dense term, at most -20 per step (at contact),
+tells the policy which steps did it. Both are in the task and behaviour layers, which the pedestrian does not
+scale down (lambda_risk = 0.01 would have made them vanish). The clearance is the evaluation's: the exact
+distance between the ego's covering circles and the person's rectangle at the step (``MhhtofEnv.clearance_to_m``).
+
 The paper's "late arrival" and "early completion" are not defined precisely; the definitions above are ours.
 Early completion (issue 9): SPEC §9 says "share of time left", the paper (Table 4) "reward early task
 completion". The share was computed as (t_end - t) / t_end, the share of the whole episode's time left, while
@@ -57,6 +70,10 @@ from typing import NamedTuple
 
 #: lambda_risk by ego profile (module docstring: the pedestrian's risk per step is ~100x the vehicle's).
 LAYER_RISK_BY_PROFILE: dict[str, float] = {"vehicle": 1.0, "pedestrian": 0.01}
+#: Per profile: a clearance to a person below this is a failure even without contact [m] (the pedestrian: a
+#: blind walker guided within about 0.3 m of someone brushes past them; the vehicle has none). The evaluation
+#: counts it (``close_pass``) and the reward penalises it (``RewardConfig.close_pass_m``).
+CLOSE_PASS_M_BY_PROFILE: dict[str, float] = {"pedestrian": 0.3}
 
 
 @dataclass(frozen=True)
@@ -100,12 +117,21 @@ class RewardConfig:
     """Per unit of obstacle risk [reward per step]."""
     overspeed_per_mps: float = -1.0
     """Per m/s above the speed limit [reward per step]."""
+    close_pass_m: float = 0.0
+    """Clearance to a person below which a step is a close pass [m]; 0 = no close-pass terms (the default, so
+    a stored configuration without the field means what it meant; ``for_profile`` sets the pedestrian's)."""
+    close_pass: float = -3000.0
+    """Once per episode, on the first close-pass step [reward] (task layer)."""
+    personal_space_per_ratio: float = -20.0
+    """Per unit of 1 - c / close_pass_m on a close-pass step with clearance c [reward per step] (behaviour
+    layer)."""
 
     @classmethod
     def for_profile(cls, profile: str, **changes: float) -> "RewardConfig":
         """The default reward of ego profile ``profile`` (lambda_risk from ``LAYER_RISK_BY_PROFILE``, 1 for a
         profile not listed there), with ``changes`` applied."""
-        values = {"layer_risk": LAYER_RISK_BY_PROFILE.get(profile, 1.0)}
+        values = {"layer_risk": LAYER_RISK_BY_PROFILE.get(profile, 1.0),
+                  "close_pass_m": CLOSE_PASS_M_BY_PROFILE.get(profile, 0.0)}
         values.update(changes)
         return cls(**values)
 
@@ -119,7 +145,7 @@ class RewardConfig:
         for name in ("cost_scale", "lateral_ratio_cap"):
             if getattr(self, name) <= 0:
                 raise ValueError(f"RewardConfig.{name} must be > 0, got {getattr(self, name)!r}")
-        for name in ("layer_task", "layer_behaviour", "layer_risk"):
+        for name in ("layer_task", "layer_behaviour", "layer_risk", "close_pass_m"):
             if getattr(self, name) < 0:
                 raise ValueError(f"RewardConfig.{name} must be >= 0, got {getattr(self, name)!r}")
 
@@ -161,12 +187,17 @@ class StepOutcome(NamedTuple):
     """Ego risk of the chosen trajectory [-]."""
     obstacle_risk: float
     """Obstacle risk of the chosen trajectory [-]."""
+    person_clearance_m: float = math.inf
+    """Clearance of the ego to the nearest person at the new state [m] (inf: none present, or not measured
+    because the config has no close_pass_m)."""
+    first_close_pass: bool = False
+    """This is the episode's first step closer than close_pass_m to a person."""
 
 
 #: Keys of the per-term breakdown, in a fixed order (for logging).
 TERMS: tuple[str, ...] = (
-    "task/success", "task/early_bonus", "task/late_arrival", "task/collision", "task/failure",
-    "behaviour/lateral", "behaviour/speed", "behaviour/progress", "behaviour/cost",
+    "task/success", "task/early_bonus", "task/late_arrival", "task/collision", "task/failure", "task/close_pass",
+    "behaviour/lateral", "behaviour/speed", "behaviour/progress", "behaviour/cost", "behaviour/personal_space",
     "risk/ego", "risk/obstacle", "risk/overspeed",
 )
 
@@ -201,6 +232,8 @@ def compute_reward(config: RewardConfig, outcome: StepOutcome) -> tuple[float, d
         terms["task/late_arrival"] = config.late_arrival
     elif outcome.timeout:
         terms["task/failure"] = config.failure
+    if config.close_pass_m > 0.0 and outcome.first_close_pass:
+        terms["task/close_pass"] = config.close_pass
     # --- behaviour layer -----------------------------------------------------------------------------
     d_max = outcome.half_corridor_width_m
     if math.isfinite(d_max) and d_max > 0:
@@ -212,6 +245,9 @@ def compute_reward(config: RewardConfig, outcome: StepOutcome) -> tuple[float, d
     terms["behaviour/progress"] = config.progress_per_m * _finite(outcome.progress_m)
     gap = max(_finite(outcome.cost_ego - outcome.cost_min), 0.0)
     terms["behaviour/cost"] = config.cost_weight * gap / config.cost_scale
+    if config.close_pass_m > 0.0 and outcome.person_clearance_m < config.close_pass_m:
+        depth = 1.0 - max(outcome.person_clearance_m, 0.0) / config.close_pass_m
+        terms["behaviour/personal_space"] = config.personal_space_per_ratio * depth
     # --- risk layer ----------------------------------------------------------------------------------
     terms["risk/ego"] = config.ego_risk_weight * max(_finite(outcome.ego_risk), 0.0)
     terms["risk/obstacle"] = config.obstacle_risk_weight * max(_finite(outcome.obstacle_risk), 0.0)
@@ -225,4 +261,5 @@ def compute_reward(config: RewardConfig, outcome: StepOutcome) -> tuple[float, d
     return float(total), terms
 
 
-__all__ = ["RewardConfig", "StepOutcome", "compute_reward", "time_left_share", "TERMS"]
+__all__ = ["RewardConfig", "StepOutcome", "compute_reward", "time_left_share", "TERMS", "CLOSE_PASS_M_BY_PROFILE",
+           "LAYER_RISK_BY_PROFILE"]

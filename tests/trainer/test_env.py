@@ -10,8 +10,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from crafted_scenarios import (add_moving_car, add_static_car, planning_problem, straight_scenario,
-                               write_scenario)
+from crafted_scenarios import (add_moving_car, add_pedestrian_track, add_static_car, planning_problem,
+                               straight_scenario, write_scenario)
 from mhhtof.trainer.env import MhhtofEnv, select_split, split_of
 from mhhtof.trainer.env_config import EnvConfig
 
@@ -300,3 +300,44 @@ def test_bad_scenario_option(env):
         env.reset(options={"scenario": "nope"})
     with pytest.raises(ValueError, match="out of range"):
         env.reset(options={"scenario": 99})
+
+
+def test_close_pass_terms_through_step(tmp_path):
+    """The reward's close-pass terms come from the clearance the evaluation measures: a person standing 3 m
+    beside the lane centre, passed by the ego on its lane, with a threshold (3 m) that the pass falls below (the car keeps about 2.3 m).
+    The one-off term fires on exactly the first step below it; the dense term on every such step and with
+    the clearance of that step. The same scene with the vehicle's reward (no threshold) has neither."""
+    from mhhtof.runtime.world_model import PERSON_TYPES
+    from mhhtof.trainer.reward import RewardConfig
+    scenario = straight_scenario("ZAM_PersonBeside-1_1_T-1")
+    add_pedestrian_track(scenario, list(range(0, 121)), [[45.0, 3.0]] * 121, v_mps=0.0, orientation_rad=0.0)
+    path = write_scenario(tmp_path / "ZAM_PersonBeside-1_1_T-1.xml", scenario,
+                          planning_problem(150.0, (80, 120), v0_mps=8.0))
+    threshold = 3.0
+    env = MhhtofEnv([path], split="all", seed=0,
+                    env_config=EnvConfig(reward=RewardConfig(close_pass_m=threshold)))
+    env.reset(options={"scenario": 0})
+    firsts, dense, clearances = [], [], []
+    for _ in range(150):
+        _, _, terminated, truncated, info = env.step(np.zeros(6, dtype=np.float32))
+        terms = info["reward_terms"]
+        firsts.append(terms["task/close_pass"])
+        dense.append(terms["behaviour/personal_space"])
+        clearances.append(env.clearance_to_m(PERSON_TYPES))
+        if terminated or truncated:
+            break
+    close = [c < threshold for c in clearances]
+    assert any(close) and not all(close), [round(c, 2) for c in clearances]
+    first = close.index(True)
+    assert firsts[first] == -3000.0 and sum(1 for f in firsts if f != 0.0) == 1
+    for c, d in zip(clearances, dense):
+        expected = -20.0 * (1.0 - max(c, 0.0) / threshold) if c < threshold else 0.0
+        assert d == pytest.approx(expected)
+    vehicle = MhhtofEnv([path], split="all", seed=0)
+    assert vehicle.reward_config.close_pass_m == 0.0
+    vehicle.reset(options={"scenario": 0})
+    for _ in range(first + 5):
+        _, _, terminated, truncated, info = vehicle.step(np.zeros(6, dtype=np.float32))
+        assert info["reward_terms"]["task/close_pass"] == 0.0 and info["reward_terms"]["behaviour/personal_space"] == 0.0
+        if terminated or truncated:
+            break

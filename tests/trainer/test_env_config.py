@@ -104,7 +104,7 @@ def test_env_takes_the_config(tmp_path):
 def test_the_pedestrian_reward_weights_risk_at_the_walkers_scale():
     assert EnvConfig.for_profile("vehicle") == EnvConfig()
     ped = EnvConfig.for_profile("pedestrian")
-    assert ped.reward == RewardConfig(layer_risk=0.01) and ped.reward == RewardConfig.for_profile("pedestrian")
+    assert ped.reward == RewardConfig(layer_risk=0.01, close_pass_m=0.3) and ped.reward == RewardConfig.for_profile("pedestrian")
     assert EnvConfig.for_profile("pedestrian", paper_obs=True).paper_obs
     assert RewardConfig.for_profile("custom").layer_risk == 1.0
 

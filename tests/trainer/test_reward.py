@@ -118,3 +118,37 @@ def test_non_finite_inputs_give_finite_reward():
 def test_config_validation(field, value):
     with pytest.raises(ValueError, match=field):
         RewardConfig(**{field: value})
+
+
+def test_close_pass_terms_only_with_a_threshold():
+    """The pedestrian's close-pass terms: once -3000 on the first step below close_pass_m, and on every step
+    below it -20 (1 - c / close_pass_m); a config without the threshold (the vehicle's) has neither."""
+    cfg = RewardConfig.for_profile("pedestrian")
+    assert cfg.close_pass_m == 0.3 and RewardConfig.for_profile("vehicle").close_pass_m == 0.0
+    total, terms = compute_reward(cfg, _outcome(person_clearance_m=0.15, first_close_pass=True))
+    assert terms["task/close_pass"] == -3000.0
+    assert terms["behaviour/personal_space"] == pytest.approx(-10.0)
+    assert total == pytest.approx(-3010.0)
+    _, later = compute_reward(cfg, _outcome(person_clearance_m=0.0, first_close_pass=False))
+    assert later["task/close_pass"] == 0.0 and later["behaviour/personal_space"] == pytest.approx(-20.0)
+    _, inside = compute_reward(cfg, _outcome(person_clearance_m=-0.2))   # overlapping: as at contact
+    assert inside["behaviour/personal_space"] == pytest.approx(-20.0)
+    _, clear = compute_reward(cfg, _outcome(person_clearance_m=0.31))
+    assert clear["behaviour/personal_space"] == 0.0 and clear["task/close_pass"] == 0.0
+    _, vehicle = compute_reward(RewardConfig.for_profile("vehicle"), _outcome(person_clearance_m=0.0,
+                                                                              first_close_pass=True))
+    assert vehicle["task/close_pass"] == 0.0 and vehicle["behaviour/personal_space"] == 0.0
+
+
+def test_close_pass_after_reaching_the_goal_is_worse_than_a_late_arrival():
+    cfg = RewardConfig.for_profile("pedestrian")
+    reached_close, _ = compute_reward(cfg, _outcome(goal_reached=True, person_clearance_m=0.1, first_close_pass=True))
+    late, _ = compute_reward(cfg, _outcome(late_arrival=True))
+    timeout, _ = compute_reward(cfg, _outcome(timeout=True))
+    assert timeout < reached_close < late
+
+
+def test_evaluation_and_reward_share_the_close_pass_threshold():
+    from mhhtof.trainer.evaluation import CLOSE_PASS_M
+    from mhhtof.trainer.reward import CLOSE_PASS_M_BY_PROFILE
+    assert CLOSE_PASS_M is CLOSE_PASS_M_BY_PROFILE
