@@ -13,8 +13,8 @@ scenarios, the main job's evaluation set, so the default models never train on t
 not bundled, their validation files are generated like the training files); training =
 ``pedestrian_train_scenarios`` scenarios (450 by default: 50 per family), spread evenly over the families, from
 seed ``pedestrian_train_seed_start`` (1000) upward; the seeds between the two (5 .. 9 of every family) are the
-test set of the reproduction report (``pedestrian_test_pairs``). A seed's difficulty level is ``seed % 3`` in the everyday
-families, so both sets hold every level. The two seed ranges are disjoint by construction, and the family set
+test set of the reproduction report (``pedestrian_test_pairs``). A seed's difficulty level is ``seed % 3`` in the
+everyday families, so both sets hold every level. The two seed ranges are disjoint by construction, and the family set
 is the generator's ``FAMILIES``, so families added to the generator join both sets. Generated files are cached
 outside the repository (``--scenario-cache``, else ``$MHHTOF_CACHE/scenarios``, else
 ``$XDG_CACHE_HOME/mhhtof/scenarios``, else ``~/.cache/mhhtof/scenarios``), in a folder named by a hash of the
@@ -216,6 +216,6 @@ def clear_cache(cache_dir: Path | None = None) -> None:
     shutil.rmtree(Path(cache_dir or default_cache_dir()), ignore_errors=True)
 
 
-__all__ = ["ScenarioSets", "NoScenariosError", "REPORT_SCENARIOS", "default_sets", "vehicle_sets", "pedestrian_sets", "explicit_sets",
-           "pedestrian_pairs", "pedestrian_test_pairs", "PEDESTRIAN_TEST_SEEDS", "generated_scenarios", "default_cache_dir", "generator_fingerprint", "shards",
-           "clear_cache"]
+__all__ = ["ScenarioSets", "NoScenariosError", "REPORT_SCENARIOS", "default_sets", "vehicle_sets", "pedestrian_sets",
+           "explicit_sets", "pedestrian_pairs", "pedestrian_test_pairs", "PEDESTRIAN_TEST_SEEDS", "generated_scenarios",
+           "default_cache_dir", "generator_fingerprint", "shards", "clear_cache"]

@@ -351,6 +351,8 @@ class HeldOut:
     n_train: int = 0
     """Training files of the runs (the largest count among them) [-]."""
     test: tuple[Path, ...] = ()
+    """(pedestrian) The test scenes: generated seeds no run trained on or chose its best model on (the report's
+    "Table 8 (pedestrian, test)", where the findings judge the pedestrian); empty for the vehicle."""
 
     @property
     def files(self) -> tuple[Path, ...]:
@@ -395,7 +397,8 @@ def held_out(profile: str, run_dirs: Sequence[Path], budget: Budget, cache_dir: 
     test: tuple[Path, ...] = ()
     if profile == "pedestrian":
         pairs = pedestrian_test_pairs(config)[:budget.max_test_scenarios]
-        test = tuple(p for p in generated_scenarios(pairs, cache_dir) if p.name not in {v.name for v in val})
+        val_names = {v.name for v in val}
+        test = tuple(p for p in generated_scenarios(pairs, cache_dir) if p.name not in val_names)
     report: tuple[Path, ...] = ()
     if profile == "vehicle":
         root = shared_scenarios_dir()
