@@ -75,12 +75,17 @@ class PlannerConfig:
     plus the farthest it can travel by each step at the physical acceleration) are dropped [m]. The default is
     the costs' largest cut-off (MTO influence, OPP and SC: 30 m), which also covers the following speed cap's
     look-ahead at the vehicle's speeds (prepare.load_obstacles)."""
-    person_clearance_m: float = 0.0
+    person_clearance_m: float = 0.35
     """Personal space [m] kept to persons (obstacles of type PEDESTRIAN or BICYCLE): their footprint is grown
     by this much on every side when the obstacles are loaded, so the collision test (and the clearance terms)
-    treat passing closer as a contact. The pedestrian profile keeps 0.35 m (guiding a user past a person closer
-    than about 0.3 m is a failure even without contact, plus 0.05 m for tracking); a car's 0 leaves it to the
-    costs. The planner's reported min_clearance_m is measured to the grown footprints."""
+    treat passing closer as a contact. Both profiles keep 0.35 m: guiding a user past a person closer than about
+    0.3 m is a failure even without contact (plus 0.05 m for tracking), and a car has no business closer to a
+    person either. With it the least-harm answer prefers candidates that keep clear of every person's body
+    (kernels/emergency.py). For the car it was 0 until issue 8's pedestrian class: on the 63 development files
+    the 0.35 m turned the collision of ZAM_Urban-3_155_P (a standing car walked into by a crowd's pedestrian)
+    into a wait and a timeout, raised the smallest clearance to a person in every file with pedestrians
+    (DEU_Ffb-1_366_P 0.21 -> 0.68 m, OSC_PedestrianCollision-1_1 0.31 -> 0.67 m) and changed no other outcome.
+    0 = none (the costs alone). The planner's reported min_clearance_m is measured to the grown footprints."""
     back_step_mps: float = 0.0
     """A holonomic walker in the low-speed lateral mode (planner.py) may walk back at this speed [m/s] as an
     emergency answer, when no forward candidate within the physical limits keeps clear (kernels/emergency.py): a
@@ -234,7 +239,7 @@ class PlannerConfig:
             defaults.update(lateral_spacing_m=0.2, off_path_max_m=5.0, complexity_obstacles_norm=8.0,
                             complexity_kappa_norm_per_m=1.0, complexity_lookahead_m=6.0, obstacle_interaction_m=15.0,
                             stop_margin_m=0.5, low_speed_lateral_below_mps=0.5, horizon_s=5.0,
-                            person_clearance_m=0.35, back_step_mps=0.45)
+                            back_step_mps=0.45)
         defaults.update(overrides)
         return cls(**defaults)
 
