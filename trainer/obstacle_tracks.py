@@ -2,7 +2,7 @@
 
 ``obstacle_tracks(scenario, ego, min_end_step)`` reads every obstacle of a scenario into arrays per scenario time
 step ([x, y, theta, v] of the footprint's centre, and a valid flag) and says what it did with the obstacles that
-needed more than reading (``ObstacleTracks.repairs``) or were left out (``ObstacleTracks.dropped``).
+needed more than reading (``TrackReading.repairs``) or were left out (``TrackReading.dropped``).
 
 Sources:
 
@@ -83,8 +83,10 @@ _TYPE_MAP = {
 }
 
 
-class ObstacleTracks(NamedTuple):
-    """What :func:`obstacle_tracks` returns (K kept obstacles, T scenario time steps)."""
+class TrackReading(NamedTuple):
+    """What :func:`obstacle_tracks` returns (K kept obstacles, T scenario time steps): the file's reading, with
+    what was dropped and repaired. The planner's view of the same arrays is ``runtime.scenario_tracks.ObstacleTracks``
+    (built from the scenario world by ``trainer.planning_context.world_tracks``)."""
 
     ids: list[int]
     """Kept obstacles, in array order (dynamic by id, then static by id)."""
@@ -121,7 +123,7 @@ class _Track(NamedTuple):
     note: str = ""      # what reading the file had to decide ("" when nothing)
 
 
-def obstacle_tracks(scenario, ego: EgoState, min_end_step: int) -> ObstacleTracks:
+def obstacle_tracks(scenario, ego: EgoState, min_end_step: int) -> TrackReading:
     """The scenario's obstacles as tracks (see the module docstring); ``min_end_step`` is the goal's last step."""
     from commonroad.prediction.prediction import SetBasedPrediction
 
@@ -211,7 +213,7 @@ def obstacle_tracks(scenario, ego: EgoState, min_end_step: int) -> ObstacleTrack
         ok = (steps >= 0) & np.isfinite(values).all(axis=1)
         states[row, steps[ok]] = values[ok]
         valid[row, steps[ok]] = True
-    return ObstacleTracks(ids, states, valid, np.array(static, dtype=bool), np.array(lengths, dtype=np.float64),
+    return TrackReading(ids, states, valid, np.array(static, dtype=bool), np.array(lengths, dtype=np.float64),
                           np.array(widths, dtype=np.float64), np.array(types, dtype=np.int64), dropped, repairs,
                           corrected)
 
@@ -493,5 +495,5 @@ def _shape_dims(shape) -> tuple[float, float, np.ndarray]:
     raise TypeError(f"unsupported obstacle shape {type(shape).__name__}")
 
 
-__all__ = ["ObstacleTracks", "obstacle_tracks", "SELF_MATCH_TOLERANCE", "MAX_SPEED_MPS", "MAX_SPEED_OTHER_MPS",
+__all__ = ["TrackReading", "obstacle_tracks", "SELF_MATCH_TOLERANCE", "MAX_SPEED_MPS", "MAX_SPEED_OTHER_MPS",
            "GAP_SPEED_FACTOR", "GAP_SPEED_MARGIN_MPS"]
