@@ -859,8 +859,10 @@ class Planner:
         return status
 
     def _fail(self, result: PlanResult, status: PlanStatus, t0: int) -> PlanStatus:
-        """Error statuses: zeroed trajectory, NaN costs, continuity forgotten."""
+        """Error statuses: zeroed trajectory, NaN costs, continuity forgotten (a walk back too: the next start
+        is the measurement's, clamped to forward motion)."""
         self._prev_ok = False
+        self._backing = False
         result.trajectory[:] = 0.0
         result.frenet[:] = 0.0
         result.phi[:] = 0.0

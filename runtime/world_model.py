@@ -353,7 +353,7 @@ class ObstacleType(IntEnum):
     STATIC = 7
 
 
-#: The obstacle types that are people: the walkers and the riders a walking user must keep a personal space to
+#: The obstacle types that are people: the walkers and the riders the ego keeps a personal space to
 #: (the planner's ``PlannerConfig.person_clearance_m``, the evaluation's close passes, the reward's).
 PERSON_TYPES: tuple[int, ...] = (int(ObstacleType.PEDESTRIAN), int(ObstacleType.BICYCLE))
 

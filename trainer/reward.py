@@ -2,7 +2,7 @@
 
     r_t = lambda_task * sum_k r_task,k + lambda_behaviour * sum_k r_behaviour,k + lambda_risk * sum_k r_risk,k
 
-Task layer (sparse, on the step that ends the episode):
+Task layer (sparse: on the step that ends the episode; the close pass on the step it first happens):
     success          +1000 when the planning problem's goal is reached
     early bonus      up to +300, times the share of the goal's time window still left when it is reached:
                      (t_end - t) / (t_end - t_start) in goal steps (``time_left_share``; 1 for a window of one
@@ -46,8 +46,10 @@ Close passes (issue 9; pedestrian only, ``CLOSE_PASS_M_BY_PROFILE``). Guiding a 
 closer than about 0.3 m is a failure even without contact, and the evaluation counts it as one (its
 ``close_pass``), but the paper's reward only sees contacts and risk: a policy could reach the goal past people at
 0.1 m and be paid +1000 for it. The one-off -3000 makes such an arrival (+1000 - 3000) worse than a late one
-(-300) and better than giving up (-8000) or touching (-10000); the dense term, at most -20 per step (at contact),
-tells the policy which steps did it. Both are in the task and behaviour layers, which the pedestrian does not
+(-300) and better than giving up (-8000) or touching (-10000; touching a person is a close pass too, -13000 in
+all); the dense term, at most -20 per step (at contact), tells the policy which steps did it. The reset state
+gets no reward (no action led to it), so a scene that starts within 0.3 m of a person is a close pass in the
+evaluation (which checks the initial state too) but costs the policy nothing until a step stays that close. Both are in the task and behaviour layers, which the pedestrian does not
 scale down (lambda_risk = 0.01 would have made them vanish). The clearance is the evaluation's: the exact
 distance between the ego's covering circles and the person's rectangle at the step (``MhhtofEnv.clearance_to_m``).
 

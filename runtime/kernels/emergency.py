@@ -16,7 +16,7 @@ the physical deceleration, whose lateral offset may still change (a swerve while
    first contact on), then the lower J1.
    This is the answer to traffic that closes from behind, or to a contact that nothing within the physical
    limits avoids: the later the contact, the more time the other road user has to react.
-   With a personal space around persons (config.person_clearance_m > 0, the pedestrian profile), "touching"
+   With a personal space around persons (config.person_clearance_m > 0; both profiles keep 0.35 m), "touching"
    a person means coming inside the personal space, which on a sidewalk narrower than a walker's personal-
    space band, or in a crowd, no candidate can avoid. There the latest-contact rule chose to stand or creep
    where the walker's path runs (a standing ego has the lowest impact speed), and a walker who does not yield

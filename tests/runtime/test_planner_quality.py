@@ -62,13 +62,13 @@ def test_pedestrian_at_rest_sidesteps_an_oncoming_walker():
 
 def test_pedestrian_without_low_speed_mode_cannot_sidestep():
     # SPEC §3's d(s) alone: at rest a comfort candidate keeps d, so no comfort answer avoids the walker (the
-    # motivating bug); only the emergency answers (physical limits) get out of its way. (They used to come within
-    # 0.3 m; since the least-harm answer prefers the largest physical clearance they keep about 0.39 m.)
+    # motivating bug); only the emergency answers (physical limits) get out of its way. They used to come within
+    # 0.3 m (a close pass); since the least-harm answer prefers the largest physical clearance they keep ~0.4 m.
     cfg = PlannerConfig.for_profile("pedestrian", low_speed_lateral_below_mps=0.0)
     min_gap, statuses, _ = _walk_to_meet(cfg, 4.5)
     emergency = {PlanStatus.EMERGENCY_BRAKE, PlanStatus.EMERGENCY_EVASIVE, PlanStatus.LEAST_HARM,
                  PlanStatus.NO_FEASIBLE}
-    assert emergency & set(statuses) and min_gap > 0.0
+    assert emergency & set(statuses) and min_gap > 0.3, min_gap     # no close pass
 
 
 def test_low_speed_lateral_mode_needs_a_holonomic_profile():

@@ -303,7 +303,7 @@ def test_a_walker_at_the_mouth_of_a_passage_steps_back_out_of_a_person_s_way():
 
     gap, x_min, statuses = run(cfg)
     assert gap > 0.0 and x_min < 10.0 - 0.35                   # no contact: it left the passage backwards
-    assert statuses[0] in (PlanStatus.EMERGENCY_EVASIVE, PlanStatus.LEAST_HARM)   # the back-step began it
+    assert statuses[0] in (PlanStatus.EMERGENCY_EVASIVE, PlanStatus.LEAST_HARM)   # an emergency answer began it
     gap0, x_min0, _ = run(cfg.with_overrides(back_step_mps=0.0))
     assert gap0 <= 0.0 and x_min0 >= 10.4 - 1e-6                # the case needs the back-step: without, contact
 
