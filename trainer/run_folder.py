@@ -176,6 +176,18 @@ def env_record(env: Any) -> dict[str, Any]:
     return record
 
 
+def changed_fields(recorded: Any, current: Any, prefix: str = "") -> list[str]:
+    """"path: recorded -> current" for every leaf of two JSON-like values (dicts compared key by key) that differs;
+    a key on one side only counts as changed (missing: None)."""
+    if isinstance(recorded, dict) and isinstance(current, dict):
+        out: list[str] = []
+        for key in sorted(set(recorded) | set(current), key=str):
+            name = f"{prefix}.{key}" if prefix else str(key)
+            out += changed_fields(recorded.get(key), current.get(key), name)
+        return out
+    return [] if recorded == current else [f"{prefix or '(value)'}: {recorded!r} -> {current!r}"]
+
+
 def command_line() -> str:
     return " ".join([Path(sys.argv[0]).name, *sys.argv[1:]])
 

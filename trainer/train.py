@@ -112,7 +112,10 @@ def train(config: TrainConfig, ppo: PPOConfig, out_dir: Path | str, sets: Scenar
 def resume_run(out_dir: Path | str, total_steps: int | None = None, *, progress: bool = True,
                extra_callbacks: Sequence[Any] = (), log: Callable[[str], None] | None = None) -> TrainResult:
     """Continue the run in ``out_dir`` from its newest checkpoint up to ``total_steps`` (default: the recorded
-    total). The configuration and the scenario lists are the recorded ones."""
+    total). The configuration and the scenario lists are the recorded ones. The planner is today's: when its
+    settings differ from the ones the run started with (config.json's env.planner_config, against
+    ``PlannerConfig.for_profile``), a warning names them and the resume record keeps them ("planner_changes"), as
+    a policy trained on one planner and continued on another has to be read with that in mind."""
     log = log or _stderr
     paths = RunPaths(out_dir)
     if not paths.config.is_file():
@@ -135,14 +138,30 @@ def resume_run(out_dir: Path | str, total_steps: int | None = None, *, progress:
     missing = [p for p in (*sets.train, *sets.val) if not p.is_file()]
     if missing:
         raise RunFolderError(f"{paths.root}: {len(missing)} recorded scenario files are gone, e.g. {missing[0]}")
+    changes = planner_changes(record, config.profile)
+    if changes:
+        log(f"warning: {paths.root}: the planner's settings differ from the ones this run started with "
+            f"({len(changes)}): " + "; ".join(changes[:6]) + ("; ..." if len(changes) > 6 else "")
+            + "; training goes on with the current planner")
     return _run(config, ppo, env_config, paths, sets, get_variant(config.variant), resume_from=latest,
-                progress=progress,
-                extra_callbacks=extra_callbacks, log=log)
+                progress=progress, extra_callbacks=extra_callbacks, log=log, planner_changed=changes)
+
+
+def planner_changes(record: dict[str, Any], profile: str) -> list[str]:
+    """The planner settings that differ between a run's config.json (``record``; its env.planner_config) and
+    today's ``PlannerConfig.for_profile(profile)`` ("field: recorded -> current"); [] when the run recorded none."""
+    from mhhtof.runtime.config import PlannerConfig
+    from mhhtof.trainer.run_folder import changed_fields, jsonable
+
+    recorded = record.get("env", {}).get("planner_config")
+    if recorded is None:
+        return []
+    return changed_fields(recorded, jsonable(PlannerConfig.for_profile(profile)))
 
 
 def _run(config: TrainConfig, ppo: PPOConfig, env_config: EnvConfig, paths: RunPaths, sets: ScenarioSets, variant, *,
          resume_from: tuple[int, Path] | None, progress: bool, extra_callbacks: Sequence[Any],
-         log: Callable[[str], None]) -> TrainResult:
+         log: Callable[[str], None], planner_changed: Sequence[str] = ()) -> TrainResult:
     from stable_baselines3.common.callbacks import CallbackList
     from stable_baselines3.common.vec_env import VecNormalize
 
@@ -179,7 +198,7 @@ def _run(config: TrainConfig, ppo: PPOConfig, env_config: EnvConfig, paths: RunP
                 state.evals_without_improvement = 0
             state.stopped_early, state.stop_reason = False, ""
             _adopt_best_folder(paths, state)
-            _record_resume(paths, step, config.total_steps)
+            _record_resume(paths, step, config.total_steps, planner_changed)
             log(f"resuming {paths.root} from step {step} (checkpoint {folder.name}) to {config.total_steps}")
         model.set_logger(_logger(paths, start_step, log))
         bar = ProgressCallback(config.total_steps, enabled=progress)
@@ -238,10 +257,11 @@ def _write_config(paths: RunPaths, config: TrainConfig, ppo: PPOConfig, env_conf
     })
 
 
-def _record_resume(paths: RunPaths, step: int, total_steps: int) -> None:
+def _record_resume(paths: RunPaths, step: int, total_steps: int, planner_changed: Sequence[str] = ()) -> None:
     record = read_json(paths.config)
     record.setdefault("resumes", []).append({"from_step": step, "total_steps": total_steps,
-                                             "command": command_line(), "time": now_iso(), "git": git_state()})
+                                             "command": command_line(), "time": now_iso(), "git": git_state(),
+                                             "planner_changes": list(planner_changed)})
     record["train"]["total_steps"] = total_steps
     write_json(paths.config, record)
 
@@ -266,4 +286,4 @@ def _stderr(message: str) -> None:
     print(message, file=sys.stderr, flush=True)
 
 
-__all__ = ["train", "resume_run", "TrainResult", "RunFolderError", "make_vec_env", "tensorboard_available"]
+__all__ = ["train", "resume_run", "planner_changes", "TrainResult", "RunFolderError", "make_vec_env", "tensorboard_available"]

@@ -15,8 +15,8 @@ from typer.testing import CliRunner
 
 from mhhtof.trainer.bundled import bundled_scenarios
 from mhhtof.trainer.env_config import EnvConfig
-from mhhtof.trainer.run_folder import RunPaths, read_json
-from mhhtof.trainer.train import RunFolderError, resume_run, train
+from mhhtof.trainer.run_folder import RunPaths, read_json, write_json
+from mhhtof.trainer.train import RunFolderError, planner_changes, resume_run, train
 from mhhtof.trainer.train_config import PPOConfig, TrainConfig
 from mhhtof.trainer.trained_policy import TrainedPolicy
 from mhhtof.trainer.training_data import ScenarioSets
@@ -132,15 +132,23 @@ def test_resume_continues_the_step_count(tmp_path):
         train(config, TINY_PPO, out, _sets(), progress=False)
     with pytest.raises(RunFolderError, match="larger --steps"):
         resume_run(out, 256, progress=False)
-    second = resume_run(out, 768, progress=False)
-    assert (second.start_step, second.steps) == (256, 768)
     paths = RunPaths(out)
+    record = read_json(paths.config)
+    assert planner_changes(record, record["profile"]) == []       # started on today's planner
+    # a run that started on another planner (the personal space was 0 for the car before issue 8's change)
+    record["env"]["planner_config"]["person_clearance_m"] = 0.0
+    write_json(paths.config, record)
+    lines: list[str] = []
+    second = resume_run(out, 768, progress=False, log=lines.append)
+    assert (second.start_step, second.steps) == (256, 768)
+    assert any(line.startswith("warning:") and "person_clearance_m: 0.0 -> 0.35" in line for line in lines), lines
     steps = [row["step"] for row in read_json(paths.eval_json)["evaluations"]]
     assert steps == [0, 128, 256, 384, 512, 640, 768]
     assert paths.latest_checkpoint()[0] == 768
     assert TrainedPolicy.load(out, which="final").model.num_timesteps == 768
     cfg = read_json(paths.config)
     assert [r["from_step"] for r in cfg["resumes"]] == [256] and cfg["train"]["total_steps"] == 768
+    assert cfg["resumes"][0]["planner_changes"] == ["person_clearance_m: 0.0 -> 0.35"]
     assert sorted(p.name for p in paths.tensorboard.glob("progress_*.csv")) == ["progress_0000000000.csv",
                                                                              "progress_0000000256.csv"]
 
@@ -179,3 +187,10 @@ def test_commands_say_in_one_line_that_they_need_the_train_extra(command):
     assert done.returncode == 2
     lines = [line for line in done.stderr.splitlines() if line.strip()]
     assert len(lines) == 1 and "train extra" in lines[0] and "torch" in lines[0], done.stderr
+
+
+def test_changed_fields_names_every_differing_leaf():
+    from mhhtof.trainer.run_folder import changed_fields
+    assert changed_fields({"a": 1, "b": {"c": 2.0, "d": [1, 2]}}, {"a": 1, "b": {"c": 2.0, "d": [1, 2]}}) == []
+    assert changed_fields({"a": 1, "b": {"c": 2.0}, "gone": 3}, {"a": 2, "b": {"c": 2.5}, "new": 4}) == [
+        "a: 1 -> 2", "b.c: 2.0 -> 2.5", "gone: 3 -> None", "new: None -> 4"]
