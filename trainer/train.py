@@ -286,4 +286,5 @@ def _stderr(message: str) -> None:
     print(message, file=sys.stderr, flush=True)
 
 
-__all__ = ["train", "resume_run", "planner_changes", "TrainResult", "RunFolderError", "make_vec_env", "tensorboard_available"]
+__all__ = ["train", "resume_run", "planner_changes", "TrainResult", "RunFolderError", "make_vec_env",
+           "tensorboard_available"]
