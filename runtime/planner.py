@@ -796,25 +796,24 @@ class Planner:
         if not finite:
             return self._fail(result, PlanStatus.ERROR_INPUT, time.perf_counter_ns())
         sc = self._scalars
+        best = int(ist[_cy.I_BEST])
+        # the chosen candidate's profile walks back (the back-step of the emergency pass)
+        backed = (sc[7] == 0.0 and best >= 0
+                  and float(self._lon_info[int(self._cand_info[best, _cy.CI_LON]), LI_ARC]) < 0.0)
         if sc[7] != 0.0:                 # finalize had no chosen row: the braking trajectory
             status = PlanStatus.NO_FEASIBLE
         elif emergency_kind < 0:
             status = PlanStatus.OK_DEADLINE if deadline_hit else PlanStatus.OK
         elif emergency_kind == _em.KIND_FREE:
-            best = int(ist[_cy.I_BEST])
             d_end = float(self._cand_info[best, _cy.CI_D_END])
             speeding_up = result.trajectory[-1, 4] > result.trajectory[0, 4] + 0.1
-            backing = float(self._lon_info[int(self._cand_info[best, _cy.CI_LON]), LI_ARC]) < 0.0
-            evasive = abs(d_end - float(self._start[FS_D])) > _em.EVASIVE_OFFSET_M or speeding_up or backing
+            evasive = abs(d_end - float(self._start[FS_D])) > _em.EVASIVE_OFFSET_M or speeding_up or backed
             status = PlanStatus.EMERGENCY_EVASIVE if evasive else PlanStatus.EMERGENCY_BRAKE
         elif emergency_kind == _em.KIND_LEAST_HARM:
             status = PlanStatus.LEAST_HARM
         else:
             status = PlanStatus.NO_FEASIBLE
         emergency = sc[7] != 0.0 or emergency_kind >= 0
-        best = int(ist[_cy.I_BEST])
-        backed = (sc[7] == 0.0 and best >= 0
-                  and float(self._lon_info[int(self._cand_info[best, _cy.CI_LON]), LI_ARC]) < 0.0)
         self._backing = bool(self._prm[_cy.P_BACK_STEP] > 0.0
                              and (backed or (self._backing and float(result.frenet[1, 1]) < 0.0)))
         self._prev_ok = True

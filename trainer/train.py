@@ -29,8 +29,9 @@ from typing import Any
 
 from mhhtof.trainer.env_config import EnvConfig
 from mhhtof.trainer.env_factory import EnvFactory
-from mhhtof.trainer.run_folder import (RUN_SCHEMA, RunPaths, command_line, env_record, git_state, now_iso,
-                                       read_json, save_model, versions, write_json)
+from mhhtof.runtime.config import PlannerConfig
+from mhhtof.trainer.run_folder import (RUN_SCHEMA, RunPaths, changed_fields, command_line, env_record, git_state,
+                                       jsonable, now_iso, read_json, save_model, versions, write_json)
 from mhhtof.trainer.train_config import PPOConfig, TrainConfig, config_from_dict
 from mhhtof.trainer.training_data import ScenarioSets, default_sets, shards
 from mhhtof.trainer.variants import algorithm_class, build_model, get_variant
@@ -150,9 +151,6 @@ def resume_run(out_dir: Path | str, total_steps: int | None = None, *, progress:
 def planner_changes(record: dict[str, Any], profile: str) -> list[str]:
     """The planner settings that differ between a run's config.json (``record``; its env.planner_config) and
     today's ``PlannerConfig.for_profile(profile)`` ("field: recorded -> current"); [] when the run recorded none."""
-    from mhhtof.runtime.config import PlannerConfig
-    from mhhtof.trainer.run_folder import changed_fields, jsonable
-
     recorded = record.get("env", {}).get("planner_config")
     if recorded is None:
         return []
