@@ -28,6 +28,55 @@ def silence_native_leak_report() -> None:
     atexit.register(_close_stderr)
 
 
+def run_folder_of(spec: str) -> Path | None:
+    """The training run folder a --policy value names (the folder itself, or the run that holds a checkpoint
+    file or a best/ or checkpoints/step_N/ folder), or None for any other policy."""
+    path = Path(spec)
+    if not path.exists():
+        return None
+    for folder in [path if path.is_dir() else path.parent, *path.resolve().parents][:4]:
+        if (folder / "config.json").is_file():
+            return folder
+    return None
+
+
+def trained_elsewhere(run_dir: Path, profile: str) -> str | None:
+    """One line when the run trained on other planner settings or other planner code than this checkout's
+    (``train.planner_changes``; the runtime/ files that differ from the run's recorded git commit, where this
+    is a git checkout that has that commit), None when nothing differs or nothing can be told."""
+    import subprocess
+
+    from mhhtof.trainer.run_folder import git_state, read_json
+    from mhhtof.trainer.train import planner_changes
+
+    try:
+        record = read_json(run_dir / "config.json")
+    except (OSError, ValueError):
+        return None
+    changes = planner_changes(record, profile)
+    commit = (record.get("git") or {}).get("commit")
+    changed_code: list[str] = []
+    if commit and git_state().get("commit") not in (None, commit):
+        root = Path(__file__).resolve().parents[2]
+        try:
+            done = subprocess.run(["git", "-C", str(root), "diff", "--name-only", commit, "--", "runtime"],
+                                  capture_output=True, text=True, timeout=20)
+            if done.returncode == 0:
+                changed_code = [line for line in done.stdout.splitlines() if line.endswith(".py")]
+        except (OSError, subprocess.SubprocessError):
+            pass
+    if not changes and not changed_code:
+        return None
+    parts = []
+    if changes:
+        parts.append(f"planner settings {'; '.join(changes)}")
+    if changed_code:
+        names = ", ".join(changed_code) if len(changed_code) <= 4 else f"{len(changed_code)} files"
+        parts.append(f"runtime code since its commit {commit[:9]}: {names}")
+    return (f"note: {run_dir} was trained before changes to the planner ({'; '.join(parts)}); it is evaluated "
+            "on this checkout's planner")
+
+
 @app.command("evaluate")
 def evaluate(
     scenarios: list[Path] = typer.Option(None, "--scenarios", help="Scenario XML files or folders (several "
@@ -85,6 +134,11 @@ def evaluate(
         bar.set_postfix_str(name[:40])
         bar.update(1)
 
+    for spec in policies:
+        run_dir = run_folder_of(spec)
+        note = trained_elsewhere(run_dir, profile) if run_dir is not None else None
+        if note:
+            typer.echo(note, err=True)
     reports = []
     for spec, folder in zip(policies, folders):
         try:

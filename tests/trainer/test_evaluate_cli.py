@@ -114,3 +114,24 @@ def test_scenario_commands_without_the_train_extra_say_so_in_one_line(tmp_path):
         lines = proc.stderr.strip().splitlines()
         assert len(lines) == 1 and "needs the train extra" in lines[0] and "Traceback" not in proc.stderr, lines
         assert "tqdm" in lines[0] and "commonroad-io" in lines[0] and "mhhtof[train]" in lines[0]
+
+
+def test_a_run_trained_on_other_planner_settings_is_named(tmp_path):
+    from mhhtof.cli.evaluate import run_folder_of, trained_elsewhere
+    from mhhtof.runtime.config import PlannerConfig
+    from mhhtof.trainer.run_folder import git_state, jsonable, write_json
+
+    run = tmp_path / "vehicle-lstm-resb-s0"
+    (run / "best").mkdir(parents=True)
+    (run / "best" / "model.zip").write_bytes(b"")
+    planner = jsonable(PlannerConfig.for_profile("vehicle"))
+    record = {"profile": "vehicle", "env": {"planner_config": planner}, "git": git_state()}
+    write_json(run / "config.json", record)
+    assert run_folder_of(str(run)) == run
+    assert run_folder_of(str(run / "best" / "model.zip")) == run       # a checkpoint names its run
+    assert run_folder_of("fixed") is None and run_folder_of(str(tmp_path)) is None
+    assert trained_elsewhere(run, "vehicle") is None                     # this checkout's settings and commit
+    planner["person_clearance_m"] = 0.0
+    write_json(run / "config.json", record)
+    note = trained_elsewhere(run, "vehicle")
+    assert note.startswith("note: ") and "person_clearance_m: 0.0 -> 0.35" in note
