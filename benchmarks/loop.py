@@ -91,6 +91,8 @@ class LoopBenchConfig:
             raise ValueError(f"profile must be one of {sorted(WORKLOADS)}, got {self.profile!r}")
         if not (math.isfinite(self.rate_hz) and self.rate_hz > 0):
             raise ValueError("rate_hz must be > 0")
+        if not (math.isfinite(self.budget_ms) and self.budget_ms >= 0.5):
+            raise ValueError("budget_ms must be >= 0.5 (LoopConfig.min_budget_ms)")
         if self.kernels not in ("auto", "jit", "aot"):
             raise ValueError(f"kernels must be auto, jit or aot, got {self.kernels!r}")
         known = {w[0] for w in WORKLOADS[self.profile]}
@@ -300,9 +302,44 @@ def _stop(proc: subprocess.Popen | None) -> None:
         proc.wait(timeout=3.0)
 
 
-def _timed_run(loop, source, cycles: int, fast: bool, rate_hz: float, budget_ms: float):
-    """One run of a prepared loop; returns (summary, wall_s, cpu_s)."""
+class PlanTally:
+    """A telemetry sink: what the budget left of each cycle's plan. Counts the cycles whose stage 2 the deadline
+    cut (status OK_DEADLINE: the best of the candidates visited so far was returned) and keeps the candidates
+    generated per cycle (fewer than the grid when stage 1 shrank the cluster to fit the budget)."""
+
+    def __init__(self, capacity: int) -> None:
+        from mhhtof.runtime.loop.telemetry import COL
+        from mhhtof.runtime.planner import PlanStatus
+        self._status, self._cand = COL["status"], COL["n_candidates"]
+        self._cut_status = float(PlanStatus.OK_DEADLINE)
+        self.candidates = np.zeros(capacity)
+        self.n = self.cut = 0
+
+    def reset(self) -> None:
+        self.n = self.cut = 0
+
+    def __call__(self, row: np.ndarray) -> None:
+        if self.n < self.candidates.size:
+            self.candidates[self.n] = row[self._cand]
+            self.n += 1
+        if row[self._status] == self._cut_status:
+            self.cut += 1
+
+    def as_dict(self, grid_candidates: int) -> dict[str, Any]:
+        c = self.candidates[:self.n]
+        c = c[np.isfinite(c)]
+        return {"budget_cut_cycles": int(self.cut),
+                "candidates_generated_min": int(c.min()) if c.size else None,
+                "candidates_generated_p50": float(np.median(c)) if c.size else None,
+                "cycles_with_fewer_candidates": int((c < grid_candidates).sum())}
+
+
+def _timed_run(loop, source, cycles: int, fast: bool, rate_hz: float, budget_ms: float,
+               tally: PlanTally | None = None):
+    """One run of a prepared loop (``tally``: its sink, reset first); returns (summary, wall_s, cpu_s)."""
     from mhhtof.runtime.loop import LoopConfig
+    if tally is not None:
+        tally.reset()
     loop.config = LoopConfig(rate_hz=rate_hz, budget_ms=budget_ms, fast=fast, max_cycles=cycles)
     cpu0, t0 = _cpu_s(), time.perf_counter()
     summary = loop.run(source)
@@ -388,7 +425,8 @@ def run(bench: LoopBenchConfig) -> dict[str, Any]:
             config = planner_config_for(profile, grid, width)
             source = BenchSource(profile, config, bench.scene_period_s)
             t0 = time.perf_counter()
-            loop = RuntimeLoop(config, link=link, policy=policy,
+            tally = PlanTally(max(bench.cycles, bench.fast_cycles) + 16)
+            loop = RuntimeLoop(config, link=link, policy=policy, sinks=(tally,),
                                config=LoopConfig(rate_hz=bench.rate_hz, budget_ms=bench.budget_ms,
                                                  max_cycles=bench.cycles))
             loop.prepare(source.snapshot(0, 0.0))
@@ -396,11 +434,14 @@ def run(bench: LoopBenchConfig) -> dict[str, Any]:
             entry: dict[str, Any] = {"name": name, "profile": profile, "grid": "x".join(map(str, grid)),
                                      "candidates": int(config.n_candidates), "obstacles": len(source.obstacles),
                                      "prepare_s": round(prepare_s, 3)}
-            summary, wall, cpu = _timed_run(loop, source, bench.cycles, False, bench.rate_hz, bench.budget_ms)
-            entry["timed"] = {"rate_hz": bench.rate_hz, **_run_entry(summary, wall, cpu)}
+            summary, wall, cpu = _timed_run(loop, source, bench.cycles, False, bench.rate_hz, bench.budget_ms,
+                                            tally)
+            entry["timed"] = {"rate_hz": bench.rate_hz, **_run_entry(summary, wall, cpu),
+                              **tally.as_dict(config.n_candidates)}
             entry["candidates_generated"] = int(loop.result.n_candidates)
-            summary, wall, cpu = _timed_run(loop, source, bench.fast_cycles, True, bench.rate_hz, bench.budget_ms)
-            entry["fast"] = _run_entry(summary, wall, cpu)
+            summary, wall, cpu = _timed_run(loop, source, bench.fast_cycles, True, bench.rate_hz, bench.budget_ms,
+                                            tally)
+            entry["fast"] = {**_run_entry(summary, wall, cpu), **tally.as_dict(config.n_candidates)}
             entry["allocation"] = allocation_check(loop, source)
             # the headline keys of the workload: the 10 Hz run's
             for key in ("cycles", "deadline_misses", "cycle_ms_p50", "cycle_ms_p99", "cycle_ms_p999", "cycle_ms_max"):

@@ -22,6 +22,9 @@ def bench_loop(
     workload: list[str] = typer.Option([], "--workload", help="Only these workloads (e.g. vehicle-800)."),
     model: Optional[Path] = typer.Option(None, "--model", exists=True, dir_okay=False,
                                          help="ONNX weight policy to run in the cycle (default: fixed weights)."),
+    budget_ms: float = typer.Option(20.0, "--budget-ms", min=0.5, help="The planner's budget per cycle [ms] "
+                                    "(LoopConfig.budget_ms; the anytime planner cuts stage 2 and shrinks the "
+                                    "cluster to fit it, and the JSON counts the cycles it cut)."),
     no_busy: bool = typer.Option(False, "--no-busy", help="Leave the second CPU idle."),
     no_first_cue: bool = typer.Option(False, "--no-first-cue", help="Skip the start-to-first-cue measurement."),
     kernels: str = typer.Option("auto", "--kernels",
@@ -40,6 +43,7 @@ def bench_loop(
 
     try:
         bench = LoopBenchConfig(cycles=cycles, fast_cycles=fast_cycles, soak_cycles=soak_cycles, profile=profile,
+                                budget_ms=budget_ms,
                                 busy_cpu=not no_busy, model=None if model is None else str(model),
                                 first_cue=not no_first_cue, workloads=tuple(workload), kernels=kernels)
     except ValueError as exc:
@@ -57,7 +61,8 @@ def bench_loop(
             r = w[label]
             typer.echo(f"{w['name']:16s} {label:5s} {r['cycles']:7d} cycles  cycle p50 {r['cycle_ms_p50']:.3f} "
                        f"p99 {r['cycle_ms_p99']:.3f} p99.9 {r['cycle_ms_p999']:.3f} max {r['cycle_ms_max']:.3f} ms  "
-                       f"misses {r['deadline_misses']}  cpu {r['cpu_share']}  {r['cycles_per_s']} cycles/s")
+                       f"misses {r['deadline_misses']}  cpu {r['cpu_share']}  {r['cycles_per_s']} cycles/s  "
+                       f"budget-cut {r['budget_cut_cycles']}  candidates p50 {r['candidates_generated_p50']}")
         for stage, s in w["timed"]["stages_ms"].items():
             if s["n"]:
                 typer.echo(f"    {stage:12s} p50 {s['p50']:.3f}  p99 {s['p99']:.3f}  p99.9 {s['p999']:.3f}  "

@@ -31,6 +31,9 @@ def test_bench_loop_json_short_run():
     assert set(w["timed"]["stages_ms"]) >= {"state", "observation", "policy", "weights", "plan", "guidance", "send",
                                              "telemetry"}
     assert 0 < w["timed"]["cpu_share"] and w["timed"]["cues_sent"] == 10
+    for run, n in (("timed", 10), ("fast", 50)):                  # what the budget left of the plans
+        assert 0 <= w[run]["budget_cut_cycles"] <= n
+        assert 0 < w[run]["candidates_generated_min"] <= w[run]["candidates_generated_p50"] <= 800
     assert result["busy_cpu"] is not None                         # the second CPU was loaded
     soak = result["soak"]
     assert soak["cycles"] == 300 and soak["rss_growth_mb"] < 5.0
@@ -48,3 +51,20 @@ def test_bench_source_moves_the_obstacles_without_allocating():
     # tau = 0 is the planner benchmark's scene: the car 25 m ahead in the ego's lane
     c = source.snapshot(30, 3.0)
     assert c.obstacles.states[0, 0, 0] == 25.0 and c.obstacles.states[0, 0, 1] == 0.0
+
+
+def test_plan_tally_counts_the_cycles_the_budget_cut():
+    from mhhtof.benchmarks.loop import PlanTally
+    from mhhtof.runtime.loop.telemetry import COL, N_COLUMNS
+    from mhhtof.runtime.planner import PlanStatus
+
+    tally = PlanTally(4)
+    for status, generated in ((PlanStatus.OK, 800), (PlanStatus.OK_DEADLINE, 800), (PlanStatus.OK_DEADLINE, 430),
+                              (PlanStatus.EMERGENCY_BRAKE, 800), (PlanStatus.OK, 800)):    # one past capacity
+        row = np.full(N_COLUMNS, np.nan)
+        row[COL["status"]], row[COL["n_candidates"]] = float(status), float(generated)
+        tally(row)
+    assert tally.as_dict(800) == {"budget_cut_cycles": 2, "candidates_generated_min": 430,
+                                  "candidates_generated_p50": 800.0, "cycles_with_fewer_candidates": 1}
+    tally.reset()
+    assert tally.as_dict(800)["budget_cut_cycles"] == 0 and tally.as_dict(800)["candidates_generated_min"] is None
