@@ -344,6 +344,8 @@ def test_pedestrian_test_set_is_disjoint_from_training_and_validation(tmp_path):
     # the run's own validation seeds decide where the test seeds start
     assert [p.stem for p in held.test] == [scenario_name(FAMILIES[0], s) for s in (6, 7)]
     assert all(p.is_file() for p in held.test) and held.files[-2:] == held.test
+    from mhhtof.trainer.reproduce.report import _seed_span
+    assert _seed_span(held.test).startswith("seeds 6–7 of every family")   # the seeds, not the file numbers
 
 
 def test_validation_files_of_runs_in_two_scenario_caches_are_matched_by_name(tmp_path):

@@ -261,11 +261,13 @@ def _header(budget: Budget, runs: Sequence[RunRecord], held: dict[str, HeldOut],
 
 
 def _seed_span(files: Sequence[Path]) -> str:
-    """'seeds A–B of every family' from generated file names (``ZAM_PedCrowd-7_1_T-1``)."""
+    """'seeds A–B of every family' from generated file names: ``ZAM_PedCrowd-7_1_T-1`` is seed 6, the file's
+    number is the generator's seed + 1 (``scenario_generator.scenario_name``)."""
     import re
 
-    seeds = sorted({int(m.group(1)) for p in files if (m := re.search(r"-(\d+)_\d+_T-\d+$", p.stem))})
-    return f"seeds {seeds[0]}–{seeds[-1]} of every family" if seeds else "generated files"
+    seeds = sorted({int(m.group(1)) - 1 for p in files if (m := re.search(r"-(\d+)_\d+_T-\d+$", p.stem))})
+    return (f"seeds {seeds[0]}–{seeds[-1]} of every family, files -{seeds[0] + 1} … -{seeds[-1] + 1}" if seeds
+            else "generated files")
 
 
 __all__ = ["write_report", "Provenance", "machine", "REPORT_FILE"]
