@@ -17,6 +17,10 @@ values. The same model is measured three ways, each on the same sequence of raw 
     sb3     the trainer's policy (trainer/trained_policy.py): VecNormalize.normalize_obs, then SB3's
             ``predict(deterministic=True)`` with the state and episode_start, as the evaluation runs it
 
+    reference  not a policy: a fixed amount of arithmetic (one Numba loop, no memory traffic, no Python inside),
+            calibrated at the start to take about as long as the ort step; the same work every call, so its
+            p99 / p50 is what this host's own jitter does to a step of that length (``reference_*``)
+
 One step = one call for one observation, timed with ``perf_counter_ns`` (wall: ``<name>_us_*``) and with the
 thread's CPU clock (``<name>_cpu_us_*``: what the step costs when nothing preempts it; on a shared machine the
 wall p99 is mostly other processes' time slices); ``reset()`` at an episode start is outside the timed call (it
@@ -113,6 +117,44 @@ def _time_sb3(policy, obs: np.ndarray, starts: np.ndarray) -> tuple[np.ndarray, 
     return _timed_loop(policy.act, policy.reset, obs, starts)
 
 
+def _fixed_work_kernel():
+    """A Numba loop of ``n`` dependent multiply-adds (no memory traffic): the same work at every call."""
+    import numba
+
+    @numba.njit(cache=False, nogil=True)
+    def work(n: int) -> float:
+        x = 1.0
+        for _ in range(n):
+            x = x * 1.0000001 + 1e-9
+        return x
+
+    work(10)
+    return work
+
+
+class FixedWork:
+    """The ``reference`` runner: ``act`` does ``n`` iterations of :func:`_fixed_work_kernel`'s loop, with ``n``
+    calibrated (median of repeated timings) so that one call takes about ``target_us``."""
+
+    def __init__(self, target_us: float) -> None:
+        self._work = _fixed_work_kernel()
+        probe = 20_000
+        clock = time.perf_counter_ns
+        samples = []
+        for _ in range(60):
+            t0 = clock()
+            self._work(probe)
+            samples.append(clock() - t0)
+        ns_per_iteration = float(np.median(samples)) / probe
+        self.n = max(1, int(target_us * 1000.0 / ns_per_iteration))
+
+    def act(self, obs: np.ndarray) -> float:
+        return self._work(self.n)
+
+    def reset(self) -> None:
+        pass
+
+
 def run(run_dir: Path | None = None, variant: str = "lstm-resb", ort_steps: int = 20_000,
         torch_steps: int = 5_000, sb3_steps: int = 2_000, rounds: int = 3, warmup: int = 200,
         core: int | None = None, seed: int = 0) -> dict[str, Any]:
@@ -176,9 +218,14 @@ def run(run_dir: Path | None = None, variant: str = "lstm-resb", ort_steps: int 
         _time_ort(traced_policy, obs[:warmup], starts[:warmup])
         _time_torch(actor, obs[:warmup], starts[:warmup])
         _time_sb3(sb3_policy, obs[:warmup], starts[:warmup])
-        per_round: dict[str, list[dict[str, float]]] = {"ort": [], "ort_traced": [], "torch": [], "sb3": []}
+        ort_wall, _ = _time_ort(ort_policy, obs[:warmup], starts[:warmup])
+        reference = FixedWork(float(np.median(ort_wall[warmup // 2:])) / 1000.0)
+        _timed_loop(reference.act, reference.reset, obs[:warmup], starts[:warmup])
+        per_round: dict[str, list[dict[str, float]]] = {"ort": [], "ort_traced": [], "torch": [], "sb3": [],
+                                                        "reference": []}
         timers = {"ort": (_time_ort, ort_policy, ort_steps), "ort_traced": (_time_ort, traced_policy, ort_steps),
-                  "torch": (_time_torch, actor, torch_steps), "sb3": (_time_sb3, sb3_policy, sb3_steps)}
+                  "torch": (_time_torch, actor, torch_steps), "sb3": (_time_sb3, sb3_policy, sb3_steps),
+                  "reference": (_time_ort, reference, ort_steps)}
         for _ in range(rounds):
             for name, (timer, runner, steps) in timers.items():
                 wall, cpu = timer(runner, obs[warmup:warmup + steps], starts[warmup:warmup + steps])
@@ -189,7 +236,7 @@ def run(run_dir: Path | None = None, variant: str = "lstm-resb", ort_steps: int 
             os.sched_setaffinity(0, affinity)
     best = {name: min(rows, key=lambda r: r["p50"]) for name, rows in per_round.items()}
     result: dict[str, Any] = {}
-    for name in ("ort", "ort_traced", "torch", "sb3"):
+    for name in ("ort", "ort_traced", "torch", "sb3", "reference"):
         for key in ("p50", "p99", "max"):
             result[f"{name}_us_{key}"] = best[name][key]
         for key in ("p50", "p99"):
@@ -200,6 +247,10 @@ def run(run_dir: Path | None = None, variant: str = "lstm-resb", ort_steps: int 
         "sb3_over_ort_p50": round(best["sb3"]["p50"] / best["ort"]["p50"], 2),
         "sb3_over_ort_p99": round(best["sb3"]["p99"] / best["ort"]["p99"], 2),
         "traced_over_ort_p50": round(best["ort_traced"]["p50"] / best["ort"]["p50"], 2),
+        # the same ratio for a step of fixed work of the ort step's length: the host's share of the ort tail
+        "ort_p99_over_p50": round(best["ort"]["p99"] / best["ort"]["p50"], 2),
+        "reference_p99_over_p50": round(best["reference"]["p99"] / best["reference"]["p50"], 2),
+        "reference_iterations": reference.n,
         "traced_over_ort_cpu_p50": round(best["ort_traced"]["cpu"]["p50"] / best["ort"]["cpu"]["p50"], 2),
         "ort_load_ms": round(1000 * ort_load_s, 2), "ort_traced_load_ms": round(1000 * traced_load_s, 2),
         "sb3_load_ms": round(1000 * sb3_load_s, 2), "numba_init_ms": round(1000 * numba_init_s, 2),

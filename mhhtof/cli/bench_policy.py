@@ -55,7 +55,9 @@ def bench_policy(
              f"{r['ort_traced_us_p99'] / r['ort_us_p99']:.2f}", f"{r['ort_traced_load_ms']:.1f}"),
             ("torch eager", "torch", f"{r['torch_over_ort_p50']:.1f}", f"{r['torch_over_ort_p99']:.1f}", "—"),
             ("SB3 predict", "sb3", f"{r['sb3_over_ort_p50']:.1f}", f"{r['sb3_over_ort_p99']:.1f}",
-             f"{r['sb3_load_ms']:.1f}"))
+             f"{r['sb3_load_ms']:.1f}"),
+            ("reference: fixed work (host jitter)", "reference", f"{r['reference_us_p50'] / r['ort_us_p50']:.2f}",
+             f"{r['reference_us_p99'] / r['ort_us_p99']:.2f}", "—"))
     for label, key, ratio50, ratio99, load in rows:
         table.add_row(label, f"{r[key + '_us_p50']:.1f}", f"{r[key + '_us_p99']:.1f}", f"{r[key + '_us_max']:.0f}",
                       f"{r[key + '_cpu_us_p50']:.1f} / {r[key + '_cpu_us_p99']:.1f}", ratio50, ratio99, load)
@@ -63,6 +65,8 @@ def bench_policy(
     t = r["targets"]
     console.print(f"targets: ort p99 <= {t['ort_us_p99_max']:.0f} µs — {'met' if t['ort_p99_met'] else 'NOT met'}; "
                   f">= {t['speedup_vs_torch_min']:.0f}x torch eager (p50) — {'met' if t['speedup_met'] else 'NOT met'}")
+    console.print(f"p99 / p50: ort {r['ort_p99_over_p50']:.2f}, the same length of fixed work "
+                  f"{r['reference_p99_over_p50']:.2f} (what this host does to any step that long)")
     mach = r["machine"]
     console.print(f"runners agree to {r['agreement_max_abs_action_diff']:.1e}; machine: {mach['cpu']}, core "
                   f"{mach['pinned_core']}, load {mach['load_avg_1min_at_start']}")
