@@ -41,7 +41,7 @@ def run_folder_of(spec: str) -> Path | None:
 
 
 def trained_elsewhere(run_dir: Path, profile: str) -> str | None:
-    """One line when the run trained on other planner settings or other planner code than this checkout's
+    """One line when the run trained on other planner settings or other runtime code than this checkout's
     (``train.planner_changes``; the runtime/ files that differ from the run's recorded git commit, where this
     is a git checkout that has that commit), None when nothing differs or nothing can be told."""
     import subprocess
@@ -72,9 +72,9 @@ def trained_elsewhere(run_dir: Path, profile: str) -> str | None:
         parts.append(f"planner settings {'; '.join(changes)}")
     if changed_code:
         names = ", ".join(changed_code) if len(changed_code) <= 4 else f"{len(changed_code)} files"
-        parts.append(f"runtime code since its commit {commit[:9]}: {names}")
-    return (f"note: {run_dir} was trained before changes to the planner ({'; '.join(parts)}); it is evaluated "
-            "on this checkout's planner")
+        parts.append(f"runtime code changed since its commit {commit[:9]}: {names}")
+    return (f"note: {run_dir} trained on another planner or runtime ({'; '.join(parts)}); it is evaluated on "
+            "this checkout's")
 
 
 @app.command("evaluate")
