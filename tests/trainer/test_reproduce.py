@@ -407,3 +407,21 @@ def test_the_evaluation_cache_is_keyed_by_the_code_that_computes_the_numbers():
     task = sweep.EvalTask(label="fixed", policy=sweep.FIXED, profile="vehicle", scenarios=(), env_config={},
                           out_dir="unused")
     assert sweep.fingerprint(task)["code"] == {"sources": key}
+
+
+def test_table8_median_and_paired_share_are_not_carried_by_one_dear_scenario():
+    from mhhtof.trainer.evaluation import EvaluationReport, ScenarioMetrics
+    from mhhtof.trainer.reproduce.tables import _figure
+
+    def report(costs, policy):
+        rows = [ScenarioMetrics(name=f"s{k}", status="ok", avg_cost=c) for k, c in enumerate(costs)]
+        rows.append(ScenarioMetrics(name="broken", status="error"))
+        return EvaluationReport(rows, policy, "vehicle")
+
+    fixed = report([1.0, 2.0, 3.0, 10.0], "fixed")
+    learned = report([0.5, 1.5, 2.5, 30.0], "run")           # cheaper on 3 of 4, dearer on the mean
+    assert _figure(learned, "mean_avg_cost") > _figure(fixed, "mean_avg_cost")
+    assert _figure(learned, "median_avg_cost") == 2.0 and _figure(fixed, "median_avg_cost") == 2.5
+    assert _figure(learned, "cheaper_than_fixed_share", fixed) == 0.75
+    assert math.isnan(_figure(fixed, "cheaper_than_fixed_share", fixed))
+    assert math.isnan(_figure(learned, "cheaper_than_fixed_share", None))

@@ -6,7 +6,9 @@
                   (no training: FP = CP = PR = MR, no CS, NF 0)
     Table 8       cost and risk on the held-out scenarios: per policy the means over scenarios of avg_cost (at
                   the default weights), var_cost, ego and obstacle risk (evaluation.py's aggregates), then
-                  mean ± std over seeds; goal and collision rates beside them
+                  mean ± std over seeds; goal and collision rates beside them; then, because one dear
+                  scenario can carry a mean over scenarios, the median of avg_cost and the paired share of the
+                  scenarios on which the policy's avg_cost is below the fixed-weight planner's
     Table 10      per Table 10 scenario and policy: goal reached, trajectory clusters, ego risk, cost (mean ±
                   std over seeds), and how far the policy moved the weights from λ₀
 
@@ -34,10 +36,11 @@ from mhhtof.trainer.variants import UNAVAILABLE_VARIANTS
 
 CURVE_KEYS = KEYS  # CS, FP, CP, PR, MR, NF
 TABLE8_KEYS = ("mean_avg_cost", "mean_var_cost", "mean_avg_ego_risk", "mean_avg_obstacle_risk", "goal_rate",
-               "collision_rate", "close_pass_rate", "success_rate")
+               "collision_rate", "close_pass_rate", "success_rate", "median_avg_cost", "cheaper_than_fixed_share")
 TABLE8_HEADERS = ("avg cost (mean)", "avg cost (variance)", "avg ego risk", "avg obstacle risk", "goal rate",
                   "collision rate", "close-pass rate (pedestrian: < 0.3 m to a person)",
-                  "safe goal rate (no collision, no close pass)")
+                  "safe goal rate (no collision, no close pass)", "avg cost (median over the scenarios)",
+                  "share of the scenarios cheaper than λ₀ (paired)")
 TABLE10_KEYS = ("goal_reached", "clusters", "avg_ego_risk", "avg_cost", "weight_shift")
 TABLE10_HEADERS = ("goal reached", "trajectory clusters", "avg ego risk", "avg cost", "weight shift")
 
@@ -204,7 +207,26 @@ def _groups(evals: Sequence[EvalRecord], profile: str) -> dict[str, list[EvalRec
     return out
 
 
-def _figure(report, key: str) -> float:
+def _costs(report) -> dict[str, float]:
+    """Scenario name -> avg cost at λ₀, for the scenarios the evaluation ran with a finite cost."""
+    return {r.name: float(r.avg_cost) for r in report.rows
+            if r.status == "ok" and r.avg_cost is not None and math.isfinite(float(r.avg_cost))}
+
+
+def _figure(report, key: str, fixed_report=None) -> float:
+    """One Table 8 figure of an evaluation. ``median_avg_cost``: the median over its scenarios of their average
+    cost (a mean over scenarios is carried by one dear scenario); ``cheaper_than_fixed_share``: of the scenarios
+    both it and the fixed-weight planner ran with a finite cost, the share where its cost is lower (NaN for the
+    fixed weights themselves or without them)."""
+    if key == "median_avg_cost":
+        costs = sorted(_costs(report).values())
+        return float(np.median(costs)) if costs else math.nan
+    if key == "cheaper_than_fixed_share":
+        if fixed_report is None or fixed_report is report:
+            return math.nan
+        ours, theirs = _costs(report), _costs(fixed_report)
+        common = [n for n in ours if n in theirs]
+        return sum(ours[n] < theirs[n] for n in common) / len(common) if common else math.nan
     value = report.rates().get(key, report.aggregates().get(key))
     return math.nan if value is None else float(value)
 
@@ -224,10 +246,13 @@ def cost_risk_table(profile: str, evals: Sequence[EvalRecord], n_scenarios: int,
     if with_paper:
         header += [f"paper {h}" for h in TABLE8_HEADERS[:4]]
     lines = []
-    for variant, group in _groups(evals, profile).items():
+    groups = _groups(evals, profile)
+    fixed_report = groups[FIXED][0].report if groups.get(FIXED) else None
+    for variant, group in groups.items():
         row = {"profile": profile, "algorithm": variant, "source": "ours", "seeds": len(group)}
         for key in TABLE8_KEYS:
-            _put(row, key, _stats([_figure(e.report, key) for e in group]))
+            _put(row, key, _stats([_figure(e.report, key, None if variant == FIXED else fixed_report)
+                                   for e in group]))
         table.rows.append(row)
         theirs = paper.TABLE8.get(paper.PAPER_ROW_OF.get(variant, ""))
         label = FIXED_LABEL if variant == FIXED else variant_label(variant, with_paper)
