@@ -130,17 +130,22 @@ def test_under_a_real_deadline_the_choice_is_the_j2_minimum_of_the_visited_j1_pr
     st[:, :, 1] = np.tile([-2.5, 2.5], 15)[:, None]
     obs = ObstacleSet.from_arrays(st, np.full(30, 4.0), np.full(30, 1.8), np.full(30, int(ObstacleType.CAR)))
     ego = EgoState(10.0, 0.0, 0.0, 8.0)
-    for _ in range(3):                 # the first cycles teach the planner its costs
+    # a budget that cuts stage 2 part-way: 2 ms on an idle core; on a loaded one stage 1 alone may not fit in
+    # 2 ms (it then shrinks the cluster and nothing is left waiting), so the budget doubles until a cycle is cut
+    # inside stage 2 (a timing-independent property is checked on that cycle)
+    for budget_ms in (2.0, 4.0, 8.0, 16.0, 32.0, 64.0):
+        for _ in range(3):             # the first cycles teach the planner its costs
+            planner.reset()
+            planner.plan(ego, obs, np.ones(6), res, budget_ms=budget_ms)
         planner.reset()
-        planner.plan(ego, obs, np.ones(6), res, budget_ms=2.0)
-    planner.reset()
-    status = planner.plan(ego, obs, np.ones(6), res, budget_ms=2.0)
-    assert status == PlanStatus.OK_DEADLINE
-    info = planner._cand_info
-    flags = info[:, cy.CI_FLAG]
-    visited = (flags == cy.FLAG_EVALUATED) | (flags == cy.FLAG_COLLISION)
-    waiting = flags == cy.FLAG_FEASIBLE                       # feasible, still in the heap
-    assert visited.any() and waiting.any()
+        status = planner.plan(ego, obs, np.ones(6), res, budget_ms=budget_ms)
+        info = planner._cand_info
+        flags = info[:, cy.CI_FLAG]
+        visited = (flags == cy.FLAG_EVALUATED) | (flags == cy.FLAG_COLLISION)
+        waiting = flags == cy.FLAG_FEASIBLE                   # feasible, still in the heap
+        if status == PlanStatus.OK_DEADLINE and visited.any() and waiting.any():
+            break
+    assert status == PlanStatus.OK_DEADLINE and visited.any() and waiting.any(), budget_ms
     assert info[visited, cy.CI_J1].max() <= info[waiting, cy.CI_J1].min()     # the visited set is a J1 prefix
     evaluated = flags == cy.FLAG_EVALUATED
     best = int(planner._ist[cy.I_BEST])
