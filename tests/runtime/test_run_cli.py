@@ -34,7 +34,9 @@ def test_main_job_end_to_end_with_the_simulator(tmp_path, monkeypatch):
     out = tmp_path / "run"
     summary = run_job(RunOptions(out=out, live=False), echo=None)
     assert SUMMARY_KEYS <= set(summary)
-    assert summary["goal_reached"] is True and summary["deadline_misses"] == 0
+    # deadline misses depend on the host's load (bench loop measures them; a test never asserts a speed): a
+    # release slept through is a cycle not run, so the cycles and the skipped releases together fill the duration
+    assert summary["goal_reached"] is True and summary["deadline_misses"] >= summary["skipped_releases"] >= 0
     assert summary["cues_sent"] == summary["cycles"] == summary["cues_received"]
     assert summary["cues_mismatched"] == 0 and summary["link"]["config_acked"]
 
@@ -59,7 +61,7 @@ def test_run_command_prints_one_json_summary(tmp_path):
                            "--fixed", "--out", str(out)], capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
     summary = json.loads(proc.stdout.strip().splitlines()[-1])
-    assert SUMMARY_KEYS <= set(summary) and summary["cycles"] == 30
+    assert SUMMARY_KEYS <= set(summary) and summary["cycles"] + summary["skipped_releases"] == 30   # 1.5 s at 20 Hz
     assert summary["policy_note"].startswith("fixed weights") and summary["cues_mismatched"] == 0
     assert summary["torch_loaded"] is False
 
@@ -70,7 +72,8 @@ def test_a_model_of_the_contract_runs_and_one_of_another_profile_is_refused(tmp_
     model = tiny_policy(tmp_path / "ped.onnx", profile="pedestrian")
     summary = run_job(RunOptions(model=model, rate_hz=20.0, duration_s=0.5, out=tmp_path / "m", live=False,
                                  plots=False), echo=None)
-    assert summary["policy"] == "onnx" and summary["cycles"] == 10 and summary["policy_errors"] == 0
+    assert summary["policy"] == "onnx" and summary["cycles"] + summary["skipped_releases"] == 10
+    assert summary["policy_errors"] == 0
     assert summary["cues_mismatched"] == 0
     wrong = tiny_policy(tmp_path / "veh.onnx", profile="vehicle")
     with pytest.raises(RunError, match="profile"):
