@@ -214,13 +214,13 @@ def run(run_dir: Path | None = None, variant: str = "lstm-resb", ort_steps: int 
         starts = episode_starts(n, seed, 120)
         agreement = max(_agreement(ort_policy, actor, sb3_policy, obs[:300], starts[:300]),
                         _agreement(traced_policy, actor, sb3_policy, obs[:300], starts[:300]))
-        _time_ort(ort_policy, obs[:warmup], starts[:warmup])
+        ort_wall, _ = _time_ort(ort_policy, obs[:warmup], starts[:warmup])
         _time_ort(traced_policy, obs[:warmup], starts[:warmup])
         _time_torch(actor, obs[:warmup], starts[:warmup])
         _time_sb3(sb3_policy, obs[:warmup], starts[:warmup])
-        ort_wall, _ = _time_ort(ort_policy, obs[:warmup], starts[:warmup])
+        # the reference step lasts as long as the warm half of the ort warm-up's steps
         reference = FixedWork(float(np.median(ort_wall[warmup // 2:])) / 1000.0)
-        _timed_loop(reference.act, reference.reset, obs[:warmup], starts[:warmup])
+        _time_ort(reference, obs[:warmup], starts[:warmup])
         per_round: dict[str, list[dict[str, float]]] = {"ort": [], "ort_traced": [], "torch": [], "sb3": [],
                                                         "reference": []}
         timers = {"ort": (_time_ort, ort_policy, ort_steps), "ort_traced": (_time_ort, traced_policy, ort_steps),
