@@ -18,7 +18,8 @@ from mhhtof.trainer.env_config import EnvConfig
 
 @dataclass(frozen=True)
 class EnvFactory:
-    """Builds ``Monitor(MhhtofEnv(files, profile=..., env_config=..., split="all", seed=...))`` when called."""
+    """Builds ``Monitor(MhhtofEnv(files, profile=..., env_config=..., split="all", seed=...))`` when called
+    (with the reward baseline's wrapper between the two when ``reward_baseline`` is not "none")."""
 
     files: tuple[str, ...]
     """Scenario files of this environment (absolute paths)."""
@@ -30,6 +31,12 @@ class EnvFactory:
     """The environment's tuning values (None: EnvConfig.for_profile(profile))."""
     monitor: bool = True
     """Wrap in SB3's Monitor (episode statistics for the logs)."""
+    reward_baseline: str = "none"
+    """The training reward's per-scenario baseline (trainer/reward_baseline.py): "none" or "fixed" (the reward
+    relative to the fixed weights' on the same scenario). Inside the Monitor, which then logs the shifted
+    return."""
+    reward_baseline_gamma: float = 0.99
+    """The discount the baseline's end-of-episode remainder is brought back with (the PPO gamma)."""
 
     def make_env(self):
         """The bare MhhtofEnv (no Monitor)."""
@@ -42,7 +49,9 @@ class EnvFactory:
                              split="all", seed=self.seed)
 
     def __call__(self):
-        env = self.make_env()
+        from mhhtof.trainer.reward_baseline import wrap_reward
+
+        env = wrap_reward(self.make_env(), self.reward_baseline, self.reward_baseline_gamma)
         if not self.monitor:
             return env
         from stable_baselines3.common.monitor import Monitor

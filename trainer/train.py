@@ -67,12 +67,14 @@ def tensorboard_available() -> bool:
     return importlib.util.find_spec("tensorboard") is not None
 
 
-def make_vec_env(config: TrainConfig, env_config: EnvConfig, sets: ScenarioSets, seed: int):
-    """The VecEnv of the training environments (not yet normalised) and their factories."""
+def make_vec_env(config: TrainConfig, env_config: EnvConfig, sets: ScenarioSets, seed: int, gamma: float = 0.99):
+    """The VecEnv of the training environments (not yet normalised) and their factories. ``gamma``: the PPO
+    discount, which the reward baseline (``config.reward_baseline``) discounts its end-of-episode remainder with."""
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
     factories = [EnvFactory(files=tuple(str(p) for p in files), profile=config.profile, seed=seed + k,
-                            env_config=env_config)
+                            env_config=env_config, reward_baseline=config.reward_baseline,
+                            reward_baseline_gamma=gamma)
                  for k, files in enumerate(shards(sets.train, config.n_envs, config.shard_train_scenarios))]
     if config.vec_env == "subproc":
         return SubprocVecEnv(factories), factories
@@ -170,7 +172,7 @@ def _run(config: TrainConfig, ppo: PPOConfig, env_config: EnvConfig, paths: RunP
     configure_learner_torch(config.torch_threads)
     start_step = 0 if resume_from is None else resume_from[0]
     seed = config.seed + start_step
-    venv, factories = make_vec_env(config, env_config, sets, seed)
+    venv, factories = make_vec_env(config, env_config, sets, seed, gamma=ppo.gamma)
     vec_env = venv  # replaced by its VecNormalize below; closing that closes the workers
     eval_env_config = env_config if config.eval_max_episode_steps is None else \
         replace(env_config, max_episode_steps=config.eval_max_episode_steps)

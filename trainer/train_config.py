@@ -24,6 +24,9 @@ import typing
 from dataclasses import dataclass, fields, replace
 from typing import Any
 
+#: TrainConfig.reward_baseline values (trainer/reward_baseline.py).
+REWARD_BASELINES = ("none", "fixed")
+
 PROFILES: tuple[str, ...] = ("vehicle", "pedestrian")
 VEC_ENV_KINDS: tuple[str, ...] = ("subproc", "dummy")
 
@@ -142,6 +145,10 @@ class TrainConfig:
     families are bundled) [-]."""
     shard_train_scenarios: bool = True
     """Give each training environment its own slice of the training files (each loads fewer worlds)."""
+    reward_baseline: str = "none"
+    """Per-scenario baseline of the training reward (trainer/reward_baseline.py): "none" (the reward as it is) or
+    "fixed" (the reward less the fixed weights' reward at the same step of the same scenario: the return becomes
+    R - R_fixed). Training only: evaluation and model selection use the raw reward."""
     torch_threads: int = 1
     """torch threads of the learner (the environments have the other cores) [-]."""
     device: str = "cpu"
@@ -170,6 +177,9 @@ class TrainConfig:
         if self.pedestrian_val_seeds > self.pedestrian_train_seed_start:
             raise ValueError("TrainConfig: validation seeds 0..pedestrian_val_seeds-1 must stay below "
                              f"pedestrian_train_seed_start ({self.pedestrian_train_seed_start})")
+        if self.reward_baseline not in REWARD_BASELINES:
+            raise ValueError(f"TrainConfig.reward_baseline must be one of {REWARD_BASELINES}, "
+                             f"got {self.reward_baseline!r}")
         if self.seed + self.n_envs >= 2**31:
             raise ValueError("TrainConfig.seed + n_envs must stay below 2**31")
 
@@ -241,4 +251,4 @@ def config_from_dict(cls: type, data: dict[str, Any]) -> Any:
     return cls(**data)
 
 
-__all__ = ["PPOConfig", "TrainConfig", "PROFILES", "VEC_ENV_KINDS", "with_overrides", "config_from_dict"]
+__all__ = ["PPOConfig", "TrainConfig", "PROFILES", "REWARD_BASELINES", "VEC_ENV_KINDS", "with_overrides", "config_from_dict"]

@@ -40,6 +40,9 @@ def train_command(
     scenario_cache: Optional[Path] = typer.Option(None, "--scenario-cache", file_okay=False,
                                                   help="Cache of generated pedestrian scenarios (default "
                                                   "~/.cache/mhhtof/scenarios or $MHHTOF_CACHE)."),
+    reward_baseline: Optional[str] = typer.Option(None, "--reward-baseline", help="Per-scenario baseline of the "
+                                                  "training reward: none (default) or fixed (the reward less the "
+                                                  "fixed weights' on the same scenario; trainer/reward_baseline.py)."),
     ppo: list[str] = typer.Option(None, "--ppo", help="PPO setting KEY=VALUE (repeatable), e.g. "
                                   "--ppo gamma=0.97 --ppo rollout_steps=4096 (trainer/train_config.py)."),
     train_set: list[str] = typer.Option(None, "--set", help="Other TrainConfig setting KEY=VALUE (repeatable), "
@@ -64,11 +67,12 @@ def train_command(
             _refuse_changes_on_resume(out, variant=variant, profile=profile, seed=seed, n_envs=n_envs,
                                       vec_env=vec_env, eval_every=eval_every, checkpoint_every=checkpoint_every,
                                       patience=patience, scenarios=scenarios, val_scenarios=val_scenarios,
-                                      ppo=ppo, **{"set": train_set, "env": env_set})
+                                      reward_baseline=reward_baseline, ppo=ppo, **{"set": train_set, "env": env_set})
             result = resume_run(out, steps, progress=progress)
         else:
             config, ppo_config, env_config = _configs(variant, profile, steps, seed, n_envs, vec_env, eval_every,
-                                                      checkpoint_every, patience, ppo, train_set, env_set)
+                                                      checkpoint_every, patience, ppo, train_set, env_set,
+                                                      reward_baseline)
             sets = None
             if scenarios:
                 from mhhtof.trainer.training_data import explicit_sets
@@ -95,7 +99,7 @@ def train_command(
 
 
 def _configs(variant, profile, steps, seed, n_envs, vec_env, eval_every, checkpoint_every, patience, ppo,
-             train_set, env_set):
+             train_set, env_set, reward_baseline=None):
     from mhhtof.trainer.env_config import EnvConfig
     from mhhtof.trainer.train_config import PPOConfig, TrainConfig, with_overrides
     from mhhtof.trainer.variants import get_variant
@@ -103,7 +107,7 @@ def _configs(variant, profile, steps, seed, n_envs, vec_env, eval_every, checkpo
     get_variant(variant or "lstm-resb")  # ValueError naming the choices
     given = {"variant": variant, "profile": profile, "total_steps": steps, "seed": seed, "n_envs": n_envs,
              "vec_env": vec_env, "eval_every_steps": eval_every, "checkpoint_every_steps": checkpoint_every,
-             "early_stop_patience_evals": patience}
+             "early_stop_patience_evals": patience, "reward_baseline": reward_baseline}
     config = TrainConfig(**{k: v for k, v in given.items() if v is not None})
     config = with_overrides(config, list(train_set or []))
     return config, with_overrides(PPOConfig(), list(ppo or [])), with_overrides(EnvConfig.for_profile(config.profile),
