@@ -63,6 +63,12 @@ class PPOConfig:
     """Initial log std of the Gaussian action distribution (SB3 default) [-]."""
     ortho_init: bool = True
     """Orthogonal initialisation of the linear layers (SB3 default)."""
+    zero_action_init: bool = False
+    """Start the actor's output layer (the action mean) at zero, so that the untrained policy's deterministic
+    action is 0: the fixed weights. The action is a step of the weights (runtime/weights.py), so a small
+    non-zero mean integrates over an episode: with SB3's orthogonal init (gain 0.01) the untrained LSTM-ResB's
+    weights drift far enough to lose a vehicle validation goal before any training (mean validation reward
+    -4,148 against the fixed weights' -3,206). Applied once, to a fresh model (variants.build_model)."""
 
     def __post_init__(self) -> None:
         for name in ("learning_rate", "clip_range", "vf_coef", "max_grad_norm"):
@@ -81,6 +87,8 @@ class PPOConfig:
             raise ValueError(f"PPOConfig.ent_coef must be a number >= 0, got {self.ent_coef!r}")
         if self.target_kl is not None:
             _positive(self, "target_kl")
+        if not isinstance(self.zero_action_init, bool):
+            raise ValueError(f"PPOConfig.zero_action_init must be a bool, got {self.zero_action_init!r}")
         if not _is_number(self.log_std_init):
             raise ValueError(f"PPOConfig.log_std_init must be a finite number, got {self.log_std_init!r}")
 

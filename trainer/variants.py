@@ -144,7 +144,14 @@ def build_model(variant: VariantSpec, env: Any, ppo: PPOConfig, seed: int, n_env
         normalize_advantage=ppo.normalize_advantage, ent_coef=ppo.ent_coef, vf_coef=ppo.vf_coef,
         max_grad_norm=ppo.max_grad_norm, target_kl=ppo.target_kl, policy_kwargs=variant.policy_kwargs(ppo),
         verbose=0, seed=seed, device=device)
-    return (algorithm or algorithm_class(variant))(variant.policy_name, env, **kwargs)
+    model = (algorithm or algorithm_class(variant))(variant.policy_name, env, **kwargs)
+    if ppo.zero_action_init:   # the untrained policy acts as the fixed weights (PPOConfig.zero_action_init)
+        import torch
+
+        with torch.no_grad():
+            model.policy.action_net.weight.zero_()
+            model.policy.action_net.bias.zero_()
+    return model
 
 
 def algorithm_class(variant: VariantSpec) -> type:

@@ -155,3 +155,19 @@ def test_every_listed_variant_builds_and_predicts():
         action, _ = model.predict(np.zeros((1, OBS_DIM), np.float32), episode_start=np.ones(1, bool),
                                   deterministic=True)
         assert action.shape == (1, 6) and np.all(np.abs(action) <= 1.0)
+
+
+@pytest.mark.parametrize("name", ["lstm-resb", "ppo-mlp"])
+def test_zero_action_init_starts_every_variant_at_the_fixed_weights(name):
+    ppo = PPOConfig(rollout_steps=16, batch_size=8, zero_action_init=True)
+    model = _model(name, ppo)
+    obs = np.random.default_rng(0).uniform(-3, 3, (5, OBS_DIM)).astype(np.float32)
+    state, start = None, np.ones(1, bool)
+    for row in obs:
+        action, state = model.predict(row[None], state=state, episode_start=start, deterministic=True)
+        start = np.zeros(1, bool)
+        np.testing.assert_array_equal(action, 0.0)
+    # without it, the untrained mean action is small but not zero (it would integrate into the weights)
+    plain, _ = _model(name, PPOConfig(rollout_steps=16, batch_size=8)).predict(
+        obs[:1], episode_start=np.ones(1, bool), deterministic=True)
+    assert np.any(plain != 0.0)
