@@ -35,7 +35,8 @@ def run_command(
                                               "profile, else the fixed weights)."),
     fixed: bool = typer.Option(False, "--fixed", help="Plan with the fixed weights lambda_0, no policy."),
     rate: float = typer.Option(10.0, "--rate", min=0.5, max=200.0, help="Cycle rate [Hz]."),
-    budget: float = typer.Option(20.0, "--budget", min=0.1, max=1000.0, help="Planner budget per cycle [ms]."),
+    budget: float = typer.Option(20.0, "--budget-ms", "--budget", min=0.1, max=1000.0,
+                                help="Planner budget per cycle [ms] (--budget: the same, the older name)."),
     duration: Optional[float] = typer.Option(None, "--duration", min=0.1,
                                              help="Stop after this much time [s] (default: at the goal, or the "
                                                   "goal's window plus 2 s)."),
