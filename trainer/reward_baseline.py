@@ -35,6 +35,11 @@ model selection, which use the raw reward on the validation scenarios (trainer/v
 gains ``reward_raw`` (r_k) and ``reward_baseline`` (what was subtracted). The Monitor outside this wrapper logs
 the shifted return, so ``rollout/ep_rew_mean`` reads directly as "better than the fixed weights" (> 0) or worse.
 
+Measured (README, "What the training runs showed"): on the vehicle, with and without more gradient steps, less
+exploration noise and a zero start, the baseline does not make LSTM-ResB beat the fixed weights on the
+validation files in 150,000 steps; what the policy learns is the dense part of the reward (a lower cost at the
+default weights on 40 of its 49 training files), while a few terminal flips decide the return. Off by default.
+
 Selected by ``TrainConfig.reward_baseline`` ("none" or "fixed"; ``mhhtof train --set reward_baseline=fixed``).
 """
 
