@@ -57,7 +57,16 @@ def _trajectory_plot(plt, path: Path, source, cues: np.ndarray, col: dict, rec) 
             ax.plot(xy[:, 0], xy[:, 1], color="tab:purple", lw=0.7, alpha=0.5,
                     label="other road users" if j == 0 else None)
     track = np.array(source.path_xy)
-    ax.plot(track[:, 1], track[:, 2], color="k", lw=1.5, label="ego")
+    ax.plot(track[:, 1], track[:, 2], color="k", lw=1.0, label="ego")
+    if cues.shape[0] >= 2:   # the path coloured by the speed cue in force on each stretch
+        from matplotlib.collections import LineCollection
+
+        xy = cues[:, [col["x"], col["y"]]]
+        speed = np.where(np.isfinite(cues[:, col["speed_cue"]]), cues[:, col["speed_cue"]], 3).astype(int)
+        ok = np.all(np.isfinite(xy[:-1]), axis=1) & np.all(np.isfinite(xy[1:]), axis=1)
+        segments = np.stack((xy[:-1], xy[1:]), axis=1)[ok]
+        colours = [SPEED_COLOURS[min(max(v, 0), 3)] for v in speed[:-1][ok]]
+        ax.add_collection(LineCollection(segments, colors=colours, linewidths=3.5, alpha=0.8, zorder=2))
     if cues.shape[0]:
         keys = cues[:, [col["tactor"], col["intensity"], col["speed_cue"], col["hazard"]]]
         changed = np.ones(cues.shape[0], dtype=bool)
@@ -71,11 +80,12 @@ def _trajectory_plot(plt, path: Path, source, cues: np.ndarray, col: dict, rec) 
             size = 0.25 + 0.15 * (r[col["hazard"]] if math.isfinite(r[col["hazard"]]) else 0)
             tactor = int(r[col["tactor"]]) if math.isfinite(r[col["tactor"]]) else 255
             if tactor == 255 or not math.isfinite(th):
-                ax.plot(x, y, "o", color=colour, ms=4 + 3 * size)
+                ax.plot(x, y, "o", color=colour, mec="k", ms=6 + 3 * size, zorder=3)
             else:
                 bearing = th + tactor * 2.0 * math.pi / 8.0
-                ax.arrow(x, y, size * math.cos(bearing), size * math.sin(bearing), color=colour,
-                         width=0.02 + 0.01 * r[col["intensity"]], head_width=0.12, length_includes_head=True)
+                ax.arrow(x, y, size * math.cos(bearing), size * math.sin(bearing), color=colour, ec="k",
+                         width=0.02 + 0.01 * r[col["intensity"]], head_width=0.12, length_includes_head=True,
+                         zorder=3)
         for i, name in enumerate(SPEED_NAMES):
             ax.plot([], [], color=SPEED_COLOURS[i], lw=3, label=f"cue {name}")
     # the ego's surroundings: its path and the goal, with room around them (the recorded tracks run far beyond)
@@ -90,7 +100,7 @@ def _trajectory_plot(plt, path: Path, source, cues: np.ndarray, col: dict, rec) 
     ax.set_aspect("equal", adjustable="box")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
-    ax.set_title(f"{rec.name}: the ego's path and the cues where they changed")
+    ax.set_title(f"{rec.name}: the ego's path coloured by the speed cue, a marker where a cue changed")
     ax.legend(loc="best", fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
