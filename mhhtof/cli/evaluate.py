@@ -40,6 +40,24 @@ def run_folder_of(spec: str) -> Path | None:
     return None
 
 
+def untrained_best(spec: str, run_dir: Path,
+                   hint: str = "evaluate RUN/final for the model training ended with") -> str | None:
+    """One line when ``spec`` loads the run's best model and that model is its untrained start (best/eval.json
+    says step 0: no evaluation during training beat the initial policy), None otherwise; ``hint`` ends it."""
+    path = Path(spec).resolve()
+    best = (run_dir / "best").resolve()
+    if path not in (run_dir.resolve(), best, best / "model.zip"):
+        return None
+    try:
+        step = json.loads((best / "eval.json").read_text()).get("step")
+    except (OSError, ValueError, AttributeError):
+        return None
+    if step != 0:
+        return None
+    return (f"note: {run_dir}'s best model is its untrained start (step 0: no evaluation during training beat "
+            f"it); {hint}")
+
+
 def trained_elsewhere(run_dir: Path, profile: str) -> str | None:
     """One line when the run trained on other planner settings or other runtime code than this checkout's
     (``train.planner_changes``; the runtime/ files that differ from the run's recorded git commit, where this
@@ -136,9 +154,10 @@ def evaluate(
 
     for spec in policies:
         run_dir = run_folder_of(spec)
-        note = trained_elsewhere(run_dir, profile) if run_dir is not None else None
-        if note:
-            typer.echo(note, err=True)
+        for note in ((trained_elsewhere(run_dir, profile), untrained_best(spec, run_dir))
+                     if run_dir is not None else ()):
+            if note:
+                typer.echo(note, err=True)
     reports = []
     for spec, folder in zip(policies, folders):
         try:

@@ -57,6 +57,13 @@ def export(
     if profile is not None and src.profile != profile:
         typer.echo(f"error: {source} is a {src.profile} run, not {profile}", err=True)
         raise typer.Exit(2)
+    from mhhtof.cli.evaluate import run_folder_of, untrained_best
+
+    run_dir = run_folder_of(str(source))
+    note = (untrained_best(str(source), run_dir, hint="--which final exports the model training ended with")
+            if run_dir is not None and which == "best" else None)
+    if note:
+        typer.echo(note, err=True)
     try:
         if install_bundled:
             result = install(src, parity_steps=parity_steps, graph=graph)

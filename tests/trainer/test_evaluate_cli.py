@@ -135,3 +135,21 @@ def test_a_run_trained_on_other_planner_settings_is_named(tmp_path):
     write_json(run / "config.json", record)
     note = trained_elsewhere(run, "vehicle")
     assert note.startswith("note: ") and "person_clearance_m: 0.0 -> 0.35" in note
+
+
+def test_a_run_whose_best_model_is_its_untrained_start_is_named(tmp_path):
+    from mhhtof.cli.evaluate import untrained_best
+    from mhhtof.trainer.run_folder import write_json
+
+    run = tmp_path / "vehicle-ppo-mlp-s2"
+    (run / "best").mkdir(parents=True)
+    (run / "final").mkdir()
+    write_json(run / "best" / "eval.json", {"step": 0, "mean_reward": -3331.9})
+    for spec in (run, run / "best", run / "best" / "model.zip"):
+        note = untrained_best(str(spec), run)
+        assert note.startswith("note: ") and "untrained start (step 0" in note and "RUN/final for the model training ended with" in note
+    assert untrained_best(str(run / "final"), run) is None              # not the best model: nothing to say
+    write_json(run / "best" / "eval.json", {"step": 60000, "mean_reward": 553.5})
+    assert untrained_best(str(run), run) is None
+    (run / "best" / "eval.json").write_text("{not json")
+    assert untrained_best(str(run), run) is None                        # unreadable: no claim either way
