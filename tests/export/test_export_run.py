@@ -79,3 +79,18 @@ def test_onnx_and_torch_policies_drive_the_same_episode(tiny_run, tmp_path):
     assert len(logs[0].action) == len(logs[1].action) == 25
     np.testing.assert_allclose(np.array(logs[0].action), np.array(logs[1].action), atol=1e-5)
     np.testing.assert_allclose(np.array(logs[0].weights), np.array(logs[1].weights), atol=1e-5)
+
+
+def test_export_of_a_best_model_that_is_the_untrained_start_says_so(tiny_run, tmp_path):
+    """The tiny run evaluates only at step 0, so its best model is its untrained start."""
+    from typer.testing import CliRunner
+
+    from mhhtof.cli import _register, app
+
+    _register()
+    best = CliRunner().invoke(app, ["export", str(tiny_run), "-o", str(tmp_path / "best.onnx")])
+    assert best.exit_code == 0, best.output[-2000:]
+    assert "best model is its untrained start (step 0" in best.output and "--which final" in best.output
+    final = CliRunner().invoke(app, ["export", str(tiny_run), "-o", str(tmp_path / "final.onnx"), "--which",
+                                     "final"])
+    assert final.exit_code == 0 and "untrained start" not in final.output
