@@ -3,8 +3,8 @@
 Why. On the vehicle scenarios the return of an episode is decided mostly by what the weights do not decide:
 whether the goal window is reachable, whether the traffic leaves room, how long the episode is. The fixed
 weights' returns on the 50 training files span -41,500 .. +1,300 (standard deviation 6,900), and uniformly
-random weight actions move an episode's return by -14 .. +290 on the first four of them (one weight at a time to its bound changes the outcome of 3 of
-49 files). With one critic for all scenarios and observations that do not name the scenario, the advantage of
+random weight actions move an episode's return by -14 .. +290 on the first four of them (one weight at a time
+to its bound changes the outcome of 3 of 49 files). With one critic for all scenarios and observations that do not name the scenario, the advantage of
 an action is mostly the scenario's luck, and the policy gradient is noise: 150,000 steps of LSTM-ResB left
 ``rollout/ep_rew_mean`` flat and the validation reward where the untrained policy started (README, "What the
 training runs showed").
@@ -24,8 +24,9 @@ changes by a constant per scenario and the expected policy gradient not at all (
 sense, folded into the reward so that the critic and GAE see it); what changes is the variance the critic
 has to explain. (Without the remainder an episode that ends before the fixed one would skip the rest of the
 baseline, and ending early would pay or cost by itself.) The undiscounted sum, which the Monitor logs, is
-R - R_fixed up to that discounting of the remainder. The environment is deterministic for a given scenario (the scenario, the planner and the ego model
-have no noise), so one fixed-weights episode per scenario is its baseline.
+R - R_fixed up to that discounting of the remainder. The environment is deterministic for a given scenario
+(the scenario, the planner and the ego model have no noise), so one fixed-weights episode per scenario is its
+baseline.
 
 Cost: one extra episode per training scenario, once per environment process (the vehicle's 50 files: 13 s
 in all; the pedestrian's 450 generated scenes: about one extra episode in eight of a 150,000-step run).
@@ -40,7 +41,7 @@ exploration noise and a zero start, the baseline does not make LSTM-ResB beat th
 validation files in 150,000 steps; what the policy learns is the dense part of the reward (a lower cost at the
 default weights on 40 of its 49 training files), while a few terminal flips decide the return. Off by default.
 
-Selected by ``TrainConfig.reward_baseline`` ("none" or "fixed"; ``mhhtof train --set reward_baseline=fixed``).
+Selected by ``TrainConfig.reward_baseline`` ("none" or "fixed"; ``mhhtof train --reward-baseline fixed``).
 """
 
 from __future__ import annotations

@@ -67,8 +67,8 @@ class PPOConfig:
     """Start the actor's output layer (the action mean) at zero, so that the untrained policy's deterministic
     action is 0: the fixed weights. The action is a step of the weights (runtime/weights.py), so a small
     non-zero mean integrates over an episode: with SB3's orthogonal init (gain 0.01) the untrained LSTM-ResB's
-    weights drift far enough to lose a vehicle validation goal before any training (mean validation reward
-    -4,148 against the fixed weights' -3,206). Applied once, to a fresh model (variants.build_model)."""
+    weights drift far enough to turn USA_Peach-4_8's late arrival into a timeout before any training (mean
+    vehicle validation reward -4,148 against the fixed weights' -3,206). Applied once, to a fresh model (variants.build_model)."""
 
     def __post_init__(self) -> None:
         for name in ("learning_rate", "clip_range", "vf_coef", "max_grad_norm"):
@@ -155,8 +155,8 @@ class TrainConfig:
     """Give each training environment its own slice of the training files (each loads fewer worlds)."""
     reward_baseline: str = "none"
     """Per-scenario baseline of the training reward (trainer/reward_baseline.py): "none" (the reward as it is) or
-    "fixed" (the reward less the fixed weights' reward at the same step of the same scenario: the return becomes
-    R - R_fixed). Training only: evaluation and model selection use the raw reward."""
+    "fixed" (the reward less the fixed weights' reward at the same step of the same scenario: the discounted
+    return becomes G - G_fixed). Training only: evaluation and model selection use the raw reward."""
     torch_threads: int = 1
     """torch threads of the learner (the environments have the other cores) [-]."""
     device: str = "cpu"
@@ -259,4 +259,5 @@ def config_from_dict(cls: type, data: dict[str, Any]) -> Any:
     return cls(**data)
 
 
-__all__ = ["PPOConfig", "TrainConfig", "PROFILES", "REWARD_BASELINES", "VEC_ENV_KINDS", "with_overrides", "config_from_dict"]
+__all__ = ["PPOConfig", "TrainConfig", "PROFILES", "REWARD_BASELINES", "VEC_ENV_KINDS", "with_overrides",
+           "config_from_dict"]
