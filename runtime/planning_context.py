@@ -18,10 +18,16 @@ step; the other road users' tracks (``runtime/scenario_tracks.py``); the ego's i
 Planner corridor (moved here from ``trainer/env.py``; the reasons and the measured effects are in that module's
 docstring, "Corridor margin"):
 
-1. goal narrowing: over the goal's stretch of path, tapering in over ``goal_taper_m`` before it, the corridor
-   keeps the ego's centre inside the goal region's lateral extent where that is narrower than the lanes (a
-   goal rectangle in one lane of a multi-lane road), unless that would leave less than the ego's width plus
-   twice the margin plus 0.1 m;
+1. goal narrowing: over the goal's stretch of path the corridor keeps the ego's centre inside the goal
+   region's lateral extent where that is narrower than the lanes (a goal rectangle in one lane of a
+   multi-lane road, USA_Lanker-1_3), unless that would leave less than the ego's width plus twice the margin
+   plus 0.1 m. It tapers in *inside* the stretch, from its entry over ``goal_taper_m`` or half the stretch,
+   whichever is shorter, and leaves the corridor before the entry as it is. Tapered in over the 20 m before
+   the entry (the rule until issue 8's last round), it closed the way around whatever stood or crossed there:
+   a car that had swerved around a parked truck 6 m before the goal's stretch found the corridor narrowed to
+   its own lane beside the truck and stopped behind it for the rest of the window (C-DEU_B471-1_3), and one
+   that passed a crossing pedestrian on the left braked to 0.8 m/s in the narrowing and arrived late
+   (OSC_PedestrianCollision-1_1); both reach their goals now, and no file of the 63 loses one;
 2. start widening: an ego that starts with part of its footprint beyond a lane edge gets a corridor that
    bulges out to contain its start (half width + margin + 0.05 m) within ``start_hold_m`` of it and fades back
    to the lane over ``start_fade_m``; only a side the start actually sticks out of is widened;
@@ -64,7 +70,8 @@ class CorridorShaping:
     margin_m: float = 0.1
     """Narrowing on each side [m] (``EnvConfig.corridor_margin_m`` / ``disc_corridor_margin_m``), in [0, 5)."""
     goal_taper_m: float = 20.0
-    """Goal narrowing tapers in over this distance before the goal's stretch [m], in (0, 1e4)."""
+    """Goal narrowing tapers in over this distance from the entry of the goal's stretch (at most over half the
+    stretch) [m], in (0, 1e4)."""
     start_hold_m: float = 10.0
     """Start widening at full width within this distance of the ego's start [m], in [0, 1e4) ..."""
     start_fade_m: float = 30.0
@@ -143,7 +150,8 @@ def shape_planner_corridor(reference_path: ReferencePath, lane_corridor: Corrido
     if span is not None:
         entry, exit_, g_lo, g_hi = span
         reach_goal = profile.half_width_m + margin_m
-        weight = np.clip(1.0 - (entry - ref.s) / shaping.goal_taper_m, 0.0, 1.0)
+        taper = min(shaping.goal_taper_m, max(0.5 * (exit_ - entry), 1e-3))
+        weight = np.clip((ref.s - entry) / taper, 0.0, 1.0)   # 0 before the entry, 1 from entry + taper on
         weight[ref.s > exit_] = 0.0
         new_left = np.minimum(left, g_hi + reach_goal)
         new_right = np.maximum(right, g_lo - reach_goal)

@@ -53,9 +53,10 @@ observation measure against. Where the ego starts with part of its footprint bey
 starts 1.06 m left of its lane centre, 0.17 m over the edge), no candidate could start inside the corridor, so
 the planner's corridor bulges out to contain the ego's start and fades back to the lane over 30 m
 (``EnvConfig.start_hold_m``, ``start_fade_m``); commonroad's road boundary stays the judge of what is
-drivable. Over the goal's stretch of path the corridor is narrowed (tapering in over 20 m,
-``EnvConfig.goal_taper_m``) to keep the ego's centre within the goal region's lateral extent where that is
-narrower than the lanes (a goal rectangle in one lane of a multi-lane road). The shaping itself is
+drivable. Over the goal's stretch of path the corridor is narrowed (tapering in from the stretch's entry over 20 m,
+``EnvConfig.goal_taper_m``, or half the stretch) to keep the ego's centre within the goal region's lateral
+extent where that is narrower than the lanes (a goal rectangle in one lane of a multi-lane road); before the
+entry the corridor is left as it is, so the way around what stands or crosses there stays open. The shaping itself is
 ``runtime/planning_context.shape_planner_corridor``.
 
 Info (reset and step): scenario, time_step, status (PlanStatus of the cycle; None at reset), phi (6,), j2,

@@ -39,7 +39,7 @@ class EnvConfig:
     of the reference path and miss an inner corner's vertex by a few centimetres in tight turns."""
     goal_taper_m: float = 20.0
     """Goal narrowing (the corridor kept within the goal region's lateral extent) tapers in over this distance
-    before the goal's stretch of path [m]."""
+    from the entry of the goal's stretch of path, at most over half the stretch [m]."""
     start_hold_m: float = 10.0
     """Start widening (an ego that starts across a lane edge): full width within this distance of the ego's
     start [m] ..."""

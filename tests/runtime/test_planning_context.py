@@ -49,15 +49,28 @@ def test_margin_keeps_the_ego_width_plus_a_tenth_on_a_narrow_lane(ref):
     assert np.allclose(shaped.d_left_m, 0.40) and np.allclose(shaped.d_right_m, -0.40)
 
 
-def test_goal_narrowing_tapers_in_before_the_goal(ref):
+def test_goal_narrowing_tapers_in_inside_the_goal(ref):
+    lane = Corridor.constant(ref, 2.0, -2.0)
+    span = GoalSpan(60.0, 80.0, -0.5, 0.5)
+    shaped = shape_planner_corridor(ref, lane, span, (5.0, 0.0), PED, CorridorShaping(margin_m=0.1, goal_taper_m=4.0))
+    # from entry + taper on: the goal's 0.5 m plus half width and margin, less the margin
+    assert _at(shaped, 70.0) == pytest.approx((0.5 + 0.35, -0.5 - 0.35))
+    assert _at(shaped, 64.0) == pytest.approx((0.5 + 0.35, -0.5 - 0.35))
+    assert _at(shaped, 62.0)[0] == pytest.approx(0.5 * 1.9 + 0.5 * 0.85)  # halfway through the taper
+    assert _at(shaped, 90.0) == pytest.approx((1.9, -1.9))      # after the goal
+
+
+def test_goal_narrowing_leaves_the_road_before_the_goal_open(ref):
+    """Nothing is narrowed before the goal's stretch: the way around a parked truck or a crossing person just
+    before it stays open (C-DEU_B471-1_3, OSC_PedestrianCollision-1_1 stopped or slowed in the old taper)."""
     lane = Corridor.constant(ref, 2.0, -2.0)
     span = GoalSpan(60.0, 70.0, -0.5, 0.5)
     shaped = shape_planner_corridor(ref, lane, span, (5.0, 0.0), PED, CorridorShaping(margin_m=0.1, goal_taper_m=20.0))
-    # inside the span: the goal's 0.5 m plus half width and margin, less the margin
-    assert _at(shaped, 65.0) == pytest.approx((0.5 + 0.35, -0.5 - 0.35))
-    assert _at(shaped, 30.0) == pytest.approx((1.9, -1.9))      # before the taper
-    assert _at(shaped, 50.0)[0] == pytest.approx(0.5 * 1.9 + 0.5 * 0.85)  # halfway through the taper
-    assert _at(shaped, 80.0) == pytest.approx((1.9, -1.9))      # after the goal
+    for s in (30.0, 45.0, 59.9):
+        assert _at(shaped, s) == pytest.approx((1.9, -1.9))
+    # a 10 m stretch with a 20 m taper: it tapers in over half the stretch, so its far half is narrowed
+    assert _at(shaped, 62.5)[0] == pytest.approx(0.5 * 1.9 + 0.5 * 0.85)
+    assert _at(shaped, 67.0) == pytest.approx((0.5 + 0.35, -0.5 - 0.35))
 
 
 def test_start_widening_contains_an_ego_across_the_edge(ref):
