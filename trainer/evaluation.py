@@ -51,6 +51,9 @@ from mhhtof.trainer.reward import CLOSE_PASS_M_BY_PROFILE
 #: Per profile: a clearance to a person below this is a failure even without contact [m] (reward.py's table,
 #: which the reward's close-pass terms use too).
 CLOSE_PASS_M = CLOSE_PASS_M_BY_PROFILE
+#: A goal pose is out of reach only when the shortest path to it is longer than the drive by this much [m]: the
+#: goal's poses are sampled (runtime/dubins.goal_pose_reach), so a shorter path between samples must not count.
+POSE_REACH_MARGIN_M = 1.0
 
 
 @dataclass
@@ -170,7 +173,10 @@ class ScenarioMetrics:
     out_of_reach: str = ""
     """Why no trajectory within those limits reaches the goal in time along the path: "time" (the window
     closes before goal_earliest_s), "speed" (the goal's speed interval starts above the highest speed the
-    ego can have in the region), "" where it can. Heading intervals are not checked."""
+    ego can have in the region), "pose" (a goal with a heading interval: even the shortest forward path of
+    curvature <= kappa_max to any of its poses, a Dubins path, is longer by POSE_REACH_MARGIN_M than the
+    ego can drive within v_max and a_max before the window closes; runtime/dubins.goal_pose_reach), ""
+    where it can."""
     error: str = ""
 
 
@@ -221,6 +227,7 @@ def run_episode(env, scenario: int | str, policy: Policy, max_steps: int | None 
 def _reach_within_limits(env, info: dict) -> tuple[float, float, str]:
     """(earliest arrival [s], window end [s], out-of-reach reason) of the episode's position goal from its
     start state (ScenarioMetrics.goal_earliest_s); (nan, nan, "") without a position goal."""
+    from mhhtof.runtime.dubins import goal_pose_reach
     from mhhtof.runtime.goal_approach import reach_within_limits
 
     context = getattr(env, "context", None)  # the env's PlanningContext (runtime/planning_context.py)
@@ -238,6 +245,12 @@ def _reach_within_limits(env, info: dict) -> tuple[float, float, str]:
         reason = "time"
     elif goal.v_lo_mps is not None and goal.v_lo_mps > v_top + 1e-9:
         reason = "speed"
+    else:
+        pose = goal_pose_reach(context.goal, float(info["x"]), float(info["y"]), float(info["theta"]),
+                               float(info["v"]), t0, env.world.dt_s, prof.kappa_max_per_m, prof.v_max_mps,
+                               prof.a_max_mps2)
+        if pose is not None and pose[0] > pose[1] + POSE_REACH_MARGIN_M:
+            reason = "pose"
     return earliest, goal.t_end_s, reason
 
 

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 from commonroad.common.file_writer import CommonRoadFileWriter, OverwriteExistingFile
-from commonroad.common.util import Interval
+from commonroad.common.util import AngleInterval, Interval
 from commonroad.geometry.shape import Rectangle
 from commonroad.planning.goal import GoalRegion
 from commonroad.planning.planning_problem import PlanningProblem, PlanningProblemSet
@@ -90,17 +90,20 @@ def add_moving_car(scenario: Scenario, x0_m: float, v_mps: float, n_steps: int, 
 
 
 def planning_problem(goal_x_m: float | None, goal_steps: tuple[int, int], v0_mps: float = 5.0,
-                     goal_length_m: float = 10.0) -> PlanningProblemSet:
-    """The ego at (10, 0) heading +x at v0; the goal a rectangle centred at goal_x (None: time-only goal)."""
+                     goal_length_m: float = 10.0,
+                     goal_heading_rad: tuple[float, float] | None = None) -> PlanningProblemSet:
+    """The ego at (10, 0) heading +x at v0; the goal a rectangle centred at goal_x (None: time-only goal), with
+    an orientation interval when goal_heading_rad is given."""
     init = InitialState(time_step=0, position=np.array([EGO_X_M, 0.0]), orientation=0.0, velocity=v0_mps,
                         acceleration=0.0, yaw_rate=0.0, slip_angle=0.0)
     interval = Interval(goal_steps[0], goal_steps[1])
     if goal_x_m is None:
         goal_state = CustomState(time_step=interval)
     else:
+        extra = {} if goal_heading_rad is None else {"orientation": AngleInterval(*goal_heading_rad)}
         goal_state = CustomState(time_step=interval,
                                  position=Rectangle(goal_length_m, 2 * LANE_HALF_WIDTH_M,
-                                                    center=np.array([goal_x_m, 0.0])))
+                                                    center=np.array([goal_x_m, 0.0])), **extra)
     problem = PlanningProblem(1, init, GoalRegion([goal_state]))
     return PlanningProblemSet([problem])
 

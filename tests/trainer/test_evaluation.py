@@ -131,6 +131,21 @@ def test_a_goal_no_trajectory_can_reach_in_time_is_reported_out_of_reach(tmp_pat
     assert report.goal_rate_position_in_reach == 1.0 and report.goal_rate_position == 0.5
 
 
+def test_a_goal_pose_beyond_the_steering_limit_is_reported_out_of_reach(tmp_path):
+    # 8 m ahead in 2 s but turned by 2.4-2.6 rad: with kappa <= 0.2 1/m a forward path there is 30 m long
+    # (runtime/dubins.py), while the ego drives 16 m at most from 5 m/s; the same goal along the road is in reach
+    turned = write_scenario(tmp_path / "ZAM_Turned-1_1_T-1.xml", straight_scenario("ZAM_Turned-1_1_T-1"),
+                            planning_problem(18.0, (10, 20), goal_length_m=4.0, goal_heading_rad=(2.4, 2.6)))
+    along = write_scenario(tmp_path / "ZAM_Along-1_1_T-1.xml", straight_scenario("ZAM_Along-1_1_T-1"),
+                           planning_problem(18.0, (10, 20), goal_length_m=4.0, goal_heading_rad=(-0.1, 0.1)))
+    env = MhhtofEnv([turned, along], split="all", seed=0)
+    rows = {}
+    for name in ("ZAM_Turned-1_1_T-1", "ZAM_Along-1_1_T-1"):
+        _, rows[name] = run_episode(env, name, FixedWeightPolicy(), max_steps=3, keep_trajectories=False)
+    assert rows["ZAM_Turned-1_1_T-1"].out_of_reach == "pose"
+    assert rows["ZAM_Along-1_1_T-1"].out_of_reach == ""
+
+
 # ----------------------------------------------------------------------------------------------- people
 def test_person_clearance_counts_people_only_and_a_close_pass_fails_the_pedestrian_profile(tmp_path):
     from crafted_scenarios import add_pedestrian_track, add_static_car
