@@ -304,15 +304,23 @@ def _stop(proc: subprocess.Popen | None) -> None:
 
 class PlanTally:
     """A telemetry sink: what the budget left of each cycle's plan. Counts the cycles whose stage 2 the deadline
-    cut (status OK_DEADLINE: the best of the candidates visited so far was returned) and keeps the candidates
-    generated per cycle (fewer than the grid when stage 1 shrank the cluster to fit the budget)."""
+    cut (status OK_DEADLINE: the best of the candidates visited so far was returned), keeps the candidates
+    generated per cycle (fewer than the grid when stage 1 shrank the cluster to fit the budget), and the plan
+    time per answer: a cycle whose comfort cluster had no collision-free candidate runs the emergency pass (a
+    second, physical-limit cluster; kernels/emergency.py) and plans about three times as long, so the plan's
+    p99 is the emergency cycles' wherever they are more than 1 % of the run (``plan_ms_by_answer``)."""
 
     def __init__(self, capacity: int) -> None:
         from mhhtof.runtime.loop.telemetry import COL
         from mhhtof.runtime.planner import PlanStatus
-        self._status, self._cand = COL["status"], COL["n_candidates"]
+        self._status, self._cand, self._plan = COL["status"], COL["n_candidates"], COL["plan_ms"]
         self._cut_status = float(PlanStatus.OK_DEADLINE)
+        self._normal = (float(PlanStatus.OK), float(PlanStatus.OK_DEADLINE))
+        self._emergency = (float(PlanStatus.EMERGENCY_BRAKE), float(PlanStatus.EMERGENCY_EVASIVE),
+                           float(PlanStatus.LEAST_HARM))
         self.candidates = np.zeros(capacity)
+        self.plan_ms = np.zeros(capacity)
+        self.status = np.zeros(capacity)
         self.n = self.cut = 0
 
     def reset(self) -> None:
@@ -321,9 +329,20 @@ class PlanTally:
     def __call__(self, row: np.ndarray) -> None:
         if self.n < self.candidates.size:
             self.candidates[self.n] = row[self._cand]
+            self.plan_ms[self.n] = row[self._plan]
+            self.status[self.n] = row[self._status]
             self.n += 1
         if row[self._status] == self._cut_status:
             self.cut += 1
+
+    def _answer(self, statuses: tuple[float, ...]) -> dict[str, Any]:
+        plan, status = self.plan_ms[:self.n], self.status[:self.n]
+        t = plan[np.isin(status, statuses) & np.isfinite(plan)]
+        if not t.size:
+            return {"cycles": 0, "plan_ms_p50": None, "plan_ms_p99": None, "plan_ms_max": None}
+        p50, p99 = np.percentile(t, [50, 99])
+        return {"cycles": int(t.size), "plan_ms_p50": round(float(p50), 3), "plan_ms_p99": round(float(p99), 3),
+                "plan_ms_max": round(float(t.max()), 3)}
 
     def as_dict(self, grid_candidates: int) -> dict[str, Any]:
         c = self.candidates[:self.n]
@@ -331,7 +350,9 @@ class PlanTally:
         return {"budget_cut_cycles": int(self.cut),
                 "candidates_generated_min": int(c.min()) if c.size else None,
                 "candidates_generated_p50": float(np.median(c)) if c.size else None,
-                "cycles_with_fewer_candidates": int((c < grid_candidates).sum())}
+                "cycles_with_fewer_candidates": int((c < grid_candidates).sum()),
+                "plan_ms_by_answer": {"comfort": self._answer(self._normal),
+                                      "emergency": self._answer(self._emergency)}}
 
 
 def _timed_run(loop, source, cycles: int, fast: bool, rate_hz: float, budget_ms: float,

@@ -59,12 +59,20 @@ def test_plan_tally_counts_the_cycles_the_budget_cut():
     from mhhtof.runtime.planner import PlanStatus
 
     tally = PlanTally(4)
-    for status, generated in ((PlanStatus.OK, 800), (PlanStatus.OK_DEADLINE, 800), (PlanStatus.OK_DEADLINE, 430),
-                              (PlanStatus.EMERGENCY_BRAKE, 800), (PlanStatus.OK, 800)):    # one past capacity
+    for status, generated, plan_ms in ((PlanStatus.OK, 800, 2.0), (PlanStatus.OK_DEADLINE, 800, 4.0),
+                                       (PlanStatus.OK_DEADLINE, 430, 3.0), (PlanStatus.EMERGENCY_BRAKE, 800, 9.0),
+                                       (PlanStatus.OK, 800, 1.0)):    # one past capacity
         row = np.full(N_COLUMNS, np.nan)
-        row[COL["status"]], row[COL["n_candidates"]] = float(status), float(generated)
+        row[COL["status"]], row[COL["n_candidates"]], row[COL["plan_ms"]] = float(status), float(generated), plan_ms
         tally(row)
-    assert tally.as_dict(800) == {"budget_cut_cycles": 2, "candidates_generated_min": 430,
-                                  "candidates_generated_p50": 800.0, "cycles_with_fewer_candidates": 1}
+    out = tally.as_dict(800)
+    by_answer = out.pop("plan_ms_by_answer")
+    assert out == {"budget_cut_cycles": 2, "candidates_generated_min": 430,
+                   "candidates_generated_p50": 800.0, "cycles_with_fewer_candidates": 1}
+    # the plan time per answer: the comfort cycles apart from the emergency pass's (which plans two clusters)
+    assert by_answer["comfort"]["cycles"] == 3 and by_answer["comfort"]["plan_ms_p50"] == 3.0
+    assert by_answer["comfort"]["plan_ms_max"] == 4.0
+    assert by_answer["emergency"] == {"cycles": 1, "plan_ms_p50": 9.0, "plan_ms_p99": 9.0, "plan_ms_max": 9.0}
     tally.reset()
     assert tally.as_dict(800)["budget_cut_cycles"] == 0 and tally.as_dict(800)["candidates_generated_min"] is None
+    assert tally.as_dict(800)["plan_ms_by_answer"]["emergency"]["cycles"] == 0
