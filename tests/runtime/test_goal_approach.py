@@ -119,3 +119,20 @@ def test_reach_within_limits_is_the_best_case_along_the_path():
     # the earliest time is no later than any cruise speed's travel time
     for v in (8.0, 11.0, 13.9):
         assert t <= travel_time(S, STRAIGHT, 0.0, 100.0, 10.0, v, 4.0, 3.0) + 1e-9
+
+
+def test_a_speed_top_holds_in_the_region_not_on_the_way_there():
+    """A 3.14 m/s top 46 m ahead (USA_US101-5_1): the ego keeps its cruise speed until braking at a_max / 2
+    brings it to the top by the entry, and only inside the region is the target the top less 0.5 m/s (capped from
+    the start it crawled the whole way at 2.6 m/s and missed the window)."""
+    goal = _goal(55.8, 58.0, 9.0, 10.0, v_lo=0.0, v_hi=3.14)
+    v_far, _, case = APPROACH.command(goal, S, STRAIGHT, 10.0, 8.4, 0.0, 8.0)
+    assert v_far > 7.0 and case in ("cruise", "late", "stand")
+    v_near, _, case_near = APPROACH.command(goal, S, STRAIGHT, 50.0, 4.0, 8.5, 8.0)   # late: the braking cap binds
+    assert case_near == "late"
+    assert v_near == pytest.approx(math.sqrt((3.14 - 0.5) ** 2 + 2.0 * 1.5 * 5.8), rel=1e-6)
+    v_in, _, _ = APPROACH.command(goal, S, STRAIGHT, 56.5, 2.6, 9.2, 8.0)
+    assert v_in <= 3.14 - 0.5 + 1e-9
+    # the travel time brakes into the top: slower than cruising through
+    assert travel_time(S, STRAIGHT, 10.0, 55.8, 8.4, 8.4, A_LAT, 1.5, v_end_max=2.64) > \
+        travel_time(S, STRAIGHT, 10.0, 55.8, 8.4, 8.4, A_LAT, 1.5) + 1.0
