@@ -308,7 +308,8 @@ class PlanTally:
     generated per cycle (fewer than the grid when stage 1 shrank the cluster to fit the budget), and the plan
     time per answer: a cycle whose comfort cluster had no collision-free candidate runs the emergency pass (a
     second, physical-limit cluster; kernels/emergency.py) and plans about three times as long, so the plan's
-    p99 is the emergency cycles' wherever they are more than 1 % of the run (``plan_ms_by_answer``)."""
+    p99 is the emergency cycles' wherever they are more than 1 % of the run (``plan_ms_by_answer``: "comfort"
+    OK and OK_DEADLINE, "emergency" the emergency answers and NO_FEASIBLE, which ran the pass and found none)."""
 
     def __init__(self, capacity: int) -> None:
         from mhhtof.runtime.loop.telemetry import COL
@@ -317,7 +318,7 @@ class PlanTally:
         self._cut_status = float(PlanStatus.OK_DEADLINE)
         self._normal = (float(PlanStatus.OK), float(PlanStatus.OK_DEADLINE))
         self._emergency = (float(PlanStatus.EMERGENCY_BRAKE), float(PlanStatus.EMERGENCY_EVASIVE),
-                           float(PlanStatus.LEAST_HARM))
+                           float(PlanStatus.LEAST_HARM), float(PlanStatus.NO_FEASIBLE))   # all ran the pass
         self.candidates = np.zeros(capacity)
         self.plan_ms = np.zeros(capacity)
         self.status = np.zeros(capacity)

@@ -29,6 +29,13 @@ _TWO_PI = 2.0 * math.pi
 MAX_POSITION_SAMPLES = 4000
 #: Rounding tolerance of the words' square roots and angles (in units of R).
 _EPS = 1e-9
+#: Below this squared straight length LSL / RSR are one arc: the straight's direction atan2(~0, ~0) is noise and
+#: could add a full circle to the turns.
+_EPS_P2 = 1e-12
+#: Poses evaluated at once (memory: a few arrays of this many float64).
+_CHUNK = 200_000
+#: The best coarse samples around which ``goal_pose_reach`` samples again, finer.
+_REFINE_BEST = 50
 
 
 def _mod2pi(a: np.ndarray) -> np.ndarray:
@@ -56,12 +63,12 @@ def word_segments(x0: float, y0: float, th0: float, x1: np.ndarray, y1: np.ndarr
     with np.errstate(invalid="ignore", divide="ignore"):
         # LSL
         p2 = 2.0 + d * d - 2.0 * cab + 2.0 * d * (sa - sb)
-        tmp = np.arctan2(cb - ca, d + sa - sb)
+        tmp = np.where(p2 < _EPS_P2, a, np.arctan2(cb - ca, d + sa - sb))   # no straight: one arc (t = 0)
         ok = p2 >= -_EPS
         out[0] = np.where(ok, [_mod2pi(-a + tmp), np.sqrt(np.maximum(p2, 0.0)), _mod2pi(b - tmp)], np.nan)
         # RSR
         p2 = 2.0 + d * d - 2.0 * cab + 2.0 * d * (sb - sa)
-        tmp = np.arctan2(ca - cb, d - sa + sb)
+        tmp = np.where(p2 < _EPS_P2, a, np.arctan2(ca - cb, d - sa + sb))
         ok = p2 >= -_EPS
         out[1] = np.where(ok, [_mod2pi(a - tmp), np.sqrt(np.maximum(p2, 0.0)), _mod2pi(-b + tmp)], np.nan)
         # LSR
@@ -116,6 +123,16 @@ def follow(x0: float, y0: float, th0: float, word: str, segments, radius: float)
     return x, y, math.remainder(th, _TWO_PI)
 
 
+def _lengths_chunked(x0: float, y0: float, th0: float, px: np.ndarray, py: np.ndarray, ph: np.ndarray,
+                     radius: float) -> np.ndarray:
+    """``shortest_lengths`` over many poses, _CHUNK at a time."""
+    out = np.empty(px.shape[0])
+    for i in range(0, px.shape[0], _CHUNK):
+        out[i:i + _CHUNK] = shortest_lengths(x0, y0, th0, px[i:i + _CHUNK], py[i:i + _CHUNK], ph[i:i + _CHUNK],
+                                             radius)
+    return out
+
+
 def farthest_drive_m(horizon_s: float, v0_mps: float, v_max_mps: float, a_max_mps2: float) -> float:
     """The longest distance [m] driven in ``horizon_s`` from v0 accelerating at a_max up to v_max (an ego
     already faster than v_max keeps its speed); 0 for a horizon <= 0."""
@@ -160,7 +177,8 @@ def goal_pose_reach(goal, x0: float, y0: float, th0: float, v0: float, t0_s: flo
 
     The goal's poses are sampled: positions every ``step_m`` (coarser where a state's shapes would give more than
     MAX_POSITION_SAMPLES grid points) over each shape (polygons and circles) and along its outline, headings
-    every ``step_rad`` over the interval (its ends included). The path is longer than the
+    every ``step_rad`` over the interval (its ends included; an interval of a full turn or more is no pose
+    constraint: None), then again around the _REFINE_BEST best samples, a fifth of the steps apart. The path is longer than the
     drive when no trajectory within the steering limit and the comfort (or given) speed and acceleration
     reaches the pose in time: the goal is out of reach (``mhhtof evaluate``'s ``out_of_reach`` = "pose").
     Sampling can miss a shorter path between samples by a little, so callers keep a margin."""
@@ -185,12 +203,25 @@ def goal_pose_reach(goal, x0: float, y0: float, th0: float, v0: float, t0_s: flo
                 pts = pts[np.hypot(pts[:, 0] - cx, pts[:, 1] - cy) <= r]
                 shapes.append(np.vstack((pts, np.column_stack((cx + r * np.cos(ring), cy + r * np.sin(ring))))))
         points = np.vstack(shapes)
-        span = float(hi - lo) % _TWO_PI if hi - lo < _TWO_PI else _TWO_PI
+        if hi - lo >= _TWO_PI - 1e-9:
+            return None                      # every heading: no pose constraint (and 630 headings per point)
+        span = float(hi - lo) % _TWO_PI      # lo > hi wraps round (only adds poses: the safe direction)
         headings = lo + np.linspace(0.0, span, max(int(np.ceil(span / step_rad)), 1) + 1)
         px = np.repeat(points[:, 0], headings.shape[0])
         py = np.repeat(points[:, 1], headings.shape[0])
         ph = np.tile(headings, points.shape[0])
-        length = float(np.min(shortest_lengths(x0, y0, th0, px, py, ph, radius)))
+        lengths = _lengths_chunked(x0, y0, th0, px, py, ph, radius)
+        # the distance is not smooth in the pose: sample again around the best samples, a fifth of the steps apart
+        # over one step each way (points just outside the region and headings just outside the interval only add
+        # poses, so this can only lower the minimum)
+        best_i = np.argsort(lengths)[:_REFINE_BEST]
+        off = np.linspace(-step, step, 11)
+        dh = np.linspace(-step_rad, step_rad, 5)
+        ox, oy, oh = (a.ravel() for a in np.meshgrid(off, off, dh, indexing="ij"))
+        rx = (px[best_i][:, None] + ox[None, :]).ravel()
+        ry = (py[best_i][:, None] + oy[None, :]).ravel()
+        rh = (ph[best_i][:, None] + oh[None, :]).ravel()
+        length = float(min(lengths.min(), _lengths_chunked(x0, y0, th0, rx, ry, rh, radius).min()))
         drive = farthest_drive_m(float(goal.time_steps[state, 1]) * dt_s - t0_s, v0, v_max_mps, a_max_mps2)
         if best is None or length - drive < best[0] - best[1]:
             best = (length, drive)

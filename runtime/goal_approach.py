@@ -36,7 +36,7 @@ to v_max) whose travel time reaches it by the window's end less a slack (1 s or 
 With a speed interval, the top less 0.5 m/s (the planner tracks speed with a lag) holds in the region, not on
 the way to it: the ego cruises there at its own speed, the target capped by the speed from which braking at
 a_max / 2 reaches that top by the region's entry, and the travel-time estimates brake into the top at the
-stretch (``travel_times``' v_end_max), so the late / on-time / early decision sees the slower arrival; the
+region (``travel_times``' top), so the late / on-time / early decision sees the slower arrival; the
 planner also gets a speed limit (``speed_limit``) that keeps its end speeds below the top. Capping the cruise
 speed by the top from the start crawled the whole approach at it: USA_US101-5_1 (a 3.1 m/s top, the goal 46 m
 ahead of an ego at 8.4 m/s) slowed to 2.6 m/s at once and was 1.1 m short when the window closed. Goals
@@ -61,29 +61,34 @@ SPEED_TOP_MARGIN_MPS = 0.2
 
 
 def travel_time(path_s: np.ndarray, path_kappa: np.ndarray, s0: float, s1: float, v0: float, v_cruise: float,
-                a_lat: float, a: float, v_end_max: float = math.inf) -> float:
+                a_lat: float, a: float, top: tuple[float, float] | None = None) -> float:
     """Time [s] to go from s0 to s1 [m] along the path at v_cruise, slower in bends (module docstring).
 
     path_s, path_kappa (n,): the path's samples. v0: the current speed [m/s]. a_lat: lateral acceleration for
-    the bend speeds (<= 0: bends ignored) [m/s^2]; a: acceleration and braking [m/s^2]; v_end_max: the speed at
-    s1 is at most this (a goal's speed top: the ego brakes into it) [m/s]. inf when v_cruise <= 0 and s1 > s0;
-    0 when s1 <= s0.
+    the bend speeds (<= 0: bends ignored) [m/s^2]; a: acceleration and braking [m/s^2]; top: (from [m], speed
+    [m/s]), a speed top from that arc length on (a goal's, which holds from the region's entry: the ego brakes
+    into it), None for none. inf when v_cruise <= 0 and s1 > s0; 0 when s1 <= s0.
     """
     return float(travel_times(path_s, path_kappa, s0, s1, v0, np.array([v_cruise], dtype=np.float64), a_lat, a,
-                              v_end_max)[0])
+                              top)[0])
 
 
 def _speed_caps(path_s: np.ndarray, path_kappa: np.ndarray, s0: float, s1: float, v_cruise: np.ndarray,
-                a_lat: float) -> tuple[np.ndarray, np.ndarray]:
-    """The stretch [s0, s1] as samples s (n,) (its ends and the path's samples between) and the squared speed
-    caps (m, n): each cruise speed, lowered in bends to a_lat / |kappa| (a_lat <= 0: bends ignored)."""
+                a_lat: float, top: tuple[float, float] | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """The stretch [s0, s1] as samples s (n,) (its ends and the path's samples between, and top's start when it
+    lies inside) and the squared speed caps (m, n): each cruise speed, lowered in bends to a_lat / |kappa|
+    (a_lat <= 0: bends ignored) and from top's start on to its speed."""
     i0 = int(np.searchsorted(path_s, s0, side="right"))
     i1 = int(np.searchsorted(path_s, s1, side="left"))
     s = np.concatenate(([s0], path_s[i0:i1], [s1]))
+    if top is not None and s0 < top[0] < s1:
+        s = np.insert(s, int(np.searchsorted(s, top[0])), top[0])
     cap2 = np.broadcast_to((v_cruise * v_cruise)[:, None], (v_cruise.shape[0], s.shape[0]))
     if a_lat > 0.0:
         k = np.abs(np.interp(s, path_s, path_kappa))
         cap2 = np.minimum(cap2, (a_lat / np.maximum(k, 1e-9))[None, :])
+    if top is not None:
+        cap2 = np.where((s >= top[0])[None, :], np.minimum(cap2, top[1] * top[1]), cap2)
     return s, cap2
 
 
@@ -95,15 +100,12 @@ def _forward_bound(s: np.ndarray, cap2: np.ndarray, v0: float, a: float) -> np.n
 
 
 def travel_times(path_s: np.ndarray, path_kappa: np.ndarray, s0: float, s1: float, v0: float,
-                 v_cruise: np.ndarray, a_lat: float, a: float, v_end_max: float = math.inf) -> np.ndarray:
+                 v_cruise: np.ndarray, a_lat: float, a: float, top: tuple[float, float] | None = None) -> np.ndarray:
     """``travel_time`` for several cruise speeds v_cruise (m,) at once (one pass over the path, (m, n))."""
     v_cruise = np.asarray(v_cruise, dtype=np.float64)
     if not s1 > s0:
         return np.zeros(v_cruise.shape)
-    s, cap2 = _speed_caps(path_s, path_kappa, s0, s1, v_cruise, a_lat)
-    if v_end_max < math.inf:
-        cap2 = cap2.copy()
-        cap2[:, -1] = np.minimum(cap2[:, -1], v_end_max * v_end_max)
+    s, cap2 = _speed_caps(path_s, path_kappa, s0, s1, v_cruise, a_lat, top)
     a = max(a, 1e-3)
     fwd = _forward_bound(s, cap2, v0, a)
     # backward: v_i^2 <= min_{j >= i} cap_j^2 + 2 a (s_j - s_i)  (braking into the next bend)
@@ -186,12 +188,12 @@ class GoalApproach:
         aim = min(max(goal.centre_m, lo), hi)
         v_cruise = self.v_cruise_mps
         v_top = self.v_max_mps
-        v_end = math.inf                       # the speed top at the stretch (the travel times brake into it)
+        top = None                             # the goal's speed top from its entry (the travel times brake into it)
         if goal.v_hi_mps is not None:
             v_lo = max(goal.v_lo_mps or 0.0, 0.0)
             v_top = max(min(goal.v_hi_mps - 0.5, self.v_max_mps), 0.5 * (v_lo + min(goal.v_hi_mps, self.v_max_mps)),
                         0.0)
-            v_end = v_top
+            top = (goal.entry_m, v_top)
             if s >= goal.entry_m:              # the top holds in the region, not on the way to it
                 v_cruise = min(v_cruise, v_top)
         a = APPROACH_ACCEL_SHARE * self.a_max_mps2
@@ -201,18 +203,18 @@ class GoalApproach:
         # the lowest cruise speed (up to v_max) that still reaches the stretch by the window's end less the slack
         v_max = self.v_max_mps
         v_need = 0.0 if inside_open else self._speed_for(goal.t_end_s - slack, 0.0, v_max, path_s, path_kappa, s,
-                                                          lo, v, t, a, v_end)
+                                                          lo, v, t, a, top)
         if inside_open:
             case, target = "cruise", v_cruise  # inside while the window is open: the goal check decides
         elif v_need > v_cruise:                # hurry, no faster than needed (the planner's caps still apply),
             t_want = max(goal.t_start_s + slack, goal.t_end_s - 2.0 * slack)   # keeping a margin for delays
             case, target = "late", max(v_need, self._speed_for(t_want, 0.0, v_max, path_s, path_kappa, s, lo, v,
-                                                                t, a, v_end))
+                                                                t, a, top))
         elif not goal.may_stand:             # a moving goal: at the aim as the window opens, never late
             v_aim = self._speed_for(goal.t_start_s + slack, 0.0, v_cruise, path_s, path_kappa, s, aim, v, t, a,
-                                    v_end)
+                                    top)
             case, target = "timed", max(v_need, v_aim)
-        elif t + travel_time(path_s, path_kappa, s, lo, v, v_cruise, self.a_lat_mps2, a, v_end) < goal.t_start_s:
+        elif t + travel_time(path_s, path_kappa, s, lo, v, v_cruise, self.a_lat_mps2, a, top) < goal.t_start_s:
             case = "stand"                     # early: drive there, stop at the aim and wait
             remaining = aim - s
             if remaining > 0.5:
@@ -223,11 +225,12 @@ class GoalApproach:
                 stop = max(s + v * v / (2.0 * a), s + 0.05)
         else:
             case, target = "cruise", v_cruise
-        if goal.v_hi_mps is not None and case != "stand":
+        if goal.v_hi_mps is not None:
             remaining = max(aim - s, 0.0)
             to_entry = max(goal.entry_m - s, 0.0)
             target = min(target, math.sqrt(v_top * v_top + 2.0 * a * to_entry))
-            if goal.v_lo_mps is not None and goal.v_lo_mps > 0.0 and remaining < 2.0 * self.length_m + target:
+            if case != "stand" and goal.v_lo_mps is not None and goal.v_lo_mps > 0.0 \
+                    and remaining < 2.0 * self.length_m + target:
                 target = max(target, min(goal.v_lo_mps, self.v_max_mps))
         return float(min(max(target, 0.0), self.v_max_mps)), stop, case
 
@@ -243,14 +246,15 @@ class GoalApproach:
         return float(math.sqrt(top * top + 2.0 * APPROACH_ACCEL_SHARE * self.a_max_mps2 * remaining))
 
     def _speed_for(self, t_want: float, v_lo: float, v_hi: float, path_s: np.ndarray, path_kappa: np.ndarray,
-                   s: float, s_in: float, v: float, t: float, a: float, v_end: float = math.inf) -> float:
+                   s: float, s_in: float, v: float, t: float, a: float,
+                   top: tuple[float, float] | None = None) -> float:
         """The lowest cruise speed in [v_lo, v_hi] that reaches s_in by t_want (v_hi when none does): the travel
         times of SPEED_GRID speeds in one pass (they fall as the speed rises), interpolated between the two
         speeds that bracket t_want."""
-        if t + travel_time(path_s, path_kappa, s, s_in, v, v_hi, self.a_lat_mps2, a, v_end) > t_want:
+        if t + travel_time(path_s, path_kappa, s, s_in, v, v_hi, self.a_lat_mps2, a, top) > t_want:
             return float(v_hi)                 # even the top speed is late
         speeds = np.linspace(v_lo, v_hi, SPEED_GRID)
-        times = t + travel_times(path_s, path_kappa, s, s_in, v, speeds, self.a_lat_mps2, a, v_end)
+        times = t + travel_times(path_s, path_kappa, s, s_in, v, speeds, self.a_lat_mps2, a, top)
         ok = np.nonzero(times <= t_want)[0]
         if ok.size == 0:
             return float(v_hi)

@@ -175,8 +175,8 @@ class ScenarioMetrics:
     closes before goal_earliest_s), "speed" (the goal's speed interval starts above the highest speed the
     ego can have in the region), "pose" (a goal with a heading interval: even the shortest forward path of
     curvature <= kappa_max to any of its poses, a Dubins path, is longer by POSE_REACH_MARGIN_M than the
-    ego can drive within v_max and a_max before the window closes; runtime/dubins.goal_pose_reach), ""
-    where it can."""
+    ego can drive within v_max and a_max before the window closes; runtime/dubins.goal_pose_reach; not for a
+    holonomic profile), "" where it can."""
     error: str = ""
 
 
@@ -245,7 +245,7 @@ def _reach_within_limits(env, info: dict) -> tuple[float, float, str]:
         reason = "time"
     elif goal.v_lo_mps is not None and goal.v_lo_mps > v_top + 1e-9:
         reason = "speed"
-    else:
+    elif not prof.holonomic:   # a walker turns on the spot and steps back: no curvature bound on its path
         pose = goal_pose_reach(context.goal, float(info["x"]), float(info["y"]), float(info["theta"]),
                                float(info["v"]), t0, env.world.dt_s, prof.kappa_max_per_m, prof.v_max_mps,
                                prof.a_max_mps2)

@@ -39,6 +39,24 @@ def test_known_distances(goal, expected):
     assert shortest_lengths(0.0, 0.0, 0.0, [goal[0]], [goal[1]], [goal[2]], 2.0)[0] == pytest.approx(expected)
 
 
+def test_the_distance_never_overstates_a_path_that_exists():
+    """Drive random words of random segment lengths, then ask for the distance to where they end: it must be at
+    most that path's length (an overstatement would call a reachable goal out of reach). Pure arcs, where the
+    straight of LSL / RSR has length 0 and its direction is rounding noise, are a third of the cases."""
+    rng = np.random.default_rng(11)
+    for _ in range(3000):
+        word = WORDS[rng.integers(len(WORDS))]
+        seg = rng.uniform(0.0, 2.0 * math.pi, 3)
+        if word[1] == "S":
+            seg[1] = rng.uniform(0.0, 4.0) if rng.random() > 0.33 else 0.0
+        else:
+            seg[1] = rng.uniform(math.pi, 2.0 * math.pi)
+        radius = rng.uniform(0.5, 6.0)
+        x0, y0, t0 = rng.uniform(-5, 5, 3)
+        x, y, t = follow(x0, y0, t0, word, seg, radius)
+        assert shortest_lengths(x0, y0, t0, [x], [y], [t], radius)[0] <= seg.sum() * radius + 1e-6, (word, seg)
+
+
 def test_the_distance_is_never_below_the_straight_line_nor_the_turn():
     rng = np.random.default_rng(3)
     x1, y1 = rng.uniform(-8, 8, (2, 400))
@@ -72,7 +90,7 @@ def test_a_goal_pose_that_needs_a_loop_is_out_of_reach():
     assert length > drive + 10.0
     straight = _rect_goal(3.0, 0.0, 0.5, (-0.1, 0.1), end_step=15)
     length, drive = goal_pose_reach(straight, 0.0, 0.0, 0.0, 1.0, 0.0, 0.1, 0.2, 13.9, 3.0)
-    assert length == pytest.approx(2.5, abs=0.01) and length < drive
+    assert length == pytest.approx(2.5, abs=0.06) and length < drive   # the refinement may step 5 cm outside
 
 
 def test_no_heading_interval_means_no_pose_check():

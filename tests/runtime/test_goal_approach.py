@@ -126,13 +126,33 @@ def test_a_speed_top_holds_in_the_region_not_on_the_way_there():
     brings it to the top by the entry, and only inside the region is the target the top less 0.5 m/s (capped from
     the start it crawled the whole way at 2.6 m/s and missed the window)."""
     goal = _goal(55.8, 58.0, 9.0, 10.0, v_lo=0.0, v_hi=3.14)
-    v_far, _, case = APPROACH.command(goal, S, STRAIGHT, 10.0, 8.4, 0.0, 8.0)
-    assert v_far > 7.0 and case in ("cruise", "late", "stand")
+    v_far, _, case = APPROACH.command(goal, S, STRAIGHT, 10.0, 8.4, 0.0, 8.0)      # early: drive there and wait
+    assert case == "stand" and v_far == pytest.approx(VEHICLE.v_desired_mps)
+    v_late, _, case_late = APPROACH.command(goal, S, STRAIGHT, 10.0, 8.4, 4.5, 8.0)
+    assert case_late == "late" and v_late > VEHICLE.v_desired_mps
     v_near, _, case_near = APPROACH.command(goal, S, STRAIGHT, 50.0, 4.0, 8.5, 8.0)   # late: the braking cap binds
     assert case_near == "late"
     assert v_near == pytest.approx(math.sqrt((3.14 - 0.5) ** 2 + 2.0 * 1.5 * 5.8), rel=1e-6)
     v_in, _, _ = APPROACH.command(goal, S, STRAIGHT, 56.5, 2.6, 9.2, 8.0)
     assert v_in <= 3.14 - 0.5 + 1e-9
     # the travel time brakes into the top: slower than cruising through
-    assert travel_time(S, STRAIGHT, 10.0, 55.8, 8.4, 8.4, A_LAT, 1.5, v_end_max=2.64) > \
+    assert travel_time(S, STRAIGHT, 10.0, 55.8, 8.4, 8.4, A_LAT, 1.5, top=(55.8, 2.64)) > \
         travel_time(S, STRAIGHT, 10.0, 55.8, 8.4, 8.4, A_LAT, 1.5) + 1.0
+
+
+def test_an_early_ego_brakes_into_the_speed_top_before_the_region_too():
+    """Standing is allowed (a bottom of 0), the aim lies 30 m into a long region with a 3 m/s top: 2 m before the
+    entry the target is the speed from which braking at a_max / 2 reaches the top by the entry, not the
+    approach to the aim (which would enter the region at 8 m/s)."""
+    goal = _goal(50.0, 110.0, 20.0, 25.0, v_lo=0.0, v_hi=3.0)
+    v, stop, case = APPROACH.command(goal, S, STRAIGHT, 48.0, 6.0, 0.0, 8.0)
+    assert case == "stand" and stop == pytest.approx(80.0)
+    assert v == pytest.approx(math.sqrt(2.5 ** 2 + 2.0 * 1.5 * 2.0))
+
+
+def test_the_travel_time_holds_a_speed_top_over_the_whole_region():
+    """From 40 m to an aim at 80 m in a region from 50 m with a 2.5 m/s top: the last 30 m take 12 s at the top
+    (capping only the end point, the estimate took 6.3 s, and a moving goal chose too low a speed)."""
+    t = travel_time(S, STRAIGHT, 40.0, 80.0, 8.0, 8.0, A_LAT, 1.5, top=(50.0, 2.5))
+    assert t > 30.0 / 2.5 + 10.0 / 8.0
+    assert t < 30.0 / 2.5 + 10.0 / 2.5
