@@ -20,6 +20,8 @@ import math
 
 import numpy as np
 
+from mhhtof.runtime.goal_region import point_in_polygon, polygon_edges
+
 #: The six words, in the order of ``word_lengths``'s rows; each letter's turn direction (+1 left, -1 right, 0
 #: straight).
 WORDS = ("LSL", "RSR", "LSR", "RSL", "RLR", "LRL")
@@ -148,22 +150,18 @@ def farthest_drive_m(horizon_s: float, v0_mps: float, v_max_mps: float, a_max_mp
 
 
 def _points_in(vertices: np.ndarray, step_m: float) -> np.ndarray:
-    """(m, 2) sample points of a polygon: a grid of spacing step_m over its bounding box (the points inside,
-    even-odd rule) plus points every step_m along its edges."""
+    """(m, 2) sample points of a polygon: a grid of spacing step_m over its bounding box (the points inside, by
+    the goal check's own ``goal_region.point_in_polygon``) plus points every step_m along its edges."""
     v = np.asarray(vertices, dtype=np.float64)
     lo, hi = v.min(axis=0), v.max(axis=0)
     gx = np.arange(lo[0], hi[0] + 0.5 * step_m, step_m)
     gy = np.arange(lo[1], hi[1] + 0.5 * step_m, step_m)
     px, py = (a.ravel() for a in np.meshgrid(gx, gy))
-    inside = np.zeros(px.shape, dtype=bool)
-    a, b = v, np.roll(v, -1, axis=0)
-    for (ax, ay), (bx, by) in zip(a, b):
-        crosses = (ay > py) != (by > py)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            x_at = ax + (py - ay) * (bx - ax) / (by - ay)
-        inside ^= crosses & (px < x_at)
+    prepared = polygon_edges(v)
+    inside = np.fromiter((point_in_polygon(x, y, prepared) for x, y in zip(px.tolist(), py.tolist())), bool,
+                         px.shape[0])
     edges = [np.linspace(p, q, max(int(np.ceil(np.hypot(*(q - p)) / step_m)), 1), endpoint=False)
-             for p, q in zip(a, b)]
+             for p, q in zip(v, np.roll(v, -1, axis=0))]
     return np.vstack([np.column_stack((px[inside], py[inside]))] + edges)
 
 
@@ -178,8 +176,8 @@ def goal_pose_reach(goal, x0: float, y0: float, th0: float, v0: float, t0_s: flo
     The goal's poses are sampled: positions every ``step_m`` (coarser where a state's shapes would give more than
     MAX_POSITION_SAMPLES grid points) over each shape (polygons and circles) and along its outline, headings
     every ``step_rad`` over the interval (its ends included; an interval of a full turn or more is no pose
-    constraint: None), then again around the _REFINE_BEST best samples, a fifth of the steps apart. The path is longer than the
-    drive when no trajectory within the steering limit and the comfort (or given) speed and acceleration
+    constraint: None), then again around the _REFINE_BEST best samples, a fifth of the steps apart. The path is
+    longer than the drive when no trajectory within the steering limit and the comfort (or given) speed and acceleration
     reaches the pose in time: the goal is out of reach (``mhhtof evaluate``'s ``out_of_reach`` = "pose").
     Sampling can miss a shorter path between samples by a little, so callers keep a margin."""
     if goal is None or not goal.has_position or not kappa_max_per_m > 0.0:
@@ -190,6 +188,8 @@ def goal_pose_reach(goal, x0: float, y0: float, th0: float, v0: float, t0_s: flo
         lo, hi = goal.orientation_rad[state]
         if math.isnan(lo) or not goal.state_has_position(state):
             return None
+        if hi - lo >= _TWO_PI - 1e-9:
+            return None                      # every heading: no pose constraint
         polys = goal.polygons(state)
         area = sum(float(np.prod(v.max(axis=0) - v.min(axis=0))) for v in polys) + sum(
             4.0 * r * r for _, _, r, gi in goal.circles if int(gi) == state)
@@ -203,8 +203,6 @@ def goal_pose_reach(goal, x0: float, y0: float, th0: float, v0: float, t0_s: flo
                 pts = pts[np.hypot(pts[:, 0] - cx, pts[:, 1] - cy) <= r]
                 shapes.append(np.vstack((pts, np.column_stack((cx + r * np.cos(ring), cy + r * np.sin(ring))))))
         points = np.vstack(shapes)
-        if hi - lo >= _TWO_PI - 1e-9:
-            return None                      # every heading: no pose constraint (and 630 headings per point)
         span = float(hi - lo) % _TWO_PI      # lo > hi wraps round (only adds poses: the safe direction)
         headings = lo + np.linspace(0.0, span, max(int(np.ceil(span / step_rad)), 1) + 1)
         px = np.repeat(points[:, 0], headings.shape[0])
