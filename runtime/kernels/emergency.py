@@ -94,12 +94,19 @@ EVASIVE_OFFSET_M = 0.5
 
 @njit(**JIT_NO_NRT)
 def footprint_free(cand: np.ndarray, row: int, n_steps: int, obs_state: np.ndarray, obs_geom: np.ndarray,
-                   obs_valid: np.ndarray, n_obs: int, hl: float, hw: float) -> bool:
+                   obs_valid: np.ndarray, n_obs: int, hl: float, hw: float, near: np.ndarray) -> bool:
     """Whether the ego's rectangle (half sizes hl, hw) along candidate cand[row] stays clear of every obstacle
     rectangle at every step (geometry.boxes_overlap). The emergency pass re-checks the candidates the covering
     circles flag: they overstate a car by ~0.35 m at each end, and an emergency stop that ends 0.4 m short of
-    a standing obstacle was taken for a contact (C-DEU_B471-1_3: 17 m/s, 26 m to a parked truck)."""
+    a standing obstacle was taken for a contact (C-DEU_B471-1_3: 17 m/s, 26 m to a parked truck).
+
+    near: the circles' nearest clearance per step of this candidate (s2[S2_NEAR] of the collision test just
+    run). Only the steps where it is <= 0 are tested: where the covering circles clear every obstacle, the
+    rectangle inside them does too (geometry's module docstring), so the answer is the same as testing every
+    step, at the cost of the few steps in contact."""
     for k in range(n_steps):
+        if near[k] > 0.0:
+            continue
         x = cand[row, F_X, k]
         y = cand[row, F_Y, k]
         c = cand[row, F_COS_THETA, k]
@@ -312,7 +319,8 @@ def emergency_profiles(p_begin: int, p_end: int, ref: np.ndarray, ds: float, sta
                              phi, ist, acc):
                 work = 1 - work
             elif (exact and cand_info[i, CI_FLAG] == FLAG_COLLISION
-                  and footprint_free(cand, work, n_steps, obs_state, obs_geom, obs_valid, n_obs, hl, hw)):
+                  and footprint_free(cand, work, n_steps, obs_state, obs_geom, obs_valid, n_obs, hl, hw,
+                                     s2[S2_NEAR])):
                 # the covering circles touch, the footprint itself does not: collision-free after all
                 stage2_terms_cached(cand, work, n_steps, dt, prm[P_HORIZON], prm[P_V_DESIRED], obs_state,
                                     obs_cache, obs_lanes, obs_geom, obs_valid, n_obs, circle_offsets, radius,

@@ -133,6 +133,43 @@ def test_nearest_clearance_matches_the_reference_per_step():
                 assert lowest == s2[L.S2_NEAR].min()
 
 
+def test_footprint_free_on_the_contact_steps_equals_the_test_of_every_step():
+    """The emergency pass's exact rectangle test (emergency.footprint_free) tests only the steps where the
+    covering circles touch (s2[S2_NEAR] <= 0 of the collision test): the same answer as the rectangle test of
+    every step, because the circles contain the rectangle. Scenes from clear to crowded, so that both answers
+    occur."""
+    from mhhtof.runtime.kernels.cost_dcmm import nearest_clearance, obstacle_lanes, stage2_scratch
+    from mhhtof.runtime.kernels.emergency import footprint_free
+    from mhhtof.runtime.kernels.geometry import boxes_overlap
+    hl, hw = VEHICLE.length_m / 2.0, VEHICLE.width_m / 2.0
+    off = np.array(VEHICLE.circle_offsets_m)
+    r = VEHICLE.circle_radius_m
+    answers = set()
+    for seed in range(24):
+        sc = random_scene(np.random.default_rng(900 + seed), n_cand=6, n_obs=4, spread_m=1.0 + 0.5 * seed)
+        k_obs, n = sc["obs_state"].shape[:2]
+        sc["obs_valid"][0, 20:] = 0
+        cache = np.zeros((k_obs, n, L.N_OBS_CACHE))
+        lanes = obstacle_lanes(k_obs, n)
+        prepare_obstacles(sc["obs_state"], sc["obs_cov"], sc["obs_geom"], sc["obs_valid"], k_obs, cache, lanes)
+        st, geom = sc["obs_state"], sc["obs_geom"]
+        for i in range(sc["cand"].shape[0]):
+            c = sc["cand"][i]
+            s2 = stage2_scratch(n)
+            nearest_clearance(sc["cand"], i, n, lanes, geom, k_obs, off, r, s2)
+            every = not any(
+                sc["obs_valid"][j, k] and boxes_overlap(
+                    st[j, k, L.O_X] - c[L.F_X, k], st[j, k, L.O_Y] - c[L.F_Y, k], c[L.F_COS_THETA, k],
+                    c[L.F_SIN_THETA, k], hl, hw, math.cos(st[j, k, L.O_THETA]), math.sin(st[j, k, L.O_THETA]),
+                    geom[j, L.G_HALF_LENGTH], geom[j, L.G_HALF_WIDTH])
+                for k in range(n) for j in range(k_obs))
+            got = footprint_free(sc["cand"], i, n, st, geom, sc["obs_valid"], k_obs, hl, hw, s2[L.S2_NEAR])
+            assert got == every, (seed, i)
+            answers.add((bool(got), bool(s2[L.S2_NEAR].min() <= 0.0)))
+    # clear (circles and rectangle), circles touching but the rectangle clear, and a real contact all occur
+    assert answers == {(True, False), (True, True), (False, True)}
+
+
 def _collides_reference(c, sc, n_use, off, r):
     """The NumPy reference's collision verdict (every circle, step and live obstacle) for candidate row c."""
     from reference.ref_planner import trajectory_collides_vec
