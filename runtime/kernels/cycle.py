@@ -170,14 +170,12 @@ def _rank(cand: np.ndarray, row: int, i: int, l: int, d_end: float, lat_jerk: fl
 
 
 @njit(inline="always", **JIT)
-def _generate_ranked(cand: np.ndarray, row: int, l: int, j: int, dbuf: np.ndarray, arc: float, lon: np.ndarray,
-                     lon_info: np.ndarray, cand_info: np.ndarray, start: np.ndarray, dt: float, n_steps: int,
-                     limits: np.ndarray, all_fields: bool, prm: np.ndarray, obs_state: np.ndarray,
-                     obs_cov: np.ndarray, obs_geom: np.ndarray, obs_valid: np.ndarray, n_obs: int,
-                     mto_params: np.ndarray, ist: np.ndarray) -> bool:
+def _generate_feasible(cand: np.ndarray, row: int, l: int, j: int, dbuf: np.ndarray, arc: float, lon: np.ndarray,
+                       lon_info: np.ndarray, cand_info: np.ndarray, start: np.ndarray, dt: float, n_steps: int,
+                       limits: np.ndarray, all_fields: bool, prm: np.ndarray, ist: np.ndarray) -> tuple[bool, float]:
     """Candidate slot i = l * n_d + j (profile l, end offset dbuf[j]) into cand[row]: its cand_info entries, the
-    duplicate test, generation with the feasibility checks, and stage 1 (J1); True when it is feasible. The one
-    per-candidate front end of every schedule (fused, anytime stage 1, emergency)."""
+    duplicate test, generation with the feasibility checks; (feasible, the lateral jerk integral for ``_rank``).
+    The one per-candidate front end of every schedule; ``_generate_ranked`` adds stage 1."""
     i = l * int(prm[P_N_D]) + j
     d_end = dbuf[j]
     cand_info[i, CI_LON] = l
@@ -185,18 +183,57 @@ def _generate_ranked(cand: np.ndarray, row: int, l: int, j: int, dbuf: np.ndarra
     cand_info[i, CI_J2] = np.nan
     if j > 0 and d_end == dbuf[j - 1]:
         cand_info[i, CI_FLAG] = FLAG_DUPLICATE
-        return False
+        return False, 0.0
     ist[I_N_CAND] += 1
     code, lat_jerk = generate_candidate_fields(cand, row, lon, l, arc, d_end, start, dt, n_steps, limits, True,
                                                all_fields)
     if code != 0:
         cand_info[i, CI_FLAG] = FLAG_INFEASIBLE
-        return False
+        return False, 0.0
     ist[I_N_FEAS] += 1
     cand_info[i, CI_FLAG] = FLAG_FEASIBLE
+    return True, lat_jerk
+
+
+@njit(inline="always", **JIT)
+def _generate_ranked(cand: np.ndarray, row: int, l: int, j: int, dbuf: np.ndarray, arc: float, lon: np.ndarray,
+                     lon_info: np.ndarray, cand_info: np.ndarray, start: np.ndarray, dt: float, n_steps: int,
+                     limits: np.ndarray, all_fields: bool, prm: np.ndarray, obs_state: np.ndarray,
+                     obs_cov: np.ndarray, obs_geom: np.ndarray, obs_valid: np.ndarray, n_obs: int,
+                     mto_params: np.ndarray, ist: np.ndarray) -> bool:
+    """``_generate_feasible`` and stage 1 (J1) of a feasible candidate; True when it is feasible (the anytime
+    stage 1, which orders stage 2 by J1, needs every candidate's J1)."""
+    ok, lat_jerk = _generate_feasible(cand, row, l, j, dbuf, arc, lon, lon_info, cand_info, start, dt, n_steps,
+                                      limits, all_fields, prm, ist)
+    if ok:
+        _rank(cand, row, l * int(prm[P_N_D]) + j, l, dbuf[j], lat_jerk, lon_info, cand_info, n_steps, prm,
+              obs_state, obs_cov, obs_geom, obs_valid, n_obs, mto_params)
+    return ok
+
+
+@njit(inline="always", **JIT)
+def _visit_then_rank(cand: np.ndarray, row: int, i: int, l: int, d_end: float, lat_jerk: float,
+                     lon_info: np.ndarray, cand_info: np.ndarray, n_steps: int, prm: np.ndarray,
+                     obs_state: np.ndarray, obs_cov: np.ndarray, obs_geom: np.ndarray, obs_valid: np.ndarray,
+                     obs_cache: np.ndarray, obs_lanes: np.ndarray, s2: np.ndarray, n_obs: int,
+                     circle_offsets: np.ndarray, weights: np.ndarray, mto_params: np.ndarray,
+                     dcmm_params: np.ndarray, phi: np.ndarray, ist: np.ndarray, acc: np.ndarray) -> tuple[bool, bool]:
+    """``_stage2_visit`` of a generated, feasible candidate i that stage 1 has not ranked yet, for the schedules
+    that visit each candidate right after generating it (fused, emergency): the collision test first, stage 1
+    (J1, with its MTO cost) only for a collision-free one, whose J1 breaks a tie of J2. A colliding candidate's
+    J1 is never read by the fused choice; the emergency pass ranks it itself when it needs it. The choice is
+    the same as ranking every candidate first. Returns (new best, ranked); an unranked one's J1 is NaN."""
+    ist[I_N_EVAL] += 1
+    if collide_stage2_cached(cand, row, n_steps, prm[P_DT], prm[P_HORIZON], prm[P_V_DESIRED], obs_state,
+                             obs_cache, obs_lanes, obs_geom, obs_valid, n_obs, circle_offsets, prm[P_RADIUS],
+                             weights, dcmm_params, phi, s2):
+        cand_info[i, CI_FLAG] = FLAG_COLLISION
+        cand_info[i, CI_J1] = np.nan          # not ranked (no stale J1 of an earlier cycle)
+        cand_info[i, CI_S_MTO] = np.nan
+        return False, False
     _rank(cand, row, i, l, d_end, lat_jerk, lon_info, cand_info, n_steps, prm, obs_state, obs_cov, obs_geom,
           obs_valid, n_obs, mto_params)
-    return True
+    return _record_free(row, i, cand_info, weights, phi, ist, acc), True
 
 
 @njit(**JIT_NO_NRT)
@@ -206,7 +243,8 @@ def fused_cycle(ref: np.ndarray, ds: float, start: np.ndarray, prm: np.ndarray, 
                 obs_cache: np.ndarray, obs_lanes: np.ndarray, s2: np.ndarray, n_obs: int,
                 circle_offsets: np.ndarray, weights: np.ndarray, mto_params: np.ndarray, dcmm_params: np.ndarray,
                 dbuf: np.ndarray, rbuf: np.ndarray, phi: np.ndarray, ist: np.ndarray, acc: np.ndarray) -> None:
-    """Every candidate generated, ranked and evaluated in one pass (no deadline); rows 0 and 1 of cand."""
+    """Every candidate generated and evaluated in one pass (no deadline); rows 0 and 1 of cand. Stage 1's J1
+    is computed for the collision-free candidates only (``_visit_then_rank``): the same choice."""
     n_steps = cand.shape[2]
     n_d = int(prm[P_N_D])
     dt = prm[P_DT]
@@ -219,11 +257,13 @@ def fused_cycle(ref: np.ndarray, ds: float, start: np.ndarray, prm: np.ndarray, 
         _d_grid(ref, ds, lon_info, l, prm, acc[A_ALPHA], start[FS_D], rbuf, dbuf)
         arc = lon_info[l, LI_ARC]
         for j in range(n_d):
-            if _generate_ranked(cand, work, l, j, dbuf, arc, lon, lon_info, cand_info, start, dt, n_steps, limits,
-                                all_fields, prm, obs_state, obs_cov, obs_geom, obs_valid, n_obs, mto_params, ist):
-                if _stage2_visit(cand, work, i, cand_info, n_steps, prm, obs_state, obs_geom, obs_valid,
-                                 obs_cache, obs_lanes, s2, n_obs, circle_offsets, weights, dcmm_params,
-                                 phi, ist, acc):
+            ok, lat_jerk = _generate_feasible(cand, work, l, j, dbuf, arc, lon, lon_info, cand_info, start, dt,
+                                              n_steps, limits, all_fields, prm, ist)
+            if ok:
+                best, _ = _visit_then_rank(cand, work, i, l, dbuf[j], lat_jerk, lon_info, cand_info, n_steps, prm,
+                                           obs_state, obs_cov, obs_geom, obs_valid, obs_cache, obs_lanes, s2,
+                                           n_obs, circle_offsets, weights, mto_params, dcmm_params, phi, ist, acc)
+                if best:
                     work = 1 - work
             i += 1
     ist[I_N_TOTAL] = i

@@ -40,6 +40,12 @@ person would do. The Planner calls a collision-free back-step EMERGENCY_EVASIVE.
 Only when not even a physical-limit candidate is feasible does the Planner answer NO_FEASIBLE (the braking
 trajectory of ``cycle.brake_lon``).
 
+Cost of the pass: each candidate's collision test runs before its stage-1 cost (J1 with the MTO term,
+``cycle._visit_then_rank``), and J1 is computed only where it is read: for a collision-free candidate (a tie of
+J2) and, while none is free, for a touching one (a tie of the least-harm rule). The exact rectangle test runs on
+the steps where the covering circles touch. Both leave every answer as it was (on the loop benchmark's scene
+the pass costs about half of what it did).
+
 The pass runs in three kernels so that a budget can bound it (issue 8): ``emergency_begin`` (the physical grid's
 profiles, the braking and the back-step profile), ``emergency_profiles`` for a chunk of positions (the braking
 profile first, then the grid in the anytime schedule's spread order, the back-step last; the Planner reads the
@@ -59,7 +65,7 @@ import numpy as np
 from mhhtof.runtime.kernels._jit import JIT_NO_NRT, njit
 from mhhtof.runtime.kernels.candidates import KIND_VELOCITY, LI_ARC, LI_S_END, generate_candidate, generate_lon
 from mhhtof.runtime.kernels.cost_dcmm import stage2_terms_cached
-from mhhtof.runtime.kernels.cycle import _d_grid, _generate_ranked, _record_free, _stage2_visit, brake_lon
+from mhhtof.runtime.kernels.cycle import _d_grid, _generate_feasible, _rank, _record_free, _visit_then_rank, brake_lon
 from mhhtof.runtime.kernels.cycle_state import (A_ALPHA, A_BEST_J1, A_BEST_J2, A_BEST_S_MTO, A_PHI, A_STOP_S,
                                                 CI_D_END, CI_FLAG, CI_J1, CI_LON, CI_S_MTO, FLAG_COLLISION,
                                                 I_BEST, I_BEST_ROW,
@@ -310,24 +316,32 @@ def emergency_profiles(p_begin: int, p_end: int, ref: np.ndarray, ds: float, sta
         arc = lon_info[l, LI_ARC]
         for j in range(n_d):
             i = l * n_d + j
-            if not _generate_ranked(cand, work, l, j, dbuf, arc, lon, lon_info, cand_info, start, dt, n_steps,
-                                    limits, all_fields, prm, obs_state, obs_cov, obs_geom, obs_valid, n_obs,
-                                    mto_params, ist):
+            ok, lat_jerk = _generate_feasible(cand, work, l, j, dbuf, arc, lon, lon_info, cand_info, start, dt,
+                                              n_steps, limits, all_fields, prm, ist)
+            if not ok:
                 continue
-            if _stage2_visit(cand, work, i, cand_info, n_steps, prm, obs_state, obs_geom, obs_valid,
-                             obs_cache, obs_lanes, s2, n_obs, circle_offsets, weights, dcmm_params,
-                             phi, ist, acc):
+            best, ranked = _visit_then_rank(cand, work, i, l, dbuf[j], lat_jerk, lon_info, cand_info, n_steps,
+                                            prm, obs_state, obs_cov, obs_geom, obs_valid, obs_cache, obs_lanes,
+                                            s2, n_obs, circle_offsets, weights, mto_params, dcmm_params, phi,
+                                            ist, acc)
+            if best:
                 work = 1 - work
             elif (exact and cand_info[i, CI_FLAG] == FLAG_COLLISION
                   and footprint_free(cand, work, n_steps, obs_state, obs_geom, obs_valid, n_obs, hl, hw,
                                      s2[S2_NEAR])):
                 # the covering circles touch, the footprint itself does not: collision-free after all
+                if not ranked:
+                    _rank(cand, work, i, l, dbuf[j], lat_jerk, lon_info, cand_info, n_steps, prm, obs_state,
+                          obs_cov, obs_geom, obs_valid, n_obs, mto_params)
                 stage2_terms_cached(cand, work, n_steps, dt, prm[P_HORIZON], prm[P_V_DESIRED], obs_state,
                                     obs_cache, obs_lanes, obs_geom, obs_valid, n_obs, circle_offsets, radius,
                                     weights, dcmm_params, phi, s2)
                 if _record_free(work, i, cand_info, weights, phi, ist, acc):
                     work = 1 - work
             elif ist[I_BEST] < 0 and cand_info[i, CI_FLAG] == FLAG_COLLISION:
+                if not ranked:      # its J1 breaks the least-harm ties
+                    _rank(cand, work, i, l, dbuf[j], lat_jerk, lon_info, cand_info, n_steps, prm, obs_state,
+                          obs_cov, obs_geom, obs_valid, n_obs, mto_params)
                 # first contact from the clearance pass the collision test just ran (s2[S2_NEAR], every step)
                 kc = 0
                 while kc < n_steps and s2[S2_NEAR, kc] > 0.0:
