@@ -2,8 +2,9 @@
 
 Two schedules give the same choice (argmin J2 over feasible, collision-free candidates; ties: smaller J1,
 then smaller index):
-- ``fused_cycle`` (no deadline): each candidate is generated, checked, ranked (J1) and evaluated (collision,
-  stage-2 terms) in one pass while its states are in L1; only two candidate rows are used (the one being
+- ``fused_cycle`` (no deadline): each candidate is generated, checked and evaluated (collision, stage-2 terms)
+  in one pass while its states are in L1, and ranked (J1) only when it is collision-free (``_visit_then_rank``:
+  J1 only breaks ties of J2 there); only two candidate rows are used (the one being
   written and the best so far, swapped by index), so 10,000 candidates never leave the cache.
 - anytime (a deadline): ``stage1_profiles`` writes the candidates of a chunk of profiles into their own rows,
   ``heap_build`` makes a min-heap of the feasible ones by J1; ``stage2_chunk`` pops up to ``max_visits`` in J1

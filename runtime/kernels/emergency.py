@@ -274,8 +274,8 @@ def emergency_profiles(p_begin: int, p_end: int, ref: np.ndarray, ds: float, sta
     profile, position p >= 1 the grid profile profile_order[p - 1] (the anytime schedule's spread order,
     ``cycle.spread_order``; entries beyond this grid are skipped), position profile_order.shape[0] + 1 the
     back-step profile (only when the cycle has one and nothing so far is collision-free). Every candidate of a profile is generated
-    within the physical limits, ranked, collision-checked and evaluated; while none is collision-free, the
-    least-harm one so far is tracked in em. Returns how many profiles it generated.
+    within the physical limits, collision-checked and evaluated, and ranked (J1) where its J1 is read (module
+    docstring); while none is collision-free, the least-harm one so far is tracked in em. Returns how many profiles it generated.
 
     The Planner calls it in chunks and reads the clock between them (the budget bounds the pass); the choice
     after the last position is the same as in one call. Candidate slots are numbered l * n_d + j as in the

@@ -124,6 +124,53 @@ def test_obstacle_overlapping_ego_gives_least_harm(straight):
     assert np.abs(res.trajectory[1:, 5]).max() <= cfg.profile.a_max_phys_mps2 + 1e-9
 
 
+@pytest.mark.parametrize("ego_x, obstacle_x, want", [(0.0, 25.0, PlanStatus.OK), (10.0, 11.0, PlanStatus.LEAST_HARM)],
+                         ids=["some-collide", "all-touch"])
+def test_fused_schedule_ranks_only_where_j1_is_read(straight, ego_x, obstacle_x, want):
+    """The fused schedule (no budget) computes a candidate's J1 (with its MTO cost) only when it is collision-free,
+    where J1 breaks a tie of J2; the anytime schedule (a budget every candidate fits in) ranks every candidate
+    first, for its J1 order. Both give the same answer and the same J1 for every collision-free candidate; the
+    fused one leaves a colliding candidate's J1 NaN. A car ahead that part of the cluster hits, and one the ego
+    already touches (LEAST_HARM: the emergency pass ranks every touching candidate while none is free, for the
+    ties of the least-harm rule)."""
+    from mhhtof.runtime.kernels import cycle as cy
+
+    cfg, path, cor = straight
+    out = {}
+    for name, budget in (("fused", None), ("anytime", 1000.0)):
+        planner = Planner(cfg, path, cor)
+        res = planner.new_result()
+        obstacles = _obstacle_at(obstacle_x, 0.0)
+        if budget is not None:
+            # the first budgeted call allocates the anytime rows, and a first call that loads or compiles a kernel
+            # leaves its cost estimates at seconds until the next calls measure them again; then a fresh start
+            for _ in range(3):
+                planner.plan(EgoState(ego_x, 0.0, 0.0, 8.0), obstacles, np.ones(6), res, budget_ms=budget)
+            planner.reset()
+        status = planner.plan(EgoState(ego_x, 0.0, 0.0, 8.0), obstacles, np.ones(6), res, t_s=0.0,
+                              budget_ms=budget)
+        n = int(planner._ist[cy.I_N_TOTAL])
+        out[name] = (status, res, planner._cand_info[:n].copy())
+    (fs, fres, finfo), (as_, ares, ainfo) = out["fused"], out["anytime"]
+    assert fs == as_ == want and not ares.deadline_hit
+    assert fres.j1 == pytest.approx(ares.j1, rel=1e-12) and fres.j2 == pytest.approx(ares.j2, rel=1e-12)
+    np.testing.assert_allclose(fres.trajectory, ares.trajectory, rtol=1e-12, atol=1e-12)
+    if want == PlanStatus.OK:
+        flags = finfo[:, cy.CI_FLAG]
+        np.testing.assert_array_equal(flags, ainfo[:, cy.CI_FLAG])
+        free = flags == cy.FLAG_EVALUATED
+        hit = flags == cy.FLAG_COLLISION
+        assert free.sum() > 10 and hit.sum() > 10                     # the scene has both kinds
+        np.testing.assert_allclose(finfo[free, cy.CI_J1], ainfo[free, cy.CI_J1], rtol=1e-12)
+        assert np.isnan(finfo[hit, cy.CI_J1]).all() and np.isfinite(ainfo[hit, cy.CI_J1]).all()
+    else:
+        # the emergency pass's slots: nothing was free, so every touching candidate was ranked
+        for info in (finfo, ainfo):
+            hit = info[:, cy.CI_FLAG] == cy.FLAG_COLLISION
+            assert hit.sum() > 10 and np.isfinite(info[hit, cy.CI_J1]).all()
+        assert math.isfinite(fres.j1)
+
+
 def test_without_emergency_answers_an_overlap_gives_comfort_braking(straight):
     cfg, path, cor = straight
     planner = Planner(cfg.with_overrides(emergency_answers=False), path, cor)
