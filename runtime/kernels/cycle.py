@@ -116,13 +116,27 @@ def _stage2_visit(cand: np.ndarray, row: int, i: int, cand_info: np.ndarray, n_s
                   ist: np.ndarray, acc: np.ndarray) -> bool:
     """Collision check and stage-2 terms of candidate i (in cand[row]) in one evaluation
     (cost_dcmm.collide_stage2_cached); True when it is the new best."""
+    if _visit_collides(cand, row, i, cand_info, n_steps, prm, obs_state, obs_geom, obs_valid, obs_cache, obs_lanes,
+                       s2, n_obs, circle_offsets, weights, dcmm_params, phi, ist):
+        return False
+    return _record_free(row, i, cand_info, weights, phi, ist, acc)
+
+
+@njit(inline="always", **JIT)
+def _visit_collides(cand: np.ndarray, row: int, i: int, cand_info: np.ndarray, n_steps: int, prm: np.ndarray,
+                    obs_state: np.ndarray, obs_geom: np.ndarray, obs_valid: np.ndarray, obs_cache: np.ndarray,
+                    obs_lanes: np.ndarray, s2: np.ndarray, n_obs: int, circle_offsets: np.ndarray,
+                    weights: np.ndarray, dcmm_params: np.ndarray, phi: np.ndarray, ist: np.ndarray) -> bool:
+    """One stage-2 visit of candidate i (counted in ist[I_N_EVAL]): the collision test and, when it is clear, the
+    stage-2 terms into phi (cost_dcmm.collide_stage2_cached); True, and the slot flagged FLAG_COLLISION, at a
+    contact."""
     ist[I_N_EVAL] += 1
     if collide_stage2_cached(cand, row, n_steps, prm[P_DT], prm[P_HORIZON], prm[P_V_DESIRED], obs_state,
                              obs_cache, obs_lanes, obs_geom, obs_valid, n_obs, circle_offsets, prm[P_RADIUS],
                              weights, dcmm_params, phi, s2):
         cand_info[i, CI_FLAG] = FLAG_COLLISION
-        return False
-    return _record_free(row, i, cand_info, weights, phi, ist, acc)
+        return True
+    return False
 
 
 @njit(inline="always", **JIT)
@@ -224,11 +238,8 @@ def _visit_then_rank(cand: np.ndarray, row: int, i: int, l: int, d_end: float, l
     (J1, with its MTO cost) only for a collision-free one, whose J1 breaks a tie of J2. A colliding candidate's
     J1 is never read by the fused choice; the emergency pass ranks it itself when it needs it. The choice is
     the same as ranking every candidate first. Returns (new best, ranked); an unranked one's J1 is NaN."""
-    ist[I_N_EVAL] += 1
-    if collide_stage2_cached(cand, row, n_steps, prm[P_DT], prm[P_HORIZON], prm[P_V_DESIRED], obs_state,
-                             obs_cache, obs_lanes, obs_geom, obs_valid, n_obs, circle_offsets, prm[P_RADIUS],
-                             weights, dcmm_params, phi, s2):
-        cand_info[i, CI_FLAG] = FLAG_COLLISION
+    if _visit_collides(cand, row, i, cand_info, n_steps, prm, obs_state, obs_geom, obs_valid, obs_cache, obs_lanes,
+                       s2, n_obs, circle_offsets, weights, dcmm_params, phi, ist):
         cand_info[i, CI_J1] = np.nan          # not ranked (no stale J1 of an earlier cycle)
         cand_info[i, CI_S_MTO] = np.nan
         return False, False
