@@ -2,15 +2,18 @@
 
 Workloads: the LSTM-ResB variant with the Table 5 settings (2352 steps per update, 5 epochs of one full batch)
 on ZAM_Tjunction-1_119_T-1 (vehicle; the real scenario beside the repository, or ``MHHTOF_SCENARIOS``) and a
-bundled assistive scenario (pedestrian), with 1 environment (in this process, DummyVecEnv) and 2 (one process
-each, SubprocVecEnv, as ``mhhtof train`` runs by default); VecNormalize as in training. Each workload first
+bundled assistive scenario (pedestrian), with 1 environment (in this process, DummyVecEnv) and 2 (as ``mhhtof
+train`` runs them by default: environment 0 in this process and environment 1 in a polling worker,
+trainer/vec_env.py LocalFirstVecEnv; ``vec_env="subproc"`` runs SB3's SubprocVecEnv, one worker each, to
+compare); VecNormalize as in training. Each workload first
 learns one rollout (environment start-up in the workers, Numba cache loads, the first update), then ``steps``
 more steps are timed: wall time of ``learn`` from the first to the last step, so the episode resets and the
 updates are in it. ``update_share`` is the part of that time spent in the updates (between a rollout's end and
 the next rollout's start). ``learner_cpu_s`` is the CPU time of this process over the timed part (with 1
-environment that includes the environment; with 2 it is the learner alone: the policy steps, VecNormalize, the
-pipes to the workers, the rollout buffer, the updates), and ``steps_per_learner_cpu_s`` the throughput this
-process alone would allow on an idle core — a figure that a loaded machine distorts less than wall time. No
+environment, and with local-first, that includes environment 0; with subproc it is the learner alone: the
+policy steps, VecNormalize, the pipes to the workers, the rollout buffer, the updates), and
+``steps_per_learner_cpu_s`` the throughput this process alone would allow on an idle core — a figure that a
+loaded machine distorts less than wall time. No
 evaluation and no checkpoints are run (they are periodic extras of a run).
 
 ``rollout``: "lean" is what ``mhhtof train`` runs (``LeanRecurrentPPO``, trainer/rollout.py: the rollout's
@@ -64,9 +67,10 @@ ROLLOUTS = ("lean", "stock")
 
 
 def bench_workload(path: Path, profile: str, n_envs: int, steps: int, variant: str = VARIANT,
-                   ppo: Any = None, rollout: str = "lean") -> dict[str, Any]:
+                   ppo: Any = None, rollout: str = "lean", vec_env: str | None = None) -> dict[str, Any]:
     """Steps/s of learning ``steps`` steps on ``path`` with ``n_envs`` environments (module docstring);
-    ``rollout``: "lean" (LeanRecurrentPPO, as ``mhhtof train``) or "stock" (sb3-contrib's RecurrentPPO)."""
+    ``rollout``: "lean" (LeanRecurrentPPO, as ``mhhtof train``) or "stock" (sb3-contrib's RecurrentPPO);
+    ``vec_env``: how more than one environment runs (TrainConfig.vec_env; None: ``mhhtof train``'s default)."""
     if rollout not in ROLLOUTS:
         raise ValueError(f"rollout must be one of {ROLLOUTS}, got {rollout!r}")
     from stable_baselines3.common.callbacks import BaseCallback
@@ -102,8 +106,8 @@ def bench_workload(path: Path, profile: str, n_envs: int, steps: int, variant: s
             return True
 
     ppo = ppo or PPOConfig()
-    config = TrainConfig(variant=variant, profile=profile, n_envs=n_envs,
-                         vec_env="subproc" if n_envs > 1 else "dummy", shard_train_scenarios=False)
+    kind = "dummy" if n_envs == 1 else (vec_env or TrainConfig.vec_env)
+    config = TrainConfig(variant=variant, profile=profile, n_envs=n_envs, vec_env=kind, shard_train_scenarios=False)
     configure_learner_torch(config.torch_threads)  # as mhhtof train
     sets = ScenarioSets((path,), (path,), "bench")
     with warnings.catch_warnings():
@@ -131,7 +135,7 @@ def bench_workload(path: Path, profile: str, n_envs: int, steps: int, variant: s
             done = model.num_timesteps - start_steps
     finally:
         vec_env.close()
-    return {"steps": int(done), "seconds": seconds, "steps_per_s": done / seconds if seconds > 0 else None,
+    return {"vec_env": kind, "steps": int(done), "seconds": seconds, "steps_per_s": done / seconds if seconds > 0 else None,
             "update_share": clock.update_s / seconds if seconds > 0 else None, "rollout_steps": int(rollout),
             "updates": int(done // rollout), "learner_cpu_s": learner_cpu_s,
             "steps_per_learner_cpu_s": done / learner_cpu_s if learner_cpu_s > 0 else None}
@@ -139,9 +143,9 @@ def bench_workload(path: Path, profile: str, n_envs: int, steps: int, variant: s
 
 def run(steps: int = 4704, n_envs_list: tuple[int, ...] = (1, 2),
         profiles: tuple[str, ...] = ("vehicle", "pedestrian"), ppo: Any = None,
-        rollout: str = "lean") -> dict[str, Any]:
+        rollout: str = "lean", vec_env: str | None = None) -> dict[str, Any]:
     """Every (profile, n_envs) workload; see the module docstring. ``steps`` = 2 updates by default; ``ppo``:
-    PPOConfig() (Table 5) by default; ``rollout``: see ``bench_workload``."""
+    PPOConfig() (Table 5) by default; ``rollout``, ``vec_env``: see ``bench_workload``."""
     if rollout not in ROLLOUTS:
         raise ValueError(f"rollout must be one of {ROLLOUTS}, got {rollout!r}")
     rows = []
@@ -155,7 +159,8 @@ def run(steps: int = 4704, n_envs_list: tuple[int, ...] = (1, 2),
                 row.update(skipped=True, note=note, steps_per_s=None)
             else:
                 row.update(skipped=False, note=note,
-                           **bench_workload(path, profile, n_envs, steps, ppo=ppo, rollout=rollout))
+                           **bench_workload(path, profile, n_envs, steps, ppo=ppo, rollout=rollout,
+                                            vec_env=vec_env))
             rows.append(row)
     target = next((r for r in rows if r["profile"] == "vehicle" and r["n_envs"] == 2), None)
     value = None if target is None else target.get("steps_per_s")

@@ -1,7 +1,9 @@
 """``mhhtof train``: one training run of a policy variant on the MhhtofEnv, into a run folder.
 
-    envs     n_envs MhhtofEnv, each built in its own process from an EnvFactory (SubprocVecEnv; "dummy" keeps
-             them in this process), each with its slice of the training files and seed ``seed + k``
+    envs     n_envs MhhtofEnv, each built from an EnvFactory in the process it runs in: environment 0 in this
+             one, the others in workers that poll for their next command before they sleep (LocalFirstVecEnv,
+             trainer/vec_env.py; "subproc" runs SB3's SubprocVecEnv, "dummy" keeps all in this process), each
+             with its slice of the training files and seed ``seed + k``
     wrapper  VecNormalize: observation normalisation (saved with every model) and reward scaling for the
              updates (trainer/train_config.py)
     model    the variant (trainer/variants.py) with the PPO settings of Table 5
@@ -72,10 +74,14 @@ def make_vec_env(config: TrainConfig, env_config: EnvConfig, sets: ScenarioSets,
     discount, which the reward baseline (``config.reward_baseline``) discounts its end-of-episode remainder with."""
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
+    from mhhtof.trainer.vec_env import LocalFirstVecEnv
+
     factories = [EnvFactory(files=tuple(str(p) for p in files), profile=config.profile, seed=seed + k,
                             env_config=env_config, reward_baseline=config.reward_baseline,
                             reward_baseline_gamma=gamma)
                  for k, files in enumerate(shards(sets.train, config.n_envs, config.shard_train_scenarios))]
+    if config.vec_env == "local-first":
+        return LocalFirstVecEnv(factories), factories
     if config.vec_env == "subproc":
         return SubprocVecEnv(factories), factories
     return DummyVecEnv(factories), factories

@@ -28,7 +28,7 @@ from typing import Any
 REWARD_BASELINES = ("none", "fixed")
 
 PROFILES: tuple[str, ...] = ("vehicle", "pedestrian")
-VEC_ENV_KINDS: tuple[str, ...] = ("subproc", "dummy")
+VEC_ENV_KINDS: tuple[str, ...] = ("local-first", "subproc", "dummy")
 
 
 @dataclass(frozen=True)
@@ -115,8 +115,11 @@ class TrainConfig:
     """Seed of torch, numpy, the action space and environment k (seed + k)."""
     n_envs: int = 2
     """Parallel training environments [-]."""
-    vec_env: str = "subproc"
-    """subproc: one process per environment (each builds its own MhhtofEnv); dummy: all in this process."""
+    vec_env: str = "local-first"
+    """local-first: environment 0 in the learner's process, each other one in a worker process that polls for
+    its next command before it sleeps (trainer/vec_env.py; the same steps as subproc, faster on a machine with
+    few cores); subproc: SB3's SubprocVecEnv, one worker process per environment; dummy: all in this process
+    (each environment builds its own MhhtofEnv from its factory, in the process it runs in)."""
     eval_every_steps: int = 20_000
     """Deterministic evaluation on the validation scenarios every this many steps [env steps]."""
     eval_max_scenarios: int | None = None

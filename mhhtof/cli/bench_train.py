@@ -18,6 +18,9 @@ def bench_train(
     profile: list[str] = typer.Option(["vehicle", "pedestrian"], "--profile", help="Profiles (repeatable)."),
     rollout: str = typer.Option("lean", "--rollout", help="lean: the fused rollout step mhhtof train uses; "
                                 "stock: sb3-contrib's own RecurrentPPO loop (to compare)."),
+    vec_env: str = typer.Option("local-first", "--vec-env", help="How 2 or more environments run: "
+                                "local-first (mhhtof train's default) or subproc (SB3's SubprocVecEnv, to "
+                                "compare)."),
 ) -> None:
     """LSTM-ResB learning on ZAM_Tjunction-1_119_T-1 (vehicle) and a bundled assistive scenario (pedestrian)."""
     from mhhtof.cli.extras import require_train_extra
@@ -31,8 +34,11 @@ def bench_train(
             raise typer.BadParameter(f"unknown profile {name!r}; choose vehicle or pedestrian", param_hint="--profile")
     if rollout not in ("lean", "stock"):
         raise typer.BadParameter(f"unknown rollout {rollout!r}; choose lean or stock", param_hint="--rollout")
+    if vec_env not in ("local-first", "subproc"):
+        raise typer.BadParameter(f"unknown vec env {vec_env!r}; choose local-first or subproc",
+                                 param_hint="--vec-env")
     silence_native_leak_report()
-    result = run(steps=steps, n_envs_list=tuple(n_envs), profiles=tuple(profile), rollout=rollout)
+    result = run(steps=steps, n_envs_list=tuple(n_envs), profiles=tuple(profile), rollout=rollout, vec_env=vec_env)
     if json_output:
         typer.echo(json.dumps(result, indent=2))
         return
@@ -41,7 +47,7 @@ def bench_train(
 
     console = Console(width=max(Console().width, 110))
     table = Table(title="mhhtof train throughput: env steps/s including PPO updates (LSTM-ResB, Table 5 settings, "
-                        f"{rollout} rollout)")
+                        f"{rollout} rollout, {vec_env} with 2+ environments)")
     for column in ("profile", "scenario", "envs", "steps", "seconds", "steps/s", "updates", "update share",
                    "steps per learner CPU s"):
         table.add_column(column, justify="right")

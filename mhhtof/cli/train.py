@@ -25,8 +25,9 @@ def train_command(
                                 "(its recorded configuration and scenarios; the step count goes on)."),
     n_envs: Optional[int] = typer.Option(None, "--n-envs", min=1, help="Parallel environments, one process "
                                          "each (default 2)."),
-    vec_env: Optional[str] = typer.Option(None, "--vec-env", help="subproc (default) or dummy (all in this "
-                                          "process)."),
+    vec_env: Optional[str] = typer.Option(None, "--vec-env", help="local-first (default: environment 0 in "
+                                          "this process, the others in workers), subproc (SB3's, one worker "
+                                          "each) or dummy (all in this process)."),
     eval_every: Optional[int] = typer.Option(None, "--eval-every", min=1, help="Evaluate every N steps "
                                              "(default 20,000)."),
     checkpoint_every: Optional[int] = typer.Option(None, "--checkpoint-every", min=1,

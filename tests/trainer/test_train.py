@@ -112,14 +112,18 @@ def test_smoke_run_model_loads_and_acts(smoke_run):
 
 def test_same_seed_same_first_rollout(tmp_path):
     runs = []
-    for k, seed in enumerate((7, 7, 8)):
+    # the same seed in this process twice, another seed; then SB3's workers and local-first on the same seed
+    kinds = ((7, "dummy"), (7, "dummy"), (8, "dummy"), (7, "subproc"), (7, "local-first"))
+    for k, (seed, vec_env) in enumerate(kinds):
         grab = FirstRollout()
-        train(_config(seed=seed, total_steps=256), TINY_PPO, tmp_path / f"run{k}", _sets(),
+        train(_config(seed=seed, total_steps=256, vec_env=vec_env), TINY_PPO, tmp_path / f"run{k}", _sets(),
               env_config=SHORT_EPISODES, progress=False, extra_callbacks=[grab])
         runs.append(grab.data)
-    a, b, c = runs
+    a, b, c, d, e = runs
     for key in a:
         np.testing.assert_array_equal(a[key], b[key], err_msg=key)
+        np.testing.assert_array_equal(d[key], e[key], err_msg=f"{key} (local-first against subproc)")
+    np.testing.assert_array_equal(a["obs"], e["obs"])   # (the rewards: DummyVecEnv rounds them to float32)
     assert not np.array_equal(a["actions"], c["actions"])
 
 

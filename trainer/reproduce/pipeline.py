@@ -43,7 +43,8 @@ def _stderr(message: str) -> None:
 def _train_cpus(task: TrainTask) -> int:
     """CPUs a training task keeps busy: its environment processes (the learner waits on them)."""
     settings = task.budget.train_settings
-    return int(settings.get("n_envs", 2)) if settings.get("vec_env", "subproc") == "subproc" else 1
+    return int(settings.get("n_envs", 2)) if settings.get("vec_env", "local-first") in ("local-first", "subproc") \
+        else 1
 
 
 def reproduce(budget: Budget, out: Path, executor, *, runs_root: Path | None = None, report_only: bool = False,
