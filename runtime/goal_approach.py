@@ -82,7 +82,8 @@ def _speed_caps(path_s: np.ndarray, path_kappa: np.ndarray, s0: float, s1: float
     i1 = int(np.searchsorted(path_s, s1, side="left"))
     s = np.concatenate(([s0], path_s[i0:i1], [s1]))
     if top is not None and s0 < top[0] < s1:
-        s = np.insert(s, int(np.searchsorted(s, top[0])), top[0])
+        k = int(np.searchsorted(s, top[0]))
+        s = np.concatenate((s[:k], [top[0]], s[k:]))
     cap2 = np.broadcast_to((v_cruise * v_cruise)[:, None], (v_cruise.shape[0], s.shape[0]))
     if a_lat > 0.0:
         k = np.abs(np.interp(s, path_s, path_kappa))
@@ -202,14 +203,15 @@ class GoalApproach:
         inside_open = s >= lo and goal.t_start_s - 1e-9 <= t <= goal.t_end_s + 1e-9
         # the lowest cruise speed (up to v_max) that still reaches the stretch by the window's end less the slack
         v_max = self.v_max_mps
-        v_need = 0.0 if inside_open else self._speed_for(goal.t_end_s - slack, 0.0, v_max, path_s, path_kappa, s,
-                                                          lo, v, t, a, top)
-        if inside_open:
+        # the arrival times at the stretch of the cruise speeds 0 .. v_max, once: v_need and the hurry speed
+        # both read them
+        to_stretch = None if inside_open else self._arrival_times(0.0, v_max, path_s, path_kappa, s, lo, v, t, a, top)
+        v_need = 0.0 if to_stretch is None else _lowest_in_time(*to_stretch, goal.t_end_s - slack)
+        if to_stretch is None:
             case, target = "cruise", v_cruise  # inside while the window is open: the goal check decides
         elif v_need > v_cruise:                # hurry, no faster than needed (the planner's caps still apply),
             t_want = max(goal.t_start_s + slack, goal.t_end_s - 2.0 * slack)   # keeping a margin for delays
-            case, target = "late", max(v_need, self._speed_for(t_want, 0.0, v_max, path_s, path_kappa, s, lo, v,
-                                                                t, a, top))
+            case, target = "late", max(v_need, _lowest_in_time(*to_stretch, t_want))
         elif not goal.may_stand:             # a moving goal: at the aim as the window opens, never late
             v_aim = self._speed_for(goal.t_start_s + slack, 0.0, v_cruise, path_s, path_kappa, s, aim, v, t, a,
                                     top)
@@ -245,24 +247,35 @@ class GoalApproach:
         remaining = max(goal.entry_m - s, 0.0)
         return float(math.sqrt(top * top + 2.0 * APPROACH_ACCEL_SHARE * self.a_max_mps2 * remaining))
 
+    def _arrival_times(self, v_lo: float, v_hi: float, path_s: np.ndarray, path_kappa: np.ndarray, s: float,
+                       s_in: float, v: float, t: float, a: float,
+                       top: tuple[float, float] | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """(SPEED_GRID cruise speeds from v_lo to v_hi, the scenario time each reaches s_in at): one pass of
+        ``travel_times``. The last speed is v_hi exactly (np.linspace's end point), and each row is computed as
+        it would be alone, so its time is ``travel_time`` at v_hi to the last bit."""
+        speeds = np.linspace(v_lo, v_hi, SPEED_GRID)
+        return speeds, t + travel_times(path_s, path_kappa, s, s_in, v, speeds, self.a_lat_mps2, a, top)
+
     def _speed_for(self, t_want: float, v_lo: float, v_hi: float, path_s: np.ndarray, path_kappa: np.ndarray,
                    s: float, s_in: float, v: float, t: float, a: float,
                    top: tuple[float, float] | None = None) -> float:
-        """The lowest cruise speed in [v_lo, v_hi] that reaches s_in by t_want (v_hi when none does): the travel
-        times of SPEED_GRID speeds in one pass (they fall as the speed rises), interpolated between the two
-        speeds that bracket t_want."""
-        if t + travel_time(path_s, path_kappa, s, s_in, v, v_hi, self.a_lat_mps2, a, top) > t_want:
-            return float(v_hi)                 # even the top speed is late
-        speeds = np.linspace(v_lo, v_hi, SPEED_GRID)
-        times = t + travel_times(path_s, path_kappa, s, s_in, v, speeds, self.a_lat_mps2, a, top)
-        ok = np.nonzero(times <= t_want)[0]
-        if ok.size == 0:
-            return float(v_hi)
-        i = int(ok[0])
-        if i == 0 or not math.isfinite(times[i - 1]):
-            return float(speeds[i])
-        share = (times[i - 1] - t_want) / max(times[i - 1] - times[i], 1e-12)   # time ~ linear over a bracket
-        return float(speeds[i - 1] + share * (speeds[i] - speeds[i - 1]))
+        """The lowest cruise speed in [v_lo, v_hi] that reaches s_in by t_want (v_hi when none does)."""
+        return _lowest_in_time(*self._arrival_times(v_lo, v_hi, path_s, path_kappa, s, s_in, v, t, a, top), t_want)
+
+
+def _lowest_in_time(speeds: np.ndarray, times: np.ndarray, t_want: float) -> float:
+    """The lowest of ``speeds`` (rising) whose arrival ``times`` (falling as the speed rises) is by t_want, the top
+    speed when even it is late; interpolated between the two speeds that bracket t_want."""
+    if times[-1] > t_want:
+        return float(speeds[-1])               # even the top speed is late
+    ok = np.nonzero(times <= t_want)[0]
+    if ok.size == 0:
+        return float(speeds[-1])
+    i = int(ok[0])
+    if i == 0 or not math.isfinite(times[i - 1]):
+        return float(speeds[i])
+    share = (times[i - 1] - t_want) / max(times[i - 1] - times[i], 1e-12)   # time ~ linear over a bracket
+    return float(speeds[i - 1] + share * (speeds[i] - speeds[i - 1]))
 
 
 __all__ = ["GoalApproach", "GoalWindow", "travel_time", "travel_times", "SPEED_GRID", "AIM_INSET_M", "APPROACH_ACCEL_SHARE",

@@ -156,3 +156,14 @@ def test_the_travel_time_holds_a_speed_top_over_the_whole_region():
     t = travel_time(S, STRAIGHT, 40.0, 80.0, 8.0, 8.0, A_LAT, 1.5, top=(50.0, 2.5))
     assert t > 30.0 / 2.5 + 10.0 / 8.0
     assert t < 30.0 / 2.5 + 10.0 / 2.5
+
+
+def test_one_pass_of_arrival_times_ends_with_the_top_speeds_own_travel_time():
+    # command() reads v_need and the hurry speed from one pass over SPEED_GRID cruise speeds; its early "even the
+    # top speed is late" answer uses that pass's last row, which must be travel_time at the top speed to the bit
+    kappa = np.where((S > 50.0) & (S < 80.0), 0.12, 0.0)
+    for v0, s_in, top in ((0.0, 90.0, None), (7.0, 140.0, (100.0, 5.0)), (3.0, 60.0, (20.0, 9.0))):
+        speeds, times = APPROACH._arrival_times(0.0, VEHICLE.v_max_mps, S, kappa, 10.0, s_in, v0, 2.0, 1.5, top)
+        assert speeds[-1] == VEHICLE.v_max_mps
+        assert times[-1] == 2.0 + travel_time(S, kappa, 10.0, s_in, v0, VEHICLE.v_max_mps, A_LAT, 1.5, top)
+        assert np.all(np.diff(times[1:]) <= 0.0)          # a faster cruise never arrives later
