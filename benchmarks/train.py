@@ -21,7 +21,9 @@ policy step fused into one Numba call, the update's LSTM once per batch); "stock
 RecurrentPPO on the same environments, to compare the learner alone in one sitting.
 
 Target (issue 9): >= 800 steps/s with 2 environments on the vehicle T-junction (1M steps in under 25 minutes):
-not met on the shared 2-core development machine. Measured there at a load of 6-8 (other engineers' training
+not met on the shared 2-core development machine. With local-first (trainer/vec_env.py) the same workload runs
+1.17-1.52x as fast as with subproc, alternately in one sitting (495 / 467 / 499 against 372 / 350 / 384 steps/s
+at a load of 1.1-1.7; README, Training throughput). Measured before that at a load of 6-8 (other engineers' training
 runs), alternating with the branch point before this work (sb3-contrib's loop, the environment before its
 speed-ups), ``--profile vehicle --n-envs 2 --steps 2352``, 3 rounds each: 77 / 209 / 153 steps/s against
 48 / 60 / 50; the learner's own CPU 0.79-0.92 ms per environment step (1,090-1,260 steps per learner CPU-s)
