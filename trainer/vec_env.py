@@ -43,10 +43,14 @@ from stable_baselines3.common.vec_env.subproc_vec_env import _stack_obs
 #: Longest poll before a waiting side blocks on its pipe [s]: above an environment step and a policy step of
 #: the vehicle (about 2 and 1 ms), far below a PPO update.
 SPIN_S = 0.005
+#: How long ``close`` waits for a worker's pending answer and for its exit before it terminates it [s].
+CLOSE_TIMEOUT_S = 10.0
 
 
 def default_spin_s(n_envs: int) -> float:
-    """SPIN_S while the learner and the n_envs - 1 workers have a CPU each, else 0 (block at once)."""
+    """SPIN_S while the learner and the n_envs - 1 workers have a CPU each, else 0 (block at once). Only this
+    process's CPU affinity is counted: several trainings sharing those CPUs (``mhhtof reproduce --workers``
+    schedules each task on n_envs CPUs of its pool) should be given disjoint CPUs."""
     try:
         cpus = len(os.sched_getaffinity(0))
     except (AttributeError, OSError):
@@ -115,14 +119,50 @@ class PollingSubprocVecEnv(SubprocVecEnv):
             process.start()
             self.processes.append(process)
             work_remote.close()
-        self.remotes[0].send(("get_spaces", None))
-        observation_space, action_space = self.remotes[0].recv()
-        VecEnv.__init__(self, len(env_fns), observation_space, action_space)
+        try:
+            self.remotes[0].send(("get_spaces", None))
+            observation_space, action_space = self.remotes[0].recv()
+            VecEnv.__init__(self, len(env_fns), observation_space, action_space)
+        except BaseException:
+            self.close()
+            raise
 
     def step_wait(self):
         for remote in self.remotes:
             wait_readable(remote, self.spin_s)
         return super().step_wait()
+
+    def drain(self) -> None:
+        """Read and drop the pending answer of each worker that was sent a command (so the pipes stay in step
+        after this process failed between a send and its receive)."""
+        for remote, process in zip(self.remotes, self.processes, strict=True):
+            try:
+                if process.is_alive() and remote.poll(CLOSE_TIMEOUT_S):
+                    remote.recv()
+            except (EOFError, OSError):
+                pass
+        self.waiting = False
+
+    def close(self) -> None:
+        """SubprocVecEnv's close that does not hang on a dead or stuck worker: pending answers are awaited for at
+        most CLOSE_TIMEOUT_S, a worker that has not exited CLOSE_TIMEOUT_S after "close" is terminated."""
+        if self.closed:
+            return
+        self.closed = True
+        if self.waiting:
+            self.drain()
+        for remote in self.remotes:
+            try:
+                remote.send(("close", None))
+            except (OSError, ValueError):
+                pass
+        for process in self.processes:
+            process.join(CLOSE_TIMEOUT_S)
+            if process.is_alive():
+                process.terminate()
+                process.join(1.0)
+        for remote in self.remotes:
+            remote.close()
 
 
 class LocalFirstVecEnv(VecEnv):
@@ -142,12 +182,13 @@ class LocalFirstVecEnv(VecEnv):
             self.remote = PollingSubprocVecEnv(env_fns[1:], self.spin_s, start_method)
         try:
             self.env = _patch_env(env_fns[0]())
+            super().__init__(len(env_fns), self.env.observation_space, self.env.action_space)
         except BaseException:
             if self.remote is not None:
                 self.remote.close()
             raise
-        super().__init__(len(env_fns), self.env.observation_space, self.env.action_space)
         self._action: Any = None
+        self._reset_info0: dict[str, Any] = {}   # as the worker loop: the latest reset's info, sent every step
         self.closed = False
 
     @property
@@ -169,15 +210,15 @@ class LocalFirstVecEnv(VecEnv):
         return results
 
     def _step_local(self, action: Any) -> tuple:
-        """SB3's worker loop's "step": auto-reset, the terminal observation and TimeLimit.truncated in info."""
+        """SB3's worker loop's "step": auto-reset, the terminal observation and TimeLimit.truncated in info, and the
+        latest reset's info with every step."""
         observation, reward, terminated, truncated, info = self.env.step(action)
         done = terminated or truncated
         info["TimeLimit.truncated"] = truncated and not terminated
-        reset_info: dict[str, Any] = {}
         if done:
             info["terminal_observation"] = observation
-            observation, reset_info = self.env.reset()
-        return observation, reward, done, info, reset_info
+            observation, self._reset_info0 = self.env.reset()
+        return observation, reward, done, info, self._reset_info0
 
     def step_async(self, actions: np.ndarray) -> None:
         for remote, action in zip(self._remotes(), actions[1:], strict=True):
@@ -187,8 +228,13 @@ class LocalFirstVecEnv(VecEnv):
         self._action = actions[0]
 
     def step_wait(self):
-        first = self._step_local(self._action)
-        self._action = None
+        action, self._action = self._action, None
+        try:
+            first = self._step_local(action)
+        except BaseException:
+            if self.remote is not None:   # the workers stepped: read their answers, or the next step reads these
+                self.remote.drain()
+            raise
         obs, rews, dones, infos, self.reset_infos = zip(*self._receive(first), strict=True)
         return _stack_obs(obs, self.observation_space), np.stack(rews), np.stack(dones), infos
 
@@ -197,6 +243,7 @@ class LocalFirstVecEnv(VecEnv):
             remote.send(("reset", (self._seeds[k], self._options[k])))
         options = {"options": self._options[0]} if self._options[0] else {}
         first = self.env.reset(seed=self._seeds[0], **options)
+        self._reset_info0 = first[1]
         obs, self.reset_infos = zip(*self._receive(first), strict=True)
         self._reset_seeds()
         self._reset_options()
@@ -219,10 +266,17 @@ class LocalFirstVecEnv(VecEnv):
     def _each(self, indices: VecEnvIndices, local: Callable[[], Any],
               remote: Callable[[list[int]], list[Any]]) -> list[Any]:
         """local() for environment 0, remote(worker indices) for the others, the answers in ``indices`` order."""
-        order = list(self._get_indices(indices))
+        order = [self._index(i) for i in self._get_indices(indices)]
         others = [i - 1 for i in order if i != 0]
         answers = iter(remote(others) if others else [])
         return [local() if i == 0 else next(answers) for i in order]
+
+    def _index(self, i: int) -> int:
+        """An environment index as SubprocVecEnv reads it (Python indexing: -1 is the last)."""
+        k = int(i) + self.num_envs if int(i) < 0 else int(i)
+        if not 0 <= k < self.num_envs:
+            raise IndexError(f"environment index {i} out of range for {self.num_envs} environments")
+        return k
 
     def has_attr(self, attr_name: str) -> bool:
         try:

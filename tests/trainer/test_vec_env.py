@@ -23,10 +23,13 @@ def _factories() -> list:
     return [functools.partial(gym.make, "CartPole-v1", max_episode_steps=30) for _ in range(N_ENVS)]
 
 
-def _drive(venv, seed: int = 11) -> dict:
-    """Reset with a seed, then STEPS steps of the same random actions: everything the VecEnv returned."""
+def _drive(venv, seed: int = 11, options: bool = True) -> dict:
+    """Reset with a seed (and per-environment reset options), then STEPS steps of the same random actions:
+    everything the VecEnv returned."""
     rng = np.random.default_rng(0)
     venv.seed(seed)
+    if options:   # CartPole's start-state bounds, different per environment
+        venv.set_options([{"low": -0.01 * (k + 1), "high": 0.01 * (k + 1)} for k in range(venv.num_envs)])
     out = {"obs": [venv.reset()], "rew": [], "done": [], "terminal": [], "truncated": [],
            "reset_infos": [list(venv.reset_infos)]}
     for _ in range(STEPS):
@@ -36,13 +39,15 @@ def _drive(venv, seed: int = 11) -> dict:
         out["done"].append(done)
         out["terminal"].append([i.get("terminal_observation") for i in infos])
         out["truncated"].append([i.get("TimeLimit.truncated") for i in infos])
+        out["reset_infos"].append(list(venv.reset_infos))
     return out
 
 
 @pytest.fixture(scope="module")
 def driven():
     runs = {}
-    for name, make in (("subproc", SubprocVecEnv), ("local", LocalFirstVecEnv),
+    # polling forced on (on a 2-CPU machine the default turns it off for 3 environments), and off
+    for name, make in (("subproc", SubprocVecEnv), ("local", functools.partial(LocalFirstVecEnv, spin_s=SPIN_S)),
                        ("local, no polling", functools.partial(LocalFirstVecEnv, spin_s=0.0))):
         venv = make(_factories())
         try:
@@ -53,6 +58,9 @@ def driven():
             runs[name]["tags"] = [venv.has_attr("custom_tag")] + [
                 venv.env_method("get_wrapper_attr", "custom_tag", indices=[k])[0] if k != 1 else None
                 for k in range(N_ENVS)]
+            for k in range(N_ENVS):
+                venv.set_attr("env_no", k, indices=[k])
+            runs[name]["negative"] = venv.get_attr("env_no", [-1, 0, -2])
         finally:
             venv.close()
     return runs
@@ -72,7 +80,7 @@ def test_local_first_steps_as_subproc_does(driven, name):
             if x is not None:
                 np.testing.assert_array_equal(x, y)
     assert ref["truncated"] == got["truncated"]
-    assert len(got["reset_infos"][0]) == N_ENVS
+    assert got["reset_infos"] == ref["reset_infos"] and len(got["reset_infos"][0]) == N_ENVS
 
 
 def test_local_first_answers_attribute_calls_in_index_order(driven):
@@ -83,6 +91,55 @@ def test_local_first_answers_attribute_calls_in_index_order(driven):
     assert wrapped == wrapped_ref == [True] * N_ENVS
     assert len(rng) == 1
     assert got["tags"] == ref["tags"] == [False, "x", None, "x"]   # not on every env; set on 0 and 2 only
+    assert got["negative"] == ref["negative"] == [2, 0, 1]         # Python indexing, as SubprocVecEnv's lists
+
+
+def test_the_latest_reset_info_comes_with_every_step_as_from_a_worker():
+    # FrozenLake's reset info is {"prob": 1}; SB3's worker sends the latest reset's info with each step
+    make = [functools.partial(gym.make, "FrozenLake-v1", max_episode_steps=6) for _ in range(2)]
+    runs = []
+    for venv in (SubprocVecEnv(make), LocalFirstVecEnv(make, spin_s=SPIN_S)):
+        try:
+            runs.append(_drive(venv, options=False))
+        finally:
+            venv.close()
+    ref, got = runs
+    assert got["reset_infos"] == ref["reset_infos"]
+    assert all(info == {"prob": 1} for step in got["reset_infos"] for info in step)
+    for a, b in zip(ref["obs"], got["obs"], strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
+class _FailsOnStep(gym.Wrapper):
+    def __init__(self, env, at: int):
+        super().__init__(env)
+        self.at, self.n = at, 0
+
+    def step(self, action):
+        self.n += 1
+        if self.n == self.at:
+            raise RuntimeError("environment 0 failed")
+        return self.env.step(action)
+
+
+def test_a_failing_local_step_leaves_the_workers_pipes_in_step():
+    factories = _factories()[:2]
+    first = factories[0]
+    factories[0] = lambda: _FailsOnStep(first(), at=4)   # built in this process: needs no pickling
+    venv = LocalFirstVecEnv(factories, spin_s=SPIN_S)
+    try:
+        venv.seed(0)
+        venv.reset()
+        for _ in range(3):
+            venv.step(np.array([0, 1]))
+        with pytest.raises(RuntimeError, match="environment 0 failed"):
+            venv.step(np.array([0, 1]))
+        # the worker's answer to that step was read: the next call gets its own answer, not the stale step's
+        assert venv.get_attr("_elapsed_steps", [1]) == [4]
+        obs, rew, done, infos = venv.step(np.array([0, 1]))
+        assert obs.shape == (2, 4) and venv.get_attr("_elapsed_steps", [1]) == [5]
+    finally:
+        venv.close()
 
 
 def test_one_environment_runs_in_this_process_only():
@@ -122,3 +179,20 @@ def test_wait_readable_returns_when_data_is_there_after_the_spin_or_on_a_closed_
         a.recv()
     a.close()
     wait_readable(a, 0.0)
+
+
+def test_close_returns_when_a_worker_died():
+    import threading
+
+    venv = LocalFirstVecEnv(_factories(), spin_s=0.0)     # 2 workers
+    venv.seed(0)
+    venv.reset()
+    venv.processes[1].kill()                             # the second worker (environment 2)
+    venv.processes[1].join(10.0)
+    with pytest.raises((EOFError, OSError)):             # the first worker answered, the second cannot
+        venv.step(np.array([0, 1, 0]))
+    closer = threading.Thread(target=venv.close, daemon=True)
+    closer.start()
+    closer.join(60.0)
+    assert not closer.is_alive(), "close() hung on a dead worker"
+    assert not any(p.is_alive() for p in venv.processes)
