@@ -23,8 +23,8 @@ def train_command(
                              "unless --resume)."),
     resume: bool = typer.Option(False, "--resume", help="Continue the run in OUT from its newest checkpoint "
                                 "(its recorded configuration and scenarios; the step count goes on)."),
-    n_envs: Optional[int] = typer.Option(None, "--n-envs", min=1, help="Parallel environments, one process "
-                                         "each (default 2)."),
+    n_envs: Optional[int] = typer.Option(None, "--n-envs", min=1, help="Parallel environments (default 2; "
+                                         "where they run: --vec-env)."),
     vec_env: Optional[str] = typer.Option(None, "--vec-env", help="local-first (default: environment 0 in "
                                           "this process, the others in workers), subproc (SB3's, one worker "
                                           "each) or dummy (all in this process)."),
