@@ -137,8 +137,8 @@ def bench_workload(path: Path, profile: str, n_envs: int, steps: int, variant: s
             done = model.num_timesteps - start_steps
     finally:
         vec_env.close()
-    return {"vec_env": kind, "steps": int(done), "seconds": seconds, "steps_per_s": done / seconds if seconds > 0 else None,
-            "update_share": clock.update_s / seconds if seconds > 0 else None, "rollout_steps": int(rollout),
+    return {"vec_env": kind, "steps": int(done), "seconds": seconds,
+            "steps_per_s": done / seconds if seconds > 0 else None, "update_share": clock.update_s / seconds if seconds > 0 else None, "rollout_steps": int(rollout),
             "updates": int(done // rollout), "learner_cpu_s": learner_cpu_s,
             "steps_per_learner_cpu_s": done / learner_cpu_s if learner_cpu_s > 0 else None}
 

@@ -82,8 +82,8 @@ def _speed_caps(path_s: np.ndarray, path_kappa: np.ndarray, s0: float, s1: float
     i1 = int(np.searchsorted(path_s, s1, side="left"))
     s = np.concatenate(([s0], path_s[i0:i1], [s1]))
     if top is not None and s0 < top[0] < s1:
-        k = int(np.searchsorted(s, top[0]))
-        s = np.concatenate((s[:k], [top[0]], s[k:]))
+        at = int(np.searchsorted(s, top[0]))
+        s = np.concatenate((s[:at], [top[0]], s[at:]))
     cap2 = np.broadcast_to((v_cruise * v_cruise)[:, None], (v_cruise.shape[0], s.shape[0]))
     if a_lat > 0.0:
         k = np.abs(np.interp(s, path_s, path_kappa))

@@ -38,7 +38,7 @@ import numpy as np
 from stable_baselines3.common.vec_env import SubprocVecEnv, VecEnv
 from stable_baselines3.common.vec_env.base_vec_env import CloudpickleWrapper, VecEnvIndices
 from stable_baselines3.common.vec_env.patch_gym import _patch_env
-from stable_baselines3.common.vec_env.subproc_vec_env import _stack_obs
+from stable_baselines3.common.vec_env.subproc_vec_env import _stack_obs, _worker
 
 #: Longest poll before a waiting side blocks on its pipe [s]: above an environment step and a policy step of
 #: the vehicle (about 2 and 1 ms), far below a PPO update.
@@ -94,8 +94,6 @@ class _PollingConnection:
 
 def _polling_worker(remote: Any, parent_remote: Any, env_fn_wrapper: CloudpickleWrapper, spin_s: float) -> None:
     """SB3's worker loop on a polling pipe."""
-    from stable_baselines3.common.vec_env.subproc_vec_env import _worker
-
     _worker(_PollingConnection(remote, spin_s), parent_remote, env_fn_wrapper)  # type: ignore[arg-type]
 
 
